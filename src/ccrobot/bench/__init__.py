@@ -1,0 +1,1 @@
+"""Benchmarks: ``ccrobot bench ...`` prints the figures quoted in the README."""

@@ -1,0 +1,225 @@
+"""Command-line interface: each subcommand parses flags, calls one library function, prints or
+writes. Units at this edge are designer units (mm, deg, N); inside everything is SI.
+
+Run ``ccrobot --help`` for the list of subcommands.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+DEMO_TENSIONS = {"C1": 6.0, "C2": 2.5, "C3": 0.3, "C4": 0.3, "C5": 0.3, "C6": 0.3, "C7": 0.3,
+                 "C8": 0.3}
+
+
+def _parse_tension(text: str) -> tuple[str, float]:
+    name, sep, value = text.partition("=")
+    if not sep:
+        raise argparse.ArgumentTypeError(f"--tension {text!r}: expected NAME=NEWTONS, e.g. C1=5")
+    try:
+        return name.strip().upper(), float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"--tension {text!r}: {value!r} is not a number of newtons") from None
+
+
+def _parse_vector(text: str) -> tuple[float, float, float]:
+    parts = text.split(",")
+    try:
+        vec = tuple(float(p) for p in parts)
+    except ValueError:
+        vec = ()
+    if len(vec) != 3:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected three numbers like 0,0.5,-0.2")
+    return vec
+
+
+def _summary(result, robot) -> dict:
+    """JSON-ready summary of a single-case result, in designer units (suffixes say which)."""
+    from ccrobot.robot.description import CABLE_NAMES
+
+    T = result.tip_pose
+    tip_angle = math.degrees(math.acos(max(-1.0, min(1.0, T[2, 2]))))
+    return {
+        "robot": robot.name,
+        "status": str(result.status_names),
+        "converged": bool(result.converged),
+        "iterations": int(result.iterations),
+        "residual": float(result.residual),
+        "tip_position_mm": (T[:3, 3] * 1e3).round(6).tolist(),
+        "tip_rotation": T[:3, :3].round(9).tolist(),
+        "tip_bending_angle_deg": round(tip_angle, 4),
+        "cable_length_change_mm": {
+            n: round(float(v) * 1e3, 6) for n, v in zip(CABLE_NAMES, result.cable_length_change,
+                                                        strict=True)},
+        "base_force_N": result.base_wrench[:3].round(6).tolist(),
+        "base_moment_Nmm": (result.base_wrench[3:] * 1e3).round(6).tolist(),
+        "peak_strain_max": float(result.peak_strain.max()),
+    }
+
+
+def _print_summary(s: dict) -> None:
+    print(f"robot {s['robot']}: {s['status']} after {s['iterations']} iterations "
+          f"(residual {s['residual']:.2e})")
+    x, y, z = s["tip_position_mm"]
+    print(f"tip position [mm]: x {x:9.4f}  y {y:9.4f}  z {z:9.4f}")
+    print(f"tip bending angle from the base axis: {s['tip_bending_angle_deg']:.3f} deg")
+    print("tip rotation:")
+    for row in s["tip_rotation"]:
+        print("   " + "  ".join(f"{v:+.6f}" for v in row))
+    print("cable length change [mm]: " + ", ".join(
+        f"{k} {v:+.4f}" for k, v in s["cable_length_change_mm"].items()))
+    f, m = s["base_force_N"], s["base_moment_Nmm"]
+    print(f"base wrench at the F/T frame: F [N] {f[0]:+.4f} {f[1]:+.4f} {f[2]:+.4f}   "
+          f"M [N mm] {m[0]:+.4f} {m[1]:+.4f} {m[2]:+.4f}")
+    print(f"peak beam surface strain: {100 * s['peak_strain_max']:.2f} %")
+
+
+def cmd_solve(args: argparse.Namespace) -> int:
+    import ccrobot
+
+    robot = ccrobot.load_robot(args.robot)
+    tensions = {}
+    for name, value in args.tension or []:
+        tensions[name] = value
+    contact = None
+    if args.contact_force is not None:
+        if args.contact_s is None:
+            raise ValueError("--contact-force-N needs --contact-s-mm (arc length of the contact)")
+        radius = None if args.contact_radius is None else args.contact_radius * 1e-3
+        contact = ccrobot.Contact(force=args.contact_force, s=args.contact_s * 1e-3,
+                                  theta=math.radians(args.contact_theta), radius=radius)
+    result = ccrobot.solve(robot, tensions, contact=contact, tip_force=args.tip_force,
+                           unloading=args.unloading, beam=args.beam, max_iter=args.max_iter)
+    summary = _summary(result, robot)
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        _print_summary(summary)
+    if args.plot:
+        from ccrobot.plots import plot_shape
+
+        plot_shape(result, args.plot, title=f"{robot.name}: " + ", ".join(
+            f"{k}={v:g} N" for k, v in tensions.items()))
+        if not args.json:
+            print(f"wrote {args.plot}")
+    return 0 if result.converged else 1
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    import ccrobot
+    from ccrobot.plots import plot_shape
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    robot = ccrobot.load_robot(args.robot)
+    print(f"ccrobot {ccrobot.__version__} demo: robot '{robot.name}' ({robot.n_beams} beams, "
+          f"{robot.length * 1e3:.1f} mm, {robot.material.model} material)")
+    print("tensions [N]: " + ", ".join(f"{k} {v:g}" for k, v in DEMO_TENSIONS.items()))
+    straight = ccrobot.solve(robot, np.zeros(8))
+    loading = ccrobot.solve(robot, DEMO_TENSIONS)
+    unloading = ccrobot.solve(robot, DEMO_TENSIONS, unloading=True)
+    summary = _summary(loading, robot)
+    _print_summary(summary)
+    dz = (unloading.tip_position - loading.tip_position) * 1e3
+    print(f"unloading (friction reversed) moves the tip by [mm] {dz[0]:+.3f} {dz[1]:+.3f} "
+          f"{dz[2]:+.3f}")
+    png = out / "shape.png"
+    plot_shape([straight, loading, unloading], png, labels=["no tension", "loading",
+                                                             "unloading"],
+               title=f"{robot.name}: " + ", ".join(f"{k}={v:g} N" for k, v in
+                                                    DEMO_TENSIONS.items() if v > 0.3))
+    (out / "result.json").write_text(json.dumps(summary, indent=2))
+    print(f"wrote {png} and {out / 'result.json'}")
+    return 0 if loading.converged else 1
+
+
+def cmd_bench_speed(args: argparse.Namespace) -> int:
+    from ccrobot.bench.speed import run_speed_benchmark
+
+    print(run_speed_benchmark(robots=tuple(args.robot), quick=args.quick))
+    return 0
+
+
+def add_statics_parsers(sub) -> None:
+    from ccrobot.beams.tbcm import VARIANTS
+
+    p = sub.add_parser("solve", help="static shape for given cable tensions",
+                       description="Solve the static model for given cable tensions.")
+    p.add_argument("--robot", default="dual", help="preset name or TOML file (default: dual)")
+    p.add_argument("--tension", action="append", type=_parse_tension, metavar="CA=NEWTONS",
+                   help="proximal tension of a cable, e.g. --tension C1=5 (repeatable; "
+                        "unnamed cables 0 N)")
+    p.add_argument("--contact-force-N", dest="contact_force", type=_parse_vector,
+                   metavar="FX,FY,FZ", help="contact force on the robot, base frame [N]")
+    p.add_argument("--contact-s-mm", dest="contact_s", type=float, metavar="MM",
+                   help="arc length of the contact from the base plane [mm]")
+    p.add_argument("--contact-theta-deg", dest="contact_theta", type=float, default=0.0,
+                   metavar="DEG", help="material angle of the contact from the C1 side [deg]")
+    p.add_argument("--contact-radius-mm", dest="contact_radius", type=float, default=None,
+                   metavar="MM", help="distance of the contact from the backbone "
+                                      "(default: tube surface)")
+    p.add_argument("--tip-force-N", dest="tip_force", type=_parse_vector, metavar="FX,FY,FZ",
+                   help="dead force at the tip frame origin, base frame [N]")
+    p.add_argument("--unloading", action="store_true",
+                   help="friction of unloading cables (T0 exp(+mu S)) instead of loading")
+    p.add_argument("--beam", default="tbcm", choices=sorted(VARIANTS), help="beam model")
+    p.add_argument("--max-iter", type=int, default=200)
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.add_argument("--plot", metavar="FILE.png", help="write a 3D shape figure")
+    p.set_defaults(func=cmd_solve)
+
+    p = sub.add_parser("demo", help="solve the default robot and write a shape figure")
+    p.add_argument("--robot", default="dual")
+    p.add_argument("--out", default="demo-output", help="output folder (default demo-output)")
+    p.set_defaults(func=cmd_demo)
+
+    p = sub.add_parser("bench", help="benchmarks")
+    bench = p.add_subparsers(dest="bench", metavar="BENCH")
+    bench.required = True
+    q = bench.add_parser("speed", help="static solver speed (single, loop, batch, first call)")
+    q.add_argument("--robot", action="append", default=None,
+                   help="robots to time (default: dual-linear and dual)")
+    q.add_argument("--quick", action="store_true", help="short run (for smoke tests)")
+    q.set_defaults(func=cmd_bench_speed)
+    return bench
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="ccrobot",
+        description="Statics, sensing and perception for capstan-driven notched continuum robots.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    add_statics_parsers(sub)
+    # Each capability registers its own subcommands; this module stays thin.
+    try:  # TEMPORARY-GUARD until the sensing CLI lands
+        from ccrobot.sensing.cli import add_calibrate_parser
+
+        add_calibrate_parser(sub)
+    except ModuleNotFoundError:
+        pass
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if getattr(args, "command", None) == "bench" and getattr(args, "robot", None) is None:
+        args.robot = ["dual-linear", "dual"]
+    try:
+        return int(args.func(args) or 0)
+    except (ValueError, FileNotFoundError, KeyError) as exc:
+        print(f"ccrobot {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

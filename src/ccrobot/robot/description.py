@@ -1,0 +1,252 @@
+"""Robot description: frozen dataclasses in SI units (m, rad, Pa, N).
+
+Designer units (mm, deg, GPa) appear only in the TOML robot files; :mod:`ccrobot.robot.loading`
+converts them once. Every field is validated in ``__post_init__`` with a ``ValueError`` naming
+the field, the value and the allowed range.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+N_CABLES = 8
+CABLE_NAMES = tuple(f"C{a + 1}" for a in range(N_CABLES))
+
+
+def _check_positive(owner: str, name: str, value: float) -> None:
+    if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+        raise ValueError(f"{owner}.{name} = {value!r}: must be a finite number > 0")
+
+
+def _check_nonnegative(owner: str, name: str, value: float) -> None:
+    if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+        raise ValueError(f"{owner}.{name} = {value!r}: must be a finite number >= 0")
+
+
+def _check_finite(owner: str, name: str, value: float) -> None:
+    if not (isinstance(value, int | float) and math.isfinite(value)):
+        raise ValueError(f"{owner}.{name} = {value!r}: must be a finite number")
+
+
+@dataclass(frozen=True)
+class Material:
+    """Beam material.
+
+    Attributes
+    ----------
+    model : {"linear", "superelastic"}
+        ``"linear"``: sigma = E eps. ``"superelastic"``: bilinear loading curve,
+        sigma = E eps up to the transformation onset strain ``eps_onset``, slope ``E_m`` beyond
+        (symmetric in tension and compression), integrated exactly over the beam section.
+    E : float
+        Young's modulus of the austenite [Pa].
+    nu : float
+        Poisson ratio [-], used by the Timoshenko shear coefficient.
+    E_m : float
+        Post-transformation slope [Pa] (superelastic only; ignored for linear).
+    eps_onset : float
+        Transformation onset strain [-] (superelastic only).
+    """
+
+    model: str = "linear"
+    E: float = 47.05e9
+    nu: float = 0.30
+    E_m: float = 0.0
+    eps_onset: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.model not in ("linear", "superelastic"):
+            raise ValueError(
+                f"material.model = {self.model!r}: must be 'linear' or 'superelastic'"
+            )
+        _check_positive("material", "E", self.E)
+        _check_finite("material", "nu", self.nu)
+        if not -1.0 < self.nu < 0.5:
+            raise ValueError(f"material.nu = {self.nu!r}: must lie in (-1, 0.5)")
+        if self.model == "superelastic":
+            _check_positive("material", "E_m", self.E_m)
+            if self.E_m >= self.E:
+                raise ValueError(
+                    f"material.E_m = {self.E_m!r} Pa: must be below material.E = {self.E!r} Pa"
+                )
+            _check_positive("material", "eps_onset", self.eps_onset)
+            if self.eps_onset >= 0.2:
+                raise ValueError(
+                    f"material.eps_onset = {self.eps_onset!r}: must lie in (0, 0.2)"
+                )
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One segment: ``n_beams`` notch beams separated by rigid rings.
+
+    The ring *before* the segment's first beam has length ``gap + ring_length``; the segment's
+    frame is rotated by ``twist`` about the backbone after the first ``gap`` of that ring
+    (model.md section 1: T_t0(2) = T_t12(1) tz(s_e1) rz(-pi/4), then tz(s_2)).
+
+    Attributes
+    ----------
+    name : str
+    n_beams : int
+        Number of beams (odd beams bend in the segment's local x-z plane, even beams in y-z).
+    beam_height : float
+        Beam length h along the backbone [m].
+    beam_thickness : float
+        Beam thickness w in the bending direction [m].
+    beam_depth : float
+        Section depth b perpendicular to the bending plane (both webs together) [m].
+    ring_length : float
+        Rigid ring length between consecutive beams of this segment (s_m) [m].
+    gap : float
+        Extra length of the ring before this segment (s_e of the previous segment) [m].
+    twist : float
+        Rotation of this segment's frame about the backbone [rad].
+    root_length : float
+        Effective extra beam length dL per root for the ring compliance where a beam meets a
+        ring (model.md section 6); the beam is modelled with length h + 2 dL [m]. 0 reproduces
+        the paper's model.
+    """
+
+    name: str
+    n_beams: int
+    beam_height: float
+    beam_thickness: float
+    beam_depth: float
+    ring_length: float
+    gap: float = 0.0
+    twist: float = 0.0
+    root_length: float = 0.0
+
+    def __post_init__(self) -> None:
+        owner = f"segment[{self.name}]"
+        if not (isinstance(self.n_beams, int) and 1 <= self.n_beams <= 200):
+            raise ValueError(f"{owner}.n_beams = {self.n_beams!r}: must be an integer in [1, 200]")
+        for name in ("beam_height", "beam_thickness", "beam_depth", "ring_length"):
+            _check_positive(owner, name, getattr(self, name))
+        _check_nonnegative(owner, "gap", self.gap)
+        _check_finite(owner, "twist", self.twist)
+        _check_nonnegative(owner, "root_length", self.root_length)
+
+
+@dataclass(frozen=True)
+class Cables:
+    """Cable layout (eight cables C1..C8).
+
+    Attributes
+    ----------
+    angles : tuple of 8 float
+        Material angle phi_a of each cable about the backbone, from the C1 side [rad].
+    pitch_radius : float
+        Radius of the cable circle, d_c / 2 [m].
+    channel_bottom : float
+        Distance d_1 from a ring's proximal face to the bottom of its channels [m].
+    channel_height : float
+        Channel height D_c along the backbone [m].
+    channel_parity : tuple of 8 int
+        0: the cable runs in the rings before odd beams of each segment it crosses (rings
+        k0, k0+2, ...); 1: in the rings after odd beams (k0+1, k0+3, ...).
+    end_segment : tuple of 8 int
+        Index (0-based) of the segment in whose last ring the cable is anchored.
+    mu : float
+        Capstan friction coefficient between cable and channels [-].
+    """
+
+    angles: tuple[float, ...]
+    pitch_radius: float
+    channel_bottom: float
+    channel_height: float
+    channel_parity: tuple[int, ...]
+    end_segment: tuple[int, ...]
+    mu: float
+
+    def __post_init__(self) -> None:
+        for name in ("angles", "channel_parity", "end_segment"):
+            value = getattr(self, name)
+            if len(value) != N_CABLES:
+                raise ValueError(f"cables.{name} has {len(value)} entries: must have {N_CABLES}")
+        for a, phi in enumerate(self.angles):
+            _check_finite("cables", f"angles[{a}]", phi)
+        for a, par in enumerate(self.channel_parity):
+            if par not in (0, 1):
+                raise ValueError(f"cables.channel_parity[{a}] = {par!r}: must be 0 or 1")
+        _check_positive("cables", "pitch_radius", self.pitch_radius)
+        _check_nonnegative("cables", "channel_bottom", self.channel_bottom)
+        _check_positive("cables", "channel_height", self.channel_height)
+        _check_nonnegative("cables", "mu", self.mu)
+        if self.mu > 2.0:
+            raise ValueError(f"cables.mu = {self.mu!r}: must lie in [0, 2]")
+
+
+@dataclass(frozen=True)
+class Robot:
+    """A notched continuum robot, in SI units.
+
+    Attributes
+    ----------
+    name : str
+    outer_diameter : float
+        Tube outer diameter D_o [m] (contact points on the surface lie at D_o / 2).
+    segments : tuple of Segment
+    cables : Cables
+    material : Material
+    tip_cap_length : float
+        Length of the last ring after the last beam; the tip frame sits at its distal face [m].
+    T_base_sensor : tuple
+        4x4 pose of the six-axis F/T sensor frame in the robot base frame (row-major nested
+        tuples, metres); the base wrench is reported in this frame, about its origin.
+    """
+
+    name: str
+    outer_diameter: float
+    segments: tuple[Segment, ...]
+    cables: Cables
+    material: Material
+    tip_cap_length: float
+    T_base_sensor: tuple = field(default_factory=lambda: tuple(map(tuple, np.eye(4))))
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        _check_positive("robot", "outer_diameter", self.outer_diameter)
+        _check_positive("robot", "tip_cap_length", self.tip_cap_length)
+        if not self.segments:
+            raise ValueError("robot.segments is empty: at least one [[segment]] is required")
+        for a, end in enumerate(self.cables.end_segment):
+            if not (isinstance(end, int) and 0 <= end < len(self.segments)):
+                raise ValueError(
+                    f"cables.end_segment[{a}] = {end!r}: must be a segment index in "
+                    f"[0, {len(self.segments) - 1}]"
+                )
+        if self.cables.pitch_radius >= self.outer_diameter / 2:
+            raise ValueError(
+                f"cables.pitch_radius = {self.cables.pitch_radius!r} m: must be inside the tube "
+                f"(< outer_diameter / 2 = {self.outer_diameter / 2!r} m)"
+            )
+        for seg in self.segments:
+            need = self.cables.channel_bottom + self.cables.channel_height
+            if need > seg.ring_length + 1e-15:
+                raise ValueError(
+                    f"cables.channel_bottom + channel_height = {need!r} m does not fit in "
+                    f"segment[{seg.name}].ring_length = {seg.ring_length!r} m"
+                )
+        T = np.asarray(self.T_base_sensor, dtype=float)
+        if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+            raise ValueError("robot.T_base_sensor must be a finite 4x4 matrix")
+        R = T[:3, :3]
+        if not np.allclose(R @ R.T, np.eye(3), atol=1e-9) or not np.allclose(T[3], [0, 0, 0, 1]):
+            raise ValueError("robot.T_base_sensor is not a rigid transform")
+
+    @property
+    def n_beams(self) -> int:
+        """Total number of beams."""
+        return sum(s.n_beams for s in self.segments)
+
+    @property
+    def length(self) -> float:
+        """Undeformed backbone length from the base plane to the tip frame [m]."""
+        total = self.tip_cap_length
+        for seg in self.segments:
+            total += seg.gap + seg.n_beams * (seg.ring_length + seg.beam_height)
+        return total

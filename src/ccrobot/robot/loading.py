@@ -1,0 +1,186 @@
+"""Robot files: TOML in designer units (mm, deg, GPa, N), converted to SI once, here.
+
+A robot file looks like ``presets/dual.toml``; every key carries its unit in its name.
+Unknown keys are rejected (a misspelt key would otherwise be silently ignored).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from ccrobot.robot.description import N_CABLES, Cables, Material, Robot, Segment
+
+MM = 1e-3
+DEG = math.pi / 180.0
+GPA = 1e9
+
+PRESETS = ("single", "dual", "single-linear", "dual-linear")
+
+_TOP_KEYS = {"name", "description", "outer_diameter_mm", "tip_cap_length_mm", "material",
+             "cables", "ft_sensor", "segment"}
+_MATERIAL_KEYS = {"model", "E_GPa", "nu", "E_m_GPa", "eps_onset"}
+_CABLE_KEYS = {"angles_deg", "pitch_diameter_mm", "channel_bottom_mm", "channel_height_mm",
+               "channel_parity", "end_segment", "mu"}
+_SENSOR_KEYS = {"position_mm", "rpy_deg"}
+_SEGMENT_KEYS = {"name", "n_beams", "beam_height_mm", "beam_thickness_mm", "beam_depth_mm",
+                 "ring_length_mm", "gap_mm", "twist_deg", "root_length_mm"}
+
+
+def _table(doc: dict, key: str, where: str) -> dict:
+    value = doc.get(key)
+    if not isinstance(value, dict):
+        raise ValueError(f"{where}: missing table [{key}]")
+    return value
+
+
+def _check_keys(table: dict, allowed: set[str], where: str) -> None:
+    unknown = sorted(set(table) - allowed)
+    if unknown:
+        raise ValueError(
+            f"{where}: unknown key(s) {unknown}; allowed: {sorted(allowed)}"
+        )
+
+
+def _number(table: dict, key: str, where: str, default: float | None = None) -> float:
+    if key not in table:
+        if default is None:
+            raise ValueError(f"{where}: missing key '{key}'")
+        return default
+    value = table[key]
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ValueError(f"{where}.{key} = {value!r}: must be a number")
+    return float(value)
+
+
+def _list(table: dict, key: str, where: str, n: int) -> list:
+    value = table.get(key)
+    if not isinstance(value, list) or len(value) != n:
+        raise ValueError(f"{where}.{key} = {value!r}: must be a list of {n} entries")
+    return value
+
+
+def rotation_from_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """Rotation matrix R = Rz(yaw) Ry(pitch) Rx(roll) (angles in rad), shape (3, 3)."""
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    Rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    Ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    Rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+    return Rz @ Ry @ Rx
+
+
+def robot_from_toml_dict(doc: dict, source: str = "<robot>") -> Robot:
+    """Build a :class:`Robot` (SI) from a parsed TOML document in designer units."""
+    _check_keys(doc, _TOP_KEYS, source)
+    mat = _table(doc, "material", source)
+    _check_keys(mat, _MATERIAL_KEYS, f"{source} [material]")
+    model = mat.get("model", "linear")
+    material = Material(
+        model=model,
+        E=_number(mat, "E_GPa", f"{source} [material]") * GPA,
+        nu=_number(mat, "nu", f"{source} [material]"),
+        E_m=_number(mat, "E_m_GPa", f"{source} [material]", 0.0) * GPA,
+        eps_onset=_number(mat, "eps_onset", f"{source} [material]", 0.0),
+    )
+    cab = _table(doc, "cables", source)
+    where = f"{source} [cables]"
+    _check_keys(cab, _CABLE_KEYS, where)
+    angles = [float(v) * DEG for v in _list(cab, "angles_deg", where, N_CABLES)]
+    parity = _list(cab, "channel_parity", where, N_CABLES)
+    end_seg = _list(cab, "end_segment", where, N_CABLES)
+    for a, v in enumerate(end_seg):
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise ValueError(f"{where}.end_segment[{a}] = {v!r}: must be an integer (1-based)")
+    cables = Cables(
+        angles=tuple(angles),
+        pitch_radius=_number(cab, "pitch_diameter_mm", where) * MM / 2,
+        channel_bottom=_number(cab, "channel_bottom_mm", where) * MM,
+        channel_height=_number(cab, "channel_height_mm", where) * MM,
+        channel_parity=tuple(parity),
+        end_segment=tuple(int(v) - 1 for v in end_seg),  # 1-based in files
+        mu=_number(cab, "mu", where),
+    )
+    segs_doc = doc.get("segment")
+    if not isinstance(segs_doc, list) or not segs_doc:
+        raise ValueError(f"{source}: at least one [[segment]] table is required")
+    segments = []
+    for k, s in enumerate(segs_doc):
+        where = f"{source} [[segment]] #{k + 1}"
+        _check_keys(s, _SEGMENT_KEYS, where)
+        n_beams = s.get("n_beams")
+        if isinstance(n_beams, bool) or not isinstance(n_beams, int):
+            raise ValueError(f"{where}.n_beams = {n_beams!r}: must be an integer")
+        segments.append(
+            Segment(
+                name=str(s.get("name", chr(ord("A") + k))),
+                n_beams=n_beams,
+                beam_height=_number(s, "beam_height_mm", where) * MM,
+                beam_thickness=_number(s, "beam_thickness_mm", where) * MM,
+                beam_depth=_number(s, "beam_depth_mm", where) * MM,
+                ring_length=_number(s, "ring_length_mm", where) * MM,
+                gap=_number(s, "gap_mm", where, 0.0) * MM,
+                twist=_number(s, "twist_deg", where, 0.0) * DEG,
+                root_length=_number(s, "root_length_mm", where, 0.0) * MM,
+            )
+        )
+    T = np.eye(4)
+    if "ft_sensor" in doc:
+        ft = _table(doc, "ft_sensor", source)
+        where = f"{source} [ft_sensor]"
+        _check_keys(ft, _SENSOR_KEYS, where)
+        pos = ft.get("position_mm", [0.0, 0.0, 0.0])
+        rpy = ft.get("rpy_deg", [0.0, 0.0, 0.0])
+        for key, vec in (("position_mm", pos), ("rpy_deg", rpy)):
+            if not (isinstance(vec, list) and len(vec) == 3
+                    and all(isinstance(v, int | float) and not isinstance(v, bool) for v in vec)):
+                raise ValueError(f"{where}.{key} = {vec!r}: must be a list of 3 numbers")
+        T[:3, :3] = rotation_from_rpy(*(float(v) * DEG for v in rpy))
+        T[:3, 3] = np.asarray(pos, dtype=float) * MM
+    return Robot(
+        name=str(doc.get("name", Path(source).stem)),
+        description=str(doc.get("description", "")),
+        outer_diameter=_number(doc, "outer_diameter_mm", source) * MM,
+        tip_cap_length=_number(doc, "tip_cap_length_mm", source) * MM,
+        segments=tuple(segments),
+        cables=cables,
+        material=material,
+        T_base_sensor=tuple(map(tuple, T)),
+    )
+
+
+def load_robot(name_or_path: str | Path) -> Robot:
+    """Load a robot: a preset name (``single``, ``dual``, ``single-linear``, ``dual-linear``) or
+    the path of a TOML robot file.
+
+    Raises
+    ------
+    ValueError
+        For a malformed file, naming the table, key, value and allowed range.
+    FileNotFoundError
+        For a path that does not exist (and is not a preset name).
+
+    Examples
+    --------
+    >>> robot = load_robot("dual")
+    >>> robot.n_beams, round(robot.length * 1e3, 1)
+    (24, 40.3)
+    """
+    if isinstance(name_or_path, str) and name_or_path in PRESETS:
+        text = resources.files("ccrobot.robot").joinpath(f"presets/{name_or_path}.toml")
+        return robot_from_toml_dict(tomllib.loads(text.read_text()), f"preset '{name_or_path}'")
+    path = Path(name_or_path)
+    if not path.exists():
+        raise FileNotFoundError(
+            f"robot '{name_or_path}': no such file, and not a preset (presets: {', '.join(PRESETS)})"
+        )
+    try:
+        doc = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"{path}: not valid TOML: {exc}") from exc
+    return robot_from_toml_dict(doc, str(path))

@@ -1,0 +1,88 @@
+"""Flat buffers exchanged with the compiled kernels (:mod:`ccrobot.statics.kernel`).
+
+A buffer in *block layout* holds each quantity as one contiguous block of shape (B, ...), in a
+fixed order, so Python reads each output as a reshaped view without copying. The order and
+sizes here mirror ``kernel._run_element`` and ``kernel.model_views``; ``test_statics``
+checks that a round trip through them reproduces the named arrays.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import numpy as np
+
+from ccrobot.statics.model import ModelArrays
+
+N_EXTERNAL = 2  # external load slots per load case: [contact, tip load]
+
+
+def pack_model(model: ModelArrays) -> tuple[np.ndarray, np.ndarray]:
+    """(fmodel, imodel): the model's float and integer arrays as two flat buffers."""
+    n = model.n_beams
+    nc, J = model.node_ring.shape
+    imodel = np.concatenate([
+        [n, J, nc], model.node_ring.ravel(), model.n_nodes, model.cross.ravel(), [N_EXTERNAL],
+    ]).astype(np.int64)
+    fmodel = np.concatenate([
+        [model.mu], model.material, model.T_base_sensor.ravel(), model.straight_lengths,
+        model.beam.ravel(), model.ring_pre.ravel(), model.node_local.ravel(),
+    ]).astype(np.float64)
+    return fmodel, imodel
+
+
+def input_sizes(n: int, nc: int) -> list[tuple[str, int]]:
+    """Per-element sizes of the input blocks, in order."""
+    return [("tensions", nc), ("unloading", 1), ("ext_ring", N_EXTERNAL),
+            ("ext_local", 3 * N_EXTERNAL), ("ext_force", 3 * N_EXTERNAL), ("x0", 3 * n)]
+
+
+def pack_inputs(n: int, tensions: np.ndarray, unloading: np.ndarray, ext_ring: np.ndarray,
+                ext_local: np.ndarray, ext_force: np.ndarray, x0: np.ndarray) -> np.ndarray:
+    """Block-layout input buffer for B load cases (every argument has B rows)."""
+    B, nc = tensions.shape
+    parts = [tensions, unloading.astype(np.float64), ext_ring.astype(np.float64), ext_local,
+             ext_force, x0]
+    fin = np.empty(sum(size for _, size in input_sizes(n, nc)) * B)
+    o = 0
+    for part in parts:
+        size = part.size
+        fin[o:o + size] = part.ravel()
+        o += size
+    return fin
+
+
+@lru_cache(maxsize=64)
+def output_shapes(n: int, J: int, nc: int) -> tuple[tuple[str, tuple[int, ...], int], ...]:
+    """Per-element (name, shape, size) of the output blocks, in order."""
+    shapes = [
+        ("state", (n, 3)),
+        ("T_base_beam_base", (n, 4, 4)),
+        ("T_base_beam_tip", (n, 4, 4)),
+        ("tip_pose", (4, 4)),
+        ("cable_points", (nc, J, 3)),
+        ("span_tensions", (nc, J - 1)),
+        ("cable_lengths", (nc, 2)),
+        ("base_wrench", (6,)),
+        ("peak_strain", (n,)),
+        ("beam_loads", (n, 3)),
+        ("residual", ()),
+    ]
+    return tuple((name, shape, math.prod(shape)) for name, shape in shapes)
+
+
+def output_buffer(B: int, n: int, J: int, nc: int) -> np.ndarray:
+    return np.empty(B * sum(size for _, _, size in output_shapes(n, J, nc)))
+
+
+def unpack_outputs(fout: np.ndarray, batch_shape: tuple, n: int, J: int,
+                   nc: int) -> dict[str, np.ndarray]:
+    """Named views (leading shape ``batch_shape``) of a block-layout output buffer."""
+    B = math.prod(batch_shape)
+    out = {}
+    o = 0
+    for name, shape, size in output_shapes(n, J, nc):
+        out[name] = fout[o:o + B * size].reshape((*batch_shape, *shape))
+        o += B * size
+    return out
