@@ -246,12 +246,14 @@ def _residual(x, gx, beam):
 
 
 @njit(cache=True)
-def _anderson_step(xf, gf, F_hist, G_hist, f_prev, g_prev, n_hist, head, m, x_next):
+def _anderson_step(xf, gf, F_hist, G_hist, f_prev, g_prev, n_hist, head, m, x_next, A, rhs,
+                   gamma):
     """Anderson (type II) update from the current x, g(x) (flattened, scaled).
 
     Keeps the last ``m`` differences of f = g - x and of g in ring buffers; solves the small
     least-squares problem min ||f - dF gamma|| by regularised normal equations and writes
-    x_next = g - dG gamma. Returns the new (n_hist, head).
+    x_next = g - dG gamma. ``A`` (m, m), ``rhs`` and ``gamma`` (m,) are scratch space.
+    Returns the new (n_hist, head).
     """
     nv = xf.shape[0]
     if n_hist >= 0:  # not the first call: push the newest differences
@@ -269,8 +271,6 @@ def _anderson_step(xf, gf, F_hist, G_hist, f_prev, g_prev, n_hist, head, m, x_ne
         for k in range(nv):
             x_next[k] = gf[k]
         return n_hist, head
-    A = np.zeros((n_hist, n_hist))
-    rhs = np.zeros(n_hist)
     for p in range(n_hist):
         for q in range(p, n_hist):
             s = 0.0
@@ -303,7 +303,6 @@ def _anderson_step(xf, gf, F_hist, G_hist, f_prev, g_prev, n_hist, head, m, x_ne
             for c in range(p, n_hist):
                 A[q, c] -= fac * A[p, c]
             rhs[q] -= fac * rhs[p]
-    gamma = np.zeros(n_hist)
     for p in range(n_hist - 1, -1, -1):
         s = rhs[p]
         for c in range(p + 1, n_hist):
@@ -348,6 +347,9 @@ def _iterate(x, tensions, unloading, ext_ring, ext_local, ext_force, beam, ring_
     """
     n = x.shape[0]
     mm = F_hist.shape[0]
+    A = np.empty((mm, mm))
+    rhs = np.empty(mm)
+    gamma = np.empty(mm)
     n_hist = -1
     head = 0
     best = np.inf
@@ -378,7 +380,7 @@ def _iterate(x, tensions, unloading, ext_ring, ext_local, ext_force, beam, ring_
             _pack(x, beam, xf)
             _pack(gx, beam, gf)
             n_hist, head = _anderson_step(xf, gf, F_hist, G_hist, f_prev, g_prev, n_hist,
-                                          head, mm, x_next)
+                                          head, mm, x_next, A, rhs, gamma)
             _unpack(x_next, beam, x)
         else:
             for i in range(n):

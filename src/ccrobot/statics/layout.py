@@ -38,18 +38,22 @@ def input_sizes(n: int, nc: int) -> list[tuple[str, int]]:
             ("ext_local", 3 * N_EXTERNAL), ("ext_force", 3 * N_EXTERNAL), ("x0", 3 * n)]
 
 
-def pack_inputs(n: int, tensions: np.ndarray, unloading: np.ndarray, ext_ring: np.ndarray,
-                ext_local: np.ndarray, ext_force: np.ndarray, x0: np.ndarray) -> np.ndarray:
-    """Block-layout input buffer for B load cases (every argument has B rows)."""
-    B, nc = tensions.shape
-    parts = [tensions, unloading.astype(np.float64), ext_ring.astype(np.float64), ext_local,
-             ext_force, x0]
-    fin = np.empty(sum(size for _, size in input_sizes(n, nc)) * B)
+def pack_inputs(B: int, n: int, tensions: np.ndarray, unloading: np.ndarray | bool,
+                ext_ring: np.ndarray, ext_local: np.ndarray, ext_force: np.ndarray,
+                x0: np.ndarray) -> np.ndarray:
+    """Block-layout input buffer for B load cases.
+
+    Each argument has either B rows or one row (broadcast to all cases); ``unloading`` may be
+    a bool; ``x0`` is (B, n, 3) or (n, 3).
+    """
+    nc = tensions.shape[-1]
+    sizes = input_sizes(n, nc)
+    fin = np.empty(B * sum(size for _, size in sizes))
     o = 0
-    for part in parts:
-        size = part.size
-        fin[o:o + size] = part.ravel()
-        o += size
+    for part, (_, size) in zip((tensions, unloading, ext_ring, ext_local, ext_force, x0),
+                               sizes, strict=True):
+        fin[o:o + B * size].reshape(B, size)[...] = np.reshape(part, (-1, size))
+        o += B * size
     return fin
 
 

@@ -216,8 +216,15 @@ def contact_ring_and_point(model: ModelArrays, robot: Robot, s: float, theta: fl
     return k_found, np.array([r * math.cos(local_angle), r * math.sin(local_angle), offset])
 
 
+_NO_EXTERNAL = (-np.ones((1, N_EXTERNAL)), np.zeros((1, N_EXTERNAL, 3)),
+                np.zeros((1, N_EXTERNAL, 3)))
+
+
 def _external_loads(robot: Robot, model: ModelArrays, batch_shape: tuple,
                     contact: Contact | None, tip_force: Any):
+    """(ext_ring, ext_local, ext_force) with B rows, or one row when there is none."""
+    if contact is None and tip_force is None:
+        return _NO_EXTERNAL
     B = math.prod(batch_shape)
     ext_ring = -np.ones((B, N_EXTERNAL), dtype=np.int64)
     ext_local = np.zeros((B, N_EXTERNAL, 3))
@@ -279,6 +286,8 @@ def _initial_state(x0: Any, model: ModelArrays, batch_shape: tuple) -> np.ndarra
     x = np.asarray(x0, dtype=float)
     try:
         x = np.broadcast_to(x, (*batch_shape, n, 3)).reshape(-1, n, 3)
+        if x.shape[0] == 1:
+            x = x[0]
     except ValueError:
         raise ValueError(
             f"x0 has shape {x.shape}: must broadcast to (*batch, N, 3) = {(*batch_shape, n, 3)}"
@@ -375,21 +384,21 @@ def solve(
     model = model_arrays(robot)
     batch_shape = t.shape[:-1]
     B = math.prod(batch_shape)
-    tb = np.ascontiguousarray(t.reshape(B, N_CABLES))
-    try:
-        unl = np.ascontiguousarray(np.broadcast_to(np.asarray(unloading, dtype=bool),
-                                                   batch_shape).reshape(B))
-    except ValueError:
-        raise ValueError(
-            f"unloading has shape {np.shape(unloading)}: must broadcast to {batch_shape}"
-        ) from None
+    tb = t.reshape(B, N_CABLES)
+    if isinstance(unloading, bool | np.bool_):
+        unl = bool(unloading)
+    else:
+        try:
+            unl = np.broadcast_to(np.asarray(unloading, dtype=bool), batch_shape).reshape(B)
+        except ValueError:
+            raise ValueError(
+                f"unloading has shape {np.shape(unloading)}: must broadcast to {batch_shape}"
+            ) from None
     ext_ring, ext_local, ext_force = _external_loads(robot, model, batch_shape, contact,
                                                      tip_force)
     x = _initial_state(x0, model, batch_shape)
-    if x.ndim == 2:
-        x = np.broadcast_to(x, (B, *x.shape))
     fmodel, imodel = model.packed
-    fin = layout.pack_inputs(model.n_beams, tb, unl, ext_ring, ext_local, ext_force, x)
+    fin = layout.pack_inputs(B, model.n_beams, tb, unl, ext_ring, ext_local, ext_force, x)
     nc, J = model.node_ring.shape
     fout = layout.output_buffer(B, model.n_beams, J, nc)
     iout = np.empty((B, 2), dtype=np.int64)
@@ -406,11 +415,16 @@ def solve(
 
         states = np.empty((B, model.n_beams, 3))
         codes = np.empty((B, 2), dtype=np.int64)
+        unl_b = np.broadcast_to(unl, (B,))
+        x_b = np.broadcast_to(x, (B, model.n_beams, 3))
+        ext_b = [np.broadcast_to(e, (B, *e.shape[1:])) for e in (ext_ring, ext_local, ext_force)]
         for b in range(B):
             states[b], codes[b, 0], codes[b, 1] = solve_loop(
-                model, tb[b], bool(unl[b]), ext_ring[b], ext_local[b], ext_force[b], x[b],
-                model.mu, variant, tol, max_iter, anderson, max_beam_angle, continuation)
-        fin = layout.pack_inputs(model.n_beams, tb, unl, ext_ring, ext_local, ext_force, states)
+                model, tb[b], bool(unl_b[b]), ext_b[0][b].astype(np.int64), ext_b[1][b],
+                ext_b[2][b], x_b[b], model.mu, variant, tol, max_iter, anderson,
+                max_beam_angle, continuation)
+        fin = layout.pack_inputs(B, model.n_beams, tb, unl, ext_ring, ext_local, ext_force,
+                                 states)
         kernel.run_serial(fin, fmodel, imodel, opts, fout, iout, True)
         return _result(fout, codes, model, batch_shape, info)
     if parallel is None:
