@@ -206,6 +206,12 @@ def build_parser() -> argparse.ArgumentParser:
         add_calibrate_parser(sub)
     except ModuleNotFoundError:
         pass
+    try:  # TEMPORARY-GUARD until the baselines CLI lands
+        from ccrobot.baselines.cli import add_compare_parser
+
+        add_compare_parser(sub)
+    except ModuleNotFoundError:
+        pass
     return parser
 
 

@@ -27,7 +27,7 @@ LINEAR = 0
 SUPERELASTIC = 1
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def moment_from_curvature(kappa, E, E_m, eps_s, b, w, model):
     """Bending moment [N m] of a b x w rectangle at uniform curvature ``kappa`` [1/m].
 
@@ -62,7 +62,7 @@ def moment_from_curvature(kappa, E, E_m, eps_s, b, w, model):
     return m if kappa >= 0.0 else -m
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def curvature_from_moment(moment, E, E_m, eps_s, b, w, model):
     """Curvature [1/m] at which the section carries ``moment`` [N m]: inverse of
     :func:`moment_from_curvature` (odd, strictly increasing).
@@ -94,7 +94,7 @@ def curvature_from_moment(moment, E, E_m, eps_s, b, w, model):
     return k if moment >= 0.0 else -k
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def secant_stiffness(moment, E, E_m, eps_s, b, w, model):
     """Secant bending stiffness M / kappa [N m^2] of the section at ``moment`` [N m]
     (E I for the linear law or below the onset)."""

@@ -35,7 +35,7 @@ def shear_parameter(w: float, h: float, nu: float) -> float:
     return k1 * (1.0 + nu) * w * w / (6.0 * h * h)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def beam_coefficients(phi, variant):
     """Coefficient matrices of the beam model for shear number Phi = 12 k_s.
 
@@ -73,7 +73,7 @@ def beam_coefficients(phi, variant):
     return (g11, g12, g22, p11, p12, p22, q11, q12, q22, p11, p12, p22, q11, q12, q22)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def beam_response(f, p, m, e, phi, variant):
     """Normalised tip response of one beam to normalised tip loads.
 

@@ -21,13 +21,15 @@ import ccrobot
 from ccrobot.robot.description import N_CABLES
 
 
-def workspace_tensions(n: int, seed: int = 0, pretension: float = 0.3) -> np.ndarray:
-    """(n, 8) seeded tension sets in the robot's working range [N]: in each antagonistic pair
-    (C1-C5, C2-C6, C3-C7, C4-C8) one cable is pulled with up to 6 N (segment A cables) or
-    3 N (segment B cables), the other keeps the pretension."""
+def workspace_tensions(n: int, seed: int = 0, pretension: float = 0.3,
+                       limits: tuple[float, float] = (6.0, 3.0)) -> np.ndarray:
+    """(n, 8) seeded tension sets [N]: in each antagonistic pair (C1-C5, C2-C6, C3-C7, C4-C8)
+    one cable is pulled with up to ``limits[0]`` (segment A pairs) or ``limits[1]`` (segment B
+    pairs), the other keeps the pretension. The default is the working range of ``dual``
+    (both segments up to roughly 60 deg per plane)."""
     rng = np.random.default_rng(seed)
     t = np.full((n, N_CABLES), pretension)
-    limits = (6.0, 3.0, 6.0, 3.0)
+    limits = (limits[0], limits[1], limits[0], limits[1])
     for pair in range(4):
         active = rng.integers(0, 2, n)  # which cable of the pair pulls
         value = rng.uniform(pretension, limits[pair], n)
@@ -86,6 +88,36 @@ def measure_robot(name: str, n_single: int = 2000, n_loop: int = 10, n_batch: in
                         float(res.converged.mean()), n_batch)
 
 
+def acceleration_table(name: str = "dual", n: int = 2000, seed: int = 2) -> list[str]:
+    """Plain fixed-point iteration against Anderson acceleration (and load continuation) on
+    seeded load cases of the working range and of a large-deflection range (segment A pairs
+    up to 9.5 N, segment B pairs up to 5 N): converged fraction, mean iterations, rate."""
+    robot = ccrobot.load_robot(name)
+    rows = [f"| solver on {name} | load cases | converged | mean iterations (converged) "
+            "| batch [1/s] |", "|---|---|---|---|---|"]
+    for cases_label, limits in (("working range", (6.0, 3.0)), ("large deflection", (9.5, 5.0))):
+        cases = workspace_tensions(n, seed, limits=limits)
+        rows += _acceleration_rows(robot, cases, cases_label)
+    return rows
+
+
+def _acceleration_rows(robot, cases: np.ndarray, cases_label: str) -> list[str]:
+    rows = []
+    n = len(cases)
+    for label, kw in (("plain iteration", dict(anderson=0, continuation=False)),
+                      ("Anderson m=3", dict(anderson=3, continuation=False)),
+                      ("Anderson m=3 + continuation (default)", dict())):
+        ccrobot.solve(robot, cases[:16], parallel=True, **kw)
+        t0 = time.perf_counter()
+        res = ccrobot.solve(robot, cases, parallel=True, **kw)
+        rate = n / (time.perf_counter() - t0)
+        ok = res.converged
+        it = float(res.iterations[ok].mean()) if ok.any() else float("nan")
+        rows.append(f"| {label} | {cases_label} | {100 * ok.mean():.1f} % | {it:.1f} | "
+                    f"{rate:,.0f} |")
+    return rows
+
+
 def first_call_seconds() -> tuple[float, float]:
     """(import seconds, first solve seconds) in a fresh Python process (compiled code taken
     from the numba cache if it is warm)."""
@@ -132,6 +164,7 @@ def run_speed_benchmark(robots=("dual-linear", "dual"), quick: bool = False) -> 
             f"{f.single_rate_hz / f.loop_rate_hz:,.0f}x | {f.batch_rate_hz:,.0f} | "
             f"{f.mean_iterations:.1f} | {100 * f.converged_fraction:.1f} % |"
         )
+    lines += [""] + acceleration_table(n=400 if quick else 2000)
     imp, first = first_call_seconds()
     lines += ["", f"fresh process: import ccrobot {imp:.2f} s, first solve {first:.3f} s "
               "(with the compiled-code cache warm)"]

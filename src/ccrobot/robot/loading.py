@@ -46,14 +46,21 @@ def _check_keys(table: dict, allowed: set[str], where: str) -> None:
         )
 
 
-def _number(table: dict, key: str, where: str, default: float | None = None) -> float:
+def _number(table: dict, key: str, where: str, default: float | None = None,
+            positive: bool = False, nonnegative: bool = False) -> float:
+    """A number from ``table`` in file units, checked where the file's key and value can be
+    named (the dataclasses check again, in SI)."""
     if key not in table:
         if default is None:
             raise ValueError(f"{where}: missing key '{key}'")
         return default
     value = table[key]
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ValueError(f"{where}.{key} = {value!r}: must be a number")
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ValueError(f"{where}.{key} = {value!r}: must be a finite number")
+    if positive and not value > 0:
+        raise ValueError(f"{where}.{key} = {value!r}: must be > 0")
+    if nonnegative and not value >= 0:
+        raise ValueError(f"{where}.{key} = {value!r}: must be >= 0")
     return float(value)
 
 
@@ -62,6 +69,14 @@ def _list(table: dict, key: str, where: str, n: int) -> list:
     if not isinstance(value, list) or len(value) != n:
         raise ValueError(f"{where}.{key} = {value!r}: must be a list of {n} entries")
     return value
+
+
+def _build(cls, where: str, **fields):
+    """Construct a description dataclass; its validation errors name the file and table."""
+    try:
+        return cls(**fields)
+    except ValueError as exc:
+        raise ValueError(f"{where}: {exc} (the value is shown in SI units: m, rad, Pa)") from None
 
 
 def rotation_from_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
@@ -81,9 +96,10 @@ def robot_from_toml_dict(doc: dict, source: str = "<robot>") -> Robot:
     mat = _table(doc, "material", source)
     _check_keys(mat, _MATERIAL_KEYS, f"{source} [material]")
     model = mat.get("model", "linear")
-    material = Material(
+    material = _build(
+        Material, f"{source} [material]",
         model=model,
-        E=_number(mat, "E_GPa", f"{source} [material]") * GPA,
+        E=_number(mat, "E_GPa", f"{source} [material]", positive=True) * GPA,
         nu=_number(mat, "nu", f"{source} [material]"),
         E_m=_number(mat, "E_m_GPa", f"{source} [material]", 0.0) * GPA,
         eps_onset=_number(mat, "eps_onset", f"{source} [material]", 0.0),
@@ -97,14 +113,15 @@ def robot_from_toml_dict(doc: dict, source: str = "<robot>") -> Robot:
     for a, v in enumerate(end_seg):
         if isinstance(v, bool) or not isinstance(v, int):
             raise ValueError(f"{where}.end_segment[{a}] = {v!r}: must be an integer (1-based)")
-    cables = Cables(
+    cables = _build(
+        Cables, where,
         angles=tuple(angles),
-        pitch_radius=_number(cab, "pitch_diameter_mm", where) * MM / 2,
-        channel_bottom=_number(cab, "channel_bottom_mm", where) * MM,
-        channel_height=_number(cab, "channel_height_mm", where) * MM,
+        pitch_radius=_number(cab, "pitch_diameter_mm", where, positive=True) * MM / 2,
+        channel_bottom=_number(cab, "channel_bottom_mm", where, nonnegative=True) * MM,
+        channel_height=_number(cab, "channel_height_mm", where, positive=True) * MM,
         channel_parity=tuple(parity),
         end_segment=tuple(int(v) - 1 for v in end_seg),  # 1-based in files
-        mu=_number(cab, "mu", where),
+        mu=_number(cab, "mu", where, nonnegative=True),
     )
     segs_doc = doc.get("segment")
     if not isinstance(segs_doc, list) or not segs_doc:
@@ -117,16 +134,17 @@ def robot_from_toml_dict(doc: dict, source: str = "<robot>") -> Robot:
         if isinstance(n_beams, bool) or not isinstance(n_beams, int):
             raise ValueError(f"{where}.n_beams = {n_beams!r}: must be an integer")
         segments.append(
-            Segment(
+            _build(
+                Segment, where,
                 name=str(s.get("name", chr(ord("A") + k))),
                 n_beams=n_beams,
-                beam_height=_number(s, "beam_height_mm", where) * MM,
-                beam_thickness=_number(s, "beam_thickness_mm", where) * MM,
-                beam_depth=_number(s, "beam_depth_mm", where) * MM,
-                ring_length=_number(s, "ring_length_mm", where) * MM,
-                gap=_number(s, "gap_mm", where, 0.0) * MM,
+                beam_height=_number(s, "beam_height_mm", where, positive=True) * MM,
+                beam_thickness=_number(s, "beam_thickness_mm", where, positive=True) * MM,
+                beam_depth=_number(s, "beam_depth_mm", where, positive=True) * MM,
+                ring_length=_number(s, "ring_length_mm", where, positive=True) * MM,
+                gap=_number(s, "gap_mm", where, 0.0, nonnegative=True) * MM,
                 twist=_number(s, "twist_deg", where, 0.0) * DEG,
-                root_length=_number(s, "root_length_mm", where, 0.0) * MM,
+                root_length=_number(s, "root_length_mm", where, 0.0, nonnegative=True) * MM,
             )
         )
     T = np.eye(4)
@@ -142,11 +160,18 @@ def robot_from_toml_dict(doc: dict, source: str = "<robot>") -> Robot:
                 raise ValueError(f"{where}.{key} = {vec!r}: must be a list of 3 numbers")
         T[:3, :3] = rotation_from_rpy(*(float(v) * DEG for v in rpy))
         T[:3, 3] = np.asarray(pos, dtype=float) * MM
-    return Robot(
+    for a, v in enumerate(end_seg):
+        if not 1 <= v <= len(segments):
+            raise ValueError(
+                f"{source} [cables].end_segment[{a}] = {v}: must be a segment number in "
+                f"[1, {len(segments)}] (1-based, in file order)"
+            )
+    return _build(
+        Robot, source,
         name=str(doc.get("name", Path(source).stem)),
         description=str(doc.get("description", "")),
-        outer_diameter=_number(doc, "outer_diameter_mm", source) * MM,
-        tip_cap_length=_number(doc, "tip_cap_length_mm", source) * MM,
+        outer_diameter=_number(doc, "outer_diameter_mm", source, positive=True) * MM,
+        tip_cap_length=_number(doc, "tip_cap_length_mm", source, positive=True) * MM,
         segments=tuple(segments),
         cables=cables,
         material=material,

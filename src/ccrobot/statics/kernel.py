@@ -52,7 +52,7 @@ _MAP_OK = 0
 _MAP_BUCKLED = 1
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST, error_model="numpy")
 def _chain(x, beam, ring_pre, R_ring, p_ring, R_b, p_b, R_B, P_tip):
     """Ring frames (R_ring, p_ring), beam base faces (R_b, p_b), bending frames R_B and the
     beam tip load points P_tip for state ``x`` (N, 3)."""
@@ -97,7 +97,7 @@ def _chain(x, beam, ring_pre, R_ring, p_ring, R_b, p_b, R_B, P_tip):
             p_ring[i + 1, a] = P_tip[i, a] - dL * tz
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST, error_model="numpy")
 def _iteration_map(x, tensions, unloading, ext_ring, ext_local, ext_force, beam, ring_pre,
                    node_ring, node_local, n_nodes, cross, material, mu, variant,
                    R_ring, p_ring, R_b, p_b, R_B, P_tip, P_node, u_span, L_span, T_span,
@@ -228,24 +228,22 @@ def _iteration_map(x, tensions, unloading, ext_ring, ext_local, ext_force, beam,
     return code
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _residual(x, gx, beam):
+    """max over beams of max(|d theta|, |d r| / h, |d z| / h); inf if any is NaN or inf."""
     res = 0.0
-    finite = True
     for i in range(x.shape[0]):
         h = beam[i, 1]
-        d = max(abs(gx[i, 2] - x[i, 2]), abs(gx[i, 0] - x[i, 0]) / h,
-                abs(gx[i, 1] - x[i, 1]) / h)
-        if not (d < np.inf):
-            finite = False
-        elif d > res:
-            res = d
-    if not finite:
-        return np.inf
+        for d in (abs(gx[i, 2] - x[i, 2]), abs(gx[i, 0] - x[i, 0]) / h,
+                  abs(gx[i, 1] - x[i, 1]) / h):
+            if not (d < np.inf):  # NaN compares false: caught here, never lost in a max
+                return np.inf
+            if d > res:
+                res = d
     return res
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _anderson_step(xf, gf, F_hist, G_hist, f_prev, g_prev, n_hist, head, m, x_next, A, rhs,
                    gamma):
     """Anderson (type II) update from the current x, g(x) (flattened, scaled).
@@ -316,7 +314,7 @@ def _anderson_step(xf, gf, F_hist, G_hist, f_prev, g_prev, n_hist, head, m, x_ne
     return n_hist, head
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _pack(x, beam, out):
     """Scaled flat vector of a state: (r / h, z / h, theta) per beam."""
     for i in range(x.shape[0]):
@@ -326,7 +324,7 @@ def _pack(x, beam, out):
         out[3 * i + 2] = x[i, 2]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _unpack(v, beam, x):
     for i in range(x.shape[0]):
         h = beam[i, 1]
@@ -335,7 +333,7 @@ def _unpack(v, beam, x):
         x[i, 2] = v[3 * i + 2]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _iterate(x, tensions, unloading, ext_ring, ext_local, ext_force, beam, ring_pre, node_ring,
              node_local, n_nodes, cross, material, mu, variant, tol, max_iter, m_aa,
              max_beam_angle, R_ring, p_ring, R_b, p_b, R_B, P_tip, P_node, u_span, L_span,
@@ -363,8 +361,11 @@ def _iterate(x, tensions, unloading, ext_ring, ext_local, ext_force, beam, ring_
         if not (res < np.inf):
             return NON_FINITE, it, res
         if res < tol:
-            # a fixed point at which a beam is past its buckling load is no valid equilibrium
-            return (CONVERGED if code == _MAP_OK else DIVERGED), it, res
+            # a fixed point at which a beam is past its buckling load is no valid equilibrium;
+            # its residual is not defined (the map was evaluated with a reduced axial load)
+            if code != _MAP_OK:
+                return DIVERGED, it, np.inf
+            return CONVERGED, it, res
         too_far = False
         for i in range(n):
             if abs(x[i, 2]) > max_beam_angle:
@@ -390,7 +391,7 @@ def _iterate(x, tensions, unloading, ext_ring, ext_local, ext_force, beam, ring_
     return MAX_ITERATIONS, max_iter, res
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def solve_one(tensions, unloading, ext_ring, ext_local, ext_force, x0, beam, ring_pre,
               node_ring, node_local, n_nodes, cross, material, mu, T_base_sensor,
               straight_lengths, variant, tol, max_iter, m_aa, max_beam_angle, continuation,
@@ -487,7 +488,7 @@ def solve_one(tensions, unloading, ext_ring, ext_local, ext_force, x0, beam, rin
     return status, total, res
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _evaluate_at(x, tensions, unloading, ext_ring, ext_local, ext_force, beam, ring_pre,
                  node_ring, node_local, n_nodes, cross, material, mu, variant, R_ring, p_ring,
                  R_b, p_b, R_B, P_tip, P_node, u_span, L_span, T_span, loads, EI_used, gx):
@@ -500,7 +501,7 @@ def _evaluate_at(x, tensions, unloading, ext_ring, ext_local, ext_force, beam, r
     return _residual(x, gx, beam) if code == _MAP_OK else np.inf
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _outputs(x, tensions, ext_ring, ext_local, ext_force, beam, ring_pre, node_ring, n_nodes,
              cross, material, T_base_sensor, straight_lengths, R_ring, p_ring, R_b, p_b, P_tip,
              P_node, u_span, L_span, T_span, loads, EI_used, state, T_beam_base, T_beam_tip,
@@ -583,7 +584,7 @@ def _outputs(x, tensions, ext_ring, ext_local, ext_force, beam, ring_pre, node_r
                               + T_base_sensor[2, c] * m2)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _add_wrench(W, q0, q1, q2, f0, f1, f2):
     W[0] += f0
     W[1] += f1
@@ -605,7 +606,7 @@ OPT_VARIANT, OPT_TOL, OPT_MAX_ITER, OPT_ANDERSON, OPT_MAX_ANGLE, OPT_CONTINUATIO
 N_OPTS = 6
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def model_views(fmodel, imodel):
     """Views of the model arrays inside the flat model buffers (see layout.pack_model)."""
     n = imodel[0]
@@ -631,14 +632,14 @@ def model_views(fmodel, imodel):
             straight_lengths)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _block(buf, starts, k, B, b, size):
     """Element b's slice of block k of a block-layout buffer."""
     o = starts[k] * B + b * size
     return buf[o:o + size]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _run_element(b, B, fin, fmodel, imodel, opts, fout, iout, evaluate_only):
     (beam, ring_pre, node_ring, node_local, n_nodes, cross, material, mu, T_base_sensor,
      straight_lengths) = model_views(fmodel, imodel)
@@ -704,7 +705,7 @@ def _run_element(b, B, fin, fmodel, imodel, opts, fout, iout, evaluate_only):
     residual[0] = res
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def run_serial(fin, fmodel, imodel, opts, fout, iout, evaluate_only):
     """Solve (or only evaluate) every element of a batch in this thread."""
     B = iout.shape[0]
@@ -712,7 +713,7 @@ def run_serial(fin, fmodel, imodel, opts, fout, iout, evaluate_only):
         _run_element(b, B, fin, fmodel, imodel, opts, fout, iout, evaluate_only)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def run_parallel(n_chunks, fin, fmodel, imodel, opts, fout, iout):
     """Solve a batch spread over the cores, in ``n_chunks`` contiguous chunks."""
     B = iout.shape[0]
@@ -721,7 +722,7 @@ def run_parallel(n_chunks, fin, fmodel, imodel, opts, fout, iout):
             _run_element(b, B, fin, fmodel, imodel, opts, fout, iout, False)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _evaluate_one(tensions, unloading, ext_ring, ext_local, ext_force, x, beam, ring_pre,
                   node_ring, node_local, n_nodes, cross, material, mu, T_base_sensor,
                   straight_lengths, variant, state, T_beam_base, T_beam_tip, tip_pose,

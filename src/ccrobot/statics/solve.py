@@ -177,10 +177,11 @@ def validate_tensions(tensions: Any) -> np.ndarray:
     if t.min() >= 0.0 and math.isfinite(t.max()):  # one pass each; NaN fails the first test
         return t
     if not np.all(np.isfinite(t)):
-        where = tuple(np.argwhere(~np.isfinite(t))[0])
-        raise ValueError(f"tensions{list(where)} = {t[where]}: must be finite (newtons)")
+        where = tuple(int(i) for i in np.argwhere(~np.isfinite(t))[0])
+        raise ValueError(f"tensions{list(where)} = {t[where]} (cable {CABLE_NAMES[where[-1]]}): "
+                         "must be finite (newtons)")
     if np.any(t < 0):
-        where = tuple(np.argwhere(t < 0)[0])
+        where = tuple(int(i) for i in np.argwhere(t < 0)[0])
         raise ValueError(
             f"tensions{list(where)} = {t[where]} N: cable tension must be >= 0 "
             f"(cable {CABLE_NAMES[where[-1]]} cannot push)"

@@ -1,0 +1,35 @@
+"""Shared fixtures: the preset robots, loaded once per test session.
+
+A robot object also keys the solver's cache of flattened model arrays
+(``ccrobot.statics.model_arrays``), so sharing the objects keeps that work to once per robot.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+import ccrobot
+
+
+@pytest.fixture(scope="session")
+def single():
+    """Segment A only, superelastic (preset ``single``)."""
+    return ccrobot.load_robot("single")
+
+
+@pytest.fixture(scope="session")
+def single_linear():
+    """Segment A only, linear elastic, literal Table 1 values (preset ``single-linear``)."""
+    return ccrobot.load_robot("single-linear")
+
+
+@pytest.fixture(scope="session")
+def dual():
+    """Segments A + B, superelastic (preset ``dual``)."""
+    return ccrobot.load_robot("dual")
+
+
+@pytest.fixture(scope="session")
+def dual_linear():
+    """Segments A + B, linear elastic (preset ``dual-linear``)."""
+    return ccrobot.load_robot("dual-linear")

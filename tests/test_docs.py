@@ -1,0 +1,40 @@
+"""Docs that run: the README's Python example and the docstring examples of the core modules."""
+
+from __future__ import annotations
+
+import doctest
+import importlib
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+DOCTEST_MODULES = [
+    "ccrobot",
+    "ccrobot.robot.loading",
+    "ccrobot.beams.material",
+    "ccrobot.beams.tbcm",
+    "ccrobot.statics.solve",
+]
+
+
+def test_readme_python_example_runs():
+    text = (ROOT / "README.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    assert blocks, "README has no Python example"
+    namespace: dict = {}
+    for block in blocks:
+        exec(compile(block, "README.md", "exec"), namespace)  # noqa: S102
+    # the example's claims hold: converged cases, batch shape
+    assert bool(namespace["res2"].converged)
+    assert namespace["batch"].tip_position.shape == (1000, 3)
+
+
+@pytest.mark.parametrize("name", DOCTEST_MODULES)
+def test_docstring_examples(name):
+    module = importlib.import_module(name)
+    result = doctest.testmod(module, optionflags=doctest.ELLIPSIS)
+    assert result.failed == 0
+    assert result.attempted > 0, f"{name} has no doctest examples"
