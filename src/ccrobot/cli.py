@@ -147,6 +147,18 @@ def cmd_bench_speed(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bench_sensing(args: argparse.Namespace) -> int:
+    from ccrobot.bench.speed import machine_description
+    from ccrobot.sensing import bench_inference
+
+    figures = bench_inference()
+    print(f"machine: {machine_description()}")
+    print(f"single 8-channel sample: {figures['single_sample_latency_us']:.1f} us median, "
+          f"{figures['single_sample_latency_p99_us']:.1f} us p99")
+    print(f"batch: {figures['batch_throughput_samples_per_s']:,.0f} samples/s")
+    return 0
+
+
 def add_statics_parsers(sub) -> None:
     from ccrobot.beams.tbcm import VARIANTS
 
@@ -188,6 +200,8 @@ def add_statics_parsers(sub) -> None:
                    help="robots to time (default: dual-linear and dual)")
     q.add_argument("--quick", action="store_true", help="short run (for smoke tests)")
     q.set_defaults(func=cmd_bench_speed)
+    q = bench.add_parser("sensing", help="tension-calibration inference speed")
+    q.set_defaults(func=cmd_bench_sensing)
     return bench
 
 
@@ -200,12 +214,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub.required = True
     add_statics_parsers(sub)
     # Each capability registers its own subcommands; this module stays thin.
-    try:  # TEMPORARY-GUARD until the sensing CLI lands
-        from ccrobot.sensing.cli import add_calibrate_parser
+    from ccrobot.sensing.cli import add_calibrate_parser
 
-        add_calibrate_parser(sub)
-    except ModuleNotFoundError:
-        pass
+    add_calibrate_parser(sub)
     try:  # TEMPORARY-GUARD until the baselines CLI lands
         from ccrobot.baselines.cli import add_compare_parser
 
@@ -218,7 +229,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    if getattr(args, "command", None) == "bench" and getattr(args, "robot", None) is None:
+    if getattr(args, "bench", None) == "speed" and args.robot is None:
         args.robot = ["dual-linear", "dual"]
     try:
         return int(args.func(args) or 0)

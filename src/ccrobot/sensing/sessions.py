@@ -1,0 +1,500 @@
+"""Recorded or simulated calibration sessions: the in-memory form, CSV/HDF5 files, validation.
+
+A session file holds one recording at a fixed rate. Columns (CSV header names, or HDF5 dataset
+names at the file root), for ``n`` gauge channels (n = 2, 4, 6 or 8; see
+:mod:`ccrobot.sensing.channels`):
+
+=========================  ========  =====================================================
+column                     required  content
+=========================  ========  =====================================================
+``time_s``                 yes       sample time, s, strictly increasing
+``gauge{i}_counts``        yes       EL3164 process value of gauge i (i = 1..n), INT16
+``gauge{i}_status``        no        EL3164 status word of gauge i, 0..65535
+``tension_ref_C{c}_N``     to fit    reference tension of cable c, N (NaN: no reading)
+``known_state``            no        1 where the rig is in its known rest state, else 0
+``tension_true_C{c}_N``    no        simulator ground truth (simulated files only)
+=========================  ========  =====================================================
+
+Any other column is rejected with the closest valid name, so that a misspelt column is never
+ignored silently. A CSV file may start with ``#`` comment lines; ``# session_id: NAME`` sets
+the session id (default: the file name without extension). HDF5 files carry ``session_id`` and
+``format_version`` as root attributes.
+"""
+
+from __future__ import annotations
+
+import difflib
+import re
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ccrobot.sensing.channels import ChannelLayout, layout_from_n_channels
+from ccrobot.sensing.el3164 import FLAG_NAMES, flags_from_counts
+
+#: Version of the session file layout written by this module.
+SESSION_FORMAT_VERSION = 1
+
+_GAUGE_RE = re.compile(r"^gauge(\d+)_counts$")
+
+
+def _readonly(a: NDArray | None) -> NDArray | None:
+    if a is None:
+        return None
+    a = np.array(a)  # a private copy: never alias the caller's array
+    a.flags.writeable = False
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class Session:
+    """One calibration or run recording, validated.
+
+    Parameters
+    ----------
+    session_id : str
+        Name of the session (used to split by session).
+    time : ndarray, shape (n_samples,)
+        Sample times, s, finite and strictly increasing.
+    counts : ndarray, shape (n_samples, n_channels)
+        EL3164 process values (float so that NaN can mark a missing value).
+    status : ndarray of uint16, shape (n_samples, n_channels), optional
+        EL3164 status words.
+    tension_ref : ndarray, shape (n_samples, n_channels), optional
+        Reference tension per cable in ascending cable order, N; NaN where unknown.
+    known_state : ndarray of bool, shape (n_samples,), optional
+        True where the rig or robot is in its known rest state (for tare and zero tracking).
+    tension_true : ndarray, shape (n_samples, n_channels), optional
+        Ground truth of a simulated session, N.
+    metadata : dict
+        Free-form provenance (simulator seed, file path, ...).
+    """
+
+    session_id: str
+    time: NDArray[np.float64]
+    counts: NDArray[np.float64]
+    status: NDArray[np.uint16] | None = None
+    tension_ref: NDArray[np.float64] | None = None
+    known_state: NDArray[np.bool_] | None = None
+    tension_true: NDArray[np.float64] | None = None
+    metadata: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        where = f"session {self.session_id!r}"
+        if not isinstance(self.session_id, str) or not self.session_id:
+            raise ValueError(f"session_id must be a non-empty string, got {self.session_id!r}")
+        time = np.asarray(self.time, dtype=float)
+        counts = np.asarray(self.counts, dtype=float)
+        if time.ndim != 1 or time.size < 2:
+            raise ValueError(f"{where}: time_s must be 1-D with >= 2 samples, got {time.shape}")
+        if counts.ndim != 2 or counts.shape[0] != time.size:
+            raise ValueError(
+                f"{where}: counts must have shape ({time.size}, n_channels), got {counts.shape}"
+            )
+        layout_from_n_channels(counts.shape[1])
+        bad = np.flatnonzero(~np.isfinite(time))
+        if bad.size:
+            raise ValueError(
+                f"{where}: time_s is not finite at sample {bad[0]} ({float(time[bad[0]])})"
+            )
+        step = np.diff(time)
+        bad = np.flatnonzero(step <= 0.0)
+        if bad.size:
+            i = bad[0] + 1
+            raise ValueError(
+                f"{where}: time_s must be strictly increasing; sample {i} is {float(time[i])!r} s "
+                f"after {float(time[i - 1])!r} s at sample {i - 1} ({bad.size} such steps)"
+            )
+        finite = np.isfinite(counts)
+        bad = np.argwhere(np.isinf(counts))
+        if bad.size:
+            i, j = bad[0]
+            raise ValueError(f"{where}: gauge{j + 1}_counts is infinite at sample {i}")
+        with np.errstate(invalid="ignore"):
+            out_of_range = finite & ((counts < -32768) | (counts > 32767) | (counts % 1 != 0))
+        bad = np.argwhere(out_of_range)
+        if bad.size:
+            i, j = bad[0]
+            raise ValueError(
+                f"{where}: gauge{j + 1}_counts must be an INT16 process value (integer in "
+                f"-32768..32767), got {float(counts[i, j])!r} at sample {i} ({len(bad)} such values)"
+            )
+        shape = counts.shape
+        if self.status is not None:
+            status = np.asarray(self.status, dtype=float)
+            if status.shape != shape:
+                raise ValueError(f"{where}: status shape {status.shape} != counts shape {shape}")
+            bad = np.argwhere(~np.isfinite(status) | (status < 0) | (status > 0xFFFF))
+            bad = bad if bad.size else np.argwhere(status % 1 != 0)
+            if bad.size:
+                i, j = bad[0]
+                raise ValueError(
+                    f"{where}: gauge{j + 1}_status must be an integer in 0..65535, got "
+                    f"{float(status[i, j])!r} at sample {i}"
+                )
+            object.__setattr__(self, "status", _readonly(status.astype(np.uint16)))
+        for name in ("tension_ref", "tension_true"):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            arr = np.asarray(value, dtype=float)
+            if arr.shape != shape:
+                raise ValueError(f"{where}: {name} shape {arr.shape} != counts shape {shape}")
+            bad = np.argwhere(np.isinf(arr))
+            if bad.size:
+                raise ValueError(f"{where}: {name} is infinite at sample {bad[0][0]}")
+            object.__setattr__(self, name, _readonly(arr))
+        if self.known_state is not None:
+            ks = np.asarray(self.known_state)
+            if ks.shape != time.shape:
+                raise ValueError(f"{where}: known_state shape {ks.shape} != ({time.size},)")
+            if ks.dtype != bool:
+                ksf = ks.astype(float)
+                bad = np.flatnonzero(~np.isin(ksf, (0.0, 1.0)))
+                if bad.size:
+                    raise ValueError(
+                        f"{where}: known_state must be 0 or 1, got {float(ksf[bad[0]])!r} at "
+                        f"sample {bad[0]}"
+                    )
+                ks = ksf == 1.0
+            object.__setattr__(self, "known_state", _readonly(ks))
+        object.__setattr__(self, "time", _readonly(time))
+        object.__setattr__(self, "counts", _readonly(counts))
+        object.__setattr__(self, "metadata", dict(self.metadata))
+
+    @property
+    def layout(self) -> ChannelLayout:
+        """Channel layout implied by the number of gauge columns."""
+        return layout_from_n_channels(self.counts.shape[1])
+
+    @property
+    def n_samples(self) -> int:
+        return int(self.time.size)
+
+    @property
+    def sample_rate(self) -> float:
+        """Median sample rate, Hz."""
+        return float(1.0 / np.median(np.diff(self.time)))
+
+    def flags(self) -> NDArray[np.uint8]:
+        """Quality flags per sample and channel, shape (n_samples, n_channels); 0 = usable."""
+        return flags_from_counts(self.counts, self.status)
+
+    def summary(self) -> dict[str, Any]:
+        """Counts of samples, flagged samples by reason, and missing reference values."""
+        flags = self.flags()
+        out: dict[str, Any] = {
+            "session_id": self.session_id,
+            "n_samples": self.n_samples,
+            "n_channels": self.counts.shape[1],
+            "duration_s": float(self.time[-1] - self.time[0]),
+            "sample_rate_Hz": self.sample_rate,
+            "flagged_samples": int(np.any(flags != 0, axis=1).sum()),
+        }
+        for bit, name in FLAG_NAMES.items():
+            n = int(np.any(flags & bit, axis=1).sum())
+            if n:
+                out[f"flagged_{name}"] = n
+        if self.tension_ref is not None:
+            out["missing_reference_samples"] = int(np.any(np.isnan(self.tension_ref), 1).sum())
+        return out
+
+
+def _allowed_columns(layout: ChannelLayout) -> list[str]:
+    return [
+        "time_s",
+        *layout.gauge_columns,
+        *layout.status_columns,
+        *layout.tension_ref_columns,
+        "known_state",
+        *layout.tension_true_columns,
+    ]
+
+
+def session_from_columns(
+    columns: dict[str, NDArray],
+    session_id: str,
+    *,
+    source: str = "<memory>",
+    require_reference: bool = False,
+    metadata: dict[str, Any] | None = None,
+) -> Session:
+    """Validate named columns and build a :class:`Session`.
+
+    Parameters
+    ----------
+    columns : dict of str to ndarray, each of shape (n_samples,)
+        Columns named as in the module docstring.
+    session_id : str
+    source : str
+        Where the columns came from, for error messages.
+    require_reference : bool
+        Demand the ``tension_ref_C{c}_N`` columns (needed to fit or score a calibration).
+    metadata : dict, optional
+
+    Raises
+    ------
+    ValueError
+        Naming the file, the column, the sample and the allowed values.
+    """
+    names = list(columns)
+    if "time_s" not in columns:
+        hint = difflib.get_close_matches("time_s", names, n=1)
+        extra = f" (did you mean to name {hint[0]!r} 'time_s'?)" if hint else ""
+        raise ValueError(f"{source}: missing required column 'time_s'{extra}; found {names}")
+    gauges = sorted(int(m.group(1)) for n in names if (m := _GAUGE_RE.match(n)))
+    if not gauges:
+        raise ValueError(
+            f"{source}: no gauge columns; expected gauge1_counts .. gauge8_counts, found {names}"
+        )
+    n_ch = max(gauges)
+    if n_ch not in (2, 4, 6, 8):
+        raise ValueError(
+            f"{source}: gauge columns must be gauge1_counts .. gauge{{2, 4, 6 or 8}}_counts "
+            f"(two per bracket), highest found is gauge{n_ch}_counts"
+        )
+    layout = ChannelLayout(n_ch // 2)
+    missing = [c for c in layout.gauge_columns if c not in columns]
+    if missing:
+        raise ValueError(f"{source}: missing required column(s) {missing}")
+    allowed = _allowed_columns(layout)
+    unknown = [n for n in names if n not in allowed]
+    if unknown:
+        parts = []
+        for n in unknown:
+            hint = difflib.get_close_matches(n, allowed, n=1)
+            parts.append(f"{n!r}" + (f" (did you mean {hint[0]!r}?)" if hint else ""))
+        raise ValueError(
+            f"{source}: unknown column(s) {', '.join(parts)}; allowed columns for "
+            f"{n_ch} gauge channels are {allowed}"
+        )
+    n = np.asarray(columns["time_s"]).shape
+    for name, values in columns.items():
+        if np.asarray(values).shape != n:
+            raise ValueError(
+                f"{source}: column {name!r} has shape {np.asarray(values).shape}, time_s has {n}"
+            )
+
+    def group(cols: tuple[str, ...], required: bool) -> NDArray | None:
+        present = [c for c in cols if c in columns]
+        if not present:
+            if required:
+                raise ValueError(f"{source}: missing required column(s) {list(cols)}")
+            return None
+        if len(present) != len(cols):
+            absent = [c for c in cols if c not in columns]
+            raise ValueError(f"{source}: missing column(s) {absent} (others of the group exist)")
+        try:
+            return np.column_stack([np.asarray(columns[c], dtype=float) for c in cols])
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{source}: non-numeric values in {list(cols)}: {exc}") from exc
+
+    try:
+        time = np.asarray(columns["time_s"], dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{source}: non-numeric values in 'time_s': {exc}") from exc
+    known = columns.get("known_state")
+    if known is not None:
+        known = np.asarray(known, dtype=float)
+        bad = np.flatnonzero(~np.isin(known, (0.0, 1.0)))
+        if bad.size:
+            raise ValueError(
+                f"{source}: column 'known_state' must be 0 or 1, got {float(known[bad[0]])!r} at "
+                f"sample {bad[0]}"
+            )
+    meta = {"source": source, **(metadata or {})}
+    try:
+        return Session(
+            session_id=session_id,
+            time=time,
+            counts=group(layout.gauge_columns, True),
+            status=group(layout.status_columns, False),
+            tension_ref=group(layout.tension_ref_columns, require_reference),
+            known_state=None if known is None else known == 1.0,
+            tension_true=group(layout.tension_true_columns, False),
+            metadata=meta,
+        )
+    except ValueError as exc:
+        raise ValueError(f"{source}: {exc}") from exc
+
+
+def columns_from_session(session: Session) -> dict[str, NDArray]:
+    """The session as named columns (the inverse of :func:`session_from_columns`)."""
+    layout = session.layout
+    cols: dict[str, NDArray] = {"time_s": session.time}
+    for j, name in enumerate(layout.gauge_columns):
+        cols[name] = session.counts[:, j]
+    if session.status is not None:
+        for j, name in enumerate(layout.status_columns):
+            cols[name] = session.status[:, j]
+    if session.tension_ref is not None:
+        for j, name in enumerate(layout.tension_ref_columns):
+            cols[name] = session.tension_ref[:, j]
+    if session.known_state is not None:
+        cols["known_state"] = session.known_state.astype(np.int8)
+    if session.tension_true is not None:
+        for j, name in enumerate(layout.tension_true_columns):
+            cols[name] = session.tension_true[:, j]
+    return cols
+
+
+def write_session(session: Session, path: str | Path) -> Path:
+    """Write a session as CSV (``.csv``) or HDF5 (``.h5``/``.hdf5``); returns the path."""
+    path = Path(path)
+    cols = columns_from_session(session)
+    suffix = path.suffix.lower()
+    if suffix == ".csv":
+        fmts = []
+        for name in cols:
+            if name == "time_s":
+                fmts.append("%.6f")
+            elif name.endswith(("_counts", "_status", "known_state")):
+                fmts.append("%.0f")
+            else:
+                fmts.append("%.5f")
+        data = np.column_stack([np.asarray(v, dtype=float) for v in cols.values()])
+        with path.open("w") as f:
+            f.write(f"# ccrobot sensing session, format_version {SESSION_FORMAT_VERSION}\n")
+            f.write(f"# session_id: {session.session_id}\n")
+            f.write(",".join(cols) + "\n")
+            np.savetxt(f, data, delimiter=",", fmt=fmts)
+    elif suffix in (".h5", ".hdf5"):
+        import h5py
+
+        with h5py.File(path, "w") as f:
+            f.attrs["format_version"] = SESSION_FORMAT_VERSION
+            f.attrs["session_id"] = session.session_id
+            for name, values in cols.items():
+                f.create_dataset(name, data=values, compression="gzip", compression_opts=4)
+    else:
+        raise ValueError(f"{path}: session files must end in .csv, .h5 or .hdf5")
+    return path
+
+
+def _read_csv(path: Path) -> tuple[dict[str, NDArray], dict[str, str]]:
+    meta: dict[str, str] = {}
+    header: list[str] | None = None
+    n_skip = 0
+    with path.open() as f:
+        for line in f:
+            n_skip += 1
+            stripped = line.strip()
+            if not stripped:
+                continue
+            if stripped.startswith("#"):
+                body = stripped.lstrip("#").strip()
+                if ":" in body and "," not in body:
+                    key, _, value = body.partition(":")
+                    meta[key.strip()] = value.strip()
+                continue
+            header = [h.strip() for h in stripped.split(",")]
+            break
+    if header is None:
+        raise ValueError(f"{path}: no header line with column names")
+    dupes = sorted({h for h in header if header.count(h) > 1})
+    if dupes:
+        raise ValueError(f"{path}: duplicate column(s) {dupes}")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # "no data": reported below
+            data = np.loadtxt(path, delimiter=",", skiprows=n_skip, ndmin=2, comments="#")
+    except ValueError:
+        # Empty fields or text: read them as NaN and let validation say which column.
+        data = np.genfromtxt(
+            path, delimiter=",", skip_header=n_skip, filling_values=np.nan, comments="#"
+        )
+        data = np.atleast_2d(data)
+    if data.size == 0:
+        raise ValueError(f"{path}: no data rows")
+    if data.shape[1] != len(header):
+        raise ValueError(
+            f"{path}: header has {len(header)} columns but data rows have {data.shape[1]}"
+        )
+    return {name: data[:, j] for j, name in enumerate(header)}, meta
+
+
+def load_session(path: str | Path, *, require_reference: bool = False) -> Session:
+    """Load and validate one session file (CSV or HDF5).
+
+    Parameters
+    ----------
+    path : str or Path
+        ``.csv``, ``.h5`` or ``.hdf5`` file in the layout of the module docstring.
+    require_reference : bool
+        Demand the reference-tension columns.
+
+    Raises
+    ------
+    FileNotFoundError
+        If the file does not exist.
+    ValueError
+        If the file is not a valid session; the message names the column and sample.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"session file not found: {path}")
+    suffix = path.suffix.lower()
+    if suffix == ".csv":
+        cols, meta = _read_csv(path)
+        session_id = meta.get("session_id", path.stem)
+    elif suffix in (".h5", ".hdf5"):
+        import h5py
+
+        with h5py.File(path, "r") as f:
+            version = int(f.attrs.get("format_version", SESSION_FORMAT_VERSION))
+            if version != SESSION_FORMAT_VERSION:
+                raise ValueError(
+                    f"{path}: session format_version {version} is not supported "
+                    f"(this ccrobot reads version {SESSION_FORMAT_VERSION})"
+                )
+            nested = [k for k in f if not hasattr(f[k], "shape")]
+            if nested:
+                raise ValueError(f"{path}: groups {nested} found; datasets must sit at the root")
+            cols = {k: np.asarray(f[k][()]) for k in f}
+            sid = f.attrs.get("session_id", path.stem)
+            session_id = sid.decode() if isinstance(sid, bytes) else str(sid)
+        meta = {}
+    else:
+        raise ValueError(f"{path}: session files must end in .csv, .h5 or .hdf5")
+    return session_from_columns(
+        cols,
+        session_id,
+        source=str(path),
+        require_reference=require_reference,
+        metadata=meta,
+    )
+
+
+def find_session_files(paths: list[str | Path]) -> list[Path]:
+    """Session files named directly or found (``*.csv``, ``*.h5``, ``*.hdf5``) in folders."""
+    found: list[Path] = []
+    for p in map(Path, paths):
+        if p.is_dir():
+            found.extend(
+                sorted(q for q in p.iterdir() if q.suffix.lower() in (".csv", ".h5", ".hdf5"))
+            )
+        elif p.is_file():
+            found.append(p)
+        else:
+            raise FileNotFoundError(f"no such session file or folder: {p}")
+    if not found:
+        raise FileNotFoundError(
+            f"no session files (*.csv, *.h5, *.hdf5) in {list(map(str, paths))}"
+        )
+    return found
+
+
+def load_sessions(paths: list[str | Path], *, require_reference: bool = False) -> list[Session]:
+    """Load every session file named or found in the folders; session ids must be unique."""
+    sessions = [
+        load_session(p, require_reference=require_reference) for p in find_session_files(paths)
+    ]
+    ids = [s.session_id for s in sessions]
+    dupes = sorted({i for i in ids if ids.count(i) > 1})
+    if dupes:
+        raise ValueError(f"duplicate session id(s) {dupes}: each session must have its own id")
+    return sessions
