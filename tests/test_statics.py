@@ -1034,3 +1034,15 @@ def test_output_buffer_unpacks_into_the_documented_shapes(dual):
     assert out["span_tensions"].shape == (5, nc, J - 1)
     assert sum(v.size for v in out.values()) == fout.size
     assert all(np.shares_memory(v, fout) for v in out.values())  # views, no copies
+
+
+def test_light_output_equals_full_output_where_present(dual):
+    """full_output=False drops only the memory-heavy arrays; the rest is bitwise the same."""
+    t = np.array([tensions(C1=4.0, C2=1.0), tensions(C3=2.0, C4=0.5), tensions(C5=1.0)])
+    full = ccrobot.solve(dual, t, tip_force=[0.0, 0.05, 0.0], parallel=True)
+    light = ccrobot.solve(dual, t, tip_force=[0.0, 0.05, 0.0], parallel=True, full_output=False)
+    for name in ("state", "tip_pose", "cable_lengths", "cable_length_change", "base_wrench",
+                 "peak_strain", "beam_loads", "status", "iterations", "residual"):
+        np.testing.assert_array_equal(getattr(light, name), getattr(full, name), err_msg=name)
+    for name in ("T_base_beam_base", "T_base_beam_tip", "cable_points", "span_tensions"):
+        assert getattr(light, name) is None

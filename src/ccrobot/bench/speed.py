@@ -44,6 +44,7 @@ class SpeedFigures:
     single_rate_hz: float
     loop_rate_hz: float
     batch_rate_hz: float
+    batch_light_rate_hz: float
     mean_iterations: float
     converged_fraction: float
     n_cases: int
@@ -58,8 +59,8 @@ def _best_rate(fn, n_calls: int, repeats: int) -> float:
     return n_calls / best
 
 
-def measure_robot(name: str, n_single: int = 2000, n_loop: int = 10, n_batch: int = 40000,
-                  repeats: int = 3, seed: int = 0) -> SpeedFigures:
+def measure_robot(name: str, n_single: int = 2000, n_loop: int = 10, n_batch: int = 10000,
+                  repeats: int = 5, seed: int = 0) -> SpeedFigures:
     """Figures for one robot: single solves (one call per case, cold start from straight),
     the per-beam loop reference on the first ``n_loop`` cases, and one batched call."""
     robot = ccrobot.load_robot(name)
@@ -80,11 +81,15 @@ def measure_robot(name: str, n_single: int = 2000, n_loop: int = 10, n_batch: in
     def batched():
         ccrobot.solve(robot, batch, parallel=True)
 
+    def batched_light():
+        ccrobot.solve(robot, batch, parallel=True, full_output=False)
+
     single = _best_rate(singles, n_single, repeats)
     loop = _best_rate(loops, n_loop, 1)
     batch_rate = _best_rate(batched, n_batch, repeats)
+    light_rate = _best_rate(batched_light, n_batch, repeats)
     res = ccrobot.solve(robot, batch, parallel=True)
-    return SpeedFigures(name, single, loop, batch_rate, float(res.iterations.mean()),
+    return SpeedFigures(name, single, loop, batch_rate, light_rate, float(res.iterations.mean()),
                         float(res.converged.mean()), n_batch)
 
 
@@ -148,21 +153,22 @@ def machine_description() -> str:
 
 def run_speed_benchmark(robots=("dual-linear", "dual"), quick: bool = False) -> str:
     """Run the benchmark and return its report (Markdown table)."""
-    kw = dict(n_single=300, n_loop=3, n_batch=4000, repeats=1) if quick else {}
+    kw = dict(n_single=300, n_loop=3, n_batch=2000, repeats=1) if quick else {}
     threads = numba.get_num_threads()
     lines = [
         f"machine: {machine_description()}; numba threads for batches: {threads}",
         "",
-        "| robot | single solve [1/s] | loop (NG) [1/s] | fast / loop | batch [1/s] "
-        "| mean iterations | converged |",
-        "|---|---|---|---|---|---|---|",
+        "| robot | single solve [1/s] | loop (NG) [1/s] | fast / loop | batch, all cores [1/s] "
+        "| batch, light output [1/s] | mean iterations | converged |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for name in robots:
         f = measure_robot(name, **kw)
         lines.append(
             f"| {f.robot} | {f.single_rate_hz:,.0f} | {f.loop_rate_hz:,.1f} | "
             f"{f.single_rate_hz / f.loop_rate_hz:,.0f}x | {f.batch_rate_hz:,.0f} | "
-            f"{f.mean_iterations:.1f} | {100 * f.converged_fraction:.1f} % |"
+            f"{f.batch_light_rate_hz:,.0f} | {f.mean_iterations:.1f} | "
+            f"{100 * f.converged_fraction:.1f} % |"
         )
     lines += [""] + acceleration_table(n=400 if quick else 2000)
     imp, first = first_call_seconds()

@@ -100,7 +100,7 @@ def _chain(x, beam, ring_pre, R_ring, p_ring, R_b, p_b, R_B, P_tip):
 @njit(cache=True, fastmath=_FAST, error_model="numpy")
 def _iteration_map(x, tensions, unloading, ext_ring, ext_local, ext_force, beam, ring_pre,
                    node_ring, node_local, n_nodes, cross, material, mu, variant,
-                   R_ring, p_ring, R_b, p_b, R_B, P_tip, P_node, u_span, L_span, T_span,
+                   R_ring, p_ring, R_b, p_b, R_B, P_tip, P_node, u_span, L_span, T_span, S_span,
                    loads, EI_used, gx):
     """One application of the fixed-point map: writes g(x) into ``gx`` and every intermediate
     quantity (frames, cable nodes, span tensions, beam loads) into the work arrays.
@@ -113,24 +113,41 @@ def _iteration_map(x, tensions, unloading, ext_ring, ext_local, ext_force, beam,
     sgn = 1.0 if unloading else -1.0
     for a in range(node_ring.shape[0]):
         nn = n_nodes[a]
-        for j in range(nn):
-            k = node_ring[a, j]
-            for c in range(3):
-                P_node[a, j, c] = (p_ring[k, c] + R_ring[k, c, 0] * node_local[a, j, 0]
-                                   + R_ring[k, c, 1] * node_local[a, j, 1]
-                                   + R_ring[k, c, 2] * node_local[a, j, 2])
+        k = node_ring[a, 0]
+        for c in range(3):
+            P_node[a, 0, c] = (p_ring[k, c] + R_ring[k, c, 0] * node_local[a, 0, 0]
+                               + R_ring[k, c, 1] * node_local[a, 0, 1]
+                               + R_ring[k, c, 2] * node_local[a, 0, 2])
         S = 0.0
         v0 = 0.0
         v1 = 0.0
         v2 = 1.0  # the cable arrives axially at the base entry
         for j in range(nn - 1):
-            d0 = P_node[a, j + 1, 0] - P_node[a, j, 0]
-            d1 = P_node[a, j + 1, 1] - P_node[a, j, 1]
-            d2 = P_node[a, j + 1, 2] - P_node[a, j, 2]
-            ln = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-            d0 /= ln
-            d1 /= ln
-            d2 /= ln
+            k = node_ring[a, j]
+            k1 = node_ring[a, j + 1]
+            if k1 == k:
+                # a span inside one ring (a channel, or the entry into ring 0) runs along the
+                # ring's axis (model_arrays_from_robot checks this): no transform, no sqrt
+                ln = node_local[a, j + 1, 2] - node_local[a, j, 2]
+                d0 = R_ring[k, 0, 2]
+                d1 = R_ring[k, 1, 2]
+                d2 = R_ring[k, 2, 2]
+                P_node[a, j + 1, 0] = P_node[a, j, 0] + ln * d0
+                P_node[a, j + 1, 1] = P_node[a, j, 1] + ln * d1
+                P_node[a, j + 1, 2] = P_node[a, j, 2] + ln * d2
+            else:
+                for c in range(3):
+                    P_node[a, j + 1, c] = (p_ring[k1, c]
+                                           + R_ring[k1, c, 0] * node_local[a, j + 1, 0]
+                                           + R_ring[k1, c, 1] * node_local[a, j + 1, 1]
+                                           + R_ring[k1, c, 2] * node_local[a, j + 1, 2])
+                d0 = P_node[a, j + 1, 0] - P_node[a, j, 0]
+                d1 = P_node[a, j + 1, 1] - P_node[a, j, 1]
+                d2 = P_node[a, j + 1, 2] - P_node[a, j, 2]
+                ln = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+                d0 /= ln
+                d1 /= ln
+                d2 /= ln
             # deflection angle at node j: atan2(|v x d|, v . d)
             c0 = v1 * d2 - v2 * d1
             c1 = v2 * d0 - v0 * d2
@@ -140,7 +157,10 @@ def _iteration_map(x, tensions, unloading, ext_ring, ext_local, ext_force, beam,
             u_span[a, j, 1] = d1
             u_span[a, j, 2] = d2
             L_span[a, j] = ln
-            T_span[a, j] = tensions[a] * math.exp(sgn * mu * S)
+            S_span[a, j] = S
+            # only spans between rings cross a beam cut: the others' tensions are output only
+            # (filled in by _outputs)
+            T_span[a, j] = tensions[a] * math.exp(sgn * mu * S) if k1 != k else np.nan
             v0 = d0
             v1 = d1
             v2 = d2
@@ -337,7 +357,7 @@ def _unpack(v, beam, x):
 def _iterate(x, tensions, unloading, ext_ring, ext_local, ext_force, beam, ring_pre, node_ring,
              node_local, n_nodes, cross, material, mu, variant, tol, max_iter, m_aa,
              max_beam_angle, R_ring, p_ring, R_b, p_b, R_B, P_tip, P_node, u_span, L_span,
-             T_span, loads, EI_used, gx, xf, gf, x_next, F_hist, G_hist, f_prev, g_prev):
+             T_span, S_span, loads, EI_used, gx, xf, gf, x_next, F_hist, G_hist, f_prev, g_prev):
     """Anderson-accelerated fixed-point iteration from ``x`` (updated in place).
 
     On return ``x`` is the last iterate x_k, the work arrays hold the map's quantities at x_k
@@ -356,7 +376,7 @@ def _iterate(x, tensions, unloading, ext_ring, ext_local, ext_force, beam, ring_
         code = _iteration_map(x, tensions, unloading, ext_ring, ext_local, ext_force, beam,
                               ring_pre, node_ring, node_local, n_nodes, cross, material, mu,
                               variant, R_ring, p_ring, R_b, p_b, R_B, P_tip, P_node, u_span,
-                              L_span, T_span, loads, EI_used, gx)
+                              L_span, T_span, S_span, loads, EI_used, gx)
         res = _residual(x, gx, beam)
         if not (res < np.inf):
             return NON_FINITE, it, res
@@ -421,6 +441,7 @@ def solve_one(tensions, unloading, ext_ring, ext_local, ext_force, x0, beam, rin
     u_span = np.empty((nc, J, 3))
     L_span = np.empty((nc, J))
     T_span = np.empty((nc, J))
+    S_span = np.empty((nc, J))
     loads = np.empty((n, 3))
     EI_used = np.empty(n)
     gx = np.empty((n, 3))
@@ -437,7 +458,7 @@ def solve_one(tensions, unloading, ext_ring, ext_local, ext_force, x0, beam, rin
     status, total, res = _iterate(
         x, tensions, unloading, ext_ring, ext_local, ext_force, beam, ring_pre, node_ring,
         node_local, n_nodes, cross, material, mu, variant, tol, max_iter, m_aa,
-        max_beam_angle, R_ring, p_ring, R_b, p_b, R_B, P_tip, P_node, u_span, L_span, T_span,
+        max_beam_angle, R_ring, p_ring, R_b, p_b, R_B, P_tip, P_node, u_span, L_span, T_span, S_span,
         loads, EI_used, gx, xf, gf, x_next, F_hist, G_hist, f_prev, g_prev)
     if status != CONVERGED and continuation and status != NON_FINITE:
         x_ok = x0.copy()
@@ -459,7 +480,7 @@ def solve_one(tensions, unloading, ext_ring, ext_local, ext_force, x0, beam, rin
                 x, t_scaled, unloading, ext_ring, ext_local, f_scaled, beam, ring_pre,
                 node_ring, node_local, n_nodes, cross, material, mu, variant, tol, max_iter,
                 m_aa, max_beam_angle, R_ring, p_ring, R_b, p_b, R_B, P_tip, P_node, u_span,
-                L_span, T_span, loads, EI_used, gx, xf, gf, x_next, F_hist, G_hist, f_prev,
+                L_span, T_span, S_span, loads, EI_used, gx, xf, gf, x_next, F_hist, G_hist, f_prev,
                 g_prev)
             total += it
             if status == CONVERGED:
@@ -479,10 +500,11 @@ def solve_one(tensions, unloading, ext_ring, ext_local, ext_force, x0, beam, rin
             res = _evaluate_at(x, tensions, unloading, ext_ring, ext_local, ext_force, beam,
                                ring_pre, node_ring, node_local, n_nodes, cross, material, mu,
                                variant, R_ring, p_ring, R_b, p_b, R_B, P_tip, P_node, u_span,
-                               L_span, T_span, loads, EI_used, gx)
-    _outputs(x, tensions, ext_ring, ext_local, ext_force, beam, ring_pre, node_ring, n_nodes,
+                               L_span, T_span, S_span, loads, EI_used, gx)
+    _outputs(x, tensions, unloading, mu, ext_ring, ext_local, ext_force, beam, ring_pre,
+             node_ring, n_nodes,
              cross, material, T_base_sensor, straight_lengths, R_ring, p_ring, R_b, p_b,
-             P_tip, P_node, u_span, L_span, T_span, loads, EI_used, state, T_beam_base,
+             P_tip, P_node, u_span, L_span, T_span, S_span, loads, EI_used, state, T_beam_base,
              T_beam_tip, tip_pose, cable_points, span_tensions, cable_lengths, base_wrench,
              peak_strain, beam_loads)
     return status, total, res
@@ -491,23 +513,24 @@ def solve_one(tensions, unloading, ext_ring, ext_local, ext_force, x0, beam, rin
 @njit(cache=True, error_model="numpy")
 def _evaluate_at(x, tensions, unloading, ext_ring, ext_local, ext_force, beam, ring_pre,
                  node_ring, node_local, n_nodes, cross, material, mu, variant, R_ring, p_ring,
-                 R_b, p_b, R_B, P_tip, P_node, u_span, L_span, T_span, loads, EI_used, gx):
+                 R_b, p_b, R_B, P_tip, P_node, u_span, L_span, T_span, S_span, loads, EI_used, gx):
     """One map evaluation at ``x`` under the full load; returns the residual (inf if a beam
     is past buckling there)."""
     code = _iteration_map(x, tensions, unloading, ext_ring, ext_local, ext_force, beam,
                           ring_pre, node_ring, node_local, n_nodes, cross, material, mu,
                           variant, R_ring, p_ring, R_b, p_b, R_B, P_tip, P_node, u_span, L_span,
-                          T_span, loads, EI_used, gx)
+                          T_span, S_span, loads, EI_used, gx)
     return _residual(x, gx, beam) if code == _MAP_OK else np.inf
 
 
 @njit(cache=True, error_model="numpy")
-def _outputs(x, tensions, ext_ring, ext_local, ext_force, beam, ring_pre, node_ring, n_nodes,
-             cross, material, T_base_sensor, straight_lengths, R_ring, p_ring, R_b, p_b, P_tip,
-             P_node, u_span, L_span, T_span, loads, EI_used, state, T_beam_base, T_beam_tip,
+def _outputs(x, tensions, unloading, mu, ext_ring, ext_local, ext_force, beam, ring_pre,
+             node_ring, n_nodes, cross, material, T_base_sensor, straight_lengths, R_ring, p_ring, R_b, p_b, P_tip,
+             P_node, u_span, L_span, T_span, S_span, loads, EI_used, state, T_beam_base, T_beam_tip,
              tip_pose, cable_points, span_tensions, cable_lengths, base_wrench, peak_strain,
              beam_loads):
     n = beam.shape[0]
+    sgn = 1.0 if unloading else -1.0
     for i in range(n):
         for c in range(3):
             state[i, c] = x[i, c]
@@ -551,12 +574,13 @@ def _outputs(x, tensions, ext_ring, ext_local, ext_force, beam, ring_pre, node_r
             for c in range(3):
                 cable_points[a, j, c] = P_node[a, j, c] if j < nn else np.nan
             if j < span_tensions.shape[1]:
-                span_tensions[a, j] = T_span[a, j] if j < nn - 1 else np.nan
+                span_tensions[a, j] = (tensions[a] * math.exp(sgn * mu * S_span[a, j])
+                                       if j < nn - 1 else np.nan)
             if j < nn - 1:
                 total += L_span[a, j]
         cable_lengths[a, 0] = total
         cable_lengths[a, 1] = total - straight_lengths[a]
-        t = T_span[a, 0]
+        t = tensions[a] * math.exp(sgn * mu * S_span[a, 0])
         f0 = -t * u_span[a, 0, 0]
         f1 = -t * u_span[a, 0, 1]
         f2 = -t * u_span[a, 0, 2]
@@ -602,8 +626,9 @@ def _add_wrench(W, q0, q1, q2, f0, f1, f2):
 # ---------------------------------------------------------------------------------------
 
 # option slots of the ``opts`` buffer
-OPT_VARIANT, OPT_TOL, OPT_MAX_ITER, OPT_ANDERSON, OPT_MAX_ANGLE, OPT_CONTINUATION = range(6)
-N_OPTS = 6
+(OPT_VARIANT, OPT_TOL, OPT_MAX_ITER, OPT_ANDERSON, OPT_MAX_ANGLE, OPT_CONTINUATION,
+ OPT_FULL_OUTPUT) = range(7)
+N_OPTS = 7
 
 
 @njit(cache=True, error_model="numpy")
@@ -668,17 +693,27 @@ def _run_element(b, B, fin, fmodel, imodel, opts, fout, iout, evaluate_only):
     x0 = _block(fin, ins, 5, B, b, 3 * n).reshape((n, 3))
     # output blocks, in layout.OUTPUTS order
     outs = np.empty(12, dtype=np.int64)
-    sizes = np.array([3 * n, 16 * n, 16 * n, 16, 3 * nc * J, nc * (J - 1), 2 * nc, 6, n, 3 * n,
-                      1], dtype=np.int64)
+    full = opts[OPT_FULL_OUTPUT] != 0.0
+    # blocks 1, 2, 4, 5 (frames, cable points, span tensions) are left out of a light output
+    # buffer: they are then written to scratch space and dropped
+    heavy = 1 if full else 0
+    sizes = np.array([3 * n, heavy * 16 * n, heavy * 16 * n, 16, heavy * 3 * nc * J,
+                      heavy * nc * (J - 1), 2 * nc, 6, n, 3 * n, 1], dtype=np.int64)
     outs[0] = 0
     for k in range(11):
         outs[k + 1] = outs[k] + sizes[k]
     state = _block(fout, outs, 0, B, b, sizes[0]).reshape((n, 3))
-    T_beam_base = _block(fout, outs, 1, B, b, sizes[1]).reshape((n, 4, 4))
-    T_beam_tip = _block(fout, outs, 2, B, b, sizes[2]).reshape((n, 4, 4))
     tip_pose = _block(fout, outs, 3, B, b, sizes[3]).reshape((4, 4))
-    cable_points = _block(fout, outs, 4, B, b, sizes[4]).reshape((nc, J, 3))
-    span_tensions = _block(fout, outs, 5, B, b, sizes[5]).reshape((nc, J - 1))
+    if full:
+        T_beam_base = _block(fout, outs, 1, B, b, sizes[1]).reshape((n, 4, 4))
+        T_beam_tip = _block(fout, outs, 2, B, b, sizes[2]).reshape((n, 4, 4))
+        cable_points = _block(fout, outs, 4, B, b, sizes[4]).reshape((nc, J, 3))
+        span_tensions = _block(fout, outs, 5, B, b, sizes[5]).reshape((nc, J - 1))
+    else:
+        T_beam_base = np.empty((n, 4, 4))
+        T_beam_tip = np.empty((n, 4, 4))
+        cable_points = np.empty((nc, J, 3))
+        span_tensions = np.empty((nc, J - 1))
     cable_lengths = _block(fout, outs, 6, B, b, sizes[6]).reshape((nc, 2))
     base_wrench = _block(fout, outs, 7, B, b, sizes[7])
     peak_strain = _block(fout, outs, 8, B, b, sizes[8])
@@ -743,15 +778,17 @@ def _evaluate_one(tensions, unloading, ext_ring, ext_local, ext_force, x, beam, 
     u_span = np.empty((nc, J, 3))
     L_span = np.empty((nc, J))
     T_span = np.empty((nc, J))
+    S_span = np.empty((nc, J))
     loads = np.empty((n, 3))
     EI_used = np.empty(n)
     gx = np.empty((n, 3))
     residual[0] = _evaluate_at(x, tensions, unloading, ext_ring, ext_local, ext_force, beam,
                                ring_pre, node_ring, node_local, n_nodes, cross, material, mu,
                                variant, R_ring, p_ring, R_b, p_b, R_B, P_tip, P_node, u_span,
-                               L_span, T_span, loads, EI_used, gx)
-    _outputs(x, tensions, ext_ring, ext_local, ext_force, beam, ring_pre, node_ring, n_nodes,
+                               L_span, T_span, S_span, loads, EI_used, gx)
+    _outputs(x, tensions, unloading, mu, ext_ring, ext_local, ext_force, beam, ring_pre,
+             node_ring, n_nodes,
              cross, material, T_base_sensor, straight_lengths, R_ring, p_ring, R_b, p_b, P_tip,
-             P_node, u_span, L_span, T_span, loads, EI_used, state, T_beam_base, T_beam_tip,
+             P_node, u_span, L_span, T_span, S_span, loads, EI_used, state, T_beam_base, T_beam_tip,
              tip_pose, cable_points, span_tensions, cable_lengths, base_wrench, peak_strain,
              beam_loads)

@@ -47,19 +47,26 @@ def pack_inputs(B: int, n: int, tensions: np.ndarray, unloading: np.ndarray | bo
     a bool; ``x0`` is (B, n, 3) or (n, 3).
     """
     nc = tensions.shape[-1]
+    parts = (tensions, unloading, ext_ring, ext_local, ext_force, x0)
+    if B == 1:  # one case: a plain concatenation is the cheapest layout
+        return np.concatenate([np.ravel(part) for part in parts]).astype(np.float64, copy=False)
     sizes = input_sizes(n, nc)
     fin = np.empty(B * sum(size for _, size in sizes))
     o = 0
-    for part, (_, size) in zip((tensions, unloading, ext_ring, ext_local, ext_force, x0),
-                               sizes, strict=True):
+    for part, (_, size) in zip(parts, sizes, strict=True):
         fin[o:o + B * size].reshape(B, size)[...] = np.reshape(part, (-1, size))
         o += B * size
     return fin
 
 
+HEAVY_OUTPUTS = ("T_base_beam_base", "T_base_beam_tip", "cable_points", "span_tensions")
+
+
 @lru_cache(maxsize=64)
-def output_shapes(n: int, J: int, nc: int) -> tuple[tuple[str, tuple[int, ...], int], ...]:
-    """Per-element (name, shape, size) of the output blocks, in order."""
+def output_shapes(n: int, J: int, nc: int,
+                  full: bool = True) -> tuple[tuple[str, tuple[int, ...], int], ...]:
+    """Per-element (name, shape, size) of the output blocks, in order; a light buffer
+    (``full=False``) leaves out the ``HEAVY_OUTPUTS``."""
     shapes = [
         ("state", (n, 3)),
         ("T_base_beam_base", (n, 4, 4)),
@@ -73,20 +80,36 @@ def output_shapes(n: int, J: int, nc: int) -> tuple[tuple[str, tuple[int, ...], 
         ("beam_loads", (n, 3)),
         ("residual", ()),
     ]
-    return tuple((name, shape, math.prod(shape)) for name, shape in shapes)
+    return tuple((name, shape, math.prod(shape)) for name, shape in shapes
+                 if full or name not in HEAVY_OUTPUTS)
 
 
-def output_buffer(B: int, n: int, J: int, nc: int) -> np.ndarray:
-    return np.empty(B * sum(size for _, _, size in output_shapes(n, J, nc)))
+@lru_cache(maxsize=64)
+def _output_size(n: int, J: int, nc: int, full: bool) -> int:
+    return sum(size for _, _, size in output_shapes(n, J, nc, full))
 
 
-def unpack_outputs(fout: np.ndarray, batch_shape: tuple, n: int, J: int,
-                   nc: int) -> dict[str, np.ndarray]:
-    """Named views (leading shape ``batch_shape``) of a block-layout output buffer."""
+def output_buffer(B: int, n: int, J: int, nc: int, full: bool = True) -> np.ndarray:
+    return np.empty(B * _output_size(n, J, nc, full))
+
+
+@lru_cache(maxsize=256)
+def _output_slices(batch_shape: tuple, n: int, J: int, nc: int, full: bool) -> tuple:
     B = math.prod(batch_shape)
-    out = {}
+    slices = []
     o = 0
-    for name, shape, size in output_shapes(n, J, nc):
-        out[name] = fout[o:o + B * size].reshape((*batch_shape, *shape))
+    for name, shape, size in output_shapes(n, J, nc, full):
+        slices.append((name, o, o + B * size, (*batch_shape, *shape)))
         o += B * size
+    return tuple(slices)
+
+
+def unpack_outputs(fout: np.ndarray, batch_shape: tuple, n: int, J: int, nc: int,
+                   full: bool = True) -> dict[str, np.ndarray | None]:
+    """Named views (leading shape ``batch_shape``) of a block-layout output buffer; the
+    outputs a light buffer leaves out are None."""
+    out = {name: fout[a:b].reshape(shape)
+           for name, a, b, shape in _output_slices(batch_shape, n, J, nc, full)}
+    if not full:
+        out.update(dict.fromkeys(HEAVY_OUTPUTS))
     return out

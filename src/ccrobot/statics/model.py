@@ -101,6 +101,16 @@ class ModelArrays:
         return x
 
     @cached_property
+    def single_input_template(self) -> np.ndarray:
+        """Input buffer of one loading case from straight with no external load and zero
+        tensions (its first 8 entries are the tensions)."""
+        from ccrobot.statics.layout import N_EXTERNAL, pack_inputs
+
+        return pack_inputs(1, self.n_beams, np.zeros((1, self.node_ring.shape[0])), False,
+                           -np.ones((1, N_EXTERNAL)), np.zeros((1, N_EXTERNAL, 3)),
+                           np.zeros((1, N_EXTERNAL, 3)), self.straight_state)
+
+    @cached_property
     def packed(self) -> tuple[np.ndarray, np.ndarray]:
         """(fmodel, imodel) flat buffers for the compiled kernels."""
         from ccrobot.statics.layout import pack_model
@@ -201,6 +211,10 @@ def model_arrays_from_robot(robot: Robot) -> ModelArrays:
             node_local[a, j] = p
         for j in range(len(nodes) - 1):
             k_lo, k_hi = nodes[j][0], nodes[j + 1][0]
+            if k_lo == k_hi and not (np.allclose(nodes[j][1][:2], nodes[j + 1][1][:2])
+                                     and nodes[j + 1][1][2] > nodes[j][1][2]):
+                # the compiled kernel takes a span inside one ring to run along its axis
+                raise ValueError(f"cable C{a + 1}: span {j} inside ring {k_lo} is not axial")
             for ib in range(k_lo, k_hi):  # beam ib (0-based) has its tip at ring ib + 1
                 cross[a, ib] = j
     material = np.array([

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import weakref
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import Any
 
 import numba
@@ -76,7 +77,8 @@ class StaticsResult:
     cable_points : (..., 8, J, 3)
         Cable path nodes in the base frame [m], NaN past each cable's last node.
     span_tensions : (..., 8, J - 1)
-        Tension in each cable span [N], NaN past the last span.
+        Tension in each cable span [N], NaN past the last span. The frames, ``cable_points``
+        and ``span_tensions`` are None when solved with ``full_output=False``.
     cable_lengths, cable_length_change : (..., 8)
         Cable path length from the base entry to the anchor, and its change from the
         straight robot (negative: shorter) [m].
@@ -96,11 +98,11 @@ class StaticsResult:
     """
 
     state: np.ndarray
-    T_base_beam_base: np.ndarray
-    T_base_beam_tip: np.ndarray
+    T_base_beam_base: np.ndarray | None
+    T_base_beam_tip: np.ndarray | None
     tip_pose: np.ndarray
-    cable_points: np.ndarray
-    span_tensions: np.ndarray
+    cable_points: np.ndarray | None
+    span_tensions: np.ndarray | None
     cable_lengths: np.ndarray
     cable_length_change: np.ndarray
     base_wrench: np.ndarray
@@ -174,7 +176,10 @@ def validate_tensions(tensions: Any) -> np.ndarray:
         raise ValueError(
             f"tensions have shape {t.shape}: the last axis must hold the {N_CABLES} cables C1..C8"
         )
-    if t.min() >= 0.0 and math.isfinite(t.max()):  # one pass each; NaN fails the first test
+    if t.ndim == 1:  # one case: Python floats beat two numpy reductions on 8 values
+        if all(0.0 <= v < math.inf for v in t.tolist()):  # NaN fails every comparison
+            return t
+    elif t.min() >= 0.0 and math.isfinite(t.max()):  # NaN fails the first test
         return t
     if not np.all(np.isfinite(t)):
         where = tuple(int(i) for i in np.argwhere(~np.isfinite(t))[0])
@@ -255,6 +260,36 @@ def _broadcast_force(force: Any, batch_shape: tuple, name: str) -> np.ndarray:
         ) from None
 
 
+@lru_cache(maxsize=64)
+def _options_buffer(beam: str, tol: float, max_iter: int, anderson: int, max_beam_angle: float,
+                    continuation: bool, method: str, full_output: bool) -> np.ndarray:
+    """Validated solver options as the kernels' option buffer (cached per combination:
+    solve() is called in tight loops)."""
+    variant = _beam_variant(beam)
+    if isinstance(tol, bool) or not isinstance(tol, int | float) or not (
+            math.isfinite(tol) and tol > 0):
+        raise ValueError(f"tol = {tol!r}: must be a number > 0")
+    if isinstance(max_iter, bool) or not isinstance(max_iter, int) or max_iter < 1:
+        raise ValueError(f"max_iter = {max_iter!r}: must be an integer >= 1")
+    if isinstance(anderson, bool) or not isinstance(anderson, int) or not 0 <= anderson <= 20:
+        raise ValueError(f"anderson = {anderson!r}: must be an integer in [0, 20]")
+    if isinstance(max_beam_angle, bool) or not isinstance(max_beam_angle, int | float) or not (
+            0 < max_beam_angle <= math.pi):
+        raise ValueError(f"max_beam_angle = {max_beam_angle!r}: must lie in (0, pi] rad")
+    if method not in ("fast", "loop"):
+        raise ValueError(f"method = {method!r}: must be 'fast' or 'loop'")
+    opts = np.empty(kernel.N_OPTS)
+    opts[kernel.OPT_VARIANT] = variant
+    opts[kernel.OPT_TOL] = tol
+    opts[kernel.OPT_MAX_ITER] = max_iter
+    opts[kernel.OPT_ANDERSON] = anderson
+    opts[kernel.OPT_MAX_ANGLE] = max_beam_angle
+    opts[kernel.OPT_CONTINUATION] = 1.0 if continuation else 0.0
+    opts[kernel.OPT_FULL_OUTPUT] = 1.0 if full_output else 0.0
+    opts.flags.writeable = False
+    return opts
+
+
 def _beam_variant(beam: str) -> int:
     try:
         return VARIANTS[beam]
@@ -263,18 +298,21 @@ def _beam_variant(beam: str) -> int:
 
 
 def _result(fout: np.ndarray, iout: np.ndarray, model: ModelArrays, batch_shape: tuple,
-            info: dict) -> StaticsResult:
+            info: dict, full: bool) -> StaticsResult:
     nc, J = model.node_ring.shape
-    out = layout.unpack_outputs(fout, batch_shape, model.n_beams, J, nc)
+    out = layout.unpack_outputs(fout, batch_shape, model.n_beams, J, nc, full)
     lengths = out.pop("cable_lengths")
-    return StaticsResult(
-        cable_lengths=lengths[..., 0],
-        cable_length_change=lengths[..., 1],
-        status=iout[:, 0].reshape(batch_shape),
-        iterations=iout[:, 1].reshape(batch_shape),
-        info=info,
-        **out,
-    )
+    out["cable_lengths"] = lengths[..., 0]
+    out["cable_length_change"] = lengths[..., 1]
+    out["status"] = iout[:, 0].reshape(batch_shape)
+    out["iterations"] = iout[:, 1].reshape(batch_shape)
+    out["info"] = info
+    # The fields come straight from the kernel buffers: skip the frozen dataclass's per-field
+    # object.__setattr__ (about 5 us of a 50 us solve). The instance is the same as
+    # StaticsResult(**out) would build.
+    result = object.__new__(StaticsResult)
+    result.__dict__.update(out)
+    return result
 
 
 def _initial_state(x0: Any, model: ModelArrays, batch_shape: tuple) -> np.ndarray:
@@ -313,6 +351,7 @@ def solve(
     anderson: int = 3,
     max_beam_angle: float = 1.0,
     continuation: bool = True,
+    full_output: bool = True,
     parallel: bool | None = None,
 ) -> StaticsResult:
     """Static shape of the robot under cable tensions (and an optional contact / tip load).
@@ -353,6 +392,10 @@ def solve(
     continuation : bool
         When the direct solve fails, apply the load in steps (scaled by lambda in (0, 1]),
         each warm-started from the previous equilibrium; the status is that of the full load.
+    full_output : bool
+        False leaves out the memory-heavy outputs (``T_base_beam_base``, ``T_base_beam_tip``,
+        ``cable_points``, ``span_tensions`` are then None): ~14 kB less per load case, for
+        large batches where only the tip, cable lengths, wrench and state are wanted.
     parallel : bool, optional
         Spread a batch over the cores (default: when the batch has more than 8 cases).
 
@@ -370,18 +413,12 @@ def solve(
     >>> bool(res.converged), res.tip_position[0] > 0   # C1 (at +x) bends the robot toward +x
     (True, np.True_)
     """
-    variant = _beam_variant(beam)
+    opts = _options_buffer(beam, tol, max_iter, anderson, max_beam_angle, continuation, method,
+                           bool(full_output))
+    variant = int(opts[kernel.OPT_VARIANT])
     t = validate_tensions(tensions)
-    if not (isinstance(tol, int | float) and math.isfinite(tol) and tol > 0):
-        raise ValueError(f"tol = {tol!r}: must be a number > 0")
-    if isinstance(max_iter, bool) or not isinstance(max_iter, int) or max_iter < 1:
-        raise ValueError(f"max_iter = {max_iter!r}: must be an integer >= 1")
-    if isinstance(anderson, bool) or not isinstance(anderson, int) or not 0 <= anderson <= 20:
-        raise ValueError(f"anderson = {anderson!r}: must be an integer in [0, 20]")
     if contact is not None and not isinstance(contact, Contact):
         raise ValueError(f"contact = {contact!r}: must be a ccrobot.Contact or None")
-    if method not in ("fast", "loop"):
-        raise ValueError(f"method = {method!r}: must be 'fast' or 'loop'")
     model = model_arrays(robot)
     batch_shape = t.shape[:-1]
     B = math.prod(batch_shape)
@@ -397,23 +434,23 @@ def solve(
             ) from None
     ext_ring, ext_local, ext_force = _external_loads(robot, model, batch_shape, contact,
                                                      tip_force)
-    x = _initial_state(x0, model, batch_shape)
     fmodel, imodel = model.packed
-    fin = layout.pack_inputs(B, model.n_beams, tb, unl, ext_ring, ext_local, ext_force, x)
+    if B == 1 and x0 is None and ext_ring is _NO_EXTERNAL[0] and unl is False:
+        fin = model.single_input_template.copy()  # straight start, no external load
+        fin[:N_CABLES] = tb[0]
+        x = None
+    else:
+        x = _initial_state(x0, model, batch_shape)
+        fin = layout.pack_inputs(B, model.n_beams, tb, unl, ext_ring, ext_local, ext_force, x)
     nc, J = model.node_ring.shape
-    fout = layout.output_buffer(B, model.n_beams, J, nc)
+    fout = layout.output_buffer(B, model.n_beams, J, nc, bool(full_output))
     iout = np.empty((B, 2), dtype=np.int64)
-    opts = np.empty(kernel.N_OPTS)
-    opts[kernel.OPT_VARIANT] = variant
-    opts[kernel.OPT_TOL] = tol
-    opts[kernel.OPT_MAX_ITER] = max_iter
-    opts[kernel.OPT_ANDERSON] = anderson
-    opts[kernel.OPT_MAX_ANGLE] = max_beam_angle
-    opts[kernel.OPT_CONTINUATION] = 1.0 if continuation else 0.0
     info = {"robot": robot.name, "beam": beam, "method": method, "tol": tol}
     if method == "loop":
         from ccrobot.statics.loop import solve_loop
 
+        if x is None:
+            x = model.straight_state
         states = np.empty((B, model.n_beams, 3))
         codes = np.empty((B, 2), dtype=np.int64)
         unl_b = np.broadcast_to(unl, (B,))
@@ -427,7 +464,7 @@ def solve(
         fin = layout.pack_inputs(B, model.n_beams, tb, unl, ext_ring, ext_local, ext_force,
                                  states)
         kernel.run_serial(fin, fmodel, imodel, opts, fout, iout, True)
-        return _result(fout, codes, model, batch_shape, info)
+        return _result(fout, codes, model, batch_shape, info, bool(full_output))
     if parallel is None:
         parallel = B > 8
     if parallel and B > 1:
@@ -435,4 +472,4 @@ def solve(
                             fout, iout)
     else:
         kernel.run_serial(fin, fmodel, imodel, opts, fout, iout, False)
-    return _result(fout, iout, model, batch_shape, info)
+    return _result(fout, iout, model, batch_shape, info, bool(full_output))
