@@ -354,6 +354,16 @@ def _unpack(v, beam, x):
 
 
 @njit(cache=True, error_model="numpy")
+def _work_arrays(n, nc, J):
+    """Scratch arrays of one iteration map: ring frames, beam frames, tip points, cable nodes,
+    span directions, lengths, tensions and accumulated angles, beam loads, EI, g(x)."""
+    return (np.empty((n + 1, 3, 3)), np.empty((n + 1, 3)), np.empty((n, 3, 3)),
+            np.empty((n, 3)), np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((nc, J, 3)),
+            np.empty((nc, J, 3)), np.empty((nc, J)), np.empty((nc, J)), np.empty((nc, J)),
+            np.empty((n, 3)), np.empty(n), np.empty((n, 3)))
+
+
+@njit(cache=True, error_model="numpy")
 def _iterate(x, tensions, unloading, ext_ring, ext_local, ext_force, beam, ring_pre, node_ring,
              node_local, n_nodes, cross, material, mu, variant, tol, max_iter, m_aa,
              max_beam_angle, R_ring, p_ring, R_b, p_b, R_B, P_tip, P_node, u_span, L_span,
@@ -429,22 +439,8 @@ def solve_one(tensions, unloading, ext_ring, ext_local, ext_force, x0, beam, rin
     output is evaluated at x_k.
     """
     n = beam.shape[0]
-    nc = node_ring.shape[0]
-    J = node_ring.shape[1]
-    R_ring = np.empty((n + 1, 3, 3))
-    p_ring = np.empty((n + 1, 3))
-    R_b = np.empty((n, 3, 3))
-    p_b = np.empty((n, 3))
-    R_B = np.empty((n, 3, 3))
-    P_tip = np.empty((n, 3))
-    P_node = np.empty((nc, J, 3))
-    u_span = np.empty((nc, J, 3))
-    L_span = np.empty((nc, J))
-    T_span = np.empty((nc, J))
-    S_span = np.empty((nc, J))
-    loads = np.empty((n, 3))
-    EI_used = np.empty(n)
-    gx = np.empty((n, 3))
+    (R_ring, p_ring, R_b, p_b, R_B, P_tip, P_node, u_span, L_span, T_span, S_span, loads,
+     EI_used, gx) = _work_arrays(n, node_ring.shape[0], node_ring.shape[1])
     nv = 3 * n
     xf = np.empty(nv)
     gf = np.empty(nv)
@@ -766,22 +762,8 @@ def _evaluate_one(tensions, unloading, ext_ring, ext_local, ext_force, x, beam, 
     """Outputs at a given state ``x`` with its fixed-point residual; no iteration. Used for
     the reference loop solver's results and for user-given shapes."""
     n = beam.shape[0]
-    nc = node_ring.shape[0]
-    J = node_ring.shape[1]
-    R_ring = np.empty((n + 1, 3, 3))
-    p_ring = np.empty((n + 1, 3))
-    R_b = np.empty((n, 3, 3))
-    p_b = np.empty((n, 3))
-    R_B = np.empty((n, 3, 3))
-    P_tip = np.empty((n, 3))
-    P_node = np.empty((nc, J, 3))
-    u_span = np.empty((nc, J, 3))
-    L_span = np.empty((nc, J))
-    T_span = np.empty((nc, J))
-    S_span = np.empty((nc, J))
-    loads = np.empty((n, 3))
-    EI_used = np.empty(n)
-    gx = np.empty((n, 3))
+    (R_ring, p_ring, R_b, p_b, R_B, P_tip, P_node, u_span, L_span, T_span, S_span, loads,
+     EI_used, gx) = _work_arrays(n, node_ring.shape[0], node_ring.shape[1])
     residual[0] = _evaluate_at(x, tensions, unloading, ext_ring, ext_local, ext_force, beam,
                                ring_pre, node_ring, node_local, n_nodes, cross, material, mu,
                                variant, R_ring, p_ring, R_b, p_b, R_B, P_tip, P_node, u_span,
