@@ -217,12 +217,9 @@ def build_parser() -> argparse.ArgumentParser:
     from ccrobot.sensing.cli import add_calibrate_parser
 
     add_calibrate_parser(sub)
-    try:  # TEMPORARY-GUARD until the baselines CLI lands
-        from ccrobot.baselines.cli import add_compare_parser
+    from ccrobot.baselines.cli import add_compare_parser
 
-        add_compare_parser(sub)
-    except ModuleNotFoundError:
-        pass
+    add_compare_parser(sub)
     return parser
 
 

@@ -264,7 +264,7 @@ def _residual(x, gx, beam):
 
 
 @njit(cache=True, error_model="numpy")
-def _anderson_step(xf, gf, F_hist, G_hist, f_prev, g_prev, n_hist, head, m, x_next, A, rhs,
+def anderson_step(xf, gf, F_hist, G_hist, f_prev, g_prev, n_hist, head, m, x_next, A, rhs,
                    gamma):
     """Anderson (type II) update from the current x, g(x) (flattened, scaled).
 
@@ -410,7 +410,7 @@ def _iterate(x, tensions, unloading, ext_ring, ext_local, ext_force, beam, ring_
                 head = 0
             _pack(x, beam, xf)
             _pack(gx, beam, gf)
-            n_hist, head = _anderson_step(xf, gf, F_hist, G_hist, f_prev, g_prev, n_hist,
+            n_hist, head = anderson_step(xf, gf, F_hist, G_hist, f_prev, g_prev, n_hist,
                                           head, mm, x_next, A, rhs, gamma)
             _unpack(x_next, beam, x)
         else:

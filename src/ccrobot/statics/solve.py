@@ -226,7 +226,7 @@ _NO_EXTERNAL = (-np.ones((1, N_EXTERNAL)), np.zeros((1, N_EXTERNAL, 3)),
                 np.zeros((1, N_EXTERNAL, 3)))
 
 
-def _external_loads(robot: Robot, model: ModelArrays, batch_shape: tuple,
+def external_loads(robot: Robot, model: ModelArrays, batch_shape: tuple,
                     contact: Contact | None, tip_force: Any):
     """(ext_ring, ext_local, ext_force) with B rows, or one row when there is none."""
     if contact is None and tip_force is None:
@@ -432,7 +432,7 @@ def solve(
             raise ValueError(
                 f"unloading has shape {np.shape(unloading)}: must broadcast to {batch_shape}"
             ) from None
-    ext_ring, ext_local, ext_force = _external_loads(robot, model, batch_shape, contact,
+    ext_ring, ext_local, ext_force = external_loads(robot, model, batch_shape, contact,
                                                      tip_force)
     fmodel, imodel = model.packed
     if B == 1 and x0 is None and ext_ring is _NO_EXTERNAL[0] and unl is False:

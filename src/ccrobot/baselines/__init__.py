@@ -1,0 +1,8 @@
+"""Baseline models of the paper, through the same inputs and result type as ``ccrobot.solve``:
+the core's TBCM, BCM(SM) and EB(SM) beams, and a Cosserat rod with (CRM(SM)) and without
+(CRM) the superelastic law. See ``docs/baselines.md``."""
+
+from ccrobot.baselines.models import MODELS, solve_model
+from ccrobot.baselines.rod import solve_cantilever, solve_rod
+
+__all__ = ["MODELS", "solve_cantilever", "solve_model", "solve_rod"]

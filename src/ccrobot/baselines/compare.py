@@ -1,0 +1,289 @@
+"""Model comparison: the paper's models on the same load cases, side by side.
+
+A load case is a tension sweep (``steps`` levels from 0 to the case's tensions; unloading
+sweeps go back down, starting from the loading equilibrium at the top level, untimed), each
+solve warm-started from the previous converged one, as a controller would call the
+model. Per model and case the run records the tip pose at every level, the statuses and the
+solve rate (levels / wall time, one thread, after a warm-up solve). Pairwise differences are
+the mean and max over the levels of the tip position distance [mm] and of the angle between
+the tip axes [deg].
+
+Default cases (planes of the paper, section "Comparison with SOTA models"): plane A (cables
+at 0/180 deg: C1 pulls, robot ``single``), plane B (90/-90 deg: C3, ``single``) and plane C
+(45/-135 deg, robot ``dual``: C1 = C3 bend segment A toward 45 deg, C2 bends segment B), each
+without and with a 25 g tip weight, loading and unloading. The weight acts in the bending
+plane against the bend (the robot lies horizontal and bends upward).
+"""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ccrobot.robot.loading import load_robot
+
+from .models import MODELS, solve_model
+
+G = 9.81
+TIP_MASS = 0.025  # kg
+
+
+@dataclass(frozen=True)
+class Case:
+    """A tension sweep on one robot. ``tensions`` (8,) [N] is the top level; ``tip_force``
+    (3,) [N] a dead tip load (or None)."""
+
+    name: str
+    robot: str
+    tensions: tuple
+    tip_force: tuple | None = None
+    unloading: bool = False
+    plane_deg: float = 0.0  # bending plane direction, for the figures
+
+
+def default_cases() -> list[Case]:
+    w = TIP_MASS * G
+    planes = [
+        ("A", "single", {0: 7.0}, 0.0),
+        ("B", "single", {2: 7.0}, 90.0),
+        ("C", "dual", {0: 4.0, 2: 4.0, 1: 2.0}, 45.0),
+    ]
+    cases = []
+    for plane, robot, tens, ang in planes:
+        t = [0.0] * 8
+        for k, v in tens.items():
+            t[k] = v
+        down = (-w * math.cos(math.radians(ang)), -w * math.sin(math.radians(ang)), 0.0)
+        for load, tf in (("0g", None), ("25g", down)):
+            for unl in (False, True):
+                name = f"{plane}-{load}-{'unload' if unl else 'load'}"
+                cases.append(Case(name, robot, tuple(t), tf, unl, ang))
+    return cases
+
+
+@dataclass
+class ModelRun:
+    model: str
+    case: Case
+    levels: np.ndarray
+    tip: np.ndarray  # (steps, 4, 4)
+    status: np.ndarray
+    seconds: float
+    shape: np.ndarray  # (N + 1, 3) ring origins at the top level [m]
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def rate_hz(self) -> float:
+        return len(self.levels) / self.seconds
+
+
+def _tip_angle_deg(T: np.ndarray) -> np.ndarray:
+    return np.degrees(np.arccos(np.clip(T[..., 2, 2], -1.0, 1.0)))
+
+
+def run_case(model: str, case: Case, steps: int, robots: dict) -> ModelRun:
+    robot = robots.setdefault(case.robot, load_robot(case.robot))
+    top = np.asarray(case.tensions)
+    levels = np.linspace(0.0, 1.0, steps + 1)[1:]
+    if case.unloading:
+        levels = levels[::-1]
+    kw = {"unloading": case.unloading}
+    if case.tip_force is not None:
+        kw["tip_force"] = np.asarray(case.tip_force)
+    solve_model(model, robot, levels[0] * top, **kw)  # warm-up (compilation, caches)
+    tips, stats = [], []
+    prev = None
+    if case.unloading:  # release after pulling in: start from the loading equilibrium
+        kw_load = dict(kw, unloading=False)
+        start = solve_model(model, robot, top, **kw_load)
+        prev = start if start.converged else None
+    shape = None
+    t0 = time.perf_counter()
+    for lam in levels:
+        res = solve_model(model, robot, lam * top, x0=prev, **kw)
+        if res.converged:
+            prev = res
+        tips.append(res.tip_pose)
+        stats.append(int(res.status))
+        if lam == 1.0:
+            shape = res
+    seconds = time.perf_counter() - t0
+    pts = np.concatenate(
+        [np.zeros((1, 3)), shape.T_base_beam_tip[:, :3, 3], shape.tip_pose[None, :3, 3]]
+    )
+    return ModelRun(model, case, levels, np.array(tips), np.array(stats), seconds, pts)
+
+
+def compare_models(models=tuple(MODELS), cases=None, steps: int = 10) -> list[ModelRun]:
+    """Run every model on every case; returns the runs (see the module docstring)."""
+    for m in models:
+        if m not in MODELS:
+            raise ValueError(f"model {m!r}: must be one of {', '.join(MODELS)}")
+    if isinstance(steps, bool) or not isinstance(steps, int) or steps < 1:
+        raise ValueError(f"steps = {steps!r}: must be an integer >= 1")
+    cases = default_cases() if cases is None else cases
+    robots: dict = {}
+    return [run_case(m, c, steps, robots) for c in cases for m in models]
+
+
+def pair_table(runs: list[ModelRun]) -> list[dict]:
+    """Pairwise tip differences per case: mean / max over the sweep."""
+    rows = []
+    by_case: dict = {}
+    for r in runs:
+        by_case.setdefault(r.case.name, []).append(r)
+    for case, rs in by_case.items():
+        for a, b in itertools.combinations(rs, 2):
+            dp = np.linalg.norm(a.tip[:, :3, 3] - b.tip[:, :3, 3], axis=-1) * 1e3
+            cosang = np.clip(np.sum(a.tip[:, :3, 2] * b.tip[:, :3, 2], axis=-1), -1, 1)
+            da = np.degrees(np.arccos(cosang))
+            rows.append(
+                {
+                    "case": case,
+                    "model_a": a.model,
+                    "model_b": b.model,
+                    "pos_diff_mean_mm": dp.mean(),
+                    "pos_diff_max_mm": dp.max(),
+                    "angle_diff_mean_deg": da.mean(),
+                    "angle_diff_max_deg": da.max(),
+                }
+            )
+    return rows
+
+
+def model_table(runs: list[ModelRun], reference: str = "tbcm") -> list[dict]:
+    ref = {r.case.name: r for r in runs if r.model == reference}
+    rows = []
+    for r in runs:
+        top = r.tip[np.argmax(r.levels)]
+        row = {
+            "model": r.model,
+            "case": r.case.name,
+            "robot": r.case.robot,
+            "rate_hz": r.rate_hz,
+            "n_solves": len(r.levels),
+            "n_converged": int(np.sum(r.status == 0)),
+            "worst_status": int(r.status.max()),
+            "tip_x_mm": top[0, 3] * 1e3,
+            "tip_y_mm": top[1, 3] * 1e3,
+            "tip_z_mm": top[2, 3] * 1e3,
+            "tip_angle_deg": float(_tip_angle_deg(top)),
+        }
+        if r.case.name in ref:
+            q = ref[r.case.name]
+            dp = np.linalg.norm(r.tip[:, :3, 3] - q.tip[:, :3, 3], axis=-1) * 1e3
+            da = np.degrees(
+                np.arccos(np.clip(np.sum(r.tip[:, :3, 2] * q.tip[:, :3, 2], -1), -1, 1))
+            )
+            row[f"pos_diff_max_vs_{reference}_mm"] = dp.max()
+            row[f"angle_diff_max_vs_{reference}_deg"] = da.max()
+        rows.append(row)
+    return rows
+
+
+def _write_csv(path: Path, rows: list[dict]) -> None:
+    with path.open("w", newline="") as fh:
+        wr = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        wr.writeheader()
+        for row in rows:
+            wr.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()})
+
+
+def _markdown(rows: list[dict], cols: list[str]) -> str:
+    out = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    for row in rows:
+        out.append(
+            "| "
+            + " | ".join(
+                f"{row[c]:.3g}" if isinstance(row[c], float) else str(row[c]) for c in cols
+            )
+            + " |"
+        )
+    return "\n".join(out)
+
+
+def plot_overlays(runs: list[ModelRun], out: Path, prefix: str = "compare") -> list[Path]:
+    """One PNG per plane: backbones (ring origins) of every model at the top tension level,
+    projected on the bending plane, without and with the tip weight (loading)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    paths = []
+    planes = sorted({r.case.name.split("-")[0] for r in runs})
+    for plane in planes:
+        sel = [r for r in runs if r.case.name.startswith(plane + "-") and not r.case.unloading]
+        if not sel:
+            continue
+        fig, ax = plt.subplots(figsize=(4.2, 3.6), dpi=110)
+        styles = {"0g": "-", "25g": "--"}
+        colors = dict(
+            zip(MODELS, ["k", "tab:blue", "tab:green", "tab:red", "tab:orange"], strict=True)
+        )
+        for r in sel:
+            load = r.case.name.split("-")[1]
+            ang = math.radians(r.case.plane_deg)
+            u = r.shape[:, 0] * math.cos(ang) + r.shape[:, 1] * math.sin(ang)
+            ax.plot(
+                u * 1e3,
+                r.shape[:, 2] * 1e3,
+                styles.get(load, ":"),
+                color=colors[r.model],
+                lw=1.2,
+                label=f"{r.model} {load}",
+            )
+        ax.set_aspect("equal")
+        ax.set_xlabel(f"in-plane deflection (plane {plane}) [mm]")
+        ax.set_ylabel("z [mm]")
+        ax.set_title(f"plane {plane}: top tension, loading", fontsize=9)
+        ax.legend(fontsize=6, ncol=2)
+        fig.tight_layout()
+        p = out / f"{prefix}-plane{plane}.png"
+        fig.savefig(p)
+        plt.close(fig)
+        paths.append(p)
+    return paths
+
+
+def write_comparison(runs: list[ModelRun], out: Path, figures: bool = True) -> dict:
+    """Write compare.csv (one row per model and case), compare_pairs.csv, compare.md and the
+    overlay figures into ``out``; returns their paths."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    mrows = model_table(runs)
+    prows = pair_table(runs)
+    _write_csv(out / "compare.csv", mrows)
+    if prows:
+        _write_csv(out / "compare_pairs.csv", prows)
+    rates: dict = {}
+    for r in runs:
+        rates.setdefault(r.model, []).append(r.rate_hz)
+    md = [
+        "# Model comparison",
+        "",
+        "Rates: solves per second of warm-started sweeps on one thread, this run.",
+        "",
+        _markdown(mrows, [c for c in mrows[0] if c != "robot"]),
+        "",
+    ]
+    if prows:
+        md += [
+            "## Pairwise tip differences (mean / max over the sweep)",
+            "",
+            _markdown(prows, list(prows[0])),
+            "",
+        ]
+    md += ["## Median rate per model", "", "| model | median rate [Hz] |", "|---|---|"]
+    md += [f"| {m} | {np.median(v):.0f} |" for m, v in rates.items()]
+    (out / "compare.md").write_text("\n".join(md) + "\n")
+    paths = {"csv": out / "compare.csv", "markdown": out / "compare.md"}
+    if figures:
+        paths["figures"] = plot_overlays(runs, out)
+    return paths

@@ -1,0 +1,640 @@
+"""Cosserat rod model of the notched robot: the CRM and CRM(SM) baselines of the paper.
+
+The backbone is a geometrically exact rod (Simo-Reissner: bending about both section axes,
+torsion, shear and extension; or Kirchhoff: unshearable and inextensible) through the notch
+pattern. Its section changes between the short notch beams (two webs of thickness w, depth b)
+and the rings, which are treated as rigid transforms (the full tube section; see
+``docs/baselines.md`` for why). The cables are the core's (:mod:`ccrobot.statics.model`):
+nodes fixed in ring frames, capstan friction T0 exp(-/+ mu S_j) over the accumulated deflection
+angles, and each node force T_j u_j - T_{j-1} u_{j-1} (the anchor's -T u) applied to its ring
+with its lever arm from the ring's backbone point. Contacts and tip loads are dead loads.
+
+Statics are a boundary-value problem: clamped at the base of beam 1 (ring 0 is part of the
+base), free at the tip. It is solved by Newton shooting on the six base unknowns (internal
+force and moment at the base of beam 1) with a forward-difference Jacobian; the cable loads
+depend on the shape, so after every Newton step they are recomputed from the new shape (the
+outer fixed point of the core's Algorithm 1 folded into the Newton iteration) and held in the
+ring frames during the step. Convergence: the tip wrench (normalised by EI/h^2 and EI/h of
+beam 1) and the change of the ring frames between the shape the loads came from and the shape
+they produce (rotation-matrix entries, positions over h) are both below ``tol``.
+
+Discretisation: ``steps_per_beam`` classical RK4 steps per notch beam (default 4); the
+convergence study is in ``tests/test_rod.py`` and ``docs/baselines.md``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import weakref
+from typing import Any
+
+import numpy as np
+
+from ccrobot.beams.material import LINEAR, SUPERELASTIC
+from ccrobot.robot.description import N_CABLES, Robot
+from ccrobot.statics.solve import (
+    Contact,
+    StaticsResult,
+    external_loads,
+    model_arrays,
+    validate_tensions,
+)
+
+from . import _rod_kernel as K
+
+THEORIES = ("reissner", "kirchhoff")
+MATERIALS = ("robot", "linear")
+
+
+def shear_coefficient(nu: float) -> float:
+    """Cowper's shear coefficient of a rectangle, 10 (1 + nu) / (12 + 11 nu) [-]."""
+    return 10.0 * (1.0 + nu) / (12.0 + 11.0 * nu)
+
+
+def rectangle_torsion_constant(a: float, c: float) -> float:
+    """Saint-Venant torsion constant of an a x c rectangle [m^4] (Roark's approximation,
+    within 4 % for every aspect ratio)."""
+    a, c = max(a, c), min(a, c)
+    return a * c**3 * (1.0 / 3.0 - 0.21 * c / a * (1.0 - c**4 / (12.0 * a**4)))
+
+
+def section_stiffness(E: float, nu: float, b: float, w: float, web_radius: float) -> dict:
+    """Rod section stiffnesses of one notch beam: two webs of thickness ``w`` (bending
+    direction) and total depth ``b`` at distance ``web_radius`` from the backbone [m, Pa].
+
+    Returns EA, kGA [N], EI_in (in-plane, linear), EI_out (out of plane), GJ [N m^2]. The webs'
+    distance from the axis gives the out-of-plane and torsional stiffness (Steiner terms):
+    EI_out = E (b w r^2 + w b^3 / 12), GJ = G (b w r^2 + J_rect).
+    """
+    G = E / (2.0 * (1.0 + nu))
+    A = b * w
+    return {
+        "EA": E * A,
+        "kGA": shear_coefficient(nu) * G * A,
+        "EI_in": E * b * w**3 / 12.0,
+        "EI_out": E * (A * web_radius**2 + w * b**3 / 12.0),
+        "GJ": G * (A * web_radius**2 + rectangle_torsion_constant(b, w)),
+    }
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class RodModel:
+    """Arrays of the rod kernels for one robot and one set of rod options.
+
+    Attributes
+    ----------
+    beamp : (N, 11) float
+        Per beam: alpha [rad], length h + 2 dL [m], dL [m], w, b [m], EA, kGA [N], EI_in,
+        EI_out, GJ [N m^2], RK4 steps.
+    material : (4,) float
+        [law code, E [Pa], E_m [Pa], eps_onset] of the in-plane bending law.
+    scale : (2,) float
+        Force and moment scales EI/h^2 [N], EI/h [N m] of beam 1 (normalised unknowns).
+    """
+
+    beamp: np.ndarray
+    material: np.ndarray
+    scale: np.ndarray
+    kirchhoff: bool
+    steps_per_beam: int
+    web_radius: float
+
+
+_ROD_CACHE: dict[tuple, tuple[weakref.ref, RodModel]] = {}
+
+
+def rod_model(
+    robot: Robot,
+    *,
+    material: str = "robot",
+    theory: str = "reissner",
+    steps_per_beam: int = 4,
+    web_radius: float | None = None,
+) -> RodModel:
+    """The rod arrays of ``robot`` (cached per robot object and options).
+
+    Parameters
+    ----------
+    material : {"robot", "linear"}
+        "robot": the robot file's law (superelastic presets: CRM(SM)); "linear": linear elastic
+        with the same E (CRM).
+    theory : {"reissner", "kirchhoff"}
+    steps_per_beam : int
+        RK4 steps per notch beam, >= 1.
+    web_radius : float, optional
+        Distance of the two webs from the backbone [m]; default midway between the cable
+        pitch circle and the tube surface.
+    """
+    if material not in MATERIALS:
+        raise ValueError(f"material = {material!r}: must be one of {', '.join(MATERIALS)}")
+    if theory not in THEORIES:
+        raise ValueError(f"theory = {theory!r}: must be one of {', '.join(THEORIES)}")
+    if (
+        isinstance(steps_per_beam, bool)
+        or not isinstance(steps_per_beam, int)
+        or not 1 <= steps_per_beam <= 1000
+    ):
+        raise ValueError(f"steps_per_beam = {steps_per_beam!r}: must be an integer in [1, 1000]")
+    if web_radius is None:
+        web_radius = 0.5 * (robot.outer_diameter / 2 + robot.cables.pitch_radius)
+    if not (math.isfinite(web_radius) and web_radius >= 0):
+        raise ValueError(f"web_radius = {web_radius!r}: must be a number >= 0 (metres)")
+    key = (id(robot), material, theory, steps_per_beam, web_radius)
+    entry = _ROD_CACHE.get(key)
+    if entry is not None and entry[0]() is robot:
+        return entry[1]
+    model = model_arrays(robot)
+    mat = robot.material
+    n = model.n_beams
+    beamp = np.zeros((n, K.N_RB))
+    for i in range(n):
+        w, b = model.beam[i, 2], model.beam[i, 3]
+        st = section_stiffness(mat.E, mat.nu, b, w, web_radius)
+        beamp[i] = (
+            model.beam[i, 0],
+            model.beam[i, 1],
+            model.beam[i, 4],
+            w,
+            b,
+            st["EA"],
+            st["kGA"],
+            st["EI_in"],
+            st["EI_out"],
+            st["GJ"],
+            steps_per_beam,
+        )
+    if material == "linear" or mat.model == "linear":
+        law = np.array([LINEAR, mat.E, 0.0, 0.0])
+    else:
+        law = np.array([SUPERELASTIC, mat.E, mat.E_m, mat.eps_onset])
+    h, EI = beamp[0, K.RB_H], beamp[0, K.RB_EI_IN]
+    rm = RodModel(
+        beamp=beamp,
+        material=law,
+        scale=np.array([EI / h**2, EI / h]),
+        kirchhoff=theory == "kirchhoff",
+        steps_per_beam=steps_per_beam,
+        web_radius=web_radius,
+    )
+    _ROD_CACHE[key] = (weakref.ref(robot, lambda _r: _ROD_CACHE.pop(key, None)), rm)
+    return rm
+
+
+def ring_node_lists(node_ring: np.ndarray, n_nodes: np.ndarray, n: int):
+    """CSR lists of the cable nodes on each ring, ordered by (cable, node): ring k holds
+    entries ring_ptr[k]:ring_ptr[k + 1] of (rn_a, rn_j)."""
+    pairs = sorted(
+        (int(node_ring[a, j]), a, j)
+        for a in range(node_ring.shape[0])
+        for j in range(int(n_nodes[a]))
+    )
+    ring_ptr = np.zeros(n + 2, dtype=np.int64)
+    for k, _a, _j in pairs:
+        ring_ptr[k + 1] += 1
+    ring_ptr = np.cumsum(ring_ptr).astype(np.int64)
+    rn_a = np.array([a for _k, a, _j in pairs], dtype=np.int64)
+    rn_j = np.array([j for _k, _a, j in pairs], dtype=np.int64)
+    return ring_ptr, rn_a, rn_j
+
+
+def _straight_rings(ring_pre: np.ndarray, beamp: np.ndarray) -> np.ndarray:
+    """(N + 1, 4, 4) ring frames of the undeformed robot."""
+    n = beamp.shape[0]
+    T = np.zeros((n + 1, 4, 4))
+    T[0] = np.eye(4)
+    for i in range(n):
+        step = np.eye(4)
+        step[2, 3] = beamp[i, K.RB_H] - 2.0 * beamp[i, K.RB_DL]
+        T[i + 1] = T[i] @ ring_pre[i] @ step
+    return T
+
+
+def _start_rings(x0: Any, ring_pre, beamp, batch_shape, B) -> np.ndarray:
+    """(B, N + 1, 4, 4) start shapes: straight, or the ring frames of a previous result."""
+    n = beamp.shape[0]
+    if x0 is None:
+        return np.broadcast_to(_straight_rings(ring_pre, beamp), (B, n + 1, 4, 4)).copy()
+    if not isinstance(x0, StaticsResult):
+        raise ValueError("x0 must be a StaticsResult (of the rod or any core model) or None")
+    tips = np.asarray(x0.T_base_beam_tip, dtype=float)
+    if tips.shape[-3:] != (n, 4, 4):
+        raise ValueError(f"x0 has {tips.shape[-3]} beams: this robot has {n}")
+    try:
+        tips = np.broadcast_to(tips, (*batch_shape, n, 4, 4)).reshape(B, n, 4, 4)
+    except ValueError:
+        raise ValueError(
+            f"x0 has batch shape {tips.shape[:-3]}: must broadcast to {batch_shape}"
+        ) from None
+    if not np.all(np.isfinite(tips)):
+        raise ValueError("x0 contains non-finite ring frames")
+    T = np.empty((B, n + 1, 4, 4))
+    T[:, 0] = np.eye(4)
+    T[:, 1:] = tips
+    return T
+
+
+def solve_rod(
+    robot: Robot,
+    tensions: Any,
+    *,
+    contact: Contact | None = None,
+    tip_force: Any = None,
+    unloading: Any = False,
+    material: str = "robot",
+    theory: str = "reissner",
+    steps_per_beam: int = 4,
+    web_radius: float | None = None,
+    x0: Any = None,
+    tol: float = 1e-9,
+    max_iter: int = 100,
+    anderson: int = 3,
+    continuation: bool = True,
+) -> StaticsResult:
+    """Static shape of the robot by the Cosserat rod model (same inputs as
+    :func:`ccrobot.solve`).
+
+    Parameters
+    ----------
+    robot, tensions, contact, tip_force, unloading
+        As in :func:`ccrobot.solve` (tensions (..., 8) [N] or a dict; contact and tip load
+        dead forces in the base frame [N]; unloading flips the capstan friction).
+    material : {"robot", "linear"}
+        The robot file's law (CRM(SM) for the superelastic presets) or linear with the same E
+        (CRM).
+    theory : {"reissner", "kirchhoff"}
+        Simo-Reissner (shear and extension) or Kirchhoff rod.
+    steps_per_beam : int
+        RK4 steps per notch beam.
+    web_radius : float, optional
+        Web distance from the backbone [m] (out-of-plane and torsional stiffness).
+    x0 : StaticsResult, optional
+        Warm start: the ring frames of a previous result (rod or core, same robot).
+    tol : float
+        Stop when the normalised tip wrench and the shape change of one Newton step are both
+        below ``tol`` (see the module docstring).
+    max_iter : int
+        Newton steps per attempt (one direct attempt, then up to 24 continuation steps).
+    continuation : bool
+        Load stepping when the direct attempt fails.
+
+    Returns
+    -------
+    StaticsResult
+        ``state`` holds each beam tip's in-plane (r, z, theta) in its bending frame (the
+        rod's out-of-plane deflection is in the frames only); ``iterations`` counts Newton
+        steps; ``residual`` is the last convergence measure; ``info["base_unknowns"]`` is
+        (..., 6) internal force [N] and moment [N m] at the base of beam 1. Every field is
+        filled (none NaN except cable points / tensions past each cable's last node).
+
+    Examples
+    --------
+    >>> import ccrobot
+    >>> from ccrobot.baselines.rod import solve_rod
+    >>> robot = ccrobot.load_robot("single-linear")
+    >>> res = solve_rod(robot, {"C1": 5.0})
+    >>> bool(res.converged), res.tip_position[0] > 0
+    (True, np.True_)
+    """
+    t = validate_tensions(tensions)
+    if not (isinstance(tol, int | float) and math.isfinite(tol) and tol > 0):
+        raise ValueError(f"tol = {tol!r}: must be a number > 0")
+    if isinstance(max_iter, bool) or not isinstance(max_iter, int) or max_iter < 1:
+        raise ValueError(f"max_iter = {max_iter!r}: must be an integer >= 1")
+    if contact is not None and not isinstance(contact, Contact):
+        raise ValueError(f"contact = {contact!r}: must be a ccrobot.Contact or None")
+    rm = rod_model(
+        robot,
+        material=material,
+        theory=theory,
+        steps_per_beam=steps_per_beam,
+        web_radius=web_radius,
+    )
+    model = model_arrays(robot)
+    batch_shape = t.shape[:-1]
+    B = math.prod(batch_shape)
+    tb = np.ascontiguousarray(t.reshape(B, N_CABLES))
+    try:
+        unl = np.broadcast_to(np.asarray(unloading, dtype=bool), batch_shape).reshape(B).copy()
+    except ValueError:
+        raise ValueError(
+            f"unloading has shape {np.shape(unloading)}: must broadcast to {batch_shape}"
+        ) from None
+    er, el, ef = external_loads(robot, model, batch_shape, contact, tip_force)
+    er = np.ascontiguousarray(np.broadcast_to(er, (B, *er.shape[1:])), dtype=np.int64)
+    el = np.ascontiguousarray(np.broadcast_to(el, (B, *el.shape[1:])))
+    ef = np.ascontiguousarray(np.broadcast_to(ef, (B, *ef.shape[1:])))
+    n = model.n_beams
+    T0 = _start_rings(x0, model.ring_pre, rm.beamp, batch_shape, B)
+    R_ring = np.ascontiguousarray(T0[:, :, :3, :3])
+    p_ring = np.ascontiguousarray(T0[:, :, :3, 3])
+    nc, J = model.node_ring.shape
+    x = np.zeros((B, 6))
+    kmax = np.zeros((B, n))
+    nm_tip = np.zeros((B, n, 6))
+    P_node = np.zeros((B, nc, J, 3))
+    u_span = np.zeros((B, nc, J, 3))
+    L_span = np.zeros((B, nc, J))
+    T_span = np.zeros((B, nc, J))
+    codes = np.zeros((B, 2), dtype=np.int64)
+    resid = np.zeros(B)
+    ring_ptr, rn_a, rn_j = ring_node_lists(model.node_ring, model.n_nodes, n)
+    K.solve_batch(
+        tb,
+        unl,
+        er,
+        el,
+        ef,
+        rm.beamp,
+        rm.material,
+        rm.kirchhoff,
+        model.ring_pre,
+        ring_ptr,
+        rn_a,
+        rn_j,
+        model.node_ring,
+        model.node_local,
+        model.n_nodes,
+        model.mu,
+        rm.scale,
+        float(tol),
+        max_iter,
+        anderson,
+        bool(continuation),
+        R_ring,
+        p_ring,
+        x,
+        kmax,
+        nm_tip,
+        P_node,
+        u_span,
+        L_span,
+        T_span,
+        codes,
+        resid,
+    )
+    return _rod_result(
+        robot,
+        model,
+        rm,
+        batch_shape,
+        tb,
+        er,
+        el,
+        ef,
+        R_ring,
+        p_ring,
+        x,
+        kmax,
+        nm_tip,
+        P_node,
+        u_span,
+        L_span,
+        T_span,
+        codes,
+        resid,
+        {
+            "robot": robot.name,
+            "model": "rod",
+            "material": material,
+            "theory": theory,
+            "steps_per_beam": steps_per_beam,
+            "tol": tol,
+        },
+    )
+
+
+def _rod_result(
+    robot,
+    model,
+    rm,
+    batch_shape,
+    tb,
+    er,
+    el,
+    ef,
+    R_ring,
+    p_ring,
+    x,
+    kmax,
+    nm_tip,
+    P_node,
+    u_span,
+    L_span,
+    T_span,
+    codes,
+    resid,
+    info,
+) -> StaticsResult:
+    B = tb.shape[0]
+    n = model.n_beams
+    nc, J = model.node_ring.shape
+    T_ring = np.zeros((B, n + 1, 4, 4))
+    T_ring[:, :, :3, :3] = R_ring
+    T_ring[:, :, :3, 3] = p_ring
+    T_ring[:, :, 3, 3] = 1.0
+    T_bb = T_ring[:, :n] @ model.ring_pre[:n]
+    tip = T_ring[:, n] @ model.ring_pre[n]
+    alpha = rm.beamp[:, K.RB_ALPHA]
+    dL = rm.beamp[:, K.RB_DL]
+    ca, sa = np.cos(alpha)[:, None], np.sin(alpha)[:, None]
+    Rb = T_bb[:, :, :3, :3]
+    bx = Rb[..., 0] * ca + Rb[..., 1] * sa
+    by = -Rb[..., 0] * sa + Rb[..., 1] * ca
+    bz = Rb[..., 2]
+    pB = T_bb[:, :, :3, 3] - dL[:, None] * bz
+    e3 = R_ring[:, 1:, :, 2]
+    pE = p_ring[:, 1:] + dL[:, None] * e3
+    d = pE - pB
+    state = np.stack(
+        [
+            np.sum(d * bx, -1),
+            np.sum(d * bz, -1),
+            np.arctan2(np.sum(e3 * bx, -1), np.sum(e3 * bz, -1)),
+        ],
+        axis=-1,
+    )
+    nt, mt = nm_tip[..., :3], nm_tip[..., 3:]
+    beam_loads = np.stack([np.sum(nt * bx, -1), np.sum(nt * bz, -1), np.sum(mt * by, -1)], -1)
+    valid = np.arange(J)[None, :] < model.n_nodes[:, None]  # (nc, J)
+    cable_points = np.where(valid[None, :, :, None], P_node, np.nan)
+    span_valid = np.arange(J - 1)[None, :] < (model.n_nodes[:, None] - 1)
+    span_tensions = np.where(span_valid[None], T_span[:, :, : J - 1], np.nan)
+    lengths = np.sum(np.where(span_valid[None], L_span[:, :, : J - 1], 0.0), axis=-1)
+    # base wrench: span 0 of every cable pulls back along itself, plus the external loads
+    f0 = -T_span[:, :, 0, None] * u_span[:, :, 0]
+    F = f0.sum(axis=1)
+    M = np.cross(P_node[:, :, 0], f0).sum(axis=1)
+    for e in range(er.shape[1]):
+        k = er[:, e]
+        on = k >= 0
+        if not np.any(on):
+            continue
+        kk = np.where(on, k, 0)
+        Rk = R_ring[np.arange(B), kk]
+        q = p_ring[np.arange(B), kk] + np.einsum("bij,bj->bi", Rk, el[:, e])
+        fe = np.where(on[:, None], ef[:, e], 0.0)
+        F += fe
+        M += np.cross(q, fe)
+    Ts = model.T_base_sensor
+    Ms = M - np.cross(Ts[:3, 3], F)
+    wrench = np.concatenate([F @ Ts[:3, :3], Ms @ Ts[:3, :3]], axis=-1)
+    peak = kmax * rm.beamp[:, K.RB_W] / 2.0
+    bs = batch_shape
+    info = dict(info)
+    info["base_unknowns"] = (x * np.repeat(rm.scale, 3)).reshape(*bs, 6)
+    return StaticsResult(
+        state=state.reshape(*bs, n, 3),
+        T_base_beam_base=T_bb.reshape(*bs, n, 4, 4),
+        T_base_beam_tip=T_ring[:, 1:].reshape(*bs, n, 4, 4),
+        tip_pose=tip.reshape(*bs, 4, 4),
+        cable_points=cable_points.reshape(*bs, nc, J, 3),
+        span_tensions=span_tensions.reshape(*bs, nc, J - 1),
+        cable_lengths=lengths.reshape(*bs, nc),
+        cable_length_change=(lengths - model.straight_lengths).reshape(*bs, nc),
+        base_wrench=wrench.reshape(*bs, 6),
+        peak_strain=peak.reshape(*bs, n),
+        beam_loads=beam_loads.reshape(*bs, n, 3),
+        status=codes[:, 0].reshape(bs),
+        iterations=codes[:, 1].reshape(bs),
+        residual=resid.reshape(bs),
+        info=info,
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class CantileverResult:
+    """Tip of a clamped rod under a dead tip wrench (:func:`solve_cantilever`).
+
+    Attributes
+    ----------
+    tip_position : (3,) [m]; tip_rotation : (3, 3); base_moment : (3,) [N m];
+    status, iterations : int; residual : float
+    """
+
+    tip_position: np.ndarray
+    tip_rotation: np.ndarray
+    base_moment: np.ndarray
+    status: int
+    iterations: int
+    residual: float
+
+
+def solve_cantilever(
+    length: float,
+    *,
+    E: float,
+    nu: float,
+    b: float,
+    w: float,
+    tip_force=(0.0, 0.0, 0.0),
+    tip_moment=(0.0, 0.0, 0.0),
+    steps: int = 16,
+    theory: str = "reissner",
+    law: tuple = (LINEAR, 0.0, 0.0),
+    web_radius: float = 0.0,
+    tol: float = 1e-12,
+    max_iter: int = 50,
+    stiffness: dict | None = None,
+) -> CantileverResult:
+    """A straight rod of one section (b x w rectangle, w along x) clamped at the base, under a
+    dead tip force [N] and a dead tip couple [N m] in the base frame, solved by the same
+    shooting kernel (:func:`ccrobot.baselines._rod_kernel.shoot`) as :func:`solve_rod`: one
+    beam, zero-length rings, no cables. For the closed-form checks.
+
+    ``law`` is (code, E_m [Pa], eps_onset) of the x-z bending law (LINEAR or SUPERELASTIC);
+    ``stiffness`` overrides the section (keys EA, kGA, EI_in, EI_out, GJ; e.g. to match
+    another code's rod). The couple is held in the ring frame during a Newton step and re-expressed from the new
+    shape after it, which makes it dead at convergence.
+    """
+    if theory not in THEORIES:
+        raise ValueError(f"theory = {theory!r}: must be one of {', '.join(THEORIES)}")
+    st = section_stiffness(E, nu, b, w, web_radius)
+    if stiffness is not None:
+        st.update(stiffness)
+        E = 12.0 * st["EI_in"] / (b * w**3)  # the bending law works from E, b, w
+    beamp = np.array(
+        [[0.0, length, 0.0, w, b, st["EA"], st["kGA"], st["EI_in"], st["EI_out"], st["GJ"], steps]],
+        dtype=float,
+    )
+    mat = np.array([law[0], E, law[1], law[2]], dtype=float)
+    ring_pre = np.broadcast_to(np.eye(4), (2, 4, 4)).copy()
+    scale = np.array([st["EI_in"] / length**2, st["EI_in"] / length])
+    F = np.asarray(tip_force, dtype=float)
+    M = np.asarray(tip_moment, dtype=float)
+    T = _straight_rings(ring_pre, beamp)
+    R_ring, p_ring = T[:, :3, :3].copy(), T[:, :3, 3].copy()
+    FL, ML = np.zeros((2, 3)), np.zeros((2, 3))
+    er, el, ef = np.array([1], dtype=np.int64), np.zeros((1, 3)), F.reshape(1, 3).copy()
+    kmax, nm = np.zeros(1), np.zeros((1, 6))
+    work = [np.empty(15) for _ in range(6)]
+    r, rt = np.empty(6), np.empty(6)
+
+    cab = (
+        np.zeros(3, dtype=np.int64),
+        np.zeros(0, dtype=np.int64),
+        np.zeros(0, dtype=np.int64),
+        np.zeros((0, 1), dtype=np.int64),
+        np.zeros((0, 1, 3)),
+        np.zeros(0, dtype=np.int64),
+        np.zeros((0, 1)),
+        np.zeros((0, 1, 3)),
+        np.zeros((0, 1, 3)),
+    )
+
+    def run(x, R, p, out):
+        K.shoot(
+            x,
+            scale,
+            beamp,
+            mat,
+            theory == "kirchhoff",
+            ring_pre,
+            FL,
+            ML,
+            er,
+            el,
+            ef,
+            cab,
+            R,
+            p,
+            kmax,
+            nm,
+            *work,
+            out,
+        )
+
+    x = np.concatenate([F / scale[0], M / scale[1]])
+    status, res, n_it = K.MAX_ITERATIONS, np.inf, 0
+    for _ in range(max_iter):
+        n_it += 1
+        ML[1] = R_ring[1].T @ M
+        Rt, pt = R_ring.copy(), p_ring.copy()
+        run(x, Rt, pt, r)
+        res = max(float(np.max(np.abs(r))), float(np.max(np.abs(Rt - R_ring))))
+        R_ring, p_ring = Rt, pt
+        if not np.isfinite(res):
+            status = K.NON_FINITE
+            break
+        if res < tol:
+            status = K.CONVERGED
+            break
+        J = np.empty((6, 6))
+        for c in range(6):
+            xt = x.copy()
+            step = 1e-7 * max(1.0, abs(x[c]))
+            xt[c] += step
+            run(xt, Rt.copy(), pt.copy(), rt)
+            J[:, c] = (rt - r) / step
+        x = x - np.linalg.solve(J, r)
+        Rt, pt = R_ring.copy(), p_ring.copy()
+        run(x, Rt, pt, r)
+        R_ring, p_ring = Rt, pt
+    return CantileverResult(
+        tip_position=p_ring[1].copy(),
+        tip_rotation=R_ring[1].copy(),
+        base_moment=x[3:] * scale[1],
+        status=status,
+        iterations=n_it,
+        residual=res,
+    )

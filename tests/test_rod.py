@@ -1,0 +1,219 @@
+"""The Cosserat rod baseline against closed forms, physical identities, the core, PyElastica."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import ccrobot
+from ccrobot.baselines.rod import (
+    section_stiffness,
+    shear_coefficient,
+    solve_cantilever,
+    solve_rod,
+)
+from ccrobot.beams.material import SUPERELASTIC, curvature_from_moment
+
+E, NU = 47.05e9, 0.30
+B, W = 0.7e-3, 0.6e-3  # section depth, thickness [m]
+EI = E * B * W**3 / 12
+
+
+def arc_error(steps, theta=math.pi / 3, theory="reissner"):
+    """Tip error [m] of a 10 mm rod bent by a pure moment into an arc of angle ``theta``."""
+    L = 10e-3
+    kappa = theta / L
+    res = solve_cantilever(
+        L, E=E, nu=NU, b=B, w=W, tip_moment=(0, EI * kappa, 0), steps=steps, theory=theory
+    )
+    exact = np.array([(1 - math.cos(theta)) / kappa, 0.0, math.sin(theta) / kappa])
+    assert res.status == 0
+    return np.linalg.norm(res.tip_position - exact)
+
+
+def test_pure_moment_arc_converges_at_fourth_order():
+    errs = [arc_error(n) for n in (1, 2, 4, 8, 16)]
+    L = 10e-3
+    assert errs[-1] < 2e-7 * L  # 16 RK4 steps for 60 deg: within 2e-7 of the length [m]
+    orders = [math.log2(errs[k] / errs[k + 1]) for k in range(3)]
+    assert all(3.5 < p < 4.5 for p in orders), orders  # classical RK4
+
+
+def test_pure_moment_arc_kirchhoff_equals_reissner():
+    # no internal force: shear and extension vanish, so both theories give the arc
+    assert arc_error(8, theory="kirchhoff") == pytest.approx(arc_error(8), abs=1e-15)
+
+
+def test_euler_bernoulli_cantilever_tip_force():
+    L, F = 20e-3, 1e-3  # small load: geometric nonlinearity O((F L^2 / EI)^2) ~ 1e-6
+    res = solve_cantilever(
+        L, E=E, nu=NU, b=B, w=W, tip_force=(F, 0, 0), steps=8, theory="kirchhoff"
+    )
+    exact = F * L**3 / (3 * EI)
+    assert res.tip_position[0] == pytest.approx(exact, rel=2e-6)
+    # the tip rotation: F L^2 / (2 EI)
+    assert math.asin(res.tip_rotation[0, 2]) == pytest.approx(F * L**2 / (2 * EI), rel=2e-6)
+
+
+def test_timoshenko_short_thick_beam():
+    L, F = 0.7e-3, 0.05  # one notch beam: L/w = 1.17
+    st = section_stiffness(E, NU, B, W, 0.0)
+    res = solve_cantilever(L, E=E, nu=NU, b=B, w=W, tip_force=(F, 0, 0), steps=4)
+    bending, shear = F * L**3 / (3 * EI), F * L / st["kGA"]
+    assert shear / bending > 0.3  # shear is a third of the deflection for this beam
+    assert res.tip_position[0] == pytest.approx(bending + shear, rel=1e-5)
+    # k_s of the core's TBCM (model.md 3) is EI / (kappa G A h^2) with the same kappa
+    ks = (12 + 11 * NU) / (10 + 10 * NU) * (1 + NU) * W**2 / (6 * L**2)
+    assert EI / (shear_coefficient(NU) * E / (2 * (1 + NU)) * B * W * L**2) == pytest.approx(ks)
+
+
+def test_superelastic_pure_moment():
+    L, Em, eps = 0.7e-3, 3.764e9, 0.01
+    M = 3.0 * E * EI / E * 2 * eps / W  # three times the onset moment [N m]
+    res = solve_cantilever(
+        L, E=E, nu=NU, b=B, w=W, tip_moment=(0, M, 0), steps=8, law=(SUPERELASTIC, Em, eps)
+    )
+    kappa = curvature_from_moment(M, E, Em, eps, B, W, SUPERELASTIC)
+    assert math.atan2(res.tip_rotation[0, 2], res.tip_rotation[2, 2]) == pytest.approx(
+        kappa * L, rel=1e-6
+    )  # RK4 on the rotation, 8 steps
+
+
+def test_rod_vs_core_small_load_rigid_out_of_plane(single_linear):
+    # with the out-of-plane and torsional stiffness made huge (webs at 1 m) the rod and the
+    # core's TBCM are the same linear Timoshenko chain under the same cable loads
+    a = ccrobot.solve(single_linear, {"C1": 1.0})
+    b = solve_rod(single_linear, {"C1": 1.0}, web_radius=1.0)
+    assert b.converged
+    assert np.max(np.abs(b.tip_position - a.tip_position)) < 1e-5 * a.tip_position[0]
+
+
+def test_rod_vs_core_small_load_out_of_plane_compliance(single_linear):
+    # with the webs at their real radius the even beams bend about their stiff axis under
+    # the same moment: + EI_in / EI_out ~ 1/78 of the rotation (derived in docs/baselines.md)
+    a = ccrobot.solve(single_linear, {"C1": 1.0})
+    b = solve_rod(single_linear, {"C1": 1.0})
+    rel = b.tip_position[0] / a.tip_position[0] - 1
+    assert 0.005 < rel < 0.015
+
+
+def test_equilibrium_base_cut(single):
+    # the rod's internal force at the base of beam 1 equals the spans that cross that cut
+    # pulling back along themselves, plus the tip load [N]
+    tf = np.array([0.1, -0.05, 0.0])
+    res = solve_rod(single, {"C1": 4.0, "C4": 1.0}, tip_force=tf)
+    from ccrobot.statics import model_arrays
+
+    m = model_arrays(single)
+    F = tf.copy()
+    for a in range(8):
+        j = m.cross[a, 0]
+        p = res.cable_points[a]
+        u = (p[j + 1] - p[j]) / np.linalg.norm(p[j + 1] - p[j])
+        F -= res.span_tensions[a, j] * u
+    assert np.allclose(res.info["base_unknowns"][:3], F, atol=1e-9)
+
+
+def test_batch_equals_single_and_unloading(single):
+    T = np.array([[3.0, 0, 0, 0, 0, 0, 0, 0], [0, 0, 5.0, 0, 0, 0, 0, 0]])
+    batch = solve_rod(single, T, unloading=[False, True])
+    for k in range(2):
+        one = solve_rod(single, T[k], unloading=bool(k))
+        assert np.allclose(batch.tip_pose[k], one.tip_pose, atol=1e-12)
+    # unloading: tension grows distally, so it bends more
+    load = solve_rod(single, T[1])
+    assert np.linalg.norm(batch.tip_position[1, :2]) > np.linalg.norm(load.tip_position[:2])
+    assert np.nanmax(batch.span_tensions[1, 2]) > 5.0
+
+
+def test_status_reported_not_hidden(single):
+    res = solve_rod(single, {"C1": 7.0}, max_iter=1, continuation=False)
+    assert res.status == 1 and not res.converged
+    with pytest.raises(RuntimeError):
+        res.raise_for_status()
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {"theory": "timoshenko"},
+        {"steps_per_beam": 0},
+        {"material": "steel"},
+        {"tol": -1.0},
+        {"web_radius": -1.0},
+    ],
+)
+def test_bad_options(single, kw):
+    with pytest.raises(ValueError):
+        solve_rod(single, {"C1": 1.0}, **kw)
+
+
+def test_bad_tensions(single):
+    with pytest.raises(ValueError, match="cannot push"):
+        solve_rod(single, [-1.0, 0, 0, 0, 0, 0, 0, 0])
+
+
+@pytest.mark.slow
+def test_against_pyelastica():
+    """Steady state of PyElastica's Cosserat rod (damped dynamics) on a cantilever under a
+    dead tip force and under a tip couple in the rod's material frame (a tendon anchored at
+    the tip and routed along the backbone: a follower moment), against our shooting solver
+    with PyElastica's own section stiffnesses."""
+    ea = pytest.importorskip("elastica")
+
+    class Sim(ea.BaseSystemCollection, ea.Constraints, ea.Forcing, ea.Damping):
+        pass
+
+    class TipCouple(ea.NoForces):
+        def __init__(self, torque):
+            self.torque = np.asarray(torque)
+
+        def apply_torques(self, system, time=0.0):
+            system.external_torques[:, -1] += self.torque
+
+    L, r, Emod, rho, n_el = 0.5, 0.01, 1e7, 1000.0, 40
+    for load in ("force", "couple"):
+        sim = Sim()
+        rod = ea.CosseratRod.straight_rod(
+            n_el,
+            np.zeros(3),
+            np.array([0, 0, 1.0]),
+            np.array([1.0, 0, 0]),
+            L,
+            r,
+            rho,
+            youngs_modulus=Emod,
+            shear_modulus=Emod / 3,
+        )
+        sim.append(rod)
+        sim.constrain(rod).using(
+            ea.OneEndFixedBC, constrained_position_idx=(0,), constrained_director_idx=(0,)
+        )
+        EIr = rod.bend_matrix[1, 1, 0]
+        if load == "force":
+            F = np.array([0.5 * EIr / L**2, 0, 0])
+            sim.add_forcing_to(rod).using(ea.EndpointForces, np.zeros(3), F, ramp_up_time=0.5)
+        else:
+            sim.add_forcing_to(rod).using(TipCouple, np.array([0, 0.5 * EIr / L, 0]))
+        dt = 6.25e-5  # stable for 40 elements (1e-4 is not)
+        sim.dampen(rod).using(ea.AnalyticalLinearDamper, uniform_damping_constant=8.0, time_step=dt)
+        sim.finalize()
+        ea.integrate(ea.PositionVerlet(), sim, 8.0, int(8.0 / dt), progress_bar=False)
+        tip = rod.position_collection[:, -1]
+        st = {
+            "EA": rod.shear_matrix[2, 2, 0],
+            "kGA": rod.shear_matrix[0, 0, 0],
+            "EI_in": EIr,
+            "EI_out": rod.bend_matrix[0, 0, 0],
+            "GJ": rod.bend_matrix[2, 2, 0],
+        }
+        kw = (
+            {"tip_force": (0.5 * EIr / L**2, 0, 0)}
+            if load == "force"
+            else {"tip_moment": (0, 0.5 * EIr / L, 0)}
+        )
+        ours = solve_cantilever(L, E=1.0, nu=0.3, b=1.0, w=1.0, steps=64, stiffness=st, **kw)
+        # PyElastica (40 elements) is itself 2.5 % off the closed-form arc: 1 % of L [m]
+        assert np.linalg.norm(tip - ours.tip_position) < 1e-2 * L, (load, tip, ours)
