@@ -1046,3 +1046,42 @@ def test_light_output_equals_full_output_where_present(dual):
         np.testing.assert_array_equal(getattr(light, name), getattr(full, name), err_msg=name)
     for name in ("T_base_beam_base", "T_base_beam_tip", "cable_points", "span_tensions"):
         assert getattr(light, name) is None
+
+
+def test_several_contacts(single):
+    """A list of one contact equals the contact; two contacts load the base with both forces;
+    more than MAX_CONTACTS is refused."""
+    c1 = ccrobot.Contact(force=[0.0, 0.1, 0.0], s=0.010, theta=math.pi / 2)
+    c2 = ccrobot.Contact(force=[-0.05, 0.0, 0.02], s=0.018, theta=0.0)
+    t = tensions(C1=2.0)
+    one = ccrobot.solve(single, t, contact=c1)
+    listed = ccrobot.solve(single, t, contact=[c1])
+    np.testing.assert_array_equal(one.state, listed.state)
+    both = ccrobot.solve(single, t, contact=[c1, c2], tip_force=[0.0, 0.0, -0.1])
+    assert both.converged
+    # base force = span 0 of every cable pulling back along itself + all three external forces
+    u0 = both.cable_points[:, 1] - both.cable_points[:, 0]
+    u0 /= np.linalg.norm(u0, axis=1, keepdims=True)
+    cables = -(both.span_tensions[:, :1] * u0).sum(axis=0)
+    external = np.array(c1.force) + c2.force + [0.0, 0.0, -0.1]
+    np.testing.assert_allclose(both.base_wrench[:3], cables + external, atol=1e-12)  # [N]
+    with pytest.raises(ValueError, match="at most 4"):
+        ccrobot.solve(single, t, contact=[c1] * 5)
+
+
+def test_beam_thickness_factors(single_linear):
+    """Unit factors change nothing (bitwise); a thinner beam in the bending plane bends more."""
+    seg = single_linear.segments[0]
+    unit = dataclasses.replace(single_linear, segments=(
+        dataclasses.replace(seg, beam_thickness_factors=(1.0,) * seg.n_beams),))
+    t = tensions(C1=3.0)
+    a = ccrobot.solve(single_linear, t)
+    b = ccrobot.solve(unit, t)
+    np.testing.assert_array_equal(a.state, b.state)
+    thin = dataclasses.replace(single_linear, segments=(
+        dataclasses.replace(seg, beam_thickness_factors=(0.9,) + (1.0,) * (seg.n_beams - 1)),))
+    c = ccrobot.solve(thin, t)
+    # beam 1 (odd: C1's plane) is 0.9 thick: EI x 0.729, so it turns about 1/0.729 as much
+    assert c.state[0, 2] / a.state[0, 2] == pytest.approx(1 / 0.729, rel=0.02)
+    with pytest.raises(ValueError, match="beam_thickness_factors has 3 entries"):
+        dataclasses.replace(seg, beam_thickness_factors=(1.0, 1.0, 1.0))

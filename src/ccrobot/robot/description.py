@@ -108,6 +108,9 @@ class Segment:
         Effective extra beam length dL per root for the ring compliance where a beam meets a
         ring (model.md section 6); the beam is modelled with length h + 2 dL [m]. 0 reproduces
         the paper's model.
+    beam_thickness_factors : tuple of float
+        Optional per-beam multipliers of ``beam_thickness`` (length ``n_beams``, each in
+        (0.5, 1.5)), for a measured or simulated manufacturing spread; empty: all 1.
     """
 
     name: str
@@ -119,9 +122,19 @@ class Segment:
     gap: float = 0.0
     twist: float = 0.0
     root_length: float = 0.0
+    beam_thickness_factors: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         owner = f"segment[{self.name}]"
+        if self.beam_thickness_factors:
+            if len(self.beam_thickness_factors) != self.n_beams:
+                raise ValueError(
+                    f"{owner}.beam_thickness_factors has {len(self.beam_thickness_factors)} "
+                    f"entries: must have n_beams = {self.n_beams}")
+            for i, f in enumerate(self.beam_thickness_factors):
+                if not (isinstance(f, int | float) and 0.5 < f < 1.5):
+                    raise ValueError(
+                        f"{owner}.beam_thickness_factors[{i}] = {f!r}: must lie in (0.5, 1.5)")
         if not (isinstance(self.n_beams, int) and 1 <= self.n_beams <= 200):
             raise ValueError(f"{owner}.n_beams = {self.n_beams!r}: must be an integer in [1, 200]")
         for name in ("beam_height", "beam_thickness", "beam_depth", "ring_length"):

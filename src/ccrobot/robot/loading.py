@@ -28,7 +28,8 @@ _CABLE_KEYS = {"angles_deg", "pitch_diameter_mm", "channel_bottom_mm", "channel_
                "channel_parity", "end_segment", "mu"}
 _SENSOR_KEYS = {"position_mm", "rpy_deg"}
 _SEGMENT_KEYS = {"name", "n_beams", "beam_height_mm", "beam_thickness_mm", "beam_depth_mm",
-                 "ring_length_mm", "gap_mm", "twist_deg", "root_length_mm"}
+                 "ring_length_mm", "gap_mm", "twist_deg", "root_length_mm",
+                 "beam_thickness_factors"}
 
 
 def _table(doc: dict, key: str, where: str) -> dict:
@@ -145,6 +146,9 @@ def robot_from_toml_dict(doc: dict, source: str = "<robot>") -> Robot:
                 gap=_number(s, "gap_mm", where, 0.0, nonnegative=True) * MM,
                 twist=_number(s, "twist_deg", where, 0.0) * DEG,
                 root_length=_number(s, "root_length_mm", where, 0.0, nonnegative=True) * MM,
+                beam_thickness_factors=tuple(
+                    _list(s, "beam_thickness_factors", where, n_beams)
+                    if "beam_thickness_factors" in s else ()),
             )
         )
     T = np.eye(4)

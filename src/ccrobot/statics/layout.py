@@ -15,7 +15,9 @@ import numpy as np
 
 from ccrobot.statics.model import ModelArrays
 
-N_EXTERNAL = 2  # external load slots per load case: [contact, tip load]
+MAX_CONTACTS = 4  # point contacts per load case
+# external load slots per load case: MAX_CONTACTS contacts, then the tip load
+N_EXTERNAL = MAX_CONTACTS + 1
 
 
 def pack_model(model: ModelArrays) -> tuple[np.ndarray, np.ndarray]:

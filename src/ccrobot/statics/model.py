@@ -157,7 +157,9 @@ def model_arrays_from_robot(robot: Robot) -> ModelArrays:
             s += ring_len[k]
             beam_start[i] = s
             h_eff = seg.beam_height + 2.0 * seg.root_length
-            w, b = seg.beam_thickness, seg.beam_depth
+            w = seg.beam_thickness * (seg.beam_thickness_factors[j]
+                                      if seg.beam_thickness_factors else 1.0)
+            b = seg.beam_depth
             beam[i] = (
                 0.0 if j % 2 == 0 else math.pi / 2,
                 h_eff,

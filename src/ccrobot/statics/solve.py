@@ -11,6 +11,7 @@ import math
 import weakref
 from dataclasses import dataclass, field
 from functools import lru_cache
+from collections.abc import Sequence
 from typing import Any
 
 import numba
@@ -20,7 +21,7 @@ from ccrobot.beams.tbcm import VARIANTS
 from ccrobot.robot.description import CABLE_NAMES, N_CABLES, Robot
 from ccrobot.statics import kernel, layout
 from ccrobot.statics.kernel import STATUS_NAMES
-from ccrobot.statics.layout import N_EXTERNAL
+from ccrobot.statics.layout import MAX_CONTACTS, N_EXTERNAL
 from ccrobot.statics.model import ModelArrays, model_arrays_from_robot
 
 
@@ -227,26 +228,33 @@ _NO_EXTERNAL = (-np.ones((1, N_EXTERNAL)), np.zeros((1, N_EXTERNAL, 3)),
 
 
 def external_loads(robot: Robot, model: ModelArrays, batch_shape: tuple,
-                    contact: Contact | None, tip_force: Any):
-    """(ext_ring, ext_local, ext_force) with B rows, or one row when there is none."""
+                   contact: Contact | Sequence[Contact] | None, tip_force: Any):
+    """(ext_ring, ext_local, ext_force) of the load slots (``MAX_CONTACTS`` contacts, then
+    the tip load), with B rows, or one row when there is no external load."""
     if contact is None and tip_force is None:
         return _NO_EXTERNAL
+    contacts = () if contact is None else (
+        (contact,) if isinstance(contact, Contact) else tuple(contact))
+    if len(contacts) > MAX_CONTACTS:
+        raise ValueError(f"{len(contacts)} contacts given: at most {MAX_CONTACTS} per solve")
     B = math.prod(batch_shape)
     ext_ring = -np.ones((B, N_EXTERNAL), dtype=np.int64)
     ext_local = np.zeros((B, N_EXTERNAL, 3))
     ext_force = np.zeros((B, N_EXTERNAL, 3))
-    if contact is not None:
-        k, p = contact_ring_and_point(model, robot, contact.s, contact.theta, contact.radius)
-        ext_ring[:, 0] = k
-        ext_local[:, 0] = p
-        ext_force[:, 0] = _broadcast_force(contact.force, batch_shape, "contact.force")
+    for slot, c in enumerate(contacts):
+        if not isinstance(c, Contact):
+            raise ValueError(f"contact = {c!r}: must be a ccrobot.Contact")
+        k, p = contact_ring_and_point(model, robot, c.s, c.theta, c.radius)
+        ext_ring[:, slot] = k
+        ext_local[:, slot] = p
+        ext_force[:, slot] = _broadcast_force(c.force, batch_shape, "contact.force")
     if tip_force is not None:
         f = np.asarray(tip_force, dtype=float)
         if not np.all(np.isfinite(f)):
             raise ValueError(f"tip_force = {f.tolist()}: must be finite (newtons)")
-        ext_ring[:, 1] = model.n_beams
-        ext_local[:, 1] = (0.0, 0.0, model.ring_length[model.n_beams])
-        ext_force[:, 1] = _broadcast_force(f, batch_shape, "tip_force")
+        ext_ring[:, MAX_CONTACTS] = model.n_beams
+        ext_local[:, MAX_CONTACTS] = (0.0, 0.0, model.ring_length[model.n_beams])
+        ext_force[:, MAX_CONTACTS] = _broadcast_force(f, batch_shape, "tip_force")
     return ext_ring, ext_local, ext_force
 
 
@@ -340,7 +348,7 @@ def solve(
     robot: Robot,
     tensions: Any,
     *,
-    contact: Contact | None = None,
+    contact: Contact | Sequence[Contact] | None = None,
     tip_force: Any = None,
     unloading: Any = False,
     beam: str = "tbcm",
@@ -363,9 +371,9 @@ def solve(
     tensions : array_like, shape (..., 8), or dict
         Proximal tension T_{C_a,0} of cables C1..C8 at the base entry [N], >= 0; a dict like
         ``{"C1": 5.0}`` gives one load case (missing cables 0 N).
-    contact : Contact, optional
-        External point force at arc length ``s`` and material angle ``theta``; it loads only
-        the beams proximal to its point.
+    contact : Contact or sequence of Contact, optional
+        External point force(s) at arc length ``s`` and material angle ``theta`` (at most
+        ``MAX_CONTACTS`` = 4); each loads only the beams proximal to its point.
     tip_force : array_like, shape (..., 3), optional
         Dead force at the tip frame origin, base frame [N] (e.g. a tip weight).
     unloading : bool or array_like of bool, shape (...)
@@ -417,8 +425,9 @@ def solve(
                            bool(full_output))
     variant = int(opts[kernel.OPT_VARIANT])
     t = validate_tensions(tensions)
-    if contact is not None and not isinstance(contact, Contact):
-        raise ValueError(f"contact = {contact!r}: must be a ccrobot.Contact or None")
+    if contact is not None and not isinstance(contact, Contact | list | tuple):
+        raise ValueError(f"contact = {contact!r}: must be a ccrobot.Contact, a sequence of "
+                         "them, or None")
     model = model_arrays(robot)
     batch_shape = t.shape[:-1]
     B = math.prod(batch_shape)
