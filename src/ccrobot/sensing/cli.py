@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -126,7 +127,9 @@ def run_fit(args: argparse.Namespace) -> int:
         candidates=tuple(args.candidates) if args.candidates else FitOptions().candidates,
         seed=args.seed,
     )
-    result = fit_calibration(sessions, opts)
+    result = fit_calibration(
+        sessions, opts, progress=lambda msg: print(f"... {msg}", file=sys.stderr, flush=True)
+    )
     cal = result.calibration
     save_calibration(cal, args.out)
     print(f"wrote {args.out} (model {cal.model_kind}; test sessions {list(cal.sessions['test'])})")

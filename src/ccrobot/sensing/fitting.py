@@ -26,6 +26,7 @@ Method
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -342,6 +343,7 @@ def fit_calibration(
     sessions: list[Session],
     options: FitOptions | None = None,
     tracking: ZeroTrackingParams | None = None,
+    progress: Callable[[str], None] | None = None,
 ) -> FitResult:
     """Fit, select and score a calibration (see the module docstring for the method).
 
@@ -352,6 +354,9 @@ def fit_calibration(
     options : FitOptions, optional
     tracking : ZeroTrackingParams, optional
         Settings of the zero tracker used for the ``track`` metrics.
+    progress : callable, optional
+        Called with a short message at the start of every fitting stage (the full 1 kHz
+        protocol takes one to two minutes on a 2-core machine).
 
     Returns
     -------
@@ -382,7 +387,9 @@ def fit_calibration(
     reference = np.mean([_rest_mean(s, opts.tare_duration) for s in train], axis=0)
     known = _known_tension(train, opts.tare_duration)
     candidates: dict[str, Any] = {}
+    say = progress if progress is not None else (lambda _msg: None)
     for kind in opts.candidates:
+        say(f"fitting candidate {kind} on {len(train)} training session(s)")
         cal, _ = _fit_kind(kind, train, layout, reference, known, opts)
         metrics, _ = score_sessions(cal, val, "tare", tracking)
         candidates[kind] = metrics["overall"]
@@ -393,6 +400,7 @@ def fit_calibration(
         if candidates[k]["mean_abs_error_N"] <= best * (1.0 + opts.selection_tolerance)
     )
     fit_sessions = train + val
+    say(f"refitting {chosen} on {len(fit_sessions)} session(s), scoring {len(test)} held out")
     reference = np.mean([_rest_mean(s, opts.tare_duration) for s in fit_sessions], axis=0)
     known = _known_tension(fit_sessions, opts.tare_duration)
     cal, fits = _fit_kind(chosen, fit_sessions, layout, reference, known, opts)
