@@ -220,6 +220,9 @@ def build_parser() -> argparse.ArgumentParser:
     from ccrobot.baselines.cli import add_compare_parser
 
     add_compare_parser(sub)
+    from ccrobot.twin.cli import add_experiment_parser
+
+    add_experiment_parser(sub)
     return parser
 
 

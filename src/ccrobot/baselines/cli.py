@@ -45,7 +45,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 
 def add_compare_parser(sub) -> None:
-    from ccrobot.baselines.models import MODELS
+    from ccrobot.baselines.models import DEFAULT_MODELS, MODELS
 
     p = sub.add_parser(
         "compare",
@@ -57,8 +57,9 @@ def add_compare_parser(sub) -> None:
     )
     p.add_argument(
         "--models",
-        default=",".join(MODELS),
-        help=f"comma-separated models (default: all: {','.join(MODELS)})",
+        default=",".join(DEFAULT_MODELS),
+        help=f"comma-separated models from {','.join(MODELS)} "
+        f"(default: {','.join(DEFAULT_MODELS)}; tbcm_ng is the slow loop version of tbcm)",
     )
     p.add_argument(
         "--cases",

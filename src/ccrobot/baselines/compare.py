@@ -28,7 +28,7 @@ import numpy as np
 
 from ccrobot.robot.loading import load_robot
 
-from .models import MODELS, solve_model
+from .models import DEFAULT_MODELS, MODELS, solve_model
 
 G = 9.81
 TIP_MASS = 0.025  # kg
@@ -120,7 +120,7 @@ def run_case(model: str, case: Case, steps: int, robots: dict) -> ModelRun:
     return ModelRun(model, case, levels, np.array(tips), np.array(stats), seconds, pts)
 
 
-def compare_models(models=tuple(MODELS), cases=None, steps: int = 10) -> list[ModelRun]:
+def compare_models(models=DEFAULT_MODELS, cases=None, steps: int = 10) -> list[ModelRun]:
     """Run every model on every case; returns the runs (see the module docstring)."""
     for m in models:
         if m not in MODELS:
@@ -224,9 +224,14 @@ def plot_overlays(runs: list[ModelRun], out: Path, prefix: str = "compare") -> l
             continue
         fig, ax = plt.subplots(figsize=(4.2, 3.6), dpi=110)
         styles = {"0g": "-", "25g": "--"}
-        colors = dict(
-            zip(MODELS, ["k", "tab:blue", "tab:green", "tab:red", "tab:orange"], strict=True)
-        )
+        colors = {
+            "tbcm": "k",
+            "tbcm_ng": "0.5",
+            "bcm_sm": "tab:blue",
+            "eb_sm": "tab:green",
+            "crm": "tab:red",
+            "crm_sm": "tab:orange",
+        }
         for r in sel:
             load = r.case.name.split("-")[1]
             ang = math.radians(r.case.plane_deg)

@@ -4,6 +4,8 @@
 name       model                                                       paper's name
 =========  ==========================================================  =====================
 tbcm       core, ``beam="tbcm"`` (Timoshenko BCM), robot's material    This
+tbcm_ng    the same, solved by the per-beam Python loop (``method=     This(NG)
+           "loop"``): same results to 1e-9, the paper's speed baseline
 bcm_sm     core, ``beam="bcm"`` (Awtar's BCM, no shear), robot's law   BCM(SM)
 eb_sm      core, ``beam="eb"`` (linear Euler-Bernoulli beam per notch  EB(SM)
            with the secant stiffness of the robot's law)
@@ -23,12 +25,15 @@ from .rod import solve_rod
 
 MODELS = {
     "tbcm": "core TBCM (shear), robot's material",
+    "tbcm_ng": "core TBCM, per-beam Python loop (the paper's This(NG))",
     "bcm_sm": "core BCM (no shear), robot's material",
     "eb_sm": "core linear Euler-Bernoulli beam, robot's material (secant)",
     "crm": "Cosserat rod, linear material",
     "crm_sm": "Cosserat rod, robot's material",
 }
-_CORE_BEAM = {"tbcm": "tbcm", "bcm_sm": "bcm", "eb_sm": "eb"}
+_CORE_BEAM = {"tbcm": "tbcm", "tbcm_ng": "tbcm", "bcm_sm": "bcm", "eb_sm": "eb"}
+# the comparison's default set: This(NG) gives This's numbers ~800x slower
+DEFAULT_MODELS = ("tbcm", "bcm_sm", "eb_sm", "crm", "crm_sm")
 _ROD_MATERIAL = {"crm": "linear", "crm_sm": "robot"}
 _CORE_ONLY = ("method", "anderson", "max_beam_angle", "parallel", "beam")
 _ROD_ONLY = ("theory", "steps_per_beam", "web_radius", "material")
@@ -39,7 +44,7 @@ def solve_model(name: str, robot: Robot, tensions: Any, **kwargs: Any) -> Static
 
     Parameters
     ----------
-    name : {"tbcm", "bcm_sm", "eb_sm", "crm", "crm_sm"}
+    name : {"tbcm", "tbcm_ng", "bcm_sm", "eb_sm", "crm", "crm_sm"}
         See the module table.
     robot, tensions
         As in :func:`ccrobot.solve`.
@@ -74,6 +79,10 @@ def solve_model(name: str, robot: Robot, tensions: Any, **kwargs: Any) -> Static
         x0 = kwargs.get("x0")
         if isinstance(x0, StaticsResult) and x0.info.get("model") in _ROD_MATERIAL:
             kwargs["x0"] = x0.state  # the rod's in-plane beam tip state is the core's state
+        if name == "tbcm_ng":
+            if kwargs.get("method", "loop") != "loop":
+                raise ValueError("model 'tbcm_ng' is the loop method: drop method=")
+            kwargs["method"] = "loop"
         result = solve(robot, tensions, beam=_CORE_BEAM[name], **kwargs)
     else:
         bad = sorted(set(kwargs) & set(_CORE_ONLY))

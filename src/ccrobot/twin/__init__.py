@@ -1,0 +1,55 @@
+"""The simulated bench: a high-fidelity twin of the paper's robot and its sensors.
+
+These are **simulated experiments**: the truth is a model (the Cosserat rod with the
+superelastic law plus effects the fast models leave out), not a measurement.
+
+* :mod:`~ccrobot.twin.actuation` - capstan travel <-> cable tensions (pretension, cable
+  elasticity, antagonistic pairs on one capstan)
+* :mod:`~ccrobot.twin.truth` - the truth model and the truth robot
+* :mod:`~ccrobot.twin.sensors` - gauges (the ``ccrobot.sensing`` chain), encoder, Nano17,
+  optical tracker
+* :mod:`~ccrobot.twin.protocols` - the paper's experiments (Table 2 cases, contact run)
+* :mod:`~ccrobot.twin.sessions` - HDF5 session files and their validating loader
+* :mod:`~ccrobot.twin.table2` - scoring, the Table-2-shaped table and its figures
+* :mod:`~ccrobot.twin.cli` - ``ccrobot experiment table2 | run``
+
+See docs/twin.md.
+"""
+
+from ccrobot.twin.actuation import (
+    ActuationResult,
+    Drive,
+    cable_displacement_from_travel,
+    displacement_from_tensions,
+    home_state,
+    model_solver,
+    solve_actuation,
+)
+from ccrobot.twin.protocols import PROTOCOLS, Protocol, get_protocol, run_protocol
+from ccrobot.twin.sessions import TwinSession, load_session, write_session
+from ccrobot.twin.table2 import run_table2, score_model, tip_errors
+from ccrobot.twin.truth import Truth, body_mass, make_truth, truth_robot
+
+__all__ = [
+    "PROTOCOLS",
+    "ActuationResult",
+    "Drive",
+    "Protocol",
+    "Truth",
+    "TwinSession",
+    "body_mass",
+    "cable_displacement_from_travel",
+    "displacement_from_tensions",
+    "get_protocol",
+    "home_state",
+    "load_session",
+    "make_truth",
+    "model_solver",
+    "run_protocol",
+    "run_table2",
+    "score_model",
+    "solve_actuation",
+    "tip_errors",
+    "truth_robot",
+    "write_session",
+]

@@ -1,0 +1,74 @@
+"""``ccrobot experiment``: the simulated bench from the command line (thin: parse, call, print)."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+
+def add_experiment_parser(subparsers) -> None:
+    """Register ``experiment table2`` and ``experiment run`` under ``subparsers``."""
+    p = subparsers.add_parser("experiment", help="simulated bench: the paper's experiments")
+    sub = p.add_subparsers(dest="experiment_command", required=True)
+    t = sub.add_parser("table2", help="regenerate Table 2 on the simulated bench")
+    t.add_argument("--out", type=Path, default=Path("table2-output"), help="output folder")
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--quick", action="store_true", help="few truth knots (smoke test)")
+    t.add_argument("--cases", default=None, help="comma list, e.g. A-0g,C-25g")
+    t.add_argument(
+        "--models",
+        default=None,
+        help="comma list of tbcm,tbcm_ng,bcm_sm,crm_sm,crm,eb_sm (default: all)",
+    )
+    t.add_argument("--no-noise-free", action="store_true", help="skip the noise-free run")
+    t.set_defaults(func=cmd_table2)
+    r = sub.add_parser("run", help="simulate one protocol and write its session (HDF5)")
+    r.add_argument("protocol", help="A-0g, A-25g, B-0g, B-25g, C-0g, C-25g or contact")
+    r.add_argument("-o", "--output", type=Path, required=True, help="session file (.h5)")
+    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--quick", action="store_true")
+    r.add_argument("--noise-free", action="store_true", help="ideal sensors")
+    r.set_defaults(func=cmd_run)
+
+
+def _split(text, name):
+    return None if text is None else tuple(x.strip() for x in text.split(",") if x.strip())
+
+
+def cmd_table2(args: argparse.Namespace) -> int:
+    from ccrobot.twin.table2 import TABLE2_CASES, TABLE2_MODELS, markdown_table, run_table2
+
+    t0 = time.perf_counter()
+    run = run_table2(
+        _split(args.cases, "cases") or TABLE2_CASES,
+        _split(args.models, "models") or TABLE2_MODELS,
+        seed=args.seed,
+        quick=args.quick,
+        noise_free=not args.no_noise_free,
+        out=args.out,
+        log=print,
+    )
+    print(markdown_table(run.rows))
+    if run.rows_noise_free:
+        print("\nnoise-free sensors:")
+        print(markdown_table(run.rows_noise_free))
+    print(
+        f"\nwrote {args.out}/table2.csv, table2.md, figures and sessions "
+        f"in {time.perf_counter() - t0:.0f} s"
+    )
+    return 0
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from ccrobot.twin.protocols import run_protocol
+    from ccrobot.twin.sessions import write_session
+
+    s = run_protocol(args.protocol, seed=args.seed, noise=not args.noise_free, quick=args.quick)
+    path = write_session(s, args.output)
+    bad = int((s["truth"]["status"] != 0).sum())
+    print(
+        f"wrote {path} ({s.meta['protocol']}, {len(s['truth']['time_s'])} truth knots, "
+        f"{bad} not converged)"
+    )
+    return 0

@@ -1,0 +1,431 @@
+"""Table 2 of the paper regenerated on the simulated bench: scoring, table, figures.
+
+As in the paper, each model is fed the *measured* tensions (the gauge chain's calibrated
+estimate, sampled at each tracker frame), the loading/unloading flag from the commanded
+motion direction and the known tip weight (a dead tip force), on the *preset* robot (not the
+truth robot), and scored against the tracker's tip pose:
+
+* angle error: angle between the model's and the tracker's tip axes (z of the tip frame) [deg]
+* position error: distance between the tip positions [mm]
+
+mean and max over every tracker frame of the run. A model's rate is the number of solves per
+second of that same warm-started sweep (one thread, after one warm-up solve). A solve that did
+not converge still counts in the errors (its last iterate) and is reported in ``n_failed``; a
+non-finite prediction cannot be scored and is counted in ``n_unscored``. Tracker frames
+interpolated from a truth knot that did not converge are left out (``n_truth_not_converged``).
+"""
+
+from __future__ import annotations
+
+import csv
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ccrobot.baselines.models import solve_model
+from ccrobot.robot.loading import load_robot
+from ccrobot.twin.protocols import TABLE2_CASES, get_protocol, run_protocol
+from ccrobot.twin.sessions import TwinSession
+
+TABLE2_MODELS = ("tbcm", "tbcm_ng", "bcm_sm", "crm_sm", "crm", "eb_sm")
+PAPER_NAMES = {
+    "tbcm": "This",
+    "tbcm_ng": "This(NG)",
+    "bcm_sm": "BCM(SM)",
+    "crm_sm": "CRM(SM)",
+    "crm": "CRM",
+    "eb_sm": "EB(SM)",
+}
+COLUMNS = (
+    "case",
+    "load_g",
+    "model",
+    "angle_mean_deg",
+    "angle_max_deg",
+    "pos_mean_mm",
+    "pos_max_mm",
+    "rate_hz",
+)
+
+
+def tip_errors(T_model, T_ref) -> tuple[np.ndarray, np.ndarray]:
+    """Angle between tip axes [deg] and tip distance [mm] of poses (n, 4, 4) [m]."""
+    a = np.asarray(T_model, dtype=float)
+    b = np.asarray(T_ref, dtype=float)
+    c = np.clip(np.sum(a[:, :3, 2] * b[:, :3, 2], axis=-1), -1.0, 1.0)
+    return np.degrees(np.arccos(c)), np.linalg.norm(a[:, :3, 3] - b[:, :3, 3], axis=-1) * 1e3
+
+
+@dataclass(frozen=True, eq=False)
+class ModelScore:
+    """One model on one session: inputs at the tracker frames and the predictions."""
+
+    model: str
+    case: str
+    load_g: float
+    travel_mm: np.ndarray
+    tip_model: np.ndarray
+    tip_ref: np.ndarray
+    status: np.ndarray
+    seconds: float
+    shapes: dict = field(default_factory=dict)
+    n_excluded: int = 0
+
+    @property
+    def errors(self) -> tuple[np.ndarray, np.ndarray]:
+        return tip_errors(self.tip_model, self.tip_ref)
+
+    @property
+    def rate_hz(self) -> float:
+        return len(self.status) / self.seconds
+
+    def row(self) -> dict:
+        ang, pos = self.errors
+        ok = np.isfinite(ang) & np.isfinite(pos)  # a non-finite prediction cannot be scored
+        ang, pos = (ang[ok], pos[ok]) if ok.any() else (np.array([np.nan]), np.array([np.nan]))
+        return {
+            "case": self.case,
+            "load_g": self.load_g,
+            "model": self.model,
+            "angle_mean_deg": float(ang.mean()),
+            "angle_max_deg": float(ang.max()),
+            "pos_mean_mm": float(pos.mean()),
+            "pos_max_mm": float(pos.max()),
+            "rate_hz": self.rate_hz,
+            "n_samples": int(len(self.status)),
+            "n_failed": int(np.sum(self.status != 0)),
+            "n_unscored": int(np.sum(~ok)),
+            "n_truth_not_converged": self.n_excluded,
+        }
+
+
+def model_inputs(session: TwinSession):
+    """Per tracker frame: measured tensions (n, 8) [N] (latest gauge sample at or before the
+    frame), unloading flags (n,) from the commanded direction, travel [mm], tracker poses."""
+    trk, g, cmd = session["tracker"], session["gauges"], session["command"]
+    t = trk["time_s"]
+    i = np.clip(np.searchsorted(g["time_s"], t, side="right") - 1, 0, len(g["time_s"]) - 1)
+    tens = np.nan_to_num(np.clip(g["tension_N"][i], 0.0, None), nan=0.0)
+    j = np.clip(np.searchsorted(cmd["time_s"], t, side="right") - 1, 0, len(cmd["time_s"]) - 1)
+    d = cmd["direction"]
+    unl = np.zeros(len(t), dtype=bool)
+    last = 0
+    k = 0
+    for n, jj in enumerate(j):  # the direction of the last motion (rests keep it)
+        while k <= jj:
+            if d[k] != 0:
+                last = d[k]
+            k += 1
+        unl[n] = last < 0
+    T = np.zeros((len(t), 4, 4))
+    T[:, :3, :3] = trk["tip_rotation"]
+    T[:, :3, 3] = trk["tip_position_mm"] * 1e-3
+    T[:, 3, 3] = 1.0
+    return tens, unl, cmd["travel_mm"][j], T
+
+
+def truth_valid(session: TwinSession, time) -> np.ndarray:
+    """True where ``time`` [s] lies between (or on) truth knots that both converged: frames
+    interpolated from a truth knot that did not converge are not scored."""
+    tk, ok = session["truth"]["time_s"], session["truth"]["status"] == 0
+    t = np.asarray(time, dtype=float)
+    k0 = np.clip(np.searchsorted(tk, t, side="right") - 1, 0, len(tk) - 1)
+    k1 = np.clip(np.searchsorted(tk, t, side="left"), 0, len(tk) - 1)
+    return ok[k0] & ok[k1]
+
+
+def score_model(model: str, session: TwinSession, robot=None, shape_frames=()) -> ModelScore:
+    """Run ``model`` over a session's tracker frames (those with a converged truth),
+    warm-started, timed."""
+    robot = robot or load_robot(session.meta["robot"])
+    tens, unl, travel, T_ref = model_inputs(session)
+    valid = truth_valid(session, session["tracker"]["time_s"])
+    index = np.flatnonzero(valid)
+    shape_frames = {int(np.searchsorted(index, f)) for f in shape_frames}
+    tens, unl, travel, T_ref = tens[valid], unl[valid], travel[valid], T_ref[valid]
+    tf = np.asarray(session.meta["tip_force_N"], dtype=float)
+    kw = {"tip_force": tf} if np.any(tf) else {}
+    solve_model(model, robot, tens[0], **kw)  # warm-up: compilation, caches
+    tips, stats, shapes = [], [], {}
+    prev = None
+    t0 = time.perf_counter()
+    for n in range(len(tens)):
+        res = solve_model(model, robot, tens[n], unloading=bool(unl[n]), x0=prev, **kw)
+        if res.converged:
+            prev = res
+        tips.append(res.tip_pose)
+        stats.append(int(res.status))
+        if n in shape_frames:
+            shapes[n] = res
+    seconds = time.perf_counter() - t0
+    pts = {
+        n: np.concatenate([np.zeros((1, 3)), r.T_base_beam_tip[:, :3, 3], r.tip_pose[None, :3, 3]])
+        * 1e3
+        for n, r in shapes.items()
+    }
+    return ModelScore(
+        model,
+        session.meta["case"],
+        float(session.meta["load_g"]),
+        travel,
+        np.array(tips),
+        T_ref,
+        np.array(stats),
+        seconds,
+        pts,
+        int(np.sum(~valid)),
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class Table2Run:
+    rows: list
+    rows_noise_free: list
+    scores: list
+    sessions: dict
+    seconds: float
+
+
+def run_table2(
+    cases=TABLE2_CASES,
+    models=TABLE2_MODELS,
+    *,
+    seed: int = 0,
+    quick: bool = False,
+    noise_free: bool = True,
+    out: str | Path | None = None,
+    log=None,
+) -> Table2Run:
+    """Simulate every case, score every model (with and without sensor noise), write the
+    table (``table2.csv``, ``table2.md``, ``table2_noise_free.csv``), the sessions and the
+    figures to ``out``."""
+    for c in cases:
+        get_protocol(c)
+    for m in models:
+        if m not in PAPER_NAMES:
+            raise ValueError(f"model {m!r}: must be one of {', '.join(PAPER_NAMES)}")
+    t_start = time.perf_counter()
+    rows, rows_nf, scores, sessions = [], [], [], {}
+    robots: dict = {}
+    for case in cases:
+        s = run_protocol(case, seed=seed, quick=quick)
+        sessions[case] = s
+        robot = robots.setdefault(s.meta["robot"], load_robot(s.meta["robot"]))
+        frames = tuple(
+            int(np.argmin(np.abs(s["tracker"]["time_s"] - s["truth"]["time_s"][k])))
+            for k in _shape_knots(s)
+        )
+        for m in models:
+            sc = score_model(m, s, robot, frames)
+            scores.append(sc)
+            rows.append(sc.row())
+            if log:
+                r = rows[-1]
+                log(
+                    f"{case:6s} {m:7s} pos {r['pos_mean_mm']:.3f}/{r['pos_max_mm']:.3f} mm "
+                    f"angle {r['angle_mean_deg']:.2f}/{r['angle_max_deg']:.2f} deg "
+                    f"{r['rate_hz']:.0f} Hz failed {r['n_failed']}"
+                )
+        if noise_free:
+            s0 = _noise_free_twin(s, case, seed, quick)
+            sessions[case + "-noise-free"] = s0
+            for m in models:
+                rows_nf.append(score_model(m, s0, robot).row())
+    run = Table2Run(rows, rows_nf, scores, sessions, time.perf_counter() - t_start)
+    if out is not None:
+        write_outputs(run, Path(out))
+    return run
+
+
+def _shape_knots(s: TwinSession) -> tuple[int, int]:
+    """Truth knots at half and full travel of the first loading stroke."""
+    tr = s["truth"]["travel_mm"]
+    top = int(np.argmax(tr))
+    half = int(np.argmin(np.abs(tr[: top + 1] - tr[top] / 2)))
+    return half, top
+
+
+def _noise_free_twin(s: TwinSession, case: str, seed: int, quick: bool) -> TwinSession:
+    """The same truth with ideal sensors, sampled at the truth knots (model error only)."""
+    streams = {g: dict(v) for g, v in s.streams.items()}
+    tr = s["truth"]
+    # scored exactly at the truth knots: no interpolation, no sensor
+    streams["gauges"] = {
+        "time_s": tr["time_s"],
+        "tension_N": tr["tension_N"],
+        "known_state": tr["travel_mm"] == 0,
+    }
+    streams["tracker"] = {
+        "time_s": tr["time_s"],
+        "tip_position_mm": tr["tip_position_mm"],
+        "tip_rotation": tr["tip_rotation"],
+    }
+    return TwinSession(dict(s.meta, sensor_noise=False), streams)
+
+
+def _fmt(v):
+    return f"{v:.6g}" if isinstance(v, float) else v
+
+
+def write_csv(path: Path, rows: list) -> None:
+    with path.open("w", newline="") as fh:
+        wr = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        wr.writeheader()
+        for r in rows:
+            wr.writerow({k: _fmt(v) for k, v in r.items()})
+
+
+def markdown_table(rows: list) -> str:
+    """Table-2-shaped Markdown: one line per case, load and model."""
+    out = [
+        "| case | load | model | angle mean | angle max | pos mean | pos max | rate |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        out.append(
+            f"| {r['case'].split('-')[0]} | {r['load_g']:.0f} g | "
+            f"{PAPER_NAMES.get(r['model'], r['model'])} | {r['angle_mean_deg']:.2f} deg | "
+            f"{r['angle_max_deg']:.2f} deg | {r['pos_mean_mm']:.2f} mm | "
+            f"{r['pos_max_mm']:.2f} mm | {_rate(r['rate_hz'])} |"
+        )
+    return "\n".join(out)
+
+
+def _rate(hz: float) -> str:
+    return f"{hz / 1e3:.1f} kHz" if hz >= 1e3 else f"{hz:.0f} Hz"
+
+
+def targets(rows: list) -> list[dict]:
+    """Per case: tbcm mean position error vs CRM(SM) + 0.1 mm, and the rate ratio."""
+    out = []
+    by = {(r["case"], r["model"]): r for r in rows}
+    for case in dict.fromkeys(r["case"] for r in rows):
+        a, b = by.get((case, "tbcm")), by.get((case, "crm_sm"))
+        if a and b:
+            out.append(
+                {
+                    "case": case,
+                    "tbcm_pos_mean_mm": a["pos_mean_mm"],
+                    "crm_sm_pos_mean_mm": b["pos_mean_mm"],
+                    "accuracy_met": a["pos_mean_mm"] <= b["pos_mean_mm"] + 0.1,
+                    "rate_ratio": a["rate_hz"] / b["rate_hz"],
+                    "rate_met": a["rate_hz"] >= 50 * b["rate_hz"],
+                }
+            )
+    return out
+
+
+def write_outputs(run: Table2Run, out: Path) -> None:
+    from ccrobot.twin.sessions import write_session
+
+    out.mkdir(parents=True, exist_ok=True)
+    keep = [{k: r[k] for k in COLUMNS} for r in run.rows]
+    write_csv(out / "table2.csv", keep)
+    write_csv(out / "table2_full.csv", run.rows)
+    if run.rows_noise_free:
+        write_csv(
+            out / "table2_noise_free.csv", [{k: r[k] for k in COLUMNS} for r in run.rows_noise_free]
+        )
+    tg = targets(run.rows)
+    if tg:
+        write_csv(out / "targets.csv", tg)
+    md = [
+        "# Table 2 on the simulated bench (simulated experiments, not measurements)",
+        "",
+        "With sensor noise (measured tensions from the gauge chain, tracker noise):",
+        "",
+        markdown_table(run.rows),
+        "",
+    ]
+    if run.rows_noise_free:
+        md += [
+            "Noise-free sensors (model error only):",
+            "",
+            markdown_table(run.rows_noise_free),
+            "",
+        ]
+    md += [f"Wall time of the run: {run.seconds:.0f} s."]
+    (out / "table2.md").write_text("\n".join(md) + "\n")
+    sdir = out / "sessions"
+    for name, s in run.sessions.items():
+        write_session(s, sdir / f"{name}.h5")
+    plot_figures(run, out)
+
+
+def plot_figures(run: Table2Run, out: Path) -> None:
+    """Shape overlays (the paper's Fig. 4(d-g)) and error versus cable travel."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cases = list(dict.fromkeys(s.case for s in run.scores))
+    colors = {
+        "tbcm": "C0",
+        "tbcm_ng": "C5",
+        "bcm_sm": "C1",
+        "crm_sm": "C2",
+        "crm": "C3",
+        "eb_sm": "C4",
+    }
+    ncol = min(3, len(cases))
+    nrow = -(-len(cases) // ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(2.6 * ncol, 2.9 * nrow), squeeze=False)
+    for ax, case in zip(axes.flat, cases, strict=False):
+        s = run.sessions[case]
+        a = np.radians(s.meta["plane_deg"])
+        e = np.array([np.cos(a), np.sin(a), 0.0])
+        knots = _shape_knots(s)
+        for k in knots:
+            p = s["truth"]["ring_position_mm"][k]
+            ax.plot(p @ e, p[:, 2], "k-", lw=3, alpha=0.3, label="truth" if k == knots[1] else None)
+        for sc in run.scores:
+            if sc.case != case:
+                continue
+            for n, p in sc.shapes.items():
+                ax.plot(
+                    p @ e,
+                    p[:, 2],
+                    "-",
+                    color=colors.get(sc.model),
+                    lw=1,
+                    label=PAPER_NAMES[sc.model] if n == max(sc.shapes) else None,
+                )
+        ax.set_title(f"{case}: half and full travel", fontsize=8)
+        ax.set_aspect("equal")
+        ax.tick_params(labelsize=7)
+        ax.set_xlabel("in the bending plane [mm]", fontsize=7)
+    for ax in axes.flat[len(cases) :]:
+        ax.axis("off")
+    axes[0][0].set_ylabel("z [mm]", fontsize=7)
+    axes[0][0].legend(fontsize=6)
+    fig.tight_layout()
+    fig.savefig(out / "twin-shapes.png", dpi=80)
+    plt.close(fig)
+    fig, axes = plt.subplots(
+        nrow, ncol, figsize=(2.6 * ncol, 2.3 * nrow), squeeze=False, sharey=True
+    )
+    for ax, case in zip(axes.flat, cases, strict=False):
+        for sc in run.scores:
+            if sc.case == case and sc.model != "crm":
+                ax.plot(
+                    sc.travel_mm,
+                    sc.errors[1],
+                    ".",
+                    ms=1.5,
+                    color=colors.get(sc.model),
+                    label=PAPER_NAMES[sc.model],
+                )
+        ax.set_title(case, fontsize=8)
+        ax.tick_params(labelsize=7)
+        ax.set_xlabel("cable travel [mm]", fontsize=7)
+        ax.set_ylim(0, 5)
+    for ax in axes.flat[len(cases) :]:
+        ax.axis("off")
+    axes[0][0].set_ylabel("tip position error [mm]", fontsize=7)
+    axes[0][0].legend(fontsize=6, markerscale=4)
+    fig.tight_layout()
+    fig.savefig(out / "twin-error-vs-travel.png", dpi=80)
+    plt.close(fig)

@@ -1,0 +1,13 @@
+"""Shared fixtures of the simulated-bench tests: one quick session, simulated once."""
+
+from __future__ import annotations
+
+import pytest
+
+from ccrobot.twin.protocols import run_protocol
+
+
+@pytest.fixture(scope="session")
+def quick_session():
+    """Quick A-0g session (4 truth knots per stroke), seed 3, with sensor noise."""
+    return run_protocol("A-0g", seed=3, quick=True)

@@ -1,0 +1,121 @@
+"""Scoring reproduces known errors on a constructed case; the CLI writes the table."""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+import ccrobot
+from ccrobot.cli import main
+from ccrobot.twin.sessions import TwinSession
+from ccrobot.twin.table2 import COLUMNS, score_model, targets, tip_errors
+
+
+def test_tip_errors_known():
+    a = np.tile(np.eye(4), (2, 1, 1))
+    b = a.copy()
+    b[0, :3, 3] = [3e-3, 4e-3, 0]
+    b[1, :3, :3] = Rotation.from_rotvec([0, np.radians(7.0), 0]).as_matrix()
+    ang, pos = tip_errors(a, b)
+    np.testing.assert_allclose(pos, [5.0, 0.0], atol=1e-12)  # mm
+    np.testing.assert_allclose(ang, [0.0, 7.0], atol=1e-9)  # deg
+
+
+def test_score_on_constructed_case(quick_session):
+    """Tracker = the model's own prediction, shifted by 0.5 mm and tilted by 2 deg on half of
+    the frames: mean errors 0.25 mm / 1 deg, max 0.5 mm / 2 deg."""
+    robot = ccrobot.load_robot("single")
+    s = quick_session
+    n = 40
+    t = np.arange(n) * 0.05
+    tens = np.zeros((n, 8))
+    tens[:, 0] = np.linspace(0.3, 3.0, n)
+    res = ccrobot.solve(robot, tens)
+    T = res.tip_pose.copy()
+    T[::2, 0, 3] += 0.5e-3
+    R = Rotation.from_rotvec([np.radians(2.0), 0, 0]).as_matrix()
+    T[::2, :3, :3] = T[::2, :3, :3] @ R  # about the tip's own x axis: its z tilts by 2 deg
+    streams = {g: dict(v) for g, v in s.streams.items()}
+    streams["gauges"] = {"time_s": t, "tension_N": tens, "known_state": t < 0}
+    streams["tracker"] = {
+        "time_s": t,
+        "tip_position_mm": T[:, :3, 3] * 1e3,
+        "tip_rotation": T[:, :3, :3],
+    }
+    streams["command"] = {
+        "time_s": t,
+        "capstan_travel_mm": np.zeros((n, 4)),
+        "travel_mm": np.zeros(n),
+        "direction": np.ones(n, dtype=np.int8),
+    }
+    meta = dict(s.meta, tip_force_N=[0.0, 0.0, 0.0])
+    sc = score_model("tbcm", TwinSession(meta, streams), robot)
+    row = sc.row()
+    assert row["pos_max_mm"] == pytest.approx(0.5, abs=1e-6)  # mm
+    assert row["pos_mean_mm"] == pytest.approx(0.25, abs=1e-6)
+    assert row["angle_max_deg"] == pytest.approx(2.0, abs=1e-6)  # deg
+    assert row["angle_mean_deg"] == pytest.approx(1.0, abs=1e-6)
+    assert row["n_failed"] == 0 and row["rate_hz"] > 0
+
+
+def test_targets():
+    rows = [
+        {"case": "A-0g", "model": "tbcm", "pos_mean_mm": 0.4, "rate_hz": 1e4},
+        {"case": "A-0g", "model": "crm_sm", "pos_mean_mm": 0.35, "rate_hz": 100.0},
+    ]
+    (t,) = targets(rows)
+    assert t["accuracy_met"] and t["rate_met"] and t["rate_ratio"] == pytest.approx(100)
+
+
+def test_cli_table2_quick(tmp_path, capsys):
+    rc = main(
+        [
+            "experiment",
+            "table2",
+            "--quick",
+            "--cases",
+            "A-0g",
+            "--models",
+            "tbcm",
+            "--no-noise-free",
+            "--out",
+            str(tmp_path),
+        ]
+    )
+    assert rc == 0
+    with (tmp_path / "table2.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert tuple(rows[0]) == COLUMNS and rows[0]["model"] == "tbcm"
+    assert (tmp_path / "table2.md").exists() and (tmp_path / "twin-shapes.png").exists()
+    assert (tmp_path / "sessions" / "A-0g.h5").exists()
+
+
+def test_cli_bad_case(tmp_path, capsys):
+    rc = main(["experiment", "table2", "--cases", "Z-0g", "--out", str(tmp_path)])
+    assert rc == 2
+    assert "Z-0g" in capsys.readouterr().err
+
+
+def test_frames_from_a_failed_truth_knot_are_not_scored(quick_session):
+    from ccrobot.twin.table2 import truth_valid
+
+    streams = {g: dict(v) for g, v in quick_session.streams.items()}
+    status = streams["truth"]["status"].copy()
+    status[3] = 1
+    streams["truth"]["status"] = status
+    s = TwinSession(quick_session.meta, streams)
+    tk = s["truth"]["time_s"]
+    ok = truth_valid(s, [tk[2] - 1e-3, tk[2] + 1e-3, tk[3], tk[4] - 1e-3, tk[4] + 1e-3])
+    np.testing.assert_array_equal(ok, [True, False, False, False, True])
+
+
+def test_cli_experiment_run(tmp_path, capsys):
+    out = tmp_path / "s.h5"
+    assert main(["experiment", "run", "B-0g", "--quick", "-o", str(out)]) == 0
+    from ccrobot.twin.sessions import load_session
+
+    assert load_session(out).meta["case"] == "B-0g"
+    assert "wrote" in capsys.readouterr().out
