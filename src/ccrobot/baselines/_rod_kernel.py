@@ -27,7 +27,7 @@ import numpy as np
 from numba import njit
 
 from ccrobot.beams.material import curvature_from_moment
-from ccrobot.statics.kernel import anderson_step
+from ccrobot.statics.kernel import anderson_step, cable_spans
 
 CONVERGED = 0
 MAX_ITERATIONS = 1
@@ -392,48 +392,31 @@ def cable_loads(
 ):
     """Cable nodes, spans and capstan tensions at the shape (R_ring, p_ring), and the resulting
     node forces T_j u_j - T_{j-1} u_{j-1} summed per ring in the ring frame (FL) with their
-    moments about the ring origin (ML). Same routing and friction as the core
-    (:func:`ccrobot.statics.kernel._iteration_map`, steps 2-3)."""
+    moments about the ring origin (ML). The routing and friction are the core's
+    (:func:`ccrobot.statics.kernel.cable_spans`)."""
     for k in range(FL.shape[0]):
         for c in range(3):
             FL[k, c] = 0.0
             ML[k, c] = 0.0
-    sgn = 1.0 if unloading else -1.0
+    # the core's routing, deflection angles and capstan law, every span's tension
+    cable_spans(
+        R_ring,
+        p_ring,
+        node_ring,
+        node_local,
+        n_nodes,
+        tensions,
+        unloading,
+        mu,
+        P_node,
+        u_span,
+        L_span,
+        T_span,
+        np.empty_like(L_span),
+        True,
+    )
     for a in range(node_ring.shape[0]):
         nn = n_nodes[a]
-        for j in range(nn):
-            k = node_ring[a, j]
-            for c in range(3):
-                P_node[a, j, c] = (
-                    p_ring[k, c]
-                    + R_ring[k, c, 0] * node_local[a, j, 0]
-                    + R_ring[k, c, 1] * node_local[a, j, 1]
-                    + R_ring[k, c, 2] * node_local[a, j, 2]
-                )
-        S = 0.0
-        v0 = 0.0
-        v1 = 0.0
-        v2 = 1.0  # the cable arrives axially at the base entry
-        for j in range(nn - 1):
-            d0 = P_node[a, j + 1, 0] - P_node[a, j, 0]
-            d1 = P_node[a, j + 1, 1] - P_node[a, j, 1]
-            d2 = P_node[a, j + 1, 2] - P_node[a, j, 2]
-            ln = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-            d0 /= ln
-            d1 /= ln
-            d2 /= ln
-            c0 = v1 * d2 - v2 * d1
-            c1 = v2 * d0 - v0 * d2
-            c2 = v0 * d1 - v1 * d0
-            S += math.atan2(math.sqrt(c0 * c0 + c1 * c1 + c2 * c2), v0 * d0 + v1 * d1 + v2 * d2)
-            u_span[a, j, 0] = d0
-            u_span[a, j, 1] = d1
-            u_span[a, j, 2] = d2
-            L_span[a, j] = ln
-            T_span[a, j] = tensions[a] * math.exp(sgn * mu * S)
-            v0 = d0
-            v1 = d1
-            v2 = d2
         for j in range(nn):
             f0 = 0.0
             f1 = 0.0

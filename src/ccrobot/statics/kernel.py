@@ -98,18 +98,15 @@ def _chain(x, beam, ring_pre, R_ring, p_ring, R_b, p_b, R_B, P_tip):
 
 
 @njit(cache=True, fastmath=_FAST, error_model="numpy")
-def _iteration_map(x, tensions, unloading, ext_ring, ext_local, ext_force, beam, ring_pre,
-                   node_ring, node_local, n_nodes, cross, material, mu, variant,
-                   R_ring, p_ring, R_b, p_b, R_B, P_tip, P_node, u_span, L_span, T_span, S_span,
-                   loads, EI_used, gx):
-    """One application of the fixed-point map: writes g(x) into ``gx`` and every intermediate
-    quantity (frames, cable nodes, span tensions, beam loads) into the work arrays.
+def cable_spans(R_ring, p_ring, node_ring, node_local, n_nodes, tensions, unloading, mu, P_node,
+                u_span, L_span, T_span, S_span, all_tensions):
+    """Cable nodes in the base frame, span directions and lengths, accumulated deflection
+    angles and capstan tensions at the ring frames (R_ring, p_ring) (Algorithm 1, lines 4-6).
 
-    Returns ``_MAP_OK``, or ``_MAP_BUCKLED`` when a beam's load-stiffness matrix lost
-    definiteness under the iterate's loads (its axial load was then reduced for this step).
+    Deflection at a node: atan2(|v x d|, v . d), the base entry with the cable arriving along
+    +z; span j carries T0 exp(-/+ mu S_j). ``T_span`` is written for the spans between rings
+    (those that cross a beam cut), or for every span when ``all_tensions``; ``S_span`` always.
     """
-    n = x.shape[0]
-    _chain(x, beam, ring_pre, R_ring, p_ring, R_b, p_b, R_B, P_tip)
     sgn = 1.0 if unloading else -1.0
     for a in range(node_ring.shape[0]):
         nn = n_nodes[a]
@@ -160,10 +157,30 @@ def _iteration_map(x, tensions, unloading, ext_ring, ext_local, ext_force, beam,
             S_span[a, j] = S
             # only spans between rings cross a beam cut: the others' tensions are output only
             # (filled in by _outputs)
-            T_span[a, j] = tensions[a] * math.exp(sgn * mu * S) if k1 != k else np.nan
+            if all_tensions or k1 != k:
+                T_span[a, j] = tensions[a] * math.exp(sgn * mu * S)
+            else:
+                T_span[a, j] = np.nan
             v0 = d0
             v1 = d1
             v2 = d2
+
+
+@njit(cache=True, fastmath=_FAST, error_model="numpy")
+def _iteration_map(x, tensions, unloading, ext_ring, ext_local, ext_force, beam, ring_pre,
+                   node_ring, node_local, n_nodes, cross, material, mu, variant,
+                   R_ring, p_ring, R_b, p_b, R_B, P_tip, P_node, u_span, L_span, T_span, S_span,
+                   loads, EI_used, gx):
+    """One application of the fixed-point map: writes g(x) into ``gx`` and every intermediate
+    quantity (frames, cable nodes, span tensions, beam loads) into the work arrays.
+
+    Returns ``_MAP_OK``, or ``_MAP_BUCKLED`` when a beam's load-stiffness matrix lost
+    definiteness under the iterate's loads (its axial load was then reduced for this step).
+    """
+    n = x.shape[0]
+    _chain(x, beam, ring_pre, R_ring, p_ring, R_b, p_b, R_B, P_tip)
+    cable_spans(R_ring, p_ring, node_ring, node_local, n_nodes, tensions, unloading, mu, P_node,
+                u_span, L_span, T_span, S_span, False)
     mat_model = int(material[0])
     E = material[1]
     code = _MAP_OK
