@@ -27,7 +27,7 @@ import numpy as np
 from numba import njit
 
 from ccrobot.beams.material import curvature_from_moment
-from ccrobot.statics.kernel import anderson_step, cable_spans
+from ccrobot.statics.kernel import anderson_step, cable_spans, solve_linear_in_place
 
 CONVERGED = 0
 MAX_ITERATIONS = 1
@@ -496,34 +496,13 @@ def _equilibrium_guess(
 
 @njit(cache=True, error_model="numpy")
 def _lu_solve(J, r, dx, A):
-    """dx = -J^-1 r by Gaussian elimination with partial pivoting (6 x 6); False if singular."""
+    """dx = -J^-1 r (6 x 6, partial pivoting); False if singular."""
     n = r.shape[0]
     for a in range(n):
         for c in range(n):
             A[a, c] = J[a, c]
         dx[a] = -r[a]
-    for p in range(n):
-        piv = p
-        for q in range(p + 1, n):
-            if abs(A[q, p]) > abs(A[piv, p]):
-                piv = q
-        if A[piv, p] == 0.0:
-            return False
-        if piv != p:
-            for c in range(n):
-                A[p, c], A[piv, c] = A[piv, c], A[p, c]
-            dx[p], dx[piv] = dx[piv], dx[p]
-        for q in range(p + 1, n):
-            fac = A[q, p] / A[p, p]
-            for c in range(p, n):
-                A[q, c] -= fac * A[p, c]
-            dx[q] -= fac * dx[p]
-    for p in range(n - 1, -1, -1):
-        s = dx[p]
-        for c in range(p + 1, n):
-            s -= A[p, c] * dx[c]
-        dx[p] = s / A[p, p]
-    return True
+    return solve_linear_in_place(A, dx, n)
 
 
 @njit(cache=True, error_model="numpy")
@@ -807,7 +786,6 @@ def _iterate(
     g_prev = np.zeros(nv)
     Aa = np.empty((mm, mm))
     rhs = np.empty(mm)
-    gamma = np.empty(mm)
     n_hist = -1
     head = 0
     cab = (ring_ptr, rn_a, rn_j, node_ring, node_local, n_nodes, T_fro, w, P_sc)
@@ -917,7 +895,7 @@ def _iterate(
                 n_hist = -1
                 head = 0
             n_hist, head = anderson_step(
-                lf, gf, F_hist, G_hist, f_prev, g_prev, n_hist, head, mm, l_next, Aa, rhs, gamma
+                lf, gf, F_hist, G_hist, f_prev, g_prev, n_hist, head, mm, l_next, Aa, rhs
             )
         else:
             l_next[:] = gf

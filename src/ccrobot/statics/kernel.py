@@ -281,13 +281,41 @@ def _residual(x, gx, beam):
 
 
 @njit(cache=True, error_model="numpy")
-def anderson_step(xf, gf, F_hist, G_hist, f_prev, g_prev, n_hist, head, m, x_next, A, rhs,
-                   gamma):
+def solve_linear_in_place(A, b, n):
+    """Solve A[:n, :n] y = b[:n] by Gaussian elimination with partial pivoting, overwriting A
+    and leaving y in b (small dense systems: Anderson's normal equations, the rod's Newton
+    steps). Returns False, with b undefined, if a pivot is exactly zero."""
+    for p in range(n):
+        piv = p
+        for q in range(p + 1, n):
+            if abs(A[q, p]) > abs(A[piv, p]):
+                piv = q
+        if A[piv, p] == 0.0:
+            return False
+        if piv != p:
+            for c in range(n):
+                A[p, c], A[piv, c] = A[piv, c], A[p, c]
+            b[p], b[piv] = b[piv], b[p]
+        for q in range(p + 1, n):
+            fac = A[q, p] / A[p, p]
+            for c in range(p, n):
+                A[q, c] -= fac * A[p, c]
+            b[q] -= fac * b[p]
+    for p in range(n - 1, -1, -1):
+        s = b[p]
+        for c in range(p + 1, n):
+            s -= A[p, c] * b[c]
+        b[p] = s / A[p, p]
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def anderson_step(xf, gf, F_hist, G_hist, f_prev, g_prev, n_hist, head, m, x_next, A, rhs):
     """Anderson (type II) update from the current x, g(x) (flattened, scaled).
 
     Keeps the last ``m`` differences of f = g - x and of g in ring buffers; solves the small
     least-squares problem min ||f - dF gamma|| by regularised normal equations and writes
-    x_next = g - dG gamma. ``A`` (m, m), ``rhs`` and ``gamma`` (m,) are scratch space.
+    x_next = g - dG gamma. ``A`` (m, m) and ``rhs`` (m,) are scratch space.
     Returns the new (n_hist, head).
     """
     nv = xf.shape[0]
@@ -323,30 +351,11 @@ def anderson_step(xf, gf, F_hist, G_hist, f_prev, g_prev, n_hist, head, m, x_nex
     reg = 1e-12 * trace + 1e-300
     for p in range(n_hist):
         A[p, p] += reg
-    # Gaussian elimination with partial pivoting (n_hist <= m, tiny)
-    for p in range(n_hist):
-        piv = p
-        for q in range(p + 1, n_hist):
-            if abs(A[q, p]) > abs(A[piv, p]):
-                piv = q
-        if piv != p:
-            for c in range(n_hist):
-                A[p, c], A[piv, c] = A[piv, c], A[p, c]
-            rhs[p], rhs[piv] = rhs[piv], rhs[p]
-        for q in range(p + 1, n_hist):
-            fac = A[q, p] / A[p, p]
-            for c in range(p, n_hist):
-                A[q, c] -= fac * A[p, c]
-            rhs[q] -= fac * rhs[p]
-    for p in range(n_hist - 1, -1, -1):
-        s = rhs[p]
-        for c in range(p + 1, n_hist):
-            s -= A[p, c] * gamma[c]
-        gamma[p] = s / A[p, p]
+    solve_linear_in_place(A, rhs, n_hist)  # rhs becomes gamma
     for k in range(nv):
         s = gf[k]
         for p in range(n_hist):
-            s -= G_hist[p, k] * gamma[p]
+            s -= G_hist[p, k] * rhs[p]
         x_next[k] = s
     return n_hist, head
 
@@ -394,7 +403,6 @@ def _iterate(x, tensions, unloading, ext_ring, ext_local, ext_force, beam, ring_
     mm = F_hist.shape[0]
     A = np.empty((mm, mm))
     rhs = np.empty(mm)
-    gamma = np.empty(mm)
     n_hist = -1
     head = 0
     best = np.inf
@@ -428,7 +436,7 @@ def _iterate(x, tensions, unloading, ext_ring, ext_local, ext_force, beam, ring_
             _pack(x, beam, xf)
             _pack(gx, beam, gf)
             n_hist, head = anderson_step(xf, gf, F_hist, G_hist, f_prev, g_prev, n_hist,
-                                          head, mm, x_next, A, rhs, gamma)
+                                          head, mm, x_next, A, rhs)
             _unpack(x_next, beam, x)
         else:
             for i in range(n):
