@@ -27,7 +27,15 @@ import numpy as np
 from numba import njit
 
 from ccrobot.beams.material import curvature_from_moment
-from ccrobot.statics.kernel import anderson_step, cable_spans, solve_linear_in_place
+from ccrobot.statics.kernel import (
+    CONTINUATION_FIRST_STEP,
+    CONTINUATION_MAX_STEPS,
+    anderson_step,
+    cable_spans,
+    next_load_step,
+    scale_loads,
+    solve_linear_in_place,
+)
 
 CONVERGED = 0
 MAX_ITERATIONS = 1
@@ -987,15 +995,11 @@ def solve_element(
     t_s = tensions.copy()
     f_s = ext_force.copy()
     lam = 0.0
-    step = 0.25
+    step = CONTINUATION_FIRST_STEP
     lam_try = 0.0
-    for _ in range(24):
+    for _ in range(CONTINUATION_MAX_STEPS):
         lam_try = min(1.0, lam + step)
-        for a in range(tensions.shape[0]):
-            t_s[a] = lam_try * tensions[a]
-        for e in range(ext_force.shape[0]):
-            for c in range(3):
-                f_s[e, c] = lam_try * ext_force[e, c]
+        scale_loads(lam_try, tensions, ext_force, t_s, f_s)
         R_ring[:] = R_ok
         p_ring[:] = p_ok
         status, it, res = _iterate(
@@ -1033,12 +1037,9 @@ def solve_element(
         if status == CONVERGED:
             if lam_try == 1.0:
                 return status, total, res
-            lam = lam_try
             R_ok = R_ring.copy()
             p_ok = p_ring.copy()
-            step = min(2.0 * step, 1.0 - lam)
-        else:
-            step *= 0.5
+        lam, step = next_load_step(lam, lam_try, step, status == CONVERGED)
     if status == CONVERGED:
         status = MAX_ITERATIONS
     return status, total, res

@@ -446,6 +446,31 @@ def _iterate(x, tensions, unloading, ext_ring, ext_local, ext_force, beam, ring_
     return MAX_ITERATIONS, max_iter, res
 
 
+# Load continuation (shared by the core and the rod): lambda from 0.25, doubled on success,
+# halved on failure, at most 24 attempts.
+CONTINUATION_FIRST_STEP = 0.25
+CONTINUATION_MAX_STEPS = 24
+
+
+@njit(cache=True, error_model="numpy")
+def scale_loads(lam, tensions, ext_force, t_out, f_out):
+    """t_out = lam * tensions and f_out = lam * ext_force (one load-continuation level)."""
+    for a in range(tensions.shape[0]):
+        t_out[a] = lam * tensions[a]
+    for e in range(ext_force.shape[0]):
+        for c in range(3):
+            f_out[e, c] = lam * ext_force[e, c]
+
+
+@njit(cache=True, error_model="numpy")
+def next_load_step(lam, lam_try, step, converged):
+    """(lam, step) after an attempt at ``lam_try``: a success moves to it and doubles the step
+    (at most the rest of the load), a failure keeps ``lam`` and halves the step."""
+    if converged:
+        return lam_try, min(2.0 * step, 1.0 - lam_try)
+    return lam, 0.5 * step
+
+
 @njit(cache=True, error_model="numpy")
 def solve_one(tensions, unloading, ext_ring, ext_local, ext_force, x0, beam, ring_pre,
               node_ring, node_local, n_nodes, cross, material, mu, T_base_sensor,
@@ -486,14 +511,10 @@ def solve_one(tensions, unloading, ext_ring, ext_local, ext_force, x0, beam, rin
         t_scaled = tensions.copy()
         f_scaled = ext_force.copy()
         lam = 0.0
-        step = 0.25
-        for _ in range(24):
+        step = CONTINUATION_FIRST_STEP
+        for _ in range(CONTINUATION_MAX_STEPS):
             lam_try = min(1.0, lam + step)
-            for a in range(tensions.shape[0]):
-                t_scaled[a] = lam_try * tensions[a]
-            for e in range(ext_force.shape[0]):
-                for c in range(3):
-                    f_scaled[e, c] = lam_try * ext_force[e, c]
+            scale_loads(lam_try, tensions, ext_force, t_scaled, f_scaled)
             for i in range(n):
                 for c in range(3):
                     x[i, c] = x_ok[i, c]
@@ -507,13 +528,10 @@ def solve_one(tensions, unloading, ext_ring, ext_local, ext_force, x0, beam, rin
             if status == CONVERGED:
                 if lam_try == 1.0:
                     break
-                lam = lam_try
                 for i in range(n):
                     for c in range(3):
                         x_ok[i, c] = x[i, c]
-                step = min(2.0 * step, 1.0 - lam)
-            else:
-                step *= 0.5
+            lam, step = next_load_step(lam, lam_try, step, status == CONVERGED)
         if lam_try < 1.0 or status != CONVERGED:
             # the full load was not reached: report the last full-load attempt's iterate
             if status == CONVERGED:

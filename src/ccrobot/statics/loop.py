@@ -118,18 +118,16 @@ def solve_loop(model: ModelArrays, tensions: np.ndarray, unloading: bool, ext_ri
     x, status, total = _iterate(x0, tensions, ext_force, *args)
     if status in (kernel.CONVERGED, kernel.NON_FINITE) or not continuation:
         return x, status, total
-    x_ok, lam, step, lam_try = x0, 0.0, 0.25, 0.0
-    for _ in range(24):
+    x_ok, lam, step = x0, 0.0, kernel.CONTINUATION_FIRST_STEP
+    for _ in range(kernel.CONTINUATION_MAX_STEPS):
         lam_try = min(1.0, lam + step)
         x, status, it = _iterate(x_ok, lam_try * tensions, lam_try * ext_force, *args)
         total += it
         if status == kernel.CONVERGED:
             if lam_try == 1.0:
                 return x, status, total
-            lam, x_ok = lam_try, x
-            step = min(2.0 * step, 1.0 - lam)
-        else:
-            step *= 0.5
+            x_ok = x
+        lam, step = kernel.next_load_step.py_func(lam, lam_try, step, status == kernel.CONVERGED)
     return x, (kernel.MAX_ITERATIONS if status == kernel.CONVERGED else status), total
 
 
