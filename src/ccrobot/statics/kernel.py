@@ -533,7 +533,8 @@ def solve_one(tensions, unloading, ext_ring, ext_local, ext_force, x0, beam, rin
                         x_ok[i, c] = x[i, c]
             lam, step = next_load_step(lam, lam_try, step, status == CONVERGED)
         if lam_try < 1.0 or status != CONVERGED:
-            # the full load was not reached: report the last full-load attempt's iterate
+            # the full load was not reached: report the last attempt's iterate, with its
+            # residual under the full load
             if status == CONVERGED:
                 status = MAX_ITERATIONS
             res = _evaluate_at(x, tensions, unloading, ext_ring, ext_local, ext_force, beam,
