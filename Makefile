@@ -26,9 +26,13 @@ demo: $(VENV)/.installed
 lint: $(VENV)/.installed-dev
 	$(BIN)/ruff check src tests
 	$(BIN)/ruff format --check src tests
+	$(BIN)/lint-imports
 
+# ruff, the import-layer contract (pyproject.toml, [tool.importlinter]), then the tests and
+# the docstring examples of every module (tests/test_docs.py)
 test: $(VENV)/.installed-dev
 	$(BIN)/ruff check src tests
+	$(BIN)/lint-imports --no-cache
 	$(BIN)/python -m pytest -q
 
 bench: $(VENV)/.installed

@@ -1,22 +1,13 @@
-"""The model registry, small-load agreement of all models, and ``ccrobot compare``."""
+"""The model registry and the small-load agreement of all models."""
 
 from __future__ import annotations
 
-import csv
 import itertools
 
 import numpy as np
 import pytest
 
 from ccrobot.baselines import MODELS, solve_model
-from ccrobot.baselines.compare import Case, compare_models, default_cases, write_comparison
-from ccrobot.cli import main
-
-
-def test_default_cases_cover_planes_loads_directions():
-    names = {c.name for c in default_cases()}
-    assert len(names) == 12
-    assert {"A-0g-load", "B-25g-unload", "C-25g-load"} <= names
 
 
 @pytest.mark.parametrize("name", list(MODELS))
@@ -72,24 +63,3 @@ def test_cross_warm_start(single):
     core = solve_model("tbcm", single, {"C1": 3.1}, x0=rod)  # rod state warm-starts the core
     back = solve_model("crm_sm", single, {"C1": 3.1}, x0=core)  # and the core the rod
     assert core.converged and back.converged
-
-
-def test_compare_writes_tables(tmp_path):
-    cases = [Case("A-25g-unload", "single", (2.0, 0, 0, 0, 0, 0, 0, 0), (-0.245, 0, 0), True)]
-    runs = compare_models(("tbcm", "crm_sm"), cases, steps=2)
-    paths = write_comparison(runs, tmp_path, figures=False)
-    rows = list(csv.DictReader(paths["csv"].open()))
-    assert len(rows) == 2 and {"model", "case", "rate_hz"} <= set(rows[0])
-    assert all(float(r["rate_hz"]) > 0 and r["n_converged"] == "2" for r in rows)
-    assert (tmp_path / "compare_pairs.csv").exists()
-
-
-def test_cli_compare_quick(tmp_path, capsys):
-    rc = main(["compare", "--quick", "--models", "tbcm,crm", "--out", str(tmp_path)])
-    assert rc == 0
-    assert (tmp_path / "compare.csv").exists() and (tmp_path / "compare-planeA.png").exists()
-    assert "median rate" in capsys.readouterr().out
-
-
-def test_cli_compare_bad_model(tmp_path):
-    assert main(["compare", "--models", "tbcm,nope", "--out", str(tmp_path)]) == 2

@@ -1,17 +1,22 @@
-"""Docs that run: the README's Python example and the docstring examples of the core modules."""
+"""Docs that run: the README's Python example and the docstring examples of every module."""
 
 from __future__ import annotations
 
 import doctest
 import importlib
+import pkgutil
 import re
 from pathlib import Path
 
 import pytest
 
+import ccrobot
+
 ROOT = Path(__file__).resolve().parents[1]
 
-DOCTEST_MODULES = [
+# every module's examples run; these must have some
+ALL_MODULES = sorted(m.name for m in pkgutil.walk_packages(ccrobot.__path__, "ccrobot."))
+MODULES_WITH_EXAMPLES = [
     "ccrobot",
     "ccrobot.robot.loading",
     "ccrobot.beams.material",
@@ -32,9 +37,14 @@ def test_readme_python_example_runs():
     assert namespace["batch"].tip_position.shape == (1000, 3)
 
 
-@pytest.mark.parametrize("name", DOCTEST_MODULES)
+@pytest.mark.parametrize("name", ["ccrobot", *ALL_MODULES])
 def test_docstring_examples(name):
     module = importlib.import_module(name)
     result = doctest.testmod(module, optionflags=doctest.ELLIPSIS)
     assert result.failed == 0
-    assert result.attempted > 0, f"{name} has no doctest examples"
+    if name in MODULES_WITH_EXAMPLES:
+        assert result.attempted > 0, f"{name} has no doctest examples"
+
+
+def test_modules_with_examples_exist():
+    assert set(MODULES_WITH_EXAMPLES) - {"ccrobot"} <= set(ALL_MODULES)

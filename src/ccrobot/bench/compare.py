@@ -26,9 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ccrobot.baselines.models import DEFAULT_MODELS, MODELS, solve_model
 from ccrobot.robot.loading import load_robot
-
-from .models import DEFAULT_MODELS, MODELS, solve_model
 
 G = 9.81
 TIP_MASS = 0.025  # kg

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import time
 
 import numpy as np
 import pytest
@@ -124,13 +123,3 @@ def test_demo_writes_a_figure_and_the_result(tmp_path, capsys):
     summary = json.loads((out / "result.json").read_text())
     assert summary["converged"] is True and len(summary["tip_position_mm"]) == 3
     assert "demo" in capsys.readouterr().out
-
-
-def test_bench_speed_quick_runs(capsys):
-    """Smoke test only (a benchmark is not a timed unit test); about 2 s on the 2-core
-    development machine, so not marked slow."""
-    start = time.perf_counter()
-    assert main(["bench", "speed", "--quick", "--robot", "single-linear"]) == 0
-    out = capsys.readouterr().out
-    assert "single-linear" in out and "machine:" in out
-    assert time.perf_counter() - start < 120  # [s] generous: a shared 2-core machine

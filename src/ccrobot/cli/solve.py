@@ -1,43 +1,19 @@
-"""Command-line interface: each subcommand parses flags, calls one library function, prints or
-writes. Units at this edge are designer units (mm, deg, N); inside everything is SI.
-
-Run ``ccrobot --help`` for the list of subcommands.
-"""
+"""``ccrobot solve`` and ``ccrobot demo``: the static model for given cable tensions."""
 
 from __future__ import annotations
 
 import argparse
 import json
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
 
+from ccrobot.cli._parse import parse_tension, parse_vector
+
 DEMO_TENSIONS = {"C1": 6.0, "C2": 2.5, "C3": 0.3, "C4": 0.3, "C5": 0.3, "C6": 0.3, "C7": 0.3,
                  "C8": 0.3}
 
-
-def _parse_tension(text: str) -> tuple[str, float]:
-    name, sep, value = text.partition("=")
-    if not sep:
-        raise argparse.ArgumentTypeError(f"--tension {text!r}: expected NAME=NEWTONS, e.g. C1=5")
-    try:
-        return name.strip().upper(), float(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"--tension {text!r}: {value!r} is not a number of newtons") from None
-
-
-def _parse_vector(text: str) -> tuple[float, float, float]:
-    parts = text.split(",")
-    try:
-        vec = tuple(float(p) for p in parts)
-    except ValueError:
-        vec = ()
-    if len(vec) != 3:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected three numbers like 0,0.5,-0.2")
-    return vec
 
 
 def _summary(result, robot) -> dict:
@@ -140,35 +116,18 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return 0 if loading.converged else 1
 
 
-def cmd_bench_speed(args: argparse.Namespace) -> int:
-    from ccrobot.bench.speed import run_speed_benchmark
 
-    print(run_speed_benchmark(robots=tuple(args.robot), quick=args.quick))
-    return 0
-
-
-def cmd_bench_sensing(args: argparse.Namespace) -> int:
-    from ccrobot.bench.speed import machine_description
-    from ccrobot.sensing import bench_inference
-
-    figures = bench_inference()
-    print(f"machine: {machine_description()}")
-    print(f"single 8-channel sample: {figures['single_sample_latency_us']:.1f} us median, "
-          f"{figures['single_sample_latency_p99_us']:.1f} us p99")
-    print(f"batch: {figures['batch_throughput_samples_per_s']:,.0f} samples/s")
-    return 0
-
-
-def add_statics_parsers(sub) -> None:
+def add_solve_parsers(sub) -> None:
+    """Register ``solve`` and ``demo``."""
     from ccrobot.beams.tbcm import VARIANTS
 
     p = sub.add_parser("solve", help="static shape for given cable tensions",
                        description="Solve the static model for given cable tensions.")
     p.add_argument("--robot", default="dual", help="preset name or TOML file (default: dual)")
-    p.add_argument("--tension", action="append", type=_parse_tension, metavar="CA=NEWTONS",
+    p.add_argument("--tension", action="append", type=parse_tension, metavar="CA=NEWTONS",
                    help="proximal tension of a cable, e.g. --tension C1=5 (repeatable; "
                         "unnamed cables 0 N)")
-    p.add_argument("--contact-force-N", dest="contact_force", type=_parse_vector,
+    p.add_argument("--contact-force-N", dest="contact_force", type=parse_vector,
                    metavar="FX,FY,FZ", help="contact force on the robot, base frame [N]")
     p.add_argument("--contact-s-mm", dest="contact_s", type=float, metavar="MM",
                    help="arc length of the contact from the base plane [mm]")
@@ -177,7 +136,7 @@ def add_statics_parsers(sub) -> None:
     p.add_argument("--contact-radius-mm", dest="contact_radius", type=float, default=None,
                    metavar="MM", help="distance of the contact from the backbone "
                                       "(default: tube surface)")
-    p.add_argument("--tip-force-N", dest="tip_force", type=_parse_vector, metavar="FX,FY,FZ",
+    p.add_argument("--tip-force-N", dest="tip_force", type=parse_vector, metavar="FX,FY,FZ",
                    help="dead force at the tip frame origin, base frame [N]")
     p.add_argument("--unloading", action="store_true",
                    help="friction of unloading cables (T0 exp(+mu S)) instead of loading")
@@ -192,51 +151,3 @@ def add_statics_parsers(sub) -> None:
     p.add_argument("--out", default="demo-output", help="output folder (default demo-output)")
     p.set_defaults(func=cmd_demo)
 
-    p = sub.add_parser("bench", help="benchmarks")
-    bench = p.add_subparsers(dest="bench", metavar="BENCH")
-    bench.required = True
-    q = bench.add_parser("speed", help="static solver speed (single, loop, batch, first call)")
-    q.add_argument("--robot", action="append", default=None,
-                   help="robots to time (default: dual-linear and dual)")
-    q.add_argument("--quick", action="store_true", help="short run (for smoke tests)")
-    q.set_defaults(func=cmd_bench_speed)
-    q = bench.add_parser("sensing", help="tension-calibration inference speed")
-    q.set_defaults(func=cmd_bench_sensing)
-    return bench
-
-
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="ccrobot",
-        description="Statics, sensing and perception for capstan-driven notched continuum robots.",
-    )
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    sub.required = True
-    add_statics_parsers(sub)
-    # Each capability registers its own subcommands; this module stays thin.
-    from ccrobot.sensing.cli import add_calibrate_parser
-
-    add_calibrate_parser(sub)
-    from ccrobot.baselines.cli import add_compare_parser
-
-    add_compare_parser(sub)
-    from ccrobot.twin.cli import add_experiment_parser
-
-    add_experiment_parser(sub)
-    return parser
-
-
-def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if getattr(args, "bench", None) == "speed" and args.robot is None:
-        args.robot = ["dual-linear", "dual"]
-    try:
-        return int(args.func(args) or 0)
-    except (ValueError, FileNotFoundError, KeyError) as exc:
-        print(f"ccrobot {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())

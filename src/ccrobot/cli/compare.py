@@ -9,8 +9,8 @@ import numpy as np
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from ccrobot.baselines.compare import compare_models, default_cases, write_comparison
     from ccrobot.baselines.models import MODELS
+    from ccrobot.bench.compare import compare_models, default_cases, write_comparison
 
     models = [m.strip() for m in args.models.split(",") if m.strip()]
     for m in models:

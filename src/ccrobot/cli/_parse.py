@@ -1,0 +1,27 @@
+"""Parsers for command-line values in designer units (shared by the command modules)."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def parse_tension(text: str) -> tuple[str, float]:
+    name, sep, value = text.partition("=")
+    if not sep:
+        raise argparse.ArgumentTypeError(f"--tension {text!r}: expected NAME=NEWTONS, e.g. C1=5")
+    try:
+        return name.strip().upper(), float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"--tension {text!r}: {value!r} is not a number of newtons") from None
+
+
+def parse_vector(text: str) -> tuple[float, float, float]:
+    parts = text.split(",")
+    try:
+        vec = tuple(float(p) for p in parts)
+    except ValueError:
+        vec = ()
+    if len(vec) != 3:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected three numbers like 0,0.5,-0.2")
+    return vec

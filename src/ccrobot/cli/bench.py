@@ -1,0 +1,40 @@
+"""``ccrobot bench ...``: benchmarks that print the figures quoted in the README."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def cmd_bench_speed(args: argparse.Namespace) -> int:
+    from ccrobot.bench.speed import run_speed_benchmark
+
+    robots = tuple(args.robot) if args.robot else ("dual-linear", "dual")
+    print(run_speed_benchmark(robots=robots, quick=args.quick))
+    return 0
+
+
+def cmd_bench_sensing(args: argparse.Namespace) -> int:
+    from ccrobot.bench.speed import machine_description
+    from ccrobot.sensing import bench_inference
+
+    figures = bench_inference()
+    print(f"machine: {machine_description()}")
+    print(f"single 8-channel sample: {figures['single_sample_latency_us']:.1f} us median, "
+          f"{figures['single_sample_latency_p99_us']:.1f} us p99")
+    print(f"batch: {figures['batch_throughput_samples_per_s']:,.0f} samples/s")
+    return 0
+
+def add_bench_parser(sub) -> None:
+    """Register ``bench speed`` and ``bench sensing``."""
+    p = sub.add_parser("bench", help="benchmarks")
+    bench = p.add_subparsers(dest="bench", metavar="BENCH")
+    bench.required = True
+    q = bench.add_parser("speed", help="static solver speed (single, loop, batch, first call)")
+    q.add_argument("--robot", action="append", default=None,
+                   help="robots to time (repeatable; default: dual-linear and dual)")
+    q.add_argument("--quick", action="store_true", help="short run (for smoke tests)")
+    q.set_defaults(func=cmd_bench_speed)
+    q = bench.add_parser("sensing", help="tension-calibration inference speed")
+    q.set_defaults(func=cmd_bench_sensing)
+
+
