@@ -11,7 +11,6 @@ import time
 
 import numpy as np
 import pytest
-from runtime.fake_netft import FakeRdtServer
 
 from ccrobot.runtime.netft import (
     CMD_SET_SOFTWARE_BIAS,
@@ -29,6 +28,7 @@ from ccrobot.runtime.netft import (
     request_bytes,
 )
 from ccrobot.runtime.watchdog import Fault, Watchdog, WatchdogConfig
+from runtime.fake_netft import FakeRdtServer
 
 
 def wait_until(predicate, timeout_s=2.0, poll_s=0.002):
