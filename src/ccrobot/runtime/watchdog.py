@@ -92,7 +92,8 @@ class WatchdogConfig:
     max_loss_rate : float
         Trip when ``lost / (received + lost)`` over the last ``loss_window`` packets exceeds it.
     loss_window : int
-        Packets in the sliding loss window; the rate is judged once the window is full.
+        Packets in the sliding loss window; the rate is judged once the window is full. 350
+        is 50 ms of a 7 kHz stream: a loss of twice ``max_loss_rate`` trips within ~25 ms.
     max_gap : int
         Trip at once when one report counts more than this many lost packets.
     plc_timeout_s : float
@@ -110,7 +111,7 @@ class WatchdogConfig:
     stale_after_s: float = 0.030
     startup_grace_s: float = 0.5
     max_loss_rate: float = 0.05
-    loss_window: int = 1000
+    loss_window: int = 350
     max_gap: int = 50
     plc_timeout_s: float = 0.030
     loop_period_s: float = 0.001
