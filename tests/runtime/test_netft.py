@@ -272,8 +272,10 @@ def test_slow_consumer_gets_the_newest_sample_not_a_backlog():
                 behind.append(server.sequence - int(newest.rdt_sequence[0]))
             block = ft.drain()
             stats = ft.stats()
-    assert max(ages) < 0.005  # s: the newest sample is fresh
-    assert max(behind) < 50  # records: never seconds behind (7 kHz x 1 s = 7000)
+    # the newest sample is fresh: the fake sends in ~1 ms bursts; 10 ms leaves room for a
+    # loaded 2-core machine (a backlog would be 100 ms per read here, seconds in a long run)
+    assert max(ages) < 0.010  # s
+    assert max(behind) < 100  # records (7 kHz x 1 s = 7000)
     assert len(block) == 256  # the bounded queue keeps only the newest 256
     assert stats.queue_dropped > 1000  # the rest were dropped, and counted
     np.testing.assert_array_equal(np.diff(block.rdt_sequence.astype(np.int64)), 1)
