@@ -53,7 +53,7 @@ class FakeRdtServer:
         self.rng = np.random.default_rng(seed)
         self.sent = 0  # records put on the wire
         self.skipped_sequences: list[int] = []  # rdt_sequence of records dropped on purpose
-        self.swapped = 0  # records sent after their successor
+        self.swapped = 0  # records sent after their successor (counted when sent)
         self.sequence = 0  # last rdt_sequence used
         self.commands: list[int] = []
         self.last_send_time = None  # time.monotonic() of the last record sent
@@ -99,7 +99,6 @@ class FakeRdtServer:
             return
         if self.reorder_every and self._held is None and self.sequence % self.reorder_every == 0:
             self._held = record
-            self.swapped += 1
             return
         self.sock.sendto(record, client)
         self.sent += 1
@@ -107,6 +106,7 @@ class FakeRdtServer:
             self.sock.sendto(self._held, client)
             self._held = None
             self.sent += 1
+            self.swapped += 1
         self.last_send_time = time.monotonic()
 
     def _handle(self, data: bytes, address) -> None:

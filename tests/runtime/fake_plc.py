@@ -39,15 +39,30 @@ class HangingHandler(AdvancedHandler):
         return super().handle_request(request)
 
 
+class _Server(AdsTestServer):
+    """The test server, quiet when it is closed before its thread got to ``listen``."""
+
+    closed = False
+
+    def close(self):
+        self.closed = True
+        super().close()
+
+    def run(self):
+        try:
+            super().run()
+        except OSError:
+            if not self.closed:  # a real failure, not the socket closed by close()
+                raise
+
+
 class FakePlc:
     """The test server with the rig's variables; use as a context manager."""
 
     def __init__(self, buffer_length=16, n_gauges=8, n_axes=4, gauge_counts_size=None):
         self.L, self.G, self.A = buffer_length, n_gauges, n_axes
         self.handler = HangingHandler()
-        self.server = AdsTestServer(
-            handler=self.handler, ip_address="127.0.0.1", port=0, logging=False
-        )
+        self.server = _Server(handler=self.handler, ip_address="127.0.0.1", port=0, logging=False)
         self.port = self.server.server.getsockname()[1]
         v = VARIABLES
         n_counts = gauge_counts_size or self.L * self.G
