@@ -17,7 +17,7 @@ $(VENV)/.installed: pyproject.toml | $(BIN)/python
 	touch $@
 
 $(VENV)/.installed-dev: pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install --quiet -e '.[dev,crosscheck]'
+	$(BIN)/python -m pip install --quiet -e '.[dev,crosscheck,hardware]'
 	touch $@ $(VENV)/.installed
 
 demo: $(VENV)/.installed
