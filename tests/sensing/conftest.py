@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import pytest
 
-from ccrobot.sensing.bracket import make_drive_unit
+from ccrobot.twin.bracket import make_drive_unit
 from ccrobot.sensing.fitting import FitOptions, fit_calibration
-from ccrobot.sensing.protocol import ProtocolParams, simulate_protocol
+from ccrobot.twin.calibration_rig import ProtocolParams, simulate_protocol
 
 SMALL_PROTOCOL = ProtocolParams(n_sessions=5, duration=30.0, sample_rate=200.0)
 SMALL_FIT = FitOptions(hidden_layer_sizes=(12, 12), max_iter=150, decimation=2)

@@ -129,7 +129,7 @@ def test_features_do_not_depend_on_offset_except_signals():
 
 
 def test_bench_inference_reports_its_figures(small_fit):
-    from ccrobot.sensing import bench_inference
+    from ccrobot.bench.inference import bench_inference
 
     out = bench_inference(small_fit.calibration, n_single=50, n_batch=500, repeats=1)
     assert out["n_channels"] == 8 and out["model_kind"] == small_fit.calibration.model_kind

@@ -1,4 +1,5 @@
-"""``ccrobot calibrate simulate | fit | apply``: thin wrappers around ccrobot.sensing."""
+"""``ccrobot calibrate simulate | fit | apply``: thin wrappers around ccrobot.sensing (fit,
+apply), ccrobot.twin.calibration_rig (simulate) and ccrobot.bench.calibration_report."""
 
 from __future__ import annotations
 
@@ -90,8 +91,8 @@ def _print_table(title: str, metrics: dict) -> None:
 
 def run_simulate(args: argparse.Namespace) -> int:
     """Write ``--sessions`` simulated sessions into ``--out``."""
-    from ccrobot.sensing.bracket import make_drive_unit
-    from ccrobot.sensing.protocol import ProtocolParams, simulate_protocol
+    from ccrobot.twin.bracket import make_drive_unit
+    from ccrobot.twin.calibration_rig import ProtocolParams, simulate_protocol
     from ccrobot.sensing.sessions import write_session
 
     protocol = ProtocolParams(
@@ -113,7 +114,7 @@ def run_fit(args: argparse.Namespace) -> int:
     """Fit, save the calibration, optionally write the report; print the held-out table."""
     from ccrobot.sensing.calibration import save_calibration
     from ccrobot.sensing.fitting import FitOptions, fit_calibration
-    from ccrobot.sensing.report import write_report
+    from ccrobot.bench.calibration_report import write_report
     from ccrobot.sensing.sessions import load_sessions
 
     sessions = load_sessions(args.sessions, require_reference=True)

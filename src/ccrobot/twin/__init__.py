@@ -10,7 +10,6 @@ superelastic law plus effects the fast models leave out), not a measurement.
   optical tracker
 * :mod:`~ccrobot.twin.protocols` - the paper's experiments (Table 2 cases, contact run)
 * :mod:`~ccrobot.twin.sessions` - HDF5 session files and their validating loader
-* :mod:`~ccrobot.twin.table2` - scoring, the Table-2-shaped table and its figures
 * :mod:`~ccrobot.twin.cli` - ``ccrobot experiment table2 | run``
 
 See docs/twin.md.
@@ -27,7 +26,6 @@ from ccrobot.twin.actuation import (
 )
 from ccrobot.twin.protocols import PROTOCOLS, Protocol, get_protocol, run_protocol
 from ccrobot.twin.sessions import TwinSession, load_session, write_session
-from ccrobot.twin.table2 import run_table2, score_model, tip_errors
 from ccrobot.twin.truth import Truth, body_mass, make_truth, truth_robot
 
 __all__ = [
@@ -46,10 +44,7 @@ __all__ = [
     "make_truth",
     "model_solver",
     "run_protocol",
-    "run_table2",
-    "score_model",
     "solve_actuation",
-    "tip_errors",
     "truth_robot",
     "write_session",
 ]

@@ -31,9 +31,9 @@ from typing import Any
 
 import numpy as np
 
-from ccrobot.baselines.models import solve_model
+from ccrobot.baselines import solve_model
 from ccrobot.robot.description import Robot
-from ccrobot.statics.solve import StaticsResult
+from ccrobot.statics import StaticsResult
 
 Solver = Callable[..., StaticsResult]
 

@@ -37,7 +37,7 @@ def _split(text, name):
 
 
 def cmd_table2(args: argparse.Namespace) -> int:
-    from ccrobot.twin.table2 import TABLE2_CASES, TABLE2_MODELS, markdown_table, run_table2
+    from ccrobot.bench.table2 import TABLE2_CASES, TABLE2_MODELS, markdown_table, run_table2
 
     t0 = time.perf_counter()
     run = run_table2(

@@ -33,17 +33,18 @@ from scipy.spatial.transform import Rotation
 from ccrobot.sensing import (
     ChannelLayout,
     FitOptions,
-    ProtocolParams,
     Session,
     apply_calibration,
     counts_from_voltage,
     fit_calibration,
+)
+from ccrobot.twin.bracket import (
+    draw_session_conditions,
     make_drive_unit,
-    simulate_protocol,
     strain_from_tension,
     voltage_from_strain,
 )
-from ccrobot.sensing.bracket import draw_session_conditions
+from ccrobot.twin.calibration_rig import ProtocolParams, simulate_protocol
 
 GAUGE_RATE = 1000.0
 ENCODER_RATE = 1000.0

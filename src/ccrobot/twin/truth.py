@@ -38,8 +38,8 @@ import numpy as np
 
 from ccrobot.baselines.rod import solve_rod
 from ccrobot.robot.description import Robot
-from ccrobot.robot.loading import load_robot
-from ccrobot.statics.solve import Contact, StaticsResult
+from ccrobot.robot import load_robot
+from ccrobot.statics import Contact, StaticsResult
 
 G = 9.81  # m/s^2
 NITI_DENSITY = 6450.0  # kg/m^3
@@ -195,7 +195,7 @@ def fit_truth_web_depth(preset: str = "single", tension: float = 9.5) -> float:
     """Recompute ``TRUTH_WEB_DEPTH`` [m] (slow: a few dozen rod solves)."""
     from scipy.optimize import brentq
 
-    from ccrobot.statics.solve import solve
+    from ccrobot.statics import solve
 
     base = load_robot(preset)
     t = np.zeros(8)

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from ccrobot.sensing.protocol import ProtocolParams, band_tension, simulate_protocol
+from ccrobot.twin.calibration_rig import ProtocolParams, band_tension, simulate_protocol
 
 
 def test_sessions_are_seeded_and_distinct(unit, small_sessions, small_protocol):

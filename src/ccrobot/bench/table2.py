@@ -24,8 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ccrobot.baselines.models import solve_model
-from ccrobot.robot.loading import load_robot
+from ccrobot.baselines import solve_model
+from ccrobot.robot import load_robot
 from ccrobot.twin.protocols import TABLE2_CASES, get_protocol, run_protocol
 from ccrobot.twin.sessions import TwinSession
 

@@ -11,7 +11,7 @@ from scipy.spatial.transform import Rotation
 import ccrobot
 from ccrobot.cli import main
 from ccrobot.twin.sessions import TwinSession
-from ccrobot.twin.table2 import COLUMNS, score_model, targets, tip_errors
+from ccrobot.bench.table2 import COLUMNS, score_model, targets, tip_errors
 
 
 def test_tip_errors_known():
@@ -100,7 +100,7 @@ def test_cli_bad_case(tmp_path, capsys):
 
 
 def test_frames_from_a_failed_truth_knot_are_not_scored(quick_session):
-    from ccrobot.twin.table2 import truth_valid
+    from ccrobot.bench.table2 import truth_valid
 
     streams = {g: dict(v) for g, v in quick_session.streams.items()}
     status = streams["truth"]["status"].copy()

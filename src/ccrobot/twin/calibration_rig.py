@@ -28,7 +28,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 from numpy.typing import NDArray
 
-from ccrobot.sensing.bracket import (
+from ccrobot.twin.bracket import (
     DriveUnit,
     draw_session_conditions,
     make_drive_unit,

@@ -5,7 +5,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from ccrobot.sensing.bracket import (
+from ccrobot.twin.bracket import (
     REFERENCE_TEMPERATURE,
     BracketParams,
     DriftParams,

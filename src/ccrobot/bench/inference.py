@@ -16,7 +16,7 @@ def _benchmark_calibration(seed: int = 0) -> Calibration:
     """A calibration with the default MLP architecture and features, fitted quickly on short
     simulated sessions (speed depends on the architecture, not on the weight values)."""
     from ccrobot.sensing.fitting import FitOptions, fit_calibration
-    from ccrobot.sensing.protocol import ProtocolParams, simulate_protocol
+    from ccrobot.twin.calibration_rig import ProtocolParams, simulate_protocol
 
     sessions = simulate_protocol(
         protocol=ProtocolParams(n_sessions=3, duration=10.0, sample_rate=200.0), seed=seed
