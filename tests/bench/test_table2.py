@@ -10,18 +10,13 @@ from scipy.spatial.transform import Rotation
 
 import ccrobot
 from ccrobot.cli import main
-from ccrobot.twin.sessions import TwinSession
-from ccrobot.bench.table2 import COLUMNS, score_model, targets, tip_errors
+from ccrobot.bench.table2 import COLUMNS, score_model, targets
+from ccrobot.twin.sessions import make_session
 
 
-def test_tip_errors_known():
-    a = np.tile(np.eye(4), (2, 1, 1))
-    b = a.copy()
-    b[0, :3, 3] = [3e-3, 4e-3, 0]
-    b[1, :3, :3] = Rotation.from_rotvec([0, np.radians(7.0), 0]).as_matrix()
-    ang, pos = tip_errors(a, b)
-    np.testing.assert_allclose(pos, [5.0, 0.0], atol=1e-12)  # mm
-    np.testing.assert_allclose(ang, [0.0, 7.0], atol=1e-9)  # deg
+def _streams(rec):
+    """A recording's streams as plain dicts (``time`` included), to edit in a test."""
+    return {g: {"time": s.time, **s.data} for g, s in rec.streams.items()}
 
 
 def test_score_on_constructed_case(quick_session):
@@ -38,21 +33,17 @@ def test_score_on_constructed_case(quick_session):
     T[::2, 0, 3] += 0.5e-3
     R = Rotation.from_rotvec([np.radians(2.0), 0, 0]).as_matrix()
     T[::2, :3, :3] = T[::2, :3, :3] @ R  # about the tip's own x axis: its z tilts by 2 deg
-    streams = {g: dict(v) for g, v in s.streams.items()}
-    streams["gauges"] = {"time_s": t, "tension_N": tens, "known_state": t < 0}
-    streams["tracker"] = {
-        "time_s": t,
-        "tip_position_mm": T[:, :3, 3] * 1e3,
-        "tip_rotation": T[:, :3, :3],
-    }
+    streams = _streams(s)
+    streams["gauges"] = {"time": t, "tension": tens, "known_state": t < 0}
+    streams["tracker"] = {"time": t, "T_base_tip": T}
     streams["command"] = {
-        "time_s": t,
-        "capstan_travel_mm": np.zeros((n, 4)),
-        "travel_mm": np.zeros(n),
+        "time": t,
+        "capstan_travel": np.zeros((n, 4)),
+        "travel": np.zeros(n),
         "direction": np.ones(n, dtype=np.int8),
     }
     meta = dict(s.meta, tip_force_N=[0.0, 0.0, 0.0])
-    sc = score_model("tbcm", TwinSession(meta, streams), robot)
+    sc = score_model("tbcm", make_session(meta, streams), robot)
     row = sc.row()
     assert row["pos_max_mm"] == pytest.approx(0.5, abs=1e-6)  # mm
     assert row["pos_mean_mm"] == pytest.approx(0.25, abs=1e-6)
@@ -102,12 +93,12 @@ def test_cli_bad_case(tmp_path, capsys):
 def test_frames_from_a_failed_truth_knot_are_not_scored(quick_session):
     from ccrobot.bench.table2 import truth_valid
 
-    streams = {g: dict(v) for g, v in quick_session.streams.items()}
+    streams = _streams(quick_session)
     status = streams["truth"]["status"].copy()
     status[3] = 1
     streams["truth"]["status"] = status
-    s = TwinSession(quick_session.meta, streams)
-    tk = s["truth"]["time_s"]
+    s = make_session(quick_session.meta, streams)
+    tk = s["truth"].time
     ok = truth_valid(s, [tk[2] - 1e-3, tk[2] + 1e-3, tk[3], tk[4] - 1e-3, tk[4] + 1e-3])
     np.testing.assert_array_equal(ok, [True, False, False, False, True])
 

@@ -10,15 +10,16 @@ from ccrobot.twin.protocols import PROTOCOLS, Protocol, get_protocol, run_protoc
 
 def test_same_seed_is_bitwise_identical(quick_session):
     again = run_protocol("A-0g", seed=3, quick=True)
-    for g, data in quick_session.streams.items():
-        for name, arr in data.items():
+    for g, stream in quick_session.streams.items():
+        np.testing.assert_array_equal(again[g].time, stream.time, err_msg=f"/{g}/time")
+        for name, arr in stream.data.items():
             np.testing.assert_array_equal(again[g][name], arr, err_msg=f"/{g}/{name}")
 
 
 def test_other_seed_differs_and_noise_free_is_ideal(quick_session):
     other = run_protocol("A-0g", seed=4, quick=True)
     assert not np.array_equal(
-        other["tracker"]["tip_position_mm"], quick_session["tracker"]["tip_position_mm"]
+        other["tracker"]["T_base_tip"], quick_session["tracker"]["T_base_tip"]
     )
     assert (
         other.meta["truth"]["beam_thickness_factors"]
@@ -29,14 +30,14 @@ def test_other_seed_differs_and_noise_free_is_ideal(quick_session):
 def test_session_content(quick_session):
     s = quick_session
     assert np.all(s["truth"]["status"] == 0)
-    tr = s["truth"]["travel_mm"]
-    assert tr.max() == pytest.approx(3.2) and tr[0] == 0 and tr[-1] == 0  # mm
-    assert np.diff(s["gauges"]["time_s"]).mean() == pytest.approx(1e-3)  # s: 1 kHz
-    assert np.diff(s["tracker"]["time_s"]).mean() == pytest.approx(0.05)  # s: 20 Hz
+    tr = s["truth"]["travel"]
+    assert tr.max() == pytest.approx(3.2e-3) and tr[0] == 0 and tr[-1] == 0  # m
+    assert np.diff(s["gauges"].time).mean() == pytest.approx(1e-3)  # s: 1 kHz
+    assert np.diff(s["tracker"].time).mean() == pytest.approx(0.05)  # s: 20 Hz
     d = s["command"]["direction"]
     assert set(np.unique(d)) == {-1, 0, 1}
     # the robot bends toward C1 (+x) at the top of the stroke
-    assert s["truth"]["tip_position_mm"][:, 0].max() > 5.0
+    assert s["truth"]["T_base_tip"][:, 0, 3].max() > 5.0e-3  # m
 
 
 def test_cases():

@@ -25,9 +25,12 @@ from pathlib import Path
 import numpy as np
 
 from ccrobot.baselines import solve_model
+from ccrobot.frames import Recording, Stream
+from ccrobot.metrics import tip_errors
 from ccrobot.robot import load_robot
 from ccrobot.twin.protocols import TABLE2_CASES, get_protocol, run_protocol
-from ccrobot.twin.sessions import TwinSession
+from ccrobot.twin.sessions import validate_session, write_session
+from ccrobot.units import deg_from_rad, mm_from_m
 
 TABLE2_MODELS = ("tbcm", "tbcm_ng", "bcm_sm", "crm_sm", "crm", "eb_sm")
 PAPER_NAMES = {
@@ -50,14 +53,6 @@ COLUMNS = (
 )
 
 
-def tip_errors(T_model, T_ref) -> tuple[np.ndarray, np.ndarray]:
-    """Angle between tip axes [deg] and tip distance [mm] of poses (n, 4, 4) [m]."""
-    a = np.asarray(T_model, dtype=float)
-    b = np.asarray(T_ref, dtype=float)
-    c = np.clip(np.sum(a[:, :3, 2] * b[:, :3, 2], axis=-1), -1.0, 1.0)
-    return np.degrees(np.arccos(c)), np.linalg.norm(a[:, :3, 3] - b[:, :3, 3], axis=-1) * 1e3
-
-
 @dataclass(frozen=True, eq=False)
 class ModelScore:
     """One model on one session: inputs at the tracker frames and the predictions."""
@@ -65,7 +60,7 @@ class ModelScore:
     model: str
     case: str
     load_g: float
-    travel_mm: np.ndarray
+    travel: np.ndarray
     tip_model: np.ndarray
     tip_ref: np.ndarray
     status: np.ndarray
@@ -75,7 +70,9 @@ class ModelScore:
 
     @property
     def errors(self) -> tuple[np.ndarray, np.ndarray]:
-        return tip_errors(self.tip_model, self.tip_ref)
+        """(angle [deg], position [mm]) per tracker frame: the table's units."""
+        angle, distance = tip_errors(self.tip_model, self.tip_ref)
+        return deg_from_rad(angle), mm_from_m(distance)
 
     @property
     def rate_hz(self) -> float:
@@ -101,14 +98,15 @@ class ModelScore:
         }
 
 
-def model_inputs(session: TwinSession):
+def model_inputs(session: Recording):
     """Per tracker frame: measured tensions (n, 8) [N] (latest gauge sample at or before the
-    frame), unloading flags (n,) from the commanded direction, travel [mm], tracker poses."""
+    frame), unloading flags (n,) from the commanded direction, travel [m], tracker poses
+    (n, 4, 4) [m]."""
     trk, g, cmd = session["tracker"], session["gauges"], session["command"]
-    t = trk["time_s"]
-    i = np.clip(np.searchsorted(g["time_s"], t, side="right") - 1, 0, len(g["time_s"]) - 1)
-    tens = np.nan_to_num(np.clip(g["tension_N"][i], 0.0, None), nan=0.0)
-    j = np.clip(np.searchsorted(cmd["time_s"], t, side="right") - 1, 0, len(cmd["time_s"]) - 1)
+    t = trk.time
+    i = np.clip(np.searchsorted(g.time, t, side="right") - 1, 0, len(g.time) - 1)
+    tens = np.nan_to_num(np.clip(g["tension"][i], 0.0, None), nan=0.0)
+    j = np.clip(np.searchsorted(cmd.time, t, side="right") - 1, 0, len(cmd.time) - 1)
     d = cmd["direction"]
     unl = np.zeros(len(t), dtype=bool)
     last = 0
@@ -119,29 +117,25 @@ def model_inputs(session: TwinSession):
                 last = d[k]
             k += 1
         unl[n] = last < 0
-    T = np.zeros((len(t), 4, 4))
-    T[:, :3, :3] = trk["tip_rotation"]
-    T[:, :3, 3] = trk["tip_position_mm"] * 1e-3
-    T[:, 3, 3] = 1.0
-    return tens, unl, cmd["travel_mm"][j], T
+    return tens, unl, cmd["travel"][j], np.array(trk["T_base_tip"])
 
 
-def truth_valid(session: TwinSession, time) -> np.ndarray:
+def truth_valid(session: Recording, time) -> np.ndarray:
     """True where ``time`` [s] lies between (or on) truth knots that both converged: frames
     interpolated from a truth knot that did not converge are not scored."""
-    tk, ok = session["truth"]["time_s"], session["truth"]["status"] == 0
+    tk, ok = session["truth"].time, session["truth"]["status"] == 0
     t = np.asarray(time, dtype=float)
     k0 = np.clip(np.searchsorted(tk, t, side="right") - 1, 0, len(tk) - 1)
     k1 = np.clip(np.searchsorted(tk, t, side="left"), 0, len(tk) - 1)
     return ok[k0] & ok[k1]
 
 
-def score_model(model: str, session: TwinSession, robot=None, shape_frames=()) -> ModelScore:
+def score_model(model: str, session: Recording, robot=None, shape_frames=()) -> ModelScore:
     """Run ``model`` over a session's tracker frames (those with a converged truth),
     warm-started, timed."""
     robot = robot or load_robot(session.meta["robot"])
     tens, unl, travel, T_ref = model_inputs(session)
-    valid = truth_valid(session, session["tracker"]["time_s"])
+    valid = truth_valid(session, session["tracker"].time)
     index = np.flatnonzero(valid)
     shape_frames = {int(np.searchsorted(index, f)) for f in shape_frames}
     tens, unl, travel, T_ref = tens[valid], unl[valid], travel[valid], T_ref[valid]
@@ -160,9 +154,8 @@ def score_model(model: str, session: TwinSession, robot=None, shape_frames=()) -
         if n in shape_frames:
             shapes[n] = res
     seconds = time.perf_counter() - t0
-    pts = {
+    pts = {  # backbone points [m]: base, beam tips, tip
         n: np.concatenate([np.zeros((1, 3)), r.T_base_beam_tip[:, :3, 3], r.tip_pose[None, :3, 3]])
-        * 1e3
         for n, r in shapes.items()
     }
     return ModelScore(
@@ -214,7 +207,7 @@ def run_table2(
         sessions[case] = s
         robot = robots.setdefault(s.meta["robot"], load_robot(s.meta["robot"]))
         frames = tuple(
-            int(np.argmin(np.abs(s["tracker"]["time_s"] - s["truth"]["time_s"][k])))
+            int(np.argmin(np.abs(s["tracker"].time - s["truth"].time[k])))
             for k in _shape_knots(s)
         )
         for m in models:
@@ -239,30 +232,22 @@ def run_table2(
     return run
 
 
-def _shape_knots(s: TwinSession) -> tuple[int, int]:
+def _shape_knots(s: Recording) -> tuple[int, int]:
     """Truth knots at half and full travel of the first loading stroke."""
-    tr = s["truth"]["travel_mm"]
+    tr = s["truth"]["travel"]
     top = int(np.argmax(tr))
     half = int(np.argmin(np.abs(tr[: top + 1] - tr[top] / 2)))
     return half, top
 
 
-def _noise_free_twin(s: TwinSession, case: str, seed: int, quick: bool) -> TwinSession:
+def _noise_free_twin(s: Recording, case: str, seed: int, quick: bool) -> Recording:
     """The same truth with ideal sensors, sampled at the truth knots (model error only)."""
-    streams = {g: dict(v) for g, v in s.streams.items()}
     tr = s["truth"]
     # scored exactly at the truth knots: no interpolation, no sensor
-    streams["gauges"] = {
-        "time_s": tr["time_s"],
-        "tension_N": tr["tension_N"],
-        "known_state": tr["travel_mm"] == 0,
-    }
-    streams["tracker"] = {
-        "time_s": tr["time_s"],
-        "tip_position_mm": tr["tip_position_mm"],
-        "tip_rotation": tr["tip_rotation"],
-    }
-    return TwinSession(dict(s.meta, sensor_noise=False), streams)
+    gauges = Stream(tr.time, {"tension": tr["tension"], "known_state": tr["travel"] == 0})
+    tracker = Stream(tr.time, {"T_base_tip": tr["T_base_tip"]})
+    streams = dict(s.streams, gauges=gauges, tracker=tracker)
+    return validate_session(Recording(s.kind, streams, dict(s.meta, sensor_noise=False)))
 
 
 def _fmt(v):
@@ -318,8 +303,6 @@ def targets(rows: list) -> list[dict]:
 
 
 def write_outputs(run: Table2Run, out: Path) -> None:
-    from ccrobot.twin.sessions import write_session
-
     out.mkdir(parents=True, exist_ok=True)
     keep = [{k: r[k] for k in COLUMNS} for r in run.rows]
     write_csv(out / "table2.csv", keep)
@@ -379,12 +362,13 @@ def plot_figures(run: Table2Run, out: Path) -> None:
         e = np.array([np.cos(a), np.sin(a), 0.0])
         knots = _shape_knots(s)
         for k in knots:
-            p = s["truth"]["ring_position_mm"][k]
+            p = mm_from_m(s["truth"]["ring_position"][k])
             ax.plot(p @ e, p[:, 2], "k-", lw=3, alpha=0.3, label="truth" if k == knots[1] else None)
         for sc in run.scores:
             if sc.case != case:
                 continue
             for n, p in sc.shapes.items():
+                p = mm_from_m(p)
                 ax.plot(
                     p @ e,
                     p[:, 2],
@@ -411,7 +395,7 @@ def plot_figures(run: Table2Run, out: Path) -> None:
         for sc in run.scores:
             if sc.case == case and sc.model != "crm":
                 ax.plot(
-                    sc.travel_mm,
+                    mm_from_m(sc.travel),
                     sc.errors[1],
                     ".",
                     ms=1.5,

@@ -9,8 +9,12 @@ superelastic law plus effects the fast models leave out), not a measurement.
 * :mod:`~ccrobot.twin.sensors` - gauges (the ``ccrobot.sensing`` chain), encoder, Nano17,
   optical tracker
 * :mod:`~ccrobot.twin.protocols` - the paper's experiments (Table 2 cases, contact run)
-* :mod:`~ccrobot.twin.sessions` - HDF5 session files and their validating loader
-* :mod:`~ccrobot.twin.cli` - ``ccrobot experiment table2 | run``
+* :mod:`~ccrobot.twin.bracket` - motor bracket + strain gauges: tension -> strain -> volts
+* :mod:`~ccrobot.twin.calibration_rig` - the paper's tension-calibration protocol, simulated
+* :mod:`~ccrobot.twin.sessions` - twin sessions: :class:`ccrobot.frames.Recording` of kind
+  ``twin_session`` (SI, format 2; format-1 files converted on load)
+* :mod:`~ccrobot.twin.cli` - ``ccrobot experiment table2 | run`` (Table 2 itself is
+  :mod:`ccrobot.bench.table2`)
 
 See docs/twin.md.
 """
@@ -25,7 +29,7 @@ from ccrobot.twin.actuation import (
     solve_actuation,
 )
 from ccrobot.twin.protocols import PROTOCOLS, Protocol, get_protocol, run_protocol
-from ccrobot.twin.sessions import TwinSession, load_session, write_session
+from ccrobot.twin.sessions import load_session, make_session, write_session
 from ccrobot.twin.truth import Truth, body_mass, make_truth, truth_robot
 
 __all__ = [
@@ -34,13 +38,13 @@ __all__ = [
     "Drive",
     "Protocol",
     "Truth",
-    "TwinSession",
     "body_mass",
     "cable_displacement_from_travel",
     "displacement_from_tensions",
     "get_protocol",
     "home_state",
     "load_session",
+    "make_session",
     "make_truth",
     "model_solver",
     "run_protocol",

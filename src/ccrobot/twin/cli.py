@@ -68,7 +68,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     path = write_session(s, args.output)
     bad = int((s["truth"]["status"] != 0).sum())
     print(
-        f"wrote {path} ({s.meta['protocol']}, {len(s['truth']['time_s'])} truth knots, "
+        f"wrote {path} ({s.meta['protocol']}, {len(s['truth'].time)} truth knots, "
         f"{bad} not converged)"
     )
     return 0

@@ -32,6 +32,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
+from ccrobot.frames import Recording
 from ccrobot.twin import sensors
 from ccrobot.twin.actuation import (
     Drive,
@@ -39,8 +40,9 @@ from ccrobot.twin.actuation import (
     home_state,
     solve_actuation,
 )
-from ccrobot.twin.sessions import TwinSession
-from ccrobot.twin.truth import G, make_truth
+from ccrobot.twin.sessions import make_session
+from ccrobot.twin.truth import make_truth
+from ccrobot.units import force_from_grams, mm_from_m
 
 PLANES = {
     "A": ("single", 0.0, (1.0, math.sqrt(0.5), 0.0, -math.sqrt(0.5))),
@@ -111,7 +113,7 @@ class Protocol:
 
     @property
     def tip_force(self) -> np.ndarray:
-        return self.load_g * 1e-3 * G * self.gravity
+        return force_from_grams(self.load_g) * self.gravity
 
     @property
     def duration(self) -> float:
@@ -221,7 +223,7 @@ def run_protocol(
     drive: Drive | None = None,
     trajectory: TruthTrajectory | None = None,
     truth=None,
-) -> TwinSession:
+) -> Recording:
     """Simulate one experiment and return its session (every stream and the truth).
 
     Parameters
@@ -285,40 +287,24 @@ def run_protocol(
             for s in stat
         ]
     )
-    gauges = {"time_s": t_fast, "tension_N": tension_meas, "known_state": known}
+    gauges = {"time": t_fast, "tension": tension_meas, "known_state": known}
     if counts is not None:
         gauges["counts"], gauges["status"] = counts, status
     streams = {
-        "command": {
-            "time_s": t_fast,
-            "capstan_travel_mm": cap * 1e3,
-            "travel_mm": u_fast * 1e3,
-            "direction": d_fast,
-        },
+        "command": {"time": t_fast, "capstan_travel": cap, "travel": u_fast, "direction": d_fast},
         "gauges": gauges,
-        "encoder": {"time_s": t_fast, "capstan_travel_mm": enc * 1e3, "counts": enc_counts},
-        "ft": {
-            "time_s": t_fast,
-            "force_N": wr_meas[:, :3],
-            "moment_Nmm": wr_meas[:, 3:] * 1e3,
-            "saturated": sat,
-        },
-        "tracker": {
-            "time_s": t_trk,
-            "tip_position_mm": T_trk[:, :3, 3] * 1e3,
-            "tip_rotation": T_trk[:, :3, :3],
-        },
+        "encoder": {"time": t_fast, "capstan_travel": enc, "counts": enc_counts},
+        "ft": {"time": t_fast, "wrench": wr_meas, "saturated": sat},
+        "tracker": {"time": t_trk, "T_base_tip": T_trk},
         "truth": {
-            "time_s": tk,
-            "travel_mm": traj.travel * 1e3,
+            "time": tk,
+            "travel": traj.travel,
             "unloading": traj.unloading,
-            "tension_N": ten_k,
-            "tip_position_mm": tip_k[:, :3, 3] * 1e3,
-            "tip_rotation": tip_k[:, :3, :3],
-            "ring_position_mm": rings * 1e3,
-            "base_force_N": wr_k[:, :3],
-            "base_moment_Nmm": wr_k[:, 3:] * 1e3,
-            "cable_length_change_mm": np.array([s.cable_length_change for s in stat]) * 1e3,
+            "tension": ten_k,
+            "T_base_tip": tip_k,
+            "ring_position": rings,
+            "base_wrench": wr_k,
+            "cable_length_change": np.array([s.cable_length_change for s in stat]),
             "status": np.array([0 if a.converged else 1 for a in traj.results]),
         },
     }
@@ -338,17 +324,17 @@ def run_protocol(
             "model": "cosserat rod (reissner), superelastic",
             "steps_per_beam": truth.steps_per_beam,
             "body_mass_g": truth.mass * 1e3,
-            "root_length_mm": [s.root_length * 1e3 for s in segs],
-            "web_depth_mm": [s.beam_depth * 1e3 for s in segs],
+            "root_length_mm": [mm_from_m(s.root_length) for s in segs],
+            "web_depth_mm": [mm_from_m(s.beam_depth) for s in segs],
             "beam_thickness_factors": [list(s.beam_thickness_factors) for s in segs],
             "drive": asdict(drive),
             "contact": {
                 "force_N": p.tip_force.tolist(),
-                "s_mm": truth.robot.length * 1e3,
+                "s_mm": mm_from_m(truth.robot.length),
                 "location": "tip (on the backbone): the calibrated weight",
             },
             "protocol": asdict(p),
         },
         "description": "simulated experiment (ccrobot.twin): not a measurement",
     }
-    return TwinSession(meta, streams)
+    return make_session(meta, streams)

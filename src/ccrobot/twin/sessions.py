@@ -1,61 +1,59 @@
-"""Session files of the simulated bench (HDF5), and their validating loader.
+"""Sessions of the simulated bench: :class:`ccrobot.frames.Recording` objects of kind
+``"twin_session"``, in the one session format of :mod:`ccrobot.frames` (SI, format 2).
 
-Layout (``format`` = "ccrobot.twin.session", ``format_version`` = 1; root attributes hold the
-metadata: ``protocol``, ``case``, ``robot``, ``load_g``, ``plane_deg``, ``seed``,
-``sensor_noise``, ``pretension_N``, ``tip_force_N`` (3,), ``gravity`` (3,), ``truth`` (JSON of
-the truth model's parameters), ``description``)::
+Streams and datasets (SI; names and units in :data:`ccrobot.frames.SCHEMA`)::
 
-    /command   time_s (n,)  capstan_travel_mm (n, 4)  travel_mm (n,)  direction (n,) int8
-               (+1 pulling in, -1 paying out, 0 at rest)
-    /gauges    time_s (n,)  tension_N (n, 8) calibrated estimate, C1..C8 (NaN: flagged)
-               [counts (n, 8)  status (n, 8): EL3164, absent in a noise-free session]
-               known_state (n,) bool: robot at home with the pretension
-    /encoder   time_s (n,)  capstan_travel_mm (n, 4)  counts (n, 4)
-    /ft        time_s (n,)  force_N (n, 3)  moment_Nmm (n, 3)  saturated (n, 6) bool
-    /tracker   time_s (m,)  tip_position_mm (m, 3)  tip_rotation (m, 3, 3)
-    /truth     time_s (k,) knots of the truth trajectory  travel_mm (k,)  unloading (k,) bool
-               tension_N (k, 8)  tip_position_mm (k, 3)  tip_rotation (k, 3, 3)
-               ring_position_mm (k, R, 3) backbone points (base, beam tips, tip)
-               base_force_N (k, 3)  base_moment_Nmm (k, 3)  cable_length_change_mm (k, 8)
-               status (k,) int (0 converged)
+    command   time (n,)  capstan_travel (n, 4) m  travel (n,) m  direction (n,) int8
+    gauges    time (n,)  tension (n, 8) N, calibrated estimate (NaN: flagged)
+              known_state (n,) bool  [counts (n, 8)  status (n, 8): absent when noise-free]
+    encoder   time (n,)  capstan_travel (n, 4) m  counts (n, 4)
+    ft        time (n,)  wrench (n, 6) N, N m (sensor frame)  saturated (n, 6) bool
+    tracker   time (m,)  T_base_tip (m, 4, 4) m
+    truth     time (k,) knots  travel (k,) m  unloading (k,) bool  tension (k, 8) N
+              T_base_tip (k, 4, 4)  ring_position (k, R, 3) m (base, beam tips, tip)
+              base_wrench (k, 6) N, N m  cable_length_change (k, 8) m  status (k,) (0 converged)
 
-Every stream is in the robot base frame; F/T in the sensor frame of the robot file.
+``meta`` holds ``protocol``, ``case``, ``robot``, ``load_g``, ``plane_deg``, ``seed``,
+``sensor_noise``, ``pretension_N``, ``tip_force_N`` (3,), ``gravity`` (3,), ``truth`` (the
+truth model's parameters) and ``description``. Every stream is in the robot base frame; F/T
+in the sensor frame of the robot file.
+
+Format-1 files (``format`` = ``"ccrobot.twin.session"``, millimetres, the layout before the
+common format) are still read: :func:`load_session` converts them to SI.
 """
 
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-FORMAT = "ccrobot.twin.session"
-FORMAT_VERSION = 1
+from ccrobot.frames import Recording, Stream, read_recording, write_recording
+from ccrobot.units import MM
 
-# group -> dataset -> trailing shape (None: any), dtype kind
-SCHEMA: dict[str, dict[str, tuple]] = {
-    "command": {"time_s": (), "capstan_travel_mm": (4,), "travel_mm": (), "direction": ()},
-    "gauges": {"time_s": (), "tension_N": (8,), "known_state": ()},
-    "encoder": {"time_s": (), "capstan_travel_mm": (4,), "counts": (4,)},
-    "ft": {"time_s": (), "force_N": (3,), "moment_Nmm": (3,), "saturated": (6,)},
-    "tracker": {"time_s": (), "tip_position_mm": (3,), "tip_rotation": (3, 3)},
-    "truth": {
-        "time_s": (),
-        "travel_mm": (),
-        "unloading": (),
-        "tension_N": (8,),
-        "tip_position_mm": (3,),
-        "tip_rotation": (3, 3),
-        "ring_position_mm": None,
-        "base_force_N": (3,),
-        "base_moment_Nmm": (3,),
-        "cable_length_change_mm": (8,),
-        "status": (),
-    },
+__all__ = ["KIND", "load_session", "make_session", "validate_session", "write_session"]
+
+KIND = "twin_session"
+REQUIRED: dict[str, tuple[str, ...]] = {
+    "command": ("capstan_travel", "travel", "direction"),
+    "gauges": ("tension", "known_state"),
+    "encoder": ("capstan_travel", "counts"),
+    "ft": ("wrench", "saturated"),
+    "tracker": ("T_base_tip",),
+    "truth": (
+        "travel",
+        "unloading",
+        "tension",
+        "T_base_tip",
+        "ring_position",
+        "base_wrench",
+        "cable_length_change",
+        "status",
+    ),
 }
-OPTIONAL = {"gauges": {"counts": (8,), "status": (8,)}}
+OPTIONAL = {"gauges": ("counts", "status")}
 META_KEYS = (
     "protocol",
     "case",
@@ -72,112 +70,173 @@ META_KEYS = (
 )
 
 
-@dataclass(frozen=True, eq=False)
-class TwinSession:
-    """One simulated experiment: metadata and one dict of arrays per stream (see module)."""
-
-    meta: dict[str, Any]
-    streams: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
-
-    def __post_init__(self) -> None:
-        validate(self.meta, self.streams, "session")
-
-    def __getitem__(self, group: str) -> dict[str, np.ndarray]:
-        return self.streams[group]
-
-
-def validate(meta: dict, streams: dict, where: str) -> None:
-    """Raise ValueError naming what is wrong (missing group/dataset, shape, time order)."""
-    missing = [k for k in META_KEYS if k not in meta]
+def validate_session(rec: Recording, where: str = "session") -> Recording:
+    """Raise ValueError naming what is wrong (kind, metadata, stream, dataset, samples)."""
+    if rec.kind != KIND:
+        raise ValueError(f"{where}: kind = {rec.kind!r}: must be {KIND!r}")
+    missing = [k for k in META_KEYS if k not in rec.meta]
     if missing:
         raise ValueError(f"{where}: missing metadata {', '.join(missing)}")
-    for group, spec in SCHEMA.items():
-        if group not in streams:
-            raise ValueError(f"{where}: missing group /{group}")
-        g = streams[group]
-        allowed = dict(spec, **OPTIONAL.get(group, {}))
-        for name in g:
+    for group, names in REQUIRED.items():
+        if group not in rec.streams:
+            raise ValueError(f"{where}: missing stream /{group}")
+        s = rec[group]
+        for name in names:
+            if name not in s.data:
+                raise ValueError(f"{where}: missing dataset /{group}/{name}")
+        allowed = set(names) | set(OPTIONAL.get(group, ()))
+        for name in s.data:
             if name not in allowed:
                 raise ValueError(f"{where}: unknown dataset /{group}/{name}")
-        t = np.asarray(g.get("time_s", []))
-        for name in spec:
-            if name not in g:
-                raise ValueError(f"{where}: missing dataset /{group}/{name}")
-        for name, tail in allowed.items():
-            if name not in g:
-                continue
-            a = np.asarray(g[name])
-            if a.ndim == 0 or a.shape[0] != t.shape[0]:
-                raise ValueError(
-                    f"{where}: /{group}/{name} has shape {a.shape}: its first axis "
-                    f"must match /{group}/time_s ({t.shape[0]} samples)"
-                )
-            if tail is not None and a.shape[1:] != tail:
-                raise ValueError(
-                    f"{where}: /{group}/{name} has shape {a.shape}: must be "
-                    f"(n, {', '.join(map(str, tail))})"
-                    if tail
-                    else f"{where}: /{group}/{name} has shape {a.shape}: must be (n,)"
-                )
-        if t.ndim != 1 or t.size < 2 or not np.all(np.isfinite(t)):
-            raise ValueError(f"{where}: /{group}/time_s must be 1-D, finite, >= 2 samples")
-        d = np.diff(t)
-        if np.any(d <= 0):
-            i = int(np.argmax(d <= 0)) + 1
-            raise ValueError(
-                f"{where}: /{group}/time_s must be strictly increasing; sample {i} "
-                f"is {t[i]!r} s after {t[i - 1]!r} s"
+            a = s.data[name]
+            cables = group in ("gauges", "truth") and name in ("tension", "counts", "status")
+            if cables and a.ndim == 2 and a.shape[1:] != (8,):
+                raise ValueError(f"{where}: /{group}/{name} has shape {a.shape}: must be (n, 8)")
+        if s.time.size < 2:
+            raise ValueError(f"{where}: /{group}/time has {s.time.size} samples: must be >= 2")
+    return rec
+
+
+def make_session(meta: dict[str, Any], streams: dict[str, dict[str, Any]]) -> Recording:
+    """A validated twin session from metadata and one dict of SI arrays per stream
+    (each with its ``time`` [s])."""
+    built = {}
+    for name, d in streams.items():
+        if "time" not in d:
+            raise ValueError(f"session: missing dataset /{name}/time")
+        built[name] = Stream(d["time"], {k: v for k, v in d.items() if k != "time"})
+    return validate_session(Recording(KIND, built, meta))
+
+
+def write_session(session: Recording, path: str | Path) -> Path:
+    """Write a twin session (format 2, SI); returns the path."""
+    return write_recording(validate_session(session), path)
+
+
+# format 1 (mm, N mm): group -> dataset -> (trailing shape, new name, factor to SI or None)
+_V1 = {
+    "command": {
+        "time_s": ((), "time", 1.0),
+        "capstan_travel_mm": ((4,), "capstan_travel", MM),
+        "travel_mm": ((), "travel", MM),
+        "direction": ((), "direction", None),
+    },
+    "gauges": {
+        "time_s": ((), "time", 1.0),
+        "tension_N": ((8,), "tension", 1.0),
+        "known_state": ((), "known_state", None),
+        "counts": ((8,), "counts", None),
+        "status": ((8,), "status", None),
+    },
+    "encoder": {
+        "time_s": ((), "time", 1.0),
+        "capstan_travel_mm": ((4,), "capstan_travel", MM),
+        "counts": ((4,), "counts", None),
+    },
+    "ft": {
+        "time_s": ((), "time", 1.0),
+        "force_N": ((3,), "force", 1.0),
+        "moment_Nmm": ((3,), "moment", MM),
+        "saturated": ((6,), "saturated", None),
+    },
+    "tracker": {
+        "time_s": ((), "time", 1.0),
+        "tip_position_mm": ((3,), "position", MM),
+        "tip_rotation": ((3, 3), "rotation", None),
+    },
+    "truth": {
+        "time_s": ((), "time", 1.0),
+        "travel_mm": ((), "travel", MM),
+        "unloading": ((), "unloading", None),
+        "tension_N": ((8,), "tension", 1.0),
+        "tip_position_mm": ((3,), "position", MM),
+        "tip_rotation": ((3, 3), "rotation", None),
+        "ring_position_mm": (None, "ring_position", MM),
+        "base_force_N": ((3,), "force", 1.0),
+        "base_moment_Nmm": ((3,), "moment", MM),
+        "cable_length_change_mm": ((8,), "cable_length_change", MM),
+        "status": ((), "status", None),
+    },
+}
+
+
+def _pose(position: np.ndarray, rotation: np.ndarray) -> np.ndarray:
+    T = np.zeros((len(position), 4, 4))
+    T[:, :3, :3] = rotation
+    T[:, :3, 3] = position
+    T[:, 3, 3] = 1.0
+    return T
+
+
+def _load_v1(f: Any, where: str) -> Recording:
+    """Format 1 (mm, ``/group/name_unit``) -> SI; shapes checked before reading."""
+    import h5py
+
+    ver = f.attrs.get("format_version")
+    if ver != 1:
+        raise ValueError(f"{where}: format_version = {ver!r}: format 1 files must say 1")
+    streams = {}
+    for group, spec in _V1.items():
+        g = f.get(group, getlink=True)
+        if not isinstance(g, h5py.HardLink) or not isinstance(f[group], h5py.Group):
+            raise ValueError(f"{where}: /{group}: missing, or not a group (links refused)")
+        g = f[group]
+        raw = {}
+        for name in g:
+            if name not in spec:
+                raise ValueError(f"{where}: unknown dataset /{group}/{name}")
+            d = g[name]
+            tail = spec[name][0]
+            ok = isinstance(g.get(name, getlink=True), h5py.HardLink) and isinstance(
+                d, h5py.Dataset
             )
-
-
-def write_session(session: TwinSession, path: str | Path) -> Path:
-    """Write ``session`` to an HDF5 file (gzip-compressed datasets); returns the path."""
-    import h5py
-
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with h5py.File(path, "w") as f:
-        f.attrs["format"] = FORMAT
-        f.attrs["format_version"] = FORMAT_VERSION
-        for k in META_KEYS:
-            v = session.meta[k]
-            f.attrs[k] = json.dumps(v) if isinstance(v, dict) else v
-        for group, data in session.streams.items():
-            g = f.create_group(group)
-            for name, arr in data.items():
-                g.create_dataset(name, data=np.asarray(arr), compression="gzip")
-    return path
-
-
-def load_session(path: str | Path) -> TwinSession:
-    """Read and validate a session file; a ValueError names the file and what is wrong."""
-    import h5py
-
-    path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"session file {str(path)!r} does not exist")
-    where = f"session file {str(path)!r}"
+            if not ok or d.external or d.is_virtual:
+                raise ValueError(f"{where}: /{group}/{name}: links or external storage refused")
+            if tail is None:  # ring positions (n, R, 3)
+                shape_ok = len(d.shape) == 3 and 1 <= d.shape[1] <= 4096 and d.shape[2] == 3
+            else:
+                shape_ok = len(d.shape) >= 1 and tuple(d.shape[1:]) == tail
+            if not shape_ok or d.shape[0] > 10**9:
+                raise ValueError(
+                    f"{where}: /{group}/{name} has shape {d.shape}: must be (n, *{tail or '(R, 3)'})"
+                )
+            new, scale = spec[name][1], spec[name][2]
+            a = d[()]
+            raw[new] = a if scale in (None, 1.0) else a * scale
+        if "force" in raw:
+            raw["wrench" if group == "ft" else "base_wrench"] = np.concatenate(
+                [raw.pop("force"), raw.pop("moment")], axis=1
+            )
+        if "position" in raw:
+            raw["T_base_tip"] = _pose(raw.pop("position"), raw.pop("rotation"))
+        streams[group] = raw
+    meta = {}
+    for k in META_KEYS:
+        if k in f.attrs:
+            v = f.attrs[k]
+            v = v.item() if hasattr(v, "item") and np.ndim(v) == 0 else v
+            meta[k] = np.asarray(v).tolist() if isinstance(v, np.ndarray) else v
+    if isinstance(meta.get("truth"), str):
+        meta["truth"] = json.loads(meta["truth"])
+    meta["converted_from"] = "ccrobot.twin.session format 1 (mm)"
     try:
-        f = h5py.File(path, "r")
-    except OSError as e:
-        raise ValueError(f"{where}: not an HDF5 file ({e})") from None
-    with f:
-        fmt = f.attrs.get("format")
-        if fmt != FORMAT:
-            raise ValueError(f"{where}: attribute format = {fmt!r}: must be {FORMAT!r}")
-        ver = f.attrs.get("format_version")
-        if ver != FORMAT_VERSION:
-            raise ValueError(
-                f"{where}: format_version = {ver!r}: only {FORMAT_VERSION} is supported"
-            )
-        meta = {}
-        for k in META_KEYS:
-            if k in f.attrs:
-                v = f.attrs[k]
-                v = v.item() if hasattr(v, "item") and np.ndim(v) == 0 else v
-                meta[k] = np.asarray(v).tolist() if isinstance(v, np.ndarray) else v
-        if isinstance(meta.get("truth"), str):
-            meta["truth"] = json.loads(meta["truth"])
-        streams = {g: {n: f[g][n][()] for n in f[g]} for g in f if isinstance(f[g], h5py.Group)}
-    validate(meta, streams, where)
-    return TwinSession(meta, streams)
+        return make_session(meta, streams)
+    except ValueError as e:
+        raise ValueError(f"{where}: {e}") from None
+
+
+def load_session(path: str | Path) -> Recording:
+    """Read and validate a twin session file (format 2, or format 1 converted to SI)."""
+    import h5py
+
+    path = Path(path)
+    where = f"session file {str(path)!r}"
+    if path.is_file():
+        try:
+            with h5py.File(path, "r") as f:
+                if f.attrs.get("format") == "ccrobot.twin.session":
+                    return _load_v1(f, where)
+        except OSError as e:
+            raise ValueError(f"{where}: not an HDF5 file ({e})") from None
+    return validate_session(read_recording(path, kind=KIND), where)
+

@@ -40,8 +40,8 @@ from ccrobot.baselines.rod import solve_rod
 from ccrobot.robot.description import Robot
 from ccrobot.robot import load_robot
 from ccrobot.statics import Contact, StaticsResult
+from ccrobot.units import G
 
-G = 9.81  # m/s^2
 NITI_DENSITY = 6450.0  # kg/m^3
 WALL_THICKNESS = 0.35e-3  # m, tube wall (model.md 1: two webs of wall thickness, b = 0.70 mm)
 ROOT_FACTOR = 0.375  # dL / w per root (model.md 6: 0.35-0.4)
