@@ -437,7 +437,8 @@ def read_recording(path: str | Path, *, kind: str | None = None) -> Recording:
         ver = _attr(f, "format_version")
         if ver != FORMAT_VERSION:
             raise ValueError(
-                f"{where}: format_version = {ver!r}: this ccrobot reads {FORMAT_VERSION}"
+                f"{where}: format_version {ver!r} is not supported (this ccrobot reads "
+                f"{FORMAT_VERSION})"
             )
         got_kind = _attr(f, "kind")
         if not isinstance(got_kind, str) or (kind is not None and got_kind != kind):

@@ -9,8 +9,8 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 import ccrobot
-from ccrobot.cli import main
 from ccrobot.bench.table2 import COLUMNS, score_model, targets
+from ccrobot.cli import main
 from ccrobot.twin.sessions import make_session
 
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import pytest
 
-from ccrobot.twin.bracket import make_drive_unit
 from ccrobot.sensing.fitting import FitOptions, fit_calibration
+from ccrobot.twin.bracket import make_drive_unit
 from ccrobot.twin.calibration_rig import ProtocolParams, simulate_protocol
 
 SMALL_PROTOCOL = ProtocolParams(n_sessions=5, duration=30.0, sample_rate=200.0)

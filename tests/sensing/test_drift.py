@@ -16,8 +16,8 @@ from ccrobot.sensing.drift import (
 from ccrobot.sensing.el3164 import COUNTS_FULL_SCALE, VOLTS_FULL_SCALE, voltage_from_counts
 from ccrobot.sensing.features import features_from_volts
 from ccrobot.sensing.fitting import score_sessions
-from ccrobot.twin.calibration_rig import simulate_protocol
 from ccrobot.sensing.sessions import Session
+from ccrobot.twin.calibration_rig import simulate_protocol
 
 
 def _shifted(session, shift_V):

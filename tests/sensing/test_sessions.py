@@ -210,3 +210,46 @@ def test_session_never_aliases_caller_arrays(short):
     counts[0, 0] = -1
     assert s.counts[0, 0] != -1
     assert not s.counts.flags.writeable
+
+
+def test_hdf5_is_the_common_recording_format(tmp_path, short):
+    from ccrobot.frames import read_recording
+    from ccrobot.sensing.sessions import session_from_recording
+
+    path = write_session(short, tmp_path / "r.h5")
+    rec = read_recording(path, kind="calibration_session")
+    assert set(rec.streams) == {"gauges", "reference", "truth"}
+    assert rec.meta["session_id"] == "short"
+    np.testing.assert_array_equal(rec["gauges"]["counts"], short.counts)
+    np.testing.assert_array_equal(rec["reference"]["tension"], short.tension_ref)
+    assert rec["gauges"]["status"].dtype == np.uint16
+    back = session_from_recording(rec, source=str(path))
+    np.testing.assert_array_equal(back.known_state, short.known_state)
+    np.testing.assert_array_equal(back.tension_true, short.tension_true)
+
+
+def test_format1_hdf5_still_loads(tmp_path, short):
+    """The layout written before the common format: one dataset per column at the root."""
+    path = tmp_path / "v1.h5"
+    with h5py.File(path, "w") as f:
+        f.attrs["format_version"] = 1
+        f.attrs["session_id"] = "old"
+        for name, values in columns_from_session(short).items():
+            f.create_dataset(name, data=values)
+    s = load_session(path, require_reference=True)
+    assert s.session_id == "old"
+    np.testing.assert_array_equal(s.counts, short.counts)
+    np.testing.assert_array_equal(s.tension_ref, short.tension_ref)
+    with h5py.File(path, "a") as f:
+        del f["time_s"]
+        f.create_dataset("time_s", shape=(10**12,), dtype="f8", chunks=(4096,))
+    with pytest.raises(ValueError, match=r"/time_s has shape \(1000000000000,\)"):
+        load_session(path)
+
+
+def test_hdf5_without_reference_when_fitting(tmp_path, short):
+    s = Session("noref", short.time, short.counts, short.status)
+    path = write_session(s, tmp_path / "noref.h5")
+    assert load_session(path).tension_ref is None
+    with pytest.raises(ValueError, match="missing stream /reference"):
+        load_session(path, require_reference=True)

@@ -5,6 +5,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from ccrobot.sensing.el3164 import FLAG_OVERRANGE, counts_from_voltage, flags_from_counts
 from ccrobot.twin.bracket import (
     REFERENCE_TEMPERATURE,
     BracketParams,
@@ -17,7 +18,6 @@ from ccrobot.twin.bracket import (
     voltage_from_strain,
     voltage_per_newton,
 )
-from ccrobot.sensing.el3164 import FLAG_OVERRANGE, counts_from_voltage, flags_from_counts
 
 P = BracketParams()
 IDEAL = P.ideal()

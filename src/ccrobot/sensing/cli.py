@@ -91,9 +91,9 @@ def _print_table(title: str, metrics: dict) -> None:
 
 def run_simulate(args: argparse.Namespace) -> int:
     """Write ``--sessions`` simulated sessions into ``--out``."""
+    from ccrobot.sensing.sessions import write_session
     from ccrobot.twin.bracket import make_drive_unit
     from ccrobot.twin.calibration_rig import ProtocolParams, simulate_protocol
-    from ccrobot.sensing.sessions import write_session
 
     protocol = ProtocolParams(
         n_sessions=args.sessions, sample_rate=args.rate_Hz, duration=args.duration_s
@@ -112,9 +112,9 @@ def run_simulate(args: argparse.Namespace) -> int:
 
 def run_fit(args: argparse.Namespace) -> int:
     """Fit, save the calibration, optionally write the report; print the held-out table."""
+    from ccrobot.bench.calibration_report import write_report
     from ccrobot.sensing.calibration import save_calibration
     from ccrobot.sensing.fitting import FitOptions, fit_calibration
-    from ccrobot.bench.calibration_report import write_report
     from ccrobot.sensing.sessions import load_sessions
 
     sessions = load_sessions(args.sessions, require_reference=True)

@@ -1,7 +1,7 @@
 """Recorded or simulated calibration sessions: the in-memory form, CSV/HDF5 files, validation.
 
-A session file holds one recording at a fixed rate. Columns (CSV header names, or HDF5 dataset
-names at the file root), for ``n`` gauge channels (n = 2, 4, 6 or 8; see
+A session holds one recording at a fixed rate. CSV files (the user-facing calibration format)
+have these columns, for ``n`` gauge channels (n = 2, 4, 6 or 8; see
 :mod:`ccrobot.sensing.channels`):
 
 =========================  ========  =====================================================
@@ -17,15 +17,21 @@ column                     required  content
 
 Any other column is rejected with the closest valid name, so that a misspelt column is never
 ignored silently. A CSV file may start with ``#`` comment lines; ``# session_id: NAME`` sets
-the session id (default: the file name without extension). HDF5 files carry ``session_id`` and
-``format_version`` as root attributes.
+the session id (default: the file name without extension).
+
+HDF5 files use the common session format of :mod:`ccrobot.frames` (a
+:class:`~ccrobot.frames.Recording` of kind ``"calibration_session"``, SI): ``/gauges`` (time,
+counts (n, C), status (n, C) uint16, known_state (n,) bool), ``/reference`` (time, tension
+(n, C) N), ``/truth`` (time, tension (n, C) N), one time base; ``meta`` holds ``session_id``
+and the provenance. Format-1 HDF5 files (these columns as root datasets, ``session_id`` and
+``format_version`` = 1 as root attributes) are still read.
 """
 
 from __future__ import annotations
 
 import difflib
+import json
 import re
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -33,11 +39,21 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ccrobot.frames import Recording, Stream, read_recording, write_recording
+from ccrobot.sensing._session_files import (
+    find_session_files,
+    is_format1_hdf5,
+    read_csv,
+    read_hdf5_format1,
+    write_csv,
+)
 from ccrobot.sensing.channels import ChannelLayout, layout_from_n_channels
 from ccrobot.sensing.el3164 import FLAG_NAMES, flags_from_counts
 
-#: Version of the session file layout written by this module.
+#: Version of the CSV column layout (HDF5 files use the :mod:`ccrobot.frames` format).
 SESSION_FORMAT_VERSION = 1
+#: ``kind`` of a calibration session in the :mod:`ccrobot.frames` format.
+RECORDING_KIND = "calibration_session"
 
 _GAUGE_RE = re.compile(r"^gauge(\d+)_counts$")
 
@@ -342,79 +358,84 @@ def columns_from_session(session: Session) -> dict[str, NDArray]:
     return cols
 
 
+def recording_from_session(session: Session) -> Recording:
+    """The session as a :class:`ccrobot.frames.Recording` of kind ``calibration_session``:
+    streams ``gauges`` (counts, status, known_state), ``reference`` and ``truth`` (tension),
+    on one time base; ``meta`` holds ``session_id`` and the JSON-able metadata."""
+    gauges = {"counts": session.counts}
+    if session.status is not None:
+        gauges["status"] = session.status
+    if session.known_state is not None:
+        gauges["known_state"] = session.known_state
+    streams = {"gauges": Stream(session.time, gauges)}
+    if session.tension_ref is not None:
+        streams["reference"] = Stream(session.time, {"tension": session.tension_ref})
+    if session.tension_true is not None:
+        streams["truth"] = Stream(session.time, {"tension": session.tension_true})
+    meta = json.loads(json.dumps(session.metadata, default=_jsonable))
+    meta.pop("source", None)
+    return Recording(RECORDING_KIND, streams, {"session_id": session.session_id, **meta})
+
+
+def _jsonable(obj: Any) -> Any:
+    return obj.tolist() if hasattr(obj, "tolist") else str(obj)
+
+
+def session_from_recording(
+    rec: Recording, *, source: str = "<memory>", require_reference: bool = False
+) -> Session:
+    """A :class:`Session` from a ``calibration_session`` recording (the inverse of
+    :func:`recording_from_session`); ValueError naming ``source`` and what is wrong."""
+    if rec.kind != RECORDING_KIND:
+        raise ValueError(f"{source}: kind = {rec.kind!r}: must be {RECORDING_KIND!r}")
+    extra = sorted(set(rec.streams) - {"gauges", "reference", "truth"})
+    if "gauges" not in rec.streams or extra:
+        raise ValueError(
+            f"{source}: streams {sorted(rec.streams)}: must be /gauges and optionally "
+            "/reference, /truth"
+        )
+    if require_reference and "reference" not in rec.streams:
+        raise ValueError(f"{source}: missing stream /reference (tension, needed to fit or score)")
+    g = rec["gauges"]
+    time = g.time
+    for name in ("reference", "truth"):
+        if name in rec.streams:
+            s = rec[name]
+            if s.time.shape != time.shape or np.any(s.time != time):
+                raise ValueError(f"{source}: /{name}/time must equal /gauges/time")
+            if set(s.data) != {"tension"}:
+                raise ValueError(f"{source}: /{name} must hold exactly one dataset, tension")
+    unknown = sorted(set(g.data) - {"counts", "status", "known_state"})
+    if "counts" not in g.data or unknown or "tension" in g.data:
+        raise ValueError(f"{source}: /gauges must hold counts and optionally status, known_state")
+    meta = {k: v for k, v in rec.meta.items() if k != "session_id"}
+    try:
+        return Session(
+            session_id=str(rec.meta.get("session_id", Path(source).stem)),
+            time=time,
+            counts=g["counts"],
+            status=g.data.get("status"),
+            tension_ref=rec["reference"]["tension"] if "reference" in rec.streams else None,
+            known_state=g.data.get("known_state"),
+            tension_true=rec["truth"]["tension"] if "truth" in rec.streams else None,
+            metadata={"source": source, **meta},
+        )
+    except ValueError as exc:
+        raise ValueError(f"{source}: {exc}") from exc
+
+
 def write_session(session: Session, path: str | Path) -> Path:
-    """Write a session as CSV (``.csv``) or HDF5 (``.h5``/``.hdf5``); returns the path."""
+    """Write a session as CSV (``.csv``, the columns of the module docstring) or HDF5
+    (``.h5``/``.hdf5``, the :mod:`ccrobot.frames` session format); returns the path."""
     path = Path(path)
-    cols = columns_from_session(session)
     suffix = path.suffix.lower()
     if suffix == ".csv":
-        fmts = []
-        for name in cols:
-            if name == "time_s":
-                fmts.append("%.6f")
-            elif name.endswith(("_counts", "_status", "known_state")):
-                fmts.append("%.0f")
-            else:
-                fmts.append("%.5f")
-        data = np.column_stack([np.asarray(v, dtype=float) for v in cols.values()])
-        with path.open("w") as f:
-            f.write(f"# ccrobot sensing session, format_version {SESSION_FORMAT_VERSION}\n")
-            f.write(f"# session_id: {session.session_id}\n")
-            f.write(",".join(cols) + "\n")
-            np.savetxt(f, data, delimiter=",", fmt=fmts)
+        write_csv(path, session.session_id, columns_from_session(session), SESSION_FORMAT_VERSION)
     elif suffix in (".h5", ".hdf5"):
-        import h5py
-
-        with h5py.File(path, "w") as f:
-            f.attrs["format_version"] = SESSION_FORMAT_VERSION
-            f.attrs["session_id"] = session.session_id
-            for name, values in cols.items():
-                f.create_dataset(name, data=values, compression="gzip", compression_opts=4)
+        write_recording(recording_from_session(session), path)
     else:
         raise ValueError(f"{path}: session files must end in .csv, .h5 or .hdf5")
     return path
-
-
-def _read_csv(path: Path) -> tuple[dict[str, NDArray], dict[str, str]]:
-    meta: dict[str, str] = {}
-    header: list[str] | None = None
-    n_skip = 0
-    with path.open() as f:
-        for line in f:
-            n_skip += 1
-            stripped = line.strip()
-            if not stripped:
-                continue
-            if stripped.startswith("#"):
-                body = stripped.lstrip("#").strip()
-                if ":" in body and "," not in body:
-                    key, _, value = body.partition(":")
-                    meta[key.strip()] = value.strip()
-                continue
-            header = [h.strip() for h in stripped.split(",")]
-            break
-    if header is None:
-        raise ValueError(f"{path}: no header line with column names")
-    dupes = sorted({h for h in header if header.count(h) > 1})
-    if dupes:
-        raise ValueError(f"{path}: duplicate column(s) {dupes}")
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UserWarning)  # "no data": reported below
-            data = np.loadtxt(path, delimiter=",", skiprows=n_skip, ndmin=2, comments="#")
-    except ValueError:
-        # Empty fields or text: read them as NaN and let validation say which column.
-        data = np.genfromtxt(
-            path, delimiter=",", skip_header=n_skip, filling_values=np.nan, comments="#"
-        )
-        data = np.atleast_2d(data)
-    if data.size == 0:
-        raise ValueError(f"{path}: no data rows")
-    if data.shape[1] != len(header):
-        raise ValueError(
-            f"{path}: header has {len(header)} columns but data rows have {data.shape[1]}"
-        )
-    return {name: data[:, j] for j, name in enumerate(header)}, meta
 
 
 def load_session(path: str | Path, *, require_reference: bool = False) -> Session:
@@ -439,25 +460,17 @@ def load_session(path: str | Path, *, require_reference: bool = False) -> Sessio
         raise FileNotFoundError(f"session file not found: {path}")
     suffix = path.suffix.lower()
     if suffix == ".csv":
-        cols, meta = _read_csv(path)
+        cols, meta = read_csv(path)
         session_id = meta.get("session_id", path.stem)
     elif suffix in (".h5", ".hdf5"):
-        import h5py
-
-        with h5py.File(path, "r") as f:
-            version = int(f.attrs.get("format_version", SESSION_FORMAT_VERSION))
-            if version != SESSION_FORMAT_VERSION:
-                raise ValueError(
-                    f"{path}: session format_version {version} is not supported "
-                    f"(this ccrobot reads version {SESSION_FORMAT_VERSION})"
-                )
-            nested = [k for k in f if not hasattr(f[k], "shape")]
-            if nested:
-                raise ValueError(f"{path}: groups {nested} found; datasets must sit at the root")
-            cols = {k: np.asarray(f[k][()]) for k in f}
-            sid = f.attrs.get("session_id", path.stem)
-            session_id = sid.decode() if isinstance(sid, bytes) else str(sid)
-        meta = {}
+        if is_format1_hdf5(path):
+            cols, session_id = read_hdf5_format1(path, SESSION_FORMAT_VERSION)
+            meta = {}
+        else:
+            rec = read_recording(path, kind=RECORDING_KIND)
+            return session_from_recording(
+                rec, source=str(path), require_reference=require_reference
+            )
     else:
         raise ValueError(f"{path}: session files must end in .csv, .h5 or .hdf5")
     return session_from_columns(
@@ -467,25 +480,6 @@ def load_session(path: str | Path, *, require_reference: bool = False) -> Sessio
         require_reference=require_reference,
         metadata=meta,
     )
-
-
-def find_session_files(paths: list[str | Path]) -> list[Path]:
-    """Session files named directly or found (``*.csv``, ``*.h5``, ``*.hdf5``) in folders."""
-    found: list[Path] = []
-    for p in map(Path, paths):
-        if p.is_dir():
-            found.extend(
-                sorted(q for q in p.iterdir() if q.suffix.lower() in (".csv", ".h5", ".hdf5"))
-            )
-        elif p.is_file():
-            found.append(p)
-        else:
-            raise FileNotFoundError(f"no such session file or folder: {p}")
-    if not found:
-        raise FileNotFoundError(
-            f"no session files (*.csv, *.h5, *.hdf5) in {list(map(str, paths))}"
-        )
-    return found
 
 
 def load_sessions(paths: list[str | Path], *, require_reference: bool = False) -> list[Session]:

@@ -28,6 +28,9 @@ from dataclasses import dataclass, fields
 import numpy as np
 from numpy.typing import NDArray
 
+from ccrobot.sensing.channels import ChannelLayout
+from ccrobot.sensing.el3164 import counts_from_voltage
+from ccrobot.sensing.sessions import Session
 from ccrobot.twin.bracket import (
     DriveUnit,
     draw_session_conditions,
@@ -35,9 +38,6 @@ from ccrobot.twin.bracket import (
     strain_from_tension,
     voltage_from_strain,
 )
-from ccrobot.sensing.channels import ChannelLayout
-from ccrobot.sensing.el3164 import counts_from_voltage
-from ccrobot.sensing.sessions import Session
 
 
 @dataclass(frozen=True)

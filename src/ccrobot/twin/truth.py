@@ -37,8 +37,8 @@ from typing import Any
 import numpy as np
 
 from ccrobot.baselines.rod import solve_rod
-from ccrobot.robot.description import Robot
 from ccrobot.robot import load_robot
+from ccrobot.robot.description import Robot
 from ccrobot.statics import Contact, StaticsResult
 from ccrobot.units import G
 

@@ -1,0 +1,145 @@
+"""Session file edges of :mod:`ccrobot.sensing.sessions` (private): the CSV columns and the
+format-1 HDF5 layout (one dataset per column at the root) that came before the common
+:mod:`ccrobot.frames` session format."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import warnings
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+#: Largest number of samples a format-1 dataset may declare.
+MAX_SAMPLES = 10**9
+
+
+def write_csv(path: Path, session_id: str, cols: dict[str, NDArray], version: int) -> None:
+    """Write the columns as CSV (temporary file in the folder, then renamed)."""
+    fmts = []
+    for name in cols:
+        if name == "time_s":
+            fmts.append("%.6f")
+        elif name.endswith(("_counts", "_status", "known_state")):
+            fmts.append("%.0f")
+        else:
+            fmts.append("%.5f")
+    data = np.column_stack([np.asarray(v, dtype=float) for v in cols.values()])
+    fd, tmp = tempfile.mkstemp(suffix=".csv.tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(f"# ccrobot sensing session, format_version {version}\n")
+            f.write(f"# session_id: {session_id}\n")
+            f.write(",".join(cols) + "\n")
+            np.savetxt(f, data, delimiter=",", fmt=fmts)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def read_csv(path: Path) -> tuple[dict[str, NDArray], dict[str, str]]:
+    """Columns and ``# key: value`` comment metadata of a session CSV file."""
+    meta: dict[str, str] = {}
+    header: list[str] | None = None
+    n_skip = 0
+    with path.open() as f:
+        for line in f:
+            n_skip += 1
+            stripped = line.strip()
+            if not stripped:
+                continue
+            if stripped.startswith("#"):
+                body = stripped.lstrip("#").strip()
+                if ":" in body and "," not in body:
+                    key, _, value = body.partition(":")
+                    meta[key.strip()] = value.strip()
+                continue
+            header = [h.strip() for h in stripped.split(",")]
+            break
+    if header is None:
+        raise ValueError(f"{path}: no header line with column names")
+    dupes = sorted({h for h in header if header.count(h) > 1})
+    if dupes:
+        raise ValueError(f"{path}: duplicate column(s) {dupes}")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # "no data": reported below
+            data = np.loadtxt(path, delimiter=",", skiprows=n_skip, ndmin=2, comments="#")
+    except ValueError:
+        # Empty fields or text: read them as NaN and let validation say which column.
+        data = np.genfromtxt(
+            path, delimiter=",", skip_header=n_skip, filling_values=np.nan, comments="#"
+        )
+        data = np.atleast_2d(data)
+    if data.size == 0:
+        raise ValueError(f"{path}: no data rows")
+    if data.shape[1] != len(header):
+        raise ValueError(
+            f"{path}: header has {len(header)} columns but data rows have {data.shape[1]}"
+        )
+    return {name: data[:, j] for j, name in enumerate(header)}, meta
+
+
+def is_format1_hdf5(path: Path) -> bool:
+    """True for an HDF5 file without a ``format`` attribute (the format-1 column layout);
+    a file that h5py cannot open is left to the common loader, which says why."""
+    import h5py
+
+    try:
+        with h5py.File(path, "r") as f:
+            return "format" not in f.attrs
+    except OSError:
+        return False
+
+
+def read_hdf5_format1(path: Path, version: int) -> tuple[dict[str, NDArray], str]:
+    """Columns and session id of a format-1 HDF5 file; every declared shape is checked
+    (1-D, at most ``MAX_SAMPLES``) and links or external storage refused before reading."""
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        found = int(f.attrs.get("format_version", version))
+        if found != version:
+            raise ValueError(
+                f"{path}: session format_version {found} is not supported "
+                f"(this ccrobot reads version {version})"
+            )
+        for k in f:
+            link = f.get(k, getlink=True)
+            if not isinstance(link, h5py.HardLink):
+                raise ValueError(f"{path}: /{k} is a {type(link).__name__}: links refused")
+            d = f[k]
+            if not isinstance(d, h5py.Dataset):
+                raise ValueError(f"{path}: groups ['{k}'] found; datasets must sit at the root")
+            if d.external or d.is_virtual:
+                raise ValueError(f"{path}: /{k} uses external or virtual storage: refused")
+            if len(d.shape) != 1 or d.shape[0] > MAX_SAMPLES or d.dtype.kind not in "iufb":
+                raise ValueError(
+                    f"{path}: /{k} has shape {d.shape}, dtype {d.dtype}: must be (n,) numbers, "
+                    f"n <= {MAX_SAMPLES}"
+                )
+        cols = {k: np.asarray(f[k][()]) for k in f}
+        sid = f.attrs.get("session_id", path.stem)
+        return cols, sid.decode() if isinstance(sid, bytes) else str(sid)
+
+
+def find_session_files(paths: list[str | Path]) -> list[Path]:
+    """Session files named directly or found (``*.csv``, ``*.h5``, ``*.hdf5``) in folders."""
+    found: list[Path] = []
+    for p in map(Path, paths):
+        if p.is_dir():
+            found.extend(
+                sorted(q for q in p.iterdir() if q.suffix.lower() in (".csv", ".h5", ".hdf5"))
+            )
+        elif p.is_file():
+            found.append(p)
+        else:
+            raise FileNotFoundError(f"no such session file or folder: {p}")
+    if not found:
+        raise FileNotFoundError(
+            f"no session files (*.csv, *.h5, *.hdf5) in {list(map(str, paths))}"
+        )
+    return found
