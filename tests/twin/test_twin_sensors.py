@@ -86,3 +86,72 @@ def test_tension_chain_error_matches_the_paper_scale():
     ideal, c0, _ = sensors.measure_tensions(true, t, known, true[0], None)
     assert c0 is None
     np.testing.assert_array_equal(ideal, true)
+
+
+def _stepped(sensor, inputs, times):
+    """Feed a sensor one sample at a time; stack its readings like a trajectory call."""
+    out = [sensor.step(x, t) for x, t in zip(inputs, times, strict=True)]
+    if isinstance(out[0], tuple):
+        return tuple(np.array([o[k] for o in out]) for k in range(len(out[0])))
+    return np.array(out)
+
+
+def _assert_same(a, b):
+    a = a if isinstance(a, tuple) else (a,)
+    b = b if isinstance(b, tuple) else (b,)
+    assert len(a) == len(b)
+    for x, y in zip(a, b, strict=True):
+        assert x.dtype == y.dtype
+        np.testing.assert_array_equal(x, y)  # bitwise: the same draws in the same order
+
+
+def test_stepped_sensors_equal_the_trajectory_with_the_same_seed():
+    rng = np.random.default_rng(11)
+    n = 300
+    t = 1.0 + np.arange(n) / 1000.0
+    travel = np.cumsum(rng.normal(0, 1e-5, (n, 4)), axis=0)
+    wrench = np.tile([0.3, -0.2, -5.0, 1e-3, -2e-3, 0.0], (n, 1)) + rng.normal(0, 1, (n, 6))
+    wrench[-5:, 2] = -20.0  # saturates
+    T = np.tile(np.eye(4), (n, 1, 1))
+    T[:, :3, 3] = rng.normal(0, 0.01, (n, 3))
+    tension = np.full((n, 8), 0.3)
+    tension[:, 0] += np.linspace(0, 6, n)
+    tension[:, 5] += np.linspace(0, 2, n)
+    cases = [
+        (lambda r: sensors.Encoder(rng=r), travel),
+        (lambda r: sensors.Nano17(rng=r), wrench),
+        (lambda r: sensors.Tracker(rng=r), T),
+        (lambda r: sensors.GaugeChain(rng=r), tension),
+    ]
+    for make, x in cases:
+        for seed in (5, None):
+            rng_a = None if seed is None else np.random.default_rng(seed)
+            rng_b = None if seed is None else np.random.default_rng(seed)
+            _assert_same(make(rng_a).measure(x, t), _stepped(make(rng_b), x, t))
+    # pieces of any length give the same as one call (hysteresis, drift and toggle carry over)
+    a = sensors.GaugeChain(rng=np.random.default_rng(9))
+    b = sensors.GaugeChain(rng=np.random.default_rng(9))
+    whole = a.measure(tension, t)
+    parts = [b.measure(tension[i:j], t[i:j]) for i, j in ((0, 7), (7, 8), (8, 300))]
+    _assert_same(whole, tuple(np.concatenate([p[k] for p in parts]) for k in range(2)))
+
+
+def test_trajectory_forms_keep_the_table2_draws():
+    """measure_encoder / measure_wrench are Encoder / Nano17; the gauge chain's counts of a
+    GaugeChain follow the same model as measure_tensions (same noise level)."""
+    n = 2000
+    t = np.arange(n) / 1000.0
+    w = np.zeros((n, 6))
+    r1, b1, _ = sensors.measure_wrench(w, t, rng=np.random.default_rng(3))
+    r2, b2, _ = sensors.Nano17(rng=np.random.default_rng(3)).measure(w, t)
+    np.testing.assert_array_equal(r1, r2)
+    np.testing.assert_array_equal(b1, b2)
+    true = np.full((n, 8), 0.3)
+    _, c_old, s_old = sensors.measure_tensions(true, t, t < 1.0, true[0], np.random.default_rng(4))
+    c_new, s_new = sensors.GaugeChain(rng=np.random.default_rng(4)).measure(true, t)
+    # the toggle bit alternates identically; the bridge noise has the same spread per channel
+    np.testing.assert_array_equal(s_old, s_new)
+    np.testing.assert_allclose(
+        np.diff(c_new.astype(float), axis=0).std(0), np.diff(c_old.astype(float), axis=0).std(0),
+        rtol=0.15,  # two std estimates from 2000 samples: +-3.3/sqrt(2000) = 7 % each at 99.9 %
+    )

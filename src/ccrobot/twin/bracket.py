@@ -33,19 +33,35 @@ docs/sensing.md lists every default and where it comes from.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
-#: Reference temperature of the calibration, K (23 degC).
-REFERENCE_TEMPERATURE = 296.15
+from ccrobot.twin.bracket_drift import (
+    REFERENCE_TEMPERATURE,
+    DriftParams,
+    SessionConditions,
+    _require,
+    draw_session_conditions,
+)
 
-
-def _require(name: str, value: float, low: float, high: float = np.inf) -> None:
-    if not np.isfinite(value) or not low <= value <= high:
-        raise ValueError(f"{name} must be in [{low}, {high}], got {value!r}")
+__all__ = [
+    "REFERENCE_TEMPERATURE",
+    "BracketParams",
+    "DriftParams",
+    "DriveUnit",
+    "SessionConditions",
+    "compliance_from_params",
+    "draw_session_conditions",
+    "full_scale_strain",
+    "initial_strain_state",
+    "make_drive_unit",
+    "strain_from_tension",
+    "voltage_from_strain",
+    "voltage_per_newton",
+]
 
 
 @dataclass(frozen=True)
@@ -160,108 +176,6 @@ class BracketParams:
         )
 
 
-@dataclass(frozen=True)
-class DriftParams:
-    """How much a bracket's zero and sensitivity move between and within sessions.
-
-    Parameters
-    ----------
-    session_offset_strain_rms : float
-        RMS of the per-session, per-gauge zero offset (adhesive relaxation, re-seating of
-        the motor), strain.
-    session_gain_rms : float
-        RMS of the per-session relative sensitivity change, dimensionless.
-    zero_drift_rate_rms : float
-        RMS of the per-session, per-gauge linear zero drift rate in a session, strain/s.
-    ambient_temperature_rms : float
-        RMS of the session's ambient temperature around 23 degC, K.
-    motor_heating : float
-        Bracket temperature rise once the motor is warm, K.
-    motor_heating_time_constant : float
-        Time constant of that rise, s.
-    """
-
-    session_offset_strain_rms: float = 15.0e-6
-    session_gain_rms: float = 2.0e-3
-    zero_drift_rate_rms: float = 0.05e-6
-    ambient_temperature_rms: float = 1.0
-    motor_heating: float = 1.0
-    motor_heating_time_constant: float = 120.0
-
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if not np.isfinite(value) or value < 0.0:
-                raise ValueError(f"DriftParams.{f.name} must be finite and >= 0, got {value!r}")
-        if self.motor_heating_time_constant <= 0.0:
-            raise ValueError(
-                "DriftParams.motor_heating_time_constant must be > 0, "
-                f"got {self.motor_heating_time_constant!r}"
-            )
-
-    def scaled(self, factor: float) -> DriftParams:
-        """Zero offset, zero drift rate and motor heating multiplied by ``factor``."""
-        if not np.isfinite(factor) or factor < 0.0:
-            raise ValueError(f"factor must be finite and >= 0, got {factor!r}")
-        return replace(
-            self,
-            session_offset_strain_rms=self.session_offset_strain_rms * factor,
-            zero_drift_rate_rms=self.zero_drift_rate_rms * factor,
-            motor_heating=self.motor_heating * factor,
-        )
-
-
-@dataclass(frozen=True)
-class SessionConditions:
-    """The state of one bracket in one session, drawn by :func:`draw_session_conditions`.
-
-    Parameters
-    ----------
-    offset_strain : tuple of 2 float
-        Zero offset of the (+y, -y) gauge, strain.
-    gain : tuple of 2 float
-        Relative sensitivity of the two gauges, dimensionless (1 = nominal).
-    drift_rate : tuple of 2 float
-        Linear zero drift of the two gauges, strain/s.
-    ambient_temperature : float
-        Bracket temperature at the start of the session, K.
-    motor_heating : float
-        Temperature rise once the motor is warm, K.
-    motor_heating_time_constant : float
-        Time constant of the rise, s.
-    """
-
-    offset_strain: tuple[float, float] = (0.0, 0.0)
-    gain: tuple[float, float] = (1.0, 1.0)
-    drift_rate: tuple[float, float] = (0.0, 0.0)
-    ambient_temperature: float = REFERENCE_TEMPERATURE
-    motor_heating: float = 0.0
-    motor_heating_time_constant: float = 120.0
-
-    def __post_init__(self) -> None:
-        for name in ("offset_strain", "gain", "drift_rate"):
-            value = getattr(self, name)
-            if len(value) != 2 or not all(np.isfinite(v) for v in value):
-                raise ValueError(f"SessionConditions.{name} must be 2 finite numbers, got {value}")
-        if min(self.gain) <= 0.0:
-            raise ValueError(f"SessionConditions.gain must be > 0, got {self.gain}")
-        _require("SessionConditions.ambient_temperature", self.ambient_temperature, 200.0, 400.0)
-        if self.motor_heating_time_constant <= 0.0:
-            raise ValueError("SessionConditions.motor_heating_time_constant must be > 0")
-
-
-def draw_session_conditions(drift: DriftParams, rng: np.random.Generator) -> SessionConditions:
-    """Random conditions of one bracket in one session (normal draws with the RMS in ``drift``)."""
-    return SessionConditions(
-        offset_strain=tuple(rng.normal(0.0, drift.session_offset_strain_rms, 2)),
-        gain=tuple(1.0 + rng.normal(0.0, drift.session_gain_rms, 2)),
-        drift_rate=tuple(rng.normal(0.0, drift.zero_drift_rate_rms, 2)),
-        ambient_temperature=REFERENCE_TEMPERATURE + rng.normal(0.0, drift.ambient_temperature_rms),
-        motor_heating=drift.motor_heating,
-        motor_heating_time_constant=drift.motor_heating_time_constant,
-    )
-
-
 def compliance_from_params(params: BracketParams) -> NDArray[np.float64]:
     """Gauge strain per cable tension, the 2x2 matrix ``S`` with ``strain = S @ tension``.
 
@@ -301,28 +215,39 @@ def full_scale_strain(params: BracketParams) -> float:
 
 
 @njit(cache=True)
-def _hysteresis_creep_kernel(strain, time, h_max, closure, creep, tau):  # pragma: no cover
+def _hysteresis_creep_kernel(strain, time, h_max, closure, creep, tau, state):  # pragma: no cover
     # One pass over the samples: Dahl hysteresis h (exact exponential approach to
     # +-h_max over the travelled strain) and first-order creep c (exact for a
     # piecewise-constant input). A sequential loop: the state depends on the whole history.
+    # state (4, m), updated in place: h, c, previous strain, previous time (NaN: no sample
+    # yet), so that a session can be fed in pieces (one sample at a time) with the same result.
     n, m = strain.shape
     out = np.empty((n, m))
     for j in range(m):
-        h = 0.0
-        c = creep * strain[0, j]
-        prev = strain[0, j]
-        out[0, j] = strain[0, j] + c
-        for i in range(1, n):
+        h, c, prev, t_prev = state[0, j], state[1, j], state[2, j], state[3, j]
+        for i in range(n):
             e = strain[i, j]
-            d = e - prev
-            if d != 0.0:
-                target = h_max if d > 0.0 else -h_max
-                h = target + (h - target) * np.exp(-abs(d) / closure)
-            a = np.exp(-(time[i] - time[i - 1]) / tau)
-            c = creep * e + (c - creep * e) * a
-            out[i, j] = e + h + c
+            if np.isnan(t_prev):  # the first sample of the session
+                h = 0.0
+                c = creep * e
+                out[i, j] = e + c
+            else:
+                d = e - prev
+                if d != 0.0:
+                    target = h_max if d > 0.0 else -h_max
+                    h = target + (h - target) * np.exp(-abs(d) / closure)
+                a = np.exp(-(time[i] - t_prev) / tau)
+                c = creep * e + (c - creep * e) * a
+                out[i, j] = e + h + c
             prev = e
+            t_prev = time[i]
+        state[0, j], state[1, j], state[2, j], state[3, j] = h, c, prev, t_prev
     return out
+
+
+def initial_strain_state() -> NDArray[np.float64]:
+    """Hysteresis/creep state of a bracket's two gauges before the first sample, (4, 2)."""
+    return np.full((4, 2), np.nan)
 
 
 def strain_from_tension(
@@ -330,6 +255,9 @@ def strain_from_tension(
     tension: ArrayLike,
     time: ArrayLike,
     conditions: SessionConditions | None = None,
+    *,
+    state: NDArray[np.float64] | None = None,
+    t0: float | None = None,
 ) -> NDArray[np.float64]:
     """Gauge strain of one bracket over a session, with all mechanical nonidealities.
 
@@ -343,6 +271,12 @@ def strain_from_tension(
         Sample times, s, strictly increasing.
     conditions : SessionConditions, optional
         Session offsets, drift and temperature; nominal (none) when omitted.
+    state : ndarray, shape (4, 2), optional
+        Hysteresis/creep state from :func:`initial_strain_state`, updated in place: pass the
+        same array with consecutive pieces of a session (e.g. one sample at a time) to get
+        the result of one call over the whole session. Default: a fresh session.
+    t0 : float, optional
+        Session start [s] (drift and motor heating run from it); default ``time[0]``.
 
     Returns
     -------
@@ -359,10 +293,11 @@ def strain_from_tension(
         )
     if load.shape[0] > 1 and np.any(np.diff(t_arr) <= 0.0):
         raise ValueError("time must be strictly increasing")
+    state = initial_strain_state() if state is None else state
     eps_fs = full_scale_strain(params)
     linear = load @ compliance_from_params(params).T
     mech = linear * (1.0 + params.nonlinearity * linear / eps_fs)
-    t_rel = t_arr - t_arr[0]
+    t_rel = t_arr - (t_arr[0] if t0 is None else t0)
     temperature = cond.ambient_temperature + cond.motor_heating * (
         1.0 - np.exp(-t_rel / cond.motor_heating_time_constant)
     )
@@ -375,6 +310,7 @@ def strain_from_tension(
         params.hysteresis_closure * eps_fs,
         params.creep,
         params.creep_time_constant,
+        state,
     )
     zero = (
         np.asarray(cond.offset_strain)[None, :]

@@ -18,7 +18,19 @@ optical tracker     20 Hz      MicronTracker-like: tip position noise 0.10 mm RM
                                orientation noise 0.10 deg RMS per axis (rotation vector)
 ==================  =========  ==============================================================
 
-Every ``measure_*`` function takes ``rng=None`` for an ideal (noise-free, unquantised) sensor.
+Every sensor is an object that can be stepped one sample at a time (``sensor.step(truth, t)``,
+what a live loop does) or run over a trajectory (``sensor.measure(truths, times)``); with the
+same seed the two give bitwise the same readings (tests/twin/test_twin_sensors.py). Each draws
+its noise per sample, in sample order. ``rng=None`` gives an ideal (noise-free, unquantised)
+sensor.
+
+The ``measure_*`` functions are the trajectory forms that :func:`ccrobot.twin.run_protocol`
+uses. ``measure_encoder`` and ``measure_wrench`` are :class:`Encoder` and :class:`Nano17`.
+``measure_tip_pose`` and ``measure_tensions`` draw their noise in blocks (every position,
+then every orientation; bracket by bracket), the order the Table 2 sessions were made with,
+kept so that those sessions and Table 2 do not change; :class:`Tracker` and
+:class:`GaugeChain` are the same models with per-sample draws (same statistics, another
+realisation for the same seed).
 """
 
 from __future__ import annotations
@@ -38,8 +50,12 @@ from ccrobot.sensing import (
     counts_from_voltage,
     fit_calibration,
 )
+from ccrobot.sensing.el3164 import STATUS_TXPDO_TOGGLE
 from ccrobot.twin.bracket import (
+    DriveUnit,
+    SessionConditions,
     draw_session_conditions,
+    initial_strain_state,
     make_drive_unit,
     strain_from_tension,
     voltage_from_strain,
@@ -97,36 +113,103 @@ class TrackerSpec:
     orientation_noise: float = math.radians(0.10)
 
 
+class Encoder:
+    """Capstan encoder: cable travel quantised to whole counts (no noise; ``rng`` None: the
+    unquantised travel).
+
+    ``measure(travel (n, 4) [m])`` and ``step(travel (4,) [m], t)`` return
+    (travel [m], counts int64) of the same leading shape.
+    """
+
+    def __init__(self, spec: EncoderSpec = EncoderSpec(), rng=None) -> None:
+        self.spec, self.ideal = spec, rng is None
+
+    def measure(self, travel, time=None):
+        t = np.asarray(travel, dtype=float)
+        counts = np.round(t / self.spec.resolution).astype(np.int64)
+        return (t.copy() if self.ideal else counts * self.spec.resolution), counts
+
+    def step(self, travel, t=None):
+        return self.measure(travel)
+
+
+class Nano17:
+    """ATI Nano17 with bias drift: the bias and its drift rate are drawn when the sensor is
+    made, white noise per sample; the drift runs from the first sample's time.
+
+    ``measure(wrench (n, 6), time (n,))`` and ``step(wrench (6,), t)`` return
+    (reading, saturated bool, bias) of the same leading shape [N, N m].
+    """
+
+    def __init__(self, spec: Nano17Spec = Nano17Spec(), rng=None) -> None:
+        self.spec, self.rng, self.t0 = spec, rng, None
+        if rng is not None:
+            s = spec
+            self.b0 = rng.normal(0, 1, 6) * np.array(3 * (s.bias_force_rms,) + 3 * (s.bias_torque_rms,))
+            self.rate = rng.normal(0, 1, 6) * np.array(
+                3 * (s.drift_force_rms,) + 3 * (s.drift_torque_rms,)
+            )
+
+    def measure(self, wrench, time):
+        spec, rng = self.spec, self.rng
+        w = np.asarray(wrench, dtype=float)
+        time = np.asarray(time, dtype=float)
+        if rng is None:
+            return w.copy(), np.abs(w) > spec.range, np.zeros_like(w)
+        if self.t0 is None:
+            self.t0 = float(time[0])
+        t = time - self.t0
+        bias = self.b0[None, :] + self.rate[None, :] * t[:, None]
+        raw = w + bias + rng.normal(0, 1, w.shape) * spec.noise_counts * spec.resolution
+        sat = np.abs(raw) > spec.range
+        raw = np.clip(raw, -spec.range, spec.range)
+        return np.round(raw / spec.resolution) * spec.resolution, sat, bias
+
+    def step(self, wrench, t):
+        reading, sat, bias = self.measure(np.asarray(wrench, dtype=float)[None], [t])
+        return reading[0], sat[0], bias[0]
+
+
+class Tracker:
+    """Optical tracker: per sample, position noise (3,) then orientation noise (3,) (a
+    rotation vector applied on the left).
+
+    ``measure(T_base_tip (n, 4, 4))`` and ``step(T_base_tip (4, 4), t)`` return the measured
+    poses [m], same shape.
+    """
+
+    def __init__(self, spec: TrackerSpec = TrackerSpec(), rng=None) -> None:
+        self.spec, self.rng = spec, rng
+
+    def measure(self, T_base_tip, time=None):
+        T = np.array(T_base_tip, dtype=float)
+        if self.rng is None:
+            return T
+        z = self.rng.normal(0, 1, (T.shape[0], 6))
+        T[:, :3, 3] += self.spec.position_noise * z[:, :3]
+        dR = Rotation.from_rotvec(self.spec.orientation_noise * z[:, 3:]).as_matrix()
+        T[:, :3, :3] = dR @ T[:, :3, :3]
+        return T
+
+    def step(self, T_base_tip, t=None):
+        return self.measure(np.asarray(T_base_tip, dtype=float)[None])[0]
+
+
 def measure_encoder(travel, spec: EncoderSpec = EncoderSpec(), rng=None):
     """Encoder reading of capstan travel (n, 4) [m] -> (travel [m], counts int64)."""
-    t = np.asarray(travel, dtype=float)
-    if rng is None:
-        return t.copy(), np.round(t / spec.resolution).astype(np.int64)
-    counts = np.round(t / spec.resolution).astype(np.int64)
-    return counts * spec.resolution, counts
+    return Encoder(spec, rng).measure(travel)
 
 
 def measure_wrench(wrench, time, spec: Nano17Spec = Nano17Spec(), rng=None):
     """Nano17 reading of the base wrench (n, 6) [N, N m] at ``time`` (n,) [s].
 
     Returns (reading (n, 6), saturated (n, 6) bool, bias (n, 6))."""
-    w = np.asarray(wrench, dtype=float)
-    t = np.asarray(time, dtype=float) - float(np.asarray(time)[0])
-    if rng is None:
-        return w.copy(), np.abs(w) > spec.range, np.zeros_like(w)
-    b0 = rng.normal(0, 1, 6) * np.array(3 * (spec.bias_force_rms,) + 3 * (spec.bias_torque_rms,))
-    rate = rng.normal(0, 1, 6) * np.array(
-        3 * (spec.drift_force_rms,) + 3 * (spec.drift_torque_rms,)
-    )
-    bias = b0[None, :] + rate[None, :] * t[:, None]
-    raw = w + bias + rng.normal(0, 1, w.shape) * spec.noise_counts * spec.resolution
-    sat = np.abs(raw) > spec.range
-    raw = np.clip(raw, -spec.range, spec.range)
-    return np.round(raw / spec.resolution) * spec.resolution, sat, bias
+    return Nano17(spec, rng).measure(wrench, time)
 
 
 def measure_tip_pose(T_tip, spec: TrackerSpec = TrackerSpec(), rng=None):
-    """Tracker reading of tip poses (n, 4, 4) [m]: noisy position and orientation."""
+    """Tracker reading of tip poses (n, 4, 4) [m]: noisy position and orientation, drawn in
+    blocks (every position, then every orientation; see the module note)."""
     T = np.array(T_tip, dtype=float)
     if rng is None:
         return T
@@ -176,3 +259,67 @@ def measure_tensions(tension, time, known_state, known_tension, rng=None, unit_s
         cal, session, mode="tare", tension_known=np.broadcast_to(known_tension, (8,))
     )
     return np.asarray(est.estimate.tension), counts, status
+
+
+class GaugeChain:
+    """The drive unit's strain gauges through the EL3164: cable tensions -> counts, status.
+
+    The session conditions of every bracket (offsets, gain, drift, temperature) are drawn when
+    the chain is made, in bracket order; the bridge noise per sample, all channels at once;
+    the hysteresis/creep state and the EL3164 toggle bit carry over from sample to sample.
+
+    Parameters
+    ----------
+    unit : DriveUnit, optional
+        Default ``make_drive_unit(seed=unit_seed)``.
+    rng : numpy.random.Generator, optional
+        None: nominal conditions and no noise.
+    unit_seed : int
+
+    ``measure(tension (n, 8) [N], time (n,) [s])`` and ``step(tension (8,), t)`` return
+    (counts int16, status uint16) of shape (n, C) / (C,), C = 2 per bracket.
+    """
+
+    def __init__(self, unit: DriveUnit | None = None, rng=None, unit_seed: int = 0) -> None:
+        self.unit = make_drive_unit(seed=unit_seed) if unit is None else unit
+        self.layout = ChannelLayout(len(self.unit.brackets))
+        self.rng = rng
+        self.conditions = [
+            SessionConditions() if rng is None else draw_session_conditions(self.unit.drift, rng)
+            for _ in self.unit.brackets
+        ]
+        self.state = [initial_strain_state() for _ in self.unit.brackets]
+        self.t0: float | None = None
+        self.n_seen = 0
+
+    def measure(self, tension, time):
+        tension = np.asarray(tension, dtype=float)
+        time = np.asarray(time, dtype=float)
+        if self.t0 is None:
+            self.t0 = float(time[0])
+        n, C = time.size, self.layout.n_channels
+        z = np.zeros((n, C)) if self.rng is None else self.rng.normal(0, 1, (n, C))
+        volts = np.empty((n, C))
+        for k, params in enumerate(self.unit.brackets):
+            ia, ib = self.layout.bracket_tension_index[k]
+            strain = strain_from_tension(
+                params,
+                tension[:, [ia, ib]],
+                time,
+                self.conditions[k],
+                state=self.state[k],
+                t0=self.t0,
+            )
+            g0, g1 = self.layout.bracket_gauges[k]
+            noise = params.noise_voltage_rms * z[:, g0 : g1 + 1]
+            volts[:, g0 : g1 + 1] = voltage_from_strain(params, strain) + noise
+        counts, status = counts_from_voltage(volts)
+        odd = ((self.n_seen + np.arange(n)) % 2 == 1)[:, None]  # the toggle runs on
+        keep = np.uint16(0xFFFF ^ STATUS_TXPDO_TOGGLE)
+        status = np.where(odd, status | STATUS_TXPDO_TOGGLE, status & keep)
+        self.n_seen += n
+        return counts, status.astype(np.uint16)
+
+    def step(self, tension, t):
+        counts, status = self.measure(np.asarray(tension, dtype=float)[None], [t])
+        return counts[0], status[0]
