@@ -13,6 +13,7 @@ from ccrobot.sensing.calibration import Calibration, to_jsonable
 from ccrobot.sensing.metrics import PAPER_RANGE_MAX
 from ccrobot.sensing.sessions import Session
 
+__all__ = ["metrics_document", "write_report"]
 
 def metrics_document(cal: Calibration, mode: str = "track") -> dict[str, Any]:
     """The ``metrics.json`` content: held-out errors for ``mode`` at the top level, all modes

@@ -11,6 +11,7 @@ import numpy as np
 from ccrobot.sensing.calibration import Calibration, load_calibration
 from ccrobot.sensing.inference import TensionEstimator, estimate_tensions
 
+__all__ = ["bench_inference"]
 
 def _benchmark_calibration(seed: int = 0) -> Calibration:
     """A calibration with the default MLP architecture and features, fitted quickly on short

@@ -32,6 +32,21 @@ from ccrobot.twin.protocols import TABLE2_CASES, get_protocol, run_protocol
 from ccrobot.twin.sessions import validate_session, write_session
 from ccrobot.units import deg_from_rad, mm_from_m
 
+__all__ = [
+    "COLUMNS",
+    "PAPER_NAMES",
+    "TABLE2_MODELS",
+    "ModelScore",
+    "Table2Run",
+    "markdown_table",
+    "model_inputs",
+    "run_table2",
+    "score_model",
+    "targets",
+    "truth_valid",
+    "write_outputs",
+]
+
 TABLE2_MODELS = ("tbcm", "tbcm_ng", "bcm_sm", "crm_sm", "crm", "eb_sm")
 PAPER_NAMES = {
     "tbcm": "This",

@@ -39,6 +39,7 @@ from ccrobot.twin.bracket import (
     voltage_from_strain,
 )
 
+__all__ = ["ProtocolParams", "band_tension", "simulate_protocol", "simulate_session"]
 
 @dataclass(frozen=True)
 class ProtocolParams:

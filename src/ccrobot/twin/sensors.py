@@ -62,6 +62,25 @@ from ccrobot.twin.bracket import (
 )
 from ccrobot.twin.calibration_rig import ProtocolParams, simulate_protocol
 
+__all__ = [
+    "ENCODER_RATE",
+    "FT_RATE",
+    "GAUGE_RATE",
+    "TRACKER_RATE",
+    "Encoder",
+    "EncoderSpec",
+    "GaugeChain",
+    "Nano17",
+    "Nano17Spec",
+    "Tracker",
+    "TrackerSpec",
+    "measure_encoder",
+    "measure_tensions",
+    "measure_tip_pose",
+    "measure_wrench",
+    "tension_calibration",
+]
+
 GAUGE_RATE = 1000.0
 ENCODER_RATE = 1000.0
 FT_RATE = 1000.0
