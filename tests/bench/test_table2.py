@@ -110,3 +110,17 @@ def test_cli_experiment_run(tmp_path, capsys):
 
     assert load_session(out).meta["case"] == "B-0g"
     assert "wrote" in capsys.readouterr().out
+
+
+def test_model_inputs_are_the_tracker_clocked_frames(quick_session):
+    """Table 2 feeds each model what a live loop sees at each tracker frame: the latest gauge
+    sample at or before it (sample-and-hold, ccrobot.frames.Recording.frames)."""
+    from ccrobot.bench.table2 import model_inputs
+
+    tens, _, travel, T_ref = model_inputs(quick_session)
+    frames = list(quick_session.frames(clock="tracker"))
+    assert len(frames) == len(tens)
+    for k, f in enumerate(frames):
+        np.testing.assert_array_equal(tens[k], np.nan_to_num(np.clip(f.tension, 0.0, None)))
+        np.testing.assert_array_equal(T_ref[k], f.T_base_tip)
+        assert f.stamps["gauges"] <= f.time and f.stamps["command"] <= f.time
