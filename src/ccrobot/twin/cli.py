@@ -37,7 +37,7 @@ def _split(text, name):
 
 
 def cmd_table2(args: argparse.Namespace) -> int:
-    from ccrobot.twin.table2 import TABLE2_CASES, TABLE2_MODELS, markdown_table, run_table2
+    from ccrobot.bench.table2 import TABLE2_CASES, TABLE2_MODELS, markdown_table, run_table2
 
     t0 = time.perf_counter()
     run = run_table2(
@@ -68,7 +68,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     path = write_session(s, args.output)
     bad = int((s["truth"]["status"] != 0).sum())
     print(
-        f"wrote {path} ({s.meta['protocol']}, {len(s['truth']['time_s'])} truth knots, "
+        f"wrote {path} ({s.meta['protocol']}, {len(s['truth'].time)} truth knots, "
         f"{bad} not converged)"
     )
     return 0

@@ -28,17 +28,18 @@ from dataclasses import dataclass, fields
 import numpy as np
 from numpy.typing import NDArray
 
-from ccrobot.sensing.bracket import (
+from ccrobot.sensing.channels import ChannelLayout
+from ccrobot.sensing.el3164 import counts_from_voltage
+from ccrobot.sensing.sessions import Session
+from ccrobot.twin.bracket import (
     DriveUnit,
     draw_session_conditions,
     make_drive_unit,
     strain_from_tension,
     voltage_from_strain,
 )
-from ccrobot.sensing.channels import ChannelLayout
-from ccrobot.sensing.el3164 import counts_from_voltage
-from ccrobot.sensing.sessions import Session
 
+__all__ = ["ProtocolParams", "band_tension", "simulate_protocol", "simulate_session"]
 
 @dataclass(frozen=True)
 class ProtocolParams:
