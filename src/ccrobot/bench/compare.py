@@ -27,9 +27,10 @@ from pathlib import Path
 import numpy as np
 
 from ccrobot.baselines.models import DEFAULT_MODELS, MODELS, solve_model
+from ccrobot.metrics import tip_errors
 from ccrobot.robot.loading import load_robot
+from ccrobot.units import G, deg_from_rad, mm_from_m
 
-G = 9.81
 TIP_MASS = 0.025  # kg
 
 
@@ -86,6 +87,12 @@ def _tip_angle_deg(T: np.ndarray) -> np.ndarray:
     return np.degrees(np.arccos(np.clip(T[..., 2, 2], -1.0, 1.0)))
 
 
+def _tip_differences(T_a: np.ndarray, T_b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(angle between the tip axes [deg], tip distance [mm]) of two sweeps of tip poses."""
+    angle, distance = tip_errors(T_a, T_b)
+    return deg_from_rad(angle), mm_from_m(distance)
+
+
 def run_case(model: str, case: Case, steps: int, robots: dict) -> ModelRun:
     robot = robots.setdefault(case.robot, load_robot(case.robot))
     top = np.asarray(case.tensions)
@@ -139,9 +146,7 @@ def pair_table(runs: list[ModelRun]) -> list[dict]:
         by_case.setdefault(r.case.name, []).append(r)
     for case, rs in by_case.items():
         for a, b in itertools.combinations(rs, 2):
-            dp = np.linalg.norm(a.tip[:, :3, 3] - b.tip[:, :3, 3], axis=-1) * 1e3
-            cosang = np.clip(np.sum(a.tip[:, :3, 2] * b.tip[:, :3, 2], axis=-1), -1, 1)
-            da = np.degrees(np.arccos(cosang))
+            da, dp = _tip_differences(a.tip, b.tip)
             rows.append(
                 {
                     "case": case,
@@ -176,10 +181,7 @@ def model_table(runs: list[ModelRun], reference: str = "tbcm") -> list[dict]:
         }
         if r.case.name in ref:
             q = ref[r.case.name]
-            dp = np.linalg.norm(r.tip[:, :3, 3] - q.tip[:, :3, 3], axis=-1) * 1e3
-            da = np.degrees(
-                np.arccos(np.clip(np.sum(r.tip[:, :3, 2] * q.tip[:, :3, 2], -1), -1, 1))
-            )
+            da, dp = _tip_differences(r.tip, q.tip)
             row[f"pos_diff_max_vs_{reference}_mm"] = dp.max()
             row[f"angle_diff_max_vs_{reference}_deg"] = da.max()
         rows.append(row)

@@ -10,10 +10,10 @@ import argparse
 import sys
 
 from ccrobot.cli.bench import add_bench_parser
+from ccrobot.cli.calibrate import add_calibrate_parser
 from ccrobot.cli.compare import add_compare_parser
+from ccrobot.cli.experiment import add_experiment_parser
 from ccrobot.cli.solve import add_solve_parsers
-from ccrobot.sensing.cli import add_calibrate_parser
-from ccrobot.twin.cli import add_experiment_parser
 
 __all__ = ["build_parser", "main"]
 

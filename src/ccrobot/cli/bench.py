@@ -14,8 +14,8 @@ def cmd_bench_speed(args: argparse.Namespace) -> int:
 
 
 def cmd_bench_sensing(args: argparse.Namespace) -> int:
+    from ccrobot.bench.inference import bench_inference
     from ccrobot.bench.speed import machine_description
-    from ccrobot.sensing import bench_inference
 
     figures = bench_inference()
     print(f"machine: {machine_description()}")

@@ -11,7 +11,8 @@ Modules, in the direction data flow:
 * :mod:`~ccrobot.sensing.calibration` - the calibration and its JSON file
 * :mod:`~ccrobot.sensing.inference` - batch and single-sample tension estimation
 * :mod:`~ccrobot.sensing.drift` - tare and online zero tracking
-* :mod:`~ccrobot.sensing.metrics`, :mod:`~ccrobot.sensing.fitting`, :mod:`~ccrobot.sensing.cli`
+* :mod:`~ccrobot.sensing.metrics`, :mod:`~ccrobot.sensing.fitting` (``ccrobot calibrate`` is
+  :mod:`ccrobot.cli.calibrate`)
 
 Algorithms only: the simulated bracket + gauge chain and the simulated calibration rig live in
 :mod:`ccrobot.twin.bracket` and :mod:`ccrobot.twin.calibration_rig`; the inference benchmark

@@ -13,8 +13,8 @@ superelastic law plus effects the fast models leave out), not a measurement.
 * :mod:`~ccrobot.twin.calibration_rig` - the paper's tension-calibration protocol, simulated
 * :mod:`~ccrobot.twin.sessions` - twin sessions: :class:`ccrobot.frames.Recording` of kind
   ``twin_session`` (SI, format 2; format-1 files converted on load)
-* :mod:`~ccrobot.twin.cli` - ``ccrobot experiment table2 | run`` (Table 2 itself is
-  :mod:`ccrobot.bench.table2`)
+(``ccrobot experiment table2 | run`` is :mod:`ccrobot.cli.experiment`; Table 2 itself is
+:mod:`ccrobot.bench.table2`.)
 
 See docs/twin.md.
 """

@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from ccrobot.sensing.cli import add_calibrate_parser
+from ccrobot.cli.calibrate import add_calibrate_parser
 
 
 def _run(argv):
