@@ -8,7 +8,8 @@ True
 """
 
 from ccrobot.robot import Robot, load_robot
-from ccrobot.statics import Contact, StaticsResult, solve
+from ccrobot.statics import Contact, Solver, StaticsResult, Status, solve
 
 __version__ = "0.1.0"
-__all__ = ["Contact", "Robot", "StaticsResult", "__version__", "load_robot", "solve"]
+__all__ = ["Contact", "Robot", "Solver", "StaticsResult", "Status", "__version__", "load_robot",
+           "solve"]

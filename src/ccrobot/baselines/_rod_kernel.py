@@ -27,20 +27,23 @@ import numpy as np
 from numba import njit
 
 from ccrobot.beams.material import curvature_from_moment
-from ccrobot.statics.kernel import (
+from ccrobot.cables import cable_spans
+from ccrobot.numerics import (
     CONTINUATION_FIRST_STEP,
     CONTINUATION_MAX_STEPS,
     anderson_step,
-    cable_spans,
     next_load_step,
     scale_loads,
     solve_linear_in_place,
 )
-
-CONVERGED = 0
-MAX_ITERATIONS = 1
-NON_FINITE = 2
-DIVERGED = 3
+from ccrobot.statics.status import (
+    CONVERGED,
+    DIVERGED,
+    MAX_ITERATIONS,
+    NO_EQUILIBRIUM_ON_LOAD_PATH,
+    NON_FINITE,
+    SHOOTING_FAILED,
+)
 
 # columns of the rod beam table
 (RB_ALPHA, RB_H, RB_DL, RB_W, RB_B, RB_EA, RB_KGA, RB_EI_IN, RB_EI_OUT, RB_GJ, RB_STEPS) = range(11)
@@ -894,8 +897,10 @@ def _iterate(
         res = max(d, wrench)
         if res < tol:
             return CONVERGED, total, res
-        if res > 1e6 * max(best, tol) or not ok and wrench > 1e3 * max(best, tol):
+        if res > 1e6 * max(best, tol):
             return DIVERGED, total, res
+        if not ok and wrench > 1e3 * max(best, tol):
+            return SHOOTING_FAILED, total, res
         if it == max_iter:
             return MAX_ITERATIONS, total, res
         if m_aa > 0:
@@ -954,7 +959,9 @@ def solve_element(
 ):
     """One load case: a direct attempt from the given shape, then (if it fails) load
     continuation like the core (lambda from 0.25, doubled on success, halved on failure,
-    at most 24 steps). Returns (status, Newton steps, residual)."""
+    at most 24 steps). Returns (status, Newton steps, residual, load fraction): the status is
+    NO_EQUILIBRIUM_ON_LOAD_PATH, with the last converged lambda (< 1), when continuation does
+    not reach the full load."""
     R0 = R_ring.copy()
     p0 = p_ring.copy()
     status, total, res = _iterate(
@@ -989,7 +996,7 @@ def solve_element(
         T_span,
     )
     if status == CONVERGED or not continuation:
-        return status, total, res
+        return status, total, res, 1.0
     R_ok = R0
     p_ok = p0
     t_s = tensions.copy()
@@ -1036,13 +1043,11 @@ def solve_element(
         total += it
         if status == CONVERGED:
             if lam_try == 1.0:
-                return status, total, res
+                return status, total, res, 1.0
             R_ok = R_ring.copy()
             p_ok = p_ring.copy()
         lam, step = next_load_step(lam, lam_try, step, status == CONVERGED)
-    if status == CONVERGED:
-        status = MAX_ITERATIONS
-    return status, total, res
+    return NO_EQUILIBRIUM_ON_LOAD_PATH, total, res, lam
 
 
 @njit(cache=True, error_model="numpy")
@@ -1079,10 +1084,11 @@ def solve_batch(
     T_span,
     codes,
     resid,
+    fraction,
 ):
     """Every case of a batch in this thread; per-case arrays have a leading axis B."""
     for b in range(tensions.shape[0]):
-        st, it, res = solve_element(
+        st, it, res, lam = solve_element(
             tensions[b],
             unloading[b],
             ext_ring[b],
@@ -1117,3 +1123,4 @@ def solve_batch(
         codes[b, 0] = st
         codes[b, 1] = it
         resid[b] = res
+        fraction[b] = lam

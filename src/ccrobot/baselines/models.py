@@ -19,7 +19,7 @@ from __future__ import annotations
 from typing import Any
 
 from ccrobot.robot.description import Robot
-from ccrobot.statics.solve import StaticsResult, solve
+from ccrobot.statics import StaticsResult, solve
 
 from .rod import solve_rod
 

@@ -26,20 +26,16 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import weakref
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
 
 from ccrobot.beams.material import LINEAR, SUPERELASTIC
+from ccrobot.numerics import wrench_at_frame
 from ccrobot.robot.description import N_CABLES, Robot
-from ccrobot.statics.solve import (
-    Contact,
-    StaticsResult,
-    external_loads,
-    model_arrays,
-    validate_tensions,
-)
+from ccrobot.statics import Contact, StaticsResult, Status, model_arrays
+from ccrobot.statics.loads import external_loads, validate_tensions
 
 from . import _rod_kernel as K
 
@@ -101,9 +97,6 @@ class RodModel:
     web_radius: float
 
 
-_ROD_CACHE: dict[tuple, tuple[weakref.ref, RodModel]] = {}
-
-
 def rod_model(
     robot: Robot,
     *,
@@ -112,7 +105,8 @@ def rod_model(
     steps_per_beam: int = 4,
     web_radius: float | None = None,
 ) -> RodModel:
-    """The rod arrays of ``robot`` (cached per robot object and options).
+    """The rod arrays of ``robot`` (cached on the robot's value and the options, see
+    :func:`_rod_model`).
 
     Parameters
     ----------
@@ -140,10 +134,14 @@ def rod_model(
         web_radius = 0.5 * (robot.outer_diameter / 2 + robot.cables.pitch_radius)
     if not (math.isfinite(web_radius) and web_radius >= 0):
         raise ValueError(f"web_radius = {web_radius!r}: must be a number >= 0 (metres)")
-    key = (id(robot), material, theory, steps_per_beam, web_radius)
-    entry = _ROD_CACHE.get(key)
-    if entry is not None and entry[0]() is robot:
-        return entry[1]
+    return _rod_model(robot, material, theory, steps_per_beam, float(web_radius))
+
+
+@lru_cache(maxsize=16)
+def _rod_model(robot: Robot, material: str, theory: str, steps_per_beam: int,
+               web_radius: float) -> RodModel:
+    """RodModel of validated options; one per (robot value, options), 16 most recent kept
+    (robots are frozen dataclasses: equal descriptions share one)."""
     model = model_arrays(robot)
     mat = robot.material
     n = model.n_beams
@@ -169,7 +167,7 @@ def rod_model(
     else:
         law = np.array([SUPERELASTIC, mat.E, mat.E_m, mat.eps_onset])
     h, EI = beamp[0, K.RB_H], beamp[0, K.RB_EI_IN]
-    rm = RodModel(
+    return RodModel(
         beamp=beamp,
         material=law,
         scale=np.array([EI / h**2, EI / h]),
@@ -177,8 +175,6 @@ def rod_model(
         steps_per_beam=steps_per_beam,
         web_radius=web_radius,
     )
-    _ROD_CACHE[key] = (weakref.ref(robot, lambda _r: _ROD_CACHE.pop(key, None)), rm)
-    return rm
 
 
 def ring_node_lists(node_ring: np.ndarray, n_nodes: np.ndarray, n: int):
@@ -338,6 +334,7 @@ def solve_rod(
     T_span = np.zeros((B, nc, J))
     codes = np.zeros((B, 2), dtype=np.int64)
     resid = np.zeros(B)
+    fraction = np.ones(B)
     ring_ptr, rn_a, rn_j = ring_node_lists(model.node_ring, model.n_nodes, n)
     K.solve_batch(
         tb,
@@ -372,6 +369,7 @@ def solve_rod(
         T_span,
         codes,
         resid,
+        fraction,
     )
     return _rod_result(
         robot,
@@ -393,6 +391,7 @@ def solve_rod(
         T_span,
         codes,
         resid,
+        fraction,
         {
             "robot": robot.name,
             "model": "rod",
@@ -424,6 +423,7 @@ def _rod_result(
     T_span,
     codes,
     resid,
+    fraction,
     info,
 ) -> StaticsResult:
     B = tb.shape[0]
@@ -476,9 +476,10 @@ def _rod_result(
         fe = np.where(on[:, None], ef[:, e], 0.0)
         F += fe
         M += np.cross(q, fe)
-    Ts = model.T_base_sensor
-    Ms = M - np.cross(Ts[:3, 3], F)
-    wrench = np.concatenate([F @ Ts[:3, :3], Ms @ Ts[:3, :3]], axis=-1)
+    W = np.concatenate([F, M], axis=-1)
+    wrench = np.empty((B, 6))
+    for b in range(B):  # in the F/T sensor frame, about its origin (as the core kernel does)
+        wrench_at_frame(W[b], model.T_base_sensor, wrench[b])
     peak = kmax * rm.beamp[:, K.RB_W] / 2.0
     bs = batch_shape
     info = dict(info)
@@ -498,6 +499,7 @@ def _rod_result(
         status=codes[:, 0].reshape(bs),
         iterations=codes[:, 1].reshape(bs),
         residual=resid.reshape(bs),
+        load_fraction=fraction.reshape(bs),
         info=info,
     )
 
@@ -509,13 +511,14 @@ class CantileverResult:
     Attributes
     ----------
     tip_position : (3,) [m]; tip_rotation : (3, 3); base_moment : (3,) [N m];
-    status, iterations : int; residual : float
+    status : Status (CONVERGED, MAX_ITERATIONS or NON_FINITE); iterations : int;
+    residual : float
     """
 
     tip_position: np.ndarray
     tip_rotation: np.ndarray
     base_moment: np.ndarray
-    status: int
+    status: Status
     iterations: int
     residual: float
 
@@ -605,7 +608,7 @@ def solve_cantilever(
         )
 
     x = np.concatenate([F / scale[0], M / scale[1]])
-    status, res, n_it = K.MAX_ITERATIONS, np.inf, 0
+    status, res, n_it = Status.MAX_ITERATIONS, np.inf, 0
     for _ in range(max_iter):
         n_it += 1
         ML[1] = R_ring[1].T @ M
@@ -614,10 +617,10 @@ def solve_cantilever(
         res = max(float(np.max(np.abs(r))), float(np.max(np.abs(Rt - R_ring))))
         R_ring, p_ring = Rt, pt
         if not np.isfinite(res):
-            status = K.NON_FINITE
+            status = Status.NON_FINITE
             break
         if res < tol:
-            status = K.CONVERGED
+            status = Status.CONVERGED
             break
         J = np.empty((6, 6))
         for c in range(6):

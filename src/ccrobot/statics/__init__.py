@@ -1,13 +1,45 @@
-"""Static model: the group-parallel solver, its per-beam reference, and results."""
+"""Static model: the reusable forward model (:class:`Solver`), its loads, results and exit
+status, and the per-beam loop reference.
 
-from ccrobot.statics.kernel import (
+Modules: :mod:`~ccrobot.statics.solver` (Solver, solve), :mod:`~ccrobot.statics.loads`
+(Contact, tensions), :mod:`~ccrobot.statics.result` (StaticsResult),
+:mod:`~ccrobot.statics.status` (Status and the table of codes), :mod:`~ccrobot.statics.model`
+(the robot as solver arrays), :mod:`~ccrobot.statics.loop` (the per-beam reference); private:
+``_kernel`` (compiled Algorithm 1), ``_entry`` (flat-buffer entry points), ``_layout`` (the
+one definition of the flat buffers).
+"""
+
+# ``ccrobot.statics.solve`` was the module of solve() before the Solver split; it is kept as a
+# re-export until the other packages import from here. Import it before binding the function
+# ``solve`` below so that the package attribute ends up the function.
+from ccrobot.statics import solve as _solve_module  # noqa: F401  (transitional)
+from ccrobot.statics.loads import Contact
+from ccrobot.statics.model import ModelArrays, model_arrays_from_robot
+from ccrobot.statics.result import StaticsResult
+from ccrobot.statics.solver import Solver, solve, solver_for
+from ccrobot.statics.status import (
+    BEAM_ANGLE_LIMIT,
+    BUCKLED,
     CONVERGED,
     DIVERGED,
     MAX_ITERATIONS,
+    NO_EQUILIBRIUM_ON_LOAD_PATH,
     NON_FINITE,
+    SHOOTING_FAILED,
     STATUS_NAMES,
+    STATUS_REASONS,
+    Status,
 )
-from ccrobot.statics.solve import Contact, StaticsResult, model_arrays, solve
 
-__all__ = ["CONVERGED", "DIVERGED", "MAX_ITERATIONS", "NON_FINITE", "STATUS_NAMES", "Contact",
-           "StaticsResult", "model_arrays", "solve"]
+del _solve_module
+
+
+def model_arrays(robot) -> ModelArrays:
+    """The solver arrays of ``robot`` (those of the Solver :func:`solve` uses for it)."""
+    return solver_for(robot).model
+
+
+__all__ = ["BEAM_ANGLE_LIMIT", "BUCKLED", "CONVERGED", "DIVERGED", "MAX_ITERATIONS",
+           "NON_FINITE", "NO_EQUILIBRIUM_ON_LOAD_PATH", "SHOOTING_FAILED", "STATUS_NAMES",
+           "STATUS_REASONS", "Contact", "ModelArrays", "Solver", "StaticsResult", "Status",
+           "model_arrays", "model_arrays_from_robot", "solve", "solver_for"]

@@ -2,8 +2,9 @@
 
 Plain Python and NumPy, one beam at a time, written to be read next to the paper: each step
 of the loop below is one line of Algorithm 1. It solves the same fixed point as the compiled
-group-parallel kernel (:mod:`ccrobot.statics.kernel`) with the same Anderson acceleration
-(here through ``numpy.linalg.lstsq``), and the tests require both to agree to 1e-9 m / rad.
+group-parallel kernel (:mod:`ccrobot.statics._kernel`) with the same Anderson acceleration
+(here through ``numpy.linalg.lstsq``), the same load continuation and the same
+:class:`~ccrobot.statics.Status` codes, and the tests require both to agree to 1e-9 m / rad.
 It is ~1000x slower and exists as an independent check and as the speed baseline.
 """
 
@@ -20,8 +21,10 @@ from ccrobot.kinematics import (
     transform_from_rotation_z,
     transform_from_translation,
 )
-from ccrobot.statics import kernel
+from ccrobot.numerics import CONTINUATION_FIRST_STEP, CONTINUATION_MAX_STEPS, next_load_step
+from ccrobot.statics.loads import external_loads, validate_tensions
 from ccrobot.statics.model import B_ALPHA, B_B, B_DL, B_E, B_EI, B_H, B_PHI, B_W, ModelArrays
+from ccrobot.statics.status import Status
 
 _beam_response = beam_response.py_func
 _secant_stiffness = secant_stiffness.py_func
@@ -107,33 +110,33 @@ def iteration_map(model: ModelArrays, x: np.ndarray, tensions: np.ndarray, unloa
 def solve_loop(model: ModelArrays, tensions: np.ndarray, unloading: bool, ext_ring: np.ndarray,
                ext_local: np.ndarray, ext_force: np.ndarray, x0: np.ndarray, mu: float,
                variant: int, tol: float, max_iter: int, anderson: int, max_beam_angle: float,
-               continuation: bool) -> tuple[np.ndarray, int, int]:
-    """Solve one load case; returns (state (N, 3), status, iterations).
+               continuation: bool) -> tuple[np.ndarray, Status, int, float]:
+    """Solve one load case; returns (state (N, 3), status, iterations, load_fraction).
 
     A direct attempt, then (if it fails and ``continuation``) load stepping exactly as the
-    compiled kernel does it (:func:`ccrobot.statics.kernel.solve_one`).
+    compiled kernel does it (:func:`ccrobot.statics._kernel.solve_one`).
     """
     args = (model, unloading, ext_ring, ext_local, mu, variant, tol, max_iter, anderson,
             max_beam_angle)
     x, status, total = _iterate(x0, tensions, ext_force, *args)
-    if status in (kernel.CONVERGED, kernel.NON_FINITE) or not continuation:
-        return x, status, total
-    x_ok, lam, step = x0, 0.0, kernel.CONTINUATION_FIRST_STEP
-    for _ in range(kernel.CONTINUATION_MAX_STEPS):
+    if status in (Status.CONVERGED, Status.NON_FINITE) or not continuation:
+        return x, status, total, 1.0
+    x_ok, lam, step = x0, 0.0, CONTINUATION_FIRST_STEP
+    for _ in range(CONTINUATION_MAX_STEPS):
         lam_try = min(1.0, lam + step)
         x, status, it = _iterate(x_ok, lam_try * tensions, lam_try * ext_force, *args)
         total += it
-        if status == kernel.CONVERGED:
+        if status == Status.CONVERGED:
             if lam_try == 1.0:
-                return x, status, total
+                return x, status, total, 1.0
             x_ok = x
-        lam, step = kernel.next_load_step.py_func(lam, lam_try, step, status == kernel.CONVERGED)
-    return x, (kernel.MAX_ITERATIONS if status == kernel.CONVERGED else status), total
+        lam, step = next_load_step.py_func(lam, lam_try, step, status == Status.CONVERGED)
+    return x, Status.NO_EQUILIBRIUM_ON_LOAD_PATH, total, lam
 
 
 def _iterate(x0, tensions, ext_force, model, unloading, ext_ring, ext_local, mu, variant, tol,
              max_iter, anderson, max_beam_angle):
-    """Anderson-accelerated fixed-point iteration (same steps as the compiled kernel)."""
+    """Anderson-accelerated fixed-point iteration (same steps and exits as the kernel's)."""
     h = model.beam[:, B_H]
     scale = np.stack([1 / h, 1 / h, np.ones_like(h)], axis=1)
     x = x0.copy()
@@ -146,14 +149,16 @@ def _iterate(x0, tensions, ext_force, model, unloading, ext_ring, ext_local, mu,
                                     ext_force, mu, variant)
         d = np.abs(gx - x) * scale
         if not np.all(np.isfinite(d)):
-            return x, kernel.NON_FINITE, it
+            return x, Status.NON_FINITE, it
         res = float(d.max())
         if res < tol:
-            return x, kernel.DIVERGED if buckled else kernel.CONVERGED, it
-        if np.any(np.abs(x[:, 2]) > max_beam_angle) or res > 1e6 * max(best, tol):
-            return x, kernel.DIVERGED, it
+            return x, Status.BUCKLED if buckled else Status.CONVERGED, it
+        if np.any(np.abs(x[:, 2]) > max_beam_angle):
+            return x, Status.BEAM_ANGLE_LIMIT, it
+        if res > 1e6 * max(best, tol):
+            return x, Status.DIVERGED, it
         if it == max_iter:
-            return x, kernel.MAX_ITERATIONS, it
+            return x, Status.MAX_ITERATIONS, it
         if anderson == 0:
             x = gx
         else:
@@ -171,4 +176,39 @@ def _iterate(x0, tensions, ext_force, model, unloading, ext_ring, ext_local, mu,
                 gf = gf - dG @ gamma
             x = gf.reshape(x.shape) / scale
         best = min(best, res)
-    return x, kernel.MAX_ITERATIONS, max_iter
+    return x, Status.MAX_ITERATIONS, max_iter
+
+
+def solve_with_loop(solver, tensions, *, contacts=None, tip_force=None, unloading=False,
+                    x0=None):
+    """``ccrobot.solve(..., method="loop")``: every load case of a batch by
+    :func:`solve_loop` with ``solver``'s robot and options, the outputs then evaluated at
+    each returned state by the compiled kernel (:meth:`~ccrobot.statics.Solver.evaluate`)
+    and the loop's status, iterations and load fraction put in."""
+    model = solver.model
+    opts = solver.options
+    t = validate_tensions(tensions)
+    batch_shape = t.shape[:-1]
+    B = math.prod(batch_shape)
+    tb = t.reshape(B, -1)
+    unl = np.broadcast_to(np.asarray(unloading, dtype=bool), batch_shape).reshape(B)
+    ext = external_loads(solver.robot, model, batch_shape, contacts, tip_force)
+    ext_b = [np.broadcast_to(e, (B, *e.shape[1:])) for e in ext]
+    x_b = np.broadcast_to(solver._initial_state(x0, batch_shape), (B, model.n_beams, 3))
+    states = np.empty((B, model.n_beams, 3))
+    codes = np.empty(B, dtype=np.int64)
+    its = np.empty(B, dtype=np.int64)
+    fractions = np.empty(B)
+    variant = solver.variant
+    for b in range(B):
+        states[b], codes[b], its[b], fractions[b] = solve_loop(
+            model, tb[b], bool(unl[b]), ext_b[0][b].astype(np.int64), ext_b[1][b], ext_b[2][b],
+            x_b[b], model.mu, variant, opts["tol"], opts["max_iter"], opts["anderson"],
+            opts["max_beam_angle"], opts["continuation"])
+    result = solver.evaluate(states.reshape(*batch_shape, model.n_beams, 3), tensions,
+                             contacts=contacts, tip_force=tip_force, unloading=unloading)
+    result.status[...] = codes.reshape(batch_shape)
+    result.iterations[...] = its.reshape(batch_shape)
+    result.load_fraction[...] = fractions.reshape(batch_shape)
+    result.info["method"] = "loop"
+    return result

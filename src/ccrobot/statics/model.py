@@ -100,23 +100,6 @@ class ModelArrays:
         x[:, 1] = self.beam[:, B_H]
         return x
 
-    @cached_property
-    def single_input_template(self) -> np.ndarray:
-        """Input buffer of one loading case from straight with no external load and zero
-        tensions (its first 8 entries are the tensions)."""
-        from ccrobot.statics.layout import N_EXTERNAL, pack_inputs
-
-        return pack_inputs(1, self.n_beams, np.zeros((1, self.node_ring.shape[0])), False,
-                           -np.ones((1, N_EXTERNAL)), np.zeros((1, N_EXTERNAL, 3)),
-                           np.zeros((1, N_EXTERNAL, 3)), self.straight_state)
-
-    @cached_property
-    def packed(self) -> tuple[np.ndarray, np.ndarray]:
-        """(fmodel, imodel) flat buffers for the compiled kernels."""
-        from ccrobot.statics.layout import pack_model
-
-        return pack_model(self)
-
 
 def model_arrays_from_robot(robot: Robot) -> ModelArrays:
     """Flatten ``robot`` (SI) into :class:`ModelArrays`."""

@@ -1,0 +1,181 @@
+"""Flat-buffer entry points of the compiled solver (what Python calls).
+
+A call from Python pays numba's type dispatch per argument (and a namedtuple argument takes
+the slow path), so the batch entry points take six flat float64/int64 buffers; every block's
+offset comes from the header that :func:`ccrobot.statics._layout.pack_model` writes into
+``imodel`` (one layout definition). Each element's views are then bundled into the kernel's
+named tuples (:mod:`ccrobot.statics._kernel`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from ccrobot.statics._kernel import Loads, Model, Options, Outputs, evaluate_one, solve_one
+from ccrobot.statics._layout import (
+    H_FLOAT,
+    H_IN,
+    H_INT,
+    H_J,
+    H_N,
+    H_NC,
+    H_NEXT,
+    H_OUT_FULL,
+    H_OUT_LIGHT,
+    I_EXT_FORCE,
+    I_EXT_LOCAL,
+    I_EXT_RING,
+    I_TENSIONS,
+    I_UNLOADING,
+    I_X0,
+    O_BASE_WRENCH,
+    O_BEAM_BASE,
+    O_BEAM_LOADS,
+    O_BEAM_TIP,
+    O_CABLE_LENGTHS,
+    O_CABLE_POINTS,
+    O_LOAD_FRACTION,
+    O_PEAK_STRAIN,
+    O_RESIDUAL,
+    O_SPAN_TENSIONS,
+    O_STATE,
+    O_TIP_POSE,
+    OPT_ANDERSON,
+    OPT_CONTINUATION,
+    OPT_FULL_OUTPUT,
+    OPT_MAX_ANGLE,
+    OPT_MAX_ITER,
+    OPT_TOL,
+    OPT_VARIANT,
+)
+
+
+@njit(cache=True, error_model="numpy")
+def _fblock(fmodel, imodel, k, size):
+    o = imodel[H_FLOAT + k]
+    return fmodel[o:o + size]
+
+
+@njit(cache=True, error_model="numpy")
+def _iblock(imodel, k, size):
+    o = imodel[H_INT + k]
+    return imodel[o:o + size]
+
+
+@njit(cache=True, error_model="numpy")
+def model_views(fmodel, imodel):
+    """The :class:`~ccrobot.statics._kernel.Model` tuple of views into the flat model
+    buffers (block order: ``_layout.MODEL_INT_NAMES``, ``_layout.MODEL_FLOAT_NAMES``)."""
+    n = imodel[H_N]
+    J = imodel[H_J]
+    nc = imodel[H_NC]
+    return Model(
+        beam=_fblock(fmodel, imodel, 4, 8 * n).reshape((n, 8)),
+        ring_pre=_fblock(fmodel, imodel, 5, 16 * (n + 1)).reshape((n + 1, 4, 4)),
+        node_ring=_iblock(imodel, 0, nc * J).reshape((nc, J)),
+        node_local=_fblock(fmodel, imodel, 6, 3 * nc * J).reshape((nc, J, 3)),
+        n_nodes=_iblock(imodel, 1, nc),
+        cross=_iblock(imodel, 2, nc * n).reshape((nc, n)),
+        material=_fblock(fmodel, imodel, 1, 4),
+        mu=fmodel[imodel[H_FLOAT]],
+        T_base_sensor=_fblock(fmodel, imodel, 2, 16).reshape((4, 4)),
+        straight_lengths=_fblock(fmodel, imodel, 3, nc),
+    )
+
+
+@njit(cache=True, error_model="numpy")
+def _block(buf, imodel, h, k, B, b):
+    """Element b's slice of per-element block k of a batch buffer whose per-element offsets
+    sit at header slot ``h``."""
+    size = imodel[h + k + 1] - imodel[h + k]
+    o = imodel[h + k] * B + b * size
+    return buf[o:o + size]
+
+
+@njit(cache=True, error_model="numpy")
+def _element_inputs(fin, imodel, B, b):
+    """(Loads, x0) of element b."""
+    n = imodel[H_N]
+    n_ext = imodel[H_NEXT]
+    er = _block(fin, imodel, H_IN, I_EXT_RING, B, b)
+    ext_ring = np.empty(n_ext, dtype=np.int64)
+    for e in range(n_ext):
+        ext_ring[e] = int(er[e])
+    loads = Loads(_block(fin, imodel, H_IN, I_TENSIONS, B, b),
+                  _block(fin, imodel, H_IN, I_UNLOADING, B, b)[0] != 0.0,
+                  ext_ring,
+                  _block(fin, imodel, H_IN, I_EXT_LOCAL, B, b).reshape((n_ext, 3)),
+                  _block(fin, imodel, H_IN, I_EXT_FORCE, B, b).reshape((n_ext, 3)))
+    return loads, _block(fin, imodel, H_IN, I_X0, B, b).reshape((n, 3))
+
+
+@njit(cache=True, error_model="numpy")
+def _element_outputs(fout, imodel, full, B, b):
+    """Outputs tuple of element b; a light buffer's heavy blocks (frames, cable points,
+    span tensions) go to scratch space and are dropped."""
+    n = imodel[H_N]
+    J = imodel[H_J]
+    nc = imodel[H_NC]
+    h = H_OUT_FULL if full else H_OUT_LIGHT
+    if full:
+        T_beam_base = _block(fout, imodel, h, O_BEAM_BASE, B, b).reshape((n, 4, 4))
+        T_beam_tip = _block(fout, imodel, h, O_BEAM_TIP, B, b).reshape((n, 4, 4))
+        cable_points = _block(fout, imodel, h, O_CABLE_POINTS, B, b).reshape((nc, J, 3))
+        span_tensions = _block(fout, imodel, h, O_SPAN_TENSIONS, B, b).reshape((nc, J - 1))
+    else:
+        T_beam_base = np.empty((n, 4, 4))
+        T_beam_tip = np.empty((n, 4, 4))
+        cable_points = np.empty((nc, J, 3))
+        span_tensions = np.empty((nc, J - 1))
+    return Outputs(
+        _block(fout, imodel, h, O_STATE, B, b).reshape((n, 3)), T_beam_base, T_beam_tip,
+        _block(fout, imodel, h, O_TIP_POSE, B, b).reshape((4, 4)), cable_points, span_tensions,
+        _block(fout, imodel, h, O_CABLE_LENGTHS, B, b).reshape((nc, 2)),
+        _block(fout, imodel, h, O_BASE_WRENCH, B, b),
+        _block(fout, imodel, h, O_PEAK_STRAIN, B, b),
+        _block(fout, imodel, h, O_BEAM_LOADS, B, b).reshape((n, 3)))
+
+
+@njit(cache=True, error_model="numpy")
+def _run_element(b, B, fin, fmodel, imodel, opts, fout, iout, evaluate_only):
+    model = model_views(fmodel, imodel)
+    loads, x0 = _element_inputs(fin, imodel, B, b)
+    full = opts[OPT_FULL_OUTPUT] != 0.0
+    out = _element_outputs(fout, imodel, full, B, b)
+    h = H_OUT_FULL if full else H_OUT_LIGHT
+    residual = _block(fout, imodel, h, O_RESIDUAL, B, b)
+    fraction = _block(fout, imodel, h, O_LOAD_FRACTION, B, b)
+    variant = int(opts[OPT_VARIANT])
+    if evaluate_only:
+        st, res = evaluate_one(loads, x0, model, variant, opts[OPT_TOL], out)
+        residual[0] = res
+        fraction[0] = 1.0
+        iout[b, 0] = st
+        iout[b, 1] = 0
+        return
+    options = Options(variant, opts[OPT_TOL], int(opts[OPT_MAX_ITER]), int(opts[OPT_ANDERSON]),
+                      opts[OPT_MAX_ANGLE], opts[OPT_CONTINUATION] != 0.0)
+    st, it, res, lam = solve_one(loads, x0, model, options, out)
+    iout[b, 0] = st
+    iout[b, 1] = it
+    residual[0] = res
+    fraction[0] = lam
+
+
+@njit(cache=True, error_model="numpy")
+def run_serial(fin, fmodel, imodel, opts, fout, iout, evaluate_only):
+    """Solve (or only evaluate, 0 iterations: see ``_kernel.evaluate_one``) every element of
+    a batch in this thread."""
+    B = iout.shape[0]
+    for b in range(B):
+        _run_element(b, B, fin, fmodel, imodel, opts, fout, iout, evaluate_only)
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def run_parallel(n_chunks, fin, fmodel, imodel, opts, fout, iout):
+    """Solve a batch spread over the cores, in ``n_chunks`` contiguous chunks."""
+    B = iout.shape[0]
+    for c in prange(n_chunks):
+        for b in range(c * B // n_chunks, (c + 1) * B // n_chunks):
+            _run_element(b, B, fin, fmodel, imodel, opts, fout, iout, False)

@@ -1,0 +1,509 @@
+"""Compiled group-parallel solver of the static model (Algorithm 1 of the paper).
+
+One iteration of the fixed-point map ``x -> g(x)`` (``_iteration_map``) does, for a state
+x = (r_i, z_i, theta_i) of every beam:
+
+1. chain: ring and beam frames by the product of exponentials (paper Eq. Ts1_1, model.md 1);
+2. cable nodes in their ring frames, span directions and deflection angles (Eq. delta, with
+   atan2 for accuracy near zero; :func:`ccrobot.cables.cable_spans`);
+3. capstan friction: T_j = T0 exp(-/+ mu S_j), S_j the deflection accumulated proximal to
+   span j, base entry included (Eq. T_trans as corrected by model.md 2);
+4. cut-section loads at every beam tip (distal free body): each cable span crossing the cut
+   pulls back along itself, external loads act on the beams proximal to their ring;
+5. loads into each beam's base frame, the material's secant stiffness, and **all beams solved
+   at once** by the TBCM (the paper's N x 3 "group-parallel" step).
+
+The fixed point is accelerated by Anderson mixing (type II, depth ``m``, restarted when the
+residual grows; :func:`ccrobot.numerics.anderson_step`), which removes the period-2
+oscillation of the plain iteration at large deflection (model.md 4). Exit codes are the
+:class:`ccrobot.statics.Status` values.
+
+The functions take a few named tuples of arrays (numba compiles them as structs): ``Model``
+(the robot), ``Loads`` (one load case), ``Work`` (scratch of one map evaluation), ``Accel``
+(Anderson history), ``Options`` and ``Outputs``. The flat-buffer entry points that Python
+calls are in :mod:`ccrobot.statics._entry`.
+
+Why it is fast: every array is preallocated per element, transforms are stored as 3x3
+rotations plus positions (no 4x4 products), and each batch element is independent, so a batch
+is spread over the cores with ``prange``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import namedtuple
+
+import numpy as np
+from numba import njit
+
+from ccrobot.beams.material import curvature_from_moment, secant_stiffness
+from ccrobot.beams.tbcm import beam_response
+from ccrobot.cables import cable_spans
+from ccrobot.numerics import (
+    CONTINUATION_FIRST_STEP,
+    CONTINUATION_MAX_STEPS,
+    add_point_force,
+    anderson_step,
+    next_load_step,
+    scale_loads,
+    wrench_at_frame,
+)
+from ccrobot.statics.status import (
+    BEAM_ANGLE_LIMIT,
+    BUCKLED,
+    CONVERGED,
+    DIVERGED,
+    MAX_ITERATIONS,
+    NO_EQUILIBRIUM_ON_LOAD_PATH,
+    NON_FINITE,
+)
+
+# Floating-point contraction and reassociation let LLVM fuse and vectorise the small dense
+# loops; NaN/inf semantics and exact libm functions are kept (the status tests rely on them).
+_FAST = {"nsz", "arcp", "contract", "reassoc"}
+
+# map return codes
+_MAP_OK = 0
+_MAP_BUCKLED = 1
+
+Model = namedtuple("Model", ["beam", "ring_pre", "node_ring", "node_local", "n_nodes", "cross",
+                             "material", "mu", "T_base_sensor", "straight_lengths"])
+Model.__doc__ = "The robot's solver arrays (see ccrobot.statics.model.ModelArrays)."
+Loads = namedtuple("Loads", ["tensions", "unloading", "ext_ring", "ext_local", "ext_force"])
+Loads.__doc__ = ("One load case: tensions (8,) [N], unloading (bool), external load slots "
+                 "ext_ring (E,) int, ext_local (E, 3) [m, ring frame], ext_force (E, 3) [N].")
+Work = namedtuple("Work", ["R_ring", "p_ring", "R_b", "p_b", "R_B", "P_tip", "P_node", "u_span",
+                           "L_span", "T_span", "S_span", "loads", "EI_used", "gx"])
+Work.__doc__ = "Scratch arrays of one map evaluation (see _work_arrays)."
+Accel = namedtuple("Accel", ["xf", "gf", "x_next", "F_hist", "G_hist", "f_prev", "g_prev", "A",
+                             "rhs"])
+Accel.__doc__ = "Anderson acceleration state and scratch (see _accel_arrays)."
+Options = namedtuple("Options", ["variant", "tol", "max_iter", "m_aa", "max_beam_angle",
+                                 "continuation"])
+Options.__doc__ = "Solver options (beam variant code, tol, max_iter, Anderson depth, ...)."
+Outputs = namedtuple("Outputs", ["state", "T_beam_base", "T_beam_tip", "tip_pose",
+                                 "cable_points", "span_tensions", "cable_lengths",
+                                 "base_wrench", "peak_strain", "beam_loads"])
+Outputs.__doc__ = "Views of one element's output blocks (see ccrobot.statics._layout)."
+
+
+@njit(cache=True, fastmath=_FAST, error_model="numpy")
+def _chain(x, beam, ring_pre, R_ring, p_ring, R_b, p_b, R_B, P_tip):
+    """Ring frames (R_ring, p_ring), beam base faces (R_b, p_b), bending frames R_B and the
+    beam tip load points P_tip for state ``x`` (N, 3)."""
+    n = x.shape[0]
+    for a in range(3):
+        for c in range(3):
+            R_ring[0, a, c] = 1.0 if a == c else 0.0
+        p_ring[0, a] = 0.0
+    for i in range(n):
+        # T_b = T_ring[i] @ ring_pre[i]
+        for a in range(3):
+            for c in range(3):
+                R_b[i, a, c] = (R_ring[i, a, 0] * ring_pre[i, 0, c]
+                                + R_ring[i, a, 1] * ring_pre[i, 1, c]
+                                + R_ring[i, a, 2] * ring_pre[i, 2, c])
+            p_b[i, a] = (p_ring[i, a] + R_ring[i, a, 0] * ring_pre[i, 0, 3]
+                         + R_ring[i, a, 1] * ring_pre[i, 1, 3] + R_ring[i, a, 2] * ring_pre[i, 2, 3])
+        ca = math.cos(beam[i, 0])
+        sa = math.sin(beam[i, 0])
+        dL = beam[i, 4]
+        r = x[i, 0]
+        z = x[i, 1]
+        th = x[i, 2]
+        ct = math.cos(th)
+        st = math.sin(th)
+        for a in range(3):
+            # bending frame R_B = R_b rz(alpha)
+            bx = R_b[i, a, 0] * ca + R_b[i, a, 1] * sa
+            by = -R_b[i, a, 0] * sa + R_b[i, a, 1] * ca
+            bz = R_b[i, a, 2]
+            R_B[i, a, 0] = bx
+            R_B[i, a, 1] = by
+            R_B[i, a, 2] = bz
+            # tip point: p_b - dL bz + R_B (r, 0, z)
+            P_tip[i, a] = p_b[i, a] - dL * bz + r * bx + z * bz
+            # tip rotation R_B ry(theta) rz(-alpha)
+            tx = bx * ct - bz * st
+            tz = bx * st + bz * ct
+            R_ring[i + 1, a, 0] = tx * ca - by * sa
+            R_ring[i + 1, a, 1] = tx * sa + by * ca
+            R_ring[i + 1, a, 2] = tz
+            p_ring[i + 1, a] = P_tip[i, a] - dL * tz
+
+
+@njit(cache=True, fastmath=_FAST, error_model="numpy")
+def _iteration_map(x, loads_in, model, variant, work):
+    """One application of the fixed-point map at state ``x`` (N, 3) under ``loads_in``
+    (:class:`Loads`): writes g(x) into ``work.gx`` and every intermediate quantity (frames,
+    cable nodes, span tensions, beam loads) into ``work`` (:class:`Work`).
+
+    Returns ``_MAP_OK``, or ``_MAP_BUCKLED`` when a beam's load-stiffness matrix lost
+    definiteness under the iterate's loads (its axial load was then reduced for this step).
+    """
+    tensions, unloading, ext_ring, ext_local, ext_force = loads_in
+    beam = model.beam
+    cross = model.cross
+    material = model.material
+    (R_ring, p_ring, R_b, p_b, R_B, P_tip, P_node, u_span, L_span, T_span, S_span, loads,
+     EI_used, gx) = work
+    n = x.shape[0]
+    _chain(x, beam, model.ring_pre, R_ring, p_ring, R_b, p_b, R_B, P_tip)
+    cable_spans(R_ring, p_ring, model.node_ring, model.node_local, model.n_nodes, tensions,
+                unloading, model.mu, P_node, u_span, L_span, T_span, S_span, False)
+    mat_model = int(material[0])
+    E = material[1]
+    code = _MAP_OK
+    for i in range(n):
+        F0 = 0.0
+        F1 = 0.0
+        F2 = 0.0
+        M0 = 0.0
+        M1 = 0.0
+        M2 = 0.0
+        for a in range(cross.shape[0]):
+            j = cross[a, i]
+            if j < 0:
+                continue
+            t = T_span[a, j]
+            f0 = -t * u_span[a, j, 0]
+            f1 = -t * u_span[a, j, 1]
+            f2 = -t * u_span[a, j, 2]
+            r0 = P_node[a, j, 0] - P_tip[i, 0]
+            r1 = P_node[a, j, 1] - P_tip[i, 1]
+            r2 = P_node[a, j, 2] - P_tip[i, 2]
+            F0 += f0
+            F1 += f1
+            F2 += f2
+            M0 += r1 * f2 - r2 * f1
+            M1 += r2 * f0 - r0 * f2
+            M2 += r0 * f1 - r1 * f0
+        for e in range(ext_ring.shape[0]):
+            k = ext_ring[e]
+            if k <= i:  # acts on ring k: loads beams 0..k-1 only (0-based beam i tip is ring i+1)
+                continue
+            f0 = ext_force[e, 0]
+            f1 = ext_force[e, 1]
+            f2 = ext_force[e, 2]
+            q0 = (p_ring[k, 0] + R_ring[k, 0, 0] * ext_local[e, 0]
+                  + R_ring[k, 0, 1] * ext_local[e, 1] + R_ring[k, 0, 2] * ext_local[e, 2])
+            q1 = (p_ring[k, 1] + R_ring[k, 1, 0] * ext_local[e, 0]
+                  + R_ring[k, 1, 1] * ext_local[e, 1] + R_ring[k, 1, 2] * ext_local[e, 2])
+            q2 = (p_ring[k, 2] + R_ring[k, 2, 0] * ext_local[e, 0]
+                  + R_ring[k, 2, 1] * ext_local[e, 1] + R_ring[k, 2, 2] * ext_local[e, 2])
+            r0 = q0 - P_tip[i, 0]
+            r1 = q1 - P_tip[i, 1]
+            r2 = q2 - P_tip[i, 2]
+            F0 += f0
+            F1 += f1
+            F2 += f2
+            M0 += r1 * f2 - r2 * f1
+            M1 += r2 * f0 - r0 * f2
+            M2 += r0 * f1 - r1 * f0
+        # into the bending frame: F_r = x, F_z = z, M = y component
+        Fr = R_B[i, 0, 0] * F0 + R_B[i, 1, 0] * F1 + R_B[i, 2, 0] * F2
+        Fz = R_B[i, 0, 2] * F0 + R_B[i, 1, 2] * F1 + R_B[i, 2, 2] * F2
+        Mb = R_B[i, 0, 1] * M0 + R_B[i, 1, 1] * M1 + R_B[i, 2, 1] * M2
+        loads[i, 0] = Fr
+        loads[i, 1] = Fz
+        loads[i, 2] = Mb
+        h = beam[i, 1]
+        # secant stiffness at the mean bending moment along the beam, M + F_r h / 2
+        EI = secant_stiffness(Mb + 0.5 * h * Fr, E, material[2], material[3], beam[i, 3],
+                              beam[i, 2], mat_model)
+        EI_used[i] = EI
+        # axial number scaled so that the elongation stays F_z / (E A) h (linear in tension)
+        f = Fr * h * h / EI
+        p = Fz * h * h / EI
+        m = Mb * h / EI
+        ea = beam[i, 7] * EI / beam[i, 6]
+        y, th, xa, ok = beam_response(f, p, m, ea, beam[i, 5], variant)
+        if not ok:
+            # The iterate's loads would buckle this beam (typically the first iterate from
+            # straight: full compression and moment before any deflection relieves them).
+            # Take a safeguarded step with the axial load halved until the beam is stable,
+            # and flag the iterate: a fixed point reached with a flagged beam is rejected.
+            code = _MAP_BUCKLED
+            for _ in range(60):
+                p *= 0.5
+                y, th, xa, ok = beam_response(f, p, m, ea, beam[i, 5], variant)
+                if ok:
+                    break
+        gx[i, 0] = y * h
+        gx[i, 1] = h * (1.0 + xa)
+        gx[i, 2] = th
+    return code
+
+
+@njit(cache=True, error_model="numpy")
+def _residual(x, gx, beam):
+    """max over beams of max(|d theta|, |d r| / h, |d z| / h); inf if any is NaN or inf."""
+    res = 0.0
+    for i in range(x.shape[0]):
+        h = beam[i, 1]
+        for d in (abs(gx[i, 2] - x[i, 2]), abs(gx[i, 0] - x[i, 0]) / h,
+                  abs(gx[i, 1] - x[i, 1]) / h):
+            if not (d < np.inf):  # NaN compares false: caught here, never lost in a max
+                return np.inf
+            if d > res:
+                res = d
+    return res
+
+
+@njit(cache=True, error_model="numpy")
+def _pack(x, beam, out):
+    """Scaled flat vector of a state: (r / h, z / h, theta) per beam."""
+    for i in range(x.shape[0]):
+        h = beam[i, 1]
+        out[3 * i] = x[i, 0] / h
+        out[3 * i + 1] = x[i, 1] / h
+        out[3 * i + 2] = x[i, 2]
+
+
+@njit(cache=True, error_model="numpy")
+def _unpack(v, beam, x):
+    for i in range(x.shape[0]):
+        h = beam[i, 1]
+        x[i, 0] = v[3 * i] * h
+        x[i, 1] = v[3 * i + 1] * h
+        x[i, 2] = v[3 * i + 2]
+
+
+@njit(cache=True, error_model="numpy")
+def _work_arrays(n, nc, J):
+    """Scratch arrays of one iteration map: ring frames, beam frames, tip points, cable nodes,
+    span directions, lengths, tensions and accumulated angles, beam loads, EI, g(x)."""
+    return Work(np.empty((n + 1, 3, 3)), np.empty((n + 1, 3)), np.empty((n, 3, 3)),
+                np.empty((n, 3)), np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((nc, J, 3)),
+                np.empty((nc, J, 3)), np.empty((nc, J)), np.empty((nc, J)), np.empty((nc, J)),
+                np.empty((n, 3)), np.empty(n), np.empty((n, 3)))
+
+
+@njit(cache=True, error_model="numpy")
+def _accel_arrays(nv, m_aa):
+    """Anderson history of depth max(m_aa, 1) for nv unknowns, and its solve scratch."""
+    mm = max(m_aa, 1)
+    return Accel(np.empty(nv), np.empty(nv), np.empty(nv), np.zeros((mm, nv)),
+                 np.zeros((mm, nv)), np.zeros(nv), np.zeros(nv), np.empty((mm, mm)),
+                 np.empty(mm))
+
+
+@njit(cache=True, error_model="numpy")
+def _iterate(x, loads_in, model, opts, work, acc):
+    """Anderson-accelerated fixed-point iteration from ``x`` (updated in place).
+
+    On return ``x`` is the last iterate x_k, ``work`` holds the map's quantities at x_k and
+    the result is (status, map evaluations, max|g(x_k) - x_k|). Exits, checked in this order
+    after every map evaluation: NON_FINITE (NaN / inf residual), CONVERGED (residual < tol;
+    BUCKLED instead when a beam is past buckling at that fixed point), BEAM_ANGLE_LIMIT (a
+    beam beyond ``max_beam_angle``), DIVERGED (residual > 1e6 x the best one), MAX_ITERATIONS.
+    """
+    n = x.shape[0]
+    beam = model.beam
+    gx = work.gx
+    m_aa = opts.m_aa
+    mm = acc.F_hist.shape[0]
+    n_hist = -1
+    head = 0
+    best = np.inf
+    res = np.inf
+    for it in range(1, opts.max_iter + 1):
+        code = _iteration_map(x, loads_in, model, opts.variant, work)
+        res = _residual(x, gx, beam)
+        if not (res < np.inf):
+            return NON_FINITE, it, res
+        if res < opts.tol:
+            # a fixed point at which a beam is past its buckling load is no valid equilibrium;
+            # its residual is not defined (the map was evaluated with a reduced axial load)
+            if code != _MAP_OK:
+                return BUCKLED, it, np.inf
+            return CONVERGED, it, res
+        too_far = False
+        for i in range(n):
+            if abs(x[i, 2]) > opts.max_beam_angle:
+                too_far = True
+        if too_far:
+            return BEAM_ANGLE_LIMIT, it, res
+        if res > 1e6 * max(best, opts.tol):
+            return DIVERGED, it, res
+        if it == opts.max_iter:
+            return MAX_ITERATIONS, it, res
+        if m_aa > 0:
+            if res > 10.0 * best:  # acceleration lost its way: restart from the plain step
+                n_hist = -1
+                head = 0
+            _pack(x, beam, acc.xf)
+            _pack(gx, beam, acc.gf)
+            n_hist, head = anderson_step(acc.xf, acc.gf, acc.F_hist, acc.G_hist, acc.f_prev,
+                                         acc.g_prev, n_hist, head, mm, acc.x_next, acc.A,
+                                         acc.rhs)
+            _unpack(acc.x_next, beam, x)
+        else:
+            for i in range(n):
+                for c in range(3):
+                    x[i, c] = gx[i, c]
+        best = min(best, res)
+    return MAX_ITERATIONS, opts.max_iter, res
+
+
+@njit(cache=True, error_model="numpy")
+def solve_one(loads_in, x0, model, opts, out):
+    """Solve one load case and fill its outputs; returns (status, iterations, residual,
+    load_fraction).
+
+    First a direct solve from ``x0``. If it fails (other than NON_FINITE) and
+    ``opts.continuation`` is set, the load is applied in steps (tensions and external forces
+    scaled by lambda in (0, 1], :mod:`ccrobot.numerics.continuation`), each warm started from
+    the last converged one, which follows the equilibrium branch where the plain iteration
+    from straight overshoots (the first iterate sees the full moment on a beam that has not
+    yet bent). If the full load is not reached, the status is NO_EQUILIBRIUM_ON_LOAD_PATH and
+    the load fraction the last converged lambda (< 1); otherwise it is 1.0. ``iterations``
+    counts every map evaluation. The state returned is the last iterate x_k; its residual
+    max|g(x_k) - x_k| under the full load (theta in rad, r and z over the beam length) is
+    reported and every output is evaluated at x_k.
+    """
+    n = model.beam.shape[0]
+    work = _work_arrays(n, model.node_ring.shape[0], model.node_ring.shape[1])
+    acc = _accel_arrays(3 * n, opts.m_aa)
+    x = x0.copy()
+    status, total, res = _iterate(x, loads_in, model, opts, work, acc)
+    fraction = 1.0
+    if status != CONVERGED and opts.continuation and status != NON_FINITE:
+        x_ok = x0.copy()
+        scaled = Loads(loads_in.tensions.copy(), loads_in.unloading, loads_in.ext_ring,
+                       loads_in.ext_local, loads_in.ext_force.copy())
+        lam = 0.0
+        lam_try = 0.0
+        step = CONTINUATION_FIRST_STEP
+        for _ in range(CONTINUATION_MAX_STEPS):
+            lam_try = min(1.0, lam + step)
+            scale_loads(lam_try, loads_in.tensions, loads_in.ext_force, scaled.tensions,
+                        scaled.ext_force)
+            for i in range(n):
+                for c in range(3):
+                    x[i, c] = x_ok[i, c]
+            status, it, res = _iterate(x, scaled, model, opts, work, acc)
+            total += it
+            if status == CONVERGED:
+                if lam_try == 1.0:
+                    break
+                for i in range(n):
+                    for c in range(3):
+                        x_ok[i, c] = x[i, c]
+            lam, step = next_load_step(lam, lam_try, step, status == CONVERGED)
+        if lam_try < 1.0 or status != CONVERGED:
+            # the full load was not reached: report the last attempt's iterate, with its
+            # residual under the full load, and the load level last reached
+            status = NO_EQUILIBRIUM_ON_LOAD_PATH
+            fraction = lam
+            res = _evaluate_at(x, loads_in, model, opts.variant, work)
+    _outputs(x, loads_in, model, work, out)
+    return status, total, res, fraction
+
+
+@njit(cache=True, error_model="numpy")
+def evaluate_one(loads_in, x, model, variant, tol, out):
+    """Outputs at a given state ``x`` (N, 3) and its fixed-point residual under the full load;
+    no iteration. Returns (status, residual): NON_FINITE if the map or residual is not finite,
+    BUCKLED (residual inf) if a beam is past buckling at ``x``, CONVERGED if the residual is
+    below ``tol``, MAX_ITERATIONS otherwise (no iteration budget was spent)."""
+    n = model.beam.shape[0]
+    work = _work_arrays(n, model.node_ring.shape[0], model.node_ring.shape[1])
+    code = _iteration_map(x, loads_in, model, variant, work)
+    res = _residual(x, work.gx, model.beam)
+    if not (res < np.inf):
+        status = NON_FINITE
+    elif code != _MAP_OK:
+        status = BUCKLED
+        res = np.inf
+    elif res < tol:
+        status = CONVERGED
+    else:
+        status = MAX_ITERATIONS
+    _outputs(x, loads_in, model, work, out)
+    return status, res
+
+
+@njit(cache=True, error_model="numpy")
+def _evaluate_at(x, loads_in, model, variant, work):
+    """One map evaluation at ``x``; returns the residual (inf if a beam is past buckling)."""
+    code = _iteration_map(x, loads_in, model, variant, work)
+    return _residual(x, work.gx, model.beam) if code == _MAP_OK else np.inf
+
+
+@njit(cache=True, error_model="numpy")
+def _outputs(x, loads_in, model, work, out):
+    """Every output of one load case at state ``x`` from the map quantities in ``work``."""
+    tensions, unloading, ext_ring, ext_local, ext_force = loads_in
+    beam = model.beam
+    material = model.material
+    mu = model.mu
+    node_ring = model.node_ring
+    R_ring, p_ring, R_b, p_b = work.R_ring, work.p_ring, work.R_b, work.p_b
+    loads = work.loads
+    n = beam.shape[0]
+    sgn = 1.0 if unloading else -1.0
+    for i in range(n):
+        for c in range(3):
+            out.state[i, c] = x[i, c]
+            out.beam_loads[i, c] = loads[i, c]
+            for d in range(3):
+                out.T_beam_base[i, c, d] = R_b[i, c, d]
+                out.T_beam_tip[i, c, d] = R_ring[i + 1, c, d]
+            out.T_beam_base[i, c, 3] = p_b[i, c]
+            out.T_beam_tip[i, c, 3] = p_ring[i + 1, c]
+        for c in range(3):
+            out.T_beam_base[i, 3, c] = 0.0
+            out.T_beam_tip[i, 3, c] = 0.0
+        out.T_beam_base[i, 3, 3] = 1.0
+        out.T_beam_tip[i, 3, 3] = 1.0
+        # peak bending moment: at the tip (M) or the effective root (M + z F_r - r F_z)
+        m_root = loads[i, 2] + x[i, 1] * loads[i, 0] - x[i, 0] * loads[i, 1]
+        m_peak = max(abs(loads[i, 2]), abs(m_root))
+        kappa = curvature_from_moment(m_peak, material[1], material[2], material[3],
+                                      beam[i, 3], beam[i, 2], int(material[0]))
+        out.peak_strain[i] = kappa * beam[i, 2] / 2.0
+    # tip frame: last ring * its cap
+    for c in range(3):
+        for d in range(4):
+            s = 0.0
+            for e in range(3):
+                s += R_ring[n, c, e] * model.ring_pre[n, e, d]
+            if d == 3:
+                s += p_ring[n, c]
+            out.tip_pose[c, d] = s
+    out.tip_pose[3, 0] = 0.0
+    out.tip_pose[3, 1] = 0.0
+    out.tip_pose[3, 2] = 0.0
+    out.tip_pose[3, 3] = 1.0
+    # cables; and the base wrench = what the robot exerts on its base plane (cut just distal
+    # of the base entries): span 0 of every cable pulls back along itself, plus external loads
+    P_node, u_span, L_span, S_span = work.P_node, work.u_span, work.L_span, work.S_span
+    W = np.zeros(6)
+    for a in range(node_ring.shape[0]):
+        nn = model.n_nodes[a]
+        total = 0.0
+        for j in range(node_ring.shape[1]):
+            for c in range(3):
+                out.cable_points[a, j, c] = P_node[a, j, c] if j < nn else np.nan
+            if j < out.span_tensions.shape[1]:
+                out.span_tensions[a, j] = (tensions[a] * math.exp(sgn * mu * S_span[a, j])
+                                           if j < nn - 1 else np.nan)
+            if j < nn - 1:
+                total += L_span[a, j]
+        out.cable_lengths[a, 0] = total
+        out.cable_lengths[a, 1] = total - model.straight_lengths[a]
+        t = tensions[a] * math.exp(sgn * mu * S_span[a, 0])
+        add_point_force(W, P_node[a, 0, 0], P_node[a, 0, 1], P_node[a, 0, 2],
+                        -t * u_span[a, 0, 0], -t * u_span[a, 0, 1], -t * u_span[a, 0, 2])
+    for e in range(ext_ring.shape[0]):
+        k = ext_ring[e]
+        if k < 0:
+            continue
+        q = np.empty(3)
+        for c in range(3):
+            q[c] = (p_ring[k, c] + R_ring[k, c, 0] * ext_local[e, 0]
+                    + R_ring[k, c, 1] * ext_local[e, 1] + R_ring[k, c, 2] * ext_local[e, 2])
+        add_point_force(W, q[0], q[1], q[2], ext_force[e, 0], ext_force[e, 1], ext_force[e, 2])
+    # expressed at the F/T sensor frame, about its origin
+    wrench_at_frame(W, model.T_base_sensor, out.base_wrench)

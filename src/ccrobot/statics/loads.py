@@ -1,0 +1,198 @@
+"""Loads of a static solve: cable tensions, point contacts and the tip load.
+
+All SI, in the robot base frame. A :class:`Contact`'s force, arc length and angle may each be
+an array that broadcasts against the tensions' batch shape, so a batch of candidate contact
+locations is one solve.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ccrobot.robot.description import CABLE_NAMES, N_CABLES, Robot
+from ccrobot.statics._layout import MAX_CONTACTS, N_EXTERNAL
+from ccrobot.statics.model import ModelArrays
+
+
+@dataclass(frozen=True)
+class Contact:
+    """An external point force on the robot (a contact, or a weight).
+
+    Parameters
+    ----------
+    force : array_like, shape (..., 3)
+        Force applied *to* the robot, in the base frame [N] (a dead load: its direction does
+        not follow the robot). Broadcasts against the tensions' batch shape.
+    s : float or array_like, shape (...)
+        Arc length of the contact point along the undeformed backbone from the base plane [m],
+        in [0, robot length]. A point on a flexible beam attaches to the nearer ring. An
+        array gives every load case its own point (broadcast against the batch shape).
+    theta : float or array_like, shape (...)
+        Material angle of the contact point about the backbone from the C1 side [rad];
+        broadcasts like ``s``.
+    radius : float or None
+        Distance of the point from the backbone [m]; None puts it on the tube surface
+        (outer_diameter / 2); 0 puts it on the backbone (a tip weight).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> c = Contact(force=[0.0, 0.1, 0.0], s=np.linspace(0.01, 0.02, 5))  # 5 candidate points
+    >>> np.shape(c.s)
+    (5,)
+    """
+
+    force: Any
+    s: Any
+    theta: Any = 0.0
+    radius: float | None = None
+
+    def __post_init__(self) -> None:
+        f = np.asarray(self.force, dtype=float)
+        if f.ndim == 0 or f.shape[-1] != 3:
+            raise ValueError(f"contact.force has shape {f.shape}: must be (..., 3) newtons")
+        if not np.all(np.isfinite(f)):
+            raise ValueError(f"contact.force = {f.tolist()}: must be finite")
+        for name in ("s", "theta"):
+            v = getattr(self, name)
+            if np.ndim(v) == 0:
+                if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+                    raise ValueError(f"contact.{name} = {v!r}: must be a finite number")
+            else:
+                a = np.asarray(v)
+                if a.dtype.kind not in "iuf" or not np.all(np.isfinite(a)):
+                    raise ValueError(f"contact.{name} = {a.tolist()}: must be finite numbers")
+        if self.radius is not None and not (math.isfinite(self.radius) and self.radius >= 0):
+            raise ValueError(f"contact.radius = {self.radius!r}: must be None or a number >= 0")
+
+
+def tensions_from_mapping(tensions: dict[str, float]) -> np.ndarray:
+    """(8,) tensions from a mapping like ``{"C1": 5.0, "C3": 2.0}`` (missing cables: 0 N)."""
+    out = np.zeros(N_CABLES)
+    for key, value in tensions.items():
+        name = str(key).upper()
+        if name not in CABLE_NAMES:
+            raise ValueError(f"unknown cable name {key!r}: cables are {', '.join(CABLE_NAMES)}")
+        out[CABLE_NAMES.index(name)] = value
+    return out
+
+
+def validate_tensions(tensions: Any) -> np.ndarray:
+    """Tensions as a float array of shape (..., 8), checked finite and >= 0 [N]."""
+    if isinstance(tensions, dict):
+        tensions = tensions_from_mapping(tensions)
+    t = np.asarray(tensions, dtype=float)
+    if t.ndim == 0 or t.shape[-1] != N_CABLES:
+        raise ValueError(
+            f"tensions have shape {t.shape}: the last axis must hold the {N_CABLES} cables C1..C8"
+        )
+    if t.ndim == 1:  # one case: Python floats beat two numpy reductions on 8 values
+        if all(0.0 <= v < math.inf for v in t.tolist()):  # NaN fails every comparison
+            return t
+    elif t.min() >= 0.0 and math.isfinite(t.max()):  # NaN fails the first test
+        return t
+    if not np.all(np.isfinite(t)):
+        where = tuple(int(i) for i in np.argwhere(~np.isfinite(t))[0])
+        raise ValueError(f"tensions{list(where)} = {t[where]} (cable {CABLE_NAMES[where[-1]]}): "
+                         "must be finite (newtons)")
+    if np.any(t < 0):
+        where = tuple(int(i) for i in np.argwhere(t < 0)[0])
+        raise ValueError(
+            f"tensions{list(where)} = {t[where]} N: cable tension must be >= 0 "
+            f"(cable {CABLE_NAMES[where[-1]]} cannot push)"
+        )
+    return t
+
+
+def contact_ring_and_point(model: ModelArrays, robot: Robot, s: Any, theta: Any,
+                           radius: float | None) -> tuple[np.ndarray, np.ndarray]:
+    """Ring index (...,) and position in that ring's frame (..., 3) [m] of points at arc
+    length ``s`` [m] and material angle ``theta`` [rad] (broadcast together; model.md
+    section 2: a point on a beam goes to the nearer ring)."""
+    s, theta = np.broadcast_arrays(np.asarray(s, dtype=float), np.asarray(theta, dtype=float))
+    length = model.length
+    outside = ~((s >= 0.0) & (s <= length * (1 + 1e-12)))
+    if np.any(outside):
+        bad = float(s[outside].flat[0])
+        raise ValueError(f"contact.s = {bad * 1e3:.6g} mm: outside the robot, must lie in "
+                         f"[0, {length * 1e3:.6g}] mm")
+    r = robot.outer_diameter / 2 if radius is None else radius
+    n = model.n_beams
+    start = model.ring_start
+    end = model.ring_start + model.ring_length
+    sv = s.reshape(-1, 1)
+    # the regions in arc-length order: ring 0, beam 0, ring 1, ..., beam n - 1, ring n
+    in_ring = (start <= sv) & (sv <= end)                     # (M, n + 1)
+    on_beam = (end[:-1] < sv) & (sv < start[1:])              # (M, n)
+    region = np.zeros((sv.shape[0], 2 * n + 1), dtype=bool)
+    region[:, 0::2] = in_ring
+    region[:, 1::2] = on_beam
+    found = region.any(axis=1)
+    first = np.argmax(region, axis=1)
+    k = first // 2
+    s1 = sv[:, 0]
+    offset = s1 - start[k]
+    beam = (first % 2 == 1) & found
+    kb = np.minimum(k, n - 1) if n > 0 else k
+    nearer_proximal = s1 - end[kb] <= start[np.minimum(kb + 1, n)] - s1
+    offset = np.where(beam & nearer_proximal, model.ring_length[kb], offset)
+    offset = np.where(beam & ~nearer_proximal, 0.0, offset)
+    k = np.where(beam & ~nearer_proximal, k + 1, k)
+    # past every region (s at the far end within the 1e-12 tolerance): the last ring
+    offset = np.where(found, offset, np.minimum(s1 - start[n], model.ring_length[n]))
+    k = np.where(found, k, n)
+    local_angle = theta.reshape(-1) - model.ring_frame_twist[k]
+    point = np.stack([r * np.cos(local_angle), r * np.sin(local_angle), offset], axis=-1)
+    return k.reshape(s.shape).astype(np.int64), point.reshape(*s.shape, 3)
+
+
+NO_EXTERNAL = (-np.ones((1, N_EXTERNAL)), np.zeros((1, N_EXTERNAL, 3)),
+               np.zeros((1, N_EXTERNAL, 3)))
+
+
+def external_loads(robot: Robot, model: ModelArrays, batch_shape: tuple,
+                   contact: Contact | Sequence[Contact] | None, tip_force: Any):
+    """(ext_ring, ext_local, ext_force) of the load slots (``MAX_CONTACTS`` contacts, then
+    the tip load), with B rows, or the one-row ``NO_EXTERNAL`` when there is no external
+    load."""
+    if contact is None and tip_force is None:
+        return NO_EXTERNAL
+    contacts = () if contact is None else (
+        (contact,) if isinstance(contact, Contact) else tuple(contact))
+    if len(contacts) > MAX_CONTACTS:
+        raise ValueError(f"{len(contacts)} contacts given: at most {MAX_CONTACTS} per solve")
+    B = math.prod(batch_shape)
+    ext_ring = -np.ones((B, N_EXTERNAL), dtype=np.int64)
+    ext_local = np.zeros((B, N_EXTERNAL, 3))
+    ext_force = np.zeros((B, N_EXTERNAL, 3))
+    for slot, c in enumerate(contacts):
+        if not isinstance(c, Contact):
+            raise ValueError(f"contact = {c!r}: must be a ccrobot.Contact")
+        k, p = contact_ring_and_point(model, robot, c.s, c.theta, c.radius)
+        ext_ring[:, slot] = _broadcast(k, batch_shape, (), "contact.s / contact.theta")
+        ext_local[:, slot] = _broadcast(p, batch_shape, (3,), "contact.s / contact.theta")
+        ext_force[:, slot] = _broadcast(c.force, batch_shape, (3,), "contact.force")
+    if tip_force is not None:
+        f = np.asarray(tip_force, dtype=float)
+        if not np.all(np.isfinite(f)):
+            raise ValueError(f"tip_force = {f.tolist()}: must be finite (newtons)")
+        ext_ring[:, MAX_CONTACTS] = model.n_beams
+        ext_local[:, MAX_CONTACTS] = (0.0, 0.0, model.ring_length[model.n_beams])
+        ext_force[:, MAX_CONTACTS] = _broadcast(f, batch_shape, (3,), "tip_force")
+    return ext_ring, ext_local, ext_force
+
+
+def _broadcast(value: Any, batch_shape: tuple, tail: tuple, name: str) -> np.ndarray:
+    v = np.asarray(value)
+    try:
+        return np.broadcast_to(v, (*batch_shape, *tail)).reshape(-1, *tail)
+    except ValueError:
+        shape = v.shape[:v.ndim - len(tail)] if tail else v.shape
+        raise ValueError(
+            f"{name} has batch shape {shape}: must broadcast to the batch shape {batch_shape}"
+        ) from None

@@ -1,0 +1,334 @@
+"""The forward model: :class:`Solver` (reusable, owns its compiled buffers) and :func:`solve`.
+
+``Solver(robot).solve(tensions)`` takes cable tensions of shape ``(..., 8)`` (C1..C8, newtons)
+and returns a :class:`~ccrobot.statics.StaticsResult` whose arrays have leading shape ``...``;
+a single solve is the ``()`` case. All inputs and outputs are SI, in the robot base frame
+unless stated. :func:`solve` is the one-call convenience wrapper: it takes its Solver from a
+small cache keyed on the robot's value and the options (:func:`solver_for`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from functools import lru_cache
+from typing import Any
+
+import numba
+import numpy as np
+
+from ccrobot.beams.tbcm import VARIANTS
+from ccrobot.robot.description import N_CABLES, Robot
+from ccrobot.statics import _entry, _layout
+from ccrobot.statics.loads import NO_EXTERNAL, Contact, external_loads, validate_tensions
+from ccrobot.statics.model import ModelArrays, model_arrays_from_robot
+from ccrobot.statics.result import StaticsResult
+
+
+def _check_options(beam: str, tol: float, max_iter: int, anderson: int, max_beam_angle: float
+                   ) -> int:
+    """The beam variant code; ValueError naming the option if one is out of range."""
+    try:
+        variant = VARIANTS[beam]
+    except (KeyError, TypeError):
+        raise ValueError(f"beam = {beam!r}: must be one of {', '.join(VARIANTS)}") from None
+    if isinstance(tol, bool) or not isinstance(tol, int | float) or not (
+            math.isfinite(tol) and tol > 0):
+        raise ValueError(f"tol = {tol!r}: must be a number > 0")
+    if isinstance(max_iter, bool) or not isinstance(max_iter, int) or max_iter < 1:
+        raise ValueError(f"max_iter = {max_iter!r}: must be an integer >= 1")
+    if isinstance(anderson, bool) or not isinstance(anderson, int) or not 0 <= anderson <= 20:
+        raise ValueError(f"anderson = {anderson!r}: must be an integer in [0, 20]")
+    if isinstance(max_beam_angle, bool) or not isinstance(max_beam_angle, int | float) or not (
+            0 < max_beam_angle <= math.pi):
+        raise ValueError(f"max_beam_angle = {max_beam_angle!r}: must lie in (0, pi] rad")
+    return variant
+
+
+class Solver:
+    """The static model of one robot with fixed options, ready to solve many load cases.
+
+    Building a Solver flattens the robot into the kernel's buffers once
+    (:class:`~ccrobot.statics.model.ModelArrays`, then the flat layout of
+    :mod:`ccrobot.statics._layout`); every :meth:`solve` / :meth:`evaluate` reuses them.
+
+    Parameters
+    ----------
+    robot : Robot
+        From :func:`ccrobot.load_robot`.
+    beam : {"tbcm", "tbcm_h", "tbcm_e", "bcm", "eb"}
+        Beam model: TBCM (Haringx/Reissner-consistent shear, default), TBCM with Engesser
+        shear, Awtar's BCM (no shear) or the linear Euler-Bernoulli beam.
+    tol : float
+        Stop when max |g(x) - x| < tol (theta in rad; r and z over the beam length).
+    max_iter : int
+        Cap on fixed-point map evaluations per attempt (a direct attempt, then at most 24
+        load steps when ``continuation`` is on); ``iterations`` reports them all.
+    anderson : int
+        Anderson acceleration depth (0: plain fixed-point iteration).
+    max_beam_angle : float
+        A beam rotation beyond this [rad] ends the attempt with status BEAM_ANGLE_LIMIT (the
+        beam model is far outside its validity there).
+    continuation : bool
+        When the direct solve fails, apply the load in steps (scaled by lambda in (0, 1]),
+        each warm-started from the previous equilibrium; the status is that of the full load
+        (NO_EQUILIBRIUM_ON_LOAD_PATH, with ``load_fraction`` < 1, if it is not reached).
+    full_output : bool
+        False leaves out the memory-heavy outputs (``T_base_beam_base``, ``T_base_beam_tip``,
+        ``cable_points``, ``span_tensions`` are then None): ~14 kB less per load case.
+
+    Examples
+    --------
+    >>> import numpy as np, ccrobot
+    >>> solver = ccrobot.Solver(ccrobot.load_robot("single"))
+    >>> s = np.linspace(0.01, 0.03, 4)                       # 4 candidate contact points [m]
+    >>> res = solver.solve({"C1": 3.0}, contacts=ccrobot.Contact([0, 0, -0.05], s=s))
+    >>> res.tip_position.shape, bool(res.converged.all())    # one call, one result each
+    ((4, 3), True)
+    """
+
+    def __init__(self, robot: Robot, *, beam: str = "tbcm", tol: float = 1e-10,
+                 max_iter: int = 200, anderson: int = 3, max_beam_angle: float = 1.0,
+                 continuation: bool = True, full_output: bool = True) -> None:
+        if not isinstance(robot, Robot):
+            raise ValueError(f"robot = {robot!r}: must be a ccrobot.Robot")
+        variant = _check_options(beam, tol, max_iter, anderson, max_beam_angle)
+        self.robot = robot
+        self.beam = beam
+        self.variant = variant
+        self.tol = tol
+        self.full_output = bool(full_output)
+        self.model: ModelArrays = model_arrays_from_robot(robot)
+        m = self.model
+        self.n_beams = m.n_beams
+        self._nc, self._J = m.node_ring.shape
+        self._fmodel, self._imodel = _layout.pack_model(m)
+        opts = np.empty(_layout.N_OPTS)
+        opts[_layout.OPT_VARIANT] = variant
+        opts[_layout.OPT_TOL] = tol
+        opts[_layout.OPT_MAX_ITER] = max_iter
+        opts[_layout.OPT_ANDERSON] = anderson
+        opts[_layout.OPT_MAX_ANGLE] = max_beam_angle
+        opts[_layout.OPT_CONTINUATION] = 1.0 if continuation else 0.0
+        opts[_layout.OPT_FULL_OUTPUT] = 1.0 if full_output else 0.0
+        self._opts = opts
+        self.options = dict(beam=beam, tol=tol, max_iter=max_iter, anderson=anderson,
+                            max_beam_angle=max_beam_angle, continuation=bool(continuation))
+        # one loading case from straight with no external load and zero tensions
+        self._template = _layout.pack_inputs(1, m.n_beams, np.zeros((1, self._nc)), False,
+                                             *NO_EXTERNAL, m.straight_state)
+        self._out_size = _layout.output_buffer(1, m.n_beams, self._J, self._nc,
+                                               self.full_output).size
+        self._info = {"robot": robot.name, "beam": beam, "method": "fast", "tol": tol}
+
+    def __repr__(self) -> str:
+        opts = ", ".join(f"{k}={v!r}" for k, v in self.options.items())
+        return f"Solver({self.robot.name!r}, {opts}, full_output={self.full_output})"
+
+    def solve(self, tensions: Any, *, contacts: Contact | Sequence[Contact] | None = None,
+              tip_force: Any = None, unloading: Any = False, x0: Any = None,
+              parallel: bool | None = None) -> StaticsResult:
+        """Static shape under cable tensions (and optional contacts / tip load).
+
+        Parameters
+        ----------
+        tensions : array_like, shape (..., 8), or dict
+            Proximal tension T_{C_a,0} of cables C1..C8 at the base entry [N], >= 0; a dict
+            like ``{"C1": 5.0}`` gives one load case (missing cables 0 N).
+        contacts : Contact or sequence of Contact, optional
+            External point force(s) (at most ``MAX_CONTACTS`` = 4); each loads only the beams
+            proximal to its point. Force, ``s`` and ``theta`` may differ per load case
+            (arrays broadcasting against the batch shape ``...``).
+        tip_force : array_like, shape (..., 3), optional
+            Dead force at the tip frame origin, base frame [N] (e.g. a tip weight).
+        unloading : bool or array_like of bool, shape (...)
+            Friction direction: False for loading (cables being pulled in, tension decays
+            distally, T0 exp(-mu S)); True for unloading (T0 exp(+mu S)).
+        x0 : StaticsResult or array_like (..., N, 3), optional
+            Warm start (a previous result or its ``state``); default straight.
+        parallel : bool, optional
+            Spread a batch over the cores (default: when the batch has more than 8 cases).
+
+        Returns
+        -------
+        StaticsResult
+            Never raises for a load case that did not converge: check ``status`` /
+            ``converged`` or call ``raise_for_status()``.
+        """
+        tb, batch_shape, fin = self._inputs(tensions, contacts, tip_force, unloading, x0)
+        B = tb.shape[0]
+        fout = np.empty(B * self._out_size)
+        iout = np.empty((B, 2), dtype=np.int64)
+        if parallel is None:
+            parallel = B > 8
+        if parallel and B > 1:
+            _entry.run_parallel(min(B, 8 * numba.get_num_threads()), fin, self._fmodel,
+                                self._imodel, self._opts, fout, iout)
+        else:
+            _entry.run_serial(fin, self._fmodel, self._imodel, self._opts, fout, iout, False)
+        return self._result(fout, iout, batch_shape)
+
+    def evaluate(self, state: Any, tensions: Any, *,
+                 contacts: Contact | Sequence[Contact] | None = None, tip_force: Any = None,
+                 unloading: Any = False) -> StaticsResult:
+        """Every output at the given ``state`` (..., N, 3) with its fixed-point residual
+        max |g(x) - x| under the full load: one map evaluation, no iteration.
+
+        ``status`` reports what the state is: CONVERGED where the residual is below ``tol``,
+        BUCKLED where a beam is past buckling there, NON_FINITE where the map is not finite,
+        MAX_ITERATIONS otherwise (an evaluation has no iteration budget: ``iterations`` is 0).
+        Other arguments as in :meth:`solve`.
+        """
+        if state is None:
+            raise ValueError("state = None: evaluate needs a state (..., N, 3)")
+        tb, batch_shape, fin = self._inputs(tensions, contacts, tip_force, unloading, state)
+        B = tb.shape[0]
+        fout = np.empty(B * self._out_size)
+        iout = np.empty((B, 2), dtype=np.int64)
+        _entry.run_serial(fin, self._fmodel, self._imodel, self._opts, fout, iout, True)
+        return self._result(fout, iout, batch_shape)
+
+    def _inputs(self, tensions, contacts, tip_force, unloading, x0):
+        """(tensions (B, 8), batch shape, packed input buffer)."""
+        t = validate_tensions(tensions)
+        if contacts is not None and not isinstance(contacts, Contact | list | tuple):
+            raise ValueError(f"contact = {contacts!r}: must be a ccrobot.Contact, a sequence "
+                             "of them, or None")
+        batch_shape = t.shape[:-1]
+        B = math.prod(batch_shape)
+        tb = t.reshape(B, N_CABLES)
+        if contacts is None and tip_force is None and x0 is None and B == 1 and (
+                unloading is False):
+            fin = self._template.copy()  # straight start, no external load
+            fin[:N_CABLES] = tb[0]
+            return tb, batch_shape, fin
+        if isinstance(unloading, bool | np.bool_):
+            unl = bool(unloading)
+        else:
+            try:
+                unl = np.broadcast_to(np.asarray(unloading, dtype=bool), batch_shape).reshape(B)
+            except ValueError:
+                raise ValueError(
+                    f"unloading has shape {np.shape(unloading)}: must broadcast to {batch_shape}"
+                ) from None
+        ext = external_loads(self.robot, self.model, batch_shape, contacts, tip_force)
+        x = self._initial_state(x0, batch_shape)
+        return tb, batch_shape, _layout.pack_inputs(B, self.n_beams, tb, unl, *ext, x)
+
+    def _initial_state(self, x0: Any, batch_shape: tuple) -> np.ndarray:
+        """Initial states, shape (B, N, 3) or (N, 3) for all (straight by default)."""
+        n = self.n_beams
+        if x0 is None:
+            return self.model.straight_state
+        if isinstance(x0, StaticsResult):
+            x0 = x0.state
+        x = np.asarray(x0, dtype=float)
+        try:
+            x = np.broadcast_to(x, (*batch_shape, n, 3)).reshape(-1, n, 3)
+            if x.shape[0] == 1:
+                x = x[0]
+        except ValueError:
+            raise ValueError(
+                f"x0 has shape {x.shape}: must broadcast to (*batch, N, 3) = "
+                f"{(*batch_shape, n, 3)}"
+            ) from None
+        if not np.all(np.isfinite(x)):
+            raise ValueError("x0 contains non-finite values")
+        return x
+
+    def _result(self, fout: np.ndarray, iout: np.ndarray, batch_shape: tuple) -> StaticsResult:
+        out = _layout.unpack_outputs(fout, batch_shape, self.n_beams, self._J, self._nc,
+                                     self.full_output)
+        lengths = out.pop("cable_lengths")
+        out["cable_lengths"] = lengths[..., 0]
+        out["cable_length_change"] = lengths[..., 1]
+        out["status"] = iout[:, 0].reshape(batch_shape)
+        out["iterations"] = iout[:, 1].reshape(batch_shape)
+        out["info"] = dict(self._info)
+        # The fields come straight from the kernel buffers: skip the frozen dataclass's
+        # per-field object.__setattr__ (about 5 us of a 50 us solve). The instance is the same
+        # as StaticsResult(**out) would build.
+        result = object.__new__(StaticsResult)
+        result.__dict__.update(out)
+        return result
+
+
+@lru_cache(maxsize=16)
+def solver_for(robot: Robot, beam: str = "tbcm", tol: float = 1e-10, max_iter: int = 200,
+               anderson: int = 3, max_beam_angle: float = 1.0, continuation: bool = True,
+               full_output: bool = True) -> Solver:
+    """The Solver that :func:`solve` uses: one per (robot value, options), the 16 most recent
+    kept (``functools.lru_cache``; ``solver_for.cache_clear()`` empties it). Robots are frozen
+    dataclasses, so equal descriptions share a Solver."""
+    return Solver(robot, beam=beam, tol=tol, max_iter=max_iter, anderson=anderson,
+                  max_beam_angle=max_beam_angle, continuation=continuation,
+                  full_output=full_output)
+
+
+def solve(
+    robot: Robot,
+    tensions: Any,
+    *,
+    contact: Contact | Sequence[Contact] | None = None,
+    tip_force: Any = None,
+    unloading: Any = False,
+    beam: str = "tbcm",
+    method: str = "fast",
+    x0: Any = None,
+    tol: float = 1e-10,
+    max_iter: int = 200,
+    anderson: int = 3,
+    max_beam_angle: float = 1.0,
+    continuation: bool = True,
+    full_output: bool = True,
+    parallel: bool | None = None,
+) -> StaticsResult:
+    """Static shape of the robot under cable tensions (and an optional contact / tip load).
+
+    Parameters
+    ----------
+    robot : Robot
+        From :func:`ccrobot.load_robot`.
+    tensions, contact, tip_force, unloading, x0, parallel
+        As in :meth:`Solver.solve` (``contact`` is its ``contacts``).
+    beam, tol, max_iter, anderson, max_beam_angle, continuation, full_output
+        As in :class:`Solver`.
+    method : {"fast", "loop"}
+        "fast": the compiled group-parallel solver; "loop": the per-beam Python reference of
+        the same algorithm (the paper's "NG", slow; for checks and timing comparisons).
+
+    Returns
+    -------
+    StaticsResult
+        Never raises for a load case that did not converge: check ``status`` /
+        ``converged`` or call ``raise_for_status()``.
+
+    Notes
+    -----
+    The Solver comes from :func:`solver_for` (cached on the robot's value and the options);
+    for many calls with the same options, build a :class:`Solver` once and call it directly.
+
+    Examples
+    --------
+    >>> import ccrobot
+    >>> robot = ccrobot.load_robot("single-linear")
+    >>> res = ccrobot.solve(robot, {"C1": 5.0})
+    >>> bool(res.converged), res.tip_position[0] > 0   # C1 (at +x) bends the robot toward +x
+    (True, np.True_)
+    """
+    if method not in ("fast", "loop"):
+        raise ValueError(f"method = {method!r}: must be 'fast' or 'loop'")
+    try:
+        solver = solver_for(robot, beam, tol, max_iter, anderson, max_beam_angle,
+                            bool(continuation), bool(full_output))
+    except TypeError:  # an unhashable option value: validate it (raises) or build directly
+        solver = Solver(robot, beam=beam, tol=tol, max_iter=max_iter, anderson=anderson,
+                        max_beam_angle=max_beam_angle, continuation=continuation,
+                        full_output=full_output)
+    if method == "loop":
+        from ccrobot.statics.loop import solve_with_loop
+
+        return solve_with_loop(solver, tensions, contacts=contact, tip_force=tip_force,
+                               unloading=unloading, x0=x0)
+    return solver.solve(tensions, contacts=contact, tip_force=tip_force, unloading=unloading,
+                        x0=x0, parallel=parallel)
