@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 import ccrobot
+from ccrobot.baselines.cantilever import solve_cantilever
 from ccrobot.baselines.rod import (
     section_stiffness,
     shear_coefficient,
-    solve_cantilever,
     solve_rod,
 )
 from ccrobot.beams.material import SUPERELASTIC, curvature_from_moment

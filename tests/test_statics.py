@@ -38,8 +38,8 @@ from ccrobot.statics import (
     STATUS_NAMES,
     model_arrays,
 )
-from ccrobot.statics import kernel as statics_kernel
-from ccrobot.statics import layout as statics_layout
+from ccrobot.statics import _entry as statics_entry
+from ccrobot.statics import _layout as statics_layout
 
 L_SINGLE = 20.1e-3  # undeformed length of the single-segment robot [m] (model.md section 1)
 L_DUAL = 40.3e-3  # undeformed length of the dual-segment robot [m]
@@ -1011,7 +1011,7 @@ def test_packed_model_buffers_round_trip_to_the_named_arrays(preset, request):
         mu,
         T_base_sensor,
         straight_lengths,
-    ) = statics_kernel.model_views(fmodel, imodel)
+    ) = statics_entry.model_views(fmodel, imodel)
     np.testing.assert_array_equal(beam, model.beam)
     np.testing.assert_array_equal(ring_pre, model.ring_pre)
     np.testing.assert_array_equal(node_ring, model.node_ring)

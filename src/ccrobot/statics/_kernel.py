@@ -295,8 +295,9 @@ def _iterate(x, loads_in, model, opts, work, acc):
     On return ``x`` is the last iterate x_k, ``work`` holds the map's quantities at x_k and
     the result is (status, map evaluations, max|g(x_k) - x_k|). Exits, checked in this order
     after every map evaluation: NON_FINITE (NaN / inf residual), CONVERGED (residual < tol;
-    BUCKLED instead when a beam is past buckling at that fixed point), BEAM_ANGLE_LIMIT (a
-    beam beyond ``max_beam_angle``), DIVERGED (residual > 1e6 x the best one), MAX_ITERATIONS.
+    BUCKLED instead when a beam is past buckling at that fixed point), DIVERGED (residual >
+    1e6 x the best one, or than tol), BEAM_ANGLE_LIMIT (a beam beyond ``max_beam_angle``),
+    MAX_ITERATIONS.
     """
     n = x.shape[0]
     beam = model.beam
@@ -318,14 +319,11 @@ def _iterate(x, loads_in, model, opts, work, acc):
             if code != _MAP_OK:
                 return BUCKLED, it, np.inf
             return CONVERGED, it, res
-        too_far = False
-        for i in range(n):
-            if abs(x[i, 2]) > opts.max_beam_angle:
-                too_far = True
-        if too_far:
-            return BEAM_ANGLE_LIMIT, it, res
         if res > 1e6 * max(best, opts.tol):
             return DIVERGED, it, res
+        for i in range(n):
+            if abs(x[i, 2]) > opts.max_beam_angle:
+                return BEAM_ANGLE_LIMIT, it, res
         if it == opts.max_iter:
             return MAX_ITERATIONS, it, res
         if m_aa > 0:

@@ -192,7 +192,7 @@ def _broadcast(value: Any, batch_shape: tuple, tail: tuple, name: str) -> np.nda
     try:
         return np.broadcast_to(v, (*batch_shape, *tail)).reshape(-1, *tail)
     except ValueError:
-        shape = v.shape[:v.ndim - len(tail)] if tail else v.shape
+        want = "(*batch, 3)" if tail else "the batch shape"
         raise ValueError(
-            f"{name} has batch shape {shape}: must broadcast to the batch shape {batch_shape}"
+            f"{name} has shape {v.shape}: must broadcast to {want} = {(*batch_shape, *tail)}"
         ) from None

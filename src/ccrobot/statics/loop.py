@@ -153,10 +153,10 @@ def _iterate(x0, tensions, ext_force, model, unloading, ext_ring, ext_local, mu,
         res = float(d.max())
         if res < tol:
             return x, Status.BUCKLED if buckled else Status.CONVERGED, it
-        if np.any(np.abs(x[:, 2]) > max_beam_angle):
-            return x, Status.BEAM_ANGLE_LIMIT, it
         if res > 1e6 * max(best, tol):
             return x, Status.DIVERGED, it
+        if np.any(np.abs(x[:, 2]) > max_beam_angle):
+            return x, Status.BEAM_ANGLE_LIMIT, it
         if it == max_iter:
             return x, Status.MAX_ITERATIONS, it
         if anderson == 0:
