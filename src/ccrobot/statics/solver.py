@@ -137,8 +137,10 @@ class Solver:
             like ``{"C1": 5.0}`` gives one load case (missing cables 0 N).
         contacts : Contact or sequence of Contact, optional
             External point force(s) (at most ``MAX_CONTACTS`` = 4); each loads only the beams
-            proximal to its point. Force, ``s`` and ``theta`` may differ per load case
-            (arrays broadcasting against the batch shape ``...``).
+            proximal to its point. Force, ``s`` and ``theta`` may differ per load case:
+            arrays broadcast against the tensions' batch shape, and the batch shape of the
+            result is the broadcast of all of them (tensions (8,) with ``s`` (40,): 40 cases
+            in one call).
         tip_force : array_like, shape (..., 3), optional
             Dead force at the tip frame origin, base frame [N] (e.g. a tip weight).
         unloading : bool or array_like of bool, shape (...)
@@ -195,6 +197,10 @@ class Solver:
             raise ValueError(f"contact = {contacts!r}: must be a ccrobot.Contact, a sequence "
                              "of them, or None")
         batch_shape = t.shape[:-1]
+        if contacts is not None:
+            batch_shape = _contact_batch_shape(batch_shape, contacts)
+            if batch_shape != t.shape[:-1]:
+                t = np.broadcast_to(t, (*batch_shape, N_CABLES))
         B = math.prod(batch_shape)
         tb = t.reshape(B, N_CABLES)
         if contacts is None and tip_force is None and x0 is None and B == 1 and (
@@ -251,6 +257,22 @@ class Solver:
         result = object.__new__(StaticsResult)
         result.__dict__.update(out)
         return result
+
+
+def _contact_batch_shape(batch_shape: tuple, contacts) -> tuple:
+    """The batch shape of tensions and contacts together: a contact's ``s``, ``theta`` and
+    force (less its last axis) broadcast against the tensions' batch shape."""
+    shapes = [batch_shape]
+    for c in (contacts,) if isinstance(contacts, Contact) else contacts:
+        if isinstance(c, Contact):
+            shapes += [np.shape(c.s), np.shape(c.theta), np.shape(c.force)[:-1]]
+    try:
+        return np.broadcast_shapes(*shapes)
+    except ValueError:
+        raise ValueError(
+            f"contact s, theta and force batch shapes {shapes[1:]} do not broadcast against "
+            f"the tensions' batch shape {batch_shape}"
+        ) from None
 
 
 @lru_cache(maxsize=16)
