@@ -1,7 +1,7 @@
 """Shared fixtures: the preset robots, loaded once per test session.
 
-A robot object also keys the solver's cache of flattened model arrays
-(``ccrobot.statics.model_arrays``), so sharing the objects keeps that work to once per robot.
+``ccrobot.solve`` keeps its Solvers in a cache keyed on the robot's value
+(``ccrobot.statics.solver_for``), so equal robots share the flattened arrays either way.
 """
 
 from __future__ import annotations

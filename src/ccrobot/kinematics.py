@@ -2,7 +2,8 @@
 
 Twist order is [omega; v] (paper Eq. 1); the elementary exponentials used by the model are
 translations along x and z and rotations about y and z (paper, list after Eq. 1), plus the
-rotation about x that the even beams need.
+rotation about x that the even beams need; and the compiled frame chain of the whole robot
+(:func:`ring_frames_from_state`) that the static kernel evaluates every iteration.
 """
 
 from __future__ import annotations
@@ -10,6 +11,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
+
+# the static kernel's floating-point flags (see ccrobot.statics._kernel)
+_FAST = {"nsz", "arcp", "contract", "reassoc"}
 
 
 def transform_from_translation(x: float = 0.0, y: float = 0.0, z: float = 0.0) -> np.ndarray:
@@ -41,3 +46,55 @@ def transform_from_beam_deflection(r: float, z: float, theta: float) -> np.ndarr
     T[0, 3] = r
     T[2, 3] = z
     return T
+
+
+@njit(cache=True, fastmath=_FAST, error_model="numpy")
+def ring_frames_from_state(x, beam, ring_pre, R_ring, p_ring, R_b, p_b, R_B, P_tip):
+    """The frame chain of the robot at beam state ``x`` (N, 3) = (r, z, theta) per beam
+    (paper Eq. Ts1_1; model.md 1), compiled, as 3x3 rotations plus positions in the base
+    frame: ring frames (R_ring (N + 1, 3, 3), p_ring (N + 1, 3)), beam base faces (R_b, p_b),
+    bending frames R_B = R_b rz(alpha) and the beam tip load points P_tip (N, 3) [m].
+
+    ``beam`` is the (N, 8) table of ``ModelArrays.beam`` (alpha in column 0, root length dL
+    in column 4), ``ring_pre`` (N + 1, 4, 4) the constant transforms through the rings. Ring
+    i + 1 = beam i's base, shifted back by dL, times tx(r) tz(z) ry(theta), shifted back by
+    dL, times rz(-alpha): :func:`transform_from_beam_deflection` in 3x3 + 3 form."""
+    n = x.shape[0]
+    for a in range(3):
+        for c in range(3):
+            R_ring[0, a, c] = 1.0 if a == c else 0.0
+        p_ring[0, a] = 0.0
+    for i in range(n):
+        # T_b = T_ring[i] @ ring_pre[i]
+        for a in range(3):
+            for c in range(3):
+                R_b[i, a, c] = (R_ring[i, a, 0] * ring_pre[i, 0, c]
+                                + R_ring[i, a, 1] * ring_pre[i, 1, c]
+                                + R_ring[i, a, 2] * ring_pre[i, 2, c])
+            p_b[i, a] = (p_ring[i, a] + R_ring[i, a, 0] * ring_pre[i, 0, 3]
+                         + R_ring[i, a, 1] * ring_pre[i, 1, 3] + R_ring[i, a, 2] * ring_pre[i, 2, 3])
+        ca = math.cos(beam[i, 0])
+        sa = math.sin(beam[i, 0])
+        dL = beam[i, 4]
+        r = x[i, 0]
+        z = x[i, 1]
+        th = x[i, 2]
+        ct = math.cos(th)
+        st = math.sin(th)
+        for a in range(3):
+            # bending frame R_B = R_b rz(alpha)
+            bx = R_b[i, a, 0] * ca + R_b[i, a, 1] * sa
+            by = -R_b[i, a, 0] * sa + R_b[i, a, 1] * ca
+            bz = R_b[i, a, 2]
+            R_B[i, a, 0] = bx
+            R_B[i, a, 1] = by
+            R_B[i, a, 2] = bz
+            # tip point: p_b - dL bz + R_B (r, 0, z)
+            P_tip[i, a] = p_b[i, a] - dL * bz + r * bx + z * bz
+            # tip rotation R_B ry(theta) rz(-alpha)
+            tx = bx * ct - bz * st
+            tz = bx * st + bz * ct
+            R_ring[i + 1, a, 0] = tx * ca - by * sa
+            R_ring[i + 1, a, 1] = tx * sa + by * ca
+            R_ring[i + 1, a, 2] = tz
+            p_ring[i + 1, a] = P_tip[i, a] - dL * tz

@@ -493,8 +493,10 @@ def test_linear_limits():
 
 @settings(max_examples=200, deadline=None)
 @given(
-    a=st.floats(-200.0, 200.0, allow_nan=False),
-    b=st.floats(-200.0, 200.0, allow_nan=False),
+    # subnormal curvatures are left out: their moments underflow to 0 in float64 (hypothesis
+    # found a = 0, b = 5e-324, where M = EI kappa rounds to 0.0 on both sides)
+    a=st.floats(-200.0, 200.0, allow_nan=False, allow_subnormal=False),
+    b=st.floats(-200.0, 200.0, allow_nan=False, allow_subnormal=False),
     r=st.floats(1e-3, 0.9),
 )
 def test_law_is_strictly_increasing(a, b, r):

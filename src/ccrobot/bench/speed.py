@@ -19,6 +19,7 @@ import numpy as np
 
 import ccrobot
 from ccrobot.robot.description import N_CABLES
+from ccrobot.statics import _entry
 
 
 def workspace_tensions(n: int, seed: int = 0, pretension: float = 0.3,
@@ -91,6 +92,126 @@ def measure_robot(name: str, n_single: int = 2000, n_loop: int = 10, n_batch: in
     res = ccrobot.solve(robot, batch, parallel=True)
     return SpeedFigures(name, single, loop, batch_rate, light_rate, float(res.iterations.mean()),
                         float(res.converged.mean()), n_batch)
+
+
+@dataclass(frozen=True)
+class SolverFigures:
+    """Figures of the reusable forward model (``ccrobot.Solver``) on one robot."""
+
+    robot: str
+    n_contacts: int
+    contact_singles_s: float      # n_contacts single Solver.solve calls, one contact each
+    contact_singles_built_s: float  # the same, each call building its Contact
+    contact_batch_built_s: float  # the one call (default) building its one array Contact
+    contact_batch_s: float        # the same n_contacts cases in one call (default: parallel)
+    contact_batch_serial_s: float  # the same one call, serial
+    overhead_plain_us: float      # median Solver.solve - kernel-only time, no external load
+    overhead_contact_us: float    # the same with one contact
+    overhead_solve_us: float      # median ccrobot.solve - kernel-only time, no external load
+    kernel_plain_us: float        # median kernel-only time of that element
+
+
+def _median_us(fn, n: int) -> float:
+    times = np.empty(n)
+    for k in range(n):
+        t0 = time.perf_counter()
+        fn()
+        times[k] = time.perf_counter() - t0
+    return float(np.median(times)) * 1e6
+
+
+def measure_solver(name: str = "dual", n_contacts: int = 40, n_calls: int = 2000,
+                   repeats: int = 5) -> SolverFigures:
+    """Batch-contact speed-up and per-call Python overhead of a warm ``ccrobot.Solver``.
+
+    Contacts: ``n_contacts`` candidate points (arc length spread over the robot, angle and
+    force varying) under one tension set, as single calls and as one call. Overhead: the
+    median wall time of a warm single solve through the Solver, minus the median time of the
+    compiled entry point alone on the same element with prebuilt buffers (interleaved, so
+    both see the same machine load).
+    """
+    robot = ccrobot.load_robot(name)
+    solver = ccrobot.Solver(robot)
+    t = np.zeros(N_CABLES)
+    t[0], t[1] = 2.5, 0.8
+    s = np.linspace(0.05, 0.95, n_contacts) * robot.length
+    theta = np.linspace(-np.pi, np.pi, n_contacts)
+    force = np.zeros((n_contacts, 3))
+    force[:, 1] = 0.05
+    contacts = [ccrobot.Contact(force[k], s=float(s[k]), theta=float(theta[k]))
+                for k in range(n_contacts)]
+    batch_contact = ccrobot.Contact(force, s=s, theta=theta)
+    solver.solve(t, contacts=contacts[0])  # compile / load the cache outside the timing
+    solver.solve(t, contacts=batch_contact)
+    solver.solve(t, contacts=batch_contact, parallel=False)
+
+    def singles():
+        for c in contacts:
+            solver.solve(t, contacts=c)
+
+    def timed(fn):
+        return n_contacts / _best_rate(fn, n_contacts, repeats)
+
+    def singles_built():
+        for k in range(n_contacts):
+            solver.solve(t, contacts=ccrobot.Contact(force[k], s=float(s[k]),
+                                                     theta=float(theta[k])))
+
+    singles_s = timed(singles)
+    singles_built_s = timed(singles_built)
+    batch_built_s = timed(lambda: solver.solve(t, contacts=ccrobot.Contact(force, s=s,
+                                                                           theta=theta)))
+    batch_s = timed(lambda: solver.solve(t, contacts=batch_contact))
+    serial_s = timed(lambda: solver.solve(t, contacts=batch_contact, parallel=False))
+
+    # kernel-only: the compiled entry point on prebuilt buffers of the same element
+    fin = solver._inputs(t, None, None, False, None)[2]
+    fin_c = solver._inputs(t, contacts[0], None, False, None)[2]
+    fout = np.empty(solver._out_size)
+    iout = np.empty((1, 2), dtype=np.int64)
+    args = (solver._fmodel, solver._imodel, solver._opts, fout, iout, False)
+
+    def kernel():
+        _entry.run_serial(fin, *args)
+
+    def kernel_c():
+        _entry.run_serial(fin_c, *args)
+
+    ccrobot.solve(robot, t)
+    rounds = max(1, n_calls // 100)
+    kern, kern_c, plain, with_c, conv = [], [], [], [], []
+    for _ in range(rounds):  # interleaved medians
+        kern.append(_median_us(kernel, 100))
+        plain.append(_median_us(lambda: solver.solve(t), 100))
+        kern_c.append(_median_us(kernel_c, 100))
+        with_c.append(_median_us(lambda: solver.solve(t, contacts=contacts[0]), 100))
+        conv.append(_median_us(lambda: ccrobot.solve(robot, t), 100))
+    k, kc = float(np.median(kern)), float(np.median(kern_c))
+    return SolverFigures(name, n_contacts, singles_s, singles_built_s, batch_built_s, batch_s,
+                         serial_s,
+                         float(np.median(plain)) - k, float(np.median(with_c)) - kc,
+                         float(np.median(conv)) - k, k)
+
+
+def solver_lines(f: SolverFigures) -> list[str]:
+    """Markdown lines of the Solver figures, the single-call path beside the batched one."""
+    return [
+        f"| Solver on {f.robot} | {f.n_contacts} single calls [ms] | one call, default "
+        "(parallel) [ms] | speed-up | one call, serial [ms] | speed-up |",
+        "|---|---|---|---|---|---|",
+        f"| {f.n_contacts} candidate contact points | {1e3 * f.contact_singles_s:.2f} | "
+        f"{1e3 * f.contact_batch_s:.2f} | {f.contact_singles_s / f.contact_batch_s:.2f}x | "
+        f"{1e3 * f.contact_batch_serial_s:.2f} | "
+        f"{f.contact_singles_s / f.contact_batch_serial_s:.2f}x |",
+        f"| the same, each call building its Contact | {1e3 * f.contact_singles_built_s:.2f} | "
+        f"{1e3 * f.contact_batch_built_s:.2f} | "
+        f"{f.contact_singles_built_s / f.contact_batch_built_s:.2f}x | | |",
+        "",
+        f"per-call Python overhead of a warm single solve on {f.robot} (median wall time less "
+        f"the compiled kernel's {f.kernel_plain_us:.1f} us on the same element): "
+        f"Solver.solve {f.overhead_plain_us:.1f} us, with a contact "
+        f"{f.overhead_contact_us:.1f} us; ccrobot.solve {f.overhead_solve_us:.1f} us",
+    ]
 
 
 def acceleration_table(name: str = "dual", n: int = 2000, seed: int = 2) -> list[str]:
@@ -170,6 +291,8 @@ def run_speed_benchmark(robots=("dual-linear", "dual"), quick: bool = False) -> 
             f"{f.batch_light_rate_hz:,.0f} | {f.mean_iterations:.1f} | "
             f"{100 * f.converged_fraction:.1f} % |"
         )
+    lines += [""] + solver_lines(measure_solver(n_calls=500 if quick else 2000,
+                                                repeats=1 if quick else 5))
     lines += [""] + acceleration_table(n=400 if quick else 2000)
     imp, first = first_call_seconds()
     lines += ["", f"fresh process: import ccrobot {imp:.2f} s, first solve {first:.3f} s "

@@ -3,7 +3,8 @@
 One iteration of the fixed-point map ``x -> g(x)`` (``_iteration_map``) does, for a state
 x = (r_i, z_i, theta_i) of every beam:
 
-1. chain: ring and beam frames by the product of exponentials (paper Eq. Ts1_1, model.md 1);
+1. chain: ring and beam frames by the product of exponentials (paper Eq. Ts1_1, model.md 1;
+   :func:`ccrobot.kinematics.ring_frames_from_state`);
 2. cable nodes in their ring frames, span directions and deflection angles (Eq. delta, with
    atan2 for accuracy near zero; :func:`ccrobot.cables.cable_spans`);
 3. capstan friction: T_j = T0 exp(-/+ mu S_j), S_j the deflection accumulated proximal to
@@ -39,6 +40,7 @@ from numba import njit
 from ccrobot.beams.material import curvature_from_moment, secant_stiffness
 from ccrobot.beams.tbcm import beam_response
 from ccrobot.cables import cable_spans
+from ccrobot.kinematics import ring_frames_from_state
 from ccrobot.numerics import (
     CONTINUATION_FIRST_STEP,
     CONTINUATION_MAX_STEPS,
@@ -88,51 +90,6 @@ Outputs.__doc__ = "Views of one element's output blocks (see ccrobot.statics._la
 
 
 @njit(cache=True, fastmath=_FAST, error_model="numpy")
-def _chain(x, beam, ring_pre, R_ring, p_ring, R_b, p_b, R_B, P_tip):
-    """Ring frames (R_ring, p_ring), beam base faces (R_b, p_b), bending frames R_B and the
-    beam tip load points P_tip for state ``x`` (N, 3)."""
-    n = x.shape[0]
-    for a in range(3):
-        for c in range(3):
-            R_ring[0, a, c] = 1.0 if a == c else 0.0
-        p_ring[0, a] = 0.0
-    for i in range(n):
-        # T_b = T_ring[i] @ ring_pre[i]
-        for a in range(3):
-            for c in range(3):
-                R_b[i, a, c] = (R_ring[i, a, 0] * ring_pre[i, 0, c]
-                                + R_ring[i, a, 1] * ring_pre[i, 1, c]
-                                + R_ring[i, a, 2] * ring_pre[i, 2, c])
-            p_b[i, a] = (p_ring[i, a] + R_ring[i, a, 0] * ring_pre[i, 0, 3]
-                         + R_ring[i, a, 1] * ring_pre[i, 1, 3] + R_ring[i, a, 2] * ring_pre[i, 2, 3])
-        ca = math.cos(beam[i, 0])
-        sa = math.sin(beam[i, 0])
-        dL = beam[i, 4]
-        r = x[i, 0]
-        z = x[i, 1]
-        th = x[i, 2]
-        ct = math.cos(th)
-        st = math.sin(th)
-        for a in range(3):
-            # bending frame R_B = R_b rz(alpha)
-            bx = R_b[i, a, 0] * ca + R_b[i, a, 1] * sa
-            by = -R_b[i, a, 0] * sa + R_b[i, a, 1] * ca
-            bz = R_b[i, a, 2]
-            R_B[i, a, 0] = bx
-            R_B[i, a, 1] = by
-            R_B[i, a, 2] = bz
-            # tip point: p_b - dL bz + R_B (r, 0, z)
-            P_tip[i, a] = p_b[i, a] - dL * bz + r * bx + z * bz
-            # tip rotation R_B ry(theta) rz(-alpha)
-            tx = bx * ct - bz * st
-            tz = bx * st + bz * ct
-            R_ring[i + 1, a, 0] = tx * ca - by * sa
-            R_ring[i + 1, a, 1] = tx * sa + by * ca
-            R_ring[i + 1, a, 2] = tz
-            p_ring[i + 1, a] = P_tip[i, a] - dL * tz
-
-
-@njit(cache=True, fastmath=_FAST, error_model="numpy")
 def _iteration_map(x, loads_in, model, variant, work):
     """One application of the fixed-point map at state ``x`` (N, 3) under ``loads_in``
     (:class:`Loads`): writes g(x) into ``work.gx`` and every intermediate quantity (frames,
@@ -148,7 +105,7 @@ def _iteration_map(x, loads_in, model, variant, work):
     (R_ring, p_ring, R_b, p_b, R_B, P_tip, P_node, u_span, L_span, T_span, S_span, loads,
      EI_used, gx) = work
     n = x.shape[0]
-    _chain(x, beam, model.ring_pre, R_ring, p_ring, R_b, p_b, R_B, P_tip)
+    ring_frames_from_state(x, beam, model.ring_pre, R_ring, p_ring, R_b, p_b, R_B, P_tip)
     cable_spans(R_ring, p_ring, model.node_ring, model.node_local, model.n_nodes, tensions,
                 unloading, model.mu, P_node, u_span, L_span, T_span, S_span, False)
     mat_model = int(material[0])

@@ -7,6 +7,7 @@ locations is one solve.
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -27,7 +28,8 @@ class Contact:
     ----------
     force : array_like, shape (..., 3)
         Force applied *to* the robot, in the base frame [N] (a dead load: its direction does
-        not follow the robot). Broadcasts against the tensions' batch shape.
+        not follow the robot). Broadcasts against the tensions' batch shape. Stored as a
+        float array (as are array-valued ``s`` and ``theta``).
     s : float or array_like, shape (...)
         Arc length of the contact point along the undeformed backbone from the base plane [m],
         in [0, robot length]. A point on a flexible beam attaches to the nearer ring. An
@@ -58,6 +60,7 @@ class Contact:
             raise ValueError(f"contact.force has shape {f.shape}: must be (..., 3) newtons")
         if not np.all(np.isfinite(f)):
             raise ValueError(f"contact.force = {f.tolist()}: must be finite")
+        object.__setattr__(self, "force", f)  # kept as the validated float array
         for name in ("s", "theta"):
             v = getattr(self, name)
             if np.ndim(v) == 0:
@@ -67,6 +70,7 @@ class Contact:
                 a = np.asarray(v)
                 if a.dtype.kind not in "iuf" or not np.all(np.isfinite(a)):
                     raise ValueError(f"contact.{name} = {a.tolist()}: must be finite numbers")
+                object.__setattr__(self, name, a.astype(float))
         if self.radius is not None and not (math.isfinite(self.radius) and self.radius >= 0):
             raise ValueError(f"contact.radius = {self.radius!r}: must be None or a number >= 0")
 
@@ -114,6 +118,8 @@ def contact_ring_and_point(model: ModelArrays, robot: Robot, s: Any, theta: Any,
     """Ring index (...,) and position in that ring's frame (..., 3) [m] of points at arc
     length ``s`` [m] and material angle ``theta`` [rad] (broadcast together; model.md
     section 2: a point on a beam goes to the nearer ring)."""
+    if np.ndim(s) == 0 and np.ndim(theta) == 0:
+        return _ring_and_point_of_one(model, robot, float(s), float(theta), radius)
     s, theta = np.broadcast_arrays(np.asarray(s, dtype=float), np.asarray(theta, dtype=float))
     length = model.length
     outside = ~((s >= 0.0) & (s <= length * (1 + 1e-12)))
@@ -149,6 +155,33 @@ def contact_ring_and_point(model: ModelArrays, robot: Robot, s: Any, theta: Any,
     local_angle = theta.reshape(-1) - model.ring_frame_twist[k]
     point = np.stack([r * np.cos(local_angle), r * np.sin(local_angle), offset], axis=-1)
     return k.reshape(s.shape).astype(np.int64), point.reshape(*s.shape, 3)
+
+
+def _ring_and_point_of_one(model: ModelArrays, robot: Robot, s: float, theta: float,
+                           radius: float | None) -> tuple[int, np.ndarray]:
+    """:func:`contact_ring_and_point` of one point, in plain Python (a single solve's
+    contact costs a few microseconds here, against ~40 us through the array version)."""
+    length = model.length
+    if not (0.0 <= s <= length * (1 + 1e-12)):
+        raise ValueError(
+            f"contact.s = {s * 1e3:.6g} mm: outside the robot, must lie in [0, {length * 1e3:.6g}] mm"
+        )
+    r = robot.outer_diameter / 2 if radius is None else radius
+    n = model.n_beams
+    start, ring_length = model.ring_start_list, model.ring_length_list
+    k = bisect.bisect_right(start, s) - 1  # the last ring starting at or before s
+    end = start[k] + ring_length[k]
+    if s <= end:  # inside ring k
+        k_found, offset = k, s - start[k]
+    elif k < n:  # on beam k (0-based), between ring k and ring k + 1: the nearer ring
+        if s - end <= start[k + 1] - s:
+            k_found, offset = k, ring_length[k]
+        else:
+            k_found, offset = k + 1, 0.0
+    else:  # past the tip frame within the rounding tolerance of the length check
+        k_found, offset = n, min(s - start[n], ring_length[n])
+    local_angle = theta - model.ring_frame_twist[k_found]
+    return k_found, np.array([r * math.cos(local_angle), r * math.sin(local_angle), offset])
 
 
 NO_EXTERNAL = (-np.ones((1, N_EXTERNAL)), np.zeros((1, N_EXTERNAL, 3)),
@@ -189,6 +222,8 @@ def external_loads(robot: Robot, model: ModelArrays, batch_shape: tuple,
 
 def _broadcast(value: Any, batch_shape: tuple, tail: tuple, name: str) -> np.ndarray:
     v = np.asarray(value)
+    if v.shape == tail and not batch_shape:  # one case: no broadcasting to do
+        return v
     try:
         return np.broadcast_to(v, (*batch_shape, *tail)).reshape(-1, *tail)
     except ValueError:

@@ -94,6 +94,16 @@ class ModelArrays:
         return self.beam.shape[0]
 
     @cached_property
+    def ring_start_list(self) -> list[float]:
+        """``ring_start`` as Python floats (for the scalar contact lookup)."""
+        return self.ring_start.tolist()
+
+    @cached_property
+    def ring_length_list(self) -> list[float]:
+        """``ring_length`` as Python floats (for the scalar contact lookup)."""
+        return self.ring_length.tolist()
+
+    @cached_property
     def straight_state(self) -> np.ndarray:
         """(N, 3) state of the undeformed robot: r = 0, z = h + 2 dL, theta = 0."""
         x = np.zeros((self.n_beams, 3))

@@ -20,7 +20,13 @@ import numpy as np
 from ccrobot.beams.tbcm import VARIANTS
 from ccrobot.robot.description import N_CABLES, Robot
 from ccrobot.statics import _entry, _layout
-from ccrobot.statics.loads import NO_EXTERNAL, Contact, external_loads, validate_tensions
+from ccrobot.statics.loads import (
+    NO_EXTERNAL,
+    Contact,
+    contact_ring_and_point,
+    external_loads,
+    validate_tensions,
+)
 from ccrobot.statics.model import ModelArrays, model_arrays_from_robot
 from ccrobot.statics.result import StaticsResult
 
@@ -120,6 +126,10 @@ class Solver:
         self._out_size = _layout.output_buffer(1, m.n_beams, self._J, self._nc,
                                                self.full_output).size
         self._info = {"robot": robot.name, "beam": beam, "method": "fast", "tol": tol}
+        # offsets of the external-load blocks in a one-case input buffer
+        starts = self._imodel[_layout.H_IN:_layout.H_OUT_FULL]
+        self._ext_offsets = tuple(int(starts[k]) for k in (
+            _layout.I_EXT_RING, _layout.I_EXT_LOCAL, _layout.I_EXT_FORCE))
 
     def __repr__(self) -> str:
         opts = ", ".join(f"{k}={v!r}" for k, v in self.options.items())
@@ -203,11 +213,10 @@ class Solver:
                 t = np.broadcast_to(t, (*batch_shape, N_CABLES))
         B = math.prod(batch_shape)
         tb = t.reshape(B, N_CABLES)
-        if contacts is None and tip_force is None and x0 is None and B == 1 and (
-                unloading is False):
-            fin = self._template.copy()  # straight start, no external load
-            fin[:N_CABLES] = tb[0]
-            return tb, batch_shape, fin
+        if B == 1 and x0 is None and unloading is False:
+            fin = self._single_inputs(tb[0], contacts, tip_force)
+            if fin is not None:
+                return tb, batch_shape, fin
         if isinstance(unloading, bool | np.bool_):
             unl = bool(unloading)
         else:
@@ -220,6 +229,38 @@ class Solver:
         ext = external_loads(self.robot, self.model, batch_shape, contacts, tip_force)
         x = self._initial_state(x0, batch_shape)
         return tb, batch_shape, _layout.pack_inputs(B, self.n_beams, tb, unl, *ext, x)
+
+    def _single_inputs(self, t: np.ndarray, contacts, tip_force) -> np.ndarray | None:
+        """Input buffer of one loading case from straight, written straight into a copy of
+        the template (the cheap path of a single solve); None where the general path must
+        handle (or reject) the loads."""
+        fin = self._template.copy()
+        fin[:N_CABLES] = t
+        if contacts is None and tip_force is None:
+            return fin
+        o_ring, o_local, o_force = self._ext_offsets
+        if contacts is not None:
+            items = (contacts,) if isinstance(contacts, Contact) else contacts
+            if len(items) > _layout.MAX_CONTACTS:
+                return None
+            for slot, c in enumerate(items):
+                if not isinstance(c, Contact) or c.force.shape != (3,) or np.ndim(c.s) or (
+                        np.ndim(c.theta)):
+                    return None
+                k, p = contact_ring_and_point(self.model, self.robot, c.s, c.theta, c.radius)
+                fin[o_ring + slot] = k
+                fin[o_local + 3 * slot:o_local + 3 * slot + 3] = p
+                fin[o_force + 3 * slot:o_force + 3 * slot + 3] = c.force
+        if tip_force is not None:
+            f = np.asarray(tip_force, dtype=float)
+            if f.shape != (3,) or not np.all(np.isfinite(f)):
+                return None
+            n, slot = self.n_beams, _layout.MAX_CONTACTS
+            fin[o_ring + slot] = n
+            fin[o_local + 3 * slot:o_local + 3 * slot + 3] = (0.0, 0.0,
+                                                            self.model.ring_length[n])
+            fin[o_force + 3 * slot:o_force + 3 * slot + 3] = f
+        return fin
 
     def _initial_state(self, x0: Any, batch_shape: tuple) -> np.ndarray:
         """Initial states, shape (B, N, 3) or (N, 3) for all (straight by default)."""
@@ -266,6 +307,8 @@ def _contact_batch_shape(batch_shape: tuple, contacts) -> tuple:
     for c in (contacts,) if isinstance(contacts, Contact) else contacts:
         if isinstance(c, Contact):
             shapes += [np.shape(c.s), np.shape(c.theta), np.shape(c.force)[:-1]]
+    if all(shape == () for shape in shapes[1:]):  # scalar contacts: the tensions' batch
+        return batch_shape
     try:
         return np.broadcast_shapes(*shapes)
     except ValueError:
