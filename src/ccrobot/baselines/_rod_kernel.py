@@ -66,7 +66,7 @@ def cable_loads(R_ring, p_ring, routing, tensions, unloading, cable, FL, ML):
     """Cable nodes, spans and capstan tensions at the shape (R_ring, p_ring), and the resulting
     node forces T_j u_j - T_{j-1} u_{j-1} summed per ring in the ring frame (FL) with their
     moments about the ring origin (ML). The routing and friction are the core's
-    (:func:`ccrobot.statics.kernel.cable_spans`)."""
+    (:func:`ccrobot.cables.cable_spans`)."""
     node_ring, node_local, n_nodes, mu = (routing.node_ring, routing.node_local, routing.n_nodes,
                                           routing.mu)
     P_node, u_span, L_span, T_span = cable

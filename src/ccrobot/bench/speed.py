@@ -19,7 +19,6 @@ import numpy as np
 
 import ccrobot
 from ccrobot.robot.description import N_CABLES
-from ccrobot.statics import _entry
 
 
 def workspace_tensions(n: int, seed: int = 0, pretension: float = 0.3,
@@ -165,17 +164,8 @@ def measure_solver(name: str = "dual", n_contacts: int = 40, n_calls: int = 2000
     serial_s = timed(lambda: solver.solve(t, contacts=batch_contact, parallel=False))
 
     # kernel-only: the compiled entry point on prebuilt buffers of the same element
-    fin = solver._inputs(t, None, None, False, None)[2]
-    fin_c = solver._inputs(t, contacts[0], None, False, None)[2]
-    fout = np.empty(solver._out_size)
-    iout = np.empty((1, 2), dtype=np.int64)
-    args = (solver._fmodel, solver._imodel, solver._opts, fout, iout, False)
-
-    def kernel():
-        _entry.run_serial(fin, *args)
-
-    def kernel_c():
-        _entry.run_serial(fin_c, *args)
+    kernel = solver.kernel_call(t)
+    kernel_c = solver.kernel_call(t, contacts=contacts[0])
 
     ccrobot.solve(robot, t)
     rounds = max(1, n_calls // 100)

@@ -200,6 +200,22 @@ class Solver:
         _entry.run_serial(fin, self._fmodel, self._imodel, self._opts, fout, iout, True)
         return self._result(fout, iout, batch_shape)
 
+    def kernel_call(self, tensions: Any, *, contacts: Contact | Sequence[Contact] | None = None,
+                    tip_force: Any = None, unloading: Any = False, x0: Any = None):
+        """A zero-argument callable that runs the compiled kernel (serially) on buffers packed
+        now, with no validation and no result object: the kernel-only part of
+        :meth:`solve`, for measuring the per-call Python overhead (``ccrobot bench speed``)."""
+        tb, _, fin = self._inputs(tensions, contacts, tip_force, unloading, x0)
+        fout = np.empty(tb.shape[0] * self._out_size)
+        iout = np.empty((tb.shape[0], 2), dtype=np.int64)
+        args = (fin, self._fmodel, self._imodel, self._opts, fout, iout, False)
+        run = _entry.run_serial
+
+        def call() -> None:
+            run(*args)
+
+        return call
+
     def _inputs(self, tensions, contacts, tip_force, unloading, x0):
         """(tensions (B, 8), batch shape, packed input buffer)."""
         t = validate_tensions(tensions)

@@ -10,7 +10,8 @@ Cosserat rod (:mod:`ccrobot.baselines.rod`) all report :class:`Status` members; 
                                     shape change of a Newton step both < tol)
  1  MAX_ITERATIONS                  the iteration budget ``max_iter`` ran out first
  2  NON_FINITE                      a NaN or inf appeared in the iterate or the map
- 3  DIVERGED                        the residual ran away (> 1e6 x the best one seen)
+ 3  DIVERGED                        the residual ran away (> 1e6 x the best one seen; rod:
+                                    its outer residual)
  4  BEAM_ANGLE_LIMIT                a beam rotated beyond ``max_beam_angle`` (core, loop)
  5  BUCKLED                         a fixed point at which a beam is past its buckling load
                                     (not a valid equilibrium; core, loop)
@@ -20,6 +21,13 @@ Cosserat rod (:mod:`ccrobot.baselines.rod`) all report :class:`Status` members; 
  7  SHOOTING_FAILED                 the rod's Newton shooting stalled (singular Jacobian or no
                                     descent in its line search) far from a solution (rod)
 ==  ==============================  ===========================================================
+
+The core and the loop reference check, after every map evaluation: non-finite, then the
+tolerance (CONVERGED, or BUCKLED if the map had to reduce a beam's axial load there), then the
+runaway, then the beam angle limit, then the budget. A direct attempt that fails (other than
+NON_FINITE) starts load continuation when ``continuation`` is on; its result replaces the
+direct one's code (CONVERGED, or NO_EQUILIBRIUM_ON_LOAD_PATH). The rod starts continuation
+after any failed direct attempt.
 
 ``load_fraction`` is 1.0 whenever the full load was applied (a direct solve, converged or
 not, or a continuation that reached lambda = 1), and < 1 exactly when the status is
