@@ -8,7 +8,7 @@ the field, the value and the allowed range.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -250,6 +250,15 @@ class Robot:
         R = T[:3, :3]
         if not np.allclose(R @ R.T, np.eye(3), atol=1e-9) or not np.allclose(T[3], [0, 0, 0, 1]):
             raise ValueError("robot.T_base_sensor is not a rigid transform")
+
+    def __hash__(self) -> int:
+        """Hash of the field values (as the dataclass's own), computed once: a Robot keys the
+        cache of ``ccrobot.solve``'s Solvers, hashed on every call."""
+        h = self.__dict__.get("_hash")
+        if h is None:
+            h = hash(tuple(getattr(self, f.name) for f in fields(self)))
+            object.__setattr__(self, "_hash", h)
+        return h
 
     @property
     def n_beams(self) -> int:
