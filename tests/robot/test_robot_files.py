@@ -302,3 +302,16 @@ def test_description_dataclasses_validate_their_fields():
     with pytest.raises(ValueError, match=r"segments is empty"):
         dataclasses.replace(robot, segments=())
     assert isinstance(seg, Segment) and isinstance(robot.cables, Cables)
+
+
+def test_robot_hash_is_the_value_hash_and_cached():
+    """A Robot keys ccrobot.solve's Solver cache: equal descriptions hash equal, a changed
+    one differently, and the hash is computed once."""
+    import dataclasses
+
+    robot = ccrobot.load_robot("dual")
+    copy = dataclasses.replace(robot)
+    assert copy == robot and hash(copy) == hash(robot)
+    other = dataclasses.replace(robot, tip_cap_length=robot.tip_cap_length + 1e-4)
+    assert other != robot and hash(other) != hash(robot)
+    assert robot.__dict__["_hash"] == hash(robot)

@@ -19,7 +19,7 @@ beam 1) and the change of the ring frames between the shape the loads came from 
 they produce (rotation-matrix entries, positions over h) are both below ``tol``.
 
 Discretisation: ``steps_per_beam`` classical RK4 steps per notch beam (default 4); the
-convergence study is in ``tests/test_rod.py`` and ``docs/baselines.md``.
+convergence study is in ``tests/baselines/test_rod.py`` and ``docs/baselines.md``.
 """
 
 from __future__ import annotations

@@ -87,7 +87,7 @@ class Solver:
     --------
     >>> import numpy as np, ccrobot
     >>> solver = ccrobot.Solver(ccrobot.load_robot("single"))
-    >>> s = np.linspace(0.01, 0.03, 4)                       # 4 candidate contact points [m]
+    >>> s = np.linspace(0.005, 0.02, 4)                      # 4 candidate contact points [m]
     >>> res = solver.solve({"C1": 3.0}, contacts=ccrobot.Contact([0, 0, -0.05], s=s))
     >>> res.tip_position.shape, bool(res.converged.all())    # one call, one result each
     ((4, 3), True)
