@@ -134,7 +134,8 @@ def output_buffer(B: int, n: int, J: int, nc: int, full: bool = True) -> np.ndar
 
 
 @lru_cache(maxsize=256)
-def _output_slices(batch_shape: tuple, n: int, J: int, nc: int, full: bool) -> tuple:
+def output_slices(batch_shape: tuple, n: int, J: int, nc: int, full: bool) -> tuple:
+    """(name, start, stop, shape) of every output view of a batch buffer, in order."""
     B = math.prod(batch_shape)
     slices = []
     o = 0
@@ -149,7 +150,7 @@ def unpack_outputs(fout: np.ndarray, batch_shape: tuple, n: int, J: int, nc: int
     """Named views (leading shape ``batch_shape``) of a block-layout output buffer; the
     outputs a light buffer leaves out are None."""
     out = {name: fout[a:b].reshape(shape)
-           for name, a, b, shape in _output_slices(batch_shape, n, J, nc, full)}
+           for name, a, b, shape in output_slices(batch_shape, n, J, nc, full)}
     if not full:
         out.update(dict.fromkeys(HEAVY_OUTPUTS))
     return out

@@ -126,6 +126,7 @@ class Solver:
         self._out_size = _layout.output_buffer(1, m.n_beams, self._J, self._nc,
                                                self.full_output).size
         self._info = {"robot": robot.name, "beam": beam, "method": "fast", "tol": tol}
+        self._slices: dict[tuple, tuple] = {}
         # offsets of the external-load blocks in a one-case input buffer
         starts = self._imodel[_layout.H_IN:_layout.H_OUT_FULL]
         self._ext_offsets = tuple(int(starts[k]) for k in (
@@ -300,14 +301,21 @@ class Solver:
         return x
 
     def _result(self, fout: np.ndarray, iout: np.ndarray, batch_shape: tuple) -> StaticsResult:
-        out = _layout.unpack_outputs(fout, batch_shape, self.n_beams, self._J, self._nc,
-                                     self.full_output)
+        slices = self._slices.get(batch_shape)
+        if slices is None:  # the views' offsets and shapes, once per batch shape (64 kept)
+            if len(self._slices) >= 64:
+                self._slices.clear()
+            slices = self._slices[batch_shape] = _layout.output_slices(
+                batch_shape, self.n_beams, self._J, self._nc, self.full_output)
+        out = {name: fout[a:b].reshape(shape) for name, a, b, shape in slices}
+        if not self.full_output:
+            out.update(dict.fromkeys(_layout.HEAVY_OUTPUTS))
         lengths = out.pop("cable_lengths")
         out["cable_lengths"] = lengths[..., 0]
         out["cable_length_change"] = lengths[..., 1]
         out["status"] = iout[:, 0].reshape(batch_shape)
         out["iterations"] = iout[:, 1].reshape(batch_shape)
-        out["info"] = dict(self._info)
+        out["info"] = self._info.copy()
         # The fields come straight from the kernel buffers: skip the frozen dataclass's
         # per-field object.__setattr__ (about 5 us of a 50 us solve). The instance is the same
         # as StaticsResult(**out) would build.
