@@ -294,11 +294,6 @@ def test_superelastic_equals_linear_below_onset_and_bends_more_above(single):
     assert tip_bending_angle(se) > 1.2 * tip_bending_angle(li)  # [rad]
 
 
-# --------------------------------------------------------------------------------------
-# Flat-buffer layout (ccrobot.statics.layout) round trip
-# --------------------------------------------------------------------------------------
-
-
 def test_beam_thickness_factors(single_linear):
     """Unit factors change nothing (bitwise); a thinner beam in the bending plane bends more."""
     seg = single_linear.segments[0]
