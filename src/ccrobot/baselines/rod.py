@@ -279,7 +279,10 @@ def solve_rod(
     StaticsResult
         ``state`` holds each beam tip's in-plane (r, z, theta) in its bending frame (the
         rod's out-of-plane deflection is in the frames only); ``iterations`` counts Newton
-        steps; ``residual`` is the last convergence measure; ``info["base_unknowns"]`` is
+        steps; ``residual`` is the last convergence measure; ``status`` a
+        :class:`~ccrobot.statics.Status` (0 converged, 1 max_iterations, 2 non_finite,
+        3 diverged, 6 no_equilibrium_on_load_path with ``load_fraction`` < 1, 7
+        shooting_failed); ``info["base_unknowns"]`` is
         (..., 6) internal force [N] and moment [N m] at the base of beam 1. Every field is
         filled (none NaN except cable points / tensions past each cable's last node).
 

@@ -166,7 +166,11 @@ class Solver:
         -------
         StaticsResult
             Never raises for a load case that did not converge: check ``status`` /
-            ``converged`` or call ``raise_for_status()``.
+            ``converged`` or call ``raise_for_status()``. ``status`` holds a
+            :class:`~ccrobot.statics.Status` per case (0 converged, 1 max_iterations,
+            2 non_finite, 3 diverged, 4 beam_angle_limit, 5 buckled,
+            6 no_equilibrium_on_load_path; the table in :mod:`ccrobot.statics.status`) and
+            ``load_fraction`` the load fraction continuation reached (< 1 exactly for 6).
         """
         tb, batch_shape, fin = self._inputs(tensions, contacts, tip_force, unloading, x0)
         B = tb.shape[0]
