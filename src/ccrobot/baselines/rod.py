@@ -19,27 +19,23 @@ beam 1) and the change of the ring frames between the shape the loads came from 
 they produce (rotation-matrix entries, positions over h) are both below ``tol``.
 
 Discretisation: ``steps_per_beam`` classical RK4 steps per notch beam (default 4); the
-convergence study is in ``tests/test_rod.py`` and ``docs/baselines.md``.
+convergence study is in ``tests/baselines/test_rod.py`` and ``docs/baselines.md``.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-import weakref
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
 
 from ccrobot.beams.material import LINEAR, SUPERELASTIC
+from ccrobot.numerics import wrench_at_frame
 from ccrobot.robot.description import N_CABLES, Robot
-from ccrobot.statics.solve import (
-    Contact,
-    StaticsResult,
-    external_loads,
-    model_arrays,
-    validate_tensions,
-)
+from ccrobot.statics import Contact, StaticsResult, model_arrays
+from ccrobot.statics.loads import external_loads, validate_tensions
 
 from . import _rod_kernel as K
 
@@ -101,9 +97,6 @@ class RodModel:
     web_radius: float
 
 
-_ROD_CACHE: dict[tuple, tuple[weakref.ref, RodModel]] = {}
-
-
 def rod_model(
     robot: Robot,
     *,
@@ -112,7 +105,8 @@ def rod_model(
     steps_per_beam: int = 4,
     web_radius: float | None = None,
 ) -> RodModel:
-    """The rod arrays of ``robot`` (cached per robot object and options).
+    """The rod arrays of ``robot`` (cached on the robot's value and the options, see
+    :func:`_rod_model`).
 
     Parameters
     ----------
@@ -140,10 +134,14 @@ def rod_model(
         web_radius = 0.5 * (robot.outer_diameter / 2 + robot.cables.pitch_radius)
     if not (math.isfinite(web_radius) and web_radius >= 0):
         raise ValueError(f"web_radius = {web_radius!r}: must be a number >= 0 (metres)")
-    key = (id(robot), material, theory, steps_per_beam, web_radius)
-    entry = _ROD_CACHE.get(key)
-    if entry is not None and entry[0]() is robot:
-        return entry[1]
+    return _rod_model(robot, material, theory, steps_per_beam, float(web_radius))
+
+
+@lru_cache(maxsize=16)
+def _rod_model(robot: Robot, material: str, theory: str, steps_per_beam: int,
+               web_radius: float) -> RodModel:
+    """RodModel of validated options; one per (robot value, options), 16 most recent kept
+    (robots are frozen dataclasses: equal descriptions share one)."""
     model = model_arrays(robot)
     mat = robot.material
     n = model.n_beams
@@ -169,7 +167,7 @@ def rod_model(
     else:
         law = np.array([SUPERELASTIC, mat.E, mat.E_m, mat.eps_onset])
     h, EI = beamp[0, K.RB_H], beamp[0, K.RB_EI_IN]
-    rm = RodModel(
+    return RodModel(
         beamp=beamp,
         material=law,
         scale=np.array([EI / h**2, EI / h]),
@@ -177,8 +175,6 @@ def rod_model(
         steps_per_beam=steps_per_beam,
         web_radius=web_radius,
     )
-    _ROD_CACHE[key] = (weakref.ref(robot, lambda _r: _ROD_CACHE.pop(key, None)), rm)
-    return rm
 
 
 def ring_node_lists(node_ring: np.ndarray, n_nodes: np.ndarray, n: int):
@@ -283,7 +279,10 @@ def solve_rod(
     StaticsResult
         ``state`` holds each beam tip's in-plane (r, z, theta) in its bending frame (the
         rod's out-of-plane deflection is in the frames only); ``iterations`` counts Newton
-        steps; ``residual`` is the last convergence measure; ``info["base_unknowns"]`` is
+        steps; ``residual`` is the last convergence measure; ``status`` a
+        :class:`~ccrobot.statics.Status` (0 converged, 1 max_iterations, 2 non_finite,
+        3 diverged, 6 no_equilibrium_on_load_path with ``load_fraction`` < 1, 7
+        shooting_failed); ``info["base_unknowns"]`` is
         (..., 6) internal force [N] and moment [N m] at the base of beam 1. Every field is
         filled (none NaN except cable points / tensions past each cable's last node).
 
@@ -338,95 +337,34 @@ def solve_rod(
     T_span = np.zeros((B, nc, J))
     codes = np.zeros((B, 2), dtype=np.int64)
     resid = np.zeros(B)
+    fraction = np.ones(B)
     ring_ptr, rn_a, rn_j = ring_node_lists(model.node_ring, model.n_nodes, n)
     K.solve_batch(
-        tb,
-        unl,
-        er,
-        el,
-        ef,
-        rm.beamp,
-        rm.material,
-        rm.kirchhoff,
-        model.ring_pre,
-        ring_ptr,
-        rn_a,
-        rn_j,
-        model.node_ring,
-        model.node_local,
-        model.n_nodes,
-        model.mu,
-        rm.scale,
-        float(tol),
-        max_iter,
-        anderson,
+        (tb, unl, er, el, ef),
+        K.Rod(rm.scale, rm.beamp, rm.material, rm.kirchhoff, model.ring_pre),
+        K.Routing(ring_ptr, rn_a, rn_j, model.node_ring, model.node_local, model.n_nodes,
+                  model.mu),
+        (float(tol), max_iter, anderson),
         bool(continuation),
-        R_ring,
-        p_ring,
-        x,
-        kmax,
-        nm_tip,
-        P_node,
-        u_span,
-        L_span,
-        T_span,
+        (R_ring, p_ring, x, kmax, nm_tip),
+        (P_node, u_span, L_span, T_span),
         codes,
         resid,
+        fraction,
     )
-    return _rod_result(
-        robot,
-        model,
-        rm,
-        batch_shape,
-        tb,
-        er,
-        el,
-        ef,
-        R_ring,
-        p_ring,
-        x,
-        kmax,
-        nm_tip,
-        P_node,
-        u_span,
-        L_span,
-        T_span,
-        codes,
-        resid,
-        {
-            "robot": robot.name,
-            "model": "rod",
-            "material": material,
-            "theory": theory,
-            "steps_per_beam": steps_per_beam,
-            "tol": tol,
-        },
-    )
+    info = {"robot": robot.name, "model": "rod", "material": material, "theory": theory,
+            "steps_per_beam": steps_per_beam, "tol": tol}
+    return _rod_result(robot, model, rm, batch_shape, (er, el, ef), (R_ring, p_ring, x, kmax,
+                       nm_tip), (P_node, u_span, L_span, T_span), (codes, resid, fraction), info)
 
 
-def _rod_result(
-    robot,
-    model,
-    rm,
-    batch_shape,
-    tb,
-    er,
-    el,
-    ef,
-    R_ring,
-    p_ring,
-    x,
-    kmax,
-    nm_tip,
-    P_node,
-    u_span,
-    L_span,
-    T_span,
-    codes,
-    resid,
-    info,
-) -> StaticsResult:
-    B = tb.shape[0]
+def _rod_result(robot, model, rm, batch_shape, ext, shape, cable, exits, info) -> StaticsResult:
+    """The StaticsResult of a solved rod batch (arrays with a leading axis B)."""
+    er, el, ef = ext
+    R_ring, p_ring, x, kmax, nm_tip = shape
+    P_node, u_span, L_span, T_span = cable
+    codes, resid, fraction = exits
+    B = er.shape[0]
     n = model.n_beams
     nc, J = model.node_ring.shape
     T_ring = np.zeros((B, n + 1, 4, 4))
@@ -476,9 +414,10 @@ def _rod_result(
         fe = np.where(on[:, None], ef[:, e], 0.0)
         F += fe
         M += np.cross(q, fe)
-    Ts = model.T_base_sensor
-    Ms = M - np.cross(Ts[:3, 3], F)
-    wrench = np.concatenate([F @ Ts[:3, :3], Ms @ Ts[:3, :3]], axis=-1)
+    W = np.concatenate([F, M], axis=-1)
+    wrench = np.empty((B, 6))
+    for b in range(B):  # in the F/T sensor frame, about its origin (as the core kernel does)
+        wrench_at_frame(W[b], model.T_base_sensor, wrench[b])
     peak = kmax * rm.beamp[:, K.RB_W] / 2.0
     bs = batch_shape
     info = dict(info)
@@ -498,143 +437,7 @@ def _rod_result(
         status=codes[:, 0].reshape(bs),
         iterations=codes[:, 1].reshape(bs),
         residual=resid.reshape(bs),
+        load_fraction=fraction.reshape(bs),
         info=info,
     )
 
-
-@dataclasses.dataclass(frozen=True)
-class CantileverResult:
-    """Tip of a clamped rod under a dead tip wrench (:func:`solve_cantilever`).
-
-    Attributes
-    ----------
-    tip_position : (3,) [m]; tip_rotation : (3, 3); base_moment : (3,) [N m];
-    status, iterations : int; residual : float
-    """
-
-    tip_position: np.ndarray
-    tip_rotation: np.ndarray
-    base_moment: np.ndarray
-    status: int
-    iterations: int
-    residual: float
-
-
-def solve_cantilever(
-    length: float,
-    *,
-    E: float,
-    nu: float,
-    b: float,
-    w: float,
-    tip_force=(0.0, 0.0, 0.0),
-    tip_moment=(0.0, 0.0, 0.0),
-    steps: int = 16,
-    theory: str = "reissner",
-    law: tuple = (LINEAR, 0.0, 0.0),
-    web_radius: float = 0.0,
-    tol: float = 1e-12,
-    max_iter: int = 50,
-    stiffness: dict | None = None,
-) -> CantileverResult:
-    """A straight rod of one section (b x w rectangle, w along x) clamped at the base, under a
-    dead tip force [N] and a dead tip couple [N m] in the base frame, solved by the same
-    shooting kernel (:func:`ccrobot.baselines._rod_kernel.shoot`) as :func:`solve_rod`: one
-    beam, zero-length rings, no cables. For the closed-form checks.
-
-    ``law`` is (code, E_m [Pa], eps_onset) of the x-z bending law (LINEAR or SUPERELASTIC);
-    ``stiffness`` overrides the section (keys EA, kGA, EI_in, EI_out, GJ; e.g. to match
-    another code's rod). The couple is held in the ring frame during a Newton step and re-expressed from the new
-    shape after it, which makes it dead at convergence.
-    """
-    if theory not in THEORIES:
-        raise ValueError(f"theory = {theory!r}: must be one of {', '.join(THEORIES)}")
-    st = section_stiffness(E, nu, b, w, web_radius)
-    if stiffness is not None:
-        st.update(stiffness)
-        E = 12.0 * st["EI_in"] / (b * w**3)  # the bending law works from E, b, w
-    beamp = np.array(
-        [[0.0, length, 0.0, w, b, st["EA"], st["kGA"], st["EI_in"], st["EI_out"], st["GJ"], steps]],
-        dtype=float,
-    )
-    mat = np.array([law[0], E, law[1], law[2]], dtype=float)
-    ring_pre = np.broadcast_to(np.eye(4), (2, 4, 4)).copy()
-    scale = np.array([st["EI_in"] / length**2, st["EI_in"] / length])
-    F = np.asarray(tip_force, dtype=float)
-    M = np.asarray(tip_moment, dtype=float)
-    T = _straight_rings(ring_pre, beamp)
-    R_ring, p_ring = T[:, :3, :3].copy(), T[:, :3, 3].copy()
-    FL, ML = np.zeros((2, 3)), np.zeros((2, 3))
-    er, el, ef = np.array([1], dtype=np.int64), np.zeros((1, 3)), F.reshape(1, 3).copy()
-    kmax, nm = np.zeros(1), np.zeros((1, 6))
-    work = [np.empty(15) for _ in range(6)]
-    r, rt = np.empty(6), np.empty(6)
-
-    cab = (
-        np.zeros(3, dtype=np.int64),
-        np.zeros(0, dtype=np.int64),
-        np.zeros(0, dtype=np.int64),
-        np.zeros((0, 1), dtype=np.int64),
-        np.zeros((0, 1, 3)),
-        np.zeros(0, dtype=np.int64),
-        np.zeros((0, 1)),
-        np.zeros((0, 1, 3)),
-        np.zeros((0, 1, 3)),
-    )
-
-    def run(x, R, p, out):
-        K.shoot(
-            x,
-            scale,
-            beamp,
-            mat,
-            theory == "kirchhoff",
-            ring_pre,
-            FL,
-            ML,
-            er,
-            el,
-            ef,
-            cab,
-            R,
-            p,
-            kmax,
-            nm,
-            *work,
-            out,
-        )
-
-    x = np.concatenate([F / scale[0], M / scale[1]])
-    status, res, n_it = K.MAX_ITERATIONS, np.inf, 0
-    for _ in range(max_iter):
-        n_it += 1
-        ML[1] = R_ring[1].T @ M
-        Rt, pt = R_ring.copy(), p_ring.copy()
-        run(x, Rt, pt, r)
-        res = max(float(np.max(np.abs(r))), float(np.max(np.abs(Rt - R_ring))))
-        R_ring, p_ring = Rt, pt
-        if not np.isfinite(res):
-            status = K.NON_FINITE
-            break
-        if res < tol:
-            status = K.CONVERGED
-            break
-        J = np.empty((6, 6))
-        for c in range(6):
-            xt = x.copy()
-            step = 1e-7 * max(1.0, abs(x[c]))
-            xt[c] += step
-            run(xt, Rt.copy(), pt.copy(), rt)
-            J[:, c] = (rt - r) / step
-        x = x - np.linalg.solve(J, r)
-        Rt, pt = R_ring.copy(), p_ring.copy()
-        run(x, Rt, pt, r)
-        R_ring, p_ring = Rt, pt
-    return CantileverResult(
-        tip_position=p_ring[1].copy(),
-        tip_rotation=R_ring[1].copy(),
-        base_moment=x[3:] * scale[1],
-        status=status,
-        iterations=n_it,
-        residual=res,
-    )

@@ -1,0 +1,427 @@
+"""The forward model: :class:`Solver` (reusable, owns its compiled buffers) and :func:`solve`.
+
+``Solver(robot).solve(tensions)`` takes cable tensions of shape ``(..., 8)`` (C1..C8, newtons)
+and returns a :class:`~ccrobot.statics.StaticsResult` whose arrays have leading shape ``...``;
+a single solve is the ``()`` case. All inputs and outputs are SI, in the robot base frame
+unless stated. :func:`solve` is the one-call convenience wrapper: it takes its Solver from a
+small cache keyed on the robot's value and the options (:func:`solver_for`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from functools import lru_cache
+from typing import Any
+
+import numba
+import numpy as np
+
+from ccrobot.beams.tbcm import VARIANTS
+from ccrobot.robot.description import N_CABLES, Robot
+from ccrobot.statics import _entry, _layout
+from ccrobot.statics.loads import (
+    NO_EXTERNAL,
+    Contact,
+    contact_ring_and_point,
+    external_loads,
+    validate_tensions,
+)
+from ccrobot.statics.model import ModelArrays, model_arrays_from_robot
+from ccrobot.statics.result import StaticsResult
+
+
+def _check_options(beam: str, tol: float, max_iter: int, anderson: int, max_beam_angle: float
+                   ) -> int:
+    """The beam variant code; ValueError naming the option if one is out of range."""
+    try:
+        variant = VARIANTS[beam]
+    except (KeyError, TypeError):
+        raise ValueError(f"beam = {beam!r}: must be one of {', '.join(VARIANTS)}") from None
+    if isinstance(tol, bool) or not isinstance(tol, int | float) or not (
+            math.isfinite(tol) and tol > 0):
+        raise ValueError(f"tol = {tol!r}: must be a number > 0")
+    if isinstance(max_iter, bool) or not isinstance(max_iter, int) or max_iter < 1:
+        raise ValueError(f"max_iter = {max_iter!r}: must be an integer >= 1")
+    if isinstance(anderson, bool) or not isinstance(anderson, int) or not 0 <= anderson <= 20:
+        raise ValueError(f"anderson = {anderson!r}: must be an integer in [0, 20]")
+    if isinstance(max_beam_angle, bool) or not isinstance(max_beam_angle, int | float) or not (
+            0 < max_beam_angle <= math.pi):
+        raise ValueError(f"max_beam_angle = {max_beam_angle!r}: must lie in (0, pi] rad")
+    return variant
+
+
+class Solver:
+    """The static model of one robot with fixed options, ready to solve many load cases.
+
+    Building a Solver flattens the robot into the kernel's buffers once
+    (:class:`~ccrobot.statics.model.ModelArrays`, then the flat layout of
+    :mod:`ccrobot.statics._layout`); every :meth:`solve` / :meth:`evaluate` reuses them.
+
+    Parameters
+    ----------
+    robot : Robot
+        From :func:`ccrobot.load_robot`.
+    beam : {"tbcm", "tbcm_h", "tbcm_e", "bcm", "eb"}
+        Beam model: TBCM (Haringx/Reissner-consistent shear, default), TBCM with Engesser
+        shear, Awtar's BCM (no shear) or the linear Euler-Bernoulli beam.
+    tol : float
+        Stop when max |g(x) - x| < tol (theta in rad; r and z over the beam length).
+    max_iter : int
+        Cap on fixed-point map evaluations per attempt (a direct attempt, then at most 24
+        load steps when ``continuation`` is on); ``iterations`` reports them all.
+    anderson : int
+        Anderson acceleration depth (0: plain fixed-point iteration).
+    max_beam_angle : float
+        A beam rotation beyond this [rad] ends the attempt with status BEAM_ANGLE_LIMIT (the
+        beam model is far outside its validity there).
+    continuation : bool
+        When the direct solve fails, apply the load in steps (scaled by lambda in (0, 1]),
+        each warm-started from the previous equilibrium; the status is that of the full load
+        (NO_EQUILIBRIUM_ON_LOAD_PATH, with ``load_fraction`` < 1, if it is not reached).
+    full_output : bool
+        False leaves out the memory-heavy outputs (``T_base_beam_base``, ``T_base_beam_tip``,
+        ``cable_points``, ``span_tensions`` are then None): ~14 kB less per load case.
+
+    Examples
+    --------
+    >>> import numpy as np, ccrobot
+    >>> solver = ccrobot.Solver(ccrobot.load_robot("single"))
+    >>> s = np.linspace(0.005, 0.02, 4)                      # 4 candidate contact points [m]
+    >>> res = solver.solve({"C1": 3.0}, contacts=ccrobot.Contact([0, 0, -0.05], s=s))
+    >>> res.tip_position.shape, bool(res.converged.all())    # one call, one result each
+    ((4, 3), True)
+    """
+
+    def __init__(self, robot: Robot, *, beam: str = "tbcm", tol: float = 1e-10,
+                 max_iter: int = 200, anderson: int = 3, max_beam_angle: float = 1.0,
+                 continuation: bool = True, full_output: bool = True) -> None:
+        if not isinstance(robot, Robot):
+            raise ValueError(f"robot = {robot!r}: must be a ccrobot.Robot")
+        variant = _check_options(beam, tol, max_iter, anderson, max_beam_angle)
+        self.robot = robot
+        self.beam = beam
+        self.variant = variant
+        self.tol = tol
+        self.full_output = bool(full_output)
+        self.model: ModelArrays = model_arrays_from_robot(robot)
+        m = self.model
+        self.n_beams = m.n_beams
+        self._nc, self._J = m.node_ring.shape
+        self._fmodel, self._imodel = _layout.pack_model(m)
+        opts = np.empty(_layout.N_OPTS)
+        opts[_layout.OPT_VARIANT] = variant
+        opts[_layout.OPT_TOL] = tol
+        opts[_layout.OPT_MAX_ITER] = max_iter
+        opts[_layout.OPT_ANDERSON] = anderson
+        opts[_layout.OPT_MAX_ANGLE] = max_beam_angle
+        opts[_layout.OPT_CONTINUATION] = 1.0 if continuation else 0.0
+        opts[_layout.OPT_FULL_OUTPUT] = 1.0 if full_output else 0.0
+        self._opts = opts
+        self.options = dict(beam=beam, tol=tol, max_iter=max_iter, anderson=anderson,
+                            max_beam_angle=max_beam_angle, continuation=bool(continuation))
+        # one loading case from straight with no external load and zero tensions
+        self._template = _layout.pack_inputs(1, m.n_beams, np.zeros((1, self._nc)), False,
+                                             *NO_EXTERNAL, m.straight_state)
+        self._out_size = _layout.output_buffer(1, m.n_beams, self._J, self._nc,
+                                               self.full_output).size
+        self._info = {"robot": robot.name, "beam": beam, "method": "fast", "tol": tol}
+        self._slices: dict[tuple, tuple] = {}
+        # offsets of the external-load blocks in a one-case input buffer
+        starts = self._imodel[_layout.H_IN:_layout.H_OUT_FULL]
+        self._ext_offsets = tuple(int(starts[k]) for k in (
+            _layout.I_EXT_RING, _layout.I_EXT_LOCAL, _layout.I_EXT_FORCE))
+
+    def __repr__(self) -> str:
+        opts = ", ".join(f"{k}={v!r}" for k, v in self.options.items())
+        return f"Solver({self.robot.name!r}, {opts}, full_output={self.full_output})"
+
+    def solve(self, tensions: Any, *, contacts: Contact | Sequence[Contact] | None = None,
+              tip_force: Any = None, unloading: Any = False, x0: Any = None,
+              parallel: bool | None = None) -> StaticsResult:
+        """Static shape under cable tensions (and optional contacts / tip load).
+
+        Parameters
+        ----------
+        tensions : array_like, shape (..., 8), or dict
+            Proximal tension T_{C_a,0} of cables C1..C8 at the base entry [N], >= 0; a dict
+            like ``{"C1": 5.0}`` gives one load case (missing cables 0 N).
+        contacts : Contact or sequence of Contact, optional
+            External point force(s) (at most ``MAX_CONTACTS`` = 4); each loads only the beams
+            proximal to its point. Force, ``s`` and ``theta`` may differ per load case:
+            arrays broadcast against the tensions' batch shape, and the batch shape of the
+            result is the broadcast of all of them (tensions (8,) with ``s`` (40,): 40 cases
+            in one call).
+        tip_force : array_like, shape (..., 3), optional
+            Dead force at the tip frame origin, base frame [N] (e.g. a tip weight).
+        unloading : bool or array_like of bool, shape (...)
+            Friction direction: False for loading (cables being pulled in, tension decays
+            distally, T0 exp(-mu S)); True for unloading (T0 exp(+mu S)).
+        x0 : StaticsResult or array_like (..., N, 3), optional
+            Warm start (a previous result or its ``state``); default straight.
+        parallel : bool, optional
+            Spread a batch over the cores (default: when the batch has more than 8 cases).
+
+        Returns
+        -------
+        StaticsResult
+            Never raises for a load case that did not converge: check ``status`` /
+            ``converged`` or call ``raise_for_status()``. ``status`` holds a
+            :class:`~ccrobot.statics.Status` per case (0 converged, 1 max_iterations,
+            2 non_finite, 3 diverged, 4 beam_angle_limit, 5 buckled,
+            6 no_equilibrium_on_load_path; the table in :mod:`ccrobot.statics.status`) and
+            ``load_fraction`` the load fraction continuation reached (< 1 exactly for 6).
+        """
+        tb, batch_shape, fin = self._inputs(tensions, contacts, tip_force, unloading, x0)
+        B = tb.shape[0]
+        fout = np.empty(B * self._out_size)
+        iout = np.empty((B, 2), dtype=np.int64)
+        if parallel is None:
+            parallel = B > 8
+        if parallel and B > 1:
+            _entry.run_parallel(min(B, 8 * numba.get_num_threads()), fin, self._fmodel,
+                                self._imodel, self._opts, fout, iout)
+        else:
+            _entry.run_serial(fin, self._fmodel, self._imodel, self._opts, fout, iout, False)
+        return self._result(fout, iout, batch_shape)
+
+    def evaluate(self, state: Any, tensions: Any, *,
+                 contacts: Contact | Sequence[Contact] | None = None, tip_force: Any = None,
+                 unloading: Any = False) -> StaticsResult:
+        """Every output at the given ``state`` (..., N, 3) with its fixed-point residual
+        max |g(x) - x| under the full load: one map evaluation, no iteration.
+
+        ``status`` reports what the state is: CONVERGED where the residual is below ``tol``,
+        BUCKLED where a beam is past buckling there, NON_FINITE where the map is not finite,
+        MAX_ITERATIONS otherwise (an evaluation has no iteration budget: ``iterations`` is 0).
+        Other arguments as in :meth:`solve`.
+        """
+        if state is None:
+            raise ValueError("state = None: evaluate needs a state (..., N, 3)")
+        tb, batch_shape, fin = self._inputs(tensions, contacts, tip_force, unloading, state)
+        B = tb.shape[0]
+        fout = np.empty(B * self._out_size)
+        iout = np.empty((B, 2), dtype=np.int64)
+        _entry.run_serial(fin, self._fmodel, self._imodel, self._opts, fout, iout, True)
+        return self._result(fout, iout, batch_shape)
+
+    def kernel_call(self, tensions: Any, *, contacts: Contact | Sequence[Contact] | None = None,
+                    tip_force: Any = None, unloading: Any = False, x0: Any = None):
+        """A zero-argument callable that runs the compiled kernel (serially) on buffers packed
+        now, with no validation and no result object: the kernel-only part of
+        :meth:`solve`, for measuring the per-call Python overhead (``ccrobot bench speed``)."""
+        tb, _, fin = self._inputs(tensions, contacts, tip_force, unloading, x0)
+        fout = np.empty(tb.shape[0] * self._out_size)
+        iout = np.empty((tb.shape[0], 2), dtype=np.int64)
+        args = (fin, self._fmodel, self._imodel, self._opts, fout, iout, False)
+        run = _entry.run_serial
+
+        def call() -> None:
+            run(*args)
+
+        return call
+
+    def _inputs(self, tensions, contacts, tip_force, unloading, x0):
+        """(tensions (B, 8), batch shape, packed input buffer)."""
+        t = validate_tensions(tensions)
+        if contacts is not None and not isinstance(contacts, Contact | list | tuple):
+            raise ValueError(f"contact = {contacts!r}: must be a ccrobot.Contact, a sequence "
+                             "of them, or None")
+        batch_shape = t.shape[:-1]
+        if contacts is not None:
+            batch_shape = _contact_batch_shape(batch_shape, contacts)
+            if batch_shape != t.shape[:-1]:
+                t = np.broadcast_to(t, (*batch_shape, N_CABLES))
+        B = math.prod(batch_shape)
+        tb = t.reshape(B, N_CABLES)
+        if B == 1 and x0 is None and unloading is False:
+            fin = self._single_inputs(tb[0], contacts, tip_force)
+            if fin is not None:
+                return tb, batch_shape, fin
+        if isinstance(unloading, bool | np.bool_):
+            unl = bool(unloading)
+        else:
+            try:
+                unl = np.broadcast_to(np.asarray(unloading, dtype=bool), batch_shape).reshape(B)
+            except ValueError:
+                raise ValueError(
+                    f"unloading has shape {np.shape(unloading)}: must broadcast to {batch_shape}"
+                ) from None
+        ext = external_loads(self.robot, self.model, batch_shape, contacts, tip_force)
+        x = self._initial_state(x0, batch_shape)
+        return tb, batch_shape, _layout.pack_inputs(B, self.n_beams, tb, unl, *ext, x)
+
+    def _single_inputs(self, t: np.ndarray, contacts, tip_force) -> np.ndarray | None:
+        """Input buffer of one loading case from straight, written straight into a copy of
+        the template (the cheap path of a single solve); None where the general path must
+        handle (or reject) the loads."""
+        fin = self._template.copy()
+        fin[:N_CABLES] = t
+        if contacts is None and tip_force is None:
+            return fin
+        o_ring, o_local, o_force = self._ext_offsets
+        if contacts is not None:
+            items = (contacts,) if isinstance(contacts, Contact) else contacts
+            if len(items) > _layout.MAX_CONTACTS:
+                return None
+            for slot, c in enumerate(items):
+                if not isinstance(c, Contact) or c.force.shape != (3,) or np.ndim(c.s) or (
+                        np.ndim(c.theta)):
+                    return None
+                k, p = contact_ring_and_point(self.model, self.robot, c.s, c.theta, c.radius)
+                fin[o_ring + slot] = k
+                fin[o_local + 3 * slot:o_local + 3 * slot + 3] = p
+                fin[o_force + 3 * slot:o_force + 3 * slot + 3] = c.force
+        if tip_force is not None:
+            f = np.asarray(tip_force, dtype=float)
+            if f.shape != (3,) or not np.all(np.isfinite(f)):
+                return None
+            n, slot = self.n_beams, _layout.MAX_CONTACTS
+            fin[o_ring + slot] = n
+            fin[o_local + 3 * slot:o_local + 3 * slot + 3] = (0.0, 0.0,
+                                                            self.model.ring_length[n])
+            fin[o_force + 3 * slot:o_force + 3 * slot + 3] = f
+        return fin
+
+    def _initial_state(self, x0: Any, batch_shape: tuple) -> np.ndarray:
+        """Initial states, shape (B, N, 3) or (N, 3) for all (straight by default)."""
+        n = self.n_beams
+        if x0 is None:
+            return self.model.straight_state
+        if isinstance(x0, StaticsResult):
+            x0 = x0.state
+        x = np.asarray(x0, dtype=float)
+        try:
+            x = np.broadcast_to(x, (*batch_shape, n, 3)).reshape(-1, n, 3)
+            if x.shape[0] == 1:
+                x = x[0]
+        except ValueError:
+            raise ValueError(
+                f"x0 has shape {x.shape}: must broadcast to (*batch, N, 3) = "
+                f"{(*batch_shape, n, 3)}"
+            ) from None
+        if not np.all(np.isfinite(x)):
+            raise ValueError("x0 contains non-finite values")
+        return x
+
+    def _result(self, fout: np.ndarray, iout: np.ndarray, batch_shape: tuple) -> StaticsResult:
+        slices = self._slices.get(batch_shape)
+        if slices is None:  # the views' offsets and shapes, once per batch shape (64 kept)
+            if len(self._slices) >= 64:
+                self._slices.clear()
+            slices = self._slices[batch_shape] = _layout.output_slices(
+                batch_shape, self.n_beams, self._J, self._nc, self.full_output)
+        out = {name: fout[a:b].reshape(shape) for name, a, b, shape in slices}
+        if not self.full_output:
+            out.update(dict.fromkeys(_layout.HEAVY_OUTPUTS))
+        lengths = out.pop("cable_lengths")
+        out["cable_lengths"] = lengths[..., 0]
+        out["cable_length_change"] = lengths[..., 1]
+        out["status"] = iout[:, 0].reshape(batch_shape)
+        out["iterations"] = iout[:, 1].reshape(batch_shape)
+        out["info"] = self._info.copy()
+        # The fields come straight from the kernel buffers: skip the frozen dataclass's
+        # per-field object.__setattr__ (about 5 us of a 50 us solve). The instance is the same
+        # as StaticsResult(**out) would build.
+        result = object.__new__(StaticsResult)
+        result.__dict__.update(out)
+        return result
+
+
+def _contact_batch_shape(batch_shape: tuple, contacts) -> tuple:
+    """The batch shape of tensions and contacts together: a contact's ``s``, ``theta`` and
+    force (less its last axis) broadcast against the tensions' batch shape."""
+    shapes = [batch_shape]
+    for c in (contacts,) if isinstance(contacts, Contact) else contacts:
+        if isinstance(c, Contact):
+            shapes += [np.shape(c.s), np.shape(c.theta), np.shape(c.force)[:-1]]
+    if all(shape == () for shape in shapes[1:]):  # scalar contacts: the tensions' batch
+        return batch_shape
+    try:
+        return np.broadcast_shapes(*shapes)
+    except ValueError:
+        raise ValueError(
+            f"contact s, theta and force batch shapes {shapes[1:]} do not broadcast against "
+            f"the tensions' batch shape {batch_shape}"
+        ) from None
+
+
+@lru_cache(maxsize=16)
+def solver_for(robot: Robot, beam: str = "tbcm", tol: float = 1e-10, max_iter: int = 200,
+               anderson: int = 3, max_beam_angle: float = 1.0, continuation: bool = True,
+               full_output: bool = True) -> Solver:
+    """The Solver that :func:`solve` uses: one per (robot value, options), the 16 most recent
+    kept (``functools.lru_cache``; ``solver_for.cache_clear()`` empties it). Robots are frozen
+    dataclasses, so equal descriptions share a Solver."""
+    return Solver(robot, beam=beam, tol=tol, max_iter=max_iter, anderson=anderson,
+                  max_beam_angle=max_beam_angle, continuation=continuation,
+                  full_output=full_output)
+
+
+def solve(
+    robot: Robot,
+    tensions: Any,
+    *,
+    contact: Contact | Sequence[Contact] | None = None,
+    tip_force: Any = None,
+    unloading: Any = False,
+    beam: str = "tbcm",
+    method: str = "fast",
+    x0: Any = None,
+    tol: float = 1e-10,
+    max_iter: int = 200,
+    anderson: int = 3,
+    max_beam_angle: float = 1.0,
+    continuation: bool = True,
+    full_output: bool = True,
+    parallel: bool | None = None,
+) -> StaticsResult:
+    """Static shape of the robot under cable tensions (and an optional contact / tip load).
+
+    Parameters
+    ----------
+    robot : Robot
+        From :func:`ccrobot.load_robot`.
+    tensions, contact, tip_force, unloading, x0, parallel
+        As in :meth:`Solver.solve` (``contact`` is its ``contacts``).
+    beam, tol, max_iter, anderson, max_beam_angle, continuation, full_output
+        As in :class:`Solver`.
+    method : {"fast", "loop"}
+        "fast": the compiled group-parallel solver; "loop": the per-beam Python reference of
+        the same algorithm (the paper's "NG", slow; for checks and timing comparisons).
+
+    Returns
+    -------
+    StaticsResult
+        Never raises for a load case that did not converge: check ``status`` /
+        ``converged`` or call ``raise_for_status()``.
+
+    Notes
+    -----
+    The Solver comes from :func:`solver_for` (cached on the robot's value and the options);
+    for many calls with the same options, build a :class:`Solver` once and call it directly.
+
+    Examples
+    --------
+    >>> import ccrobot
+    >>> robot = ccrobot.load_robot("single-linear")
+    >>> res = ccrobot.solve(robot, {"C1": 5.0})
+    >>> bool(res.converged), res.tip_position[0] > 0   # C1 (at +x) bends the robot toward +x
+    (True, np.True_)
+    """
+    if method not in ("fast", "loop"):
+        raise ValueError(f"method = {method!r}: must be 'fast' or 'loop'")
+    try:
+        solver = solver_for(robot, beam, tol, max_iter, anderson, max_beam_angle,
+                            bool(continuation), bool(full_output))
+    except TypeError:  # an unhashable option value: validate it (raises) or build directly
+        solver = Solver(robot, beam=beam, tol=tol, max_iter=max_iter, anderson=anderson,
+                        max_beam_angle=max_beam_angle, continuation=continuation,
+                        full_output=full_output)
+    if method == "loop":
+        from ccrobot.statics.loop import solve_with_loop
+
+        return solve_with_loop(solver, tensions, contacts=contact, tip_force=tip_force,
+                               unloading=unloading, x0=x0)
+    return solver.solve(tensions, contacts=contact, tip_force=tip_force, unloading=unloading,
+                        x0=x0, parallel=parallel)
