@@ -21,7 +21,9 @@ MODULES_WITH_EXAMPLES = [
     "ccrobot.robot.loading",
     "ccrobot.beams.material",
     "ccrobot.beams.tbcm",
-    "ccrobot.statics.solve",
+    "ccrobot.statics.solver",
+    "ccrobot.frames",
+    "ccrobot.metrics",
 ]
 
 

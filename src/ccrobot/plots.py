@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ccrobot.statics.solve import StaticsResult
+from ccrobot.statics import StaticsResult
 
 
 def backbone_points(result: StaticsResult) -> np.ndarray:

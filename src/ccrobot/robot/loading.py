@@ -14,9 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from ccrobot.robot.description import N_CABLES, Cables, Material, Robot, Segment
+from ccrobot.units import DEG, MM
 
-MM = 1e-3
-DEG = math.pi / 180.0
 GPA = 1e9
 
 PRESETS = ("single", "dual", "single-linear", "dual-linear")

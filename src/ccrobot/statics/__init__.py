@@ -9,10 +9,6 @@ Modules: :mod:`~ccrobot.statics.solver` (Solver, solve), :mod:`~ccrobot.statics.
 one definition of the flat buffers).
 """
 
-# ``ccrobot.statics.solve`` was the module of solve() before the Solver split; it is kept as a
-# re-export until the other packages import from here. Import it before binding the function
-# ``solve`` below so that the package attribute ends up the function.
-from ccrobot.statics import solve as _solve_module  # noqa: F401  (transitional)
 from ccrobot.statics.loads import Contact
 from ccrobot.statics.model import ModelArrays, model_arrays_from_robot
 from ccrobot.statics.result import StaticsResult
@@ -30,8 +26,6 @@ from ccrobot.statics.status import (
     STATUS_REASONS,
     Status,
 )
-
-del _solve_module
 
 
 def model_arrays(robot) -> ModelArrays:
