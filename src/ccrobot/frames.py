@@ -9,7 +9,9 @@ synchronized :class:`Frame` objects in time order, sample-and-hold: what a live 
 HDF5 session format (``format`` = ``"ccrobot.recording"``, ``format_version`` = 2)::
 
     /                 attrs: format, format_version, kind (e.g. "twin_session",
-                      "calibration_session", "runtime_log"), meta (a JSON object)
+                      "calibration_session", "runtime_log"), meta (a JSON object);
+                      written last: n_samples (JSON: stream -> sample count) and
+                      complete = True (the completion mark: a file without it is refused)
     /<stream>/time    (n,) float64 [s], finite, strictly increasing
     /<stream>/<name>  (n, *tail) with the tail, dtype kind and unit of :data:`SCHEMA`
                       (attribute ``unit`` on every dataset)
@@ -30,14 +32,14 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from ccrobot.files import atomic_path
 
 __all__ = [
     "FORMAT",
@@ -365,16 +367,15 @@ class Recording:
 def write_recording(recording: Recording, path: str | Path) -> Path:
     """Write ``recording`` to an HDF5 file in the session format; returns the path.
 
-    Written to a temporary file in the target folder, then renamed: never a half-written
-    file under ``path``.
+    Written through :func:`ccrobot.files.atomic_path` (temporary file in the target folder,
+    fsync, rename): never a half-written file under ``path``. The root attributes
+    ``complete`` (True) and ``n_samples`` (JSON: stream -> sample count) are written last;
+    :func:`read_recording` refuses a file without them.
     """
     import h5py
 
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(suffix=".h5.tmp", dir=path.parent)
-    os.close(fd)
-    try:
+    with atomic_path(path) as tmp:
         with h5py.File(tmp, "w") as f:
             f.attrs["format"] = FORMAT
             f.attrs["format_version"] = FORMAT_VERSION
@@ -387,10 +388,11 @@ def write_recording(recording: Recording, path: str | Path) -> Path:
                 for key, a in s.data.items():
                     d = g.create_dataset(key, data=a, compression="gzip")
                     d.attrs["unit"] = SCHEMA[name][key].unit
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+            f.flush()
+            # the completion mark, last
+            counts = {name: int(s.time.size) for name, s in recording.streams.items()}
+            f.attrs["n_samples"] = json.dumps(counts)
+            f.attrs["complete"] = True
     return path
 
 
@@ -447,6 +449,19 @@ def read_recording(path: str | Path, *, kind: str | None = None) -> Recording:
             meta = json.loads(_attr(f, "meta") or "{}")
         except (TypeError, ValueError) as e:
             raise ValueError(f"{where}: attribute meta is not JSON ({e})") from None
+        complete = _attr(f, "complete")
+        if complete is not True:
+            raise ValueError(
+                f"{where}: no completion mark (root attribute complete = True is "
+                f"{'missing' if complete is None else repr(complete)}): the file was not "
+                "written to the end (interrupted?) and is refused"
+            )
+        try:
+            declared = json.loads(_attr(f, "n_samples") or "")
+            if not isinstance(declared, dict):
+                raise ValueError("not an object")
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"{where}: root attribute n_samples is not a JSON object ({e})") from None
         plan: dict[str, list[str]] = {}
         for gname in f:
             link = f.get(gname, getlink=True)
@@ -485,6 +500,11 @@ def read_recording(path: str | Path, *, kind: str | None = None) -> Recording:
                         f"other datasets of /{gname} ({n})"
                     )
                 n = d.shape[0]
+            if declared.get(gname) != n:
+                raise ValueError(
+                    f"{where}: /{gname}: {n} samples but the completion mark n_samples "
+                    f"says {declared.get(gname)!r}"
+                )
             plan[gname] = list(g)
         streams = {}
         for gname, names in plan.items():

@@ -69,7 +69,9 @@ def test_apply_refuses_mismatched_session(tmp_path):
         for i, name in enumerate(text[2].split(","))
         if not name.startswith(("gauge5", "gauge6", "gauge7", "gauge8", "tension"))
     ]
-    rows = [",".join(line.split(",")[i] for i in keep) for line in text[2:]]
+    rows = [",".join(line.split(",")[i] for i in keep) for line in text[2:]
+            if not line.startswith("#")]
+    rows.append(f"# end: {len(rows) - 1} rows")  # the completion mark
     (tmp_path / "four.csv").write_text("\n".join(rows) + "\n")
     with pytest.raises(ValueError, match="has 4 gauge channels but calibration"):
         _run(["calibrate", "apply", str(tmp_path / "c.json"), str(tmp_path / "four.csv")])

@@ -39,7 +39,8 @@ def short(small_sessions):
 def _write_csv(path, cols):
     names = list(cols)
     data = np.column_stack([np.asarray(cols[n], dtype=float) for n in names])
-    np.savetxt(path, data, delimiter=",", header=",".join(names), comments="", fmt="%.6g")
+    np.savetxt(path, data, delimiter=",", header=",".join(names), comments="", fmt="%.6g",
+               footer=f"# end: {data.shape[0]} rows")  # the completion mark
 
 
 @pytest.mark.parametrize("suffix", [".csv", ".h5"])

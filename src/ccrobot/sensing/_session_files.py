@@ -4,20 +4,26 @@ format-1 HDF5 layout (one dataset per column at the root) that came before the c
 
 from __future__ import annotations
 
-import os
-import tempfile
+import re
 import warnings
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
+from ccrobot.files import atomic_write
+
 #: Largest number of samples a format-1 dataset may declare.
 MAX_SAMPLES = 10**9
 
 
+#: The last line of a session CSV file: its completion mark (``# end: <rows> rows``).
+TRAILER_PREFIX = "# end:"
+
+
 def write_csv(path: Path, session_id: str, cols: dict[str, NDArray], version: int) -> None:
-    """Write the columns as CSV (temporary file in the folder, then renamed)."""
+    """Write the columns as CSV through :func:`ccrobot.files.atomic_write`; the last line is
+    the completion mark ``# end: <rows> rows``."""
     fmts = []
     for name in cols:
         if name == "time_s":
@@ -27,21 +33,37 @@ def write_csv(path: Path, session_id: str, cols: dict[str, NDArray], version: in
         else:
             fmts.append("%.5f")
     data = np.column_stack([np.asarray(v, dtype=float) for v in cols.values()])
-    fd, tmp = tempfile.mkstemp(suffix=".csv.tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(f"# ccrobot sensing session, format_version {version}\n")
-            f.write(f"# session_id: {session_id}\n")
-            f.write(",".join(cols) + "\n")
-            np.savetxt(f, data, delimiter=",", fmt=fmts)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_write(path) as f:
+        f.write(f"# ccrobot sensing session, format_version {version}\n")
+        f.write(f"# session_id: {session_id}\n")
+        f.write(",".join(cols) + "\n")
+        np.savetxt(f, data, delimiter=",", fmt=fmts)
+        f.write(f"{TRAILER_PREFIX} {data.shape[0]} rows\n")
+
+
+def _trailer_rows(path: Path) -> int:
+    """Row count of the completion mark on the last non-empty line (ValueError without)."""
+    with path.open("rb") as f:
+        f.seek(0, 2)
+        size = f.tell()
+        f.seek(max(0, size - 4096))
+        tail = f.read().decode("utf-8", "replace")
+    lines = [ln.strip() for ln in tail.splitlines() if ln.strip()]
+    last = lines[-1] if lines else ""
+    m = re.fullmatch(r"#\s*end:\s*(\d+)\s+rows?", last)
+    if m is None:
+        shown = last if len(last) <= 60 else last[:60] + "..."
+        raise ValueError(
+            f"{path}: no completion mark: the last line must be '# end: <rows> rows' "
+            f"(found {shown!r}); the file was not written to the end (interrupted?) and is "
+            "refused"
+        )
+    return int(m.group(1))
 
 
 def read_csv(path: Path) -> tuple[dict[str, NDArray], dict[str, str]]:
-    """Columns and ``# key: value`` comment metadata of a session CSV file."""
+    """Columns and ``# key: value`` comment metadata of a session CSV file; the completion
+    mark (last line ``# end: <rows> rows``) must be there and match the data rows."""
     meta: dict[str, str] = {}
     header: list[str] | None = None
     n_skip = 0
@@ -55,7 +77,8 @@ def read_csv(path: Path) -> tuple[dict[str, NDArray], dict[str, str]]:
                 body = stripped.lstrip("#").strip()
                 if ":" in body and "," not in body:
                     key, _, value = body.partition(":")
-                    meta[key.strip()] = value.strip()
+                    if key.strip() != "end":
+                        meta[key.strip()] = value.strip()
                 continue
             header = [h.strip() for h in stripped.split(",")]
             break
@@ -64,6 +87,15 @@ def read_csv(path: Path) -> tuple[dict[str, NDArray], dict[str, str]]:
     dupes = sorted({h for h in header if header.count(h) > 1})
     if dupes:
         raise ValueError(f"{path}: duplicate column(s) {dupes}")
+    try:
+        n_declared = _trailer_rows(path)
+    except ValueError:
+        with path.open() as f:
+            rows = sum(1 for i, ln in enumerate(f) if i >= n_skip and ln.strip()
+                       and not ln.lstrip().startswith("#"))
+        if rows == 0:
+            raise ValueError(f"{path}: no data rows") from None
+        raise
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)  # "no data": reported below
@@ -79,6 +111,11 @@ def read_csv(path: Path) -> tuple[dict[str, NDArray], dict[str, str]]:
     if data.shape[1] != len(header):
         raise ValueError(
             f"{path}: header has {len(header)} columns but data rows have {data.shape[1]}"
+        )
+    if data.shape[0] != n_declared:
+        raise ValueError(
+            f"{path}: {data.shape[0]} data rows but the completion mark says {n_declared}: "
+            "the file is incomplete or was edited, and is refused"
         )
     return {name: data[:, j] for j, name in enumerate(header)}, meta
 

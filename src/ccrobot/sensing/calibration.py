@@ -14,7 +14,13 @@ The file (``format: ccrobot.sensing.tension_calibration``, ``format_version: 1``
 * ``tare``: ``reference_V`` (gauge voltage at the known state that the model was trained
   with), ``known_state_tension_N`` (cable tensions at the known state), ``tare_duration_s``;
 * ``sessions``: ids used for ``train``, ``validation`` and ``test``;
-* ``selection`` (candidate models and their validation errors) and ``metrics`` (held-out).
+* ``selection`` (candidate models and their validation errors) and ``metrics`` (held-out);
+* ``checksum``: ``sha256`` over the canonical JSON (sorted keys, no spaces) of the keys in
+  ``over`` (:data:`CHECKSUM_KEYS`: everything that determines the tensions, not the
+  free-form ``sessions``, ``selection``, ``metrics``, ``provenance``).
+
+Loading refuses unknown keys, a file over :data:`MAX_CALIBRATION_BYTES`, a missing or wrong
+checksum, output scales outside (0, 1000] N and negative known-state tensions.
 """
 
 from __future__ import annotations
@@ -28,6 +34,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ccrobot.files import check_regular_file, write_text
 from ccrobot.sensing.channels import ChannelLayout
 from ccrobot.sensing.el3164 import COUNTS_FULL_SCALE, VOLTS_FULL_SCALE
 from ccrobot.sensing.features import FeatureSpec
@@ -37,6 +44,48 @@ FORMAT_NAME = "ccrobot.sensing.tension_calibration"
 #: Version of the calibration file layout written and read by this module.
 FORMAT_VERSION = 1
 MODEL_KINDS = ("linear", "poly3", "linear_hyst", "mlp")
+
+
+#: Largest calibration file read, bytes (an 8-channel MLP calibration is ~100 kB).
+MAX_CALIBRATION_BYTES = 16 * 2**20
+#: Bound on tensions a calibration may state or produce as its scale, N (the drive's cables
+#: carry tens of newtons; a kilonewton is a unit slip or a tampered file).
+MAX_TENSION_N = 1000.0
+#: The parts of the document that determine the tensions; the checksum covers exactly these.
+CHECKSUM_KEYS = (
+    "format", "format_version", "n_channels", "n_brackets", "gauge_columns",
+    "tension_columns", "bracket_cables", "input", "output", "features", "model", "tare",
+    "sample_rate_Hz",
+)  # fmt: skip
+_TOP_KEYS = (*CHECKSUM_KEYS, "sessions", "selection", "metrics", "provenance", "checksum")
+
+
+def _first_bad(a: NDArray, bad: NDArray) -> str:
+    """'; first at index i: v (k of n)' for the True entries of ``bad`` (never the array)."""
+    idx = np.argwhere(bad)
+    if idx.size == 0:
+        return ""
+    i = tuple(int(k) for k in idx[0])
+    where = i[0] if len(i) == 1 else i
+    return f"; first at index {where}: {a[i]!r} ({len(idx)} of {a.size} values)"
+
+
+def _check_tension_range(name: str, a: NDArray) -> None:
+    bad = (a < 0) | (a > MAX_TENSION_N)
+    if np.any(bad):
+        raise ValueError(
+            f"{name} must lie in [0, {MAX_TENSION_N:g}] N (a cable cannot push)"
+            + _first_bad(a, bad)
+        )
+
+
+def checksum_of(doc: dict[str, Any]) -> str:
+    """SHA-256 (hex) over the canonical JSON of the ``CHECKSUM_KEYS`` part of ``doc``."""
+    import hashlib
+
+    part = {k: doc.get(k) for k in CHECKSUM_KEYS}
+    text = json.dumps(part, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode()).hexdigest()
 
 
 @dataclass(frozen=True, eq=False)
@@ -82,7 +131,12 @@ class Calibration:
         for name in ("tare_reference", "known_state_tension"):
             a = np.array(getattr(self, name), dtype=float)
             if a.shape != (n_ch,) or not np.all(np.isfinite(a)):
-                raise ValueError(f"Calibration.{name} must be {n_ch} finite numbers, got {a}")
+                raise ValueError(
+                    f"Calibration.{name} must be {n_ch} finite numbers, got shape {a.shape}"
+                    + _first_bad(a, ~np.isfinite(a))
+                )
+            if name == "known_state_tension":
+                _check_tension_range("Calibration.known_state_tension", a)
             a.flags.writeable = False
             object.__setattr__(self, name, a)
         if self.model_kind not in MODEL_KINDS:
@@ -188,20 +242,49 @@ def calibration_to_dict(cal: Calibration) -> dict[str, Any]:
         "metrics": cal.metrics,
         "provenance": cal.provenance,
     }
-    return to_jsonable(doc)
+    doc = to_jsonable(doc)
+    doc["checksum"] = {"sha256": checksum_of(doc), "over": list(CHECKSUM_KEYS)}
+    return doc
 
 
 def save_calibration(cal: Calibration, path: str | Path) -> Path:
-    """Write the calibration as JSON; returns the path."""
-    path = Path(path)
-    path.write_text(json.dumps(calibration_to_dict(cal), indent=1) + "\n")
-    return path
+    """Write the calibration as JSON (atomically, with its checksum); returns the path."""
+    return write_text(path, json.dumps(calibration_to_dict(cal), indent=1) + "\n")
 
 
 def _get(doc: dict, key: str, where: str) -> Any:
     if key not in doc:
         raise ValueError(f"{where}: missing key {key!r}")
     return doc[key]
+
+
+def _no_unknown(d: Any, allowed: tuple[str, ...], where: str) -> None:
+    if not isinstance(d, dict):
+        raise ValueError(f"{where}: must be a JSON object, got {type(d).__name__}")
+    unknown = [k for k in d if k not in allowed]
+    if unknown:
+        raise ValueError(
+            f"{where}: unknown key(s) {unknown} (allowed: {', '.join(allowed)}); a misspelt or "
+            "foreign field is refused rather than ignored"
+        )
+
+
+def _check_checksum(doc: dict[str, Any], source: str) -> None:
+    ck = doc.get("checksum")
+    if not isinstance(ck, dict) or not isinstance(ck.get("sha256"), str):
+        raise ValueError(
+            f"{source}: no checksum (key checksum.sha256): refused; a calibration written by "
+            "ccrobot always has one (refit it with `ccrobot calibrate fit`)"
+        )
+    if list(ck.get("over", CHECKSUM_KEYS)) != list(CHECKSUM_KEYS) or set(ck) - {"sha256", "over"}:
+        raise ValueError(f"{source}: checksum must be {{sha256, over: {list(CHECKSUM_KEYS)}}}")
+    want = checksum_of(doc)
+    if ck["sha256"] != want:
+        raise ValueError(
+            f"{source}: checksum mismatch (file says {ck['sha256'][:12]}..., the content gives "
+            f"{want[:12]}...): the weights, scales, tare or feature definition were changed "
+            "after fitting; refusing the file"
+        )
 
 
 def calibration_from_dict(doc: dict[str, Any], *, source: str = "<dict>") -> Calibration:
@@ -214,6 +297,7 @@ def calibration_from_dict(doc: dict[str, Any], *, source: str = "<dict>") -> Cal
             f"{source}: calibration format_version {version!r} is not supported; this "
             f"ccrobot reads format_version {FORMAT_VERSION}"
         )
+    _no_unknown(doc, _TOP_KEYS, source)
     n_ch = _get(doc, "n_channels", source)
     if n_ch not in (2, 4, 6, 8):
         raise ValueError(f"{source}: n_channels must be 2, 4, 6 or 8, got {n_ch!r}")
@@ -222,13 +306,37 @@ def calibration_from_dict(doc: dict[str, Any], *, source: str = "<dict>") -> Cal
         raise ValueError(f"{source}: n_brackets {doc['n_brackets']} != n_channels / 2")
     if list(_get(doc, "gauge_columns", source)) != list(layout.gauge_columns):
         raise ValueError(f"{source}: gauge_columns {doc['gauge_columns']} do not match n_channels")
+    if list(_get(doc, "tension_columns", source)) != [f"tension_C{c}_N" for c in layout.cables]:
+        raise ValueError(f"{source}: tension_columns do not match n_channels {n_ch}")
+    if [list(p) for p in _get(doc, "bracket_cables", source)] != [
+        list(p) for p in layout.bracket_cables
+    ]:
+        raise ValueError(f"{source}: bracket_cables do not match n_channels {n_ch}")
+    for key in ("input", "output"):
+        if not isinstance(_get(doc, key, source), dict):
+            raise ValueError(f"{source}: {key} must be an object")
+        _no_unknown(doc[key], ("quantity", "conversion", "units"), f"{source}: {key}")
+    if doc["input"].get("units") != "V" or doc["output"].get("units") != "N":
+        raise ValueError(f"{source}: input.units must be 'V' and output.units 'N'")
     feat = _get(doc, "features", source)
+    _no_unknown(
+        feat,
+        ("play_widths_V", "creep_time_constants_s", "prefilter_cutoff_Hz", "names", "definition"),
+        f"{source}: features",
+    )
     spec = FeatureSpec(
         play_widths=tuple(_get(feat, "play_widths_V", source + ": features")),
         creep_time_constants=tuple(_get(feat, "creep_time_constants_s", source + ": features")),
         prefilter_cutoff=float(_get(feat, "prefilter_cutoff_Hz", source + ": features")),
     )
+    if "names" in feat and list(feat["names"]) != list(spec.names()):
+        raise ValueError(f"{source}: features.names do not match the feature definition")
     model = _get(doc, "model", source)
+    _no_unknown(
+        model,
+        ("kind", "activation", "hidden_layer_sizes", "formula", "brackets"),
+        f"{source}: model",
+    )
     kind = _get(model, "kind", source + ": model")
     activation = _get(model, "activation", source + ": model")
     if activation not in ACTIVATIONS:
@@ -241,6 +349,16 @@ def calibration_from_dict(doc: dict[str, Any], *, source: str = "<dict>") -> Cal
             f"{source}: model has {len(brackets)} brackets, n_channels {n_ch} needs "
             f"{layout.n_brackets}"
         )
+    bracket_keys = ("gauges", "cables", "input_mean_V", "input_scale_V", "poly_powers",
+                    "layers", "output_mean_N", "output_scale_N")  # fmt: skip
+    for b, entry in enumerate(brackets):
+        if not isinstance(entry, dict):
+            raise ValueError(f"{source}: model.brackets[{b}] must be an object")
+        _no_unknown(entry, bracket_keys, f"{source}: model.brackets[{b}]")
+        for i, layer in enumerate(entry.get("layers", [])):
+            if not isinstance(layer, dict):
+                raise ValueError(f"{source}: model.brackets[{b}].layers[{i}] must be an object")
+            _no_unknown(layer, ("weights", "biases"), f"{source}: model.brackets[{b}].layers[{i}]")
     try:
         n_layers = len(brackets[0]["layers"])
         if any(len(b["layers"]) != n_layers for b in brackets):
@@ -267,9 +385,23 @@ def calibration_from_dict(doc: dict[str, Any], *, source: str = "<dict>") -> Cal
         raise ValueError(f"{source}: model bracket entry lacks key {exc}") from exc
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{source}: invalid model weights: {exc}") from exc
+    if list(model.get("hidden_layer_sizes", net.hidden_sizes)) != list(net.hidden_sizes):
+        raise ValueError(
+            f"{source}: model.hidden_layer_sizes {model['hidden_layer_sizes']} do not match the "
+            f"layers ({list(net.hidden_sizes)})"
+        )
+    for name, a in (("output_scale_N", net.output_scale), ("output_mean_N", net.output_mean)):
+        lo = 0.0 if name == "output_scale_N" else -MAX_TENSION_N
+        bad = ~((a > lo) & (a <= MAX_TENSION_N)) if lo == 0.0 else np.abs(a) > MAX_TENSION_N
+        if np.any(bad):
+            raise ValueError(
+                f"{source}: model.brackets[].{name} must lie in ({lo:g}, {MAX_TENSION_N:g}] N"
+                + _first_bad(a, bad)
+            )
     tare = _get(doc, "tare", source)
+    _no_unknown(tare, ("reference_V", "known_state_tension_N", "tare_duration_s"), f"{source}: tare")
     sessions = doc.get("sessions", {})
-    return Calibration(
+    cal = Calibration(
         layout=layout,
         features=spec,
         network=net,
@@ -285,6 +417,8 @@ def calibration_from_dict(doc: dict[str, Any], *, source: str = "<dict>") -> Cal
         metrics=doc.get("metrics", {}),
         provenance=doc.get("provenance", {}),
     )
+    _check_checksum(doc, source)  # last: a structural error is the clearer message
+    return cal
 
 
 def load_calibration(path: str | Path) -> Calibration:
@@ -295,13 +429,18 @@ def load_calibration(path: str | Path) -> Calibration:
     FileNotFoundError
         If the file does not exist.
     ValueError
-        If it is not valid JSON, not a calibration, another format_version, or inconsistent.
+        If it is not a regular file of at most ``MAX_CALIBRATION_BYTES``, not valid JSON, not a
+        calibration, another format_version, has an unknown key, is inconsistent, or its
+        checksum does not match (a weight, scale or tare edited after fitting).
     """
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise FileNotFoundError(f"calibration file not found: {path}")
+    check_regular_file(path, max_bytes=MAX_CALIBRATION_BYTES, what="calibration file")
     try:
         doc = json.loads(path.read_text())
     except json.JSONDecodeError as exc:
         raise ValueError(f"{path}: not valid JSON ({exc})") from exc
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{path}: not a text (UTF-8 JSON) file ({exc.reason})") from None
     return calibration_from_dict(doc, source=str(path))
