@@ -32,10 +32,13 @@ from typing import IO
 
 __all__ = [
     "OutputExistsError",
+    "WriteError",
     "atomic_path",
     "atomic_write",
+    "check_output_folder",
     "check_outputs",
     "check_regular_file",
+    "save_figure",
     "write_text",
 ]
 
@@ -57,19 +60,24 @@ def _fsync_dir(folder: Path) -> None:
         os.close(fd)
 
 
-def _io_error(exc: OSError, path: Path) -> OSError:
-    """The same OSError class, its message naming the target ``path``."""
-    reason = exc.strerror or str(exc)
-    new = type(exc)(exc.errno or errno.EIO, f"cannot write {str(path)!r}: {reason}")
-    new.filename = str(path)
-    return new
+class WriteError(OSError):
+    """Writing an output failed (unwritable or missing folder, full disk, a file where a
+    folder should be, ...): ``errno`` and ``strerror`` of the cause, ``filename`` the target."""
+
+    def __str__(self) -> str:
+        return f"cannot write {self.filename!r}: {self.strerror}"
+
+
+def _io_error(exc: OSError, path: Path) -> WriteError:
+    """A :class:`WriteError` naming the target ``path`` (not the temporary file)."""
+    if isinstance(exc, WriteError):
+        return exc
+    return WriteError(exc.errno or errno.EIO, exc.strerror or str(exc), str(path))
 
 
 def _check_target(path: Path) -> None:
     if path.is_dir():
-        raise IsADirectoryError(
-            errno.EISDIR, f"cannot write {str(path)!r}: it is a folder, not a file"
-        )
+        raise WriteError(errno.EISDIR, "it is a folder, not a file", str(path))
 
 
 @contextlib.contextmanager
@@ -82,6 +90,13 @@ def atomic_path(path: str | Path, *, mkdir: bool = True) -> Iterator[Path]:
     """
     path = Path(path)
     _check_target(path)
+    for parent in path.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise WriteError(
+                    errno.ENOTDIR, f"{str(parent)!r} is a file, not a folder", str(path)
+                )
+            break
     try:
         if mkdir:
             path.parent.mkdir(parents=True, exist_ok=True)
@@ -116,9 +131,9 @@ def atomic_write(
 
     Raises
     ------
-    OSError
-        Of the original class (IsADirectoryError, PermissionError, NotADirectoryError, ...),
-        the message naming ``path``. ``path`` is unchanged and no temporary file is left.
+    WriteError
+        An OSError with the cause's errno and reason and ``filename`` = ``path`` (never the
+        temporary name). ``path`` is unchanged and no temporary file is left.
     """
     if mode not in ("w", "wb"):
         raise ValueError(f"atomic_write: mode = {mode!r}: must be 'w' or 'wb'")
@@ -155,7 +170,7 @@ def check_outputs(
     ValueError
         An output is one of the ``inputs`` (never overwritten, even with ``force``), or two
         outputs are the same file.
-    IsADirectoryError
+    WriteError
         An output is an existing folder.
     OutputExistsError
         An output exists and ``force`` is False; the message names it and suggests --force.
@@ -204,4 +219,24 @@ def check_regular_file(path: str | Path, *, max_bytes: int, what: str = "file") 
         raise ValueError(
             f"{what} {str(path)!r} is {st.st_size} bytes: must be at most {max_bytes}"
         )
+    return path
+
+
+def save_figure(fig, path: str | Path, **savefig_kwargs) -> Path:
+    """``fig.savefig`` through :func:`atomic_write` (format from the suffix of ``path``).
+
+    A full disk or an unwritable folder raises an OSError naming ``path`` and leaves no file.
+    """
+    path = Path(path)
+    fmt = savefig_kwargs.pop("format", None) or path.suffix.lstrip(".").lower() or "png"
+    with atomic_write(path, "wb") as f:
+        fig.savefig(f, format=fmt, **savefig_kwargs)
+    return path
+
+
+def check_output_folder(path: str | Path) -> Path:
+    """``path`` as a Path unless it exists and is not a folder (:class:`WriteError`)."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise WriteError(errno.ENOTDIR, "it is a file, not a folder", str(path))
     return path

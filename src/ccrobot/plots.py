@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ccrobot.files import save_figure
 from ccrobot.statics.solve import StaticsResult
 
 
@@ -83,6 +84,8 @@ def plot_shape(results: StaticsResult | list[StaticsResult], path: str | Path | 
     if labels:
         ax.legend(loc="upper left", fontsize=8)
     if path is not None:
-        fig.savefig(path, dpi=120, bbox_inches="tight")
-        plt.close(fig)
+        try:
+            save_figure(fig, path, dpi=120, bbox_inches="tight")
+        finally:
+            plt.close(fig)
     return fig

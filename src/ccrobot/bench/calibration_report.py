@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ccrobot.files import check_outputs, save_figure, write_text
 from ccrobot.sensing.calibration import Calibration, to_jsonable
 from ccrobot.sensing.metrics import PAPER_RANGE_MAX
 from ccrobot.sensing.sessions import Session
@@ -89,6 +90,13 @@ def _plot_vs_tension(ax, err: NDArray, ref: NDArray) -> None:
     ax.legend(fontsize=7)
 
 
+#: The files :func:`write_report` writes into its folder.
+REPORT_FILES = (
+    "metrics.json", "predicted_vs_reference.png", "error_histogram.png", "error_vs_tension.png",
+    "summary.png",
+)  # fmt: skip
+
+
 def write_report(
     cal: Calibration,
     predictions: dict[str, NDArray],
@@ -96,6 +104,7 @@ def write_report(
     out_dir: str | Path,
     *,
     mode: str = "track",
+    force: bool = True,
 ) -> dict[str, Path]:
     """Write ``metrics.json`` and the figures of the held-out sessions.
 
@@ -111,6 +120,9 @@ def write_report(
         Created if missing.
     mode : str
         Drift mode the figures and top-level metrics refer to.
+    force : bool
+        Replace existing files; False: an existing output is an error
+        (:class:`ccrobot.files.OutputExistsError`) before anything is written.
 
     Returns
     -------
@@ -123,9 +135,10 @@ def write_report(
     import matplotlib.pyplot as plt
 
     out = Path(out_dir)
+    check_outputs([out / n for n in REPORT_FILES], force=force)
     out.mkdir(parents=True, exist_ok=True)
     paths = {"metrics": out / "metrics.json"}
-    paths["metrics"].write_text(json.dumps(metrics_document(cal, mode), indent=1) + "\n")
+    write_text(paths["metrics"], json.dumps(metrics_document(cal, mode), indent=1) + "\n")
     err, ref = _pooled(cal, predictions, sessions)
     figs = {
         "time": (
@@ -139,8 +152,10 @@ def write_report(
         fig, ax = plt.subplots(figsize=(6.0, 3.6), dpi=100)
         draw(ax)
         fig.tight_layout()
-        fig.savefig(out / name)
-        plt.close(fig)
+        try:
+            save_figure(fig, out / name)
+        finally:
+            plt.close(fig)
         paths[key] = out / name
     fig, axes = plt.subplots(1, 3, figsize=(11.0, 3.2), dpi=80)
     _plot_time(axes[0], cal, predictions, sessions)
@@ -151,6 +166,8 @@ def write_report(
     )
     fig.tight_layout()
     paths["summary"] = out / "summary.png"
-    fig.savefig(paths["summary"])
-    plt.close(fig)
+    try:
+        save_figure(fig, paths["summary"])
+    finally:
+        plt.close(fig)
     return paths

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from ccrobot.baselines.models import DEFAULT_MODELS, MODELS, solve_model
+from ccrobot.files import atomic_write, check_outputs, save_figure, write_text
 from ccrobot.metrics import tip_errors
 from ccrobot.robot.loading import load_robot
 from ccrobot.units import G, deg_from_rad, mm_from_m
@@ -189,7 +190,7 @@ def model_table(runs: list[ModelRun], reference: str = "tbcm") -> list[dict]:
 
 
 def _write_csv(path: Path, rows: list[dict]) -> None:
-    with path.open("w", newline="") as fh:
+    with atomic_write(path, newline="") as fh:
         wr = csv.DictWriter(fh, fieldnames=list(rows[0]))
         wr.writeheader()
         for row in rows:
@@ -252,16 +253,34 @@ def plot_overlays(runs: list[ModelRun], out: Path, prefix: str = "compare") -> l
         ax.legend(fontsize=6, ncol=2)
         fig.tight_layout()
         p = out / f"{prefix}-plane{plane}.png"
-        fig.savefig(p)
-        plt.close(fig)
+        try:
+            save_figure(fig, p)
+        finally:
+            plt.close(fig)
         paths.append(p)
     return paths
 
 
-def write_comparison(runs: list[ModelRun], out: Path, figures: bool = True) -> dict:
-    """Write compare.csv (one row per model and case), compare_pairs.csv, compare.md and the
-    overlay figures into ``out``; returns their paths."""
+def comparison_outputs(runs_or_case_names, out: Path, figures: bool = True) -> list[Path]:
+    """The files :func:`write_comparison` writes into ``out`` (runs or case names)."""
+    names = [getattr(r, "case", r) for r in runs_or_case_names]
+    names = [getattr(n, "name", n) for n in names]
     out = Path(out)
+    paths = [out / "compare.csv", out / "compare_pairs.csv", out / "compare.md"]
+    if figures:
+        paths += [out / f"compare-plane{p}.png" for p in sorted({n.split("-")[0] for n in names})]
+    return paths
+
+
+def write_comparison(
+    runs: list[ModelRun], out: Path, figures: bool = True, *, force: bool = True
+) -> dict:
+    """Write compare.csv (one row per model and case), compare_pairs.csv, compare.md and the
+    overlay figures into ``out``; returns their paths. Each file is written atomically; with
+    ``force`` False an existing one is an error (:class:`ccrobot.files.OutputExistsError`)
+    before anything is written."""
+    out = Path(out)
+    check_outputs(comparison_outputs(runs, out, figures), force=force)
     out.mkdir(parents=True, exist_ok=True)
     mrows = model_table(runs)
     prows = pair_table(runs)
@@ -288,7 +307,7 @@ def write_comparison(runs: list[ModelRun], out: Path, figures: bool = True) -> d
         ]
     md += ["## Median rate per model", "", "| model | median rate [Hz] |", "|---|---|"]
     md += [f"| {m} | {np.median(v):.0f} |" for m, v in rates.items()]
-    (out / "compare.md").write_text("\n".join(md) + "\n")
+    write_text(out / "compare.md", "\n".join(md) + "\n")
     paths = {"csv": out / "compare.csv", "markdown": out / "compare.md"}
     if figures:
         paths["figures"] = plot_overlays(runs, out)

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from ccrobot.baselines import solve_model
+from ccrobot.files import atomic_write, check_outputs, save_figure, write_text
 from ccrobot.frames import Recording, Stream
 from ccrobot.metrics import tip_errors
 from ccrobot.robot import load_robot
@@ -205,6 +206,7 @@ def run_table2(
     noise_free: bool = True,
     out: str | Path | None = None,
     log=None,
+    force: bool = True,
 ) -> Table2Run:
     """Simulate every case, score every model (with and without sensor noise), write the
     table (``table2.csv``, ``table2.md``, ``table2_noise_free.csv``), the sessions and the
@@ -243,7 +245,7 @@ def run_table2(
                 rows_nf.append(score_model(m, s0, robot).row())
     run = Table2Run(rows, rows_nf, scores, sessions, time.perf_counter() - t_start)
     if out is not None:
-        write_outputs(run, Path(out))
+        write_outputs(run, Path(out), force=force)
     return run
 
 
@@ -270,7 +272,7 @@ def _fmt(v):
 
 
 def write_csv(path: Path, rows: list) -> None:
-    with path.open("w", newline="") as fh:
+    with atomic_write(path, newline="") as fh:
         wr = csv.DictWriter(fh, fieldnames=list(rows[0]))
         wr.writeheader()
         for r in rows:
@@ -317,7 +319,19 @@ def targets(rows: list) -> list[dict]:
     return out
 
 
-def write_outputs(run: Table2Run, out: Path) -> None:
+#: The fixed file names :func:`write_outputs` writes (plus ``sessions/<case>.h5``).
+TABLE2_FILES = (
+    "table2.csv", "table2_full.csv", "table2_noise_free.csv", "targets.csv", "table2.md",
+    "twin-shapes.png", "twin-error-vs-travel.png",
+)  # fmt: skip
+
+
+def write_outputs(run: Table2Run, out: Path, *, force: bool = True) -> None:
+    """Write the tables, sessions and figures of ``run`` into ``out``, each file atomically;
+    with ``force`` False an existing output is an error before anything is written."""
+    out = Path(out)
+    names = [out / n for n in TABLE2_FILES] + [out / "sessions" / f"{n}.h5" for n in run.sessions]
+    check_outputs(names, force=force)
     out.mkdir(parents=True, exist_ok=True)
     keep = [{k: r[k] for k in COLUMNS} for r in run.rows]
     write_csv(out / "table2.csv", keep)
@@ -345,7 +359,7 @@ def write_outputs(run: Table2Run, out: Path) -> None:
             "",
         ]
     md += [f"Wall time of the run: {run.seconds:.0f} s."]
-    (out / "table2.md").write_text("\n".join(md) + "\n")
+    write_text(out / "table2.md", "\n".join(md) + "\n")
     sdir = out / "sessions"
     for name, s in run.sessions.items():
         write_session(s, sdir / f"{name}.h5")
@@ -401,8 +415,10 @@ def plot_figures(run: Table2Run, out: Path) -> None:
     axes[0][0].set_ylabel("z [mm]", fontsize=7)
     axes[0][0].legend(fontsize=6)
     fig.tight_layout()
-    fig.savefig(out / "twin-shapes.png", dpi=80)
-    plt.close(fig)
+    try:
+        save_figure(fig, out / "twin-shapes.png", dpi=80)
+    finally:
+        plt.close(fig)
     fig, axes = plt.subplots(
         nrow, ncol, figsize=(2.6 * ncol, 2.3 * nrow), squeeze=False, sharey=True
     )
@@ -426,5 +442,7 @@ def plot_figures(run: Table2Run, out: Path) -> None:
     axes[0][0].set_ylabel("tip position error [mm]", fontsize=7)
     axes[0][0].legend(fontsize=6, markerscale=4)
     fig.tight_layout()
-    fig.savefig(out / "twin-error-vs-travel.png", dpi=80)
-    plt.close(fig)
+    try:
+        save_figure(fig, out / "twin-error-vs-travel.png", dpi=80)
+    finally:
+        plt.close(fig)

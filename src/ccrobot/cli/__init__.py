@@ -1,13 +1,26 @@
 """Command-line interface: each subcommand parses flags, calls one library function, prints or
 writes. Units at this edge are designer units (mm, deg, N); inside everything is SI.
 
-Run ``ccrobot --help`` for the list of subcommands.
+Run ``ccrobot --help`` for the list of subcommands. Exit codes (docs/files-and-errors.md):
+
+====  ==================================================================================
+0     done
+1     done, but some cases did not converge (the results say which)
+2     bad input or usage: a flag, a value, an input file (missing, unreadable content, not
+      a regular file, too large), an output that exists (pass ``--force``) or is an input
+3     I/O error while writing or reading: unwritable folder, full disk, output is a folder
+70    internal error (a bug): one line and a hint; the traceback with ``--debug`` or
+      ``CCROBOT_DEBUG=1``
+130   interrupted (Ctrl-C); outputs are written atomically, so none is left half-written
+====  ==================================================================================
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+import traceback
 
 from ccrobot.cli.bench import add_bench_parser
 from ccrobot.cli.calibrate import add_calibrate_parser
@@ -15,13 +28,37 @@ from ccrobot.cli.compare import add_compare_parser
 from ccrobot.cli.experiment import add_experiment_parser
 from ccrobot.cli.solve import add_solve_parsers
 
-__all__ = ["build_parser", "main"]
+__all__ = [
+    "EXIT_INTERNAL",
+    "EXIT_INTERRUPTED",
+    "EXIT_IO",
+    "EXIT_NOT_CONVERGED",
+    "EXIT_OK",
+    "EXIT_USAGE",
+    "build_parser",
+    "exit_code_of",
+    "main",
+]
+
+EXIT_OK = 0
+EXIT_NOT_CONVERGED = 1
+EXIT_USAGE = 2
+EXIT_IO = 3
+EXIT_INTERNAL = 70  # EX_SOFTWARE of sysexits.h
+EXIT_INTERRUPTED = 130
+#: Longest error message printed (characters); longer ones are cut with a count.
+MAX_MESSAGE = 1000
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="ccrobot",
         description="Statics, sensing and perception for capstan-driven notched continuum robots.",
+        epilog="exit codes: 0 done, 1 some cases did not converge, 2 bad input or usage, "
+        "3 I/O error, 70 internal error (please report it), 130 interrupted",
+    )
+    parser.add_argument(
+        "--debug", action="store_true", help="show the traceback of an error (or CCROBOT_DEBUG=1)"
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
@@ -34,14 +71,62 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def exit_code_of(exc: BaseException) -> int:
+    """The exit code of an exception that ended a command (the one mapping of the CLI)."""
+    from ccrobot.files import WriteError
+
+    if isinstance(exc, KeyboardInterrupt):
+        return EXIT_INTERRUPTED
+    if isinstance(exc, WriteError):
+        return EXIT_IO
+    if isinstance(exc, FileExistsError | FileNotFoundError):
+        return EXIT_USAGE  # an output that exists (use --force) or an input that does not
+    if isinstance(exc, OSError):
+        return EXIT_IO
+    if isinstance(exc, ValueError | KeyError):
+        return EXIT_USAGE
+    return EXIT_INTERNAL
+
+
+def _message(exc: BaseException) -> str:
+    if isinstance(exc, KeyError) and exc.args:
+        text = str(exc.args[0])
+    else:
+        text = str(exc) or type(exc).__name__
+    if isinstance(exc, OSError) and type(exc).__str__ is OSError.__str__:
+        name = exc.filename
+        if name is not None:
+            text = f"{str(name)!r}: {exc.strerror or text}"
+    text = " ".join(text.split()) if "\n" not in text.strip() else text.strip()
+    if len(text) > MAX_MESSAGE:
+        text = text[:MAX_MESSAGE] + f"... ({len(text) - MAX_MESSAGE} more characters)"
+    return text
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    debug = args.debug or os.environ.get("CCROBOT_DEBUG", "") not in ("", "0")
     try:
         return int(args.func(args) or 0)
-    except (ValueError, FileNotFoundError, KeyError) as exc:
-        print(f"ccrobot {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+    except (Exception, KeyboardInterrupt) as exc:
+        code = exit_code_of(exc)
+        prog = f"ccrobot {args.command}"
+        if debug:
+            traceback.print_exc()
+        if code == EXIT_INTERRUPTED:
+            print(f"{prog}: interrupted", file=sys.stderr)
+        elif code == EXIT_INTERNAL:
+            print(
+                f"{prog}: internal error: {type(exc).__name__}: {_message(exc)}\n"
+                f"{prog}: this is a bug; please report it with the output of "
+                f"`ccrobot --debug {' '.join(argv if argv is not None else sys.argv[1:])}`",
+                file=sys.stderr,
+            )
+        else:
+            kind = "I/O error" if code == EXIT_IO else "error"
+            print(f"{prog}: {kind}: {_message(exc)}", file=sys.stderr)
+        return code
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -7,8 +7,9 @@ import argparse
 
 def cmd_bench_speed(args: argparse.Namespace) -> int:
     from ccrobot.bench.speed import run_speed_benchmark
+    from ccrobot.cli._parse import checked_robot
 
-    robots = tuple(args.robot) if args.robot else ("dual-linear", "dual")
+    robots = tuple(map(checked_robot, args.robot)) if args.robot else ("dual-linear", "dual")
     print(run_speed_benchmark(robots=robots, quick=args.quick))
     return 0
 

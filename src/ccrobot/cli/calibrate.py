@@ -11,6 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ccrobot.cli._parse import add_force
+from ccrobot.files import atomic_write, check_output_folder, check_outputs
 from ccrobot.sensing.drift import DRIFT_MODES, apply_calibration
 from ccrobot.sensing.metrics import error_metrics
 
@@ -42,6 +44,7 @@ def add_calibrate_parser(subparsers: argparse._SubParsersAction) -> argparse.Arg
         help="multiply the zero offset, zero drift and motor heating (stress test)",
     )
     sim.add_argument("--format", choices=("csv", "hdf5"), default="csv", help="file format")
+    add_force(sim)
     sim.set_defaults(func=run_simulate)
 
     fit = sub.add_parser("fit", help="fit a calibration to sessions with reference tensions")
@@ -60,6 +63,7 @@ def add_calibrate_parser(subparsers: argparse._SubParsersAction) -> argparse.Arg
         "--drift", choices=DRIFT_MODES, default="track", help="drift mode of the report"
     )
     fit.add_argument("--seed", type=int, default=0, help="seed of the MLP initialisation")
+    add_force(fit)
     fit.set_defaults(func=run_fit)
 
     app = sub.add_parser("apply", help="tensions of a session from a calibration")
@@ -73,6 +77,7 @@ def add_calibrate_parser(subparsers: argparse._SubParsersAction) -> argparse.Arg
         nargs="+",
         help="cable tensions at the known rest state, N, C1..C8 (default: from calibration)",
     )
+    add_force(app)
     app.set_defaults(func=run_apply)
     return cal
 
@@ -101,9 +106,11 @@ def run_simulate(args: argparse.Namespace) -> int:
     unit = make_drive_unit(seed=args.unit_seed)
     unit = replace(unit, drift=unit.drift.scaled(args.drift_scale))
     out: Path = args.out
-    out.mkdir(parents=True, exist_ok=True)
+    check_output_folder(out)
     suffix = ".csv" if args.format == "csv" else ".h5"
     sessions = simulate_protocol(unit, protocol, seed=args.seed, first_session=args.first_session)
+    check_outputs([out / f"{s.session_id}{suffix}" for s in sessions], force=args.force)
+    out.mkdir(parents=True, exist_ok=True)
     for s in sessions:
         path = write_session(s, out / f"{s.session_id}{suffix}")
         print(f"wrote {path} ({s.n_samples} samples, {s.counts.shape[1]} gauges)")
@@ -112,11 +119,15 @@ def run_simulate(args: argparse.Namespace) -> int:
 
 def run_fit(args: argparse.Namespace) -> int:
     """Fit, save the calibration, optionally write the report; print the held-out table."""
-    from ccrobot.bench.calibration_report import write_report
+    from ccrobot.bench.calibration_report import REPORT_FILES, write_report
     from ccrobot.sensing.calibration import save_calibration
     from ccrobot.sensing.fitting import FitOptions, fit_calibration
-    from ccrobot.sensing.sessions import load_sessions
+    from ccrobot.sensing.sessions import find_session_files, load_sessions
 
+    outputs = [args.out]
+    if args.report is not None:
+        outputs += [args.report / name for name in REPORT_FILES]
+    check_outputs(outputs, force=args.force, inputs=find_session_files(args.sessions))
     sessions = load_sessions(args.sessions, require_reference=True)
     for s in sessions:
         summary = s.summary()
@@ -143,7 +154,8 @@ def run_fit(args: argparse.Namespace) -> int:
     if args.report is not None:
         by_id = {s.session_id: s for s in sessions}
         paths = write_report(
-            cal, result.test_predictions[args.drift], by_id, args.report, mode=args.drift
+            cal, result.test_predictions[args.drift], by_id, args.report, mode=args.drift,
+            force=True,  # checked above, before the fit
         )
         print(f"wrote report to {args.report} ({', '.join(p.name for p in paths.values())})")
     return 0
@@ -154,6 +166,8 @@ def run_apply(args: argparse.Namespace) -> int:
     from ccrobot.sensing.calibration import load_calibration
     from ccrobot.sensing.sessions import load_session
 
+    if args.out is not None:
+        check_outputs([args.out], force=args.force, inputs=[args.calibration, args.session])
     cal = load_calibration(args.calibration)
     session = load_session(args.session)
     if session.counts.shape[1] != cal.n_channels:
@@ -169,6 +183,12 @@ def run_apply(args: argparse.Namespace) -> int:
                 f"{len(args.known_tension_N)}"
             )
         known = np.asarray(args.known_tension_N)
+        bad = np.flatnonzero(~np.isfinite(known) | (known < 0))
+        if bad.size:
+            raise ValueError(
+                f"--known-tension-N: value {bad[0] + 1} is {known[bad[0]]!r}: tensions must be "
+                "finite and >= 0 N (a cable cannot push)"
+            )
     result = apply_calibration(cal, session, args.drift, tension_known=known)
     est = result.estimate
     flagged = int(np.any(est.flags != 0, axis=1).sum())
@@ -181,7 +201,9 @@ def run_apply(args: argparse.Namespace) -> int:
         cols += [f"flags_C{c}" for c in cal.layout.cables]
         data = np.column_stack([session.time, est.tension, est.flags])
         fmt = ["%.6f"] + ["%.5f"] * cal.n_channels + ["%d"] * cal.n_channels
-        np.savetxt(args.out, data, delimiter=",", header=",".join(cols), comments="", fmt=fmt)
+        with atomic_write(args.out) as f:
+            np.savetxt(f, data, delimiter=",", header=",".join(cols), comments="", fmt=fmt,
+                       footer=f"# end: {data.shape[0]} rows")  # the completion mark
         print(f"wrote {args.out}")
     if session.tension_ref is not None:
         metrics = error_metrics(est.tension, session.tension_ref, cal.layout.cables)

@@ -7,10 +7,18 @@ from pathlib import Path
 
 import numpy as np
 
+from ccrobot.cli._parse import add_force
+from ccrobot.files import check_output_folder, check_outputs
+
 
 def cmd_compare(args: argparse.Namespace) -> int:
     from ccrobot.baselines.models import MODELS
-    from ccrobot.bench.compare import compare_models, default_cases, write_comparison
+    from ccrobot.bench.compare import (
+        compare_models,
+        comparison_outputs,
+        default_cases,
+        write_comparison,
+    )
 
     models = [m.strip() for m in args.models.split(",") if m.strip()]
     for m in models:
@@ -25,8 +33,11 @@ def cmd_compare(args: argparse.Namespace) -> int:
     steps = 2 if args.quick else args.steps
     if args.quick:
         cases = cases[:1]
+    out = Path(args.out)
+    check_output_folder(out)
+    check_outputs(comparison_outputs(cases, out, not args.no_figures), force=args.force)
     runs = compare_models(models, cases, steps)
-    paths = write_comparison(runs, Path(args.out), figures=not args.no_figures)
+    paths = write_comparison(runs, out, figures=not args.no_figures, force=True)
     rates: dict = {}
     failed = 0
     for r in runs:
@@ -70,4 +81,5 @@ def add_compare_parser(sub) -> None:
     p.add_argument("--out", default="compare-output", help="output folder")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--quick", action="store_true", help="one case, two levels (smoke test)")
+    add_force(p)
     p.set_defaults(func=cmd_compare)

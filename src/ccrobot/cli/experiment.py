@@ -6,6 +6,9 @@ import argparse
 import time
 from pathlib import Path
 
+from ccrobot.cli._parse import add_force
+from ccrobot.files import check_output_folder, check_outputs
+
 
 def add_experiment_parser(subparsers) -> None:
     """Register ``experiment table2`` and ``experiment run`` under ``subparsers``."""
@@ -22,6 +25,7 @@ def add_experiment_parser(subparsers) -> None:
         help="comma list of tbcm,tbcm_ng,bcm_sm,crm_sm,crm,eb_sm (default: all)",
     )
     t.add_argument("--no-noise-free", action="store_true", help="skip the noise-free run")
+    add_force(t)
     t.set_defaults(func=cmd_table2)
     r = sub.add_parser("run", help="simulate one protocol and write its session (HDF5)")
     r.add_argument("protocol", help="A-0g, A-25g, B-0g, B-25g, C-0g, C-25g or contact")
@@ -29,6 +33,7 @@ def add_experiment_parser(subparsers) -> None:
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--quick", action="store_true")
     r.add_argument("--noise-free", action="store_true", help="ideal sensors")
+    add_force(r)
     r.set_defaults(func=cmd_run)
 
 
@@ -37,17 +42,31 @@ def _split(text, name):
 
 
 def cmd_table2(args: argparse.Namespace) -> int:
-    from ccrobot.bench.table2 import TABLE2_CASES, TABLE2_MODELS, markdown_table, run_table2
+    from ccrobot.bench.table2 import (
+        TABLE2_CASES,
+        TABLE2_FILES,
+        TABLE2_MODELS,
+        markdown_table,
+        run_table2,
+    )
 
+    out = Path(args.out)
+    check_output_folder(out)
+    cases = _split(args.cases, "cases") or TABLE2_CASES
+    check_outputs(
+        [out / n for n in TABLE2_FILES] + [out / "sessions" / f"{c}.h5" for c in cases],
+        force=args.force,
+    )  # before the run; write_outputs checks again with the exact session names
     t0 = time.perf_counter()
     run = run_table2(
-        _split(args.cases, "cases") or TABLE2_CASES,
+        cases,
         _split(args.models, "models") or TABLE2_MODELS,
         seed=args.seed,
         quick=args.quick,
         noise_free=not args.no_noise_free,
         out=args.out,
         log=print,
+        force=args.force,
     )
     print(markdown_table(run.rows))
     if run.rows_noise_free:
@@ -64,6 +83,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     from ccrobot.twin.protocols import run_protocol
     from ccrobot.twin.sessions import write_session
 
+    if args.output.suffix.lower() not in (".h5", ".hdf5"):
+        raise ValueError(f"-o {str(args.output)!r}: a session file must end in .h5 or .hdf5")
+    check_outputs([args.output], force=args.force)
     s = run_protocol(args.protocol, seed=args.seed, noise=not args.noise_free, quick=args.quick)
     path = write_session(s, args.output)
     bad = int((s["truth"]["status"] != 0).sum())

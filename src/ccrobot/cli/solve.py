@@ -9,7 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ccrobot.cli._parse import parse_tension, parse_vector
+from ccrobot.cli._parse import add_force, checked_robot, parse_tension, parse_vector
+from ccrobot.files import check_output_folder, check_outputs, write_text
 
 DEMO_TENSIONS = {"C1": 6.0, "C2": 2.5, "C3": 0.3, "C4": 0.3, "C5": 0.3, "C6": 0.3, "C7": 0.3,
                  "C8": 0.3}
@@ -60,17 +61,27 @@ def _print_summary(s: dict) -> None:
 def cmd_solve(args: argparse.Namespace) -> int:
     import ccrobot
 
-    robot = ccrobot.load_robot(args.robot)
+    if args.contact_force is None:
+        given = [f for f, v in (("--contact-s-mm", args.contact_s),
+                                ("--contact-theta-deg", args.contact_theta),
+                                ("--contact-radius-mm", args.contact_radius)) if v is not None]
+        if given:
+            raise ValueError(f"{', '.join(given)} given without --contact-force-N (the force "
+                             "of the contact): add it, or drop the contact flags")
+    elif args.contact_s is None:
+        raise ValueError("--contact-force-N needs --contact-s-mm (arc length of the contact)")
+    if args.plot:
+        check_outputs([args.plot], force=args.force)
+    robot = ccrobot.load_robot(checked_robot(args.robot))
     tensions = {}
     for name, value in args.tension or []:
         tensions[name] = value
     contact = None
     if args.contact_force is not None:
-        if args.contact_s is None:
-            raise ValueError("--contact-force-N needs --contact-s-mm (arc length of the contact)")
+        theta = 0.0 if args.contact_theta is None else args.contact_theta
         radius = None if args.contact_radius is None else args.contact_radius * 1e-3
         contact = ccrobot.Contact(force=args.contact_force, s=args.contact_s * 1e-3,
-                                  theta=math.radians(args.contact_theta), radius=radius)
+                                  theta=math.radians(theta), radius=radius)
     result = ccrobot.solve(robot, tensions, contact=contact, tip_force=args.tip_force,
                            unloading=args.unloading, beam=args.beam, max_iter=args.max_iter)
     summary = _summary(result, robot)
@@ -93,8 +104,10 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from ccrobot.plots import plot_shape
 
     out = Path(args.out)
+    check_output_folder(out)
+    check_outputs([out / "shape.png", out / "result.json"], force=args.force)
+    robot = ccrobot.load_robot(checked_robot(args.robot))
     out.mkdir(parents=True, exist_ok=True)
-    robot = ccrobot.load_robot(args.robot)
     print(f"ccrobot {ccrobot.__version__} demo: robot '{robot.name}' ({robot.n_beams} beams, "
           f"{robot.length * 1e3:.1f} mm, {robot.material.model} material)")
     print("tensions [N]: " + ", ".join(f"{k} {v:g}" for k, v in DEMO_TENSIONS.items()))
@@ -111,7 +124,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
                                                              "unloading"],
                title=f"{robot.name}: " + ", ".join(f"{k}={v:g} N" for k, v in
                                                     DEMO_TENSIONS.items() if v > 0.3))
-    (out / "result.json").write_text(json.dumps(summary, indent=2))
+    write_text(out / "result.json", json.dumps(summary, indent=2) + "\n")
     print(f"wrote {png} and {out / 'result.json'}")
     return 0 if loading.converged else 1
 
@@ -131,8 +144,9 @@ def add_solve_parsers(sub) -> None:
                    metavar="FX,FY,FZ", help="contact force on the robot, base frame [N]")
     p.add_argument("--contact-s-mm", dest="contact_s", type=float, metavar="MM",
                    help="arc length of the contact from the base plane [mm]")
-    p.add_argument("--contact-theta-deg", dest="contact_theta", type=float, default=0.0,
-                   metavar="DEG", help="material angle of the contact from the C1 side [deg]")
+    p.add_argument("--contact-theta-deg", dest="contact_theta", type=float, default=None,
+                   metavar="DEG", help="material angle of the contact from the C1 side [deg] "
+                                       "(default 0)")
     p.add_argument("--contact-radius-mm", dest="contact_radius", type=float, default=None,
                    metavar="MM", help="distance of the contact from the backbone "
                                       "(default: tube surface)")
@@ -144,10 +158,12 @@ def add_solve_parsers(sub) -> None:
     p.add_argument("--max-iter", type=int, default=200)
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--plot", metavar="FILE.png", help="write a 3D shape figure")
+    add_force(p)
     p.set_defaults(func=cmd_solve)
 
     p = sub.add_parser("demo", help="solve the default robot and write a shape figure")
     p.add_argument("--robot", default="dual")
     p.add_argument("--out", default="demo-output", help="output folder (default demo-output)")
+    add_force(p)
     p.set_defaults(func=cmd_demo)
 
