@@ -3,7 +3,10 @@
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
-# Compiled numba kernels are cached here, so that a second process starts in well under a second.
+# Compiled numba kernels are cached under here, so that a second process starts in well under a
+# second. This is a base folder: ccrobot keys it by a hash of every src/ccrobot/**/*.py file
+# (.numba_cache/<hash>, see src/ccrobot/_numba_cache.py), so an edit in any file recompiles
+# every kernel and no test runs stale compiled code.
 export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba_cache
 
 .PHONY: demo test lint bench clean

@@ -7,8 +7,13 @@
 True
 """
 
-from ccrobot.robot import Robot, load_robot
-from ccrobot.statics import Contact, StaticsResult, solve
+from ccrobot import _numba_cache
+
+# first: numba binds each kernel's cache folder when it is decorated (see _numba_cache)
+_numba_cache.configure()
+
+from ccrobot.robot import Robot, load_robot  # noqa: E402
+from ccrobot.statics import Contact, StaticsResult, solve  # noqa: E402
 
 __version__ = "0.1.0"
 __all__ = ["Contact", "Robot", "StaticsResult", "__version__", "load_robot", "solve"]
