@@ -137,8 +137,16 @@ def offset_from_known_state(
     if f0.ndim != 3 or f0.shape[0] == 0:
         raise ValueError(f"features must have shape (n>0, n_brackets, n_features), got {f0.shape}")
     target = cal.known_state_tension if tension_known is None else np.asarray(tension_known, float)
-    if target.shape != (cal.n_channels,) or not np.all(np.isfinite(target)):
-        raise ValueError(f"tension_known must be {cal.n_channels} finite values in N, got {target}")
+    if target.shape != (cal.n_channels,):
+        raise ValueError(
+            f"tension_known must have shape ({cal.n_channels},) (N), got shape {target.shape}"
+        )
+    bad = np.flatnonzero(~np.isfinite(target) | (target < 0) | (target > 1000.0))
+    if bad.size:
+        raise ValueError(
+            f"tension_known[{bad[0]}] = {target[bad[0]]!r}: must be finite, in [0, 1000] N "
+            f"({bad.size} of {target.size} values)"
+        )
     layout = cal.layout
     idx = np.asarray(layout.bracket_tension_index)  # (n_b, 2)
     gauges = np.asarray(layout.bracket_gauges)  # (n_b, 2)
@@ -368,6 +376,27 @@ def offsets_for_session(
     return offset, tuple(measurements)
 
 
+#: Largest accepted ratio between a session's sample rate and its calibration's (either way).
+MAX_RATE_RATIO = 2.0
+
+
+def check_sample_rate(cal: Calibration, session: Session) -> None:
+    """ValueError unless the session's median sample rate is within a factor
+    :data:`MAX_RATE_RATIO` of the calibration's (the filters and time constants of the
+    features assume it); a factor near 1000 means a time column in ms read as s, or back."""
+    rate = session.sample_rate
+    ratio = rate / cal.sample_rate
+    if not (1.0 / MAX_RATE_RATIO <= ratio <= MAX_RATE_RATIO):
+        hint = ""
+        if 300 <= ratio <= 3000 or 300 <= 1 / ratio <= 3000:
+            hint = " (a factor ~1000: is time_s in milliseconds?)"
+        raise ValueError(
+            f"session {session.session_id!r}: sample rate {rate:.6g} Hz differs from the "
+            f"calibration's {cal.sample_rate:.6g} Hz by a factor {max(ratio, 1 / ratio):.3g} "
+            f"(at most {MAX_RATE_RATIO:g} accepted){hint}"
+        )
+
+
 def apply_calibration(
     cal: Calibration,
     session: Session,
@@ -391,7 +420,15 @@ def apply_calibration(
     Returns
     -------
     DriftCorrectedEstimate
+
+    Raises
+    ------
+    ValueError
+        The session's median sample rate differs from the calibration's by more than a
+        factor :data:`MAX_RATE_RATIO` (e.g. times in ms written as s), ``mode`` is unknown, or
+        ``tension_known`` is not ``n_channels`` finite tensions in [0, 1000] N.
     """
+    check_sample_rate(cal, session)
     offset, measurements = offsets_for_session(cal, session, mode, params, tension_known)
     est = estimate_tensions(cal, session.counts, session.time, status=session.status, offset=offset)
     return DriftCorrectedEstimate(estimate=est, mode=mode, measurements=measurements)

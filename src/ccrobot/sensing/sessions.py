@@ -55,6 +55,11 @@ SESSION_FORMAT_VERSION = 1
 #: ``kind`` of a calibration session in the :mod:`ccrobot.frames` format.
 RECORDING_KIND = "calibration_session"
 
+#: Accepted range of reference and true tensions, N: a cable cannot push, but a reference
+#: sensor's noise around zero reads a little below it (the simulated rig: ~-0.08 N).
+MIN_TENSION_N = -0.5
+MAX_TENSION_N = 1000.0
+
 _GAUGE_RE = re.compile(r"^gauge(\d+)_counts$")
 
 
@@ -163,6 +168,15 @@ class Session:
             bad = np.argwhere(np.isinf(arr))
             if bad.size:
                 raise ValueError(f"{where}: {name} is infinite at sample {bad[0][0]}")
+            with np.errstate(invalid="ignore"):
+                bad = np.argwhere((arr < MIN_TENSION_N) | (arr > MAX_TENSION_N))
+            if bad.size:
+                i, j = bad[0]
+                raise ValueError(
+                    f"{where}: {name} of cable channel {j + 1} is {float(arr[i, j])!r} N at "
+                    f"sample {i}: must lie in [{MIN_TENSION_N:g}, {MAX_TENSION_N:g}] N (a cable "
+                    f"cannot push; sensor noise around zero is allowed) ({len(bad)} such values)"
+                )
             object.__setattr__(self, name, _readonly(arr))
         if self.known_state is not None:
             ks = np.asarray(self.known_state)
