@@ -67,7 +67,7 @@ def _first_bad(a: NDArray, bad: NDArray) -> str:
         return ""
     i = tuple(int(k) for k in idx[0])
     where = i[0] if len(i) == 1 else i
-    return f"; first at index {where}: {a[i]!r} ({len(idx)} of {a.size} values)"
+    return f"; first at index {where}: {a[i].item()!r} ({len(idx)} of {a.size} values)"
 
 
 def _check_tension_range(name: str, a: NDArray) -> None:

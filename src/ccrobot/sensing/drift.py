@@ -144,7 +144,7 @@ def offset_from_known_state(
     bad = np.flatnonzero(~np.isfinite(target) | (target < 0) | (target > 1000.0))
     if bad.size:
         raise ValueError(
-            f"tension_known[{bad[0]}] = {target[bad[0]]!r}: must be finite, in [0, 1000] N "
+            f"tension_known[{bad[0]}] = {float(target[bad[0]])!r}: must be finite, in [0, 1000] N "
             f"({bad.size} of {target.size} values)"
         )
     layout = cal.layout

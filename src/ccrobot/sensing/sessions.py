@@ -245,6 +245,13 @@ def _allowed_columns(layout: ChannelLayout) -> list[str]:
     ]
 
 
+
+def _require_flag(name: str, value: object) -> None:
+    """TypeError unless ``value`` is a bool (``"False"`` or 0 as a flag is a mistake)."""
+    if not isinstance(value, bool | np.bool_):
+        raise TypeError(f"{name} = {value!r} ({type(value).__name__}): must be True or False")
+
+
 def session_from_columns(
     columns: dict[str, NDArray],
     session_id: str,
@@ -271,6 +278,7 @@ def session_from_columns(
     ValueError
         Naming the file, the column, the sample and the allowed values.
     """
+    _require_flag("require_reference", require_reference)
     names = list(columns)
     if "time_s" not in columns:
         hint = difflib.get_close_matches("time_s", names, n=1)
@@ -400,6 +408,7 @@ def session_from_recording(
 ) -> Session:
     """A :class:`Session` from a ``calibration_session`` recording (the inverse of
     :func:`recording_from_session`); ValueError naming ``source`` and what is wrong."""
+    _require_flag("require_reference", require_reference)
     if rec.kind != RECORDING_KIND:
         raise ValueError(f"{source}: kind = {rec.kind!r}: must be {RECORDING_KIND!r}")
     extra = sorted(set(rec.streams) - {"gauges", "reference", "truth"})
@@ -469,6 +478,7 @@ def load_session(path: str | Path, *, require_reference: bool = False) -> Sessio
     ValueError
         If the file is not a valid session; the message names the column and sample.
     """
+    _require_flag("require_reference", require_reference)
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"session file not found: {path}")

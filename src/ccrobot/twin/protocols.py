@@ -214,6 +214,13 @@ def _interp(t_knots, values, t):
     return out.reshape((len(t), *v.shape[1:]))
 
 
+
+def _require_flag(name: str, value: object) -> None:
+    """TypeError unless ``value`` is a bool (``"False"`` or 0 as a flag is a mistake)."""
+    if not isinstance(value, bool | np.bool_):
+        raise TypeError(f"{name} = {value!r} ({type(value).__name__}): must be True or False")
+
+
 def run_protocol(
     name: str | Protocol,
     *,
@@ -241,6 +248,8 @@ def run_protocol(
         A truth trajectory already solved for this protocol and seed (reused, e.g. for the
         noise-free twin of a session).
     """
+    _require_flag("noise", noise)
+    _require_flag("quick", quick)
     p = get_protocol(name) if isinstance(name, str) else name
     if quick and isinstance(name, str):
         p = Protocol(p.name, p.plane, p.load_g, p.travel_max, 1.6e-3, p.cycles, 0.5, 4)

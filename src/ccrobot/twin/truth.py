@@ -180,6 +180,8 @@ def make_truth(
 ) -> Truth:
     """Build the truth model for a preset name or robot; ``gravity`` is the direction of
     gravity in the base frame (normalised here; zeros: no gravity)."""
+    if not isinstance(with_body_weight, bool | np.bool_):
+        raise TypeError(f"with_body_weight = {with_body_weight!r}: must be True or False")
     base = load_robot(preset) if isinstance(preset, str) else preset
     g = np.asarray(gravity, dtype=float)
     if g.shape != (3,) or not np.all(np.isfinite(g)):
