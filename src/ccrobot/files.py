@@ -46,6 +46,9 @@ __all__ = [
 class OutputExistsError(FileExistsError):
     """An output file exists and ``force`` was not given."""
 
+    def __str__(self) -> str:
+        return str(self.strerror)
+
 
 def _fsync_dir(folder: Path) -> None:
     try:
