@@ -257,7 +257,11 @@ class ZeroTracker:
         """Fuse one offset measurement (V, shape (n_channels,)) taken at ``time`` (s)."""
         z = np.asarray(offset, dtype=float)
         if z.shape != (self.n_channels,) or not np.all(np.isfinite(z)):
-            raise ValueError(f"offset must be {self.n_channels} finite values in V, got {z}")
+            bad = np.flatnonzero(~np.isfinite(z.ravel()))
+            first = f"; first non-finite at index {bad[0]}" if bad.size else ""
+            raise ValueError(
+                f"offset must be {self.n_channels} finite values in V, got shape {z.shape}{first}"
+            )
         p = self.params
         r = p.measurement_noise**2
         if self._x is None:

@@ -96,6 +96,14 @@ def _check_counts(cal: Calibration, counts: NDArray) -> None:
         )
 
 
+def _first_nonfinite(a: NDArray) -> str:
+    """'; first non-finite at index i: v (k of n)', never the whole array."""
+    bad = np.flatnonzero(~np.isfinite(a.ravel()))
+    if bad.size == 0:
+        return ""
+    return f"; first non-finite at flat index {bad[0]}: {float(a.ravel()[bad[0]])!r} ({bad.size} of {a.size})"
+
+
 def estimate_tensions(
     cal: Calibration,
     counts: ArrayLike,
@@ -283,7 +291,8 @@ class TensionEstimator:
         off = np.array(offset, dtype=float)
         if off.shape != (self.calibration.n_channels,) or not np.all(np.isfinite(off)):
             raise ValueError(
-                f"offset must be {self.calibration.n_channels} finite values in V, got {off}"
+                f"offset must be {self.calibration.n_channels} finite values in V, got shape "
+                f"{off.shape}" + _first_nonfinite(off)
             )
         self.offset = off
 
