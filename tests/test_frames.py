@@ -4,6 +4,7 @@ iteration order and sample-and-hold."""
 from __future__ import annotations
 
 import doctest
+import json
 import math
 
 import h5py
@@ -258,3 +259,30 @@ def test_bad_inputs():
 def test_doctests():
     result = doctest.testmod(ccrobot.frames)
     assert result.failed == 0 and result.attempted > 0
+
+
+def test_bools_are_not_numbers_but_numpy_scalars_are():
+    with pytest.raises(ValueError, match="Frame.time = True: must be a number"):
+        Frame(True)
+    assert Frame(np.float32(0.5)).time == 0.5
+    with pytest.raises(ValueError, match="Stream.time: dtype bool"):
+        Stream(np.array([False, True]))
+    assert Stream(np.arange(3, dtype=np.int64)).time.dtype == float
+
+
+def test_write_recording_is_atomic_and_marks_completion(tmp_path, monkeypatch):
+    import os
+
+    rec = Recording("runtime_log", {"gauges": Stream([0.0, 0.001], {"tension": np.zeros((2, 8))})})
+    p = write_recording(rec, tmp_path / "r.h5")
+    with h5py.File(p, "r") as f:
+        assert f.attrs["complete"] and json.loads(f.attrs["n_samples"]) == {"gauges": 2}
+    before = p.read_bytes()
+
+    def full(fd):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(os, "fsync", full)
+    with pytest.raises(OSError, match=r"cannot write '.*r\.h5': No space left"):
+        write_recording(rec, p)
+    assert p.read_bytes() == before and [q.name for q in tmp_path.iterdir()] == ["r.h5"]

@@ -196,6 +196,11 @@ class Stream:
     data: Mapping[str, np.ndarray] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        if np.asarray(self.time).dtype.kind not in "iuf":
+            raise ValueError(
+                f"Stream.time: dtype {np.asarray(self.time).dtype}: must be numbers of seconds "
+                "(not bool or text)"
+            )
         t = np.asarray(self.time, dtype=float)
         if t.ndim != 1 or t.size < 1:
             raise ValueError(f"Stream.time: shape {t.shape}: must be (n,) with n >= 1")
@@ -274,6 +279,8 @@ class Frame:
     truth: dict | None = None
 
     def __post_init__(self) -> None:
+        if isinstance(self.time, bool | np.bool_) or not isinstance(self.time, int | float | np.number):
+            raise ValueError(f"Frame.time = {self.time!r}: must be a number of seconds")
         if not math.isfinite(self.time):
             raise ValueError(f"Frame.time = {self.time!r}: must be finite")
         for name, (stream, key) in _FRAME_FIELDS.items():

@@ -29,6 +29,7 @@ def _err(capsys):
         (["solve", "--contact-theta-deg", "30"], "--contact-theta-deg given without"),
         (["solve", "--contact-radius-mm", "3"], "--contact-radius-mm given without"),
         (["solve", "--contact-force-N", "0,0.1,0"], "needs --contact-s-mm"),
+        (["solve", "--tension", "C1=3", "--tension", "c1=0"], "--tension C1 given twice"),
         (["bench", "speed", "--robot", "/dev/zero"], "not a regular file"),
         (["calibrate", "apply", "{tmp}/c.json", "{tmp}/x.csv", "-o", "{tmp}/x.csv"],
          "x.csv' is also an input"),

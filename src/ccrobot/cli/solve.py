@@ -75,6 +75,8 @@ def cmd_solve(args: argparse.Namespace) -> int:
     robot = ccrobot.load_robot(checked_robot(args.robot))
     tensions = {}
     for name, value in args.tension or []:
+        if name in tensions:  # names are upper-cased by parse_tension: C1 and c1 collide
+            raise ValueError(f"--tension {name} given twice ({tensions[name]:g} and {value:g} N)")
         tensions[name] = value
     contact = None
     if args.contact_force is not None:
