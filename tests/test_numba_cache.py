@@ -64,9 +64,11 @@ def test_edit_of_a_callee_in_another_file_is_seen(tmp_path):
 def test_real_kernels_cache_folder_follows_every_source_file(tmp_path):
     root = Path(ccrobot.__file__).parent
     key = _numba_cache.source_hash(root)
-    # this process: the kernels were decorated with the keyed folder
-    assert Path(numba.config.CACHE_DIR).name == key
-    assert Path(os.environ["NUMBA_CACHE_DIR"]).name == key
+    # this process: the kernels were decorated with the folder keyed at import (the tree may
+    # have been edited since, while the suite ran, so compare with what configure() chose)
+    folder = _numba_cache.configured
+    assert folder is not None and len(folder.name) == 16
+    assert Path(numba.config.CACHE_DIR) == folder == Path(os.environ["NUMBA_CACHE_DIR"])
     copy = tmp_path / "ccrobot"
     shutil.copytree(root, copy, ignore=shutil.ignore_patterns("__pycache__"))
     assert _numba_cache.source_hash(copy) == key

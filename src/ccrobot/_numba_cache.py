@@ -27,6 +27,8 @@ from pathlib import Path
 __all__ = ["configure", "keyed_cache_dir", "source_hash"]
 
 ENV = "NUMBA_CACHE_DIR"
+#: The folder the last :func:`configure` chose (None before, or when keying is off).
+configured: Path | None = None
 
 
 def source_hash(root: str | Path) -> str:
@@ -62,8 +64,10 @@ def configure(root: str | Path | None = None) -> Path | None:
     this package); returns the folder (None when turned off by CCROBOT_NUMBA_CACHE_KEYED=0)."""
     if os.environ.get("CCROBOT_NUMBA_CACHE_KEYED", "1") == "0":
         return None
+    global configured
     root = Path(__file__).parent if root is None else Path(root)
     folder = keyed_cache_dir(root)
+    configured = folder
     os.environ[ENV] = str(folder)
     numba = sys.modules.get("numba")
     if numba is not None:  # imported before us: numba read the variable already
