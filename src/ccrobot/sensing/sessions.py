@@ -55,6 +55,11 @@ SESSION_FORMAT_VERSION = 1
 #: ``kind`` of a calibration session in the :mod:`ccrobot.frames` format.
 RECORDING_KIND = "calibration_session"
 
+#: Accepted range of reference and true tensions, N: a cable cannot push, but a reference
+#: sensor's noise around zero reads a little below it (the simulated rig: ~-0.08 N).
+MIN_TENSION_N = -0.5
+MAX_TENSION_N = 1000.0
+
 _GAUGE_RE = re.compile(r"^gauge(\d+)_counts$")
 
 
@@ -163,6 +168,15 @@ class Session:
             bad = np.argwhere(np.isinf(arr))
             if bad.size:
                 raise ValueError(f"{where}: {name} is infinite at sample {bad[0][0]}")
+            with np.errstate(invalid="ignore"):
+                bad = np.argwhere((arr < MIN_TENSION_N) | (arr > MAX_TENSION_N))
+            if bad.size:
+                i, j = bad[0]
+                raise ValueError(
+                    f"{where}: {name} of cable channel {j + 1} is {float(arr[i, j])!r} N at "
+                    f"sample {i}: must lie in [{MIN_TENSION_N:g}, {MAX_TENSION_N:g}] N (a cable "
+                    f"cannot push; sensor noise around zero is allowed) ({len(bad)} such values)"
+                )
             object.__setattr__(self, name, _readonly(arr))
         if self.known_state is not None:
             ks = np.asarray(self.known_state)
@@ -231,6 +245,13 @@ def _allowed_columns(layout: ChannelLayout) -> list[str]:
     ]
 
 
+
+def _require_flag(name: str, value: object) -> None:
+    """TypeError unless ``value`` is a bool (``"False"`` or 0 as a flag is a mistake)."""
+    if not isinstance(value, bool | np.bool_):
+        raise TypeError(f"{name} = {value!r} ({type(value).__name__}): must be True or False")
+
+
 def session_from_columns(
     columns: dict[str, NDArray],
     session_id: str,
@@ -257,6 +278,7 @@ def session_from_columns(
     ValueError
         Naming the file, the column, the sample and the allowed values.
     """
+    _require_flag("require_reference", require_reference)
     names = list(columns)
     if "time_s" not in columns:
         hint = difflib.get_close_matches("time_s", names, n=1)
@@ -386,6 +408,7 @@ def session_from_recording(
 ) -> Session:
     """A :class:`Session` from a ``calibration_session`` recording (the inverse of
     :func:`recording_from_session`); ValueError naming ``source`` and what is wrong."""
+    _require_flag("require_reference", require_reference)
     if rec.kind != RECORDING_KIND:
         raise ValueError(f"{source}: kind = {rec.kind!r}: must be {RECORDING_KIND!r}")
     extra = sorted(set(rec.streams) - {"gauges", "reference", "truth"})
@@ -455,6 +478,7 @@ def load_session(path: str | Path, *, require_reference: bool = False) -> Sessio
     ValueError
         If the file is not a valid session; the message names the column and sample.
     """
+    _require_flag("require_reference", require_reference)
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"session file not found: {path}")
