@@ -15,7 +15,8 @@ import ccrobot
 ROOT = Path(__file__).resolve().parents[1]
 
 # every module's examples run; these must have some
-ALL_MODULES = sorted(m.name for m in pkgutil.walk_packages(ccrobot.__path__, "ccrobot."))
+ALL_MODULES = sorted(m.name for m in pkgutil.walk_packages(ccrobot.__path__, "ccrobot.")
+                     if not m.name.endswith(".__main__"))  # those run the CLI on import
 MODULES_WITH_EXAMPLES = [
     "ccrobot",
     "ccrobot.robot.loading",

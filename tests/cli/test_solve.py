@@ -123,3 +123,16 @@ def test_demo_writes_a_figure_and_the_result(tmp_path, capsys):
     summary = json.loads((out / "result.json").read_text())
     assert summary["converged"] is True and len(summary["tip_position_mm"]) == 3
     assert "demo" in capsys.readouterr().out
+
+
+def test_python_dash_m_runs_the_cli():
+    """``python -m ccrobot`` and ``python -m ccrobot.cli`` are the ``ccrobot`` command."""
+    import subprocess
+    import sys
+
+    for module in ("ccrobot", "ccrobot.cli"):
+        proc = subprocess.run([sys.executable, "-m", module, "solve", "--robot", "single-linear",
+                               "--tension", "C1=5", "--json"], capture_output=True, text=True,
+                              timeout=300)
+        assert proc.returncode == 0, proc.stderr
+        assert json.loads(proc.stdout)["converged"] is True

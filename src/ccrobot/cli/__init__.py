@@ -128,6 +128,3 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{prog}: {kind}: {_message(exc)}", file=sys.stderr)
         return code
 
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())

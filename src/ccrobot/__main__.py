@@ -1,0 +1,7 @@
+"""``python -m ccrobot ...`` runs the command-line interface (the same as ``ccrobot ...``)."""
+
+import sys
+
+from ccrobot.cli import main
+
+sys.exit(main())
