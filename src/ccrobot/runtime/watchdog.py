@@ -218,13 +218,18 @@ class Watchdog:
                 t,
                 f"gap of {lost} packets > max_gap {self.config.max_gap}",
             )
-        window = self._loss.setdefault(source, deque())
+        # the window and its running sums [packets, lost]: O(1) per report
+        window, sums = self._loss.setdefault(source, (deque(), [0, 0]))
         window.append((received, lost))
-        total = sum(r + k for r, k in window)
-        while window and total - sum(window[0]) >= self.config.loss_window:
-            total -= sum(window.popleft())
+        sums[0] += received + lost
+        sums[1] += lost
+        while window and sums[0] - sum(window[0]) >= self.config.loss_window:
+            r0, k0 = window.popleft()
+            sums[0] -= r0 + k0
+            sums[1] -= k0
+        total = sums[0]
         if total >= self.config.loss_window:
-            n_lost = sum(k for _, k in window)
+            n_lost = sums[1]
             rate = n_lost / total
             if rate > self.config.max_loss_rate:
                 return self._trip(

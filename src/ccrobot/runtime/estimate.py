@@ -1,0 +1,226 @@
+"""The loop's two processing stages: gauge counts -> tensions, tensions -> an estimate.
+
+* :class:`TensionStage` - the ``ccrobot.sensing`` calibration stepped one sample at a time
+  (:class:`ccrobot.sensing.TensionEstimator`), tared once over the first rest window
+  (samples with ``known_state``, or the first ``tare_duration`` of the calibration): until
+  the tare is done its tensions are marked untared and the estimate is invalid.
+* :class:`Estimator` - the pluggable estimate stage: ``step(time, tension, reading)`` returns
+  an :class:`Estimate`. Today there is one, :class:`ShapeFromTensions`: the robot's shape by
+  ``ccrobot.statics.solve`` from the measured tensions, warm-started from the previous
+  solution. **The contact estimator of the perception issue does not exist yet**; when it
+  does it plugs in here (its contact force and location fill ``Estimate.contact_force`` /
+  ``contact_s``, which the live view already has a place for).
+
+An estimate is ``valid`` only when its inputs were valid (every tension finite, tare done)
+and its solve converged; the loop also marks it invalid in the safe state. Never a stale or
+non-converged estimate presented as a good one.
+"""
+
+from __future__ import annotations
+
+import abc
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ccrobot.robot import Robot
+from ccrobot.sensing import Calibration, Session, TensionEstimator, offsets_for_session
+from ccrobot.statics import solve
+
+__all__ = ["Estimate", "Estimator", "ShapeFromTensions", "TensionStage"]
+
+
+@dataclass(frozen=True, eq=False)
+class Estimate:
+    """What the estimate stage publishes for one reading (SI, base frame).
+
+    Attributes
+    ----------
+    time : float
+        Time of the reading it was made from, s (backend clock).
+    valid : bool
+        False: do not use (``reason`` says why).
+    reason : str
+        Empty when valid; else "untared", "flagged tensions", "solve: diverged",
+        "safe state: <fault>", ...
+    tension : ndarray, shape (8,)
+        Cable tensions used, N (NaN: flagged).
+    T_base_tip : ndarray, shape (4, 4) or None
+        Estimated tip pose.
+    ring_position : ndarray, shape (R, 3) or None
+        Backbone points: base, each beam tip, tip [m] (for the view).
+    cable_points : ndarray, shape (8, P, 3) or None
+        Cable paths [m] (for the view).
+    status, iterations : int
+        Solver status (0 converged) and iterations; -1 when no solve ran.
+    contact_force : ndarray, shape (3,) or None
+        Placeholder for the contact estimator (not built): always None today.
+    contact_s : tuple (s_min, s_max) or None
+        Placeholder: arc-length band of the contact location [m].
+    """
+
+    time: float
+    valid: bool
+    reason: str
+    tension: NDArray[np.float64]
+    T_base_tip: NDArray[np.float64] | None = None
+    ring_position: NDArray[np.float64] | None = None
+    cable_points: NDArray[np.float64] | None = None
+    status: int = -1
+    iterations: int = 0
+    contact_force: NDArray[np.float64] | None = None
+    contact_s: tuple | None = None
+
+    def invalidated(self, reason: str) -> Estimate:
+        """This estimate marked invalid for ``reason`` (the pose kept for display only)."""
+        return Estimate(
+            self.time, False, reason, self.tension, self.T_base_tip, self.ring_position,
+            self.cable_points, self.status, self.iterations, None, None,
+        )  # fmt: skip
+
+
+class TensionStage:
+    """Gauge counts -> cable tensions [N] with the calibration and a start-of-run tare.
+
+    Parameters
+    ----------
+    cal : Calibration
+    known_tension : array_like, shape (8,), optional
+        Cable tensions at the rest state, N (default: the calibration's).
+    tare_duration : float, optional
+        Length of the tare window, s (default the calibration's ``tare_duration``).
+    """
+
+    def __init__(self, cal: Calibration, known_tension=None, tare_duration: float | None = None):
+        self.calibration = cal
+        self.estimator = TensionEstimator(cal)
+        self.known_tension = None if known_tension is None else np.asarray(known_tension, float)
+        self.tare_duration = cal.tare_duration if tare_duration is None else float(tare_duration)
+        self.tared = False
+        self.offset = np.zeros(cal.n_channels)
+        self._t0: float | None = None
+        self._buf_t: list[float] = []
+        self._buf_c: list[np.ndarray] = []
+        self._buf_s: list[np.ndarray] = []
+        self.tare_error = ""
+
+    def step(self, time: float, counts, status, known_state: bool | None = None):
+        """Tensions (n_channels,) for one gauge sample, N (NaN: flagged sample).
+
+        ``known_state`` (the sample's rest flag; None: unknown, taken as rest) decides
+        which samples the tare uses: the first rest window, up to ``tare_duration`` long.
+        """
+        if not self.tared:
+            rest = known_state is None or bool(known_state)
+            if rest:
+                if self._t0 is None:
+                    self._t0 = time
+                self._buf_t.append(time)
+                self._buf_c.append(np.asarray(counts, dtype=float))
+                self._buf_s.append(np.asarray(status))
+            if self._buf_t and (not rest or time - self._t0 >= self.tare_duration):
+                self._tare()
+        return self.estimator.step(counts, time, status)
+
+    def _tare(self) -> None:
+        session = Session(
+            session_id="runtime-tare",
+            time=np.array(self._buf_t),
+            counts=np.array(self._buf_c),
+            status=np.array(self._buf_s, dtype=np.uint16),
+            known_state=np.ones(len(self._buf_t), dtype=bool),
+        )
+        if len(self._buf_t) < 2:
+            self.tare_error = "tare window shorter than two samples"
+            self._t0, self._buf_t, self._buf_c, self._buf_s = None, [], [], []
+            return
+        try:
+            off, _ = offsets_for_session(
+                self.calibration, session, mode="tare", tension_known=self.known_tension
+            )
+        except ValueError as e:  # no usable sample in the window: try again with the next
+            self.tare_error = str(e)
+            self._t0 = None
+            self._buf_t, self._buf_c, self._buf_s = [], [], []
+            return
+        self.offset = off[-1]
+        self.estimator.set_offset(self.offset)
+        self.tared = True
+        self._buf_t, self._buf_c, self._buf_s = [], [], []
+
+
+class Estimator(abc.ABC):
+    """The pluggable estimate stage (shape now; the contact estimator later)."""
+
+    @abc.abstractmethod
+    def step(self, time: float, tension: NDArray[np.float64], reading) -> Estimate:
+        """An estimate from one reading's tensions (8,) [N]; never raises for bad input:
+        returns an invalid :class:`Estimate` with the reason."""
+
+    def reset(self) -> None:
+        """Forget warm-start state (after a safe state or a gap)."""
+
+
+class ShapeFromTensions(Estimator):
+    """Robot shape from the measured tensions by a warm-started ``ccrobot.statics.solve``.
+
+    Parameters
+    ----------
+    robot : Robot
+    tol : float
+        Solver tolerance (rad / relative); 1e-8 is far below the sensing noise.
+    max_iter : int
+        Iteration cap per solve (keeps the loop's worst case bounded).
+    full_output : bool
+        Keep backbone points and cable paths for the view.
+    """
+
+    def __init__(
+        self, robot: Robot, *, tol: float = 1e-8, max_iter: int = 60, full_output: bool = True
+    ):
+        self.robot = robot
+        self.tol, self.max_iter, self.full_output = tol, max_iter, full_output
+        self._x0 = None
+
+    def reset(self) -> None:
+        self._x0 = None
+
+    def step(self, time: float, tension, reading=None) -> Estimate:
+        t = np.asarray(tension, dtype=float)
+        if t.shape != (8,) or not np.all(np.isfinite(t)):
+            return Estimate(time, False, "flagged tensions", t)
+        res = solve(
+            self.robot,
+            np.maximum(t, 0.0),
+            x0=self._x0,
+            tol=self.tol,
+            max_iter=self.max_iter,
+            continuation=self._x0 is None,
+            full_output=self.full_output,
+        )
+        status = int(res.status)
+        ok = bool(res.converged)
+        if ok:
+            self._x0 = res
+        rings = None
+        if self.full_output and res.T_base_beam_tip is not None:
+            rings = np.concatenate(
+                [np.zeros((1, 3)), res.T_base_beam_tip[:, :3, 3], res.tip_pose[None, :3, 3]]
+            )
+        return Estimate(
+            time=time,
+            valid=ok,
+            reason="" if ok else f"solve: status {status}",
+            tension=t,
+            T_base_tip=np.asarray(res.tip_pose),
+            ring_position=rings,
+            cable_points=None if not self.full_output else res.cable_points,
+            status=status,
+            iterations=int(res.iterations),
+        )
+
+
+def is_finite_pose(T) -> bool:
+    return T is not None and bool(np.all(np.isfinite(T))) and not math.isnan(float(T[3, 3]))

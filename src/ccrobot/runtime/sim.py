@@ -1,0 +1,310 @@
+"""The ``sim`` backend: the simulated bench (``ccrobot.twin``) as a live source.
+
+The truth model (the Cosserat rod) is far too slow for a 1 kHz loop, so it is solved once
+per protocol at its knots (:func:`ccrobot.twin.protocols.solve_truth_trajectory`, cached per
+protocol and seed in this process) and interpolated linearly in time, as the twin's own
+protocols do. The sensor models are stepped one sample at a time (``sensor.step(x, t)``):
+the gauge chain (EL3164 counts and status), the capstan encoders and the Nano17. The
+protocol repeats when a run is longer than it.
+
+``realtime=True`` paces the samples on the host's monotonic clock (one every ``1 / rate``
+s); a loop that falls more than ``max_backlog_s`` behind has the oldest samples skipped and
+counted (:attr:`SimBackend.frames_dropped`). ``realtime=False`` runs as fast as the loop
+takes the samples, on a virtual clock (the sample time).
+
+:class:`Faults` injects the faults of issue 12 (loss, reordering, a stalled source, a silent
+PLC, a saturated F/T axis, an EL3164 error bit) for tests; a host loop that overruns is a
+loop-level fault (a slow stage), injected in the tests.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ccrobot.frames import Frame
+from ccrobot.runtime.backend import Backend, Reading
+from ccrobot.sensing.el3164 import STATUS_ERROR
+from ccrobot.twin import sensors
+from ccrobot.twin.actuation import Drive
+from ccrobot.twin.protocols import Protocol, get_protocol, solve_truth_trajectory
+from ccrobot.twin.truth import make_truth
+
+__all__ = ["FT_STATUS_SATURATED", "Faults", "SimBackend", "truth_knots"]
+
+#: Status word the simulated Net F/T reports for a saturated gauge (bit 16 here; the real
+#: sensor's bit meanings are its manual's: the watchdog trips on any nonzero word).
+FT_STATUS_SATURATED = 0x0001_0000
+
+
+@dataclass(frozen=True)
+class Faults:
+    """Faults injected into the simulated bench (times on the sim clock from the start, s).
+
+    Attributes
+    ----------
+    ft_loss : float
+        Fraction of F/T packets lost (drawn per packet, seeded).
+    ft_reorder : float
+        Fraction of F/T packets that arrive after their successor (not delivered, counted).
+    stall : tuple (source, start, duration) or None
+        ``source`` ("gauges", "encoder" or "ft") delivers nothing during the window.
+    plc_dead_after : float or None
+        The PLC stops answering (setpoint writes fail) from this time on.
+    saturate_ft_axis : tuple (axis, start) or None
+        F/T axis 0..5 saturated (clipped, flagged, status word nonzero) from ``start``.
+    el3164_error : tuple (channel, start) or None
+        EL3164 error bit on gauge channel 0..7 from ``start``.
+    seed : int
+    """
+
+    ft_loss: float = 0.0
+    ft_reorder: float = 0.0
+    stall: tuple | None = None
+    plc_dead_after: float | None = None
+    saturate_ft_axis: tuple | None = None
+    el3164_error: tuple | None = None
+    seed: int = 0
+
+    def __post_init__(self):
+        for name in ("ft_loss", "ft_reorder"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and 0.0 <= v < 1.0):
+                raise ValueError(f"Faults.{name} = {v!r}: must be in [0, 1)")
+        if self.stall is not None and self.stall[0] not in ("gauges", "encoder", "ft"):
+            raise ValueError(f"Faults.stall source = {self.stall[0]!r}: gauges, encoder or ft")
+
+
+@dataclass(frozen=True, eq=False)
+class _Knots:
+    time: np.ndarray  # (k,) s
+    tension: np.ndarray  # (k, 8) N
+    base_wrench: np.ndarray  # (k, 6) N, N m
+    T_base_tip: np.ndarray  # (k, 4, 4)
+    robot: str
+    protocol: Protocol
+    known_tension: np.ndarray = field(default=None)
+
+
+@functools.lru_cache(maxsize=8)
+def truth_knots(protocol: str = "A-0g", seed: int = 0, quick: bool = False) -> _Knots:
+    """The truth of ``protocol`` solved at its knots (cached per process; ~1 s per protocol
+    once the rod kernel is compiled)."""
+    p = get_protocol(protocol)
+    if quick:
+        p = Protocol(p.name, p.plane, p.load_g, p.travel_max, 1.6e-3, p.cycles, 0.5, 4)
+    truth = make_truth(p.robot, seed=seed, gravity=p.gravity)
+    traj = solve_truth_trajectory(p, truth, Drive())
+    tension = np.array([a.tensions for a in traj.results])
+    stat = [a.statics for a in traj.results]
+    return _Knots(
+        time=np.asarray(traj.time, dtype=float),
+        tension=tension,
+        base_wrench=np.array([s.base_wrench for s in stat]),
+        T_base_tip=np.array([s.tip_pose for s in stat]),
+        robot=p.robot,
+        protocol=p,
+        known_tension=tension[0].copy(),
+    )
+
+
+class SimBackend(Backend):
+    """The simulated bench, one :class:`Reading` per 1 kHz sample.
+
+    Parameters
+    ----------
+    protocol : str
+        A twin protocol (``"A-0g"``, ..., ``"contact"``); repeated when the run is longer.
+    seed : int
+        Seeds the truth robot and every sensor.
+    realtime : bool
+        Pace samples on the host clock (True) or run as fast as the loop reads (False).
+    rate : float
+        Sample rate, Hz (the twin's sensors run at 1 kHz).
+    faults : Faults, optional
+    quick : bool
+        The protocol's quick variant (fewer knots, faster stroke): for tests.
+    max_backlog_s : float
+        In real time, samples older than this when the loop asks are skipped (counted).
+    """
+
+    sources = ("gauges", "encoder", "ft")
+    has_plc = True
+
+    def __init__(
+        self,
+        protocol: str = "A-0g",
+        *,
+        seed: int = 0,
+        realtime: bool = True,
+        rate: float = sensors.GAUGE_RATE,
+        faults: Faults | None = None,
+        quick: bool = False,
+        max_backlog_s: float = 0.05,
+    ):
+        if not (math.isfinite(rate) and 1.0 <= rate <= 20_000.0):
+            raise ValueError(f"rate = {rate!r}: must be in [1, 20000] Hz")
+        self.knots = truth_knots(protocol, seed, quick)
+        self.protocol = self.knots.protocol
+        self.robot = self.knots.robot
+        self.known_tension = self.knots.known_tension
+        self.realtime = bool(realtime)
+        self.period = 1.0 / rate
+        self.faults = faults or Faults()
+        self.max_backlog = int(max(1, round(max_backlog_s * rate)))
+        unit, self.calibration = sensors.tension_calibration(seed)
+        rng = np.random.default_rng([seed, 7])
+        self._gauges = sensors.GaugeChain(unit=unit, rng=np.random.default_rng(rng.integers(2**63)))
+        self._encoder = sensors.Encoder(rng=rng)
+        self._ft = sensors.Nano17(rng=np.random.default_rng(rng.integers(2**63)))
+        self._fault_rng = np.random.default_rng([self.faults.seed, 11])
+        self._k = 0  # next sample number
+        self._t0_host: float | None = None
+        self._dropped = 0
+        self._ft_seq_lost = 0
+        self._last: dict = {}
+        self._stamps = dict.fromkeys(self.sources, math.nan)
+        self.setpoints = np.zeros(4)
+        self.safe_state = False
+        self.safe_state_writes: list[tuple[float, bool, str]] = []
+
+    # -- time --------------------------------------------------------------------------------
+    def open(self) -> SimBackend:
+        if self._t0_host is None:
+            self._t0_host = time.monotonic()
+        return self
+
+    def clock(self) -> float:
+        if self.realtime:
+            return time.monotonic() - (self._t0_host or time.monotonic())
+        return (self._k - 1) * self.period if self._k else 0.0
+
+    @property
+    def frames_dropped(self) -> int:
+        return self._dropped
+
+    # -- truth -------------------------------------------------------------------------------
+    def _truth_at(self, t: float):
+        kn = self.knots
+        tp = math.fmod(t, kn.time[-1])
+        i = min(max(int(np.searchsorted(kn.time, tp, side="right")) - 1, 0), kn.time.size - 2)
+        w = (tp - kn.time[i]) / (kn.time[i + 1] - kn.time[i])
+        w = min(max(w, 0.0), 1.0)
+        tension = (1 - w) * kn.tension[i] + w * kn.tension[i + 1]
+        wrench = (1 - w) * kn.base_wrench[i] + w * kn.base_wrench[i + 1]
+        u, _ = self.protocol.travel_at(tp)
+        known = tp < self.protocol.rest - 0.05
+        return tension, wrench, float(u) * self.protocol.pattern, bool(known)
+
+    # -- samples -----------------------------------------------------------------------------
+    def read(self) -> Reading | None:
+        f = self.faults
+        if self.realtime:
+            due = (self._k * self.period) - (time.monotonic() - self._t0_host)
+            if due > 0:
+                time.sleep(due)
+            behind = int((time.monotonic() - self._t0_host) / self.period) - self._k
+            if behind > self.max_backlog:
+                self._dropped += behind - self.max_backlog
+                self._k += behind - self.max_backlog
+            t_avail_host = time.perf_counter() - max(
+                0.0, (time.monotonic() - self._t0_host) - self._k * self.period
+            )
+        else:
+            t_avail_host = time.perf_counter()
+        k = self._k
+        self._k += 1
+        t = k * self.period
+        tension, wrench, travel, known = self._truth_at(t)
+        new = dict.fromkeys(self.sources, 1)
+        lost = dict.fromkeys(self.sources, 0)
+        stalled = None
+        if f.stall is not None and f.stall[1] <= t < f.stall[1] + f.stall[2]:
+            stalled = f.stall[0]
+
+        counts, status = self._gauges.step(tension, t)
+        if f.el3164_error is not None and t >= f.el3164_error[1]:
+            status = status.copy()
+            status[f.el3164_error[0]] |= STATUS_ERROR
+        enc, _ = self._encoder.step(travel)
+        reading, sat, _ = self._ft.step(wrench, t)
+        ft_status = 0
+        if f.saturate_ft_axis is not None and t >= f.saturate_ft_axis[1]:
+            axis = f.saturate_ft_axis[0]
+            reading = reading.copy()
+            sat = sat.copy()
+            reading[axis] = self._ft.spec.range[axis]
+            sat[axis] = True
+        if np.any(sat):
+            ft_status = FT_STATUS_SATURATED
+        ft_new = True
+        if f.ft_loss and self._fault_rng.random() < f.ft_loss:
+            ft_new, lost["ft"] = False, 1
+        elif f.ft_reorder and self._fault_rng.random() < f.ft_reorder:
+            ft_new = False  # arrives after its successor: discarded, not lost
+        if not ft_new:
+            new["ft"] = 0
+        fresh = {
+            "gauges": (counts, status, known),
+            "encoder": (enc,),
+            "ft": (reading, sat, ft_status),
+        }
+        if stalled is not None:
+            new[stalled] = 0
+        for src in self.sources:
+            if new[src]:
+                self._last[src] = fresh[src]
+                self._stamps[src] = t
+        if not self._last.get("gauges") or "encoder" not in self._last or "ft" not in self._last:
+            # a source that has not delivered yet: hold nothing (fields None)
+            pass
+        g = self._last.get("gauges")
+        e = self._last.get("encoder")
+        w = self._last.get("ft")
+        frame = Frame(
+            time=t,
+            stamps=dict(self._stamps),
+            gauge_counts=None if g is None else g[0],
+            gauge_status=None if g is None else g[1],
+            known_state=None if g is None else g[2],
+            capstan_travel_command=self.setpoints.copy(),
+            capstan_travel=None if e is None else e[0],
+            wrench=None if w is None else w[0],
+            wrench_saturated=None if w is None else w[1],
+        )
+        self._next_setpoints = travel
+        return Reading(
+            frame=frame,
+            t_available=t_avail_host,
+            new=new,
+            lost=lost,
+            ft_status=0 if w is None else int(w[2]),
+            plc_ok=self._plc_alive(t),
+            detail="" if self._plc_alive(t) else "simulated PLC stopped answering",
+        )
+
+    def _plc_alive(self, t: float) -> bool:
+        f = self.faults
+        return f.plc_dead_after is None or t < f.plc_dead_after
+
+    # -- host -> rig -------------------------------------------------------------------------
+    def protocol_setpoints(self) -> np.ndarray:
+        """The protocol's capstan travel at the latest sample (4,) [m]: what the host commands."""
+        return np.array(getattr(self, "_next_setpoints", np.zeros(4)))
+
+    def write_setpoints(self, travel: ArrayLike) -> bool:
+        if not self._plc_alive(self.clock()):
+            return False
+        if not self.safe_state:  # the PLC holds its setpoints in the safe state
+            self.setpoints = np.array(travel, dtype=float)
+        return True
+
+    def write_safe_state(self, active: bool, reason: str = "") -> bool:
+        self.safe_state_writes.append((self.clock(), bool(active), reason))
+        self.safe_state = bool(active)  # the simulated PLC latches it even when silent
+        return self._plc_alive(self.clock())
