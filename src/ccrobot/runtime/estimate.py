@@ -26,10 +26,20 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ccrobot.robot import Robot
-from ccrobot.sensing import Calibration, Session, TensionEstimator, offsets_for_session
+from ccrobot.sensing import (
+    Calibration,
+    TensionEstimator,
+    features_from_volts,
+    flags_from_counts,
+    offset_from_known_state,
+    voltage_from_counts,
+)
 from ccrobot.statics import solve
 
-__all__ = ["Estimate", "Estimator", "ShapeFromTensions", "TensionStage"]
+__all__ = ["TARE_STRIDE", "Estimate", "Estimator", "ShapeFromTensions", "TensionStage"]
+
+#: The tare solves for the offsets on every TARE_STRIDE-th rest sample.
+TARE_STRIDE = 10
 
 
 @dataclass(frozen=True, eq=False)
@@ -125,30 +135,27 @@ class TensionStage:
         return self.estimator.step(counts, time, status)
 
     def _tare(self) -> None:
-        session = Session(
-            session_id="runtime-tare",
-            time=np.array(self._buf_t),
-            counts=np.array(self._buf_c),
-            status=np.array(self._buf_s, dtype=np.uint16),
-            known_state=np.ones(len(self._buf_t), dtype=bool),
-        )
-        if len(self._buf_t) < 2:
+        """Offsets from the rest window (``ccrobot.sensing.drift``'s tare, the Newton solve
+        on every ``TARE_STRIDE``-th sample: the mean offset is the same to the noise, and the
+        one-off cost stays ~0.1 s instead of ~1 s inside the loop)."""
+        c = np.array(self._buf_c)
+        s = np.array(self._buf_s, dtype=np.uint16)
+        t = np.array(self._buf_t)
+        self._t0, self._buf_t, self._buf_c, self._buf_s = None, [], [], []
+        if t.size < 2:
             self.tare_error = "tare window shorter than two samples"
-            self._t0, self._buf_t, self._buf_c, self._buf_s = None, [], [], []
             return
-        try:
-            off, _ = offsets_for_session(
-                self.calibration, session, mode="tare", tension_known=self.known_tension
-            )
-        except ValueError as e:  # no usable sample in the window: try again with the next
-            self.tare_error = str(e)
-            self._t0 = None
-            self._buf_t, self._buf_c, self._buf_s = [], [], []
+        cal = self.calibration
+        valid = flags_from_counts(c, s) == 0
+        feats = features_from_volts(cal.features, voltage_from_counts(c), t, None, valid)
+        usable = np.flatnonzero(np.all(valid, axis=1))
+        if usable.size == 0:
+            self.tare_error = "no usable gauge sample in the tare window"
             return
-        self.offset = off[-1]
-        self.estimator.set_offset(self.offset)
+        off, _ = offset_from_known_state(cal, feats[usable[::TARE_STRIDE]], self.known_tension)
+        self.offset = off
+        self.estimator.set_offset(off)
         self.tared = True
-        self._buf_t, self._buf_c, self._buf_s = [], [], []
 
 
 class Estimator(abc.ABC):

@@ -8,7 +8,7 @@ that reads back up to its last flush. ``meta["complete"]`` is False until :meth:
 the safe-state events are in ``meta["safe_state_events"]`` (rewritten at each flush).
 
 Streams (SI; names and units of :data:`ccrobot.frames.SCHEMA`): ``gauges`` (time, counts,
-status, tension), ``encoder`` (time, capstan_travel), ``ft`` (time, wrench, saturated),
+status, tension, known_state), ``encoder`` (time, capstan_travel), ``ft`` (time, wrench, saturated),
 ``command`` (time, capstan_travel: the setpoints written back), each with its own sample
 times (a source's row is written only when it delivered a new sample). The estimate is
 logged in an ``estimate`` stream when the schema has one (not yet: see docs/runtime.md).
@@ -39,6 +39,7 @@ _LAYOUT = {
         "counts": ((8,), np.float64),
         "status": ((8,), np.uint16),
         "tension": ((8,), np.float64),
+        "known_state": ((), np.bool_),
     },
     "encoder": {"capstan_travel": ((4,), np.float64)},
     "ft": {"wrench": ((6,), np.float64), "saturated": ((6,), np.bool_)},

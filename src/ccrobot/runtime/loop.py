@@ -313,6 +313,7 @@ def _log_reading(log: SessionLog, reading: Reading, tension) -> None:
             counts=fr.gauge_counts,
             status=fr.gauge_status,
             tension=np.full(8, np.nan) if tension is None else tension,
+            known_state=bool(fr.known_state) if fr.known_state is not None else False,
         )
     if reading.new.get("encoder", 0) and fr.capstan_travel is not None:
         log.append("encoder", st["encoder"], capstan_travel=fr.capstan_travel)

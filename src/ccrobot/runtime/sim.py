@@ -52,6 +52,8 @@ class Faults:
         Fraction of F/T packets lost (drawn per packet, seeded).
     ft_reorder : float
         Fraction of F/T packets that arrive after their successor (not delivered, counted).
+    loss_start : float
+        Loss and reordering begin at this time, s.
     stall : tuple (source, start, duration) or None
         ``source`` ("gauges", "encoder" or "ft") delivers nothing during the window.
     plc_dead_after : float or None
@@ -65,6 +67,7 @@ class Faults:
 
     ft_loss: float = 0.0
     ft_reorder: float = 0.0
+    loss_start: float = 0.0
     stall: tuple | None = None
     plc_dead_after: float | None = None
     saturate_ft_axis: tuple | None = None
@@ -243,7 +246,9 @@ class SimBackend(Backend):
         if np.any(sat):
             ft_status = FT_STATUS_SATURATED
         ft_new = True
-        if f.ft_loss and self._fault_rng.random() < f.ft_loss:
+        if t < f.loss_start:
+            pass
+        elif f.ft_loss and self._fault_rng.random() < f.ft_loss:
             ft_new, lost["ft"] = False, 1
         elif f.ft_reorder and self._fault_rng.random() < f.ft_reorder:
             ft_new = False  # arrives after its successor: discarded, not lost
@@ -260,9 +265,6 @@ class SimBackend(Backend):
             if new[src]:
                 self._last[src] = fresh[src]
                 self._stamps[src] = t
-        if not self._last.get("gauges") or "encoder" not in self._last or "ft" not in self._last:
-            # a source that has not delivered yet: hold nothing (fields None)
-            pass
         g = self._last.get("gauges")
         e = self._last.get("encoder")
         w = self._last.get("ft")

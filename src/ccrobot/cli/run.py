@@ -1,0 +1,80 @@
+"""``ccrobot run``: the live loop from the rig, the simulated bench or a recording.
+
+``ccrobot run --backend sim [--protocol A-0g] [--fast]``,
+``ccrobot run --backend replay FILE [--speed X]``, ``ccrobot run --rig rig.toml
+--calibration cal.json``; with ``--log out.h5``, ``--view``, ``--duration-s T``,
+``--stats stats.json``. Prints one summary line; ``stats.json`` holds ``rate_hz``,
+``latency_p50_ms``, ``latency_p99_ms``, ``deadline_misses``, ``frames``, ``frames_dropped``,
+``safe_state_events`` (and more).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from ccrobot.runtime.session import RunOptions, run_session
+
+    backend = "rig" if args.rig else (args.backend or "sim")
+    if args.rig and args.backend:
+        raise ValueError("give either --rig rig.toml or --backend sim|replay, not both")
+    if backend == "replay" and not args.file:
+        raise ValueError("--backend replay needs FILE (a runtime log or a twin session)")
+    opts = RunOptions(
+        backend=backend,
+        replay_file=args.file,
+        rig_file=args.rig,
+        protocol=args.protocol,
+        seed=args.seed,
+        realtime=not args.fast,
+        speed=args.speed,
+        duration_s=args.duration_s,
+        log=args.log,
+        view=args.view,
+        view_port=args.view_port,
+        robot=args.robot,
+        calibration=args.calibration,
+        rt_priority=args.rt_priority,
+    )
+    stats = run_session(opts)
+    d = stats.as_dict()
+    if args.stats:
+        Path(args.stats).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.stats).write_text(json.dumps(d, indent=2) + "\n")
+    ev = d["safe_state_events"]
+    print(
+        f"{d['frames']} frames in {d['duration_s']:.2f} s ({d['rate_hz']:.0f} Hz, "
+        f"{d['x_real_time']:.1f}x real time), latency p50 {d['latency_p50_ms']:.3f} ms, "
+        f"p99 {d['latency_p99_ms']:.3f} ms, {d['deadline_misses']} deadline misses, "
+        f"{d['frames_dropped']} dropped; safe state: "
+        + (f"{ev[0]['reason']} ({ev[0]['detail']})" if ev else "none")
+    )
+    return 0
+
+
+def add_run_parser(sub) -> None:
+    """Register ``ccrobot run``."""
+    p = sub.add_parser("run", help="live loop: rig, simulated bench or recording -> estimates")
+    p.add_argument("file", nargs="?", default=None, help="recording to replay (--backend replay)")
+    p.add_argument("--rig", default=None, help="rig TOML file (hardware: [ads], [netft])")
+    p.add_argument("--backend", choices=("sim", "replay"), default=None,
+                   help="sim: the simulated bench; replay: FILE")  # fmt: skip
+    p.add_argument("--protocol", default="A-0g", help="sim: twin protocol (default A-0g)")
+    p.add_argument("--seed", type=int, default=0, help="sim: seed of the truth and sensors")
+    p.add_argument("--fast", action="store_true",
+                   help="sim: as fast as possible instead of 1 kHz real time")  # fmt: skip
+    p.add_argument("--speed", type=float, default=None,
+                   help="replay: 1 = recorded speed (default: as fast as possible)")  # fmt: skip
+    p.add_argument("--duration-s", type=float, default=None, help="run this long (backend time)")
+    p.add_argument("--log", default=None, help="write the runtime log (HDF5 session format)")
+    p.add_argument("--view", action="store_true", help="live 3D view in the browser (viser)")
+    p.add_argument("--view-port", type=int, default=8080, help="port of the view (127.0.0.1)")
+    p.add_argument("--stats", default=None, help="write the loop statistics (JSON)")
+    p.add_argument("--robot", default=None, help="robot preset (default: the backend's)")
+    p.add_argument("--calibration", default=None, help="sensing calibration JSON")
+    p.add_argument("--rt-priority", type=int, default=0,
+                   help="SCHED_FIFO priority for the loop (Linux, needs the right; 0: off)")  # fmt: skip
+    p.set_defaults(func=cmd_run)

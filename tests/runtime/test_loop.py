@@ -1,0 +1,154 @@
+"""The live loop on the simulated bench: estimates, statistics, and every fault of issue 12
+injected, each with its expected outcome (safe state, reason, detection time, invalid
+estimates, setpoints held). As-fast-as-possible runs use the sim clock, so the timings
+asserted here are exact and do not depend on the load of the machine."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from ccrobot.robot import load_robot
+from ccrobot.runtime.estimate import Estimate, Estimator, ShapeFromTensions, TensionStage
+from ccrobot.runtime.loop import run_loop
+from ccrobot.runtime.sim import Faults, SimBackend
+from ccrobot.runtime.watchdog import WatchdogConfig
+
+DETECT_S = 0.050  # issue 12: every fault detected within 50 ms
+
+
+def run_sim(faults=None, duration_s=2.0, realtime=False, estimator=None, watchdog=None, log=None):
+    b = SimBackend("A-0g", realtime=realtime, faults=faults)
+    seen = []
+    est = estimator or ShapeFromTensions(load_robot(b.robot))
+    with b:
+        stats = run_loop(
+            b,
+            TensionStage(b.calibration, known_tension=b.known_tension),
+            est,
+            duration_s=duration_s,
+            setpoints=lambda r: b.protocol_setpoints(),
+            subscribers=(lambda e, s: seen.append(e),),
+            watchdog=watchdog,
+            log=log,
+        )
+    return b, stats, seen
+
+
+def test_healthy_run_estimates_after_the_tare_and_no_safe_state():
+    b, stats, seen = run_sim(duration_s=2.0)
+    assert stats.frames == 2000 and stats.frames_dropped == 0
+    assert stats.safe_state_events == []
+    assert stats.rates_hz == pytest.approx({"gauges": 1000.0, "encoder": 1000.0, "ft": 1000.0})
+    # the tare ends with the rest window (0.95 s); every estimate after it is valid
+    first_valid = next(e.time for e in seen if e.valid)
+    assert 0.9 < first_valid < 1.0
+    assert all(e.valid for e in seen if e.time >= first_valid)
+    assert {e.reason for e in seen if not e.valid} == {"untared"}
+    # the estimate follows the bend: C1 pulled in bends the tip toward +x
+    tips = np.array([e.T_base_tip[0, 3] for e in seen if e.valid])
+    assert tips[-1] > tips[0] + 1e-3  # m
+    assert stats.as_dict()["latency_p99_ms"] > 0
+
+
+def assert_safe_state(b, stats, seen, reason, t_fault, source=None):
+    assert len(stats.safe_state_events) == 1, stats.safe_state_events
+    ev = stats.safe_state_events[0]
+    assert ev["reason"] == reason
+    if source is not None:
+        assert ev["source"] == source
+    assert t_fault <= ev["time_s"] <= t_fault + DETECT_S, (ev, t_fault)
+    # written to the (simulated) PLC, setpoints held from then on
+    assert b.safe_state and b.safe_state_writes and b.safe_state_writes[0][1] is True
+    # every estimate from the trip on is invalid and says why
+    after = [e for e in seen if e.time > ev["time_s"] + 0.0015]
+    assert after and all(not e.valid for e in after)
+    assert all(e.reason == f"safe state: {reason}" for e in after)
+    return ev
+
+
+def test_ft_sensor_stalling_50_ms_is_stale_data_within_50_ms():
+    b, stats, seen = run_sim(Faults(stall=("ft", 1.5, 0.050)))
+    ev = assert_safe_state(b, stats, seen, "stale_data", 1.5, "ft")
+    assert ev["time_s"] - 1.5 == pytest.approx(0.031, abs=0.002)  # 30 ms limit, 1 ms samples
+
+
+def test_gauges_stalling_50_ms_is_stale_data():
+    b, stats, seen = run_sim(Faults(stall=("gauges", 1.2, 0.050)))
+    assert_safe_state(b, stats, seen, "stale_data", 1.2, "gauges")
+
+
+def test_ten_percent_packet_loss_trips_within_50_ms():
+    wd = WatchdogConfig(loss_window=50)  # 50 ms of a 1 kHz F/T stream
+    b, stats, seen = run_sim(Faults(ft_loss=0.10, loss_start=1.2, seed=3), watchdog=wd)
+    assert_safe_state(b, stats, seen, "packet_loss", 1.2, "ft")
+
+
+def test_one_percent_loss_and_reordering_do_not_trip():
+    # the default window (350 packets): over 50 packets, 1 % loss gives 3 lost (6 %) now
+    # and then; a short window detects fast but cannot tell 1 % from 5 % (docs/runtime.md)
+    wd = WatchdogConfig(max_gap=5)
+    faults = Faults(ft_loss=0.01, ft_reorder=0.02, loss_start=0.5, seed=1)
+    b, stats, seen = run_sim(faults, duration_s=3.0, watchdog=wd)
+    assert stats.safe_state_events == []
+    assert stats.rates_hz["ft"] < 990  # lost and late packets were not delivered
+    times = [e.time for e in seen]
+    assert times == sorted(times) and len(set(times)) == len(times)
+
+
+def test_plc_that_stops_answering_is_detected_at_once():
+    b, stats, seen = run_sim(Faults(plc_dead_after=1.3))
+    ev = assert_safe_state(b, stats, seen, "plc_not_answering", 1.3, "plc")
+    assert ev["written"] is False  # the flag could not reach a dead PLC: logged as such
+    held = b.setpoints.copy()
+    assert np.all(np.isfinite(held))
+
+
+def test_saturated_ft_axis_trips_ft_status():
+    b, stats, seen = run_sim(Faults(saturate_ft_axis=(2, 1.4)))
+    assert_safe_state(b, stats, seen, "ft_status", 1.4, "ft")
+
+
+def test_el3164_error_bit_trips():
+    b, stats, seen = run_sim(Faults(el3164_error=(5, 1.1)))
+    ev = assert_safe_state(b, stats, seen, "el3164_error", 1.1, "gauges")
+    assert "channel 5" in ev["detail"] and "error" in ev["detail"]
+
+
+def test_setpoints_are_held_in_the_safe_state():
+    b, stats, seen = run_sim(Faults(el3164_error=(0, 1.1)), duration_s=2.0)
+    # the protocol keeps moving after 1.1 s; the PLC's setpoints stay where the trip left them
+    sp = b.setpoints.copy()
+    assert not np.allclose(b.protocol_setpoints(), sp)
+
+
+class SlowOnce(Estimator):
+    """Wraps an estimator; one call at ``at`` s sleeps ``stall`` s (a host loop overrun)."""
+
+    def __init__(self, inner, at, stall, clock):
+        self.inner, self.at, self.stall, self.clock = inner, at, stall, clock
+        self.t_stall = None
+
+    def step(self, t, tension, reading=None) -> Estimate:
+        if self.t_stall is None and t >= self.at:
+            self.t_stall = self.clock()
+            time.sleep(self.stall)
+        return self.inner.step(t, tension, reading)
+
+
+def test_host_loop_overrun_trips_loop_overrun():
+    b = SimBackend("A-0g", realtime=True)
+    slow = SlowOnce(ShapeFromTensions(load_robot(b.robot)), 1.0, 0.030, b.clock)
+    # a lenient miss run so that only the overrun itself trips on a loaded test machine
+    wd = WatchdogConfig(max_consecutive_misses=1000, startup_grace_s=0.5)
+    with b:
+        stats = run_loop(
+            b, TensionStage(b.calibration, known_tension=b.known_tension), slow,
+            duration_s=1.3, watchdog=wd, setpoints=lambda r: b.protocol_setpoints(),
+        )  # fmt: skip
+    ev = stats.safe_state_events[0]
+    assert ev["reason"] == "loop_overrun", stats.safe_state_events
+    assert 0.0 < ev["time_s"] - slow.t_stall <= DETECT_S
+    assert stats.frames_dropped == 0 and stats.deadline_misses >= 1
