@@ -187,6 +187,8 @@ class SessionLog:
         self.meta["complete"] = True
         with h5py.File(self.path, "r+") as f:
             f.attrs["meta"] = self._meta_text()
+            for name in [g for g in f if f[g]["time"].shape[0] == 0]:
+                del f[name]  # a source that never delivered: no stream (n >= 1 per stream)
         return self.path
 
     def __enter__(self) -> SessionLog:

@@ -1,0 +1,98 @@
+"""Crash-safe runtime logs: a writer killed with SIGKILL leaves a file that reads back up to its
+last flush, marked incomplete, identical to a clean run's first rows; complete logs are
+ordinary session files; replay reads both."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ccrobot.frames import read_recording
+from ccrobot.runtime.log import SessionLog, read_log
+from ccrobot.runtime.replay import ReplayBackend
+from ccrobot.runtime.session import RunOptions, run_session
+
+HERE = Path(__file__).parent
+
+
+def test_append_flush_close_is_a_complete_session_file(tmp_path):
+    path = tmp_path / "log.h5"
+    log = SessionLog(path, {"backend": "test"}, flush_period_s=10.0)
+    for k in range(5):
+        t = k * 1e-3
+        log.append("gauges", t, counts=np.full(8, k), status=np.zeros(8), tension=np.ones(8),
+                   known_state=True)  # fmt: skip
+        assert not log.append("gauges", t, counts=np.zeros(8), status=np.zeros(8),
+                              tension=np.ones(8), known_state=True)  # same stamp: skipped
+    log.event({"reason": "stale_data", "source": "ft", "time_s": 0.004, "detail": "x"})
+    log.close({"stats": {"frames": 5}})
+    rec = read_recording(path, kind="runtime_log")  # the common loader, unchanged
+    assert rec.meta["complete"] is True and rec.meta["stats"] == {"frames": 5}
+    assert rec.meta["safe_state_events"][0]["reason"] == "stale_data"
+    np.testing.assert_array_equal(rec["gauges"]["counts"][:, 0], np.arange(5))
+    assert read_log(path).meta["complete"] is True
+
+
+@pytest.fixture(scope="module")
+def killed_log(tmp_path_factory):
+    path = tmp_path_factory.mktemp("kill") / "killed.h5"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(HERE.parent), *sys.path])}
+    proc = subprocess.Popen([sys.executable, str(HERE / "log_writer.py"), str(path)],
+                            stdout=subprocess.PIPE, text=True, env=env)  # fmt: skip
+    reported = []
+    try:
+        for line in proc.stdout:
+            if line.startswith("flushed"):
+                reported.append(tuple(int(x) for x in line.split()[1:]))
+            if len(reported) >= 4 and reported[-1][0] > 1500:  # past the tare, estimating
+                break
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == -signal.SIGKILL
+    return path, reported
+
+
+def test_a_killed_writer_leaves_a_log_readable_to_its_last_flush(killed_log):
+    path, reported = killed_log
+    rec = read_log(path)
+    assert rec.kind == "runtime_log" and rec.meta["complete"] is False
+    n_gauges, n_ft = reported[-1]
+    # nothing flushed is lost (the writer may have flushed once more before the kill)
+    assert rec["gauges"].time.size >= n_gauges and rec["ft"].time.size >= n_ft
+    assert np.all(np.diff(rec["gauges"].time) > 0)
+    # the plain loader refuses it with a clear message (HDF5's open-for-write flag is set)
+    with pytest.raises(ValueError, match="already open for write"):
+        read_recording(path)
+
+
+def test_killed_rows_equal_a_clean_runs_rows(killed_log, tmp_path):
+    path, _ = killed_log
+    killed = read_log(path)
+    n = killed["gauges"].time.size
+    clean_path = tmp_path / "clean.h5"
+    run_session(RunOptions(backend="sim", realtime=False, log=str(clean_path),
+                           duration_s=(n + 5) * 1e-3))  # fmt: skip
+    clean = read_recording(clean_path)
+    for name in ("counts", "status", "tension", "known_state"):
+        np.testing.assert_array_equal(killed["gauges"][name], clean["gauges"][name][:n])
+
+
+def test_replay_reads_an_incomplete_log_and_reproduces_its_tensions(killed_log, tmp_path):
+    path, _ = killed_log
+    b = ReplayBackend(path)
+    assert b.complete is False and len(b) == read_log(path)["gauges"].time.size
+    out = tmp_path / "replayed.h5"
+    stats = run_session(RunOptions(backend="replay", replay_file=str(path), log=str(out)))
+    assert stats.frames == len(b) and stats.safe_state_events == []
+    a, r = read_log(path)["gauges"], read_recording(out)["gauges"]
+    # same counts, same calibration and tare: the same tensions, bit for bit
+    np.testing.assert_array_equal(a["tension"], r["tension"])
