@@ -70,6 +70,8 @@ class RigBackend(Backend):
         self._ft_last: tuple | None = None  # (t, wrench, status)
         self._stamps = dict.fromkeys(self.sources, math.nan)
         self._hold: dict = {}
+        self._origin: float | None = None
+        self._dt = rig.ads.sample_period_s if rig.ads is not None else self.period
         self._last_plc_ok = True
         self._plc_detail = ""
 
@@ -140,8 +142,12 @@ class RigBackend(Backend):
             new = {"gauges": 0, "encoder": 0, "ft": ft_new}
             lost = {"gauges": 0 if block is None else block.lost, "ft": ft_lost}
             return Reading(frame, t_avail, new, lost, ft_status, plc_ok, detail)
+        if self._origin is None:  # the PLC's sample clock, placed once on the host clock
+            self._origin = float(block.t_sample[0]) - int(block.sample_number[0]) * self._dt
         for i in range(len(block)):
-            t = float(block.t_sample[i])
+            # strictly increasing sample times from the PLC's sample numbers (read-time
+            # estimates jitter from block to block and could go backwards)
+            t = self._origin + int(block.sample_number[i]) * self._dt
             self._stamps["gauges"] = self._stamps["encoder"] = t
             self._hold["gauges"] = (block.gauge_counts[i], block.gauge_status[i])
             self._hold["encoder"] = block.encoder_travel[i]

@@ -1,0 +1,106 @@
+"""The hardware adapter (ADS + Net F/T -> Readings) on loopback: pyads' test server as the PLC,
+the fake RDT server as the sensor; the loop's safe state reaches the PLC flag."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from ccrobot.runtime.estimate import Estimate, Estimator, TensionStage
+from ccrobot.runtime.loop import run_loop
+from ccrobot.runtime.netft import NetFTConfig
+from ccrobot.runtime.rig import RigConfig
+from ccrobot.runtime.rig_backend import RigBackend
+from ccrobot.runtime.watchdog import WatchdogConfig
+from ccrobot.sensing.el3164 import STATUS_ERROR
+from ccrobot.twin.sensors import tension_calibration
+
+pytest.importorskip("pyads")
+from runtime.fake_netft import FakeRdtServer  # noqa: E402
+from runtime.fake_plc import VARIABLES, FakePlc  # noqa: E402
+
+
+class Passthrough(Estimator):
+    def step(self, t, tension, reading=None):
+        return Estimate(t, True, "", tension)
+
+
+@pytest.fixture
+def rig():
+    with FakePlc(buffer_length=32) as plc, FakeRdtServer(rate_hz=1000, counts=(10**6, 0, 0, 0, 0, 0)) as ft:
+        cfg = RigConfig("loopback", ads=plc.config(),
+                        netft=NetFTConfig("127.0.0.1", port=ft.address[1]))  # fmt: skip
+        yield plc, ft, cfg
+
+
+def producer(plc, stop, error_from=None):
+    """The PLC task: one sample per ms; the EL3164 error bit from sample ``error_from`` on."""
+    while not stop.is_set():
+        plc.write_samples(1)
+        if error_from is not None and plc.written > error_from:
+            v = plc.var(VARIABLES.gauge_status)
+            s = np.frombuffer(v.value, dtype="<u2").copy()
+            s[:] |= STATUS_ERROR
+            v.write(s.astype("<u2").tobytes())
+        time.sleep(0.001)
+
+
+def test_one_reading_per_plc_sample_with_the_newest_wrench(rig):
+    plc, ft, cfg = rig
+    with RigBackend(cfg, subscribe=False) as b:
+        time.sleep(0.05)
+        plc.write_samples(12)
+        readings = [b.read() for _ in range(12)]
+    counts = np.array([r.frame.gauge_counts for r in readings])
+    expected = np.array([FakePlc.sample_values(k)[0] for k in range(12)])
+    np.testing.assert_array_equal(counts, expected)
+    assert [r.new["gauges"] for r in readings] == [1] * 12
+    assert readings[0].new["ft"] > 0 and readings[0].frame.wrench[0] == pytest.approx(1.0)
+    t = [r.frame.time for r in readings]
+    assert t == sorted(t) and all(r.plc_ok for r in readings)
+
+
+def run_rig(cfg, plc, seconds, error_from=None, hang_at=None):
+    stop = threading.Event()
+    th = threading.Thread(target=producer, args=(plc, stop, error_from), daemon=True)
+    cal = tension_calibration(0)[1]
+    t_hang = []
+
+    def hang(est, stats):
+        if hang_at is not None and not t_hang and stats.frames >= hang_at:
+            t_hang.append(time.monotonic())
+            plc.handler.hang = True
+
+    # a loaded test machine: only the faults under test may trip
+    wd = WatchdogConfig(max_consecutive_misses=100000, max_iteration_s=0.5, startup_grace_s=1.0)
+    th.start()
+    try:
+        with RigBackend(cfg, subscribe=False) as b:
+            stats = run_loop(b, TensionStage(cal), Passthrough(), duration_s=seconds,
+                             subscribers=(hang,), watchdog=wd)  # fmt: skip
+    finally:
+        stop.set()
+        plc.handler.hang = False
+        th.join(timeout=3)
+    return stats, t_hang
+
+
+def test_el3164_error_on_the_plc_raises_the_plc_safe_state_flag(rig):
+    plc, ft, cfg = rig
+    stats, _ = run_rig(cfg, plc, 0.6, error_from=300)
+    ev = stats.safe_state_events[0]
+    assert ev["reason"] == "el3164_error" and ev["written"] is True
+    assert plc.var(VARIABLES.safe_state).value == b"\x01"
+
+
+# the test server's thread may still answer the request that hung after the client left
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnhandledThreadExceptionWarning")
+def test_a_hanging_plc_is_detected_within_50_ms(rig):
+    plc, ft, cfg = rig
+    stats, t_hang = run_rig(cfg, plc, 0.8, hang_at=200)
+    ev = stats.safe_state_events[0]
+    assert ev["reason"] == "plc_not_answering", stats.safe_state_events
+    assert 0 <= ev["time_s"] - t_hang[0] <= 0.050
