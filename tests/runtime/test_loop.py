@@ -145,7 +145,7 @@ def test_host_loop_overrun_trips_loop_overrun():
     wd = WatchdogConfig(max_consecutive_misses=1000, startup_grace_s=0.5)
     with b:
         stats = run_loop(
-            b, TensionStage(b.calibration, known_tension=b.known_tension), slow,
+            b, TensionStage(b.calibration, known_tension=b.known_tension, background=True), slow,
             duration_s=1.3, watchdog=wd, setpoints=lambda r: b.protocol_setpoints(),
         )  # fmt: skip
     ev = stats.safe_state_events[0]

@@ -1,6 +1,21 @@
-"""Live runtime, hardware side: protocol backends, watchdogs, the rig file.
+"""Live runtime: one loop from the rig, the simulated bench or a recording to live estimates.
 
-What exists now (see docs/runtime.md):
+The loop (see docs/runtime.md):
+
+* :mod:`~ccrobot.runtime.backend` - the :class:`Backend` interface, yielding :class:`Reading`
+  objects (a :class:`ccrobot.frames.Frame` plus new/lost counts, F/T status, PLC answer)
+* :mod:`~ccrobot.runtime.sim` - the simulated bench (truth knots cached and interpolated,
+  sensors stepped per sample; real time or as fast as possible; injected :class:`Faults`)
+* :mod:`~ccrobot.runtime.replay` - a recorded session at any speed
+* :mod:`~ccrobot.runtime.rig_backend` - the rig file's ADS + Net F/T links as a backend
+* :mod:`~ccrobot.runtime.estimate` - tensions (calibration + tare) and the pluggable
+  estimate stage (today: the shape from the tensions; the contact estimator is not built)
+* :mod:`~ccrobot.runtime.loop` - :func:`run_loop` and :class:`LoopStats`
+* :mod:`~ccrobot.runtime.log` - crash-safe HDF5 runtime logs (SWMR, flushed on a period)
+* :mod:`~ccrobot.runtime.view` - the live 3D view (viser, imported only when a view is made)
+* :mod:`~ccrobot.runtime.session` - :func:`run_session`, what ``ccrobot run`` calls
+
+The hardware side:
 
 * :mod:`~ccrobot.runtime.netft` - ATI Net F/T over RDT/UDP: packets, counts to SI, a client
   with a bounded in-order sample ring (newest sample or every sample since the last read)
@@ -10,8 +25,6 @@ What exists now (see docs/runtime.md):
 * :mod:`~ccrobot.runtime.watchdog` - stale data, packet loss, F/T status, EL3164 error bits,
   a silent PLC, loop overruns; latched :class:`SafeState` with a :class:`Fault` reason
 * :mod:`~ccrobot.runtime.rig` - the rig TOML file (ms, mm at the edge; SI inside)
-
-The loop, logging, the live view and ``ccrobot run`` are not here yet (issue 12).
 """
 
 from ccrobot.runtime.ads import (
@@ -21,6 +34,10 @@ from ccrobot.runtime.ads import (
     AdsConfig,
     AdsVariables,
 )
+from ccrobot.runtime.backend import Backend, Reading
+from ccrobot.runtime.estimate import Estimate, Estimator, ShapeFromTensions, TensionStage
+from ccrobot.runtime.log import SessionLog, read_log
+from ccrobot.runtime.loop import LoopStats, run_loop
 from ccrobot.runtime.netft import (
     FTBlock,
     NetFTClient,
@@ -28,7 +45,11 @@ from ccrobot.runtime.netft import (
     RdtStats,
     counts_per_unit_from_xml,
 )
+from ccrobot.runtime.replay import ReplayBackend
 from ccrobot.runtime.rig import RigConfig, load_rig, rig_from_dict
+from ccrobot.runtime.rig_backend import RigBackend
+from ccrobot.runtime.session import RunOptions, run_session
+from ccrobot.runtime.sim import Faults, SimBackend
 from ccrobot.runtime.watchdog import Fault, SafeState, Watchdog, WatchdogConfig
 
 __all__ = [
@@ -37,16 +58,32 @@ __all__ = [
     "AdsCommunicationError",
     "AdsConfig",
     "AdsVariables",
+    "Backend",
+    "Estimate",
+    "Estimator",
     "FTBlock",
     "Fault",
+    "Faults",
+    "LoopStats",
     "NetFTClient",
     "NetFTConfig",
     "RdtStats",
+    "Reading",
+    "ReplayBackend",
+    "RigBackend",
     "RigConfig",
+    "RunOptions",
     "SafeState",
+    "SessionLog",
+    "ShapeFromTensions",
+    "SimBackend",
+    "TensionStage",
     "Watchdog",
     "WatchdogConfig",
     "counts_per_unit_from_xml",
     "load_rig",
+    "read_log",
     "rig_from_dict",
+    "run_loop",
+    "run_session",
 ]

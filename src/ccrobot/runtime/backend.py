@@ -84,6 +84,7 @@ class Backend(abc.ABC):
 
     def close(self) -> None:
         """Release every resource (idempotent)."""
+        return None  # optional: nothing to do by default
 
     def __enter__(self) -> Backend:
         return self.open()

@@ -9,15 +9,18 @@ from __future__ import annotations
 
 import os
 import signal
+import sys
 import threading
 from dataclasses import dataclass
-from pathlib import Path
+
+import numpy as np
 
 from ccrobot.robot import load_robot
 from ccrobot.runtime.backend import Backend
 from ccrobot.runtime.estimate import ShapeFromTensions, TensionStage
 from ccrobot.runtime.log import SessionLog
 from ccrobot.runtime.loop import LoopStats, run_loop
+from ccrobot.sensing import TensionEstimator
 
 __all__ = ["RunOptions", "make_backend", "run_session", "set_realtime_priority"]
 
@@ -136,8 +139,16 @@ def run_session(opts: RunOptions, *, stop: threading.Event | None = None) -> Loo
     scheduling = set_realtime_priority(opts.rt_priority)
     backend, cal = make_backend(opts)
     robot = load_robot(opts.robot or backend.robot or "dual")
-    tensions = TensionStage(cal, known_tension=backend.known_tension)
+    # real time: the tare on a worker thread (the loop keeps its period); otherwise in the
+    # loop, so that as-fast-as-possible runs and replays are deterministic
+    tensions = TensionStage(
+        cal, known_tension=backend.known_tension, background=backend.realtime
+    )
     estimator = ShapeFromTensions(robot)
+    # warm up before the clock starts: compiled paths loaded, warm start at the rest state
+    home = backend.known_tension if backend.known_tension is not None else cal.known_state_tension
+    estimator.step(0.0, home)
+    TensionEstimator(cal).step(np.zeros(cal.n_channels), 0.0)  # loads the compiled step
     meta = {
         "backend": opts.backend,
         "robot": robot.name,
@@ -166,6 +177,9 @@ def run_session(opts: RunOptions, *, stop: threading.Event | None = None) -> Loo
     setpoints = None
     if opts.backend == "sim":
         setpoints = lambda reading: backend.protocol_setpoints()  # noqa: E731
+    switch = sys.getswitchinterval()
+    if backend.realtime:  # a worker thread (the tare) hands the GIL back within 0.5 ms
+        sys.setswitchinterval(0.0005)
     try:
         with backend:
             stats = run_loop(
@@ -179,6 +193,7 @@ def run_session(opts: RunOptions, *, stop: threading.Event | None = None) -> Loo
                 stop=stop.is_set,
             )
     finally:
+        sys.setswitchinterval(switch)
         for sig, h in handlers.items():
             signal.signal(sig, h)
         if view is not None:

@@ -178,13 +178,11 @@ class SimBackend(Backend):
 
     # -- time --------------------------------------------------------------------------------
     def open(self) -> SimBackend:
-        if self._t0_host is None:
-            self._t0_host = time.monotonic()
         return self
 
     def clock(self) -> float:
-        if self.realtime:
-            return time.monotonic() - (self._t0_host or time.monotonic())
+        if self.realtime:  # 0 until the first sample (the first read starts the clock)
+            return 0.0 if self._t0_host is None else time.monotonic() - self._t0_host
         return (self._k - 1) * self.period if self._k else 0.0
 
     @property
@@ -207,6 +205,8 @@ class SimBackend(Backend):
     # -- samples -----------------------------------------------------------------------------
     def read(self) -> Reading | None:
         f = self.faults
+        if self.realtime and self._t0_host is None:
+            self._t0_host = time.monotonic()
         if self.realtime:
             due = (self._k * self.period) - (time.monotonic() - self._t0_host)
             if due > 0:
