@@ -11,7 +11,8 @@ robot is about one scene unit long:
 * the tip pose as a coordinate frame;
 * a placeholder for the contact force arrow and its location band: the contact estimator
   (perception issue) does not exist yet, so the arrow stays hidden and a label says so;
-* the loop statistics (rate, latency p50/p99, misses, safe state) in a side panel.
+* the loop statistics (frames, valid / invalid estimates, loop rate, safe state and its
+  reason) in a side panel (latency percentiles are in ``stats.json`` at the end).
 
 ``viser`` is imported when a view is made, never when this module is imported.
 """
@@ -85,6 +86,8 @@ class LiveView:
         self._period = 1.0 / max_rate_hz
         self._last = -np.inf
         self.updates = 0
+        self._t_first = None
+        self._frames_first = 0
         sc = self.server.scene
         self.server.initial_camera.position = (1.1, -1.1, 0.7)
         self.server.initial_camera.look_at = (0.0, 0.0, 0.45)
@@ -141,7 +144,15 @@ class LiveView:
             self.tip.wxyz = _wxyz_from_matrix(estimate.T_base_tip[:3, :3])
         if estimate.contact_force is not None:  # pragma: no cover - no contact estimator yet
             self.contact_arrow.visible = True
-        self.stats_md.content = self._stats_text(estimate, stats)
+        text = self._stats_text(estimate, stats)
+        if stats is not None:
+            if self._t_first is None:
+                self._t_first, self._frames_first = time.perf_counter(), stats.frames
+            dt = time.perf_counter() - self._t_first
+            if dt > 0.5:
+                rate = (stats.frames - self._frames_first) / dt
+                text += f"  \nloop rate {rate:.0f} Hz"
+        self.stats_md.content = text
         self.updates += 1
 
     @staticmethod
@@ -154,12 +165,15 @@ class LiveView:
             p = np.asarray(estimate.T_base_tip)[:3, 3] * 1e3
             lines.append(f"tip = ({p[0]:.2f}, {p[1]:.2f}, {p[2]:.2f}) mm")
         if stats is not None:
-            lat = stats.latency_ms
-            lines.append(f"frames {stats.frames}, dropped {stats.frames_dropped}")
+            lines.append(
+                f"frames {stats.frames}, valid {stats.estimates_valid}, "
+                f"invalid {stats.estimates_invalid}"
+            )
             if stats.safe_state_events:
                 ev = stats.safe_state_events[0]
                 lines.append(f"**SAFE STATE**: {ev['reason']} ({ev['detail']})")
-            _ = lat
+            else:
+                lines.append("safe state: no")
         return "  \n".join(lines)
 
     def close(self) -> None:
