@@ -20,3 +20,17 @@ def test_importing_the_runtime_does_not_import_pyads():
         "    raise SystemExit('no ImportError')\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True, timeout=60)
+
+
+def test_importing_the_runtime_does_not_import_viser():
+    code = (
+        "import sys; sys.modules['viser'] = None\n"  # viser absent
+        "import ccrobot.runtime, ccrobot.runtime.view as v\n"
+        "try:\n"
+        "    v.LiveView(0.05)\n"
+        "except ImportError as e:\n"
+        "    assert 'ccrobot[viz]' in str(e)\n"
+        "else:\n"
+        "    raise SystemExit('no ImportError')\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=60)

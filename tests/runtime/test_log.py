@@ -28,8 +28,14 @@ def test_append_flush_close_is_a_complete_session_file(tmp_path):
         t = k * 1e-3
         log.append("gauges", t, counts=np.full(8, k), status=np.zeros(8), tension=np.ones(8),
                    known_state=True)  # fmt: skip
-        assert not log.append("gauges", t, counts=np.zeros(8), status=np.zeros(8),
-                              tension=np.ones(8), known_state=True)  # same stamp: skipped
+        assert not log.append(
+            "gauges",
+            t,
+            counts=np.zeros(8),
+            status=np.zeros(8),
+            tension=np.ones(8),
+            known_state=True,
+        )  # same stamp: skipped
     log.event({"reason": "stale_data", "source": "ft", "time_s": 0.004, "detail": "x"})
     log.close({"stats": {"frames": 5}})
     rec = read_recording(path, kind="runtime_log")  # the common loader, unchanged
@@ -96,3 +102,15 @@ def test_replay_reads_an_incomplete_log_and_reproduces_its_tensions(killed_log, 
     a, r = read_log(path)["gauges"], read_recording(out)["gauges"]
     # same counts, same calibration and tare: the same tensions, bit for bit
     np.testing.assert_array_equal(a["tension"], r["tension"])
+
+
+def test_replay_of_a_twin_session_at_recorded_speed_multiple(tmp_path):
+    from ccrobot.twin import run_protocol, write_session
+
+    path = write_session(run_protocol("A-0g", quick=True), tmp_path / "twin.h5")
+    b = ReplayBackend(path, speed=2.0)  # twice the recorded speed, paced on the host clock
+    assert b.complete and b.robot == "single"
+    stats = run_session(RunOptions(backend="replay", replay_file=str(path), speed=2.0))
+    assert stats.frames == len(b) and stats.safe_state_events == []
+    assert stats.estimates_valid > 0.5 * stats.frames
+    assert stats.sim_time_s / stats.duration_s == pytest.approx(2.0, rel=0.1)

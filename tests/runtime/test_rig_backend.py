@@ -30,7 +30,10 @@ class Passthrough(Estimator):
 
 @pytest.fixture
 def rig():
-    with FakePlc(buffer_length=32) as plc, FakeRdtServer(rate_hz=1000, counts=(10**6, 0, 0, 0, 0, 0)) as ft:
+    with (
+        FakePlc(buffer_length=32) as plc,
+        FakeRdtServer(rate_hz=1000, counts=(10**6, 0, 0, 0, 0, 0)) as ft,
+    ):
         cfg = RigConfig("loopback", ads=plc.config(),
                         netft=NetFTConfig("127.0.0.1", port=ft.address[1]))  # fmt: skip
         yield plc, ft, cfg

@@ -145,8 +145,10 @@ class TensionStage:
                 self._buf_t.append(time)
                 self._buf_c.append(np.asarray(counts, dtype=float))
                 self._buf_s.append(np.asarray(status))
-            if self._worker is None and self._buf_t and (
-                not rest or time - self._t0 >= self.tare_duration
+            if (
+                self._worker is None
+                and self._buf_t
+                and (not rest or time - self._t0 >= self.tare_duration)
             ):
                 self._start_tare()
             if self._result is not None:

@@ -141,9 +141,7 @@ def run_session(opts: RunOptions, *, stop: threading.Event | None = None) -> Loo
     robot = load_robot(opts.robot or backend.robot or "dual")
     # real time: the tare on a worker thread (the loop keeps its period); otherwise in the
     # loop, so that as-fast-as-possible runs and replays are deterministic
-    tensions = TensionStage(
-        cal, known_tension=backend.known_tension, background=backend.realtime
-    )
+    tensions = TensionStage(cal, known_tension=backend.known_tension, background=backend.realtime)
     estimator = ShapeFromTensions(robot)
     # warm up before the clock starts: compiled paths loaded, warm start at the rest state
     home = backend.known_tension if backend.known_tension is not None else cal.known_state_tension

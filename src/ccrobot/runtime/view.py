@@ -101,7 +101,9 @@ class LiveView:
         self.cables = sc.add_line_segments(
             "/robot/cables", _segments(straight) + [0.03, 0, 0], CABLE_RGB, thickness=0.006
         )
-        self.tip = sc.add_frame("/robot/tip", axes_length=0.12, axes_radius=0.008, position=(0, 0, 1))
+        self.tip = sc.add_frame(
+            "/robot/tip", axes_length=0.12, axes_radius=0.008, position=(0, 0, 1)
+        )
         self.contact_arrow = sc.add_arrows(
             "/contact/force",
             np.zeros((1, 2, 3)),
