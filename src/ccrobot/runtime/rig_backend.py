@@ -71,6 +71,7 @@ class RigBackend(Backend):
         self._stamps = dict.fromkeys(self.sources, math.nan)
         self._hold: dict = {}
         self._origin: float | None = None
+        self._setpoints: np.ndarray | None = None
         self._dt = rig.ads.sample_period_s if rig.ads is not None else self.period
         self._last_plc_ok = True
         self._plc_detail = ""
@@ -169,6 +170,8 @@ class RigBackend(Backend):
         if self._ft_last is not None:
             self._stamps["ft"] = self._ft_last[0]
             kw["wrench"] = self._ft_last[1]
+        if self._setpoints is not None:  # the setpoints last written back to the PLC
+            kw["capstan_travel_command"] = self._setpoints
         return Frame(t, dict(self._stamps), **kw)
 
     # -- host -> PLC -------------------------------------------------------------------------
@@ -177,6 +180,7 @@ class RigBackend(Backend):
             return True
         try:
             self.ads.write_setpoints(travel)
+            self._setpoints = np.array(travel, dtype=float)
             return True
         except AdsCommunicationError:
             return False
