@@ -95,6 +95,7 @@ class SessionLog:
         f.attrs["kind"] = KIND
         # room for the events: SWMR rewrites the attribute in place (fixed-size string)
         f.attrs["meta"] = self._meta_text()
+        f.attrs["complete"] = False  # the completion mark, set True by close()
         self._ds = {}
         self._buf: dict[str, dict[str, list]] = {}
         self._last_time = {}
@@ -189,6 +190,10 @@ class SessionLog:
             f.attrs["meta"] = self._meta_text()
             for name in [g for g in f if f[g]["time"].shape[0] == 0]:
                 del f[name]  # a source that never delivered: no stream (n >= 1 per stream)
+            f.flush()
+            # the session format's completion mark, last (ccrobot.frames.write_recording)
+            f.attrs["n_samples"] = json.dumps({g: int(f[g]["time"].shape[0]) for g in f})
+            f.attrs["complete"] = True
         return self.path
 
     def __enter__(self) -> SessionLog:
@@ -215,7 +220,8 @@ def read_log(path) -> Recording:
     try:
         return read_recording(path, kind=KIND)
     except ValueError as e:
-        if "already open for write" not in str(e) and "consistency" not in str(e):
+        text = str(e)
+        if not any(k in text for k in ("already open for write", "consistency", "completion")):
             raise
     where = f"runtime log {str(path)!r}"
     with h5py.File(path, "r", swmr=True) as f:
