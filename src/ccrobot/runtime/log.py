@@ -10,8 +10,8 @@ the safe-state events are in ``meta["safe_state_events"]`` (rewritten at each fl
 Streams (SI; names and units of :data:`ccrobot.frames.SCHEMA`): ``gauges`` (time, counts,
 status, tension, known_state), ``encoder`` (time, capstan_travel), ``ft`` (time, wrench, saturated),
 ``command`` (time, capstan_travel: the setpoints written back), each with its own sample
-times (a source's row is written only when it delivered a new sample). The estimate is
-logged in an ``estimate`` stream when the schema has one (not yet: see docs/runtime.md).
+times (a source's row is written only when it delivered a new sample). The estimate is not
+logged yet: the session schema has no ``estimate`` stream (docs/runtime.md, "Not yet").
 
 Reading: :func:`read_log` reads complete and incomplete logs (an incomplete one has
 ``meta["complete"] is False``). A complete log is also an ordinary session file for
@@ -45,11 +45,8 @@ _LAYOUT = {
     "ft": {"wrench": ((6,), np.float64), "saturated": ((6,), np.bool_)},
     "command": {"capstan_travel": ((4,), np.float64)},
 }
-if "estimate" in SCHEMA:  # pragma: no cover - the schema has no estimate stream yet
-    _LAYOUT["estimate"] = {
-        k: ((s.tail if all(isinstance(x, int) for x in s.tail) else None), np.float64)
-        for k, s in SCHEMA["estimate"].items()
-    }
+# The estimate is not logged yet: ccrobot.frames.SCHEMA has no "estimate" stream. When it
+# has one (T_base_tip, valid, status), it goes here and in loop._log_reading.
 
 
 class SessionLog:
