@@ -25,8 +25,17 @@ def cmd_bench_sensing(args: argparse.Namespace) -> int:
     print(f"batch: {figures['batch_throughput_samples_per_s']:,.0f} samples/s")
     return 0
 
+def cmd_bench_runtime(args: argparse.Namespace) -> int:
+    from ccrobot.runtime.benchmark import main as run_runtime_benchmark
+
+    argv = ["--seconds", str(args.seconds), "--rt-priority", str(args.rt_priority)]
+    if args.json:
+        argv += ["--json", args.json]
+    return run_runtime_benchmark(argv)
+
+
 def add_bench_parser(sub) -> None:
-    """Register ``bench speed`` and ``bench sensing``."""
+    """Register ``bench speed``, ``bench sensing`` and ``bench runtime``."""
     p = sub.add_parser("bench", help="benchmarks")
     bench = p.add_subparsers(dest="bench", metavar="BENCH")
     bench.required = True
@@ -37,5 +46,11 @@ def add_bench_parser(sub) -> None:
     q.set_defaults(func=cmd_bench_speed)
     q = bench.add_parser("sensing", help="tension-calibration inference speed")
     q.set_defaults(func=cmd_bench_sensing)
+    q = bench.add_parser("runtime", help="live loop on the sim backend at 1 kHz, and replay "
+                                         "as fast as possible")
+    q.add_argument("--seconds", type=float, default=60.0, help="length of the sim run [s]")
+    q.add_argument("--rt-priority", type=int, default=0, help="SCHED_FIFO priority (0: off)")
+    q.add_argument("--json", default=None, help="also write the figures to this file")
+    q.set_defaults(func=cmd_bench_runtime)
 
 

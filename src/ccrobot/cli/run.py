@@ -12,7 +12,9 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
+
+from ccrobot.cli._parse import add_force
+from ccrobot.files import check_outputs, write_text
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -23,6 +25,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise ValueError("give either --rig rig.toml or --backend sim|replay, not both")
     if backend == "replay" and not args.file:
         raise ValueError("--backend replay needs FILE (a runtime log or a twin session)")
+    outputs = [p for p in (args.log, args.stats) if p]
+    inputs = [p for p in (args.file, args.rig, args.calibration) if p]
+    check_outputs(outputs, force=args.force, inputs=inputs)
     opts = RunOptions(
         backend=backend,
         replay_file=args.file,
@@ -42,8 +47,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     stats = run_session(opts)
     d = stats.as_dict()
     if args.stats:
-        Path(args.stats).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.stats).write_text(json.dumps(d, indent=2) + "\n")
+        write_text(args.stats, json.dumps(d, indent=2) + "\n")
     ev = d["safe_state_events"]
     print(
         f"{d['frames']} frames in {d['duration_s']:.2f} s ({d['rate_hz']:.0f} Hz, "
@@ -73,6 +77,7 @@ def add_run_parser(sub) -> None:
     p.add_argument("--view", action="store_true", help="live 3D view in the browser (viser)")
     p.add_argument("--view-port", type=int, default=8080, help="port of the view (127.0.0.1)")
     p.add_argument("--stats", default=None, help="write the loop statistics (JSON)")
+    add_force(p)
     p.add_argument("--robot", default=None, help="robot preset (default: the backend's)")
     p.add_argument("--calibration", default=None, help="sensing calibration JSON")
     p.add_argument("--rt-priority", type=int, default=0,

@@ -21,6 +21,8 @@ import os
 import tempfile
 from pathlib import Path
 
+from ccrobot.files import write_text
+
 __all__ = ["bench_runtime", "main"]
 
 
@@ -89,7 +91,7 @@ def main(argv=None) -> int:
     print(f"replay (as fast as possible), {r['load_before_replay']}:")
     print("  " + _line("replay", r["replay"]))
     if args.json:
-        Path(args.json).write_text(json.dumps(r, indent=2) + "\n")
+        write_text(args.json, json.dumps(r, indent=2) + "\n")
     return 0
 
 
