@@ -2,8 +2,9 @@
 
 Conventions: SI inside (m, rad, N, N m); a beam's index ``i`` below is 0-based (beam i + 1 of
 model.md), its tip is ring i + 1. Ring k's frame is ``T_base_beam_tip[k - 1]`` (ring 0: the
-base frame). Every preset has root length dL = 0, so the beam tip load point is the ring
-origin.
+base frame). A beam's tip load point (about which its cut moment is taken) is the origin of
+its tip ring moved by the segment's root length dL along the ring's axis
+(:func:`beam_tip_point`; the ring origin where dL = 0, as in the linear presets).
 """
 
 from __future__ import annotations
@@ -42,6 +43,14 @@ def tensions(**named):
 def ring_frame(res, k):
     """4x4 pose of ring k in the base frame (single-case result)."""
     return np.eye(4) if k == 0 else res.T_base_beam_tip[k - 1]
+
+
+def beam_tip_point(robot, res, i):
+    """(3,) tip load point of beam i (0-based) in the base frame [m]: ring i + 1's origin plus
+    dL times its z axis (the beam of length h + 2 dL ends dL inside its tip ring, model.md 6)."""
+    dL = [seg.root_length for seg in robot.segments for _ in range(seg.n_beams)][i]
+    T = ring_frame(res, i + 1)
+    return T[:3, 3] + dL * T[:3, 2]
 
 
 def rot_z(angle):

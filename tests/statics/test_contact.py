@@ -17,10 +17,10 @@ from ccrobot.statics import (
 from statics.cases import (
     GENERIC,
     assert_results_equal,
+    beam_tip_point,
     bending_frames,
     contact_point,
     evaluate_at,
-    ring_frame,
     tensions,
     with_mu,
 )
@@ -47,7 +47,7 @@ def test_contact_loads_exactly_the_beams_proximal_of_its_ring(single):
     np.testing.assert_array_equal(touched.beam_loads[6:], free.beam_loads[6:])
     frames = bending_frames(single, free)
     for i in range(6):
-        M = np.cross(q - ring_frame(free, i + 1)[:3, 3], force)
+        M = np.cross(q - beam_tip_point(single, free, i), force)
         R_B = frames[i]
         delta = [R_B[:, 0] @ force, R_B[:, 2] @ force, R_B[:, 1] @ M]
         np.testing.assert_allclose(

@@ -232,7 +232,8 @@ def test_zero_tension_leaves_the_robot_straight(preset, length, request):
 def axial_shortening(robot, t):
     """Straight robot, all deflection angles 0, so every span carries T0 (capstan with
     S = 0): each beam is compressed by the tensions of the cables crossing it (all eight in
-    segment A; the four segment-B cables in segment B), dz = -sum T h / (E b w)."""
+    segment A; the four segment-B cables in segment B), dz = -sum T (h + 2 dL) / (E b w),
+    h + 2 dL the modelled beam length (model.md 6)."""
     model = model_arrays(robot)
     dz = 0.0
     i = 0
@@ -240,7 +241,7 @@ def axial_shortening(robot, t):
         EA = robot.material.E * seg.beam_depth * seg.beam_thickness
         for _ in range(seg.n_beams):
             crossing = [a for a in range(8) if model.cross[a, i] >= 0]
-            dz -= sum(t[a] for a in crossing) * seg.beam_height / EA
+            dz -= sum(t[a] for a in crossing) * (seg.beam_height + 2 * seg.root_length) / EA
             i += 1
     return dz
 
@@ -264,7 +265,8 @@ def test_antagonistic_tensions_keep_it_straight_and_only_shorten_it(preset, leng
     # the solver's own cut loads give the same shortening, sum F_z h / (E A)
     model = model_arrays(robot)
     EA = robot.material.E * model.beam[:, 3] * model.beam[:, 2]
-    h = np.array([s.beam_height for s in robot.segments for _ in range(s.n_beams)])
+    h = np.array([s.beam_height + 2 * s.root_length for s in robot.segments
+                  for _ in range(s.n_beams)])  # the modelled beam length h + 2 dL [m]
     assert dz == pytest.approx(np.sum(res.beam_loads[:, 1] * h / EA), rel=1e-9)  # [m]
     # and the closed form from the tensions alone
     assert dz == pytest.approx(axial_shortening(robot, t), rel=1e-9)  # [m]

@@ -23,6 +23,7 @@ from statics.cases import (
     MIRROR_Y,
     PITCH,
     ROTATE_180,
+    beam_tip_point,
     bending_frames,
     cable_node_loads,
     contact_point,
@@ -246,7 +247,7 @@ def test_beam_1_cut_loads_are_the_base_wrench_less_ring_0(preset, request):
     ring0 = [ld for ld in cable_node_loads(res, model) if ld[0] == 0]
     assert len(ring0) == 8  # two channel nodes of four cables
     W = res.base_wrench - wrench_about(ring0, np.zeros(3))
-    tip = ring_frame(res, 1)[:3, 3]
+    tip = beam_tip_point(robot, res, 0)
     F, M = W[:3], W[3:] - np.cross(tip, W[:3])
     R_B = bending_frames(robot, res)[0]
     expected = [R_B[:, 0] @ F, R_B[:, 2] @ F, R_B[:, 1] @ M]
@@ -264,7 +265,7 @@ def test_every_cut_load_is_the_sum_of_the_loads_distal_of_it(preset, request):
     frames = bending_frames(robot, res)
     for i in range(robot.n_beams):
         distal = [ld for ld in loads if ld[0] >= i + 1]
-        W = wrench_about(distal, ring_frame(res, i + 1)[:3, 3])
+        W = wrench_about(distal, beam_tip_point(robot, res, i))
         R_B = frames[i]
         expected = [R_B[:, 0] @ W[:3], R_B[:, 2] @ W[:3], R_B[:, 1] @ W[3:]]
         scale = np.abs(W).max()
