@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -38,7 +39,18 @@ def _summary(result, robot) -> dict:
         "base_force_N": result.base_wrench[:3].round(6).tolist(),
         "base_moment_Nmm": (result.base_wrench[3:] * 1e3).round(6).tolist(),
         "peak_strain_max": float(result.peak_strain.max()),
+        "strain_limit": float(result.strain_limit),
+        "strain_limit_exceeded": bool(result.strain_limit_exceeded),
     }
+
+
+def _warn_strain(s: dict) -> None:
+    """A warning on stderr when a beam is strained past the material's recoverable strain."""
+    if s["strain_limit_exceeded"]:
+        print(f"warning: peak beam surface strain {100 * s['peak_strain_max']:.2f} % exceeds "
+              f"the material's strain limit {100 * s['strain_limit']:.2f} % "
+              f"([material] strain_limit of robot '{s['robot']}'): the beams would not "
+              "fully recover (model.md section 5)", file=sys.stderr)
 
 
 def _print_summary(s: dict) -> None:
@@ -55,7 +67,8 @@ def _print_summary(s: dict) -> None:
     f, m = s["base_force_N"], s["base_moment_Nmm"]
     print(f"base wrench at the F/T frame: F [N] {f[0]:+.4f} {f[1]:+.4f} {f[2]:+.4f}   "
           f"M [N mm] {m[0]:+.4f} {m[1]:+.4f} {m[2]:+.4f}")
-    print(f"peak beam surface strain: {100 * s['peak_strain_max']:.2f} %")
+    print(f"peak beam surface strain: {100 * s['peak_strain_max']:.2f} % "
+          f"(limit {100 * s['strain_limit']:.2f} %)")
 
 
 def cmd_solve(args: argparse.Namespace) -> int:
@@ -91,6 +104,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
         print(json.dumps(summary, indent=2))
     else:
         _print_summary(summary)
+    _warn_strain(summary)
     if args.plot:
         from ccrobot.plots import plot_shape
 
@@ -118,6 +132,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     unloading = ccrobot.solve(robot, DEMO_TENSIONS, unloading=True)
     summary = _summary(loading, robot)
     _print_summary(summary)
+    _warn_strain(summary)
     dz = (unloading.tip_position - loading.tip_position) * 1e3
     print(f"unloading (friction reversed) moves the tip by [mm] {dz[0]:+.3f} {dz[1]:+.3f} "
           f"{dz[2]:+.3f}")

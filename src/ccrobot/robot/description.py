@@ -14,6 +14,9 @@ import numpy as np
 
 N_CABLES = 8
 CABLE_NAMES = tuple(f"C{a + 1}" for a in range(N_CABLES))
+#: Default recoverable surface strain of the beams [-]: superelastic NiTi recovers about 6-8 %
+#: (model.md section 5); results flag beams strained beyond it.
+DEFAULT_STRAIN_LIMIT = 0.08
 
 
 def _check_positive(owner: str, name: str, value: float) -> None:
@@ -49,6 +52,11 @@ class Material:
         Post-transformation slope [Pa] (superelastic only; ignored for linear).
     eps_onset : float
         Transformation onset strain [-] (superelastic only).
+    strain_limit : float
+        Largest surface strain the beams recover from [-] (dimensionless, also in the robot
+        file), in (0, 0.5]; default 0.08, the upper end of superelastic NiTi's 6-8 %. It does
+        not change the solution: results report ``strain_limit_exceeded`` where the peak
+        strain of a beam goes beyond it.
     """
 
     model: str = "linear"
@@ -56,6 +64,7 @@ class Material:
     nu: float = 0.30
     E_m: float = 0.0
     eps_onset: float = 0.0
+    strain_limit: float = DEFAULT_STRAIN_LIMIT
 
     def __post_init__(self) -> None:
         if self.model not in ("linear", "superelastic"):
@@ -66,6 +75,12 @@ class Material:
         _check_finite("material", "nu", self.nu)
         if not -1.0 < self.nu < 0.5:
             raise ValueError(f"material.nu = {self.nu!r}: must lie in (-1, 0.5)")
+        _check_positive("material", "strain_limit", self.strain_limit)
+        if self.strain_limit > 0.5:
+            raise ValueError(
+                f"material.strain_limit = {self.strain_limit!r}: must lie in (0, 0.5] "
+                "(a fraction, not a percentage: 8 % is 0.08)"
+            )
         if self.model == "superelastic":
             _check_positive("material", "E_m", self.E_m)
             if self.E_m >= self.E:

@@ -13,7 +13,14 @@ from pathlib import Path
 
 import numpy as np
 
-from ccrobot.robot.description import N_CABLES, Cables, Material, Robot, Segment
+from ccrobot.robot.description import (
+    DEFAULT_STRAIN_LIMIT,
+    N_CABLES,
+    Cables,
+    Material,
+    Robot,
+    Segment,
+)
 from ccrobot.units import DEG, MM
 
 GPA = 1e9
@@ -22,7 +29,7 @@ PRESETS = ("single", "dual", "single-linear", "dual-linear")
 
 _TOP_KEYS = {"name", "description", "outer_diameter_mm", "tip_cap_length_mm", "material",
              "cables", "ft_sensor", "segment"}
-_MATERIAL_KEYS = {"model", "E_GPa", "nu", "E_m_GPa", "eps_onset"}
+_MATERIAL_KEYS = {"model", "E_GPa", "nu", "E_m_GPa", "eps_onset", "strain_limit"}
 _CABLE_KEYS = {"angles_deg", "pitch_diameter_mm", "channel_bottom_mm", "channel_height_mm",
                "channel_parity", "end_segment", "mu"}
 _SENSOR_KEYS = {"position_mm", "rpy_deg"}
@@ -103,6 +110,9 @@ def robot_from_toml_dict(doc: dict, source: str = "<robot>") -> Robot:
         nu=_number(mat, "nu", f"{source} [material]"),
         E_m=_number(mat, "E_m_GPa", f"{source} [material]", 0.0) * GPA,
         eps_onset=_number(mat, "eps_onset", f"{source} [material]", 0.0),
+        # dimensionless in the file too (0.08 = 8 %), like eps_onset
+        strain_limit=_number(mat, "strain_limit", f"{source} [material]",
+                             DEFAULT_STRAIN_LIMIT, positive=True),
     )
     cab = _table(doc, "cables", source)
     where = f"{source} [cables]"

@@ -320,6 +320,7 @@ class Solver:
         out["status"] = iout[:, 0].reshape(batch_shape)
         out["iterations"] = iout[:, 1].reshape(batch_shape)
         out["info"] = self._info.copy()
+        out["strain_limit"] = self.robot.material.strain_limit
         # The fields come straight from the kernel buffers: skip the frozen dataclass's
         # per-field object.__setattr__ (about 5 us of a 50 us solve). The instance is the same
         # as StaticsResult(**out) would build.
