@@ -67,8 +67,9 @@ def test_frictionless_contact_leaves_the_distal_beams_alone(single):
     s = model.ring_start[6] + 0.45e-3
     contact = ccrobot.Contact([-0.3, 0.1, 0.0], s=s)
     robot = with_mu(single, 0.0)
-    free = ccrobot.solve(robot, tensions(C1=4.0), tol=1e-13)
-    touched = ccrobot.solve(robot, tensions(C1=4.0), contact=contact, tol=1e-13)
+    # tol 1e-14: the distal states agree to the solver's tolerance (1e-13 left 9e-14 rad)
+    free = ccrobot.solve(robot, tensions(C1=4.0), tol=1e-14)
+    touched = ccrobot.solve(robot, tensions(C1=4.0), contact=contact, tol=1e-14)
     np.testing.assert_allclose(touched.state[6:], free.state[6:], rtol=0, atol=1e-15)
     np.testing.assert_allclose(touched.beam_loads[6:], free.beam_loads[6:], rtol=1e-10, atol=1e-16)
     assert np.abs(touched.state[:6, 2] - free.state[:6, 2]).max() > 1e-3  # [rad]

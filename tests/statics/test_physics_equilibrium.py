@@ -278,17 +278,17 @@ def test_every_cut_load_is_the_sum_of_the_loads_distal_of_it(preset, request):
 
 
 def test_superelastic_equals_linear_below_onset_and_bends_more_above(single):
-    """``single`` against the same robot (same b = 0.155 mm) with a linear material: below
+    """``single`` against the same robot (same b = 0.225 mm) with a linear material: below
     the onset strain (1 %) every beam's secant stiffness is E I, so the shapes agree to
     round-off; above it the superelastic robot bends more."""
     mat = single.material
     linear = dataclasses.replace(single, material=Material(model="linear", E=mat.E, nu=mat.nu))
     low = tensions(C1=0.5, C2=0.3)
     se, li = ccrobot.solve(single, low), ccrobot.solve(linear, low)
-    assert 1e-3 < se.peak_strain.max() < mat.eps_onset  # [-] measured 0.21 %
+    assert 1e-3 < se.peak_strain.max() < mat.eps_onset  # [-] measured 0.15 %
     np.testing.assert_allclose(se.state, li.state, rtol=1e-12, atol=1e-18)  # [m, rad]
     np.testing.assert_allclose(se.tip_pose, li.tip_pose, rtol=0, atol=1e-15)  # [m]
-    high = tensions(C1=6.0)
+    high = tensions(C1=8.0)  # peak strain 3.7 % (the preset's 8 % is reached at 9.9 N)
     se, li = ccrobot.solve(single, high), ccrobot.solve(linear, high)
     assert se.converged and li.converged
     assert se.peak_strain.max() > mat.eps_onset

@@ -57,7 +57,7 @@ def test_converged_max_iterations_and_beam_angle_limit_in_one_batch(single):
 
 
 # One case per code with the shared options above (continuation off): 0.5 N converges; 9 N
-# runs out of iterations; a 1e300 N tip force overflows the beam's axial response; a 160 N
+# runs out of iterations; a 1e300 N tip force overflows the beam's axial response; a 120 N
 # compressive tip load with a 1 uN lateral imperfection buckles the column and the residual
 # runs away; 20 N has its equilibrium beyond the 0.5 rad limit; 1e300 N of cable tension
 # reaches a fixed point only with a beam past buckling.
@@ -65,7 +65,7 @@ STATUS_CASES = {
     "converged": (tensions(C1=0.5), [0.0, 0.0, 0.0], CONVERGED),
     "max_iterations": (tensions(C1=9.0), [0.0, 0.0, 0.0], MAX_ITERATIONS),
     "non_finite": (np.zeros(8), [1e300, 0.0, 0.0], NON_FINITE),
-    "diverged": (np.zeros(8), [-1e-6, 0.0, -160.0], DIVERGED),
+    "diverged": (np.zeros(8), [-1e-6, 0.0, -120.0], DIVERGED),
     "beam_angle_limit": (tensions(C1=20.0), [0.0, 0.0, 0.0], BEAM_ANGLE_LIMIT),
     "buckled": (tensions(C1=1e300), [0.0, 0.0, 0.0], BUCKLED),
 }
