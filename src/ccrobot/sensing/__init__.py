@@ -20,6 +20,8 @@ and the calibration report in :mod:`ccrobot.bench.inference` and
 :mod:`ccrobot.bench.calibration_report`.
 
 See docs/sensing.md.
+
+Conventions (frames, units, signs): docs/conventions.md
 """
 
 from ccrobot.sensing.calibration import Calibration, load_calibration, save_calibration

@@ -1,9 +1,11 @@
 """Session file edges of :mod:`ccrobot.sensing.sessions` (private): the CSV columns and the
 format-1 HDF5 layout (one dataset per column at the root) that came before the common
-:mod:`ccrobot.frames` session format."""
+:mod:`ccrobot.frames` session format, and the checks of named columns (names, channel count,
+shapes) before they become a :class:`~ccrobot.sensing.sessions.Session`."""
 
 from __future__ import annotations
 
+import difflib
 import re
 import warnings
 from pathlib import Path
@@ -12,6 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ccrobot.files import atomic_write
+from ccrobot.sensing.channels import ChannelLayout
 
 #: Largest number of samples a format-1 dataset may declare.
 MAX_SAMPLES = 10**9
@@ -180,3 +183,80 @@ def find_session_files(paths: list[str | Path]) -> list[Path]:
             f"no session files (*.csv, *.h5, *.hdf5) in {list(map(str, paths))}"
         )
     return found
+
+
+_GAUGE_RE = re.compile(r"^gauge(\d+)_counts$")
+
+
+def _allowed_columns(layout: ChannelLayout) -> list[str]:
+    return [
+        "time_s",
+        *layout.gauge_columns,
+        *layout.status_columns,
+        *layout.tension_ref_columns,
+        "known_state",
+        *layout.tension_true_columns,
+    ]
+
+
+def layout_from_columns(columns: dict[str, NDArray], source: str) -> ChannelLayout:
+    """The channel layout of named session columns, after checking the names and shapes:
+    ``time_s`` and ``gauge1_counts`` .. ``gauge{n}_counts`` present, no unknown column (the
+    closest valid name in the message), every column of the shape of ``time_s``."""
+    names = list(columns)
+    if "time_s" not in columns:
+        hint = difflib.get_close_matches("time_s", names, n=1)
+        extra = f" (did you mean to name {hint[0]!r} 'time_s'?)" if hint else ""
+        raise ValueError(f"{source}: missing required column 'time_s'{extra}; found {names}")
+    gauges = sorted(int(m.group(1)) for n in names if (m := _GAUGE_RE.match(n)))
+    if not gauges:
+        raise ValueError(
+            f"{source}: no gauge columns; expected gauge1_counts .. gauge8_counts, found {names}"
+        )
+    n_ch = max(gauges)
+    if n_ch not in (2, 4, 6, 8):
+        raise ValueError(
+            f"{source}: gauge columns must be gauge1_counts .. gauge{{2, 4, 6 or 8}}_counts "
+            f"(two per bracket), highest found is gauge{n_ch}_counts"
+        )
+    layout = ChannelLayout(n_ch // 2)
+    missing = [c for c in layout.gauge_columns if c not in columns]
+    if missing:
+        raise ValueError(f"{source}: missing required column(s) {missing}")
+    allowed = _allowed_columns(layout)
+    unknown = [n for n in names if n not in allowed]
+    if unknown:
+        parts = []
+        for n in unknown:
+            hint = difflib.get_close_matches(n, allowed, n=1)
+            parts.append(f"{n!r}" + (f" (did you mean {hint[0]!r}?)" if hint else ""))
+        raise ValueError(
+            f"{source}: unknown column(s) {', '.join(parts)}; allowed columns for "
+            f"{n_ch} gauge channels are {allowed}"
+        )
+    n = np.asarray(columns["time_s"]).shape
+    for name, values in columns.items():
+        if np.asarray(values).shape != n:
+            raise ValueError(
+                f"{source}: column {name!r} has shape {np.asarray(values).shape}, time_s has {n}"
+            )
+    return layout
+
+
+def stack_columns(
+    columns: dict[str, NDArray], cols: tuple[str, ...], required: bool, source: str
+) -> NDArray | None:
+    """The columns ``cols`` stacked as float, shape (n_samples, len(cols)); None when the
+    group is absent and not ``required`` (ValueError when only part of it is present)."""
+    present = [c for c in cols if c in columns]
+    if not present:
+        if required:
+            raise ValueError(f"{source}: missing required column(s) {list(cols)}")
+        return None
+    if len(present) != len(cols):
+        absent = [c for c in cols if c not in columns]
+        raise ValueError(f"{source}: missing column(s) {absent} (others of the group exist)")
+    try:
+        return np.column_stack([np.asarray(columns[c], dtype=float) for c in cols])
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{source}: non-numeric values in {list(cols)}: {exc}") from exc

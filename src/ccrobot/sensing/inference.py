@@ -9,6 +9,7 @@ flag is reported per cable: never a silently wrong tension.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -148,35 +149,63 @@ def estimate_tensions(
     return TensionEstimate(tension=tension, flags=flags, offset=np.array(off))
 
 
+class _StepNetwork(NamedTuple):
+    """The packed network of :func:`~ccrobot.sensing.network.network_kernel` and its scratch
+    (see :class:`~ccrobot.sensing.network.PackedNetwork`), one argument of the step kernel."""
+
+    input_mean: NDArray[np.float64]
+    input_scale: NDArray[np.float64]
+    powers: NDArray[np.int64]
+    identity_expansion: bool
+    flat: NDArray[np.float64]
+    sizes: NDArray[np.int64]
+    activation_code: int
+    output_mean: NDArray[np.float64]
+    output_scale: NDArray[np.float64]
+    buf: NDArray[np.float64]  # (2, max_width) scratch
+
+
+class _StepLayout(NamedTuple):
+    """Feature parameters and cable order of the step kernel (constant per calibration)."""
+
+    widths: NDArray[np.float64]  # play-operator widths, V
+    taus: NDArray[np.float64]  # creep time constants, s
+    tau_pre: float  # prefilter time constant, s
+    cable_index: NDArray[np.int64]  # (n_brackets, 2): cable of each bracket output
+
+
+class _StepState(NamedTuple):
+    """Per-channel state the step kernel updates in place."""
+
+    toggle: NDArray[np.int64]  # (n_channels, 2): last TxPDO toggle bit (-1: none), toggling seen
+    features: NDArray[np.float64]  # feature state of initial_feature_state
+    feat: NDArray[np.float64]  # (1, n_brackets, n_features) feature scratch
+    flags: NDArray[np.uint8]  # (n_channels,): gauge flags of the last sample
+
+
 @njit(cache=True)
 def _step_kernel(
-    counts,
-    status,
-    has_status,
-    t,
-    offset,
-    toggle_prev,
-    widths,
-    taus,
-    tau_pre,
-    state,
-    feat,
-    in_mean,
-    in_scale,
-    powers,
-    identity,
-    flat,
-    sizes,
-    act,
-    out_mean,
-    out_scale,
-    buf,
-    cable_index,
-    gauge_flags,
-    tension,
+    counts, status, has_status, t, offset, layout, net, st, tension
 ):  # pragma: no cover
     # One sample: validity flags, feature update (the batch kernel on a 1-sample view),
-    # network, and scatter into cable order.
+    # network, and scatter into cable order. layout, net, st: plain tuples in the field order
+    # of _StepLayout, _StepNetwork, _StepState (st and tension are written in place). Plain,
+    # not named: numba types a NamedTuple argument on its slow Python path, ~1 us per call
+    # each (measured), while a plain tuple costs what separate arguments cost.
+    widths, taus, tau_pre, cable_index = layout
+    toggle_prev, features_state, feat, gauge_flags = st
+    (
+        input_mean,
+        input_scale,
+        powers,
+        identity_expansion,
+        flat,
+        sizes,
+        activation_code,
+        output_mean,
+        output_scale,
+        buf,
+    ) = net
     n_ch = counts.size
     volts = np.empty((1, n_ch))
     valid = np.empty((1, n_ch), dtype=np.bool_)
@@ -210,20 +239,28 @@ def _step_kernel(
     times = np.empty(1)
     times[0] = t
     features_kernel(
-        volts, times, offset.reshape(1, n_ch), valid, widths, taus, tau_pre, state, feat
+        volts,
+        times,
+        offset.reshape(1, n_ch),
+        valid,
+        widths,
+        taus,
+        tau_pre,
+        features_state,
+        feat,
     )
     pair = np.empty((feat.shape[1], 2))
     network_kernel(
         feat[0],
-        in_mean,
-        in_scale,
+        input_mean,
+        input_scale,
         powers,
-        identity,
+        identity_expansion,
         flat,
         sizes,
-        act,
-        out_mean,
-        out_scale,
+        activation_code,
+        output_mean,
+        output_scale,
         buf,
         pair,
     )
@@ -255,22 +292,29 @@ class TensionEstimator:
     def __init__(self, cal: Calibration, offset: ArrayLike | None = None) -> None:
         self.calibration = cal
         p = pack_network(cal.network)
-        self._net = (
-            p.input_mean,
-            p.input_scale,
-            p.powers,
-            p.identity_expansion,
-            p.flat,
-            p.sizes,
-            p.activation_code,
-            p.output_mean,
-            p.output_scale,
+        # the kernel's structured arguments, as plain tuples (see _step_kernel)
+        self._net = tuple(
+            _StepNetwork(
+                p.input_mean,
+                p.input_scale,
+                p.powers,
+                p.identity_expansion,
+                p.flat,
+                p.sizes,
+                p.activation_code,
+                p.output_mean,
+                p.output_scale,
+                np.zeros((2, p.max_width)),
+            )
         )
-        self._buf = np.zeros((2, p.max_width))
-        self._widths = np.asarray(cal.features.play_widths, dtype=float)
-        self._taus = np.asarray(cal.features.creep_time_constants, dtype=float)
-        self._tau_pre = 1.0 / (2.0 * np.pi * cal.features.prefilter_cutoff)
-        self._cable_index = np.asarray(cal.layout.bracket_tension_index, dtype=np.int64)
+        self._layout = tuple(
+            _StepLayout(
+                np.asarray(cal.features.play_widths, dtype=float),
+                np.asarray(cal.features.creep_time_constants, dtype=float),
+                1.0 / (2.0 * np.pi * cal.features.prefilter_cutoff),
+                np.asarray(cal.layout.bracket_tension_index, dtype=np.int64),
+            )
+        )
         self._feat = np.zeros((1, cal.layout.n_brackets, cal.features.n_features))
         self._no_status = np.zeros(cal.n_channels, dtype=np.int64)
         self.offset = np.zeros(cal.n_channels)
@@ -285,6 +329,7 @@ class TensionEstimator:
         self._toggle[:, 1] = 0
         self.flags = np.zeros(self.calibration.n_channels, dtype=np.uint8)
         self._last_time = -np.inf
+        self._step_state = tuple(_StepState(self._toggle, self._state, self._feat, self.flags))
 
     def set_offset(self, offset: ArrayLike) -> None:
         """Set the gauge zero offsets, V, shape (n_channels,)."""
@@ -329,8 +374,14 @@ class TensionEstimator:
         s = np.asarray(status, dtype=np.int64) if has_status else self._no_status
         out = np.empty(self.calibration.n_channels)
         _step_kernel(
-            c, s, has_status, float(time), self.offset, self._toggle, self._widths,
-            self._taus, self._tau_pre, self._state, self._feat, *self._net, self._buf,
-            self._cable_index, self.flags, out,
-        )  # fmt: skip
+            c,
+            s,
+            has_status,
+            float(time),
+            self.offset,
+            self._layout,
+            self._net,
+            self._step_state,
+            out,
+        )
         return out

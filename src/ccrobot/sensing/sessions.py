@@ -29,9 +29,7 @@ and the provenance. Format-1 HDF5 files (these columns as root datasets, ``sessi
 
 from __future__ import annotations
 
-import difflib
 import json
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -43,8 +41,10 @@ from ccrobot.frames import Recording, Stream, read_recording, write_recording
 from ccrobot.sensing._session_files import (
     find_session_files,
     is_format1_hdf5,
+    layout_from_columns,
     read_csv,
     read_hdf5_format1,
+    stack_columns,
     write_csv,
 )
 from ccrobot.sensing.channels import ChannelLayout, layout_from_n_channels
@@ -59,8 +59,6 @@ RECORDING_KIND = "calibration_session"
 #: sensor's noise around zero reads a little below it (the simulated rig: ~-0.08 N).
 MIN_TENSION_N = -0.5
 MAX_TENSION_N = 1000.0
-
-_GAUGE_RE = re.compile(r"^gauge(\d+)_counts$")
 
 
 def _readonly(a: NDArray | None) -> NDArray | None:
@@ -234,18 +232,6 @@ class Session:
         return out
 
 
-def _allowed_columns(layout: ChannelLayout) -> list[str]:
-    return [
-        "time_s",
-        *layout.gauge_columns,
-        *layout.status_columns,
-        *layout.tension_ref_columns,
-        "known_state",
-        *layout.tension_true_columns,
-    ]
-
-
-
 def _require_flag(name: str, value: object) -> None:
     """TypeError unless ``value`` is a bool (``"False"`` or 0 as a flag is a mistake)."""
     if not isinstance(value, bool | np.bool_):
@@ -279,58 +265,7 @@ def session_from_columns(
         Naming the file, the column, the sample and the allowed values.
     """
     _require_flag("require_reference", require_reference)
-    names = list(columns)
-    if "time_s" not in columns:
-        hint = difflib.get_close_matches("time_s", names, n=1)
-        extra = f" (did you mean to name {hint[0]!r} 'time_s'?)" if hint else ""
-        raise ValueError(f"{source}: missing required column 'time_s'{extra}; found {names}")
-    gauges = sorted(int(m.group(1)) for n in names if (m := _GAUGE_RE.match(n)))
-    if not gauges:
-        raise ValueError(
-            f"{source}: no gauge columns; expected gauge1_counts .. gauge8_counts, found {names}"
-        )
-    n_ch = max(gauges)
-    if n_ch not in (2, 4, 6, 8):
-        raise ValueError(
-            f"{source}: gauge columns must be gauge1_counts .. gauge{{2, 4, 6 or 8}}_counts "
-            f"(two per bracket), highest found is gauge{n_ch}_counts"
-        )
-    layout = ChannelLayout(n_ch // 2)
-    missing = [c for c in layout.gauge_columns if c not in columns]
-    if missing:
-        raise ValueError(f"{source}: missing required column(s) {missing}")
-    allowed = _allowed_columns(layout)
-    unknown = [n for n in names if n not in allowed]
-    if unknown:
-        parts = []
-        for n in unknown:
-            hint = difflib.get_close_matches(n, allowed, n=1)
-            parts.append(f"{n!r}" + (f" (did you mean {hint[0]!r}?)" if hint else ""))
-        raise ValueError(
-            f"{source}: unknown column(s) {', '.join(parts)}; allowed columns for "
-            f"{n_ch} gauge channels are {allowed}"
-        )
-    n = np.asarray(columns["time_s"]).shape
-    for name, values in columns.items():
-        if np.asarray(values).shape != n:
-            raise ValueError(
-                f"{source}: column {name!r} has shape {np.asarray(values).shape}, time_s has {n}"
-            )
-
-    def group(cols: tuple[str, ...], required: bool) -> NDArray | None:
-        present = [c for c in cols if c in columns]
-        if not present:
-            if required:
-                raise ValueError(f"{source}: missing required column(s) {list(cols)}")
-            return None
-        if len(present) != len(cols):
-            absent = [c for c in cols if c not in columns]
-            raise ValueError(f"{source}: missing column(s) {absent} (others of the group exist)")
-        try:
-            return np.column_stack([np.asarray(columns[c], dtype=float) for c in cols])
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"{source}: non-numeric values in {list(cols)}: {exc}") from exc
-
+    layout = layout_from_columns(columns, source)
     try:
         time = np.asarray(columns["time_s"], dtype=float)
     except (TypeError, ValueError) as exc:
@@ -349,11 +284,13 @@ def session_from_columns(
         return Session(
             session_id=session_id,
             time=time,
-            counts=group(layout.gauge_columns, True),
-            status=group(layout.status_columns, False),
-            tension_ref=group(layout.tension_ref_columns, require_reference),
+            counts=stack_columns(columns, layout.gauge_columns, True, source),
+            status=stack_columns(columns, layout.status_columns, False, source),
+            tension_ref=stack_columns(
+                columns, layout.tension_ref_columns, require_reference, source
+            ),
             known_state=None if known is None else known == 1.0,
-            tension_true=group(layout.tension_true_columns, False),
+            tension_true=stack_columns(columns, layout.tension_true_columns, False, source),
             metadata=meta,
         )
     except ValueError as exc:
