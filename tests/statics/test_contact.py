@@ -86,26 +86,6 @@ def test_contact_at_the_tip_on_the_backbone_equals_tip_force(dual):
     assert_results_equal(a, b)
 
 
-def test_a_point_on_a_beam_attaches_to_the_nearer_ring(single):
-    """Beam 1 spans s in (0.9, 1.6) mm: 1.0 mm goes to ring 0's distal face, 1.5 mm to ring
-    1's proximal face; the same holds on a later beam."""
-    model = model_arrays(single)
-    t = tensions(C1=2.0)
-    force = [0.2, 0.0, 0.1]  # [N] in the odd beams' bending plane (ring 1 bends beam 1)
-
-    def tip_with_contact_at(s):
-        return ccrobot.solve(single, t, contact=ccrobot.Contact(force, s=s, theta=0.5)).tip_pose
-
-    for k in (0, 7):
-        end = model.ring_start[k] + model.ring_length[k]  # proximal end of beam k + 1
-        start = model.ring_start[k + 1]  # its distal end
-        np.testing.assert_array_equal(tip_with_contact_at(end + 0.1e-3), tip_with_contact_at(end))
-        np.testing.assert_array_equal(
-            tip_with_contact_at(start - 0.1e-3), tip_with_contact_at(start)
-        )
-        assert not np.array_equal(tip_with_contact_at(end), tip_with_contact_at(start))
-
-
 # --------------------------------------------------------------------------------------
 def test_several_contacts(single):
     """A list of one contact equals the contact; two contacts load the base with both forces;

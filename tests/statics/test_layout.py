@@ -19,18 +19,11 @@ from ccrobot.statics import (
 def test_packed_model_buffers_round_trip_to_the_named_arrays(preset, request):
     model = model_arrays(request.getfixturevalue(preset))
     fmodel, imodel = statics_layout.pack_model(model)
-    (
-        beam,
-        ring_pre,
-        node_ring,
-        node_local,
-        n_nodes,
-        cross,
-        material,
-        mu,
-        T_base_sensor,
-        straight_lengths,
-    ) = statics_entry.model_views(fmodel, imodel)
+    views = statics_entry.model_views(fmodel, imodel)
+    (beam, ring_pre, node_ring, node_local, n_nodes, cross, material, mu, T_base_sensor,
+     straight_lengths) = views[:10]
+    np.testing.assert_array_equal(views.entry_directions, model.entry_directions)
+    np.testing.assert_array_equal(views.ft_mode, model.ft_mode)
     np.testing.assert_array_equal(beam, model.beam)
     np.testing.assert_array_equal(ring_pre, model.ring_pre)
     np.testing.assert_array_equal(node_ring, model.node_ring)

@@ -27,43 +27,47 @@ from statics.cases import (
     tensions,
 )
 
-STATUS_OPTS = dict(max_iter=5, continuation=False, max_beam_angle=0.5)
+# max_beam_angle 0.39 rad: below the 0.40 rad at which a notch's rims close (the rims cap a
+# beam's rotation there, so a wider limit could never be reached)
+STATUS_OPTS = dict(max_iter=5, continuation=False, max_beam_angle=0.39)
 
 
 def test_converged_max_iterations_and_beam_angle_limit_in_one_batch(single):
-    """One batch, shared options (5 iterations, no continuation, 0.5 rad beam limit):
-    0.5 N converges in 4 iterations; 9 N needs 11 (its solution has beams below 0.5 rad);
-    20 N has an equilibrium with beams at 0.82 rad, beyond the limit (BEAM_ANGLE_LIMIT, which
+    """One batch, shared options (5 iterations, no continuation, 0.39 rad beam limit):
+    0.5 N converges in 4 iterations; 7 N needs 10 (its solution has beams below 0.39 rad);
+    20 N has an equilibrium with beams at 0.40 rad (closed notches), beyond the limit
+    (BEAM_ANGLE_LIMIT, which
     the lumped codes before Status called "diverged"). Every non-converged element reports a
     residual >= tol, and raise_for_status raises."""
-    t = np.array([tensions(C1=0.5), tensions(C1=9.0), tensions(C1=20.0)])
+    t = np.array([tensions(C1=0.5), tensions(C1=7.0), tensions(C1=20.0)])
     res = ccrobot.solve(single, t, **STATUS_OPTS)
     np.testing.assert_array_equal(res.status, [CONVERGED, MAX_ITERATIONS, BEAM_ANGLE_LIMIT])
     assert list(res.status_names) == ["converged", "max_iterations", "beam_angle_limit"]
     assert STATUS_NAMES == {0: "converged", 1: "max_iterations", 2: "non_finite", 3: "diverged",
                             4: "beam_angle_limit", 5: "buckled",
-                            6: "no_equilibrium_on_load_path", 7: "shooting_failed"}
+                            6: "no_equilibrium_on_load_path", 7: "shooting_failed",
+                            8: "friction_runaway", 9: "rim_contact_failed"}
     assert res.residual[0] < 1e-10
     assert np.all(res.residual[1:] >= 1e-10)
     assert res.iterations[1] == 5
     with pytest.raises(RuntimeError, match="2 of 3"):
         res.raise_for_status()
-    # the codes are honest: with the defaults both hard cases have a solution, the 9 N one
+    # the codes are honest: with the defaults both hard cases have a solution, the 7 N one
     # inside the beam limit, the 20 N one beyond it
     full = ccrobot.solve(single, t[1:])
     assert np.all(full.converged)
-    assert np.abs(full.state[0, :, 2]).max() < 0.5 < np.abs(full.state[1, :, 2]).max()
+    assert np.abs(full.state[0, :, 2]).max() < 0.39 < np.abs(full.state[1, :, 2]).max()
     assert ccrobot.solve(single, t[:1], **STATUS_OPTS).raise_for_status().converged.all()
 
 
-# One case per code with the shared options above (continuation off): 0.5 N converges; 9 N
+# One case per code with the shared options above (continuation off): 0.5 N converges; 7 N
 # runs out of iterations; a 1e300 N tip force overflows the beam's axial response; a 160 N
 # compressive tip load with a 1 uN lateral imperfection buckles the column and the residual
-# runs away; 20 N has its equilibrium beyond the 0.5 rad limit; 1e300 N of cable tension
+# runs away; 20 N has its equilibrium beyond the 0.39 rad limit; 1e300 N of cable tension
 # reaches a fixed point only with a beam past buckling.
 STATUS_CASES = {
     "converged": (tensions(C1=0.5), [0.0, 0.0, 0.0], CONVERGED),
-    "max_iterations": (tensions(C1=9.0), [0.0, 0.0, 0.0], MAX_ITERATIONS),
+    "max_iterations": (tensions(C1=7.0), [0.0, 0.0, 0.0], MAX_ITERATIONS),
     "non_finite": (np.zeros(8), [1e300, 0.0, 0.0], NON_FINITE),
     "diverged": (np.zeros(8), [-1e-6, 0.0, -160.0], DIVERGED),
     "beam_angle_limit": (tensions(C1=20.0), [0.0, 0.0, 0.0], BEAM_ANGLE_LIMIT),
@@ -94,7 +98,10 @@ def test_every_status_code_in_one_batch(single):
     assert loop_path.status == NO_EQUILIBRIUM_ON_LOAD_PATH
     assert loop_path.load_fraction == path.load_fraction
     seen = set(res.status.tolist()) | {int(path.status)}
-    assert seen == set(Status) - {Status.SHOOTING_FAILED}
+    # FRICTION_RUNAWAY needs a previous result (tests/statics/test_friction_memory.py);
+    # RIM_CONTACT_FAILED guards the rim-force solve, which no preset load makes fail
+    assert seen == set(Status) - {Status.SHOOTING_FAILED, Status.FRICTION_RUNAWAY,
+                                  Status.RIM_CONTACT_FAILED}
 
 
 def test_the_reason_is_right_for_each_failure(single):
@@ -105,8 +112,8 @@ def test_the_reason_is_right_for_each_failure(single):
     tip_force = np.array([c[1] for c in STATUS_CASES.values()])
     res = ccrobot.solve(single, t, tip_force=tip_force, **STATUS_OPTS)
     k = list(STATUS_CASES)
-    assert np.abs(res.state[k.index("beam_angle_limit"), :, 2]).max() > 0.5
-    assert np.abs(res.state[k.index("diverged"), :, 2]).max() <= 0.5
+    assert np.abs(res.state[k.index("beam_angle_limit"), :, 2]).max() > 0.39
+    assert np.abs(res.state[k.index("diverged"), :, 2]).max() <= 0.39
     assert res.residual[k.index("diverged")] > 1e-10
     assert res.residual[k.index("buckled")] == np.inf
 

@@ -14,6 +14,8 @@ import numpy as np
 
 N_CABLES = 8
 CABLE_NAMES = tuple(f"C{a + 1}" for a in range(N_CABLES))
+# what the F/T sensor carries (Robot.ft_sensor_carries)
+FT_SENSOR_CARRIES = ("robot_and_guides", "robot")
 
 
 def _check_positive(owner: str, name: str, value: float) -> None:
@@ -111,6 +113,13 @@ class Segment:
     beam_thickness_factors : tuple of float
         Optional per-beam multipliers of ``beam_thickness`` (length ``n_beams``, each in
         (0.5, 1.5)), for a measured or simulated manufacturing spread; empty: all 1.
+    rim_radius : float or None
+        Radius of the ring rims that meet when a notch closes [m]; None: the tube's outer
+        radius (``Robot.outer_diameter / 2``).
+    notch_gap : float or None
+        Axial gap between the rims of consecutive rings of the straight robot [m]; None: the
+        beam height (the notch is as tall as its beam). A notch closes when the rim gap on
+        its inner side reaches 0 (about notch_gap / rim_radius rad of beam rotation).
     """
 
     name: str
@@ -123,9 +132,14 @@ class Segment:
     twist: float = 0.0
     root_length: float = 0.0
     beam_thickness_factors: tuple[float, ...] = ()
+    rim_radius: float | None = None
+    notch_gap: float | None = None
 
     def __post_init__(self) -> None:
         owner = f"segment[{self.name}]"
+        for name in ("rim_radius", "notch_gap"):
+            if getattr(self, name) is not None:
+                _check_positive(owner, name, getattr(self, name))
         if self.beam_thickness_factors:
             if len(self.beam_thickness_factors) != self.n_beams:
                 raise ValueError(
@@ -210,6 +224,12 @@ class Robot:
     T_base_sensor : tuple
         4x4 pose of the six-axis F/T sensor frame in the robot base frame (row-major nested
         tuples, metres); the base wrench is reported in this frame, about its origin.
+    ft_sensor_carries : {"robot_and_guides", "robot"}
+        What the F/T sensor carries (where it sits relative to the cable entries):
+        "robot_and_guides" (default): it sits proximal of the cable entry guides and carries
+        the robot, the guides and each cable's pull T_a d_a toward its drive
+        (``sensed_wrench`` = contact wrench + sum_a T_a d_a); "robot": it sits between the
+        entries and the robot (``sensed_wrench`` = ``base_wrench``).
     """
 
     name: str
@@ -220,8 +240,12 @@ class Robot:
     tip_cap_length: float
     T_base_sensor: tuple = field(default_factory=lambda: tuple(map(tuple, np.eye(4))))
     description: str = ""
+    ft_sensor_carries: str = "robot_and_guides"
 
     def __post_init__(self) -> None:
+        if self.ft_sensor_carries not in FT_SENSOR_CARRIES:
+            raise ValueError(f"robot.ft_sensor_carries = {self.ft_sensor_carries!r}: must be "
+                             f"one of {', '.join(FT_SENSOR_CARRIES)}")
         _check_positive("robot", "outer_diameter", self.outer_diameter)
         _check_positive("robot", "tip_cap_length", self.tip_cap_length)
         if not self.segments:

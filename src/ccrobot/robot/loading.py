@@ -13,7 +13,14 @@ from pathlib import Path
 
 import numpy as np
 
-from ccrobot.robot.description import N_CABLES, Cables, Material, Robot, Segment
+from ccrobot.robot.description import (
+    FT_SENSOR_CARRIES,
+    N_CABLES,
+    Cables,
+    Material,
+    Robot,
+    Segment,
+)
 from ccrobot.units import DEG, MM
 
 GPA = 1e9
@@ -25,10 +32,10 @@ _TOP_KEYS = {"name", "description", "outer_diameter_mm", "tip_cap_length_mm", "m
 _MATERIAL_KEYS = {"model", "E_GPa", "nu", "E_m_GPa", "eps_onset"}
 _CABLE_KEYS = {"angles_deg", "pitch_diameter_mm", "channel_bottom_mm", "channel_height_mm",
                "channel_parity", "end_segment", "mu"}
-_SENSOR_KEYS = {"position_mm", "rpy_deg"}
+_SENSOR_KEYS = {"position_mm", "rpy_deg", "carries"}
 _SEGMENT_KEYS = {"name", "n_beams", "beam_height_mm", "beam_thickness_mm", "beam_depth_mm",
                  "ring_length_mm", "gap_mm", "twist_deg", "root_length_mm",
-                 "beam_thickness_factors"}
+                 "beam_thickness_factors", "rim_radius_mm", "notch_gap_mm"}
 
 
 def _table(doc: dict, key: str, where: str) -> dict:
@@ -148,9 +155,14 @@ def robot_from_toml_dict(doc: dict, source: str = "<robot>") -> Robot:
                 beam_thickness_factors=tuple(
                     _list(s, "beam_thickness_factors", where, n_beams)
                     if "beam_thickness_factors" in s else ()),
+                rim_radius=(_number(s, "rim_radius_mm", where, positive=True) * MM
+                            if "rim_radius_mm" in s else None),
+                notch_gap=(_number(s, "notch_gap_mm", where, positive=True) * MM
+                           if "notch_gap_mm" in s else None),
             )
         )
     T = np.eye(4)
+    carries = "robot_and_guides"
     if "ft_sensor" in doc:
         ft = _table(doc, "ft_sensor", source)
         where = f"{source} [ft_sensor]"
@@ -161,6 +173,10 @@ def robot_from_toml_dict(doc: dict, source: str = "<robot>") -> Robot:
             if not (isinstance(vec, list) and len(vec) == 3
                     and all(isinstance(v, int | float) and not isinstance(v, bool) for v in vec)):
                 raise ValueError(f"{where}.{key} = {vec!r}: must be a list of 3 numbers")
+        carries = ft.get("carries", carries)
+        if carries not in FT_SENSOR_CARRIES:
+            raise ValueError(f"{where}.carries = {carries!r}: must be one of "
+                             f"{', '.join(map(repr, FT_SENSOR_CARRIES))}")
         T[:3, :3] = rotation_from_rpy(*(float(v) * DEG for v in rpy))
         T[:3, 3] = np.asarray(pos, dtype=float) * MM
     for a, v in enumerate(end_seg):
@@ -179,6 +195,7 @@ def robot_from_toml_dict(doc: dict, source: str = "<robot>") -> Robot:
         cables=cables,
         material=material,
         T_base_sensor=tuple(map(tuple, T)),
+        ft_sensor_carries=carries,
     )
 
 

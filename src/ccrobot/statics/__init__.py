@@ -10,7 +10,7 @@ one definition of the flat buffers).
 """
 
 from ccrobot.statics.loads import Contact
-from ccrobot.statics.model import ModelArrays, model_arrays_from_robot
+from ccrobot.statics.model import ModelArrays, cable_entry_directions, model_arrays_from_robot
 from ccrobot.statics.result import StaticsResult
 from ccrobot.statics.solver import Solver, solve, solver_for
 from ccrobot.statics.status import (
@@ -18,9 +18,11 @@ from ccrobot.statics.status import (
     BUCKLED,
     CONVERGED,
     DIVERGED,
+    FRICTION_RUNAWAY,
     MAX_ITERATIONS,
     NO_EQUILIBRIUM_ON_LOAD_PATH,
     NON_FINITE,
+    RIM_CONTACT_FAILED,
     SHOOTING_FAILED,
     STATUS_NAMES,
     STATUS_REASONS,
@@ -33,7 +35,8 @@ def model_arrays(robot) -> ModelArrays:
     return solver_for(robot).model
 
 
-__all__ = ["BEAM_ANGLE_LIMIT", "BUCKLED", "CONVERGED", "DIVERGED", "MAX_ITERATIONS",
-           "NON_FINITE", "NO_EQUILIBRIUM_ON_LOAD_PATH", "SHOOTING_FAILED", "STATUS_NAMES",
-           "STATUS_REASONS", "Contact", "ModelArrays", "Solver", "StaticsResult", "Status",
-           "model_arrays", "model_arrays_from_robot", "solve", "solver_for"]
+__all__ = ["BEAM_ANGLE_LIMIT", "BUCKLED", "CONVERGED", "DIVERGED", "FRICTION_RUNAWAY",
+           "MAX_ITERATIONS", "NON_FINITE", "NO_EQUILIBRIUM_ON_LOAD_PATH", "RIM_CONTACT_FAILED",
+           "SHOOTING_FAILED", "STATUS_NAMES", "STATUS_REASONS", "Contact", "ModelArrays",
+           "Solver", "StaticsResult", "Status", "cable_entry_directions", "model_arrays",
+           "model_arrays_from_robot", "solve", "solver_for"]

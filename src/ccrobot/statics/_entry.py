@@ -26,6 +26,8 @@ from ccrobot.statics._layout import (
     I_EXT_FORCE,
     I_EXT_LOCAL,
     I_EXT_RING,
+    I_EXT_XI,
+    I_T_PREV,
     I_TENSIONS,
     I_UNLOADING,
     I_X0,
@@ -38,6 +40,9 @@ from ccrobot.statics._layout import (
     O_LOAD_FRACTION,
     O_PEAK_STRAIN,
     O_RESIDUAL,
+    O_RIM_FORCE,
+    O_RING_GAP,
+    O_SENSED_WRENCH,
     O_SPAN_TENSIONS,
     O_STATE,
     O_TIP_POSE,
@@ -49,6 +54,7 @@ from ccrobot.statics._layout import (
     OPT_TOL,
     OPT_VARIANT,
 )
+from ccrobot.statics.model import N_BEAM_COLUMNS
 
 
 @njit(cache=True, error_model="numpy")
@@ -71,7 +77,7 @@ def model_views(fmodel, imodel):
     J = imodel[H_J]
     nc = imodel[H_NC]
     return Model(
-        beam=_fblock(fmodel, imodel, 4, 8 * n).reshape((n, 8)),
+        beam=_fblock(fmodel, imodel, 4, N_BEAM_COLUMNS * n).reshape((n, N_BEAM_COLUMNS)),
         ring_pre=_fblock(fmodel, imodel, 5, 16 * (n + 1)).reshape((n + 1, 4, 4)),
         node_ring=_iblock(imodel, 0, nc * J).reshape((nc, J)),
         node_local=_fblock(fmodel, imodel, 6, 3 * nc * J).reshape((nc, J, 3)),
@@ -81,6 +87,8 @@ def model_views(fmodel, imodel):
         mu=fmodel[imodel[H_FLOAT]],
         T_base_sensor=_fblock(fmodel, imodel, 2, 16).reshape((4, 4)),
         straight_lengths=_fblock(fmodel, imodel, 3, nc),
+        entry_directions=_fblock(fmodel, imodel, 7, 3 * nc).reshape((nc, 3)),
+        ft_mode=_fblock(fmodel, imodel, 8, 1),
     )
 
 
@@ -95,18 +103,24 @@ def _block(buf, imodel, h, k, B, b):
 
 @njit(cache=True, error_model="numpy")
 def _element_inputs(fin, imodel, B, b):
-    """(Loads, x0) of element b."""
+    """(Loads, x0) of element b (friction mode 2.0 in the ``unloading`` block: memory)."""
     n = imodel[H_N]
     n_ext = imodel[H_NEXT]
+    nc = imodel[H_NC]
+    J = imodel[H_J]
+    mode = _block(fin, imodel, H_IN, I_UNLOADING, B, b)[0]
     er = _block(fin, imodel, H_IN, I_EXT_RING, B, b)
     ext_ring = np.empty(n_ext, dtype=np.int64)
     for e in range(n_ext):
         ext_ring[e] = int(er[e])
     loads = Loads(_block(fin, imodel, H_IN, I_TENSIONS, B, b),
-                  _block(fin, imodel, H_IN, I_UNLOADING, B, b)[0] != 0.0,
+                  mode == 1.0,
                   ext_ring,
                   _block(fin, imodel, H_IN, I_EXT_LOCAL, B, b).reshape((n_ext, 3)),
-                  _block(fin, imodel, H_IN, I_EXT_FORCE, B, b).reshape((n_ext, 3)))
+                  _block(fin, imodel, H_IN, I_EXT_FORCE, B, b).reshape((n_ext, 3)),
+                  _block(fin, imodel, H_IN, I_EXT_XI, B, b),
+                  _block(fin, imodel, H_IN, I_T_PREV, B, b).reshape((nc, J - 1)),
+                  mode == 2.0)
     return loads, _block(fin, imodel, H_IN, I_X0, B, b).reshape((n, 3))
 
 
@@ -134,7 +148,10 @@ def _element_outputs(fout, imodel, full, B, b):
         _block(fout, imodel, h, O_CABLE_LENGTHS, B, b).reshape((nc, 2)),
         _block(fout, imodel, h, O_BASE_WRENCH, B, b),
         _block(fout, imodel, h, O_PEAK_STRAIN, B, b),
-        _block(fout, imodel, h, O_BEAM_LOADS, B, b).reshape((n, 3)))
+        _block(fout, imodel, h, O_BEAM_LOADS, B, b).reshape((n, 3)),
+        _block(fout, imodel, h, O_SENSED_WRENCH, B, b),
+        _block(fout, imodel, h, O_RING_GAP, B, b),
+        _block(fout, imodel, h, O_RIM_FORCE, B, b))
 
 
 @njit(cache=True, error_model="numpy")

@@ -31,33 +31,39 @@ is spread over the cores with ``prange``.
 
 from __future__ import annotations
 
-import math
 from collections import namedtuple
 
 import numpy as np
 from numba import njit
 
-from ccrobot.beams.material import curvature_from_moment, secant_stiffness
-from ccrobot.beams.tbcm import beam_response
 from ccrobot.cables import cable_spans
 from ccrobot.kinematics import ring_frames_from_state
 from ccrobot.numerics import (
     CONTINUATION_FIRST_STEP,
     CONTINUATION_MAX_STEPS,
-    add_point_force,
     anderson_step,
     next_load_step,
     scale_loads,
-    wrench_at_frame,
 )
+from ccrobot.statics._contact import (
+    RIM_BUCKLED,
+    RIM_FAILED,
+    beam_contact_load,
+    beam_with_rims,
+    external_points,
+    memory_tensions,
+)
+from ccrobot.statics._outputs import outputs as _outputs
 from ccrobot.statics.status import (
     BEAM_ANGLE_LIMIT,
     BUCKLED,
     CONVERGED,
     DIVERGED,
+    FRICTION_RUNAWAY,
     MAX_ITERATIONS,
     NO_EQUILIBRIUM_ON_LOAD_PATH,
     NON_FINITE,
+    RIM_CONTACT_FAILED,
 )
 
 # Floating-point contraction and reassociation let LLVM fuse and vectorise the small dense
@@ -67,15 +73,21 @@ _FAST = {"nsz", "arcp", "contract", "reassoc"}
 # map return codes
 _MAP_OK = 0
 _MAP_BUCKLED = 1
+_MAP_RIM_FAILED = 2
 
 Model = namedtuple("Model", ["beam", "ring_pre", "node_ring", "node_local", "n_nodes", "cross",
-                             "material", "mu", "T_base_sensor", "straight_lengths"])
+                             "material", "mu", "T_base_sensor", "straight_lengths",
+                             "entry_directions", "ft_mode"])
 Model.__doc__ = "The robot's solver arrays (see ccrobot.statics.model.ModelArrays)."
-Loads = namedtuple("Loads", ["tensions", "unloading", "ext_ring", "ext_local", "ext_force"])
+Loads = namedtuple("Loads", ["tensions", "unloading", "ext_ring", "ext_local", "ext_force",
+                             "ext_xi", "T_prev", "memory"])
 Loads.__doc__ = ("One load case: tensions (8,) [N], unloading (bool), external load slots "
-                 "ext_ring (E,) int, ext_local (E, 3) [m, ring frame], ext_force (E, 3) [N].")
+                 "ext_ring (E,) int, ext_local (E, 3) [m, ring or bending frame], ext_force "
+                 "(E, 3) [N], ext_xi (E,) (fraction along beam ext_ring; 0: fixed in the ring), "
+                 "T_prev (8, J - 1) [N] and memory (bool): friction with memory of T_prev.")
 Work = namedtuple("Work", ["R_ring", "p_ring", "R_b", "p_b", "R_B", "P_tip", "P_node", "u_span",
-                           "L_span", "T_span", "S_span", "loads", "EI_used", "gx"])
+                           "L_span", "T_span", "S_span", "loads", "EI_used", "gx", "q_ext",
+                           "c_ext", "dphi", "root_moment", "rim_force"])
 Work.__doc__ = "Scratch arrays of one map evaluation (see _work_arrays)."
 Accel = namedtuple("Accel", ["xf", "gf", "x_next", "F_hist", "G_hist", "f_prev", "g_prev", "A",
                              "rhs"])
@@ -85,7 +97,8 @@ Options = namedtuple("Options", ["variant", "tol", "max_iter", "m_aa", "max_beam
 Options.__doc__ = "Solver options (beam variant code, tol, max_iter, Anderson depth, ...)."
 Outputs = namedtuple("Outputs", ["state", "T_beam_base", "T_beam_tip", "tip_pose",
                                  "cable_points", "span_tensions", "cable_lengths",
-                                 "base_wrench", "peak_strain", "beam_loads"])
+                                 "base_wrench", "peak_strain", "beam_loads", "sensed_wrench",
+                                 "ring_gap", "rim_force"])
 Outputs.__doc__ = "Views of one element's output blocks (see ccrobot.statics._layout)."
 
 
@@ -95,21 +108,29 @@ def _iteration_map(x, loads_in, model, variant, work):
     (:class:`Loads`): writes g(x) into ``work.gx`` and every intermediate quantity (frames,
     cable nodes, span tensions, beam loads) into ``work`` (:class:`Work`).
 
-    Returns ``_MAP_OK``, or ``_MAP_BUCKLED`` when a beam's load-stiffness matrix lost
-    definiteness under the iterate's loads (its axial load was then reduced for this step).
+    Returns ``_MAP_OK``, ``_MAP_BUCKLED`` when a beam's load-stiffness matrix lost
+    definiteness under the iterate's loads (its axial load was then reduced for this step),
+    or ``_MAP_RIM_FAILED`` when no rim force could hold a closing notch at zero gap.
     """
-    tensions, unloading, ext_ring, ext_local, ext_force = loads_in
+    tensions = loads_in.tensions
+    ext_ring = loads_in.ext_ring
+    ext_xi = loads_in.ext_xi
+    ext_force = loads_in.ext_force
     beam = model.beam
     cross = model.cross
     material = model.material
-    (R_ring, p_ring, R_b, p_b, R_B, P_tip, P_node, u_span, L_span, T_span, S_span, loads,
-     EI_used, gx) = work
+    R_ring, p_ring, R_b, p_b = work.R_ring, work.p_ring, work.R_b, work.p_b
+    R_B, P_tip, P_node, u_span = work.R_B, work.P_tip, work.P_node, work.u_span
+    T_span, loads, gx, q_ext, c_ext = work.T_span, work.loads, work.gx, work.q_ext, work.c_ext
     n = x.shape[0]
     ring_frames_from_state(x, beam, model.ring_pre, R_ring, p_ring, R_b, p_b, R_B, P_tip)
     cable_spans(R_ring, p_ring, model.node_ring, model.node_local, model.n_nodes, tensions,
-                unloading, model.mu, P_node, u_span, L_span, T_span, S_span, False)
-    mat_model = int(material[0])
-    E = material[1]
+                loads_in.unloading, model.mu, P_node, u_span, work.L_span, T_span,
+                work.S_span, False)
+    if loads_in.memory:
+        memory_tensions(tensions, loads_in.T_prev, model.n_nodes, work.S_span, model.mu,
+                        work.dphi, T_span)
+    external_points(x, loads_in, model, R_ring, p_ring, R_B, p_b, q_ext, c_ext)
     code = _MAP_OK
     for i in range(n):
         F0 = 0.0
@@ -135,22 +156,29 @@ def _iteration_map(x, loads_in, model, variant, work):
             M0 += r1 * f2 - r2 * f1
             M1 += r2 * f0 - r0 * f2
             M2 += r0 * f1 - r1 * f0
+        # contacts on this beam: beam_contact_load (tip-equivalent, separately)
+        dFr = 0.0
+        dFz = 0.0
+        dM = 0.0
         for e in range(ext_ring.shape[0]):
             k = ext_ring[e]
+            if ext_xi[e] > 0.0:  # on beam k: loads beams 0..k-1 fully, beam k through its tip
+                if k == i:
+                    a0, a1, a2 = beam_contact_load(i, e, loads_in, model, variant, R_B, P_tip,
+                                                   q_ext, c_ext)
+                    dFr += a0
+                    dFz += a1
+                    dM += a2
+                    continue
+                k += 1
             if k <= i:  # acts on ring k: loads beams 0..k-1 only (0-based beam i tip is ring i+1)
                 continue
             f0 = ext_force[e, 0]
             f1 = ext_force[e, 1]
             f2 = ext_force[e, 2]
-            q0 = (p_ring[k, 0] + R_ring[k, 0, 0] * ext_local[e, 0]
-                  + R_ring[k, 0, 1] * ext_local[e, 1] + R_ring[k, 0, 2] * ext_local[e, 2])
-            q1 = (p_ring[k, 1] + R_ring[k, 1, 0] * ext_local[e, 0]
-                  + R_ring[k, 1, 1] * ext_local[e, 1] + R_ring[k, 1, 2] * ext_local[e, 2])
-            q2 = (p_ring[k, 2] + R_ring[k, 2, 0] * ext_local[e, 0]
-                  + R_ring[k, 2, 1] * ext_local[e, 1] + R_ring[k, 2, 2] * ext_local[e, 2])
-            r0 = q0 - P_tip[i, 0]
-            r1 = q1 - P_tip[i, 1]
-            r2 = q2 - P_tip[i, 2]
+            r0 = q_ext[e, 0] - P_tip[i, 0]
+            r1 = q_ext[e, 1] - P_tip[i, 1]
+            r2 = q_ext[e, 2] - P_tip[i, 2]
             F0 += f0
             F1 += f1
             F2 += f2
@@ -165,31 +193,48 @@ def _iteration_map(x, loads_in, model, variant, work):
         loads[i, 1] = Fz
         loads[i, 2] = Mb
         h = beam[i, 1]
-        # secant stiffness at the mean bending moment along the beam, M + F_r h / 2
-        EI = secant_stiffness(Mb + 0.5 * h * Fr, E, material[2], material[3], beam[i, 3],
-                              beam[i, 2], mat_model)
-        EI_used[i] = EI
-        # axial number scaled so that the elongation stays F_z / (E A) h (linear in tension)
-        f = Fr * h * h / EI
-        p = Fz * h * h / EI
-        m = Mb * h / EI
-        ea = beam[i, 7] * EI / beam[i, 6]
-        y, th, xa, ok = beam_response(f, p, m, ea, beam[i, 5], variant)
-        if not ok:
+        # the beam with its notch's rims (secant stiffness at the mean bending moment along
+        # the beam, M + F_r h / 2; axial number scaled so that the elongation stays
+        # F_z / (E A) h): a tip load, a contact on the beam as its tip equivalent
+        y, th, xa, EI, N, rim = beam_with_rims(Fr + dFr, Fz + dFz, Mb + dM, x[i, 2], beam[i],
+                                               material, variant)
+        work.EI_used[i] = EI
+        work.rim_force[i] = N
+        # root moment of the beam's loads (peak strain): the contact's part statically
+        work.root_moment[i] = (Mb + x[i, 1] * Fr - x[i, 0] * Fz
+                               + _contacts_about_root(i, loads_in, model, R_B, p_b, q_ext))
+        if rim == RIM_BUCKLED:
             # The iterate's loads would buckle this beam (typically the first iterate from
-            # straight: full compression and moment before any deflection relieves them).
-            # Take a safeguarded step with the axial load halved until the beam is stable,
-            # and flag the iterate: a fixed point reached with a flagged beam is rejected.
+            # straight: full compression and moment before any deflection relieves them):
+            # beam_with_rims took a safeguarded step with the axial load halved until the
+            # beam is stable; the iterate is flagged, and a fixed point reached with a
+            # flagged beam is rejected.
             code = _MAP_BUCKLED
-            for _ in range(60):
-                p *= 0.5
-                y, th, xa, ok = beam_response(f, p, m, ea, beam[i, 5], variant)
-                if ok:
-                    break
+        elif rim == RIM_FAILED and code == _MAP_OK:
+            code = _MAP_RIM_FAILED
         gx[i, 0] = y * h
         gx[i, 1] = h * (1.0 + xa)
         gx[i, 2] = th
     return code
+
+
+@njit(cache=True, fastmath=_FAST, error_model="numpy")
+def _contacts_about_root(i, loads_in, model, R_B, p_b, q_ext):
+    """y moment (bending frame of beam i) about the beam's root point of the contacts that
+    lie on beam i itself (their static part is not in the beam's tip cut load)."""
+    dL = model.beam[i, 4]
+    m = 0.0
+    for e in range(loads_in.ext_ring.shape[0]):
+        if loads_in.ext_xi[e] > 0.0 and loads_in.ext_ring[e] == i:
+            f0 = loads_in.ext_force[e, 0]
+            f1 = loads_in.ext_force[e, 1]
+            f2 = loads_in.ext_force[e, 2]
+            r0 = q_ext[e, 0] - (p_b[i, 0] - dL * R_B[i, 0, 2])
+            r1 = q_ext[e, 1] - (p_b[i, 1] - dL * R_B[i, 1, 2])
+            r2 = q_ext[e, 2] - (p_b[i, 2] - dL * R_B[i, 2, 2])
+            m += (R_B[i, 0, 1] * (r1 * f2 - r2 * f1) + R_B[i, 1, 1] * (r2 * f0 - r0 * f2)
+                  + R_B[i, 2, 1] * (r0 * f1 - r1 * f0))
+    return m
 
 
 @njit(cache=True, error_model="numpy")
@@ -227,13 +272,15 @@ def _unpack(v, beam, x):
 
 
 @njit(cache=True, error_model="numpy")
-def _work_arrays(n, nc, J):
+def _work_arrays(n, nc, J, n_ext):
     """Scratch arrays of one iteration map: ring frames, beam frames, tip points, cable nodes,
-    span directions, lengths, tensions and accumulated angles, beam loads, EI, g(x)."""
+    span directions, lengths, tensions and accumulated angles, beam loads, EI, g(x), external
+    load points and their centreline points, node deflections, root moments, rim forces."""
     return Work(np.empty((n + 1, 3, 3)), np.empty((n + 1, 3)), np.empty((n, 3, 3)),
                 np.empty((n, 3)), np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((nc, J, 3)),
                 np.empty((nc, J, 3)), np.empty((nc, J)), np.empty((nc, J)), np.empty((nc, J)),
-                np.empty((n, 3)), np.empty(n), np.empty((n, 3)))
+                np.empty((n, 3)), np.empty(n), np.empty((n, 3)), np.zeros((n_ext, 3)),
+                np.zeros((n_ext, 3)), np.empty(J), np.empty(n), np.empty(n))
 
 
 @njit(cache=True, error_model="numpy")
@@ -273,8 +320,10 @@ def _iterate(x, loads_in, model, opts, work, acc):
         if res < opts.tol:
             # a fixed point at which a beam is past its buckling load is no valid equilibrium;
             # its residual is not defined (the map was evaluated with a reduced axial load)
-            if code != _MAP_OK:
+            if code == _MAP_BUCKLED:
                 return BUCKLED, it, np.inf
+            if code == _MAP_RIM_FAILED:
+                return RIM_CONTACT_FAILED, it, res
             return CONVERGED, it, res
         if res > 1e6 * max(best, opts.tol):
             return DIVERGED, it, res
@@ -318,15 +367,21 @@ def solve_one(loads_in, x0, model, opts, out):
     reported and every output is evaluated at x_k.
     """
     n = model.beam.shape[0]
-    work = _work_arrays(n, model.node_ring.shape[0], model.node_ring.shape[1])
+    work = _work_arrays(n, model.node_ring.shape[0], model.node_ring.shape[1],
+                        loads_in.ext_ring.shape[0])
     acc = _accel_arrays(3 * n, opts.m_aa)
     x = x0.copy()
     status, total, res = _iterate(x, loads_in, model, opts, work, acc)
     fraction = 1.0
-    if status != CONVERGED and opts.continuation and status != NON_FINITE:
+    if loads_in.memory and status != CONVERGED and status != NON_FINITE:
+        # with memory the load path is the caller's sequence of solves: scaling the drive
+        # tensions from 0 would erase the memory, so there is no continuation
+        status = FRICTION_RUNAWAY
+    elif status != CONVERGED and opts.continuation and status != NON_FINITE:
         x_ok = x0.copy()
         scaled = Loads(loads_in.tensions.copy(), loads_in.unloading, loads_in.ext_ring,
-                       loads_in.ext_local, loads_in.ext_force.copy())
+                       loads_in.ext_local, loads_in.ext_force.copy(), loads_in.ext_xi,
+                       loads_in.T_prev, loads_in.memory)
         lam = 0.0
         lam_try = 0.0
         step = CONTINUATION_FIRST_STEP
@@ -363,14 +418,17 @@ def evaluate_one(loads_in, x, model, variant, tol, out):
     BUCKLED (residual inf) if a beam is past buckling at ``x``, CONVERGED if the residual is
     below ``tol``, MAX_ITERATIONS otherwise (no iteration budget was spent)."""
     n = model.beam.shape[0]
-    work = _work_arrays(n, model.node_ring.shape[0], model.node_ring.shape[1])
+    work = _work_arrays(n, model.node_ring.shape[0], model.node_ring.shape[1],
+                        loads_in.ext_ring.shape[0])
     code = _iteration_map(x, loads_in, model, variant, work)
     res = _residual(x, work.gx, model.beam)
     if not (res < np.inf):
         status = NON_FINITE
-    elif code != _MAP_OK:
+    elif code == _MAP_BUCKLED:
         status = BUCKLED
         res = np.inf
+    elif code == _MAP_RIM_FAILED:
+        status = RIM_CONTACT_FAILED
     elif res < tol:
         status = CONVERGED
     else:
@@ -383,82 +441,4 @@ def evaluate_one(loads_in, x, model, variant, tol, out):
 def _evaluate_at(x, loads_in, model, variant, work):
     """One map evaluation at ``x``; returns the residual (inf if a beam is past buckling)."""
     code = _iteration_map(x, loads_in, model, variant, work)
-    return _residual(x, work.gx, model.beam) if code == _MAP_OK else np.inf
-
-
-@njit(cache=True, error_model="numpy")
-def _outputs(x, loads_in, model, work, out):
-    """Every output of one load case at state ``x`` from the map quantities in ``work``."""
-    tensions, unloading, ext_ring, ext_local, ext_force = loads_in
-    beam = model.beam
-    material = model.material
-    mu = model.mu
-    node_ring = model.node_ring
-    R_ring, p_ring, R_b, p_b = work.R_ring, work.p_ring, work.R_b, work.p_b
-    loads = work.loads
-    n = beam.shape[0]
-    sgn = 1.0 if unloading else -1.0
-    for i in range(n):
-        for c in range(3):
-            out.state[i, c] = x[i, c]
-            out.beam_loads[i, c] = loads[i, c]
-            for d in range(3):
-                out.T_beam_base[i, c, d] = R_b[i, c, d]
-                out.T_beam_tip[i, c, d] = R_ring[i + 1, c, d]
-            out.T_beam_base[i, c, 3] = p_b[i, c]
-            out.T_beam_tip[i, c, 3] = p_ring[i + 1, c]
-        for c in range(3):
-            out.T_beam_base[i, 3, c] = 0.0
-            out.T_beam_tip[i, 3, c] = 0.0
-        out.T_beam_base[i, 3, 3] = 1.0
-        out.T_beam_tip[i, 3, 3] = 1.0
-        # peak bending moment: at the tip (M) or the effective root (M + z F_r - r F_z)
-        m_root = loads[i, 2] + x[i, 1] * loads[i, 0] - x[i, 0] * loads[i, 1]
-        m_peak = max(abs(loads[i, 2]), abs(m_root))
-        kappa = curvature_from_moment(m_peak, material[1], material[2], material[3],
-                                      beam[i, 3], beam[i, 2], int(material[0]))
-        out.peak_strain[i] = kappa * beam[i, 2] / 2.0
-    # tip frame: last ring * its cap
-    for c in range(3):
-        for d in range(4):
-            s = 0.0
-            for e in range(3):
-                s += R_ring[n, c, e] * model.ring_pre[n, e, d]
-            if d == 3:
-                s += p_ring[n, c]
-            out.tip_pose[c, d] = s
-    out.tip_pose[3, 0] = 0.0
-    out.tip_pose[3, 1] = 0.0
-    out.tip_pose[3, 2] = 0.0
-    out.tip_pose[3, 3] = 1.0
-    # cables; and the base wrench = what the robot exerts on its base plane (cut just distal
-    # of the base entries): span 0 of every cable pulls back along itself, plus external loads
-    P_node, u_span, L_span, S_span = work.P_node, work.u_span, work.L_span, work.S_span
-    W = np.zeros(6)
-    for a in range(node_ring.shape[0]):
-        nn = model.n_nodes[a]
-        total = 0.0
-        for j in range(node_ring.shape[1]):
-            for c in range(3):
-                out.cable_points[a, j, c] = P_node[a, j, c] if j < nn else np.nan
-            if j < out.span_tensions.shape[1]:
-                out.span_tensions[a, j] = (tensions[a] * math.exp(sgn * mu * S_span[a, j])
-                                           if j < nn - 1 else np.nan)
-            if j < nn - 1:
-                total += L_span[a, j]
-        out.cable_lengths[a, 0] = total
-        out.cable_lengths[a, 1] = total - model.straight_lengths[a]
-        t = tensions[a] * math.exp(sgn * mu * S_span[a, 0])
-        add_point_force(W, P_node[a, 0, 0], P_node[a, 0, 1], P_node[a, 0, 2],
-                        -t * u_span[a, 0, 0], -t * u_span[a, 0, 1], -t * u_span[a, 0, 2])
-    for e in range(ext_ring.shape[0]):
-        k = ext_ring[e]
-        if k < 0:
-            continue
-        q = np.empty(3)
-        for c in range(3):
-            q[c] = (p_ring[k, c] + R_ring[k, c, 0] * ext_local[e, 0]
-                    + R_ring[k, c, 1] * ext_local[e, 1] + R_ring[k, c, 2] * ext_local[e, 2])
-        add_point_force(W, q[0], q[1], q[2], ext_force[e, 0], ext_force[e, 1], ext_force[e, 2])
-    # expressed at the F/T sensor frame, about its origin
-    wrench_at_frame(W, model.T_base_sensor, out.base_wrench)
+    return _residual(x, work.gx, model.beam) if code != _MAP_BUCKLED else np.inf

@@ -27,16 +27,22 @@ N_EXTERNAL = MAX_CONTACTS + 1
 # model blocks, in buffer order
 MODEL_INT_NAMES = ("node_ring", "n_nodes", "cross")
 MODEL_FLOAT_NAMES = ("mu", "material", "T_base_sensor", "straight_lengths", "beam", "ring_pre",
-                     "node_local")
+                     "node_local", "entry_directions", "ft_mode")
 # per-element input and output blocks, in buffer order (the kernel's block numbers below)
-INPUT_NAMES = ("tensions", "unloading", "ext_ring", "ext_local", "ext_force", "x0")
-(I_TENSIONS, I_UNLOADING, I_EXT_RING, I_EXT_LOCAL, I_EXT_FORCE, I_X0) = range(6)
+# ``unloading`` holds the friction mode: FRICTION_LOADING, FRICTION_UNLOADING (the paper's two
+# laws) or FRICTION_MEMORY (Coulomb friction with memory of ``T_prev``); ``ext_xi`` the
+# fraction along its beam of a contact on a beam (0: the load is fixed in ring ``ext_ring``)
+INPUT_NAMES = ("tensions", "unloading", "ext_ring", "ext_local", "ext_force", "ext_xi", "T_prev",
+               "x0")
+(I_TENSIONS, I_UNLOADING, I_EXT_RING, I_EXT_LOCAL, I_EXT_FORCE, I_EXT_XI, I_T_PREV,
+ I_X0) = range(8)
+FRICTION_LOADING, FRICTION_UNLOADING, FRICTION_MEMORY = 0.0, 1.0, 2.0
 OUTPUT_NAMES = ("state", "T_base_beam_base", "T_base_beam_tip", "tip_pose", "cable_points",
                 "span_tensions", "cable_lengths", "base_wrench", "peak_strain", "beam_loads",
-                "residual", "load_fraction")
+                "residual", "load_fraction", "sensed_wrench", "ring_gap", "rim_force")
 (O_STATE, O_BEAM_BASE, O_BEAM_TIP, O_TIP_POSE, O_CABLE_POINTS, O_SPAN_TENSIONS,
  O_CABLE_LENGTHS, O_BASE_WRENCH, O_PEAK_STRAIN, O_BEAM_LOADS, O_RESIDUAL,
- O_LOAD_FRACTION) = range(12)
+ O_LOAD_FRACTION, O_SENSED_WRENCH, O_RING_GAP, O_RIM_FORCE) = range(15)
 HEAVY_OUTPUTS = ("T_base_beam_base", "T_base_beam_tip", "cable_points", "span_tensions")
 
 # header slots of the integer model buffer
@@ -54,10 +60,11 @@ N_HEADER = H_OUT_LIGHT + len(OUTPUT_NAMES) + 1
 N_OPTS = 7
 
 
-def input_shapes(n: int, nc: int) -> tuple[tuple[str, tuple[int, ...]], ...]:
+def input_shapes(n: int, nc: int, J: int) -> tuple[tuple[str, tuple[int, ...]], ...]:
     """Per-element (name, shape) of the input blocks, in order."""
     shapes = {"tensions": (nc,), "unloading": (1,), "ext_ring": (N_EXTERNAL,),
-              "ext_local": (N_EXTERNAL, 3), "ext_force": (N_EXTERNAL, 3), "x0": (n, 3)}
+              "ext_local": (N_EXTERNAL, 3), "ext_force": (N_EXTERNAL, 3),
+              "ext_xi": (N_EXTERNAL,), "T_prev": (nc, J - 1), "x0": (n, 3)}
     return tuple((name, shapes[name]) for name in INPUT_NAMES)
 
 
@@ -69,7 +76,8 @@ def output_shapes(n: int, J: int, nc: int,
     shapes = {"state": (n, 3), "T_base_beam_base": (n, 4, 4), "T_base_beam_tip": (n, 4, 4),
               "tip_pose": (4, 4), "cable_points": (nc, J, 3), "span_tensions": (nc, J - 1),
               "cable_lengths": (nc, 2), "base_wrench": (6,), "peak_strain": (n,),
-              "beam_loads": (n, 3), "residual": (), "load_fraction": ()}
+              "beam_loads": (n, 3), "residual": (), "load_fraction": (), "sensed_wrench": (6,),
+              "ring_gap": (n,), "rim_force": (n,)}
     return tuple((name, shapes[name], math.prod(shapes[name])) for name in OUTPUT_NAMES
                  if full or name not in HEAVY_OUTPUTS)
 
@@ -92,7 +100,7 @@ def pack_model(model) -> tuple[np.ndarray, np.ndarray]:
     header[[H_N, H_J, H_NC, H_NEXT]] = (n, J, nc, N_EXTERNAL)
     header[H_INT:H_FLOAT] = np.add(_offsets(a.size for a in ints)[:-1], N_HEADER)
     header[H_FLOAT:H_IN] = _offsets(a.size for a in floats)[:-1]
-    header[H_IN:H_OUT_FULL] = _offsets(math.prod(s) for _, s in input_shapes(n, nc))
+    header[H_IN:H_OUT_FULL] = _offsets(math.prod(s) for _, s in input_shapes(n, nc, J))
     for h, full in ((H_OUT_FULL, True), (H_OUT_LIGHT, False)):
         sizes = {name: size for name, _, size in output_shapes(n, J, nc, full)}
         header[h:h + len(OUTPUT_NAMES) + 1] = _offsets(sizes.get(name, 0)
@@ -102,19 +110,19 @@ def pack_model(model) -> tuple[np.ndarray, np.ndarray]:
     return fmodel, imodel
 
 
-def pack_inputs(B: int, n: int, tensions: np.ndarray, unloading: np.ndarray | bool,
-                ext_ring: np.ndarray, ext_local: np.ndarray, ext_force: np.ndarray,
-                x0: np.ndarray) -> np.ndarray:
+def pack_inputs(B: int, n: int, J: int, tensions: np.ndarray, friction: np.ndarray | float,
+                external: tuple, T_prev: np.ndarray, x0: np.ndarray) -> np.ndarray:
     """Block-layout input buffer for B load cases.
 
-    Each argument has either B rows or one row (broadcast to all cases); ``unloading`` may be
-    a bool; ``x0`` is (B, n, 3) or (n, 3).
+    ``external`` is (ext_ring, ext_local, ext_force, ext_xi); each array has either B rows or
+    one row (broadcast to all cases); ``friction`` (a ``FRICTION_*`` mode) may be a number;
+    ``T_prev`` is (B, nc, J - 1) or (nc, J - 1); ``x0`` is (B, n, 3) or (n, 3).
     """
     nc = tensions.shape[-1]
-    parts = (tensions, unloading, ext_ring, ext_local, ext_force, x0)
+    parts = (tensions, friction, *external, T_prev, x0)
     if B == 1:  # one case: a plain concatenation is the cheapest layout
         return np.concatenate([np.ravel(part) for part in parts]).astype(np.float64, copy=False)
-    sizes = [math.prod(shape) for _, shape in input_shapes(n, nc)]
+    sizes = [math.prod(shape) for _, shape in input_shapes(n, nc, J)]
     fin = np.empty(B * sum(sizes))
     o = 0
     for part, size in zip(parts, sizes, strict=True):

@@ -17,7 +17,7 @@ import numpy as np
 
 from ccrobot.robot.description import CABLE_NAMES, N_CABLES, Robot
 from ccrobot.statics._layout import MAX_CONTACTS, N_EXTERNAL
-from ccrobot.statics.model import ModelArrays
+from ccrobot.statics.model import B_ALPHA, ModelArrays
 
 
 @dataclass(frozen=True)
@@ -32,8 +32,10 @@ class Contact:
         float array (as are array-valued ``s`` and ``theta``).
     s : float or array_like, shape (...)
         Arc length of the contact point along the undeformed backbone from the base plane [m],
-        in [0, robot length]. A point on a flexible beam attaches to the nearer ring. An
-        array gives every load case its own point (broadcast against the batch shape).
+        in [0, robot length]. A point on a flexible beam sits on the beam's deformed
+        centreline at its fraction of the beam (docs/model.md section 3), so every output is
+        continuous in ``s``. An array gives every load case its own point (broadcast against
+        the batch shape).
     theta : float or array_like, shape (...)
         Material angle of the contact point about the backbone from the C1 side [rad];
         broadcasts like ``s``.
@@ -184,15 +186,88 @@ def _ring_and_point_of_one(model: ModelArrays, robot: Robot, s: float, theta: fl
     return k_found, np.array([r * math.cos(local_angle), r * math.sin(local_angle), offset])
 
 
+def contact_site(model: ModelArrays, robot: Robot, s: Any, theta: Any,
+                 radius: float | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Where points at arc length ``s`` [m] and material angle ``theta`` [rad] (broadcast
+    together) sit on the robot: (k (...,) int, local (..., 3) [m], xi (...,)).
+
+    ``xi == 0``: the point is fixed in ring k, at ``local`` in that ring's frame. ``xi`` in
+    (0, 1): the point lies on beam k (0-based, between rings k and k + 1) at fraction xi of
+    its length, ``local`` its offset from the beam's centreline in the beam's bending frame
+    (radius at the material angle, z = 0); the kernel places it on the deformed centreline
+    (docs/model.md section 3).
+    """
+    if np.ndim(s) == 0 and np.ndim(theta) == 0:
+        return _site_of_one(model, robot, float(s), float(theta), radius)
+    s, theta = np.broadcast_arrays(np.asarray(s, dtype=float), np.asarray(theta, dtype=float))
+    flat = [_site_of_one(model, robot, float(a), float(b), radius)
+            for a, b in zip(s.reshape(-1).tolist(), theta.reshape(-1).tolist(), strict=True)]
+    k = np.array([f[0] for f in flat], dtype=np.int64).reshape(s.shape)
+    local = np.array([f[1] for f in flat]).reshape(*s.shape, 3)
+    xi = np.array([f[2] for f in flat]).reshape(s.shape)
+    return k, local, xi
+
+
+def _site_of_one(model: ModelArrays, robot: Robot, s: float, theta: float,
+                 radius: float | None) -> tuple[int, np.ndarray, float]:
+    """:func:`contact_site` of one point, in plain Python."""
+    length = model.length
+    if not (0.0 <= s <= length * (1 + 1e-12)):
+        raise ValueError(
+            f"contact.s = {s * 1e3:.6g} mm: outside the robot, must lie in [0, {length * 1e3:.6g}] mm"
+        )
+    r = robot.outer_diameter / 2 if radius is None else radius
+    n = model.n_beams
+    start, ring_length = model.ring_start_list, model.ring_length_list
+    k = bisect.bisect_right(start, s) - 1  # the last ring starting at or before s
+    end = start[k] + ring_length[k]
+    if s <= end or k >= n:  # inside ring k (or past the tip within the rounding tolerance)
+        offset = min(s - start[k], ring_length[k])
+        phi = theta - model.ring_frame_twist[k]
+        return k, np.array([r * math.cos(phi), r * math.sin(phi), offset]), 0.0
+    # on beam k: fraction of the beam, offset in the beam's bending frame (twisted like ring
+    # k + 1, turned by the beam's alpha)
+    xi = (s - end) / (start[k + 1] - end)
+    if xi >= 1.0:
+        phi = theta - model.ring_frame_twist[k + 1]
+        return k + 1, np.array([r * math.cos(phi), r * math.sin(phi), 0.0]), 0.0
+    phi = theta - model.ring_frame_twist[k + 1] - model.beam[k, B_ALPHA]
+    return k, np.array([r * math.cos(phi), r * math.sin(phi), 0.0]), xi
+
+
 NO_EXTERNAL = (-np.ones((1, N_EXTERNAL)), np.zeros((1, N_EXTERNAL, 3)),
                np.zeros((1, N_EXTERNAL, 3)))
+NO_EXTERNAL_SLOTS = (*NO_EXTERNAL, np.zeros((1, N_EXTERNAL)))
+
+
+def external_load_slots(robot: Robot, model: ModelArrays, batch_shape: tuple,
+                        contact: Contact | Sequence[Contact] | None, tip_force: Any):
+    """(ext_ring, ext_local, ext_force, ext_xi) of the load slots of the core solver
+    (``MAX_CONTACTS`` contacts, then the tip load), B rows, or ``NO_EXTERNAL_SLOTS``: a
+    contact on a beam keeps its fraction xi of the beam (:func:`contact_site`)."""
+    if contact is None and tip_force is None:
+        return NO_EXTERNAL_SLOTS
+    ext_ring, ext_local, ext_force = external_loads(robot, model, batch_shape, contact,
+                                                    tip_force, _site=True)
+    B = math.prod(batch_shape)
+    ext_xi = np.zeros((B, N_EXTERNAL))
+    contacts = () if contact is None else (
+        (contact,) if isinstance(contact, Contact) else tuple(contact))
+    for slot, c in enumerate(contacts):
+        k, p, xi = contact_site(model, robot, c.s, c.theta, c.radius)
+        ext_ring[:, slot] = _broadcast(k, batch_shape, (), "contact.s / contact.theta")
+        ext_local[:, slot] = _broadcast(p, batch_shape, (3,), "contact.s / contact.theta")
+        ext_xi[:, slot] = _broadcast(xi, batch_shape, (), "contact.s / contact.theta")
+    return ext_ring, ext_local, ext_force, ext_xi
 
 
 def external_loads(robot: Robot, model: ModelArrays, batch_shape: tuple,
-                   contact: Contact | Sequence[Contact] | None, tip_force: Any):
+                   contact: Contact | Sequence[Contact] | None, tip_force: Any,
+                   _site: bool = False):
     """(ext_ring, ext_local, ext_force) of the load slots (``MAX_CONTACTS`` contacts, then
     the tip load), with B rows, or the one-row ``NO_EXTERNAL`` when there is no external
-    load."""
+    load. A contact on a flexible beam goes to the nearer ring (the ring-fixed loads of the
+    Cosserat rod baseline); the core solver uses :func:`external_load_slots`."""
     if contact is None and tip_force is None:
         return NO_EXTERNAL
     contacts = () if contact is None else (
@@ -206,9 +281,10 @@ def external_loads(robot: Robot, model: ModelArrays, batch_shape: tuple,
     for slot, c in enumerate(contacts):
         if not isinstance(c, Contact):
             raise ValueError(f"contact = {c!r}: must be a ccrobot.Contact")
-        k, p = contact_ring_and_point(model, robot, c.s, c.theta, c.radius)
-        ext_ring[:, slot] = _broadcast(k, batch_shape, (), "contact.s / contact.theta")
-        ext_local[:, slot] = _broadcast(p, batch_shape, (3,), "contact.s / contact.theta")
+        if not _site:  # (the caller fills ring and point itself)
+            k, p = contact_ring_and_point(model, robot, c.s, c.theta, c.radius)
+            ext_ring[:, slot] = _broadcast(k, batch_shape, (), "contact.s / contact.theta")
+            ext_local[:, slot] = _broadcast(p, batch_shape, (3,), "contact.s / contact.theta")
         ext_force[:, slot] = _broadcast(c.force, batch_shape, (3,), "contact.force")
     if tip_force is not None:
         f = np.asarray(tip_force, dtype=float)

@@ -30,7 +30,8 @@ from ccrobot.kinematics import (
 from ccrobot.robot.description import N_CABLES, Robot
 
 # Columns of ModelArrays.beam
-B_ALPHA, B_H, B_W, B_B, B_DL, B_PHI, B_EI, B_E = range(8)
+B_ALPHA, B_H, B_W, B_B, B_DL, B_PHI, B_EI, B_E, B_RIM, B_GAP = range(10)
+N_BEAM_COLUMNS = 10
 
 
 @dataclass(frozen=True, eq=False)
@@ -41,7 +42,8 @@ class ModelArrays:
     ----------
     beam : (N, 8) float
         Per beam: alpha [rad], effective length h + 2 dL [m], w [m], b [m], dL [m],
-        shear number Phi = 12 k_s [-], linear EI [N m^2], axial number e = w^2 / (12 h^2) [-].
+        shear number Phi = 12 k_s [-], linear EI [N m^2], axial number e = w^2 / (12 h^2) [-],
+        rim radius [m], notch gap of the straight robot [m] (columns ``B_*``).
     ring_pre : (N + 1, 4, 4) float
         Constant transform through ring k to the base of beam k + 1 (row N: to the tip frame).
     node_ring : (8, J) int
@@ -64,6 +66,11 @@ class ModelArrays:
     straight_lengths : (8,) float
         Cable path lengths of the straight robot [m].
     T_base_sensor : (4, 4) float
+    entry_directions : (8, 3) float
+        d_a: the unit vector (base frame) along which cable a leaves its base entry toward
+        its drive, i.e. the direction of its pull on what the F/T sensor carries.
+    ft_mode : (1,) float
+        1.0: the F/T sensor carries the robot and the entry guides; 0.0: the robot only.
     length : float
         Undeformed backbone length [m].
     mu : float
@@ -86,6 +93,8 @@ class ModelArrays:
     beam_segment: np.ndarray
     straight_lengths: np.ndarray
     T_base_sensor: np.ndarray
+    entry_directions: np.ndarray
+    ft_mode: np.ndarray
     length: float
     mu: float
 
@@ -111,12 +120,32 @@ class ModelArrays:
         return x
 
 
+def cable_entry_directions(robot: Robot) -> np.ndarray:
+    """d_a (8, 3): the unit vector, in the base frame, along which cable a leaves its base
+    entry toward its drive (the direction in which its tension T_a pulls the entry guide).
+
+    The model's cables arrive axially (the base entry's deflection angle is measured from
+    +z: model.md section 1), so d_a = (0, 0, -1) for every cable. With a contact force F_c,
+    the paper's contact-force equation F_c = F_s - sum_a T_a d_a holds for the F/T sensor's
+    force ``sensed_wrench[:3]`` (docs/model.md section 7).
+
+    Examples
+    --------
+    >>> from ccrobot.robot import load_robot
+    >>> cable_entry_directions(load_robot("dual"))[0].tolist()
+    [0.0, 0.0, -1.0]
+    """
+    d = np.zeros((N_CABLES, 3))
+    d[:, 2] = -1.0
+    return d
+
+
 def model_arrays_from_robot(robot: Robot) -> ModelArrays:
     """Flatten ``robot`` (SI) into :class:`ModelArrays`."""
     segs = robot.segments
     n = robot.n_beams
     mat = robot.material
-    beam = np.zeros((n, 8))
+    beam = np.zeros((n, N_BEAM_COLUMNS))
     beam_segment = np.zeros(n, dtype=np.int64)
     ring_pre = np.zeros((n + 1, 4, 4))
     ring_start = np.zeros(n + 1)
@@ -162,6 +191,8 @@ def model_arrays_from_robot(robot: Robot) -> ModelArrays:
                 12.0 * shear_parameter(w, h_eff, mat.nu),
                 mat.E * b * w**3 / 12.0,
                 w * w / (12.0 * h_eff * h_eff),
+                robot.outer_diameter / 2 if seg.rim_radius is None else seg.rim_radius,
+                seg.beam_height if seg.notch_gap is None else seg.notch_gap,
             )
             beam_segment[i] = si
             s += seg.beam_height
@@ -221,6 +252,8 @@ def model_arrays_from_robot(robot: Robot) -> ModelArrays:
         ring_length=ring_len, ring_twist_offset=ring_twist_offset, ring_twist=ring_twist,
         ring_frame_twist=ring_frame_twist, beam_start=beam_start, beam_segment=beam_segment,
         straight_lengths=np.zeros(N_CABLES), T_base_sensor=np.asarray(robot.T_base_sensor),
+        entry_directions=cable_entry_directions(robot),
+        ft_mode=np.array([1.0 if robot.ft_sensor_carries == "robot_and_guides" else 0.0]),
         length=robot.length, mu=cab.mu,
     )
     arrays.straight_lengths[:] = _straight_cable_lengths(arrays)

@@ -30,8 +30,19 @@ class StaticsResult:
         Cable path length from the base entry to the anchor, and its change from the
         straight robot (negative: shorter) [m].
     base_wrench : (..., 6)
-        Wrench [Fx, Fy, Fz, Mx, My, Mz] the robot exerts on its base, in the F/T sensor frame
-        about its origin [N, N m].
+        Wrench [Fx, Fy, Fz, Mx, My, Mz] the robot exerts on its base (cut just distal of the
+        cable entries), in the F/T sensor frame about its origin [N, N m].
+    sensed_wrench : (..., 6) or None
+        What the F/T sensor reads, [Fx, Fy, Fz, Mx, My, Mz] in its frame about its origin
+        [N, N m] (docs/model.md section 7): with the sensor carrying the robot and the cable
+        entry guides, the contact wrench plus every cable's drive tension along its entry
+        direction d_a (``ccrobot.statics.cable_entry_directions``), so that F_s - sum_a T_a
+        d_a = F_c (the paper's contact-force equation) holds.
+    ring_gap : (..., N) or None
+        Smallest axial gap between the rims of the two rings at each beam [m] (0 where the
+        notch is closed).
+    rim_force : (..., N) or None
+        Force the rims of each beam's notch carry [N] (0 where the notch is open).
     peak_strain : (..., N)
         Peak surface bending strain of each beam [-].
     beam_loads : (..., N, 3)
@@ -68,12 +79,26 @@ class StaticsResult:
     iterations: np.ndarray
     residual: np.ndarray
     load_fraction: np.ndarray
+    sensed_wrench: np.ndarray | None = None
+    ring_gap: np.ndarray | None = None
+    rim_force: np.ndarray | None = None
     info: dict = field(default_factory=dict)
 
     @property
     def converged(self) -> np.ndarray:
         """Boolean array (...,): status == converged."""
         return self.status == Status.CONVERGED
+
+    @property
+    def min_ring_gap(self) -> np.ndarray:
+        """(...,) smallest rim gap over all notches [m]; >= 0 (to solver tolerance): the
+        rims never pass through each other."""
+        return self.ring_gap.min(axis=-1)
+
+    @property
+    def closed_notches(self) -> np.ndarray:
+        """(..., N) bool: the notches whose rims touch and carry a force."""
+        return self.rim_force > 0.0
 
     @property
     def tip_position(self) -> np.ndarray:

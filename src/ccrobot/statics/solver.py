@@ -21,10 +21,10 @@ from ccrobot.beams.tbcm import VARIANTS
 from ccrobot.robot.description import N_CABLES, Robot
 from ccrobot.statics import _entry, _layout
 from ccrobot.statics.loads import (
-    NO_EXTERNAL,
+    NO_EXTERNAL_SLOTS,
     Contact,
-    contact_ring_and_point,
-    external_loads,
+    contact_site,
+    external_load_slots,
     validate_tensions,
 )
 from ccrobot.statics.model import ModelArrays, model_arrays_from_robot
@@ -121,8 +121,10 @@ class Solver:
         self.options = dict(beam=beam, tol=tol, max_iter=max_iter, anderson=anderson,
                             max_beam_angle=max_beam_angle, continuation=bool(continuation))
         # one loading case from straight with no external load and zero tensions
-        self._template = _layout.pack_inputs(1, m.n_beams, np.zeros((1, self._nc)), False,
-                                             *NO_EXTERNAL, m.straight_state)
+        self._no_memory = np.full((self._nc, self._J - 1), np.nan)
+        self._template = _layout.pack_inputs(1, m.n_beams, self._J, np.zeros((1, self._nc)),
+                                             _layout.FRICTION_LOADING, NO_EXTERNAL_SLOTS,
+                                             self._no_memory, m.straight_state)
         self._out_size = _layout.output_buffer(1, m.n_beams, self._J, self._nc,
                                                self.full_output).size
         self._info = {"robot": robot.name, "beam": beam, "method": "fast", "tol": tol}
@@ -130,7 +132,7 @@ class Solver:
         # offsets of the external-load blocks in a one-case input buffer
         starts = self._imodel[_layout.H_IN:_layout.H_OUT_FULL]
         self._ext_offsets = tuple(int(starts[k]) for k in (
-            _layout.I_EXT_RING, _layout.I_EXT_LOCAL, _layout.I_EXT_FORCE))
+            _layout.I_EXT_RING, _layout.I_EXT_LOCAL, _layout.I_EXT_FORCE, _layout.I_EXT_XI))
 
     def __repr__(self) -> str:
         opts = ", ".join(f"{k}={v!r}" for k, v in self.options.items())
@@ -138,7 +140,7 @@ class Solver:
 
     def solve(self, tensions: Any, *, contacts: Contact | Sequence[Contact] | None = None,
               tip_force: Any = None, unloading: Any = False, x0: Any = None,
-              parallel: bool | None = None) -> StaticsResult:
+              parallel: bool | None = None, previous: Any = None) -> StaticsResult:
         """Static shape under cable tensions (and optional contacts / tip load).
 
         Parameters
@@ -161,6 +163,15 @@ class Solver:
             Warm start (a previous result or its ``state``); default straight.
         parallel : bool, optional
             Spread a batch over the cores (default: when the batch has more than 8 cases).
+        previous : StaticsResult or array_like (..., 8, J - 1), optional
+            Friction with memory (docs/model.md section 2): the previous result (or its
+            ``span_tensions``) of a sequence of solves. Every cable span keeps its previous
+            tension while it lies inside the friction cone of its proximal neighbour
+            (T e^{-mu dphi} .. T e^{+mu dphi}) and slips to the nearer cone edge otherwise
+            (:func:`ccrobot.cables.spans_with_memory`); ``unloading`` is then ignored, and a
+            result defaults ``x0`` to its ``state``. A stroke solved as a sequence, each with
+            ``previous`` = the last result, traces the drive's hysteresis loop. No load
+            continuation is tried with memory: a failed solve is FRICTION_RUNAWAY (8).
 
         Returns
         -------
@@ -169,10 +180,12 @@ class Solver:
             ``converged`` or call ``raise_for_status()``. ``status`` holds a
             :class:`~ccrobot.statics.Status` per case (0 converged, 1 max_iterations,
             2 non_finite, 3 diverged, 4 beam_angle_limit, 5 buckled,
-            6 no_equilibrium_on_load_path; the table in :mod:`ccrobot.statics.status`) and
-            ``load_fraction`` the load fraction continuation reached (< 1 exactly for 6).
+            6 no_equilibrium_on_load_path, 8 friction_runaway, 9 rim_contact_failed; the
+            table in :mod:`ccrobot.statics.status`) and ``load_fraction`` the load fraction
+            continuation reached (< 1 exactly for 6).
         """
-        tb, batch_shape, fin = self._inputs(tensions, contacts, tip_force, unloading, x0)
+        tb, batch_shape, fin = self._inputs(tensions, contacts, tip_force, unloading, x0,
+                                            previous)
         B = tb.shape[0]
         fout = np.empty(B * self._out_size)
         iout = np.empty((B, 2), dtype=np.int64)
@@ -187,7 +200,7 @@ class Solver:
 
     def evaluate(self, state: Any, tensions: Any, *,
                  contacts: Contact | Sequence[Contact] | None = None, tip_force: Any = None,
-                 unloading: Any = False) -> StaticsResult:
+                 unloading: Any = False, previous: Any = None) -> StaticsResult:
         """Every output at the given ``state`` (..., N, 3) with its fixed-point residual
         max |g(x) - x| under the full load: one map evaluation, no iteration.
 
@@ -198,7 +211,8 @@ class Solver:
         """
         if state is None:
             raise ValueError("state = None: evaluate needs a state (..., N, 3)")
-        tb, batch_shape, fin = self._inputs(tensions, contacts, tip_force, unloading, state)
+        tb, batch_shape, fin = self._inputs(tensions, contacts, tip_force, unloading, state,
+                                            previous)
         B = tb.shape[0]
         fout = np.empty(B * self._out_size)
         iout = np.empty((B, 2), dtype=np.int64)
@@ -221,7 +235,7 @@ class Solver:
 
         return call
 
-    def _inputs(self, tensions, contacts, tip_force, unloading, x0):
+    def _inputs(self, tensions, contacts, tip_force, unloading, x0, previous=None):
         """(tensions (B, 8), batch shape, packed input buffer)."""
         t = validate_tensions(tensions)
         if contacts is not None and not isinstance(contacts, Contact | list | tuple):
@@ -234,7 +248,7 @@ class Solver:
                 t = np.broadcast_to(t, (*batch_shape, N_CABLES))
         B = math.prod(batch_shape)
         tb = t.reshape(B, N_CABLES)
-        if B == 1 and x0 is None and unloading is False:
+        if B == 1 and x0 is None and unloading is False and previous is None:
             fin = self._single_inputs(tb[0], contacts, tip_force)
             if fin is not None:
                 return tb, batch_shape, fin
@@ -247,9 +261,37 @@ class Solver:
                 raise ValueError(
                     f"unloading has shape {np.shape(unloading)}: must broadcast to {batch_shape}"
                 ) from None
-        ext = external_loads(self.robot, self.model, batch_shape, contacts, tip_force)
+        ext = external_load_slots(self.robot, self.model, batch_shape, contacts, tip_force)
+        if previous is None:
+            friction = np.where(unl, _layout.FRICTION_UNLOADING, _layout.FRICTION_LOADING)
+            T_prev = self._no_memory
+        else:
+            friction = _layout.FRICTION_MEMORY
+            T_prev = self._previous_tensions(previous, batch_shape)
+            if x0 is None and isinstance(previous, StaticsResult):
+                x0 = previous.state
         x = self._initial_state(x0, batch_shape)
-        return tb, batch_shape, _layout.pack_inputs(B, self.n_beams, tb, unl, *ext, x)
+        return tb, batch_shape, _layout.pack_inputs(B, self.n_beams, self._J, tb, friction, ext,
+                                                    T_prev, x)
+
+    def _previous_tensions(self, previous: Any, batch_shape: tuple) -> np.ndarray:
+        """Span tensions of ``previous`` (a result or an array), shape (B, 8, J - 1) or
+        (8, J - 1); NaN (no memory) where a span does not exist."""
+        if isinstance(previous, StaticsResult):
+            if previous.span_tensions is None:
+                raise ValueError("previous was solved with full_output=False: it has no "
+                                 "span_tensions, which friction with memory needs")
+            previous = previous.span_tensions
+        shape = (self._nc, self._J - 1)
+        T = np.asarray(previous, dtype=float)
+        try:
+            T = np.broadcast_to(T, (*batch_shape, *shape)).reshape(-1, *shape)
+        except ValueError:
+            raise ValueError(f"previous span tensions have shape {T.shape}: must broadcast to "
+                             f"(*batch, 8, J - 1) = {(*batch_shape, *shape)}") from None
+        if np.any(T < 0) or np.any(np.isinf(T)):
+            raise ValueError("previous span tensions must be >= 0 and finite (NaN: no memory)")
+        return T[0] if T.shape[0] == 1 else T
 
     def _single_inputs(self, t: np.ndarray, contacts, tip_force) -> np.ndarray | None:
         """Input buffer of one loading case from straight, written straight into a copy of
@@ -259,7 +301,7 @@ class Solver:
         fin[:N_CABLES] = t
         if contacts is None and tip_force is None:
             return fin
-        o_ring, o_local, o_force = self._ext_offsets
+        o_ring, o_local, o_force, o_xi = self._ext_offsets
         if contacts is not None:
             items = (contacts,) if isinstance(contacts, Contact) else contacts
             if len(items) > _layout.MAX_CONTACTS:
@@ -268,8 +310,9 @@ class Solver:
                 if not isinstance(c, Contact) or c.force.shape != (3,) or np.ndim(c.s) or (
                         np.ndim(c.theta)):
                     return None
-                k, p = contact_ring_and_point(self.model, self.robot, c.s, c.theta, c.radius)
+                k, p, xi = contact_site(self.model, self.robot, c.s, c.theta, c.radius)
                 fin[o_ring + slot] = k
+                fin[o_xi + slot] = xi
                 fin[o_local + 3 * slot:o_local + 3 * slot + 3] = p
                 fin[o_force + 3 * slot:o_force + 3 * slot + 3] = c.force
         if tip_force is not None:
@@ -375,6 +418,7 @@ def solve(
     continuation: bool = True,
     full_output: bool = True,
     parallel: bool | None = None,
+    previous: Any = None,
 ) -> StaticsResult:
     """Static shape of the robot under cable tensions (and an optional contact / tip load).
 
@@ -382,8 +426,9 @@ def solve(
     ----------
     robot : Robot
         From :func:`ccrobot.load_robot`.
-    tensions, contact, tip_force, unloading, x0, parallel
-        As in :meth:`Solver.solve` (``contact`` is its ``contacts``).
+    tensions, contact, tip_force, unloading, x0, parallel, previous
+        As in :meth:`Solver.solve` (``contact`` is its ``contacts``; ``previous`` a previous
+        result: friction with memory).
     beam, tol, max_iter, anderson, max_beam_angle, continuation, full_output
         As in :class:`Solver`.
     method : {"fast", "loop"}
@@ -422,6 +467,6 @@ def solve(
         from ccrobot.statics.loop import solve_with_loop
 
         return solve_with_loop(solver, tensions, contacts=contact, tip_force=tip_force,
-                               unloading=unloading, x0=x0)
+                               unloading=unloading, x0=x0, previous=previous)
     return solver.solve(tensions, contacts=contact, tip_force=tip_force, unloading=unloading,
-                        x0=x0, parallel=parallel)
+                        x0=x0, parallel=parallel, previous=previous)

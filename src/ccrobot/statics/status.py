@@ -20,6 +20,12 @@ Cosserat rod (:mod:`ccrobot.baselines.rod`) all report :class:`Status` members; 
                                     reached (the last converged load level)
  7  SHOOTING_FAILED                 the rod's Newton shooting stalled (singular Jacobian or no
                                     descent in its line search) far from a solution (rod)
+ 8  FRICTION_RUNAWAY                with friction memory (``previous=``): no equilibrium found
+                                    from the previous state (the iteration ran away, or cycled
+                                    between stick and slip); no load continuation is tried,
+                                    since scaling the drive from 0 would erase the memory
+ 9  RIM_CONTACT_FAILED              a fixed point at which no rim force holds a closing notch
+                                    at zero gap (the rims cannot carry the load; core, loop)
 ==  ==============================  ===========================================================
 
 The core and the loop reference check, after every map evaluation: non-finite, then the
@@ -61,6 +67,8 @@ class Status(IntEnum):
     BUCKLED = 5
     NO_EQUILIBRIUM_ON_LOAD_PATH = 6
     SHOOTING_FAILED = 7
+    FRICTION_RUNAWAY = 8
+    RIM_CONTACT_FAILED = 9
 
 
 STATUS_NAMES = {int(s): s.name.lower() for s in Status}
@@ -75,6 +83,9 @@ STATUS_REASONS = {
     Status.NO_EQUILIBRIUM_ON_LOAD_PATH: "load continuation could not reach the full load "
                                         "(see load_fraction)",
     Status.SHOOTING_FAILED: "the rod's Newton shooting stalled away from a solution",
+    Status.FRICTION_RUNAWAY: "with friction memory, no equilibrium was found from the "
+                             "previous state (runaway or stick-slip cycling)",
+    Status.RIM_CONTACT_FAILED: "no rim force holds a closing notch at zero gap",
 }
 
 CONVERGED = int(Status.CONVERGED)
@@ -85,7 +96,10 @@ BEAM_ANGLE_LIMIT = int(Status.BEAM_ANGLE_LIMIT)
 BUCKLED = int(Status.BUCKLED)
 NO_EQUILIBRIUM_ON_LOAD_PATH = int(Status.NO_EQUILIBRIUM_ON_LOAD_PATH)
 SHOOTING_FAILED = int(Status.SHOOTING_FAILED)
+FRICTION_RUNAWAY = int(Status.FRICTION_RUNAWAY)
+RIM_CONTACT_FAILED = int(Status.RIM_CONTACT_FAILED)
 
-__all__ = ["BEAM_ANGLE_LIMIT", "BUCKLED", "CONVERGED", "DIVERGED", "MAX_ITERATIONS",
-           "NON_FINITE", "NO_EQUILIBRIUM_ON_LOAD_PATH", "SHOOTING_FAILED", "STATUS_NAMES",
+__all__ = ["BEAM_ANGLE_LIMIT", "BUCKLED", "CONVERGED", "DIVERGED", "FRICTION_RUNAWAY",
+           "MAX_ITERATIONS", "NON_FINITE", "NO_EQUILIBRIUM_ON_LOAD_PATH", "RIM_CONTACT_FAILED",
+           "SHOOTING_FAILED", "STATUS_NAMES",
            "STATUS_REASONS", "Status"]
