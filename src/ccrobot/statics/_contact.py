@@ -139,8 +139,11 @@ def _response(Fr, Fz, Mb, th_lever, N, side, bm, material, variant):
     h = bm[1]
     dL = bm[4]
     rho = bm[8]
-    Fz_t = Fz + N
-    Mb_t = Mb - (side * rho * math.cos(th_lever) - dL * math.sin(th_lever)) * N
+    Fz_t = Fz
+    Mb_t = Mb
+    if N != 0.0:  # (the common open-notch call needs no lever)
+        Fz_t = Fz + N
+        Mb_t = Mb - (side * rho * math.cos(th_lever) - dL * math.sin(th_lever)) * N
     EI = secant_stiffness(Mb_t + 0.5 * h * Fr, material[1], material[2], material[3], bm[3],
                           bm[2], int(material[0]))
     f = Fr * h * h / EI
@@ -150,6 +153,8 @@ def _response(Fr, Fz, Mb, th_lever, N, side, bm, material, variant):
     y, th, xa, ok = beam_response(f, p, m, ea, bm[5], variant)
     if not ok:
         return y, th, xa, False, EI, 0.0
+    if N == 0.0:  # the caller checks the open notch itself
+        return y, th, xa, True, EI, 0.0
     return y, th, xa, True, EI, rim_gap(h * (1.0 + xa), th, side, bm)
 
 
@@ -186,6 +191,9 @@ def beam_with_rims(Fr, Fz, Mb, th_state, bm, material, variant):
                 break
         return y, th, xa, EI, 0.0, RIM_BUCKLED
     z = h * (1.0 + xa)
+    # |sin th| <= |th| and -dL (1 + cos th) >= -2 dL: a notch this far open needs no trig
+    if z - h + bm[9] - bm[8] * abs(th) > 0.0:
+        return y, th, xa, EI, 0.0, RIM_OK
     side = 1.0 if th >= 0.0 else -1.0
     g0 = rim_gap(z, th, side, bm)
     if not (g0 < 0.0):  # open, or not finite (the map reports that as NON_FINITE)

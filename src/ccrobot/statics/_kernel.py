@@ -36,6 +36,8 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
+from ccrobot.beams.material import secant_stiffness
+from ccrobot.beams.tbcm import beam_response
 from ccrobot.cables import cable_spans
 from ccrobot.kinematics import ring_frames_from_state
 from ccrobot.numerics import (
@@ -46,7 +48,6 @@ from ccrobot.numerics import (
     scale_loads,
 )
 from ccrobot.statics._contact import (
-    RIM_BUCKLED,
     RIM_FAILED,
     beam_contact_load,
     beam_with_rims,
@@ -131,6 +132,10 @@ def _iteration_map(x, loads_in, model, variant, work):
         memory_tensions(tensions, loads_in.T_prev, model.n_nodes, work.S_span, model.mu,
                         work.dphi, T_span)
     external_points(x, loads_in, model, R_ring, p_ring, R_B, p_b, q_ext, c_ext)
+    on_beam = False  # a contact on a beam (its root moment needs it)
+    for e in range(ext_ring.shape[0]):
+        if ext_ring[e] >= 0 and ext_xi[e] > 0.0:
+            on_beam = True
     code = _MAP_OK
     for i in range(n):
         F0 = 0.0
@@ -193,25 +198,44 @@ def _iteration_map(x, loads_in, model, variant, work):
         loads[i, 1] = Fz
         loads[i, 2] = Mb
         h = beam[i, 1]
-        # the beam with its notch's rims (secant stiffness at the mean bending moment along
-        # the beam, M + F_r h / 2; axial number scaled so that the elongation stays
-        # F_z / (E A) h): a tip load, a contact on the beam as its tip equivalent
-        y, th, xa, EI, N, rim = beam_with_rims(Fr + dFr, Fz + dFz, Mb + dM, x[i, 2], beam[i],
-                                               material, variant)
+        # the beam's load: its tip cut load plus the tip equivalent of a contact on it
+        Fr += dFr
+        Fz += dFz
+        Mb += dM
+        # secant stiffness at the mean bending moment along the beam, M + F_r h / 2
+        EI = secant_stiffness(Mb + 0.5 * h * Fr, material[1], material[2], material[3],
+                              beam[i, 3], beam[i, 2], int(material[0]))
+        # axial number scaled so that the elongation stays F_z / (E A) h (linear in tension)
+        f = Fr * h * h / EI
+        p = Fz * h * h / EI
+        m = Mb * h / EI
+        ea = beam[i, 7] * EI / beam[i, 6]
+        y, th, xa, ok = beam_response(f, p, m, ea, beam[i, 5], variant)
+        N = 0.0
+        if not ok:
+            # The iterate's loads would buckle this beam (typically the first iterate from
+            # straight: full compression and moment before any deflection relieves them).
+            # Take a safeguarded step with the axial load halved until the beam is stable,
+            # and flag the iterate: a fixed point reached with a flagged beam is rejected.
+            code = _MAP_BUCKLED
+            for _ in range(60):
+                p *= 0.5
+                y, th, xa, ok = beam_response(f, p, m, ea, beam[i, 5], variant)
+                if ok:
+                    break
+        elif xa * h + beam[i, 9] - beam[i, 8] * abs(th) <= 0.0:
+            # the notch may close (|sin th| <= |th|; exact for dL = 0, conservative else):
+            # the response with its rims as a unilateral contact
+            y, th, xa, EI, N, rim = beam_with_rims(Fr, Fz, Mb, x[i, 2], beam[i], material,
+                                                   variant)
+            if rim == RIM_FAILED and code == _MAP_OK:
+                code = _MAP_RIM_FAILED
         work.EI_used[i] = EI
         work.rim_force[i] = N
-        # root moment of the beam's loads (peak strain): the contact's part statically
-        work.root_moment[i] = (Mb + x[i, 1] * Fr - x[i, 0] * Fz
-                               + _contacts_about_root(i, loads_in, model, R_B, p_b, q_ext))
-        if rim == RIM_BUCKLED:
-            # The iterate's loads would buckle this beam (typically the first iterate from
-            # straight: full compression and moment before any deflection relieves them):
-            # beam_with_rims took a safeguarded step with the axial load halved until the
-            # beam is stable; the iterate is flagged, and a fixed point reached with a
-            # flagged beam is rejected.
-            code = _MAP_BUCKLED
-        elif rim == RIM_FAILED and code == _MAP_OK:
-            code = _MAP_RIM_FAILED
+        # root moment of the beam's loads (peak strain), a contact on the beam included
+        work.root_moment[i] = loads[i, 2] + x[i, 1] * loads[i, 0] - x[i, 0] * loads[i, 1]
+        if on_beam:
+            work.root_moment[i] += _contacts_about_root(i, loads_in, model, R_B, p_b, q_ext)
         gx[i, 0] = y * h
         gx[i, 1] = h * (1.0 + xa)
         gx[i, 2] = th
