@@ -17,10 +17,10 @@ from ccrobot.statics import (
 from statics.cases import (
     GENERIC,
     assert_results_equal,
+    beam_tip_point,
     bending_frames,
     contact_point,
     evaluate_at,
-    ring_frame,
     tensions,
     with_mu,
 )
@@ -47,7 +47,7 @@ def test_contact_loads_exactly_the_beams_proximal_of_its_ring(single):
     np.testing.assert_array_equal(touched.beam_loads[6:], free.beam_loads[6:])
     frames = bending_frames(single, free)
     for i in range(6):
-        M = np.cross(q - ring_frame(free, i + 1)[:3, 3], force)
+        M = np.cross(q - beam_tip_point(single, free, i), force)
         R_B = frames[i]
         delta = [R_B[:, 0] @ force, R_B[:, 2] @ force, R_B[:, 1] @ M]
         np.testing.assert_allclose(
@@ -67,8 +67,9 @@ def test_frictionless_contact_leaves_the_distal_beams_alone(single):
     s = model.ring_start[6] + 0.45e-3
     contact = ccrobot.Contact([-0.3, 0.1, 0.0], s=s)
     robot = with_mu(single, 0.0)
-    free = ccrobot.solve(robot, tensions(C1=4.0), tol=1e-13)
-    touched = ccrobot.solve(robot, tensions(C1=4.0), contact=contact, tol=1e-13)
+    # tol 1e-14: the distal states agree to the solver's tolerance (1e-13 left 9e-14 rad)
+    free = ccrobot.solve(robot, tensions(C1=4.0), tol=1e-14)
+    touched = ccrobot.solve(robot, tensions(C1=4.0), contact=contact, tol=1e-14)
     np.testing.assert_allclose(touched.state[6:], free.state[6:], rtol=0, atol=1e-15)
     np.testing.assert_allclose(touched.beam_loads[6:], free.beam_loads[6:], rtol=1e-10, atol=1e-16)
     assert np.abs(touched.state[:6, 2] - free.state[:6, 2]).max() > 1e-3  # [rad]

@@ -54,17 +54,19 @@ def test_after_pulling_in_the_memory_law_is_the_loading_law(single):
 
 
 def test_single_stroke_gives_a_bounded_hysteresis_loop(single):
-    """single, C1 0 -> 7 -> 0 N: the paper's unloading law at 7 N bends the robot far past
-    the loading equilibrium (49 deg -> 118 deg, the rims now stop it before the 133 deg of
-    the rimless model); with memory the release starts where the loading ended, stays above
-    the loading curve (hysteresis), never exceeds the 7 N shape and returns to straight."""
-    t = tensions(C1=7.0)
+    """single, C1 0 -> 9.5 -> 0 N (the top of the documented range): the paper's unloading
+    law at 9.5 N bends the robot far past the loading equilibrium (53 deg -> 129 deg; the
+    issue's 49 -> 133 deg at 7 N was measured with the presets before the strain refit);
+    with memory the release starts where the loading ended, stays above the loading curve
+    (a hysteresis loop up to 16 deg wide), never exceeds the 9.5 N shape and returns to
+    straight."""
+    t = tensions(C1=9.5)
     levels, path = _stroke(single, t)
     assert all(r.converged for r in path)
     angle = np.array([_bend_deg(r) for r in path])
     n = (len(levels) + 1) // 2
     up, down = angle[:n], angle[n - 1:][::-1]
-    assert 48.0 < up[-1] < 51.0  # [deg] the loading equilibrium at 7 N
+    assert 52.0 < up[-1] < 55.0  # [deg] the loading equilibrium at 9.5 N
     assert _bend_deg(ccrobot.solve(single, t, unloading=True)) > 100.0  # the paper's law
     assert np.all(down >= up - 1e-9) and np.any(down - up > 5.0)  # a loop, 7.7 deg wide
     assert down.max() <= up[-1] + 1e-9 and np.all(np.diff(angle[n - 1:]) <= 1e-9)
@@ -72,13 +74,13 @@ def test_single_stroke_gives_a_bounded_hysteresis_loop(single):
 
 
 def test_small_reversal_sticks(single):
-    """Easing off 7 -> 6.75 N after loading: the spans up to the first channel (straight
+    """Easing off 9.5 -> 9.25 N after loading: the spans up to the first channel (straight
     entry, no deflection: no friction to hold them) follow the drive; every span distal of
     it sticks, and the shape stays (one iteration)."""
-    a = ccrobot.solve(single, tensions(C1=7.0))
-    b = ccrobot.solve(single, tensions(C1=6.75), previous=a)
+    a = ccrobot.solve(single, tensions(C1=9.5))
+    b = ccrobot.solve(single, tensions(C1=9.25), previous=a)
     assert b.converged and b.iterations == 1
-    np.testing.assert_array_equal(b.span_tensions[0, :2], 6.75)  # [N]
+    np.testing.assert_array_equal(b.span_tensions[0, :2], 9.25)  # [N]
     np.testing.assert_array_equal(b.span_tensions[0, 2:], a.span_tensions[0, 2:])
     np.testing.assert_allclose(b.state, a.state, atol=1e-12)
 

@@ -23,6 +23,7 @@ from statics.cases import (
     MIRROR_Y,
     PITCH,
     ROTATE_180,
+    beam_tip_point,
     bending_frames,
     cable_node_loads,
     contact_point,
@@ -246,7 +247,7 @@ def test_beam_1_cut_loads_are_the_base_wrench_less_ring_0(preset, request):
     ring0 = [ld for ld in cable_node_loads(res, model) if ld[0] == 0]
     assert len(ring0) == 8  # two channel nodes of four cables
     W = res.base_wrench - wrench_about(ring0, np.zeros(3))
-    tip = ring_frame(res, 1)[:3, 3]
+    tip = beam_tip_point(robot, res, 0)
     F, M = W[:3], W[3:] - np.cross(tip, W[:3])
     R_B = bending_frames(robot, res)[0]
     expected = [R_B[:, 0] @ F, R_B[:, 2] @ F, R_B[:, 1] @ M]
@@ -264,7 +265,7 @@ def test_every_cut_load_is_the_sum_of_the_loads_distal_of_it(preset, request):
     frames = bending_frames(robot, res)
     for i in range(robot.n_beams):
         distal = [ld for ld in loads if ld[0] >= i + 1]
-        W = wrench_about(distal, ring_frame(res, i + 1)[:3, 3])
+        W = wrench_about(distal, beam_tip_point(robot, res, i))
         R_B = frames[i]
         expected = [R_B[:, 0] @ W[:3], R_B[:, 2] @ W[:3], R_B[:, 1] @ W[3:]]
         scale = np.abs(W).max()
@@ -277,17 +278,17 @@ def test_every_cut_load_is_the_sum_of_the_loads_distal_of_it(preset, request):
 
 
 def test_superelastic_equals_linear_below_onset_and_bends_more_above(single):
-    """``single`` against the same robot (same b = 0.155 mm) with a linear material: below
+    """``single`` against the same robot (same b = 0.225 mm) with a linear material: below
     the onset strain (1 %) every beam's secant stiffness is E I, so the shapes agree to
     round-off; above it the superelastic robot bends more."""
     mat = single.material
     linear = dataclasses.replace(single, material=Material(model="linear", E=mat.E, nu=mat.nu))
     low = tensions(C1=0.5, C2=0.3)
     se, li = ccrobot.solve(single, low), ccrobot.solve(linear, low)
-    assert 1e-3 < se.peak_strain.max() < mat.eps_onset  # [-] measured 0.21 %
+    assert 1e-3 < se.peak_strain.max() < mat.eps_onset  # [-] measured 0.15 %
     np.testing.assert_allclose(se.state, li.state, rtol=1e-12, atol=1e-18)  # [m, rad]
     np.testing.assert_allclose(se.tip_pose, li.tip_pose, rtol=0, atol=1e-15)  # [m]
-    high = tensions(C1=6.0)
+    high = tensions(C1=8.0)  # peak strain 3.7 % (the preset's 8 % is reached at 9.9 N)
     se, li = ccrobot.solve(single, high), ccrobot.solve(linear, high)
     assert se.converged and li.converged
     assert se.peak_strain.max() > mat.eps_onset

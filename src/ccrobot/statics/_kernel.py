@@ -31,6 +31,7 @@ is spread over the cores with ``prange``.
 
 from __future__ import annotations
 
+import math
 from collections import namedtuple
 
 import numpy as np
@@ -88,7 +89,7 @@ Loads.__doc__ = ("One load case: tensions (8,) [N], unloading (bool), external l
                  "T_prev (8, J - 1) [N] and memory (bool): friction with memory of T_prev.")
 Work = namedtuple("Work", ["R_ring", "p_ring", "R_b", "p_b", "R_B", "P_tip", "P_node", "u_span",
                            "L_span", "T_span", "S_span", "loads", "EI_used", "gx", "q_ext",
-                           "c_ext", "dphi", "root_moment", "rim_force"])
+                           "c_ext", "dphi", "root_moment", "rim_force", "tip_moment"])
 Work.__doc__ = "Scratch arrays of one map evaluation (see _work_arrays)."
 Accel = namedtuple("Accel", ["xf", "gf", "x_next", "F_hist", "G_hist", "f_prev", "g_prev", "A",
                              "rhs"])
@@ -212,6 +213,7 @@ def _iteration_map(x, loads_in, model, variant, work):
         ea = beam[i, 7] * EI / beam[i, 6]
         y, th, xa, ok = beam_response(f, p, m, ea, beam[i, 5], variant)
         N = 0.0
+        lever = 0.0
         if not ok:
             # The iterate's loads would buckle this beam (typically the first iterate from
             # straight: full compression and moment before any deflection relieves them).
@@ -230,10 +232,19 @@ def _iteration_map(x, loads_in, model, variant, work):
                                                    variant)
             if rim == RIM_FAILED and code == _MAP_OK:
                 code = _MAP_RIM_FAILED
+            # the moment arm of the rim force about the beam tip (x in the bending frame)
+            lever = ((1.0 if th >= 0.0 else -1.0) * beam[i, 8] * math.cos(x[i, 2])
+                     - beam[i, 4] * math.sin(x[i, 2]))
         work.EI_used[i] = EI
         work.rim_force[i] = N
         # root moment of the beam's loads (peak strain), a contact on the beam included
+        # the section moments the beam itself carries (peak strain): its cut load less what
+        # the rims of a closed notch carry, at the tip and at the root
+        work.tip_moment[i] = loads[i, 2]
         work.root_moment[i] = loads[i, 2] + x[i, 1] * loads[i, 0] - x[i, 0] * loads[i, 1]
+        if N != 0.0:
+            work.tip_moment[i] -= lever * N
+            work.root_moment[i] -= (x[i, 0] + lever) * N
         if on_beam:
             work.root_moment[i] += _contacts_about_root(i, loads_in, model, R_B, p_b, q_ext)
         gx[i, 0] = y * h
@@ -304,7 +315,7 @@ def _work_arrays(n, nc, J, n_ext):
                 np.empty((n, 3)), np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((nc, J, 3)),
                 np.empty((nc, J, 3)), np.empty((nc, J)), np.empty((nc, J)), np.empty((nc, J)),
                 np.empty((n, 3)), np.empty(n), np.empty((n, 3)), np.zeros((n_ext, 3)),
-                np.zeros((n_ext, 3)), np.empty(J), np.empty(n), np.empty(n))
+                np.zeros((n_ext, 3)), np.empty(J), np.empty(n), np.empty(n), np.empty(n))
 
 
 @njit(cache=True, error_model="numpy")

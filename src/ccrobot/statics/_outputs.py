@@ -43,9 +43,9 @@ def outputs(x, loads_in, model, work, out):
         out.T_beam_base[i, 3, 3] = 1.0
         out.T_beam_tip[i, 3, 3] = 1.0
         # peak bending moment: at the tip (M) or the effective root (M + z F_r - r F_z, plus
-        # the moment of a contact on the beam itself); the rim force of a closed notch is
-        # carried by the rims, not the beam's section
-        m_peak = max(abs(loads[i, 2]), abs(work.root_moment[i]))
+        # the moment of a contact on the beam itself), less what the rims of a closed notch
+        # carry (not the beam's section)
+        m_peak = max(abs(work.tip_moment[i]), abs(work.root_moment[i]))
         kappa = curvature_from_moment(m_peak, material[1], material[2], material[3],
                                       beam[i, 3], beam[i, 2], int(material[0]))
         out.peak_strain[i] = kappa * beam[i, 2] / 2.0

@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ccrobot.robot.description import DEFAULT_STRAIN_LIMIT
 from ccrobot.statics.status import STATUS_NAMES, STATUS_REASONS, Status
 
 
@@ -45,6 +46,8 @@ class StaticsResult:
         Force the rims of each beam's notch carry [N] (0 where the notch is open).
     peak_strain : (..., N)
         Peak surface bending strain of each beam [-].
+    strain_limit_exceeded : (...,) bool
+        Property: the largest ``peak_strain`` over the beams exceeds ``strain_limit``.
     beam_loads : (..., N, 3)
         Cut-section loads at each beam tip in its bending frame: F_r, F_z [N], M [N m].
     status : (...,) int
@@ -62,6 +65,9 @@ class StaticsResult:
         The fraction lambda of the load that the reported state solves: 1.0 when the full
         load was applied, < 1 exactly when ``status`` is NO_EQUILIBRIUM_ON_LOAD_PATH (the
         last load level load continuation converged at).
+    strain_limit : float
+        The recoverable strain the flag ``strain_limit_exceeded`` compares with [-]: the
+        robot's ``material.strain_limit`` (the Solver fills it in; 0.08 when not given).
     """
 
     state: np.ndarray
@@ -83,6 +89,7 @@ class StaticsResult:
     ring_gap: np.ndarray | None = None
     rim_force: np.ndarray | None = None
     info: dict = field(default_factory=dict)
+    strain_limit: float = DEFAULT_STRAIN_LIMIT
 
     @property
     def converged(self) -> np.ndarray:
@@ -99,6 +106,13 @@ class StaticsResult:
     def closed_notches(self) -> np.ndarray:
         """(..., N) bool: the notches whose rims touch and carry a force."""
         return self.rim_force > 0.0
+
+    @property
+    def strain_limit_exceeded(self) -> np.ndarray:
+        """Boolean array (...,): the peak surface strain of some beam exceeds
+        ``strain_limit`` (the material would not fully recover: model.md section 5). Computed
+        from ``peak_strain``; it does not change the solution."""
+        return np.max(self.peak_strain, axis=-1) > self.strain_limit
 
     @property
     def tip_position(self) -> np.ndarray:
