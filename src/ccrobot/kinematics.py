@@ -48,15 +48,26 @@ def transform_from_beam_deflection(r: float, z: float, theta: float) -> np.ndarr
     return T
 
 
+@njit(cache=True, error_model="numpy")
+def beam_angle_cos_sin(beam, out):
+    """cos and sin of every beam's bending-plane angle alpha (column 0 of the (N, 8) ``beam``
+    table) into ``out`` (N, 2): constants of the robot, computed once per solve rather than
+    in every iteration of :func:`ring_frames_from_state`."""
+    for i in range(beam.shape[0]):
+        out[i, 0] = math.cos(beam[i, 0])
+        out[i, 1] = math.sin(beam[i, 0])
+
+
 @njit(cache=True, fastmath=_FAST, error_model="numpy")
-def ring_frames_from_state(x, beam, ring_pre, R_ring, p_ring, R_b, p_b, R_B, P_tip):
+def ring_frames_from_state(x, beam, ring_pre, cs_alpha, R_ring, p_ring, R_b, p_b, R_B, P_tip):
     """The frame chain of the robot at beam state ``x`` (N, 3) = (r, z, theta) per beam
     (paper Eq. Ts1_1; model.md 1), compiled, as 3x3 rotations plus positions in the base
     frame: ring frames (R_ring (N + 1, 3, 3), p_ring (N + 1, 3)), beam base faces (R_b, p_b),
     bending frames R_B = R_b rz(alpha) and the beam tip load points P_tip (N, 3) [m].
 
     ``beam`` is the (N, 8) table of ``ModelArrays.beam`` (alpha in column 0, root length dL
-    in column 4), ``ring_pre`` (N + 1, 4, 4) the constant transforms through the rings. Ring
+    in column 4), ``ring_pre`` (N + 1, 4, 4) the constant transforms through the rings,
+    ``cs_alpha`` (N, 2) cos and sin of alpha (:func:`beam_angle_cos_sin`). Ring
     i + 1 = beam i's base, shifted back by dL, times tx(r) tz(z) ry(theta), shifted back by
     dL, times rz(-alpha): :func:`transform_from_beam_deflection` in 3x3 + 3 form."""
     n = x.shape[0]
@@ -73,8 +84,8 @@ def ring_frames_from_state(x, beam, ring_pre, R_ring, p_ring, R_b, p_b, R_B, P_t
                                 + R_ring[i, a, 2] * ring_pre[i, 2, c])
             p_b[i, a] = (p_ring[i, a] + R_ring[i, a, 0] * ring_pre[i, 0, 3]
                          + R_ring[i, a, 1] * ring_pre[i, 1, 3] + R_ring[i, a, 2] * ring_pre[i, 2, 3])
-        ca = math.cos(beam[i, 0])
-        sa = math.sin(beam[i, 0])
+        ca = cs_alpha[i, 0]
+        sa = cs_alpha[i, 1]
         dL = beam[i, 4]
         r = x[i, 0]
         z = x[i, 1]

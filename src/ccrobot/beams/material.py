@@ -21,6 +21,8 @@ All functions are scalar numba kernels (``cache=True``), callable from Python to
 
 from __future__ import annotations
 
+import math
+
 from numba import njit
 
 LINEAR = 0
@@ -63,14 +65,20 @@ def moment_from_curvature(kappa, E, E_m, eps_s, b, w, model):
 
 
 @njit(cache=True, error_model="numpy")
-def curvature_from_moment(moment, E, E_m, eps_s, b, w, model):
+def curvature_from_moment(moment, E, E_m, eps_s, b, w, model, guess=0.0):
     """Curvature [1/m] at which the section carries ``moment`` [N m]: inverse of
     :func:`moment_from_curvature` (odd, strictly increasing).
 
     Newton's method on M(kappa) - |moment| for kappa > kappa_s, started at
-    max(kappa_s, kappa_asymptote), where the asymptote r E I kappa + (1 - r) 1.5 E I kappa_s
-    lies above M(kappa); M is concave there, so every Newton iterate stays left of the root and
-    the sequence increases monotonically to it (relative step below 1e-15, at most 100 steps).
+    k_lo = max(kappa_s, kappa_asymptote), where the asymptote r E I kappa + (1 - r) 1.5 E I
+    kappa_s lies above M(kappa); M is concave there, so every Newton iterate stays left of the
+    root and the sequence increases monotonically to it (relative step below 1e-15, at most
+    100 steps). A ``guess`` (a curvature [1/m], sign ignored; e.g. the previous iterate's) with
+    |guess| > k_lo starts the iteration there instead: from the right of the root one
+    Newton step lands left of it (concavity), and every iterate is kept >= k_lo, so the same
+    root is reached, in 1-4 steps instead of 3-7 (1 at the root itself); warm and cold
+    differ by at most 1e-15 relative, the conditioning of the root (secant over tangent
+    stiffness, up to E / E_m, times the rounding of M). 0, NaN or inf: the cold start.
     """
     EI = E * b * w**3 / 12.0
     m = abs(moment)
@@ -83,26 +91,37 @@ def curvature_from_moment(moment, E, E_m, eps_s, b, w, model):
     c0 = 2.0 * b * E * (1.0 - r) * eps_s * w * w / 8.0
     c1 = 2.0 * b * E * r * w**3 / 24.0
     c2 = 2.0 * b * E * (1.0 - r) * eps_s**3 / 6.0
-    k = max(kappa_s, (m - c0) / c1)
+    k_lo = max(kappa_s, (m - c0) / c1)
+    k = abs(guess)
+    if not (k_lo < k < math.inf):  # also for NaN
+        k = k_lo
     for _ in range(100):
         f = c0 - c2 / (k * k) + c1 * k - m
         df = 2.0 * c2 / (k * k * k) + c1
         step = f / df
-        k -= step
+        k = max(k - step, k_lo)
         if abs(step) <= 1e-15 * k:
             break
     return k if moment >= 0.0 else -k
 
 
 @njit(cache=True, error_model="numpy")
+def secant_stiffness_and_curvature(moment, E, E_m, eps_s, b, w, model, guess=0.0):
+    """(secant bending stiffness M / kappa [N m^2], curvature kappa [1/m]) of the section at
+    ``moment`` [N m]; ``guess`` warm-starts the inverse law (:func:`curvature_from_moment`).
+    E I and moment / (E I) for the linear law or below the onset."""
+    EI = E * b * w**3 / 12.0
+    if model == LINEAR or moment == 0.0:
+        return EI, moment / EI
+    kappa = curvature_from_moment(moment, E, E_m, eps_s, b, w, model, guess)
+    return moment / kappa, kappa
+
+
+@njit(cache=True, error_model="numpy")
 def secant_stiffness(moment, E, E_m, eps_s, b, w, model):
     """Secant bending stiffness M / kappa [N m^2] of the section at ``moment`` [N m]
     (E I for the linear law or below the onset)."""
-    EI = E * b * w**3 / 12.0
-    if model == LINEAR or moment == 0.0:
-        return EI
-    kappa = curvature_from_moment(moment, E, E_m, eps_s, b, w, model)
-    return moment / kappa
+    return secant_stiffness_and_curvature(moment, E, E_m, eps_s, b, w, model)[0]
 
 
 def onset_moment(E: float, eps_s: float, b: float, w: float) -> float:
@@ -111,4 +130,4 @@ def onset_moment(E: float, eps_s: float, b: float, w: float) -> float:
 
 
 __all__ = ["LINEAR", "SUPERELASTIC", "moment_from_curvature", "curvature_from_moment",
-           "secant_stiffness", "onset_moment"]
+           "secant_stiffness", "secant_stiffness_and_curvature", "onset_moment"]

@@ -1,6 +1,7 @@
 """The cable-span kernel: cable nodes in the base frame, span directions and lengths,
 accumulated deflection angles and capstan tensions (Algorithm 1, lines 4-6; paper Eq. delta
-with atan2 for accuracy near zero; Eq. T_trans as corrected by model.md section 2).
+in its atan2 form for accuracy near zero, evaluated by :func:`angle_from_sin_cos`; Eq. T_trans
+as corrected by model.md section 2).
 
 A cable is a polyline of nodes, each fixed in one ring frame (``ccrobot.statics.model``
 builds the routing); span j runs from node j to node j + 1 and carries T0 exp(-/+ mu S_j),
@@ -17,6 +18,46 @@ from numba import njit
 # the core kernel's floating-point flags (see ccrobot.statics._kernel)
 _FAST = {"nsz", "arcp", "contract", "reassoc"}
 
+# Cephes atan rational (S. L. Moshier, atan.c): atan(t) = t + t z P(z) / Q(z), z = t^2, peak
+# relative error 1.8e-16 on 0 <= t <= 0.66 (Q monic, its leading 1 left out).
+_P0, _P1, _P2, _P3, _P4 = (-8.750608600031904122785e-1, -1.615753718733365076637e1,
+                           -7.500855792314704667340e1, -1.228866684490136173410e2,
+                           -6.485021904942025371773e1)
+_Q0, _Q1, _Q2, _Q3, _Q4 = (2.485846490142306297962e1, 1.650270098316988542046e2,
+                           4.328810604912902668951e2, 4.853903996359136964868e2,
+                           1.945506571482613964425e2)
+#: tan(theta / 2) up to which the rational is used: theta <= 2 atan(0.66) = 1.167 rad
+HALF_ANGLE_TAN_MAX = 0.66
+
+
+@njit(cache=True, fastmath=_FAST, error_model="numpy")
+def angle_from_sin_cos(s, c):
+    """The angle theta in [0, pi] [rad] with sin theta = ``s`` >= 0 and cos theta = ``c``
+    (up to a common positive factor): atan2(s, c), for the cable kernel.
+
+    By the half angle, t = tan(theta / 2) = s / (1 + c), and theta = 2 atan(t) with Cephes'
+    rational atan for t <= 0.66 (theta <= 1.167 rad, every deflection of the working range);
+    beyond, and for non-finite input, ``math.atan2``. Near parallel spans t ~ s / 2 keeps
+    full relative accuracy (no 1 - c cancellation); the tests bound the difference from
+    ``math.atan2`` by 2.3e-16 rad absolute and 3.5e-16 relative over 0 .. pi, down to
+    1e-300 rad and on near-parallel unit vectors. Cheaper than libm's atan2, which was 28 %
+    of an iteration of the static kernel (no argument reduction, one division).
+
+    Examples
+    --------
+    >>> import math
+    >>> abs(angle_from_sin_cos(math.sin(0.3), math.cos(0.3)) - 0.3) < 1e-16
+    True
+    """
+    d = 1.0 + c
+    if d > 0.0 and s <= HALF_ANGLE_TAN_MAX * d:  # false for NaN: atan2 propagates it
+        t = s / d
+        z = t * t
+        p = (((_P0 * z + _P1) * z + _P2) * z + _P3) * z + _P4
+        q = ((((z + _Q0) * z + _Q1) * z + _Q2) * z + _Q3) * z + _Q4
+        return 2.0 * (t + t * (z * p / q))
+    return math.atan2(s, c)
+
 
 @njit(cache=True, fastmath=_FAST, error_model="numpy")
 def cable_spans(R_ring, p_ring, node_ring, node_local, n_nodes, tensions, unloading, mu, P_node,
@@ -24,9 +65,10 @@ def cable_spans(R_ring, p_ring, node_ring, node_local, n_nodes, tensions, unload
     """Cable nodes in the base frame, span directions and lengths, accumulated deflection
     angles and capstan tensions at the ring frames (R_ring, p_ring) (Algorithm 1, lines 4-6).
 
-    Deflection at a node: atan2(|v x d|, v . d), the base entry with the cable arriving along
-    +z; span j carries T0 exp(-/+ mu S_j). ``T_span`` is written for the spans between rings
-    (those that cross a beam cut), or for every span when ``all_tensions``; ``S_span`` always.
+    Deflection at a node: atan2(|v x d|, v . d) (:func:`angle_from_sin_cos`), the base entry
+    with the cable arriving along +z; span j carries T0 exp(-/+ mu S_j). ``T_span`` is written
+    for the spans between rings (those that cross a beam cut), or for every span when
+    ``all_tensions``; ``S_span`` always.
     """
     sgn = 1.0 if unloading else -1.0
     for a in range(node_ring.shape[0]):
@@ -70,7 +112,8 @@ def cable_spans(R_ring, p_ring, node_ring, node_local, n_nodes, tensions, unload
             c0 = v1 * d2 - v2 * d1
             c1 = v2 * d0 - v0 * d2
             c2 = v0 * d1 - v1 * d0
-            S += math.atan2(math.sqrt(c0 * c0 + c1 * c1 + c2 * c2), v0 * d0 + v1 * d1 + v2 * d2)
+            S += angle_from_sin_cos(math.sqrt(c0 * c0 + c1 * c1 + c2 * c2),
+                                    v0 * d0 + v1 * d1 + v2 * d2)
             u_span[a, j, 0] = d0
             u_span[a, j, 1] = d1
             u_span[a, j, 2] = d2

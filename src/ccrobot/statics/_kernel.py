@@ -37,10 +37,10 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-from ccrobot.beams.material import curvature_from_moment, secant_stiffness
+from ccrobot.beams.material import curvature_from_moment, secant_stiffness_and_curvature
 from ccrobot.beams.tbcm import beam_response
 from ccrobot.cables import cable_spans
-from ccrobot.kinematics import ring_frames_from_state
+from ccrobot.kinematics import beam_angle_cos_sin, ring_frames_from_state
 from ccrobot.numerics import (
     CONTINUATION_FIRST_STEP,
     CONTINUATION_MAX_STEPS,
@@ -75,7 +75,8 @@ Loads = namedtuple("Loads", ["tensions", "unloading", "ext_ring", "ext_local", "
 Loads.__doc__ = ("One load case: tensions (8,) [N], unloading (bool), external load slots "
                  "ext_ring (E,) int, ext_local (E, 3) [m, ring frame], ext_force (E, 3) [N].")
 Work = namedtuple("Work", ["R_ring", "p_ring", "R_b", "p_b", "R_B", "P_tip", "P_node", "u_span",
-                           "L_span", "T_span", "S_span", "loads", "EI_used", "gx"])
+                           "L_span", "T_span", "S_span", "loads", "EI_used", "gx", "kappa",
+                           "cs_alpha"])
 Work.__doc__ = "Scratch arrays of one map evaluation (see _work_arrays)."
 Accel = namedtuple("Accel", ["xf", "gf", "x_next", "F_hist", "G_hist", "f_prev", "g_prev", "A",
                              "rhs"])
@@ -103,9 +104,10 @@ def _iteration_map(x, loads_in, model, variant, work):
     cross = model.cross
     material = model.material
     (R_ring, p_ring, R_b, p_b, R_B, P_tip, P_node, u_span, L_span, T_span, S_span, loads,
-     EI_used, gx) = work
+     EI_used, gx, kappa, cs_alpha) = work
     n = x.shape[0]
-    ring_frames_from_state(x, beam, model.ring_pre, R_ring, p_ring, R_b, p_b, R_B, P_tip)
+    ring_frames_from_state(x, beam, model.ring_pre, cs_alpha, R_ring, p_ring, R_b, p_b, R_B,
+                           P_tip)
     cable_spans(R_ring, p_ring, model.node_ring, model.node_local, model.n_nodes, tensions,
                 unloading, model.mu, P_node, u_span, L_span, T_span, S_span, False)
     mat_model = int(material[0])
@@ -165,9 +167,11 @@ def _iteration_map(x, loads_in, model, variant, work):
         loads[i, 1] = Fz
         loads[i, 2] = Mb
         h = beam[i, 1]
-        # secant stiffness at the mean bending moment along the beam, M + F_r h / 2
-        EI = secant_stiffness(Mb + 0.5 * h * Fr, E, material[2], material[3], beam[i, 3],
-                              beam[i, 2], mat_model)
+        # secant stiffness at the mean bending moment along the beam, M + F_r h / 2; the
+        # inverse material law warm-started from this beam's curvature of the last map
+        EI, kappa[i] = secant_stiffness_and_curvature(Mb + 0.5 * h * Fr, E, material[2],
+                                                      material[3], beam[i, 3], beam[i, 2],
+                                                      mat_model, kappa[i])
         EI_used[i] = EI
         # axial number scaled so that the elongation stays F_z / (E A) h (linear in tension)
         f = Fr * h * h / EI
@@ -227,13 +231,17 @@ def _unpack(v, beam, x):
 
 
 @njit(cache=True, error_model="numpy")
-def _work_arrays(n, nc, J):
+def _work_arrays(n, nc, J, beam):
     """Scratch arrays of one iteration map: ring frames, beam frames, tip points, cable nodes,
-    span directions, lengths, tensions and accumulated angles, beam loads, EI, g(x)."""
-    return Work(np.empty((n + 1, 3, 3)), np.empty((n + 1, 3)), np.empty((n, 3, 3)),
+    span directions, lengths, tensions and accumulated angles, beam loads, EI, g(x); the
+    material law's curvature per beam (its warm start, 0 = cold) and cos / sin of the beam
+    angles (constant, filled here)."""
+    work = Work(np.empty((n + 1, 3, 3)), np.empty((n + 1, 3)), np.empty((n, 3, 3)),
                 np.empty((n, 3)), np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((nc, J, 3)),
                 np.empty((nc, J, 3)), np.empty((nc, J)), np.empty((nc, J)), np.empty((nc, J)),
-                np.empty((n, 3)), np.empty(n), np.empty((n, 3)))
+                np.empty((n, 3)), np.empty(n), np.empty((n, 3)), np.zeros(n), np.empty((n, 2)))
+    beam_angle_cos_sin(beam, work.cs_alpha)
+    return work
 
 
 @njit(cache=True, error_model="numpy")
@@ -318,7 +326,7 @@ def solve_one(loads_in, x0, model, opts, out):
     reported and every output is evaluated at x_k.
     """
     n = model.beam.shape[0]
-    work = _work_arrays(n, model.node_ring.shape[0], model.node_ring.shape[1])
+    work = _work_arrays(n, model.node_ring.shape[0], model.node_ring.shape[1], model.beam)
     acc = _accel_arrays(3 * n, opts.m_aa)
     x = x0.copy()
     status, total, res = _iterate(x, loads_in, model, opts, work, acc)
@@ -363,7 +371,7 @@ def evaluate_one(loads_in, x, model, variant, tol, out):
     BUCKLED (residual inf) if a beam is past buckling at ``x``, CONVERGED if the residual is
     below ``tol``, MAX_ITERATIONS otherwise (no iteration budget was spent)."""
     n = model.beam.shape[0]
-    work = _work_arrays(n, model.node_ring.shape[0], model.node_ring.shape[1])
+    work = _work_arrays(n, model.node_ring.shape[0], model.node_ring.shape[1], model.beam)
     code = _iteration_map(x, loads_in, model, variant, work)
     res = _residual(x, work.gx, model.beam)
     if not (res < np.inf):
