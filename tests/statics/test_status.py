@@ -27,7 +27,7 @@ from statics.cases import (
     tensions,
 )
 
-STATUS_OPTS = dict(max_iter=5, continuation=False, max_beam_angle=0.5)
+STATUS_OPTS = dict(max_iter=5, continuation=False, max_beam_angle=0.5, tol=1e-10)
 
 
 def test_converged_max_iterations_and_beam_angle_limit_in_one_batch(single):

@@ -30,6 +30,11 @@ from ccrobot.statics.loads import (
 from ccrobot.statics.model import ModelArrays, model_arrays_from_robot
 from ccrobot.statics.result import StaticsResult
 
+#: Default stopping tolerance (model.md section 6): over the presets' working and large-
+#: deflection ranges the tip then lies within 0.0012 um and 5e-8 rad, the base force within
+#: 1.5e-8 N, of the answer at 1e-14: four to five decades below the simulated sensors' noise.
+DEFAULT_TOL = 1e-8
+
 
 def _check_options(beam: str, tol: float, max_iter: int, anderson: int, max_beam_angle: float
                    ) -> int:
@@ -66,7 +71,9 @@ class Solver:
         Beam model: TBCM (Haringx/Reissner-consistent shear, default), TBCM with Engesser
         shear, Awtar's BCM (no shear) or the linear Euler-Bernoulli beam.
     tol : float
-        Stop when max |g(x) - x| < tol (theta in rad; r and z over the beam length).
+        Stop when max |g(x) - x| < tol (theta in rad; r and z over the beam length); default
+        ``DEFAULT_TOL`` = 1e-8 (model.md 6: the tip then moves <= 0.0012 um from the fully
+        converged answer).
     max_iter : int
         Cap on fixed-point map evaluations per attempt (a direct attempt, then at most 24
         load steps when ``continuation`` is on); ``iterations`` reports them all.
@@ -93,7 +100,7 @@ class Solver:
     ((4, 3), True)
     """
 
-    def __init__(self, robot: Robot, *, beam: str = "tbcm", tol: float = 1e-10,
+    def __init__(self, robot: Robot, *, beam: str = "tbcm", tol: float = DEFAULT_TOL,
                  max_iter: int = 200, anderson: int = 3, max_beam_angle: float = 1.0,
                  continuation: bool = True, full_output: bool = True) -> None:
         if not isinstance(robot, Robot):
@@ -347,7 +354,7 @@ def _contact_batch_shape(batch_shape: tuple, contacts) -> tuple:
 
 
 @lru_cache(maxsize=16)
-def solver_for(robot: Robot, beam: str = "tbcm", tol: float = 1e-10, max_iter: int = 200,
+def solver_for(robot: Robot, beam: str = "tbcm", tol: float = DEFAULT_TOL, max_iter: int = 200,
                anderson: int = 3, max_beam_angle: float = 1.0, continuation: bool = True,
                full_output: bool = True) -> Solver:
     """The Solver that :func:`solve` uses: one per (robot value, options), the 16 most recent
@@ -368,7 +375,7 @@ def solve(
     beam: str = "tbcm",
     method: str = "fast",
     x0: Any = None,
-    tol: float = 1e-10,
+    tol: float = DEFAULT_TOL,
     max_iter: int = 200,
     anderson: int = 3,
     max_beam_angle: float = 1.0,
