@@ -138,6 +138,7 @@ class Solver:
         starts = self._imodel[_layout.H_IN:_layout.H_OUT_FULL]
         self._ext_offsets = tuple(int(starts[k]) for k in (
             _layout.I_EXT_RING, _layout.I_EXT_LOCAL, _layout.I_EXT_FORCE))
+        self._x0_offset = int(starts[_layout.I_X0])
 
     def __repr__(self) -> str:
         opts = ", ".join(f"{k}={v!r}" for k, v in self.options.items())
@@ -241,8 +242,8 @@ class Solver:
                 t = np.broadcast_to(t, (*batch_shape, N_CABLES))
         B = math.prod(batch_shape)
         tb = t.reshape(B, N_CABLES)
-        if B == 1 and x0 is None and unloading is False:
-            fin = self._single_inputs(tb[0], contacts, tip_force)
+        if B == 1 and unloading is False:
+            fin = self._single_inputs(tb[0], contacts, tip_force, x0)
             if fin is not None:
                 return tb, batch_shape, fin
         if isinstance(unloading, bool | np.bool_):
@@ -258,12 +259,18 @@ class Solver:
         x = self._initial_state(x0, batch_shape)
         return tb, batch_shape, _layout.pack_inputs(B, self.n_beams, tb, unl, *ext, x)
 
-    def _single_inputs(self, t: np.ndarray, contacts, tip_force) -> np.ndarray | None:
-        """Input buffer of one loading case from straight, written straight into a copy of
-        the template (the cheap path of a single solve); None where the general path must
-        handle (or reject) the loads."""
+    def _single_inputs(self, t: np.ndarray, contacts, tip_force, x0=None) -> np.ndarray | None:
+        """Input buffer of one loading case (from straight, or from a finite (N, 3) ``x0`` /
+        result), written straight into a copy of the template (the cheap path of a single
+        solve); None where the general path must handle (or reject) the inputs."""
         fin = self._template.copy()
         fin[:N_CABLES] = t
+        if x0 is not None:
+            x = x0.state if isinstance(x0, StaticsResult) else x0
+            if not isinstance(x, np.ndarray) or x.shape != (self.n_beams, 3) or not (
+                    np.isfinite(x).all()):
+                return None
+            fin[self._x0_offset:self._x0_offset + 3 * self.n_beams] = x.ravel()
         if contacts is None and tip_force is None:
             return fin
         o_ring, o_local, o_force = self._ext_offsets
