@@ -108,6 +108,8 @@ class SolverFigures:
     overhead_contact_us: float    # the same with one contact
     overhead_solve_us: float      # median ccrobot.solve - kernel-only time, no external load
     kernel_plain_us: float        # median kernel-only time of that element
+    warm_contact_us: float        # median Solver.solve with a contact, x0 = the last result
+    warm_contact_iterations: float  # its mean iterations
 
 
 def _median_us(fn, n: int) -> float:
@@ -177,10 +179,36 @@ def measure_solver(name: str = "dual", n_contacts: int = 40, n_calls: int = 2000
         with_c.append(_median_us(lambda: solver.solve(t, contacts=contacts[0]), 100))
         conv.append(_median_us(lambda: ccrobot.solve(robot, t), 100))
     k, kc = float(np.median(kern)), float(np.median(kern_c))
+    warm_us, warm_it = warm_contact_solve(solver, t, n_calls)
     return SolverFigures(name, n_contacts, singles_s, singles_built_s, batch_built_s, batch_s,
                          serial_s,
                          float(np.median(plain)) - k, float(np.median(with_c)) - kc,
-                         float(np.median(conv)) - k, k)
+                         float(np.median(conv)) - k, k, warm_us, warm_it)
+
+
+def warm_contact_solve(solver, tensions: np.ndarray, n_calls: int = 2000,
+                       seed: int = 0) -> tuple[float, float]:
+    """(median wall time [us], mean iterations) of a warm-started contact solve through a
+    ``Solver``: a tracking sequence of ``n_calls`` contacts (a seeded random walk of the
+    contact force, about 2 mN per step, 0 .. 0.3 N, at an arc length and angle that drift
+    along the robot), each solved with ``x0`` = the previous result, the way an estimator
+    refines its candidate; the Contacts are built before the timing."""
+    rng = np.random.default_rng(seed)
+    length = solver.robot.length
+    s = length * (0.5 + 0.4 * np.sin(np.linspace(0.0, 2.0 * np.pi, n_calls)))
+    theta = np.linspace(-np.pi, np.pi, n_calls)
+    force = np.clip(0.1 + np.cumsum(rng.normal(0.0, 0.002, (n_calls, 3)), axis=0), -0.3, 0.3)
+    contacts = [ccrobot.Contact(force[k], s=float(s[k]), theta=float(theta[k]))
+                for k in range(n_calls)]
+    prev = solver.solve(tensions, contacts=contacts[0])
+    times = np.empty(n_calls)
+    iterations = np.empty(n_calls)
+    for k, c in enumerate(contacts):
+        t0 = time.perf_counter()
+        prev = solver.solve(tensions, contacts=c, x0=prev)
+        times[k] = time.perf_counter() - t0
+        iterations[k] = prev.iterations
+    return float(np.median(times)) * 1e6, float(iterations.mean())
 
 
 def solver_lines(f: SolverFigures) -> list[str]:
@@ -201,6 +229,10 @@ def solver_lines(f: SolverFigures) -> list[str]:
         f"the compiled kernel's {f.kernel_plain_us:.1f} us on the same element): "
         f"Solver.solve {f.overhead_plain_us:.1f} us, with a contact "
         f"{f.overhead_contact_us:.1f} us; ccrobot.solve {f.overhead_solve_us:.1f} us",
+        "",
+        f"warm-started contact solve through a Solver on {f.robot} (x0 = the previous result "
+        f"along a tracking sequence, median wall time): {f.warm_contact_us:.1f} us, "
+        f"{f.warm_contact_iterations:.1f} iterations",
     ]
 
 
