@@ -29,7 +29,7 @@ from statics.cases import (
 
 # max_beam_angle 0.39 rad: below the 0.40 rad at which a notch's rims close (the rims cap a
 # beam's rotation there, so a wider limit could never be reached)
-STATUS_OPTS = dict(max_iter=5, continuation=False, max_beam_angle=0.39)
+STATUS_OPTS = dict(max_iter=5, continuation=False, max_beam_angle=0.39, tol=1e-10)
 
 
 def test_converged_max_iterations_and_beam_angle_limit_in_one_batch(single):

@@ -37,10 +37,10 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-from ccrobot.beams.material import secant_stiffness
+from ccrobot.beams.material import secant_stiffness_and_curvature
 from ccrobot.beams.tbcm import beam_response
 from ccrobot.cables import cable_spans
-from ccrobot.kinematics import ring_frames_from_state
+from ccrobot.kinematics import beam_angle_cos_sin, ring_frames_from_state
 from ccrobot.numerics import (
     CONTINUATION_FIRST_STEP,
     CONTINUATION_MAX_STEPS,
@@ -89,7 +89,8 @@ Loads.__doc__ = ("One load case: tensions (8,) [N], unloading (bool), external l
                  "T_prev (8, J - 1) [N] and memory (bool): friction with memory of T_prev.")
 Work = namedtuple("Work", ["R_ring", "p_ring", "R_b", "p_b", "R_B", "P_tip", "P_node", "u_span",
                            "L_span", "T_span", "S_span", "loads", "EI_used", "gx", "q_ext",
-                           "c_ext", "dphi", "root_moment", "rim_force", "tip_moment"])
+                           "c_ext", "dphi", "root_moment", "rim_force", "tip_moment", "kappa",
+                           "cs_alpha"])
 Work.__doc__ = "Scratch arrays of one map evaluation (see _work_arrays)."
 Accel = namedtuple("Accel", ["xf", "gf", "x_next", "F_hist", "G_hist", "f_prev", "g_prev", "A",
                              "rhs"])
@@ -124,8 +125,10 @@ def _iteration_map(x, loads_in, model, variant, work):
     R_ring, p_ring, R_b, p_b = work.R_ring, work.p_ring, work.R_b, work.p_b
     R_B, P_tip, P_node, u_span = work.R_B, work.P_tip, work.P_node, work.u_span
     T_span, loads, gx, q_ext, c_ext = work.T_span, work.loads, work.gx, work.q_ext, work.c_ext
+    kappa, cs_alpha = work.kappa, work.cs_alpha
     n = x.shape[0]
-    ring_frames_from_state(x, beam, model.ring_pre, R_ring, p_ring, R_b, p_b, R_B, P_tip)
+    ring_frames_from_state(x, beam, model.ring_pre, cs_alpha, R_ring, p_ring, R_b, p_b, R_B,
+                           P_tip)
     cable_spans(R_ring, p_ring, model.node_ring, model.node_local, model.n_nodes, tensions,
                 loads_in.unloading, model.mu, P_node, u_span, work.L_span, T_span,
                 work.S_span, False)
@@ -203,9 +206,11 @@ def _iteration_map(x, loads_in, model, variant, work):
         Fr += dFr
         Fz += dFz
         Mb += dM
-        # secant stiffness at the mean bending moment along the beam, M + F_r h / 2
-        EI = secant_stiffness(Mb + 0.5 * h * Fr, material[1], material[2], material[3],
-                              beam[i, 3], beam[i, 2], int(material[0]))
+        # secant stiffness at the mean bending moment along the beam, M + F_r h / 2; the
+        # inverse material law warm-started from this beam's curvature of the last map
+        EI, kappa[i] = secant_stiffness_and_curvature(Mb + 0.5 * h * Fr, material[1],
+                                                      material[2], material[3], beam[i, 3],
+                                                      beam[i, 2], int(material[0]), kappa[i])
         # axial number scaled so that the elongation stays F_z / (E A) h (linear in tension)
         f = Fr * h * h / EI
         p = Fz * h * h / EI
@@ -307,15 +312,20 @@ def _unpack(v, beam, x):
 
 
 @njit(cache=True, error_model="numpy")
-def _work_arrays(n, nc, J, n_ext):
+def _work_arrays(n, nc, J, n_ext, beam):
     """Scratch arrays of one iteration map: ring frames, beam frames, tip points, cable nodes,
     span directions, lengths, tensions and accumulated angles, beam loads, EI, g(x), external
-    load points and their centreline points, node deflections, root moments, rim forces."""
-    return Work(np.empty((n + 1, 3, 3)), np.empty((n + 1, 3)), np.empty((n, 3, 3)),
+    load points and their centreline points, node deflections, root moments, rim forces; the
+    material law's curvature per beam (its warm start, 0 = cold) and cos / sin of the beam
+    angles (constant, filled here)."""
+    work = Work(np.empty((n + 1, 3, 3)), np.empty((n + 1, 3)), np.empty((n, 3, 3)),
                 np.empty((n, 3)), np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((nc, J, 3)),
                 np.empty((nc, J, 3)), np.empty((nc, J)), np.empty((nc, J)), np.empty((nc, J)),
                 np.empty((n, 3)), np.empty(n), np.empty((n, 3)), np.zeros((n_ext, 3)),
-                np.zeros((n_ext, 3)), np.empty(J), np.empty(n), np.empty(n), np.empty(n))
+                np.zeros((n_ext, 3)), np.empty(J), np.empty(n), np.empty(n), np.empty(n),
+                np.zeros(n), np.empty((n, 2)))
+    beam_angle_cos_sin(beam, work.cs_alpha)
+    return work
 
 
 @njit(cache=True, error_model="numpy")
@@ -403,7 +413,7 @@ def solve_one(loads_in, x0, model, opts, out):
     """
     n = model.beam.shape[0]
     work = _work_arrays(n, model.node_ring.shape[0], model.node_ring.shape[1],
-                        loads_in.ext_ring.shape[0])
+                        loads_in.ext_ring.shape[0], model.beam)
     acc = _accel_arrays(3 * n, opts.m_aa)
     x = x0.copy()
     status, total, res = _iterate(x, loads_in, model, opts, work, acc)
@@ -454,7 +464,7 @@ def evaluate_one(loads_in, x, model, variant, tol, out):
     below ``tol``, MAX_ITERATIONS otherwise (no iteration budget was spent)."""
     n = model.beam.shape[0]
     work = _work_arrays(n, model.node_ring.shape[0], model.node_ring.shape[1],
-                        loads_in.ext_ring.shape[0])
+                        loads_in.ext_ring.shape[0], model.beam)
     code = _iteration_map(x, loads_in, model, variant, work)
     res = _residual(x, work.gx, model.beam)
     if not (res < np.inf):

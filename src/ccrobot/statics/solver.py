@@ -30,6 +30,11 @@ from ccrobot.statics.loads import (
 from ccrobot.statics.model import ModelArrays, model_arrays_from_robot
 from ccrobot.statics.result import StaticsResult
 
+#: Default stopping tolerance (model.md section 6): over the presets' working and large-
+#: deflection ranges the tip then lies within 0.0012 um and 5e-8 rad, the base force within
+#: 1.5e-8 N, of the answer at 1e-14: four to five decades below the simulated sensors' noise.
+DEFAULT_TOL = 1e-8
+
 
 def _check_options(beam: str, tol: float, max_iter: int, anderson: int, max_beam_angle: float
                    ) -> int:
@@ -66,7 +71,9 @@ class Solver:
         Beam model: TBCM (Haringx/Reissner-consistent shear, default), TBCM with Engesser
         shear, Awtar's BCM (no shear) or the linear Euler-Bernoulli beam.
     tol : float
-        Stop when max |g(x) - x| < tol (theta in rad; r and z over the beam length).
+        Stop when max |g(x) - x| < tol (theta in rad; r and z over the beam length); default
+        ``DEFAULT_TOL`` = 1e-8 (model.md 6: the tip then moves <= 0.0012 um from the fully
+        converged answer).
     max_iter : int
         Cap on fixed-point map evaluations per attempt (a direct attempt, then at most 24
         load steps when ``continuation`` is on); ``iterations`` reports them all.
@@ -93,7 +100,7 @@ class Solver:
     ((4, 3), True)
     """
 
-    def __init__(self, robot: Robot, *, beam: str = "tbcm", tol: float = 1e-10,
+    def __init__(self, robot: Robot, *, beam: str = "tbcm", tol: float = DEFAULT_TOL,
                  max_iter: int = 200, anderson: int = 3, max_beam_angle: float = 1.0,
                  continuation: bool = True, full_output: bool = True) -> None:
         if not isinstance(robot, Robot):
@@ -133,6 +140,7 @@ class Solver:
         starts = self._imodel[_layout.H_IN:_layout.H_OUT_FULL]
         self._ext_offsets = tuple(int(starts[k]) for k in (
             _layout.I_EXT_RING, _layout.I_EXT_LOCAL, _layout.I_EXT_FORCE, _layout.I_EXT_XI))
+        self._x0_offset = int(starts[_layout.I_X0])
 
     def __repr__(self) -> str:
         opts = ", ".join(f"{k}={v!r}" for k, v in self.options.items())
@@ -248,8 +256,8 @@ class Solver:
                 t = np.broadcast_to(t, (*batch_shape, N_CABLES))
         B = math.prod(batch_shape)
         tb = t.reshape(B, N_CABLES)
-        if B == 1 and x0 is None and unloading is False and previous is None:
-            fin = self._single_inputs(tb[0], contacts, tip_force)
+        if B == 1 and unloading is False and previous is None:
+            fin = self._single_inputs(tb[0], contacts, tip_force, x0)
             if fin is not None:
                 return tb, batch_shape, fin
         if isinstance(unloading, bool | np.bool_):
@@ -293,12 +301,18 @@ class Solver:
             raise ValueError("previous span tensions must be >= 0 and finite (NaN: no memory)")
         return T[0] if T.shape[0] == 1 else T
 
-    def _single_inputs(self, t: np.ndarray, contacts, tip_force) -> np.ndarray | None:
-        """Input buffer of one loading case from straight, written straight into a copy of
-        the template (the cheap path of a single solve); None where the general path must
-        handle (or reject) the loads."""
+    def _single_inputs(self, t: np.ndarray, contacts, tip_force, x0=None) -> np.ndarray | None:
+        """Input buffer of one loading case (from straight, or from a finite (N, 3) ``x0`` /
+        result), written straight into a copy of the template (the cheap path of a single
+        solve); None where the general path must handle (or reject) the inputs."""
         fin = self._template.copy()
         fin[:N_CABLES] = t
+        if x0 is not None:
+            x = x0.state if isinstance(x0, StaticsResult) else x0
+            if not isinstance(x, np.ndarray) or x.shape != (self.n_beams, 3) or not (
+                    np.isfinite(x).all()):
+                return None
+            fin[self._x0_offset:self._x0_offset + 3 * self.n_beams] = x.ravel()
         if contacts is None and tip_force is None:
             return fin
         o_ring, o_local, o_force, o_xi = self._ext_offsets
@@ -391,7 +405,7 @@ def _contact_batch_shape(batch_shape: tuple, contacts) -> tuple:
 
 
 @lru_cache(maxsize=16)
-def solver_for(robot: Robot, beam: str = "tbcm", tol: float = 1e-10, max_iter: int = 200,
+def solver_for(robot: Robot, beam: str = "tbcm", tol: float = DEFAULT_TOL, max_iter: int = 200,
                anderson: int = 3, max_beam_angle: float = 1.0, continuation: bool = True,
                full_output: bool = True) -> Solver:
     """The Solver that :func:`solve` uses: one per (robot value, options), the 16 most recent
@@ -412,7 +426,7 @@ def solve(
     beam: str = "tbcm",
     method: str = "fast",
     x0: Any = None,
-    tol: float = 1e-10,
+    tol: float = DEFAULT_TOL,
     max_iter: int = 200,
     anderson: int = 3,
     max_beam_angle: float = 1.0,
