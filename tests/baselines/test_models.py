@@ -53,7 +53,7 @@ def test_registry_errors(single):
     with pytest.raises(ValueError, match="does not take"):
         solve_model("tbcm", single, {"C1": 1.0}, steps_per_beam=4)
     with pytest.raises(ValueError, match="does not take"):
-        solve_model("crm", single, {"C1": 1.0}, anderson=2)
+        solve_model("crm", single, {"C1": 1.0}, method="loop")
     with pytest.raises(ValueError):
         solve_model("crm_sm", single, {"C1": np.nan})
 

@@ -128,6 +128,44 @@ def test_batch_equals_single_and_unloading(single):
     assert np.nanmax(batch.span_tensions[1, 2]) > 5.0
 
 
+def _tip_angle(res):
+    return math.atan2(res.tip_pose[0, 2], res.tip_pose[2, 2])
+
+
+def test_memory_extremes_are_the_papers_laws(single):
+    # previous tensions below every loading edge: the loading law; above every unloading
+    # edge: the unloading law, to the last bit (spans_with_memory sums like cable_spans)
+    up = solve_rod(single, {"C1": 5.0})
+    down = solve_rod(single, {"C1": 5.0}, unloading=True)
+    low = solve_rod(single, {"C1": 5.0}, previous=np.zeros_like(up.span_tensions))
+    high = solve_rod(single, {"C1": 5.0}, previous=np.full_like(up.span_tensions, 1e3))
+    assert np.array_equal(low.tip_pose, up.tip_pose)
+    assert np.array_equal(high.tip_pose, down.tip_pose)
+    assert low.info["memory"] and not up.info["memory"]
+
+
+def test_memory_small_reversal_sticks(single):
+    # pulled in to 5 N, then paid out by 0.1 N: the distal spans stick at their loaded
+    # tensions, so the robot bends more than the loading law and less than the unloading
+    # law at 4.9 N (the start of a hysteresis loop)
+    up = solve_rod(single, {"C1": 5.0})
+    mem = solve_rod(single, {"C1": 4.9}, previous=up, x0=up)
+    load = solve_rod(single, {"C1": 4.9}, x0=up)
+    unload = solve_rod(single, {"C1": 4.9}, unloading=True, x0=up)
+    assert mem.converged
+    assert _tip_angle(load) < _tip_angle(mem) < _tip_angle(unload)
+    last = int(np.sum(np.isfinite(up.span_tensions[0]))) - 1
+    assert mem.span_tensions[0, last] == pytest.approx(up.span_tensions[0, last], rel=1e-6)
+    assert mem.span_tensions[0, 0] == pytest.approx(4.9, rel=1e-12)  # span 0 slipped
+    # batch == single with memory; the previous span tensions as an array work the same
+    T = np.array([[0, 0, 0, 0, 0, 0, 0, 0], [4.9, 0, 0, 0, 0, 0, 0, 0]], dtype=float)
+    T[0, 0] = 4.9
+    batch = solve_rod(single, T, previous=up.span_tensions, x0=up)
+    assert np.allclose(batch.tip_pose[1], mem.tip_pose, atol=1e-12)
+    with pytest.raises(ValueError, match="previous"):
+        solve_rod(single, {"C1": 4.9}, previous=np.zeros((3, 2)))
+
+
 def test_status_reported_not_hidden(single):
     res = solve_rod(single, {"C1": 7.0}, max_iter=1, continuation=False)
     assert res.status == 1 and not res.converged

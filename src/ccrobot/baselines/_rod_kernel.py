@@ -16,12 +16,14 @@ u = (m1 / EI_out, kappa_in(m2), m3 / GJ) with kappa_in the (superelastic or line
 v = (0, 0, 1) (Kirchhoff). Kinematics p' = R v, R' = R [u]x.
 
 Structured arguments: ``rod`` (:class:`Rod`), ``routing`` (:class:`Routing`), ``ext`` =
-(ext_ring, ext_local, ext_force), ``opts`` = (tol, max_iter, anderson depth), ``shape`` =
+(ext_ring, ext_local, ext_force), ``opts`` = (tol, max_iter, anderson depth, Newton steps per
+update of the held cable loads), ``shape`` =
 (R_ring, p_ring, x, kmax, nm_tip) and ``cable`` = (P_node, u_span, L_span, T_span) of one case.
 The shooting integration is in :mod:`ccrobot.baselines._rod_shoot`.
 
 Why it is fast: the state is a flat 15-vector, every buffer is preallocated once per solve,
-and the shooting Jacobian is a forward difference reused while Newton converges fast.
+and the shooting Jacobian is a forward difference computed once and then kept current by
+Broyden updates, across outer iterations, load steps and (through the caller) warm solves.
 """
 
 from __future__ import annotations
@@ -32,7 +34,6 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-from ccrobot.cables import cable_spans
 from ccrobot.numerics import (
     CONTINUATION_FIRST_STEP,
     CONTINUATION_MAX_STEPS,
@@ -50,6 +51,7 @@ from ccrobot.statics.status import (
     SHOOTING_FAILED,
 )
 
+from ._rod_cables import cable_loads, held_from_shape
 from ._rod_shoot import N_RB, RB_ALPHA, RB_DL, RB_EI_IN, RB_H, RB_W, Rod, shoot
 
 Routing = namedtuple("Routing", ["ring_ptr", "rn_a", "rn_j", "node_ring", "node_local",
@@ -59,67 +61,6 @@ Routing.__doc__ = ("Cable routing of the rod kernels: per-ring node lists (CSR r
 
 __all__ = ["N_RB", "RB_ALPHA", "RB_DL", "RB_EI_IN", "RB_H", "RB_W", "Rod", "Routing", "shoot",
            "solve_batch"]
-
-
-@njit(cache=True, error_model="numpy")
-def cable_loads(R_ring, p_ring, routing, tensions, unloading, cable, FL, ML):
-    """Cable nodes, spans and capstan tensions at the shape (R_ring, p_ring), and the resulting
-    node forces T_j u_j - T_{j-1} u_{j-1} summed per ring in the ring frame (FL) with their
-    moments about the ring origin (ML). The routing and friction are the core's
-    (:func:`ccrobot.cables.cable_spans`)."""
-    node_ring, node_local, n_nodes, mu = (routing.node_ring, routing.node_local, routing.n_nodes,
-                                          routing.mu)
-    P_node, u_span, L_span, T_span = cable
-    for k in range(FL.shape[0]):
-        for c in range(3):
-            FL[k, c] = 0.0
-            ML[k, c] = 0.0
-    # the core's routing, deflection angles and capstan law, every span's tension
-    cable_spans(
-        R_ring,
-        p_ring,
-        node_ring,
-        node_local,
-        n_nodes,
-        tensions,
-        unloading,
-        mu,
-        P_node,
-        u_span,
-        L_span,
-        T_span,
-        np.empty_like(L_span),
-        True,
-    )
-    for a in range(node_ring.shape[0]):
-        nn = n_nodes[a]
-        for j in range(nn):
-            f0 = 0.0
-            f1 = 0.0
-            f2 = 0.0
-            if j < nn - 1:
-                t = T_span[a, j]
-                f0 += t * u_span[a, j, 0]
-                f1 += t * u_span[a, j, 1]
-                f2 += t * u_span[a, j, 2]
-            if j > 0:
-                t = T_span[a, j - 1]
-                f0 -= t * u_span[a, j - 1, 0]
-                f1 -= t * u_span[a, j - 1, 1]
-                f2 -= t * u_span[a, j - 1, 2]
-            k = node_ring[a, j]
-            fl0 = R_ring[k, 0, 0] * f0 + R_ring[k, 1, 0] * f1 + R_ring[k, 2, 0] * f2
-            fl1 = R_ring[k, 0, 1] * f0 + R_ring[k, 1, 1] * f1 + R_ring[k, 2, 1] * f2
-            fl2 = R_ring[k, 0, 2] * f0 + R_ring[k, 1, 2] * f1 + R_ring[k, 2, 2] * f2
-            q0 = node_local[a, j, 0]
-            q1 = node_local[a, j, 1]
-            q2 = node_local[a, j, 2]
-            FL[k, 0] += fl0
-            FL[k, 1] += fl1
-            FL[k, 2] += fl2
-            ML[k, 0] += q1 * fl2 - q2 * fl1
-            ML[k, 1] += q2 * fl0 - q0 * fl2
-            ML[k, 2] += q0 * fl1 - q1 * fl0
 
 
 @njit(cache=True, error_model="numpy")
@@ -205,49 +146,84 @@ def _shape_change(R_a, p_a, R_b, p_b, length_scale):
 
 
 @njit(cache=True, error_model="numpy")
+def _fd_jacobian(x, r0, rod, FL, ML, ext, cab, scratch, rk, nw, jac_state):
+    """Forward-difference Jacobian of the tip wrench at ``x`` (6 shooting passes) into J."""
+    R_s, p_s, km_s, nm_s = scratch
+    rt, xt, J = nw[1], nw[2], nw[4]
+    for c in range(6):
+        xt[:] = x
+        h = 1e-7 * max(1.0, abs(x[c]))
+        xt[c] += h
+        shoot(xt, rod, FL, ML, ext, cab, R_s, p_s, km_s, nm_s, rk, rt)
+        for a in range(6):
+            J[a, c] = (rt[a] - r0[a]) / h
+    jac_state[0] = 1
+    jac_state[1] += 1
+    jac_state[2] += 6
+
+
+@njit(cache=True, error_model="numpy")
 def _newton(x, rod, FL, ML, ext, cab, trial, scratch, rk, nw, tol, max_steps, jac_state):
-    """Newton shooting on the 6 base unknowns with the ring loads (FL, ML) held in the ring
-    frames. ``jac_state[0]`` > 0 means J holds a usable Jacobian (reused while Newton contracts
-    by 4x per step, recomputed otherwise). On return (R_t, p_t) is the shape at ``x``.
+    """Quasi-Newton shooting on the 6 base unknowns with the ring loads (FL, ML) held in the
+    ring frames. The Jacobian J is reused across steps, outer iterations and load steps and
+    kept current by Broyden's rank-1 update after every accepted step; it is recomputed by
+    forward differences only when there is none (``jac_state[0]`` <= 0) or when a step from
+    the reused one fails its line search. ``jac_state`` = [J usable, forward-difference
+    Jacobians, shooting passes]. On return (R_t, p_t) is the shape at ``x``.
     Returns (steps, |tip wrench|, ok)."""
     R_t, p_t, kmax, nm_tip = trial
     R_s, p_s, km_s, nm_s = scratch
     r0, rt, xt, dx, J, A = nw
     shoot(x, rod, FL, ML, ext, cab, R_t, p_t, kmax, nm_tip, rk, r0)
+    jac_state[2] += 1
     wrench = _maxabs(r0)
     if not (wrench < np.inf):
         return 0, wrench, False
-    prev = np.inf
     steps = 0
     while wrench >= tol and steps < max_steps:
         steps += 1
-        if jac_state[0] <= 0 or wrench > 0.25 * prev:
-            for c in range(6):
-                xt[:] = x
-                h = 1e-7 * max(1.0, abs(x[c]))
-                xt[c] += h
-                shoot(xt, rod, FL, ML, ext, cab, R_s, p_s, km_s, nm_s, rk, rt)
-                for a in range(6):
-                    J[a, c] = (rt[a] - r0[a]) / h
-            jac_state[0] = 1
-            jac_state[1] += 1
-        prev = wrench
-        if not _lu_solve(J, r0, dx, A):
-            return steps, wrench, False
-        t = 1.0
+        fresh = jac_state[0] <= 0
+        if fresh:
+            _fd_jacobian(x, r0, rod, FL, ML, ext, cab, scratch, rk, nw, jac_state)
         accepted = False
-        for _ in range(12):
-            for c in range(6):
-                xt[c] = x[c] + t * dx[c]
-            shoot(xt, rod, FL, ML, ext, cab, R_s, p_s, km_s, nm_s, rk, rt)
-            wt = _maxabs(rt)
-            if wt < wrench:
-                accepted = True
+        t = 1.0
+        for _attempt in range(2):
+            if not _lu_solve(J, r0, dx, A):
+                if fresh:
+                    jac_state[0] = 0
+                    return steps, wrench, False
+            else:
+                t = 1.0
+                for _ in range(12):
+                    for c in range(6):
+                        xt[c] = x[c] + t * dx[c]
+                    shoot(xt, rod, FL, ML, ext, cab, R_s, p_s, km_s, nm_s, rk, rt)
+                    jac_state[2] += 1
+                    wt = _maxabs(rt)
+                    if wt < wrench:
+                        accepted = True
+                        break
+                    t *= 0.5
+                    if not fresh and t < 0.2:
+                        break  # a stale Jacobian: recompute rather than crawl
+            if accepted or fresh:
                 break
-            t *= 0.5
+            _fd_jacobian(x, r0, rod, FL, ML, ext, cab, scratch, rk, nw, jac_state)
+            fresh = True
         if not accepted:
             jac_state[0] = 0
             return steps, wrench, False
+        # Broyden: J += (dr - J s) s^T / (s^T s), s = t dx
+        ss = 0.0
+        for c in range(6):
+            ss += (t * dx[c]) ** 2
+        if ss > 0.0:
+            for a in range(6):
+                v = rt[a] - r0[a]
+                for c in range(6):
+                    v -= J[a, c] * t * dx[c]
+                for c in range(6):
+                    J[a, c] += v * t * dx[c] / ss
         x[:] = xt
         r0[:] = rt
         wrench = wt
@@ -259,25 +235,7 @@ def _newton(x, rod, FL, ML, ext, cab, trial, scratch, rk, nw, tol, max_steps, ja
 
 
 @njit(cache=True, error_model="numpy")
-def _held_from_shape(R_ring, node_ring, n_nodes, u_span, T_span, w):
-    """w[a, j] = T_j u_j in the frame of node j's ring (the held outgoing span forces)."""
-    for a in range(node_ring.shape[0]):
-        for j in range(node_ring.shape[1]):
-            for c in range(3):
-                w[a, j, c] = 0.0
-            if j >= n_nodes[a] - 1:
-                continue
-            k = node_ring[a, j]
-            for c in range(3):
-                w[a, j, c] = T_span[a, j] * (
-                    R_ring[k, 0, c] * u_span[a, j, 0]
-                    + R_ring[k, 1, c] * u_span[a, j, 1]
-                    + R_ring[k, 2, c] * u_span[a, j, 2]
-                )
-
-
-@njit(cache=True, error_model="numpy")
-def _iterate(tensions, unloading, ext, rod, routing, opts, shape, cable):
+def _iterate(tensions, friction, ext, rod, routing, opts, shape, cable, jac):
     """Outer fixed point on the held cable quantities, Anderson-accelerated as in the core,
     around an inner Newton shooting solve.
 
@@ -292,7 +250,7 @@ def _iterate(tensions, unloading, ext, rod, routing, opts, shape, cable):
     ext_ring, ext_local, ext_force = ext
     sc, beamp, mat, kirchhoff, ring_pre = rod
     ring_ptr, rn_a, rn_j, node_ring, node_local, n_nodes, mu = routing
-    tol, max_iter, m_aa = opts
+    tol, max_iter, m_aa, inner_steps = opts
     R_ring, p_ring, x, kmax, nm_tip = shape
     P_node, u_span, L_span, T_span = cable
     N = beamp.shape[0]
@@ -315,10 +273,9 @@ def _iterate(tensions, unloading, ext, rod, routing, opts, shape, cable):
     rt = np.empty(6)
     xt = np.empty(6)
     dx = np.empty(6)
-    J = np.empty((6, 6))
+    jac_state, J = jac
     A6 = np.empty((6, 6))
     rk = (y, k1, k2, k3, k4, yt)
-    jac_state = np.zeros(2, dtype=np.int64)
     mm = max(m_aa, 1)
     w = np.zeros((nc, Jn, 3))
     w_new = np.zeros((nc, Jn, 3))
@@ -337,14 +294,14 @@ def _iterate(tensions, unloading, ext, rod, routing, opts, shape, cable):
     n_hist = -1
     head = 0
     cab = (ring_ptr, rn_a, rn_j, node_ring, node_local, n_nodes, T_fro, w, P_sc)
-    cable_loads(R_ring, p_ring, routing, tensions, unloading, (P_node, u_span, L_span, T_span), FL,
+    cable_loads(R_ring, p_ring, routing, tensions, friction, (P_node, u_span, L_span, T_span), FL,
                     ML)
     _equilibrium_guess(
         R_ring, p_ring, beamp, ring_pre, FL, ML, ext_ring, ext_local, ext_force, sc, x
     )
     FL[:] = 0.0
     ML[:] = 0.0
-    _held_from_shape(R_ring, node_ring, n_nodes, u_span, T_span, w)
+    held_from_shape(R_ring, node_ring, n_nodes, u_span, T_span, w)
     T_fro[:] = T_span
     best = np.inf
     res = np.inf
@@ -353,16 +310,16 @@ def _iterate(tensions, unloading, ext, rod, routing, opts, shape, cable):
     for it in range(1, max_iter + 1):
         steps, wrench, ok = _newton(x, rod, FL, ML, ext, cab, (R_ring, p_ring, kmax, nm_tip),
                                 (R_s, p_s, km_s, nm_s), rk,
-                                (r0, rt, xt, dx, J, A6), max(0.1 * tol, inner_tol), 30,
+                                (r0, rt, xt, dx, J, A6), max(0.1 * tol, inner_tol), inner_steps,
                                 jac_state)
         total += steps
         if not (wrench < np.inf):
             return NON_FINITE, total, np.inf
-        cable_loads(R_ring, p_ring, routing, tensions, unloading, (P_node, u_span, L_span, T_span), FL,
+        cable_loads(R_ring, p_ring, routing, tensions, friction, (P_node, u_span, L_span, T_span), FL,
                     ML)
         FL[:] = 0.0
         ML[:] = 0.0
-        _held_from_shape(R_ring, node_ring, n_nodes, u_span, T_span, w_new)
+        held_from_shape(R_ring, node_ring, n_nodes, u_span, T_span, w_new)
         d = 0.0
         for v in range(nv):
             lf[v] = wf[v] / sc[0]
@@ -401,18 +358,19 @@ def _iterate(tensions, unloading, ext, rod, routing, opts, shape, cable):
 
 
 @njit(cache=True, error_model="numpy")
-def solve_element(tensions, unloading, ext, rod, routing, opts, continuation, shape, cable):
+def solve_element(tensions, friction, ext, rod, routing, opts, continuation, shape, cable, jac):
     """One load case: a direct attempt from the given shape, then (if it fails) load
     continuation like the core (lambda from 0.25, doubled on success, halved on failure,
     at most 24 steps). Returns (status, Newton steps, residual, load fraction): the status is
     NO_EQUILIBRIUM_ON_LOAD_PATH, with the last converged lambda (< 1), when continuation does
-    not reach the full load."""
+    not reach the full load. ``jac`` = (jac_state (3,), J (6, 6)): the shooting Jacobian, reused
+    from the caller when jac_state[0] > 0 and handed back (see :func:`_newton`)."""
     ext_ring, ext_local, ext_force = ext
     R_ring, p_ring, x, kmax, nm_tip = shape
     R0 = R_ring.copy()
     p0 = p_ring.copy()
-    status, total, res = _iterate(tensions, unloading, (ext_ring, ext_local, ext_force), rod, routing, opts, shape,
-                                      cable)
+    status, total, res = _iterate(tensions, friction, (ext_ring, ext_local, ext_force), rod, routing, opts, shape,
+                                      cable, jac)
     if status == CONVERGED or not continuation:
         return status, total, res, 1.0
     R_ok = R0
@@ -427,8 +385,8 @@ def solve_element(tensions, unloading, ext, rod, routing, opts, continuation, sh
         scale_loads(lam_try, tensions, ext_force, t_s, f_s)
         R_ring[:] = R_ok
         p_ring[:] = p_ok
-        status, it, res = _iterate(t_s, unloading, (ext_ring, ext_local, f_s), rod, routing, opts, shape,
-                                      cable)
+        status, it, res = _iterate(t_s, friction, (ext_ring, ext_local, f_s), rod, routing, opts, shape,
+                                      cable, jac)
         total += it
         if status == CONVERGED:
             if lam_try == 1.0:
@@ -440,17 +398,35 @@ def solve_element(tensions, unloading, ext, rod, routing, opts, continuation, sh
 
 
 @njit(cache=True, error_model="numpy")
-def solve_batch(loads, rod, routing, opts, continuation, shapes, cables, codes, resid,
+def solve_batch(loads, rod, routing, opts, continuation, shapes, cables, jacs, codes, resid,
                 fraction):
-    """Every case of a batch in this thread; per-case arrays have a leading axis B."""
-    tensions, unloading, ext_ring, ext_local, ext_force = loads
+    """Every case of a batch in this thread; per-case arrays have a leading axis B.
+    ``loads`` = (tensions, unloading, memory (B,) bool, T_prev (B, nc, J) previous span
+    tensions, ext_ring, ext_local, ext_force).
+    ``jacs`` = (J (B, 6, 6), usable (B,) int): shooting Jacobians in and out; ``codes``
+    (B, 4): status, Newton steps, forward-difference Jacobians, shooting passes."""
+    J_b, J_ok = jacs
+    jac_state = np.zeros(3, dtype=np.int64)
+    tensions, unloading, memory, T_prev, ext_ring, ext_local, ext_force = loads
+    nc, Jn = T_prev.shape[1], T_prev.shape[2]
+    S_span = np.empty((nc, Jn))
+    dphi = np.empty(Jn)
+    T_out = np.empty(Jn)
     R_ring, p_ring, x, kmax, nm_tip = shapes
     P_node, u_span, L_span, T_span = cables
     for b in range(tensions.shape[0]):
-        st, it, res, lam = solve_element(tensions[b], unloading[b], (ext_ring[b], ext_local[b], ext_force[b]), rod, routing, opts,
+        jac_state[0] = J_ok[b]
+        jac_state[1] = 0
+        jac_state[2] = 0
+        st, it, res, lam = solve_element(tensions[b], (unloading[b], memory[b], T_prev[b], S_span, dphi, T_out),
+                                         (ext_ring[b], ext_local[b], ext_force[b]), rod, routing, opts,
                                      continuation, (R_ring[b], p_ring[b], x[b], kmax[b], nm_tip[b]),
-                                     (P_node[b], u_span[b], L_span[b], T_span[b]))
+                                     (P_node[b], u_span[b], L_span[b], T_span[b]),
+                                     (jac_state, J_b[b]))
         codes[b, 0] = st
         codes[b, 1] = it
+        codes[b, 2] = jac_state[1]
+        codes[b, 3] = jac_state[2]
+        J_ok[b] = jac_state[0]
         resid[b] = res
         fraction[b] = lam

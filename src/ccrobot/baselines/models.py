@@ -35,7 +35,7 @@ _CORE_BEAM = {"tbcm": "tbcm", "tbcm_ng": "tbcm", "bcm_sm": "bcm", "eb_sm": "eb"}
 # the comparison's default set: This(NG) gives This's numbers ~800x slower
 DEFAULT_MODELS = ("tbcm", "bcm_sm", "eb_sm", "crm", "crm_sm")
 _ROD_MATERIAL = {"crm": "linear", "crm_sm": "robot"}
-_CORE_ONLY = ("method", "anderson", "max_beam_angle", "parallel", "beam")
+_CORE_ONLY = ("method", "max_beam_angle", "parallel", "beam")
 _ROD_ONLY = ("theory", "steps_per_beam", "web_radius", "material")
 
 
@@ -50,7 +50,7 @@ def solve_model(name: str, robot: Robot, tensions: Any, **kwargs: Any) -> Static
         As in :func:`ccrobot.solve`.
     **kwargs
         ``contact``, ``tip_force``, ``unloading``, ``x0``, ``tol``, ``max_iter``,
-        ``continuation`` for every model; core-only (``method``, ``anderson``,
+        ``anderson``, ``continuation`` for every model; core-only (``method``,
         ``max_beam_angle``, ``parallel``) and rod-only (``theory``, ``steps_per_beam``,
         ``web_radius``) options are accepted only by their models. ``x0`` must come from the
         same family for the core models (a core ``StaticsResult``); the rod accepts any.

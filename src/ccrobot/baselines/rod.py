@@ -32,14 +32,16 @@ from typing import Any
 import numpy as np
 
 from ccrobot.beams.material import LINEAR, SUPERELASTIC
-from ccrobot.numerics import wrench_at_frame
 from ccrobot.robot.description import N_CABLES, Robot
 from ccrobot.statics import Contact, StaticsResult, model_arrays
 from ccrobot.statics.loads import external_loads, validate_tensions
 
 from . import _rod_kernel as K
+from ._rod_result import rod_result
 
 THEORIES = ("reissner", "kirchhoff")
+#: Newton steps on the base unknowns between two updates of the held cable loads.
+NEWTON_STEPS_PER_UPDATE = 30
 MATERIALS = ("robot", "linear")
 
 
@@ -230,6 +232,44 @@ def _start_rings(x0: Any, ring_pre, beamp, batch_shape, B) -> np.ndarray:
     return T
 
 
+def _previous_tensions(previous: Any, model, batch_shape, B):
+    """(memory (B,) bool, T_prev (B, nc, J)): the previous span tensions of ``previous`` (a
+    StaticsResult or its ``span_tensions``), NaN-padded to the kernel's node axis."""
+    nc, J = model.node_ring.shape
+    T_prev = np.full((B, nc, J), np.nan)
+    if previous is None:
+        return np.zeros(B, dtype=bool), T_prev
+    spans = previous.span_tensions if isinstance(previous, StaticsResult) else previous
+    spans = np.asarray(spans, dtype=float)
+    if spans.shape[-2:] != (nc, J - 1):
+        raise ValueError(
+            f"previous span tensions have shape {spans.shape}: must end in {(nc, J - 1)}"
+        )
+    try:
+        spans = np.broadcast_to(spans, (*batch_shape, nc, J - 1)).reshape(B, nc, J - 1)
+    except ValueError:
+        raise ValueError(
+            f"previous has batch shape {spans.shape[:-2]}: must broadcast to {batch_shape}"
+        ) from None
+    if np.any(spans < 0) or np.any(np.isinf(spans)):
+        raise ValueError("previous span tensions must be finite and >= 0 N (NaN: no memory)")
+    T_prev[:, :, : J - 1] = spans
+    return np.ones(B, dtype=bool), T_prev
+
+
+def _start_jacobians(x0: Any, batch_shape, B):
+    """(J (B, 6, 6), usable (B,)): the shooting Jacobians of a previous rod result (its
+    ``info["shooting_jacobian"]``, same batch shape), else none (computed on first use)."""
+    J = np.zeros((B, 6, 6))
+    ok = np.zeros(B, dtype=np.int64)
+    prev = x0.info.get("shooting_jacobian") if isinstance(x0, StaticsResult) else None
+    if prev is not None and np.shape(prev) == (*batch_shape, 6, 6):
+        J[:] = np.asarray(prev, dtype=float).reshape(B, 6, 6)
+        ok[:] = np.all(np.isfinite(J), axis=(1, 2))
+        J[ok == 0] = 0.0
+    return J, ok
+
+
 def solve_rod(
     robot: Robot,
     tensions: Any,
@@ -242,9 +282,10 @@ def solve_rod(
     steps_per_beam: int = 4,
     web_radius: float | None = None,
     x0: Any = None,
+    previous: Any = None,
     tol: float = 1e-9,
     max_iter: int = 100,
-    anderson: int = 3,
+    anderson: int = 6,
     continuation: bool = True,
 ) -> StaticsResult:
     """Static shape of the robot by the Cosserat rod model (same inputs as
@@ -266,11 +307,21 @@ def solve_rod(
         Web distance from the backbone [m] (out-of-plane and torsional stiffness).
     x0 : StaticsResult, optional
         Warm start: the ring frames of a previous result (rod or core, same robot).
+    previous : StaticsResult or array_like, optional
+        Capstan friction with memory (:func:`ccrobot.cables.spans_with_memory`), as in
+        :func:`ccrobot.solve`: the previous result (rod or core) or its ``span_tensions``
+        (..., 8, J - 1) [N]; each span keeps its previous tension while it lies inside the
+        friction cone of its proximal neighbour and slips to the cone's nearer edge otherwise
+        (NaN: no memory for that span). ``unloading`` is then not used. None: the paper's law.
     tol : float
         Stop when the normalised tip wrench and the shape change of one Newton step are both
         below ``tol`` (see the module docstring).
     max_iter : int
         Newton steps per attempt (one direct attempt, then up to 24 continuation steps).
+    anderson : int
+        Anderson depth of the outer fixed point on the held cable loads (0: plain
+        iteration). 6 (3 before, as the core) keeps the 50 deg cases of ``ccrobot compare``
+        out of load continuation at tol 1e-6.
     continuation : bool
         Load stepping when the direct attempt fails.
 
@@ -279,7 +330,9 @@ def solve_rod(
     StaticsResult
         ``state`` holds each beam tip's in-plane (r, z, theta) in its bending frame (the
         rod's out-of-plane deflection is in the frames only); ``iterations`` counts Newton
-        steps; ``residual`` is the last convergence measure; ``status`` a
+        steps (``info["shooting_passes"]``, ``info["jacobians"]``: shooting integrations and
+        forward-difference Jacobians; ``info["shooting_jacobian"]`` (..., 6, 6) is reused when
+        the result warm-starts the next solve); ``residual`` is the last convergence measure; ``status`` a
         :class:`~ccrobot.statics.Status` (0 converged, 1 max_iterations, 2 non_finite,
         3 diverged, 6 no_equilibrium_on_load_path with ``load_fraction`` < 1, 7
         shooting_failed); ``info["base_unknowns"]`` is
@@ -300,6 +353,8 @@ def solve_rod(
         raise ValueError(f"tol = {tol!r}: must be a number > 0")
     if isinstance(max_iter, bool) or not isinstance(max_iter, int) or max_iter < 1:
         raise ValueError(f"max_iter = {max_iter!r}: must be an integer >= 1")
+    if isinstance(anderson, bool) or not isinstance(anderson, int) or not 0 <= anderson <= 20:
+        raise ValueError(f"anderson = {anderson!r}: must be an integer in [0, 20]")
     if contact is not None and not isinstance(contact, Contact):
         raise ValueError(f"contact = {contact!r}: must be a ccrobot.Contact or None")
     rm = rod_model(
@@ -324,6 +379,7 @@ def solve_rod(
     el = np.ascontiguousarray(np.broadcast_to(el, (B, *el.shape[1:])))
     ef = np.ascontiguousarray(np.broadcast_to(ef, (B, *ef.shape[1:])))
     n = model.n_beams
+    memory, T_prev = _previous_tensions(previous, model, batch_shape, B)
     T0 = _start_rings(x0, model.ring_pre, rm.beamp, batch_shape, B)
     R_ring = np.ascontiguousarray(T0[:, :, :3, :3])
     p_ring = np.ascontiguousarray(T0[:, :, :3, 3])
@@ -335,109 +391,30 @@ def solve_rod(
     u_span = np.zeros((B, nc, J, 3))
     L_span = np.zeros((B, nc, J))
     T_span = np.zeros((B, nc, J))
-    codes = np.zeros((B, 2), dtype=np.int64)
+    codes = np.zeros((B, 4), dtype=np.int64)
+    J_b, J_ok = _start_jacobians(x0, batch_shape, B)
     resid = np.zeros(B)
     fraction = np.ones(B)
     ring_ptr, rn_a, rn_j = ring_node_lists(model.node_ring, model.n_nodes, n)
     K.solve_batch(
-        (tb, unl, er, el, ef),
+        (tb, unl, memory, T_prev, er, el, ef),
         K.Rod(rm.scale, rm.beamp, rm.material, rm.kirchhoff, model.ring_pre),
         K.Routing(ring_ptr, rn_a, rn_j, model.node_ring, model.node_local, model.n_nodes,
                   model.mu),
-        (float(tol), max_iter, anderson),
+        (float(tol), max_iter, anderson, NEWTON_STEPS_PER_UPDATE),
         bool(continuation),
         (R_ring, p_ring, x, kmax, nm_tip),
         (P_node, u_span, L_span, T_span),
+        (J_b, J_ok),
         codes,
         resid,
         fraction,
     )
     info = {"robot": robot.name, "model": "rod", "material": material, "theory": theory,
-            "steps_per_beam": steps_per_beam, "tol": tol}
-    return _rod_result(robot, model, rm, batch_shape, (er, el, ef), (R_ring, p_ring, x, kmax,
+            "steps_per_beam": steps_per_beam, "tol": tol, "memory": previous is not None,
+            "jacobians": codes[:, 2].reshape(batch_shape),
+            "shooting_passes": codes[:, 3].reshape(batch_shape),
+            "shooting_jacobian": np.where(J_ok[:, None, None] > 0, J_b, np.nan).reshape(
+                *batch_shape, 6, 6)}
+    return rod_result(robot, model, rm, batch_shape, (er, el, ef), (R_ring, p_ring, x, kmax,
                        nm_tip), (P_node, u_span, L_span, T_span), (codes, resid, fraction), info)
-
-
-def _rod_result(robot, model, rm, batch_shape, ext, shape, cable, exits, info) -> StaticsResult:
-    """The StaticsResult of a solved rod batch (arrays with a leading axis B)."""
-    er, el, ef = ext
-    R_ring, p_ring, x, kmax, nm_tip = shape
-    P_node, u_span, L_span, T_span = cable
-    codes, resid, fraction = exits
-    B = er.shape[0]
-    n = model.n_beams
-    nc, J = model.node_ring.shape
-    T_ring = np.zeros((B, n + 1, 4, 4))
-    T_ring[:, :, :3, :3] = R_ring
-    T_ring[:, :, :3, 3] = p_ring
-    T_ring[:, :, 3, 3] = 1.0
-    T_bb = T_ring[:, :n] @ model.ring_pre[:n]
-    tip = T_ring[:, n] @ model.ring_pre[n]
-    alpha = rm.beamp[:, K.RB_ALPHA]
-    dL = rm.beamp[:, K.RB_DL]
-    ca, sa = np.cos(alpha)[:, None], np.sin(alpha)[:, None]
-    Rb = T_bb[:, :, :3, :3]
-    bx = Rb[..., 0] * ca + Rb[..., 1] * sa
-    by = -Rb[..., 0] * sa + Rb[..., 1] * ca
-    bz = Rb[..., 2]
-    pB = T_bb[:, :, :3, 3] - dL[:, None] * bz
-    e3 = R_ring[:, 1:, :, 2]
-    pE = p_ring[:, 1:] + dL[:, None] * e3
-    d = pE - pB
-    state = np.stack(
-        [
-            np.sum(d * bx, -1),
-            np.sum(d * bz, -1),
-            np.arctan2(np.sum(e3 * bx, -1), np.sum(e3 * bz, -1)),
-        ],
-        axis=-1,
-    )
-    nt, mt = nm_tip[..., :3], nm_tip[..., 3:]
-    beam_loads = np.stack([np.sum(nt * bx, -1), np.sum(nt * bz, -1), np.sum(mt * by, -1)], -1)
-    valid = np.arange(J)[None, :] < model.n_nodes[:, None]  # (nc, J)
-    cable_points = np.where(valid[None, :, :, None], P_node, np.nan)
-    span_valid = np.arange(J - 1)[None, :] < (model.n_nodes[:, None] - 1)
-    span_tensions = np.where(span_valid[None], T_span[:, :, : J - 1], np.nan)
-    lengths = np.sum(np.where(span_valid[None], L_span[:, :, : J - 1], 0.0), axis=-1)
-    # base wrench: span 0 of every cable pulls back along itself, plus the external loads
-    f0 = -T_span[:, :, 0, None] * u_span[:, :, 0]
-    F = f0.sum(axis=1)
-    M = np.cross(P_node[:, :, 0], f0).sum(axis=1)
-    for e in range(er.shape[1]):
-        k = er[:, e]
-        on = k >= 0
-        if not np.any(on):
-            continue
-        kk = np.where(on, k, 0)
-        Rk = R_ring[np.arange(B), kk]
-        q = p_ring[np.arange(B), kk] + np.einsum("bij,bj->bi", Rk, el[:, e])
-        fe = np.where(on[:, None], ef[:, e], 0.0)
-        F += fe
-        M += np.cross(q, fe)
-    W = np.concatenate([F, M], axis=-1)
-    wrench = np.empty((B, 6))
-    for b in range(B):  # in the F/T sensor frame, about its origin (as the core kernel does)
-        wrench_at_frame(W[b], model.T_base_sensor, wrench[b])
-    peak = kmax * rm.beamp[:, K.RB_W] / 2.0
-    bs = batch_shape
-    info = dict(info)
-    info["base_unknowns"] = (x * np.repeat(rm.scale, 3)).reshape(*bs, 6)
-    return StaticsResult(
-        state=state.reshape(*bs, n, 3),
-        T_base_beam_base=T_bb.reshape(*bs, n, 4, 4),
-        T_base_beam_tip=T_ring[:, 1:].reshape(*bs, n, 4, 4),
-        tip_pose=tip.reshape(*bs, 4, 4),
-        cable_points=cable_points.reshape(*bs, nc, J, 3),
-        span_tensions=span_tensions.reshape(*bs, nc, J - 1),
-        cable_lengths=lengths.reshape(*bs, nc),
-        cable_length_change=(lengths - model.straight_lengths).reshape(*bs, nc),
-        base_wrench=wrench.reshape(*bs, 6),
-        peak_strain=peak.reshape(*bs, n),
-        beam_loads=beam_loads.reshape(*bs, n, 3),
-        status=codes[:, 0].reshape(bs),
-        iterations=codes[:, 1].reshape(bs),
-        residual=resid.reshape(bs),
-        load_fraction=fraction.reshape(bs),
-        info=info,
-    )
-
