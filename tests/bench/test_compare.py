@@ -21,3 +21,28 @@ def test_compare_writes_tables(tmp_path):
     assert len(rows) == 2 and {"model", "case", "rate_hz"} <= set(rows[0])
     assert all(float(r["rate_hz"]) > 0 and r["n_converged"] == "2" for r in rows)
     assert (tmp_path / "compare_pairs.csv").exists()
+
+
+def test_matched_accuracy_reports_error_rate_and_ratio(tmp_path):
+    from ccrobot.bench.matched import TARGET_MM, matched_comparison, matched_rows, write_matched
+
+    cases = [Case("A-0g-load", "single", (3.0, 0, 0, 0, 0, 0, 0, 0))]
+    runs = matched_comparison(cases, ("tbcm", "crm_sm"), steps=2, quick=True)
+    assert {r.model for r in runs} == {"tbcm", "crm_sm"}
+    for r in runs:
+        assert r.matched and 0 <= r.error_mm <= TARGET_MM and r.rate_hz > 0
+        assert r.n_failed == 0 and len(r.candidates) == 2
+    (row,) = matched_rows(runs)
+    ratio = row["ratio_tbcm_over_crm_sm"]
+    assert ratio == runs[0].rate_hz / runs[1].rate_hz
+    paths = write_matched(runs, tmp_path)
+    rows = list(csv.DictReader(paths["csv"].open()))
+    assert rows[0]["crm_sm_matched"] == "yes" and float(rows[0]["crm_sm_error_mm"]) <= TARGET_MM
+
+
+def test_compare_cli_quick_exits_zero(tmp_path):
+    from ccrobot.cli import main
+
+    assert main(["compare", "--quick", "--no-figures", "--models", "tbcm,crm_sm",
+                 "--out", str(tmp_path / "c")]) == 0
+    assert (tmp_path / "c" / "compare_matched.md").exists()

@@ -94,13 +94,16 @@ def _tip_differences(T_a: np.ndarray, T_b: np.ndarray) -> tuple[np.ndarray, np.n
     return deg_from_rad(angle), mm_from_m(distance)
 
 
-def run_case(model: str, case: Case, steps: int, robots: dict) -> ModelRun:
+def run_case(model: str, case: Case, steps: int, robots: dict,
+             options: dict | None = None) -> ModelRun:
+    """One model on one case's sweep (see the module docstring); ``options`` are passed to
+    :func:`ccrobot.baselines.solve_model` (e.g. ``tol``, ``steps_per_beam``)."""
     robot = robots.setdefault(case.robot, load_robot(case.robot))
     top = np.asarray(case.tensions)
     levels = np.linspace(0.0, 1.0, steps + 1)[1:]
     if case.unloading:
         levels = levels[::-1]
-    kw = {"unloading": case.unloading}
+    kw = {"unloading": case.unloading, **(options or {})}
     if case.tip_force is not None:
         kw["tip_force"] = np.asarray(case.tip_force)
     solve_model(model, robot, levels[0] * top, **kw)  # warm-up (compilation, caches)
@@ -124,7 +127,8 @@ def run_case(model: str, case: Case, steps: int, robots: dict) -> ModelRun:
     pts = np.concatenate(
         [np.zeros((1, 3)), shape.T_base_beam_tip[:, :3, 3], shape.tip_pose[None, :3, 3]]
     )
-    return ModelRun(model, case, levels, np.array(tips), np.array(stats), seconds, pts)
+    return ModelRun(model, case, levels, np.array(tips), np.array(stats), seconds, pts,
+                    extra=dict(options or {}))
 
 
 def compare_models(models=DEFAULT_MODELS, cases=None, steps: int = 10) -> list[ModelRun]:

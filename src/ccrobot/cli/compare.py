@@ -19,6 +19,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         default_cases,
         write_comparison,
     )
+    from ccrobot.bench.matched import matched_comparison, matched_outputs, write_matched
 
     models = [m.strip() for m in args.models.split(",") if m.strip()]
     for m in models:
@@ -35,24 +36,45 @@ def cmd_compare(args: argparse.Namespace) -> int:
         cases = cases[:1]
     out = Path(args.out)
     check_output_folder(out)
-    check_outputs(comparison_outputs(cases, out, not args.no_figures), force=args.force)
+    matched_models = [m for m in ("tbcm", "crm_sm") if m in models] if args.matched else []
+    wanted = comparison_outputs(cases, out, not args.no_figures)
+    if matched_models:
+        wanted += matched_outputs(out)
+    check_outputs(wanted, force=args.force)
     runs = compare_models(models, cases, steps)
     paths = write_comparison(runs, out, figures=not args.no_figures, force=True)
     rates: dict = {}
-    failed = 0
     for r in runs:
         rates.setdefault(r.model, []).append(r.rate_hz)
         bad = int(np.sum(r.status != 0))
-        if bad:
-            failed += bad
+        if bad:  # reported in the tables too; not a failure of the command
             print(
                 f"{r.model} {r.case.name}: {bad} of {len(r.status)} solves did not converge "
                 f"(worst status {int(r.status.max())})"
             )
     for m, v in rates.items():
-        print(f"{m:8s} median rate {np.median(v):9.0f} Hz")
+        print(f"{m:8s} median rate {np.median(v):9.0f} Hz (default settings)")
     print(f"wrote {paths['csv']} and {paths['markdown']}")
-    return 0 if failed == 0 else 1
+    if matched_models:
+        mruns = matched_comparison(cases, matched_models, steps, quick=args.quick)
+        mpaths = write_matched(mruns, out)
+        print("matched accuracy (each model within 0.01 mm of its own reference):")
+        by_case: dict = {}
+        for r in mruns:
+            by_case.setdefault(r.case, {})[r.model] = r
+        for case, rs in by_case.items():
+            parts = [
+                f"{m} {r.rate_hz:8.0f} Hz err {r.error_mm:.4f} mm"
+                + ("" if r.matched else " (NOT matched)")
+                + (f" {r.n_failed}/{r.n_levels} not converged" if r.n_failed else "")
+                for m, r in rs.items()
+            ]
+            ratio = ""
+            if "tbcm" in rs and "crm_sm" in rs:
+                ratio = f"  ratio {rs['tbcm'].rate_hz / rs['crm_sm'].rate_hz:.1f}x"
+            print(f"  {case:14s} " + " | ".join(parts) + ratio)
+        print(f"wrote {mpaths['csv']} and {mpaths['markdown']}")
+    return 0
 
 
 def add_compare_parser(sub) -> None:
@@ -81,5 +103,11 @@ def add_compare_parser(sub) -> None:
     p.add_argument("--out", default="compare-output", help="output folder")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--quick", action="store_true", help="one case, two levels (smoke test)")
+    p.add_argument(
+        "--no-matched",
+        dest="matched",
+        action="store_false",
+        help="skip the matched-accuracy comparison of tbcm and crm_sm (compare_matched.*)",
+    )
     add_force(p)
     p.set_defaults(func=cmd_compare)
