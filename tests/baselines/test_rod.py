@@ -255,3 +255,33 @@ def test_against_pyelastica():
         ours = solve_cantilever(L, E=1.0, nu=0.3, b=1.0, w=1.0, steps=64, stiffness=st, **kw)
         # PyElastica (40 elements) is itself 2.5 % off the closed-form arc: 1 % of L [m]
         assert np.linalg.norm(tip - ours.tip_position) < 1e-2 * L, (load, tip, ours)
+
+
+def _sensed_base_frame(robot, res):
+    """The rod's sensed force [N] rotated from the F/T sensor frame to the base frame."""
+    w = res.sensed_wrench if getattr(res, "sensed_wrench", None) is not None else (
+        res.info["sensed_wrench"])
+    R = np.asarray(robot.T_base_sensor)[:3, :3]
+    return R @ np.asarray(w)[:3]
+
+
+def test_sensed_wrench_is_the_contact_force_equation(dual):
+    from ccrobot.baselines._rod_result import entry_directions
+    from ccrobot.baselines.rod import rod_model
+
+    T = np.array([3.0, 1.0, 2.0, 0, 0, 0, 0.5, 0])
+    # solver tolerance in newtons: the tip force residual is below tol * EI/h^2 of beam 1
+    atol = 1e-9 * rod_model(dual).scale[0]  # ~1e-6 N
+    d = entry_directions(dual)
+    assert np.allclose(d, [0, 0, -1])  # axial entries (the core's helper)
+    free = solve_rod(dual, T)
+    # no contact: F_s = sum_a T_a d_a (to the solver's tolerance on the tip wrench) [N]
+    assert np.allclose(_sensed_base_frame(dual, free), T @ d, rtol=0, atol=atol)
+    # a contact on a ring: F_s - sum_a T_a d_a = F_c [N]
+    Fc = np.array([0.2, -0.1, 0.05])
+    c = ccrobot.Contact(force=Fc, s=0.6 * dual.length, theta=0.3)
+    hit = solve_rod(dual, T, contact=c)
+    assert hit.converged
+    assert np.allclose(_sensed_base_frame(dual, hit) - T @ d, Fc, rtol=0, atol=atol)
+    # the robot's base wrench misses the entry guides' reaction
+    assert np.linalg.norm(np.asarray(hit.base_wrench[:3]) - _sensed_base_frame(dual, hit)) > 0.01

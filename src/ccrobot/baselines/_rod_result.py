@@ -4,6 +4,8 @@ wrench, per-case exits."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from ccrobot.numerics import wrench_at_frame
@@ -11,9 +13,67 @@ from ccrobot.statics import StaticsResult
 
 from . import _rod_kernel as K
 
+_RESULT_FIELDS = {f.name for f in dataclasses.fields(StaticsResult)}
 
-def rod_result(robot, model, rm, batch_shape, ext, shape, cable, exits, info) -> StaticsResult:
-    """The StaticsResult of a solved rod batch (arrays with a leading axis B)."""
+
+def entry_directions(robot) -> np.ndarray:
+    """d_a (8, 3) [-], base frame: the core's ``ccrobot.statics.cable_entry_directions``
+    (the direction each cable leaves its base entry toward its drive; axial, -z)."""
+    try:
+        from ccrobot.statics import cable_entry_directions
+    except ImportError:  # before statics v2: the cables arrive axially
+        d = np.zeros((8, 3))
+        d[:, 2] = -1.0
+        return d
+    return np.asarray(cable_entry_directions(robot), dtype=float)
+
+
+def sensed_wrench(robot, model, rm, tensions, x, cable, base_wrench) -> np.ndarray:
+    """(B, 6) what the F/T sensor reads, in its frame about its origin [N, N m].
+
+    With the sensor carrying the robot and the cable entry guides (the robot file's
+    ``ft_sensor_carries = "robot_and_guides"``, the default): the rod's internal wrench at
+    the base of beam 1 (the shooting solution, so that the identity below is an equilibrium
+    check to solver tolerance, not an algebraic one) plus every cable node force on ring 0,
+    the base entry's being T_0 u_0 + T_a d_a (span 0 pulling distally, the drive side along
+    d_a). Then F_s = sum_a T_a d_a + the external loads. With ``"robot"`` the sensor sits
+    distal of the guides and reads ``base_wrench``.
+    """
+    if getattr(robot, "ft_sensor_carries", "robot_and_guides") == "robot":
+        return base_wrench.copy()
+    P_node, u_span, T_span = cable
+    B = x.shape[0]
+    d = entry_directions(robot)
+    n0 = x[:, :3] * rm.scale[0]
+    m0 = x[:, 3:] * rm.scale[1]
+    pre = model.ring_pre[0]
+    bpt = pre[:3, 3] - rm.beamp[0, K.RB_DL] * pre[:3, 2]  # base point of beam 1 (base frame)
+    F = n0.copy()
+    M = m0 + np.cross(bpt, n0)
+    for a in range(model.node_ring.shape[0]):
+        for j in range(int(model.n_nodes[a])):
+            if model.node_ring[a, j] != 0:
+                continue
+            f = np.zeros((B, 3))
+            if j < model.n_nodes[a] - 1:
+                f += T_span[:, a, j, None] * u_span[:, a, j]
+            if j > 0:
+                f -= T_span[:, a, j - 1, None] * u_span[:, a, j - 1]
+            else:
+                f += tensions[:, a, None] * d[a]
+            F += f
+            M += np.cross(P_node[:, a, j], f)
+    W = np.concatenate([F, M], axis=-1)
+    out = np.empty((B, 6))
+    for b in range(B):
+        wrench_at_frame(W[b], model.T_base_sensor, out[b])
+    return out
+
+
+def rod_result(robot, model, rm, batch_shape, tensions, ext, shape, cable, exits,
+               info) -> StaticsResult:
+    """The StaticsResult of a solved rod batch (arrays with a leading axis B; ``tensions``
+    (B, 8) the drive tensions [N])."""
     er, el, ef = ext
     R_ring, p_ring, x, kmax, nm_tip = shape
     P_node, u_span, L_span, T_span = cable
@@ -72,11 +132,18 @@ def rod_result(robot, model, rm, batch_shape, ext, shape, cable, exits, info) ->
     wrench = np.empty((B, 6))
     for b in range(B):  # in the F/T sensor frame, about its origin (as the core kernel does)
         wrench_at_frame(W[b], model.T_base_sensor, wrench[b])
+    sensed = sensed_wrench(robot, model, rm, tensions, x, (P_node, u_span, T_span), wrench)
     peak = kmax * rm.beamp[:, K.RB_W] / 2.0
     bs = batch_shape
     info = dict(info)
     info["base_unknowns"] = (x * np.repeat(rm.scale, 3)).reshape(*bs, 6)
+    extra = {}
+    if "sensed_wrench" in _RESULT_FIELDS:
+        extra["sensed_wrench"] = sensed.reshape(*bs, 6)
+    else:  # a StaticsResult without the field (before statics v2): reported in info
+        info["sensed_wrench"] = sensed.reshape(*bs, 6)
     return StaticsResult(
+        **extra,
         state=state.reshape(*bs, n, 3),
         T_base_beam_base=T_bb.reshape(*bs, n, 4, 4),
         T_base_beam_tip=T_ring[:, 1:].reshape(*bs, n, 4, 4),

@@ -416,5 +416,5 @@ def solve_rod(
             "shooting_passes": codes[:, 3].reshape(batch_shape),
             "shooting_jacobian": np.where(J_ok[:, None, None] > 0, J_b, np.nan).reshape(
                 *batch_shape, 6, 6)}
-    return rod_result(robot, model, rm, batch_shape, (er, el, ef), (R_ring, p_ring, x, kmax,
+    return rod_result(robot, model, rm, batch_shape, tb, (er, el, ef), (R_ring, p_ring, x, kmax,
                        nm_tip), (P_node, u_span, L_span, T_span), (codes, resid, fraction), info)
