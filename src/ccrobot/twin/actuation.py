@@ -200,8 +200,9 @@ class ActuationResult:
 
 def _jacobian(robot, t, drive, home, load, res0, step=0.02):
     """d u / d T (8x8) [m/N] by forward differences of the core TBCM; None when the core does
-    not converge there (with either friction direction)."""
-    kw = {k: v for k, v in load.items() if k != "x0"}
+    not converge there (with either friction direction). A preconditioner only: the paper's
+    friction law in the commanded direction, also when the solver has memory (``previous``)."""
+    kw = {k: v for k, v in load.items() if k not in ("x0", "previous")}
     for unl in (kw.get("unloading", False), False):
         kw["unloading"] = unl
         u0, r0 = displacement_from_tensions(robot, t, drive, home=home, **kw)
@@ -256,7 +257,8 @@ def solve_actuation(
     max_step : float
         Largest tension change of one Newton step [N] (a trust region).
     **load
-        ``tip_force``, ``unloading``, ``contact`` for the solver.
+        ``tip_force``, ``unloading``, ``contact``, ``previous`` (friction with memory: the
+        state at the previous instant) for the solver.
 
     Notes
     -----

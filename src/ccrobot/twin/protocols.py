@@ -179,17 +179,16 @@ def _knots(p: Protocol):
 
 
 def solve_truth_trajectory(p: Protocol, truth, drive: Drive) -> TruthTrajectory:
-    """Solve the truth at the protocol's knots, in order, warm-started."""
+    """Solve the truth at the protocol's knots, in order, warm-started, with capstan friction
+    with memory: each knot's cable tensions stick or slip relative to the previous knot's
+    (the first knot, from home, by the paper's loading law). The knot's friction flag
+    (``unloading``) only picks the preconditioner of the actuation Newton."""
     t, u, unl = _knots(p)
     home = home_state(truth.robot, drive, truth.solver)
     results = []
     x0, t0 = None, None
-    prev_unl = False
     for ui, ul in zip(u, unl, strict=True):
         disp = cable_displacement_from_travel(ui * p.pattern)
-        if t0 is not None and ul != prev_unl:  # friction reversal: start from lower tensions
-            t0 = t0 * (0.7 if ul else 1.2)
-        prev_unl = bool(ul)
         a = solve_actuation(
             truth.robot,
             disp,
@@ -200,11 +199,21 @@ def solve_truth_trajectory(p: Protocol, truth, drive: Drive) -> TruthTrajectory:
             t0=t0,
             tip_force=p.tip_force if p.load_g > 0 else None,
             unloading=bool(ul),
+            previous=x0,
         )
         if a.converged:
             x0, t0 = a.statics, a.tensions
         results.append(a)
     return TruthTrajectory(t, u, unl, results)
+
+
+def sensed_wrench_of(result) -> np.ndarray:
+    """(6,) the F/T sensor's wrench of a truth result (``sensed_wrench``: the robot, the
+    cable entry guides and the cables' pulls toward the drives; docs/twin.md section 3)."""
+    w = getattr(result, "sensed_wrench", None)
+    if w is None:  # a StaticsResult without the field: the rod reports it in info
+        w = result.info["sensed_wrench"]
+    return np.asarray(w, dtype=float)
 
 
 def _interp(t_knots, values, t):
@@ -267,6 +276,7 @@ def run_protocol(
     stat = [a.statics for a in traj.results]
     tip_k = np.array([s.tip_pose for s in stat])
     wr_k = np.array([s.base_wrench for s in stat])
+    sensed_k = np.array([sensed_wrench_of(s) for s in stat])  # what the Nano17 carries
 
     n = int(round(p.duration * sensors.GAUGE_RATE)) + 1
     t_fast = np.arange(n) / sensors.GAUGE_RATE
@@ -279,7 +289,7 @@ def run_protocol(
         ten_fast, t_fast, known, ten_k[0], g_rng, unit_seed=seed
     )
     enc, enc_counts = sensors.measure_encoder(cap, rng=e_rng)
-    wr_meas, sat, _ = sensors.measure_wrench(_interp(tk, wr_k, t_fast), t_fast, rng=f_rng)
+    wr_meas, sat, _ = sensors.measure_wrench(_interp(tk, sensed_k, t_fast), t_fast, rng=f_rng)
 
     m = int(round(p.duration * sensors.TRACKER_RATE)) + 1
     t_trk = np.arange(m) / sensors.TRACKER_RATE

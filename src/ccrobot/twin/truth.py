@@ -106,16 +106,21 @@ class Truth:
         tip_force: Any = None,
         unloading: bool = False,
         x0: Any = None,
+        previous: Any = None,
         tol: float = 1e-9,
     ) -> StaticsResult:
         """Truth shape for proximal tensions (..., 8) [N], a dead tip force (3,) [N] (the
-        tip weight; gravity on the body is added here) and the friction direction."""
+        tip weight; gravity on the body is added here) and the friction: with ``previous``
+        (the truth at the previous instant) capstan friction with memory, each span sticking
+        until its tension leaves the friction cone (:func:`ccrobot.baselines.rod.solve_rod`);
+        without, the paper's law in the direction ``unloading``."""
         contact, tip_body = self.body_loads()
         tf = tip_body if tip_force is None else tip_body + np.asarray(tip_force, dtype=float)
         kw = dict(
             contact=contact,
             tip_force=tf if np.any(tf) else None,
             unloading=unloading,
+            previous=previous,
             steps_per_beam=self.steps_per_beam,
             tol=tol,
         )
