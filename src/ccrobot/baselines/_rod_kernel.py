@@ -167,8 +167,9 @@ def _newton(x, rod, FL, ML, ext, cab, trial, scratch, rk, nw, tol, max_steps, ja
     """Quasi-Newton shooting on the 6 base unknowns with the ring loads (FL, ML) held in the
     ring frames. The Jacobian J is reused across steps, outer iterations and load steps and
     kept current by Broyden's rank-1 update after every accepted step; it is recomputed by
-    forward differences only when there is none (``jac_state[0]`` <= 0) or when a step from
-    the reused one fails its line search. ``jac_state`` = [J usable, forward-difference
+    forward differences when there is none (``jac_state[0]`` <= 0), when the last step
+    contracted the tip wrench less than 4x, or when a step from the reused one fails its
+    line search. ``jac_state`` = [J usable, forward-difference
     Jacobians, shooting passes]. On return (R_t, p_t) is the shape at ``x``.
     Returns (steps, |tip wrench|, ok)."""
     R_t, p_t, kmax, nm_tip = trial
@@ -180,9 +181,13 @@ def _newton(x, rod, FL, ML, ext, cab, trial, scratch, rk, nw, tol, max_steps, ja
     if not (wrench < np.inf):
         return 0, wrench, False
     steps = 0
+    prev = np.inf
     while wrench >= tol and steps < max_steps:
         steps += 1
-        fresh = jac_state[0] <= 0
+        # a fresh Jacobian when there is none, or when the last step contracted less than
+        # 4x (near a fold Broyden's secant information alone is too slow)
+        fresh = jac_state[0] <= 0 or wrench > 0.25 * prev
+        prev = wrench
         if fresh:
             _fd_jacobian(x, r0, rod, FL, ML, ext, cab, scratch, rk, nw, jac_state)
         accepted = False
