@@ -259,8 +259,11 @@ def test_against_pyelastica():
 
 def _sensed_base_frame(robot, res):
     """The rod's sensed force [N] rotated from the F/T sensor frame to the base frame."""
-    w = res.sensed_wrench if getattr(res, "sensed_wrench", None) is not None else (
-        res.info["sensed_wrench"])
+    w = (
+        res.sensed_wrench
+        if getattr(res, "sensed_wrench", None) is not None
+        else (res.info["sensed_wrench"])
+    )
     R = np.asarray(robot.T_base_sensor)[:3, :3]
     return R @ np.asarray(w)[:3]
 

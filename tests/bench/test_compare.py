@@ -43,6 +43,18 @@ def test_matched_accuracy_reports_error_rate_and_ratio(tmp_path):
 def test_compare_cli_quick_exits_zero(tmp_path):
     from ccrobot.cli import main
 
-    assert main(["compare", "--quick", "--no-figures", "--models", "tbcm,crm_sm",
-                 "--out", str(tmp_path / "c")]) == 0
+    assert (
+        main(
+            [
+                "compare",
+                "--quick",
+                "--no-figures",
+                "--models",
+                "tbcm,crm_sm",
+                "--out",
+                str(tmp_path / "c"),
+            ]
+        )
+        == 0
+    )
     assert (tmp_path / "c" / "compare_matched.md").exists()

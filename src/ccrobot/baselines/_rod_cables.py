@@ -18,8 +18,12 @@ def cable_loads(R_ring, p_ring, routing, tensions, friction, cable, FL, ML):
     ``friction`` = (unloading, memory, T_prev (nc, J), S (nc, J) scratch, dphi (J,) scratch,
     T_out (J,) scratch): with ``memory`` the span tensions follow the friction law with memory
     from the previous span tensions T_prev (NaN: none), else the paper's law."""
-    node_ring, node_local, n_nodes, mu = (routing.node_ring, routing.node_local, routing.n_nodes,
-                                          routing.mu)
+    node_ring, node_local, n_nodes, mu = (
+        routing.node_ring,
+        routing.node_local,
+        routing.n_nodes,
+        routing.mu,
+    )
     unloading, memory, T_prev, S_span, dphi, T_out = friction
     P_node, u_span, L_span, T_span = cable
     for k in range(FL.shape[0]):

@@ -54,13 +54,26 @@ from ccrobot.statics.status import (
 from ._rod_cables import cable_loads, held_from_shape
 from ._rod_shoot import N_RB, RB_ALPHA, RB_DL, RB_EI_IN, RB_H, RB_W, Rod, shoot
 
-Routing = namedtuple("Routing", ["ring_ptr", "rn_a", "rn_j", "node_ring", "node_local",
-                                 "n_nodes", "mu"])
-Routing.__doc__ = ("Cable routing of the rod kernels: per-ring node lists (CSR ring_ptr, rn_a, "
-                   "rn_j), node_ring, node_local, n_nodes and the friction coefficient mu.")
+Routing = namedtuple(
+    "Routing", ["ring_ptr", "rn_a", "rn_j", "node_ring", "node_local", "n_nodes", "mu"]
+)
+Routing.__doc__ = (
+    "Cable routing of the rod kernels: per-ring node lists (CSR ring_ptr, rn_a, "
+    "rn_j), node_ring, node_local, n_nodes and the friction coefficient mu."
+)
 
-__all__ = ["N_RB", "RB_ALPHA", "RB_DL", "RB_EI_IN", "RB_H", "RB_W", "Rod", "Routing", "shoot",
-           "solve_batch"]
+__all__ = [
+    "N_RB",
+    "RB_ALPHA",
+    "RB_DL",
+    "RB_EI_IN",
+    "RB_H",
+    "RB_W",
+    "Rod",
+    "Routing",
+    "shoot",
+    "solve_batch",
+]
 
 
 @njit(cache=True, error_model="numpy")
@@ -299,8 +312,9 @@ def _iterate(tensions, friction, ext, rod, routing, opts, shape, cable, jac):
     n_hist = -1
     head = 0
     cab = (ring_ptr, rn_a, rn_j, node_ring, node_local, n_nodes, T_fro, w, P_sc)
-    cable_loads(R_ring, p_ring, routing, tensions, friction, (P_node, u_span, L_span, T_span), FL,
-                    ML)
+    cable_loads(
+        R_ring, p_ring, routing, tensions, friction, (P_node, u_span, L_span, T_span), FL, ML
+    )
     _equilibrium_guess(
         R_ring, p_ring, beamp, ring_pre, FL, ML, ext_ring, ext_local, ext_force, sc, x
     )
@@ -313,15 +327,27 @@ def _iterate(tensions, friction, ext, rod, routing, opts, shape, cable, jac):
     total = 0
     inner_tol = 1e-3
     for it in range(1, max_iter + 1):
-        steps, wrench, ok = _newton(x, rod, FL, ML, ext, cab, (R_ring, p_ring, kmax, nm_tip),
-                                (R_s, p_s, km_s, nm_s), rk,
-                                (r0, rt, xt, dx, J, A6), max(0.1 * tol, inner_tol), inner_steps,
-                                jac_state)
+        steps, wrench, ok = _newton(
+            x,
+            rod,
+            FL,
+            ML,
+            ext,
+            cab,
+            (R_ring, p_ring, kmax, nm_tip),
+            (R_s, p_s, km_s, nm_s),
+            rk,
+            (r0, rt, xt, dx, J, A6),
+            max(0.1 * tol, inner_tol),
+            inner_steps,
+            jac_state,
+        )
         total += steps
         if not (wrench < np.inf):
             return NON_FINITE, total, np.inf
-        cable_loads(R_ring, p_ring, routing, tensions, friction, (P_node, u_span, L_span, T_span), FL,
-                    ML)
+        cable_loads(
+            R_ring, p_ring, routing, tensions, friction, (P_node, u_span, L_span, T_span), FL, ML
+        )
         FL[:] = 0.0
         ML[:] = 0.0
         held_from_shape(R_ring, node_ring, n_nodes, u_span, T_span, w_new)
@@ -374,8 +400,9 @@ def solve_element(tensions, friction, ext, rod, routing, opts, continuation, sha
     R_ring, p_ring, x, kmax, nm_tip = shape
     R0 = R_ring.copy()
     p0 = p_ring.copy()
-    status, total, res = _iterate(tensions, friction, (ext_ring, ext_local, ext_force), rod, routing, opts, shape,
-                                      cable, jac)
+    status, total, res = _iterate(
+        tensions, friction, (ext_ring, ext_local, ext_force), rod, routing, opts, shape, cable, jac
+    )
     if status == CONVERGED or not continuation:
         return status, total, res, 1.0
     R_ok = R0
@@ -390,8 +417,9 @@ def solve_element(tensions, friction, ext, rod, routing, opts, continuation, sha
         scale_loads(lam_try, tensions, ext_force, t_s, f_s)
         R_ring[:] = R_ok
         p_ring[:] = p_ok
-        status, it, res = _iterate(t_s, friction, (ext_ring, ext_local, f_s), rod, routing, opts, shape,
-                                      cable, jac)
+        status, it, res = _iterate(
+            t_s, friction, (ext_ring, ext_local, f_s), rod, routing, opts, shape, cable, jac
+        )
         total += it
         if status == CONVERGED:
             if lam_try == 1.0:
@@ -403,8 +431,9 @@ def solve_element(tensions, friction, ext, rod, routing, opts, continuation, sha
 
 
 @njit(cache=True, error_model="numpy")
-def solve_batch(loads, rod, routing, opts, continuation, shapes, cables, jacs, codes, resid,
-                fraction):
+def solve_batch(
+    loads, rod, routing, opts, continuation, shapes, cables, jacs, codes, resid, fraction
+):
     """Every case of a batch in this thread; per-case arrays have a leading axis B.
     ``loads`` = (tensions, unloading, memory (B,) bool, T_prev (B, nc, J) previous span
     tensions, ext_ring, ext_local, ext_force).
@@ -423,11 +452,18 @@ def solve_batch(loads, rod, routing, opts, continuation, shapes, cables, jacs, c
         jac_state[0] = J_ok[b]
         jac_state[1] = 0
         jac_state[2] = 0
-        st, it, res, lam = solve_element(tensions[b], (unloading[b], memory[b], T_prev[b], S_span, dphi, T_out),
-                                         (ext_ring[b], ext_local[b], ext_force[b]), rod, routing, opts,
-                                     continuation, (R_ring[b], p_ring[b], x[b], kmax[b], nm_tip[b]),
-                                     (P_node[b], u_span[b], L_span[b], T_span[b]),
-                                     (jac_state, J_b[b]))
+        st, it, res, lam = solve_element(
+            tensions[b],
+            (unloading[b], memory[b], T_prev[b], S_span, dphi, T_out),
+            (ext_ring[b], ext_local[b], ext_force[b]),
+            rod,
+            routing,
+            opts,
+            continuation,
+            (R_ring[b], p_ring[b], x[b], kmax[b], nm_tip[b]),
+            (P_node[b], u_span[b], L_span[b], T_span[b]),
+            (jac_state, J_b[b]),
+        )
         codes[b, 0] = st
         codes[b, 1] = it
         codes[b, 2] = jac_state[1]

@@ -70,8 +70,9 @@ def sensed_wrench(robot, model, rm, tensions, x, cable, base_wrench) -> np.ndarr
     return out
 
 
-def rod_result(robot, model, rm, batch_shape, tensions, ext, shape, cable, exits,
-               info) -> StaticsResult:
+def rod_result(
+    robot, model, rm, batch_shape, tensions, ext, shape, cable, exits, info
+) -> StaticsResult:
     """The StaticsResult of a solved rod batch (arrays with a leading axis B; ``tensions``
     (B, 8) the drive tensions [N])."""
     er, el, ef = ext
@@ -161,4 +162,3 @@ def rod_result(robot, model, rm, batch_shape, tensions, ext, shape, cable, exits
         load_fraction=fraction.reshape(bs),
         info=info,
     )
-

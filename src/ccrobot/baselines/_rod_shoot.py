@@ -18,8 +18,10 @@ from numba import njit
 from ccrobot.beams.material import curvature_from_moment
 
 Rod = namedtuple("Rod", ["sc", "beamp", "mat", "kirchhoff", "ring_pre"])
-Rod.__doc__ = ("The rod's arrays: force and moment scales sc (2,), beam table beamp (N, N_RB), "
-               "material law mat (4,), kirchhoff (bool), ring_pre (N + 1, 4, 4).")
+Rod.__doc__ = (
+    "The rod's arrays: force and moment scales sc (2,), beam table beamp (N, N_RB), "
+    "material law mat (4,), kirchhoff (bool), ring_pre (N + 1, 4, 4)."
+)
 
 # columns of the rod beam table
 (RB_ALPHA, RB_H, RB_DL, RB_W, RB_B, RB_EA, RB_KGA, RB_EI_IN, RB_EI_OUT, RB_GJ, RB_STEPS) = range(11)

@@ -140,8 +140,9 @@ def rod_model(
 
 
 @lru_cache(maxsize=16)
-def _rod_model(robot: Robot, material: str, theory: str, steps_per_beam: int,
-               web_radius: float) -> RodModel:
+def _rod_model(
+    robot: Robot, material: str, theory: str, steps_per_beam: int, web_radius: float
+) -> RodModel:
     """RodModel of validated options; one per (robot value, options), 16 most recent kept
     (robots are frozen dataclasses: equal descriptions share one)."""
     model = model_arrays(robot)
@@ -399,8 +400,7 @@ def solve_rod(
     K.solve_batch(
         (tb, unl, memory, T_prev, er, el, ef),
         K.Rod(rm.scale, rm.beamp, rm.material, rm.kirchhoff, model.ring_pre),
-        K.Routing(ring_ptr, rn_a, rn_j, model.node_ring, model.node_local, model.n_nodes,
-                  model.mu),
+        K.Routing(ring_ptr, rn_a, rn_j, model.node_ring, model.node_local, model.n_nodes, model.mu),
         (float(tol), max_iter, anderson, NEWTON_STEPS_PER_UPDATE),
         bool(continuation),
         (R_ring, p_ring, x, kmax, nm_tip),
@@ -410,11 +410,29 @@ def solve_rod(
         resid,
         fraction,
     )
-    info = {"robot": robot.name, "model": "rod", "material": material, "theory": theory,
-            "steps_per_beam": steps_per_beam, "tol": tol, "memory": previous is not None,
-            "jacobians": codes[:, 2].reshape(batch_shape),
-            "shooting_passes": codes[:, 3].reshape(batch_shape),
-            "shooting_jacobian": np.where(J_ok[:, None, None] > 0, J_b, np.nan).reshape(
-                *batch_shape, 6, 6)}
-    return rod_result(robot, model, rm, batch_shape, tb, (er, el, ef), (R_ring, p_ring, x, kmax,
-                       nm_tip), (P_node, u_span, L_span, T_span), (codes, resid, fraction), info)
+    info = {
+        "robot": robot.name,
+        "model": "rod",
+        "material": material,
+        "theory": theory,
+        "steps_per_beam": steps_per_beam,
+        "tol": tol,
+        "memory": previous is not None,
+        "jacobians": codes[:, 2].reshape(batch_shape),
+        "shooting_passes": codes[:, 3].reshape(batch_shape),
+        "shooting_jacobian": np.where(J_ok[:, None, None] > 0, J_b, np.nan).reshape(
+            *batch_shape, 6, 6
+        ),
+    }
+    return rod_result(
+        robot,
+        model,
+        rm,
+        batch_shape,
+        tb,
+        (er, el, ef),
+        (R_ring, p_ring, x, kmax, nm_tip),
+        (P_node, u_span, L_span, T_span),
+        (codes, resid, fraction),
+        info,
+    )

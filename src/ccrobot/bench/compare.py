@@ -94,8 +94,9 @@ def _tip_differences(T_a: np.ndarray, T_b: np.ndarray) -> tuple[np.ndarray, np.n
     return deg_from_rad(angle), mm_from_m(distance)
 
 
-def run_case(model: str, case: Case, steps: int, robots: dict,
-             options: dict | None = None) -> ModelRun:
+def run_case(
+    model: str, case: Case, steps: int, robots: dict, options: dict | None = None
+) -> ModelRun:
     """One model on one case's sweep (see the module docstring); ``options`` are passed to
     :func:`ccrobot.baselines.solve_model` (e.g. ``tol``, ``steps_per_beam``)."""
     robot = robots.setdefault(case.robot, load_robot(case.robot))
@@ -127,8 +128,16 @@ def run_case(model: str, case: Case, steps: int, robots: dict,
     pts = np.concatenate(
         [np.zeros((1, 3)), shape.T_base_beam_tip[:, :3, 3], shape.tip_pose[None, :3, 3]]
     )
-    return ModelRun(model, case, levels, np.array(tips), np.array(stats), seconds, pts,
-                    extra=dict(options or {}))
+    return ModelRun(
+        model,
+        case,
+        levels,
+        np.array(tips),
+        np.array(stats),
+        seconds,
+        pts,
+        extra=dict(options or {}),
+    )
 
 
 def compare_models(models=DEFAULT_MODELS, cases=None, steps: int = 10) -> list[ModelRun]:

@@ -88,8 +88,15 @@ def _error_mm(run: ModelRun, ref: ModelRun) -> float:
     return float(dist.max())
 
 
-def match_model(model: str, case: Case, steps: int, robots: dict, *, quick: bool = False,
-                target: float = TARGET_MM) -> MatchedRun:
+def match_model(
+    model: str,
+    case: Case,
+    steps: int,
+    robots: dict,
+    *,
+    quick: bool = False,
+    target: float = TARGET_MM,
+) -> MatchedRun:
     """The matched-accuracy run of one model on one case (see the module docstring)."""
     rod = _is_rod(model)
     if rod:
@@ -111,7 +118,7 @@ def match_model(model: str, case: Case, steps: int, robots: dict, *, quick: bool
     if good:
         best = max(good, key=lambda c: c[2])
     else:
-        best = min(cands, key=lambda c: (np.inf if not np.isfinite(c[1]) else c[1]))
+        best = min(cands, key=lambda c: np.inf if not np.isfinite(c[1]) else c[1])
     return MatchedRun(
         model=model,
         case=case.name,
@@ -127,12 +134,19 @@ def match_model(model: str, case: Case, steps: int, robots: dict, *, quick: bool
     )
 
 
-def matched_comparison(cases, models=("tbcm", "crm_sm"), steps: int = 10, *,
-                       quick: bool = False, target: float = TARGET_MM) -> list[MatchedRun]:
+def matched_comparison(
+    cases,
+    models=("tbcm", "crm_sm"),
+    steps: int = 10,
+    *,
+    quick: bool = False,
+    target: float = TARGET_MM,
+) -> list[MatchedRun]:
     """Every model on every case at matched accuracy; ``models`` any of the registry's."""
     robots: dict = {}
-    return [match_model(m, c, steps, robots, quick=quick, target=target)
-            for c in cases for m in models]
+    return [
+        match_model(m, c, steps, robots, quick=quick, target=target) for c in cases for m in models
+    ]
 
 
 def _setting_text(setting: dict) -> str:
@@ -156,7 +170,8 @@ def matched_rows(runs: list[MatchedRun], fast: str = "tbcm", slow: str = "crm_sm
             row[f"{m}_error_mm"] = r.error_mm
             row[f"{m}_rate_hz"] = r.rate_hz
             row[f"{m}_failed"] = f"{r.n_failed}/{r.n_levels}" + (
-                f" (ref {r.n_ref_failed})" if r.n_ref_failed else "")
+                f" (ref {r.n_ref_failed})" if r.n_ref_failed else ""
+            )
             row[f"{m}_matched"] = "yes" if r.matched else "NO"
         if fast in rs and slow in rs:
             row[f"ratio_{fast}_over_{slow}"] = rs[fast].rate_hz / rs[slow].rate_hz
@@ -169,17 +184,28 @@ def candidate_rows(runs: list[MatchedRun]) -> list[dict]:
     rows = []
     for r in runs:
         for setting, err, rate, failed in r.candidates:
-            rows.append({"case": r.case, "model": r.model, "setting": _setting_text(
-                _options(setting)), "error_mm": err, "rate_hz": rate, "n_failed": failed,
-                "chosen": _options(setting) == r.setting})
+            rows.append(
+                {
+                    "case": r.case,
+                    "model": r.model,
+                    "setting": _setting_text(_options(setting)),
+                    "error_mm": err,
+                    "rate_hz": rate,
+                    "n_failed": failed,
+                    "chosen": _options(setting) == r.setting,
+                }
+            )
     return rows
 
 
 def matched_outputs(out) -> list:
     """The files :func:`write_matched` writes into ``out``."""
     out = Path(out)
-    return [out / "compare_matched.csv", out / "compare_matched_candidates.csv",
-            out / "compare_matched.md"]
+    return [
+        out / "compare_matched.csv",
+        out / "compare_matched_candidates.csv",
+        out / "compare_matched.md",
+    ]
 
 
 def write_matched(runs: list[MatchedRun], out) -> dict:

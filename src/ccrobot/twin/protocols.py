@@ -223,7 +223,6 @@ def _interp(t_knots, values, t):
     return out.reshape((len(t), *v.shape[1:]))
 
 
-
 def _require_flag(name: str, value: object) -> None:
     """TypeError unless ``value`` is a bool (``"False"`` or 0 as a flag is a mistake)."""
     if not isinstance(value, bool | np.bool_):
