@@ -13,7 +13,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ccrobot.robot.description import N_CABLES, Cables, Material, Robot, Segment
+from ccrobot.robot.description import (
+    DEFAULT_STRAIN_LIMIT,
+    FT_SENSOR_CARRIES,
+    N_CABLES,
+    Cables,
+    Material,
+    Robot,
+    Segment,
+)
 from ccrobot.units import DEG, MM
 
 GPA = 1e9
@@ -22,13 +30,13 @@ PRESETS = ("single", "dual", "single-linear", "dual-linear")
 
 _TOP_KEYS = {"name", "description", "outer_diameter_mm", "tip_cap_length_mm", "material",
              "cables", "ft_sensor", "segment"}
-_MATERIAL_KEYS = {"model", "E_GPa", "nu", "E_m_GPa", "eps_onset"}
+_MATERIAL_KEYS = {"model", "E_GPa", "nu", "E_m_GPa", "eps_onset", "strain_limit"}
 _CABLE_KEYS = {"angles_deg", "pitch_diameter_mm", "channel_bottom_mm", "channel_height_mm",
                "channel_parity", "end_segment", "mu"}
-_SENSOR_KEYS = {"position_mm", "rpy_deg"}
+_SENSOR_KEYS = {"position_mm", "rpy_deg", "carries"}
 _SEGMENT_KEYS = {"name", "n_beams", "beam_height_mm", "beam_thickness_mm", "beam_depth_mm",
                  "ring_length_mm", "gap_mm", "twist_deg", "root_length_mm",
-                 "beam_thickness_factors"}
+                 "beam_thickness_factors", "rim_radius_mm", "notch_gap_mm"}
 
 
 def _table(doc: dict, key: str, where: str) -> dict:
@@ -103,6 +111,9 @@ def robot_from_toml_dict(doc: dict, source: str = "<robot>") -> Robot:
         nu=_number(mat, "nu", f"{source} [material]"),
         E_m=_number(mat, "E_m_GPa", f"{source} [material]", 0.0) * GPA,
         eps_onset=_number(mat, "eps_onset", f"{source} [material]", 0.0),
+        # dimensionless in the file too (0.08 = 8 %), like eps_onset
+        strain_limit=_number(mat, "strain_limit", f"{source} [material]",
+                             DEFAULT_STRAIN_LIMIT, positive=True),
     )
     cab = _table(doc, "cables", source)
     where = f"{source} [cables]"
@@ -148,9 +159,14 @@ def robot_from_toml_dict(doc: dict, source: str = "<robot>") -> Robot:
                 beam_thickness_factors=tuple(
                     _list(s, "beam_thickness_factors", where, n_beams)
                     if "beam_thickness_factors" in s else ()),
+                rim_radius=(_number(s, "rim_radius_mm", where, positive=True) * MM
+                            if "rim_radius_mm" in s else None),
+                notch_gap=(_number(s, "notch_gap_mm", where, positive=True) * MM
+                           if "notch_gap_mm" in s else None),
             )
         )
     T = np.eye(4)
+    carries = "robot_and_guides"
     if "ft_sensor" in doc:
         ft = _table(doc, "ft_sensor", source)
         where = f"{source} [ft_sensor]"
@@ -161,6 +177,10 @@ def robot_from_toml_dict(doc: dict, source: str = "<robot>") -> Robot:
             if not (isinstance(vec, list) and len(vec) == 3
                     and all(isinstance(v, int | float) and not isinstance(v, bool) for v in vec)):
                 raise ValueError(f"{where}.{key} = {vec!r}: must be a list of 3 numbers")
+        carries = ft.get("carries", carries)
+        if carries not in FT_SENSOR_CARRIES:
+            raise ValueError(f"{where}.carries = {carries!r}: must be one of "
+                             f"{', '.join(map(repr, FT_SENSOR_CARRIES))}")
         T[:3, :3] = rotation_from_rpy(*(float(v) * DEG for v in rpy))
         T[:3, 3] = np.asarray(pos, dtype=float) * MM
     for a, v in enumerate(end_seg):
@@ -179,6 +199,7 @@ def robot_from_toml_dict(doc: dict, source: str = "<robot>") -> Robot:
         cables=cables,
         material=material,
         T_base_sensor=tuple(map(tuple, T)),
+        ft_sensor_carries=carries,
     )
 
 

@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ccrobot.robot.description import DEFAULT_STRAIN_LIMIT
 from ccrobot.statics.status import STATUS_NAMES, STATUS_REASONS, Status
 
 
@@ -30,10 +31,23 @@ class StaticsResult:
         Cable path length from the base entry to the anchor, and its change from the
         straight robot (negative: shorter) [m].
     base_wrench : (..., 6)
-        Wrench [Fx, Fy, Fz, Mx, My, Mz] the robot exerts on its base, in the F/T sensor frame
-        about its origin [N, N m].
+        Wrench [Fx, Fy, Fz, Mx, My, Mz] the robot exerts on its base (cut just distal of the
+        cable entries), in the F/T sensor frame about its origin [N, N m].
+    sensed_wrench : (..., 6) or None
+        What the F/T sensor reads, [Fx, Fy, Fz, Mx, My, Mz] in its frame about its origin
+        [N, N m] (docs/model.md section 7): with the sensor carrying the robot and the cable
+        entry guides, the contact wrench plus every cable's drive tension along its entry
+        direction d_a (``ccrobot.statics.cable_entry_directions``), so that F_s - sum_a T_a
+        d_a = F_c (the paper's contact-force equation) holds.
+    ring_gap : (..., N) or None
+        Smallest axial gap between the rims of the two rings at each beam [m] (0 where the
+        notch is closed).
+    rim_force : (..., N) or None
+        Force the rims of each beam's notch carry [N] (0 where the notch is open).
     peak_strain : (..., N)
         Peak surface bending strain of each beam [-].
+    strain_limit_exceeded : (...,) bool
+        Property: the largest ``peak_strain`` over the beams exceeds ``strain_limit``.
     beam_loads : (..., N, 3)
         Cut-section loads at each beam tip in its bending frame: F_r, F_z [N], M [N m].
     status : (...,) int
@@ -51,6 +65,9 @@ class StaticsResult:
         The fraction lambda of the load that the reported state solves: 1.0 when the full
         load was applied, < 1 exactly when ``status`` is NO_EQUILIBRIUM_ON_LOAD_PATH (the
         last load level load continuation converged at).
+    strain_limit : float
+        The recoverable strain the flag ``strain_limit_exceeded`` compares with [-]: the
+        robot's ``material.strain_limit`` (the Solver fills it in; 0.08 when not given).
     """
 
     state: np.ndarray
@@ -68,12 +85,34 @@ class StaticsResult:
     iterations: np.ndarray
     residual: np.ndarray
     load_fraction: np.ndarray
+    sensed_wrench: np.ndarray | None = None
+    ring_gap: np.ndarray | None = None
+    rim_force: np.ndarray | None = None
     info: dict = field(default_factory=dict)
+    strain_limit: float = DEFAULT_STRAIN_LIMIT
 
     @property
     def converged(self) -> np.ndarray:
         """Boolean array (...,): status == converged."""
         return self.status == Status.CONVERGED
+
+    @property
+    def min_ring_gap(self) -> np.ndarray:
+        """(...,) smallest rim gap over all notches [m]; >= 0 (to solver tolerance): the
+        rims never pass through each other."""
+        return self.ring_gap.min(axis=-1)
+
+    @property
+    def closed_notches(self) -> np.ndarray:
+        """(..., N) bool: the notches whose rims touch and carry a force."""
+        return self.rim_force > 0.0
+
+    @property
+    def strain_limit_exceeded(self) -> np.ndarray:
+        """Boolean array (...,): the peak surface strain of some beam exceeds
+        ``strain_limit`` (the material would not fully recover: model.md section 5). Computed
+        from ``peak_strain``; it does not change the solution."""
+        return np.max(self.peak_strain, axis=-1) > self.strain_limit
 
     @property
     def tip_position(self) -> np.ndarray:
