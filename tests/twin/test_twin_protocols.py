@@ -76,7 +76,7 @@ def test_truth_robot_effects():
     r = truth_robot(base, seed=5)
     for seg, s0 in zip(r.segments, base.segments, strict=True):
         assert seg.root_length == pytest.approx(0.375 * s0.beam_thickness)  # m
-        assert seg.beam_depth == TRUTH_WEB_DEPTH
+        assert seg.beam_depth == (s0.beam_depth if TRUTH_WEB_DEPTH is None else TRUTH_WEB_DEPTH)
         f = np.array(seg.beam_thickness_factors)
         assert f.shape == (12,) and np.all(np.abs(f - 1) <= 0.06) and f.std() > 0.005
     assert truth_robot(base, seed=5).segments[0].beam_thickness_factors == (
