@@ -215,9 +215,9 @@ def _kernel_maps(fin, fmodel, imodel, x, n_maps):
     """g(x) after ``n_maps`` evaluations at the same state (the material law warm after the
     first); the loads and state of batch element 0."""
     model = _entry.model_views(fmodel, imodel)
-    work = _kernel._work_arrays(model.beam.shape[0], model.node_ring.shape[0],
-                                model.node_ring.shape[1], model.beam)
     loads, _ = _entry._element_inputs(fin, imodel, 1, 0)
+    work = _kernel._work_arrays(model.beam.shape[0], model.node_ring.shape[0],
+                                model.node_ring.shape[1], loads.ext_ring.shape[0], model.beam)
     for _ in range(n_maps):
         _kernel._iteration_map(x, loads, model, 0, work)
     return work.gx.copy()

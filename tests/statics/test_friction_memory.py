@@ -45,10 +45,12 @@ def test_no_memory_is_the_loading_law(single):
 
 
 def test_after_pulling_in_the_memory_law_is_the_loading_law(single):
-    """From a loaded state, pulling further slips every span: the loading law's result."""
-    prev = ccrobot.solve(single, tensions(C1=4.0))
-    res = ccrobot.solve(single, tensions(C1=4.5), previous=prev)
-    ref = ccrobot.solve(single, tensions(C1=4.5))
+    """From a loaded state, pulling further slips every span: the loading law's result (to
+    the solver tolerance: both solved to 1e-12, the default 1e-8 would leave 1e-8 between
+    two iterates of the same fixed point)."""
+    prev = ccrobot.solve(single, tensions(C1=4.0), tol=1e-12)
+    res = ccrobot.solve(single, tensions(C1=4.5), previous=prev, tol=1e-12)
+    ref = ccrobot.solve(single, tensions(C1=4.5), tol=1e-12)
     assert res.converged
     np.testing.assert_allclose(res.state, ref.state, atol=1e-9)  # [m, rad]
 
