@@ -146,9 +146,20 @@ def truth_valid(session: Recording, time) -> np.ndarray:
     return ok[k0] & ok[k1]
 
 
-def score_model(model: str, session: Recording, robot=None, shape_frames=()) -> ModelScore:
+FRICTION_LAWS = ("memory", "paper")
+
+
+def score_model(model: str, session: Recording, robot=None, shape_frames=(),
+                friction: str = "memory") -> ModelScore:
     """Run ``model`` over a session's tracker frames (those with a converged truth),
-    warm-started, timed."""
+    warm-started, timed.
+
+    ``friction="memory"`` (default, as the truth): each frame is solved with capstan friction
+    with memory of the previous frame's result (``previous=``); ``"paper"``: the paper's law,
+    loading or unloading by the commanded direction of each frame."""
+    if friction not in FRICTION_LAWS:
+        raise ValueError(f"friction = {friction!r}: must be one of {', '.join(FRICTION_LAWS)}")
+    memory = friction == "memory"
     robot = robot or load_robot(session.meta["robot"])
     tens, unl, travel, T_ref = model_inputs(session)
     valid = truth_valid(session, session["tracker"].time)
@@ -162,7 +173,10 @@ def score_model(model: str, session: Recording, robot=None, shape_frames=()) -> 
     prev = None
     t0 = time.perf_counter()
     for n in range(len(tens)):
-        res = solve_model(model, robot, tens[n], unloading=bool(unl[n]), x0=prev, **kw)
+        if memory:
+            res = solve_model(model, robot, tens[n], x0=prev, previous=prev, **kw)
+        else:
+            res = solve_model(model, robot, tens[n], unloading=bool(unl[n]), x0=prev, **kw)
         if res.converged:
             prev = res
         tips.append(res.tip_pose)
@@ -207,6 +221,7 @@ def run_table2(
     out: str | Path | None = None,
     log=None,
     force: bool = True,
+    friction: str = "memory",
 ) -> Table2Run:
     """Simulate every case, score every model (with and without sensor noise), write the
     table (``table2.csv``, ``table2.md``, ``table2_noise_free.csv``), the sessions and the
@@ -228,7 +243,7 @@ def run_table2(
             for k in _shape_knots(s)
         )
         for m in models:
-            sc = score_model(m, s, robot, frames)
+            sc = score_model(m, s, robot, frames, friction=friction)
             scores.append(sc)
             rows.append(sc.row())
             if log:
@@ -242,7 +257,7 @@ def run_table2(
             s0 = _noise_free_twin(s, case, seed, quick)
             sessions[case + "-noise-free"] = s0
             for m in models:
-                rows_nf.append(score_model(m, s0, robot).row())
+                rows_nf.append(score_model(m, s0, robot, friction=friction).row())
     run = Table2Run(rows, rows_nf, scores, sessions, time.perf_counter() - t_start)
     if out is not None:
         write_outputs(run, Path(out), force=force)

@@ -25,6 +25,9 @@ def add_experiment_parser(subparsers) -> None:
         help="comma list of tbcm,tbcm_ng,bcm_sm,crm_sm,crm,eb_sm (default: all)",
     )
     t.add_argument("--no-noise-free", action="store_true", help="skip the noise-free run")
+    t.add_argument("--friction", choices=("memory", "paper"), default="memory",
+                   help="the models' capstan friction: with memory of the previous frame "
+                        "(default, as the truth) or the paper's loading/unloading law")
     add_force(t)
     t.set_defaults(func=cmd_table2)
     r = sub.add_parser("run", help="simulate one protocol and write its session (HDF5)")
@@ -67,6 +70,7 @@ def cmd_table2(args: argparse.Namespace) -> int:
         out=args.out,
         log=print,
         force=args.force,
+        friction=args.friction,
     )
     print(markdown_table(run.rows))
     if run.rows_noise_free:
