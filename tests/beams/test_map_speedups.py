@@ -241,8 +241,8 @@ def test_map_equals_loop_reference_map(name, n_maps):
         _, _, fin = solver._inputs(t, None, None, False, None)
         g = _kernel_maps(fin, solver._fmodel, solver._imodel, x, n_maps)
         z = np.zeros((0, 3))
-        g_ref, _ = loop.iteration_map(model, x, t, False, np.zeros(0, dtype=np.int64), z, z,
-                                      model.mu, 0)
+        ext = (np.zeros(0, dtype=np.int64), z, z, np.zeros(0))
+        g_ref, _, _ = loop.iteration_map(model, x, t, (False, None), ext, 0)
         worst = max(worst, np.abs(g[:, 2] - g_ref[:, 2]).max(),
                     (np.abs(g[:, :2] - g_ref[:, :2]) / h[:, None]).max())
     assert worst <= 5e-15
