@@ -77,7 +77,7 @@ def test_truth_rod_round_trip():
 def test_drive_numbers():
     d = Drive()
     assert d.EA == pytest.approx(100e9 * np.pi / 4 * 0.27e-3**2)  # N
-    assert d.proximal_compliance == pytest.approx(0.30 / d.EA + 0.2e-3)  # m/N
+    assert d.proximal_compliance == pytest.approx(0.30 / d.EA + 0.41e-3)  # m/N
 
 
 @pytest.mark.parametrize(

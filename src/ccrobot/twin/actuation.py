@@ -55,15 +55,16 @@ class Drive:
         Cable length from the capstan to the robot's base entry [m] (instrument shaft).
     compliance : float
         Lumped drive compliance per cable [m/N]: compliant motor bracket, capstan, rope
-        bedding-in; chosen so that 3.2 mm of travel bends the single segment about as far as
-        the paper's operating range (docs/twin.md).
+        bedding-in; chosen so that the tops of the paper's 3.2 mm strokes stay inside the
+        presets' operating range: pulled cables at or below 9.5 N (segment A) and 4.3 N
+        (segment B), the core model under the strain limit at the top tensions (docs/twin.md).
     """
 
     pretension: float = 0.3
     cable_diameter: float = 0.27e-3
     cable_modulus: float = 100e9
     free_length: float = 0.30
-    compliance: float = 0.20e-3
+    compliance: float = 0.41e-3
 
     def __post_init__(self) -> None:
         for name in ("pretension", "cable_diameter", "cable_modulus", "free_length"):
