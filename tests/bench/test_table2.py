@@ -124,3 +124,28 @@ def test_model_inputs_are_the_tracker_clocked_frames(quick_session):
         np.testing.assert_array_equal(tens[k], np.nan_to_num(np.clip(f.tension, 0.0, None)))
         np.testing.assert_array_equal(T_ref[k], f.T_base_tip)
         assert f.stamps["gauges"] <= f.time and f.stamps["command"] <= f.time
+
+
+def test_friction_memory_equals_the_loading_law_on_a_pull_in_stroke(quick_session):
+    """Table 2's models solve each frame with memory of the previous one (as the truth). On a
+    stroke that only pulls in, every span slips toward the drive at every frame, so memory is
+    the paper's loading law: the two scorings agree to the solver tolerance (1e-8 rad and
+    h / 1e8 on the state: < 1e-5 mm at the tip); an unknown law is refused."""
+    robot = ccrobot.load_robot("single")
+    s = quick_session
+    n = 12
+    t = np.arange(n) * 0.05
+    tens = np.zeros((n, 8))
+    tens[:, 0] = np.linspace(0.3, 6.0, n)
+    streams = _streams(s)
+    streams["gauges"] = {"time": t, "tension": tens, "known_state": t < 0}
+    streams["tracker"] = {"time": t, "T_base_tip": ccrobot.solve(robot, tens).tip_pose}
+    streams["command"] = {"time": t, "capstan_travel": np.zeros((n, 4)), "travel": np.zeros(n),
+                          "direction": np.ones(n, dtype=np.int8)}
+    session = make_session(dict(s.meta, tip_force_N=[0.0, 0.0, 0.0]), streams)
+    memory = score_model("tbcm", session, robot, friction="memory")
+    paper = score_model("tbcm", session, robot, friction="paper")
+    np.testing.assert_allclose(memory.tip_model[:, :3, 3], paper.tip_model[:, :3, 3],
+                               atol=1e-8)  # [m]
+    with pytest.raises(ValueError, match="friction"):
+        score_model("tbcm", session, robot, friction="coulomb")

@@ -159,20 +159,29 @@ def contact_ring_and_point(model: ModelArrays, robot: Robot, s: Any, theta: Any,
     return k.reshape(s.shape).astype(np.int64), point.reshape(*s.shape, 3)
 
 
-def _ring_and_point_of_one(model: ModelArrays, robot: Robot, s: float, theta: float,
-                           radius: float | None) -> tuple[int, np.ndarray]:
-    """:func:`contact_ring_and_point` of one point, in plain Python (a single solve's
-    contact costs a few microseconds here, against ~40 us through the array version)."""
+def _locate(model: ModelArrays, robot: Robot, s: float,
+            radius: float | None) -> tuple[int, float, float]:
+    """(k, end, r) of a point at arc length ``s`` [m]: the last ring starting at or before
+    ``s``, that ring's distal end [m], the point's distance from the backbone [m]; ``s``
+    checked to lie on the robot."""
     length = model.length
     if not (0.0 <= s <= length * (1 + 1e-12)):
         raise ValueError(
             f"contact.s = {s * 1e3:.6g} mm: outside the robot, must lie in [0, {length * 1e3:.6g}] mm"
         )
     r = robot.outer_diameter / 2 if radius is None else radius
+    start = model.ring_start_list
+    k = bisect.bisect_right(start, s) - 1  # the last ring starting at or before s
+    return k, start[k] + model.ring_length_list[k], r
+
+
+def _ring_and_point_of_one(model: ModelArrays, robot: Robot, s: float, theta: float,
+                           radius: float | None) -> tuple[int, np.ndarray]:
+    """:func:`contact_ring_and_point` of one point, in plain Python (a single solve's
+    contact costs a few microseconds here, against ~40 us through the array version)."""
+    k, end, r = _locate(model, robot, s, radius)
     n = model.n_beams
     start, ring_length = model.ring_start_list, model.ring_length_list
-    k = bisect.bisect_right(start, s) - 1  # the last ring starting at or before s
-    end = start[k] + ring_length[k]
     if s <= end:  # inside ring k
         k_found, offset = k, s - start[k]
     elif k < n:  # on beam k (0-based), between ring k and ring k + 1: the nearer ring
@@ -211,16 +220,9 @@ def contact_site(model: ModelArrays, robot: Robot, s: Any, theta: Any,
 def _site_of_one(model: ModelArrays, robot: Robot, s: float, theta: float,
                  radius: float | None) -> tuple[int, np.ndarray, float]:
     """:func:`contact_site` of one point, in plain Python."""
-    length = model.length
-    if not (0.0 <= s <= length * (1 + 1e-12)):
-        raise ValueError(
-            f"contact.s = {s * 1e3:.6g} mm: outside the robot, must lie in [0, {length * 1e3:.6g}] mm"
-        )
-    r = robot.outer_diameter / 2 if radius is None else radius
+    k, end, r = _locate(model, robot, s, radius)
     n = model.n_beams
     start, ring_length = model.ring_start_list, model.ring_length_list
-    k = bisect.bisect_right(start, s) - 1  # the last ring starting at or before s
-    end = start[k] + ring_length[k]
     if s <= end or k >= n:  # inside ring k (or past the tip within the rounding tolerance)
         offset = min(s - start[k], ring_length[k])
         phi = theta - model.ring_frame_twist[k]
