@@ -24,7 +24,7 @@ $(VENV)/.installed-dev: pyproject.toml | $(BIN)/python
 	touch $@ $(VENV)/.installed
 
 demo: $(VENV)/.installed
-	$(BIN)/ccrobot demo --out demo-output
+	$(BIN)/ccrobot demo --out demo-output --force
 
 lint: $(VENV)/.installed-dev
 	$(BIN)/ruff check src tests
