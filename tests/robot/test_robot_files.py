@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from importlib import resources
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -319,3 +320,76 @@ def test_robot_hash_is_the_value_hash_and_cached():
     other = dataclasses.replace(robot, tip_cap_length=robot.tip_cap_length + 1e-4)
     assert other != robot and hash(other) != hash(robot)
     assert robot.__dict__["_hash"] == hash(robot)
+
+
+# --------------------------------------------------------------------------------------
+# Bounded resources: file size, beam count, what is not a regular UTF-8 file
+# --------------------------------------------------------------------------------------
+
+
+def test_a_robot_file_over_the_size_cap_is_refused_naming_file_and_cap(tmp_path):
+    from ccrobot.robot.loading import MAX_FILE_BYTES
+
+    path = write(tmp_path, BASE + "#" * MAX_FILE_BYTES + "\n")
+    with pytest.raises(ValueError) as info:
+        ccrobot.load_robot(path)
+    message = str(info.value)
+    assert str(path) in message and str(MAX_FILE_BYTES) in message and "at most" in message
+
+
+def test_a_robot_file_over_the_beam_cap_is_refused_naming_key_and_cap(tmp_path):
+    from ccrobot.robot.loading import MAX_BEAMS
+
+    path = write(tmp_path, BASE.replace("n_beams = 12", f"n_beams = {MAX_BEAMS + 1}"))
+    with pytest.raises(ValueError) as info:
+        ccrobot.load_robot(path)
+    message = str(info.value)
+    assert str(path) in message and "n_beams" in message and str(MAX_BEAMS) in message
+    assert f"{MAX_BEAMS + 1} beams" in message
+
+
+def test_many_segment_tables_are_refused_before_any_is_built(tmp_path):
+    from ccrobot.robot.loading import MAX_BEAMS
+
+    head, seg = BASE.split("[[segment]]", 1)
+    path = write(tmp_path, head + ("[[segment]]" + seg) * 90)  # 90 x 12 beams > 1000
+    with pytest.raises(ValueError, match=rf"\[\[segment\]\] #84\.n_beams = 12.*1008 beams.*"
+                                         rf"at most {MAX_BEAMS}"):
+        ccrobot.load_robot(path)
+    path = write(tmp_path, head + "[[segment]]\n" * (MAX_BEAMS + 1))
+    with pytest.raises(ValueError, match=rf"{MAX_BEAMS + 1} \[\[segment\]\] tables"):
+        ccrobot.load_robot(path)
+
+
+def test_a_preset_sized_robot_still_loads_under_the_caps(tmp_path):
+    head, seg = BASE.split("[[segment]]", 1)
+    robot = ccrobot.load_robot(write(tmp_path, head + ("[[segment]]" + seg) * 2))
+    assert robot.n_beams == 24
+
+
+def test_a_folder_or_device_is_refused_before_reading(tmp_path):
+    with pytest.raises(ValueError, match=rf"{tmp_path}: a folder"):
+        ccrobot.load_robot(tmp_path)
+    if Path("/dev/zero").exists():
+        with pytest.raises(ValueError, match=r"/dev/zero: not a regular file"):
+            ccrobot.load_robot("/dev/zero")
+
+
+def test_a_binary_robot_file_names_the_file(tmp_path):
+    path = tmp_path / "robot.toml"
+    path.write_bytes(b"name = \"x\"\n\xff\xfe\x00binary")
+    with pytest.raises(ValueError, match=r"robot\.toml: not a UTF-8 text file \(byte 11\)"):
+        ccrobot.load_robot(path)
+
+
+def test_long_list_values_are_cut_in_messages(tmp_path):
+    long = "[" + ", ".join(["1.0"] * 5000) + "]"
+    text = BASE.replace(
+        BASE[BASE.index("angles_deg"):BASE.index("\n", BASE.index("angles_deg"))],
+        f"angles_deg = {long}")
+    path = write(tmp_path, text)
+    with pytest.raises(ValueError) as info:
+        ccrobot.load_robot(path)
+    message = str(info.value)
+    assert "angles_deg" in message and "must be a list of 8 entries" in message
+    assert "(cut, 5000 entries)" in message and len(message) < 400

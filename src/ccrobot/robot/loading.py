@@ -7,6 +7,8 @@ Unknown keys are rejected (a misspelt key would otherwise be silently ignored).
 from __future__ import annotations
 
 import math
+import os
+import stat
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -26,6 +28,11 @@ from ccrobot.units import DEG, MM
 
 GPA = 1e9
 
+#: Largest robot file read [bytes] (the presets are about 2 kB).
+MAX_FILE_BYTES = 1 << 20
+#: Most beams a robot may have, over all its segments (the presets have 12 to 24).
+MAX_BEAMS = 1000
+
 PRESETS = ("single", "dual", "single-linear", "dual-linear")
 
 _TOP_KEYS = {"name", "description", "outer_diameter_mm", "tip_cap_length_mm", "material",
@@ -39,6 +46,15 @@ _SEGMENT_KEYS = {"name", "n_beams", "beam_height_mm", "beam_thickness_mm", "beam
                  "beam_thickness_factors", "rim_radius_mm", "notch_gap_mm"}
 
 
+def _cut(value, limit: int = 80) -> str:
+    """repr of ``value`` cut to ``limit`` characters (a long list is not shown whole)."""
+    text = repr(value)
+    if len(text) <= limit:
+        return text
+    more = f", {len(value)} entries" if isinstance(value, list | tuple | set | dict) else ""
+    return f"{text[:limit]}...(cut{more})"
+
+
 def _table(doc: dict, key: str, where: str) -> dict:
     value = doc.get(key)
     if not isinstance(value, dict):
@@ -50,7 +66,7 @@ def _check_keys(table: dict, allowed: set[str], where: str) -> None:
     unknown = sorted(set(table) - allowed)
     if unknown:
         raise ValueError(
-            f"{where}: unknown key(s) {unknown}; allowed: {sorted(allowed)}"
+            f"{where}: unknown key(s) {_cut(unknown)}; allowed: {sorted(allowed)}"
         )
 
 
@@ -64,7 +80,7 @@ def _number(table: dict, key: str, where: str, default: float | None = None,
         return default
     value = table[key]
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ValueError(f"{where}.{key} = {value!r}: must be a finite number")
+        raise ValueError(f"{where}.{key} = {_cut(value)}: must be a finite number")
     if positive and not value > 0:
         raise ValueError(f"{where}.{key} = {value!r}: must be > 0")
     if nonnegative and not value >= 0:
@@ -75,7 +91,7 @@ def _number(table: dict, key: str, where: str, default: float | None = None,
 def _list(table: dict, key: str, where: str, n: int) -> list:
     value = table.get(key)
     if not isinstance(value, list) or len(value) != n:
-        raise ValueError(f"{where}.{key} = {value!r}: must be a list of {n} entries")
+        raise ValueError(f"{where}.{key} = {_cut(value)}: must be a list of {n} entries")
     return value
 
 
@@ -123,7 +139,7 @@ def robot_from_toml_dict(doc: dict, source: str = "<robot>") -> Robot:
     end_seg = _list(cab, "end_segment", where, N_CABLES)
     for a, v in enumerate(end_seg):
         if isinstance(v, bool) or not isinstance(v, int):
-            raise ValueError(f"{where}.end_segment[{a}] = {v!r}: must be an integer (1-based)")
+            raise ValueError(f"{where}.end_segment[{a}] = {_cut(v)}: must be an integer (1-based)")
     cables = _build(
         Cables, where,
         angles=tuple(angles),
@@ -137,13 +153,23 @@ def robot_from_toml_dict(doc: dict, source: str = "<robot>") -> Robot:
     segs_doc = doc.get("segment")
     if not isinstance(segs_doc, list) or not segs_doc:
         raise ValueError(f"{source}: at least one [[segment]] table is required")
+    if len(segs_doc) > MAX_BEAMS:
+        raise ValueError(f"{source}: {len(segs_doc)} [[segment]] tables: at most {MAX_BEAMS} "
+                         f"beams in all (MAX_BEAMS), so at most {MAX_BEAMS} segments")
     segments = []
+    total_beams = 0
     for k, s in enumerate(segs_doc):
         where = f"{source} [[segment]] #{k + 1}"
+        if not isinstance(s, dict):
+            raise ValueError(f"{where} = {_cut(s)}: must be a table")
         _check_keys(s, _SEGMENT_KEYS, where)
         n_beams = s.get("n_beams")
         if isinstance(n_beams, bool) or not isinstance(n_beams, int):
-            raise ValueError(f"{where}.n_beams = {n_beams!r}: must be an integer")
+            raise ValueError(f"{where}.n_beams = {_cut(n_beams)}: must be an integer")
+        total_beams += max(n_beams, 0)
+        if total_beams > MAX_BEAMS:
+            raise ValueError(f"{where}.n_beams = {n_beams}: brings the robot to {total_beams} "
+                             f"beams; at most {MAX_BEAMS} in all (MAX_BEAMS)")
         segments.append(
             _build(
                 Segment, where,
@@ -176,10 +202,10 @@ def robot_from_toml_dict(doc: dict, source: str = "<robot>") -> Robot:
         for key, vec in (("position_mm", pos), ("rpy_deg", rpy)):
             if not (isinstance(vec, list) and len(vec) == 3
                     and all(isinstance(v, int | float) and not isinstance(v, bool) for v in vec)):
-                raise ValueError(f"{where}.{key} = {vec!r}: must be a list of 3 numbers")
+                raise ValueError(f"{where}.{key} = {_cut(vec)}: must be a list of 3 numbers")
         carries = ft.get("carries", carries)
         if carries not in FT_SENSOR_CARRIES:
-            raise ValueError(f"{where}.carries = {carries!r}: must be one of "
+            raise ValueError(f"{where}.carries = {_cut(carries)}: must be one of "
                              f"{', '.join(map(repr, FT_SENSOR_CARRIES))}")
         T[:3, :3] = rotation_from_rpy(*(float(v) * DEG for v in rpy))
         T[:3, 3] = np.asarray(pos, dtype=float) * MM
@@ -228,8 +254,36 @@ def load_robot(name_or_path: str | Path) -> Robot:
         raise FileNotFoundError(
             f"robot '{name_or_path}': no such file, and not a preset (presets: {', '.join(PRESETS)})"
         )
+    return robot_from_toml_dict(_parse_file(path), str(path))
+
+
+def _parse_file(path: Path) -> dict:
+    """The parsed TOML of a robot file: a regular file (not a folder or a device such as
+    /dev/zero) of at most ``MAX_FILE_BYTES``, in UTF-8; checked before its bytes are read."""
     try:
-        doc = tomllib.loads(path.read_text())
+        st = os.stat(path)
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot be read as a robot file: {exc.strerror}") from None
+    if not stat.S_ISREG(st.st_mode):
+        kind = "a folder" if stat.S_ISDIR(st.st_mode) else "not a regular file"
+        raise ValueError(f"{path}: {kind}: a robot file must be a regular TOML file")
+    if st.st_size > MAX_FILE_BYTES:
+        raise ValueError(f"{path}: {st.st_size} bytes: a robot file may hold at most "
+                         f"{MAX_FILE_BYTES} bytes (MAX_FILE_BYTES, 1 MiB)")
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read(MAX_FILE_BYTES + 1)
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot be read as a robot file: {exc.strerror}") from None
+    if len(data) > MAX_FILE_BYTES:  # grew since the stat
+        raise ValueError(f"{path}: more than {MAX_FILE_BYTES} bytes: a robot file may hold at "
+                         f"most {MAX_FILE_BYTES} bytes (MAX_FILE_BYTES, 1 MiB)")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{path}: not a UTF-8 text file (byte {exc.start}): a robot file is "
+                         "TOML text") from None
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"{path}: not valid TOML: {exc}") from exc
-    return robot_from_toml_dict(doc, str(path))

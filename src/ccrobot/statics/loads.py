@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import bisect
 import math
+import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -18,6 +19,38 @@ import numpy as np
 from ccrobot.robot.description import CABLE_NAMES, N_CABLES, Robot
 from ccrobot.statics._layout import MAX_CONTACTS, N_EXTERNAL
 from ccrobot.statics.model import B_ALPHA, ModelArrays
+
+#: How far a contact's ``radius`` may lie from the tube surface (outer_diameter / 2) or the
+#: backbone (0) [m]: 1 micrometre.
+RADIUS_TOL = 1e-6
+
+
+def is_number(v: Any) -> bool:
+    """True for a real number (Python or numpy scalar), False for a bool or anything else."""
+    if type(v) is float or type(v) is int:  # the common case, without the ABC check
+        return True
+    return isinstance(v, numbers.Real) and not isinstance(v, bool | np.bool_)
+
+
+def check_flag(name: str, value: Any) -> bool:
+    """``value`` as a Python bool: a bool or numpy bool, anything else a ValueError (a string
+    such as "False" would otherwise read as True)."""
+    if isinstance(value, bool | np.bool_):
+        return bool(value)
+    raise ValueError(f"{name} = {_short(value)}: must be True or False (a bool)")
+
+
+def _short(value: Any, limit: int = 60) -> str:
+    """repr of ``value`` cut to ``limit`` characters (no whole arrays in messages)."""
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit] + "...(cut)"
+
+
+def first_bad(name: str, bad: np.ndarray, values: np.ndarray) -> str:
+    """'name at [i, j] = v (n of m values)' of the first True entry of ``bad``."""
+    where = tuple(int(i) for i in np.argwhere(bad)[0])
+    return (f"{name} at {list(where)} = {float(values[where])} ({int(np.count_nonzero(bad))} of "
+            f"{bad.size} values)")
 
 
 @dataclass(frozen=True)
@@ -41,7 +74,9 @@ class Contact:
         broadcasts like ``s``.
     radius : float or None
         Distance of the point from the backbone [m]; None puts it on the tube surface
-        (outer_diameter / 2); 0 puts it on the backbone (a tip weight).
+        (outer_diameter / 2); 0 puts it on the backbone (a tip weight). Any other value is
+        a ValueError when the robot is known (the solve): within ``RADIUS_TOL`` (1 um) of
+        the surface or of 0 only.
 
     Examples
     --------
@@ -61,38 +96,69 @@ class Contact:
         if f.ndim == 0 or f.shape[-1] != 3:
             raise ValueError(f"contact.force has shape {f.shape}: must be (..., 3) newtons")
         if not np.all(np.isfinite(f)):
-            raise ValueError(f"contact.force = {f.tolist()}: must be finite")
+            raise ValueError(f"{first_bad('contact.force', ~np.isfinite(f), f)}: must be "
+                             "finite (newtons)")
         object.__setattr__(self, "force", f)  # kept as the validated float array
         for name in ("s", "theta"):
             v = getattr(self, name)
             if np.ndim(v) == 0:
-                if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-                    raise ValueError(f"contact.{name} = {v!r}: must be a finite number")
+                if not is_number(v) or not math.isfinite(v):
+                    raise ValueError(f"contact.{name} = {_short(v)}: must be a finite number")
+                if not isinstance(v, float):
+                    object.__setattr__(self, name, float(v))  # a numpy or integer scalar
             else:
                 a = np.asarray(v)
-                if a.dtype.kind not in "iuf" or not np.all(np.isfinite(a)):
-                    raise ValueError(f"contact.{name} = {a.tolist()}: must be finite numbers")
+                if a.dtype.kind not in "iuf":
+                    raise ValueError(f"contact.{name} has dtype {a.dtype}: must be numbers")
+                if not np.all(np.isfinite(a)):
+                    raise ValueError(f"{first_bad('contact.' + name, ~np.isfinite(a), a)}: "
+                                     "must be finite numbers")
                 object.__setattr__(self, name, a.astype(float))
-        if self.radius is not None and not (math.isfinite(self.radius) and self.radius >= 0):
-            raise ValueError(f"contact.radius = {self.radius!r}: must be None or a number >= 0")
+        r = self.radius
+        if r is not None and not (is_number(r) and math.isfinite(r) and r >= 0):
+            raise ValueError(f"contact.radius = {_short(r)}: must be None or a number >= 0")
+        if r is not None and not isinstance(r, float):
+            object.__setattr__(self, "radius", float(r))
 
 
 def tensions_from_mapping(tensions: dict[str, float]) -> np.ndarray:
     """(8,) tensions from a mapping like ``{"C1": 5.0, "C3": 2.0}`` (missing cables: 0 N)."""
     out = np.zeros(N_CABLES)
+    seen: dict[str, Any] = {}
     for key, value in tensions.items():
         name = str(key).upper()
         if name not in CABLE_NAMES:
-            raise ValueError(f"unknown cable name {key!r}: cables are {', '.join(CABLE_NAMES)}")
+            raise ValueError(f"unknown cable name {_short(key)}: cables are "
+                             f"{', '.join(CABLE_NAMES)}")
+        if name in seen:
+            raise ValueError(f"tensions: cable keys {seen[name]!r} and {key!r} both name "
+                             f"cable {name} (keys are case-insensitive)")
+        seen[name] = key
+        if not is_number(value):
+            raise ValueError(f"tensions[{key!r}] = {_short(value)}: must be a number (newtons)")
         out[CABLE_NAMES.index(name)] = value
     return out
+
+
+_FLOAT64 = np.dtype(np.float64)
 
 
 def validate_tensions(tensions: Any) -> np.ndarray:
     """Tensions as a float array of shape (..., 8), checked finite and >= 0 [N]."""
     if isinstance(tensions, dict):
         tensions = tensions_from_mapping(tensions)
-    t = np.asarray(tensions, dtype=float)
+    t = np.asarray(tensions)
+    if t.dtype is _FLOAT64:
+        pass
+    elif t.dtype.kind not in "iuf":
+        if t.dtype.kind in "bUS":
+            raise ValueError(f"tensions have dtype {t.dtype}: must be numbers (newtons)")
+        try:
+            t = t.astype(float)
+        except (TypeError, ValueError):
+            raise ValueError(f"tensions = {_short(tensions)}: must be numbers (newtons)") from None
+    elif t.dtype != np.float64:
+        t = t.astype(float)
     if t.ndim == 0 or t.shape[-1] != N_CABLES:
         raise ValueError(
             f"tensions have shape {t.shape}: the last axis must hold the {N_CABLES} cables C1..C8"
@@ -100,17 +166,21 @@ def validate_tensions(tensions: Any) -> np.ndarray:
     if t.ndim == 1:  # one case: Python floats beat two numpy reductions on 8 values
         if all(0.0 <= v < math.inf for v in t.tolist()):  # NaN fails every comparison
             return t
-    elif t.min() >= 0.0 and math.isfinite(t.max()):  # NaN fails the first test
+    elif t.size == 0 or (t.min() >= 0.0 and math.isfinite(t.max())):  # NaN fails the first
         return t
     if not np.all(np.isfinite(t)):
-        where = tuple(int(i) for i in np.argwhere(~np.isfinite(t))[0])
-        raise ValueError(f"tensions{list(where)} = {t[where]} (cable {CABLE_NAMES[where[-1]]}): "
+        bad = ~np.isfinite(t)
+        where = tuple(int(i) for i in np.argwhere(bad)[0])
+        raise ValueError(f"tensions{list(where)} = {t[where]} (cable {CABLE_NAMES[where[-1]]}; "
+                         f"{int(np.count_nonzero(bad))} of {t.size} values): "
                          "must be finite (newtons)")
     if np.any(t < 0):
-        where = tuple(int(i) for i in np.argwhere(t < 0)[0])
+        bad = t < 0
+        where = tuple(int(i) for i in np.argwhere(bad)[0])
         raise ValueError(
             f"tensions{list(where)} = {t[where]} N: cable tension must be >= 0 "
-            f"(cable {CABLE_NAMES[where[-1]]} cannot push)"
+            f"(cable {CABLE_NAMES[where[-1]]} cannot push; {int(np.count_nonzero(bad))} of "
+            f"{t.size} values)"
         )
     return t
 
@@ -129,7 +199,7 @@ def contact_ring_and_point(model: ModelArrays, robot: Robot, s: Any, theta: Any,
         bad = float(s[outside].flat[0])
         raise ValueError(f"contact.s = {bad * 1e3:.6g} mm: outside the robot, must lie in "
                          f"[0, {length * 1e3:.6g}] mm")
-    r = robot.outer_diameter / 2 if radius is None else radius
+    r = contact_radius(robot, radius)
     n = model.n_beams
     start = model.ring_start
     end = model.ring_start + model.ring_length
@@ -159,6 +229,24 @@ def contact_ring_and_point(model: ModelArrays, robot: Robot, s: Any, theta: Any,
     return k.reshape(s.shape).astype(np.int64), point.reshape(*s.shape, 3)
 
 
+def contact_radius(robot: Robot, radius: float | None) -> float:
+    """The contact point's distance from the backbone [m]: the tube surface (None, or
+    outer_diameter / 2 within ``RADIUS_TOL``) or the backbone (0 within ``RADIUS_TOL``); any
+    other radius is a ValueError (a point off the tube has no contact)."""
+    surface = robot.outer_diameter / 2
+    if radius is None:
+        return surface
+    if abs(radius - surface) <= RADIUS_TOL:
+        return radius
+    if radius <= RADIUS_TOL:
+        return radius
+    raise ValueError(
+        f"contact.radius = {radius * 1e3:.6g} mm: must be None or "
+        f"{surface * 1e3:.6g} mm (the tube surface, outer_diameter / 2) or 0 (the backbone), "
+        f"within {RADIUS_TOL * 1e3:g} mm"
+    )
+
+
 def _locate(model: ModelArrays, robot: Robot, s: float,
             radius: float | None) -> tuple[int, float, float]:
     """(k, end, r) of a point at arc length ``s`` [m]: the last ring starting at or before
@@ -169,7 +257,7 @@ def _locate(model: ModelArrays, robot: Robot, s: float,
         raise ValueError(
             f"contact.s = {s * 1e3:.6g} mm: outside the robot, must lie in [0, {length * 1e3:.6g}] mm"
         )
-    r = robot.outer_diameter / 2 if radius is None else radius
+    r = contact_radius(robot, radius)
     start = model.ring_start_list
     k = bisect.bisect_right(start, s) - 1  # the last ring starting at or before s
     return k, start[k] + model.ring_length_list[k], r
@@ -282,20 +370,33 @@ def external_loads(robot: Robot, model: ModelArrays, batch_shape: tuple,
     ext_force = np.zeros((B, N_EXTERNAL, 3))
     for slot, c in enumerate(contacts):
         if not isinstance(c, Contact):
-            raise ValueError(f"contact = {c!r}: must be a ccrobot.Contact")
+            raise ValueError(f"contact = {_short(c)}: must be a ccrobot.Contact")
         if not _site:  # (the caller fills ring and point itself)
             k, p = contact_ring_and_point(model, robot, c.s, c.theta, c.radius)
             ext_ring[:, slot] = _broadcast(k, batch_shape, (), "contact.s / contact.theta")
             ext_local[:, slot] = _broadcast(p, batch_shape, (3,), "contact.s / contact.theta")
         ext_force[:, slot] = _broadcast(c.force, batch_shape, (3,), "contact.force")
     if tip_force is not None:
-        f = np.asarray(tip_force, dtype=float)
-        if not np.all(np.isfinite(f)):
-            raise ValueError(f"tip_force = {f.tolist()}: must be finite (newtons)")
+        f = check_tip_force(tip_force)
         ext_ring[:, MAX_CONTACTS] = model.n_beams
         ext_local[:, MAX_CONTACTS] = (0.0, 0.0, model.ring_length[model.n_beams])
         ext_force[:, MAX_CONTACTS] = _broadcast(f, batch_shape, (3,), "tip_force")
     return ext_ring, ext_local, ext_force
+
+
+def check_tip_force(tip_force: Any) -> np.ndarray:
+    """``tip_force`` as a float array of shape (..., 3), checked finite [N]."""
+    try:
+        f = np.asarray(tip_force, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"tip_force = {_short(tip_force)}: must be numbers (newtons)") from None
+    if f.ndim == 0 or f.shape[-1] != 3:
+        raise ValueError(f"tip_force has shape {f.shape}: must be (..., 3) newtons "
+                         "(fx, fy, fz in the base frame)")
+    if not np.all(np.isfinite(f)):
+        raise ValueError(f"{first_bad('tip_force', ~np.isfinite(f), f)}: must be finite "
+                         "(newtons)")
+    return f
 
 
 def _broadcast(value: Any, batch_shape: tuple, tail: tuple, name: str) -> np.ndarray:

@@ -355,6 +355,9 @@ def solve_with_loop(solver, tensions, *, contacts=None, tip_force=None, unloadin
     batch_shape = t.shape[:-1]
     B = math.prod(batch_shape)
     tb = t.reshape(B, -1)
+    if np.asarray(unloading).dtype.kind != "b":
+        raise ValueError(f"unloading = {unloading!r:.60}: must be True, False or an array of "
+                         "bools")
     unl = np.broadcast_to(np.asarray(unloading, dtype=bool), batch_shape).reshape(B)
     ext = external_load_slots(solver.robot, model, batch_shape, contacts, tip_force)
     ext_b = [np.broadcast_to(e, (B, *e.shape[1:])) for e in ext]

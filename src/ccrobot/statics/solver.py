@@ -10,6 +10,7 @@ small cache keyed on the robot's value and the options (:func:`solver_for`).
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Sequence
 from functools import lru_cache
 from typing import Any
@@ -23,8 +24,11 @@ from ccrobot.statics import _entry, _layout
 from ccrobot.statics.loads import (
     NO_EXTERNAL_SLOTS,
     Contact,
+    _short,
+    check_flag,
     contact_site,
     external_load_slots,
+    is_number,
     validate_tensions,
 )
 from ccrobot.statics.model import ModelArrays, model_arrays_from_robot
@@ -43,10 +47,10 @@ def _check_options(beam: str, tol: float, max_iter: int, anderson: int, max_beam
         variant = VARIANTS[beam]
     except (KeyError, TypeError):
         raise ValueError(f"beam = {beam!r}: must be one of {', '.join(VARIANTS)}") from None
-    if isinstance(tol, bool) or not isinstance(tol, int | float) or not (
-            math.isfinite(tol) and tol > 0):
+    if not is_number(tol) or not (math.isfinite(tol) and tol > 0):
         raise ValueError(f"tol = {tol!r}: must be a number > 0")
-    if isinstance(max_iter, bool) or not isinstance(max_iter, int) or max_iter < 1:
+    if isinstance(max_iter, bool | np.bool_) or not isinstance(max_iter, numbers.Integral) or (
+            max_iter < 1):
         raise ValueError(f"max_iter = {max_iter!r}: must be an integer >= 1")
     if isinstance(anderson, bool) or not isinstance(anderson, int) or not 0 <= anderson <= 20:
         raise ValueError(f"anderson = {anderson!r}: must be an integer in [0, 20]")
@@ -106,6 +110,9 @@ class Solver:
         if not isinstance(robot, Robot):
             raise ValueError(f"robot = {robot!r}: must be a ccrobot.Robot")
         variant = _check_options(beam, tol, max_iter, anderson, max_beam_angle)
+        continuation = check_flag("continuation", continuation)
+        full_output = check_flag("full_output", full_output)
+        tol, max_iter = float(tol), int(max_iter)
         self.robot = robot
         self.beam = beam
         self.variant = variant
@@ -199,6 +206,8 @@ class Solver:
         iout = np.empty((B, 2), dtype=np.int64)
         if parallel is None:
             parallel = B > 8
+        elif parallel is not True and parallel is not False:
+            parallel = check_flag("parallel", parallel)
         if parallel and B > 1:
             _entry.run_parallel(min(B, 8 * numba.get_num_threads()), fin, self._fmodel,
                                 self._imodel, self._opts, fout, iout)
@@ -263,8 +272,12 @@ class Solver:
         if isinstance(unloading, bool | np.bool_):
             unl = bool(unloading)
         else:
+            u = np.asarray(unloading)
+            if u.dtype.kind != "b":
+                raise ValueError(f"unloading = {_short(unloading)} (dtype {u.dtype}): must be "
+                                 "True, False or an array of bools")
             try:
-                unl = np.broadcast_to(np.asarray(unloading, dtype=bool), batch_shape).reshape(B)
+                unl = np.broadcast_to(u, batch_shape).reshape(B)
             except ValueError:
                 raise ValueError(
                     f"unloading has shape {np.shape(unloading)}: must broadcast to {batch_shape}"
@@ -330,7 +343,10 @@ class Solver:
                 fin[o_local + 3 * slot:o_local + 3 * slot + 3] = p
                 fin[o_force + 3 * slot:o_force + 3 * slot + 3] = c.force
         if tip_force is not None:
-            f = np.asarray(tip_force, dtype=float)
+            try:
+                f = np.asarray(tip_force, dtype=float)
+            except (TypeError, ValueError):
+                return None  # the general path names the field
             if f.shape != (3,) or not np.all(np.isfinite(f)):
                 return None
             n, slot = self.n_beams, _layout.MAX_CONTACTS
@@ -473,7 +489,8 @@ def solve(
         raise ValueError(f"method = {method!r}: must be 'fast' or 'loop'")
     try:
         solver = solver_for(robot, beam, tol, max_iter, anderson, max_beam_angle,
-                            bool(continuation), bool(full_output))
+                            check_flag("continuation", continuation),
+                            check_flag("full_output", full_output))
     except TypeError:  # an unhashable option value: validate it (raises) or build directly
         solver = Solver(robot, beam=beam, tol=tol, max_iter=max_iter, anderson=anderson,
                         max_beam_angle=max_beam_angle, continuation=continuation,
