@@ -20,6 +20,7 @@ from ccrobot.runtime.backend import Backend
 from ccrobot.runtime.estimate import ShapeFromTensions, TensionStage
 from ccrobot.runtime.log import SessionLog
 from ccrobot.runtime.loop import LoopStats, run_loop
+from ccrobot.runtime.watchdog import WatchdogConfig
 from ccrobot.sensing import TensionEstimator
 
 __all__ = ["RunOptions", "make_backend", "run_session", "set_realtime_priority"]
@@ -55,6 +56,8 @@ class RunOptions:
         Sensing calibration JSON (default for ``sim`` and twin replays: the twin's own).
     rt_priority : int
         > 0: ask the OS for SCHED_FIFO at this priority (Linux; ignored when refused).
+    watchdog : WatchdogConfig or None
+        The loop's watchdog thresholds (default: ``WatchdogConfig()``, issue 12's).
     """
 
     backend: str = "sim"
@@ -73,6 +76,7 @@ class RunOptions:
     robot: str | None = None
     calibration: str | None = None
     rt_priority: int = 0
+    watchdog: WatchdogConfig | None = None
 
     def __post_init__(self):
         if self.backend not in BACKENDS:
@@ -189,6 +193,7 @@ def run_session(opts: RunOptions, *, stop: threading.Event | None = None) -> Loo
                 subscribers=subscribers,
                 setpoints=setpoints,
                 stop=stop.is_set,
+                watchdog=opts.watchdog,
             )
     finally:
         sys.setswitchinterval(switch)
