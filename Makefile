@@ -9,7 +9,7 @@ BIN := $(VENV)/bin
 # every kernel and no test runs stale compiled code.
 export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba_cache
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test lint bench mutants clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -38,8 +38,14 @@ test: $(VENV)/.installed-dev
 	$(BIN)/lint-imports --no-cache
 	$(BIN)/python -m pytest -q
 
+# The mutation check (tools/mutants.py, list in tools/mutants.toml): each planted physics bug in
+# a scratch copy with a fresh numba cache, its relevant tests run against it, two at a time;
+# report in mutants-output/. About 15-20 min on the 2-core machine; not part of `make test`.
+mutants: $(VENV)/.installed-dev
+	$(BIN)/python tools/mutants.py --jobs 2 --out mutants-output
+
 bench: $(VENV)/.installed
 	$(BIN)/ccrobot bench speed
 
 clean:
-	rm -rf $(VENV) .numba_cache demo-output .pytest_cache
+	rm -rf $(VENV) .numba_cache demo-output mutants-output .pytest_cache
