@@ -61,7 +61,13 @@ def test_timoshenko_short_thick_beam():
     L, F = 0.7e-3, 0.05  # one notch beam: L/w = 1.17
     st = section_stiffness(E, NU, B, W, 0.0)
     res = solve_cantilever(L, E=E, nu=NU, b=B, w=W, tip_force=(F, 0, 0), steps=4)
-    bending, shear = F * L**3 / (3 * EI), F * L / st["kGA"]
+    # the reference from first principles, not from section_stiffness: G = E / (2 (1 + nu)),
+    # Cowper's shear coefficient of a rectangle kappa = 10 (1 + nu) / (12 + 11 nu)
+    G = E / (2 * (1 + NU))
+    kappa = 10 * (1 + NU) / (12 + 11 * NU)
+    assert st["kGA"] == pytest.approx(kappa * G * B * W, rel=1e-12)  # [N]
+    assert st["EA"] == pytest.approx(E * B * W, rel=1e-12) and st["EI_in"] == pytest.approx(EI)
+    bending, shear = F * L**3 / (3 * EI), F * L / (kappa * G * B * W)
     assert shear / bending > 0.3  # shear is a third of the deflection for this beam
     assert res.tip_position[0] == pytest.approx(bending + shear, rel=1e-5)
     # k_s of the core's TBCM (model.md 3) is EI / (kappa G A h^2) with the same kappa
