@@ -35,14 +35,40 @@ def test_drive_default_compliance():
     assert Drive().compliance == pytest.approx(0.41e-3)  # m/N
 
 
+# docs/twin.md section 1, "At 0.41 mm/N": the pulled cables' tensions [N], truth tip angle,
+# core tip angle [deg], core peak strain [%] (no tip load) and, for the 25 g cases, the core
+# with the weight at the tip [deg, %]. Stated to 0.01 N, 0.1 deg, 0.1 %; the 2-knot stroke
+# here reaches the 16-knot run's top tensions to 0.01 N, so tensions are pinned to 0.015 N.
+DOCUMENTED_TOPS = [
+    ("A-0g", {0: 4.47, 1: 3.23, 7: 3.23}, 54.3, 47.3, 5.7, None),
+    ("A-25g", {0: 4.95, 1: 3.56, 7: 3.56}, 44.4, 61.5, 7.8, (36.1, 4.8)),
+    ("B-0g", {2: 4.46, 1: 3.22, 3: 3.22}, 54.3, 47.2, 5.9, None),
+    ("B-25g", {2: 4.88, 1: 3.52, 3: 3.52}, 45.7, 59.7, 7.8, (37.9, 4.8)),
+    ("C-0g", {1: 3.26, 0: 2.11, 2: 2.11}, 43.4, 42.5, 1.9, None),
+    ("C-25g", {1: 4.04, 0: 2.50, 2: 2.48}, 27.2, 63.5, 4.3, (26.8, 3.6)),
+]
+
+
+@pytest.mark.parametrize(("name", "tensions", "truth_deg", "core_deg", "core_pct", "loaded"),
+                         DOCUMENTED_TOPS, ids=[c[0] for c in DOCUMENTED_TOPS])
+def test_top_of_each_stroke_is_the_documented_one(name, tensions, truth_deg, core_deg,
+                                                  core_pct, loaded):
+    top, core = _top(name)
+    for cable, T in tensions.items():
+        assert top.tensions[cable] == pytest.approx(T, abs=0.015)  # [N]
+    assert _bend_deg(top.statics.tip_pose) == pytest.approx(truth_deg, abs=0.06)  # [deg]
+    assert _bend_deg(core.tip_pose) == pytest.approx(core_deg, abs=0.06)  # [deg]
+    assert 100 * float(np.max(core.peak_strain)) == pytest.approx(core_pct, abs=0.06)  # [%]
+    if loaded is not None:
+        p = get_protocol(name)
+        res = ccrobot.solve(ccrobot.load_robot(p.robot), top.tensions, tip_force=p.tip_force)
+        assert _bend_deg(res.tip_pose) == pytest.approx(loaded[0], abs=0.06)  # [deg]
+        assert 100 * float(np.max(res.peak_strain)) == pytest.approx(loaded[1], abs=0.06)
+
+
 def test_top_of_plane_a_inside_the_operating_range():
     top, core = _top("A-0g")
-    t = top.tensions
-    assert 4.3 <= t[0] <= 4.65  # N, C1 (measured 4.47; range top 9.5 N)
-    assert 3.1 <= t[1] <= 3.35 and 3.1 <= t[7] <= 3.35  # N, C2 = C8 (3.23)
-    assert 51.0 <= _bend_deg(top.statics.tip_pose) <= 57.5  # deg, truth (54.3)
-    assert 44.5 <= _bend_deg(core.tip_pose) <= 50.0  # deg, core (47.3; one cable at 9.5 N: 53)
-    assert float(np.max(core.peak_strain)) < 0.065  # (0.057)
+    assert top.tensions[0] <= 9.5  # N, C1 (range top 9.5 N)
     assert not bool(np.any(core.strain_limit_exceeded))
 
 

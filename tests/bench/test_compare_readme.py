@@ -1,0 +1,56 @@
+"""The model comparison's documented numbers (README "Baseline models", first table): the top
+level's tip angle of tbcm / crm_sm / crm and the max tip differences over the 10-level sweep,
+for the six cases the README lists, at the precision it states (0.1 deg -> +-0.05 deg; 0.01 mm
+-> +-0.005 mm; 0.0001 mm -> +-0.00005 mm). The rates of that table are machine-dependent
+measurements (labelled so in the README) and not pinned.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from ccrobot.bench.compare import compare_models, default_cases, model_table, pair_table
+
+# case: (tip angle tbcm, crm_sm, crm [deg]), (tbcm-crm_sm max [mm], [deg]),
+#       tbcm-bcm_sm max [mm], tbcm-eb_sm max [mm]
+README = {
+    "A-0g-load": ((22.0, 23.0, 18.0), (0.21, 1.0), 0.0003, 0.07),
+    "A-25g-load": ((13.1, 13.3, 12.9), (0.03, 0.3), 0.0008, 0.03),
+    "B-0g-load": ((22.6, 23.7, 18.2), (0.22, 1.1), 0.0005, 0.07),
+    "C-0g-load": ((33.5, 33.9, 33.8), (0.19, 0.4), 0.0004, 0.23),
+    "C-25g-load": ((6.5, 6.6, 6.6), (0.10, 0.2), 0.0018, 0.04),
+    "C-0g-unload": ((41.0, 41.9, 40.3), (0.39, 0.9), 0.0005, 0.34),
+}
+MODELS = ("tbcm", "bcm_sm", "eb_sm", "crm", "crm_sm")
+
+
+@pytest.fixture(scope="module")
+def runs():
+    cases = [c for c in default_cases() if c.name in README]
+    assert len(cases) == len(README)
+    return compare_models(MODELS, cases, steps=10)
+
+
+def _decimals(x):
+    text = f"{x!r}"
+    return len(text.split(".")[1]) if "." in text else 0
+
+
+def _pinned(x):
+    """pytest.approx at the stated precision: half a unit of the last digit given."""
+    return pytest.approx(x, abs=0.5 * 10 ** -_decimals(x) + 1e-12)
+
+
+@pytest.mark.parametrize("case", list(README))
+def test_readme_comparison_table(runs, case):
+    angles, (d_pos, d_ang), d_bcm, d_eb = README[case]
+    rows = {r["model"]: r for r in model_table(runs) if r["case"] == case}
+    assert all(r["n_converged"] == 10 for r in rows.values())  # every level of every model
+    for model, angle in zip(("tbcm", "crm_sm", "crm"), angles, strict=True):
+        assert rows[model]["tip_angle_deg"] == _pinned(angle), model
+    pairs = {(p["model_a"], p["model_b"]): p for p in pair_table(runs) if p["case"] == case}
+    rod = pairs[("tbcm", "crm_sm")]
+    assert rod["pos_diff_max_mm"] == _pinned(d_pos)
+    assert rod["angle_diff_max_deg"] == _pinned(d_ang)
+    assert pairs[("tbcm", "bcm_sm")]["pos_diff_max_mm"] == _pinned(d_bcm)
+    assert pairs[("tbcm", "eb_sm")]["pos_diff_max_mm"] == _pinned(d_eb)
