@@ -368,10 +368,11 @@ def test_a_preset_sized_robot_still_loads_under_the_caps(tmp_path):
 
 
 def test_a_folder_or_device_is_refused_before_reading(tmp_path):
-    with pytest.raises(ValueError, match=rf"{tmp_path}: a folder"):
+    # the messages of ccrobot.files.check_regular_file, which every CLI input file gets too
+    with pytest.raises(ValueError, match=rf"robot file '{tmp_path}' is a folder, not a file"):
         ccrobot.load_robot(tmp_path)
     if Path("/dev/zero").exists():
-        with pytest.raises(ValueError, match=r"/dev/zero: not a regular file"):
+        with pytest.raises(ValueError, match=r"robot file '/dev/zero' is not a regular file"):
             ccrobot.load_robot("/dev/zero")
 
 

@@ -27,27 +27,6 @@ def parse_vector(text: str) -> tuple[float, float, float]:
     return vec
 
 
-#: Largest robot file the CLI hands to the loader, bytes (the presets are ~3 kB).
-MAX_ROBOT_FILE_BYTES = 2**20
-
-
-def checked_robot(value: str) -> str:
-    """A preset name as is; otherwise a path that must be a regular file of at most
-    ``MAX_ROBOT_FILE_BYTES`` (``--robot /dev/zero`` or a folder is refused before reading)."""
-    from ccrobot.files import check_regular_file
-    from ccrobot.robot.loading import PRESETS
-
-    if value in PRESETS:
-        return value
-    try:
-        check_regular_file(value, max_bytes=MAX_ROBOT_FILE_BYTES, what="--robot file")
-    except FileNotFoundError:
-        raise FileNotFoundError(
-            f"--robot {value!r}: no such file, and not a preset (presets: {', '.join(PRESETS)})"
-        ) from None
-    return value
-
-
 def add_force(parser: argparse.ArgumentParser) -> None:
     """The ``--force`` flag of every command that writes files."""
     parser.add_argument(

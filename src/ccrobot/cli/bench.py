@@ -7,9 +7,11 @@ import argparse
 
 def cmd_bench_speed(args: argparse.Namespace) -> int:
     from ccrobot.bench.speed import run_speed_benchmark
-    from ccrobot.cli._parse import checked_robot
+    from ccrobot.robot import load_robot
 
-    robots = tuple(map(checked_robot, args.robot)) if args.robot else ("dual-linear", "dual")
+    robots = tuple(args.robot) if args.robot else ("dual-linear", "dual")
+    for name in robots:  # a bad --robot fails here, before minutes of benchmarking
+        load_robot(name)
     print(run_speed_benchmark(robots=robots, quick=args.quick))
     return 0
 

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ccrobot.cli._parse import add_force, checked_robot, parse_tension, parse_vector
+from ccrobot.cli._parse import add_force, parse_tension, parse_vector
 from ccrobot.files import check_output_folder, check_outputs, write_text
 
 DEMO_TENSIONS = {"C1": 6.0, "C2": 2.5, "C3": 0.3, "C4": 0.3, "C5": 0.3, "C6": 0.3, "C7": 0.3,
@@ -85,7 +85,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
         raise ValueError("--contact-force-N needs --contact-s-mm (arc length of the contact)")
     if args.plot:
         check_outputs([args.plot], force=args.force)
-    robot = ccrobot.load_robot(checked_robot(args.robot))
+    robot = ccrobot.load_robot(args.robot)
     tensions = {}
     for name, value in args.tension or []:
         if name in tensions:  # names are upper-cased by parse_tension: C1 and c1 collide
@@ -122,7 +122,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     out = Path(args.out)
     check_output_folder(out)
     check_outputs([out / "shape.png", out / "result.json"], force=args.force)
-    robot = ccrobot.load_robot(checked_robot(args.robot))
+    robot = ccrobot.load_robot(args.robot)
     out.mkdir(parents=True, exist_ok=True)
     print(f"ccrobot {ccrobot.__version__} demo: robot '{robot.name}' ({robot.n_beams} beams, "
           f"{robot.length * 1e3:.1f} mm, {robot.material.model} material)")

@@ -7,14 +7,13 @@ Unknown keys are rejected (a misspelt key would otherwise be silently ignored).
 from __future__ import annotations
 
 import math
-import os
-import stat
 import tomllib
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
+from ccrobot.files import check_regular_file
 from ccrobot.robot.description import (
     DEFAULT_STRAIN_LIMIT,
     FT_SENSOR_CARRIES,
@@ -259,17 +258,9 @@ def load_robot(name_or_path: str | Path) -> Robot:
 
 def _parse_file(path: Path) -> dict:
     """The parsed TOML of a robot file: a regular file (not a folder or a device such as
-    /dev/zero) of at most ``MAX_FILE_BYTES``, in UTF-8; checked before its bytes are read."""
-    try:
-        st = os.stat(path)
-    except OSError as exc:
-        raise ValueError(f"{path}: cannot be read as a robot file: {exc.strerror}") from None
-    if not stat.S_ISREG(st.st_mode):
-        kind = "a folder" if stat.S_ISDIR(st.st_mode) else "not a regular file"
-        raise ValueError(f"{path}: {kind}: a robot file must be a regular TOML file")
-    if st.st_size > MAX_FILE_BYTES:
-        raise ValueError(f"{path}: {st.st_size} bytes: a robot file may hold at most "
-                         f"{MAX_FILE_BYTES} bytes (MAX_FILE_BYTES, 1 MiB)")
+    /dev/zero) of at most ``MAX_FILE_BYTES``, in UTF-8; checked before its bytes are read
+    (:func:`ccrobot.files.check_regular_file`, the check every input file of the CLI gets)."""
+    check_regular_file(path, max_bytes=MAX_FILE_BYTES, what="robot file")
     try:
         with open(path, "rb") as fh:
             data = fh.read(MAX_FILE_BYTES + 1)
