@@ -7,6 +7,7 @@ import shutil
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import numba
@@ -92,3 +93,71 @@ def test_keyed_folder_is_stable_for_children(tmp_path):
     folder = _numba_cache.keyed_cache_dir(root, tmp_path)
     assert folder == tmp_path / _numba_cache.source_hash(root)
     assert _numba_cache.keyed_cache_dir(root, folder) == folder  # not keyed twice
+
+
+def _hash_folder(base, name, age_s, now, stamp=True):
+    d = base / name
+    (d / "statics").mkdir(parents=True)
+    (d / "statics" / "k.nbi").write_bytes(b"x")
+    t = now - age_s
+    if stamp:
+        (d / _numba_cache.STAMP).touch()
+        os.utime(d / _numba_cache.STAMP, (t, t))
+    os.utime(d, (t, t))
+    return d
+
+
+def test_prune_removes_only_stale_hash_folders(tmp_path):
+    """Unused for more than 7 days: removed; beyond the 8 most recent, unused for more than a
+    day: removed; used today: kept, however many; never the current folder, a folder of
+    another name, a file or a symlink."""
+    now = 1.8e9
+    day = 86400.0
+    current = _hash_folder(tmp_path, "0" * 16, 30 * day, now)  # old, but in use now
+    week_old = _hash_folder(tmp_path, "1" * 16, 8 * day, now)
+    unstamped = _hash_folder(tmp_path, "2" * 16, 9 * day, now, stamp=False)  # folder mtime
+    today = [_hash_folder(tmp_path, f"{k:016x}", 3600.0 * (k + 1), now) for k in range(10, 20)]
+    older = [_hash_folder(tmp_path, f"{k:016x}", 2 * day + k, now) for k in range(30, 33)]
+    other = tmp_path / "statics_1b73fc9c400763d9f1f75c5de2400552bf16f18f"  # numba's own
+    other.mkdir()
+    os.utime(other, (now - 30 * day, now - 30 * day))
+    (tmp_path / ("a" * 16)).write_text("a file with a hash name")
+    target = _hash_folder(tmp_path / "elsewhere", "b" * 16, 30 * day, now)
+    (tmp_path / ("c" * 16)).symlink_to(target)
+    removed = _numba_cache.prune(tmp_path, current, now=now)
+    assert set(removed) == {week_old, unstamped, *older}
+    assert current.exists() and all(d.exists() for d in today)  # 10 used today: all kept
+    assert other.exists() and (tmp_path / ("a" * 16)).is_file() and target.exists()
+    assert (tmp_path / ("c" * 16)).is_symlink()
+
+
+def test_prune_keeps_the_eight_most_recent(tmp_path):
+    now = 1.8e9
+    day = 86400.0
+    current = _hash_folder(tmp_path, "0" * 16, 0.0, now)
+    ages = [2 * day + 10 * k for k in range(12)]  # all between 1 and 7 days old
+    folders = [_hash_folder(tmp_path, f"{k + 1:016x}", a, now) for k, a in enumerate(ages)]
+    removed = _numba_cache.prune(tmp_path, current, now=now)
+    # the current one and the 7 most recent siblings stay (8 in all)
+    assert set(removed) == set(folders[7:])
+    assert all(d.exists() for d in folders[:7])
+
+
+def test_configure_stamps_its_folder_and_prunes(tmp_path, monkeypatch):
+    root = Path(ccrobot.__file__).parent
+    stale = _hash_folder(tmp_path, "f" * 16, 8 * 86400.0, time.time())
+    monkeypatch.delenv("CCROBOT_NUMBA_CACHE_KEYED", raising=False)
+    monkeypatch.delenv("CCROBOT_NUMBA_CACHE_PRUNE", raising=False)
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(_numba_cache, "configured", _numba_cache.configured)
+    saved = numba.config.CACHE_DIR
+    try:
+        folder = _numba_cache.configure(root)
+        assert (folder / _numba_cache.STAMP).exists() and not stale.exists()
+        monkeypatch.setenv("CCROBOT_NUMBA_CACHE_PRUNE", "0")
+        stale = _hash_folder(tmp_path, "e" * 16, 8 * 86400.0, time.time())
+        monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+        _numba_cache.configure(root)
+        assert stale.exists()  # pruning off
+    finally:
+        numba.config.CACHE_DIR = saved

@@ -15,18 +15,36 @@ child processes agree; a value that already ends in the current hash is kept as 
 numba is already imported, ``numba.config.CACHE_DIR``. This module imports only the standard
 library (it runs before numpy and numba are imported). ``CCROBOT_NUMBA_CACHE_KEYED=0`` turns
 the keying off (numba's own behaviour; not recommended).
+
+Old folders are pruned (:func:`prune`): every edit leaves a folder of up to ~30 MB behind, so
+:func:`configure` stamps its folder as used (``.last-used``) and removes sibling hash folders
+(16 hex digits, nothing else) not used for ``MAX_AGE_S`` (7 days), or, beyond the ``KEEP``
+(8) most recently used, not used for ``GRACE_S`` (1 day): a folder used today, possibly by
+another checkout that shares the base folder, is never removed. ``CCROBOT_NUMBA_CACHE_PRUNE=0``
+turns pruning off.
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
+import re
+import shutil
 import sys
+import time
 from pathlib import Path
 
-__all__ = ["configure", "keyed_cache_dir", "source_hash"]
+__all__ = ["configure", "keyed_cache_dir", "prune", "source_hash"]
 
 ENV = "NUMBA_CACHE_DIR"
+#: A sibling hash folder unused for this long is removed [s] (7 days).
+MAX_AGE_S = 7 * 86400.0
+#: How many recently used hash folders are kept however many there are.
+KEEP = 8
+#: Beyond ``KEEP``, a folder unused for this long is removed [s] (1 day).
+GRACE_S = 86400.0
+STAMP = ".last-used"
+_HASH_NAME = re.compile(r"[0-9a-f]{16}")
 #: The folder the last :func:`configure` chose (None before, or when keying is off).
 configured: Path | None = None
 
@@ -59,6 +77,44 @@ def keyed_cache_dir(root: str | Path, base: str | Path | None = None) -> Path:
     return base if base.name == key else base / key
 
 
+def _last_used(folder: Path) -> float:
+    try:
+        return (folder / STAMP).stat().st_mtime
+    except OSError:
+        return folder.stat().st_mtime
+
+
+def prune(base: str | Path, current: str | Path, now: float | None = None) -> list[Path]:
+    """Remove the stale sibling hash folders of ``current`` under ``base`` (see the module
+    docstring); returns the folders removed. Only real folders whose name is 16 hex digits
+    are considered (no symlinks, files or other names); ``current`` is never removed; errors
+    are ignored (pruning is best effort and never stops an import)."""
+    base, current = Path(base), Path(current)
+    now = time.time() if now is None else now
+    try:
+        entries = [d for d in base.iterdir() if _HASH_NAME.fullmatch(d.name)
+                   and d.name != current.name and d.is_dir() and not d.is_symlink()]
+        aged = sorted(((now - _last_used(d), d) for d in entries), key=lambda t: t[0])
+    except OSError:
+        return []
+    removed = []
+    for rank, (age, d) in enumerate(aged, start=1):  # rank 1: the most recent sibling
+        # the current folder counts as one of the KEEP most recent
+        if age > MAX_AGE_S or (rank >= KEEP and age > GRACE_S):
+            shutil.rmtree(d, ignore_errors=True)
+            if not d.exists():
+                removed.append(d)
+    return removed
+
+
+def _mark_used(folder: Path) -> None:
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / STAMP).touch()
+    except OSError:
+        pass
+
+
 def configure(root: str | Path | None = None) -> Path | None:
     """Point numba's cache at :func:`keyed_cache_dir` for the package at ``root`` (default:
     this package); returns the folder (None when turned off by CCROBOT_NUMBA_CACHE_KEYED=0)."""
@@ -72,4 +128,7 @@ def configure(root: str | Path | None = None) -> Path | None:
     numba = sys.modules.get("numba")
     if numba is not None:  # imported before us: numba read the variable already
         numba.config.CACHE_DIR = str(folder)
+    if os.environ.get("CCROBOT_NUMBA_CACHE_PRUNE", "1") != "0":
+        _mark_used(folder)
+        prune(folder.parent, folder)
     return folder
