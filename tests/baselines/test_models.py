@@ -27,8 +27,20 @@ def test_small_load_agreement(single):
     defl = tips["tbcm"][0]
     for a, b in itertools.combinations(MODELS, 2):
         assert np.linalg.norm(tips[a] - tips[b]) < 0.02 * defl, (a, b)
-    # and the two core models without shear agree to 0.1 % (moment-dominated loading)
-    assert np.linalg.norm(tips["tbcm"] - tips["bcm_sm"]) < 1e-3 * defl
+    # the core models among themselves: shear (bcm_sm) < 0.1 % (measured 7.5e-6 of the
+    # deflection), no load stiffening (eb_sm) < 0.2 % (measured 0.11 %); the rods against
+    # every core model: above half and below the out-of-plane share EI_in / EI_out = 1 / 78
+    # (measured 1.10-1.21 %: only the even beams bend about their stiff axis)
+    rel = {(a, b): np.linalg.norm(tips[a] - tips[b]) / defl
+           for a, b in itertools.combinations(MODELS, 2)}
+    core, rods = ("tbcm", "tbcm_ng", "bcm_sm", "eb_sm"), ("crm", "crm_sm")
+    assert rel[("tbcm", "tbcm_ng")] < 1e-9
+    assert rel[("tbcm", "bcm_sm")] < 1e-4
+    assert 5e-4 < rel[("tbcm", "eb_sm")] < 2e-3
+    for a in core:
+        for b in rods:
+            assert 0.5 / 78 < rel[(a, b)] < 1.6 / 78, (a, b)
+    assert rel[("crm", "crm_sm")] < 1e-12  # below the onset the two rods are one
 
 
 def test_shear_matters_under_contact_not_cable_loading(single_linear):

@@ -102,7 +102,10 @@ def test_rod_vs_core_small_load_out_of_plane_compliance(single_linear):
     a = ccrobot.solve(single_linear, {"C1": 1.0})
     b = solve_rod(single_linear, {"C1": 1.0})
     rel = b.tip_position[0] / a.tip_position[0] - 1
-    assert 0.005 < rel < 0.015
+    # measured 1.08 %: below the full share 1 / 78 = 1.28 % (only the even beams bend about
+    # their stiff axis, and the tip's x is not rotation alone), above half of it
+    assert rel == pytest.approx(0.0108, abs=0.0005)
+    assert 0.5 / 78 < rel < 1 / 78
 
 
 def test_equilibrium_base_cut(single):

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import csv
 
+import numpy as np
+import pytest
+
 from ccrobot.bench.compare import Case, compare_models, default_cases, write_comparison
 
 
@@ -20,7 +23,21 @@ def test_compare_writes_tables(tmp_path):
     rows = list(csv.DictReader(paths["csv"].open()))
     assert len(rows) == 2 and {"model", "case", "rate_hz"} <= set(rows[0])
     assert all(float(r["rate_hz"]) > 0 and r["n_converged"] == "2" for r in rows)
-    assert (tmp_path / "compare_pairs.csv").exists()
+    # the tables hold the runs' own numbers: the top level's tip (the unloading sweep ends at
+    # the lowest level, so the top is the first solve) and the pairwise differences
+    for row, run in zip(rows, runs, strict=True):
+        assert row["model"] == run.model and row["case"] == "A-25g-unload"
+        top = run.tip[0]
+        assert list(run.levels) == [1.0, 0.5]
+        assert float(row["tip_x_mm"]) == pytest.approx(top[0, 3] * 1e3, rel=1e-5)  # [mm], 6 digits
+        angle = np.degrees(np.arccos(np.clip(top[2, 2], -1, 1)))
+        assert float(row["tip_angle_deg"]) == pytest.approx(angle, rel=1e-5)  # [deg]
+    (pair,) = list(csv.DictReader((tmp_path / "compare_pairs.csv").open()))
+    dist = np.linalg.norm(runs[0].tip[:, :3, 3] - runs[1].tip[:, :3, 3], axis=-1) * 1e3
+    assert float(pair["pos_diff_max_mm"]) == pytest.approx(dist.max(), rel=1e-5)
+    assert float(pair["pos_diff_mean_mm"]) == pytest.approx(dist.mean(), rel=1e-5)
+    # and the two models agree on this small case (0.03 mm at most over the sweep)
+    assert dist.max() < 0.05
 
 
 def test_matched_accuracy_reports_error_rate_and_ratio(tmp_path):
