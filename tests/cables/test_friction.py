@@ -65,6 +65,27 @@ def test_sticks_on_a_small_reversal():
     np.testing.assert_array_equal(out, loaded)
 
 
+def test_sticks_on_a_small_pull_after_unloading():
+    """The mirror image: paid out to 5 N (the upper edge, 5 exp(+mu S)), then pulled in by
+    0.01 N: every span lies inside its cone from above, nothing slips."""
+    dphi = _dphi()
+    unloaded, _ = _run(5.0, dphi, np.full(dphi.shape, 1e9))
+    out, n = _run(5.01, dphi, unloaded)
+    assert n == 0
+    np.testing.assert_array_equal(out, unloaded)
+
+
+def test_a_profile_inside_every_cone_sticks_whole():
+    """Previous tensions that step by e^{u mu dphi}, |u| < 1 (inside every cone, above and
+    below the neighbour): the cable sticks, every tension kept."""
+    dphi = _dphi(30, seed=5)
+    u = np.random.default_rng(5).uniform(-0.95, 0.95, dphi.size)
+    prev = 5.0 * np.exp(np.cumsum(u * MU * dphi))
+    out, n = _run(5.0, dphi, prev)
+    assert n == 0
+    np.testing.assert_array_equal(out, prev)
+
+
 def test_pulling_further_slips_everywhere():
     """Loaded to 5 N, pulled on to 5.01 N: the whole cable slips along the loading law."""
     dphi = _dphi()
@@ -118,4 +139,7 @@ def test_every_span_lies_in_its_cone(n, seed, T0, mu):
     kept = out == prev
     on_edge = np.isclose(out, lo, rtol=1e-13) | np.isclose(out, hi, rtol=1e-13)
     assert np.all(kept | on_edge)
+    # and the stick rule: a span whose old tension lies strictly inside its cone keeps it
+    inside = (prev > lo * (1 + 1e-9)) & (prev < hi * (1 - 1e-9))
+    np.testing.assert_array_equal(out[inside], prev[inside])
     assert slipped == int(np.sum(~kept))
