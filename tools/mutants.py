@@ -15,9 +15,12 @@ off-by-one, an evaluation point, a formula): one or more textual edits of files 
    error, no tests collected); a collection error (exit code 2, e.g. the mutated package does
    not import) is a kill, since the baseline shows the same tests collect without it.
 
-Before the mutants, the same tests run once on an unmutated copy (the *baseline*): a test
-that fails without a mutation would kill every mutant, so a failing baseline stops the run.
-Mutants run two at a time (``--jobs``), longest-expected first; progress goes to stderr and
+The tree is copied once at the start (a snapshot; edits made while the check runs reach no
+mutant). Beside the mutants, the union of their tests runs once on an unmutated copy (the
+*baseline*): a test that fails without a mutation would kill every mutant, so a failing
+baseline makes the run invalid (exit code 2). Mutants run two at a time (``--jobs``),
+longest-expected first; Ctrl-C or SIGTERM ends the pytest processes it started and removes
+the scratch copies. Progress goes to stderr and
 the report to ``--out`` (``mutants.json`` and ``mutants.md``). Exit code 0 when the score
 (killed / (killed + survived)) reaches ``--min-score``, 1 below it, 2 for a stale mutant,
 an error, a failing baseline or a bad list.
@@ -364,6 +367,10 @@ def report(
     }
 
 
+def _fmt_load(load) -> str:
+    return "n/a" if load is None else f"{load:.1f}"
+
+
 def markdown(rep: dict) -> str:
     s = rep["summary"]
     pct = "n/a" if s["score"] is None else f"{100 * s['score']:.1f} %"
@@ -371,7 +378,7 @@ def markdown(rep: dict) -> str:
         "# Mutation check (`make mutants`)",
         "",
         f"{rep['date']}; {rep['machine']}; {rep['jobs']} workers; wall {rep['wall_s']:.0f} s; "
-        f"load average at the end {rep['load_average_at_end']}",
+        f"load average at the end {_fmt_load(rep['load_average_at_end'])}",
         "",
         f"**Score {pct}**: {s['killed'] + s['timeout']} killed ({s['timeout']} by timeout), "
         f"{s['survived']} survived, of {s['scored']} scored; {s['stale']} stale, "
