@@ -35,8 +35,9 @@ from ccrobot.statics.model import ModelArrays, model_arrays_from_robot
 from ccrobot.statics.result import StaticsResult
 
 #: Default stopping tolerance (model.md section 6): over the presets' working and large-
-#: deflection ranges the tip then lies within 0.0012 um and 5e-8 rad, the base force within
-#: 1.5e-8 N, of the answer at 1e-14: four to five decades below the simulated sensors' noise.
+#: deflection ranges (2,000 seeded cases each, tests/statics/test_default_tolerance.py) the tip
+#: then lies within 0.0017 um and 7.5e-8 rad, the base force within 2.7e-8 N, of the answer at
+#: 1e-14: four to five decades below the simulated sensors' noise.
 DEFAULT_TOL = 1e-8
 
 
@@ -76,7 +77,7 @@ class Solver:
         shear, Awtar's BCM (no shear) or the linear Euler-Bernoulli beam.
     tol : float
         Stop when max |g(x) - x| < tol (theta in rad; r and z over the beam length); default
-        ``DEFAULT_TOL`` = 1e-8 (model.md 6: the tip then moves <= 0.0012 um from the fully
+        ``DEFAULT_TOL`` = 1e-8 (model.md 6: the tip then moves <= 0.0017 um from the fully
         converged answer).
     max_iter : int
         Cap on fixed-point map evaluations per attempt (a direct attempt, then at most 24
