@@ -17,7 +17,7 @@ web depth refitted                one b for both segments (one cutting process),
 manufacturing spread              per-beam thickness factors N(1, 2 %) (seeded, clipped at 3
                                   sigma): +-12 um on 0.6 mm, about 6 % bending stiffness/beam
 gravity on the robot body         NiTi 6450 kg/m^3 over the tube geometry (0.35 mm wall):
-                                  0.29 g (single), 0.57 g (dual); lumped as 3/4 of the weight
+                                  0.28 g (single), 0.56 g (dual); lumped as 3/4 of the weight
                                   at L/3 and 1/4 at the tip (exact total force, base moment and
                                   mid-length moment of a uniform load)
 tip weight                        the protocol's calibrated weight, a dead tip force
