@@ -5,11 +5,11 @@
   (samples with ``known_state``, or the first ``tare_duration`` of the calibration): until
   the tare is done its tensions are marked untared and the estimate is invalid.
 * :class:`Estimator` - the pluggable estimate stage: ``step(time, tension, reading)`` returns
-  an :class:`Estimate`. Today there is one, :class:`ShapeFromTensions`: the robot's shape by
+  an :class:`Estimate`. Two: :class:`ShapeFromTensions`, the robot's shape by
   ``ccrobot.statics.solve`` from the measured tensions, warm-started from the previous
-  solution. **The contact estimator of the perception issue does not exist yet**; when it
-  does it plugs in here (its contact force and location fill ``Estimate.contact_force`` /
-  ``contact_s``, which the live view already has a place for).
+  solution; and :class:`ContactFromTensions`, the contact estimator of the perception issue
+  (``ccrobot.estimation.ContactEstimator``, or anything with its ``update(frame)``) on the
+  loop's frame: contact force, location band and tip pose.
 
 An estimate is ``valid`` only when its inputs were valid (every tension finite, tare done)
 and its solve converged; the loop also marks it invalid in the safe state. Never a stale or
@@ -19,6 +19,7 @@ non-converged estimate presented as a good one.
 from __future__ import annotations
 
 import abc
+import dataclasses
 import math
 import threading
 from dataclasses import dataclass
@@ -26,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from ccrobot.frames import Frame
 from ccrobot.robot import Robot
 from ccrobot.sensing import (
     Calibration,
@@ -37,7 +39,14 @@ from ccrobot.sensing import (
 )
 from ccrobot.statics import solve
 
-__all__ = ["TARE_STRIDE", "Estimate", "Estimator", "ShapeFromTensions", "TensionStage"]
+__all__ = [
+    "TARE_STRIDE",
+    "ContactFromTensions",
+    "Estimate",
+    "Estimator",
+    "ShapeFromTensions",
+    "TensionStage",
+]
 
 #: The tare solves for the offsets on every TARE_STRIDE-th rest sample.
 TARE_STRIDE = 10
@@ -67,9 +76,14 @@ class Estimate:
     status, iterations : int
         Solver status (0 converged) and iterations; -1 when no solve ran.
     contact_force : ndarray, shape (3,) or None
-        Placeholder for the contact estimator (not built): always None today.
-    contact_s : tuple (s_min, s_max) or None
-        Placeholder: arc-length band of the contact location [m].
+        Estimated contact force on the robot, base frame [N] (:class:`ContactFromTensions`;
+        None from the shape estimate, and in the safe state).
+    contact_s : tuple (s_low, s_high) or None
+        Arc-length band of the contact location [m] (None: no contact, or not located).
+    contact : object or None
+        The contact estimator's own result (``ccrobot.estimation.ContactEstimate``: force,
+        force_std, s, s_low, s_high, theta, contact, observable, T_base_tip, status, valid,
+        reason) for the log and the view; None from the shape estimate.
     """
 
     time: float
@@ -83,12 +97,14 @@ class Estimate:
     iterations: int = 0
     contact_force: NDArray[np.float64] | None = None
     contact_s: tuple | None = None
+    contact: object | None = None
 
     def invalidated(self, reason: str) -> Estimate:
-        """This estimate marked invalid for ``reason`` (the pose kept for display only)."""
+        """This estimate marked invalid for ``reason`` (the pose kept for display only; no
+        contact force: an invalid force is never shown)."""
         return Estimate(
             self.time, False, reason, self.tension, self.T_base_tip, self.ring_position,
-            self.cable_points, self.status, self.iterations, None, None,
+            self.cable_points, self.status, self.iterations, None, None, self.contact,
         )  # fmt: skip
 
 
@@ -268,6 +284,73 @@ class ShapeFromTensions(Estimator):
             cable_points=None if not self.full_output else res.cable_points,
             status=status,
             iterations=int(res.iterations),
+        )
+
+
+class ContactFromTensions(Estimator):
+    """The contact estimator (perception issue) as the loop's estimate stage.
+
+    Adapts any object with ``update(frame) -> ContactEstimate`` (the interface of
+    ``ccrobot.estimation.ContactEstimator``: it takes a :class:`ccrobot.frames.Frame` and
+    never raises for a bad sample) to :class:`Estimator`: each reading's frame is passed on
+    with the loop's calibrated, tared tensions in ``frame.tension`` (the gauge counts and
+    the F/T wrench stay as read), and the result fills :class:`Estimate`: ``valid`` and
+    ``reason`` are the contact estimator's, ``contact_force`` its force (when valid),
+    ``contact_s`` its location band (when it reports a contact with a finite band),
+    ``T_base_tip``, ``status``, and ``contact`` the whole result (logged as the ``estimate``
+    stream).
+
+    Parameters
+    ----------
+    estimator : object with ``update(frame)``
+        E.g. ``ccrobot.estimation.ContactEstimator(robot)``.
+
+    Notes
+    -----
+    An exception from ``update`` (which the interface rules out) is caught and gives an
+    invalid estimate with the exception in ``reason``: one bad sample must not stop the
+    loop (the watchdogs decide about the rig).
+    """
+
+    def __init__(self, estimator):
+        if not callable(getattr(estimator, "update", None)):
+            raise TypeError(
+                f"ContactFromTensions: {type(estimator).__name__} has no update(frame) method"
+            )
+        self.estimator = estimator
+
+    def reset(self) -> None:
+        r = getattr(self.estimator, "reset", None)
+        if callable(r):
+            r()
+
+    def step(self, time: float, tension, reading=None) -> Estimate:
+        t = np.asarray(tension, dtype=float)
+        try:
+            if reading is not None:
+                frame = dataclasses.replace(reading.frame, tension=t)
+            else:
+                frame = Frame(time=float(time), tension=t)
+            ce = self.estimator.update(frame)
+        except Exception as e:  # noqa: BLE001 - the loop must go on (see Notes)
+            return Estimate(time, False, f"contact estimator raised {type(e).__name__}: {e}", t)
+        valid = bool(ce.valid)
+        force = np.asarray(ce.force, dtype=float) if valid else None
+        band = None
+        if valid and bool(ce.contact):
+            lo, hi = float(ce.s_low), float(ce.s_high)
+            if math.isfinite(lo) and math.isfinite(hi):
+                band = (lo, hi)
+        return Estimate(
+            time=time,
+            valid=valid,
+            reason="" if valid else (str(ce.reason) or f"contact estimator: status {ce.status}"),
+            tension=t,
+            T_base_tip=None if ce.T_base_tip is None else np.asarray(ce.T_base_tip),
+            status=int(ce.status),
+            contact_force=force,
+            contact_s=band,
+            contact=ce,
         )
 
 

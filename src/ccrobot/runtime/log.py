@@ -10,8 +10,12 @@ the safe-state events are in ``meta["safe_state_events"]`` (rewritten at each fl
 Streams (SI; names and units of :data:`ccrobot.frames.SCHEMA`): ``gauges`` (time, counts,
 status, tension, known_state), ``encoder`` (time, capstan_travel), ``ft`` (time, wrench, saturated),
 ``command`` (time, capstan_travel: the setpoints written back), each with its own sample
-times (a source's row is written only when it delivered a new sample). The estimate is not
-logged yet: the session schema has no ``estimate`` stream (docs/runtime.md, "Not yet").
+times (a source's row is written only when it delivered a new sample), and ``estimate``
+(force, force_std, s, s_low, s_high, theta, contact, observable, T_base_tip, status, valid:
+one row per estimate) when the session schema declares that stream.
+
+The loop thread only copies rows into preallocated arrays; a writer thread does the HDF5
+work (a bounded queue of batches between them), so a flush never stalls the loop.
 
 Reading: :func:`read_log` reads complete and incomplete logs (an incomplete one has
 ``meta["complete"] is False``). A complete log is also an ordinary session file for
@@ -22,6 +26,8 @@ writing" flag, which a plain open refuses, so read it with :func:`read_log`.
 from __future__ import annotations
 
 import json
+import queue
+import threading
 import time
 from pathlib import Path
 
@@ -29,7 +35,7 @@ import numpy as np
 
 from ccrobot.frames import FORMAT, FORMAT_VERSION, SCHEMA, Recording, Stream
 
-__all__ = ["KIND", "SessionLog", "read_log"]
+__all__ = ["ESTIMATE_LAYOUT", "KIND", "SessionLog", "log_layout", "read_log"]
 
 KIND = "runtime_log"
 
@@ -45,12 +51,67 @@ _LAYOUT = {
     "ft": {"wrench": ((6,), np.float64), "saturated": ((6,), np.bool_)},
     "command": {"capstan_travel": ((4,), np.float64)},
 }
-# The estimate is not logged yet: ccrobot.frames.SCHEMA has no "estimate" stream. When it
-# has one (T_base_tip, valid, status), it goes here and in loop._log_reading.
+#: The ``estimate`` stream (the contact estimator's output, perception issue): written when
+#: :data:`ccrobot.frames.SCHEMA` declares it (only the datasets it declares).
+ESTIMATE_LAYOUT = {
+    "force": ((3,), np.float64),
+    "force_std": ((3,), np.float64),
+    "s": ((), np.float64),
+    "s_low": ((), np.float64),
+    "s_high": ((), np.float64),
+    "theta": ((), np.float64),
+    "contact": ((), np.bool_),
+    "observable": ((), np.bool_),
+    "T_base_tip": ((4, 4), np.float64),
+    "status": ((), np.int32),
+    "valid": ((), np.bool_),
+}
+
+
+def log_layout() -> dict:
+    """Streams and datasets a :class:`SessionLog` writes: :data:`_LAYOUT`, plus the
+    ``estimate`` stream when the session schema has one."""
+    layout = dict(_LAYOUT)
+    if "estimate" in SCHEMA:
+        layout["estimate"] = {k: v for k, v in ESTIMATE_LAYOUT.items() if k in SCHEMA["estimate"]}
+    return layout
+
+
+class _Rows:
+    """Preallocated rows of every stream, filled by the loop thread, written by the writer."""
+
+    __slots__ = ("arrays", "n")
+
+    def __init__(self, layout: dict, cap: int):
+        self.arrays = {
+            stream: {"time": np.empty(cap), **{k: np.empty((cap, *tail), dt)
+                                             for k, (tail, dt) in names.items()}}
+            for stream, names in layout.items()
+        }  # fmt: skip
+        self.n = dict.fromkeys(layout, 0)
+
+    def grow(self, stream: str) -> None:
+        a = self.arrays[stream]
+        for k, v in a.items():
+            a[k] = np.concatenate([v, np.empty_like(v)])
+
+    def capacity(self, stream: str) -> int:
+        return self.arrays[stream]["time"].shape[0]
+
+    def empty(self) -> bool:
+        return not any(self.n.values())
 
 
 class SessionLog:
     """Append-only runtime log, flushed every ``flush_period_s`` (see the module notes).
+
+    The loop thread only copies each row into preallocated arrays (:meth:`append`) and, once
+    a period, hands the filled arrays to a **writer thread** (:meth:`maybe_flush`), which
+    writes them to HDF5 and flushes the file: the loop never waits for the disk. At most
+    ``n_buffers`` batches are in flight (a bounded queue); when the writer is behind, the
+    loop keeps filling its current batch (growing it) up to ``max_buffer_rows`` rows per
+    stream; beyond that rows are dropped and counted (:attr:`rows_dropped`, in the meta at
+    close) - never a blocked loop, never a silent loss.
 
     Parameters
     ----------
@@ -59,11 +120,18 @@ class SessionLog:
         JSON metadata (backend, robot, rig, ...); ``complete`` and ``safe_state_events``
         are added.
     flush_period_s : float
-        Rows reach the disk at most this long after they were appended, s.
+        Rows reach the disk about this long after they were appended, s (plus the writer's
+        time: a few ms).
     chunk_rows : int
         HDF5 chunk length (rows).
     clock : callable
         Host clock for the flush period (``time.monotonic``).
+    threaded : bool
+        Write in a writer thread (default). False: :meth:`maybe_flush` writes inline.
+    n_buffers : int
+        Batches in the queue to the writer (the bound).
+    max_buffer_rows : int
+        Rows per stream the loop may hold while the writer is behind.
     """
 
     def __init__(
@@ -74,11 +142,16 @@ class SessionLog:
         flush_period_s: float = 0.25,
         chunk_rows: int = 1024,
         clock=time.monotonic,
+        threaded: bool = True,
+        n_buffers: int = 3,
+        max_buffer_rows: int = 600_000,
     ):
         import h5py
 
         if not 0.001 <= flush_period_s <= 3600:
             raise ValueError(f"flush_period_s = {flush_period_s!r}: must be in [0.001, 3600] s")
+        if not (isinstance(n_buffers, int) and 2 <= n_buffers <= 64):
+            raise ValueError(f"n_buffers = {n_buffers!r}: must be an integer in [2, 64]")
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.meta = dict(meta or {})
@@ -86,6 +159,7 @@ class SessionLog:
         self.meta["safe_state_events"] = []
         self.flush_period = float(flush_period_s)
         self._clock = clock
+        self.layout = log_layout()
         f = h5py.File(self.path, "w", libver="latest")
         f.attrs["format"] = FORMAT
         f.attrs["format_version"] = FORMAT_VERSION
@@ -94,9 +168,8 @@ class SessionLog:
         f.attrs["meta"] = self._meta_text()
         f.attrs["complete"] = False  # the completion mark, set True by close()
         self._ds = {}
-        self._buf: dict[str, dict[str, list]] = {}
         self._last_time = {}
-        for stream, names in _LAYOUT.items():
+        for stream, names in self.layout.items():
             g = f.create_group(stream)
             d = g.create_dataset(
                 "time", (0,), maxshape=(None,), chunks=(chunk_rows,), dtype=np.float64
@@ -113,29 +186,52 @@ class SessionLog:
                 )
                 d.attrs["unit"] = SCHEMA[stream][name].unit
                 self._ds[stream][name] = d
-            self._buf[stream] = {k: [] for k in self._ds[stream]}
             self._last_time[stream] = -np.inf
         f.swmr_mode = True
         self._f = f
         self._meta_dirty = False
         self._last_flush = clock()
-        self.rows_flushed = dict.fromkeys(_LAYOUT, 0)
+        self.rows_flushed = dict.fromkeys(self.layout, 0)
+        self.rows_dropped = dict.fromkeys(self.layout, 0)
         self.flushes = 0
+        self.max_buffer_rows = int(max_buffer_rows)
+        cap = max(256, int(2.5 * 1000 * self.flush_period))  # 2.5 periods of a 1 kHz source
+        cap = min(cap, 1 << 16)
+        self._rows = _Rows(self.layout, cap)
+        self._free: queue.SimpleQueue = queue.SimpleQueue()
+        for _ in range(n_buffers - 1):
+            self._free.put(_Rows(self.layout, cap))
+        self.error: BaseException | None = None
+        self._error_raised = False
+        self._q: queue.Queue | None = None
+        self._writer: threading.Thread | None = None
+        if threaded:
+            self._q = queue.Queue(maxsize=n_buffers)
+            self._writer = threading.Thread(target=self._write_loop, name="log-writer", daemon=True)
+            self._writer.start()
 
     def _meta_text(self) -> str:
         return json.dumps(self.meta)
 
-    # -- writing -----------------------------------------------------------------------------
+    # -- the loop thread -----------------------------------------------------------------
     def append(self, stream: str, t: float, **values) -> bool:
         """Append one row to ``stream`` at time ``t`` [s]; a row not later than the stream's
         last is skipped (a source that delivered nothing new). Returns whether it was kept."""
         if t <= self._last_time[stream]:
             return False
         self._last_time[stream] = t
-        buf = self._buf[stream]
-        buf["time"].append(t)
-        for name in _LAYOUT[stream]:
-            buf[name].append(values[name])
+        rows = self._rows
+        i = rows.n[stream]
+        if i == rows.capacity(stream):
+            if i >= self.max_buffer_rows:  # the writer is stuck: count, never block
+                self.rows_dropped[stream] += 1
+                return False
+            rows.grow(stream)
+        a = rows.arrays[stream]
+        a["time"][i] = t
+        for name in self.layout[stream]:
+            a[name][i] = values[name]
+        rows.n[stream] = i + 1
         return True
 
     def event(self, record: dict) -> None:
@@ -144,44 +240,107 @@ class SessionLog:
         self._meta_dirty = True
 
     def maybe_flush(self) -> bool:
-        """Flush when ``flush_period_s`` has passed since the last flush."""
+        """Hand the rows to the writer when ``flush_period_s`` has passed since the last
+        hand-over (never waits for the disk). Raises ``OSError`` once if the writer failed."""
+        self._raise_writer_error()
         if self._clock() - self._last_flush >= self.flush_period:
-            self.flush()
-            return True
+            return self.flush(wait=False)
         return False
 
-    def flush(self) -> None:
-        """Write the buffered rows and flush the file (consistent on disk afterwards)."""
-        for stream, buf in self._buf.items():
-            n_new = len(buf["time"])
+    def flush(self, wait: bool = True) -> bool:
+        """Hand the buffered rows to the writer; with ``wait`` (default) return once they
+        and the file are on disk (consistent), else at once. Returns whether rows were
+        handed over (False: the writer is behind and has no free batch; they go with the
+        next hand-over)."""
+        self._last_flush = self._clock()
+        meta = None
+        if self._meta_dirty:
+            meta, self._meta_dirty = self._meta_text(), False
+        if self._q is None:
+            self._write(self._rows, meta)
+            return True
+        try:
+            fresh = self._free.get(block=wait)
+        except queue.Empty:
+            if meta is not None:
+                self._meta_dirty = True
+            return False
+        batch, self._rows = self._rows, fresh
+        self._q.put((batch, meta))  # never full: at most n_buffers batches exist
+        if wait:
+            self._q.join()
+            self._raise_writer_error()
+        return True
+
+    def _raise_writer_error(self) -> None:
+        if self.error is not None and not self._error_raised:
+            self._error_raised = True
+            raise OSError(f"runtime log {str(self.path)!r}: write failed: {self.error}")
+
+    # -- the writer thread ---------------------------------------------------------------
+    def _write_loop(self) -> None:
+        while True:
+            item = self._q.get()
+            try:
+                if item is None:
+                    return
+                batch, meta = item
+                if self.error is None:
+                    try:
+                        self._write(batch, meta)
+                    except Exception as e:  # noqa: BLE001 - reported to the loop thread
+                        self.error = e
+                for k in batch.n:
+                    batch.n[k] = 0
+                self._free.put(batch)
+            finally:
+                self._q.task_done()
+
+    def _write(self, rows: _Rows, meta: str | None) -> None:
+        """Write ``rows`` and ``meta`` and flush the file (consistent on disk afterwards)."""
+        for stream, n_new in rows.n.items():
             if not n_new:
                 continue
             n0 = self.rows_flushed[stream]
+            a = rows.arrays[stream]
             # data first, time last: a reader sizes a stream by its shortest dataset
-            for name in [*_LAYOUT[stream], "time"]:
+            for name in [*self.layout[stream], "time"]:
                 d = self._ds[stream][name]
-                rows = np.asarray(buf[name], dtype=d.dtype)
                 d.resize(n0 + n_new, axis=0)
-                d[n0:] = rows
-                buf[name].clear()
+                d[n0:] = a[name][:n_new]
             self.rows_flushed[stream] = n0 + n_new
-        if self._meta_dirty:
-            self._f.attrs["meta"] = self._meta_text()
-            self._meta_dirty = False
+        if meta is not None:
+            self._f.attrs["meta"] = meta
         self._f.flush()
-        self._last_flush = self._clock()
+        if rows is self._rows:
+            for k in rows.n:
+                rows.n[k] = 0
         self.flushes += 1
+        self._flushed()
+
+    def _flushed(self) -> None:
+        """Called after each flush reached the file (a hook for tests)."""
 
     def close(self, extra_meta: dict | None = None) -> Path:
-        """Flush, mark the log complete (with ``extra_meta``, e.g. the loop statistics)."""
+        """Flush, stop the writer, mark the log complete (with ``extra_meta``, e.g. the loop
+        statistics and :attr:`rows_dropped` when any)."""
         import h5py
 
         if self._f is None:
             return self.path
-        self.flush()
-        self._f.close()
-        self._f = None
+        try:
+            self.flush(wait=True)
+        finally:
+            if self._q is not None:
+                self._q.put(None)
+                self._writer.join()
+                self._q = None
+            self._f.close()
+            self._f = None
+        self._raise_writer_error()
         self.meta.update(extra_meta or {})
+        if any(self.rows_dropped.values()):
+            self.meta["rows_dropped"] = dict(self.rows_dropped)
         self.meta["complete"] = True
         with h5py.File(self.path, "r+") as f:
             f.attrs["meta"] = self._meta_text()

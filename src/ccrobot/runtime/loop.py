@@ -4,8 +4,8 @@ One iteration per :class:`~ccrobot.runtime.backend.Reading`:
 
 1. **read** - ``backend.read()`` (blocks until the next sample in real time);
 2. **tensions** - :class:`~ccrobot.runtime.estimate.TensionStage` on the new gauge sample;
-3. **estimate** - the pluggable :class:`~ccrobot.runtime.estimate.Estimator` (today: the
-   shape from the tensions, warm-started);
+3. **estimate** - the pluggable :class:`~ccrobot.runtime.estimate.Estimator` (the shape
+   from the tensions, warm-started, or the contact estimator);
 4. **watch** - every watchdog input of the reading (sample stamps, packet loss, F/T status,
    EL3164 bits, the PLC's answer, the previous iteration's duration) and
    ``Watchdog.check``; the first trip puts the rig in the **safe state**: the backend
@@ -13,17 +13,21 @@ One iteration per :class:`~ccrobot.runtime.backend.Reading`:
    later estimate is published **invalid** (``reason = "safe state: <fault>"``) - never a
    silently stale one. The safe state latches until the loop ends (a restart is the
    operator's decision).
-5. **publish** - each subscriber (e.g. the live view) gets the :class:`Estimate`;
-6. **log** - new rows of each source and the setpoints written back; flushed on a period.
+5. **publish** - each subscriber (e.g. the live view, which only keeps the newest) gets
+   the :class:`Estimate`;
+6. **log** - new rows of each source, the setpoints written back and the estimate, handed to
+   the log's writer thread on a period.
 
 Statistics (:class:`LoopStats`): latency = host time from the reading being available to
 the end of its iteration (p50 / p99 / max), deadline misses (iterations longer than the
 period, real time only), frames, frames dropped by the backend, rates per source, safe-state
-events.
+events, and the time of each stage (:data:`STAGES`). Python's garbage collector is frozen and
+run by the loop in the slack after an iteration (``gc_period_s``).
 """
 
 from __future__ import annotations
 
+import gc
 import math
 import time
 from collections.abc import Callable
@@ -36,7 +40,7 @@ from ccrobot.runtime.estimate import Estimate, Estimator, TensionStage
 from ccrobot.runtime.log import SessionLog
 from ccrobot.runtime.watchdog import SafeState, Watchdog, WatchdogConfig
 
-__all__ = ["LoopStats", "run_loop"]
+__all__ = ["STAGES", "LoopStats", "run_loop"]
 
 
 @dataclass
@@ -71,6 +75,11 @@ class LoopStats:
     safe_state_events : list of dict
         ``reason``, ``source``, ``time_s``, ``detail``, ``written`` (the backend accepted it).
     estimates_valid, estimates_invalid : int
+    stage_ms : dict of str to ndarray
+        Per-reading host time of each of :data:`STAGES`, ms (in the JSON as p50 / p99 /
+        max per stage: where the time goes).
+    gc_ms : ndarray
+        Duration of each periodic young-generation collection, ms (``gc_period_s``).
     """
 
     frames: int = 0
@@ -85,6 +94,8 @@ class LoopStats:
     estimates_valid: int = 0
     estimates_invalid: int = 0
     realtime: bool = False
+    stage_ms: dict = field(default_factory=dict)
+    gc_ms: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def rate_hz(self) -> float:
@@ -115,6 +126,16 @@ class LoopStats:
             "estimates_valid": int(self.estimates_valid),
             "estimates_invalid": int(self.estimates_invalid),
             "realtime": bool(self.realtime),
+            "stages_ms": {
+                name: {
+                    "p50": _pct(a, 50),
+                    "p99": _pct(a, 99),
+                    "max": float(a.max()) if a.size else math.nan,
+                }
+                for name, a in self.stage_ms.items()
+            },  # fmt: skip
+            "gc_collections": int(self.gc_ms.size),
+            "gc_max_ms": float(self.gc_ms.max()) if self.gc_ms.size else 0.0,
         }
 
 
@@ -132,6 +153,13 @@ def _fault_record(trip: SafeState, written: bool) -> dict:
     }
 
 
+#: The per-reading stages timed by the loop (``LoopStats.stage_ms``), in order: the reading
+#: (from available to ``read`` returning: the wake-up and the backend's own work), the
+#: watchdog inputs and checks, the tension stage, the estimate, setpoints + subscribers,
+#: the log rows (and the hand-over to the log's writer thread).
+STAGES = ("read", "watchdog", "tensions", "estimate", "publish", "log")
+
+
 def run_loop(
     backend: Backend,
     tensions: TensionStage,
@@ -142,9 +170,10 @@ def run_loop(
     log: SessionLog | None = None,
     subscribers: tuple[Callable[[Estimate, LoopStats], None], ...] = (),
     watchdog: WatchdogConfig | None = None,
-    period_s: float = 0.001,
+    period_s: float | None = None,
     setpoints: Callable[[Reading], np.ndarray] | None = None,
     stop: Callable[[], bool] | None = None,
+    gc_period_s: float | None = 1.0,
 ) -> LoopStats:
     """Run the loop until ``duration_s`` of backend time, ``max_frames``, the backend ends
     (replay) or ``stop()`` is true.
@@ -159,36 +188,74 @@ def run_loop(
         Backend time to run, s.
     max_frames : int, optional
     log : SessionLog, optional
-        Rows and safe-state events go here; flushed on its period (closed by the caller).
+        Rows and safe-state events go here; handed to its writer on its period (closed by
+        the caller).
     subscribers : callables ``f(estimate, stats)``
-        Called with every estimate (keep them fast: the view decimates itself).
+        Called with every estimate on the loop thread: they must return at once (the live
+        view only keeps a reference to the newest estimate; its own thread draws it).
     watchdog : WatchdogConfig, optional
-        Thresholds (default: issue 12's); ``loop_period_s`` is set to ``period_s``.
-    period_s : float
-        The loop's period, s (deadline of one iteration in real time).
+        Thresholds (default: issue 12's).
+    period_s : float, optional
+        The loop's period, s (deadline of one iteration in real time); default the
+        watchdog's ``loop_period_s``. When given it replaces ``loop_period_s``.
     setpoints : callable, optional
         ``setpoints(reading)`` -> capstan travel (4,) [m] to write back each iteration
         (the sim backend's protocol, a planner); None writes nothing (a heartbeat-only
         rig keeps its setpoints).
     stop : callable, optional
         Polled every iteration; True ends the run (e.g. a signal handler's flag).
+    gc_period_s : float or None
+        Python's cyclic garbage collector during the run: everything allocated before the
+        loop is frozen (``gc.freeze``), automatic collection is off, and the young
+        generations are collected every ``gc_period_s`` of loop time, right after an
+        iteration (timed: ``LoopStats.gc_ms``). An automatic full collection costs 0.2-0.5 s
+        in this process (the twin and the solver hold millions of objects), a young one up
+        to ~15 ms under load: either is a burst of late samples. None: leave the collector
+        as it is.
     """
     cfg = watchdog or WatchdogConfig()
+    if period_s is None:
+        period_s = cfg.loop_period_s
     if cfg.loop_period_s != period_s:
         cfg = WatchdogConfig(**{**asdict(cfg), "loop_period_s": period_s,
                                 "max_iteration_s": max(cfg.max_iteration_s, period_s)})  # fmt: skip
+    gc_was_enabled = gc.isenabled()
+    if gc_period_s is not None:
+        if not (math.isfinite(gc_period_s) and gc_period_s > 0):
+            raise ValueError(f"gc_period_s = {gc_period_s!r}: must be > 0 s or None")
+        gc.collect()
+        gc.freeze()
+        gc.disable()
+    try:
+        return _run(backend, tensions, estimator, duration_s, max_frames, log, subscribers,
+                    cfg, period_s, setpoints, stop, gc_period_s)  # fmt: skip
+    finally:
+        if gc_period_s is not None:
+            gc.unfreeze()
+            if gc_was_enabled:
+                gc.enable()
+
+
+def _run(backend, tensions, estimator, duration_s, max_frames, log, subscribers, cfg,
+         period_s, setpoints, stop, gc_period_s) -> LoopStats:  # fmt: skip
     clock = backend.clock
     wd = Watchdog(cfg, sources=backend.sources, watch_plc=backend.has_plc, clock=clock)
     stats = LoopStats(realtime=backend.realtime)
-    lat = np.empty(1 << 16)
-    proc = np.empty(1 << 16)
+    n_cap = 1 << 16
+    lat = np.empty(n_cap)
+    proc = np.empty(n_cap)
+    stage = np.empty((n_cap, len(STAGES)))
     n_lat = 0
     counts = dict.fromkeys(backend.sources, 0)
     safe: SafeState | None = None
     t_first = t_last = None
     period_ms = period_s * 1e3
     misses = 0
-    host0 = time.perf_counter()
+    gc_every = None if gc_period_s is None else max(1, round(gc_period_s / period_s))
+    gc_times = []
+    log_estimate = log is not None and "estimate" in log.layout
+    perf = time.perf_counter
+    host0 = perf()
     while True:
         if stop is not None and stop():
             break
@@ -198,7 +265,7 @@ def run_loop(
             reading = backend.read()
         except StopIteration:
             break
-        t_got = time.perf_counter()
+        t_got = perf()
         if reading is None:
             trip = wd.check()
             if trip is not None and safe is None:
@@ -214,8 +281,9 @@ def run_loop(
             break
         now = clock()
         # -- watchdog inputs ---------------------------------------------------------------
+        new = reading.new
         for src in backend.sources:
-            n_new = reading.new.get(src, 0)
+            n_new = new.get(src, 0)
             counts[src] += n_new
             stamp = fr.stamps.get(src, math.nan)
             if n_new and math.isfinite(stamp):
@@ -224,9 +292,9 @@ def run_loop(
             n_lost = reading.lost.get(src, 0)
             if n_new or n_lost:
                 wd.note_packets(src, n_new, n_lost, t=now)
-        if reading.new.get("ft", 0):
-            wd.note_ft_status([reading.ft_status], t=now)
-        new_gauge = reading.new.get("gauges", 0) and fr.gauge_counts is not None
+        if new.get("ft", 0):
+            wd.note_ft_status((reading.ft_status,), t=now)
+        new_gauge = new.get("gauges", 0) and fr.gauge_counts is not None
         if new_gauge:
             wd.note_el3164(fr.gauge_counts[None], fr.gauge_status[None], t=now)
         if reading.plc_ok is not None:
@@ -234,6 +302,7 @@ def run_loop(
         trip = wd.check(now)
         if trip is not None and safe is None:
             safe = _enter_safe_state(backend, trip, stats, log)
+        t_wd = perf()
         # -- tensions, estimate ------------------------------------------------------------
         if new_gauge:
             tension = tensions.step(t, fr.gauge_counts, fr.gauge_status, fr.known_state)
@@ -242,8 +311,9 @@ def run_loop(
             tensions.tared = True
         else:
             tension = None
+        t_ten = perf()
         if tension is None:
-            est = Estimate(t, False, "no gauge sample yet", np.full(8, np.nan))
+            est = Estimate(t, False, "no gauge sample yet", _NAN8)
         elif not tensions.tared:
             est = Estimate(t, False, "untared", tension)
         else:
@@ -254,6 +324,7 @@ def run_loop(
             stats.estimates_valid += 1
         else:
             stats.estimates_invalid += 1
+        t_est = perf()
         # -- write back, publish, log ------------------------------------------------------
         sp = setpoints(reading) if setpoints is not None and safe is None else None
         if sp is not None:
@@ -262,15 +333,26 @@ def run_loop(
                 wd.note_plc_answer(False, t=clock(), detail="setpoint write failed")
         for sub in subscribers:
             sub(est, stats)
+        t_pub = perf()
         if log is not None:
             _log_reading(log, reading, tension)
+            if log_estimate:
+                _log_estimate(log, est)
             log.maybe_flush()
-        it1 = time.perf_counter()
+        it1 = perf()
         if n_lat == lat.size:
             lat = np.concatenate([lat, np.empty_like(lat)])
             proc = np.concatenate([proc, np.empty_like(proc)])
+            stage = np.concatenate([stage, np.empty_like(stage)])
         lat[n_lat] = (it1 - it0) * 1e3
         proc[n_lat] = (it1 - t_got) * 1e3
+        row = stage[n_lat]
+        row[0] = t_got - it0
+        row[1] = t_wd - t_got
+        row[2] = t_ten - t_wd
+        row[3] = t_est - t_ten
+        row[4] = t_pub - t_est
+        row[5] = it1 - t_pub
         n_lat += 1
         stats.frames += 1
         if backend.realtime:
@@ -278,15 +360,27 @@ def run_loop(
                 misses += 1
             end = clock()  # the iteration's host work, on the watchdog's clock
             wd.note_loop(end - (it1 - t_got), end)
-    stats.duration_s = time.perf_counter() - host0
+        if gc_every is not None and stats.frames % gc_every == 0:
+            g0 = perf()
+            gc.collect(1)  # the young generations, in the slack after an iteration
+            gc_times.append(perf() - g0)
+    stats.duration_s = perf() - host0
     stats.sim_time_s = 0.0 if t_first is None else t_last - t_first
     stats.latency_ms = lat[:n_lat].copy()
     stats.processing_ms = proc[:n_lat].copy()
+    stats.stage_ms = {name: stage[:n_lat, i] * 1e3 for i, name in enumerate(STAGES)}
+    stats.gc_ms = np.array(gc_times) * 1e3
     stats.deadline_misses = misses
     stats.frames_dropped = backend.frames_dropped
     span = stats.sim_time_s
     stats.rates_hz = {s: (c / span if span > 0 else 0.0) for s, c in counts.items()}
     return stats
+
+
+_NAN8 = np.full(8, np.nan)
+_NAN8.flags.writeable = False
+_NAN3 = np.full(3, np.nan)
+_NAN44 = np.full((4, 4), np.nan)
 
 
 def _enter_safe_state(backend: Backend, trip: SafeState, stats: LoopStats, log) -> SafeState:
@@ -299,7 +393,7 @@ def _enter_safe_state(backend: Backend, trip: SafeState, stats: LoopStats, log) 
     stats.safe_state_events.append(rec)
     if log is not None:
         log.event(rec)
-        log.flush()  # the reason reaches the disk at once
+        log.flush(wait=False)  # to the writer at once: the reason reaches the disk in ms
     return trip
 
 
@@ -321,3 +415,19 @@ def _log_reading(log: SessionLog, reading: Reading, tension) -> None:
         log.append("ft", st["ft"], wrench=fr.wrench, saturated=fr.wrench_saturated)
     if fr.capstan_travel_command is not None:
         log.append("command", fr.time, capstan_travel=fr.capstan_travel_command)
+
+
+def _log_estimate(log: SessionLog, est: Estimate) -> None:
+    """One ``estimate`` row: the contact estimator's result where there is one (else NaN /
+    False), the published validity (False in the safe state), pose and status."""
+    ce = est.contact
+    T = est.T_base_tip if est.T_base_tip is not None else _NAN44
+    if ce is None:
+        log.append("estimate", est.time, force=_NAN3, force_std=_NAN3, s=math.nan,
+                   s_low=math.nan, s_high=math.nan, theta=math.nan, contact=False,
+                   observable=False, T_base_tip=T, status=est.status, valid=est.valid)  # fmt: skip
+    else:
+        log.append("estimate", est.time, force=ce.force, force_std=ce.force_std, s=ce.s,
+                   s_low=ce.s_low, s_high=ce.s_high, theta=ce.theta, contact=bool(ce.contact),
+                   observable=bool(ce.observable), T_base_tip=T, status=est.status,
+                   valid=est.valid)  # fmt: skip

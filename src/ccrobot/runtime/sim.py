@@ -3,13 +3,18 @@
 The truth model (the Cosserat rod) is far too slow for a 1 kHz loop, so it is solved once
 per protocol at its knots (:func:`ccrobot.twin.protocols.solve_truth_trajectory`, cached per
 protocol and seed in this process) and interpolated linearly in time, as the twin's own
-protocols do. The sensor models are stepped one sample at a time (``sensor.step(x, t)``):
-the gauge chain (EL3164 counts and status), the capstan encoders and the Nano17. The
+protocols do. The sensor models - the gauge chain (EL3164 counts and status), the capstan
+encoders and the Nano17 - run in blocks of :attr:`SimBackend.BLOCK` samples through their
+batch ``measure`` (the same numbers as stepping them one sample at a time, which
+``tests/runtime/test_sim.py`` checks; ~0.5 ms per block instead of ~0.4 ms per sample). The
 protocol repeats when a run is longer than it.
 
 ``realtime=True`` paces the samples on the host's monotonic clock (one every ``1 / rate``
 s); a loop that falls more than ``max_backlog_s`` behind has the oldest samples skipped and
-counted (:attr:`SimBackend.frames_dropped`). ``realtime=False`` runs as fast as the loop
+counted (:attr:`SimBackend.frames_dropped`). Each sample is made (the simulated sensors:
+on the rig this is the PLC's and the sensors' work) while the backend waits for its due
+time, and is handed to the loop at that time: the loop's latency counts the host's work
+from the sample's due time, not the simulation's. ``realtime=False`` runs as fast as the loop
 takes the samples, on a virtual clock (the sample time).
 
 :class:`Faults` injects the faults of issue 12 (loss, reordering, a stalled source, a silent
@@ -138,6 +143,8 @@ class SimBackend(Backend):
 
     sources = ("gauges", "encoder", "ft")
     has_plc = True
+    #: Sensor samples simulated per batch (32 ms at 1 kHz, ~0.5 ms of work).
+    BLOCK = 32
 
     def __init__(
         self,
@@ -167,6 +174,8 @@ class SimBackend(Backend):
         self._ft = sensors.Nano17(rng=np.random.default_rng(rng.integers(2**63)))
         self._fault_rng = np.random.default_rng([self.faults.seed, 11])
         self._k = 0  # next sample number
+        self._block = None  # simulated sensor samples made ahead (see _sample_row)
+        self._block_k0 = 0
         self._t0_host: float | None = None
         self._dropped = 0
         self._ft_seq_lost = 0
@@ -190,17 +199,35 @@ class SimBackend(Backend):
         return self._dropped
 
     # -- truth -------------------------------------------------------------------------------
-    def _truth_at(self, t: float):
+    def _truth_block(self, t: np.ndarray):
+        """The truth at sample times ``t`` (n,) [s]: knots interpolated linearly, the protocol
+        repeated; tensions (n, 8) [N], base wrench (n, 6), capstan travel (n, 4) [m], rest flag."""
         kn = self.knots
-        tp = math.fmod(t, kn.time[-1])
-        i = min(max(int(np.searchsorted(kn.time, tp, side="right")) - 1, 0), kn.time.size - 2)
-        w = (tp - kn.time[i]) / (kn.time[i + 1] - kn.time[i])
-        w = min(max(w, 0.0), 1.0)
+        tp = np.fmod(t, kn.time[-1])
+        i = np.clip(np.searchsorted(kn.time, tp, side="right") - 1, 0, kn.time.size - 2)
+        w = np.clip((tp - kn.time[i]) / (kn.time[i + 1] - kn.time[i]), 0.0, 1.0)[:, None]
         tension = (1 - w) * kn.tension[i] + w * kn.tension[i + 1]
         wrench = (1 - w) * kn.base_wrench[i] + w * kn.base_wrench[i + 1]
         u, _ = self.protocol.travel_at(tp)
-        known = tp < self.protocol.rest - 0.05
-        return tension, wrench, float(u) * self.protocol.pattern, bool(known)
+        travel = np.asarray(u, dtype=float)[:, None] * self.protocol.pattern
+        return tension, wrench, travel, tp < self.protocol.rest - 0.05
+
+    def _sample_row(self, k: int) -> int:
+        """Row of sample ``k`` in the current block of simulated sensor samples, making the
+        next block (``BLOCK`` samples, by the sensors' batch ``measure``: the same numbers
+        as sample-by-sample steps, ~20x cheaper) when ``k`` is past it."""
+        j = k - self._block_k0
+        if self._block is None or not 0 <= j < self.BLOCK:
+            n = self.BLOCK
+            ts = (k + np.arange(n)) * self.period
+            tension, wrench, travel, known = self._truth_block(ts)
+            counts, status = self._gauges.measure(tension, ts)
+            enc, _ = self._encoder.measure(travel)
+            ft, sat, _ = self._ft.measure(wrench, ts)
+            self._block = {"counts": counts, "status": status, "enc": enc, "ft": ft,
+                           "sat": sat, "travel": travel, "known": known}  # fmt: skip
+            self._block_k0, j = k, 0
+        return j
 
     # -- samples -----------------------------------------------------------------------------
     def read(self) -> Reading | None:
@@ -208,34 +235,29 @@ class SimBackend(Backend):
         if self.realtime and self._t0_host is None:
             self._t0_host = time.monotonic()
         if self.realtime:
-            due = (self._k * self.period) - (time.monotonic() - self._t0_host)
-            if due > 0:
-                time.sleep(due)
             behind = int((time.monotonic() - self._t0_host) / self.period) - self._k
             if behind > self.max_backlog:
                 self._dropped += behind - self.max_backlog
                 self._k += behind - self.max_backlog
-            t_avail_host = time.perf_counter() - max(
-                0.0, (time.monotonic() - self._t0_host) - self._k * self.period
-            )
         else:
             t_avail_host = time.perf_counter()
         k = self._k
         self._k += 1
         t = k * self.period
-        tension, wrench, travel, known = self._truth_at(t)
         new = dict.fromkeys(self.sources, 1)
         lost = dict.fromkeys(self.sources, 0)
         stalled = None
         if f.stall is not None and f.stall[1] <= t < f.stall[1] + f.stall[2]:
             stalled = f.stall[0]
 
-        counts, status = self._gauges.step(tension, t)
+        j = self._sample_row(k)
+        blk = self._block
+        counts, status = blk["counts"][j], blk["status"][j]
+        enc, reading, sat = blk["enc"][j], blk["ft"][j], blk["sat"][j]
+        travel, known = blk["travel"][j], bool(blk["known"][j])
         if f.el3164_error is not None and t >= f.el3164_error[1]:
             status = status.copy()
             status[f.el3164_error[0]] |= STATUS_ERROR
-        enc, _ = self._encoder.step(travel)
-        reading, sat, _ = self._ft.step(wrench, t)
         ft_status = 0
         if f.saturate_ft_axis is not None and t >= f.saturate_ft_axis[1]:
             axis = f.saturate_ft_axis[0]
@@ -280,6 +302,15 @@ class SimBackend(Backend):
             wrench_saturated=None if w is None else w[1],
         )
         self._next_setpoints = travel
+        if self.realtime:
+            # The simulated sensors and PLC (their work is the rig's, not the host's) make
+            # the sample before it is due, in the loop's slack; the host sees it at its due
+            # time (or now, when the loop is late): the loop's latency starts there.
+            due = k * self.period - (time.monotonic() - self._t0_host)
+            if due > 0:
+                time.sleep(due)
+            late = (time.monotonic() - self._t0_host) - k * self.period
+            t_avail_host = time.perf_counter() - max(0.0, late)
         return Reading(
             frame=frame,
             t_available=t_avail_host,
