@@ -92,3 +92,47 @@ def test_sections_are_optional():
 def test_bad_rig_files_are_rejected_with_the_key_named(doc, message):
     with pytest.raises(ValueError, match=message):
         rig_from_dict(doc)
+
+
+def test_robot_and_calibration_keys_are_paths_relative_to_the_rig_file(tmp_path):
+    (tmp_path / "robots").mkdir()
+    (tmp_path / "robots" / "bench.toml").write_text("x")
+    (tmp_path / "cal").mkdir()
+    (tmp_path / "cal" / "unit.json").write_text("{}")
+    path = tmp_path / "rig.toml"
+    path.write_text('robot = "robots/bench.toml"\ncalibration = "cal/unit.json"\n')
+    rig = load_rig(path)
+    assert rig.robot == str((tmp_path / "robots" / "bench.toml").resolve())
+    assert rig.calibration == (tmp_path / "cal" / "unit.json").resolve()
+    assert rig.path == path.resolve()
+    # relative to the rig file, not to the working directory
+    assert load_rig(str(path)).calibration == rig.calibration
+    # a preset name is a preset; absent keys are None
+    assert rig_from_dict({"robot": "dual"}).robot == "dual"
+    assert rig_from_dict({}).robot is None and rig_from_dict({}).calibration is None
+
+
+@pytest.mark.parametrize(
+    ("text", "error", "message"),
+    [
+        ('calibration = "missing.json"', FileNotFoundError,
+         r"rig.toml: calibration = 'missing.json': no such file .*missing.json.* relative to"),
+        ('robot = "nobot"', FileNotFoundError, r"robot = 'nobot': no such file .*presets: single"),
+        ("calibration = 3", ValueError, r"calibration = 3: must be a file path"),
+        ('calibration = ""', ValueError, r"calibration = '': must be a file path"),
+        ("robot = 1.5", ValueError, r"robot = 1.5: must be a preset name or a file path"),
+        ('calibration = "."', ValueError, r"is not a regular file"),
+        ("name = 5", ValueError, r"name = 5: must be a string"),
+        ("[watchdog\n", ValueError, r"rig.toml': not valid TOML"),
+    ],
+)  # fmt: skip
+def test_bad_robot_and_calibration_keys_name_the_file_key_and_path(tmp_path, text, error, message):
+    path = tmp_path / "rig.toml"
+    path.write_text(text + "\n")
+    with pytest.raises(error, match=message):
+        load_rig(path)
+
+
+def test_a_missing_rig_file_is_a_clear_error(tmp_path):
+    with pytest.raises(FileNotFoundError, match="rig file .*nope.toml.* does not exist"):
+        load_rig(tmp_path / "nope.toml")

@@ -5,8 +5,10 @@ Skipped when viser or chromium is not installed (``pip install 'ccrobot[viz]'``;
 
 from __future__ import annotations
 
+import dataclasses
 import shutil
 import subprocess
+import threading
 import time
 
 import numpy as np
@@ -17,7 +19,9 @@ from ccrobot.runtime.estimate import ShapeFromTensions
 
 pytest.importorskip("viser")
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="no chromium (apt-get install chromium)")
+needs_chromium = pytest.mark.skipif(
+    CHROMIUM is None, reason="no chromium (apt-get install chromium)"
+)
 
 
 def robot_pixels(png, region=None) -> int:
@@ -42,7 +46,26 @@ def screenshot(url, out, tmp_path):
     return out
 
 
-def test_the_page_shows_the_robot(tmp_path):
+def red_pixels(png, region=None) -> int:
+    """Pixels of the contact arrow and band's red."""
+    from PIL import Image
+
+    a = np.asarray(Image.open(png).convert("RGB")).astype(int)
+    if region is not None:
+        a = a[region]
+    r, g, b = a[..., 0], a[..., 1], a[..., 2]
+    return int(np.count_nonzero((r > 150) & (g < 70) & (b < 70)))
+
+
+def wait_for_update(view, n, timeout=10.0):
+    t0 = time.monotonic()
+    while view.updates < n and time.monotonic() - t0 < timeout:
+        time.sleep(0.01)
+    assert view.updates >= n, (view.updates, view.errors)
+
+
+@needs_chromium
+def test_the_page_shows_the_robot_and_the_contact_arrow(tmp_path):
     from ccrobot.runtime.view import LiveView
 
     robot = load_robot("dual")
@@ -50,16 +73,64 @@ def test_the_page_shows_the_robot(tmp_path):
     tension[0] = 4.0
     est = ShapeFromTensions(robot).step(0.0, tension)
     view = LiveView(robot.length, port=0)
+    scene = (slice(150, 600), slice(150, 650))  # below the notification, left of the panel
     try:
-        view.show(est)
-        time.sleep(0.5)
+        view(est, None)  # as the loop publishes: the view thread draws it
+        wait_for_update(view, 1)
+        time.sleep(0.3)
         shot = screenshot(view.url, tmp_path / "robot.png", tmp_path)
+        # a contact force of 0.5 N pressing the tube near 2/3 of its length, in -x
+        s_lo, s_hi = 0.6 * robot.length, 0.7 * robot.length
+        touched = dataclasses.replace(est, contact_force=np.array([-0.5, 0.0, 0.0]),
+                                      contact_s=(s_lo, s_hi))  # fmt: skip
+        view(touched, None)
+        wait_for_update(view, 2)
+        assert view.contact_arrow.visible and view.contact_band.visible
+        time.sleep(0.3)
+        contact = screenshot(view.url, tmp_path / "contact.png", tmp_path)
+        view.show(est)  # no contact: arrow and band hidden again
+        assert not view.contact_arrow.visible and not view.contact_band.visible
         view.backbone.visible = False  # the same page without the robot
         time.sleep(0.3)
         empty = screenshot(view.url, tmp_path / "empty.png", tmp_path)
     finally:
         view.close()
-    scene = (slice(150, 600), slice(150, 650))  # below the notification, left of the panel
     with_robot, without = robot_pixels(shot, scene), robot_pixels(empty, scene)
     assert with_robot > 500, with_robot  # the backbone: a few thousand pixels at 800x600
     assert without < 50, without
+    red_before, red_contact = red_pixels(shot, scene), red_pixels(contact, scene)
+    assert red_contact > 200 and red_before < 30, (red_contact, red_before)
+
+
+def test_the_loop_only_hands_over_the_newest_estimate():
+    """Publishing never draws on the loop's thread; a burst of estimates is drawn as its
+    newest one (older ones dropped), and an estimate without backbone points is drawn
+    from a shape the view thread solves itself."""
+    from ccrobot.runtime.estimate import Estimate
+    from ccrobot.runtime.view import LiveView
+
+    robot = load_robot("dual")
+    view = LiveView(robot.length, port=0, robot=robot, max_rate_hz=20.0)
+    drawn = []
+    show = view.show
+
+    def spy(estimate, stats=None):
+        drawn.append((threading.current_thread().name, estimate.time))
+        show(estimate, stats)
+
+    view.show = spy
+    try:
+        tension = np.full(8, 0.3)
+        tension[0] = 4.0
+        for k in range(2000):  # 2 s of a 1 kHz loop, published in a burst
+            view(Estimate(k * 1e-3, True, "", tension), None)
+        wait_for_update(view, 1)
+        time.sleep(0.2)
+    finally:
+        view.close()
+    assert drawn and all(name == "live-view" for name, _ in drawn)
+    assert drawn[-1][1] == pytest.approx(1.999)  # the newest
+    assert len(drawn) <= 3 and view.published == 2000
+    # the view solved the shape: the backbone bends toward +x (C1 pulled)
+    pts = view.backbone.points.reshape(-1, 3)
+    assert pts[:, 0].max() > 0.05, pts  # scene units (robot length 1)

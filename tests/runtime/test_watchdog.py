@@ -292,3 +292,27 @@ def test_isolated_misses_do_not_trip():
 def test_config_validation_names_field_value_and_range(kwargs, message):
     with pytest.raises(ValueError, match=message):
         WatchdogConfig(**kwargs)
+
+
+def test_the_el3164_fast_path_agrees_with_the_full_flags():
+    """The loop's per-sample shortcut says "clean" exactly when flags_from_counts (no toggle
+    check) sets no flag: random counts near the range ends, NaN, every status bit."""
+    from ccrobot.runtime.watchdog import _el3164_clean
+    from ccrobot.sensing.el3164 import COUNTS_FULL_SCALE, flags_from_counts
+
+    rng = np.random.default_rng(4)
+    seen = {True: 0, False: 0}
+    for k in range(3000):
+        n = 1 + k % 3
+        ends = rng.choice([0, 1000, COUNTS_FULL_SCALE - 2], (n, 8)) if k % 2 else 1000
+        counts = rng.integers(-3, 4, (n, 8)) + ends
+        counts = counts.astype(float if k % 5 == 0 else np.int32)
+        if k % 5 == 0 and rng.random() < 0.5:
+            counts[rng.integers(n), rng.integers(8)] = np.nan
+        status = np.zeros((n, 8), dtype=np.uint16)
+        if rng.random() < 0.5:
+            status[rng.integers(n), rng.integers(8)] = np.uint16(1 << int(rng.integers(16)))
+        clean = not np.any(flags_from_counts(counts, status, check_toggle=False))
+        assert _el3164_clean(counts, status) == clean, (counts, status)
+        seen[clean] += 1
+    assert min(seen.values()) > 300  # both outcomes exercised

@@ -1,8 +1,8 @@
 """``ccrobot run``: the live loop from the rig, the simulated bench or a recording.
 
 ``ccrobot run --backend sim [--protocol A-0g] [--fast]``,
-``ccrobot run --backend replay FILE [--speed X]``, ``ccrobot run --rig rig.toml
---calibration cal.json``; with ``--log out.h5``, ``--view``, ``--duration-s T``,
+``ccrobot run --backend replay FILE [--speed X]``, ``ccrobot run --rig rig.toml`` (the rig
+file names the robot and the calibration; ``--robot`` / ``--calibration`` override); with ``--log out.h5``, ``--view``, ``--duration-s T``,
 ``--stats stats.json``. Prints one summary line; ``stats.json`` holds ``rate_hz``,
 ``latency_p50_ms``, ``latency_p99_ms``, ``deadline_misses``, ``frames``, ``frames_dropped``,
 ``safe_state_events`` (and more).
@@ -43,6 +43,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         robot=args.robot,
         calibration=args.calibration,
         rt_priority=args.rt_priority,
+        estimate=args.estimate,
     )
     stats = run_session(opts)
     d = stats.as_dict()
@@ -78,8 +79,18 @@ def add_run_parser(sub) -> None:
     p.add_argument("--view-port", type=int, default=8080, help="port of the view (127.0.0.1)")
     p.add_argument("--stats", default=None, help="write the loop statistics (JSON)")
     add_force(p)
-    p.add_argument("--robot", default=None, help="robot preset (default: the backend's)")
-    p.add_argument("--calibration", default=None, help="sensing calibration JSON")
+    p.add_argument(
+        "--robot",
+        default=None,
+        help="robot preset or robot file (default: the rig file's, the backend's)",
+    )
+    p.add_argument(
+        "--calibration", default=None, help="sensing calibration JSON (default: the rig file's)"
+    )
+    p.add_argument("--estimate", choices=("shape", "contact"), default=None,
+                   help="estimate stage: the shape from the tensions, or the contact "
+                        "estimator (default: contact when there is an F/T stream and the "
+                        "contact estimator is installed, else shape)")  # fmt: skip
     p.add_argument("--rt-priority", type=int, default=0,
                    help="SCHED_FIFO priority for the loop (Linux, needs the right; 0: off)")  # fmt: skip
     p.set_defaults(func=cmd_run)

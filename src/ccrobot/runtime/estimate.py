@@ -37,7 +37,7 @@ from ccrobot.sensing import (
     offset_from_known_state,
     voltage_from_counts,
 )
-from ccrobot.statics import solve
+from ccrobot.statics import Solver
 
 __all__ = [
     "TARE_STRIDE",
@@ -247,6 +247,11 @@ class ShapeFromTensions(Estimator):
     ):
         self.robot = robot
         self.tol, self.max_iter, self.full_output = tol, max_iter, full_output
+        # two solvers made once (a ccrobot.statics.solve call looks its solver up by the
+        # robot each time): continuation for a cold start only
+        opts = dict(tol=tol, max_iter=max_iter, full_output=full_output)
+        self._cold = Solver(robot, continuation=True, **opts)
+        self._warm = Solver(robot, continuation=False, **opts)
         self._x0 = None
 
     def reset(self) -> None:
@@ -254,19 +259,13 @@ class ShapeFromTensions(Estimator):
 
     def step(self, time: float, tension, reading=None) -> Estimate:
         t = np.asarray(tension, dtype=float)
-        if t.shape != (8,) or not np.all(np.isfinite(t)):
+        if t.shape != (8,) or not np.isfinite(t).all():
             return Estimate(time, False, "flagged tensions", t)
-        res = solve(
-            self.robot,
-            np.maximum(t, 0.0),
-            x0=self._x0,
-            tol=self.tol,
-            max_iter=self.max_iter,
-            continuation=self._x0 is None,
-            full_output=self.full_output,
-        )
+        x0 = self._x0
+        solver = self._cold if x0 is None else self._warm
+        res = solver.solve(np.maximum(t, 0.0), x0=None if x0 is None else x0.state)
         status = int(res.status)
-        ok = bool(res.converged)
+        ok = status == 0  # Status.CONVERGED
         if ok:
             self._x0 = res
         rings = None

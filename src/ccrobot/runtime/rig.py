@@ -1,8 +1,10 @@
 """Rig files: TOML in designer units (ms, mm) describing the hardware links, converted to SI here.
 
-The sections read so far (the loop's own sections come with issue 12)::
+The keys and sections::
 
     name = "bench-1"
+    robot = "dual"                   # a preset, or a robot TOML file (relative to this file)
+    calibration = "cal/unit-3.json"  # the tension calibration (``ccrobot calibrate``), relative
 
     [ads]
     ams_net_id = "5.80.201.232.1.1"
@@ -36,12 +38,15 @@ The sections read so far (the loop's own sections come with issue 12)::
     max_loss_rate = 0.05
     plc_timeout_ms = 30
 
-Every section is optional; unknown keys are rejected (a misspelt key would otherwise be
-silently ignored).
+Every key and section is optional; unknown keys are rejected (a misspelt key would otherwise
+be silently ignored). ``robot`` and ``calibration`` paths are relative to the rig file's
+folder (absolute paths are kept) and must name existing files; ``ccrobot run --robot`` /
+``--calibration`` override them.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -52,7 +57,7 @@ from ccrobot.runtime.watchdog import WatchdogConfig
 
 MS = 1e-3
 
-_TOP_KEYS = {"name", "ads", "netft", "watchdog"}
+_TOP_KEYS = {"name", "robot", "calibration", "ads", "netft", "watchdog"}
 _ADS_KEYS = {
     "ams_net_id",
     "port",
@@ -100,12 +105,21 @@ class RigConfig:
         ``None`` when the file has no ``[netft]`` section.
     watchdog : WatchdogConfig
         Defaults where the file has no ``[watchdog]`` section.
+    robot : str or None
+        A robot preset name, or the absolute path of a robot TOML file.
+    calibration : Path or None
+        Absolute path of the tension calibration JSON.
+    path : Path or None
+        The rig file itself (None when made from a dict).
     """
 
     name: str = "rig"
     ads: AdsConfig | None = None
     netft: NetFTConfig | None = None
     watchdog: WatchdogConfig = field(default_factory=WatchdogConfig)
+    robot: str | None = None
+    calibration: Path | None = None
+    path: Path | None = None
 
 
 def _check_keys(table: dict, allowed: set[str], where: str) -> None:
@@ -123,8 +137,45 @@ def _scaled(table: dict, key: str, factor: float, where: str):
     return value * factor
 
 
-def rig_from_dict(doc: dict, where: str = "rig") -> RigConfig:
-    """A :class:`RigConfig` from a parsed rig file (``tomllib`` output).
+def _file_key(doc: dict, key: str, where: str, base: Path) -> Path | None:
+    """The existing file named by ``doc[key]``, relative to ``base``; clear errors otherwise."""
+    if key not in doc:
+        return None
+    value = doc[key]
+    if not isinstance(value, str) or not value.strip():
+        raise ValueError(f"{where}: {key} = {value!r}: must be a file path (a non-empty string)")
+    path = Path(value).expanduser()
+    if not path.is_absolute():
+        path = base / path
+    if not path.exists():
+        raise FileNotFoundError(
+            f"{where}: {key} = {value!r}: no such file {str(path)!r} (paths are relative to "
+            f"the rig file's folder {str(base)!r})"
+        )
+    if not path.is_file():
+        raise ValueError(f"{where}: {key} = {value!r}: {str(path)!r} is not a regular file")
+    return path.resolve()
+
+
+def _robot_key(doc: dict, where: str, base: Path) -> str | None:
+    from ccrobot.robot import PRESETS
+
+    value = doc.get("robot")
+    if value is None or (isinstance(value, str) and value in PRESETS):
+        return value
+    if not isinstance(value, str):
+        raise ValueError(f"{where}: robot = {value!r}: must be a preset name or a file path")
+    try:
+        return str(_file_key(doc, "robot", where, base))
+    except FileNotFoundError as e:
+        raise FileNotFoundError(
+            f"{e}; not a preset either (presets: {', '.join(PRESETS)})"
+        ) from None
+
+
+def rig_from_dict(doc: dict, where: str = "rig", base_dir: str | Path | None = None) -> RigConfig:
+    """A :class:`RigConfig` from a parsed rig file (``tomllib`` output); ``robot`` and
+    ``calibration`` paths are relative to ``base_dir`` (default: the working directory).
 
     Examples
     --------
@@ -189,12 +240,39 @@ def rig_from_dict(doc: dict, where: str = "rig") -> RigConfig:
                     t[key] if factor is None else _scaled(t, key, factor, f"{where}[watchdog]")
                 )
         watchdog = WatchdogConfig(**kwargs)
-    return RigConfig(name=str(doc.get("name", "rig")), ads=ads, netft=netft, watchdog=watchdog)
+    base = Path.cwd() if base_dir is None else Path(base_dir)
+    name = doc.get("name", "rig")
+    if not isinstance(name, str):
+        raise ValueError(f"{where}: name = {name!r}: must be a string")
+    return RigConfig(
+        name=name,
+        ads=ads,
+        netft=netft,
+        watchdog=watchdog,
+        robot=_robot_key(doc, where, base),
+        calibration=_file_key(doc, "calibration", where, base),
+    )
 
 
 def load_rig(path: str | Path) -> RigConfig:
-    """Read a rig file (see the module docstring for its sections)."""
+    """Read a rig file (see the module docstring for its keys and sections).
+
+    Raises
+    ------
+    FileNotFoundError
+        The rig file, or a file it names, does not exist.
+    ValueError
+        A malformed file (TOML syntax, unknown key, bad value: named with the key).
+    """
     path = Path(path)
-    with path.open("rb") as f:
-        doc = tomllib.load(f)
-    return rig_from_dict(doc, where=str(path))
+    if not path.is_file():
+        raise FileNotFoundError(f"rig file {str(path)!r} does not exist (or is not a file)")
+    try:
+        with path.open("rb") as f:
+            doc = tomllib.load(f)
+    except tomllib.TOMLDecodeError as e:
+        raise ValueError(f"rig file {str(path)!r}: not valid TOML: {e}") from None
+    except UnicodeDecodeError as e:
+        raise ValueError(f"rig file {str(path)!r}: not UTF-8 text: {e}") from None
+    rig = rig_from_dict(doc, where=str(path), base_dir=path.resolve().parent)
+    return dataclasses.replace(rig, path=path.resolve())

@@ -17,15 +17,28 @@ import numpy as np
 
 from ccrobot.robot import load_robot
 from ccrobot.runtime.backend import Backend
-from ccrobot.runtime.estimate import ShapeFromTensions, TensionStage
+from ccrobot.runtime.estimate import (
+    ContactFromTensions,
+    Estimator,
+    ShapeFromTensions,
+    TensionStage,
+)
 from ccrobot.runtime.log import SessionLog
 from ccrobot.runtime.loop import LoopStats, run_loop
 from ccrobot.runtime.watchdog import WatchdogConfig
 from ccrobot.sensing import TensionEstimator
 
-__all__ = ["RunOptions", "make_backend", "run_session", "set_realtime_priority"]
+__all__ = [
+    "RunOptions",
+    "make_backend",
+    "make_estimator",
+    "run_session",
+    "set_realtime_priority",
+    "watchdog_for",
+]
 
 BACKENDS = ("sim", "replay", "rig")
+ESTIMATES = ("shape", "contact")
 
 
 @dataclass(frozen=True)
@@ -36,7 +49,8 @@ class RunOptions:
     ----------
     backend : {"sim", "replay", "rig"}
     replay_file : path, for ``replay``
-    rig_file : path, for ``rig`` (the rig TOML: ``[ads]``, ``[netft]``, ``[watchdog]``)
+    rig_file : path, for ``rig`` (the rig TOML: ``robot``, ``calibration``, ``[ads]``,
+        ``[netft]``, ``[watchdog]``)
     protocol : str, for ``sim`` (a twin protocol)
     seed : int, for ``sim``
     realtime : bool
@@ -51,13 +65,23 @@ class RunOptions:
     view : bool
         Start the live view (viser) on ``view_host:view_port``.
     robot : str or None
-        Robot preset (default: the backend's, else ``"dual"``).
+        Robot preset or robot file (default: the backend's - the rig file's ``robot``, the
+        protocol's - else ``"dual"``).
     calibration : path or None
-        Sensing calibration JSON (default for ``sim`` and twin replays: the twin's own).
+        Sensing calibration JSON (default: the rig file's ``calibration``; for ``sim`` and
+        twin replays the twin's own).
     rt_priority : int
         > 0: ask the OS for SCHED_FIFO at this priority (Linux; ignored when refused).
     watchdog : WatchdogConfig or None
-        The loop's watchdog thresholds (default: ``WatchdogConfig()``, issue 12's).
+        The loop's watchdog thresholds (default: the rig file's ``[watchdog]`` for ``rig``,
+        else ``WatchdogConfig()``, issue 12's).
+    estimate : {"shape", "contact"} or None
+        The estimate stage: the shape from the tensions (:class:`ShapeFromTensions`) or the
+        contact estimator (``ccrobot.estimation.ContactEstimator`` through
+        :class:`ContactFromTensions`). None: ``contact`` when the backend has an F/T stream
+        and the contact estimator is installed, else ``shape``.
+    gc_period_s : float or None
+        The loop's garbage-collector period (:func:`~ccrobot.runtime.loop.run_loop`).
     """
 
     backend: str = "sim"
@@ -77,10 +101,16 @@ class RunOptions:
     calibration: str | None = None
     rt_priority: int = 0
     watchdog: WatchdogConfig | None = None
+    estimate: str | None = None
+    gc_period_s: float | None = 1.0
 
     def __post_init__(self):
         if self.backend not in BACKENDS:
             raise ValueError(f"backend = {self.backend!r}: must be one of {', '.join(BACKENDS)}")
+        if self.estimate not in (None, *ESTIMATES):
+            raise ValueError(
+                f"estimate = {self.estimate!r}: must be one of {', '.join(ESTIMATES)} (or None)"
+            )
         if self.backend == "replay" and not self.replay_file:
             raise ValueError("backend 'replay' needs a FILE (a runtime log or a twin session)")
         if self.backend == "rig" and not self.rig_file:
@@ -127,10 +157,72 @@ def make_backend(opts: RunOptions) -> tuple[Backend, object]:
     from ccrobot.runtime.rig import load_rig
     from ccrobot.runtime.rig_backend import RigBackend
 
-    if cal is None:
-        raise ValueError("backend 'rig' needs --calibration cal.json (ccrobot calibrate)")
     rig = load_rig(opts.rig_file)
-    return RigBackend(rig, robot=opts.robot, period_s=rig.watchdog.loop_period_s), cal
+    if cal is None:
+        if rig.calibration is None:
+            raise ValueError(
+                f'{opts.rig_file}: no tension calibration: add `calibration = "cal.json"` '
+                "(relative to the rig file) or give --calibration cal.json (ccrobot calibrate)"
+            )
+        try:
+            cal = load_calibration(rig.calibration)
+        except (OSError, ValueError) as e:
+            raise type(e)(f"{opts.rig_file}: calibration = {str(rig.calibration)!r}: {e}") from None
+    robot = opts.robot or rig.robot
+    return RigBackend(rig, robot=robot, period_s=rig.watchdog.loop_period_s), cal
+
+
+def watchdog_for(opts: RunOptions, backend: Backend) -> WatchdogConfig | None:
+    """The loop's watchdog thresholds: ``opts.watchdog``, else the rig file's ``[watchdog]``
+    (rig backend), else None (the defaults)."""
+    if opts.watchdog is not None:
+        return opts.watchdog
+    rig = getattr(backend, "rig", None)
+    return None if rig is None else rig.watchdog
+
+
+def _load_robot(opts: RunOptions, backend: Backend):
+    name = opts.robot or backend.robot or "dual"
+    try:
+        return load_robot(name)
+    except (OSError, ValueError) as e:
+        if opts.robot is None and opts.backend == "rig":
+            raise type(e)(f"{opts.rig_file}: robot = {name!r}: {e}") from None
+        raise
+
+
+def make_estimator(opts: RunOptions, backend: Backend, robot) -> tuple[Estimator, str]:
+    """The estimate stage for ``opts.estimate`` (see :class:`RunOptions`) and its name."""
+    kind = opts.estimate
+    contact_cls = _contact_estimator_class()
+    if kind is None:
+        kind = "contact" if contact_cls is not None and "ft" in backend.sources else "shape"
+    if kind == "shape":
+        # no backbone points or cable paths in the loop: the view solves those itself
+        return ShapeFromTensions(robot, full_output=False), kind
+    if contact_cls is None:
+        raise ValueError(
+            "estimate = 'contact': ccrobot.estimation.ContactEstimator is not in this "
+            "installation (the perception issue); use --estimate shape"
+        )
+    return ContactFromTensions(contact_cls(robot)), kind
+
+
+def _calibration_name(opts: RunOptions, backend: Backend) -> str | None:
+    if opts.calibration:
+        return str(opts.calibration)
+    rig = getattr(backend, "rig", None)
+    if rig is not None and rig.calibration is not None:
+        return str(rig.calibration)
+    return None
+
+
+def _contact_estimator_class():
+    try:
+        from ccrobot.estimation import ContactEstimator
+    except ImportError:
+        return None
+    return ContactEstimator
 
 
 def run_session(opts: RunOptions, *, stop: threading.Event | None = None) -> LoopStats:
@@ -142,14 +234,16 @@ def run_session(opts: RunOptions, *, stop: threading.Event | None = None) -> Loo
     stop = stop or threading.Event()
     scheduling = set_realtime_priority(opts.rt_priority)
     backend, cal = make_backend(opts)
-    robot = load_robot(opts.robot or backend.robot or "dual")
+    robot = _load_robot(opts, backend)
     # real time: the tare on a worker thread (the loop keeps its period); otherwise in the
     # loop, so that as-fast-as-possible runs and replays are deterministic
     tensions = TensionStage(cal, known_tension=backend.known_tension, background=backend.realtime)
-    estimator = ShapeFromTensions(robot)
+    estimator, estimate_kind = make_estimator(opts, backend, robot)
     # warm up before the clock starts: compiled paths loaded, warm start at the rest state
     home = backend.known_tension if backend.known_tension is not None else cal.known_state_tension
     estimator.step(0.0, home)
+    if estimate_kind == "contact":
+        estimator.reset()  # the warm-up frame is not part of the run
     TensionEstimator(cal).step(np.zeros(cal.n_channels), 0.0)  # loads the compiled step
     meta = {
         "backend": opts.backend,
@@ -160,6 +254,9 @@ def run_session(opts: RunOptions, *, stop: threading.Event | None = None) -> Loo
         "source": opts.replay_file or opts.rig_file,
         "known_tension_N": None if backend.known_tension is None else list(backend.known_tension),
         "scheduling": scheduling,
+        "estimate": estimate_kind,
+        "rig": getattr(getattr(backend, "rig", None), "name", None),
+        "calibration": _calibration_name(opts, backend),
         "description": "ccrobot run: runtime log (gauges, encoder, F/T, setpoints written back)",
     }
     if opts.backend == "replay" and "twin_unit_seed" not in backend.recording.meta:
@@ -170,7 +267,7 @@ def run_session(opts: RunOptions, *, stop: threading.Event | None = None) -> Loo
     if opts.view:
         from ccrobot.runtime.view import LiveView
 
-        view = LiveView(robot.length, host=opts.view_host, port=opts.view_port)
+        view = LiveView(robot.length, host=opts.view_host, port=opts.view_port, robot=robot)
         subscribers = (view,)
     handlers = {}
     if threading.current_thread() is threading.main_thread():
@@ -193,7 +290,8 @@ def run_session(opts: RunOptions, *, stop: threading.Event | None = None) -> Loo
                 subscribers=subscribers,
                 setpoints=setpoints,
                 stop=stop.is_set,
-                watchdog=opts.watchdog,
+                watchdog=watchdog_for(opts, backend),
+                gc_period_s=opts.gc_period_s,
             )
     finally:
         sys.setswitchinterval(switch)

@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ccrobot.sensing.el3164 import (
+    COUNTS_FULL_SCALE,
     FLAG_ERROR,
     FLAG_INVALID_PDO,
     FLAG_NAMES,
@@ -32,6 +33,10 @@ from ccrobot.sensing.el3164 import (
     FLAG_OVERRANGE,
     FLAG_SATURATED,
     FLAG_UNDERRANGE,
+    STATUS_ERROR,
+    STATUS_OVERRANGE,
+    STATUS_TXPDO_STATE,
+    STATUS_UNDERRANGE,
     flags_from_counts,
 )
 
@@ -40,6 +45,28 @@ from ccrobot.sensing.el3164 import (
 EL3164_FAULT_FLAGS = (
     FLAG_NAN | FLAG_SATURATED | FLAG_UNDERRANGE | FLAG_OVERRANGE | FLAG_ERROR | FLAG_INVALID_PDO
 )
+
+
+_STATUS_FLAGGED = STATUS_UNDERRANGE | STATUS_OVERRANGE | STATUS_ERROR | STATUS_TXPDO_STATE
+
+
+def _el3164_clean(counts, status) -> bool:
+    """True when :func:`flags_from_counts` (without the toggle check) would set no flag at
+    all: every count finite and in [0, full scale), no range / error / PDO status bit. The
+    loop's per-sample fast path (~5 us instead of ~45 us); False sends the samples to the
+    full computation."""
+    c = np.asarray(counts)
+    if c.ndim != 2 or c.size == 0:
+        return False
+    lo, hi = c.min(), c.max()
+    if not (lo >= 0 and hi < COUNTS_FULL_SCALE):  # NaN fails both comparisons
+        return False
+    if status is None:
+        return True
+    st = np.asarray(status)
+    if st.shape != c.shape or st.dtype.kind not in "iu":
+        return False
+    return not (int(np.bitwise_or.reduce(st, axis=None)) & 0xFFFF & _STATUS_FLAGGED)
 
 
 class Fault(enum.Enum):
@@ -244,6 +271,8 @@ class Watchdog:
         self, status: ArrayLike, t: float | None = None, source: str = "ft"
     ) -> SafeState | None:
         """Net F/T status words of new samples, any shape; any nonzero word trips."""
+        if type(status) is tuple and not any(status):
+            return self.tripped  # the loop's one word per sample, healthy: no numpy
         s = np.asarray(status, dtype=np.uint64).ravel()
         bad = np.flatnonzero(s)
         if bad.size:
@@ -267,6 +296,8 @@ class Watchdog:
         Uses :func:`ccrobot.sensing.el3164.flags_from_counts` (without the toggle check);
         trips when a flag in ``config.el3164_fault_flags`` is set.
         """
+        if _el3164_clean(counts, status):
+            return self.tripped  # no flag can be set: skip the full flag computation
         flags = flags_from_counts(counts, status, check_toggle=False)
         bad = flags & self.config.el3164_fault_flags
         if np.any(bad):
