@@ -1,0 +1,185 @@
+"""The contact estimator (perception issue) in the loop, through ``ContactFromTensions``, with a
+small fake that implements its interface (``update(frame) -> ContactEstimate``): the frame it
+gets carries the loop's tared tensions and the reading's wrench; its result fills the
+Estimate (force, band, pose, status, validity); the safe state still invalidates it; the
+``estimate`` stream is logged row for row; ``ccrobot run`` picks it."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from ccrobot import frames
+from ccrobot.frames import Frame, Spec
+from ccrobot.runtime import session as session_mod
+from ccrobot.runtime.backend import Reading
+from ccrobot.runtime.estimate import ContactFromTensions, TensionStage
+from ccrobot.runtime.log import SessionLog, read_log
+from ccrobot.runtime.loop import run_loop
+from ccrobot.runtime.session import RunOptions, run_session
+from ccrobot.runtime.sim import Faults, SimBackend
+
+
+@dataclasses.dataclass(frozen=True)
+class FakeContactEstimate:
+    force: np.ndarray
+    force_std: np.ndarray
+    s: float
+    s_low: float
+    s_high: float
+    theta: float
+    contact: bool
+    observable: bool
+    T_base_tip: np.ndarray
+    status: int
+    valid: bool
+    reason: str
+
+
+class FakeContactEstimator:
+    """The interface of ccrobot.estimation.ContactEstimator, with made-up physics: the force
+    along x is 0.1 x (T_C1 - T_C5) [N], a contact when it exceeds 0.05 N, at s = 20 +- 2 mm."""
+
+    def __init__(self, robot=None, *, method="weighted"):
+        self.frames: list[Frame] = []
+        self.resets = 0
+
+    def reset(self):
+        self.resets += 1
+
+    def update(self, frame: Frame) -> FakeContactEstimate:
+        self.frames.append(frame)
+        t = frame.tension
+        T = np.eye(4)
+        if t is None or not np.all(np.isfinite(t)):
+            nan3 = np.full(3, np.nan)
+            return FakeContactEstimate(nan3, nan3, math.nan, math.nan, math.nan, math.nan,
+                                       False, False, T, 2, False, "flagged tensions")  # fmt: skip
+        fx = 0.1 * (t[0] - t[4])
+        contact = abs(fx) > 0.05
+        s = 0.020 if contact else math.nan
+        T[0, 3] = 1e-3 * fx
+        return FakeContactEstimate(
+            np.array([fx, 0.0, 0.0]), np.full(3, 0.01), s, s - 0.002, s + 0.002, 0.5,
+            contact, True, T, 0, True, "",
+        )  # fmt: skip
+
+
+ESTIMATE_SPECS = {
+    "force": Spec((3,), "f", "N", "contact force, base frame"),
+    "force_std": Spec((3,), "f", "N", "standard deviation of the force"),
+    "s": Spec((), "f", "m", "contact location"),
+    "s_low": Spec((), "f", "m", "location band, low"),
+    "s_high": Spec((), "f", "m", "location band, high"),
+    "theta": Spec((), "f", "rad", "contact angle"),
+    "contact": Spec((), "b", "1", "contact detected"),
+    "observable": Spec((), "b", "1", "contact observable"),
+    "T_base_tip": Spec((4, 4), "f", "m", "estimated tip pose"),
+    "status": Spec((), "iu", "1", "estimator status"),
+    "valid": Spec((), "b", "1", "estimate valid"),
+}
+
+
+@pytest.fixture
+def estimate_schema(monkeypatch):
+    """The perception issue's ``estimate`` stream in the session schema (as it will be)."""
+    if "estimate" not in frames.SCHEMA:
+        monkeypatch.setitem(frames.SCHEMA, "estimate", ESTIMATE_SPECS)
+    return frames.SCHEMA["estimate"]
+
+
+def reading(tension_counts_time=0.1, wrench=(0.1, 0.2, 0.3, 0.0, 0.0, 0.0)):
+    fr = Frame(tension_counts_time, {"ft": 0.1}, gauge_counts=np.full(8, 1000.0),
+               wrench=np.asarray(wrench))  # fmt: skip
+    return Reading(fr, 0.0, {"gauges": 1, "ft": 1})
+
+
+def test_the_adapter_passes_the_loops_tensions_and_fills_the_estimate():
+    fake = FakeContactEstimator()
+    stage = ContactFromTensions(fake)
+    tension = np.array([3.0, 0.5, 0.5, 0.5, 1.0, 0.5, 0.5, 0.5])
+    est = stage.step(0.1, tension, reading())
+    got = fake.frames[-1]
+    np.testing.assert_array_equal(got.tension, tension)  # the loop's tared tensions
+    np.testing.assert_array_equal(got.wrench, [0.1, 0.2, 0.3, 0, 0, 0])  # as read
+    np.testing.assert_array_equal(got.gauge_counts, np.full(8, 1000.0))
+    assert est.valid and est.reason == "" and est.status == 0
+    np.testing.assert_allclose(est.contact_force, [0.2, 0.0, 0.0], atol=1e-15)  # N
+    assert est.contact_s == pytest.approx((0.018, 0.022))  # m
+    assert est.T_base_tip[0, 3] == pytest.approx(2e-4) and est.contact.theta == 0.5
+    # no contact: the force is still published, no band
+    est = stage.step(0.2, np.full(8, 0.5), reading(0.2))
+    assert est.valid and est.contact_s is None and est.contact_force[0] == 0.0
+    # flagged tensions: invalid with the estimator's reason, no force
+    est = stage.step(0.3, np.full(8, np.nan), reading(0.3))
+    assert not est.valid and est.reason == "flagged tensions" and est.contact_force is None
+    # in the safe state: invalid, no force shown, the raw result kept for the log
+    inv = stage.step(0.4, tension, reading(0.4)).invalidated("safe state: stale_data")
+    assert not inv.valid and inv.contact_force is None and inv.contact is not None
+    stage.reset()
+    assert fake.resets == 1
+
+
+def test_an_estimator_that_raises_gives_an_invalid_estimate_not_a_dead_loop():
+    class Broken(FakeContactEstimator):
+        def update(self, frame):
+            raise RuntimeError("boom")
+
+    est = ContactFromTensions(Broken()).step(0.1, np.full(8, 1.0), reading())
+    assert not est.valid and "RuntimeError: boom" in est.reason
+    with pytest.raises(TypeError, match="has no update"):
+        ContactFromTensions(object())
+
+
+def test_the_loop_logs_the_estimate_stream_row_for_row(tmp_path, estimate_schema):
+    b = SimBackend("A-0g", realtime=False, faults=Faults(el3164_error=(3, 1.3)))
+    fake = FakeContactEstimator()
+    seen = []
+    log = SessionLog(tmp_path / "run.h5", {"backend": "sim"}, flush_period_s=0.1)
+    with b:
+        stats = run_loop(b, TensionStage(b.calibration, known_tension=b.known_tension),
+                         ContactFromTensions(fake), duration_s=1.6, log=log,
+                         subscribers=(lambda e, s: seen.append(e),))  # fmt: skip
+    log.close()
+    rec = read_log(tmp_path / "run.h5")
+    e = rec["estimate"]
+    assert e.time.size == stats.frames == len(seen) == 1600
+    np.testing.assert_array_equal(e.time, [x.time for x in seen])
+    np.testing.assert_array_equal(e["valid"], [x.valid for x in seen])
+    # after the tare (0.95 s) the fake ran on every reading with its tensions
+    ran = [x for x in seen if x.contact is not None]
+    assert len(ran) == len(fake.frames) and 600 < len(ran) < 700
+    rows = np.isin(e.time, [x.time for x in ran])
+    np.testing.assert_array_equal(e["force"][rows], np.array([x.contact.force for x in ran]))
+    assert np.all(np.isnan(e["force"][~rows]))  # untared rows: no contact estimate
+    # the EL3164 error at 1.3 s: safe state, every later row invalid (never silently stale)
+    assert stats.safe_state_events[0]["reason"] == "el3164_error"
+    late = e.time > stats.safe_state_events[0]["time_s"] + 0.0015
+    assert late.any() and not e["valid"][late].any()
+    assert e["valid"][(e.time > 1.0) & (e.time < 1.29)].all()
+
+
+def test_ccrobot_run_picks_the_contact_estimator_when_there_is_one(tmp_path, monkeypatch,
+                                                                    estimate_schema):  # fmt: skip
+    monkeypatch.setattr(session_mod, "_contact_estimator_class", lambda: None)
+    with pytest.raises(ValueError, match="ContactEstimator is not in this installation"):
+        run_session(RunOptions(backend="sim", realtime=False, duration_s=0.1, estimate="contact"))
+    made = []
+
+    def factory(robot):
+        made.append(FakeContactEstimator(robot))
+        return made[-1]
+
+    monkeypatch.setattr(session_mod, "_contact_estimator_class", lambda: factory)
+    log = tmp_path / "run.h5"
+    stats = run_session(RunOptions(backend="sim", realtime=False, duration_s=1.2, log=str(log)))
+    rec = read_log(log)
+    assert rec.meta["estimate"] == "contact"  # the default: the sim bench has an F/T stream
+    assert made and made[0].resets == 1  # the warm-up sample was forgotten
+    assert stats.estimates_valid > 0 and rec["estimate"].time.size == stats.frames
+    stats = run_session(RunOptions(backend="sim", realtime=False, duration_s=0.2,
+                                   estimate="shape", log=str(tmp_path / "shape.h5")))  # fmt: skip
+    assert read_log(tmp_path / "shape.h5").meta["estimate"] == "shape"
