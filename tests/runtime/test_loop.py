@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from ccrobot.robot import load_robot
+from ccrobot.runtime import loop as loop_mod
 from ccrobot.runtime.estimate import Estimate, Estimator, ShapeFromTensions, TensionStage
 from ccrobot.runtime.loop import run_loop
 from ccrobot.runtime.sim import Faults, SimBackend
@@ -124,17 +125,66 @@ def test_setpoints_are_held_in_the_safe_state():
     assert not np.allclose(b.protocol_setpoints(), sp)
 
 
+FAULTS = {
+    "stale_data": (Faults(stall=("ft", 1.5, 0.050)), 1.5, None),
+    "packet_loss": (Faults(ft_loss=0.10, loss_start=1.2, seed=3), 1.2, WatchdogConfig(loss_window=50)),
+    "plc_not_answering": (Faults(plc_dead_after=1.3), 1.3, None),
+    "ft_status": (Faults(saturate_ft_axis=(2, 1.4)), 1.4, None),
+    "el3164_error": (Faults(el3164_error=(5, 1.1)), 1.1, None),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("reason", sorted(FAULTS))
+def test_each_fault_reaches_the_log_at_once_and_no_row_is_lost(tmp_path, reason):
+    """The trip's own flush carries the event and every row before the trip: a process
+    killed right after it (the log never closed) leaves both on disk; the closed log holds
+    every row of the run."""
+    from ccrobot.runtime.log import SessionLog, read_log
+
+    faults, t_fault, wd = FAULTS[reason]
+    path = tmp_path / "run.h5"
+    log = SessionLog(path, {"backend": "sim"}, flush_period_s=10.0)  # no periodic flush
+    flushed_at_trip = []
+    enter = loop_mod._enter_safe_state
+
+    def spy(backend, trip, stats, log_):
+        out = enter(backend, trip, stats, log_)
+        log_._q.join()  # the writer thread has written the trip's batch
+        flushed_at_trip.append((dict(log_.rows_flushed), trip.time))
+        return out
+
+    loop_mod._enter_safe_state = spy
+    try:
+        b, stats, seen = run_sim(faults, duration_s=1.8, watchdog=wd, log=log)
+    finally:
+        loop_mod._enter_safe_state = enter
+    assert_safe_state(b, stats, seen, reason, t_fault)
+    rows, t_trip = flushed_at_trip[0]
+    on_disk = read_log(path)  # not closed: what a crash right now would leave
+    assert on_disk.meta["complete"] is False
+    assert [e["reason"] for e in on_disk.meta["safe_state_events"]] == [reason]
+    g = on_disk["gauges"]
+    assert g.time.size == rows["gauges"] and g.time[-1] >= t_trip - 0.0015  # s
+    np.testing.assert_array_equal(g.time, np.arange(g.time.size) * 1e-3)  # none missing
+    log.close()
+    done = read_log(path)
+    assert done.meta["complete"] is True and done["gauges"].time.size == stats.frames
+    assert done["command"].time.size == stats.frames
+
+
 class SlowOnce(Estimator):
-    """Wraps an estimator; one call at ``at`` s sleeps ``stall`` s (a host loop overrun)."""
+    """Wraps an estimator; one call at ``at`` s sleeps ``stall`` s (a host loop overrun).
+    ``t_stall`` / ``t_resume``: the backend clock when the stall began and ended."""
 
     def __init__(self, inner, at, stall, clock):
         self.inner, self.at, self.stall, self.clock = inner, at, stall, clock
-        self.t_stall = None
+        self.t_stall = self.t_resume = None
 
     def step(self, t, tension, reading=None) -> Estimate:
         if self.t_stall is None and t >= self.at:
             self.t_stall = self.clock()
             time.sleep(self.stall)
+            self.t_resume = self.clock()
         return self.inner.step(t, tension, reading)
 
 
@@ -150,5 +200,12 @@ def test_host_loop_overrun_trips_loop_overrun():
         )  # fmt: skip
     ev = stats.safe_state_events[0]
     assert ev["reason"] == "loop_overrun", stats.safe_state_events
-    assert 0.0 < ev["time_s"] - slow.t_stall <= DETECT_S
+    # A stalled iteration can only be judged once it returns. Its detection latency is
+    # measured on the backend clock from the end of the stall (a loaded machine may
+    # oversleep the 30 ms): within the 50 ms budget less the 30 ms overrun itself, so that
+    # an accurate 30 ms stall is detected within 50 ms of its start.
+    stalled = slow.t_resume - slow.t_stall
+    assert stalled >= 0.030
+    assert 0.0 < ev["time_s"] - slow.t_resume <= DETECT_S - 0.030, (ev, stalled)
+    assert ev["time_s"] - slow.t_stall >= 0.020  # not before the 20 ms iteration limit
     assert stats.deadline_misses >= 1  # the stalled samples were late (some may be dropped)

@@ -78,6 +78,12 @@ def _line(name: str, d: dict) -> str:
     )
 
 
+def _stages(d: dict) -> str:
+    return ", ".join(
+        f"{name} {v['p50']:.3f}/{v['p99']:.3f}" for name, v in d.get("stages_ms", {}).items()
+    )
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m ccrobot.runtime.benchmark", description=__doc__)
     p.add_argument("--seconds", type=float, default=60.0, help="length of the sim run, s")
@@ -88,6 +94,9 @@ def main(argv=None) -> int:
     print(f"machine: {r['machine']}; scheduling: priority {args.rt_priority or 'normal'}")
     print(f"sim (1 kHz real time, shape estimate), {r['load_before_sim']}:")
     print("  " + _line("sim", r["sim"]))
+    print("  stages p50/p99 ms: " + _stages(r["sim"]))
+    print(f"  gc: {r['sim']['gc_collections']} young collections, longest "
+          f"{r['sim']['gc_max_ms']:.3f} ms")  # fmt: skip
     print(f"replay (as fast as possible), {r['load_before_replay']}:")
     print("  " + _line("replay", r["replay"]))
     if args.json:
