@@ -131,6 +131,7 @@ def test_the_loop_only_hands_over_the_newest_estimate():
     assert drawn and all(name == "live-view" for name, _ in drawn)
     assert drawn[-1][1] == pytest.approx(1.999)  # the newest
     assert len(drawn) <= 3 and view.published == 2000
+    assert view.dropped >= 2000 - len(drawn) - 1  # the rest were replaced, never drawn
     # the view solved the shape: the backbone bends toward +x (C1 pulled)
     pts = view.backbone.points.reshape(-1, 3)
     assert pts[:, 0].max() > 0.05, pts  # scene units (robot length 1)

@@ -150,6 +150,8 @@ class LiveView:
     def __call__(self, estimate, stats) -> None:
         """Loop subscriber: keep ``estimate`` as the newest (never blocks, never draws)."""
         self.published += 1
+        if self._latest is not None:
+            self.dropped += 1  # the previous one was never drawn
         self._latest = (estimate, stats)  # one reference swap; the view thread takes it
 
     def _run(self) -> None:
