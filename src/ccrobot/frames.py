@@ -110,6 +110,25 @@ SCHEMA: dict[str, dict[str, Spec]] = {
         "base_wrench": Spec((6,), _F, "N, N m", "true base wrench, F/T frame"),
         "cable_length_change": Spec((8,), _F, "m", "path length change of C1..C8"),
         "status": Spec((), "iu", "1", "0 converged"),
+        "contact_force": Spec((3,), _F, "N", "true contact force on the robot, base frame"),
+        "contact_s": Spec((), _F, "m", "true contact arc length (NaN: no contact)"),
+        "contact_theta": Spec((), _F, "rad", "true contact material angle (NaN: none)"),
+        "in_contact": Spec((), _B, "1", "a contact (or the calibrated weight) loads the robot"),
+    },
+    # the contact estimator's output (ccrobot.estimation.ContactEstimate), one sample per
+    # update; status codes: ccrobot.estimation.EstimateStatus (docs/perception.md)
+    "estimate": {
+        "force": Spec((3,), _F, "N", "estimated contact force, base frame (NaN: none)"),
+        "force_std": Spec((3,), _F, "N", "standard deviation of each force component"),
+        "s": Spec((), _F, "m", "estimated contact arc length (NaN: no contact / unknown)"),
+        "s_low": Spec((), _F, "m", "lower end of the 95 % interval of s (NaN: none)"),
+        "s_high": Spec((), _F, "m", "upper end of the 95 % interval of s (NaN: none)"),
+        "theta": Spec((), _F, "rad", "estimated material angle (NaN: not observable)"),
+        "contact": Spec((), _B, "1", "a contact force above the noise threshold"),
+        "observable": Spec((), _B, "1", "the location is pinned down (narrow interval)"),
+        "T_base_tip": Spec((4, 4), _F, "m", "estimated tip pose with the estimated contact"),
+        "status": Spec((), "iu", "1", "EstimateStatus code (0 ok)"),
+        "valid": Spec((), _B, "1", "usable estimate (status ok or no_contact)"),
     },
 }
 

@@ -12,6 +12,8 @@ Streams and datasets (SI; names and units in :data:`ccrobot.frames.SCHEMA`)::
     truth     time (k,) knots  travel (k,) m  unloading (k,) bool  tension (k, 8) N
               T_base_tip (k, 4, 4)  ring_position (k, R, 3) m (base, beam tips, tip)
               base_wrench (k, 6) N, N m  cable_length_change (k, 8) m  status (k,) (0 converged)
+              [contact_force (k, 3) N  contact_s (k,) m (NaN: none)  contact_theta (k,) rad
+              in_contact (k,) bool: the contact truth, absent from older sessions]
 
 ``meta`` holds ``protocol``, ``case``, ``robot``, ``load_g``, ``plane_deg``, ``seed``,
 ``sensor_noise``, ``pretension_N``, ``tip_force_N`` (3,), ``gravity`` (3,), ``truth`` (the
@@ -53,7 +55,11 @@ REQUIRED: dict[str, tuple[str, ...]] = {
         "status",
     ),
 }
-OPTIONAL = {"gauges": ("counts", "status")}
+OPTIONAL = {
+    "gauges": ("counts", "status"),
+    # the contact truth (sessions made before the perception issue lack it)
+    "truth": ("contact_force", "contact_s", "contact_theta", "in_contact"),
+}
 META_KEYS = (
     "protocol",
     "case",

@@ -1,0 +1,17 @@
+"""Contact perception: contact force, contact location with a confidence, and shape, from
+cable tensions, cable travel and the proximal F/T sensor (docs/perception.md).
+
+* :class:`ContactEstimator` - the online estimator (``method="weighted"``, the default, or
+  ``"paper"``, the paper's two-step method): ``update(frame)`` -> :class:`ContactEstimate`,
+  ``run(recording)`` for a session.
+* :class:`NoiseModel` - the sensor noise and model error it weights residuals by.
+* :class:`EstimateStatus` - the status codes of an estimate.
+* :mod:`~ccrobot.estimation.scoring` - estimates against a session's truth (metrics).
+"""
+
+from ccrobot.estimation.contact import METHODS, ContactEstimator
+from ccrobot.estimation.noise import NoiseModel
+from ccrobot.estimation.result import ESTIMATE_REASONS, ContactEstimate, EstimateStatus
+
+__all__ = ["ESTIMATE_REASONS", "METHODS", "ContactEstimate", "ContactEstimator",
+           "EstimateStatus", "NoiseModel"]

@@ -1,0 +1,453 @@
+"""The online contact estimator: :class:`ContactEstimator` (docs/perception.md).
+
+Inputs per :class:`ccrobot.frames.Frame`: cable tensions (8,) [N], encoder capstan travel
+(4,) [m], the F/T wrench (6,) (sensor frame) and its saturation flags. Outputs a
+:class:`~ccrobot.estimation.ContactEstimate` (robot base frame, SI).
+
+Step 1 (both methods): the F/T bias is tared over the first rest window (``known_state``),
+against the static model's sensed wrench at the rest tensions with the rest state's known
+load (none, or a calibrated weight); then the contact wrench is w_c = F_s - W T (W: each
+cable's unit wrench d_a at its entry, :func:`~ccrobot.estimation.geometry.cable_wrench_matrix`),
+whose force part is the paper's F_c = F_s - sum_a T_a d_a.
+
+Step 2, ``method="weighted"`` (default): candidate locations scored by
+:func:`~ccrobot.estimation.locate.weighted_scores` (force profiled out by GLS on all six
+wrench components, cable lengths weighted by their noise); tracking: three candidates around
+the previous location in one batch solve, a parabola through their scores gives the location
+and the curvature its interval; a coarse grid re-acquires when the track is lost (no convex
+minimum near the previous location, or a score above ``lost_chi2``). The 95 % interval is the
+profile's Delta(-2 log L) <= 3.84, widened by the fit's reduced chi^2 when it exceeds 1.
+``method="paper"``: the force held from step 1, the paper's range-normalised cost on a grid
+refined by a fixed point on s_c (|Delta s| < ``paper_tol``); no interval, no threshold.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterator
+
+import numpy as np
+
+from ccrobot.estimation.geometry import cable_wrench_matrix, ring_of
+from ccrobot.estimation.locate import (
+    interval_from_profile,
+    paper_scores,
+    parabola,
+    weighted_scores,
+)
+from ccrobot.estimation.noise import NoiseModel
+from ccrobot.estimation.result import ContactEstimate, EstimateStatus
+from ccrobot.frames import Frame, Recording
+from ccrobot.robot import Robot
+from ccrobot.statics import Contact, Solver, cable_entry_directions
+
+__all__ = ["METHODS", "ContactEstimator"]
+
+METHODS = ("weighted", "paper")
+CHI2_95 = 3.841  # Delta chi^2 of a 95 % interval on one parameter
+_NAN3 = np.full(3, np.nan)
+
+
+def _number(name: str, v, lo: float, hi: float) -> float:
+    if isinstance(v, bool) or not isinstance(v, int | float) or not (
+            math.isfinite(v) and lo <= v <= hi):
+        raise ValueError(f"ContactEstimator: {name} = {v!r}: must be a number in [{lo}, {hi}]")
+    return float(v)
+
+
+class ContactEstimator:
+    """Contact force, location (with a 95 % interval) and tip pose, frame by frame.
+
+    Parameters
+    ----------
+    robot : Robot
+        The robot the static model describes (a preset or an identified robot file).
+    method : {"weighted", "paper"}
+        The noise-weighted estimator (default) or the paper's two-step method.
+    noise : NoiseModel, optional
+        Sensor noise and model error (default: the simulated bench's sensors).
+    rest_force : array_like (3,), optional
+        Known load at the rest state used for the F/T tare [N, base frame] (e.g. the
+        calibrated tip weight of the paper's experiment); default none.
+    rest_s : float, optional
+        Where that load acts [m] (default the tip, on the backbone).
+    cable_compliance : float
+        Cable stretch between the capstan and the robot per newton [m/N] (drive compliance
+        plus free length / EA); corrects the encoders' travel into the cable's path length
+        change. 0: the raw encoder travel.
+    tare_duration : float
+        Length of the rest window averaged for the F/T tare [s].
+    contact_chi2 : float
+        No contact below this chi^2 of the contact force against its noise (3 components;
+        16.3 is the 99.9 % point).
+    observable_width : float
+        A location is observable when its 95 % interval is narrower than this [m].
+    grid : int
+        Candidates of the re-acquisition grid (and of every frame for the paper's method).
+    lost_chi2 : float
+        The track is lost when the best reduced score exceeds this.
+    max_age : float
+        A sample older than this at the frame time is stale [s].
+    torque_range, length_range : float
+        M_max [N m] and L_max [m] of the paper's cost.
+    paper_tol : float
+        e_limit of the paper's fixed point on s_c [m].
+    """
+
+    def __init__(self, robot: Robot, *, method: str = "weighted", noise: NoiseModel | None = None,
+                 rest_force=None, rest_s: float | None = None, cable_compliance: float = 0.0,
+                 tare_duration: float = 0.3, contact_chi2: float = 16.3,
+                 observable_width: float = 6e-3, grid: int = 24, lost_chi2: float = 25.0,
+                 max_age: float = 0.01, torque_range: float = 0.120,
+                 length_range: float = 3.2e-3, paper_tol: float = 0.1e-3) -> None:
+        if not isinstance(robot, Robot):
+            raise ValueError(f"ContactEstimator: robot = {robot!r}: must be a ccrobot.Robot")
+        if method not in METHODS:
+            raise ValueError(f"ContactEstimator: method = {method!r}: must be one of "
+                             f"{', '.join(METHODS)}")
+        if noise is not None and not isinstance(noise, NoiseModel):
+            raise ValueError("ContactEstimator: noise must be a ccrobot.estimation.NoiseModel")
+        self.robot, self.method = robot, method
+        self.noise = noise or NoiseModel()
+        self.cable_compliance = _number("cable_compliance", cable_compliance, 0.0, 0.1)
+        self.tare_duration = _number("tare_duration", tare_duration, 0.0, 60.0)
+        self.contact_chi2 = _number("contact_chi2", contact_chi2, 0.0, 1e6)
+        self.observable_width = _number("observable_width", observable_width, 0.0, 1.0)
+        self.lost_chi2 = _number("lost_chi2", lost_chi2, 0.0, 1e9)
+        self.max_age = _number("max_age", max_age, 0.0, 1e3)
+        self.torque_range = _number("torque_range", torque_range, 1e-9, 1e3)
+        self.length_range = _number("length_range", length_range, 1e-9, 1.0)
+        self.paper_tol = _number("paper_tol", paper_tol, 1e-9, 0.1)
+        if isinstance(grid, bool) or not isinstance(grid, int) or not 4 <= grid <= 400:
+            raise ValueError(f"ContactEstimator: grid = {grid!r}: must be an integer in [4, 400]")
+        self.solver = Solver(robot, max_iter=60)
+        self.model = self.solver.model
+        L = self.model.length
+        self.grid_s = np.linspace(0.0, L, grid)
+        if rest_force is None:
+            self.rest_force = None
+        else:
+            f = np.asarray(rest_force, dtype=float)
+            if f.shape != (3,) or not np.all(np.isfinite(f)):
+                raise ValueError(f"ContactEstimator: rest_force = {rest_force!r}: must be 3 "
+                                 "finite numbers (newtons)")
+            self.rest_force = f if np.any(f) else None
+        self.rest_s = L if rest_s is None else _number("rest_s", rest_s, 0.0, L)
+        T = self.model.T_base_sensor
+        self._R_bs, self._p_bs = T[:3, :3].copy(), T[:3, 3].copy()
+        straight = self.solver.solve(np.zeros(8))
+        self.W = cable_wrench_matrix(straight, cable_entry_directions(robot))
+        self.reset()
+
+    # ---------------------------------------------------------------- state
+    def reset(self) -> None:
+        """Forget the tare, the track and the warm start."""
+        self._tare_w: list[np.ndarray] = []
+        self._tare_T: list[np.ndarray] = []
+        self._tare_u: list[np.ndarray] = []
+        self._tare_t0: float | None = None
+        self.tared = False
+        self.bias = np.zeros(6)
+        self.rest_tension = np.zeros(8)
+        self._rest_travel = np.zeros(4)
+        self._rest_length = np.zeros(8)
+        self._t_tare = 0.0
+        self._prev = None          # (state (N, 3), span tensions (8, J - 1)) warm start
+        self._track: tuple[float, float] | None = None  # (s, sigma_s)
+        self._force = None
+
+    def set_tare(self, bias, rest_tension, rest_travel=None, time: float = 0.0) -> None:
+        """Set the F/T bias (6,) [sensor frame], the rest tensions (8,) [N] and travel (4,)
+        [m] directly (instead of the rest-window tare)."""
+        self.bias = np.asarray(bias, dtype=float).copy()
+        self.rest_tension = np.asarray(rest_tension, dtype=float).copy()
+        self._rest_travel = (np.zeros(4) if rest_travel is None
+                             else np.asarray(rest_travel, dtype=float).copy())
+        res = self._rest_solve()
+        self._rest_length = np.asarray(res.cable_length_change) if res is not None else 0.0
+        self._t_tare = float(time)
+        self.tared = True
+
+    def _rest_solve(self):
+        c = (None if self.rest_force is None
+             else Contact(self.rest_force, s=self.rest_s, theta=0.0, radius=0.0))
+        res = self.solver.solve(np.maximum(self.rest_tension, 0.0), contacts=c)
+        return res if bool(res.converged) else None
+
+    def _finish_tare(self, time: float) -> str:
+        w = np.mean(self._tare_w, axis=0)
+        self.rest_tension = np.mean(self._tare_T, axis=0)
+        self._rest_travel = np.mean(self._tare_u, axis=0)
+        self._tare_w, self._tare_T, self._tare_u, self._tare_t0 = [], [], [], None
+        res = self._rest_solve()
+        if res is None:
+            return "rest-state solve did not converge"
+        self.bias = w - np.asarray(res.sensed_wrench)
+        self._rest_length = np.asarray(res.cable_length_change)
+        self._t_tare = time
+        self.tared = True
+        self._prev = (np.asarray(res.state), np.asarray(res.span_tensions))
+        return ""
+
+    # ---------------------------------------------------------------- inputs
+    def _inputs(self, frame: Frame):
+        """(tension, travel, wrench) or an EstimateStatus with a detail."""
+        t = frame.time
+        for name, stream in (("wrench", "ft"), ("tension", "gauges"),
+                             ("capstan_travel", "encoder")):
+            v = getattr(frame, name)
+            if v is None:
+                return EstimateStatus.BAD_INPUT, f"no {name} sample"
+            if not np.all(np.isfinite(v)):
+                return EstimateStatus.BAD_INPUT, f"{name} not finite"
+            stamp = frame.stamps.get(stream, t)
+            if stamp is not None and math.isfinite(stamp) and t - stamp > self.max_age:
+                return EstimateStatus.STALE, f"{stream} sample {1e3 * (t - stamp):.3g} ms old"
+        if frame.wrench_saturated is not None and np.any(frame.wrench_saturated):
+            return EstimateStatus.SATURATED, "axes " + ",".join(
+                "Fx Fy Fz Mx My Mz".split()[i] for i in np.flatnonzero(frame.wrench_saturated))
+        if np.shape(frame.tension) != (8,):
+            return EstimateStatus.BAD_INPUT, f"{np.size(frame.tension)} tensions: needs 8"
+        return (np.asarray(frame.tension, dtype=float), np.asarray(frame.capstan_travel, float),
+                np.asarray(frame.wrench, dtype=float))
+
+    def _to_base(self, w: np.ndarray) -> np.ndarray:
+        """A sensor-frame wrench about the sensor origin as a base-frame wrench about the
+        base origin."""
+        F = self._R_bs @ w[:3]
+        return np.concatenate([F, self._R_bs @ w[3:] + np.cross(self._p_bs, F)])
+
+    def _cov_to_base(self, C: np.ndarray) -> np.ndarray:
+        Ad = np.zeros((6, 6))
+        Ad[:3, :3] = self._R_bs
+        Ad[3:, 3:] = self._R_bs
+        px = np.array([[0, -self._p_bs[2], self._p_bs[1]], [self._p_bs[2], 0, -self._p_bs[0]],
+                       [-self._p_bs[1], self._p_bs[0], 0]])
+        Ad[3:, :3] = px @ self._R_bs
+        return Ad @ C @ Ad.T
+
+    # ---------------------------------------------------------------- the update
+    def update(self, frame: Frame) -> ContactEstimate:
+        """The estimate for one frame. Never raises for bad samples: a NaN, missing,
+        saturated or stale input gives a flagged estimate (``valid`` False, ``status``)."""
+        try:
+            return self._update(frame)
+        except (ValueError, FloatingPointError, np.linalg.LinAlgError) as e:
+            return ContactEstimate.flagged(getattr(frame, "time", math.nan),
+                                           EstimateStatus.BAD_INPUT, str(e)[:120])
+
+    def _update(self, frame: Frame) -> ContactEstimate:
+        time = frame.time
+        got = self._inputs(frame)
+        if isinstance(got[0], EstimateStatus):
+            return ContactEstimate.flagged(time, got[0], got[1])
+        T, u, w_raw = got
+        if not self.tared:
+            rest = frame.known_state is None or bool(frame.known_state)
+            if rest:
+                if self._tare_t0 is None:
+                    self._tare_t0 = time
+                self._tare_w.append(w_raw)
+                self._tare_T.append(T)
+                self._tare_u.append(u)
+            if self._tare_w and (not rest or time - self._tare_t0 >= self.tare_duration):
+                why = self._finish_tare(time)
+                if why:
+                    return ContactEstimate.flagged(time, EstimateStatus.UNTARED, why)
+            if not self.tared:
+                return ContactEstimate.flagged(time, EstimateStatus.UNTARED)
+        T = np.maximum(T, 0.0)
+        w = self._to_base(w_raw - self.bias)
+        wc = w - self.W @ T
+        nz = self.noise
+        t_std = nz.tension_std(T, self.rest_tension)
+        cov = (self._cov_to_base(nz.wrench_covariance(time - self._t_tare))
+               + (self.W * t_std**2) @ self.W.T)
+        # cable path length change from the encoders (capstan k winds C_k in, C_k+4 out)
+        du = u - self._rest_travel
+        pulled = np.concatenate([du, -du])
+        length = (-pulled + self.cable_compliance * (T - self.rest_tension) + self._rest_length)
+        length_std = nz.cable_length_std(self.cable_compliance, t_std)
+        F0 = wc[:3]
+        if self.method == "paper":
+            return self._paper(time, T, w, length, F0, cov)
+        chi_f = float(F0 @ np.linalg.solve(cov[:3, :3], F0))
+        if chi_f < self.contact_chi2:
+            return self._no_contact(time, T, F0, cov)
+        return self._weighted(time, T, wc, cov, length, length_std)
+
+    def _solve(self, T, s, force, theta):
+        c = Contact(force, s=s, theta=theta)
+        kw = {}
+        if self._prev is not None:
+            kw = {"x0": self._prev[0], "previous": self._prev[1]}
+        res = self.solver.solve(T, contacts=c, parallel=False, **kw)
+        if kw and not np.all(res.converged):
+            retry = self.solver.solve(T, contacts=c, parallel=False)
+            if np.sum(retry.converged) > np.sum(res.converged):
+                res = retry
+        return res
+
+    def _keep(self, res, i: int) -> None:
+        st = np.asarray(res.state)
+        sp = np.asarray(res.span_tensions)
+        if st.ndim == 3:
+            st, sp = st[i], sp[i]
+        self._prev = (st.copy(), sp.copy())
+
+    def _tip(self, res, i: int) -> np.ndarray:
+        tp = np.asarray(res.tip_pose)
+        return tp[i] if tp.ndim == 3 else tp
+
+    def _no_contact(self, time, T, F0, cov) -> ContactEstimate:
+        self._track, self._force = None, None
+        kw = {} if self._prev is None else {"x0": self._prev[0], "previous": self._prev[1]}
+        res = self.solver.solve(T, **kw)
+        if not bool(res.converged):
+            res = self.solver.solve(T)
+        ok = bool(res.converged)
+        if ok:
+            self._keep(res, 0)
+        std = np.sqrt(np.diag(cov)[:3])
+        if not ok:
+            return ContactEstimate.flagged(time, EstimateStatus.SOLVE_FAILED, "no-contact shape")
+        return ContactEstimate(time, F0, std, contact=False, T_base_tip=self._tip(res, 0),
+                               status=int(EstimateStatus.NO_CONTACT), valid=True)
+
+    def _theta(self, F, rot, s) -> float:
+        """Material angle of a normal contact: the surface point the force pushes on lies
+        opposite the force's component across the section (NaN when that is not above
+        3 sigma of the force noise)."""
+        z = rot[:, 2]
+        perp = F - z * (z @ F)
+        loc = rot.T @ (-perp)
+        k, _, _ = ring_of(self.model, np.array([s]))
+        ang = math.atan2(loc[1], loc[0]) + float(self.model.ring_frame_twist[int(k[0])])
+        return math.remainder(ang, 2 * math.pi)
+
+    def _weighted(self, time, T, wc, cov, length, length_std) -> ContactEstimate:
+        F_guess = wc[:3] if self._force is None else self._force
+        L = self.model.length
+        nz = self.noise
+
+        def score(s):
+            theta = 0.0
+            res = self._solve(T, s, F_guess, theta)
+            pos_std = nz.position_model + nz.position_model_rel * s
+            sc = weighted_scores(self.model, res, s, wc, cov, F_guess, pos_std, length,
+                                 length_std)
+            return res, sc
+
+        dof = 3 + 8 - 1
+        est = None
+        if self._track is not None:
+            s0, sig = self._track
+            h = min(max(sig, 0.3e-3), 3e-3)
+            c = min(max(s0, h), L - h)
+            s = np.array([c - h, c, c + h])
+            res, sc = score(s)
+            x0, a = parabola(s, sc.cost)
+            if (math.isfinite(x0) and abs(x0 - c) <= 1.5 * h
+                    and np.min(sc.cost) / dof <= self.lost_chi2 and np.all(sc.converged)):
+                i = int(np.argmin(np.abs(s - x0)))
+                birge = max(1.0, float(np.min(sc.cost) - self._logdet(cov)) / dof)
+                half = math.sqrt(CHI2_95 * birge / a)
+                est = (min(max(x0, 0.0), L), max(x0 - half, 0.0), min(x0 + half, L), i,
+                       res, sc, math.sqrt(birge / a))
+        if est is None:
+            s = self.grid_s
+            res, sc = score(s)
+            if not np.any(sc.converged):
+                self._track = None
+                return ContactEstimate.flagged(time, EstimateStatus.SOLVE_FAILED,
+                                               "every candidate")
+            i = int(np.argmin(sc.cost))
+            birge = max(1.0, float(sc.cost[i] - self._logdet(cov)) / dof)
+            x = s[i]
+            sig = (s[1] - s[0])
+            if 0 < i < s.size - 1:
+                x0, a = parabola(s[i - 1:i + 2], sc.cost[i - 1:i + 2])
+                if math.isfinite(x0):
+                    x = min(max(x0, s[i - 1]), s[i + 1])
+                    sig = math.sqrt(birge / a)
+            lo, hi = interval_from_profile(s, sc.cost, i, CHI2_95 * birge)
+            est = (x, min(lo, x), max(hi, x), i, res, sc, sig)
+        x, lo, hi, i, res, sc, sig = est
+        F = sc.force[i]
+        Fcov = sc.force_cov[i]
+        self._track = (x, sig)
+        self._force = F
+        self._keep(res, i)
+        std = np.sqrt(np.maximum(np.diag(Fcov), 0.0))
+        z = sc.rotation[i][:, 2]
+        perp = F - z * (z @ F)
+        perp_std = math.sqrt(max(np.trace(Fcov) - z @ Fcov @ z, 0.0) / 2)
+        theta = self._theta(F, sc.rotation[i], x) if np.linalg.norm(perp) > 3 * perp_std \
+            else math.nan
+        observable = (hi - lo) <= self.observable_width
+        return ContactEstimate(time, F, std, s=x, s_low=lo, s_high=hi, theta=theta,
+                               contact=True, observable=bool(observable),
+                               T_base_tip=self._tip(res, i), status=int(EstimateStatus.OK),
+                               valid=True)
+
+    @staticmethod
+    def _logdet(cov) -> float:
+        return 0.0  # (the reduced score compares chi^2 only; the log det is common)
+
+    def _paper(self, time, T, w, length, F0, cov) -> ContactEstimate:
+        """The paper's method: F_c from step 1, s_c from its cost on the grid, then a fixed
+        point (three candidates around the current s_c, parabolic step) to ``paper_tol``."""
+        s = self.grid_s
+        res = self._solve(T, s, F0, 0.0)
+        sc = paper_scores(res, w[3:], length, F0, self.torque_range, self.length_range,
+                          self.model, s)
+        if not np.any(sc.converged):
+            return ContactEstimate.flagged(time, EstimateStatus.SOLVE_FAILED, "every candidate")
+        i = int(np.argmin(sc.cost))
+        x, h = float(s[i]), float(s[1] - s[0]) / 2
+        best = (res, i)
+        L = self.model.length
+        for _ in range(6):
+            c = min(max(x, h), L - h)
+            ss = np.array([c - h, c, c + h])
+            r3 = self._solve(T, ss, F0, 0.0)
+            s3 = paper_scores(r3, w[3:], length, F0, self.torque_range, self.length_range,
+                              self.model, ss)
+            x0, _ = parabola(ss, s3.cost)
+            j = int(np.argmin(s3.cost))
+            new = x0 if math.isfinite(x0) and abs(x0 - c) <= h else float(ss[j])
+            best = (r3, j)
+            step = abs(new - x)
+            x = min(max(new, 0.0), L)
+            h /= 2
+            if step < self.paper_tol:
+                break
+        r, j = best
+        self._keep(r, j)
+        std = np.sqrt(np.diag(cov)[:3])
+        return ContactEstimate(time, F0, std, s=x, contact=True, observable=True,
+                               T_base_tip=self._tip(r, j), status=int(EstimateStatus.OK),
+                               valid=True)
+
+    # ---------------------------------------------------------------- sessions
+    def run(self, recording: Recording, *, clock: str = "ft",
+            progress: Callable[[int, int], None] | None = None,
+            every: int = 1) -> Iterator[ContactEstimate]:
+        """Estimates for every ``every``-th frame of ``recording`` (one per sample of the
+        ``clock`` stream); ValueError naming the streams a session lacks."""
+        need = {"ft": ("wrench",), "gauges": ("tension",), "encoder": ("capstan_travel",)}
+        missing = [f"/{st}/{n}" for st, names in need.items() for n in names
+                   if st not in recording.streams or n not in recording[st].data]
+        if missing:
+            raise ValueError(f"session lacks {', '.join(missing)}: the contact estimator "
+                             "needs the F/T wrench, the cable tensions and the encoders")
+        if isinstance(every, bool) or not isinstance(every, int) or every < 1:
+            raise ValueError(f"every = {every!r}: must be an integer >= 1")
+        n = recording[clock].time.size
+        for k, frame in enumerate(recording.frames(clock=clock)):
+            if not self.tared or k % every == 0:
+                est = self.update(frame)
+                if k % every == 0:
+                    yield est
+            if progress is not None:
+                progress(k + 1, n)

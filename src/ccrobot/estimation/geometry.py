@@ -1,0 +1,68 @@
+"""Points and frames along the solved backbone, and the cables' wrench on the F/T sensor.
+
+All in the robot base frame (SI). The static model's frames are those of
+:class:`ccrobot.StaticsResult` (``full_output=True``): ring k's frame is the tip face of beam
+k - 1 (the base ring is the base frame); a ring is rigid, so a point at arc length s inside
+ring k lies at offset s - ring_start[k] along the ring's axis; a point on a notch beam is
+interpolated between the beam's base face and tip face (the beam is 0.7 mm long: the
+deformed centreline's deviation from the chord is a few micrometres).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ccrobot.statics import ModelArrays, StaticsResult
+
+__all__ = ["backbone_frames", "cable_wrench_matrix", "ring_of"]
+
+
+def ring_of(model: ModelArrays, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For arc lengths ``s`` (B,) [m]: (k (B,) the last ring starting at or before s,
+    on_beam (B,) bool: s lies on beam k past ring k's end, frac (B,): offset into ring k
+    [m] or fraction of beam k)."""
+    s = np.clip(np.asarray(s, dtype=float), 0.0, model.length)
+    start = model.ring_start
+    end = start + model.ring_length
+    k = np.clip(np.searchsorted(start, s, side="right") - 1, 0, model.n_beams)
+    on_beam = (s > end[k]) & (k < model.n_beams)
+    kb = np.minimum(k, model.n_beams - 1)
+    beam_len = start[np.minimum(kb + 1, model.n_beams)] - end[kb]
+    frac = np.where(on_beam, (s - end[k]) / np.where(beam_len > 0, beam_len, 1.0),
+                    np.minimum(s - start[k], model.ring_length[k]))
+    return k, on_beam, frac
+
+
+def backbone_frames(model: ModelArrays, result: StaticsResult, s: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Backbone point (B, 3) [m] and section rotation (B, 3, 3) at arc length ``s`` (B,)
+    of a batch result of B cases (case b at ``s[b]``); the rotation is the containing
+    ring's frame (for a beam: its base face's), with the ring frame's twist."""
+    s = np.asarray(s, dtype=float).reshape(-1)
+    B = s.size
+    n = model.n_beams
+    tips = np.asarray(result.T_base_beam_tip).reshape(B, n, 4, 4)
+    bases = np.asarray(result.T_base_beam_base).reshape(B, n, 4, 4)
+    rings = np.empty((B, n + 1, 4, 4))
+    rings[:, 0] = np.eye(4)
+    rings[:, 1:] = tips
+    k, on_beam, frac = ring_of(model, s)
+    b = np.arange(B)
+    Tk = rings[b, k]
+    p_ring = Tk[:, :3, 3] + Tk[:, :3, 2] * np.where(on_beam, 0.0, frac)[:, None]
+    kb = np.minimum(k, n - 1)
+    p0 = bases[b, kb, :3, 3]
+    p1 = tips[b, kb, :3, 3]
+    p_beam = p0 + (p1 - p0) * np.where(on_beam, frac, 0.0)[:, None]
+    point = np.where(on_beam[:, None], p_beam, p_ring)
+    return point, Tk[:, :3, :3]
+
+
+def cable_wrench_matrix(result: StaticsResult, entry_directions: np.ndarray) -> np.ndarray:
+    """W (6, 8): the wrench [F; M about the base origin] that a unit tension of each cable
+    puts on what the F/T sensor carries: d_a at the cable's base entry p_a (the first cable
+    node), so that the sensed wrench without a contact is W @ T (docs/model.md section 7)."""
+    pts = np.asarray(result.cable_points)
+    p = pts.reshape(-1, *pts.shape[-3:])[0, :, 0, :]  # (8, 3) base entries (fixed in the base)
+    d = np.asarray(entry_directions, dtype=float)
+    return np.concatenate([d.T, np.cross(p, d).T], axis=0)

@@ -1,0 +1,136 @@
+"""The location step: score candidate contact locations with the static model.
+
+Every candidate location is one load case of one batch :meth:`ccrobot.Solver.solve` call
+(``Contact`` with per-case ``s``). Two scores:
+
+* :func:`weighted_scores` (the default method): for each candidate s, the backbone point
+  r(s) of the solved shape gives the contact wrench model w = A(s) F, A = [I; [r]x]; the
+  force is profiled out by generalised least squares against the measured contact wrench
+  (F/T minus the cables' wrench, covariance from the sensor noise and the model error),
+  plus the noise-weighted residuals of the eight cable length changes. The score is
+  -2 log-likelihood (chi^2 plus log det of the covariance), so differences are Delta chi^2.
+* :func:`paper_scores`: the paper's cost, ||M_s - M_th(s)||^2 / M_max^2 +
+  sum_a (dL_a^model(s) - dL_a^measured)^2 / L_max^2, with the force held.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ccrobot.estimation.geometry import backbone_frames
+from ccrobot.statics import ModelArrays, StaticsResult
+
+__all__ = ["Scores", "interval_from_profile", "paper_scores", "parabola", "weighted_scores"]
+
+
+@dataclass(frozen=True, eq=False)
+class Scores:
+    """Scores of B candidates: cost (B,), force (B, 3) [N] (profiled or held), force
+    covariance (B, 3, 3) [N^2] (NaN for the paper's cost), backbone point (B, 3) and
+    section rotation (B, 3, 3) at each candidate, converged (B,) bool."""
+
+    cost: np.ndarray
+    force: np.ndarray
+    force_cov: np.ndarray
+    point: np.ndarray
+    rotation: np.ndarray
+    converged: np.ndarray
+
+
+def _skew(r: np.ndarray) -> np.ndarray:
+    """(B, 3, 3) [r]x: [r]x F = r x F."""
+    S = np.zeros((*r.shape[:-1], 3, 3))
+    S[..., 0, 1], S[..., 0, 2] = -r[..., 2], r[..., 1]
+    S[..., 1, 0], S[..., 1, 2] = r[..., 2], -r[..., 0]
+    S[..., 2, 0], S[..., 2, 1] = -r[..., 1], r[..., 0]
+    return S
+
+
+def weighted_scores(model: ModelArrays, result: StaticsResult, s: np.ndarray,
+                    contact_wrench: np.ndarray, wrench_cov: np.ndarray, force_guess: np.ndarray,
+                    position_std: np.ndarray, length_meas: np.ndarray,
+                    length_std: np.ndarray) -> Scores:
+    """Noise-weighted scores of the candidates ``s`` (B,) [m] of a batch ``result``.
+
+    ``contact_wrench`` (6,) [N, N m] about the base origin; ``wrench_cov`` (6, 6) its
+    covariance from the sensors; ``position_std`` (B,) [m] the model's backbone position
+    error at each candidate (a moment error |F| x position_std across the force);
+    ``length_meas`` / ``length_std`` (8,) [m] the measured cable length changes and their
+    standard deviations.
+    """
+    point, rot = backbone_frames(model, result, s)
+    B = point.shape[0]
+    A = np.zeros((B, 6, 3))
+    A[:, :3, :] = np.eye(3)
+    A[:, 3:, :] = _skew(point)
+    f2 = float(force_guess @ force_guess)
+    fhat = force_guess / np.sqrt(f2) if f2 > 0 else np.zeros(3)
+    across = np.eye(3) - np.outer(fhat, fhat)
+    cov = np.broadcast_to(wrench_cov, (B, 6, 6)).copy()
+    cov[:, 3:, 3:] += (position_std**2 * f2)[:, None, None] * across
+    P = np.linalg.inv(cov)
+    AtP = np.einsum("bki,bkl->bil", A, P)                  # (B, 3, 6)
+    N = np.einsum("bil,blj->bij", AtP, A)                  # (B, 3, 3)
+    Ninv = np.linalg.inv(N)
+    F = np.einsum("bij,bjl,l->bi", Ninv, AtP, contact_wrench)
+    r = contact_wrench - np.einsum("bki,bi->bk", A, F)
+    chi = np.einsum("bk,bkl,bl->b", r, P, r)
+    _, logdet = np.linalg.slogdet(cov)
+    dL = np.asarray(result.cable_length_change).reshape(B, -1) - length_meas
+    chi = chi + np.sum((dL / length_std) ** 2, axis=1) + logdet
+    ok = np.asarray(result.converged).reshape(B)
+    chi = np.where(ok, chi, np.inf)
+    return Scores(chi, F, Ninv, point, rot, ok)
+
+
+def paper_scores(result: StaticsResult, moment_meas: np.ndarray, length_meas: np.ndarray,
+                 force: np.ndarray, torque_range: float, length_range: float,
+                 model: ModelArrays, s: np.ndarray) -> Scores:
+    """The paper's cost of each candidate (B,): the model's sensed moment (about the base
+    origin, ``result.sensed_wrench`` turned to the base frame by the caller's convention:
+    presets have the sensor at the base origin) against the measured one over the torque
+    range, and the cable length changes against the encoders' over the encoder range."""
+    B = np.size(s)
+    M = np.asarray(result.sensed_wrench).reshape(B, 6)[:, 3:]
+    dL = np.asarray(result.cable_length_change).reshape(B, -1)
+    cost = (np.sum((moment_meas - M) ** 2, axis=1) / torque_range**2
+            + np.sum((dL - length_meas) ** 2, axis=1) / length_range**2)
+    ok = np.asarray(result.converged).reshape(B)
+    point, rot = backbone_frames(model, result, s)
+    return Scores(np.where(ok, cost, np.inf), np.broadcast_to(force, (B, 3)),
+                  np.full((B, 3, 3), np.nan), point, rot, ok)
+
+
+def parabola(s: np.ndarray, cost: np.ndarray) -> tuple[float, float]:
+    """Vertex and curvature a of the parabola a (x - x0)^2 + c through three points
+    (x0 nan and a <= 0 when it is not convex)."""
+    s0, s1, s2 = s
+    c0, c1, c2 = cost
+    d01, d12, d02 = s1 - s0, s2 - s1, s2 - s0
+    a = ((c2 - c1) / d12 - (c1 - c0) / d01) / d02
+    if not np.isfinite(a) or a <= 0:
+        return float("nan"), float(a) if np.isfinite(a) else 0.0
+    b = (c1 - c0) / d01 - a * (s0 + s1)
+    return float(-b / (2 * a)), float(a)
+
+
+def interval_from_profile(s: np.ndarray, cost: np.ndarray, i: int, level: float
+                          ) -> tuple[float, float]:
+    """The interval around grid point ``i`` where cost - cost[i] <= level, its ends
+    interpolated linearly between grid points (clipped at the grid's ends)."""
+    c0 = cost[i]
+    lo = s[0]
+    for j in range(i, 0, -1):
+        if cost[j - 1] - c0 > level:
+            t = (level - (cost[j] - c0)) / (cost[j - 1] - cost[j])
+            lo = s[j] + t * (s[j - 1] - s[j]) if np.isfinite(t) else s[j]
+            break
+    hi = s[-1]
+    for j in range(i, s.size - 1):
+        if cost[j + 1] - c0 > level:
+            t = (level - (cost[j] - c0)) / (cost[j + 1] - cost[j])
+            hi = s[j] + t * (s[j + 1] - s[j]) if np.isfinite(t) else s[j]
+            break
+    return float(lo), float(hi)

@@ -1,0 +1,86 @@
+"""What the contact estimator knows about its sensors: noise levels and the model's error.
+
+Every number is SI. The defaults are the simulated bench's sensor specifications
+(``ccrobot.twin.sensors``: Nano17 SI-12-0.12, 1.02 um encoder counts) and the tension error
+measured on its gauge chain (docs/perception.md); a real rig passes its own.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["NoiseModel"]
+
+
+def _check(name: str, value: float, lo: float, hi: float) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not (
+            math.isfinite(value) and lo <= value <= hi):
+        raise ValueError(f"NoiseModel.{name} = {value!r}: must be a number in [{lo}, {hi}]")
+    return float(value)
+
+
+@dataclass(frozen=True)
+class NoiseModel:
+    """Sensor noise and model error, as standard deviations (SI).
+
+    Attributes
+    ----------
+    ft_force, ft_torque : float
+        White noise of one F/T sample per axis [N], [N m] (quantisation included).
+    ft_drift_force, ft_drift_torque : float
+        RMS rate of the F/T bias drift after the tare [N/s], [N m/s]: the bias error grows
+        as rate x (time since the tare).
+    tension_floor, tension_rel : float
+        Tension error of one cable: tension_floor + tension_rel x |T - T_rest| [N, -]
+        (calibration, hysteresis and creep grow with the load away from the tared rest).
+    encoder : float
+        Cable travel per encoder count [m] (uniform quantisation: count / sqrt(12)).
+    cable_length_model : float
+        Model error of a cable's path length change [m] (the static model against the real
+        robot; stretch and drive compliance corrections).
+    position_model : float
+        Model error of the backbone position at the contact [m] (it turns into a moment
+        error |F| x position_model).
+    position_model_rel : float
+        The part of that error that grows along the robot: position_model_rel x s [-].
+    """
+
+    ft_force: float = 1.0 / 320.0
+    ft_torque: float = 1.0 / 64.0 * 1e-3
+    ft_drift_force: float = 2e-4
+    ft_drift_torque: float = 1e-6
+    tension_floor: float = 0.01
+    tension_rel: float = 0.025
+    encoder: float = 1.02e-6
+    cable_length_model: float = 20e-6
+    position_model: float = 0.3e-3
+    position_model_rel: float = 0.01
+
+    def __post_init__(self) -> None:
+        for name, hi in (("ft_force", 10.0), ("ft_torque", 1.0), ("ft_drift_force", 1.0),
+                         ("ft_drift_torque", 1.0), ("tension_floor", 10.0),
+                         ("tension_rel", 1.0), ("encoder", 1e-3),
+                         ("cable_length_model", 1e-2), ("position_model", 1e-2),
+                         ("position_model_rel", 1.0)):
+            _check(name, getattr(self, name), 0.0, hi)
+
+    def wrench_covariance(self, elapsed: float) -> np.ndarray:
+        """(6, 6) covariance of one tared F/T sample ``elapsed`` s after the tare
+        [N^2, N^2 m^2]: white noise plus the drifted bias (diagonal)."""
+        t = max(float(elapsed), 0.0)
+        f = self.ft_force**2 + (self.ft_drift_force * t) ** 2
+        m = self.ft_torque**2 + (self.ft_drift_torque * t) ** 2
+        return np.diag([f, f, f, m, m, m])
+
+    def tension_std(self, tension: np.ndarray, rest: np.ndarray) -> np.ndarray:
+        """(8,) standard deviation of each measured tension [N]."""
+        return self.tension_floor + self.tension_rel * np.abs(tension - rest)
+
+    def cable_length_std(self, compliance: float, tension_std: np.ndarray) -> np.ndarray:
+        """(8,) standard deviation of each measured cable path length change [m]:
+        quantisation, the compliance correction's tension error, model error."""
+        return np.sqrt(self.encoder**2 / 12.0 + (compliance * tension_std) ** 2
+                       + self.cable_length_model**2)
