@@ -16,7 +16,8 @@ u = (m1 / EI_out, kappa_in(m2), m3 / GJ) with kappa_in the (superelastic or line
 v = (0, 0, 1) (Kirchhoff). Kinematics p' = R v, R' = R [u]x.
 
 Structured arguments: ``rod`` (:class:`Rod`), ``routing`` (:class:`Routing`), ``ext`` =
-(ext_ring, ext_local, ext_force), ``opts`` = (tol, max_iter, anderson depth, Newton steps per
+(ext_ring, ext_local, ext_force, ext_xi: xi in (0, 1) puts the load on beam ext_ring at that
+fraction of its notch, xi = 0 on ring ext_ring), ``opts`` = (tol, max_iter, anderson depth, Newton steps per
 update of the held cable loads), ``shape`` =
 (R_ring, p_ring, x, kmax, nm_tip) and ``cable`` = (P_node, u_span, L_span, T_span) of one case.
 The shooting integration is in :mod:`ccrobot.baselines._rod_shoot`.
@@ -265,7 +266,7 @@ def _iterate(tensions, friction, ext, rod, routing, opts, shape, cable, jac):
     max |g(h) - h| / (EI/h^2 of beam 1) < tol and the tip wrench is below tol. On entry
     (R_ring, p_ring) is the start shape; on return the last shape. Returns (status, Newton
     steps, residual)."""
-    ext_ring, ext_local, ext_force = ext
+    ext_ring, ext_local, ext_force, ext_xi = ext
     sc, beamp, mat, kirchhoff, ring_pre = rod
     ring_ptr, rn_a, rn_j, node_ring, node_local, n_nodes, mu = routing
     tol, max_iter, m_aa, inner_steps = opts
@@ -396,12 +397,12 @@ def solve_element(tensions, friction, ext, rod, routing, opts, continuation, sha
     NO_EQUILIBRIUM_ON_LOAD_PATH, with the last converged lambda (< 1), when continuation does
     not reach the full load. ``jac`` = (jac_state (3,), J (6, 6)): the shooting Jacobian, reused
     from the caller when jac_state[0] > 0 and handed back (see :func:`_newton`)."""
-    ext_ring, ext_local, ext_force = ext
+    ext_ring, ext_local, ext_force, ext_xi = ext
     R_ring, p_ring, x, kmax, nm_tip = shape
     R0 = R_ring.copy()
     p0 = p_ring.copy()
     status, total, res = _iterate(
-        tensions, friction, (ext_ring, ext_local, ext_force), rod, routing, opts, shape, cable, jac
+        tensions, friction, (ext_ring, ext_local, ext_force, ext_xi), rod, routing, opts, shape, cable, jac
     )
     if status == CONVERGED or not continuation:
         return status, total, res, 1.0
@@ -418,7 +419,7 @@ def solve_element(tensions, friction, ext, rod, routing, opts, continuation, sha
         R_ring[:] = R_ok
         p_ring[:] = p_ok
         status, it, res = _iterate(
-            t_s, friction, (ext_ring, ext_local, f_s), rod, routing, opts, shape, cable, jac
+            t_s, friction, (ext_ring, ext_local, f_s, ext_xi), rod, routing, opts, shape, cable, jac
         )
         total += it
         if status == CONVERGED:
@@ -436,12 +437,12 @@ def solve_batch(
 ):
     """Every case of a batch in this thread; per-case arrays have a leading axis B.
     ``loads`` = (tensions, unloading, memory (B,) bool, T_prev (B, nc, J) previous span
-    tensions, ext_ring, ext_local, ext_force).
+    tensions, ext_ring, ext_local, ext_force, ext_xi).
     ``jacs`` = (J (B, 6, 6), usable (B,) int): shooting Jacobians in and out; ``codes``
     (B, 4): status, Newton steps, forward-difference Jacobians, shooting passes."""
     J_b, J_ok = jacs
     jac_state = np.zeros(3, dtype=np.int64)
-    tensions, unloading, memory, T_prev, ext_ring, ext_local, ext_force = loads
+    tensions, unloading, memory, T_prev, ext_ring, ext_local, ext_force, ext_xi = loads
     nc, Jn = T_prev.shape[1], T_prev.shape[2]
     S_span = np.empty((nc, Jn))
     dphi = np.empty(Jn)
@@ -455,7 +456,7 @@ def solve_batch(
         st, it, res, lam = solve_element(
             tensions[b],
             (unloading[b], memory[b], T_prev[b], S_span, dphi, T_out),
-            (ext_ring[b], ext_local[b], ext_force[b]),
+            (ext_ring[b], ext_local[b], ext_force[b], ext_xi[b]),
             rod,
             routing,
             opts,

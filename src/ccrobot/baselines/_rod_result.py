@@ -75,7 +75,7 @@ def rod_result(
 ) -> StaticsResult:
     """The StaticsResult of a solved rod batch (arrays with a leading axis B; ``tensions``
     (B, 8) the drive tensions [N])."""
-    er, el, ef = ext
+    er, el, ef, ex = ext
     R_ring, p_ring, x, kmax, nm_tip = shape
     P_node, u_span, L_span, T_span = cable
     codes, resid, fraction = exits
@@ -126,6 +126,21 @@ def rod_result(
         kk = np.where(on, k, 0)
         Rk = R_ring[np.arange(B), kk]
         q = p_ring[np.arange(B), kk] + np.einsum("bij,bj->bi", Rk, el[:, e])
+        xi = ex[:, e]
+        beam = on & (xi > 0.0) & (xi < 1.0)
+        if np.any(beam):  # on a notch beam: between its faces, offset in the bending frame
+            kb = np.minimum(kk, n - 1)
+            b = np.arange(B)
+            base = T_bb[b, kb]
+            a = rm.beamp[kb, K.RB_ALPHA]
+            ca, sa = np.cos(a), np.sin(a)
+            rz = np.zeros((B, 3, 3))
+            rz[:, 0, 0], rz[:, 0, 1], rz[:, 1, 0], rz[:, 1, 1], rz[:, 2, 2] = ca, -sa, sa, ca, 1
+            near = np.where((xi < 0.5)[:, None, None], base[:, :3, :3],
+                            R_ring[b, kb + 1]) @ rz
+            p0, p1 = base[:, :3, 3], p_ring[b, kb + 1]
+            qb = p0 + (p1 - p0) * xi[:, None] + np.einsum("bij,bj->bi", near, el[:, e])
+            q = np.where(beam[:, None], qb, q)
         fe = np.where(on[:, None], ef[:, e], 0.0)
         F += fe
         M += np.cross(q, fe)

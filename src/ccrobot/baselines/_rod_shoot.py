@@ -4,7 +4,7 @@ equations and conventions are in :mod:`ccrobot.baselines._rod_kernel`'s docstrin
 ``shoot`` integrates beam by beam with RK4 on the flat state y = [p (3), R row-major (9),
 m (3)], applies every ring's loads and returns the wrench left at the tip. Its structured
 arguments: ``rod`` = :class:`Rod` (scales, beam table, material law, Kirchhoff flag, ring
-transforms), ``ext`` = (ext_ring, ext_local, ext_force), ``rk`` = six (15,) RK4 buffers,
+transforms), ``ext`` = (ext_ring, ext_local, ext_force, ext_xi), ``rk`` = six (15,) RK4 buffers,
 ``cab`` = the held cable quantities (see :func:`shoot`).
 """
 
@@ -101,8 +101,17 @@ def _orthonormalize(y):
 def _integrate_beam(y, n0, n1, n2, bp, mat, kirchhoff, k1, k2, k3, k4, yt):
     """Integrate one beam of length bp[RB_H] in bp[RB_STEPS] RK4 steps (y updated in place);
     returns the largest |kappa_in| seen at the stage points [1/m]."""
-    steps = int(bp[RB_STEPS])
-    ds = bp[RB_H] / steps
+    kmax = _integrate_span(y, n0, n1, n2, bp, mat, kirchhoff, k1, k2, k3, k4, yt, bp[RB_H],
+                           int(bp[RB_STEPS]))
+    _orthonormalize(y)
+    return kmax
+
+
+@njit(cache=True, error_model="numpy", fastmath={"contract", "nsz"})
+def _integrate_span(y, n0, n1, n2, bp, mat, kirchhoff, k1, k2, k3, k4, yt, length, steps):
+    """Integrate ``length`` [m] of a beam in ``steps`` RK4 steps (y updated in place);
+    returns the largest |kappa_in| seen at the stage points [1/m]."""
+    ds = length / steps
     kmax = 0.0
     for _ in range(steps):
         ka = _deriv(y, n0, n1, n2, bp, mat, kirchhoff, k1)
@@ -118,7 +127,6 @@ def _integrate_beam(y, n0, n1, n2, bp, mat, kirchhoff, k1, k2, k3, k4, yt):
         for c in range(15):
             y[c] += ds / 6.0 * (k1[c] + 2.0 * k2[c] + 2.0 * k3[c] + k4[c])
         kmax = max(kmax, abs(ka))
-    _orthonormalize(y)
     return kmax
 
 
@@ -137,7 +145,7 @@ def shoot(x, rod, FL, ML, ext, cab, R_ring, p_ring, kmax, nm_tip, rk, res):
     w_fro, P_node).
     """
     sc, beamp, mat, kirchhoff, ring_pre = rod
-    ext_ring, ext_local, ext_force = ext
+    ext_ring, ext_local, ext_force, ext_xi = ext
     y, k1, k2, k3, k4, yt = rk
     ring_ptr, rn_a, rn_j, node_ring, node_local, n_nodes, T_fro, w_fro, P_node = cab
     N = beamp.shape[0]
@@ -196,7 +204,44 @@ def shoot(x, rod, FL, ML, ext, cab, R_ring, p_ring, kmax, nm_tip, rk, res):
         y[12] = m0
         y[13] = m1
         y[14] = m2
-        kmax[i] = _integrate_beam(y, n0, n1, n2, bp, mat, kirchhoff, k1, k2, k3, k4, yt)
+        # a point load on this beam (``ext_xi`` in (0, 1), the contact's fraction of the
+        # notch): integrate up to it, apply the jump of the internal force and moment,
+        # integrate on (the beam's RK4 steps shared out by length)
+        done = 0.0
+        km = 0.0
+        H = bp[RB_H]
+        steps = int(bp[RB_STEPS])
+        left = steps
+        for e in range(ext_ring.shape[0]):
+            if ext_ring[e] != i or not 0.0 < ext_xi[e] < 1.0:
+                continue
+            at = dL + ext_xi[e] * (H - 2.0 * dL)  # arc position on the rod beam
+            if at <= done:
+                at = done
+            part = max(1, min(left - 1, int(round(steps * (at - done) / H))))
+            if at > done:
+                km = max(km, _integrate_span(y, n0, n1, n2, bp, mat, kirchhoff, k1, k2, k3, k4,
+                                             yt, at - done, part))
+                _orthonormalize(y)
+                left -= part
+                done = at
+            # the point: centreline + section offset (local is in the bending frame)
+            q0 = y[3] * ext_local[e, 0] + y[4] * ext_local[e, 1] + y[5] * ext_local[e, 2]
+            q1 = y[6] * ext_local[e, 0] + y[7] * ext_local[e, 1] + y[8] * ext_local[e, 2]
+            q2 = y[9] * ext_local[e, 0] + y[10] * ext_local[e, 1] + y[11] * ext_local[e, 2]
+            f0 = ext_force[e, 0]
+            f1 = ext_force[e, 1]
+            f2 = ext_force[e, 2]
+            n0 -= f0
+            n1 -= f1
+            n2 -= f2
+            y[12] -= q1 * f2 - q2 * f1
+            y[13] -= q2 * f0 - q0 * f2
+            y[14] -= q0 * f1 - q1 * f0
+        km = max(km, _integrate_span(y, n0, n1, n2, bp, mat, kirchhoff, k1, k2, k3, k4, yt,
+                                     H - done, max(left, 1)))
+        _orthonormalize(y)
+        kmax[i] = km
         m0 = y[12]
         m1 = y[13]
         m2 = y[14]
@@ -288,7 +333,7 @@ def shoot(x, rod, FL, ML, ext, cab, R_ring, p_ring, kmax, nm_tip, rk, res):
             m1 -= r2 * f0 - r0 * f2
             m2 -= r0 * f1 - r1 * f0
         for e in range(ext_ring.shape[0]):
-            if ext_ring[e] != k:
+            if ext_ring[e] != k or ext_xi[e] != 0.0:
                 continue
             q0 = (
                 R_ring[k, 0, 0] * ext_local[e, 0]

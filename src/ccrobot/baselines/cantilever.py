@@ -99,7 +99,7 @@ def solve_cantilever(
     )
 
     rod = K.Rod(scale, beamp, mat, theory == "kirchhoff", ring_pre)
-    ext = (er, el, ef)
+    ext = (er, el, ef, np.zeros(er.shape[0]))
     rk = tuple(work)
 
     def run(x, R, p, out):

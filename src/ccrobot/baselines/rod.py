@@ -34,7 +34,7 @@ import numpy as np
 from ccrobot.beams.material import LINEAR, SUPERELASTIC
 from ccrobot.robot.description import N_CABLES, Robot
 from ccrobot.statics import Contact, StaticsResult, model_arrays
-from ccrobot.statics.loads import external_loads, validate_tensions
+from ccrobot.statics.loads import external_load_slots, validate_tensions
 
 from . import _rod_kernel as K
 from ._rod_result import rod_result
@@ -275,7 +275,7 @@ def solve_rod(
     robot: Robot,
     tensions: Any,
     *,
-    contact: Contact | None = None,
+    contact: Contact | tuple | None = None,
     tip_force: Any = None,
     unloading: Any = False,
     material: str = "robot",
@@ -356,8 +356,10 @@ def solve_rod(
         raise ValueError(f"max_iter = {max_iter!r}: must be an integer >= 1")
     if isinstance(anderson, bool) or not isinstance(anderson, int) or not 0 <= anderson <= 20:
         raise ValueError(f"anderson = {anderson!r}: must be an integer in [0, 20]")
-    if contact is not None and not isinstance(contact, Contact):
-        raise ValueError(f"contact = {contact!r}: must be a ccrobot.Contact or None")
+    if contact is not None and not isinstance(contact, Contact) and not (
+            isinstance(contact, tuple | list) and all(isinstance(c, Contact) for c in contact)):
+        raise ValueError(f"contact = {contact!r}: must be a ccrobot.Contact, a sequence of "
+                         "them, or None")
     rm = rod_model(
         robot,
         material=material,
@@ -375,10 +377,13 @@ def solve_rod(
         raise ValueError(
             f"unloading has shape {np.shape(unloading)}: must broadcast to {batch_shape}"
         ) from None
-    er, el, ef = external_loads(robot, model, batch_shape, contact, tip_force)
+    # a contact on a notch beam sits at its true arc length (its fraction xi of the notch,
+    # as in the core model); on a ring, fixed in that ring
+    er, el, ef, ex = external_load_slots(robot, model, batch_shape, contact, tip_force)
     er = np.ascontiguousarray(np.broadcast_to(er, (B, *er.shape[1:])), dtype=np.int64)
     el = np.ascontiguousarray(np.broadcast_to(el, (B, *el.shape[1:])))
     ef = np.ascontiguousarray(np.broadcast_to(ef, (B, *ef.shape[1:])))
+    ex = np.ascontiguousarray(np.broadcast_to(ex, (B, *ex.shape[1:])))
     n = model.n_beams
     memory, T_prev = _previous_tensions(previous, model, batch_shape, B)
     T0 = _start_rings(x0, model.ring_pre, rm.beamp, batch_shape, B)
@@ -398,7 +403,7 @@ def solve_rod(
     fraction = np.ones(B)
     ring_ptr, rn_a, rn_j = ring_node_lists(model.node_ring, model.n_nodes, n)
     K.solve_batch(
-        (tb, unl, memory, T_prev, er, el, ef),
+        (tb, unl, memory, T_prev, er, el, ef, ex),
         K.Rod(rm.scale, rm.beamp, rm.material, rm.kirchhoff, model.ring_pre),
         K.Routing(ring_ptr, rn_a, rn_j, model.node_ring, model.node_local, model.n_nodes, model.mu),
         (float(tol), max_iter, anderson, NEWTON_STEPS_PER_UPDATE),
@@ -430,7 +435,7 @@ def solve_rod(
         rm,
         batch_shape,
         tb,
-        (er, el, ef),
+        (er, el, ef, ex),
         (R_ring, p_ring, x, kmax, nm_tip),
         (P_node, u_span, L_span, T_span),
         (codes, resid, fraction),

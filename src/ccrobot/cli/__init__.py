@@ -25,6 +25,7 @@ import traceback
 from ccrobot.cli.bench import add_bench_parser
 from ccrobot.cli.calibrate import add_calibrate_parser
 from ccrobot.cli.compare import add_compare_parser
+from ccrobot.cli.estimate import add_estimate_parser
 from ccrobot.cli.experiment import add_experiment_parser
 from ccrobot.cli.run import add_run_parser
 from ccrobot.cli.solve import add_solve_parsers
@@ -68,6 +69,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_bench_parser(sub)
     add_calibrate_parser(sub)
     add_compare_parser(sub)
+    add_estimate_parser(sub)
     add_experiment_parser(sub)
     add_run_parser(sub)
     return parser

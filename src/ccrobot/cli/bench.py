@@ -34,8 +34,25 @@ def cmd_bench_runtime(args: argparse.Namespace) -> int:
     return run_runtime_benchmark(argv)
 
 
+def cmd_bench_estimate(args: argparse.Namespace) -> int:
+    from ccrobot.bench.perception import bench_estimate
+    from ccrobot.bench.speed import machine_description
+    from ccrobot.twin import run_protocol
+
+    if args.frames < 10:
+        raise ValueError(f"--frames {args.frames}: must be >= 10")
+    rec = run_protocol("contact", seed=args.seed, quick=True)
+    print(f"machine: {machine_description()}")
+    for method in args.method or ("weighted", "paper"):
+        r = bench_estimate(rec, method=method, frames=args.frames)
+        print(f"{method}: {r['rate_hz']:.0f} updates/s on one core, p50 {r['p50_ms']:.3f} ms, "
+              f"p99 {r['p99_ms']:.3f} ms, max {r['max_ms']:.3f} ms ({r['frames']} frames of "
+              "the quick contact session)")
+    return 0
+
+
 def add_bench_parser(sub) -> None:
-    """Register ``bench speed``, ``bench sensing`` and ``bench runtime``."""
+    """Register ``bench speed``, ``bench sensing``, ``bench runtime`` and ``bench estimate``."""
     p = sub.add_parser("bench", help="benchmarks")
     bench = p.add_subparsers(dest="bench", metavar="BENCH")
     bench.required = True
@@ -52,5 +69,12 @@ def add_bench_parser(sub) -> None:
     q.add_argument("--rt-priority", type=int, default=0, help="SCHED_FIFO priority (0: off)")
     q.add_argument("--json", default=None, help="also write the figures to this file")
     q.set_defaults(func=cmd_bench_runtime)
+    q = bench.add_parser("estimate", help="online contact estimator: update rate and p50/p99 "
+                                          "latency on one core")
+    q.add_argument("--method", action="append", choices=("weighted", "paper"), default=None,
+                   help="repeatable (default both)")
+    q.add_argument("--frames", type=int, default=2000, help="timed updates (default 2000)")
+    q.add_argument("--seed", type=int, default=1)
+    q.set_defaults(func=cmd_bench_estimate)
 
 

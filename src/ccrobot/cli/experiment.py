@@ -30,8 +30,17 @@ def add_experiment_parser(subparsers) -> None:
                         "(default, as the truth) or the paper's loading/unloading law")
     add_force(t)
     t.set_defaults(func=cmd_table2)
+    q = sub.add_parser("perception", help="contact and probe sessions, both estimator "
+                                          "methods: perception.csv")
+    q.add_argument("--out", type=Path, default=Path("perception-output"), help="output folder")
+    q.add_argument("--seed", type=int, default=1, help="session seed (default 1: the "
+                                                       "estimator was developed on seed 0)")
+    q.add_argument("--quick", action="store_true", help="short sessions (smoke test)")
+    q.add_argument("--every", type=int, default=1, help="estimate every n-th F/T frame")
+    add_force(q)
+    q.set_defaults(func=cmd_perception)
     r = sub.add_parser("run", help="simulate one protocol and write its session (HDF5)")
-    r.add_argument("protocol", help="A-0g, A-25g, B-0g, B-25g, C-0g, C-25g or contact")
+    r.add_argument("protocol", help="A-0g, A-25g, B-0g, B-25g, C-0g, C-25g, contact or probe")
     r.add_argument("-o", "--output", type=Path, required=True, help="session file (.h5)")
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--quick", action="store_true")
@@ -90,11 +99,39 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.output.suffix.lower() not in (".h5", ".hdf5"):
         raise ValueError(f"-o {str(args.output)!r}: a session file must end in .h5 or .hdf5")
     check_outputs([args.output], force=args.force)
-    s = run_protocol(args.protocol, seed=args.seed, noise=not args.noise_free, quick=args.quick)
+    if args.protocol == "probe":
+        from ccrobot.twin.probe import run_probe
+
+        s = run_probe(seed=args.seed, noise=not args.noise_free, quick=args.quick,
+                      n_presses=4 if args.quick else 12)
+    else:
+        s = run_protocol(args.protocol, seed=args.seed, noise=not args.noise_free,
+                         quick=args.quick)
     path = write_session(s, args.output)
     bad = int((s["truth"]["status"] != 0).sum())
     print(
         f"wrote {path} ({s.meta['protocol']}, {len(s['truth'].time)} truth knots, "
         f"{bad} not converged)"
     )
+    return 0
+
+
+def cmd_perception(args: argparse.Namespace) -> int:
+    from ccrobot.bench.perception import run_perception_experiment
+    from ccrobot.cli.estimate import Progress
+
+    if args.every < 1:
+        raise ValueError(f"--every {args.every}: must be an integer >= 1")
+    out = check_output_folder(args.out)
+    check_outputs([out / "perception.csv"], force=args.force)
+    t0 = time.perf_counter()
+    rows = run_perception_experiment(out, seed=args.seed, quick=args.quick, every=args.every,
+                                     progress=Progress("estimate"))
+    for r in rows:
+        print(f"{r['protocol']:8s} {r['method']:9s} force {r['force_error_mean_mN']:.3g} / "
+              f"{r['force_error_max_mN']:.3g} mN, location (observable) "
+              f"{r['location_error_mean_mm']:.3g} / {r['location_error_p95_mm']:.3g} / "
+              f"{r['location_error_max_mm']:.3g} mm, observable {r['observable_fraction']:.3g}, "
+              f"coverage {r['coverage_95']:.3g}, false contact {r['false_contact_rate']:.3g}")
+    print(f"wrote {out / 'perception.csv'} ({time.perf_counter() - t0:.0f} s)")
     return 0

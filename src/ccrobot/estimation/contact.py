@@ -92,6 +92,9 @@ class ContactEstimator:
         M_max [N m] and L_max [m] of the paper's cost.
     paper_tol : float
         e_limit of the paper's fixed point on s_c [m].
+    slack_tension : float
+        A cable below this tension is slack [N]: its encoder travel is left out of the
+        cable-length terms (both methods).
     """
 
     def __init__(self, robot: Robot, *, method: str = "weighted", noise: NoiseModel | None = None,
@@ -99,7 +102,8 @@ class ContactEstimator:
                  tare_duration: float = 0.3, contact_chi2: float = 16.3,
                  observable_width: float = 6e-3, grid: int = 24, lost_chi2: float = 25.0,
                  max_age: float = 0.01, torque_range: float = 0.120,
-                 length_range: float = 3.2e-3, paper_tol: float = 0.1e-3) -> None:
+                 length_range: float = 3.2e-3, paper_tol: float = 0.1e-3,
+                 slack_tension: float = 0.1) -> None:
         if not isinstance(robot, Robot):
             raise ValueError(f"ContactEstimator: robot = {robot!r}: must be a ccrobot.Robot")
         if method not in METHODS:
@@ -118,6 +122,7 @@ class ContactEstimator:
         self.torque_range = _number("torque_range", torque_range, 1e-9, 1e3)
         self.length_range = _number("length_range", length_range, 1e-9, 1.0)
         self.paper_tol = _number("paper_tol", paper_tol, 1e-9, 0.1)
+        self.slack_tension = _number("slack_tension", slack_tension, 0.0, 100.0)
         if isinstance(grid, bool) or not isinstance(grid, int) or not 4 <= grid <= 400:
             raise ValueError(f"ContactEstimator: grid = {grid!r}: must be an integer in [4, 400]")
         self.solver = Solver(robot, max_iter=60)
@@ -133,6 +138,8 @@ class ContactEstimator:
                                  "finite numbers (newtons)")
             self.rest_force = f if np.any(f) else None
         self.rest_s = L if rest_s is None else _number("rest_s", rest_s, 0.0, L)
+        # a load this close to the tip may act on the tip's end face, in any direction
+        self._tip_face = L - 1e-6
         T = self.model.T_base_sensor
         self._R_bs, self._p_bs = T[:3, :3].copy(), T[:3, 3].copy()
         straight = self.solver.solve(np.zeros(8))
@@ -155,6 +162,7 @@ class ContactEstimator:
         self._prev = None          # (state (N, 3), span tensions (8, J - 1)) warm start
         self._track: tuple[float, float] | None = None  # (s, sigma_s)
         self._force = None
+        self._peak = np.zeros(8)  # peak |T - T_rest| since the tare [N]
 
     def set_tare(self, bias, rest_tension, rest_travel=None, time: float = 0.0) -> None:
         """Set the F/T bias (6,) [sensor frame], the rest tensions (8,) [N] and travel (4,)
@@ -260,14 +268,18 @@ class ContactEstimator:
         w = self._to_base(w_raw - self.bias)
         wc = w - self.W @ T
         nz = self.noise
-        t_std = nz.tension_std(T, self.rest_tension)
+        self._peak = np.maximum(self._peak, np.abs(T - self.rest_tension))
+        t_std = nz.tension_std(T, self.rest_tension, self._peak)
         cov = (self._cov_to_base(nz.wrench_covariance(time - self._t_tare))
-               + (self.W * t_std**2) @ self.W.T)
+               + self.W @ nz.tension_covariance(T, self.rest_tension, self._peak) @ self.W.T)
         # cable path length change from the encoders (capstan k winds C_k in, C_k+4 out)
         du = u - self._rest_travel
         pulled = np.concatenate([du, -du])
         length = (-pulled + self.cable_compliance * (T - self.rest_tension) + self._rest_length)
         length_std = nz.cable_length_std(self.cable_compliance, t_std)
+        # a slack cable's travel says nothing about its path: left out of the length terms
+        slack = T < self.slack_tension
+        length = np.where(slack, np.nan, length)
         F0 = wc[:3]
         if self.method == "paper":
             return self._paper(time, T, w, length, F0, cov)
@@ -334,11 +346,13 @@ class ContactEstimator:
             theta = 0.0
             res = self._solve(T, s, F_guess, theta)
             pos_std = nz.position_model + nz.position_model_rel * s
+            tan_std = np.where(s >= self._tip_face, np.inf,
+                               nz.tangent_model * np.linalg.norm(F_guess) + 1e-6)
             sc = weighted_scores(self.model, res, s, wc, cov, F_guess, pos_std, length,
-                                 length_std)
+                                 length_std, tan_std)
             return res, sc
 
-        dof = 3 + 8 - 1
+        dof = 3 + int(np.sum(np.isfinite(length))) - 1 + 1  # wrench 6 - force 3, lengths, tangent prior, - s
         est = None
         if self._track is not None:
             s0, sig = self._track

@@ -37,7 +37,8 @@ def backbone_frames(model: ModelArrays, result: StaticsResult, s: np.ndarray
                     ) -> tuple[np.ndarray, np.ndarray]:
     """Backbone point (B, 3) [m] and section rotation (B, 3, 3) at arc length ``s`` (B,)
     of a batch result of B cases (case b at ``s[b]``); the rotation is the containing
-    ring's frame (for a beam: its base face's), with the ring frame's twist."""
+    ring's frame, with the ring frame's twist (on a beam: the axis interpolated between the
+    beam's faces, ring k's x axis made normal to it)."""
     s = np.asarray(s, dtype=float).reshape(-1)
     B = s.size
     n = model.n_beams
@@ -55,7 +56,19 @@ def backbone_frames(model: ModelArrays, result: StaticsResult, s: np.ndarray
     p1 = tips[b, kb, :3, 3]
     p_beam = p0 + (p1 - p0) * np.where(on_beam, frac, 0.0)[:, None]
     point = np.where(on_beam[:, None], p_beam, p_ring)
-    return point, Tk[:, :3, :3]
+    # on a beam the section turns from the base face's to the tip face's orientation: the
+    # rotation of the nearer face, its axis replaced by the interpolated one
+    R0 = bases[b, kb, :3, :3]
+    R1 = tips[b, kb, :3, :3]
+    f = np.where(on_beam, frac, 0.0)
+    z = R0[:, :, 2] * (1 - f)[:, None] + R1[:, :, 2] * f[:, None]
+    z /= np.linalg.norm(z, axis=1, keepdims=True)
+    xk = Tk[:, :3, 0]  # ring k's x axis (material angles are measured in ring k's frame)
+    x = xk - z * np.sum(xk * z, axis=1, keepdims=True)
+    x /= np.linalg.norm(x, axis=1, keepdims=True)
+    Rb = np.stack([x, np.cross(z, x), z], axis=-1)
+    rot = np.where(on_beam[:, None, None], Rb, Tk[:, :3, :3])
+    return point, rot
 
 
 def cable_wrench_matrix(result: StaticsResult, entry_directions: np.ndarray) -> np.ndarray:

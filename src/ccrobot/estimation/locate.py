@@ -51,14 +51,17 @@ def _skew(r: np.ndarray) -> np.ndarray:
 def weighted_scores(model: ModelArrays, result: StaticsResult, s: np.ndarray,
                     contact_wrench: np.ndarray, wrench_cov: np.ndarray, force_guess: np.ndarray,
                     position_std: np.ndarray, length_meas: np.ndarray,
-                    length_std: np.ndarray) -> Scores:
+                    length_std: np.ndarray, tangent_std: np.ndarray) -> Scores:
     """Noise-weighted scores of the candidates ``s`` (B,) [m] of a batch ``result``.
 
     ``contact_wrench`` (6,) [N, N m] about the base origin; ``wrench_cov`` (6, 6) its
     covariance from the sensors; ``position_std`` (B,) [m] the model's backbone position
     error at each candidate (a moment error |F| x position_std across the force);
-    ``length_meas`` / ``length_std`` (8,) [m] the measured cable length changes and their
-    standard deviations.
+    ``length_meas`` / ``length_std`` (8,) [m] the measured cable length changes (NaN: slack,
+    left out) and their standard deviations; ``tangent_std`` (B,) [N] the standard deviation of the force's
+    component along the backbone tangent at each candidate: a frictionless contact on the
+    tube's side pushes along the surface normal (t . F = 0, held to the shape's angle error
+    x |F|); inf frees it (the tip's end face, where a load may have any direction).
     """
     point, rot = backbone_frames(model, result, s)
     B = point.shape[0]
@@ -73,13 +76,17 @@ def weighted_scores(model: ModelArrays, result: StaticsResult, s: np.ndarray,
     P = np.linalg.inv(cov)
     AtP = np.einsum("bki,bkl->bil", A, P)                  # (B, 3, 6)
     N = np.einsum("bil,blj->bij", AtP, A)                  # (B, 3, 3)
+    tan = rot[:, :, 2]
+    wt = np.where(np.isfinite(tangent_std), 1.0 / np.square(tangent_std), 0.0)
+    N = N + wt[:, None, None] * np.einsum("bi,bj->bij", tan, tan)  # the normal-contact prior
     Ninv = np.linalg.inv(N)
     F = np.einsum("bij,bjl,l->bi", Ninv, AtP, contact_wrench)
     r = contact_wrench - np.einsum("bki,bi->bk", A, F)
-    chi = np.einsum("bk,bkl,bl->b", r, P, r)
+    chi = np.einsum("bk,bkl,bl->b", r, P, r) + wt * np.einsum("bi,bi->b", tan, F) ** 2
     _, logdet = np.linalg.slogdet(cov)
-    dL = np.asarray(result.cable_length_change).reshape(B, -1) - length_meas
-    chi = chi + np.sum((dL / length_std) ** 2, axis=1) + logdet
+    taut = np.isfinite(length_meas)  # NaN: a slack cable, left out
+    dL = (np.asarray(result.cable_length_change).reshape(B, -1) - length_meas)[:, taut]
+    chi = chi + np.sum((dL / length_std[taut]) ** 2, axis=1) + logdet
     ok = np.asarray(result.converged).reshape(B)
     chi = np.where(ok, chi, np.inf)
     return Scores(chi, F, Ninv, point, rot, ok)
@@ -95,8 +102,9 @@ def paper_scores(result: StaticsResult, moment_meas: np.ndarray, length_meas: np
     B = np.size(s)
     M = np.asarray(result.sensed_wrench).reshape(B, 6)[:, 3:]
     dL = np.asarray(result.cable_length_change).reshape(B, -1)
+    taut = np.isfinite(length_meas)  # NaN: a slack cable, left out
     cost = (np.sum((moment_meas - M) ** 2, axis=1) / torque_range**2
-            + np.sum((dL - length_meas) ** 2, axis=1) / length_range**2)
+            + np.sum(((dL - length_meas)[:, taut]) ** 2, axis=1) / length_range**2)
     ok = np.asarray(result.converged).reshape(B)
     point, rot = backbone_frames(model, result, s)
     return Scores(np.where(ok, cost, np.inf), np.broadcast_to(force, (B, 3)),

@@ -46,6 +46,16 @@ class NoiseModel:
         error |F| x position_model).
     position_model_rel : float
         The part of that error that grows along the robot: position_model_rel x s [-].
+    tangent_model : float
+        Model error of the backbone's direction at the contact [rad]: a normal contact's
+        force may lean this far from the model's normal plane.
+    tension_common : float
+        Common-mode part of the tension errors: one shared relative error of standard
+        deviation tension_common on every cable's |T_a - T_rest| [-] (a gain error common to
+        the brackets; it adds up in the cables' axial force).
+    tension_memory : float
+        Fraction of the peak load since the tare that the tension error keeps when the
+        cable returns toward its rest tension [-] (hysteresis, creep).
     """
 
     ft_force: float = 1.0 / 320.0
@@ -58,13 +68,17 @@ class NoiseModel:
     cable_length_model: float = 20e-6
     position_model: float = 0.3e-3
     position_model_rel: float = 0.01
+    tangent_model: float = 0.03
+    tension_common: float = 0.035
+    tension_memory: float = 0.7
 
     def __post_init__(self) -> None:
         for name, hi in (("ft_force", 10.0), ("ft_torque", 1.0), ("ft_drift_force", 1.0),
                          ("ft_drift_torque", 1.0), ("tension_floor", 10.0),
                          ("tension_rel", 1.0), ("encoder", 1e-3),
                          ("cable_length_model", 1e-2), ("position_model", 1e-2),
-                         ("position_model_rel", 1.0)):
+                         ("position_model_rel", 1.0), ("tangent_model", 1.0),
+                         ("tension_common", 1.0), ("tension_memory", 1.0)):
             _check(name, getattr(self, name), 0.0, hi)
 
     def wrench_covariance(self, elapsed: float) -> np.ndarray:
@@ -75,9 +89,26 @@ class NoiseModel:
         m = self.ft_torque**2 + (self.ft_drift_torque * t) ** 2
         return np.diag([f, f, f, m, m, m])
 
-    def tension_std(self, tension: np.ndarray, rest: np.ndarray) -> np.ndarray:
+    def tension_load(self, tension: np.ndarray, rest: np.ndarray,
+                     peak: np.ndarray | None = None) -> np.ndarray:
+        """(8,) the load each tension error grows with [N]: |T - T_rest|, or the remembered
+        part ``tension_memory`` x the peak |T - T_rest| since the tare when larger
+        (hysteresis and creep: a gauge does not return to its tared reading)."""
+        d = np.abs(tension - rest)
+        return d if peak is None else np.maximum(d, self.tension_memory * peak)
+
+    def tension_std(self, tension: np.ndarray, rest: np.ndarray,
+                    peak: np.ndarray | None = None) -> np.ndarray:
         """(8,) standard deviation of each measured tension [N]."""
-        return self.tension_floor + self.tension_rel * np.abs(tension - rest)
+        return self.tension_floor + self.tension_rel * self.tension_load(tension, rest, peak)
+
+    def tension_covariance(self, tension: np.ndarray, rest: np.ndarray,
+                           peak: np.ndarray | None = None) -> np.ndarray:
+        """(8, 8) covariance of the measured tensions [N^2]: independent errors
+        (:meth:`tension_std`) plus the common-mode part."""
+        sd = self.tension_std(tension, rest, peak)
+        g = self.tension_common * self.tension_load(tension, rest, peak)
+        return np.diag(sd**2) + np.outer(g, g)
 
     def cable_length_std(self, compliance: float, tension_std: np.ndarray) -> np.ndarray:
         """(8,) standard deviation of each measured cable path length change [m]:

@@ -9,6 +9,7 @@ superelastic law plus effects the fast models leave out), not a measurement.
 * :mod:`~ccrobot.twin.sensors` - gauges (the ``ccrobot.sensing`` chain), encoder, Nano17,
   optical tracker
 * :mod:`~ccrobot.twin.protocols` - the paper's experiments (Table 2 cases, contact run)
+* :mod:`~ccrobot.twin.probe` - the probe protocol (contacts over the whole robot)
 * :mod:`~ccrobot.twin.bracket` - motor bracket + strain gauges: tension -> strain -> volts
 * :mod:`~ccrobot.twin.calibration_rig` - the paper's tension-calibration protocol, simulated
 * :mod:`~ccrobot.twin.sessions` - twin sessions: :class:`ccrobot.frames.Recording` of kind
@@ -28,6 +29,7 @@ from ccrobot.twin.actuation import (
     model_solver,
     solve_actuation,
 )
+from ccrobot.twin.probe import probe_protocol, run_probe
 from ccrobot.twin.protocols import PROTOCOLS, Protocol, get_protocol, run_protocol
 from ccrobot.twin.sessions import load_session, make_session, write_session
 from ccrobot.twin.truth import Truth, body_mass, make_truth, truth_robot
@@ -47,6 +49,8 @@ __all__ = [
     "make_session",
     "make_truth",
     "model_solver",
+    "probe_protocol",
+    "run_probe",
     "run_protocol",
     "solve_actuation",
     "truth_robot",

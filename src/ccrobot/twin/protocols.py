@@ -156,6 +156,7 @@ class TruthTrajectory:
     travel: np.ndarray
     unloading: np.ndarray
     results: list
+    contact: dict | None = None  # truth contact per knot (the probe protocol), else None
 
 
 def _knots(p: Protocol):
@@ -227,6 +228,21 @@ def _require_flag(name: str, value: object) -> None:
     """TypeError unless ``value`` is a bool (``"False"`` or 0 as a flag is a mistake)."""
     if not isinstance(value, bool | np.bool_):
         raise TypeError(f"{name} = {value!r} ({type(value).__name__}): must be True or False")
+
+
+def _contact_truth(p: Protocol, truth, traj: TruthTrajectory) -> dict:
+    """The truth stream's contact fields per knot: the probe's (trajectory.contact), or the
+    calibrated tip weight (on the backbone at the tip: no material angle), or none."""
+    k = traj.time.size
+    if traj.contact is not None:
+        return dict(traj.contact)
+    weight = p.load_g > 0
+    return {
+        "contact_force": np.tile(p.tip_force if weight else np.zeros(3), (k, 1)),
+        "contact_s": np.full(k, truth.robot.length if weight else np.nan),
+        "contact_theta": np.full(k, np.nan),
+        "in_contact": np.full(k, weight),
+    }
 
 
 def run_protocol(
@@ -324,6 +340,7 @@ def run_protocol(
             "base_wrench": wr_k,
             "cable_length_change": np.array([s.cable_length_change for s in stat]),
             "status": np.array([0 if a.converged else 1 for a in traj.results]),
+            **_contact_truth(p, truth, traj),
         },
     }
     segs = truth.robot.segments

@@ -105,20 +105,24 @@ class Truth:
         tensions: Any,
         *,
         tip_force: Any = None,
+        contact: Contact | None = None,
         unloading: bool = False,
         x0: Any = None,
         previous: Any = None,
         tol: float = 1e-9,
     ) -> StaticsResult:
         """Truth shape for proximal tensions (..., 8) [N], a dead tip force (3,) [N] (the
-        tip weight; gravity on the body is added here) and the friction: with ``previous``
+        tip weight; gravity on the body is added here), an optional ``contact`` (a probe: a
+        dead force at its true arc length, on a ring or a notch beam) and the friction: with ``previous``
         (the truth at the previous instant) capstan friction with memory, each span sticking
         until its tension leaves the friction cone (:func:`ccrobot.baselines.rod.solve_rod`);
         without, the paper's law in the direction ``unloading``."""
-        contact, tip_body = self.body_loads()
+        body, tip_body = self.body_loads()
         tf = tip_body if tip_force is None else tip_body + np.asarray(tip_force, dtype=float)
+        # an external contact (the probe) at its true arc length, beside the body weight
+        loads = [c for c in (body, contact) if c is not None]
         kw = dict(
-            contact=contact,
+            contact=loads[0] if len(loads) == 1 else (tuple(loads) or None),
             tip_force=tf if np.any(tf) else None,
             unloading=unloading,
             previous=previous,

@@ -1,0 +1,160 @@
+"""Perception on the simulated bench: ``ccrobot estimate``, ``ccrobot experiment perception``
+and ``ccrobot bench estimate`` (docs/perception.md)."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from ccrobot.estimation import ContactEstimator
+from ccrobot.estimation.scoring import METRIC_KEYS, estimate_arrays, score_estimates
+from ccrobot.files import save_figure, write_text
+from ccrobot.frames import Recording, Stream, write_recording
+from ccrobot.robot import load_robot
+from ccrobot.twin import Drive
+
+__all__ = ["bench_estimate", "estimate_session", "estimator_for_session",
+           "run_perception_experiment", "write_estimates"]
+
+
+def estimator_for_session(rec: Recording, method: str = "weighted") -> ContactEstimator:
+    """The estimator for a twin session: its robot preset, the rest state's known load (the
+    calibrated tip weight of the ``contact`` protocol, as in the paper) and the drive's cable
+    compliance (from the session's truth metadata; 0 when absent)."""
+    meta = rec.meta
+    robot = load_robot(meta.get("robot", "dual"))
+    rest = None
+    if float(meta.get("load_g", 0.0) or 0.0) > 0:
+        rest = meta.get("tip_force_N")
+    drive = (meta.get("truth") or {}).get("drive")
+    comp = 0.0
+    if isinstance(drive, dict):
+        d = Drive(**drive)
+        comp = d.compliance + d.free_length / d.EA
+    return ContactEstimator(robot, method=method, rest_force=rest, cable_compliance=comp)
+
+
+def estimate_session(rec: Recording, method: str = "weighted", *, every: int = 1,
+                     progress: Callable[[int, int], None] | None = None) -> tuple[dict, dict]:
+    """(estimate arrays, metrics) of one session; ``every``: estimate every n-th F/T frame
+    (the tare window is always read in full)."""
+    est = estimator_for_session(rec, method)
+    t0 = time.perf_counter()
+    out = list(est.run(rec, every=every, progress=progress))
+    wall = time.perf_counter() - t0
+    arrays = estimate_arrays(out)
+    metrics = score_estimates(rec, arrays, rate_hz=len(out) / wall if wall > 0 else math.nan)
+    return arrays, metrics
+
+
+def _figure(rec: Recording, arrays: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ccrobot.estimation.scoring import truth_at
+
+    t = arrays["time"]
+    tr = truth_at(rec, t)
+    fig, ax = plt.subplots(2, 2, figsize=(11, 7))
+    fm = np.linalg.norm(arrays["force"], axis=1)
+    ax[0, 0].plot(t, np.linalg.norm(tr["force"], axis=1) * 1e3, "k-", lw=1, label="truth")
+    ax[0, 0].plot(t, fm * 1e3, "C0.", ms=1, label="estimate")
+    sd = np.linalg.norm(arrays["force_std"], axis=1) * 1e3
+    ax[0, 0].fill_between(t, fm * 1e3 - 1.96 * sd, fm * 1e3 + 1.96 * sd, color="C0", alpha=0.2)
+    ax[0, 0].set(xlabel="time [s]", ylabel="|F| [mN]", title="contact force")
+    ax[0, 0].legend()
+    ax[0, 1].plot(t, tr["s"] * 1e3, "k-", lw=1, label="truth")
+    ax[0, 1].plot(t, arrays["s"] * 1e3, "C1.", ms=1, label="estimate")
+    ax[0, 1].fill_between(t, arrays["s_low"] * 1e3, arrays["s_high"] * 1e3, color="C1",
+                          alpha=0.2, label="95 % interval")
+    ax[0, 1].set(xlabel="time [s]", ylabel="s [mm]", title="contact location")
+    ax[0, 1].legend()
+    err = np.abs(arrays["s"] - tr["s"]) * 1e3
+    obs = np.asarray(arrays["observable"], bool)
+    ftrue = np.linalg.norm(tr["force"], axis=1) * 1e3
+    for a, x, lab in ((ax[1, 0], ftrue, "true |F| [mN]"), (ax[1, 1], tr["s"] * 1e3,
+                                                           "true s [mm]")):
+        a.plot(x[~obs], err[~obs], ".", color="0.6", ms=2, label="not observable")
+        a.plot(x[obs], err[obs], "C2.", ms=2, label="observable")
+        a.set(xlabel=lab, ylabel="location error [mm]")
+        a.legend()
+    fig.suptitle(f"{rec.meta.get('protocol', '')}: estimates against the truth")
+    fig.tight_layout()
+    save_figure(fig, path, dpi=110)
+    plt.close(fig)
+
+
+def write_estimates(out: Path, rec: Recording, arrays: dict, metrics: dict,
+                    method: str) -> list[Path]:
+    """estimates.h5 (the ``estimate`` stream beside the session's truth), metrics.json and
+    the figure perception.png in ``out``."""
+    out = Path(out)
+    streams = {"estimate": Stream(arrays["time"], {k: v for k, v in arrays.items()
+                                                    if k != "time"})}
+    if "truth" in rec.streams:
+        streams["truth"] = rec["truth"]
+    meta = {"method": method, "session": rec.meta.get("protocol", ""),
+            "seed": rec.meta.get("seed"), "metrics": metrics}
+    paths = [write_recording(Recording("estimates", streams, meta), out / "estimates.h5")]
+    paths.append(write_text(out / "metrics.json", json.dumps(metrics, indent=2) + "\n"))
+    try:
+        _figure(rec, arrays, out / "perception.png")
+        paths.append(out / "perception.png")
+    except ValueError:  # a session without the contact truth: no truth figure
+        pass
+    return paths
+
+
+def run_perception_experiment(out: Path, *, seed: int = 1, quick: bool = False,
+                              every: int = 1, progress=None) -> list[dict]:
+    """``contact`` and ``probe`` with both methods on the same sessions; writes
+    perception.csv (one row per protocol and method) in ``out``; returns the rows."""
+    from ccrobot.twin import run_probe, run_protocol
+
+    sessions = {"contact": run_protocol("contact", seed=seed, quick=quick),
+                "probe": run_probe(seed=seed, quick=quick, n_presses=4 if quick else 12)}
+    rows = []
+    for name, rec in sessions.items():
+        for method in ("weighted", "paper"):
+            _, m = estimate_session(rec, method, every=every, progress=progress)
+            rows.append({"protocol": name, "method": method, "seed": seed, **m})
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=["protocol", "method", "seed", *METRIC_KEYS])
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+    write_text(Path(out) / "perception.csv", buf.getvalue())
+    return rows
+
+
+def bench_estimate(rec: Recording, *, method: str = "weighted", frames: int = 2000) -> dict:
+    """Update rate and latency of the online estimator on one core: ``frames`` updates of a
+    session after its tare, each timed (p50, p99, max in ms), plus the rate."""
+    import numba
+
+    numba.set_num_threads(1)
+    est = estimator_for_session(rec, method)
+    it = rec.frames(clock="ft")
+    lat = []
+    for f in it:
+        if not est.tared:
+            est.update(f)
+            continue
+        t0 = time.perf_counter()
+        est.update(f)
+        lat.append(time.perf_counter() - t0)
+        if len(lat) >= frames:
+            break
+    a = np.array(lat) * 1e3
+    return {"method": method, "frames": int(a.size), "p50_ms": float(np.median(a)),
+            "p99_ms": float(np.percentile(a, 99)), "max_ms": float(a.max()),
+            "rate_hz": float(a.size / (a.sum() / 1e3))}

@@ -1,0 +1,142 @@
+"""The ``probe`` protocol: a rigid probe presses the bending two-segment robot.
+
+The drive runs the plane-C stroke of the ``contact`` protocol (dual robot, 45/-135 deg, one
+cycle, the robot horizontal with gravity against the bend, no tip weight) while a rigid probe
+presses the tube surface at ``n_presses`` arc lengths spread over the whole robot (both
+segments, near the base, at the tip), each at one of several material angles, with a peak
+force drawn from 0.05-0.5 N: force 0 -> peak -> 0 (loading and unloading), then a gap with no
+contact before the next press. The probe pushes along the inward surface normal at its
+point, taken from the truth shape when the press starts and held (a dead load) over the press;
+the truth (:class:`ccrobot.twin.Truth`, the Cosserat rod) carries the force at its true arc
+length (on a ring or on a notch beam). Truth per knot: ``contact_force`` (base frame),
+``contact_s``, ``contact_theta``, ``in_contact``; between knots the sensors interpolate
+linearly, so the force ramps linearly inside a press and is 0 between presses.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ccrobot.frames import Recording
+from ccrobot.statics import Contact
+from ccrobot.twin.actuation import (
+    Drive,
+    cable_displacement_from_travel,
+    home_state,
+    solve_actuation,
+)
+from ccrobot.twin.protocols import Protocol, TruthTrajectory, run_protocol
+from ccrobot.twin.truth import make_truth
+
+__all__ = ["PROBE_FORCE_RANGE", "probe_protocol", "run_probe"]
+
+PROBE_FORCE_RANGE = (0.05, 0.5)  # N, peak force of a press
+ANGLES_DEG = (0.0, 90.0, 180.0, 270.0, 45.0, 225.0)
+#: force fraction at the knots of one press (loading, then unloading)
+PRESS_PROFILE = (0.0, 0.35, 0.7, 1.0, 0.7, 0.35, 0.0)
+
+
+def probe_protocol(quick: bool = False) -> Protocol:
+    """The drive schedule of the probe protocol (plane C, no tip weight)."""
+    if quick:
+        return Protocol("probe", "C", 0.0, 3.2e-3, 1.6e-3, 1, 0.5, 4)
+    return Protocol("probe", "C", 0.0, 3.2e-3, 0.2e-3, 1, 1.0, 16)
+
+
+def _presses(p: Protocol, robot_length: float, n: int, rng) -> list[tuple]:
+    """(t_start, t_end, s, theta, peak) of each press, spread over the moving part."""
+    t0, t1 = p.rest, p.duration - p.rest
+    slot = (t1 - t0) / n
+    s_all = np.linspace(0.06, 1.0, n) * robot_length
+    rng.shuffle(s_all)
+    out = []
+    for j in range(n):
+        a = t0 + j * slot
+        theta = math.radians(ANGLES_DEG[j % len(ANGLES_DEG)])
+        peak = float(rng.uniform(*PROBE_FORCE_RANGE))
+        out.append((a + 0.1 * slot, a + 0.8 * slot, float(s_all[j]), theta, peak))
+    return out
+
+
+def _normal(result, robot, s: float, theta: float) -> np.ndarray:
+    """Inward surface normal (3,) at (s, theta) of a truth shape, base frame."""
+    from ccrobot.statics import model_arrays
+
+    m = model_arrays(robot)
+    k = int(np.clip(np.searchsorted(m.ring_start, s, side="right") - 1, 0, m.n_beams))
+    straight = result is None or k == 0
+    R = np.eye(3) if straight else np.asarray(result.T_base_beam_tip)[k - 1, :3, :3]
+    a = theta - float(m.ring_frame_twist[k])
+    return -(R @ np.array([math.cos(a), math.sin(a), 0.0]))
+
+
+def solve_probe_trajectory(p: Protocol, truth, drive: Drive, presses: list) -> TruthTrajectory:
+    """Truth at the knots: the rest, each press's profile, rest at the end (warm-started, in
+    order, capstan friction with memory)."""
+    times, prof = [0.0, p.rest], [(None, 0.0), (None, 0.0)]
+    for j, (a, b, _s, _th, _pk) in enumerate(presses):
+        for q, f in zip(np.linspace(a, b, len(PRESS_PROFILE)), PRESS_PROFILE, strict=True):
+            times.append(float(q))
+            prof.append((j, f))
+    times.append(p.duration)
+    prof.append((None, 0.0))
+    t = np.array(times)
+    u, _ = p.travel_at(t)
+    unl = np.zeros(t.size, dtype=bool)
+    for i in range(1, t.size):
+        unl[i] = u[i] < u[i - 1] or (u[i] == u[i - 1] and unl[i - 1])
+    home = home_state(truth.robot, drive, truth.solver)
+    results, x0, t0 = [], None, None
+    k = t.size
+    force = np.zeros((k, 3))
+    s_c = np.full(k, np.nan)
+    th_c = np.full(k, np.nan)
+    touch = np.zeros(k, dtype=bool)
+    normal, current = None, None
+    for i, (ui, ul) in enumerate(zip(u, unl, strict=True)):
+        j, frac = prof[i]
+        contact = None
+        if j is not None:
+            _a, _b, s, theta, peak = presses[j]
+            if current != j:  # the press starts: its normal from the shape at contact
+                normal = _normal(x0, truth.robot, s, theta)
+                current = j
+            if frac > 0:
+                force[i] = frac * peak * normal
+                contact = Contact(force[i], s=s, theta=theta)
+                s_c[i], th_c[i], touch[i] = s, theta, True
+        a = solve_actuation(truth.robot, cable_displacement_from_travel(ui * p.pattern), drive,
+                            solver=truth.solver, home=home, x0=x0, t0=t0, contact=contact,
+                            unloading=bool(ul), previous=x0)
+        if a.converged:
+            x0, t0 = a.statics, a.tensions
+        results.append(a)
+    contact = {"contact_force": force, "contact_s": s_c, "contact_theta": th_c,
+               "in_contact": touch}
+    return TruthTrajectory(t, u, unl, results, contact)
+
+
+def run_probe(*, seed: int = 0, noise: bool = True, quick: bool = False, n_presses: int = 12,
+              drive: Drive | None = None) -> Recording:
+    """Simulate the probe protocol and return its session (``run_protocol``'s streams, the
+    truth with the contact fields). ``quick``: a faster stroke, 4 presses by default."""
+    if isinstance(n_presses, bool) or not isinstance(n_presses, int) or not 1 <= n_presses <= 60:
+        raise ValueError(f"n_presses = {n_presses!r}: must be an integer in [1, 60]")
+    p = probe_protocol(quick)
+    drive = drive or Drive()
+    truth = make_truth(p.robot, seed=seed, gravity=p.gravity)
+    rng = np.random.default_rng([seed, 7])
+    presses = _presses(p, truth.robot.length, n_presses, rng)
+    traj = solve_probe_trajectory(p, truth, drive, presses)
+    rec = run_protocol(p, seed=seed, noise=noise, drive=drive, trajectory=traj, truth=truth)
+    meta = dict(rec.meta)
+    meta["truth"] = dict(meta["truth"])
+    meta["truth"]["contact"] = {
+        "location": "rigid probe on the tube surface, inward normal, dead load per press",
+        "presses": [{"t_start_s": a, "t_end_s": b, "s_mm": s * 1e3,
+                     "theta_deg": math.degrees(th), "peak_N": pk}
+                    for a, b, s, th, pk in presses],
+    }
+    return Recording(rec.kind, rec.streams, meta)
