@@ -25,6 +25,7 @@ from ccrobot.runtime.sim import Faults, SimBackend
 
 @dataclasses.dataclass(frozen=True)
 class FakeContactEstimate:
+    time: float
     force: np.ndarray
     force_std: np.ndarray
     s: float
@@ -43,9 +44,10 @@ class FakeContactEstimator:
     """The interface of ccrobot.estimation.ContactEstimator, with made-up physics: the force
     along x is 0.1 x (T_C1 - T_C5) [N], a contact when it exceeds 0.05 N, at s = 20 +- 2 mm."""
 
-    def __init__(self, robot=None, *, method="weighted"):
+    def __init__(self, robot=None, *, method="weighted", **options):
         self.frames: list[Frame] = []
         self.resets = 0
+        self.options = options
 
     def reset(self):
         self.resets += 1
@@ -56,14 +58,15 @@ class FakeContactEstimator:
         T = np.eye(4)
         if t is None or not np.all(np.isfinite(t)):
             nan3 = np.full(3, np.nan)
-            return FakeContactEstimate(nan3, nan3, math.nan, math.nan, math.nan, math.nan,
-                                       False, False, T, 2, False, "flagged tensions")  # fmt: skip
+            return FakeContactEstimate(frame.time, nan3, nan3, math.nan, math.nan, math.nan,
+                                       math.nan, False, False, T, 3, False,
+                                       "flagged tensions")  # fmt: skip
         fx = 0.1 * (t[0] - t[4])
         contact = abs(fx) > 0.05
         s = 0.020 if contact else math.nan
         T[0, 3] = 1e-3 * fx
         return FakeContactEstimate(
-            np.array([fx, 0.0, 0.0]), np.full(3, 0.01), s, s - 0.002, s + 0.002, 0.5,
+            frame.time, np.array([fx, 0.0, 0.0]), np.full(3, 0.01), s, s - 0.002, s + 0.002, 0.5,
             contact, True, T, 0, True, "",
         )  # fmt: skip
 
@@ -146,15 +149,14 @@ def test_the_loop_logs_the_estimate_stream_row_for_row(tmp_path, estimate_schema
     log.close()
     rec = read_log(tmp_path / "run.h5")
     e = rec["estimate"]
-    assert e.time.size == stats.frames == len(seen) == 1600
-    np.testing.assert_array_equal(e.time, [x.time for x in seen])
-    np.testing.assert_array_equal(e["valid"], [x.valid for x in seen])
+    assert stats.frames == len(seen) == 1600
+    np.testing.assert_array_equal(e["valid"], [x.valid for x in seen if x.contact is not None])
     # after the tare (0.95 s) the fake ran on every reading with its tensions
     ran = [x for x in seen if x.contact is not None]
     assert len(ran) == len(fake.frames) and 600 < len(ran) < 700
-    rows = np.isin(e.time, [x.time for x in ran])
-    np.testing.assert_array_equal(e["force"][rows], np.array([x.contact.force for x in ran]))
-    assert np.all(np.isnan(e["force"][~rows]))  # untared rows: no contact estimate
+    # one row per contact estimate (none where the estimator did not run: before the tare)
+    np.testing.assert_array_equal(e.time, [x.time for x in ran])
+    np.testing.assert_array_equal(e["force"], np.array([x.contact.force for x in ran]))
     # the EL3164 error at 1.3 s: safe state, every later row invalid (never silently stale)
     assert stats.safe_state_events[0]["reason"] == "el3164_error"
     late = e.time > stats.safe_state_events[0]["time_s"] + 0.0015
@@ -169,8 +171,8 @@ def test_ccrobot_run_picks_the_contact_estimator_when_there_is_one(tmp_path, mon
         run_session(RunOptions(backend="sim", realtime=False, duration_s=0.1, estimate="contact"))
     made = []
 
-    def factory(robot):
-        made.append(FakeContactEstimator(robot))
+    def factory(robot, **options):
+        made.append(FakeContactEstimator(robot, **options))
         return made[-1]
 
     monkeypatch.setattr(session_mod, "_contact_estimator_class", lambda: factory)
@@ -178,8 +180,78 @@ def test_ccrobot_run_picks_the_contact_estimator_when_there_is_one(tmp_path, mon
     stats = run_session(RunOptions(backend="sim", realtime=False, duration_s=1.2, log=str(log)))
     rec = read_log(log)
     assert rec.meta["estimate"] == "contact"  # the default: the sim bench has an F/T stream
-    assert made and made[0].resets == 1  # the warm-up sample was forgotten
-    assert stats.estimates_valid > 0 and rec["estimate"].time.size == stats.frames
+    assert made and "cable_compliance" in made[0].options  # the simulated drive's
+    # the rest window reaches it with the rest tensions (its own F/T tare), marked untared
+    rest = [f for f in made[0].frames if f.time < 0.9]
+    assert len(rest) > 800 and all(np.array_equal(f.tension, rest[0].tension) for f in rest)
+    e = rec["estimate"]
+    assert np.all(e["status"][e.time < 0.9] == 2) and not e["valid"][e.time < 0.9].any()
+    assert stats.estimates_valid > 0 and e.time.size == len(made[0].frames)
     stats = run_session(RunOptions(backend="sim", realtime=False, duration_s=0.2,
                                    estimate="shape", log=str(tmp_path / "shape.h5")))  # fmt: skip
     assert read_log(tmp_path / "shape.h5").meta["estimate"] == "shape"
+
+
+def test_the_untared_and_status_codes_are_the_estimators():
+    from ccrobot.estimation import EstimateStatus
+    from ccrobot.runtime.loop import STATUS_UNTARED
+
+    assert STATUS_UNTARED == EstimateStatus.UNTARED
+
+
+def test_threaded_mode_publishes_the_newest_result_and_marks_old_ones_invalid():
+    """A slow estimator on its worker thread: the loop never waits for it; what is published
+    is its newest finished estimate with the time of the frame it came from, invalid once
+    that frame is older than max_age_s."""
+    import threading
+    import time as _time
+
+    class Slow(FakeContactEstimator):
+        def update(self, frame):
+            self.thread = threading.current_thread().name
+            _time.sleep(0.02)  # 20 ms per update, 20 loop periods
+            return super().update(frame)
+
+    fake = Slow()
+    stage = ContactFromTensions(fake, threaded=True, max_age_s=0.5)
+    tension = np.array([3.0, 0.5, 0.5, 0.5, 1.0, 0.5, 0.5, 0.5])
+    try:
+        first = stage.step(0.0, tension, reading(0.0))
+        assert not first.valid and first.reason == "contact estimate pending"
+        t0 = _time.perf_counter()
+        out = []
+        for k in range(1, 200):  # 200 ms of a 1 kHz loop
+            out.append(stage.step(k * 1e-3, tension, reading(k * 1e-3)))
+            _time.sleep(0.001)
+        per_step = (_time.perf_counter() - t0) / 199
+        assert per_step < 0.010  # s: the loop does not wait 20 ms per update
+        valid = [e for e in out if e.valid]
+        assert valid and fake.thread == "contact-estimator"
+        assert all(e.time <= k * 1e-3 for k, e in enumerate(out, 1))  # the frame's own time
+        assert 2 <= stage.updates < 60 and stage.skipped > 100  # older frames dropped
+        # the estimator stops: what is published ages and turns invalid
+        stage.close()
+        last = max(e.time for e in valid)
+        old = stage.step(last + 0.6, tension, reading(last + 0.6))
+        assert not old.valid and "ms old > 500 ms" in old.reason and old.contact_force is None
+    finally:
+        stage.close()
+
+
+def test_the_real_contact_estimator_runs_in_the_loop_and_is_logged(tmp_path):
+    """ccrobot.estimation.ContactEstimator (perception issue) on the simulated bench, as fast
+    as possible (every frame inline): it tares over the rest window, then estimates; the
+    estimate stream holds one row per update."""
+    pytest.importorskip("ccrobot.estimation")
+    log = tmp_path / "contact.h5"
+    stats = run_session(RunOptions(backend="sim", protocol="contact", realtime=False,
+                                   duration_s=1.3, estimate="contact", log=str(log)))  # fmt: skip
+    rec = read_log(log)
+    e = rec["estimate"]
+    assert rec.meta["estimate"] == "contact" and stats.safe_state_events == []
+    assert e.time.size >= 1200  # every reading after the first gauge sample
+    assert np.all(np.diff(e.time) > 0)
+    tared = e.time > 1.0  # the tension tare closes with the rest window (0.95 s)
+    assert e["valid"][tared].mean() > 0.9, np.unique(e["status"][tared], return_counts=True)
+    assert not e["valid"][e.time < 0.9].any() and np.all(e["status"][e.time < 0.9] == 2)
+    assert np.all(np.isfinite(e["force"][tared & e["valid"]]))

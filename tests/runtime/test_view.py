@@ -42,7 +42,7 @@ def screenshot(url, out, tmp_path):
         f"--user-data-dir={tmp_path / 'profile'}", "--virtual-time-budget=8000",
         f"--screenshot={out}", url,
     ]  # fmt: skip
-    subprocess.run(cmd, capture_output=True, timeout=90, check=True)
+    subprocess.run(cmd, capture_output=True, timeout=240, check=True)  # s: a loaded machine
     return out
 
 

@@ -216,7 +216,11 @@ class TensionStage:
 
 
 class Estimator(abc.ABC):
-    """The pluggable estimate stage (shape now; the contact estimator later)."""
+    """The pluggable estimate stage (the shape, or the contact estimator)."""
+
+    #: Whether the loop writes the log's ``estimate`` stream (the contact estimator's
+    #: fields) from this stage's estimates.
+    logs_estimate_stream = False
 
     @abc.abstractmethod
     def step(self, time: float, tension: NDArray[np.float64], reading) -> Estimate:
@@ -226,6 +230,17 @@ class Estimator(abc.ABC):
     def reset(self) -> None:
         """Forget warm-start state (after a safe state or a gap)."""
         return None  # optional: nothing to do by default
+
+    def close(self) -> None:
+        """Release threads or resources (the loop's owner calls it after the run)."""
+        return None  # optional: nothing to do by default
+
+    def untared(self, time: float, reading) -> Estimate | None:
+        """Called instead of :meth:`step` while the tension stage is not tared yet (the
+        first rest window): an invalid estimate (reason ``"untared"``) or None (the loop
+        makes one). An estimator with its own tare over the rest window (the contact
+        estimator's F/T bias) sees those readings here."""
+        return None
 
 
 class ShapeFromTensions(Estimator):
@@ -303,6 +318,24 @@ class ContactFromTensions(Estimator):
     ----------
     estimator : object with ``update(frame)``
         E.g. ``ccrobot.estimation.ContactEstimator(robot)``.
+    rest_tension : array_like (8,), optional
+        The cable tensions at the rest state [N]: the tension stage's tare target. While the
+        tension stage is still taring (its first rest window), the contact estimator gets
+        the rest-window frames with these tensions, so that it can tare the F/T bias over
+        the same window (its own tare needs ``known_state`` frames, which are over by the
+        time the tensions are tared); the published estimates stay invalid (``untared``).
+        None: the contact estimator sees no frame before the tensions are tared.
+
+    threaded : bool
+        Run the contact estimator on a worker thread (``contact-estimator``) on the newest
+        frame, dropping older ones (:attr:`skipped`): for real-time loops, since one update
+        costs milliseconds (8 ms p50 on the development machine) against the loop's 1 ms
+        period. Each published estimate is then the newest finished one, with the time of
+        the frame it was made from (``Estimate.time``), invalid ("contact estimate ... ms
+        old") once that frame is older than ``max_age_s``, and invalid ("pending") before the
+        first. False (default): every frame inline, deterministic (replay, fast simulation).
+    max_age_s : float
+        Threaded mode: the oldest frame a valid published contact estimate may come from, s.
 
     Notes
     -----
@@ -311,28 +344,119 @@ class ContactFromTensions(Estimator):
     loop (the watchdogs decide about the rig).
     """
 
-    def __init__(self, estimator):
+    logs_estimate_stream = True  # the loop writes the log's ``estimate`` stream from it
+
+    def __init__(self, estimator, *, rest_tension=None, threaded: bool = False,
+                 max_age_s: float = 0.050):  # fmt: skip
         if not callable(getattr(estimator, "update", None)):
             raise TypeError(
                 f"ContactFromTensions: {type(estimator).__name__} has no update(frame) method"
             )
+        if not (isinstance(max_age_s, int | float) and 0 < max_age_s <= 10):
+            raise ValueError(
+                f"ContactFromTensions: max_age_s = {max_age_s!r}: must be in (0, 10] s"
+            )
         self.estimator = estimator
+        self.rest_tension = None
+        if rest_tension is not None:
+            r = np.asarray(rest_tension, dtype=float)
+            if r.shape != (8,) or not np.all(np.isfinite(r)):
+                raise ValueError(
+                    f"ContactFromTensions: rest_tension = {rest_tension!r}: must be 8 finite "
+                    "tensions (N)"
+                )
+            self.rest_tension = r
+        self.max_age_s = float(max_age_s)
+        self.threaded = bool(threaded)
+        self.updates = 0  #: contact estimator updates run
+        self.skipped = 0  #: frames replaced by a newer one before the worker took them
+        self._pending = None  # (time, tension, frame): the newest frame for the worker
+        self._done = None  # (tension, ContactEstimate or Exception): the newest result
+        self._wake = threading.Event()
+        self._stop = threading.Event()
+        self._thread = None
+        if self.threaded:
+            self._thread = threading.Thread(target=self._work, name="contact-estimator",
+                                            daemon=True)  # fmt: skip
+            self._thread.start()
+
+    def close(self) -> None:
+        """Stop the worker thread (threaded mode)."""
+        if self._thread is not None:
+            self._stop.set()
+            self._wake.set()
+            self._thread.join(timeout=5.0)
+            self._thread = None
+
+    def untared(self, time: float, reading) -> Estimate | None:
+        if self.rest_tension is None or reading is None:
+            return None
+        fr = reading.frame
+        if fr.known_state is not None and not fr.known_state:
+            return None  # not the rest window
+        est = self.step(time, self.rest_tension, reading)
+        return Estimate(est.time, False, "untared", est.tension, status=est.status,
+                        contact=est.contact)  # fmt: skip
 
     def reset(self) -> None:
         r = getattr(self.estimator, "reset", None)
         if callable(r):
             r()
+        self._done = None
+
+    def _frame(self, time, t, reading):
+        if reading is not None:
+            return dataclasses.replace(reading.frame, tension=t)
+        return Frame(time=float(time), tension=t)
+
+    def _update(self, frame):
+        try:
+            return self.estimator.update(frame)
+        except Exception as e:  # noqa: BLE001 - the loop must go on (see Notes)
+            return e
+        finally:
+            self.updates += 1
+
+    def _work(self) -> None:
+        """The worker thread: the contact estimator on the newest frame, over and over."""
+        while not self._stop.is_set():
+            self._wake.wait(0.1)
+            self._wake.clear()
+            item, self._pending = self._pending, None
+            if item is None:
+                continue
+            time, t, frame = item
+            self._done = (time, t, self._update(frame))
 
     def step(self, time: float, tension, reading=None) -> Estimate:
         t = np.asarray(tension, dtype=float)
         try:
-            if reading is not None:
-                frame = dataclasses.replace(reading.frame, tension=t)
-            else:
-                frame = Frame(time=float(time), tension=t)
-            ce = self.estimator.update(frame)
-        except Exception as e:  # noqa: BLE001 - the loop must go on (see Notes)
+            frame = self._frame(time, t, reading)
+        except Exception as e:  # noqa: BLE001 - a frame the schema refuses: not this loop's end
             return Estimate(time, False, f"contact estimator raised {type(e).__name__}: {e}", t)
+        if not self.threaded:
+            return self._estimate(time, t, self._update(frame))
+        if self._pending is not None:
+            self.skipped += 1
+        self._pending = (time, t, frame)  # drop-old: the worker takes the newest
+        self._wake.set()
+        done = self._done
+        if done is None:
+            return Estimate(time, False, "contact estimate pending", t)
+        t_est, t_used, ce = done
+        age = time - t_est
+        est = self._estimate(t_est, t_used, ce)
+        if est.valid and age > self.max_age_s:
+            return est.invalidated(
+                f"contact estimate {age * 1e3:.1f} ms old > {self.max_age_s * 1e3:.0f} ms"
+            )
+        return est
+
+    @staticmethod
+    def _estimate(time, t, ce) -> Estimate:
+        """The :class:`Estimate` of one contact estimator result (made at ``time``)."""
+        if isinstance(ce, Exception):
+            return Estimate(time, False, f"contact estimator raised {type(ce).__name__}: {ce}", t)
         valid = bool(ce.valid)
         force = np.asarray(ce.force, dtype=float) if valid else None
         band = None

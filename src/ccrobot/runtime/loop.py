@@ -253,7 +253,12 @@ def _run(backend, tensions, estimator, duration_s, max_frames, log, subscribers,
     misses = 0
     gc_every = None if gc_period_s is None else max(1, round(gc_period_s / period_s))
     gc_times = []
-    log_estimate = log is not None and "estimate" in log.layout
+    # the estimate stream is the contact estimator's (ccrobot.estimation.ContactEstimate)
+    log_estimate = (
+        log is not None
+        and "estimate" in log.layout
+        and getattr(estimator, "logs_estimate_stream", False)
+    )
     perf = time.perf_counter
     host0 = perf()
     while True:
@@ -315,7 +320,7 @@ def _run(backend, tensions, estimator, duration_s, max_frames, log, subscribers,
         if tension is None:
             est = Estimate(t, False, "no gauge sample yet", _NAN8)
         elif not tensions.tared:
-            est = Estimate(t, False, "untared", tension)
+            est = estimator.untared(t, reading) or Estimate(t, False, "untared", tension)
         else:
             est = estimator.step(t, tension, reading)
         if safe is not None:
@@ -417,17 +422,23 @@ def _log_reading(log: SessionLog, reading: Reading, tension) -> None:
         log.append("command", fr.time, capstan_travel=fr.capstan_travel_command)
 
 
+#: ``ccrobot.estimation.EstimateStatus.UNTARED``, written for contact estimates made before
+#: the tension tare (tests/runtime/test_contact_adapter.py checks it against the enum).
+STATUS_UNTARED = 2
+
+
 def _log_estimate(log: SessionLog, est: Estimate) -> None:
-    """One ``estimate`` row: the contact estimator's result where there is one (else NaN /
-    False), the published validity (False in the safe state), pose and status."""
+    """One ``estimate`` row per contact estimate: the contact estimator's result, with the
+    published validity (False before the tension tare and in the safe state, whatever the
+    estimator's status) and status (``UNTARED`` before the tension tare)."""
     ce = est.contact
-    T = est.T_base_tip if est.T_base_tip is not None else _NAN44
     if ce is None:
-        log.append("estimate", est.time, force=_NAN3, force_std=_NAN3, s=math.nan,
-                   s_low=math.nan, s_high=math.nan, theta=math.nan, contact=False,
-                   observable=False, T_base_tip=T, status=est.status, valid=est.valid)  # fmt: skip
-    else:
-        log.append("estimate", est.time, force=ce.force, force_std=ce.force_std, s=ce.s,
-                   s_low=ce.s_low, s_high=ce.s_high, theta=ce.theta, contact=bool(ce.contact),
-                   observable=bool(ce.observable), T_base_tip=T, status=est.status,
-                   valid=est.valid)  # fmt: skip
+        return  # the estimator did not run on this reading: no row
+    T = est.T_base_tip if est.T_base_tip is not None else _NAN44
+    status = STATUS_UNTARED if est.reason == "untared" else est.status
+    # one row per contact estimate, at the time of its frame (a threaded estimator's result
+    # is published until the next: the log skips rows not later than the stream's last)
+    log.append("estimate", est.time, force=ce.force, force_std=ce.force_std, s=ce.s,
+               s_low=ce.s_low, s_high=ce.s_high, theta=ce.theta, contact=bool(ce.contact),
+               observable=bool(ce.observable), T_base_tip=T, status=status,
+               valid=est.valid)  # fmt: skip

@@ -191,7 +191,7 @@ def _load_robot(opts: RunOptions, backend: Backend):
         raise
 
 
-def make_estimator(opts: RunOptions, backend: Backend, robot) -> tuple[Estimator, str]:
+def make_estimator(opts: RunOptions, backend: Backend, robot, cal=None) -> tuple[Estimator, str]:
     """The estimate stage for ``opts.estimate`` (see :class:`RunOptions`) and its name."""
     kind = opts.estimate
     contact_cls = _contact_estimator_class()
@@ -205,7 +205,37 @@ def make_estimator(opts: RunOptions, backend: Backend, robot) -> tuple[Estimator
             "estimate = 'contact': ccrobot.estimation.ContactEstimator is not in this "
             "installation (the perception issue); use --estimate shape"
         )
-    return ContactFromTensions(contact_cls(robot)), kind
+    rest = (backend.known_tension if backend.known_tension is not None
+            else getattr(cal, "known_state_tension", None))  # fmt: skip
+    # real time: the estimator (milliseconds per update) on its own thread, newest frame
+    return ContactFromTensions(contact_cls(robot, **_contact_options(opts, backend)),
+                               rest_tension=rest, threaded=backend.realtime), kind  # fmt: skip
+
+
+def _contact_options(opts: RunOptions, backend: Backend) -> dict:
+    """The contact estimator's rest-state load and cable compliance for a simulated bench or
+    a twin recording (as ``ccrobot estimate`` does for a twin session); none for the rig."""
+    from ccrobot.twin import Drive
+    from ccrobot.twin.protocols import get_protocol
+
+    protocol, drive = None, None
+    if opts.backend == "sim":
+        protocol, drive = backend.protocol, Drive()
+    elif opts.backend == "replay":
+        meta = backend.recording.meta
+        name = meta.get("protocol")
+        try:
+            protocol = get_protocol(name) if isinstance(name, str) else None
+        except ValueError:
+            protocol = None
+        d = (meta.get("truth") or {}).get("drive")
+        drive = Drive(**d) if isinstance(d, dict) else (Drive() if protocol else None)
+    kw = {}
+    if protocol is not None and protocol.load_g > 0:
+        kw["rest_force"] = np.asarray(protocol.tip_force, dtype=float)
+    if drive is not None:
+        kw["cable_compliance"] = drive.compliance + drive.free_length / drive.EA
+    return kw
 
 
 def _calibration_name(opts: RunOptions, backend: Backend) -> str | None:
@@ -238,12 +268,11 @@ def run_session(opts: RunOptions, *, stop: threading.Event | None = None) -> Loo
     # real time: the tare on a worker thread (the loop keeps its period); otherwise in the
     # loop, so that as-fast-as-possible runs and replays are deterministic
     tensions = TensionStage(cal, known_tension=backend.known_tension, background=backend.realtime)
-    estimator, estimate_kind = make_estimator(opts, backend, robot)
+    estimator, estimate_kind = make_estimator(opts, backend, robot, cal)
     # warm up before the clock starts: compiled paths loaded, warm start at the rest state
     home = backend.known_tension if backend.known_tension is not None else cal.known_state_tension
-    estimator.step(0.0, home)
-    if estimate_kind == "contact":
-        estimator.reset()  # the warm-up frame is not part of the run
+    if estimate_kind == "shape":  # (the contact estimator solves at construction)
+        estimator.step(0.0, home)
     TensionEstimator(cal).step(np.zeros(cal.n_channels), 0.0)  # loads the compiled step
     meta = {
         "backend": opts.backend,
@@ -297,6 +326,7 @@ def run_session(opts: RunOptions, *, stop: threading.Event | None = None) -> Loo
         sys.setswitchinterval(switch)
         for sig, h in handlers.items():
             signal.signal(sig, h)
+        estimator.close()
         if view is not None:
             view.close()
     if log is not None:
