@@ -13,4 +13,8 @@ def report(self):
 
 
 runtime_log.SessionLog._flushed = report
-run_session(RunOptions(backend="sim", realtime=False, log=sys.argv[1], flush_period_s=0.05))
+run_session(
+    RunOptions(
+        backend="sim", realtime=False, log=sys.argv[1], flush_period_s=0.05, estimate="shape"
+    )
+)

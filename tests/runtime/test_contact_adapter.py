@@ -213,7 +213,7 @@ def test_threaded_mode_publishes_the_newest_result_and_marks_old_ones_invalid():
             return super().update(frame)
 
     fake = Slow()
-    stage = ContactFromTensions(fake, threaded=True, max_age_s=0.5)
+    stage = ContactFromTensions(fake, worker="thread", max_age_s=0.5)
     tension = np.array([3.0, 0.5, 0.5, 0.5, 1.0, 0.5, 0.5, 0.5])
     try:
         first = stage.step(0.0, tension, reading(0.0))
@@ -255,3 +255,62 @@ def test_the_real_contact_estimator_runs_in_the_loop_and_is_logged(tmp_path):
     assert e["valid"][tared].mean() > 0.9, np.unique(e["status"][tared], return_counts=True)
     assert not e["valid"][e.time < 0.9].any() and np.all(e["status"][e.time < 0.9] == 2)
     assert np.all(np.isfinite(e["force"][tared & e["valid"]]))
+
+
+class SlowFake(FakeContactEstimator):
+    """5 ms per update (picklable by reference: the child process imports this module)."""
+
+    def update(self, frame):
+        import time as _time
+
+        _time.sleep(0.005)
+        return super().update(frame)
+
+
+class BrokenFactory:
+    def __init__(self, *a, **k):
+        raise ValueError("no robot file")
+
+
+def test_process_worker_runs_the_estimator_in_a_child_and_drops_old_frames():
+    import time as _time
+
+    from ccrobot.runtime.contact_worker import ProcessWorker
+
+    stage = ContactFromTensions(ProcessWorker(SlowFake), worker="process", max_age_s=0.2)
+    tension = np.array([3.0, 0.5, 0.5, 0.5, 1.0, 0.5, 0.5, 0.5])
+    try:
+        assert stage.wait_ready(60.0)
+        out = []
+        t0 = _time.perf_counter()
+        for k in range(300):  # 300 ms of a 1 kHz loop
+            out.append(stage.step(k * 1e-3, tension, reading(k * 1e-3)))
+            _time.sleep(0.001)
+        per_step = (_time.perf_counter() - t0) / 300
+        assert per_step < 0.004  # s: never waits for the 5 ms updates
+        valid = [e for e in out if e.valid]
+        assert len(valid) > 100 and stage.updates >= 10 and stage.skipped > 100
+        np.testing.assert_allclose(valid[-1].contact_force, [0.2, 0.0, 0.0], atol=1e-12)  # N
+        assert all(e.time <= k * 1e-3 for k, e in enumerate(out))  # its frame's time
+    finally:
+        stage.close()
+    broken = ContactFromTensions(ProcessWorker(BrokenFactory), worker="process")
+    with pytest.raises(RuntimeError, match="ValueError: no robot file"):
+        broken.wait_ready(60.0)
+    broken.close()
+
+
+def test_the_real_time_loop_runs_the_real_contact_estimator_in_a_process(tmp_path):
+    pytest.importorskip("ccrobot.estimation")
+    from ccrobot.runtime.watchdog import WatchdogConfig
+
+    lenient = WatchdogConfig(max_consecutive_misses=100_000, max_iteration_s=1.0)  # loaded CI
+    log = tmp_path / "rt.h5"
+    stats = run_session(RunOptions(backend="sim", protocol="contact", realtime=True,
+                                   duration_s=2.5, estimate="contact", log=str(log),
+                                   watchdog=lenient))  # fmt: skip
+    e = read_log(log)["estimate"]
+    assert stats.safe_state_events == [], stats.safe_state_events
+    assert e.time.size > 50 and np.all(np.diff(e.time) > 0)  # results of the child
+    assert e["valid"][e.time > 1.1].mean() > 0.8  # after the tension tare (0.95 s)
+    assert stats.estimates_valid > 0.3 * stats.frames

@@ -86,7 +86,7 @@ def test_killed_rows_equal_a_clean_runs_rows(killed_log, tmp_path):
     killed = read_log(path)
     n = killed["gauges"].time.size
     clean_path = tmp_path / "clean.h5"
-    run_session(RunOptions(backend="sim", realtime=False, log=str(clean_path),
+    run_session(RunOptions(backend="sim", realtime=False, log=str(clean_path), estimate="shape",
                            duration_s=(n + 5) * 1e-3))  # fmt: skip
     clean = read_recording(clean_path)
     for name in ("counts", "status", "tension", "known_state"):
@@ -98,7 +98,8 @@ def test_replay_reads_an_incomplete_log_and_reproduces_its_tensions(killed_log, 
     b = ReplayBackend(path)
     assert b.complete is False and len(b) == read_log(path)["gauges"].time.size
     out = tmp_path / "replayed.h5"
-    stats = run_session(RunOptions(backend="replay", replay_file=str(path), log=str(out)))
+    stats = run_session(RunOptions(backend="replay", replay_file=str(path), log=str(out),
+                                   estimate="shape"))  # fmt: skip
     assert stats.frames == len(b) and stats.safe_state_events == []
     a, r = read_log(path)["gauges"], read_recording(out)["gauges"]
     # same counts, same calibration and tare: the same tensions, bit for bit
@@ -116,8 +117,15 @@ def test_replay_of_a_twin_session_at_recorded_speed_multiple(tmp_path):
     # deadline misses in a row; the host-overrun trip has its own fault-injection test
     # (test_loop.py), so here it is turned off and every other watchdog stays at its default.
     no_overrun = WatchdogConfig(max_consecutive_misses=1_000_000)
-    stats = run_session(RunOptions(backend="replay", replay_file=str(path), speed=2.0,
-                                   watchdog=no_overrun))
+    stats = run_session(
+        RunOptions(
+            backend="replay",
+            replay_file=str(path),
+            speed=2.0,
+            watchdog=no_overrun,
+            estimate="shape",
+        )
+    )
     assert stats.frames == len(b) and stats.safe_state_events == []
     assert stats.estimates_valid > 0.5 * stats.frames
     assert stats.sim_time_s / stats.duration_s == pytest.approx(2.0, rel=0.1)

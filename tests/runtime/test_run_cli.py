@@ -23,7 +23,7 @@ def run(*argv):
 
 def test_sim_then_replay_with_stats_and_log(tmp_path, capsys):
     log, stats = tmp_path / "run.h5", tmp_path / "stats.json"
-    assert run("--backend", "sim", "--fast", "--duration-s", "1.5", "--log", str(log),
+    assert run("--backend", "sim", "--fast", "--duration-s", "1.5", "--estimate", "shape", "--log", str(log),
                "--stats", str(stats)) == 0  # fmt: skip
     d = json.loads(stats.read_text())
     assert all(k in d for k in KEYS)
@@ -32,7 +32,7 @@ def test_sim_then_replay_with_stats_and_log(tmp_path, capsys):
     assert rec.meta["complete"] is True and rec["gauges"].time.size == 1500
     assert "1500 frames" in capsys.readouterr().out
     stats2 = tmp_path / "replay.json"
-    assert run("--backend", "replay", str(log), "--stats", str(stats2)) == 0
+    assert run("--backend", "replay", str(log), "--estimate", "shape", "--stats", str(stats2)) == 0
     assert json.loads(stats2.read_text())["frames"] == 1500
 
 

@@ -28,7 +28,8 @@ def cmd_bench_sensing(args: argparse.Namespace) -> int:
 def cmd_bench_runtime(args: argparse.Namespace) -> int:
     from ccrobot.runtime.benchmark import main as run_runtime_benchmark
 
-    argv = ["--seconds", str(args.seconds), "--rt-priority", str(args.rt_priority)]
+    argv = ["--seconds", str(args.seconds), "--rt-priority", str(args.rt_priority),
+            "--estimate", args.estimate]  # fmt: skip
     if args.json:
         argv += ["--json", args.json]
     return run_runtime_benchmark(argv)
@@ -68,6 +69,8 @@ def add_bench_parser(sub) -> None:
     q.add_argument("--seconds", type=float, default=60.0, help="length of the sim run [s]")
     q.add_argument("--rt-priority", type=int, default=0, help="SCHED_FIFO priority (0: off)")
     q.add_argument("--json", default=None, help="also write the figures to this file")
+    q.add_argument("--estimate", choices=("shape", "contact"), default="shape",
+                   help="estimate stage of the loop (default shape)")
     q.set_defaults(func=cmd_bench_runtime)
     q = bench.add_parser("estimate", help="online contact estimator: update rate and p50/p99 "
                                           "latency on one core")

@@ -34,7 +34,8 @@ def _load() -> str:
         return "load average unknown"
 
 
-def bench_runtime(seconds: float = 60.0, rt_priority: int = 0, workdir=None) -> dict:
+def bench_runtime(seconds: float = 60.0, rt_priority: int = 0, workdir=None,
+                  estimate: str = "shape") -> dict:  # fmt: skip
     """Run the two measurements; returns ``{"sim": stats, "replay": stats, ...}`` (dicts)."""
     from ccrobot.runtime.session import RunOptions, run_session
 
@@ -42,10 +43,11 @@ def bench_runtime(seconds: float = 60.0, rt_priority: int = 0, workdir=None) -> 
     log = work / "sim.h5"
     out = {"machine": _machine(), "load_before_sim": _load()}
     sim = run_session(RunOptions(backend="sim", realtime=True, duration_s=seconds, log=str(log),
-                                 rt_priority=rt_priority))  # fmt: skip
+                                 rt_priority=rt_priority, estimate=estimate))  # fmt: skip
     out["sim"] = sim.as_dict()
     out["load_before_replay"] = _load()
-    rep = run_session(RunOptions(backend="replay", replay_file=str(log), rt_priority=rt_priority))
+    rep = run_session(RunOptions(backend="replay", replay_file=str(log), rt_priority=rt_priority,
+                                 estimate=estimate))  # fmt: skip
     out["replay"] = rep.as_dict()
     out["load_after"] = _load()
     return out
@@ -89,10 +91,13 @@ def main(argv=None) -> int:
     p.add_argument("--seconds", type=float, default=60.0, help="length of the sim run, s")
     p.add_argument("--rt-priority", type=int, default=0, help="SCHED_FIFO priority (0: off)")
     p.add_argument("--json", default=None, help="also write the figures here")
+    p.add_argument("--estimate", choices=("shape", "contact"), default="shape",
+                   help="estimate stage (default shape; contact: the contact estimator, on "
+                        "its own thread in the real-time run, inline in the replay)")  # fmt: skip
     args = p.parse_args(argv)
-    r = bench_runtime(args.seconds, args.rt_priority)
+    r = bench_runtime(args.seconds, args.rt_priority, estimate=args.estimate)
     print(f"machine: {r['machine']}; scheduling: priority {args.rt_priority or 'normal'}")
-    print(f"sim (1 kHz real time, shape estimate), {r['load_before_sim']}:")
+    print(f"sim (1 kHz real time, {args.estimate} estimate), {r['load_before_sim']}:")
     print("  " + _line("sim", r["sim"]))
     print("  stages p50/p99 ms: " + _stages(r["sim"]))
     print(f"  gc: {r['sim']['gc_collections']} young collections, longest "

@@ -326,16 +326,19 @@ class ContactFromTensions(Estimator):
         time the tensions are tared); the published estimates stay invalid (``untared``).
         None: the contact estimator sees no frame before the tensions are tared.
 
-    threaded : bool
-        Run the contact estimator on a worker thread (``contact-estimator``) on the newest
-        frame, dropping older ones (:attr:`skipped`): for real-time loops, since one update
-        costs milliseconds (8 ms p50 on the development machine) against the loop's 1 ms
-        period. Each published estimate is then the newest finished one, with the time of
-        the frame it was made from (``Estimate.time``), invalid ("contact estimate ... ms
-        old") once that frame is older than ``max_age_s``, and invalid ("pending") before the
-        first. False (default): every frame inline, deterministic (replay, fast simulation).
+    worker : {None, "thread", "process"}
+        Where the contact estimator runs. None (default): inline on every frame,
+        deterministic (replay, fast simulation). ``"thread"``: a worker thread on the
+        newest frame; ``"process"``: a child process (``estimator`` is then a
+        :class:`ccrobot.runtime.contact_worker.ProcessWorker`), sent the newest frame
+        whenever it is idle - for real-time loops, since one update costs milliseconds
+        against the loop's 1 ms period (a thread still holds the loop's GIL for most of
+        it; the process does not). Either way older frames are dropped (:attr:`skipped`),
+        each published estimate is the newest finished one with the time of the frame it
+        was made from (``Estimate.time``), invalid ("contact estimate ... ms old") once that
+        frame is older than ``max_age_s``, and invalid ("pending") before the first.
     max_age_s : float
-        Threaded mode: the oldest frame a valid published contact estimate may come from, s.
+        With a worker: the oldest frame a valid published contact estimate may come from, s.
 
     Notes
     -----
@@ -346,9 +349,18 @@ class ContactFromTensions(Estimator):
 
     logs_estimate_stream = True  # the loop writes the log's ``estimate`` stream from it
 
-    def __init__(self, estimator, *, rest_tension=None, threaded: bool = False,
+    def __init__(self, estimator, *, rest_tension=None, worker: str | None = None,
                  max_age_s: float = 0.050):  # fmt: skip
-        if not callable(getattr(estimator, "update", None)):
+        if worker not in (None, "thread", "process"):
+            raise ValueError(
+                f"ContactFromTensions: worker = {worker!r}: None, 'thread' or 'process'"
+            )
+        if worker == "process":
+            from ccrobot.runtime.contact_worker import ProcessWorker
+
+            if not isinstance(estimator, ProcessWorker):
+                raise TypeError("ContactFromTensions: worker='process' takes a ProcessWorker")
+        elif not callable(getattr(estimator, "update", None)):
             raise TypeError(
                 f"ContactFromTensions: {type(estimator).__name__} has no update(frame) method"
             )
@@ -367,7 +379,7 @@ class ContactFromTensions(Estimator):
                 )
             self.rest_tension = r
         self.max_age_s = float(max_age_s)
-        self.threaded = bool(threaded)
+        self.worker = worker
         self.updates = 0  #: contact estimator updates run
         self.skipped = 0  #: frames replaced by a newer one before the worker took them
         self._pending = None  # (time, tension, frame): the newest frame for the worker
@@ -375,13 +387,26 @@ class ContactFromTensions(Estimator):
         self._wake = threading.Event()
         self._stop = threading.Event()
         self._thread = None
-        if self.threaded:
+        if worker == "thread":
             self._thread = threading.Thread(target=self._work, name="contact-estimator",
                                             daemon=True)  # fmt: skip
             self._thread.start()
 
+    def wait_ready(self, timeout: float = 120.0) -> bool:
+        """Process mode: block until the child has built its estimator (call before the
+        loop: the estimator's F/T tare needs the first rest window)."""
+        if self.worker == "process":
+            ok = self.estimator.wait_ready(timeout)
+            if not ok:
+                raise RuntimeError(
+                    f"contact estimator process not ready: {self.estimator.error or 'timeout'}"
+                )
+        return True
+
     def close(self) -> None:
-        """Stop the worker thread (threaded mode)."""
+        """Stop the worker thread or process."""
+        if self.worker == "process":
+            self.estimator.close()
         if self._thread is not None:
             self._stop.set()
             self._wake.set()
@@ -434,12 +459,23 @@ class ContactFromTensions(Estimator):
             frame = self._frame(time, t, reading)
         except Exception as e:  # noqa: BLE001 - a frame the schema refuses: not this loop's end
             return Estimate(time, False, f"contact estimator raised {type(e).__name__}: {e}", t)
-        if not self.threaded:
+        if self.worker is None:
             return self._estimate(time, t, self._update(frame))
-        if self._pending is not None:
-            self.skipped += 1
-        self._pending = (time, t, frame)  # drop-old: the worker takes the newest
-        self._wake.set()
+        if self.worker == "thread":
+            if self._pending is not None:
+                self.skipped += 1
+            self._pending = (time, t, frame)  # drop-old: the worker takes the newest
+            self._wake.set()
+        else:
+            pw = self.estimator
+            got = pw.poll()
+            if got is not None:
+                self._done = got
+                self.updates += 1
+            if pw.error is not None:
+                return Estimate(time, False, f"contact estimator process: {pw.error}", t)
+            if not pw.submit((time, t, frame)):
+                self.skipped += 1  # the child is busy: this frame is dropped
         done = self._done
         if done is None:
             return Estimate(time, False, "contact estimate pending", t)

@@ -207,9 +207,14 @@ def make_estimator(opts: RunOptions, backend: Backend, robot, cal=None) -> tuple
         )
     rest = (backend.known_tension if backend.known_tension is not None
             else getattr(cal, "known_state_tension", None))  # fmt: skip
-    # real time: the estimator (milliseconds per update) on its own thread, newest frame
-    return ContactFromTensions(contact_cls(robot, **_contact_options(opts, backend)),
-                               rest_tension=rest, threaded=backend.realtime), kind  # fmt: skip
+    options = _contact_options(opts, backend)
+    if not backend.realtime:  # every frame, inline: deterministic
+        return ContactFromTensions(contact_cls(robot, **options), rest_tension=rest), kind
+    # real time: the estimator (milliseconds per update) in a child process, newest frame
+    from ccrobot.runtime.contact_worker import ProcessWorker
+
+    worker = ProcessWorker(contact_cls, (robot,), options)
+    return ContactFromTensions(worker, rest_tension=rest, worker="process"), kind
 
 
 def _contact_options(opts: RunOptions, backend: Backend) -> dict:
@@ -273,6 +278,8 @@ def run_session(opts: RunOptions, *, stop: threading.Event | None = None) -> Loo
     home = backend.known_tension if backend.known_tension is not None else cal.known_state_tension
     if estimate_kind == "shape":  # (the contact estimator solves at construction)
         estimator.step(0.0, home)
+    else:
+        estimator.wait_ready()  # a worker process must see the first rest window
     TensionEstimator(cal).step(np.zeros(cal.n_channels), 0.0)  # loads the compiled step
     meta = {
         "backend": opts.backend,

@@ -1,0 +1,160 @@
+"""The contact estimator in its own process, for the real-time loop.
+
+One contact-estimator update costs milliseconds (4-8 ms on the development machine) against
+the loop's 1 ms period; on a thread of the loop's process it holds the GIL for most of that,
+and the loop waits for it (measured: latency p50 1.1 ms, p99 5.0 ms under SCHED_FIFO, and a
+loop overrun with normal scheduling). :class:`ProcessWorker` runs it in a child Python
+process (``python -m ccrobot.runtime.contact_worker FD``) connected by a socket pair:
+
+* the parent sends a frame only when the child is idle (the newest one: older frames are
+  dropped), and polls for results without blocking (``Connection.poll(0)``);
+* the child builds the estimator from a picklable factory and arguments, answers each frame
+  with ``(time, tension, ContactEstimate)`` (or the exception's text), and runs with normal
+  scheduling even when the loop has SCHED_FIFO (it must not take a core from everyone).
+
+The child ends when the parent closes the connection (or dies: end of file).
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+import time
+from multiprocessing.connection import Connection
+
+__all__ = ["ProcessWorker"]
+
+
+class ProcessWorker:
+    """A child process that runs ``factory(*args, **kwargs).update(frame)`` on request.
+
+    Parameters
+    ----------
+    factory : picklable callable
+        Builds the estimator in the child (e.g. ``ccrobot.estimation.ContactEstimator``).
+    args, kwargs : picklable
+        Its arguments (e.g. the robot and the options).
+    """
+
+    def __init__(self, factory, args=(), kwargs=None):
+        parent, child = socket.socketpair()
+        env = dict(os.environ)
+        env["PYTHONPATH"] = os.pathsep.join(p for p in sys.path if p)
+        self._proc = subprocess.Popen(
+            [sys.executable, "-m", "ccrobot.runtime.contact_worker", str(child.fileno())],
+            pass_fds=(child.fileno(),),
+            env=env,
+        )
+        child.close()
+        self._conn = Connection(parent.detach())
+        self._conn.send((factory, tuple(args), dict(kwargs or {})))
+        self.ready = False
+        self.busy = False
+        self.error: str | None = None
+        self.sent = 0
+        self.received = 0
+
+    def _drain(self):
+        """Every message waiting (never blocks); returns the newest result or None."""
+        newest = None
+        try:
+            while self._conn.poll(0):
+                kind, payload = self._conn.recv()
+                if kind == "ready":
+                    self.ready = True
+                elif kind == "result":
+                    self.busy = False
+                    self.received += 1
+                    newest = payload
+                elif kind == "error":
+                    self.error = payload
+        except (EOFError, OSError) as e:
+            self.error = self.error or f"contact estimator process ended ({type(e).__name__})"
+        return newest
+
+    def wait_ready(self, timeout: float = 120.0) -> bool:
+        """Block until the child has built its estimator (or failed, or ``timeout`` s)."""
+        t0 = time.monotonic()
+        while not self.ready and self.error is None and time.monotonic() - t0 < timeout:
+            self._drain()
+            if not self.ready:
+                time.sleep(0.01)
+        return self.ready
+
+    def poll(self):
+        """The newest result that arrived since the last call, or None (never blocks)."""
+        return self._drain()
+
+    def submit(self, item) -> bool:
+        """Send ``item`` if the child is ready and idle; False otherwise (dropped)."""
+        if not self.ready or self.busy or self.error is not None:
+            return False
+        try:
+            self._conn.send(("frame", item))
+        except OSError as e:
+            self.error = f"contact estimator process: {e}"
+            return False
+        self.busy = True
+        self.sent += 1
+        return True
+
+    def reset(self) -> None:
+        if self.error is None:
+            try:
+                self._conn.send(("reset", None))
+            except OSError:
+                pass
+
+    def close(self) -> None:
+        """End the child (idempotent)."""
+        if self._proc is None:
+            return
+        try:
+            self._conn.send(None)
+        except OSError:
+            pass
+        try:
+            self._proc.wait(timeout=5.0)
+        except subprocess.TimeoutExpired:
+            self._proc.kill()
+            self._proc.wait(timeout=5.0)
+        self._conn.close()
+        self._proc = None
+
+
+def _serve(fd: int) -> None:
+    conn = Connection(fd)
+    try:
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    except (AttributeError, OSError):
+        pass
+    try:
+        factory, args, kwargs = conn.recv()
+        est = factory(*args, **kwargs)
+    except Exception as e:  # noqa: BLE001 - reported to the parent
+        conn.send(("error", f"building the contact estimator: {type(e).__name__}: {e}"))
+        return
+    conn.send(("ready", None))
+    while True:
+        try:
+            msg = conn.recv()
+        except (EOFError, OSError):
+            return
+        if msg is None:
+            return
+        kind, payload = msg
+        if kind == "reset":
+            est.reset()
+            continue
+        t, tension, frame = payload
+        try:
+            ce = est.update(frame)
+        except Exception as e:  # noqa: BLE001 - the interface rules it out; the loop goes on
+            ce = RuntimeError(f"{type(e).__name__}: {e}")
+        conn.send(("result", (t, tension, ce)))
+
+
+if __name__ == "__main__":  # pragma: no cover - the child process
+    _serve(int(sys.argv[1]))
