@@ -10,7 +10,8 @@ process (``python -m ccrobot.runtime.contact_worker FD``) connected by a socket 
   dropped), and polls for results without blocking (``Connection.poll(0)``);
 * the child builds the estimator from a picklable factory and arguments, answers each frame
   with ``(time, tension, ContactEstimate)`` (or the exception's text), and runs with normal
-  scheduling even when the loop has SCHED_FIFO (it must not take a core from everyone).
+  scheduling even when the loop has SCHED_FIFO (it must not take a core from everyone), at
+  niceness :data:`NICE` (the loop comes first).
 
 The child ends when the parent closes the connection (or dies: end of file).
 """
@@ -24,7 +25,10 @@ import sys
 import time
 from multiprocessing.connection import Connection
 
-__all__ = ["ProcessWorker"]
+__all__ = ["NICE", "ProcessWorker"]
+
+#: The child's niceness: under normal scheduling the loop's process wins the CPU over it.
+NICE = 10
 
 
 class ProcessWorker:
@@ -126,8 +130,12 @@ class ProcessWorker:
 
 def _serve(fd: int) -> None:
     conn = Connection(fd)
-    try:
+    try:  # best effort beside the loop: normal scheduling, lower priority than the loop
         os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    except (AttributeError, OSError):
+        pass
+    try:
+        os.nice(NICE)
     except (AttributeError, OSError):
         pass
     try:
