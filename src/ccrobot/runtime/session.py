@@ -267,13 +267,19 @@ def run_session(opts: RunOptions, *, stop: threading.Event | None = None) -> Loo
     marked complete. A SIGKILL leaves the log readable up to its last flush.
     """
     stop = stop or threading.Event()
-    scheduling = set_realtime_priority(opts.rt_priority)
     backend, cal = make_backend(opts)
     robot = _load_robot(opts, backend)
     # real time: the tare on a worker thread (the loop keeps its period); otherwise in the
     # loop, so that as-fast-as-possible runs and replays are deterministic
     tensions = TensionStage(cal, known_tension=backend.known_tension, background=backend.realtime)
     estimator, estimate_kind = make_estimator(opts, backend, robot, cal)
+    try:
+        return _run_session(opts, stop, backend, cal, robot, tensions, estimator, estimate_kind)
+    finally:
+        estimator.close()  # a contact worker process ends with the session, whatever happens
+
+
+def _run_session(opts, stop, backend, cal, robot, tensions, estimator, estimate_kind) -> LoopStats:
     # warm up before the clock starts: compiled paths loaded, warm start at the rest state
     home = backend.known_tension if backend.known_tension is not None else cal.known_state_tension
     if estimate_kind == "shape":  # (the contact estimator solves at construction)
@@ -281,6 +287,8 @@ def run_session(opts: RunOptions, *, stop: threading.Event | None = None) -> Loo
     else:
         estimator.wait_ready()  # a worker process must see the first rest window
     TensionEstimator(cal).step(np.zeros(cal.n_channels), 0.0)  # loads the compiled step
+    # after the contact worker process started: it must not inherit SCHED_FIFO
+    scheduling = set_realtime_priority(opts.rt_priority)
     meta = {
         "backend": opts.backend,
         "robot": robot.name,
@@ -333,7 +341,6 @@ def run_session(opts: RunOptions, *, stop: threading.Event | None = None) -> Loo
         sys.setswitchinterval(switch)
         for sig, h in handlers.items():
             signal.signal(sig, h)
-        estimator.close()
         if view is not None:
             view.close()
     if log is not None:
