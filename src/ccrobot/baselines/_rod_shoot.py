@@ -207,13 +207,19 @@ def shoot(x, rod, FL, ML, ext, cab, R_ring, p_ring, kmax, nm_tip, rk, res):
         # a point load on this beam (``ext_xi`` in (0, 1), the contact's fraction of the
         # notch): integrate up to it, apply the jump of the internal force and moment,
         # integrate on (the beam's RK4 steps shared out by length)
+        on_beam = False
+        for e in range(ext_ring.shape[0]):
+            if ext_ring[e] == i and 0.0 < ext_xi[e] < 1.0:
+                on_beam = True
+        if not on_beam:
+            kmax[i] = _integrate_beam(y, n0, n1, n2, bp, mat, kirchhoff, k1, k2, k3, k4, yt)
         done = 0.0
         km = 0.0
         H = bp[RB_H]
         steps = int(bp[RB_STEPS])
         left = steps
         for e in range(ext_ring.shape[0]):
-            if ext_ring[e] != i or not 0.0 < ext_xi[e] < 1.0:
+            if not on_beam or ext_ring[e] != i or not 0.0 < ext_xi[e] < 1.0:
                 continue
             at = dL + ext_xi[e] * (H - 2.0 * dL)  # arc position on the rod beam
             if at <= done:
@@ -238,10 +244,11 @@ def shoot(x, rod, FL, ML, ext, cab, R_ring, p_ring, kmax, nm_tip, rk, res):
             y[12] -= q1 * f2 - q2 * f1
             y[13] -= q2 * f0 - q0 * f2
             y[14] -= q0 * f1 - q1 * f0
-        km = max(km, _integrate_span(y, n0, n1, n2, bp, mat, kirchhoff, k1, k2, k3, k4, yt,
-                                     H - done, max(left, 1)))
-        _orthonormalize(y)
-        kmax[i] = km
+        if on_beam:
+            km = max(km, _integrate_span(y, n0, n1, n2, bp, mat, kirchhoff, k1, k2, k3, k4,
+                                         yt, H - done, max(left, 1)))
+            _orthonormalize(y)
+            kmax[i] = km
         m0 = y[12]
         m1 = y[13]
         m2 = y[14]

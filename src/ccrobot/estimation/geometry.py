@@ -12,9 +12,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from ccrobot.estimation._kernels import frames_along
 from ccrobot.statics import ModelArrays, StaticsResult
 
-__all__ = ["backbone_frames", "cable_wrench_matrix", "ring_of"]
+__all__ = ["backbone_frames", "backbone_frames_reference", "cable_wrench_matrix", "ring_of"]
 
 
 def ring_of(model: ModelArrays, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -35,6 +36,22 @@ def ring_of(model: ModelArrays, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, 
 
 def backbone_frames(model: ModelArrays, result: StaticsResult, s: np.ndarray
                     ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`backbone_frames_reference` compiled (:func:`ccrobot.estimation._kernels.
+    frames_along`; the per-candidate loop of a few candidates is numpy-overhead bound)."""
+    s = np.asarray(s, dtype=float).reshape(-1)
+    B = s.size
+    n = model.n_beams
+    tips = np.asarray(result.T_base_beam_tip).reshape(B, n, 4, 4)
+    bases = np.asarray(result.T_base_beam_base).reshape(B, n, 4, 4)
+    point = np.empty((B, 3))
+    rot = np.empty((B, 3, 3))
+    frames_along(model.ring_start, model.ring_length, n, float(model.length), s, tips, bases,
+                 point, rot)
+    return point, rot
+
+
+def backbone_frames_reference(model: ModelArrays, result: StaticsResult, s: np.ndarray
+                              ) -> tuple[np.ndarray, np.ndarray]:
     """Backbone point (B, 3) [m] and section rotation (B, 3, 3) at arc length ``s`` (B,)
     of a batch result of B cases (case b at ``s[b]``); the rotation is the containing
     ring's frame, with the ring frame's twist (on a beam: the axis interpolated between the

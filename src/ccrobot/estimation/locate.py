@@ -15,14 +15,17 @@ Every candidate location is one load case of one batch :meth:`ccrobot.Solver.sol
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from ccrobot.estimation._kernels import gls_scores
 from ccrobot.estimation.geometry import backbone_frames
 from ccrobot.statics import ModelArrays, StaticsResult
 
-__all__ = ["Scores", "interval_from_profile", "paper_scores", "parabola", "weighted_scores"]
+__all__ = ["Scores", "interval_from_profile", "paper_scores", "parabola", "weighted_scores",
+           "weighted_scores_reference"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -48,10 +51,11 @@ def _skew(r: np.ndarray) -> np.ndarray:
     return S
 
 
-def weighted_scores(model: ModelArrays, result: StaticsResult, s: np.ndarray,
+def weighted_scores_reference(model: ModelArrays, result: StaticsResult, s: np.ndarray,
                     contact_wrench: np.ndarray, wrench_cov: np.ndarray, force_guess: np.ndarray,
                     position_std: np.ndarray, length_meas: np.ndarray,
-                    length_std: np.ndarray, tangent_std: np.ndarray) -> Scores:
+                    length_std: np.ndarray, tangent_std: np.ndarray,
+                    force_range: float = 0.5) -> Scores:
     """Noise-weighted scores of the candidates ``s`` (B,) [m] of a batch ``result``.
 
     ``contact_wrench`` (6,) [N, N m] about the base origin; ``wrench_cov`` (6, 6) its
@@ -61,7 +65,8 @@ def weighted_scores(model: ModelArrays, result: StaticsResult, s: np.ndarray,
     left out) and their standard deviations; ``tangent_std`` (B,) [N] the standard deviation of the force's
     component along the backbone tangent at each candidate: a frictionless contact on the
     tube's side pushes along the surface normal (t . F = 0, held to the shape's angle error
-    x |F|); inf frees it (the tip's end face, where a load may have any direction).
+    x |F|); inf frees it (the tip's end face, where a load may have any direction), at
+    the price of the Occam factor of that extra parameter over +-``force_range`` [N].
     """
     point, rot = backbone_frames(model, result, s)
     B = point.shape[0]
@@ -84,6 +89,14 @@ def weighted_scores(model: ModelArrays, result: StaticsResult, s: np.ndarray,
     r = contact_wrench - np.einsum("bki,bi->bk", A, F)
     chi = np.einsum("bk,bkl,bl->b", r, P, r) + wt * np.einsum("bi,bi->b", tan, F) ** 2
     _, logdet = np.linalg.slogdet(cov)
+    # Occam factor of a free-direction (tip face) candidate: its extra parameter, the force
+    # along the tangent, spread over an a-priori range +-force_range, pinned to sigma_post
+    free = wt == 0.0
+    if np.any(free):
+        sd_t = np.sqrt(np.maximum(np.einsum("bi,bij,bj->b", tan, Ninv, tan), 1e-18))
+        logdet = logdet + np.where(
+            free, 2.0 * np.log(np.maximum(2.0 * force_range / (np.sqrt(2 * np.pi) * sd_t),
+                                          1.0)), 0.0)
     taut = np.isfinite(length_meas)  # NaN: a slack cable, left out
     dL = (np.asarray(result.cable_length_change).reshape(B, -1) - length_meas)[:, taut]
     chi = chi + np.sum((dL / length_std[taut]) ** 2, axis=1) + logdet
@@ -142,3 +155,29 @@ def interval_from_profile(s: np.ndarray, cost: np.ndarray, i: int, level: float
             hi = s[j] + t * (s[j + 1] - s[j]) if np.isfinite(t) else s[j]
             break
     return float(lo), float(hi)
+
+
+def weighted_scores(model: ModelArrays, result: StaticsResult, s: np.ndarray,
+                    contact_wrench: np.ndarray, wrench_cov: np.ndarray, force_guess: np.ndarray,
+                    position_std: np.ndarray, length_meas: np.ndarray,
+                    length_std: np.ndarray, tangent_std: np.ndarray,
+                    force_range: float = 0.5) -> Scores:
+    """:func:`weighted_scores_reference` with the per-candidate GLS compiled
+    (:func:`ccrobot.estimation._kernels.gls_scores`): the same arguments and result."""
+    point, rot = backbone_frames(model, result, s)
+    B = point.shape[0]
+    f2 = float(force_guess @ force_guess)
+    fhat = force_guess / math.sqrt(f2) if f2 > 0 else np.zeros(3)
+    wt = np.where(np.isfinite(tangent_std), 1.0 / np.square(tangent_std), 0.0)
+    taut = np.isfinite(length_meas)
+    dL = np.where(taut, np.asarray(result.cable_length_change).reshape(B, -1)
+                  - np.where(taut, length_meas, 0.0), 0.0)
+    lstd = np.where(taut, length_std, np.inf)
+    cost = np.empty(B)
+    force = np.empty((B, 3))
+    fcov = np.empty((B, 3, 3))
+    gls_scores(point, np.ascontiguousarray(rot[:, :, 2]), np.asarray(contact_wrench, float),
+               np.asarray(wrench_cov, float), np.broadcast_to(position_std, (B,)) ** 2, fhat,
+               f2, wt, dL, lstd, float(force_range), cost, force, fcov)
+    ok = np.asarray(result.converged).reshape(B)
+    return Scores(np.where(ok, cost, np.inf), force, fcov, point, rot, ok)

@@ -65,8 +65,8 @@ class NoiseModel:
     tension_floor: float = 0.01
     tension_rel: float = 0.025
     encoder: float = 1.02e-6
-    cable_length_model: float = 20e-6
-    position_model: float = 0.3e-3
+    cable_length_model: float = 80e-6
+    position_model: float = 0.5e-3
     position_model_rel: float = 0.01
     tangent_model: float = 0.03
     tension_common: float = 0.035

@@ -1,0 +1,115 @@
+"""Compiled per-candidate loops of the weighted score (:mod:`ccrobot.estimation.locate`).
+
+The candidates are 3 (tracking) to a few dozen (the re-acquisition grid): at that size numpy's
+per-call overhead (~50 small array operations, ~1 ms) outweighs the arithmetic, so the
+generalised least squares of each candidate (a 6 x 6 covariance, 3 force unknowns) runs as
+one compiled loop. ``tests/estimation/test_locate.py`` checks it against the numpy reference
+(:func:`ccrobot.estimation.locate.weighted_scores_reference`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, error_model="numpy")
+def gls_scores(point, tan, wc, cov0, pos_var, fhat, f2, wt, dL, length_std, free_range,
+               cost, force, force_cov):
+    """For each candidate b: the GLS force (3,) with its covariance (3, 3) and the score
+    chi^2 + log det(cov) (+ the Occam term of a free-direction candidate).
+
+    point (B, 3) backbone points [m]; tan (B, 3) unit tangents; wc (6,) contact wrench; cov0
+    (6, 6) sensor covariance; pos_var (B,) backbone position variance [m^2]; fhat (3,) unit
+    force guess, f2 its squared norm [N^2]; wt (B,) weight of the tangent prior [1/N^2] (0:
+    free); dL (B, 8) cable length residuals [m] (0 where left out) and length_std (8,) [m]
+    (inf where left out); free_range: the a-priori force range of a free candidate [N].
+    """
+    B = point.shape[0]
+    C = np.empty((6, 6))
+    A = np.zeros((6, 3))
+    for b in range(B):
+        for i in range(6):
+            for j in range(6):
+                C[i, j] = cov0[i, j]
+        v = pos_var[b] * f2
+        for i in range(3):
+            for j in range(3):
+                C[3 + i, 3 + j] += v * ((1.0 if i == j else 0.0) - fhat[i] * fhat[j])
+        P = np.linalg.inv(C)
+        sign, logdet = np.linalg.slogdet(C)
+        r0, r1, r2 = point[b, 0], point[b, 1], point[b, 2]
+        for i in range(3):
+            for j in range(3):
+                A[i, j] = 1.0 if i == j else 0.0
+        A[3, 0], A[3, 1], A[3, 2] = 0.0, -r2, r1
+        A[4, 0], A[4, 1], A[4, 2] = r2, 0.0, -r0
+        A[5, 0], A[5, 1], A[5, 2] = -r1, r0, 0.0
+        AtP = A.T @ P
+        N = AtP @ A
+        for i in range(3):
+            for j in range(3):
+                N[i, j] += wt[b] * tan[b, i] * tan[b, j]
+        Ni = np.linalg.inv(N)
+        F = Ni @ (AtP @ wc)
+        res = wc - A @ F
+        chi = res @ (P @ res)
+        tf = tan[b, 0] * F[0] + tan[b, 1] * F[1] + tan[b, 2] * F[2]
+        chi += wt[b] * tf * tf
+        for a in range(dL.shape[1]):
+            if math.isfinite(length_std[a]):
+                q = dL[b, a] / length_std[a]
+                chi += q * q
+        score = chi + logdet
+        if wt[b] == 0.0:
+            sd = math.sqrt(max(tan[b] @ (Ni @ tan[b]), 1e-18))
+            occ = 2.0 * free_range / (math.sqrt(2.0 * math.pi) * sd)
+            if occ > 1.0:
+                score += 2.0 * math.log(occ)
+        cost[b] = score
+        for i in range(3):
+            force[b, i] = F[i]
+            for j in range(3):
+                force_cov[b, i, j] = Ni[i, j]
+
+
+@njit(cache=True, error_model="numpy")
+def frames_along(ring_start, ring_length, n_beams, length, s, tips, bases, point, rot):
+    """Backbone point (B, 3) and section rotation (B, 3, 3) at arc lengths ``s`` (B,) of B
+    solved shapes (``tips``/``bases`` (B, N, 4, 4): each beam's tip and base face); the rules
+    of :func:`ccrobot.estimation.geometry.backbone_frames`."""
+    for b in range(s.shape[0]):
+        sb = min(max(s[b], 0.0), length)
+        k = 0
+        while k < n_beams and ring_start[k + 1] <= sb:
+            k += 1
+        end = ring_start[k] + ring_length[k]
+        on_beam = sb > end and k < n_beams
+        Rk = np.eye(3)
+        pk = np.zeros(3)
+        if k > 0:
+            Rk = tips[b, k - 1, :3, :3].copy()
+            pk = tips[b, k - 1, :3, 3].copy()
+        if not on_beam:
+            off = min(sb - ring_start[k], ring_length[k])
+            for i in range(3):
+                point[b, i] = pk[i] + Rk[i, 2] * off
+                for j in range(3):
+                    rot[b, i, j] = Rk[i, j]
+            continue
+        f = (sb - end) / (ring_start[k + 1] - end)
+        z = np.empty(3)
+        for i in range(3):
+            point[b, i] = bases[b, k, i, 3] + (tips[b, k, i, 3] - bases[b, k, i, 3]) * f
+            z[i] = bases[b, k, i, 2] * (1.0 - f) + tips[b, k, i, 2] * f
+        z /= math.sqrt(z[0] * z[0] + z[1] * z[1] + z[2] * z[2])
+        x = Rk[:, 0] - z * (Rk[0, 0] * z[0] + Rk[1, 0] * z[1] + Rk[2, 0] * z[2])
+        x /= math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
+        y = np.array([z[1] * x[2] - z[2] * x[1], z[2] * x[0] - z[0] * x[2],
+                      z[0] * x[1] - z[1] * x[0]])
+        for i in range(3):
+            rot[b, i, 0] = x[i]
+            rot[b, i, 1] = y[i]
+            rot[b, i, 2] = z[i]

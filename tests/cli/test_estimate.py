@@ -1,0 +1,63 @@
+"""``ccrobot estimate`` and ``ccrobot experiment perception`` end to end on short sessions."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from ccrobot.cli import EXIT_USAGE, main
+from ccrobot.estimation.scoring import METRIC_KEYS
+from ccrobot.frames import read_recording
+
+
+@pytest.fixture(scope="module")
+def probe_file(tmp_path_factory):
+    from ccrobot.twin import run_probe, write_session
+
+    path = tmp_path_factory.mktemp("probe") / "probe.h5"
+    write_session(run_probe(seed=0, quick=True, n_presses=3), path)
+    return path
+
+
+def test_estimate_writes_estimates_metrics_and_figure(probe_file, tmp_path, capsys):
+    out = tmp_path / "est"
+    assert main(["estimate", str(probe_file), "--out", str(out), "--every", "10"]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert set(m) == set(METRIC_KEYS)
+    assert m["n_frames"] > 100 and 0 <= m["observable_fraction"] <= 1
+    rec = read_recording(out / "estimates.h5")
+    e = rec["estimate"]
+    assert e["force"].shape == (m["n_frames"], 3) and e["contact"].dtype == bool
+    assert "truth" in rec.streams and (out / "perception.png").stat().st_size > 1000
+    # an existing output needs --force; the session itself is never an output
+    assert main(["estimate", str(probe_file), "--out", str(out), "--every", "10"]) == EXIT_USAGE
+    assert "force" in capsys.readouterr().err
+    assert main(["estimate", str(probe_file), "--out", str(tmp_path / "x"), "--every",
+                 "0"]) == EXIT_USAGE
+
+
+def test_estimate_names_a_bad_session(tmp_path, capsys):
+    bad = tmp_path / "bad.h5"
+    bad.write_text("not hdf5")
+    assert main(["estimate", str(bad), "--out", str(tmp_path / "o")]) == EXIT_USAGE
+    assert "bad.h5" in capsys.readouterr().err
+
+
+def test_experiment_perception_quick(tmp_path, capsys):
+    """Both protocols, both methods, one CSV row each (every 25th frame: a smoke run)."""
+    out = tmp_path / "perc"
+    assert main(["experiment", "perception", "--out", str(out), "--quick", "--seed", "1",
+                 "--every", "25"]) == 0
+    lines = (out / "perception.csv").read_text().splitlines()
+    assert lines[0].startswith("protocol,method,seed,force_error_mean_mN")
+    rows = [r.split(",") for r in lines[1:]]
+    assert [(r[0], r[1]) for r in rows] == [("contact", "weighted"), ("contact", "paper"),
+                                           ("probe", "weighted"), ("probe", "paper")]
+    # the paper's method reports no interval: its coverage is empty (nan)
+    head = lines[0].split(",")
+    cov = head.index("coverage_95")
+    assert all(math.isnan(float(r[cov])) for r in rows if r[1] == "paper")
+    assert all(np.isfinite(float(r[head.index("force_error_mean_mN")])) for r in rows)

@@ -1,0 +1,177 @@
+"""ContactEstimator: recovery on data from its own model (an exact reference), every status
+code, bad inputs, the paper's method."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import ccrobot
+from ccrobot.estimation import ContactEstimator, EstimateStatus, NoiseModel
+from ccrobot.estimation.geometry import backbone_frames
+from ccrobot.frames import Frame, Recording, Stream
+from ccrobot.statics import Contact, model_arrays
+
+REST = np.full(8, 0.3)  # N, every cable at the rest state
+LOAD = np.array([2.5, 3.5, 1.0, 0.3, 0.02, 0.02, 0.02, 0.3])  # N, a bend (C5-C7 slack)
+STAMPS = {"ft": None, "gauges": None, "encoder": None}
+
+
+def _frame(t, T, w, u, known=False, sat=None, **kw):
+    stamps = {k: t for k in STAMPS}
+    stamps.update(kw.pop("stamps", {}))
+    return Frame(float(t), stamps, tension=np.asarray(T, float), capstan_travel=np.asarray(u),
+                 wrench=np.asarray(w, float),
+                 wrench_saturated=np.zeros(6, bool) if sat is None else sat, known_state=known,
+                 **kw)
+
+
+def _travel(dL):
+    """Capstan travel that gives the cable length change dL of C1-C4 (C5-C8 slack here)."""
+    return -np.asarray(dL)[:4]
+
+
+@pytest.fixture(scope="module")
+def model_data(dual):
+    """Frames made by the estimator's own static model: a rest window, then a normal contact
+    at a ring point and at a beam point of the bent robot (ideal sensors)."""
+    solver = ccrobot.Solver(dual)
+    m = model_arrays(dual)
+    rest = solver.solve(REST)
+    # capstan friction with memory from the rest state, as the estimator solves after its tare
+    bent = solver.solve(LOAD, previous=rest)
+    cases = []
+    for s, theta, f in ((m.ring_start[16] + 0.4 * m.ring_length[16], 0.8, 0.30),
+                        (m.ring_start[7] + m.ring_length[7] + 0.35e-3, 2.5, 0.25)):
+        _, R = backbone_frames(m, bent, np.array([s]))
+        a = theta - m.ring_frame_twist[np.searchsorted(m.ring_start, s, side="right") - 1]
+        normal = -(R[0] @ np.array([math.cos(a), math.sin(a), 0.0]))
+        F = f * normal
+        for _ in range(3):  # the normal at the loaded shape (a dead load along it)
+            hit = solver.solve(LOAD, contacts=Contact(F, s=s, theta=theta), previous=rest)
+            _, R = backbone_frames(m, hit, np.array([s]))
+            z = R[0][:, 2]
+            F = f * (F - z * (z @ F)) / np.linalg.norm(F - z * (z @ F))
+        hit = solver.solve(LOAD, contacts=Contact(F, s=s, theta=theta), previous=rest)
+        assert hit.converged
+        cases.append((s, theta, F, hit))
+    return rest, bent, cases
+
+
+def _tared(dual, rest, **kw):
+    est = ContactEstimator(dual, tare_duration=0.004, **kw)
+    for k in range(4):  # the window is 4 ms long: untared until the frame at 4 ms
+        e = est.update(_frame(k * 1e-3, REST, rest.sensed_wrench, np.zeros(4), known=True))
+        assert e.status == EstimateStatus.UNTARED and not e.valid and not est.tared
+    e = est.update(_frame(4e-3, REST, rest.sensed_wrench, np.zeros(4), known=True))
+    assert est.tared and e.valid
+    return est
+
+
+def test_recovers_force_and_location_of_its_own_model(dual, model_data):
+    """Ideal sensors and the estimator's own model: the location within 0.3 mm inside its
+    95 % interval, the force within 3 mN, the material angle within 3 deg (a planted sign
+    slip in the cables' wrench, the moment or the frames breaks these)."""
+    rest, _, cases = model_data
+    for s, theta, F, hit in cases:
+        est = _tared(dual, rest)
+        u = _travel(hit.cable_length_change - rest.cable_length_change)
+        for k in range(4):  # re-acquire, then track
+            e = est.update(_frame(0.01 + k * 1e-3, LOAD, hit.sensed_wrench, u))
+        assert e.status == EstimateStatus.OK and e.valid and e.contact, e
+        assert abs(e.s - s) < 0.3e-3, (e.s, s)  # m
+        assert e.s_low <= s <= e.s_high
+        assert e.observable
+        assert np.linalg.norm(e.force - F) < 3e-3, (e.force, F)  # N
+        assert np.all(e.force_std > 0) and np.all(e.force_std < 0.05)
+        assert abs(math.remainder(e.theta - theta, 2 * math.pi)) < math.radians(3)
+        # the tip pose of the estimated contact: the capstan friction memory comes from the
+        # track's previous frames (the first one solved at a grid point), not from the rest
+        # state as in the data: 0.11 mm apart here
+        assert np.linalg.norm(e.T_base_tip[:3, 3] - hit.tip_pose[:3, 3]) < 0.2e-3, (
+            e.T_base_tip[:3, 3] - hit.tip_pose[:3, 3])  # m
+        assert np.abs(e.T_base_tip[:3, :3] - hit.tip_pose[:3, :3]).max() < 0.01  # 0.6 deg
+
+
+def test_no_contact_below_the_noise(dual, model_data):
+    """The bent robot without a contact: status NO_CONTACT, valid, no location, and the
+    tip pose of the contact-free shape."""
+    rest, bent, _ = model_data
+    est = _tared(dual, rest)
+    u = _travel(bent.cable_length_change - rest.cable_length_change)
+    e = est.update(_frame(0.01, LOAD, bent.sensed_wrench, u))
+    assert e.status == EstimateStatus.NO_CONTACT and e.valid and not e.contact
+    assert math.isnan(e.s) and not e.observable
+    assert np.allclose(e.T_base_tip, bent.tip_pose, atol=1e-6)
+    # a force of 20 sigma of the F/T noise on x is a contact
+    w = np.array(bent.sensed_wrench, float)
+    w[0] += 20 * NoiseModel().ft_force
+    assert est.update(_frame(0.011, LOAD, w, u)).contact
+
+
+def test_every_status_without_raising(dual, model_data):
+    rest, bent, _ = model_data
+    est = _tared(dual, rest)
+    u = np.zeros(4)
+    w = bent.sensed_wrench
+    bad_T = LOAD.copy()
+    bad_T[2] = np.nan
+    cases = {
+        EstimateStatus.BAD_INPUT: [_frame(0.02, bad_T, w, u),
+                                   _frame(0.02, LOAD, np.full(6, np.nan), u),
+                                   Frame(0.02, {}, tension=LOAD, capstan_travel=u)],
+        EstimateStatus.SATURATED: [_frame(0.02, LOAD, w, u, sat=np.eye(6, dtype=bool)[2])],
+        EstimateStatus.STALE: [_frame(0.05, LOAD, w, u, stamps={"ft": 0.02})],
+    }
+    for status, frames in cases.items():
+        for f in frames:
+            e = est.update(f)
+            assert e.status == status and not e.valid and e.reason, (status, e)
+            assert np.all(np.isnan(e.force))
+    assert "Fz" in est.update(cases[EstimateStatus.SATURATED][0]).reason
+
+
+def test_run_names_missing_streams(dual):
+    est = ContactEstimator(dual)
+    rec = Recording("runtime_log", {"gauges": Stream([0.0, 0.001],
+                                                     {"tension": np.full((2, 8), 0.3)})})
+    with pytest.raises(ValueError, match="/ft/wrench.*/encoder/capstan_travel"):
+        list(est.run(rec))
+
+
+@pytest.mark.parametrize("kw, match", [({"method": "best"}, "method"),
+                                       ({"grid": 2}, "grid"),
+                                       ({"rest_force": [0, 1]}, "rest_force"),
+                                       ({"cable_compliance": -1.0}, "cable_compliance")])
+def test_bad_options(dual, kw, match):
+    with pytest.raises(ValueError, match=match):
+        ContactEstimator(dual, **kw)
+
+
+def test_noise_model_checks():
+    with pytest.raises(ValueError, match="ft_force"):
+        NoiseModel(ft_force=-1.0)
+    n = NoiseModel()
+    T = np.linspace(0, 3, 8)
+    C = n.tension_covariance(T, np.zeros(8))
+    assert np.allclose(np.diag(C), n.tension_std(T, np.zeros(8)) ** 2
+                       + (n.tension_common * T) ** 2)
+    # the error keeps a share of the peak load (hysteresis) back at rest
+    assert np.all(n.tension_std(np.zeros(8), np.zeros(8), peak=T)
+                  >= n.tension_floor + n.tension_rel * n.tension_memory * T - 1e-15)
+
+
+def test_paper_method_on_its_own_model(dual, model_data):
+    """The paper's two-step method on ideal data from the model: step 1 gives the force
+    exactly; its range-normalised cost finds the location within 0.5 mm; no interval."""
+    rest, _, cases = model_data
+    s, _theta, F, hit = cases[0]
+    est = _tared(dual, rest, method="paper")
+    u = _travel(hit.cable_length_change - rest.cable_length_change)
+    e = est.update(_frame(0.01, LOAD, hit.sensed_wrench, u))
+    assert e.status == EstimateStatus.OK and e.contact
+    assert np.linalg.norm(e.force - F) < 1e-6  # N: F_c = F_s - sum T d exactly
+    assert abs(e.s - s) < 0.5e-3, (e.s, s)
+    assert math.isnan(e.s_low) and math.isnan(e.s_high)
