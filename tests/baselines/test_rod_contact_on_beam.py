@@ -20,10 +20,14 @@ def test_lever_arm_is_the_arc_length(robot):
     to 1 um; the nearer-ring rule would be off by up to half a notch (0.35 mm)."""
     m = model_arrays(robot)
     ends = m.ring_start + m.ring_length
-    s = np.array([ends[0] + 0.5 * (m.ring_start[1] - ends[0]),   # mid beam 1
-                  ends[3] + 0.25 * (m.ring_start[4] - ends[3]),  # a quarter into beam 4
-                  ends[5] + 0.9 * (m.ring_start[6] - ends[5]),
-                  m.ring_start[2] + 0.3 * m.ring_length[2]])     # inside a ring
+    s = np.array(
+        [
+            ends[0] + 0.5 * (m.ring_start[1] - ends[0]),  # mid beam 1
+            ends[3] + 0.25 * (m.ring_start[4] - ends[3]),  # a quarter into beam 4
+            ends[5] + 0.9 * (m.ring_start[6] - ends[5]),
+            m.ring_start[2] + 0.3 * m.ring_length[2],
+        ]
+    )  # inside a ring
     F = np.array([1e-3, 0.0, 0.0])
     t = np.zeros(8)
     for sc in s:
@@ -68,8 +72,12 @@ def test_on_beam_contact_against_the_core(robot):
         a, b = m.ring_start[k] + m.ring_length[k], m.ring_start[k + 1]
         mid = 0.5 * (a + b)
         # the force across the beam's compliant direction (x or y: the notch orientation)
-        F = max((np.array([0.3, 0.0, 0.0]), np.array([0.0, 0.3, 0.0])), key=lambda f: np.linalg.norm(
-            ccrobot.solve(robot, t, contact=Contact(f, s=mid)).tip_position - free_core))
+        F = max(
+            (np.array([0.3, 0.0, 0.0]), np.array([0.0, 0.3, 0.0])),
+            key=lambda f: np.linalg.norm(
+                ccrobot.solve(robot, t, contact=Contact(f, s=mid)).tip_position - free_core
+            ),
+        )
         rod = solve_rod(robot, t, contact=Contact(F, s=mid)).tip_position - free_rod
         core = ccrobot.solve(robot, t, contact=Contact(F, s=mid)).tip_position - free_core
         assert np.linalg.norm(rod - core) < 0.05 * np.linalg.norm(core)

@@ -35,8 +35,10 @@ def test_estimate_writes_estimates_metrics_and_figure(probe_file, tmp_path, caps
     # an existing output needs --force; the session itself is never an output
     assert main(["estimate", str(probe_file), "--out", str(out), "--every", "10"]) == EXIT_USAGE
     assert "force" in capsys.readouterr().err
-    assert main(["estimate", str(probe_file), "--out", str(tmp_path / "x"), "--every",
-                 "0"]) == EXIT_USAGE
+    assert (
+        main(["estimate", str(probe_file), "--out", str(tmp_path / "x"), "--every", "0"])
+        == EXIT_USAGE
+    )
 
 
 def test_estimate_names_a_bad_session(tmp_path, capsys):
@@ -49,13 +51,31 @@ def test_estimate_names_a_bad_session(tmp_path, capsys):
 def test_experiment_perception_quick(tmp_path, capsys):
     """Both protocols, both methods, one CSV row each (every 25th frame: a smoke run)."""
     out = tmp_path / "perc"
-    assert main(["experiment", "perception", "--out", str(out), "--quick", "--seed", "1",
-                 "--every", "25"]) == 0
+    assert (
+        main(
+            [
+                "experiment",
+                "perception",
+                "--out",
+                str(out),
+                "--quick",
+                "--seed",
+                "1",
+                "--every",
+                "25",
+            ]
+        )
+        == 0
+    )
     lines = (out / "perception.csv").read_text().splitlines()
     assert lines[0].startswith("protocol,method,seed,force_error_mean_mN")
     rows = [r.split(",") for r in lines[1:]]
-    assert [(r[0], r[1]) for r in rows] == [("contact", "weighted"), ("contact", "paper"),
-                                           ("probe", "weighted"), ("probe", "paper")]
+    assert [(r[0], r[1]) for r in rows] == [
+        ("contact", "weighted"),
+        ("contact", "paper"),
+        ("probe", "weighted"),
+        ("probe", "paper"),
+    ]
     # the paper's method reports no interval: its coverage is empty (nan)
     head = lines[0].split(",")
     cov = head.index("coverage_95")

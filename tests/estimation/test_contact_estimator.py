@@ -22,10 +22,16 @@ STAMPS = {"ft": None, "gauges": None, "encoder": None}
 def _frame(t, T, w, u, known=False, sat=None, **kw):
     stamps = {k: t for k in STAMPS}
     stamps.update(kw.pop("stamps", {}))
-    return Frame(float(t), stamps, tension=np.asarray(T, float), capstan_travel=np.asarray(u),
-                 wrench=np.asarray(w, float),
-                 wrench_saturated=np.zeros(6, bool) if sat is None else sat, known_state=known,
-                 **kw)
+    return Frame(
+        float(t),
+        stamps,
+        tension=np.asarray(T, float),
+        capstan_travel=np.asarray(u),
+        wrench=np.asarray(w, float),
+        wrench_saturated=np.zeros(6, bool) if sat is None else sat,
+        known_state=known,
+        **kw,
+    )
 
 
 def _travel(dL):
@@ -43,8 +49,10 @@ def model_data(dual):
     # capstan friction with memory from the rest state, as the estimator solves after its tare
     bent = solver.solve(LOAD, previous=rest)
     cases = []
-    for s, theta, f in ((m.ring_start[16] + 0.4 * m.ring_length[16], 0.8, 0.30),
-                        (m.ring_start[7] + m.ring_length[7] + 0.35e-3, 2.5, 0.25)):
+    for s, theta, f in (
+        (m.ring_start[16] + 0.4 * m.ring_length[16], 0.8, 0.30),
+        (m.ring_start[7] + m.ring_length[7] + 0.35e-3, 2.5, 0.25),
+    ):
         _, R = backbone_frames(m, bent, np.array([s]))
         a = theta - m.ring_frame_twist[np.searchsorted(m.ring_start, s, side="right") - 1]
         normal = -(R[0] @ np.array([math.cos(a), math.sin(a), 0.0]))
@@ -91,7 +99,8 @@ def test_recovers_force_and_location_of_its_own_model(dual, model_data):
         # track's previous frames (the first one solved at a grid point), not from the rest
         # state as in the data: 0.11 mm apart here
         assert np.linalg.norm(e.T_base_tip[:3, 3] - hit.tip_pose[:3, 3]) < 0.2e-3, (
-            e.T_base_tip[:3, 3] - hit.tip_pose[:3, 3])  # m
+            e.T_base_tip[:3, 3] - hit.tip_pose[:3, 3]
+        )  # m
         assert np.abs(e.T_base_tip[:3, :3] - hit.tip_pose[:3, :3]).max() < 0.01  # 0.6 deg
 
 
@@ -119,9 +128,11 @@ def test_every_status_without_raising(dual, model_data):
     bad_T = LOAD.copy()
     bad_T[2] = np.nan
     cases = {
-        EstimateStatus.BAD_INPUT: [_frame(0.02, bad_T, w, u),
-                                   _frame(0.02, LOAD, np.full(6, np.nan), u),
-                                   Frame(0.02, {}, tension=LOAD, capstan_travel=u)],
+        EstimateStatus.BAD_INPUT: [
+            _frame(0.02, bad_T, w, u),
+            _frame(0.02, LOAD, np.full(6, np.nan), u),
+            Frame(0.02, {}, tension=LOAD, capstan_travel=u),
+        ],
         EstimateStatus.SATURATED: [_frame(0.02, LOAD, w, u, sat=np.eye(6, dtype=bool)[2])],
         EstimateStatus.STALE: [_frame(0.05, LOAD, w, u, stamps={"ft": 0.02})],
     }
@@ -135,16 +146,22 @@ def test_every_status_without_raising(dual, model_data):
 
 def test_run_names_missing_streams(dual):
     est = ContactEstimator(dual)
-    rec = Recording("runtime_log", {"gauges": Stream([0.0, 0.001],
-                                                     {"tension": np.full((2, 8), 0.3)})})
+    rec = Recording(
+        "runtime_log", {"gauges": Stream([0.0, 0.001], {"tension": np.full((2, 8), 0.3)})}
+    )
     with pytest.raises(ValueError, match="/ft/wrench.*/encoder/capstan_travel"):
         list(est.run(rec))
 
 
-@pytest.mark.parametrize("kw, match", [({"method": "best"}, "method"),
-                                       ({"grid": 2}, "grid"),
-                                       ({"rest_force": [0, 1]}, "rest_force"),
-                                       ({"cable_compliance": -1.0}, "cable_compliance")])
+@pytest.mark.parametrize(
+    "kw, match",
+    [
+        ({"method": "best"}, "method"),
+        ({"grid": 2}, "grid"),
+        ({"rest_force": [0, 1]}, "rest_force"),
+        ({"cable_compliance": -1.0}, "cable_compliance"),
+    ],
+)
 def test_bad_options(dual, kw, match):
     with pytest.raises(ValueError, match=match):
         ContactEstimator(dual, **kw)
@@ -156,11 +173,12 @@ def test_noise_model_checks():
     n = NoiseModel()
     T = np.linspace(0, 3, 8)
     C = n.tension_covariance(T, np.zeros(8))
-    assert np.allclose(np.diag(C), n.tension_std(T, np.zeros(8)) ** 2
-                       + (n.tension_common * T) ** 2)
+    assert np.allclose(np.diag(C), n.tension_std(T, np.zeros(8)) ** 2 + (n.tension_common * T) ** 2)
     # the error keeps a share of the peak load (hysteresis) back at rest
-    assert np.all(n.tension_std(np.zeros(8), np.zeros(8), peak=T)
-                  >= n.tension_floor + n.tension_rel * n.tension_memory * T - 1e-15)
+    assert np.all(
+        n.tension_std(np.zeros(8), np.zeros(8), peak=T)
+        >= n.tension_floor + n.tension_rel * n.tension_memory * T - 1e-15
+    )
 
 
 def test_paper_method_on_its_own_model(dual, model_data):

@@ -31,6 +31,7 @@ def test_compiled_scores_equal_the_reference(dual):
     args = (m, res, s, wc, cov, F, 0.5e-3 + 0.01 * s, lm, ls, tstd)
     a, b = weighted_scores(*args), weighted_scores_reference(*args)
     assert np.allclose(a.cost, b.cost, rtol=1e-9, atol=1e-9)
+    assert np.allclose(a.chi2, b.chi2, rtol=1e-9, atol=1e-9) and np.all(a.chi2 >= 0)
     assert np.allclose(a.force, b.force, rtol=1e-9, atol=1e-12)  # N
     assert np.allclose(a.force_cov, b.force_cov, rtol=1e-9, atol=1e-15)
 

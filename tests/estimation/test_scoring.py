@@ -16,9 +16,20 @@ def _rec():
     F[2, 0] = 0.2
     on = np.array([False, False, True, False, False])
     s = np.where(on, 0.01, np.nan)
-    return Recording("twin_session", {"truth": Stream(t, {
-        "contact_force": F, "contact_s": s, "contact_theta": np.where(on, 0.5, np.nan),
-        "in_contact": on})})
+    return Recording(
+        "twin_session",
+        {
+            "truth": Stream(
+                t,
+                {
+                    "contact_force": F,
+                    "contact_s": s,
+                    "contact_theta": np.where(on, 0.5, np.nan),
+                    "in_contact": on,
+                },
+            )
+        },
+    )
 
 
 def test_truth_interpolates_inside_a_press():
@@ -31,14 +42,16 @@ def test_truth_interpolates_inside_a_press():
 def test_metrics_of_known_errors():
     rec = _rec()
     t = np.array([0.5, 1.5, 2.0, 2.5, 3.5])
-    est = {"time": t, "valid": np.ones(5, bool),
-           "contact": np.array([True, True, True, True, False]),
-           "observable": np.array([False, True, True, False, False]),
-           "force": np.array([[0, 0, 0], [0.11, 0, 0], [0.2, 0, 0], [0.1, 0.003, 0],
-                              [0, 0, 0]]),
-           "s": np.array([0.02, 0.011, 0.0095, 0.014, np.nan]),
-           "s_low": np.array([np.nan, 0.0095, 0.009, 0.0, np.nan]),
-           "s_high": np.array([np.nan, 0.0115, 0.0098, 0.02, np.nan])}
+    est = {
+        "time": t,
+        "valid": np.ones(5, bool),
+        "contact": np.array([True, True, True, True, False]),
+        "observable": np.array([False, True, True, False, False]),
+        "force": np.array([[0, 0, 0], [0.11, 0, 0], [0.2, 0, 0], [0.1, 0.003, 0], [0, 0, 0]]),
+        "s": np.array([0.02, 0.011, 0.0095, 0.014, np.nan]),
+        "s_low": np.array([np.nan, 0.0095, 0.009, 0.0, np.nan]),
+        "s_high": np.array([np.nan, 0.0115, 0.0098, 0.02, np.nan]),
+    }
     m = score_estimates(rec, est, rate_hz=100.0)
     assert set(m) == set(METRIC_KEYS)
     assert m["force_error_mean_mN"] == pytest.approx((10 + 0 + 3) / 3)

@@ -20,8 +20,13 @@ from ccrobot.frames import Recording, Stream, write_recording
 from ccrobot.robot import load_robot
 from ccrobot.twin import Drive
 
-__all__ = ["bench_estimate", "estimate_session", "estimator_for_session",
-           "run_perception_experiment", "write_estimates"]
+__all__ = [
+    "bench_estimate",
+    "estimate_session",
+    "estimator_for_session",
+    "run_perception_experiment",
+    "write_estimates",
+]
 
 
 def estimator_for_session(rec: Recording, method: str = "weighted") -> ContactEstimator:
@@ -41,8 +46,13 @@ def estimator_for_session(rec: Recording, method: str = "weighted") -> ContactEs
     return ContactEstimator(robot, method=method, rest_force=rest, cable_compliance=comp)
 
 
-def estimate_session(rec: Recording, method: str = "weighted", *, every: int = 1,
-                     progress: Callable[[int, int], None] | None = None) -> tuple[dict, dict]:
+def estimate_session(
+    rec: Recording,
+    method: str = "weighted",
+    *,
+    every: int = 1,
+    progress: Callable[[int, int], None] | None = None,
+) -> tuple[dict, dict]:
     """(estimate arrays, metrics) of one session; ``every``: estimate every n-th F/T frame
     (the tare window is always read in full)."""
     est = estimator_for_session(rec, method)
@@ -74,15 +84,20 @@ def _figure(rec: Recording, arrays: dict, path: Path) -> None:
     ax[0, 0].legend()
     ax[0, 1].plot(t, tr["s"] * 1e3, "k-", lw=1, label="truth")
     ax[0, 1].plot(t, arrays["s"] * 1e3, "C1.", ms=1, label="estimate")
-    ax[0, 1].fill_between(t, arrays["s_low"] * 1e3, arrays["s_high"] * 1e3, color="C1",
-                          alpha=0.2, label="95 % interval")
+    ax[0, 1].fill_between(
+        t,
+        arrays["s_low"] * 1e3,
+        arrays["s_high"] * 1e3,
+        color="C1",
+        alpha=0.2,
+        label="95 % interval",
+    )
     ax[0, 1].set(xlabel="time [s]", ylabel="s [mm]", title="contact location")
     ax[0, 1].legend()
     err = np.abs(arrays["s"] - tr["s"]) * 1e3
     obs = np.asarray(arrays["observable"], bool)
     ftrue = np.linalg.norm(tr["force"], axis=1) * 1e3
-    for a, x, lab in ((ax[1, 0], ftrue, "true |F| [mN]"), (ax[1, 1], tr["s"] * 1e3,
-                                                           "true s [mm]")):
+    for a, x, lab in ((ax[1, 0], ftrue, "true |F| [mN]"), (ax[1, 1], tr["s"] * 1e3, "true s [mm]")):
         a.plot(x[~obs], err[~obs], ".", color="0.6", ms=2, label="not observable")
         a.plot(x[obs], err[obs], "C2.", ms=2, label="observable")
         a.set(xlabel=lab, ylabel="location error [mm]")
@@ -93,17 +108,21 @@ def _figure(rec: Recording, arrays: dict, path: Path) -> None:
     plt.close(fig)
 
 
-def write_estimates(out: Path, rec: Recording, arrays: dict, metrics: dict,
-                    method: str) -> list[Path]:
+def write_estimates(
+    out: Path, rec: Recording, arrays: dict, metrics: dict, method: str
+) -> list[Path]:
     """estimates.h5 (the ``estimate`` stream beside the session's truth), metrics.json and
     the figure perception.png in ``out``."""
     out = Path(out)
-    streams = {"estimate": Stream(arrays["time"], {k: v for k, v in arrays.items()
-                                                    if k != "time"})}
+    streams = {"estimate": Stream(arrays["time"], {k: v for k, v in arrays.items() if k != "time"})}
     if "truth" in rec.streams:
         streams["truth"] = rec["truth"]
-    meta = {"method": method, "session": rec.meta.get("protocol", ""),
-            "seed": rec.meta.get("seed"), "metrics": metrics}
+    meta = {
+        "method": method,
+        "session": rec.meta.get("protocol", ""),
+        "seed": rec.meta.get("seed"),
+        "metrics": metrics,
+    }
     paths = [write_recording(Recording("estimates", streams, meta), out / "estimates.h5")]
     paths.append(write_text(out / "metrics.json", json.dumps(metrics, indent=2) + "\n"))
     try:
@@ -114,14 +133,17 @@ def write_estimates(out: Path, rec: Recording, arrays: dict, metrics: dict,
     return paths
 
 
-def run_perception_experiment(out: Path, *, seed: int = 1, quick: bool = False,
-                              every: int = 1, progress=None) -> list[dict]:
+def run_perception_experiment(
+    out: Path, *, seed: int = 1, quick: bool = False, every: int = 1, progress=None
+) -> list[dict]:
     """``contact`` and ``probe`` with both methods on the same sessions; writes
     perception.csv (one row per protocol and method) in ``out``; returns the rows."""
     from ccrobot.twin import run_probe, run_protocol
 
-    sessions = {"contact": run_protocol("contact", seed=seed, quick=quick),
-                "probe": run_probe(seed=seed, quick=quick, n_presses=4 if quick else 12)}
+    sessions = {
+        "contact": run_protocol("contact", seed=seed, quick=quick),
+        "probe": run_probe(seed=seed, quick=quick, n_presses=4 if quick else 12),
+    }
     rows = []
     for name, rec in sessions.items():
         for method in ("weighted", "paper"):
@@ -155,6 +177,11 @@ def bench_estimate(rec: Recording, *, method: str = "weighted", frames: int = 20
         if len(lat) >= frames:
             break
     a = np.array(lat) * 1e3
-    return {"method": method, "frames": int(a.size), "p50_ms": float(np.median(a)),
-            "p99_ms": float(np.percentile(a, 99)), "max_ms": float(a.max()),
-            "rate_hz": float(a.size / (a.sum() / 1e3))}
+    return {
+        "method": method,
+        "frames": int(a.size),
+        "p50_ms": float(np.median(a)),
+        "p99_ms": float(np.percentile(a, 99)),
+        "max_ms": float(a.max()),
+        "rate_hz": float(a.size / (a.sum() / 1e3)),
+    }

@@ -23,18 +23,25 @@ class Progress:
         if pct // 2 != self.last // 2 or done == total:
             self.last = pct
             bar = "#" * (pct // 4)
-            print(f"\r{self.label} [{bar:<25}] {pct:3d} % ({done}/{total} frames)",
-                  end="\n" if done == total else "", file=sys.stderr, flush=True)
+            print(
+                f"\r{self.label} [{bar:<25}] {pct:3d} % ({done}/{total} frames)",
+                end="\n" if done == total else "",
+                file=sys.stderr,
+                flush=True,
+            )
 
 
 def add_estimate_parser(sub) -> None:
-    p = sub.add_parser("estimate", help="contact force and location from a session "
-                                        "(estimates.h5, metrics.json, figure)")
+    p = sub.add_parser(
+        "estimate",
+        help="contact force and location from a session (estimates.h5, metrics.json, figure)",
+    )
     p.add_argument("session", type=Path, help="session file (.h5)")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--method", choices=("weighted", "paper"), default="weighted")
-    p.add_argument("--every", type=int, default=1,
-                   help="estimate every n-th F/T frame (default 1: all)")
+    p.add_argument(
+        "--every", type=int, default=1, help="estimate every n-th F/T frame (default 1: all)"
+    )
     add_force(p)
     p.set_defaults(func=cmd_estimate)
 
@@ -50,8 +57,9 @@ def cmd_estimate(args: argparse.Namespace) -> int:
     check_outputs([out / n for n in OUTPUTS], force=args.force, inputs=[args.session])
     check_regular_file(args.session, max_bytes=8 * 2**30, what="session file")
     rec = load_session(args.session)
-    arrays, metrics = estimate_session(rec, args.method, every=args.every,
-                                       progress=Progress(f"estimate ({args.method})"))
+    arrays, metrics = estimate_session(
+        rec, args.method, every=args.every, progress=Progress(f"estimate ({args.method})")
+    )
     paths = write_estimates(out, rec, arrays, metrics, args.method)
     for k, v in metrics.items():
         print(f"{k}: {v:.4g}" if isinstance(v, float) else f"{k}: {v}")

@@ -13,5 +13,11 @@ from ccrobot.estimation.contact import METHODS, ContactEstimator
 from ccrobot.estimation.noise import NoiseModel
 from ccrobot.estimation.result import ESTIMATE_REASONS, ContactEstimate, EstimateStatus
 
-__all__ = ["ESTIMATE_REASONS", "METHODS", "ContactEstimate", "ContactEstimator",
-           "EstimateStatus", "NoiseModel"]
+__all__ = [
+    "ESTIMATE_REASONS",
+    "METHODS",
+    "ContactEstimate",
+    "ContactEstimator",
+    "EstimateStatus",
+    "NoiseModel",
+]

@@ -16,10 +16,26 @@ from numba import njit
 
 
 @njit(cache=True, error_model="numpy")
-def gls_scores(point, tan, wc, cov0, pos_var, fhat, f2, wt, dL, length_std, free_range,
-               cost, force, force_cov):
+def gls_scores(
+    point,
+    tan,
+    wc,
+    cov0,
+    pos_var,
+    fhat,
+    f2,
+    wt,
+    dL,
+    length_std,
+    free_range,
+    cost,
+    chi2,
+    force,
+    force_cov,
+):
     """For each candidate b: the GLS force (3,) with its covariance (3, 3) and the score
-    chi^2 + log det(cov) (+ the Occam term of a free-direction candidate).
+    chi^2 + log det(cov) (+ the Occam term of a free-direction candidate) in ``cost``, the
+    chi^2 alone in ``chi2``.
 
     point (B, 3) backbone points [m]; tan (B, 3) unit tangents; wc (6,) contact wrench; cov0
     (6, 6) sensor covariance; pos_var (B,) backbone position variance [m^2]; fhat (3,) unit
@@ -62,6 +78,7 @@ def gls_scores(point, tan, wc, cov0, pos_var, fhat, f2, wt, dL, length_std, free
             if math.isfinite(length_std[a]):
                 q = dL[b, a] / length_std[a]
                 chi += q * q
+        chi2[b] = chi
         score = chi + logdet
         if wt[b] == 0.0:
             sd = math.sqrt(max(tan[b] @ (Ni @ tan[b]), 1e-18))
@@ -107,8 +124,9 @@ def frames_along(ring_start, ring_length, n_beams, length, s, tips, bases, point
         z /= math.sqrt(z[0] * z[0] + z[1] * z[1] + z[2] * z[2])
         x = Rk[:, 0] - z * (Rk[0, 0] * z[0] + Rk[1, 0] * z[1] + Rk[2, 0] * z[2])
         x /= math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
-        y = np.array([z[1] * x[2] - z[2] * x[1], z[2] * x[0] - z[0] * x[2],
-                      z[0] * x[1] - z[1] * x[0]])
+        y = np.array(
+            [z[1] * x[2] - z[2] * x[1], z[2] * x[0] - z[0] * x[2], z[0] * x[1] - z[1] * x[0]]
+        )
         for i in range(3):
             rot[b, i, 0] = x[i]
             rot[b, i, 1] = y[i]

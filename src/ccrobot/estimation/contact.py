@@ -49,8 +49,11 @@ _NAN3 = np.full(3, np.nan)
 
 
 def _number(name: str, v, lo: float, hi: float) -> float:
-    if isinstance(v, bool) or not isinstance(v, int | float) or not (
-            math.isfinite(v) and lo <= v <= hi):
+    if (
+        isinstance(v, bool)
+        or not isinstance(v, int | float)
+        or not (math.isfinite(v) and lo <= v <= hi)
+    ):
         raise ValueError(f"ContactEstimator: {name} = {v!r}: must be a number in [{lo}, {hi}]")
     return float(v)
 
@@ -97,18 +100,32 @@ class ContactEstimator:
         cable-length terms (both methods).
     """
 
-    def __init__(self, robot: Robot, *, method: str = "weighted", noise: NoiseModel | None = None,
-                 rest_force=None, rest_s: float | None = None, cable_compliance: float = 0.0,
-                 tare_duration: float = 0.3, contact_chi2: float = 16.3,
-                 observable_width: float = 6e-3, grid: int = 24, lost_chi2: float = 25.0,
-                 max_age: float = 0.01, torque_range: float = 0.120,
-                 length_range: float = 3.2e-3, paper_tol: float = 0.1e-3,
-                 slack_tension: float = 0.1) -> None:
+    def __init__(
+        self,
+        robot: Robot,
+        *,
+        method: str = "weighted",
+        noise: NoiseModel | None = None,
+        rest_force=None,
+        rest_s: float | None = None,
+        cable_compliance: float = 0.0,
+        tare_duration: float = 0.3,
+        contact_chi2: float = 16.3,
+        observable_width: float = 6e-3,
+        grid: int = 24,
+        lost_chi2: float = 25.0,
+        max_age: float = 0.01,
+        torque_range: float = 0.120,
+        length_range: float = 3.2e-3,
+        paper_tol: float = 0.1e-3,
+        slack_tension: float = 0.1,
+    ) -> None:
         if not isinstance(robot, Robot):
             raise ValueError(f"ContactEstimator: robot = {robot!r}: must be a ccrobot.Robot")
         if method not in METHODS:
-            raise ValueError(f"ContactEstimator: method = {method!r}: must be one of "
-                             f"{', '.join(METHODS)}")
+            raise ValueError(
+                f"ContactEstimator: method = {method!r}: must be one of {', '.join(METHODS)}"
+            )
         if noise is not None and not isinstance(noise, NoiseModel):
             raise ValueError("ContactEstimator: noise must be a ccrobot.estimation.NoiseModel")
         self.robot, self.method = robot, method
@@ -134,8 +151,10 @@ class ContactEstimator:
         else:
             f = np.asarray(rest_force, dtype=float)
             if f.shape != (3,) or not np.all(np.isfinite(f)):
-                raise ValueError(f"ContactEstimator: rest_force = {rest_force!r}: must be 3 "
-                                 "finite numbers (newtons)")
+                raise ValueError(
+                    f"ContactEstimator: rest_force = {rest_force!r}: must be 3 "
+                    "finite numbers (newtons)"
+                )
             self.rest_force = f if np.any(f) else None
         self.rest_s = L if rest_s is None else _number("rest_s", rest_s, 0.0, L)
         # a load this close to the tip may act on the tip's end face, in any direction
@@ -159,26 +178,31 @@ class ContactEstimator:
         self._rest_travel = np.zeros(4)
         self._rest_length = np.zeros(8)
         self._t_tare = 0.0
-        self._prev = None          # (state (N, 3), span tensions (8, J - 1)) warm start
+        self._prev = None  # (state (N, 3), span tensions (8, J - 1)) warm start
         self._track: tuple[float, float] | None = None  # (s, sigma_s)
         self._force = None
         self._peak = np.zeros(8)  # peak |T - T_rest| since the tare [N]
+        self.reacquired: dict[str, int] = {}  # lost tracks by reason (diagnostics)
 
     def set_tare(self, bias, rest_tension, rest_travel=None, time: float = 0.0) -> None:
         """Set the F/T bias (6,) [sensor frame], the rest tensions (8,) [N] and travel (4,)
         [m] directly (instead of the rest-window tare)."""
         self.bias = np.asarray(bias, dtype=float).copy()
         self.rest_tension = np.asarray(rest_tension, dtype=float).copy()
-        self._rest_travel = (np.zeros(4) if rest_travel is None
-                             else np.asarray(rest_travel, dtype=float).copy())
+        self._rest_travel = (
+            np.zeros(4) if rest_travel is None else np.asarray(rest_travel, dtype=float).copy()
+        )
         res = self._rest_solve()
         self._rest_length = np.asarray(res.cable_length_change) if res is not None else 0.0
         self._t_tare = float(time)
         self.tared = True
 
     def _rest_solve(self):
-        c = (None if self.rest_force is None
-             else Contact(self.rest_force, s=self.rest_s, theta=0.0, radius=0.0))
+        c = (
+            None
+            if self.rest_force is None
+            else Contact(self.rest_force, s=self.rest_s, theta=0.0, radius=0.0)
+        )
         res = self.solver.solve(np.maximum(self.rest_tension, 0.0), contacts=c)
         return res if bool(res.converged) else None
 
@@ -201,8 +225,11 @@ class ContactEstimator:
     def _inputs(self, frame: Frame):
         """(tension, travel, wrench) or an EstimateStatus with a detail."""
         t = frame.time
-        for name, stream in (("wrench", "ft"), ("tension", "gauges"),
-                             ("capstan_travel", "encoder")):
+        for name, stream in (
+            ("wrench", "ft"),
+            ("tension", "gauges"),
+            ("capstan_travel", "encoder"),
+        ):
             v = getattr(frame, name)
             if v is None:
                 return EstimateStatus.BAD_INPUT, f"no {name} sample"
@@ -213,11 +240,15 @@ class ContactEstimator:
                 return EstimateStatus.STALE, f"{stream} sample {1e3 * (t - stamp):.3g} ms old"
         if frame.wrench_saturated is not None and np.any(frame.wrench_saturated):
             return EstimateStatus.SATURATED, "axes " + ",".join(
-                "Fx Fy Fz Mx My Mz".split()[i] for i in np.flatnonzero(frame.wrench_saturated))
+                "Fx Fy Fz Mx My Mz".split()[i] for i in np.flatnonzero(frame.wrench_saturated)
+            )
         if np.shape(frame.tension) != (8,):
             return EstimateStatus.BAD_INPUT, f"{np.size(frame.tension)} tensions: needs 8"
-        return (np.asarray(frame.tension, dtype=float), np.asarray(frame.capstan_travel, float),
-                np.asarray(frame.wrench, dtype=float))
+        return (
+            np.asarray(frame.tension, dtype=float),
+            np.asarray(frame.capstan_travel, float),
+            np.asarray(frame.wrench, dtype=float),
+        )
 
     def _to_base(self, w: np.ndarray) -> np.ndarray:
         """A sensor-frame wrench about the sensor origin as a base-frame wrench about the
@@ -229,8 +260,13 @@ class ContactEstimator:
         Ad = np.zeros((6, 6))
         Ad[:3, :3] = self._R_bs
         Ad[3:, 3:] = self._R_bs
-        px = np.array([[0, -self._p_bs[2], self._p_bs[1]], [self._p_bs[2], 0, -self._p_bs[0]],
-                       [-self._p_bs[1], self._p_bs[0], 0]])
+        px = np.array(
+            [
+                [0, -self._p_bs[2], self._p_bs[1]],
+                [self._p_bs[2], 0, -self._p_bs[0]],
+                [-self._p_bs[1], self._p_bs[0], 0],
+            ]
+        )
         Ad[3:, :3] = px @ self._R_bs
         return Ad @ C @ Ad.T
 
@@ -241,8 +277,9 @@ class ContactEstimator:
         try:
             return self._update(frame)
         except (ValueError, FloatingPointError, np.linalg.LinAlgError) as e:
-            return ContactEstimate.flagged(getattr(frame, "time", math.nan),
-                                           EstimateStatus.BAD_INPUT, str(e)[:120])
+            return ContactEstimate.flagged(
+                getattr(frame, "time", math.nan), EstimateStatus.BAD_INPUT, str(e)[:120]
+            )
 
     def _update(self, frame: Frame) -> ContactEstimate:
         time = frame.time
@@ -270,12 +307,14 @@ class ContactEstimator:
         nz = self.noise
         self._peak = np.maximum(self._peak, np.abs(T - self.rest_tension))
         t_std = nz.tension_std(T, self.rest_tension, self._peak)
-        cov = (self._cov_to_base(nz.wrench_covariance(time - self._t_tare))
-               + self.W @ nz.tension_covariance(T, self.rest_tension, self._peak) @ self.W.T)
+        cov = (
+            self._cov_to_base(nz.wrench_covariance(time - self._t_tare))
+            + self.W @ nz.tension_covariance(T, self.rest_tension, self._peak) @ self.W.T
+        )
         # cable path length change from the encoders (capstan k winds C_k in, C_k+4 out)
         du = u - self._rest_travel
         pulled = np.concatenate([du, -du])
-        length = (-pulled + self.cable_compliance * (T - self.rest_tension) + self._rest_length)
+        length = -pulled + self.cable_compliance * (T - self.rest_tension) + self._rest_length
         length_std = nz.cable_length_std(self.cable_compliance, t_std)
         # a slack cable's travel says nothing about its path: left out of the length terms
         slack = T < self.slack_tension
@@ -323,8 +362,15 @@ class ContactEstimator:
         std = np.sqrt(np.diag(cov)[:3])
         if not ok:
             return ContactEstimate.flagged(time, EstimateStatus.SOLVE_FAILED, "no-contact shape")
-        return ContactEstimate(time, F0, std, contact=False, T_base_tip=self._tip(res, 0),
-                               status=int(EstimateStatus.NO_CONTACT), valid=True)
+        return ContactEstimate(
+            time,
+            F0,
+            std,
+            contact=False,
+            T_base_tip=self._tip(res, 0),
+            status=int(EstimateStatus.NO_CONTACT),
+            valid=True,
+        )
 
     def _theta(self, F, rot, s) -> float:
         """Material angle of a normal contact: the surface point the force pushes on lies
@@ -346,41 +392,32 @@ class ContactEstimator:
             theta = 0.0
             res = self._solve(T, s, F_guess, theta)
             pos_std = nz.position_model + nz.position_model_rel * s
-            tan_std = np.where(s >= self._tip_face, np.inf,
-                               nz.tangent_model * np.linalg.norm(F_guess) + 1e-6)
-            sc = weighted_scores(self.model, res, s, wc, cov, F_guess, pos_std, length,
-                                 length_std, tan_std)
+            tan_std = np.where(
+                s >= self._tip_face, np.inf, nz.tangent_model * np.linalg.norm(F_guess) + 1e-6
+            )
+            sc = weighted_scores(
+                self.model, res, s, wc, cov, F_guess, pos_std, length, length_std, tan_std
+            )
             return res, sc
 
-        dof = 3 + int(np.sum(np.isfinite(length))) - 1 + 1  # wrench 6 - force 3, lengths, tangent prior, - s
+        # degrees of freedom of the fit: 6 wrench components + the taut cables' lengths +
+        # the tangent prior, less 3 force components and s
+        dof = max(6 + int(np.sum(np.isfinite(length))) + 1 - 3 - 1, 1)
         est = None
         if self._track is not None:
-            s0, sig = self._track
-            h = min(max(sig, 0.3e-3), 3e-3)
-            c = min(max(s0, h), L - h)
-            s = np.array([c - h, c, c + h])
-            res, sc = score(s)
-            x0, a = parabola(s, sc.cost)
-            if (math.isfinite(x0) and abs(x0 - c) <= 1.5 * h
-                    and np.min(sc.cost) / dof <= self.lost_chi2 and np.all(sc.converged)):
-                i = int(np.argmin(np.abs(s - x0)))
-                birge = max(1.0, float(np.min(sc.cost) - self._logdet(cov)) / dof)
-                half = math.sqrt(CHI2_95 * birge / a)
-                est = (min(max(x0, 0.0), L), max(x0 - half, 0.0), min(x0 + half, L), i,
-                       res, sc, math.sqrt(birge / a))
+            est = self._follow(score, dof, L)
         if est is None:
             s = self.grid_s
             res, sc = score(s)
             if not np.any(sc.converged):
                 self._track = None
-                return ContactEstimate.flagged(time, EstimateStatus.SOLVE_FAILED,
-                                               "every candidate")
+                return ContactEstimate.flagged(time, EstimateStatus.SOLVE_FAILED, "every candidate")
             i = int(np.argmin(sc.cost))
-            birge = max(1.0, float(sc.cost[i] - self._logdet(cov)) / dof)
+            birge = max(1.0, float(sc.chi2[i]) / dof)
             x = s[i]
-            sig = (s[1] - s[0])
+            sig = s[1] - s[0]
             if 0 < i < s.size - 1:
-                x0, a = parabola(s[i - 1:i + 2], sc.cost[i - 1:i + 2])
+                x0, a = parabola(s[i - 1 : i + 2], sc.cost[i - 1 : i + 2])
                 if math.isfinite(x0):
                     x = min(max(x0, s[i - 1]), s[i + 1])
                     sig = math.sqrt(birge / a)
@@ -396,25 +433,81 @@ class ContactEstimator:
         z = sc.rotation[i][:, 2]
         perp = F - z * (z @ F)
         perp_std = math.sqrt(max(np.trace(Fcov) - z @ Fcov @ z, 0.0) / 2)
-        theta = self._theta(F, sc.rotation[i], x) if np.linalg.norm(perp) > 3 * perp_std \
-            else math.nan
+        theta = (
+            self._theta(F, sc.rotation[i], x) if np.linalg.norm(perp) > 3 * perp_std else math.nan
+        )
         observable = (hi - lo) <= self.observable_width
-        return ContactEstimate(time, F, std, s=x, s_low=lo, s_high=hi, theta=theta,
-                               contact=True, observable=bool(observable),
-                               T_base_tip=self._tip(res, i), status=int(EstimateStatus.OK),
-                               valid=True)
+        return ContactEstimate(
+            time,
+            F,
+            std,
+            s=x,
+            s_low=lo,
+            s_high=hi,
+            theta=theta,
+            contact=True,
+            observable=bool(observable),
+            T_base_tip=self._tip(res, i),
+            status=int(EstimateStatus.OK),
+            valid=True,
+        )
 
-    @staticmethod
-    def _logdet(cov) -> float:
-        return 0.0  # (the reduced score compares chi^2 only; the log det is common)
+    def _follow(self, score, dof: int, L: float):
+        """Track: three candidates around the previous s (one batch solve); the window moves
+        toward an edge minimum, at most twice; a minimum on the robot's end (s = 0 or L) is
+        taken there once the window holds its interval (else the window widens). None when
+        the track is lost (no convex minimum, a reduced chi^2 above
+        ``lost_chi2``, a failed solve): the caller re-acquires on the grid."""
+        s0, sig = self._track
+        h = min(max(sig, 0.3e-3), 3e-3)
+        c = min(max(s0, h), L - h)
+        for _ in range(3):
+            s = np.array([c - h, c, c + h])
+            res, sc = score(s)
+            if not np.all(sc.converged):
+                return self._lost("solve")
+            i = int(np.argmin(sc.cost))
+            birge = max(1.0, float(sc.chi2[i]) / dof)
+            if float(sc.chi2[i]) / dof > self.lost_chi2:
+                return self._lost("chi2")
+            if i == 1 and s[2] >= self._tip_face:
+                # the window reaches the tip face (a free-direction candidate: the score is
+                # not smooth there): the interval from the profile, widened until it fits
+                lo, hi = interval_from_profile(s, sc.cost, 1, CHI2_95 * birge)
+                if lo != s[0] and hi != s[2]:
+                    return (float(s[1]), lo, hi, 1, res, sc, max(hi - lo, 0.3e-3) / 3.92)
+                h = min(2 * h, L / 4)
+                c = min(max(float(s[1]), h), L - h)
+                continue
+            if i == 1:
+                x0, a = parabola(s, sc.cost)
+                if not math.isfinite(x0):
+                    return self._lost("not convex")
+                half = math.sqrt(CHI2_95 * birge / a)
+                x = min(max(x0, 0.0), L)
+                return (x, max(x - half, 0.0), min(x + half, L), i, res, sc, math.sqrt(birge / a))
+            edge = s[i]
+            if edge <= 0.0 or edge >= L:  # the minimum at the robot's end: s there
+                lo, hi = interval_from_profile(s, sc.cost, i, CHI2_95 * birge)
+                far = s[2] if i == 0 else s[0]
+                if lo != far and hi != far:
+                    return (float(edge), lo, hi, i, res, sc, max(hi - lo, 0.3e-3) / 3.92)
+                h = min(2 * h, L / 4)  # the level not reached inside: a wider window
+            c = min(max(float(edge), h), L - h)  # the window moves toward the minimum
+        return self._lost("moved")
+
+    def _lost(self, why: str) -> None:
+        """Count a lost track by its reason (``self.reacquired``: diagnostics)."""
+        self.reacquired[why] = self.reacquired.get(why, 0) + 1
 
     def _paper(self, time, T, w, length, F0, cov) -> ContactEstimate:
         """The paper's method: F_c from step 1, s_c from its cost on the grid, then a fixed
         point (three candidates around the current s_c, parabolic step) to ``paper_tol``."""
         s = self.grid_s
         res = self._solve(T, s, F0, 0.0)
-        sc = paper_scores(res, w[3:], length, F0, self.torque_range, self.length_range,
-                          self.model, s)
+        sc = paper_scores(
+            res, w[3:], length, F0, self.torque_range, self.length_range, self.model, s
+        )
         if not np.any(sc.converged):
             return ContactEstimate.flagged(time, EstimateStatus.SOLVE_FAILED, "every candidate")
         i = int(np.argmin(sc.cost))
@@ -425,8 +518,9 @@ class ContactEstimator:
             c = min(max(x, h), L - h)
             ss = np.array([c - h, c, c + h])
             r3 = self._solve(T, ss, F0, 0.0)
-            s3 = paper_scores(r3, w[3:], length, F0, self.torque_range, self.length_range,
-                              self.model, ss)
+            s3 = paper_scores(
+                r3, w[3:], length, F0, self.torque_range, self.length_range, self.model, ss
+            )
             x0, _ = parabola(ss, s3.cost)
             j = int(np.argmin(s3.cost))
             new = x0 if math.isfinite(x0) and abs(x0 - c) <= h else float(ss[j])
@@ -439,22 +533,41 @@ class ContactEstimator:
         r, j = best
         self._keep(r, j)
         std = np.sqrt(np.diag(cov)[:3])
-        return ContactEstimate(time, F0, std, s=x, contact=True, observable=True,
-                               T_base_tip=self._tip(r, j), status=int(EstimateStatus.OK),
-                               valid=True)
+        return ContactEstimate(
+            time,
+            F0,
+            std,
+            s=x,
+            contact=True,
+            observable=True,
+            T_base_tip=self._tip(r, j),
+            status=int(EstimateStatus.OK),
+            valid=True,
+        )
 
     # ---------------------------------------------------------------- sessions
-    def run(self, recording: Recording, *, clock: str = "ft",
-            progress: Callable[[int, int], None] | None = None,
-            every: int = 1) -> Iterator[ContactEstimate]:
+    def run(
+        self,
+        recording: Recording,
+        *,
+        clock: str = "ft",
+        progress: Callable[[int, int], None] | None = None,
+        every: int = 1,
+    ) -> Iterator[ContactEstimate]:
         """Estimates for every ``every``-th frame of ``recording`` (one per sample of the
         ``clock`` stream); ValueError naming the streams a session lacks."""
         need = {"ft": ("wrench",), "gauges": ("tension",), "encoder": ("capstan_travel",)}
-        missing = [f"/{st}/{n}" for st, names in need.items() for n in names
-                   if st not in recording.streams or n not in recording[st].data]
+        missing = [
+            f"/{st}/{n}"
+            for st, names in need.items()
+            for n in names
+            if st not in recording.streams or n not in recording[st].data
+        ]
         if missing:
-            raise ValueError(f"session lacks {', '.join(missing)}: the contact estimator "
-                             "needs the F/T wrench, the cable tensions and the encoders")
+            raise ValueError(
+                f"session lacks {', '.join(missing)}: the contact estimator "
+                "needs the F/T wrench, the cable tensions and the encoders"
+            )
         if isinstance(every, bool) or not isinstance(every, int) or every < 1:
             raise ValueError(f"every = {every!r}: must be an integer >= 1")
         n = recording[clock].time.size

@@ -29,13 +29,17 @@ def ring_of(model: ModelArrays, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, 
     on_beam = (s > end[k]) & (k < model.n_beams)
     kb = np.minimum(k, model.n_beams - 1)
     beam_len = start[np.minimum(kb + 1, model.n_beams)] - end[kb]
-    frac = np.where(on_beam, (s - end[k]) / np.where(beam_len > 0, beam_len, 1.0),
-                    np.minimum(s - start[k], model.ring_length[k]))
+    frac = np.where(
+        on_beam,
+        (s - end[k]) / np.where(beam_len > 0, beam_len, 1.0),
+        np.minimum(s - start[k], model.ring_length[k]),
+    )
     return k, on_beam, frac
 
 
-def backbone_frames(model: ModelArrays, result: StaticsResult, s: np.ndarray
-                    ) -> tuple[np.ndarray, np.ndarray]:
+def backbone_frames(
+    model: ModelArrays, result: StaticsResult, s: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """:func:`backbone_frames_reference` compiled (:func:`ccrobot.estimation._kernels.
     frames_along`; the per-candidate loop of a few candidates is numpy-overhead bound)."""
     s = np.asarray(s, dtype=float).reshape(-1)
@@ -45,13 +49,15 @@ def backbone_frames(model: ModelArrays, result: StaticsResult, s: np.ndarray
     bases = np.asarray(result.T_base_beam_base).reshape(B, n, 4, 4)
     point = np.empty((B, 3))
     rot = np.empty((B, 3, 3))
-    frames_along(model.ring_start, model.ring_length, n, float(model.length), s, tips, bases,
-                 point, rot)
+    frames_along(
+        model.ring_start, model.ring_length, n, float(model.length), s, tips, bases, point, rot
+    )
     return point, rot
 
 
-def backbone_frames_reference(model: ModelArrays, result: StaticsResult, s: np.ndarray
-                              ) -> tuple[np.ndarray, np.ndarray]:
+def backbone_frames_reference(
+    model: ModelArrays, result: StaticsResult, s: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Backbone point (B, 3) [m] and section rotation (B, 3, 3) at arc length ``s`` (B,)
     of a batch result of B cases (case b at ``s[b]``); the rotation is the containing
     ring's frame, with the ring frame's twist (on a beam: the axis interpolated between the

@@ -24,17 +24,25 @@ from ccrobot.estimation._kernels import gls_scores
 from ccrobot.estimation.geometry import backbone_frames
 from ccrobot.statics import ModelArrays, StaticsResult
 
-__all__ = ["Scores", "interval_from_profile", "paper_scores", "parabola", "weighted_scores",
-           "weighted_scores_reference"]
+__all__ = [
+    "Scores",
+    "interval_from_profile",
+    "paper_scores",
+    "parabola",
+    "weighted_scores",
+    "weighted_scores_reference",
+]
 
 
 @dataclass(frozen=True, eq=False)
 class Scores:
-    """Scores of B candidates: cost (B,), force (B, 3) [N] (profiled or held), force
+    """Scores of B candidates: cost (B,) (-2 log-likelihood; the paper's cost), chi2 (B,)
+    (its chi^2 part; NaN for the paper's cost), force (B, 3) [N] (profiled or held), force
     covariance (B, 3, 3) [N^2] (NaN for the paper's cost), backbone point (B, 3) and
     section rotation (B, 3, 3) at each candidate, converged (B,) bool."""
 
     cost: np.ndarray
+    chi2: np.ndarray
     force: np.ndarray
     force_cov: np.ndarray
     point: np.ndarray
@@ -51,11 +59,19 @@ def _skew(r: np.ndarray) -> np.ndarray:
     return S
 
 
-def weighted_scores_reference(model: ModelArrays, result: StaticsResult, s: np.ndarray,
-                    contact_wrench: np.ndarray, wrench_cov: np.ndarray, force_guess: np.ndarray,
-                    position_std: np.ndarray, length_meas: np.ndarray,
-                    length_std: np.ndarray, tangent_std: np.ndarray,
-                    force_range: float = 0.5) -> Scores:
+def weighted_scores_reference(
+    model: ModelArrays,
+    result: StaticsResult,
+    s: np.ndarray,
+    contact_wrench: np.ndarray,
+    wrench_cov: np.ndarray,
+    force_guess: np.ndarray,
+    position_std: np.ndarray,
+    length_meas: np.ndarray,
+    length_std: np.ndarray,
+    tangent_std: np.ndarray,
+    force_range: float = 0.5,
+) -> Scores:
     """Noise-weighted scores of the candidates ``s`` (B,) [m] of a batch ``result``.
 
     ``contact_wrench`` (6,) [N, N m] about the base origin; ``wrench_cov`` (6, 6) its
@@ -79,8 +95,8 @@ def weighted_scores_reference(model: ModelArrays, result: StaticsResult, s: np.n
     cov = np.broadcast_to(wrench_cov, (B, 6, 6)).copy()
     cov[:, 3:, 3:] += (position_std**2 * f2)[:, None, None] * across
     P = np.linalg.inv(cov)
-    AtP = np.einsum("bki,bkl->bil", A, P)                  # (B, 3, 6)
-    N = np.einsum("bil,blj->bij", AtP, A)                  # (B, 3, 3)
+    AtP = np.einsum("bki,bkl->bil", A, P)  # (B, 3, 6)
+    N = np.einsum("bil,blj->bij", AtP, A)  # (B, 3, 3)
     tan = rot[:, :, 2]
     wt = np.where(np.isfinite(tangent_std), 1.0 / np.square(tangent_std), 0.0)
     N = N + wt[:, None, None] * np.einsum("bi,bj->bij", tan, tan)  # the normal-contact prior
@@ -95,19 +111,29 @@ def weighted_scores_reference(model: ModelArrays, result: StaticsResult, s: np.n
     if np.any(free):
         sd_t = np.sqrt(np.maximum(np.einsum("bi,bij,bj->b", tan, Ninv, tan), 1e-18))
         logdet = logdet + np.where(
-            free, 2.0 * np.log(np.maximum(2.0 * force_range / (np.sqrt(2 * np.pi) * sd_t),
-                                          1.0)), 0.0)
+            free,
+            2.0 * np.log(np.maximum(2.0 * force_range / (np.sqrt(2 * np.pi) * sd_t), 1.0)),
+            0.0,
+        )
     taut = np.isfinite(length_meas)  # NaN: a slack cable, left out
     dL = (np.asarray(result.cable_length_change).reshape(B, -1) - length_meas)[:, taut]
-    chi = chi + np.sum((dL / length_std[taut]) ** 2, axis=1) + logdet
+    chi = chi + np.sum((dL / length_std[taut]) ** 2, axis=1)
     ok = np.asarray(result.converged).reshape(B)
-    chi = np.where(ok, chi, np.inf)
-    return Scores(chi, F, Ninv, point, rot, ok)
+    return Scores(
+        np.where(ok, chi + logdet, np.inf), np.where(ok, chi, np.inf), F, Ninv, point, rot, ok
+    )
 
 
-def paper_scores(result: StaticsResult, moment_meas: np.ndarray, length_meas: np.ndarray,
-                 force: np.ndarray, torque_range: float, length_range: float,
-                 model: ModelArrays, s: np.ndarray) -> Scores:
+def paper_scores(
+    result: StaticsResult,
+    moment_meas: np.ndarray,
+    length_meas: np.ndarray,
+    force: np.ndarray,
+    torque_range: float,
+    length_range: float,
+    model: ModelArrays,
+    s: np.ndarray,
+) -> Scores:
     """The paper's cost of each candidate (B,): the model's sensed moment (about the base
     origin, ``result.sensed_wrench`` turned to the base frame by the caller's convention:
     presets have the sensor at the base origin) against the measured one over the torque
@@ -116,12 +142,21 @@ def paper_scores(result: StaticsResult, moment_meas: np.ndarray, length_meas: np
     M = np.asarray(result.sensed_wrench).reshape(B, 6)[:, 3:]
     dL = np.asarray(result.cable_length_change).reshape(B, -1)
     taut = np.isfinite(length_meas)  # NaN: a slack cable, left out
-    cost = (np.sum((moment_meas - M) ** 2, axis=1) / torque_range**2
-            + np.sum(((dL - length_meas)[:, taut]) ** 2, axis=1) / length_range**2)
+    cost = (
+        np.sum((moment_meas - M) ** 2, axis=1) / torque_range**2
+        + np.sum(((dL - length_meas)[:, taut]) ** 2, axis=1) / length_range**2
+    )
     ok = np.asarray(result.converged).reshape(B)
     point, rot = backbone_frames(model, result, s)
-    return Scores(np.where(ok, cost, np.inf), np.broadcast_to(force, (B, 3)),
-                  np.full((B, 3, 3), np.nan), point, rot, ok)
+    return Scores(
+        np.where(ok, cost, np.inf),
+        np.full(B, np.nan),
+        np.broadcast_to(force, (B, 3)),
+        np.full((B, 3, 3), np.nan),
+        point,
+        rot,
+        ok,
+    )
 
 
 def parabola(s: np.ndarray, cost: np.ndarray) -> tuple[float, float]:
@@ -137,8 +172,9 @@ def parabola(s: np.ndarray, cost: np.ndarray) -> tuple[float, float]:
     return float(-b / (2 * a)), float(a)
 
 
-def interval_from_profile(s: np.ndarray, cost: np.ndarray, i: int, level: float
-                          ) -> tuple[float, float]:
+def interval_from_profile(
+    s: np.ndarray, cost: np.ndarray, i: int, level: float
+) -> tuple[float, float]:
     """The interval around grid point ``i`` where cost - cost[i] <= level, its ends
     interpolated linearly between grid points (clipped at the grid's ends)."""
     c0 = cost[i]
@@ -157,11 +193,19 @@ def interval_from_profile(s: np.ndarray, cost: np.ndarray, i: int, level: float
     return float(lo), float(hi)
 
 
-def weighted_scores(model: ModelArrays, result: StaticsResult, s: np.ndarray,
-                    contact_wrench: np.ndarray, wrench_cov: np.ndarray, force_guess: np.ndarray,
-                    position_std: np.ndarray, length_meas: np.ndarray,
-                    length_std: np.ndarray, tangent_std: np.ndarray,
-                    force_range: float = 0.5) -> Scores:
+def weighted_scores(
+    model: ModelArrays,
+    result: StaticsResult,
+    s: np.ndarray,
+    contact_wrench: np.ndarray,
+    wrench_cov: np.ndarray,
+    force_guess: np.ndarray,
+    position_std: np.ndarray,
+    length_meas: np.ndarray,
+    length_std: np.ndarray,
+    tangent_std: np.ndarray,
+    force_range: float = 0.5,
+) -> Scores:
     """:func:`weighted_scores_reference` with the per-candidate GLS compiled
     (:func:`ccrobot.estimation._kernels.gls_scores`): the same arguments and result."""
     point, rot = backbone_frames(model, result, s)
@@ -170,14 +214,34 @@ def weighted_scores(model: ModelArrays, result: StaticsResult, s: np.ndarray,
     fhat = force_guess / math.sqrt(f2) if f2 > 0 else np.zeros(3)
     wt = np.where(np.isfinite(tangent_std), 1.0 / np.square(tangent_std), 0.0)
     taut = np.isfinite(length_meas)
-    dL = np.where(taut, np.asarray(result.cable_length_change).reshape(B, -1)
-                  - np.where(taut, length_meas, 0.0), 0.0)
+    dL = np.where(
+        taut,
+        np.asarray(result.cable_length_change).reshape(B, -1) - np.where(taut, length_meas, 0.0),
+        0.0,
+    )
     lstd = np.where(taut, length_std, np.inf)
     cost = np.empty(B)
+    chi2 = np.empty(B)
     force = np.empty((B, 3))
     fcov = np.empty((B, 3, 3))
-    gls_scores(point, np.ascontiguousarray(rot[:, :, 2]), np.asarray(contact_wrench, float),
-               np.asarray(wrench_cov, float), np.broadcast_to(position_std, (B,)) ** 2, fhat,
-               f2, wt, dL, lstd, float(force_range), cost, force, fcov)
+    gls_scores(
+        point,
+        np.ascontiguousarray(rot[:, :, 2]),
+        np.asarray(contact_wrench, float),
+        np.asarray(wrench_cov, float),
+        np.broadcast_to(position_std, (B,)) ** 2,
+        fhat,
+        f2,
+        wt,
+        dL,
+        lstd,
+        float(force_range),
+        cost,
+        chi2,
+        force,
+        fcov,
+    )
     ok = np.asarray(result.converged).reshape(B)
-    return Scores(np.where(ok, cost, np.inf), force, fcov, point, rot, ok)
+    return Scores(
+        np.where(ok, cost, np.inf), np.where(ok, chi2, np.inf), force, fcov, point, rot, ok
+    )

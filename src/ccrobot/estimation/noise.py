@@ -16,8 +16,11 @@ __all__ = ["NoiseModel"]
 
 
 def _check(name: str, value: float, lo: float, hi: float) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not (
-            math.isfinite(value) and lo <= value <= hi):
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, int | float)
+        or not (math.isfinite(value) and lo <= value <= hi)
+    ):
         raise ValueError(f"NoiseModel.{name} = {value!r}: must be a number in [{lo}, {hi}]")
     return float(value)
 
@@ -73,12 +76,21 @@ class NoiseModel:
     tension_memory: float = 0.7
 
     def __post_init__(self) -> None:
-        for name, hi in (("ft_force", 10.0), ("ft_torque", 1.0), ("ft_drift_force", 1.0),
-                         ("ft_drift_torque", 1.0), ("tension_floor", 10.0),
-                         ("tension_rel", 1.0), ("encoder", 1e-3),
-                         ("cable_length_model", 1e-2), ("position_model", 1e-2),
-                         ("position_model_rel", 1.0), ("tangent_model", 1.0),
-                         ("tension_common", 1.0), ("tension_memory", 1.0)):
+        for name, hi in (
+            ("ft_force", 10.0),
+            ("ft_torque", 1.0),
+            ("ft_drift_force", 1.0),
+            ("ft_drift_torque", 1.0),
+            ("tension_floor", 10.0),
+            ("tension_rel", 1.0),
+            ("encoder", 1e-3),
+            ("cable_length_model", 1e-2),
+            ("position_model", 1e-2),
+            ("position_model_rel", 1.0),
+            ("tangent_model", 1.0),
+            ("tension_common", 1.0),
+            ("tension_memory", 1.0),
+        ):
             _check(name, getattr(self, name), 0.0, hi)
 
     def wrench_covariance(self, elapsed: float) -> np.ndarray:
@@ -89,21 +101,24 @@ class NoiseModel:
         m = self.ft_torque**2 + (self.ft_drift_torque * t) ** 2
         return np.diag([f, f, f, m, m, m])
 
-    def tension_load(self, tension: np.ndarray, rest: np.ndarray,
-                     peak: np.ndarray | None = None) -> np.ndarray:
+    def tension_load(
+        self, tension: np.ndarray, rest: np.ndarray, peak: np.ndarray | None = None
+    ) -> np.ndarray:
         """(8,) the load each tension error grows with [N]: |T - T_rest|, or the remembered
         part ``tension_memory`` x the peak |T - T_rest| since the tare when larger
         (hysteresis and creep: a gauge does not return to its tared reading)."""
         d = np.abs(tension - rest)
         return d if peak is None else np.maximum(d, self.tension_memory * peak)
 
-    def tension_std(self, tension: np.ndarray, rest: np.ndarray,
-                    peak: np.ndarray | None = None) -> np.ndarray:
+    def tension_std(
+        self, tension: np.ndarray, rest: np.ndarray, peak: np.ndarray | None = None
+    ) -> np.ndarray:
         """(8,) standard deviation of each measured tension [N]."""
         return self.tension_floor + self.tension_rel * self.tension_load(tension, rest, peak)
 
-    def tension_covariance(self, tension: np.ndarray, rest: np.ndarray,
-                           peak: np.ndarray | None = None) -> np.ndarray:
+    def tension_covariance(
+        self, tension: np.ndarray, rest: np.ndarray, peak: np.ndarray | None = None
+    ) -> np.ndarray:
         """(8, 8) covariance of the measured tensions [N^2]: independent errors
         (:meth:`tension_std`) plus the common-mode part."""
         sd = self.tension_std(tension, rest, peak)
@@ -113,5 +128,6 @@ class NoiseModel:
     def cable_length_std(self, compliance: float, tension_std: np.ndarray) -> np.ndarray:
         """(8,) standard deviation of each measured cable path length change [m]:
         quantisation, the compliance correction's tension error, model error."""
-        return np.sqrt(self.encoder**2 / 12.0 + (compliance * tension_std) ** 2
-                       + self.cable_length_model**2)
+        return np.sqrt(
+            self.encoder**2 / 12.0 + (compliance * tension_std) ** 2 + self.cable_length_model**2
+        )

@@ -110,16 +110,33 @@ class ContactEstimate:
         object.__setattr__(self, "T_base_tip", _frozen(self.T_base_tip))
 
     @classmethod
-    def flagged(cls, time: float, status: EstimateStatus, detail: str = "",
-                T_base_tip=None) -> ContactEstimate:
+    def flagged(
+        cls, time: float, status: EstimateStatus, detail: str = "", T_base_tip=None
+    ) -> ContactEstimate:
         """An invalid estimate with ``status`` and its reason."""
         reason = ESTIMATE_REASONS[status] + (f": {detail}" if detail else "")
-        return cls(time, _NAN3, _NAN3, status=int(status), valid=False, reason=reason,
-                   T_base_tip=_NAN44 if T_base_tip is None else T_base_tip)
+        return cls(
+            time,
+            _NAN3,
+            _NAN3,
+            status=int(status),
+            valid=False,
+            reason=reason,
+            T_base_tip=_NAN44 if T_base_tip is None else T_base_tip,
+        )
 
     def as_row(self) -> dict:
         """The fields of the ``estimate`` stream (``ccrobot.frames.SCHEMA``)."""
-        return {"force": self.force, "force_std": self.force_std, "s": self.s,
-                "s_low": self.s_low, "s_high": self.s_high, "theta": self.theta,
-                "contact": self.contact, "observable": self.observable,
-                "T_base_tip": self.T_base_tip, "status": self.status, "valid": self.valid}
+        return {
+            "force": self.force,
+            "force_std": self.force_std,
+            "s": self.s,
+            "s_low": self.s_low,
+            "s_high": self.s_high,
+            "theta": self.theta,
+            "contact": self.contact,
+            "observable": self.observable,
+            "T_base_tip": self.T_base_tip,
+            "status": self.status,
+            "valid": self.valid,
+        }

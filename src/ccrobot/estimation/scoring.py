@@ -18,10 +18,19 @@ from ccrobot.frames import Recording
 __all__ = ["METRIC_KEYS", "estimate_arrays", "score_estimates", "truth_at"]
 
 METRIC_KEYS = (
-    "force_error_mean_mN", "force_error_max_mN",
-    "location_error_mean_mm", "location_error_p95_mm", "location_error_max_mm",
-    "location_error_mean_mm_all", "location_error_p95_mm_all", "location_error_max_mm_all",
-    "observable_fraction", "coverage_95", "false_contact_rate", "rate_hz", "n_frames",
+    "force_error_mean_mN",
+    "force_error_max_mN",
+    "location_error_mean_mm",
+    "location_error_p95_mm",
+    "location_error_max_mm",
+    "location_error_mean_mm_all",
+    "location_error_p95_mm_all",
+    "location_error_max_mm_all",
+    "observable_fraction",
+    "coverage_95",
+    "false_contact_rate",
+    "rate_hz",
+    "n_frames",
 )
 _TRUTH = ("contact_force", "contact_s", "in_contact")
 
@@ -30,8 +39,10 @@ def truth_at(recording: Recording, time: np.ndarray) -> dict:
     """The contact truth at ``time`` (n,) [s]: force (n, 3) [N], s (n,) [m] (NaN: none),
     theta (n,), in_contact (n,) bool. ValueError when the session has no contact truth."""
     if "truth" not in recording.streams or any(k not in recording["truth"].data for k in _TRUTH):
-        raise ValueError("session has no contact truth (/truth/contact_force, contact_s, "
-                         "in_contact): made before the perception issue, or a real rig")
+        raise ValueError(
+            "session has no contact truth (/truth/contact_force, contact_s, "
+            "in_contact): made before the perception issue, or a real rig"
+        )
     tr = recording["truth"]
     tk = tr.time
     F = np.column_stack([np.interp(time, tk, tr["contact_force"][:, j]) for j in range(3)])
@@ -40,11 +51,13 @@ def truth_at(recording: Recording, time: np.ndarray) -> dict:
     j = np.minimum(i + 1, tk.size - 1)
     use = np.where(on[i], i, j)
     s = np.asarray(tr["contact_s"], dtype=float)[use]
-    th = (np.asarray(tr["contact_theta"], dtype=float)[use] if "contact_theta" in tr.data
-          else np.full(time.size, np.nan))
+    th = (
+        np.asarray(tr["contact_theta"], dtype=float)[use]
+        if "contact_theta" in tr.data
+        else np.full(time.size, np.nan)
+    )
     touching = (on[i] | on[j]) & (np.linalg.norm(F, axis=1) > 1e-9)
-    return {"force": F, "s": np.where(touching, s, np.nan), "theta": th,
-            "in_contact": touching}
+    return {"force": F, "s": np.where(touching, s, np.nan), "theta": th, "in_contact": touching}
 
 
 def estimate_arrays(estimates) -> dict:
@@ -60,8 +73,11 @@ def estimate_arrays(estimates) -> dict:
 def _stats(err: np.ndarray, scale: float) -> tuple[float, float, float]:
     if err.size == 0:
         return math.nan, math.nan, math.nan
-    return (float(err.mean() * scale), float(np.percentile(err, 95) * scale),
-            float(err.max() * scale))
+    return (
+        float(err.mean() * scale),
+        float(np.percentile(err, 95) * scale),
+        float(err.max() * scale),
+    )
 
 
 def score_estimates(recording: Recording, est: dict, *, rate_hz: float = math.nan) -> dict:
@@ -87,10 +103,14 @@ def score_estimates(recording: Recording, est: dict, *, rate_hz: float = math.na
         "force_error_mean_mN": float(fe.mean() * 1e3) if fe.size else math.nan,
         "force_error_max_mN": float(fe.max() * 1e3) if fe.size else math.nan,
     }
-    m["location_error_mean_mm"], m["location_error_p95_mm"], m["location_error_max_mm"] = (
-        _stats(se[obs & on], 1e3))
-    (m["location_error_mean_mm_all"], m["location_error_p95_mm_all"],
-     m["location_error_max_mm_all"]) = _stats(se[said & on], 1e3)
+    m["location_error_mean_mm"], m["location_error_p95_mm"], m["location_error_max_mm"] = _stats(
+        se[obs & on], 1e3
+    )
+    (
+        m["location_error_mean_mm_all"],
+        m["location_error_p95_mm_all"],
+        m["location_error_max_mm_all"],
+    ) = _stats(se[said & on], 1e3)
     n_on = int(np.sum(valid & on))
     m["observable_fraction"] = float(np.sum(obs & on) / n_on) if n_on else math.nan
     m["coverage_95"] = float(np.mean(inside[has_iv])) if np.any(has_iv) else math.nan

@@ -107,19 +107,33 @@ def solve_probe_trajectory(p: Protocol, truth, drive: Drive, presses: list) -> T
                 force[i] = frac * peak * normal
                 contact = Contact(force[i], s=s, theta=theta)
                 s_c[i], th_c[i], touch[i] = s, theta, True
-        a = solve_actuation(truth.robot, cable_displacement_from_travel(ui * p.pattern), drive,
-                            solver=truth.solver, home=home, x0=x0, t0=t0, contact=contact,
-                            unloading=bool(ul), previous=x0)
+        a = solve_actuation(
+            truth.robot,
+            cable_displacement_from_travel(ui * p.pattern),
+            drive,
+            solver=truth.solver,
+            home=home,
+            x0=x0,
+            t0=t0,
+            contact=contact,
+            unloading=bool(ul),
+            previous=x0,
+        )
         if a.converged:
             x0, t0 = a.statics, a.tensions
         results.append(a)
-    contact = {"contact_force": force, "contact_s": s_c, "contact_theta": th_c,
-               "in_contact": touch}
+    contact = {"contact_force": force, "contact_s": s_c, "contact_theta": th_c, "in_contact": touch}
     return TruthTrajectory(t, u, unl, results, contact)
 
 
-def run_probe(*, seed: int = 0, noise: bool = True, quick: bool = False, n_presses: int = 12,
-              drive: Drive | None = None) -> Recording:
+def run_probe(
+    *,
+    seed: int = 0,
+    noise: bool = True,
+    quick: bool = False,
+    n_presses: int = 12,
+    drive: Drive | None = None,
+) -> Recording:
     """Simulate the probe protocol and return its session (``run_protocol``'s streams, the
     truth with the contact fields). ``quick``: a faster stroke, 4 presses by default."""
     if isinstance(n_presses, bool) or not isinstance(n_presses, int) or not 1 <= n_presses <= 60:
@@ -135,8 +149,15 @@ def run_probe(*, seed: int = 0, noise: bool = True, quick: bool = False, n_press
     meta["truth"] = dict(meta["truth"])
     meta["truth"]["contact"] = {
         "location": "rigid probe on the tube surface, inward normal, dead load per press",
-        "presses": [{"t_start_s": a, "t_end_s": b, "s_mm": s * 1e3,
-                     "theta_deg": math.degrees(th), "peak_N": pk}
-                    for a, b, s, th, pk in presses],
+        "presses": [
+            {
+                "t_start_s": a,
+                "t_end_s": b,
+                "s_mm": s * 1e3,
+                "theta_deg": math.degrees(th),
+                "peak_N": pk,
+            }
+            for a, b, s, th, pk in presses
+        ],
     }
     return Recording(rec.kind, rec.streams, meta)
