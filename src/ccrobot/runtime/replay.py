@@ -92,6 +92,10 @@ class ReplayBackend(Backend):
         if k >= self._times.size:
             raise StopIteration
         t = float(self._times[k])
+        if self.realtime and k == 0:
+            # pace from the first read, not from open: whatever the caller does in between
+            # (the loop's garbage collection and freeze: up to 0.5 s) is not caught up
+            self._host0 = time.monotonic()
         if self.realtime:
             due = self._host0 + (t - self._times[0]) / self.speed - time.monotonic()
             if due > 0:
