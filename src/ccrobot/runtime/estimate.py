@@ -5,11 +5,11 @@
   (samples with ``known_state``, or the first ``tare_duration`` of the calibration): until
   the tare is done its tensions are marked untared and the estimate is invalid.
 * :class:`Estimator` - the pluggable estimate stage: ``step(time, tension, reading)`` returns
-  an :class:`Estimate`. Today there is one, :class:`ShapeFromTensions`: the robot's shape by
+  an :class:`Estimate`. Two: :class:`ShapeFromTensions`, the robot's shape by
   ``ccrobot.statics.solve`` from the measured tensions, warm-started from the previous
-  solution. **The contact estimator of the perception issue does not exist yet**; when it
-  does it plugs in here (its contact force and location fill ``Estimate.contact_force`` /
-  ``contact_s``, which the live view already has a place for).
+  solution; and :class:`ContactFromTensions`, the contact estimator of the perception issue
+  (``ccrobot.estimation.ContactEstimator``, or anything with its ``update(frame)``) on the
+  loop's frame: contact force, location band and tip pose.
 
 An estimate is ``valid`` only when its inputs were valid (every tension finite, tare done)
 and its solve converged; the loop also marks it invalid in the safe state. Never a stale or
@@ -19,6 +19,7 @@ non-converged estimate presented as a good one.
 from __future__ import annotations
 
 import abc
+import dataclasses
 import math
 import threading
 from dataclasses import dataclass
@@ -26,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from ccrobot.frames import Frame
 from ccrobot.robot import Robot
 from ccrobot.sensing import (
     Calibration,
@@ -35,9 +37,16 @@ from ccrobot.sensing import (
     offset_from_known_state,
     voltage_from_counts,
 )
-from ccrobot.statics import solve
+from ccrobot.statics import Solver
 
-__all__ = ["TARE_STRIDE", "Estimate", "Estimator", "ShapeFromTensions", "TensionStage"]
+__all__ = [
+    "TARE_STRIDE",
+    "ContactFromTensions",
+    "Estimate",
+    "Estimator",
+    "ShapeFromTensions",
+    "TensionStage",
+]
 
 #: The tare solves for the offsets on every TARE_STRIDE-th rest sample.
 TARE_STRIDE = 10
@@ -67,9 +76,14 @@ class Estimate:
     status, iterations : int
         Solver status (0 converged) and iterations; -1 when no solve ran.
     contact_force : ndarray, shape (3,) or None
-        Placeholder for the contact estimator (not built): always None today.
-    contact_s : tuple (s_min, s_max) or None
-        Placeholder: arc-length band of the contact location [m].
+        Estimated contact force on the robot, base frame [N] (:class:`ContactFromTensions`;
+        None from the shape estimate, and in the safe state).
+    contact_s : tuple (s_low, s_high) or None
+        Arc-length band of the contact location [m] (None: no contact, or not located).
+    contact : object or None
+        The contact estimator's own result (``ccrobot.estimation.ContactEstimate``: force,
+        force_std, s, s_low, s_high, theta, contact, observable, T_base_tip, status, valid,
+        reason) for the log and the view; None from the shape estimate.
     """
 
     time: float
@@ -83,12 +97,14 @@ class Estimate:
     iterations: int = 0
     contact_force: NDArray[np.float64] | None = None
     contact_s: tuple | None = None
+    contact: object | None = None
 
     def invalidated(self, reason: str) -> Estimate:
-        """This estimate marked invalid for ``reason`` (the pose kept for display only)."""
+        """This estimate marked invalid for ``reason`` (the pose kept for display only; no
+        contact force: an invalid force is never shown)."""
         return Estimate(
             self.time, False, reason, self.tension, self.T_base_tip, self.ring_position,
-            self.cable_points, self.status, self.iterations, None, None,
+            self.cable_points, self.status, self.iterations, None, None, self.contact,
         )  # fmt: skip
 
 
@@ -200,7 +216,11 @@ class TensionStage:
 
 
 class Estimator(abc.ABC):
-    """The pluggable estimate stage (shape now; the contact estimator later)."""
+    """The pluggable estimate stage (the shape, or the contact estimator)."""
+
+    #: Whether the loop writes the log's ``estimate`` stream (the contact estimator's
+    #: fields) from this stage's estimates.
+    logs_estimate_stream = False
 
     @abc.abstractmethod
     def step(self, time: float, tension: NDArray[np.float64], reading) -> Estimate:
@@ -210,6 +230,17 @@ class Estimator(abc.ABC):
     def reset(self) -> None:
         """Forget warm-start state (after a safe state or a gap)."""
         return None  # optional: nothing to do by default
+
+    def close(self) -> None:
+        """Release threads or resources (the loop's owner calls it after the run)."""
+        return None  # optional: nothing to do by default
+
+    def untared(self, time: float, reading) -> Estimate | None:
+        """Called instead of :meth:`step` while the tension stage is not tared yet (the
+        first rest window): an invalid estimate (reason ``"untared"``) or None (the loop
+        makes one). An estimator with its own tare over the rest window (the contact
+        estimator's F/T bias) sees those readings here."""
+        return None
 
 
 class ShapeFromTensions(Estimator):
@@ -231,6 +262,11 @@ class ShapeFromTensions(Estimator):
     ):
         self.robot = robot
         self.tol, self.max_iter, self.full_output = tol, max_iter, full_output
+        # two solvers made once (a ccrobot.statics.solve call looks its solver up by the
+        # robot each time): continuation for a cold start only
+        opts = dict(tol=tol, max_iter=max_iter, full_output=full_output)
+        self._cold = Solver(robot, continuation=True, **opts)
+        self._warm = Solver(robot, continuation=False, **opts)
         self._x0 = None
 
     def reset(self) -> None:
@@ -238,19 +274,13 @@ class ShapeFromTensions(Estimator):
 
     def step(self, time: float, tension, reading=None) -> Estimate:
         t = np.asarray(tension, dtype=float)
-        if t.shape != (8,) or not np.all(np.isfinite(t)):
+        if t.shape != (8,) or not np.isfinite(t).all():
             return Estimate(time, False, "flagged tensions", t)
-        res = solve(
-            self.robot,
-            np.maximum(t, 0.0),
-            x0=self._x0,
-            tol=self.tol,
-            max_iter=self.max_iter,
-            continuation=self._x0 is None,
-            full_output=self.full_output,
-        )
+        x0 = self._x0
+        solver = self._cold if x0 is None else self._warm
+        res = solver.solve(np.maximum(t, 0.0), x0=None if x0 is None else x0.state)
         status = int(res.status)
-        ok = bool(res.converged)
+        ok = status == 0  # Status.CONVERGED
         if ok:
             self._x0 = res
         rings = None
@@ -268,6 +298,218 @@ class ShapeFromTensions(Estimator):
             cable_points=None if not self.full_output else res.cable_points,
             status=status,
             iterations=int(res.iterations),
+        )
+
+
+class ContactFromTensions(Estimator):
+    """The contact estimator (perception issue) as the loop's estimate stage.
+
+    Adapts any object with ``update(frame) -> ContactEstimate`` (the interface of
+    ``ccrobot.estimation.ContactEstimator``: it takes a :class:`ccrobot.frames.Frame` and
+    never raises for a bad sample) to :class:`Estimator`: each reading's frame is passed on
+    with the loop's calibrated, tared tensions in ``frame.tension`` (the gauge counts and
+    the F/T wrench stay as read), and the result fills :class:`Estimate`: ``valid`` and
+    ``reason`` are the contact estimator's, ``contact_force`` its force (when valid),
+    ``contact_s`` its location band (when it reports a contact with a finite band),
+    ``T_base_tip``, ``status``, and ``contact`` the whole result (logged as the ``estimate``
+    stream).
+
+    Parameters
+    ----------
+    estimator : object with ``update(frame)``
+        E.g. ``ccrobot.estimation.ContactEstimator(robot)``.
+    rest_tension : array_like (8,), optional
+        The cable tensions at the rest state [N]: the tension stage's tare target. While the
+        tension stage is still taring (its first rest window), the contact estimator gets
+        the rest-window frames with these tensions, so that it can tare the F/T bias over
+        the same window (its own tare needs ``known_state`` frames, which are over by the
+        time the tensions are tared); the published estimates stay invalid (``untared``).
+        None: the contact estimator sees no frame before the tensions are tared.
+
+    worker : {None, "thread", "process"}
+        Where the contact estimator runs. None (default): inline on every frame,
+        deterministic (replay, fast simulation). ``"thread"``: a worker thread on the
+        newest frame; ``"process"``: a child process (``estimator`` is then a
+        :class:`ccrobot.runtime.contact_worker.ProcessWorker`), sent the newest frame
+        whenever it is idle - for real-time loops, since one update costs milliseconds
+        against the loop's 1 ms period (a thread still holds the loop's GIL for most of
+        it; the process does not). Either way older frames are dropped (:attr:`skipped`),
+        each published estimate is the newest finished one with the time of the frame it
+        was made from (``Estimate.time``), invalid ("contact estimate ... ms old") once that
+        frame is older than ``max_age_s``, and invalid ("pending") before the first.
+    max_age_s : float
+        With a worker: the oldest frame a valid published contact estimate may come from, s.
+
+    Notes
+    -----
+    An exception from ``update`` (which the interface rules out) is caught and gives an
+    invalid estimate with the exception in ``reason``: one bad sample must not stop the
+    loop (the watchdogs decide about the rig).
+    """
+
+    logs_estimate_stream = True  # the loop writes the log's ``estimate`` stream from it
+
+    def __init__(self, estimator, *, rest_tension=None, worker: str | None = None,
+                 max_age_s: float = 0.050):  # fmt: skip
+        if worker not in (None, "thread", "process"):
+            raise ValueError(
+                f"ContactFromTensions: worker = {worker!r}: None, 'thread' or 'process'"
+            )
+        if worker == "process":
+            from ccrobot.runtime.contact_worker import ProcessWorker
+
+            if not isinstance(estimator, ProcessWorker):
+                raise TypeError("ContactFromTensions: worker='process' takes a ProcessWorker")
+        elif not callable(getattr(estimator, "update", None)):
+            raise TypeError(
+                f"ContactFromTensions: {type(estimator).__name__} has no update(frame) method"
+            )
+        if not (isinstance(max_age_s, int | float) and 0 < max_age_s <= 10):
+            raise ValueError(
+                f"ContactFromTensions: max_age_s = {max_age_s!r}: must be in (0, 10] s"
+            )
+        self.estimator = estimator
+        self.rest_tension = None
+        if rest_tension is not None:
+            r = np.asarray(rest_tension, dtype=float)
+            if r.shape != (8,) or not np.all(np.isfinite(r)):
+                raise ValueError(
+                    f"ContactFromTensions: rest_tension = {rest_tension!r}: must be 8 finite "
+                    "tensions (N)"
+                )
+            self.rest_tension = r
+        self.max_age_s = float(max_age_s)
+        self.worker = worker
+        self.updates = 0  #: contact estimator updates run
+        self.skipped = 0  #: frames replaced by a newer one before the worker took them
+        self._pending = None  # (time, tension, frame): the newest frame for the worker
+        self._done = None  # (tension, ContactEstimate or Exception): the newest result
+        self._wake = threading.Event()
+        self._stop = threading.Event()
+        self._thread = None
+        if worker == "thread":
+            self._thread = threading.Thread(target=self._work, name="contact-estimator",
+                                            daemon=True)  # fmt: skip
+            self._thread.start()
+
+    def wait_ready(self, timeout: float = 120.0) -> bool:
+        """Process mode: block until the child has built its estimator (call before the
+        loop: the estimator's F/T tare needs the first rest window)."""
+        if self.worker == "process":
+            ok = self.estimator.wait_ready(timeout)
+            if not ok:
+                raise RuntimeError(
+                    f"contact estimator process not ready: {self.estimator.error or 'timeout'}"
+                )
+        return True
+
+    def close(self) -> None:
+        """Stop the worker thread or process."""
+        if self.worker == "process":
+            self.estimator.close()
+        if self._thread is not None:
+            self._stop.set()
+            self._wake.set()
+            self._thread.join(timeout=5.0)
+            self._thread = None
+
+    def untared(self, time: float, reading) -> Estimate | None:
+        if self.rest_tension is None or reading is None:
+            return None
+        fr = reading.frame
+        if fr.known_state is not None and not fr.known_state:
+            return None  # not the rest window
+        est = self.step(time, self.rest_tension, reading)
+        return Estimate(est.time, False, "untared", est.tension, status=est.status,
+                        contact=est.contact)  # fmt: skip
+
+    def reset(self) -> None:
+        r = getattr(self.estimator, "reset", None)
+        if callable(r):
+            r()
+        self._done = None
+
+    def _frame(self, time, t, reading):
+        if reading is not None:
+            return dataclasses.replace(reading.frame, tension=t)
+        return Frame(time=float(time), tension=t)
+
+    def _update(self, frame):
+        try:
+            return self.estimator.update(frame)
+        except Exception as e:  # noqa: BLE001 - the loop must go on (see Notes)
+            return e
+        finally:
+            self.updates += 1
+
+    def _work(self) -> None:
+        """The worker thread: the contact estimator on the newest frame, over and over."""
+        while not self._stop.is_set():
+            self._wake.wait(0.1)
+            self._wake.clear()
+            item, self._pending = self._pending, None
+            if item is None:
+                continue
+            time, t, frame = item
+            self._done = (time, t, self._update(frame))
+
+    def step(self, time: float, tension, reading=None) -> Estimate:
+        t = np.asarray(tension, dtype=float)
+        try:
+            frame = self._frame(time, t, reading)
+        except Exception as e:  # noqa: BLE001 - a frame the schema refuses: not this loop's end
+            return Estimate(time, False, f"contact estimator raised {type(e).__name__}: {e}", t)
+        if self.worker is None:
+            return self._estimate(time, t, self._update(frame))
+        if self.worker == "thread":
+            if self._pending is not None:
+                self.skipped += 1
+            self._pending = (time, t, frame)  # drop-old: the worker takes the newest
+            self._wake.set()
+        else:
+            pw = self.estimator
+            got = pw.poll()
+            if got is not None:
+                self._done = got
+                self.updates += 1
+            if pw.error is not None:
+                return Estimate(time, False, f"contact estimator process: {pw.error}", t)
+            if not pw.submit((time, t, frame)):
+                self.skipped += 1  # the child is busy: this frame is dropped
+        done = self._done
+        if done is None:
+            return Estimate(time, False, "contact estimate pending", t)
+        t_est, t_used, ce = done
+        age = time - t_est
+        est = self._estimate(t_est, t_used, ce)
+        if est.valid and age > self.max_age_s:
+            return est.invalidated(
+                f"contact estimate {age * 1e3:.1f} ms old > {self.max_age_s * 1e3:.0f} ms"
+            )
+        return est
+
+    @staticmethod
+    def _estimate(time, t, ce) -> Estimate:
+        """The :class:`Estimate` of one contact estimator result (made at ``time``)."""
+        if isinstance(ce, Exception):
+            return Estimate(time, False, f"contact estimator raised {type(ce).__name__}: {ce}", t)
+        valid = bool(ce.valid)
+        force = np.asarray(ce.force, dtype=float) if valid else None
+        band = None
+        if valid and bool(ce.contact):
+            lo, hi = float(ce.s_low), float(ce.s_high)
+            if math.isfinite(lo) and math.isfinite(hi):
+                band = (lo, hi)
+        return Estimate(
+            time=time,
+            valid=valid,
+            reason="" if valid else (str(ce.reason) or f"contact estimator: status {ce.status}"),
+            tension=t,
+            T_base_tip=None if ce.T_base_tip is None else np.asarray(ce.T_base_tip),
+            status=int(ce.status),
+            contact_force=force,
+            contact_s=band,
+            contact=ce,
         )
 
 
