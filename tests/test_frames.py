@@ -54,7 +54,21 @@ def _full_recording(seed: int = 0) -> Recording:
                              "ring_position": rng.normal(0, 0.01, (k, 5, 3)),
                              "base_wrench": rng.normal(0, 1, (k, 6)),
                              "cable_length_change": rng.normal(0, 1e-4, (k, 8)),
+                             "contact_force": rng.normal(0, 0.1, (k, 3)),
+                             "contact_s": np.array([np.nan, 0.01, 0.01, 0.02, np.nan, 0.03]),
+                             "contact_theta": rng.normal(0, 1, k),
+                             "in_contact": np.array([0, 1, 1, 1, 0, 1], dtype=bool),
                              "status": np.array([0, 0, 1, 0, 0, 0])}),
+        "estimate": Stream(t, {"force": rng.normal(0, 0.1, (n, 3)),
+                               "force_std": np.full((n, 3), 0.01),
+                               "s": rng.uniform(0, 0.04, n),
+                               "s_low": np.full(n, 0.005), "s_high": np.full(n, 0.035),
+                               "theta": rng.normal(0, 1, n),
+                               "contact": rng.random(n) < 0.5,
+                               "observable": rng.random(n) < 0.5,
+                               "T_base_tip": np.tile(np.eye(4), (n, 1, 1)),
+                               "status": rng.integers(0, 7, n),
+                               "valid": rng.random(n) < 0.9}),
     }
     return Recording("runtime_log", streams, {"seed": seed, "robot": "dual", "load_g": 25.0})
 

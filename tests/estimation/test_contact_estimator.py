@@ -149,7 +149,7 @@ def test_run_names_missing_streams(dual):
     rec = Recording(
         "runtime_log", {"gauges": Stream([0.0, 0.001], {"tension": np.full((2, 8), 0.3)})}
     )
-    with pytest.raises(ValueError, match="/ft/wrench.*/encoder/capstan_travel"):
+    with pytest.raises(ValueError, match="lacks /ft/wrench: "):
         list(est.run(rec))
 
 
@@ -193,3 +193,17 @@ def test_paper_method_on_its_own_model(dual, model_data):
     assert np.linalg.norm(e.force - F) < 1e-6  # N: F_c = F_s - sum T d exactly
     assert abs(e.s - s) < 0.5e-3, (e.s, s)
     assert math.isnan(e.s_low) and math.isnan(e.s_high)
+
+
+def test_without_encoders_the_wrench_alone_locates(dual, model_data):
+    """A frame with no encoder sample (a rig without them): the cable-length terms are left
+    out, the estimate is still made from the six wrench components."""
+    rest, _, cases = model_data
+    s, _theta, F, hit = cases[0]
+    est = _tared(dual, rest)
+    for k in range(3):
+        f = _frame(0.01 + k * 1e-3, LOAD, hit.sensed_wrench, np.zeros(4))
+        f = Frame(f.time, f.stamps, tension=f.tension, wrench=f.wrench)
+        e = est.update(f)
+    assert e.status == EstimateStatus.OK and e.valid
+    assert abs(e.s - s) < 0.3e-3 and np.linalg.norm(e.force - F) < 3e-3

@@ -8,7 +8,7 @@ import h5py
 import numpy as np
 import pytest
 
-from ccrobot.twin.sessions import load_session, make_session, write_session
+from ccrobot.twin.sessions import OPTIONAL, load_session, make_session, write_session
 
 
 def _streams(rec):
@@ -144,6 +144,9 @@ def test_format1_files_are_converted_to_si(quick_session, tmp_path):
     assert s.meta["converted_from"].startswith("ccrobot.twin.session format 1")
     for g, data in _streams(quick_session).items():
         for name, arr in data.items():
+            if g == "truth" and name in OPTIONAL["truth"]:  # the contact truth: newer than v1
+                assert name not in s[g].data
+                continue
             # mm -> m and back: a relative rounding of a few ulp
             np.testing.assert_allclose(s[g][name], arr, rtol=1e-15, atol=1e-18, err_msg=name)
 

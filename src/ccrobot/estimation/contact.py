@@ -231,6 +231,8 @@ class ContactEstimator:
             ("capstan_travel", "encoder"),
         ):
             v = getattr(frame, name)
+            if v is None and name == "capstan_travel":
+                continue  # no encoders: the cable-length terms are left out
             if v is None:
                 return EstimateStatus.BAD_INPUT, f"no {name} sample"
             if not np.all(np.isfinite(v)):
@@ -246,7 +248,9 @@ class ContactEstimator:
             return EstimateStatus.BAD_INPUT, f"{np.size(frame.tension)} tensions: needs 8"
         return (
             np.asarray(frame.tension, dtype=float),
-            np.asarray(frame.capstan_travel, float),
+            np.full(4, np.nan)
+            if frame.capstan_travel is None
+            else np.asarray(frame.capstan_travel, float),
             np.asarray(frame.wrench, dtype=float),
         )
 
@@ -294,7 +298,7 @@ class ContactEstimator:
                     self._tare_t0 = time
                 self._tare_w.append(w_raw)
                 self._tare_T.append(T)
-                self._tare_u.append(u)
+                self._tare_u.append(np.where(np.isfinite(u), u, 0.0))
             if self._tare_w and (not rest or time - self._tare_t0 >= self.tare_duration):
                 why = self._finish_tare(time)
                 if why:
@@ -317,7 +321,8 @@ class ContactEstimator:
         length = -pulled + self.cable_compliance * (T - self.rest_tension) + self._rest_length
         length_std = nz.cable_length_std(self.cable_compliance, t_std)
         # a slack cable's travel says nothing about its path: left out of the length terms
-        slack = T < self.slack_tension
+        # (as are all eight without encoders: NaN travel)
+        slack = (T < self.slack_tension) | ~np.isfinite(length)
         length = np.where(slack, np.nan, length)
         F0 = wc[:3]
         if self.method == "paper":
@@ -556,7 +561,7 @@ class ContactEstimator:
     ) -> Iterator[ContactEstimate]:
         """Estimates for every ``every``-th frame of ``recording`` (one per sample of the
         ``clock`` stream); ValueError naming the streams a session lacks."""
-        need = {"ft": ("wrench",), "gauges": ("tension",), "encoder": ("capstan_travel",)}
+        need = {"ft": ("wrench",), "gauges": ("tension",)}  # (encoders: optional)
         missing = [
             f"/{st}/{n}"
             for st, names in need.items()
@@ -566,7 +571,7 @@ class ContactEstimator:
         if missing:
             raise ValueError(
                 f"session lacks {', '.join(missing)}: the contact estimator "
-                "needs the F/T wrench, the cable tensions and the encoders"
+                "needs the F/T wrench and the cable tensions (and uses the encoders)"
             )
         if isinstance(every, bool) or not isinstance(every, int) or every < 1:
             raise ValueError(f"every = {every!r}: must be an integer >= 1")
