@@ -31,11 +31,11 @@ import numpy as np
 from ccrobot.estimation.geometry import cable_wrench_matrix, ring_of
 from ccrobot.estimation.locate import (
     interval_from_profile,
-    paper_scores,
     parabola,
     weighted_scores,
 )
 from ccrobot.estimation.noise import NoiseModel
+from ccrobot.estimation.paper import paper_estimate
 from ccrobot.estimation.result import ContactEstimate, EstimateStatus
 from ccrobot.frames import Frame, Recording
 from ccrobot.robot import Robot
@@ -506,49 +506,8 @@ class ContactEstimator:
         self.reacquired[why] = self.reacquired.get(why, 0) + 1
 
     def _paper(self, time, T, w, length, F0, cov) -> ContactEstimate:
-        """The paper's method: F_c from step 1, s_c from its cost on the grid, then a fixed
-        point (three candidates around the current s_c, parabolic step) to ``paper_tol``."""
-        s = self.grid_s
-        res = self._solve(T, s, F0, 0.0)
-        sc = paper_scores(
-            res, w[3:], length, F0, self.torque_range, self.length_range, self.model, s
-        )
-        if not np.any(sc.converged):
-            return ContactEstimate.flagged(time, EstimateStatus.SOLVE_FAILED, "every candidate")
-        i = int(np.argmin(sc.cost))
-        x, h = float(s[i]), float(s[1] - s[0]) / 2
-        best = (res, i)
-        L = self.model.length
-        for _ in range(6):
-            c = min(max(x, h), L - h)
-            ss = np.array([c - h, c, c + h])
-            r3 = self._solve(T, ss, F0, 0.0)
-            s3 = paper_scores(
-                r3, w[3:], length, F0, self.torque_range, self.length_range, self.model, ss
-            )
-            x0, _ = parabola(ss, s3.cost)
-            j = int(np.argmin(s3.cost))
-            new = x0 if math.isfinite(x0) and abs(x0 - c) <= h else float(ss[j])
-            best = (r3, j)
-            step = abs(new - x)
-            x = min(max(new, 0.0), L)
-            h /= 2
-            if step < self.paper_tol:
-                break
-        r, j = best
-        self._keep(r, j)
-        std = np.sqrt(np.diag(cov)[:3])
-        return ContactEstimate(
-            time,
-            F0,
-            std,
-            s=x,
-            contact=True,
-            observable=True,
-            T_base_tip=self._tip(r, j),
-            status=int(EstimateStatus.OK),
-            valid=True,
-        )
+        """The paper's method (:func:`ccrobot.estimation.paper.paper_estimate`)."""
+        return paper_estimate(self, time, T, w, length, F0, cov)
 
     # ---------------------------------------------------------------- sessions
     def run(
