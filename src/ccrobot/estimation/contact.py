@@ -31,11 +31,11 @@ import numpy as np
 from ccrobot.estimation.geometry import cable_wrench_matrix, ring_of
 from ccrobot.estimation.locate import (
     interval_from_profile,
-    paper_scores,
     parabola,
     weighted_scores,
 )
 from ccrobot.estimation.noise import NoiseModel
+from ccrobot.estimation.paper import paper_estimate
 from ccrobot.estimation.result import ContactEstimate, EstimateStatus
 from ccrobot.frames import Frame, Recording
 from ccrobot.robot import Robot
@@ -231,6 +231,8 @@ class ContactEstimator:
             ("capstan_travel", "encoder"),
         ):
             v = getattr(frame, name)
+            if v is None and name == "capstan_travel":
+                continue  # no encoders: the cable-length terms are left out
             if v is None:
                 return EstimateStatus.BAD_INPUT, f"no {name} sample"
             if not np.all(np.isfinite(v)):
@@ -246,7 +248,9 @@ class ContactEstimator:
             return EstimateStatus.BAD_INPUT, f"{np.size(frame.tension)} tensions: needs 8"
         return (
             np.asarray(frame.tension, dtype=float),
-            np.asarray(frame.capstan_travel, float),
+            np.full(4, np.nan)
+            if frame.capstan_travel is None
+            else np.asarray(frame.capstan_travel, float),
             np.asarray(frame.wrench, dtype=float),
         )
 
@@ -294,7 +298,7 @@ class ContactEstimator:
                     self._tare_t0 = time
                 self._tare_w.append(w_raw)
                 self._tare_T.append(T)
-                self._tare_u.append(u)
+                self._tare_u.append(np.where(np.isfinite(u), u, 0.0))
             if self._tare_w and (not rest or time - self._tare_t0 >= self.tare_duration):
                 why = self._finish_tare(time)
                 if why:
@@ -317,7 +321,8 @@ class ContactEstimator:
         length = -pulled + self.cable_compliance * (T - self.rest_tension) + self._rest_length
         length_std = nz.cable_length_std(self.cable_compliance, t_std)
         # a slack cable's travel says nothing about its path: left out of the length terms
-        slack = T < self.slack_tension
+        # (as are all eight without encoders: NaN travel)
+        slack = (T < self.slack_tension) | ~np.isfinite(length)
         length = np.where(slack, np.nan, length)
         F0 = wc[:3]
         if self.method == "paper":
@@ -501,49 +506,8 @@ class ContactEstimator:
         self.reacquired[why] = self.reacquired.get(why, 0) + 1
 
     def _paper(self, time, T, w, length, F0, cov) -> ContactEstimate:
-        """The paper's method: F_c from step 1, s_c from its cost on the grid, then a fixed
-        point (three candidates around the current s_c, parabolic step) to ``paper_tol``."""
-        s = self.grid_s
-        res = self._solve(T, s, F0, 0.0)
-        sc = paper_scores(
-            res, w[3:], length, F0, self.torque_range, self.length_range, self.model, s
-        )
-        if not np.any(sc.converged):
-            return ContactEstimate.flagged(time, EstimateStatus.SOLVE_FAILED, "every candidate")
-        i = int(np.argmin(sc.cost))
-        x, h = float(s[i]), float(s[1] - s[0]) / 2
-        best = (res, i)
-        L = self.model.length
-        for _ in range(6):
-            c = min(max(x, h), L - h)
-            ss = np.array([c - h, c, c + h])
-            r3 = self._solve(T, ss, F0, 0.0)
-            s3 = paper_scores(
-                r3, w[3:], length, F0, self.torque_range, self.length_range, self.model, ss
-            )
-            x0, _ = parabola(ss, s3.cost)
-            j = int(np.argmin(s3.cost))
-            new = x0 if math.isfinite(x0) and abs(x0 - c) <= h else float(ss[j])
-            best = (r3, j)
-            step = abs(new - x)
-            x = min(max(new, 0.0), L)
-            h /= 2
-            if step < self.paper_tol:
-                break
-        r, j = best
-        self._keep(r, j)
-        std = np.sqrt(np.diag(cov)[:3])
-        return ContactEstimate(
-            time,
-            F0,
-            std,
-            s=x,
-            contact=True,
-            observable=True,
-            T_base_tip=self._tip(r, j),
-            status=int(EstimateStatus.OK),
-            valid=True,
-        )
+        """The paper's method (:func:`ccrobot.estimation.paper.paper_estimate`)."""
+        return paper_estimate(self, time, T, w, length, F0, cov)
 
     # ---------------------------------------------------------------- sessions
     def run(
@@ -556,7 +520,7 @@ class ContactEstimator:
     ) -> Iterator[ContactEstimate]:
         """Estimates for every ``every``-th frame of ``recording`` (one per sample of the
         ``clock`` stream); ValueError naming the streams a session lacks."""
-        need = {"ft": ("wrench",), "gauges": ("tension",), "encoder": ("capstan_travel",)}
+        need = {"ft": ("wrench",), "gauges": ("tension",)}  # (encoders: optional)
         missing = [
             f"/{st}/{n}"
             for st, names in need.items()
@@ -566,7 +530,7 @@ class ContactEstimator:
         if missing:
             raise ValueError(
                 f"session lacks {', '.join(missing)}: the contact estimator "
-                "needs the F/T wrench, the cable tensions and the encoders"
+                "needs the F/T wrench and the cable tensions (and uses the encoders)"
             )
         if isinstance(every, bool) or not isinstance(every, int) or every < 1:
             raise ValueError(f"every = {every!r}: must be an integer >= 1")
