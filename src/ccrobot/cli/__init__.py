@@ -26,6 +26,7 @@ from ccrobot.cli.bench import add_bench_parser
 from ccrobot.cli.calibrate import add_calibrate_parser
 from ccrobot.cli.compare import add_compare_parser
 from ccrobot.cli.experiment import add_experiment_parser
+from ccrobot.cli.identify import add_identify_parser
 from ccrobot.cli.run import add_run_parser
 from ccrobot.cli.solve import add_solve_parsers
 
@@ -70,6 +71,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_compare_parser(sub)
     add_experiment_parser(sub)
     add_run_parser(sub)
+    add_identify_parser(sub)
     return parser
 
 

@@ -1,0 +1,16 @@
+"""Identification: a robot's parameters from its own recordings (tracked tip poses under
+measured tensions), with an identifiability report.
+
+>>> from ccrobot.identify import KINDS
+>>> KINDS[:3]
+('beam_depth', 'root_length', 'thickness')
+"""
+
+from ccrobot.identify.data import MIN_FRAMES, FitData, fit_data_from_sessions
+from ccrobot.identify.fit import DEFAULT_PARAMETERS, IdentifyResult, identify, predict
+from ccrobot.identify.params import KINDS, Parameter, apply_parameters, parameters_from_names
+from ccrobot.identify.sequence import StrokeSolution, solve_strokes
+
+__all__ = ["DEFAULT_PARAMETERS", "KINDS", "MIN_FRAMES", "FitData", "IdentifyResult",
+           "Parameter", "StrokeSolution", "apply_parameters", "fit_data_from_sessions",
+           "identify", "parameters_from_names", "predict", "solve_strokes"]
