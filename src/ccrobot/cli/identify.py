@@ -25,22 +25,46 @@ def add_identify_parser(subparsers) -> None:
     )
     p.add_argument("sessions", nargs="+", type=Path, help="session files (.h5) of one robot")
     p.add_argument("-o", "--output", type=Path, required=True, help="robot file to write (.toml)")
-    p.add_argument("--report", type=Path, required=True,
-                   help="folder for identify.json, heldout.csv/.md and figures")
-    p.add_argument("--params", default=None,
-                   help="comma list of parameters, e.g. beam_depth,root_length:A,E_m "
-                        "(kinds: beam_depth, root_length, thickness, E, E_m, eps_onset, mu; "
-                        "default beam_depth,root_length,E_m,eps_onset)")
-    p.add_argument("--validate", nargs="+", type=Path, default=None,
-                   help="held-out session files scored before/after (not fitted)")
-    p.add_argument("--robot", type=checked_robot, default=None,
-                   help="starting robot (preset or file); default: the sessions' robot")
+    p.add_argument(
+        "--report",
+        type=Path,
+        required=True,
+        help="folder for identify.json, heldout.csv/.md and figures",
+    )
+    p.add_argument(
+        "--params",
+        default=None,
+        help="comma list of parameters, e.g. beam_depth,root_length:A,E_m "
+        "(kinds: beam_depth, root_length, thickness, E, E_m, eps_onset, mu; "
+        "default beam_depth,root_length,E_m,eps_onset)",
+    )
+    p.add_argument(
+        "--validate",
+        nargs="+",
+        type=Path,
+        default=None,
+        help="held-out session files scored before/after (not fitted)",
+    )
+    p.add_argument(
+        "--robot",
+        type=checked_robot,
+        default=None,
+        help="starting robot (preset or file); default: the sessions' robot",
+    )
     p.add_argument("--name", default=None, help="name of the identified robot")
-    p.add_argument("--angle-sigma-deg", type=float, default=1.0,
-                   help="weight of the tip-axis residual: its assumed RMS [deg] (default 1; "
-                        "the tip position's is the tracker's 0.1 mm)")
-    p.add_argument("--max-evaluations", type=int, default=40,
-                   help="budget of the optimiser's batch solves (default 40)")
+    p.add_argument(
+        "--angle-sigma-deg",
+        type=float,
+        default=1.0,
+        help="weight of the tip-axis residual: its assumed RMS [deg] (default 1; "
+        "the tip position's is the tracker's 0.1 mm)",
+    )
+    p.add_argument(
+        "--max-evaluations",
+        type=int,
+        default=40,
+        help="budget of the optimiser's batch solves (default 40)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     add_force(p)
     p.set_defaults(func=cmd_identify)
@@ -70,41 +94,58 @@ def cmd_identify(args: argparse.Namespace) -> int:
         raise ValueError(f"--max-evaluations = {args.max_evaluations}: must be >= 2")
     check_output_folder(args.report)
     inputs = list(args.sessions) + list(args.validate or [])
-    check_outputs([args.output] + [args.report / n for n in REPORT_FILES], force=args.force,
-                  inputs=inputs)
+    check_outputs(
+        [args.output] + [args.report / n for n in REPORT_FILES], force=args.force, inputs=inputs
+    )
     log = None if args.quiet else (lambda m: print(m, file=sys.stderr, flush=True))
     train = _read(args.sessions)
     held = _read(args.validate) if args.validate else None
     robot_name = args.robot or str(train[0].meta.get("robot", ""))
     if not robot_name:
-        raise ValueError(f"session {str(args.sessions[0])!r} names no robot (metadata 'robot'):"
-                         " pass --robot")
+        raise ValueError(
+            f"session {str(args.sessions[0])!r} names no robot (metadata 'robot'): pass --robot"
+        )
     prior = load_robot(robot_name)
     names = [p.stem for p in args.sessions]
     data = fit_data_from_sessions(train, prior, names)
-    vdata = (fit_data_from_sessions(held, prior, [p.stem for p in args.validate])
-             if held else None)
-    params = (tuple(x.strip() for x in args.params.split(",") if x.strip()) if args.params
-              else DEFAULT_PARAMETERS)
+    vdata = fit_data_from_sessions(held, prior, [p.stem for p in args.validate]) if held else None
+    params = (
+        tuple(x.strip() for x in args.params.split(",") if x.strip())
+        if args.params
+        else DEFAULT_PARAMETERS
+    )
     import numpy as np
 
-    res = identify(prior, data, params, angle_sigma=float(np.radians(args.angle_sigma_deg)),
-                   max_evaluations=args.max_evaluations, log=log)
+    res = identify(
+        prior,
+        data,
+        params,
+        angle_sigma=float(np.radians(args.angle_sigma_deg)),
+        max_evaluations=args.max_evaluations,
+        log=log,
+    )
     if not res.converged:
-        print(f"ccrobot identify: the fit did not converge: {res.message}; nothing written",
-              file=sys.stderr)
+        print(
+            f"ccrobot identify: the fit did not converge: {res.message}; nothing written",
+            file=sys.stderr,
+        )
         return 1
     text = robot_file_text(res, args.name)
     load_robot_check = _check_loads(text)
     rows = write_report(res, args.report, data, vdata, force=args.force)
     write_text(args.output, text)
     for r in res.summary():
-        tag = (f"{r['value']:.5g} +- {r['standard_error']:.2g} {r['unit']}" if r["fitted"]
-               else f"held at {r['prior']:.5g} {r['unit']} ({r['held_because']})")
+        tag = (
+            f"{r['value']:.5g} +- {r['standard_error']:.2g} {r['unit']}"
+            if r["fitted"]
+            else f"held at {r['prior']:.5g} {r['unit']} ({r['held_because']})"
+        )
         print(f"{r['name']:16s} {tag}")
     for r in rows:
-        print(f"{r['session']} ({r['role']}): mean tip error {r['prior_pos_mean_mm']:.3f} -> "
-              f"{r['identified_pos_mean_mm']:.3f} mm")
+        print(
+            f"{r['session']} ({r['role']}): mean tip error {r['prior_pos_mean_mm']:.3f} -> "
+            f"{r['identified_pos_mean_mm']:.3f} mm"
+        )
     print(f"wrote {args.output} ({load_robot_check}) and {args.report}/ in {res.seconds:.0f} s")
     return 0
 

@@ -11,6 +11,18 @@ from ccrobot.identify.fit import DEFAULT_PARAMETERS, IdentifyResult, identify, p
 from ccrobot.identify.params import KINDS, Parameter, apply_parameters, parameters_from_names
 from ccrobot.identify.sequence import StrokeSolution, solve_strokes
 
-__all__ = ["DEFAULT_PARAMETERS", "KINDS", "MIN_FRAMES", "FitData", "IdentifyResult",
-           "Parameter", "StrokeSolution", "apply_parameters", "fit_data_from_sessions",
-           "identify", "parameters_from_names", "predict", "solve_strokes"]
+__all__ = [
+    "DEFAULT_PARAMETERS",
+    "KINDS",
+    "MIN_FRAMES",
+    "FitData",
+    "IdentifyResult",
+    "Parameter",
+    "StrokeSolution",
+    "apply_parameters",
+    "fit_data_from_sessions",
+    "identify",
+    "parameters_from_names",
+    "predict",
+    "solve_strokes",
+]

@@ -62,8 +62,10 @@ def _frames_of(rec: Recording, where: str, robot: Robot):
         raise ValueError(f"{where}: not a recording ({type(rec).__name__})")
     for stream, names in _NEEDED.items():
         if stream not in rec.streams:
-            raise ValueError(f"{where}: missing stream /{stream} (identification needs "
-                             f"{', '.join('/' + s for s in _NEEDED)})")
+            raise ValueError(
+                f"{where}: missing stream /{stream} (identification needs "
+                f"{', '.join('/' + s for s in _NEEDED)})"
+            )
         for n in names:
             if n not in rec[stream].data:
                 raise ValueError(f"{where}: missing dataset /{stream}/{n}")
@@ -73,25 +75,33 @@ def _frames_of(rec: Recording, where: str, robot: Robot):
     g, trk, cmd = rec["gauges"], rec["tracker"], rec["command"]
     ten = np.asarray(g["tension"], dtype=float)
     if ten.ndim != 2 or ten.shape[1] != N_CABLES:
-        raise ValueError(f"{where}: /gauges/tension has shape {ten.shape}: must be (n, "
-                         f"{N_CABLES}), one column per cable of the robot")
+        raise ValueError(
+            f"{where}: /gauges/tension has shape {ten.shape}: must be (n, "
+            f"{N_CABLES}), one column per cable of the robot"
+        )
     rec_robot = str(rec.meta["robot"])
     if rec_robot in PRESETS:  # recorded on a preset: its segments and beams must match
         other = load_robot(rec_robot)
         shape = [s.n_beams for s in other.segments]
         if shape != [s.n_beams for s in robot.segments]:
-            raise ValueError(f"{where}: recorded on robot {rec_robot!r} (segments of "
-                             f"{shape} beams); the robot {robot.name!r} has segments of "
-                             f"{[s.n_beams for s in robot.segments]} beams")
+            raise ValueError(
+                f"{where}: recorded on robot {rec_robot!r} (segments of "
+                f"{shape} beams); the robot {robot.name!r} has segments of "
+                f"{[s.n_beams for s in robot.segments]} beams"
+            )
     if "truth" in rec.streams and "ring_position" in rec["truth"].data:
         R = rec["truth"]["ring_position"].shape[1]
         if R != robot.n_beams + 2:
-            raise ValueError(f"{where}: recorded on a robot with {R - 2} beams (truth ring "
-                             f"positions); the robot {robot.name!r} has {robot.n_beams}")
+            raise ValueError(
+                f"{where}: recorded on a robot with {R - 2} beams (truth ring "
+                f"positions); the robot {robot.name!r} has {robot.n_beams}"
+            )
     tf = np.asarray(rec.meta["tip_force_N"], dtype=float)
     if tf.shape != (3,) or not np.all(np.isfinite(tf)):
-        raise ValueError(f"{where}: metadata tip_force_N = {rec.meta['tip_force_N']!r}: must be "
-                         "3 finite numbers [N]")
+        raise ValueError(
+            f"{where}: metadata tip_force_N = {rec.meta['tip_force_N']!r}: must be "
+            "3 finite numbers [N]"
+        )
     t = np.asarray(trk.time, dtype=float)
     i = np.clip(np.searchsorted(g.time, t, side="right") - 1, 0, len(g.time) - 1)
     tens = np.clip(ten[i], 0.0, None)
@@ -111,8 +121,10 @@ def _frames_of(rec: Recording, where: str, robot: Robot):
         ok &= good[k0] & good[k1]
     n_ok = int(ok.sum())
     if n_ok < MIN_FRAMES:
-        raise ValueError(f"{where}: {n_ok} usable tracker frames (of {len(t)}): at least "
-                         f"{MIN_FRAMES} are needed (MIN_FRAMES)")
+        raise ValueError(
+            f"{where}: {n_ok} usable tracker frames (of {len(t)}): at least "
+            f"{MIN_FRAMES} are needed (MIN_FRAMES)"
+        )
     return tens[ok], unl[ok], np.broadcast_to(tf, (n_ok, 3)), T[ok], t[ok]
 
 
@@ -122,13 +134,22 @@ def fit_data_from_sessions(sessions, robot: Robot, names=None) -> FitData:
     sessions = list(sessions)
     if not sessions:
         raise ValueError("no sessions given: identification needs at least one recording")
-    names = tuple(names) if names is not None else tuple(
-        str(s.meta.get("case", f"session {k + 1}")) if isinstance(s, Recording)
-        else f"session {k + 1}" for k, s in enumerate(sessions))
+    names = (
+        tuple(names)
+        if names is not None
+        else tuple(
+            str(s.meta.get("case", f"session {k + 1}"))
+            if isinstance(s, Recording)
+            else f"session {k + 1}"
+            for k, s in enumerate(sessions)
+        )
+    )
     robots = {str(s.meta.get("robot")) for s in sessions if isinstance(s, Recording)}
     if len(robots) > 1:
-        raise ValueError(f"sessions from more than one robot ({', '.join(sorted(robots))}): "
-                         "identify one robot at a time")
+        raise ValueError(
+            f"sessions from more than one robot ({', '.join(sorted(robots))}): "
+            "identify one robot at a time"
+        )
     parts = [_frames_of(s, f"session {names[k]!r}", robot) for k, s in enumerate(sessions)]
     start = np.concatenate([np.arange(len(p[0])) == 0 for p in parts])
     return FitData(

@@ -35,9 +35,9 @@ from ccrobot.statics import Solver
 __all__ = ["DEFAULT_PARAMETERS", "IdentifyResult", "identify", "predict"]
 
 #: Parameters fitted when none are named.
-DEFAULT_PARAMETERS = ("beam_depth", "root_length", "E_m", "eps_onset")
+DEFAULT_PARAMETERS = ("root_length", "thickness_odd", "thickness_even", "E_m", "eps_onset")
 POSITION_SIGMA = 0.10e-3  # m, the tracker's RMS per axis (ccrobot.twin.sensors.TrackerSpec)
-ANGLE_SIGMA = np.radians(0.10)  # rad
+ANGLE_SIGMA = np.radians(1.0)  # rad: the tip axis errs ~1 deg by model error alone (see identify())
 SOLVER_TOL = 1e-10
 
 
@@ -88,19 +88,34 @@ class IdentifyResult:
             v, _ = p.physical(self.prior, self.x[k])
             se = self.standard_error[k]
             se_phys = p.physical(self.prior, se)[0] if np.isfinite(se) else float("nan")
-            out.append({
-                "name": p.name, "key": p.key, "unit": unit, "prior": v0, "value": v,
-                "standard_error": se_phys, "fitted": bool(self.fitted[k]),
-                "held_because": self.held.get(p.name, ""),
-            })
+            out.append(
+                {
+                    "name": p.name,
+                    "key": p.key,
+                    "unit": unit,
+                    "prior": v0,
+                    "value": v,
+                    "standard_error": se_phys,
+                    "fitted": bool(self.fitted[k]),
+                    "held_because": self.held.get(p.name, ""),
+                }
+            )
         return out
 
 
 class _Model:
     """Residuals of one data set on robots with given fit variables (warm-started)."""
 
-    def __init__(self, prior: Robot, params: list[Parameter], data: FitData, *,
-                 position_sigma: float, angle_sigma: float, log=None):
+    def __init__(
+        self,
+        prior: Robot,
+        params: list[Parameter],
+        data: FitData,
+        *,
+        position_sigma: float,
+        angle_sigma: float,
+        log=None,
+    ):
         self.prior, self.params, self.data = prior, params, data
         self.ps, self.asg = position_sigma, angle_sigma
         self.x0_state = None
@@ -115,8 +130,15 @@ class _Model:
         robot = apply_parameters(self.prior, self.params, x)
         solver = Solver(robot, tol=SOLVER_TOL)
         d = self.data
-        sol = solve_strokes(solver, d.tensions, start=d.start, tip_force=d.tip_force,
-                            unloading=d.unloading, x0=self.x0_state, spans0=self.spans)
+        sol = solve_strokes(
+            solver,
+            d.tensions,
+            start=d.start,
+            tip_force=d.tip_force,
+            unloading=d.unloading,
+            x0=self.x0_state,
+            spans0=self.spans,
+        )
         self.evaluations += 1
         self.frame_solves += sol.frame_solves
         if keep:
@@ -132,9 +154,11 @@ class _Model:
         return np.concatenate([dp, dz], axis=1).ravel()
 
     def prior_residuals(self, x, idx) -> np.ndarray:
-        rows = [(x[j] - p.prior) / p.prior_sigma for j, p in zip(idx, (self.params[i] for i in idx),
-                                                               strict=True)
-                if p.prior_sigma is not None]
+        rows = [
+            (x[j] - p.prior) / p.prior_sigma
+            for j, p in zip(idx, (self.params[i] for i in idx), strict=True)
+            if p.prior_sigma is not None
+        ]
         return np.array(rows, dtype=float)
 
 
@@ -176,10 +200,15 @@ def _hold_collinear(J: np.ndarray, names: list[str], threshold: float) -> dict:
             break
         v = vt[-1]
         worst = keep[int(np.argmax(np.abs(v)))]
-        partners = [names[keep[j]] for j in np.argsort(-np.abs(v))[:3] if keep[j] != worst
-                    and abs(v[j]) > 0.2]
-        held[names[worst]] = (f"not separable from {', '.join(partners) or 'the others'} "
-                              f"(scaled singular value {s[-1]:.2g} < {threshold})")
+        partners = [
+            names[keep[j]]
+            for j in np.argsort(-np.abs(v))[:3]
+            if keep[j] != worst and abs(v[j]) > 0.2
+        ]
+        held[names[worst]] = (
+            f"not separable from {', '.join(partners) or 'the others'} "
+            f"(scaled singular value {s[-1]:.2g} < {threshold})"
+        )
         keep.remove(worst)
     return held
 
@@ -188,23 +217,41 @@ def _stats(tip: np.ndarray, T: np.ndarray) -> dict:
     dp = np.linalg.norm(tip[:, :3, 3] - T[:, :3, 3], axis=1) * 1e3
     c = np.clip(np.sum(tip[:, :3, 2] * T[:, :3, 2], axis=1), -1, 1)
     ang = np.degrees(np.arccos(c))
-    return {"pos_mean_mm": float(dp.mean()), "pos_max_mm": float(dp.max()),
-            "pos_rms_mm": float(np.sqrt(np.mean(dp**2))), "angle_mean_deg": float(ang.mean()),
-            "angle_max_deg": float(ang.max())}
+    return {
+        "pos_mean_mm": float(dp.mean()),
+        "pos_max_mm": float(dp.max()),
+        "pos_rms_mm": float(np.sqrt(np.mean(dp**2))),
+        "angle_mean_deg": float(ang.mean()),
+        "angle_max_deg": float(ang.max()),
+    }
 
 
 def predict(robot: Robot, data: FitData):
     """Tip poses (n, 4, 4) and status (n,) of ``robot`` over ``data``'s frames (friction with
     memory, :func:`solve_strokes`)."""
-    sol = solve_strokes(Solver(robot, tol=SOLVER_TOL), data.tensions, start=data.start,
-                        tip_force=data.tip_force, unloading=data.unloading)
+    sol = solve_strokes(
+        Solver(robot, tol=SOLVER_TOL),
+        data.tensions,
+        start=data.start,
+        tip_force=data.tip_force,
+        unloading=data.unloading,
+    )
     return sol.tip_pose, sol.status
 
 
-def identify(prior: Robot, data: FitData, parameters=DEFAULT_PARAMETERS, *,
-             position_sigma: float = POSITION_SIGMA, angle_sigma: float = ANGLE_SIGMA,
-             loss: str = "soft_l1", f_scale: float = 3.0, collinearity: float = 0.01,
-             max_evaluations: int = 40, log=None) -> IdentifyResult:
+def identify(
+    prior: Robot,
+    data: FitData,
+    parameters=DEFAULT_PARAMETERS,
+    *,
+    position_sigma: float = POSITION_SIGMA,
+    angle_sigma: float = ANGLE_SIGMA,
+    loss: str = "soft_l1",
+    f_scale: float = 3.0,
+    collinearity: float = 0.01,
+    max_evaluations: int = 40,
+    log=None,
+) -> IdentifyResult:
     """Fit ``parameters`` (names, :func:`~ccrobot.identify.params.parameters_from_names`) of
     ``prior`` to ``data`` (:func:`~ccrobot.identify.data.fit_data_from_sessions`).
 
@@ -213,8 +260,12 @@ def identify(prior: Robot, data: FitData, parameters=DEFAULT_PARAMETERS, *,
     settled); ValueError for bad parameters or options."""
     from scipy.optimize import least_squares
 
-    for name, v in (("position_sigma", position_sigma), ("angle_sigma", angle_sigma),
-                    ("f_scale", f_scale), ("collinearity", collinearity)):
+    for name, v in (
+        ("position_sigma", position_sigma),
+        ("angle_sigma", angle_sigma),
+        ("f_scale", f_scale),
+        ("collinearity", collinearity),
+    ):
         if not (isinstance(v, int | float) and np.isfinite(v) and v > 0):
             raise ValueError(f"{name} = {v!r}: must be a number > 0")
     if not (isinstance(max_evaluations, int) and max_evaluations >= 2):
@@ -227,8 +278,10 @@ def identify(prior: Robot, data: FitData, parameters=DEFAULT_PARAMETERS, *,
     model = _Model(prior, params, data, position_sigma=position_sigma, angle_sigma=angle_sigma)
     base = model.solve(x_prior, keep=True)
     before = _stats(base.tip_pose, data.T_meas)
-    say(f"prior: {data.n} frames, mean tip error {before['pos_mean_mm']:.3f} mm; "
-        f"identifiability of {len(params)} parameters")
+    say(
+        f"prior: {data.n} frames, mean tip error {before['pos_mean_mm']:.3f} mm; "
+        f"identifiability of {len(params)} parameters"
+    )
     unreg = [i for i, p in enumerate(params) if p.prior_sigma is None]
     J0 = _jacobian(model, x_prior, unreg, base.tip_pose)
     held = _hold_collinear(J0, [names[i] for i in unreg], collinearity)
@@ -238,8 +291,9 @@ def identify(prior: Robot, data: FitData, parameters=DEFAULT_PARAMETERS, *,
     idx = np.flatnonzero(free)
     n_res = data.n * 6 + sum(params[i].prior_sigma is not None for i in idx)
     if n_res <= len(idx):
-        raise ValueError(f"{data.n} frames give {n_res} residuals for {len(idx)} parameters: "
-                         "too few frames")
+        raise ValueError(
+            f"{data.n} frames give {n_res} residuals for {len(idx)} parameters: too few frames"
+        )
     cache: dict = {}
 
     def fun(xf):
@@ -264,9 +318,20 @@ def identify(prior: Robot, data: FitData, parameters=DEFAULT_PARAMETERS, *,
     lo = np.array([params[i].lower for i in idx])
     hi = np.array([params[i].upper for i in idx])
     xs = np.clip(x_prior[idx], lo, hi)
-    res = least_squares(fun, xs, jac=jac, bounds=(lo, hi), method="trf", loss=loss,
-                        f_scale=f_scale, x_scale="jac", max_nfev=max_evaluations,
-                        xtol=1e-6, ftol=1e-6, gtol=1e-8)
+    res = least_squares(
+        fun,
+        xs,
+        jac=jac,
+        bounds=(lo, hi),
+        method="trf",
+        loss=loss,
+        f_scale=f_scale,
+        x_scale="jac",
+        max_nfev=max_evaluations,
+        xtol=1e-6,
+        ftol=1e-6,
+        gtol=1e-8,
+    )
     x = _full(res.x, free, x_prior)
     sol = model.solve(x, keep=True)
     after = _stats(sol.tip_pose, data.T_meas)
@@ -295,19 +360,42 @@ def identify(prior: Robot, data: FitData, parameters=DEFAULT_PARAMETERS, *,
     else:
         msg = str(res.message)
     robot = apply_parameters(prior, params, x)
-    say(f"identified: mean tip error {before['pos_mean_mm']:.3f} -> "
+    say(
+        f"identified: mean tip error {before['pos_mean_mm']:.3f} -> "
         f"{after['pos_mean_mm']:.3f} mm, {model.evaluations} batch solves, "
-        f"{time.perf_counter() - t0:.1f} s")
+        f"{time.perf_counter() - t0:.1f} s"
+    )
     return IdentifyResult(
-        robot=robot, prior=prior, parameters=params, x=x, x_prior=x_prior, fitted=free,
-        held=held, standard_error=se, correlation=corr, singular_values=sv,
-        converged=converged, message=msg, n_frames=data.n, n_evaluations=model.evaluations,
+        robot=robot,
+        prior=prior,
+        parameters=params,
+        x=x,
+        x_prior=x_prior,
+        fitted=free,
+        held=held,
+        standard_error=se,
+        correlation=corr,
+        singular_values=sv,
+        converged=converged,
+        message=msg,
+        n_frames=data.n,
+        n_evaluations=model.evaluations,
         seconds=time.perf_counter() - t0,
-        residual_stats={"before": before, "after": after, "residual_sigma": float(np.sqrt(s2)),
-                        "frame_solves": model.frame_solves, "optimizer_status": int(res.status),
-                        "n_failed_frames": failed},
+        residual_stats={
+            "before": before,
+            "after": after,
+            "residual_sigma": float(np.sqrt(s2)),
+            "frame_solves": model.frame_solves,
+            "optimizer_status": int(res.status),
+            "n_failed_frames": failed,
+        },
         sessions=data.names,
-        options={"loss": loss, "f_scale": f_scale, "position_sigma_mm": position_sigma * 1e3,
-                 "angle_sigma_deg": float(np.degrees(angle_sigma)),
-                 "collinearity": collinearity, "max_evaluations": max_evaluations},
+        options={
+            "loss": loss,
+            "f_scale": f_scale,
+            "position_sigma_mm": position_sigma * 1e3,
+            "angle_sigma_deg": float(np.degrees(angle_sigma)),
+            "collinearity": collinearity,
+            "max_evaluations": max_evaluations,
+        },
     )

@@ -10,6 +10,10 @@ beam_depth      [[segment]] beam_depth_mm        b / b0 in [0.5, 2]          the
 root_length     [[segment]] root_length_mm       dL / w in [0, 1]            the robot's
 thickness       [[segment]] beam_thickness_      one factor per beam in      1, regularised:
                 factors                          [0.85, 1.15]                N(1, 2 %) each
+thickness_odd   [[segment]] beam_thickness_      one factor on the odd       1
+                factors (beams 1, 3, ...)        beams (local x-z plane),
+                                                 [0.85, 1.15]
+thickness_even  the same, beams 2, 4, ...        the even beams (y-z plane)  1
 E               [material] E_GPa                 E / E0 in [0.5, 2]          the robot's
 E_m             [material] E_m_GPa               E_m / E_m0 in [0.2, 5]      the robot's
 eps_onset       [material] eps_onset             eps / eps0 in [0.3, 3]      the robot's
@@ -32,7 +36,7 @@ from ccrobot.robot.description import Robot
 
 __all__ = ["KINDS", "Parameter", "apply_parameters", "parameters_from_names"]
 
-SEGMENT_KINDS = ("beam_depth", "root_length", "thickness")
+SEGMENT_KINDS = ("beam_depth", "root_length", "thickness", "thickness_odd", "thickness_even")
 ROBOT_KINDS = ("E", "E_m", "eps_onset", "mu")
 KINDS = SEGMENT_KINDS + ROBOT_KINDS
 #: Prior RMS of a per-beam thickness factor (the twin's manufacturing spread is 2 %).
@@ -83,7 +87,7 @@ class Parameter:
             return x * seg.beam_depth * 1e3, "mm"
         if self.kind == "root_length":
             return x * seg.beam_thickness * 1e3, "mm"
-        if self.kind == "thickness":
+        if self.kind.startswith("thickness"):
             return x, ""
         if self.kind == "E":
             return x * robot.material.E / 1e9, "GPa"
@@ -97,8 +101,9 @@ class Parameter:
 def _segment_index(robot: Robot, name: str, where: str) -> int:
     names = [s.name for s in robot.segments]
     if name not in names:
-        raise ValueError(f"{where}: segment {name!r}: the robot {robot.name!r} has segments "
-                         f"{', '.join(names)}")
+        raise ValueError(
+            f"{where}: segment {name!r}: the robot {robot.name!r} has segments {', '.join(names)}"
+        )
     return names.index(name)
 
 
@@ -118,8 +123,7 @@ def parameters_from_names(robot: Robot, names) -> list[Parameter]:
                 raise ValueError(f"{where}: {kind} is one value for the robot (no ':SEGMENT')")
             out.append(_robot_parameter(robot, kind, where))
             continue
-        segs = ([_segment_index(robot, seg_name, where)] if seg_name
-                else range(len(robot.segments)))
+        segs = [_segment_index(robot, seg_name, where)] if seg_name else range(len(robot.segments))
         for k in segs:
             out += _segment_parameters(robot, kind, k)
     seen = set()
@@ -135,11 +139,14 @@ def parameters_from_names(robot: Robot, names) -> list[Parameter]:
 def _robot_parameter(robot: Robot, kind: str, where: str) -> Parameter:
     m = robot.material
     if kind in ("E_m", "eps_onset") and m.model != "superelastic":
-        raise ValueError(f"{where}: the robot {robot.name!r} has a {m.model} material: "
-                         f"{kind} exists only for model = 'superelastic'")
+        raise ValueError(
+            f"{where}: the robot {robot.name!r} has a {m.model} material: "
+            f"{kind} exists only for model = 'superelastic'"
+        )
     if kind == "mu":
-        return Parameter("mu", "mu", None, None, robot.cables.mu, 0.0, 1.0, 1e-3, None,
-                         "[cables] mu")
+        return Parameter(
+            "mu", "mu", None, None, robot.cables.mu, 0.0, 1.0, 1e-3, None, "[cables] mu"
+        )
     bounds = {"E": (0.5, 2.0), "E_m": (0.2, 5.0), "eps_onset": (0.3, 3.0)}[kind]
     key = {"E": "E_GPa", "E_m": "E_m_GPa", "eps_onset": "eps_onset"}[kind]
     return Parameter(kind, kind, None, None, 1.0, *bounds, 1e-3, None, f"[material] {key}")
@@ -154,10 +161,36 @@ def _segment_parameters(robot: Robot, kind: str, k: int) -> list[Parameter]:
     if kind == "root_length":
         r = seg.root_length / seg.beam_thickness
         return [Parameter(tag, kind, k, None, r, 0.0, 1.0, 2e-3, None, key + "root_length_mm")]
+    if kind in ("thickness_odd", "thickness_even"):
+        first = 1 if kind == "thickness_odd" else 2
+        return [
+            Parameter(
+                tag,
+                kind,
+                k,
+                None,
+                1.0,
+                0.85,
+                1.15,
+                1e-3,
+                None,
+                key + f"beam_thickness_factors[{first - 1}::2] (x this factor)",
+            )
+        ]
     f = seg.beam_thickness_factors or (1.0,) * seg.n_beams
     return [
-        Parameter(f"{tag}[{i}]", kind, k, i, float(f[i]), 0.85, 1.15, 1e-3,
-                  THICKNESS_PRIOR_SIGMA, key + f"beam_thickness_factors[{i}]")
+        Parameter(
+            f"{tag}[{i}]",
+            kind,
+            k,
+            i,
+            float(f[i]),
+            0.85,
+            1.15,
+            1e-3,
+            THICKNESS_PRIOR_SIGMA,
+            key + f"beam_thickness_factors[{i}]",
+        )
         for i in range(seg.n_beams)
     ]
 
@@ -171,6 +204,7 @@ def apply_parameters(robot: Robot, params, x) -> Robot:
     segs = [dict() for _ in robot.segments]
     factors = [list(s.beam_thickness_factors or (1.0,) * s.n_beams) for s in robot.segments]
     touched = [False] * len(robot.segments)
+    group = [[1.0, 1.0] for _ in robot.segments]  # odd, even beam factors
     mat: dict = {}
     cab: dict = {}
     m = robot.material
@@ -185,6 +219,9 @@ def apply_parameters(robot: Robot, params, x) -> Robot:
         elif p.kind == "thickness":
             factors[p.segment][p.beam] = v
             touched[p.segment] = True
+        elif p.kind in ("thickness_odd", "thickness_even"):
+            group[p.segment][0 if p.kind == "thickness_odd" else 1] = v
+            touched[p.segment] = True
         elif p.kind == "E":
             mat["E"] = v * m.E
         elif p.kind == "E_m":
@@ -195,15 +232,24 @@ def apply_parameters(robot: Robot, params, x) -> Robot:
             cab["mu"] = v
     for k in range(len(segs)):
         if touched[k]:
-            segs[k]["beam_thickness_factors"] = tuple(factors[k])
+            f = [v * group[k][i % 2] for i, v in enumerate(factors[k])]
+            if not all(0.5 < v < 1.5 for v in f):
+                raise ValueError(
+                    f"segment {robot.segments[k].name}: beam thickness factors "
+                    f"{min(f):.3f}..{max(f):.3f}: must lie in (0.5, 1.5)"
+                )
+            segs[k]["beam_thickness_factors"] = tuple(f)
     material = replace(m, **mat) if mat else m
     if material.model == "superelastic" and material.E_m >= material.E:
-        raise ValueError(f"E_m = {material.E_m:.4g} Pa reaches E = {material.E:.4g} Pa: the "
-                         "post-transformation slope must stay below E")
+        raise ValueError(
+            f"E_m = {material.E_m:.4g} Pa reaches E = {material.E:.4g} Pa: the "
+            "post-transformation slope must stay below E"
+        )
     return replace(
         robot,
-        segments=tuple(replace(s, **d) if d else s for s, d in zip(robot.segments, segs,
-                                                                    strict=True)),
+        segments=tuple(
+            replace(s, **d) if d else s for s, d in zip(robot.segments, segs, strict=True)
+        ),
         material=material,
         cables=replace(robot.cables, **cab) if cab else robot.cables,
     )

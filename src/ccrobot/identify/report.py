@@ -18,8 +18,13 @@ from ccrobot.robot.writing import toml_from_robot
 
 __all__ = ["REPORT_FILES", "heldout_rows", "robot_file_text", "write_report"]
 
-REPORT_FILES = ("identify.json", "heldout.csv", "heldout.md", "tip-error-before-after.png",
-                "parameters.png")
+REPORT_FILES = (
+    "identify.json",
+    "heldout.csv",
+    "heldout.md",
+    "tip-error-before-after.png",
+    "parameters.png",
+)
 
 
 def _num(v) -> float | None:
@@ -27,8 +32,9 @@ def _num(v) -> float | None:
     return v if np.isfinite(v) else None
 
 
-def robot_file_text(result: IdentifyResult, name: str | None = None, date: str | None = None
-                    ) -> str:
+def robot_file_text(
+    result: IdentifyResult, name: str | None = None, date: str | None = None
+) -> str:
     """The identified robot's TOML, with the provenance in its comment lines."""
     date = date or datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
     lines = [
@@ -41,14 +47,19 @@ def robot_file_text(result: IdentifyResult, name: str | None = None, date: str |
     ]
     for row in result.summary():
         if row["fitted"]:
-            lines.append(f"  {row['name']} ({row['key']}): {row['prior']:.6g} -> "
-                         f"{row['value']:.6g} +- {row['standard_error']:.2g} {row['unit']}")
+            lines.append(
+                f"  {row['name']} ({row['key']}): {row['prior']:.6g} -> "
+                f"{row['value']:.6g} +- {row['standard_error']:.2g} {row['unit']}"
+            )
         else:
-            lines.append(f"  {row['name']} ({row['key']}): held at {row['prior']:.6g} "
-                         f"{row['unit']}: {row['held_because']}")
+            lines.append(
+                f"  {row['name']} ({row['key']}): held at {row['prior']:.6g} "
+                f"{row['unit']}: {row['held_because']}"
+            )
     desc = f"{result.prior.description} (identified from {len(result.sessions)} sessions)"
-    robot = replace(result.robot, name=name or f"{result.prior.name}-identified",
-                    description=desc.strip())
+    robot = replace(
+        result.robot, name=name or f"{result.prior.name}-identified", description=desc.strip()
+    )
     return toml_from_robot(robot, lines)
 
 
@@ -56,8 +67,9 @@ def heldout_rows(result: IdentifyResult, data: FitData) -> list[dict]:
     """Per session of ``data``: mean and max tip position [mm] and angle [deg] errors of the
     prior and of the identified robot (friction with memory, as the fit)."""
     rows = []
-    preds = {k: predict(r, data) for k, r in (("prior", result.prior),
-                                               ("identified", result.robot))}
+    preds = {
+        k: predict(r, data) for k, r in (("prior", result.prior), ("identified", result.robot))
+    }
     for s, name in enumerate(data.names):
         m = data.session == s
         row = {"session": name, "n_frames": int(m.sum())}
@@ -66,9 +78,14 @@ def heldout_rows(result: IdentifyResult, data: FitData) -> list[dict]:
             d = np.linalg.norm(tip[m, :3, 3] - T[:, :3, 3], axis=1) * 1e3
             c = np.clip(np.sum(tip[m, :3, 2] * T[:, :3, 2], axis=1), -1, 1)
             a = np.degrees(np.arccos(c))
-            row.update({f"{k}_pos_mean_mm": float(d.mean()), f"{k}_pos_max_mm": float(d.max()),
-                        f"{k}_angle_mean_deg": float(a.mean()),
-                        f"{k}_n_failed": int(np.sum(status[m] != 0))})
+            row.update(
+                {
+                    f"{k}_pos_mean_mm": float(d.mean()),
+                    f"{k}_pos_max_mm": float(d.max()),
+                    f"{k}_angle_mean_deg": float(a.mean()),
+                    f"{k}_n_failed": int(np.sum(status[m] != 0)),
+                }
+            )
         rows.append(row)
     return rows
 
@@ -76,19 +93,35 @@ def heldout_rows(result: IdentifyResult, data: FitData) -> list[dict]:
 def _json(result: IdentifyResult, heldout: list[dict]) -> dict:
     fitted = [p.name for p, f in zip(result.parameters, result.fitted, strict=True) if f]
     return {
-        "format": "ccrobot.identify", "format_version": 1,
-        "prior_robot": result.prior.name, "sessions": list(result.sessions),
-        "n_frames": result.n_frames, "converged": result.converged, "message": result.message,
-        "seconds": result.seconds, "batch_solves": result.n_evaluations,
+        "format": "ccrobot.identify",
+        "format_version": 1,
+        "prior_robot": result.prior.name,
+        "sessions": list(result.sessions),
+        "n_frames": result.n_frames,
+        "converged": result.converged,
+        "message": result.message,
+        "seconds": result.seconds,
+        "batch_solves": result.n_evaluations,
         "options": result.options,
-        "parameters": [{k: (_num(v) if isinstance(v, float | np.floating) else v)
-                        for k, v in row.items()} for row in result.summary()],
-        "fit_variables": {p.name: {"prior": _num(x0), "value": _num(x), "standard_error":
-                                   _num(se), "lower": p.lower, "upper": p.upper}
-                          for p, x0, x, se in zip(result.parameters, result.x_prior, result.x,
-                                                  result.standard_error, strict=True)},
+        "parameters": [
+            {k: (_num(v) if isinstance(v, float | np.floating) else v) for k, v in row.items()}
+            for row in result.summary()
+        ],
+        "fit_variables": {
+            p.name: {
+                "prior": _num(x0),
+                "value": _num(x),
+                "standard_error": _num(se),
+                "lower": p.lower,
+                "upper": p.upper,
+            }
+            for p, x0, x, se in zip(
+                result.parameters, result.x_prior, result.x, result.standard_error, strict=True
+            )
+        },
         "identifiability": {
-            "fitted": fitted, "held": result.held,
+            "fitted": fitted,
+            "held": result.held,
             "singular_values_scaled": [_num(v) for v in result.singular_values],
             "correlation": [[_num(v) for v in r] for r in np.atleast_2d(result.correlation)],
         },
@@ -106,19 +139,31 @@ def _write_csv(path: Path, rows: list[dict]) -> None:
 
 
 def _markdown(rows: list[dict], what: str) -> str:
-    out = [f"# Tip errors on the {what} sessions: prior robot vs identified robot", "",
-           "| session | frames | prior pos mean / max | identified pos mean / max | "
-           "prior angle mean | identified angle mean |", "|---|---|---|---|---|---|"]
+    out = [
+        f"# Tip errors on the {what} sessions: prior robot vs identified robot",
+        "",
+        "| session | frames | prior pos mean / max | identified pos mean / max | "
+        "prior angle mean | identified angle mean |",
+        "|---|---|---|---|---|---|",
+    ]
     for r in rows:
-        out.append(f"| {r['session']} | {r['n_frames']} | {r['prior_pos_mean_mm']:.3f} / "
-                   f"{r['prior_pos_max_mm']:.3f} mm | {r['identified_pos_mean_mm']:.3f} / "
-                   f"{r['identified_pos_max_mm']:.3f} mm | {r['prior_angle_mean_deg']:.2f} deg"
-                   f" | {r['identified_angle_mean_deg']:.2f} deg |")
+        out.append(
+            f"| {r['session']} | {r['n_frames']} | {r['prior_pos_mean_mm']:.3f} / "
+            f"{r['prior_pos_max_mm']:.3f} mm | {r['identified_pos_mean_mm']:.3f} / "
+            f"{r['identified_pos_max_mm']:.3f} mm | {r['prior_angle_mean_deg']:.2f} deg"
+            f" | {r['identified_angle_mean_deg']:.2f} deg |"
+        )
     return "\n".join(out) + "\n"
 
 
-def write_report(result: IdentifyResult, folder, train: FitData, validate: FitData | None = None,
-                 *, force: bool = False) -> list[dict]:
+def write_report(
+    result: IdentifyResult,
+    folder,
+    train: FitData,
+    validate: FitData | None = None,
+    *,
+    force: bool = False,
+) -> list[dict]:
     """Write ``identify.json``, ``heldout.csv`` / ``.md`` (on ``validate``, else on the
     training sessions, marked so) and the figures into ``folder``; returns the table rows."""
     folder = Path(folder)
@@ -131,9 +176,12 @@ def write_report(result: IdentifyResult, folder, train: FitData, validate: FitDa
     doc = _json(result, rows)
     write_text(folder / "identify.json", json.dumps(doc, indent=1) + "\n")
     _write_csv(folder / "heldout.csv", rows)
-    write_text(folder / "heldout.md",
-               _markdown(rows, "held-out" if validate is not None else "training (no held-out "
-                         "sessions given)"))
+    write_text(
+        folder / "heldout.md",
+        _markdown(
+            rows, "held-out" if validate is not None else "training (no held-out sessions given)"
+        ),
+    )
     _figures(result, data, folder)
     return rows
 
@@ -144,16 +192,16 @@ def _figures(result: IdentifyResult, data: FitData, folder: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    preds = {k: predict(r, data)[0] for k, r in (("prior", result.prior),
-                                                  ("identified", result.robot))}
+    preds = {
+        k: predict(r, data)[0] for k, r in (("prior", result.prior), ("identified", result.robot))
+    }
     n = len(data.names)
     fig, axes = plt.subplots(1, n, figsize=(2.8 * n, 2.6), squeeze=False, sharey=True)
     for s, ax in enumerate(axes[0]):
         m = data.session == s
         for k, color in (("prior", "C3"), ("identified", "C0")):
             d = np.linalg.norm(preds[k][m, :3, 3] - data.T_meas[m, :3, 3], axis=1) * 1e3
-            ax.plot(data.time[m], d, ".", ms=2, color=color,
-                    label=f"{k} (mean {d.mean():.2f} mm)")
+            ax.plot(data.time[m], d, ".", ms=2, color=color, label=f"{k} (mean {d.mean():.2f} mm)")
         ax.set_title(data.names[s], fontsize=8)
         ax.set_xlabel("time [s]", fontsize=7)
         ax.tick_params(labelsize=7)
@@ -169,11 +217,17 @@ def _figures(result: IdentifyResult, data: FitData, folder: Path) -> None:
     for k, r in enumerate(rows):
         rel = r["value"] / r["prior"] if r["prior"] else r["value"]
         err = r["standard_error"] / r["prior"] if r["prior"] else r["standard_error"]
-        ax.errorbar([k], [rel], yerr=[2 * err] if np.isfinite(err) else None, fmt="o",
-                    color="C0" if r["fitted"] else "0.6", ms=4, capsize=2)
+        ax.errorbar(
+            [k],
+            [rel],
+            yerr=[2 * err] if np.isfinite(err) else None,
+            fmt="o",
+            color="C0" if r["fitted"] else "0.6",
+            ms=4,
+            capsize=2,
+        )
     ax.axhline(1.0, color="k", lw=0.5)
-    ax.set_xticks(range(len(rows)), [r["name"] for r in rows], rotation=45, ha="right",
-                  fontsize=6)
+    ax.set_xticks(range(len(rows)), [r["name"] for r in rows], rotation=45, ha="right", fontsize=6)
     ax.set_ylabel("value / prior (+-2 SE); grey: held", fontsize=7)
     ax.tick_params(labelsize=7)
     fig.tight_layout()

@@ -50,9 +50,18 @@ def _same(a: np.ndarray, b: np.ndarray, tol: float) -> np.ndarray:
     return np.all(np.where(both_nan, True, d <= tol), axis=(1, 2))
 
 
-def solve_strokes(solver: Solver, tensions, *, start, tip_force=None, unloading=None,
-                  x0=None, spans0=None, span_tol: float = SPAN_TOL,
-                  max_sweeps: int = MAX_SWEEPS) -> StrokeSolution:
+def solve_strokes(
+    solver: Solver,
+    tensions,
+    *,
+    start,
+    tip_force=None,
+    unloading=None,
+    x0=None,
+    spans0=None,
+    span_tol: float = SPAN_TOL,
+    max_sweeps: int = MAX_SWEEPS,
+) -> StrokeSolution:
     """Solve frames (n,) of one or more strokes with friction with memory, batch by batch.
 
     Parameters
@@ -74,8 +83,10 @@ def solve_strokes(solver: Solver, tensions, *, start, tip_force=None, unloading=
     n = len(t)
     start = np.asarray(start, dtype=bool)
     if start.shape != (n,) or (n and not start[0]):
-        raise ValueError(f"start has shape {start.shape}, first {start[:1]}: must be (n,) = "
-                         f"({n},) bools, True at frame 0")
+        raise ValueError(
+            f"start has shape {start.shape}, first {start[:1]}: must be (n,) = "
+            f"({n},) bools, True at frame 0"
+        )
     tf = None if tip_force is None else np.broadcast_to(np.asarray(tip_force, float), (n, 3))
     unl = np.zeros(n, bool) if unloading is None else np.asarray(unloading, bool) & ~start
 
@@ -89,20 +100,27 @@ def solve_strokes(solver: Solver, tensions, *, start, tip_force=None, unloading=
     if spans0 is None:
         r = run(np.arange(n), unl_idx=unl, x=x0)
         solves += n
-        tip, state, spans, status = (np.array(r.tip_pose), np.array(r.state),
-                                     np.array(r.span_tensions), np.array(r.status))
+        tip, state, spans, status = (
+            np.array(r.tip_pose),
+            np.array(r.state),
+            np.array(r.span_tensions),
+            np.array(r.status),
+        )
         todo = np.flatnonzero(~start)
     else:
         spans = np.array(spans0, dtype=float)
         tip = np.zeros((n, 4, 4))
-        state = (np.array(x0, dtype=float) if x0 is not None
-                 else np.zeros((n, solver.n_beams, 3)))
+        state = np.array(x0, dtype=float) if x0 is not None else np.zeros((n, solver.n_beams, 3))
         status = np.zeros(n, dtype=np.int64)
         first = np.flatnonzero(start)
         r = run(first, x=None if x0 is None else state[first])
         solves += len(first)
         tip[first], state[first], spans[first], status[first] = (
-            r.tip_pose, r.state, r.span_tensions, r.status)
+            r.tip_pose,
+            r.state,
+            r.span_tensions,
+            r.status,
+        )
         todo = np.arange(n)[~start]
     sweeps = 0
     while todo.size and sweeps < max_sweeps:
@@ -111,7 +129,11 @@ def solve_strokes(solver: Solver, tensions, *, start, tip_force=None, unloading=
         solves += len(todo)
         changed = ~_same(np.asarray(r.span_tensions), spans[todo], span_tol)
         tip[todo], state[todo], spans[todo], status[todo] = (
-            r.tip_pose, r.state, r.span_tensions, r.status)
+            r.tip_pose,
+            r.state,
+            r.span_tensions,
+            r.status,
+        )
         nxt = todo[changed] + 1
         nxt = nxt[nxt < n]
         todo = nxt[~start[nxt]]
