@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import csv
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +31,7 @@ from ccrobot.metrics import tip_errors
 from ccrobot.robot import load_robot
 from ccrobot.twin.protocols import TABLE2_CASES, get_protocol, run_protocol
 from ccrobot.twin.sessions import validate_session, write_session
+from ccrobot.twin.truth import make_truth
 from ccrobot.units import deg_from_rad, mm_from_m
 
 __all__ = [
@@ -51,6 +52,7 @@ __all__ = [
 TABLE2_MODELS = ("tbcm", "tbcm_ng", "bcm_sm", "crm_sm", "crm", "eb_sm")
 PAPER_NAMES = {
     "tbcm": "This",
+    "tbcm_identified": "This (identified)",
     "tbcm_ng": "This(NG)",
     "bcm_sm": "BCM(SM)",
     "crm_sm": "CRM(SM)",
@@ -209,6 +211,50 @@ class Table2Run:
     scores: list
     sessions: dict
     seconds: float
+    identified: dict = field(default_factory=dict)  # robot name -> (IdentifyResult, FitData)
+
+
+#: Which truth robot the "This (identified)" row is identified on (``identify_on``):
+#: "same-robot": the scored sessions' truth robot (the same unit, its manufacturing spread),
+#: recorded again with the sensor noise, drive-unit calibration and tracker of another seed;
+#: "other-robot": the sessions of another seed entirely (another unit of the same drawing:
+#: its own beam-thickness spread), i.e. what a robot identified on one unit gives on the next.
+IDENTIFY_ON = ("same-robot", "other-robot")
+
+
+def identify_robots(cases, *, seed: int, train_seed: int, identify_on: str = "same-robot",
+                    quick: bool = False, parameters=None, log=None) -> dict:
+    """Identify each robot of ``cases`` on its cases recorded with ``train_seed`` (see
+    :data:`IDENTIFY_ON`); returns robot name -> (IdentifyResult, FitData of the training
+    sessions)."""
+    from ccrobot.identify import DEFAULT_PARAMETERS, fit_data_from_sessions, identify
+
+    if identify_on not in IDENTIFY_ON:
+        raise ValueError(f"identify_on = {identify_on!r}: must be one of {', '.join(IDENTIFY_ON)}")
+    if train_seed == seed:
+        raise ValueError(f"train_seed = {train_seed}: must differ from the scored seed {seed}")
+    by_robot: dict = {}
+    for case in cases:
+        by_robot.setdefault(get_protocol(case).robot, []).append(case)
+    out = {}
+    for name, rcases in by_robot.items():
+        train = []
+        for case in rcases:
+            p = get_protocol(case)
+            truth = (make_truth(p.robot, seed=seed, gravity=p.gravity)
+                     if identify_on == "same-robot" else None)
+            train.append(run_protocol(case, seed=train_seed, quick=quick, truth=truth))
+        prior = load_robot(name)
+        data = fit_data_from_sessions(train, prior, [f"{c} (seed {train_seed})" for c in rcases])
+        res = identify(prior, data, parameters or DEFAULT_PARAMETERS)
+        if log:
+            log(f"identified {name} on {', '.join(data.names)} ({identify_on}): "
+                f"{'converged' if res.converged else 'NOT converged: ' + res.message}, "
+                f"{res.seconds:.0f} s, train mean tip error "
+                f"{res.residual_stats['before']['pos_mean_mm']:.3f} -> "
+                f"{res.residual_stats['after']['pos_mean_mm']:.3f} mm")
+        out[name] = (res, data)
+    return out
 
 
 def run_table2(
@@ -222,10 +268,17 @@ def run_table2(
     log=None,
     force: bool = True,
     friction: str = "memory",
+    identify: bool = False,
+    identify_seed: int | None = None,
+    identify_on: str = "same-robot",
 ) -> Table2Run:
     """Simulate every case, score every model (with and without sensor noise), write the
     table (``table2.csv``, ``table2.md``, ``table2_noise_free.csv``), the sessions and the
-    figures to ``out``."""
+    figures to ``out``.
+
+    ``identify``: add the row "This (identified)" (``tbcm_identified``): the TBCM on the
+    robot identified (:func:`identify_robots`) on the same cases recorded with
+    ``identify_seed`` (default ``seed + 1``), never on the scored sessions."""
     for c in cases:
         get_protocol(c)
     for m in models:
@@ -234,6 +287,11 @@ def run_table2(
     t_start = time.perf_counter()
     rows, rows_nf, scores, sessions = [], [], [], {}
     robots: dict = {}
+    identified = {}
+    if identify:
+        identified = identify_robots(
+            cases, seed=seed, train_seed=seed + 1 if identify_seed is None else identify_seed,
+            identify_on=identify_on, quick=quick, log=log)
     for case in cases:
         s = run_protocol(case, seed=seed, quick=quick)
         sessions[case] = s
@@ -242,23 +300,29 @@ def run_table2(
             int(np.argmin(np.abs(s["tracker"].time - s["truth"].time[k])))
             for k in _shape_knots(s)
         )
-        for m in models:
-            sc = score_model(m, s, robot, frames, friction=friction)
+        runs = [(m, m, robot) for m in models]
+        if s.meta["robot"] in identified:
+            runs.append(("tbcm", "tbcm_identified", identified[s.meta["robot"]][0].robot))
+        for m, key, rob in runs:
+            sc = score_model(m, s, rob, frames, friction=friction)
+            if key != m:
+                sc = replace(sc, model=key)
             scores.append(sc)
             rows.append(sc.row())
             if log:
                 r = rows[-1]
                 log(
-                    f"{case:6s} {m:7s} pos {r['pos_mean_mm']:.3f}/{r['pos_max_mm']:.3f} mm "
+                    f"{case:6s} {key:7s} pos {r['pos_mean_mm']:.3f}/{r['pos_max_mm']:.3f} mm "
                     f"angle {r['angle_mean_deg']:.2f}/{r['angle_max_deg']:.2f} deg "
                     f"{r['rate_hz']:.0f} Hz failed {r['n_failed']}"
                 )
         if noise_free:
             s0 = _noise_free_twin(s, case, seed, quick)
             sessions[case + "-noise-free"] = s0
-            for m in models:
-                rows_nf.append(score_model(m, s0, robot, friction=friction).row())
-    run = Table2Run(rows, rows_nf, scores, sessions, time.perf_counter() - t_start)
+            for m, key, rob in runs:
+                r0 = score_model(m, s0, rob, friction=friction).row()
+                rows_nf.append(dict(r0, model=key))
+    run = Table2Run(rows, rows_nf, scores, sessions, time.perf_counter() - t_start, identified)
     if out is not None:
         write_outputs(run, Path(out), force=force)
     return run
@@ -334,6 +398,34 @@ def targets(rows: list) -> list[dict]:
     return out
 
 
+#: The issue's targets for "This (identified)": mean tip position error [mm] at most this on
+#: every case, at most this fraction of the preset's ("This"), max error at most [mm].
+IDENTIFIED_MEAN_MM, IDENTIFIED_FRACTION, IDENTIFIED_MAX_MM = 0.35, 0.5, 1.2
+
+
+def identify_targets(rows: list, rows_noise_free: list = ()) -> list[dict]:
+    """Per case: This (identified) against the preset's This, with the sensors (scored on the
+    tracker) and, where given, noise-free (model error only), and whether each target is met."""
+    out = []
+    for label, rs in (("sensors", rows), ("noise_free", rows_noise_free)):
+        by = {(r["case"], r["model"]): r for r in rs}
+        for case in dict.fromkeys(r["case"] for r in rs):
+            a, b = by.get((case, "tbcm_identified")), by.get((case, "tbcm"))
+            if not (a and b):
+                continue
+            out.append({
+                "case": case, "scoring": label,
+                "tbcm_pos_mean_mm": b["pos_mean_mm"],
+                "identified_pos_mean_mm": a["pos_mean_mm"],
+                "identified_pos_max_mm": a["pos_max_mm"],
+                "ratio": a["pos_mean_mm"] / b["pos_mean_mm"],
+                "mean_met": a["pos_mean_mm"] <= IDENTIFIED_MEAN_MM,
+                "half_met": a["pos_mean_mm"] <= IDENTIFIED_FRACTION * b["pos_mean_mm"],
+                "max_met": a["pos_max_mm"] <= IDENTIFIED_MAX_MM,
+            })
+    return out
+
+
 #: The fixed file names :func:`write_outputs` writes (plus ``sessions/<case>.h5``).
 TABLE2_FILES = (
     "table2.csv", "table2_full.csv", "table2_noise_free.csv", "targets.csv", "table2.md",
@@ -344,8 +436,15 @@ TABLE2_FILES = (
 def write_outputs(run: Table2Run, out: Path, *, force: bool = True) -> None:
     """Write the tables, sessions and figures of ``run`` into ``out``, each file atomically;
     with ``force`` False an existing output is an error before anything is written."""
+    from ccrobot.identify.report import REPORT_FILES
+
     out = Path(out)
     names = [out / n for n in TABLE2_FILES] + [out / "sessions" / f"{n}.h5" for n in run.sessions]
+    if run.identified:
+        names.append(out / "identify_targets.csv")
+    for rname in run.identified:
+        names.append(out / "identified" / f"{rname}-identified.toml")
+        names += [out / "identified" / rname / n for n in REPORT_FILES]
     check_outputs(names, force=force)
     out.mkdir(parents=True, exist_ok=True)
     keep = [{k: r[k] for k in COLUMNS} for r in run.rows]
@@ -358,6 +457,8 @@ def write_outputs(run: Table2Run, out: Path, *, force: bool = True) -> None:
     tg = targets(run.rows)
     if tg:
         write_csv(out / "targets.csv", tg)
+    if run.identified:
+        _write_identified(run, out, force=force)
     md = [
         "# Table 2 on the simulated bench (simulated experiments, not measurements)",
         "",
@@ -381,6 +482,23 @@ def write_outputs(run: Table2Run, out: Path, *, force: bool = True) -> None:
     plot_figures(run, out)
 
 
+def _write_identified(run: Table2Run, out: Path, *, force: bool) -> None:
+    """The identified robots (TOML with provenance), their reports (scored sessions as the
+    held-out set) and the target table."""
+    from ccrobot.identify import fit_data_from_sessions
+    from ccrobot.identify.report import robot_file_text, write_report
+
+    for rname, (res, train) in run.identified.items():
+        scored = [s for k, s in run.sessions.items() if not k.endswith("-noise-free")
+                  and s.meta["robot"] == rname]
+        held = fit_data_from_sessions(scored, res.prior, [s.meta["case"] for s in scored])
+        write_report(res, out / "identified" / rname, train, held, force=force)
+        write_text(out / "identified" / f"{rname}-identified.toml", robot_file_text(res))
+    it = identify_targets(run.rows, run.rows_noise_free)
+    if it:
+        write_csv(out / "identify_targets.csv", it)
+
+
 def plot_figures(run: Table2Run, out: Path) -> None:
     """Shape overlays (the paper's Fig. 4(d-g)) and error versus cable travel."""
     import matplotlib
@@ -391,6 +509,7 @@ def plot_figures(run: Table2Run, out: Path) -> None:
     cases = list(dict.fromkeys(s.case for s in run.scores))
     colors = {
         "tbcm": "C0",
+        "tbcm_identified": "C6",
         "tbcm_ng": "C5",
         "bcm_sm": "C1",
         "crm_sm": "C2",

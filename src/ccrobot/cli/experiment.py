@@ -28,6 +28,14 @@ def add_experiment_parser(subparsers) -> None:
     t.add_argument("--friction", choices=("memory", "paper"), default="memory",
                    help="the models' capstan friction: with memory of the previous frame "
                         "(default, as the truth) or the paper's loading/unloading law")
+    t.add_argument("--identify", action="store_true",
+                   help="add the row 'This (identified)' (tbcm_identified): the robot "
+                        "identified on the same cases recorded with --identify-seed")
+    t.add_argument("--identify-seed", type=int, default=None,
+                   help="seed of the identification sessions (default --seed + 1)")
+    t.add_argument("--identify-on", choices=("same-robot", "other-robot"), default="same-robot",
+                   help="identify on the scored sessions' truth robot recorded again (default) "
+                        "or on another seed's robot (another unit of the same drawing)")
     add_force(t)
     t.set_defaults(func=cmd_table2)
     r = sub.add_parser("run", help="simulate one protocol and write its session (HDF5)")
@@ -56,10 +64,19 @@ def cmd_table2(args: argparse.Namespace) -> int:
     out = Path(args.out)
     check_output_folder(out)
     cases = _split(args.cases, "cases") or TABLE2_CASES
-    check_outputs(
-        [out / n for n in TABLE2_FILES] + [out / "sessions" / f"{c}.h5" for c in cases],
-        force=args.force,
-    )  # before the run; write_outputs checks again with the exact session names
+    names = [out / n for n in TABLE2_FILES] + [out / "sessions" / f"{c}.h5" for c in cases]
+    if args.identify:
+        from ccrobot.twin.protocols import get_protocol
+
+        if args.identify_seed == args.seed:
+            raise ValueError(f"--identify-seed {args.identify_seed}: must differ from --seed "
+                             f"{args.seed} (the identified robot is scored on other sessions)")
+        names.append(out / "identify_targets.csv")
+        for rname in sorted({get_protocol(c).robot for c in cases}):
+            names += [out / "identified" / f"{rname}-identified.toml",
+                      out / "identified" / rname / "identify.json"]
+    check_outputs(names, force=args.force)
+    # before the run; write_outputs checks again with the exact session names
     t0 = time.perf_counter()
     run = run_table2(
         cases,
@@ -71,6 +88,9 @@ def cmd_table2(args: argparse.Namespace) -> int:
         log=print,
         force=args.force,
         friction=args.friction,
+        identify=args.identify,
+        identify_seed=args.identify_seed,
+        identify_on=args.identify_on,
     )
     print(markdown_table(run.rows))
     if run.rows_noise_free:
