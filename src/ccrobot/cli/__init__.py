@@ -29,6 +29,7 @@ from ccrobot.cli.experiment import add_experiment_parser
 from ccrobot.cli.identify import add_identify_parser
 from ccrobot.cli.run import add_run_parser
 from ccrobot.cli.solve import add_solve_parsers
+from ccrobot.cli.sweep import add_sweep_parser
 
 __all__ = [
     "EXIT_INTERNAL",
@@ -72,6 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_experiment_parser(sub)
     add_run_parser(sub)
     add_identify_parser(sub)
+    add_sweep_parser(sub)
     return parser
 
 

@@ -5,8 +5,12 @@ and tip axis (z of the tip frame, 3) / ``angle_sigma``; plus one residual (x - p
 sigma per regularised parameter (per-beam thickness). Each evaluation is one
 :func:`~ccrobot.identify.sequence.solve_strokes` of every frame of every session on the
 robot with those parameters (friction with memory, batch sweeps, no per-frame Python loop);
-the Jacobian is by forward differences, one such batch solve per parameter, warm-started
-from the evaluation it perturbs. ``scipy.optimize.least_squares`` (``trf``: trust region
+the Jacobian is by forward differences, one batch solve per parameter, warm-started from
+the evaluation it perturbs. For the optimiser's steps the friction memory is frozen at that
+evaluation's (each frame solved once with its predecessor's span tensions: one kernel call
+per column; ``frozen_memory_jacobian``); the identifiability test at the prior and the
+covariance at the end use the exact Jacobian (each column a full chain), so the reported
+standard errors carry the memory's sensitivity too. ``scipy.optimize.least_squares`` (``trf``: trust region
 reflective, bounds) with a robust loss (``soft_l1``, scale 3 sigma).
 
 Identifiability, before the fit, at the prior: the data columns of the Jacobian, each scaled
@@ -147,6 +151,23 @@ class _Model:
             self.last_settled = sol.settled
         return sol
 
+    def solve_frozen(self, x) -> np.ndarray:
+        """Tip poses (n, 4, 4) at ``x`` with every frame's friction memory frozen at the last
+        kept solution's (its predecessor's span tensions): one batch solve, no sweeps. At the
+        kept solution's own ``x`` this is that solution (a fixed point of the chain); nearby,
+        it leaves out only the memory's own sensitivity to the parameters."""
+        robot = apply_parameters(self.prior, self.params, x)
+        d = self.data
+        prev = np.empty_like(self.spans)
+        prev[1:] = self.spans[:-1]
+        prev[d.start] = np.nan  # the first frame of each stroke: the loading law, no memory
+        res = Solver(robot, tol=SOLVER_TOL).solve(
+            d.tensions, tip_force=d.tip_force, previous=prev, x0=self.x0_state
+        )
+        self.evaluations += 1
+        self.frame_solves += d.n
+        return np.asarray(res.tip_pose)
+
     def data_residuals(self, tip_pose: np.ndarray) -> np.ndarray:
         T = self.data.T_meas
         dp = (tip_pose[:, :3, 3] - T[:, :3, 3]) / self.ps
@@ -168,9 +189,11 @@ def _full(x_free, free, x_all):
     return x
 
 
-def _jacobian(model: _Model, x: np.ndarray, cols, base_tip: np.ndarray) -> np.ndarray:
+def _jacobian(model: _Model, x: np.ndarray, cols, base_tip: np.ndarray, frozen: bool
+              ) -> np.ndarray:
     """Forward-difference data Jacobian (m, len(cols)): one batch solve per column, stepping
-    inward at an upper bound."""
+    inward at an upper bound; ``frozen``: the friction memory of the kept solution held
+    (:meth:`_Model.solve_frozen`), else every column a full chain (:func:`solve_strokes`)."""
     r0 = model.data_residuals(base_tip)
     J = np.empty((r0.size, len(cols)))
     for c, i in enumerate(cols):
@@ -178,7 +201,8 @@ def _jacobian(model: _Model, x: np.ndarray, cols, base_tip: np.ndarray) -> np.nd
         h = p.step if x[i] + p.step <= p.upper else -p.step
         xp = x.copy()
         xp[i] += h
-        J[:, c] = (model.data_residuals(model.solve(xp, keep=False).tip_pose) - r0) / h
+        tip = model.solve_frozen(xp) if frozen else model.solve(xp, keep=False).tip_pose
+        J[:, c] = (model.data_residuals(tip) - r0) / h
     return J
 
 
@@ -250,6 +274,7 @@ def identify(
     f_scale: float = 3.0,
     collinearity: float = 0.01,
     max_evaluations: int = 40,
+    frozen_memory_jacobian: bool = True,
     log=None,
 ) -> IdentifyResult:
     """Fit ``parameters`` (names, :func:`~ccrobot.identify.params.parameters_from_names`) of
@@ -283,7 +308,7 @@ def identify(
         f"identifiability of {len(params)} parameters"
     )
     unreg = [i for i, p in enumerate(params) if p.prior_sigma is None]
-    J0 = _jacobian(model, x_prior, unreg, base.tip_pose)
+    J0 = _jacobian(model, x_prior, unreg, base.tip_pose, False)  # exact: the memory too
     held = _hold_collinear(J0, [names[i] for i in unreg], collinearity)
     for h, why in held.items():
         say(f"  held at prior: {h}: {why}")
@@ -304,11 +329,11 @@ def identify(
         say(f"  evaluation {model.evaluations}: cost {0.5 * float(r @ r):.6g}")
         return r
 
-    def jac(xf):
+    def jac(xf, frozen=frozen_memory_jacobian):
         x = _full(xf, free, x_prior)
         if "x" not in cache or not np.array_equal(cache["x"], x):
             fun(xf)
-        Jd = _jacobian(model, x, idx, cache["tip"])
+        Jd = _jacobian(model, x, idx, cache["tip"], frozen)
         reg = [j for j in range(len(idx)) if params[idx[j]].prior_sigma is not None]
         Jp = np.zeros((len(reg), len(idx)))
         for r_, j in enumerate(reg):
@@ -333,11 +358,12 @@ def identify(
         gtol=1e-8,
     )
     x = _full(res.x, free, x_prior)
-    sol = model.solve(x, keep=True)
-    after = _stats(sol.tip_pose, data.T_meas)
-    J = res.jac
-    dof = max(len(res.fun) - len(idx), 1)
-    s2 = float(res.fun @ res.fun) / dof
+    after = None
+    # the covariance from the exact Jacobian (each column a full chain) at the solution
+    r_end = fun(res.x)
+    J = jac(res.x, frozen=False)
+    dof = max(len(r_end) - len(idx), 1)
+    s2 = float(r_end @ r_end) / dof
     se = np.full(len(params), np.nan)
     corr = np.eye(len(idx))
     sv = np.array([])
@@ -349,6 +375,7 @@ def identify(
         sv = np.linalg.svd(J / np.linalg.norm(J, axis=0), compute_uv=False)
     except np.linalg.LinAlgError:
         pass
+    after = _stats(cache["tip"], data.T_meas)
     failed = model.last_failed
     converged = bool(res.status > 0) and failed == 0 and model.last_settled
     if res.status <= 0:
@@ -397,5 +424,6 @@ def identify(
             "angle_sigma_deg": float(np.degrees(angle_sigma)),
             "collinearity": collinearity,
             "max_evaluations": max_evaluations,
+            "frozen_memory_jacobian": frozen_memory_jacobian,
         },
     )

@@ -1,0 +1,395 @@
+"""Design sweeps: robot-file keys varied over a grid or a random sample, each design point
+evaluated (workspace sample, peak strain, tip stiffness) on a Dask cluster.
+
+A sweep spec is a TOML file::
+
+    robot = "dual"                # preset or robot file: the base design
+    sample = "grid"               # "grid": every combination; "random": uniform draws
+    points = 200                  # random only
+    seed = 0                      # random only
+    [keys]                        # robot-file keys (designer units); "segment.*." = all
+    "segment.*.beam_depth_mm" = [0.20, 0.225, 0.25]   # grid: values; random: [low, high]
+    "cables.pitch_diameter_mm" = [2.4, 2.6, 2.8]
+    [evaluate]
+    max_tension_N = 6.0           # workspace sample: each cable alone at `levels` tensions
+    levels = 4                    # up to max_tension_N, the others at pretension_N
+    pretension_N = 0.3
+    stiffness_force_N = 0.01      # tip stiffness: this lateral tip force at the pretension
+
+Robots travel to the workers as their SI description (:class:`ccrobot.robot.Robot`, frozen
+and picklable); each worker process keeps its compiled Solvers (:func:`_solver`, an LRU
+cache per process) and solves each point's batch serially (no nested threads: the cluster
+is the parallelism). A point whose robot file is invalid is reported with its error, not
+dropped; a point with load cases that did not converge reports how many.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import functools
+import itertools
+import math
+import os
+import time
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ccrobot.files import atomic_write, check_outputs, save_figure, write_text
+from ccrobot.robot import Robot, load_robot
+from ccrobot.robot.loading import robot_from_toml_dict
+from ccrobot.robot.writing import toml_from_robot
+
+__all__ = ["SweepSpec", "design_points", "evaluate_design", "load_spec", "run_sweep",
+           "measure_scaling", "write_sweep"]
+
+SAMPLES = ("grid", "random")
+EVALUATE_DEFAULTS = {"max_tension_N": 6.0, "levels": 4, "pretension_N": 0.3,
+                     "stiffness_force_N": 0.01}
+MAX_POINTS = 100_000
+SWEEP_FILES = ("sweep.csv", "sweep.json", "sweep.png")
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A parsed sweep spec (see the module docstring)."""
+
+    robot: str
+    sample: str
+    keys: dict
+    points: int
+    seed: int
+    evaluate: dict
+    source: str = "<spec>"
+
+
+def load_spec(path) -> SweepSpec:
+    """Read and check a sweep spec file (ValueError naming the file, key and value)."""
+    path = Path(path)
+    try:
+        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"sweep spec {str(path)!r}: not valid TOML: {exc}") from None
+    return spec_from_dict(doc, str(path))
+
+
+def spec_from_dict(doc: dict, source: str = "<spec>") -> SweepSpec:
+    allowed = {"robot", "sample", "points", "seed", "keys", "evaluate"}
+    bad = sorted(set(doc) - allowed)
+    if bad:
+        raise ValueError(f"{source}: unknown key(s) {bad}; allowed: {sorted(allowed)}")
+    sample = doc.get("sample", "grid")
+    if sample not in SAMPLES:
+        raise ValueError(f"{source}: sample = {sample!r}: must be one of {', '.join(SAMPLES)}")
+    keys = doc.get("keys")
+    if not isinstance(keys, dict) or not keys:
+        raise ValueError(f"{source}: [keys] must name at least one robot-file key")
+    for k, v in keys.items():
+        if not (isinstance(v, list) and v and all(isinstance(x, int | float)
+                                                  and not isinstance(x, bool) for x in v)):
+            raise ValueError(f"{source}: keys.{k} = {v!r}: must be a list of numbers")
+        if sample == "random" and (len(v) != 2 or not v[0] < v[1]):
+            raise ValueError(f"{source}: keys.{k} = {v!r}: a random sweep takes [low, high]")
+    points = doc.get("points", 0 if sample == "grid" else 100)
+    if sample == "random" and not (isinstance(points, int) and 1 <= points <= MAX_POINTS):
+        raise ValueError(f"{source}: points = {points!r}: must be an integer in [1, {MAX_POINTS}]")
+    seed = doc.get("seed", 0)
+    if not isinstance(seed, int):
+        raise ValueError(f"{source}: seed = {seed!r}: must be an integer")
+    ev = dict(EVALUATE_DEFAULTS)
+    given = doc.get("evaluate", {})
+    if not isinstance(given, dict):
+        raise ValueError(f"{source}: [evaluate] must be a table")
+    for k, v in given.items():
+        if k not in EVALUATE_DEFAULTS:
+            raise ValueError(f"{source}: evaluate.{k}: unknown; allowed: "
+                             f"{', '.join(EVALUATE_DEFAULTS)}")
+        if isinstance(v, bool) or not isinstance(v, int | float) or not (
+                math.isfinite(v) and v > 0):
+            raise ValueError(f"{source}: evaluate.{k} = {v!r}: must be a number > 0")
+        ev[k] = v
+    if not (isinstance(ev["levels"], int) and 1 <= ev["levels"] <= 64):
+        raise ValueError(f"{source}: evaluate.levels = {ev['levels']!r}: must be an integer "
+                         "in [1, 64]")
+    spec = SweepSpec(str(doc.get("robot", "dual")), sample, dict(keys), int(points), seed, ev,
+                     source)
+    n = len(design_values(spec))
+    if n > MAX_POINTS:
+        raise ValueError(f"{source}: the grid has {n} points: at most {MAX_POINTS}")
+    doc0 = set_keys(_doc_of(load_robot(spec.robot)), {k: v[0] for k, v in keys.items()}, source)
+    try:  # the key names exist (a value out of range is the point's own error)
+        robot_from_toml_dict(doc0, f"{source} (first design point)")
+    except ValueError as exc:
+        if "unknown key" in str(exc):
+            raise
+    return spec
+
+
+def design_values(spec: SweepSpec) -> list[dict]:
+    """One dict key -> value per design point."""
+    names = list(spec.keys)
+    if spec.sample == "grid":
+        return [dict(zip(names, combo, strict=True))
+                for combo in itertools.product(*(spec.keys[k] for k in names))]
+    rng = np.random.default_rng(spec.seed)
+    out = []
+    for _ in range(spec.points):
+        d = {}
+        for k in names:
+            lo, hi = spec.keys[k]
+            v = float(rng.uniform(lo, hi))
+            d[k] = int(round(v)) if isinstance(lo, int) and isinstance(hi, int) else v
+        out.append(d)
+    return out
+
+
+def _doc_of(robot: Robot) -> dict:
+    return tomllib.loads(toml_from_robot(robot))
+
+
+def set_keys(doc: dict, values: dict, source: str = "<spec>") -> dict:
+    """``doc`` (a parsed robot file) with the dotted keys set: ``outer_diameter_mm``,
+    ``material.E_GPa``, ``cables.mu``, ``segment.A.beam_depth_mm``, ``segment.*.X``."""
+    for key, v in values.items():
+        parts = key.split(".")
+        if len(parts) == 1:
+            tables = [doc]
+        elif parts[0] == "segment" and len(parts) == 3:
+            segs = doc["segment"]
+            tables = segs if parts[1] == "*" else [s for s in segs if s.get("name") == parts[1]]
+            if not tables:
+                raise ValueError(f"{source}: key {key!r}: no segment named {parts[1]!r} "
+                                 f"(segments: {', '.join(s.get('name', '?') for s in segs)})")
+        elif len(parts) == 2 and parts[0] in ("material", "cables", "ft_sensor"):
+            tables = [doc[parts[0]]]
+        else:
+            raise ValueError(f"{source}: key {key!r}: must be TOPKEY, material.KEY, cables.KEY "
+                             "or segment.NAME.KEY (NAME or *)")
+        for t in tables:
+            t[parts[-1]] = v  # an unknown key is refused by the robot-file loader
+    return doc
+
+
+def design_points(spec: SweepSpec) -> list[tuple[dict, Robot | str]]:
+    """(values, Robot or the error message) per design point: invalid designs are kept with
+    their reason (e.g. a pitch radius outside the tube)."""
+    base = _doc_of(load_robot(spec.robot))
+    out = []
+    for k, vals in enumerate(design_values(spec)):
+        doc = set_keys(copy.deepcopy(base), vals, spec.source)
+        doc["name"] = f"{spec.robot}-sweep-{k}"
+        try:
+            out.append((vals, robot_from_toml_dict(doc, f"design point {k}")))
+        except ValueError as exc:
+            out.append((vals, str(exc)))
+    return out
+
+
+@functools.lru_cache(maxsize=32)
+def _solver(robot: Robot):
+    """The worker's compiled Solver of ``robot`` (kept per process)."""
+    from ccrobot.statics import Solver
+
+    return Solver(robot, full_output=False)
+
+
+def evaluate_design(robot: Robot, evaluate: dict) -> dict:
+    """Workspace sample, peak strain and tip stiffness of one design (one batch solve).
+
+    Workspace: each cable alone at ``levels`` tensions up to ``max_tension_N`` (the others at
+    ``pretension_N``): reach (largest lateral tip offset) [mm], area of the convex hull of the
+    tip's lateral positions [mm^2], lowest tip height [mm]. Peak strain: the largest beam
+    surface strain over those cases, and how many pass the robot's strain limit. Tip
+    stiffness: lateral tip force ``stiffness_force_N`` along x and y at the pretension,
+    force / tip displacement [N/mm]."""
+    t0 = time.perf_counter()
+    ev = {**EVALUATE_DEFAULTS, **evaluate}
+    L, T, p = int(ev["levels"]), float(ev["max_tension_N"]), float(ev["pretension_N"])
+    levels = np.linspace(T / L, T, L)
+    ten = np.full((8 * L + 3, 8), p)
+    for a in range(8):
+        ten[a * L : (a + 1) * L, a] = levels
+    F = float(ev["stiffness_force_N"])
+    tf = np.zeros((len(ten), 3))
+    tf[-2, 0], tf[-1, 1] = F, F
+    res = _solver(robot).solve(ten, tip_force=tf, parallel=False)
+    ok = np.asarray(res.status) == 0
+    xy = res.tip_pose[: 8 * L, :2, 3] * 1e3
+    okw = ok[: 8 * L]
+    area = float("nan")
+    if okw.sum() >= 3:
+        from scipy.spatial import ConvexHull, QhullError
+
+        try:
+            area = float(ConvexHull(xy[okw]).volume)
+        except QhullError:
+            area = 0.0
+    d0 = res.tip_pose[-3, :3, 3]
+    kx = F / (np.linalg.norm(res.tip_pose[-2, :3, 3] - d0) * 1e3)
+    ky = F / (np.linalg.norm(res.tip_pose[-1, :3, 3] - d0) * 1e3)
+    strain = np.max(res.peak_strain, axis=-1)
+    return {
+        "reach_mm": float(np.max(np.linalg.norm(xy[okw], axis=1))) if okw.any() else math.nan,
+        "workspace_area_mm2": area,
+        "tip_z_min_mm": float(np.min(res.tip_pose[: 8 * L, 2, 3][okw]) * 1e3)
+        if okw.any() else math.nan,
+        "peak_strain": float(np.max(strain[ok])) if ok.any() else math.nan,
+        "n_over_strain_limit": int(np.sum(strain[ok] > robot.material.strain_limit)),
+        "stiffness_x_N_per_mm": float(kx) if ok[-3] and ok[-2] else math.nan,
+        "stiffness_y_N_per_mm": float(ky) if ok[-3] and ok[-1] else math.nan,
+        "n_failed": int(np.sum(~ok)),
+        "seconds": time.perf_counter() - t0,
+    }
+
+
+def _warm() -> str:
+    """Run on each worker before timing: imports and loads the compiled kernels."""
+    evaluate_design(load_robot("single"), {"levels": 1})
+    return str(os.getpid())
+
+
+def _rows(points, results) -> list[dict]:
+    rows = []
+    for k, ((vals, robot), r) in enumerate(zip(points, results, strict=True)):
+        row = {"point": k, **vals}
+        if isinstance(robot, str):
+            row.update({"error": robot})
+        else:
+            row.update(r)
+            row["error"] = ""
+        rows.append(row)
+    return rows
+
+
+def _cluster(scheduler, workers: int):
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        return Client(scheduler, timeout=30), None
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                           dashboard_address=None, silence_logs=40)
+    return Client(cluster, timeout=30), cluster
+
+
+def run_sweep(spec: SweepSpec, *, scheduler: str | None = None, workers: int = 2,
+              timeout: float | None = None, progress=None, client=None) -> list[dict]:
+    """Evaluate every design point of ``spec`` on a Dask cluster: ``client`` (an open
+    ``distributed.Client``), else the scheduler at ``scheduler`` (``tcp://host:port``), else a
+    LocalCluster of ``workers`` processes; ``workers=0`` runs in this process (no Dask).
+    ``progress(done, total)`` after each point; ``timeout`` [s] bounds the whole gather
+    (TimeoutError). Returns one row per point (keys, metrics, ``error``)."""
+    points = design_points(spec)
+    valid = [(k, r) for k, (_, r) in enumerate(points) if not isinstance(r, str)]
+    results: list = [None] * len(points)
+    if workers == 0 and client is None and scheduler is None:
+        for n, (k, r) in enumerate(valid):
+            results[k] = evaluate_design(r, spec.evaluate)
+            if progress:
+                progress(n + 1, len(valid))
+        return _rows(points, results)
+    from distributed import as_completed
+
+    own = client is None
+    if own:
+        client, cluster = _cluster(scheduler, workers)
+    try:
+        futs = client.map(evaluate_design, [r for _, r in valid],
+                          [spec.evaluate] * len(valid), pure=False)
+        index = {f.key: k for f, (k, _) in zip(futs, valid, strict=True)}
+        done = 0
+        deadline = None if timeout is None else time.monotonic() + timeout
+        for f in as_completed(futs, timeout=timeout):
+            results[index[f.key]] = f.result(
+                timeout=None if deadline is None else max(deadline - time.monotonic(), 0.1))
+            done += 1
+            if progress:
+                progress(done, len(valid))
+    finally:
+        if own:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    return _rows(points, results)
+
+
+def measure_scaling(spec: SweepSpec, workers=(1, 2), *, timeout: float = 600) -> dict:
+    """Wall time of the whole sweep on LocalClusters of each worker count, after each
+    worker has warmed up (imports, compiled kernels): the ratio is the scaling."""
+    from distributed import wait
+
+    out = {"points": len(design_values(spec)), "cpu_count": os.cpu_count(),
+           "load_before": list(os.getloadavg()), "seconds": {}}
+    for n in workers:
+        client, cluster = _cluster(None, n)
+        try:
+            client.run(_warm)
+            valid = [r for _, r in design_points(spec) if not isinstance(r, str)]
+            t0 = time.perf_counter()
+            futs = client.map(evaluate_design, valid, [spec.evaluate] * len(valid), pure=False)
+            wait(futs, timeout=timeout)
+            client.gather(futs)
+            out["seconds"][n] = time.perf_counter() - t0
+        finally:
+            client.close()
+            cluster.close()
+    out["load_after"] = list(os.getloadavg())
+    if 1 in out["seconds"]:
+        out["speedup"] = {n: out["seconds"][1] / s for n, s in out["seconds"].items()}
+    return out
+
+
+def _fmt(v):
+    return f"{v:.6g}" if isinstance(v, float) else v
+
+
+def write_sweep(rows: list[dict], spec: SweepSpec, out, *, force: bool = False,
+                extra: dict | None = None) -> None:
+    """``sweep.csv`` (one row per design point), ``sweep.json`` (the spec and the run) and
+    ``sweep.png`` (each metric against the first key)."""
+    import json
+
+    out = Path(out)
+    check_outputs([out / n for n in SWEEP_FILES], force=force)
+    out.mkdir(parents=True, exist_ok=True)
+    fields = list(dict.fromkeys(k for r in rows for k in r))
+    with atomic_write(out / "sweep.csv", newline="") as fh:
+        wr = csv.DictWriter(fh, fieldnames=fields)
+        wr.writeheader()
+        for r in rows:
+            wr.writerow({k: _fmt(r.get(k, "")) for k in fields})
+    doc = {"spec": {"robot": spec.robot, "sample": spec.sample, "keys": spec.keys,
+                    "points": len(rows), "seed": spec.seed, "evaluate": spec.evaluate},
+           "n_invalid": sum(bool(r.get("error")) for r in rows),
+           "n_with_failed_cases": sum(int(r.get("n_failed", 0) or 0) > 0 for r in rows),
+           **(extra or {})}
+    write_text(out / "sweep.json", json.dumps(doc, indent=1, default=float) + "\n")
+    _plot(rows, spec, out)
+
+
+def _plot(rows, spec, out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    key = next(iter(spec.keys))
+    other = list(spec.keys)[1:]
+    metrics = ("reach_mm", "workspace_area_mm2", "peak_strain", "stiffness_x_N_per_mm")
+    good = [r for r in rows if not r.get("error")]
+    fig, axes = plt.subplots(1, len(metrics), figsize=(2.7 * len(metrics), 2.6))
+    c = [r[other[0]] for r in good] if other else None
+    for ax, m in zip(axes, metrics, strict=True):
+        sc = ax.scatter([r[key] for r in good], [r[m] for r in good], c=c, s=8, cmap="viridis")
+        ax.set_xlabel(key, fontsize=7)
+        ax.set_ylabel(m, fontsize=7)
+        ax.tick_params(labelsize=7)
+    if other:
+        fig.colorbar(sc, ax=axes[-1]).set_label(other[0], fontsize=7)
+    fig.tight_layout()
+    try:
+        save_figure(fig, out / "sweep.png", dpi=90)
+    finally:
+        plt.close(fig)
