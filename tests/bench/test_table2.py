@@ -149,3 +149,30 @@ def test_friction_memory_equals_the_loading_law_on_a_pull_in_stroke(quick_sessio
                                atol=1e-8)  # [m]
     with pytest.raises(ValueError, match="friction"):
         score_model("tbcm", session, robot, friction="coulomb")
+
+
+def test_cli_table2_identify_adds_the_identified_row(tmp_path, capsys):
+    """--identify: the row tbcm_identified, from a robot identified on the same case recorded
+    with another seed (named in its provenance), its robot file loads, its targets table."""
+    import json
+
+    from ccrobot.robot import load_robot
+
+    args = ["experiment", "table2", "--quick", "--cases", "A-25g", "--models", "tbcm",
+            "--no-noise-free", "--identify", "--out", str(tmp_path)]
+    assert main(args) == 0
+    with (tmp_path / "table2.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert [r["model"] for r in rows] == ["tbcm", "tbcm_identified"]
+    assert "This (identified)" in (tmp_path / "table2.md").read_text()
+    robot = load_robot(tmp_path / "identified" / "single-identified.toml")
+    assert robot.name == "single-identified"
+    doc = json.loads((tmp_path / "identified" / "single" / "identify.json").read_text())
+    assert doc["sessions"] == ["A-25g (seed 1)"]  # trained on seed 1, scored on seed 0
+    assert doc["heldout"][0]["role"] == "held-out"
+    with (tmp_path / "identify_targets.csv").open() as fh:
+        (t,) = list(csv.DictReader(fh))
+    assert t["case"] == "A-25g" and t["scoring"] == "sensors"
+    capsys.readouterr()
+    assert main([*args[:-1], str(tmp_path / "x"), "--identify-seed", "0"]) == 2
+    assert "--identify-seed" in capsys.readouterr().err

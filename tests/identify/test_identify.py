@@ -237,3 +237,15 @@ def _flat(r):
             s.rim_radius or 0,
         ]
     return out
+
+
+def test_tracker_noise_floor_of_the_mean_tip_error():
+    """The floor the README quotes: a perfect model scored on the simulated tracker (0.1 mm
+    RMS per axis) errs by the mean of a chi(3) distance, 0.1 mm * sqrt(8 / pi) = 0.160 mm."""
+    from ccrobot.twin.sensors import measure_tip_pose
+
+    T = np.tile(np.eye(4), (40000, 1, 1))
+    meas = measure_tip_pose(T, rng=np.random.default_rng(0))
+    mean = np.linalg.norm(meas[:, :3, 3], axis=1).mean()
+    assert mean == pytest.approx(0.1e-3 * np.sqrt(8 / np.pi), rel=0.01)
+    assert round(mean * 1e3, 2) == 0.16  # mm

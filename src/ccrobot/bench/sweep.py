@@ -43,12 +43,23 @@ from ccrobot.robot import Robot, load_robot
 from ccrobot.robot.loading import robot_from_toml_dict
 from ccrobot.robot.writing import toml_from_robot
 
-__all__ = ["SweepSpec", "design_points", "evaluate_design", "load_spec", "run_sweep",
-           "measure_scaling", "write_sweep"]
+__all__ = [
+    "SweepSpec",
+    "design_points",
+    "evaluate_design",
+    "load_spec",
+    "run_sweep",
+    "measure_scaling",
+    "write_sweep",
+]
 
 SAMPLES = ("grid", "random")
-EVALUATE_DEFAULTS = {"max_tension_N": 6.0, "levels": 4, "pretension_N": 0.3,
-                     "stiffness_force_N": 0.01}
+EVALUATE_DEFAULTS = {
+    "max_tension_N": 6.0,
+    "levels": 4,
+    "pretension_N": 0.3,
+    "stiffness_force_N": 0.01,
+}
 MAX_POINTS = 100_000
 SWEEP_FILES = ("sweep.csv", "sweep.json", "sweep.png")
 
@@ -88,8 +99,11 @@ def spec_from_dict(doc: dict, source: str = "<spec>") -> SweepSpec:
     if not isinstance(keys, dict) or not keys:
         raise ValueError(f"{source}: [keys] must name at least one robot-file key")
     for k, v in keys.items():
-        if not (isinstance(v, list) and v and all(isinstance(x, int | float)
-                                                  and not isinstance(x, bool) for x in v)):
+        if not (
+            isinstance(v, list)
+            and v
+            and all(isinstance(x, int | float) and not isinstance(x, bool) for x in v)
+        ):
             raise ValueError(f"{source}: keys.{k} = {v!r}: must be a list of numbers")
         if sample == "random" and (len(v) != 2 or not v[0] < v[1]):
             raise ValueError(f"{source}: keys.{k} = {v!r}: a random sweep takes [low, high]")
@@ -105,17 +119,23 @@ def spec_from_dict(doc: dict, source: str = "<spec>") -> SweepSpec:
         raise ValueError(f"{source}: [evaluate] must be a table")
     for k, v in given.items():
         if k not in EVALUATE_DEFAULTS:
-            raise ValueError(f"{source}: evaluate.{k}: unknown; allowed: "
-                             f"{', '.join(EVALUATE_DEFAULTS)}")
-        if isinstance(v, bool) or not isinstance(v, int | float) or not (
-                math.isfinite(v) and v > 0):
+            raise ValueError(
+                f"{source}: evaluate.{k}: unknown; allowed: {', '.join(EVALUATE_DEFAULTS)}"
+            )
+        if (
+            isinstance(v, bool)
+            or not isinstance(v, int | float)
+            or not (math.isfinite(v) and v > 0)
+        ):
             raise ValueError(f"{source}: evaluate.{k} = {v!r}: must be a number > 0")
         ev[k] = v
     if not (isinstance(ev["levels"], int) and 1 <= ev["levels"] <= 64):
-        raise ValueError(f"{source}: evaluate.levels = {ev['levels']!r}: must be an integer "
-                         "in [1, 64]")
-    spec = SweepSpec(str(doc.get("robot", "dual")), sample, dict(keys), int(points), seed, ev,
-                     source)
+        raise ValueError(
+            f"{source}: evaluate.levels = {ev['levels']!r}: must be an integer in [1, 64]"
+        )
+    spec = SweepSpec(
+        str(doc.get("robot", "dual")), sample, dict(keys), int(points), seed, ev, source
+    )
     n = len(design_values(spec))
     if n > MAX_POINTS:
         raise ValueError(f"{source}: the grid has {n} points: at most {MAX_POINTS}")
@@ -132,8 +152,10 @@ def design_values(spec: SweepSpec) -> list[dict]:
     """One dict key -> value per design point."""
     names = list(spec.keys)
     if spec.sample == "grid":
-        return [dict(zip(names, combo, strict=True))
-                for combo in itertools.product(*(spec.keys[k] for k in names))]
+        return [
+            dict(zip(names, combo, strict=True))
+            for combo in itertools.product(*(spec.keys[k] for k in names))
+        ]
     rng = np.random.default_rng(spec.seed)
     out = []
     for _ in range(spec.points):
@@ -161,13 +183,17 @@ def set_keys(doc: dict, values: dict, source: str = "<spec>") -> dict:
             segs = doc["segment"]
             tables = segs if parts[1] == "*" else [s for s in segs if s.get("name") == parts[1]]
             if not tables:
-                raise ValueError(f"{source}: key {key!r}: no segment named {parts[1]!r} "
-                                 f"(segments: {', '.join(s.get('name', '?') for s in segs)})")
+                raise ValueError(
+                    f"{source}: key {key!r}: no segment named {parts[1]!r} "
+                    f"(segments: {', '.join(s.get('name', '?') for s in segs)})"
+                )
         elif len(parts) == 2 and parts[0] in ("material", "cables", "ft_sensor"):
             tables = [doc[parts[0]]]
         else:
-            raise ValueError(f"{source}: key {key!r}: must be TOPKEY, material.KEY, cables.KEY "
-                             "or segment.NAME.KEY (NAME or *)")
+            raise ValueError(
+                f"{source}: key {key!r}: must be TOPKEY, material.KEY, cables.KEY "
+                "or segment.NAME.KEY (NAME or *)"
+            )
         for t in tables:
             t[parts[-1]] = v  # an unknown key is refused by the robot-file loader
     return doc
@@ -235,7 +261,8 @@ def evaluate_design(robot: Robot, evaluate: dict) -> dict:
         "reach_mm": float(np.max(np.linalg.norm(xy[okw], axis=1))) if okw.any() else math.nan,
         "workspace_area_mm2": area,
         "tip_z_min_mm": float(np.min(res.tip_pose[: 8 * L, 2, 3][okw]) * 1e3)
-        if okw.any() else math.nan,
+        if okw.any()
+        else math.nan,
         "peak_strain": float(np.max(strain[ok])) if ok.any() else math.nan,
         "n_over_strain_limit": int(np.sum(strain[ok] > robot.material.strain_limit)),
         "stiffness_x_N_per_mm": float(kx) if ok[-3] and ok[-2] else math.nan,
@@ -269,13 +296,25 @@ def _cluster(scheduler, workers: int):
 
     if scheduler:
         return Client(scheduler, timeout=30), None
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=40)
+    cluster = LocalCluster(
+        n_workers=workers,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=None,
+        silence_logs=40,
+    )
     return Client(cluster, timeout=30), cluster
 
 
-def run_sweep(spec: SweepSpec, *, scheduler: str | None = None, workers: int = 2,
-              timeout: float | None = None, progress=None, client=None) -> list[dict]:
+def run_sweep(
+    spec: SweepSpec,
+    *,
+    scheduler: str | None = None,
+    workers: int = 2,
+    timeout: float | None = None,
+    progress=None,
+    client=None,
+) -> list[dict]:
     """Evaluate every design point of ``spec`` on a Dask cluster: ``client`` (an open
     ``distributed.Client``), else the scheduler at ``scheduler`` (``tcp://host:port``), else a
     LocalCluster of ``workers`` processes; ``workers=0`` runs in this process (no Dask).
@@ -296,14 +335,16 @@ def run_sweep(spec: SweepSpec, *, scheduler: str | None = None, workers: int = 2
     if own:
         client, cluster = _cluster(scheduler, workers)
     try:
-        futs = client.map(evaluate_design, [r for _, r in valid],
-                          [spec.evaluate] * len(valid), pure=False)
+        futs = client.map(
+            evaluate_design, [r for _, r in valid], [spec.evaluate] * len(valid), pure=False
+        )
         index = {f.key: k for f, (k, _) in zip(futs, valid, strict=True)}
         done = 0
         deadline = None if timeout is None else time.monotonic() + timeout
         for f in as_completed(futs, timeout=timeout):
             results[index[f.key]] = f.result(
-                timeout=None if deadline is None else max(deadline - time.monotonic(), 0.1))
+                timeout=None if deadline is None else max(deadline - time.monotonic(), 0.1)
+            )
             done += 1
             if progress:
                 progress(done, len(valid))
@@ -320,8 +361,12 @@ def measure_scaling(spec: SweepSpec, workers=(1, 2), *, timeout: float = 600) ->
     worker has warmed up (imports, compiled kernels): the ratio is the scaling."""
     from distributed import wait
 
-    out = {"points": len(design_values(spec)), "cpu_count": os.cpu_count(),
-           "load_before": list(os.getloadavg()), "seconds": {}}
+    out = {
+        "points": len(design_values(spec)),
+        "cpu_count": os.cpu_count(),
+        "load_before": list(os.getloadavg()),
+        "seconds": {},
+    }
     for n in workers:
         client, cluster = _cluster(None, n)
         try:
@@ -345,8 +390,9 @@ def _fmt(v):
     return f"{v:.6g}" if isinstance(v, float) else v
 
 
-def write_sweep(rows: list[dict], spec: SweepSpec, out, *, force: bool = False,
-                extra: dict | None = None) -> None:
+def write_sweep(
+    rows: list[dict], spec: SweepSpec, out, *, force: bool = False, extra: dict | None = None
+) -> None:
     """``sweep.csv`` (one row per design point), ``sweep.json`` (the spec and the run) and
     ``sweep.png`` (each metric against the first key)."""
     import json
@@ -360,11 +406,19 @@ def write_sweep(rows: list[dict], spec: SweepSpec, out, *, force: bool = False,
         wr.writeheader()
         for r in rows:
             wr.writerow({k: _fmt(r.get(k, "")) for k in fields})
-    doc = {"spec": {"robot": spec.robot, "sample": spec.sample, "keys": spec.keys,
-                    "points": len(rows), "seed": spec.seed, "evaluate": spec.evaluate},
-           "n_invalid": sum(bool(r.get("error")) for r in rows),
-           "n_with_failed_cases": sum(int(r.get("n_failed", 0) or 0) > 0 for r in rows),
-           **(extra or {})}
+    doc = {
+        "spec": {
+            "robot": spec.robot,
+            "sample": spec.sample,
+            "keys": spec.keys,
+            "points": len(rows),
+            "seed": spec.seed,
+            "evaluate": spec.evaluate,
+        },
+        "n_invalid": sum(bool(r.get("error")) for r in rows),
+        "n_with_failed_cases": sum(int(r.get("n_failed", 0) or 0) > 0 for r in rows),
+        **(extra or {}),
+    }
     write_text(out / "sweep.json", json.dumps(doc, indent=1, default=float) + "\n")
     _plot(rows, spec, out)
 
@@ -382,7 +436,8 @@ def _plot(rows, spec, out: Path) -> None:
     fig, axes = plt.subplots(1, len(metrics), figsize=(2.7 * len(metrics), 2.6))
     c = [r[other[0]] for r in good] if other else None
     for ax, m in zip(axes, metrics, strict=True):
-        sc = ax.scatter([r[key] for r in good], [r[m] for r in good], c=c, s=8, cmap="viridis")
+        kw = {"c": c, "cmap": "viridis"} if c is not None else {}
+        sc = ax.scatter([r[key] for r in good], [r[m] for r in good], s=8, **kw)
         ax.set_xlabel(key, fontsize=7)
         ax.set_ylabel(m, fontsize=7)
         ax.tick_params(labelsize=7)

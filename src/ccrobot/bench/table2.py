@@ -475,6 +475,15 @@ def write_outputs(run: Table2Run, out: Path, *, force: bool = True) -> None:
             "",
         ]
     md += [f"Wall time of the run: {run.seconds:.0f} s."]
+    if run.identified:
+        import os
+
+        parts = [f"{k} {r.seconds:.0f} s on {len(r.sessions)} sessions ({r.n_frames} frames, "
+                 f"{r.n_evaluations} batch solves)" for k, (r, _) in run.identified.items()]
+        total = sum(r.seconds for r, _ in run.identified.values())
+        md += ["", f"Identification (This (identified), on the same cases recorded with "
+               f"another seed): {total:.0f} s in all: {'; '.join(parts)}; load average at "
+               f"the end {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores."]
     write_text(out / "table2.md", "\n".join(md) + "\n")
     sdir = out / "sessions"
     for name, s in run.sessions.items():

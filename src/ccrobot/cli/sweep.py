@@ -25,12 +25,22 @@ def add_sweep_parser(subparsers) -> None:
     )
     p.add_argument("spec", type=Path, help="sweep spec (TOML)")
     p.add_argument("--out", type=Path, required=True, help="output folder")
-    p.add_argument("--workers", type=int, default=2,
-                   help="LocalCluster worker processes (default 2; 0: in this process, no Dask)")
-    p.add_argument("--scheduler", default=None,
-                   help="address of an existing Dask scheduler (tcp://host:port) instead")
-    p.add_argument("--scaling", action="store_true",
-                   help="also time the sweep on 1 and 2 warmed-up workers (scaling.json)")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=2,
+        help="LocalCluster worker processes (default 2; 0: in this process, no Dask)",
+    )
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        help="address of an existing Dask scheduler (tcp://host:port) instead",
+    )
+    p.add_argument(
+        "--scaling",
+        action="store_true",
+        help="also time the sweep on 1 and 2 warmed-up workers (scaling.json)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_force(p)
     p.set_defaults(func=cmd_sweep)
@@ -41,8 +51,12 @@ def _bar(done: int, total: int) -> None:
     if done not in (1, total) and n == 30 * (done - 1) // max(total, 1):
         return  # redraw only when the bar grows
     end = "\n" if done == total else ""
-    print(f"\r[{'#' * n}{'.' * (30 - n)}] {done}/{total} design points", end=end,
-          file=sys.stderr, flush=True)
+    print(
+        f"\r[{'#' * n}{'.' * (30 - n)}] {done}/{total} design points",
+        end=end,
+        file=sys.stderr,
+        flush=True,
+    )
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
@@ -55,26 +69,36 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         raise ValueError(f"--workers {args.workers}: must lie in [0, 64]")
     check_regular_file(args.spec, max_bytes=MAX_SPEC_BYTES, what="sweep spec")
     check_output_folder(args.out)
-    outs = [args.out / n for n in SWEEP_FILES] + ([args.out / "scaling.json"]
-                                                 if args.scaling else [])
+    outs = [args.out / n for n in SWEEP_FILES] + (
+        [args.out / "scaling.json"] if args.scaling else []
+    )
     check_outputs(outs, force=args.force, inputs=[args.spec])
     spec = load_spec(args.spec)
     t0 = time.perf_counter()
-    rows = run_sweep(spec, scheduler=args.scheduler, workers=args.workers,
-                     progress=None if args.quiet else _bar)
+    rows = run_sweep(
+        spec, scheduler=args.scheduler, workers=args.workers, progress=None if args.quiet else _bar
+    )
     seconds = time.perf_counter() - t0
-    extra = {"seconds": seconds, "workers": args.workers, "scheduler": args.scheduler,
-             "load_average": list(os.getloadavg())}
+    extra = {
+        "seconds": seconds,
+        "workers": args.workers,
+        "scheduler": args.scheduler,
+        "load_average": list(os.getloadavg()),
+    }
     write_sweep(rows, spec, args.out, force=args.force, extra=extra)
     bad = sum(int(r.get("n_failed", 0) or 0) > 0 for r in rows)
     invalid = sum(bool(r.get("error")) for r in rows)
-    print(f"wrote {args.out}/sweep.csv, sweep.json, sweep.png: {len(rows)} design points "
-          f"({invalid} invalid designs, {bad} with load cases that did not converge) in "
-          f"{seconds:.1f} s")
+    print(
+        f"wrote {args.out}/sweep.csv, sweep.json, sweep.png: {len(rows)} design points "
+        f"({invalid} invalid designs, {bad} with load cases that did not converge) in "
+        f"{seconds:.1f} s"
+    )
     if args.scaling:
         sc = measure_scaling(spec)
         write_text(args.out / "scaling.json", json.dumps(sc, indent=1) + "\n")
         s = sc["seconds"]
-        print(f"scaling: 1 worker {s[1]:.2f} s, 2 workers {s[2]:.2f} s: "
-              f"{sc['speedup'][2]:.2f}x (load {sc['load_before'][0]:.1f})")
+        print(
+            f"scaling: 1 worker {s[1]:.2f} s, 2 workers {s[2]:.2f} s: "
+            f"{sc['speedup'][2]:.2f}x (load {sc['load_before'][0]:.1f})"
+        )
     return 1 if bad else 0

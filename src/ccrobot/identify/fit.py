@@ -189,8 +189,7 @@ def _full(x_free, free, x_all):
     return x
 
 
-def _jacobian(model: _Model, x: np.ndarray, cols, base_tip: np.ndarray, frozen: bool
-              ) -> np.ndarray:
+def _jacobian(model: _Model, x: np.ndarray, cols, base_tip: np.ndarray, frozen: bool) -> np.ndarray:
     """Forward-difference data Jacobian (m, len(cols)): one batch solve per column, stepping
     inward at an upper bound; ``frozen``: the friction memory of the kept solution held
     (:meth:`_Model.solve_frozen`), else every column a full chain (:func:`solve_strokes`)."""
