@@ -176,3 +176,19 @@ def test_cli_table2_identify_adds_the_identified_row(tmp_path, capsys):
     capsys.readouterr()
     assert main([*args[:-1], str(tmp_path / "x"), "--identify-seed", "0"]) == 2
     assert "--identify-seed" in capsys.readouterr().err
+
+
+def test_error_budget_parts(quick_session):
+    """The budget's parts on a session: the tracker floor is the tracker's noise (0.16 mm
+    mean for 0.1 mm RMS per axis, to sampling error), and with ideal sensors every part but
+    the model error vanishes."""
+    from ccrobot.bench.table2 import error_budget
+    from ccrobot.twin.protocols import run_protocol
+
+    b = error_budget(quick_session, ccrobot.load_robot("single"))
+    assert 0.12 < b["tracker_floor_mm"] < 0.20
+    assert b["full_mm"] > b["model_mm"] > 0
+    ideal = run_protocol("A-0g", seed=3, quick=True, noise=False)
+    b0 = error_budget(ideal, ccrobot.load_robot("single"))
+    assert b0["tracker_floor_mm"] < 0.02  # interpolation between truth knots only
+    assert b0["measured_tensions_mm"] == pytest.approx(b0["model_mm"], abs=0.02)

@@ -441,7 +441,7 @@ def write_outputs(run: Table2Run, out: Path, *, force: bool = True) -> None:
     out = Path(out)
     names = [out / n for n in TABLE2_FILES] + [out / "sessions" / f"{n}.h5" for n in run.sessions]
     if run.identified:
-        names.append(out / "identify_targets.csv")
+        names += [out / "identify_targets.csv", out / "identify_error_budget.csv"]
     for rname in run.identified:
         names.append(out / "identified" / f"{rname}-identified.toml")
         names += [out / "identified" / rname / n for n in REPORT_FILES]
@@ -491,6 +491,38 @@ def write_outputs(run: Table2Run, out: Path, *, force: bool = True) -> None:
     plot_figures(run, out)
 
 
+def error_budget(session: Recording, robot) -> dict:
+    """Where a model's mean tip position error [mm] on ``session`` comes from, at the tracker
+    frames (friction with memory): ``full`` (measured tensions, scored on the tracker, as
+    Table 2), ``measured_tensions`` (scored on the true tip: no tracker noise),
+    ``model`` (true tensions, true tip: the model error alone) and ``tracker_floor`` (the
+    true tip scored on the tracker: what a perfect model would err)."""
+    from dataclasses import replace as _replace
+
+    from ccrobot.identify import fit_data_from_sessions, predict
+
+    d = fit_data_from_sessions([session], robot)
+    tr = session["truth"]
+
+    def at_frames(values):
+        v = np.asarray(values, dtype=float).reshape(len(tr.time), -1)
+        return np.column_stack([np.interp(d.time, tr.time, v[:, j]) for j in range(v.shape[1])])
+
+    p_true = at_frames(tr["T_base_tip"][:, :3, 3])
+    tip, _ = predict(robot, d)
+    tip_true_t, _ = predict(robot, _replace(d, tensions=at_frames(tr["tension"])))
+
+    def mean_mm(a, b):
+        return float(np.linalg.norm(a - b, axis=1).mean() * 1e3)
+
+    return {
+        "full_mm": mean_mm(tip[:, :3, 3], d.T_meas[:, :3, 3]),
+        "measured_tensions_mm": mean_mm(tip[:, :3, 3], p_true),
+        "model_mm": mean_mm(tip_true_t[:, :3, 3], p_true),
+        "tracker_floor_mm": mean_mm(p_true, d.T_meas[:, :3, 3]),
+    }
+
+
 def _write_identified(run: Table2Run, out: Path, *, force: bool) -> None:
     """The identified robots (TOML with provenance), their reports (scored sessions as the
     held-out set) and the target table."""
@@ -506,6 +538,15 @@ def _write_identified(run: Table2Run, out: Path, *, force: bool) -> None:
     it = identify_targets(run.rows, run.rows_noise_free)
     if it:
         write_csv(out / "identify_targets.csv", it)
+    budget = []
+    for k, s in run.sessions.items():
+        if k.endswith("-noise-free") or s.meta["robot"] not in run.identified:
+            continue
+        res = run.identified[s.meta["robot"]][0]
+        for key, rob in (("tbcm", res.prior), ("tbcm_identified", res.robot)):
+            budget.append({"case": k, "model": key, **error_budget(s, rob)})
+    if budget:
+        write_csv(out / "identify_error_budget.csv", budget)
 
 
 def plot_figures(run: Table2Run, out: Path) -> None:

@@ -71,7 +71,7 @@ def cmd_table2(args: argparse.Namespace) -> int:
         if args.identify_seed == args.seed:
             raise ValueError(f"--identify-seed {args.identify_seed}: must differ from --seed "
                              f"{args.seed} (the identified robot is scored on other sessions)")
-        names.append(out / "identify_targets.csv")
+        names += [out / "identify_targets.csv", out / "identify_error_budget.csv"]
         for rname in sorted({get_protocol(c).robot for c in cases}):
             names += [out / "identified" / f"{rname}-identified.toml",
                       out / "identified" / rname / "identify.json"]
