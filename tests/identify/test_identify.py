@@ -93,6 +93,7 @@ def test_recovers_known_parameters_within_two_standard_errors(single):
     )
     assert res.converged, res.message
     assert not res.held
+    assert not any(r["at_bound"] for r in res.summary())
     z = (res.x - x_true) / res.standard_error
     assert np.all(np.abs(z) < 2), (res.x, x_true, res.standard_error)
     # informative: each standard error below a quarter of the perturbation from the prior
@@ -119,6 +120,17 @@ def test_collinear_parameters_are_held_at_the_prior(single_linear):
     # the fitted one carries the whole 5 % stiffness change
     j = 1 - k
     assert abs(res.x[j] - 1.05) < 2 * res.standard_error[j] + 1e-4
+
+
+def test_a_value_on_its_bound_is_flagged(single):
+    """Data from a robot stiffer than the bound allows: the fit stops on the bound and says
+    so (its standard error does not describe it)."""
+    params = parameters_from_names(single, ["thickness_even"])
+    truth = apply_parameters(single, params, [1.15])
+    truth = replace(truth, material=replace(truth.material, E=truth.material.E * 1.2))
+    res = identify(single, _synthetic(truth, seed=4, n=8), ["thickness_even"])
+    (row,) = res.summary()
+    assert row["fitted"] and row["at_bound"] and row["value"] == pytest.approx(1.15)
 
 
 def test_a_fit_out_of_budget_says_it_did_not_converge(single):

@@ -137,6 +137,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
     for r in res.summary():
         tag = (
             f"{r['value']:.5g} +- {r['standard_error']:.2g} {r['unit']}"
+            + (" (on its bound)" if r["at_bound"] else "")
             if r["fitted"]
             else f"held at {r['prior']:.5g} {r['unit']} ({r['held_because']})"
         )

@@ -85,7 +85,7 @@ class IdentifyResult:
 
     def summary(self) -> list[dict]:
         """One dict per parameter: name, key, prior and value (file units), standard error
-        (file units), fitted or held (and why)."""
+        (file units), fitted or held (and why), and whether a fitted value ended on a bound."""
         out = []
         for k, p in enumerate(self.parameters):
             v0, unit = p.physical(self.prior, self.x_prior[k])
@@ -102,6 +102,9 @@ class IdentifyResult:
                     "standard_error": se_phys,
                     "fitted": bool(self.fitted[k]),
                     "held_because": self.held.get(p.name, ""),
+                    # a fitted value on its bound: the standard error does not describe it
+                    "at_bound": bool(self.fitted[k])
+                    and not (p.lower + 1e-9 < self.x[k] < p.upper - 1e-9),
                 }
             )
         return out

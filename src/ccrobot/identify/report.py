@@ -50,6 +50,7 @@ def robot_file_text(
             lines.append(
                 f"  {row['name']} ({row['key']}): {row['prior']:.6g} -> "
                 f"{row['value']:.6g} +- {row['standard_error']:.2g} {row['unit']}"
+                + (" (on its bound: not determined by the data)" if row["at_bound"] else "")
             )
         else:
             lines.append(
