@@ -231,7 +231,7 @@ def evaluate_design(robot: Robot, evaluate: dict) -> dict:
     surface strain over those cases, and how many pass the robot's strain limit. Tip
     stiffness: lateral tip force ``stiffness_force_N`` along x and y at the pretension,
     force / tip displacement [N/mm]."""
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     ev = {**EVALUATE_DEFAULTS, **evaluate}
     L, T, p = int(ev["levels"]), float(ev["max_tension_N"]), float(ev["pretension_N"])
     levels = np.linspace(T / L, T, L)
@@ -269,7 +269,20 @@ def evaluate_design(robot: Robot, evaluate: dict) -> dict:
         "stiffness_y_N_per_mm": float(ky) if ok[-3] and ok[-1] else math.nan,
         "n_failed": int(np.sum(~ok)),
         "seconds": time.perf_counter() - t0,
+        "cpu_seconds": time.process_time() - c0,
     }
+
+
+def evaluate_designs(robots: list, evaluate: dict) -> list[dict]:
+    """:func:`evaluate_design` of each robot of a chunk (one task on a worker: a few design
+    points per task keep the scheduler's per-task cost small against the work)."""
+    return [evaluate_design(r, evaluate) for r in robots]
+
+
+def _chunks(items: list, n_workers: int, per_worker: int = 8) -> list[list]:
+    """``items`` cut into about ``per_worker`` chunks per worker (at least one item each)."""
+    size = max(1, -(-len(items) // max(1, n_workers * per_worker)))
+    return [items[i : i + size] for i in range(0, len(items), size)]
 
 
 def _warm() -> str:
@@ -335,17 +348,22 @@ def run_sweep(
     if own:
         client, cluster = _cluster(scheduler, workers)
     try:
-        futs = client.map(
-            evaluate_design, [r for _, r in valid], [spec.evaluate] * len(valid), pure=False
-        )
-        index = {f.key: k for f, (k, _) in zip(futs, valid, strict=True)}
+        n_workers = max(1, len(client.scheduler_info().get("workers", {})))
+        chunks = _chunks(valid, n_workers)
+        futs = [
+            client.submit(evaluate_designs, [r for _, r in c], spec.evaluate, pure=False)
+            for c in chunks
+        ]
+        index = {f.key: c for f, c in zip(futs, chunks, strict=True)}
         done = 0
         deadline = None if timeout is None else time.monotonic() + timeout
         for f in as_completed(futs, timeout=timeout):
-            results[index[f.key]] = f.result(
+            rows = f.result(
                 timeout=None if deadline is None else max(deadline - time.monotonic(), 0.1)
             )
-            done += 1
+            for (k, _), r in zip(index[f.key], rows, strict=True):
+                results[k] = r
+            done += len(rows)
             if progress:
                 progress(done, len(valid))
     finally:
@@ -356,9 +374,13 @@ def run_sweep(
     return _rows(points, results)
 
 
-def measure_scaling(spec: SweepSpec, workers=(1, 2), *, timeout: float = 600) -> dict:
+def measure_scaling(
+    spec: SweepSpec, workers=(1, 2), *, repeats: int = 3, timeout: float = 600
+) -> dict:
     """Wall time of the whole sweep on LocalClusters of each worker count, after each
-    worker has warmed up (imports, compiled kernels): the ratio is the scaling."""
+    worker has warmed up (imports, compiled kernels); the best of ``repeats`` runs (the
+    machine is shared: the least disturbed run), every run kept in ``runs``. The ratio of the
+    best times is the scaling."""
     from distributed import wait
 
     out = {
@@ -366,17 +388,28 @@ def measure_scaling(spec: SweepSpec, workers=(1, 2), *, timeout: float = 600) ->
         "cpu_count": os.cpu_count(),
         "load_before": list(os.getloadavg()),
         "seconds": {},
+        "runs": {},
     }
+    valid = [r for _, r in design_points(spec) if not isinstance(r, str)]
     for n in workers:
         client, cluster = _cluster(None, n)
         try:
             client.run(_warm)
-            valid = [r for _, r in design_points(spec) if not isinstance(r, str)]
-            t0 = time.perf_counter()
-            futs = client.map(evaluate_design, valid, [spec.evaluate] * len(valid), pure=False)
-            wait(futs, timeout=timeout)
-            client.gather(futs)
-            out["seconds"][n] = time.perf_counter() - t0
+            runs, cpu = [], []
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                futs = [
+                    client.submit(evaluate_designs, c, spec.evaluate, pure=False)
+                    for c in _chunks(valid, n)
+                ]
+                wait(futs, timeout=timeout)
+                rows = [r for chunk in client.gather(futs) for r in chunk]
+                runs.append(time.perf_counter() - t0)
+                cpu.append(sum(r["cpu_seconds"] for r in rows))
+            out["runs"][n] = runs
+            out["seconds"][n] = min(runs)
+            # CPU the workers got per second of wall time: the cores the machine gave them
+            out.setdefault("cores_used", {})[n] = cpu[int(np.argmin(runs))] / min(runs)
         finally:
             client.close()
             cluster.close()

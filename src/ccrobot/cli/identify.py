@@ -35,8 +35,9 @@ def add_identify_parser(subparsers) -> None:
         "--params",
         default=None,
         help="comma list of parameters, e.g. beam_depth,root_length:A,E_m "
-        "(kinds: beam_depth, root_length, thickness, E, E_m, eps_onset, mu; "
-        "default beam_depth,root_length,E_m,eps_onset)",
+        "(kinds: beam_depth, root_length, thickness, thickness_odd, thickness_even, E, E_m, "
+        "eps_onset, mu; "
+        "default root_length,thickness_odd,thickness_even,E_m,eps_onset)",
     )
     p.add_argument(
         "--validate",

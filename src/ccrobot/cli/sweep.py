@@ -99,6 +99,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         s = sc["seconds"]
         print(
             f"scaling: 1 worker {s[1]:.2f} s, 2 workers {s[2]:.2f} s: "
-            f"{sc['speedup'][2]:.2f}x (load {sc['load_before'][0]:.1f})"
+            f"{sc['speedup'][2]:.2f}x; cores the workers got: {sc['cores_used'][1]:.2f} and "
+            f"{sc['cores_used'][2]:.2f} (load average {sc['load_before'][0]:.1f} on "
+            f"{sc['cpu_count']} cores)"
         )
     return 1 if bad else 0
