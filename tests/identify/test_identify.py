@@ -131,6 +131,11 @@ def test_a_value_on_its_bound_is_flagged(single):
     res = identify(single, _synthetic(truth, seed=4, n=8), ["thickness_even"])
     (row,) = res.summary()
     assert row["fitted"] and row["at_bound"] and row["value"] == pytest.approx(1.15)
+    # the trust region stops a few 1e-9 inside a bound (seen: 1.15 - 5e-9): still on it
+    (row,) = replace(res, x=np.array([1.15 - 5e-9])).summary()
+    assert row["at_bound"]
+    (row,) = replace(res, x=np.array([1.10])).summary()
+    assert not row["at_bound"]
 
 
 def test_a_fit_out_of_budget_says_it_did_not_converge(single):

@@ -43,6 +43,9 @@ DEFAULT_PARAMETERS = ("root_length", "thickness_odd", "thickness_even", "E_m", "
 POSITION_SIGMA = 0.10e-3  # m, the tracker's RMS per axis (ccrobot.twin.sensors.TrackerSpec)
 ANGLE_SIGMA = np.radians(1.0)  # rad: the tip axis errs ~1 deg by model error alone (see identify())
 SOLVER_TOL = 1e-10
+#: A fitted value within this fraction of its range from a bound is "on its bound" (the
+#: trust region keeps iterates strictly inside: they stop a few 1e-9 short of it).
+_ON_BOUND = 1e-6
 
 
 @dataclass(frozen=True, eq=False)
@@ -104,7 +107,11 @@ class IdentifyResult:
                     "held_because": self.held.get(p.name, ""),
                     # a fitted value on its bound: the standard error does not describe it
                     "at_bound": bool(self.fitted[k])
-                    and not (p.lower + 1e-9 < self.x[k] < p.upper - 1e-9),
+                    and not (
+                        p.lower + _ON_BOUND * (p.upper - p.lower)
+                        < self.x[k]
+                        < p.upper - _ON_BOUND * (p.upper - p.lower)
+                    ),
                 }
             )
         return out
