@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import csv
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -33,11 +33,23 @@ from ccrobot.twin.protocols import TABLE2_CASES, get_protocol, run_protocol
 from ccrobot.twin.sessions import validate_session, write_session
 from ccrobot.units import deg_from_rad, mm_from_m
 
+from .table2_identify import (  # re-exported: the identified row's parts
+    IDENTIFY_ON,
+    error_budget,
+    identify_robots,
+    identify_targets,
+    write_identified,
+)
+
 __all__ = [
     "COLUMNS",
+    "IDENTIFY_ON",
     "PAPER_NAMES",
     "TABLE2_MODELS",
     "ModelScore",
+    "error_budget",
+    "identify_robots",
+    "identify_targets",
     "Table2Run",
     "markdown_table",
     "model_inputs",
@@ -51,6 +63,7 @@ __all__ = [
 TABLE2_MODELS = ("tbcm", "tbcm_ng", "bcm_sm", "crm_sm", "crm", "eb_sm")
 PAPER_NAMES = {
     "tbcm": "This",
+    "tbcm_identified": "This (identified)",
     "tbcm_ng": "This(NG)",
     "bcm_sm": "BCM(SM)",
     "crm_sm": "CRM(SM)",
@@ -209,6 +222,7 @@ class Table2Run:
     scores: list
     sessions: dict
     seconds: float
+    identified: dict = field(default_factory=dict)  # robot name -> (IdentifyResult, FitData)
 
 
 def run_table2(
@@ -222,10 +236,17 @@ def run_table2(
     log=None,
     force: bool = True,
     friction: str = "memory",
+    identify: bool = False,
+    identify_seed: int | None = None,
+    identify_on: str = "same-robot",
 ) -> Table2Run:
     """Simulate every case, score every model (with and without sensor noise), write the
     table (``table2.csv``, ``table2.md``, ``table2_noise_free.csv``), the sessions and the
-    figures to ``out``."""
+    figures to ``out``.
+
+    ``identify``: add the row "This (identified)" (``tbcm_identified``): the TBCM on the
+    robot identified (:func:`identify_robots`) on the same cases recorded with
+    ``identify_seed`` (default ``seed + 1``), never on the scored sessions."""
     for c in cases:
         get_protocol(c)
     for m in models:
@@ -234,6 +255,11 @@ def run_table2(
     t_start = time.perf_counter()
     rows, rows_nf, scores, sessions = [], [], [], {}
     robots: dict = {}
+    identified = {}
+    if identify:
+        identified = identify_robots(
+            cases, seed=seed, train_seed=seed + 1 if identify_seed is None else identify_seed,
+            identify_on=identify_on, quick=quick, log=log)
     for case in cases:
         s = run_protocol(case, seed=seed, quick=quick)
         sessions[case] = s
@@ -242,23 +268,29 @@ def run_table2(
             int(np.argmin(np.abs(s["tracker"].time - s["truth"].time[k])))
             for k in _shape_knots(s)
         )
-        for m in models:
-            sc = score_model(m, s, robot, frames, friction=friction)
+        runs = [(m, m, robot) for m in models]
+        if s.meta["robot"] in identified:
+            runs.append(("tbcm", "tbcm_identified", identified[s.meta["robot"]][0].robot))
+        for m, key, rob in runs:
+            sc = score_model(m, s, rob, frames, friction=friction)
+            if key != m:
+                sc = replace(sc, model=key)
             scores.append(sc)
             rows.append(sc.row())
             if log:
                 r = rows[-1]
                 log(
-                    f"{case:6s} {m:7s} pos {r['pos_mean_mm']:.3f}/{r['pos_max_mm']:.3f} mm "
+                    f"{case:6s} {key:7s} pos {r['pos_mean_mm']:.3f}/{r['pos_max_mm']:.3f} mm "
                     f"angle {r['angle_mean_deg']:.2f}/{r['angle_max_deg']:.2f} deg "
                     f"{r['rate_hz']:.0f} Hz failed {r['n_failed']}"
                 )
         if noise_free:
             s0 = _noise_free_twin(s, case, seed, quick)
             sessions[case + "-noise-free"] = s0
-            for m in models:
-                rows_nf.append(score_model(m, s0, robot, friction=friction).row())
-    run = Table2Run(rows, rows_nf, scores, sessions, time.perf_counter() - t_start)
+            for m, key, rob in runs:
+                r0 = score_model(m, s0, rob, friction=friction).row()
+                rows_nf.append(dict(r0, model=key))
+    run = Table2Run(rows, rows_nf, scores, sessions, time.perf_counter() - t_start, identified)
     if out is not None:
         write_outputs(run, Path(out), force=force)
     return run
@@ -344,8 +376,15 @@ TABLE2_FILES = (
 def write_outputs(run: Table2Run, out: Path, *, force: bool = True) -> None:
     """Write the tables, sessions and figures of ``run`` into ``out``, each file atomically;
     with ``force`` False an existing output is an error before anything is written."""
+    from ccrobot.identify.report import REPORT_FILES
+
     out = Path(out)
     names = [out / n for n in TABLE2_FILES] + [out / "sessions" / f"{n}.h5" for n in run.sessions]
+    if run.identified:
+        names += [out / "identify_targets.csv", out / "identify_error_budget.csv"]
+    for rname in run.identified:
+        names.append(out / "identified" / f"{rname}-identified.toml")
+        names += [out / "identified" / rname / n for n in REPORT_FILES]
     check_outputs(names, force=force)
     out.mkdir(parents=True, exist_ok=True)
     keep = [{k: r[k] for k in COLUMNS} for r in run.rows]
@@ -358,6 +397,8 @@ def write_outputs(run: Table2Run, out: Path, *, force: bool = True) -> None:
     tg = targets(run.rows)
     if tg:
         write_csv(out / "targets.csv", tg)
+    if run.identified:
+        write_identified(run, out, force=force)
     md = [
         "# Table 2 on the simulated bench (simulated experiments, not measurements)",
         "",
@@ -374,6 +415,15 @@ def write_outputs(run: Table2Run, out: Path, *, force: bool = True) -> None:
             "",
         ]
     md += [f"Wall time of the run: {run.seconds:.0f} s."]
+    if run.identified:
+        import os
+
+        parts = [f"{k} {r.seconds:.0f} s on {len(r.sessions)} sessions ({r.n_frames} frames, "
+                 f"{r.n_evaluations} batch solves)" for k, (r, _) in run.identified.items()]
+        total = sum(r.seconds for r, _ in run.identified.values())
+        md += ["", f"Identification (This (identified), on the same cases recorded with "
+               f"another seed): {total:.0f} s in all: {'; '.join(parts)}; load average at "
+               f"the end {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores."]
     write_text(out / "table2.md", "\n".join(md) + "\n")
     sdir = out / "sessions"
     for name, s in run.sessions.items():
@@ -391,6 +441,7 @@ def plot_figures(run: Table2Run, out: Path) -> None:
     cases = list(dict.fromkeys(s.case for s in run.scores))
     colors = {
         "tbcm": "C0",
+        "tbcm_identified": "C6",
         "tbcm_ng": "C5",
         "bcm_sm": "C1",
         "crm_sm": "C2",
