@@ -8,7 +8,7 @@ import math
 import sys
 from pathlib import Path
 
-from ccrobot.cli._parse import add_force, checked_robot
+from ccrobot.cli._parse import add_force
 from ccrobot.files import check_output_folder, check_outputs, write_text
 
 #: Largest session file read [bytes].
@@ -48,7 +48,6 @@ def add_identify_parser(subparsers) -> None:
     )
     p.add_argument(
         "--robot",
-        type=checked_robot,
         default=None,
         help="starting robot (preset or file); default: the sessions' robot",
     )
