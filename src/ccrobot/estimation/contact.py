@@ -333,14 +333,19 @@ class ContactEstimator:
         return self._weighted(time, T, wc, cov, length, length_std)
 
     def _solve(self, T, s, force, theta):
-        c = Contact(force, s=s, theta=theta)
-        kw = {}
-        if self._prev is not None:
-            kw = {"x0": self._prev[0], "previous": self._prev[1]}
-        res = self.solver.solve(T, contacts=c, parallel=False, **kw)
-        if kw and not np.all(res.converged):
-            retry = self.solver.solve(T, contacts=c, parallel=False)
-            if np.sum(retry.converged) > np.sum(res.converged):
+        """The candidates ``s`` in one serial batch (the Solver's lean
+        :meth:`~ccrobot.statics.Solver.solve_candidates`, equal to ``solve`` with a
+        ``Contact`` per candidate), warm-started from the last solution; where that leaves
+        a candidate unconverged, a retry from straight is kept if more converge."""
+        solve = self.solver.solve_candidates
+        s = np.atleast_1d(s)
+        if self._prev is None:
+            return solve(T, force, s, theta=theta)
+        res = solve(T, force, s, theta=theta, x0=self._prev[0], previous=self._prev[1])
+        ok = res.status == 0
+        if not ok.all():
+            retry = solve(T, force, s, theta=theta)
+            if np.count_nonzero(retry.status == 0) > np.count_nonzero(ok):
                 res = retry
         return res
 

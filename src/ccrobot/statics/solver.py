@@ -237,6 +237,58 @@ class Solver:
         _entry.run_serial(fin, self._fmodel, self._imodel, self._opts, fout, iout, True)
         return self._result(fout, iout, batch_shape)
 
+    def solve_candidates(self, tensions: np.ndarray, force: np.ndarray, s: np.ndarray, *,
+                         theta: float = 0.0, radius: float | None = None,
+                         x0: np.ndarray | None = None,
+                         previous: np.ndarray | None = None) -> StaticsResult:
+        """One contact ``force`` (3,) [N] tried at B candidate arc lengths ``s`` (B,) [m]
+        under one set of ``tensions`` (8,) [N], serially: the same result as
+        ``solve(tensions, contacts=Contact(force, s=s, theta=theta, radius=radius), x0=x0,
+        previous=previous, parallel=False)`` (batch shape (B,)), packed straight into the
+        kernel's input buffer (the lean path of an online estimator's candidate search).
+
+        ``x0`` (N, 3) and ``previous`` (8, J - 1) (span tensions: friction with memory) are
+        shared by all candidates; they are checked for shape only (values as the kernel's
+        own outputs: finite state, span tensions >= 0 or NaN). Loading friction without
+        ``previous``. ValueError for inputs of the wrong shape.
+        """
+        t = np.asarray(tensions, dtype=float)
+        f = np.asarray(force, dtype=float)
+        sb = np.asarray(s, dtype=float)
+        if t.shape != (N_CABLES,) or f.shape != (3,) or sb.ndim != 1 or sb.size < 1:
+            raise ValueError(f"solve_candidates: tensions {t.shape}, force {f.shape}, s "
+                             f"{sb.shape}: must be (8,), (3,) and (B,) with B >= 1")
+        if not (np.all(np.isfinite(t)) and np.all(t >= 0) and np.all(np.isfinite(f))):
+            raise ValueError("solve_candidates: tensions must be finite and >= 0 N, force "
+                             "finite")
+        n, J, nc = self.n_beams, self._J, self._nc
+        if x0 is not None and np.shape(x0) != (n, 3):
+            raise ValueError(f"solve_candidates: x0 has shape {np.shape(x0)}: must be "
+                             f"{(n, 3)}")
+        if previous is not None and np.shape(previous) != (nc, J - 1):
+            raise ValueError(f"solve_candidates: previous has shape {np.shape(previous)}: "
+                             f"must be {(nc, J - 1)}")
+        B = sb.size
+        ne = _layout.N_EXTERNAL
+        ring = np.full((B, ne), -1.0)
+        local = np.zeros((B, ne, 3))
+        fext = np.zeros((B, ne, 3))
+        xi = np.zeros((B, ne))
+        for b, sv in enumerate(sb.tolist()):
+            k, p, x = contact_site(self.model, self.robot, sv, float(theta), radius)
+            ring[b, 0], local[b, 0], xi[b, 0] = k, p, x
+        fext[:, 0] = f
+        if previous is None:
+            friction, T_prev = _layout.FRICTION_LOADING, self._no_memory
+        else:
+            friction, T_prev = _layout.FRICTION_MEMORY, previous
+        x = self.model.straight_state if x0 is None else x0
+        fin = _layout.pack_inputs(B, n, J, t, friction, (ring, local, fext, xi), T_prev, x)
+        fout = np.empty(B * self._out_size)
+        iout = np.empty((B, 2), dtype=np.int64)
+        _entry.run_serial(fin, self._fmodel, self._imodel, self._opts, fout, iout, False)
+        return self._result(fout, iout, (B,))
+
     def kernel_call(self, tensions: Any, *, contacts: Contact | Sequence[Contact] | None = None,
                     tip_force: Any = None, unloading: Any = False, x0: Any = None):
         """A zero-argument callable that runs the compiled kernel (serially) on buffers packed
