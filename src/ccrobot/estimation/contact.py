@@ -30,6 +30,7 @@ import numpy as np
 
 from ccrobot.estimation.geometry import cable_wrench_matrix, ring_of
 from ccrobot.estimation.locate import (
+    Scores,
     interval_from_profile,
     parabola,
     weighted_scores,
@@ -56,6 +57,30 @@ def _number(name: str, v, lo: float, hi: float) -> float:
     ):
         raise ValueError(f"ContactEstimator: {name} = {v!r}: must be a number in [{lo}, {hi}]")
     return float(v)
+
+
+class _Picked:
+    """The ``state``, ``span_tensions`` and ``tip_pose`` of some cases of a batch result."""
+
+    __slots__ = ("span_tensions", "state", "tip_pose")
+
+    def __init__(self, res, idx) -> None:
+        self.state = np.asarray(res.state)[idx]
+        self.span_tensions = np.asarray(res.span_tensions)[idx]
+        self.tip_pose = np.asarray(res.tip_pose)[idx]
+
+
+def _pick_scores(sc: Scores, idx) -> Scores:
+    """The scores of candidates ``idx`` of ``sc``."""
+    return Scores(
+        sc.cost[idx],
+        sc.chi2[idx],
+        sc.force[idx],
+        sc.force_cov[idx],
+        sc.point[idx],
+        sc.rotation[idx],
+        sc.converged[idx],
+    )
 
 
 class ContactEstimator:
@@ -399,6 +424,22 @@ class ContactEstimator:
         nz = self.noise
 
         def score(s):
+            if memo:  # the window's candidates solved ahead in one batch (_follow)
+                idx = [memo.get(x) for x in s.tolist()]
+                if None not in idx:
+                    res, sc = memo[None]
+                    sub = _pick_scores(sc, idx)
+                    if sub.converged.all():  # (else the window's own solve and retry)
+                        return _Picked(res, idx), sub
+            return score_now(s)
+
+        def ahead(s):
+            """Solve the candidates ``s`` (windows _follow may need) in one batch."""
+            memo.clear()
+            memo[None] = score_now(s)
+            memo.update((x, j) for j, x in enumerate(s.tolist()))
+
+        def score_now(s):
             theta = 0.0
             res = self._solve(T, s, F_guess, theta)
             pos_std = nz.position_model + nz.position_model_rel * s
@@ -414,8 +455,9 @@ class ContactEstimator:
         # the tangent prior, less 3 force components and s
         dof = max(6 + int(np.sum(np.isfinite(length))) + 1 - 3 - 1, 1)
         est = None
+        memo: dict = {}
         if self._track is not None:
-            est = self._follow(score, dof, L)
+            est = self._follow(score, dof, L, ahead)
         if est is None:
             s = self.grid_s
             res, sc = score(s)
@@ -462,15 +504,27 @@ class ContactEstimator:
             valid=True,
         )
 
-    def _follow(self, score, dof: int, L: float):
+    def _follow(self, score, dof: int, L: float, ahead=None):
         """Track: three candidates around the previous s (one batch solve); the window moves
         toward an edge minimum, at most twice; a minimum on the robot's end (s = 0 or L) is
         taken there once the window holds its interval (else the window widens). None when
         the track is lost (no convex minimum, a reduced chi^2 above
-        ``lost_chi2``, a failed solve): the caller re-acquires on the grid."""
+        ``lost_chi2``, a failed solve): the caller re-acquires on the grid.
+
+        A window that touches the tip (a track at the tip face) usually widens twice there
+        (h, 2 h, 4 h, each ending at L): ``ahead`` then solves those three windows'
+        candidates in one batch up front, and ``score`` takes each window from it (the same
+        candidates, the same warm start, so the same scores as three calls)."""
         s0, sig = self._track
         h = min(max(sig, 0.3e-3), 3e-3)
         c = min(max(s0, h), L - h)
+        if ahead is not None and c == L - h:
+            wins, hk, ck = [], h, c
+            for _ in range(3):
+                wins += [ck - hk, ck, ck + hk]
+                hk = min(2 * hk, L / 4)
+                ck = min(max(L - hk, hk), L - hk)
+            ahead(np.array(list(dict.fromkeys(wins))))
         for _ in range(3):
             s = np.array([c - h, c, c + h])
             res, sc = score(s)
