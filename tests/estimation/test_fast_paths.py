@@ -45,8 +45,9 @@ def test_windows_solved_ahead_equal_one_solve_per_window(session, monkeypatch):
     got = _estimates(fast, session)
     assert len(calls) > 100  # the batched path was taken (a track at the tip face)
     monkeypatch.setattr(
-        ContactEstimator, "_follow", lambda self, score, dof, L, ahead=None: plain_follow(
-            self, score, dof, L, None)
+        ContactEstimator,
+        "_follow",
+        lambda self, score, dof, L, ahead=None: plain_follow(self, score, dof, L, None),
     )
     ref = _estimates(estimator_for_session(session), session)
     n_ok = sum(r["status"] == 0 for r in ref)

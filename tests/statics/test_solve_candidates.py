@@ -10,8 +10,18 @@ import pytest
 
 import ccrobot
 
-FIELDS = ("state", "tip_pose", "base_wrench", "sensed_wrench", "cable_length_change",
-          "span_tensions", "T_base_beam_tip", "T_base_beam_base", "status", "iterations")
+FIELDS = (
+    "state",
+    "tip_pose",
+    "base_wrench",
+    "sensed_wrench",
+    "cable_length_change",
+    "span_tensions",
+    "T_base_beam_tip",
+    "T_base_beam_base",
+    "status",
+    "iterations",
+)
 
 
 @pytest.fixture(scope="module")
@@ -37,8 +47,7 @@ def test_equals_solve(setup, warm, theta):
         kw["x0"] = np.asarray(prev.state)
         if warm == "x0+previous":
             kw["previous"] = np.asarray(prev.span_tensions)
-    ref = solver.solve(t, contacts=ccrobot.Contact(force, s=s, theta=theta), parallel=False,
-                       **kw)
+    ref = solver.solve(t, contacts=ccrobot.Contact(force, s=s, theta=theta), parallel=False, **kw)
     got = solver.solve_candidates(t, force, s, theta=theta, **kw)
     assert got.status.shape == (s.size,) and bool(np.all(got.converged))
     for name in FIELDS:  # bit for bit: the same input buffer goes to the same kernel
