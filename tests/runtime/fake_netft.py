@@ -76,6 +76,18 @@ class FakeRdtServer:
     def __exit__(self, *exc):
         self._stop.set()
         self._thread.join(timeout=2.0)
+        # requests already delivered to the socket (e.g. the stop that a client's close() sent
+        # just before the server's block ended) are still taken, so `commands` holds them all
+        self.sock.setblocking(False)
+        while True:
+            try:
+                data, address = self.sock.recvfrom(64)
+            except OSError:  # BlockingIOError: nothing left
+                break
+            try:
+                self._handle(data, address)
+            except ValueError:
+                continue
         self.sock.close()
 
     @property
