@@ -40,7 +40,7 @@ test: $(VENV)/.installed-dev
 
 # The mutation check (tools/mutants.py, list in tools/mutants.toml): each planted physics bug in
 # a scratch copy with a fresh numba cache, its relevant tests run against it, two at a time;
-# report in mutants-output/. 20 min on the shared 2-core machine (docs/mutants.md); not part of
+# report in mutants-output/. 11-20 min on the 2-core machine (docs/mutants.md); not part of
 # `make test`.
 mutants: $(VENV)/.installed-dev
 	$(BIN)/python tools/mutants.py --jobs 2 --out mutants-output
