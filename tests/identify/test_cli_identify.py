@@ -137,3 +137,33 @@ def test_angle_sigma_must_be_positive(files, tmp_path, capsys):
         == 2
     )
     assert "--angle-sigma-deg" in capsys.readouterr().err
+
+
+def test_identify_from_several_starts(files, tmp_path, capsys):
+    """``--starts 2 --workers 0``: a line per start, the starts' table in identify.json, the
+    robot file carrying the best start's value; bad --starts / --workers: exit 2, nothing
+    written."""
+    robot, rep = tmp_path / "my.toml", tmp_path / "rep"
+    argv = ["identify", str(files["train"]), "-o", str(robot), "--report", str(rep)]
+    argv += ["--params", "root_length", "--quiet", "--starts", "2", "--workers", "0"]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "start 0: cost" in out and "start 1: cost" in out
+    doc = json.loads((rep / "identify.json").read_text())
+    assert [s["start"] for s in doc["starts"]] == [0, 1]
+    assert sum(s["best"] for s in doc["starts"]) == 1
+    best = next(s for s in doc["starts"] if s["best"])
+    assert doc["fit_variables"]["root_length:A"]["value"] == pytest.approx(best["root_length:A"])
+    assert load_robot(robot).segments[0].root_length > 0
+    assert "# Multi-start: the best of 2 starts (seed 0): start " in robot.read_text()
+    for bad in (
+        ["--starts", "0"],
+        ["--workers", "-1", "--starts", "2"],
+        ["--workers", "3"],
+        ["--seed", "1"],
+    ):
+        argv = ["identify", str(files["train"]), "-o", str(tmp_path / "x.toml"), "--report"]
+        argv += [str(tmp_path / "xr"), "--quiet", *bad]
+        assert main(argv) == 2, bad
+        assert "error" in capsys.readouterr().err
+        assert not (tmp_path / "x.toml").exists() and not (tmp_path / "xr").exists()

@@ -266,3 +266,25 @@ def test_tracker_noise_floor_of_the_mean_tip_error():
     mean = np.linalg.norm(meas[:, :3, 3], axis=1).mean()
     assert mean == pytest.approx(0.1e-3 * np.sqrt(8 / np.pi), rel=0.01)
     assert round(mean * 1e3, 2) == 0.16  # mm
+
+
+def test_a_trial_step_where_frames_fail_does_not_poison_the_warm_start(single):
+    """The optimiser may try a point where frames do not solve (here E_m and the onset at
+    their lower bounds): that evaluation fails frames, and the next one, back at the prior,
+    must solve every frame again, as from cold (the failed frames' states and span tensions
+    are not its warm start). Before the fix every later evaluation failed ~60 % of the
+    frames of the bench sessions and the fit ended at its start, unconverged."""
+    from ccrobot.identify.fit import _Model
+
+    names = ["E_m", "eps_onset"]
+    params = parameters_from_names(single, names)
+    data = _synthetic(single, seed=6, n=8)
+    model = _Model(single, params, data, position_sigma=0.1e-3, angle_sigma=np.radians(1.0))
+    good = np.array([1.0, 1.0])
+    first = model.solve(good, keep=True)
+    assert np.all(first.status == 0)
+    bad = model.solve(np.array([p.lower for p in params]), keep=True)
+    assert np.count_nonzero(bad.status) > 0  # the trial step's region: frames fail there
+    again = model.solve(good, keep=True)
+    assert np.all(again.status == 0) and model.last_failed == 0
+    assert np.abs(again.tip_pose - first.tip_pose).max() < 1e-9  # m

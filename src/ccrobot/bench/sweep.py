@@ -38,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ccrobot.cluster import chunks, dask_client
 from ccrobot.files import atomic_write, check_outputs, save_figure, write_text
 from ccrobot.robot import Robot, load_robot
 from ccrobot.robot.loading import robot_from_toml_dict
@@ -279,12 +280,6 @@ def evaluate_designs(robots: list, evaluate: dict) -> list[dict]:
     return [evaluate_design(r, evaluate) for r in robots]
 
 
-def _chunks(items: list, n_workers: int, per_worker: int = 8) -> list[list]:
-    """``items`` cut into about ``per_worker`` chunks per worker (at least one item each)."""
-    size = max(1, -(-len(items) // max(1, n_workers * per_worker)))
-    return [items[i : i + size] for i in range(0, len(items), size)]
-
-
 def _warm() -> str:
     """Run on each worker before timing: imports and loads the compiled kernels."""
     evaluate_design(load_robot("single"), {"levels": 1})
@@ -302,21 +297,6 @@ def _rows(points, results) -> list[dict]:
             row["error"] = ""
         rows.append(row)
     return rows
-
-
-def _cluster(scheduler, workers: int):
-    from distributed import Client, LocalCluster
-
-    if scheduler:
-        return Client(scheduler, timeout=30), None
-    cluster = LocalCluster(
-        n_workers=workers,
-        threads_per_worker=1,
-        processes=True,
-        dashboard_address=None,
-        silence_logs=40,
-    )
-    return Client(cluster, timeout=30), cluster
 
 
 def run_sweep(
@@ -344,17 +324,14 @@ def run_sweep(
         return _rows(points, results)
     from distributed import as_completed
 
-    own = client is None
-    if own:
-        client, cluster = _cluster(scheduler, workers)
-    try:
+    with dask_client(client, scheduler, workers) as client:
         n_workers = max(1, len(client.scheduler_info().get("workers", {})))
-        chunks = _chunks(valid, n_workers)
+        parts = chunks(valid, n_workers)
         futs = [
             client.submit(evaluate_designs, [r for _, r in c], spec.evaluate, pure=False)
-            for c in chunks
+            for c in parts
         ]
-        index = {f.key: c for f, c in zip(futs, chunks, strict=True)}
+        index = {f.key: c for f, c in zip(futs, parts, strict=True)}
         done = 0
         deadline = None if timeout is None else time.monotonic() + timeout
         for f in as_completed(futs, timeout=timeout):
@@ -366,11 +343,6 @@ def run_sweep(
             done += len(rows)
             if progress:
                 progress(done, len(valid))
-    finally:
-        if own:
-            client.close()
-            if cluster is not None:
-                cluster.close()
     return _rows(points, results)
 
 
@@ -392,15 +364,14 @@ def measure_scaling(
     }
     valid = [r for _, r in design_points(spec) if not isinstance(r, str)]
     for n in workers:
-        client, cluster = _cluster(None, n)
-        try:
+        with dask_client(None, None, n) as client:
             client.run(_warm)
             runs, cpu = [], []
             for _ in range(repeats):
                 t0 = time.perf_counter()
                 futs = [
                     client.submit(evaluate_designs, c, spec.evaluate, pure=False)
-                    for c in _chunks(valid, n)
+                    for c in chunks(valid, n)
                 ]
                 wait(futs, timeout=timeout)
                 rows = [r for chunk in client.gather(futs) for r in chunk]
@@ -410,9 +381,6 @@ def measure_scaling(
             out["seconds"][n] = min(runs)
             # CPU the workers got per second of wall time: the cores the machine gave them
             out.setdefault("cores_used", {})[n] = cpu[int(np.argmin(runs))] / min(runs)
-        finally:
-            client.close()
-            cluster.close()
     out["load_after"] = list(os.getloadavg())
     if 1 in out["seconds"]:
         out["speedup"] = {n: out["seconds"][1] / s for n, s in out["seconds"].items()}

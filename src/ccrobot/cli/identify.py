@@ -65,6 +65,25 @@ def add_identify_parser(subparsers) -> None:
         default=40,
         help="budget of the optimiser's batch solves (default 40)",
     )
+    p.add_argument(
+        "--starts",
+        type=int,
+        default=1,
+        help="fit from this many starting points and keep the best (default 1: the prior; "
+        "more run in parallel on Dask)",
+    )
+    p.add_argument(
+        "--seed", type=int, default=None, help="with --starts > 1: seed of the starts (default 0)"
+    )
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="with --starts > 1: LocalCluster worker processes (default 2; 0: in this process)",
+    )
+    p.add_argument(
+        "--scheduler", default=None, help="with --starts > 1: an existing Dask scheduler address"
+    )
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     add_force(p)
     p.set_defaults(func=cmd_identify)
@@ -92,6 +111,14 @@ def cmd_identify(args: argparse.Namespace) -> int:
         raise ValueError(f"--angle-sigma-deg = {args.angle_sigma_deg!r}: must be a number > 0")
     if args.max_evaluations < 2:
         raise ValueError(f"--max-evaluations = {args.max_evaluations}: must be >= 2")
+    if not 1 <= args.starts <= 1000:
+        raise ValueError(f"--starts = {args.starts}: must be in 1..1000")
+    if args.workers is not None and args.workers < 0:
+        raise ValueError(f"--workers = {args.workers}: must be >= 0")
+    if args.starts == 1:
+        given = [f"--{k}" for k in ("seed", "workers", "scheduler") if getattr(args, k) is not None]
+        if given:
+            raise ValueError(f"{' / '.join(given)} need --starts > 1 (one fit runs here)")
     check_output_folder(args.report)
     inputs = list(args.sessions) + list(args.validate or [])
     check_outputs(
@@ -116,23 +143,35 @@ def cmd_identify(args: argparse.Namespace) -> int:
     )
     import numpy as np
 
-    res = identify(
-        prior,
-        data,
-        params,
-        angle_sigma=float(np.radians(args.angle_sigma_deg)),
-        max_evaluations=args.max_evaluations,
-        log=log,
-    )
+    fit_options = {
+        "angle_sigma": float(np.radians(args.angle_sigma_deg)),
+        "max_evaluations": args.max_evaluations,
+    }
+    multi = None
+    if args.starts == 1:
+        res = identify(prior, data, params, log=log, **fit_options)
+    else:
+        multi = _multistart(prior, data, params, args, fit_options, log)
+        res = multi.best
     if not res.converged:
         print(
             f"ccrobot identify: the fit did not converge: {res.message}; nothing written",
             file=sys.stderr,
         )
         return 1
-    text = robot_file_text(res, args.name)
+    note = ""
+    if multi:
+        note = (
+            f"Multi-start: the best of {args.starts} starts (seed {_multi_seed(args)}): start "
+            f"{multi.best_index}; {sum(r.converged for r in multi.results)} converged"
+            + (f", starts {multi.distinct} at other minima" if multi.distinct else "")
+            + "."
+        )
+    text = robot_file_text(res, args.name, note=note)
     load_robot_check = _check_loads(text)
-    rows = write_report(res, args.report, data, vdata, force=args.force)
+    rows = write_report(
+        res, args.report, data, vdata, force=args.force, starts=multi.rows() if multi else None
+    )
     write_text(args.output, text)
     for r in res.summary():
         tag = (
@@ -147,8 +186,51 @@ def cmd_identify(args: argparse.Namespace) -> int:
             f"{r['session']} ({r['role']}): mean tip error {r['prior_pos_mean_mm']:.3f} -> "
             f"{r['identified_pos_mean_mm']:.3f} mm"
         )
-    print(f"wrote {args.output} ({load_robot_check}) and {args.report}/ in {res.seconds:.0f} s")
+    print(
+        f"wrote {args.output} ({load_robot_check}) and {args.report}/ in {(multi or res).seconds:.0f} s"
+    )
     return 0
+
+
+def _multistart(prior, data, params, args, fit_options, log):
+    """``--starts N``: the fits on Dask, a line per start, the best kept."""
+    from ccrobot.identify import identify_multistart
+
+    workers = 2 if args.workers is None else args.workers
+    if log:
+        where = args.scheduler or (f"{workers} local workers" if workers else "in this process")
+        log(f"{args.starts} starts ({where})")
+    m = identify_multistart(
+        prior,
+        data,
+        params,
+        starts=args.starts,
+        seed=_multi_seed(args),
+        workers=workers,
+        scheduler=args.scheduler,
+        progress=(lambda d, n: log(f"  start {d}/{n} done")) if log else None,
+        **fit_options,
+    )
+    for r in m.rows():
+        if not r["converged"]:  # (its tip error may be of frames that did not solve)
+            print(f"start {r['start']}: cost {r['cost']:.6g}, not converged: {r['message']}")
+            continue
+        tag = ", best" if r["best"] else (", a distinct minimum" if r["distinct"] else "")
+        print(
+            f"start {r['start']}: cost {r['cost']:.6g}, mean tip error {r['pos_mean_mm']:.3f} mm,"
+            f" converged{tag}"
+        )
+    if m.distinct:
+        print(
+            f"ccrobot identify: starts {m.distinct} converged elsewhere (beyond 2 standard "
+            f"errors of the best, start {m.best_index}): the data hold more than one minimum",
+            file=sys.stderr,
+        )
+    return m
+
+
+def _multi_seed(args) -> int:
+    return 0 if args.seed is None else args.seed
 
 
 def _check_loads(text: str) -> str:

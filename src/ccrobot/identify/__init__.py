@@ -8,6 +8,7 @@ measured tensions), with an identifiability report.
 
 from ccrobot.identify.data import MIN_FRAMES, FitData, fit_data_from_sessions
 from ccrobot.identify.fit import DEFAULT_PARAMETERS, IdentifyResult, identify, predict
+from ccrobot.identify.multistart import MultiStartResult, identify_multistart, start_points
 from ccrobot.identify.params import KINDS, Parameter, apply_parameters, parameters_from_names
 from ccrobot.identify.sequence import StrokeSolution, solve_strokes
 
@@ -17,12 +18,15 @@ __all__ = [
     "MIN_FRAMES",
     "FitData",
     "IdentifyResult",
+    "MultiStartResult",
     "Parameter",
     "StrokeSolution",
     "apply_parameters",
     "fit_data_from_sessions",
     "identify",
+    "identify_multistart",
     "parameters_from_names",
     "predict",
     "solve_strokes",
+    "start_points",
 ]

@@ -156,8 +156,17 @@ class _Model:
         self.evaluations += 1
         self.frame_solves += sol.frame_solves
         if keep:
-            self.x0_state, self.spans = sol.state, sol.span_tensions
-            self.last_failed = int(np.sum(sol.status != 0))
+            ok = np.asarray(sol.status) == 0
+            if self.x0_state is None or ok.all():
+                self.x0_state, self.spans = sol.state, sol.span_tensions
+            else:
+                # a frame that did not solve keeps its last good state and span tensions: its
+                # failed ones would be the next evaluation's warm start, and a trial step into
+                # a region where frames fail would then fail every later evaluation too
+                k = ok[:, None, None]
+                self.x0_state = np.where(k, sol.state, self.x0_state)
+                self.spans = np.where(k, sol.span_tensions, self.spans)
+            self.last_failed = int(np.sum(~ok))
             self.last_settled = sol.settled
         return sol
 
@@ -191,6 +200,22 @@ class _Model:
             if p.prior_sigma is not None
         ]
         return np.array(rows, dtype=float)
+
+
+def _start_values(start, names: list[str], x_prior: np.ndarray) -> np.ndarray:
+    """The fit variables where the optimiser starts (``identify``'s ``start``)."""
+    x = np.array(x_prior, dtype=float)
+    if start is None:
+        return x
+    if not hasattr(start, "items"):
+        raise ValueError(f"start = {start!r}: must map parameter names to values")
+    for k, v in start.items():
+        if k not in names:
+            raise ValueError(f"start: unknown parameter {k!r}; fitted here: {names}")
+        if isinstance(v, bool) or not isinstance(v, int | float | np.number) or not np.isfinite(v):
+            raise ValueError(f"start[{k!r}] = {v!r}: must be a finite number")
+        x[names.index(k)] = float(v)
+    return x
 
 
 def _full(x_free, free, x_all):
@@ -284,10 +309,17 @@ def identify(
     collinearity: float = 0.01,
     max_evaluations: int = 40,
     frozen_memory_jacobian: bool = True,
+    start=None,
     log=None,
 ) -> IdentifyResult:
     """Fit ``parameters`` (names, :func:`~ccrobot.identify.params.parameters_from_names`) of
     ``prior`` to ``data`` (:func:`~ccrobot.identify.data.fit_data_from_sessions`).
+
+    ``start``: where the optimiser starts, a mapping from parameter names to fit-variable
+    values (clipped into the bounds; names left out, and held parameters, start at the prior;
+    ``options["start"]`` records where it did start); None: the prior.
+    The prior still regularises, decides what is held (held parameters stay at it) and warm
+    starts the first solve (:func:`~ccrobot.identify.multistart.identify_multistart`).
 
     Never raises for a fit that does not converge: ``converged`` is False and ``message``
     says why (the optimiser's budget spent, frames whose solve failed at the end, memory not
@@ -308,6 +340,7 @@ def identify(
     params = parameters_from_names(prior, parameters)
     names = [p.name for p in params]
     x_prior = np.array([p.prior for p in params])
+    x_start = _start_values(start, names, x_prior)
     say = log or (lambda *_: None)
     model = _Model(prior, params, data, position_sigma=position_sigma, angle_sigma=angle_sigma)
     base = model.solve(x_prior, keep=True)
@@ -322,6 +355,7 @@ def identify(
     for h, why in held.items():
         say(f"  held at prior: {h}: {why}")
     free = np.array([p.name not in held for p in params])
+    x_start[~free] = x_prior[~free]  # a held parameter stays at its prior, wherever asked
     idx = np.flatnonzero(free)
     n_res = data.n * 6 + sum(params[i].prior_sigma is not None for i in idx)
     if n_res <= len(idx):
@@ -351,7 +385,7 @@ def identify(
 
     lo = np.array([params[i].lower for i in idx])
     hi = np.array([params[i].upper for i in idx])
-    xs = np.clip(x_prior[idx], lo, hi)
+    xs = np.clip(x_start[idx], lo, hi)
     res = least_squares(
         fun,
         xs,
@@ -421,6 +455,7 @@ def identify(
             "before": before,
             "after": after,
             "residual_sigma": float(np.sqrt(s2)),
+            "cost": float(res.cost),  # the robust loss at the end (the fits' common yardstick)
             "frame_solves": model.frame_solves,
             "optimizer_status": int(res.status),
             "n_failed_frames": failed,
@@ -434,5 +469,9 @@ def identify(
             "collinearity": collinearity,
             "max_evaluations": max_evaluations,
             "frozen_memory_jacobian": frozen_memory_jacobian,
+            "start": {
+                p.name: float(np.clip(v, p.lower, p.upper))
+                for p, v in zip(params, x_start, strict=True)
+            },
         },
     )

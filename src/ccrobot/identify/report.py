@@ -33,9 +33,10 @@ def _num(v) -> float | None:
 
 
 def robot_file_text(
-    result: IdentifyResult, name: str | None = None, date: str | None = None
+    result: IdentifyResult, name: str | None = None, date: str | None = None, note: str = ""
 ) -> str:
-    """The identified robot's TOML, with the provenance in its comment lines."""
+    """The identified robot's TOML, with the provenance in its comment lines (``note``: one
+    more, e.g. the multi-start's)."""
     date = date or datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
     lines = [
         f"Identified by `ccrobot identify` on {date} from the robot {result.prior.name!r}.",
@@ -43,6 +44,7 @@ def robot_file_text(
         f"Fit: {'converged' if result.converged else 'NOT converged'} ({result.message}); "
         f"mean tip error {result.residual_stats['before']['pos_mean_mm']:.3f} -> "
         f"{result.residual_stats['after']['pos_mean_mm']:.3f} mm on these sessions.",
+        *([note] if note else []),
         "Parameters (prior -> value +- one standard error, file units):",
     ]
     for row in result.summary():
@@ -164,9 +166,11 @@ def write_report(
     validate: FitData | None = None,
     *,
     force: bool = False,
+    starts: list[dict] | None = None,
 ) -> list[dict]:
     """Write ``identify.json``, ``heldout.csv`` / ``.md`` (on ``validate``, else on the
-    training sessions, marked so) and the figures into ``folder``; returns the table rows."""
+    training sessions, marked so) and the figures into ``folder``; returns the table rows.
+    ``starts``: a multi-start run's rows (:meth:`MultiStartResult.rows`), kept in the json."""
     folder = Path(folder)
     check_outputs([folder / n for n in REPORT_FILES], force=force)
     data = validate if validate is not None else train
@@ -175,6 +179,10 @@ def write_report(
         r["role"] = "held-out" if validate is not None else "training"
     folder.mkdir(parents=True, exist_ok=True)
     doc = _json(result, rows)
+    if starts is not None:
+        doc["starts"] = [
+            {k: (_num(v) if isinstance(v, float) else v) for k, v in r.items()} for r in starts
+        ]
     write_text(folder / "identify.json", json.dumps(doc, indent=1) + "\n")
     _write_csv(folder / "heldout.csv", rows)
     write_text(
