@@ -16,6 +16,7 @@ from ccrobot.bench.sweep import (
     evaluate_design,
     run_sweep,
     spec_from_dict,
+    summarize,
 )
 from ccrobot.cli import main
 
@@ -54,6 +55,49 @@ def test_grid_and_random_points():
     assert design_values(r) == vals  # seeded
 
 
+def test_normal_sample_is_seeded_with_the_given_mean_and_spread():
+    """Monte Carlo over a manufacturing spread: 4000 draws of N(0.225, 0.005) mm web depth
+    (mean within 4 standard errors, sd within 5 %) and of an integer key (rounded)."""
+    doc = {**SPEC, "sample": "normal", "points": 4000, "seed": 2}
+    doc["keys"] = {"segment.*.beam_depth_mm": [0.225, 0.005], "segment.*.n_beams": [12, 1]}
+    spec = spec_from_dict(doc)
+    vals = design_values(spec)
+    d = np.array([v["segment.*.beam_depth_mm"] for v in vals])
+    assert abs(d.mean() - 0.225) < 4 * 0.005 / np.sqrt(d.size)
+    assert d.std(ddof=1) == pytest.approx(0.005, rel=0.05)
+    n = [v["segment.*.n_beams"] for v in vals]
+    assert all(isinstance(x, int) for x in n) and abs(np.mean(n) - 12) < 0.1
+    assert design_values(spec) == vals  # seeded
+    assert design_values(spec_from_dict({**doc, "seed": 3})) != vals
+
+
+def test_summary_of_the_metrics_over_valid_points():
+    rows = [{"reach_mm": float(v), "error": ""} for v in range(1, 101)]
+    rows += [{"error": "pitch circle outside the tube"}, {"reach_mm": float("nan"), "error": ""}]
+    s = summarize(rows)["reach_mm"]
+    assert s["n"] == 100 and s["mean"] == 50.5 and s["min"] == 1 and s["max"] == 100
+    assert s["p50"] == 50.5 and s["p5"] == pytest.approx(5.95) and s["p95"] == pytest.approx(95.05)
+    assert s["std"] == pytest.approx(np.std(np.arange(1, 101), ddof=1))
+    assert summarize(rows)["peak_strain"] is None  # no point has it
+
+
+def test_monte_carlo_stiffness_follows_the_web_depth():
+    """A spread of web depth b (N(0.22, 0.01) mm, 12 points) gives the same relative spread
+    of lateral tip stiffness: the beams' EI = E b w^3 / 12 and GA are linear in b, so
+    log k against log b has slope 1 (measured 1.003; +-0.02)."""
+    doc = {**SPEC, "sample": "normal", "points": 12, "seed": 1}
+    doc["keys"] = {"segment.A.beam_depth_mm": [0.22, 0.01]}
+    rows = run_sweep(spec_from_dict(doc), workers=0)
+    assert not any(r["error"] for r in rows)
+    d = np.array([r["segment.A.beam_depth_mm"] for r in rows])
+    k = np.array([r["stiffness_x_N_per_mm"] for r in rows])
+    slope = np.polyfit(np.log(d), np.log(k), 1)[0]
+    assert slope == pytest.approx(1.0, abs=0.02)
+    s = summarize(rows)["stiffness_x_N_per_mm"]
+    assert s["n"] == 12
+    assert s["std"] / s["mean"] == pytest.approx(d.std(ddof=1) / d.mean(), rel=0.05)
+
+
 def test_invalid_design_is_kept_with_its_reason():
     spec = spec_from_dict({**SPEC, "keys": {"cables.pitch_diameter_mm": [2.6, 3.6]}})
     pts = design_points(spec)
@@ -72,6 +116,9 @@ def test_invalid_design_is_kept_with_its_reason():
         ({**SPEC, "keys": {"segment.A.web_mm": [0.2]}}, "unknown key"),
         ({**SPEC, "sample": "random", "keys": {"cables.mu": [0.3, 0.1]}}, "[low, high]"),
         ({**SPEC, "evaluate": {"levels": 0}}, "evaluate.levels"),
+        ({**SPEC, "sample": "normal", "keys": {"cables.mu": [0.2, 0.0]}}, "standard deviation"),
+        ({**SPEC, "sample": "normal", "keys": {"cables.mu": [0.2]}}, "[mean, standard"),
+        ({**SPEC, "sample": "normal", "points": 0}, "points"),
         ({**SPEC, "colour": 1}, "unknown key"),
     ],
 )
@@ -133,6 +180,8 @@ def test_cli_sweep_writes_table_and_figure(tmp_path, capsys):
     )
     doc = json.loads((out / "sweep.json").read_text())
     assert doc["spec"]["points"] == 2 and doc["n_invalid"] == 0
+    k = [float(r["stiffness_x_N_per_mm"]) for r in rows]
+    assert doc["summary"]["stiffness_x_N_per_mm"]["max"] == pytest.approx(max(k), rel=1e-5)
     assert (out / "sweep.png").stat().st_size > 0
     assert main(["sweep", str(spec), "--out", str(out), "--workers", "0"]) == 2  # exists
     assert "--force" in capsys.readouterr().err

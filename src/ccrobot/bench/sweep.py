@@ -4,11 +4,13 @@ evaluated (workspace sample, peak strain, tip stiffness) on a Dask cluster.
 A sweep spec is a TOML file::
 
     robot = "dual"                # preset or robot file: the base design
-    sample = "grid"               # "grid": every combination; "random": uniform draws
-    points = 200                  # random only
-    seed = 0                      # random only
+    sample = "grid"               # "grid": every combination; "random": uniform draws;
+                                  # "normal": Gaussian draws (Monte Carlo over a spread)
+    points = 200                  # random and normal only
+    seed = 0                      # random and normal only
     [keys]                        # robot-file keys (designer units); "segment.*." = all
-    "segment.*.beam_depth_mm" = [0.20, 0.225, 0.25]   # grid: values; random: [low, high]
+    "segment.*.beam_depth_mm" = [0.20, 0.225, 0.25]   # grid: values; random: [low, high];
+                                                      # normal: [mean, standard deviation]
     "cables.pitch_diameter_mm" = [2.4, 2.6, 2.8]
     [evaluate]
     max_tension_N = 6.0           # workspace sample: each cable alone at `levels` tensions
@@ -20,7 +22,11 @@ Robots travel to the workers as their SI description (:class:`ccrobot.robot.Robo
 and picklable); each worker process keeps its compiled Solvers (:func:`_solver`, an LRU
 cache per process) and solves each point's batch serially (no nested threads: the cluster
 is the parallelism). A point whose robot file is invalid is reported with its error, not
-dropped; a point with load cases that did not converge reports how many.
+dropped; a point with load cases that did not converge reports how many. ``sweep.json``
+summarises each metric over the valid points (mean, standard deviation, 5 / 50 / 95 %
+percentiles, min, max): for a ``normal`` sample, the metrics' spread under that of the keys.
+A ``normal`` draw of an integer key (mean and deviation both integers) is rounded; a draw
+outside a key's valid range is an invalid point like any other (kept, with its error).
 """
 
 from __future__ import annotations
@@ -54,7 +60,7 @@ __all__ = [
     "write_sweep",
 ]
 
-SAMPLES = ("grid", "random")
+SAMPLES = ("grid", "random", "normal")
 EVALUATE_DEFAULTS = {
     "max_tension_N": 6.0,
     "levels": 4,
@@ -108,8 +114,12 @@ def spec_from_dict(doc: dict, source: str = "<spec>") -> SweepSpec:
             raise ValueError(f"{source}: keys.{k} = {v!r}: must be a list of numbers")
         if sample == "random" and (len(v) != 2 or not v[0] < v[1]):
             raise ValueError(f"{source}: keys.{k} = {v!r}: a random sweep takes [low, high]")
+        if sample == "normal" and (len(v) != 2 or not v[1] > 0):
+            raise ValueError(
+                f"{source}: keys.{k} = {v!r}: a normal sweep takes [mean, standard deviation > 0]"
+            )
     points = doc.get("points", 0 if sample == "grid" else 100)
-    if sample == "random" and not (isinstance(points, int) and 1 <= points <= MAX_POINTS):
+    if sample != "grid" and not (isinstance(points, int) and 1 <= points <= MAX_POINTS):
         raise ValueError(f"{source}: points = {points!r}: must be an integer in [1, {MAX_POINTS}]")
     seed = doc.get("seed", 0)
     if not isinstance(seed, int):
@@ -159,13 +169,49 @@ def design_values(spec: SweepSpec) -> list[dict]:
         ]
     rng = np.random.default_rng(spec.seed)
     out = []
+    draw = rng.uniform if spec.sample == "random" else rng.normal  # (low, high) | (mean, sd)
     for _ in range(spec.points):
         d = {}
         for k in names:
-            lo, hi = spec.keys[k]
-            v = float(rng.uniform(lo, hi))
-            d[k] = int(round(v)) if isinstance(lo, int) and isinstance(hi, int) else v
+            a, b = spec.keys[k]
+            v = float(draw(a, b))
+            d[k] = int(round(v)) if isinstance(a, int) and isinstance(b, int) else v
         out.append(d)
+    return out
+
+
+METRICS = (
+    "reach_mm",
+    "workspace_area_mm2",
+    "tip_z_min_mm",
+    "peak_strain",
+    "n_over_strain_limit",
+    "stiffness_x_N_per_mm",
+    "stiffness_y_N_per_mm",
+)
+
+
+def summarize(rows: list[dict]) -> dict:
+    """Per metric over the valid points: n, mean, std, p5, p50, p95, min, max (None where no
+    point has it)."""
+    out = {}
+    for m in METRICS:
+        v = np.array([float(r[m]) for r in rows if not r.get("error") and m in r], float)
+        v = v[np.isfinite(v)]
+        if v.size == 0:
+            out[m] = None
+            continue
+        p5, p50, p95 = np.percentile(v, [5, 50, 95])
+        out[m] = {
+            "n": int(v.size),
+            "mean": float(v.mean()),
+            "std": float(v.std(ddof=1)) if v.size > 1 else 0.0,
+            "p5": float(p5),
+            "p50": float(p50),
+            "p95": float(p95),
+            "min": float(v.min()),
+            "max": float(v.max()),
+        }
     return out
 
 
@@ -418,6 +464,7 @@ def write_sweep(
         },
         "n_invalid": sum(bool(r.get("error")) for r in rows),
         "n_with_failed_cases": sum(int(r.get("n_failed", 0) or 0) > 0 for r in rows),
+        "summary": summarize(rows),
         **(extra or {}),
     }
     write_text(out / "sweep.json", json.dumps(doc, indent=1, default=float) + "\n")

@@ -19,9 +19,10 @@ def add_sweep_parser(subparsers) -> None:
     p = subparsers.add_parser(
         "sweep",
         help="design study: vary robot-file keys, evaluate workspace, strain, stiffness",
-        description="Evaluate every design point of a sweep spec (grid or random sample over "
-        "robot-file keys) on a Dask cluster: workspace sample, peak strain, tip stiffness. "
-        "Writes sweep.csv, sweep.json and sweep.png.",
+        description="Evaluate every design point of a sweep spec (grid, uniform or Gaussian "
+        "sample over robot-file keys; Gaussian: Monte Carlo over a manufacturing spread) on a "
+        "Dask cluster: workspace sample, peak strain, tip stiffness. Writes sweep.csv, "
+        "sweep.json (with each metric's spread) and sweep.png.",
     )
     p.add_argument("spec", type=Path, help="sweep spec (TOML)")
     p.add_argument("--out", type=Path, required=True, help="output folder")
