@@ -1,9 +1,10 @@
 """Multi-start identification: the same fit from several starting points, in parallel on a
 Dask cluster (:mod:`ccrobot.cluster`), the best kept and the others reported.
 
-One start is the prior; the others are drawn (seeded) uniformly in the middle half of each
-unregularised parameter's range around its prior, ``[prior - (prior - lower) / 2, prior +
-(upper - prior) / 2]``; regularised parameters (per-beam thickness) start at their prior. Each
+One start is the prior; the others are drawn (seeded) uniformly, for each unregularised
+parameter, in ``[prior - spread (prior - lower), prior + spread (upper - prior)]`` (``spread``
+default 0.5: half of the way to each bound); regularised parameters (per-beam thickness)
+start at their prior. Each
 start is a whole :func:`~ccrobot.identify.fit.identify` (the same data, options, held
 parameters). The best is the converged fit with the lowest robust cost (none converged: the
 lowest cost, ``converged`` False). A converged start is **distinct** when some fitted value
