@@ -356,6 +356,7 @@ def identify(
         say(f"  held at prior: {h}: {why}")
     free = np.array([p.name not in held for p in params])
     x_start[~free] = x_prior[~free]  # a held parameter stays at its prior, wherever asked
+    x_start = np.clip(x_start, [p.lower for p in params], [p.upper for p in params])
     idx = np.flatnonzero(free)
     n_res = data.n * 6 + sum(params[i].prior_sigma is not None for i in idx)
     if n_res <= len(idx):
@@ -385,7 +386,7 @@ def identify(
 
     lo = np.array([params[i].lower for i in idx])
     hi = np.array([params[i].upper for i in idx])
-    xs = np.clip(x_start[idx], lo, hi)
+    xs = x_start[idx]
     res = least_squares(
         fun,
         xs,
@@ -469,9 +470,6 @@ def identify(
             "collinearity": collinearity,
             "max_evaluations": max_evaluations,
             "frozen_memory_jacobian": frozen_memory_jacobian,
-            "start": {
-                p.name: float(np.clip(v, p.lower, p.upper))
-                for p, v in zip(params, x_start, strict=True)
-            },
+            "start": {n: float(v) for n, v in zip(names, x_start, strict=True)},
         },
     )

@@ -64,10 +64,8 @@ class MultiStartResult:
 
     Attributes
     ----------
-    best : IdentifyResult
-        The kept fit (lowest robust cost among the converged ones).
     best_index : int
-        Its start.
+        The start of the kept fit (lowest robust cost among the converged ones; ``best``).
     starts : (S, P) ndarray
         The drawn starting values (row 0: the prior); each fit starts there clipped into
         the bounds, held parameters at the prior (``rows()``: where each did start).
@@ -79,12 +77,16 @@ class MultiStartResult:
         Wall time of the whole run.
     """
 
-    best: IdentifyResult
     best_index: int
     starts: np.ndarray
     results: list
     distinct: list
     seconds: float
+
+    @property
+    def best(self) -> IdentifyResult:
+        """The kept fit."""
+        return self.results[self.best_index]
 
     @property
     def agree(self) -> bool:
@@ -184,7 +186,6 @@ def identify_multistart(
                     progress(done, len(jobs))
     best, distinct = _choose(results)
     return MultiStartResult(
-        best=results[best],
         best_index=best,
         starts=x,
         results=results,
