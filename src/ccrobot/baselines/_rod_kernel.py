@@ -19,7 +19,9 @@ Structured arguments: ``rod`` (:class:`Rod`), ``routing`` (:class:`Routing`), ``
 (ext_ring, ext_local, ext_force, ext_xi: xi in (0, 1) puts the load on beam ext_ring at that
 fraction of its notch, xi = 0 on ring ext_ring), ``opts`` = (tol, max_iter, anderson depth, Newton steps per
 update of the held cable loads), ``shape`` =
-(R_ring, p_ring, x, kmax, nm_tip) and ``cable`` = (P_node, u_span, L_span, T_span) of one case.
+(R_ring, p_ring, x, kmax, nm_tip, rim) and ``cable`` = (P_node, u_span, L_span, T_span) of one
+case; ``rim`` (N, 3) holds per beam the rim force [N], the smaller rim gap [m] and a failure
+flag (:func:`shoot`).
 The shooting integration is in :mod:`ccrobot.baselines._rod_shoot`.
 
 Why it is fast: the state is a flat 15-vector, every buffer is preallocated once per solve,
@@ -35,25 +37,30 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-from ccrobot.numerics import (
-    CONTINUATION_FIRST_STEP,
-    CONTINUATION_MAX_STEPS,
-    anderson_step,
-    next_load_step,
-    scale_loads,
-    solve_linear_in_place,
-)
+from ccrobot.numerics import anderson_step, solve_linear_in_place
 from ccrobot.statics.status import (
     CONVERGED,
     DIVERGED,
     MAX_ITERATIONS,
-    NO_EQUILIBRIUM_ON_LOAD_PATH,
     NON_FINITE,
+    RIM_CONTACT_FAILED,
     SHOOTING_FAILED,
 )
 
 from ._rod_cables import cable_loads, held_from_shape
-from ._rod_shoot import N_RB, RB_ALPHA, RB_DL, RB_EI_IN, RB_H, RB_W, Rod, shoot
+from ._rod_shoot import (
+    N_RB,
+    RB_ALPHA,
+    RB_DL,
+    RB_EI_IN,
+    RB_GAP,
+    RB_H,
+    RB_RIM,
+    RB_W,
+    Rod,
+    held_rim_points,
+    shoot,
+)
 
 Routing = namedtuple(
     "Routing", ["ring_ptr", "rn_a", "rn_j", "node_ring", "node_local", "n_nodes", "mu"]
@@ -68,12 +75,14 @@ __all__ = [
     "RB_ALPHA",
     "RB_DL",
     "RB_EI_IN",
+    "RB_GAP",
     "RB_H",
+    "RB_RIM",
     "RB_W",
     "Rod",
     "Routing",
+    "iterate",
     "shoot",
-    "solve_batch",
 ]
 
 
@@ -162,13 +171,13 @@ def _shape_change(R_a, p_a, R_b, p_b, length_scale):
 @njit(cache=True, error_model="numpy")
 def _fd_jacobian(x, r0, rod, FL, ML, ext, cab, scratch, rk, nw, jac_state):
     """Forward-difference Jacobian of the tip wrench at ``x`` (6 shooting passes) into J."""
-    R_s, p_s, km_s, nm_s = scratch
+    R_s, p_s, km_s, nm_s, rim_s = scratch
     rt, xt, J = nw[1], nw[2], nw[4]
     for c in range(6):
         xt[:] = x
         h = 1e-7 * max(1.0, abs(x[c]))
         xt[c] += h
-        shoot(xt, rod, FL, ML, ext, cab, R_s, p_s, km_s, nm_s, rk, rt)
+        shoot(xt, rod, FL, ML, ext, cab, R_s, p_s, km_s, nm_s, rim_s, rk, rt)
         for a in range(6):
             J[a, c] = (rt[a] - r0[a]) / h
     jac_state[0] = 1
@@ -186,10 +195,10 @@ def _newton(x, rod, FL, ML, ext, cab, trial, scratch, rk, nw, tol, max_steps, ja
     line search. ``jac_state`` = [J usable, forward-difference
     Jacobians, shooting passes]. On return (R_t, p_t) is the shape at ``x``.
     Returns (steps, |tip wrench|, ok)."""
-    R_t, p_t, kmax, nm_tip = trial
-    R_s, p_s, km_s, nm_s = scratch
+    R_t, p_t, kmax, nm_tip, rim_t = trial
+    R_s, p_s, km_s, nm_s, rim_s = scratch
     r0, rt, xt, dx, J, A = nw
-    shoot(x, rod, FL, ML, ext, cab, R_t, p_t, kmax, nm_tip, rk, r0)
+    shoot(x, rod, FL, ML, ext, cab, R_t, p_t, kmax, nm_tip, rim_t, rk, r0)
     jac_state[2] += 1
     wrench = _maxabs(r0)
     if not (wrench < np.inf):
@@ -216,7 +225,7 @@ def _newton(x, rod, FL, ML, ext, cab, trial, scratch, rk, nw, tol, max_steps, ja
                 for _ in range(12):
                     for c in range(6):
                         xt[c] = x[c] + t * dx[c]
-                    shoot(xt, rod, FL, ML, ext, cab, R_s, p_s, km_s, nm_s, rk, rt)
+                    shoot(xt, rod, FL, ML, ext, cab, R_s, p_s, km_s, nm_s, rim_s, rk, rt)
                     jac_state[2] += 1
                     wt = _maxabs(rt)
                     if wt < wrench:
@@ -250,11 +259,12 @@ def _newton(x, rod, FL, ML, ext, cab, trial, scratch, rk, nw, tol, max_steps, ja
         p_t[:] = p_s
         kmax[:] = km_s
         nm_tip[:] = nm_s
+        rim_t[:] = rim_s
     return steps, wrench, wrench < tol
 
 
 @njit(cache=True, error_model="numpy")
-def _iterate(tensions, friction, ext, rod, routing, opts, shape, cable, jac):
+def iterate(tensions, friction, ext, rod, routing, opts, shape, cable, jac, rims):
     """Outer fixed point on the held cable quantities, Anderson-accelerated as in the core,
     around an inner Newton shooting solve.
 
@@ -264,13 +274,16 @@ def _iterate(tensions, friction, ext, rod, routing, opts, shape, cable, jac):
     One outer iteration: Newton-solve the rod for the held quantities h (to a tolerance tied
     to the outer residual), recompute them exactly from the new shape, g(h), and mix. Stop when
     max |g(h) - h| / (EI/h^2 of beam 1) < tol and the tip wrench is below tol. On entry
-    (R_ring, p_ring) is the start shape; on return the last shape. Returns (status, Newton
-    steps, residual)."""
+    (R_ring, p_ring) is the start shape; on return the last shape. ``rims``: the notches' rims
+    as a unilateral contact (:func:`shoot`); their held contact points are updated with the
+    cable quantities, by substitution, and their change (over the length scale h of beam 1)
+    counts in the residual where a notch is closed. Returns (status, Newton steps,
+    residual)."""
     ext_ring, ext_local, ext_force, ext_xi = ext
     sc, beamp, mat, kirchhoff, ring_pre = rod
     ring_ptr, rn_a, rn_j, node_ring, node_local, n_nodes, mu = routing
     tol, max_iter, m_aa, inner_steps = opts
-    R_ring, p_ring, x, kmax, nm_tip = shape
+    R_ring, p_ring, x, kmax, nm_tip, rim = shape
     P_node, u_span, L_span, T_span = cable
     N = beamp.shape[0]
     nc = node_ring.shape[0]
@@ -282,6 +295,7 @@ def _iterate(tensions, friction, ext, rod, routing, opts, shape, cable, jac):
     p_s = np.empty_like(p_ring)
     km_s = np.empty_like(kmax)
     nm_s = np.empty_like(nm_tip)
+    rim_s = np.empty_like(rim)
     y = np.empty(15)
     k1 = np.empty(15)
     k2 = np.empty(15)
@@ -294,7 +308,7 @@ def _iterate(tensions, friction, ext, rod, routing, opts, shape, cable, jac):
     dx = np.empty(6)
     jac_state, J = jac
     A6 = np.empty((6, 6))
-    rk = (y, k1, k2, k3, k4, yt)
+    rk = (y, k1, k2, k3, k4, yt, np.empty(15), np.empty(15))
     mm = max(m_aa, 1)
     w = np.zeros((nc, Jn, 3))
     w_new = np.zeros((nc, Jn, 3))
@@ -312,7 +326,9 @@ def _iterate(tensions, friction, ext, rod, routing, opts, shape, cable, jac):
     rhs = np.empty(mm)
     n_hist = -1
     head = 0
-    cab = (ring_ptr, rn_a, rn_j, node_ring, node_local, n_nodes, T_fro, w, P_sc)
+    rim_q = np.zeros((N, 2, 3))
+    rim_q_new = np.zeros((N, 2, 3))
+    cab = (ring_ptr, rn_a, rn_j, node_ring, node_local, n_nodes, T_fro, w, P_sc, rim_q, rims)
     cable_loads(
         R_ring, p_ring, routing, tensions, friction, (P_node, u_span, L_span, T_span), FL, ML
     )
@@ -322,6 +338,7 @@ def _iterate(tensions, friction, ext, rod, routing, opts, shape, cable, jac):
     FL[:] = 0.0
     ML[:] = 0.0
     held_from_shape(R_ring, node_ring, n_nodes, u_span, T_span, w)
+    held_rim_points(R_ring, p_ring, rod, rim_q)
     T_fro[:] = T_span
     best = np.inf
     res = np.inf
@@ -335,8 +352,8 @@ def _iterate(tensions, friction, ext, rod, routing, opts, shape, cable, jac):
             ML,
             ext,
             cab,
-            (R_ring, p_ring, kmax, nm_tip),
-            (R_s, p_s, km_s, nm_s),
+            (R_ring, p_ring, kmax, nm_tip, rim),
+            (R_s, p_s, km_s, nm_s, rim_s),
             rk,
             (r0, rt, xt, dx, J, A6),
             max(0.1 * tol, inner_tol),
@@ -359,9 +376,21 @@ def _iterate(tensions, friction, ext, rod, routing, opts, shape, cable, jac):
             d = max(d, abs(gf[v] - lf[v]))
         if not (d < np.inf):
             return NON_FINITE, total, np.inf
-        res = max(d, wrench)
+        # the held rim contact points: their change counts where a notch is closed
+        held_rim_points(R_ring, p_ring, rod, rim_q_new)
+        dq = 0.0
+        failed = False
+        for i in range(N):
+            failed = failed or rim[i, 2] != 0.0
+            if rim[i, 0] > 0.0:
+                for si in range(2):
+                    for c in range(3):
+                        dq = max(dq, abs(rim_q_new[i, si, c] - rim_q[i, si, c]))
+        dq *= sc[0] / sc[1]
+        rim_q[:] = rim_q_new
+        res = max(d, wrench, dq)
         if res < tol:
-            return CONVERGED, total, res
+            return (RIM_CONTACT_FAILED if failed else CONVERGED), total, res
         if res > 1e6 * max(best, tol):
             return DIVERGED, total, res
         if not ok and wrench > 1e3 * max(best, tol):
@@ -378,7 +407,7 @@ def _iterate(tensions, friction, ext, rod, routing, opts, shape, cable, jac):
         else:
             l_next[:] = gf
         best = min(best, res)
-        inner_tol = 0.01 * d
+        inner_tol = 0.01 * max(d, dq)
         for v in range(nv):
             wf[v] = l_next[v] * sc[0]
         for a in range(nc):
@@ -387,88 +416,3 @@ def _iterate(tensions, friction, ext, rod, routing, opts, shape, cable, jac):
                 if jj < n_nodes[a] - 1 and node_ring[a, jj + 1] != node_ring[a, jj]:
                     T_fro[a, jj] = math.sqrt(w[a, jj, 0] ** 2 + w[a, jj, 1] ** 2 + w[a, jj, 2] ** 2)
     return MAX_ITERATIONS, total, res
-
-
-@njit(cache=True, error_model="numpy")
-def solve_element(tensions, friction, ext, rod, routing, opts, continuation, shape, cable, jac):
-    """One load case: a direct attempt from the given shape, then (if it fails) load
-    continuation like the core (lambda from 0.25, doubled on success, halved on failure,
-    at most 24 steps). Returns (status, Newton steps, residual, load fraction): the status is
-    NO_EQUILIBRIUM_ON_LOAD_PATH, with the last converged lambda (< 1), when continuation does
-    not reach the full load. ``jac`` = (jac_state (3,), J (6, 6)): the shooting Jacobian, reused
-    from the caller when jac_state[0] > 0 and handed back (see :func:`_newton`)."""
-    ext_ring, ext_local, ext_force, ext_xi = ext
-    R_ring, p_ring, x, kmax, nm_tip = shape
-    R0 = R_ring.copy()
-    p0 = p_ring.copy()
-    status, total, res = _iterate(
-        tensions, friction, (ext_ring, ext_local, ext_force, ext_xi), rod, routing, opts, shape, cable, jac
-    )
-    if status == CONVERGED or not continuation:
-        return status, total, res, 1.0
-    R_ok = R0
-    p_ok = p0
-    t_s = tensions.copy()
-    f_s = ext_force.copy()
-    lam = 0.0
-    step = CONTINUATION_FIRST_STEP
-    lam_try = 0.0
-    for _ in range(CONTINUATION_MAX_STEPS):
-        lam_try = min(1.0, lam + step)
-        scale_loads(lam_try, tensions, ext_force, t_s, f_s)
-        R_ring[:] = R_ok
-        p_ring[:] = p_ok
-        status, it, res = _iterate(
-            t_s, friction, (ext_ring, ext_local, f_s, ext_xi), rod, routing, opts, shape, cable, jac
-        )
-        total += it
-        if status == CONVERGED:
-            if lam_try == 1.0:
-                return status, total, res, 1.0
-            R_ok = R_ring.copy()
-            p_ok = p_ring.copy()
-        lam, step = next_load_step(lam, lam_try, step, status == CONVERGED)
-    return NO_EQUILIBRIUM_ON_LOAD_PATH, total, res, lam
-
-
-@njit(cache=True, error_model="numpy")
-def solve_batch(
-    loads, rod, routing, opts, continuation, shapes, cables, jacs, codes, resid, fraction
-):
-    """Every case of a batch in this thread; per-case arrays have a leading axis B.
-    ``loads`` = (tensions, unloading, memory (B,) bool, T_prev (B, nc, J) previous span
-    tensions, ext_ring, ext_local, ext_force, ext_xi).
-    ``jacs`` = (J (B, 6, 6), usable (B,) int): shooting Jacobians in and out; ``codes``
-    (B, 4): status, Newton steps, forward-difference Jacobians, shooting passes."""
-    J_b, J_ok = jacs
-    jac_state = np.zeros(3, dtype=np.int64)
-    tensions, unloading, memory, T_prev, ext_ring, ext_local, ext_force, ext_xi = loads
-    nc, Jn = T_prev.shape[1], T_prev.shape[2]
-    S_span = np.empty((nc, Jn))
-    dphi = np.empty(Jn)
-    T_out = np.empty(Jn)
-    R_ring, p_ring, x, kmax, nm_tip = shapes
-    P_node, u_span, L_span, T_span = cables
-    for b in range(tensions.shape[0]):
-        jac_state[0] = J_ok[b]
-        jac_state[1] = 0
-        jac_state[2] = 0
-        st, it, res, lam = solve_element(
-            tensions[b],
-            (unloading[b], memory[b], T_prev[b], S_span, dphi, T_out),
-            (ext_ring[b], ext_local[b], ext_force[b], ext_xi[b]),
-            rod,
-            routing,
-            opts,
-            continuation,
-            (R_ring[b], p_ring[b], x[b], kmax[b], nm_tip[b]),
-            (P_node[b], u_span[b], L_span[b], T_span[b]),
-            (jac_state, J_b[b]),
-        )
-        codes[b, 0] = st
-        codes[b, 1] = it
-        codes[b, 2] = jac_state[1]
-        codes[b, 3] = jac_state[2]
-        J_ok[b] = jac_state[0]
-        resid[b] = res
-        fraction[b] = lam

@@ -76,7 +76,7 @@ def rod_result(
     """The StaticsResult of a solved rod batch (arrays with a leading axis B; ``tensions``
     (B, 8) the drive tensions [N])."""
     er, el, ef, ex = ext
-    R_ring, p_ring, x, kmax, nm_tip = shape
+    R_ring, p_ring, x, kmax, nm_tip, rim = shape
     P_node, u_span, L_span, T_span = cable
     codes, resid, fraction = exits
     B = er.shape[0]
@@ -171,6 +171,8 @@ def rod_result(
         base_wrench=wrench.reshape(*bs, 6),
         peak_strain=peak.reshape(*bs, n),
         beam_loads=beam_loads.reshape(*bs, n, 3),
+        ring_gap=rim[..., 1].reshape(*bs, n),
+        rim_force=rim[..., 0].reshape(*bs, n),
         status=codes[:, 0].reshape(bs),
         iterations=codes[:, 1].reshape(bs),
         residual=resid.reshape(bs),

@@ -13,9 +13,27 @@ from __future__ import annotations
 import math
 from collections import namedtuple
 
+import numpy as np
 from numba import njit
 
-from ccrobot.beams.material import curvature_from_moment
+from ._rod_integrate import (
+    N_RB,
+    RB_ALPHA,
+    RB_B,
+    RB_DL,
+    RB_EA,
+    RB_EI_IN,
+    RB_EI_OUT,
+    RB_GAP,
+    RB_GJ,
+    RB_H,
+    RB_KGA,
+    RB_RIM,
+    RB_STEPS,
+    RB_W,
+    ring_from_end,
+)
+from ._rod_rims import notch_with_rims, rim_points
 
 Rod = namedtuple("Rod", ["sc", "beamp", "mat", "kirchhoff", "ring_pre"])
 Rod.__doc__ = (
@@ -23,115 +41,29 @@ Rod.__doc__ = (
     "material law mat (4,), kirchhoff (bool), ring_pre (N + 1, 4, 4)."
 )
 
-# columns of the rod beam table
-(RB_ALPHA, RB_H, RB_DL, RB_W, RB_B, RB_EA, RB_KGA, RB_EI_IN, RB_EI_OUT, RB_GJ, RB_STEPS) = range(11)
-N_RB = 11
-
-
-@njit(cache=True, error_model="numpy", fastmath={"contract", "nsz"})
-def _deriv(y, n0, n1, n2, bp, mat, kirchhoff, dy):
-    """dy/ds of the flat state y = [p (3), R row-major (9), m (3)]; returns the in-plane
-    curvature kappa_in [1/m]."""
-    r00, r01, r02 = y[3], y[4], y[5]
-    r10, r11, r12 = y[6], y[7], y[8]
-    r20, r21, r22 = y[9], y[10], y[11]
-    m0, m1, m2 = y[12], y[13], y[14]
-    ml0 = r00 * m0 + r10 * m1 + r20 * m2
-    ml1 = r01 * m0 + r11 * m1 + r21 * m2
-    ml2 = r02 * m0 + r12 * m1 + r22 * m2
-    ux = ml0 / bp[RB_EI_OUT]
-    uy = curvature_from_moment(ml1, mat[1], mat[2], mat[3], bp[RB_B], bp[RB_W], int(mat[0]))
-    uz = ml2 / bp[RB_GJ]
-    if kirchhoff:
-        v0 = 0.0
-        v1 = 0.0
-        v2 = 1.0
-    else:
-        v0 = (r00 * n0 + r10 * n1 + r20 * n2) / bp[RB_KGA]
-        v1 = (r01 * n0 + r11 * n1 + r21 * n2) / bp[RB_KGA]
-        v2 = 1.0 + (r02 * n0 + r12 * n1 + r22 * n2) / bp[RB_EA]
-    dp0 = r00 * v0 + r01 * v1 + r02 * v2
-    dp1 = r10 * v0 + r11 * v1 + r12 * v2
-    dp2 = r20 * v0 + r21 * v1 + r22 * v2
-    dy[0] = dp0
-    dy[1] = dp1
-    dy[2] = dp2
-    # R' = R [u]x: columns R e1 -> R (u x e1) = uz R e2 - uy R e3, etc.
-    dy[3] = r01 * uz - r02 * uy
-    dy[4] = r02 * ux - r00 * uz
-    dy[5] = r00 * uy - r01 * ux
-    dy[6] = r11 * uz - r12 * uy
-    dy[7] = r12 * ux - r10 * uz
-    dy[8] = r10 * uy - r11 * ux
-    dy[9] = r21 * uz - r22 * uy
-    dy[10] = r22 * ux - r20 * uz
-    dy[11] = r20 * uy - r21 * ux
-    # m' = -p' x n
-    dy[12] = -(dp1 * n2 - dp2 * n1)
-    dy[13] = -(dp2 * n0 - dp0 * n2)
-    dy[14] = -(dp0 * n1 - dp1 * n0)
-    return uy
+__all__ = [
+    "N_RB",
+    "RB_ALPHA",
+    "RB_B",
+    "RB_DL",
+    "RB_EA",
+    "RB_EI_IN",
+    "RB_EI_OUT",
+    "RB_GAP",
+    "RB_GJ",
+    "RB_H",
+    "RB_KGA",
+    "RB_RIM",
+    "RB_STEPS",
+    "RB_W",
+    "Rod",
+    "held_rim_points",
+    "shoot",
+]
 
 
 @njit(cache=True, error_model="numpy")
-def _orthonormalize(y):
-    """Gram-Schmidt on the columns of R (in y[3:12]), keeping the axis d3 exact."""
-    a0, a1, a2 = y[5], y[8], y[11]
-    s = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
-    a0 /= s
-    a1 /= s
-    a2 /= s
-    b0, b1, b2 = y[3], y[6], y[9]
-    d = b0 * a0 + b1 * a1 + b2 * a2
-    b0 -= d * a0
-    b1 -= d * a1
-    b2 -= d * a2
-    s = math.sqrt(b0 * b0 + b1 * b1 + b2 * b2)
-    b0 /= s
-    b1 /= s
-    b2 /= s
-    y[3], y[6], y[9] = b0, b1, b2
-    y[5], y[8], y[11] = a0, a1, a2
-    y[4] = a1 * b2 - a2 * b1
-    y[7] = a2 * b0 - a0 * b2
-    y[10] = a0 * b1 - a1 * b0
-
-
-@njit(cache=True, error_model="numpy", fastmath={"contract", "nsz"})
-def _integrate_beam(y, n0, n1, n2, bp, mat, kirchhoff, k1, k2, k3, k4, yt):
-    """Integrate one beam of length bp[RB_H] in bp[RB_STEPS] RK4 steps (y updated in place);
-    returns the largest |kappa_in| seen at the stage points [1/m]."""
-    kmax = _integrate_span(y, n0, n1, n2, bp, mat, kirchhoff, k1, k2, k3, k4, yt, bp[RB_H],
-                           int(bp[RB_STEPS]))
-    _orthonormalize(y)
-    return kmax
-
-
-@njit(cache=True, error_model="numpy", fastmath={"contract", "nsz"})
-def _integrate_span(y, n0, n1, n2, bp, mat, kirchhoff, k1, k2, k3, k4, yt, length, steps):
-    """Integrate ``length`` [m] of a beam in ``steps`` RK4 steps (y updated in place);
-    returns the largest |kappa_in| seen at the stage points [1/m]."""
-    ds = length / steps
-    kmax = 0.0
-    for _ in range(steps):
-        ka = _deriv(y, n0, n1, n2, bp, mat, kirchhoff, k1)
-        for c in range(15):
-            yt[c] = y[c] + 0.5 * ds * k1[c]
-        _deriv(yt, n0, n1, n2, bp, mat, kirchhoff, k2)
-        for c in range(15):
-            yt[c] = y[c] + 0.5 * ds * k2[c]
-        _deriv(yt, n0, n1, n2, bp, mat, kirchhoff, k3)
-        for c in range(15):
-            yt[c] = y[c] + ds * k3[c]
-        _deriv(yt, n0, n1, n2, bp, mat, kirchhoff, k4)
-        for c in range(15):
-            y[c] += ds / 6.0 * (k1[c] + 2.0 * k2[c] + 2.0 * k3[c] + k4[c])
-        kmax = max(kmax, abs(ka))
-    return kmax
-
-
-@njit(cache=True, error_model="numpy")
-def shoot(x, rod, FL, ML, ext, cab, R_ring, p_ring, kmax, nm_tip, rk, res):
+def shoot(x, rod, FL, ML, ext, cab, R_ring, p_ring, kmax, nm_tip, rim, rk, res):
     """Integrate the rod from the base of beam 1 with base unknowns ``x`` (scaled: n0 / sc[0],
     m0 / sc[1]); writes the ring frames, per-beam peak in-plane curvature and tip loads;
     ``res`` (6,) is the scaled wrench left at the tip (zero at a solution).
@@ -142,12 +74,22 @@ def shoot(x, rod, FL, ML, ext, cab, R_ring, p_ring, kmax, nm_tip, rk, res):
     span (from a proximal node) and spans inside the ring are exact; an outgoing span to a more
     distal ring uses its direction held in ring k's frame (``w_fro`` = T u_local). Tensions are
     held (``T_fro``). ``cab`` = (ring_ptr, rn_a, rn_j, node_ring, node_local, n_nodes, T_fro,
-    w_fro, P_node).
+    w_fro, P_node, rim_q, rims): ``rim_q`` (N, 2, 3) the held rim contact points
+    (:func:`held_rim_points`).
+
+    With ``rims`` the rims of each notch are a unilateral contact solved inside the pass
+    (:func:`ccrobot.baselines._rod_rims.notch_with_rims`; without, the rims are ignored and only
+    their gaps measured); ``rim`` (N, 3) receives per beam the rim force [N], the smaller rim
+    gap [m] and 1.0 where the rim force could not be found.
+    ``rk`` = eight (15,) buffers (the state, five RK4 stages, the state at a beam's base and,
+    in its first 3 entries, the rim contact point).
     """
     sc, beamp, mat, kirchhoff, ring_pre = rod
     ext_ring, ext_local, ext_force, ext_xi = ext
-    y, k1, k2, k3, k4, yt = rk
-    ring_ptr, rn_a, rn_j, node_ring, node_local, n_nodes, T_fro, w_fro, P_node = cab
+    y = rk[0]
+    y0 = rk[6]
+    Q = rk[7]
+    ring_ptr, rn_a, rn_j, node_ring, node_local, n_nodes, T_fro, w_fro, P_node, rim_q, rims = cab
     N = beamp.shape[0]
     n0 = x[0] * sc[0]
     n1 = x[1] * sc[0]
@@ -204,54 +146,33 @@ def shoot(x, rod, FL, ML, ext, cab, R_ring, p_ring, kmax, nm_tip, rk, res):
         y[12] = m0
         y[13] = m1
         y[14] = m2
-        # a point load on this beam (``ext_xi`` in (0, 1), the contact's fraction of the
-        # notch): integrate up to it, apply the jump of the internal force and moment,
-        # integrate on (the beam's RK4 steps shared out by length)
-        on_beam = False
-        for e in range(ext_ring.shape[0]):
-            if ext_ring[e] == i and 0.0 < ext_xi[e] < 1.0:
-                on_beam = True
-        if not on_beam:
-            kmax[i] = _integrate_beam(y, n0, n1, n2, bp, mat, kirchhoff, k1, k2, k3, k4, yt)
-        done = 0.0
-        km = 0.0
-        H = bp[RB_H]
-        steps = int(bp[RB_STEPS])
-        left = steps
-        for e in range(ext_ring.shape[0]):
-            if not on_beam or ext_ring[e] != i or not 0.0 < ext_xi[e] < 1.0:
-                continue
-            at = dL + ext_xi[e] * (H - 2.0 * dL)  # arc position on the rod beam
-            if at <= done:
-                at = done
-            part = max(1, min(left - 1, int(round(steps * (at - done) / H))))
-            if at > done:
-                km = max(km, _integrate_span(y, n0, n1, n2, bp, mat, kirchhoff, k1, k2, k3, k4,
-                                             yt, at - done, part))
-                _orthonormalize(y)
-                left -= part
-                done = at
-            # the point: centreline + section offset (local is in the bending frame)
-            q0 = y[3] * ext_local[e, 0] + y[4] * ext_local[e, 1] + y[5] * ext_local[e, 2]
-            q1 = y[6] * ext_local[e, 0] + y[7] * ext_local[e, 1] + y[8] * ext_local[e, 2]
-            q2 = y[9] * ext_local[e, 0] + y[10] * ext_local[e, 1] + y[11] * ext_local[e, 2]
-            f0 = ext_force[e, 0]
-            f1 = ext_force[e, 1]
-            f2 = ext_force[e, 2]
-            n0 -= f0
-            n1 -= f1
-            n2 -= f2
-            y[12] -= q1 * f2 - q2 * f1
-            y[13] -= q2 * f0 - q0 * f2
-            y[14] -= q0 * f1 - q1 * f0
-        if on_beam:
-            km = max(km, _integrate_span(y, n0, n1, n2, bp, mat, kirchhoff, k1, k2, k3, k4,
-                                         yt, H - done, max(left, 1)))
-            _orthonormalize(y)
-            kmax[i] = km
+        # the notch: its beam (with any point load on it at its true arc length) and its
+        # rims as a unilateral contact (:mod:`ccrobot.baselines._rod_rims`)
+        km, n0, n1, n2, f_rim, gap, failed = notch_with_rims(y, n0, n1, n2, i, bp, mat, kirchhoff,
+                                                              ext, rk, rim_q[i], Q, rims)
+        kmax[i] = km
+        rim[i, 0] = f_rim
+        rim[i, 1] = gap
+        rim[i, 2] = 1.0 if failed else 0.0
         m0 = y[12]
         m1 = y[13]
         m2 = y[14]
+        if f_rim != 0.0:
+            # the cut wrench at the beam's end is the section's plus the rim's: the rim
+            # force f_rim e_z,p on the distal ring at the contact point Q (its reaction on the
+            # proximal ring is in the section loads the beam was integrated with)
+            f0 = f_rim * y0[5]
+            f1 = f_rim * y0[8]
+            f2 = f_rim * y0[11]
+            n0 -= f0
+            n1 -= f1
+            n2 -= f2
+            d0 = Q[0] - y[0]
+            d1 = Q[1] - y[1]
+            d2 = Q[2] - y[2]
+            m0 -= d1 * f2 - d2 * f1
+            m1 -= d2 * f0 - d0 * f2
+            m2 -= d0 * f1 - d1 * f0
         nm_tip[i, 0] = n0
         nm_tip[i, 1] = n1
         nm_tip[i, 2] = n2
@@ -259,13 +180,7 @@ def shoot(x, rod, FL, ML, ext, cab, R_ring, p_ring, kmax, nm_tip, rk, res):
         nm_tip[i, 4] = m1
         nm_tip[i, 5] = m2
         k = i + 1
-        for a in range(3):
-            e0 = y[3 + 3 * a]
-            e1 = y[4 + 3 * a]
-            R_ring[k, a, 0] = e0 * ca - e1 * sa
-            R_ring[k, a, 1] = e0 * sa + e1 * ca
-            R_ring[k, a, 2] = y[5 + 3 * a]
-            p_ring[k, a] = y[a] - dL * y[5 + 3 * a]
+        ring_from_end(y, bp, R_ring[k], p_ring[k])
         d0 = p_ring[k, 0] - y[0]
         d1 = p_ring[k, 1] - y[1]
         d2 = p_ring[k, 2] - y[2]
@@ -391,3 +306,40 @@ def shoot(x, rod, FL, ML, ext, cab, R_ring, p_ring, kmax, nm_tip, rk, res):
     res[3] = m0 / sc[1]
     res[4] = m1 / sc[1]
     res[5] = m2 / sc[1]
+
+
+@njit(cache=True, error_model="numpy")
+def held_rim_points(R_ring, p_ring, rod, rim_q):
+    """The rim points of every notch (rim_q (N, 2, 3): sides +1, -1, proximal face bending
+    frame, from the face centre [m]) at the shape (R_ring, p_ring), the held contact points of
+    the next shooting passes (:func:`ccrobot.baselines._rod_rims.rim_points`)."""
+    sc, beamp, mat, kirchhoff, ring_pre = rod
+    y0 = np.empty(15)
+    y = np.empty(15)
+    for i in range(beamp.shape[0]):
+        bp = beamp[i]
+        ca = math.cos(bp[RB_ALPHA])
+        sa = math.sin(bp[RB_ALPHA])
+        dL = bp[RB_DL]
+        for a in range(3):
+            rb0 = 0.0
+            rb1 = 0.0
+            rb2 = 0.0
+            pb = p_ring[i, a]
+            for c in range(3):
+                rb0 += R_ring[i, a, c] * ring_pre[i, c, 0]
+                rb1 += R_ring[i, a, c] * ring_pre[i, c, 1]
+                rb2 += R_ring[i, a, c] * ring_pre[i, c, 2]
+                pb += R_ring[i, a, c] * ring_pre[i, c, 3]
+            y0[3 + 3 * a] = rb0 * ca + rb1 * sa
+            y0[4 + 3 * a] = -rb0 * sa + rb1 * ca
+            y0[5 + 3 * a] = rb2
+            y0[a] = pb - dL * rb2
+            # the distal ring's bending frame and its beam end point
+            e0 = R_ring[i + 1, a, 0] * ca + R_ring[i + 1, a, 1] * sa
+            e1 = -R_ring[i + 1, a, 0] * sa + R_ring[i + 1, a, 1] * ca
+            y[3 + 3 * a] = e0
+            y[4 + 3 * a] = e1
+            y[5 + 3 * a] = R_ring[i + 1, a, 2]
+            y[a] = p_ring[i + 1, a] + dL * R_ring[i + 1, a, 2]
+        rim_points(y0, y, bp, rim_q[i])

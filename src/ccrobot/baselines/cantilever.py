@@ -70,7 +70,8 @@ def solve_cantilever(
         st.update(stiffness)
         E = 12.0 * st["EI_in"] / (b * w**3)  # the bending law works from E, b, w
     beamp = np.array(
-        [[0.0, length, 0.0, w, b, st["EA"], st["kGA"], st["EI_in"], st["EI_out"], st["GJ"], steps]],
+        [[0.0, length, 0.0, w, b, st["EA"], st["kGA"], st["EI_in"], st["EI_out"], st["GJ"], steps,
+          0.0, np.inf]],  # no rims: a cantilever, not a notch
         dtype=float,
     )
     mat = np.array([law[0], E, law[1], law[2]], dtype=float)
@@ -82,8 +83,8 @@ def solve_cantilever(
     R_ring, p_ring = T[:, :3, :3].copy(), T[:, :3, 3].copy()
     FL, ML = np.zeros((2, 3)), np.zeros((2, 3))
     er, el, ef = np.array([1], dtype=np.int64), np.zeros((1, 3)), F.reshape(1, 3).copy()
-    kmax, nm = np.zeros(1), np.zeros((1, 6))
-    work = [np.empty(15) for _ in range(6)]
+    kmax, nm, rim = np.zeros(1), np.zeros((1, 6)), np.zeros((1, 3))
+    work = [np.empty(15) for _ in range(8)]
     r, rt = np.empty(6), np.empty(6)
 
     cab = (
@@ -96,6 +97,8 @@ def solve_cantilever(
         np.zeros((0, 1)),
         np.zeros((0, 1, 3)),
         np.zeros((0, 1, 3)),
+        np.zeros((1, 2, 3)),
+        False,
     )
 
     rod = K.Rod(scale, beamp, mat, theory == "kirchhoff", ring_pre)
@@ -103,7 +106,7 @@ def solve_cantilever(
     rk = tuple(work)
 
     def run(x, R, p, out):
-        K.shoot(x, rod, FL, ML, ext, cab, R, p, kmax, nm, rk, out)
+        K.shoot(x, rod, FL, ML, ext, cab, R, p, kmax, nm, rim, rk, out)
 
     x = np.concatenate([F / scale[0], M / scale[1]])
     status, res, n_it = Status.MAX_ITERATIONS, np.inf, 0

@@ -35,8 +35,10 @@ from ccrobot.beams.material import LINEAR, SUPERELASTIC
 from ccrobot.robot.description import N_CABLES, Robot
 from ccrobot.statics import Contact, StaticsResult, model_arrays
 from ccrobot.statics.loads import external_load_slots, validate_tensions
+from ccrobot.statics.model import B_GAP, B_RIM
 
 from . import _rod_kernel as K
+from ._rod_batch import solve_batch
 from ._rod_result import rod_result
 
 THEORIES = ("reissner", "kirchhoff")
@@ -82,9 +84,10 @@ class RodModel:
 
     Attributes
     ----------
-    beamp : (N, 11) float
+    beamp : (N, 13) float
         Per beam: alpha [rad], length h + 2 dL [m], dL [m], w, b [m], EA, kGA [N], EI_in,
-        EI_out, GJ [N m^2], RK4 steps.
+        EI_out, GJ [N m^2], RK4 steps, rim radius [m], straight notch gap [m] (the core's
+        ``B_RIM``, ``B_GAP``).
     material : (4,) float
         [law code, E [Pa], E_m [Pa], eps_onset] of the in-plane bending law.
     scale : (2,) float
@@ -164,6 +167,8 @@ def _rod_model(
             st["EI_out"],
             st["GJ"],
             steps_per_beam,
+            model.beam[i, B_RIM],
+            model.beam[i, B_GAP],
         )
     if material == "linear" or mat.model == "linear":
         law = np.array([LINEAR, mat.E, 0.0, 0.0])
@@ -393,6 +398,7 @@ def solve_rod(
     x = np.zeros((B, 6))
     kmax = np.zeros((B, n))
     nm_tip = np.zeros((B, n, 6))
+    rim = np.zeros((B, n, 3))
     P_node = np.zeros((B, nc, J, 3))
     u_span = np.zeros((B, nc, J, 3))
     L_span = np.zeros((B, nc, J))
@@ -402,13 +408,13 @@ def solve_rod(
     resid = np.zeros(B)
     fraction = np.ones(B)
     ring_ptr, rn_a, rn_j = ring_node_lists(model.node_ring, model.n_nodes, n)
-    K.solve_batch(
+    solve_batch(
         (tb, unl, memory, T_prev, er, el, ef, ex),
         K.Rod(rm.scale, rm.beamp, rm.material, rm.kirchhoff, model.ring_pre),
         K.Routing(ring_ptr, rn_a, rn_j, model.node_ring, model.node_local, model.n_nodes, model.mu),
         (float(tol), max_iter, anderson, NEWTON_STEPS_PER_UPDATE),
         bool(continuation),
-        (R_ring, p_ring, x, kmax, nm_tip),
+        (R_ring, p_ring, x, kmax, nm_tip, rim),
         (P_node, u_span, L_span, T_span),
         (J_b, J_ok),
         codes,
@@ -436,7 +442,7 @@ def solve_rod(
         batch_shape,
         tb,
         (er, el, ef, ex),
-        (R_ring, p_ring, x, kmax, nm_tip),
+        (R_ring, p_ring, x, kmax, nm_tip, rim),
         (P_node, u_span, L_span, T_span),
         (codes, resid, fraction),
         info,

@@ -1,0 +1,162 @@
+"""Load cases of the Cosserat rod baseline (compiled): the phases of one case (rims ignored,
+then, if a notch passed through its neighbour, with the rims as a unilateral contact), load
+continuation, and the batch loop. The rod equations and the solver are in
+:mod:`ccrobot.baselines._rod_kernel`; the rims in :mod:`ccrobot.baselines._rod_rims`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ccrobot.numerics import (
+    CONTINUATION_FIRST_STEP,
+    CONTINUATION_MAX_STEPS,
+    next_load_step,
+    scale_loads,
+)
+from ccrobot.statics.status import CONVERGED, NO_EQUILIBRIUM_ON_LOAD_PATH
+
+from ._rod_kernel import iterate
+
+
+@njit(cache=True, error_model="numpy")
+def _solve_path(tensions, friction, ext, rod, routing, opts, continuation, shape, cable, jac, rims):
+    """A direct attempt from the given shape, then (if it fails) load continuation like the
+    core (lambda from 0.25, doubled on success, halved on failure, at most 24 steps), with or
+    without the rims. Returns (status, Newton steps, residual, load fraction)."""
+    ext_ring, ext_local, ext_force, ext_xi = ext
+    R_ring = shape[0]
+    p_ring = shape[1]
+    R0 = R_ring.copy()
+    p0 = p_ring.copy()
+    status, total, res = iterate(
+        tensions, friction, ext, rod, routing, opts, shape, cable, jac, rims
+    )
+    if status == CONVERGED or not continuation:
+        return status, total, res, 1.0
+    R_ok = R0
+    p_ok = p0
+    t_s = tensions.copy()
+    f_s = ext_force.copy()
+    lam = 0.0
+    step = CONTINUATION_FIRST_STEP
+    lam_try = 0.0
+    for _ in range(CONTINUATION_MAX_STEPS):
+        lam_try = min(1.0, lam + step)
+        scale_loads(lam_try, tensions, ext_force, t_s, f_s)
+        R_ring[:] = R_ok
+        p_ring[:] = p_ok
+        status, it, res = iterate(
+            t_s,
+            friction,
+            (ext_ring, ext_local, f_s, ext_xi),
+            rod,
+            routing,
+            opts,
+            shape,
+            cable,
+            jac,
+            rims,
+        )
+        total += it
+        if status == CONVERGED:
+            if lam_try == 1.0:
+                return status, total, res, 1.0
+            R_ok = R_ring.copy()
+            p_ok = p_ring.copy()
+        lam, step = next_load_step(lam, lam_try, step, status == CONVERGED)
+    return NO_EQUILIBRIUM_ON_LOAD_PATH, total, res, lam
+
+
+@njit(cache=True, error_model="numpy")
+def solve_element(tensions, friction, ext, rod, routing, opts, continuation, shape, cable, jac):
+    """One load case from the start shape in ``shape``, in up to three phases:
+
+    1. the rims ignored (:func:`_solve_path`: direct, then load continuation); if that
+       converges with every rim gap >= 0 it is the answer (the rims carry nothing);
+    2. if it converged with a notch through its neighbour: the rims on, from that shape;
+    3. if that fails too, or phase 1 did not converge: the rims on, from the start shape,
+       direct and then load continuation.
+
+    Returns (status, Newton steps, residual, load fraction) of the last phase (Newton steps
+    summed): the status is NO_EQUILIBRIUM_ON_LOAD_PATH, with the last converged lambda (< 1),
+    when continuation does not reach the full load. ``jac`` = (jac_state (3,), J (6, 6)): the
+    shooting Jacobian, reused from the caller when jac_state[0] > 0 and handed back across
+    the phases (see :func:`ccrobot.baselines._rod_kernel.iterate`).
+
+    Why the phases: a solve with the rims on from a distant start (straight, the last load
+    level) goes through iterates far from equilibrium, bent back and forth well beyond any
+    closure; their contacts switch on and off through those transients and the outer fixed
+    point stalls (`dual`, C1 = 9.5 N + C2 = 4.3 N: from straight with the rims on, no
+    equilibrium on the load path at lambda 0.73 in about 40 000 passes; from the rims-free
+    equilibrium 428 passes). From a shape near the rims-free equilibrium the contacts that
+    close are the ones the answer has; a case whose notches all stay open is solved exactly
+    as without rims.
+    """
+    R_ring = shape[0]
+    p_ring = shape[1]
+    rim = shape[5]
+    R0 = R_ring.copy()
+    p0 = p_ring.copy()
+    status, total, res, lam = _solve_path(
+        tensions, friction, ext, rod, routing, opts, continuation, shape, cable, jac, False
+    )
+    if status == CONVERGED:
+        if np.min(rim[:, 1]) >= 0.0:
+            return status, total, res, lam
+        status, steps, res = iterate(
+            tensions, friction, ext, rod, routing, opts, shape, cable, jac, True
+        )
+        total += steps
+        if status == CONVERGED:
+            return status, total, res, 1.0
+    R_ring[:] = R0
+    p_ring[:] = p0
+    status, steps, res, lam = _solve_path(
+        tensions, friction, ext, rod, routing, opts, continuation, shape, cable, jac, True
+    )
+    return status, total + steps, res, lam
+
+
+@njit(cache=True, error_model="numpy")
+def solve_batch(
+    loads, rod, routing, opts, continuation, shapes, cables, jacs, codes, resid, fraction
+):
+    """Every case of a batch in this thread; per-case arrays have a leading axis B.
+    ``loads`` = (tensions, unloading, memory (B,) bool, T_prev (B, nc, J) previous span
+    tensions, ext_ring, ext_local, ext_force, ext_xi).
+    ``jacs`` = (J (B, 6, 6), usable (B,) int): shooting Jacobians in and out; ``codes``
+    (B, 4): status, Newton steps, forward-difference Jacobians, shooting passes."""
+    J_b, J_ok = jacs
+    jac_state = np.zeros(3, dtype=np.int64)
+    tensions, unloading, memory, T_prev, ext_ring, ext_local, ext_force, ext_xi = loads
+    nc, Jn = T_prev.shape[1], T_prev.shape[2]
+    S_span = np.empty((nc, Jn))
+    dphi = np.empty(Jn)
+    T_out = np.empty(Jn)
+    R_ring, p_ring, x, kmax, nm_tip, rim = shapes
+    P_node, u_span, L_span, T_span = cables
+    for b in range(tensions.shape[0]):
+        jac_state[0] = J_ok[b]
+        jac_state[1] = 0
+        jac_state[2] = 0
+        st, it, res, lam = solve_element(
+            tensions[b],
+            (unloading[b], memory[b], T_prev[b], S_span, dphi, T_out),
+            (ext_ring[b], ext_local[b], ext_force[b], ext_xi[b]),
+            rod,
+            routing,
+            opts,
+            continuation,
+            (R_ring[b], p_ring[b], x[b], kmax[b], nm_tip[b], rim[b]),
+            (P_node[b], u_span[b], L_span[b], T_span[b]),
+            (jac_state, J_b[b]),
+        )
+        codes[b, 0] = st
+        codes[b, 1] = it
+        codes[b, 2] = jac_state[1]
+        codes[b, 3] = jac_state[2]
+        J_ok[b] = jac_state[0]
+        resid[b] = res
+        fraction[b] = lam
