@@ -88,11 +88,10 @@ def solve_element(tensions, friction, ext, rod, routing, opts, continuation, sha
     Why the phases: a solve with the rims on from a distant start (straight, the last load
     level) goes through iterates far from equilibrium, bent back and forth well beyond any
     closure; their contacts switch on and off through those transients and the outer fixed
-    point stalls (`dual`, C1 = 9.5 N + C2 = 4.3 N: from straight with the rims on, no
-    equilibrium on the load path at lambda 0.73 in about 40 000 passes; from the rims-free
-    equilibrium 428 passes). From a shape near the rims-free equilibrium the contacts that
-    close are the ones the answer has; a case whose notches all stay open is solved exactly
-    as without rims.
+    point can stall (`single`, C1 = 12 N: no equilibrium on the load path from straight with
+    the rims on; with the phases it converges). From a shape near the rims-free equilibrium
+    the contacts that close are the ones the answer has, and a case whose notches all stay
+    open is solved exactly as without rims.
     """
     R_ring = shape[0]
     p_ring = shape[1]

@@ -25,7 +25,8 @@ Cosserat rod (:mod:`ccrobot.baselines.rod`) all report :class:`Status` members; 
                                     between stick and slip); no load continuation is tried,
                                     since scaling the drive from 0 would erase the memory
  9  RIM_CONTACT_FAILED              a fixed point at which no rim force holds a closing notch
-                                    at zero gap (the rims cannot carry the load; core, loop)
+                                    at zero gap (the rims cannot carry the load; core, loop,
+                                    rod)
 ==  ==============================  ===========================================================
 
 The core and the loop reference check, after every map evaluation: non-finite, then the
