@@ -136,8 +136,7 @@ def rod_result(
             ca, sa = np.cos(a), np.sin(a)
             rz = np.zeros((B, 3, 3))
             rz[:, 0, 0], rz[:, 0, 1], rz[:, 1, 0], rz[:, 1, 1], rz[:, 2, 2] = ca, -sa, sa, ca, 1
-            near = np.where((xi < 0.5)[:, None, None], base[:, :3, :3],
-                            R_ring[b, kb + 1]) @ rz
+            near = np.where((xi < 0.5)[:, None, None], base[:, :3, :3], R_ring[b, kb + 1]) @ rz
             p0, p1 = base[:, :3, 3], p_ring[b, kb + 1]
             qb = p0 + (p1 - p0) * xi[:, None] + np.einsum("bij,bj->bi", near, el[:, e])
             q = np.where(beam[:, None], qb, q)

@@ -148,8 +148,9 @@ def shoot(x, rod, FL, ML, ext, cab, R_ring, p_ring, kmax, nm_tip, rim, rk, res):
         y[14] = m2
         # the notch: its beam (with any point load on it at its true arc length) and its
         # rims as a unilateral contact (:mod:`ccrobot.baselines._rod_rims`)
-        km, n0, n1, n2, f_rim, gap, failed = notch_with_rims(y, n0, n1, n2, i, bp, mat, kirchhoff,
-                                                              ext, rk, rim_q[i], Q, rims)
+        km, n0, n1, n2, f_rim, gap, failed = notch_with_rims(
+            y, n0, n1, n2, i, bp, mat, kirchhoff, ext, rk, rim_q[i], Q, rims
+        )
         kmax[i] = km
         rim[i, 0] = f_rim
         rim[i, 1] = gap

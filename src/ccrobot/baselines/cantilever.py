@@ -70,8 +70,23 @@ def solve_cantilever(
         st.update(stiffness)
         E = 12.0 * st["EI_in"] / (b * w**3)  # the bending law works from E, b, w
     beamp = np.array(
-        [[0.0, length, 0.0, w, b, st["EA"], st["kGA"], st["EI_in"], st["EI_out"], st["GJ"], steps,
-          0.0, np.inf]],  # no rims: a cantilever, not a notch
+        [
+            [
+                0.0,
+                length,
+                0.0,
+                w,
+                b,
+                st["EA"],
+                st["kGA"],
+                st["EI_in"],
+                st["EI_out"],
+                st["GJ"],
+                steps,
+                0.0,
+                np.inf,
+            ]
+        ],  # no rims: a cantilever, not a notch
         dtype=float,
     )
     mat = np.array([law[0], E, law[1], law[2]], dtype=float)

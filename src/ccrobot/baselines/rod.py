@@ -361,10 +361,14 @@ def solve_rod(
         raise ValueError(f"max_iter = {max_iter!r}: must be an integer >= 1")
     if isinstance(anderson, bool) or not isinstance(anderson, int) or not 0 <= anderson <= 20:
         raise ValueError(f"anderson = {anderson!r}: must be an integer in [0, 20]")
-    if contact is not None and not isinstance(contact, Contact) and not (
-            isinstance(contact, tuple | list) and all(isinstance(c, Contact) for c in contact)):
-        raise ValueError(f"contact = {contact!r}: must be a ccrobot.Contact, a sequence of "
-                         "them, or None")
+    if (
+        contact is not None
+        and not isinstance(contact, Contact)
+        and not (isinstance(contact, tuple | list) and all(isinstance(c, Contact) for c in contact))
+    ):
+        raise ValueError(
+            f"contact = {contact!r}: must be a ccrobot.Contact, a sequence of them, or None"
+        )
     rm = rod_model(
         robot,
         material=material,
