@@ -1,8 +1,8 @@
-"""The model comparison's documented numbers (README "Baseline models", first table): the top
+"""The model comparison's documented numbers (docs/baselines.md "The comparison", first table): the top
 level's tip angle of tbcm / crm_sm / crm and the max tip differences over the 10-level sweep,
-for the six cases the README lists, at the precision it states (0.1 deg -> +-0.05 deg; 0.01 mm
+for the six cases docs/baselines.md lists, at the precision it states (0.1 deg -> +-0.05 deg; 0.01 mm
 -> +-0.005 mm; 0.0001 mm -> +-0.00005 mm). The rates of that table are machine-dependent
-measurements (labelled so in the README) and not pinned.
+measurements (labelled so in docs/baselines.md) and not pinned.
 """
 
 from __future__ import annotations

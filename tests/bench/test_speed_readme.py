@@ -1,4 +1,4 @@
-"""The machine-independent numbers of the README's Speed section: converged fractions and mean
+"""The machine-independent numbers of docs/speed.md (solver speed): converged fractions and mean
 iterations of the seeded load cases that `ccrobot bench speed` times (the rates themselves are
 measurements, labelled with the machine and load, and not pinned). At the precision stated
 (0.1 iteration -> +-0.05, 0.1 % -> +-0.05 %).
@@ -44,8 +44,8 @@ def test_acceleration_table(label, kw, working, large):
 
 
 def test_default_tolerance_saves_iterations():
-    """README: tol 1e-8 instead of 1e-10 saves 1.1 iterations in the working range on dual,
-    0.9 on dual-linear (the README said 1.3 before issue 10; measured on the 10,000 cases of
+    """docs/speed.md: tol 1e-8 instead of 1e-10 saves 1.1 iterations in the working range on dual,
+    0.9 on dual-linear (measured on the 10,000 cases of
     the batch table, seed 1)."""
     cases = workspace_tensions(10000, 1)
     for name, saved_ref in (("dual", 1.1), ("dual-linear", 0.9)):
@@ -58,7 +58,7 @@ def test_default_tolerance_saves_iterations():
 
 
 def test_warm_contact_solve_iterations():
-    """README: a warm-started contact solve along a tracking sequence, 4.1 iterations."""
+    """docs/speed.md: a warm-started contact solve along a tracking sequence, 4.1 iterations."""
     solver = ccrobot.Solver(ccrobot.load_robot("dual"))
     t = np.zeros(8)
     t[0], t[1] = 2.5, 0.8  # the tensions of measure_solver

@@ -1,4 +1,4 @@
-"""One case of the documented Table 2 (docs/twin.md section 5, README), end to end: the
+"""One case of the documented Table 2 (docs/twin.md section 5), end to end: the
 simulated B-0g session (truth rod, actuation, every sensor, seed 0) scored for the three core
 models, with and without sensor noise, at the precision the table states (0.01 deg, 0.01 mm:
 +-0.005). About 7 s; the rod models and the other cases are in the table2 run itself

@@ -257,7 +257,7 @@ def _flat(r):
 
 
 def test_tracker_noise_floor_of_the_mean_tip_error():
-    """The floor the README quotes: a perfect model scored on the simulated tracker (0.1 mm
+    """The floor docs/identify.md quotes: a perfect model scored on the simulated tracker (0.1 mm
     RMS per axis) errs by the mean of a chi(3) distance, 0.1 mm * sqrt(8 / pi) = 0.160 mm."""
     from ccrobot.twin.sensors import measure_tip_pose
 

@@ -1,5 +1,5 @@
 """What the default tolerance costs in accuracy (``ccrobot.statics.solver.DEFAULT_TOL`` = 1e-8,
-README Speed section): on every preset, over 2,000 seeded working-range and large-deflection
+docs/speed.md): on every preset, over 2,000 seeded working-range and large-deflection
 cases each (``ccrobot.bench.speed.workspace_tensions``, seed 2), the tip lies within 0.0017 um
 and 7.5e-8 rad, the base force within 2.7e-8 N, of the answer at tol 1e-14. (Before issue 10
 the docs said 0.0012 um, 5e-8 rad and 1.5e-8 N, which these sets exceed: measured maxima
