@@ -160,7 +160,7 @@ def test_loader_refuses_external_links_and_storage(tmp_path):
 
     with pytest.raises(ValueError, match="ExternalLink: links refused"):
         read_recording(_write(tmp_path, ext_link))
-    with pytest.raises(ValueError, match="external or virtual storage"):
+    with pytest.raises(ValueError, match="uses external storage"):
         read_recording(_write(tmp_path, ext_storage))
 
 
@@ -202,9 +202,9 @@ def test_absurd_declared_size_is_refused_without_reading(tmp_path, monkeypatch):
         del f["gauges/time"]
         f["gauges"].create_dataset("time", shape=(10**8,), dtype="f8", chunks=(4096,))
         f["gauges"].create_dataset("tension", shape=(10**8, 8), dtype="f8", chunks=(4096, 8))
-    # 6.4 GB declared is within the limits, but it would be read: check the byte limit too
-    monkeypatch.setattr(ccrobot.frames, "MAX_DATASET_BYTES", 10**9)
-    with pytest.raises(ValueError, match=r"/gauges/tension: declares 6400000000 bytes"):
+    # 6.4 GB declared is within the schema's limits, but the file stores none of it
+    with pytest.raises(ValueError, match=r"/gauges/tension: shape \(100000000, 8\) asks for "
+                       r"6400000000 bytes but the file stores 0"):  # fmt: skip
         read_recording(path2)
 
 

@@ -10,11 +10,10 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from ccrobot.files import atomic_path
+from ccrobot.hdf5 import open_hdf5
 
 if TYPE_CHECKING:
     from ccrobot.frames import Recording
@@ -56,21 +55,25 @@ def write_recording(recording: Recording, path: str | Path) -> Path:
     return path
 
 
-def _attr(f: Any, key: str) -> Any:
-    v = f.attrs.get(key)
-    if isinstance(v, bytes):
-        v = v.decode()
-    return v.item() if isinstance(v, np.generic) else v
-
-
-def read_recording(path: str | Path, *, kind: str | None = None) -> Recording:
+def read_recording(
+    path: str | Path, *, kind: str | None = None, allow_incomplete: bool = False
+) -> Recording:
     """Read and validate a session file; nothing is read before its declared shape passed.
+
+    Every byte goes through the guarded reader :func:`ccrobot.hdf5.open_hdf5` (links,
+    external storage, virtual datasets, unknown filters refused; every read backed by
+    stored bytes and within a budget).
 
     Parameters
     ----------
     path : str or Path
     kind : str, optional
         Demand this ``kind`` attribute.
+    allow_incomplete : bool
+        Also read a file whose writer marked it unfinished (root attribute ``complete`` =
+        False, as a runtime log has until it is closed): every stream is cut to the rows
+        all its datasets hold, streams without a row are dropped, and ``meta["complete"]``
+        is False. A file without any mark is refused either way.
 
     Raises
     ------
@@ -81,106 +84,96 @@ def read_recording(path: str | Path, *, kind: str | None = None) -> Recording:
         storage, an unknown stream or dataset, a shape, dtype or sample count outside the
         schema; the message names the file, the group, the dataset, the value and the range.
     """
-    import h5py
-
     from ccrobot import frames
 
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"session file {str(path)!r} does not exist")
     where = f"session file {str(path)!r}"
-    try:
-        f = h5py.File(path, "r")
-    except OSError as e:
-        raise ValueError(f"{where}: not an HDF5 file ({e})") from None
-    with f:
-        fmt = _attr(f, "format")
+    with open_hdf5(path, what="session file", budget_bytes=frames.MAX_DATASET_BYTES) as h:
+        fmt = h.attr("format")
         if fmt != frames.FORMAT:
             got = "no 'format' attribute" if fmt is None else f"format = {fmt!r}"
             raise ValueError(f"{where}: {got}: must be {frames.FORMAT!r}")
-        ver = _attr(f, "format_version")
+        ver = h.attr("format_version")
         if ver != frames.FORMAT_VERSION:
             raise ValueError(
                 f"{where}: format_version {ver!r} is not supported (this ccrobot reads "
                 f"{frames.FORMAT_VERSION})"
             )
-        got_kind = _attr(f, "kind")
+        got_kind = h.attr("kind")
         if not isinstance(got_kind, str) or (kind is not None and got_kind != kind):
             raise ValueError(f"{where}: kind = {got_kind!r}: must be {kind or 'a string'!r}")
         try:
-            meta = json.loads(_attr(f, "meta") or "{}")
-        except (TypeError, ValueError) as e:
-            raise ValueError(f"{where}: attribute meta is not JSON ({e})") from None
-        complete = _attr(f, "complete")
-        if complete is not True:
-            raise ValueError(
-                f"{where}: no completion mark (root attribute complete = True is "
-                f"{'missing' if complete is None else repr(complete)}): the file was not "
-                "written to the end (interrupted?) and is refused"
-            )
-        try:
-            declared = json.loads(_attr(f, "n_samples") or "")
-            if not isinstance(declared, dict):
+            meta = json.loads(h.attr("meta") or "{}")
+            if not isinstance(meta, dict):
                 raise ValueError("not an object")
         except (TypeError, ValueError) as e:
             raise ValueError(
-                f"{where}: root attribute n_samples is not a JSON object ({e})"
+                f"{where}: attribute meta is not JSON (or not an object: {e})"
             ) from None
-        plan: dict[str, list[str]] = {}
-        for gname in f:
-            link = f.get(gname, getlink=True)
-            if not isinstance(link, h5py.HardLink):
-                raise ValueError(f"{where}: /{gname} is a {type(link).__name__}: links refused")
+        complete = h.complete
+        if complete is None or (complete is False and not allow_incomplete):
+            raise ValueError(
+                f"{where}: no completion mark (root attribute complete = True is "
+                f"{'missing' if complete is None else 'False'}): the file was not "
+                "written to the end (interrupted?) and is refused"
+            )
+        declared: dict = {}
+        if complete:
+            try:
+                declared = json.loads(h.attr("n_samples") or "")
+                if not isinstance(declared, dict):
+                    raise ValueError("not an object")
+            except (TypeError, ValueError) as e:
+                raise ValueError(
+                    f"{where}: root attribute n_samples is not a JSON object ({e})"
+                ) from None
+        plan: dict[str, tuple[list[str], int]] = {}
+        for gname in h.names():
             if gname not in frames.SCHEMA:
                 raise ValueError(
                     f"{where}: /{gname}: unknown stream; allowed: {', '.join(frames.SCHEMA)}"
                 )
-            g = f[gname]
-            if not isinstance(g, h5py.Group):
+            if not h.is_group(gname):
                 raise ValueError(f"{where}: /{gname} must be a group (a stream)")
-            if "time" not in g:
+            names = h.names(gname)
+            if "time" not in names:
                 raise ValueError(f"{where}: /{gname}/time: missing")
-            n = None
-            for dname in g:
-                dlink = g.get(dname, getlink=True)
-                if not isinstance(dlink, h5py.HardLink):
-                    kind_ = type(dlink).__name__
-                    raise ValueError(f"{where}: /{gname}/{dname} is a {kind_}: links refused")
-                d = g[dname]
-                if not isinstance(d, h5py.Dataset):
-                    raise ValueError(f"{where}: /{gname}/{dname} must be a dataset")
-                if d.external or d.is_virtual:
+            rows = []
+            for dname in names:
+                info = h.dataset(f"{gname}/{dname}")
+                frames._check_declared(where, gname, dname, info.shape, info.dtype.kind)
+                if complete:
+                    h.check_read(f"{gname}/{dname}")
+                rows.append(info.shape[0])
+            if complete:
+                n = rows[0]
+                for dname, r in zip(names, rows, strict=True):
+                    if r != n:
+                        raise ValueError(
+                            f"{where}: /{gname}/{dname}: {r} samples: must match the "
+                            f"other datasets of /{gname} ({n})"
+                        )
+                if declared.get(gname) != n:
                     raise ValueError(
-                        f"{where}: /{gname}/{dname} uses external or virtual storage: refused"
+                        f"{where}: /{gname}: {n} samples but the completion mark n_samples "
+                        f"says {declared.get(gname)!r}"
                     )
-                frames._check_declared(where, gname, dname, d.shape, d.dtype.kind)
-                nbytes = int(np.prod(d.shape, dtype=np.float64) * d.dtype.itemsize)
-                if nbytes > frames.MAX_DATASET_BYTES:
-                    raise ValueError(
-                        f"{where}: /{gname}/{dname}: declares {nbytes} bytes (shape "
-                        f"{d.shape}): must be <= {frames.MAX_DATASET_BYTES}"
-                    )
-                if n is not None and d.shape[0] != n:
-                    raise ValueError(
-                        f"{where}: /{gname}/{dname}: {d.shape[0]} samples: must match the "
-                        f"other datasets of /{gname} ({n})"
-                    )
-                n = d.shape[0]
-            if declared.get(gname) != n:
-                raise ValueError(
-                    f"{where}: /{gname}: {n} samples but the completion mark n_samples "
-                    f"says {declared.get(gname)!r}"
-                )
-            plan[gname] = list(g)
+            else:
+                n = min(rows)  # data first, time last: every dataset holds these rows
+                if n == 0:
+                    continue
+                for dname in names:
+                    h.check_read(f"{gname}/{dname}", n)
+            plan[gname] = (names, n)
         streams = {}
-        for gname, names in plan.items():
-            g = f[gname]
+        for gname, (names, n) in plan.items():
+            data = {k: h.read(f"{gname}/{k}", n) for k in names}
             try:
-                streams[gname] = frames.Stream(
-                    g["time"][()], {k: g[k][()] for k in names if k != "time"}
-                )
+                streams[gname] = frames.Stream(data.pop("time"), data)
             except ValueError as e:
                 raise ValueError(f"{where}: /{gname}: {e}") from None
+    if not complete:
+        meta["complete"] = False
     try:
         return frames.Recording(got_kind, streams, meta)
     except ValueError as e:

@@ -24,8 +24,11 @@ from __future__ import annotations
 import contextlib
 import errno
 import os
+import re
+import socket
 import stat
 import tempfile
+import time
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import IO
@@ -38,7 +41,9 @@ __all__ = [
     "check_output_folder",
     "check_outputs",
     "check_regular_file",
+    "remove_stale_temporary_files",
     "save_figure",
+    "stale_temporary_files",
     "write_text",
 ]
 
@@ -79,17 +84,121 @@ def _io_error(exc: OSError, path: Path) -> WriteError:
 
 
 def _check_target(path: Path) -> None:
-    if path.is_dir():
+    """A folder is an I/O error; anything else that is not a regular file (a symlink, a
+    pipe, a device, a socket) is refused as a bad output (it would be replaced by a file)."""
+    try:
+        st = os.lstat(path)
+    except OSError:
+        return
+    if stat.S_ISDIR(st.st_mode):
         raise WriteError(errno.EISDIR, "it is a folder, not a file", str(path))
+    if not stat.S_ISREG(st.st_mode):
+        raise ValueError(
+            f"output {str(path)!r} is {_kind_of(st.st_mode)}, not a regular file: refusing "
+            "to replace it (even with --force); name a regular file"
+        )
+
+
+def _kind_of(mode: int) -> str:
+    for test, name in (
+        (stat.S_ISLNK, "a symbolic link"),
+        (stat.S_ISFIFO, "a pipe (FIFO)"),
+        (stat.S_ISCHR, "a character device"),
+        (stat.S_ISBLK, "a block device"),
+        (stat.S_ISSOCK, "a socket"),
+    ):
+        if test(mode):
+            return name
+    return "a special file"  # pragma: no cover
+
+
+def _umask() -> int:
+    """The process's umask (read without changing it where /proc allows)."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o022)  # pragma: no cover - platforms without /proc
+    os.umask(mask)  # pragma: no cover
+    return mask  # pragma: no cover
+
+
+#: Temporary files are named ``.<name>.ccrobot-<host>-<pid>.<random>.tmp``: a user can tell
+#: them, and the next write of the same target removes those a dead process left.
+_TMP_TAG = ".ccrobot-"
+_STALE_AGE_S = 60.0
+
+
+def _host() -> str:
+    return re.sub(r"[^A-Za-z0-9_]", "_", socket.gethostname())[:32] or "host"
+
+
+def _tmp_prefix(path: Path) -> str:
+    return f".{path.name}{_TMP_TAG}{_host()}-{os.getpid()}."
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # alive but not ours (EPERM)
+        return True
+    return True
+
+
+def stale_temporary_files(path: str | Path) -> list[Path]:
+    """Temporary files of ``path`` that a killed writer on this host left behind: named by
+    :func:`atomic_path`, their process gone, untouched for a minute."""
+    path = Path(path)
+    pattern = re.compile(re.escape(f".{path.name}{_TMP_TAG}{_host()}-") + r"(\d+)\.[^/]*\.tmp$")
+    out = []
+    try:
+        entries = list(os.scandir(path.parent))
+    except OSError:
+        return out
+    now = time.time()
+    for e in entries:
+        m = pattern.match(e.name)
+        if m is None or int(m.group(1)) == os.getpid() or _pid_alive(int(m.group(1))):
+            continue
+        try:
+            st = os.lstat(e.path)
+        except OSError:
+            continue
+        if stat.S_ISREG(st.st_mode) and now - st.st_mtime > _STALE_AGE_S:
+            out.append(Path(e.path))
+    return sorted(out)
+
+
+def remove_stale_temporary_files(path: str | Path) -> list[Path]:
+    """Remove :func:`stale_temporary_files` of ``path``; returns those removed."""
+    removed = []
+    for p in stale_temporary_files(path):
+        try:
+            p.unlink()
+            removed.append(p)
+        except OSError:
+            pass
+    return removed
 
 
 @contextlib.contextmanager
-def atomic_path(path: str | Path, *, mkdir: bool = True) -> Iterator[Path]:
+def atomic_path(
+    path: str | Path, *, mkdir: bool = True, clean_stale: bool = True
+) -> Iterator[Path]:
     """A temporary path in ``path``'s folder, renamed to ``path`` when the block succeeds.
 
     For writers that need a file name (h5py). The temporary file is fsynced before the rename.
     Any OSError names ``path``; on any error the temporary file is removed and ``path`` is
-    left as it was.
+    left as it was. The file gets mode ``0o666 & ~umask`` (what ``open`` would give). The
+    temporary file is named ``.<name>.ccrobot-<host>-<pid>.<random>.tmp``; with
+    ``clean_stale`` the ones of ``path`` that a killed process left (:func:`stale_temporary_files`)
+    are removed first. An existing ``path`` that is not a regular file (a symlink, a pipe, a
+    device) is refused with a ``ValueError``; a folder with a :class:`WriteError`.
     """
     path = Path(path)
     _check_target(path)
@@ -103,8 +212,13 @@ def atomic_path(path: str | Path, *, mkdir: bool = True) -> Iterator[Path]:
     try:
         if mkdir:
             path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-        os.close(fd)
+        if clean_stale:
+            remove_stale_temporary_files(path)
+        fd, tmp = tempfile.mkstemp(prefix=_tmp_prefix(path), suffix=".tmp", dir=path.parent)
+        try:
+            os.fchmod(fd, 0o666 & ~_umask())  # mkstemp makes 0600: honour the umask
+        finally:
+            os.close(fd)
     except OSError as exc:
         raise _io_error(exc, path) from None
     tmp_path = Path(tmp)
@@ -115,6 +229,7 @@ def atomic_path(path: str | Path, *, mkdir: bool = True) -> Iterator[Path]:
             os.fsync(fd)
         finally:
             os.close(fd)
+        _check_target(path)  # not turned into a special file since the check
         os.replace(tmp_path, path)
         _fsync_dir(path.parent)
     except OSError as exc:
@@ -219,9 +334,7 @@ def check_regular_file(path: str | Path, *, max_bytes: int, what: str = "file") 
     if not stat.S_ISREG(st.st_mode):
         raise ValueError(f"{what} {str(path)!r} is not a regular file (a device or a pipe?)")
     if st.st_size > max_bytes:
-        raise ValueError(
-            f"{what} {str(path)!r} is {st.st_size} bytes: must be at most {max_bytes}"
-        )
+        raise ValueError(f"{what} {str(path)!r} is {st.st_size} bytes: must be at most {max_bytes}")
     return path
 
 

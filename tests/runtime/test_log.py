@@ -76,8 +76,8 @@ def test_a_killed_writer_leaves_a_log_readable_to_its_last_flush(killed_log):
     # nothing flushed is lost (the writer may have flushed once more before the kill)
     assert rec["gauges"].time.size >= n_gauges and rec["ft"].time.size >= n_ft
     assert np.all(np.diff(rec["gauges"].time) > 0)
-    # the plain loader refuses it with a clear message (HDF5's open-for-write flag is set)
-    with pytest.raises(ValueError, match="already open for write"):
+    # the plain loader refuses it by its explicit mark (complete = False)
+    with pytest.raises(ValueError, match="no completion mark .*is False"):
         read_recording(path)
 
 

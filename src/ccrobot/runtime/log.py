@@ -18,9 +18,10 @@ The loop thread only copies rows into preallocated arrays; a writer thread does 
 work (a bounded queue of batches between them), so a flush never stalls the loop.
 
 Reading: :func:`read_log` reads complete and incomplete logs (an incomplete one has
-``meta["complete"] is False``). A complete log is also an ordinary session file for
-:func:`ccrobot.frames.read_recording`; an incomplete one still carries HDF5's "open for
-writing" flag, which a plain open refuses, so read it with :func:`read_log`.
+``meta["complete"] is False``): the root attribute ``complete`` is False from the start and
+True once :meth:`SessionLog.close` wrote the counts. A complete log is also an ordinary
+session file for :func:`ccrobot.frames.read_recording`; an incomplete one is read by
+``read_recording(..., allow_incomplete=True)``, behind the same guards.
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ccrobot.frames import FORMAT, FORMAT_VERSION, SCHEMA, Recording, Stream
+from ccrobot.frames import FORMAT, FORMAT_VERSION, SCHEMA, Recording
 
 __all__ = ["ESTIMATE_LAYOUT", "KIND", "SessionLog", "log_layout", "read_log"]
 
@@ -362,40 +363,15 @@ class SessionLog:
 def read_log(path) -> Recording:
     """A runtime log as a :class:`ccrobot.frames.Recording`, complete or not.
 
-    An incomplete log (its writer was killed) is read up to its last flush: every stream
-    is cut to the rows all its datasets hold; ``meta["complete"]`` is False. Validated by
+    An incomplete log (its writer was killed: the root attribute ``complete`` is still
+    False) is read up to its last flush: every stream is cut to the rows all its datasets
+    hold; ``meta["complete"]`` is False. Read by :func:`ccrobot.frames.read_recording`
+    (the guarded reader, the same guards for complete and incomplete logs) and validated by
     :class:`ccrobot.frames.Recording` (schema, shapes, dtypes, increasing times).
     """
-    import h5py
-
     from ccrobot.frames import read_recording
 
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise FileNotFoundError(f"runtime log {str(path)!r} does not exist")
-    try:
-        return read_recording(path, kind=KIND)
-    except ValueError as e:
-        text = str(e)
-        if not any(k in text for k in ("already open for write", "consistency", "completion")):
-            raise
-    where = f"runtime log {str(path)!r}"
-    with h5py.File(path, "r", swmr=True) as f:
-        if f.attrs.get("format") != FORMAT or f.attrs.get("kind") != KIND:
-            raise ValueError(f"{where}: not a {FORMAT} file of kind {KIND!r}")
-        meta = json.loads(f.attrs["meta"])
-        streams = {}
-        for name in f:
-            if name not in SCHEMA:
-                raise ValueError(f"{where}: /{name}: unknown stream")
-            g = f[name]
-            keys = [k for k in g if isinstance(g.get(k, getlink=True), h5py.HardLink)]
-            n = min(g[k].shape[0] for k in keys)
-            if n == 0:
-                continue
-            data = {k: g[k][:n] for k in keys if k != "time"}
-            streams[name] = Stream(g["time"][:n], data)
-    try:
-        return Recording(KIND, streams, meta)
-    except ValueError as e:
-        raise ValueError(f"{where}: {e}") from None
+    return read_recording(path, kind=KIND, allow_incomplete=True)

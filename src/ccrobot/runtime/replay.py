@@ -147,12 +147,12 @@ class ReplayBackend(Backend):
 
 
 def _is_runtime_log(path: Path) -> bool:
-    import h5py
+    from ccrobot.hdf5 import open_hdf5
 
     try:
-        with h5py.File(path, "r", swmr=True) as f:
-            return f.attrs.get("kind") == "runtime_log"
-    except OSError:
+        with open_hdf5(path) as h:
+            return h.attr("kind") == "runtime_log"
+    except ValueError:
         return False
 
 

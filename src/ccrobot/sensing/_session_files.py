@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ccrobot.files import atomic_write
+from ccrobot.hdf5 import open_hdf5
 from ccrobot.sensing.channels import ChannelLayout
 
 #: Largest number of samples a format-1 dataset may declare.
@@ -94,8 +95,11 @@ def read_csv(path: Path) -> tuple[dict[str, NDArray], dict[str, str]]:
         n_declared = _trailer_rows(path)
     except ValueError:
         with path.open() as f:
-            rows = sum(1 for i, ln in enumerate(f) if i >= n_skip and ln.strip()
-                       and not ln.lstrip().startswith("#"))
+            rows = sum(
+                1
+                for i, ln in enumerate(f)
+                if i >= n_skip and ln.strip() and not ln.lstrip().startswith("#")
+            )
         if rows == 0:
             raise ValueError(f"{path}: no data rows") from None
         raise
@@ -125,45 +129,40 @@ def read_csv(path: Path) -> tuple[dict[str, NDArray], dict[str, str]]:
 
 def is_format1_hdf5(path: Path) -> bool:
     """True for an HDF5 file without a ``format`` attribute (the format-1 column layout);
-    a file that h5py cannot open is left to the common loader, which says why."""
-    import h5py
-
+    a file that is not HDF5 (or not a regular file) is left to the common loader, which
+    says why."""
     try:
-        with h5py.File(path, "r") as f:
-            return "format" not in f.attrs
-    except OSError:
+        with open_hdf5(path, what="session file") as h:
+            return h.attr("format") is None
+    except ValueError:
         return False
 
 
 def read_hdf5_format1(path: Path, version: int) -> tuple[dict[str, NDArray], str]:
-    """Columns and session id of a format-1 HDF5 file; every declared shape is checked
-    (1-D, at most ``MAX_SAMPLES``) and links or external storage refused before reading."""
-    import h5py
-
-    with h5py.File(path, "r") as f:
-        found = int(f.attrs.get("format_version", version))
+    """Columns and session id of a format-1 HDF5 file, through the guarded reader
+    (:func:`ccrobot.hdf5.open_hdf5`): every declared shape is checked (1-D, at most
+    ``MAX_SAMPLES``) and links, external storage and virtual datasets refused before reading."""
+    with open_hdf5(path, what="session file") as h:
+        found = h.attr("format_version", version)
         if found != version:
             raise ValueError(
-                f"{path}: session format_version {found} is not supported "
+                f"{path}: session format_version {found!r} is not supported "
                 f"(this ccrobot reads version {version})"
             )
-        for k in f:
-            link = f.get(k, getlink=True)
-            if not isinstance(link, h5py.HardLink):
-                raise ValueError(f"{path}: /{k} is a {type(link).__name__}: links refused")
-            d = f[k]
-            if not isinstance(d, h5py.Dataset):
+        names = h.names()
+        for k in names:
+            if h.is_group(k):
                 raise ValueError(f"{path}: groups ['{k}'] found; datasets must sit at the root")
-            if d.external or d.is_virtual:
-                raise ValueError(f"{path}: /{k} uses external or virtual storage: refused")
-            if len(d.shape) != 1 or d.shape[0] > MAX_SAMPLES or d.dtype.kind not in "iufb":
+            d = h.dataset(k)
+            if len(d.shape) != 1 or d.shape[0] > MAX_SAMPLES:
                 raise ValueError(
                     f"{path}: /{k} has shape {d.shape}, dtype {d.dtype}: must be (n,) numbers, "
                     f"n <= {MAX_SAMPLES}"
                 )
-        cols = {k: np.asarray(f[k][()]) for k in f}
-        sid = f.attrs.get("session_id", path.stem)
-        return cols, sid.decode() if isinstance(sid, bytes) else str(sid)
+            h.check_read(k)
+        cols = {k: h.read(k) for k in names}
+        sid = h.attr("session_id", path.stem)
+        return cols, str(sid)
 
 
 def find_session_files(paths: list[str | Path]) -> list[Path]:

@@ -174,30 +174,22 @@ def _pose(position: np.ndarray, rotation: np.ndarray) -> np.ndarray:
     return T
 
 
-def _load_v1(f: Any, where: str) -> Recording:
-    """Format 1 (mm, ``/group/name_unit``) -> SI; shapes checked before reading."""
-    import h5py
-
-    ver = f.attrs.get("format_version")
+def _load_v1(h: Any, where: str) -> Recording:
+    """Format 1 (mm, ``/group/name_unit``) -> SI; shapes checked before reading (``h``: a
+    :class:`ccrobot.hdf5.HDF5Reader`)."""
+    ver = h.attr("format_version")
     if ver != 1:
         raise ValueError(f"{where}: format_version = {ver!r}: format 1 files must say 1")
     streams = {}
     for group, spec in _V1.items():
-        g = f.get(group, getlink=True)
-        if not isinstance(g, h5py.HardLink) or not isinstance(f[group], h5py.Group):
+        if not h.has(group) or not h.is_group(group):
             raise ValueError(f"{where}: /{group}: missing, or not a group (links refused)")
-        g = f[group]
         raw = {}
-        for name in g:
+        for name in h.names(group):
             if name not in spec:
                 raise ValueError(f"{where}: unknown dataset /{group}/{name}")
-            d = g[name]
+            d = h.dataset(f"{group}/{name}")
             tail = spec[name][0]
-            ok = isinstance(g.get(name, getlink=True), h5py.HardLink) and isinstance(
-                d, h5py.Dataset
-            )
-            if not ok or d.external or d.is_virtual:
-                raise ValueError(f"{where}: /{group}/{name}: links or external storage refused")
             if tail is None:  # ring positions (n, R, 3)
                 shape_ok = len(d.shape) == 3 and 1 <= d.shape[1] <= 4096 and d.shape[2] == 3
             else:
@@ -206,8 +198,10 @@ def _load_v1(f: Any, where: str) -> Recording:
                 raise ValueError(
                     f"{where}: /{group}/{name} has shape {d.shape}: must be (n, *{tail or '(R, 3)'})"
                 )
+            h.check_read(f"{group}/{name}")
+        for name in h.names(group):
             new, scale = spec[name][1], spec[name][2]
-            a = d[()]
+            a = h.read(f"{group}/{name}")
             raw[new] = a if scale in (None, 1.0) else a * scale
         if "force" in raw:
             raw["wrench" if group == "ft" else "base_wrench"] = np.concatenate(
@@ -218,10 +212,9 @@ def _load_v1(f: Any, where: str) -> Recording:
         streams[group] = raw
     meta = {}
     for k in META_KEYS:
-        if k in f.attrs:
-            v = f.attrs[k]
-            v = v.item() if hasattr(v, "item") and np.ndim(v) == 0 else v
-            meta[k] = np.asarray(v).tolist() if isinstance(v, np.ndarray) else v
+        v = h.attr(k)
+        if v is not None:
+            meta[k] = v
     if isinstance(meta.get("truth"), str):
         meta["truth"] = json.loads(meta["truth"])
     meta["converted_from"] = "ccrobot.twin.session format 1 (mm)"
@@ -233,16 +226,12 @@ def _load_v1(f: Any, where: str) -> Recording:
 
 def load_session(path: str | Path) -> Recording:
     """Read and validate a twin session file (format 2, or format 1 converted to SI)."""
-    import h5py
+    from ccrobot.hdf5 import open_hdf5
 
     path = Path(path)
     where = f"session file {str(path)!r}"
     if path.is_file():
-        try:
-            with h5py.File(path, "r") as f:
-                if f.attrs.get("format") == "ccrobot.twin.session":
-                    return _load_v1(f, where)
-        except OSError as e:
-            raise ValueError(f"{where}: not an HDF5 file ({e})") from None
+        with open_hdf5(path, what="session file") as h:
+            if h.attr("format") == "ccrobot.twin.session":
+                return _load_v1(h, where)
     return validate_session(read_recording(path, kind=KIND), where)
-
