@@ -144,6 +144,39 @@ def test_every_status_without_raising(dual, model_data):
     assert "Fz" in est.update(cases[EstimateStatus.SATURATED][0]).reason
 
 
+def test_implausible_inputs_are_flagged_not_estimated(dual, model_data):
+    """A wrench beyond the F/T's range (a 1e6 N reading) or a gauge tension no cable can
+    have (-50 N, 1e6 N) is flagged with the axis or cable, its value and the range, and
+    costs no solve; an update over the time budget is flagged too."""
+    rest, bent, cases = model_data
+    est = _tared(dual, rest)
+    u = np.zeros(4)
+    w = np.array(bent.sensed_wrench, float)
+    w[2] = 1e6
+    e = est.update(_frame(0.02, LOAD, w, u))
+    assert e.status == EstimateStatus.SATURATED and not e.valid
+    assert "Fz = 1e+06 beyond the F/T range +-17" in e.reason
+    for value in (-50.0, 1e6):
+        T = LOAD.copy()
+        T[3] = value
+        e = est.update(_frame(0.02, T, bent.sensed_wrench, u))
+        assert e.status == EstimateStatus.BAD_INPUT and not e.valid
+        assert f"tension of C4 = {value:.4g} N: outside [-0.5, 1000] N" in e.reason
+    # within range (a tension of -0.3 N is gauge noise): estimated as before
+    T = LOAD.copy()
+    T[7] = -0.3
+    assert est.update(_frame(0.021, T, bent.sensed_wrench, u)).valid
+    # a contact estimate that took longer than its budget is not presented as valid
+    s, _, F, hit = cases[0]
+    slow = _tared(dual, rest)
+    slow.time_budget = 1e-6  # s: every update is over it
+    du = _travel(hit.cable_length_change - rest.cable_length_change)
+    e = slow.update(_frame(0.01, LOAD, hit.sensed_wrench, du))
+    assert e.status == EstimateStatus.SOLVE_FAILED and "over the time budget 1e-06 s" in e.reason
+    with pytest.raises(ValueError, match="wrench_range"):
+        ContactEstimator(dual, wrench_range=(1, 1, 1, 0, 1, 1))
+
+
 def test_run_names_missing_streams(dual):
     est = ContactEstimator(dual)
     rec = Recording(

@@ -24,6 +24,7 @@ refined by a fixed point on s_c (|Delta s| < ``paper_tol``); no interval, no thr
 from __future__ import annotations
 
 import math
+import time as _time
 from collections.abc import Callable, Iterator
 
 import numpy as np
@@ -46,6 +47,12 @@ __all__ = ["METHODS", "ContactEstimator"]
 
 METHODS = ("weighted", "paper")
 CHI2_95 = 3.841  # Delta chi^2 of a 95 % interval on one parameter
+#: Default F/T range (ATI Nano17 SI-12-0.12: Fx, Fy 12 N, Fz 17 N, moments 0.12 N m).
+WRENCH_RANGE = (12.0, 12.0, 17.0, 0.12, 0.12, 0.12)
+#: Cable tensions a gauge can plausibly report [N]: a reading a little below zero is
+#: noise, far below is a fault (a cable cannot push); above the upper bound a cable breaks.
+TENSION_RANGE = (-0.5, 1000.0)
+_AXES = "Fx Fy Fz Mx My Mz".split()
 _NAN3 = np.full(3, np.nan)
 
 
@@ -123,6 +130,11 @@ class ContactEstimator:
     slack_tension : float
         A cable below this tension is slack [N]: its encoder travel is left out of the
         cable-length terms (both methods).
+    wrench_range : array_like (6,)
+        The F/T sensor's range per axis [N, N N m] (default :data:`WRENCH_RANGE`): a reading
+        beyond it is flagged SATURATED whatever the saturation flags say.
+    time_budget : float
+        An update that takes longer than this [s] (wall clock) is flagged SOLVE_FAILED.
     """
 
     def __init__(
@@ -144,6 +156,8 @@ class ContactEstimator:
         length_range: float = 3.2e-3,
         paper_tol: float = 0.1e-3,
         slack_tension: float = 0.1,
+        wrench_range=WRENCH_RANGE,
+        time_budget: float = 0.5,
     ) -> None:
         if not isinstance(robot, Robot):
             raise ValueError(f"ContactEstimator: robot = {robot!r}: must be a ccrobot.Robot")
@@ -165,6 +179,14 @@ class ContactEstimator:
         self.length_range = _number("length_range", length_range, 1e-9, 1.0)
         self.paper_tol = _number("paper_tol", paper_tol, 1e-9, 0.1)
         self.slack_tension = _number("slack_tension", slack_tension, 0.0, 100.0)
+        self.time_budget = _number("time_budget", time_budget, 1e-6, 3600.0)
+        wr = np.asarray(wrench_range, dtype=float)
+        if wr.shape != (6,) or not np.all(np.isfinite(wr) & (wr > 0)):
+            raise ValueError(
+                f"ContactEstimator: wrench_range = {wrench_range!r}: must be 6 finite "
+                "numbers > 0 (N, N, N, N m, N m, N m)"
+            )
+        self.wrench_range = wr
         if isinstance(grid, bool) or not isinstance(grid, int) or not 4 <= grid <= 400:
             raise ValueError(f"ContactEstimator: grid = {grid!r}: must be an integer in [4, 400]")
         self.solver = Solver(robot, max_iter=60)
@@ -188,6 +210,8 @@ class ContactEstimator:
         self._R_bs, self._p_bs = T[:3, :3].copy(), T[:3, 3].copy()
         straight = self.solver.solve(np.zeros(8))
         self.W = cable_wrench_matrix(straight, cable_entry_directions(robot))
+        # compile the candidates' kernel now, not inside the first timed update
+        self.solver.solve_candidates(np.zeros(8), np.zeros(3), np.array([L]))
         self.reset()
 
     # ---------------------------------------------------------------- state
@@ -271,6 +295,21 @@ class ContactEstimator:
             )
         if np.shape(frame.tension) != (8,):
             return EstimateStatus.BAD_INPUT, f"{np.size(frame.tension)} tensions: needs 8"
+        w = np.asarray(frame.wrench, dtype=float)
+        over = np.flatnonzero(np.abs(w) > self.wrench_range) if w.shape == (6,) else []
+        if len(over):
+            i = int(over[0])
+            return EstimateStatus.SATURATED, (
+                f"{_AXES[i]} = {w[i]:.4g} beyond the F/T range +-{self.wrench_range[i]:g}"
+            )
+        tension = np.asarray(frame.tension, dtype=float)
+        lo, hi = TENSION_RANGE
+        bad = np.flatnonzero((tension < lo) | (tension > hi))
+        if len(bad):
+            i = int(bad[0])
+            return EstimateStatus.BAD_INPUT, (
+                f"tension of C{i + 1} = {tension[i]:.4g} N: outside [{lo:g}, {hi:g}] N"
+            )
         return (
             np.asarray(frame.tension, dtype=float),
             np.full(4, np.nan)
@@ -303,12 +342,21 @@ class ContactEstimator:
     def update(self, frame: Frame) -> ContactEstimate:
         """The estimate for one frame. Never raises for bad samples: a NaN, missing,
         saturated or stale input gives a flagged estimate (``valid`` False, ``status``)."""
+        t0 = _time.perf_counter()
         try:
-            return self._update(frame)
+            est = self._update(frame)
         except (ValueError, FloatingPointError, np.linalg.LinAlgError) as e:
             return ContactEstimate.flagged(
                 getattr(frame, "time", math.nan), EstimateStatus.BAD_INPUT, str(e)[:120]
             )
+        took = _time.perf_counter() - t0
+        if took > self.time_budget and est.valid:
+            return ContactEstimate.flagged(
+                est.time,
+                EstimateStatus.SOLVE_FAILED,
+                f"the update took {took:.3g} s: over the time budget {self.time_budget:g} s",
+            )
+        return est
 
     def _update(self, frame: Frame) -> ContactEstimate:
         time = frame.time
