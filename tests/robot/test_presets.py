@@ -69,21 +69,21 @@ def preset_text(name):
     ("name", "cable", "tension", "angle_deg", "peak_pct"),
     [
         # measured with these presets (README "What the superelastic presets do")
-        ("single", 0, 1.0, 2.615, 0.205),
-        ("single", 0, 3.0, 7.774, 0.615),
-        ("single", 0, 5.0, 12.839, 1.025),
-        ("single", 0, 7.0, 22.027, 2.053),
-        ("single", 0, 9.5, 53.164, 7.106),  # C1 at the top of segment A's range
-        ("single", 2, 9.5, 56.472, 7.984),  # C3 (bends the even beams): the fit point, < 8 %
-        ("single", 1, 9.5, 26.806, 1.823),  # C2 between the planes bends both
-        ("dual", 0, 9.5, 53.164, 7.106),  # segment B straight: the same as single
-        ("dual", 2, 9.5, 56.472, 7.984),
-        ("dual", 1, 1.0, 10.325, 0.455),
-        ("dual", 1, 2.0, 20.233, 0.900),
-        ("dual", 1, 3.0, 32.061, 1.617),
-        ("dual", 1, 4.0, 59.043, 4.881),
-        ("dual", 1, 4.3, 69.358, 6.259),  # C2 at the top of segment B's range
-        ("dual", 3, 4.3, 73.777, 7.550),  # C4 (the worst B cable) at the top
+        ("single", 0, 1.0, 2.603, 0.204),
+        ("single", 0, 3.0, 7.740, 0.612),
+        ("single", 0, 5.0, 12.784, 1.021),
+        ("single", 0, 7.0, 22.503, 2.020),
+        ("single", 0, 9.5, 57.391, 6.951),  # C1 at the top of segment A's range
+        ("single", 2, 9.5, 61.503, 7.970),  # C3 (bends the even beams): the fit point, < 8 %
+        ("single", 1, 9.5, 27.308, 1.799),  # C2 between the planes bends both
+        ("dual", 0, 9.5, 57.391, 6.951),  # segment B straight: the same as single
+        ("dual", 2, 9.5, 61.503, 7.970),
+        ("dual", 1, 1.0, 10.280, 0.453),
+        ("dual", 1, 2.0, 20.147, 0.896),
+        ("dual", 1, 3.0, 32.303, 1.598),
+        ("dual", 1, 4.0, 62.435, 4.762),
+        ("dual", 1, 4.3, 73.832, 6.085),  # C2 at the top of segment B's range
+        ("dual", 3, 4.3, 79.240, 7.561),  # C4 (the worst B cable) at the top
     ],
 )
 def test_preset_tip_angle_and_peak_strain_at_documented_tensions(
@@ -151,10 +151,11 @@ def old_fit(robot):
 
 
 def test_the_old_fit_over_strains_the_material():
-    """9.5 N on C1 bent segment A by 90 deg at 17.5 % peak strain; the demo reached 10.1 %."""
+    """9.5 N on C1 bent segment A by 90 deg at 17.5 % peak strain (94.2 deg, 17.4 % with
+    the mean moment of docs/model.md section 5); the demo reached 10.1 %."""
     res = ccrobot.solve(old_fit(ccrobot.load_robot("single")), one_cable(0, 9.5))
-    assert math.degrees(tip_angle(res)) == pytest.approx(90.36, abs=0.01)  # [deg]
-    assert res.peak_strain.max() == pytest.approx(0.1755, abs=1e-4)  # [-]
+    assert math.degrees(tip_angle(res)) == pytest.approx(94.19, abs=0.01)  # [deg]
+    assert res.peak_strain.max() == pytest.approx(0.1742, abs=1e-4)  # [-]
     assert res.strain_limit_exceeded
     demo = ccrobot.solve(old_fit(ccrobot.load_robot("dual")), DEMO_TENSIONS)
     assert demo.peak_strain.max() == pytest.approx(0.1010, abs=1e-4)  # [-]
@@ -187,7 +188,7 @@ def test_ninety_degrees_over_six_beams_needs_the_uniform_curvature_strain(root_l
     rotation as a uniform arc, theta w / (2 (h + 2 dL)). So 90 deg needs at least
     15 deg w / (2 h) = 11.2 % with the paper's beam (dL = 0), 7.0 % with the FE root length,
     whatever the web depth or the material law; friction makes the proximal beams bend most, so
-    the model needs more (17.5 % and 13.3 %)."""
+    the model needs more (16.6 % and 11.8 %)."""
     robot = with_segments(ccrobot.load_robot("single"), root_length=root_length_mm * MM)
     seg = robot.segments[0]
     h_eff = seg.beam_height + 2 * seg.root_length

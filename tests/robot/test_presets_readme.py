@@ -54,10 +54,10 @@ def tension_at_strain(robot, cable, limit, unloading=False, hi=12.0):
 @pytest.mark.parametrize(
     ("name", "cable", "T_limit", "angle"),
     [
-        ("single", 0, 9.88, 58.6),
-        ("single", 2, 9.51, 56.6),
-        ("dual", 1, 4.68, 82.6),
-        ("dual", 3, 4.38, 76.7),
+        ("single", 0, 9.96, 64.6),
+        ("single", 2, 9.51, 61.7),
+        ("dual", 1, 4.75, 90.5),
+        ("dual", 3, 4.38, 82.4),
     ],
 )
 def test_tension_and_tip_angle_at_the_strain_limit(name, cable, T_limit, angle):
@@ -69,40 +69,41 @@ def test_tension_and_tip_angle_at_the_strain_limit(name, cable, T_limit, angle):
 
 
 def test_fitted_web_depth():
-    """Exact depth 0.2249 mm (C3 reaches 8 % at 9.5 N), 0.2164 mm for a C1-only fit, and
-    0.2161-0.2182 mm for dL = 0.24 ... 0 (C1): b * 9.5 / T_limit."""
+    """Exact depth 0.2257 mm (C3 reaches 8 % at 9.5 N), 0.2156 mm for a C1-only fit, and
+    0.2151-0.2182 mm for dL = 0.24 ... 0 (C1): b * 9.5 / T_limit; the file's 0.226 mm is the
+    exact depth rounded up to 0.001 mm."""
     robot = ccrobot.load_robot("single")
-    b = robot.segments[0].beam_depth / MM  # [mm] 0.225
-    assert b * 9.5 / tension_at_strain(robot, 2, 0.08) == pytest.approx(0.2249, abs=5e-5)
-    assert b * 9.5 / tension_at_strain(robot, 0, 0.08) == pytest.approx(0.2164, abs=5e-5)
+    b = robot.segments[0].beam_depth / MM  # [mm] 0.226
+    assert b * 9.5 / tension_at_strain(robot, 2, 0.08) == pytest.approx(0.2257, abs=5e-5)
+    assert b * 9.5 / tension_at_strain(robot, 0, 0.08) == pytest.approx(0.2156, abs=5e-5)
     lo = b * 9.5 / tension_at_strain(with_root(robot, 0.24), 0, 0.08)
     hi = b * 9.5 / tension_at_strain(with_root(robot, 0.0), 0, 0.08)
-    assert (lo, hi) == (pytest.approx(0.2161, abs=5e-5), pytest.approx(0.2182, abs=5e-5))
+    assert (lo, hi) == (pytest.approx(0.2151, abs=5e-5), pytest.approx(0.2182, abs=5e-5))
 
 
 @pytest.mark.parametrize(
     ("root_mm", "limit", "angle"),
     [
-        (0.0, 0.08, 44.9),
-        (0.18, 0.08, 57.0),
-        (0.21, 0.08, 58.6),
-        (0.24, 0.08, 60.0),
-        (0.21, 0.07, 52.5),
-        (0.21, 0.06, 46.4),
+        (0.0, 0.08, 47.0),
+        (0.18, 0.08, 62.4),
+        (0.21, 0.08, 64.6),
+        (0.24, 0.08, 66.7),
+        (0.21, 0.07, 57.7),
+        (0.21, 0.06, 50.8),
     ],
 )
 def test_angle_at_the_strain_limit_depends_on_root_length_and_limit(root_mm, limit, angle):
-    """README: 44.9 deg with dL = 0, 57.0 / 58.6 / 60.0 deg for dL = 0.18 / 0.21 / 0.24 mm;
-    with strain_limit 0.07 or 0.06, 52.5 or 46.4 deg (all C1)."""
+    """README: 47.0 deg with dL = 0, 62.4 / 64.6 / 66.7 deg for dL = 0.18 / 0.21 / 0.24 mm;
+    with strain_limit 0.07 or 0.06, 57.7 or 50.8 deg (all C1)."""
     robot = with_root(ccrobot.load_robot("single"), root_mm)
     T = tension_at_strain(robot, 0, limit)
     assert tip_deg(ccrobot.solve(robot, one_cable(0, T))) == pytest.approx(angle, abs=0.05)
 
 
 def test_ninety_degrees_in_the_model_with_friction():
-    """README fact 2: with friction the model needs 17.5 % at 90 deg with dL = 0 and 13.3 %
+    """README fact 2: with friction the model needs 16.6 % at 90 deg with dL = 0 and 11.8 %
     with dL = 0.21 mm (C1), whatever the web depth."""
-    for root_mm, strain in ((0.0, 0.175), (0.21, 0.133)):
+    for root_mm, strain in ((0.0, 0.166), (0.21, 0.118)):
         robot = with_root(ccrobot.load_robot("single"), root_mm)
 
         def gap(T, robot=robot):
@@ -113,39 +114,40 @@ def test_ninety_degrees_in_the_model_with_friction():
 
 
 def test_unloading_thresholds():
-    """README: the paper's unloading law exceeds 8 % from 7.57 N on a segment-A cable (C1;
-    7.81 N on C3) and 3.16 N on a segment-B cable (C2; 3.19 N on C4); single, C1 = 9.5 N
-    unloading: 129 deg, 15.6 %. (Before issue 10 the README said 7.75 and 3.25 N, the first
+    """README: the paper's unloading law exceeds 8 % from 7.43 N on a segment-A cable (C1;
+    7.68 N on C3) and 3.09 N on a segment-B cable (C2; 3.13 N on C4); single, C1 = 9.5 N
+    unloading: 135 deg, 13.8 % (flagged: past the limit). (Before the mean moment took the
+    compression's arm, 7.57 / 7.81 / 3.16 / 3.19 N and 129 deg, 15.6 %.) (Before issue 10 the README said 7.75 and 3.25 N, the first
     levels past the limit on a 0.25 N grid, and 177 deg, 33 %, measured before ring contact
     and friction with memory.)"""
     single, dual = ccrobot.load_robot("single"), ccrobot.load_robot("dual")
     for robot, cable, hi, T in (
-        (single, 0, 9.0, 7.57),
-        (single, 2, 9.0, 7.81),
-        (dual, 1, 5.0, 3.16),
-        (dual, 3, 5.0, 3.19),
+        (single, 0, 9.0, 7.43),
+        (single, 2, 9.0, 7.68),
+        (dual, 1, 5.0, 3.09),
+        (dual, 3, 5.0, 3.13),
     ):
         assert tension_at_strain(robot, cable, 0.08, unloading=True, hi=hi) == pytest.approx(
             T, abs=0.005
         )  # [N]
     res = ccrobot.solve(single, one_cable(0, 9.5), unloading=True)
-    assert res.converged
-    assert tip_deg(res) == pytest.approx(129, abs=0.5)  # [deg]
-    assert 100 * float(res.peak_strain.max()) == pytest.approx(15.6, abs=0.05)  # [%]
+    assert res.converged and res.strain_limit_exceeded
+    assert tip_deg(res) == pytest.approx(135, abs=0.5)  # [deg]
+    assert 100 * float(res.peak_strain.max()) == pytest.approx(13.8, abs=0.05)  # [%]
 
 
 def test_demo_tensions():
-    """README: the demo's tensions (C1 6 N, C2 2.5 N, others 0.3 N): 37.9 deg, 2.37 %
-    loading; 62.4 deg, 5.26 % unloading."""
+    """README: the demo's tensions (C1 6 N, C2 2.5 N, others 0.3 N): 38.9 deg, 2.32 %
+    loading; 78.8 deg, 6.30 % unloading."""
     assert DEMO_TENSIONS == {"C1": 6.0, "C2": 2.5, **{f"C{k}": 0.3 for k in range(3, 9)}}
     robot = ccrobot.load_robot("dual")
-    for unloading, angle, pct in ((False, 37.9, 2.37), (True, 62.4, 5.26)):
+    for unloading, angle, pct in ((False, 38.9, 2.32), (True, 78.8, 6.30)):
         res = ccrobot.solve(robot, DEMO_TENSIONS, unloading=unloading)
         assert tip_deg(res) == pytest.approx(angle, abs=0.05)
         assert 100 * float(res.peak_strain.max()) == pytest.approx(pct, abs=0.005)
 
 
-@pytest.mark.parametrize(("tension", "angle"), [(1.0, 2.6), (3.0, 7.8), (5.0, 12.9), (7.0, 22.6)])
+@pytest.mark.parametrize(("tension", "angle"), [(1.0, 2.6), (3.0, 7.8), (5.0, 12.9), (7.0, 23.1)])
 def test_c3_row_of_the_table(tension, angle):
     """README "What the superelastic presets do", row `single`, C3 (the C1 row and 9.5 N are
     in test_presets.py)."""

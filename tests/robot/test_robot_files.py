@@ -74,7 +74,7 @@ def test_designer_units_are_converted_to_si_once():
     assert A.twist == 0.0 and B.twist == pytest.approx(-math.pi / 4, rel=1e-15)  # -45 deg
     assert A.root_length == pytest.approx(2.1e-4, rel=1e-15)  # 0.21 mm (FE, model.md 6)
     assert B.root_length == pytest.approx(1.5e-4, rel=1e-15)  # 0.15 mm
-    assert A.beam_depth == B.beam_depth == pytest.approx(2.25e-4, rel=1e-15)  # 0.225 mm (fit)
+    assert A.beam_depth == B.beam_depth == pytest.approx(2.26e-4, rel=1e-15)  # 0.226 mm (fit)
     assert robot.material.strain_limit == 0.08  # dimensionless in the file: no conversion
     assert robot.material.E == pytest.approx(4.705e10, rel=1e-15)  # 47.05 GPa -> Pa
     assert robot.material.E_m == pytest.approx(3.764e9, rel=1e-15)  # 3.764 GPa -> Pa

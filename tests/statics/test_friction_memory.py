@@ -57,10 +57,9 @@ def test_after_pulling_in_the_memory_law_is_the_loading_law(single):
 
 def test_single_stroke_gives_a_bounded_hysteresis_loop(single):
     """single, C1 0 -> 9.5 -> 0 N (the top of the documented range): the paper's unloading
-    law at 9.5 N bends the robot far past the loading equilibrium (53 deg -> 129 deg; the
-    issue's 49 -> 133 deg at 7 N was measured with the presets before the strain refit);
+    law at 9.5 N bends the robot far past the loading equilibrium (57 deg -> 135 deg);
     with memory the release starts where the loading ended, stays above the loading curve
-    (a hysteresis loop up to 16 deg wide), never exceeds the 9.5 N shape and returns to
+    (a hysteresis loop up to 18.9 deg wide), never exceeds the 9.5 N shape and returns to
     straight."""
     t = tensions(C1=9.5)
     levels, path = _stroke(single, t)
@@ -68,9 +67,10 @@ def test_single_stroke_gives_a_bounded_hysteresis_loop(single):
     angle = np.array([_bend_deg(r) for r in path])
     n = (len(levels) + 1) // 2
     up, down = angle[:n], angle[n - 1:][::-1]
-    assert 52.0 < up[-1] < 55.0  # [deg] the loading equilibrium at 9.5 N
+    assert 57.3 < up[-1] < 57.5  # [deg] the loading equilibrium at 9.5 N: 57.4
     assert _bend_deg(ccrobot.solve(single, t, unloading=True)) > 100.0  # the paper's law
-    assert np.all(down >= up - 1e-9) and np.any(down - up > 5.0)  # a loop, 7.7 deg wide
+    assert np.all(down >= up - 1e-9)  # a loop, 18.9 deg wide
+    assert (down - up).max() == pytest.approx(18.9, abs=0.05)  # [deg]
     assert down.max() <= up[-1] + 1e-9 and np.all(np.diff(angle[n - 1:]) <= 1e-9)
     assert abs(angle[-1]) < 1e-9
 
@@ -85,6 +85,29 @@ def test_small_reversal_sticks(single):
     np.testing.assert_array_equal(b.span_tensions[0, :2], 9.25)  # [N]
     np.testing.assert_array_equal(b.span_tensions[0, 2:], a.span_tensions[0, 2:])
     np.testing.assert_allclose(b.state, a.state, atol=1e-12)
+
+
+@pytest.mark.parametrize(("preset", "moved_um"), [("single", 44.3), ("dual", 93.7)])
+def test_small_reversal_sticks_only_near_the_top(preset, moved_um, request):
+    """docs/model.md section 2: a 0.25 N reversal on C1 sticks from 7.4 N up (7.35 N still
+    slips one span); 5.7 -> 5.45 N changes 6 of the 13 spans by more than 1 uN (the two
+    straight-entry spans follow the drive, the next four slip) and moves the tip by 44 um
+    (`single`) / 94 um (`dual`)."""
+    robot = request.getfixturevalue(preset)
+
+    def reversal(T):
+        a = ccrobot.solve(robot, tensions(C1=T))
+        b = ccrobot.solve(robot, tensions(C1=T - 0.25), previous=a)
+        assert b.converged
+        changed = np.abs(b.span_tensions[0, :13] - a.span_tensions[0, :13]) > 1e-6  # [N]
+        return changed, np.linalg.norm(b.tip_position - a.tip_position)
+
+    changed, moved = reversal(5.7)
+    assert changed.sum() == 6 and changed[:6].all()
+    assert moved * 1e6 == pytest.approx(moved_um, abs=0.05)  # [um]
+    changed, moved = reversal(7.4)
+    assert changed.sum() == 2 and moved < 1e-12  # [m]
+    assert reversal(7.35)[0].sum() == 3
 
 
 @pytest.mark.parametrize("preset", ["single", "dual"])

@@ -67,13 +67,14 @@ def test_warm_start_from_the_solution_converges_in_one_iteration(dual):
 
 
 def test_warm_start_from_a_neighbouring_load_saves_iterations(dual):
-    """A load 0.1 % away (a control loop's next sample): 6 iterations instead of 8. (The
-    iteration converges linearly, so the saving shrinks with the distance: measured, a
-    2.5 % step saves nothing on ``dual``.)"""
+    """A load 0.1 % away (a control loop's next sample): 6 iterations instead of 8 at
+    tol 1e-12 (4 instead of 5 at the default 1e-8, where two solves of one fixed point may
+    differ by 1e-8). (The iteration converges linearly, so the saving shrinks with the
+    distance: measured, a 2.5 % step saves nothing on ``dual``.)"""
     near = tensions(C1=4.0, C2=2.0)
-    cold_near = ccrobot.solve(dual, near)
-    cold = ccrobot.solve(dual, near * 1.001)
-    warm = ccrobot.solve(dual, near * 1.001, x0=cold_near)
+    cold_near = ccrobot.solve(dual, near, tol=1e-12)
+    cold = ccrobot.solve(dual, near * 1.001, tol=1e-12)
+    warm = ccrobot.solve(dual, near * 1.001, x0=cold_near, tol=1e-12)
     assert warm.converged and cold.converged
     assert warm.iterations < cold.iterations
     np.testing.assert_allclose(warm.state, cold.state, atol=1e-9)  # [m, rad]

@@ -87,8 +87,19 @@ def test_rims_fast_equals_loop(dual):
 
 
 def test_rim_geometry_comes_from_the_robot(dual):
-    """A wider notch gap (robot-file key ``notch_gap_mm``) lets the same load close nothing."""
+    """A wider notch gap (robot-file key ``notch_gap_mm``) lets the same load close nothing
+    (C2 = 7 N closes four notches with the preset's gap)."""
+    assert ccrobot.solve(dual, tensions(C2=7.0)).closed_notches.sum() == 4
     seg = [dataclasses.replace(s, notch_gap=1.2e-3) for s in dual.segments]
     wide = dataclasses.replace(dual, segments=tuple(seg))
-    res = ccrobot.solve(wide, tensions(C2=8.0))
+    res = ccrobot.solve(wide, tensions(C2=7.0))
     assert res.converged and not res.closed_notches.any() and res.min_ring_gap > 0
+
+
+@pytest.mark.parametrize(("T2", "closed"), [(5.0, 1), (5.5, 2), (7.0, 4), (8.0, 5), (10.0, 6)])
+def test_closed_notches_per_tension(dual, T2, closed):
+    """docs/model.md section 4: C2 = 5 N closes one notch, 5.5 N two, 7 N four, 8 N five,
+    10 N six, each held at zero gap."""
+    res = ccrobot.solve(dual, tensions(C2=T2))
+    assert res.converged and res.closed_notches.sum() == closed
+    assert abs(res.min_ring_gap) < 1e-13  # [m]

@@ -7,6 +7,7 @@ from ccrobot.beams.material import (
     moment_from_curvature,
     secant_stiffness,
 )
+from ccrobot.beams.moment import mean_bending_moment
 from ccrobot.beams.tbcm import (
     VARIANT_BCM,
     VARIANT_E,
@@ -20,4 +21,4 @@ from ccrobot.beams.tbcm import (
 
 __all__ = ["LINEAR", "SUPERELASTIC", "VARIANTS", "VARIANT_BCM", "VARIANT_E", "VARIANT_EB",
            "VARIANT_H", "beam_coefficients", "beam_response", "curvature_from_moment",
-           "moment_from_curvature", "secant_stiffness", "shear_parameter"]
+           "mean_bending_moment", "moment_from_curvature", "secant_stiffness", "shear_parameter"]

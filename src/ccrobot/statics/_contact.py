@@ -22,6 +22,7 @@ import math
 from numba import njit
 
 from ccrobot.beams.material import secant_stiffness
+from ccrobot.beams.moment import mean_bending_moment
 from ccrobot.beams.tbcm import VARIANT_BCM, VARIANT_EB, beam_coefficients, beam_response
 from ccrobot.cables import spans_with_memory
 
@@ -133,9 +134,11 @@ def beam_contact_load(i, e, loads_in, model, variant, R_B, P_tip, q_ext, c_ext):
 
 
 @njit(cache=True, fastmath=_FAST, error_model="numpy")
-def _response(Fr, Fz, Mb, th_lever, N, side, bm, material, variant):
+def _response(Fr, Fz, Mb, state, N, side, bm, material, variant):
     """Beam response to tip loads plus a rim force N at rim ``side`` (+1 / -1 in the bending
-    frame's x): (y, theta, x, ok, EI, gap) with gap the rim gap on that side [m]."""
+    frame's x): (y, theta, x, ok, EI, gap) with gap the rim gap on that side [m]. ``state``
+    (r, z, theta) gives the rim force's lever arm and the mean moment's arms."""
+    th_lever = state[2]
     h = bm[1]
     dL = bm[4]
     rho = bm[8]
@@ -144,8 +147,8 @@ def _response(Fr, Fz, Mb, th_lever, N, side, bm, material, variant):
     if N != 0.0:  # (the common open-notch call needs no lever)
         Fz_t = Fz + N
         Mb_t = Mb - (side * rho * math.cos(th_lever) - dL * math.sin(th_lever)) * N
-    EI = secant_stiffness(Mb_t + 0.5 * h * Fr, material[1], material[2], material[3], bm[3],
-                          bm[2], int(material[0]))
+    EI = secant_stiffness(mean_bending_moment(Fr, Fz_t, Mb_t, state[0], state[1], th_lever),
+                          material[1], material[2], material[3], bm[3], bm[2], int(material[0]))
     f = Fr * h * h / EI
     p = Fz_t * h * h / EI
     m = Mb_t * h / EI
@@ -167,18 +170,19 @@ def rim_gap(z, th, side, bm):
 
 
 @njit(cache=True, fastmath=_FAST, error_model="numpy")
-def beam_with_rims(Fr, Fz, Mb, th_state, bm, material, variant):
+def beam_with_rims(Fr, Fz, Mb, state, bm, material, variant):
     """Beam response with the rims of its notch as a unilateral contact.
 
     Returns (y, theta, x, EI, N, code): N >= 0 [N] the rim force (0: the notch is open),
     ``code`` RIM_OK, RIM_BUCKLED (the tip loads buckle the beam: the axial load is halved
     until it is stable, as the map does without rims) or RIM_FAILED (no rim force holds the
     gap at 0: the 1-D solve did not bracket or converge). The rim force acts on the distal
-    ring along the bending frame's +z at the rim point, its lever arm taken at the state's
-    rotation ``th_state`` (equal to the response's at a fixed point).
+    ring along the bending frame's +z at the rim point, its lever arm taken at the ``state``'s
+    rotation, the mean moment's arms at its (r, z, theta) (equal to the response's at a fixed
+    point).
     """
     h = bm[1]
-    y, th, xa, ok, EI, _ = _response(Fr, Fz, Mb, th_state, 0.0, 1.0, bm, material, variant)
+    y, th, xa, ok, EI, _ = _response(Fr, Fz, Mb, state, 0.0, 1.0, bm, material, variant)
     if not ok:
         p = Fz * h * h / EI
         f = Fr * h * h / EI
@@ -205,7 +209,7 @@ def beam_with_rims(Fr, Fz, Mb, th_state, bm, material, variant):
     n_hi = -g0 * EI / (bm[8] * bm[8] * h)
     g_hi = -1.0
     for _ in range(60):
-        y, th, xa, ok, EI, g_hi = _response(Fr, Fz, Mb, th_state, n_hi, side, bm, material,
+        y, th, xa, ok, EI, g_hi = _response(Fr, Fz, Mb, state, n_hi, side, bm, material,
                                             variant)
         if ok and g_hi >= 0.0:
             break
@@ -219,7 +223,7 @@ def beam_with_rims(Fr, Fz, Mb, th_state, bm, material, variant):
     n = n_hi
     for _ in range(100):
         n = n_hi - g_hi * (n_hi - n_lo) / (g_hi - g_lo)
-        y, th, xa, ok, EI, g = _response(Fr, Fz, Mb, th_state, n, side, bm, material, variant)
+        y, th, xa, ok, EI, g = _response(Fr, Fz, Mb, state, n, side, bm, material, variant)
         if not ok:
             return y, th, xa, EI, n, RIM_FAILED
         if abs(g) < tol:

@@ -38,6 +38,7 @@ import numpy as np
 from numba import njit
 
 from ccrobot.beams.material import secant_stiffness_and_curvature
+from ccrobot.beams.moment import mean_bending_moment
 from ccrobot.beams.tbcm import beam_response
 from ccrobot.cables import cable_spans
 from ccrobot.kinematics import beam_angle_cos_sin, ring_frames_from_state
@@ -206,11 +207,12 @@ def _iteration_map(x, loads_in, model, variant, work):
         Fr += dFr
         Fz += dFz
         Mb += dM
-        # secant stiffness at the mean bending moment along the beam, M + F_r h / 2; the
+        # secant stiffness at the mean bending moment along the beam (at the state); the
         # inverse material law warm-started from this beam's curvature of the last map
-        EI, kappa[i] = secant_stiffness_and_curvature(Mb + 0.5 * h * Fr, material[1],
-                                                      material[2], material[3], beam[i, 3],
-                                                      beam[i, 2], int(material[0]), kappa[i])
+        M_mean = mean_bending_moment(Fr, Fz, Mb, x[i, 0], x[i, 1], x[i, 2])
+        EI, kappa[i] = secant_stiffness_and_curvature(M_mean, material[1], material[2],
+                                                      material[3], beam[i, 3], beam[i, 2],
+                                                      int(material[0]), kappa[i])
         # axial number scaled so that the elongation stays F_z / (E A) h (linear in tension)
         f = Fr * h * h / EI
         p = Fz * h * h / EI
@@ -233,7 +235,7 @@ def _iteration_map(x, loads_in, model, variant, work):
         elif xa * h + beam[i, 9] - beam[i, 8] * abs(th) <= 0.0:
             # the notch may close (|sin th| <= |th|; exact for dL = 0, conservative else):
             # the response with its rims as a unilateral contact
-            y, th, xa, EI, N, rim = beam_with_rims(Fr, Fz, Mb, x[i, 2], beam[i], material,
+            y, th, xa, EI, N, rim = beam_with_rims(Fr, Fz, Mb, x[i], beam[i], material,
                                                    variant)
             if rim == RIM_FAILED and code == _MAP_OK:
                 code = _MAP_RIM_FAILED

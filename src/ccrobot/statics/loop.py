@@ -15,6 +15,7 @@ import math
 import numpy as np
 
 from ccrobot.beams.material import secant_stiffness
+from ccrobot.beams.moment import mean_bending_moment
 from ccrobot.beams.tbcm import VARIANT_BCM, VARIANT_EB, beam_coefficients, beam_response
 from ccrobot.cables.friction import spans_with_memory
 from ccrobot.kinematics import (
@@ -41,6 +42,7 @@ from ccrobot.statics.status import Status
 
 _beam_response = beam_response.py_func
 _secant_stiffness = secant_stiffness.py_func
+_mean_bending_moment = mean_bending_moment.py_func
 _spans_with_memory = spans_with_memory.py_func
 _beam_coefficients = beam_coefficients.py_func
 
@@ -113,10 +115,12 @@ def rim_gap(model: ModelArrays, i: int, z: float, th: float, side: float) -> flo
     return z - side * b[B_RIM] * math.sin(th) - dL * math.cos(th) - dL - (b[B_H] - 2 * dL) + b[B_GAP]
 
 
-def beam_with_rims(model: ModelArrays, i: int, load: np.ndarray, th_state: float,
+def beam_with_rims(model: ModelArrays, i: int, load: np.ndarray, state: np.ndarray,
                    variant: int) -> tuple[np.ndarray, bool, bool, float]:
     """The response (r, z, theta) of beam i to its tip load (F_r, F_z, M) with its notch's
-    rims as a unilateral contact; returns (response, buckled, rim_failed, rim force N)."""
+    rims as a unilateral contact, the rim lever arm and the mean moment's arms at ``state``
+    (r, z, theta); returns (response, buckled, rim_failed, rim force N)."""
+    th_state = state[2]
     b = model.beam[i]
     mat = model.material
     h = b[B_H]
@@ -125,8 +129,8 @@ def beam_with_rims(model: ModelArrays, i: int, load: np.ndarray, th_state: float
         Fr = load[0]
         Fz = load[1] + N
         Mb = load[2] - (side * b[B_RIM] * math.cos(th_state) - b[B_DL] * math.sin(th_state)) * N
-        EI = _secant_stiffness(Mb + 0.5 * h * Fr, mat[1], mat[2], mat[3], b[B_B], b[B_W],
-                               int(mat[0]))
+        EI = _secant_stiffness(_mean_bending_moment(Fr, Fz, Mb, *state), mat[1], mat[2], mat[3],
+                               b[B_B], b[B_W], int(mat[0]))
         f, p, m = Fr * h * h / EI, Fz * h * h / EI, Mb * h / EI
         ea = b[B_E] * EI / b[B_EI]
         y, th, xa, ok = _beam_response(f, p, m, ea, b[B_PHI], variant)
@@ -153,7 +157,7 @@ def beam_with_rims(model: ModelArrays, i: int, load: np.ndarray, th_state: float
     # the rim force that closes the gap exactly: the same bracket and Illinois steps as
     # the compiled kernel (ccrobot.statics._contact.beam_with_rims)
     n_lo, g_lo = 0.0, gap
-    n_hi = -gap * model_ei(model, i, load) / (b[B_RIM] ** 2 * h)
+    n_hi = -gap * model_ei(model, i, load, state) / (b[B_RIM] ** 2 * h)
     g_hi = g(n_hi)
     for _ in range(60):
         if g_hi >= 0:
@@ -188,12 +192,12 @@ def beam_with_rims(model: ModelArrays, i: int, load: np.ndarray, th_state: float
     return np.array([y * h, h * (1 + xa), th]), False, failed, n
 
 
-def model_ei(model: ModelArrays, i: int, load: np.ndarray) -> float:
-    """Secant EI of beam i at its tip load (the rim-force bracket's first guess)."""
+def model_ei(model: ModelArrays, i: int, load: np.ndarray, state: np.ndarray) -> float:
+    """Secant EI of beam i at its tip load and state (the rim-force bracket's first guess)."""
     b = model.beam[i]
     mat = model.material
-    return _secant_stiffness(load[2] + 0.5 * b[B_H] * load[0], mat[1], mat[2], mat[3], b[B_B],
-                             b[B_W], int(mat[0]))
+    return _secant_stiffness(_mean_bending_moment(load[0], load[1], load[2], *state), mat[1],
+                             mat[2], mat[3], b[B_B], b[B_W], int(mat[0]))
 
 
 def iteration_map(model: ModelArrays, x: np.ndarray, tensions: np.ndarray, friction: tuple,
@@ -260,7 +264,7 @@ def iteration_map(model: ModelArrays, x: np.ndarray, tensions: np.ndarray, frict
         load = np.array([F_local[0], F_local[2], M_local[1]]) + extra
         # line 12: the beam's deformation (material secant stiffness at the mean moment),
         # with the rims of its notch
-        x_new[i], b_flag, r_flag, _ = beam_with_rims(model, i, load, x[i, 2], variant)
+        x_new[i], b_flag, r_flag, _ = beam_with_rims(model, i, load, x[i], variant)
         buckled |= b_flag
         rim_failed |= r_flag
     return x_new, buckled, rim_failed
