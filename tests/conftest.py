@@ -9,6 +9,15 @@ from __future__ import annotations
 import pytest
 
 import ccrobot
+import ccrobot.cli
+
+
+@pytest.fixture(autouse=True)
+def _no_first_run_notice(monkeypatch):
+    """The CLI's first-run notice depends on whether this source's kernels are cached yet,
+    which changes during a test session; tests of CLI output see no notice
+    (tests/cli/test_progress_cli.py tests it on its own)."""
+    monkeypatch.setattr(ccrobot.cli, "_kernels_cold", lambda: False)
 
 
 @pytest.fixture(scope="session")

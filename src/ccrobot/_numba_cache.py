@@ -34,7 +34,7 @@ import sys
 import time
 from pathlib import Path
 
-__all__ = ["configure", "keyed_cache_dir", "prune", "source_hash"]
+__all__ = ["configure", "is_cold", "keyed_cache_dir", "prune", "source_hash"]
 
 ENV = "NUMBA_CACHE_DIR"
 #: A sibling hash folder unused for this long is removed [s] (7 days).
@@ -113,6 +113,28 @@ def _mark_used(folder: Path) -> None:
         (folder / STAMP).touch()
     except OSError:
         pass
+
+
+def is_cold(folder: str | Path | None = None) -> bool:
+    """True when ``folder`` (default: the one :func:`configure` chose) holds no compiled
+    kernel yet (no numba index file ``*.nbi`` anywhere below it): the next kernel call
+    compiles. Cheap: it stops at the first index file. False when keying is off and no folder
+    is given (the cache is then numba's own business)."""
+    folder = configured if folder is None else Path(folder)
+    if folder is None:
+        return False
+    stack = [str(folder)]
+    while stack:
+        try:
+            with os.scandir(stack.pop()) as it:
+                for entry in it:
+                    if entry.name.endswith(".nbi"):
+                        return False
+                    if entry.is_dir(follow_symlinks=False):
+                        stack.append(entry.path)
+        except OSError:
+            continue
+    return True
 
 
 def configure(root: str | Path | None = None) -> Path | None:

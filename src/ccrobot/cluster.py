@@ -11,13 +11,17 @@ from __future__ import annotations
 
 from contextlib import contextmanager
 
+from ccrobot.extras import require
+
 __all__ = ["chunks", "dask_client", "open_client"]
 
 
 def open_client(scheduler: str | None, workers: int):
     """(client, cluster): a ``distributed.Client`` of the scheduler at ``scheduler``
     (``tcp://host:port``; cluster None), else of a new LocalCluster of ``workers`` processes,
-    one thread each (close both when done; :func:`dask_client` does)."""
+    one thread each (close both when done; :func:`dask_client` does). Without the ``cluster``
+    extra: :class:`ccrobot.extras.MissingExtraError`."""
+    require("distributed", "cluster", "a Dask cluster (sweeps, multi-start identification)")
     from distributed import Client, LocalCluster
 
     if scheduler:

@@ -4,7 +4,10 @@ A load case is a tension sweep (``steps`` levels from 0 to the case's tensions; 
 sweeps go back down, starting from the loading equilibrium at the top level, untimed), each
 solve warm-started from the previous converged one, as a controller would call the
 model. Per model and case the run records the tip pose at every level, the statuses and the
-solve rate (levels / wall time, one thread, after a warm-up solve). Pairwise differences are
+solve rate (solves / wall time, one thread, after a warm-up solve). :func:`compare_models`
+times each model over at least ``MIN_SOLVES`` (100) solves or ``MIN_SECONDS`` (1 s) of
+solving, whichever comes first, by repeating the same warm-started sweep (the poses are those
+of the first sweep; every repeat does the same work), so that a rate is not two timer reads. Pairwise differences are
 the mean and max over the levels of the tip position distance [mm] and of the angle between
 the tip axes [deg].
 
@@ -33,6 +36,9 @@ from ccrobot.robot.loading import load_robot
 from ccrobot.units import G, deg_from_rad, mm_from_m
 
 TIP_MASS = 0.025  # kg
+#: compare_models repeats each timed sweep until this many solves, or MIN_SECONDS [s] of them
+MIN_SOLVES = 100
+MIN_SECONDS = 1.0
 
 
 @dataclass(frozen=True)
@@ -78,10 +84,12 @@ class ModelRun:
     seconds: float
     shape: np.ndarray  # (N + 1, 3) ring origins at the top level [m]
     extra: dict = field(default_factory=dict)
+    n_timed: int = 0  # solves timed in ``seconds`` (0: one sweep, len(levels))
 
     @property
     def rate_hz(self) -> float:
-        return len(self.levels) / self.seconds
+        """Solves per second of wall time over the timed solves."""
+        return (self.n_timed or len(self.levels)) / self.seconds
 
 
 def _tip_angle_deg(T: np.ndarray) -> np.ndarray:
@@ -95,10 +103,19 @@ def _tip_differences(T_a: np.ndarray, T_b: np.ndarray) -> tuple[np.ndarray, np.n
 
 
 def run_case(
-    model: str, case: Case, steps: int, robots: dict, options: dict | None = None
+    model: str,
+    case: Case,
+    steps: int,
+    robots: dict,
+    options: dict | None = None,
+    *,
+    min_solves: int = 0,
+    min_seconds: float = 0.0,
 ) -> ModelRun:
     """One model on one case's sweep (see the module docstring); ``options`` are passed to
-    :func:`ccrobot.baselines.solve_model` (e.g. ``tol``, ``steps_per_beam``)."""
+    :func:`ccrobot.baselines.solve_model` (e.g. ``tol``, ``steps_per_beam``). The timed sweep
+    is repeated while fewer than ``min_solves`` solves and less than ``min_seconds`` [s] have
+    been timed (defaults: one sweep)."""
     robot = robots.setdefault(case.robot, load_robot(case.robot))
     top = np.asarray(case.tensions)
     levels = np.linspace(0.0, 1.0, steps + 1)[1:]
@@ -108,23 +125,33 @@ def run_case(
     if case.tip_force is not None:
         kw["tip_force"] = np.asarray(case.tip_force)
     solve_model(model, robot, levels[0] * top, **kw)  # warm-up (compilation, caches)
-    tips, stats = [], []
-    prev = None
+    start = None
     if case.unloading:  # release after pulling in: start from the loading equilibrium
         kw_load = dict(kw, unloading=False)
-        start = solve_model(model, robot, top, **kw_load)
-        prev = start if start.converged else None
-    shape = None
+        first = solve_model(model, robot, top, **kw_load)
+        start = first if first.converged else None
+
+    def sweep() -> tuple[list, list, object]:
+        tips, stats, shape, prev = [], [], None, start
+        for lam in levels:
+            res = solve_model(model, robot, lam * top, x0=prev, **kw)
+            if res.converged:
+                prev = res
+            tips.append(res.tip_pose)
+            stats.append(int(res.status))
+            if lam == 1.0:
+                shape = res
+        return tips, stats, shape
+
     t0 = time.perf_counter()
-    for lam in levels:
-        res = solve_model(model, robot, lam * top, x0=prev, **kw)
-        if res.converged:
-            prev = res
-        tips.append(res.tip_pose)
-        stats.append(int(res.status))
-        if lam == 1.0:
-            shape = res
+    tips, stats, shape = sweep()
     seconds = time.perf_counter() - t0
+    n_timed = len(levels)
+    while n_timed < min_solves and seconds < min_seconds:
+        t0 = time.perf_counter()
+        sweep()
+        seconds += time.perf_counter() - t0
+        n_timed += len(levels)
     pts = np.concatenate(
         [np.zeros((1, 3)), shape.T_base_beam_tip[:, :3, 3], shape.tip_pose[None, :3, 3]]
     )
@@ -137,11 +164,22 @@ def run_case(
         seconds,
         pts,
         extra=dict(options or {}),
+        n_timed=n_timed,
     )
 
 
-def compare_models(models=DEFAULT_MODELS, cases=None, steps: int = 10) -> list[ModelRun]:
-    """Run every model on every case; returns the runs (see the module docstring)."""
+def compare_models(
+    models=DEFAULT_MODELS,
+    cases=None,
+    steps: int = 10,
+    *,
+    min_solves: int = MIN_SOLVES,
+    min_seconds: float = MIN_SECONDS,
+    progress=None,
+) -> list[ModelRun]:
+    """Run every model on every case; returns the runs (see the module docstring). Rates:
+    each timed over ``min_solves`` solves or ``min_seconds`` [s], whichever comes first;
+    ``progress(done, total)`` after each run."""
     for m in models:
         if m not in MODELS:
             raise ValueError(f"model {m!r}: must be one of {', '.join(MODELS)}")
@@ -149,7 +187,15 @@ def compare_models(models=DEFAULT_MODELS, cases=None, steps: int = 10) -> list[M
         raise ValueError(f"steps = {steps!r}: must be an integer >= 1")
     cases = default_cases() if cases is None else cases
     robots: dict = {}
-    return [run_case(m, c, steps, robots) for c in cases for m in models]
+    jobs = [(m, c) for c in cases for m in models]
+    runs = []
+    for k, (m, c) in enumerate(jobs, start=1):
+        runs.append(
+            run_case(m, c, steps, robots, min_solves=min_solves, min_seconds=min_seconds)
+        )
+        if progress is not None:
+            progress(k, len(jobs))
+    return runs
 
 
 def pair_table(runs: list[ModelRun]) -> list[dict]:
@@ -175,6 +221,23 @@ def pair_table(runs: list[ModelRun]) -> list[dict]:
     return rows
 
 
+def timing_note(runs: list[ModelRun]) -> str:
+    """How the rates were timed, in words (printed by ``ccrobot compare`` and in compare.md).
+
+    >>> run = ModelRun("tbcm", default_cases()[0], np.ones(10), None, None, 0.004, None,
+    ...                n_timed=110)
+    >>> timing_note([run])
+    'each model timed over its sweep repeated to >= 100 solves or >= 1 s (whichever came first): 110-110 solves in 0.004-0.004 s'
+    """
+    n = [r.n_timed or len(r.levels) for r in runs]
+    t = [r.seconds for r in runs]
+    return (
+        f"each model timed over its sweep repeated to >= {MIN_SOLVES} solves or >= "
+        f"{MIN_SECONDS:g} s (whichever came first): {min(n)}-{max(n)} solves in "
+        f"{min(t):.3g}-{max(t):.3g} s"
+    )
+
+
 def model_table(runs: list[ModelRun], reference: str = "tbcm") -> list[dict]:
     ref = {r.case.name: r for r in runs if r.model == reference}
     rows = []
@@ -186,6 +249,8 @@ def model_table(runs: list[ModelRun], reference: str = "tbcm") -> list[dict]:
             "robot": r.case.robot,
             "rate_hz": r.rate_hz,
             "n_solves": len(r.levels),
+            "timed_solves": r.n_timed or len(r.levels),
+            "timed_s": r.seconds,
             "n_converged": int(np.sum(r.status == 0)),
             "worst_status": int(r.status.max()),
             "tip_x_mm": top[0, 3] * 1e3,
@@ -306,7 +371,8 @@ def write_comparison(
     md = [
         "# Model comparison",
         "",
-        "Rates: solves per second of warm-started sweeps on one thread, this run.",
+        "Rates: solves per second of wall time of warm-started sweeps on one thread, this run;"
+        f" {timing_note(runs)}.",
         "",
         _markdown(mrows, [c for c in mrows[0] if c != "robot"]),
         "",

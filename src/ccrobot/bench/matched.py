@@ -141,12 +141,18 @@ def matched_comparison(
     *,
     quick: bool = False,
     target: float = TARGET_MM,
+    progress=None,
 ) -> list[MatchedRun]:
-    """Every model on every case at matched accuracy; ``models`` any of the registry's."""
+    """Every model on every case at matched accuracy; ``models`` any of the registry's;
+    ``progress(done, total)`` after each model and case."""
     robots: dict = {}
-    return [
-        match_model(m, c, steps, robots, quick=quick, target=target) for c in cases for m in models
-    ]
+    jobs = [(m, c) for c in cases for m in models]
+    runs = []
+    for k, (m, c) in enumerate(jobs, start=1):
+        runs.append(match_model(m, c, steps, robots, quick=quick, target=target))
+        if progress is not None:
+            progress(k, len(jobs))
+    return runs
 
 
 def _setting_text(setting: dict) -> str:

@@ -17,6 +17,7 @@ from ccrobot.estimation import ContactEstimator
 from ccrobot.estimation.scoring import METRIC_KEYS, estimate_arrays, score_estimates
 from ccrobot.files import save_figure, write_text
 from ccrobot.frames import Recording, Stream, write_recording
+from ccrobot.progress import phase
 from ccrobot.robot import load_robot
 from ccrobot.twin import Drive
 
@@ -140,13 +141,16 @@ def run_perception_experiment(
     perception.csv (one row per protocol and method) in ``out``; returns the rows."""
     from ccrobot.twin import run_probe, run_protocol
 
-    sessions = {
-        "contact": run_protocol("contact", seed=seed, quick=quick),
-        "probe": run_probe(seed=seed, quick=quick, n_presses=4 if quick else 12),
-    }
+    phase(progress, "contact session", unit="truth knots")
+    sessions = {"contact": run_protocol("contact", seed=seed, quick=quick, progress=progress)}
+    phase(progress, "probe session", unit="truth knots")
+    sessions["probe"] = run_probe(
+        seed=seed, quick=quick, n_presses=4 if quick else 12, progress=progress
+    )
     rows = []
     for name, rec in sessions.items():
         for method in ("weighted", "paper"):
+            phase(progress, f"{name}, {method}", unit="frames")
             _, m = estimate_session(rec, method, every=every, progress=progress)
             rows.append({"protocol": name, "method": method, "seed": seed, **m})
     buf = io.StringIO()

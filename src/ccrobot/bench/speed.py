@@ -294,9 +294,12 @@ def machine_description() -> str:
             f"numba {numba.__version__}, numpy {np.__version__}")
 
 
-def run_speed_benchmark(robots=("dual-linear", "dual"), quick: bool = False) -> str:
-    """Run the benchmark and return its report (Markdown table)."""
+def run_speed_benchmark(robots=("dual-linear", "dual"), quick: bool = False, progress=None) -> str:
+    """Run the benchmark and return its report (Markdown table); ``progress(done, total)``
+    after each of its parts (each robot, the Solver, the acceleration table, a fresh process)."""
     kw = dict(n_single=300, n_loop=3, n_batch=2000, repeats=1) if quick else {}
+    total = len(robots) + 3
+    say = progress or (lambda done, total: None)
     threads = numba.get_num_threads()
     lines = [
         f"machine: {machine_description()}; numba threads for batches: {threads}",
@@ -305,8 +308,9 @@ def run_speed_benchmark(robots=("dual-linear", "dual"), quick: bool = False) -> 
         "| batch, light output [1/s] | mean iterations | converged |",
         "|---|---|---|---|---|---|---|---|",
     ]
-    for name in robots:
+    for k, name in enumerate(robots):
         f = measure_robot(name, **kw)
+        say(k + 1, total)
         lines.append(
             f"| {f.robot} | {f.single_rate_hz:,.0f} | {f.loop_rate_hz:,.1f} | "
             f"{f.single_rate_hz / f.loop_rate_hz:,.0f}x | {f.batch_rate_hz:,.0f} | "
@@ -315,8 +319,11 @@ def run_speed_benchmark(robots=("dual-linear", "dual"), quick: bool = False) -> 
         )
     lines += [""] + solver_lines(measure_solver(n_calls=500 if quick else 2000,
                                                 repeats=1 if quick else 5))
+    say(len(robots) + 1, total)
     lines += [""] + acceleration_table(n=400 if quick else 2000)
+    say(len(robots) + 2, total)
     imp, first = first_call_seconds()
+    say(total, total)
     lines += ["", f"fresh process: import ccrobot {imp:.2f} s, first solve {first:.3f} s "
               "(with the compiled-code cache warm)"]
     return "\n".join(lines)

@@ -45,6 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from ccrobot.cluster import chunks, dask_client
+from ccrobot.extras import require
 from ccrobot.files import atomic_write, check_outputs, save_figure, write_text
 from ccrobot.robot import Robot, load_robot
 from ccrobot.robot.loading import robot_from_toml_dict
@@ -368,6 +369,7 @@ def run_sweep(
             if progress:
                 progress(n + 1, len(valid))
         return _rows(points, results)
+    require("distributed", "cluster", "a sweep on Dask (--workers 0 runs it here)")
     from distributed import as_completed
 
     with dask_client(client, scheduler, workers) as client:

@@ -239,6 +239,7 @@ def run_table2(
     identify: bool = False,
     identify_seed: int | None = None,
     identify_on: str = "same-robot",
+    progress=None,
 ) -> Table2Run:
     """Simulate every case, score every model (with and without sensor noise), write the
     table (``table2.csv``, ``table2.md``, ``table2_noise_free.csv``), the sessions and the
@@ -246,7 +247,8 @@ def run_table2(
 
     ``identify``: add the row "This (identified)" (``tbcm_identified``): the TBCM on the
     robot identified (:func:`identify_robots`) on the same cases recorded with
-    ``identify_seed`` (default ``seed + 1``), never on the scored sessions."""
+    ``identify_seed`` (default ``seed + 1``), never on the scored sessions.
+    ``progress(done, total)`` after each case's simulation and each model's scoring."""
     for c in cases:
         get_protocol(c)
     for m in models:
@@ -260,9 +262,19 @@ def run_table2(
         identified = identify_robots(
             cases, seed=seed, train_seed=seed + 1 if identify_seed is None else identify_seed,
             identify_on=identify_on, quick=quick, log=log)
+    n_runs = len(models) + (1 if identify else 0)
+    total, done = len(cases) * (1 + n_runs * (2 if noise_free else 1)), 0
+
+    def step() -> None:
+        nonlocal done
+        done += 1
+        if progress is not None:
+            progress(done, total)
+
     for case in cases:
         s = run_protocol(case, seed=seed, quick=quick)
         sessions[case] = s
+        step()
         robot = robots.setdefault(s.meta["robot"], load_robot(s.meta["robot"]))
         frames = tuple(
             int(np.argmin(np.abs(s["tracker"].time - s["truth"].time[k])))
@@ -277,6 +289,7 @@ def run_table2(
                 sc = replace(sc, model=key)
             scores.append(sc)
             rows.append(sc.row())
+            step()
             if log:
                 r = rows[-1]
                 log(
@@ -290,6 +303,7 @@ def run_table2(
             for m, key, rob in runs:
                 r0 = score_model(m, s0, rob, friction=friction).row()
                 rows_nf.append(dict(r0, model=key))
+                step()
     run = Table2Run(rows, rows_nf, scores, sessions, time.perf_counter() - t_start, identified)
     if out is not None:
         write_outputs(run, Path(out), force=force)

@@ -22,6 +22,7 @@ import os
 import sys
 import traceback
 
+from ccrobot import __version__, _numba_cache, progress
 from ccrobot.cli.bench import add_bench_parser
 from ccrobot.cli.calibrate import add_calibrate_parser
 from ccrobot.cli.compare import add_compare_parser
@@ -50,6 +51,9 @@ EXIT_USAGE = 2
 EXIT_IO = 3
 EXIT_INTERNAL = 70  # EX_SOFTWARE of sysexits.h
 EXIT_INTERRUPTED = 130
+#: The first-run notice's estimate of a full kernel compile [s]: `ccrobot demo` on a fresh
+#: clone of the 2-core development machine, idle (docs/cli.md, "The first-run notice").
+FIRST_COMPILE_S = 60
 #: Longest error message printed (characters); longer ones are cut with a count.
 MAX_MESSAGE = 1000
 
@@ -64,6 +68,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--debug", action="store_true", help="show the traceback of an error (or CCROBOT_DEBUG=1)"
     )
+    parser.add_argument("--version", action="version", version=f"ccrobot {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     # one module per command group; each registers its own subcommands
@@ -76,13 +81,56 @@ def build_parser() -> argparse.ArgumentParser:
     add_run_parser(sub)
     add_identify_parser(sub)
     add_sweep_parser(sub)
+    _add_output_flags(parser)
     return parser
+
+
+def _add_output_flags(parser: argparse.ArgumentParser) -> None:
+    """``--quiet`` and ``--json`` on every command (docs/cli.md), unless it has its own."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for child in action.choices.values():
+                _add_output_flags(child)
+    if "func" not in parser._defaults:
+        return
+    flags = parser._option_string_actions
+    if "--quiet" not in flags:
+        parser.add_argument("--quiet", action="store_true", help="no progress or notices on stderr")
+    if "--json" not in flags:
+        parser.add_argument(
+            "--json",
+            action="store_true",
+            help="progress and notices as one JSON object per line on stderr",
+        )
+
+
+def _kernels_cold() -> bool:
+    """No compiled kernel is cached yet for this source (the next kernel call compiles)."""
+    return _numba_cache.is_cold()
+
+
+def _configure_output(args: argparse.Namespace) -> None:
+    """Progress mode from ``--quiet`` / ``--json``, then the first-run notice if the compiled
+    kernels are not cached yet."""
+    if getattr(args, "quiet", False) is True:
+        progress.configure("quiet")
+    elif getattr(args, "json", False) is True:
+        progress.configure("json")
+    else:
+        progress.configure("text")
+    if _kernels_cold():
+        progress.notice(
+            f"compiling kernels, first run only, about {FIRST_COMPILE_S} s", kind="compile"
+        )
 
 
 def exit_code_of(exc: BaseException) -> int:
     """The exit code of an exception that ended a command (the one mapping of the CLI)."""
+    from ccrobot.extras import MissingExtraError
     from ccrobot.files import WriteError
 
+    if isinstance(exc, MissingExtraError):
+        return EXIT_USAGE  # the message names the extra to install
     if isinstance(exc, KeyboardInterrupt):
         return EXIT_INTERRUPTED
     if isinstance(exc, WriteError):
@@ -115,6 +163,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     debug = args.debug or os.environ.get("CCROBOT_DEBUG", "") not in ("", "0")
+    _configure_output(args)
     try:
         return int(args.func(args) or 0)
     except (Exception, KeyboardInterrupt) as exc:
@@ -135,4 +184,3 @@ def main(argv: list[str] | None = None) -> int:
             kind = "I/O error" if code == EXIT_IO else "error"
             print(f"{prog}: {kind}: {_message(exc)}", file=sys.stderr)
         return code
-

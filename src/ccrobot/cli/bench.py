@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from ccrobot.progress import Progress
+
 
 def cmd_bench_speed(args: argparse.Namespace) -> int:
     from ccrobot.bench.speed import run_speed_benchmark
@@ -12,7 +14,9 @@ def cmd_bench_speed(args: argparse.Namespace) -> int:
     robots = tuple(args.robot) if args.robot else ("dual-linear", "dual")
     for name in robots:  # a bad --robot fails here, before minutes of benchmarking
         load_robot(name)
-    print(run_speed_benchmark(robots=robots, quick=args.quick))
+    with Progress("bench speed", unit="parts") as bar:
+        report = run_speed_benchmark(robots=robots, quick=args.quick, progress=bar)
+    print(report)
     return 0
 
 
@@ -20,7 +24,9 @@ def cmd_bench_sensing(args: argparse.Namespace) -> int:
     from ccrobot.bench.inference import bench_inference
     from ccrobot.bench.speed import machine_description
 
-    figures = bench_inference()
+    with Progress("bench sensing", 1, "parts") as bar:
+        figures = bench_inference()
+        bar(1)
     print(f"machine: {machine_description()}")
     print(f"single 8-channel sample: {figures['single_sample_latency_us']:.1f} us median, "
           f"{figures['single_sample_latency_p99_us']:.1f} us p99")
@@ -44,13 +50,18 @@ def cmd_bench_estimate(args: argparse.Namespace) -> int:
 
     if args.frames < 10:
         raise ValueError(f"--frames {args.frames}: must be >= 10")
+    methods = args.method or ("weighted", "paper")
+    bar = Progress("bench estimate", len(methods) + 1, "parts")
     rec = run_protocol("contact", seed=args.seed, quick=True)
+    bar(1)
     print(f"machine: {machine_description()}")
-    for method in args.method or ("weighted", "paper"):
+    for k, method in enumerate(methods):
         r = bench_estimate(rec, method=method, frames=args.frames)
+        bar(k + 2)
         print(f"{method}: {r['rate_hz']:.0f} updates/s on one core, p50 {r['p50_ms']:.3f} ms, "
               f"p99 {r['p99_ms']:.3f} ms, max {r['max_ms']:.3f} ms ({r['frames']} frames of "
               "the quick contact session)")
+    bar.close()
     return 0
 
 
@@ -79,7 +90,7 @@ def add_bench_parser(sub) -> None:
     q.add_argument("--method", action="append", choices=("weighted", "paper"), default=None,
                    help="repeatable (default both)")
     q.add_argument("--frames", type=int, default=2000, help="timed updates (default 2000)")
-    q.add_argument("--seed", type=int, default=1)
+    q.add_argument("--seed", type=int, default=1, help="seed of the contact session (default 1)")
     q.set_defaults(func=cmd_bench_estimate)
 
 

@@ -5,14 +5,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from ccrobot.cli._parse import add_force
+from ccrobot.extras import require
 from ccrobot.files import atomic_write, check_output_folder, check_outputs
+from ccrobot.progress import Progress
 from ccrobot.sensing.drift import DRIFT_MODES, apply_calibration
 from ccrobot.sensing.metrics import error_metrics
 
@@ -51,8 +52,18 @@ def add_calibrate_parser(subparsers: argparse._SubParsersAction) -> argparse.Arg
     fit.add_argument("sessions", nargs="+", type=Path, help="session files or folders")
     fit.add_argument("-o", "--out", required=True, type=Path, help="calibration JSON to write")
     fit.add_argument("--report", type=Path, help="folder for metrics.json and figures")
-    fit.add_argument("--test-sessions", nargs="+", help="session ids to hold out")
-    fit.add_argument("--validation-sessions", nargs="+", help="session ids for model selection")
+    fit.add_argument(
+        "--test-sessions",
+        nargs="+",
+        help="session ids to hold out, as listed (session07) or by number (7); default: the "
+        "last third",
+    )
+    fit.add_argument(
+        "--validation-sessions",
+        nargs="+",
+        help="session ids for model selection, as listed or by number; default: the last "
+        "session before the test sessions",
+    )
     fit.add_argument(
         "--candidates",
         nargs="+",
@@ -108,7 +119,10 @@ def run_simulate(args: argparse.Namespace) -> int:
     out: Path = args.out
     check_output_folder(out)
     suffix = ".csv" if args.format == "csv" else ".h5"
-    sessions = simulate_protocol(unit, protocol, seed=args.seed, first_session=args.first_session)
+    with Progress("calibrate simulate", unit="sessions") as bar:
+        sessions = simulate_protocol(
+            unit, protocol, seed=args.seed, first_session=args.first_session, progress=bar
+        )
     check_outputs([out / f"{s.session_id}{suffix}" for s in sessions], force=args.force)
     out.mkdir(parents=True, exist_ok=True)
     for s in sessions:
@@ -124,6 +138,15 @@ def run_fit(args: argparse.Namespace) -> int:
     from ccrobot.sensing.fitting import FitOptions, fit_calibration
     from ccrobot.sensing.sessions import find_session_files, load_sessions
 
+    candidates = tuple(args.candidates) if args.candidates else FitOptions().candidates
+    needs_fit = [c for c in candidates if c in ("poly3", "mlp")]
+    if needs_fit:
+        require(
+            "sklearn",
+            "fit",
+            f"the {' and '.join(needs_fit)} calibration candidates (without the extra: "
+            "--candidates linear linear_hyst)",
+        )
     outputs = [args.out]
     if args.report is not None:
         outputs += [args.report / name for name in REPORT_FILES]
@@ -136,12 +159,12 @@ def run_fit(args: argparse.Namespace) -> int:
     opts = FitOptions(
         test_sessions=tuple(args.test_sessions) if args.test_sessions else None,
         validation_sessions=tuple(args.validation_sessions) if args.validation_sessions else None,
-        candidates=tuple(args.candidates) if args.candidates else FitOptions().candidates,
+        candidates=candidates,
         seed=args.seed,
     )
-    result = fit_calibration(
-        sessions, opts, progress=lambda msg: print(f"... {msg}", file=sys.stderr, flush=True)
-    )
+    with Progress("calibrate fit", len(candidates) + 1, "fitting stages") as bar:
+        stage = iter(range(len(candidates) + 1))
+        result = fit_calibration(sessions, opts, progress=lambda msg: bar(next(stage)))
     cal = result.calibration
     save_calibration(cal, args.out)
     print(f"wrote {args.out} (model {cal.model_kind}; test sessions {list(cal.sessions['test'])})")

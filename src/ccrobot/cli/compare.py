@@ -9,6 +9,7 @@ import numpy as np
 
 from ccrobot.cli._parse import add_force
 from ccrobot.files import check_output_folder, check_outputs
+from ccrobot.progress import Progress
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
@@ -17,6 +18,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         compare_models,
         comparison_outputs,
         default_cases,
+        timing_note,
         write_comparison,
     )
     from ccrobot.bench.matched import matched_comparison, matched_outputs, write_matched
@@ -41,7 +43,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
     if matched_models:
         wanted += matched_outputs(out)
     check_outputs(wanted, force=args.force)
-    runs = compare_models(models, cases, steps)
+    with Progress("compare", len(models) * len(cases), "model runs") as bar:
+        runs = compare_models(models, cases, steps, progress=bar)
     paths = write_comparison(runs, out, figures=not args.no_figures, force=True)
     rates: dict = {}
     for r in runs:
@@ -54,9 +57,13 @@ def cmd_compare(args: argparse.Namespace) -> int:
             )
     for m, v in rates.items():
         print(f"{m:8s} median rate {np.median(v):9.0f} Hz (default settings)")
+    print(f"rates: wall time, one thread; {timing_note(runs)}")
     print(f"wrote {paths['csv']} and {paths['markdown']}")
     if matched_models:
-        mruns = matched_comparison(cases, matched_models, steps, quick=args.quick)
+        with Progress("compare, matched accuracy", len(matched_models) * len(cases),
+                      "model runs") as bar:
+            mruns = matched_comparison(cases, matched_models, steps, quick=args.quick,
+                                       progress=bar)
         mpaths = write_matched(mruns, out)
         print("matched accuracy (each model within 0.01 mm of its own reference):")
         by_case: dict = {}

@@ -3,32 +3,13 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 from ccrobot.cli._parse import add_force
 from ccrobot.files import check_output_folder, check_outputs
+from ccrobot.progress import Progress
 
 OUTPUTS = ("estimates.h5", "metrics.json", "perception.png")
-
-
-class Progress:
-    """A one-line progress bar on stderr (every 2 %), for long runs."""
-
-    def __init__(self, label: str) -> None:
-        self.label, self.last = label, -1
-
-    def __call__(self, done: int, total: int) -> None:
-        pct = int(100 * done / max(total, 1))
-        if pct // 2 != self.last // 2 or done == total:
-            self.last = pct
-            bar = "#" * (pct // 4)
-            print(
-                f"\r{self.label} [{bar:<25}] {pct:3d} % ({done}/{total} frames)",
-                end="\n" if done == total else "",
-                file=sys.stderr,
-                flush=True,
-            )
 
 
 def add_estimate_parser(sub) -> None:
@@ -38,7 +19,13 @@ def add_estimate_parser(sub) -> None:
     )
     p.add_argument("session", type=Path, help="session file (.h5)")
     p.add_argument("--out", type=Path, required=True, help="output folder")
-    p.add_argument("--method", choices=("weighted", "paper"), default="weighted")
+    p.add_argument(
+        "--method",
+        choices=("weighted", "paper"),
+        default="weighted",
+        help="weighted: every residual by the sensors' noise (default); paper: the paper's "
+        "two-step method (docs/perception.md)",
+    )
     p.add_argument(
         "--every", type=int, default=1, help="estimate every n-th F/T frame (default 1: all)"
     )
@@ -57,9 +44,8 @@ def cmd_estimate(args: argparse.Namespace) -> int:
     check_outputs([out / n for n in OUTPUTS], force=args.force, inputs=[args.session])
     check_regular_file(args.session, max_bytes=8 * 2**30, what="session file")
     rec = load_session(args.session)
-    arrays, metrics = estimate_session(
-        rec, args.method, every=args.every, progress=Progress(f"estimate ({args.method})")
-    )
+    with Progress(f"estimate ({args.method})", unit="frames") as bar:
+        arrays, metrics = estimate_session(rec, args.method, every=args.every, progress=bar)
     paths = write_estimates(out, rec, arrays, metrics, args.method)
     for k, v in metrics.items():
         print(f"{k}: {v:.4g}" if isinstance(v, float) else f"{k}: {v}")

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from ccrobot.cli._parse import add_force
 from ccrobot.files import check_output_folder, check_outputs
+from ccrobot.progress import Progress
 
 
 def add_experiment_parser(subparsers) -> None:
@@ -16,7 +17,8 @@ def add_experiment_parser(subparsers) -> None:
     sub = p.add_subparsers(dest="experiment_command", required=True)
     t = sub.add_parser("table2", help="regenerate Table 2 on the simulated bench")
     t.add_argument("--out", type=Path, default=Path("table2-output"), help="output folder")
-    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--seed", type=int, default=0,
+                   help="seed of the truth robot and every sensor (default 0)")
     t.add_argument("--quick", action="store_true", help="few truth knots (smoke test)")
     t.add_argument("--cases", default=None, help="comma list, e.g. A-0g,C-25g")
     t.add_argument(
@@ -50,8 +52,10 @@ def add_experiment_parser(subparsers) -> None:
     r = sub.add_parser("run", help="simulate one protocol and write its session (HDF5)")
     r.add_argument("protocol", help="A-0g, A-25g, B-0g, B-25g, C-0g, C-25g, contact or probe")
     r.add_argument("-o", "--output", type=Path, required=True, help="session file (.h5)")
-    r.add_argument("--seed", type=int, default=0)
-    r.add_argument("--quick", action="store_true")
+    r.add_argument("--seed", type=int, default=0,
+                   help="seed of the truth robot and every sensor (default 0)")
+    r.add_argument("--quick", action="store_true",
+                   help="fewer truth knots and a faster stroke (smoke test)")
     r.add_argument("--noise-free", action="store_true", help="ideal sensors")
     add_force(r)
     r.set_defaults(func=cmd_run)
@@ -87,20 +91,22 @@ def cmd_table2(args: argparse.Namespace) -> int:
     check_outputs(names, force=args.force)
     # before the run; write_outputs checks again with the exact session names
     t0 = time.perf_counter()
-    run = run_table2(
-        cases,
-        _split(args.models, "models") or TABLE2_MODELS,
-        seed=args.seed,
-        quick=args.quick,
-        noise_free=not args.no_noise_free,
-        out=args.out,
-        log=print,
-        force=args.force,
-        friction=args.friction,
-        identify=args.identify,
-        identify_seed=args.identify_seed,
-        identify_on=args.identify_on,
-    )
+    with Progress("table2", unit="steps") as bar:
+        run = run_table2(
+            cases,
+            _split(args.models, "models") or TABLE2_MODELS,
+            seed=args.seed,
+            quick=args.quick,
+            noise_free=not args.no_noise_free,
+            out=args.out,
+            log=print,
+            force=args.force,
+            friction=args.friction,
+            identify=args.identify,
+            identify_seed=args.identify_seed,
+            identify_on=args.identify_on,
+            progress=bar,
+        )
     print(markdown_table(run.rows))
     if run.rows_noise_free:
         print("\nnoise-free sensors:")
@@ -122,11 +128,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.protocol == "probe":
         from ccrobot.twin.probe import run_probe
 
-        s = run_probe(seed=args.seed, noise=not args.noise_free, quick=args.quick,
-                      n_presses=4 if args.quick else 12)
+        with Progress(f"experiment run {args.protocol}", unit="truth knots") as bar:
+            s = run_probe(seed=args.seed, noise=not args.noise_free, quick=args.quick,
+                          n_presses=4 if args.quick else 12, progress=bar)
     else:
-        s = run_protocol(args.protocol, seed=args.seed, noise=not args.noise_free,
-                         quick=args.quick)
+        with Progress(f"experiment run {args.protocol}", unit="truth knots") as bar:
+            s = run_protocol(args.protocol, seed=args.seed, noise=not args.noise_free,
+                             quick=args.quick, progress=bar)
     path = write_session(s, args.output)
     bad = int((s["truth"]["status"] != 0).sum())
     print(
@@ -138,15 +146,15 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def cmd_perception(args: argparse.Namespace) -> int:
     from ccrobot.bench.perception import run_perception_experiment
-    from ccrobot.cli.estimate import Progress
 
     if args.every < 1:
         raise ValueError(f"--every {args.every}: must be an integer >= 1")
     out = check_output_folder(args.out)
     check_outputs([out / "perception.csv"], force=args.force)
     t0 = time.perf_counter()
-    rows = run_perception_experiment(out, seed=args.seed, quick=args.quick, every=args.every,
-                                     progress=Progress("estimate"))
+    with Progress("perception", unit="estimates") as bar:
+        rows = run_perception_experiment(out, seed=args.seed, quick=args.quick,
+                                         every=args.every, progress=bar)
     for r in rows:
         print(f"{r['protocol']:8s} {r['method']:9s} force {r['force_error_mean_mN']:.3g} / "
               f"{r['force_error_max_mN']:.3g} mN, location (observable) "

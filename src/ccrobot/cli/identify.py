@@ -9,7 +9,9 @@ import sys
 from pathlib import Path
 
 from ccrobot.cli._parse import add_force
+from ccrobot.extras import require
 from ccrobot.files import check_output_folder, check_outputs, write_text
+from ccrobot.progress import Progress
 
 #: Largest session file read [bytes].
 MAX_SESSION_BYTES = 2**31
@@ -63,7 +65,9 @@ def add_identify_parser(subparsers) -> None:
         "--max-evaluations",
         type=int,
         default=40,
-        help="budget of the optimiser's batch solves (default 40)",
+        help="budget of the optimiser's residual evaluations, each one batch solve of every "
+        "frame (default 40); the finite-difference Jacobians add about one batch solve per "
+        "fitted parameter each, so the total printed at the end is larger",
     )
     p.add_argument(
         "--starts",
@@ -119,6 +123,8 @@ def cmd_identify(args: argparse.Namespace) -> int:
         given = [f"--{k}" for k in ("seed", "workers", "scheduler") if getattr(args, k) is not None]
         if given:
             raise ValueError(f"{' / '.join(given)} need --starts > 1 (one fit runs here)")
+    if args.starts > 1 and (args.workers != 0 or args.scheduler):
+        require("distributed", "cluster", "identify --starts N on Dask (--workers 0: here)")
     check_output_folder(args.report)
     inputs = list(args.sessions) + list(args.validate or [])
     check_outputs(
@@ -149,7 +155,8 @@ def cmd_identify(args: argparse.Namespace) -> int:
     }
     multi = None
     if args.starts == 1:
-        res = identify(prior, data, params, log=log, **fit_options)
+        with Progress("identify", unit="evaluations (at most)") as bar:
+            res = identify(prior, data, params, log=log, progress=bar, **fit_options)
     else:
         multi = _multistart(prior, data, params, args, fit_options, log)
         res = multi.best
@@ -200,6 +207,7 @@ def _multistart(prior, data, params, args, fit_options, log):
     if log:
         where = args.scheduler or (f"{workers} local workers" if workers else "in this process")
         log(f"{args.starts} starts ({where})")
+    bar = Progress("identify", args.starts, "starts")
     m = identify_multistart(
         prior,
         data,
@@ -208,9 +216,10 @@ def _multistart(prior, data, params, args, fit_options, log):
         seed=_multi_seed(args),
         workers=workers,
         scheduler=args.scheduler,
-        progress=(lambda d, n: log(f"  start {d}/{n} done")) if log else None,
+        progress=bar,
         **fit_options,
     )
+    bar.close()
     for r in m.rows():
         if not r["converged"]:  # (its tip error may be of frames that did not solve)
             print(f"start {r['start']}: cost {r['cost']:.6g}, not converged: {r['message']}")

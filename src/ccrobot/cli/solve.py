@@ -12,6 +12,7 @@ import numpy as np
 
 from ccrobot.cli._parse import add_force, parse_tension, parse_vector
 from ccrobot.files import check_output_folder, check_outputs, write_text
+from ccrobot.progress import notice
 
 DEMO_TENSIONS = {"C1": 6.0, "C2": 2.5, "C3": 0.3, "C4": 0.3, "C5": 0.3, "C6": 0.3, "C7": 0.3,
                  "C8": 0.3}
@@ -85,6 +86,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
         raise ValueError("--contact-force-N needs --contact-s-mm (arc length of the contact)")
     if args.plot:
         check_outputs([args.plot], force=args.force)
+        folder = check_output_folder(Path(args.plot).parent)
     robot = ccrobot.load_robot(args.robot)
     tensions = {}
     for name, value in args.tension or []:
@@ -108,6 +110,9 @@ def cmd_solve(args: argparse.Namespace) -> int:
     if args.plot:
         from ccrobot.plots import plot_shape
 
+        if not folder.exists():
+            notice(f"--plot: creating the folder {str(folder)!r}")
+            folder.mkdir(parents=True)
         plot_shape(result, args.plot, title=f"{robot.name}: " + ", ".join(
             f"{k}={v:g} N" for k, v in tensions.items()))
         if not args.json:
@@ -172,14 +177,17 @@ def add_solve_parsers(sub) -> None:
     p.add_argument("--unloading", action="store_true",
                    help="friction of unloading cables (T0 exp(+mu S)) instead of loading")
     p.add_argument("--beam", default="tbcm", choices=sorted(VARIANTS), help="beam model")
-    p.add_argument("--max-iter", type=int, default=200)
+    p.add_argument("--max-iter", type=int, default=200,
+                   help="iteration limit of the solver (default 200); a solve that reaches "
+                        "it reports status max_iterations and exits with code 1")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
-    p.add_argument("--plot", metavar="FILE.png", help="write a 3D shape figure")
+    p.add_argument("--plot", metavar="FILE.png",
+                   help="write a 3D shape figure (a missing folder is created, with a note)")
     add_force(p)
     p.set_defaults(func=cmd_solve)
 
     p = sub.add_parser("demo", help="solve the default robot and write a shape figure")
-    p.add_argument("--robot", default="dual")
+    p.add_argument("--robot", default="dual", help="preset name or TOML file (default: dual)")
     p.add_argument("--out", default="demo-output", help="output folder (default demo-output)")
     add_force(p)
     p.set_defaults(func=cmd_demo)

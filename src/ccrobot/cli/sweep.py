@@ -5,12 +5,13 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 import time
 from pathlib import Path
 
 from ccrobot.cli._parse import add_force
+from ccrobot.extras import require
 from ccrobot.files import check_output_folder, check_outputs, check_regular_file
+from ccrobot.progress import Progress
 
 MAX_SPEC_BYTES = 2**20
 
@@ -47,19 +48,6 @@ def add_sweep_parser(subparsers) -> None:
     p.set_defaults(func=cmd_sweep)
 
 
-def _bar(done: int, total: int) -> None:
-    n = 30 * done // max(total, 1)
-    if done not in (1, total) and n == 30 * (done - 1) // max(total, 1):
-        return  # redraw only when the bar grows
-    end = "\n" if done == total else ""
-    print(
-        f"\r[{'#' * n}{'.' * (30 - n)}] {done}/{total} design points",
-        end=end,
-        file=sys.stderr,
-        flush=True,
-    )
-
-
 def cmd_sweep(args: argparse.Namespace) -> int:
     import json
 
@@ -74,11 +62,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         [args.out / "scaling.json"] if args.scaling else []
     )
     check_outputs(outs, force=args.force, inputs=[args.spec])
+    if args.workers != 0 or args.scheduler:
+        require("distributed", "cluster", "ccrobot sweep on Dask (--workers 0: in this process)")
     spec = load_spec(args.spec)
     t0 = time.perf_counter()
-    rows = run_sweep(
-        spec, scheduler=args.scheduler, workers=args.workers, progress=None if args.quiet else _bar
-    )
+    with Progress("sweep", unit="design points") as bar:
+        rows = run_sweep(spec, scheduler=args.scheduler, workers=args.workers, progress=bar)
     seconds = time.perf_counter() - t0
     extra = {
         "seconds": seconds,

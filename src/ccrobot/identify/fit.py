@@ -297,6 +297,20 @@ def predict(robot: Robot, data: FitData):
     return sol.tip_pose, sol.status
 
 
+def solves_note(total: int, n_cost: int, n_free: int, max_evaluations: int) -> str:
+    """Why a fit made more batch solves than its evaluation budget, in words.
+
+    >>> solves_note(65, 13, 3, 40)
+    '13 residual evaluations by the optimiser (its budget, max_evaluations = 40, counts only these) and 52 more: the prior, the identifiability check, the finite-difference Jacobians (a solve per fitted parameter, 3, each) and the covariance at the result'
+    """
+    return (
+        f"{n_cost} residual evaluations by the optimiser (its budget, max_evaluations = "
+        f"{max_evaluations}, counts only these) and {total - n_cost} more: the prior, the "
+        f"identifiability check, the finite-difference Jacobians (a solve per fitted "
+        f"parameter, {n_free}, each) and the covariance at the result"
+    )
+
+
 def identify(
     prior: Robot,
     data: FitData,
@@ -311,6 +325,7 @@ def identify(
     frozen_memory_jacobian: bool = True,
     start=None,
     log=None,
+    progress=None,
 ) -> IdentifyResult:
     """Fit ``parameters`` (names, :func:`~ccrobot.identify.params.parameters_from_names`) of
     ``prior`` to ``data`` (:func:`~ccrobot.identify.data.fit_data_from_sessions`).
@@ -320,6 +335,8 @@ def identify(
     ``options["start"]`` records where it did start); None: the prior.
     The prior still regularises, decides what is held (held parameters stay at it) and warm
     starts the first solve (:func:`~ccrobot.identify.multistart.identify_multistart`).
+    ``log(line)`` gets the steps; ``progress(done, max_evaluations)`` after each residual
+    evaluation (then ``log`` does not get a line per evaluation).
 
     Never raises for a fit that does not converge: ``converged`` is False and ``message``
     says why (the optimiser's budget spent, frames whose solve failed at the end, memory not
@@ -363,14 +380,18 @@ def identify(
         raise ValueError(
             f"{data.n} frames give {n_res} residuals for {len(idx)} parameters: too few frames"
         )
-    cache: dict = {}
+    cache: dict = {"n_cost": 0}
 
     def fun(xf):
         x = _full(xf, free, x_prior)
         sol = model.solve(x, keep=True)
         cache["x"], cache["tip"] = x.copy(), sol.tip_pose
+        cache["n_cost"] += 1
         r = np.concatenate([model.data_residuals(sol.tip_pose), model.prior_residuals(x, idx)])
-        say(f"  evaluation {model.evaluations}: cost {0.5 * float(r @ r):.6g}")
+        if progress is not None:
+            progress(min(cache["n_cost"], max_evaluations), max_evaluations)
+        else:
+            say(f"  evaluation {model.evaluations}: cost {0.5 * float(r @ r):.6g}")
         return r
 
     def jac(xf, frozen=frozen_memory_jacobian):
@@ -401,6 +422,7 @@ def identify(
         ftol=1e-6,
         gtol=1e-8,
     )
+    n_opt = cache["n_cost"]
     x = _full(res.x, free, x_prior)
     after = None
     # the covariance from the exact Jacobian (each column a full chain) at the solution
@@ -433,7 +455,8 @@ def identify(
     robot = apply_parameters(prior, params, x)
     say(
         f"identified: mean tip error {before['pos_mean_mm']:.3f} -> "
-        f"{after['pos_mean_mm']:.3f} mm, {model.evaluations} batch solves, "
+        f"{after['pos_mean_mm']:.3f} mm, {model.evaluations} batch solves "
+        f"({solves_note(model.evaluations, n_opt, len(idx), max_evaluations)}), "
         f"{time.perf_counter() - t0:.1f} s"
     )
     return IdentifyResult(

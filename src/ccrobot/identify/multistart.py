@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ccrobot.cluster import dask_client
+from ccrobot.extras import require
 from ccrobot.identify.data import FitData
 from ccrobot.identify.fit import DEFAULT_PARAMETERS, IdentifyResult, identify
 from ccrobot.identify.params import parameters_from_names
@@ -175,6 +176,7 @@ def identify_multistart(
             if progress:
                 progress(k + 1, len(jobs))
     else:
+        require("distributed", "cluster", "multi-start identification on Dask (--starts N; --workers 0 runs them here)")
         from distributed import as_completed
 
         with dask_client(client, scheduler, workers) as c:

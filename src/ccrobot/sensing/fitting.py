@@ -26,6 +26,7 @@ Method
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -33,11 +34,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ccrobot.extras import require
 from ccrobot.sensing.calibration import MODEL_KINDS, Calibration
 from ccrobot.sensing.channels import ChannelLayout
 from ccrobot.sensing.drift import DRIFT_MODES, ZeroTrackingParams, apply_calibration, tare_window
 from ccrobot.sensing.el3164 import flags_from_counts, voltage_from_counts
 from ccrobot.sensing.features import FeatureSpec, features_from_volts
+from ccrobot.sensing.least_squares import LinearPipeline
 from ccrobot.sensing.metrics import PAPER_RANGE_MAX, error_metrics, pooled_metrics
 from ccrobot.sensing.network import Network
 from ccrobot.sensing.sessions import Session
@@ -112,10 +115,11 @@ class FitOptions:
 
 @dataclass(frozen=True, eq=False)
 class BracketFit:
-    """The scikit-learn model of one bracket, with its output scaling.
+    """The fitted model of one bracket (scikit-learn's, or :class:`LinearPipeline` for the
+    linear kinds), with its output scaling.
 
-    ``predict_tension(X)`` is scikit-learn's own ``predict`` un-standardised to newtons: the
-    oracle that the exported network is tested against.
+    ``predict_tension(X)`` is the fitted model's own ``predict`` un-standardised to newtons:
+    the oracle that the exported network is tested against.
     """
 
     pipeline: Any
@@ -146,6 +150,26 @@ class FitResult:
     test_predictions: dict[str, dict[str, NDArray[np.float64]]] = field(default_factory=dict)
 
 
+def _resolve_ids(chosen, ids: list[str], name: str) -> tuple[str, ...] | None:
+    """Session ids as given, or by number: ``4`` or ``04`` is the one id that ends in that
+    number (``session04``)."""
+    if not chosen:
+        return None
+    out = []
+    for s in chosen:
+        s = str(s).strip()
+        if s not in ids and s.isdigit():
+            hits = [i for i in ids if re.fullmatch(rf"\D*0*{int(s)}", i)]
+            s = hits[0] if len(hits) == 1 else s
+        if s not in ids:
+            raise ValueError(
+                f"{name} session {s!r} is not among the sessions {ids}: give an id as listed "
+                f"or its number (4 for session04)"
+            )
+        out.append(s)
+    return tuple(out)
+
+
 def split_sessions(
     ids: list[str],
     test: tuple[str, ...] | None = None,
@@ -157,10 +181,8 @@ def split_sessions(
         raise ValueError(
             f"need at least 3 sessions to split by session (train, validation, test), got {len(ids)}"
         )
-    for name, chosen in (("test", test), ("validation", validation)):
-        missing = [s for s in (chosen or ()) if s not in ids]
-        if missing:
-            raise ValueError(f"{name} session(s) {missing} not among the sessions {ids}")
+    test = _resolve_ids(test, ids, "test")
+    validation = _resolve_ids(validation, ids, "validation")
     test = tuple(test) if test else tuple(ids[-math.ceil(len(ids) / 3) :])
     rest = [s for s in ids if s not in test]
     validation = tuple(validation) if validation else tuple(rest[-1:])
@@ -216,18 +238,20 @@ def _training_data(
 
 
 def _fit_bracket(kind: str, x: NDArray, y: NDArray, opts: FitOptions) -> BracketFit:
-    from sklearn.linear_model import LinearRegression, Ridge
-    from sklearn.neural_network import MLPRegressor
-    from sklearn.pipeline import Pipeline
-    from sklearn.preprocessing import PolynomialFeatures, StandardScaler
-
     y_mean = y.mean(axis=0)
     y_scale = y.std(axis=0)
     y_scale = np.where(y_scale > 0, y_scale, 1.0)
     target = (y - y_mean) / y_scale
-    if kind in ("linear", "linear_hyst"):
-        steps = [("scale", StandardScaler()), ("model", LinearRegression())]
-    elif kind == "poly3":
+    if kind in ("linear", "linear_hyst"):  # numpy and scipy: no optional extra needed
+        pipe = LinearPipeline().fit(x, target)
+        return BracketFit(pipeline=pipe, output_mean=y_mean, output_scale=y_scale)
+    require("sklearn", "fit", f"the {kind} calibration fit")
+    from sklearn.linear_model import Ridge
+    from sklearn.neural_network import MLPRegressor
+    from sklearn.pipeline import Pipeline
+    from sklearn.preprocessing import PolynomialFeatures, StandardScaler
+
+    if kind == "poly3":
         steps = [
             ("scale", StandardScaler()),
             ("poly", PolynomialFeatures(3, include_bias=False)),

@@ -244,8 +244,10 @@ def simulate_protocol(
     *,
     seed: int = 0,
     first_session: int = 1,
+    progress=None,
 ) -> list[Session]:
-    """All sessions of the calibration protocol, seeded.
+    """All sessions of the calibration protocol, seeded; ``progress(done, total)`` after each
+    session.
 
     Parameters
     ----------
@@ -266,9 +268,10 @@ def simulate_protocol(
     unit = make_drive_unit(seed=seed) if unit is None else unit
     protocol = ProtocolParams() if protocol is None else protocol
     seqs = np.random.SeedSequence([seed, first_session]).spawn(protocol.n_sessions)
-    return [
-        simulate_session(
-            unit, protocol, f"session{first_session + i:02d}", np.random.default_rng(seqs[i])
-        )
-        for i in range(protocol.n_sessions)
-    ]
+    sessions = []
+    for i in range(protocol.n_sessions):
+        rng = np.random.default_rng(seqs[i])
+        sessions.append(simulate_session(unit, protocol, f"session{first_session + i:02d}", rng))
+        if progress is not None:
+            progress(i + 1, protocol.n_sessions)
+    return sessions

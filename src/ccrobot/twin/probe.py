@@ -72,9 +72,11 @@ def _normal(result, robot, s: float, theta: float) -> np.ndarray:
     return -(R @ np.array([math.cos(a), math.sin(a), 0.0]))
 
 
-def solve_probe_trajectory(p: Protocol, truth, drive: Drive, presses: list) -> TruthTrajectory:
+def solve_probe_trajectory(
+    p: Protocol, truth, drive: Drive, presses: list, progress=None
+) -> TruthTrajectory:
     """Truth at the knots: the rest, each press's profile, rest at the end (warm-started, in
-    order, capstan friction with memory)."""
+    order, capstan friction with memory); ``progress(done, total)`` after each knot."""
     times, prof = [0.0, p.rest], [(None, 0.0), (None, 0.0)]
     for j, (a, b, _s, _th, _pk) in enumerate(presses):
         for q, f in zip(np.linspace(a, b, len(PRESS_PROFILE)), PRESS_PROFILE, strict=True):
@@ -122,6 +124,8 @@ def solve_probe_trajectory(p: Protocol, truth, drive: Drive, presses: list) -> T
         if a.converged:
             x0, t0 = a.statics, a.tensions
         results.append(a)
+        if progress is not None:
+            progress(len(results), len(u))
     contact = {"contact_force": force, "contact_s": s_c, "contact_theta": th_c, "in_contact": touch}
     return TruthTrajectory(t, u, unl, results, contact)
 
@@ -133,9 +137,11 @@ def run_probe(
     quick: bool = False,
     n_presses: int = 12,
     drive: Drive | None = None,
+    progress=None,
 ) -> Recording:
     """Simulate the probe protocol and return its session (``run_protocol``'s streams, the
-    truth with the contact fields). ``quick``: a faster stroke, 4 presses by default."""
+    truth with the contact fields). ``quick``: a faster stroke, 4 presses by default;
+    ``progress(done, total)`` after each truth knot."""
     if isinstance(n_presses, bool) or not isinstance(n_presses, int) or not 1 <= n_presses <= 60:
         raise ValueError(f"n_presses = {n_presses!r}: must be an integer in [1, 60]")
     p = probe_protocol(quick)
@@ -143,7 +149,7 @@ def run_probe(
     truth = make_truth(p.robot, seed=seed, gravity=p.gravity)
     rng = np.random.default_rng([seed, 7])
     presses = _presses(p, truth.robot.length, n_presses, rng)
-    traj = solve_probe_trajectory(p, truth, drive, presses)
+    traj = solve_probe_trajectory(p, truth, drive, presses, progress)
     rec = run_protocol(p, seed=seed, noise=noise, drive=drive, trajectory=traj, truth=truth)
     meta = dict(rec.meta)
     meta["truth"] = dict(meta["truth"])

@@ -179,11 +179,12 @@ def _knots(p: Protocol):
     return t, u, unl
 
 
-def solve_truth_trajectory(p: Protocol, truth, drive: Drive) -> TruthTrajectory:
+def solve_truth_trajectory(p: Protocol, truth, drive: Drive, progress=None) -> TruthTrajectory:
     """Solve the truth at the protocol's knots, in order, warm-started, with capstan friction
     with memory: each knot's cable tensions stick or slip relative to the previous knot's
     (the first knot, from home, by the paper's loading law). The knot's friction flag
-    (``unloading``) only picks the preconditioner of the actuation Newton."""
+    (``unloading``) only picks the preconditioner of the actuation Newton.
+    ``progress(done, total)`` after each knot."""
     t, u, unl = _knots(p)
     home = home_state(truth.robot, drive, truth.solver)
     results = []
@@ -205,6 +206,8 @@ def solve_truth_trajectory(p: Protocol, truth, drive: Drive) -> TruthTrajectory:
         if a.converged:
             x0, t0 = a.statics, a.tensions
         results.append(a)
+        if progress is not None:
+            progress(len(results), len(u))
     return TruthTrajectory(t, u, unl, results)
 
 
@@ -254,6 +257,7 @@ def run_protocol(
     drive: Drive | None = None,
     trajectory: TruthTrajectory | None = None,
     truth=None,
+    progress=None,
 ) -> Recording:
     """Simulate one experiment and return its session (every stream and the truth).
 
@@ -271,6 +275,8 @@ def run_protocol(
     trajectory, truth : optional
         A truth trajectory already solved for this protocol and seed (reused, e.g. for the
         noise-free twin of a session).
+    progress : callable, optional
+        ``progress(done, total)`` after each truth knot (the truth solves are the slow part).
     """
     _require_flag("noise", noise)
     _require_flag("quick", quick)
@@ -280,7 +286,7 @@ def run_protocol(
     drive = drive or Drive()
     if truth is None:
         truth = make_truth(p.robot, seed=seed, gravity=p.gravity)
-    traj = trajectory or solve_truth_trajectory(p, truth, drive)
+    traj = trajectory or solve_truth_trajectory(p, truth, drive, progress)
     rng = np.random.default_rng([seed, 1]) if noise else None
 
     def stream_rng():
