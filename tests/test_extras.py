@@ -35,8 +35,24 @@ def test_require_names_the_extra(without):
 
 def _sessions(tmp_path):
     out = tmp_path / "s"
-    assert main(["calibrate", "simulate", "-o", str(out), "--sessions", "3", "--duration-s",
-                 "6", "--rate-Hz", "100", "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "calibrate",
+                "simulate",
+                "-o",
+                str(out),
+                "--sessions",
+                "3",
+                "--duration-s",
+                "6",
+                "--rate-Hz",
+                "100",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     return out
 
 
@@ -50,8 +66,21 @@ def test_calibrate_fit_without_scikit_learn(tmp_path, capsys, without):
     assert "optional extra 'fit'" in err and "pip install 'ccrobot[fit]'" in err
     assert "--candidates linear linear_hyst" in err and not (tmp_path / "cal.json").exists()
     # the linear candidates need no extra (numpy and scipy)
-    code = main(["calibrate", "fit", str(sessions), "-o", str(tmp_path / "cal.json"),
-                 "--candidates", "linear", "linear_hyst", "--test-sessions", "3", "--quiet"])
+    code = main(
+        [
+            "calibrate",
+            "fit",
+            str(sessions),
+            "-o",
+            str(tmp_path / "cal.json"),
+            "--candidates",
+            "linear",
+            "linear_hyst",
+            "--test-sessions",
+            "3",
+            "--quiet",
+        ]
+    )
     assert code == 0 and (tmp_path / "cal.json").is_file()
     assert "test sessions ['session03']" in capsys.readouterr().out  # "3" is session03
 
@@ -80,9 +109,25 @@ def test_linear_pipeline_equals_scikit_learn():
     y = x @ rng.normal(size=(6, 2)) + rng.normal(scale=0.1, size=(500, 2))
     ours = LinearPipeline().fit(x, y)
     ref = Pipeline([("scale", StandardScaler()), ("model", LinearRegression())]).fit(x, y)
-    for a, b in ((ours.named_steps["scale"].mean_, ref.named_steps["scale"].mean_),
-                 (ours.named_steps["scale"].scale_, ref.named_steps["scale"].scale_),
-                 (ours.named_steps["model"].coef_, ref.named_steps["model"].coef_),
-                 (ours.named_steps["model"].intercept_, ref.named_steps["model"].intercept_)):
+    for a, b in (
+        (ours.named_steps["scale"].mean_, ref.named_steps["scale"].mean_),
+        (ours.named_steps["scale"].scale_, ref.named_steps["scale"].scale_),
+        (ours.named_steps["model"].coef_, ref.named_steps["model"].coef_),
+        (ours.named_steps["model"].intercept_, ref.named_steps["model"].intercept_),
+    ):
         np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(ours.predict(x), ref.predict(x), rtol=1e-9, atol=1e-12)
+
+
+def test_the_core_commands_need_no_extra(tmp_path, capsys, without):
+    """`make demo` installs the core only: the demo and the simulated bench's calibration
+    (a linear fit) run with scikit-learn and Dask unimportable."""
+    from ccrobot.twin.sensors import tension_calibration
+
+    without("sklearn", "distributed", "dask")
+    assert main(["demo", "--out", str(tmp_path / "demo"), "--quiet"]) == 0
+    assert (tmp_path / "demo" / "shape.png").is_file()
+    tension_calibration.cache_clear()
+    unit, cal = tension_calibration(5)  # a seed no other test uses: fitted here
+    assert cal.model_kind == "linear"
+    tension_calibration.cache_clear()

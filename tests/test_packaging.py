@@ -44,21 +44,47 @@ def test_the_wheel_installs_into_a_fresh_venv_and_runs(tmp_path):
     pytest.importorskip("setuptools", minversion="77")  # the dev extra installs it
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"), PIP_NO_INDEX="1")
     wheels = tmp_path / "wheels"
-    built = _run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation",
-                  "--quiet", "-w", str(wheels), str(ROOT)], env)
+    built = _run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "wheel",
+            "--no-deps",
+            "--no-build-isolation",
+            "--quiet",
+            "-w",
+            str(wheels),
+            str(ROOT),
+        ],
+        env,
+    )
     assert built.returncode == 0, built.stderr
     (wheel,) = wheels.glob("ccrobot-*.whl")
     venv = tmp_path / "venv"
     made = _run([sys.executable, "-m", "venv", "--without-pip", str(venv)], env)
     assert made.returncode == 0, made.stderr
     py = venv / "bin" / "python"
-    inst = _run([sys.executable, "-m", "pip", "--python", str(py), "install", "--no-deps",
-                 "--quiet", str(wheel)], env)
+    inst = _run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "--python",
+            str(py),
+            "install",
+            "--no-deps",
+            "--quiet",
+            str(wheel),
+        ],
+        env,
+    )
     assert inst.returncode == 0, inst.stderr
     # the dependencies from the running environment, after the venv's own site-packages
     # (a path line in a .pth file: the running environment's editable ccrobot is not loaded)
-    purelib = _run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
-                   env).stdout.strip()
+    purelib = _run(
+        [str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"], env
+    ).stdout.strip()
     Path(purelib, "_running_env.pth").write_text("\n".join(site.getsitepackages()) + "\n")
 
     version = _run([str(venv / "bin" / "ccrobot"), "--version"], env)
@@ -70,7 +96,7 @@ def test_the_wheel_installs_into_a_fresh_venv_and_runs(tmp_path):
     assert info["py_typed"] and info["presets_readme"] and info["dual_beams"] == 24
     core = [r for r in info["requires"] if "extra ==" not in r]
     assert not any(r.startswith(("scikit-learn", "dask")) for r in core), core
-    assert any(r.startswith("scikit-learn") and "extra == \"fit\"" in r for r in info["requires"])
+    assert any(r.startswith("scikit-learn") and 'extra == "fit"' in r for r in info["requires"])
     assert any(u.startswith("Source, https://github.com/") for u in info["urls"])
     # a cheap command through the whole CLI (a bad robot: exit 2, one line, no compile)
     bad = _run([str(venv / "bin" / "ccrobot"), "solve", "--robot", "no-such", "--quiet"], env)

@@ -55,8 +55,11 @@ def test_json_lines_parse_and_say_what_they_are(stream):
         p(2)
     objs = [json.loads(line) for line in stream.getvalue().splitlines()]
     assert [o["event"] for o in objs] == ["notice", "progress", "progress", "done"]
-    assert objs[0] == {"event": "notice", "kind": "compile",
-                       "message": "compiling kernels, first run only, about 60 s"}
+    assert objs[0] == {
+        "event": "notice",
+        "kind": "compile",
+        "message": "compiling kernels, first run only, about 60 s",
+    }
     assert objs[1]["done"] == 1 and objs[1]["total"] == 2 and objs[1]["eta_s"] == 5.0
     assert objs[1]["elapsed_s"] == 5.0 and objs[1]["unit"] == "steps"
     assert objs[3]["elapsed_s"] == 9.5 and "eta_s" not in objs[3]
@@ -89,9 +92,10 @@ def test_a_failed_task_prints_no_done_line(stream):
     assert "done" not in stream.getvalue()
 
 
-@pytest.mark.parametrize(("done", "total", "elapsed", "left"),
-                         [(1, 4, 10.0, 30.0), (4, 4, 10.0, 0.0), (0, 4, 10.0, None),
-                          (2, None, 10.0, None)])
+@pytest.mark.parametrize(
+    ("done", "total", "elapsed", "left"),
+    [(1, 4, 10.0, 30.0), (4, 4, 10.0, 0.0), (0, 4, 10.0, None), (2, None, 10.0, None)],
+)
 def test_eta(done, total, elapsed, left):
     assert eta_s(done, total, elapsed) == left
 
@@ -99,3 +103,16 @@ def test_eta(done, total, elapsed, left):
 def test_bad_mode():
     with pytest.raises(ValueError, match="progress mode 'loud'"):
         configure("loud")
+
+
+def test_the_estimate_leaves_out_the_first_items_one_off_cost(stream):
+    """The first item took 100 s (a cold compile), the next ones 1 s each: after three, 7 are
+    left at 1 s each, not at the 34 s mean."""
+    configure("json", stream=stream)
+    p = Progress("compare", 10, clock=_clock([0.0, 100.0, 101.0, 102.0]))
+    p(1)
+    p(2)
+    p(3)
+    objs = [json.loads(line) for line in stream.getvalue().splitlines()]
+    assert objs[0]["eta_s"] == 900.0  # one item seen: 100 s each, 9 to go
+    assert objs[-1]["done"] == 3 and objs[-1]["eta_s"] == 7.0

@@ -135,6 +135,7 @@ class Progress:
         self._drawn = False
         self._phase: str | None = None
         self._t_phase = self._t0
+        self._first: tuple[int, float] | None = None  # (done, time) of the first report
 
     def __enter__(self) -> Progress:
         return self
@@ -147,6 +148,8 @@ class Progress:
             self.total = int(total)
         self.done = int(done)
         now = self._clock()
+        if self._first is None and self.done > 0:
+            self._first = (self.done, now)
         m = _state["mode"]
         if m == "quiet":
             return
@@ -168,11 +171,19 @@ class Progress:
         self._phase, self.done, self.total = label, 0, total
         self.unit = unit or self.unit
         self._t_phase = self._clock()
+        self._first = None
         self._last = -math.inf
 
     def _fields(self, now: float) -> dict:
         elapsed = now - self._t0
-        eta = eta_s(self.done, self.total, now - self._t_phase)
+        # once past the first item, the rate since it: the first often carries a one-off
+        # cost (compiling the kernels) that the others do not
+        if self._first is not None and self.done > self._first[0]:
+            d0, t_first = self._first
+            rest = None if self.total is None else self.total - d0
+            eta = eta_s(self.done - d0, rest, now - t_first)
+        else:
+            eta = eta_s(self.done, self.total, now - self._t_phase)
         return {
             "task": self.task,
             "phase": self._phase,

@@ -23,8 +23,13 @@ PACKAGE = Path(ccrobot.__file__).parent
 
 def _run(args, cache_base):
     env = dict(os.environ, NUMBA_CACHE_DIR=str(cache_base), CCROBOT_NUMBA_CACHE_PRUNE="0")
-    return subprocess.run([sys.executable, "-m", "ccrobot", *args], capture_output=True,
-                          text=True, env=env, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "ccrobot", *args],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+    )
 
 
 def test_first_run_notice_on_a_cold_cache_and_not_on_a_warm_one(tmp_path):
@@ -78,8 +83,14 @@ def test_json_mode_prints_one_object_per_line(tmp_path, capsys, cold):
     assert main([*SIMULATE, "-o", str(tmp_path / "s"), "--json"]) == 0
     objs = [json.loads(line) for line in capsys.readouterr().err.splitlines()]
     assert objs[0]["event"] == "notice" and objs[0]["kind"] == "compile"
-    assert objs[-1] == {**objs[-1], "event": "done", "task": "calibrate simulate", "done": 2,
-                        "total": 2, "unit": "sessions"}
+    assert objs[-1] == {
+        **objs[-1],
+        "event": "done",
+        "task": "calibrate simulate",
+        "done": 2,
+        "total": 2,
+        "unit": "sessions",
+    }
     assert all(o["event"] == "progress" for o in objs[1:-1]) and len(objs) >= 3
 
 
@@ -98,9 +109,12 @@ def _leaves(parser, name="ccrobot"):
 
 
 def test_every_flag_and_argument_has_help():
-    missing = [f"{name} {a.option_strings or a.dest}" for name, p in _leaves(build_parser())
-               for a in p._actions
-               if a.help is None and not isinstance(a, argparse._SubParsersAction)]
+    missing = [
+        f"{name} {a.option_strings or a.dest}"
+        for name, p in _leaves(build_parser())
+        for a in p._actions
+        if a.help is None and not isinstance(a, argparse._SubParsersAction)
+    ]
     assert missing == []
 
 
@@ -114,10 +128,6 @@ def test_plot_into_a_missing_folder_creates_it_and_says_so(tmp_path, capsys):
     png = tmp_path / "new" / "deeper" / "shape.png"
     assert main(["solve", "--tension", "C1=2", "--plot", str(png)]) == 0
     out, err = capsys.readouterr()
-    assert png.is_file() and f"creating the folder '{png.parent}'" in err
-
-
-def test_plot_under_a_file_is_refused_before_solving(tmp_path, capsys):
-    (tmp_path / "f").write_text("")
-    assert main(["solve", "--tension", "C1=2", "--plot", str(tmp_path / "f" / "s.png")]) == 3
-    assert "is a file, not a folder" in capsys.readouterr().err
+    assert png.is_file() and f"created the folder '{png.parent}'" in err
+    assert main(["solve", "--tension", "C1=2", "--plot", str(png), "--force"]) == 0
+    assert "created" not in capsys.readouterr().err  # it exists now: nothing to say

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from ccrobot.baselines.models import DEFAULT_MODELS, MODELS, solve_model
-from ccrobot.files import atomic_write, check_outputs, save_figure, write_text
+from ccrobot.files import atomic_write, check_outputs, write_text
 from ccrobot.metrics import tip_errors
 from ccrobot.robot.loading import load_robot
 from ccrobot.units import G, deg_from_rad, mm_from_m
@@ -288,57 +288,6 @@ def _markdown(rows: list[dict], cols: list[str]) -> str:
     return "\n".join(out)
 
 
-def plot_overlays(runs: list[ModelRun], out: Path, prefix: str = "compare") -> list[Path]:
-    """One PNG per plane: backbones (ring origins) of every model at the top tension level,
-    projected on the bending plane, without and with the tip weight (loading)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    paths = []
-    planes = sorted({r.case.name.split("-")[0] for r in runs})
-    for plane in planes:
-        sel = [r for r in runs if r.case.name.startswith(plane + "-") and not r.case.unloading]
-        if not sel:
-            continue
-        fig, ax = plt.subplots(figsize=(4.2, 3.6), dpi=110)
-        styles = {"0g": "-", "25g": "--"}
-        colors = {
-            "tbcm": "k",
-            "tbcm_ng": "0.5",
-            "bcm_sm": "tab:blue",
-            "eb_sm": "tab:green",
-            "crm": "tab:red",
-            "crm_sm": "tab:orange",
-        }
-        for r in sel:
-            load = r.case.name.split("-")[1]
-            ang = math.radians(r.case.plane_deg)
-            u = r.shape[:, 0] * math.cos(ang) + r.shape[:, 1] * math.sin(ang)
-            ax.plot(
-                u * 1e3,
-                r.shape[:, 2] * 1e3,
-                styles.get(load, ":"),
-                color=colors[r.model],
-                lw=1.2,
-                label=f"{r.model} {load}",
-            )
-        ax.set_aspect("equal")
-        ax.set_xlabel(f"in-plane deflection (plane {plane}) [mm]")
-        ax.set_ylabel("z [mm]")
-        ax.set_title(f"plane {plane}: top tension, loading", fontsize=9)
-        ax.legend(fontsize=6, ncol=2)
-        fig.tight_layout()
-        p = out / f"{prefix}-plane{plane}.png"
-        try:
-            save_figure(fig, p)
-        finally:
-            plt.close(fig)
-        paths.append(p)
-    return paths
-
-
 def comparison_outputs(runs_or_case_names, out: Path, figures: bool = True) -> list[Path]:
     """The files :func:`write_comparison` writes into ``out`` (runs or case names)."""
     names = [getattr(r, "case", r) for r in runs_or_case_names]
@@ -389,5 +338,7 @@ def write_comparison(
     write_text(out / "compare.md", "\n".join(md) + "\n")
     paths = {"csv": out / "compare.csv", "markdown": out / "compare.md"}
     if figures:
+        from ccrobot.bench.compare_figures import plot_overlays
+
         paths["figures"] = plot_overlays(runs, out)
     return paths

@@ -66,6 +66,10 @@ def estimate_session(
 
 
 def _figure(rec: Recording, arrays: dict, path: Path) -> None:
+    """Estimates against the truth: force and location over time, the location error against
+    the true force and location. A frame the estimator reports as no contact is drawn as no
+    contact (a mark at 0), not as the force below its threshold; a reported contact where
+    the truth has none is marked apart. Legends sit below their axes, off the data."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -75,34 +79,40 @@ def _figure(rec: Recording, arrays: dict, path: Path) -> None:
 
     t = arrays["time"]
     tr = truth_at(rec, t)
-    fig, ax = plt.subplots(2, 2, figsize=(11, 7))
-    fm = np.linalg.norm(arrays["force"], axis=1)
-    ax[0, 0].plot(t, np.linalg.norm(tr["force"], axis=1) * 1e3, "k-", lw=1, label="truth")
-    ax[0, 0].plot(t, fm * 1e3, "C0.", ms=1, label="estimate")
+    on = np.asarray(arrays["contact"], bool)
+    true_on = np.asarray(tr["in_contact"], bool)
+    fig, ax = plt.subplots(2, 2, figsize=(11, 8.2))
+    below = dict(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=4, frameon=False,
+                 fontsize=8)
+    fm = np.linalg.norm(arrays["force"], axis=1) * 1e3
     sd = np.linalg.norm(arrays["force_std"], axis=1) * 1e3
-    ax[0, 0].fill_between(t, fm * 1e3 - 1.96 * sd, fm * 1e3 + 1.96 * sd, color="C0", alpha=0.2)
-    ax[0, 0].set(xlabel="time [s]", ylabel="|F| [mN]", title="contact force")
-    ax[0, 0].legend()
-    ax[0, 1].plot(t, tr["s"] * 1e3, "k-", lw=1, label="truth")
-    ax[0, 1].plot(t, arrays["s"] * 1e3, "C1.", ms=1, label="estimate")
-    ax[0, 1].fill_between(
-        t,
-        arrays["s_low"] * 1e3,
-        arrays["s_high"] * 1e3,
-        color="C1",
-        alpha=0.2,
-        label="95 % interval",
-    )
-    ax[0, 1].set(xlabel="time [s]", ylabel="s [mm]", title="contact location")
-    ax[0, 1].legend()
+    a = ax[0, 0]
+    a.plot(t, np.linalg.norm(tr["force"], axis=1) * 1e3, "k-", lw=1, label="truth")
+    a.fill_between(t, np.maximum(fm - 1.96 * sd, 0), fm + 1.96 * sd, where=on, color="C0",
+                   alpha=0.2, label="95 % interval")
+    a.plot(t[on & true_on], fm[on & true_on], "C0.", ms=1.5, label="estimate")
+    a.plot(t[on & ~true_on], fm[on & ~true_on], "C3.", ms=2.5, label="contact where none is")
+    a.plot(t[~on], np.zeros((~on).sum()), "|", color="0.55", ms=4,
+           label="no contact reported (drawn at 0)")
+    a.set(xlabel="time [s]", ylabel="|F| [mN]", title="contact force")
+    a.legend(**below)
+    a = ax[0, 1]
+    a.plot(t, tr["s"] * 1e3, "k-", lw=1, label="truth")
+    a.fill_between(t, arrays["s_low"] * 1e3, arrays["s_high"] * 1e3, where=on, color="C1",
+                   alpha=0.2, label="95 % interval")
+    a.plot(t[on], arrays["s"][on] * 1e3, "C1.", ms=1.5, label="estimate")
+    a.set(xlabel="time [s]", ylabel="arc length s [mm]", title="contact location")
+    a.legend(**below)
     err = np.abs(arrays["s"] - tr["s"]) * 1e3
     obs = np.asarray(arrays["observable"], bool)
     ftrue = np.linalg.norm(tr["force"], axis=1) * 1e3
-    for a, x, lab in ((ax[1, 0], ftrue, "true |F| [mN]"), (ax[1, 1], tr["s"] * 1e3, "true s [mm]")):
+    for a, x, lab in ((ax[1, 0], ftrue, "true |F| [mN]"), (ax[1, 1], tr["s"] * 1e3,
+                                                          "true arc length s [mm]")):
         a.plot(x[~obs], err[~obs], ".", color="0.6", ms=2, label="not observable")
         a.plot(x[obs], err[obs], "C2.", ms=2, label="observable")
         a.set(xlabel=lab, ylabel="location error [mm]")
-        a.legend()
+        a.set_ylim(bottom=0)
+        a.legend(**below)
     fig.suptitle(f"{rec.meta.get('protocol', '')}: estimates against the truth")
     fig.tight_layout()
     save_figure(fig, path, dpi=110)

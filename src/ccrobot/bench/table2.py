@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from ccrobot.baselines import solve_model
-from ccrobot.files import atomic_write, check_outputs, save_figure, write_text
+from ccrobot.files import atomic_write, check_outputs, write_text
 from ccrobot.frames import Recording, Stream
 from ccrobot.metrics import tip_errors
 from ccrobot.robot import load_robot
@@ -442,87 +442,6 @@ def write_outputs(run: Table2Run, out: Path, *, force: bool = True) -> None:
     sdir = out / "sessions"
     for name, s in run.sessions.items():
         write_session(s, sdir / f"{name}.h5")
+    from ccrobot.bench.table2_figures import plot_figures
+
     plot_figures(run, out)
-
-
-def plot_figures(run: Table2Run, out: Path) -> None:
-    """Shape overlays (the paper's Fig. 4(d-g)) and error versus cable travel."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    cases = list(dict.fromkeys(s.case for s in run.scores))
-    colors = {
-        "tbcm": "C0",
-        "tbcm_identified": "C6",
-        "tbcm_ng": "C5",
-        "bcm_sm": "C1",
-        "crm_sm": "C2",
-        "crm": "C3",
-        "eb_sm": "C4",
-    }
-    ncol = min(3, len(cases))
-    nrow = -(-len(cases) // ncol)
-    fig, axes = plt.subplots(nrow, ncol, figsize=(2.6 * ncol, 2.9 * nrow), squeeze=False)
-    for ax, case in zip(axes.flat, cases, strict=False):
-        s = run.sessions[case]
-        a = np.radians(s.meta["plane_deg"])
-        e = np.array([np.cos(a), np.sin(a), 0.0])
-        knots = _shape_knots(s)
-        for k in knots:
-            p = mm_from_m(s["truth"]["ring_position"][k])
-            ax.plot(p @ e, p[:, 2], "k-", lw=3, alpha=0.3, label="truth" if k == knots[1] else None)
-        for sc in run.scores:
-            if sc.case != case:
-                continue
-            for n, p in sc.shapes.items():
-                p = mm_from_m(p)
-                ax.plot(
-                    p @ e,
-                    p[:, 2],
-                    "-",
-                    color=colors.get(sc.model),
-                    lw=1,
-                    label=PAPER_NAMES[sc.model] if n == max(sc.shapes) else None,
-                )
-        ax.set_title(f"{case}: half and full travel", fontsize=8)
-        ax.set_aspect("equal")
-        ax.tick_params(labelsize=7)
-        ax.set_xlabel("in the bending plane [mm]", fontsize=7)
-    for ax in axes.flat[len(cases) :]:
-        ax.axis("off")
-    axes[0][0].set_ylabel("z [mm]", fontsize=7)
-    axes[0][0].legend(fontsize=6)
-    fig.tight_layout()
-    try:
-        save_figure(fig, out / "twin-shapes.png", dpi=80)
-    finally:
-        plt.close(fig)
-    fig, axes = plt.subplots(
-        nrow, ncol, figsize=(2.6 * ncol, 2.3 * nrow), squeeze=False, sharey=True
-    )
-    for ax, case in zip(axes.flat, cases, strict=False):
-        for sc in run.scores:
-            if sc.case == case and sc.model != "crm":
-                ax.plot(
-                    mm_from_m(sc.travel),
-                    sc.errors[1],
-                    ".",
-                    ms=1.5,
-                    color=colors.get(sc.model),
-                    label=PAPER_NAMES[sc.model],
-                )
-        ax.set_title(case, fontsize=8)
-        ax.tick_params(labelsize=7)
-        ax.set_xlabel("cable travel [mm]", fontsize=7)
-        ax.set_ylim(0, 5)
-    for ax in axes.flat[len(cases) :]:
-        ax.axis("off")
-    axes[0][0].set_ylabel("tip position error [mm]", fontsize=7)
-    axes[0][0].legend(fontsize=6, markerscale=4)
-    fig.tight_layout()
-    try:
-        save_figure(fig, out / "twin-error-vs-travel.png", dpi=80)
-    finally:
-        plt.close(fig)

@@ -1,5 +1,5 @@
 """The row "This (identified)" of Table 2 (``run_table2(identify=True)``): the robots
-identified on sessions of another seed, the issue's targets for them, the error budget, and
+identified on sessions of another seed, the targets for them, the error budget, and
 their files. Split from :mod:`ccrobot.bench.table2` (which re-exports these names)."""
 
 from __future__ import annotations
@@ -73,7 +73,7 @@ def identify_robots(
     return out
 
 
-#: The issue's targets for "This (identified)": mean tip position error [mm] at most this on
+#: The targets for "This (identified)": mean tip position error [mm] at most this on
 #: every case, at most this fraction of the preset's ("This"), max error at most [mm].
 IDENTIFIED_MEAN_MM, IDENTIFIED_FRACTION, IDENTIFIED_MAX_MM = 0.35, 0.5, 1.2
 

@@ -1,5 +1,5 @@
 """Capstan friction with memory: Coulomb friction at every cable node, given the previous
-tensions (model.md section 2 of the project docs; issue 9 part 3).
+tensions (docs/model.md section 2).
 
 The paper's law sets every span of a cable to one edge of its friction cone at once:
 T0 exp(-mu S_j) while the cable is pulled in (loading), T0 exp(+mu S_j) while it is paid

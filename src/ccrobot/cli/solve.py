@@ -86,7 +86,6 @@ def cmd_solve(args: argparse.Namespace) -> int:
         raise ValueError("--contact-force-N needs --contact-s-mm (arc length of the contact)")
     if args.plot:
         check_outputs([args.plot], force=args.force)
-        folder = check_output_folder(Path(args.plot).parent)
     robot = ccrobot.load_robot(args.robot)
     tensions = {}
     for name, value in args.tension or []:
@@ -110,9 +109,13 @@ def cmd_solve(args: argparse.Namespace) -> int:
     if args.plot:
         from ccrobot.plots import plot_shape
 
+        folder = Path(args.plot).parent
         if not folder.exists():
-            notice(f"--plot: creating the folder {str(folder)!r}")
-            folder.mkdir(parents=True)
+            try:
+                folder.mkdir(parents=True)
+                notice(f"--plot: created the folder {str(folder)!r}")
+            except OSError:
+                pass  # the figure's writer reports it, naming the file (exit 3)
         plot_shape(result, args.plot, title=f"{robot.name}: " + ", ".join(
             f"{k}={v:g} N" for k, v in tensions.items()))
         if not args.json:

@@ -41,7 +41,7 @@ def truth_at(recording: Recording, time: np.ndarray) -> dict:
     if "truth" not in recording.streams or any(k not in recording["truth"].data for k in _TRUTH):
         raise ValueError(
             "session has no contact truth (/truth/contact_force, contact_s, "
-            "in_contact): made before the perception issue, or a real rig"
+            "in_contact): an older simulated session, or a real rig"
         )
     tr = recording["truth"]
     tk = tr.time

@@ -3,7 +3,7 @@
 ``python -m ccrobot.runtime.benchmark [--seconds 60] [--rt-priority 10]`` runs
 
 1. the ``sim`` backend in real time (1 kHz) with the shape estimate for ``--seconds``
-   (issue 12 target: >= 1 kHz sustained, p99 latency <= 2 ms), and
+   (target: >= 1 kHz sustained, p99 latency <= 2 ms), and
 2. ``replay`` of that run's log as fast as possible (target: >= 5x real time),
 
 and prints one line per run plus the machine and its load. Timings depend on the load of

@@ -7,7 +7,7 @@
 * :class:`Estimator` - the pluggable estimate stage: ``step(time, tension, reading)`` returns
   an :class:`Estimate`. Two: :class:`ShapeFromTensions`, the robot's shape by
   ``ccrobot.statics.solve`` from the measured tensions, warm-started from the previous
-  solution; and :class:`ContactFromTensions`, the contact estimator of the perception issue
+  solution; and :class:`ContactFromTensions`, the contact estimator
   (``ccrobot.estimation.ContactEstimator``, or anything with its ``update(frame)``) on the
   loop's frame: contact force, location band and tip pose.
 
@@ -302,7 +302,7 @@ class ShapeFromTensions(Estimator):
 
 
 class ContactFromTensions(Estimator):
-    """The contact estimator (perception issue) as the loop's estimate stage.
+    """The contact estimator as the loop's estimate stage.
 
     Adapts any object with ``update(frame) -> ContactEstimate`` (the interface of
     ``ccrobot.estimation.ContactEstimator``: it takes a :class:`ccrobot.frames.Frame` and

@@ -51,7 +51,7 @@ _LAYOUT = {
     "ft": {"wrench": ((6,), np.float64), "saturated": ((6,), np.bool_)},
     "command": {"capstan_travel": ((4,), np.float64)},
 }
-#: The ``estimate`` stream (the contact estimator's output, perception issue): written when
+#: The ``estimate`` stream (the contact estimator's output): written when
 #: :data:`ccrobot.frames.SCHEMA` declares it (only the datasets it declares).
 ESTIMATE_LAYOUT = {
     "force": ((3,), np.float64),

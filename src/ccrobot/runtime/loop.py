@@ -106,7 +106,7 @@ class LoopStats:
         return float(np.percentile(lat, q)) if lat.size else math.nan
 
     def as_dict(self) -> dict:
-        """The ``stats.json`` of ``ccrobot run`` (issue 12's keys first)."""
+        """The ``stats.json`` of ``ccrobot run`` (the target's keys first: rate, drops, latency)."""
         lat = self.latency_ms
         return {
             "rate_hz": self.rate_hz,
@@ -194,7 +194,7 @@ def run_loop(
         Called with every estimate on the loop thread: they must return at once (the live
         view only keeps a reference to the newest estimate; its own thread draws it).
     watchdog : WatchdogConfig, optional
-        Thresholds (default: issue 12's).
+        Thresholds (default: ``WatchdogConfig()``).
     period_s : float, optional
         The loop's period, s (deadline of one iteration in real time); default the
         watchdog's ``loop_period_s``. When given it replaces ``loop_period_s``.

@@ -74,7 +74,7 @@ class RunOptions:
         > 0: ask the OS for SCHED_FIFO at this priority (Linux; ignored when refused).
     watchdog : WatchdogConfig or None
         The loop's watchdog thresholds (default: the rig file's ``[watchdog]`` for ``rig``,
-        else ``WatchdogConfig()``, issue 12's).
+        else ``WatchdogConfig()``).
     estimate : {"shape", "contact"} or None
         The estimate stage: the shape from the tensions (:class:`ShapeFromTensions`) or the
         contact estimator (``ccrobot.estimation.ContactEstimator`` through
@@ -203,7 +203,7 @@ def make_estimator(opts: RunOptions, backend: Backend, robot, cal=None) -> tuple
     if contact_cls is None:
         raise ValueError(
             "estimate = 'contact': ccrobot.estimation.ContactEstimator is not in this "
-            "installation (the perception issue); use --estimate shape"
+            "installation; use --estimate shape"
         )
     rest = (backend.known_tension if backend.known_tension is not None
             else getattr(cal, "known_state_tension", None))  # fmt: skip

@@ -17,7 +17,7 @@ time, and is handed to the loop at that time: the loop's latency counts the host
 from the sample's due time, not the simulation's. ``realtime=False`` runs as fast as the loop
 takes the samples, on a virtual clock (the sample time).
 
-:class:`Faults` injects the faults of issue 12 (loss, reordering, a stalled source, a silent
+:class:`Faults` injects the faults the watchdogs detect (loss, reordering, a stalled source, a silent
 PLC, a saturated F/T axis, an EL3164 error bit) for tests; a host loop that overruns is a
 loop-level fault (a slow stage), injected in the tests.
 """

@@ -113,7 +113,7 @@ class WatchdogConfig:
     Parameters
     ----------
     stale_after_s : float
-        A source is stale when its newest sample is older than this, s (issue 12: 30 ms).
+        A source is stale when its newest sample is older than this, s (default 30 ms).
     startup_grace_s : float
         Extra time a source has for its first sample after construction or reset, s.
     max_loss_rate : float

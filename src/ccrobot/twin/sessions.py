@@ -57,7 +57,7 @@ REQUIRED: dict[str, tuple[str, ...]] = {
 }
 OPTIONAL = {
     "gauges": ("counts", "status"),
-    # the contact truth (sessions made before the perception issue lack it)
+    # the contact truth (older sessions lack it)
     "truth": ("contact_force", "contact_s", "contact_theta", "in_contact"),
 }
 META_KEYS = (

@@ -47,8 +47,8 @@ WALL_THICKNESS = 0.35e-3  # m, tube wall (model.md 1: two webs of wall thickness
 ROOT_FACTOR = 0.375  # dL / w per root (model.md 6: 0.35-0.4)
 THICKNESS_SPREAD = 0.02  # relative RMS of the beam thickness
 TRUTH_STEPS_PER_BEAM = 8
-# Web depth of the truth robot [m], None: the preset's. The presets of statics v2 (issue 9
-# part 5) carry the ring-root compliance (root_length 0.35-0.375 w) and a web depth fitted
+# Web depth of the truth robot [m], None: the preset's. The presets of statics v2
+# carry the ring-root compliance (root_length 0.35-0.375 w) and a web depth fitted
 # with it, so the truth keeps their b (before, with root-less presets, b was refitted so that
 # the truth bent segment A as far as the preset at C1 = 9.5 N: 0.1857 mm, fit_truth_web_depth).
 TRUTH_WEB_DEPTH = None
