@@ -62,6 +62,33 @@ def test_bad_files(quick_session, tmp_path, fn, msg):
         load_session(path)
 
 
+def _set(f, name, edit):
+    a = f[name][()]
+    edit(a)
+    f[name][...] = a
+
+
+@pytest.mark.parametrize(
+    "edit, msg",
+    [
+        (lambda f: _set(f, "gauges/tension", lambda a: a.__setitem__((7, 2), -50.0)),
+         r"/gauges/tension\[7, 2\] = -50 N \(cable C3 at .* s\): must lie in \[-0.5, 1000\] N "
+         r"\(1 samples outside"),
+        (lambda f: _set(f, "gauges/tension", lambda a: a.__setitem__(slice(None), 1e300)),
+         r"= 1e\+300 N .*must lie in \[-0.5, 1000\] N"),
+        (lambda f: _set(f, "ft/wrench", lambda a: a.__setitem__(slice(None), np.nan)),
+         "/ft/wrench: all .* samples are NaN or infinite"),
+        (lambda f: _set(f, "gauges/tension", lambda a: a.__setitem__(slice(None), np.inf)),
+         "/gauges/tension: all .* samples are NaN or infinite"),
+    ],
+)  # fmt: skip
+def test_impossible_measurements_are_refused(quick_session, tmp_path, edit, msg):
+    path = write_session(quick_session, tmp_path / "bad.h5")
+    _corrupt(path, edit)
+    with pytest.raises(ValueError, match=msg):
+        load_session(path)
+
+
 def test_not_hdf5_and_missing(tmp_path):
     p = tmp_path / "x.h5"
     p.write_text("hello")

@@ -100,7 +100,35 @@ def validate_session(rec: Recording, where: str = "session") -> Recording:
                 raise ValueError(f"{where}: /{group}/{name} has shape {a.shape}: must be (n, 8)")
         if s.time.size < 2:
             raise ValueError(f"{where}: /{group}/time has {s.time.size} samples: must be >= 2")
+    _check_plausible(rec, where)
     return rec
+
+
+#: Gauge tensions a session may hold [N]: a little below zero is noise, far below is a
+#: fault (a cable cannot push), above is beyond any cable of these robots.
+TENSION_RANGE = (-0.5, 1000.0)
+
+
+def _check_plausible(rec: Recording, where: str) -> None:
+    """Refuse measurements no sensor can give: a measured stream without one finite sample,
+    gauge tensions outside :data:`TENSION_RANGE` (the first one named, and the count)."""
+    for group, name in (("gauges", "tension"), ("ft", "wrench")):
+        a = rec[group][name]
+        if not np.isfinite(a).any():
+            raise ValueError(
+                f"{where}: /{group}/{name}: all {a.shape[0]} samples are NaN or infinite: "
+                "nothing to estimate from"
+            )
+    a = rec["gauges"]["tension"]
+    lo, hi = TENSION_RANGE
+    bad = np.isfinite(a) & ((a < lo) | (a > hi))
+    if bad.any():
+        i, j = np.argwhere(bad)[0]
+        raise ValueError(
+            f"{where}: /gauges/tension[{i}, {j}] = {a[i, j]:.6g} N (cable C{j + 1} at "
+            f"{rec['gauges'].time[i]:.6g} s): must lie in [{lo:g}, {hi:g}] N "
+            f"({int(bad.sum())} samples outside; a gauge fault or a bad calibration?)"
+        )
 
 
 def make_session(meta: dict[str, Any], streams: dict[str, dict[str, Any]]) -> Recording:
