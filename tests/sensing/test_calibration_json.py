@@ -86,3 +86,30 @@ def test_calibration_for_other_channel_count_is_refused(small_fit, small_session
         apply_calibration(small_fit.calibration, four, "tare")
     with pytest.raises(ValueError, match=r"shape \(n_samples, 8\)"):
         estimate_tensions(small_fit.calibration, four.counts, four.time)
+
+
+@pytest.mark.parametrize(
+    "path, value, match",
+    [
+        (("layers", 0, "weights"), 1e300, r"weights\[0\] entries must lie in \[-1e\+06, 1e\+06\]"),
+        (("layers", 0, "biases"), -1e300, r"biases\[0\] entries must lie in"),
+        (("input_mean_V",), 1e300, r"input_mean entries must lie in"),
+    ],
+)
+def test_an_absurd_parameter_is_refused_even_when_re_signed(tmp_path, small_fit, path, value,
+                                                             match):  # fmt: skip
+    """A calibration whose checksum was recomputed after a weight became 1e300 would write
+    tensions of ~1e299 N: refused by its magnitude, naming the entry and the value."""
+    from ccrobot.sensing.calibration import checksum_of
+
+    doc = calibration_to_dict(small_fit.calibration)
+    node = doc["model"]["brackets"][1]
+    for k in path[:-1]:
+        node = node[k]
+    a = np.array(node[path[-1]], dtype=float)
+    a.flat[0] = value
+    node[path[-1]] = a.tolist()
+    doc["checksum"]["sha256"] = checksum_of(doc)  # re-signed: the checksum alone passes it
+    with pytest.raises(ValueError, match=match) as e:
+        load_calibration(_write(tmp_path, doc))
+    assert f"{value!r}" in str(e.value)

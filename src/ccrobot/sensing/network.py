@@ -25,6 +25,12 @@ from numpy.typing import NDArray
 ACTIVATIONS = ("identity", "tanh", "relu")
 
 
+#: Largest magnitude of a weight, bias, feature mean or scale (standardised inputs and
+#: outputs: fitted values are of order 1 to 100), and largest polynomial exponent.
+MAX_PARAMETER = 1e6
+MAX_POWER = 12
+
+
 @dataclass(frozen=True, eq=False)
 class Network:
     """Stacked per-bracket models (see the module docstring for the formula).
@@ -58,6 +64,15 @@ class Network:
             a = np.array(value, dtype=dtype)
             if a.dtype.kind == "f" and not np.all(np.isfinite(a)):
                 raise ValueError(f"Network.{name} has non-finite entries")
+            bound = MAX_POWER if a.dtype.kind == "i" else MAX_PARAMETER
+            bad = np.abs(a) > bound
+            if np.any(bad):
+                i = tuple(int(k) for k in np.argwhere(bad)[0])
+                raise ValueError(
+                    f"Network.{name} entries must lie in [-{bound:g}, {bound:g}] (a fitted "
+                    f"model never needs more); first at index {i}: {a[i].item()!r} "
+                    f"({int(bad.sum())} of {a.size} values)"
+                )
             a.flags.writeable = False
             return a
 
