@@ -241,6 +241,43 @@ MALFORMED = {
         BASE.replace('model = "linear"', 'model = "superelastic"\nE_m_GPa = 3.0'),
         r"material\.eps_onset",
     ),
+    # impossible robots: geometry against the tube, strict types, angles within a turn
+    "web depth beyond the tube": (
+        BASE.replace("beam_depth_mm = 0.7", "beam_depth_mm = 5.0"),
+        r"beam_depth = 0\.005 m: must be < outer_diameter = 0\.0035 m",
+    ),
+    "beam thickness beyond the tube": (
+        BASE.replace("beam_thickness_mm = 0.6", "beam_thickness_mm = 5.0"),
+        r"beam_thickness = 0\.005 m: must be < outer_diameter = 0\.0035 m",
+    ),
+    "true as an angle": (
+        BASE.replace("angles_deg = [0, 45,", "angles_deg = [true, 45,"),
+        r"\[cables\]\.angles_deg\[0\] = True: must be a number in \[-360, 360\]",
+    ),
+    "an angle of 1e300 deg": (
+        BASE.replace("angles_deg = [0, 45,", "angles_deg = [1e300, 45,"),
+        r"angles_deg\[0\] = 1e\+300: must be a number in \[-360, 360\]",
+    ),
+    "a twist of 1e300 deg": (
+        BASE.replace("twist_deg = 0.0", "twist_deg = 1e300"),
+        r"twist_deg = 1e\+300: must lie in \[-360, 360\] deg",
+    ),
+    "a nested list as an angle": (
+        BASE.replace("angles_deg = [0, 45,", "angles_deg = [[0], 45,"),
+        r"angles_deg\[0\] = \[0\]: must be a number",
+    ),
+    "true as a parity": (
+        BASE.replace("channel_parity = [0, 1,", "channel_parity = [0, true,"),
+        r"channel_parity\[1\] = True: must be 0 or 1",
+    ),
+    "true as an rpy angle": (
+        BASE.replace("rpy_deg = [0.0, 0.0, 0.0]", "rpy_deg = [0.0, true, 0.0]"),
+        r"\[ft_sensor\]\.rpy_deg\[1\] = True: must be a number",
+    ),
+    "5000-deep array": (
+        BASE.replace("nu = 0.30", "nu = 0.30\nE_m_GPa = " + "[" * 5000 + "]" * 5000),
+        r"nested too deeply",
+    ),
 }
 
 
@@ -394,3 +431,25 @@ def test_long_list_values_are_cut_in_messages(tmp_path):
     message = str(info.value)
     assert "angles_deg" in message and "must be a list of 8 entries" in message
     assert "(cut, 5000 entries)" in message and len(message) < 400
+
+
+def test_a_byte_order_mark_is_accepted(tmp_path):
+    """Windows editors write a UTF-8 BOM; the file is the same robot."""
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + BASE.encode())
+    assert ccrobot.load_robot(path) == ccrobot.load_robot(write(tmp_path, BASE))
+
+
+def test_description_angles_and_types_are_strict():
+    from dataclasses import replace
+
+    robot = ccrobot.load_robot("dual")
+    seg = robot.segments[0]
+    with pytest.raises(ValueError, match=r"segment\[A\]\.twist = 1e\+300 rad: must be a number in"):
+        replace(seg, twist=1e300)
+    with pytest.raises(ValueError, match=r"twist = True rad"):
+        replace(seg, twist=True)
+    with pytest.raises(ValueError, match=r"cables\.channel_parity\[0\] = True"):
+        replace(robot.cables, channel_parity=(True, 1, 0, 1, 0, 1, 0, 1))
+    with pytest.raises(ValueError, match=r"beam_thickness_factors\[0\] = True"):
+        replace(seg, beam_thickness_factors=(True,) + (1.0,) * 11)

@@ -8,6 +8,7 @@ the field, the value and the allowed range.
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, field, fields
 
 import numpy as np
@@ -29,6 +30,16 @@ def _check_positive(owner: str, name: str, value: float) -> None:
 def _check_nonnegative(owner: str, name: str, value: float) -> None:
     if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
         raise ValueError(f"{owner}.{name} = {value!r}: must be a finite number >= 0")
+
+
+def _check_angle(owner: str, name: str, value: float) -> None:
+    """A finite angle within one turn either way [rad] (booleans refused)."""
+    if isinstance(value, bool | np.bool_) or not (
+        isinstance(value, numbers.Real) and abs(value) <= 2 * math.pi + 1e-12
+    ):
+        raise ValueError(
+            f"{owner}.{name} = {value!r} rad: must be a number in [-2 pi, 2 pi] (one turn)"
+        )
 
 
 def _check_finite(owner: str, name: str, value: float) -> None:
@@ -161,7 +172,7 @@ class Segment:
                     f"{owner}.beam_thickness_factors has {len(self.beam_thickness_factors)} "
                     f"entries: must have n_beams = {self.n_beams}")
             for i, f in enumerate(self.beam_thickness_factors):
-                if not (isinstance(f, int | float) and 0.5 < f < 1.5):
+                if isinstance(f, bool) or not (isinstance(f, int | float) and 0.5 < f < 1.5):
                     raise ValueError(
                         f"{owner}.beam_thickness_factors[{i}] = {f!r}: must lie in (0.5, 1.5)")
         if not (isinstance(self.n_beams, int) and 1 <= self.n_beams <= 200):
@@ -169,7 +180,7 @@ class Segment:
         for name in ("beam_height", "beam_thickness", "beam_depth", "ring_length"):
             _check_positive(owner, name, getattr(self, name))
         _check_nonnegative(owner, "gap", self.gap)
-        _check_finite(owner, "twist", self.twist)
+        _check_angle(owner, "twist", self.twist)
         _check_nonnegative(owner, "root_length", self.root_length)
 
 
@@ -210,9 +221,9 @@ class Cables:
             if len(value) != N_CABLES:
                 raise ValueError(f"cables.{name} has {len(value)} entries: must have {N_CABLES}")
         for a, phi in enumerate(self.angles):
-            _check_finite("cables", f"angles[{a}]", phi)
+            _check_angle("cables", f"angles[{a}]", phi)
         for a, par in enumerate(self.channel_parity):
-            if par not in (0, 1):
+            if isinstance(par, bool) or par not in (0, 1):
                 raise ValueError(f"cables.channel_parity[{a}] = {par!r}: must be 0 or 1")
         _check_positive("cables", "pitch_radius", self.pitch_radius)
         _check_nonnegative("cables", "channel_bottom", self.channel_bottom)
@@ -277,6 +288,14 @@ class Robot:
                 f"(< outer_diameter / 2 = {self.outer_diameter / 2!r} m)"
             )
         for seg in self.segments:
+            widest = seg.beam_thickness * max(seg.beam_thickness_factors or (1.0,))
+            for name, v in (("beam_thickness", widest), ("beam_depth", seg.beam_depth)):
+                if v >= self.outer_diameter:
+                    raise ValueError(
+                        f"segment[{seg.name}].{name} = {v!r} m: must be < outer_diameter = "
+                        f"{self.outer_diameter!r} m (a web cut from the tube is narrower "
+                        "than the tube)"
+                    )
             need = self.cables.channel_bottom + self.cables.channel_height
             if need > seg.ring_length + 1e-15:
                 raise ValueError(

@@ -87,6 +87,34 @@ def _number(table: dict, key: str, where: str, default: float | None = None,
     return float(value)
 
 
+#: Range of every angle in a robot file [deg] (a turn either way).
+ANGLE_RANGE_DEG = (-360.0, 360.0)
+
+
+def _numbers(table: dict, key: str, where: str, n: int, lo: float, hi: float,
+             default: list | None = None) -> list[float]:
+    """A list of ``n`` numbers in [lo, hi] (booleans, strings and nested lists refused)."""
+    value = table.get(key, default)
+    if not isinstance(value, list) or len(value) != n:
+        raise ValueError(
+            f"{where}.{key} = {_cut(value)}: must be a list of {n} entries (a list of {n} numbers)"
+        )
+    for i, v in enumerate(value):
+        if isinstance(v, bool) or not isinstance(v, int | float) or not lo <= v <= hi:
+            raise ValueError(
+                f"{where}.{key}[{i}] = {_cut(v)}: must be a number in [{lo:g}, {hi:g}]"
+            )
+    return [float(v) for v in value]
+
+
+def _angle(table: dict, key: str, where: str) -> float:
+    v = _number(table, key, where, 0.0)
+    lo, hi = ANGLE_RANGE_DEG
+    if not lo <= v <= hi:
+        raise ValueError(f"{where}.{key} = {v!r}: must lie in [{lo:g}, {hi:g}] deg")
+    return v
+
+
 def _list(table: dict, key: str, where: str, n: int) -> list:
     value = table.get(key)
     if not isinstance(value, list) or len(value) != n:
@@ -133,8 +161,11 @@ def robot_from_toml_dict(doc: dict, source: str = "<robot>") -> Robot:
     cab = _table(doc, "cables", source)
     where = f"{source} [cables]"
     _check_keys(cab, _CABLE_KEYS, where)
-    angles = [float(v) * DEG for v in _list(cab, "angles_deg", where, N_CABLES)]
+    angles = [v * DEG for v in _numbers(cab, "angles_deg", where, N_CABLES, *ANGLE_RANGE_DEG)]
     parity = _list(cab, "channel_parity", where, N_CABLES)
+    for a, v in enumerate(parity):
+        if isinstance(v, bool) or v not in (0, 1):
+            raise ValueError(f"{where}.channel_parity[{a}] = {_cut(v)}: must be 0 or 1")
     end_seg = _list(cab, "end_segment", where, N_CABLES)
     for a, v in enumerate(end_seg):
         if isinstance(v, bool) or not isinstance(v, int):
@@ -179,10 +210,10 @@ def robot_from_toml_dict(doc: dict, source: str = "<robot>") -> Robot:
                 beam_depth=_number(s, "beam_depth_mm", where, positive=True) * MM,
                 ring_length=_number(s, "ring_length_mm", where, positive=True) * MM,
                 gap=_number(s, "gap_mm", where, 0.0, nonnegative=True) * MM,
-                twist=_number(s, "twist_deg", where, 0.0) * DEG,
+                twist=_angle(s, "twist_deg", where) * DEG,
                 root_length=_number(s, "root_length_mm", where, 0.0, nonnegative=True) * MM,
                 beam_thickness_factors=tuple(
-                    _list(s, "beam_thickness_factors", where, n_beams)
+                    _numbers(s, "beam_thickness_factors", where, n_beams, 0.5, 1.5)
                     if "beam_thickness_factors" in s else ()),
                 rim_radius=(_number(s, "rim_radius_mm", where, positive=True) * MM
                             if "rim_radius_mm" in s else None),
@@ -196,12 +227,8 @@ def robot_from_toml_dict(doc: dict, source: str = "<robot>") -> Robot:
         ft = _table(doc, "ft_sensor", source)
         where = f"{source} [ft_sensor]"
         _check_keys(ft, _SENSOR_KEYS, where)
-        pos = ft.get("position_mm", [0.0, 0.0, 0.0])
-        rpy = ft.get("rpy_deg", [0.0, 0.0, 0.0])
-        for key, vec in (("position_mm", pos), ("rpy_deg", rpy)):
-            if not (isinstance(vec, list) and len(vec) == 3
-                    and all(isinstance(v, int | float) and not isinstance(v, bool) for v in vec)):
-                raise ValueError(f"{where}.{key} = {_cut(vec)}: must be a list of 3 numbers")
+        pos = _numbers(ft, "position_mm", where, 3, -1e4, 1e4, default=[0.0, 0.0, 0.0])
+        rpy = _numbers(ft, "rpy_deg", where, 3, *ANGLE_RANGE_DEG, default=[0.0, 0.0, 0.0])
         carries = ft.get("carries", carries)
         if carries not in FT_SENSOR_CARRIES:
             raise ValueError(f"{where}.carries = {_cut(carries)}: must be one of "
@@ -270,7 +297,7 @@ def _parse_file(path: Path) -> dict:
         raise ValueError(f"{path}: more than {MAX_FILE_BYTES} bytes: a robot file may hold at "
                          f"most {MAX_FILE_BYTES} bytes (MAX_FILE_BYTES, 1 MiB)")
     try:
-        text = data.decode("utf-8")
+        text = data.decode("utf-8-sig")  # a byte-order mark (Windows editors) is not TOML
     except UnicodeDecodeError as exc:
         raise ValueError(f"{path}: not a UTF-8 text file (byte {exc.start}): a robot file is "
                          "TOML text") from None
@@ -278,3 +305,5 @@ def _parse_file(path: Path) -> dict:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"{path}: not valid TOML: {exc}") from exc
+    except RecursionError:
+        raise ValueError(f"{path}: arrays or tables nested too deeply for a robot file") from None
