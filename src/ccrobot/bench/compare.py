@@ -140,13 +140,17 @@ def run_case(
     )
 
 
+#: Most tension levels of one sweep (a level is one solve per model and case).
+MAX_STEPS = 10_000
+
+
 def compare_models(models=DEFAULT_MODELS, cases=None, steps: int = 10) -> list[ModelRun]:
     """Run every model on every case; returns the runs (see the module docstring)."""
     for m in models:
         if m not in MODELS:
             raise ValueError(f"model {m!r}: must be one of {', '.join(MODELS)}")
-    if isinstance(steps, bool) or not isinstance(steps, int) or steps < 1:
-        raise ValueError(f"steps = {steps!r}: must be an integer >= 1")
+    if isinstance(steps, bool) or not isinstance(steps, int) or not 1 <= steps <= MAX_STEPS:
+        raise ValueError(f"steps = {steps!r}: must be an integer in [1, {MAX_STEPS}]")
     cases = default_cases() if cases is None else cases
     robots: dict = {}
     return [run_case(m, c, steps, robots) for c in cases for m in models]

@@ -147,9 +147,10 @@ def spec_from_dict(doc: dict, source: str = "<spec>") -> SweepSpec:
     spec = SweepSpec(
         str(doc.get("robot", "dual")), sample, dict(keys), int(points), seed, ev, source
     )
-    n = len(design_values(spec))
-    if n > MAX_POINTS:
-        raise ValueError(f"{source}: the grid has {n} points: at most {MAX_POINTS}")
+    if sample == "grid":  # counted, not built: a 10^12-point grid is refused at once
+        n = math.prod(len(v) for v in keys.values())
+        if n > MAX_POINTS:
+            raise ValueError(f"{source}: the grid has {n} points: at most {MAX_POINTS}")
     doc0 = set_keys(_doc_of(load_robot(spec.robot)), {k: v[0] for k, v in keys.items()}, source)
     try:  # the key names exist (a value out of range is the point's own error)
         robot_from_toml_dict(doc0, f"{source} (first design point)")

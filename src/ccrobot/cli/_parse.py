@@ -32,3 +32,17 @@ def add_force(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--force", action="store_true", help="replace existing output files (default: refuse)"
     )
+
+
+def comma_list(text: str | None, flag: str) -> tuple[str, ...] | None:
+    """The names of a comma-separated flag value; None when the flag was not given. An empty
+    value (``--cases ""``) is an error, never "all": leave the flag out for all."""
+    if text is None:
+        return None
+    names = tuple(x.strip() for x in text.split(",") if x.strip())
+    if not names:
+        raise ValueError(
+            f"{flag} {text!r}: names nothing; give a comma-separated list, or leave {flag} "
+            "out for the default"
+        )
+    return names

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ccrobot.cli._parse import add_force
+from ccrobot.cli._parse import add_force, comma_list
 from ccrobot.files import check_output_folder, check_outputs
 
 
@@ -21,13 +21,13 @@ def cmd_compare(args: argparse.Namespace) -> int:
     )
     from ccrobot.bench.matched import matched_comparison, matched_outputs, write_matched
 
-    models = [m.strip() for m in args.models.split(",") if m.strip()]
+    models = list(comma_list(args.models, "--models"))
     for m in models:
         if m not in MODELS:
             raise ValueError(f"--models: unknown model {m!r} (choose from {', '.join(MODELS)})")
     cases = default_cases()
-    if args.cases:
-        want = [c.strip() for c in args.cases.split(",") if c.strip()]
+    if args.cases is not None:
+        want = comma_list(args.cases, "--cases")
         cases = [c for c in cases if any(c.name == w or c.name.startswith(w + "-") for w in want)]
         if not cases:
             raise ValueError(f"--cases {args.cases!r}: matches no case (e.g. A, B-25g, C-0g-load)")

@@ -6,7 +6,7 @@ import argparse
 import time
 from pathlib import Path
 
-from ccrobot.cli._parse import add_force
+from ccrobot.cli._parse import add_force, comma_list
 from ccrobot.files import check_output_folder, check_outputs
 
 
@@ -58,7 +58,7 @@ def add_experiment_parser(subparsers) -> None:
 
 
 def _split(text, name):
-    return None if text is None else tuple(x.strip() for x in text.split(",") if x.strip())
+    return comma_list(text, f"--{name}")
 
 
 def cmd_table2(args: argparse.Namespace) -> int:
@@ -73,6 +73,7 @@ def cmd_table2(args: argparse.Namespace) -> int:
     out = Path(args.out)
     check_output_folder(out)
     cases = _split(args.cases, "cases") or TABLE2_CASES
+    models = _split(args.models, "models") or TABLE2_MODELS
     names = [out / n for n in TABLE2_FILES] + [out / "sessions" / f"{c}.h5" for c in cases]
     if args.identify:
         from ccrobot.twin.protocols import get_protocol
@@ -89,7 +90,7 @@ def cmd_table2(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     run = run_table2(
         cases,
-        _split(args.models, "models") or TABLE2_MODELS,
+        models,
         seed=args.seed,
         quick=args.quick,
         noise_free=not args.no_noise_free,

@@ -8,7 +8,7 @@ import math
 import sys
 from pathlib import Path
 
-from ccrobot.cli._parse import add_force
+from ccrobot.cli._parse import add_force, comma_list
 from ccrobot.files import check_output_folder, check_outputs, write_text
 
 #: Largest session file read [bytes].
@@ -119,6 +119,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
         given = [f"--{k}" for k in ("seed", "workers", "scheduler") if getattr(args, k) is not None]
         if given:
             raise ValueError(f"{' / '.join(given)} need --starts > 1 (one fit runs here)")
+    params = comma_list(args.params, "--params") or DEFAULT_PARAMETERS
     check_output_folder(args.report)
     inputs = list(args.sessions) + list(args.validate or [])
     check_outputs(
@@ -136,11 +137,6 @@ def cmd_identify(args: argparse.Namespace) -> int:
     names = [p.stem for p in args.sessions]
     data = fit_data_from_sessions(train, prior, names)
     vdata = fit_data_from_sessions(held, prior, [p.stem for p in args.validate]) if held else None
-    params = (
-        tuple(x.strip() for x in args.params.split(",") if x.strip())
-        if args.params
-        else DEFAULT_PARAMETERS
-    )
     import numpy as np
 
     fit_options = {

@@ -41,6 +41,10 @@ BACKENDS = ("sim", "replay", "rig")
 ESTIMATES = ("shape", "contact")
 
 
+#: Longest run a duration may ask for [s] (a week).
+MAX_DURATION_S = 7 * 86400.0
+
+
 @dataclass(frozen=True)
 class RunOptions:
     """What to run (SI; the CLI converts).
@@ -115,8 +119,28 @@ class RunOptions:
             raise ValueError("backend 'replay' needs a FILE (a runtime log or a twin session)")
         if self.backend == "rig" and not self.rig_file:
             raise ValueError("backend 'rig' needs --rig rig.toml")
-        if self.duration_s is not None and not self.duration_s > 0:
-            raise ValueError(f"duration_s = {self.duration_s!r}: must be > 0 s")
+        if self.duration_s is not None and not 0 < self.duration_s <= MAX_DURATION_S:
+            raise ValueError(
+                f"duration_s = {self.duration_s!r}: must be in (0, {MAX_DURATION_S:g}] s"
+            )
+        if isinstance(self.view_port, bool) or not (
+            isinstance(self.view_port, int) and 1 <= self.view_port <= 65535
+        ):
+            raise ValueError(f"view_port = {self.view_port!r}: must be a port in [1, 65535]")
+        lo, hi = os.sched_get_priority_min(os.SCHED_FIFO), os.sched_get_priority_max(os.SCHED_FIFO)
+        if isinstance(self.rt_priority, bool) or not (
+            isinstance(self.rt_priority, int)
+            and (self.rt_priority == 0 or lo <= self.rt_priority <= hi)
+        ):
+            raise ValueError(
+                f"rt_priority = {self.rt_priority!r}: must be 0 (off) or a SCHED_FIFO "
+                f"priority in [{lo}, {hi}]"
+            )
+        if self.speed is not None and self.backend != "replay":
+            raise ValueError(
+                f"speed = {self.speed!r}: only the replay backend has a speed (the sim runs "
+                "at real time, or as fast as possible with --fast)"
+            )
 
 
 def set_realtime_priority(priority: int) -> str:

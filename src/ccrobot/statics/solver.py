@@ -41,6 +41,11 @@ from ccrobot.statics.result import StaticsResult
 DEFAULT_TOL = 1e-8
 
 
+#: Largest iteration budget (the options are a float64 array in the kernel: larger counts
+#: would not survive the conversion; a solve that needs more does not converge anyway).
+MAX_ITER = 10**6
+
+
 def _check_options(beam: str, tol: float, max_iter: int, anderson: int, max_beam_angle: float
                    ) -> int:
     """The beam variant code; ValueError naming the option if one is out of range."""
@@ -51,8 +56,8 @@ def _check_options(beam: str, tol: float, max_iter: int, anderson: int, max_beam
     if not is_number(tol) or not (math.isfinite(tol) and tol > 0):
         raise ValueError(f"tol = {tol!r}: must be a number > 0")
     if isinstance(max_iter, bool | np.bool_) or not isinstance(max_iter, numbers.Integral) or (
-            max_iter < 1):
-        raise ValueError(f"max_iter = {max_iter!r}: must be an integer >= 1")
+            not 1 <= max_iter <= MAX_ITER):
+        raise ValueError(f"max_iter = {max_iter!r}: must be an integer in [1, {MAX_ITER}]")
     if isinstance(anderson, bool) or not isinstance(anderson, int) or not 0 <= anderson <= 20:
         raise ValueError(f"anderson = {anderson!r}: must be an integer in [0, 20]")
     if isinstance(max_beam_angle, bool) or not isinstance(max_beam_angle, int | float) or not (

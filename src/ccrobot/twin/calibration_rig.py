@@ -41,6 +41,13 @@ from ccrobot.twin.bracket import (
 
 __all__ = ["ProtocolParams", "band_tension", "simulate_protocol", "simulate_session"]
 
+#: Bounds of a simulated protocol, checked before anything is allocated: sessions, sample
+#: rate [Hz] and samples per session (10^8 samples of 8 gauges: ~6 GB of float64).
+MAX_SESSIONS = 10_000
+MAX_SAMPLE_RATE = 100_000.0
+MAX_SESSION_SAMPLES = 10**8
+
+
 @dataclass(frozen=True)
 class ProtocolParams:
     """Calibration protocol settings (SI units).
@@ -114,6 +121,23 @@ class ProtocolParams:
             raise ValueError("ProtocolParams.raised_anchor_probability must be in [0, 1]")
         if self.raised_anchor_max >= self.stroke_max:
             raise ValueError("ProtocolParams.raised_anchor_max must be < stroke_max")
+        # counted before anything is allocated: a session is (samples, 8) float arrays
+        if self.n_sessions > MAX_SESSIONS:
+            raise ValueError(
+                f"ProtocolParams.n_sessions = {self.n_sessions!r}: must be at most {MAX_SESSIONS}"
+            )
+        if self.sample_rate > MAX_SAMPLE_RATE:
+            raise ValueError(
+                f"ProtocolParams.sample_rate = {self.sample_rate!r} Hz: must be at most "
+                f"{MAX_SAMPLE_RATE:g} Hz"
+            )
+        n = self.duration * self.sample_rate
+        if n > MAX_SESSION_SAMPLES:
+            raise ValueError(
+                f"ProtocolParams: duration x sample_rate = {self.duration:g} s x "
+                f"{self.sample_rate:g} Hz = {n:.3g} samples per session: must be at most "
+                f"{MAX_SESSION_SAMPLES:.0e}"
+            )
 
     def rest_tension(self) -> float:
         """Band tension with the capstan at home, N (the known-state tension)."""
