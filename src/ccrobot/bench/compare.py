@@ -168,6 +168,10 @@ def run_case(
     )
 
 
+#: Most tension levels of one sweep (a level is one solve per model and case).
+MAX_STEPS = 10_000
+
+
 def compare_models(
     models=DEFAULT_MODELS,
     cases=None,
@@ -183,8 +187,8 @@ def compare_models(
     for m in models:
         if m not in MODELS:
             raise ValueError(f"model {m!r}: must be one of {', '.join(MODELS)}")
-    if isinstance(steps, bool) or not isinstance(steps, int) or steps < 1:
-        raise ValueError(f"steps = {steps!r}: must be an integer >= 1")
+    if isinstance(steps, bool) or not isinstance(steps, int) or not 1 <= steps <= MAX_STEPS:
+        raise ValueError(f"steps = {steps!r}: must be an integer in [1, {MAX_STEPS}]")
     cases = default_cases() if cases is None else cases
     robots: dict = {}
     jobs = [(m, c) for c in cases for m in models]
