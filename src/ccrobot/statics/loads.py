@@ -164,7 +164,8 @@ def validate_tensions(tensions: Any) -> np.ndarray:
             f"tensions have shape {t.shape}: the last axis must hold the {N_CABLES} cables C1..C8"
         )
     if t.ndim == 1:  # one case: Python floats beat two numpy reductions on 8 values
-        if all(0.0 <= v < math.inf for v in t.tolist()):  # NaN fails every comparison
+        v = t.tolist()
+        if min(v) >= 0.0 and math.isfinite(sum(v)):  # a NaN or inf makes the sum non-finite
             return t
     elif t.size == 0 or (t.min() >= 0.0 and math.isfinite(t.max())):  # NaN fails the first
         return t

@@ -20,7 +20,7 @@ import numpy as np
 
 from ccrobot.beams.tbcm import VARIANTS
 from ccrobot.robot.description import N_CABLES, Robot
-from ccrobot.statics import _entry, _layout
+from ccrobot.statics import _entry, _layout, _views
 from ccrobot.statics.loads import (
     NO_EXTERNAL_SLOTS,
     Contact,
@@ -143,6 +143,7 @@ class Solver:
         self._out_size = _layout.output_buffer(1, m.n_beams, self._J, self._nc,
                                                self.full_output).size
         self._info = {"robot": robot.name, "beam": beam, "method": "fast", "tol": tol}
+        self._strain_limit = robot.material.strain_limit
         self._slices: dict[tuple, tuple] = {}
         # offsets of the external-load blocks in a one-case input buffer
         starts = self._imodel[_layout.H_IN:_layout.H_OUT_FULL]
@@ -308,6 +309,10 @@ class Solver:
     def _inputs(self, tensions, contacts, tip_force, unloading, x0, previous=None):
         """(tensions (B, 8), batch shape, packed input buffer)."""
         t = validate_tensions(tensions)
+        if t.ndim == 1 and contacts is None and unloading is False and previous is None:
+            fin = self._single_inputs(t, None, tip_force, x0)  # the cheap path of one case
+            if fin is not None:
+                return t[None], (), fin
         if contacts is not None and not isinstance(contacts, Contact | list | tuple):
             raise ValueError(f"contact = {contacts!r}: must be a ccrobot.Contact, a sequence "
                              "of them, or None")
@@ -435,24 +440,11 @@ class Solver:
         if slices is None:  # the views' offsets and shapes, once per batch shape (64 kept)
             if len(self._slices) >= 64:
                 self._slices.clear()
-            slices = self._slices[batch_shape] = _layout.output_slices(
+            slices = self._slices[batch_shape] = _views.block_slices(
                 batch_shape, self.n_beams, self._J, self._nc, self.full_output)
-        out = {name: fout[a:b].reshape(shape) for name, a, b, shape in slices}
-        if not self.full_output:
-            out.update(dict.fromkeys(_layout.HEAVY_OUTPUTS))
-        lengths = out.pop("cable_lengths")
-        out["cable_lengths"] = lengths[..., 0]
-        out["cable_length_change"] = lengths[..., 1]
-        out["status"] = iout[:, 0].reshape(batch_shape)
-        out["iterations"] = iout[:, 1].reshape(batch_shape)
-        out["info"] = self._info.copy()
-        out["strain_limit"] = self.robot.material.strain_limit
-        # The fields come straight from the kernel buffers: skip the frozen dataclass's
-        # per-field object.__setattr__ (about 5 us of a 50 us solve). The instance is the same
-        # as StaticsResult(**out) would build.
-        result = object.__new__(StaticsResult)
-        result.__dict__.update(out)
-        return result
+        # the arrays are views of the buffers, built when first read (_views.BufferResult)
+        return _views.result_from_buffers(fout, iout, batch_shape, slices, self._info.copy(),
+                                          self._strain_limit)
 
 
 def _contact_batch_shape(batch_shape: tuple, contacts) -> tuple:
