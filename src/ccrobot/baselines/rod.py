@@ -370,7 +370,10 @@ def solve_rod(
     model = model_arrays(robot)
     batch_shape = t.shape[:-1]
     B = math.prod(batch_shape)
-    tb = np.ascontiguousarray(t.reshape(B, N_CABLES))
+    # every per-case array the kernel takes is a fresh, writeable, C-ordered copy: numba types
+    # a read-only array differently (np.ascontiguousarray of a broadcast is read-only for one
+    # case and a writeable copy otherwise), which would compile the kernel twice
+    tb = np.array(t.reshape(B, N_CABLES), dtype=float, order="C")
     try:
         unl = np.broadcast_to(np.asarray(unloading, dtype=bool), batch_shape).reshape(B).copy()
     except ValueError:
@@ -380,10 +383,10 @@ def solve_rod(
     # a contact on a notch beam sits at its true arc length (its fraction xi of the notch,
     # as in the core model); on a ring, fixed in that ring
     er, el, ef, ex = external_load_slots(robot, model, batch_shape, contact, tip_force)
-    er = np.ascontiguousarray(np.broadcast_to(er, (B, *er.shape[1:])), dtype=np.int64)
-    el = np.ascontiguousarray(np.broadcast_to(el, (B, *el.shape[1:])))
-    ef = np.ascontiguousarray(np.broadcast_to(ef, (B, *ef.shape[1:])))
-    ex = np.ascontiguousarray(np.broadcast_to(ex, (B, *ex.shape[1:])))
+    er = np.array(np.broadcast_to(er, (B, *er.shape[1:])), dtype=np.int64, order="C")
+    el = np.array(np.broadcast_to(el, (B, *el.shape[1:])), dtype=float, order="C")
+    ef = np.array(np.broadcast_to(ef, (B, *ef.shape[1:])), dtype=float, order="C")
+    ex = np.array(np.broadcast_to(ex, (B, *ex.shape[1:])), dtype=float, order="C")
     n = model.n_beams
     memory, T_prev = _previous_tensions(previous, model, batch_shape, B)
     T0 = _start_rings(x0, model.ring_pre, rm.beamp, batch_shape, B)
