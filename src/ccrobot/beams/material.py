@@ -121,7 +121,8 @@ def secant_stiffness_and_curvature(moment, E, E_m, eps_s, b, w, model, guess=0.0
 def secant_stiffness(moment, E, E_m, eps_s, b, w, model):
     """Secant bending stiffness M / kappa [N m^2] of the section at ``moment`` [N m]
     (E I for the linear law or below the onset)."""
-    return secant_stiffness_and_curvature(moment, E, E_m, eps_s, b, w, model)[0]
+    # the guess given explicitly: an omitted default would compile the callee a second time
+    return secant_stiffness_and_curvature(moment, E, E_m, eps_s, b, w, model, 0.0)[0]
 
 
 def onset_moment(E: float, eps_s: float, b: float, w: float) -> float:

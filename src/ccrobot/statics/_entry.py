@@ -5,6 +5,12 @@ the slow path), so the batch entry points take six flat float64/int64 buffers; e
 offset comes from the header that :func:`ccrobot.statics._layout.pack_model` writes into
 ``imodel`` (one layout definition). Each element's views are then bundled into the kernel's
 named tuples (:mod:`ccrobot.statics._kernel`).
+
+Compile time: the helpers that slice and bundle the buffers are inlined into the entry points
+at numba's IR level (``inline="always"``): they are not compiled (nor their machine code
+optimised) once per call site and block number, as separate functions called with literal
+block numbers would be. Solving and evaluating are separate entry points, so a process that
+only solves never compiles the evaluation path.
 """
 
 from __future__ import annotations
@@ -57,19 +63,22 @@ from ccrobot.statics._layout import (
 from ccrobot.statics.model import N_BEAM_COLUMNS
 
 
-@njit(cache=True, error_model="numpy")
+_INLINE = dict(cache=True, error_model="numpy", inline="always")
+
+
+@njit(**_INLINE)
 def _fblock(fmodel, imodel, k, size):
     o = imodel[H_FLOAT + k]
     return fmodel[o:o + size]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INLINE)
 def _iblock(imodel, k, size):
     o = imodel[H_INT + k]
     return imodel[o:o + size]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INLINE)
 def model_views(fmodel, imodel):
     """The :class:`~ccrobot.statics._kernel.Model` tuple of views into the flat model
     buffers (block order: ``_layout.MODEL_INT_NAMES``, ``_layout.MODEL_FLOAT_NAMES``)."""
@@ -92,7 +101,7 @@ def model_views(fmodel, imodel):
     )
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INLINE)
 def _block(buf, imodel, h, k, B, b):
     """Element b's slice of per-element block k of a batch buffer whose per-element offsets
     sit at header slot ``h``."""
@@ -101,7 +110,7 @@ def _block(buf, imodel, h, k, B, b):
     return buf[o:o + size]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INLINE)
 def _element_inputs(fin, imodel, B, b):
     """(Loads, x0) of element b (friction mode 2.0 in the ``unloading`` block: memory)."""
     n = imodel[H_N]
@@ -124,10 +133,10 @@ def _element_inputs(fin, imodel, B, b):
     return loads, _block(fin, imodel, H_IN, I_X0, B, b).reshape((n, 3))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**_INLINE)
 def _element_outputs(fout, imodel, full, B, b):
-    """Outputs tuple of element b; a light buffer's heavy blocks (frames, cable points,
-    span tensions) go to scratch space and are dropped."""
+    """(Outputs tuple, residual slot, load-fraction slot) of element b; a light buffer's
+    heavy blocks (frames, cable points, span tensions) go to scratch space and are dropped."""
     n = imodel[H_N]
     J = imodel[H_J]
     nc = imodel[H_NC]
@@ -142,7 +151,7 @@ def _element_outputs(fout, imodel, full, B, b):
         T_beam_tip = np.empty((n, 4, 4))
         cable_points = np.empty((nc, J, 3))
         span_tensions = np.empty((nc, J - 1))
-    return Outputs(
+    out = Outputs(
         _block(fout, imodel, h, O_STATE, B, b).reshape((n, 3)), T_beam_base, T_beam_tip,
         _block(fout, imodel, h, O_TIP_POSE, B, b).reshape((4, 4)), cable_points, span_tensions,
         _block(fout, imodel, h, O_CABLE_LENGTHS, B, b).reshape((nc, 2)),
@@ -152,27 +161,19 @@ def _element_outputs(fout, imodel, full, B, b):
         _block(fout, imodel, h, O_SENSED_WRENCH, B, b),
         _block(fout, imodel, h, O_RING_GAP, B, b),
         _block(fout, imodel, h, O_RIM_FORCE, B, b))
+    return (out, _block(fout, imodel, h, O_RESIDUAL, B, b),
+            _block(fout, imodel, h, O_LOAD_FRACTION, B, b))
 
 
-@njit(cache=True, error_model="numpy")
-def _run_element(b, B, fin, fmodel, imodel, opts, fout, iout, evaluate_only):
+@njit(**_INLINE)
+def _solve_element(b, B, fin, fmodel, imodel, opts, fout, iout):
     model = model_views(fmodel, imodel)
     loads, x0 = _element_inputs(fin, imodel, B, b)
-    full = opts[OPT_FULL_OUTPUT] != 0.0
-    out = _element_outputs(fout, imodel, full, B, b)
-    h = H_OUT_FULL if full else H_OUT_LIGHT
-    residual = _block(fout, imodel, h, O_RESIDUAL, B, b)
-    fraction = _block(fout, imodel, h, O_LOAD_FRACTION, B, b)
-    variant = int(opts[OPT_VARIANT])
-    if evaluate_only:
-        st, res = evaluate_one(loads, x0, model, variant, opts[OPT_TOL], out)
-        residual[0] = res
-        fraction[0] = 1.0
-        iout[b, 0] = st
-        iout[b, 1] = 0
-        return
-    options = Options(variant, opts[OPT_TOL], int(opts[OPT_MAX_ITER]), int(opts[OPT_ANDERSON]),
-                      opts[OPT_MAX_ANGLE], opts[OPT_CONTINUATION] != 0.0)
+    out, residual, fraction = _element_outputs(fout, imodel, opts[OPT_FULL_OUTPUT] != 0.0, B,
+                                               b)
+    options = Options(int(opts[OPT_VARIANT]), opts[OPT_TOL], int(opts[OPT_MAX_ITER]),
+                      int(opts[OPT_ANDERSON]), opts[OPT_MAX_ANGLE],
+                      opts[OPT_CONTINUATION] != 0.0)
     st, it, res, lam = solve_one(loads, x0, model, options, out)
     iout[b, 0] = st
     iout[b, 1] = it
@@ -181,12 +182,35 @@ def _run_element(b, B, fin, fmodel, imodel, opts, fout, iout, evaluate_only):
 
 
 @njit(cache=True, error_model="numpy")
-def run_serial(fin, fmodel, imodel, opts, fout, iout, evaluate_only):
-    """Solve (or only evaluate, 0 iterations: see ``_kernel.evaluate_one``) every element of
-    a batch in this thread."""
+def run_serial(fin, fmodel, imodel, opts, fout, iout):
+    """Solve every element of a batch in this thread."""
     B = iout.shape[0]
     for b in range(B):
-        _run_element(b, B, fin, fmodel, imodel, opts, fout, iout, evaluate_only)
+        _solve_element(b, B, fin, fmodel, imodel, opts, fout, iout)
+
+
+@njit(cache=True, error_model="numpy")
+def evaluate_serial(fin, fmodel, imodel, opts, fout, iout):
+    """Only evaluate every element of a batch at its ``x0`` block (0 iterations: see
+    ``_kernel.evaluate_one``), in this thread."""
+    B = iout.shape[0]
+    for b in range(B):
+        model = model_views(fmodel, imodel)
+        loads, x0 = _element_inputs(fin, imodel, B, b)
+        out, residual, fraction = _element_outputs(fout, imodel, opts[OPT_FULL_OUTPUT] != 0.0,
+                                                   B, b)
+        st, res = evaluate_one(loads, x0, model, int(opts[OPT_VARIANT]), opts[OPT_TOL], out)
+        residual[0] = res
+        fraction[0] = 1.0
+        iout[b, 0] = st
+        iout[b, 1] = 0
+
+
+@njit(cache=True, error_model="numpy")
+def _solve_element_call(b, B, fin, fmodel, imodel, opts, fout, iout):
+    """:func:`_solve_element` as a compiled function of its own: the parallel entry point
+    calls it (numba's parfor array analysis fails on the inlined buffer slicing)."""
+    _solve_element(b, B, fin, fmodel, imodel, opts, fout, iout)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
@@ -195,4 +219,4 @@ def run_parallel(n_chunks, fin, fmodel, imodel, opts, fout, iout):
     B = iout.shape[0]
     for c in prange(n_chunks):
         for b in range(c * B // n_chunks, (c + 1) * B // n_chunks):
-            _run_element(b, B, fin, fmodel, imodel, opts, fout, iout, False)
+            _solve_element_call(b, B, fin, fmodel, imodel, opts, fout, iout)

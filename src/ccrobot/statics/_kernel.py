@@ -22,7 +22,9 @@ oscillation of the plain iteration at large deflection (model.md 4). Exit codes 
 The functions take a few named tuples of arrays (numba compiles them as structs): ``Model``
 (the robot), ``Loads`` (one load case), ``Work`` (scratch of one map evaluation), ``Accel``
 (Anderson history), ``Options`` and ``Outputs``. The flat-buffer entry points that Python
-calls are in :mod:`ccrobot.statics._entry`.
+calls are in :mod:`ccrobot.statics._entry`. The small helpers (state packing, residual,
+scratch allocation) are inlined at numba's IR level (``inline="always"``), which saves
+compiling and optimising them as separate functions.
 
 Why it is fast: every array is preallocated per element, transforms are stored as 3x3
 rotations plus positions (no 4x4 products), and each batch element is independent, so a batch
@@ -277,7 +279,7 @@ def _contacts_about_root(i, loads_in, model, R_B, p_b, q_ext):
     return m
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _residual(x, gx, beam):
     """max over beams of max(|d theta|, |d r| / h, |d z| / h); inf if any is NaN or inf."""
     res = 0.0
@@ -292,7 +294,7 @@ def _residual(x, gx, beam):
     return res
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _pack(x, beam, out):
     """Scaled flat vector of a state: (r / h, z / h, theta) per beam."""
     for i in range(x.shape[0]):
@@ -302,7 +304,7 @@ def _pack(x, beam, out):
         out[3 * i + 2] = x[i, 2]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _unpack(v, beam, x):
     for i in range(x.shape[0]):
         h = beam[i, 1]
@@ -311,7 +313,7 @@ def _unpack(v, beam, x):
         x[i, 2] = v[3 * i + 2]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _work_arrays(n, nc, J, n_ext, beam):
     """Scratch arrays of one iteration map: ring frames, beam frames, tip points, cable nodes,
     span directions, lengths, tensions and accumulated angles, beam loads, EI, g(x), external
@@ -328,7 +330,7 @@ def _work_arrays(n, nc, J, n_ext, beam):
     return work
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _accel_arrays(nv, m_aa):
     """Anderson history of depth max(m_aa, 1) for nv unknowns, and its solve scratch."""
     mm = max(m_aa, 1)
@@ -353,8 +355,10 @@ def _iterate(x, loads_in, model, opts, work, acc):
     gx = work.gx
     m_aa = opts.m_aa
     mm = acc.F_hist.shape[0]
-    n_hist = -1
-    head = 0
+    # int64, not the literals -1 and 0: a literal argument would compile anderson_step a
+    # second time, specialised on it
+    n_hist = np.int64(-1)
+    head = np.int64(0)
     best = np.inf
     res = np.inf
     for it in range(1, opts.max_iter + 1):
@@ -379,8 +383,8 @@ def _iterate(x, loads_in, model, opts, work, acc):
             return MAX_ITERATIONS, it, res
         if m_aa > 0:
             if res > 10.0 * best:  # acceleration lost its way: restart from the plain step
-                n_hist = -1
-                head = 0
+                n_hist = np.int64(-1)
+                head = np.int64(0)
             _pack(x, beam, acc.xf)
             _pack(gx, beam, acc.gf)
             n_hist, head = anderson_step(acc.xf, acc.gf, acc.F_hist, acc.G_hist, acc.f_prev,
@@ -482,7 +486,7 @@ def evaluate_one(loads_in, x, model, variant, tol, out):
     return status, res
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _evaluate_at(x, loads_in, model, variant, work):
     """One map evaluation at ``x``; returns the residual (inf if a beam is past buckling)."""
     code = _iteration_map(x, loads_in, model, variant, work)

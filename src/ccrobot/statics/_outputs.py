@@ -47,7 +47,7 @@ def outputs(x, loads_in, model, work, out):
         # carry (not the beam's section)
         m_peak = max(abs(work.tip_moment[i]), abs(work.root_moment[i]))
         kappa = curvature_from_moment(m_peak, material[1], material[2], material[3],
-                                      beam[i, 3], beam[i, 2], int(material[0]))
+                                      beam[i, 3], beam[i, 2], int(material[0]), 0.0)
         out.peak_strain[i] = kappa * beam[i, 2] / 2.0
         # the smaller of the two rim gaps: on the side the beam bends toward
         out.ring_gap[i] = rim_gap(x[i, 1], x[i, 2], 1.0 if x[i, 2] >= 0.0 else -1.0, beam[i])

@@ -214,7 +214,7 @@ class Solver:
             _entry.run_parallel(min(B, 8 * numba.get_num_threads()), fin, self._fmodel,
                                 self._imodel, self._opts, fout, iout)
         else:
-            _entry.run_serial(fin, self._fmodel, self._imodel, self._opts, fout, iout, False)
+            _entry.run_serial(fin, self._fmodel, self._imodel, self._opts, fout, iout)
         return self._result(fout, iout, batch_shape)
 
     def evaluate(self, state: Any, tensions: Any, *,
@@ -235,7 +235,7 @@ class Solver:
         B = tb.shape[0]
         fout = np.empty(B * self._out_size)
         iout = np.empty((B, 2), dtype=np.int64)
-        _entry.run_serial(fin, self._fmodel, self._imodel, self._opts, fout, iout, True)
+        _entry.evaluate_serial(fin, self._fmodel, self._imodel, self._opts, fout, iout)
         return self._result(fout, iout, batch_shape)
 
     def solve_candidates(self, tensions: np.ndarray, force: np.ndarray, s: np.ndarray, *,
@@ -287,7 +287,7 @@ class Solver:
         fin = _layout.pack_inputs(B, n, J, t, friction, (ring, local, fext, xi), T_prev, x)
         fout = np.empty(B * self._out_size)
         iout = np.empty((B, 2), dtype=np.int64)
-        _entry.run_serial(fin, self._fmodel, self._imodel, self._opts, fout, iout, False)
+        _entry.run_serial(fin, self._fmodel, self._imodel, self._opts, fout, iout)
         return self._result(fout, iout, (B,))
 
     def kernel_call(self, tensions: Any, *, contacts: Contact | Sequence[Contact] | None = None,
@@ -298,7 +298,7 @@ class Solver:
         tb, _, fin = self._inputs(tensions, contacts, tip_force, unloading, x0)
         fout = np.empty(tb.shape[0] * self._out_size)
         iout = np.empty((tb.shape[0], 2), dtype=np.int64)
-        args = (fin, self._fmodel, self._imodel, self._opts, fout, iout, False)
+        args = (fin, self._fmodel, self._imodel, self._opts, fout, iout)
         run = _entry.run_serial
 
         def call() -> None:
