@@ -16,6 +16,7 @@ reshaped view without copying.
 from __future__ import annotations
 
 import math
+import os
 from functools import lru_cache
 
 import numpy as np
@@ -162,3 +163,50 @@ def unpack_outputs(fout: np.ndarray, batch_shape: tuple, n: int, J: int, nc: int
     if not full:
         out.update(dict.fromkeys(HEAVY_OUTPUTS))
     return out
+
+
+#: Share of the memory available when a batch is solved that its buffers may take (the
+#: default memory budget of a Solver).
+MEMORY_FRACTION = 0.5
+
+
+def available_memory_bytes() -> float:
+    """Physical memory available now [bytes] (``MemAvailable`` of /proc/meminfo, else the
+    free pages); inf where neither can be read."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return float(line.split()[1]) * 1024.0
+    except OSError:
+        pass
+    try:
+        return float(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (AttributeError, OSError, ValueError):
+        return math.inf
+
+
+def check_batch_memory(B: int, n: int, J: int, nc: int, full: bool,
+                       budget: float | None) -> None:
+    """ValueError if the input and output buffers of B load cases exceed ``budget`` [bytes]
+    (None: ``MEMORY_FRACTION`` of :func:`available_memory_bytes`), before anything is
+    allocated: a batch too large for the machine is refused, never swapped."""
+    per_case = 8 * (_output_size(n, J, nc, full)
+                    + sum(math.prod(shape) for _, shape in input_shapes(n, nc, J)) + 2)
+    need = B * per_case
+    if budget is None:
+        available = available_memory_bytes()
+        budget = MEMORY_FRACTION * available
+        what = f"{MEMORY_FRACTION:.0%} of the {available / 1e9:.1f} GB available"
+    else:
+        what = "Solver(memory_budget=...)"
+    if need > budget:
+        light = 8 * (_output_size(n, J, nc, False)
+                     + sum(math.prod(shape) for _, shape in input_shapes(n, nc, J)) + 2)
+        hint = (f"; full_output=False needs {light / 1e3:.1f} kB per case"
+                if full else "")
+        raise ValueError(
+            f"batch of {B:,} load cases: its buffers need {need / 1e9:.3g} GB "
+            f"({per_case / 1e3:.1f} kB per case, full_output={full}), more than the memory "
+            f"budget of {budget / 1e9:.3g} GB ({what}): solve it in chunks{hint}, or raise "
+            "Solver(memory_budget=...) [bytes]")

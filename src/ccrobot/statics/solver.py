@@ -94,6 +94,11 @@ class Solver:
     full_output : bool
         False leaves out the memory-heavy outputs (``T_base_beam_base``, ``T_base_beam_tip``,
         ``cable_points``, ``span_tensions`` are then None): ~14 kB less per load case.
+    memory_budget : float, optional
+        Most bytes the buffers of one call may take (inputs and outputs, about 18 kB per
+        load case on ``dual`` with full output); a larger batch is refused with a
+        ValueError before anything is allocated. Default: half the memory available when
+        the batch is solved.
 
     Examples
     --------
@@ -107,9 +112,14 @@ class Solver:
 
     def __init__(self, robot: Robot, *, beam: str = "tbcm", tol: float = DEFAULT_TOL,
                  max_iter: int = 200, anderson: int = 3, max_beam_angle: float = 1.0,
-                 continuation: bool = True, full_output: bool = True) -> None:
+                 continuation: bool = True, full_output: bool = True,
+                 memory_budget: float | None = None) -> None:
         if not isinstance(robot, Robot):
             raise ValueError(f"robot = {robot!r}: must be a ccrobot.Robot")
+        if memory_budget is not None and not (is_number(memory_budget) and memory_budget > 0):
+            raise ValueError(f"memory_budget = {memory_budget!r}: must be None or a number of "
+                             "bytes > 0")
+        self.memory_budget = memory_budget
         variant = _check_options(beam, tol, max_iter, anderson, max_beam_angle)
         continuation = check_flag("continuation", continuation)
         full_output = check_flag("full_output", full_output)
@@ -270,6 +280,7 @@ class Solver:
             raise ValueError(f"solve_candidates: previous has shape {np.shape(previous)}: "
                              f"must be {(nc, J - 1)}")
         B = sb.size
+        _layout.check_batch_memory(B, n, J, nc, self.full_output, self.memory_budget)
         ne = _layout.N_EXTERNAL
         ring = np.full((B, ne), -1.0)
         local = np.zeros((B, ne, 3))
@@ -322,6 +333,9 @@ class Solver:
             if batch_shape != t.shape[:-1]:
                 t = np.broadcast_to(t, (*batch_shape, N_CABLES))
         B = math.prod(batch_shape)
+        if B > 1:
+            _layout.check_batch_memory(B, self.n_beams, self._J, self._nc, self.full_output,
+                                       self.memory_budget)
         tb = t.reshape(B, N_CABLES)
         if B == 1 and unloading is False and previous is None:
             fin = self._single_inputs(tb[0], contacts, tip_force, x0)
