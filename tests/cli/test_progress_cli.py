@@ -34,13 +34,13 @@ def _run(args, cache_base):
 
 def test_first_run_notice_on_a_cold_cache_and_not_on_a_warm_one(tmp_path):
     """A fresh process on an empty cache folder prints the notice once, on stderr; with a
-    compiled kernel's index file in this source's keyed folder it does not. (The command
+    compiled kernel's index file in the solver kernels' keyed folder it does not. (The command
     fails on its robot before any kernel compiles: cheap, and the notice comes first.)"""
     cold = _run(["solve", "--robot", "no-such-robot", "--tension", "C1=1"], tmp_path)
     assert cold.returncode == 2
     assert cold.stderr.count(NOTICE) == 1 and NOTICE not in cold.stdout
     assert cold.stderr.splitlines()[0].startswith(f"ccrobot: {NOTICE}, about ")
-    kernel = _numba_cache.keyed_cache_dir(PACKAGE, tmp_path) / "statics_abc" / "k-1.py311.nbi"
+    kernel = _numba_cache.kernel_folder(tmp_path, PACKAGE) / "k-1.py311.nbi"
     kernel.parent.mkdir(parents=True)
     kernel.write_bytes(b"")
     warm = _run(["solve", "--robot", "no-such-robot", "--tension", "C1=1"], tmp_path)
