@@ -11,8 +11,6 @@ import textwrap
 import time
 from pathlib import Path
 
-import numba
-
 import ccrobot
 from ccrobot import _numba_cache
 
