@@ -45,6 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from ccrobot.cluster import chunks, dask_client
+from ccrobot.extras import require
 from ccrobot.files import atomic_write, check_outputs, save_figure, write_text
 from ccrobot.robot import Robot, load_robot
 from ccrobot.robot.loading import robot_from_toml_dict
@@ -147,9 +148,10 @@ def spec_from_dict(doc: dict, source: str = "<spec>") -> SweepSpec:
     spec = SweepSpec(
         str(doc.get("robot", "dual")), sample, dict(keys), int(points), seed, ev, source
     )
-    n = len(design_values(spec))
-    if n > MAX_POINTS:
-        raise ValueError(f"{source}: the grid has {n} points: at most {MAX_POINTS}")
+    if sample == "grid":  # counted, not built: a 10^12-point grid is refused at once
+        n = math.prod(len(v) for v in keys.values())
+        if n > MAX_POINTS:
+            raise ValueError(f"{source}: the grid has {n} points: at most {MAX_POINTS}")
     doc0 = set_keys(_doc_of(load_robot(spec.robot)), {k: v[0] for k, v in keys.items()}, source)
     try:  # the key names exist (a value out of range is the point's own error)
         robot_from_toml_dict(doc0, f"{source} (first design point)")
@@ -368,6 +370,7 @@ def run_sweep(
             if progress:
                 progress(n + 1, len(valid))
         return _rows(points, results)
+    require("distributed", "cluster", "a sweep on Dask (--workers 0 runs it here)")
     from distributed import as_completed
 
     with dask_client(client, scheduler, workers) as client:

@@ -22,7 +22,9 @@ oscillation of the plain iteration at large deflection (model.md 4). Exit codes 
 The functions take a few named tuples of arrays (numba compiles them as structs): ``Model``
 (the robot), ``Loads`` (one load case), ``Work`` (scratch of one map evaluation), ``Accel``
 (Anderson history), ``Options`` and ``Outputs``. The flat-buffer entry points that Python
-calls are in :mod:`ccrobot.statics._entry`.
+calls are in :mod:`ccrobot.statics._entry`. The small helpers (state packing, residual,
+scratch allocation) are inlined at numba's IR level (``inline="always"``), which saves
+compiling and optimising them as separate functions.
 
 Why it is fast: every array is preallocated per element, transforms are stored as 3x3
 rotations plus positions (no 4x4 products), and each batch element is independent, so a batch
@@ -38,6 +40,7 @@ import numpy as np
 from numba import njit
 
 from ccrobot.beams.material import secant_stiffness_and_curvature
+from ccrobot.beams.moment import mean_bending_moment
 from ccrobot.beams.tbcm import beam_response
 from ccrobot.cables import cable_spans
 from ccrobot.kinematics import beam_angle_cos_sin, ring_frames_from_state
@@ -206,11 +209,12 @@ def _iteration_map(x, loads_in, model, variant, work):
         Fr += dFr
         Fz += dFz
         Mb += dM
-        # secant stiffness at the mean bending moment along the beam, M + F_r h / 2; the
+        # secant stiffness at the mean bending moment along the beam (at the state); the
         # inverse material law warm-started from this beam's curvature of the last map
-        EI, kappa[i] = secant_stiffness_and_curvature(Mb + 0.5 * h * Fr, material[1],
-                                                      material[2], material[3], beam[i, 3],
-                                                      beam[i, 2], int(material[0]), kappa[i])
+        M_mean = mean_bending_moment(Fr, Fz, Mb, x[i, 0], x[i, 1], x[i, 2])
+        EI, kappa[i] = secant_stiffness_and_curvature(M_mean, material[1], material[2],
+                                                      material[3], beam[i, 3], beam[i, 2],
+                                                      int(material[0]), kappa[i])
         # axial number scaled so that the elongation stays F_z / (E A) h (linear in tension)
         f = Fr * h * h / EI
         p = Fz * h * h / EI
@@ -233,7 +237,7 @@ def _iteration_map(x, loads_in, model, variant, work):
         elif xa * h + beam[i, 9] - beam[i, 8] * abs(th) <= 0.0:
             # the notch may close (|sin th| <= |th|; exact for dL = 0, conservative else):
             # the response with its rims as a unilateral contact
-            y, th, xa, EI, N, rim = beam_with_rims(Fr, Fz, Mb, x[i, 2], beam[i], material,
+            y, th, xa, EI, N, rim = beam_with_rims(Fr, Fz, Mb, x[i], beam[i], material,
                                                    variant)
             if rim == RIM_FAILED and code == _MAP_OK:
                 code = _MAP_RIM_FAILED
@@ -277,7 +281,7 @@ def _contacts_about_root(i, loads_in, model, R_B, p_b, q_ext):
     return m
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _residual(x, gx, beam):
     """max over beams of max(|d theta|, |d r| / h, |d z| / h); inf if any is NaN or inf."""
     res = 0.0
@@ -292,7 +296,7 @@ def _residual(x, gx, beam):
     return res
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _pack(x, beam, out):
     """Scaled flat vector of a state: (r / h, z / h, theta) per beam."""
     for i in range(x.shape[0]):
@@ -302,7 +306,7 @@ def _pack(x, beam, out):
         out[3 * i + 2] = x[i, 2]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _unpack(v, beam, x):
     for i in range(x.shape[0]):
         h = beam[i, 1]
@@ -311,7 +315,7 @@ def _unpack(v, beam, x):
         x[i, 2] = v[3 * i + 2]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _work_arrays(n, nc, J, n_ext, beam):
     """Scratch arrays of one iteration map: ring frames, beam frames, tip points, cable nodes,
     span directions, lengths, tensions and accumulated angles, beam loads, EI, g(x), external
@@ -328,7 +332,7 @@ def _work_arrays(n, nc, J, n_ext, beam):
     return work
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _accel_arrays(nv, m_aa):
     """Anderson history of depth max(m_aa, 1) for nv unknowns, and its solve scratch."""
     mm = max(m_aa, 1)
@@ -353,8 +357,10 @@ def _iterate(x, loads_in, model, opts, work, acc):
     gx = work.gx
     m_aa = opts.m_aa
     mm = acc.F_hist.shape[0]
-    n_hist = -1
-    head = 0
+    # int64, not the literals -1 and 0: a literal argument would compile anderson_step a
+    # second time, specialised on it
+    n_hist = np.int64(-1)
+    head = np.int64(0)
     best = np.inf
     res = np.inf
     for it in range(1, opts.max_iter + 1):
@@ -379,8 +385,8 @@ def _iterate(x, loads_in, model, opts, work, acc):
             return MAX_ITERATIONS, it, res
         if m_aa > 0:
             if res > 10.0 * best:  # acceleration lost its way: restart from the plain step
-                n_hist = -1
-                head = 0
+                n_hist = np.int64(-1)
+                head = np.int64(0)
             _pack(x, beam, acc.xf)
             _pack(gx, beam, acc.gf)
             n_hist, head = anderson_step(acc.xf, acc.gf, acc.F_hist, acc.G_hist, acc.f_prev,
@@ -482,7 +488,7 @@ def evaluate_one(loads_in, x, model, variant, tol, out):
     return status, res
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _evaluate_at(x, loads_in, model, variant, work):
     """One map evaluation at ``x``; returns the residual (inf if a beam is past buckling)."""
     code = _iteration_map(x, loads_in, model, variant, work)

@@ -20,7 +20,7 @@ import numpy as np
 
 from ccrobot.beams.tbcm import VARIANTS
 from ccrobot.robot.description import N_CABLES, Robot
-from ccrobot.statics import _entry, _layout
+from ccrobot.statics import _entry, _layout, _views
 from ccrobot.statics.loads import (
     NO_EXTERNAL_SLOTS,
     Contact,
@@ -41,6 +41,11 @@ from ccrobot.statics.result import StaticsResult
 DEFAULT_TOL = 1e-8
 
 
+#: Largest iteration budget (the options are a float64 array in the kernel: larger counts
+#: would not survive the conversion; a solve that needs more does not converge anyway).
+MAX_ITER = 10**6
+
+
 def _check_options(beam: str, tol: float, max_iter: int, anderson: int, max_beam_angle: float
                    ) -> int:
     """The beam variant code; ValueError naming the option if one is out of range."""
@@ -51,8 +56,8 @@ def _check_options(beam: str, tol: float, max_iter: int, anderson: int, max_beam
     if not is_number(tol) or not (math.isfinite(tol) and tol > 0):
         raise ValueError(f"tol = {tol!r}: must be a number > 0")
     if isinstance(max_iter, bool | np.bool_) or not isinstance(max_iter, numbers.Integral) or (
-            max_iter < 1):
-        raise ValueError(f"max_iter = {max_iter!r}: must be an integer >= 1")
+            not 1 <= max_iter <= MAX_ITER):
+        raise ValueError(f"max_iter = {max_iter!r}: must be an integer in [1, {MAX_ITER}]")
     if isinstance(anderson, bool) or not isinstance(anderson, int) or not 0 <= anderson <= 20:
         raise ValueError(f"anderson = {anderson!r}: must be an integer in [0, 20]")
     if isinstance(max_beam_angle, bool) or not isinstance(max_beam_angle, int | float) or not (
@@ -94,6 +99,11 @@ class Solver:
     full_output : bool
         False leaves out the memory-heavy outputs (``T_base_beam_base``, ``T_base_beam_tip``,
         ``cable_points``, ``span_tensions`` are then None): ~14 kB less per load case.
+    memory_budget : float, optional
+        Most bytes the buffers of one call may take (inputs and outputs, about 18 kB per
+        load case on ``dual`` with full output); a larger batch is refused with a
+        ValueError before anything is allocated. Default: half the memory available when
+        the batch is solved.
 
     Examples
     --------
@@ -107,9 +117,14 @@ class Solver:
 
     def __init__(self, robot: Robot, *, beam: str = "tbcm", tol: float = DEFAULT_TOL,
                  max_iter: int = 200, anderson: int = 3, max_beam_angle: float = 1.0,
-                 continuation: bool = True, full_output: bool = True) -> None:
+                 continuation: bool = True, full_output: bool = True,
+                 memory_budget: float | None = None) -> None:
         if not isinstance(robot, Robot):
             raise ValueError(f"robot = {robot!r}: must be a ccrobot.Robot")
+        if memory_budget is not None and not (is_number(memory_budget) and memory_budget > 0):
+            raise ValueError(f"memory_budget = {memory_budget!r}: must be None or a number of "
+                             "bytes > 0")
+        self.memory_budget = memory_budget
         variant = _check_options(beam, tol, max_iter, anderson, max_beam_angle)
         continuation = check_flag("continuation", continuation)
         full_output = check_flag("full_output", full_output)
@@ -143,6 +158,7 @@ class Solver:
         self._out_size = _layout.output_buffer(1, m.n_beams, self._J, self._nc,
                                                self.full_output).size
         self._info = {"robot": robot.name, "beam": beam, "method": "fast", "tol": tol}
+        self._strain_limit = robot.material.strain_limit
         self._slices: dict[tuple, tuple] = {}
         # offsets of the external-load blocks in a one-case input buffer
         starts = self._imodel[_layout.H_IN:_layout.H_OUT_FULL]
@@ -213,7 +229,7 @@ class Solver:
             _entry.run_parallel(min(B, 8 * numba.get_num_threads()), fin, self._fmodel,
                                 self._imodel, self._opts, fout, iout)
         else:
-            _entry.run_serial(fin, self._fmodel, self._imodel, self._opts, fout, iout, False)
+            _entry.run_serial(fin, self._fmodel, self._imodel, self._opts, fout, iout)
         return self._result(fout, iout, batch_shape)
 
     def evaluate(self, state: Any, tensions: Any, *,
@@ -234,7 +250,7 @@ class Solver:
         B = tb.shape[0]
         fout = np.empty(B * self._out_size)
         iout = np.empty((B, 2), dtype=np.int64)
-        _entry.run_serial(fin, self._fmodel, self._imodel, self._opts, fout, iout, True)
+        _entry.evaluate_serial(fin, self._fmodel, self._imodel, self._opts, fout, iout)
         return self._result(fout, iout, batch_shape)
 
     def solve_candidates(self, tensions: np.ndarray, force: np.ndarray, s: np.ndarray, *,
@@ -269,6 +285,7 @@ class Solver:
             raise ValueError(f"solve_candidates: previous has shape {np.shape(previous)}: "
                              f"must be {(nc, J - 1)}")
         B = sb.size
+        _layout.check_batch_memory(B, n, J, nc, self.full_output, self.memory_budget)
         ne = _layout.N_EXTERNAL
         ring = np.full((B, ne), -1.0)
         local = np.zeros((B, ne, 3))
@@ -286,7 +303,7 @@ class Solver:
         fin = _layout.pack_inputs(B, n, J, t, friction, (ring, local, fext, xi), T_prev, x)
         fout = np.empty(B * self._out_size)
         iout = np.empty((B, 2), dtype=np.int64)
-        _entry.run_serial(fin, self._fmodel, self._imodel, self._opts, fout, iout, False)
+        _entry.run_serial(fin, self._fmodel, self._imodel, self._opts, fout, iout)
         return self._result(fout, iout, (B,))
 
     def kernel_call(self, tensions: Any, *, contacts: Contact | Sequence[Contact] | None = None,
@@ -297,7 +314,7 @@ class Solver:
         tb, _, fin = self._inputs(tensions, contacts, tip_force, unloading, x0)
         fout = np.empty(tb.shape[0] * self._out_size)
         iout = np.empty((tb.shape[0], 2), dtype=np.int64)
-        args = (fin, self._fmodel, self._imodel, self._opts, fout, iout, False)
+        args = (fin, self._fmodel, self._imodel, self._opts, fout, iout)
         run = _entry.run_serial
 
         def call() -> None:
@@ -308,6 +325,10 @@ class Solver:
     def _inputs(self, tensions, contacts, tip_force, unloading, x0, previous=None):
         """(tensions (B, 8), batch shape, packed input buffer)."""
         t = validate_tensions(tensions)
+        if t.ndim == 1 and contacts is None and unloading is False and previous is None:
+            fin = self._single_inputs(t, None, tip_force, x0)  # the cheap path of one case
+            if fin is not None:
+                return t[None], (), fin
         if contacts is not None and not isinstance(contacts, Contact | list | tuple):
             raise ValueError(f"contact = {contacts!r}: must be a ccrobot.Contact, a sequence "
                              "of them, or None")
@@ -317,6 +338,9 @@ class Solver:
             if batch_shape != t.shape[:-1]:
                 t = np.broadcast_to(t, (*batch_shape, N_CABLES))
         B = math.prod(batch_shape)
+        if B > 1:
+            _layout.check_batch_memory(B, self.n_beams, self._J, self._nc, self.full_output,
+                                       self.memory_budget)
         tb = t.reshape(B, N_CABLES)
         if B == 1 and unloading is False and previous is None:
             fin = self._single_inputs(tb[0], contacts, tip_force, x0)
@@ -435,24 +459,11 @@ class Solver:
         if slices is None:  # the views' offsets and shapes, once per batch shape (64 kept)
             if len(self._slices) >= 64:
                 self._slices.clear()
-            slices = self._slices[batch_shape] = _layout.output_slices(
+            slices = self._slices[batch_shape] = _views.block_slices(
                 batch_shape, self.n_beams, self._J, self._nc, self.full_output)
-        out = {name: fout[a:b].reshape(shape) for name, a, b, shape in slices}
-        if not self.full_output:
-            out.update(dict.fromkeys(_layout.HEAVY_OUTPUTS))
-        lengths = out.pop("cable_lengths")
-        out["cable_lengths"] = lengths[..., 0]
-        out["cable_length_change"] = lengths[..., 1]
-        out["status"] = iout[:, 0].reshape(batch_shape)
-        out["iterations"] = iout[:, 1].reshape(batch_shape)
-        out["info"] = self._info.copy()
-        out["strain_limit"] = self.robot.material.strain_limit
-        # The fields come straight from the kernel buffers: skip the frozen dataclass's
-        # per-field object.__setattr__ (about 5 us of a 50 us solve). The instance is the same
-        # as StaticsResult(**out) would build.
-        result = object.__new__(StaticsResult)
-        result.__dict__.update(out)
-        return result
+        # the arrays are views of the buffers, built when first read (_views.BufferResult)
+        return _views.result_from_buffers(fout, iout, batch_shape, slices, self._info.copy(),
+                                          self._strain_limit)
 
 
 def _contact_batch_shape(batch_shape: tuple, contacts) -> tuple:
