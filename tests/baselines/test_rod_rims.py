@@ -43,8 +43,12 @@ def test_open_notches_unchanged(single):
     for name in ("tip_pose", "state", "base_wrench", "span_tensions", "peak_strain", "beam_loads"):
         assert np.array_equal(getattr(res, name), getattr(far, name)), name
     assert int(res.iterations) == int(far.iterations)
+    # the rod before it had rims gave this tip on the preset as it was then (web depth
+    # 0.225 mm, every other number as now) [m]
+    b225 = tuple(dataclasses.replace(s, beam_depth=0.225e-3) for s in single.segments)
+    old = solve_rod(dataclasses.replace(single, segments=b225), {"C1": 5.0})
     before = [2.4628276115620682e-03, 1.2619818260619162e-19, 1.9890413720757862e-02]
-    assert np.allclose(res.tip_position, before, rtol=0, atol=1e-15)
+    assert np.allclose(old.tip_position, before, rtol=0, atol=1e-15)
 
 
 def test_closing_case_gap_force_complementarity(dual_closing):
@@ -66,15 +70,15 @@ def test_closing_case_gap_force_complementarity(dual_closing):
 
 
 def test_closing_case_agrees_with_the_core_on_closures(dual_closing):
-    # notch 0 closes in both models; notch 2 closes in the rod only, and only just (its rim
-    # carries 3 % of notch 0's), where the core leaves ~100 um: the core's beams 1-3 bend
-    # less than the rod's (its secant stiffness at the beam's mean moment; docs/baselines.md)
+    # both models close notch 0 and only it, with rim forces within 10 % (0.80 / 0.76 N);
+    # the nearest open notch (2) stays open in both, by 1-6 um [m]
     _, rod, core = dual_closing
-    assert rod.closed_notches[0] and core.closed_notches[0]
-    only_rod = np.nonzero(rod.closed_notches & ~core.closed_notches)[0]
-    assert list(only_rod) == [2]
-    assert rod.rim_force[2] < 0.05 * rod.rim_force[0]
-    assert not np.any(core.closed_notches & ~rod.closed_notches)
+    assert np.array_equal(rod.closed_notches, core.closed_notches)
+    assert list(np.nonzero(rod.closed_notches)[0]) == [0]
+    assert rod.rim_force[0] == pytest.approx(core.rim_force[0], rel=0.1)
+    assert rod.ring_gap[2] > 0.5e-6 and core.ring_gap[2] > 0.5e-6
+    # with the rims in both, the tips are within 0.3 mm (5.7 mm when the rod had none) [m]
+    assert np.linalg.norm(rod.tip_position - core.tip_position) < 0.3e-3
 
 
 def test_many_closures_agree_with_the_core(single):
