@@ -73,11 +73,11 @@ def _solve_path(tensions, friction, ext, rod, routing, opts, continuation, shape
 def solve_element(tensions, friction, ext, rod, routing, opts, continuation, shape, cable, jac):
     """One load case from the start shape in ``shape``, in up to three phases:
 
-    1. the rims ignored (:func:`_solve_path`: direct, then load continuation); if that
-       converges with every rim gap >= 0 it is the answer (the rims carry nothing);
+    1. the rims ignored (:func:`_solve_path`: direct, then load continuation); if that ends
+       with every rim gap >= 0 (converged or not) it is the answer: the rims carry nothing;
     2. if it converged with a notch through its neighbour: the rims on, from that shape;
-    3. if that fails too, or phase 1 did not converge: the rims on, from the start shape,
-       direct and then load continuation.
+    3. if that fails too, or phase 1 failed with a notch through its neighbour: the rims
+       on, from the start shape, direct and then load continuation.
 
     Returns (status, Newton steps, residual, load fraction) of the last phase (Newton steps
     summed): the status is NO_EQUILIBRIUM_ON_LOAD_PATH, with the last converged lambda (< 1),
@@ -91,7 +91,7 @@ def solve_element(tensions, friction, ext, rod, routing, opts, continuation, sha
     point can stall (`single`, C1 = 12 N: no equilibrium on the load path from straight with
     the rims on; with the phases it converges). From a shape near the rims-free equilibrium
     the contacts that close are the ones the answer has, and a case whose notches all stay
-    open is solved exactly as without rims.
+    open is solved exactly as without rims (also when it fails: the same status and state).
     """
     R_ring = shape[0]
     p_ring = shape[1]
@@ -101,8 +101,9 @@ def solve_element(tensions, friction, ext, rod, routing, opts, continuation, sha
     status, total, res, lam = _solve_path(
         tensions, friction, ext, rod, routing, opts, continuation, shape, cable, jac, False
     )
+    open_notches = not (np.min(rim[:, 1]) < 0.0)
     if status == CONVERGED:
-        if np.min(rim[:, 1]) >= 0.0:
+        if open_notches:
             return status, total, res, lam
         status, steps, res = iterate(
             tensions, friction, ext, rod, routing, opts, shape, cable, jac, True
@@ -110,6 +111,8 @@ def solve_element(tensions, friction, ext, rod, routing, opts, continuation, sha
         total += steps
         if status == CONVERGED:
             return status, total, res, 1.0
+    elif open_notches:
+        return status, total, res, lam
     R_ring[:] = R0
     p_ring[:] = p0
     status, steps, res, lam = _solve_path(
