@@ -60,7 +60,8 @@ def test_json_lines_parse_and_say_what_they_are(stream):
         "kind": "compile",
         "message": "compiling kernels, first run only, about 60 s",
     }
-    assert objs[1]["done"] == 1 and objs[1]["total"] == 2 and objs[1]["eta_s"] == 5.0
+    assert objs[1]["done"] == 1 and objs[1]["total"] == 2
+    assert objs[1]["eta_s"] is None  # after the compile notice: not from the first item
     assert objs[1]["elapsed_s"] == 5.0 and objs[1]["unit"] == "steps"
     assert objs[3]["elapsed_s"] == 9.5 and "eta_s" not in objs[3]
 
@@ -116,3 +117,14 @@ def test_the_estimate_leaves_out_the_first_items_one_off_cost(stream):
     objs = [json.loads(line) for line in stream.getvalue().splitlines()]
     assert objs[0]["eta_s"] == 900.0  # one item seen: 100 s each, 9 to go
     assert objs[-1]["done"] == 3 and objs[-1]["eta_s"] == 7.0
+
+
+def test_after_a_compile_notice_the_first_item_gives_no_estimate(stream):
+    configure("json", stream=stream)
+    notice("compiling kernels, first run only, about 60 s", kind="compile")
+    p = Progress("compare", 10, clock=_clock([0.0, 100.0, 101.0]))
+    p(1)
+    p(2)
+    objs = [json.loads(line) for line in stream.getvalue().splitlines()]
+    assert objs[1]["eta_s"] is None  # the first item paid for the compile
+    assert objs[2]["eta_s"] == 8.0  # from the second: 1 s each, 8 to go

@@ -35,14 +35,14 @@ TTY_INTERVAL_S = 0.2
 LOG_INTERVAL_S = 10.0
 JSON_INTERVAL_S = 1.0
 
-_state: dict[str, Any] = {"mode": "text", "stream": None}
+_state: dict[str, Any] = {"mode": "text", "stream": None, "compiling": False}
 
 
 def configure(mode_: str = "text", stream: IO[str] | None = None) -> None:
     """Set the mode (``"text"``, ``"quiet"``, ``"json"``) and the stream (default stderr)."""
     if mode_ not in MODES:
         raise ValueError(f"progress mode {mode_!r}: must be one of {', '.join(MODES)}")
-    _state["mode"], _state["stream"] = mode_, stream
+    _state["mode"], _state["stream"], _state["compiling"] = mode_, stream, False
 
 
 def mode() -> str:
@@ -59,7 +59,11 @@ def _emit_json(obj: dict) -> None:
 
 
 def notice(message: str, kind: str = "info") -> None:
-    """A one-off note for the user (``ccrobot: <message>``), not an error or a warning."""
+    """A one-off note for the user (``ccrobot: <message>``), not an error or a warning. A
+    ``kind="compile"`` notice also tells every :class:`Progress` not to estimate the time
+    left from its first item alone (that item pays for the compile)."""
+    if kind == "compile":
+        _state["compiling"] = True
     if _state["mode"] == "quiet":
         return
     if _state["mode"] == "json":
@@ -182,6 +186,8 @@ class Progress:
             d0, t_first = self._first
             rest = None if self.total is None else self.total - d0
             eta = eta_s(self.done - d0, rest, now - t_first)
+        elif _state["compiling"]:
+            eta = None  # the first item compiled the kernels: its time says nothing of the rest
         else:
             eta = eta_s(self.done, self.total, now - self._t_phase)
         return {
