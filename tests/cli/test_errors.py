@@ -160,3 +160,45 @@ def test_long_messages_are_cut(monkeypatch, capsys):
     assert main(["solve"]) == EXIT_USAGE
     err = _err(capsys)[1]
     assert len(err) < 1200 and "more characters" in err
+
+
+def test_a_closed_pipe_is_not_an_error(tmp_path):
+    """``ccrobot solve ... | head``: the reader went away before the output; exit 0, no
+    message (it was "I/O error", exit 3)."""
+    import subprocess
+    import sys
+
+    env = dict(os.environ)
+    p = subprocess.Popen(
+        [sys.executable, "-m", "ccrobot", *SOLVE, "--json"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        env=env,
+    )
+    p.stdout.close()  # the reader is gone before a byte was written
+    err = p.stderr.read().decode()
+    assert p.wait(timeout=600) == 0, err
+    assert err == ""
+
+
+def test_numpy_floating_point_warnings_do_not_reach_the_user(capsys, monkeypatch):
+    import warnings
+
+    import numpy as np
+
+    import ccrobot.cli as cli
+
+    real = solve_module.cmd_solve
+
+    def noisy(args):
+        np.array([0.0]) / np.array([0.0])  # "invalid value encountered in divide"
+        return real(args)
+
+    parser = cli.build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command")
+    sub.choices["solve"].set_defaults(func=noisy)
+    monkeypatch.setattr(cli, "build_parser", lambda: parser)
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")  # as a user's environment may set
+        assert main(SOLVE) == 0
+    assert "RuntimeWarning" not in capsys.readouterr().err

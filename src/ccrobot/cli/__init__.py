@@ -22,6 +22,7 @@ import os
 import sys
 import traceback
 
+from ccrobot.cli._streams import numpy_warnings_hidden, stdout_closed
 from ccrobot.cli.bench import add_bench_parser
 from ccrobot.cli.calibrate import add_calibrate_parser
 from ccrobot.cli.compare import add_compare_parser
@@ -116,8 +117,11 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     debug = args.debug or os.environ.get("CCROBOT_DEBUG", "") not in ("", "0")
     try:
-        return int(args.func(args) or 0)
+        with numpy_warnings_hidden():
+            return int(args.func(args) or 0)
     except (Exception, KeyboardInterrupt) as exc:
+        if stdout_closed(exc):
+            return EXIT_OK  # the reader closed the pipe (| head): not an error
         code = exit_code_of(exc)
         prog = f"ccrobot {args.command}"
         if debug:
