@@ -278,3 +278,19 @@ def test_format1_twin_file_through_the_guards(tmp_path):
         f.create_dataset("command/time_s", shape=(ROWS_2_68_GIB,), dtype="f8", chunks=(4096,))
     with pytest.raises(ValueError, match="asks for .* bytes but the file stores 0"):
         load_twin_session(path)
+
+
+def test_an_uncompressed_dataset_cannot_expand(tmp_path):
+    """Only a compressing filter lets data outgrow its stored bytes: an uncompressed chunked
+    dataset that stores one chunk of 64 rows but declares 6400 is refused."""
+    path = write_recording(_recording(), tmp_path / "a.h5")
+    with h5py.File(path, "a") as f:
+        del f["gauges/tension"], f["gauges/time"]
+        g = f["gauges"]
+        g.create_dataset("time", shape=(6400,), dtype="f8", chunks=(64,))
+        g.create_dataset("tension", shape=(6400, 8), dtype="f8", chunks=(64, 8))
+        g["time"][:64] = np.arange(64) * 1e-3
+        g["tension"][:64] = 0.3
+        f.attrs["n_samples"] = json.dumps({"gauges": 6400})
+    with pytest.raises(ValueError, match=r"/gauges/tension: shape \(6400, 8\) asks for 409600 bytes but the file stores 4096"):
+        read_recording(path)

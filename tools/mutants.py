@@ -53,7 +53,10 @@ ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_LIST = ROOT / "tools" / "mutants.toml"
 DEFAULT_OUT = ROOT / "mutants-output"
 COPIED = ("src", "tests", "pyproject.toml")
-AREAS = ("beams", "cables", "statics", "robot", "baselines", "twin")
+AREAS = ("beams", "cables", "statics", "robot", "baselines", "twin", "estimation", "identify",
+         "runtime", "sensing", "files", "metrics", "bench", "frames")
+#: A warm numba cache copied into each scratch copy (``--warm-cache``); None: fresh, empty.
+WARM_CACHE: Path | None = None
 
 KILLED, SURVIVED, STALE, ERROR, TIMEOUT = "killed", "survived", "stale", "error", "timeout"
 
@@ -292,6 +295,8 @@ def run_mutant(
     copy = Path(tempfile.mkdtemp(prefix=f"{name}-", dir=workdir))
     try:
         scratch_copy(copy, source)
+        if WARM_CACHE is not None:  # safe: the cache keys each kernel on its import closure
+            shutil.copytree(WARM_CACHE, copy / ".numba_cache")
         if m is not None:
             why = apply_edits(copy, m.edits)
             if why:
@@ -412,17 +417,24 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--list-file", type=Path, default=DEFAULT_LIST)
     ap.add_argument("--out", type=Path, default=DEFAULT_OUT)
     ap.add_argument("--jobs", type=int, default=2)
-    ap.add_argument("--only", default="", help="run the mutants whose id starts with this")
+    ap.add_argument("--only", default="",
+                    help="run the mutants whose id starts with this (a comma list: any of them)")
+    ap.add_argument("--warm-cache", type=Path, default=None,
+                    help="copy this numba cache into each copy (the keyed cache recompiles "
+                         "exactly the kernels a mutant's edit reaches; default: an empty one)")
     ap.add_argument("--timeout", type=float, default=900.0, help="per mutant [s]")
     ap.add_argument("--min-score", type=float, default=0.9)
     ap.add_argument("--no-baseline", action="store_true")
     ap.add_argument("--list", action="store_true", help="print the mutants and stop")
     args = ap.parse_args(argv)
     try:
-        mutants = [m for m in load_mutants(args.list_file) if m.id.startswith(args.only)]
+        prefixes = tuple(p.strip() for p in args.only.split(","))
+        mutants = [m for m in load_mutants(args.list_file) if m.id.startswith(prefixes)]
     except ValueError as exc:
         print(f"mutants: {exc}", file=sys.stderr)
         return 2
+    global WARM_CACHE
+    WARM_CACHE = args.warm_cache.resolve() if args.warm_cache else None
     if args.list:
         bad = stale(mutants)  # against the working tree
         for m in mutants:

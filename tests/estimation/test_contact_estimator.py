@@ -152,10 +152,10 @@ def test_implausible_inputs_are_flagged_not_estimated(dual, model_data):
     est = _tared(dual, rest)
     u = np.zeros(4)
     w = np.array(bent.sensed_wrench, float)
-    w[2] = 1e6
+    w[2] = -1e6
     e = est.update(_frame(0.02, LOAD, w, u))
     assert e.status == EstimateStatus.SATURATED and not e.valid
-    assert "Fz = 1e+06 beyond the F/T range +-17" in e.reason
+    assert "Fz = -1e+06 beyond the F/T range +-17" in e.reason
     for value in (-50.0, 1e6):
         T = LOAD.copy()
         T[3] = value

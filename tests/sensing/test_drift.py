@@ -121,3 +121,19 @@ def test_blocks_and_bad_modes(small_fit, small_sessions):
         apply_calibration(small_fit.calibration, small_sessions[0], "magic")
     with pytest.raises(ValueError, match="block_duration must be > 0"):
         ZeroTrackingParams(block_duration=0.0)
+
+
+def test_offsets_at_many_times_follow_the_rate():
+    """The batch prediction against its closed form: offset + rate (t - t_last), the rate
+    fitted from a ramp of 0.01 V/s, and equal to the scalar prediction at each time."""
+    tr = ZeroTracker(ZeroTrackingParams(measurement_noise=1e-4), 2)
+    for t in np.arange(0.0, 30.0, 1.0):
+        tr.update(t, np.array([0.01 * t, -0.5]))
+    times = np.array([29.0, 35.0, 60.0])
+    got = tr.offsets_at(times)
+    assert got.shape == (3, 2)
+    np.testing.assert_allclose(got[:, 0], 0.01 * times, atol=5e-3)  # V
+    np.testing.assert_allclose(got[:, 1], -0.5, atol=2e-3)  # V
+    np.testing.assert_allclose(got[2, 0] - got[1, 0], 0.01 * 25.0, rtol=0.05)  # the rate term
+    for t, row in zip(times, got, strict=True):
+        np.testing.assert_allclose(row, tr.offset_at(t), rtol=0, atol=1e-12)
