@@ -33,10 +33,13 @@ lint: $(VENV)/.installed-dev
 
 # ruff, the import-layer contract (pyproject.toml, [tool.importlinter]), then the tests and
 # the docstring examples of every module (tests/test_docs.py)
+# TEST_WORKERS: pytest-xdist workers, one per core of the 2-core machine (0: one process);
+# --dist loadfile keeps each file's tests (and module fixtures) in one worker.
+TEST_WORKERS ?= 2
 test: $(VENV)/.installed-dev
 	$(BIN)/ruff check src tests
 	$(BIN)/lint-imports --no-cache
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadfile
 
 # The mutation check (tools/mutants.py, list in tools/mutants.toml): each planted physics bug in
 # a scratch copy with a fresh numba cache, its relevant tests run against it, two at a time;
