@@ -18,10 +18,12 @@ class EstimateStatus(IntEnum):
      0  OK                a contact: force, location (and, where observable, its interval)
      1  NO_CONTACT        the contact force is below the noise threshold: no location reported
      2  UNTARED           the F/T bias tare at the rest state is not done yet
-     3  BAD_INPUT         a tension, wrench or encoder sample is missing or not finite
-     4  SATURATED         an F/T axis is out of range (clipped)
+     3  BAD_INPUT         a tension, wrench or encoder sample is missing or not finite, or a
+                          tension is outside [-0.5, 1000] N
+     4  SATURATED         an F/T axis is out of range (clipped, or beyond ``wrench_range``)
      5  STALE             the F/T or gauge sample is older than ``max_age``
-     6  SOLVE_FAILED      the static model did not converge for any candidate location
+     6  SOLVE_FAILED      the static model did not converge for any candidate location, or
+                          the update took longer than ``time_budget``
     ==  ================  ========================================================================
 
     ``valid`` is True for OK and NO_CONTACT only.
@@ -40,7 +42,7 @@ ESTIMATE_REASONS = {
     EstimateStatus.OK: "",
     EstimateStatus.NO_CONTACT: "",
     EstimateStatus.UNTARED: "F/T tare at the rest state not done yet",
-    EstimateStatus.BAD_INPUT: "missing or non-finite input",
+    EstimateStatus.BAD_INPUT: "missing, non-finite or impossible input",
     EstimateStatus.SATURATED: "F/T axis saturated",
     EstimateStatus.STALE: "stale sample",
     EstimateStatus.SOLVE_FAILED: "static model did not converge",
