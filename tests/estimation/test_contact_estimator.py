@@ -240,3 +240,49 @@ def test_without_encoders_the_wrench_alone_locates(dual, model_data):
         e = est.update(f)
     assert e.status == EstimateStatus.OK and e.valid
     assert abs(e.s - s) < 0.3e-3 and np.linalg.norm(e.force - F) < 3e-3
+
+
+def test_sensor_covariance_moved_to_the_base_is_the_linear_maps(dual):
+    """Covariance of a linear map: with the F/T 12 mm off the base origin and turned, the base
+    covariance of the sensor's noise is A C A^T, A the sensor-to-base wrench map built column by
+    column from the point transform (_to_base, a cross product: a second method beside the
+    skew matrix of _cov_to_base); the force-moment blocks carry the lever's sign."""
+    from dataclasses import replace
+
+    from ccrobot.robot.loading import rotation_from_rpy
+
+    T = np.eye(4)
+    T[:3, :3] = rotation_from_rpy(0.3, -0.2, 0.7)
+    T[:3, 3] = [4e-3, -3e-3, -12e-3]  # m
+    robot = replace(dual, T_base_sensor=tuple(map(tuple, T)))
+    est = ContactEstimator(robot)
+    A = np.column_stack([est._to_base(e) for e in np.eye(6)])
+    rng = np.random.default_rng(4)
+    L = rng.normal(size=(6, 6))
+    C = L @ L.T * 1e-4  # a full covariance with force-moment correlation
+    np.testing.assert_allclose(est._cov_to_base(C), A @ C @ A.T, rtol=1e-12, atol=1e-18)
+    # the moment of a pure sensor force about the base origin is p x F
+    F = np.array([0.0, 0.0, 1.0])
+    np.testing.assert_allclose(est._to_base(np.r_[F, 0, 0, 0])[3:],
+                               np.cross(T[:3, 3], T[:3, :3] @ F), atol=1e-15)  # fmt: skip
+
+
+def test_observable_means_the_full_interval_width(dual, model_data):
+    """``observable`` is "the 95 % interval is narrower than observable_width" (the width
+    s_high - s_low, not the half-width): with the threshold at 0.75 of an estimate's own width
+    the same frames are not observable, at 1.25 of it they are."""
+    rest, _, cases = model_data
+    s, _, _, hit = cases[0]
+    u = _travel(hit.cable_length_change - rest.cable_length_change)
+
+    def last(**kw):
+        est = _tared(dual, rest, **kw)
+        for k in range(4):
+            e = est.update(_frame(0.01 + k * 1e-3, LOAD, hit.sensed_wrench, u))
+        return e
+
+    e = last()
+    width = e.s_high - e.s_low
+    assert e.status == EstimateStatus.OK and 0 < width < 6e-3  # m
+    assert not last(observable_width=0.75 * width).observable
+    assert last(observable_width=1.25 * width).observable
