@@ -11,8 +11,6 @@ import textwrap
 import time
 from pathlib import Path
 
-import numba
-
 import ccrobot
 from ccrobot import _numba_cache
 
@@ -40,10 +38,18 @@ CALLER = textwrap.dedent("""
 def _run(tmp_path, base):
     env = dict(os.environ, PYTHONPATH=str(tmp_path), NUMBA_CACHE_DIR=str(base))
     env.pop("CCROBOT_NUMBA_CACHE_KEYED", None)
-    code = ("import numba, pkgx.b as b; print(b.caller(1), b.caller.stats.cache_hits.total(),"
-            " b.caller.stats.cache_misses.total())")
-    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
-                         check=True, timeout=120).stdout.split()
+    code = (
+        "import numba, pkgx.b as b; print(b.caller(1), b.caller.stats.cache_hits.total(),"
+        " b.caller.stats.cache_misses.total())"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=120,
+    ).stdout.split()
     return int(out[0]), int(out[1]), int(out[2])
 
 
@@ -104,7 +110,8 @@ def test_real_kernels_keys_follow_their_dependencies_only(tmp_path):
     assert Path("cables/friction.py") not in changed  # does not import the beam model
     for k in changed:
         assert Path("beams/tbcm.py") in {
-            p.relative_to(copy) for p in _numba_cache.dependencies(copy, copy / k)}
+            p.relative_to(copy) for p in _numba_cache.dependencies(copy, copy / k)
+        }
 
 
 def test_dependencies_resolve_every_import_form(tmp_path):
@@ -117,7 +124,8 @@ def test_dependencies_resolve_every_import_form(tmp_path):
     (pkg / "top.py").write_text("h = 3\n")
     (pkg / "user.py").write_text(
         "from pkgy.sub import other\nfrom . import top as t\n"
-        "def late():\n    import pkgy.sub\n    return pkgy.sub.f\n")
+        "def late():\n    import pkgy.sub\n    return pkgy.sub.f\n"
+    )
     deps = {p.relative_to(pkg).as_posix() for p in _numba_cache.dependencies(pkg, pkg / "user.py")}
     assert deps == {"user.py", "sub/other.py", "top.py", "sub/__init__.py", "sub/leaf.py"}
     deep = pkg / "sub" / "deep.py"

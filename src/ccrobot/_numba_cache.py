@@ -71,6 +71,17 @@ def _module_file(root: Path, parts: tuple[str, ...]) -> Path | None:
     return None
 
 
+def _statements(body):
+    """Every statement of a body, nested bodies (functions, classes, branches, loops, with,
+    try) included: where an import statement can stand; expressions are not visited."""
+    for node in body:
+        yield node
+        for field in ("body", "orelse", "finalbody", "handlers", "cases"):
+            inner = getattr(node, field, None)
+            if inner:
+                yield from _statements(inner)
+
+
 @lru_cache(maxsize=4096)
 def _direct_dependencies(root: Path, path: Path, mtime_ns: int) -> frozenset[Path]:
     """Package modules that ``path`` imports directly (any import statement in the file)."""
@@ -78,7 +89,7 @@ def _direct_dependencies(root: Path, path: Path, mtime_ns: int) -> frozenset[Pat
     here = path.relative_to(root).parts[:-1]  # the package the file belongs to
     found: set[Path] = set()
     tree = ast.parse(path.read_bytes(), filename=str(path))
-    for node in ast.walk(tree):
+    for node in _statements(tree.body):
         if isinstance(node, ast.Import):
             for alias in node.names:
                 parts = tuple(alias.name.split("."))
@@ -88,7 +99,7 @@ def _direct_dependencies(root: Path, path: Path, mtime_ns: int) -> frozenset[Pat
                         found.add(f)
         elif isinstance(node, ast.ImportFrom):
             if node.level:
-                base = here[:len(here) - (node.level - 1)]
+                base = here[: len(here) - (node.level - 1)]
                 parts = base + tuple(node.module.split(".") if node.module else ())
             elif node.module and node.module.split(".")[0] == package:
                 parts = tuple(node.module.split(".")[1:])
@@ -156,8 +167,11 @@ def prune(base: str | Path, now: float | None = None) -> list[Path]:
     base = Path(base)
     now = time.time() if now is None else now
     try:
-        entries = [d for d in base.iterdir() if _HASH_NAME.fullmatch(d.name) and d.is_dir()
-                   and not d.is_symlink()]
+        entries = [
+            d
+            for d in base.iterdir()
+            if _HASH_NAME.fullmatch(d.name) and d.is_dir() and not d.is_symlink()
+        ]
         aged = sorted(((now - _last_used(d), d) for d in entries), key=lambda t: t[0])
     except OSError:
         return []

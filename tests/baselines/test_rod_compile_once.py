@@ -23,8 +23,9 @@ def test_one_case_and_a_batch_share_one_signature():
     frozen[0] = 1.0
     frozen.flags.writeable = False  # a read-only input makes no new type either
     again = solve_rod(robot, frozen)
-    contact = solve_rod(robot, {"C1": 1.0},
-                        contact=ccrobot.Contact([0.0, 0.01, 0.0], s=0.5 * robot.length))
+    contact = solve_rod(
+        robot, {"C1": 1.0}, contact=ccrobot.Contact([0.0, 0.01, 0.0], s=0.5 * robot.length)
+    )
     assert set(K.solve_batch.signatures) == before
     assert bool(one.converged) and bool(np.all(batch.converged)) and bool(contact.converged)
     assert np.array_equal(one.tip_pose, again.tip_pose)

@@ -25,8 +25,11 @@ def test_output_size_is_what_a_result_holds():
     for full in (True, False):
         solver = ccrobot.Solver(ROBOT, full_output=full)
         res = solver.solve(np.zeros((2, 8)), parallel=False)
-        held = sum(getattr(res, f).nbytes for f in LAZY_FIELDS
-                   if getattr(res, f) is not None and f not in ("status", "iterations"))
+        held = sum(
+            getattr(res, f).nbytes
+            for f in LAZY_FIELDS
+            if getattr(res, f) is not None and f not in ("status", "iterations")
+        )
         assert held == 2 * 8 * solver._out_size, full
 
 
@@ -43,8 +46,7 @@ def test_over_budget_batch_is_refused_with_the_figures():
     assert res.status.shape == (B - 1,) and bool(np.all(res.converged))
     # a contact batch and the candidate search are counted the same way
     with pytest.raises(ValueError, match="memory budget"):
-        solver.solve(np.zeros(8), contacts=ccrobot.Contact([0.0, 0.01, 0.0],
-                                                           s=np.full(B, 0.01)))
+        solver.solve(np.zeros(8), contacts=ccrobot.Contact([0.0, 0.01, 0.0], s=np.full(B, 0.01)))
     with pytest.raises(ValueError, match="memory budget"):
         solver.solve_candidates(np.zeros(8), np.array([0.0, 0.01, 0.0]), np.full(B, 0.01))
 
@@ -84,3 +86,5 @@ def test_documented_bytes_per_case():
     light = ccrobot.Solver(robot, full_output=False)
     assert _per_case_bytes(full) == 17416 and 8 * full._out_size == 14832
     assert _per_case_bytes(light) == 4680
+    # half of 32 GB available: about 0.9 million full cases, 3.4 million light ones
+    assert round(16e9 / 17416 / 1e5) / 10 == 0.9 and round(16e9 / 4680 / 1e5) / 10 == 3.4

@@ -35,8 +35,14 @@ print(json.dumps(sigs))
 @pytest.mark.slow
 def test_demo_compiles_each_kernel_once(tmp_path):
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
-    out = subprocess.run([sys.executable, "-c", SCRIPT], env=env, capture_output=True,
-                         text=True, check=True, timeout=1200).stdout
+    out = subprocess.run(
+        [sys.executable, "-c", SCRIPT],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=1200,
+    ).stdout
     sigs = json.loads(out.splitlines()[-1])
     compiled = {k: v for k, v in sigs.items() if v}
     assert "ccrobot.statics._entry.run_serial" in compiled
@@ -46,8 +52,19 @@ def test_demo_compiles_each_kernel_once(tmp_path):
     twice = {k: v for k, v in compiled.items() if len(v) > 1}
     assert not twice, twice
     # solving only: the evaluation entry point and the inlined slicing helpers never compile
-    for name in ("evaluate_serial", "evaluate_one", "_block", "_fblock", "_iblock",
-                 "_element_inputs", "_element_outputs", "model_views"):
-        key = (f"ccrobot.statics._entry.{name}" if name != "evaluate_one"
-               else "ccrobot.statics._kernel.evaluate_one")
+    for name in (
+        "evaluate_serial",
+        "evaluate_one",
+        "_block",
+        "_fblock",
+        "_iblock",
+        "_element_inputs",
+        "_element_outputs",
+        "model_views",
+    ):
+        key = (
+            f"ccrobot.statics._entry.{name}"
+            if name != "evaluate_one"
+            else "ccrobot.statics._kernel.evaluate_one"
+        )
         assert key in sigs and not sigs[key], key

@@ -25,8 +25,9 @@ def _eager(solver, res):
     """The result's fields built straight from its buffers, every view up front."""
     d = res.__dict__
     batch = d["_batch_shape"]
-    out = _layout.unpack_outputs(d["_fout"], batch, solver.n_beams, solver._J, solver._nc,
-                                 solver.full_output)
+    out = _layout.unpack_outputs(
+        d["_fout"], batch, solver.n_beams, solver._J, solver._nc, solver.full_output
+    )
     lengths = out.pop("cable_lengths")
     out["cable_lengths"], out["cable_length_change"] = lengths[..., 0], lengths[..., 1]
     out["status"] = d["_iout"][:, 0].reshape(batch)
@@ -55,8 +56,7 @@ def test_every_field_equals_the_eager_view(shape, full):
         assert np.shares_memory(value, ref), name  # a view of the buffer, not a copy
         assert getattr(res, name) is value, name  # built once, then kept
     assert res.status.shape == shape and res.tip_position.shape == (*shape, 3)
-    assert res.info["robot"] == "dual-linear" and res.strain_limit == (
-        ROBOT.material.strain_limit)
+    assert res.info["robot"] == "dual-linear" and res.strain_limit == (ROBOT.material.strain_limit)
 
 
 def test_single_solve_against_the_loop_reference_and_batch():

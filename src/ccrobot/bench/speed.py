@@ -1,8 +1,12 @@
 """Speed benchmark of the static solver (``ccrobot bench speed``).
 
-Every figure comes from the run that prints it. Rates are solves per second of wall time
-(``time.perf_counter``), best of ``repeats`` timed rounds to reject interference from other
-processes on a shared machine; ratios are taken between figures of the same process.
+Every figure comes from the run that prints it. Rows that run in one thread (single solves,
+the loop reference, a serial batch, the per-call overhead) are timed in CPU time of this
+thread (``time.thread_time``), which other processes on a shared machine do not inflate;
+the batch rows over all cores in wall time (``time.perf_counter``). Each is the best of
+``repeats`` timed rounds (or the median over interleaved rounds where so named); ratios are
+taken between figures of the same process. The report names the CPU model and the load
+average it ran under.
 """
 
 from __future__ import annotations
@@ -41,21 +45,23 @@ def workspace_tensions(n: int, seed: int = 0, pretension: float = 0.3,
 @dataclass(frozen=True)
 class SpeedFigures:
     robot: str
-    single_rate_hz: float
-    loop_rate_hz: float
-    batch_rate_hz: float
-    batch_light_rate_hz: float
+    single_rate_hz: float         # one thread, CPU time
+    loop_rate_hz: float           # one thread, CPU time
+    batch_rate_hz: float          # all cores, wall time
+    batch_light_rate_hz: float    # all cores, wall time
     mean_iterations: float
     converged_fraction: float
     n_cases: int
+    serial_rate_hz: float = float("nan")  # the batch in one call, one thread, CPU time
+    per_map_us: float = float("nan")      # that call's CPU time per map evaluation
 
 
-def _best_rate(fn, n_calls: int, repeats: int) -> float:
+def _best_rate(fn, n_calls: int, repeats: int, clock=time.perf_counter) -> float:
     best = np.inf
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = clock()
         fn()
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, clock() - t0)
     return n_calls / best
 
 
@@ -84,13 +90,23 @@ def measure_robot(name: str, n_single: int = 2000, n_loop: int = 10, n_batch: in
     def batched_light():
         ccrobot.solve(robot, batch, parallel=True, full_output=False)
 
-    single = _best_rate(singles, n_single, repeats)
-    loop = _best_rate(loops, n_loop, 1)
+    solver = ccrobot.Solver(robot)
+    serial_cases = batch[:max(1, n_batch // 5)]
+
+    def serial():
+        solver.solve(serial_cases, parallel=False)
+
+    cpu = time.thread_time
+    single = _best_rate(singles, n_single, repeats, cpu)
+    loop = _best_rate(loops, n_loop, 1, cpu)
+    serial_rate = _best_rate(serial, len(serial_cases), repeats, cpu)
     batch_rate = _best_rate(batched, n_batch, repeats)
     light_rate = _best_rate(batched_light, n_batch, repeats)
     res = ccrobot.solve(robot, batch, parallel=True)
+    maps = float(solver.solve(serial_cases, parallel=False).iterations.mean())
     return SpeedFigures(name, single, loop, batch_rate, light_rate, float(res.iterations.mean()),
-                        float(res.converged.mean()), n_batch)
+                        float(res.converged.mean()), n_batch, serial_rate,
+                        1e6 / (serial_rate * maps))
 
 
 @dataclass(frozen=True)
@@ -112,13 +128,30 @@ class SolverFigures:
     warm_contact_iterations: float  # its mean iterations
 
 
-def _median_us(fn, n: int) -> float:
+def _median_us(fn, n: int, clock=time.thread_time) -> float:
     times = np.empty(n)
     for k in range(n):
-        t0 = time.perf_counter()
+        t0 = clock()
         fn()
-        times[k] = time.perf_counter() - t0
+        times[k] = clock() - t0
     return float(np.median(times)) * 1e6
+
+
+def single_call_overhead(name: str = "dual-linear", rounds: int = 20,
+                         calls: int = 100) -> tuple[float, float]:
+    """(kernel [us], Solver.solve [us]): median CPU time of a warm single solve through a
+    ``Solver`` and of its compiled kernel alone on the same element (prebuilt buffers), over
+    ``rounds`` interleaved rounds of ``calls`` calls each."""
+    solver = ccrobot.Solver(ccrobot.load_robot(name))
+    t = np.zeros(N_CABLES)
+    t[0], t[1] = 2.5, 0.8
+    solver.solve(t)
+    kernel = solver.kernel_call(t)
+    kern, full = [], []
+    for _ in range(rounds):
+        kern.append(_median_us(kernel, calls))
+        full.append(_median_us(lambda: solver.solve(t), calls))
+    return float(np.median(kern)), float(np.median(full))
 
 
 def measure_solver(name: str = "dual", n_contacts: int = 40, n_calls: int = 2000,
@@ -126,10 +159,10 @@ def measure_solver(name: str = "dual", n_contacts: int = 40, n_calls: int = 2000
     """Batch-contact speed-up and per-call Python overhead of a warm ``ccrobot.Solver``.
 
     Contacts: ``n_contacts`` candidate points (arc length spread over the robot, angle and
-    force varying) under one tension set, as single calls and as one call. Overhead: the
-    median wall time of a warm single solve through the Solver, minus the median time of the
-    compiled entry point alone on the same element with prebuilt buffers (interleaved, so
-    both see the same machine load).
+    force varying) under one tension set, as single calls and as one call (CPU time where
+    one thread runs, wall time for the parallel call). Overhead: the median CPU time of a
+    warm single solve through the Solver, minus the median time of the compiled entry point
+    alone on the same element with prebuilt buffers (interleaved rounds).
     """
     robot = ccrobot.load_robot(name)
     solver = ccrobot.Solver(robot)
@@ -150,8 +183,8 @@ def measure_solver(name: str = "dual", n_contacts: int = 40, n_calls: int = 2000
         for c in contacts:
             solver.solve(t, contacts=c)
 
-    def timed(fn):
-        return n_contacts / _best_rate(fn, n_contacts, repeats)
+    def timed(fn, clock=time.thread_time):  # one thread: CPU time; parallel: wall time
+        return n_contacts / _best_rate(fn, n_contacts, repeats, clock)
 
     def singles_built():
         for k in range(n_contacts):
@@ -161,8 +194,9 @@ def measure_solver(name: str = "dual", n_contacts: int = 40, n_calls: int = 2000
     singles_s = timed(singles)
     singles_built_s = timed(singles_built)
     batch_built_s = timed(lambda: solver.solve(t, contacts=ccrobot.Contact(force, s=s,
-                                                                           theta=theta)))
-    batch_s = timed(lambda: solver.solve(t, contacts=batch_contact))
+                                                                           theta=theta)),
+                          time.perf_counter)
+    batch_s = timed(lambda: solver.solve(t, contacts=batch_contact), time.perf_counter)
     serial_s = timed(lambda: solver.solve(t, contacts=batch_contact, parallel=False))
 
     # kernel-only: the compiled entry point on prebuilt buffers of the same element
@@ -188,7 +222,7 @@ def measure_solver(name: str = "dual", n_contacts: int = 40, n_calls: int = 2000
 
 def warm_contact_solve(solver, tensions: np.ndarray, n_calls: int = 2000,
                        seed: int = 0) -> tuple[float, float]:
-    """(median wall time [us], mean iterations) of a warm-started contact solve through a
+    """(median CPU time [us], mean iterations) of a warm-started contact solve through a
     ``Solver``: a tracking sequence of ``n_calls`` contacts (a seeded random walk of the
     contact force, about 2 mN per step, 0 .. 0.3 N, at an arc length and angle that drift
     along the robot), each solved with ``x0`` = the previous result, the way an estimator
@@ -204,9 +238,9 @@ def warm_contact_solve(solver, tensions: np.ndarray, n_calls: int = 2000,
     times = np.empty(n_calls)
     iterations = np.empty(n_calls)
     for k, c in enumerate(contacts):
-        t0 = time.perf_counter()
+        t0 = time.thread_time()
         prev = solver.solve(tensions, contacts=c, x0=prev)
-        times[k] = time.perf_counter() - t0
+        times[k] = time.thread_time() - t0
         iterations[k] = prev.iterations
     return float(np.median(times)) * 1e6, float(iterations.mean())
 
@@ -214,8 +248,8 @@ def warm_contact_solve(solver, tensions: np.ndarray, n_calls: int = 2000,
 def solver_lines(f: SolverFigures) -> list[str]:
     """Markdown lines of the Solver figures, the single-call path beside the batched one."""
     return [
-        f"| Solver on {f.robot} | {f.n_contacts} single calls [ms] | one call, default "
-        "(parallel) [ms] | speed-up | one call, serial [ms] | speed-up |",
+        f"| Solver on {f.robot} | {f.n_contacts} single calls, CPU [ms] | one call, default "
+        "(parallel), wall [ms] | speed-up | one call, serial, CPU [ms] | speed-up |",
         "|---|---|---|---|---|---|",
         f"| {f.n_contacts} candidate contact points | {1e3 * f.contact_singles_s:.2f} | "
         f"{1e3 * f.contact_batch_s:.2f} | {f.contact_singles_s / f.contact_batch_s:.2f}x | "
@@ -225,13 +259,13 @@ def solver_lines(f: SolverFigures) -> list[str]:
         f"{1e3 * f.contact_batch_built_s:.2f} | "
         f"{f.contact_singles_built_s / f.contact_batch_built_s:.2f}x | | |",
         "",
-        f"per-call Python overhead of a warm single solve on {f.robot} (median wall time less "
+        f"per-call Python overhead of a warm single solve on {f.robot} (median CPU time less "
         f"the compiled kernel's {f.kernel_plain_us:.1f} us on the same element): "
         f"Solver.solve {f.overhead_plain_us:.1f} us, with a contact "
         f"{f.overhead_contact_us:.1f} us; ccrobot.solve {f.overhead_solve_us:.1f} us",
         "",
         f"warm-started contact solve through a Solver on {f.robot} (x0 = the previous result "
-        f"along a tracking sequence, median wall time): {f.warm_contact_us:.1f} us, "
+        f"along a tracking sequence, median CPU time): {f.warm_contact_us:.1f} us, "
         f"{f.warm_contact_iterations:.1f} iterations",
     ]
 
@@ -267,12 +301,12 @@ def _acceleration_rows(robot, cases: np.ndarray, cases_label: str) -> list[str]:
 
 
 def first_call_seconds() -> tuple[float, float]:
-    """(import seconds, first solve seconds) in a fresh Python process (compiled code taken
+    """(import, first solve) [s of CPU time] in a fresh Python process (compiled code taken
     from the numba cache if it is warm)."""
     code = (
-        "import time; t0 = time.perf_counter(); import ccrobot; t1 = time.perf_counter();"
+        "import time; t0 = time.process_time(); import ccrobot; t1 = time.process_time();"
         "r = ccrobot.load_robot('dual'); ccrobot.solve(r, {'C1': 3.0});"
-        "t2 = time.perf_counter(); print(t1 - t0, t2 - t1)"
+        "t2 = time.process_time(); print(t1 - t0, t2 - t1)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, env=os.environ.copy())
@@ -290,7 +324,11 @@ def machine_description() -> str:
                     break
     except OSError:
         pass
-    return (f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, "
+    try:
+        load = "load average " + " ".join(f"{v:.2f}" for v in os.getloadavg())
+    except OSError:
+        load = "load average unknown"
+    return (f"{cpu}, {os.cpu_count()} cores, {load}, Python {platform.python_version()}, "
             f"numba {numba.__version__}, numpy {np.__version__}")
 
 
@@ -301,22 +339,31 @@ def run_speed_benchmark(robots=("dual-linear", "dual"), quick: bool = False) -> 
     lines = [
         f"machine: {machine_description()}; numba threads for batches: {threads}",
         "",
-        "| robot | single solve [1/s] | loop (NG) [1/s] | fast / loop | batch, all cores [1/s] "
+        "one thread: CPU time of this thread, best of several rounds; all cores: wall time",
+        "",
+        "| robot | single solve, one thread [1/s] | loop (NG), one thread [1/s] | fast / loop "
+        "| batch, one thread [1/s] | per map, one thread [us] | batch, all cores [1/s] "
         "| batch, light output [1/s] | mean iterations | converged |",
-        "|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name in robots:
         f = measure_robot(name, **kw)
         lines.append(
             f"| {f.robot} | {f.single_rate_hz:,.0f} | {f.loop_rate_hz:,.1f} | "
-            f"{f.single_rate_hz / f.loop_rate_hz:,.0f}x | {f.batch_rate_hz:,.0f} | "
+            f"{f.single_rate_hz / f.loop_rate_hz:,.0f}x | {f.serial_rate_hz:,.0f} | "
+            f"{f.per_map_us:.2f} | {f.batch_rate_hz:,.0f} | "
             f"{f.batch_light_rate_hz:,.0f} | {f.mean_iterations:.1f} | "
             f"{100 * f.converged_fraction:.1f} % |"
         )
+    kern, full = single_call_overhead(rounds=5 if quick else 20)
+    lines += ["", "| warm single solve on dual-linear, one thread (median CPU time) | kernel "
+              "call [us] | Solver.solve [us] | Python around the kernel [us] |",
+              "|---|---|---|---|",
+              f"| {{'C1': 2.5, 'C2': 0.8}} | {kern:.1f} | {full:.1f} | {full - kern:.1f} |"]
     lines += [""] + solver_lines(measure_solver(n_calls=500 if quick else 2000,
                                                 repeats=1 if quick else 5))
     lines += [""] + acceleration_table(n=400 if quick else 2000)
     imp, first = first_call_seconds()
-    lines += ["", f"fresh process: import ccrobot {imp:.2f} s, first solve {first:.3f} s "
-              "(with the compiled-code cache warm)"]
+    lines += ["", f"fresh process (CPU time): import ccrobot {imp:.2f} s, first solve "
+              f"{first:.3f} s (with the compiled-code cache warm)"]
     return "\n".join(lines)

@@ -62,7 +62,6 @@ from ccrobot.statics._layout import (
 )
 from ccrobot.statics.model import N_BEAM_COLUMNS
 
-
 _INLINE = dict(cache=True, error_model="numpy", inline="always")
 
 

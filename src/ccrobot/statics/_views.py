@@ -18,10 +18,26 @@ from ccrobot.statics import _layout
 from ccrobot.statics.result import StaticsResult
 
 #: The fields a BufferResult builds on first read (the rest are set when it is made).
-LAZY_FIELDS = ("state", "T_base_beam_base", "T_base_beam_tip", "tip_pose", "cable_points",
-               "span_tensions", "cable_lengths", "cable_length_change", "base_wrench",
-               "peak_strain", "beam_loads", "status", "iterations", "residual",
-               "load_fraction", "sensed_wrench", "ring_gap", "rim_force")
+LAZY_FIELDS = (
+    "state",
+    "T_base_beam_base",
+    "T_base_beam_tip",
+    "tip_pose",
+    "cable_points",
+    "span_tensions",
+    "cable_lengths",
+    "cable_length_change",
+    "base_wrench",
+    "peak_strain",
+    "beam_loads",
+    "status",
+    "iterations",
+    "residual",
+    "load_fraction",
+    "sensed_wrench",
+    "ring_gap",
+    "rim_force",
+)
 
 
 class _View:
@@ -74,20 +90,34 @@ for _name in LAZY_FIELDS:
 del _name
 
 
-def result_from_buffers(fout: np.ndarray, iout: np.ndarray, batch_shape: tuple,
-                        slices: dict, info: dict, strain_limit: float) -> BufferResult:
+def result_from_buffers(
+    fout: np.ndarray,
+    iout: np.ndarray,
+    batch_shape: tuple,
+    slices: dict,
+    info: dict,
+    strain_limit: float,
+) -> BufferResult:
     """A :class:`BufferResult` over the output buffer ``fout`` and the (B, 2) int buffer
     ``iout`` (status, iterations); ``slices`` maps every output block present in ``fout`` to
     (start, stop, shape) (:func:`block_slices`)."""
     result = object.__new__(BufferResult)
     # the fields come straight from the kernel buffers: no frozen-dataclass __init__
-    result.__dict__.update(_fout=fout, _iout=iout, _batch_shape=batch_shape, _slices=slices,
-                           info=info, strain_limit=strain_limit)
+    result.__dict__.update(
+        _fout=fout,
+        _iout=iout,
+        _batch_shape=batch_shape,
+        _slices=slices,
+        info=info,
+        strain_limit=strain_limit,
+    )
     return result
 
 
 def block_slices(batch_shape: tuple, n: int, J: int, nc: int, full: bool) -> dict:
     """{name: (start, stop, shape)} of the output blocks of a batch buffer
     (:func:`ccrobot.statics._layout.output_slices` as a mapping)."""
-    return {name: (a, b, shape)
-            for name, a, b, shape in _layout.output_slices(batch_shape, n, J, nc, full)}
+    return {
+        name: (a, b, shape)
+        for name, a, b, shape in _layout.output_slices(batch_shape, n, J, nc, full)
+    }
