@@ -43,7 +43,15 @@ import time
 from functools import lru_cache
 from pathlib import Path
 
-__all__ = ["KeyedLocator", "configure", "dependencies", "module_key", "prune"]
+__all__ = [
+    "KeyedLocator",
+    "configure",
+    "dependencies",
+    "is_cold",
+    "kernel_folder",
+    "module_key",
+    "prune",
+]
 
 ENV = "NUMBA_CACHE_DIR"
 #: A hash folder unused for this long is removed [s] (7 days).
@@ -193,6 +201,41 @@ def _mark_used(folder: Path) -> None:
         _stamped.add(folder)
     except OSError:
         pass
+
+
+#: The module whose kernels every command compiles first (the statics solver's entry points).
+FIRST_KERNELS = "statics/_entry.py"
+
+
+def kernel_folder(base: str | Path, root: str | Path | None = None) -> Path:
+    """The folder under ``base`` that holds the compiled kernels of :data:`FIRST_KERNELS` for
+    the source at ``root`` (default: this package)."""
+    root = (Path(__file__).parent if root is None else Path(root)).resolve()
+    return Path(base) / module_key(root, root / FIRST_KERNELS)
+
+
+def is_cold(folder: str | Path | None = None) -> bool:
+    """True when ``folder`` holds no compiled kernel yet (no numba index file ``*.nbi``
+    anywhere below it): the next kernel call compiles. ``folder`` defaults to
+    :func:`kernel_folder` of the base folder :func:`configure` chose, so an edit to the
+    solver's source makes the cache cold again. Cheap: it stops at the first index file.
+    False when keying is off and no folder is given (the cache is then numba's own business)."""
+    if folder is None:
+        if configured is None:
+            return False
+        folder = kernel_folder(configured)
+    stack = [str(folder)]
+    while stack:
+        try:
+            with os.scandir(stack.pop()) as it:
+                for entry in it:
+                    if entry.name.endswith(".nbi"):
+                        return False
+                    if entry.is_dir(follow_symlinks=False):
+                        stack.append(entry.path)
+        except OSError:
+            continue
+    return True
 
 
 def _locator_class():
