@@ -9,9 +9,12 @@ Run ``ccrobot --help`` for the list of subcommands. Exit codes (docs/files-and-e
 2     bad input or usage: a flag, a value, an input file (missing, unreadable content, not
       a regular file, too large), an output that exists (pass ``--force``) or is an input
 3     I/O error while writing or reading: unwritable folder, full disk, output is a folder
+4     ``run``: the run ended in a safe state (the watchdog tripped; the summary names why)
+5     ``run``: the run produced no valid estimate
 70    internal error (a bug): one line and a hint; the traceback with ``--debug`` or
       ``CCROBOT_DEBUG=1``
 130   interrupted (Ctrl-C); outputs are written atomically, so none is left half-written
+143   ``run`` ended by SIGTERM (its log and statistics written, as for Ctrl-C)
 ====  ==================================================================================
 """
 
@@ -36,8 +39,11 @@ __all__ = [
     "EXIT_INTERNAL",
     "EXIT_INTERRUPTED",
     "EXIT_IO",
+    "EXIT_NO_ESTIMATE",
+    "EXIT_SAFE_STATE",
     "EXIT_NOT_CONVERGED",
     "EXIT_OK",
+    "EXIT_TERMINATED",
     "EXIT_USAGE",
     "build_parser",
     "exit_code_of",
@@ -48,8 +54,11 @@ EXIT_OK = 0
 EXIT_NOT_CONVERGED = 1
 EXIT_USAGE = 2
 EXIT_IO = 3
+EXIT_SAFE_STATE = 4  # ``run``: ended in a safe state
+EXIT_NO_ESTIMATE = 5  # ``run``: no valid estimate
 EXIT_INTERNAL = 70  # EX_SOFTWARE of sysexits.h
 EXIT_INTERRUPTED = 130
+EXIT_TERMINATED = 143  # ``run`` ended by SIGTERM (128 + 15)
 #: Longest error message printed (characters); longer ones are cut with a count.
 MAX_MESSAGE = 1000
 
@@ -59,7 +68,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog="ccrobot",
         description="Statics, sensing and perception for capstan-driven notched continuum robots.",
         epilog="exit codes: 0 done, 1 some cases did not converge, 2 bad input or usage, "
-        "3 I/O error, 70 internal error (please report it), 130 interrupted",
+        "3 I/O error, 4 run ended in a safe state, 5 run made no valid estimate, "
+        "70 internal error (please report it), 130 interrupted (143 SIGTERM)",
     )
     parser.add_argument(
         "--debug", action="store_true", help="show the traceback of an error (or CCROBOT_DEBUG=1)"

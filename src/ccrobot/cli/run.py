@@ -5,13 +5,16 @@
 file names the robot and the calibration; ``--robot`` / ``--calibration`` override); with ``--log out.h5``, ``--view``, ``--duration-s T``,
 ``--stats stats.json``. Prints one summary line; ``stats.json`` holds ``rate_hz``,
 ``latency_p50_ms``, ``latency_p99_ms``, ``deadline_misses``, ``frames``, ``frames_dropped``,
-``safe_state_events`` (and more).
+``safe_state_events`` (and more). Exit code: 0, or 4 when the run ended in a safe state, 5 when
+it made no valid estimate, 130 / 143 when SIGINT / SIGTERM ended it
+(:func:`exit_code_of_run`).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 
 from ccrobot.cli._parse import add_force
 from ccrobot.files import check_outputs, write_text
@@ -57,7 +60,33 @@ def cmd_run(args: argparse.Namespace) -> int:
         f"{d['frames_dropped']} dropped; safe state: "
         + (f"{ev[0]['reason']} ({ev[0]['detail']})" if ev else "none")
     )
-    return 0
+    code, why = exit_code_of_run(d)
+    if why:
+        print(f"ccrobot run: {why}", file=sys.stderr)
+    return code
+
+
+def exit_code_of_run(stats: dict) -> tuple[int, str]:
+    """The exit code of a finished run from its ``stats.json`` and why (docs/files-and-errors.md):
+    a signal (130 SIGINT, 143 SIGTERM) first, then a safe state (4), then no valid estimate
+    (5); 0 otherwise."""
+    from ccrobot.cli import EXIT_NO_ESTIMATE, EXIT_OK, EXIT_SAFE_STATE
+
+    sig = stats.get("stop_signal")
+    if sig:
+        return 128 + int(sig), f"interrupted by signal {int(sig)} (log and statistics written)"
+    ev = stats["safe_state_events"]
+    if ev:
+        e = ev[0]
+        return EXIT_SAFE_STATE, (
+            f"ended in the safe state: {e['reason']} at {e['time_s']:.3f} s ({e['detail']})"
+        )
+    if stats["estimates_valid"] == 0:
+        return EXIT_NO_ESTIMATE, (
+            f"no valid estimate ({stats['estimates_invalid']} invalid; a run shorter than the "
+            "tare window, about 1 s of rest, has none)"
+        )
+    return EXIT_OK, ""
 
 
 def add_run_parser(sub) -> None:

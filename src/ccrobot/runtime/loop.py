@@ -80,6 +80,9 @@ class LoopStats:
         max per stage: where the time goes).
     gc_ms : ndarray
         Duration of each periodic young-generation collection, ms (``gc_period_s``).
+    stop_signal : int or None
+        The signal (SIGINT, SIGTERM) that ended the run, if one did (set by
+        :func:`~ccrobot.runtime.session.run_session`).
     """
 
     frames: int = 0
@@ -96,6 +99,7 @@ class LoopStats:
     realtime: bool = False
     stage_ms: dict = field(default_factory=dict)
     gc_ms: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    stop_signal: int | None = None
 
     @property
     def rate_hz(self) -> float:
@@ -136,6 +140,7 @@ class LoopStats:
             },  # fmt: skip
             "gc_collections": int(self.gc_ms.size),
             "gc_max_ms": float(self.gc_ms.max()) if self.gc_ms.size else 0.0,
+            "stop_signal": self.stop_signal,
         }
 
 

@@ -264,7 +264,8 @@ def run_session(opts: RunOptions, *, stop: threading.Event | None = None) -> Loo
     """Run one session as ``opts`` says; returns the loop statistics.
 
     SIGINT and SIGTERM (in the main thread) end the run cleanly: the log is flushed and
-    marked complete. A SIGKILL leaves the log readable up to its last flush.
+    marked complete, and ``stats.stop_signal`` names the signal (the CLI exits 130 / 143).
+    A SIGKILL leaves the log readable up to its last flush.
     """
     stop = stop or threading.Event()
     backend, cal = make_backend(opts)
@@ -314,9 +315,15 @@ def _run_session(opts, stop, backend, cal, robot, tensions, estimator, estimate_
         view = LiveView(robot.length, host=opts.view_host, port=opts.view_port, robot=robot)
         subscribers = (view,)
     handlers = {}
+    signalled: list[int] = []
+
+    def on_signal(signum, _frame):
+        signalled.append(int(signum))
+        stop.set()
+
     if threading.current_thread() is threading.main_thread():
         for sig in (signal.SIGINT, signal.SIGTERM):
-            handlers[sig] = signal.signal(sig, lambda *_: stop.set())
+            handlers[sig] = signal.signal(sig, on_signal)
     setpoints = None
     if opts.backend == "sim":
         setpoints = lambda reading: backend.protocol_setpoints()  # noqa: E731
@@ -343,6 +350,8 @@ def _run_session(opts, stop, backend, cal, robot, tensions, estimator, estimate_
             signal.signal(sig, h)
         if view is not None:
             view.close()
+    if signalled:
+        stats.stop_signal = signalled[0]
     if log is not None:
         log.close({"stats": {k: v for k, v in stats.as_dict().items() if k != "safe_state_events"}})
     return stats
