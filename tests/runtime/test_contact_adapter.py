@@ -313,4 +313,7 @@ def test_the_real_time_loop_runs_the_real_contact_estimator_in_a_process(tmp_pat
     assert stats.safe_state_events == [], stats.safe_state_events
     assert e.time.size > 50 and np.all(np.diff(e.time) > 0)  # results of the child
     assert e["valid"][e.time > 1.1].mean() > 0.8  # after the tension tare (0.95 s)
-    assert stats.estimates_valid > 0.3 * stats.frames
+    # counted: the estimates the child made once the tensions were tared (not the frames)
+    made = stats.estimates_valid + stats.estimates_invalid
+    assert stats.estimates_valid > 0.8 * made and made > 50
+    assert stats.estimate_rate_hz == pytest.approx(made / (stats.sim_time_s - 0.95), rel=0.2)

@@ -172,32 +172,49 @@ def test_each_fault_reaches_the_log_at_once_and_no_row_is_lost(tmp_path, reason)
     assert done["command"].time.size == stats.frames
 
 
-class SlowOnce(Estimator):
-    """Wraps an estimator; one call at ``at`` s sleeps ``stall`` s (a host loop overrun).
+class SlowOnce:
+    """One call at ``at`` s sleeps ``stall`` s (a host stall), then calls ``inner``.
     ``t_stall`` / ``t_resume``: the backend clock when the stall began and ended."""
 
     def __init__(self, inner, at, stall, clock):
         self.inner, self.at, self.stall, self.clock = inner, at, stall, clock
         self.t_stall = self.t_resume = None
 
-    def step(self, t, tension, reading=None) -> Estimate:
+    def _maybe_stall(self, t):
         if self.t_stall is None and t >= self.at:
             self.t_stall = self.clock()
             time.sleep(self.stall)
             self.t_resume = self.clock()
+
+
+class SlowEstimate(SlowOnce, Estimator):
+    def step(self, t, tension, reading=None) -> Estimate:
+        self._maybe_stall(t)
         return self.inner.step(t, tension, reading)
 
 
-def test_host_loop_overrun_trips_loop_overrun():
+class SlowSetpoints(SlowOnce):
+    """The setpoint write (the safety path) stalls once."""
+
+    def __call__(self, reading):
+        self._maybe_stall(reading.frame.time)
+        return self.inner()
+
+
+def run_live(estimator, setpoints, b, wd, duration_s=1.3):
+    with b:
+        return run_loop(
+            b, TensionStage(b.calibration, known_tension=b.known_tension, background=True),
+            estimator, duration_s=duration_s, watchdog=wd, setpoints=setpoints,
+        )  # fmt: skip
+
+
+def test_a_stalled_safety_path_trips_loop_overrun():
     b = SimBackend("A-0g", realtime=True)
-    slow = SlowOnce(ShapeFromTensions(load_robot(b.robot)), 1.0, 0.030, b.clock)
+    slow = SlowSetpoints(b.protocol_setpoints, 1.0, 0.030, b.clock)
     # a lenient miss run so that only the overrun itself trips on a loaded test machine
     wd = WatchdogConfig(max_consecutive_misses=1000, startup_grace_s=0.5)
-    with b:
-        stats = run_loop(
-            b, TensionStage(b.calibration, known_tension=b.known_tension, background=True), slow,
-            duration_s=1.3, watchdog=wd, setpoints=lambda r: b.protocol_setpoints(),
-        )  # fmt: skip
+    stats = run_live(ShapeFromTensions(load_robot(b.robot)), slow, b, wd)
     ev = stats.safe_state_events[0]
     assert ev["reason"] == "loop_overrun", stats.safe_state_events
     # A stalled iteration can only be judged once it returns. Its detection latency is
@@ -209,3 +226,17 @@ def test_host_loop_overrun_trips_loop_overrun():
     assert 0.0 < ev["time_s"] - slow.t_resume <= DETECT_S - 0.030, (ev, stalled)
     assert ev["time_s"] - slow.t_stall >= 0.020  # not before the 20 ms iteration limit
     assert stats.deadline_misses >= 1  # the stalled samples were late (some may be dropped)
+
+
+def test_a_stalled_estimate_is_no_trip_and_later_estimates_are_skipped_while_behind():
+    """The safety path never waits for estimation: a 40 ms estimate leaves the loop 40 ms
+    behind; it is not an overrun, and the estimates of the late readings are skipped
+    (the newest one republished) until the loop has caught up."""
+    b = SimBackend("A-0g", realtime=True)
+    slow = SlowEstimate(ShapeFromTensions(load_robot(b.robot)), 1.0, 0.040, b.clock)
+    wd = WatchdogConfig(max_consecutive_misses=1000, startup_grace_s=0.5)
+    stats = run_live(slow, lambda r: b.protocol_setpoints(), b, wd)
+    assert slow.t_resume - slow.t_stall >= 0.040
+    assert stats.safe_state_events == []
+    assert stats.estimates_skipped >= 1  # the readings that were late when their turn came
+    assert stats.estimates_valid > 0 and stats.estimate_rate_hz > 0

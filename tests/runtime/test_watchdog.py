@@ -255,6 +255,14 @@ def test_one_long_iteration_trips():
     assert "21.0 ms" in trip.detail and wd.deadline_misses == 2
 
 
+def test_no_loop_overrun_in_the_start_up_grace():
+    wd, _ = make(loop_period_s=0.001, max_iteration_s=0.020, startup_grace_s=0.5)
+    assert wd.note_loop(0.2, 0.3) is None  # 100 ms, in the grace: a miss, no trip
+    assert wd.deadline_misses == 1
+    trip = wd.note_loop(0.6, 0.63)  # 30 ms after the grace
+    assert trip.reason is Fault.LOOP_OVERRUN and trip.time == 0.63
+
+
 def test_a_run_of_deadline_misses_trips_within_50_ms():
     wd, clock = make(loop_period_s=0.001, max_consecutive_misses=10)
 

@@ -47,6 +47,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         calibration=args.calibration,
         rt_priority=args.rt_priority,
         estimate=args.estimate,
+        safe_state=args.safe_state,
+        faults=tuple(args.fault or ()),
     )
     stats = run_session(opts)
     d = stats.as_dict()
@@ -78,9 +80,11 @@ def exit_code_of_run(stats: dict) -> tuple[int, str]:
     ev = stats["safe_state_events"]
     if ev:
         e = ev[0]
-        return EXIT_SAFE_STATE, (
-            f"ended in the safe state: {e['reason']} at {e['time_s']:.3f} s ({e['detail']})"
-        )
+        why = f"ended in the safe state: {e['reason']} at {e['time_s']:.3f} s ({e['detail']})"
+        if "injected" in e:
+            why += (f"; injected {e['injected']} at {e['injected_s']:.3f} s, detected after "
+                    f"{e['detected_after_ms']:.1f} ms")  # fmt: skip
+        return EXIT_SAFE_STATE, why
     if stats["estimates_valid"] == 0:
         return EXIT_NO_ESTIMATE, (
             f"no valid estimate ({stats['estimates_invalid']} invalid; a run shorter than the "
@@ -120,6 +124,12 @@ def add_run_parser(sub) -> None:
                    help="estimate stage: the shape from the tensions, or the contact "
                         "estimator (default: contact when there is an F/T stream and the "
                         "contact estimator is installed, else shape)")  # fmt: skip
+    p.add_argument("--safe-state", choices=("hold", "release"), default="hold",
+                   help="what a watchdog trip commands: hold the setpoints (default) or "
+                        "release the cables to their pretension")  # fmt: skip
+    p.add_argument("--fault", action="append", metavar="KIND@T",
+                   help="sim: rehearse a fault at T s (ft_stall, gauge_stall, nan_wrench, "
+                        "nan_encoder, plc_error, ads_disconnect); repeatable")  # fmt: skip
     p.add_argument("--rt-priority", type=int, default=0,
                    help="SCHED_FIFO priority for the loop (Linux, needs the right; 0: off)")  # fmt: skip
     p.set_defaults(func=cmd_run)

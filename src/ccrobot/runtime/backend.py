@@ -51,6 +51,8 @@ class Reading:
         Whether every PLC request of this reading succeeded; None without a PLC.
     detail : str
         Why ``plc_ok`` is False (the ADS error), else empty.
+    plc_error : bool
+        The PLC answered with its error bit set (a fault in the PLC program or a drive).
     """
 
     frame: Frame
@@ -60,6 +62,7 @@ class Reading:
     ft_status: int = 0
     plc_ok: bool | None = None
     detail: str = ""
+    plc_error: bool = False
 
 
 class Backend(abc.ABC):
@@ -103,6 +106,20 @@ class Backend(abc.ABC):
         Returns None when the backend has nothing new this time (the loop still runs its
         watchdog checks), and raises :class:`StopIteration` when a finite source is done.
         """
+
+    @property
+    def live(self) -> bool:
+        """A live source (the rig, the real-time simulation): the watchdogs judge the host
+        (stale data on the host clock, loop overrun, deadline misses) and the estimate stage
+        runs beside the loop. False (replay at any speed, ``--fast``): offline, every check
+        on the sample clock, deterministic, as fast as the stages allow."""
+        return bool(self.realtime)
+
+    @property
+    def injections(self) -> tuple:
+        """Faults injected on purpose (rehearsals): ``({"kind": str, "time_s": float}, ...)``
+        on the backend clock; the loop pairs each safe state with the injection before it."""
+        return ()
 
     @property
     def frames_dropped(self) -> int:

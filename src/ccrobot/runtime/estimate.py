@@ -84,6 +84,11 @@ class Estimate:
         The contact estimator's own result (``ccrobot.estimation.ContactEstimate``: force,
         force_std, s, s_low, s_high, theta, contact, observable, T_base_tip, status, valid,
         reason) for the log and the view; None from the shape estimate.
+    fresh : bool
+        True when the estimate stage made this estimate for this reading; False when a
+        worker's or a skipped reading's newest estimate is published again, or none was
+        made ("pending"): the loop counts only fresh ones (``estimates_valid``,
+        ``estimate_rate_hz``).
     """
 
     time: float
@@ -98,6 +103,7 @@ class Estimate:
     contact_force: NDArray[np.float64] | None = None
     contact_s: tuple | None = None
     contact: object | None = None
+    fresh: bool = True
 
     def invalidated(self, reason: str) -> Estimate:
         """This estimate marked invalid for ``reason`` (the pose kept for display only; no
@@ -105,6 +111,7 @@ class Estimate:
         return Estimate(
             self.time, False, reason, self.tension, self.T_base_tip, self.ring_position,
             self.cable_points, self.status, self.iterations, None, None, self.contact,
+            self.fresh,
         )  # fmt: skip
 
 
@@ -384,6 +391,7 @@ class ContactFromTensions(Estimator):
         self.skipped = 0  #: frames replaced by a newer one before the worker took them
         self._pending = None  # (time, tension, frame): the newest frame for the worker
         self._done = None  # (tension, ContactEstimate or Exception): the newest result
+        self._published = None  # the result published last (a new one is fresh)
         self._wake = threading.Event()
         self._stop = threading.Event()
         self._thread = None
@@ -478,10 +486,14 @@ class ContactFromTensions(Estimator):
                 self.skipped += 1  # the child is busy: this frame is dropped
         done = self._done
         if done is None:
-            return Estimate(time, False, "contact estimate pending", t)
+            return Estimate(time, False, "contact estimate pending", t, fresh=False)
+        fresh = done is not self._published  # a result not published before
+        self._published = done
         t_est, t_used, ce = done
         age = time - t_est
         est = self._estimate(t_est, t_used, ce)
+        if not fresh:
+            est = dataclasses.replace(est, fresh=False)
         if est.valid and age > self.max_age_s:
             return est.invalidated(
                 f"contact estimate {age * 1e3:.1f} ms old > {self.max_age_s * 1e3:.0f} ms"

@@ -27,125 +27,28 @@ run by the loop in the slack after an iteration (``gc_period_s``).
 
 from __future__ import annotations
 
+import dataclasses
 import gc
 import math
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict
 
 import numpy as np
 
 from ccrobot.runtime.backend import Backend, Reading
 from ccrobot.runtime.estimate import Estimate, Estimator, TensionStage
 from ccrobot.runtime.log import SessionLog
+from ccrobot.runtime.stats import EstimateCounter, LoopStats
 from ccrobot.runtime.watchdog import SafeState, Watchdog, WatchdogConfig
 
-__all__ = ["STAGES", "LoopStats", "run_loop"]
+__all__ = ["RELEASE_TRAVEL", "SAFE_STATES", "STAGES", "LoopStats", "run_loop"]
 
-
-@dataclass
-class LoopStats:
-    """What a run of the loop measured (JSON via :meth:`as_dict`; ms at the edge).
-
-    Attributes
-    ----------
-    frames : int
-        Readings processed.
-    frames_dropped : int
-        Samples the backend skipped because the loop fell behind.
-    duration_s : float
-        Host wall time of the run, s.
-    sim_time_s : float
-        Backend time covered (first to last reading), s.
-    rate_hz : float
-        ``frames / duration_s``.
-    latency_ms : ndarray
-        Per-reading latency, ms (not in the JSON; percentiles are): host time from the
-        reading being available (real time: the sample's due time; as fast as possible:
-        the start of ``read``, so the simulated sensors count) to the end of its iteration.
-    processing_ms : ndarray
-        Per-reading host time from ``read`` returning to the end of the iteration, ms.
-    deadline_misses : int
-        Readings whose latency exceeded the period (real-time backends only). The
-        watchdog's ``LOOP_OVERRUN`` judges the host work of each iteration instead (read
-        returned -> iteration end), so that catching up after an OS stall is a miss but
-        not a fault.
-    rates_hz : dict
-        New samples per source per second of backend time.
-    safe_state_events : list of dict
-        ``reason``, ``source``, ``time_s``, ``detail``, ``written`` (the backend accepted it).
-    estimates_valid, estimates_invalid : int
-    stage_ms : dict of str to ndarray
-        Per-reading host time of each of :data:`STAGES`, ms (in the JSON as p50 / p99 /
-        max per stage: where the time goes).
-    gc_ms : ndarray
-        Duration of each periodic young-generation collection, ms (``gc_period_s``).
-    stop_signal : int or None
-        The signal (SIGINT, SIGTERM) that ended the run, if one did (set by
-        :func:`~ccrobot.runtime.session.run_session`).
-    """
-
-    frames: int = 0
-    frames_dropped: int = 0
-    duration_s: float = 0.0
-    sim_time_s: float = 0.0
-    latency_ms: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    processing_ms: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    deadline_misses: int = 0
-    rates_hz: dict = field(default_factory=dict)
-    safe_state_events: list = field(default_factory=list)
-    estimates_valid: int = 0
-    estimates_invalid: int = 0
-    realtime: bool = False
-    stage_ms: dict = field(default_factory=dict)
-    gc_ms: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    stop_signal: int | None = None
-
-    @property
-    def rate_hz(self) -> float:
-        return self.frames / self.duration_s if self.duration_s > 0 else 0.0
-
-    def latency_percentile_ms(self, q: float) -> float:
-        lat = self.latency_ms
-        return float(np.percentile(lat, q)) if lat.size else math.nan
-
-    def as_dict(self) -> dict:
-        """The ``stats.json`` of ``ccrobot run`` (issue 12's keys first)."""
-        lat = self.latency_ms
-        return {
-            "rate_hz": self.rate_hz,
-            "latency_p50_ms": self.latency_percentile_ms(50),
-            "latency_p99_ms": self.latency_percentile_ms(99),
-            "latency_max_ms": float(lat.max()) if lat.size else math.nan,
-            "processing_p50_ms": _pct(self.processing_ms, 50),
-            "processing_p99_ms": _pct(self.processing_ms, 99),
-            "deadline_misses": int(self.deadline_misses),
-            "frames": int(self.frames),
-            "frames_dropped": int(self.frames_dropped),
-            "safe_state_events": list(self.safe_state_events),
-            "duration_s": self.duration_s,
-            "sim_time_s": self.sim_time_s,
-            "x_real_time": self.sim_time_s / self.duration_s if self.duration_s > 0 else 0.0,
-            "rates_hz": dict(self.rates_hz),
-            "estimates_valid": int(self.estimates_valid),
-            "estimates_invalid": int(self.estimates_invalid),
-            "realtime": bool(self.realtime),
-            "stages_ms": {
-                name: {
-                    "p50": _pct(a, 50),
-                    "p99": _pct(a, 99),
-                    "max": float(a.max()) if a.size else math.nan,
-                }
-                for name, a in self.stage_ms.items()
-            },  # fmt: skip
-            "gc_collections": int(self.gc_ms.size),
-            "gc_max_ms": float(self.gc_ms.max()) if self.gc_ms.size else 0.0,
-            "stop_signal": self.stop_signal,
-        }
-
-
-def _pct(a: np.ndarray, q: float) -> float:
-    return float(np.percentile(a, q)) if a.size else math.nan
+#: What the safe state may command (``run_loop(safe_state=...)``, ``ccrobot run --safe-state``).
+SAFE_STATES = ("hold", "release")
+#: The setpoints of ``safe_state="release"``: zero capstan travel, m (the pretensioned rest).
+RELEASE_TRAVEL = np.zeros(4)
+RELEASE_TRAVEL.flags.writeable = False
 
 
 def _fault_record(trip: SafeState, written: bool) -> dict:
@@ -179,6 +82,7 @@ def run_loop(
     setpoints: Callable[[Reading], np.ndarray] | None = None,
     stop: Callable[[], bool] | None = None,
     gc_period_s: float | None = 1.0,
+    safe_state: str = "hold",
 ) -> LoopStats:
     """Run the loop until ``duration_s`` of backend time, ``max_frames``, the backend ends
     (replay) or ``stop()`` is true.
@@ -217,7 +121,14 @@ def run_loop(
         in this process (the twin and the solver hold millions of objects), a young one up
         to ~15 ms under load: either is a burst of late samples. None: leave the collector
         as it is.
+    safe_state : {"hold", "release"}
+        What the safe state commands: ``"hold"`` keeps the setpoints where the trip left
+        them (the cables keep their tension); ``"release"`` writes the pretension's setpoints
+        (zero capstan travel: the cables go back to their rest tension) and then raises the
+        safe-state flag. Either way no later setpoint is written.
     """
+    if safe_state not in SAFE_STATES:
+        raise ValueError(f"safe_state = {safe_state!r}: must be one of {', '.join(SAFE_STATES)}")
     cfg = watchdog or WatchdogConfig()
     if period_s is None:
         period_s = cfg.loop_period_s
@@ -233,7 +144,7 @@ def run_loop(
         gc.disable()
     try:
         return _run(backend, tensions, estimator, duration_s, max_frames, log, subscribers,
-                    cfg, period_s, setpoints, stop, gc_period_s)  # fmt: skip
+                    cfg, period_s, setpoints, stop, gc_period_s, safe_state)  # fmt: skip
     finally:
         if gc_period_s is not None:
             gc.unfreeze()
@@ -242,10 +153,14 @@ def run_loop(
 
 
 def _run(backend, tensions, estimator, duration_s, max_frames, log, subscribers, cfg,
-         period_s, setpoints, stop, gc_period_s) -> LoopStats:  # fmt: skip
+         period_s, setpoints, stop, gc_period_s, mode) -> LoopStats:  # fmt: skip
     clock = backend.clock
+    live = bool(backend.live)  # the rig or the real-time sim: host-clock watchdogs
     wd = Watchdog(cfg, sources=backend.sources, watch_plc=backend.has_plc, clock=clock)
     stats = LoopStats(realtime=backend.realtime)
+    counter = EstimateCounter()
+    skip_after = _SKIP_FRACTION * period_s
+    last_est: Estimate | None = None
     n_cap = 1 << 16
     lat = np.empty(n_cap)
     proc = np.empty(n_cap)
@@ -279,7 +194,7 @@ def _run(backend, tensions, estimator, duration_s, max_frames, log, subscribers,
         if reading is None:
             trip = wd.check()
             if trip is not None and safe is None:
-                safe = _enter_safe_state(backend, trip, stats, log)
+                safe = _enter_safe_state(backend, trip, stats, log, mode)
             continue
         it0 = reading.t_available
         fr = reading.frame
@@ -289,7 +204,9 @@ def _run(backend, tensions, estimator, duration_s, max_frames, log, subscribers,
         t_last = t
         if duration_s is not None and t - t_first >= duration_s:
             break
-        now = clock()
+        # live: the host's clock; offline (replay at any speed, --fast): the sample time, so
+        # that an offline run's watchdog is deterministic and never judges the host
+        now = clock() if live else t
         # -- watchdog inputs ---------------------------------------------------------------
         new = reading.new
         for src in backend.sources:
@@ -298,12 +215,18 @@ def _run(backend, tensions, estimator, duration_s, max_frames, log, subscribers,
             stamp = fr.stamps.get(src, math.nan)
             if n_new and math.isfinite(stamp):
                 # in real time the sample is as old as its wait in the backend
-                wd.note_sample(src, now if backend.realtime else stamp)
+                wd.note_sample(src, now if live else stamp)
             n_lost = reading.lost.get(src, 0)
             if n_new or n_lost:
                 wd.note_packets(src, n_new, n_lost, t=now)
         if new.get("ft", 0):
             wd.note_ft_status((reading.ft_status,), t=now)
+            if fr.wrench is not None:
+                wd.note_values("ft", fr.wrench, t=now)
+        if new.get("encoder", 0) and fr.capstan_travel is not None:
+            wd.note_values("encoder", fr.capstan_travel, t=now)
+        if reading.plc_error:
+            wd.note_plc_error(t=now, detail=reading.detail)
         new_gauge = new.get("gauges", 0) and fr.gauge_counts is not None
         if new_gauge:
             wd.note_el3164(fr.gauge_counts[None], fr.gauge_status[None], t=now)
@@ -311,7 +234,7 @@ def _run(backend, tensions, estimator, duration_s, max_frames, log, subscribers,
             wd.note_plc_answer(reading.plc_ok, t=now, detail=reading.detail)
         trip = wd.check(now)
         if trip is not None and safe is None:
-            safe = _enter_safe_state(backend, trip, stats, log)
+            safe = _enter_safe_state(backend, trip, stats, log, mode)
         t_wd = perf()
         # -- tensions, estimate ------------------------------------------------------------
         if new_gauge:
@@ -323,17 +246,19 @@ def _run(backend, tensions, estimator, duration_s, max_frames, log, subscribers,
             tension = None
         t_ten = perf()
         if tension is None:
-            est = Estimate(t, False, "no gauge sample yet", _NAN8)
+            est = Estimate(t, False, "no gauge sample yet", _NAN8, fresh=False)
         elif not tensions.tared:
             est = estimator.untared(t, reading) or Estimate(t, False, "untared", tension)
+        elif live and perf() - it0 > skip_after:
+            est = _skipped(last_est, t, tension)  # behind: the safety path first
+            counter.skipped += 1
         else:
             est = estimator.step(t, tension, reading)
         if safe is not None:
             est = est.invalidated(f"safe state: {safe.reason.value}")
-        if est.valid:
-            stats.estimates_valid += 1
-        else:
-            stats.estimates_invalid += 1
+        counter.count(est, tensions.tared and tension is not None)
+        if est.fresh:
+            last_est = est
         t_est = perf()
         # -- write back, publish, log ------------------------------------------------------
         sp = setpoints(reading) if setpoints is not None and safe is None else None
@@ -365,11 +290,13 @@ def _run(backend, tensions, estimator, duration_s, max_frames, log, subscribers,
         row[5] = it1 - t_pub
         n_lat += 1
         stats.frames += 1
-        if backend.realtime:
+        if live:
             if lat[n_lat - 1] > period_ms:
                 misses += 1
-            end = clock()  # the iteration's host work, on the watchdog's clock
-            wd.note_loop(end - (it1 - t_got), end)
+            # the safety path's host work (read returned -> iteration end, less the estimate
+            # stage), on the watchdog's clock: a slow estimate is skipped, never a trip
+            end = clock()
+            wd.note_loop(end - ((it1 - t_got) - (t_est - t_ten)), end)
         if gc_every is not None and stats.frames % gc_every == 0:
             g0 = perf()
             gc.collect(1)  # the young generations, in the slack after an iteration
@@ -384,7 +311,46 @@ def _run(backend, tensions, estimator, duration_s, max_frames, log, subscribers,
     stats.frames_dropped = backend.frames_dropped
     span = stats.sim_time_s
     stats.rates_hz = {s: (c / span if span > 0 else 0.0) for s, c in counts.items()}
+    counter.finish(stats, t_last)
+    _pair_injections(stats.safe_state_events, backend.injections)
     return stats
+
+
+def _pair_injections(events: list, injections) -> None:
+    """Each safe-state event gets the injected fault before it (a rehearsal): ``injected``
+    (kind), ``injected_s`` and ``detected_after_ms`` (its detection latency)."""
+    for ev in events:
+        before = [i for i in injections if i["time_s"] <= ev["time_s"] + 1e-9]
+        if before:
+            inj = max(before, key=lambda i: i["time_s"])
+            ev["injected"] = inj["kind"]
+            ev["injected_s"] = float(inj["time_s"])
+            ev["detected_after_ms"] = (ev["time_s"] - inj["time_s"]) * 1e3
+
+
+#: Live: the estimate stage is skipped for a reading whose iteration is already this
+#: fraction of the period late when the estimate would start (the safety path first).
+_SKIP_FRACTION = 0.5
+
+
+def _skipped(last: Estimate | None, t: float, tension) -> Estimate:
+    """The estimate published for a reading whose estimate was skipped: the newest one
+    made (not fresh), or an invalid one before the first."""
+    if last is None:
+        return Estimate(t, False, "estimate skipped (loop behind)", tension, fresh=False)
+    age = t - last.time
+    if last.valid and age > _MAX_SKIPPED_AGE_S:
+        return dataclasses.replace(
+            last.invalidated(f"estimate skipped (loop behind); newest {age * 1e3:.0f} ms old"),
+            fresh=False,
+        )
+    return dataclasses.replace(last, fresh=False)
+
+
+#: Live: the oldest estimate republished as valid for a skipped reading, s.
+_MAX_SKIPPED_AGE_S = 0.050
+
+
 
 
 _NAN8 = np.full(8, np.nan)
@@ -393,13 +359,16 @@ _NAN3 = np.full(3, np.nan)
 _NAN44 = np.full((4, 4), np.nan)
 
 
-def _enter_safe_state(backend: Backend, trip: SafeState, stats: LoopStats, log) -> SafeState:
+def _enter_safe_state(backend: Backend, trip: SafeState, stats: LoopStats, log, mode) -> SafeState:
     written = False
     try:
+        if mode == "release":  # the pretension's setpoints first, then the flag
+            backend.write_setpoints(RELEASE_TRAVEL)
         written = bool(backend.write_safe_state(True, f"{trip.reason.value}: {trip.detail}"))
     except Exception:  # noqa: BLE001 - a dead link must not stop the loop; logged below
         written = False
     rec = _fault_record(trip, written)
+    rec["safe_state"] = mode
     stats.safe_state_events.append(rec)
     if log is not None:
         log.event(rec)

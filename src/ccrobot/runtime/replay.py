@@ -74,6 +74,10 @@ class ReplayBackend(Backend):
         self.setpoints = np.zeros(4)
         self.safe_state = False
 
+    @property
+    def live(self) -> bool:
+        return False  # offline at any speed: nothing to protect, every check on sample time
+
     def __len__(self) -> int:
         return int(self._times.size)
 

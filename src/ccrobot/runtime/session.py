@@ -82,6 +82,10 @@ class RunOptions:
         and the contact estimator is installed, else ``shape``.
     gc_period_s : float or None
         The loop's garbage-collector period (:func:`~ccrobot.runtime.loop.run_loop`).
+    safe_state : {"hold", "release"}
+        What the safe state commands (:func:`~ccrobot.runtime.loop.run_loop`).
+    faults : tuple of str
+        ``sim``: faults to rehearse, ``"KIND@T"`` (:meth:`ccrobot.runtime.sim.Faults.from_specs`).
     """
 
     backend: str = "sim"
@@ -103,8 +107,18 @@ class RunOptions:
     watchdog: WatchdogConfig | None = None
     estimate: str | None = None
     gc_period_s: float | None = 1.0
+    safe_state: str = "hold"
+    faults: tuple = ()
 
     def __post_init__(self):
+        from ccrobot.runtime.loop import SAFE_STATES
+
+        if self.safe_state not in SAFE_STATES:
+            raise ValueError(
+                f"safe_state = {self.safe_state!r}: must be one of {', '.join(SAFE_STATES)}"
+            )
+        if self.faults and self.backend != "sim":
+            raise ValueError("--fault rehearses on the simulated bench: add --backend sim")
         if self.backend not in BACKENDS:
             raise ValueError(f"backend = {self.backend!r}: must be one of {', '.join(BACKENDS)}")
         if self.estimate not in (None, *ESTIMATES):
@@ -138,7 +152,10 @@ def make_backend(opts: RunOptions) -> tuple[Backend, object]:
     if opts.backend == "sim":
         from ccrobot.runtime.sim import SimBackend
 
-        b = SimBackend(opts.protocol, seed=opts.seed, realtime=opts.realtime)
+        from ccrobot.runtime.sim import Faults
+
+        faults = Faults.from_specs(opts.faults) if opts.faults else None
+        b = SimBackend(opts.protocol, seed=opts.seed, realtime=opts.realtime, faults=faults)
         return b, cal or b.calibration
     if opts.backend == "replay":
         from ccrobot.runtime.replay import ReplayBackend
@@ -208,7 +225,7 @@ def make_estimator(opts: RunOptions, backend: Backend, robot, cal=None) -> tuple
     rest = (backend.known_tension if backend.known_tension is not None
             else getattr(cal, "known_state_tension", None))  # fmt: skip
     options = _contact_options(opts, backend)
-    if not backend.realtime:  # every frame, inline: deterministic
+    if not backend.live:  # offline: every frame, inline, deterministic
         return ContactFromTensions(contact_cls(robot, **options), rest_tension=rest), kind
     # real time: the estimator (milliseconds per update) in a child process, newest frame
     from ccrobot.runtime.contact_worker import ProcessWorker
@@ -270,9 +287,9 @@ def run_session(opts: RunOptions, *, stop: threading.Event | None = None) -> Loo
     stop = stop or threading.Event()
     backend, cal = make_backend(opts)
     robot = _load_robot(opts, backend)
-    # real time: the tare on a worker thread (the loop keeps its period); otherwise in the
-    # loop, so that as-fast-as-possible runs and replays are deterministic
-    tensions = TensionStage(cal, known_tension=backend.known_tension, background=backend.realtime)
+    # live: the tare on a worker thread (the loop keeps its period); offline in the loop,
+    # so that as-fast-as-possible runs and replays (at any speed) are deterministic
+    tensions = TensionStage(cal, known_tension=backend.known_tension, background=backend.live)
     estimator, estimate_kind = make_estimator(opts, backend, robot, cal)
     try:
         return _run_session(opts, stop, backend, cal, robot, tensions, estimator, estimate_kind)
@@ -300,6 +317,8 @@ def _run_session(opts, stop, backend, cal, robot, tensions, estimator, estimate_
         "known_tension_N": None if backend.known_tension is None else list(backend.known_tension),
         "scheduling": scheduling,
         "estimate": estimate_kind,
+        "safe_state": opts.safe_state,
+        "faults": list(opts.faults),
         "rig": getattr(getattr(backend, "rig", None), "name", None),
         "calibration": _calibration_name(opts, backend),
         "description": "ccrobot run: runtime log (gauges, encoder, F/T, setpoints written back)",
@@ -343,6 +362,7 @@ def _run_session(opts, stop, backend, cal, robot, tensions, estimator, estimate_
                 stop=stop.is_set,
                 watchdog=watchdog_for(opts, backend),
                 gc_period_s=opts.gc_period_s,
+                safe_state=opts.safe_state,
             )
     finally:
         sys.setswitchinterval(switch)

@@ -17,9 +17,17 @@ time, and is handed to the loop at that time: the loop's latency counts the host
 from the sample's due time, not the simulation's. ``realtime=False`` runs as fast as the loop
 takes the samples, on a virtual clock (the sample time).
 
-:class:`Faults` injects the faults of issue 12 (loss, reordering, a stalled source, a silent
-PLC, a saturated F/T axis, an EL3164 error bit) for tests; a host loop that overruns is a
-loop-level fault (a slow stage), injected in the tests.
+:class:`Faults` injects faults (loss, reordering, stalled sources, a silent PLC, a saturated
+F/T axis, an EL3164 error bit, NaN wrench or encoder values, the PLC's error bit, a lost ADS
+link); :meth:`Faults.from_specs` reads the ``KIND@T`` rehearsals of ``ccrobot run --fault``.
+A host loop that overruns is a loop-level fault (a slow stage), injected in the tests.
+
+The plant responds to the safe state: until it, the truth is the protocol's; from the trip
+on, the capstan travel follows the command (held, or released to the pretension's zero
+travel) with the drive's time constant, and the tensions and base wrench move with it
+toward the rest state (:meth:`SimBackend._plant_block`). The sensors are simulated a block
+ahead, so the response shows from the next block (at most :attr:`SimBackend.BLOCK` samples
+after the trip).
 """
 
 from __future__ import annotations
@@ -40,7 +48,7 @@ from ccrobot.twin.actuation import Drive
 from ccrobot.twin.protocols import Protocol, get_protocol, solve_truth_trajectory
 from ccrobot.twin.truth import make_truth
 
-__all__ = ["FT_STATUS_SATURATED", "Faults", "SimBackend", "truth_knots"]
+__all__ = ["FT_STATUS_SATURATED", "REHEARSALS", "Faults", "SimBackend", "truth_knots"]
 
 #: Status word the simulated Net F/T reports for a saturated gauge (bit 16 here; the real
 #: sensor's bit meanings are its manual's: the watchdog trips on any nonzero word).
@@ -68,6 +76,18 @@ class Faults:
     el3164_error : tuple (channel, start) or None
         EL3164 error bit on gauge channel 0..7 from ``start``.
     seed : int
+    stalls : tuple of (source, start, duration)
+        More stalled sources (as ``stall``).
+    nan_wrench, nan_encoder : float or None
+        From this time on, the F/T wrench's first axis / the first capstan's travel is NaN.
+    plc_error : float or None
+        From this time on, the PLC answers with its error bit set.
+    ads_disconnect : float or None
+        From this time on, the ADS link is gone: no gauge or encoder sample, every PLC
+        request fails.
+
+    :meth:`from_specs` builds one from the rehearsal flags ``KIND@T`` of ``ccrobot run
+    --fault`` (:data:`REHEARSALS`).
     """
 
     ft_loss: float = 0.0
@@ -78,14 +98,69 @@ class Faults:
     saturate_ft_axis: tuple | None = None
     el3164_error: tuple | None = None
     seed: int = 0
+    stalls: tuple = ()
+    nan_wrench: float | None = None
+    nan_encoder: float | None = None
+    plc_error: float | None = None
+    ads_disconnect: float | None = None
+
+    @classmethod
+    def from_specs(cls, specs) -> Faults:
+        """Faults from ``["KIND@T", ...]`` (T in s on the sim clock; KIND one of
+        :data:`REHEARSALS`); a ValueError names a malformed one."""
+        kw: dict = {"stalls": []}
+        for spec in specs:
+            kind, sep, at = str(spec).partition("@")
+            try:
+                t = float(at)
+            except ValueError:
+                t = math.nan
+            if not sep or kind not in REHEARSALS or not (math.isfinite(t) and 0 <= t <= 1e6):
+                raise ValueError(
+                    f"--fault {spec!r}: must be KIND@T with KIND one of "
+                    f"{', '.join(REHEARSALS)} and T >= 0 s (e.g. nan_wrench@2.5)"
+                )
+            if kind in ("ft_stall", "gauge_stall"):
+                src = "ft" if kind == "ft_stall" else "gauges"
+                kw["stalls"].append((src, t, math.inf))
+            elif kind in kw:
+                raise ValueError(f"--fault {spec!r}: {kind} given twice")
+            else:
+                kw[kind] = t
+        kw["stalls"] = tuple(kw["stalls"])
+        return cls(**kw)
+
+    @property
+    def injections(self) -> tuple:
+        """Every fault set here, ``({"kind", "time_s"}, ...)``, in time order."""
+        out = [{"kind": f"{src.rstrip('s')}_stall", "time_s": float(t0)}
+               for src, t0, _ in ((self.stall,) if self.stall else ()) + self.stalls]  # fmt: skip
+        for kind in ("nan_wrench", "nan_encoder", "plc_error", "ads_disconnect"):
+            if getattr(self, kind) is not None:
+                out.append({"kind": kind, "time_s": float(getattr(self, kind))})
+        if self.plc_dead_after is not None:
+            out.append({"kind": "plc_silent", "time_s": float(self.plc_dead_after)})
+        if self.saturate_ft_axis is not None:
+            out.append({"kind": "ft_saturated", "time_s": float(self.saturate_ft_axis[1])})
+        if self.el3164_error is not None:
+            out.append({"kind": "el3164_error", "time_s": float(self.el3164_error[1])})
+        if self.ft_loss or self.ft_reorder:
+            out.append({"kind": "ft_loss", "time_s": float(self.loss_start)})
+        return tuple(sorted(out, key=lambda i: i["time_s"]))
 
     def __post_init__(self):
         for name in ("ft_loss", "ft_reorder"):
             v = getattr(self, name)
             if not (math.isfinite(v) and 0.0 <= v < 1.0):
                 raise ValueError(f"Faults.{name} = {v!r}: must be in [0, 1)")
-        if self.stall is not None and self.stall[0] not in ("gauges", "encoder", "ft"):
-            raise ValueError(f"Faults.stall source = {self.stall[0]!r}: gauges, encoder or ft")
+        for stall in ((self.stall,) if self.stall is not None else ()) + tuple(self.stalls):
+            if stall[0] not in ("gauges", "encoder", "ft"):
+                raise ValueError(f"Faults.stall source = {stall[0]!r}: gauges, encoder or ft")
+
+
+#: The faults a user can rehearse on the simulated bench (``ccrobot run --fault KIND@T``).
+REHEARSALS = ("ft_stall", "gauge_stall", "nan_wrench", "nan_encoder", "plc_error",
+              "ads_disconnect")  # fmt: skip
 
 
 @dataclass(frozen=True, eq=False)
@@ -145,6 +220,8 @@ class SimBackend(Backend):
     has_plc = True
     #: Sensor samples simulated per batch (32 ms at 1 kHz, ~0.5 ms of work).
     BLOCK = 32
+    #: Time constant of the capstan drives following a commanded travel, s.
+    PLANT_TAU_S = 0.050
 
     def __init__(
         self,
@@ -184,6 +261,7 @@ class SimBackend(Backend):
         self.setpoints = np.zeros(4)
         self.safe_state = False
         self.safe_state_writes: list[tuple[float, bool, str]] = []
+        self._plant = None  # (t_trip, travel, tension, wrench) once in the safe state
 
     # -- time --------------------------------------------------------------------------------
     def open(self) -> SimBackend:
@@ -221,13 +299,36 @@ class SimBackend(Backend):
             n = self.BLOCK
             ts = (k + np.arange(n)) * self.period
             tension, wrench, travel, known = self._truth_block(ts)
+            actual = travel
+            if self._plant is not None:  # the safe state: the plant follows the command
+                tension, wrench, actual = self._plant_block(ts)
+                known = np.zeros_like(known)
             counts, status = self._gauges.measure(tension, ts)
-            enc, _ = self._encoder.measure(travel)
+            enc, _ = self._encoder.measure(actual)
             ft, sat, _ = self._ft.measure(wrench, ts)
             self._block = {"counts": counts, "status": status, "enc": enc, "ft": ft,
                            "sat": sat, "travel": travel, "known": known}  # fmt: skip
             self._block_k0, j = k, 0
         return j
+
+    def _plant_block(self, t: np.ndarray):
+        """The plant in the safe state at times ``t`` (n,) [s]: the capstan travel follows
+        the command (the held setpoints, or the pretension's zero travel) with the drive's
+        time constant :attr:`PLANT_TAU_S`; tensions and base wrench move from their values
+        at the trip toward the rest state's in proportion to the travel left:
+        ``T = T_rest + (T_trip - T_rest) * |u| / |u_trip|`` (a straight line between the two
+        solved states, not a new truth solve)."""
+        t0, u0, T0, W0 = self._plant
+        cmd = np.asarray(self.setpoints, dtype=float)
+        decay = np.exp(-np.clip(t - t0, 0.0, None) / self.PLANT_TAU_S)[:, None]
+        u = cmd[None, :] + (u0 - cmd)[None, :] * decay
+        n0 = float(np.linalg.norm(u0))
+        frac = np.linalg.norm(u, axis=1) / n0 if n0 > 1e-12 else np.ones(t.size)
+        frac = np.clip(frac, 0.0, 1.0)[:, None]
+        kn = self.knots
+        tension = kn.tension[0] + (T0 - kn.tension[0]) * frac
+        wrench = kn.base_wrench[0] + (W0 - kn.base_wrench[0]) * frac
+        return tension, wrench, u
 
     # -- samples -----------------------------------------------------------------------------
     def read(self) -> Reading | None:
@@ -246,9 +347,11 @@ class SimBackend(Backend):
         t = k * self.period
         new = dict.fromkeys(self.sources, 1)
         lost = dict.fromkeys(self.sources, 0)
-        stalled = None
-        if f.stall is not None and f.stall[1] <= t < f.stall[1] + f.stall[2]:
-            stalled = f.stall[0]
+        stalled = [src for src, t0, dur in ((f.stall,) if f.stall else ()) + f.stalls
+                   if t0 <= t < t0 + dur]  # fmt: skip
+        ads_gone = f.ads_disconnect is not None and t >= f.ads_disconnect
+        if ads_gone:
+            stalled += ["gauges", "encoder"]  # they come over ADS
 
         j = self._sample_row(k)
         blk = self._block
@@ -281,8 +384,16 @@ class SimBackend(Backend):
             "encoder": (enc,),
             "ft": (reading, sat, ft_status),
         }
-        if stalled is not None:
-            new[stalled] = 0
+        if f.nan_wrench is not None and t >= f.nan_wrench:
+            reading = reading.copy()
+            reading[0] = math.nan
+        if f.nan_encoder is not None and t >= f.nan_encoder:
+            enc = enc.copy()
+            enc[0] = math.nan
+        fresh["ft"] = (reading, sat, ft_status)
+        fresh["encoder"] = (enc,)
+        for src in stalled:
+            new[src] = 0
         for src in self.sources:
             if new[src]:
                 self._last[src] = fresh[src]
@@ -318,12 +429,28 @@ class SimBackend(Backend):
             lost=lost,
             ft_status=0 if w is None else int(w[2]),
             plc_ok=self._plc_alive(t),
-            detail="" if self._plc_alive(t) else "simulated PLC stopped answering",
+            detail=self._plc_detail(t),
+            plc_error=f.plc_error is not None and t >= f.plc_error,
         )
 
     def _plc_alive(self, t: float) -> bool:
         f = self.faults
-        return f.plc_dead_after is None or t < f.plc_dead_after
+        dead = f.plc_dead_after is not None and t >= f.plc_dead_after
+        return not (dead or (f.ads_disconnect is not None and t >= f.ads_disconnect))
+
+    def _plc_detail(self, t: float) -> str:
+        f = self.faults
+        if f.ads_disconnect is not None and t >= f.ads_disconnect:
+            return "simulated ADS connection lost"
+        if not self._plc_alive(t):
+            return "simulated PLC stopped answering"
+        if f.plc_error is not None and t >= f.plc_error:
+            return "simulated PLC error bit set"
+        return ""
+
+    @property
+    def injections(self) -> tuple:
+        return self.faults.injections
 
     # -- host -> rig -------------------------------------------------------------------------
     def protocol_setpoints(self) -> np.ndarray:
@@ -339,5 +466,10 @@ class SimBackend(Backend):
 
     def write_safe_state(self, active: bool, reason: str = "") -> bool:
         self.safe_state_writes.append((self.clock(), bool(active), reason))
+        if active and not self.safe_state:
+            # the plant follows the command from here (from the next block of samples)
+            t0 = max(self._k - 1, 0) * self.period
+            T0, W0, u0, _ = self._truth_block(np.array([t0]))
+            self._plant = (t0, u0[0], T0[0], W0[0])
         self.safe_state = bool(active)  # the simulated PLC latches it even when silent
         return self._plc_alive(self.clock())

@@ -78,6 +78,8 @@ class Fault(enum.Enum):
     EL3164_ERROR = "el3164_error"  #: gauge sample flagged (error bit, range, saturation, PDO)
     PLC_NOT_ANSWERING = "plc_not_answering"  #: an ADS request failed, or none answered in time
     LOOP_OVERRUN = "loop_overrun"  #: a host loop iteration, or a run of them, too long
+    NON_FINITE = "non_finite"  #: a NaN or infinite value from a source (wrench, encoder)
+    PLC_ERROR = "plc_error"  #: the PLC answered with its error bit set
 
 
 @dataclass(frozen=True)
@@ -115,7 +117,9 @@ class WatchdogConfig:
     stale_after_s : float
         A source is stale when its newest sample is older than this, s (issue 12: 30 ms).
     startup_grace_s : float
-        Extra time a source has for its first sample after construction or reset, s.
+        Extra time a source has for its first sample after construction or reset, s; the
+        loop-overrun checks start after it too (the first iterations of a run warm caches
+        and page in code: counted as deadline misses, never a trip).
     max_loss_rate : float
         Trip when ``lost / (received + lost)`` over the last ``loss_window`` packets exceeds it.
     loss_window : int
@@ -211,6 +215,7 @@ class Watchdog:
         self._last_sample = {s: t + self.config.startup_grace_s for s in self._sources}
         self._has_sample = dict.fromkeys(self._sources, False)
         self._last_plc_answer = t + self.config.startup_grace_s
+        self._loop_armed_at = t + self.config.startup_grace_s
         self._loss = {}
         self._misses = 0
 
@@ -322,6 +327,24 @@ class Watchdog:
             return self.tripped
         return self._trip(Fault.PLC_NOT_ANSWERING, "plc", t, detail or "ADS request failed")
 
+    def note_values(self, source: str, values, t: float | None = None) -> SafeState | None:
+        """New values of ``source`` (any shape, e.g. a wrench (6,) or capstan travel (4,));
+        a NaN or infinite one trips at once (an unflagged NaN would reach the estimate)."""
+        v = np.asarray(values, dtype=float)
+        if math.isfinite(float(v.sum())):  # NaN or inf anywhere makes the sum non-finite
+            return self.tripped
+        bad = np.flatnonzero(~np.isfinite(v.ravel()))
+        return self._trip(
+            Fault.NON_FINITE,
+            source,
+            self._now(t),
+            f"value {int(bad[0])} is {v.ravel()[bad[0]]} ({bad.size} non-finite of {v.size})",
+        )
+
+    def note_plc_error(self, t: float | None = None, detail: str = "") -> SafeState | None:
+        """The PLC answered with its error bit set (trips at once)."""
+        return self._trip(Fault.PLC_ERROR, "plc", self._now(t), detail or "PLC error bit set")
+
     def note_loop(self, start: float, end: float) -> SafeState | None:
         """A host loop iteration ran from ``start`` to ``end``, s."""
         duration = float(end) - float(start)
@@ -330,6 +353,9 @@ class Watchdog:
             self._misses += 1
         else:
             self._misses = 0
+        if float(end) < self._loop_armed_at:
+            self._misses = 0  # the start-up grace: counted, never a trip
+            return self.tripped
         if duration > self.config.max_iteration_s:
             return self._trip(
                 Fault.LOOP_OVERRUN,
