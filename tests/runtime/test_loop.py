@@ -147,8 +147,8 @@ def test_each_fault_reaches_the_log_at_once_and_no_row_is_lost(tmp_path, reason)
     flushed_at_trip = []
     enter = loop_mod._enter_safe_state
 
-    def spy(backend, trip, stats, log_):
-        out = enter(backend, trip, stats, log_)
+    def spy(backend, trip, stats, log_, mode):
+        out = enter(backend, trip, stats, log_, mode)
         log_._q.join()  # the writer thread has written the trip's batch
         flushed_at_trip.append((dict(log_.rows_flushed), trip.time))
         return out

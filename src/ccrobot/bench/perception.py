@@ -127,10 +127,38 @@ def write_estimates(
     paths.append(write_text(out / "metrics.json", json.dumps(metrics, indent=2) + "\n"))
     try:
         _figure(rec, arrays, out / "perception.png")
-        paths.append(out / "perception.png")
-    except ValueError:  # a session without the contact truth: no truth figure
-        pass
+    except ValueError:  # a session without the contact truth: the estimates alone
+        _figure_estimates(rec, arrays, out / "perception.png")
+    paths.append(out / "perception.png")
     return paths
+
+
+def _figure_estimates(rec: Recording, arrays: dict, path: Path) -> None:
+    """The estimates of a recording without a truth (a rig's log): force and location with
+    their intervals over time, valid estimates only."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = np.asarray(arrays["time"], dtype=float)
+    ok = np.asarray(arrays["valid"], dtype=bool)
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4))
+    fm = np.linalg.norm(arrays["force"], axis=1)[ok] * 1e3
+    sd = np.linalg.norm(arrays["force_std"], axis=1)[ok] * 1e3
+    ax[0].plot(t[ok], fm, "C0.", ms=1, label="estimate")
+    ax[0].fill_between(t[ok], fm - 1.96 * sd, fm + 1.96 * sd, color="C0", alpha=0.2)
+    ax[0].set(xlabel="time [s]", ylabel="|F| [mN]", title="contact force (valid estimates)")
+    ax[1].plot(t[ok], arrays["s"][ok] * 1e3, "C1.", ms=1, label="estimate")
+    ax[1].fill_between(t[ok], arrays["s_low"][ok] * 1e3, arrays["s_high"][ok] * 1e3,
+                       color="C1", alpha=0.2, label="95 % interval")  # fmt: skip
+    ax[1].set(xlabel="time [s]", ylabel="s [mm]", title="contact location")
+    for a in ax:
+        a.legend()
+    fig.suptitle(f"{rec.meta.get('rig') or rec.meta.get('protocol') or ''}: estimates (no truth)")
+    fig.tight_layout()
+    save_figure(fig, path, dpi=110)
+    plt.close(fig)
 
 
 def run_perception_experiment(

@@ -1,4 +1,9 @@
-"""``ccrobot estimate SESSION.h5 --out DIR``: the contact estimator over a session (thin)."""
+"""``ccrobot estimate SESSION.h5 --out DIR``: the contact estimator over a session (thin).
+
+A twin session is scored against its truth; a runtime log (``ccrobot run --log``) is
+estimated by the replay's path (``ccrobot.runtime.offline``): the same estimates as
+``ccrobot run --backend replay LOG`` bit for bit, with metrics and a figure without truth.
+"""
 
 from __future__ import annotations
 
@@ -42,6 +47,10 @@ def add_estimate_parser(sub) -> None:
     p.add_argument(
         "--every", type=int, default=1, help="estimate every n-th F/T frame (default 1: all)"
     )
+    p.add_argument(
+        "--calibration", default=None,
+        help="runtime log: tension calibration JSON (default: the twin's for a simulated bench)",
+    )  # fmt: skip
     add_force(p)
     p.set_defaults(func=cmd_estimate)
 
@@ -49,6 +58,7 @@ def add_estimate_parser(sub) -> None:
 def cmd_estimate(args: argparse.Namespace) -> int:
     from ccrobot.bench.perception import estimate_session, write_estimates
     from ccrobot.files import check_regular_file
+    from ccrobot.runtime.replay import is_runtime_log
     from ccrobot.twin.sessions import load_session
 
     if args.every < 1:
@@ -56,10 +66,21 @@ def cmd_estimate(args: argparse.Namespace) -> int:
     out = check_output_folder(args.out)
     check_outputs([out / n for n in OUTPUTS], force=args.force, inputs=[args.session])
     check_regular_file(args.session, max_bytes=8 * 2**30, what="session file")
-    rec = load_session(args.session)
-    arrays, metrics = estimate_session(
-        rec, args.method, every=args.every, progress=Progress(f"estimate ({args.method})")
-    )
+    if is_runtime_log(args.session):
+        # a rig's (or the simulated bench's) own log: the replay's path, so the estimates
+        # equal `ccrobot run --backend replay LOG`'s; metrics without a truth
+        from ccrobot.runtime.log import read_log
+        from ccrobot.runtime.offline import estimate_recording, metrics_without_truth
+
+        rec = read_log(args.session)
+        arrays, stats = estimate_recording(args.session, method=args.method, every=args.every,
+                                           calibration=args.calibration)  # fmt: skip
+        metrics = metrics_without_truth(arrays, stats)
+    else:
+        rec = load_session(args.session)
+        arrays, metrics = estimate_session(
+            rec, args.method, every=args.every, progress=Progress(f"estimate ({args.method})")
+        )
     paths = write_estimates(out, rec, arrays, metrics, args.method)
     for k, v in metrics.items():
         print(f"{k}: {v:.4g}" if isinstance(v, float) else f"{k}: {v}")

@@ -26,6 +26,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     backend = "rig" if args.rig else (args.backend or "sim")
     if args.rig and args.backend:
         raise ValueError("give either --rig rig.toml or --backend sim|replay, not both")
+    if args.estimate_every < 1:
+        raise ValueError(f"--estimate-every {args.estimate_every}: must be an integer >= 1")
     if backend == "replay" and not args.file:
         raise ValueError("--backend replay needs FILE (a runtime log or a twin session)")
     outputs = [p for p in (args.log, args.stats) if p]
@@ -49,6 +51,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         estimate=args.estimate,
         safe_state=args.safe_state,
         faults=tuple(args.fault or ()),
+        estimate_every=args.estimate_every,
     )
     stats = run_session(opts)
     d = stats.as_dict()
@@ -124,6 +127,9 @@ def add_run_parser(sub) -> None:
                    help="estimate stage: the shape from the tensions, or the contact "
                         "estimator (default: contact when there is an F/T stream and the "
                         "contact estimator is installed, else shape)")  # fmt: skip
+    p.add_argument("--estimate-every", type=int, default=1, metavar="N",
+                   help="estimate every N-th reading once tared (default 1: all; offline "
+                        "replays: a deterministic decimation)")  # fmt: skip
     p.add_argument("--safe-state", choices=("hold", "release"), default="hold",
                    help="what a watchdog trip commands: hold the setpoints (default) or "
                         "release the cables to their pretension")  # fmt: skip

@@ -83,6 +83,7 @@ def run_loop(
     stop: Callable[[], bool] | None = None,
     gc_period_s: float | None = 1.0,
     safe_state: str = "hold",
+    estimate_every: int = 1,
 ) -> LoopStats:
     """Run the loop until ``duration_s`` of backend time, ``max_frames``, the backend ends
     (replay) or ``stop()`` is true.
@@ -126,9 +127,15 @@ def run_loop(
         them (the cables keep their tension); ``"release"`` writes the pretension's setpoints
         (zero capstan travel: the cables go back to their rest tension) and then raises the
         safe-state flag. Either way no later setpoint is written.
+    estimate_every : int
+        Run the estimate stage on every n-th reading once the tensions are tared (the
+        newest estimate is republished in between; the rest window always in full): a
+        fixed, deterministic decimation for offline runs (``--estimate-every``).
     """
     if safe_state not in SAFE_STATES:
         raise ValueError(f"safe_state = {safe_state!r}: must be one of {', '.join(SAFE_STATES)}")
+    if isinstance(estimate_every, bool) or not isinstance(estimate_every, int) or estimate_every < 1:
+        raise ValueError(f"estimate_every = {estimate_every!r}: must be an integer >= 1")
     cfg = watchdog or WatchdogConfig()
     if period_s is None:
         period_s = cfg.loop_period_s
@@ -144,7 +151,8 @@ def run_loop(
         gc.disable()
     try:
         return _run(backend, tensions, estimator, duration_s, max_frames, log, subscribers,
-                    cfg, period_s, setpoints, stop, gc_period_s, safe_state)  # fmt: skip
+                    cfg, period_s, setpoints, stop, gc_period_s, safe_state,
+                    estimate_every)  # fmt: skip
     finally:
         if gc_period_s is not None:
             gc.unfreeze()
@@ -153,7 +161,7 @@ def run_loop(
 
 
 def _run(backend, tensions, estimator, duration_s, max_frames, log, subscribers, cfg,
-         period_s, setpoints, stop, gc_period_s, mode) -> LoopStats:  # fmt: skip
+         period_s, setpoints, stop, gc_period_s, mode, every) -> LoopStats:  # fmt: skip
     clock = backend.clock
     live = bool(backend.live)  # the rig or the real-time sim: host-clock watchdogs
     wd = Watchdog(cfg, sources=backend.sources, watch_plc=backend.has_plc, clock=clock)
@@ -161,6 +169,7 @@ def _run(backend, tensions, estimator, duration_s, max_frames, log, subscribers,
     counter = EstimateCounter()
     skip_after = _SKIP_FRACTION * period_s
     last_est: Estimate | None = None
+    n_tared = 0  # tared readings with a tension (the decimation's counter)
     n_cap = 1 << 16
     lat = np.empty(n_cap)
     proc = np.empty(n_cap)
@@ -252,8 +261,12 @@ def _run(backend, tensions, estimator, duration_s, max_frames, log, subscribers,
         elif live and perf() - it0 > skip_after:
             est = _skipped(last_est, t, tension)  # behind: the safety path first
             counter.skipped += 1
+        elif n_tared % every:
+            est = _skipped(last_est, t, tension)  # decimated (estimate_every)
         else:
             est = estimator.step(t, tension, reading)
+        if tension is not None and tensions.tared:
+            n_tared += 1
         if safe is not None:
             est = est.invalidated(f"safe state: {safe.reason.value}")
         counter.count(est, tensions.tared and tension is not None)
@@ -401,18 +414,27 @@ def _log_reading(log: SessionLog, reading: Reading, tension) -> None:
 STATUS_UNTARED = 2
 
 
-def _log_estimate(log: SessionLog, est: Estimate) -> None:
-    """One ``estimate`` row per contact estimate: the contact estimator's result, with the
-    published validity (False before the tension tare and in the safe state, whatever the
-    estimator's status) and status (``UNTARED`` before the tension tare)."""
+def estimate_row(est: Estimate) -> dict | None:
+    """The ``estimate`` stream's row of one published contact estimate (None: the contact
+    estimator did not run on it): the contact estimator's result, with the published
+    validity (False before the tension tare and in the safe state, whatever the
+    estimator's status), status (``UNTARED`` before the tension tare) and tip pose. The
+    log and ``ccrobot estimate`` on a runtime log write these rows."""
     ce = est.contact
     if ce is None:
-        return  # the estimator did not run on this reading: no row
+        return None
     T = est.T_base_tip if est.T_base_tip is not None else _NAN44
     status = STATUS_UNTARED if est.reason == "untared" else est.status
-    # one row per contact estimate, at the time of its frame (a threaded estimator's result
-    # is published until the next: the log skips rows not later than the stream's last)
-    log.append("estimate", est.time, force=ce.force, force_std=ce.force_std, s=ce.s,
-               s_low=ce.s_low, s_high=ce.s_high, theta=ce.theta, contact=bool(ce.contact),
-               observable=bool(ce.observable), T_base_tip=T, status=status,
-               valid=est.valid)  # fmt: skip
+    return dict(force=ce.force, force_std=ce.force_std, s=ce.s, s_low=ce.s_low,
+                s_high=ce.s_high, theta=ce.theta, contact=bool(ce.contact),
+                observable=bool(ce.observable), T_base_tip=T, status=status,
+                valid=est.valid)  # fmt: skip
+
+
+def _log_estimate(log: SessionLog, est: Estimate) -> None:
+    """One ``estimate`` row per contact estimate (:func:`estimate_row`), at the time of its
+    frame (a worker's result is published until the next: the log skips rows not later
+    than the stream's last)."""
+    row = estimate_row(est)
+    if row is not None:
+        log.append("estimate", est.time, **row)

@@ -21,7 +21,7 @@ import numpy as np
 from ccrobot.frames import Frame, Recording
 from ccrobot.runtime.backend import Backend, Reading
 
-__all__ = ["ReplayBackend"]
+__all__ = ["ReplayBackend", "is_runtime_log"]
 
 _SOURCES = ("gauges", "encoder", "ft")
 
@@ -45,7 +45,7 @@ class ReplayBackend(Backend):
 
             path = Path(recording)
             self.source = str(path)
-            recording = read_log(path) if _is_runtime_log(path) else _read_any(path)
+            recording = read_log(path) if is_runtime_log(path) else _read_any(path)
         else:
             self.source = "<recording>"
         if clock_stream not in recording.streams:
@@ -150,7 +150,8 @@ class ReplayBackend(Backend):
         return True
 
 
-def _is_runtime_log(path: Path) -> bool:
+def is_runtime_log(path) -> bool:
+    """Whether ``path`` is an HDF5 file of kind ``runtime_log`` (complete or not)."""
     import h5py
 
     try:

@@ -86,6 +86,10 @@ class RunOptions:
         What the safe state commands (:func:`~ccrobot.runtime.loop.run_loop`).
     faults : tuple of str
         ``sim``: faults to rehearse, ``"KIND@T"`` (:meth:`ccrobot.runtime.sim.Faults.from_specs`).
+    estimate_every : int
+        Estimate every n-th reading once tared (``run_loop(estimate_every=...)``).
+    estimate_method : {"weighted", "paper"} or None
+        The contact estimator's method (None: its default).
     """
 
     backend: str = "sim"
@@ -109,6 +113,8 @@ class RunOptions:
     gc_period_s: float | None = 1.0
     safe_state: str = "hold"
     faults: tuple = ()
+    estimate_every: int = 1
+    estimate_method: str | None = None
 
     def __post_init__(self):
         from ccrobot.runtime.loop import SAFE_STATES
@@ -252,7 +258,7 @@ def _contact_options(opts: RunOptions, backend: Backend) -> dict:
             protocol = None
         d = (meta.get("truth") or {}).get("drive")
         drive = Drive(**d) if isinstance(d, dict) else (Drive() if protocol else None)
-    kw = {}
+    kw = {} if opts.estimate_method is None else {"method": opts.estimate_method}
     if protocol is not None and protocol.load_g > 0:
         kw["rest_force"] = np.asarray(protocol.tip_force, dtype=float)
     if drive is not None:
@@ -277,10 +283,13 @@ def _contact_estimator_class():
     return ContactEstimator
 
 
-def run_session(opts: RunOptions, *, stop: threading.Event | None = None) -> LoopStats:
+def run_session(
+    opts: RunOptions, *, stop: threading.Event | None = None, sinks: tuple = ()
+) -> LoopStats:
     """Run one session as ``opts`` says; returns the loop statistics.
 
-    SIGINT and SIGTERM (in the main thread) end the run cleanly: the log is flushed and
+    ``sinks``: more per-frame subscribers ``f(estimate, stats)`` beside the view (see
+    :func:`~ccrobot.runtime.loop.run_loop`). SIGINT and SIGTERM (in the main thread) end the run cleanly: the log is flushed and
     marked complete, and ``stats.stop_signal`` names the signal (the CLI exits 130 / 143).
     A SIGKILL leaves the log readable up to its last flush.
     """
@@ -292,12 +301,14 @@ def run_session(opts: RunOptions, *, stop: threading.Event | None = None) -> Loo
     tensions = TensionStage(cal, known_tension=backend.known_tension, background=backend.live)
     estimator, estimate_kind = make_estimator(opts, backend, robot, cal)
     try:
-        return _run_session(opts, stop, backend, cal, robot, tensions, estimator, estimate_kind)
+        return _run_session(opts, stop, backend, cal, robot, tensions, estimator, estimate_kind,
+                            tuple(sinks))  # fmt: skip
     finally:
         estimator.close()  # a contact worker process ends with the session, whatever happens
 
 
-def _run_session(opts, stop, backend, cal, robot, tensions, estimator, estimate_kind) -> LoopStats:
+def _run_session(opts, stop, backend, cal, robot, tensions, estimator, estimate_kind,
+                 sinks) -> LoopStats:  # fmt: skip
     # warm up before the clock starts: compiled paths loaded, warm start at the rest state
     home = backend.known_tension if backend.known_tension is not None else cal.known_state_tension
     if estimate_kind == "shape":  # (the contact estimator solves at construction)
@@ -326,13 +337,13 @@ def _run_session(opts, stop, backend, cal, robot, tensions, estimator, estimate_
     if opts.backend == "replay" and "twin_unit_seed" not in backend.recording.meta:
         meta["twin_unit_seed"] = backend.recording.meta.get("seed")
     log = SessionLog(opts.log, meta, flush_period_s=opts.flush_period_s) if opts.log else None
-    subscribers = ()
+    subscribers = sinks
     view = None
     if opts.view:
         from ccrobot.runtime.view import LiveView
 
         view = LiveView(robot.length, host=opts.view_host, port=opts.view_port, robot=robot)
-        subscribers = (view,)
+        subscribers = (view, *sinks)
     handlers = {}
     signalled: list[int] = []
 
@@ -363,6 +374,7 @@ def _run_session(opts, stop, backend, cal, robot, tensions, estimator, estimate_
                 watchdog=watchdog_for(opts, backend),
                 gc_period_s=opts.gc_period_s,
                 safe_state=opts.safe_state,
+                estimate_every=opts.estimate_every,
             )
     finally:
         sys.setswitchinterval(switch)
