@@ -152,12 +152,12 @@ class ReplayBackend(Backend):
 
 def is_runtime_log(path) -> bool:
     """Whether ``path`` is an HDF5 file of kind ``runtime_log`` (complete or not)."""
-    import h5py
+    from ccrobot.hdf5 import open_hdf5
 
     try:
-        with h5py.File(path, "r", swmr=True) as f:
-            return f.attrs.get("kind") == "runtime_log"
-    except OSError:
+        with open_hdf5(path) as h:
+            return h.attr("kind") == "runtime_log"
+    except ValueError:
         return False
 
 
