@@ -116,7 +116,10 @@ def read_recording(
                 f"{where}: no completion mark (root attribute complete = True is "
                 f"{'missing' if complete is None else 'False'}): the file was not "
                 "written to the end (interrupted?) and is refused"
-            )
+                + (f"; an incomplete runtime log: `ccrobot recover {path} -o FIXED.h5` "
+                   "makes a complete one up to its last flush"
+                   if got_kind == "runtime_log" and complete is False else "")
+            )  # fmt: skip
         declared: dict = {}
         if complete:
             try:

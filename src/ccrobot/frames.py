@@ -37,7 +37,7 @@ import json
 import math
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -49,6 +49,8 @@ __all__ = [
     "SCHEMA",
     "Frame",
     "Recording",
+    "Stage",
+    "StageResult",
     "Stream",
     "read_recording",
     "write_recording",
@@ -390,3 +392,38 @@ class Recording:
                     v = s.data[key][i]
                     kw[fname] = bool(v) if fname == "known_state" else v
             yield Frame(float(t), stamps, **kw)
+
+
+@runtime_checkable
+class StageResult(Protocol):
+    """What a :class:`Stage` returns for one frame.
+
+    ``status`` is the stage's own code (one code set per stage and stream, listed in
+    docs/conventions.md), ``valid`` whether the result may be used, ``reason`` why not
+    (empty when valid), and ``as_row()`` the fields of the stage's stream in
+    :data:`SCHEMA` (what a log or ``ccrobot estimate`` writes).
+    """
+
+    status: int
+    valid: bool
+    reason: str
+
+    def as_row(self) -> dict: ...
+
+
+@runtime_checkable
+class Stage(Protocol):
+    """Anything that turns a :class:`Frame` into a result: tension from gauges, shape,
+    contact, a controller's command. It knows nothing of threads or clocks (the runtime
+    schedules it inline, on a thread or in a process), never raises for a bad frame (its
+    result says why), and keeps only the state it needs from frame to frame (a warm start,
+    a tare), which ``reset()`` forgets.
+
+    Implemented by ``ccrobot.estimation.ContactEstimator`` (``ContactEstimate``) and
+    ``ccrobot.estimation.ShapeStage`` (the shape from ``frame.tension``).
+    """
+
+    def reset(self) -> None: ...
+
+    def update(self, frame: Frame) -> StageResult: ...
+

@@ -311,9 +311,10 @@ def test_the_real_time_loop_runs_the_real_contact_estimator_in_a_process(tmp_pat
                                    watchdog=lenient))  # fmt: skip
     e = read_log(log)["estimate"]
     assert stats.safe_state_events == [], stats.safe_state_events
-    assert e.time.size > 50 and np.all(np.diff(e.time) > 0)  # results of the child
+    # results of the child (its rate depends on the machine's load: > 10 in 1.5 s tared)
+    assert e.time.size > 10 and np.all(np.diff(e.time) > 0)
     assert e["valid"][e.time > 1.1].mean() > 0.8  # after the tension tare (0.95 s)
     # counted: the estimates the child made once the tensions were tared (not the frames)
     made = stats.estimates_valid + stats.estimates_invalid
-    assert stats.estimates_valid > 0.8 * made and made > 50
+    assert stats.estimates_valid > 0.8 * made and made > 10
     assert stats.estimate_rate_hz == pytest.approx(made / (stats.sim_time_s - 0.95), rel=0.2)

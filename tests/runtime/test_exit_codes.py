@@ -16,7 +16,13 @@ from ccrobot.cli import EXIT_NO_ESTIMATE, EXIT_OK, EXIT_SAFE_STATE, main
 from ccrobot.cli.run import exit_code_of_run
 from ccrobot.frames import read_recording
 
-EVENT = {"reason": "stale_data", "source": "ft", "time_s": 1.531, "detail": "31 ms", "written": True}
+EVENT = {
+    "reason": "stale_data",
+    "source": "ft",
+    "time_s": 1.531,
+    "detail": "31 ms",
+    "written": True,
+}
 
 
 @pytest.mark.parametrize(
@@ -27,10 +33,24 @@ EVENT = {"reason": "stale_data", "source": "ft", "time_s": 1.531, "detail": "31 
         ({"safe_state_events": [], "estimates_valid": 0, "estimates_invalid": 9}, 5),
         # a safe state comes before "no valid estimate", a signal before both
         ({"safe_state_events": [EVENT], "estimates_valid": 0, "estimates_invalid": 9}, 4),
-        ({"safe_state_events": [EVENT], "estimates_valid": 0, "estimates_invalid": 0,
-          "stop_signal": int(signal.SIGINT)}, 130),  # fmt: skip
-        ({"safe_state_events": [], "estimates_valid": 3, "estimates_invalid": 0,
-          "stop_signal": int(signal.SIGTERM)}, 143),  # fmt: skip
+        (
+            {
+                "safe_state_events": [EVENT],
+                "estimates_valid": 0,
+                "estimates_invalid": 0,
+                "stop_signal": int(signal.SIGINT),
+            },
+            130,
+        ),  # fmt: skip
+        (
+            {
+                "safe_state_events": [],
+                "estimates_valid": 3,
+                "estimates_invalid": 0,
+                "stop_signal": int(signal.SIGTERM),
+            },
+            143,
+        ),  # fmt: skip
     ],
 )
 def test_exit_code_of_a_run_from_its_stats(stats, code):

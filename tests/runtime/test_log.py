@@ -5,6 +5,7 @@ ordinary session files; replay reads both."""
 from __future__ import annotations
 
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -14,7 +15,7 @@ import numpy as np
 import pytest
 
 from ccrobot.frames import read_recording
-from ccrobot.runtime.log import SessionLog, read_log
+from ccrobot.runtime.log import SessionLog, partial_path_of, read_log
 from ccrobot.runtime.replay import ReplayBackend
 from ccrobot.runtime.session import RunOptions, run_session
 from ccrobot.runtime.watchdog import WatchdogConfig
@@ -65,7 +66,8 @@ def killed_log(tmp_path_factory):
         if proc.poll() is None:
             proc.kill()
     assert proc.returncode == -signal.SIGKILL
-    return path, reported
+    assert not path.exists()  # the log is renamed to its name only once complete
+    return partial_path_of(path), reported
 
 
 def test_a_killed_writer_leaves_a_log_readable_to_its_last_flush(killed_log):
@@ -76,9 +78,51 @@ def test_a_killed_writer_leaves_a_log_readable_to_its_last_flush(killed_log):
     # nothing flushed is lost (the writer may have flushed once more before the kill)
     assert rec["gauges"].time.size >= n_gauges and rec["ft"].time.size >= n_ft
     assert np.all(np.diff(rec["gauges"].time) > 0)
-    # the plain loader refuses it by its explicit mark (complete = False)
-    with pytest.raises(ValueError, match="no completion mark .*is False"):
+    # the plain loader refuses it by its explicit mark (complete = False) and names the fix
+    with pytest.raises(ValueError, match="no completion mark .*is False.*ccrobot recover"):
         read_recording(path)
+
+
+def test_a_killed_runs_log_is_recovered_by_the_command_its_error_names(killed_log, tmp_path):
+    from ccrobot.cli import main
+
+    path, _ = killed_log
+    fixed = tmp_path / "fixed.h5"
+    assert main(["recover", str(path), "-o", str(fixed)]) == 0
+    rec, killed = read_recording(fixed, kind="runtime_log"), read_log(path)
+    assert rec.meta["complete"] is True and rec.meta["recovered_from"] == str(path)
+    for name in ("counts", "tension"):
+        np.testing.assert_array_equal(rec["gauges"][name], killed["gauges"][name])
+    assert main(["recover", str(path), "-o", str(fixed)]) == 2  # exists: --force
+    assert main(["recover", str(fixed), "-o", str(tmp_path / "again.h5")]) == 2  # complete
+
+
+def test_a_new_log_keeps_the_old_one_until_it_is_complete_and_refuses_a_partial(tmp_path):
+    path = tmp_path / "log.h5"
+
+    def write(n, **kw):
+        log = SessionLog(path, {"backend": "test"}, flush_period_s=10.0, **kw)
+        for k in range(n):
+            log.append("gauges", k * 1e-3, counts=np.full(8, k), status=np.zeros(8),
+                       tension=np.ones(8), known_state=True)  # fmt: skip
+        return log
+
+    write(3).close()
+    log = write(7)
+    log.flush()
+    assert read_recording(path)["gauges"].time.size == 3  # the old log, whole, meanwhile
+    log.close()
+    assert read_recording(path)["gauges"].time.size == 7
+    assert not partial_path_of(path).exists()
+    left = write(2)  # a run killed here would leave log.h5.partial: keep a copy of it
+    left.flush()
+    shutil.copy(left.partial_path, tmp_path / "killed")
+    left.close()
+    shutil.copy(tmp_path / "killed", partial_path_of(path))
+    with pytest.raises(FileExistsError, match="ccrobot recover .*log.h5.partial"):
+        SessionLog(path, {"backend": "test"})
+    write(4, replace_partial=True).close()  # --force
+    assert read_recording(path)["gauges"].time.size == 4
 
 
 def test_killed_rows_equal_a_clean_runs_rows(killed_log, tmp_path):

@@ -160,7 +160,8 @@ def test_each_fault_reaches_the_log_at_once_and_no_row_is_lost(tmp_path, reason)
         loop_mod._enter_safe_state = enter
     assert_safe_state(b, stats, seen, reason, t_fault)
     rows, t_trip = flushed_at_trip[0]
-    on_disk = read_log(path)  # not closed: what a crash right now would leave
+    on_disk = read_log(log.partial_path)  # not closed: what a crash right now would leave
+    assert not path.exists()  # renamed to its name only once complete
     assert on_disk.meta["complete"] is False
     assert [e["reason"] for e in on_disk.meta["safe_state_events"]] == [reason]
     g = on_disk["gauges"]
@@ -234,7 +235,9 @@ def test_a_stalled_estimate_is_no_trip_and_later_estimates_are_skipped_while_beh
     (the newest one republished) until the loop has caught up."""
     b = SimBackend("A-0g", realtime=True)
     slow = SlowEstimate(ShapeFromTensions(load_robot(b.robot)), 1.0, 0.040, b.clock)
-    wd = WatchdogConfig(max_consecutive_misses=1000, startup_grace_s=0.5)
+    # 35 ms per iteration: the 40 ms estimate would trip if it were judged; an OS stall of
+    # a loaded test machine (often 20-30 ms) does not
+    wd = WatchdogConfig(max_consecutive_misses=1000, startup_grace_s=0.5, max_iteration_s=0.035)
     stats = run_live(slow, lambda r: b.protocol_setpoints(), b, wd)
     assert slow.t_resume - slow.t_stall >= 0.040
     assert stats.safe_state_events == []

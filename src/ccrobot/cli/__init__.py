@@ -32,6 +32,7 @@ from ccrobot.cli.compare import add_compare_parser
 from ccrobot.cli.estimate import add_estimate_parser
 from ccrobot.cli.experiment import add_experiment_parser
 from ccrobot.cli.identify import add_identify_parser
+from ccrobot.cli.recover import add_recover_parser
 from ccrobot.cli.run import add_run_parser
 from ccrobot.cli.solve import add_solve_parsers
 from ccrobot.cli.sweep import add_sweep_parser
@@ -89,6 +90,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_estimate_parser(sub)
     add_experiment_parser(sub)
     add_run_parser(sub)
+    add_recover_parser(sub)
     add_identify_parser(sub)
     add_sweep_parser(sub)
     _add_output_flags(parser)

@@ -33,6 +33,15 @@ def cmd_run(args: argparse.Namespace) -> int:
     outputs = [p for p in (args.log, args.stats) if p]
     inputs = [p for p in (args.file, args.rig, args.calibration) if p]
     check_outputs(outputs, force=args.force, inputs=inputs)
+    if args.log:
+        from ccrobot.runtime.log import partial_path_of
+
+        partial = partial_path_of(args.log)
+        if partial.exists() and not args.force:
+            raise FileExistsError(
+                f"{str(partial)!r}: the log of a run that did not finish; recover it with "
+                f"`ccrobot recover {partial} -o FIXED.h5`, or replace it (--force)"
+            )
     opts = RunOptions(
         backend=backend,
         replay_file=args.file,
@@ -52,6 +61,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         safe_state=args.safe_state,
         faults=tuple(args.fault or ()),
         estimate_every=args.estimate_every,
+        replace_partial=args.force,
     )
     stats = run_session(opts)
     d = stats.as_dict()

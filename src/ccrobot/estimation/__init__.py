@@ -6,12 +6,14 @@ cable tensions, cable travel and the proximal F/T sensor (docs/perception.md).
   ``run(recording)`` for a session.
 * :class:`NoiseModel` - the sensor noise and model error it weights residuals by.
 * :class:`EstimateStatus` - the status codes of an estimate.
+* :class:`ShapeStage` - the shape from the tensions (a :class:`ccrobot.frames.Stage`).
 * :mod:`~ccrobot.estimation.scoring` - estimates against a session's truth (metrics).
 """
 
 from ccrobot.estimation.contact import METHODS, ContactEstimator
 from ccrobot.estimation.noise import NoiseModel
 from ccrobot.estimation.result import ESTIMATE_REASONS, ContactEstimate, EstimateStatus
+from ccrobot.estimation.shape import ShapeResult, ShapeStage
 
 __all__ = [
     "ESTIMATE_REASONS",
@@ -20,4 +22,6 @@ __all__ = [
     "ContactEstimator",
     "EstimateStatus",
     "NoiseModel",
+    "ShapeResult",
+    "ShapeStage",
 ]

@@ -37,7 +37,6 @@ from ccrobot.sensing import (
     offset_from_known_state,
     voltage_from_counts,
 )
-from ccrobot.statics import Solver
 
 __all__ = [
     "TARE_STRIDE",
@@ -228,6 +227,9 @@ class Estimator(abc.ABC):
     #: Whether the loop writes the log's ``estimate`` stream (the contact estimator's
     #: fields) from this stage's estimates.
     logs_estimate_stream = False
+    #: Whether the work runs beside the loop (a worker thread or process): ``step`` is then
+    #: only a hand-over, which the live loop never skips.
+    runs_beside_the_loop = False
 
     @abc.abstractmethod
     def step(self, time: float, tension: NDArray[np.float64], reading) -> Estimate:
@@ -251,60 +253,42 @@ class Estimator(abc.ABC):
 
 
 class ShapeFromTensions(Estimator):
-    """Robot shape from the measured tensions by a warm-started ``ccrobot.statics.solve``.
+    """The loop's shape stage: :class:`ccrobot.estimation.ShapeStage` (a warm-started
+    statics solve of the measured tensions) scheduled by the runtime.
 
     Parameters
     ----------
     robot : Robot
-    tol : float
-        Solver tolerance (rad / relative); 1e-8 is far below the sensing noise.
-    max_iter : int
-        Iteration cap per solve (keeps the loop's worst case bounded).
-    full_output : bool
-        Keep backbone points and cable paths for the view.
+    tol, max_iter, full_output
+        As :class:`ccrobot.estimation.ShapeStage`.
     """
 
     def __init__(
         self, robot: Robot, *, tol: float = 1e-8, max_iter: int = 60, full_output: bool = True
     ):
+        from ccrobot.estimation.shape import ShapeStage
+
         self.robot = robot
-        self.tol, self.max_iter, self.full_output = tol, max_iter, full_output
-        # two solvers made once (a ccrobot.statics.solve call looks its solver up by the
-        # robot each time): continuation for a cold start only
-        opts = dict(tol=tol, max_iter=max_iter, full_output=full_output)
-        self._cold = Solver(robot, continuation=True, **opts)
-        self._warm = Solver(robot, continuation=False, **opts)
-        self._x0 = None
+        self.stage = ShapeStage(robot, tol=tol, max_iter=max_iter, full_output=full_output)
 
     def reset(self) -> None:
-        self._x0 = None
+        self.stage.reset()
 
     def step(self, time: float, tension, reading=None) -> Estimate:
+        r = self.stage.solve(time, tension)
         t = np.asarray(tension, dtype=float)
-        if t.shape != (8,) or not np.isfinite(t).all():
-            return Estimate(time, False, "flagged tensions", t)
-        x0 = self._x0
-        solver = self._cold if x0 is None else self._warm
-        res = solver.solve(np.maximum(t, 0.0), x0=None if x0 is None else x0.state)
-        status = int(res.status)
-        ok = status == 0  # Status.CONVERGED
-        if ok:
-            self._x0 = res
-        rings = None
-        if self.full_output and res.T_base_beam_tip is not None:
-            rings = np.concatenate(
-                [np.zeros((1, 3)), res.T_base_beam_tip[:, :3, 3], res.tip_pose[None, :3, 3]]
-            )
+        if r.status == -1:  # no solve ran
+            return Estimate(time, False, r.reason, t)
         return Estimate(
             time=time,
-            valid=ok,
-            reason="" if ok else f"solve: status {status}",
+            valid=r.valid,
+            reason=r.reason,
             tension=t,
-            T_base_tip=np.asarray(res.tip_pose),
-            ring_position=rings,
-            cable_points=None if not self.full_output else res.cable_points,
-            status=status,
-            iterations=int(res.iterations),
+            T_base_tip=r.T_base_tip,
+            ring_position=r.ring_position,
+            cable_points=r.cable_points,
+            status=r.status,
+            iterations=r.iterations,
         )
 
 
@@ -387,6 +371,7 @@ class ContactFromTensions(Estimator):
             self.rest_tension = r
         self.max_age_s = float(max_age_s)
         self.worker = worker
+        self.runs_beside_the_loop = worker is not None
         self.updates = 0  #: contact estimator updates run
         self.skipped = 0  #: frames replaced by a newer one before the worker took them
         self._pending = None  # (time, tension, frame): the newest frame for the worker

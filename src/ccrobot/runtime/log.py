@@ -17,6 +17,12 @@ one row per estimate) when the session schema declares that stream.
 The loop thread only copies rows into preallocated arrays; a writer thread does the HDF5
 work (a bounded queue of batches between them), so a flush never stalls the loop.
 
+The log is written to ``<path>.partial`` (:func:`partial_path_of`) and renamed to ``path``
+by :meth:`SessionLog.close` once complete, so an existing ``path`` (``--log X --force``) is
+kept until the new log is whole; a killed run leaves ``X.partial``, which
+:func:`recover_log` (``ccrobot recover X.partial -o FIXED.h5``) turns into a complete log,
+and which a new log of the same name refuses to overwrite without ``replace_partial``.
+
 Reading: :func:`read_log` reads complete and incomplete logs (an incomplete one has
 ``meta["complete"] is False``): the root attribute ``complete`` is False from the start and
 True once :meth:`SessionLog.close` wrote the counts. A complete log is also an ordinary
@@ -36,9 +42,20 @@ import numpy as np
 
 from ccrobot.frames import FORMAT, FORMAT_VERSION, SCHEMA, Recording
 
-__all__ = ["ESTIMATE_LAYOUT", "KIND", "SessionLog", "log_layout", "read_log"]
+__all__ = [
+    "ESTIMATE_LAYOUT",
+    "KIND",
+    "PARTIAL_SUFFIX",
+    "SessionLog",
+    "log_layout",
+    "partial_path_of",
+    "read_log",
+    "recover_log",
+]
 
 KIND = "runtime_log"
+#: A log is written under ``<name>.partial`` and renamed to ``<name>`` once complete.
+PARTIAL_SUFFIX = ".partial"
 
 # stream -> dataset -> (trailing shape, dtype); the rows the loop writes
 _LAYOUT = {
@@ -146,6 +163,7 @@ class SessionLog:
         threaded: bool = True,
         n_buffers: int = 3,
         max_buffer_rows: int = 600_000,
+        replace_partial: bool = False,
     ):
         import h5py
 
@@ -154,14 +172,21 @@ class SessionLog:
         if not (isinstance(n_buffers, int) and 2 <= n_buffers <= 64):
             raise ValueError(f"n_buffers = {n_buffers!r}: must be an integer in [2, 64]")
         self.path = Path(path)
+        self.partial_path = partial_path_of(self.path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
+        if self.partial_path.exists() and not replace_partial:
+            raise FileExistsError(
+                f"{str(self.partial_path)!r}: the log of a run that did not finish; recover "
+                f"it with `ccrobot recover {self.partial_path} -o FIXED.h5`, or replace it "
+                "(--force)"
+            )
         self.meta = dict(meta or {})
         self.meta["complete"] = False
         self.meta["safe_state_events"] = []
         self.flush_period = float(flush_period_s)
         self._clock = clock
         self.layout = log_layout()
-        f = h5py.File(self.path, "w", libver="latest")
+        f = h5py.File(self.partial_path, "w", libver="latest")
         f.attrs["format"] = FORMAT
         f.attrs["format_version"] = FORMAT_VERSION
         f.attrs["kind"] = KIND
@@ -343,7 +368,7 @@ class SessionLog:
         if any(self.rows_dropped.values()):
             self.meta["rows_dropped"] = dict(self.rows_dropped)
         self.meta["complete"] = True
-        with h5py.File(self.path, "r+") as f:
+        with h5py.File(self.partial_path, "r+") as f:
             f.attrs["meta"] = self._meta_text()
             for name in [g for g in f if f[g]["time"].shape[0] == 0]:
                 del f[name]  # a source that never delivered: no stream (n >= 1 per stream)
@@ -351,6 +376,7 @@ class SessionLog:
             # the session format's completion mark, last (ccrobot.frames.write_recording)
             f.attrs["n_samples"] = json.dumps({g: int(f[g]["time"].shape[0]) for g in f})
             f.attrs["complete"] = True
+        _durable_replace(self.partial_path, self.path)  # the old log stays until now
         return self.path
 
     def __enter__(self) -> SessionLog:
@@ -358,6 +384,46 @@ class SessionLog:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def partial_path_of(path) -> Path:
+    """Where the log for ``path`` is written until it is complete: ``<path>.partial`` in the
+    same folder (renamed to ``path`` at close; left behind by a killed run)."""
+    path = Path(path)
+    return path.with_name(path.name + PARTIAL_SUFFIX)
+
+
+def _durable_replace(src: Path, dst: Path) -> None:
+    """``src`` fsynced and renamed over ``dst`` (atomic on POSIX), the folder fsynced."""
+    import os
+
+    fd = os.open(src, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+    os.replace(src, dst)
+    try:
+        dfd = os.open(dst.parent, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(dfd)
+    finally:
+        os.close(dfd)
+
+
+def recover_log(path, out) -> Path:
+    """A complete runtime log at ``out`` from the incomplete one at ``path`` (a killed run's
+    ``<log>.partial``): every stream cut to its last flush, ``meta["recovered_from"]`` and
+    ``meta["complete"]`` True; written atomically. ``ccrobot recover`` calls it."""
+    from ccrobot.frames import Recording, write_recording
+
+    rec = read_log(path)
+    if rec.meta.get("complete") is True:
+        raise ValueError(f"{str(path)!r}: a complete log: nothing to recover")
+    meta = {**rec.meta, "complete": True, "recovered_from": str(path)}
+    return write_recording(Recording(rec.kind, dict(rec.streams), meta), out)
 
 
 def read_log(path) -> Recording:

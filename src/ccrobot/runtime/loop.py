@@ -134,7 +134,11 @@ def run_loop(
     """
     if safe_state not in SAFE_STATES:
         raise ValueError(f"safe_state = {safe_state!r}: must be one of {', '.join(SAFE_STATES)}")
-    if isinstance(estimate_every, bool) or not isinstance(estimate_every, int) or estimate_every < 1:
+    if (
+        isinstance(estimate_every, bool)
+        or not isinstance(estimate_every, int)
+        or estimate_every < 1
+    ):
         raise ValueError(f"estimate_every = {estimate_every!r}: must be an integer >= 1")
     cfg = watchdog or WatchdogConfig()
     if period_s is None:
@@ -170,6 +174,8 @@ def _run(backend, tensions, estimator, duration_s, max_frames, log, subscribers,
     skip_after = _SKIP_FRACTION * period_s
     last_est: Estimate | None = None
     n_tared = 0  # tared readings with a tension (the decimation's counter)
+    # a stage run beside the loop (a worker) costs the loop a hand-over: never skipped
+    inline = not getattr(estimator, "runs_beside_the_loop", False)
     n_cap = 1 << 16
     lat = np.empty(n_cap)
     proc = np.empty(n_cap)
@@ -258,7 +264,7 @@ def _run(backend, tensions, estimator, duration_s, max_frames, log, subscribers,
             est = Estimate(t, False, "no gauge sample yet", _NAN8, fresh=False)
         elif not tensions.tared:
             est = estimator.untared(t, reading) or Estimate(t, False, "untared", tension)
-        elif live and perf() - it0 > skip_after:
+        elif live and inline and perf() - it0 > skip_after and _recent(last_est, t):
             est = _skipped(last_est, t, tension)  # behind: the safety path first
             counter.skipped += 1
         elif n_tared % every:
@@ -362,8 +368,13 @@ def _skipped(last: Estimate | None, t: float, tension) -> Estimate:
 
 #: Live: the oldest estimate republished as valid for a skipped reading, s.
 _MAX_SKIPPED_AGE_S = 0.050
+#: Live: an inline estimate is skipped only while the newest is younger than this, s: a
+#: loop late at every reading (a loaded machine) still estimates at >= 50 Hz.
+_MIN_ESTIMATE_PERIOD_S = 0.020
 
 
+def _recent(last: Estimate | None, t: float) -> bool:
+    return last is not None and t - last.time < _MIN_ESTIMATE_PERIOD_S
 
 
 _NAN8 = np.full(8, np.nan)

@@ -90,6 +90,9 @@ class RunOptions:
         Estimate every n-th reading once tared (``run_loop(estimate_every=...)``).
     estimate_method : {"weighted", "paper"} or None
         The contact estimator's method (None: its default).
+    replace_partial : bool
+        Replace a ``<log>.partial`` a killed run left (default: refuse, naming the
+        ``ccrobot recover`` command).
     """
 
     backend: str = "sim"
@@ -115,6 +118,7 @@ class RunOptions:
     faults: tuple = ()
     estimate_every: int = 1
     estimate_method: str | None = None
+    replace_partial: bool = False
 
     def __post_init__(self):
         from ccrobot.runtime.loop import SAFE_STATES
@@ -156,9 +160,7 @@ def make_backend(opts: RunOptions) -> tuple[Backend, object]:
 
     cal = load_calibration(opts.calibration) if opts.calibration else None
     if opts.backend == "sim":
-        from ccrobot.runtime.sim import SimBackend
-
-        from ccrobot.runtime.sim import Faults
+        from ccrobot.runtime.sim import Faults, SimBackend
 
         faults = Faults.from_specs(opts.faults) if opts.faults else None
         b = SimBackend(opts.protocol, seed=opts.seed, realtime=opts.realtime, faults=faults)
@@ -336,7 +338,10 @@ def _run_session(opts, stop, backend, cal, robot, tensions, estimator, estimate_
     }
     if opts.backend == "replay" and "twin_unit_seed" not in backend.recording.meta:
         meta["twin_unit_seed"] = backend.recording.meta.get("seed")
-    log = SessionLog(opts.log, meta, flush_period_s=opts.flush_period_s) if opts.log else None
+    log = None
+    if opts.log:
+        log = SessionLog(opts.log, meta, flush_period_s=opts.flush_period_s,
+                         replace_partial=opts.replace_partial)  # fmt: skip
     subscribers = sinks
     view = None
     if opts.view:

@@ -136,7 +136,7 @@ class EstimateCounter:
         self.valid = self.invalid = self.skipped = 0
         self.t_first = None
 
-    def count(self, est: Estimate, tared: bool) -> None:
+    def count(self, est, tared: bool) -> None:
         if not (tared and est.fresh):
             return
         if self.t_first is None:
