@@ -181,10 +181,17 @@ class SlowOnce:
         self.inner, self.at, self.stall, self.clock = inner, at, stall, clock
         self.t_stall = self.t_resume = None
 
+    busy = False  #: spin on the thread's CPU time instead of sleeping (work, not a wait)
+
     def _maybe_stall(self, t):
         if self.t_stall is None and t >= self.at:
             self.t_stall = self.clock()
-            time.sleep(self.stall)
+            if self.busy:
+                c0 = time.thread_time()
+                while time.thread_time() - c0 < self.stall:
+                    pass
+            else:
+                time.sleep(self.stall)
             self.t_resume = self.clock()
 
 
@@ -195,7 +202,9 @@ class SlowEstimate(SlowOnce, Estimator):
 
 
 class SlowSetpoints(SlowOnce):
-    """The setpoint write (the safety path) stalls once."""
+    """The setpoint write (the safety path) works 30 ms of CPU once (a slow stage)."""
+
+    busy = True
 
     def __call__(self, reading):
         self._maybe_stall(reading.frame.time)
@@ -227,6 +236,25 @@ def test_a_stalled_safety_path_trips_loop_overrun():
     assert 0.0 < ev["time_s"] - slow.t_resume <= DETECT_S - 0.030, (ev, stalled)
     assert ev["time_s"] - slow.t_stall >= 0.020  # not before the 20 ms iteration limit
     assert stats.deadline_misses >= 1  # the stalled samples were late (some may be dropped)
+
+
+def test_a_host_stall_of_the_safety_path_beyond_max_stall_trips_and_a_short_one_does_not():
+    """The OS taking the CPU away (a sleep here) is judged on wall time against
+    ``max_stall_s`` (100 ms), not against the 20 ms of the path's own work."""
+    b = SimBackend("A-0g", realtime=True)
+    short = SlowSetpoints(b.protocol_setpoints, 1.0, 0.040, b.clock)
+    short.busy = False
+    wd = WatchdogConfig(max_consecutive_misses=1000, startup_grace_s=0.5, max_stall_s=0.5)
+    stats = run_live(ShapeFromTensions(load_robot(b.robot)), short, b, wd)
+    assert short.t_resume - short.t_stall >= 0.040 and stats.safe_state_events == []
+    b = SimBackend("A-0g", realtime=True)
+    long = SlowSetpoints(b.protocol_setpoints, 1.0, 0.150, b.clock)
+    long.busy = False
+    wd = WatchdogConfig(max_consecutive_misses=1000, startup_grace_s=0.5, max_stall_s=0.1)
+    stats = run_live(ShapeFromTensions(load_robot(b.robot)), long, b, wd)
+    ev = stats.safe_state_events[0]
+    assert ev["reason"] == "loop_overrun" and "stalled" in ev["detail"], ev
+    assert 0.0 < ev["time_s"] - long.t_resume <= 0.020, ev
 
 
 def test_a_stalled_estimate_is_no_trip_and_later_estimates_are_skipped_while_behind():

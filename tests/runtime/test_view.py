@@ -135,3 +135,79 @@ def test_the_loop_only_hands_over_the_newest_estimate():
     # the view solved the shape: the backbone bends toward +x (C1 pulled)
     pts = view.backbone.points.reshape(-1, 3)
     assert pts[:, 0].max() > 0.05, pts  # scene units (robot length 1)
+
+
+def green_pixels(png, region=None) -> np.ndarray:
+    """(row, col) of the tip frame's green y axis (nothing else in the scene is green)."""
+    from PIL import Image
+
+    a = np.asarray(Image.open(png).convert("RGB")).astype(int)
+    if region is not None:
+        a = a[region]
+    r, g, b = a[..., 0], a[..., 1], a[..., 2]
+    return np.argwhere((g > 120) & (g - r > 60) & (g - b > 60))
+
+
+def grey_backbone_pixels(png, region=None) -> int:
+    """Pixels of the invalid estimate's grey backbone (lit grey: r = g = b, mid-level)."""
+    from PIL import Image
+
+    a = np.asarray(Image.open(png).convert("RGB")).astype(int)
+    if region is not None:
+        a = a[region]
+    r, g, b = a[..., 0], a[..., 1], a[..., 2]
+    spread = np.max(a, axis=-1) - np.min(a, axis=-1)
+    return int(np.count_nonzero((spread < 12) & (r > 90) & (r < 200) & (g > 90) & (b > 90)))
+
+
+@needs_chromium
+def test_the_tip_frame_sits_on_the_tip_and_nan_or_invalid_estimates_show_as_such(tmp_path):
+    """The contact estimator's estimates carry no backbone points: the view solves the shape
+    and puts the tip frame on the tip it draws. An invalid estimate greys the robot; a NaN
+    tip pose hides the frame (never a stale one)."""
+    from ccrobot.runtime.view import LiveView
+
+    robot = load_robot("dual")
+    tension = np.full(8, 0.3)
+    tension[0] = 4.0
+    shape = ShapeFromTensions(robot).step(0.0, tension)
+    # as the contact stage publishes: no backbone points, its own tip pose (here shifted
+    # 20 mm: the view must draw the frame on its drawn tip, not beside it)
+    T_off = shape.T_base_tip.copy()
+    T_off[0, 3] += 0.020
+    est = dataclasses.replace(shape, ring_position=None, cable_points=None, T_base_tip=T_off)
+    view = LiveView(robot.length, port=0, robot=robot)
+    scene = (slice(40, 600), slice(0, 650))
+    try:
+        view(est, None)
+        wait_for_update(view, 1)
+        tip_scene = np.asarray(view.tip.position)
+        drawn_tip = view.backbone.points.reshape(-1, 3)[-1]
+        time.sleep(0.3)
+        valid = screenshot(view.url, tmp_path / "valid.png", tmp_path)
+        nan = dataclasses.replace(est, valid=False, reason="stale",
+                                  T_base_tip=np.full((4, 4), np.nan))  # fmt: skip
+        view(nan, None)
+        wait_for_update(view, 2)
+        assert not view.tip.visible
+        time.sleep(0.3)
+        invalid = screenshot(view.url, tmp_path / "invalid.png", tmp_path)
+    finally:
+        view.close()
+    np.testing.assert_allclose(tip_scene, drawn_tip, atol=1e-9)  # scene units
+    g = green_pixels(valid, scene)
+    assert len(g) > 30, len(g)  # the frame's y axis is drawn
+    orange = robot_pixels(valid, scene)
+    assert orange > 500
+    # the frame is at the top end of the drawn backbone (the tip), not anywhere
+    from PIL import Image
+
+    a = np.asarray(Image.open(valid).convert("RGB")).astype(int)[scene]
+    r, gg, b = a[..., 0], a[..., 1], a[..., 2]
+    o = np.argwhere((r > 180) & (b < 110) & (r - b > 110) & (gg > 60))
+    top = o[o[:, 0] <= o[:, 0].min() + 5].mean(axis=0)  # px: the tip end of the backbone
+    assert np.linalg.norm(g.mean(axis=0) - top) < 60, (g.mean(axis=0), top)
+    # invalid: no orange robot, a grey one; NaN tip: no frame
+    assert robot_pixels(invalid, scene) < 50
+    assert grey_backbone_pixels(invalid, scene) > 300
+    assert len(green_pixels(invalid, scene)) < 10

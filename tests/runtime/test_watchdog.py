@@ -255,6 +255,20 @@ def test_one_long_iteration_trips():
     assert "21.0 ms" in trip.detail and wd.deadline_misses == 2
 
 
+def test_with_cpu_time_the_work_is_judged_and_the_wall_time_against_max_stall():
+    wd, _ = make(loop_period_s=0.001, max_iteration_s=0.020, max_stall_s=0.100)
+    assert wd.note_loop(1.0, 1.060, cpu=0.0002) is None  # 60 ms preempted: a miss, no trip
+    assert wd.deadline_misses == 1
+    trip = wd.note_loop(2.0, 2.120, cpu=0.0002)
+    assert trip.reason is Fault.LOOP_OVERRUN and "stalled 120.0 ms" in trip.detail
+    wd, _ = make(loop_period_s=0.001, max_iteration_s=0.020, max_stall_s=0.100)
+    trip = wd.note_loop(1.0, 1.030, cpu=0.021)  # 21 ms of its own work
+    assert trip.reason is Fault.LOOP_OVERRUN and "work took 21.0 ms" in trip.detail
+    wd, _ = make(loop_period_s=0.001, max_consecutive_misses=3, max_stall_s=0.100)
+    for i in range(5):  # late every time (preempted), little work: no run of misses
+        assert wd.note_loop(1.0 + i * 0.01, 1.0 + i * 0.01 + 0.005, cpu=0.0001) is None
+
+
 def test_no_loop_overrun_in_the_start_up_grace():
     wd, _ = make(loop_period_s=0.001, max_iteration_s=0.020, startup_grace_s=0.5)
     assert wd.note_loop(0.2, 0.3) is None  # 100 ms, in the grace: a miss, no trip

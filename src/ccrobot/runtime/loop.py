@@ -195,6 +195,7 @@ def _run(backend, tensions, estimator, duration_s, max_frames, log, subscribers,
         and getattr(estimator, "logs_estimate_stream", False)
     )
     perf = time.perf_counter
+    cpu = time.thread_time  # the loop thread's CPU time: its own work, not the OS's choice
     host0 = perf()
     while True:
         if stop is not None and stop():
@@ -206,6 +207,7 @@ def _run(backend, tensions, estimator, duration_s, max_frames, log, subscribers,
         except StopIteration:
             break
         t_got = perf()
+        cpu_got = cpu()
         if reading is None:
             trip = wd.check()
             if trip is not None and safe is None:
@@ -260,6 +262,7 @@ def _run(backend, tensions, estimator, duration_s, max_frames, log, subscribers,
         else:
             tension = None
         t_ten = perf()
+        cpu_ten = cpu()
         if tension is None:
             est = Estimate(t, False, "no gauge sample yet", _NAN8, fresh=False)
         elif not tensions.tared:
@@ -279,6 +282,7 @@ def _run(backend, tensions, estimator, duration_s, max_frames, log, subscribers,
         if est.fresh:
             last_est = est
         t_est = perf()
+        cpu_est = cpu() - cpu_ten
         # -- write back, publish, log ------------------------------------------------------
         sp = setpoints(reading) if setpoints is not None and safe is None else None
         if sp is not None:
@@ -315,7 +319,8 @@ def _run(backend, tensions, estimator, duration_s, max_frames, log, subscribers,
             # the safety path's host work (read returned -> iteration end, less the estimate
             # stage), on the watchdog's clock: a slow estimate is skipped, never a trip
             end = clock()
-            wd.note_loop(end - ((it1 - t_got) - (t_est - t_ten)), end)
+            work = cpu() - cpu_got - cpu_est  # the safety path's own CPU time
+            wd.note_loop(end - ((it1 - t_got) - (t_est - t_ten)), end, cpu=work)
         if gc_every is not None and stats.frames % gc_every == 0:
             g0 = perf()
             gc.collect(1)  # the young generations, in the slack after an iteration

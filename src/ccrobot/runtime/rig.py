@@ -89,6 +89,7 @@ _WATCHDOG_KEYS = {
     "loop_period_ms": ("loop_period_s", MS),
     "max_consecutive_misses": ("max_consecutive_misses", None),
     "max_iteration_ms": ("max_iteration_s", MS),
+    "max_stall_ms": ("max_stall_s", MS),
 }
 
 

@@ -7,9 +7,10 @@ in the robot base frame (z along the undeformed backbone), scaled so that the ro
 about one scene unit long:
 
 * the backbone (base, beam tips, tip) as a thick orange polyline
-  (:data:`ROBOT_RGB`; grey while the estimate is invalid);
+  (:data:`ROBOT_RGB`; grey, :data:`INVALID_RGB`, while the estimate is invalid: stale,
+  untared, in the safe state; the panel says why);
 * the eight cables as thin blue polylines;
-* the tip pose as a coordinate frame;
+* the tip pose as a coordinate frame on the drawn tip (hidden while the tip pose is NaN);
 * the estimated contact force as a red arrow at the contact location (its length
   ``arrow_m_per_N`` per newton), and the location band (``s_low`` .. ``s_high``) as a red
   stretch of the backbone; hidden without a valid contact estimate;
@@ -168,13 +169,13 @@ class LiveView:
         return None
 
     def _shape_for(self, estimate):
-        """(backbone points, cable paths) of an estimate that has none: solved here, in the
-        view thread, from its tensions (and its contact force at its location)."""
+        """(backbone points, cable paths, tip pose) of an estimate that has none: solved here,
+        in the view thread, from its tensions (and its contact force at its location)."""
         if self.robot is None or estimate.tension is None:
-            return None, None
+            return None, None, None
         t = np.asarray(estimate.tension, dtype=float)
         if t.shape != (8,) or not np.all(np.isfinite(t)):
-            return None, None
+            return None, None, None
         from ccrobot.statics import Contact, Solver
 
         if self._solver is None:
@@ -190,12 +191,12 @@ class LiveView:
         res = self._solver.solve(np.maximum(t, 0.0), contacts=contact, x0=x0)
         if int(res.status) != 0:
             self._x0 = None
-            return None, None
+            return None, None, None
         self._x0 = res
         rings = np.concatenate(
             [np.zeros((1, 3)), res.T_base_beam_tip[:, :3, 3], res.tip_pose[None, :3, 3]]
         )
-        return rings, res.cable_points
+        return rings, res.cable_points, np.asarray(res.tip_pose)
 
     def _backbone_at(self, pts: np.ndarray, s: float) -> np.ndarray:
         """The point of the (scaled) backbone polyline at arc-length fraction ``s / L``."""
@@ -209,8 +210,11 @@ class LiveView:
         calls it; callable directly too)."""
         s = self.scale
         rings, cables = estimate.ring_position, estimate.cable_points
+        T_tip = estimate.T_base_tip
         if rings is None:
-            rings, cables = self._shape_for(estimate)
+            rings, cables, T_view = self._shape_for(estimate)
+            if T_view is not None:
+                T_tip = T_view  # the frame on the tip the view draws
         if rings is not None:
             pts = np.asarray(rings) * s
             self.backbone.points = _segments(pts)
@@ -225,9 +229,12 @@ class LiveView:
                 self.cables.points = np.concatenate(segs)
                 self.cables.colors = _colors(CABLE_RGB, self.cables.points.shape)
         time.sleep(0)
-        if estimate.T_base_tip is not None and np.all(np.isfinite(estimate.T_base_tip)):
-            self.tip.position = estimate.T_base_tip[:3, 3] * s
-            self.tip.wxyz = _wxyz_from_matrix(estimate.T_base_tip[:3, :3])
+        if T_tip is not None and np.all(np.isfinite(T_tip)):
+            self.tip.position = np.asarray(T_tip)[:3, 3] * s
+            self.tip.wxyz = _wxyz_from_matrix(np.asarray(T_tip)[:3, :3])
+            self.tip.visible = True
+        else:
+            self.tip.visible = False  # no tip pose (NaN): no frame, never a stale one
         self._show_contact(estimate, None if rings is None else np.asarray(rings) * s)
         time.sleep(0)
         text = self._stats_text(estimate, stats)
@@ -272,9 +279,12 @@ class LiveView:
             f"**estimate** {'valid' if estimate.valid else 'INVALID: ' + estimate.reason}",
             f"t = {estimate.time:.3f} s",
         ]
-        if estimate.T_base_tip is not None:
-            p = np.asarray(estimate.T_base_tip)[:3, 3] * 1e3
+        T = estimate.T_base_tip
+        if T is not None and np.all(np.isfinite(T)):
+            p = np.asarray(T)[:3, 3] * 1e3
             lines.append(f"tip = ({p[0]:.2f}, {p[1]:.2f}, {p[2]:.2f}) mm")
+        else:
+            lines.append("tip: **no estimate** (NaN)")
         if stats is not None:
             lines.append(
                 f"frames {stats.frames}, valid {stats.estimates_valid}, "

@@ -134,7 +134,12 @@ class WatchdogConfig:
     max_consecutive_misses : int
         Trip after this many deadline misses in a row.
     max_iteration_s : float
-        Trip when a single iteration takes longer than this, s.
+        Trip when a single iteration's own work takes longer than this, s: its CPU time
+        when the caller gives it (a slow stage), else its wall time.
+    max_stall_s : float
+        Trip when a single iteration takes longer than this in wall time, s (the host did
+        not run the loop: on a shared machine the OS takes the CPU away for tens of ms, so
+        this is on the scale of the PLC's heartbeat watch, not of the period).
     el3164_fault_flags : int
         Mask of ``ccrobot.sensing.el3164.FLAG_*`` that trip.
     """
@@ -149,6 +154,7 @@ class WatchdogConfig:
     max_consecutive_misses: int = 10
     max_iteration_s: float = 0.020
     el3164_fault_flags: int = EL3164_FAULT_FLAGS
+    max_stall_s: float = 0.100
 
     def __post_init__(self):
         _check_range("stale_after_s", self.stale_after_s, 1e-4, 10.0, " s")
@@ -161,6 +167,7 @@ class WatchdogConfig:
         _check_range("max_consecutive_misses", self.max_consecutive_misses, 1, 1_000_000)
         _check_range("max_iteration_s", self.max_iteration_s, self.loop_period_s, 60.0, " s")
         _check_range("el3164_fault_flags", self.el3164_fault_flags, 0, 0xFF)
+        _check_range("max_stall_s", self.max_stall_s, self.loop_period_s, 60.0, " s")
 
 
 class Watchdog:
@@ -345,24 +352,39 @@ class Watchdog:
         """The PLC answered with its error bit set (trips at once)."""
         return self._trip(Fault.PLC_ERROR, "plc", self._now(t), detail or "PLC error bit set")
 
-    def note_loop(self, start: float, end: float) -> SafeState | None:
-        """A host loop iteration ran from ``start`` to ``end``, s."""
+    def note_loop(self, start: float, end: float, cpu: float | None = None) -> SafeState | None:
+        """A host loop iteration ran from ``start`` to ``end``, s, using ``cpu`` s of its
+        thread's CPU time (None: not measured; the wall time is judged instead).
+
+        The work (``cpu``, else the wall time) is judged against ``loop_period_s`` (a run of
+        ``max_consecutive_misses``) and ``max_iteration_s``; the wall time against
+        ``max_stall_s``. ``deadline_misses`` counts wall times over the period."""
         duration = float(end) - float(start)
+        work = duration if cpu is None else float(cpu)
         if duration > self.config.loop_period_s:
             self.deadline_misses += 1
+        if work > self.config.loop_period_s:
             self._misses += 1
         else:
             self._misses = 0
         if float(end) < self._loop_armed_at:
             self._misses = 0  # the start-up grace: counted, never a trip
             return self.tripped
-        if duration > self.config.max_iteration_s:
+        if work > self.config.max_iteration_s:
+            what = "iteration took" if cpu is None else "iteration's work took"
             return self._trip(
                 Fault.LOOP_OVERRUN,
                 "loop",
                 float(end),
-                f"iteration took {duration * 1e3:.1f} ms > "
-                f"{self.config.max_iteration_s * 1e3:.1f} ms",
+                f"{what} {work * 1e3:.1f} ms > {self.config.max_iteration_s * 1e3:.1f} ms",
+            )
+        if duration > self.config.max_stall_s:
+            return self._trip(
+                Fault.LOOP_OVERRUN,
+                "loop",
+                float(end),
+                f"iteration stalled {duration * 1e3:.1f} ms (wall) > "
+                f"{self.config.max_stall_s * 1e3:.1f} ms",
             )
         if self._misses >= self.config.max_consecutive_misses:
             return self._trip(
