@@ -104,7 +104,7 @@ def run_loop(
         Called with every estimate on the loop thread: they must return at once (the live
         view only keeps a reference to the newest estimate; its own thread draws it).
     watchdog : WatchdogConfig, optional
-        Thresholds (default: issue 12's).
+        Thresholds (default: ``WatchdogConfig()``).
     period_s : float, optional
         The loop's period, s (deadline of one iteration in real time); default the
         watchdog's ``loop_period_s``. When given it replaces ``loop_period_s``.

@@ -88,7 +88,7 @@ class LoopStats:
         return float(np.percentile(lat, q)) if lat.size else math.nan
 
     def as_dict(self) -> dict:
-        """The ``stats.json`` of ``ccrobot run`` (issue 12's keys first)."""
+        """The ``stats.json`` of ``ccrobot run`` (the target's keys first: rate, drops, latency)."""
         lat = self.latency_ms
         return {
             "rate_hz": self.rate_hz,
