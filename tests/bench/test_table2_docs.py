@@ -13,9 +13,9 @@ from ccrobot.bench.table2 import run_table2
 
 # model: (angle mean, max [deg], pos mean, max [mm]) noisy; the same noise-free
 B_0G = {
-    "tbcm": ((1.59, 6.41, 0.34, 1.29), (2.27, 7.09, 0.39, 1.42)),
-    "bcm_sm": ((1.60, 6.41, 0.34, 1.29), (2.27, 7.09, 0.39, 1.42)),
-    "eb_sm": ((1.96, 7.16, 0.41, 1.50), (2.71, 8.42, 0.48, 1.73)),
+    "tbcm": ((1.21, 3.91, 0.31, 0.93), (0.71, 1.63, 0.07, 0.14)),
+    "bcm_sm": ((1.20, 3.91, 0.31, 0.93), (0.71, 1.64, 0.07, 0.14)),
+    "eb_sm": ((1.04, 4.93, 0.26, 0.75), (1.27, 3.19, 0.19, 0.58)),
 }
 KEYS = ("angle_mean_deg", "angle_max_deg", "pos_mean_mm", "pos_max_mm")
 
