@@ -20,7 +20,7 @@ $(VENV)/.installed: pyproject.toml | $(BIN)/python
 	touch $@
 
 $(VENV)/.installed-dev: pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install --quiet -e '.[dev,crosscheck,hardware,viz]'
+	$(BIN)/python -m pip install --quiet -e '.[dev,crosscheck,hardware,viz,interop]'
 	touch $@ $(VENV)/.installed
 
 demo: $(VENV)/.installed

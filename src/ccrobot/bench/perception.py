@@ -60,7 +60,11 @@ def estimate_session(
     out = list(est.run(rec, every=every, progress=progress))
     wall = time.perf_counter() - t0
     arrays = estimate_arrays(out)
-    metrics = score_estimates(rec, arrays, rate_hz=len(out) / wall if wall > 0 else math.nan)
+    rate = len(out) / wall if wall > 0 else math.nan
+    try:
+        metrics = score_estimates(rec, arrays, rate_hz=rate)
+    except ValueError:  # no contact truth (a rig's own recording): nothing to score against
+        metrics = {k: math.nan for k in METRIC_KEYS} | {"rate_hz": rate, "n_frames": len(out)}
     return arrays, metrics
 
 

@@ -9,6 +9,8 @@ Run ``ccrobot --help`` for the list of subcommands. Exit codes (docs/files-and-e
 2     bad input or usage: a flag, a value, an input file (missing, unreadable content, not
       a regular file, too large), an output that exists (pass ``--force``) or is an input
 3     I/O error while writing or reading: unwritable folder, full disk, output is a folder
+4     an optional extra the command needs is not installed (the message names it and the
+      ``pip install 'ccrobot[...]'`` line)
 70    internal error (a bug): one line and a hint; the traceback with ``--debug`` or
       ``CCROBOT_DEBUG=1``
 130   interrupted (Ctrl-C); outputs are written atomically, so none is left half-written
@@ -28,6 +30,7 @@ from ccrobot.cli.compare import add_compare_parser
 from ccrobot.cli.estimate import add_estimate_parser
 from ccrobot.cli.experiment import add_experiment_parser
 from ccrobot.cli.identify import add_identify_parser
+from ccrobot.cli.interop import add_interop_parsers
 from ccrobot.cli.run import add_run_parser
 from ccrobot.cli.solve import add_solve_parsers
 from ccrobot.cli.sweep import add_sweep_parser
@@ -36,6 +39,7 @@ __all__ = [
     "EXIT_INTERNAL",
     "EXIT_INTERRUPTED",
     "EXIT_IO",
+    "EXIT_MISSING_EXTRA",
     "EXIT_NOT_CONVERGED",
     "EXIT_OK",
     "EXIT_USAGE",
@@ -48,6 +52,7 @@ EXIT_OK = 0
 EXIT_NOT_CONVERGED = 1
 EXIT_USAGE = 2
 EXIT_IO = 3
+EXIT_MISSING_EXTRA = 4
 EXIT_INTERNAL = 70  # EX_SOFTWARE of sysexits.h
 EXIT_INTERRUPTED = 130
 #: Longest error message printed (characters); longer ones are cut with a count.
@@ -59,7 +64,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="ccrobot",
         description="Statics, sensing and perception for capstan-driven notched continuum robots.",
         epilog="exit codes: 0 done, 1 some cases did not converge, 2 bad input or usage, "
-        "3 I/O error, 70 internal error (please report it), 130 interrupted",
+        "3 I/O error, 4 an optional extra is not installed, 70 internal error (please report it), 130 interrupted",
     )
     parser.add_argument(
         "--debug", action="store_true", help="show the traceback of an error (or CCROBOT_DEBUG=1)"
@@ -76,15 +81,19 @@ def build_parser() -> argparse.ArgumentParser:
     add_run_parser(sub)
     add_identify_parser(sub)
     add_sweep_parser(sub)
+    add_interop_parsers(sub)
     return parser
 
 
 def exit_code_of(exc: BaseException) -> int:
     """The exit code of an exception that ended a command (the one mapping of the CLI)."""
     from ccrobot.files import WriteError
+    from ccrobot.interop.extra import MissingExtraError
 
     if isinstance(exc, KeyboardInterrupt):
         return EXIT_INTERRUPTED
+    if isinstance(exc, MissingExtraError):
+        return EXIT_MISSING_EXTRA
     if isinstance(exc, WriteError):
         return EXIT_IO
     if isinstance(exc, FileExistsError | FileNotFoundError):
@@ -133,6 +142,8 @@ def main(argv: list[str] | None = None) -> int:
             )
         else:
             kind = "I/O error" if code == EXIT_IO else "error"
+            if code == EXIT_MISSING_EXTRA:
+                kind = "missing extra"
             print(f"{prog}: {kind}: {_message(exc)}", file=sys.stderr)
         return code
 

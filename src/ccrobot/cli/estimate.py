@@ -46,17 +46,32 @@ def add_estimate_parser(sub) -> None:
     p.set_defaults(func=cmd_estimate)
 
 
+def _read_session(path: Path):
+    """A twin session (validated as one; format 1 converted), or any other session of the
+    common format (an imported rig recording: ``ccrobot import``), whose metrics are NaN
+    without a contact truth."""
+    from ccrobot.frames import read_recording
+    from ccrobot.twin.sessions import KIND, load_session, validate_session
+
+    try:
+        rec = read_recording(path)
+    except ValueError as e:
+        if "ccrobot.twin.session" not in str(e):
+            raise
+        return load_session(path)
+    return validate_session(rec, f"session file {str(path)!r}") if rec.kind == KIND else rec
+
+
 def cmd_estimate(args: argparse.Namespace) -> int:
     from ccrobot.bench.perception import estimate_session, write_estimates
     from ccrobot.files import check_regular_file
-    from ccrobot.twin.sessions import load_session
 
     if args.every < 1:
         raise ValueError(f"--every {args.every}: must be an integer >= 1")
     out = check_output_folder(args.out)
     check_outputs([out / n for n in OUTPUTS], force=args.force, inputs=[args.session])
     check_regular_file(args.session, max_bytes=8 * 2**30, what="session file")
-    rec = load_session(args.session)
+    rec = _read_session(args.session)
     arrays, metrics = estimate_session(
         rec, args.method, every=args.every, progress=Progress(f"estimate ({args.method})")
     )

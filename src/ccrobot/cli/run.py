@@ -25,6 +25,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise ValueError("give either --rig rig.toml or --backend sim|replay, not both")
     if backend == "replay" and not args.file:
         raise ValueError("--backend replay needs FILE (a runtime log or a twin session)")
+    if args.foxglove:
+        from ccrobot.interop import require
+
+        require("foxglove")  # before any work: the one-line missing-extra error
     outputs = [p for p in (args.log, args.stats) if p]
     inputs = [p for p in (args.file, args.rig, args.calibration) if p]
     check_outputs(outputs, force=args.force, inputs=inputs)
@@ -44,6 +48,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         calibration=args.calibration,
         rt_priority=args.rt_priority,
         estimate=args.estimate,
+        foxglove=args.foxglove,
+        foxglove_port=args.foxglove_port,
     )
     stats = run_session(opts)
     d = stats.as_dict()
@@ -77,6 +83,10 @@ def add_run_parser(sub) -> None:
     p.add_argument("--log", default=None, help="write the runtime log (HDF5 session format)")
     p.add_argument("--view", action="store_true", help="live 3D view in the browser (viser)")
     p.add_argument("--view-port", type=int, default=8080, help="port of the view (127.0.0.1)")
+    p.add_argument("--foxglove", action="store_true",
+                   help="stream the live topics to Foxglove (ws://127.0.0.1:PORT, the "
+                        "interop extra; docs/interop.md)")  # fmt: skip
+    p.add_argument("--foxglove-port", type=int, default=8765, help="port of the Foxglove server")
     p.add_argument("--stats", default=None, help="write the loop statistics (JSON)")
     add_force(p)
     p.add_argument(

@@ -169,6 +169,7 @@ def run_loop(
     max_frames: int | None = None,
     log: SessionLog | None = None,
     subscribers: tuple[Callable[[Estimate, LoopStats], None], ...] = (),
+    sinks: tuple = (),
     watchdog: WatchdogConfig | None = None,
     period_s: float | None = None,
     setpoints: Callable[[Reading], np.ndarray] | None = None,
@@ -193,6 +194,10 @@ def run_loop(
     subscribers : callables ``f(estimate, stats)``
         Called with every estimate on the loop thread: they must return at once (the live
         view only keeps a reference to the newest estimate; its own thread draws it).
+    sinks : objects with ``publish(frame, estimate)``
+        Per-frame sinks (e.g. :class:`ccrobot.interop.FoxgloveSink`), called on the loop
+        thread after the subscribers with the reading's frame and its estimate; timed in the
+        ``publish`` stage.
     watchdog : WatchdogConfig, optional
         Thresholds (default: issue 12's).
     period_s : float, optional
@@ -228,7 +233,7 @@ def run_loop(
         gc.disable()
     try:
         return _run(backend, tensions, estimator, duration_s, max_frames, log, subscribers,
-                    cfg, period_s, setpoints, stop, gc_period_s)  # fmt: skip
+                    cfg, period_s, setpoints, stop, gc_period_s, sinks)  # fmt: skip
     finally:
         if gc_period_s is not None:
             gc.unfreeze()
@@ -237,7 +242,7 @@ def run_loop(
 
 
 def _run(backend, tensions, estimator, duration_s, max_frames, log, subscribers, cfg,
-         period_s, setpoints, stop, gc_period_s) -> LoopStats:  # fmt: skip
+         period_s, setpoints, stop, gc_period_s, sinks=()) -> LoopStats:  # fmt: skip
     clock = backend.clock
     wd = Watchdog(cfg, sources=backend.sources, watch_plc=backend.has_plc, clock=clock)
     stats = LoopStats(realtime=backend.realtime)
@@ -338,6 +343,8 @@ def _run(backend, tensions, estimator, duration_s, max_frames, log, subscribers,
                 wd.note_plc_answer(False, t=clock(), detail="setpoint write failed")
         for sub in subscribers:
             sub(est, stats)
+        for sink in sinks:
+            sink.publish(fr, est)
         t_pub = perf()
         if log is not None:
             _log_reading(log, reading, tension)

@@ -82,6 +82,9 @@ class RunOptions:
         and the contact estimator is installed, else ``shape``.
     gc_period_s : float or None
         The loop's garbage-collector period (:func:`~ccrobot.runtime.loop.run_loop`).
+    foxglove : bool
+        Stream the loop's topics to Foxglove (:class:`ccrobot.interop.FoxgloveSink`) on
+        ``view_host:foxglove_port``.
     """
 
     backend: str = "sim"
@@ -103,6 +106,8 @@ class RunOptions:
     watchdog: WatchdogConfig | None = None
     estimate: str | None = None
     gc_period_s: float | None = 1.0
+    foxglove: bool = False
+    foxglove_port: int = 8765
 
     def __post_init__(self):
         if self.backend not in BACKENDS:
@@ -305,6 +310,11 @@ def _run_session(opts, stop, backend, cal, robot, tensions, estimator, estimate_
     }
     if opts.backend == "replay" and "twin_unit_seed" not in backend.recording.meta:
         meta["twin_unit_seed"] = backend.recording.meta.get("seed")
+    sinks = ()
+    if opts.foxglove:  # per-frame sinks: publish(frame, estimate)
+        from ccrobot.interop import FoxgloveSink
+
+        sinks = (FoxgloveSink(opts.view_host, opts.foxglove_port),)
     log = SessionLog(opts.log, meta, flush_period_s=opts.flush_period_s) if opts.log else None
     subscribers = ()
     view = None
@@ -332,6 +342,7 @@ def _run_session(opts, stop, backend, cal, robot, tensions, estimator, estimate_
                 duration_s=opts.duration_s,
                 log=log,
                 subscribers=subscribers,
+                sinks=sinks,
                 setpoints=setpoints,
                 stop=stop.is_set,
                 watchdog=watchdog_for(opts, backend),
@@ -343,6 +354,8 @@ def _run_session(opts, stop, backend, cal, robot, tensions, estimator, estimate_
             signal.signal(sig, h)
         if view is not None:
             view.close()
+        for sink in sinks:
+            sink.close()
     if log is not None:
         log.close({"stats": {k: v for k, v in stats.as_dict().items() if k != "safe_state_events"}})
     return stats
