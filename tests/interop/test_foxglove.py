@@ -1,0 +1,175 @@
+"""Live streaming: the Foxglove sink's server on 127.0.0.1 advertises ccrobot's topics, a
+WebSocket client subscribed to them receives the frames' values (decoded from the advertised
+ros2msg schema by mcap-ros2-support's decoder, not the sink's serializer), and the sink's
+publish costs the 1 kHz loop at most 0.2 ms per frame at p99 (CPU time of the loop thread)."""
+
+from __future__ import annotations
+
+import json
+import struct
+import time
+
+import numpy as np
+import pytest
+
+from ccrobot.frames import Frame
+
+pytest.importorskip("foxglove")
+ws_sync = pytest.importorskip("websockets.sync.client")
+
+from ccrobot.interop import FoxgloveSink  # noqa: E402
+from ccrobot.interop.foxglove_sink import quaternion_from_rotation_one  # noqa: E402
+from ccrobot.interop.messages import quaternion_from_rotation  # noqa: E402
+from ccrobot.runtime.estimate import Estimate  # noqa: E402
+
+P99_BUDGET_MS = 0.2
+#: Since foxglove-sdk 0.30 the server speaks foxglove.sdk.v1; older ones foxglove.websocket.v1.
+SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
+
+
+class Client:
+    """A Foxglove WebSocket client: reads the advertisements, subscribes, decodes."""
+
+    def __init__(self, port: int):
+        from mcap_ros2._dynamic import generate_dynamic
+
+        self.ws = ws_sync.connect(f"ws://127.0.0.1:{port}", subprotocols=SUBPROTOCOLS,
+                                  open_timeout=10, max_size=None)  # fmt: skip
+        self.channels = {}
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline and len(self.channels) < 16:
+            m = self.ws.recv(timeout=5)
+            if isinstance(m, str):
+                d = json.loads(m)
+                if d["op"] == "advertise":
+                    self.channels.update({c["topic"]: c for c in d["channels"]})
+        self.sub_topic = {}
+        self.decoders = {}
+        for k, (topic, c) in enumerate(self.channels.items()):
+            self.sub_topic[k + 1] = topic
+            self.decoders[topic] = generate_dynamic(c["schemaName"], c["schema"])[c["schemaName"]]
+        subs = [{"id": k, "channelId": self.channels[t]["id"]} for k, t in self.sub_topic.items()]
+        self.ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
+        time.sleep(0.3)  # the server applies the subscriptions
+
+    def receive(self, seconds: float) -> dict:
+        got = {}
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            try:
+                m = self.ws.recv(timeout=0.2)
+            except TimeoutError:
+                continue
+            if isinstance(m, bytes) and m[0] == 1:  # MessageData
+                sub, _ = struct.unpack("<IQ", m[1:13])
+                topic = self.sub_topic[sub]
+                got.setdefault(topic, []).append(self.decoders[topic](m[13:]))
+        return got
+
+    def close(self):
+        self.ws.close()
+
+
+def _estimate(fr: Frame, k: int) -> Estimate:
+    T = np.eye(4)
+    T[:3, 3] = (0.001 * k, 0.0, 0.05)
+    return Estimate(fr.time, True, "", np.linspace(1.0, 2.0, 8), T,
+                    contact_force=np.array([0.1, 0.0, -0.2]))  # fmt: skip
+
+
+@pytest.fixture
+def sink():
+    s = FoxgloveSink(port=0)
+    yield s
+    s.close()
+
+
+def test_client_receives_the_frames(sink, probe_session):
+    assert sink.server is not None and sink.port > 0
+    client = Client(sink.port)
+    try:
+        assert {"/ccrobot/ft/wrench", "/ccrobot/gauges/tension", "/ccrobot/tracker/tip_pose",
+                "/tf", "/ccrobot/truth/markers"} <= set(client.channels)  # fmt: skip
+        assert client.channels["/ccrobot/ft/wrench"]["encoding"] == "cdr"
+        assert client.channels["/ccrobot/ft/wrench"]["schemaEncoding"] == "ros2msg"
+        frames = list(probe_session.frames(clock="ft"))[:300]
+        for k, fr in enumerate(frames):
+            sink.publish(fr, _estimate(fr, k))
+        got = client.receive(3.0)
+    finally:
+        client.close()
+    ft = got["/ccrobot/ft/wrench"]
+    assert len(ft) == 300
+    w = np.array([[m.wrench.force.x, m.wrench.force.z, m.wrench.torque.y] for m in ft])
+    ref = probe_session["ft"]["wrench"][:300][:, [0, 2, 4]]
+    assert np.max(np.abs(w - ref)) <= 1e-12
+    assert ft[5].header.stamp.nanosec == round(probe_session["ft"].time[5] * 1e9)
+    ten = got["/ccrobot/gauges/tension"]
+    assert list(ten[0].name)[:2] == ["C1", "C2"] and ten[0].effort[-1] == pytest.approx(2.0)
+    est = got["/ccrobot/estimate/tip_pose"]
+    assert est[10].pose.position.x == pytest.approx(0.010, abs=1e-15)
+    assert got["/ccrobot/estimate/contact_force"][0].wrench.force.z == pytest.approx(-0.2)
+    assert len(got["/ccrobot/tracker/tip_pose"]) >= 5  # the 20 Hz tracker: only new samples
+    assert "/tf" in got and "/ccrobot/truth/markers" in got  # at most 20 a second
+
+
+def test_publish_cost_p99_within_budget(sink, probe_session):
+    """Per-frame CPU time of publish() on the calling thread, a client subscribed to all."""
+    client = Client(sink.port)
+    try:
+        frames = list(probe_session.frames(clock="ft"))[:3000]
+        ests = [_estimate(fr, k) for k, fr in enumerate(frames)]
+        clock = time.thread_time_ns
+        best = np.inf
+        for _ in range(2):
+            cost = np.empty(len(frames))
+            sink._seen.clear()
+            for k, (fr, e) in enumerate(zip(frames, ests, strict=True)):
+                t0 = clock()
+                sink.publish(fr, e)
+                cost[k] = clock() - t0
+            best = min(best, float(np.percentile(cost, 99)) * 1e-6)
+        client.receive(0.5)
+    finally:
+        client.close()
+    print(f"publish p99 {best:.3f} ms CPU per frame; median {np.median(cost) * 1e-6:.3f} ms")
+    assert best <= P99_BUDGET_MS
+
+
+def test_scalar_quaternion_agrees_with_the_batch_function():
+    from scipy.spatial.transform import Rotation
+
+    R = Rotation.random(200, random_state=3).as_matrix()
+    R = np.concatenate([R, Rotation.from_rotvec(np.diag([3.14159] * 3)).as_matrix()])
+    batch = quaternion_from_rotation(R)
+    one = np.array([quaternion_from_rotation_one(r) for r in R])
+    assert np.max(np.abs(batch - one)) <= 1e-15 * 10
+
+
+def test_run_loop_calls_the_sink_with_frame_and_estimate(probe_session, tmp_path):
+    """The loop's wiring: every reading's frame and its estimate reach publish()."""
+    from ccrobot.frames import write_recording
+    from ccrobot.runtime.session import RunOptions, run_session
+
+    path = tmp_path / "probe.h5"
+    write_recording(probe_session, path)
+    seen = []
+
+    class Recorder:
+        def publish(self, frame, estimate):
+            seen.append((frame.time, estimate.time, estimate.valid))
+
+        def close(self):
+            pass
+
+    import ccrobot.interop as interop
+
+    orig = interop.FoxgloveSink
+    interop.FoxgloveSink = lambda *a, **k: Recorder()
+    try:
+        stats = run_session(RunOptions(backend="replay", replay_file=str(path), duration_s=0.2,
+                                       estimate="shape", foxglove=True))  # fmt: skip
+    finally:
+        interop.FoxgloveSink = orig
+    assert stats.frames > 0 and len(seen) == stats.frames
+    assert all(ft == et for ft, et, _ in seen)
