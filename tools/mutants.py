@@ -53,7 +53,7 @@ ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_LIST = ROOT / "tools" / "mutants.toml"
 DEFAULT_OUT = ROOT / "mutants-output"
 COPIED = ("src", "tests", "pyproject.toml")
-AREAS = ("beams", "cables", "statics", "robot", "baselines", "twin")
+AREAS = ("beams", "cables", "statics", "robot", "baselines", "twin", "interop")
 
 KILLED, SURVIVED, STALE, ERROR, TIMEOUT = "killed", "survived", "stale", "error", "timeout"
 

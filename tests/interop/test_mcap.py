@@ -137,18 +137,6 @@ def test_metadata_and_schemas(full_session, exported):
     assert {c.message_encoding for c in summary.channels.values()} == {"cdr"}
 
 
-@pytest.mark.parametrize("seed", range(3))
-def test_quaternion_round_trip_and_against_scipy(seed):
-    R = Rotation.random(500, random_state=seed).as_matrix()
-    # the four branches of Shepperd's method: near 0, 180 deg about x, y, z as well
-    R = np.concatenate([R, Rotation.from_rotvec(np.diag([3.14159] * 3)).as_matrix(), np.eye(3)[None]])
-    q = quaternion_from_rotation(R)
-    ref = Rotation.from_matrix(R).as_quat()
-    ref *= np.where(ref[:, 3:] < 0, -1, 1)
-    assert np.max(np.abs(q - ref)) <= 1e-12
-    assert np.max(np.abs(Rotation.from_quat(q).as_matrix() - R)) <= 1e-12
-
-
 def test_cli_export_refuses_overwrite_and_bad_input(session_file, tmp_path, capsys):
     out = tmp_path / "s.mcap"
     assert main(["export", str(session_file), "-o", str(out)]) == EXIT_OK

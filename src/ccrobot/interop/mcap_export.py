@@ -165,7 +165,7 @@ def _check_times(rec: Recording) -> None:
     for name, s in rec.streams.items():
         if s.time[0] < 0:
             raise ValueError(
-                f"stream {name!r}: time starts at {s.time[0]!r} s: MCAP log times are unsigned "
+                f"stream {name!r}: time starts at {float(s.time[0])!r} s: MCAP log times are unsigned "
                 "(must be >= 0 s)"
             )
 
