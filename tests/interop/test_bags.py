@@ -36,9 +36,15 @@ def lab_mcap(tmp_path_factory):
     order = [3, 0, 7, 1, 6, 2, 5, 4]
     with open(path, "wb") as f:
         w = Writer(f)
-        sw = w.register_msgdef("geometry_msgs/msg/WrenchStamped", schema_text("geometry_msgs/msg/WrenchStamped"))
-        sp = w.register_msgdef("geometry_msgs/msg/PoseStamped", schema_text("geometry_msgs/msg/PoseStamped"))
-        sj = w.register_msgdef("sensor_msgs/msg/JointState", schema_text("sensor_msgs/msg/JointState"))
+        sw = w.register_msgdef(
+            "geometry_msgs/msg/WrenchStamped", schema_text("geometry_msgs/msg/WrenchStamped")
+        )
+        sp = w.register_msgdef(
+            "geometry_msgs/msg/PoseStamped", schema_text("geometry_msgs/msg/PoseStamped")
+        )
+        sj = w.register_msgdef(
+            "sensor_msgs/msg/JointState", schema_text("sensor_msgs/msg/JointState")
+        )
         for k, ns in enumerate(T_NS):
             h = {"stamp": _stamp(ns), "frame_id": "sensor"}
             v = w6[k]
@@ -102,7 +108,14 @@ def test_lab_mcap_with_a_topic_map(lab_mcap, tmp_path):
 def test_bad_topic_maps_are_named(lab_mcap, tmp_path, capsys, map_text, words):
     path, _, _ = lab_mcap
     (tmp_path / "map.toml").write_text(map_text)
-    args = ["import", str(path), "--topic-map", str(tmp_path / "map.toml"), "-o", str(tmp_path / "x.h5")]
+    args = [
+        "import",
+        str(path),
+        "--topic-map",
+        str(tmp_path / "map.toml"),
+        "-o",
+        str(tmp_path / "x.h5"),
+    ]
     assert main(args) == EXIT_USAGE
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1, err
@@ -113,7 +126,14 @@ def test_bad_topic_maps_are_named(lab_mcap, tmp_path, capsys, map_text, words):
 def test_needs_names_missing_streams(lab_mcap, tmp_path, capsys):
     path, _, _ = lab_mcap
     (tmp_path / "map.toml").write_text(TOPIC_MAP)
-    args = ["import", str(path), "--topic-map", str(tmp_path / "map.toml"), "-o", str(tmp_path / "x.h5")]
+    args = [
+        "import",
+        str(path),
+        "--topic-map",
+        str(tmp_path / "map.toml"),
+        "-o",
+        str(tmp_path / "x.h5"),
+    ]
     assert main([*args, "--for", "identify"]) == EXIT_USAGE
     err = capsys.readouterr().err
     assert "missing streams command.direction (identify)" in err and "robot (identify)" in err

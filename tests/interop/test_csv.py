@@ -111,7 +111,9 @@ _CSV = "t_s,Fx,Fy,Fz,Mx,My,Mz\n0,1,2,3,4,5,6\n0.001,1,2,3,4,5,6\n"
         (_CSV + "0.002,1,2,3,4,5,\n", _MAP, (), ["line 4", "Mz empty"]),
     ],
 )  # fmt: skip
-def test_bad_maps_and_rows_are_named_in_one_line(tmp_path, capsys, csv_text, map_text, extra, words):
+def test_bad_maps_and_rows_are_named_in_one_line(
+    tmp_path, capsys, csv_text, map_text, extra, words
+):
     assert _run_import(tmp_path, csv_text, map_text, *extra) == EXIT_USAGE
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1, err

@@ -14,7 +14,7 @@ from scipy.spatial.transform import Rotation
 from ccrobot.cli import EXIT_MISSING_EXTRA, EXIT_OK, EXIT_USAGE, main
 from ccrobot.frames import read_recording, write_recording
 from ccrobot.interop import export_mcap, recording_from_bag
-from ccrobot.interop.messages import ns_from_seconds, quaternion_from_rotation
+from ccrobot.interop.messages import ns_from_seconds
 
 TOL = 1e-12  # every exported value [SI units]; times are compared as integer ns
 
@@ -110,7 +110,9 @@ def test_independent_reader_sees_standard_messages(full_session, exported):
     tr = np.array([[[x.transform.translation.x, x.transform.translation.y,
                      x.transform.translation.z] for x in m.transforms] for _, m in tf])  # fmt: skip
     assert np.max(np.abs(tr - ring)) <= TOL
-    assert [x.child_frame_id for x in tf[0][1].transforms] == [f"ring_{k}" for k in range(ring.shape[1])]
+    assert [x.child_frame_id for x in tf[0][1].transforms] == [
+        f"ring_{k}" for k in range(ring.shape[1])
+    ]
     # markers: a backbone line strip through the ring points, the true contact arrow
     mk = got["/ccrobot/truth/markers"][0][1].markers
     assert mk[0].ns == "backbone" and mk[0].type == 4 and len(mk[0].points) == ring.shape[1]

@@ -17,7 +17,9 @@ from ccrobot.interop.messages import quaternion_from_rotation
 def test_quaternion_round_trip_and_against_scipy(seed):
     R = Rotation.random(500, random_state=seed).as_matrix()
     # the four branches of Shepperd's method: near 0, 180 deg about x, y, z as well
-    R = np.concatenate([R, Rotation.from_rotvec(np.diag([3.14159] * 3)).as_matrix(), np.eye(3)[None]])
+    R = np.concatenate(
+        [R, Rotation.from_rotvec(np.diag([3.14159] * 3)).as_matrix(), np.eye(3)[None]]
+    )
     q = quaternion_from_rotation(R)
     ref = Rotation.from_matrix(R).as_quat()
     ref *= np.where(ref[:, 3:] < 0, -1, 1)
@@ -58,7 +60,12 @@ def test_synthetic_session_every_kind(tmp_path):
     got = _decoded(path)
     cap = np.array([m.position for m in got["/ccrobot/encoder/capstans"]])
     assert np.max(np.abs(cap * 5e-3 - travel)) <= 1e-12  # angle = travel / radius
-    assert list(got["/ccrobot/encoder/capstans"][0].name) == ["capstan1", "capstan2", "capstan3", "capstan4"]
+    assert list(got["/ccrobot/encoder/capstans"][0].name) == [
+        "capstan1",
+        "capstan2",
+        "capstan3",
+        "capstan4",
+    ]
     eff = np.array([m.effort for m in got["/ccrobot/gauges/tension"]])
     assert np.max(np.abs(eff - rec["gauges"]["tension"])) <= 1e-12
     q = np.array([[m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z,
@@ -78,3 +85,18 @@ def test_negative_times_are_refused(tmp_path):
     with pytest.raises(ValueError, match="'ft': time starts at -0.5 s"):
         export_mcap(rec, tmp_path / "x.mcap")
     assert not (tmp_path / "x.mcap").exists()
+
+
+def test_docs_topic_table_is_the_topic_table():
+    import re
+    from pathlib import Path
+
+    from ccrobot.interop.topics import TOPICS
+
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "interop.md").read_text()
+    rows = []
+    for line in doc.splitlines():
+        cells = [c.strip().strip("`") for c in line.strip().strip("|").split("|")]
+        if line.startswith("| `/") and len(cells) == 4:
+            rows.append((cells[0], cells[1], re.sub(r" \(.*", "", cells[2]).strip("`"), cells[3]))
+    assert rows == [(t.name, t.type, t.target, t.frame_id) for t in TOPICS]

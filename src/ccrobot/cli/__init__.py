@@ -146,4 +146,3 @@ def main(argv: list[str] | None = None) -> int:
                 kind = "missing extra"
             print(f"{prog}: {kind}: {_message(exc)}", file=sys.stderr)
         return code
-

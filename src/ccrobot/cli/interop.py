@@ -67,7 +67,9 @@ def cmd_import(args: argparse.Namespace) -> int:
     if is_csv and args.columns is None:
         raise ValueError(f"{str(src)!r}: a CSV needs --columns MAP.toml (column, unit, stream)")
     if not is_csv and args.columns is not None:
-        raise ValueError("--columns is for a CSV source; an MCAP or rosbag2 source takes --topic-map")
+        raise ValueError(
+            "--columns is for a CSV source; an MCAP or rosbag2 source takes --topic-map"
+        )
     inputs = [p for p in (src, args.columns, args.topic_map) if p is not None]
     check_outputs([args.output], force=args.force, inputs=inputs)
     if is_csv:

@@ -115,7 +115,11 @@ def load_column_map(path: str | Path) -> dict:
         raise ValueError(f"{where}: needs = {needs!r}: allowed {', '.join(NEEDS)}")
     cols, bad_target, bad_unit = {}, [], []
     for col, spec in doc["columns"].items():
-        if not isinstance(spec, dict) or set(spec) - {"stream", "unit", "index"} or "stream" not in spec:
+        if (
+            not isinstance(spec, dict)
+            or set(spec) - {"stream", "unit", "index"}
+            or "stream" not in spec
+        ):
             raise ValueError(f"{where}: column {col!r}: must be {{ stream = ..., unit = ..., "
                              "index = ... }}")  # fmt: skip
         target = spec["stream"]
@@ -132,7 +136,9 @@ def load_column_map(path: str | Path) -> dict:
             index is not None and not (isinstance(index, int) and 1 <= index <= max(sizes))
         ):
             want = "no index (a scalar)" if sizes is None else f"index in 1..{max(sizes)}"
-            raise ValueError(f"{where}: column {col!r} -> {target}: index = {index!r}: needs {want}")
+            raise ValueError(
+                f"{where}: column {col!r} -> {target}: index = {index!r}: needs {want}"
+            )
         si = _si_unit(stream, dataset, index)
         unit = spec.get("unit")
         if unit not in UNITS[si]:
@@ -189,14 +195,18 @@ def recording_from_csv(csv_path: str | Path, column_map: str | Path | dict) -> R
                              f"{where_map} or list them in ignore = [...])")  # fmt: skip
         missing = [c for c in cols if c not in header]
         if missing:
-            raise ValueError(f"{where}: missing columns {', '.join(missing)} (named in {where_map})")
+            raise ValueError(
+                f"{where}: missing columns {', '.join(missing)} (named in {where_map})"
+            )
         pos = [(header.index(c), c) for c in cols]
         values = {c: [] for c in cols}
         for line, row in enumerate(rows, start=2):
             if not row or all(not x.strip() for x in row):
                 continue
             if len(row) != len(header):
-                raise ValueError(f"{where}: line {line}: {len(row)} cells, the header has {len(header)}")
+                raise ValueError(
+                    f"{where}: line {line}: {len(row)} cells, the header has {len(header)}"
+                )
             for i, c in pos:
                 cell = row[i]
                 values[c].append(math.nan if not cell.strip() else _parse(cell, f"{where}: line {line}, column {c!r}"))  # fmt: skip
@@ -280,7 +290,9 @@ def _streams(cols: dict, arrays: dict, where: str) -> dict:
                 data[d] = np.column_stack([arrays[comps[k]][rows] for k in sorted(comps)])
         if "position" in data or "quaternion" in data:
             if not ("position" in data and "quaternion" in data):
-                raise ValueError(f"{where}: tracker needs both tracker.position and tracker.quaternion")
+                raise ValueError(
+                    f"{where}: tracker needs both tracker.position and tracker.quaternion"
+                )
             T = np.tile(np.eye(4), (int(rows.sum()), 1, 1))
             T[:, :3, :3] = rotation_from_quaternion(data.pop("quaternion"))
             T[:, :3, 3] = data.pop("position")

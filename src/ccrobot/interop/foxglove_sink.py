@@ -133,7 +133,11 @@ class FoxgloveSink:
         b = self._b
         t = self._new("ft", frame)
         if t is not None and frame.wrench is not None:
-            self._log("/ccrobot/ft/wrench", b.wrench_stamped(_ns(t), topics.FT_FRAME, frame.wrench), _ns(t))
+            self._log(
+                "/ccrobot/ft/wrench",
+                b.wrench_stamped(_ns(t), topics.FT_FRAME, frame.wrench),
+                _ns(t),
+            )
         t = self._new("gauges", frame)
         tension = getattr(estimate, "tension", None) if estimate is not None else None
         tension = tension if tension is not None else frame.tension
@@ -180,7 +184,11 @@ class FoxgloveSink:
         if pts is None:
             return
         pts = np.asarray(pts, dtype=float)
-        self._log("/tf", b.tf_message(ns, topics.BASE_FRAME, topics.ring_names(len(pts)), pts.tolist()), ns)
+        self._log(
+            "/tf",
+            b.tf_message(ns, topics.BASE_FRAME, topics.ring_names(len(pts)), pts.tolist()),
+            ns,
+        )
         cf = truth.get("contact_force")
         cs = float(truth.get("contact_s", math.nan)) if cf is not None else math.nan
         self._log("/ccrobot/truth/markers", markers.truth_markers(b, ns, pts, cs, cf), ns)

@@ -81,23 +81,35 @@ def _messages(b: Builders, topic: Topic, ns: np.ndarray, a: np.ndarray, radius: 
     nsl = ns.tolist()
     k = topic.kind
     if k == topics.WRENCH:
-        return [b.wrench_stamped(t, topic.frame_id, w) for t, w in zip(nsl, a.tolist(), strict=True)]
+        return [
+            b.wrench_stamped(t, topic.frame_id, w) for t, w in zip(nsl, a.tolist(), strict=True)
+        ]
     if k == topics.FORCE:
         z = [0.0, 0.0, 0.0]
-        return [b.wrench_stamped(t, topic.frame_id, f + z) for t, f in zip(nsl, a.tolist(), strict=True)]
+        return [
+            b.wrench_stamped(t, topic.frame_id, f + z) for t, f in zip(nsl, a.tolist(), strict=True)
+        ]
     if k == topics.POSE:
         p, q = _pose_rows(a)
-        return [b.pose_stamped(t, topic.frame_id, pi, qi) for t, pi, qi in zip(nsl, p, q, strict=True)]
+        return [
+            b.pose_stamped(t, topic.frame_id, pi, qi) for t, pi, qi in zip(nsl, p, q, strict=True)
+        ]
     if k == topics.EFFORT:
         names = topics.cable_names(a.shape[1])
         a = np.ascontiguousarray(a, dtype=np.float64)
         return [b.joint_state(t, names, effort=row) for t, row in zip(nsl, a, strict=True)]
     if k == topics.CAPSTAN:
         ang = np.ascontiguousarray(a / radius, dtype=np.float64)
-        return [b.joint_state(t, topics.CAPSTAN_NAMES, position=row) for t, row in zip(nsl, ang, strict=True)]
+        return [
+            b.joint_state(t, topics.CAPSTAN_NAMES, position=row)
+            for t, row in zip(nsl, ang, strict=True)
+        ]
     if k == topics.RINGS:
         names = topics.ring_names(a.shape[1])
-        return [b.tf_message(t, topic.frame_id, names, pts) for t, pts in zip(nsl, a.tolist(), strict=True)]
+        return [
+            b.tf_message(t, topic.frame_id, names, pts)
+            for t, pts in zip(nsl, a.tolist(), strict=True)
+        ]
     raise AssertionError(k)  # pragma: no cover - every kind of TOPICS is handled above
 
 

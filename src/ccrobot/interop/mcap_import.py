@@ -174,7 +174,9 @@ class _Source:
             meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
         except Exception as e:  # noqa: BLE001 - the mcap library's errors are many types
             f.close()
-            raise ValueError(f"{self.where}: not a readable MCAP file ({type(e).__name__}: {e})") from None
+            raise ValueError(
+                f"{self.where}: not a readable MCAP file ({type(e).__name__}: {e})"
+            ) from None
 
         def messages():
             with f:
@@ -305,7 +307,7 @@ def _assemble(where: str, tmap: dict, got: dict, chans: dict) -> dict:
                 col = 0
                 for name, dtype, tail in _parse_fields(chans[topic][1].get("fields", "")):
                     k = int(np.prod(tail, dtype=int))
-                    a = flat[:, col:col + k].reshape((len(flat), *tail))
+                    a = flat[:, col : col + k].reshape((len(flat), *tail))
                     data[name] = a.astype(dtype)
                     col += k
             else:

@@ -199,7 +199,9 @@ class Builders:
         h = self.header(ns, parent)
         return self.TFMessage(
             [
-                self.TransformStamped(h, c, self.Transform(V(*map(float, p)), Q(0.0, 0.0, 0.0, 1.0)))
+                self.TransformStamped(
+                    h, c, self.Transform(V(*map(float, p)), Q(0.0, 0.0, 0.0, 1.0))
+                )
                 for c, p in zip(children, translations, strict=True)
             ]
         )

@@ -38,7 +38,14 @@ FT_FRAME = "ft_sensor"
 CAPSTAN_RADIUS = 4.0e-3
 CAPSTAN_NAMES = ("capstan1", "capstan2", "capstan3", "capstan4")
 
-WRENCH, FORCE, POSE, EFFORT, CAPSTAN, RINGS = "wrench", "force", "pose", "effort", "capstan", "rings"
+WRENCH, FORCE, POSE, EFFORT, CAPSTAN, RINGS = (
+    "wrench",
+    "force",
+    "pose",
+    "effort",
+    "capstan",
+    "rings",
+)
 
 
 @dataclass(frozen=True)
