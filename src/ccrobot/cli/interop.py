@@ -64,6 +64,10 @@ def cmd_import(args: argparse.Namespace) -> int:
         raise ValueError(f"-o {str(args.output)!r}: a session file must end in .h5 or .hdf5")
     src = args.source
     is_csv = src.suffix.lower() == ".csv"
+    if not is_csv:  # a CSV needs nothing beyond ccrobot
+        from ccrobot.interop import require
+
+        require("mcap", "mcap_ros2", "rosbags")
     if is_csv and args.columns is None:
         raise ValueError(f"{str(src)!r}: a CSV needs --columns MAP.toml (column, unit, stream)")
     if not is_csv and args.columns is not None:

@@ -1,0 +1,42 @@
+"""Without the ``interop`` extra: ccrobot imports, and each command that needs it says so in
+one line with exit code 4 before any work (runs with or without the extra installed: the
+modules are hidden in a child process)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+HIDE = "import sys\nfor m in ('mcap', 'mcap_ros2', 'rosbags', 'foxglove'): sys.modules[m] = None\n"
+
+
+def _run(code: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-c", HIDE + code], capture_output=True, text=True,
+                          timeout=120)  # fmt: skip
+
+
+def test_importing_ccrobot_does_not_import_the_extra():
+    r = _run(
+        "import ccrobot.cli, ccrobot.interop, ccrobot.runtime\n"
+        "loaded = [m for m in ('mcap', 'rosbags', 'foxglove') if sys.modules.get(m) is not None]\n"
+        "assert not loaded, loaded\n"
+    )
+    assert r.returncode == 0, r.stderr
+
+
+def test_each_command_names_the_missing_extra(tmp_path):
+    session = tmp_path / "s.h5"
+    session.write_bytes(b"")
+    csv = tmp_path / "a.csv"
+    csv.write_text("t\n0\n")
+    for argv in (
+        ["export", str(session), "-o", str(tmp_path / "a.mcap")],
+        ["import", str(tmp_path / "a.mcap"), "-o", str(tmp_path / "b.h5")],
+        ["run", "--backend", "sim", "--foxglove", "--duration-s", "0.01"],
+    ):
+        r = _run(f"from ccrobot.cli import main\nraise SystemExit(main({argv!r}))\n")
+        assert r.returncode == 4, (argv, r.returncode, r.stderr)
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1 and "pip install 'ccrobot[interop]'" in lines[0], r.stderr
+        assert lines[0].startswith(f"ccrobot {argv[0]}: missing extra:")
+    assert not (tmp_path / "a.mcap").exists() and not (tmp_path / "b.h5").exists()
