@@ -58,3 +58,33 @@ def session_file(full_session, tmp_path_factory):
     path = tmp_path_factory.mktemp("interop") / "session.h5"
     write_recording(full_session, path)
     return path
+
+
+def _assert_same_recording(a: Recording, b: Recording, tol: float = 1e-12) -> int:
+    """Every stream and dataset of ``a`` in ``b``: times to the integer ns, floats within
+    ``tol`` (NaN where ``a`` has NaN), other dtypes equal; returns the datasets compared."""
+    from ccrobot.interop.messages import ns_from_seconds
+
+    assert set(b.streams) == set(a.streams)
+    n = 0
+    for name, s in a.streams.items():
+        got = b[name]
+        assert np.array_equal(ns_from_seconds(got.time), ns_from_seconds(s.time)), name
+        assert np.max(np.abs(got.time - s.time)) <= 1e-9  # s: within 1 ns
+        assert set(got.data) == set(s.data), name
+        for k, x in s.data.items():
+            y = got.data[k]
+            assert y.dtype == x.dtype and y.shape == x.shape, (name, k)
+            if x.dtype.kind == "f":
+                nan = np.isnan(x)
+                assert np.array_equal(nan, np.isnan(y)), (name, k)
+                assert np.max(np.abs(y[~nan] - x[~nan]), initial=0.0) <= tol, (name, k)
+            else:
+                assert np.array_equal(y, x), (name, k)
+            n += 1
+    return n
+
+
+@pytest.fixture(scope="session")
+def assert_same_recording():
+    return _assert_same_recording

@@ -93,6 +93,12 @@ def test_lab_mcap_with_a_topic_map(lab_mcap, tmp_path):
     assert T[3, 0, 3] == pytest.approx(0.3, abs=1e-12)
 
 
+def _import_args(path, tmp_path, map_text):
+    (tmp_path / "map.toml").write_text(map_text)
+    return ["import", str(path), "--topic-map", str(tmp_path / "map.toml"), "-o",
+            str(tmp_path / "x.h5")]  # fmt: skip
+
+
 @pytest.mark.parametrize(
     "map_text, words",
     [
@@ -107,15 +113,7 @@ def test_lab_mcap_with_a_topic_map(lab_mcap, tmp_path):
 )  # fmt: skip
 def test_bad_topic_maps_are_named(lab_mcap, tmp_path, capsys, map_text, words):
     path, _, _ = lab_mcap
-    (tmp_path / "map.toml").write_text(map_text)
-    args = [
-        "import",
-        str(path),
-        "--topic-map",
-        str(tmp_path / "map.toml"),
-        "-o",
-        str(tmp_path / "x.h5"),
-    ]
+    args = _import_args(path, tmp_path, map_text)
     assert main(args) == EXIT_USAGE
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1, err
@@ -125,15 +123,7 @@ def test_bad_topic_maps_are_named(lab_mcap, tmp_path, capsys, map_text, words):
 
 def test_needs_names_missing_streams(lab_mcap, tmp_path, capsys):
     path, _, _ = lab_mcap
-    (tmp_path / "map.toml").write_text(TOPIC_MAP)
-    args = [
-        "import",
-        str(path),
-        "--topic-map",
-        str(tmp_path / "map.toml"),
-        "-o",
-        str(tmp_path / "x.h5"),
-    ]
+    args = _import_args(path, tmp_path, TOPIC_MAP)
     assert main([*args, "--for", "identify"]) == EXIT_USAGE
     err = capsys.readouterr().err
     assert "missing streams command.direction (identify)" in err and "robot (identify)" in err

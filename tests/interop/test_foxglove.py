@@ -146,8 +146,11 @@ def test_scalar_quaternion_agrees_with_the_batch_function():
     assert np.max(np.abs(batch - one)) <= 1e-15 * 10
 
 
-def test_run_loop_calls_the_sink_with_frame_and_estimate(probe_session, tmp_path):
-    """The loop's wiring: every reading's frame and its estimate reach publish()."""
+def test_run_loop_calls_the_sink_with_frame_and_estimate(
+    probe_session, tmp_path, assert_same_recording
+):
+    """The loop's wiring: every reading's frame and its estimate reach publish(); and the
+    runtime log of that run exports to MCAP and imports back whole."""
     from ccrobot.frames import write_recording
     from ccrobot.runtime.session import RunOptions, run_session
 
@@ -168,8 +171,60 @@ def test_run_loop_calls_the_sink_with_frame_and_estimate(probe_session, tmp_path
     interop.FoxgloveSink = lambda *a, **k: Recorder()
     try:
         stats = run_session(RunOptions(backend="replay", replay_file=str(path), duration_s=0.2,
-                                       estimate="shape", foxglove=True))  # fmt: skip
+                                       estimate="shape", foxglove=True,
+                                       log=str(tmp_path / "run.h5")))  # fmt: skip
     finally:
         interop.FoxgloveSink = orig
     assert stats.frames > 0 and len(seen) == stats.frames
     assert all(ft == et for ft, et, _ in seen)
+    from ccrobot.interop import export_mcap, recording_from_bag
+    from ccrobot.runtime.log import read_log
+
+    log = read_log(tmp_path / "run.h5")
+    export_mcap(log, tmp_path / "run.mcap")
+    back = recording_from_bag(tmp_path / "run.mcap")
+    assert back.kind == "runtime_log" and back.meta == log.meta
+    assert assert_same_recording(log, back) >= 6
+
+
+def test_ccrobot_run_foxglove_streams_the_replay(probe_session, tmp_path):
+    """End to end: ``run_session(foxglove=True)`` replaying at recorded speed; a client
+    connects to the loop's server and receives F/T wrenches of the recording."""
+    import socket
+    import threading
+
+    from ccrobot.frames import write_recording
+    from ccrobot.runtime.session import RunOptions, run_session
+
+    path = tmp_path / "probe.h5"
+    write_recording(probe_session, path)
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    stop = threading.Event()
+    opts = RunOptions(backend="replay", replay_file=str(path), speed=1.0, duration_s=4.5,
+                      estimate="shape", foxglove=True, foxglove_port=port)  # fmt: skip
+    result = {}
+    th = threading.Thread(target=lambda: result.update(stats=run_session(opts, stop=stop)))
+    th.start()
+    try:
+        client = None
+        deadline = time.monotonic() + 60
+        while client is None and time.monotonic() < deadline and th.is_alive():
+            try:
+                client = Client(port)
+            except OSError:
+                time.sleep(0.2)
+        assert client is not None, "the loop's Foxglove server did not come up"
+        got = client.receive(1.5)
+        client.close()
+    finally:
+        stop.set()
+        th.join(60)
+    ft = got.get("/ccrobot/ft/wrench", [])
+    assert len(ft) > 50
+    t = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in ft])
+    i = np.searchsorted(probe_session["ft"].time, t - 1e-10)
+    w = np.array([m.wrench.force.x for m in ft])
+    np.testing.assert_allclose(w, probe_session["ft"]["wrench"][i, 0], rtol=0, atol=1e-12)
+    assert result["stats"].frames > 0

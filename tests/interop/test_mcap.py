@@ -43,30 +43,16 @@ def exported(full_session, tmp_path_factory):
     return path, summary
 
 
-def test_round_trip_hdf5_mcap_hdf5_gives_every_dataset(full_session, exported, tmp_path):
+def test_round_trip_hdf5_mcap_hdf5_gives_every_dataset(
+    full_session, exported, tmp_path, assert_same_recording
+):
     path, summary = exported
     back = recording_from_bag(path)
     write_recording(back, tmp_path / "back.h5")
     back = read_recording(tmp_path / "back.h5")
     assert back.kind == full_session.kind
     assert back.meta == full_session.meta
-    assert set(back.streams) == set(full_session.streams)
-    n_fields = 0
-    for name, s in full_session.streams.items():
-        b = back[name]
-        assert np.array_equal(ns_from_seconds(b.time), ns_from_seconds(s.time)), name
-        assert np.max(np.abs(b.time - s.time)) <= 1e-9  # s: within 1 ns
-        assert set(b.data) == set(s.data), name
-        for k, a in s.data.items():
-            got = b.data[k]
-            assert got.dtype == a.dtype and got.shape == a.shape, (name, k)
-            if a.dtype.kind == "f":
-                nan = np.isnan(a)
-                assert np.array_equal(nan, np.isnan(got)), (name, k)
-                assert np.max(np.abs(got[~nan] - a[~nan]), initial=0.0) <= TOL, (name, k)
-            else:
-                assert np.array_equal(got, a), (name, k)
-            n_fields += 1
+    n_fields = assert_same_recording(full_session, back, TOL)
     assert n_fields >= 30  # every stream of the probe session and the estimate
     assert summary.counts["/ccrobot/ft/wrench"] == full_session["ft"].time.size
 

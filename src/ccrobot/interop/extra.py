@@ -6,7 +6,8 @@ one calls :func:`require` first, which raises :class:`MissingExtraError` (an Imp
 naming the missing module and the install line; the command line maps it to its own exit
 code (4, docs/files-and-errors.md).
 
->>> require("json")  # a module that is there: nothing happens
+>>> [m.__name__ for m in require("json")]  # modules that are there: imported
+['json']
 >>> try:
 ...     require("no_such_module_xyz")
 ... except MissingExtraError as e:
