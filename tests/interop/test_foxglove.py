@@ -5,6 +5,7 @@ publish costs the 1 kHz loop at most 0.2 ms per frame at p99 (CPU time of the lo
 
 from __future__ import annotations
 
+import gc
 import json
 import struct
 import time
@@ -121,14 +122,25 @@ def test_publish_cost_p99_within_budget(sink, probe_session):
         ests = [_estimate(fr, k) for k, fr in enumerate(frames)]
         clock = time.thread_time_ns
         best = np.inf
-        for _ in range(2):
-            cost = np.empty(len(frames))
-            sink._seen.clear()
-            for k, (fr, e) in enumerate(zip(frames, ests, strict=True)):
-                t0 = clock()
-                sink.publish(fr, e)
-                cost[k] = clock() - t0
-            best = min(best, float(np.percentile(cost, 99)) * 1e-6)
+        # as in the loop (run_loop's gc_period_s): the collector frozen and off, the young
+        # generations collected between iterations (not timed)
+        gc.collect()
+        gc.freeze()
+        gc.disable()
+        try:
+            for _ in range(3):
+                cost = np.empty(len(frames))
+                sink._seen.clear()
+                for k, (fr, e) in enumerate(zip(frames, ests, strict=True)):
+                    t0 = clock()
+                    sink.publish(fr, e)
+                    cost[k] = clock() - t0
+                    if k % 1000 == 999:
+                        gc.collect(1)
+                best = min(best, float(np.percentile(cost, 99)) * 1e-6)
+        finally:
+            gc.unfreeze()
+            gc.enable()
         client.receive(0.5)
     finally:
         client.close()

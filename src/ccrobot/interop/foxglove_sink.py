@@ -5,7 +5,8 @@ names, types and frames as an exported MCAP file) on a Foxglove WebSocket server
 Foxglove SDK (``foxglove-sdk``), bound to 127.0.0.1 by default. The loop calls
 ``publish(frame, estimate)`` on its own thread after each iteration; the sink serializes only
 what is new (a stream's topic when the frame holds a new sample of it, the estimate when it
-is valid, the markers at most ``marker_rate_hz``) and hands the bytes to the SDK, whose own
+is valid, ``/tf`` and the markers at most ``marker_rate_hz``, one of them per frame, the
+bytes of an unchanged backbone sent again as they were) and hands the bytes to the SDK, whose own
 threads send them: it never blocks on a client. Its cost per call is measured in
 tests/interop/test_foxglove.py (docs/interop.md).
 
@@ -94,6 +95,8 @@ class FoxgloveSink:
         self.radius = float(capstan_radius)
         self._marker_dt = 1.0 / marker_rate_hz
         self._last_marker = -math.inf
+        self._marker_step = 0
+        self._cache: dict[str, tuple] = {}  # topic -> (what it showed, its bytes)
         self._seen: dict[str, float] = {}
         self._ch = {}
         names = [(t.name, t.type) for t in topics.TOPICS] + list(topics.DERIVED_TOPICS.items())
@@ -102,8 +105,23 @@ class FoxgloveSink:
             self._ch[name] = fg.Channel(name, schema=schema, message_encoding="cdr",
                                         context=self._ctx)  # fmt: skip
         self._types = dict(names)
+        self._warm_up()
         self.server = fg.start_server(name="ccrobot", host=host, port=port, context=self._ctx)
         self.published = 0
+
+    def _warm_up(self) -> None:
+        """Serialize one message of each type: rosbags generates a type's serializer on
+        first use (milliseconds), which must not fall on a loop iteration."""
+        b, z3 = self._b, np.zeros((2, 3))
+        for msg, typ in (
+            (b.wrench_stamped(0, "", [0.0] * 6), "geometry_msgs/msg/WrenchStamped"),
+            (b.pose_stamped(0, "", (0, 0, 0), (0, 0, 0, 1)), "geometry_msgs/msg/PoseStamped"),
+            (b.joint_state(0, ["a"], position=[0.0], effort=[0.0]), "sensor_msgs/msg/JointState"),
+            (b.tf_message(0, "", ["a"], [(0, 0, 0)]), "tf2_msgs/msg/TFMessage"),
+            (markers.estimate_markers(b, 0, z3, 0.0, 0.0, 0.0, np.zeros(3)),
+             "visualization_msgs/msg/MarkerArray"),
+        ):  # fmt: skip
+            serialize(msg, typ)
 
     @property
     def port(self) -> int:
@@ -171,11 +189,17 @@ class FoxgloveSink:
                           b.wrench_stamped(ns, topics.BASE_FRAME, f), ns)  # fmt: skip
             if estimate.T_base_tip is not None:
                 self._pose("/ccrobot/estimate/tip_pose", ns, estimate.T_base_tip)
-        if frame.time >= self._last_marker + self._marker_dt:
+        if self._marker_step == 0 and frame.time >= self._last_marker + self._marker_dt:
             self._last_marker = frame.time
-            self._markers(frame, estimate)
+            self._marker_step = 1
+        if self._marker_step:
+            # one display message per frame (/tf, then the truth's markers, then the
+            # estimate's): no frame pays for all three
+            step = self._marker_step
+            self._marker_step = (step + 1) % 4
+            self._markers(step, frame, estimate)
 
-    def _markers(self, frame, estimate) -> None:
+    def _markers(self, step: int, frame, estimate) -> None:
         b, ns = self._b, _ns(frame.time)
         truth = frame.truth or {}
         pts = getattr(estimate, "ring_position", None) if estimate is not None else None
@@ -184,19 +208,31 @@ class FoxgloveSink:
         if pts is None:
             return
         pts = np.asarray(pts, dtype=float)
-        self._log(
-            "/tf",
-            b.tf_message(ns, topics.BASE_FRAME, topics.ring_names(len(pts)), pts.tolist()),
-            ns,
-        )
-        cf = truth.get("contact_force")
-        cs = float(truth.get("contact_s", math.nan)) if cf is not None else math.nan
-        self._log("/ccrobot/truth/markers", markers.truth_markers(b, ns, pts, cs, cf), ns)
-        ce = getattr(estimate, "contact", None)
-        if ce is not None and estimate.valid:
-            m = markers.estimate_markers(b, ns, pts, float(ce.s), float(ce.s_low),
-                                         float(ce.s_high), np.asarray(ce.force))  # fmt: skip
-            self._log("/ccrobot/estimate/markers", m, ns)
+        if step in (1, 2):
+            cf = truth.get("contact_force")
+            cs = float(truth.get("contact_s", math.nan)) if cf is not None else math.nan
+            key = (pts.tobytes(), None if cf is None else np.asarray(cf).tobytes(), cs)
+            name = "/tf" if step == 1 else "/ccrobot/truth/markers"
+            cached = self._cache.get(name)
+            if cached is not None and cached[0] == key:  # the same shape: the same bytes
+                self._ch[name].log(cached[1], log_time=ns)
+                self.published += 1
+                return
+            if step == 1:
+                names = topics.ring_names(len(pts))
+                msg = b.tf_message(ns, topics.BASE_FRAME, names, pts.tolist())
+            else:
+                msg = markers.truth_markers(b, ns, pts, cs, cf)
+            data = serialize(msg, self._types[name])
+            self._cache[name] = (key, data)
+            self._ch[name].log(data, log_time=ns)
+            self.published += 1
+        else:
+            ce = getattr(estimate, "contact", None)
+            if ce is not None and estimate.valid:
+                m = markers.estimate_markers(b, ns, pts, float(ce.s), float(ce.s_low),
+                                             float(ce.s_high), np.asarray(ce.force))  # fmt: skip
+                self._log("/ccrobot/estimate/markers", m, ns)
 
     def close(self) -> None:
         """Stop the server."""
