@@ -37,7 +37,7 @@ def cmd_export(args: argparse.Namespace) -> int:
     from ccrobot.interop import export_mcap, require
     from ccrobot.units import MM
 
-    require("mcap", "rosbags")
+    require("mcap", "rosbags", what="ccrobot export")
     if args.output.suffix.lower() != ".mcap":
         raise ValueError(f"-o {str(args.output)!r}: an MCAP file must end in .mcap")
     if args.capstan_radius_mm is not None and not args.capstan_radius_mm > 0:
@@ -67,7 +67,7 @@ def cmd_import(args: argparse.Namespace) -> int:
     if not is_csv:  # a CSV needs nothing beyond ccrobot
         from ccrobot.interop import require
 
-        require("mcap", "mcap_ros2", "rosbags")
+        require("mcap", "mcap_ros2", "rosbags", what="ccrobot import of an MCAP or rosbag2 source")
     if is_csv and args.columns is None:
         raise ValueError(f"{str(src)!r}: a CSV needs --columns MAP.toml (column, unit, stream)")
     if not is_csv and args.columns is not None:

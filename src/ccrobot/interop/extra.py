@@ -1,48 +1,32 @@
-"""The optional ``interop`` extra: one check, one error, one line for the user.
+"""The optional ``interop`` extra: the MCAP, ROS 2 and Foxglove libraries.
 
-The MCAP, ROS 2 and Foxglove libraries are not dependencies of ccrobot; they come with
-``pip install 'ccrobot[interop]'``. Every entry point of :mod:`ccrobot.interop` that needs
-one calls :func:`require` first, which raises :class:`MissingExtraError` (an ImportError)
-naming the missing module and the install line; the command line maps it to its own exit
-code (4, docs/files-and-errors.md).
+They are not dependencies of ccrobot; they come with ``pip install 'ccrobot[interop]'``.
+Every entry point of :mod:`ccrobot.interop` that needs one calls :func:`require` first, which
+raises :class:`ccrobot.extras.MissingExtraError` (the project's one error for a missing extra)
+naming the extra and the install line; the command line prints it in one line and exits with
+code 4 (docs/files-and-errors.md).
 
 >>> [m.__name__ for m in require("json")]  # modules that are there: imported
 ['json']
 >>> try:
-...     require("no_such_module_xyz")
+...     require("no_such_module_xyz", what="this")
 ... except MissingExtraError as e:
 ...     print(e)
-the optional 'interop' extra is not installed (no module 'no_such_module_xyz'): pip install 'ccrobot[interop]'
+this needs the optional extra 'interop' (mcap, mcap-ros2-support, rosbags, foxglove-sdk), which is not installed: pip install 'ccrobot[interop]'
 """
 
 from __future__ import annotations
 
-import importlib
 from types import ModuleType
+
+from ccrobot import extras
+from ccrobot.extras import MissingExtraError
 
 __all__ = ["EXTRA", "MissingExtraError", "require"]
 
 EXTRA = "interop"
 
 
-class MissingExtraError(ImportError):
-    """A module of an optional extra is not installed (the message says which and how)."""
-
-    def __init__(self, module: str, extra: str = EXTRA):
-        super().__init__(
-            f"the optional {extra!r} extra is not installed (no module {module!r}): "
-            f"pip install 'ccrobot[{extra}]'"
-        )
-        self.module = module
-        self.extra = extra
-
-
-def require(*modules: str, extra: str = EXTRA) -> list[ModuleType]:
+def require(*modules: str, what: str = "this command") -> list[ModuleType]:
     """Import ``modules``; the first missing one raises :class:`MissingExtraError`."""
-    out = []
-    for name in modules:
-        try:
-            out.append(importlib.import_module(name))
-        except ImportError:
-            raise MissingExtraError(name, extra) from None
-    return out
+    return [extras.require(name, EXTRA, what) for name in modules]
