@@ -178,6 +178,10 @@ class _Source:
                 f"{self.where}: not a readable MCAP file ({type(e).__name__}: {e})"
             ) from None
 
+        if not wanted:  # channels and metadata only
+            f.close()
+            return chans, meta, iter(())
+
         def messages():
             with f:
                 for _, ch, _, dec in reader.iter_decoded_messages(topics=sorted(wanted)):
@@ -196,6 +200,9 @@ class _Source:
         except Exception as e:  # noqa: BLE001 - rosbags raises its own error types
             raise ValueError(f"{self.where}: not a readable rosbag2 folder ({e})") from None
         chans = {c.topic: (c.msgtype, {}) for c in reader.connections}
+        if not wanted:  # the topics only
+            reader.close()
+            return chans, {}, iter(())
 
         def messages():
             try:
