@@ -1,5 +1,5 @@
 """Optional extras (ccrobot.extras, docs/cli.md): the core runs without scikit-learn and Dask;
-a command that needs one names its extra in one line and exits with code 4."""
+a command that needs one names its extra in one line and exits with code 6."""
 
 from __future__ import annotations
 

@@ -33,7 +33,7 @@ EXTRAS = {
 
 class MissingExtraError(ImportError):
     """An optional dependency is not installed; the message names the extra that installs it
-    (the CLI prints it as one line and exits with code 4)."""
+    (the CLI prints it as one line and exits with code 6)."""
 
 
 def require(module: str, extra: str, what: str) -> ModuleType:

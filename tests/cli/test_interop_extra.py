@@ -1,5 +1,5 @@
 """Without the ``interop`` extra: ccrobot imports, and each command that needs it says so in
-one line with exit code 4 before any work (runs with or without the extra installed: the
+one line with exit code 6 before any work (runs with or without the extra installed: the
 modules are hidden in a child process)."""
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ def test_each_command_names_the_missing_extra(tmp_path):
         ["run", "--backend", "sim", "--foxglove", "--duration-s", "0.01"],
     ):
         r = _run(f"from ccrobot.cli import main\nraise SystemExit(main({argv!r}))\n")
-        assert r.returncode == 4, (argv, r.returncode, r.stderr)
+        assert r.returncode == 6, (argv, r.returncode, r.stderr)
         lines = r.stderr.strip().splitlines()
         assert len(lines) == 1 and "pip install 'ccrobot[interop]'" in lines[0], r.stderr
         assert lines[0].startswith(f"ccrobot {argv[0]}: missing extra:")

@@ -5,13 +5,16 @@
 file names the robot and the calibration; ``--robot`` / ``--calibration`` override); with ``--log out.h5``, ``--view``, ``--duration-s T``,
 ``--stats stats.json``. Prints one summary line; ``stats.json`` holds ``rate_hz``,
 ``latency_p50_ms``, ``latency_p99_ms``, ``deadline_misses``, ``frames``, ``frames_dropped``,
-``safe_state_events`` (and more).
+``safe_state_events`` (and more). Exit code: 0, or 4 when the run ended in a safe state, 5 when
+it made no valid estimate, 130 / 143 when SIGINT / SIGTERM ended it
+(:func:`exit_code_of_run`).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 
 from ccrobot.cli._parse import add_force
 from ccrobot.files import check_outputs, write_text
@@ -23,6 +26,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     backend = "rig" if args.rig else (args.backend or "sim")
     if args.rig and args.backend:
         raise ValueError("give either --rig rig.toml or --backend sim|replay, not both")
+    if args.estimate_every < 1:
+        raise ValueError(f"--estimate-every {args.estimate_every}: must be an integer >= 1")
     if backend == "replay" and not args.file:
         raise ValueError("--backend replay needs FILE (a runtime log or a twin session)")
     if args.foxglove:
@@ -34,6 +39,15 @@ def cmd_run(args: argparse.Namespace) -> int:
     outputs = [p for p in (args.log, args.stats) if p]
     inputs = [p for p in (args.file, args.rig, args.calibration) if p]
     check_outputs(outputs, force=args.force, inputs=inputs)
+    if args.log:
+        from ccrobot.runtime.log import partial_path_of
+
+        partial = partial_path_of(args.log)
+        if partial.exists() and not args.force:
+            raise FileExistsError(
+                f"{str(partial)!r}: the log of a run that did not finish; recover it with "
+                f"`ccrobot recover {partial} -o FIXED.h5`, or replace it (--force)"
+            )
     opts = RunOptions(
         backend=backend,
         replay_file=args.file,
@@ -50,6 +64,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         calibration=args.calibration,
         rt_priority=args.rt_priority,
         estimate=args.estimate,
+        safe_state=args.safe_state,
+        faults=tuple(args.fault or ()),
+        estimate_every=args.estimate_every,
+        replace_partial=args.force,
         foxglove=args.foxglove,
         foxglove_port=args.foxglove_port,
     )
@@ -65,7 +83,35 @@ def cmd_run(args: argparse.Namespace) -> int:
         f"{d['frames_dropped']} dropped; safe state: "
         + (f"{ev[0]['reason']} ({ev[0]['detail']})" if ev else "none")
     )
-    return 0
+    code, why = exit_code_of_run(d)
+    if why:
+        print(f"ccrobot run: {why}", file=sys.stderr)
+    return code
+
+
+def exit_code_of_run(stats: dict) -> tuple[int, str]:
+    """The exit code of a finished run from its ``stats.json`` and why (docs/files-and-errors.md):
+    a signal (130 SIGINT, 143 SIGTERM) first, then a safe state (4), then no valid estimate
+    (5); 0 otherwise."""
+    from ccrobot.cli import EXIT_NO_ESTIMATE, EXIT_OK, EXIT_SAFE_STATE
+
+    sig = stats.get("stop_signal")
+    if sig:
+        return 128 + int(sig), f"interrupted by signal {int(sig)} (log and statistics written)"
+    ev = stats["safe_state_events"]
+    if ev:
+        e = ev[0]
+        why = f"ended in the safe state: {e['reason']} at {e['time_s']:.3f} s ({e['detail']})"
+        if "injected" in e:
+            why += (f"; injected {e['injected']} at {e['injected_s']:.3f} s, detected after "
+                    f"{e['detected_after_ms']:.1f} ms")  # fmt: skip
+        return EXIT_SAFE_STATE, why
+    if stats["estimates_valid"] == 0:
+        return EXIT_NO_ESTIMATE, (
+            f"no valid estimate ({stats['estimates_invalid']} invalid; a run shorter than the "
+            "tare window, about 1 s of rest, has none)"
+        )
+    return EXIT_OK, ""
 
 
 def add_run_parser(sub) -> None:
@@ -103,6 +149,15 @@ def add_run_parser(sub) -> None:
                    help="estimate stage: the shape from the tensions, or the contact "
                         "estimator (default: contact when there is an F/T stream and the "
                         "contact estimator is installed, else shape)")  # fmt: skip
+    p.add_argument("--estimate-every", type=int, default=1, metavar="N",
+                   help="estimate every N-th reading once tared (default 1: all; offline "
+                        "replays: a deterministic decimation)")  # fmt: skip
+    p.add_argument("--safe-state", choices=("hold", "release"), default="hold",
+                   help="what a watchdog trip commands: hold the setpoints (default) or "
+                        "release the cables to their pretension")  # fmt: skip
+    p.add_argument("--fault", action="append", metavar="KIND@T",
+                   help="sim: rehearse a fault at T s (ft_stall, gauge_stall, nan_wrench, "
+                        "nan_encoder, plc_error, ads_disconnect); repeatable")  # fmt: skip
     p.add_argument("--rt-priority", type=int, default=0,
                    help="SCHED_FIFO priority for the loop (Linux, needs the right; 0: off)")  # fmt: skip
     p.set_defaults(func=cmd_run)

@@ -4,7 +4,7 @@ They are not dependencies of ccrobot; they come with ``pip install 'ccrobot[inte
 Every entry point of :mod:`ccrobot.interop` that needs one calls :func:`require` first, which
 raises :class:`ccrobot.extras.MissingExtraError` (the project's one error for a missing extra)
 naming the extra and the install line; the command line prints it in one line and exits with
-code 4 (docs/files-and-errors.md).
+code 6 (docs/files-and-errors.md).
 
 >>> [m.__name__ for m in require("json")]  # modules that are there: imported
 ['json']

@@ -37,7 +37,6 @@ from ccrobot.sensing import (
     offset_from_known_state,
     voltage_from_counts,
 )
-from ccrobot.statics import Solver
 
 __all__ = [
     "TARE_STRIDE",
@@ -84,6 +83,11 @@ class Estimate:
         The contact estimator's own result (``ccrobot.estimation.ContactEstimate``: force,
         force_std, s, s_low, s_high, theta, contact, observable, T_base_tip, status, valid,
         reason) for the log and the view; None from the shape estimate.
+    fresh : bool
+        True when the estimate stage made this estimate for this reading; False when a
+        worker's or a skipped reading's newest estimate is published again, or none was
+        made ("pending"): the loop counts only fresh ones (``estimates_valid``,
+        ``estimate_rate_hz``).
     """
 
     time: float
@@ -98,6 +102,7 @@ class Estimate:
     contact_force: NDArray[np.float64] | None = None
     contact_s: tuple | None = None
     contact: object | None = None
+    fresh: bool = True
 
     def invalidated(self, reason: str) -> Estimate:
         """This estimate marked invalid for ``reason`` (the pose kept for display only; no
@@ -105,6 +110,7 @@ class Estimate:
         return Estimate(
             self.time, False, reason, self.tension, self.T_base_tip, self.ring_position,
             self.cable_points, self.status, self.iterations, None, None, self.contact,
+            self.fresh,
         )  # fmt: skip
 
 
@@ -221,6 +227,9 @@ class Estimator(abc.ABC):
     #: Whether the loop writes the log's ``estimate`` stream (the contact estimator's
     #: fields) from this stage's estimates.
     logs_estimate_stream = False
+    #: Whether the work runs beside the loop (a worker thread or process): ``step`` is then
+    #: only a hand-over, which the live loop never skips.
+    runs_beside_the_loop = False
 
     @abc.abstractmethod
     def step(self, time: float, tension: NDArray[np.float64], reading) -> Estimate:
@@ -244,60 +253,42 @@ class Estimator(abc.ABC):
 
 
 class ShapeFromTensions(Estimator):
-    """Robot shape from the measured tensions by a warm-started ``ccrobot.statics.solve``.
+    """The loop's shape stage: :class:`ccrobot.estimation.ShapeStage` (a warm-started
+    statics solve of the measured tensions) scheduled by the runtime.
 
     Parameters
     ----------
     robot : Robot
-    tol : float
-        Solver tolerance (rad / relative); 1e-8 is far below the sensing noise.
-    max_iter : int
-        Iteration cap per solve (keeps the loop's worst case bounded).
-    full_output : bool
-        Keep backbone points and cable paths for the view.
+    tol, max_iter, full_output
+        As :class:`ccrobot.estimation.ShapeStage`.
     """
 
     def __init__(
         self, robot: Robot, *, tol: float = 1e-8, max_iter: int = 60, full_output: bool = True
     ):
+        from ccrobot.estimation.shape import ShapeStage
+
         self.robot = robot
-        self.tol, self.max_iter, self.full_output = tol, max_iter, full_output
-        # two solvers made once (a ccrobot.statics.solve call looks its solver up by the
-        # robot each time): continuation for a cold start only
-        opts = dict(tol=tol, max_iter=max_iter, full_output=full_output)
-        self._cold = Solver(robot, continuation=True, **opts)
-        self._warm = Solver(robot, continuation=False, **opts)
-        self._x0 = None
+        self.stage = ShapeStage(robot, tol=tol, max_iter=max_iter, full_output=full_output)
 
     def reset(self) -> None:
-        self._x0 = None
+        self.stage.reset()
 
     def step(self, time: float, tension, reading=None) -> Estimate:
+        r = self.stage.solve(time, tension)
         t = np.asarray(tension, dtype=float)
-        if t.shape != (8,) or not np.isfinite(t).all():
-            return Estimate(time, False, "flagged tensions", t)
-        x0 = self._x0
-        solver = self._cold if x0 is None else self._warm
-        res = solver.solve(np.maximum(t, 0.0), x0=None if x0 is None else x0.state)
-        status = int(res.status)
-        ok = status == 0  # Status.CONVERGED
-        if ok:
-            self._x0 = res
-        rings = None
-        if self.full_output and res.T_base_beam_tip is not None:
-            rings = np.concatenate(
-                [np.zeros((1, 3)), res.T_base_beam_tip[:, :3, 3], res.tip_pose[None, :3, 3]]
-            )
+        if r.status == -1:  # no solve ran
+            return Estimate(time, False, r.reason, t)
         return Estimate(
             time=time,
-            valid=ok,
-            reason="" if ok else f"solve: status {status}",
+            valid=r.valid,
+            reason=r.reason,
             tension=t,
-            T_base_tip=np.asarray(res.tip_pose),
-            ring_position=rings,
-            cable_points=None if not self.full_output else res.cable_points,
-            status=status,
-            iterations=int(res.iterations),
+            T_base_tip=r.T_base_tip,
+            ring_position=r.ring_position,
+            cable_points=r.cable_points,
+            status=r.status,
+            iterations=r.iterations,
         )
 
 
@@ -380,10 +371,12 @@ class ContactFromTensions(Estimator):
             self.rest_tension = r
         self.max_age_s = float(max_age_s)
         self.worker = worker
+        self.runs_beside_the_loop = worker is not None
         self.updates = 0  #: contact estimator updates run
         self.skipped = 0  #: frames replaced by a newer one before the worker took them
         self._pending = None  # (time, tension, frame): the newest frame for the worker
         self._done = None  # (tension, ContactEstimate or Exception): the newest result
+        self._published = None  # the result published last (a new one is fresh)
         self._wake = threading.Event()
         self._stop = threading.Event()
         self._thread = None
@@ -478,10 +471,14 @@ class ContactFromTensions(Estimator):
                 self.skipped += 1  # the child is busy: this frame is dropped
         done = self._done
         if done is None:
-            return Estimate(time, False, "contact estimate pending", t)
+            return Estimate(time, False, "contact estimate pending", t, fresh=False)
+        fresh = done is not self._published  # a result not published before
+        self._published = done
         t_est, t_used, ce = done
         age = time - t_est
         est = self._estimate(t_est, t_used, ce)
+        if not fresh:
+            est = dataclasses.replace(est, fresh=False)
         if est.valid and age > self.max_age_s:
             return est.invalidated(
                 f"contact estimate {age * 1e3:.1f} ms old > {self.max_age_s * 1e3:.0f} ms"
