@@ -33,9 +33,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.foxglove:
         from ccrobot.interop import require
 
-        require(
-            "foxglove", what="ccrobot run --foxglove"
-        )  # before any work: the one-line missing-extra error
+        # before any work: the one-line missing-extra error
+        require("foxglove", what="ccrobot run --foxglove")
     outputs = [p for p in (args.log, args.stats) if p]
     inputs = [p for p in (args.file, args.rig, args.calibration) if p]
     check_outputs(outputs, force=args.force, inputs=inputs)
