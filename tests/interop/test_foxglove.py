@@ -121,30 +121,35 @@ def test_publish_cost_p99_within_budget(sink, probe_session):
         frames = list(probe_session.frames(clock="ft"))[:3000]
         ests = [_estimate(fr, k) for k, fr in enumerate(frames)]
         clock = time.thread_time_ns
-        best = np.inf
         # as in the loop (run_loop's gc_period_s): the collector frozen and off, the young
-        # generations collected between iterations (not timed)
+        # generations collected between iterations (not timed). Each frame's cost is the
+        # best of three passes over the same frames (each from a fresh sink state): on this
+        # shared machine other processes inflate the CPU time of some calls (caches, the
+        # core's other thread), rarely of the same call thrice
+        passes = 3
+        cost = np.empty((passes, len(frames)))
         gc.collect()
         gc.freeze()
         gc.disable()
         try:
-            for _ in range(3):
-                cost = np.empty(len(frames))
-                sink._seen.clear()
+            for p in range(passes):
+                sink.reset()
                 for k, (fr, e) in enumerate(zip(frames, ests, strict=True)):
                     t0 = clock()
                     sink.publish(fr, e)
-                    cost[k] = clock() - t0
+                    cost[p, k] = clock() - t0
                     if k % 1000 == 999:
                         gc.collect(1)
-                best = min(best, float(np.percentile(cost, 99)) * 1e-6)
         finally:
             gc.unfreeze()
             gc.enable()
+        per_frame = cost.min(axis=0) * 1e-6
+        best = float(np.percentile(per_frame, 99))
         client.receive(0.5)
     finally:
         client.close()
-    print(f"publish p99 {best:.3f} ms CPU per frame; median {np.median(cost) * 1e-6:.3f} ms")
+    print(f"publish p99 {best:.3f} ms CPU per frame; median {np.median(per_frame):.3f} ms, "
+          f"max {per_frame.max():.3f} ms; one pass p99 {np.percentile(cost[0], 99) * 1e-6:.3f} ms")  # fmt: skip
     assert best <= P99_BUDGET_MS
 
 

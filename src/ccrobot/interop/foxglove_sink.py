@@ -5,8 +5,8 @@ names, types and frames as an exported MCAP file) on a Foxglove WebSocket server
 Foxglove SDK (``foxglove-sdk``), bound to 127.0.0.1 by default. The loop calls
 ``publish(frame, estimate)`` on its own thread after each iteration; the sink serializes only
 what is new (a stream's topic when the frame holds a new sample of it, the estimate when it
-is valid, ``/tf`` and the markers at most ``marker_rate_hz``, one of them per frame, the
-bytes of an unchanged backbone sent again as they were) and hands the bytes to the SDK, whose own
+is valid, ``/tf`` and the markers at most ``marker_rate_hz``, split into small messages
+sent one per frame) and hands the bytes to the SDK, whose own
 threads send them: it never blocks on a client. Its cost per call is measured in
 tests/interop/test_foxglove.py (docs/interop.md).
 
@@ -95,8 +95,7 @@ class FoxgloveSink:
         self.radius = float(capstan_radius)
         self._marker_dt = 1.0 / marker_rate_hz
         self._last_marker = -math.inf
-        self._marker_step = 0
-        self._cache: dict[str, tuple] = {}  # topic -> (what it showed, its bytes)
+        self._jobs: list = []  # the display messages still to send, one per frame
         self._seen: dict[str, float] = {}
         self._ch = {}
         names = [(t.name, t.type) for t in topics.TOPICS] + list(topics.DERIVED_TOPICS.items())
@@ -122,6 +121,12 @@ class FoxgloveSink:
              "visualization_msgs/msg/MarkerArray"),
         ):  # fmt: skip
             serialize(msg, typ)
+
+    def reset(self) -> None:
+        """Forget what was sent: the next :meth:`publish` sends every stream anew."""
+        self._seen.clear()
+        self._jobs = []
+        self._last_marker = -math.inf
 
     @property
     def port(self) -> int:
@@ -189,50 +194,47 @@ class FoxgloveSink:
                           b.wrench_stamped(ns, topics.BASE_FRAME, f), ns)  # fmt: skip
             if estimate.T_base_tip is not None:
                 self._pose("/ccrobot/estimate/tip_pose", ns, estimate.T_base_tip)
-        if self._marker_step == 0 and frame.time >= self._last_marker + self._marker_dt:
+        if not self._jobs and frame.time >= self._last_marker + self._marker_dt:
             self._last_marker = frame.time
-            self._marker_step = 1
-        if self._marker_step:
-            # one display message per frame (/tf, then the truth's markers, then the
-            # estimate's): no frame pays for all three
-            step = self._marker_step
-            self._marker_step = (step + 1) % 4
-            self._markers(step, frame, estimate)
+            self._jobs = self._display_jobs(frame, estimate)
+        if self._jobs:
+            # one small display message per frame: no frame pays for the whole scene
+            self._jobs.pop(0)()
 
-    def _markers(self, step: int, frame, estimate) -> None:
+    #: Most backbone points (ring frames, line-strip points) in one display message.
+    CHUNK = 9
+
+    def _display_jobs(self, frame, estimate) -> list:
+        """The display messages of this instant, each a callable that sends one: /tf in
+        chunks of ring frames, the backbone in pieces, the true and the estimated contact."""
         b, ns = self._b, _ns(frame.time)
         truth = frame.truth or {}
         pts = getattr(estimate, "ring_position", None) if estimate is not None else None
         if pts is None:
             pts = truth.get("ring_position")
         if pts is None:
-            return
+            return []
         pts = np.asarray(pts, dtype=float)
-        if step in (1, 2):
-            cf = truth.get("contact_force")
-            cs = float(truth.get("contact_s", math.nan)) if cf is not None else math.nan
-            key = (pts.tobytes(), None if cf is None else np.asarray(cf).tobytes(), cs)
-            name = "/tf" if step == 1 else "/ccrobot/truth/markers"
-            cached = self._cache.get(name)
-            if cached is not None and cached[0] == key:  # the same shape: the same bytes
-                self._ch[name].log(cached[1], log_time=ns)
-                self.published += 1
-                return
-            if step == 1:
-                names = topics.ring_names(len(pts))
-                msg = b.tf_message(ns, topics.BASE_FRAME, names, pts.tolist())
-            else:
-                msg = markers.truth_markers(b, ns, pts, cs, cf)
-            data = serialize(msg, self._types[name])
-            self._cache[name] = (key, data)
-            self._ch[name].log(data, log_time=ns)
-            self.published += 1
-        else:
-            ce = getattr(estimate, "contact", None)
-            if ce is not None and estimate.valid:
-                m = markers.estimate_markers(b, ns, pts, float(ce.s), float(ce.s_low),
-                                             float(ce.s_high), np.asarray(ce.force))  # fmt: skip
-                self._log("/ccrobot/estimate/markers", m, ns)
+        names = topics.ring_names(len(pts))
+        jobs = []
+        n, c = len(pts), self.CHUNK
+        for k in range(0, n, c):
+            jobs.append(lambda k=k: self._log(
+                "/tf", b.tf_message(ns, topics.BASE_FRAME, names[k:k + c], pts[k:k + c].tolist()), ns))  # fmt: skip
+        for piece, k in enumerate(range(0, n - 1, c)):  # pieces share their end points
+            jobs.append(lambda piece=piece, k=k: self._log("/ccrobot/truth/markers", b.MarkerArray(
+                [markers.backbone_marker(b, ns, pts[k:k + c + 1], piece)]), ns))  # fmt: skip
+        cf = truth.get("contact_force")
+        if cf is not None:
+            cs = float(truth.get("contact_s", math.nan))
+            jobs.append(lambda: self._log("/ccrobot/truth/markers", b.MarkerArray(
+                [markers.contact_arrow(b, ns, "contact_truth", pts, cs, cf)]), ns))  # fmt: skip
+        ce = getattr(estimate, "contact", None)
+        if ce is not None and estimate.valid:
+            jobs.append(lambda: self._log("/ccrobot/estimate/markers", markers.estimate_markers(
+                b, ns, pts, float(ce.s), float(ce.s_low), float(ce.s_high),
+                np.asarray(ce.force)), ns))  # fmt: skip
+        return jobs
 
     def close(self) -> None:
         """Stop the server."""

@@ -23,8 +23,8 @@ import numpy as np
 from ccrobot.interop.messages import MARKER_ARROW, MARKER_LINE_STRIP, Builders
 from ccrobot.interop.topics import BASE_FRAME
 
-__all__ = ["ARROW_M_PER_N", "estimate_markers", "point_at_arc_length", "polyline_between",
-           "truth_markers"]  # fmt: skip
+__all__ = ["ARROW_M_PER_N", "backbone_marker", "contact_arrow", "estimate_markers",
+           "point_at_arc_length", "polyline_between", "truth_markers"]  # fmt: skip
 
 #: Arrow length per newton of contact force [m/N] (0.5 N: a 25 mm arrow).
 ARROW_M_PER_N = 0.05
@@ -64,12 +64,24 @@ def _arrow(b: Builders, ns: int, namespace: str, points, s, force, rgba):
                     (0.0008, 0.0016, 0.002), rgba)  # fmt: skip
 
 
+def backbone_marker(b: Builders, ns: int, points, ident: int = 0):
+    """The backbone through ``points`` (k, 3) [m] as a LINE_STRIP (namespace ``backbone``;
+    ``ident`` numbers the pieces of a backbone sent in parts)."""
+    return b.marker(ns, BASE_FRAME, "backbone", ident, MARKER_LINE_STRIP, points,
+                    (0.0006, 0, 0), _BACKBONE_RGBA)  # fmt: skip
+
+
+def contact_arrow(b: Builders, ns: int, namespace: str, points, s, force):
+    """The contact arrow at arc length ``s`` on the backbone (or its DELETE without one)."""
+    rgba = _TRUTH_RGBA if namespace == "contact_truth" else _EST_RGBA
+    return _arrow(b, ns, namespace, points, s, force, rgba)
+
+
 def truth_markers(b: Builders, ns: int, points, contact_s=math.nan, contact_force=None):
     """MarkerArray: the backbone (LINE_STRIP) and the true contact arrow (or its DELETE)."""
-    out = [b.marker(ns, BASE_FRAME, "backbone", 0, MARKER_LINE_STRIP, points,
-                    (0.0006, 0, 0), _BACKBONE_RGBA)]  # fmt: skip
+    out = [backbone_marker(b, ns, points)]
     if contact_force is not None:
-        out.append(_arrow(b, ns, "contact_truth", points, contact_s, contact_force, _TRUTH_RGBA))
+        out.append(contact_arrow(b, ns, "contact_truth", points, contact_s, contact_force))
     return b.MarkerArray(out)
 
 
