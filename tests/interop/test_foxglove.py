@@ -245,3 +245,15 @@ def test_ccrobot_run_foxglove_streams_the_replay(probe_session, tmp_path):
     w = np.array([m.wrench.force.x for m in ft])
     np.testing.assert_allclose(w, probe_session["ft"]["wrench"][i, 0], rtol=0, atol=1e-12)
     assert result["stats"].frames > 0
+
+
+def test_documented_display_numbers():
+    """docs/interop.md: markers at most 20 a second live, in pieces of at most 9 points."""
+    import inspect
+    from pathlib import Path
+
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "interop.md").read_text()
+    assert inspect.signature(FoxgloveSink).parameters["marker_rate_hz"].default == 20.0
+    assert FoxgloveSink.CHUNK == 9
+    doc = " ".join(doc.split())
+    assert "at most 20 times a second" in doc and "at most 9 ring frames" in doc

@@ -100,3 +100,19 @@ def test_docs_topic_table_is_the_topic_table():
         if line.startswith("| `/") and len(cells) == 4:
             rows.append((cells[0], cells[1], re.sub(r" \(.*", "", cells[2]).strip("`"), cells[3]))
     assert rows == [(t.name, t.type, t.target, t.frame_id) for t in TOPICS]
+
+
+def test_documented_export_numbers():
+    """docs/interop.md: markers at most 50 per second of session time, arrows 0.05 m/N,
+    capstan radius 4 mm by default (the simulated bench's encoder)."""
+    from pathlib import Path
+
+    from ccrobot.interop import markers, mcap_export, topics
+    from ccrobot.twin.sensors import EncoderSpec
+
+    doc = " ".join(
+        (Path(__file__).resolve().parents[2] / "docs" / "interop.md").read_text().split()
+    )
+    assert mcap_export.MARKER_RATE_HZ == 50 and "at most 50 per second of session time" in doc
+    assert markers.ARROW_M_PER_N == 0.05 and "arrows 0.05 m per newton" in doc
+    assert topics.CAPSTAN_RADIUS == EncoderSpec().capstan_radius == 4e-3 and "else 4 mm" in doc
