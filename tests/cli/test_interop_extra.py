@@ -40,3 +40,14 @@ def test_each_command_names_the_missing_extra(tmp_path):
         assert len(lines) == 1 and "pip install 'ccrobot[interop]'" in lines[0], r.stderr
         assert lines[0].startswith(f"ccrobot {argv[0]}: missing extra:")
     assert not (tmp_path / "a.mcap").exists() and not (tmp_path / "b.h5").exists()
+
+
+def test_the_code_is_the_documented_one():
+    from pathlib import Path
+
+    from ccrobot.cli import EXIT_MISSING_EXTRA
+
+    docs = Path(__file__).resolve().parents[2] / "docs"
+    assert EXIT_MISSING_EXTRA == 6
+    assert "| 6 | an optional extra" in (docs / "files-and-errors.md").read_text()
+    assert "exit with code 6" in (docs / "cli.md").read_text()
