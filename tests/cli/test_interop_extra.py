@@ -36,7 +36,8 @@ def test_each_command_names_the_missing_extra(tmp_path):
     ):
         r = _run(f"from ccrobot.cli import main\nraise SystemExit(main({argv!r}))\n")
         assert r.returncode == 6, (argv, r.returncode, r.stderr)
-        lines = r.stderr.strip().splitlines()
+        # (the first-run notice of a cold kernel cache may stand before it)
+        lines = [x for x in r.stderr.strip().splitlines() if not x.startswith("ccrobot: compiling")]
         assert len(lines) == 1 and "pip install 'ccrobot[interop]'" in lines[0], r.stderr
         assert lines[0].startswith(f"ccrobot {argv[0]}: missing extra:")
     assert not (tmp_path / "a.mcap").exists() and not (tmp_path / "b.h5").exists()
