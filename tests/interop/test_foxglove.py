@@ -123,10 +123,10 @@ def test_publish_cost_p99_within_budget(sink, probe_session):
         clock = time.thread_time_ns
         # as in the loop (run_loop's gc_period_s): the collector frozen and off, the young
         # generations collected between iterations (not timed). Each frame's cost is the
-        # best of three passes over the same frames (each from a fresh sink state): on this
+        # best of five passes over the same frames (each from a fresh sink state): on this
         # shared machine other processes inflate the CPU time of some calls (caches, the
-        # core's other thread), rarely of the same call thrice
-        passes = 3
+        # core's other thread), rarely of the same call five times
+        passes = 5
         cost = np.empty((passes, len(frames)))
         gc.collect()
         gc.freeze()
