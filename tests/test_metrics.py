@@ -51,3 +51,17 @@ def test_tip_errors_never_nan_and_bad_shape():
 def test_doctests(module):
     result = doctest.testmod(module)
     assert result.failed == 0 and result.attempted > 0
+
+
+def test_the_tip_axis_is_the_rotations_third_column():
+    """The tip axis is R e_z (the third column), not the third row: for Rz(g) Rx(a) against
+    Rx(a) the axes make the angle arccos(cos g sin^2 a + cos^2 a) (spherical law of cosines:
+    both axes tilt by a, their azimuths differ by g), while the third rows coincide."""
+    a, g = np.radians(40.0), np.radians(90.0)
+    Ta, Tb = np.eye(4), np.eye(4)
+    Ta[:3, :3] = Rotation.from_euler("ZX", [g, a]).as_matrix()  # Rz(g) Rx(a)
+    Tb[:3, :3] = Rotation.from_euler("X", a).as_matrix()
+    ang, _ = tip_errors(Ta, Tb)
+    expected = np.arccos(np.cos(g) * np.sin(a) ** 2 + np.cos(a) ** 2)
+    assert ang == pytest.approx(expected, abs=1e-12)  # rad
+    assert deg_from_rad(ang) == pytest.approx(54.068, abs=1e-3)  # deg
