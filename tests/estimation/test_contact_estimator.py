@@ -286,3 +286,29 @@ def test_observable_means_the_full_interval_width(dual, model_data):
     assert e.status == EstimateStatus.OK and 0 < width < 6e-3  # m
     assert not last(observable_width=0.75 * width).observable
     assert last(observable_width=1.25 * width).observable
+
+
+@pytest.mark.parametrize("reduced_chi2", [0.5, 4.0])
+def test_the_tracking_interval_is_widened_by_the_reduced_chi2(dual, reduced_chi2):
+    """A quadratic profile chi2(s) = chi2_min + a (s - s*)^2 has the 95 % interval
+    s* +- sqrt(3.84 / a); a fit whose reduced chi^2 chi2_min / dof exceeds 1 scales the noise
+    by its square root (Birge ratio), so the interval is s* +- sqrt(3.84 r / a), r =
+    max(1, chi2_min / dof): written out here, against the tracker's own window search."""
+    from types import SimpleNamespace
+
+    est = ContactEstimator(dual)
+    L = est.model.length
+    s_star, a, dof = 0.4 * L, 4e7, 5  # m, 1/m^2, degrees of freedom
+    chi2_min = reduced_chi2 * dof
+
+    def score(s):
+        cost = chi2_min + a * (s - s_star) ** 2
+        return None, SimpleNamespace(converged=np.ones(s.size, bool), cost=cost, chi2=cost)
+
+    # the previous location at s* (the window's middle candidate, whose chi2 the tracker
+    # takes for the ratio) and its sigma, m
+    est._track = (s_star, 0.5e-3)
+    x, lo, hi, *_ = est._follow(score, dof, L)
+    half = math.sqrt(3.841 * max(1.0, reduced_chi2) / a)
+    assert x == pytest.approx(s_star, abs=1e-12)  # m
+    assert hi - x == pytest.approx(half, rel=1e-9) and x - lo == pytest.approx(half, rel=1e-9)
