@@ -7,14 +7,14 @@ from __future__ import annotations
 import numpy as np
 
 import ccrobot
-from ccrobot.baselines import _rod_kernel as K
+from ccrobot.baselines._rod_batch import solve_batch
 from ccrobot.baselines.rod import solve_rod
 
 
 def test_one_case_and_a_batch_share_one_signature():
     robot = ccrobot.load_robot("single-linear")
     one = solve_rod(robot, {"C1": 1.0})
-    before = set(K.solve_batch.signatures)
+    before = set(solve_batch.signatures)
     assert len(before) >= 1
     t = np.zeros((3, 8))
     t[:, 0] = (1.0, 0.5, 0.2)
@@ -26,7 +26,7 @@ def test_one_case_and_a_batch_share_one_signature():
     contact = solve_rod(
         robot, {"C1": 1.0}, contact=ccrobot.Contact([0.0, 0.01, 0.0], s=0.5 * robot.length)
     )
-    assert set(K.solve_batch.signatures) == before
+    assert set(solve_batch.signatures) == before
     assert bool(one.converged) and bool(np.all(batch.converged)) and bool(contact.converged)
     assert np.array_equal(one.tip_pose, again.tip_pose)
     # batch equals single (1e-12 m: the same element through the same compiled code)

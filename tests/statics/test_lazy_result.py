@@ -102,10 +102,10 @@ def _median_cpu_us(fn, n: int) -> float:
 
 def test_warm_single_solve_costs_little_over_its_kernel():
     """Median CPU time of a warm Solver.solve over that of its compiled kernel call on the
-    same element (dual-linear, interleaved rounds, thread CPU time). Measured 1.10 on the
-    2-core development machine; with all 18 views built per call it was 1.25 there. The bound
-    1.35 leaves room for a loaded machine and fails where the views come back eager on top of
-    another microsecond-scale regression."""
+    same element (dual-linear, interleaved rounds, thread CPU time). Measured 1.10-1.12 on
+    the 2-core development machine; with all 18 views built per call it was 1.31 there. The
+    bound 1.35 leaves room for a loaded machine and fails where the views come back eager on
+    top of another microsecond of Python per call."""
     solver = ccrobot.Solver(ROBOT)
     t = np.zeros(8)
     t[0], t[1] = 2.5, 0.8
