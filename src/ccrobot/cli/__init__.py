@@ -9,9 +9,12 @@ Run ``ccrobot --help`` for the list of subcommands. Exit codes (docs/files-and-e
 2     bad input or usage: a flag, a value, an input file (missing, unreadable content, not
       a regular file, too large), an output that exists (pass ``--force``) or is an input
 3     I/O error while writing or reading: unwritable folder, full disk, output is a folder
+4     ``run``: the run ended in a safe state (the watchdog tripped; the summary names why)
+5     ``run``: the run produced no valid estimate
 70    internal error (a bug): one line and a hint; the traceback with ``--debug`` or
       ``CCROBOT_DEBUG=1``
 130   interrupted (Ctrl-C); outputs are written atomically, so none is left half-written
+143   ``run`` ended by SIGTERM (its log and statistics written, as for Ctrl-C)
 ====  ==================================================================================
 """
 
@@ -23,12 +26,14 @@ import sys
 import traceback
 
 from ccrobot import __version__, _numba_cache, progress
+from ccrobot.cli._streams import numpy_warnings_hidden, stdout_closed
 from ccrobot.cli.bench import add_bench_parser
 from ccrobot.cli.calibrate import add_calibrate_parser
 from ccrobot.cli.compare import add_compare_parser
 from ccrobot.cli.estimate import add_estimate_parser
 from ccrobot.cli.experiment import add_experiment_parser
 from ccrobot.cli.identify import add_identify_parser
+from ccrobot.cli.recover import add_recover_parser
 from ccrobot.cli.run import add_run_parser
 from ccrobot.cli.solve import add_solve_parsers
 from ccrobot.cli.sweep import add_sweep_parser
@@ -37,8 +42,11 @@ __all__ = [
     "EXIT_INTERNAL",
     "EXIT_INTERRUPTED",
     "EXIT_IO",
+    "EXIT_NO_ESTIMATE",
+    "EXIT_SAFE_STATE",
     "EXIT_NOT_CONVERGED",
     "EXIT_OK",
+    "EXIT_TERMINATED",
     "EXIT_USAGE",
     "build_parser",
     "exit_code_of",
@@ -49,8 +57,11 @@ EXIT_OK = 0
 EXIT_NOT_CONVERGED = 1
 EXIT_USAGE = 2
 EXIT_IO = 3
+EXIT_SAFE_STATE = 4  # ``run``: ended in a safe state
+EXIT_NO_ESTIMATE = 5  # ``run``: no valid estimate
 EXIT_INTERNAL = 70  # EX_SOFTWARE of sysexits.h
 EXIT_INTERRUPTED = 130
+EXIT_TERMINATED = 143  # ``run`` ended by SIGTERM (128 + 15)
 #: The first-run notice's estimate of a full kernel compile [s]: `ccrobot demo` on a fresh
 #: clone of the 2-core development machine, idle (docs/cli.md, "The first-run notice").
 FIRST_COMPILE_S = 60
@@ -63,7 +74,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog="ccrobot",
         description="Statics, sensing and perception for capstan-driven notched continuum robots.",
         epilog="exit codes: 0 done, 1 some cases did not converge, 2 bad input or usage, "
-        "3 I/O error, 70 internal error (please report it), 130 interrupted",
+        "3 I/O error, 4 run ended in a safe state, 5 run made no valid estimate, "
+        "70 internal error (please report it), 130 interrupted (143 SIGTERM)",
     )
     parser.add_argument(
         "--debug", action="store_true", help="show the traceback of an error (or CCROBOT_DEBUG=1)"
@@ -79,6 +91,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_estimate_parser(sub)
     add_experiment_parser(sub)
     add_run_parser(sub)
+    add_recover_parser(sub)
     add_identify_parser(sub)
     add_sweep_parser(sub)
     _add_output_flags(parser)
@@ -165,8 +178,11 @@ def main(argv: list[str] | None = None) -> int:
     debug = args.debug or os.environ.get("CCROBOT_DEBUG", "") not in ("", "0")
     _configure_output(args)
     try:
-        return int(args.func(args) or 0)
+        with numpy_warnings_hidden():
+            return int(args.func(args) or 0)
     except (Exception, KeyboardInterrupt) as exc:
+        if stdout_closed(exc):
+            return EXIT_OK  # the reader closed the pipe (| head): not an error
         code = exit_code_of(exc)
         prog = f"ccrobot {args.command}"
         if debug:

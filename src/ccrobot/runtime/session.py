@@ -86,6 +86,17 @@ class RunOptions:
         and the contact estimator is installed, else ``shape``.
     gc_period_s : float or None
         The loop's garbage-collector period (:func:`~ccrobot.runtime.loop.run_loop`).
+    safe_state : {"hold", "release"}
+        What the safe state commands (:func:`~ccrobot.runtime.loop.run_loop`).
+    faults : tuple of str
+        ``sim``: faults to rehearse, ``"KIND@T"`` (:meth:`ccrobot.runtime.sim.Faults.from_specs`).
+    estimate_every : int
+        Estimate every n-th reading once tared (``run_loop(estimate_every=...)``).
+    estimate_method : {"weighted", "paper"} or None
+        The contact estimator's method (None: its default).
+    replace_partial : bool
+        Replace a ``<log>.partial`` a killed run left (default: refuse, naming the
+        ``ccrobot recover`` command).
     """
 
     backend: str = "sim"
@@ -107,8 +118,21 @@ class RunOptions:
     watchdog: WatchdogConfig | None = None
     estimate: str | None = None
     gc_period_s: float | None = 1.0
+    safe_state: str = "hold"
+    faults: tuple = ()
+    estimate_every: int = 1
+    estimate_method: str | None = None
+    replace_partial: bool = False
 
     def __post_init__(self):
+        from ccrobot.runtime.loop import SAFE_STATES
+
+        if self.safe_state not in SAFE_STATES:
+            raise ValueError(
+                f"safe_state = {self.safe_state!r}: must be one of {', '.join(SAFE_STATES)}"
+            )
+        if self.faults and self.backend != "sim":
+            raise ValueError("--fault rehearses on the simulated bench: add --backend sim")
         if self.backend not in BACKENDS:
             raise ValueError(f"backend = {self.backend!r}: must be one of {', '.join(BACKENDS)}")
         if self.estimate not in (None, *ESTIMATES):
@@ -160,9 +184,10 @@ def make_backend(opts: RunOptions) -> tuple[Backend, object]:
 
     cal = load_calibration(opts.calibration) if opts.calibration else None
     if opts.backend == "sim":
-        from ccrobot.runtime.sim import SimBackend
+        from ccrobot.runtime.sim import Faults, SimBackend
 
-        b = SimBackend(opts.protocol, seed=opts.seed, realtime=opts.realtime)
+        faults = Faults.from_specs(opts.faults) if opts.faults else None
+        b = SimBackend(opts.protocol, seed=opts.seed, realtime=opts.realtime, faults=faults)
         return b, cal or b.calibration
     if opts.backend == "replay":
         from ccrobot.runtime.replay import ReplayBackend
@@ -232,7 +257,7 @@ def make_estimator(opts: RunOptions, backend: Backend, robot, cal=None) -> tuple
     rest = (backend.known_tension if backend.known_tension is not None
             else getattr(cal, "known_state_tension", None))  # fmt: skip
     options = _contact_options(opts, backend)
-    if not backend.realtime:  # every frame, inline: deterministic
+    if not backend.live:  # offline: every frame, inline, deterministic
         return ContactFromTensions(contact_cls(robot, **options), rest_tension=rest), kind
     # real time: the estimator (milliseconds per update) in a child process, newest frame
     from ccrobot.runtime.contact_worker import ProcessWorker
@@ -259,7 +284,7 @@ def _contact_options(opts: RunOptions, backend: Backend) -> dict:
             protocol = None
         d = (meta.get("truth") or {}).get("drive")
         drive = Drive(**d) if isinstance(d, dict) else (Drive() if protocol else None)
-    kw = {}
+    kw = {} if opts.estimate_method is None else {"method": opts.estimate_method}
     if protocol is not None and protocol.load_g > 0:
         kw["rest_force"] = np.asarray(protocol.tip_force, dtype=float)
     if drive is not None:
@@ -284,26 +309,32 @@ def _contact_estimator_class():
     return ContactEstimator
 
 
-def run_session(opts: RunOptions, *, stop: threading.Event | None = None) -> LoopStats:
+def run_session(
+    opts: RunOptions, *, stop: threading.Event | None = None, sinks: tuple = ()
+) -> LoopStats:
     """Run one session as ``opts`` says; returns the loop statistics.
 
-    SIGINT and SIGTERM (in the main thread) end the run cleanly: the log is flushed and
-    marked complete. A SIGKILL leaves the log readable up to its last flush.
+    ``sinks``: more per-frame subscribers ``f(estimate, stats)`` beside the view (see
+    :func:`~ccrobot.runtime.loop.run_loop`). SIGINT and SIGTERM (in the main thread) end the run cleanly: the log is flushed and
+    marked complete, and ``stats.stop_signal`` names the signal (the CLI exits 130 / 143).
+    A SIGKILL leaves the log readable up to its last flush.
     """
     stop = stop or threading.Event()
     backend, cal = make_backend(opts)
     robot = _load_robot(opts, backend)
-    # real time: the tare on a worker thread (the loop keeps its period); otherwise in the
-    # loop, so that as-fast-as-possible runs and replays are deterministic
-    tensions = TensionStage(cal, known_tension=backend.known_tension, background=backend.realtime)
+    # live: the tare on a worker thread (the loop keeps its period); offline in the loop,
+    # so that as-fast-as-possible runs and replays (at any speed) are deterministic
+    tensions = TensionStage(cal, known_tension=backend.known_tension, background=backend.live)
     estimator, estimate_kind = make_estimator(opts, backend, robot, cal)
     try:
-        return _run_session(opts, stop, backend, cal, robot, tensions, estimator, estimate_kind)
+        return _run_session(opts, stop, backend, cal, robot, tensions, estimator, estimate_kind,
+                            tuple(sinks))  # fmt: skip
     finally:
         estimator.close()  # a contact worker process ends with the session, whatever happens
 
 
-def _run_session(opts, stop, backend, cal, robot, tensions, estimator, estimate_kind) -> LoopStats:
+def _run_session(opts, stop, backend, cal, robot, tensions, estimator, estimate_kind,
+                 sinks) -> LoopStats:  # fmt: skip
     # warm up before the clock starts: compiled paths loaded, warm start at the rest state
     home = backend.known_tension if backend.known_tension is not None else cal.known_state_tension
     if estimate_kind == "shape":  # (the contact estimator solves at construction)
@@ -323,24 +354,35 @@ def _run_session(opts, stop, backend, cal, robot, tensions, estimator, estimate_
         "known_tension_N": None if backend.known_tension is None else list(backend.known_tension),
         "scheduling": scheduling,
         "estimate": estimate_kind,
+        "safe_state": opts.safe_state,
+        "faults": list(opts.faults),
         "rig": getattr(getattr(backend, "rig", None), "name", None),
         "calibration": _calibration_name(opts, backend),
         "description": "ccrobot run: runtime log (gauges, encoder, F/T, setpoints written back)",
     }
     if opts.backend == "replay" and "twin_unit_seed" not in backend.recording.meta:
         meta["twin_unit_seed"] = backend.recording.meta.get("seed")
-    log = SessionLog(opts.log, meta, flush_period_s=opts.flush_period_s) if opts.log else None
-    subscribers = ()
+    log = None
+    if opts.log:
+        log = SessionLog(opts.log, meta, flush_period_s=opts.flush_period_s,
+                         replace_partial=opts.replace_partial)  # fmt: skip
+    subscribers = sinks
     view = None
     if opts.view:
         from ccrobot.runtime.view import LiveView
 
         view = LiveView(robot.length, host=opts.view_host, port=opts.view_port, robot=robot)
-        subscribers = (view,)
+        subscribers = (view, *sinks)
     handlers = {}
+    signalled: list[int] = []
+
+    def on_signal(signum, _frame):
+        signalled.append(int(signum))
+        stop.set()
+
     if threading.current_thread() is threading.main_thread():
         for sig in (signal.SIGINT, signal.SIGTERM):
-            handlers[sig] = signal.signal(sig, lambda *_: stop.set())
+            handlers[sig] = signal.signal(sig, on_signal)
     setpoints = None
     if opts.backend == "sim":
         setpoints = lambda reading: backend.protocol_setpoints()  # noqa: E731
@@ -360,6 +402,8 @@ def _run_session(opts, stop, backend, cal, robot, tensions, estimator, estimate_
                 stop=stop.is_set,
                 watchdog=watchdog_for(opts, backend),
                 gc_period_s=opts.gc_period_s,
+                safe_state=opts.safe_state,
+                estimate_every=opts.estimate_every,
             )
     finally:
         sys.setswitchinterval(switch)
@@ -367,6 +411,8 @@ def _run_session(opts, stop, backend, cal, robot, tensions, estimator, estimate_
             signal.signal(sig, h)
         if view is not None:
             view.close()
+    if signalled:
+        stats.stop_signal = signalled[0]
     if log is not None:
         log.close({"stats": {k: v for k, v in stats.as_dict().items() if k != "safe_state_events"}})
     return stats
