@@ -41,7 +41,7 @@ def test_first_run_notice_on_a_cold_cache_and_not_on_a_warm_one(tmp_path):
     assert cold.stderr.count(NOTICE) == 1 and NOTICE not in cold.stdout
     assert cold.stderr.splitlines()[0].startswith(f"ccrobot: {NOTICE}, about ")
     kernel = _numba_cache.kernel_folder(tmp_path, PACKAGE) / "k-1.py311.nbi"
-    kernel.parent.mkdir(parents=True)
+    kernel.parent.mkdir(parents=True, exist_ok=True)  # the cold run may have made it
     kernel.write_bytes(b"")
     warm = _run(["solve", "--robot", "no-such-robot", "--tension", "C1=1"], tmp_path)
     assert warm.returncode == 2 and NOTICE not in warm.stderr
