@@ -43,9 +43,15 @@ def _arc_mm(points: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
 
 
-def _grid(n: int):
-    ncol = min(3, n)
-    return -(-n // ncol), ncol
+def _panels(run: Table2Run, plt, row_height: float):
+    """(the cases in order, figure, axes): one panel per case, three to a row, shared y."""
+    cases = list(dict.fromkeys(s.case for s in run.scores))
+    ncol = min(3, len(cases))
+    nrow = -(-len(cases) // ncol)
+    fig, axes = plt.subplots(
+        nrow, ncol, figsize=(3.0 * ncol, row_height * nrow + 0.6), squeeze=False, sharey=True
+    )
+    return cases, fig, axes
 
 
 def _legend(fig, axes) -> None:
@@ -76,11 +82,7 @@ def _clip_note(ax, top: float, worst: float, model: str) -> None:
 
 
 def _backbone_errors(run: Table2Run, out: Path, plt) -> None:
-    cases = list(dict.fromkeys(s.case for s in run.scores))
-    nrow, ncol = _grid(len(cases))
-    fig, axes = plt.subplots(
-        nrow, ncol, figsize=(3.0 * ncol, 2.5 * nrow + 0.6), squeeze=False, sharey=True
-    )
+    cases, fig, axes = _panels(run, plt, 2.5)
     curves = []
     for ax, case in zip(axes.flat, cases, strict=False):
         s = run.sessions[case]
@@ -114,11 +116,7 @@ def _backbone_errors(run: Table2Run, out: Path, plt) -> None:
 
 
 def _tip_errors_over_travel(run: Table2Run, out: Path, plt) -> None:
-    cases = list(dict.fromkeys(s.case for s in run.scores))
-    nrow, ncol = _grid(len(cases))
-    fig, axes = plt.subplots(
-        nrow, ncol, figsize=(3.0 * ncol, 2.3 * nrow + 0.6), squeeze=False, sharey=True
-    )
+    cases, fig, axes = _panels(run, plt, 2.3)
     curves = []
     for ax, case in zip(axes.flat, cases, strict=False):
         for sc in run.scores:
