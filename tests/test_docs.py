@@ -51,3 +51,14 @@ def test_docstring_examples(name):
 
 def test_modules_with_examples_exist():
     assert set(MODULES_WITH_EXAMPLES) - {"ccrobot"} <= set(ALL_MODULES)
+
+
+def test_readme_robot_file_loads(tmp_path):
+    """The README's "Your own robot" file is a valid robot file as written (eight cables)."""
+    text = (ROOT / "README.md").read_text()
+    (block,) = re.findall(r"```toml\n(.*?)```", text, flags=re.S)
+    path = tmp_path / "my-robot.toml"
+    path.write_text(block)
+    robot = ccrobot.load_robot(str(path))
+    assert robot.name == "my-robot" and len(robot.segments) == 1
+    assert len(robot.cables.angles) == 8
