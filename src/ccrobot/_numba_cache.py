@@ -79,6 +79,17 @@ def _module_file(root: Path, parts: tuple[str, ...]) -> Path | None:
     return None
 
 
+def _statements(body):
+    """Every statement of a body, nested bodies (functions, classes, branches, loops, with,
+    try) included: where an import statement can stand; expressions are not visited."""
+    for node in body:
+        yield node
+        for field in ("body", "orelse", "finalbody", "handlers", "cases"):
+            inner = getattr(node, field, None)
+            if inner:
+                yield from _statements(inner)
+
+
 @lru_cache(maxsize=4096)
 def _direct_dependencies(root: Path, path: Path, mtime_ns: int) -> frozenset[Path]:
     """Package modules that ``path`` imports directly (any import statement in the file)."""
@@ -86,7 +97,7 @@ def _direct_dependencies(root: Path, path: Path, mtime_ns: int) -> frozenset[Pat
     here = path.relative_to(root).parts[:-1]  # the package the file belongs to
     found: set[Path] = set()
     tree = ast.parse(path.read_bytes(), filename=str(path))
-    for node in ast.walk(tree):
+    for node in _statements(tree.body):
         if isinstance(node, ast.Import):
             for alias in node.names:
                 parts = tuple(alias.name.split("."))

@@ -78,6 +78,8 @@ class Fault(enum.Enum):
     EL3164_ERROR = "el3164_error"  #: gauge sample flagged (error bit, range, saturation, PDO)
     PLC_NOT_ANSWERING = "plc_not_answering"  #: an ADS request failed, or none answered in time
     LOOP_OVERRUN = "loop_overrun"  #: a host loop iteration, or a run of them, too long
+    NON_FINITE = "non_finite"  #: a NaN or infinite value from a source (wrench, encoder)
+    PLC_ERROR = "plc_error"  #: the PLC answered with its error bit set
 
 
 @dataclass(frozen=True)
@@ -115,7 +117,9 @@ class WatchdogConfig:
     stale_after_s : float
         A source is stale when its newest sample is older than this, s (default 30 ms).
     startup_grace_s : float
-        Extra time a source has for its first sample after construction or reset, s.
+        Extra time a source has for its first sample after construction or reset, s; the
+        loop-overrun checks start after it too (the first iterations of a run warm caches
+        and page in code: counted as deadline misses, never a trip).
     max_loss_rate : float
         Trip when ``lost / (received + lost)`` over the last ``loss_window`` packets exceeds it.
     loss_window : int
@@ -130,7 +134,12 @@ class WatchdogConfig:
     max_consecutive_misses : int
         Trip after this many deadline misses in a row.
     max_iteration_s : float
-        Trip when a single iteration takes longer than this, s.
+        Trip when a single iteration's own work takes longer than this, s: its CPU time
+        when the caller gives it (a slow stage), else its wall time.
+    max_stall_s : float
+        Trip when a single iteration takes longer than this in wall time, s (the host did
+        not run the loop: on a shared machine the OS takes the CPU away for tens of ms, so
+        this is on the scale of the PLC's heartbeat watch, not of the period).
     el3164_fault_flags : int
         Mask of ``ccrobot.sensing.el3164.FLAG_*`` that trip.
     """
@@ -145,6 +154,7 @@ class WatchdogConfig:
     max_consecutive_misses: int = 10
     max_iteration_s: float = 0.020
     el3164_fault_flags: int = EL3164_FAULT_FLAGS
+    max_stall_s: float = 0.100
 
     def __post_init__(self):
         _check_range("stale_after_s", self.stale_after_s, 1e-4, 10.0, " s")
@@ -157,6 +167,7 @@ class WatchdogConfig:
         _check_range("max_consecutive_misses", self.max_consecutive_misses, 1, 1_000_000)
         _check_range("max_iteration_s", self.max_iteration_s, self.loop_period_s, 60.0, " s")
         _check_range("el3164_fault_flags", self.el3164_fault_flags, 0, 0xFF)
+        _check_range("max_stall_s", self.max_stall_s, self.loop_period_s, 60.0, " s")
 
 
 class Watchdog:
@@ -211,6 +222,7 @@ class Watchdog:
         self._last_sample = {s: t + self.config.startup_grace_s for s in self._sources}
         self._has_sample = dict.fromkeys(self._sources, False)
         self._last_plc_answer = t + self.config.startup_grace_s
+        self._loop_armed_at = t + self.config.startup_grace_s
         self._loss = {}
         self._misses = 0
 
@@ -322,21 +334,57 @@ class Watchdog:
             return self.tripped
         return self._trip(Fault.PLC_NOT_ANSWERING, "plc", t, detail or "ADS request failed")
 
-    def note_loop(self, start: float, end: float) -> SafeState | None:
-        """A host loop iteration ran from ``start`` to ``end``, s."""
+    def note_values(self, source: str, values, t: float | None = None) -> SafeState | None:
+        """New values of ``source`` (any shape, e.g. a wrench (6,) or capstan travel (4,));
+        a NaN or infinite one trips at once (an unflagged NaN would reach the estimate)."""
+        v = np.asarray(values, dtype=float)
+        if math.isfinite(float(v.sum())):  # NaN or inf anywhere makes the sum non-finite
+            return self.tripped
+        bad = np.flatnonzero(~np.isfinite(v.ravel()))
+        return self._trip(
+            Fault.NON_FINITE,
+            source,
+            self._now(t),
+            f"value {int(bad[0])} is {v.ravel()[bad[0]]} ({bad.size} non-finite of {v.size})",
+        )
+
+    def note_plc_error(self, t: float | None = None, detail: str = "") -> SafeState | None:
+        """The PLC answered with its error bit set (trips at once)."""
+        return self._trip(Fault.PLC_ERROR, "plc", self._now(t), detail or "PLC error bit set")
+
+    def note_loop(self, start: float, end: float, cpu: float | None = None) -> SafeState | None:
+        """A host loop iteration ran from ``start`` to ``end``, s, using ``cpu`` s of its
+        thread's CPU time (None: not measured; the wall time is judged instead).
+
+        The work (``cpu``, else the wall time) is judged against ``loop_period_s`` (a run of
+        ``max_consecutive_misses``) and ``max_iteration_s``; the wall time against
+        ``max_stall_s``. ``deadline_misses`` counts wall times over the period."""
         duration = float(end) - float(start)
+        work = duration if cpu is None else float(cpu)
         if duration > self.config.loop_period_s:
             self.deadline_misses += 1
+        if work > self.config.loop_period_s:
             self._misses += 1
         else:
             self._misses = 0
-        if duration > self.config.max_iteration_s:
+        if float(end) < self._loop_armed_at:
+            self._misses = 0  # the start-up grace: counted, never a trip
+            return self.tripped
+        if work > self.config.max_iteration_s:
+            what = "iteration took" if cpu is None else "iteration's work took"
             return self._trip(
                 Fault.LOOP_OVERRUN,
                 "loop",
                 float(end),
-                f"iteration took {duration * 1e3:.1f} ms > "
-                f"{self.config.max_iteration_s * 1e3:.1f} ms",
+                f"{what} {work * 1e3:.1f} ms > {self.config.max_iteration_s * 1e3:.1f} ms",
+            )
+        if duration > self.config.max_stall_s:
+            return self._trip(
+                Fault.LOOP_OVERRUN,
+                "loop",
+                float(end),
+                f"iteration stalled {duration * 1e3:.1f} ms (wall) > "
+                f"{self.config.max_stall_s * 1e3:.1f} ms",
             )
         if self._misses >= self.config.max_consecutive_misses:
             return self._trip(
