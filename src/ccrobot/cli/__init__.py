@@ -62,9 +62,10 @@ EXIT_NO_ESTIMATE = 5  # ``run``: no valid estimate
 EXIT_INTERNAL = 70  # EX_SOFTWARE of sysexits.h
 EXIT_INTERRUPTED = 130
 EXIT_TERMINATED = 143  # ``run`` ended by SIGTERM (128 + 15)
-#: The first-run notice's estimate of a full kernel compile [s]: `ccrobot demo` on a fresh
-#: clone of the 2-core development machine, idle (docs/cli.md, "The first-run notice").
-FIRST_COMPILE_S = 60
+#: The first-run notice's estimate of the compile [s]: `ccrobot demo` on a fresh clone of the
+#: 2-core development machine spent 22 s of CPU compiling (108 s of wall time at a load of
+#: 15-18 from other jobs); rounded up for an idle machine (docs/cli.md, "The first-run notice").
+FIRST_COMPILE_S = 30
 #: Longest error message printed (characters); longer ones are cut with a count.
 MAX_MESSAGE = 1000
 
