@@ -51,12 +51,12 @@ def elastica_tip(Fr, Fz, M):
         return [dr, dz, _kappa(m, *LAW), -dz * Fr + dr * Fz]  # m(s) = M + (P_tip - P(s)) x F
 
     def end(m0):
-        sol = solve_ivp(rhs, (0.0, H), [0.0, 0.0, 0.0, m0], rtol=1e-11, atol=1e-14,
-                        method="DOP853")
+        sol = solve_ivp(rhs, (0.0, H), [0.0, 0.0, 0.0, m0], rtol=1e-11, atol=1e-14, method="DOP853")
         return sol.y[:, -1]
 
-    m0 = brentq(lambda m0: end(m0)[3] - M, M - 0.5 * abs(M) - 1e-6, M + 0.5 * abs(M) + 1e-6,
-                xtol=1e-15)
+    m0 = brentq(
+        lambda m0: end(m0)[3] - M, M - 0.5 * abs(M) - 1e-6, M + 0.5 * abs(M) + 1e-6, xtol=1e-15
+    )
     return end(m0)[:3]
 
 
@@ -66,8 +66,14 @@ def fast_tip(Fr, Fz, M, mean=mean_bending_moment.py_func):
     state = np.array([0.0, H, 0.0])
     for _ in range(200):
         EI = secant_stiffness.py_func(mean(Fr, Fz, M, *state), *LAW)
-        y, th, xa, ok = beam_response.py_func(Fr * H * H / EI, Fz * H * H / EI, M * H / EI,
-                                              W * W / (12 * H * H) * EI / EI0, phi, VARIANT_H)
+        y, th, xa, ok = beam_response.py_func(
+            Fr * H * H / EI,
+            Fz * H * H / EI,
+            M * H / EI,
+            W * W / (12 * H * H) * EI / EI0,
+            phi,
+            VARIANT_H,
+        )
         assert ok
         new = np.array([y * H, H * (1 + xa), th])
         if np.max(np.abs(new - state)) < 1e-15:

@@ -105,3 +105,25 @@ def test_carries_key_in_robot_file(tmp_path):
                                  'rpy_deg = [0.0, 0.0, 0.0]\ncarries = "everything"'))
     with pytest.raises(ValueError, match="carries"):
         ccrobot.load_robot(path)
+
+
+def test_the_cables_moment_arm_at_the_entry_is_radial(single):
+    """docs/model.md section 7: the paper's moment equation of the contact-location step
+    writes each cable's arm at the entry as (d_c / 2) [-sin phi, cos phi, 0] (tangential);
+    the cable enters at (d_c / 2) [cos phi, sin phi, 0], and the sensed moment is that
+    radial arm's. For one cable at T the two readings differ by sqrt(2) (d_c / 2) T:
+    17.5 N mm for C1 = 9.5 N."""
+    model = model_arrays(single)
+    t = tensions(C1=9.5)
+    res = ccrobot.solve(single, t)
+    radial = _drive_wrench(single, t)
+    np.testing.assert_allclose(res.sensed_wrench, radial, atol=1e-12)  # [N, N m]
+    phi = np.asarray(single.cables.angles)  # [rad]
+    rc = np.linalg.norm(model.node_local[0, 0, :2])  # [m] the pitch radius
+    assert rc == pytest.approx(1.3e-3, abs=1e-12)
+    d = cable_entry_directions(single)
+    tangential = sum(np.cross(rc * np.array([-np.sin(p), np.cos(p), 0.0]), T * da)
+                     for p, T, da in zip(phi, t, d, strict=True))
+    gap = np.linalg.norm(radial[3:] - tangential) * 1e3  # [N mm]
+    assert gap == pytest.approx(np.sqrt(2) * 1.3 * 9.5, abs=1e-9)
+    assert gap == pytest.approx(17.5, abs=0.05)

@@ -54,8 +54,30 @@ def cmd_bench_estimate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bench_envelope(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from ccrobot.bench.envelope import plot_strain_envelope, strain_envelope
+    from ccrobot.files import check_output_folder, check_outputs
+    from ccrobot.robot import load_robot
+
+    robot = load_robot(args.robot)
+    out = check_output_folder(args.out)
+    png = Path(out) / "strain-envelope.png"
+    check_outputs([png], force=args.force)
+    out.mkdir(parents=True, exist_ok=True)
+    env = strain_envelope(robot)
+    plot_strain_envelope(env, png)
+    print(f"{robot.name}: one segment-A cable 0-9.5 N x one segment-B cable 0-4.3 N, "
+          f"{env.peak_strain.size} combinations, all converged: {bool(env.converged.all())}")
+    print(f"past the {env.strain_limit * 100:g} % limit: {env.fraction_exceeding * 100:.1f} % "
+          f"of the combinations, worst {env.worst * 100:.1f} %; figure {png}")
+    return 0
+
+
 def add_bench_parser(sub) -> None:
-    """Register ``bench speed``, ``bench sensing``, ``bench runtime`` and ``bench estimate``."""
+    """Register ``bench speed``, ``bench sensing``, ``bench runtime``, ``bench estimate`` and
+    ``bench envelope``."""
     p = sub.add_parser("bench", help="benchmarks")
     bench = p.add_subparsers(dest="bench", metavar="BENCH")
     bench.required = True
@@ -81,5 +103,12 @@ def add_bench_parser(sub) -> None:
     q.add_argument("--frames", type=int, default=2000, help="timed updates (default 2000)")
     q.add_argument("--seed", type=int, default=1)
     q.set_defaults(func=cmd_bench_estimate)
+    q = bench.add_parser("envelope", help="peak strain over two-cable tension sets (one "
+                                          "segment-A x one segment-B cable): the strain-safe "
+                                          "envelope figure")
+    q.add_argument("--robot", default="dual", help="robot (default dual)")
+    q.add_argument("--out", default=".", help="folder for strain-envelope.png (default .)")
+    q.add_argument("--force", action="store_true", help="replace an existing figure")
+    q.set_defaults(func=cmd_bench_envelope)
 
 

@@ -4,7 +4,8 @@ status, and the per-beam loop reference.
 Modules: :mod:`~ccrobot.statics.solver` (Solver, solve), :mod:`~ccrobot.statics.loads`
 (Contact, tensions), :mod:`~ccrobot.statics.result` (StaticsResult),
 :mod:`~ccrobot.statics.status` (Status and the table of codes), :mod:`~ccrobot.statics.model`
-(the robot as solver arrays), :mod:`~ccrobot.statics.loop` (the per-beam reference); private:
+(the robot as solver arrays), :mod:`~ccrobot.statics.loop` (the per-beam reference),
+:mod:`~ccrobot.statics.strain_scale` (the strain-safe scale of a tension set); private:
 ``_kernel`` (compiled Algorithm 1), ``_entry`` (flat-buffer entry points), ``_layout`` (the
 one definition of the flat buffers).
 """
@@ -28,6 +29,7 @@ from ccrobot.statics.status import (
     STATUS_REASONS,
     Status,
 )
+from ccrobot.statics.strain_scale import ScaleStatus, StrainSafeScale, strain_safe_scale
 
 
 def model_arrays(robot) -> ModelArrays:
@@ -38,5 +40,6 @@ def model_arrays(robot) -> ModelArrays:
 __all__ = ["BEAM_ANGLE_LIMIT", "BUCKLED", "CONVERGED", "DIVERGED", "FRICTION_RUNAWAY",
            "MAX_ITERATIONS", "NON_FINITE", "NO_EQUILIBRIUM_ON_LOAD_PATH", "RIM_CONTACT_FAILED",
            "SHOOTING_FAILED", "STATUS_NAMES", "STATUS_REASONS", "Contact", "ModelArrays",
-           "Solver", "StaticsResult", "Status", "cable_entry_directions", "model_arrays",
-           "model_arrays_from_robot", "solve", "solver_for"]
+           "ScaleStatus", "Solver", "StaticsResult", "Status", "StrainSafeScale",
+           "cable_entry_directions", "model_arrays", "model_arrays_from_robot", "solve",
+           "solver_for", "strain_safe_scale"]

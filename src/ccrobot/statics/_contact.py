@@ -27,6 +27,10 @@ from ccrobot.beams.tbcm import VARIANT_BCM, VARIANT_EB, beam_coefficients, beam_
 from ccrobot.cables import spans_with_memory
 
 _FAST = {"nsz", "arcp", "contract", "reassoc"}
+_HALF_PI = 0.5 * math.pi
+#: A state whose rim gap is below this fraction of the straight notch gap counts as (nearly)
+#: closed: a buckling open response is then solved with the rims.
+NEAR_CLOSED = 0.1
 
 # beam_with_rims return codes
 RIM_OK = 0
@@ -184,6 +188,15 @@ def beam_with_rims(Fr, Fz, Mb, state, bm, material, variant):
     h = bm[1]
     y, th, xa, ok, EI, _ = _response(Fr, Fz, Mb, state, 0.0, 1.0, bm, material, variant)
     if not ok:
+        # The open beam would buckle under this compression. With its notch closed (or
+        # nearly) in the state, the rims share the compression: solve the rim force on the
+        # state's side, from a gap of minus the notch gap at N = 0 (a placeholder: the open
+        # beam has no response there). Else, or if that fails, the safeguarded step.
+        side = 1.0 if state[2] >= 0.0 else -1.0
+        if state[2] != 0.0 and rim_gap(state[1], state[2], side, bm) <= NEAR_CLOSED * bm[9]:
+            r = _rim_force(Fr, Fz, Mb, state, side, -bm[9], EI, bm, material, variant)
+            if r[5] == RIM_OK:
+                return r
         p = Fz * h * h / EI
         f = Fr * h * h / EI
         m = Mb * h / EI
@@ -202,19 +215,38 @@ def beam_with_rims(Fr, Fz, Mb, state, bm, material, variant):
     g0 = rim_gap(z, th, side, bm)
     if not (g0 < 0.0):  # open, or not finite (the map reports that as NON_FINITE)
         return y, th, xa, EI, 0.0, RIM_OK
-    # bracket the rim force: the gap opens as N grows (an opening moment and tension)
+    return _rim_force(Fr, Fz, Mb, state, side, g0, EI, bm, material, variant)
+
+
+@njit(cache=True, fastmath=_FAST, error_model="numpy")
+def _rim_force(Fr, Fz, Mb, state, side, g0, EI, bm, material, variant):
+    """The rim force N >= 0 on rim ``side`` that holds the gap at 0, from the gap g0 < 0 at
+    N = 0 and the secant stiffness EI there; returns beam_with_rims' tuple."""
+    h = bm[1]
+    # bracket the rim force: the gap opens as N grows (an opening moment and tension). A
+    # response bent past pi/2 is outside the beam model (near buckling on the plateau's soft
+    # secant stiffness; its gap wraps with sin theta): bent that far open, the root lies below
+    # (halve toward n_lo); that far closed, above (double, as for a buckled response). A
+    # response the load-stiffness polynomial cannot give under tension (p^2 Q at a large
+    # rim force) also lies above the root.
     tol = 1e-13 * h
     n_lo = 0.0
     g_lo = g0
     n_hi = -g0 * EI / (bm[8] * bm[8] * h)
     g_hi = -1.0
+    y = th = xa = 0.0
     for _ in range(60):
         y, th, xa, ok, EI, g_hi = _response(Fr, Fz, Mb, state, n_hi, side, bm, material,
                                             variant)
-        if ok and g_hi >= 0.0:
+        valid = ok and abs(th) <= _HALF_PI
+        if (not ok and Fz + n_hi > 0.0) or (ok and not valid and side * th < 0.0):
+            n_hi = 0.5 * (n_lo + n_hi)
+            g_hi = -1.0
+            continue
+        if valid and g_hi >= 0.0:
             break
-        n_lo = n_hi if ok else n_lo
-        g_lo = g_hi if ok else g_lo
+        n_lo = n_hi if valid else n_lo
+        g_lo = g_hi if valid else g_lo
         n_hi *= 2.0
     if not (g_hi >= 0.0):
         return y, th, xa, EI, 0.0, RIM_FAILED

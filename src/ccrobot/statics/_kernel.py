@@ -50,6 +50,7 @@ from ccrobot.numerics import (
     scale_loads,
 )
 from ccrobot.statics._contact import (
+    RIM_BUCKLED,
     RIM_FAILED,
     beam_contact_load,
     beam_with_rims,
@@ -221,23 +222,19 @@ def _iteration_map(x, loads_in, model, variant, work):
         y, th, xa, ok = beam_response(f, p, m, ea, beam[i, 5], variant)
         N = 0.0
         lever = 0.0
-        if not ok:
-            # The iterate's loads would buckle this beam (typically the first iterate from
-            # straight: full compression and moment before any deflection relieves them).
-            # Take a safeguarded step with the axial load halved until the beam is stable,
-            # and flag the iterate: a fixed point reached with a flagged beam is rejected.
-            code = _MAP_BUCKLED
-            for _ in range(60):
-                p *= 0.5
-                y, th, xa, ok = beam_response(f, p, m, ea, beam[i, 5], variant)
-                if ok:
-                    break
-        elif xa * h + beam[i, 9] - beam[i, 8] * abs(th) <= 0.0:
+        if not ok or xa * h + beam[i, 9] - beam[i, 8] * abs(th) <= 0.0:
             # the notch may close (|sin th| <= |th|; exact for dL = 0, conservative else):
-            # the response with its rims as a unilateral contact
+            # the response with its rims as a unilateral contact. If the iterate's loads
+            # would buckle the open beam (typically the first iterate from straight: full
+            # compression and moment before any deflection relieves them), the rims of a
+            # notch closed in the state share the compression; else beam_with_rims takes a
+            # safeguarded step (axial load halved until the beam is stable) and the iterate
+            # is flagged: a fixed point reached with a flagged beam is rejected.
             y, th, xa, EI, N, rim = beam_with_rims(Fr, Fz, Mb, x[i], beam[i], material,
                                                    variant)
-            if rim == RIM_FAILED and code == _MAP_OK:
+            if rim == RIM_BUCKLED:
+                code = _MAP_BUCKLED
+            elif rim == RIM_FAILED and code == _MAP_OK:
                 code = _MAP_RIM_FAILED
             # the moment arm of the rim force about the beam tip (x in the bending frame)
             lever = ((1.0 if th >= 0.0 else -1.0) * beam[i, 8] * math.cos(x[i, 2])

@@ -24,6 +24,7 @@ from ccrobot.kinematics import (
     transform_from_translation,
 )
 from ccrobot.numerics import CONTINUATION_FIRST_STEP, CONTINUATION_MAX_STEPS, next_load_step
+from ccrobot.statics._contact import NEAR_CLOSED
 from ccrobot.statics.loads import external_load_slots, validate_tensions
 from ccrobot.statics.model import (
     B_ALPHA,
@@ -136,8 +137,67 @@ def beam_with_rims(model: ModelArrays, i: int, load: np.ndarray, state: np.ndarr
         y, th, xa, ok = _beam_response(f, p, m, ea, b[B_PHI], variant)
         return (f, p, m, ea), (y, th, xa), ok
 
+    def rim_force(side: float, gap: float):
+        """(response, failed, N): the rim force holding the gap at 0 from the gap at N = 0;
+        the same bracket and Illinois steps as the compiled kernel
+        (ccrobot.statics._contact._rim_force)."""
+
+        def g(N: float) -> float:
+            _, (y_, th_, xa_), ok_ = response(N, side)
+            return rim_gap(model, i, h * (1 + xa_), th_, side) if ok_ else math.nan
+
+        n_lo, g_lo = 0.0, gap
+        n_hi = -gap * model_ei(model, i, load, state) / (b[B_RIM] ** 2 * h)
+        y = th = xa = 0.0
+        for _ in range(60):
+            _, (y, th, xa), ok_hi = response(n_hi, side)
+            g_hi = rim_gap(model, i, h * (1 + xa), th, side) if ok_hi else math.nan
+            valid = ok_hi and abs(th) <= math.pi / 2  # past pi/2: outside the beam model
+            if (not ok_hi and load[1] + n_hi > 0) or (ok_hi and not valid and side * th < 0):
+                # that far open, or no response under a large tension: the root lies below
+                n_hi = 0.5 * (n_lo + n_hi)
+                g_hi = math.nan
+                continue
+            if valid and g_hi >= 0:
+                break
+            if valid:
+                n_lo, g_lo = n_hi, g_hi
+            n_hi *= 2
+        if not g_hi >= 0:
+            return np.array([y * h, h * (1 + xa), th]), True, 0.0
+        keep, n = 0, n_hi
+        failed = True
+        for _ in range(100):
+            n = n_hi - g_hi * (n_hi - n_lo) / (g_hi - g_lo)
+            gn = g(n)
+            if math.isnan(gn):
+                break
+            if abs(gn) < 1e-13 * h:
+                failed = False
+                break
+            if gn > 0:
+                n_hi, g_hi = n, gn
+                if keep == 1:
+                    g_lo *= 0.5
+                keep = 1
+            else:
+                n_lo, g_lo = n, gn
+                if keep == -1:
+                    g_hi *= 0.5
+                keep = -1
+        _, (y, th, xa), _ = response(n, side)
+        return np.array([y * h, h * (1 + xa), th]), failed, n
+
     nrm, (y, th, xa), ok = response(0.0, 1.0)
-    if not ok:  # safeguarded step for a buckling iterate
+    if not ok:
+        # the open beam buckles: with its notch (nearly) closed in the state, the rims share
+        # the compression (gap -notch_gap at N = 0, a placeholder); else a safeguarded step
+        side = 1.0 if th_state >= 0 else -1.0
+        if th_state != 0 and (rim_gap(model, i, state[1], th_state, side)
+                              <= NEAR_CLOSED * b[B_GAP]):
+            resp, failed, n = rim_force(side, -b[B_GAP])
+            if not failed:
+                return resp, False, False, n
         f, p, m, ea = nrm
         for _ in range(60):
             p *= 0.5
@@ -149,47 +209,8 @@ def beam_with_rims(model: ModelArrays, i: int, load: np.ndarray, state: np.ndarr
     gap = rim_gap(model, i, h * (1 + xa), th, side)
     if not gap < 0:  # open, or not finite (reported as NON_FINITE)
         return np.array([y * h, h * (1 + xa), th]), False, False, 0.0
-
-    def g(N: float) -> float:
-        _, (y_, th_, xa_), ok_ = response(N, side)
-        return rim_gap(model, i, h * (1 + xa_), th_, side) if ok_ else math.nan
-
-    # the rim force that closes the gap exactly: the same bracket and Illinois steps as
-    # the compiled kernel (ccrobot.statics._contact.beam_with_rims)
-    n_lo, g_lo = 0.0, gap
-    n_hi = -gap * model_ei(model, i, load, state) / (b[B_RIM] ** 2 * h)
-    g_hi = g(n_hi)
-    for _ in range(60):
-        if g_hi >= 0:
-            break
-        if not math.isnan(g_hi):
-            n_lo, g_lo = n_hi, g_hi
-        n_hi *= 2
-        g_hi = g(n_hi)
-    if not g_hi >= 0:
-        return np.array([y * h, h * (1 + xa), th]), False, True, 0.0
-    keep, n = 0, n_hi
-    failed = True
-    for _ in range(100):
-        n = n_hi - g_hi * (n_hi - n_lo) / (g_hi - g_lo)
-        gn = g(n)
-        if math.isnan(gn):
-            break
-        if abs(gn) < 1e-13 * h:
-            failed = False
-            break
-        if gn > 0:
-            n_hi, g_hi = n, gn
-            if keep == 1:
-                g_lo *= 0.5
-            keep = 1
-        else:
-            n_lo, g_lo = n, gn
-            if keep == -1:
-                g_hi *= 0.5
-            keep = -1
-    _, (y, th, xa), _ = response(n, side)
-    return np.array([y * h, h * (1 + xa), th]), False, failed, n
+    resp, failed, n = rim_force(side, gap)
+    return resp, False, failed, n
 
 
 def model_ei(model: ModelArrays, i: int, load: np.ndarray, state: np.ndarray) -> float:
