@@ -17,6 +17,7 @@ from ccrobot.estimation import ContactEstimator
 from ccrobot.estimation.scoring import METRIC_KEYS, estimate_arrays, score_estimates
 from ccrobot.files import save_figure, write_text
 from ccrobot.frames import Recording, Stream, write_recording
+from ccrobot.progress import phase
 from ccrobot.robot import load_robot
 from ccrobot.twin import Drive
 
@@ -65,6 +66,10 @@ def estimate_session(
 
 
 def _figure(rec: Recording, arrays: dict, path: Path) -> None:
+    """Estimates against the truth: force and location over time, the location error against
+    the true force and location. A frame the estimator reports as no contact is drawn as no
+    contact (a mark at 0), not as the force below its threshold; a reported contact where
+    the truth has none is marked apart. Legends sit below their axes, off the data."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -74,34 +79,40 @@ def _figure(rec: Recording, arrays: dict, path: Path) -> None:
 
     t = arrays["time"]
     tr = truth_at(rec, t)
-    fig, ax = plt.subplots(2, 2, figsize=(11, 7))
-    fm = np.linalg.norm(arrays["force"], axis=1)
-    ax[0, 0].plot(t, np.linalg.norm(tr["force"], axis=1) * 1e3, "k-", lw=1, label="truth")
-    ax[0, 0].plot(t, fm * 1e3, "C0.", ms=1, label="estimate")
+    on = np.asarray(arrays["contact"], bool)
+    true_on = np.asarray(tr["in_contact"], bool)
+    fig, ax = plt.subplots(2, 2, figsize=(11, 8.2))
+    below = dict(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=4, frameon=False,
+                 fontsize=8)
+    fm = np.linalg.norm(arrays["force"], axis=1) * 1e3
     sd = np.linalg.norm(arrays["force_std"], axis=1) * 1e3
-    ax[0, 0].fill_between(t, fm * 1e3 - 1.96 * sd, fm * 1e3 + 1.96 * sd, color="C0", alpha=0.2)
-    ax[0, 0].set(xlabel="time [s]", ylabel="|F| [mN]", title="contact force")
-    ax[0, 0].legend()
-    ax[0, 1].plot(t, tr["s"] * 1e3, "k-", lw=1, label="truth")
-    ax[0, 1].plot(t, arrays["s"] * 1e3, "C1.", ms=1, label="estimate")
-    ax[0, 1].fill_between(
-        t,
-        arrays["s_low"] * 1e3,
-        arrays["s_high"] * 1e3,
-        color="C1",
-        alpha=0.2,
-        label="95 % interval",
-    )
-    ax[0, 1].set(xlabel="time [s]", ylabel="s [mm]", title="contact location")
-    ax[0, 1].legend()
+    a = ax[0, 0]
+    a.plot(t, np.linalg.norm(tr["force"], axis=1) * 1e3, "k-", lw=1, label="truth")
+    a.fill_between(t, np.maximum(fm - 1.96 * sd, 0), fm + 1.96 * sd, where=on, color="C0",
+                   alpha=0.2, label="95 % interval")
+    a.plot(t[on & true_on], fm[on & true_on], "C0.", ms=1.5, label="estimate")
+    a.plot(t[on & ~true_on], fm[on & ~true_on], "C3.", ms=2.5, label="contact where none is")
+    a.plot(t[~on], np.zeros((~on).sum()), "|", color="0.55", ms=4,
+           label="no contact reported (drawn at 0)")
+    a.set(xlabel="time [s]", ylabel="|F| [mN]", title="contact force")
+    a.legend(**below)
+    a = ax[0, 1]
+    a.plot(t, tr["s"] * 1e3, "k-", lw=1, label="truth")
+    a.fill_between(t, arrays["s_low"] * 1e3, arrays["s_high"] * 1e3, where=on, color="C1",
+                   alpha=0.2, label="95 % interval")
+    a.plot(t[on], arrays["s"][on] * 1e3, "C1.", ms=1.5, label="estimate")
+    a.set(xlabel="time [s]", ylabel="arc length s [mm]", title="contact location")
+    a.legend(**below)
     err = np.abs(arrays["s"] - tr["s"]) * 1e3
     obs = np.asarray(arrays["observable"], bool)
     ftrue = np.linalg.norm(tr["force"], axis=1) * 1e3
-    for a, x, lab in ((ax[1, 0], ftrue, "true |F| [mN]"), (ax[1, 1], tr["s"] * 1e3, "true s [mm]")):
+    for a, x, lab in ((ax[1, 0], ftrue, "true |F| [mN]"), (ax[1, 1], tr["s"] * 1e3,
+                                                          "true arc length s [mm]")):
         a.plot(x[~obs], err[~obs], ".", color="0.6", ms=2, label="not observable")
         a.plot(x[obs], err[obs], "C2.", ms=2, label="observable")
         a.set(xlabel=lab, ylabel="location error [mm]")
-        a.legend()
+        a.set_ylim(bottom=0)
+        a.legend(**below)
     fig.suptitle(f"{rec.meta.get('protocol', '')}: estimates against the truth")
     fig.tight_layout()
     save_figure(fig, path, dpi=110)
@@ -127,10 +138,38 @@ def write_estimates(
     paths.append(write_text(out / "metrics.json", json.dumps(metrics, indent=2) + "\n"))
     try:
         _figure(rec, arrays, out / "perception.png")
-        paths.append(out / "perception.png")
-    except ValueError:  # a session without the contact truth: no truth figure
-        pass
+    except ValueError:  # a session without the contact truth: the estimates alone
+        _figure_estimates(rec, arrays, out / "perception.png")
+    paths.append(out / "perception.png")
     return paths
+
+
+def _figure_estimates(rec: Recording, arrays: dict, path: Path) -> None:
+    """The estimates of a recording without a truth (a rig's log): force and location with
+    their intervals over time, valid estimates only."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = np.asarray(arrays["time"], dtype=float)
+    ok = np.asarray(arrays["valid"], dtype=bool)
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4))
+    fm = np.linalg.norm(arrays["force"], axis=1)[ok] * 1e3
+    sd = np.linalg.norm(arrays["force_std"], axis=1)[ok] * 1e3
+    ax[0].plot(t[ok], fm, "C0.", ms=1, label="estimate")
+    ax[0].fill_between(t[ok], fm - 1.96 * sd, fm + 1.96 * sd, color="C0", alpha=0.2)
+    ax[0].set(xlabel="time [s]", ylabel="|F| [mN]", title="contact force (valid estimates)")
+    ax[1].plot(t[ok], arrays["s"][ok] * 1e3, "C1.", ms=1, label="estimate")
+    ax[1].fill_between(t[ok], arrays["s_low"][ok] * 1e3, arrays["s_high"][ok] * 1e3,
+                       color="C1", alpha=0.2, label="95 % interval")  # fmt: skip
+    ax[1].set(xlabel="time [s]", ylabel="s [mm]", title="contact location")
+    for a in ax:
+        a.legend()
+    fig.suptitle(f"{rec.meta.get('rig') or rec.meta.get('protocol') or ''}: estimates (no truth)")
+    fig.tight_layout()
+    save_figure(fig, path, dpi=110)
+    plt.close(fig)
 
 
 def run_perception_experiment(
@@ -140,13 +179,16 @@ def run_perception_experiment(
     perception.csv (one row per protocol and method) in ``out``; returns the rows."""
     from ccrobot.twin import run_probe, run_protocol
 
-    sessions = {
-        "contact": run_protocol("contact", seed=seed, quick=quick),
-        "probe": run_probe(seed=seed, quick=quick, n_presses=4 if quick else 12),
-    }
+    phase(progress, "contact session", unit="truth knots")
+    sessions = {"contact": run_protocol("contact", seed=seed, quick=quick, progress=progress)}
+    phase(progress, "probe session", unit="truth knots")
+    sessions["probe"] = run_probe(
+        seed=seed, quick=quick, n_presses=4 if quick else 12, progress=progress
+    )
     rows = []
     for name, rec in sessions.items():
         for method in ("weighted", "paper"):
+            phase(progress, f"{name}, {method}", unit="frames")
             _, m = estimate_session(rec, method, every=every, progress=progress)
             rows.append({"protocol": name, "method": method, "seed": seed, **m})
     buf = io.StringIO()

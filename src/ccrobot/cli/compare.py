@@ -7,8 +7,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ccrobot.cli._parse import add_force
+from ccrobot.cli._parse import add_force, comma_list
 from ccrobot.files import check_output_folder, check_outputs
+from ccrobot.progress import Progress
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
@@ -17,17 +18,18 @@ def cmd_compare(args: argparse.Namespace) -> int:
         compare_models,
         comparison_outputs,
         default_cases,
+        timing_note,
         write_comparison,
     )
     from ccrobot.bench.matched import matched_comparison, matched_outputs, write_matched
 
-    models = [m.strip() for m in args.models.split(",") if m.strip()]
+    models = list(comma_list(args.models, "--models"))
     for m in models:
         if m not in MODELS:
             raise ValueError(f"--models: unknown model {m!r} (choose from {', '.join(MODELS)})")
     cases = default_cases()
-    if args.cases:
-        want = [c.strip() for c in args.cases.split(",") if c.strip()]
+    if args.cases is not None:
+        want = comma_list(args.cases, "--cases")
         cases = [c for c in cases if any(c.name == w or c.name.startswith(w + "-") for w in want)]
         if not cases:
             raise ValueError(f"--cases {args.cases!r}: matches no case (e.g. A, B-25g, C-0g-load)")
@@ -41,7 +43,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
     if matched_models:
         wanted += matched_outputs(out)
     check_outputs(wanted, force=args.force)
-    runs = compare_models(models, cases, steps)
+    with Progress("compare", len(models) * len(cases), "model runs") as bar:
+        runs = compare_models(models, cases, steps, progress=bar)
     paths = write_comparison(runs, out, figures=not args.no_figures, force=True)
     rates: dict = {}
     for r in runs:
@@ -54,9 +57,13 @@ def cmd_compare(args: argparse.Namespace) -> int:
             )
     for m, v in rates.items():
         print(f"{m:8s} median rate {np.median(v):9.0f} Hz (default settings)")
+    print(f"rates: wall time, one thread; {timing_note(runs)}")
     print(f"wrote {paths['csv']} and {paths['markdown']}")
     if matched_models:
-        mruns = matched_comparison(cases, matched_models, steps, quick=args.quick)
+        with Progress("compare, matched accuracy", len(matched_models) * len(cases),
+                      "model runs") as bar:
+            mruns = matched_comparison(cases, matched_models, steps, quick=args.quick,
+                                       progress=bar)
         mpaths = write_matched(mruns, out)
         print("matched accuracy (each model within 0.01 mm of its own reference):")
         by_case: dict = {}
