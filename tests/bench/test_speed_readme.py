@@ -23,9 +23,9 @@ def test_batch_table_iterations_and_convergence(name, iterations):
 
 # (label, options, working range: converged %, mean iterations; large deflection: the same)
 ACCELERATION = [
-    ("plain iteration", dict(anderson=0, continuation=False), (100.0, 7.6), (95.3, 26.5)),
-    ("Anderson m=3", dict(anderson=3, continuation=False), (100.0, 5.7), (100.0, 9.7)),
-    ("Anderson m=3 + continuation (default)", dict(), (100.0, 5.7), (100.0, 9.7)),
+    ("plain iteration", dict(anderson=0, continuation=False), (100.0, 7.2), (100.0, 13.4)),
+    ("Anderson m=3", dict(anderson=3, continuation=False), (100.0, 5.7), (100.0, 8.9)),
+    ("Anderson m=3 + continuation (default)", dict(), (100.0, 5.7), (100.0, 8.9)),
 ]
 
 

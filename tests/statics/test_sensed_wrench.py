@@ -127,3 +127,10 @@ def test_the_cables_moment_arm_at_the_entry_is_radial(single):
     gap = np.linalg.norm(radial[3:] - tangential) * 1e3  # [N mm]
     assert gap == pytest.approx(np.sqrt(2) * 1.3 * 9.5, abs=1e-9)
     assert gap == pytest.approx(17.5, abs=0.05)
+    # the demo's tensions (C1 6 N, C2 2.5 N, the others 0.3 N): 13.6 N mm
+    from ccrobot.cli.solve import DEMO_TENSIONS
+
+    td = np.array([DEMO_TENSIONS[f"C{a + 1}"] for a in range(8)])
+    arm = np.stack([np.cos(phi) - (-np.sin(phi)), np.sin(phi) - np.cos(phi), 0 * phi], axis=1)
+    dm = sum(np.cross(rc * arm[a], td[a] * d[a]) for a in range(8))
+    assert np.linalg.norm(dm) * 1e3 == pytest.approx(13.6, abs=0.05)  # [N mm]

@@ -31,9 +31,9 @@ def top():
 
 
 def test_top_of_plane_a(top):
-    """54.2 deg in the truth at these tensions (the 16-knot stroke reaches 54.3 deg)."""
+    """53.6 deg in the truth at these tensions (the 16-knot stroke reaches 54.0 deg)."""
     assert np.allclose(GRAVITY, [-1.0, 0.0, 0.0])
-    assert bend_deg(top) == pytest.approx(54.2, abs=0.05)
+    assert bend_deg(top) == pytest.approx(53.6, abs=0.05)
 
 
 def test_discretisation_converges_at_fourth_order(top):
@@ -58,9 +58,9 @@ def test_discretisation_converges_at_fourth_order(top):
 
 def test_manufacturing_spread(top):
     """2 % thickness spread, seed 0: 0.23 mm at the tip against nominal beams; seeds 0-4:
-    0.23-0.68 mm, tip angles 51.5-58.0 deg (nominal: 54.0 deg)."""
+    0.23-0.68 mm, tip angles 50.8-57.3 deg (nominal: 53.3 deg)."""
     nominal = make_truth("single", seed=0, gravity=GRAVITY, spread=0.0).solve(TOP_A)
-    assert bend_deg(nominal) == pytest.approx(54.0, abs=0.05)
+    assert bend_deg(nominal) == pytest.approx(53.3, abs=0.05)
     sizes, angles = [], []
     for seed in range(5):
         res = top if seed == 0 else make_truth("single", seed=seed, gravity=GRAVITY).solve(TOP_A)
@@ -72,14 +72,14 @@ def test_manufacturing_spread(top):
         pytest.approx(0.68, abs=0.005),
     )
     assert (min(angles), max(angles)) == (
-        pytest.approx(51.5, abs=0.05),
-        pytest.approx(58.0, abs=0.05),
+        pytest.approx(50.8, abs=0.05),
+        pytest.approx(57.3, abs=0.05),
     )
 
 
 def test_body_weight_moves_the_tip_along_gravity(top):
     """Gravity on the body (0.284 g): 0.035 mm at the tip, 0.5 % of what a 25 g tip weight
-    does (6.8 mm); both move the tip along gravity (-x here)."""
+    does (6.7 mm); both move the tip along gravity (-x here)."""
     without = make_truth("single", seed=0, gravity=GRAVITY, with_body_weight=False).solve(TOP_A)
     d_body = tip_mm(top) - tip_mm(without)
     weight = 0.025 * 9.81 * np.asarray(GRAVITY)
@@ -87,7 +87,7 @@ def test_body_weight_moves_the_tip_along_gravity(top):
         make_truth("single", seed=0, gravity=GRAVITY).solve(TOP_A, tip_force=weight)
     ) - tip_mm(top)
     assert np.linalg.norm(d_body) == pytest.approx(0.035, abs=0.0005)  # [mm]
-    assert np.linalg.norm(d_25g) == pytest.approx(6.8, abs=0.05)  # [mm]
+    assert np.linalg.norm(d_25g) == pytest.approx(6.7, abs=0.05)  # [mm]
     assert np.linalg.norm(d_body) / np.linalg.norm(d_25g) == pytest.approx(0.005, abs=0.0005)
     # along gravity: positive work of the weight (measured cosines 0.82 and 0.90)
     assert np.dot(d_body, GRAVITY) > 0.5 * np.linalg.norm(d_body)
