@@ -30,6 +30,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise ValueError(f"--estimate-every {args.estimate_every}: must be an integer >= 1")
     if backend == "replay" and not args.file:
         raise ValueError("--backend replay needs FILE (a runtime log or a twin session)")
+    if args.foxglove:
+        from ccrobot.interop import require
+
+        # before any work: the one-line missing-extra error
+        require("foxglove", what="ccrobot run --foxglove")
     outputs = [p for p in (args.log, args.stats) if p]
     inputs = [p for p in (args.file, args.rig, args.calibration) if p]
     check_outputs(outputs, force=args.force, inputs=inputs)
@@ -62,6 +67,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         faults=tuple(args.fault or ()),
         estimate_every=args.estimate_every,
         replace_partial=args.force,
+        foxglove=args.foxglove,
+        foxglove_port=args.foxglove_port,
     )
     stats = run_session(opts)
     d = stats.as_dict()
@@ -123,6 +130,10 @@ def add_run_parser(sub) -> None:
     p.add_argument("--log", default=None, help="write the runtime log (HDF5 session format)")
     p.add_argument("--view", action="store_true", help="live 3D view in the browser (viser)")
     p.add_argument("--view-port", type=int, default=8080, help="port of the view (127.0.0.1)")
+    p.add_argument("--foxglove", action="store_true",
+                   help="stream the live topics to Foxglove (ws://127.0.0.1:PORT, the "
+                        "interop extra; docs/interop.md)")  # fmt: skip
+    p.add_argument("--foxglove-port", type=int, default=8765, help="port of the Foxglove server")
     p.add_argument("--stats", default=None, help="write the loop statistics (JSON)")
     add_force(p)
     p.add_argument(
