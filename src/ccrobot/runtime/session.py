@@ -86,6 +86,9 @@ class RunOptions:
         and the contact estimator is installed, else ``shape``.
     gc_period_s : float or None
         The loop's garbage-collector period (:func:`~ccrobot.runtime.loop.run_loop`).
+    foxglove : bool
+        Stream the loop's topics to Foxglove (:class:`ccrobot.interop.FoxgloveSink`, a
+        per-frame sink) on ``view_host:foxglove_port``.
     safe_state : {"hold", "release"}
         What the safe state commands (:func:`~ccrobot.runtime.loop.run_loop`).
     faults : tuple of str
@@ -121,6 +124,8 @@ class RunOptions:
     safe_state: str = "hold"
     faults: tuple = ()
     estimate_every: int = 1
+    foxglove: bool = False
+    foxglove_port: int = 8765
     estimate_method: str | None = None
     replace_partial: bool = False
 
@@ -151,6 +156,12 @@ class RunOptions:
             isinstance(self.view_port, int) and 1 <= self.view_port <= 65535
         ):
             raise ValueError(f"view_port = {self.view_port!r}: must be a port in [1, 65535]")
+        if isinstance(self.foxglove_port, bool) or not (
+            isinstance(self.foxglove_port, int) and 0 <= self.foxglove_port <= 65535
+        ):
+            raise ValueError(
+                f"foxglove_port = {self.foxglove_port!r}: must be a port in [0, 65535] (0: any free)"
+            )
         lo, hi = os.sched_get_priority_min(os.SCHED_FIFO), os.sched_get_priority_max(os.SCHED_FIFO)
         if isinstance(self.rt_priority, bool) or not (
             isinstance(self.rt_priority, int)
@@ -362,6 +373,11 @@ def _run_session(opts, stop, backend, cal, robot, tensions, estimator, estimate_
     }
     if opts.backend == "replay" and "twin_unit_seed" not in backend.recording.meta:
         meta["twin_unit_seed"] = backend.recording.meta.get("seed")
+    frame_sinks = ()
+    if opts.foxglove:  # per-frame sinks: publish(frame, estimate)
+        from ccrobot.interop import FoxgloveSink
+
+        frame_sinks = (FoxgloveSink(opts.view_host, opts.foxglove_port),)
     log = None
     if opts.log:
         log = SessionLog(opts.log, meta, flush_period_s=opts.flush_period_s,
@@ -398,6 +414,7 @@ def _run_session(opts, stop, backend, cal, robot, tensions, estimator, estimate_
                 duration_s=opts.duration_s,
                 log=log,
                 subscribers=subscribers,
+                frame_sinks=frame_sinks,
                 setpoints=setpoints,
                 stop=stop.is_set,
                 watchdog=watchdog_for(opts, backend),
@@ -411,6 +428,8 @@ def _run_session(opts, stop, backend, cal, robot, tensions, estimator, estimate_
             signal.signal(sig, h)
         if view is not None:
             view.close()
+        for sink in frame_sinks:
+            sink.close()
     if signalled:
         stats.stop_signal = signalled[0]
     if log is not None:
