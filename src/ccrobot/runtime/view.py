@@ -211,9 +211,10 @@ class LiveView:
         s = self.scale
         rings, cables = estimate.ring_position, estimate.cable_points
         T_tip = estimate.T_base_tip
+        has_tip = T_tip is not None and bool(np.all(np.isfinite(T_tip)))
         if rings is None:
             rings, cables, T_view = self._shape_for(estimate)
-            if T_view is not None:
+            if T_view is not None and has_tip:
                 T_tip = T_view  # the frame on the tip the view draws
         if rings is not None:
             pts = np.asarray(rings) * s
@@ -229,7 +230,7 @@ class LiveView:
                 self.cables.points = np.concatenate(segs)
                 self.cables.colors = _colors(CABLE_RGB, self.cables.points.shape)
         time.sleep(0)
-        if T_tip is not None and np.all(np.isfinite(T_tip)):
+        if has_tip and np.all(np.isfinite(T_tip)):
             self.tip.position = np.asarray(T_tip)[:3, 3] * s
             self.tip.wxyz = _wxyz_from_matrix(np.asarray(T_tip)[:3, :3])
             self.tip.visible = True
