@@ -1,5 +1,5 @@
 """Optional extras (ccrobot.extras, docs/cli.md): the core runs without scikit-learn and Dask;
-a command that needs one names its extra in one line and exits with code 2."""
+a command that needs one names its extra in one line and exits with code 6."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from ccrobot.cli import EXIT_USAGE, exit_code_of, main
+from ccrobot.cli import EXIT_MISSING_EXTRA, exit_code_of, main
 from ccrobot.extras import MissingExtraError, require
 
 
@@ -30,7 +30,7 @@ def test_require_names_the_extra(without):
     without("sklearn")
     with pytest.raises(MissingExtraError, match=r"needs the optional extra 'fit' \(scikit-learn"):
         require("sklearn", "fit", "this")
-    assert exit_code_of(MissingExtraError("x")) == EXIT_USAGE
+    assert exit_code_of(MissingExtraError("x")) == EXIT_MISSING_EXTRA
 
 
 def _sessions(tmp_path):
@@ -62,7 +62,7 @@ def test_calibrate_fit_without_scikit_learn(tmp_path, capsys, without):
     without("sklearn")
     code = main(["calibrate", "fit", str(sessions), "-o", str(tmp_path / "cal.json")])
     err = capsys.readouterr().err
-    assert code == 2 and len(err.splitlines()) == 1
+    assert code == EXIT_MISSING_EXTRA and len(err.splitlines()) == 1
     assert "optional extra 'fit'" in err and "pip install 'ccrobot[fit]'" in err
     assert "--candidates linear linear_hyst" in err and not (tmp_path / "cal.json").exists()
     # the linear candidates need no extra (numpy and scipy)
@@ -89,7 +89,7 @@ def test_sweep_and_multistart_without_dask(tmp_path, capsys, without):
     spec = tmp_path / "spec.toml"
     spec.write_text('robot = "dual"\n[keys]\n"cables.mu" = [0.2, 0.25]\n')
     without("distributed", "dask")
-    assert main(["sweep", str(spec), "--out", str(tmp_path / "o")]) == 2
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "o")]) == EXIT_MISSING_EXTRA
     err = capsys.readouterr().err
     assert "optional extra 'cluster'" in err and "--workers 0" in err
     assert len(err.splitlines()) == 1

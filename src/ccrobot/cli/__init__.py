@@ -11,6 +11,8 @@ Run ``ccrobot --help`` for the list of subcommands. Exit codes (docs/files-and-e
 3     I/O error while writing or reading: unwritable folder, full disk, output is a folder
 4     ``run``: the run ended in a safe state (the watchdog tripped; the summary names why)
 5     ``run``: the run produced no valid estimate
+6     an optional extra the command needs is not installed (the message names it and the
+      ``pip install 'ccrobot[...]'`` line)
 70    internal error (a bug): one line and a hint; the traceback with ``--debug`` or
       ``CCROBOT_DEBUG=1``
 130   interrupted (Ctrl-C); outputs are written atomically, so none is left half-written
@@ -33,6 +35,7 @@ from ccrobot.cli.compare import add_compare_parser
 from ccrobot.cli.estimate import add_estimate_parser
 from ccrobot.cli.experiment import add_experiment_parser
 from ccrobot.cli.identify import add_identify_parser
+from ccrobot.cli.interop import add_interop_parsers
 from ccrobot.cli.recover import add_recover_parser
 from ccrobot.cli.run import add_run_parser
 from ccrobot.cli.solve import add_solve_parsers
@@ -42,6 +45,7 @@ __all__ = [
     "EXIT_INTERNAL",
     "EXIT_INTERRUPTED",
     "EXIT_IO",
+    "EXIT_MISSING_EXTRA",
     "EXIT_NO_ESTIMATE",
     "EXIT_SAFE_STATE",
     "EXIT_NOT_CONVERGED",
@@ -59,6 +63,7 @@ EXIT_USAGE = 2
 EXIT_IO = 3
 EXIT_SAFE_STATE = 4  # ``run``: ended in a safe state
 EXIT_NO_ESTIMATE = 5  # ``run``: no valid estimate
+EXIT_MISSING_EXTRA = 6  # an optional extra is not installed
 EXIT_INTERNAL = 70  # EX_SOFTWARE of sysexits.h
 EXIT_INTERRUPTED = 130
 EXIT_TERMINATED = 143  # ``run`` ended by SIGTERM (128 + 15)
@@ -75,7 +80,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Statics, sensing and perception for capstan-driven notched continuum robots.",
         epilog="exit codes: 0 done, 1 some cases did not converge, 2 bad input or usage, "
         "3 I/O error, 4 run ended in a safe state, 5 run made no valid estimate, "
-        "70 internal error (please report it), 130 interrupted (143 SIGTERM)",
+        "6 an optional extra is not installed, 70 internal error (please report it), 130 interrupted (143 SIGTERM)",
     )
     parser.add_argument(
         "--debug", action="store_true", help="show the traceback of an error (or CCROBOT_DEBUG=1)"
@@ -94,6 +99,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_recover_parser(sub)
     add_identify_parser(sub)
     add_sweep_parser(sub)
+    add_interop_parsers(sub)
     _add_output_flags(parser)
     return parser
 
@@ -142,10 +148,10 @@ def exit_code_of(exc: BaseException) -> int:
     from ccrobot.extras import MissingExtraError
     from ccrobot.files import WriteError
 
-    if isinstance(exc, MissingExtraError):
-        return EXIT_USAGE  # the message names the extra to install
     if isinstance(exc, KeyboardInterrupt):
         return EXIT_INTERRUPTED
+    if isinstance(exc, MissingExtraError):
+        return EXIT_MISSING_EXTRA  # the message names the extra to install
     if isinstance(exc, WriteError):
         return EXIT_IO
     if isinstance(exc, FileExistsError | FileNotFoundError):
@@ -198,5 +204,7 @@ def main(argv: list[str] | None = None) -> int:
             )
         else:
             kind = "I/O error" if code == EXIT_IO else "error"
+            if code == EXIT_MISSING_EXTRA:
+                kind = "missing extra"
             print(f"{prog}: {kind}: {_message(exc)}", file=sys.stderr)
         return code

@@ -77,6 +77,7 @@ def run_loop(
     max_frames: int | None = None,
     log: SessionLog | None = None,
     subscribers: tuple[Callable[[Estimate, LoopStats], None], ...] = (),
+    frame_sinks: tuple = (),
     watchdog: WatchdogConfig | None = None,
     period_s: float | None = None,
     setpoints: Callable[[Reading], np.ndarray] | None = None,
@@ -103,6 +104,10 @@ def run_loop(
     subscribers : callables ``f(estimate, stats)``
         Called with every estimate on the loop thread: they must return at once (the live
         view only keeps a reference to the newest estimate; its own thread draws it).
+    frame_sinks : objects with ``publish(frame, estimate)``
+        Per-frame sinks that need the reading's frame as well (e.g.
+        :class:`ccrobot.interop.FoxgloveSink`), called on the loop thread after the
+        subscribers; timed in the ``publish`` stage.
     watchdog : WatchdogConfig, optional
         Thresholds (default: ``WatchdogConfig()``).
     period_s : float, optional
@@ -156,7 +161,7 @@ def run_loop(
     try:
         return _run(backend, tensions, estimator, duration_s, max_frames, log, subscribers,
                     cfg, period_s, setpoints, stop, gc_period_s, safe_state,
-                    estimate_every)  # fmt: skip
+                    estimate_every, frame_sinks)  # fmt: skip
     finally:
         if gc_period_s is not None:
             gc.unfreeze()
@@ -165,7 +170,7 @@ def run_loop(
 
 
 def _run(backend, tensions, estimator, duration_s, max_frames, log, subscribers, cfg,
-         period_s, setpoints, stop, gc_period_s, mode, every) -> LoopStats:  # fmt: skip
+         period_s, setpoints, stop, gc_period_s, mode, every, frame_sinks=()) -> LoopStats:  # fmt: skip
     clock = backend.clock
     live = bool(backend.live)  # the rig or the real-time sim: host-clock watchdogs
     wd = Watchdog(cfg, sources=backend.sources, watch_plc=backend.has_plc, clock=clock)
@@ -291,6 +296,8 @@ def _run(backend, tensions, estimator, duration_s, max_frames, log, subscribers,
                 wd.note_plc_answer(False, t=clock(), detail="setpoint write failed")
         for sub in subscribers:
             sub(est, stats)
+        for sink in frame_sinks:
+            sink.publish(fr, est)
         t_pub = perf()
         if log is not None:
             _log_reading(log, reading, tension)
