@@ -41,3 +41,23 @@ def test_bad_flag_combinations():
         run("--backend", "replay")
     with pytest.raises(ValueError, match="not both"):
         run("--rig", "rig.toml", "--backend", "sim")
+
+
+def test_a_refused_rt_priority_is_said_not_only_logged(tmp_path, capsys, monkeypatch):
+    """The OS may refuse SCHED_FIFO (no CAP_SYS_NICE): the run goes on with normal scheduling,
+    says so on stderr and records it in stats.json; a granted one prints no warning."""
+    import ccrobot.runtime.session as session
+
+    refused = "normal scheduling (SCHED_FIFO refused: [Errno 1] Operation not permitted)"
+    monkeypatch.setattr(session, "set_realtime_priority", lambda p: refused)
+    stats = tmp_path / "stats.json"
+    assert run("--backend", "sim", "--fast", "--duration-s", "1.5", "--estimate", "shape",
+               "--rt-priority", "10", "--stats", str(stats)) == 0  # fmt: skip
+    err = capsys.readouterr().err
+    assert "warning: --rt-priority 10: ran with normal scheduling (SCHED_FIFO refused" in err
+    assert json.loads(stats.read_text())["scheduling"] == refused
+    monkeypatch.setattr(session, "set_realtime_priority", lambda p: f"SCHED_FIFO priority {p}")
+    assert run("--backend", "sim", "--fast", "--duration-s", "1.5", "--estimate", "shape",
+               "--rt-priority", "10", "--stats", str(stats)) == 0  # fmt: skip
+    assert "warning" not in capsys.readouterr().err
+    assert json.loads(stats.read_text())["scheduling"] == "SCHED_FIFO priority 10"

@@ -82,6 +82,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         f"{d['frames_dropped']} dropped; safe state: "
         + (f"{ev[0]['reason']} ({ev[0]['detail']})" if ev else "none")
     )
+    if "refused" in d["scheduling"]:  # asked for --rt-priority, the OS said no
+        print(f"ccrobot run: warning: --rt-priority {args.rt_priority}: ran with "
+              f"{d['scheduling']}", file=sys.stderr)
     code, why = exit_code_of_run(d)
     if why:
         print(f"ccrobot run: {why}", file=sys.stderr)

@@ -432,6 +432,7 @@ def _run_session(opts, stop, backend, cal, robot, tensions, estimator, estimate_
             sink.close()
     if signalled:
         stats.stop_signal = signalled[0]
+    stats.scheduling = scheduling
     if log is not None:
         log.close({"stats": {k: v for k, v in stats.as_dict().items() if k != "safe_state_events"}})
     return stats

@@ -78,6 +78,8 @@ class LoopStats:
     stop_signal: int | None = None
     estimates_skipped: int = 0
     estimate_rate_hz: float = 0.0
+    #: what the OS gave the loop (``set_realtime_priority``'s answer; '' when not asked)
+    scheduling: str = ""
 
     @property
     def rate_hz(self) -> float:
@@ -121,6 +123,7 @@ class LoopStats:
             "gc_collections": int(self.gc_ms.size),
             "gc_max_ms": float(self.gc_ms.max()) if self.gc_ms.size else 0.0,
             "stop_signal": self.stop_signal,
+            "scheduling": self.scheduling,
         }
 
 
