@@ -129,6 +129,8 @@ SCHEMA: dict[str, dict[str, Spec]] = {
         "T_base_tip": Spec((4, 4), _F, "m", "estimated tip pose with the estimated contact"),
         "status": Spec((), "iu", "1", "EstimateStatus code (0 ok)"),
         "valid": Spec((), _B, "1", "usable estimate (status ok or no_contact)"),
+        "residual_force": Spec((3,), _F, "N", "step-1 force F/T - W T, base frame (NaN: none)"),
+        "force_cov": Spec((3, 3), _F, "N^2", "covariance of the force (NaN: none)"),
     },
 }
 

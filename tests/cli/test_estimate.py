@@ -81,3 +81,11 @@ def test_experiment_perception_quick(tmp_path, capsys):
     cov = head.index("coverage_95")
     assert all(math.isnan(float(r[cov])) for r in rows if r[1] == "paper")
     assert all(np.isfinite(float(r[head.index("force_error_mean_mN")])) for r in rows)
+
+
+@pytest.mark.parametrize("bad", ["up", "1,2", "0,0,0", "1,nan,0", "1,2,x"])
+def test_estimate_names_a_bad_load_direction(tmp_path, capsys, bad):
+    """--load-direction is checked before the session is read: a usage error naming it."""
+    args = ["estimate", str(tmp_path / "none.h5"), "--out", str(tmp_path / "o")]
+    assert main([*args, "--load-direction", bad]) == EXIT_USAGE
+    assert "--load-direction" in capsys.readouterr().err

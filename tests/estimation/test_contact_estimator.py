@@ -69,6 +69,7 @@ def model_data(dual):
 
 
 def _tared(dual, rest, **kw):
+    kw.setdefault("cable_compliance", 0.0)  # the frames' travel is the model's path change
     est = ContactEstimator(dual, tare_duration=0.004, **kw)
     for k in range(4):  # the window is 4 ms long: untared until the frame at 4 ms
         e = est.update(_frame(k * 1e-3, REST, rest.sensed_wrench, np.zeros(4), known=True))
@@ -240,3 +241,75 @@ def test_without_encoders_the_wrench_alone_locates(dual, model_data):
         e = est.update(f)
     assert e.status == EstimateStatus.OK and e.valid
     assert abs(e.s - s) < 0.3e-3 and np.linalg.norm(e.force - F) < 3e-3
+
+
+def test_no_contact_reports_zero_force_and_keeps_the_residual(dual, model_data):
+    """Below the contact threshold the estimate's force is zero (no phantom force); its
+    covariance is the step-1 force's (how small a contact could hide) and the step-1
+    residual, a biased wrench's 2 sigma on x here, goes to ``residual_force``."""
+    rest, bent, _ = model_data
+    est = _tared(dual, rest)
+    u = _travel(bent.cable_length_change - rest.cable_length_change)
+    w = np.array(bent.sensed_wrench, float)
+    bias = 2 * NoiseModel().ft_force  # N: a biased F/T on x, below the threshold
+    w[0] += bias
+    e = est.update(_frame(0.01, LOAD, w, u))
+    assert e.status == EstimateStatus.NO_CONTACT and e.valid and not e.contact
+    assert np.array_equal(e.force, np.zeros(3))
+    assert abs(e.residual_force[0] - bias) < 1e-4  # N: the step-1 force, bias and all
+    assert np.all(np.isfinite(e.force_std)) and np.all(e.force_std > 0)
+    assert np.allclose(np.sqrt(np.diag(e.force_cov)), e.force_std, rtol=1e-12)
+    # what hides: a contact of sqrt(contact_chi2) sigma on x alone is called one
+    sx = e.force_std[0]
+    w2 = np.array(bent.sensed_wrench, float)
+    w2[0] += 1.3 * math.sqrt(est.contact_chi2) * sx
+    assert est.update(_frame(0.011, LOAD, w2, u)).contact
+    row = e.as_row()
+    assert np.array_equal(row["force"], np.zeros(3)) and "residual_force" in row
+
+
+def _tip_weight(dual, rest, direction, magnitude, bias_z=0.0):
+    """Frames of the model with a load ``magnitude`` [N] along ``direction`` on the tip
+    face at the LOAD tensions, an axial F/T bias ``bias_z`` [N] added (a tension-error sum)."""
+    solver = ccrobot.Solver(dual)
+    d = np.asarray(direction, float) / np.linalg.norm(direction)
+    F = magnitude * d
+    hit = solver.solve(
+        LOAD, contacts=Contact(F, s=dual.length, theta=0.0, radius=0.0), previous=rest
+    )
+    assert hit.converged
+    w = np.array(hit.sensed_wrench, float)
+    w[2] += bias_z
+    return F, d, w, _travel(hit.cable_length_change - rest.cable_length_change)
+
+
+def test_known_load_direction_recovers_the_magnitude(dual, model_data):
+    """A weight of known direction on the tip face, with an axial F/T bias of 80 mN (the
+    size of the tension-error sum): with the direction given, the force is its magnitude
+    along it (within 5 mN; across it < 1e-5 N) and the free-direction estimate is worse;
+    the direction's standard deviation sets the covariance across it."""
+    rest, _, _ = model_data
+    F, d, w, u = _tip_weight(dual, rest, (0.3, -1.0, 0.2), 0.2, bias_z=0.08)
+    known = _tared(dual, rest, load_direction=3 * d)  # normalised by the estimator
+    free = _tared(dual, rest)
+    for k in range(4):
+        ek = known.update(_frame(0.01 + k * 1e-3, LOAD, w, u))
+        ef = free.update(_frame(0.01 + k * 1e-3, LOAD, w, u))
+    assert ek.status == EstimateStatus.OK and ek.contact
+    across = ek.force - d * (d @ ek.force)
+    assert np.linalg.norm(across) < 1e-5  # N
+    err_known = np.linalg.norm(ek.force - F)
+    err_free = np.linalg.norm(ef.force - F)
+    assert err_known < 5e-3, err_known  # N
+    assert err_known < err_free, (err_known, err_free)
+    assert abs(ek.s - dual.length) < 1e-3  # m
+    # variance along the direction from the data; across it (0.05 rad x |F|)^2
+    wide = _tared(dual, rest, load_direction=d, load_direction_std=0.05)
+    for k in range(4):
+        ew = wide.update(_frame(0.01 + k * 1e-3, LOAD, w, u))
+    P = np.eye(3) - np.outer(d, d)
+    var_across = np.trace(P @ ew.force_cov @ P) / 2
+    assert 0.3 * (0.05 * 0.2) ** 2 < var_across <= (0.05 * 0.2) ** 2 * 1.0001  # N^2
+    for bad in ((0, 0, 0), (1, np.nan, 0), (1, 2)):
+        with pytest.raises(ValueError, match="load_direction"):
+            ContactEstimator(dual, load_direction=bad)

@@ -68,3 +68,37 @@ def test_session_without_contact_truth():
     rec = Recording("twin_session", {"truth": Stream([0.0, 1.0], {"travel": np.zeros(2)})})
     with pytest.raises(ValueError, match="contact truth"):
         truth_at(rec, np.array([0.5]))
+
+
+def test_magnitude_missed_contacts_and_force_coverage():
+    """A missed contact (called no contact, zero force) counts in the force errors and the
+    missed rate; the force ellipsoid holds the truth where the error is small against the
+    covariance (a full covariance, and the diagonal of force_std without one)."""
+    rec = _rec()
+    t = np.array([0.5, 1.5, 2.0, 2.5, 3.5])  # true |F|: 0, 0.1, 0.2, 0.1, 0 N
+    sd = 0.01  # N
+    est = {
+        "time": t,
+        "valid": np.ones(5, bool),
+        "contact": np.array([False, True, True, False, False]),
+        "observable": np.array([False, True, True, False, False]),
+        # 1.5 s: 0.13 N along x (3 sd: outside the 95 % ellipsoid, 2.8 sd); 2.0 s: 0.2 N
+        # with 0.01 N across (1 sd: inside); 2.5 s: missed (zero force)
+        "force": np.array([[0, 0, 0], [0.13, 0, 0], [0.2, 0.01, 0], [0, 0, 0], [0, 0, 0]]),
+        "force_std": np.full((5, 3), sd),
+        "s": np.array([np.nan, 0.011, 0.0095, np.nan, np.nan]),
+        "s_low": np.array([np.nan, 0.0095, 0.009, np.nan, np.nan]),
+        "s_high": np.array([np.nan, 0.0115, 0.0098, np.nan, np.nan]),
+    }
+    m = score_estimates(rec, est)
+    assert m["missed_contact_rate"] == pytest.approx(1 / 3)  # 2.5 s of 1.5, 2.0, 2.5 s
+    assert m["false_contact_rate"] == pytest.approx(0.0)
+    assert m["force_error_mean_mN"] == pytest.approx((30 + 10 + 100) / 3)
+    mag = (30 + (np.hypot(0.2, 0.01) - 0.2) * 1e3 + 100) / 3
+    assert m["force_magnitude_error_mean_mN"] == pytest.approx(mag)
+    assert m["force_coverage_95"] == pytest.approx(0.5)  # of the two frames called contact
+    # a full covariance wide along x holds the 1.5 s frame too; one narrow across y drops 2.0 s
+    cov = np.broadcast_to(np.diag([0.03**2, sd**2, sd**2]), (5, 3, 3)).copy()
+    assert score_estimates(rec, {**est, "force_cov": cov})["force_coverage_95"] == 1.0
+    cov[:] = np.diag([0.03**2, 0.001**2, sd**2])
+    assert score_estimates(rec, {**est, "force_cov": cov})["force_coverage_95"] == 0.5

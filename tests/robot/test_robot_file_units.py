@@ -92,6 +92,13 @@ CASES = [
     ),
     ("cables", "mu", "0.11", 0.11, lambda r: r.cables.mu),
     (
+        "cables",
+        "drive_compliance_mm_per_N",
+        "0.25",
+        0.25e-3,  # m/N
+        lambda r: r.cables.drive_compliance,
+    ),
+    (
         "ft_sensor",
         "position_mm",
         "[1.5, -2.0, 30.0]",

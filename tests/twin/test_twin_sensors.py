@@ -155,3 +155,21 @@ def test_trajectory_forms_keep_the_table2_draws():
         np.diff(c_new.astype(float), axis=0).std(0), np.diff(c_old.astype(float), axis=0).std(0),
         rtol=0.15,  # two std estimates from 2000 samples: +-3.3/sqrt(2000) = 7 % each at 99.9 %
     )
+
+
+def test_tension_noise_from_errors_recovers_a_known_model():
+    """Errors drawn as floor + rel x load per cable plus a common gain error: the fit gives
+    floor, rel and common back (to 10 %, 15 %, 15 %: 200 000 samples)."""
+    from ccrobot.twin.tension_noise import tension_noise_from_errors
+
+    rng = np.random.default_rng(3)
+    n = 200_000
+    load = rng.uniform(0, 5, (n, 8))  # N
+    indep = (0.03 + 0.01 * load) * rng.normal(size=(n, 8))
+    common = 0.02 * load * rng.normal(size=(n, 1))
+    fit = tension_noise_from_errors(indep + common, load)
+    assert fit["tension_floor"] == pytest.approx(0.03, rel=0.1)
+    assert fit["tension_rel"] == pytest.approx(0.01, rel=0.15)
+    assert fit["tension_common"] == pytest.approx(0.02, rel=0.15)
+    with pytest.raises(ValueError, match="need >= 100"):
+        tension_noise_from_errors(np.zeros((5, 8)), np.zeros((5, 8)))

@@ -13,38 +13,84 @@ from pathlib import Path
 
 import numpy as np
 
-from ccrobot.estimation import ContactEstimator
+from ccrobot.estimation import ContactEstimator, NoiseModel
 from ccrobot.estimation.scoring import METRIC_KEYS, estimate_arrays, score_estimates
 from ccrobot.files import save_figure, write_text
 from ccrobot.frames import Recording, Stream, write_recording
 from ccrobot.progress import phase
-from ccrobot.robot import load_robot
-from ccrobot.twin import Drive
+from ccrobot.robot import Robot, load_robot
+from ccrobot.twin.sensors import CALIBRATION_KINDS
 
 __all__ = [
     "bench_estimate",
     "estimate_session",
     "estimator_for_session",
+    "load_direction_for_session",
+    "noise_for_session",
     "run_perception_experiment",
     "write_estimates",
 ]
 
 
-def estimator_for_session(rec: Recording, method: str = "weighted") -> ContactEstimator:
-    """The estimator for a twin session: its robot preset, the rest state's known load (the
-    calibrated tip weight of the ``contact`` protocol, as in the paper) and the drive's cable
-    compliance (from the session's truth metadata; 0 when absent)."""
+def load_direction_for_session(rec: Recording, load_direction) -> np.ndarray | None:
+    """The known load direction (3,) for ``load_direction``: None (any direction),
+    ``"gravity"`` (the session's mounting: its ``gravity`` metadata, base frame) or three
+    numbers (base frame). ValueError naming the value when it cannot be used."""
+    if load_direction is None:
+        return None
+    if isinstance(load_direction, str):
+        if load_direction != "gravity":
+            raise ValueError(
+                f"load direction {load_direction!r}: must be 'gravity' or three numbers x,y,z"
+            )
+        g = rec.meta.get("gravity")
+        if g is None or not np.any(np.asarray(g, dtype=float)):
+            raise ValueError(
+                "load direction 'gravity': the session has no gravity direction in its "
+                "metadata (give x,y,z in the base frame)"
+            )
+        return np.asarray(g, dtype=float)
+    return np.asarray(load_direction, dtype=float)
+
+
+def estimator_for_session(
+    rec: Recording,
+    method: str = "weighted",
+    *,
+    robot: Robot | None = None,
+    load_direction=None,
+) -> ContactEstimator:
+    """The estimator for a twin session: ``robot`` (default the session's robot preset:
+    its geometry and the rig's drive compliance, ``cables.drive_compliance``), the rest
+    state's known load (the calibrated tip weight of the ``contact`` protocol, as in the
+    paper) and an optional known load direction (:func:`load_direction_for_session`).
+    Nothing is taken from the session's truth."""
     meta = rec.meta
-    robot = load_robot(meta.get("robot", "dual"))
+    robot = robot if robot is not None else load_robot(meta.get("robot", "dual"))
     rest = None
     if float(meta.get("load_g", 0.0) or 0.0) > 0:
         rest = meta.get("tip_force_N")
-    drive = (meta.get("truth") or {}).get("drive")
-    comp = 0.0
-    if isinstance(drive, dict):
-        d = Drive(**drive)
-        comp = d.compliance + d.free_length / d.EA
-    return ContactEstimator(robot, method=method, rest_force=rest, cable_compliance=comp)
+    return ContactEstimator(
+        robot,
+        method=method,
+        noise=noise_for_session(rec),
+        rest_force=rest,
+        load_direction=load_direction_for_session(rec, load_direction),
+    )
+
+
+def noise_for_session(rec: Recording) -> NoiseModel | None:
+    """The estimator's noise model for a twin session whose gauges were read through a
+    named calibration (its ``tension_calibration`` metadata): the tension error model from
+    that calibration's held-out errors (:func:`ccrobot.twin.tension_noise_of_calibration`),
+    the other sensors' defaults. None (the defaults) for other sessions."""
+    info = rec.meta.get("tension_calibration")
+    if not isinstance(info, dict) or info.get("kind") not in CALIBRATION_KINDS:
+        return None
+    from ccrobot.twin.tension_noise import tension_noise_of_calibration
+
+    fit = tension_noise_of_calibration(int(info.get("unit_seed", 0)), str(info["kind"]))
+    return NoiseModel(**fit)
 
 
 def estimate_session(
@@ -53,10 +99,13 @@ def estimate_session(
     *,
     every: int = 1,
     progress: Callable[[int, int], None] | None = None,
+    robot: Robot | None = None,
+    load_direction=None,
 ) -> tuple[dict, dict]:
     """(estimate arrays, metrics) of one session; ``every``: estimate every n-th F/T frame
-    (the tare window is always read in full)."""
-    est = estimator_for_session(rec, method)
+    (the tare window is always read in full); ``robot``, ``load_direction``: as
+    :func:`estimator_for_session`."""
+    est = estimator_for_session(rec, method, robot=robot, load_direction=load_direction)
     t0 = time.perf_counter()
     out = list(est.run(rec, every=every, progress=progress))
     wall = time.perf_counter() - t0

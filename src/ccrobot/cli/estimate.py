@@ -29,8 +29,32 @@ def add_estimate_parser(sub) -> None:
     p.add_argument(
         "--every", type=int, default=1, help="estimate every n-th F/T frame (default 1: all)"
     )
+    p.add_argument(
+        "--load-direction",
+        default=None,
+        metavar="gravity|x,y,z",
+        help="a contact force of known direction (a weight): 'gravity' (the session's "
+        "mounting) or x,y,z in the base frame; its magnitude is estimated (default: any "
+        "direction)",
+    )
     add_force(p)
     p.set_defaults(func=cmd_estimate)
+
+
+def _load_direction(text):
+    """None, "gravity" or a (3,) tuple from --load-direction's text."""
+    if text is None or text == "gravity":
+        return text
+    try:
+        v = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        v = ()
+    if len(v) != 3 or not all(abs(x) < float("inf") for x in v) or not any(v):
+        raise ValueError(
+            f"--load-direction {text!r}: must be 'gravity' or three finite numbers x,y,z "
+            "(base frame, not all zero)"
+        )
+    return v
 
 
 def cmd_estimate(args: argparse.Namespace) -> int:
@@ -40,12 +64,15 @@ def cmd_estimate(args: argparse.Namespace) -> int:
 
     if args.every < 1:
         raise ValueError(f"--every {args.every}: must be an integer >= 1")
+    direction = _load_direction(args.load_direction)
     out = check_output_folder(args.out)
     check_outputs([out / n for n in OUTPUTS], force=args.force, inputs=[args.session])
     check_regular_file(args.session, max_bytes=8 * 2**30, what="session file")
     rec = load_session(args.session)
     with Progress(f"estimate ({args.method})", unit="frames") as bar:
-        arrays, metrics = estimate_session(rec, args.method, every=args.every, progress=bar)
+        arrays, metrics = estimate_session(
+            rec, args.method, every=args.every, progress=bar, load_direction=direction
+        )
     paths = write_estimates(out, rec, arrays, metrics, args.method)
     for k, v in metrics.items():
         print(f"{k}: {v:.4g}" if isinstance(v, float) else f"{k}: {v}")

@@ -28,6 +28,7 @@ def gls_scores(
     dL,
     length_std,
     free_range,
+    prior,
     cost,
     chi2,
     force,
@@ -41,7 +42,9 @@ def gls_scores(
     (6, 6) sensor covariance; pos_var (B,) backbone position variance [m^2]; fhat (3,) unit
     force guess, f2 its squared norm [N^2]; wt (B,) weight of the tangent prior [1/N^2] (0:
     free); dL (B, 8) cable length residuals [m] (0 where left out) and length_std (8,) [m]
-    (inf where left out); free_range: the a-priori force range of a free candidate [N].
+    (inf where left out); free_range: the a-priori force range of a free candidate [N];
+    prior (3, 3) a precision on the force [1/N^2] added to every candidate (zeros: none; a
+    known load direction: the directions across it).
     """
     B = point.shape[0]
     C = np.empty((6, 6))
@@ -67,13 +70,13 @@ def gls_scores(
         N = AtP @ A
         for i in range(3):
             for j in range(3):
-                N[i, j] += wt[b] * tan[b, i] * tan[b, j]
+                N[i, j] += wt[b] * tan[b, i] * tan[b, j] + prior[i, j]
         Ni = np.linalg.inv(N)
         F = Ni @ (AtP @ wc)
         res = wc - A @ F
         chi = res @ (P @ res)
         tf = tan[b, 0] * F[0] + tan[b, 1] * F[1] + tan[b, 2] * F[2]
-        chi += wt[b] * tf * tf
+        chi += wt[b] * tf * tf + F @ (prior @ F)
         for a in range(dL.shape[1]):
             if math.isfinite(length_std[a]):
                 q = dL[b, a] / length_std[a]

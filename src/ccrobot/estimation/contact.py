@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 import time as _time
 from collections.abc import Callable, Iterator
+from dataclasses import replace
 
 import numpy as np
 
@@ -106,10 +107,10 @@ class ContactEstimator:
         calibrated tip weight of the paper's experiment); default none.
     rest_s : float, optional
         Where that load acts [m] (default the tip, on the backbone).
-    cable_compliance : float
+    cable_compliance : float, optional
         Cable stretch between the capstan and the robot per newton [m/N] (drive compliance
         plus free length / EA); corrects the encoders' travel into the cable's path length
-        change. 0: the raw encoder travel.
+        change. Default: the robot file's ``cables.drive_compliance``; 0: the raw travel.
     tare_duration : float
         Length of the rest window averaged for the F/T tare [s].
     contact_chi2 : float
@@ -135,6 +136,13 @@ class ContactEstimator:
         beyond it is flagged SATURATED whatever the saturation flags say.
     time_budget : float
         An update that takes longer than this [s] (wall clock) is flagged SOLVE_FAILED.
+    load_direction : array_like (3,), optional
+        A contact force of known direction (base frame; normalised here), e.g. a weight
+        along gravity: its magnitude is estimated, the force across it held to
+        ``load_direction_std`` x |F| (no normal-contact prior then). Default: any direction.
+    load_direction_std : float
+        Standard deviation of that direction [rad] (0: exact; the force covariance then
+        carries it across the direction).
     """
 
     def __init__(
@@ -145,7 +153,7 @@ class ContactEstimator:
         noise: NoiseModel | None = None,
         rest_force=None,
         rest_s: float | None = None,
-        cable_compliance: float = 0.0,
+        cable_compliance: float | None = None,
         tare_duration: float = 0.3,
         contact_chi2: float = 16.3,
         observable_width: float = 6e-3,
@@ -158,6 +166,8 @@ class ContactEstimator:
         slack_tension: float = 0.1,
         wrench_range=WRENCH_RANGE,
         time_budget: float = 0.5,
+        load_direction=None,
+        load_direction_std: float = 0.0,
     ) -> None:
         if not isinstance(robot, Robot):
             raise ValueError(f"ContactEstimator: robot = {robot!r}: must be a ccrobot.Robot")
@@ -169,6 +179,8 @@ class ContactEstimator:
             raise ValueError("ContactEstimator: noise must be a ccrobot.estimation.NoiseModel")
         self.robot, self.method = robot, method
         self.noise = noise or NoiseModel()
+        if cable_compliance is None:
+            cable_compliance = robot.cables.drive_compliance
         self.cable_compliance = _number("cable_compliance", cable_compliance, 0.0, 0.1)
         self.tare_duration = _number("tare_duration", tare_duration, 0.0, 60.0)
         self.contact_chi2 = _number("contact_chi2", contact_chi2, 0.0, 1e6)
@@ -187,6 +199,18 @@ class ContactEstimator:
                 "numbers > 0 (N, N, N, N m, N m, N m)"
             )
         self.wrench_range = wr
+        self.load_direction_std = _number("load_direction_std", load_direction_std, 0.0, 1.0)
+        if load_direction is None:
+            self.load_direction = None
+        else:
+            d = np.asarray(load_direction, dtype=float)
+            n = float(np.linalg.norm(d)) if d.shape == (3,) else math.nan
+            if not (math.isfinite(n) and n > 1e-12):
+                raise ValueError(
+                    f"ContactEstimator: load_direction = {load_direction!r}: must be 3 "
+                    "finite numbers, not all zero"
+                )
+            self.load_direction = d / n
         if isinstance(grid, bool) or not isinstance(grid, int) or not 4 <= grid <= 400:
             raise ValueError(f"ContactEstimator: grid = {grid!r}: must be an integer in [4, 400]")
         self.solver = Solver(robot, max_iter=60)
@@ -392,7 +416,7 @@ class ContactEstimator:
         du = u - self._rest_travel
         pulled = np.concatenate([du, -du])
         length = -pulled + self.cable_compliance * (T - self.rest_tension) + self._rest_length
-        length_std = nz.cable_length_std(self.cable_compliance, t_std)
+        length_std = nz.cable_length_std(self.cable_compliance, t_std, T - self.rest_tension)
         # a slack cable's travel says nothing about its path: left out of the length terms
         # (as are all eight without encoders: NaN travel)
         slack = (T < self.slack_tension) | ~np.isfinite(length)
@@ -403,7 +427,8 @@ class ContactEstimator:
         chi_f = float(F0 @ np.linalg.solve(cov[:3, :3], F0))
         if chi_f < self.contact_chi2:
             return self._no_contact(time, T, F0, cov)
-        return self._weighted(time, T, wc, cov, length, length_std)
+        est = self._weighted(time, T, wc, cov, length, length_std)
+        return replace(est, residual_force=F0) if est.valid else est
 
     def _solve(self, T, s, force, theta):
         """The candidates ``s`` in one serial batch (the Solver's lean
@@ -447,9 +472,11 @@ class ContactEstimator:
             return ContactEstimate.flagged(time, EstimateStatus.SOLVE_FAILED, "no-contact shape")
         return ContactEstimate(
             time,
-            F0,
+            np.zeros(3),
             std,
             contact=False,
+            residual_force=F0,
+            force_cov=cov[:3, :3],
             T_base_tip=self._tip(res, 0),
             status=int(EstimateStatus.NO_CONTACT),
             valid=True,
@@ -470,6 +497,13 @@ class ContactEstimator:
         F_guess = wc[:3] if self._force is None else self._force
         L = self.model.length
         nz = self.noise
+        d = self.load_direction
+        prior, free_range = None, 0.5
+        if d is not None:  # a known direction: the force along it, held across it
+            F_guess = d * float(d @ F_guess)
+            across = max(self.load_direction_std * float(np.linalg.norm(F_guess)), 1e-6)
+            prior = (np.eye(3) - np.outer(d, d)) / across**2
+            free_range = 0.0  # no normal-contact prior, so no free candidate's Occam factor
 
         def score(s):
             if memo:  # the window's candidates solved ahead in one batch (_follow)
@@ -492,10 +526,23 @@ class ContactEstimator:
             res = self._solve(T, s, F_guess, theta)
             pos_std = nz.position_model + nz.position_model_rel * s
             tan_std = np.where(
-                s >= self._tip_face, np.inf, nz.tangent_model * np.linalg.norm(F_guess) + 1e-6
+                (s >= self._tip_face) | (d is not None),
+                np.inf,
+                nz.tangent_model * np.linalg.norm(F_guess) + 1e-6,
             )
             sc = weighted_scores(
-                self.model, res, s, wc, cov, F_guess, pos_std, length, length_std, tan_std
+                self.model,
+                res,
+                s,
+                wc,
+                cov,
+                F_guess,
+                pos_std,
+                length,
+                length_std,
+                tan_std,
+                free_range,
+                prior,
             )
             return res, sc
 
@@ -550,6 +597,7 @@ class ContactEstimator:
             T_base_tip=self._tip(res, i),
             status=int(EstimateStatus.OK),
             valid=True,
+            force_cov=Fcov,
         )
 
     def _follow(self, score, dof: int, L: float, ahead=None):

@@ -71,6 +71,7 @@ def weighted_scores_reference(
     length_std: np.ndarray,
     tangent_std: np.ndarray,
     force_range: float = 0.5,
+    force_prior: np.ndarray | None = None,
 ) -> Scores:
     """Noise-weighted scores of the candidates ``s`` (B,) [m] of a batch ``result``.
 
@@ -82,8 +83,11 @@ def weighted_scores_reference(
     component along the backbone tangent at each candidate: a frictionless contact on the
     tube's side pushes along the surface normal (t . F = 0, held to the shape's angle error
     x |F|); inf frees it (the tip's end face, where a load may have any direction), at
-    the price of the Occam factor of that extra parameter over +-``force_range`` [N].
+    the price of the Occam factor of that extra parameter over +-``force_range`` [N] (0:
+    none). ``force_prior`` (3, 3) [1/N^2]: a precision on the force added to every
+    candidate (a known load direction holds the force's components across it to zero).
     """
+    Q = np.zeros((3, 3)) if force_prior is None else np.asarray(force_prior, float)
     point, rot = backbone_frames(model, result, s)
     B = point.shape[0]
     A = np.zeros((B, 6, 3))
@@ -100,10 +104,12 @@ def weighted_scores_reference(
     tan = rot[:, :, 2]
     wt = np.where(np.isfinite(tangent_std), 1.0 / np.square(tangent_std), 0.0)
     N = N + wt[:, None, None] * np.einsum("bi,bj->bij", tan, tan)  # the normal-contact prior
+    N = N + Q
     Ninv = np.linalg.inv(N)
     F = np.einsum("bij,bjl,l->bi", Ninv, AtP, contact_wrench)
     r = contact_wrench - np.einsum("bki,bi->bk", A, F)
     chi = np.einsum("bk,bkl,bl->b", r, P, r) + wt * np.einsum("bi,bi->b", tan, F) ** 2
+    chi = chi + np.einsum("bi,ij,bj->b", F, Q, F)
     _, logdet = np.linalg.slogdet(cov)
     # Occam factor of a free-direction (tip face) candidate: its extra parameter, the force
     # along the tangent, spread over an a-priori range +-force_range, pinned to sigma_post
@@ -205,6 +211,7 @@ def weighted_scores(
     length_std: np.ndarray,
     tangent_std: np.ndarray,
     force_range: float = 0.5,
+    force_prior: np.ndarray | None = None,
 ) -> Scores:
     """:func:`weighted_scores_reference` with the per-candidate GLS compiled
     (:func:`ccrobot.estimation._kernels.gls_scores`): the same arguments and result."""
@@ -236,6 +243,7 @@ def weighted_scores(
         dL,
         lstd,
         float(force_range),
+        np.zeros((3, 3)) if force_prior is None else np.asarray(force_prior, float),
         cost,
         chi2,
         force,

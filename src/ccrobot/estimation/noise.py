@@ -59,6 +59,10 @@ class NoiseModel:
     tension_memory : float
         Fraction of the peak load since the tare that the tension error keeps when the
         cable returns toward its rest tension [-] (hysteresis, creep).
+    compliance_rel : float
+        Relative error of the drive compliance the encoders' travel is corrected with [-]
+        (a rig constant, identified to about this): a cable length error of
+        compliance_rel x compliance x |T - T_rest|.
     """
 
     ft_force: float = 1.0 / 320.0
@@ -74,6 +78,7 @@ class NoiseModel:
     tangent_model: float = 0.03
     tension_common: float = 0.035
     tension_memory: float = 0.7
+    compliance_rel: float = 0.1
 
     def __post_init__(self) -> None:
         for name, hi in (
@@ -90,6 +95,7 @@ class NoiseModel:
             ("tangent_model", 1.0),
             ("tension_common", 1.0),
             ("tension_memory", 1.0),
+            ("compliance_rel", 10.0),
         ):
             _check(name, getattr(self, name), 0.0, hi)
 
@@ -125,9 +131,16 @@ class NoiseModel:
         g = self.tension_common * self.tension_load(tension, rest, peak)
         return np.diag(sd**2) + np.outer(g, g)
 
-    def cable_length_std(self, compliance: float, tension_std: np.ndarray) -> np.ndarray:
+    def cable_length_std(
+        self, compliance: float, tension_std: np.ndarray, tension_change=0.0
+    ) -> np.ndarray:
         """(8,) standard deviation of each measured cable path length change [m]:
-        quantisation, the compliance correction's tension error, model error."""
+        quantisation, the compliance correction's tension error and the compliance's own
+        error over ``tension_change`` (8,) |T - T_rest| [N], model error."""
+        stretch = self.compliance_rel * compliance * np.abs(tension_change)
         return np.sqrt(
-            self.encoder**2 / 12.0 + (compliance * tension_std) ** 2 + self.cable_length_model**2
+            self.encoder**2 / 12.0
+            + (compliance * tension_std) ** 2
+            + stretch**2
+            + self.cable_length_model**2
         )

@@ -56,4 +56,6 @@ def paper_estimate(est, time, T, w, length, F0, cov) -> ContactEstimate:
         T_base_tip=est._tip(r, j),
         status=int(EstimateStatus.OK),
         valid=True,
+        residual_force=F0,
+        force_cov=cov[:3, :3],
     )

@@ -48,6 +48,7 @@ ESTIMATE_REASONS = {
 
 _NAN3 = np.full(3, np.nan)
 _NAN44 = np.full((4, 4), np.nan)
+_NAN33 = np.full((3, 3), np.nan)
 
 
 def _frozen(a) -> np.ndarray:
@@ -65,10 +66,11 @@ class ContactEstimate:
     time : float
         Time of the frame it was made from [s].
     force : ndarray, shape (3,)
-        Contact force on the robot [N] (NaN when not valid; the measured force also when
-        below the contact threshold).
+        Contact force on the robot [N]: zero when no contact is called, NaN when not valid.
     force_std : ndarray, shape (3,)
-        Standard deviation of each force component [N].
+        Standard deviation of each force component [N]; without a contact, that of the
+        step-1 force: a contact of about ``sqrt(contact_chi2)`` of these along an axis would
+        have been called one (how small a contact can hide).
     s : float
         Contact arc length from the base plane [m] (NaN: no contact or not located).
     s_low, s_high : float
@@ -88,6 +90,13 @@ class ContactEstimate:
         status OK or NO_CONTACT.
     reason : str
         Why not valid ("" when valid).
+    residual_force : ndarray, shape (3,)
+        The step-1 force F/T - W T [N, base frame] the contact decision is made on (NaN
+        when not valid): the measured force with the tension errors in it, kept beside the
+        estimate for diagnostics.
+    force_cov : ndarray, shape (3, 3)
+        Covariance of ``force`` [N^2] (its diagonal is ``force_std`` squared; NaN when not
+        valid): the 95 % force ellipsoid is (F - force)' inv(force_cov) (F - force) <= 7.81.
     """
 
     time: float
@@ -103,8 +112,12 @@ class ContactEstimate:
     status: int = int(EstimateStatus.BAD_INPUT)
     valid: bool = False
     reason: str = ""
+    residual_force: np.ndarray = field(default_factory=lambda: _NAN3)
+    force_cov: np.ndarray = field(default_factory=lambda: _NAN33)
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "force_cov", _frozen(self.force_cov))
+        object.__setattr__(self, "residual_force", _frozen(self.residual_force))
         object.__setattr__(self, "force", _frozen(self.force))
         object.__setattr__(self, "force_std", _frozen(self.force_std))
         object.__setattr__(self, "T_base_tip", _frozen(self.T_base_tip))
@@ -139,4 +152,6 @@ class ContactEstimate:
             "T_base_tip": self.T_base_tip,
             "status": self.status,
             "valid": self.valid,
+            "residual_force": self.residual_force,
+            "force_cov": self.force_cov,
         }

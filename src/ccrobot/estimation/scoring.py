@@ -20,6 +20,8 @@ __all__ = ["METRIC_KEYS", "estimate_arrays", "score_estimates", "truth_at"]
 METRIC_KEYS = (
     "force_error_mean_mN",
     "force_error_max_mN",
+    "force_magnitude_error_mean_mN",
+    "force_coverage_95",
     "location_error_mean_mm",
     "location_error_p95_mm",
     "location_error_max_mm",
@@ -29,10 +31,12 @@ METRIC_KEYS = (
     "observable_fraction",
     "coverage_95",
     "false_contact_rate",
+    "missed_contact_rate",
     "rate_hz",
     "n_frames",
 )
 _TRUTH = ("contact_force", "contact_s", "in_contact")
+CHI2_3_95 = 7.815  # 95 % point of chi^2 with 3 degrees of freedom
 
 
 def truth_at(recording: Recording, time: np.ndarray) -> dict:
@@ -80,13 +84,37 @@ def _stats(err: np.ndarray, scale: float) -> tuple[float, float, float]:
     )
 
 
+def _force_coverage(est: dict, truth: np.ndarray, use: np.ndarray) -> float:
+    """Fraction of the frames ``use`` whose true force (n, 3) lies inside the estimate's 95 %
+    ellipsoid (NaN: no such frame)."""
+    if not np.any(use):
+        return math.nan
+    err = (np.asarray(est["force"], float) - truth)[use]
+    if "force_cov" in est:
+        C = np.asarray(est["force_cov"], float)[use]
+    elif "force_std" not in est:
+        return math.nan
+    else:
+        C = np.einsum("bi,ij->bij", np.asarray(est["force_std"], float)[use] ** 2, np.eye(3))
+    ok = np.all(np.isfinite(C), axis=(1, 2))
+    d2 = np.full(err.shape[0], np.inf)
+    if np.any(ok):
+        d2[ok] = np.einsum("bi,bi->b", err[ok], np.linalg.solve(C[ok], err[ok][..., None])[..., 0])
+    return float(np.mean(d2 <= CHI2_3_95))
+
+
 def score_estimates(recording: Recording, est: dict, *, rate_hz: float = math.nan) -> dict:
     """Metrics of estimate arrays (:func:`estimate_arrays`) against the session's truth.
 
-    Force errors (norm of the vector error) over valid frames with a true contact; location
-    errors over frames the estimator calls contact and the truth has one (flagged observable
-    only, and ``_all``); observable fraction over valid frames with a true contact;
-    coverage over frames with an interval; false contacts over valid no-contact frames.
+    Force errors (norm of the vector error; ``magnitude``: the error of its norm, the
+    paper's apparent metric) over valid frames with a true contact (a missed contact counts
+    with its zero force); location errors over frames the estimator calls contact and the
+    truth has one (flagged observable only, and ``_all``); observable fraction over valid
+    frames with a true contact; coverage over frames with an interval; ``force_coverage_95``:
+    the fraction of valid true-contact frames called contact whose true force lies in the
+    estimate's 95 % ellipsoid (``force_cov``; the diagonal of ``force_std`` where there is
+    none); false contacts over valid no-contact frames; missed contacts over valid
+    true-contact frames.
     """
     t = est["time"]
     tr = truth_at(recording, t)
@@ -95,6 +123,8 @@ def score_estimates(recording: Recording, est: dict, *, rate_hz: float = math.na
     said = valid & np.asarray(est["contact"], dtype=bool)
     obs = said & np.asarray(est["observable"], dtype=bool)
     fe = np.linalg.norm(est["force"] - tr["force"], axis=1)[valid & on]
+    fm = np.abs(np.linalg.norm(est["force"], axis=1) - np.linalg.norm(tr["force"], axis=1))
+    fm = fm[valid & on]
     se = np.abs(est["s"] - tr["s"])
     lo, hi = est["s_low"], est["s_high"]
     has_iv = said & on & np.isfinite(lo) & np.isfinite(hi)
@@ -102,6 +132,8 @@ def score_estimates(recording: Recording, est: dict, *, rate_hz: float = math.na
     m = {
         "force_error_mean_mN": float(fe.mean() * 1e3) if fe.size else math.nan,
         "force_error_max_mN": float(fe.max() * 1e3) if fe.size else math.nan,
+        "force_magnitude_error_mean_mN": float(fm.mean() * 1e3) if fm.size else math.nan,
+        "force_coverage_95": _force_coverage(est, tr["force"], said & on),
     }
     m["location_error_mean_mm"], m["location_error_p95_mm"], m["location_error_max_mm"] = _stats(
         se[obs & on], 1e3
@@ -116,6 +148,7 @@ def score_estimates(recording: Recording, est: dict, *, rate_hz: float = math.na
     m["coverage_95"] = float(np.mean(inside[has_iv])) if np.any(has_iv) else math.nan
     off = valid & ~on
     m["false_contact_rate"] = float(np.mean(said[off])) if np.any(off) else math.nan
+    m["missed_contact_rate"] = float(np.mean(~said[valid & on])) if n_on else math.nan
     m["rate_hz"] = float(rate_hz)
     m["n_frames"] = int(t.size)
     return m

@@ -194,6 +194,11 @@ class Cables:
         Index (0-based) of the segment in whose last ring the cable is anchored.
     mu : float
         Capstan friction coefficient between cable and channels [-].
+    drive_compliance : float
+        Cable stretch between the capstan and the robot's base entry per newton of tension
+        [m/N] (motor bracket, capstan, rope bedding-in and the free length / EA): the
+        contact estimator turns the encoders' travel into the cable's path length change
+        with it (0: not known, the raw travel). A rig constant: ``ccrobot identify`` fits it.
     """
 
     angles: tuple[float, ...]
@@ -203,6 +208,7 @@ class Cables:
     channel_parity: tuple[int, ...]
     end_segment: tuple[int, ...]
     mu: float
+    drive_compliance: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("angles", "channel_parity", "end_segment"):
@@ -220,6 +226,11 @@ class Cables:
         _check_nonnegative("cables", "mu", self.mu)
         if self.mu > 2.0:
             raise ValueError(f"cables.mu = {self.mu!r}: must lie in [0, 2]")
+        _check_nonnegative("cables", "drive_compliance", self.drive_compliance)
+        if self.drive_compliance > 0.1:
+            raise ValueError(
+                f"cables.drive_compliance = {self.drive_compliance!r} m/N: must lie in [0, 0.1]"
+            )
 
 
 @dataclass(frozen=True)

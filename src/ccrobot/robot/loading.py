@@ -38,7 +38,7 @@ _TOP_KEYS = {"name", "description", "outer_diameter_mm", "tip_cap_length_mm", "m
              "cables", "ft_sensor", "segment"}
 _MATERIAL_KEYS = {"model", "E_GPa", "nu", "E_m_GPa", "eps_onset", "strain_limit"}
 _CABLE_KEYS = {"angles_deg", "pitch_diameter_mm", "channel_bottom_mm", "channel_height_mm",
-               "channel_parity", "end_segment", "mu"}
+               "channel_parity", "end_segment", "mu", "drive_compliance_mm_per_N"}
 _SENSOR_KEYS = {"position_mm", "rpy_deg", "carries"}
 _SEGMENT_KEYS = {"name", "n_beams", "beam_height_mm", "beam_thickness_mm", "beam_depth_mm",
                  "ring_length_mm", "gap_mm", "twist_deg", "root_length_mm",
@@ -148,6 +148,8 @@ def robot_from_toml_dict(doc: dict, source: str = "<robot>") -> Robot:
         channel_parity=tuple(parity),
         end_segment=tuple(int(v) - 1 for v in end_seg),  # 1-based in files
         mu=_number(cab, "mu", where, nonnegative=True),
+        drive_compliance=_number(cab, "drive_compliance_mm_per_N", where, 0.0,
+                                 nonnegative=True) * MM,
     )
     segs_doc = doc.get("segment")
     if not isinstance(segs_doc, list) or not segs_doc:

@@ -83,6 +83,7 @@ def toml_from_robot(robot: Robot, comments: tuple[str, ...] | list[str] = ()) ->
         f"channel_parity = {_list(c.channel_parity, str)}",
         f"end_segment = {_list([e + 1 for e in c.end_segment], str)}",
         f"mu = {_num(c.mu)}",
+        f"drive_compliance_mm_per_N = {_num(c.drive_compliance / MM)}",
         "",
     ]
     T = np.asarray(robot.T_base_sensor, dtype=float)

@@ -2,9 +2,9 @@
 
 The drive runs the plane-C stroke of the ``contact`` protocol (dual robot, 45/-135 deg, one
 cycle, the robot horizontal with gravity against the bend, no tip weight) while a rigid probe
-presses the tube surface at ``n_presses`` arc lengths spread over the whole robot (both
-segments, near the base, at the tip), each at one of several material angles, with a peak
-force drawn from 0.05-0.5 N: force 0 -> peak -> 0 (loading and unloading), then a gap with no
+presses the tube surface at ``n_presses`` arc lengths drawn per seed over the whole robot
+(one near the base, one on the side near the tip, the others spread over both segments), each
+at a material angle drawn over the circle, with a peak force drawn from 0.05-0.5 N: force 0 -> peak -> 0 (loading and unloading), then a gap with no
 contact before the next press. The probe pushes along the inward surface normal at its
 point, taken from the truth shape when the press starts and held (a dead load) over the press;
 the truth (:class:`ccrobot.twin.Truth`, the Cosserat rod) carries the force at its true arc
@@ -30,10 +30,14 @@ from ccrobot.twin.actuation import (
 from ccrobot.twin.protocols import Protocol, TruthTrajectory, run_protocol
 from ccrobot.twin.truth import make_truth
 
-__all__ = ["PROBE_FORCE_RANGE", "probe_protocol", "run_probe"]
+__all__ = ["BASE_RANGE", "PROBE_FORCE_RANGE", "TIP_RANGE", "draw_presses", "probe_protocol", "run_probe"]
 
 PROBE_FORCE_RANGE = (0.05, 0.5)  # N, peak force of a press
-ANGLES_DEG = (0.0, 90.0, 180.0, 270.0, 45.0, 225.0)
+#: press arc lengths near the base [fraction of the length L]
+BASE_RANGE = (0.02, 0.10)
+#: side presses near the tip: from this fraction of L to L less this distance [-, m] (the
+#: tip cap's side, not its end face)
+TIP_RANGE = (0.95, 0.2e-3)
 #: force fraction at the knots of one press (loading, then unloading)
 PRESS_PROFILE = (0.0, 0.35, 0.7, 1.0, 0.7, 0.35, 0.0)
 
@@ -45,18 +49,30 @@ def probe_protocol(quick: bool = False) -> Protocol:
     return Protocol("probe", "C", 0.0, 3.2e-3, 0.2e-3, 1, 1.0, 16)
 
 
-def _presses(p: Protocol, robot_length: float, n: int, rng) -> list[tuple]:
-    """(t_start, t_end, s, theta, peak) of each press, spread over the moving part."""
+def draw_presses(p: Protocol, robot_length: float, n: int, rng) -> list[tuple]:
+    """(t_start, t_end, s, theta, peak) of each of ``n`` presses, drawn from ``rng`` (a new
+    seed, a new set of places): one near the base (s in :data:`BASE_RANGE` x L), one on the
+    side near the tip (:data:`TIP_RANGE`), the others one per equal stretch of the rest
+    (both segments), in a shuffled order; material angles uniform over the circle, peak
+    forces uniform over :data:`PROBE_FORCE_RANGE`. One press: anywhere in those ranges."""
     t0, t1 = p.rest, p.duration - p.rest
     slot = (t1 - t0) / n
-    s_all = np.linspace(0.06, 1.0, n) * robot_length
+    L = robot_length
+    b0, b1 = BASE_RANGE[0] * L, BASE_RANGE[1] * L
+    e0, e1 = TIP_RANGE[0] * L, L - TIP_RANGE[1]
+    if n == 1:
+        s_all = rng.uniform(b0, e1, 1)
+    else:
+        edges = np.linspace(b1, e0, n - 1)
+        mid = rng.uniform(edges[:-1], edges[1:]) if n > 2 else np.empty(0)
+        s_all = np.concatenate([[rng.uniform(b0, b1)], mid, [rng.uniform(e0, e1)]])
     rng.shuffle(s_all)
+    theta = rng.uniform(0.0, 2 * math.pi, n)
+    peak = rng.uniform(*PROBE_FORCE_RANGE, n)
     out = []
     for j in range(n):
         a = t0 + j * slot
-        theta = math.radians(ANGLES_DEG[j % len(ANGLES_DEG)])
-        peak = float(rng.uniform(*PROBE_FORCE_RANGE))
-        out.append((a + 0.1 * slot, a + 0.8 * slot, float(s_all[j]), theta, peak))
+        out.append((a + 0.1 * slot, a + 0.8 * slot, float(s_all[j]), float(theta[j]), float(peak[j])))
     return out
 
 
@@ -148,7 +164,7 @@ def run_probe(
     drive = drive or Drive()
     truth = make_truth(p.robot, seed=seed, gravity=p.gravity)
     rng = np.random.default_rng([seed, 7])
-    presses = _presses(p, truth.robot.length, n_presses, rng)
+    presses = draw_presses(p, truth.robot.length, n_presses, rng)
     traj = solve_probe_trajectory(p, truth, drive, presses, progress)
     rec = run_protocol(p, seed=seed, noise=noise, drive=drive, trajectory=traj, truth=truth)
     meta = dict(rec.meta)

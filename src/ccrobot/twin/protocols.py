@@ -141,6 +141,17 @@ REVERSAL_TRAVEL = 20e-6  # m of return travel over which the friction direction 
 TABLE2_CASES = ("A-0g", "A-25g", "B-0g", "B-25g", "C-0g", "C-25g")
 
 
+#: Protocols whose gauges the bench reads through the hysteresis-aware calibration
+#: (``linear_hyst``, as a lab runs its perception experiments); the shape protocols of
+#: Table 2 keep the linear calibration their documented numbers were made with.
+PERCEPTION_PROTOCOLS = ("contact", "probe")
+
+
+def perception_calibration(p: Protocol) -> str:
+    """The calibration kind the bench reads protocol ``p``'s gauges through."""
+    return "linear_hyst" if p.name in PERCEPTION_PROTOCOLS else "linear"
+
+
 def get_protocol(name: str) -> Protocol:
     """The protocol called ``name`` (ValueError listing the names otherwise)."""
     if name not in PROTOCOLS:
@@ -306,8 +317,9 @@ def run_protocol(
     known = t_fast < p.rest - 0.05
     ten_fast = _interp(tk, ten_k, t_fast)
     g_rng, e_rng, f_rng, k_rng = stream_rng(), stream_rng(), stream_rng(), stream_rng()
+    cal_kind = perception_calibration(p)
     tension_meas, counts, status = sensors.measure_tensions(
-        ten_fast, t_fast, known, ten_k[0], g_rng, unit_seed=seed
+        ten_fast, t_fast, known, ten_k[0], g_rng, unit_seed=seed, calibration=cal_kind
     )
     enc, enc_counts = sensors.measure_encoder(cap, rng=e_rng)
     wr_meas, sat, _ = sensors.measure_wrench(_interp(tk, sensed_k, t_fast), t_fast, rng=f_rng)
@@ -359,6 +371,7 @@ def run_protocol(
         "seed": int(seed),
         "sensor_noise": bool(noise),
         "pretension_N": float(drive.pretension),
+        "tension_calibration": {"kind": cal_kind, "unit_seed": int(seed)},
         "tip_force_N": p.tip_force.tolist(),
         "gravity": truth.gravity.tolist(),
         "truth": {

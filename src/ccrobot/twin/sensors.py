@@ -6,8 +6,9 @@ sensor              rate       model (defaults; docs/twin.md)
 cable tension       1 kHz      the ``ccrobot.sensing`` chain: four seeded motor brackets
                                (lever rule, nonlinearity, hysteresis, creep, temperature,
                                session drift, bridge noise) -> EL3164 counts -> a linear
-                               calibration fitted on the simulated calibration protocol,
-                               tared at the run's rest window (pretension known)
+                               calibration (``linear_hyst``, hysteresis-aware, for the
+                               perception protocols) fitted on the simulated calibration
+                               protocol, tared at the run's rest window (pretension known)
 encoder             1 kHz      capstan angle quantised: 2048 counts/rev (512-line quadrature)
                                x 12:1 gear on a 4 mm capstan = 1.02 um of cable per count
 ATI Nano17          1 kHz      SI-12-0.12: range Fx, Fy 12 N, Fz 17 N, T 120 N mm; resolution
@@ -75,6 +76,8 @@ __all__ = [
     "Tracker",
     "TrackerSpec",
     "measure_encoder",
+    "CALIBRATION_KINDS",
+    "calibration_fit",
     "measure_tensions",
     "measure_tip_pose",
     "measure_wrench",
@@ -239,25 +242,47 @@ def measure_tip_pose(T_tip, spec: TrackerSpec = TrackerSpec(), rng=None):
     return T
 
 
-@functools.lru_cache(maxsize=4)
-def tension_calibration(unit_seed: int = 0):
-    """The drive unit (seeded) and its linear calibration, fitted on 4 simulated 30 s
-    calibration sessions of the sensing protocol (about 2 s)."""
+#: Calibration kinds the bench's gauge chain can be read through (``ccrobot.sensing``).
+CALIBRATION_KINDS = ("linear", "linear_hyst")
+
+
+@functools.lru_cache(maxsize=8)
+def calibration_fit(unit_seed: int = 0, kind: str = "linear"):
+    """(drive unit, calibration sessions, FitResult): the drive unit (seeded) and the
+    calibration of ``kind`` fitted on 4 simulated 30 s sessions of the sensing protocol
+    (about 2 s), scored on the sessions it held out."""
+    if kind not in CALIBRATION_KINDS:
+        raise ValueError(f"calibration kind {kind!r}: must be one of {', '.join(CALIBRATION_KINDS)}")
     unit = make_drive_unit(seed=unit_seed)
     sessions = simulate_protocol(unit, ProtocolParams(n_sessions=4, duration=30.0), seed=unit_seed)
-    fit = fit_calibration(sessions, FitOptions(candidates=("linear",)))
+    fit = fit_calibration(sessions, FitOptions(candidates=(kind,)))
+    return unit, tuple(sessions), fit
+
+
+def tension_calibration(unit_seed: int = 0, kind: str = "linear"):
+    """The drive unit (seeded) and its calibration of ``kind`` (:func:`calibration_fit`)."""
+    unit, _, fit = calibration_fit(unit_seed, kind)
     return unit, fit.calibration
 
 
-def measure_tensions(tension, time, known_state, known_tension, rng=None, unit_seed: int = 0):
+def measure_tensions(
+    tension,
+    time,
+    known_state,
+    known_tension,
+    rng=None,
+    unit_seed: int = 0,
+    calibration: str = "linear",
+):
     """Calibrated tension estimates (n, 8) [N] from true tensions (n, 8) [N] at ``time`` (n,)
-    [s] through the sensing chain, tared over ``known_state`` (robot at home, cables at
-    ``known_tension`` (8,) [N]: the home state the bench is set to before a run). Returns
-    (tension_N, counts, status); ideal: counts and status None."""
+    [s] through the sensing chain and the ``calibration`` kind (:data:`CALIBRATION_KINDS`),
+    tared over ``known_state`` (robot at home, cables at ``known_tension`` (8,) [N]: the
+    home state the bench is set to before a run). Returns (tension_N, counts, status);
+    ideal: counts and status None."""
     t_true = np.asarray(tension, dtype=float)
     if rng is None:
         return t_true.copy(), None, None
-    unit, cal = tension_calibration(unit_seed)
+    unit, cal = tension_calibration(unit_seed, calibration)
     layout = ChannelLayout(4)
     volts = np.empty_like(t_true)
     for k, params in enumerate(unit.brackets):

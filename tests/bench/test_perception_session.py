@@ -1,0 +1,66 @@
+"""The estimator a bench session gets: the rig's drive compliance from the robot file, the
+known load direction, the tension noise from the calibration's held-out errors; nothing from
+the session's truth."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import ccrobot
+from ccrobot.bench.perception import (
+    estimator_for_session,
+    load_direction_for_session,
+    noise_for_session,
+)
+from ccrobot.frames import Recording, Stream
+from ccrobot.robot.loading import robot_from_toml_dict
+from ccrobot.robot.writing import toml_from_robot
+
+
+def _rec(**meta):
+    return Recording("twin_session", {"truth": Stream([0.0], {"travel": np.zeros(1)})}, meta)
+
+
+def test_drive_compliance_comes_from_the_robot_file_not_the_truth(tmp_path):
+    """The session's truth metadata names another drive: the estimator takes the robot
+    file's compliance (preset 0.4624 mm/N, a file with 0.25 mm/N gives 0.25 mm/N)."""
+    import tomllib
+
+    truth = {"drive": {"compliance": 9e-3, "free_length": 1.0}}
+    rec = _rec(robot="dual", truth=truth)
+    assert estimator_for_session(rec).cable_compliance == pytest.approx(0.4624e-3, rel=1e-12)
+    doc = tomllib.loads(toml_from_robot(ccrobot.load_robot("dual")))
+    doc["cables"]["drive_compliance_mm_per_N"] = 0.25
+    robot = robot_from_toml_dict(doc)
+    assert robot.cables.drive_compliance == pytest.approx(0.25e-3, rel=1e-12)  # m/N
+    est = estimator_for_session(rec, robot=robot)
+    assert est.cable_compliance == pytest.approx(0.25e-3, rel=1e-12)
+
+
+def test_load_direction_of_a_session():
+    rec = _rec(gravity=[0.0, -1.0, 0.0])
+    assert np.array_equal(load_direction_for_session(rec, "gravity"), [0.0, -1.0, 0.0])
+    assert np.array_equal(load_direction_for_session(rec, (1, 0, 0)), [1.0, 0.0, 0.0])
+    assert load_direction_for_session(rec, None) is None
+    with pytest.raises(ValueError, match="no gravity direction"):
+        load_direction_for_session(_rec(), "gravity")
+    with pytest.raises(ValueError, match="'gravity' or three numbers"):
+        load_direction_for_session(rec, "down")
+    est = estimator_for_session(rec, load_direction="gravity")
+    assert np.allclose(est.load_direction, [0.0, -1.0, 0.0])
+
+
+def test_noise_from_the_calibrations_held_out_errors():
+    """A session read through the hysteresis-aware calibration gets that calibration's
+    held-out tension errors as its noise model: smaller than the linear one's (the
+    hysteresis it removes); the figures of docs/perception.md section 4 (drive unit 0)."""
+    assert noise_for_session(_rec()) is None
+    hyst = noise_for_session(_rec(tension_calibration={"kind": "linear_hyst", "unit_seed": 0}))
+    lin = noise_for_session(_rec(tension_calibration={"kind": "linear", "unit_seed": 0}))
+    assert hyst.tension_floor == pytest.approx(0.0333, abs=0.0005)  # N
+    assert hyst.tension_rel == pytest.approx(0.0032, abs=0.0001)
+    assert hyst.tension_common == pytest.approx(0.0, abs=0.001)
+    assert lin.tension_floor == pytest.approx(0.0917, abs=0.0005)  # N
+    assert lin.tension_rel == pytest.approx(0.0, abs=0.0001)
+    assert lin.tension_common == pytest.approx(0.024, abs=0.001)
