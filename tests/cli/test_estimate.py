@@ -32,6 +32,12 @@ def test_estimate_writes_estimates_metrics_and_figure(probe_file, tmp_path, caps
     e = rec["estimate"]
     assert e["force"].shape == (m["n_frames"], 3) and e["contact"].dtype == bool
     assert "truth" in rec.streams and (out / "perception.png").stat().st_size > 1000
+    # no phantom force: frames called no contact carry zero force, the step-1 force beside
+    free = e["valid"] & ~e["contact"]
+    assert free.any() and np.all(e["force"][free] == 0.0)
+    assert np.all(np.isfinite(e["residual_force"][free]))
+    assert np.all(np.linalg.norm(e["residual_force"][free], axis=1) > 0)
+    assert e["force_cov"].shape == (m["n_frames"], 3, 3)
     # an existing output needs --force; the session itself is never an output
     assert main(["estimate", str(probe_file), "--out", str(out), "--every", "10"]) == EXIT_USAGE
     assert "force" in capsys.readouterr().err
@@ -72,6 +78,7 @@ def test_experiment_perception_quick(tmp_path, capsys):
     rows = [r.split(",") for r in lines[1:]]
     assert [(r[0], r[1]) for r in rows] == [
         ("contact", "weighted"),
+        ("contact", "weighted-gravity"),
         ("contact", "paper"),
         ("probe", "weighted"),
         ("probe", "paper"),

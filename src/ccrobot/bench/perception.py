@@ -127,7 +127,10 @@ def _figure(rec: Recording, arrays: dict, path: Path) -> None:
     fig, ax = plt.subplots(2, 2, figsize=(11, 7))
     fm = np.linalg.norm(arrays["force"], axis=1)
     ax[0, 0].plot(t, np.linalg.norm(tr["force"], axis=1) * 1e3, "k-", lw=1, label="truth")
-    ax[0, 0].plot(t, fm * 1e3, "C0.", ms=1, label="estimate")
+    if "residual_force" in arrays:  # the step-1 force (the tension errors in it), for contrast
+        rm = np.linalg.norm(arrays["residual_force"], axis=1) * 1e3
+        ax[0, 0].plot(t, rm, ".", color="0.7", ms=1, label="step-1 residual")
+    ax[0, 0].plot(t, fm * 1e3, "C0.", ms=1, label="estimate (0: no contact)")
     sd = np.linalg.norm(arrays["force_std"], axis=1) * 1e3
     ax[0, 0].fill_between(t, fm * 1e3 - 1.96 * sd, fm * 1e3 + 1.96 * sd, color="C0", alpha=0.2)
     ax[0, 0].set(xlabel="time [s]", ylabel="|F| [mN]", title="contact force")
@@ -186,8 +189,9 @@ def write_estimates(
 def run_perception_experiment(
     out: Path, *, seed: int = 1, quick: bool = False, every: int = 1, progress=None
 ) -> list[dict]:
-    """``contact`` and ``probe`` with both methods on the same sessions; writes
-    perception.csv (one row per protocol and method) in ``out``; returns the rows."""
+    """``contact`` and ``probe`` with both methods on the same sessions (the tip weight also
+    with its direction known: method ``weighted-gravity``); writes perception.csv (one row
+    per protocol and method) in ``out``; returns the rows."""
     from ccrobot.twin import run_probe, run_protocol
 
     phase(progress, "contact session", unit="truth knots")
@@ -198,10 +202,17 @@ def run_perception_experiment(
     )
     rows = []
     for name, rec in sessions.items():
-        for method in ("weighted", "paper"):
-            phase(progress, f"{name}, {method}", unit="frames")
-            _, m = estimate_session(rec, method, every=every, progress=progress)
-            rows.append({"protocol": name, "method": method, "seed": seed, **m})
+        # the tip weight also with its direction known (gravity: the paper's weight)
+        runs = [("weighted", None), ("paper", None)]
+        if name == "contact":
+            runs.insert(1, ("weighted", "gravity"))
+        for method, direction in runs:
+            label = method if direction is None else f"{method}-{direction}"
+            phase(progress, f"{name}, {label}", unit="frames")
+            _, m = estimate_session(
+                rec, method, every=every, progress=progress, load_direction=direction
+            )
+            rows.append({"protocol": name, "method": label, "seed": seed, **m})
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=["protocol", "method", "seed", *METRIC_KEYS])
     w.writeheader()

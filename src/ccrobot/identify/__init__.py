@@ -7,6 +7,7 @@ measured tensions), with an identifiability report.
 """
 
 from ccrobot.identify.data import MIN_FRAMES, FitData, fit_data_from_sessions
+from ccrobot.identify.drive import DriveComplianceFit, fit_drive_compliance
 from ccrobot.identify.fit import DEFAULT_PARAMETERS, IdentifyResult, identify, predict
 from ccrobot.identify.multistart import MultiStartResult, identify_multistart, start_points
 from ccrobot.identify.params import KINDS, Parameter, apply_parameters, parameters_from_names
@@ -14,6 +15,7 @@ from ccrobot.identify.sequence import StrokeSolution, solve_strokes
 
 __all__ = [
     "DEFAULT_PARAMETERS",
+    "DriveComplianceFit",
     "KINDS",
     "MIN_FRAMES",
     "FitData",
@@ -23,6 +25,7 @@ __all__ = [
     "StrokeSolution",
     "apply_parameters",
     "fit_data_from_sessions",
+    "fit_drive_compliance",
     "identify",
     "identify_multistart",
     "parameters_from_names",

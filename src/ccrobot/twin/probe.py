@@ -30,7 +30,14 @@ from ccrobot.twin.actuation import (
 from ccrobot.twin.protocols import Protocol, TruthTrajectory, run_protocol
 from ccrobot.twin.truth import make_truth
 
-__all__ = ["BASE_RANGE", "PROBE_FORCE_RANGE", "TIP_RANGE", "draw_presses", "probe_protocol", "run_probe"]
+__all__ = [
+    "BASE_RANGE",
+    "PROBE_FORCE_RANGE",
+    "TIP_RANGE",
+    "draw_presses",
+    "probe_protocol",
+    "run_probe",
+]
 
 PROBE_FORCE_RANGE = (0.05, 0.5)  # N, peak force of a press
 #: press arc lengths near the base [fraction of the length L]
@@ -72,7 +79,9 @@ def draw_presses(p: Protocol, robot_length: float, n: int, rng) -> list[tuple]:
     out = []
     for j in range(n):
         a = t0 + j * slot
-        out.append((a + 0.1 * slot, a + 0.8 * slot, float(s_all[j]), float(theta[j]), float(peak[j])))
+        out.append(
+            (a + 0.1 * slot, a + 0.8 * slot, float(s_all[j]), float(theta[j]), float(peak[j]))
+        )
     return out
 
 

@@ -55,7 +55,11 @@ def tension_noise_from_errors(error, load) -> dict:
     floor, rel = np.linalg.lstsq(A, np.asarray(y) * np.sqrt(w), rcond=None)[0]
     if rel < 0:  # no growth with the load: a constant error
         floor, rel = float(np.average(y, weights=w)), 0.0
-    return {"tension_floor": float(max(floor, 0.0)), "tension_rel": float(rel), "tension_common": common}
+    return {
+        "tension_floor": float(max(floor, 0.0)),
+        "tension_rel": float(rel),
+        "tension_common": common,
+    }
 
 
 @functools.lru_cache(maxsize=8)
