@@ -35,14 +35,14 @@ TTY_INTERVAL_S = 0.2
 LOG_INTERVAL_S = 10.0
 JSON_INTERVAL_S = 1.0
 
-_state: dict[str, Any] = {"mode": "text", "stream": None}
+_state: dict[str, Any] = {"mode": "text", "stream": None, "compiling": False}
 
 
 def configure(mode_: str = "text", stream: IO[str] | None = None) -> None:
     """Set the mode (``"text"``, ``"quiet"``, ``"json"``) and the stream (default stderr)."""
     if mode_ not in MODES:
         raise ValueError(f"progress mode {mode_!r}: must be one of {', '.join(MODES)}")
-    _state["mode"], _state["stream"] = mode_, stream
+    _state["mode"], _state["stream"], _state["compiling"] = mode_, stream, False
 
 
 def mode() -> str:
@@ -59,7 +59,11 @@ def _emit_json(obj: dict) -> None:
 
 
 def notice(message: str, kind: str = "info") -> None:
-    """A one-off note for the user (``ccrobot: <message>``), not an error or a warning."""
+    """A one-off note for the user (``ccrobot: <message>``), not an error or a warning. A
+    ``kind="compile"`` notice also tells every :class:`Progress` not to estimate the time
+    left from its first item alone (that item pays for the compile)."""
+    if kind == "compile":
+        _state["compiling"] = True
     if _state["mode"] == "quiet":
         return
     if _state["mode"] == "json":
@@ -135,6 +139,7 @@ class Progress:
         self._drawn = False
         self._phase: str | None = None
         self._t_phase = self._t0
+        self._first: tuple[int, float] | None = None  # (done, time) of the first report
 
     def __enter__(self) -> Progress:
         return self
@@ -147,6 +152,8 @@ class Progress:
             self.total = int(total)
         self.done = int(done)
         now = self._clock()
+        if self._first is None and self.done > 0:
+            self._first = (self.done, now)
         m = _state["mode"]
         if m == "quiet":
             return
@@ -168,11 +175,21 @@ class Progress:
         self._phase, self.done, self.total = label, 0, total
         self.unit = unit or self.unit
         self._t_phase = self._clock()
+        self._first = None
         self._last = -math.inf
 
     def _fields(self, now: float) -> dict:
         elapsed = now - self._t0
-        eta = eta_s(self.done, self.total, now - self._t_phase)
+        # once past the first item, the rate since it: the first often carries a one-off
+        # cost (compiling the kernels) that the others do not
+        if self._first is not None and self.done > self._first[0]:
+            d0, t_first = self._first
+            rest = None if self.total is None else self.total - d0
+            eta = eta_s(self.done - d0, rest, now - t_first)
+        elif _state["compiling"]:
+            eta = None  # the first item compiled the kernels: its time says nothing of the rest
+        else:
+            eta = eta_s(self.done, self.total, now - self._t_phase)
         return {
             "task": self.task,
             "phase": self._phase,

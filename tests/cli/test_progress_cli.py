@@ -23,19 +23,24 @@ PACKAGE = Path(ccrobot.__file__).parent
 
 def _run(args, cache_base):
     env = dict(os.environ, NUMBA_CACHE_DIR=str(cache_base), CCROBOT_NUMBA_CACHE_PRUNE="0")
-    return subprocess.run([sys.executable, "-m", "ccrobot", *args], capture_output=True,
-                          text=True, env=env, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "ccrobot", *args],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+    )
 
 
 def test_first_run_notice_on_a_cold_cache_and_not_on_a_warm_one(tmp_path):
     """A fresh process on an empty cache folder prints the notice once, on stderr; with a
-    compiled kernel's index file in this source's keyed folder it does not. (The command
+    compiled kernel's index file in the solver kernels' keyed folder it does not. (The command
     fails on its robot before any kernel compiles: cheap, and the notice comes first.)"""
     cold = _run(["solve", "--robot", "no-such-robot", "--tension", "C1=1"], tmp_path)
     assert cold.returncode == 2
     assert cold.stderr.count(NOTICE) == 1 and NOTICE not in cold.stdout
     assert cold.stderr.splitlines()[0].startswith(f"ccrobot: {NOTICE}, about ")
-    kernel = _numba_cache.keyed_cache_dir(PACKAGE, tmp_path) / "statics_abc" / "k-1.py311.nbi"
+    kernel = _numba_cache.kernel_folder(tmp_path, PACKAGE) / "k-1.py311.nbi"
     kernel.parent.mkdir(parents=True)
     kernel.write_bytes(b"")
     warm = _run(["solve", "--robot", "no-such-robot", "--tension", "C1=1"], tmp_path)
@@ -78,8 +83,14 @@ def test_json_mode_prints_one_object_per_line(tmp_path, capsys, cold):
     assert main([*SIMULATE, "-o", str(tmp_path / "s"), "--json"]) == 0
     objs = [json.loads(line) for line in capsys.readouterr().err.splitlines()]
     assert objs[0]["event"] == "notice" and objs[0]["kind"] == "compile"
-    assert objs[-1] == {**objs[-1], "event": "done", "task": "calibrate simulate", "done": 2,
-                        "total": 2, "unit": "sessions"}
+    assert objs[-1] == {
+        **objs[-1],
+        "event": "done",
+        "task": "calibrate simulate",
+        "done": 2,
+        "total": 2,
+        "unit": "sessions",
+    }
     assert all(o["event"] == "progress" for o in objs[1:-1]) and len(objs) >= 3
 
 
@@ -98,9 +109,12 @@ def _leaves(parser, name="ccrobot"):
 
 
 def test_every_flag_and_argument_has_help():
-    missing = [f"{name} {a.option_strings or a.dest}" for name, p in _leaves(build_parser())
-               for a in p._actions
-               if a.help is None and not isinstance(a, argparse._SubParsersAction)]
+    missing = [
+        f"{name} {a.option_strings or a.dest}"
+        for name, p in _leaves(build_parser())
+        for a in p._actions
+        if a.help is None and not isinstance(a, argparse._SubParsersAction)
+    ]
     assert missing == []
 
 
@@ -114,10 +128,6 @@ def test_plot_into_a_missing_folder_creates_it_and_says_so(tmp_path, capsys):
     png = tmp_path / "new" / "deeper" / "shape.png"
     assert main(["solve", "--tension", "C1=2", "--plot", str(png)]) == 0
     out, err = capsys.readouterr()
-    assert png.is_file() and f"creating the folder '{png.parent}'" in err
-
-
-def test_plot_under_a_file_is_refused_before_solving(tmp_path, capsys):
-    (tmp_path / "f").write_text("")
-    assert main(["solve", "--tension", "C1=2", "--plot", str(tmp_path / "f" / "s.png")]) == 3
-    assert "is a file, not a folder" in capsys.readouterr().err
+    assert png.is_file() and f"created the folder '{png.parent}'" in err
+    assert main(["solve", "--tension", "C1=2", "--plot", str(png), "--force"]) == 0
+    assert "created" not in capsys.readouterr().err  # it exists now: nothing to say

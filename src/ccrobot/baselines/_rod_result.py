@@ -76,7 +76,7 @@ def rod_result(
     """The StaticsResult of a solved rod batch (arrays with a leading axis B; ``tensions``
     (B, 8) the drive tensions [N])."""
     er, el, ef, ex = ext
-    R_ring, p_ring, x, kmax, nm_tip = shape
+    R_ring, p_ring, x, kmax, nm_tip, rim = shape
     P_node, u_span, L_span, T_span = cable
     codes, resid, fraction = exits
     B = er.shape[0]
@@ -136,8 +136,7 @@ def rod_result(
             ca, sa = np.cos(a), np.sin(a)
             rz = np.zeros((B, 3, 3))
             rz[:, 0, 0], rz[:, 0, 1], rz[:, 1, 0], rz[:, 1, 1], rz[:, 2, 2] = ca, -sa, sa, ca, 1
-            near = np.where((xi < 0.5)[:, None, None], base[:, :3, :3],
-                            R_ring[b, kb + 1]) @ rz
+            near = np.where((xi < 0.5)[:, None, None], base[:, :3, :3], R_ring[b, kb + 1]) @ rz
             p0, p1 = base[:, :3, 3], p_ring[b, kb + 1]
             qb = p0 + (p1 - p0) * xi[:, None] + np.einsum("bij,bj->bi", near, el[:, e])
             q = np.where(beam[:, None], qb, q)
@@ -171,6 +170,8 @@ def rod_result(
         base_wrench=wrench.reshape(*bs, 6),
         peak_strain=peak.reshape(*bs, n),
         beam_loads=beam_loads.reshape(*bs, n, 3),
+        ring_gap=rim[..., 1].reshape(*bs, n),
+        rim_force=rim[..., 0].reshape(*bs, n),
         status=codes[:, 0].reshape(bs),
         iterations=codes[:, 1].reshape(bs),
         residual=resid.reshape(bs),

@@ -35,8 +35,10 @@ from ccrobot.beams.material import LINEAR, SUPERELASTIC
 from ccrobot.robot.description import N_CABLES, Robot
 from ccrobot.statics import Contact, StaticsResult, model_arrays
 from ccrobot.statics.loads import external_load_slots, validate_tensions
+from ccrobot.statics.model import B_GAP, B_RIM
 
 from . import _rod_kernel as K
+from ._rod_batch import solve_batch
 from ._rod_result import rod_result
 
 THEORIES = ("reissner", "kirchhoff")
@@ -82,9 +84,10 @@ class RodModel:
 
     Attributes
     ----------
-    beamp : (N, 11) float
+    beamp : (N, 13) float
         Per beam: alpha [rad], length h + 2 dL [m], dL [m], w, b [m], EA, kGA [N], EI_in,
-        EI_out, GJ [N m^2], RK4 steps.
+        EI_out, GJ [N m^2], RK4 steps, rim radius [m], straight notch gap [m] (the core's
+        ``B_RIM``, ``B_GAP``).
     material : (4,) float
         [law code, E [Pa], E_m [Pa], eps_onset] of the in-plane bending law.
     scale : (2,) float
@@ -164,6 +167,8 @@ def _rod_model(
             st["EI_out"],
             st["GJ"],
             steps_per_beam,
+            model.beam[i, B_RIM],
+            model.beam[i, B_GAP],
         )
     if material == "linear" or mat.model == "linear":
         law = np.array([LINEAR, mat.E, 0.0, 0.0])
@@ -356,10 +361,14 @@ def solve_rod(
         raise ValueError(f"max_iter = {max_iter!r}: must be an integer >= 1")
     if isinstance(anderson, bool) or not isinstance(anderson, int) or not 0 <= anderson <= 20:
         raise ValueError(f"anderson = {anderson!r}: must be an integer in [0, 20]")
-    if contact is not None and not isinstance(contact, Contact) and not (
-            isinstance(contact, tuple | list) and all(isinstance(c, Contact) for c in contact)):
-        raise ValueError(f"contact = {contact!r}: must be a ccrobot.Contact, a sequence of "
-                         "them, or None")
+    if (
+        contact is not None
+        and not isinstance(contact, Contact)
+        and not (isinstance(contact, tuple | list) and all(isinstance(c, Contact) for c in contact))
+    ):
+        raise ValueError(
+            f"contact = {contact!r}: must be a ccrobot.Contact, a sequence of them, or None"
+        )
     rm = rod_model(
         robot,
         material=material,
@@ -370,7 +379,10 @@ def solve_rod(
     model = model_arrays(robot)
     batch_shape = t.shape[:-1]
     B = math.prod(batch_shape)
-    tb = np.ascontiguousarray(t.reshape(B, N_CABLES))
+    # every per-case array the kernel takes is a fresh, writeable, C-ordered copy: numba types
+    # a read-only array differently (np.ascontiguousarray of a broadcast is read-only for one
+    # case and a writeable copy otherwise), which would compile the kernel twice
+    tb = np.array(t.reshape(B, N_CABLES), dtype=float, order="C")
     try:
         unl = np.broadcast_to(np.asarray(unloading, dtype=bool), batch_shape).reshape(B).copy()
     except ValueError:
@@ -380,10 +392,10 @@ def solve_rod(
     # a contact on a notch beam sits at its true arc length (its fraction xi of the notch,
     # as in the core model); on a ring, fixed in that ring
     er, el, ef, ex = external_load_slots(robot, model, batch_shape, contact, tip_force)
-    er = np.ascontiguousarray(np.broadcast_to(er, (B, *er.shape[1:])), dtype=np.int64)
-    el = np.ascontiguousarray(np.broadcast_to(el, (B, *el.shape[1:])))
-    ef = np.ascontiguousarray(np.broadcast_to(ef, (B, *ef.shape[1:])))
-    ex = np.ascontiguousarray(np.broadcast_to(ex, (B, *ex.shape[1:])))
+    er = np.array(np.broadcast_to(er, (B, *er.shape[1:])), dtype=np.int64, order="C")
+    el = np.array(np.broadcast_to(el, (B, *el.shape[1:])), dtype=float, order="C")
+    ef = np.array(np.broadcast_to(ef, (B, *ef.shape[1:])), dtype=float, order="C")
+    ex = np.array(np.broadcast_to(ex, (B, *ex.shape[1:])), dtype=float, order="C")
     n = model.n_beams
     memory, T_prev = _previous_tensions(previous, model, batch_shape, B)
     T0 = _start_rings(x0, model.ring_pre, rm.beamp, batch_shape, B)
@@ -393,6 +405,7 @@ def solve_rod(
     x = np.zeros((B, 6))
     kmax = np.zeros((B, n))
     nm_tip = np.zeros((B, n, 6))
+    rim = np.zeros((B, n, 3))
     P_node = np.zeros((B, nc, J, 3))
     u_span = np.zeros((B, nc, J, 3))
     L_span = np.zeros((B, nc, J))
@@ -402,13 +415,13 @@ def solve_rod(
     resid = np.zeros(B)
     fraction = np.ones(B)
     ring_ptr, rn_a, rn_j = ring_node_lists(model.node_ring, model.n_nodes, n)
-    K.solve_batch(
+    solve_batch(
         (tb, unl, memory, T_prev, er, el, ef, ex),
         K.Rod(rm.scale, rm.beamp, rm.material, rm.kirchhoff, model.ring_pre),
         K.Routing(ring_ptr, rn_a, rn_j, model.node_ring, model.node_local, model.n_nodes, model.mu),
         (float(tol), max_iter, anderson, NEWTON_STEPS_PER_UPDATE),
         bool(continuation),
-        (R_ring, p_ring, x, kmax, nm_tip),
+        (R_ring, p_ring, x, kmax, nm_tip, rim),
         (P_node, u_span, L_span, T_span),
         (J_b, J_ok),
         codes,
@@ -436,7 +449,7 @@ def solve_rod(
         batch_shape,
         tb,
         (er, el, ef, ex),
-        (R_ring, p_ring, x, kmax, nm_tip),
+        (R_ring, p_ring, x, kmax, nm_tip, rim),
         (P_node, u_span, L_span, T_span),
         (codes, resid, fraction),
         info,
