@@ -359,3 +359,27 @@ def test_observable_means_the_full_interval_width(dual, model_data):
     assert e.status == EstimateStatus.OK and 0 < width < 6e-3  # m
     assert not last(observable_width=0.75 * width).observable
     assert last(observable_width=1.25 * width).observable
+
+
+@pytest.mark.parametrize("factor", [1.2, 0.8])
+def test_a_drive_compliance_20_percent_off_degrades_gracefully(dual, model_data, factor):
+    """Frames whose travel carries the drive stretch of 0.46 mm/N, estimated with a
+    compliance 20 % off: the cable lengths are then off by up to 0.3 mm. The estimate stays
+    honest: a location flagged observable holds the truth in its interval (or lies within
+    0.5 mm of it), the force stays within 10 mN, nothing is flagged invalid."""
+    rest, _, cases = model_data
+    c = 0.4624e-3  # m/N
+    for s, _theta, F, hit in cases:
+        dL = hit.cable_length_change - rest.cable_length_change
+        u = _travel(dL - c * (LOAD - REST))  # the drive stretches before the robot moves
+        est = _tared(dual, rest, cable_compliance=factor * c)
+        for k in range(4):
+            e = est.update(_frame(0.01 + k * 1e-3, LOAD, hit.sensed_wrench, u))
+        assert e.valid and e.contact, e
+        if e.observable:
+            assert e.s_low <= s <= e.s_high or abs(e.s - s) < 0.5e-3, (e.s, e.s_low, e.s_high, s)
+        assert np.linalg.norm(e.force - F) < 10e-3  # N
+        exact = _tared(dual, rest, cable_compliance=c)
+        for k in range(4):
+            e0 = exact.update(_frame(0.01 + k * 1e-3, LOAD, hit.sensed_wrench, u))
+        assert abs(e0.s - s) < 0.3e-3 and e0.s_low <= s <= e0.s_high  # m: the right one
