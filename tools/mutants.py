@@ -54,7 +54,8 @@ DEFAULT_LIST = ROOT / "tools" / "mutants.toml"
 DEFAULT_OUT = ROOT / "mutants-output"
 COPIED = ("src", "tests", "pyproject.toml")
 AREAS = ("beams", "cables", "statics", "robot", "baselines", "twin", "estimation", "identify",
-         "runtime", "sensing", "files", "metrics", "bench", "frames")
+         "runtime", "sensing", "files", "metrics", "bench", "frames",
+         "interop")
 #: A warm numba cache copied into each scratch copy (``--warm-cache``); None: fresh, empty.
 WARM_CACHE: Path | None = None
 

@@ -5,7 +5,7 @@ The core install runs the model, the CLI, the simulated bench, perception and th
 these extras add what only some commands need (docs/cli.md, "Optional extras"):
 
 >>> sorted(EXTRAS)
-['cluster', 'fit', 'hardware', 'viz']
+['cluster', 'fit', 'hardware', 'interop', 'viz']
 >>> import math
 >>> require("math", "fit", "this") is math
 True
@@ -24,12 +24,16 @@ EXTRAS = {
     "cluster": ("dask[distributed]", "Dask clusters (ccrobot sweep, identify --starts N)"),
     "hardware": ("pyads", "the TwinCAT ADS backend (ccrobot run --rig)"),
     "viz": ("viser", "the live 3D view (ccrobot run --view)"),
+    "interop": (
+        "mcap, mcap-ros2-support, rosbags, foxglove-sdk",
+        "MCAP / ROS 2 export and import, live Foxglove (ccrobot export | import, run --foxglove)",
+    ),
 }
 
 
 class MissingExtraError(ImportError):
     """An optional dependency is not installed; the message names the extra that installs it
-    (the CLI prints it as one line and exits with code 2)."""
+    (the CLI prints it as one line and exits with code 6)."""
 
 
 def require(module: str, extra: str, what: str) -> ModuleType:

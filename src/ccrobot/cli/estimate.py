@@ -66,11 +66,26 @@ def _load_direction(text):
     return v
 
 
+def _read_session(path: Path):
+    """A twin session (validated as one; format 1 converted), or any other session of the
+    common format (an imported rig recording: ``ccrobot import``), whose metrics are NaN
+    without a contact truth."""
+    from ccrobot.frames import read_recording
+    from ccrobot.twin.sessions import KIND, load_session, validate_session
+
+    try:
+        rec = read_recording(path)
+    except ValueError as e:
+        if "ccrobot.twin.session" not in str(e):
+            raise
+        return load_session(path)
+    return validate_session(rec, f"session file {str(path)!r}") if rec.kind == KIND else rec
+
+
 def cmd_estimate(args: argparse.Namespace) -> int:
     from ccrobot.bench.perception import estimate_session, write_estimates
     from ccrobot.files import check_regular_file
     from ccrobot.runtime.replay import is_runtime_log
-    from ccrobot.twin.sessions import load_session
 
     if args.every < 1:
         raise ValueError(f"--every {args.every}: must be an integer >= 1")
@@ -94,7 +109,7 @@ def cmd_estimate(args: argparse.Namespace) -> int:
                                            calibration=args.calibration)  # fmt: skip
         metrics = metrics_without_truth(arrays, stats)
     else:
-        rec = load_session(args.session)
+        rec = _read_session(args.session)
         with Progress(f"estimate ({args.method})", unit="frames") as bar:
             arrays, metrics = estimate_session(
                 rec, args.method, every=args.every, progress=bar, load_direction=direction
