@@ -68,7 +68,9 @@ def _full_recording(seed: int = 0) -> Recording:
                                "observable": rng.random(n) < 0.5,
                                "T_base_tip": np.tile(np.eye(4), (n, 1, 1)),
                                "status": rng.integers(0, 7, n),
-                               "valid": rng.random(n) < 0.9}),
+                               "valid": rng.random(n) < 0.9,
+                               "residual_force": rng.normal(0, 0.1, (n, 3)),
+                               "force_cov": np.tile(np.eye(3) * 1e-4, (n, 1, 1))}),
     }
     return Recording("runtime_log", streams, {"seed": seed, "robot": "dual", "load_g": 25.0})
 
