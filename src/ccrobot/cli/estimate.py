@@ -35,11 +35,35 @@ def add_estimate_parser(sub) -> None:
         "--every", type=int, default=1, help="estimate every n-th F/T frame (default 1: all)"
     )
     p.add_argument(
+        "--load-direction",
+        default=None,
+        metavar="gravity|x,y,z",
+        help="a contact force of known direction (a weight): 'gravity' (the session's "
+        "mounting) or x,y,z in the base frame; its magnitude is estimated (default: any "
+        "direction)",
+    )
+    p.add_argument(
         "--calibration", default=None,
         help="runtime log: tension calibration JSON (default: the twin's for a simulated bench)",
     )  # fmt: skip
     add_force(p)
     p.set_defaults(func=cmd_estimate)
+
+
+def _load_direction(text):
+    """None, "gravity" or a (3,) tuple from --load-direction's text."""
+    if text is None or text == "gravity":
+        return text
+    try:
+        v = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        v = ()
+    if len(v) != 3 or not all(abs(x) < float("inf") for x in v) or not any(v):
+        raise ValueError(
+            f"--load-direction {text!r}: must be 'gravity' or three finite numbers x,y,z "
+            "(base frame, not all zero)"
+        )
+    return v
 
 
 def _read_session(path: Path):
@@ -65,10 +89,16 @@ def cmd_estimate(args: argparse.Namespace) -> int:
 
     if args.every < 1:
         raise ValueError(f"--every {args.every}: must be an integer >= 1")
+    direction = _load_direction(args.load_direction)
     out = check_output_folder(args.out)
     check_outputs([out / n for n in OUTPUTS], force=args.force, inputs=[args.session])
     check_regular_file(args.session, max_bytes=8 * 2**30, what="session file")
     if is_runtime_log(args.session):
+        if direction is not None:
+            raise ValueError(
+                f"--load-direction {args.load_direction}: for simulated sessions; a runtime "
+                "log is estimated as its replay is"
+            )
         # a rig's (or the simulated bench's) own log: the replay's path, so the estimates
         # equal `ccrobot run --backend replay LOG`'s; metrics without a truth
         from ccrobot.runtime.log import read_log
@@ -81,7 +111,9 @@ def cmd_estimate(args: argparse.Namespace) -> int:
     else:
         rec = _read_session(args.session)
         with Progress(f"estimate ({args.method})", unit="frames") as bar:
-            arrays, metrics = estimate_session(rec, args.method, every=args.every, progress=bar)
+            arrays, metrics = estimate_session(
+                rec, args.method, every=args.every, progress=bar, load_direction=direction
+            )
     paths = write_estimates(out, rec, arrays, metrics, args.method)
     for k, v in metrics.items():
         print(f"{k}: {v:.4g}" if isinstance(v, float) else f"{k}: {v}")
