@@ -282,17 +282,20 @@ def test_sensed_wrench_is_the_contact_force_equation(dual):
     from ccrobot.baselines.rod import rod_model
 
     T = np.array([3.0, 1.0, 2.0, 0, 0, 0, 0.5, 0])
-    # solver tolerance in newtons: the tip force residual is below tol * EI/h^2 of beam 1
-    atol = 1e-9 * rod_model(dual).scale[0]  # ~1e-6 N
+    # The identity is checked at 1e-9 EI/h^2 of beam 1 (1.5e-7 N) on solves at tol = 1e-11.
+    # The stopping rule bounds the last step (tip wrench on held cable loads, shape change),
+    # not the equilibrium error itself: at the default tol = 1e-9 this case stops with the
+    # identity off by 1.06e-6 N (x), at 1e-11 by 1.5e-9 N, so the rod is solved tighter here.
+    atol = 1e-9 * rod_model(dual).scale[0]  # 1.5e-7 N
     d = entry_directions(dual)
     assert np.allclose(d, [0, 0, -1])  # axial entries (the core's helper)
-    free = solve_rod(dual, T)
+    free = solve_rod(dual, T, tol=1e-11)
     # no contact: F_s = sum_a T_a d_a (to the solver's tolerance on the tip wrench) [N]
     assert np.allclose(_sensed_base_frame(dual, free), T @ d, rtol=0, atol=atol)
     # a contact on a ring: F_s - sum_a T_a d_a = F_c [N]
     Fc = np.array([0.2, -0.1, 0.05])
     c = ccrobot.Contact(force=Fc, s=0.6 * dual.length, theta=0.3)
-    hit = solve_rod(dual, T, contact=c)
+    hit = solve_rod(dual, T, contact=c, tol=1e-11)
     assert hit.converged
     assert np.allclose(_sensed_base_frame(dual, hit) - T @ d, Fc, rtol=0, atol=atol)
     # the robot's base wrench misses the entry guides' reaction

@@ -58,6 +58,6 @@ def test_a_refused_rt_priority_is_said_not_only_logged(tmp_path, capsys, monkeyp
     assert json.loads(stats.read_text())["scheduling"] == refused
     monkeypatch.setattr(session, "set_realtime_priority", lambda p: f"SCHED_FIFO priority {p}")
     assert run("--backend", "sim", "--fast", "--duration-s", "1.5", "--estimate", "shape",
-               "--rt-priority", "10", "--stats", str(stats)) == 0  # fmt: skip
+               "--rt-priority", "10", "--stats", str(stats), "--force") == 0  # fmt: skip
     assert "warning" not in capsys.readouterr().err
     assert json.loads(stats.read_text())["scheduling"] == "SCHED_FIFO priority 10"
