@@ -122,12 +122,12 @@ def test_linear_pipeline_equals_scikit_learn():
 def test_the_core_commands_need_no_extra(tmp_path, capsys, without):
     """`make demo` installs the core only: the demo and the simulated bench's calibration
     (a linear fit) run with scikit-learn and Dask unimportable."""
-    from ccrobot.twin.sensors import tension_calibration
+    from ccrobot.twin.sensors import calibration_fit, tension_calibration
 
     without("sklearn", "distributed", "dask")
     assert main(["demo", "--out", str(tmp_path / "demo"), "--quiet"]) == 0
     assert (tmp_path / "demo" / "shape.png").is_file()
-    tension_calibration.cache_clear()
+    calibration_fit.cache_clear()
     unit, cal = tension_calibration(5)  # a seed no other test uses: fitted here
     assert cal.model_kind == "linear"
-    tension_calibration.cache_clear()
+    calibration_fit.cache_clear()

@@ -45,11 +45,22 @@ def _summary(result, robot) -> dict:
     }
 
 
+def percent(fraction: float) -> str:
+    """A strain as a percentage for the terminal: two decimals in the physical range, three
+    significant digits beyond 10,000 % (a diverged shape) so no line grows hundreds of digits.
+
+    >>> percent(0.0695), percent(3.2e298), percent(float("nan"))
+    ('6.95', '3.2e+300', 'nan')
+    """
+    p = 100.0 * fraction
+    return f"{p:.2f}" if abs(p) < 1e4 or p != p else f"{p:.3g}"
+
+
 def _warn_strain(s: dict) -> None:
     """A warning on stderr when a beam is strained past the material's recoverable strain."""
     if s["strain_limit_exceeded"]:
-        print(f"warning: peak beam surface strain {100 * s['peak_strain_max']:.2f} % exceeds "
-              f"the material's strain limit {100 * s['strain_limit']:.2f} % "
+        print(f"warning: peak beam surface strain {percent(s['peak_strain_max'])} % exceeds "
+              f"the material's strain limit {percent(s['strain_limit'])} % "
               f"([material] strain_limit of robot '{s['robot']}'): the beams would not "
               "fully recover (model.md section 5)", file=sys.stderr)
 
@@ -68,8 +79,8 @@ def _print_summary(s: dict) -> None:
     f, m = s["base_force_N"], s["base_moment_Nmm"]
     print(f"base wrench at the F/T frame: F [N] {f[0]:+.4f} {f[1]:+.4f} {f[2]:+.4f}   "
           f"M [N mm] {m[0]:+.4f} {m[1]:+.4f} {m[2]:+.4f}")
-    print(f"peak beam surface strain: {100 * s['peak_strain_max']:.2f} % "
-          f"(limit {100 * s['strain_limit']:.2f} %)")
+    print(f"peak beam surface strain: {percent(s['peak_strain_max'])} % "
+          f"(limit {percent(s['strain_limit'])} %)")
 
 
 def cmd_solve(args: argparse.Namespace) -> int:
