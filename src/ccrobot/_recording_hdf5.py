@@ -55,6 +55,18 @@ def write_recording(recording: Recording, path: str | Path) -> Path:
     return path
 
 
+
+def _json_object_attr(h, name: str, default: str, where: str) -> dict:
+    """The root attribute ``name`` of an open file, parsed as a JSON object (``default`` when
+    it is absent); a clear error naming the file and the attribute otherwise."""
+    try:
+        value = json.loads(h.attr(name) or default)
+        if not isinstance(value, dict):
+            raise ValueError("not an object")
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{where}: root attribute {name} is not JSON (or not an object: {e})") from None
+    return value
+
 def read_recording(
     path: str | Path, *, kind: str | None = None, allow_incomplete: bool = False
 ) -> Recording:
@@ -102,14 +114,7 @@ def read_recording(
         got_kind = h.attr("kind")
         if not isinstance(got_kind, str) or (kind is not None and got_kind != kind):
             raise ValueError(f"{where}: kind = {got_kind!r}: must be {kind or 'a string'!r}")
-        try:
-            meta = json.loads(h.attr("meta") or "{}")
-            if not isinstance(meta, dict):
-                raise ValueError("not an object")
-        except (TypeError, ValueError) as e:
-            raise ValueError(
-                f"{where}: attribute meta is not JSON (or not an object: {e})"
-            ) from None
+        meta = _json_object_attr(h, "meta", "{}", where)
         complete = h.complete
         if complete is None or (complete is False and not allow_incomplete):
             raise ValueError(
@@ -122,14 +127,7 @@ def read_recording(
             )  # fmt: skip
         declared: dict = {}
         if complete:
-            try:
-                declared = json.loads(h.attr("n_samples") or "")
-                if not isinstance(declared, dict):
-                    raise ValueError("not an object")
-            except (TypeError, ValueError) as e:
-                raise ValueError(
-                    f"{where}: root attribute n_samples is not a JSON object ({e})"
-                ) from None
+            declared = _json_object_attr(h, "n_samples", "", where)
         plan: dict[str, tuple[list[str], int]] = {}
         for gname in h.names():
             if gname not in frames.SCHEMA:
