@@ -2,7 +2,7 @@
 
 Cheap: the real list is checked against the current source without running it (every edit
 applies exactly once, every named test file exists, at least 20 mutants over the areas the
-issue names, the four survivors of issue 10 among them); the harness itself runs on a tiny
+issue names, the four bugs an external review planted past the suite among them); the harness itself runs on a tiny
 fake repository (a killed, a survived and a stale mutant, the report's format).
 """
 
@@ -33,7 +33,7 @@ def test_the_mutant_list_applies_to_the_current_source(mutants):
     assert mutants.stale(items, ROOT) == {}  # every edit matches exactly once
     assert {m.area for m in items} >= {"beams", "cables", "statics", "baselines", "twin"}
     ids = {m.id for m in items}
-    # the four survivors of issue 10
+    # the four bugs an external review once planted past the suite
     assert {
         "beams-secant-at-tip",
         "robot-pitch-diameter-as-radius",

@@ -1,4 +1,4 @@
-"""Mutation check of the test suite (`make mutants`; issue 10, "tests that catch physics bugs").
+"""Mutation check of the test suite (`make mutants`: tests that catch physics bugs).
 
 Each mutant of ``tools/mutants.toml`` is a plausible physics bug (a sign, a unit, an
 off-by-one, an evaluation point, a formula): one or more textual edits of files under
