@@ -30,16 +30,11 @@ from dataclasses import replace
 
 import numpy as np
 
-from ccrobot.estimation.geometry import cable_wrench_matrix, ring_of
-from ccrobot.estimation.locate import (
-    Scores,
-    interval_from_profile,
-    parabola,
-    weighted_scores,
-)
+from ccrobot.estimation.geometry import cable_wrench_matrix
 from ccrobot.estimation.noise import NoiseModel
 from ccrobot.estimation.paper import paper_estimate
 from ccrobot.estimation.result import ContactEstimate, EstimateStatus
+from ccrobot.estimation.tracking import WeightedTracking
 from ccrobot.frames import Frame, Recording
 from ccrobot.robot import Robot
 from ccrobot.statics import Contact, Solver, cable_entry_directions
@@ -47,7 +42,6 @@ from ccrobot.statics import Contact, Solver, cable_entry_directions
 __all__ = ["METHODS", "ContactEstimator"]
 
 METHODS = ("weighted", "paper")
-CHI2_95 = 3.841  # Delta chi^2 of a 95 % interval on one parameter
 #: Default F/T range (ATI Nano17 SI-12-0.12: Fx, Fy 12 N, Fz 17 N, moments 0.12 N m).
 WRENCH_RANGE = (12.0, 12.0, 17.0, 0.12, 0.12, 0.12)
 #: Cable tensions a gauge can plausibly report [N]: a reading a little below zero is
@@ -67,31 +61,7 @@ def _number(name: str, v, lo: float, hi: float) -> float:
     return float(v)
 
 
-class _Picked:
-    """The ``state``, ``span_tensions`` and ``tip_pose`` of some cases of a batch result."""
-
-    __slots__ = ("span_tensions", "state", "tip_pose")
-
-    def __init__(self, res, idx) -> None:
-        self.state = np.asarray(res.state)[idx]
-        self.span_tensions = np.asarray(res.span_tensions)[idx]
-        self.tip_pose = np.asarray(res.tip_pose)[idx]
-
-
-def _pick_scores(sc: Scores, idx) -> Scores:
-    """The scores of candidates ``idx`` of ``sc``."""
-    return Scores(
-        sc.cost[idx],
-        sc.chi2[idx],
-        sc.force[idx],
-        sc.force_cov[idx],
-        sc.point[idx],
-        sc.rotation[idx],
-        sc.converged[idx],
-    )
-
-
-class ContactEstimator:
+class ContactEstimator(WeightedTracking):
     """Contact force, location (with a 95 % interval) and tip pose, frame by frame.
 
     Parameters
@@ -429,236 +399,6 @@ class ContactEstimator:
             return self._no_contact(time, T, F0, cov)
         est = self._weighted(time, T, wc, cov, length, length_std)
         return replace(est, residual_force=F0) if est.valid else est
-
-    def _solve(self, T, s, force, theta):
-        """The candidates ``s`` in one serial batch (the Solver's lean
-        :meth:`~ccrobot.statics.Solver.solve_candidates`, equal to ``solve`` with a
-        ``Contact`` per candidate), warm-started from the last solution; where that leaves
-        a candidate unconverged, a retry from straight is kept if more converge."""
-        solve = self.solver.solve_candidates
-        s = np.atleast_1d(s)
-        if self._prev is None:
-            return solve(T, force, s, theta=theta)
-        res = solve(T, force, s, theta=theta, x0=self._prev[0], previous=self._prev[1])
-        ok = res.status == 0
-        if not ok.all():
-            retry = solve(T, force, s, theta=theta)
-            if np.count_nonzero(retry.status == 0) > np.count_nonzero(ok):
-                res = retry
-        return res
-
-    def _keep(self, res, i: int) -> None:
-        st = np.asarray(res.state)
-        sp = np.asarray(res.span_tensions)
-        if st.ndim == 3:
-            st, sp = st[i], sp[i]
-        self._prev = (st.copy(), sp.copy())
-
-    def _tip(self, res, i: int) -> np.ndarray:
-        tp = np.asarray(res.tip_pose)
-        return tp[i] if tp.ndim == 3 else tp
-
-    def _no_contact(self, time, T, F0, cov) -> ContactEstimate:
-        self._track, self._force = None, None
-        kw = {} if self._prev is None else {"x0": self._prev[0], "previous": self._prev[1]}
-        res = self.solver.solve(T, **kw)
-        if not bool(res.converged):
-            res = self.solver.solve(T)
-        ok = bool(res.converged)
-        if ok:
-            self._keep(res, 0)
-        std = np.sqrt(np.diag(cov)[:3])
-        if not ok:
-            return ContactEstimate.flagged(time, EstimateStatus.SOLVE_FAILED, "no-contact shape")
-        return ContactEstimate(
-            time,
-            np.zeros(3),
-            std,
-            contact=False,
-            residual_force=F0,
-            force_cov=cov[:3, :3],
-            T_base_tip=self._tip(res, 0),
-            status=int(EstimateStatus.NO_CONTACT),
-            valid=True,
-        )
-
-    def _theta(self, F, rot, s) -> float:
-        """Material angle of a normal contact: the surface point the force pushes on lies
-        opposite the force's component across the section (NaN when that is not above
-        3 sigma of the force noise)."""
-        z = rot[:, 2]
-        perp = F - z * (z @ F)
-        loc = rot.T @ (-perp)
-        k, _, _ = ring_of(self.model, np.array([s]))
-        ang = math.atan2(loc[1], loc[0]) + float(self.model.ring_frame_twist[int(k[0])])
-        return math.remainder(ang, 2 * math.pi)
-
-    def _weighted(self, time, T, wc, cov, length, length_std) -> ContactEstimate:
-        F_guess = wc[:3] if self._force is None else self._force
-        L = self.model.length
-        nz = self.noise
-        d = self.load_direction
-        prior, free_range = None, 0.5
-        if d is not None:  # a known direction: the force along it, held across it
-            F_guess = d * float(d @ F_guess)
-            across = max(self.load_direction_std * float(np.linalg.norm(F_guess)), 1e-6)
-            prior = (np.eye(3) - np.outer(d, d)) / across**2
-            free_range = 0.0  # no normal-contact prior, so no free candidate's Occam factor
-
-        def score(s):
-            if memo:  # the window's candidates solved ahead in one batch (_follow)
-                idx = [memo.get(x) for x in s.tolist()]
-                if None not in idx:
-                    res, sc = memo[None]
-                    sub = _pick_scores(sc, idx)
-                    if sub.converged.all():  # (else the window's own solve and retry)
-                        return _Picked(res, idx), sub
-            return score_now(s)
-
-        def ahead(s):
-            """Solve the candidates ``s`` (windows _follow may need) in one batch."""
-            memo.clear()
-            memo[None] = score_now(s)
-            memo.update((x, j) for j, x in enumerate(s.tolist()))
-
-        def score_now(s):
-            theta = 0.0
-            res = self._solve(T, s, F_guess, theta)
-            pos_std = nz.position_model + nz.position_model_rel * s
-            tan_std = np.where(
-                (s >= self._tip_face) | (d is not None),
-                np.inf,
-                nz.tangent_model * np.linalg.norm(F_guess) + 1e-6,
-            )
-            sc = weighted_scores(
-                self.model,
-                res,
-                s,
-                wc,
-                cov,
-                F_guess,
-                pos_std,
-                length,
-                length_std,
-                tan_std,
-                free_range,
-                prior,
-            )
-            return res, sc
-
-        # degrees of freedom of the fit: 6 wrench components + the taut cables' lengths +
-        # the tangent prior, less 3 force components and s
-        dof = max(6 + int(np.sum(np.isfinite(length))) + 1 - 3 - 1, 1)
-        est = None
-        memo: dict = {}
-        if self._track is not None:
-            est = self._follow(score, dof, L, ahead)
-        if est is None:
-            s = self.grid_s
-            res, sc = score(s)
-            if not np.any(sc.converged):
-                self._track = None
-                return ContactEstimate.flagged(time, EstimateStatus.SOLVE_FAILED, "every candidate")
-            i = int(np.argmin(sc.cost))
-            birge = max(1.0, float(sc.chi2[i]) / dof)
-            x = s[i]
-            sig = s[1] - s[0]
-            if 0 < i < s.size - 1:
-                x0, a = parabola(s[i - 1 : i + 2], sc.cost[i - 1 : i + 2])
-                if math.isfinite(x0):
-                    x = min(max(x0, s[i - 1]), s[i + 1])
-                    sig = math.sqrt(birge / a)
-            lo, hi = interval_from_profile(s, sc.cost, i, CHI2_95 * birge)
-            est = (x, min(lo, x), max(hi, x), i, res, sc, sig)
-        x, lo, hi, i, res, sc, sig = est
-        F = sc.force[i]
-        Fcov = sc.force_cov[i]
-        self._track = (x, sig)
-        self._force = F
-        self._keep(res, i)
-        std = np.sqrt(np.maximum(np.diag(Fcov), 0.0))
-        z = sc.rotation[i][:, 2]
-        perp = F - z * (z @ F)
-        perp_std = math.sqrt(max(np.trace(Fcov) - z @ Fcov @ z, 0.0) / 2)
-        theta = (
-            self._theta(F, sc.rotation[i], x) if np.linalg.norm(perp) > 3 * perp_std else math.nan
-        )
-        observable = (hi - lo) <= self.observable_width
-        return ContactEstimate(
-            time,
-            F,
-            std,
-            s=x,
-            s_low=lo,
-            s_high=hi,
-            theta=theta,
-            contact=True,
-            observable=bool(observable),
-            T_base_tip=self._tip(res, i),
-            status=int(EstimateStatus.OK),
-            valid=True,
-            force_cov=Fcov,
-        )
-
-    def _follow(self, score, dof: int, L: float, ahead=None):
-        """Track: three candidates around the previous s (one batch solve); the window moves
-        toward an edge minimum, at most twice; a minimum on the robot's end (s = 0 or L) is
-        taken there once the window holds its interval (else the window widens). None when
-        the track is lost (no convex minimum, a reduced chi^2 above
-        ``lost_chi2``, a failed solve): the caller re-acquires on the grid.
-
-        A window that touches the tip (a track at the tip face) usually widens twice there
-        (h, 2 h, 4 h, each ending at L): ``ahead`` then solves those three windows'
-        candidates in one batch up front, and ``score`` takes each window from it (the same
-        candidates, the same warm start, so the same scores as three calls)."""
-        s0, sig = self._track
-        h = min(max(sig, 0.3e-3), 3e-3)
-        c = min(max(s0, h), L - h)
-        if ahead is not None and c == L - h:
-            wins, hk, ck = [], h, c
-            for _ in range(3):
-                wins += [ck - hk, ck, ck + hk]
-                hk = min(2 * hk, L / 4)
-                ck = min(max(L - hk, hk), L - hk)
-            ahead(np.array(list(dict.fromkeys(wins))))
-        for _ in range(3):
-            s = np.array([c - h, c, c + h])
-            res, sc = score(s)
-            if not np.all(sc.converged):
-                return self._lost("solve")
-            i = int(np.argmin(sc.cost))
-            birge = max(1.0, float(sc.chi2[i]) / dof)
-            if float(sc.chi2[i]) / dof > self.lost_chi2:
-                return self._lost("chi2")
-            if i == 1 and s[2] >= self._tip_face:
-                # the window reaches the tip face (a free-direction candidate: the score is
-                # not smooth there): the interval from the profile, widened until it fits
-                lo, hi = interval_from_profile(s, sc.cost, 1, CHI2_95 * birge)
-                if lo != s[0] and hi != s[2]:
-                    return (float(s[1]), lo, hi, 1, res, sc, max(hi - lo, 0.3e-3) / 3.92)
-                h = min(2 * h, L / 4)
-                c = min(max(float(s[1]), h), L - h)
-                continue
-            if i == 1:
-                x0, a = parabola(s, sc.cost)
-                if not math.isfinite(x0):
-                    return self._lost("not convex")
-                half = math.sqrt(CHI2_95 * birge / a)
-                x = min(max(x0, 0.0), L)
-                return (x, max(x - half, 0.0), min(x + half, L), i, res, sc, math.sqrt(birge / a))
-            edge = s[i]
-            if edge <= 0.0 or edge >= L:  # the minimum at the robot's end: s there
-                lo, hi = interval_from_profile(s, sc.cost, i, CHI2_95 * birge)
-                far = s[2] if i == 0 else s[0]
-                if lo != far and hi != far:
-                    return (float(edge), lo, hi, i, res, sc, max(hi - lo, 0.3e-3) / 3.92)
-                h = min(2 * h, L / 4)  # the level not reached inside: a wider window
-            c = min(max(float(edge), h), L - h)  # the window moves toward the minimum
-        return self._lost("moved")
-
-    def _lost(self, why: str) -> None:
-        """Count a lost track by its reason (``self.reacquired``: diagnostics)."""
-        self.reacquired[why] = self.reacquired.get(why, 0) + 1
 
     def _paper(self, time, T, w, length, F0, cov) -> ContactEstimate:
         """The paper's method (:func:`ccrobot.estimation.paper.paper_estimate`)."""
