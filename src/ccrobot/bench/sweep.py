@@ -145,9 +145,8 @@ def spec_from_dict(doc: dict, source: str = "<spec>") -> SweepSpec:
         raise ValueError(
             f"{source}: evaluate.levels = {ev['levels']!r}: must be an integer in [1, 64]"
         )
-    spec = SweepSpec(
-        str(doc.get("robot", "dual")), sample, dict(keys), int(points), seed, ev, source
-    )
+    spec = SweepSpec(str(doc.get("robot", "dual")), sample, dict(keys), int(points), seed, ev,
+                     source)  # fmt: skip
     if sample == "grid":  # counted, not built: a 10^12-point grid is refused at once
         n = math.prod(len(v) for v in keys.values())
         if n > MAX_POINTS:
