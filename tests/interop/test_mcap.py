@@ -103,6 +103,24 @@ def test_independent_reader_sees_standard_messages(full_session, exported):
     mk = got["/ccrobot/truth/markers"][0][1].markers
     assert mk[0].ns == "backbone" and mk[0].type == 4 and len(mk[0].points) == ring.shape[1]
     assert "/ccrobot/estimate/markers" in got and "/tf_static" in got
+    # the model's cables: eight line strips, each from its base entry (z = 0, at the channel
+    # radius) along the truth's backbone, within the tube's radius of it [m]
+    cab = got["/ccrobot/model/cables"]
+    assert 0 < len(cab) <= 50 * (rec["truth"].time[-1] - rec["truth"].time[0]) + 1
+    strips = cab[0][1].markers
+    assert [(m.ns, m.id, m.type) for m in strips] == [("cables_model", k, 4) for k in range(8)]
+    from ccrobot.robot import load_robot
+
+    robot = load_robot(rec.meta["robot"])
+    backbone = ring[np.searchsorted(rec["truth"].time, cab[0][0] * 1e-9, side="right") - 1]
+    for m in strips:
+        pts = np.array([[p.x, p.y, p.z] for p in m.points])
+        assert len(pts) >= 2 and abs(pts[0, 2]) < 1e-9
+        assert np.hypot(pts[0, 0], pts[0, 1]) == pytest.approx(
+            robot.cables.pitch_radius, abs=1e-6
+        )
+        dist = np.min(np.linalg.norm(pts[:, None, :] - backbone[None], axis=2), axis=1)
+        assert dist.max() < robot.outer_diameter / 2 + 0.5e-3
 
 
 def test_metadata_and_schemas(full_session, exported):

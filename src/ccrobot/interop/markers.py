@@ -1,4 +1,5 @@
-"""Display markers of a session: the backbone, the contact arrows and the location interval.
+"""Display markers of a session: the backbone, the contact arrows, the location interval and
+the model's cable paths.
 
 Positions along the robot are taken on the backbone polyline (the truth's ring points, or the
 live estimate's): arc length ``s`` is measured along the chords from the base point, which
@@ -23,8 +24,9 @@ import numpy as np
 from ccrobot.interop.messages import MARKER_ARROW, MARKER_LINE_STRIP, Builders
 from ccrobot.interop.topics import BASE_FRAME
 
-__all__ = ["ARROW_M_PER_N", "backbone_marker", "contact_arrow", "estimate_markers",
-           "point_at_arc_length", "polyline_between", "truth_markers"]  # fmt: skip
+__all__ = ["ARROW_M_PER_N", "backbone_marker", "cable_markers", "contact_arrow",
+           "estimate_markers", "point_at_arc_length", "polyline_between",
+           "truth_markers"]  # fmt: skip
 
 #: Arrow length per newton of contact force [m/N] (0.5 N: a 25 mm arrow).
 ARROW_M_PER_N = 0.05
@@ -32,6 +34,7 @@ _BACKBONE_RGBA = (0.85, 0.85, 0.9, 1.0)
 _TRUTH_RGBA = (0.1, 0.8, 0.2, 1.0)
 _EST_RGBA = (1.0, 0.45, 0.0, 1.0)
 _INTERVAL_RGBA = (1.0, 0.45, 0.0, 0.5)
+_CABLE_RGBA = (0.2, 0.5, 1.0, 1.0)
 
 
 def _arc(points: np.ndarray) -> np.ndarray:
@@ -95,3 +98,15 @@ def estimate_markers(b: Builders, ns: int, points, s, s_low, s_high, force):
     else:
         iv = b.delete_marker(ns, BASE_FRAME, "contact_interval", 0)
     return b.MarkerArray([arrow, iv])
+
+
+def cable_markers(b: Builders, ns: int, cable_points):
+    """MarkerArray: one LINE_STRIP per cable (namespace ``cables_model``, id k for cable
+    C<k+1>) through its points (8, J, 3) [m] from the capstan side's base entry to its anchor;
+    the rows past a cable's anchor (NaN) are left out."""
+    out = []
+    for k, pts in enumerate(np.asarray(cable_points, dtype=float)):
+        pts = pts[np.all(np.isfinite(pts), axis=1)]
+        out.append(b.marker(ns, BASE_FRAME, "cables_model", k, MARKER_LINE_STRIP, pts,
+                            (0.0002, 0, 0), _CABLE_RGBA))  # fmt: skip
+    return b.MarkerArray(out)

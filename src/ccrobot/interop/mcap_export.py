@@ -155,6 +155,41 @@ def _marker_messages(b: Builders, rec: Recording) -> dict:
     return out
 
 
+#: The model's cable paths (display only): the session robot's statics at the cable tensions.
+MODEL_CABLES_TOPIC = "/ccrobot/model/cables"
+
+
+def _cable_messages(b: Builders, rec: Recording) -> list:
+    """(ns, MarkerArray) of the eight cable paths that the session robot's model gives at the
+    recorded tensions (the truth's, else the gauges'), at most ``MARKER_RATE_HZ``: sessions
+    record no cable paths. Empty without a loadable robot or tensions; frames whose tensions
+    are not finite and >= 0, or whose solve does not converge, are left out."""
+    from ccrobot.robot import load_robot
+    from ccrobot.statics import Solver
+
+    src = next((rec.streams[n] for n in ("truth", "gauges")
+                if n in rec.streams and "tension" in rec.streams[n]), None)  # fmt: skip
+    name = rec.meta.get("robot")
+    if src is None or not isinstance(name, str) or not name:
+        return []
+    try:
+        robot = load_robot(name)
+    except (ValueError, OSError):
+        return []
+    idx = _throttle(src.time, MARKER_RATE_HZ)
+    T = np.asarray(src["tension"], dtype=float)[idx]
+    ok = np.all(np.isfinite(T) & (T >= 0.0), axis=1)
+    if T.ndim != 2 or T.shape[1] != 8 or not ok.any():
+        return []
+    res = Solver(robot).solve(T[ok])
+    out = []
+    for k, i in enumerate(idx[ok].tolist()):
+        if bool(res.converged[k]):
+            ns = int(ns_from_seconds(src.time[i]))
+            out.append((ns, markers.cable_markers(b, ns, res.cable_points[k])))
+    return out
+
+
 def _static_tf(b: Builders, rec: Recording, ns0: int):
     """/tf_static base -> ft_sensor from the session's robot preset (None if it has none)."""
     from ccrobot.robot import load_robot
@@ -240,6 +275,9 @@ def export_mcap(
         plan.append(("/tf_static", "tf2_msgs/msg/TFMessage", {}, [(ns0, static)]))
     for name, msgs in _marker_messages(b, recording).items():
         plan.append((name, "visualization_msgs/msg/MarkerArray", {}, msgs))
+    cables = _cable_messages(b, recording)
+    if cables:
+        plan.append((MODEL_CABLES_TOPIC, "visualization_msgs/msg/MarkerArray", {}, cables))
     return _write(mcap_writer, Path(path), recording, plan, float(radius))
 
 
