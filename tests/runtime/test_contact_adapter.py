@@ -180,7 +180,9 @@ def test_ccrobot_run_picks_the_contact_estimator_when_there_is_one(tmp_path, mon
     stats = run_session(RunOptions(backend="sim", realtime=False, duration_s=1.2, log=str(log)))
     rec = read_log(log)
     assert rec.meta["estimate"] == "contact"  # the default: the sim bench has an F/T stream
-    assert made and "cable_compliance" in made[0].options  # the simulated drive's
+    # no rig constant from the simulated drive (the bench's truth): the estimator takes the
+    # cable compliance from the robot file
+    assert made and "cable_compliance" not in made[0].options
     # the rest window reaches it with the rest tensions (its own F/T tare), marked untared
     rest = [f for f in made[0].frames if f.time < 0.9]
     assert len(rest) > 800 and all(np.array_equal(f.tension, rest[0].tension) for f in rest)

@@ -278,28 +278,24 @@ def make_estimator(opts: RunOptions, backend: Backend, robot, cal=None) -> tuple
 
 
 def _contact_options(opts: RunOptions, backend: Backend) -> dict:
-    """The contact estimator's rest-state load and cable compliance for a simulated bench or
-    a twin recording (as ``ccrobot estimate`` does for a twin session); none for the rig."""
-    from ccrobot.twin import Drive
+    """The contact estimator's rest-state load for a simulated bench or a twin recording (its
+    protocol's calibrated tip weight, as ``ccrobot estimate`` does for a twin session); none
+    for the rig. The cable compliance is the robot file's (``[cables]
+    drive_compliance_mm_per_N``), never the simulated drive's truth."""
     from ccrobot.twin.protocols import get_protocol
 
-    protocol, drive = None, None
+    protocol = None
     if opts.backend == "sim":
-        protocol, drive = backend.protocol, Drive()
+        protocol = backend.protocol
     elif opts.backend == "replay":
-        meta = backend.recording.meta
-        name = meta.get("protocol")
+        name = backend.recording.meta.get("protocol")
         try:
             protocol = get_protocol(name) if isinstance(name, str) else None
         except ValueError:
             protocol = None
-        d = (meta.get("truth") or {}).get("drive")
-        drive = Drive(**d) if isinstance(d, dict) else (Drive() if protocol else None)
     kw = {} if opts.estimate_method is None else {"method": opts.estimate_method}
     if protocol is not None and protocol.load_g > 0:
         kw["rest_force"] = np.asarray(protocol.tip_force, dtype=float)
-    if drive is not None:
-        kw["cable_compliance"] = drive.compliance + drive.free_length / drive.EA
     return kw
 
 
