@@ -108,11 +108,7 @@ def _backbone_errors(run: Table2Run, out: Path, plt) -> None:
         ax.tick_params(labelsize=7)
         ax.set_xlabel("arc length along the truth backbone [mm]", fontsize=7)
         ax.grid(alpha=0.3)
-    _finish(fig, axes, len(cases), curves, "distance from the truth [mm]")
-    try:
-        save_figure(fig, out / "twin-shapes.png", dpi=90)
-    finally:
-        plt.close(fig)
+    _finish(fig, axes, len(cases), curves, "distance from the truth [mm]", out / "twin-shapes.png", plt)
 
 
 def _tip_errors_over_travel(run: Table2Run, out: Path, plt) -> None:
@@ -136,15 +132,12 @@ def _tip_errors_over_travel(run: Table2Run, out: Path, plt) -> None:
         ax.tick_params(labelsize=7)
         ax.set_xlabel("cable travel [mm]", fontsize=7)
         ax.grid(alpha=0.3)
-    _finish(fig, axes, len(cases), curves, "tip position error vs tracker [mm]")
-    try:
-        save_figure(fig, out / "twin-error-vs-travel.png", dpi=90)
-    finally:
-        plt.close(fig)
+    _finish(fig, axes, len(cases), curves, "tip position error vs tracker [mm]", out / "twin-error-vs-travel.png", plt)
 
 
-def _finish(fig, axes, n_cases: int, curves: list, ylabel: str) -> None:
-    """Common y scale from every model but CRM, a note where CRM passes it, one legend."""
+def _finish(fig, axes, n_cases: int, curves: list, ylabel: str, path: Path, plt) -> None:
+    """Common y scale from every model but CRM, a note where CRM passes it, one legend; the
+    figure written to ``path`` and closed."""
     others = [w for _, m, w in curves if m != "crm"] or [w for _, _, w in curves] or [1.0]
     top = HEADROOM * max(others)
     for ax in axes.flat[:n_cases]:
@@ -157,6 +150,10 @@ def _finish(fig, axes, n_cases: int, curves: list, ylabel: str) -> None:
         row[0].set_ylabel(ylabel, fontsize=7)
     _legend(fig, axes)
     fig.tight_layout(rect=(0, 0.07, 1, 1))
+    try:
+        save_figure(fig, path, dpi=90)
+    finally:
+        plt.close(fig)
 
 
 def plot_figures(run: Table2Run, out: Path) -> None:
