@@ -82,12 +82,9 @@ def test_closing_case_agrees_with_the_core_on_closures(dual_closing):
 
 
 def test_many_closures_agree_with_the_core(single):
-    # 19 N on C1 (beyond the presets' range, a geometry check): both models close every
-    # in-plane notch of the segment and no other, each at about the closure angle. (From
-    # 20 N on, 20-24 N measured, the rod stops with no equilibrium on its load path, status
-    # 6, where the core converges with the same six closures: a limit of the rod's
-    # continuation far outside the range, reported as such, never as a converged shape.)
-    T = {"C1": 19.0}
+    # 20 N on C1 (beyond the presets' range, a geometry check): both models close every
+    # in-plane notch of the segment and no other, each at about the closure angle
+    T = {"C1": 20.0}
     core = ccrobot.solve(single, T)
     rod = solve_rod(single, T)
     assert rod.converged and core.converged
@@ -101,6 +98,20 @@ def test_many_closures_agree_with_the_core(single):
     # the rim forces fall from base to tip as the cut moment does, in both models
     assert np.all(np.diff(rod.rim_force[rod.closed_notches]) < 0)
     assert np.all(np.diff(core.rim_force[core.closed_notches]) < 0)
+
+
+@pytest.mark.parametrize("c1", [16.0, 19.0, 22.0, 24.0])
+def test_closing_one_after_another_converges(single, c1):
+    # notches closing one after another along the load path: the rod converges with the
+    # core's closed set (these cases ended with no equilibrium on the load path, status 6,
+    # when the rims-on continuation restarted from straight, or when a failed rims-free pass
+    # with NaN gaps was taken for one whose notches all stay open)
+    rod = solve_rod(single, {"C1": c1})
+    core = ccrobot.solve(single, {"C1": c1})
+    assert rod.converged and core.converged, rod.status_names
+    assert np.array_equal(rod.closed_notches, core.closed_notches)
+    assert np.count_nonzero(rod.closed_notches) >= 4
+    assert rod.min_ring_gap >= -GAP_TOL  # [m]
 
 
 def test_rim_force_is_internal(dual_closing):

@@ -19,15 +19,26 @@ from ccrobot.statics.status import CONVERGED, NO_EQUILIBRIUM_ON_LOAD_PATH
 
 from ._rod_kernel import iterate
 
+#: The rims' flag (off, on) as run-time booleans: a constant False / True argument is typed
+#: as two different literals, which compiled :func:`_solve_path`, ``iterate`` and the whole
+#: shooting tree below them twice.
+_RIMS = np.array([False, True])
+
 
 @njit(cache=True, error_model="numpy")
-def _solve_path(tensions, friction, ext, rod, routing, opts, continuation, shape, cable, jac, rims):
+def _solve_path(
+    tensions, friction, ext, rod, routing, opts, continuation, shape, cable, jac, rims, lam0, keep
+):
     """A direct attempt from the given shape, then (if it fails) load continuation like the
-    core (lambda from 0.25, doubled on success, halved on failure, at most 24 steps), with or
-    without the rims. Returns (status, Newton steps, residual, load fraction)."""
+    core (lambda from ``lam0`` + 0.25, doubled on success, halved on failure, at most 24
+    steps; the given shape is the equilibrium at ``lam0``), with or without the rims.
+    ``keep`` = (R, p, lam (1,)): without the rims, the last converged level whose rim gaps are
+    all >= 0 (the rims' equilibrium too, up to that load) is copied there. Returns (status,
+    Newton steps, residual, load fraction)."""
     ext_ring, ext_local, ext_force, ext_xi = ext
     R_ring = shape[0]
     p_ring = shape[1]
+    rim = shape[5]
     R0 = R_ring.copy()
     p0 = p_ring.copy()
     status, total, res = iterate(
@@ -39,8 +50,8 @@ def _solve_path(tensions, friction, ext, rod, routing, opts, continuation, shape
     p_ok = p0
     t_s = tensions.copy()
     f_s = ext_force.copy()
-    lam = 0.0
-    step = CONTINUATION_FIRST_STEP
+    lam = lam0
+    step = min(CONTINUATION_FIRST_STEP, 1.0 - lam0)
     lam_try = 0.0
     for _ in range(CONTINUATION_MAX_STEPS):
         lam_try = min(1.0, lam + step)
@@ -65,6 +76,10 @@ def _solve_path(tensions, friction, ext, rod, routing, opts, continuation, shape
                 return status, total, res, 1.0
             R_ok = R_ring.copy()
             p_ok = p_ring.copy()
+            if not rims and np.all(rim[:, 1] >= 0.0):
+                keep[0][:] = R_ring
+                keep[1][:] = p_ring
+                keep[2][0] = lam_try
         lam, step = next_load_step(lam, lam_try, step, status == CONVERGED)
     return NO_EQUILIBRIUM_ON_LOAD_PATH, total, res, lam
 
@@ -74,10 +89,13 @@ def solve_element(tensions, friction, ext, rod, routing, opts, continuation, sha
     """One load case from the start shape in ``shape``, in up to three phases:
 
     1. the rims ignored (:func:`_solve_path`: direct, then load continuation); if that ends
-       with every rim gap >= 0 (converged or not) it is the answer: the rims carry nothing;
+       with every rim gap >= 0 (converged or not; a NaN gap is not open) it is the answer:
+       the rims carry nothing;
     2. if it converged with a notch through its neighbour: the rims on, from that shape;
-    3. if that fails too, or phase 1 failed with a notch through its neighbour: the rims
-       on, from the start shape, direct and then load continuation.
+    3. if that fails too, or phase 1 failed otherwise: the rims on, from the last load level
+       of phase 1 whose notches were all open (the rims' equilibrium too, up to that load;
+       the start shape at lambda = 0 if there is none), direct and then load continuation
+       from that level.
 
     Returns (status, Newton steps, residual, load fraction) of the last phase (Newton steps
     summed): the status is NO_EQUILIBRIUM_ON_LOAD_PATH, with the last converged lambda (< 1),
@@ -92,31 +110,50 @@ def solve_element(tensions, friction, ext, rod, routing, opts, continuation, sha
     the rims on; with the phases it converges). From a shape near the rims-free equilibrium
     the contacts that close are the ones the answer has, and a case whose notches all stay
     open is solved exactly as without rims (also when it fails: the same status and state).
+    Phase 3 resumes the load path where phase 1 last had every notch open: from straight
+    (lambda = 0) the rims-on continuation stalled while notches closed one after the other
+    (`single`, C1 = 16-24 N, status 6), and phase 2 can fail from a shape whose notches are
+    far through each other (0.55 mm at 19 N).
     """
     R_ring = shape[0]
     p_ring = shape[1]
     rim = shape[5]
-    R0 = R_ring.copy()
-    p0 = p_ring.copy()
+    # the start shape, replaced by the last rims-free level with every notch open
+    keep = (R_ring.copy(), p_ring.copy(), np.zeros(1))
+    off = _RIMS[0]
+    on = _RIMS[1]
     status, total, res, lam = _solve_path(
-        tensions, friction, ext, rod, routing, opts, continuation, shape, cable, jac, False
+        tensions, friction, ext, rod, routing, opts, continuation, shape, cable, jac, off, 0.0, keep
     )
-    open_notches = not (np.min(rim[:, 1]) < 0.0)
+    # every gap >= 0 (a NaN gap, from a failed pass, is not known to be open)
+    open_notches = bool(np.all(rim[:, 1] >= 0.0))
     if status == CONVERGED:
         if open_notches:
             return status, total, res, lam
         status, steps, res = iterate(
-            tensions, friction, ext, rod, routing, opts, shape, cable, jac, True
+            tensions, friction, ext, rod, routing, opts, shape, cable, jac, on
         )
         total += steps
         if status == CONVERGED:
             return status, total, res, 1.0
     elif open_notches:
         return status, total, res, lam
-    R_ring[:] = R0
-    p_ring[:] = p0
+    R_ring[:] = keep[0]
+    p_ring[:] = keep[1]
     status, steps, res, lam = _solve_path(
-        tensions, friction, ext, rod, routing, opts, continuation, shape, cable, jac, True
+        tensions,
+        friction,
+        ext,
+        rod,
+        routing,
+        opts,
+        continuation,
+        shape,
+        cable,
+        jac,
+        on,
+        keep[2][0],
+        keep,
     )
     return status, total + steps, res, lam
 
