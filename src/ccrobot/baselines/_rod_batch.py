@@ -25,7 +25,7 @@ from ._rod_kernel import iterate
 _RIMS = np.array([False, True])
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _solve_path(
     tensions, friction, ext, rod, routing, opts, continuation, shape, cable, jac, rims, lam0, keep
 ):
@@ -84,7 +84,7 @@ def _solve_path(
     return NO_EQUILIBRIUM_ON_LOAD_PATH, total, res, lam
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def solve_element(tensions, friction, ext, rod, routing, opts, continuation, shape, cable, jac):
     """One load case from the start shape in ``shape``, in up to three phases:
 
@@ -120,42 +120,43 @@ def solve_element(tensions, friction, ext, rod, routing, opts, continuation, sha
     rim = shape[5]
     # the start shape, replaced by the last rims-free level with every notch open
     keep = (R_ring.copy(), p_ring.copy(), np.zeros(1))
-    off = _RIMS[0]
-    on = _RIMS[1]
-    status, total, res, lam = _solve_path(
-        tensions, friction, ext, rod, routing, opts, continuation, shape, cable, jac, off, 0.0, keep
-    )
-    # every gap >= 0 (a NaN gap, from a failed pass, is not known to be open)
-    open_notches = bool(np.all(rim[:, 1] >= 0.0))
-    if status == CONVERGED:
-        if open_notches:
-            return status, total, res, lam
-        status, steps, res = iterate(
-            tensions, friction, ext, rod, routing, opts, shape, cable, jac, on
+    rims = _RIMS[0]
+    total = 0
+    # one call site of _solve_path for both phases (1: rims off, 3: on): it is inlined once
+    for phase in range(2):
+        status, steps, res, lam = _solve_path(
+            tensions,
+            friction,
+            ext,
+            rod,
+            routing,
+            opts,
+            continuation,
+            shape,
+            cable,
+            jac,
+            rims,
+            keep[2][0],
+            keep,
         )
         total += steps
+        if phase == 1:
+            break
+        # every gap >= 0 (a NaN gap, from a failed pass, is not known to be open)
+        open_notches = bool(np.all(rim[:, 1] >= 0.0))
+        if open_notches:
+            return status, total, res, lam
+        rims = _RIMS[1]
         if status == CONVERGED:
-            return status, total, res, 1.0
-    elif open_notches:
-        return status, total, res, lam
-    R_ring[:] = keep[0]
-    p_ring[:] = keep[1]
-    status, steps, res, lam = _solve_path(
-        tensions,
-        friction,
-        ext,
-        rod,
-        routing,
-        opts,
-        continuation,
-        shape,
-        cable,
-        jac,
-        on,
-        keep[2][0],
-        keep,
-    )
-    return status, total + steps, res, lam
+            status, steps, res = iterate(
+                tensions, friction, ext, rod, routing, opts, shape, cable, jac, rims
+            )
+            total += steps
+            if status == CONVERGED:
+                return status, total, res, 1.0
+        R_ring[:] = keep[0]
+        p_ring[:] = keep[1]
+    return status, total, res, lam
 
 
 @njit(cache=True, error_model="numpy")

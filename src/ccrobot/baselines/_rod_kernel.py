@@ -324,8 +324,10 @@ def iterate(tensions, friction, ext, rod, routing, opts, shape, cable, jac, rims
     g_prev = np.zeros(nv)
     Aa = np.empty((mm, mm))
     rhs = np.empty(mm)
-    n_hist = -1
-    head = 0
+    # int64, not the literals -1 and 0: a literal argument compiles anderson_step a second
+    # time, specialised on it
+    n_hist = np.int64(-1)
+    head = np.int64(0)
     rim_q = np.zeros((N, 2, 3))
     rim_q_new = np.zeros((N, 2, 3))
     cab = (ring_ptr, rn_a, rn_j, node_ring, node_local, n_nodes, T_fro, w, P_sc, rim_q, rims)
@@ -399,8 +401,8 @@ def iterate(tensions, friction, ext, rod, routing, opts, shape, cable, jac, rims
             return MAX_ITERATIONS, total, res
         if m_aa > 0:
             if res > 10.0 * best:
-                n_hist = -1
-                head = 0
+                n_hist = np.int64(-1)
+                head = np.int64(0)
             n_hist, head = anderson_step(
                 lf, gf, F_hist, G_hist, f_prev, g_prev, n_hist, head, mm, l_next, Aa, rhs
             )
