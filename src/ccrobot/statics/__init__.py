@@ -10,6 +10,7 @@ Modules: :mod:`~ccrobot.statics.solver` (Solver, solve), :mod:`~ccrobot.statics.
 one definition of the flat buffers).
 """
 
+from ccrobot.statics.jacobian import Jacobian
 from ccrobot.statics.loads import Contact
 from ccrobot.statics.model import ModelArrays, cable_entry_directions, model_arrays_from_robot
 from ccrobot.statics.result import StaticsResult
@@ -39,7 +40,7 @@ def model_arrays(robot) -> ModelArrays:
 
 __all__ = ["BEAM_ANGLE_LIMIT", "BUCKLED", "CONVERGED", "DIVERGED", "FRICTION_RUNAWAY",
            "MAX_ITERATIONS", "NON_FINITE", "NO_EQUILIBRIUM_ON_LOAD_PATH", "RIM_CONTACT_FAILED",
-           "SHOOTING_FAILED", "STATUS_NAMES", "STATUS_REASONS", "Contact", "ModelArrays",
+           "SHOOTING_FAILED", "STATUS_NAMES", "STATUS_REASONS", "Contact", "Jacobian", "ModelArrays",
            "ScaleStatus", "Solver", "StaticsResult", "Status", "StrainSafeScale",
            "cable_entry_directions", "model_arrays", "model_arrays_from_robot", "solve",
            "solver_for", "strain_safe_scale"]

@@ -21,6 +21,7 @@ import numpy as np
 from ccrobot.beams.tbcm import VARIANTS
 from ccrobot.robot.description import N_CABLES, Robot
 from ccrobot.statics import _entry, _layout, _views
+from ccrobot.statics.jacobian import Jacobian, jacobian
 from ccrobot.statics.loads import (
     NO_EXTERNAL_SLOTS,
     Contact,
@@ -231,6 +232,15 @@ class Solver:
         else:
             _entry.run_serial(fin, self._fmodel, self._imodel, self._opts, fout, iout)
         return self._result(fout, iout, batch_shape)
+
+    def jacobian(self, tensions: Any, *, previous: Any = None, contacts: Any = None,
+                 tip_force: Any = None, backbone: bool = False, contact_s: float | None = None,
+                 **options: Any) -> Jacobian:
+        """Jacobians of the tip pose (optionally the backbone points and the tip w.r.t. a
+        contact force at ``contact_s``) w.r.t. the tensions at the solved state:
+        :func:`ccrobot.statics.jacobian.jacobian` (its parameters, conventions, method)."""
+        return jacobian(self, tensions, previous=previous, contacts=contacts,
+                        tip_force=tip_force, backbone=backbone, contact_s=contact_s, **options)
 
     def evaluate(self, state: Any, tensions: Any, *,
                  contacts: Contact | Sequence[Contact] | None = None, tip_force: Any = None,
