@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from ccrobot.control.boxqp import solve_box_qp
+from ccrobot.control.gauss_newton import Problem, iterate, vee_log
 from ccrobot.control.result import INVERSE_REASONS, InverseResult, InverseStatus
 from ccrobot.robot.description import N_CABLES
 from ccrobot.statics import Solver, StaticsResult
@@ -34,22 +34,6 @@ from ccrobot.statics import Solver, StaticsResult
 DEFAULT_PRETENSION = 0.3
 #: Default upper limit of every cable [N] (the presets' one-cable range is 9.5 N).
 DEFAULT_LIMIT = 10.0
-#: Forward-difference step of the inverse's Jacobian [N].
-JACOBIAN_STEP = 1e-3
-#: Smallest trust radius before the iteration stops as stationary [N].
-MIN_RADIUS = 1e-6
-
-
-def _vee_log(R: np.ndarray) -> np.ndarray:
-    """Rotation vectors (..., 3) [rad] of rotation matrices (..., 3, 3): R = exp([w]_x)."""
-    c = np.clip((np.trace(R, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)
-    ang = np.arccos(c)
-    v = np.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0],
-                  R[..., 1, 0] - R[..., 0, 1]], axis=-1)
-    s = np.sin(ang)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        k = np.where(s > 1e-9, ang / (2.0 * s), 0.5)
-    return v * k[..., None]
 
 
 def _per_cable(name: str, value: Any) -> np.ndarray:
@@ -104,50 +88,6 @@ def _check(solver, target_position, target_rotation, pretension, limits, strain_
             1 <= max_iter <= 1000):
         raise ValueError(f"max_iter = {max_iter!r}: must be an integer in [1, 1000]")
     return p, R, lo, hi, float(strain_limit)
-
-
-class _Problem:
-    """The batch of targets: residuals in tolerance units and the forward solves."""
-
-    def __init__(self, solver, p, R, lo, hi, strain_limit, tol_mm, tol_deg, memory):
-        self.solver, self.p, self.R = solver, p, R
-        self.lo, self.hi, self.strain_limit = lo, hi, strain_limit
-        self.wp = 1e3 / tol_mm                  # residual units per metre
-        self.wr = 1.0 / math.radians(tol_deg)   # residual units per radian
-        self.memory = memory                    # (B, 8, J - 1) or None
-        self.m = 3 if R is None else 6
-
-    def solve(self, idx, T, x0):
-        mem = None if self.memory is None else self.memory[idx]
-        return self.solver.solve(T, previous=mem, x0=x0)
-
-    def pose(self, res, idx):
-        """The tip pose in residual units (k, m) and the residual r = target - pose (k, m)."""
-        y = res.tip_position * self.wp
-        r = self.p[idx] * self.wp - y
-        if self.R is None:
-            return r
-        w = _vee_log(np.einsum("kij,klj->kil", self.R[idx], res.tip_pose[:, :3, :3]))
-        return np.concatenate([r, w * self.wr], axis=-1)
-
-    def jacobian(self, idx, T, state, tip_pose):
-        """Forward-difference Jacobian (k, m, 8) of the pose in residual units at tensions T
-        (k, 8) whose solution has ``state`` (k, N, 3) and ``tip_pose`` (k, 4, 4)."""
-        k = idx.size
-        Tp = np.repeat(T[:, None, :], N_CABLES, axis=1)
-        Tp[:, np.arange(N_CABLES), np.arange(N_CABLES)] += JACOBIAN_STEP
-        x0 = np.repeat(state[:, None], N_CABLES, axis=1)
-        mem = None if self.memory is None else np.repeat(self.memory[idx][:, None],
-                                                         N_CABLES, axis=1)
-        rp = self.solver.solve(Tp, previous=mem, x0=x0)
-        dp = (rp.tip_position - tip_pose[:, None, :3, 3]) * (self.wp / JACOBIAN_STEP)
-        J = np.swapaxes(dp, -1, -2)
-        if self.R is not None:
-            W = np.einsum("kaij,klj->kail", rp.tip_pose[..., :3, :3], tip_pose[:, :3, :3])
-            w = _vee_log(W) * (self.wr / JACOBIAN_STEP)
-            J = np.concatenate([J, np.swapaxes(w, -1, -2)], axis=1)
-        good = rp.converged.all(axis=1)
-        return J, good, k * N_CABLES
 
 
 def inverse(solver: Solver, target_position: Any, *, target_rotation: Any = None,
@@ -223,132 +163,29 @@ def inverse(solver: Solver, target_position: Any, *, target_rotation: Any = None
         except ValueError:
             raise ValueError(f"previous has batch shape {previous.status.shape}: must "
                              f"broadcast to the targets' {batch}") from None
-        memory = np.where(np.isnan(memory), np.nan, memory)
-    prob = _Problem(solver, pf, Rf, lo, hi, eps, tol_mm, tol_deg, memory)
-    return _iterate(prob, T, state, batch, max_iter, effort_weight)
+    prob = Problem(solver, pf, Rf, lo, hi, eps, tol_mm, tol_deg, memory)
+    T, states, status, iters, solves, last = iterate(prob, T, state, max_iter, effort_weight)
+    return _finish(prob, T, states, status, iters, solves, batch, last)
 
 
-def _iterate(prob: _Problem, T, state, batch, max_iter, lam) -> InverseResult:
-    B = T.shape[0]
-    idx_all = np.arange(B)
-    res = prob.solve(idx_all, T, state)
-    solves = np.ones(B, dtype=np.int64)
-    bad = ~res.converged
-    if bad.any() and state is not None:  # retry from straight
-        state = res.state.copy()
-        r2 = prob.solve(idx_all[bad], T[bad], None)
-        solves[bad] += 1
-        state[bad] = r2.state
-        res = prob.solve(idx_all, T, state)
-    status = np.full(B, -1)
-    status[~res.converged] = InverseStatus.SOLVE_FAILED
-    states = res.state.copy()
-    r = prob.pose(res, idx_all)
-    phi = 0.5 * (np.sum(r * r, axis=1) + lam * np.sum((T - prob.lo) ** 2, axis=1))
-    best_tip = res.tip_pose.copy()
-    Jac = np.zeros((B, prob.m, N_CABLES))
-    fresh = np.zeros(B, dtype=bool)  # Jac is the Jacobian at T (not a Broyden update)
-    have = np.zeros(B, dtype=bool)
-    radius = np.full(B, 2.0)
-    mu = np.full(B, 1e-3)
-    strain_hit = np.zeros(B, dtype=bool)
-    iters = np.zeros(B, dtype=np.int64)
-    for _ in range(max_iter):
-        met = _met(r, prob)
-        status[(status < 0) & met] = InverseStatus.OK
-        act = np.flatnonzero(status < 0)
-        if act.size == 0:
-            break
-        need = act[~have[act]]
-        if need.size:
-            Jn, good, _ = prob.jacobian(need, T[need], states[need], best_tip[need])
-            Jac[need] = Jn
-            fresh[need] = True
-            have[need] = good
-            solves[need] += N_CABLES
-        iters[act] += 1
-        dT = np.zeros((act.size, N_CABLES))
-        pred = np.zeros(act.size)
-        for i, b in enumerate(act):
-            A = Jac[b]
-            H = A.T @ A + (lam + mu[b]) * np.eye(N_CABLES)
-            g = A.T @ (r[b] + A @ T[b]) + lam * prob.lo + mu[b] * T[b]
-            x = solve_box_qp(H, g, np.maximum(prob.lo, T[b] - radius[b]),
-                             np.minimum(prob.hi, T[b] + radius[b]))
-            dT[i] = x - T[b]
-            rl = r[b] - A @ dT[i]
-            pred[i] = phi[b] - 0.5 * (rl @ rl + lam * np.sum((x - prob.lo) ** 2))
-        small = (np.abs(dT).max(axis=1) < MIN_RADIUS) | (pred <= 1e-12 * (1 + phi[act]))
-        for b in act[small]:
-            status[b] = InverseStatus.STRAIN_LIMIT if strain_hit[b] else (
-                InverseStatus.UNREACHABLE)
-        go = ~small
-        act, dT, pred = act[go], dT[go], pred[go]
-        if act.size == 0:
-            continue
-        Tn = T[act] + dT
-        rt = prob.solve(act, Tn, states[act])
-        solves[act] += 1
-        rn = prob.pose(rt, act)
-        phin = 0.5 * (np.sum(rn * rn, axis=1) + lam * np.sum((Tn - prob.lo) ** 2, axis=1))
-        over = np.max(rt.peak_strain, axis=-1) > prob.strain_limit
-        ok = rt.converged & ~over & (phin < phi[act])
-        rho = np.where(ok, (phi[act] - phin) / np.maximum(pred, 1e-300), 0.0)
-        for i, b in enumerate(act):
-            step = np.abs(dT[i]).max()
-            if over[i]:
-                strain_hit[b] = True
-            if ok[i]:
-                # Broyden update of the Jacobian along the step (pose change vs predicted)
-                dy = r[b] - rn[i]
-                Jac[b] += np.outer(dy - Jac[b] @ dT[i], dT[i]) / (dT[i] @ dT[i])
-                fresh[b] = False
-                T[b], r[b], phi[b] = Tn[i], rn[i], phin[i]
-                states[b] = rt.state[i]
-                best_tip[b] = rt.tip_pose[i]
-                if not over[i]:
-                    strain_hit[b] = False
-                if rho[i] > 0.75:
-                    radius[b] = max(radius[b], 2.0 * step)
-                    mu[b] = max(mu[b] / 3.0, 1e-9)
-                elif rho[i] < 0.25:
-                    radius[b] = 0.5 * step
-            else:
-                radius[b] = 0.5 * step
-                mu[b] = min(mu[b] * 4.0, 1e6)
-                if not fresh[b]:
-                    have[b] = False  # refresh the Jacobian before trusting it again
-            if radius[b] < MIN_RADIUS:
-                status[b] = InverseStatus.STRAIN_LIMIT if strain_hit[b] else (
-                    InverseStatus.UNREACHABLE)
-    met = _met(r, prob)
-    status[(status < 0) & met] = InverseStatus.OK
-    status[status < 0] = InverseStatus.NOT_CONVERGED
-    # an UNREACHABLE or STRAIN_LIMIT verdict that met the tolerance on the way is OK
-    status[met & (status != InverseStatus.SOLVE_FAILED)] = InverseStatus.OK
-    solves += 1
-    return _finish(prob, T, states, status, iters, solves, batch)
-
-
-def _met(r, prob) -> np.ndarray:
-    if prob.m == 3:
-        return np.sum(r * r, axis=1) <= 1.0
-    return (np.sum(r[:, :3] ** 2, axis=1) <= 1.0) & (np.sum(r[:, 3:] ** 2, axis=1) <= 1.0)
-
-
-def _finish(prob, T, states, status, iters, solves, batch) -> InverseResult:
-    """The forward solution at the final tensions (warm, one batch call) and the result."""
-    final = prob.solver.solve(T.reshape(*batch, N_CABLES),
-                              previous=None if prob.memory is None else
-                              prob.memory.reshape(*batch, *prob.memory.shape[1:]),
-                              x0=states.reshape(*batch, *states.shape[1:]))
+def _finish(prob, T, states, status, iters, solves, batch, last) -> InverseResult:
+    """The result: the last accepted solve of a single target, else the forward solution at
+    the final tensions (warm at their states: one batch call)."""
+    if batch == () and last is not None:
+        final = last
+    else:
+        final = prob.full.solve(T.reshape(*batch, N_CABLES),
+                                previous=None if prob.memory is None else
+                                prob.memory.reshape(*batch, *prob.memory.shape[1:]),
+                                x0=states.reshape(*batch, *states.shape[1:]))
+        solves = solves + 1
     flat_tip = final.tip_pose.reshape(-1, 4, 4)
     tip = flat_tip[:, :3, 3]
     err = np.linalg.norm(prob.p - tip, axis=1) * 1e3
     if prob.R is None:
         rot = np.zeros(T.shape[0])
     else:
-        w = _vee_log(np.einsum("kij,klj->kil", prob.R, flat_tip[:, :3, :3]))
+        w = vee_log(np.einsum("kij,klj->kil", prob.R, flat_tip[:, :3, :3]))
         rot = np.degrees(np.linalg.norm(w, axis=1))
     status = status.astype(np.int64)
     reasons = np.array([INVERSE_REASONS[InverseStatus(s)] for s in status], dtype=object)

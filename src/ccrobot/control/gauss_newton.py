@@ -1,0 +1,233 @@
+"""The iteration of the inverse statics: a damped Gauss-Newton (Levenberg-Marquardt) with a
+trust radius on the eight tensions, each step a box-constrained QP (docs/control.md).
+
+Per target and iteration: the pose residual r (tolerance units) and its Jacobian J (forward
+differences, one batch solve of 8 cases warm-started at the iterate, with the friction memory;
+Broyden rank-one updates after accepted steps, a fresh one after a rejected step), the step
+
+    minimize  |J dT - r|^2 + lam |T + dT - T_floor|^2 + mu |dT|^2
+    subject to  max(T_floor, T - Delta) <= T + dT <= min(T_limit, T + Delta)
+
+and one solve at T + dT. The step is accepted when the solve converged, no beam exceeds the
+strain limit and phi = 1/2 (|r|^2 + lam |T - T_floor|^2) fell; Delta doubles after a good step
+(actual / predicted fall > 0.75) and halves after a poor or rejected one. All targets still
+open share each batch solve.
+"""
+
+from __future__ import annotations
+
+import math
+import weakref
+
+import numpy as np
+
+from ccrobot.control.boxqp import solve_box_qp
+from ccrobot.control.result import InverseStatus
+from ccrobot.robot.description import N_CABLES
+
+#: Forward-difference step of the inverse's Jacobian [N].
+JACOBIAN_STEP = 1e-3
+#: Smallest trust radius / step before the iteration stops as stationary [N].
+MIN_STEP = 1e-6
+#: Initial trust radius [N].
+START_RADIUS = 2.0
+#: A memory budget for the inverse's internal batch solves (a 9-case batch is ~160 kB): the
+#: solver then does not look up the available memory on every call.
+_BUDGET = 2.0**30
+
+_copies: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def solver_copies(solver):
+    """Two Solvers of ``solver``'s robot and options with a fixed memory budget: one with full
+    output (the iterates: their span tensions are the next command's friction memory) and
+    one without the memory-heavy outputs (the Jacobian columns need only the tip pose)."""
+    pair = _copies.get(solver)
+    if pair is None:
+        make = type(solver)
+        pair = _copies[solver] = (
+            make(solver.robot, **solver.options, memory_budget=_BUDGET),
+            make(solver.robot, **solver.options, full_output=False, memory_budget=_BUDGET))
+    return pair
+
+
+def vee_log(R: np.ndarray) -> np.ndarray:
+    """Rotation vectors (..., 3) [rad] of rotation matrices (..., 3, 3): R = exp([w]_x)
+    (angle in [0, pi))."""
+    c = np.clip((R[..., 0, 0] + R[..., 1, 1] + R[..., 2, 2] - 1.0) / 2.0, -1.0, 1.0)
+    ang = np.arccos(c)
+    v = np.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0],
+                  R[..., 1, 0] - R[..., 0, 1]], axis=-1)
+    s = np.sin(ang)
+    k = np.where(s > 1e-9, ang / (2.0 * np.where(s > 1e-9, s, 1.0)), 0.5)
+    return v * k[..., None]
+
+
+class Problem:
+    """The batch of B targets: residuals in tolerance units and the forward solves.
+
+    ``p`` (B, 3) [m], ``R`` (B, 3, 3) or None, ``lo``/``hi`` (8,) [N], ``memory`` (B, 8,
+    J - 1) span tensions or None (loading friction); ``wp`` residual units per metre, ``wr``
+    per radian.
+    """
+
+    def __init__(self, solver, p, R, lo, hi, strain_limit, tol_mm, tol_deg, memory):
+        self.solver = solver
+        self.full, self.light = solver_copies(solver)
+        self.p, self.R = p, R
+        self.lo, self.hi, self.strain_limit = lo, hi, strain_limit
+        self.wp = 1e3 / tol_mm
+        self.wr = 1.0 / math.radians(tol_deg)
+        self.memory = memory
+        self.m = 3 if R is None else 6
+
+    def solve(self, idx, T, x0):
+        """Full-output solves of targets ``idx`` at tensions T (k, 8) from states x0."""
+        mem = None if self.memory is None else self.memory[idx]
+        if T.shape[0] == 1:  # one case: the solver's single path, result of shape ()
+            res = self.solver.solve(T[0], previous=None if mem is None else mem[0],
+                                    x0=None if x0 is None else x0[0])
+            return res, res.tip_pose[None], res.state[None], np.atleast_1d(res.converged), \
+                np.max(res.peak_strain, axis=-1, keepdims=True)
+        res = self.full.solve(T, previous=mem, x0=x0)
+        return res, res.tip_pose, res.state, res.converged, np.max(res.peak_strain, axis=-1)
+
+    def residual(self, tip_pose, idx):
+        """r = target - pose in tolerance units (k, m) for tip poses (k, 4, 4)."""
+        r = (self.p[idx] - tip_pose[:, :3, 3]) * self.wp
+        if self.R is None:
+            return r
+        w = vee_log(np.einsum("kij,klj->kil", self.R[idx], tip_pose[:, :3, :3]))
+        return np.concatenate([r, w * self.wr], axis=-1)
+
+    def jacobian(self, idx, T, state, tip_pose):
+        """Forward-difference Jacobian (k, m, 8) of the pose in tolerance units per newton at
+        tensions T (k, 8) whose solution has ``state`` and ``tip_pose``; and (k,) whether
+        every column's solve converged."""
+        k = idx.size
+        Tp = np.repeat(T[:, None, :], N_CABLES, axis=1)
+        Tp[:, np.arange(N_CABLES), np.arange(N_CABLES)] += JACOBIAN_STEP
+        x0 = np.repeat(state[:, None], N_CABLES, axis=1)
+        mem = None if self.memory is None else np.repeat(self.memory[idx][:, None],
+                                                         N_CABLES, axis=1)
+        rp = self.light.solve(Tp.reshape(k * N_CABLES, N_CABLES),
+                              previous=None if mem is None else mem.reshape(
+                                  k * N_CABLES, *mem.shape[2:]),
+                              x0=x0.reshape(k * N_CABLES, *x0.shape[2:]))
+        P = rp.tip_pose.reshape(k, N_CABLES, 4, 4)
+        dp = (P[..., :3, 3] - tip_pose[:, None, :3, 3]) * (self.wp / JACOBIAN_STEP)
+        J = np.swapaxes(dp, -1, -2)
+        if self.R is not None:
+            W = np.einsum("kaij,klj->kail", P[..., :3, :3], tip_pose[:, :3, :3])
+            w = vee_log(W) * (self.wr / JACOBIAN_STEP)
+            J = np.concatenate([J, np.swapaxes(w, -1, -2)], axis=1)
+        return J, rp.converged.reshape(k, N_CABLES).all(axis=1)
+
+    def met(self, r: np.ndarray) -> np.ndarray:
+        """(k,) the residuals (k, m) are within the tolerances."""
+        if self.m == 3:
+            return np.einsum("ki,ki->k", r, r) <= 1.0
+        return (np.einsum("ki,ki->k", r[:, :3], r[:, :3]) <= 1.0) & (
+            np.einsum("ki,ki->k", r[:, 3:], r[:, 3:]) <= 1.0)
+
+
+def iterate(prob: Problem, T: np.ndarray, state, max_iter: int, lam: float):
+    """Run the iteration from tensions T (B, 8) (and states (B, N, 3) or None); returns
+    (T, states, status, iterations, solves, the last accepted result when B == 1 else None).
+    """
+    B = T.shape[0]
+    T = T.copy()
+    idx_all = np.arange(B)
+    res, tip, states, conv, _ = prob.solve(idx_all, T, state)
+    solves = np.ones(B, dtype=np.int64)
+    if not conv.all() and state is not None:  # retry those from straight
+        bad = np.flatnonzero(~conv)
+        r2 = prob.solve(bad, T[bad], None)
+        solves[bad] += 1
+        tip, states, conv = tip.copy(), states.copy(), conv.copy()
+        tip[bad], states[bad], conv[bad] = r2[1], r2[2], r2[3]
+        res = r2[0] if B == 1 else None
+    tip, states = tip.copy(), states.copy()
+    status = np.full(B, -1, dtype=np.int64)
+    status[~conv] = InverseStatus.SOLVE_FAILED
+    r = prob.residual(tip, idx_all)
+    phi = 0.5 * (np.einsum("ki,ki->k", r, r) + lam * np.sum((T - prob.lo) ** 2, axis=1))
+    Jac = np.zeros((B, prob.m, N_CABLES))
+    have = np.zeros(B, dtype=bool)   # Jac holds a usable Jacobian at T
+    fresh = np.zeros(B, dtype=bool)  # ... computed at T (not a Broyden update)
+    radius = np.full(B, START_RADIUS)
+    mu = np.full(B, 1e-3)
+    strain_hit = np.zeros(B, dtype=bool)
+    iters = np.zeros(B, dtype=np.int64)
+    eye = np.eye(N_CABLES)
+    for _ in range(max_iter):
+        status[(status < 0) & prob.met(r)] = InverseStatus.OK
+        act = np.flatnonzero(status < 0)
+        if act.size == 0:
+            break
+        need = act[~have[act]]
+        if need.size:
+            Jn, good = prob.jacobian(need, T[need], states[need], tip[need])
+            Jac[need], have[need], fresh[need] = Jn, good, True
+            solves[need] += N_CABLES
+            status[need[~good]] = InverseStatus.SOLVE_FAILED
+        iters[act] += 1
+        dT = np.zeros((act.size, N_CABLES))
+        pred = np.zeros(act.size)
+        for i, b in enumerate(act):
+            A = Jac[b]
+            H = A.T @ A + (lam + mu[b]) * eye
+            g = A.T @ (r[b] + A @ T[b]) + lam * prob.lo + mu[b] * T[b]
+            x = solve_box_qp(H, g, np.maximum(prob.lo, T[b] - radius[b]),
+                             np.minimum(prob.hi, T[b] + radius[b]))
+            dT[i] = x - T[b]
+            rl = r[b] - A @ dT[i]
+            pred[i] = phi[b] - 0.5 * (rl @ rl + lam * np.sum((x - prob.lo) ** 2))
+        stationary = (np.abs(dT).max(axis=1) < MIN_STEP) | (pred <= 1e-12 * (1.0 + phi[act]))
+        for b in act[stationary]:
+            if fresh[b]:
+                status[b] = (InverseStatus.STRAIN_LIMIT if strain_hit[b]
+                             else InverseStatus.UNREACHABLE)
+            else:
+                have[b] = False  # stationary on a Broyden Jacobian: refresh it first
+        act, dT, pred = act[~stationary], dT[~stationary], pred[~stationary]
+        if act.size == 0:
+            continue
+        Tn = T[act] + dT
+        rt, tip_n, state_n, conv_n, peak_n = prob.solve(act, Tn, states[act])
+        solves[act] += 1
+        rn = prob.residual(tip_n, act)
+        phin = 0.5 * (np.einsum("ki,ki->k", rn, rn) + lam * np.sum((Tn - prob.lo) ** 2, axis=1))
+        over = peak_n > prob.strain_limit
+        ok = conv_n & ~over & (phin < phi[act])
+        for i, b in enumerate(act):
+            step = np.abs(dT[i]).max()
+            strain_hit[b] = over[i]
+            if ok[i]:
+                rho = (phi[b] - phin[i]) / max(pred[i], 1e-300)
+                dy = r[b] - rn[i]  # pose change, tolerance units
+                Jac[b] += np.outer(dy - Jac[b] @ dT[i], dT[i]) / (dT[i] @ dT[i])
+                fresh[b] = False
+                T[b], r[b], phi[b] = Tn[i], rn[i], phin[i]
+                states[b], tip[b] = state_n[i], tip_n[i]
+                if B == 1:
+                    res = rt
+                if rho > 0.75:
+                    radius[b] = max(radius[b], 2.0 * step)
+                    mu[b] = max(mu[b] / 3.0, 1e-9)
+                elif rho < 0.25:
+                    radius[b] = 0.5 * step
+            else:
+                radius[b] = 0.5 * step
+                mu[b] = min(mu[b] * 4.0, 1e6)
+                if not fresh[b]:
+                    have[b] = False  # a rejected Broyden step: refresh the Jacobian
+            if radius[b] < MIN_STEP:
+                status[b] = (InverseStatus.STRAIN_LIMIT if strain_hit[b]
+                             else InverseStatus.UNREACHABLE)
+    met = prob.met(r)
+    open_ = status < 0
+    status[open_ & met] = InverseStatus.OK
+    status[open_ & ~met] = InverseStatus.NOT_CONVERGED
+    status[met & (status != InverseStatus.SOLVE_FAILED)] = InverseStatus.OK
+    return T, states, status, iters, solves, res if B == 1 else None
