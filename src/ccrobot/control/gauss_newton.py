@@ -63,6 +63,37 @@ def vee_log(R: np.ndarray) -> np.ndarray:
     return v * k[..., None]
 
 
+def antagonistic_pairs(robot) -> np.ndarray:
+    """(k, 2) 0-based cable indices a < b of the antagonistic pairs: cables that end in the same
+    segment on opposite sides of the backbone (angles 180 deg apart)."""
+    ang, seg = robot.cables.angles, robot.cables.end_segment
+    pairs = []
+    for a in range(N_CABLES):
+        for b in range(a + 1, N_CABLES):
+            d = math.remainder(ang[b] - ang[a] - math.pi, 2.0 * math.pi)
+            if seg[a] == seg[b] and abs(d) < 1e-6:
+                pairs.append((a, b))
+    return np.array(pairs, dtype=np.int64).reshape(-1, 2)
+
+
+def cotension_bounds(x: np.ndarray, T: np.ndarray, pairs: np.ndarray, lo: np.ndarray,
+                     lb: np.ndarray, ub: np.ndarray) -> np.ndarray | None:
+    """Upper bounds (8,) that keep the co-tension of every antagonistic pair (the tension both
+    cables carry above their floor, min(x_a - lo_a, x_b - lo_b)) at most that of the iterate T
+    (8,), for a step x (8,) that raised it: the cable of such a pair that ``x`` loads less
+    gets the bound lo + (T's co-tension) (not below ``lb``); None where no pair's grew."""
+    a, b = pairs[:, 0], pairs[:, 1]
+    c_new = np.minimum(x[a] - lo[a], x[b] - lo[b])
+    c_old = np.maximum(np.minimum(T[a] - lo[a], T[b] - lo[b]), 0.0)
+    grew = c_new > c_old + 1e-12
+    if not grew.any():
+        return None
+    s = np.where(x[a] <= x[b], a, b)[grew]
+    ub = ub.copy()
+    ub[s] = np.maximum(lb[s], np.minimum(ub[s], lo[s] + c_old[grew]))
+    return ub
+
+
 class Problem:
     """The batch of B targets: residuals in tolerance units and the forward solves.
 
@@ -80,6 +111,7 @@ class Problem:
         self.wr = 1.0 / math.radians(tol_deg)
         self.memory = memory
         self.m = 3 if R is None else 6
+        self.pairs = antagonistic_pairs(solver.robot)
 
     def solve(self, idx, T, x0):
         """Full-output solves of targets ``idx`` at tensions T (k, 8) from states x0."""
@@ -131,6 +163,12 @@ class Problem:
             np.einsum("ki,ki->k", r[:, 3:], r[:, 3:]) <= 1.0)
 
 
+def _model_fall(A, r, T, x, phi, lam, lo) -> float:
+    """phi - (the linear model of phi at x): the fall the Jacobian A predicts for the step."""
+    rl = r - A @ (x - T)
+    return phi - 0.5 * (rl @ rl + lam * np.sum((x - lo) ** 2))
+
+
 def iterate(prob: Problem, T: np.ndarray, state, max_iter: int, lam: float):
     """Run the iteration from tensions T (B, 8) (and states (B, N, 3) or None); returns
     (T, states, status, iterations, solves, the last accepted result when B == 1 else None).
@@ -178,11 +216,20 @@ def iterate(prob: Problem, T: np.ndarray, state, max_iter: int, lam: float):
             A = Jac[b]
             H = A.T @ A + (lam + mu[b]) * eye
             g = A.T @ (r[b] + A @ T[b]) + lam * prob.lo + mu[b] * T[b]
-            x = solve_box_qp(H, g, np.maximum(prob.lo, T[b] - radius[b]),
-                             np.minimum(prob.hi, T[b] + radius[b]))
+            lb = np.maximum(prob.lo, T[b] - radius[b])
+            ub = np.minimum(prob.hi, T[b] + radius[b])
+            x = solve_box_qp(H, g, lb, ub)
+            fall = _model_fall(A, r[b], T[b], x, phi[b], lam, prob.lo)
+            ub2 = cotension_bounds(x, T[b], prob.pairs, prob.lo, lb, ub)
+            if ub2 is not None:
+                # prefer the step that adds no co-tension (the QP again on the pair's branch)
+                # unless only co-tension makes progress
+                x2 = solve_box_qp(H, g, lb, ub2)
+                fall2 = _model_fall(A, r[b], T[b], x2, phi[b], lam, prob.lo)
+                if fall2 > 1e-3 * fall:
+                    x, fall = x2, fall2
             dT[i] = x - T[b]
-            rl = r[b] - A @ dT[i]
-            pred[i] = phi[b] - 0.5 * (rl @ rl + lam * np.sum((x - prob.lo) ** 2))
+            pred[i] = fall
         stationary = (np.abs(dT).max(axis=1) < MIN_STEP) | (pred <= 1e-12 * (1.0 + phi[act]))
         for b in act[stationary]:
             if fresh[b]:
