@@ -16,6 +16,7 @@ open share each batch solve.
 
 from __future__ import annotations
 
+import functools
 import math
 import weakref
 
@@ -63,6 +64,7 @@ def vee_log(R: np.ndarray) -> np.ndarray:
     return v * k[..., None]
 
 
+@functools.lru_cache(maxsize=32)
 def antagonistic_pairs(robot) -> np.ndarray:
     """(k, 2) 0-based cable indices a < b of the antagonistic pairs: cables that end in the same
     segment on opposite sides of the backbone (angles 180 deg apart)."""
@@ -73,7 +75,9 @@ def antagonistic_pairs(robot) -> np.ndarray:
             d = math.remainder(ang[b] - ang[a] - math.pi, 2.0 * math.pi)
             if seg[a] == seg[b] and abs(d) < 1e-6:
                 pairs.append((a, b))
-    return np.array(pairs, dtype=np.int64).reshape(-1, 2)
+    out = np.array(pairs, dtype=np.int64).reshape(-1, 2)
+    out.flags.writeable = False
+    return out
 
 
 def cotension_bounds(x: np.ndarray, T: np.ndarray, pairs: np.ndarray, lo: np.ndarray,
@@ -98,16 +102,18 @@ class Problem:
     """The batch of B targets: residuals in tolerance units and the forward solves.
 
     ``p`` (B, 3) [m], ``R`` (B, 3, 3) or None, ``lo``/``hi`` (8,) [N], ``memory`` (B, 8,
-    J - 1) span tensions or None (loading friction); ``wp`` residual units per metre, ``wr``
-    per radian.
+    J - 1) span tensions or None (loading friction), ``mask`` (3,) 1 for each targeted
+    position axis; ``wp`` (3,) residual units per metre, ``wr`` per radian.
     """
 
-    def __init__(self, solver, p, R, lo, hi, strain_limit, tol_mm, tol_deg, memory):
+    def __init__(self, solver, p, R, lo, hi, strain_limit, tol_mm, tol_deg, memory,
+                 mask=None):
         self.solver = solver
         self.full, self.light = solver_copies(solver)
         self.p, self.R = p, R
         self.lo, self.hi, self.strain_limit = lo, hi, strain_limit
-        self.wp = 1e3 / tol_mm
+        self.mask = np.ones(3) if mask is None else np.asarray(mask, dtype=float)
+        self.wp = (1e3 / tol_mm) * self.mask  # (3,): 0 for an axis that is not targeted
         self.wr = 1.0 / math.radians(tol_deg)
         self.memory = memory
         self.m = 3 if R is None else 6
@@ -169,15 +175,25 @@ def _model_fall(A, r, T, x, phi, lam, lo) -> float:
     return phi - 0.5 * (rl @ rl + lam * np.sum((x - lo) ** 2))
 
 
-def iterate(prob: Problem, T: np.ndarray, state, max_iter: int, lam: float):
+def iterate(prob: Problem, T: np.ndarray, state, max_iter: int, lam: float, start=None,
+            jac=None):
     """Run the iteration from tensions T (B, 8) (and states (B, N, 3) or None); returns
-    (T, states, status, iterations, solves, the last accepted result when B == 1 else None).
+    (T, states, status, iterations, solves, the last accepted result when B == 1 else None,
+    the last Jacobian estimate (B, m, 8) in tolerance units per newton).
+
+    ``start``: (result, tip poses (B, 4, 4), states, converged (B,)) of the forward solution
+    at T when the caller has it (then it is not solved again); ``jac`` (B, m, 8): a Jacobian
+    at (or near) T in tolerance units per newton, used until a step fails on it.
     """
     B = T.shape[0]
     T = T.copy()
     idx_all = np.arange(B)
-    res, tip, states, conv, _ = prob.solve(idx_all, T, state)
-    solves = np.ones(B, dtype=np.int64)
+    if start is None:
+        res, tip, states, conv, _ = prob.solve(idx_all, T, state)
+        solves = np.ones(B, dtype=np.int64)
+    else:
+        res, tip, states, conv = start
+        solves = np.zeros(B, dtype=np.int64)
     if not conv.all() and state is not None:  # retry those from straight
         bad = np.flatnonzero(~conv)
         r2 = prob.solve(bad, T[bad], None)
@@ -190,8 +206,8 @@ def iterate(prob: Problem, T: np.ndarray, state, max_iter: int, lam: float):
     status[~conv] = InverseStatus.SOLVE_FAILED
     r = prob.residual(tip, idx_all)
     phi = 0.5 * (np.einsum("ki,ki->k", r, r) + lam * np.sum((T - prob.lo) ** 2, axis=1))
-    Jac = np.zeros((B, prob.m, N_CABLES))
-    have = np.zeros(B, dtype=bool)   # Jac holds a usable Jacobian at T
+    Jac = np.zeros((B, prob.m, N_CABLES)) if jac is None else np.array(jac, dtype=float)
+    have = np.full(B, jac is not None)  # Jac holds a usable Jacobian at T
     fresh = np.zeros(B, dtype=bool)  # ... computed at T (not a Broyden update)
     radius = np.full(B, START_RADIUS)
     mu = np.full(B, 1e-3)
@@ -277,4 +293,4 @@ def iterate(prob: Problem, T: np.ndarray, state, max_iter: int, lam: float):
     status[open_ & met] = InverseStatus.OK
     status[open_ & ~met] = InverseStatus.NOT_CONVERGED
     status[met & (status != InverseStatus.SOLVE_FAILED)] = InverseStatus.OK
-    return T, states, status, iters, solves, res if B == 1 else None
+    return T, states, status, iters, solves, res if B == 1 else None, Jac

@@ -28,7 +28,7 @@ import numpy as np
 from ccrobot.control.gauss_newton import Problem, iterate, vee_log
 from ccrobot.control.result import INVERSE_REASONS, InverseResult, InverseStatus
 from ccrobot.robot.description import N_CABLES
-from ccrobot.statics import Solver, StaticsResult
+from ccrobot.statics import Jacobian, Solver, StaticsResult
 
 #: Default pretension floor of every cable [N] (keeps the cables taut on their capstans).
 DEFAULT_PRETENSION = 0.3
@@ -94,7 +94,8 @@ def inverse(solver: Solver, target_position: Any, *, target_rotation: Any = None
             previous: StaticsResult | None = None, x0_tensions: Any = None,
             pretension: Any = DEFAULT_PRETENSION, limits: Any = DEFAULT_LIMIT,
             strain_limit: float | None = None, tol_mm: float = 0.05, tol_deg: float = 0.1,
-            max_iter: int = 40, effort_weight: float = 1e-2) -> InverseResult:
+            max_iter: int = 40, effort_weight: float = 1e-2,
+            jacobian: Any = None, axes: str = "xyz") -> InverseResult:
     """Tensions that put the tip at ``target_position`` (and ``target_rotation``).
 
     Parameters
@@ -108,7 +109,9 @@ def inverse(solver: Solver, target_position: Any, *, target_rotation: Any = None
     previous : StaticsResult, optional
         The current state (batch shape ``...`` or ``()``): its ``state`` warm-starts every
         solve and its ``span_tensions`` are the friction memory, so a small step sticks or
-        slips as the hardware would. None: loading friction from straight.
+        slips as the hardware would. None: loading friction from straight. Given with
+        ``x0_tensions``, it is taken as the forward solution at those tensions (it is not
+        solved again).
     x0_tensions : array_like, shape (8,) or (..., 8), optional
         Starting tensions (the current command), clipped into [pretension, limits]; default
         the pretension floor.
@@ -123,6 +126,16 @@ def inverse(solver: Solver, target_position: Any, *, target_rotation: Any = None
         Gauss-Newton iterations per target.
     effort_weight : float
         lam of the least-effort term, in squared tolerance units per N^2.
+    jacobian : Jacobian or array_like (..., m, 8), optional
+        A Jacobian of the tip pose at (or near) the start: a :class:`~ccrobot.statics.Jacobian`
+        or the ``jacobian`` of the last :class:`InverseResult` (rows: position [m/N], then
+        the spatial rotation [rad/N] when ``target_rotation`` is given). It replaces the
+        first forward-difference Jacobian (8 solves) until a step fails on it: the fast path
+        of a command loop.
+    axes : str
+        The position components targeted, a subset of "xyz" (default all three): "xy" leaves
+        the tip's z free (a dual robot's z is weakly controllable: docs/control.md); the
+        component not named is ignored in ``error_mm`` and the status.
 
     Returns
     -------
@@ -163,12 +176,46 @@ def inverse(solver: Solver, target_position: Any, *, target_rotation: Any = None
         except ValueError:
             raise ValueError(f"previous has batch shape {previous.status.shape}: must "
                              f"broadcast to the targets' {batch}") from None
-    prob = Problem(solver, pf, Rf, lo, hi, eps, tol_mm, tol_deg, memory)
-    T, states, status, iters, solves, last = iterate(prob, T, state, max_iter, effort_weight)
-    return _finish(prob, T, states, status, iters, solves, batch, last)
+    if not isinstance(axes, str) or not axes or set(axes) - set("xyz") or len(set(axes)) != len(
+            axes):
+        raise ValueError(f"axes = {axes!r}: must name each of x, y, z at most once (e.g. 'xy')")
+    mask = np.array([c in axes for c in "xyz"], dtype=float)
+    prob = Problem(solver, pf, Rf, lo, hi, eps, tol_mm, tol_deg, memory, mask)
+    start = None
+    if previous is not None and x0_tensions is not None and np.array_equal(
+            T, np.broadcast_to(np.asarray(x0_tensions, dtype=float), T.shape)):
+        tip = np.broadcast_to(previous.tip_pose, (*batch, 4, 4)).reshape(B, 4, 4).copy()
+        conv = np.broadcast_to(previous.converged, batch).reshape(B).copy()
+        start = (previous if batch == () else None, tip, state, conv)
+    jac = _scaled_jacobian(jacobian, prob, batch)
+    T, states, status, iters, solves, last, Jac = iterate(prob, T, state, max_iter,
+                                                          effort_weight, start, jac)
+    scale = np.concatenate([prob.wp, np.full(prob.m - 3, prob.wr)])[:, None]
+    J_si = np.divide(Jac, scale, out=np.zeros_like(Jac), where=scale > 0)
+    return _finish(prob, T, states, status, iters, solves, batch, last, J_si)
 
 
-def _finish(prob, T, states, status, iters, solves, batch, last) -> InverseResult:
+def _scaled_jacobian(jacobian, prob, batch) -> np.ndarray | None:
+    """A given Jacobian (SI) as (B, m, 8) in the iteration's tolerance units per newton."""
+    if jacobian is None:
+        return None
+    if isinstance(jacobian, Jacobian):
+        rows = [jacobian.tip_position] + ([jacobian.tip_rotation] if prob.m == 6 else [])
+        J = np.concatenate(rows, axis=-2)
+    else:
+        J = np.asarray(jacobian, dtype=float)
+    try:
+        J = np.broadcast_to(J, (*batch, prob.m, N_CABLES)).reshape(-1, prob.m, N_CABLES)
+    except ValueError:
+        raise ValueError(f"jacobian has shape {np.shape(J)}: must broadcast to "
+                         f"{(*batch, prob.m, N_CABLES)}") from None
+    if not np.all(np.isfinite(J)):
+        raise ValueError("jacobian contains NaN or inf (an invalid Jacobian: check its valid)")
+    scale = np.concatenate([prob.wp, np.full(prob.m - 3, prob.wr)])
+    return J * scale[:, None]
+
+
+def _finish(prob, T, states, status, iters, solves, batch, last, Jac) -> InverseResult:
     """The result: the last accepted solve of a single target, else the forward solution at
     the final tensions (warm at their states: one batch call)."""
     if batch == () and last is not None:
@@ -181,7 +228,7 @@ def _finish(prob, T, states, status, iters, solves, batch, last) -> InverseResul
         solves = solves + 1
     flat_tip = final.tip_pose.reshape(-1, 4, 4)
     tip = flat_tip[:, :3, 3]
-    err = np.linalg.norm(prob.p - tip, axis=1) * 1e3
+    err = np.linalg.norm((prob.p - tip) * prob.mask, axis=1) * 1e3
     if prob.R is None:
         rot = np.zeros(T.shape[0])
     else:
@@ -196,4 +243,4 @@ def _finish(prob, T, states, status, iters, solves, batch, last) -> InverseResul
         tensions=shape(T), tip_position=shape(tip), error_mm=shape(err),
         rotation_error_deg=shape(rot), status=shape(status),
         reason=str(reasons[0]) if batch == () else shape(reasons), result=final,
-        iterations=shape(iters), solves=shape(solves))
+        iterations=shape(iters), solves=shape(solves), jacobian=shape(Jac))

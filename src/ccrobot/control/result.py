@@ -59,7 +59,7 @@ class InverseResult:
         The tip position they give (the forward model, with the friction memory), base
         frame [m].
     error_mm : (...,)
-        |target - tip_position| [mm].
+        |target - tip_position| over the targeted ``axes`` [mm].
     rotation_error_deg : (...,)
         Angle of R_target R_tip^T [deg] (0 when no rotation target was given).
     status : (...,) int
@@ -73,6 +73,11 @@ class InverseResult:
         Gauss-Newton iterations (accepted or rejected steps).
     solves : (...,) int
         Forward load cases solved for the target (Jacobian columns included).
+    jacobian : (..., m, 8)
+        The iteration's last Jacobian estimate of the tip pose near ``tensions`` (a Broyden
+        update of the last forward-difference one): rows position [m/N] (m = 3), then the
+        spatial rotation [rad/N] (m = 6) with a rotation target. Pass it as ``jacobian=``
+        to the next command step.
     """
 
     tensions: np.ndarray
@@ -84,6 +89,7 @@ class InverseResult:
     result: StaticsResult
     iterations: np.ndarray
     solves: np.ndarray
+    jacobian: np.ndarray
 
     @property
     def ok(self) -> np.ndarray:
