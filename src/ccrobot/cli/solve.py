@@ -83,9 +83,111 @@ def _print_summary(s: dict) -> None:
           f"(limit {percent(s['strain_limit'])} %)")
 
 
+def _tension_flags(pairs) -> dict:
+    """{name: newtons} of the --tension flags (a cable named twice is an error)."""
+    tensions = {}
+    for name, value in pairs:
+        if name in tensions:  # names are upper-cased by parse_tension: C1 and c1 collide
+            raise ValueError(f"--tension {name} given twice ({tensions[name]:g} and {value:g} N)")
+        tensions[name] = value
+    return tensions
+
+
+def _inverse_summary(out, robot, target_mm, rpy_deg) -> dict:
+    """JSON-ready summary of an inverse-statics result (designer units, suffixes say which)."""
+    from ccrobot.control import InverseStatus
+    from ccrobot.robot.description import CABLE_NAMES
+
+    res = out.result
+    return {
+        "robot": robot.name,
+        "status": InverseStatus(int(out.status)).name.lower(),
+        "reached": bool(out.ok),
+        "reason": out.reason,
+        "target_mm": list(target_mm),
+        "target_rpy_deg": None if rpy_deg is None else list(rpy_deg),
+        "tip_position_mm": (out.tip_position * 1e3).round(6).tolist(),
+        "error_mm": round(float(out.error_mm), 6),
+        "rotation_error_deg": round(float(out.rotation_error_deg), 6),
+        "tensions_N": {n: round(float(v), 6) for n, v in zip(CABLE_NAMES, out.tensions,
+                                                             strict=True)},
+        "iterations": int(out.iterations),
+        "solves": int(out.solves),
+        "peak_strain_max": float(res.peak_strain.max()),
+        "strain_limit": float(res.strain_limit),
+    }
+
+
+def _print_inverse(s: dict) -> None:
+    print(f"robot {s['robot']}: inverse statics {s['status']} after {s['iterations']} "
+          f"iterations ({s['solves']} solves)")
+    print("target [mm]:   " + "  ".join(f"{k} {v:9.4f}" for k, v in zip("xyz", s["target_mm"],
+                                                                          strict=True)))
+    print("achieved [mm]: " + "  ".join(f"{k} {v:9.4f}" for k, v in zip(
+        "xyz", s["tip_position_mm"], strict=True)) + f"   error {s['error_mm']:.4f} mm")
+    if s["target_rpy_deg"] is not None:
+        print(f"orientation error: {s['rotation_error_deg']:.4f} deg")
+    print("tensions [N]: " + ", ".join(f"{k} {v:.4f}" for k, v in s["tensions_N"].items()))
+    print(f"peak beam surface strain: {percent(s['peak_strain_max'])} % "
+          f"(limit {percent(s['strain_limit'])} %)")
+
+
+def _cmd_inverse(args: argparse.Namespace) -> int:
+    """``ccrobot solve --target-mm``: tensions for a tip target (exit 1 when not reached)."""
+    import ccrobot
+    from ccrobot.control import inverse
+    from ccrobot.robot.loading import rotation_from_rpy
+
+    given = [f for f, v in (("--contact-force-N", args.contact_force),
+                            ("--tip-force-N", args.tip_force), ("--plot", args.plot)) if v]
+    if args.unloading:
+        given.append("--unloading")
+    if given:
+        raise ValueError(f"{', '.join(given)} cannot be combined with --target-mm (the inverse "
+                         "solves for the tensions alone)")
+    for flag, vec in (("--target-mm", args.target), ("--target-rpy-deg", args.target_rpy)):
+        if vec is not None and not all(math.isfinite(v) for v in vec):
+            raise ValueError(f"{flag} {','.join(f'{v:g}' for v in vec)}: must be three finite "
+                             "numbers")
+    for flag, v in (("--pretension-N", args.pretension), ("--limit-N", args.limit),
+                    ("--tol-mm", args.tol_mm)):
+        if not math.isfinite(v) or v < 0 or (v == 0 and flag != "--pretension-N"):
+            raise ValueError(f"{flag} {v:g}: must be a finite number "
+                             f"{'>= 0' if flag == '--pretension-N' else '> 0'}")
+    if args.limit <= args.pretension:
+        raise ValueError(f"--limit-N {args.limit:g}: must exceed --pretension-N "
+                         f"{args.pretension:g}")
+    robot = ccrobot.load_robot(args.robot)
+    solver = ccrobot.Solver(robot, beam=args.beam, max_iter=args.max_iter)
+    x0 = None
+    if args.tension:
+        from ccrobot.statics.loads import tensions_from_mapping
+
+        x0 = tensions_from_mapping(_tension_flags(args.tension))
+    R = None
+    if args.target_rpy is not None:
+        R = rotation_from_rpy(*(math.radians(v) for v in args.target_rpy))
+    out = inverse(solver, np.array(args.target) * 1e-3, target_rotation=R, x0_tensions=x0,
+                  pretension=args.pretension, limits=args.limit, tol_mm=args.tol_mm)
+    summary = _inverse_summary(out, robot, args.target, args.target_rpy)
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        _print_inverse(summary)
+    if not out.ok:
+        print(f"target not reached ({summary['status']}): {summary['reason']}; error "
+              f"{summary['error_mm']:.4f} mm", file=sys.stderr)
+        return 1
+    return 0
+
+
 def cmd_solve(args: argparse.Namespace) -> int:
     import ccrobot
 
+    if args.target_rpy is not None and args.target is None:
+        raise ValueError("--target-rpy-deg needs --target-mm (the tip position target)")
+    if args.target is not None:
+        return _cmd_inverse(args)
     if args.contact_force is None:
         given = [f for f, v in (("--contact-s-mm", args.contact_s),
                                 ("--contact-theta-deg", args.contact_theta),
@@ -98,11 +200,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
     if args.plot:
         check_outputs([args.plot], force=args.force)
     robot = ccrobot.load_robot(args.robot)
-    tensions = {}
-    for name, value in args.tension or []:
-        if name in tensions:  # names are upper-cased by parse_tension: C1 and c1 collide
-            raise ValueError(f"--tension {name} given twice ({tensions[name]:g} and {value:g} N)")
-        tensions[name] = value
+    tensions = _tension_flags(args.tension or [])
     contact = None
     if args.contact_force is not None:
         theta = 0.0 if args.contact_theta is None else args.contact_theta
@@ -194,6 +292,20 @@ def add_solve_parsers(sub) -> None:
     p.add_argument("--max-iter", type=int, default=200,
                    help="iteration limit of the solver (default 200); a solve that reaches "
                         "it reports status max_iterations and exits with code 1")
+    p.add_argument("--target-mm", dest="target", type=parse_vector, metavar="X,Y,Z",
+                   help="inverse statics: solve for the tensions that put the tip here (base "
+                        "frame [mm]); --tension then gives the starting tensions. Exit 1 when "
+                        "the target is not reached (the nearest pose is printed)")
+    p.add_argument("--target-rpy-deg", dest="target_rpy", type=parse_vector, metavar="R,P,Y",
+                   help="with --target-mm: the tip orientation, R = Rz(yaw) Ry(pitch) Rx(roll)")
+    p.add_argument("--pretension-N", dest="pretension", type=float, default=0.3,
+                   metavar="N", help="with --target-mm: lowest tension of every cable "
+                                     "(default 0.3)")
+    p.add_argument("--limit-N", dest="limit", type=float, default=10.0, metavar="N",
+                   help="with --target-mm: highest tension of every cable (default 10)")
+    p.add_argument("--tol-mm", dest="tol_mm", type=float, default=0.05, metavar="MM",
+                   help="with --target-mm: the target counts as reached within this "
+                        "distance (default 0.05)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--plot", metavar="FILE.png",
                    help="write a 3D shape figure (a missing folder is created, with a note)")

@@ -30,6 +30,11 @@ from ccrobot.robot.description import N_CABLES
 JACOBIAN_STEP = 1e-3
 #: Smallest trust radius / step before the iteration stops as stationary [N].
 MIN_STEP = 1e-6
+#: The iteration stops as stationary (UNREACHABLE, or STRAIN_LIMIT when a step was refused
+#: for the strain in that span) when phi fell by less than STALL_FALL of itself over the
+#: last STALL_ITERATIONS iterations.
+STALL_ITERATIONS = 6
+STALL_FALL = 0.01
 #: Initial trust radius [N].
 START_RADIUS = 2.0
 #: A memory budget for the inverse's internal batch solves (a 9-case batch is ~160 kB): the
@@ -213,12 +218,25 @@ def iterate(prob: Problem, T: np.ndarray, state, max_iter: int, lam: float, star
     mu = np.full(B, 1e-3)
     strain_hit = np.zeros(B, dtype=bool)
     iters = np.zeros(B, dtype=np.int64)
+    history = np.full((STALL_ITERATIONS + 1, B), np.inf)  # phi at the last iterations
+    strain_recent = np.zeros((STALL_ITERATIONS, B), dtype=bool)
     eye = np.eye(N_CABLES)
     for _ in range(max_iter):
         status[(status < 0) & prob.met(r)] = InverseStatus.OK
         act = np.flatnonzero(status < 0)
         if act.size == 0:
             break
+        history = np.roll(history, 1, axis=0)
+        history[0] = phi
+        strain_recent = np.roll(strain_recent, 1, axis=0)
+        strain_recent[0] = False
+        stalled = act[history[-1, act] - history[0, act] < STALL_FALL * history[-1, act]]
+        for b in stalled:  # phi fell < STALL_FALL over the last STALL_ITERATIONS iterations
+            status[b] = (InverseStatus.STRAIN_LIMIT if strain_recent[:, b].any()
+                         else InverseStatus.UNREACHABLE)
+        act = act[status[act] < 0]
+        if act.size == 0:
+            continue
         need = act[~have[act]]
         if need.size:
             Jn, good = prob.jacobian(need, T[need], states[need], tip[need])
@@ -266,6 +284,7 @@ def iterate(prob: Problem, T: np.ndarray, state, max_iter: int, lam: float, star
         for i, b in enumerate(act):
             step = np.abs(dT[i]).max()
             strain_hit[b] = over[i]
+            strain_recent[0, b] |= over[i]
             if ok[i]:
                 rho = (phi[b] - phin[i]) / max(pred[i], 1e-300)
                 dy = r[b] - rn[i]  # pose change, tolerance units
