@@ -130,7 +130,7 @@ def jacobian(solver, tensions: Any, *, previous: Any = None, contacts=None,
              tip_force: Any = None, backbone: bool = False, contact_s: float | None = None,
              contact_theta: float = 0.0, contact_radius: float | None = None,
              unloading: Any = False, x0: Any = None, step: float = TENSION_STEP,
-             force_step: float = FORCE_STEP) -> Jacobian:
+             force_step: float = FORCE_STEP, direction: str = "central") -> Jacobian:
     """Jacobians of the tip pose (and optionally the backbone points and the tip w.r.t. a
     contact force) w.r.t. the eight cable tensions at the solved state of ``tensions``.
 
@@ -153,9 +153,16 @@ def jacobian(solver, tensions: Any, *, previous: Any = None, contacts=None,
         ``contact_theta`` [rad] and ``contact_radius`` [m] (None: the tube surface, 0: the
         backbone) place it as in :class:`~ccrobot.statics.Contact`.
     step, force_step : float
-        Central-difference steps [N]. A tension below ``step`` is differenced one-sidedly
-        with the second-order stencil (-3 f(T) + 4 f(T + h) - f(T + 2h)) / 2h, so no
-        perturbed tension is negative.
+        Difference steps h [N].
+    direction : {"central", "increase", "decrease"}
+        The tension derivatives: "central" (f(T + h) - f(T - h)) / 2h; "increase" the
+        one-sided (-3 f(T) + 4 f(T + h) - f(T + 2h)) / 2h, the response to pulling a cable
+        in; "decrease" (3 f(T) - 4 f(T - h) + f(T - 2h)) / 2h, to paying it out (NaN for
+        a cable below 2h). All second order. Where friction memory makes the response
+        one-sided (a state whose spans sit on the edge of their friction cone, such as a
+        result solved with itself as ``previous``: pulling on slips, paying out sticks),
+        "increase" and "decrease" are the two responses and "central" their mean. A central
+        tension below h is differenced as "increase" (no tension below 0 N).
 
     Returns
     -------
@@ -170,6 +177,9 @@ def jacobian(solver, tensions: Any, *, previous: Any = None, contacts=None,
     from sticking to slipping (or a notch closes) the derivative jumps, and the difference
     quotient there is a mix of the two one-sided derivatives.
     """
+    if direction not in ("central", "increase", "decrease"):
+        raise ValueError(f"direction = {direction!r}: must be 'central', 'increase' or "
+                         "'decrease'")
     for name, v in (("step", step), ("force_step", force_step)):
         if not (is_number(v) and 0 < v <= 1.0):
             raise ValueError(f"{name} = {v!r}: must be a number in (0, 1] N")
@@ -182,12 +192,25 @@ def jacobian(solver, tensions: Any, *, previous: Any = None, contacts=None,
                          unloading=unloading, x0=x0)
     n_f = 0 if contact_s is None else 6
     K = 1 + 2 * N_CABLES + n_f
-    # the stencil: case 0 the centre, 1 + 2a / 2 + 2a the +h / -h (or +h / +2h) cases of cable a
-    one_sided = t < step                                          # (..., 8)
+    # the stencil: case 0 the centre; cases 1 + 2a and 2 + 2a those of cable a at T + o1 and
+    # T + o2; the derivative (c0 f(T) + c1 f(T + o1) + c2 f(T + o2)) / 2h
+    h = float(step)
+    no_column = np.zeros(t.shape, dtype=bool)
+    if direction == "central":
+        fwd = t < h                                               # (..., 8): no T - h < 0
+        o1, o2 = np.full(t.shape, h), np.where(fwd, 2 * h, -h)
+        coef = np.where(fwd[..., None], [-3.0, 4.0, -1.0], [0.0, 1.0, -1.0])
+    elif direction == "increase":
+        o1, o2 = np.full(t.shape, h), np.full(t.shape, 2 * h)
+        coef = np.broadcast_to(np.array([-3.0, 4.0, -1.0]), (*t.shape, 3))
+    else:
+        no_column = t < 2 * h                                     # cannot pay out below 0 N
+        o1, o2 = np.where(no_column, h, -h), np.where(no_column, 2 * h, -2 * h)
+        coef = np.broadcast_to(np.array([3.0, -4.0, 1.0]), (*t.shape, 3))
     tk = np.repeat(t[..., None, :], K, axis=-2).copy()            # (..., K, 8)
     a = np.arange(N_CABLES)
-    tk[..., 1 + 2 * a, a] += step
-    tk[..., 2 + 2 * a, a] += np.where(one_sided, 2 * step, -step)
+    tk[..., 1 + 2 * a, a] += o1
+    tk[..., 2 + 2 * a, a] += o2
     items = _stack_contacts(contacts, batch, K)
     if contact_s is not None:
         if len(items) >= 4:
@@ -217,28 +240,28 @@ def jacobian(solver, tensions: Any, *, previous: Any = None, contacts=None,
     p = res.tip_position                                          # (..., K, 3)
     R = res.tip_pose[..., :3, :3]
     R0 = centre.tip_pose[..., None, :3, :3]
-    pp, pm = p[..., 1 + 2 * a, :], p[..., 2 + 2 * a, :]          # (..., 8, 3)
-    Rp, Rm = R[..., 1 + 2 * a, :, :], R[..., 2 + 2 * a, :, :]
-    os_ = one_sided[..., None]
-    p0 = centre.tip_position[..., None, :]
-    dp = np.where(os_, (-3 * p0 + 4 * pp - pm) / (2 * step), (pp - pm) / (2 * step))
-    # one-sided rotation: (-3 R0 + 4 R+ - R2+) / 2h plays the role of (R+ - R-) / 2h
-    Rq = np.where(os_[..., None], 4 * Rp - 3 * R0 - Rm, Rp - Rm)
-    om = _omega(Rq, np.zeros_like(Rq), R0, 2 * step)
-    J_p = np.swapaxes(dp, -1, -2)
-    J_r = np.swapaxes(om, -1, -2)
-    L, L0 = res.cable_lengths, centre.cable_lengths[..., None, :]
-    Lp, Lm = L[..., 1 + 2 * a, :], L[..., 2 + 2 * a, :]           # (..., 8 (cable b), 8 (a))
-    J_l = np.swapaxes(np.where(os_, (-3 * L0 + 4 * Lp - Lm) / (2 * step),
-                               (Lp - Lm) / (2 * step)), -1, -2)
+
+    def diff(f0, f):
+        """(c0 f0 + c1 f1 + c2 f2) / 2h for outputs f (..., K, *tail) and f0 (..., *tail):
+        shape (..., 8, *tail)."""
+        ax = len(batch)
+        tail = (1,) * (f.ndim - ax - 1)
+        c0, c1, c2 = (coef[..., k].reshape(*coef.shape[:-1], *tail) for k in range(3))
+        f1 = np.take(f, 1 + 2 * a, axis=ax)
+        f2 = np.take(f, 2 + 2 * a, axis=ax)
+        return (c0 * np.expand_dims(f0, ax) + c1 * f1 + c2 * f2) / (2 * h)
+
+    J_p = np.swapaxes(diff(centre.tip_position, p), -1, -2)
+    dR = diff(centre.tip_pose[..., :3, :3], R)                   # (..., 8, 3, 3)
+    J_r = np.swapaxes(_omega(dR, np.zeros_like(dR), R0, 1.0), -1, -2)
+    J_l = np.swapaxes(diff(centre.cable_lengths, res.cable_lengths), -1, -2)
     J_b = None
     if backbone:
-        q = res.T_base_beam_tip[..., :3, 3]                      # (..., K, P, 3)
-        q0 = centre.T_base_beam_tip[..., None, :, :3, 3]
-        qp, qm = q[..., 1 + 2 * a, :, :], q[..., 2 + 2 * a, :, :]  # (..., 8, P, 3)
-        dq = np.where(os_[..., None], (-3 * q0 + 4 * qp - qm) / (2 * step),
-                      (qp - qm) / (2 * step))
+        dq = diff(centre.T_base_beam_tip[..., :3, 3], res.T_base_beam_tip[..., :3, 3])
         J_b = np.moveaxis(dq, -3, -1)                             # (..., P, 3, 8)
+    if no_column.any():
+        for arr in (J_p, J_r, J_l) + (() if J_b is None else (J_b,)):
+            arr[np.broadcast_to(no_column[..., None, :], arr.shape)] = np.nan
     J_c = J_rc = None
     if contact_s is not None:
         j = np.arange(3)
