@@ -51,6 +51,10 @@ def test_demo_compiles_each_kernel_once(tmp_path):
     # omitted default, a read-only array were each one)
     twice = {k: v for k, v in compiled.items() if len(v) > 1}
     assert not twice, twice
+    # the kernels the demo's solves compile, numba's own helpers aside: 30 (one more is a
+    # new compiled function on the demo's path; inline thin ones, see docs/speed.md)
+    own = [k for k in compiled if k.startswith("ccrobot.")]
+    assert len(own) <= 30, sorted(own)
     # solving only: the evaluation entry point and the inlined slicing helpers never compile
     for name in (
         "evaluate_serial",
@@ -68,3 +72,5 @@ def test_demo_compiles_each_kernel_once(tmp_path):
             else "ccrobot.statics._kernel.evaluate_one"
         )
         assert key in sigs and not sigs[key], key
+    # the outputs are inlined into solve_one (one level less of re-optimised machine code)
+    assert not sigs["ccrobot.statics._outputs.outputs"]
