@@ -372,9 +372,14 @@ class ContactEstimator(WeightedTracking):
                     return ContactEstimate.flagged(time, EstimateStatus.UNTARED, why)
             if not self.tared:
                 return ContactEstimate.flagged(time, EstimateStatus.UNTARED)
-        T = np.maximum(T, 0.0)
+        # the cables' wrench from the readings as they are: a slack cable's reading a little
+        # below zero is its gauge's error, shared with its bracket's other cable (the two
+        # errors nearly cancel in the sum); clipping it at zero would bias the axial force by
+        # the slack cables' errors. The static model takes the tensions clipped (a cable
+        # cannot push).
         w = self._to_base(w_raw - self.bias)
         wc = w - self.W @ T
+        T = np.maximum(T, 0.0)
         nz = self.noise
         self._peak = np.maximum(self._peak, np.abs(T - self.rest_tension))
         t_std = nz.tension_std(T, self.rest_tension, self._peak)

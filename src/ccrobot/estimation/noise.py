@@ -63,6 +63,13 @@ class NoiseModel:
         Relative error of the drive compliance the encoders' travel is corrected with [-]
         (a rig constant, identified to about this): a cable length error of
         compliance_rel x compliance x |T - T_rest|.
+    tension_pair_correlation : float
+        Correlation of the own tension errors of the two cables one bracket measures
+        (``tension_pairs``) [-]: a bracket's two gauges see both of its cables, so an error
+        of its calibration moves the two tensions apart (negative: they cancel in the
+        cables' axial sum and add up in the moment of an antagonistic pair).
+    tension_pairs : tuple of (int, int)
+        The cables (0-based) that share a bracket (the bench's drive: C_k with C_k+4).
     """
 
     ft_force: float = 1.0 / 320.0
@@ -79,6 +86,8 @@ class NoiseModel:
     tension_common: float = 0.035
     tension_memory: float = 0.7
     compliance_rel: float = 0.1
+    tension_pair_correlation: float = 0.0
+    tension_pairs: tuple = ((0, 4), (1, 5), (2, 6), (3, 7))
 
     def __post_init__(self) -> None:
         for name, hi in (
@@ -98,6 +107,17 @@ class NoiseModel:
             ("compliance_rel", 10.0),
         ):
             _check(name, getattr(self, name), 0.0, hi)
+        _check("tension_pair_correlation", self.tension_pair_correlation, -1.0, 1.0)
+        pairs = tuple(tuple(int(i) for i in p) for p in self.tension_pairs)
+        flat = [i for p in pairs for i in p]
+        if any(len(p) != 2 for p in pairs) or len(set(flat)) != len(flat) or not all(
+            0 <= i < 8 for i in flat
+        ):
+            raise ValueError(
+                f"NoiseModel.tension_pairs = {self.tension_pairs!r}: must be pairs of distinct "
+                "cable indices in 0..7, each cable in at most one pair"
+            )
+        object.__setattr__(self, "tension_pairs", pairs)
 
     def wrench_covariance(self, elapsed: float) -> np.ndarray:
         """(6, 6) covariance of one tared F/T sample ``elapsed`` s after the tare
@@ -125,11 +145,18 @@ class NoiseModel:
     def tension_covariance(
         self, tension: np.ndarray, rest: np.ndarray, peak: np.ndarray | None = None
     ) -> np.ndarray:
-        """(8, 8) covariance of the measured tensions [N^2]: independent errors
-        (:meth:`tension_std`) plus the common-mode part."""
+        """(8, 8) covariance of the measured tensions [N^2]: each cable's own error
+        (:meth:`tension_std`), correlated ``tension_pair_correlation`` between the two
+        cables of a bracket, plus the common-mode part."""
         sd = self.tension_std(tension, rest, peak)
         g = self.tension_common * self.tension_load(tension, rest, peak)
-        return np.diag(sd**2) + np.outer(g, g)
+        C = np.diag(sd**2) + np.outer(g, g)
+        r = self.tension_pair_correlation
+        if r != 0.0:
+            for a, b in self.tension_pairs:
+                C[a, b] += r * sd[a] * sd[b]
+                C[b, a] += r * sd[a] * sd[b]
+        return C
 
     def cable_length_std(
         self, compliance: float, tension_std: np.ndarray, tension_change=0.0

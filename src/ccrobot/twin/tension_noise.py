@@ -18,15 +18,25 @@ import functools
 
 import numpy as np
 
+from ccrobot.sensing.channels import ChannelLayout
+from ccrobot.twin.calibration_rig import ProtocolParams
 from ccrobot.twin.sensors import calibration_fit
 
 __all__ = ["tension_noise_from_errors", "tension_noise_of_calibration"]
 
 
-def tension_noise_from_errors(error, load) -> dict:
-    """``tension_floor`` [N], ``tension_rel`` [-] and ``tension_common`` [-] from held-out
-    tension errors ``error`` (n, 8) [N] at loads ``load`` (n, 8) = |T - T_rest| [N] (NaN
-    samples left out). ValueError with fewer than 100 finite samples."""
+def tension_noise_from_errors(error, load, *, reference_std: float = 0.0, pairs=()) -> dict:
+    """``tension_floor`` [N], ``tension_rel`` [-], ``tension_common`` [-] and
+    ``tension_pair_correlation`` [-] from held-out tension errors ``error`` (n, 8) [N] at
+    loads ``load`` (n, 8) = |T - T_rest| [N] (NaN samples left out).
+
+    ``reference_std`` [N]: white noise of the reference the errors were taken against (the
+    calibration rig's reference sensor): its variance is taken off every cable's own error
+    variance (it is the reference's, not the gauges'), so it neither inflates the floor nor
+    dilutes the correlations. ``pairs``: the cables (0-based) one bracket measures; their
+    own errors' correlation is the mean over the pairs of cov(e_a, e_b) / sqrt(var_a var_b)
+    (the reference's variance off each), and they are left out of the common part's cross
+    terms. ValueError with fewer than 100 finite samples."""
     e = np.asarray(error, dtype=float)
     d = np.asarray(load, dtype=float)
     if e.shape != d.shape or e.ndim != 2:
@@ -34,11 +44,26 @@ def tension_noise_from_errors(error, load) -> dict:
     ok = np.isfinite(e) & np.isfinite(d)
     if np.count_nonzero(ok) < 100:
         raise ValueError(f"{np.count_nonzero(ok)} finite error samples: need >= 100")
+    ref2 = float(reference_std) ** 2
     rows = np.all(ok, axis=1)
-    s = e[rows].sum(axis=1)
-    excess = np.mean(s**2) - np.sum(np.mean(e[rows] ** 2, axis=0))
-    den = np.mean(d[rows].sum(axis=1) ** 2) - np.sum(np.mean(d[rows] ** 2, axis=0))
+    er, dr = e[rows], d[rows]
+    m = e.shape[1]
+    cross = np.ones((m, m), bool)
+    np.fill_diagonal(cross, False)
+    for a, b in pairs:
+        cross[a, b] = cross[b, a] = False
+    # the common part from the cross terms of cables in different brackets
+    excess = float(np.sum((er.T @ er / max(er.shape[0], 1))[cross]))
+    den = float(np.sum((dr.T @ dr / max(dr.shape[0], 1))[cross]))
     common = float(np.sqrt(max(excess, 0.0) / den)) if den > 0 else 0.0
+    rho = []
+    for a, b in pairs:
+        va = np.mean(er[:, a] ** 2) - ref2 - common**2 * np.mean(dr[:, a] ** 2)
+        vb = np.mean(er[:, b] ** 2) - ref2 - common**2 * np.mean(dr[:, b] ** 2)
+        cab = np.mean(er[:, a] * er[:, b]) - common**2 * np.mean(dr[:, a] * dr[:, b])
+        if va > 0 and vb > 0:
+            rho.append(cab / np.sqrt(va * vb))
+    pair_corr = float(np.clip(np.mean(rho), -0.99, 0.99)) if rho else 0.0
     ee, dd = e[ok], d[ok]
     edges = np.quantile(dd, np.linspace(0.0, 1.0, 11))
     which = np.clip(np.searchsorted(edges, dd, side="right") - 1, 0, 9)
@@ -46,8 +71,8 @@ def tension_noise_from_errors(error, load) -> dict:
     for b in range(10):
         k = which == b
         if np.count_nonzero(k) >= 10:
-            # the independent part: the RMS less the common part's share of each cable
-            own = np.mean(ee[k] ** 2) - common**2 * np.mean(dd[k] ** 2)
+            # the own part: the RMS less the reference's noise and the common part's share
+            own = np.mean(ee[k] ** 2) - ref2 - common**2 * np.mean(dd[k] ** 2)
             x.append(dd[k].mean())
             y.append(np.sqrt(max(own, 0.0)))
             w.append(np.count_nonzero(k))
@@ -59,6 +84,8 @@ def tension_noise_from_errors(error, load) -> dict:
         "tension_floor": float(max(floor, 0.0)),
         "tension_rel": float(rel),
         "tension_common": common,
+        "tension_pair_correlation": pair_corr,
+        "tension_pairs": tuple(tuple(int(i) for i in p) for p in pairs),
     }
 
 
@@ -80,4 +107,10 @@ def tension_noise_of_calibration(unit_seed: int = 0, kind: str = "linear_hyst") 
         rest = np.nanmean(ref[rest_rows], axis=0)
         errs.append(np.asarray(pred, dtype=float) - ref)
         loads.append(np.abs(ref - rest))
-    return tension_noise_from_errors(np.concatenate(errs), np.concatenate(loads))
+    layout = ChannelLayout(len(sessions[0].tension_ref[0]) // 2)
+    return tension_noise_from_errors(
+        np.concatenate(errs),
+        np.concatenate(loads),
+        reference_std=ProtocolParams().reference_noise_rms,
+        pairs=layout.bracket_tension_index,
+    )
