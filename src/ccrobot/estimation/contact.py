@@ -86,6 +86,11 @@ class ContactEstimator(WeightedTracking):
     contact_chi2 : float
         No contact below this chi^2 of the contact force against its noise (3 components;
         16.3 is the 99.9 % point).
+    release_chi2 : float
+        Once a contact is called, it is held until the chi^2 falls below this (hysteresis
+        in time; default the 95 % point 7.81, or ``contact_chi2`` when lower): the unloading tail of a press, where the force
+        is a few sigma, stays a contact, while a frame of noise alone rarely crosses the
+        higher ``contact_chi2`` to start one. ``release_chi2`` = ``contact_chi2``: none.
     observable_width : float
         A location is observable when its 95 % interval is narrower than this [m].
     grid : int
@@ -126,6 +131,7 @@ class ContactEstimator(WeightedTracking):
         cable_compliance: float | None = None,
         tare_duration: float = 0.3,
         contact_chi2: float = 16.3,
+        release_chi2: float | None = None,
         observable_width: float = 6e-3,
         grid: int = 24,
         lost_chi2: float = 25.0,
@@ -154,6 +160,9 @@ class ContactEstimator(WeightedTracking):
         self.cable_compliance = _number("cable_compliance", cable_compliance, 0.0, 0.1)
         self.tare_duration = _number("tare_duration", tare_duration, 0.0, 60.0)
         self.contact_chi2 = _number("contact_chi2", contact_chi2, 0.0, 1e6)
+        if release_chi2 is None:
+            release_chi2 = min(7.81, self.contact_chi2)
+        self.release_chi2 = _number("release_chi2", release_chi2, 0.0, self.contact_chi2)
         self.observable_width = _number("observable_width", observable_width, 0.0, 1.0)
         self.lost_chi2 = _number("lost_chi2", lost_chi2, 0.0, 1e9)
         self.max_age = _number("max_age", max_age, 0.0, 1e3)
@@ -400,7 +409,8 @@ class ContactEstimator(WeightedTracking):
         if self.method == "paper":
             return self._paper(time, T, w, length, F0, cov)
         chi_f = float(F0 @ np.linalg.solve(cov[:3, :3], F0))
-        if chi_f < self.contact_chi2:
+        held = self._track is not None  # the previous update called a contact
+        if chi_f < (self.release_chi2 if held else self.contact_chi2):
             return self._no_contact(time, T, F0, cov)
         est = self._weighted(time, T, wc, cov, length, length_std)
         return replace(est, residual_force=F0) if est.valid else est

@@ -63,6 +63,11 @@ class NoiseModel:
         Relative error of the drive compliance the encoders' travel is corrected with [-]
         (a rig constant, identified to about this): a cable length error of
         compliance_rel x compliance x |T - T_rest|.
+    contact_friction : float
+        Standard deviation of a side contact's tangential force over its magnitude [-]:
+        a probe on the tube's side pushes along the surface normal but for friction (a
+        coefficient of about 0.17, uniform over +-that: 0.1) and a pushing direction held
+        while the robot turns under it; it adds to ``tangent_model`` in quadrature.
     tension_pair_correlation : float
         Correlation of the own tension errors of the two cables one bracket measures
         (``tension_pairs``) [-]: a bracket's two gauges see both of its cables, so an error
@@ -86,6 +91,7 @@ class NoiseModel:
     tension_common: float = 0.035
     tension_memory: float = 0.7
     compliance_rel: float = 0.1
+    contact_friction: float = 0.1
     tension_pair_correlation: float = 0.0
     tension_pairs: tuple = ((0, 4), (1, 5), (2, 6), (3, 7))
 
@@ -105,6 +111,7 @@ class NoiseModel:
             ("tension_common", 1.0),
             ("tension_memory", 1.0),
             ("compliance_rel", 10.0),
+            ("contact_friction", 1.0),
         ):
             _check(name, getattr(self, name), 0.0, hi)
         _check("tension_pair_correlation", self.tension_pair_correlation, -1.0, 1.0)
@@ -118,6 +125,11 @@ class NoiseModel:
                 "cable indices in 0..7, each cable in at most one pair"
             )
         object.__setattr__(self, "tension_pairs", pairs)
+
+    def tangential_std(self) -> float:
+        """Standard deviation of a side contact's tangential force per newton of force [-]:
+        the shape's angle error and the contact's friction, in quadrature."""
+        return math.hypot(self.tangent_model, self.contact_friction)
 
     def wrench_covariance(self, elapsed: float) -> np.ndarray:
         """(6, 6) covariance of one tared F/T sample ``elapsed`` s after the tare

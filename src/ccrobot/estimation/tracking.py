@@ -43,6 +43,26 @@ def _pick_scores(sc: Scores, idx) -> Scores:
     )
 
 
+def _force_over_candidates(sc: Scores, i: int, birge: float) -> tuple[np.ndarray, np.ndarray]:
+    """The force (3,) [N] and its covariance (3, 3) [N^2] with the location's uncertainty:
+    the candidates' profiled forces weighted by their likelihood exp(-(cost - cost_i) /
+    (2 birge)) (the candidates sample the location's posterior: the window spans about one
+    sigma of it, the grid the robot), each with its own GLS covariance; the spread of the
+    forces over the candidates is what the force owes to not knowing s (a side contact's
+    normal differs along the robot; near the tip a side contact and a free-direction load
+    on the end face explain the wrench alike). Unconverged candidates are left out."""
+    ok = sc.converged & np.isfinite(sc.cost)
+    if np.count_nonzero(ok) < 2:
+        return sc.force[i], sc.force_cov[i]
+    w = np.where(ok, np.exp(-0.5 * (sc.cost - sc.cost[i]) / birge), 0.0)
+    w = w / w.sum()
+    F = w @ sc.force
+    dF = sc.force - F
+    C = np.einsum("b,bij->ij", w, np.where(ok[:, None, None], sc.force_cov, 0.0))
+    C = C + np.einsum("b,bi,bj->ij", w, dF, dF)
+    return F, 0.5 * (C + C.T)
+
+
 class WeightedTracking:
     """Step 2 of the weighted method and the batch solves it uses (a mixin of
     :class:`~ccrobot.estimation.ContactEstimator`)."""
@@ -145,7 +165,7 @@ class WeightedTracking:
             tan_std = np.where(
                 (s >= self._tip_face) | (d is not None),
                 np.inf,
-                nz.tangent_model * np.linalg.norm(F_guess) + 1e-6,
+                nz.tangential_std() * np.linalg.norm(F_guess) + 1e-6,
             )
             sc = weighted_scores(
                 self.model,
@@ -188,8 +208,7 @@ class WeightedTracking:
             lo, hi = interval_from_profile(s, sc.cost, i, CHI2_95 * birge)
             est = (x, min(lo, x), max(hi, x), i, res, sc, sig)
         x, lo, hi, i, res, sc, sig = est
-        F = sc.force[i]
-        Fcov = sc.force_cov[i]
+        F, Fcov = _force_over_candidates(sc, i, max(1.0, float(sc.chi2[i]) / dof))
         self._track = (x, sig)
         self._force = F
         self._keep(res, i)
