@@ -44,22 +44,22 @@ def _pick_scores(sc: Scores, idx) -> Scores:
 
 
 def _force_over_candidates(sc: Scores, i: int, birge: float) -> tuple[np.ndarray, np.ndarray]:
-    """The force (3,) [N] and its covariance (3, 3) [N^2] with the location's uncertainty:
-    the candidates' profiled forces weighted by their likelihood exp(-(cost - cost_i) /
+    """The force (3,) [N] of candidate ``i`` and its covariance (3, 3) [N^2] with the
+    location's uncertainty: candidate i's GLS covariance plus the spread of the candidates'
+    profiled forces about it, each weighted by its likelihood exp(-(cost - cost_i) /
     (2 birge)) (the candidates sample the location's posterior: the window spans about one
-    sigma of it, the grid the robot), each with its own GLS covariance; the spread of the
-    forces over the candidates is what the force owes to not knowing s (a side contact's
-    normal differs along the robot; near the tip a side contact and a free-direction load
-    on the end face explain the wrench alike). Unconverged candidates are left out."""
+    sigma of it, the grid the robot). That spread is what the force owes to not knowing s
+    (a side contact's normal turns along the robot; near the tip a side contact and a
+    free-direction load on the end face explain the wrench alike). Unconverged candidates
+    are left out."""
     ok = sc.converged & np.isfinite(sc.cost)
     if np.count_nonzero(ok) < 2:
         return sc.force[i], sc.force_cov[i]
     w = np.where(ok, np.exp(-0.5 * (sc.cost - sc.cost[i]) / birge), 0.0)
     w = w / w.sum()
-    F = w @ sc.force
-    dF = sc.force - F
-    C = np.einsum("b,bij->ij", w, np.where(ok[:, None, None], sc.force_cov, 0.0))
-    C = C + np.einsum("b,bi,bj->ij", w, dF, dF)
+    F = sc.force[i]
+    dF = np.where(ok[:, None], sc.force - F, 0.0)
+    C = sc.force_cov[i] + np.einsum("b,bi,bj->ij", w, dF, dF)
     return F, 0.5 * (C + C.T)
 
 
