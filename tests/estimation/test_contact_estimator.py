@@ -409,3 +409,160 @@ def test_the_tracking_interval_is_widened_by_the_reduced_chi2(dual, reduced_chi2
     half = math.sqrt(3.841 * max(1.0, reduced_chi2) / a)
     assert x == pytest.approx(s_star, abs=1e-12)  # m
     assert hi - x == pytest.approx(half, rel=1e-9) and x - lo == pytest.approx(half, rel=1e-9)
+
+
+def test_slack_cables_negative_readings_are_not_clipped_in_the_cables_wrench(dual, model_data):
+    """A bracket's error moves its two readings apart: the pulled cable reads high, its
+    slack partner below zero by as much. The cables' axial sum is then right, and so is
+    the step-1 force (within 1 mN, no contact called); clipping the negative reading at
+    zero would leave the pulled cable's error alone in the sum (+40 mN on F_z here)."""
+    rest, bent, _ = model_data
+    est = _tared(dual, rest)
+    u = _travel(bent.cable_length_change - rest.cable_length_change)
+    T = LOAD.copy()
+    T[0] += 0.06  # N: C1 reads high, its bracket partner C5 (0.02 N) reads -0.04 N
+    T[4] -= 0.06
+    e = est.update(_frame(0.01, T, bent.sensed_wrench, u))
+    assert e.status == EstimateStatus.NO_CONTACT, e
+    assert np.abs(e.residual_force).max() < 1e-3, e.residual_force  # N
+
+
+def test_contact_is_held_down_to_the_release_threshold(dual, model_data):
+    """Hysteresis in time: a force between the release (7.81) and the contact (16.3)
+    thresholds on x is no contact when it starts, a contact while one is held, and a force
+    below the release threshold ends it."""
+    rest, bent, _ = model_data
+    u = _travel(bent.cable_length_change - rest.cable_length_change)
+
+    est = _tared(dual, rest)
+    sx = est.update(_frame(0.01, LOAD, bent.sensed_wrench, u)).force_std[0]  # N, on x
+
+    def frame(t, k_sigma):
+        w = np.array(bent.sensed_wrench, float)
+        w[0] += k_sigma * sx
+        return _frame(t, LOAD, w, u)
+
+    assert est.release_chi2 == pytest.approx(7.81) and est.contact_chi2 == pytest.approx(16.3)
+    mid = math.sqrt(0.5 * (7.81 + 16.3))  # sigma: chi^2 12 on x alone
+    assert not est.update(frame(0.011, mid)).contact  # not started by it
+    assert est.update(frame(0.012, 10.0)).contact  # a contact of 10 sigma
+    assert est.update(frame(0.013, mid)).contact  # held
+    assert not est.update(frame(0.014, 1.0)).contact  # released
+    assert not est.update(frame(0.015, mid)).contact  # and not restarted by the middle
+    none = _tared(dual, rest, release_chi2=16.3)  # no hysteresis
+    assert none.update(frame(0.012, 10.0)).contact
+    assert not none.update(frame(0.013, mid)).contact
+    with pytest.raises(ValueError, match="release_chi2"):
+        ContactEstimator(dual, release_chi2=20.0)  # above contact_chi2
+
+
+def test_force_covariance_carries_the_location_spread():
+    """The force covariance of the chosen candidate plus the likelihood-weighted spread of
+    the other candidates' forces about it (written out here for three candidates); an
+    unconverged candidate is left out, and one converged candidate gives its own."""
+    from ccrobot.estimation.locate import Scores
+    from ccrobot.estimation.tracking import _force_over_candidates
+
+    cost = np.array([2.0, 0.0, 4.0])
+    F = np.array([[0.10, 0.0, 0.02], [0.10, 0.0, 0.0], [0.11, 0.0, -0.03]])  # N
+    C = np.stack([np.eye(3) * v for v in (1e-6, 2e-6, 3e-6)])  # N^2
+    sc = Scores(cost, cost, F, C, np.zeros((3, 3)), np.zeros((3, 3, 3)), np.ones(3, bool))
+    Fi, Ci = _force_over_candidates(sc, 1, 2.0)
+    w = np.exp(-0.5 * cost / 2.0)
+    w /= w.sum()
+    d = F - F[1]
+    expect = C[1] + sum(w[j] * np.outer(d[j], d[j]) for j in range(3))
+    np.testing.assert_array_equal(Fi, F[1])
+    np.testing.assert_allclose(Ci, expect, rtol=1e-12, atol=1e-20)
+    assert Ci[2, 2] > C[1, 2, 2] + 1e-4  # N^2: the axial spread over the candidates
+    ok = np.array([False, True, True])
+    sc2 = Scores(cost, cost, F, C, np.zeros((3, 3)), np.zeros((3, 3, 3)), ok)
+    _, C2 = _force_over_candidates(sc2, 1, 2.0)
+    w2 = np.exp(-0.5 * cost[1:] / 2.0)
+    w2 /= w2.sum()
+    np.testing.assert_allclose(C2, C[1] + w2[1] * np.outer(d[2], d[2]), rtol=1e-12, atol=1e-20)
+    one = Scores(cost, cost, F, C, np.zeros((3, 3)), np.zeros((3, 3, 3)), np.eye(3, dtype=bool)[1])
+    np.testing.assert_array_equal(_force_over_candidates(one, 1, 1.0)[1], C[1])
+
+
+def test_pair_correlation_of_a_brackets_cables():
+    """A bracket's two cables err apart: with correlation -1 and equal errors their sum's
+    variance vanishes and their difference's doubles (covariance checked entry by entry);
+    an impossible pairing is refused."""
+    nz = NoiseModel(tension_pair_correlation=-1.0, tension_common=0.0, tension_rel=0.0)
+    C = nz.tension_covariance(np.full(8, 1.0), np.full(8, 0.3))
+    sd = nz.tension_floor
+    for a, b in nz.tension_pairs:
+        assert C[a, b] == pytest.approx(-(sd**2), rel=1e-12)  # N^2
+        v = np.zeros(8)
+        v[[a, b]] = 1.0
+        assert v @ C @ v == pytest.approx(0.0, abs=1e-15)  # the sum
+        v[b] = -1.0
+        assert v @ C @ v == pytest.approx(4 * sd**2, rel=1e-12)  # the difference
+    off = np.ones((8, 8), bool)
+    for a, b in nz.tension_pairs:
+        off[a, b] = off[b, a] = off[a, a] = off[b, b] = False
+    assert np.all(C[off] == 0.0)
+    with pytest.raises(ValueError, match="tension_pairs"):
+        NoiseModel(tension_pairs=((0, 4), (4, 5)))
+    with pytest.raises(ValueError, match="tension_pair_correlation"):
+        NoiseModel(tension_pair_correlation=-1.5)
+
+
+def test_an_ft_sensor_off_the_base_origin_gives_the_same_contact(dual):
+    """The F/T 12 mm below the base origin and turned: data made by the model of that robot
+    (its sensed wrench in the sensor frame) give the same location (0.3 mm, inside the
+    interval) and force (3 mN) as with the sensor at the origin: the sensor-to-base map,
+    not the data, carries the offset."""
+    from dataclasses import replace
+
+    from ccrobot.robot.loading import rotation_from_rpy
+
+    T = np.eye(4)
+    T[:3, :3] = rotation_from_rpy(0.2, -0.1, 0.6)
+    T[:3, 3] = [3e-3, -2e-3, -12e-3]  # m
+    robot = replace(dual, T_base_sensor=tuple(map(tuple, T)))
+    solver = ccrobot.Solver(robot)
+    m = model_arrays(robot)
+    rest = solver.solve(REST)
+    bent = solver.solve(LOAD, previous=rest)
+    s = m.ring_start[16] + 0.4 * m.ring_length[16]
+    _, R = backbone_frames(m, bent, np.array([s]))
+    F = 0.3 * -(R[0] @ np.array([math.cos(0.3), math.sin(0.3), 0.0]))
+    for _ in range(3):  # the normal at the loaded shape (a dead load along it)
+        hit = solver.solve(LOAD, contacts=Contact(F, s=s, theta=0.8), previous=rest)
+        _, R = backbone_frames(m, hit, np.array([s]))
+        z = R[0][:, 2]
+        F = 0.3 * (F - z * (z @ F)) / np.linalg.norm(F - z * (z @ F))
+    hit = solver.solve(LOAD, contacts=Contact(F, s=s, theta=0.8), previous=rest)
+    assert hit.converged
+    est = _tared(robot, rest)
+    u = _travel(hit.cable_length_change - rest.cable_length_change)
+    for k in range(4):
+        e = est.update(_frame(0.01 + k * 1e-3, LOAD, hit.sensed_wrench, u))
+    assert e.status == EstimateStatus.OK and e.contact, e
+    assert abs(e.s - s) < 0.3e-3 and e.s_low <= s <= e.s_high  # m
+    assert np.linalg.norm(e.force - F) < 3e-3, (e.force, F)  # N
+
+
+def test_a_wide_interval_is_not_observable(dual, model_data):
+    """A contact whose location the data cannot pin: a weak force near the base (20 mN at
+    2 mm, the moment arm tiny) with the cable lengths unknown (no encoders). The estimate is
+    a contact with an interval wider than 6 mm, flagged not observable."""
+    rest, _, _ = model_data
+    solver = ccrobot.Solver(dual)
+    m = model_arrays(dual)
+    s = 2e-3  # m
+    bent = solver.solve(LOAD, previous=rest)
+    _, R = backbone_frames(m, bent, np.array([s]))
+    F = 0.02 * -(R[0] @ np.array([1.0, 0.0, 0.0]))  # N, across the section
+    hit = solver.solve(LOAD, contacts=Contact(F, s=s, theta=0.0), previous=rest)
+    est = _tared(dual, rest)
+    for k in range(4):
+        f = _frame(0.01 + k * 1e-3, LOAD, hit.sensed_wrench, np.zeros(4))
+        f = Frame(f.time, f.stamps, tension=f.tension, wrench=f.wrench,
+                  wrench_saturated=f.wrench_saturated, known_state=False)  # fmt: skip
+        e = est.update(f)
+    assert e.valid and e.contact, e
+    assert e.s_high - e.s_low > 6e-3, (e.s_low, e.s_high)  # m
+    assert not e.observable

@@ -173,3 +173,31 @@ def test_tension_noise_from_errors_recovers_a_known_model():
     assert fit["tension_common"] == pytest.approx(0.02, rel=0.15)
     with pytest.raises(ValueError, match="need >= 100"):
         tension_noise_from_errors(np.zeros((5, 8)), np.zeros((5, 8)))
+
+
+def test_tension_noise_from_errors_recovers_the_pair_correlation_and_takes_off_the_reference():
+    """Errors drawn with the two cables of each bracket correlated -0.7 (own part 25 mN),
+    measured against a reference with 20 mN of white noise: the fit gives the own floor
+    without the reference's noise (to 5 %) and the pair correlation (to 0.03); left in, the
+    reference would make the floor 32 mN and the correlation about -0.43."""
+    from ccrobot.twin.tension_noise import tension_noise_from_errors
+
+    rng = np.random.default_rng(5)
+    n, rho, own, ref = 100_000, -0.7, 0.025, 0.02
+    pairs = ((0, 4), (1, 5), (2, 6), (3, 7))
+    z = rng.normal(size=(n, 8))
+    e = np.empty((n, 8))
+    for a, b in pairs:
+        e[:, a] = own * z[:, a]
+        e[:, b] = own * (rho * z[:, a] + np.sqrt(1 - rho**2) * z[:, b])
+    e += ref * rng.normal(size=(n, 8))
+    load = rng.uniform(0, 3, (n, 8))  # N (no growth with it here)
+    fit = tension_noise_from_errors(e, load, reference_std=ref, pairs=pairs)
+    assert fit["tension_floor"] + 1.5 * fit["tension_rel"] == pytest.approx(own, rel=0.05)
+    assert fit["tension_pair_correlation"] == pytest.approx(rho, abs=0.03)
+    assert fit["tension_common"] == pytest.approx(0.0, abs=0.003)
+    assert fit["tension_pairs"] == pairs
+    raw = tension_noise_from_errors(e, load, pairs=pairs)
+    assert raw["tension_floor"] + 1.5 * raw["tension_rel"] == pytest.approx(0.032, rel=0.05)
+    assert raw["tension_pair_correlation"] == pytest.approx(rho * own**2 / (own**2 + ref**2),
+                                                            abs=0.03)  # fmt: skip
