@@ -1,0 +1,65 @@
+"""The quick-protocol figures of docs/perception.md section 4, pinned: one quick probe
+session (4 presses drawn for seed 5, about 15 s to simulate) estimated every 10th F/T frame
+with the weighted method and with the paper's, against the session's truth. The table row
+of each method is written from the figures here and must stand in the docs as written. The
+full-protocol figures of that section are measurements (the command that makes them is
+named there)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from ccrobot.bench.perception import estimate_session
+from ccrobot.twin import run_probe
+
+DOC = Path(__file__).resolve().parents[2] / "docs" / "perception.md"
+
+#: metric: (weighted, paper); force [mN], location [mm], fractions [-]
+PINNED = {
+    "force_error_mean_mN": (8.27, 18.1),
+    "force_error_max_mN": (65.5, 56.4),
+    "force_magnitude_error_mean_mN": (3.52, 5.73),
+    "force_coverage_95": (0.913, 0.978),
+    "location_error_mean_mm": (0.88, 2.08),
+    "location_error_p95_mm": (2.14, 5.65),
+    "location_error_max_mm": (2.74, 38.9),
+    "location_error_p95_mm_all": (4.50, 5.65),
+    "coverage_95": (0.966, None),
+    "false_contact_rate": (0.000, 1.000),
+    "missed_contact_rate": (0.040, 0.000),
+}
+
+
+@pytest.fixture(scope="module")
+def metrics():
+    rec = run_probe(seed=5, quick=True, n_presses=4)
+    return {m: estimate_session(rec, m, every=10)[1] for m in ("weighted", "paper")}
+
+
+def _row(method: str, k: int) -> str:
+    p = {name: v[k] for name, v in PINNED.items()}
+    cov = "-" if p["coverage_95"] is None else f"{p['coverage_95']:.3f}"
+    return (
+        f"| probe, quick, seed 5 | {method} | {p['force_error_mean_mN']:.3g} / "
+        f"{p['force_error_max_mN']:.3g} | {p['force_magnitude_error_mean_mN']:.3g} | "
+        f"{p['force_coverage_95']:.3f} | {p['location_error_mean_mm']:.2f} / "
+        f"{p['location_error_p95_mm']:.2f} / {p['location_error_max_mm']:.3g} | "
+        f"{p['location_error_p95_mm_all']:.2f} | {cov} | "
+        f"{p['false_contact_rate']:.3f} / {p['missed_contact_rate']:.3f} |"
+    )
+
+
+@pytest.mark.parametrize("k, method", [(0, "weighted"), (1, "paper")])
+def test_quick_probe_figures_of_the_docs(metrics, k, method):
+    m = metrics[method]
+    for name, v in PINNED.items():
+        want = v[k]
+        if want is None:
+            continue
+        if name.endswith("_rate") or name.endswith("_95"):
+            assert m[name] == pytest.approx(want, abs=0.006), name  # fraction of frames
+        else:
+            assert m[name] == pytest.approx(want, rel=0.03), name  # mN or mm
+    assert _row(method, k) in DOC.read_text(), _row(method, k)
