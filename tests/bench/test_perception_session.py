@@ -59,13 +59,16 @@ def test_noise_from_the_calibrations_held_out_errors():
     hyst = noise_for_session(_rec(tension_calibration={"kind": "linear_hyst", "unit_seed": 0}))
     lin = noise_for_session(_rec(tension_calibration={"kind": "linear", "unit_seed": 0}))
     # the reference sensor's 20 mN white noise taken off; the two cables of a bracket err
-    # apart (a negative correlation: they cancel in the axial sum)
-    assert hyst.tension_floor == pytest.approx(0.0266, abs=0.0005)  # N
-    assert hyst.tension_rel == pytest.approx(0.0033, abs=0.0001)
+    # apart (a negative correlation: they cancel in the axial sum); the own error grows
+    # with the time since the tare
+    assert hyst.tension_floor == pytest.approx(0.0229, abs=0.0005)  # N
+    assert hyst.tension_rel == pytest.approx(0.0036, abs=0.0001)
     assert hyst.tension_common == pytest.approx(0.0025, abs=0.001)
     assert hyst.tension_pair_correlation == pytest.approx(-0.743, abs=0.01)
     assert hyst.tension_pairs == ((0, 4), (1, 5), (2, 6), (3, 7))
-    assert lin.tension_floor == pytest.approx(0.0878, abs=0.0005)  # N
+    assert hyst.tension_drift == pytest.approx(0.86e-3, abs=0.02e-3)  # N/s: 52 mN a minute
+    assert lin.tension_floor == pytest.approx(0.0839, abs=0.0005)  # N
     assert lin.tension_rel == pytest.approx(0.0, abs=0.0001)
     assert lin.tension_common == pytest.approx(0.0295, abs=0.001)
     assert lin.tension_pair_correlation == pytest.approx(-0.99, abs=1e-9)  # clipped
+    assert lin.tension_drift == pytest.approx(1.79e-3, abs=0.02e-3)  # N/s

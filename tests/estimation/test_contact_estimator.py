@@ -566,3 +566,46 @@ def test_a_wide_interval_is_not_observable(dual, model_data):
     assert e.valid and e.contact, e
     assert e.s_high - e.s_low > 6e-3, (e.s_low, e.s_high)  # m
     assert not e.observable
+
+
+def test_lateral_bias_is_retared_on_frames_without_contact(dual, model_data):
+    """An F/T whose lateral bias has drifted by 8 mN on x since the tare (ten seconds at
+    0.8 mN/s): the no-contact frames measure it (the step-1 force on x is the bias; the
+    frame that ends the tare, without the drift, counts too), and it is taken off: a
+    contact's force on x is then right to 1.5 mN against the 8 mN drift; the re-tared
+    axis's variance is the mean's, not the drift's since the tare."""
+    from ccrobot.estimation.retare import LateralRetare
+
+    rest, bent, cases = model_data
+    s, _, F, hit = cases[0]
+    u0 = _travel(bent.cable_length_change - rest.cable_length_change)
+    u = _travel(hit.cable_length_change - rest.cable_length_change)
+    drift = np.zeros(6)
+    drift[0] = 8e-3  # N on the sensor's (= the base's) x
+    est = _tared(dual, rest)
+    sd_before = est.update(_frame(10.0, LOAD, bent.sensed_wrench + drift, u0)).force_std[0]
+    for k in range(15):
+        e = est.update(_frame(10.0 + 0.01 * (k + 1), LOAD, bent.sensed_wrench + drift, u0))
+        assert not e.contact
+    assert est.retare.n == 17  # the tare's last frame and 16 drifted ones
+    assert est.retare.bias[0] == pytest.approx(8e-3 * 16 / 17, abs=1e-6)  # N
+    nz = NoiseModel()
+    assert sd_before == pytest.approx(math.hypot(nz.ft_force, nz.ft_drift_force * 10.0 - 0.0),
+                                      rel=1e-3)  # fmt: skip
+    # the last frame's covariance: the mean of the 16 frames before it (the tare's last
+    # at 4 ms, then 10.00 ... 10.14 s) and the drift since their mean time
+    t16 = np.r_[4e-3, 10.0 + 0.01 * np.arange(15)]
+    want = math.sqrt(nz.ft_force**2 * (1 + 1 / 16)
+                     + (nz.ft_drift_force * (e.time - t16.mean())) ** 2)  # fmt: skip
+    assert e.force_std[0] == pytest.approx(want, rel=1e-3)  # N
+    for k in range(4):
+        e = est.update(_frame(10.2 + 1e-3 * k, LOAD, hit.sensed_wrench + drift, u))
+    assert e.contact and abs(e.force[0] - F[0]) < 1.5e-3, (e.force, F)  # N
+    r = LateralRetare(window=4, min_frames=2)
+    assert r.lateral_variance(5.0, 3e-3, 2e-4, 0.0) == (pytest.approx(1e-6), pytest.approx(1e-6))
+    r.add(4.0, [1e-3, 0.0])
+    assert r.time is None and not np.any(r.bias)  # one frame is not a mean yet
+    r.add(4.2, [3e-3, 0.0])
+    assert r.bias[0] == pytest.approx(2e-3) and r.time == pytest.approx(4.1)
+    now, tare = r.lateral_variance(5.1, 3e-3, 2e-4, 0.0)
+    assert now == pytest.approx(9e-6 / 2 + (2e-4 * 1.0) ** 2) and tare == pytest.approx(1.0404e-6)

@@ -201,3 +201,23 @@ def test_tension_noise_from_errors_recovers_the_pair_correlation_and_takes_off_t
     assert raw["tension_floor"] + 1.5 * raw["tension_rel"] == pytest.approx(0.032, rel=0.05)
     assert raw["tension_pair_correlation"] == pytest.approx(rho * own**2 / (own**2 + ref**2),
                                                             abs=0.03)  # fmt: skip
+
+
+def test_tension_noise_from_errors_recovers_the_drift_since_the_tare():
+    """Errors whose own part grows as hypot(20 mN, 1 mN/s x elapsed) over 0-30 s: the fit
+    gives the drift rate (to 5 %) and the floor without it (to 5 %); without the times the
+    drift is 0 and the floor takes the session's average."""
+    from ccrobot.twin.tension_noise import tension_noise_from_errors
+
+    rng = np.random.default_rng(6)
+    n = 120_000
+    t = rng.uniform(0.0, 30.0, n)  # s
+    sd = np.hypot(0.02, 1e-3 * t)  # N
+    e = sd[:, None] * rng.normal(size=(n, 8))
+    load = rng.uniform(0, 3, (n, 8))
+    fit = tension_noise_from_errors(e, load, elapsed=t)
+    assert fit["tension_drift"] == pytest.approx(1e-3, rel=0.05)  # N/s
+    assert fit["tension_floor"] + 1.5 * fit["tension_rel"] == pytest.approx(0.02, rel=0.05)
+    plain = tension_noise_from_errors(e, load)
+    assert plain["tension_drift"] == 0.0
+    assert plain["tension_floor"] + 1.5 * plain["tension_rel"] > 0.025  # N

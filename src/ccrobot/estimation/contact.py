@@ -34,6 +34,7 @@ from ccrobot.estimation.geometry import cable_wrench_matrix
 from ccrobot.estimation.noise import NoiseModel
 from ccrobot.estimation.paper import paper_estimate
 from ccrobot.estimation.result import ContactEstimate, EstimateStatus
+from ccrobot.estimation.retare import LateralRetare
 from ccrobot.estimation.tracking import WeightedTracking
 from ccrobot.frames import Frame, Recording
 from ccrobot.robot import Robot
@@ -234,6 +235,7 @@ class ContactEstimator(WeightedTracking):
         self._track: tuple[float, float] | None = None  # (s, sigma_s)
         self._force = None
         self._peak = np.zeros(8)  # peak |T - T_rest| since the tare [N]
+        self.retare = LateralRetare()  # the F/T's lateral bias from no-contact frames
         self.reacquired: dict[str, int] = {}  # lost tracks by reason (diagnostics)
 
     def set_tare(self, bias, rest_tension, rest_travel=None, time: float = 0.0) -> None:
@@ -391,11 +393,22 @@ class ContactEstimator(WeightedTracking):
         T = np.maximum(T, 0.0)
         nz = self.noise
         self._peak = np.maximum(self._peak, np.abs(T - self.rest_tension))
-        t_std = nz.tension_std(T, self.rest_tension, self._peak)
+        since = time - self._t_tare
+        t_std = nz.tension_std(T, self.rest_tension, self._peak, since)
         cov = (
-            self._cov_to_base(nz.wrench_covariance(time - self._t_tare))
-            + self.W @ nz.tension_covariance(T, self.rest_tension, self._peak) @ self.W.T
+            self._cov_to_base(nz.wrench_covariance(since))
+            + self.W @ nz.tension_covariance(T, self.rest_tension, self._peak, since) @ self.W.T
         )
+        lateral = wc[:2].copy()  # the step-1 lateral force before the re-tare
+        if self.method == "weighted" and self.retare.time is not None:
+            # the lateral bias re-tared on no-contact frames (ccrobot.estimation.retare):
+            # its variance replaces the drift's since the tare (isotropic F/T noise)
+            now, tare = self.retare.lateral_variance(
+                time, nz.ft_force, nz.ft_drift_force, self._t_tare
+            )
+            wc[:2] -= self.retare.bias
+            cov[0, 0] += now - tare
+            cov[1, 1] += now - tare
         # cable path length change from the encoders (capstan k winds C_k in, C_k+4 out)
         du = u - self._rest_travel
         pulled = np.concatenate([du, -du])
@@ -411,6 +424,8 @@ class ContactEstimator(WeightedTracking):
         chi_f = float(F0 @ np.linalg.solve(cov[:3, :3], F0))
         held = self._track is not None  # the previous update called a contact
         if chi_f < (self.release_chi2 if held else self.contact_chi2):
+            if not held:  # (a released contact's tail is not the bias)
+                self.retare.add(time, lateral)
             return self._no_contact(time, T, F0, cov)
         est = self._weighted(time, T, wc, cov, length, length_std)
         return replace(est, residual_force=F0) if est.valid else est

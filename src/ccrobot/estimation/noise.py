@@ -32,7 +32,8 @@ class NoiseModel:
     Attributes
     ----------
     ft_force, ft_torque : float
-        White noise of one F/T sample per axis [N], [N m] (quantisation included).
+        White noise of one F/T sample per axis [N], [N m] (the Nano17's one count of noise
+        and the rounding to a count, 1/sqrt(12) of one, together).
     ft_drift_force, ft_drift_torque : float
         RMS rate of the F/T bias drift after the tare [N/s], [N m/s]: the bias error grows
         as rate x (time since the tare).
@@ -73,12 +74,17 @@ class NoiseModel:
         (``tension_pairs``) [-]: a bracket's two gauges see both of its cables, so an error
         of its calibration moves the two tensions apart (negative: they cancel in the
         cables' axial sum and add up in the moment of an antagonistic pair).
+    tension_drift : float
+        Growth of each cable's own tension error with the time since the tare [N/s]
+        (offsets, creep and the hysteresis memory accumulating): it adds drift x elapsed
+        in quadrature.
     tension_pairs : tuple of (int, int)
         The cables (0-based) that share a bracket (the bench's drive: C_k with C_k+4).
     """
 
-    ft_force: float = 1.0 / 320.0
-    ft_torque: float = 1.0 / 64.0 * 1e-3
+    # one count of white noise and the rounding to a count: sqrt(1 + 1/12) counts
+    ft_force: float = math.sqrt(13.0 / 12.0) / 320.0
+    ft_torque: float = math.sqrt(13.0 / 12.0) / 64.0 * 1e-3
     ft_drift_force: float = 2e-4
     ft_drift_torque: float = 1e-6
     tension_floor: float = 0.01
@@ -94,6 +100,7 @@ class NoiseModel:
     contact_friction: float = 0.1
     tension_pair_correlation: float = 0.0
     tension_pairs: tuple = ((0, 4), (1, 5), (2, 6), (3, 7))
+    tension_drift: float = 0.0
 
     def __post_init__(self) -> None:
         for name, hi in (
@@ -112,6 +119,7 @@ class NoiseModel:
             ("tension_memory", 1.0),
             ("compliance_rel", 10.0),
             ("contact_friction", 1.0),
+            ("tension_drift", 1.0),
         ):
             _check(name, getattr(self, name), 0.0, hi)
         _check("tension_pair_correlation", self.tension_pair_correlation, -1.0, 1.0)
@@ -149,18 +157,30 @@ class NoiseModel:
         return d if peak is None else np.maximum(d, self.tension_memory * peak)
 
     def tension_std(
-        self, tension: np.ndarray, rest: np.ndarray, peak: np.ndarray | None = None
+        self,
+        tension: np.ndarray,
+        rest: np.ndarray,
+        peak: np.ndarray | None = None,
+        elapsed: float = 0.0,
     ) -> np.ndarray:
-        """(8,) standard deviation of each measured tension [N]."""
-        return self.tension_floor + self.tension_rel * self.tension_load(tension, rest, peak)
+        """(8,) standard deviation of each measured tension [N], ``elapsed`` s after the
+        tare."""
+        sd = self.tension_floor + self.tension_rel * self.tension_load(tension, rest, peak)
+        if self.tension_drift == 0.0:
+            return sd
+        return np.hypot(sd, self.tension_drift * max(float(elapsed), 0.0))
 
     def tension_covariance(
-        self, tension: np.ndarray, rest: np.ndarray, peak: np.ndarray | None = None
+        self,
+        tension: np.ndarray,
+        rest: np.ndarray,
+        peak: np.ndarray | None = None,
+        elapsed: float = 0.0,
     ) -> np.ndarray:
         """(8, 8) covariance of the measured tensions [N^2]: each cable's own error
         (:meth:`tension_std`), correlated ``tension_pair_correlation`` between the two
         cables of a bracket, plus the common-mode part."""
-        sd = self.tension_std(tension, rest, peak)
+        sd = self.tension_std(tension, rest, peak, elapsed)
         g = self.tension_common * self.tension_load(tension, rest, peak)
         C = np.diag(sd**2) + np.outer(g, g)
         r = self.tension_pair_correlation

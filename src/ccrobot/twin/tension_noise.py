@@ -25,7 +25,9 @@ from ccrobot.twin.sensors import calibration_fit
 __all__ = ["tension_noise_from_errors", "tension_noise_of_calibration"]
 
 
-def tension_noise_from_errors(error, load, *, reference_std: float = 0.0, pairs=()) -> dict:
+def tension_noise_from_errors(
+    error, load, *, reference_std: float = 0.0, pairs=(), elapsed=None
+) -> dict:
     """``tension_floor`` [N], ``tension_rel`` [-], ``tension_common`` [-] and
     ``tension_pair_correlation`` [-] from held-out tension errors ``error`` (n, 8) [N] at
     loads ``load`` (n, 8) = |T - T_rest| [N] (NaN samples left out).
@@ -36,7 +38,11 @@ def tension_noise_from_errors(error, load, *, reference_std: float = 0.0, pairs=
     dilutes the correlations. ``pairs``: the cables (0-based) one bracket measures; their
     own errors' correlation is the mean over the pairs of cov(e_a, e_b) / sqrt(var_a var_b)
     (the reference's variance off each), and they are left out of the common part's cross
-    terms. ValueError with fewer than 100 finite samples."""
+    terms. ``elapsed`` (n,) [s]: time since the tare of each sample; the own error's growth
+    with it (offsets, creep and hysteresis memory accumulating after the tare) is
+    ``tension_drift`` [N/s], own variance = (floor + rel x load)^2 + (drift x elapsed)^2,
+    from the variance's least-squares slope on elapsed^2 in ten equal-count bins of elapsed
+    (0 without ``elapsed``). ValueError with fewer than 100 finite samples."""
     e = np.asarray(error, dtype=float)
     d = np.asarray(load, dtype=float)
     if e.shape != d.shape or e.ndim != 2:
@@ -64,7 +70,21 @@ def tension_noise_from_errors(error, load, *, reference_std: float = 0.0, pairs=
         if va > 0 and vb > 0:
             rho.append(cab / np.sqrt(va * vb))
     pair_corr = float(np.clip(np.mean(rho), -0.99, 0.99)) if rho else 0.0
-    ee, dd = e[ok], d[ok]
+    drift = 0.0
+    own2 = e**2
+    if elapsed is not None:
+        tt = np.broadcast_to(np.asarray(elapsed, dtype=float)[:, None], e.shape)
+        okt = ok & np.isfinite(tt)
+        own = (e**2 - ref2 - common**2 * d**2)[okt]
+        edges_t = np.quantile(tt[okt], np.linspace(0.0, 1.0, 11))
+        bt = np.clip(np.searchsorted(edges_t, tt[okt], side="right") - 1, 0, 9)
+        used = [b for b in range(10) if np.any(bt == b)]
+        xs = np.array([np.mean(tt[okt][bt == b] ** 2) for b in used])
+        ys = np.array([np.mean(own[bt == b]) for b in used])
+        if xs.size >= 2 and np.ptp(xs) > 0:
+            drift = float(np.sqrt(max(np.polyfit(xs, ys, 1)[0], 0.0)))
+        own2 = e**2 - (drift * np.where(np.isfinite(tt), tt, 0.0)) ** 2
+    ee, dd, ee2 = e[ok], d[ok], own2[ok]
     edges = np.quantile(dd, np.linspace(0.0, 1.0, 11))
     which = np.clip(np.searchsorted(edges, dd, side="right") - 1, 0, 9)
     x, y, w = [], [], []
@@ -72,7 +92,7 @@ def tension_noise_from_errors(error, load, *, reference_std: float = 0.0, pairs=
         k = which == b
         if np.count_nonzero(k) >= 10:
             # the own part: the RMS less the reference's noise and the common part's share
-            own = np.mean(ee[k] ** 2) - ref2 - common**2 * np.mean(dd[k] ** 2)
+            own = np.mean(ee2[k]) - ref2 - common**2 * np.mean(dd[k] ** 2)
             x.append(dd[k].mean())
             y.append(np.sqrt(max(own, 0.0)))
             w.append(np.count_nonzero(k))
@@ -85,6 +105,7 @@ def tension_noise_from_errors(error, load, *, reference_std: float = 0.0, pairs=
         "tension_rel": float(rel),
         "tension_common": common,
         "tension_pair_correlation": pair_corr,
+        "tension_drift": drift,
         "tension_pairs": tuple(tuple(int(i) for i in p) for p in pairs),
     }
 
@@ -96,7 +117,8 @@ def tension_noise_of_calibration(unit_seed: int = 0, kind: str = "linear_hyst") 
     (tared at their rest window, as the bench reads its gauges)."""
     _, sessions, fit = calibration_fit(unit_seed, kind)
     by_id = {s.session_id: s for s in sessions}
-    errs, loads = [], []
+    errs, loads, since = [], [], []
+    tare = ProtocolParams().tare_duration
     for sid, pred in fit.test_predictions["tare"].items():
         ses = by_id[sid]
         ref = np.asarray(ses.tension_ref, dtype=float)
@@ -107,10 +129,12 @@ def tension_noise_of_calibration(unit_seed: int = 0, kind: str = "linear_hyst") 
         rest = np.nanmean(ref[rest_rows], axis=0)
         errs.append(np.asarray(pred, dtype=float) - ref)
         loads.append(np.abs(ref - rest))
+        since.append(np.maximum(np.asarray(ses.time, dtype=float) - tare, 0.0))
     layout = ChannelLayout(len(sessions[0].tension_ref[0]) // 2)
     return tension_noise_from_errors(
         np.concatenate(errs),
         np.concatenate(loads),
         reference_std=ProtocolParams().reference_noise_rms,
         pairs=layout.bracket_tension_index,
+        elapsed=np.concatenate(since),
     )
