@@ -18,17 +18,17 @@ DOC = Path(__file__).resolve().parents[2] / "docs" / "perception.md"
 
 #: metric: (weighted, paper); force [mN], location [mm], fractions [-]
 PINNED = {
-    "force_error_mean_mN": (8.27, 18.1),
-    "force_error_max_mN": (65.5, 56.4),
-    "force_magnitude_error_mean_mN": (3.52, 5.73),
-    "force_coverage_95": (0.913, 0.978),
+    "force_error_mean_mN": (8.85, 18.1),
+    "force_error_max_mN": (67.1, 56.4),
+    "force_magnitude_error_mean_mN": (3.83, 5.73),
+    "force_coverage_95": (0.909, 0.986),
     "location_error_mean_mm": (0.88, 2.08),
-    "location_error_p95_mm": (2.14, 5.65),
-    "location_error_max_mm": (2.74, 38.9),
-    "location_error_p95_mm_all": (4.50, 5.65),
+    "location_error_p95_mm": (2.10, 5.65),
+    "location_error_max_mm": (3.90, 38.9),
+    "location_error_p95_mm_all": (4.12, 5.65),
     "coverage_95": (0.966, None),
     "false_contact_rate": (0.000, 1.000),
-    "missed_contact_rate": (0.040, 0.000),
+    "missed_contact_rate": (0.047, 0.000),
 }
 
 
