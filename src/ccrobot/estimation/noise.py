@@ -123,10 +123,15 @@ class NoiseModel:
         ):
             _check(name, getattr(self, name), 0.0, hi)
         _check("tension_pair_correlation", self.tension_pair_correlation, -1.0, 1.0)
-        pairs = tuple(tuple(int(i) for i in p) for p in self.tension_pairs)
+        try:
+            pairs = tuple(tuple(int(i) for i in p) for p in self.tension_pairs)
+        except (TypeError, ValueError):
+            pairs = ((-1,),)  # not pairs of integers: refused below
         flat = [i for p in pairs for i in p]
-        if any(len(p) != 2 for p in pairs) or len(set(flat)) != len(flat) or not all(
-            0 <= i < 8 for i in flat
+        if (
+            any(len(p) != 2 for p in pairs)
+            or len(set(flat)) != len(flat)
+            or not all(0 <= i < 8 for i in flat)
         ):
             raise ValueError(
                 f"NoiseModel.tension_pairs = {self.tension_pairs!r}: must be pairs of distinct "

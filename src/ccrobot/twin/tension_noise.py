@@ -4,12 +4,13 @@ A lab fits its tension calibration on calibration sessions and scores it on sess
 never saw (``ccrobot.sensing.fit_calibration``). Those held-out errors give the contact
 estimator's tension noise (:class:`ccrobot.estimation.NoiseModel`): per cable, a standard
 deviation ``tension_floor + tension_rel x |T - T_rest|`` of its own (T_rest: the reference over
-the tared rest window) plus a common-mode part shared by the cables. The common part from the
-error of the eight cables' sum, E[(sum_a e_a)^2] - sum_a E[e_a^2] = tension_common^2
-(E[(sum_a d_a)^2] - sum_a E[d_a^2]), d = |T - T_rest| (the cross terms; the shared gain and hysteresis errors that add up in the axial
-force); the own part by least squares to the RMS error, less the common part's share, in ten
-bins of |T - T_rest| (equal counts). Nothing here reads the
-truth of a bench session.
+the tared rest window), growing with the time since the tare (``tension_drift``), correlated
+``tension_pair_correlation`` with the other cable of its bracket (the bracket's two gauges see
+both cables: an error of its calibration moves the two readings apart), plus a common-mode
+part from the cross terms of cables in different brackets, E[e_a e_b] = tension_common^2
+E[d_a d_b], d = |T - T_rest|. The reference sensor's white noise is taken off every own
+variance (it is the reference's error, not the gauges'). Nothing here reads the truth of a
+bench session.
 """
 
 from __future__ import annotations
@@ -84,7 +85,7 @@ def tension_noise_from_errors(
         if xs.size >= 2 and np.ptp(xs) > 0:
             drift = float(np.sqrt(max(np.polyfit(xs, ys, 1)[0], 0.0)))
         own2 = e**2 - (drift * np.where(np.isfinite(tt), tt, 0.0)) ** 2
-    ee, dd, ee2 = e[ok], d[ok], own2[ok]
+    dd, ee2 = d[ok], own2[ok]
     edges = np.quantile(dd, np.linspace(0.0, 1.0, 11))
     which = np.clip(np.searchsorted(edges, dd, side="right") - 1, 0, 9)
     x, y, w = [], [], []
