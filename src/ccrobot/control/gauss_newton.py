@@ -254,11 +254,16 @@ def iterate(prob: Problem, T: np.ndarray, state, max_iter: int, lam: float, star
             ub = np.minimum(prob.hi, T[b] + radius[b])
             x = solve_box_qp(H, g, lb, ub)
             fall = _model_fall(A, r[b], T[b], x, phi[b], lam, prob.lo)
-            ub2 = cotension_bounds(x, T[b], prob.pairs, prob.lo, lb, ub)
-            if ub2 is not None:
-                # prefer the step that adds no co-tension (the QP again on the pair's branch)
-                # unless only co-tension makes progress
+            # prefer the step that adds no co-tension (the QP again on each pair's branch,
+            # until no pair's grows: at most one pass per pair) unless only co-tension makes
+            # progress
+            x2, ub2 = x, ub
+            for _ in range(len(prob.pairs)):
+                ub2 = cotension_bounds(x2, T[b], prob.pairs, prob.lo, lb, ub2)
+                if ub2 is None:
+                    break
                 x2 = solve_box_qp(H, g, lb, ub2)
+            if x2 is not x:
                 fall2 = _model_fall(A, r[b], T[b], x2, phi[b], lam, prob.lo)
                 if fall2 > 1e-3 * fall:
                     x, fall = x2, fall2
