@@ -294,8 +294,9 @@ def add_solve_parsers(sub) -> None:
                         "it reports status max_iterations and exits with code 1")
     p.add_argument("--target-mm", dest="target", type=parse_vector, metavar="X,Y,Z",
                    help="inverse statics: solve for the tensions that put the tip here (base "
-                        "frame [mm]); --tension then gives the starting tensions. Exit 1 when "
-                        "the target is not reached (the nearest pose is printed)")
+                        "frame [mm]; a leading minus needs '=': --target-mm=-2,1,39); --tension "
+                        "then gives the starting tensions. Exit 1 when the target is not "
+                        "reached (the nearest pose is printed)")
     p.add_argument("--target-rpy-deg", dest="target_rpy", type=parse_vector, metavar="R,P,Y",
                    help="with --target-mm: the tip orientation, R = Rz(yaw) Ry(pitch) Rx(roll)")
     p.add_argument("--pretension-N", dest="pretension", type=float, default=0.3,
