@@ -41,6 +41,11 @@ START_RADIUS = 2.0
 #: solver then does not look up the available memory on every call.
 _BUDGET = 2.0**30
 
+# the status codes as plain ints (an IntEnum member lookup costs a microsecond each)
+OK, UNREACHABLE, STRAIN_LIMIT = (int(InverseStatus.OK), int(InverseStatus.UNREACHABLE),
+                                 int(InverseStatus.STRAIN_LIMIT))
+NOT_CONVERGED, SOLVE_FAILED = int(InverseStatus.NOT_CONVERGED), int(InverseStatus.SOLVE_FAILED)
+
 _copies: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
@@ -208,7 +213,7 @@ def iterate(prob: Problem, T: np.ndarray, state, max_iter: int, lam: float, star
         res = r2[0] if B == 1 else None
     tip, states = tip.copy(), states.copy()
     status = np.full(B, -1, dtype=np.int64)
-    status[~conv] = InverseStatus.SOLVE_FAILED
+    status[~conv] = SOLVE_FAILED
     r = prob.residual(tip, idx_all)
     phi = 0.5 * (np.einsum("ki,ki->k", r, r) + lam * np.sum((T - prob.lo) ** 2, axis=1))
     Jac = np.zeros((B, prob.m, N_CABLES)) if jac is None else np.array(jac, dtype=float)
@@ -221,19 +226,19 @@ def iterate(prob: Problem, T: np.ndarray, state, max_iter: int, lam: float, star
     history = np.full((STALL_ITERATIONS + 1, B), np.inf)  # phi at the last iterations
     strain_recent = np.zeros((STALL_ITERATIONS, B), dtype=bool)
     eye = np.eye(N_CABLES)
-    for _ in range(max_iter):
-        status[(status < 0) & prob.met(r)] = InverseStatus.OK
+    for it in range(max_iter):
+        status[(status < 0) & prob.met(r)] = OK
         act = np.flatnonzero(status < 0)
         if act.size == 0:
             break
-        history = np.roll(history, 1, axis=0)
-        history[0] = phi
-        strain_recent = np.roll(strain_recent, 1, axis=0)
-        strain_recent[0] = False
-        stalled = act[history[-1, act] - history[0, act] < STALL_FALL * history[-1, act]]
+        slot, s_slot = it % (STALL_ITERATIONS + 1), it % STALL_ITERATIONS  # ring buffers
+        history[slot] = phi
+        strain_recent[s_slot] = False
+        oldest = history[(it + 1) % (STALL_ITERATIONS + 1), act]
+        stalled = act[oldest - phi[act] < STALL_FALL * oldest]
         for b in stalled:  # phi fell < STALL_FALL over the last STALL_ITERATIONS iterations
-            status[b] = (InverseStatus.STRAIN_LIMIT if strain_recent[:, b].any()
-                         else InverseStatus.UNREACHABLE)
+            status[b] = (STRAIN_LIMIT if strain_recent[:, b].any()
+                         else UNREACHABLE)
         act = act[status[act] < 0]
         if act.size == 0:
             continue
@@ -242,7 +247,7 @@ def iterate(prob: Problem, T: np.ndarray, state, max_iter: int, lam: float, star
             Jn, good = prob.jacobian(need, T[need], states[need], tip[need])
             Jac[need], have[need], fresh[need] = Jn, good, True
             solves[need] += N_CABLES
-            status[need[~good]] = InverseStatus.SOLVE_FAILED
+            status[need[~good]] = SOLVE_FAILED
         iters[act] += 1
         dT = np.zeros((act.size, N_CABLES))
         pred = np.zeros(act.size)
@@ -272,8 +277,8 @@ def iterate(prob: Problem, T: np.ndarray, state, max_iter: int, lam: float, star
         stationary = (np.abs(dT).max(axis=1) < MIN_STEP) | (pred <= 1e-12 * (1.0 + phi[act]))
         for b in act[stationary]:
             if fresh[b]:
-                status[b] = (InverseStatus.STRAIN_LIMIT if strain_hit[b]
-                             else InverseStatus.UNREACHABLE)
+                status[b] = (STRAIN_LIMIT if strain_hit[b]
+                             else UNREACHABLE)
             else:
                 have[b] = False  # stationary on a Broyden Jacobian: refresh it first
         act, dT, pred = act[~stationary], dT[~stationary], pred[~stationary]
@@ -289,7 +294,7 @@ def iterate(prob: Problem, T: np.ndarray, state, max_iter: int, lam: float, star
         for i, b in enumerate(act):
             step = np.abs(dT[i]).max()
             strain_hit[b] = over[i]
-            strain_recent[0, b] |= over[i]
+            strain_recent[s_slot, b] |= over[i]
             if ok[i]:
                 rho = (phi[b] - phin[i]) / max(pred[i], 1e-300)
                 dy = r[b] - rn[i]  # pose change, tolerance units
@@ -310,11 +315,11 @@ def iterate(prob: Problem, T: np.ndarray, state, max_iter: int, lam: float, star
                 if not fresh[b]:
                     have[b] = False  # a rejected Broyden step: refresh the Jacobian
             if radius[b] < MIN_STEP:
-                status[b] = (InverseStatus.STRAIN_LIMIT if strain_hit[b]
-                             else InverseStatus.UNREACHABLE)
+                status[b] = (STRAIN_LIMIT if strain_hit[b]
+                             else UNREACHABLE)
     met = prob.met(r)
     open_ = status < 0
-    status[open_ & met] = InverseStatus.OK
-    status[open_ & ~met] = InverseStatus.NOT_CONVERGED
-    status[met & (status != InverseStatus.SOLVE_FAILED)] = InverseStatus.OK
+    status[open_ & met] = OK
+    status[open_ & ~met] = NOT_CONVERGED
+    status[met & (status != SOLVE_FAILED)] = OK
     return T, states, status, iters, solves, res if B == 1 else None, Jac

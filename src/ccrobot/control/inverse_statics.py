@@ -37,6 +37,10 @@ DEFAULT_LIMIT = 10.0
 
 
 def _per_cable(name: str, value: Any) -> np.ndarray:
+    if type(value) is float or type(value) is int:  # the common case, without numpy
+        if not (math.isfinite(value) and value >= 0):
+            raise ValueError(f"{name} = {value!r}: must be finite and >= 0 N")
+        return np.full(N_CABLES, float(value))
     a = np.asarray(value, dtype=float) if not isinstance(value, str) else None
     if a is None or a.shape not in ((), (N_CABLES,)):
         raise ValueError(f"{name} = {value!r}: must be a number or 8 numbers (C1..C8) [N]")
