@@ -55,7 +55,7 @@ DEFAULT_OUT = ROOT / "mutants-output"
 COPIED = ("src", "tests", "pyproject.toml")
 AREAS = ("beams", "cables", "statics", "robot", "baselines", "twin", "estimation", "identify",
          "runtime", "sensing", "files", "metrics", "bench", "frames",
-         "interop")
+         "interop", "control")
 #: A warm numba cache copied into each scratch copy (``--warm-cache``); None: fresh, empty.
 WARM_CACHE: Path | None = None
 

@@ -11,6 +11,8 @@ import ccrobot
 from ccrobot.control import InverseResult, InverseStatus, inverse
 from ccrobot.control.gauss_newton import antagonistic_pairs
 
+#: The antagonistic pairs of the presets (0-based): C1/C5, C2/C6, C3/C7, C4/C8.
+PAIRS = np.array([[0, 4], [1, 5], [2, 6], [3, 7]])
 T_START = np.array([2.0, 0.3, 0.3, 0.3, 0.3, 0.3, 1.0, 0.3])
 
 
@@ -55,12 +57,18 @@ def test_cold_targets_are_met_without_pair_co_tension(solver, current):
     """From the pretension floor and straight: every reachable target met, and no pair of
     antagonists both above the floor (least co-tension) although the targets came from
     tensions with co-tension on every pair."""
-    pairs = antagonistic_pairs(solver.robot)
+    pairs = PAIRS
     targets = _reachable_targets(solver, current, seed=1)
     out = inverse(solver, targets)
     assert out.status.tolist() == [InverseStatus.OK] * len(targets)
     assert np.all(out.error_mm <= 0.05)
     assert np.all(_cotension(out.tensions, pairs) <= 1e-9)  # [N]
+
+
+@pytest.mark.parametrize("name", ["single", "dual"])
+def test_antagonistic_pairs_of_the_presets(name):
+    """Opposite cables (180 deg apart) that end in the same segment."""
+    np.testing.assert_array_equal(antagonistic_pairs(ccrobot.load_robot(name)), PAIRS)
 
 
 def test_batch_equals_single(solver, current):

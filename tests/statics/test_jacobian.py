@@ -31,20 +31,27 @@ def _vee_skew(W):
     return 0.5 * np.array([W[2, 1] - W[1, 2], W[0, 2] - W[2, 0], W[1, 0] - W[0, 1]])
 
 
-def _reference_jacobian(ref, T, h=3e-3, contacts=None):
+def _reference_jacobian(ref, T, h=3e-3, contacts=None, lengths=None):
     """Central differences (one-sided second order below h) of single cold solves: tip
-    position (3, 8) and spatial angular velocity (3, 8), and body angular velocity."""
+    position (3, 8) and spatial angular velocity (3, 8), and body angular velocity; the
+    cable-length Jacobian (8, 8) into ``lengths`` when given."""
     R0 = ref.solve(T, contacts=contacts).tip_pose[:3, :3]
     Jp, Js, Jb = np.zeros((3, 8)), np.zeros((3, 8)), np.zeros((3, 8))
+    L = [None] * 8
     for a in range(8):
         e = np.zeros(8)
         e[a] = h
         if T[a] < h:
-            f = [ref.solve(T + k * e, contacts=contacts).tip_pose for k in (0, 1, 2)]
-            dP = (-3 * f[0] + 4 * f[1] - f[2]) / (2 * h)
+            f = [ref.solve(T + k * e, contacts=contacts) for k in (0, 1, 2)]
+            dP = (-3 * f[0].tip_pose + 4 * f[1].tip_pose - f[2].tip_pose) / (2 * h)
+            L[a] = (-3 * f[0].cable_lengths + 4 * f[1].cable_lengths
+                    - f[2].cable_lengths) / (2 * h)
         else:
-            dP = (ref.solve(T + e, contacts=contacts).tip_pose
-                  - ref.solve(T - e, contacts=contacts).tip_pose) / (2 * h)
+            fp, fm = ref.solve(T + e, contacts=contacts), ref.solve(T - e, contacts=contacts)
+            dP = (fp.tip_pose - fm.tip_pose) / (2 * h)
+            L[a] = (fp.cable_lengths - fm.cable_lengths) / (2 * h)
+        if lengths is not None:
+            lengths[:, a] = L[a]
         Jp[:, a] = dP[:3, 3]
         Js[:, a] = _vee_skew(dP[:3, :3] @ R0.T)
         Jb[:, a] = _vee_skew(R0.T @ dP[:3, :3])
@@ -61,8 +68,10 @@ def test_tip_jacobian_matches_independent_central_differences(solvers, reference
     1.7e-8 / 5.3e-8 for the position, 1.4e-8 / 8.3e-8 for the rotation on single-linear /
     dual at the reference's h = 3 mN: docs/control.md)."""
     J = solvers[name].jacobian(T_BENT)
-    Jp, Js, Jb = _reference_jacobian(reference[name], T_BENT)
+    Jl = np.zeros((8, 8))
+    Jp, Js, Jb = _reference_jacobian(reference[name], T_BENT, lengths=Jl)
     assert bool(J.valid)
+    assert _rel(J.cable_length, Jl) <= 1e-5  # row: the cable, column: the tension
     assert J.tip_position.shape == (3, 8) and J.tip_rotation.shape == (3, 8)
     assert _rel(J.tip_position, Jp) <= 1e-5
     assert _rel(J.tip_rotation, Js) <= 1e-5
@@ -219,6 +228,16 @@ class TestFrictionMemory:
         pull[0] += 0.5
         slip = solver.jacobian(pull, previous=state).tip_position[:, 0]
         assert _rel(slip, solver.jacobian(pull).tip_position[:, 0]) < 1e-3
+
+
+@pytest.mark.parametrize("direction", ["increase", "decrease"])
+def test_one_sided_stencils_agree_with_central_where_the_model_is_smooth(solvers, direction):
+    """Without memory (unloading friction, one smooth regime) the one-sided second-order
+    derivatives equal the central one to the stencils' truncation error."""
+    J = solvers["dual"].jacobian(T_BENT + 0.5, unloading=True, direction=direction)
+    Jc = solvers["dual"].jacobian(T_BENT + 0.5, unloading=True)
+    assert _rel(J.tip_position, Jc.tip_position) <= 1e-4  # measured 2e-6
+    assert _rel(J.tip_rotation, Jc.tip_rotation) <= 1e-4
 
 
 def test_a_pay_out_below_two_steps_has_no_column(solvers):
