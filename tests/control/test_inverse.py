@@ -123,7 +123,7 @@ def test_unreachable_returns_the_nearest_pose_scipy_finds(solver):
 
     ref = least_squares(residual, T0, bounds=(0.3, 10.0), xtol=1e-12, ftol=1e-12)
     nearest = np.linalg.norm(ref.fun)
-    assert 0.05 < nearest < 0.06  # [mm]: truly unreachable at tol 0.05 mm
+    assert nearest == pytest.approx(0.0547, abs=0.00005)  # [mm]: unreachable at 0.05 mm
     assert nearest <= out.error_mm <= nearest + 0.004
 
 
@@ -227,3 +227,17 @@ def test_bad_inputs_name_the_field(solver, kwargs, match):
 def test_solver_must_be_a_solver(dual):
     with pytest.raises(ValueError, match="solver"):
         inverse(dual, [0, 0, 0.04])
+
+
+def test_the_status_table_of_the_docs_is_the_enum():
+    """docs/control.md lists every InverseStatus with its code, and nothing else; every status
+    has a reason."""
+    import re
+    from pathlib import Path
+
+    from ccrobot.control import INVERSE_REASONS
+
+    text = (Path(__file__).resolve().parents[2] / "docs" / "control.md").read_text()
+    rows = re.findall(r"^\| (\d) \| ([A-Z_]+) \|", text, flags=re.M)
+    assert {(int(c), n) for c, n in rows} == {(int(s), s.name) for s in InverseStatus}
+    assert set(INVERSE_REASONS) == set(InverseStatus)

@@ -88,6 +88,33 @@ def test_central_difference_accuracy_of_the_docs(solvers, reference):
     assert _rel(J.tip_rotation, Js) <= 2e-7
 
 
+def test_the_perturbed_solves_need_few_map_evaluations(dual):
+    """docs/control.md: each warm perturbed solve at 1e-12 takes 4 to 7 map evaluations on
+    dual (24 beams: a 72 x 72 dG/dx for implicit differentiation)."""
+    from ccrobot.statics.jacobian import TENSION_STEP, tight_solver
+
+    solver = ccrobot.Solver(dual)
+    assert 3 * solver.n_beams == 72
+    tight = tight_solver(solver)
+    centre = tight.solve(T_BENT)
+    T = np.repeat(T_BENT[None], 16, axis=0)
+    for a in range(8):
+        T[2 * a, a] += TENSION_STEP
+        T[2 * a + 1, a] += TENSION_STEP if T_BENT[a] < TENSION_STEP else -TENSION_STEP
+    res = tight.solve(T, x0=centre.state)
+    assert res.converged.all()
+    assert 4 <= res.iterations.min() and res.iterations.max() <= 7
+
+
+def test_z_is_weakly_controllable_on_a_bent_dual(dual):
+    """docs/control.md: at C1 3 N, C2 1 N, C7 1 N the tip position's smallest singular value
+    is 0.037 mm/N, the largest two above 4 mm/N."""
+    J = ccrobot.Solver(dual).jacobian(np.array([3.0, 1, 0.3, 0.3, 0.3, 0.3, 1, 0.3]))
+    sv = np.linalg.svd(J.tip_position * 1e3, compute_uv=False)  # [mm/N]
+    assert sv[2] == pytest.approx(0.037, abs=0.0005)
+    assert sv[1] > 4.0
+
+
 def test_pulling_c1_bends_toward_plus_x_and_turns_about_plus_y(solvers):
     """C1 sits at +x: pulling it moves the tip to +x and turns it about +y (right hand)."""
     J = solvers["single-linear"].jacobian(np.full(8, 0.5))
