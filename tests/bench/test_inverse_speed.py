@@ -18,13 +18,16 @@ def table():
     return measure_inverse("dual", repeats=1)["rows"]
 
 
-@pytest.mark.parametrize(("row", "solves", "precision", "met", "n"), [
-    ("warm", 11.65, 0.005, 19, 20),
-    ("cold", 17.5, 0.05, 19, 20),
-    ("warm, carried Jacobian (circle)", 1.8, 0.05, 40, 40),
-    ("scipy least_squares, warm", 15.0, 0.05, 20, 20),
-    ("scipy least_squares, cold", 88.0, 0.05, 20, 20),
-])
+@pytest.mark.parametrize(
+    ("row", "solves", "precision", "met", "n"),
+    [
+        ("warm", 11.65, 0.005, 19, 20),
+        ("cold", 17.5, 0.05, 19, 20),
+        ("warm, carried Jacobian (circle)", 1.8, 0.05, 40, 40),
+        ("scipy least_squares, warm", 15.0, 0.05, 20, 20),
+        ("scipy least_squares, cold", 88.0, 0.05, 20, 20),
+    ],
+)
 def test_table_solves_and_met_counts(table, row, solves, precision, met, n):
     r = table[row]
     assert r["mean_solves"] == pytest.approx(solves, abs=precision)
@@ -37,7 +40,7 @@ def test_the_target_not_met_lies_past_the_strain_limit():
     solver = ccrobot.Solver(ccrobot.load_robot("dual"))
     T0, states, targets = warm_targets(solver, 20, 0)
     rng = np.random.default_rng(0)  # the draws of warm_targets, repeated for T1
-    for k in range(20):
+    for _ in range(20):
         rng.integers(8), rng.uniform(1, 4), rng.integers(8), rng.uniform(0, 2)
     T1 = np.clip(T0 + rng.normal(0, 0.15, size=T0.shape), 0.3, 10.0)
     out = inverse(solver, targets[12], previous=states[12], x0_tensions=T0[12])

@@ -27,8 +27,7 @@ def test_a_reachable_target_is_met_and_printed(capsys):
 
 
 def test_the_text_output_names_target_tip_error_and_tensions(capsys):
-    rc = main(["solve", "--robot", "single-linear", "--target-mm", "2,0,19.9", "--tension",
-               "C1=2"])
+    rc = main(["solve", "--robot", "single-linear", "--target-mm", "2,0,19.9", "--tension", "C1=2"])
     out = capsys.readouterr()
     assert "target [mm]" in out.out and "achieved [mm]" in out.out
     assert "tensions [N]: C1" in out.out and "error" in out.out
@@ -49,30 +48,41 @@ def test_an_unreachable_target_exits_1_with_the_nearest_pose(capsys):
 def test_a_rotation_target(capsys):
     """The pose of the forward model at C1 2 N, C2 0.8 N, C3 1 N as --target-mm and
     --target-rpy-deg (R = Rz(yaw) Ry(pitch) Rx(roll))."""
-    pose = ccrobot.solve(ccrobot.load_robot("dual"),
-                         {"C1": 2.0, "C2": 0.8, "C3": 1.0}).tip_pose
+    pose = ccrobot.solve(ccrobot.load_robot("dual"), {"C1": 2.0, "C2": 0.8, "C3": 1.0}).tip_pose
     R = pose[:3, :3]
-    rpy = np.degrees([np.arctan2(R[2, 1], R[2, 2]), -np.arcsin(R[2, 0]),
-                      np.arctan2(R[1, 0], R[0, 0])])
+    rpy = np.degrees(
+        [np.arctan2(R[2, 1], R[2, 2]), -np.arcsin(R[2, 0]), np.arctan2(R[1, 0], R[0, 0])]
+    )
     # a value with a leading minus is given with "=" (argparse would read it as a flag)
-    rc = main(["solve", "--target-mm=" + ",".join(f"{v:.5f}" for v in pose[:3, 3] * 1e3),
-               "--target-rpy-deg=" + ",".join(f"{v:.5f}" for v in rpy), "--json"])
+    rc = main(
+        [
+            "solve",
+            "--target-mm=" + ",".join(f"{v:.5f}" for v in pose[:3, 3] * 1e3),
+            "--target-rpy-deg=" + ",".join(f"{v:.5f}" for v in rpy),
+            "--json",
+        ]
+    )
     s = json.loads(capsys.readouterr().out)
     assert rc == 0 and s["status"] == "ok", s["reason"]
     assert s["rotation_error_deg"] <= 0.1 and s["error_mm"] <= 0.05
     np.testing.assert_allclose(s["target_rpy_deg"], rpy, atol=1e-5)
 
 
-@pytest.mark.parametrize("args, match", [
-    (["--target-mm", "nan,0,40"], "--target-mm nan,0,40: must be three finite numbers"),
-    (["--target-mm", "0,0,40", "--limit-N", "0.2"], "--limit-N 0.2: must exceed"),
-    (["--target-mm", "0,0,40", "--pretension-N", "-1"], "--pretension-N"),
-    (["--target-mm", "0,0,40", "--tol-mm", "0"], "--tol-mm"),
-    (["--target-rpy-deg", "0,0,0"], "--target-rpy-deg needs --target-mm"),
-    (["--target-mm", "0,0,40", "--contact-force-N", "0,0.1,0", "--contact-s-mm", "10"],
-     "cannot be combined with --target-mm"),
-    (["--target-mm", "0,0,40", "--tension", "C1=1", "--tension", "c1=2"], "given twice"),
-])
+@pytest.mark.parametrize(
+    "args, match",
+    [
+        (["--target-mm", "nan,0,40"], "--target-mm nan,0,40: must be three finite numbers"),
+        (["--target-mm", "0,0,40", "--limit-N", "0.2"], "--limit-N 0.2: must exceed"),
+        (["--target-mm", "0,0,40", "--pretension-N", "-1"], "--pretension-N"),
+        (["--target-mm", "0,0,40", "--tol-mm", "0"], "--tol-mm"),
+        (["--target-rpy-deg", "0,0,0"], "--target-rpy-deg needs --target-mm"),
+        (
+            ["--target-mm", "0,0,40", "--contact-force-N", "0,0.1,0", "--contact-s-mm", "10"],
+            "cannot be combined with --target-mm",
+        ),
+        (["--target-mm", "0,0,40", "--tension", "C1=1", "--tension", "c1=2"], "given twice"),
+    ],
+)
 def test_bad_input_exits_2_naming_the_flag(capsys, args, match):
     rc = main(["solve", *args])
     err = capsys.readouterr().err

@@ -25,12 +25,20 @@ def test_matches_lbfgsb_on_random_problems(seed):
         x = solve_box_qp(H, g, lo, hi)
         assert np.all(x >= lo) and np.all(x <= hi)
 
-        def f(z):
+        def f(z, H=H, g=g):
             return 0.5 * z @ H @ z - g @ z
 
-        ref = minimize(f, np.clip(np.zeros(8), lo, hi), jac=lambda z: H @ z - g,
-                       bounds=Bounds(lo, hi), method="L-BFGS-B",
-                       options={"ftol": 1e-15, "gtol": 1e-12, "maxiter": 5000})
+        def grad(z, H=H, g=g):
+            return H @ z - g
+
+        ref = minimize(
+            f,
+            np.clip(np.zeros(8), lo, hi),
+            jac=grad,
+            bounds=Bounds(lo, hi),
+            method="L-BFGS-B",
+            options={"ftol": 1e-15, "gtol": 1e-12, "maxiter": 5000},
+        )
         worst = max(worst, f(x) - ref.fun)
     assert worst <= 1e-9  # never above the reference's optimum (measured 4e-15)
 

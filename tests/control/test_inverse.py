@@ -94,8 +94,11 @@ def test_every_status_in_one_batch(dual):
     tip = start.tip_position
     targets = np.array([tip + [0.3e-3, 0.2e-3, 0], tip + [0, 0, 0.02], [3e-3, 1e-3, 0.03]])
     out = inverse(solver, targets, previous=start, x0_tensions=T_START)
-    assert out.status.tolist() == [InverseStatus.OK, InverseStatus.UNREACHABLE,
-                                   InverseStatus.STRAIN_LIMIT]
+    assert out.status.tolist() == [
+        InverseStatus.OK,
+        InverseStatus.UNREACHABLE,
+        InverseStatus.STRAIN_LIMIT,
+    ]
     assert out.error_mm[1] > 15.0 and out.error_mm[2] > 5.0  # [mm]: the nearest poses
     assert np.max(out.result.peak_strain[2]) <= solver.robot.material.strain_limit
     assert "nearest" in out.reason[1] and "strain limit" in out.reason[2]
@@ -170,14 +173,18 @@ def test_a_carried_jacobian_tracks_a_circle_in_few_solves(solver, current):
     """Each step of a 5 mm circle (40 points, tip z free) from the last result, with its
     Jacobian: all OK in 2.0 solves a step on average (docs/control.md)."""
     c = current.tip_position
-    out = inverse(solver, c + [2.5e-3, 0, 0], previous=current, x0_tensions=T_START,
-                  axes="xy")
+    out = inverse(solver, c + [2.5e-3, 0, 0], previous=current, x0_tensions=T_START, axes="xy")
     solves = []
     for k in range(1, 41):
         a = 2 * np.pi * k / 40
-        out = inverse(solver, c + 2.5e-3 * np.array([np.cos(a), np.sin(a), 0.0]),
-                      previous=out.result, x0_tensions=out.tensions, jacobian=out.jacobian,
-                      axes="xy")
+        out = inverse(
+            solver,
+            c + 2.5e-3 * np.array([np.cos(a), np.sin(a), 0.0]),
+            previous=out.result,
+            x0_tensions=out.tensions,
+            jacobian=out.jacobian,
+            axes="xy",
+        )
         assert out.status == InverseStatus.OK and out.error_mm <= 0.05
         solves.append(int(out.solves))
     assert np.mean(solves) <= 2.5
@@ -186,37 +193,46 @@ def test_a_carried_jacobian_tracks_a_circle_in_few_solves(solver, current):
 def test_a_rotation_target_is_met(solver, current):
     T = T_START + np.array([0.4, 0.3, 0, 0.2, 0, 0, -0.3, 0])
     ref = solver.solve(T)
-    out = inverse(solver, ref.tip_position, target_rotation=ref.tip_pose[:3, :3],
-                  x0_tensions=T_START)
+    out = inverse(
+        solver, ref.tip_position, target_rotation=ref.tip_pose[:3, :3], x0_tensions=T_START
+    )
     assert out.status == InverseStatus.OK, out.reason
     assert out.rotation_error_deg <= 0.1 and out.error_mm <= 0.05
     assert out.jacobian.shape == (6, 8)
     # a Jacobian from Solver.jacobian is accepted in place of the first one
     J = solver.jacobian(T_START)
-    again = inverse(solver, ref.tip_position, target_rotation=ref.tip_pose[:3, :3],
-                    x0_tensions=T_START, jacobian=J)
+    again = inverse(
+        solver,
+        ref.tip_position,
+        target_rotation=ref.tip_pose[:3, :3],
+        x0_tensions=T_START,
+        jacobian=J,
+    )
     assert again.status == InverseStatus.OK
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    ({"target_position": [np.nan, 0, 0.04]}, "target_position"),
-    ({"target_position": [0, 0.04]}, r"target_position has shape \(2,\)"),
-    ({"target_position": "far"}, "target_position"),
-    ({"limits": 0.2}, r"limits\[C1\] = 0.2 N: must exceed the pretension 0.3 N"),
-    ({"limits": [5.0] * 7}, "limits"),
-    ({"pretension": -1.0}, "pretension"),
-    ({"strain_limit": 0.0}, "strain_limit"),
-    ({"tol_mm": 0.0}, "tol_mm"),
-    ({"max_iter": 0}, "max_iter"),
-    ({"effort_weight": 2.0}, "effort_weight"),
-    ({"axes": "xq"}, "axes"),
-    ({"target_rotation": np.ones((3, 3))}, "rotation matrix"),
-    ({"target_rotation": np.eye(2)}, "target_rotation has shape"),
-    ({"x0_tensions": [1.0, 2.0]}, "x0_tensions"),
-    ({"previous": "state"}, "previous"),
-    ({"jacobian": np.zeros((2, 8))}, "jacobian"),
-    ({"jacobian": np.full((3, 8), np.nan)}, "jacobian"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"target_position": [np.nan, 0, 0.04]}, "target_position"),
+        ({"target_position": [0, 0.04]}, r"target_position has shape \(2,\)"),
+        ({"target_position": "far"}, "target_position"),
+        ({"limits": 0.2}, r"limits\[C1\] = 0.2 N: must exceed the pretension 0.3 N"),
+        ({"limits": [5.0] * 7}, "limits"),
+        ({"pretension": -1.0}, "pretension"),
+        ({"strain_limit": 0.0}, "strain_limit"),
+        ({"tol_mm": 0.0}, "tol_mm"),
+        ({"max_iter": 0}, "max_iter"),
+        ({"effort_weight": 2.0}, "effort_weight"),
+        ({"axes": "xq"}, "axes"),
+        ({"target_rotation": np.ones((3, 3))}, "rotation matrix"),
+        ({"target_rotation": np.eye(2)}, "target_rotation has shape"),
+        ({"x0_tensions": [1.0, 2.0]}, "x0_tensions"),
+        ({"previous": "state"}, "previous"),
+        ({"jacobian": np.zeros((2, 8))}, "jacobian"),
+        ({"jacobian": np.full((3, 8), np.nan)}, "jacobian"),
+    ],
+)
 def test_bad_inputs_name_the_field(solver, kwargs, match):
     args = {"target_position": [0.0, 0.0, 0.04], **kwargs}
     target = args.pop("target_position")

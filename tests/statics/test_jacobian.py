@@ -23,8 +23,10 @@ def solvers(single_linear, dual):
 @pytest.fixture(scope="module")
 def reference(single_linear, dual):
     """Independent reference solvers: tol 1e-14, every case solved alone from straight."""
-    return {"single-linear": ccrobot.Solver(single_linear, tol=1e-14, max_iter=3000),
-            "dual": ccrobot.Solver(dual, tol=1e-14, max_iter=3000)}
+    return {
+        "single-linear": ccrobot.Solver(single_linear, tol=1e-14, max_iter=3000),
+        "dual": ccrobot.Solver(dual, tol=1e-14, max_iter=3000),
+    }
 
 
 def _vee_skew(W):
@@ -44,8 +46,7 @@ def _reference_jacobian(ref, T, h=3e-3, contacts=None, lengths=None):
         if T[a] < h:
             f = [ref.solve(T + k * e, contacts=contacts) for k in (0, 1, 2)]
             dP = (-3 * f[0].tip_pose + 4 * f[1].tip_pose - f[2].tip_pose) / (2 * h)
-            L[a] = (-3 * f[0].cable_lengths + 4 * f[1].cable_lengths
-                    - f[2].cable_lengths) / (2 * h)
+            L[a] = (-3 * f[0].cable_lengths + 4 * f[1].cable_lengths - f[2].cable_lengths) / (2 * h)
         else:
             fp, fm = ref.solve(T + e, contacts=contacts), ref.solve(T - e, contacts=contacts)
             dP = (fp.tip_pose - fm.tip_pose) / (2 * h)
@@ -165,14 +166,20 @@ def test_contact_jacobian_matches_central_differences(solvers, reference):
         f[j] = h
         Pp = ref.solve(T_BENT, contacts=ccrobot.Contact(f, s=0.01, theta=0.3)).tip_pose
         Pm = ref.solve(T_BENT, contacts=ccrobot.Contact(-f, s=0.01, theta=0.3)).tip_pose
-        np.testing.assert_allclose(J.contact[:, j], (Pp - Pm)[:3, 3] / (2 * h),
-                                   atol=1e-5 * np.abs(J.contact).max())
+        np.testing.assert_allclose(
+            J.contact[:, j], (Pp - Pm)[:3, 3] / (2 * h), atol=1e-5 * np.abs(J.contact).max()
+        )
         w = _vee_skew((Pp - Pm)[:3, :3] @ R0.T / (2 * h))
-        np.testing.assert_allclose(J.tip_rotation_contact[:, j], w,
-                                   atol=1e-5 * np.abs(J.tip_rotation_contact).max())
+        np.testing.assert_allclose(
+            J.tip_rotation_contact[:, j], w, atol=1e-5 * np.abs(J.tip_rotation_contact).max()
+        )
     # the tension Jacobian is unchanged by the zero-force probe contact
-    np.testing.assert_allclose(J.tip_position, solver.jacobian(T_BENT).tip_position,
-                               rtol=0, atol=1e-8 * np.abs(J.tip_position).max())
+    np.testing.assert_allclose(
+        J.tip_position,
+        solver.jacobian(T_BENT).tip_position,
+        rtol=0,
+        atol=1e-8 * np.abs(J.tip_position).max(),
+    )
 
 
 def test_backbone_jacobian_matches_central_differences(solvers, reference):
@@ -185,8 +192,9 @@ def test_backbone_jacobian_matches_central_differences(solvers, reference):
         e = np.zeros(8)
         e[a] = h
         q = [ref.solve(T_BENT + s * e).T_base_beam_tip[:, :3, 3] for s in (1, -1)]
-        np.testing.assert_allclose(J.backbone[..., a], (q[0] - q[1]) / (2 * h),
-                                   atol=1e-5 * np.abs(J.backbone).max())
+        np.testing.assert_allclose(
+            J.backbone[..., a], (q[0] - q[1]) / (2 * h), atol=1e-5 * np.abs(J.backbone).max()
+        )
     # the proximal points move less than the distal ones
     assert np.abs(J.backbone[0]).max() < np.abs(J.backbone[-1]).max()
 
@@ -202,8 +210,7 @@ def test_batch_equals_single(solvers):
     for i in range(2):
         for k in range(3):
             one = solver.jacobian(T[i, k], backbone=True, contact_s=0.02)
-            for field in ("tip_position", "tip_rotation", "backbone", "contact",
-                          "cable_length"):
+            for field in ("tip_position", "tip_rotation", "backbone", "contact", "cable_length"):
                 a, b = getattr(J, field)[i, k], getattr(one, field)
                 np.testing.assert_allclose(a, b, rtol=0, atol=1e-7 * np.abs(b).max())
 
@@ -238,8 +245,10 @@ class TestFrictionMemory:
 
     def test_central_is_the_mean_of_the_two_responses(self, loaded):
         solver, T, state = loaded
-        J = {d: solver.jacobian(T, previous=state, direction=d).tip_position[:, 0]
-             for d in ("central", "increase", "decrease")}
+        J = {
+            d: solver.jacobian(T, previous=state, direction=d).tip_position[:, 0]
+            for d in ("central", "increase", "decrease")
+        }
         assert _rel(J["central"], 0.5 * (J["increase"] + J["decrease"])) < 1e-3
 
     def test_previous_changes_the_jacobian_of_a_stuck_state(self, loaded):
@@ -277,8 +286,9 @@ def test_result_is_the_solved_state(solvers):
     solver = solvers["dual"]
     J = solver.jacobian(T_BENT)
     assert isinstance(J, Jacobian)
-    np.testing.assert_allclose(J.result.tip_position, solver.solve(T_BENT).tip_position,
-                               atol=1e-9)  # [m]: the solver's 1e-8 tolerance vs 1e-12
+    np.testing.assert_allclose(
+        J.result.tip_position, solver.solve(T_BENT).tip_position, atol=1e-9
+    )  # [m]: the solver's 1e-8 tolerance vs 1e-12
 
 
 def test_a_failed_solve_gives_nan_and_valid_false(dual):
@@ -292,14 +302,16 @@ def test_a_failed_solve_gives_nan_and_valid_false(dual):
     assert np.isfinite(J.tip_position[1]).all()
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    ({"step": 0.0}, "step"),
-    ({"force_step": -1.0}, "force_step"),
-    ({"direction": "up"}, "direction"),
-    ({"contact_s": float("nan")}, "contact_s"),
-    ({"contacts": [ccrobot.Contact([0, 0, 0.01], s=0.01)] * 4, "contact_s": 0.02},
-     "at most 3"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"step": 0.0}, "step"),
+        ({"force_step": -1.0}, "force_step"),
+        ({"direction": "up"}, "direction"),
+        ({"contact_s": float("nan")}, "contact_s"),
+        ({"contacts": [ccrobot.Contact([0, 0, 0.01], s=0.01)] * 4, "contact_s": 0.02}, "at most 3"),
+    ],
+)
 def test_bad_inputs_name_the_field(solvers, kwargs, match):
     with pytest.raises(ValueError, match=match):
         solvers["dual"].jacobian(T_BENT, **kwargs)

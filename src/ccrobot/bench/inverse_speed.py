@@ -44,8 +44,9 @@ def warm_targets(solver, n: int, seed: int = 0):
         T0[k, rng.integers(8)] += rng.uniform(0, 2)
     states = [solver.solve(t) for t in T0]
     T1 = np.clip(T0 + rng.normal(0, 0.15, size=T0.shape), 0.3, 10.0)
-    targets = np.array([solver.solve(t, previous=s).tip_position for t, s in zip(T1, states,
-                                                                                 strict=True)])
+    targets = np.array(
+        [solver.solve(t, previous=s).tip_position for t, s in zip(T1, states, strict=True)]
+    )
     return T0, states, targets
 
 
@@ -70,8 +71,9 @@ def _scipy_inverse(solver, target, T0, state):
     from scipy.optimize import least_squares
 
     memory = None if state is None else state.span_tensions[None]
-    prob = Problem(solver, target[None], None, np.full(8, 0.3), np.full(8, 10.0), 1.0, 0.05,
-                   0.1, memory)
+    prob = Problem(
+        solver, target[None], None, np.full(8, 0.3), np.full(8, 10.0), 1.0, 0.05, 0.1, memory
+    )
     memo = {"x": None if state is None else state.state, "n": 0}
     idx = np.array([0])
 
@@ -91,15 +93,30 @@ def _scipy_inverse(solver, target, T0, state):
         return J[0]
 
     try:
-        least_squares(fun, np.clip(T0, 0.3, 10.0), jac=jac, bounds=(0.3, 10.0), method="trf",
-                      xtol=1e-8, ftol=1e-8, gtol=1e-8, max_nfev=200)
+        least_squares(
+            fun,
+            np.clip(T0, 0.3, 10.0),
+            jac=jac,
+            bounds=(0.3, 10.0),
+            method="trf",
+            xtol=1e-8,
+            ftol=1e-8,
+            gtol=1e-8,
+            max_nfev=200,
+        )
     except _Met:
         pass
     return memo["err"], memo["n"]
 
 
-def measure_inverse(robot: str = "dual", n: int = 20, seed: int = 0, repeats: int = 5,
-                    circle_steps: int = 40, with_scipy: bool = True) -> dict:
+def measure_inverse(
+    robot: str = "dual",
+    n: int = 20,
+    seed: int = 0,
+    repeats: int = 5,
+    circle_steps: int = 40,
+    with_scipy: bool = True,
+) -> dict:
     """The figures of docs/control.md for one robot: per scenario the median CPU time [ms],
     the mean solves, the status counts and the largest error [mm]."""
     solver = ccrobot.Solver(ccrobot.load_robot(robot))
@@ -107,28 +124,59 @@ def measure_inverse(robot: str = "dual", n: int = 20, seed: int = 0, repeats: in
     rows: dict[str, dict] = {}
 
     def record(name, times, solves, statuses, errors):
-        rows[name] = {"median_ms": 1e3 * float(np.median(times)),
-                      "mean_solves": float(np.mean(solves)),
-                      "ok": int(np.sum(np.asarray(statuses) == InverseStatus.OK)),
-                      "n": len(times), "max_error_mm": float(np.max(errors))}
+        rows[name] = {
+            "median_ms": 1e3 * float(np.median(times)),
+            "mean_solves": float(np.mean(solves)),
+            "ok": int(np.sum(np.asarray(statuses) == InverseStatus.OK)),
+            "n": len(times),
+            "max_error_mm": float(np.max(errors)),
+        }
 
     for name, warm in (("warm", True), ("cold", False)):
-        res = [_best(partial(inverse, solver, targets[k],
-                             **({"previous": states[k], "x0_tensions": T0[k]} if warm else {})),
-                     repeats) for k in range(n)]
-        record(name, [t for t, _ in res], [o.solves for _, o in res],
-               [o.status for _, o in res], [o.error_mm for _, o in res])
+        res = [
+            _best(
+                partial(
+                    inverse,
+                    solver,
+                    targets[k],
+                    **({"previous": states[k], "x0_tensions": T0[k]} if warm else {}),
+                ),
+                repeats,
+            )
+            for k in range(n)
+        ]
+        record(
+            name,
+            [t for t, _ in res],
+            [o.solves for _, o in res],
+            [o.status for _, o in res],
+            [o.error_mm for _, o in res],
+        )
     start = solver.solve(np.array([2.0, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3]))
     c = start.tip_position
-    last = inverse(solver, c + [2.5e-3, 0, 0], previous=start,
-                   x0_tensions=[2.0, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3], axes="xy")
+    last = inverse(
+        solver,
+        c + [2.5e-3, 0, 0],
+        previous=start,
+        x0_tensions=[2.0, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3],
+        axes="xy",
+    )
     times, solves, statuses, errors = [], [], [], []
     for k in range(1, circle_steps + 1):
         a = 2 * np.pi * k / circle_steps
         target = c + 2.5e-3 * np.array([np.cos(a), np.sin(a), 0.0])
-        t, out = _best(partial(inverse, solver, target, previous=last.result,
-                               x0_tensions=last.tensions, jacobian=last.jacobian, axes="xy"),
-                       repeats)
+        t, out = _best(
+            partial(
+                inverse,
+                solver,
+                target,
+                previous=last.result,
+                x0_tensions=last.tensions,
+                jacobian=last.jacobian,
+                axes="xy",
+            ),
+            repeats,
+        )
         times.append(t)
         solves.append(out.solves)
         statuses.append(out.status)
@@ -136,37 +184,60 @@ def measure_inverse(robot: str = "dual", n: int = 20, seed: int = 0, repeats: in
         last = out
     record("warm, carried Jacobian (circle)", times, solves, statuses, errors)
     if with_scipy:
-        for name, warm in (("scipy least_squares, warm", True),
-                           ("scipy least_squares, cold", False)):
-            res = [_best(partial(_scipy_inverse, solver, targets[k],
-                                 T0[k] if warm else np.full(8, 0.3),
-                                 states[k] if warm else None), max(1, repeats // 2))
-                   for k in range(n)]
-            record(name, [t for t, _ in res], [o[1] for _, o in res],
-                   [InverseStatus.OK if o[0] <= 0.05 else InverseStatus.NOT_CONVERGED
-                    for _, o in res], [o[0] for _, o in res])
+        for name, warm in (
+            ("scipy least_squares, warm", True),
+            ("scipy least_squares, cold", False),
+        ):
+            res = [
+                _best(
+                    partial(
+                        _scipy_inverse,
+                        solver,
+                        targets[k],
+                        T0[k] if warm else np.full(8, 0.3),
+                        states[k] if warm else None,
+                    ),
+                    max(1, repeats // 2),
+                )
+                for k in range(n)
+            ]
+            record(
+                name,
+                [t for t, _ in res],
+                [o[1] for _, o in res],
+                [InverseStatus.OK if o[0] <= 0.05 else InverseStatus.NOT_CONVERGED for _, o in res],
+                [o[0] for _, o in res],
+            )
     T = np.array([3.0, 1.0, 0.5, 0.5, 0.5, 0.5, 1.0, 0.0])
     tj, _ = _best(lambda: solver.jacobian(T), repeats)
     state = solver.solve(T)
     ts, _ = _best(lambda: solver.solve(T + 0.01, x0=state), repeats)
     rows["Solver.jacobian (17 cases)"] = {"median_ms": 1e3 * tj}
     rows["Solver.solve, warm"] = {"median_ms": 1e3 * ts}
-    return {"robot": robot, "cpu": platform.processor() or platform.machine(),
-            "load": os.getloadavg(), "rows": rows}
+    return {
+        "robot": robot,
+        "cpu": platform.processor() or platform.machine(),
+        "load": os.getloadavg(),
+        "rows": rows,
+    }
 
 
 def main() -> None:  # pragma: no cover - a measurement, not a test
     import sys
 
     out = measure_inverse(sys.argv[1] if len(sys.argv) > 1 else "dual")
-    print(f"robot {out['robot']}, CPU {out['cpu']}, load average "
-          f"{', '.join(f'{v:.1f}' for v in out['load'])}")
+    print(
+        f"robot {out['robot']}, CPU {out['cpu']}, load average "
+        f"{', '.join(f'{v:.1f}' for v in out['load'])}"
+    )
     print("| scenario | median CPU time [ms] | mean solves | met (0.05 mm) | max error [mm] |")
     print("|---|---|---|---|---|")
     for name, r in out["rows"].items():
         if "n" in r:
-            print(f"| {name} | {r['median_ms']:.2f} | {r['mean_solves']:.1f} | "
-                  f"{r['ok']} of {r['n']} | {r['max_error_mm']:.3f} |")
+            print(
+                f"| {name} | {r['median_ms']:.2f} | {r['mean_solves']:.1f} | "
+                f"{r['ok']} of {r['n']} | {r['max_error_mm']:.3f} |"
+            )
         else:
             print(f"| {name} | {r['median_ms']:.3f} | | | |")
     print(f"load average at the end: {', '.join(f'{v:.1f}' for v in os.getloadavg())}")

@@ -9,5 +9,11 @@
 from ccrobot.control.inverse_statics import DEFAULT_LIMIT, DEFAULT_PRETENSION, inverse
 from ccrobot.control.result import INVERSE_REASONS, InverseResult, InverseStatus
 
-__all__ = ["DEFAULT_LIMIT", "DEFAULT_PRETENSION", "INVERSE_REASONS", "InverseResult",
-           "InverseStatus", "inverse"]
+__all__ = [
+    "DEFAULT_LIMIT",
+    "DEFAULT_PRETENSION",
+    "INVERSE_REASONS",
+    "InverseResult",
+    "InverseStatus",
+    "inverse",
+]

@@ -42,8 +42,11 @@ START_RADIUS = 2.0
 _BUDGET = 2.0**30
 
 # the status codes as plain ints (an IntEnum member lookup costs a microsecond each)
-OK, UNREACHABLE, STRAIN_LIMIT = (int(InverseStatus.OK), int(InverseStatus.UNREACHABLE),
-                                 int(InverseStatus.STRAIN_LIMIT))
+OK, UNREACHABLE, STRAIN_LIMIT = (
+    int(InverseStatus.OK),
+    int(InverseStatus.UNREACHABLE),
+    int(InverseStatus.STRAIN_LIMIT),
+)
 NOT_CONVERGED, SOLVE_FAILED = int(InverseStatus.NOT_CONVERGED), int(InverseStatus.SOLVE_FAILED)
 
 _copies: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
@@ -58,7 +61,8 @@ def solver_copies(solver):
         make = type(solver)
         pair = _copies[solver] = (
             make(solver.robot, **solver.options, memory_budget=_BUDGET),
-            make(solver.robot, **solver.options, full_output=False, memory_budget=_BUDGET))
+            make(solver.robot, **solver.options, full_output=False, memory_budget=_BUDGET),
+        )
     return pair
 
 
@@ -67,8 +71,10 @@ def vee_log(R: np.ndarray) -> np.ndarray:
     (angle in [0, pi))."""
     c = np.clip((R[..., 0, 0] + R[..., 1, 1] + R[..., 2, 2] - 1.0) / 2.0, -1.0, 1.0)
     ang = np.arccos(c)
-    v = np.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0],
-                  R[..., 1, 0] - R[..., 0, 1]], axis=-1)
+    v = np.stack(
+        [R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]],
+        axis=-1,
+    )
     s = np.sin(ang)
     k = np.where(s > 1e-9, ang / (2.0 * np.where(s > 1e-9, s, 1.0)), 0.5)
     return v * k[..., None]
@@ -90,8 +96,9 @@ def antagonistic_pairs(robot) -> np.ndarray:
     return out
 
 
-def cotension_bounds(x: np.ndarray, T: np.ndarray, pairs: np.ndarray, lo: np.ndarray,
-                     lb: np.ndarray, ub: np.ndarray) -> np.ndarray | None:
+def cotension_bounds(
+    x: np.ndarray, T: np.ndarray, pairs: np.ndarray, lo: np.ndarray, lb: np.ndarray, ub: np.ndarray
+) -> np.ndarray | None:
     """Upper bounds (8,) that keep the co-tension of every antagonistic pair (the tension both
     cables carry above their floor, min(x_a - lo_a, x_b - lo_b)) at most that of the iterate T
     (8,), for a step x (8,) that raised it: the cable of such a pair that ``x`` loads less
@@ -116,8 +123,7 @@ class Problem:
     position axis; ``wp`` (3,) residual units per metre, ``wr`` per radian.
     """
 
-    def __init__(self, solver, p, R, lo, hi, strain_limit, tol_mm, tol_deg, memory,
-                 mask=None):
+    def __init__(self, solver, p, R, lo, hi, strain_limit, tol_mm, tol_deg, memory, mask=None):
         self.solver = solver
         self.full, self.light = solver_copies(solver)
         self.p, self.R = p, R
@@ -133,10 +139,16 @@ class Problem:
         """Full-output solves of targets ``idx`` at tensions T (k, 8) from states x0."""
         mem = None if self.memory is None else self.memory[idx]
         if T.shape[0] == 1:  # one case: the solver's single path, result of shape ()
-            res = self.solver.solve(T[0], previous=None if mem is None else mem[0],
-                                    x0=None if x0 is None else x0[0])
-            return res, res.tip_pose[None], res.state[None], np.atleast_1d(res.converged), \
-                np.max(res.peak_strain, axis=-1, keepdims=True)
+            res = self.solver.solve(
+                T[0], previous=None if mem is None else mem[0], x0=None if x0 is None else x0[0]
+            )
+            return (
+                res,
+                res.tip_pose[None],
+                res.state[None],
+                np.atleast_1d(res.converged),
+                np.max(res.peak_strain, axis=-1, keepdims=True),
+            )
         res = self.full.solve(T, previous=mem, x0=x0)
         return res, res.tip_pose, res.state, res.converged, np.max(res.peak_strain, axis=-1)
 
@@ -156,12 +168,14 @@ class Problem:
         Tp = np.repeat(T[:, None, :], N_CABLES, axis=1)
         Tp[:, np.arange(N_CABLES), np.arange(N_CABLES)] += JACOBIAN_STEP
         x0 = np.repeat(state[:, None], N_CABLES, axis=1)
-        mem = None if self.memory is None else np.repeat(self.memory[idx][:, None],
-                                                         N_CABLES, axis=1)
-        rp = self.light.solve(Tp.reshape(k * N_CABLES, N_CABLES),
-                              previous=None if mem is None else mem.reshape(
-                                  k * N_CABLES, *mem.shape[2:]),
-                              x0=x0.reshape(k * N_CABLES, *x0.shape[2:]))
+        mem = (
+            None if self.memory is None else np.repeat(self.memory[idx][:, None], N_CABLES, axis=1)
+        )
+        rp = self.light.solve(
+            Tp.reshape(k * N_CABLES, N_CABLES),
+            previous=None if mem is None else mem.reshape(k * N_CABLES, *mem.shape[2:]),
+            x0=x0.reshape(k * N_CABLES, *x0.shape[2:]),
+        )
         P = rp.tip_pose.reshape(k, N_CABLES, 4, 4)
         dp = (P[..., :3, 3] - tip_pose[:, None, :3, 3]) * (self.wp / JACOBIAN_STEP)
         J = np.swapaxes(dp, -1, -2)
@@ -176,7 +190,8 @@ class Problem:
         if self.m == 3:
             return np.einsum("ki,ki->k", r, r) <= 1.0
         return (np.einsum("ki,ki->k", r[:, :3], r[:, :3]) <= 1.0) & (
-            np.einsum("ki,ki->k", r[:, 3:], r[:, 3:]) <= 1.0)
+            np.einsum("ki,ki->k", r[:, 3:], r[:, 3:]) <= 1.0
+        )
 
 
 def _model_fall(A, r, T, x, phi, lam, lo) -> float:
@@ -185,8 +200,7 @@ def _model_fall(A, r, T, x, phi, lam, lo) -> float:
     return phi - 0.5 * (rl @ rl + lam * np.sum((x - lo) ** 2))
 
 
-def iterate(prob: Problem, T: np.ndarray, state, max_iter: int, lam: float, start=None,
-            jac=None):
+def iterate(prob: Problem, T: np.ndarray, state, max_iter: int, lam: float, start=None, jac=None):
     """Run the iteration from tensions T (B, 8) (and states (B, N, 3) or None); returns
     (T, states, status, iterations, solves, the last accepted result when B == 1 else None,
     the last Jacobian estimate (B, m, 8) in tolerance units per newton).
@@ -237,8 +251,7 @@ def iterate(prob: Problem, T: np.ndarray, state, max_iter: int, lam: float, star
         oldest = history[(it + 1) % (STALL_ITERATIONS + 1), act]
         stalled = act[oldest - phi[act] < STALL_FALL * oldest]
         for b in stalled:  # phi fell < STALL_FALL over the last STALL_ITERATIONS iterations
-            status[b] = (STRAIN_LIMIT if strain_recent[:, b].any()
-                         else UNREACHABLE)
+            status[b] = STRAIN_LIMIT if strain_recent[:, b].any() else UNREACHABLE
         act = act[status[act] < 0]
         if act.size == 0:
             continue
@@ -277,8 +290,7 @@ def iterate(prob: Problem, T: np.ndarray, state, max_iter: int, lam: float, star
         stationary = (np.abs(dT).max(axis=1) < MIN_STEP) | (pred <= 1e-12 * (1.0 + phi[act]))
         for b in act[stationary]:
             if fresh[b]:
-                status[b] = (STRAIN_LIMIT if strain_hit[b]
-                             else UNREACHABLE)
+                status[b] = STRAIN_LIMIT if strain_hit[b] else UNREACHABLE
             else:
                 have[b] = False  # stationary on a Broyden Jacobian: refresh it first
         act, dT, pred = act[~stationary], dT[~stationary], pred[~stationary]
@@ -315,8 +327,7 @@ def iterate(prob: Problem, T: np.ndarray, state, max_iter: int, lam: float, star
                 if not fresh[b]:
                     have[b] = False  # a rejected Broyden step: refresh the Jacobian
             if radius[b] < MIN_STEP:
-                status[b] = (STRAIN_LIMIT if strain_hit[b]
-                             else UNREACHABLE)
+                status[b] = STRAIN_LIMIT if strain_hit[b] else UNREACHABLE
     met = prob.met(r)
     open_ = status < 0
     status[open_ & met] = OK

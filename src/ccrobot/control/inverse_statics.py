@@ -49,15 +49,25 @@ def _per_cable(name: str, value: Any) -> np.ndarray:
     return np.broadcast_to(a, (N_CABLES,)).astype(float)
 
 
-def _check(solver, target_position, target_rotation, pretension, limits, strain_limit,
-           tol_mm, tol_deg, max_iter):
+def _check(
+    solver,
+    target_position,
+    target_rotation,
+    pretension,
+    limits,
+    strain_limit,
+    tol_mm,
+    tol_deg,
+    max_iter,
+):
     if not isinstance(solver, Solver):
         raise ValueError(f"solver = {solver!r}: must be a ccrobot.Solver")
     try:
         p = np.asarray(target_position, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(f"target_position = {target_position!r}: must be numbers (..., 3) "
-                         "[m]") from None
+        raise ValueError(
+            f"target_position = {target_position!r}: must be numbers (..., 3) [m]"
+        ) from None
     if p.ndim < 1 or p.shape[-1] != 3:
         raise ValueError(f"target_position has shape {p.shape}: must be (..., 3) [m]")
     if not np.all(np.isfinite(p)):
@@ -66,21 +76,23 @@ def _check(solver, target_position, target_rotation, pretension, limits, strain_
     if target_rotation is not None:
         R = np.asarray(target_rotation, dtype=float)
         if R.shape[-2:] != (3, 3) or R.shape[:-2] not in ((), p.shape[:-1]):
-            raise ValueError(f"target_rotation has shape {R.shape}: must be (3, 3) or "
-                             f"{(*p.shape[:-1], 3, 3)}")
+            raise ValueError(
+                f"target_rotation has shape {R.shape}: must be (3, 3) or {(*p.shape[:-1], 3, 3)}"
+            )
         if not np.all(np.isfinite(R)):
             raise ValueError("target_rotation contains NaN or inf")
         orth = np.abs(R @ np.swapaxes(R, -1, -2) - np.eye(3)).max()
         if orth > 1e-6 or np.any(np.linalg.det(R) < 0):
-            raise ValueError(f"target_rotation is not a rotation matrix (|R R^T - I| = "
-                             f"{orth:.2g}, allowed 1e-6; det must be +1)")
+            raise ValueError(
+                f"target_rotation is not a rotation matrix (|R R^T - I| = "
+                f"{orth:.2g}, allowed 1e-6; det must be +1)"
+            )
         R = np.broadcast_to(R, (*p.shape[:-1], 3, 3))
     lo = _per_cable("pretension", pretension)
     hi = _per_cable("limits", limits)
     if np.any(hi <= lo):
         a = int(np.argmax(hi <= lo))
-        raise ValueError(f"limits[C{a + 1}] = {hi[a]:g} N: must exceed the pretension "
-                         f"{lo[a]:g} N")
+        raise ValueError(f"limits[C{a + 1}] = {hi[a]:g} N: must exceed the pretension {lo[a]:g} N")
     if strain_limit is None:
         strain_limit = solver.robot.material.strain_limit
     if not (isinstance(strain_limit, numbers.Real) and 0 < strain_limit <= 1):
@@ -88,18 +100,32 @@ def _check(solver, target_position, target_rotation, pretension, limits, strain_
     for name, v, top in (("tol_mm", tol_mm, 100.0), ("tol_deg", tol_deg, 90.0)):
         if not (isinstance(v, numbers.Real) and 0 < v <= top):
             raise ValueError(f"{name} = {v!r}: must be in (0, {top:g}]")
-    if isinstance(max_iter, bool) or not isinstance(max_iter, numbers.Integral) or not (
-            1 <= max_iter <= 1000):
+    if (
+        isinstance(max_iter, bool)
+        or not isinstance(max_iter, numbers.Integral)
+        or not (1 <= max_iter <= 1000)
+    ):
         raise ValueError(f"max_iter = {max_iter!r}: must be an integer in [1, 1000]")
     return p, R, lo, hi, float(strain_limit)
 
 
-def inverse(solver: Solver, target_position: Any, *, target_rotation: Any = None,
-            previous: StaticsResult | None = None, x0_tensions: Any = None,
-            pretension: Any = DEFAULT_PRETENSION, limits: Any = DEFAULT_LIMIT,
-            strain_limit: float | None = None, tol_mm: float = 0.05, tol_deg: float = 0.1,
-            max_iter: int = 40, effort_weight: float = 1e-2,
-            jacobian: Any = None, axes: str = "xyz") -> InverseResult:
+def inverse(
+    solver: Solver,
+    target_position: Any,
+    *,
+    target_rotation: Any = None,
+    previous: StaticsResult | None = None,
+    x0_tensions: Any = None,
+    pretension: Any = DEFAULT_PRETENSION,
+    limits: Any = DEFAULT_LIMIT,
+    strain_limit: float | None = None,
+    tol_mm: float = 0.05,
+    tol_deg: float = 0.1,
+    max_iter: int = 40,
+    effort_weight: float = 1e-2,
+    jacobian: Any = None,
+    axes: str = "xyz",
+) -> InverseResult:
     """Tensions that put the tip at ``target_position`` (and ``target_rotation``).
 
     Parameters
@@ -147,8 +173,17 @@ def inverse(solver: Solver, target_position: Any, *, target_rotation: Any = None
         Never raises for a target that is not met: ``status`` and ``reason`` say why
         (UNREACHABLE and STRAIN_LIMIT return the nearest pose found).
     """
-    p, R, lo, hi, eps = _check(solver, target_position, target_rotation, pretension, limits,
-                               strain_limit, tol_mm, tol_deg, max_iter)
+    p, R, lo, hi, eps = _check(
+        solver,
+        target_position,
+        target_rotation,
+        pretension,
+        limits,
+        strain_limit,
+        tol_mm,
+        tol_deg,
+        max_iter,
+    )
     if not (isinstance(effort_weight, numbers.Real) and 0 < effort_weight < 1):
         raise ValueError(f"effort_weight = {effort_weight!r}: must be in (0, 1)")
     batch = p.shape[:-1]
@@ -164,36 +199,52 @@ def inverse(solver: Solver, target_position: Any, *, target_rotation: Any = None
         try:
             T = np.broadcast_to(t, (*batch, N_CABLES)).reshape(B, N_CABLES)
         except ValueError:
-            raise ValueError(f"x0_tensions has shape {t.shape}: must broadcast to "
-                             f"{(*batch, N_CABLES)}") from None
+            raise ValueError(
+                f"x0_tensions has shape {t.shape}: must broadcast to {(*batch, N_CABLES)}"
+            ) from None
         T = np.clip(T, lo, hi)
     n, J1 = solver.n_beams, solver.model.node_ring.shape[1] - 1
     memory = state = None
     if previous is not None:
         if not isinstance(previous, StaticsResult) or previous.span_tensions is None:
-            raise ValueError("previous must be a StaticsResult solved with full_output=True "
-                             "(its span_tensions are the friction memory)")
+            raise ValueError(
+                "previous must be a StaticsResult solved with full_output=True "
+                "(its span_tensions are the friction memory)"
+            )
         try:
-            memory = np.broadcast_to(previous.span_tensions, (*batch, N_CABLES, J1)).reshape(
-                B, N_CABLES, J1).copy()
+            memory = (
+                np.broadcast_to(previous.span_tensions, (*batch, N_CABLES, J1))
+                .reshape(B, N_CABLES, J1)
+                .copy()
+            )
             state = np.broadcast_to(previous.state, (*batch, n, 3)).reshape(B, n, 3).copy()
         except ValueError:
-            raise ValueError(f"previous has batch shape {previous.status.shape}: must "
-                             f"broadcast to the targets' {batch}") from None
-    if not isinstance(axes, str) or not axes or set(axes) - set("xyz") or len(set(axes)) != len(
-            axes):
+            raise ValueError(
+                f"previous has batch shape {previous.status.shape}: must "
+                f"broadcast to the targets' {batch}"
+            ) from None
+    if (
+        not isinstance(axes, str)
+        or not axes
+        or set(axes) - set("xyz")
+        or len(set(axes)) != len(axes)
+    ):
         raise ValueError(f"axes = {axes!r}: must name each of x, y, z at most once (e.g. 'xy')")
     mask = np.array([c in axes for c in "xyz"], dtype=float)
     prob = Problem(solver, pf, Rf, lo, hi, eps, tol_mm, tol_deg, memory, mask)
     start = None
-    if previous is not None and x0_tensions is not None and np.array_equal(
-            T, np.broadcast_to(np.asarray(x0_tensions, dtype=float), T.shape)):
+    if (
+        previous is not None
+        and x0_tensions is not None
+        and np.array_equal(T, np.broadcast_to(np.asarray(x0_tensions, dtype=float), T.shape))
+    ):
         tip = np.broadcast_to(previous.tip_pose, (*batch, 4, 4)).reshape(B, 4, 4).copy()
         conv = np.broadcast_to(previous.converged, batch).reshape(B).copy()
         start = (previous if batch == () else None, tip, state, conv)
     jac = _scaled_jacobian(jacobian, prob, batch)
-    T, states, status, iters, solves, last, Jac = iterate(prob, T, state, max_iter,
-                                                          effort_weight, start, jac)
+    T, states, status, iters, solves, last, Jac = iterate(
+        prob, T, state, max_iter, effort_weight, start, jac
+    )
     scale = np.concatenate([prob.wp, np.full(prob.m - 3, prob.wr)])[:, None]
     J_si = np.divide(Jac, scale, out=np.zeros_like(Jac), where=scale > 0)
     return _finish(prob, T, states, status, iters, solves, batch, last, J_si)
@@ -211,8 +262,9 @@ def _scaled_jacobian(jacobian, prob, batch) -> np.ndarray | None:
     try:
         J = np.broadcast_to(J, (*batch, prob.m, N_CABLES)).reshape(-1, prob.m, N_CABLES)
     except ValueError:
-        raise ValueError(f"jacobian has shape {np.shape(J)}: must broadcast to "
-                         f"{(*batch, prob.m, N_CABLES)}") from None
+        raise ValueError(
+            f"jacobian has shape {np.shape(J)}: must broadcast to {(*batch, prob.m, N_CABLES)}"
+        ) from None
     if not np.all(np.isfinite(J)):
         raise ValueError("jacobian contains NaN or inf (an invalid Jacobian: check its valid)")
     scale = np.concatenate([prob.wp, np.full(prob.m - 3, prob.wr)])
@@ -225,10 +277,13 @@ def _finish(prob, T, states, status, iters, solves, batch, last, Jac) -> Inverse
     if batch == () and last is not None:
         final = last
     else:
-        final = prob.full.solve(T.reshape(*batch, N_CABLES),
-                                previous=None if prob.memory is None else
-                                prob.memory.reshape(*batch, *prob.memory.shape[1:]),
-                                x0=states.reshape(*batch, *states.shape[1:]))
+        final = prob.full.solve(
+            T.reshape(*batch, N_CABLES),
+            previous=None
+            if prob.memory is None
+            else prob.memory.reshape(*batch, *prob.memory.shape[1:]),
+            x0=states.reshape(*batch, *states.shape[1:]),
+        )
         solves = solves + 1
     flat_tip = final.tip_pose.reshape(-1, 4, 4)
     tip = flat_tip[:, :3, 3]
@@ -240,11 +295,19 @@ def _finish(prob, T, states, status, iters, solves, batch, last, Jac) -> Inverse
         rot = np.degrees(np.linalg.norm(w, axis=1))
     status = status.astype(np.int64)
     reasons = np.array([INVERSE_REASONS[InverseStatus(s)] for s in status], dtype=object)
+
     def shape(a):
         return a.reshape((*batch, *a.shape[1:]))
 
     return InverseResult(
-        tensions=shape(T), tip_position=shape(tip), error_mm=shape(err),
-        rotation_error_deg=shape(rot), status=shape(status),
-        reason=str(reasons[0]) if batch == () else shape(reasons), result=final,
-        iterations=shape(iters), solves=shape(solves), jacobian=shape(Jac))
+        tensions=shape(T),
+        tip_position=shape(tip),
+        error_mm=shape(err),
+        rotation_error_deg=shape(rot),
+        status=shape(status),
+        reason=str(reasons[0]) if batch == () else shape(reasons),
+        result=final,
+        iterations=shape(iters),
+        solves=shape(solves),
+        jacobian=shape(Jac),
+    )

@@ -37,13 +37,13 @@ class InverseStatus(IntEnum):
 INVERSE_REASONS = {
     InverseStatus.OK: "the tip is within the tolerance of the target",
     InverseStatus.UNREACHABLE: "the target lies outside the workspace of the tension limits: "
-                               "the nearest reachable pose is returned",
+    "the nearest reachable pose is returned",
     InverseStatus.STRAIN_LIMIT: "the strain limit stops the tip short of the target: the "
-                                "nearest pose within the limit is returned",
+    "nearest pose within the limit is returned",
     InverseStatus.NOT_CONVERGED: "the iteration budget (max_iter) ran out before the "
-                                 "tolerance, with the error still falling",
+    "tolerance, with the error still falling",
     InverseStatus.SOLVE_FAILED: "the forward model found no equilibrium at the start (see "
-                                "result.status)",
+    "result.status)",
 }
 
 

@@ -88,8 +88,9 @@ def tight_solver(solver):
         opts = dict(solver.options)
         opts["tol"] = min(JACOBIAN_TOL, opts["tol"])
         opts["max_iter"] = max(opts["max_iter"], 500)
-        tight = type(solver)(solver.robot, **opts, full_output=True,
-                             memory_budget=solver.memory_budget)
+        tight = type(solver)(
+            solver.robot, **opts, full_output=True, memory_budget=solver.memory_budget
+        )
         _tight[solver] = tight
     return tight
 
@@ -112,9 +113,14 @@ def _stack_contacts(contacts, batch: tuple, k: int) -> list[Contact]:
         if np.ndim(c.s) == 0 and np.ndim(c.theta) == 0 and np.shape(c.force) == (3,):
             out.append(c)  # the same load in every case: broadcast by the solver
             continue
-        out.append(Contact(force=_stack(c.force, batch, k, (3,)),
-                           s=_stack(c.s, batch, k, ()), theta=_stack(c.theta, batch, k, ()),
-                           radius=c.radius))
+        out.append(
+            Contact(
+                force=_stack(c.force, batch, k, (3,)),
+                s=_stack(c.s, batch, k, ()),
+                theta=_stack(c.theta, batch, k, ()),
+                radius=c.radius,
+            )
+        )
     return out
 
 
@@ -122,15 +128,29 @@ def _omega(R_plus: np.ndarray, R_minus: np.ndarray, R0: np.ndarray, two_h: float
     """Spatial angular velocity (..., 3) from rotations at +h and -h about R0: the vee of the
     skew part of (R+ - R-) R0^T / 2h."""
     W = np.einsum("...ij,...kj->...ik", R_plus - R_minus, R0) / two_h
-    return 0.5 * np.stack([W[..., 2, 1] - W[..., 1, 2], W[..., 0, 2] - W[..., 2, 0],
-                           W[..., 1, 0] - W[..., 0, 1]], axis=-1)
+    return 0.5 * np.stack(
+        [W[..., 2, 1] - W[..., 1, 2], W[..., 0, 2] - W[..., 2, 0], W[..., 1, 0] - W[..., 0, 1]],
+        axis=-1,
+    )
 
 
-def jacobian(solver, tensions: Any, *, previous: Any = None, contacts=None,
-             tip_force: Any = None, backbone: bool = False, contact_s: float | None = None,
-             contact_theta: float = 0.0, contact_radius: float | None = None,
-             unloading: Any = False, x0: Any = None, step: float = TENSION_STEP,
-             force_step: float = FORCE_STEP, direction: str = "central") -> Jacobian:
+def jacobian(
+    solver,
+    tensions: Any,
+    *,
+    previous: Any = None,
+    contacts=None,
+    tip_force: Any = None,
+    backbone: bool = False,
+    contact_s: float | None = None,
+    contact_theta: float = 0.0,
+    contact_radius: float | None = None,
+    unloading: Any = False,
+    x0: Any = None,
+    step: float = TENSION_STEP,
+    force_step: float = FORCE_STEP,
+    direction: str = "central",
+) -> Jacobian:
     """Jacobians of the tip pose (and optionally the backbone points and the tip w.r.t. a
     contact force) w.r.t. the eight cable tensions at the solved state of ``tensions``.
 
@@ -178,8 +198,7 @@ def jacobian(solver, tensions: Any, *, previous: Any = None, contacts=None,
     quotient there is a mix of the two one-sided derivatives.
     """
     if direction not in ("central", "increase", "decrease"):
-        raise ValueError(f"direction = {direction!r}: must be 'central', 'increase' or "
-                         "'decrease'")
+        raise ValueError(f"direction = {direction!r}: must be 'central', 'increase' or 'decrease'")
     for name, v in (("step", step), ("force_step", force_step)):
         if not (is_number(v) and 0 < v <= 1.0):
             raise ValueError(f"{name} = {v!r}: must be a number in (0, 1] N")
@@ -188,8 +207,9 @@ def jacobian(solver, tensions: Any, *, previous: Any = None, contacts=None,
     t = validate_tensions(tensions)
     batch = t.shape[:-1]
     tight = tight_solver(solver)
-    centre = tight.solve(t, previous=previous, contacts=contacts, tip_force=tip_force,
-                         unloading=unloading, x0=x0)
+    centre = tight.solve(
+        t, previous=previous, contacts=contacts, tip_force=tip_force, unloading=unloading, x0=x0
+    )
     n_f = 0 if contact_s is None else 6
     K = 1 + 2 * N_CABLES + n_f
     # the stencil: case 0 the centre; cases 1 + 2a and 2 + 2a those of cable a at T + o1 and
@@ -197,47 +217,54 @@ def jacobian(solver, tensions: Any, *, previous: Any = None, contacts=None,
     h = float(step)
     no_column = np.zeros(t.shape, dtype=bool)
     if direction == "central":
-        fwd = t < h                                               # (..., 8): no T - h < 0
+        fwd = t < h  # (..., 8): no T - h < 0
         o1, o2 = np.full(t.shape, h), np.where(fwd, 2 * h, -h)
         coef = np.where(fwd[..., None], [-3.0, 4.0, -1.0], [0.0, 1.0, -1.0])
     elif direction == "increase":
         o1, o2 = np.full(t.shape, h), np.full(t.shape, 2 * h)
         coef = np.broadcast_to(np.array([-3.0, 4.0, -1.0]), (*t.shape, 3))
     else:
-        no_column = t < 2 * h                                     # cannot pay out below 0 N
+        no_column = t < 2 * h  # cannot pay out below 0 N
         o1, o2 = np.where(no_column, h, -h), np.where(no_column, 2 * h, -2 * h)
         coef = np.broadcast_to(np.array([3.0, -4.0, 1.0]), (*t.shape, 3))
-    tk = np.repeat(t[..., None, :], K, axis=-2).copy()            # (..., K, 8)
+    tk = np.repeat(t[..., None, :], K, axis=-2).copy()  # (..., K, 8)
     a = np.arange(N_CABLES)
     tk[..., 1 + 2 * a, a] += o1
     tk[..., 2 + 2 * a, a] += o2
     items = _stack_contacts(contacts, batch, K)
     if contact_s is not None:
         if len(items) >= 4:
-            raise ValueError(f"contacts: {len(items)} given; at most 3 with contact_s (the "
-                             "solver takes 4 contacts)")
+            raise ValueError(
+                f"contacts: {len(items)} given; at most 3 with contact_s (the "
+                "solver takes 4 contacts)"
+            )
         F = np.zeros((*batch, K, 3))
         j = np.arange(3)
         F[..., 1 + 2 * N_CABLES + 2 * j, j] = force_step
         F[..., 2 + 2 * N_CABLES + 2 * j, j] = -force_step
-        items.append(Contact(force=F, s=float(contact_s), theta=float(contact_theta),
-                             radius=contact_radius))
+        items.append(
+            Contact(force=F, s=float(contact_s), theta=float(contact_theta), radius=contact_radius)
+        )
     prev = previous
     if previous is not None:
         span = previous.span_tensions if isinstance(previous, StaticsResult) else previous
         if span is None:
-            raise ValueError("previous was solved with full_output=False: it has no "
-                             "span_tensions, which friction with memory needs")
+            raise ValueError(
+                "previous was solved with full_output=False: it has no "
+                "span_tensions, which friction with memory needs"
+            )
         span = np.asarray(span, dtype=float)
         prev = _stack(span, batch, K, span.shape[-2:])
-    unl = unloading if isinstance(unloading, bool | np.bool_) else np.broadcast_to(
-        np.asarray(unloading)[..., None], (*batch, K))
+    unl = (
+        unloading
+        if isinstance(unloading, bool | np.bool_)
+        else np.broadcast_to(np.asarray(unloading)[..., None], (*batch, K))
+    )
     tf = None if tip_force is None else _stack(tip_force, batch, K, (3,))
     x = np.broadcast_to(centre.state[..., None, :, :], (*batch, K, *centre.state.shape[-2:]))
-    res = tight.solve(tk, previous=prev, contacts=items or None, tip_force=tf, unloading=unl,
-                      x0=x)
+    res = tight.solve(tk, previous=prev, contacts=items or None, tip_force=tf, unloading=unl, x0=x)
     ok = np.all(res.converged, axis=-1) & centre.converged
-    p = res.tip_position                                          # (..., K, 3)
+    p = res.tip_position  # (..., K, 3)
     R = res.tip_pose[..., :3, :3]
     R0 = centre.tip_pose[..., None, :3, :3]
 
@@ -252,13 +279,13 @@ def jacobian(solver, tensions: Any, *, previous: Any = None, contacts=None,
         return (c0 * np.expand_dims(f0, ax) + c1 * f1 + c2 * f2) / (2 * h)
 
     J_p = np.swapaxes(diff(centre.tip_position, p), -1, -2)
-    dR = diff(centre.tip_pose[..., :3, :3], R)                   # (..., 8, 3, 3)
+    dR = diff(centre.tip_pose[..., :3, :3], R)  # (..., 8, 3, 3)
     J_r = np.swapaxes(_omega(dR, np.zeros_like(dR), R0, 1.0), -1, -2)
     J_l = np.swapaxes(diff(centre.cable_lengths, res.cable_lengths), -1, -2)
     J_b = None
     if backbone:
         dq = diff(centre.T_base_beam_tip[..., :3, 3], res.T_base_beam_tip[..., :3, 3])
-        J_b = np.moveaxis(dq, -3, -1)                             # (..., P, 3, 8)
+        J_b = np.moveaxis(dq, -3, -1)  # (..., P, 3, 8)
     if no_column.any():
         for arr in (J_p, J_r, J_l) + (() if J_b is None else (J_b,)):
             arr[np.broadcast_to(no_column[..., None, :], arr.shape)] = np.nan
@@ -267,12 +294,19 @@ def jacobian(solver, tensions: Any, *, previous: Any = None, contacts=None,
         j = np.arange(3)
         i_p, i_m = 1 + 2 * N_CABLES + 2 * j, 2 + 2 * N_CABLES + 2 * j
         J_c = np.swapaxes((p[..., i_p, :] - p[..., i_m, :]) / (2 * force_step), -1, -2)
-        J_rc = np.swapaxes(_omega(R[..., i_p, :, :], R[..., i_m, :, :], R0, 2 * force_step),
-                           -1, -2)
+        J_rc = np.swapaxes(_omega(R[..., i_p, :, :], R[..., i_m, :, :], R0, 2 * force_step), -1, -2)
     bad = ~ok
     if np.any(bad):
         for arr in (J_p, J_r, J_l, J_b, J_c, J_rc):
             if arr is not None:
                 arr[bad] = np.nan
-    return Jacobian(tip_position=J_p, tip_rotation=J_r, backbone=J_b, contact=J_c,
-                    tip_rotation_contact=J_rc, cable_length=J_l, result=centre, valid=ok)
+    return Jacobian(
+        tip_position=J_p,
+        tip_rotation=J_r,
+        backbone=J_b,
+        contact=J_c,
+        tip_rotation_contact=J_rc,
+        cable_length=J_l,
+        result=centre,
+        valid=ok,
+    )
