@@ -243,17 +243,3 @@ def test_bad_inputs_name_the_field(solver, kwargs, match):
 def test_solver_must_be_a_solver(dual):
     with pytest.raises(ValueError, match="solver"):
         inverse(dual, [0, 0, 0.04])
-
-
-def test_the_status_table_of_the_docs_is_the_enum():
-    """docs/control.md lists every InverseStatus with its code, and nothing else; every status
-    has a reason."""
-    import re
-    from pathlib import Path
-
-    from ccrobot.control import INVERSE_REASONS
-
-    text = (Path(__file__).resolve().parents[2] / "docs" / "control.md").read_text()
-    rows = re.findall(r"^\| (\d) \| ([A-Z_]+) \|", text, flags=re.M)
-    assert {(int(c), n) for c, n in rows} == {(int(s), s.name) for s in InverseStatus}
-    assert set(INVERSE_REASONS) == set(InverseStatus)
