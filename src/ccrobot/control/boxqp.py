@@ -6,11 +6,100 @@ Numerical Optimization, algorithm 16.3): from a feasible point, solve on the fre
 step to the first bound met and fix it, or release the fixed variable whose multiplier has the
 wrong sign. The objective never rises; a variable with lo == hi stays fixed; at most ``4 n +
 10`` passes (each one solve on the free variables).
+
+Compiled (numba): the QP runs about three times per inverse-statics iteration, and a numpy
+``linalg.solve`` on an 8 x 8 system costs more in call overhead (~10 us) than the elimination
+itself (``ccrobot.numerics.dense``).
 """
 
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
+
+from ccrobot.numerics.dense import solve_linear_in_place
+
+
+@njit(cache=True, error_model="numpy")
+def _box_qp(H, g, lo, hi, x):  # pragma: no cover - compiled; tested through solve_box_qp
+    """The minimiser into x (n,); see the module docstring."""
+    n = g.size
+    A = np.empty((n, n))
+    b = np.empty(n)
+    A[:, :] = H
+    b[:] = g
+    solve_linear_in_place(A, b, n)
+    feasible = True
+    for i in range(n):
+        if b[i] < lo[i] or b[i] > hi[i]:
+            feasible = False
+    if feasible:  # the unconstrained minimiser (the common case of a small step)
+        x[:] = b
+        return
+    pinned = np.empty(n, dtype=np.bool_)
+    fixed = np.empty(n, dtype=np.bool_)
+    for i in range(n):
+        x[i] = min(max(b[i], lo[i]), hi[i])
+        pinned[i] = hi[i] - lo[i] <= 0.0
+        fixed[i] = pinned[i] or x[i] <= lo[i] or x[i] >= hi[i]
+    xf = np.empty(n)
+    idx = np.empty(n, dtype=np.int64)
+    for _ in range(4 * n + 10):
+        m = 0
+        for i in range(n):
+            if not fixed[i]:
+                idx[m] = i
+                m += 1
+        xf[:] = x
+        if m > 0:
+            for r in range(m):
+                s = g[idx[r]]
+                for j in range(n):
+                    if fixed[j]:
+                        s -= H[idx[r], j] * x[j]
+                b[r] = s
+                for c in range(m):
+                    A[r, c] = H[idx[r], idx[c]]
+            solve_linear_in_place(A, b, m)
+            for r in range(m):
+                xf[idx[r]] = b[r]
+        # the first bound met on the way from x to xf
+        k = -1
+        t_min = np.inf
+        at_lo = False
+        for r in range(m):
+            i = idx[r]
+            d = xf[i] - x[i]
+            if xf[i] < lo[i]:
+                t = (lo[i] - x[i]) / d
+                if t < t_min:
+                    t_min, k, at_lo = t, i, True
+            elif xf[i] > hi[i]:
+                t = (hi[i] - x[i]) / d
+                if t < t_min:
+                    t_min, k, at_lo = t, i, False
+        if k >= 0:
+            t = min(max(t_min, 0.0), 1.0)
+            for i in range(n):
+                x[i] = min(max(x[i] + t * (xf[i] - x[i]), lo[i]), hi[i])
+            x[k] = lo[k] if at_lo else hi[k]
+            fixed[k] = True
+            continue
+        x[:] = xf
+        # the multipliers of the fixed bounds: release the worst wrong-signed one
+        worst = -1
+        worst_size = -1.0
+        for i in range(n):
+            if fixed[i] and not pinned[i]:
+                grad = -g[i]
+                for j in range(n):
+                    grad += H[i, j] * x[j]
+                wrong = (x[i] <= lo[i] and grad < 0.0) or (x[i] >= hi[i] and grad > 0.0)
+                if wrong and abs(grad) > worst_size:
+                    worst, worst_size = i, abs(grad)
+        if worst < 0:
+            return
+        fixed[worst] = False
 
 
 def solve_box_qp(H: np.ndarray, g: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -23,34 +112,12 @@ def solve_box_qp(H: np.ndarray, g: np.ndarray, lo: np.ndarray, hi: np.ndarray) -
     >>> solve_box_qp(np.eye(2), np.array([2.0, -1.0]), np.zeros(2), np.ones(2))
     array([1., 0.])
     """
-    x = np.linalg.solve(H, g)
-    if np.all(x >= lo) and np.all(x <= hi):
-        return x  # the unconstrained minimiser is feasible (the common case of a small step)
-    x = np.clip(x, lo, hi)
-    pinned = hi - lo <= 0.0
-    fixed = pinned | (x <= lo) | (x >= hi)
-    for _ in range(4 * g.size + 10):
-        free = ~fixed
-        xf = x.copy()
-        if free.any():
-            Hf = H[free][:, free]
-            xf[free] = np.linalg.solve(Hf, g[free] - H[free][:, fixed] @ x[fixed])
-        d = xf - x
-        block_lo = free & (xf < lo)
-        block_hi = free & (xf > hi)
-        if block_lo.any() or block_hi.any():
-            with np.errstate(divide="ignore", invalid="ignore"):
-                t = np.where(block_lo, (lo - x) / d, np.where(block_hi, (hi - x) / d, np.inf))
-            k = int(np.argmin(t))
-            x = np.clip(x + max(0.0, min(1.0, float(t[k]))) * d, lo, hi)
-            x[k] = lo[k] if block_lo[k] else hi[k]
-            fixed[k] = True
-            continue
-        x = xf
-        grad = H @ x - g  # = the multipliers of the fixed bounds (sign by side)
-        wrong = fixed & ~pinned & (((x <= lo) & (grad < 0)) | ((x >= hi) & (grad > 0)))
-        if not wrong.any():
-            return x
-        k = int(np.argmax(np.where(wrong, np.abs(grad), -1.0)))
-        fixed[k] = False
+    x = np.empty(g.size)
+    _box_qp(
+        np.ascontiguousarray(H, dtype=float),
+        np.ascontiguousarray(g, dtype=float),
+        np.ascontiguousarray(lo, dtype=float),
+        np.ascontiguousarray(hi, dtype=float),
+        x,
+    )
     return x
