@@ -220,6 +220,8 @@ def test_a_rotation_target_is_met(solver, current):
         ({"limits": 0.2}, r"limits\[C1\] = 0.2 N: must exceed the pretension 0.3 N"),
         ({"limits": [5.0] * 7}, "limits"),
         ({"pretension": -1.0}, "pretension"),
+        ({"pretension": ["a"] * 8}, "pretension"),
+        ({"tol_mm": True}, "tol_mm"),
         ({"strain_limit": 0.0}, "strain_limit"),
         ({"tol_mm": 0.0}, "tol_mm"),
         ({"max_iter": 0}, "max_iter"),

@@ -260,7 +260,10 @@ def iterate(prob: Problem, T: np.ndarray, state, max_iter: int, lam: float, star
             Jn, good = prob.jacobian(need, T[need], states[need], tip[need])
             Jac[need], have[need], fresh[need] = Jn, good, True
             solves[need] += N_CABLES
-            status[need[~good]] = SOLVE_FAILED
+            status[need[~good]] = SOLVE_FAILED  # a Jacobian column did not converge
+            act = act[status[act] < 0]
+            if act.size == 0:
+                continue
         iters[act] += 1
         dT = np.zeros((act.size, N_CABLES))
         pred = np.zeros(act.size)

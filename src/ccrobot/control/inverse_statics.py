@@ -41,7 +41,10 @@ def _per_cable(name: str, value: Any) -> np.ndarray:
         if not (math.isfinite(value) and value >= 0):
             raise ValueError(f"{name} = {value!r}: must be finite and >= 0 N")
         return np.full(N_CABLES, float(value))
-    a = np.asarray(value, dtype=float) if not isinstance(value, str) else None
+    try:
+        a = None if isinstance(value, str | bool) else np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        a = None
     if a is None or a.shape not in ((), (N_CABLES,)):
         raise ValueError(f"{name} = {value!r}: must be a number or 8 numbers (C1..C8) [N]")
     if not np.all(np.isfinite(a)) or np.any(a < 0):
@@ -95,10 +98,12 @@ def _check(
         raise ValueError(f"limits[C{a + 1}] = {hi[a]:g} N: must exceed the pretension {lo[a]:g} N")
     if strain_limit is None:
         strain_limit = solver.robot.material.strain_limit
-    if not (isinstance(strain_limit, numbers.Real) and 0 < strain_limit <= 1):
+    if isinstance(strain_limit, bool) or not (
+        isinstance(strain_limit, numbers.Real) and 0 < strain_limit <= 1
+    ):
         raise ValueError(f"strain_limit = {strain_limit!r}: must be None or in (0, 1]")
     for name, v, top in (("tol_mm", tol_mm, 100.0), ("tol_deg", tol_deg, 90.0)):
-        if not (isinstance(v, numbers.Real) and 0 < v <= top):
+        if isinstance(v, bool) or not (isinstance(v, numbers.Real) and 0 < v <= top):
             raise ValueError(f"{name} = {v!r}: must be in (0, {top:g}]")
     if (
         isinstance(max_iter, bool)
