@@ -320,3 +320,24 @@ def test_bad_inputs_name_the_field(solvers, kwargs, match):
 def test_bad_tensions_are_refused(solvers):
     with pytest.raises(ValueError, match="tensions"):
         solvers["dual"].jacobian(np.full(7, 1.0))
+
+
+def test_user_contacts_are_kept_in_every_perturbed_case(solvers):
+    """A contact given by the caller loads the state and every perturbation: the Jacobian
+    under it is that of the loaded robot (it differs from the free one) and a batch-shaped
+    contact gives each case its own load, as single calls do."""
+    solver = solvers["dual"]
+    c = ccrobot.Contact([0.0, 0.1, 0.0], s=0.03)
+    J = solver.jacobian(T_BENT, contacts=c, contact_s=0.02)
+    free = solver.jacobian(T_BENT)
+    assert _rel(J.tip_position, free.tip_position) > 1e-3
+    np.testing.assert_allclose(
+        J.result.tip_position, solver.solve(T_BENT, contacts=c).tip_position, atol=1e-9
+    )
+    forces = np.array([[0.0, 0.1, 0.0], [0.05, 0.0, 0.0]])
+    Jb = solver.jacobian(np.stack([T_BENT, T_BENT]), contacts=ccrobot.Contact(forces, s=0.03))
+    for k in range(2):
+        one = solver.jacobian(T_BENT, contacts=ccrobot.Contact(forces[k], s=0.03))
+        np.testing.assert_allclose(
+            Jb.tip_position[k], one.tip_position, rtol=0, atol=1e-7 * np.abs(one.tip_position).max()
+        )
