@@ -126,6 +126,7 @@ def measure_inverse(
     def record(name, times, solves, statuses, errors):
         rows[name] = {
             "median_ms": 1e3 * float(np.median(times)),
+            "max_ms": 1e3 * float(np.max(times)),
             "mean_solves": float(np.mean(solves)),
             "ok": int(np.sum(np.asarray(statuses) == InverseStatus.OK)),
             "n": len(times),
@@ -230,16 +231,19 @@ def main() -> None:  # pragma: no cover - a measurement, not a test
         f"robot {out['robot']}, CPU {out['cpu']}, load average "
         f"{', '.join(f'{v:.1f}' for v in out['load'])}"
     )
-    print("| scenario | median CPU time [ms] | mean solves | met (0.05 mm) | max error [mm] |")
-    print("|---|---|---|---|---|")
+    print(
+        "| scenario | median CPU time [ms] | max [ms] | mean solves | met (0.05 mm) | max error "
+        "[mm] |"
+    )
+    print("|---|---|---|---|---|---|")
     for name, r in out["rows"].items():
         if "n" in r:
             print(
-                f"| {name} | {r['median_ms']:.2f} | {r['mean_solves']:.1f} | "
+                f"| {name} | {r['median_ms']:.2f} | {r['max_ms']:.2f} | {r['mean_solves']:.2f} | "
                 f"{r['ok']} of {r['n']} | {r['max_error_mm']:.3f} |"
             )
         else:
-            print(f"| {name} | {r['median_ms']:.3f} | | | |")
+            print(f"| {name} | {r['median_ms']:.3f} | | | | |")
     print(f"load average at the end: {', '.join(f'{v:.1f}' for v in os.getloadavg())}")
 
 
