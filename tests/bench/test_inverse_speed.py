@@ -34,6 +34,15 @@ def test_table_solves_and_met_counts(table, row, solves, precision, met, n):
     assert (r["ok"], r["n"]) == (met, n)
 
 
+def test_single_solves_and_met_counts():
+    """docs/control.md: on single, 8.4 / 10.15 / 5.28 mean solves (warm, cold, circle)."""
+    rows = measure_inverse("single", repeats=1, with_scipy=False)["rows"]
+    assert rows["warm"]["mean_solves"] == pytest.approx(8.4, abs=0.05)
+    assert rows["cold"]["mean_solves"] == pytest.approx(10.15, abs=0.005)
+    assert rows["warm, carried Jacobian (circle)"]["mean_solves"] == pytest.approx(5.3, abs=0.05)
+    assert all(r["ok"] == r["n"] for r in rows.values() if "n" in r)
+
+
 def test_the_target_not_met_lies_past_the_strain_limit():
     """docs/control.md: the one warm target not met is strained past 8 % by its own tensions;
     the inverse stops at STRAIN_LIMIT 0.078 mm from it."""
