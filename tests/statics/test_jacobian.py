@@ -232,7 +232,7 @@ class TestFrictionMemory:
         solver, T, state = loaded
         inc = solver.jacobian(T, previous=state, direction="increase").tip_position[:, 0]
         load = solver.jacobian(T).tip_position[:, 0]
-        assert _rel(inc, load) < 0.005  # measured 0.0012
+        assert _rel(inc, load) < 0.005  # measured 0.00026
 
     def test_paying_out_sticks(self, loaded):
         solver, T, state = loaded
@@ -272,7 +272,7 @@ def test_one_sided_stencils_agree_with_central_where_the_model_is_smooth(solvers
     derivatives equal the central one to the stencils' truncation error."""
     J = solvers["dual"].jacobian(T_BENT + 0.5, unloading=True, direction=direction)
     Jc = solvers["dual"].jacobian(T_BENT + 0.5, unloading=True)
-    assert _rel(J.tip_position, Jc.tip_position) <= 1e-4  # measured 2e-6
+    assert _rel(J.tip_position, Jc.tip_position) <= 1e-4  # measured 4e-8
     assert _rel(J.tip_rotation, Jc.tip_rotation) <= 1e-4
 
 
