@@ -89,9 +89,10 @@ class ContactEstimator(WeightedTracking):
         16.3 is the 99.9 % point).
     release_chi2 : float
         Once a contact is called, it is held until the chi^2 falls below this (hysteresis
-        in time; default the 95 % point 7.81, or ``contact_chi2`` when lower): the unloading tail of a press, where the force
-        is a few sigma, stays a contact, while a frame of noise alone rarely crosses the
-        higher ``contact_chi2`` to start one. ``release_chi2`` = ``contact_chi2``: none.
+        in time; default the 95 % point 7.81, or ``contact_chi2`` when lower): the
+        unloading tail of a press, where the force is a few sigma, stays a contact, while a
+        frame of noise alone rarely crosses the higher ``contact_chi2`` to start one.
+        ``release_chi2`` = ``contact_chi2``: no hysteresis.
     observable_width : float
         A location is observable when its 95 % interval is narrower than this [m].
     grid : int
