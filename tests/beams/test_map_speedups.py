@@ -35,7 +35,7 @@ from ccrobot.beams.material import (
 from ccrobot.bench.speed import workspace_tensions
 from ccrobot.cables.spans import HALF_ANGLE_TAN_MAX, angle_from_sin_cos
 from ccrobot.kinematics import beam_angle_cos_sin, ring_frames_from_state
-from ccrobot.statics import _entry, _kernel, loop
+from ccrobot.statics import _entry, _kernel, _layout, loop
 from ccrobot.statics.model import model_arrays_from_robot
 
 ULP1 = 2.220446049250313e-16  # spacing of doubles at 1.0
@@ -215,9 +215,11 @@ def _kernel_maps(fin, fmodel, imodel, x, n_maps):
     """g(x) after ``n_maps`` evaluations at the same state (the material law warm after the
     first); the loads and state of batch element 0."""
     model = _entry.model_views(fmodel, imodel)
-    loads, _ = _entry._element_inputs(fin, imodel, 1, 0)
+    loads, _ = _entry._element_inputs(fin, imodel, 1, 0,
+                                      np.empty(imodel[_layout.H_NEXT], dtype=np.int64))
     work = _kernel._work_arrays(model.beam.shape[0], model.node_ring.shape[0],
-                                model.node_ring.shape[1], loads.ext_ring.shape[0], model.beam)
+                                model.node_ring.shape[1], loads.ext_ring.shape[0], model.beam,
+                                0)
     for _ in range(n_maps):
         _kernel._iteration_map(x, loads, model, 0, work)
     return work.gx.copy()

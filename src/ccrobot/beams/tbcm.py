@@ -103,7 +103,14 @@ def beam_response(f, p, m, e, phi, variant):
     >>> round(y, 12), round(th, 12)   # y = m / 2, theta = m (small-load limit)
     (0.05, 0.1)
     """
-    c = beam_coefficients(phi, variant)
+    return response_from_coefficients(beam_coefficients(phi, variant), f, p, m, e)
+
+
+@njit(cache=True, error_model="numpy")
+def response_from_coefficients(c, f, p, m, e):
+    """:func:`beam_response` with the beam's coefficients ``c`` (the 15-tuple of
+    :func:`beam_coefficients`) given: they depend on the shear number and the variant only,
+    so the static kernel computes them once per solve rather than in every iteration."""
     k11 = c[0] + p * c[3] + p * p * c[6]
     k12 = c[1] + p * c[4] + p * p * c[7]
     k22 = c[2] + p * c[5] + p * p * c[8]

@@ -11,6 +11,12 @@ at numba's IR level (``inline="always"``): they are not compiled (nor their mach
 optimised) once per call site and block number, as separate functions called with literal
 block numbers would be. Solving and evaluating are separate entry points, so a process that
 only solves never compiles the evaluation path.
+
+A batch is solved by :func:`_solve_range` (a range of elements), the one compiled function
+that both the serial and the parallel entry point call, so the two run the same machine
+code. It builds the model views, the options and every scratch array once for its range
+and reuses them from one element to the next (about 3 us per element saved against
+building them per element).
 """
 
 from __future__ import annotations
@@ -18,7 +24,16 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from ccrobot.statics._kernel import Loads, Model, Options, Outputs, evaluate_one, solve_one
+from ccrobot.statics._kernel import (
+    Loads,
+    Model,
+    Options,
+    Outputs,
+    _accel_arrays,
+    _work_arrays,
+    evaluate_one,
+    solve_one,
+)
 from ccrobot.statics._layout import (
     H_FLOAT,
     H_IN,
@@ -110,15 +125,15 @@ def _block(buf, imodel, h, k, B, b):
 
 
 @njit(**_INLINE)
-def _element_inputs(fin, imodel, B, b):
-    """(Loads, x0) of element b (friction mode 2.0 in the ``unloading`` block: memory)."""
+def _element_inputs(fin, imodel, B, b, ext_ring):
+    """(Loads, x0) of element b (friction mode 2.0 in the ``unloading`` block: memory);
+    ``ext_ring`` (E,) int64 receives the element's external-load rings."""
     n = imodel[H_N]
     n_ext = imodel[H_NEXT]
     nc = imodel[H_NC]
     J = imodel[H_J]
     mode = _block(fin, imodel, H_IN, I_UNLOADING, B, b)[0]
     er = _block(fin, imodel, H_IN, I_EXT_RING, B, b)
-    ext_ring = np.empty(n_ext, dtype=np.int64)
     for e in range(n_ext):
         ext_ring[e] = int(er[e])
     loads = Loads(_block(fin, imodel, H_IN, I_TENSIONS, B, b),
@@ -133,9 +148,21 @@ def _element_inputs(fin, imodel, B, b):
 
 
 @njit(**_INLINE)
-def _element_outputs(fout, imodel, full, B, b):
+def _heavy_scratch(imodel):
+    """Scratch for the heavy output blocks (frames, cable points, span tensions) of a light
+    output buffer, which has none: they are computed there and dropped."""
+    n = imodel[H_N]
+    J = imodel[H_J]
+    nc = imodel[H_NC]
+    return (np.empty((n, 4, 4)), np.empty((n, 4, 4)), np.empty((nc, J, 3)),
+            np.empty((nc, J - 1)))
+
+
+@njit(**_INLINE)
+def _element_outputs(fout, imodel, full, B, b, heavy):
     """(Outputs tuple, residual slot, load-fraction slot) of element b; a light buffer's
-    heavy blocks (frames, cable points, span tensions) go to scratch space and are dropped."""
+    heavy blocks (frames, cable points, span tensions) go to the scratch ``heavy``
+    (:func:`_heavy_scratch`) and are dropped."""
     n = imodel[H_N]
     J = imodel[H_J]
     nc = imodel[H_NC]
@@ -146,10 +173,7 @@ def _element_outputs(fout, imodel, full, B, b):
         cable_points = _block(fout, imodel, h, O_CABLE_POINTS, B, b).reshape((nc, J, 3))
         span_tensions = _block(fout, imodel, h, O_SPAN_TENSIONS, B, b).reshape((nc, J - 1))
     else:
-        T_beam_base = np.empty((n, 4, 4))
-        T_beam_tip = np.empty((n, 4, 4))
-        cable_points = np.empty((nc, J, 3))
-        span_tensions = np.empty((nc, J - 1))
+        T_beam_base, T_beam_tip, cable_points, span_tensions = heavy
     out = Outputs(
         _block(fout, imodel, h, O_STATE, B, b).reshape((n, 3)), T_beam_base, T_beam_tip,
         _block(fout, imodel, h, O_TIP_POSE, B, b).reshape((4, 4)), cable_points, span_tensions,
@@ -165,27 +189,41 @@ def _element_outputs(fout, imodel, full, B, b):
 
 
 @njit(**_INLINE)
-def _solve_element(b, B, fin, fmodel, imodel, opts, fout, iout):
+def _options(opts):
+    return Options(int(opts[OPT_VARIANT]), opts[OPT_TOL], int(opts[OPT_MAX_ITER]),
+                   int(opts[OPT_ANDERSON]), opts[OPT_MAX_ANGLE], opts[OPT_CONTINUATION] != 0.0)
+
+
+@njit(cache=True, error_model="numpy")
+def _solve_range(lo, hi, fin, fmodel, imodel, opts, fout, iout):
+    """Solve elements lo .. hi - 1 of a batch in this thread, with one set of scratch arrays
+    (see the module docstring)."""
+    B = iout.shape[0]
     model = model_views(fmodel, imodel)
-    loads, x0 = _element_inputs(fin, imodel, B, b)
-    out, residual, fraction = _element_outputs(fout, imodel, opts[OPT_FULL_OUTPUT] != 0.0, B,
-                                               b)
-    options = Options(int(opts[OPT_VARIANT]), opts[OPT_TOL], int(opts[OPT_MAX_ITER]),
-                      int(opts[OPT_ANDERSON]), opts[OPT_MAX_ANGLE],
-                      opts[OPT_CONTINUATION] != 0.0)
-    st, it, res, lam = solve_one(loads, x0, model, options, out)
-    iout[b, 0] = st
-    iout[b, 1] = it
-    residual[0] = res
-    fraction[0] = lam
+    options = _options(opts)
+    full = opts[OPT_FULL_OUTPUT] != 0.0
+    n = model.beam.shape[0]
+    n_ext = imodel[H_NEXT]
+    work = _work_arrays(n, model.node_ring.shape[0], model.node_ring.shape[1], n_ext,
+                        model.beam, options.variant)
+    acc = _accel_arrays(3 * n, options.m_aa)
+    x = np.empty((n, 3))
+    ext_ring = np.empty(n_ext, dtype=np.int64)
+    heavy = _heavy_scratch(imodel)
+    for b in range(lo, hi):
+        loads, x0 = _element_inputs(fin, imodel, B, b, ext_ring)
+        out, residual, fraction = _element_outputs(fout, imodel, full, B, b, heavy)
+        st, it, res, lam = solve_one(loads, x0, model, options, out, work, acc, x)
+        iout[b, 0] = st
+        iout[b, 1] = it
+        residual[0] = res
+        fraction[0] = lam
 
 
 @njit(cache=True, error_model="numpy")
 def run_serial(fin, fmodel, imodel, opts, fout, iout):
     """Solve every element of a batch in this thread."""
-    B = iout.shape[0]
-    for b in range(B):
-        _solve_element(b, B, fin, fmodel, imodel, opts, fout, iout)
+    _solve_range(0, iout.shape[0], fin, fmodel, imodel, opts, fout, iout)
 
 
 @njit(cache=True, error_model="numpy")
@@ -193,11 +231,13 @@ def evaluate_serial(fin, fmodel, imodel, opts, fout, iout):
     """Only evaluate every element of a batch at its ``x0`` block (0 iterations: see
     ``_kernel.evaluate_one``), in this thread."""
     B = iout.shape[0]
+    model = model_views(fmodel, imodel)
+    ext_ring = np.empty(imodel[H_NEXT], dtype=np.int64)
+    heavy = _heavy_scratch(imodel)
     for b in range(B):
-        model = model_views(fmodel, imodel)
-        loads, x0 = _element_inputs(fin, imodel, B, b)
+        loads, x0 = _element_inputs(fin, imodel, B, b, ext_ring)
         out, residual, fraction = _element_outputs(fout, imodel, opts[OPT_FULL_OUTPUT] != 0.0,
-                                                   B, b)
+                                                   B, b, heavy)
         st, res = evaluate_one(loads, x0, model, int(opts[OPT_VARIANT]), opts[OPT_TOL], out)
         residual[0] = res
         fraction[0] = 1.0
@@ -205,17 +245,12 @@ def evaluate_serial(fin, fmodel, imodel, opts, fout, iout):
         iout[b, 1] = 0
 
 
-@njit(cache=True, error_model="numpy")
-def _solve_element_call(b, B, fin, fmodel, imodel, opts, fout, iout):
-    """:func:`_solve_element` as a compiled function of its own: the parallel entry point
-    calls it (numba's parfor array analysis fails on the inlined buffer slicing)."""
-    _solve_element(b, B, fin, fmodel, imodel, opts, fout, iout)
-
-
 @njit(cache=True, parallel=True, error_model="numpy")
 def run_parallel(n_chunks, fin, fmodel, imodel, opts, fout, iout):
-    """Solve a batch spread over the cores, in ``n_chunks`` contiguous chunks."""
+    """Solve a batch spread over the cores, in ``n_chunks`` contiguous chunks (each chunk
+    :func:`_solve_range`, a compiled function of its own: numba's parfor array analysis
+    fails on the inlined buffer slicing)."""
     B = iout.shape[0]
     for c in prange(n_chunks):
-        for b in range(c * B // n_chunks, (c + 1) * B // n_chunks):
-            _solve_element_call(b, B, fin, fmodel, imodel, opts, fout, iout)
+        _solve_range(c * B // n_chunks, (c + 1) * B // n_chunks, fin, fmodel, imodel, opts,
+                     fout, iout)

@@ -41,7 +41,7 @@ from numba import njit
 
 from ccrobot.beams.material import secant_stiffness_and_curvature
 from ccrobot.beams.moment import mean_bending_moment
-from ccrobot.beams.tbcm import beam_response
+from ccrobot.beams.tbcm import beam_coefficients, response_from_coefficients
 from ccrobot.cables import cable_spans
 from ccrobot.kinematics import beam_angle_cos_sin, ring_frames_from_state
 from ccrobot.numerics import (
@@ -94,8 +94,9 @@ Loads.__doc__ = ("One load case: tensions (8,) [N], unloading (bool), external l
 Work = namedtuple("Work", ["R_ring", "p_ring", "R_b", "p_b", "R_B", "P_tip", "P_node", "u_span",
                            "L_span", "T_span", "S_span", "loads", "EI_used", "gx", "q_ext",
                            "c_ext", "dphi", "root_moment", "rim_force", "tip_moment", "kappa",
-                           "cs_alpha"])
-Work.__doc__ = "Scratch arrays of one map evaluation (see _work_arrays)."
+                           "cs_alpha", "coef"])
+Work.__doc__ = ("Scratch arrays of one map evaluation and the per-beam constants of a solve "
+                "(see _work_arrays).")
 Accel = namedtuple("Accel", ["xf", "gf", "x_next", "F_hist", "G_hist", "f_prev", "g_prev", "A",
                              "rhs"])
 Accel.__doc__ = "Anderson acceleration state and scratch (see _accel_arrays)."
@@ -129,10 +130,10 @@ def _iteration_map(x, loads_in, model, variant, work):
     R_ring, p_ring, R_b, p_b = work.R_ring, work.p_ring, work.R_b, work.p_b
     R_B, P_tip, P_node, u_span = work.R_B, work.P_tip, work.P_node, work.u_span
     T_span, loads, gx, q_ext, c_ext = work.T_span, work.loads, work.gx, work.q_ext, work.c_ext
-    kappa, cs_alpha = work.kappa, work.cs_alpha
+    kappa, coef = work.kappa, work.coef
     n = x.shape[0]
-    ring_frames_from_state(x, beam, model.ring_pre, cs_alpha, R_ring, p_ring, R_b, p_b, R_B,
-                           P_tip)
+    ring_frames_from_state(x, beam, model.ring_pre, work.cs_alpha, R_ring, p_ring, R_b, p_b,
+                           R_B, P_tip)
     cable_spans(R_ring, p_ring, model.node_ring, model.node_local, model.n_nodes, tensions,
                 loads_in.unloading, model.mu, P_node, u_span, work.L_span, T_span,
                 work.S_span, False)
@@ -221,7 +222,7 @@ def _iteration_map(x, loads_in, model, variant, work):
         p = Fz * h * h / EI
         m = Mb * h / EI
         ea = beam[i, 7] * EI / beam[i, 6]
-        y, th, xa, ok = beam_response(f, p, m, ea, beam[i, 5], variant)
+        y, th, xa, ok = response_from_coefficients(_coefficients(coef, i), f, p, m, ea)
         N = 0.0
         lever = 0.0
         if not ok or xa * h + beam[i, 9] - beam[i, 8] * abs(th) <= 0.0:
@@ -313,20 +314,48 @@ def _unpack(v, beam, x):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _work_arrays(n, nc, J, n_ext, beam):
+def _coefficients(coef, i):
+    """Row i of the (N, 15) coefficient table as the tuple that
+    :func:`ccrobot.beams.tbcm.response_from_coefficients` takes (one signature)."""
+    return (coef[i, 0], coef[i, 1], coef[i, 2], coef[i, 3], coef[i, 4], coef[i, 5], coef[i, 6],
+            coef[i, 7], coef[i, 8], coef[i, 9], coef[i, 10], coef[i, 11], coef[i, 12],
+            coef[i, 13], coef[i, 14])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _work_arrays(n, nc, J, n_ext, beam, variant):
     """Scratch arrays of one iteration map: ring frames, beam frames, tip points, cable nodes,
     span directions, lengths, tensions and accumulated angles, beam loads, EI, g(x), external
-    load points and their centreline points, node deflections, root moments, rim forces; the
-    material law's curvature per beam (its warm start, 0 = cold) and cos / sin of the beam
-    angles (constant, filled here)."""
+    load points and their centreline points, node deflections, root moments, rim forces, the
+    material law's curvature per beam (its warm start, 0 = cold); and the constants of the
+    robot and ``variant``, filled here: cos / sin of the beam angles and every beam's 15
+    coefficients of :func:`ccrobot.beams.tbcm.beam_coefficients` (they depend on the beam's
+    shear number only, not on the state)."""
     work = Work(np.empty((n + 1, 3, 3)), np.empty((n + 1, 3)), np.empty((n, 3, 3)),
                 np.empty((n, 3)), np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((nc, J, 3)),
                 np.empty((nc, J, 3)), np.empty((nc, J)), np.empty((nc, J)), np.empty((nc, J)),
                 np.empty((n, 3)), np.empty(n), np.empty((n, 3)), np.zeros((n_ext, 3)),
                 np.zeros((n_ext, 3)), np.empty(J), np.empty(n), np.empty(n), np.empty(n),
-                np.zeros(n), np.empty((n, 2)))
+                np.zeros(n), np.empty((n, 2)), np.empty((n, 15)))
     beam_angle_cos_sin(beam, work.cs_alpha)
+    for i in range(n):
+        c = beam_coefficients(beam[i, 5], variant)
+        for k in range(15):
+            work.coef[i, k] = c[k]
     return work
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _fresh_work(work):
+    """Make reused scratch ``work`` equal to a new one for the next load case: the material
+    law's warm start cold again, the external load points zero (everything else is written
+    before it is read)."""
+    for i in range(work.kappa.shape[0]):
+        work.kappa[i] = 0.0
+    for e in range(work.q_ext.shape[0]):
+        for c in range(3):
+            work.q_ext[e, c] = 0.0
+            work.c_ext[e, c] = 0.0
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -399,9 +428,12 @@ def _iterate(x, loads_in, model, opts, work, acc):
 
 
 @njit(cache=True, error_model="numpy")
-def solve_one(loads_in, x0, model, opts, out):
+def solve_one(loads_in, x0, model, opts, out, work, acc, x):
     """Solve one load case and fill its outputs; returns (status, iterations, residual,
-    load_fraction).
+    load_fraction). ``work`` (:func:`_work_arrays`), ``acc`` (:func:`_accel_arrays`) and the
+    state ``x`` (N, 3) are scratch, reused from one load case to the next (allocated once
+    per batch call: a fresh set per case cost about 2 us); the result does not depend on
+    what they held.
 
     First a direct solve from ``x0``. If it fails (other than NON_FINITE) and
     ``opts.continuation`` is set, the load is applied in steps (tensions and external forces
@@ -415,10 +447,10 @@ def solve_one(loads_in, x0, model, opts, out):
     reported and every output is evaluated at x_k.
     """
     n = model.beam.shape[0]
-    work = _work_arrays(n, model.node_ring.shape[0], model.node_ring.shape[1],
-                        loads_in.ext_ring.shape[0], model.beam)
-    acc = _accel_arrays(3 * n, opts.m_aa)
-    x = x0.copy()
+    _fresh_work(work)
+    for i in range(n):
+        for c in range(3):
+            x[i, c] = x0[i, c]
     status, total, res = _iterate(x, loads_in, model, opts, work, acc)
     fraction = 1.0
     if loads_in.memory and status != CONVERGED and status != NON_FINITE:
@@ -467,7 +499,7 @@ def evaluate_one(loads_in, x, model, variant, tol, out):
     below ``tol``, MAX_ITERATIONS otherwise (no iteration budget was spent)."""
     n = model.beam.shape[0]
     work = _work_arrays(n, model.node_ring.shape[0], model.node_ring.shape[1],
-                        loads_in.ext_ring.shape[0], model.beam)
+                        loads_in.ext_ring.shape[0], model.beam, variant)
     code = _iteration_map(x, loads_in, model, variant, work)
     res = _residual(x, work.gx, model.beam)
     if not (res < np.inf):

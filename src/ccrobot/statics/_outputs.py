@@ -78,16 +78,16 @@ def outputs(x, loads_in, model, work, out):
             if j < out.span_tensions.shape[1]:
                 if j >= nn - 1:
                     out.span_tensions[a, j] = np.nan
-                elif loads_in.memory:
+                elif loads_in.memory or node_ring[a, j + 1] != node_ring[a, j]:
+                    # the map's own tension (a span between rings, or any with memory)
                     out.span_tensions[a, j] = work.T_span[a, j]
-                else:
+                else:  # inside a ring: the map leaves it out, the same formula
                     out.span_tensions[a, j] = tensions[a] * math.exp(sgn * mu * S_span[a, j])
             if j < nn - 1:
                 total += L_span[a, j]
         out.cable_lengths[a, 0] = total
         out.cable_lengths[a, 1] = total - model.straight_lengths[a]
-        t = (work.T_span[a, 0] if loads_in.memory
-             else tensions[a] * math.exp(sgn * mu * S_span[a, 0]))
+        t = out.span_tensions[a, 0]
         add_point_force(W, P_node[a, 0, 0], P_node[a, 0, 1], P_node[a, 0, 2],
                         -t * u_span[a, 0, 0], -t * u_span[a, 0, 1], -t * u_span[a, 0, 2])
     for e in range(ext_ring.shape[0]):
@@ -103,8 +103,7 @@ def outputs(x, loads_in, model, work, out):
     # the drive side pulling along d_a with the drive tension T_a (docs/model.md section 7)
     if model.ft_mode[0] != 0.0:
         for a in range(node_ring.shape[0]):
-            t = (work.T_span[a, 0] if loads_in.memory
-                 else tensions[a] * math.exp(sgn * mu * S_span[a, 0]))
+            t = out.span_tensions[a, 0]
             d = model.entry_directions
             add_point_force(W, P_node[a, 0, 0], P_node[a, 0, 1], P_node[a, 0, 2],
                             t * u_span[a, 0, 0] + tensions[a] * d[a, 0],
