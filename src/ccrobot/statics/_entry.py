@@ -223,7 +223,8 @@ def _solve_range(lo, hi, fin, fmodel, imodel, opts, fout, iout):
 @njit(cache=True, error_model="numpy")
 def run_serial(fin, fmodel, imodel, opts, fout, iout):
     """Solve every element of a batch in this thread."""
-    _solve_range(0, iout.shape[0], fin, fmodel, imodel, opts, fout, iout)
+    # int64, not the literal 0: a literal argument would compile _solve_range a second time
+    _solve_range(np.int64(0), np.int64(iout.shape[0]), fin, fmodel, imodel, opts, fout, iout)
 
 
 @njit(cache=True, error_model="numpy")
@@ -252,5 +253,5 @@ def run_parallel(n_chunks, fin, fmodel, imodel, opts, fout, iout):
     fails on the inlined buffer slicing)."""
     B = iout.shape[0]
     for c in prange(n_chunks):
-        _solve_range(c * B // n_chunks, (c + 1) * B // n_chunks, fin, fmodel, imodel, opts,
-                     fout, iout)
+        _solve_range(np.int64(c * B // n_chunks), np.int64((c + 1) * B // n_chunks), fin,
+                     fmodel, imodel, opts, fout, iout)

@@ -74,7 +74,7 @@ from ccrobot.statics.status import (
 
 # Floating-point contraction and reassociation let LLVM fuse and vectorise the small dense
 # loops; NaN/inf semantics and exact libm functions are kept (the status tests rely on them).
-_FAST = {"nsz", "arcp", "contract", "reassoc"}
+_FAST = {"nsz", "arcp", "contract"}
 
 # map return codes
 _MAP_OK = 0
