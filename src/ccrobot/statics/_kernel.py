@@ -94,7 +94,7 @@ Loads.__doc__ = ("One load case: tensions (8,) [N], unloading (bool), external l
 Work = namedtuple("Work", ["R_ring", "p_ring", "R_b", "p_b", "R_B", "P_tip", "P_node", "u_span",
                            "L_span", "T_span", "S_span", "loads", "EI_used", "gx", "q_ext",
                            "c_ext", "dphi", "root_moment", "rim_force", "tip_moment", "kappa",
-                           "cs_alpha", "coef"])
+                           "cs_alpha", "coef", "inv_h"])
 Work.__doc__ = ("Scratch arrays of one map evaluation and the per-beam constants of a solve "
                 "(see _work_arrays).")
 Accel = namedtuple("Accel", ["xf", "gf", "x_next", "F_hist", "G_hist", "f_prev", "g_prev", "A",
@@ -280,13 +280,14 @@ def _contacts_about_root(i, loads_in, model, R_B, p_b, q_ext):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _residual(x, gx, beam):
-    """max over beams of max(|d theta|, |d r| / h, |d z| / h); inf if any is NaN or inf."""
+def _residual(x, gx, inv_h):
+    """max over beams of max(|d theta|, |d r| / h, |d z| / h) (``inv_h`` (N,): 1 / h per
+    beam); inf if any is NaN or inf."""
     res = 0.0
     for i in range(x.shape[0]):
-        h = beam[i, 1]
-        for d in (abs(gx[i, 2] - x[i, 2]), abs(gx[i, 0] - x[i, 0]) / h,
-                  abs(gx[i, 1] - x[i, 1]) / h):
+        ih = inv_h[i]
+        for d in (abs(gx[i, 2] - x[i, 2]), abs(gx[i, 0] - x[i, 0]) * ih,
+                  abs(gx[i, 1] - x[i, 1]) * ih):
             if not (d < np.inf):  # NaN compares false: caught here, never lost in a max
                 return np.inf
             if d > res:
@@ -295,12 +296,13 @@ def _residual(x, gx, beam):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _pack(x, beam, out):
-    """Scaled flat vector of a state: (r / h, z / h, theta) per beam."""
+def _pack(x, inv_h, out):
+    """Scaled flat vector of a state: (r / h, z / h, theta) per beam (``inv_h``: 1 / h; a
+    product, not a division: 144 divisions per iteration were 3 % of its time)."""
     for i in range(x.shape[0]):
-        h = beam[i, 1]
-        out[3 * i] = x[i, 0] / h
-        out[3 * i + 1] = x[i, 1] / h
+        ih = inv_h[i]
+        out[3 * i] = x[i, 0] * ih
+        out[3 * i + 1] = x[i, 1] * ih
         out[3 * i + 2] = x[i, 2]
 
 
@@ -328,17 +330,18 @@ def _work_arrays(n, nc, J, n_ext, beam, variant):
     span directions, lengths, tensions and accumulated angles, beam loads, EI, g(x), external
     load points and their centreline points, node deflections, root moments, rim forces, the
     material law's curvature per beam (its warm start, 0 = cold); and the constants of the
-    robot and ``variant``, filled here: cos / sin of the beam angles and every beam's 15
+    robot and ``variant``, filled here: cos / sin of the beam angles, every beam's 15
     coefficients of :func:`ccrobot.beams.tbcm.beam_coefficients` (they depend on the beam's
-    shear number only, not on the state)."""
+    shear number only, not on the state) and 1 / h (the residual's and Anderson's scale)."""
     work = Work(np.empty((n + 1, 3, 3)), np.empty((n + 1, 3)), np.empty((n, 3, 3)),
                 np.empty((n, 3)), np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((nc, J, 3)),
                 np.empty((nc, J, 3)), np.empty((nc, J)), np.empty((nc, J)), np.empty((nc, J)),
                 np.empty((n, 3)), np.empty(n), np.empty((n, 3)), np.zeros((n_ext, 3)),
                 np.zeros((n_ext, 3)), np.empty(J), np.empty(n), np.empty(n), np.empty(n),
-                np.zeros(n), np.empty((n, 2)), np.empty((n, 15)))
+                np.zeros(n), np.empty((n, 2)), np.empty((n, 15)), np.empty(n))
     beam_angle_cos_sin(beam, work.cs_alpha)
     for i in range(n):
+        work.inv_h[i] = 1.0 / beam[i, 1]
         c = beam_coefficients(beam[i, 5], variant)
         for k in range(15):
             work.coef[i, k] = c[k]
@@ -391,7 +394,7 @@ def _iterate(x, loads_in, model, opts, work, acc):
     res = np.inf
     for it in range(1, opts.max_iter + 1):
         code = _iteration_map(x, loads_in, model, opts.variant, work)
-        res = _residual(x, gx, beam)
+        res = _residual(x, gx, work.inv_h)
         if not (res < np.inf):
             return NON_FINITE, it, res
         if res < opts.tol:
@@ -413,8 +416,8 @@ def _iterate(x, loads_in, model, opts, work, acc):
             if res > 10.0 * best:  # acceleration lost its way: restart from the plain step
                 n_hist = np.int64(-1)
                 head = np.int64(0)
-            _pack(x, beam, acc.xf)
-            _pack(gx, beam, acc.gf)
+            _pack(x, work.inv_h, acc.xf)
+            _pack(gx, work.inv_h, acc.gf)
             n_hist, head = anderson_step(acc.xf, acc.gf, acc.F_hist, acc.G_hist, acc.f_prev,
                                          acc.g_prev, n_hist, head, mm, acc.x_next, acc.A,
                                          acc.rhs)
@@ -501,7 +504,7 @@ def evaluate_one(loads_in, x, model, variant, tol, out):
     work = _work_arrays(n, model.node_ring.shape[0], model.node_ring.shape[1],
                         loads_in.ext_ring.shape[0], model.beam, variant)
     code = _iteration_map(x, loads_in, model, variant, work)
-    res = _residual(x, work.gx, model.beam)
+    res = _residual(x, work.gx, work.inv_h)
     if not (res < np.inf):
         status = NON_FINITE
     elif code == _MAP_BUCKLED:
@@ -521,4 +524,4 @@ def evaluate_one(loads_in, x, model, variant, tol, out):
 def _evaluate_at(x, loads_in, model, variant, work):
     """One map evaluation at ``x``; returns the residual (inf if a beam is past buckling)."""
     code = _iteration_map(x, loads_in, model, variant, work)
-    return _residual(x, work.gx, model.beam) if code != _MAP_BUCKLED else np.inf
+    return _residual(x, work.gx, work.inv_h) if code != _MAP_BUCKLED else np.inf
