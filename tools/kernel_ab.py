@@ -37,13 +37,15 @@ _WORD = re.compile(r"\bccrobot\b")
 
 def base_package(rev: str) -> Path:
     """Folder holding ``ccrobot_base``, the package at ``rev`` (extracted once per commit)."""
-    commit = subprocess.run(["git", "rev-parse", rev], cwd=ROOT, check=True,
-                            capture_output=True, text=True).stdout.strip()
+    commit = subprocess.run(
+        ["git", "rev-parse", rev], cwd=ROOT, check=True, capture_output=True, text=True
+    ).stdout.strip()
     dest = ROOT / ".kernel_ab" / commit
     pkg = dest / "ccrobot_base"
     if not (pkg / "__init__.py").is_file():
-        tar = subprocess.run(["git", "archive", commit, "src/ccrobot"], cwd=ROOT, check=True,
-                             capture_output=True).stdout
+        tar = subprocess.run(
+            ["git", "archive", commit, "src/ccrobot"], cwd=ROOT, check=True, capture_output=True
+        ).stdout
         with tarfile.open(fileobj=BytesIO(tar)) as tf:
             for m in tf.getmembers():
                 if not m.isfile():
@@ -74,8 +76,9 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     sys.path.insert(0, str(base_package(args.base)))
-    import ccrobot
     import ccrobot_base
+
+    import ccrobot
     from ccrobot.bench.speed import machine_description, workspace_tensions
 
     cases = workspace_tensions(5 * args.cases, args.seed)[: args.cases]
@@ -103,14 +106,20 @@ def main(argv=None) -> int:
     same_it = bool(np.array_equal(r_new.iterations, r_old.iterations))
     same_frac = bool(np.array_equal(r_new.load_fraction, r_old.load_fraction))
     print(f"load average at the end: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
-    print(f"{args.robot}, {args.cases} cases, best of {args.rounds} interleaved rounds, "
-          "CPU time of the thread")
-    print(f"per map: base {us_old:.3f} us ({maps_old} maps), new {us_new:.3f} us "
-          f"({maps_new} maps); new / base = {us_new / us_old:.3f} "
-          f"({100 * (1 - us_new / us_old):.1f} % less)")
-    print(f"same status: {same_status}, same iterations: {same_it}, same load fraction: "
-          f"{same_frac}, max state difference: {d.max():.3g} (tol {new.tol:g}); "
-          f"tip difference {np.abs(r_new.tip_pose - r_old.tip_pose).max():.3g} m")
+    print(
+        f"{args.robot}, {args.cases} cases, best of {args.rounds} interleaved rounds, "
+        "CPU time of the thread"
+    )
+    print(
+        f"per map: base {us_old:.3f} us ({maps_old} maps), new {us_new:.3f} us "
+        f"({maps_new} maps); new / base = {us_new / us_old:.3f} "
+        f"({100 * (1 - us_new / us_old):.1f} % less)"
+    )
+    print(
+        f"same status: {same_status}, same iterations: {same_it}, same load fraction: "
+        f"{same_frac}, max state difference: {d.max():.3g} (tol {new.tol:g}); "
+        f"tip difference {np.abs(r_new.tip_pose - r_old.tip_pose).max():.3g} m"
+    )
     if not same_status:
         k = np.nonzero(r_new.status != r_old.status)[0]
         print("status differs at", k[:20].tolist())

@@ -54,8 +54,13 @@ def test_entry_points_recompiled_against_cached_kernels_give_the_same_bits(tmp_p
     shutil.rmtree(entry)
     out = tmp_path / "other.npz"
     env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), CCROBOT_NUMBA_CACHE_PRUNE="0")
-    subprocess.run([sys.executable, "-c", SCRIPT, str(out)], env=env, check=True,
-                   timeout=1200, capture_output=True)
+    subprocess.run(
+        [sys.executable, "-c", SCRIPT, str(out)],
+        env=env,
+        check=True,
+        timeout=1200,
+        capture_output=True,
+    )
     assert any(Path(entry).glob("*.nbi"))  # the entry points were compiled there
     other = np.load(out)
     np.testing.assert_array_equal(other["status"], here.status)

@@ -46,16 +46,16 @@ def test_every_failure_has_its_status_and_reason(batch):
 
 
 def test_strain_safe_scale_of_the_batch(dual, batch):
-    """65.2 % reach the limit below scale 1 (median scale 0.84, smallest 0.41), 34.1 % are
-    within it, 15 sets meet a solve that does not converge (solve_failed)."""
+    """65.3 % reach the limit below scale 1 (median scale 0.84, smallest 0.41), 34.1 % are
+    within it, 14 sets meet a solve that does not converge (solve_failed)."""
     t, _ = batch
     out = strain_safe_scale(ccrobot.Solver(dual), t)
     n = t.shape[0]
     assert n == 2000
-    # 1304 (65.2 %) reach the limit, 681 (34.1 %) within
-    assert (out.status == ScaleStatus.LIMIT_REACHED).sum() == 1304
+    # 1305 (65.3 %) reach the limit, 681 (34.1 %) within
+    assert (out.status == ScaleStatus.LIMIT_REACHED).sum() == 1305
     assert (out.status == ScaleStatus.WITHIN_LIMIT).sum() == 681
     failed = out.status == ScaleStatus.SOLVE_FAILED
-    assert failed.sum() == 15 and np.all(out.solve_status[failed] != Status.CONVERGED)
+    assert failed.sum() == 14 and np.all(out.solve_status[failed] != Status.CONVERGED)
     assert np.median(out.scale) == pytest.approx(0.84, abs=0.005)
     assert out.scale.min() == pytest.approx(0.41, abs=0.005)

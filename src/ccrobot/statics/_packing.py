@@ -36,8 +36,9 @@ def solve_inputs(solver, tensions, contacts, tip_force, unloading, x0, previous=
         if fin is not None:
             return t[None], (), fin
     if contacts is not None and not isinstance(contacts, Contact | list | tuple):
-        raise ValueError(f"contact = {contacts!r}: must be a ccrobot.Contact, a sequence "
-                         "of them, or None")
+        raise ValueError(
+            f"contact = {contacts!r}: must be a ccrobot.Contact, a sequence of them, or None"
+        )
     batch_shape = t.shape[:-1]
     if contacts is not None:
         batch_shape = contact_batch_shape(batch_shape, contacts)
@@ -45,8 +46,9 @@ def solve_inputs(solver, tensions, contacts, tip_force, unloading, x0, previous=
             t = np.broadcast_to(t, (*batch_shape, N_CABLES))
     B = math.prod(batch_shape)
     if B > 1:
-        _layout.check_batch_memory(B, solver.n_beams, solver._J, solver._nc, solver.full_output,
-                                   solver.memory_budget)
+        _layout.check_batch_memory(
+            B, solver.n_beams, solver._J, solver._nc, solver.full_output, solver.memory_budget
+        )
     tb = t.reshape(B, N_CABLES)
     if B == 1 and unloading is False and previous is None:
         fin = single_inputs(solver, tb[0], contacts, tip_force, x0)
@@ -57,8 +59,10 @@ def solve_inputs(solver, tensions, contacts, tip_force, unloading, x0, previous=
     else:
         u = np.asarray(unloading)
         if u.dtype.kind != "b":
-            raise ValueError(f"unloading = {_short(unloading)} (dtype {u.dtype}): must be "
-                             "True, False or an array of bools")
+            raise ValueError(
+                f"unloading = {_short(unloading)} (dtype {u.dtype}): must be "
+                "True, False or an array of bools"
+            )
         try:
             unl = np.broadcast_to(u, batch_shape).reshape(B)
         except ValueError:
@@ -75,27 +79,36 @@ def solve_inputs(solver, tensions, contacts, tip_force, unloading, x0, previous=
         if x0 is None and isinstance(previous, StaticsResult):
             x0 = previous.state
     x = initial_state(solver, x0, batch_shape)
-    return tb, batch_shape, _layout.pack_inputs(B, solver.n_beams, solver._J, tb, friction, ext,
-                                                T_prev, x)
+    return (
+        tb,
+        batch_shape,
+        _layout.pack_inputs(B, solver.n_beams, solver._J, tb, friction, ext, T_prev, x),
+    )
+
 
 def previous_tensions(solver, previous: Any, batch_shape: tuple) -> np.ndarray:
     """Span tensions of ``previous`` (a result or an array), shape (B, 8, J - 1) or
     (8, J - 1); NaN (no memory) where a span does not exist."""
     if isinstance(previous, StaticsResult):
         if previous.span_tensions is None:
-            raise ValueError("previous was solved with full_output=False: it has no "
-                             "span_tensions, which friction with memory needs")
+            raise ValueError(
+                "previous was solved with full_output=False: it has no "
+                "span_tensions, which friction with memory needs"
+            )
         previous = previous.span_tensions
     shape = (solver._nc, solver._J - 1)
     T = np.asarray(previous, dtype=float)
     try:
         T = np.broadcast_to(T, (*batch_shape, *shape)).reshape(-1, *shape)
     except ValueError:
-        raise ValueError(f"previous span tensions have shape {T.shape}: must broadcast to "
-                         f"(*batch, 8, J - 1) = {(*batch_shape, *shape)}") from None
+        raise ValueError(
+            f"previous span tensions have shape {T.shape}: must broadcast to "
+            f"(*batch, 8, J - 1) = {(*batch_shape, *shape)}"
+        ) from None
     if np.any(T < 0) or np.any(np.isinf(T)):
         raise ValueError("previous span tensions must be >= 0 and finite (NaN: no memory)")
     return T[0] if T.shape[0] == 1 else T
+
 
 def single_inputs(solver, t: np.ndarray, contacts, tip_force, x0=None) -> np.ndarray | None:
     """Input buffer of one loading case (from straight, or from a finite (N, 3) ``x0`` /
@@ -105,10 +118,13 @@ def single_inputs(solver, t: np.ndarray, contacts, tip_force, x0=None) -> np.nda
     fin[:N_CABLES] = t
     if x0 is not None:
         x = x0.state if isinstance(x0, StaticsResult) else x0
-        if not isinstance(x, np.ndarray) or x.shape != (solver.n_beams, 3) or not (
-                np.isfinite(x).all()):
+        if (
+            not isinstance(x, np.ndarray)
+            or x.shape != (solver.n_beams, 3)
+            or not (np.isfinite(x).all())
+        ):
             return None
-        fin[solver._x0_offset:solver._x0_offset + 3 * solver.n_beams] = x.ravel()
+        fin[solver._x0_offset : solver._x0_offset + 3 * solver.n_beams] = x.ravel()
     if contacts is None and tip_force is None:
         return fin
     o_ring, o_local, o_force, o_xi = solver._ext_offsets
@@ -117,14 +133,18 @@ def single_inputs(solver, t: np.ndarray, contacts, tip_force, x0=None) -> np.nda
         if len(items) > _layout.MAX_CONTACTS:
             return None
         for slot, c in enumerate(items):
-            if not isinstance(c, Contact) or c.force.shape != (3,) or np.ndim(c.s) or (
-                    np.ndim(c.theta)):
+            if (
+                not isinstance(c, Contact)
+                or c.force.shape != (3,)
+                or np.ndim(c.s)
+                or (np.ndim(c.theta))
+            ):
                 return None
             k, p, xi = contact_site(solver.model, solver.robot, c.s, c.theta, c.radius)
             fin[o_ring + slot] = k
             fin[o_xi + slot] = xi
-            fin[o_local + 3 * slot:o_local + 3 * slot + 3] = p
-            fin[o_force + 3 * slot:o_force + 3 * slot + 3] = c.force
+            fin[o_local + 3 * slot : o_local + 3 * slot + 3] = p
+            fin[o_force + 3 * slot : o_force + 3 * slot + 3] = c.force
     if tip_force is not None:
         try:
             f = np.asarray(tip_force, dtype=float)
@@ -134,10 +154,10 @@ def single_inputs(solver, t: np.ndarray, contacts, tip_force, x0=None) -> np.nda
             return None
         n, slot = solver.n_beams, _layout.MAX_CONTACTS
         fin[o_ring + slot] = n
-        fin[o_local + 3 * slot:o_local + 3 * slot + 3] = (0.0, 0.0,
-                                                        solver.model.ring_length[n])
-        fin[o_force + 3 * slot:o_force + 3 * slot + 3] = f
+        fin[o_local + 3 * slot : o_local + 3 * slot + 3] = (0.0, 0.0, solver.model.ring_length[n])
+        fin[o_force + 3 * slot : o_force + 3 * slot + 3] = f
     return fin
+
 
 def initial_state(solver, x0: Any, batch_shape: tuple) -> np.ndarray:
     """Initial states, shape (B, N, 3) or (N, 3) for all (straight by default)."""
@@ -153,8 +173,7 @@ def initial_state(solver, x0: Any, batch_shape: tuple) -> np.ndarray:
             x = x[0]
     except ValueError:
         raise ValueError(
-            f"x0 has shape {x.shape}: must broadcast to (*batch, N, 3) = "
-            f"{(*batch_shape, n, 3)}"
+            f"x0 has shape {x.shape}: must broadcast to (*batch, N, 3) = {(*batch_shape, n, 3)}"
         ) from None
     if not np.all(np.isfinite(x)):
         raise ValueError("x0 contains non-finite values")

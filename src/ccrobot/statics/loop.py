@@ -16,7 +16,12 @@ import numpy as np
 
 from ccrobot.beams.material import secant_stiffness
 from ccrobot.beams.moment import mean_bending_moment
-from ccrobot.beams.tbcm import VARIANT_BCM, VARIANT_EB, beam_coefficients, beam_response
+from ccrobot.beams.tbcm import (
+    VARIANT_BCM,
+    VARIANT_EB,
+    beam_coefficients,
+    response_from_coefficients,
+)
 from ccrobot.cables.friction import spans_with_memory
 from ccrobot.kinematics import (
     transform_from_beam_deflection,
@@ -41,11 +46,16 @@ from ccrobot.statics.model import (
 )
 from ccrobot.statics.status import Status
 
-_beam_response = beam_response.py_func
 _secant_stiffness = secant_stiffness.py_func
 _mean_bending_moment = mean_bending_moment.py_func
 _spans_with_memory = spans_with_memory.py_func
 _beam_coefficients = beam_coefficients.py_func
+_response_from_coefficients = response_from_coefficients.py_func
+
+
+def _beam_response(f, p, m, e, phi, variant):
+    """:func:`ccrobot.beams.tbcm.beam_response` in plain Python (its callees' ``py_func``)."""
+    return _response_from_coefficients(_beam_coefficients(phi, variant), f, p, m, e)
 
 
 def ring_frames(model: ModelArrays, x: np.ndarray) -> tuple[list, list, list]:
