@@ -26,7 +26,9 @@ calls are in :mod:`ccrobot.statics._entry`. The small helpers (state packing, re
 scratch allocation) are inlined at numba's IR level (``inline="always"``), which saves
 compiling and optimising them as separate functions.
 
-Why it is fast: every array is preallocated per element, transforms are stored as 3x3
+Why it is fast: every scratch array is allocated once per batch range and reused from one
+element to the next (:func:`solve_one` takes them), the constants of a solve (beam-angle
+sines, the beams' TBCM coefficients, 1 / h) are computed once, transforms are stored as 3x3
 rotations plus positions (no 4x4 products), and each batch element is independent, so a batch
 is spread over the cores with ``prange``.
 """
@@ -72,8 +74,11 @@ from ccrobot.statics.status import (
     RIM_CONTACT_FAILED,
 )
 
-# Floating-point contraction and reassociation let LLVM fuse and vectorise the small dense
-# loops; NaN/inf semantics and exact libm functions are kept (the status tests rely on them).
+# Floating-point contraction lets LLVM fuse multiply-adds, arcp share one reciprocal between
+# divisions by the same value; NaN/inf semantics and exact libm functions are kept (the status
+# tests rely on them). No reassociation: with it LLVM reordered sums by the context a function
+# was compiled in, and the results depended on which kernels numba took from its cache
+# (docs/speed.md, "Floating-point flags"; tests/statics/test_deterministic_kernel.py).
 _FAST = {"nsz", "arcp", "contract"}
 
 # map return codes
@@ -298,7 +303,8 @@ def _residual(x, gx, inv_h):
 @njit(cache=True, error_model="numpy", inline="always")
 def _pack(x, inv_h, out):
     """Scaled flat vector of a state: (r / h, z / h, theta) per beam (``inv_h``: 1 / h; a
-    product, not a division: 144 divisions per iteration were 3 % of its time)."""
+    product, not a division: with the residual's, 144 divisions per iteration, 7 % of the
+    time per map)."""
     for i in range(x.shape[0]):
         ih = inv_h[i]
         out[3 * i] = x[i, 0] * ih
