@@ -6,13 +6,13 @@ compiles in the same session: the same source then reaches LLVM in a different c
 fast-math reassociation LLVM reordered sums differently in the two contexts, and the results
 depended on which kernels came from the cache (measured: recompiling only the entry points
 against cached kernels changed the bits of 1,277 of the 2,000 sets of the random working-range
-batch, its iteration counts, and whether its edge set converged). The kernel keeps no
+batch and some of its iteration counts). The kernel keeps no
 reassociation, so the two builds must agree bit for bit.
 
-The test copies the warm cache into a scratch folder, removes the entry points' kernels from
-it (``statics/_entry.py``: they are recompiled, their callees come from the cache) and
-solves a batch in a fresh process there; this process solves the same batch with the kernels
-it has.
+The test compiles every kernel in a fresh process with an empty cache and solves a batch
+there; then it removes the entry points' kernels from that cache (``statics/_entry.py``: they
+are recompiled, their callees come from the cache) and solves the batch again in a second
+fresh process.
 """
 
 from __future__ import annotations
@@ -26,7 +26,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import ccrobot
 from ccrobot import _numba_cache
 
 SCRIPT = """
@@ -42,28 +41,27 @@ np.savez(sys.argv[1], state=res.state, iterations=res.iterations, status=res.sta
 
 @pytest.mark.slow
 def test_entry_points_recompiled_against_cached_kernels_give_the_same_bits(tmp_path):
-    t = np.random.default_rng(17).uniform(0.0, 9.5, (200, 8))
-    here = ccrobot.Solver(ccrobot.load_robot("dual")).solve(t)  # fills the cache if cold
-    base = _numba_cache.configured
-    if base is None:
+    if _numba_cache.configured is None:
         pytest.skip("the numba cache is not keyed (CCROBOT_NUMBA_CACHE_KEYED=0)")
     cache = tmp_path / "cache"
-    shutil.copytree(base, cache, symlinks=True)
-    entry = _numba_cache.kernel_folder(cache)
-    assert any(entry.glob("*.nbi")), "the entry points were not in the cache"
-    shutil.rmtree(entry)
-    out = tmp_path / "other.npz"
     env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), CCROBOT_NUMBA_CACHE_PRUNE="0")
-    subprocess.run(
-        [sys.executable, "-c", SCRIPT, str(out)],
-        env=env,
-        check=True,
-        timeout=1200,
-        capture_output=True,
-    )
-    assert any(Path(entry).glob("*.nbi"))  # the entry points were compiled there
-    other = np.load(out)
-    np.testing.assert_array_equal(other["status"], here.status)
-    np.testing.assert_array_equal(other["iterations"], here.iterations)
-    np.testing.assert_array_equal(other["state"], here.state)  # bit for bit
-    np.testing.assert_array_equal(other["tip_pose"], here.tip_pose)
+
+    def solve_in_fresh_process(name):
+        out = tmp_path / name
+        subprocess.run(
+            [sys.executable, "-c", SCRIPT, str(out)],
+            env=env,
+            check=True,
+            timeout=1800,
+            capture_output=True,
+        )
+        return np.load(out)
+
+    first = solve_in_fresh_process("first.npz")  # everything compiled in one session
+    entry = _numba_cache.kernel_folder(cache)
+    assert any(entry.glob("*.nbi")), "the entry points were not cached"
+    shutil.rmtree(entry)
+    other = solve_in_fresh_process("other.npz")  # entry points against the cached kernels
+    assert any(Path(entry).glob("*.nbi"))  # the entry points were compiled again
+    for name in ("status", "iterations", "state", "tip_pose"):
+        np.testing.assert_array_equal(other[name], first[name], err_msg=name)  # bit for bit
