@@ -20,7 +20,8 @@ oscillation of the plain iteration at large deflection (model.md 4). Exit codes 
 :class:`ccrobot.statics.Status` values.
 
 The functions take a few named tuples of arrays (numba compiles them as structs): ``Model``
-(the robot), ``Loads`` (one load case), ``Work`` (scratch of one map evaluation), ``Accel``
+(the robot), ``Loads`` (one load case), ``Work`` (scratch of one map evaluation, in
+:mod:`ccrobot.statics._scratch` with its allocation), ``Accel``
 (Anderson history), ``Options`` and ``Outputs``. The flat-buffer entry points that Python
 calls are in :mod:`ccrobot.statics._entry`. The small helpers (state packing, residual,
 scratch allocation) are inlined at numba's IR level (``inline="always"``), which saves
@@ -43,9 +44,9 @@ from numba import njit
 
 from ccrobot.beams.material import secant_stiffness_and_curvature
 from ccrobot.beams.moment import mean_bending_moment
-from ccrobot.beams.tbcm import beam_coefficients, response_from_coefficients
+from ccrobot.beams.tbcm import response_from_coefficients
 from ccrobot.cables import cable_spans
-from ccrobot.kinematics import beam_angle_cos_sin, ring_frames_from_state
+from ccrobot.kinematics import ring_frames_from_state
 from ccrobot.numerics import (
     CONTINUATION_FIRST_STEP,
     CONTINUATION_MAX_STEPS,
@@ -62,6 +63,17 @@ from ccrobot.statics._contact import (
     memory_tensions,
 )
 from ccrobot.statics._outputs import outputs as _outputs
+from ccrobot.statics._scratch import (  # noqa: F401  (Work, Accel: the kernel's tuples)
+    Accel,
+    Work,
+    _accel_arrays,
+    _coefficients,
+    _fresh_work,
+    _pack,
+    _residual,
+    _unpack,
+    _work_arrays,
+)
 from ccrobot.statics.status import (
     BEAM_ANGLE_LIMIT,
     BUCKLED,
@@ -96,15 +108,6 @@ Loads.__doc__ = ("One load case: tensions (8,) [N], unloading (bool), external l
                  "ext_ring (E,) int, ext_local (E, 3) [m, ring or bending frame], ext_force "
                  "(E, 3) [N], ext_xi (E,) (fraction along beam ext_ring; 0: fixed in the ring), "
                  "T_prev (8, J - 1) [N] and memory (bool): friction with memory of T_prev.")
-Work = namedtuple("Work", ["R_ring", "p_ring", "R_b", "p_b", "R_B", "P_tip", "P_node", "u_span",
-                           "L_span", "T_span", "S_span", "loads", "EI_used", "gx", "q_ext",
-                           "c_ext", "dphi", "root_moment", "rim_force", "tip_moment", "kappa",
-                           "cs_alpha", "coef", "inv_h"])
-Work.__doc__ = ("Scratch arrays of one map evaluation and the per-beam constants of a solve "
-                "(see _work_arrays).")
-Accel = namedtuple("Accel", ["xf", "gf", "x_next", "F_hist", "G_hist", "f_prev", "g_prev", "A",
-                             "rhs"])
-Accel.__doc__ = "Anderson acceleration state and scratch (see _accel_arrays)."
 Options = namedtuple("Options", ["variant", "tol", "max_iter", "m_aa", "max_beam_angle",
                                  "continuation"])
 Options.__doc__ = "Solver options (beam variant code, tol, max_iter, Anderson depth, ...)."
@@ -282,98 +285,6 @@ def _contacts_about_root(i, loads_in, model, R_B, p_b, q_ext):
             m += (R_B[i, 0, 1] * (r1 * f2 - r2 * f1) + R_B[i, 1, 1] * (r2 * f0 - r0 * f2)
                   + R_B[i, 2, 1] * (r0 * f1 - r1 * f0))
     return m
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _residual(x, gx, inv_h):
-    """max over beams of max(|d theta|, |d r| / h, |d z| / h) (``inv_h`` (N,): 1 / h per
-    beam); inf if any is NaN or inf."""
-    res = 0.0
-    for i in range(x.shape[0]):
-        ih = inv_h[i]
-        for d in (abs(gx[i, 2] - x[i, 2]), abs(gx[i, 0] - x[i, 0]) * ih,
-                  abs(gx[i, 1] - x[i, 1]) * ih):
-            if not (d < np.inf):  # NaN compares false: caught here, never lost in a max
-                return np.inf
-            if d > res:
-                res = d
-    return res
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _pack(x, inv_h, out):
-    """Scaled flat vector of a state: (r / h, z / h, theta) per beam (``inv_h``: 1 / h; a
-    product, not a division: with the residual's, 144 divisions per iteration, 7 % of the
-    time per map)."""
-    for i in range(x.shape[0]):
-        ih = inv_h[i]
-        out[3 * i] = x[i, 0] * ih
-        out[3 * i + 1] = x[i, 1] * ih
-        out[3 * i + 2] = x[i, 2]
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _unpack(v, beam, x):
-    for i in range(x.shape[0]):
-        h = beam[i, 1]
-        x[i, 0] = v[3 * i] * h
-        x[i, 1] = v[3 * i + 1] * h
-        x[i, 2] = v[3 * i + 2]
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _coefficients(coef, i):
-    """Row i of the (N, 15) coefficient table as the tuple that
-    :func:`ccrobot.beams.tbcm.response_from_coefficients` takes (one signature)."""
-    return (coef[i, 0], coef[i, 1], coef[i, 2], coef[i, 3], coef[i, 4], coef[i, 5], coef[i, 6],
-            coef[i, 7], coef[i, 8], coef[i, 9], coef[i, 10], coef[i, 11], coef[i, 12],
-            coef[i, 13], coef[i, 14])
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _work_arrays(n, nc, J, n_ext, beam, variant):
-    """Scratch arrays of one iteration map: ring frames, beam frames, tip points, cable nodes,
-    span directions, lengths, tensions and accumulated angles, beam loads, EI, g(x), external
-    load points and their centreline points, node deflections, root moments, rim forces, the
-    material law's curvature per beam (its warm start, 0 = cold); and the constants of the
-    robot and ``variant``, filled here: cos / sin of the beam angles, every beam's 15
-    coefficients of :func:`ccrobot.beams.tbcm.beam_coefficients` (they depend on the beam's
-    shear number only, not on the state) and 1 / h (the residual's and Anderson's scale)."""
-    work = Work(np.empty((n + 1, 3, 3)), np.empty((n + 1, 3)), np.empty((n, 3, 3)),
-                np.empty((n, 3)), np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((nc, J, 3)),
-                np.empty((nc, J, 3)), np.empty((nc, J)), np.empty((nc, J)), np.empty((nc, J)),
-                np.empty((n, 3)), np.empty(n), np.empty((n, 3)), np.zeros((n_ext, 3)),
-                np.zeros((n_ext, 3)), np.empty(J), np.empty(n), np.empty(n), np.empty(n),
-                np.zeros(n), np.empty((n, 2)), np.empty((n, 15)), np.empty(n))
-    beam_angle_cos_sin(beam, work.cs_alpha)
-    for i in range(n):
-        work.inv_h[i] = 1.0 / beam[i, 1]
-        c = beam_coefficients(beam[i, 5], variant)
-        for k in range(15):
-            work.coef[i, k] = c[k]
-    return work
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _fresh_work(work):
-    """Make reused scratch ``work`` equal to a new one for the next load case: the material
-    law's warm start cold again, the external load points zero (everything else is written
-    before it is read)."""
-    for i in range(work.kappa.shape[0]):
-        work.kappa[i] = 0.0
-    for e in range(work.q_ext.shape[0]):
-        for c in range(3):
-            work.q_ext[e, c] = 0.0
-            work.c_ext[e, c] = 0.0
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _accel_arrays(nv, m_aa):
-    """Anderson history of depth max(m_aa, 1) for nv unknowns, and its solve scratch."""
-    mm = max(m_aa, 1)
-    return Accel(np.empty(nv), np.empty(nv), np.empty(nv), np.zeros((mm, nv)),
-                 np.zeros((mm, nv)), np.zeros(nv), np.zeros(nv), np.empty((mm, mm)),
-                 np.empty(mm))
 
 
 @njit(cache=True, error_model="numpy")
