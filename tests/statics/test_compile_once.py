@@ -51,10 +51,11 @@ def test_demo_compiles_each_kernel_once(tmp_path):
     # omitted default, a read-only array were each one)
     twice = {k: v for k, v in compiled.items() if len(v) > 1}
     assert not twice, twice
-    # the kernels the demo's solves compile, numba's own helpers aside: 30 (one more is a
-    # new compiled function on the demo's path; inline thin ones, see docs/speed.md)
+    # the kernels the demo's solves compile, numba's own helpers aside: 32 (the entry point,
+    # the shared _solve_range, solve_one and the physics below; one more is a new compiled
+    # function on the demo's path: inline thin ones, see docs/speed.md)
     own = [k for k in compiled if k.startswith("ccrobot.")]
-    assert len(own) <= 30, sorted(own)
+    assert len(own) <= 32, sorted(own)
     # solving only: the evaluation entry point and the inlined slicing helpers never compile
     for name in (
         "evaluate_serial",
