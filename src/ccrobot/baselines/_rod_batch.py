@@ -112,8 +112,9 @@ def solve_element(tensions, friction, ext, rod, routing, opts, continuation, sha
     open is solved exactly as without rims (also when it fails: the same status and state).
     Phase 3 resumes the load path where phase 1 last had every notch open: from straight
     (lambda = 0) the rims-on continuation stalled while notches closed one after the other
-    (`single`, C1 = 16-24 N, status 6), and phase 2 can fail from a shape whose notches are
-    far through each other (0.55 mm at 19 N).
+    (`single`, C1 = 16-24 N, status 6; 19 N still does, by the shared kernels' rounding),
+    and phase 2 can fail from a shape whose notches are far through each other (0.55 mm at
+    19 N).
     """
     R_ring = shape[0]
     p_ring = shape[1]
