@@ -1,7 +1,10 @@
 """The estimator's speed paths give the same estimates as the plain ones, exactly: the
 tracking windows of a track at the tip face solved ahead in one batch (``_follow``'s
-``ahead``) against one solve per window, on the tip-weight protocol where that path is taken
-(a twin ``contact`` session, seed 0, quick)."""
+``ahead``) against one solve per window, the re-acquisition spread over updates against the
+whole grid in one update, the force-only path against the full update; and the work of an
+update is bounded. On the tip-weight protocol, where these paths are taken (a twin
+``contact`` session, seed 0, quick: data from the twin's rod model and sensors, not from the
+estimator's own model)."""
 
 from __future__ import annotations
 
@@ -9,7 +12,7 @@ import numpy as np
 import pytest
 
 from ccrobot.bench.perception import estimator_for_session
-from ccrobot.estimation import ContactEstimator
+from ccrobot.estimation import ContactEstimator, EstimateStatus
 from ccrobot.twin import run_protocol
 
 N_FRAMES = 1200  # 0.3 s tare window, then the weight's stroke
@@ -55,3 +58,110 @@ def test_windows_solved_ahead_equal_one_solve_per_window(session, monkeypatch):
     for a, b in zip(got, ref, strict=True):
         for key in a:  # bit for bit (NaN where NaN)
             np.testing.assert_array_equal(np.asarray(a[key]), np.asarray(b[key]), err_msg=key)
+
+
+def _counting(est):
+    """Wrap the estimator's solver so that ``n[0]`` counts the load cases it solves."""
+    n = [0]
+    solver = est.solver
+    cand, single = solver.solve_candidates, solver.solve
+
+    def solve_candidates(T, force, s, **kw):
+        n[0] += np.size(s)
+        return cand(T, force, s, **kw)
+
+    def solve(T, **kw):
+        n[0] += 1
+        return single(T, **kw)
+
+    solver.solve_candidates, solver.solve = solve_candidates, solve
+    return n
+
+
+def test_candidate_solves_per_update_are_bounded(session):
+    """Every update of the tip-weight session solves at most ``max_solves`` load cases
+    (counted at the solver, not by the estimator), a lost track is re-acquired over several
+    updates that report SEARCHING (at most ceil(24 / 8) - 1 = 2 in a row), and the former
+    path (the whole grid in the update that lost the track) breaks that bound on the same
+    session: the bound is what the spread search buys."""
+    counts, statuses = {}, {}
+    for name, chunk, budget in (("spread", 8, 24), ("whole grid", 24, 1000)):
+        est = estimator_for_session(session)
+        est.search_chunk, est.max_solves = chunk, budget
+        est.reset()
+        n = _counting(est)
+        c, st = [], []
+        for k, f in enumerate(session.frames(clock="ft")):
+            if k >= N_FRAMES:
+                break
+            n[0] = 0
+            st.append(est.update(f).status)
+            c.append(n[0])
+        counts[name], statuses[name] = np.array(c), np.array(st)
+    assert counts["spread"].max() <= 24
+    assert counts["whole grid"].max() > 24
+    searching = statuses["spread"] == EstimateStatus.SEARCHING
+    assert searching.sum() > 10 and not np.any(statuses["whole grid"] == EstimateStatus.SEARCHING)
+    runs = np.diff(np.flatnonzero(np.diff(np.r_[0, searching.astype(int), 0])))[::2]
+    assert runs.max() <= 2
+
+
+def test_spread_search_ends_in_the_one_update_search(session):
+    """The same frame given again and again to a spread search (8 of 24 candidates per
+    update) gives SEARCHING until the grid's rule can decide (at most 3 updates), then
+    exactly the estimate of the whole grid solved in one update: the shapes solved earlier
+    are scored again against the frame, the same scores."""
+    spread = estimator_for_session(session)
+    whole = estimator_for_session(session)
+    whole.search_chunk, whole.max_solves = 24, 1000
+    whole.reset()
+    for f in session.frames(clock="ft"):
+        e = spread.update(f)
+        if e.status == EstimateStatus.SEARCHING:
+            break
+        whole.update(f)
+    else:
+        pytest.fail("no contact in the session")
+    assert e.valid and e.contact and np.isfinite(e.s) and np.isnan(e.s_low)
+    assert not e.observable and e.reason == "searching: 8 of 24 candidates"
+    assert np.all(np.isfinite(e.force)) and np.all(np.isfinite(e.force_cov))
+    for k in range(2):
+        got = spread.update(f)
+        if got.status != EstimateStatus.SEARCHING:
+            break
+        assert got.reason == f"searching: {16 + 8 * k} of 24 candidates"
+    ref = whole.update(f)
+    assert ref.status == got.status == EstimateStatus.OK
+    for key, a in got.as_row().items():
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(ref.as_row()[key]), err_msg=key)
+    assert got.reason == ref.reason == ""
+
+
+def test_force_only_is_the_updates_force_at_its_location(session):
+    """Right after a full update, the force-only path on the same frame gives that update's
+    force (the GLS gain of the located candidate applied to the step-1 wrench: 1e-12 N),
+    zero with NO_CONTACT, the flags of a bad sample."""
+    est = estimator_for_session(session)
+    assert est.force_only(next(session.frames(clock="ft"))).status == EstimateStatus.UNTARED
+    seen = set()
+    for k, f in enumerate(session.frames(clock="ft")):
+        if k >= N_FRAMES:
+            break
+        e = est.update(f)
+        if not (est.tared and e.valid):
+            continue
+        fo = est.force_only(f)
+        seen.add(e.status)
+        assert fo.valid == e.valid and fo.contact == e.contact, (e, fo)
+        if e.status == EstimateStatus.NO_CONTACT:
+            assert fo.status == EstimateStatus.NO_CONTACT and not np.any(fo.force)
+        else:
+            assert fo.status == EstimateStatus.OK
+            np.testing.assert_allclose(fo.force, e.force, rtol=0, atol=1e-12)  # N
+    assert {EstimateStatus.OK, EstimateStatus.SEARCHING} <= seen
+    bad = f.__class__(f.time, f.stamps, tension=np.full(8, np.nan), wrench=f.wrench)
+    assert est.force_only(bad).status == EstimateStatus.BAD_INPUT and not est.force_only(bad).valid
+    w = np.array(f.wrench, float)
+    w[2] = 1e3  # N, beyond the F/T range
+    sat = f.__class__(f.time, f.stamps, tension=f.tension, wrench=w)
+    assert est.force_only(sat).status == EstimateStatus.SATURATED

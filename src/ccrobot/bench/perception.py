@@ -1,5 +1,5 @@
-"""Perception on the simulated bench: ``ccrobot estimate``, ``ccrobot experiment perception``
-and ``ccrobot bench estimate`` (docs/perception.md)."""
+"""Perception on the simulated bench: ``ccrobot estimate`` and ``ccrobot experiment
+perception`` (docs/perception.md; ``ccrobot bench estimate``: :mod:`ccrobot.bench.estimate_rate`)."""
 
 from __future__ import annotations
 
@@ -22,7 +22,6 @@ from ccrobot.robot import Robot, load_robot
 from ccrobot.twin.sensors import CALIBRATION_KINDS
 
 __all__ = [
-    "bench_estimate",
     "estimate_session",
     "estimator_for_session",
     "load_direction_for_session",
@@ -262,32 +261,3 @@ def run_perception_experiment(
         w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
     write_text(Path(out) / "perception.csv", buf.getvalue())
     return rows
-
-
-def bench_estimate(rec: Recording, *, method: str = "weighted", frames: int = 2000) -> dict:
-    """Update rate and latency of the online estimator on one core: ``frames`` updates of a
-    session after its tare, each timed (p50, p99, max in ms), plus the rate."""
-    import numba
-
-    numba.set_num_threads(1)
-    est = estimator_for_session(rec, method)
-    it = rec.frames(clock="ft")
-    lat = []
-    for f in it:
-        if not est.tared:
-            est.update(f)
-            continue
-        t0 = time.perf_counter()
-        est.update(f)
-        lat.append(time.perf_counter() - t0)
-        if len(lat) >= frames:
-            break
-    a = np.array(lat) * 1e3
-    return {
-        "method": method,
-        "frames": int(a.size),
-        "p50_ms": float(np.median(a)),
-        "p99_ms": float(np.percentile(a, 99)),
-        "max_ms": float(a.max()),
-        "rate_hz": float(a.size / (a.sum() / 1e3)),
-    }

@@ -43,24 +43,44 @@ def cmd_bench_runtime(args: argparse.Namespace) -> int:
     return run_runtime_benchmark(argv)
 
 
+def _estimate_line(label: str, r: dict) -> str:
+    return (f"{label}: {r['rate_hz']:.0f} updates/s on one core (CPU time; "
+            f"{r['rate_wall_hz']:.0f} wall), p50 / p99 / max {r['p50_ms']:.3f} / "
+            f"{r['p99_ms']:.3f} / {r['max_ms']:.3f} ms CPU, {r['p50_wall_ms']:.3f} / "
+            f"{r['p99_wall_ms']:.3f} / {r['max_wall_ms']:.3f} ms wall; re-acquisition in "
+            f"{100 * r['search_share']:.1f} % of the updates ({r['lost_tracks']} lost tracks, "
+            f"{100 * r['searching_share']:.1f} % SEARCHING); force-only path p50 / p99 "
+            f"{r['force_only_p50_us']:.1f} / {r['force_only_p99_us']:.1f} us")
+
+
 def cmd_bench_estimate(args: argparse.Namespace) -> int:
-    from ccrobot.bench.perception import bench_estimate
+    from ccrobot.bench.estimate_rate import bench_estimate
     from ccrobot.bench.speed import machine_description
     from ccrobot.twin import run_protocol
 
     if args.frames < 10:
         raise ValueError(f"--frames {args.frames}: must be >= 10")
+    if args.repeats < 1:
+        raise ValueError(f"--repeats {args.repeats}: must be >= 1")
     methods = args.method or ("weighted", "paper")
     bar = Progress("bench estimate", len(methods) + 1, "parts")
     rec = run_protocol("contact", seed=args.seed, quick=True)
     bar(1)
     print(f"machine: {machine_description()}")
+    print(f"{args.frames} timed updates of the quick contact session (seed {args.seed}) after "
+          f"its tare, numba on one thread, best of {args.repeats} runs")
     for k, method in enumerate(methods):
-        r = bench_estimate(rec, method=method, frames=args.frames)
+        r = bench_estimate(rec, method=method, frames=args.frames, repeats=args.repeats)
         bar(k + 2)
-        print(f"{method}: {r['rate_hz']:.0f} updates/s on one core, p50 {r['p50_ms']:.3f} ms, "
-              f"p99 {r['p99_ms']:.3f} ms, max {r['max_ms']:.3f} ms ({r['frames']} frames of "
-              "the quick contact session)")
+        print(_estimate_line(method, r))
+        if "whole_grid" in r:
+            w = r["whole_grid"]
+            print(_estimate_line(f"{method}, whole grid in one update (former path)", w))
+            print(f"{method}: bounded / former, same process: rate x{r['rate_hz'] / w['rate_hz']:.2f}"
+                  f", p99 x{r['p99_ms'] / w['p99_ms']:.2f} (CPU time)")
+    import os
+
+    print("load average after: " + " ".join(f"{v:.2f}" for v in os.getloadavg()))
     bar.close()
     return 0
 
@@ -107,12 +127,16 @@ def add_bench_parser(sub) -> None:
     q.add_argument("--estimate", choices=("shape", "contact"), default="shape",
                    help="estimate stage of the loop (default shape)")
     q.set_defaults(func=cmd_bench_runtime)
-    q = bench.add_parser("estimate", help="online contact estimator: update rate and p50/p99 "
-                                          "latency on one core")
+    q = bench.add_parser("estimate", help="online contact estimator: update rate, p50/p99 "
+                                          "latency (CPU and wall) on one core, the former "
+                                          "path beside it, the force-only path")
     q.add_argument("--method", action="append", choices=("weighted", "paper"), default=None,
                    help="repeatable (default both)")
     q.add_argument("--frames", type=int, default=2000, help="timed updates (default 2000)")
     q.add_argument("--seed", type=int, default=1, help="seed of the contact session (default 1)")
+    q.add_argument("--repeats", type=int, default=2,
+                   help="runs of each configuration, interleaved; the best is reported "
+                        "(default 2)")
     q.set_defaults(func=cmd_bench_estimate)
     q = bench.add_parser("envelope", help="peak strain over two-cable tension sets (one "
                                           "segment-A x one segment-B cable): the strain-safe "

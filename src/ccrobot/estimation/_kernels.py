@@ -18,14 +18,15 @@ from numba import njit
 @njit(cache=True, error_model="numpy")
 def gls_scores(
     point,
-    tan,
+    rot,
     wc,
     cov0,
-    pos_var,
+    pos_std,
     fhat,
     f2,
-    wt,
-    dL,
+    tan_std,
+    length_change,
+    length_meas,
     length_std,
     free_range,
     prior,
@@ -33,30 +34,36 @@ def gls_scores(
     chi2,
     force,
     force_cov,
+    gain,
 ):
-    """For each candidate b: the GLS force (3,) with its covariance (3, 3) and the score
+    """For each candidate b: the GLS force (3,) with its covariance (3, 3), its gain (3, 6)
+    (force = gain @ wc: the linear map the force-only path reuses) and the score
     chi^2 + log det(cov) (+ the Occam term of a free-direction candidate) in ``cost``, the
     chi^2 alone in ``chi2``.
 
-    point (B, 3) backbone points [m]; tan (B, 3) unit tangents; wc (6,) contact wrench; cov0
-    (6, 6) sensor covariance; pos_var (B,) backbone position variance [m^2]; fhat (3,) unit
-    force guess, f2 its squared norm [N^2]; wt (B,) weight of the tangent prior [1/N^2] (0:
-    free); dL (B, 8) cable length residuals [m] (0 where left out) and length_std (8,) [m]
-    (inf where left out); free_range: the a-priori force range of a free candidate [N];
+    point (B, 3) backbone points [m]; rot (B, 3, 3) section rotations (column 2: the unit
+    tangent); wc (6,) contact wrench; cov0 (6, 6) sensor covariance; pos_std (B,) backbone
+    position error [m]; fhat (3,) unit force guess, f2 its squared norm [N^2]; tan_std (B,)
+    [N] the tangent prior's standard deviation (inf: free); length_change (B, 8) the model's
+    cable length changes [m], length_meas (8,) the measured ones [m] (NaN: left out) and
+    length_std (8,) [m]; free_range: the a-priori force range of a free candidate [N];
     prior (3, 3) a precision on the force [1/N^2] added to every candidate (zeros: none; a
     known load direction: the directions across it).
     """
     B = point.shape[0]
     C = np.empty((6, 6))
     A = np.zeros((6, 3))
+    tan = np.empty(3)
     for b in range(B):
         for i in range(6):
             for j in range(6):
                 C[i, j] = cov0[i, j]
-        v = pos_var[b] * f2
+        v = pos_std[b] ** 2 * f2
         for i in range(3):
+            tan[i] = rot[b, i, 2]
             for j in range(3):
                 C[3 + i, 3 + j] += v * ((1.0 if i == j else 0.0) - fhat[i] * fhat[j])
+        wt = 1.0 / (tan_std[b] * tan_std[b]) if math.isfinite(tan_std[b]) else 0.0
         P = np.linalg.inv(C)
         sign, logdet = np.linalg.slogdet(C)
         r0, r1, r2 = point[b, 0], point[b, 1], point[b, 2]
@@ -70,21 +77,22 @@ def gls_scores(
         N = AtP @ A
         for i in range(3):
             for j in range(3):
-                N[i, j] += wt[b] * tan[b, i] * tan[b, j] + prior[i, j]
+                N[i, j] += wt * tan[i] * tan[j] + prior[i, j]
         Ni = np.linalg.inv(N)
-        F = Ni @ (AtP @ wc)
+        G = Ni @ AtP
+        F = G @ wc
         res = wc - A @ F
         chi = res @ (P @ res)
-        tf = tan[b, 0] * F[0] + tan[b, 1] * F[1] + tan[b, 2] * F[2]
-        chi += wt[b] * tf * tf + F @ (prior @ F)
-        for a in range(dL.shape[1]):
-            if math.isfinite(length_std[a]):
-                q = dL[b, a] / length_std[a]
+        tf = tan[0] * F[0] + tan[1] * F[1] + tan[2] * F[2]
+        chi += wt * tf * tf + F @ (prior @ F)
+        for a in range(length_change.shape[1]):
+            if math.isfinite(length_meas[a]):
+                q = (length_change[b, a] - length_meas[a]) / length_std[a]
                 chi += q * q
         chi2[b] = chi
         score = chi + logdet
-        if wt[b] == 0.0:
-            sd = math.sqrt(max(tan[b] @ (Ni @ tan[b]), 1e-18))
+        if wt == 0.0:
+            sd = math.sqrt(max(tan @ (Ni @ tan), 1e-18))
             occ = 2.0 * free_range / (math.sqrt(2.0 * math.pi) * sd)
             if occ > 1.0:
                 score += 2.0 * math.log(occ)
@@ -93,6 +101,8 @@ def gls_scores(
             force[b, i] = F[i]
             for j in range(3):
                 force_cov[b, i, j] = Ni[i, j]
+            for j in range(6):
+                gain[b, i, j] = G[i, j]
 
 
 @njit(cache=True, error_model="numpy")

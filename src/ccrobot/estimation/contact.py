@@ -26,14 +26,15 @@ from __future__ import annotations
 import math
 import time as _time
 from collections.abc import Callable, Iterator
-from dataclasses import replace
 
 import numpy as np
 
+from ccrobot.estimation.force_only import ForceOnly
 from ccrobot.estimation.geometry import cable_wrench_matrix
 from ccrobot.estimation.noise import NoiseModel
 from ccrobot.estimation.paper import paper_estimate
 from ccrobot.estimation.result import ContactEstimate, EstimateStatus
+from ccrobot.estimation.search import GridSearch
 from ccrobot.estimation.tracking import WeightedTracking
 from ccrobot.frames import Frame, Recording
 from ccrobot.robot import Robot
@@ -61,7 +62,7 @@ def _number(name: str, v, lo: float, hi: float) -> float:
     return float(v)
 
 
-class ContactEstimator(WeightedTracking):
+class ContactEstimator(WeightedTracking, ForceOnly):
     """Contact force, location (with a 95 % interval) and tip pose, frame by frame.
 
     Parameters
@@ -90,6 +91,17 @@ class ContactEstimator(WeightedTracking):
         A location is observable when its 95 % interval is narrower than this [m].
     grid : int
         Candidates of the re-acquisition grid (and of every frame for the paper's method).
+    search_chunk : int
+        Grid candidates solved per update while the weighted method re-acquires a lost
+        track (the points nearest it first, then those nearest the best so far): the
+        search spans up to ceil(grid / search_chunk) updates, which report SEARCHING (the
+        best candidate so far, no interval) until the grid's rule can decide
+        (``search_chunk >= grid``: the whole grid in one update). The first update of a new
+        contact may spend the whole ``max_solves`` on the grid.
+    max_solves : int
+        At most this many candidate solves per update of the weighted method (tracking
+        windows, retries from straight and the search's chunk together): a window the
+        budget cannot hold loses the track, a retry it cannot hold is skipped.
     lost_chi2 : float
         The track is lost when the best reduced score exceeds this.
     max_age : float
@@ -128,6 +140,8 @@ class ContactEstimator(WeightedTracking):
         contact_chi2: float = 16.3,
         observable_width: float = 6e-3,
         grid: int = 24,
+        search_chunk: int = 8,
+        max_solves: int = 24,
         lost_chi2: float = 25.0,
         max_age: float = 0.01,
         torque_range: float = 0.120,
@@ -183,6 +197,17 @@ class ContactEstimator(WeightedTracking):
             self.load_direction = d / n
         if isinstance(grid, bool) or not isinstance(grid, int) or not 4 <= grid <= 400:
             raise ValueError(f"ContactEstimator: grid = {grid!r}: must be an integer in [4, 400]")
+        for name, v, lo in (("search_chunk", search_chunk, 1), ("max_solves", max_solves, 3)):
+            if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= 1000:
+                raise ValueError(
+                    f"ContactEstimator: {name} = {v!r}: must be an integer in [{lo}, 1000]"
+                )
+        if search_chunk > max_solves:
+            raise ValueError(
+                f"ContactEstimator: search_chunk = {search_chunk} > max_solves = "
+                f"{max_solves}: a chunk must fit in one update's budget"
+            )
+        self.search_chunk, self.max_solves = search_chunk, max_solves
         self.solver = Solver(robot, max_iter=60)
         self.model = self.solver.model
         L = self.model.length
@@ -202,6 +227,7 @@ class ContactEstimator(WeightedTracking):
         self._tip_face = L - 1e-6
         T = self.model.T_base_sensor
         self._R_bs, self._p_bs = T[:3, :3].copy(), T[:3, 3].copy()
+        self._Ad = self._adjoint()
         straight = self.solver.solve(np.zeros(8))
         self.W = cable_wrench_matrix(straight, cable_entry_directions(robot))
         # compile the candidates' kernel now, not inside the first timed update
@@ -224,8 +250,13 @@ class ContactEstimator(WeightedTracking):
         self._prev = None  # (state (N, 3), span tensions (8, J - 1)) warm start
         self._track: tuple[float, float] | None = None  # (s, sigma_s)
         self._force = None
+        self._search = GridSearch(self.grid_s, self.search_chunk)  # re-acquisition
+        self._gain = None  # (3, 6) GLS gain of the last located contact (force_only)
+        self._force_precision = None  # (3, 3) inverse step-1 force covariance (force_only)
+        self._left = self.max_solves  # candidate solves left to the running update
         self._peak = np.zeros(8)  # peak |T - T_rest| since the tare [N]
         self.reacquired: dict[str, int] = {}  # lost tracks by reason (diagnostics)
+        self.search_updates = 0  # updates that solved re-acquisition candidates
 
     def set_tare(self, bias, rest_tension, rest_travel=None, time: float = 0.0) -> None:
         """Set the F/T bias (6,) [sensor frame], the rest tensions (8,) [N] and travel (4,)
@@ -314,11 +345,12 @@ class ContactEstimator(WeightedTracking):
 
     def _to_base(self, w: np.ndarray) -> np.ndarray:
         """A sensor-frame wrench about the sensor origin as a base-frame wrench about the
-        base origin."""
-        F = self._R_bs @ w[:3]
-        return np.concatenate([F, self._R_bs @ w[3:] + np.cross(self._p_bs, F)])
+        base origin (the adjoint :meth:`_adjoint`)."""
+        return self._Ad @ w
 
-    def _cov_to_base(self, C: np.ndarray) -> np.ndarray:
+    def _adjoint(self) -> np.ndarray:
+        """(6, 6): a sensor-frame wrench about the sensor origin to the base frame, about
+        the base origin (what :meth:`_to_base` does)."""
         Ad = np.zeros((6, 6))
         Ad[:3, :3] = self._R_bs
         Ad[3:, 3:] = self._R_bs
@@ -330,7 +362,10 @@ class ContactEstimator(WeightedTracking):
             ]
         )
         Ad[3:, :3] = px @ self._R_bs
-        return Ad @ C @ Ad.T
+        return Ad
+
+    def _cov_to_base(self, C: np.ndarray) -> np.ndarray:
+        return self._Ad @ C @ self._Ad.T
 
     # ---------------------------------------------------------------- the update
     def update(self, frame: Frame) -> ContactEstimate:
@@ -392,13 +427,13 @@ class ContactEstimator(WeightedTracking):
         slack = (T < self.slack_tension) | ~np.isfinite(length)
         length = np.where(slack, np.nan, length)
         F0 = wc[:3]
+        P3 = np.linalg.inv(cov[:3, :3])
+        self._force_precision = P3
         if self.method == "paper":
             return self._paper(time, T, w, length, F0, cov)
-        chi_f = float(F0 @ np.linalg.solve(cov[:3, :3], F0))
-        if chi_f < self.contact_chi2:
+        if float(F0 @ P3 @ F0) < self.contact_chi2:
             return self._no_contact(time, T, F0, cov)
-        est = self._weighted(time, T, wc, cov, length, length_std)
-        return replace(est, residual_force=F0) if est.valid else est
+        return self._weighted(time, T, wc, cov, length, length_std)
 
     def _paper(self, time, T, w, length, F0, cov) -> ContactEstimate:
         """The paper's method (:func:`ccrobot.estimation.paper.paper_estimate`)."""

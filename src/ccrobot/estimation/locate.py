@@ -30,8 +30,12 @@ __all__ = [
     "paper_scores",
     "parabola",
     "weighted_scores",
+    "weighted_scores_of_frames",
     "weighted_scores_reference",
 ]
+
+_NO_PRIOR = np.zeros((3, 3))
+_ZERO3 = np.zeros(3)
 
 
 @dataclass(frozen=True, eq=False)
@@ -39,7 +43,8 @@ class Scores:
     """Scores of B candidates: cost (B,) (-2 log-likelihood; the paper's cost), chi2 (B,)
     (its chi^2 part; NaN for the paper's cost), force (B, 3) [N] (profiled or held), force
     covariance (B, 3, 3) [N^2] (NaN for the paper's cost), backbone point (B, 3) and
-    section rotation (B, 3, 3) at each candidate, converged (B,) bool."""
+    section rotation (B, 3, 3) at each candidate, converged (B,) bool; gain (B, 3, 6) the
+    GLS map from the contact wrench to the force (None: not a linear estimate)."""
 
     cost: np.ndarray
     chi2: np.ndarray
@@ -48,6 +53,7 @@ class Scores:
     point: np.ndarray
     rotation: np.ndarray
     converged: np.ndarray
+    gain: np.ndarray | None = None
 
 
 def _skew(r: np.ndarray) -> np.ndarray:
@@ -217,39 +223,72 @@ def weighted_scores(
     (:func:`ccrobot.estimation._kernels.gls_scores`): the same arguments and result."""
     point, rot = backbone_frames(model, result, s)
     B = point.shape[0]
-    f2 = float(force_guess @ force_guess)
-    fhat = force_guess / math.sqrt(f2) if f2 > 0 else np.zeros(3)
-    wt = np.where(np.isfinite(tangent_std), 1.0 / np.square(tangent_std), 0.0)
-    taut = np.isfinite(length_meas)
-    dL = np.where(
-        taut,
-        np.asarray(result.cable_length_change).reshape(B, -1) - np.where(taut, length_meas, 0.0),
-        0.0,
+    return weighted_scores_of_frames(
+        point,
+        rot,
+        np.asarray(result.cable_length_change).reshape(B, -1),
+        np.asarray(result.converged).reshape(B),
+        contact_wrench,
+        wrench_cov,
+        force_guess,
+        position_std,
+        length_meas,
+        length_std,
+        tangent_std,
+        force_range,
+        force_prior,
     )
-    lstd = np.where(taut, length_std, np.inf)
+
+
+def weighted_scores_of_frames(
+    point: np.ndarray,
+    rot: np.ndarray,
+    length_change: np.ndarray,
+    converged: np.ndarray,
+    contact_wrench: np.ndarray,
+    wrench_cov: np.ndarray,
+    force_guess: np.ndarray,
+    position_std: np.ndarray,
+    length_meas: np.ndarray,
+    length_std: np.ndarray,
+    tangent_std: np.ndarray,
+    force_range: float = 0.5,
+    force_prior: np.ndarray | None = None,
+) -> Scores:
+    """:func:`weighted_scores` of B candidates given by their solved frames instead of a
+    batch result: backbone point (B, 3) [m] and section rotation (B, 3, 3) at each
+    candidate, the model's cable length changes (B, 8) [m] and ``converged`` (B,) bool (a
+    re-acquisition spread over updates scores the shapes it solved earlier against a new
+    frame's wrench)."""
+    B = point.shape[0]
+    f2 = float(force_guess @ force_guess)
+    fhat = force_guess / math.sqrt(f2) if f2 > 0 else _ZERO3
     cost = np.empty(B)
     chi2 = np.empty(B)
     force = np.empty((B, 3))
     fcov = np.empty((B, 3, 3))
+    gain = np.empty((B, 3, 6))
     gls_scores(
         point,
-        np.ascontiguousarray(rot[:, :, 2]),
+        rot,
         np.asarray(contact_wrench, float),
         np.asarray(wrench_cov, float),
-        np.broadcast_to(position_std, (B,)) ** 2,
+        np.array(np.broadcast_to(position_std, (B,)), dtype=float),
         fhat,
         f2,
-        wt,
-        dL,
-        lstd,
+        np.array(np.broadcast_to(tangent_std, (B,)), dtype=float),
+        np.ascontiguousarray(length_change, dtype=float),
+        np.asarray(length_meas, float),
+        np.asarray(length_std, float),
         float(force_range),
-        np.zeros((3, 3)) if force_prior is None else np.asarray(force_prior, float),
+        _NO_PRIOR if force_prior is None else np.asarray(force_prior, float),
         cost,
         chi2,
         force,
         fcov,
+        gain,
     )
-    ok = np.asarray(result.converged).reshape(B)
+    ok = np.asarray(converged, dtype=bool)
     return Scores(
-        np.where(ok, cost, np.inf), np.where(ok, chi2, np.inf), force, fcov, point, rot, ok
+        np.where(ok, cost, np.inf), np.where(ok, chi2, np.inf), force, fcov, point, rot, ok, gain
     )

@@ -24,9 +24,11 @@ class EstimateStatus(IntEnum):
      5  STALE             the F/T or gauge sample is older than ``max_age``
      6  SOLVE_FAILED      the static model did not converge for any candidate location, or
                           the update took longer than ``time_budget``
+     7  SEARCHING         a contact whose location is being re-acquired over several updates:
+                          the force and the best candidate so far, no interval
     ==  ================  ========================================================================
 
-    ``valid`` is True for OK and NO_CONTACT only.
+    ``valid`` is True for OK, NO_CONTACT and SEARCHING.
     """
 
     OK = 0
@@ -36,6 +38,7 @@ class EstimateStatus(IntEnum):
     SATURATED = 4
     STALE = 5
     SOLVE_FAILED = 6
+    SEARCHING = 7
 
 
 ESTIMATE_REASONS = {
@@ -46,6 +49,7 @@ ESTIMATE_REASONS = {
     EstimateStatus.SATURATED: "F/T axis saturated",
     EstimateStatus.STALE: "stale sample",
     EstimateStatus.SOLVE_FAILED: "static model did not converge",
+    EstimateStatus.SEARCHING: "",
 }
 
 _NAN3 = np.full(3, np.nan)
@@ -89,7 +93,7 @@ class ContactEstimate:
     status : int
         :class:`EstimateStatus` code.
     valid : bool
-        status OK or NO_CONTACT.
+        status OK, NO_CONTACT or SEARCHING.
     reason : str
         Why not valid ("" when valid).
     residual_force : ndarray, shape (3,)

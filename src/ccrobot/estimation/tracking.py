@@ -6,12 +6,18 @@ state it reads (solver, model, noise, track, previous solution) is the estimator
 
 from __future__ import annotations
 
+import bisect
 import math
 
 import numpy as np
 
-from ccrobot.estimation.geometry import ring_of
-from ccrobot.estimation.locate import Scores, interval_from_profile, parabola, weighted_scores
+from ccrobot.estimation.geometry import backbone_frames
+from ccrobot.estimation.locate import (
+    Scores,
+    interval_from_profile,
+    parabola,
+    weighted_scores_of_frames,
+)
 from ccrobot.estimation.result import ContactEstimate, EstimateStatus
 
 __all__ = ["CHI2_95", "WeightedTracking"]
@@ -40,6 +46,7 @@ def _pick_scores(sc: Scores, idx) -> Scores:
         sc.point[idx],
         sc.rotation[idx],
         sc.converged[idx],
+        None if sc.gain is None else sc.gain[idx],
     )
 
 
@@ -51,14 +58,17 @@ class WeightedTracking:
         """The candidates ``s`` in one serial batch (the Solver's lean
         :meth:`~ccrobot.statics.Solver.solve_candidates`, equal to ``solve`` with a
         ``Contact`` per candidate), warm-started from the last solution; where that leaves
-        a candidate unconverged, a retry from straight is kept if more converge."""
+        a candidate unconverged, a retry from straight is kept if more converge (only while
+        the update's budget of candidate solves, ``self._left``, holds it)."""
         solve = self.solver.solve_candidates
         s = np.atleast_1d(s)
+        self._left -= s.size
         if self._prev is None:
             return solve(T, force, s, theta=theta)
         res = solve(T, force, s, theta=theta, x0=self._prev[0], previous=self._prev[1])
         ok = res.status == 0
-        if not ok.all():
+        if not ok.all() and self._left >= s.size:
+            self._left -= s.size
             retry = solve(T, force, s, theta=theta)
             if np.count_nonzero(retry.status == 0) > np.count_nonzero(ok):
                 res = retry
@@ -76,7 +86,8 @@ class WeightedTracking:
         return tp[i] if tp.ndim == 3 else tp
 
     def _no_contact(self, time, T, F0, cov) -> ContactEstimate:
-        self._track, self._force = None, None
+        self._track, self._force, self._gain = None, None, None
+        self._search.reset()
         kw = {} if self._prev is None else {"x0": self._prev[0], "previous": self._prev[1]}
         res = self.solver.solve(T, **kw)
         if not bool(res.converged):
@@ -99,6 +110,12 @@ class WeightedTracking:
             valid=True,
         )
 
+    def _ring_at(self, s: float) -> int:
+        """:func:`~ccrobot.estimation.geometry.ring_of`'s ring k of one arc length [m]."""
+        m = self.model
+        s = min(max(s, 0.0), m.length)
+        return min(max(bisect.bisect_right(m.ring_start_list, s) - 1, 0), m.n_beams)
+
     def _theta(self, F, rot, s) -> float:
         """Material angle of a normal contact: the surface point the force pushes on lies
         opposite the force's component across the section (NaN when that is not above
@@ -106,8 +123,8 @@ class WeightedTracking:
         z = rot[:, 2]
         perp = F - z * (z @ F)
         loc = rot.T @ (-perp)
-        k, _, _ = ring_of(self.model, np.array([s]))
-        ang = math.atan2(loc[1], loc[0]) + float(self.model.ring_frame_twist[int(k[0])])
+        k = self._ring_at(s)
+        ang = math.atan2(loc[1], loc[0]) + float(self.model.ring_frame_twist[k])
         return math.remainder(ang, 2 * math.pi)
 
     def _weighted(self, time, T, wc, cov, length, length_std) -> ContactEstimate:
@@ -121,6 +138,7 @@ class WeightedTracking:
             across = max(self.load_direction_std * float(np.linalg.norm(F_guess)), 1e-6)
             prior = (np.eye(3) - np.outer(d, d)) / across**2
             free_range = 0.0  # no normal-contact prior, so no free candidate's Occam factor
+        self._left = self.max_solves  # candidate solves this update may spend
 
         def score(s):
             if memo:  # the window's candidates solved ahead in one batch (_follow)
@@ -135,22 +153,22 @@ class WeightedTracking:
         def ahead(s):
             """Solve the candidates ``s`` (windows _follow may need) in one batch."""
             memo.clear()
-            memo[None] = score_now(s)
-            memo.update((x, j) for j, x in enumerate(s.tolist()))
+            if self._left >= s.size:
+                memo[None] = score_now(s)
+                memo.update((x, j) for j, x in enumerate(s.tolist()))
 
-        def score_now(s):
-            theta = 0.0
-            res = self._solve(T, s, F_guess, theta)
+        def frame_scores(s, point, rot, length_change, converged):
             pos_std = nz.position_model + nz.position_model_rel * s
             tan_std = np.where(
                 (s >= self._tip_face) | (d is not None),
                 np.inf,
                 nz.tangent_model * np.linalg.norm(F_guess) + 1e-6,
             )
-            sc = weighted_scores(
-                self.model,
-                res,
-                s,
+            return weighted_scores_of_frames(
+                point,
+                rot,
+                length_change,
+                converged,
                 wc,
                 cov,
                 F_guess,
@@ -161,37 +179,65 @@ class WeightedTracking:
                 free_range,
                 prior,
             )
-            return res, sc
+
+        def solve_now(s):
+            res = self._solve(T, s, F_guess, 0.0)
+            point, rot = backbone_frames(self.model, res, s)
+            return res, point, rot
+
+        def score_now(s):
+            """None when the update's budget cannot hold these candidates."""
+            if self._left < s.size:
+                return None
+            res, point, rot = solve_now(s)
+            B = s.size
+            lc = np.asarray(res.cable_length_change).reshape(B, -1)
+            return res, frame_scores(s, point, rot, lc, np.asarray(res.converged).reshape(B))
 
         # degrees of freedom of the fit: 6 wrench components + the taut cables' lengths +
         # the tangent prior, less 3 force components and s
         dof = max(6 + int(np.sum(np.isfinite(length))) + 1 - 3 - 1, 1)
         est = None
         memo: dict = {}
+        near = None
         if self._track is not None:
+            near = self._track[0]
             est = self._follow(score, dof, L, ahead)
-        if est is None:
-            s = self.grid_s
-            res, sc = score(s)
-            if not np.any(sc.converged):
+            if est is None:
                 self._track = None
+                self._search.reset(near)
+        if est is None:  # re-acquire: the next chunk of the grid
+            srch = self._search
+            # a chunk per update; a new contact's first update (nothing tracked in it, a
+            # rare event) may spend the update's whole budget
+            new = not srch.running and near is None
+            idx = srch.next_chunk(self._left if new else min(self.search_chunk, self._left))
+            if idx.size:
+                self.search_updates += 1
+                s = self.grid_s[idx]
+                res, point, rot = solve_now(s)
+                srch.store(idx, point, rot, res)
+            done = srch.solved()
+            sc = frame_scores(
+                self.grid_s[done], srch.point[done], srch.rot[done], srch.length_change[done],
+                srch.converged[done],
+            )  # fmt: skip
+            if not np.any(sc.converged):
+                if not srch.complete:
+                    return self._searching(time, wc, cov, srch, done, sc)
+                srch.reset()
                 return ContactEstimate.flagged(time, EstimateStatus.SOLVE_FAILED, "every candidate")
-            i = int(np.argmin(sc.cost))
-            birge = max(1.0, float(sc.chi2[i]) / dof)
-            x = s[i]
-            sig = s[1] - s[0]
-            if 0 < i < s.size - 1:
-                x0, a = parabola(s[i - 1 : i + 2], sc.cost[i - 1 : i + 2])
-                if math.isfinite(x0):
-                    x = min(max(x0, s[i - 1]), s[i + 1])
-                    sig = math.sqrt(birge / a)
-            lo, hi = interval_from_profile(s, sc.cost, i, CHI2_95 * birge)
-            est = (x, min(lo, x), max(hi, x), i, res, sc, sig)
+            est = self._from_grid(srch, done, sc, dof)
+            if est is None:
+                srch.focus(float(self.grid_s[done[int(np.argmin(sc.cost))]]))
+                return self._searching(time, wc, cov, srch, done, sc)
+            srch.reset()
         x, lo, hi, i, res, sc, sig = est
         F = sc.force[i]
         Fcov = sc.force_cov[i]
         self._track = (x, sig)
         self._force = F
+        self._gain = sc.gain[i]
         self._keep(res, i)
         std = np.sqrt(np.maximum(np.diag(Fcov), 0.0))
         z = sc.rotation[i][:, 2]
@@ -214,6 +260,65 @@ class WeightedTracking:
             T_base_tip=self._tip(res, i),
             status=int(EstimateStatus.OK),
             valid=True,
+            residual_force=wc[:3],
+            force_cov=Fcov,
+        )
+
+    def _from_grid(self, srch, done, sc, dof):
+        """The grid's estimate (x, lo, hi, i, shapes, scores, sigma) from the candidates
+        ``done`` (ascending grid indices) solved so far, scored ``sc``; None while the rest of
+        the grid could still change it. Before the grid is complete, the best candidate must
+        lie in a run of solved neighbours in which the profile rises by the interval's level
+        on both sides (or that reaches the robot's end): the grid's rule then gives the same
+        location and interval as on the whole grid unless a lower minimum lies elsewhere."""
+        j = int(np.argmin(sc.cost))
+        birge = max(1.0, float(sc.chi2[j]) / dof)
+        level = CHI2_95 * birge
+        a, b = j, j  # the run of solved grid neighbours around the best, as positions in done
+        while a > 0 and done[a - 1] == done[a] - 1:
+            a -= 1
+        while b < done.size - 1 and done[b + 1] == done[b] + 1:
+            b += 1
+        if not srch.complete:
+            c = sc.cost
+            left = done[a] == 0 or np.any(c[a:j] - c[j] > level)
+            right = done[b] == srch.s.size - 1 or np.any(c[j + 1 : b + 1] - c[j] > level)
+            if not (left and right):
+                return None
+        run = slice(a, b + 1)
+        sc = _pick_scores(sc, run)
+        s = srch.s[done[run]]
+        i = j - a
+        x = s[i]
+        sig = srch.s[1] - srch.s[0]
+        if 0 < i < s.size - 1:
+            x0, curv = parabola(s[i - 1 : i + 2], sc.cost[i - 1 : i + 2])
+            if math.isfinite(x0):
+                x = min(max(x0, s[i - 1]), s[i + 1])
+                sig = math.sqrt(birge / curv)
+        lo, hi = interval_from_profile(s, sc.cost, i, level)
+        return (x, min(lo, x), max(hi, x), i, _Picked(srch, done[run]), sc, sig)
+
+    def _searching(self, time, wc, cov, srch, done, sc) -> ContactEstimate:
+        """A SEARCHING estimate: the force and location of the best candidate solved so far
+        (scored against this frame), no interval; the step-1 force while none converged."""
+        if np.any(sc.converged):
+            j = int(np.argmin(sc.cost))
+            F, Fcov, self._gain = sc.force[j], sc.force_cov[j], sc.gain[j]
+            x, tip = float(srch.s[done[j]]), srch.tip_pose[done[j]]
+        else:
+            F, Fcov, x, tip, self._gain = wc[:3], cov[:3, :3], math.nan, None, None
+        return ContactEstimate(
+            time,
+            F,
+            np.sqrt(np.maximum(np.diag(Fcov), 0.0)),
+            s=x,
+            contact=True,
+            T_base_tip=np.full((4, 4), np.nan) if tip is None else tip,
+            status=int(EstimateStatus.SEARCHING),
+            valid=True,
+            reason=f"searching: {srch.n_done} of {srch.s.size} candidates",
+            residual_force=wc[:3],
             force_cov=Fcov,
         )
 
@@ -240,7 +345,10 @@ class WeightedTracking:
             ahead(np.array(list(dict.fromkeys(wins))))
         for _ in range(3):
             s = np.array([c - h, c, c + h])
-            res, sc = score(s)
+            got = score(s)
+            if got is None:
+                return self._lost("budget")
+            res, sc = got
             if not np.all(sc.converged):
                 return self._lost("solve")
             i = int(np.argmin(sc.cost))

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 import os
+import time
 from functools import lru_cache
 
 import numpy as np
@@ -170,9 +171,25 @@ def unpack_outputs(fout: np.ndarray, batch_shape: tuple, n: int, J: int, nc: int
 MEMORY_FRACTION = 0.5
 
 
+#: How long a reading of the available memory is reused [s]: an online estimator solves
+#: small batches a thousand times a second, and reading /proc/meminfo each time cost it
+#: about a tenth of its update.
+MEMORY_READ_INTERVAL = 0.25
+_memory_read = [-math.inf, math.inf]  # (monotonic time of the last reading, its value)
+
+
 def available_memory_bytes() -> float:
     """Physical memory available now [bytes] (``MemAvailable`` of /proc/meminfo, else the
-    free pages); inf where neither can be read."""
+    free pages; a reading at most ``MEMORY_READ_INTERVAL`` old); inf where neither can be
+    read."""
+    now = time.monotonic()
+    if now - _memory_read[0] < MEMORY_READ_INTERVAL:
+        return _memory_read[1]
+    _memory_read[0], _memory_read[1] = now, _read_available_memory()
+    return _memory_read[1]
+
+
+def _read_available_memory() -> float:
     try:
         with open("/proc/meminfo") as fh:
             for line in fh:
