@@ -61,8 +61,9 @@ def test_windows_solved_ahead_equal_one_solve_per_window(session, monkeypatch):
 
 
 def _counting(est):
-    """Wrap the estimator's solver so that ``n[0]`` counts the load cases it solves."""
-    n = [0]
+    """Wrap the estimator's solver so that ``n[0]`` counts the candidate load cases it
+    solves and ``n[1]`` its single solves (the no-contact shape, the tare's rest state)."""
+    n = [0, 0]
     solver = est.solver
     cand, single = solver.solve_candidates, solver.solve
 
@@ -71,7 +72,7 @@ def _counting(est):
         return cand(T, force, s, **kw)
 
     def solve(T, **kw):
-        n[0] += 1
+        n[1] += 1
         return single(T, **kw)
 
     solver.solve_candidates, solver.solve = solve_candidates, solve
@@ -81,10 +82,10 @@ def _counting(est):
 def test_candidate_solves_per_update_are_bounded(session):
     """Every update of the tip-weight session solves at most ``max_solves`` load cases
     (counted at the solver, not by the estimator), a lost track is re-acquired over several
-    updates that report SEARCHING (at most ceil(24 / 8) - 1 = 2 in a row), and the former
+    updates (at most ceil(24 / 8) - 1 = 2 in a row report SEARCHING), and the former
     path (the whole grid in the update that lost the track) breaks that bound on the same
     session: the bound is what the spread search buys."""
-    counts, statuses = {}, {}
+    counts, statuses, searches = {}, {}, {}
     for name, chunk, budget in (("spread", 8, 24), ("whole grid", 24, 1000)):
         est = estimator_for_session(session)
         est.search_chunk, est.max_solves = chunk, budget
@@ -94,24 +95,28 @@ def test_candidate_solves_per_update_are_bounded(session):
         for k, f in enumerate(session.frames(clock="ft")):
             if k >= N_FRAMES:
                 break
-            n[0] = 0
+            n[0] = n[1] = 0
             st.append(est.update(f).status)
             c.append(n[0])
+            assert n[1] <= 3  # the rest state's at the tare, a no-contact shape and its retry
         counts[name], statuses[name] = np.array(c), np.array(st)
+        searches[name] = (est.search_updates, sum(est.reacquired.values()))
     assert counts["spread"].max() <= 24
     assert counts["whole grid"].max() > 24
-    searching = statuses["spread"] == EstimateStatus.SEARCHING
-    assert searching.sum() > 10 and not np.any(statuses["whole grid"] == EstimateStatus.SEARCHING)
-    runs = np.diff(np.flatnonzero(np.diff(np.r_[0, searching.astype(int), 0])))[::2]
-    assert runs.max() <= 2
+    assert searches["spread"][0] > 100 and searches["spread"][1] > 100  # tracks were lost
+    assert not np.any(statuses["whole grid"] == EstimateStatus.SEARCHING)
+    searching = np.r_[0, statuses["spread"] == EstimateStatus.SEARCHING, 0].astype(int)
+    runs = np.diff(np.flatnonzero(np.diff(searching)))[::2]
+    assert runs.size == 0 or runs.max() <= 2
 
 
 def test_spread_search_ends_in_the_one_update_search(session):
     """The same frame given again and again to a spread search (8 of 24 candidates per
-    update) gives SEARCHING until the grid's rule can decide (at most 3 updates), then
-    exactly the estimate of the whole grid solved in one update: the shapes solved earlier
-    are scored again against the frame, the same scores."""
+    update, a budget of 8: a new contact searches too) gives SEARCHING until the grid's rule
+    can decide (at most 3 updates), then exactly the estimate of the whole grid solved in one
+    update: the shapes solved earlier are scored again against the frame, the same scores."""
     spread = estimator_for_session(session)
+    spread.max_solves = 8
     whole = estimator_for_session(session)
     whole.search_chunk, whole.max_solves = 24, 1000
     whole.reset()
@@ -140,8 +145,9 @@ def test_spread_search_ends_in_the_one_update_search(session):
 def test_force_only_is_the_updates_force_at_its_location(session):
     """Right after a full update, the force-only path on the same frame gives that update's
     force (the GLS gain of the located candidate applied to the step-1 wrench: 1e-12 N),
-    zero with NO_CONTACT, the flags of a bad sample."""
+    the flags of a bad sample (a budget of 8: SEARCHING updates too)."""
     est = estimator_for_session(session)
+    est.max_solves = 8
     assert est.force_only(next(session.frames(clock="ft"))).status == EstimateStatus.UNTARED
     seen = set()
     for k, f in enumerate(session.frames(clock="ft")):

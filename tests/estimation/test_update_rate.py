@@ -116,3 +116,38 @@ def test_search_order_covers_the_grid_coarse_first():
 def test_bad_search_options(dual, kw, match):
     with pytest.raises(ValueError, match=match):
         ContactEstimator(dual, **kw)
+
+
+def test_force_only_without_a_located_contact_is_step_1(dual):
+    """At rest: zero force and NO_CONTACT like the full update; a force of 20 sigma of the
+    F/T noise on x: a contact, the step-1 force (no location to take the gain from)."""
+    from ccrobot.estimation import EstimateStatus, NoiseModel
+    from ccrobot.frames import Frame
+
+    rest = ccrobot.Solver(dual).solve(np.full(8, 0.3))
+    est = ContactEstimator(dual, tare_duration=0.004, cable_compliance=0.0)
+
+    def frame(t, w):
+        return Frame(
+            t,
+            {"ft": t, "gauges": t, "encoder": t},
+            tension=np.full(8, 0.3),
+            capstan_travel=np.zeros(4),
+            wrench=np.asarray(w, float),
+            wrench_saturated=np.zeros(6, bool),
+            known_state=t < 0.0045,
+        )
+
+    for k in range(6):
+        e = est.update(frame(k * 1e-3, rest.sensed_wrench))
+    assert e.status == EstimateStatus.NO_CONTACT
+    fo = est.force_only(frame(6e-3, rest.sensed_wrench))
+    assert fo.valid and not fo.contact and fo.status == EstimateStatus.NO_CONTACT
+    assert not np.any(fo.force)
+    w = np.array(rest.sensed_wrench, float)
+    w[0] += 20 * NoiseModel().ft_force  # N (sensor frame = base frame in the preset)
+    fo = est.force_only(frame(7e-3, w))
+    assert fo.contact and fo.status == EstimateStatus.OK
+    np.testing.assert_allclose(fo.force, [20 * NoiseModel().ft_force, 0, 0], atol=1e-9)  # N
+    est.reset()
+    assert est.force_only(frame(8e-3, w)).status == EstimateStatus.UNTARED
