@@ -110,6 +110,24 @@ def test_candidate_solves_per_update_are_bounded(session):
     assert runs.size == 0 or runs.max() <= 2
 
 
+def test_the_smallest_budget_still_tracks(session):
+    """A budget of 3 solves (one window) and a chunk of 3: every update within it, no
+    exception, searches that end in OK estimates."""
+    est = estimator_for_session(session)
+    est.search_chunk, est.max_solves = 3, 3
+    est.reset()
+    n = _counting(est)
+    st = []
+    for k, f in enumerate(session.frames(clock="ft")):
+        if k >= 700:
+            break
+        n[0] = 0
+        st.append(est.update(f).status)
+        assert n[0] <= 3
+    st = np.array(st)
+    assert np.sum(st == EstimateStatus.OK) > 50 and np.sum(st == EstimateStatus.SEARCHING) > 5
+
+
 def test_spread_search_ends_in_the_one_update_search(session):
     """The same frame given again and again to a spread search (8 of 24 candidates per
     update, a budget of 8: a new contact searches too) gives SEARCHING until the grid's rule

@@ -218,6 +218,8 @@ class WeightedTracking:
                 res, point, rot = solve_now(s)
                 srch.store(idx, point, rot, res)
             done = srch.solved()
+            if not done.size:  # the budget spent on the tracking windows: nothing solved yet
+                return self._searching(time, wc, cov, srch, done, None)
             sc = frame_scores(
                 self.grid_s[done], srch.point[done], srch.rot[done], srch.length_change[done],
                 srch.converged[done],
@@ -301,8 +303,9 @@ class WeightedTracking:
 
     def _searching(self, time, wc, cov, srch, done, sc) -> ContactEstimate:
         """A SEARCHING estimate: the force and location of the best candidate solved so far
-        (scored against this frame), no interval; the step-1 force while none converged."""
-        if np.any(sc.converged):
+        (scored ``sc`` against this frame), no interval; the step-1 force while none has
+        converged (or none was solved: ``sc`` None)."""
+        if sc is not None and np.any(sc.converged):
             j = int(np.argmin(sc.cost))
             F, Fcov, self._gain = sc.force[j], sc.force_cov[j], sc.gain[j]
             x, tip = float(srch.s[done[j]]), srch.tip_pose[done[j]]
