@@ -77,9 +77,7 @@ def test_scores_of_stored_frames_equal_those_of_the_batch(dual):
         p, r = backbone_frames(m, res, s)
         srch.store(idx, p[idx], r[idx], _Cases(res, idx))
     assert srch.complete and srch.solved().tolist() == [0, 1, 2, 3, 4]
-    b = weighted_scores_of_frames(
-        srch.point, srch.rot, srch.length_change, srch.converged, *args
-    )
+    b = weighted_scores_of_frames(srch.point, srch.rot, srch.length_change, srch.converged, *args)
     for key in ("cost", "chi2", "force", "force_cov", "gain"):
         np.testing.assert_array_equal(getattr(a, key), getattr(b, key), err_msg=key)
     np.testing.assert_array_equal(srch.tip_pose, res.tip_pose)

@@ -15,7 +15,9 @@ Step 2, ``method="weighted"`` (default): candidate locations scored by
 wrench components, cable lengths weighted by their noise); tracking: three candidates around
 the previous location in one batch solve, a parabola through their scores gives the location
 and the curvature its interval; a coarse grid re-acquires when the track is lost (no convex
-minimum near the previous location, or a score above ``lost_chi2``). The 95 % interval is the
+minimum near the previous location, or a score above ``lost_chi2``), a chunk per update
+(:mod:`~ccrobot.estimation.search`; at most ``max_solves`` candidate solves per update, the
+updates in between report SEARCHING). The 95 % interval is the
 profile's Delta(-2 log L) <= 3.84, widened by the fit's reduced chi^2 when it exceeds 1.
 ``method="paper"``: the force held from step 1, the paper's range-normalised cost on a grid
 refined by a fixed point on s_c (|Delta s| < ``paper_tol``); no interval, no threshold.
@@ -345,8 +347,21 @@ class ContactEstimator(WeightedTracking, ForceOnly):
 
     def _to_base(self, w: np.ndarray) -> np.ndarray:
         """A sensor-frame wrench about the sensor origin as a base-frame wrench about the
-        base origin (the adjoint :meth:`_adjoint`)."""
-        return self._Ad @ w
+        base origin: F = R f, M = R m + p x F (the point transform, written out; the
+        matrix :meth:`_adjoint` is the same map)."""
+        F = self._R_bs @ w[:3]
+        M = self._R_bs @ w[3:]
+        p = self._p_bs
+        return np.array(
+            [
+                F[0],
+                F[1],
+                F[2],
+                M[0] + (p[1] * F[2] - p[2] * F[1]),
+                M[1] + (p[2] * F[0] - p[0] * F[2]),
+                M[2] + (p[0] * F[1] - p[1] * F[0]),
+            ]
+        )
 
     def _adjoint(self) -> np.ndarray:
         """(6, 6): a sensor-frame wrench about the sensor origin to the base frame, about
