@@ -19,3 +19,20 @@ def test_bench_speed_quick_runs(capsys):
     assert "load average" in out and "one thread: CPU time" in out
     assert "| warm single solve on dual-linear" in out and "per map, one thread [us]" in out
     assert time.perf_counter() - start < 120  # [s] generous: a shared 2-core machine
+
+
+def test_bench_estimate_reports_both_paths(capsys):
+    """Smoke test of ``ccrobot bench estimate`` (20 updates, one run): the machine and its
+    load, CPU and wall figures of the bounded update and of the former path beside it, the
+    re-acquisition share, the force-only path; bad counts are usage errors."""
+    from ccrobot.cli import EXIT_USAGE
+
+    argv = ["bench", "estimate", "--method", "weighted", "--frames", "20", "--repeats", "1"]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "machine:" in out and "load average after:" in out
+    assert "updates/s on one core (CPU time;" in out and "ms wall" in out
+    assert "former path" in out and "bounded / former, same process" in out
+    assert "re-acquisition in" in out and "force-only path p50 / p99" in out
+    assert main(["bench", "estimate", "--frames", "5"]) == EXIT_USAGE
+    assert main(["bench", "estimate", "--repeats", "0"]) == EXIT_USAGE

@@ -149,3 +149,17 @@ def test_force_only_without_a_located_contact_is_step_1(dual):
     np.testing.assert_allclose(fo.force, [20 * NoiseModel().ft_force, 0, 0], atol=1e-9)  # N
     est.reset()
     assert est.force_only(frame(8e-3, w)).status == EstimateStatus.UNTARED
+
+
+def test_ring_of_one_arc_length_equals_the_batch_rule(dual):
+    """The tracker's scalar ring lookup (a bisection) against ``ring_of`` on every ring's
+    start and end, points between, and beyond both ends of the robot."""
+    from ccrobot.estimation.geometry import ring_of
+
+    est = ContactEstimator(dual)
+    m = est.model
+    s = np.concatenate(
+        [m.ring_start, m.ring_start + m.ring_length, np.linspace(-1e-3, m.length + 1e-3, 997)]
+    )
+    k, _, _ = ring_of(m, s)
+    assert [est._ring_at(float(x)) for x in s] == k.tolist()
