@@ -240,6 +240,20 @@ def weighted_scores(
     )
 
 
+def _per_candidate(x, B: int) -> np.ndarray:
+    """``x`` (a number or (B,)) as a writable C-contiguous float array (B,) (the kernel's
+    one argument type): as given when it already is one, else a copy."""
+    if (
+        isinstance(x, np.ndarray)
+        and x.shape == (B,)
+        and x.dtype == np.float64
+        and x.flags.c_contiguous
+        and x.flags.writeable
+    ):
+        return x
+    return np.array(np.broadcast_to(x, (B,)), dtype=float)
+
+
 def weighted_scores_of_frames(
     point: np.ndarray,
     rot: np.ndarray,
@@ -273,10 +287,10 @@ def weighted_scores_of_frames(
         rot,
         np.asarray(contact_wrench, float),
         np.asarray(wrench_cov, float),
-        np.array(np.broadcast_to(position_std, (B,)), dtype=float),
+        _per_candidate(position_std, B),
         fhat,
         f2,
-        np.array(np.broadcast_to(tangent_std, (B,)), dtype=float),
+        _per_candidate(tangent_std, B),
         np.ascontiguousarray(length_change, dtype=float),
         np.asarray(length_meas, float),
         np.asarray(length_std, float),

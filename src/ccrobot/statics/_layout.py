@@ -62,8 +62,10 @@ N_HEADER = H_OUT_LIGHT + len(OUTPUT_NAMES) + 1
 N_OPTS = 7
 
 
+@lru_cache(maxsize=64)
 def input_shapes(n: int, nc: int, J: int) -> tuple[tuple[str, tuple[int, ...]], ...]:
-    """Per-element (name, shape) of the input blocks, in order."""
+    """Per-element (name, shape) of the input blocks, in order (cached: every solve packs
+    its inputs by it)."""
     shapes = {"tensions": (nc,), "unloading": (1,), "ext_ring": (N_EXTERNAL,),
               "ext_local": (N_EXTERNAL, 3), "ext_force": (N_EXTERNAL, 3),
               "ext_xi": (N_EXTERNAL,), "T_prev": (nc, J - 1), "x0": (n, 3)}
