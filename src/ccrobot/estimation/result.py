@@ -95,7 +95,8 @@ class ContactEstimate:
     valid : bool
         status OK, NO_CONTACT or SEARCHING.
     reason : str
-        Why not valid ("" when valid).
+        Why not valid ("" when valid; for SEARCHING how far the search is, e.g.
+        "searching: 8 of 24 candidates").
     residual_force : ndarray, shape (3,)
         The step-1 force F/T - W T [N, base frame] the contact decision is made on (NaN
         when not valid): the measured force with the tension errors in it, kept beside the
