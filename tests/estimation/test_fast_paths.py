@@ -132,7 +132,8 @@ def test_spread_search_ends_in_the_one_update_search(session):
     """The same frame given again and again to a spread search (8 of 24 candidates per
     update, a budget of 8: a new contact searches too) gives SEARCHING until the grid's rule
     can decide (at most 3 updates), then exactly the estimate of the whole grid solved in one
-    update: the shapes solved earlier are scored again against the frame, the same scores."""
+    update: the shapes solved earlier are scored again against the frame, the same scores
+    (the force's covariance, which spreads over the candidates solved, to 1e-9)."""
     spread = estimator_for_session(session)
     spread.max_solves = 8
     whole = estimator_for_session(session)
@@ -156,6 +157,10 @@ def test_spread_search_ends_in_the_one_update_search(session):
     ref = whole.update(f)
     assert ref.status == got.status == EstimateStatus.OK
     for key, a in got.as_row().items():
+        if key in ("force_std", "force_cov"):  # the force's spread over the candidates
+            # solved: those left unsolved weigh exp(-Delta cost / 2) ~ 0 in it
+            np.testing.assert_allclose(a, ref.as_row()[key], rtol=1e-9, atol=0, err_msg=key)
+            continue
         np.testing.assert_array_equal(np.asarray(a), np.asarray(ref.as_row()[key]), err_msg=key)
     assert got.reason == ref.reason == ""
 

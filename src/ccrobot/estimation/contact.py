@@ -36,6 +36,7 @@ from ccrobot.estimation.geometry import cable_wrench_matrix
 from ccrobot.estimation.noise import NoiseModel
 from ccrobot.estimation.paper import paper_estimate
 from ccrobot.estimation.result import ContactEstimate, EstimateStatus
+from ccrobot.estimation.retare import LateralRetare
 from ccrobot.estimation.search import GridSearch
 from ccrobot.estimation.tracking import WeightedTracking
 from ccrobot.frames import Frame, Recording
@@ -89,6 +90,12 @@ class ContactEstimator(WeightedTracking, ForceOnly):
     contact_chi2 : float
         No contact below this chi^2 of the contact force against its noise (3 components;
         16.3 is the 99.9 % point).
+    release_chi2 : float
+        Once a contact is called, it is held until the chi^2 falls below this (hysteresis
+        in time; default the 95 % point 7.81, or ``contact_chi2`` when lower): the
+        unloading tail of a press, where the force is a few sigma, stays a contact, while a
+        frame of noise alone rarely crosses the higher ``contact_chi2`` to start one.
+        ``release_chi2`` = ``contact_chi2``: no hysteresis.
     observable_width : float
         A location is observable when its 95 % interval is narrower than this [m].
     grid : int
@@ -140,6 +147,7 @@ class ContactEstimator(WeightedTracking, ForceOnly):
         cable_compliance: float | None = None,
         tare_duration: float = 0.3,
         contact_chi2: float = 16.3,
+        release_chi2: float | None = None,
         observable_width: float = 6e-3,
         grid: int = 24,
         search_chunk: int = 8,
@@ -170,6 +178,9 @@ class ContactEstimator(WeightedTracking, ForceOnly):
         self.cable_compliance = _number("cable_compliance", cable_compliance, 0.0, 0.1)
         self.tare_duration = _number("tare_duration", tare_duration, 0.0, 60.0)
         self.contact_chi2 = _number("contact_chi2", contact_chi2, 0.0, 1e6)
+        if release_chi2 is None:
+            release_chi2 = min(7.81, self.contact_chi2)
+        self.release_chi2 = _number("release_chi2", release_chi2, 0.0, self.contact_chi2)
         self.observable_width = _number("observable_width", observable_width, 0.0, 1.0)
         self.lost_chi2 = _number("lost_chi2", lost_chi2, 0.0, 1e9)
         self.max_age = _number("max_age", max_age, 0.0, 1e3)
@@ -257,6 +268,7 @@ class ContactEstimator(WeightedTracking, ForceOnly):
         self._force_precision = None  # (3, 3) inverse step-1 force covariance (force_only)
         self._left = self.max_solves  # candidate solves left to the running update
         self._peak = np.zeros(8)  # peak |T - T_rest| since the tare [N]
+        self.retare = LateralRetare()  # the F/T's lateral bias from no-contact frames
         self.reacquired: dict[str, int] = {}  # lost tracks by reason (diagnostics)
         self.search_updates = 0  # updates that solved re-acquisition candidates
 
@@ -422,16 +434,32 @@ class ContactEstimator(WeightedTracking, ForceOnly):
                     return ContactEstimate.flagged(time, EstimateStatus.UNTARED, why)
             if not self.tared:
                 return ContactEstimate.flagged(time, EstimateStatus.UNTARED)
-        T = np.maximum(T, 0.0)
+        # the cables' wrench from the readings as they are: a slack cable's reading a little
+        # below zero is its gauge's error, shared with its bracket's other cable (the two
+        # errors nearly cancel in the sum); clipping it at zero would bias the axial force by
+        # the slack cables' errors. The static model takes the tensions clipped (a cable
+        # cannot push).
         w = self._to_base(w_raw - self.bias)
         wc = w - self.W @ T
+        T = np.maximum(T, 0.0)
         nz = self.noise
         self._peak = np.maximum(self._peak, np.abs(T - self.rest_tension))
-        t_std = nz.tension_std(T, self.rest_tension, self._peak)
+        since = time - self._t_tare
+        t_std = nz.tension_std(T, self.rest_tension, self._peak, since)
         cov = (
-            self._cov_to_base(nz.wrench_covariance(time - self._t_tare))
-            + self.W @ nz.tension_covariance(T, self.rest_tension, self._peak) @ self.W.T
+            self._cov_to_base(nz.wrench_covariance(since))
+            + self.W @ nz.tension_covariance(T, self.rest_tension, self._peak, since) @ self.W.T
         )
+        lateral = wc[:2].copy()  # the step-1 lateral force before the re-tare
+        if self.method == "weighted" and self.retare.time is not None:
+            # the lateral bias re-tared on no-contact frames (ccrobot.estimation.retare):
+            # its variance replaces the drift's since the tare (isotropic F/T noise)
+            now, tare = self.retare.lateral_variance(
+                time, nz.ft_force, nz.ft_drift_force, self._t_tare
+            )
+            wc[:2] -= self.retare.bias
+            cov[0, 0] += now - tare
+            cov[1, 1] += now - tare
         # cable path length change from the encoders (capstan k winds C_k in, C_k+4 out)
         du = u - self._rest_travel
         pulled = np.concatenate([du, -du])
@@ -446,9 +474,20 @@ class ContactEstimator(WeightedTracking, ForceOnly):
         self._force_precision = P3
         if self.method == "paper":
             return self._paper(time, T, w, length, F0, cov)
-        if float(F0 @ P3 @ F0) < self.contact_chi2:
+        if float(F0 @ P3 @ F0) < self._contact_level():
+            if not self._held():  # (a released contact's tail is not the bias)
+                self.retare.add(time, lateral)
             return self._no_contact(time, T, F0, cov)
         return self._weighted(time, T, wc, cov, length, length_std)
+
+    def _held(self) -> bool:
+        """The previous update called a contact (a track, or a search running)."""
+        return self._track is not None or self._search.running
+
+    def _contact_level(self) -> float:
+        """The chi^2 of the step-1 force above which a frame is a contact (hysteresis:
+        ``release_chi2`` while a contact is held)."""
+        return self.release_chi2 if self._held() else self.contact_chi2
 
     def _paper(self, time, T, w, length, F0, cov) -> ContactEstimate:
         """The paper's method (:func:`ccrobot.estimation.paper.paper_estimate`)."""

@@ -7,8 +7,8 @@ the sensor and model covariance, the normal-contact or known-direction prior). B
 updates, :meth:`ForceOnly.force_only` takes a new F/T and tension sample, forms the step-1
 contact wrench w_c = Ad (w - bias) - W T (W: the cables' unit wrenches at their base
 entries, fixed in the base; Ad: the sensor frame to the base frame) and applies the last G:
-a few 6-vector products, no solve. The contact decision is step 1's, against the last full
-update's force covariance. Without a located contact (the last full update found none, or
+a few 6-vector products, no solve. The contact decision is step 1's (with the full update's
+hysteresis and lateral re-tare), against the last full update's force covariance. Without a located contact (the last full update found none, or
 the paper's method) the force is the step-1 force F_c = F_s - sum_a T_a d_a when it is
 above the threshold, zero below it.
 """
@@ -68,9 +68,11 @@ class ForceOnly:
         sat = frame.wrench_saturated
         if (sat is not None and np.any(sat)) or (np.abs(w) > self.wrench_range).any():
             return _flagged(t, EstimateStatus.SATURATED)
-        wc = self._Ad @ (w - self.bias) - self.W @ np.maximum(T, 0.0)
+        wc = self._Ad @ (w - self.bias) - self.W @ T  # the readings as they are (step 1)
+        if self.method == "weighted" and self.retare.time is not None:
+            wc[:2] -= self.retare.bias  # the lateral bias re-tared on no-contact frames
         F0 = wc[:3]
         P = self._force_precision
-        if P is None or float(F0 @ P @ F0) < self.contact_chi2:
+        if P is None or float(F0 @ P @ F0) < self._contact_level():
             return ForceEstimate(t, np.zeros(3), False, _NONE, True)
         return ForceEstimate(t, F0 if self._gain is None else self._gain @ wc, True, _OK, True)

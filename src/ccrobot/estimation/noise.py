@@ -32,7 +32,8 @@ class NoiseModel:
     Attributes
     ----------
     ft_force, ft_torque : float
-        White noise of one F/T sample per axis [N], [N m] (quantisation included).
+        White noise of one F/T sample per axis [N], [N m] (the Nano17's one count of noise
+        and the rounding to a count, 1/sqrt(12) of one, together).
     ft_drift_force, ft_drift_torque : float
         RMS rate of the F/T bias drift after the tare [N/s], [N m/s]: the bias error grows
         as rate x (time since the tare).
@@ -63,10 +64,27 @@ class NoiseModel:
         Relative error of the drive compliance the encoders' travel is corrected with [-]
         (a rig constant, identified to about this): a cable length error of
         compliance_rel x compliance x |T - T_rest|.
+    contact_friction : float
+        Standard deviation of a side contact's tangential force over its magnitude [-]:
+        a probe on the tube's side pushes along the surface normal but for friction (a
+        coefficient of about 0.17, uniform over +-that: 0.1) and a pushing direction held
+        while the robot turns under it; it adds to ``tangent_model`` in quadrature.
+    tension_pair_correlation : float
+        Correlation of the own tension errors of the two cables one bracket measures
+        (``tension_pairs``) [-]: a bracket's two gauges see both of its cables, so an error
+        of its calibration moves the two tensions apart (negative: they cancel in the
+        cables' axial sum and add up in the moment of an antagonistic pair).
+    tension_drift : float
+        Growth of each cable's own tension error with the time since the tare [N/s]
+        (offsets, creep and the hysteresis memory accumulating): it adds drift x elapsed
+        in quadrature.
+    tension_pairs : tuple of (int, int)
+        The cables (0-based) that share a bracket (the bench's drive: C_k with C_k+4).
     """
 
-    ft_force: float = 1.0 / 320.0
-    ft_torque: float = 1.0 / 64.0 * 1e-3
+    # one count of white noise and the rounding to a count: sqrt(1 + 1/12) counts
+    ft_force: float = math.sqrt(13.0 / 12.0) / 320.0
+    ft_torque: float = math.sqrt(13.0 / 12.0) / 64.0 * 1e-3
     ft_drift_force: float = 2e-4
     ft_drift_torque: float = 1e-6
     tension_floor: float = 0.01
@@ -79,6 +97,10 @@ class NoiseModel:
     tension_common: float = 0.035
     tension_memory: float = 0.7
     compliance_rel: float = 0.1
+    contact_friction: float = 0.1
+    tension_pair_correlation: float = 0.0
+    tension_pairs: tuple = ((0, 4), (1, 5), (2, 6), (3, 7))
+    tension_drift: float = 0.0
 
     def __post_init__(self) -> None:
         for name, hi in (
@@ -96,8 +118,31 @@ class NoiseModel:
             ("tension_common", 1.0),
             ("tension_memory", 1.0),
             ("compliance_rel", 10.0),
+            ("contact_friction", 1.0),
+            ("tension_drift", 1.0),
         ):
             _check(name, getattr(self, name), 0.0, hi)
+        _check("tension_pair_correlation", self.tension_pair_correlation, -1.0, 1.0)
+        try:
+            pairs = tuple(tuple(int(i) for i in p) for p in self.tension_pairs)
+        except (TypeError, ValueError):
+            pairs = ((-1,),)  # not pairs of integers: refused below
+        flat = [i for p in pairs for i in p]
+        if (
+            any(len(p) != 2 for p in pairs)
+            or len(set(flat)) != len(flat)
+            or not all(0 <= i < 8 for i in flat)
+        ):
+            raise ValueError(
+                f"NoiseModel.tension_pairs = {self.tension_pairs!r}: must be pairs of distinct "
+                "cable indices in 0..7, each cable in at most one pair"
+            )
+        object.__setattr__(self, "tension_pairs", pairs)
+
+    def tangential_std(self) -> float:
+        """Standard deviation of a side contact's tangential force per newton of force [-]:
+        the shape's angle error and the contact's friction, in quadrature."""
+        return math.hypot(self.tangent_model, self.contact_friction)
 
     def wrench_covariance(self, elapsed: float) -> np.ndarray:
         """(6, 6) covariance of one tared F/T sample ``elapsed`` s after the tare
@@ -117,19 +162,38 @@ class NoiseModel:
         return d if peak is None else np.maximum(d, self.tension_memory * peak)
 
     def tension_std(
-        self, tension: np.ndarray, rest: np.ndarray, peak: np.ndarray | None = None
+        self,
+        tension: np.ndarray,
+        rest: np.ndarray,
+        peak: np.ndarray | None = None,
+        elapsed: float = 0.0,
     ) -> np.ndarray:
-        """(8,) standard deviation of each measured tension [N]."""
-        return self.tension_floor + self.tension_rel * self.tension_load(tension, rest, peak)
+        """(8,) standard deviation of each measured tension [N], ``elapsed`` s after the
+        tare."""
+        sd = self.tension_floor + self.tension_rel * self.tension_load(tension, rest, peak)
+        if self.tension_drift == 0.0:
+            return sd
+        return np.hypot(sd, self.tension_drift * max(float(elapsed), 0.0))
 
     def tension_covariance(
-        self, tension: np.ndarray, rest: np.ndarray, peak: np.ndarray | None = None
+        self,
+        tension: np.ndarray,
+        rest: np.ndarray,
+        peak: np.ndarray | None = None,
+        elapsed: float = 0.0,
     ) -> np.ndarray:
-        """(8, 8) covariance of the measured tensions [N^2]: independent errors
-        (:meth:`tension_std`) plus the common-mode part."""
-        sd = self.tension_std(tension, rest, peak)
+        """(8, 8) covariance of the measured tensions [N^2]: each cable's own error
+        (:meth:`tension_std`), correlated ``tension_pair_correlation`` between the two
+        cables of a bracket, plus the common-mode part."""
+        sd = self.tension_std(tension, rest, peak, elapsed)
         g = self.tension_common * self.tension_load(tension, rest, peak)
-        return np.diag(sd**2) + np.outer(g, g)
+        C = np.diag(sd**2) + np.outer(g, g)
+        r = self.tension_pair_correlation
+        if r != 0.0:
+            for a, b in self.tension_pairs:
+                C[a, b] += r * sd[a] * sd[b]
+                C[b, a] += r * sd[a] * sd[b]
+        return C
 
     def cable_length_std(
         self, compliance: float, tension_std: np.ndarray, tension_change=0.0
