@@ -32,7 +32,7 @@ from collections.abc import Callable, Iterator
 import numpy as np
 
 from ccrobot.estimation.force_only import ForceOnly
-from ccrobot.estimation.geometry import cable_wrench_matrix
+from ccrobot.estimation.geometry import cable_wrench_matrix, wrench_adjoint, wrench_to_base
 from ccrobot.estimation.noise import NoiseModel
 from ccrobot.estimation.paper import paper_estimate
 from ccrobot.estimation.result import ContactEstimate, EstimateStatus
@@ -240,7 +240,7 @@ class ContactEstimator(WeightedTracking, ForceOnly):
         self._tip_face = L - 1e-6
         T = self.model.T_base_sensor
         self._R_bs, self._p_bs = T[:3, :3].copy(), T[:3, 3].copy()
-        self._Ad = self._adjoint()
+        self._Ad = wrench_adjoint(self._R_bs, self._p_bs)
         straight = self.solver.solve(np.zeros(8))
         self.W = cable_wrench_matrix(straight, cable_entry_directions(robot))
         # compile the candidates' kernel now, not inside the first timed update
@@ -359,37 +359,8 @@ class ContactEstimator(WeightedTracking, ForceOnly):
 
     def _to_base(self, w: np.ndarray) -> np.ndarray:
         """A sensor-frame wrench about the sensor origin as a base-frame wrench about the
-        base origin: F = R f, M = R m + p x F (the point transform, written out; the
-        matrix :meth:`_adjoint` is the same map)."""
-        F = self._R_bs @ w[:3]
-        M = self._R_bs @ w[3:]
-        p = self._p_bs
-        return np.array(
-            [
-                F[0],
-                F[1],
-                F[2],
-                M[0] + (p[1] * F[2] - p[2] * F[1]),
-                M[1] + (p[2] * F[0] - p[0] * F[2]),
-                M[2] + (p[0] * F[1] - p[1] * F[0]),
-            ]
-        )
-
-    def _adjoint(self) -> np.ndarray:
-        """(6, 6): a sensor-frame wrench about the sensor origin to the base frame, about
-        the base origin (what :meth:`_to_base` does)."""
-        Ad = np.zeros((6, 6))
-        Ad[:3, :3] = self._R_bs
-        Ad[3:, 3:] = self._R_bs
-        px = np.array(
-            [
-                [0, -self._p_bs[2], self._p_bs[1]],
-                [self._p_bs[2], 0, -self._p_bs[0]],
-                [-self._p_bs[1], self._p_bs[0], 0],
-            ]
-        )
-        Ad[3:, :3] = px @ self._R_bs
-        return Ad
+        base origin (:func:`~ccrobot.estimation.geometry.wrench_to_base`)."""
+        return wrench_to_base(self._R_bs, self._p_bs, w)
 
     def _cov_to_base(self, C: np.ndarray) -> np.ndarray:
         return self._Ad @ C @ self._Ad.T

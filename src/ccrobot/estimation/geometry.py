@@ -15,7 +15,14 @@ import numpy as np
 from ccrobot.estimation._kernels import frames_along
 from ccrobot.statics import ModelArrays, StaticsResult
 
-__all__ = ["backbone_frames", "backbone_frames_reference", "cable_wrench_matrix", "ring_of"]
+__all__ = [
+    "backbone_frames",
+    "backbone_frames_reference",
+    "cable_wrench_matrix",
+    "ring_of",
+    "wrench_adjoint",
+    "wrench_to_base",
+]
 
 
 def ring_of(model: ModelArrays, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -102,3 +109,32 @@ def cable_wrench_matrix(result: StaticsResult, entry_directions: np.ndarray) -> 
     p = pts.reshape(-1, *pts.shape[-3:])[0, :, 0, :]  # (8, 3) base entries (fixed in the base)
     d = np.asarray(entry_directions, dtype=float)
     return np.concatenate([d.T, np.cross(p, d).T], axis=0)
+
+
+def wrench_to_base(R: np.ndarray, p: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """A wrench w (6,) [N, N m] in a frame at rotation R (3, 3) and origin p (3,) [m] of the
+    base, about that origin, as a base-frame wrench about the base origin: F = R f,
+    M = R m + p x F (the point transform, written out; :func:`wrench_adjoint` is its matrix)."""
+    F = R @ w[:3]
+    M = R @ w[3:]
+    return np.array(
+        [
+            F[0],
+            F[1],
+            F[2],
+            M[0] + (p[1] * F[2] - p[2] * F[1]),
+            M[1] + (p[2] * F[0] - p[0] * F[2]),
+            M[2] + (p[0] * F[1] - p[1] * F[0]),
+        ]
+    )
+
+
+def wrench_adjoint(R: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """(6, 6): :func:`wrench_to_base` as a matrix, [[R, 0], [[p]x R, R]] (a covariance maps
+    as Ad C Ad')."""
+    Ad = np.zeros((6, 6))
+    Ad[:3, :3] = R
+    Ad[3:, 3:] = R
+    px = np.array([[0, -p[2], p[1]], [p[2], 0, -p[0]], [-p[1], p[0], 0]])
+    Ad[3:, :3] = px @ R
+    return Ad
