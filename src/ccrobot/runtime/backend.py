@@ -130,6 +130,11 @@ class Backend(abc.ABC):
         """Send capstan travel setpoints (4,) [m]; False when the link failed."""
         return True
 
+    def write_tensions(self, tensions: ArrayLike) -> bool:
+        """Send cable tension setpoints (8,) [N] to tension-controlled drives; False when
+        the link failed or the backend has none (the default)."""
+        return False
+
     def write_safe_state(self, active: bool, reason: str = "") -> bool:
         """Enter (or leave) the safe state at the rig: hold the setpoints, raise the PLC
         flag. False when the link failed (the loop logs it and keeps the estimate invalid)."""

@@ -85,6 +85,7 @@ def run_loop(
     gc_period_s: float | None = 1.0,
     safe_state: str = "hold",
     estimate_every: int = 1,
+    command: Callable[[Reading, Estimate], np.ndarray | None] | None = None,
 ) -> LoopStats:
     """Run the loop until ``duration_s`` of backend time, ``max_frames``, the backend ends
     (replay) or ``stop()`` is true.
@@ -136,6 +137,10 @@ def run_loop(
         Run the estimate stage on every n-th reading once the tensions are tared (the
         newest estimate is republished in between; the rest window always in full): a
         fixed, deterministic decimation for offline runs (``--estimate-every``).
+    command : callable, optional
+        ``command(reading, estimate)`` -> cable tensions (8,) [N] or None, written with
+        ``backend.write_tensions`` each iteration until the safe state (a closed-loop
+        controller, :mod:`ccrobot.runtime.control`); a failed write is a PLC fault.
     """
     if safe_state not in SAFE_STATES:
         raise ValueError(f"safe_state = {safe_state!r}: must be one of {', '.join(SAFE_STATES)}")
@@ -161,7 +166,7 @@ def run_loop(
     try:
         return _run(backend, tensions, estimator, duration_s, max_frames, log, subscribers,
                     cfg, period_s, setpoints, stop, gc_period_s, safe_state,
-                    estimate_every, frame_sinks)  # fmt: skip
+                    estimate_every, frame_sinks, command)  # fmt: skip
     finally:
         if gc_period_s is not None:
             gc.unfreeze()
@@ -170,7 +175,8 @@ def run_loop(
 
 
 def _run(backend, tensions, estimator, duration_s, max_frames, log, subscribers, cfg,
-         period_s, setpoints, stop, gc_period_s, mode, every, frame_sinks=()) -> LoopStats:  # fmt: skip
+         period_s, setpoints, stop, gc_period_s, mode, every, frame_sinks=(),
+         command=None) -> LoopStats:  # fmt: skip
     clock = backend.clock
     live = bool(backend.live)  # the rig or the real-time sim: host-clock watchdogs
     wd = Watchdog(cfg, sources=backend.sources, watch_plc=backend.has_plc, clock=clock)
@@ -294,6 +300,9 @@ def _run(backend, tensions, estimator, duration_s, max_frames, log, subscribers,
             ok = backend.write_setpoints(sp)
             if not ok:
                 wd.note_plc_answer(False, t=clock(), detail="setpoint write failed")
+        cmd = command(reading, est) if command is not None and safe is None else None
+        if cmd is not None and not backend.write_tensions(cmd):
+            wd.note_plc_answer(False, t=clock(), detail="tension command refused")
         for sub in subscribers:
             sub(est, stats)
         for sink in frame_sinks:

@@ -240,6 +240,12 @@ class SimBackend(Backend):
         self.protocol = self.knots.protocol
         self.robot = self.knots.robot
         self.known_tension = self.knots.known_tension
+        self._init_io(seed, realtime, rate, faults, max_backlog_s)
+        self._plant = None  # (t_trip, travel, tension, wrench) once in the safe state
+
+    def _init_io(self, seed, realtime, rate, faults, max_backlog_s) -> None:
+        """The sensors, the fault injection and the clock (shared with
+        :class:`ccrobot.runtime.plant.PlantBackend`)."""
         self.realtime = bool(realtime)
         self.period = 1.0 / rate
         self.faults = faults or Faults()
@@ -261,7 +267,6 @@ class SimBackend(Backend):
         self.setpoints = np.zeros(4)
         self.safe_state = False
         self.safe_state_writes: list[tuple[float, bool, str]] = []
-        self._plant = None  # (t_trip, travel, tension, wrench) once in the safe state
 
     # -- time --------------------------------------------------------------------------------
     def open(self) -> SimBackend:
@@ -296,20 +301,26 @@ class SimBackend(Backend):
         as sample-by-sample steps, ~20x cheaper) when ``k`` is past it."""
         j = k - self._block_k0
         if self._block is None or not 0 <= j < self.BLOCK:
-            n = self.BLOCK
-            ts = (k + np.arange(n)) * self.period
-            tension, wrench, travel, known = self._truth_block(ts)
-            actual = travel
-            if self._plant is not None:  # the safe state: the plant follows the command
-                tension, wrench, actual = self._plant_block(ts)
-                known = np.zeros_like(known)
+            ts = (k + np.arange(self.BLOCK)) * self.period
+            tension, wrench, actual, travel, known, extra = self._block_truth(ts)
             counts, status = self._gauges.measure(tension, ts)
             enc, _ = self._encoder.measure(actual)
             ft, sat, _ = self._ft.measure(wrench, ts)
             self._block = {"counts": counts, "status": status, "enc": enc, "ft": ft,
-                           "sat": sat, "travel": travel, "known": known}  # fmt: skip
+                           "sat": sat, "travel": travel, "known": known, **extra}  # fmt: skip
             self._block_k0, j = k, 0
         return j
+
+    def _block_truth(self, ts: np.ndarray):
+        """What the sensors measure at sample times ``ts`` (n,) [s]: tensions (n, 8) [N],
+        base wrench (n, 6), actual capstan travel (n, 4) [m], the protocol's setpoints (n, 4)
+        [m], the rest flag (n,) and extra per-sample block entries (a dict)."""
+        tension, wrench, travel, known = self._truth_block(ts)
+        actual = travel
+        if self._plant is not None:  # the safe state: the plant follows the command
+            tension, wrench, actual = self._plant_block(ts)
+            known = np.zeros_like(known)
+        return tension, wrench, actual, travel, known, {}
 
     def _plant_block(self, t: np.ndarray):
         """The plant in the safe state at times ``t`` (n,) [s]: the capstan travel follows
@@ -411,6 +422,7 @@ class SimBackend(Backend):
             capstan_travel=None if e is None else e[0],
             wrench=None if w is None else w[0],
             wrench_saturated=None if w is None else w[1],
+            T_base_tip=blk["tracked"][j] if "tracked" in blk else None,
         )
         self._next_setpoints = travel
         if self.realtime:
