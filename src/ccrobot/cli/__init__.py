@@ -32,6 +32,7 @@ from ccrobot.cli._streams import numpy_warnings_hidden, stdout_closed
 from ccrobot.cli.bench import add_bench_parser
 from ccrobot.cli.calibrate import add_calibrate_parser
 from ccrobot.cli.compare import add_compare_parser
+from ccrobot.cli.control import add_control_parser
 from ccrobot.cli.estimate import add_estimate_parser
 from ccrobot.cli.experiment import add_experiment_parser
 from ccrobot.cli.identify import add_identify_parser
@@ -97,6 +98,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_estimate_parser(sub)
     add_experiment_parser(sub)
     add_run_parser(sub)
+    add_control_parser(sub)
     add_recover_parser(sub)
     add_identify_parser(sub)
     add_sweep_parser(sub)

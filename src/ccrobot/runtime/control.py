@@ -14,7 +14,7 @@ taken on the side each pair pulls, gives ``dp/dd`` (3, 4); a step of the tip ``d
 that moves the tip by ``dx``; one redundant direction on a two-segment robot).
 
 * :class:`TipTracker` - resolved-rate tracking with integral action: per control step
-  ``dx = v_ref dt + gain (x_ref - x_fb) dt``; ``x_fb`` the estimated tip (the shape from the
+  ``dx = (v_ref + gain e + integral int(e)) dt`` with ``e = x_ref - x_fb``; ``x_fb`` the estimated tip (the shape from the
   measured tensions) corrected by the tracker when the frame carries one (the offset
   between the tracked and the estimated tip, low-pass filtered); the commanded tensions
   lead the drives' lag (``T + tau dT/dt``).
@@ -221,7 +221,10 @@ class TipTracker(_Controller):
         ``reference(t)`` -> (position (3,) [m], velocity (3,) [m/s]) in the base frame.
     limits : Limits, optional
     gain : float
-        Integral gain on the tip error [1/s].
+        Gain of the tip error on the commanded tip rate [1/s].
+    integral : float
+        Gain of the error's time integral on the commanded tip rate [1/s^2] (removes the
+        lag on a steady motion; ``gain^2 / 4``: critically damped).
     period : float
         Control step [s].
     tau : float
@@ -234,10 +237,14 @@ class TipTracker(_Controller):
     """
 
     def __init__(self, robot: Robot, reference, *, limits: Limits | None = None,
-                 gain: float = 25.0, period: float = 0.005, tau: float = 0.05,
-                 tracker_blend: float = 0.3, damping: float = 1e-4):  # fmt: skip
+                 gain: float = 25.0, integral: float = 150.0, period: float = 0.005,
+                 tau: float = 0.05, tracker_blend: float = 0.3,
+                 damping: float = 1e-4):  # fmt: skip
         if not (math.isfinite(gain) and 0 < gain <= 500):
             raise ValueError(f"TipTracker gain = {gain!r}: must be in (0, 500] 1/s")
+        if not (math.isfinite(integral) and 0 <= integral <= gain * gain):
+            raise ValueError(f"TipTracker integral = {integral!r}: must be in [0, gain^2] 1/s^2")
+        self.integral = float(integral)
         if not (0.0 <= tracker_blend <= 1.0):
             raise ValueError(f"TipTracker tracker_blend = {tracker_blend!r}: must be in [0, 1]")
         self.reference = reference
@@ -248,6 +255,7 @@ class TipTracker(_Controller):
     def reset(self) -> None:
         super().reset()
         self.offset = np.zeros(3)
+        self.error_integral = np.zeros(3)
         self._tracked = None
 
     def feedback(self, frame, estimate) -> np.ndarray | None:
@@ -275,7 +283,9 @@ class TipTracker(_Controller):
             return None
         x_ref, v_ref = self.reference(frame.time)
         self.error = x_ref - p
-        return self._step_tensions(v_ref * dt + self.gain * self.error * dt, dt)
+        self.error_integral = self.error_integral + self.error * dt
+        rate = v_ref + self.gain * self.error + self.integral * self.error_integral
+        return self._step_tensions(rate * dt, dt)
 
 
 class ForceRegulator(_Controller):

@@ -142,6 +142,7 @@ class ControlOptions:
     limits: Limits = field(default_factory=Limits)
     plant: PlantParams = field(default_factory=PlantParams)
     log: str | None = None
+    safe_state: str = "hold"
 
     def __post_init__(self):
         if self.mode not in ("track", "force"):
@@ -179,7 +180,9 @@ def run_control(opts: ControlOptions):
 
         controller = ForceRegulator(robot, opts.newton, opts.direction, limits=opts.limits,
                                     tau=params.drive_tau_s, period=0.01)  # fmt: skip
-        estimator = ContactFromTensions(ContactEstimator(robot, tare_duration=0.8 * params.rest_s),
+        ce = ContactEstimator(robot, tare_duration=0.8 * params.rest_s,
+                              load_direction=-np.asarray(controller.direction), load_direction_std=0.05)
+        estimator = ContactFromTensions(ce,
                                         rest_tension=backend.known_tension)  # fmt: skip
         every = 10
 
@@ -197,7 +200,8 @@ def run_control(opts: ControlOptions):
     try:
         with backend:
             stats = run_loop(backend, tensions, estimator, duration_s=t_start + opts.duration_s,
-                             log=log, command=command, estimate_every=every)  # fmt: skip
+                             log=log, command=command, estimate_every=every,
+                             safe_state=opts.safe_state)  # fmt: skip
     finally:
         estimator.close()
         if log is not None:
