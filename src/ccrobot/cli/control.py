@@ -37,6 +37,9 @@ def cmd_control(args: argparse.Namespace) -> int:
     inputs = [args.trajectory] if getattr(args, "trajectory", None) not in (None, "circle",
                                                                               "line") else []  # fmt: skip
     check_outputs(outputs, force=args.force, inputs=inputs)
+    if not args.max_tension_N > args.floor_N:
+        raise ValueError(f"--max-tension-N {args.max_tension_N:g}: must be above --floor-N "
+                         f"{args.floor_N:g}")  # fmt: skip
     limits = Limits(
         floor=_finite("--floor-N", args.floor_N, 0.0, 20.0),
         max_tension=_finite("--max-tension-N", args.max_tension_N, 0.0, 20.0),
@@ -44,9 +47,6 @@ def cmd_control(args: argparse.Namespace) -> int:
         strain_limit=None if args.strain_limit is None else _finite(
             "--strain-limit", args.strain_limit, 1e-4, 0.5),
     )  # fmt: skip
-    if limits.max_tension <= limits.floor:
-        raise ValueError(f"--max-tension-N {args.max_tension_N:g}: must be above --floor-N "
-                         f"{args.floor_N:g}")  # fmt: skip
     kw = {}
     if args.mode == "track":
         kw = dict(trajectory=args.trajectory,
@@ -67,7 +67,7 @@ def cmd_control(args: argparse.Namespace) -> int:
         safe_state=args.safe_state,
         **kw,
     )
-    out, _ = run_control(opts)
+    out, _, _ = run_control(opts)
     if args.stats:
         write_text(args.stats, json.dumps(out, indent=2) + "\n")
     if args.mode == "track":

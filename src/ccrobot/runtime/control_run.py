@@ -154,7 +154,8 @@ class ControlOptions:
 
 
 def run_control(opts: ControlOptions):
-    """Run ``opts``; returns (stats dict with the keys of ``stats.json``, LoopStats)."""
+    """Run ``opts``; returns (the statistics of ``stats.json`` (dict), the loop's
+    :class:`~ccrobot.runtime.loop.LoopStats`, the :class:`PlantBackend` with its truth)."""
     robot = load_robot(opts.robot)
     rest = Solver(robot).solve(np.full(8, opts.plant.pretension))
     rest_tip = np.asarray(rest.tip_position, dtype=float)
@@ -164,13 +165,14 @@ def run_control(opts: ControlOptions):
         probe = Probe(position=tuple(rest_tip + opts.probe_gap * d), normal=tuple(-d))
         params = PlantParams(**{**params.__dict__, "probe": probe})
     faults = Faults.from_specs(opts.faults) if opts.faults else None
+    if opts.mode == "track":  # bad input before any work
+        ref0 = reference_from_spec(opts.trajectory, rest_tip, robot.length, radius=opts.radius,
+                                   frequency=opts.frequency, ramp_s=opts.ramp_s)  # fmt: skip
     backend = PlantBackend(robot, params, seed=opts.seed, realtime=opts.realtime, faults=faults)
     t_start = params.rest_s
     tensions = TensionStage(backend.calibration, known_tension=backend.known_tension,
                             tare_duration=0.8 * params.rest_s, background=backend.live)  # fmt: skip
     if opts.mode == "track":
-        ref0 = reference_from_spec(opts.trajectory, rest_tip, robot.length, radius=opts.radius,
-                                   frequency=opts.frequency, ramp_s=opts.ramp_s)  # fmt: skip
         controller = TipTracker(robot, lambda t: ref0(t - t_start), limits=opts.limits,
                                 tau=params.drive_tau_s)  # fmt: skip
         estimator = ShapeFromTensions(robot)
@@ -206,7 +208,7 @@ def run_control(opts: ControlOptions):
         estimator.close()
         if log is not None:
             log.close({"stats": {}})
-    return _summary(opts, backend, controller, stats, t_start), stats
+    return _summary(opts, backend, controller, stats, t_start), stats, backend
 
 
 def _summary(opts, backend, controller, stats, t_start) -> dict:

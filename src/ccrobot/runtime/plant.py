@@ -236,7 +236,8 @@ class PlantBackend(SimBackend):
         self.truth.append((t1, self._result.tip_position.copy(), self._force.copy(),
                            self._tension.copy(), float(np.max(self._result.peak_strain))))  # fmt: skip
 
-    plant_failures = 0
+    plant_failures = 0  #: plant solves that did not converge (the last shape kept)
+    last_command_time: float | None = None  #: backend time of the last command taken
 
     def _block_truth(self, ts: np.ndarray):
         s0 = self._state
@@ -273,6 +274,7 @@ class PlantBackend(SimBackend):
             return False
         if not self.safe_state:
             self.command = T.copy()
+            self.last_command_time = self.clock()
         return True
 
     def write_setpoints(self, travel: ArrayLike) -> bool:
