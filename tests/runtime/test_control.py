@@ -42,6 +42,7 @@ def test_circle_is_tracked_on_the_perturbed_plant(tracked):
     out, loop, backend = tracked
     assert out["tracking_rms_mm"] <= 0.3  # target, mm
     assert out["tracking_max_mm"] <= 1.0  # target, mm
+    assert out["tracking_rms_mm"] < 0.2 and out["tracking_max_mm"] < 0.3  # docs/control.md
     assert out["safe_state_events"] == 0 and out["plant_failures"] == 0
     assert out["tension_max_N"] <= Limits().max_tension + 1e-9
     assert out["strain_max"] <= load_robot("dual").material.strain_limit
@@ -58,7 +59,7 @@ def test_force_is_regulated_on_the_probe(pressed):
     out, loop, backend = pressed
     assert out["force_error_mean_mN"] <= 10.0  # target, mN after settling
     assert out["force_max_N"] <= 0.15  # target: no overshoot above 0.15 N
-    assert out["force_max_N"] >= 0.07  # it pressed (N)
+    assert 0.07 <= out["force_max_N"] < 0.11  # N: it pressed; docs/control.md
     assert out["safe_state_events"] == 0
     assert out["tension_max_N"] <= Limits().max_tension + 1e-9
 
@@ -121,13 +122,14 @@ def test_tracker_moves_the_model_tip_toward_the_error():
     robot = load_robot("dual")
     solver = Solver(robot)
     rest = np.asarray(solver.solve(np.full(8, 0.3)).tip_position)
+    est = rest + np.array([0.8e-3, -0.8e-3, 0.0])  # off the axis: x and y differ
     for axis in (0, 1):
-        goal = rest.copy()
+        goal = est.copy()
         goal[axis] += 1e-3
         c = TipTracker(robot, lambda t, g=goal: (g, np.zeros(3)), tracker_blend=0.0, tau=0.0)
-        assert c(_Reading(0.0), _estimate(rest)) is None  # the first estimate starts the clock
+        assert c(_Reading(0.0), _estimate(est)) is None  # the first estimate starts the clock
         for k in range(1, 4):
-            out = c(_Reading(0.005 * k), _estimate(rest))
+            out = c(_Reading(0.005 * k), _estimate(est))
         move = np.asarray(solver.solve(out).tip_position) - rest
         assert move[axis] > 0.9 * np.linalg.norm(move) > 0  # along the error
         assert np.allclose(np.minimum(out[:4], out[4:]), 0.3)  # N: the floor

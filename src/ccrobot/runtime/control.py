@@ -120,11 +120,18 @@ def tip_jacobian(solver: Solver, T) -> tuple[np.ndarray, object]:
 
 
 def _first(res):
-    from ccrobot.statics import StaticsResult
     import dataclasses
 
-    kw = {f.name: (getattr(res, f.name)[0] if isinstance(getattr(res, f.name), np.ndarray)
-                   else getattr(res, f.name)) for f in dataclasses.fields(StaticsResult)}
+    from ccrobot.statics import StaticsResult
+
+    kw = {
+        f.name: (
+            getattr(res, f.name)[0]
+            if isinstance(getattr(res, f.name), np.ndarray)
+            else getattr(res, f.name)
+        )
+        for f in dataclasses.fields(StaticsResult)
+    }
     return StaticsResult(**kw)
 
 

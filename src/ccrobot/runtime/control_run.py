@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ccrobot.robot import Robot, load_robot
+from ccrobot.robot import load_robot
 from ccrobot.runtime.control import ForceRegulator, Limits, TipTracker
 from ccrobot.runtime.estimate import ContactFromTensions, ShapeFromTensions, TensionStage
 from ccrobot.runtime.loop import run_loop
@@ -182,8 +182,12 @@ def run_control(opts: ControlOptions):
 
         controller = ForceRegulator(robot, opts.newton, opts.direction, limits=opts.limits,
                                     tau=params.drive_tau_s, period=0.01)  # fmt: skip
-        ce = ContactEstimator(robot, tare_duration=0.8 * params.rest_s,
-                              load_direction=-np.asarray(controller.direction), load_direction_std=0.05)
+        ce = ContactEstimator(
+            robot,
+            tare_duration=0.8 * params.rest_s,
+            load_direction=-np.asarray(controller.direction),
+            load_direction_std=0.05,
+        )
         estimator = ContactFromTensions(ce,
                                         rest_tension=backend.known_tension)  # fmt: skip
         every = 10
@@ -239,7 +243,8 @@ def _summary(opts, backend, controller, stats, t_start) -> dict:
         tension_max_N=float(np.max(tension[on])) if np.any(on) else None,
         strain_max=float(np.max(strain[on])) if np.any(on) else None,
         rate_hz=float(stats.frames / stats.sim_time_s) if stats.sim_time_s > 0 else 0.0,
-        latency_p99_ms=float(np.percentile(stats.latency_ms, 99)) if stats.latency_ms.size
+        latency_p99_ms=float(np.percentile(stats.latency_ms, 99))
+        if stats.latency_ms.size
         else None,
         safe_state_events=len(stats.safe_state_events),
         safe_state_reasons=[e["reason"] for e in stats.safe_state_events],
