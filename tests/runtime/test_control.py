@@ -95,6 +95,8 @@ def test_limits_clamp_floor_max_rate_and_strain():
     T, clamped = limit_tensions(np.r_[5.0, 0.0, np.full(6, 0.5)], prev, 0.01, lim)
     assert clamped and np.all(T >= 0.3) and np.all(T <= 2.0)
     assert np.max(np.abs(T - prev)) == pytest.approx(10.0 * 0.01)  # N: the rate limit
+    T, _ = limit_tensions(np.r_[5.0, 0.0, np.full(6, 0.5)], prev, 1.0, lim)  # rate not binding
+    np.testing.assert_allclose(T[:2], [2.0, 0.3])  # N: the maximum and the floor
     T, clamped = limit_tensions(prev + 0.01, prev, 0.01, lim)
     assert not clamped and np.allclose(T, prev + 0.01)
     # the strain limit: a step whose strain passes it is halved, then held
