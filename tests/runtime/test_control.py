@@ -14,6 +14,7 @@ import pytest
 
 from ccrobot.robot import load_robot
 from ccrobot.runtime.control import (
+    CommandStatus,
     ForceRegulator,
     Limits,
     TipTracker,
@@ -146,7 +147,12 @@ def test_tracker_step_is_clamped_by_every_limit():
     c(_Reading(0.0), _estimate(rest))
     prev = c.T.copy()
     out = c(_Reading(0.005), _estimate(rest))
-    assert c.clamped == 1
+    assert c.clamped == 1 and c.last.status == CommandStatus.CLAMPED and c.last.valid
+    assert c.step(_Reading(0.006), _estimate(rest)).status == CommandStatus.NOT_DUE
+    stale = Estimate(0.007, False, "flagged tensions", np.full(8, np.nan))
+    r = c.step(_Reading(0.011), stale)
+    assert r.status == CommandStatus.NO_FEEDBACK and not r.valid and r.reason
+    assert np.isnan(r.as_row()["tension"]).all()
     assert np.max(np.abs(out - prev)) <= 5.0 * 0.005 + 1e-12  # N: the rate limit
     for k in range(2, 200):
         out = c(_Reading(0.005 * k), _estimate(rest))
@@ -275,3 +281,25 @@ def test_cli_bad_input_exits_2_with_one_line(argv, why, capsys):
     assert main(["control", *argv, "--fast"]) == EXIT_USAGE
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and why in err and "Traceback" not in err
+
+
+def test_plant_keeps_its_friction_memory_between_solves():
+    """Up to 2.3 N on C1, back to 2.0 N: the plant (solved with ``previous=``) keeps more
+    bend than a fresh loading solve at 2.0 N (capstan friction holds the distal spans), and
+    less than the 2.3 N state."""
+    b = PlantBackend("dual", PlantParams(rest_s=0.0), realtime=False)
+    up = np.full(8, 0.3)
+    up[0] = 2.3
+    down = up.copy()
+    down[0] = 2.0
+    with b:
+        b.write_tensions(up)
+        for _ in range(500):
+            b.read()
+        x_up = b.truth[-1][1][0]
+        b.write_tensions(down)
+        for _ in range(500):
+            b.read()
+    x_down = b.truth[-1][1][0]
+    x_fresh = float(b.solver.solve(b.truth[-1][3]).tip_position[0])
+    assert x_fresh + 20e-6 < x_down < x_up  # m: hysteresis well above the solver's tolerance

@@ -28,19 +28,70 @@ tension floor, a per-cable maximum, a rate limit per cable, and the strain limit
 peak strain at the command; a step that would pass it is halved until it does not, else the
 previous command is held). The watchdogs' safe state wins over all of this: the loop stops
 writing commands at the trip.
+
+Each controller is a stage: ``reset()``, ``step(reading, estimate)`` -> :class:`ControlCommand`
+(``status`` a :class:`CommandStatus`, ``valid``, ``reason``, ``as_row()``); calling it is the
+loop's ``command`` hook (the tensions, or None).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from enum import IntEnum
 
 import numpy as np
 
 from ccrobot.robot import Robot
 from ccrobot.statics import Contact, Solver
 
-__all__ = ["ForceRegulator", "Limits", "TipTracker", "limit_tensions", "tip_jacobian"]
+__all__ = [
+    "CommandStatus",
+    "ControlCommand",
+    "ForceRegulator",
+    "Limits",
+    "TipTracker",
+    "limit_tensions",
+    "tip_jacobian",
+]
+
+
+class CommandStatus(IntEnum):
+    """Status of one controller step (:attr:`ControlCommand.status`)."""
+
+    SENT = 0  #: a command, within every limit as asked
+    CLAMPED = 1  #: a command that a limit of the command path changed
+    NO_FEEDBACK = 2  #: no fresh valid estimate (nothing commanded; the drives hold)
+    NOT_DUE = 3  #: between control steps (nothing commanded)
+
+
+@dataclass(frozen=True, eq=False)
+class ControlCommand:
+    """What a controller step returns (a :class:`ccrobot.frames.Stage` result).
+
+    Attributes
+    ----------
+    time : float
+        Frame time [s].
+    tensions : ndarray (8,) or None
+        Cable tensions to command [N]; None: nothing to write.
+    status : CommandStatus
+    reason : str
+        Why nothing was commanded (empty otherwise).
+    """
+
+    time: float
+    tensions: np.ndarray | None
+    status: CommandStatus
+    reason: str = ""
+
+    @property
+    def valid(self) -> bool:
+        return self.tensions is not None
+
+    def as_row(self) -> dict:
+        T = np.full(8, np.nan) if self.tensions is None else self.tensions
+        return {"tension": T, "status": int(self.status), "valid": self.valid}
 
 
 @dataclass(frozen=True)
@@ -178,15 +229,14 @@ class _Controller:
         self.t_last: float | None = None
         self.clamped = 0  #: control steps whose command a limit changed
         self.steps = 0
-        self._J = None
-        self._strain = 0.0
         self._res = None
+        self.last: ControlCommand | None = None  #: the newest step's result
 
     def _strain_of(self, T) -> float:
         r = self.solver.solve(T, x0=self._res)
         return float(np.max(r.peak_strain)) if bool(r.converged) else math.inf
 
-    def _step_tensions(self, dx: np.ndarray, dt: float) -> np.ndarray:
+    def _step_tensions(self, dx: np.ndarray, dt: float) -> tuple[np.ndarray, bool]:
         """Move the command so that the model tip moves by ``dx`` (3,) [m]; limited."""
         J, res = tip_jacobian(self.solver, self.T)
         if bool(np.all(res.converged)):
@@ -204,7 +254,18 @@ class _Controller:
         out = np.clip(T_lim + lead, self.limits.floor, self.limits.max_tension)
         self.out = out
         self.steps += 1
-        return out
+        return out, clamped
+
+    def _command(self, t, dx_dt, dt) -> ControlCommand:
+        out, clamped = self._step_tensions(dx_dt * dt, dt)
+        status = CommandStatus.CLAMPED if clamped else CommandStatus.SENT
+        return ControlCommand(t, out, status)
+
+    def __call__(self, reading, estimate) -> np.ndarray | None:
+        """The loop's ``command(reading, estimate)``: :meth:`step`'s tensions (8,) [N] or
+        None; the step's result is kept in :attr:`last`."""
+        self.last = self.step(reading, estimate)
+        return self.last.tensions
 
     def _due(self, t: float) -> float | None:
         if self.t_last is None:
@@ -279,20 +340,21 @@ class TipTracker(_Controller):
                 self._tracked = tr
         return p + self.offset
 
-    def __call__(self, reading, estimate) -> np.ndarray | None:
-        """The loop's ``command(reading, estimate)``: tensions (8,) [N] or None."""
+    def step(self, reading, estimate) -> ControlCommand:
+        """One control step on a reading's frame and the loop's estimate."""
         frame = reading.frame
         p = self.feedback(frame, estimate) if estimate.fresh else None
         if p is None:
-            return None
+            return ControlCommand(frame.time, None, CommandStatus.NO_FEEDBACK,
+                                  "no fresh valid shape estimate")  # fmt: skip
         dt = self._due(frame.time)
         if dt is None:
-            return None
+            return ControlCommand(frame.time, None, CommandStatus.NOT_DUE, "not due")
         x_ref, v_ref = self.reference(frame.time)
         self.error = x_ref - p
         self.error_integral = self.error_integral + self.error * dt
         rate = v_ref + self.gain * self.error + self.integral * self.error_integral
-        return self._step_tensions(rate * dt, dt)
+        return self._command(frame.time, rate, dt)
 
 
 class ForceRegulator(_Controller):
@@ -348,13 +410,16 @@ class ForceRegulator(_Controller):
         f = estimate.contact_force
         return None if f is None else float(-np.dot(np.asarray(f, float), self.direction))
 
-    def __call__(self, reading, estimate) -> np.ndarray | None:
+    def step(self, reading, estimate) -> ControlCommand:
+        """One control step on a reading's frame and the loop's (contact) estimate."""
+        t = reading.frame.time
         F = self.measured(estimate) if estimate.fresh else None
         if F is None:
-            return None
-        dt = self._due(reading.frame.time)
+            return ControlCommand(t, None, CommandStatus.NO_FEEDBACK,
+                                  "no fresh valid contact estimate")  # fmt: skip
+        dt = self._due(t)
         if dt is None:
-            return None
+            return ControlCommand(t, None, CommandStatus.NOT_DUE, "not due")
         self.force = F
         rate = self.bandwidth * self.compliance * (self.newton - F)  # m/s of the model tip
-        return self._step_tensions(rate * dt * self.direction, dt)
+        return self._command(t, rate * self.direction, dt)
