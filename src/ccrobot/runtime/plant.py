@@ -160,7 +160,7 @@ class PlantBackend(SimBackend):
     tension controlled.
     """
 
-    #: Time constant of the tracker's output (20 Hz).
+    #: Sample period of the optical tracker (20 Hz), s.
     TRACKER_PERIOD_S = 1.0 / sensors.TRACKER_RATE
 
     def __init__(self, robot: str | Robot = "dual", params: PlantParams | None = None, *,

@@ -27,7 +27,8 @@ on, the capstan travel follows the command (held, or released to the pretension'
 travel) with the drive's time constant, and the tensions and base wrench move with it
 toward the rest state (:meth:`SimBackend._plant_block`). The sensors are simulated a block
 ahead, so the response shows from the next block (at most :attr:`SimBackend.BLOCK` samples
-after the trip).
+after the trip). :class:`ccrobot.runtime.plant.PlantBackend` puts these sensors on a plant
+that answers commanded tensions (closed-loop control).
 """
 
 from __future__ import annotations
