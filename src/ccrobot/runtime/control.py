@@ -43,7 +43,7 @@ from enum import IntEnum
 import numpy as np
 
 from ccrobot.robot import Robot
-from ccrobot.statics import Contact, Solver
+from ccrobot.statics import Solver
 
 __all__ = [
     "CommandStatus",
@@ -156,34 +156,13 @@ def limit_tensions(T, T_prev, dt: float, limits: Limits, strain_of=None, strain_
     return np.asarray(T, dtype=float), clamped
 
 
-def tip_jacobian(solver: Solver, T) -> tuple[np.ndarray, object]:
+def tip_jacobian(solver: Solver, T, x0=None) -> tuple[np.ndarray, object]:
     """The model's tip-position Jacobian dp/dT (3, 8) [m/N] at tensions ``T`` (8,) and the
-    solve there (:meth:`ccrobot.statics.Solver.jacobian`)."""
-    T = np.asarray(T, dtype=float)
-    if hasattr(solver, "jacobian"):
-        jac = solver.jacobian(T)
-        return np.asarray(jac.tip_position, dtype=float), jac.result
-    # STAND-IN until Solver.jacobian lands: forward differences, one batched solve
-    h = 1e-3
-    res = solver.solve(np.vstack([T, T + h * np.eye(8)]), parallel=False)
-    J = (res.tip_position[1:] - res.tip_position[0]).T / h
-    return J, _first(res)
-
-
-def _first(res):
-    import dataclasses
-
-    from ccrobot.statics import StaticsResult
-
-    kw = {
-        f.name: (
-            getattr(res, f.name)[0]
-            if isinstance(getattr(res, f.name), np.ndarray)
-            else getattr(res, f.name)
-        )
-        for f in dataclasses.fields(StaticsResult)
-    }
-    return StaticsResult(**kw)
+    solve there (:meth:`ccrobot.statics.Solver.jacobian`: central differences, the friction
+    law of loading, no memory: the smooth response the integral action corrects);
+    ``x0`` a warm start (a previous result: ~1.5 ms instead of ~4 ms of CPU)."""
+    jac = solver.jacobian(np.asarray(T, dtype=float), x0=x0)
+    return np.asarray(jac.tip_position, dtype=float), jac.result
 
 
 def _pair_jacobian(J: np.ndarray, d: np.ndarray) -> np.ndarray:
@@ -208,6 +187,10 @@ class _Controller:
     command path. ``period`` [s]: the control step (the controller acts on the first
     estimate at least this long after its last step)."""
 
+    #: The model's Jacobian is taken again every this many control steps (20 ms at 5 ms;
+    #: it changes little between: the integral action takes up the rest).
+    JACOBIAN_EVERY = 4
+
     def __init__(self, robot: Robot, limits: Limits | None, period: float, tau: float,
                  damping: float):  # fmt: skip
         if not (math.isfinite(period) and 1e-4 <= period <= 0.1):
@@ -230,6 +213,7 @@ class _Controller:
         self.clamped = 0  #: control steps whose command a limit changed
         self.steps = 0
         self._res = None
+        self._J = None
         self.last: ControlCommand | None = None  #: the newest step's result
 
     def _strain_of(self, T) -> float:
@@ -238,9 +222,11 @@ class _Controller:
 
     def _step_tensions(self, dx: np.ndarray, dt: float) -> tuple[np.ndarray, bool]:
         """Move the command so that the model tip moves by ``dx`` (3,) [m]; limited."""
-        J, res = tip_jacobian(self.solver, self.T)
-        if bool(np.all(res.converged)):
-            self._res = res
+        if self._J is None or self.steps % self.JACOBIAN_EVERY == 0:
+            J, res = tip_jacobian(self.solver, self.T, self._res)
+            if bool(np.all(res.converged)) and np.all(np.isfinite(J)):
+                self._J, self._res = J, res
+        J = self._J if self._J is not None else np.zeros((3, 8))
         Jd = _pair_jacobian(J, self.d)
         A = Jd @ Jd.T + self.damping**2 * np.eye(3)
         dd = Jd.T @ np.linalg.solve(A, dx)
@@ -391,13 +377,11 @@ class ForceRegulator(_Controller):
         self.compliance = self._compliance()
 
     def _compliance(self) -> float:
-        """The model's tip compliance along the pressing direction at rest [m/N]."""
-        f = 0.01
-        s = self.solver
-        r0 = s.solve(self.T)
-        r1 = s.solve(self.T, contacts=Contact(f * self.direction, s=self.robot.length,
-                                               radius=0.0), x0=r0)  # fmt: skip
-        return max(float(np.dot(r1.tip_position - r0.tip_position, self.direction)) / f, 1e-4)
+        """The model's tip compliance along the pressing direction at rest [m/N] (the
+        contact Jacobian of a force at the tip, :meth:`ccrobot.statics.Solver.jacobian`)."""
+        jac = self.solver.jacobian(self.T, contact_s=self.robot.length, contact_radius=0.0)
+        d = self.direction
+        return max(float(d @ np.asarray(jac.contact, dtype=float) @ d), 1e-4)
 
     def measured(self, estimate) -> float | None:
         """The pressing force (N) from a contact estimate: the force on the robot against
