@@ -269,6 +269,7 @@ def test_cli_safe_state_exits_4_with_stats_and_log(tmp_path, capsys):
         (["track", "--trajectory", "nowhere.csv"], "nowhere.csv"),
         (["track", "--max-tension-N", "0.2"], "--max-tension-N"),
         (["track", "--duration-s", "0"], "--duration-s"),
+        (["track", "--radius-mm", "8", "--max-tension-N", "1"], "out of reach"),
         (["track", "--backend", "rig"], "--backend"),
         (["track", "--fault", "boom@1"], "--fault"),
         (["force", "--newton", "5"], "--newton"),

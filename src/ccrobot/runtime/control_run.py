@@ -34,7 +34,7 @@ from ccrobot.runtime.plant import PlantBackend, PlantParams, Probe
 from ccrobot.runtime.sim import Faults
 from ccrobot.statics import Solver
 
-__all__ = ["ControlOptions", "reference_from_spec", "run_control"]
+__all__ = ["ControlOptions", "check_reachable", "reference_from_spec", "run_control"]
 
 #: Largest distance of a FILE reference point from the rest tip [m].
 MAX_REACH = 15e-3
@@ -115,6 +115,25 @@ def _file_reference(path: Path, p0: np.ndarray):
     return ref
 
 
+def check_reachable(solver: Solver, points: np.ndarray, limits: Limits, what: list[str]) -> None:
+    """ValueError when a reference point (n, 3) [m] is out of reach within ``limits`` (the
+    pretension floor, the per-cable maximum, the strain limit): the inverse statics
+    (:func:`ccrobot.control.inverse`, one batch) must meet each within 0.05 mm; ``what``
+    names each point in the message."""
+    from ccrobot.control import InverseStatus, inverse
+
+    res = inverse(solver, points, pretension=limits.floor, limits=limits.max_tension,
+                  strain_limit=limits.strain_limit, tol_mm=0.05)  # fmt: skip
+    bad = np.flatnonzero(np.asarray(res.status) != InverseStatus.OK)
+    if bad.size:
+        i = int(bad[np.argmax(np.asarray(res.error_mm)[bad])])
+        raise ValueError(
+            f"{what[i]}: out of reach by {float(np.asarray(res.error_mm)[i]):.2f} mm within "
+            f"the tension limits [{limits.floor:g}, {limits.max_tension:g}] N and the strain "
+            f"limit ({InverseStatus(int(res.status[i])).name})"
+        )
+
+
 @dataclass(frozen=True)
 class ControlOptions:
     """One closed-loop run (SI; the CLI converts).
@@ -168,6 +187,10 @@ def run_control(opts: ControlOptions):
     if opts.mode == "track":  # bad input before any work
         ref0 = reference_from_spec(opts.trajectory, rest_tip, robot.length, radius=opts.radius,
                                    frequency=opts.frequency, ramp_s=opts.ramp_s)  # fmt: skip
+        t_check = np.linspace(0.0, opts.duration_s, 17)
+        check_reachable(Solver(robot), np.array([ref0(t)[0] for t in t_check]), opts.limits,
+                        [f"--trajectory {opts.trajectory}: the reference at {t:.2f} s"
+                         for t in t_check])  # fmt: skip
     backend = PlantBackend(robot, params, seed=opts.seed, realtime=opts.realtime, faults=faults)
     t_start = params.rest_s
     tensions = TensionStage(backend.calibration, known_tension=backend.known_tension,
