@@ -304,3 +304,27 @@ def test_plant_keeps_its_friction_memory_between_solves():
     x_down = b.truth[-1][1][0]
     x_fresh = float(b.solver.solve(b.truth[-1][3]).tip_position[0])
     assert x_fresh + 20e-6 < x_down < x_up  # m: hysteresis well above the solver's tolerance
+
+
+def test_a_refused_tension_command_is_a_plc_fault():
+    """The loop's command hook: a command the drives refuse (NaN) trips the PLC watchdog and
+    no command is written after the trip."""
+    from ccrobot.runtime.estimate import ShapeFromTensions, TensionStage
+    from ccrobot.runtime.loop import run_loop
+
+    b = PlantBackend("dual", PlantParams(rest_s=0.2), realtime=False)
+    ts = TensionStage(b.calibration, known_tension=b.known_tension, tare_duration=0.15)
+    calls = []
+
+    def command(reading, est):
+        calls.append(reading.frame.time)
+        return np.full(8, np.nan) if reading.frame.time >= 0.3 else None
+
+    with b:
+        stats = run_loop(b, ts, ShapeFromTensions(load_robot("dual")), max_frames=500,
+                         command=command, estimate_every=10)  # fmt: skip
+    ev = stats.safe_state_events
+    assert len(ev) == 1 and ev[0]["reason"] == "plc_not_answering"
+    assert "tension command refused" in ev[0]["detail"]
+    assert max(calls) <= ev[0]["time_s"] + 1e-9  # nothing commanded after the trip
+    assert b.last_command_time is None
