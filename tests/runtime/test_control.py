@@ -328,3 +328,26 @@ def test_a_refused_tension_command_is_a_plc_fault():
     assert "tension command refused" in ev[0]["detail"]
     assert max(calls) <= ev[0]["time_s"] + 1e-9  # nothing commanded after the trip
     assert b.last_command_time is None
+
+
+def test_documented_defaults_of_the_closed_loop():
+    """The numbers docs/control.md states about the defaults."""
+    import inspect
+
+    from ccrobot.runtime import control, control_run, plant
+
+    p = PlantParams()
+    assert (p.drive_tau_s, p.solve_period_s, p.pretension, p.rest_s) == (0.05, 0.005, 0.3, 0.5)
+    assert plant.Probe().stiffness == 2000.0  # N/m
+    assert PlantBackend.TRACKER_PERIOD_S == pytest.approx(0.05)  # s: 20 Hz
+    lim = Limits()
+    assert (lim.floor, lim.max_tension, lim.rate, lim.strain_limit) == (0.3, 4.3, 20.0, None)
+    kw = inspect.signature(TipTracker).parameters
+    assert (kw["gain"].default, kw["integral"].default, kw["tracker_blend"].default,
+            kw["period"].default) == (25.0, 150.0, 0.3, 0.005)  # fmt: skip
+    assert inspect.signature(ForceRegulator).parameters["bandwidth"].default == 3.0
+    assert control._Controller.JACOBIAN_EVERY == 4
+    assert control_run.MAX_REACH == 15e-3 and control_run.REACH_CHECKS == 17
+    o = ControlOptions()
+    assert (o.radius, o.frequency, o.ramp_s, o.settle_s, o.probe_gap) == (
+        2.5e-3, 0.25, 1.0, 2.0, 1.0e-3)  # fmt: skip

@@ -38,6 +38,8 @@ __all__ = ["ControlOptions", "check_reachable", "reference_from_spec", "run_cont
 
 #: Largest distance of a FILE reference point from the rest tip [m].
 MAX_REACH = 15e-3
+#: The reference is checked reachable (the inverse statics) at this many times of the run.
+REACH_CHECKS = 17
 
 
 def _smooth(x):
@@ -187,7 +189,7 @@ def run_control(opts: ControlOptions):
     if opts.mode == "track":  # bad input before any work
         ref0 = reference_from_spec(opts.trajectory, rest_tip, robot.length, radius=opts.radius,
                                    frequency=opts.frequency, ramp_s=opts.ramp_s)  # fmt: skip
-        t_check = np.linspace(0.0, opts.duration_s, 17)
+        t_check = np.linspace(0.0, opts.duration_s, REACH_CHECKS)
         check_reachable(Solver(robot), np.array([ref0(t)[0] for t in t_check]), opts.limits,
                         [f"--trajectory {opts.trajectory}: the reference at {t:.2f} s"
                          for t in t_check])  # fmt: skip
