@@ -259,6 +259,7 @@ def test_cli_safe_state_exits_4_with_stats_and_log(tmp_path, capsys):
     assert d["rate_hz"] == pytest.approx(1000.0)
     rec = read_log(log)
     assert rec.streams["gauges"].time.size > 1000
+    assert rec.meta["stats"]["safe_state_events"] == 1  # the statistics in the log too
 
 
 @pytest.mark.parametrize(

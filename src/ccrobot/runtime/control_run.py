@@ -228,16 +228,18 @@ def run_control(opts: ControlOptions):
 
         log = SessionLog(opts.log, {"backend": "plant", "robot": robot.name, "mode": opts.mode,
                                     "description": "ccrobot control: closed-loop run"})  # fmt: skip
+    out = None
     try:
         with backend:
             stats = run_loop(backend, tensions, estimator, duration_s=t_start + opts.duration_s,
                              log=log, command=command, estimate_every=every,
                              safe_state=opts.safe_state)  # fmt: skip
+        out = _summary(opts, backend, controller, stats, t_start)
     finally:
         estimator.close()
-        if log is not None:
-            log.close({"stats": {}})
-    return _summary(opts, backend, controller, stats, t_start), stats, backend
+        if log is not None:  # the run's statistics in the log's meta (none if it failed)
+            log.close({"stats": out or {}})
+    return out, stats, backend
 
 
 def _summary(opts, backend, controller, stats, t_start) -> dict:
