@@ -347,7 +347,7 @@ def test_documented_defaults_of_the_closed_loop():
     assert (kw["gain"].default, kw["integral"].default, kw["tracker_blend"].default,
             kw["period"].default) == (25.0, 150.0, 0.3, 0.005)  # fmt: skip
     assert inspect.signature(ForceRegulator).parameters["bandwidth"].default == 3.0
-    assert control._Controller.JACOBIAN_EVERY == 4
+    assert control._Controller.JACOBIAN_EVERY == 10
     assert control_run.MAX_REACH == 15e-3 and control_run.REACH_CHECKS == 17
     o = ControlOptions()
     assert (o.radius, o.frequency, o.ramp_s, o.settle_s, o.probe_gap) == (

@@ -160,7 +160,7 @@ def tip_jacobian(solver: Solver, T, x0=None) -> tuple[np.ndarray, object]:
     """The model's tip-position Jacobian dp/dT (3, 8) [m/N] at tensions ``T`` (8,) and the
     solve there (:meth:`ccrobot.statics.Solver.jacobian`: central differences, the friction
     law of loading, no memory: the smooth response the integral action corrects);
-    ``x0`` a warm start (a previous result: ~1.5 ms instead of ~4 ms of CPU)."""
+    ``x0`` a warm start (a previous result)."""
     jac = solver.jacobian(np.asarray(T, dtype=float), x0=x0)
     return np.asarray(jac.tip_position, dtype=float), jac.result
 
@@ -187,9 +187,10 @@ class _Controller:
     command path. ``period`` [s]: the control step (the controller acts on the first
     estimate at least this long after its last step)."""
 
-    #: The model's Jacobian is taken again every this many control steps (20 ms at 5 ms;
-    #: it changes little between: the integral action takes up the rest).
-    JACOBIAN_EVERY = 4
+    #: The model's Jacobian is taken again every this many control steps (50 ms at 5 ms;
+    #: it changes little between, the integral action takes up the rest; one costs 17
+    #: solves at 1e-12, a few ms of CPU: the loop's largest single step).
+    JACOBIAN_EVERY = 10
 
     def __init__(self, robot: Robot, limits: Limits | None, period: float, tau: float,
                  damping: float):  # fmt: skip
