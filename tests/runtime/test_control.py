@@ -142,11 +142,11 @@ def test_tracker_step_is_clamped_by_every_limit():
     robot = load_robot("dual")
     lim = Limits(max_tension=1.0, rate=5.0)
     far = np.array([0.02, 0.0, 0.03])  # 20 mm away: a violating step is asked for
-    c = TipTracker(robot, lambda t: (far, np.zeros(3)), limits=lim, tracker_blend=0.0, tau=0.0)
+    c = TipTracker(robot, lambda t: (far, np.zeros(3)), limits=lim, tracker_blend=0.0)
     rest = np.array([0.0, 0.0, 0.0403])
     c(_Reading(0.0), _estimate(rest))
     prev = c.T.copy()
-    out = c(_Reading(0.005), _estimate(rest))
+    out = c(_Reading(0.005), _estimate(rest))  # the drives' lead (tau 0.05 s) included
     assert c.clamped == 1 and c.last.status == CommandStatus.CLAMPED and c.last.valid
     assert c.step(_Reading(0.006), _estimate(rest)).status == CommandStatus.NOT_DUE
     stale = Estimate(0.007, False, "flagged tensions", np.full(8, np.nan))
@@ -155,7 +155,8 @@ def test_tracker_step_is_clamped_by_every_limit():
     assert np.isnan(r.as_row()["tension"]).all()
     assert np.max(np.abs(out - prev)) <= 5.0 * 0.005 + 1e-12  # N: the rate limit
     for k in range(2, 200):
-        out = c(_Reading(0.005 * k), _estimate(rest))
+        last, out = out, c(_Reading(0.005 * k), _estimate(rest))
+        assert np.max(np.abs(out - last)) <= 5.0 * 0.005 + 1e-12  # N: every written step
     assert np.all(out <= 1.0 + 1e-12) and np.all(out >= 0.3 - 1e-12) and out.max() == 1.0
     s = TipTracker(robot, lambda t: (far, np.zeros(3)), limits=Limits(strain_limit=0.002),
                    tracker_blend=0.0, tau=0.0)  # fmt: skip

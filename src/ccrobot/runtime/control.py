@@ -232,13 +232,17 @@ class _Controller:
         A = Jd @ Jd.T + self.damping**2 * np.eye(3)
         dd = Jd.T @ np.linalg.solve(A, dx)
         T_new = tensions_from_pairs(self.d + dd, self.limits.floor)
+        # the limits on the controller's own state (no wind-up), then on what is written:
+        # the drives' lead added, limited again from the last command written
         T_lim, clamped = limit_tensions(T_new, self.T, dt, self.limits, self._strain_of,
                                         self.strain_limit)  # fmt: skip
-        self.clamped += int(clamped)
         lead = self.tau * (T_lim - self.T) / dt if dt > 0 else 0.0
+        out, clamped_out = limit_tensions(T_lim + lead, self.out, dt, self.limits,
+                                          self._strain_of, self.strain_limit)  # fmt: skip
+        clamped = clamped or clamped_out
+        self.clamped += int(clamped)
         self.T = T_lim
         self.d = pairs_from_tensions(T_lim)
-        out = np.clip(T_lim + lead, self.limits.floor, self.limits.max_tension)
         self.out = out
         self.steps += 1
         return out, clamped
