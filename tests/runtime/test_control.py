@@ -12,8 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from ccrobot.robot import load_robot
-from ccrobot.runtime.control import (
+from ccrobot.control.closed_loop import (
     CommandStatus,
     ForceRegulator,
     Limits,
@@ -21,6 +20,7 @@ from ccrobot.runtime.control import (
     limit_tensions,
     tensions_from_pairs,
 )
+from ccrobot.robot import load_robot
 from ccrobot.runtime.control_run import ControlOptions, reference_from_spec, run_control
 from ccrobot.runtime.estimate import Estimate
 from ccrobot.runtime.plant import PlantBackend, PlantParams, perturbed_robot
@@ -336,7 +336,8 @@ def test_documented_defaults_of_the_closed_loop():
     """The numbers docs/control.md states about the defaults."""
     import inspect
 
-    from ccrobot.runtime import control, control_run, plant
+    from ccrobot.control import closed_loop as control
+    from ccrobot.runtime import control_run, plant
 
     p = PlantParams()
     assert (p.drive_tau_s, p.solve_period_s, p.pretension, p.rest_s) == (0.05, 0.005, 0.3, 0.5)

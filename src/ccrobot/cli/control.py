@@ -28,7 +28,7 @@ def _finite(flag: str, value: float, lo: float, hi: float) -> float:
 
 def cmd_control(args: argparse.Namespace) -> int:
     from ccrobot.cli import EXIT_SAFE_STATE
-    from ccrobot.runtime.control import Limits
+    from ccrobot.control.closed_loop import Limits
     from ccrobot.runtime.control_run import ControlOptions, run_control
 
     if args.backend != "sim":

@@ -9,8 +9,8 @@ The loop (see docs/runtime.md):
 * :mod:`~ccrobot.runtime.replay` - a recorded session at any speed
 * :mod:`~ccrobot.runtime.plant` - the interactive simulated plant (the sim's sensors on a
   perturbed TBCM that follows commanded tensions; a probe to press on)
-* :mod:`~ccrobot.runtime.control`, :mod:`~ccrobot.runtime.control_run` - closed-loop tip
-  tracking and contact-force control stages, their limits, and :func:`run_control`
+* :mod:`~ccrobot.runtime.control_run` - closed-loop runs: the plant, a controller stage of
+  :mod:`ccrobot.control.closed_loop` (tip tracking, contact-force regulation) and the loop
 * :mod:`~ccrobot.runtime.rig_backend` - the rig file's ADS + Net F/T links as a backend
 * :mod:`~ccrobot.runtime.estimate` - tensions (calibration + tare) and the pluggable
   estimate stage (today: the shape from the tensions; the contact estimator is not built)

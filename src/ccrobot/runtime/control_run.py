@@ -3,7 +3,7 @@
 :func:`run_control` builds :class:`ccrobot.runtime.plant.PlantBackend`, the loop's tension
 stage (the bench's calibration, tared over the plant's rest window), the estimate stage (the
 shape from the measured tensions for tracking; the contact estimator for force control),
-one controller of :mod:`ccrobot.runtime.control`, and runs :func:`ccrobot.runtime.run_loop`
+one controller of :mod:`ccrobot.control.closed_loop`, and runs :func:`ccrobot.runtime.run_loop`
 with the controller as its ``command``. The statistics compare the plant's truth (its own
 tip and contact force at every solve) with the reference: the controller never sees it.
 
@@ -26,8 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ccrobot.control.closed_loop import ForceRegulator, Limits, TipTracker
 from ccrobot.robot import load_robot
-from ccrobot.runtime.control import ForceRegulator, Limits, TipTracker
 from ccrobot.runtime.estimate import ContactFromTensions, ShapeFromTensions, TensionStage
 from ccrobot.runtime.loop import run_loop
 from ccrobot.runtime.plant import PlantBackend, PlantParams, Probe

@@ -140,7 +140,7 @@ def run_loop(
     command : callable, optional
         ``command(reading, estimate)`` -> cable tensions (8,) [N] or None, written with
         ``backend.write_tensions`` each iteration until the safe state (a closed-loop
-        controller, :mod:`ccrobot.runtime.control`); a failed write is a PLC fault.
+        controller, :mod:`ccrobot.control.closed_loop`); a failed write is a PLC fault.
     """
     if safe_state not in SAFE_STATES:
         raise ValueError(f"safe_state = {safe_state!r}: must be one of {', '.join(SAFE_STATES)}")
