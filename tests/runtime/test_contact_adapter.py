@@ -13,31 +13,17 @@ import numpy as np
 import pytest
 
 from ccrobot import frames
+from ccrobot.estimation import ContactEstimate, EstimateStatus
 from ccrobot.frames import Frame, Spec
 from ccrobot.runtime import session as session_mod
 from ccrobot.runtime.backend import Reading
-from ccrobot.runtime.estimate import ContactFromTensions, TensionStage
+from ccrobot.runtime.contact_stage import ContactFromTensions, estimate_row
+from ccrobot.runtime.estimate import NO_RESULT, ShapeFromTensions
+from ccrobot.runtime.tension import TensionStage
 from ccrobot.runtime.log import SessionLog, read_log
 from ccrobot.runtime.loop import run_loop
 from ccrobot.runtime.session import RunOptions, run_session
 from ccrobot.runtime.sim import Faults, SimBackend
-
-
-@dataclasses.dataclass(frozen=True)
-class FakeContactEstimate:
-    time: float
-    force: np.ndarray
-    force_std: np.ndarray
-    s: float
-    s_low: float
-    s_high: float
-    theta: float
-    contact: bool
-    observable: bool
-    T_base_tip: np.ndarray
-    status: int
-    valid: bool
-    reason: str
 
 
 class FakeContactEstimator:
@@ -52,20 +38,20 @@ class FakeContactEstimator:
     def reset(self):
         self.resets += 1
 
-    def update(self, frame: Frame) -> FakeContactEstimate:
+    def update(self, frame: Frame) -> ContactEstimate:
         self.frames.append(frame)
         t = frame.tension
         T = np.eye(4)
         if t is None or not np.all(np.isfinite(t)):
             nan3 = np.full(3, np.nan)
-            return FakeContactEstimate(frame.time, nan3, nan3, math.nan, math.nan, math.nan,
+            return ContactEstimate(frame.time, nan3, nan3, math.nan, math.nan, math.nan,
                                        math.nan, False, False, T, 3, False,
                                        "flagged tensions")  # fmt: skip
         fx = 0.1 * (t[0] - t[4])
         contact = abs(fx) > 0.05
         s = 0.020 if contact else math.nan
         T[0, 3] = 1e-3 * fx
-        return FakeContactEstimate(
+        return ContactEstimate(
             frame.time, np.array([fx, 0.0, 0.0]), np.full(3, 0.01), s, s - 0.002, s + 0.002, 0.5,
             contact, True, T, 0, True, "",
         )  # fmt: skip
@@ -194,11 +180,34 @@ def test_ccrobot_run_picks_the_contact_estimator_when_there_is_one(tmp_path, mon
     assert read_log(tmp_path / "shape.h5").meta["estimate"] == "shape"
 
 
-def test_the_untared_and_status_codes_are_the_estimators():
-    from ccrobot.estimation import EstimateStatus
-    from ccrobot.runtime.loop import STATUS_UNTARED
+def test_the_untared_estimate_is_marked_by_the_stage_in_its_own_code_set():
+    """While the tensions are not tared the loop asks the stage: the contact stage answers
+    EstimateStatus.UNTARED (its row too), the shape stage NO_RESULT (no solve ran, the
+    solver's Status has no untared code); each estimate names its stage's code set."""
+    from ccrobot.robot import load_robot
+    from ccrobot.statics import Status
 
-    assert STATUS_UNTARED == EstimateStatus.UNTARED
+    fake = FakeContactEstimator()
+    rest = np.array([3.0, 0.5, 0.5, 0.5, 1.0, 0.5, 0.5, 0.5])
+    stage = ContactFromTensions(fake, rest_tension=rest)
+    est = stage.untared(0.1, np.full(8, 2.0), reading())
+    assert (est.valid, est.reason, est.status) == (False, "untared", EstimateStatus.UNTARED)
+    assert est.stage == "contact" and est.status_name == "untared"
+    assert stage.status_codes is EstimateStatus
+    np.testing.assert_array_equal(fake.frames[-1].tension, rest)  # its F/T tare's frame
+    row = estimate_row(est)
+    assert row["status"] == EstimateStatus.UNTARED and not row["valid"]
+    assert set(row) == set(frames.SCHEMA["estimate"])  # every field of the one list
+    # a valid no-contact estimate reads as NO_CONTACT, never as the solver's MAX_ITERATIONS
+    nc = stage._estimate(0.2, rest, dataclasses.replace(fake.update(Frame(0.2, tension=rest)),
+                                                        status=1, contact=False))  # fmt: skip
+    assert nc.status_name == "no_contact" and Status(1).name == "MAX_ITERATIONS"
+    shape = ShapeFromTensions(load_robot("dual"), full_output=False)
+    u = shape.untared(0.1, rest, None)
+    assert (u.valid, u.reason, u.status, u.stage) == (False, "untared", NO_RESULT, "shape")
+    assert shape.status_codes is Status and u.status_name == "no_result"
+    p = shape.pending(0.0, None, "no gauge sample yet")
+    assert not p.fresh and p.status == NO_RESULT and np.isnan(p.tension).all()
 
 
 def test_threaded_mode_publishes_the_newest_result_and_marks_old_ones_invalid():

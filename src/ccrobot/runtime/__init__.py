@@ -8,8 +8,12 @@ The loop (see docs/runtime.md):
   sensors stepped per sample; real time or as fast as possible; injected :class:`Faults`)
 * :mod:`~ccrobot.runtime.replay` - a recorded session at any speed
 * :mod:`~ccrobot.runtime.rig_backend` - the rig file's ADS + Net F/T links as a backend
-* :mod:`~ccrobot.runtime.estimate` - tensions (calibration + tare) and the pluggable
-  estimate stage (today: the shape from the tensions; the contact estimator is not built)
+* :mod:`~ccrobot.runtime.tension` - tensions from the gauges (calibration + the tare)
+* :mod:`~ccrobot.runtime.estimate` - the pluggable estimate stage (:class:`Estimator`, what
+  it publishes: :class:`Estimate`) and the shape from the tensions
+* :mod:`~ccrobot.runtime.contact_stage` - the contact estimator as the estimate stage, and
+  the rows of the log's ``estimate`` stream
+* :mod:`~ccrobot.runtime.lifecycle` - the run's phases (taring, running, safe state)
 * :mod:`~ccrobot.runtime.loop` - :func:`run_loop` and :class:`LoopStats`
 * :mod:`~ccrobot.runtime.log` - crash-safe HDF5 runtime logs (SWMR, flushed on a period)
 * :mod:`~ccrobot.runtime.view` - the live 3D view (viser, imported only when a view is made)
@@ -35,7 +39,9 @@ from ccrobot.runtime.ads import (
     AdsVariables,
 )
 from ccrobot.runtime.backend import Backend, Reading
-from ccrobot.runtime.estimate import Estimate, Estimator, ShapeFromTensions, TensionStage
+from ccrobot.runtime.contact_stage import ContactFromTensions
+from ccrobot.runtime.estimate import Estimate, Estimator, ShapeFromTensions
+from ccrobot.runtime.lifecycle import Phase
 from ccrobot.runtime.log import SessionLog, read_log
 from ccrobot.runtime.loop import LoopStats, run_loop
 from ccrobot.runtime.netft import (
@@ -50,6 +56,7 @@ from ccrobot.runtime.rig import RigConfig, load_rig, rig_from_dict
 from ccrobot.runtime.rig_backend import RigBackend
 from ccrobot.runtime.session import RunOptions, run_session
 from ccrobot.runtime.sim import Faults, SimBackend
+from ccrobot.runtime.tension import TensionStage
 from ccrobot.runtime.watchdog import Fault, SafeState, Watchdog, WatchdogConfig
 
 __all__ = [
@@ -59,6 +66,7 @@ __all__ = [
     "AdsConfig",
     "AdsVariables",
     "Backend",
+    "ContactFromTensions",
     "Estimate",
     "Estimator",
     "FTBlock",
@@ -67,6 +75,7 @@ __all__ = [
     "LoopStats",
     "NetFTClient",
     "NetFTConfig",
+    "Phase",
     "RdtStats",
     "Reading",
     "ReplayBackend",

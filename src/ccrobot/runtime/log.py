@@ -5,14 +5,17 @@
 readers): the library orders its writes so that the file on disk is consistent after every
 flush, and a process killed at any moment (SIGKILL, power loss of the host) leaves a file
 that reads back up to its last flush. ``meta["complete"]`` is False until :meth:`close`;
-the safe-state events are in ``meta["safe_state_events"]`` (rewritten at each flush).
+the safe-state events are in ``meta["safe_state_events"]`` and the run's phases (taring,
+running, safe_state: :class:`ccrobot.runtime.lifecycle.Phase`) in ``meta["phases"]``
+(rewritten at each flush).
 
 Streams (SI; names and units of :data:`ccrobot.frames.SCHEMA`): ``gauges`` (time, counts,
 status, tension, known_state), ``encoder`` (time, capstan_travel), ``ft`` (time, wrench, saturated),
 ``command`` (time, capstan_travel: the setpoints written back), each with its own sample
 times (a source's row is written only when it delivered a new sample), and ``estimate``
-(force, force_std, s, s_low, s_high, theta, contact, observable, T_base_tip, status, valid:
-one row per estimate) when the session schema declares that stream.
+(every field of ``SCHEMA["estimate"]``: force, force_std, s, s_low, s_high, theta, contact,
+observable, T_base_tip, status, valid, residual_force, force_cov; one row per estimate)
+when the session schema declares that stream.
 
 The loop thread only copies rows into preallocated arrays; a writer thread does the HDF5
 work (a bounded queue of batches between them), so a flush never stalls the loop.
@@ -43,7 +46,6 @@ import numpy as np
 from ccrobot.frames import FORMAT, FORMAT_VERSION, SCHEMA, Recording
 
 __all__ = [
-    "ESTIMATE_LAYOUT",
     "KIND",
     "PARTIAL_SUFFIX",
     "SessionLog",
@@ -69,29 +71,28 @@ _LAYOUT = {
     "ft": {"wrench": ((6,), np.float64), "saturated": ((6,), np.bool_)},
     "command": {"capstan_travel": ((4,), np.float64)},
 }
-#: The ``estimate`` stream (the contact estimator's output): written when
-#: :data:`ccrobot.frames.SCHEMA` declares it (only the datasets it declares).
-ESTIMATE_LAYOUT = {
-    "force": ((3,), np.float64),
-    "force_std": ((3,), np.float64),
-    "s": ((), np.float64),
-    "s_low": ((), np.float64),
-    "s_high": ((), np.float64),
-    "theta": ((), np.float64),
-    "contact": ((), np.bool_),
-    "observable": ((), np.bool_),
-    "T_base_tip": ((4, 4), np.float64),
-    "status": ((), np.int32),
-    "valid": ((), np.bool_),
-}
+#: numpy dtype of a dataset by its :class:`ccrobot.frames.Spec` kinds
+_DTYPE_OF_KINDS = {"f": np.float64, "b": np.bool_, "iu": np.int32, "i": np.int32}
+
+
+def _layout_from_schema(stream: str) -> dict:
+    """stream's datasets -> (trailing shape, dtype), every field :data:`ccrobot.frames.SCHEMA`
+    declares (the one field list: the log writes what the schema names)."""
+    out = {}
+    for name, spec in SCHEMA[stream].items():
+        if not all(isinstance(n, int) for n in spec.tail):
+            raise ValueError(f"SCHEMA[{stream!r}][{name!r}]: a fixed trailing shape is needed")
+        out[name] = (tuple(spec.tail), _DTYPE_OF_KINDS[spec.kinds])
+    return out
 
 
 def log_layout() -> dict:
     """Streams and datasets a :class:`SessionLog` writes: :data:`_LAYOUT`, plus the
-    ``estimate`` stream when the session schema has one."""
+    ``estimate`` stream, every field :data:`ccrobot.frames.SCHEMA` declares for it (the
+    contact estimator's ``ContactEstimate.as_row``)."""
     layout = dict(_LAYOUT)
     if "estimate" in SCHEMA:
-        layout["estimate"] = {k: v for k, v in ESTIMATE_LAYOUT.items() if k in SCHEMA["estimate"]}
+        layout["estimate"] = _layout_from_schema("estimate")
     return layout
 
 
@@ -183,6 +184,7 @@ class SessionLog:
         self.meta = dict(meta or {})
         self.meta["complete"] = False
         self.meta["safe_state_events"] = []
+        self.meta["phases"] = []
         self.flush_period = float(flush_period_s)
         self._clock = clock
         self.layout = log_layout()
@@ -263,6 +265,11 @@ class SessionLog:
     def event(self, record: dict) -> None:
         """A safe-state event (JSON-able), written with the next flush."""
         self.meta["safe_state_events"].append(record)
+        self._meta_dirty = True
+
+    def phase(self, record: dict) -> None:
+        """A change of the run's phase (``{"phase", "time_s"}``), written with the next flush."""
+        self.meta["phases"].append(record)
         self._meta_dirty = True
 
     def maybe_flush(self) -> bool:

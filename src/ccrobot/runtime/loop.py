@@ -18,6 +18,11 @@ One iteration per :class:`~ccrobot.runtime.backend.Reading`:
 6. **log** - new rows of each source, the setpoints written back and the estimate, handed to
    the log's writer thread on a period.
 
+Phases (:mod:`ccrobot.runtime.lifecycle`): the run tares from its first reading until the
+tension stage is tared (the estimate stage marks those estimates untared, in its own code
+set), then runs; the first trip enters the safe state. Each change goes to the log's
+``meta["phases"]`` and ``LoopStats.phases`` (``tare_s``: how long the tare took).
+
 Statistics (:class:`LoopStats`): latency = host time from the reading being available to
 the end of its iteration (p50 / p99 / max), deadline misses (iterations longer than the
 period, real time only), frames, frames dropped by the backend, rates per source, safe-state
@@ -37,12 +42,15 @@ from dataclasses import asdict
 import numpy as np
 
 from ccrobot.runtime.backend import Backend, Reading
-from ccrobot.runtime.estimate import Estimate, Estimator, TensionStage
+from ccrobot.runtime.contact_stage import estimate_row
+from ccrobot.runtime.estimate import Estimate, Estimator
+from ccrobot.runtime.lifecycle import Phase, Phases
 from ccrobot.runtime.log import SessionLog
 from ccrobot.runtime.stats import EstimateCounter, LoopStats
+from ccrobot.runtime.tension import TensionStage
 from ccrobot.runtime.watchdog import SafeState, Watchdog, WatchdogConfig
 
-__all__ = ["RELEASE_TRAVEL", "SAFE_STATES", "STAGES", "LoopStats", "run_loop"]
+__all__ = ["RELEASE_TRAVEL", "SAFE_STATES", "STAGES", "LoopStats", "estimate_row", "run_loop"]
 
 #: What the safe state may command (``run_loop(safe_state=...)``, ``ccrobot run --safe-state``).
 SAFE_STATES = ("hold", "release")
@@ -176,6 +184,7 @@ def _run(backend, tensions, estimator, duration_s, max_frames, log, subscribers,
     wd = Watchdog(cfg, sources=backend.sources, watch_plc=backend.has_plc, clock=clock)
     stats = LoopStats(realtime=backend.realtime)
     counter = EstimateCounter()
+    phases = Phases(log)  # taring -> running (-> safe state): the run's lifecycle
     skip_after = _SKIP_FRACTION * period_s
     last_est: Estimate | None = None
     n_tared = 0  # tared readings with a tension (the decimation's counter)
@@ -217,12 +226,14 @@ def _run(backend, tensions, estimator, duration_s, max_frames, log, subscribers,
             trip = wd.check()
             if trip is not None and safe is None:
                 safe = _enter_safe_state(backend, trip, stats, log, mode)
+                phases.enter(Phase.SAFE_STATE, trip.time if t_last is None else t_last)
             continue
         it0 = reading.t_available
         fr = reading.frame
         t = fr.time
         if t_first is None:
             t_first = t
+            phases.enter(Phase.TARING, t)
         t_last = t
         if duration_s is not None and t - t_first >= duration_s:
             break
@@ -257,6 +268,7 @@ def _run(backend, tensions, estimator, duration_s, max_frames, log, subscribers,
         trip = wd.check(now)
         if trip is not None and safe is None:
             safe = _enter_safe_state(backend, trip, stats, log, mode)
+            phases.enter(Phase.SAFE_STATE, t)
         t_wd = perf()
         # -- tensions, estimate ------------------------------------------------------------
         if new_gauge:
@@ -268,15 +280,17 @@ def _run(backend, tensions, estimator, duration_s, max_frames, log, subscribers,
             tension = None
         t_ten = perf()
         cpu_ten = cpu()
+        if tension is not None and tensions.tared:
+            phases.enter(Phase.RUNNING, t)
         if tension is None:
-            est = Estimate(t, False, "no gauge sample yet", _NAN8, fresh=False)
+            est = estimator.pending(t, None, "no gauge sample yet")
         elif not tensions.tared:
-            est = estimator.untared(t, reading) or Estimate(t, False, "untared", tension)
+            est = estimator.untared(t, tension, reading)  # the stage marks it untared
         elif live and inline and perf() - it0 > skip_after and _recent(last_est, t):
-            est = _skipped(last_est, t, tension)  # behind: the safety path first
+            est = _skipped(estimator, last_est, t, tension)  # behind: the safety path first
             counter.skipped += 1
         elif n_tared % every:
-            est = _skipped(last_est, t, tension)  # decimated (estimate_every)
+            est = _skipped(estimator, last_est, t, tension)  # decimated (estimate_every)
         else:
             est = estimator.step(t, tension, reading)
         if tension is not None and tensions.tared:
@@ -343,6 +357,8 @@ def _run(backend, tensions, estimator, duration_s, max_frames, log, subscribers,
     span = stats.sim_time_s
     stats.rates_hz = {s: (c / span if span > 0 else 0.0) for s, c in counts.items()}
     counter.finish(stats, t_last)
+    stats.phases = list(phases.changes)
+    stats.tare_s = phases.tare_s
     _pair_injections(stats.safe_state_events, backend.injections)
     return stats
 
@@ -364,11 +380,11 @@ def _pair_injections(events: list, injections) -> None:
 _SKIP_FRACTION = 0.5
 
 
-def _skipped(last: Estimate | None, t: float, tension) -> Estimate:
+def _skipped(estimator: Estimator, last: Estimate | None, t: float, tension) -> Estimate:
     """The estimate published for a reading whose estimate was skipped: the newest one
     made (not fresh), or an invalid one before the first."""
     if last is None:
-        return Estimate(t, False, "estimate skipped (loop behind)", tension, fresh=False)
+        return estimator.pending(t, tension, "estimate skipped (loop behind)")
     age = t - last.time
     if last.valid and age > _MAX_SKIPPED_AGE_S:
         return dataclasses.replace(
@@ -387,12 +403,6 @@ _MIN_ESTIMATE_PERIOD_S = 0.020
 
 def _recent(last: Estimate | None, t: float) -> bool:
     return last is not None and t - last.time < _MIN_ESTIMATE_PERIOD_S
-
-
-_NAN8 = np.full(8, np.nan)
-_NAN8.flags.writeable = False
-_NAN3 = np.full(3, np.nan)
-_NAN44 = np.full((4, 4), np.nan)
 
 
 def _enter_safe_state(backend: Backend, trip: SafeState, stats: LoopStats, log, mode) -> SafeState:
@@ -430,28 +440,6 @@ def _log_reading(log: SessionLog, reading: Reading, tension) -> None:
         log.append("ft", st["ft"], wrench=fr.wrench, saturated=fr.wrench_saturated)
     if fr.capstan_travel_command is not None:
         log.append("command", fr.time, capstan_travel=fr.capstan_travel_command)
-
-
-#: ``ccrobot.estimation.EstimateStatus.UNTARED``, written for contact estimates made before
-#: the tension tare (tests/runtime/test_contact_adapter.py checks it against the enum).
-STATUS_UNTARED = 2
-
-
-def estimate_row(est: Estimate) -> dict | None:
-    """The ``estimate`` stream's row of one published contact estimate (None: the contact
-    estimator did not run on it): the contact estimator's result, with the published
-    validity (False before the tension tare and in the safe state, whatever the
-    estimator's status), status (``UNTARED`` before the tension tare) and tip pose. The
-    log and ``ccrobot estimate`` on a runtime log write these rows."""
-    ce = est.contact
-    if ce is None:
-        return None
-    T = est.T_base_tip if est.T_base_tip is not None else _NAN44
-    status = STATUS_UNTARED if est.reason == "untared" else est.status
-    return dict(force=ce.force, force_std=ce.force_std, s=ce.s, s_low=ce.s_low,
-                s_high=ce.s_high, theta=ce.theta, contact=bool(ce.contact),
-                observable=bool(ce.observable), T_base_tip=T, status=status,
-                valid=est.valid)  # fmt: skip
 
 
 def _log_estimate(log: SessionLog, est: Estimate) -> None:

@@ -42,7 +42,7 @@ def estimate_recording(
     stats : dict
         The replay's ``stats.json``.
     """
-    from ccrobot.runtime.loop import estimate_row
+    from ccrobot.runtime.contact_stage import estimate_row
 
     times, rows = [], []
 

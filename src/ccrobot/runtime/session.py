@@ -17,14 +17,11 @@ import numpy as np
 
 from ccrobot.robot import load_robot
 from ccrobot.runtime.backend import Backend
-from ccrobot.runtime.estimate import (
-    ContactFromTensions,
-    Estimator,
-    ShapeFromTensions,
-    TensionStage,
-)
+from ccrobot.runtime.contact_stage import ContactFromTensions
+from ccrobot.runtime.estimate import Estimator, ShapeFromTensions
 from ccrobot.runtime.log import SessionLog
 from ccrobot.runtime.loop import LoopStats, run_loop
+from ccrobot.runtime.tension import TensionStage
 from ccrobot.runtime.watchdog import WatchdogConfig
 from ccrobot.sensing import TensionEstimator
 

@@ -80,6 +80,10 @@ class LoopStats:
     estimate_rate_hz: float = 0.0
     #: what the OS gave the loop (``set_realtime_priority``'s answer; '' when not asked)
     scheduling: str = ""
+    #: the run's phase changes, ``{"phase", "time_s"}`` (:mod:`ccrobot.runtime.lifecycle`)
+    phases: list = field(default_factory=list)
+    #: how long the taring phase lasted, s of sample time (NaN: never tared)
+    tare_s: float = math.nan
 
     @property
     def rate_hz(self) -> float:
@@ -124,6 +128,8 @@ class LoopStats:
             "gc_max_ms": float(self.gc_ms.max()) if self.gc_ms.size else 0.0,
             "stop_signal": self.stop_signal,
             "scheduling": self.scheduling,
+            "phases": list(self.phases),
+            "tare_s": float(self.tare_s) if math.isfinite(self.tare_s) else None,
         }
 
 

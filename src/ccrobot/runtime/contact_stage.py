@@ -1,0 +1,282 @@
+"""The contact estimator as the loop's estimate stage, and its rows of the ``estimate`` stream.
+
+:class:`ContactFromTensions` runs ``ccrobot.estimation.ContactEstimator`` (or anything with
+its ``update(frame)``) on the loop's frame, inline, on a worker thread or in a child process
+(:mod:`ccrobot.runtime.contact_worker`); its ``status`` is always an
+``ccrobot.estimation.EstimateStatus`` code (``UNTARED`` while the tensions are not tared).
+:func:`estimate_row` is the ``estimate`` stream's row of one published estimate, with every
+field of ``ccrobot.frames.SCHEMA["estimate"]``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import threading
+
+import numpy as np
+
+from ccrobot.frames import Frame
+from ccrobot.runtime.estimate import Estimate, Estimator
+
+__all__ = ["ContactFromTensions", "estimate_row"]
+
+_NAN44 = np.full((4, 4), np.nan)
+_NAN44.flags.writeable = False
+_UNTARED_REASON = "tension tare at the rest state not done yet"
+
+
+def estimate_row(est: Estimate) -> dict | None:
+    """The ``estimate`` stream's row of one published contact estimate (None: the contact
+    estimator did not run on it): the contact estimator's result (``ContactEstimate.as_row``:
+    every field of ``ccrobot.frames.SCHEMA["estimate"]``, its status in
+    ``EstimateStatus``, ``UNTARED`` while the tensions were not tared), with the published
+    validity (False also in the safe state). The log and ``ccrobot estimate`` on a runtime
+    log write these rows."""
+    ce = est.contact
+    if ce is None:
+        return None
+    row = ce.as_row()
+    row["valid"] = bool(est.valid)
+    return row
+
+
+class ContactFromTensions(Estimator):
+    """The contact estimator as the loop's estimate stage.
+
+    Adapts any object with ``update(frame) -> ContactEstimate`` (the interface of
+    ``ccrobot.estimation.ContactEstimator``: it takes a :class:`ccrobot.frames.Frame` and
+    never raises for a bad sample) to :class:`Estimator`: each reading's frame is passed on
+    with the loop's calibrated, tared tensions in ``frame.tension`` (the gauge counts and
+    the F/T wrench stay as read), and the result fills :class:`Estimate`: ``valid`` and
+    ``reason`` are the contact estimator's, ``contact_force`` its force (when valid),
+    ``contact_s`` its location band (when it reports a contact with a finite band),
+    ``T_base_tip``, ``status``, and ``contact`` the whole result (logged as the ``estimate``
+    stream).
+
+    Parameters
+    ----------
+    estimator : object with ``update(frame)``
+        E.g. ``ccrobot.estimation.ContactEstimator(robot)``.
+    rest_tension : array_like (8,), optional
+        The cable tensions at the rest state [N]: the tension stage's tare target. While the
+        tension stage is still taring (its first rest window), the contact estimator gets
+        the rest-window frames with these tensions, so that it can tare the F/T bias over
+        the same window (its own tare needs ``known_state`` frames, which are over by the
+        time the tensions are tared); the published estimates stay invalid (``untared``).
+        None: the contact estimator sees no frame before the tensions are tared.
+
+    worker : {None, "thread", "process"}
+        Where the contact estimator runs. None (default): inline on every frame,
+        deterministic (replay, fast simulation). ``"thread"``: a worker thread on the
+        newest frame; ``"process"``: a child process (``estimator`` is then a
+        :class:`ccrobot.runtime.contact_worker.ProcessWorker`), sent the newest frame
+        whenever it is idle - for real-time loops, since one update costs milliseconds
+        against the loop's 1 ms period (a thread still holds the loop's GIL for most of
+        it; the process does not). Either way older frames are dropped (:attr:`skipped`),
+        each published estimate is the newest finished one with the time of the frame it
+        was made from (``Estimate.time``), invalid ("contact estimate ... ms old") once that
+        frame is older than ``max_age_s``, and invalid ("pending") before the first.
+    max_age_s : float
+        With a worker: the oldest frame a valid published contact estimate may come from, s.
+
+    Notes
+    -----
+    An exception from ``update`` (which the interface rules out) is caught and gives an
+    invalid estimate with the exception in ``reason``: one bad sample must not stop the
+    loop (the watchdogs decide about the rig).
+    """
+
+    stage = "contact"
+    logs_estimate_stream = True  # the loop writes the log's ``estimate`` stream from it
+
+    @property
+    def untared_status(self) -> int:
+        """``ccrobot.estimation.EstimateStatus.UNTARED``."""
+        from ccrobot.estimation import EstimateStatus
+
+        return int(EstimateStatus.UNTARED)
+
+    def __init__(self, estimator, *, rest_tension=None, worker: str | None = None,
+                 max_age_s: float = 0.050):  # fmt: skip
+        if worker not in (None, "thread", "process"):
+            raise ValueError(
+                f"ContactFromTensions: worker = {worker!r}: None, 'thread' or 'process'"
+            )
+        if worker == "process":
+            from ccrobot.runtime.contact_worker import ProcessWorker
+
+            if not isinstance(estimator, ProcessWorker):
+                raise TypeError("ContactFromTensions: worker='process' takes a ProcessWorker")
+        elif not callable(getattr(estimator, "update", None)):
+            raise TypeError(
+                f"ContactFromTensions: {type(estimator).__name__} has no update(frame) method"
+            )
+        if not (isinstance(max_age_s, int | float) and 0 < max_age_s <= 10):
+            raise ValueError(
+                f"ContactFromTensions: max_age_s = {max_age_s!r}: must be in (0, 10] s"
+            )
+        self.estimator = estimator
+        self.rest_tension = None
+        if rest_tension is not None:
+            r = np.asarray(rest_tension, dtype=float)
+            if r.shape != (8,) or not np.all(np.isfinite(r)):
+                raise ValueError(
+                    f"ContactFromTensions: rest_tension = {rest_tension!r}: must be 8 finite "
+                    "tensions (N)"
+                )
+            self.rest_tension = r
+        self.max_age_s = float(max_age_s)
+        self.worker = worker
+        self.runs_beside_the_loop = worker is not None
+        self.updates = 0  #: contact estimator updates run
+        self.skipped = 0  #: frames replaced by a newer one before the worker took them
+        self._pending = None  # (time, tension, frame): the newest frame for the worker
+        self._done = None  # (tension, ContactEstimate or Exception): the newest result
+        self._published = None  # the result published last (a new one is fresh)
+        self._wake = threading.Event()
+        self._stop = threading.Event()
+        self._thread = None
+        if worker == "thread":
+            self._thread = threading.Thread(target=self._work, name="contact-estimator",
+                                            daemon=True)  # fmt: skip
+            self._thread.start()
+
+    def wait_ready(self, timeout: float = 120.0) -> bool:
+        """Process mode: block until the child has built its estimator (call before the
+        loop: the estimator's F/T tare needs the first rest window)."""
+        if self.worker == "process":
+            ok = self.estimator.wait_ready(timeout)
+            if not ok:
+                raise RuntimeError(
+                    f"contact estimator process not ready: {self.estimator.error or 'timeout'}"
+                )
+        return True
+
+    def close(self) -> None:
+        """Stop the worker thread or process."""
+        if self.worker == "process":
+            self.estimator.close()
+        if self._thread is not None:
+            self._stop.set()
+            self._wake.set()
+            self._thread.join(timeout=5.0)
+            self._thread = None
+
+    def untared(self, time: float, tension, reading) -> Estimate:
+        """The contact stage's estimate while the tensions are not tared: status
+        ``EstimateStatus.UNTARED``, invalid. With ``rest_tension``, a rest-window frame is
+        passed on (with those tensions) so that the contact estimator tares its F/T bias
+        over the same window; its result is kept, marked untared (the ``estimate`` stream's
+        row of the rest window)."""
+        t = np.asarray(tension, dtype=float)
+        fr = None if reading is None else reading.frame
+        rest = fr is not None and (fr.known_state is None or bool(fr.known_state))
+        if self.rest_tension is None or not rest:
+            return Estimate(time, False, "untared", t, status=self.untared_status,
+                            stage=self.stage)  # fmt: skip
+        est = self.step(time, self.rest_tension, reading)
+        ce = est.contact
+        if ce is not None:
+            ce = dataclasses.replace(ce, status=self.untared_status, valid=False,
+                                     reason=_UNTARED_REASON, T_base_tip=_NAN44)  # fmt: skip
+        return Estimate(est.time, False, "untared", est.tension, status=self.untared_status,
+                        contact=ce, fresh=est.fresh, stage=self.stage)  # fmt: skip
+
+    def reset(self) -> None:
+        r = getattr(self.estimator, "reset", None)
+        if callable(r):
+            r()
+        self._done = None
+
+    def _frame(self, time, t, reading):
+        if reading is not None:
+            return dataclasses.replace(reading.frame, tension=t)
+        return Frame(time=float(time), tension=t)
+
+    def _update(self, frame):
+        try:
+            return self.estimator.update(frame)
+        except Exception as e:  # noqa: BLE001 - the loop must go on (see Notes)
+            return e
+        finally:
+            self.updates += 1
+
+    def _work(self) -> None:
+        """The worker thread: the contact estimator on the newest frame, over and over."""
+        while not self._stop.is_set():
+            self._wake.wait(0.1)
+            self._wake.clear()
+            item, self._pending = self._pending, None
+            if item is None:
+                continue
+            time, t, frame = item
+            self._done = (time, t, self._update(frame))
+
+    def step(self, time: float, tension, reading=None) -> Estimate:
+        t = np.asarray(tension, dtype=float)
+        try:
+            frame = self._frame(time, t, reading)
+        except Exception as e:  # noqa: BLE001 - a frame the schema refuses: not this loop's end
+            return Estimate(time, False, f"contact estimator raised {type(e).__name__}: {e}", t,
+                            stage=self.stage)  # fmt: skip
+        if self.worker is None:
+            return self._estimate(time, t, self._update(frame))
+        if self.worker == "thread":
+            if self._pending is not None:
+                self.skipped += 1
+            self._pending = (time, t, frame)  # drop-old: the worker takes the newest
+            self._wake.set()
+        else:
+            pw = self.estimator
+            got = pw.poll()
+            if got is not None:
+                self._done = got
+                self.updates += 1
+            if pw.error is not None:
+                return Estimate(time, False, f"contact estimator process: {pw.error}", t,
+                                stage=self.stage)  # fmt: skip
+            if not pw.submit((time, t, frame)):
+                self.skipped += 1  # the child is busy: this frame is dropped
+        done = self._done
+        if done is None:
+            return Estimate(time, False, "contact estimate pending", t, fresh=False,
+                            stage=self.stage)  # fmt: skip
+        fresh = done is not self._published  # a result not published before
+        self._published = done
+        t_est, t_used, ce = done
+        age = time - t_est
+        est = self._estimate(t_est, t_used, ce)
+        if not fresh:
+            est = dataclasses.replace(est, fresh=False)
+        if est.valid and age > self.max_age_s:
+            return est.invalidated(
+                f"contact estimate {age * 1e3:.1f} ms old > {self.max_age_s * 1e3:.0f} ms"
+            )
+        return est
+
+    @staticmethod
+    def _estimate(time, t, ce) -> Estimate:
+        """The :class:`Estimate` of one contact estimator result (made at ``time``)."""
+        if isinstance(ce, Exception):
+            return Estimate(time, False, f"contact estimator raised {type(ce).__name__}: {ce}", t,
+                            stage="contact")  # fmt: skip
+        valid = bool(ce.valid)
+        force = np.asarray(ce.force, dtype=float) if valid else None
+        band = None
+        if valid and bool(ce.contact):
+            lo, hi = float(ce.s_low), float(ce.s_high)
+            if math.isfinite(lo) and math.isfinite(hi):
+                band = (lo, hi)
+        return Estimate(
+            time=time,
+            valid=valid,
+            reason="" if valid else (str(ce.reason) or f"contact estimator: status {ce.status}"),
+            tension=t,
+            T_base_tip=None if ce.T_base_tip is None else np.asarray(ce.T_base_tip),
+            status=int(ce.status),
+            contact_force=force,
+            contact_s=band,
+            contact=ce,
+            stage="contact",
+        )
