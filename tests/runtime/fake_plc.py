@@ -7,6 +7,7 @@ does what the PLC task would: sample ``k`` into slot ``k % buffer_length``, then
 
 from __future__ import annotations
 
+import socket
 import struct
 import time
 
@@ -51,7 +52,7 @@ class _Server(AdsTestServer):
     def run(self):
         try:
             super().run()
-        except OSError:
+        except (OSError, ValueError):  # ValueError: select() on the closed socket (fd -1)
             if not self.closed:  # a real failure, not the socket closed by close()
                 raise
 
@@ -141,6 +142,21 @@ class FakePlc:
         self.var(v.gauge_status).write(status.astype("<u2").tobytes())
         self.var(v.encoder_travel).write(travel.astype("<f8").tobytes())
         self.var(v.sample_counter).write(struct.pack("<I", self.written & 0xFFFFFFFF))
+
+    def drop_link(self) -> float:
+        """The ADS link drops now (a pulled cable, a PLC gone): every client connection's
+        socket is shut down and the server stops listening (no reconnect). Returns the
+        ``time.monotonic`` of the drop. (``server.close()`` would join each connection's
+        thread first, which polls every 100 ms: the link would stay up for up to 0.1 s.)"""
+        self.server.closed = True
+        t = time.monotonic()
+        for c in list(self.server.clients):
+            try:
+                c.client.shutdown(socket.SHUT_RDWR)
+            except OSError:
+                pass
+        self.server.server.close()
+        return t
 
     def __enter__(self):
         self.server.server.listen(5)  # listen before returning (the thread listens again later)

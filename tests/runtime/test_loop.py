@@ -271,3 +271,28 @@ def test_a_stalled_estimate_is_no_trip_and_later_estimates_are_skipped_while_beh
     assert stats.safe_state_events == []
     assert stats.estimates_skipped >= 1  # the readings that were late when their turn came
     assert stats.estimates_valid > 0 and stats.estimate_rate_hz > 0
+
+
+def test_the_tare_is_a_phase_of_the_run_in_the_stats_and_the_log(tmp_path):
+    """taring from the first reading until the tensions are tared (every estimate of it
+    untared, by the stage), then running; stats and the log's meta carry the changes."""
+    from ccrobot.runtime.log import SessionLog, read_log
+
+    log = SessionLog(tmp_path / "run.h5", {"backend": "sim"})
+    b, stats, seen = run_sim(duration_s=1.5, log=log)
+    log.close()
+    assert [p["phase"] for p in stats.phases] == ["taring", "running"]
+    t_run = stats.phases[1]["time_s"]
+    first_valid = next(e.time for e in seen if e.valid)
+    assert stats.phases[0]["time_s"] == 0.0 and t_run == first_valid
+    assert stats.tare_s == pytest.approx(t_run) and 0.9 < stats.tare_s < 1.0  # s
+    assert {e.reason for e in seen if e.time < t_run} == {"untared"}
+    assert all(e.stage == "shape" and e.status == -1 for e in seen if e.time < t_run)
+    assert read_log(tmp_path / "run.h5").meta["phases"] == stats.as_dict()["phases"]
+
+
+def test_a_trip_while_taring_goes_to_the_safe_state_and_never_runs():
+    b, stats, seen = run_sim(Faults(el3164_error=(5, 0.5)), duration_s=1.5)
+    assert [p["phase"] for p in stats.phases] == ["taring", "safe_state"]
+    assert stats.phases[1]["time_s"] == stats.safe_state_events[0]["time_s"]
+    assert stats.as_dict()["tare_s"] is None and not any(e.valid for e in seen)

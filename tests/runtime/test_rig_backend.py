@@ -77,8 +77,10 @@ def run_rig(cfg, plc, seconds, error_from=None, hang_at=None):
             t_hang.append(time.monotonic())
             plc.handler.hang = True
 
-    # a loaded test machine: only the faults under test may trip
-    wd = WatchdogConfig(max_consecutive_misses=100000, max_iteration_s=0.5, startup_grace_s=1.0)
+    # a loaded test machine: only the faults under test may trip (a starved producer thread
+    # or fake F/T server makes late samples, no fault of the links under test)
+    wd = WatchdogConfig(max_consecutive_misses=100000, max_iteration_s=0.5, startup_grace_s=1.0,
+                        stale_after_s=0.5, max_stall_s=10.0)  # fmt: skip
     th.start()
     try:
         with RigBackend(cfg, subscribe=False) as b:
@@ -107,3 +109,44 @@ def test_a_hanging_plc_is_detected_within_50_ms(rig):
     ev = stats.safe_state_events[0]
     assert ev["reason"] == "plc_not_answering", stats.safe_state_events
     assert 0 <= ev["time_s"] - t_hang[0] <= 0.050
+
+
+def run_rig_dropping(cfg, plc, seconds, drop_at):
+    """The loop on the loopback rig; the PLC's ADS server goes away after ``drop_at``
+    frames (the link dropped from the PLC's side). Returns (stats, drop time)."""
+    stop = threading.Event()
+    th = threading.Thread(target=producer, args=(plc, stop), daemon=True)
+    t_drop = []
+
+    def drop(est, stats):
+        if not t_drop and stats.frames >= drop_at:
+            stop.set()
+            t_drop.append(plc.drop_link())
+
+    # a loaded test machine: only the ADS link may trip (a starved producer thread is no
+    # fault of the link: samples may be late, the link's answers are what is judged)
+    wd = WatchdogConfig(max_consecutive_misses=100000, max_iteration_s=0.5, startup_grace_s=1.0,
+                        stale_after_s=0.5, max_stall_s=10.0)  # fmt: skip
+    th.start()
+    try:
+        with RigBackend(cfg, subscribe=False) as b:
+            stats = run_loop(b, TensionStage(tension_calibration(0)[1]), Passthrough(),
+                             duration_s=seconds, subscribers=(drop,), watchdog=wd)  # fmt: skip
+    finally:
+        stop.set()
+        th.join(timeout=3)
+    return stats, t_drop
+
+
+def test_a_dropped_ads_link_trips_within_50_ms():
+    """The PLC's ADS connection goes away mid-run (its sockets shut down, no reconnect):
+    the next block read fails within the ADS timeout (20 ms) and the loop trips
+    ``plc_not_answering`` within 50 ms of the drop (measured 22-28 ms at load 10)."""
+    with FakePlc(buffer_length=32) as plc:
+        cfg = RigConfig("loopback", ads=plc.config())  # the ADS link only
+        stats, t_drop = run_rig_dropping(cfg, plc, 1.5, drop_at=100)
+    assert t_drop, f"the run ended after {stats.frames} frames, before the drop"
+    ev = stats.safe_state_events[0]
+    assert ev["reason"] == "plc_not_answering", stats.safe_state_events
+    assert 0 <= ev["time_s"] - t_drop[0] <= 0.050, (ev, t_drop)  # s
+    assert ev["written"] is False  # the link is gone: the flag cannot reach the PLC
