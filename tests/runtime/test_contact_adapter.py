@@ -19,11 +19,11 @@ from ccrobot.runtime import session as session_mod
 from ccrobot.runtime.backend import Reading
 from ccrobot.runtime.contact_stage import ContactFromTensions, estimate_row
 from ccrobot.runtime.estimate import NO_RESULT, ShapeFromTensions
-from ccrobot.runtime.tension import TensionStage
 from ccrobot.runtime.log import SessionLog, read_log
 from ccrobot.runtime.loop import run_loop
 from ccrobot.runtime.session import RunOptions, run_session
 from ccrobot.runtime.sim import Faults, SimBackend
+from ccrobot.runtime.tension import TensionStage
 
 
 class FakeContactEstimator:

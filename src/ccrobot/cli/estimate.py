@@ -32,7 +32,11 @@ def add_estimate_parser(sub) -> None:
         "two-step method (docs/perception.md)",
     )
     p.add_argument(
-        "--every", type=int, default=1, help="estimate every n-th F/T frame (default 1: all)"
+        "--every",
+        type=int,
+        default=None,
+        help="estimate every n-th F/T frame (default: all; a runtime log: as its replay, "
+        "every 4th)",
     )
     p.add_argument(
         "--load-direction",
@@ -87,7 +91,7 @@ def cmd_estimate(args: argparse.Namespace) -> int:
     from ccrobot.files import check_regular_file
     from ccrobot.runtime.replay import is_runtime_log
 
-    if args.every < 1:
+    if args.every is not None and args.every < 1:
         raise ValueError(f"--every {args.every}: must be an integer >= 1")
     direction = _load_direction(args.load_direction)
     out = check_output_folder(args.out)
@@ -112,7 +116,7 @@ def cmd_estimate(args: argparse.Namespace) -> int:
         rec = _read_session(args.session)
         with Progress(f"estimate ({args.method})", unit="frames") as bar:
             arrays, metrics = estimate_session(
-                rec, args.method, every=args.every, progress=bar, load_direction=direction
+                rec, args.method, every=args.every or 1, progress=bar, load_direction=direction
             )
     paths = write_estimates(out, rec, arrays, metrics, args.method)
     for k, v in metrics.items():

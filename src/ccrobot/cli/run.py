@@ -26,7 +26,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     backend = "rig" if args.rig else (args.backend or "sim")
     if args.rig and args.backend:
         raise ValueError("give either --rig rig.toml or --backend sim|replay, not both")
-    if args.estimate_every < 1:
+    if args.estimate_every is not None and args.estimate_every < 1:
         raise ValueError(f"--estimate-every {args.estimate_every}: must be an integer >= 1")
     if backend == "replay" and not args.file:
         raise ValueError("--backend replay needs FILE (a runtime log or a twin session)")
@@ -83,8 +83,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         + (f"{ev[0]['reason']} ({ev[0]['detail']})" if ev else "none")
     )
     if "refused" in d["scheduling"]:  # asked for --rt-priority, the OS said no
-        print(f"ccrobot run: warning: --rt-priority {args.rt_priority}: ran with "
-              f"{d['scheduling']}", file=sys.stderr)
+        print(
+            f"ccrobot run: warning: --rt-priority {args.rt_priority}: ran with {d['scheduling']}",
+            file=sys.stderr,
+        )
     code, why = exit_code_of_run(d)
     if why:
         print(f"ccrobot run: {why}", file=sys.stderr)
@@ -151,9 +153,10 @@ def add_run_parser(sub) -> None:
                    help="estimate stage: the shape from the tensions, or the contact "
                         "estimator (default: contact when there is an F/T stream and the "
                         "contact estimator is installed, else shape)")  # fmt: skip
-    p.add_argument("--estimate-every", type=int, default=1, metavar="N",
-                   help="estimate every N-th reading once tared (default 1: all; offline "
-                        "replays: a deterministic decimation)")  # fmt: skip
+    p.add_argument("--estimate-every", type=int, default=None, metavar="N",
+                   help="estimate every N-th reading once tared, a deterministic decimation "
+                        "(default: every reading; a replay with the contact estimator: every "
+                        "4th, for >= 2x real time)")  # fmt: skip
     p.add_argument("--safe-state", choices=("hold", "release"), default="hold",
                    help="what a watchdog trip commands: hold the setpoints (default) or "
                         "release the cables to their pretension")  # fmt: skip

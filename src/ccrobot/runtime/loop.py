@@ -357,6 +357,7 @@ def _run(backend, tensions, estimator, duration_s, max_frames, log, subscribers,
     span = stats.sim_time_s
     stats.rates_hz = {s: (c / span if span > 0 else 0.0) for s, c in counts.items()}
     counter.finish(stats, t_last)
+    stats.estimate_every = every
     stats.phases = list(phases.changes)
     stats.tare_s = phases.tare_s
     _pair_injections(stats.safe_state_events, backend.injections)

@@ -20,7 +20,7 @@ __all__ = ["estimate_recording", "metrics_without_truth"]
 
 
 def estimate_recording(
-    path, *, method: str | None = None, every: int = 1, calibration: str | None = None
+    path, *, method: str | None = None, every: int | None = None, calibration: str | None = None
 ) -> tuple[dict, dict]:
     """(estimate arrays, loop statistics) of the contact estimator over a recording.
 
@@ -29,8 +29,9 @@ def estimate_recording(
     path : path
         A runtime log (``ccrobot run --log``) or any recording the replay backend reads.
     method : {"weighted", "paper"} or None
-    every : int
-        Estimate every n-th reading once tared (the rest window in full).
+    every : int or None
+        Estimate every n-th reading once tared (the rest window in full); None: the
+        replay's default (``ccrobot.runtime.session.REPLAY_CONTACT_EVERY``).
     calibration : path or None
         Tension calibration (default: the twin's own for a simulated bench's log).
 

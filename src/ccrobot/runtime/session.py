@@ -26,7 +26,9 @@ from ccrobot.runtime.watchdog import WatchdogConfig
 from ccrobot.sensing import TensionEstimator
 
 __all__ = [
+    "REPLAY_CONTACT_EVERY",
     "RunOptions",
+    "estimate_every_for",
     "make_backend",
     "make_estimator",
     "run_session",
@@ -37,6 +39,11 @@ __all__ = [
 BACKENDS = ("sim", "replay", "rig")
 ESTIMATES = ("shape", "contact")
 
+
+#: ``estimate_every`` of a replay with the contact estimator when none is given: a replay is
+#: offline, and one contact update costs about 1 ms of CPU (every reading: ~1x real time;
+#: every 4th: ~2.7x, measured by CPU time on the 2-core development machine).
+REPLAY_CONTACT_EVERY = 4
 
 #: Longest run a duration may ask for [s] (a week).
 MAX_DURATION_S = 7 * 86400.0
@@ -90,8 +97,10 @@ class RunOptions:
         What the safe state commands (:func:`~ccrobot.runtime.loop.run_loop`).
     faults : tuple of str
         ``sim``: faults to rehearse, ``"KIND@T"`` (:meth:`ccrobot.runtime.sim.Faults.from_specs`).
-    estimate_every : int
-        Estimate every n-th reading once tared (``run_loop(estimate_every=...)``).
+    estimate_every : int or None
+        Estimate every n-th reading once tared (``run_loop(estimate_every=...)``). None:
+        every reading, except a replay with the contact estimator: every
+        :data:`REPLAY_CONTACT_EVERY`-th (``stats.json`` ``estimate_every`` says which).
     estimate_method : {"weighted", "paper"} or None
         The contact estimator's method (None: its default).
     replace_partial : bool
@@ -120,7 +129,7 @@ class RunOptions:
     gc_period_s: float | None = 1.0
     safe_state: str = "hold"
     faults: tuple = ()
-    estimate_every: int = 1
+    estimate_every: int | None = None
     foxglove: bool = False
     foxglove_port: int = 8765
     estimate_method: str | None = None
@@ -274,6 +283,14 @@ def make_estimator(opts: RunOptions, backend: Backend, robot, cal=None) -> tuple
     return ContactFromTensions(worker, rest_tension=rest, worker="process"), kind
 
 
+def estimate_every_for(opts: RunOptions, estimate_kind: str) -> int:
+    """The decimation of the estimate stage: ``opts.estimate_every``, else
+    :data:`REPLAY_CONTACT_EVERY` for a replay with the contact estimator, else 1."""
+    if opts.estimate_every is not None:
+        return opts.estimate_every
+    return REPLAY_CONTACT_EVERY if opts.backend == "replay" and estimate_kind == "contact" else 1
+
+
 def _contact_options(opts: RunOptions, backend: Backend) -> dict:
     """The contact estimator's rest-state load for a simulated bench or a twin recording (its
     protocol's calibrated tip weight, as ``ccrobot estimate`` does for a twin session); none
@@ -413,7 +430,7 @@ def _run_session(opts, stop, backend, cal, robot, tensions, estimator, estimate_
                 watchdog=watchdog_for(opts, backend),
                 gc_period_s=opts.gc_period_s,
                 safe_state=opts.safe_state,
-                estimate_every=opts.estimate_every,
+                estimate_every=estimate_every_for(opts, estimate_kind),
             )
     finally:
         sys.setswitchinterval(switch)

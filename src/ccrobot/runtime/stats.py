@@ -80,6 +80,8 @@ class LoopStats:
     estimate_rate_hz: float = 0.0
     #: what the OS gave the loop (``set_realtime_priority``'s answer; '' when not asked)
     scheduling: str = ""
+    #: the estimate stage ran on every n-th tared reading (``run_loop(estimate_every=...)``)
+    estimate_every: int = 1
     #: the run's phase changes, ``{"phase", "time_s"}`` (:mod:`ccrobot.runtime.lifecycle`)
     phases: list = field(default_factory=list)
     #: how long the taring phase lasted, s of sample time (NaN: never tared)
@@ -115,6 +117,7 @@ class LoopStats:
             "estimates_invalid": int(self.estimates_invalid),
             "estimates_skipped": int(self.estimates_skipped),
             "estimate_rate_hz": float(self.estimate_rate_hz),
+            "estimate_every": int(self.estimate_every),
             "realtime": bool(self.realtime),
             "stages_ms": {
                 name: {
