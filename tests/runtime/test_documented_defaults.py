@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import inspect
 
-from ccrobot.runtime import contact_worker, estimate, log, loop, sim, view
+from ccrobot.runtime import contact_worker, estimate, log, loop, session, sim, view
 
 
 def default(fn, name):
@@ -20,6 +20,7 @@ def test_documented_defaults():
     assert default(estimate.ContactFromTensions, "max_age_s") == 0.050  # s
     assert default(estimate.ContactFromTensions, "worker") is None  # inline
     assert contact_worker.NICE == 10
+    assert session.REPLAY_CONTACT_EVERY == 4  # a replay's contact estimates: every 4th
     assert default(view.LiveView, "max_rate_hz") == 30.0
     assert default(view.LiveView, "arrow_m_per_N") == 0.02  # m per N
     assert default(estimate.ShapeFromTensions, "max_iter") == 60
