@@ -283,6 +283,27 @@ class BrokenFactory:
         raise ValueError("no robot file")
 
 
+def test_the_worker_process_never_competes_with_the_loop_for_a_cpu():
+    """By default the child runs under SCHED_IDLE (any waking task preempts it, and its CPU
+    counts as idle when the loop wakes); "nice": normal scheduling at niceness NICE."""
+    import os
+
+    from ccrobot.runtime.contact_worker import NICE, ProcessWorker
+
+    with pytest.raises(ValueError, match="scheduling = 'fifo'"):
+        ProcessWorker(SlowFake, scheduling="fifo")
+    for policy, want in (("idle", os.SCHED_IDLE), ("nice", os.SCHED_OTHER)):
+        w = ProcessWorker(SlowFake) if policy == "idle" else ProcessWorker(SlowFake,
+                                                                           scheduling=policy)  # fmt: skip
+        try:
+            assert w.wait_ready(60.0) and w.scheduling == policy
+            assert os.sched_getscheduler(w._proc.pid) == want
+            parent = os.getpriority(os.PRIO_PROCESS, 0)
+            assert os.getpriority(os.PRIO_PROCESS, w._proc.pid) == min(parent + NICE, 19)
+        finally:
+            w.close()
+
+
 def test_process_worker_runs_the_estimator_in_a_child_and_drops_old_frames():
     import time as _time
 

@@ -61,3 +61,25 @@ def test_a_refused_rt_priority_is_said_not_only_logged(tmp_path, capsys, monkeyp
                "--rt-priority", "10", "--stats", str(stats), "--force") == 0  # fmt: skip
     assert "warning" not in capsys.readouterr().err
     assert json.loads(stats.read_text())["scheduling"] == "SCHED_FIFO priority 10"
+
+
+def test_a_live_run_asks_for_sched_fifo_by_default_and_an_offline_one_does_not(monkeypatch,
+                                                                              capsys):  # fmt: skip
+    """Beside busy processes the live loop waits for a CPU, not for its own work: ccrobot run
+    asks for SCHED_FIFO (DEFAULT_RT_PRIORITY) when the run is live; offline it never does;
+    --rt-priority 0 turns it off; a refused default is recorded, not warned about."""
+    import ccrobot.runtime.session as session
+
+    asked = []
+
+    def fake(p):
+        asked.append(p)
+        return "normal scheduling (SCHED_FIFO refused: test)" if p else "normal scheduling"
+
+    monkeypatch.setattr(session, "set_realtime_priority", fake)
+    assert run("--backend", "sim", "--duration-s", "0.2", "--estimate", "shape") in (0, 5)
+    assert run("--backend", "sim", "--fast", "--duration-s", "0.2", "--estimate", "shape") in (0, 5)
+    assert run("--backend", "sim", "--duration-s", "0.2", "--estimate", "shape",
+               "--rt-priority", "0") in (0, 5)  # fmt: skip
+    assert asked == [session.DEFAULT_RT_PRIORITY, 0, 0] and session.DEFAULT_RT_PRIORITY == 10
+    assert "warning" not in capsys.readouterr().err

@@ -20,6 +20,17 @@ from ccrobot.cli._parse import add_force
 from ccrobot.files import check_outputs, write_text
 
 
+def _rt_priority(args: argparse.Namespace, backend: str) -> int:
+    """``--rt-priority``, else ``DEFAULT_RT_PRIORITY`` for a live run (the rig, the sim in
+    real time) and 0 (normal scheduling) offline."""
+    from ccrobot.runtime.session import DEFAULT_RT_PRIORITY
+
+    if args.rt_priority is not None:
+        return args.rt_priority
+    live = backend == "rig" or (backend == "sim" and not args.fast)
+    return DEFAULT_RT_PRIORITY if live else 0
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from ccrobot.runtime.session import RunOptions, run_session
 
@@ -61,7 +72,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         view_port=args.view_port,
         robot=args.robot,
         calibration=args.calibration,
-        rt_priority=args.rt_priority,
+        rt_priority=_rt_priority(args, backend),
         estimate=args.estimate,
         safe_state=args.safe_state,
         faults=tuple(args.fault or ()),
@@ -82,7 +93,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         f"{d['frames_dropped']} dropped; safe state: "
         + (f"{ev[0]['reason']} ({ev[0]['detail']})" if ev else "none")
     )
-    if "refused" in d["scheduling"]:  # asked for --rt-priority, the OS said no
+    if "refused" in d["scheduling"] and args.rt_priority:  # asked for it, the OS said no
         print(
             f"ccrobot run: warning: --rt-priority {args.rt_priority}: ran with {d['scheduling']}",
             file=sys.stderr,
@@ -163,6 +174,8 @@ def add_run_parser(sub) -> None:
     p.add_argument("--fault", action="append", metavar="KIND@T",
                    help="sim: rehearse a fault at T s (ft_stall, gauge_stall, nan_wrench, "
                         "nan_encoder, plc_error, ads_disconnect); repeatable")  # fmt: skip
-    p.add_argument("--rt-priority", type=int, default=0,
-                   help="SCHED_FIFO priority for the loop (Linux, needs the right; 0: off)")  # fmt: skip
+    p.add_argument("--rt-priority", type=int, default=None,
+                   help="SCHED_FIFO priority for the loop (Linux, needs the right; 0: off; "
+                        "default: 10 for a live run, the rig or the real-time sim, where "
+                        "granted; stats.json 'scheduling' says what ran)")  # fmt: skip
     p.set_defaults(func=cmd_run)

@@ -9,9 +9,15 @@ process (``python -m ccrobot.runtime.contact_worker FD``) connected by a socket 
 * the parent sends a frame only when the child is idle (the newest one: older frames are
   dropped), and polls for results without blocking (``Connection.poll(0)``);
 * the child builds the estimator from a picklable factory and arguments, answers each frame
-  with ``(time, tension, ContactEstimate)`` (or the exception's text), and runs with normal
-  scheduling even when the loop has SCHED_FIFO (it must not take a core from everyone), at
-  niceness :data:`NICE` (the loop comes first).
+  with ``(time, tension, ContactEstimate)`` (or the exception's text), and never takes the
+  CPU from the loop: by default (``scheduling="idle"``) it runs under Linux's
+  ``SCHED_IDLE`` policy, which any other runnable task preempts at once (the loop waking
+  for its next sample does not wait for the child's time slice); ``"nice"``: normal
+  scheduling at niceness :data:`NICE` (the loop has the larger share, but a waking loop
+  may wait up to the scheduler's granularity). Either way never SCHED_FIFO, even when the
+  loop has it (it must not take a core from everyone). Under ``SCHED_IDLE`` the child
+  runs only on CPU time nothing else wants: on a machine with every core busy its rate
+  falls (``estimate_rate_hz`` says so), the safety path's does not.
 
 The child ends when the parent closes the connection (or dies: end of file).
 """
@@ -25,10 +31,12 @@ import sys
 import time
 from multiprocessing.connection import Connection
 
-__all__ = ["NICE", "ProcessWorker"]
+__all__ = ["NICE", "SCHEDULING", "ProcessWorker"]
 
 #: The child's niceness: under normal scheduling the loop's process wins the CPU over it.
 NICE = 10
+#: The child's scheduling choices (``ProcessWorker(scheduling=...)``); the first is the default.
+SCHEDULING = ("idle", "nice")
 
 
 class ProcessWorker:
@@ -40,9 +48,18 @@ class ProcessWorker:
         Builds the estimator in the child (e.g. ``ccrobot.estimation.ContactEstimator``).
     args, kwargs : picklable
         Its arguments (e.g. the robot and the options).
+    scheduling : {"idle", "nice"} or None
+        The child's CPU policy (see the module notes; None: ``SCHEDULING[0]``, ``"idle"``).
+        ``self.scheduling`` is what the child got (``"idle"`` may fall back to ``"nice"``
+        where SCHED_IDLE is refused), once ready.
     """
 
-    def __init__(self, factory, args=(), kwargs=None):
+    def __init__(self, factory, args=(), kwargs=None, *, scheduling: str | None = None):
+        scheduling = SCHEDULING[0] if scheduling is None else scheduling
+        if scheduling not in SCHEDULING:
+            raise ValueError(
+                f"ProcessWorker: scheduling = {scheduling!r}: one of {', '.join(SCHEDULING)}"
+            )
         parent, child = socket.socketpair()
         env = dict(os.environ)
         env["PYTHONPATH"] = os.pathsep.join(p for p in sys.path if p)
@@ -53,7 +70,8 @@ class ProcessWorker:
         )
         child.close()
         self._conn = Connection(parent.detach())
-        self._conn.send((factory, tuple(args), dict(kwargs or {})))
+        self._conn.send((factory, tuple(args), dict(kwargs or {}), scheduling))
+        self.scheduling = ""
         self.ready = False
         self.busy = False
         self.error: str | None = None
@@ -68,6 +86,7 @@ class ProcessWorker:
                 kind, payload = self._conn.recv()
                 if kind == "ready":
                     self.ready = True
+                    self.scheduling = payload or ""
                 elif kind == "result":
                     self.busy = False
                     self.received += 1
@@ -128,9 +147,11 @@ class ProcessWorker:
         self._proc = None
 
 
-def _serve(fd: int) -> None:
-    conn = Connection(fd)
-    try:  # best effort beside the loop: normal scheduling, lower priority than the loop
+def _set_scheduling(policy: str) -> str:
+    """This process beside the loop: ``SCHED_IDLE`` (``"idle"``) or normal scheduling at
+    niceness :data:`NICE`; never SCHED_FIFO. Returns what it got."""
+    got = "nice"
+    try:  # best effort: normal scheduling first (never the loop's SCHED_FIFO)
         os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
     except (AttributeError, OSError):
         pass
@@ -138,13 +159,25 @@ def _serve(fd: int) -> None:
         os.nice(NICE)
     except (AttributeError, OSError):
         pass
+    if policy == "idle":
+        try:
+            os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+            got = "idle"
+        except (AttributeError, OSError):
+            pass
+    return got
+
+
+def _serve(fd: int) -> None:
+    conn = Connection(fd)
     try:
-        factory, args, kwargs = conn.recv()
+        factory, args, kwargs, policy = conn.recv()
         est = factory(*args, **kwargs)
     except Exception as e:  # noqa: BLE001 - reported to the parent
         conn.send(("error", f"building the contact estimator: {type(e).__name__}: {e}"))
         return
-    conn.send(("ready", None))
+    # after the build (a compile at normal priority), then beside the loop
+    conn.send(("ready", _set_scheduling(policy)))
     while True:
         try:
             msg = conn.recv()

@@ -26,6 +26,7 @@ from ccrobot.runtime.watchdog import WatchdogConfig
 from ccrobot.sensing import TensionEstimator
 
 __all__ = [
+    "DEFAULT_RT_PRIORITY",
     "REPLAY_CONTACT_EVERY",
     "RunOptions",
     "estimate_every_for",
@@ -44,6 +45,12 @@ ESTIMATES = ("shape", "contact")
 #: offline, and one contact update costs about 1 ms of CPU (every reading: ~1x real time;
 #: every 4th: ~2.7x, measured by CPU time on the 2-core development machine).
 REPLAY_CONTACT_EVERY = 4
+
+#: ``ccrobot run``'s SCHED_FIFO priority for a live loop when ``--rt-priority`` is not given
+#: (granted to root or with CAP_SYS_NICE; refused: normal scheduling, said in
+#: ``stats.json`` ``scheduling``). The loop's own work is well under a period; under normal
+#: scheduling what it waits for beside other busy processes is a CPU.
+DEFAULT_RT_PRIORITY = 10
 
 #: Longest run a duration may ask for [s] (a week).
 MAX_DURATION_S = 7 * 86400.0
@@ -313,6 +320,15 @@ def _contact_options(opts: RunOptions, backend: Backend) -> dict:
     return kw
 
 
+def _worker_name(estimator) -> str:
+    """Where the estimate stage ran: ``inline``, ``thread`` or ``process (idle|nice)`` (the
+    contact estimator's child process and its CPU policy)."""
+    worker = getattr(estimator, "worker", None)
+    if worker == "process":
+        return f"process ({getattr(estimator.estimator, 'scheduling', '') or 'not ready'})"
+    return worker or "inline"
+
+
 def _calibration_name(opts: RunOptions, backend: Backend) -> str | None:
     if opts.calibration:
         return str(opts.calibration)
@@ -374,6 +390,7 @@ def _run_session(opts, stop, backend, cal, robot, tensions, estimator, estimate_
         "source": opts.replay_file or opts.rig_file,
         "known_tension_N": None if backend.known_tension is None else list(backend.known_tension),
         "scheduling": scheduling,
+        "estimate_worker": _worker_name(estimator),
         "estimate": estimate_kind,
         "safe_state": opts.safe_state,
         "faults": list(opts.faults),
@@ -443,6 +460,7 @@ def _run_session(opts, stop, backend, cal, robot, tensions, estimator, estimate_
     if signalled:
         stats.stop_signal = signalled[0]
     stats.scheduling = scheduling
+    stats.estimate_worker = _worker_name(estimator)
     if log is not None:
         log.close({"stats": {k: v for k, v in stats.as_dict().items() if k != "safe_state_events"}})
     return stats

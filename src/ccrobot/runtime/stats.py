@@ -80,6 +80,9 @@ class LoopStats:
     estimate_rate_hz: float = 0.0
     #: what the OS gave the loop (``set_realtime_priority``'s answer; '' when not asked)
     scheduling: str = ""
+    #: where the estimate stage ran (``inline``, ``thread``, ``process (idle)``: the contact
+    #: estimator's child process under SCHED_IDLE, ``process (nice)``)
+    estimate_worker: str = ""
     #: the estimate stage ran on every n-th tared reading (``run_loop(estimate_every=...)``)
     estimate_every: int = 1
     #: the run's phase changes, ``{"phase", "time_s"}`` (:mod:`ccrobot.runtime.lifecycle`)
@@ -118,6 +121,7 @@ class LoopStats:
             "estimates_skipped": int(self.estimates_skipped),
             "estimate_rate_hz": float(self.estimate_rate_hz),
             "estimate_every": int(self.estimate_every),
+            "estimate_worker": self.estimate_worker,
             "realtime": bool(self.realtime),
             "stages_ms": {
                 name: {
