@@ -284,16 +284,16 @@ class BrokenFactory:
 
 
 def test_the_worker_process_never_competes_with_the_loop_for_a_cpu():
-    """By default the child runs under SCHED_IDLE (any waking task preempts it, and its CPU
-    counts as idle when the loop wakes); "nice": normal scheduling at niceness NICE."""
+    """Never SCHED_FIFO: by default normal scheduling at niceness NICE (a SCHED_FIFO loop
+    preempts it at once); "idle": SCHED_IDLE (any waking task preempts it)."""
     import os
 
     from ccrobot.runtime.contact_worker import NICE, ProcessWorker
 
     with pytest.raises(ValueError, match="scheduling = 'fifo'"):
         ProcessWorker(SlowFake, scheduling="fifo")
-    for policy, want in (("idle", os.SCHED_IDLE), ("nice", os.SCHED_OTHER)):
-        w = ProcessWorker(SlowFake) if policy == "idle" else ProcessWorker(SlowFake,
+    for policy, want in (("nice", os.SCHED_OTHER), ("idle", os.SCHED_IDLE)):
+        w = ProcessWorker(SlowFake) if policy == "nice" else ProcessWorker(SlowFake,
                                                                            scheduling=policy)  # fmt: skip
         try:
             assert w.wait_ready(60.0) and w.scheduling == policy

@@ -9,15 +9,14 @@ process (``python -m ccrobot.runtime.contact_worker FD``) connected by a socket 
 * the parent sends a frame only when the child is idle (the newest one: older frames are
   dropped), and polls for results without blocking (``Connection.poll(0)``);
 * the child builds the estimator from a picklable factory and arguments, answers each frame
-  with ``(time, tension, ContactEstimate)`` (or the exception's text), and never takes the
-  CPU from the loop: by default (``scheduling="idle"``) it runs under Linux's
-  ``SCHED_IDLE`` policy, which any other runnable task preempts at once (the loop waking
-  for its next sample does not wait for the child's time slice); ``"nice"``: normal
-  scheduling at niceness :data:`NICE` (the loop has the larger share, but a waking loop
-  may wait up to the scheduler's granularity). Either way never SCHED_FIFO, even when the
-  loop has it (it must not take a core from everyone). Under ``SCHED_IDLE`` the child
-  runs only on CPU time nothing else wants: on a machine with every core busy its rate
-  falls (``estimate_rate_hz`` says so), the safety path's does not.
+  with ``(time, tension, ContactEstimate)`` (or the exception's text), and never runs
+  SCHED_FIFO, even when the loop has it (it must not take a core from everyone). By
+  default (``scheduling="nice"``) it runs with normal scheduling at niceness
+  :data:`NICE`: a SCHED_FIFO loop preempts it at once, a normally scheduled one has the
+  larger share but may wait up to the scheduler's slice when it wakes. ``"idle"``: Linux's
+  ``SCHED_IDLE``, which any waking task preempts at once, but which runs only on CPU time
+  nothing else wants: measured beside a CPU-bound process on a busy 2-core machine it made
+  0.7 estimates a second (0 valid), so it is for a machine with a core to spare.
 
 The child ends when the parent closes the connection (or dies: end of file).
 """
@@ -36,7 +35,7 @@ __all__ = ["NICE", "SCHEDULING", "ProcessWorker"]
 #: The child's niceness: under normal scheduling the loop's process wins the CPU over it.
 NICE = 10
 #: The child's scheduling choices (``ProcessWorker(scheduling=...)``); the first is the default.
-SCHEDULING = ("idle", "nice")
+SCHEDULING = ("nice", "idle")
 
 
 class ProcessWorker:
@@ -49,7 +48,7 @@ class ProcessWorker:
     args, kwargs : picklable
         Its arguments (e.g. the robot and the options).
     scheduling : {"idle", "nice"} or None
-        The child's CPU policy (see the module notes; None: ``SCHEDULING[0]``, ``"idle"``).
+        The child's CPU policy (see the module notes; None: ``SCHEDULING[0]``, ``"nice"``).
         ``self.scheduling`` is what the child got (``"idle"`` may fall back to ``"nice"``
         where SCHED_IDLE is refused), once ready.
     """

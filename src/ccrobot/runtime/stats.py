@@ -80,8 +80,8 @@ class LoopStats:
     estimate_rate_hz: float = 0.0
     #: what the OS gave the loop (``set_realtime_priority``'s answer; '' when not asked)
     scheduling: str = ""
-    #: where the estimate stage ran (``inline``, ``thread``, ``process (idle)``: the contact
-    #: estimator's child process under SCHED_IDLE, ``process (nice)``)
+    #: where the estimate stage ran (``inline``, ``thread``, ``process (nice)``: the contact
+    #: estimator's child process at nice 10, ``process (idle)``: under SCHED_IDLE)
     estimate_worker: str = ""
     #: the estimate stage ran on every n-th tared reading (``run_loop(estimate_every=...)``)
     estimate_every: int = 1
