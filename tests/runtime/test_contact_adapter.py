@@ -350,3 +350,15 @@ def test_the_real_time_loop_runs_the_real_contact_estimator_in_a_process(tmp_pat
     made = stats.estimates_valid + stats.estimates_invalid
     assert stats.estimates_valid > 0.8 * made and made > 10
     assert stats.estimate_rate_hz == pytest.approx(made / (stats.sim_time_s - 0.95), rel=0.2)
+
+
+def test_the_estimate_row_carries_the_published_validity_not_the_estimators():
+    """In the safe state the loop invalidates what the estimator called valid: the logged
+    row says invalid (never a row a reader would take as usable), the rest as estimated."""
+    stage = ContactFromTensions(FakeContactEstimator())
+    est = stage.step(0.1, np.array([3.0, 0.5, 0.5, 0.5, 1.0, 0.5, 0.5, 0.5]), reading())
+    assert est.valid and estimate_row(est)["valid"]
+    row = estimate_row(est.invalidated("safe state: stale_data"))
+    assert est.contact.valid and row["valid"] is False
+    np.testing.assert_array_equal(row["force"], est.contact.force)
+    assert row["status"] == est.contact.status == 0
