@@ -150,3 +150,37 @@ def test_a_dropped_ads_link_trips_within_50_ms():
     assert ev["reason"] == "plc_not_answering", stats.safe_state_events
     assert 0 <= ev["time_s"] - t_drop[0] <= 0.050, (ev, t_drop)  # s
     assert ev["written"] is False  # the link is gone: the flag cannot reach the PLC
+
+
+def test_the_rig_rehearses_an_ads_disconnect_and_trips_within_50_ms():
+    """``--fault ads_disconnect@T`` on a rig: the host closes its ADS link T s after the first
+    read; the next PLC request fails, the loop trips plc_not_answering within 50 ms of the
+    injection, paired with it in the safe-state event; the flag cannot reach the PLC."""
+    stop = threading.Event()
+    wd = WatchdogConfig(max_consecutive_misses=100000, max_iteration_s=0.5, startup_grace_s=1.0,
+                        stale_after_s=0.5, max_stall_s=10.0)  # fmt: skip
+    with FakePlc(buffer_length=32) as plc:
+        th = threading.Thread(target=producer, args=(plc, stop), daemon=True)
+        th.start()
+        try:
+            cfg = RigConfig("loopback", ads=plc.config())
+            with RigBackend(cfg, subscribe=False, disconnect_at_s=0.4) as b:
+                stats = run_loop(b, TensionStage(tension_calibration(0)[1]), Passthrough(),
+                                 duration_s=1.2, watchdog=wd)  # fmt: skip
+        finally:
+            stop.set()
+            th.join(timeout=3)
+    ev = stats.safe_state_events[0]
+    assert ev["reason"] == "plc_not_answering" and ev["injected"] == "ads_disconnect", ev
+    assert 0 <= ev["detected_after_ms"] <= 50.0 and ev["written"] is False
+    assert "ADS link dropped" in ev["detail"]
+
+
+def test_a_rig_rehearses_only_the_ads_disconnect():
+    from ccrobot.runtime.session import RunOptions
+
+    with pytest.raises(ValueError, match="a rig rehearses only ads_disconnect@T"):
+        RunOptions(backend="rig", rig_file="rig.toml", faults=("nan_wrench@1",))
+    RunOptions(backend="rig", rig_file="rig.toml", faults=("ads_disconnect@1.5",))
+    with pytest.raises(ValueError, match="on a rig with \\[ads\\]"):
+        RigBackend(RigConfig("ft only", netft=NetFTConfig("127.0.0.1")), disconnect_at_s=1.0)

@@ -173,7 +173,8 @@ def add_run_parser(sub) -> None:
                         "release the cables to their pretension")  # fmt: skip
     p.add_argument("--fault", action="append", metavar="KIND@T",
                    help="sim: rehearse a fault at T s (ft_stall, gauge_stall, nan_wrench, "
-                        "nan_encoder, plc_error, ads_disconnect); repeatable")  # fmt: skip
+                        "nan_encoder, plc_error, ads_disconnect); repeatable; --rig: "
+                        "ads_disconnect@T only (the host drops its ADS link)")  # fmt: skip
     p.add_argument("--rt-priority", type=int, default=None,
                    help="SCHED_FIFO priority for the loop (Linux, needs the right; 0: off; "
                         "default: 10 for a live run, the rig or the real-time sim, where "

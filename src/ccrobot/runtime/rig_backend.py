@@ -41,6 +41,11 @@ class RigBackend(Backend):
         How long :meth:`read` waits for new PLC samples (or paces F/T-only readings), s.
     subscribe : bool
         Wake on the PLC's sample-counter notification instead of polling every period.
+    disconnect_at_s : float, optional
+        Rehearse a dropped ADS link (``ccrobot run --rig ... --fault ads_disconnect@T``):
+        ``T`` s after the first read the host closes its ADS connection (the PLC sees its
+        heartbeat stop); from then on every PLC request fails (``plc_ok`` False, the
+        watchdog's ``plc_not_answering``), and :attr:`injections` reports it.
     """
 
     realtime = True
@@ -53,6 +58,7 @@ class RigBackend(Backend):
         period_s: float = 0.001,
         subscribe: bool = True,
         clock=time.monotonic,
+        disconnect_at_s: float | None = None,
     ):
         if rig.ads is None and rig.netft is None:
             raise ValueError(f"rig {rig.name!r}: needs an [ads] or a [netft] section")
@@ -75,6 +81,15 @@ class RigBackend(Backend):
         self._dt = rig.ads.sample_period_s if rig.ads is not None else self.period
         self._last_plc_ok = True
         self._plc_detail = ""
+        if disconnect_at_s is not None and not (
+            math.isfinite(disconnect_at_s) and disconnect_at_s >= 0 and self.ads is not None
+        ):
+            raise ValueError(
+                f"disconnect_at_s = {disconnect_at_s!r}: must be >= 0 s, on a rig with [ads]"
+            )
+        self._disconnect_at = disconnect_at_s
+        self._t_first_read: float | None = None
+        self._dropped_at: float | None = None  # host clock of the rehearsed drop
 
     # -- life cycle --------------------------------------------------------------------------
     def open(self) -> RigBackend:
@@ -96,6 +111,21 @@ class RigBackend(Backend):
     def clock(self) -> float:
         return self._clock()
 
+    @property
+    def injections(self) -> tuple:
+        if self._dropped_at is None:
+            return ()
+        return ({"kind": "ads_disconnect", "time_s": self._dropped_at},)
+
+    def _maybe_drop_ads(self) -> None:
+        """The rehearsed ADS drop, once its time has come: the connection closed for good."""
+        now = self._clock()
+        if self._t_first_read is None:
+            self._t_first_read = now
+        if self._dropped_at is None and now - self._t_first_read >= self._disconnect_at:
+            self._dropped_at = now
+            self.ads.close()
+
     # -- samples -----------------------------------------------------------------------------
     def _take_ft(self) -> tuple[int, int, int]:
         """Drain the F/T ring: (new samples, lost packets, status word of the block)."""
@@ -113,12 +143,14 @@ class RigBackend(Backend):
     def read(self) -> Reading | None:
         if self._queue:
             return self._queue.popleft()
+        if self._disconnect_at is not None:
+            self._maybe_drop_ads()
         t_avail = time.perf_counter()
         ft_new = ft_lost = ft_status = 0
         if self.ads is None:
             time.sleep(self.period)
         else:
-            if self._subscribe:
+            if self._subscribe and self._dropped_at is None:
                 self.ads.wait_for_samples(self.period)
             else:
                 time.sleep(self.period)
@@ -131,6 +163,10 @@ class RigBackend(Backend):
             frame = Frame(self._ft_last[0], dict(self._stamps), wrench=self._ft_last[1])
             return Reading(frame, t_avail, {"ft": ft_new}, {"ft": ft_lost}, ft_status)
         try:
+            if self._dropped_at is not None:
+                raise AdsCommunicationError(
+                    "ADS link dropped (rehearsal: ads_disconnect)", None, self._clock()
+                )
             block = self.ads.read_block()
             plc_ok, detail = True, ""
         except AdsCommunicationError as e:
@@ -178,6 +214,8 @@ class RigBackend(Backend):
     def write_setpoints(self, travel) -> bool:
         if self.ads is None:
             return True
+        if self._dropped_at is not None:
+            return False
         try:
             self.ads.write_setpoints(travel)
             self._setpoints = np.array(travel, dtype=float)
@@ -188,6 +226,8 @@ class RigBackend(Backend):
     def write_safe_state(self, active: bool, reason: str = "") -> bool:
         if self.ads is None:
             return True
+        if self._dropped_at is not None:
+            return False
         try:
             self.ads.write_safe_state(active)
             return True

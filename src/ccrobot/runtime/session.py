@@ -103,7 +103,9 @@ class RunOptions:
     safe_state : {"hold", "release"}
         What the safe state commands (:func:`~ccrobot.runtime.loop.run_loop`).
     faults : tuple of str
-        ``sim``: faults to rehearse, ``"KIND@T"`` (:meth:`ccrobot.runtime.sim.Faults.from_specs`).
+        ``sim``: faults to rehearse, ``"KIND@T"`` (:meth:`ccrobot.runtime.sim.Faults.from_specs`);
+        ``rig``: ``"ads_disconnect@T"`` only (the host drops its ADS link ``T`` s after the
+        first read: ``RigBackend(disconnect_at_s=T)``).
     estimate_every : int or None
         Estimate every n-th reading once tared (``run_loop(estimate_every=...)``). None:
         every reading, except a replay with the contact estimator: every
@@ -149,7 +151,9 @@ class RunOptions:
             raise ValueError(
                 f"safe_state = {self.safe_state!r}: must be one of {', '.join(SAFE_STATES)}"
             )
-        if self.faults and self.backend != "sim":
+        if self.faults and self.backend == "rig":
+            _rig_disconnect_at(self.faults)  # only ads_disconnect@T on a rig
+        elif self.faults and self.backend != "sim":
             raise ValueError("--fault rehearses on the simulated bench: add --backend sim")
         if self.backend not in BACKENDS:
             raise ValueError(f"backend = {self.backend!r}: must be one of {', '.join(BACKENDS)}")
@@ -242,7 +246,24 @@ def make_backend(opts: RunOptions) -> tuple[Backend, object]:
         except (OSError, ValueError) as e:
             raise type(e)(f"{opts.rig_file}: calibration = {str(rig.calibration)!r}: {e}") from None
     robot = opts.robot or rig.robot
-    return RigBackend(rig, robot=robot, period_s=rig.watchdog.loop_period_s), cal
+    b = RigBackend(rig, robot=robot, period_s=rig.watchdog.loop_period_s,
+                   disconnect_at_s=_rig_disconnect_at(opts.faults))  # fmt: skip
+    return b, cal
+
+
+def _rig_disconnect_at(faults) -> float | None:
+    """T of a rig's ``ads_disconnect@T`` rehearsal (None: none); any other kind is refused."""
+    from ccrobot.runtime.sim import Faults
+
+    if not faults:
+        return None
+    f = Faults.from_specs(faults)
+    if f != Faults(ads_disconnect=f.ads_disconnect) or f.ads_disconnect is None:
+        raise ValueError(
+            f"--fault {' '.join(faults)}: a rig rehearses only ads_disconnect@T (the host drops "
+            "its ADS link); the other faults on the simulated bench (--backend sim)"
+        )
+    return f.ads_disconnect
 
 
 def watchdog_for(opts: RunOptions, backend: Backend) -> WatchdogConfig | None:
