@@ -296,3 +296,14 @@ def test_a_trip_while_taring_goes_to_the_safe_state_and_never_runs():
     assert [p["phase"] for p in stats.phases] == ["taring", "safe_state"]
     assert stats.phases[1]["time_s"] == stats.safe_state_events[0]["time_s"]
     assert stats.as_dict()["tare_s"] is None and not any(e.valid for e in seen)
+
+
+def test_a_recordings_own_tensions_are_tared_by_the_tension_stage():
+    """A noise-free recording holds calibrated tensions and no gauge counts: the tension
+    stage (not the loop) says the tare is done."""
+    from ccrobot.twin.sensors import tension_calibration
+
+    ts = TensionStage(tension_calibration(0)[1])
+    assert not ts.tared
+    t = ts.recorded([1.0, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5])
+    assert ts.tared and t.dtype == float and t.shape == (8,)

@@ -274,8 +274,7 @@ def _run(backend, tensions, estimator, duration_s, max_frames, log, subscribers,
         if new_gauge:
             tension = tensions.step(t, fr.gauge_counts, fr.gauge_status, fr.known_state)
         elif fr.tension is not None and fr.gauge_counts is None:
-            tension = np.asarray(fr.tension, dtype=float)  # a noise-free recording
-            tensions.tared = True
+            tension = tensions.recorded(fr.tension)  # a noise-free recording
         else:
             tension = None
         t_ten = perf()

@@ -92,6 +92,12 @@ class TensionStage:
                 self._finish_tare()
         return self.estimator.step(counts, time, status)
 
+    def recorded(self, tension) -> np.ndarray:
+        """Tensions a recording already holds (8,) [N] (a noise-free twin session: no gauge
+        counts): calibrated and tared by whoever recorded them, so the tare is done."""
+        self.tared = True
+        return np.asarray(tension, dtype=float)
+
     def _start_tare(self) -> None:
         """Solve the tare on a worker thread (~0.1 s) so the loop keeps its period; the
         offsets are applied by the loop thread at the first sample after it is done."""
