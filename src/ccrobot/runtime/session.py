@@ -42,8 +42,8 @@ ESTIMATES = ("shape", "contact")
 
 
 #: ``estimate_every`` of a replay with the contact estimator when none is given: a replay is
-#: offline, and one contact update costs about 1 ms of CPU (every reading: ~1x real time;
-#: every 4th: ~2.7x, measured by CPU time on the 2-core development machine).
+#: offline, and one contact update costs about 1.4 ms of CPU on the shared 2-core development
+#: machine (a 20 s log by the loop's CPU time: every reading 0.7x real time, every 4th 2.5x).
 REPLAY_CONTACT_EVERY = 4
 
 #: ``ccrobot run``'s SCHED_FIFO priority for a live loop when ``--rt-priority`` is not given
