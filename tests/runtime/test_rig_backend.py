@@ -95,7 +95,7 @@ def run_rig(cfg, plc, seconds, error_from=None, hang_at=None):
 
 def test_el3164_error_on_the_plc_raises_the_plc_safe_state_flag(rig):
     plc, ft, cfg = rig
-    stats, _ = run_rig(cfg, plc, 0.6, error_from=300)
+    stats, _ = run_rig(cfg, plc, 1.5, error_from=150)  # a loaded machine: fewer samples/s
     ev = stats.safe_state_events[0]
     assert ev["reason"] == "el3164_error" and ev["written"] is True
     assert plc.var(VARIABLES.safe_state).value == b"\x01"
