@@ -77,8 +77,10 @@ def run_rig(cfg, plc, seconds, error_from=None, hang_at=None):
             t_hang.append(time.monotonic())
             plc.handler.hang = True
 
-    # a loaded test machine: only the faults under test may trip
-    wd = WatchdogConfig(max_consecutive_misses=100000, max_iteration_s=0.5, startup_grace_s=1.0)
+    # a loaded test machine: only the faults under test may trip (a starved producer thread
+    # or fake F/T server makes late samples, no fault of the links under test)
+    wd = WatchdogConfig(max_consecutive_misses=100000, max_iteration_s=0.5, startup_grace_s=1.0,
+                        stale_after_s=0.5, max_stall_s=10.0)  # fmt: skip
     th.start()
     try:
         with RigBackend(cfg, subscribe=False) as b:
@@ -93,7 +95,7 @@ def run_rig(cfg, plc, seconds, error_from=None, hang_at=None):
 
 def test_el3164_error_on_the_plc_raises_the_plc_safe_state_flag(rig):
     plc, ft, cfg = rig
-    stats, _ = run_rig(cfg, plc, 0.6, error_from=300)
+    stats, _ = run_rig(cfg, plc, 1.5, error_from=150)  # a loaded machine: fewer samples/s
     ev = stats.safe_state_events[0]
     assert ev["reason"] == "el3164_error" and ev["written"] is True
     assert plc.var(VARIABLES.safe_state).value == b"\x01"
@@ -107,3 +109,78 @@ def test_a_hanging_plc_is_detected_within_50_ms(rig):
     ev = stats.safe_state_events[0]
     assert ev["reason"] == "plc_not_answering", stats.safe_state_events
     assert 0 <= ev["time_s"] - t_hang[0] <= 0.050
+
+
+def run_rig_dropping(cfg, plc, seconds, drop_at):
+    """The loop on the loopback rig; the PLC's ADS server goes away after ``drop_at``
+    frames (the link dropped from the PLC's side). Returns (stats, drop time)."""
+    stop = threading.Event()
+    th = threading.Thread(target=producer, args=(plc, stop), daemon=True)
+    t_drop = []
+
+    def drop(est, stats):
+        if not t_drop and stats.frames >= drop_at:
+            stop.set()
+            t_drop.append(plc.drop_link())
+
+    # a loaded test machine: only the ADS link may trip (a starved producer thread is no
+    # fault of the link: samples may be late, the link's answers are what is judged)
+    wd = WatchdogConfig(max_consecutive_misses=100000, max_iteration_s=0.5, startup_grace_s=1.0,
+                        stale_after_s=0.5, max_stall_s=10.0)  # fmt: skip
+    th.start()
+    try:
+        with RigBackend(cfg, subscribe=False) as b:
+            stats = run_loop(b, TensionStage(tension_calibration(0)[1]), Passthrough(),
+                             duration_s=seconds, subscribers=(drop,), watchdog=wd)  # fmt: skip
+    finally:
+        stop.set()
+        th.join(timeout=3)
+    return stats, t_drop
+
+
+def test_a_dropped_ads_link_trips_within_50_ms():
+    """The PLC's ADS connection goes away mid-run (its sockets shut down, no reconnect):
+    the next block read fails within the ADS timeout (20 ms) and the loop trips
+    ``plc_not_answering`` within 50 ms of the drop (measured 22-28 ms at load 10)."""
+    with FakePlc(buffer_length=32) as plc:
+        cfg = RigConfig("loopback", ads=plc.config())  # the ADS link only
+        stats, t_drop = run_rig_dropping(cfg, plc, 1.5, drop_at=100)
+    assert t_drop, f"the run ended after {stats.frames} frames, before the drop"
+    ev = stats.safe_state_events[0]
+    assert ev["reason"] == "plc_not_answering", stats.safe_state_events
+    assert 0 <= ev["time_s"] - t_drop[0] <= 0.050, (ev, t_drop)  # s
+    assert ev["written"] is False  # the link is gone: the flag cannot reach the PLC
+
+
+def test_the_rig_rehearses_an_ads_disconnect_and_trips_within_50_ms():
+    """``--fault ads_disconnect@T`` on a rig: the host closes its ADS link T s after the first
+    read; the next PLC request fails, the loop trips plc_not_answering within 50 ms of the
+    injection, paired with it in the safe-state event; the flag cannot reach the PLC."""
+    stop = threading.Event()
+    wd = WatchdogConfig(max_consecutive_misses=100000, max_iteration_s=0.5, startup_grace_s=1.0,
+                        stale_after_s=0.5, max_stall_s=10.0)  # fmt: skip
+    with FakePlc(buffer_length=32) as plc:
+        th = threading.Thread(target=producer, args=(plc, stop), daemon=True)
+        th.start()
+        try:
+            cfg = RigConfig("loopback", ads=plc.config())
+            with RigBackend(cfg, subscribe=False, disconnect_at_s=0.4) as b:
+                stats = run_loop(b, TensionStage(tension_calibration(0)[1]), Passthrough(),
+                                 duration_s=1.2, watchdog=wd)  # fmt: skip
+        finally:
+            stop.set()
+            th.join(timeout=3)
+    ev = stats.safe_state_events[0]
+    assert ev["reason"] == "plc_not_answering" and ev["injected"] == "ads_disconnect", ev
+    assert 0 <= ev["detected_after_ms"] <= 50.0 and ev["written"] is False
+    assert "ADS link dropped" in ev["detail"]
+
+
+def test_a_rig_rehearses_only_the_ads_disconnect():
+    from ccrobot.runtime.session import RunOptions
+
+    with pytest.raises(ValueError, match="a rig rehearses only ads_disconnect@T"):
+        RunOptions(backend="rig", rig_file="rig.toml", faults=("nan_wrench@1",))
+    RunOptions(backend="rig", rig_file="rig.toml", faults=("ads_disconnect@1.5",))
+    with pytest.raises(ValueError, match="on a rig with \\[ads\\]"):
+        RigBackend(RigConfig("ft only", netft=NetFTConfig("127.0.0.1")), disconnect_at_s=1.0)

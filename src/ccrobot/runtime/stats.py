@@ -80,6 +80,15 @@ class LoopStats:
     estimate_rate_hz: float = 0.0
     #: what the OS gave the loop (``set_realtime_priority``'s answer; '' when not asked)
     scheduling: str = ""
+    #: where the estimate stage ran (``inline``, ``thread``, ``process (nice)``: the contact
+    #: estimator's child process at nice 10, ``process (idle)``: under SCHED_IDLE)
+    estimate_worker: str = ""
+    #: the estimate stage ran on every n-th tared reading (``run_loop(estimate_every=...)``)
+    estimate_every: int = 1
+    #: the run's phase changes, ``{"phase", "time_s"}`` (:mod:`ccrobot.runtime.lifecycle`)
+    phases: list = field(default_factory=list)
+    #: how long the taring phase lasted, s of sample time (NaN: never tared)
+    tare_s: float = math.nan
 
     @property
     def rate_hz(self) -> float:
@@ -111,6 +120,8 @@ class LoopStats:
             "estimates_invalid": int(self.estimates_invalid),
             "estimates_skipped": int(self.estimates_skipped),
             "estimate_rate_hz": float(self.estimate_rate_hz),
+            "estimate_every": int(self.estimate_every),
+            "estimate_worker": self.estimate_worker,
             "realtime": bool(self.realtime),
             "stages_ms": {
                 name: {
@@ -124,6 +135,8 @@ class LoopStats:
             "gc_max_ms": float(self.gc_ms.max()) if self.gc_ms.size else 0.0,
             "stop_signal": self.stop_signal,
             "scheduling": self.scheduling,
+            "phases": list(self.phases),
+            "tare_s": float(self.tare_s) if math.isfinite(self.tare_s) else None,
         }
 
 
