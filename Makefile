@@ -34,12 +34,14 @@ lint: $(VENV)/.installed-dev
 # ruff, the import-layer contract (pyproject.toml, [tool.importlinter]), then the tests and
 # the docstring examples of every module (tests/test_docs.py)
 # TEST_WORKERS: pytest-xdist workers, one per core of the 2-core machine (0: one process);
-# --dist loadfile keeps each file's tests (and module fixtures) in one worker.
+# --dist loadgroup with the groups of tests/conftest.py: each file's tests (and module
+# fixtures) in one worker, the rod baseline's tests and the sensing files each in one worker
+# (compiled and simulated once), queued slowest first (--no-loadscope-reorder keeps that order).
 TEST_WORKERS ?= 2
 test: $(VENV)/.installed-dev
 	$(BIN)/ruff check src tests
 	$(BIN)/lint-imports --no-cache
-	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadfile
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadgroup --no-loadscope-reorder
 
 # The mutation check (tools/mutants.py, list in tools/mutants.toml): each planted physics bug in
 # a scratch copy with a fresh numba cache, its relevant tests run against it, two at a time;

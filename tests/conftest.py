@@ -42,3 +42,64 @@ def dual():
 def dual_linear():
     """Segments A + B, linear elastic (preset ``dual-linear``)."""
     return ccrobot.load_robot("dual-linear")
+
+
+# ---- scheduling on pytest-xdist workers (`make test`: --dist loadgroup --no-loadscope-reorder)
+# Each test gets an xdist group, its file by default (as --dist loadfile: a file's module
+# fixtures are built once), with two groups across files, so that a worker builds once what
+# they share: "rod", the tests that compile the Cosserat rod baseline (about 50 s CPU per
+# compile; one worker compiles it, the other later finds it in the numba cache), and
+# "sensing", the files that share the simulated calibration sessions and their fit
+# (tests/sensing/conftest.py). The queue starts with the rod, then the slowest files, longest
+# first, so that no long file is left for the end while the other worker idles.
+_ROD_FILES = ("baselines/test_rod",)
+_ROD_DOCTESTS = "test_docs.py::test_docstring_examples[ccrobot.baselines"
+_SLOW_FILES = (  # slowest first: pytest --durations on the 2-core machine
+    "sensing/",
+    "test_docs.py",
+    "robot/test_presets.py",
+    "runtime/test_view.py",
+    "statics/test_compile_once.py",
+    "interop/test_export_speed.py",
+    "statics/test_bad_inputs.py",
+    "beams/test_map_speedups.py",
+    "runtime/test_contact_adapter.py",
+    "cli/test_estimate.py",
+    "runtime/test_faults.py",
+    "runtime/test_exit_codes.py",
+    "bench/test_table2.py",
+    "bench/test_sweep.py",
+    "runtime/test_loop.py",
+    "statics/test_working_range.py",
+    "interop/test_mcap.py",
+    "interop/test_foxglove.py",
+    "identify/test_cli_identify.py",
+    "runtime/test_offline.py",
+    "bench/test_envelope.py",
+)
+
+
+def _xdist_group(nodeid: str) -> tuple[str, int]:
+    """(group, rank in the queue) of a test by its node id (relative to tests/)."""
+    path = nodeid.split("::", 1)[0]
+    if path.startswith(_ROD_FILES) or nodeid.startswith(_ROD_DOCTESTS):
+        return "rod", 0
+    for rank, prefix in enumerate(_SLOW_FILES, start=1):
+        if path.startswith(prefix):
+            return ("sensing" if prefix == "sensing/" else path), rank
+    return path, len(_SLOW_FILES) + 1
+
+
+def pytest_collection_modifyitems(config, items):
+    root = config.rootpath / "tests"
+    keyed = []
+    for index, item in enumerate(items):
+        try:
+            rel = item.path.relative_to(root).as_posix()
+        except ValueError:  # a test outside tests/ (named on the command line)
+            rel = item.nodeid
+        nodeid = rel + item.nodeid[item.nodeid.index("::"):] if "::" in item.nodeid else rel
+        group, rank = _xdist_group(nodeid)
+        item.add_marker(pytest.mark.xdist_group(group))
+        keyed.append((rank, index, item))
+    items[:] = [item for _, _, item in sorted(keyed, key=lambda t: t[:2])]

@@ -15,7 +15,7 @@ import pytest
 
 import ccrobot
 from ccrobot.statics import model_arrays
-from ccrobot.statics.model import B_E, B_EI, B_H, B_PHI
+from ccrobot.statics.model import B_DL, B_E, B_EI, B_H, B_PHI
 from oracles.reissner import solve_cantilever
 from statics.cases import tensions
 
@@ -108,3 +108,35 @@ def test_contact_on_a_beam_fast_equals_loop(dual, beam):
     assert fast.converged and loop.converged
     np.testing.assert_allclose(fast.state, loop.state, atol=1e-9)  # [m, rad]
     np.testing.assert_allclose(fast.tip_pose, loop.tip_pose, atol=1e-9)  # [m]
+
+
+# ---- a beam with a root length (dual, segment A: dL = 0.21 mm, notch 0.7 mm, model beam
+# h + 2 dL = 1.12 mm): references that do not come from the contact code
+
+
+@pytest.mark.parametrize("beam", ["eb", "tbcm"])
+def test_mid_notch_force_with_root_length_matches_the_cantilever_closed_form(dual, beam):
+    """The middle of the notch is the middle of the model beam (a = (h + 2 dL) / 2 from its
+    root), so a 1 mN side force there (linear range: 3e-6 rad) must give the cantilever's
+    closed form: rotation F a^2 / (2 EI), deflection F a^3 / (3 EI) + F a / kGA (tbcm: the
+    shear of Phi; eb: none) + (L - a) theta, to 1e-7 relative."""
+    x, model = _beam0_case(dual, 0.5, 1e-3, beam)
+    L, EI, Phi, dL = (model.beam[0, c] for c in (B_H, B_EI, B_PHI, B_DL))
+    assert dL > 0.2e-3  # the property under test needs a root length
+    a = 0.5 * L
+    shear = 0.0 if beam == "eb" else Phi * L * L / (12 * EI)  # 1/kGA [1/N]
+    th = 1e-3 * a * a / (2 * EI)
+    np.testing.assert_allclose(x[2], th, rtol=1e-7)  # [rad]
+    np.testing.assert_allclose(x[0], 1e-3 * (a**3 / (3 * EI) + a * shear) + (L - a) * th,
+                               rtol=1e-7)  # [m]  # fmt: skip
+
+
+def test_a_force_on_a_notch_turns_its_tip_toward_the_force_more_the_further_out(dual):
+    """A side force F at a from a cantilever's root turns its tip by the integral of
+    F (a - s) / EI over [0, a] = F a^2 / (2 EI): > 0 for every a > 0 and growing with a.
+    dual, 1 mN on beam 1 from xi = 0.05 to the distal ring face: the beam's rotation is
+    positive and strictly increasing in xi (a moment arm short by 2 dL turned it backward
+    near the proximal face: -0.0002 F L^2 / EI at xi = 0.1)."""
+    th = [_beam0_case(dual, xi, 1e-3, "tbcm")[0][2]
+          for xi in (0.05, 0.1, 0.2, 0.35, 0.5, 0.65, 0.8, 0.9, 1.0)]  # fmt: skip
+    assert th[0] > 0 and np.all(np.diff(th) > 0), th  # [rad]

@@ -99,7 +99,10 @@ def beam_contact_load(i, e, loads_in, model, variant, R_B, P_tip, q_ext, c_ext):
     goes to xi = 1 as the load itself and to 0 at xi = 0. The difference between the exact
     moment about the tip at the deformed state and its linear value is added with the force's
     shape function 3 xi^2 - 2 xi^3, so that both ends stay exact at any deflection; the axial
-    part loads the proximal fraction xi of the beam (xi F_z).
+    part loads the proximal fraction xi of the beam (xi F_z). h is the model beam (notch plus
+    2 dL) throughout: the linear moment arm h (1 - xi) is the one of the response at xi, so the
+    weighted difference also moves the force to its place on the notch, dL + xi (h - 2 dL)
+    (exact at mid-notch, where the two coincide).
     """
     beam = model.beam
     xi = loads_in.ext_xi[e]
@@ -120,8 +123,6 @@ def beam_contact_load(i, e, loads_in, model, variant, R_B, P_tip, q_ext, c_ext):
     Mtip = (R_B[i, 0, 1] * (b1 * f2 - b2 * f1) + R_B[i, 1, 1] * (b2 * f0 - b0 * f2)
             + R_B[i, 2, 1] * (b0 * f1 - b1 * f0))
     h = beam[i, 1]
-    dL = beam[i, 4]
-    h_beam = h - 2.0 * dL
     phi = 0.0 if (variant == VARIANT_BCM or variant == VARIANT_EB) else beam[i, 5]
     g = beam_coefficients(phi, variant)
     x2 = xi * xi
@@ -132,7 +133,7 @@ def beam_contact_load(i, e, loads_in, model, variant, R_B, P_tip, q_ext, c_ext):
     th = f * 0.5 * x2 + m * xi
     Fr_eq = (g[0] * y + g[1] * th) / (h * h)
     M_eq = (g[1] * y + g[2] * th) / h
-    M_lin = Mc - Fr * h_beam * (1.0 - xi)
+    M_lin = Mc - Fr * h * (1.0 - xi)
     w = 3.0 * x2 - 2.0 * x2 * xi
     return Fr_eq, xi * Fz, M_eq + w * (Mtip - M_lin)
 

@@ -93,7 +93,6 @@ def contact_tip_load(model: ModelArrays, variant: int, R: np.ndarray, P_tip: np.
     the work-consistent tip load of the linear Timoshenko beam (exact tip response) plus the
     geometric part of the exact moment arm times the shape function 3 xi^2 - 2 xi^3."""
     h = model.beam[i, B_H]
-    h_beam = h - 2 * model.beam[i, B_DL]
     Fr, _, Fz = R.T @ force
     Mc = (R.T @ np.cross(q - c, force))[1]
     Mtip = (R.T @ np.cross(q - P_tip, force))[1]
@@ -105,7 +104,7 @@ def contact_tip_load(model: ModelArrays, variant: int, R: np.ndarray, P_tip: np.
     th = f * xi**2 / 2 + m * xi
     f_eq, m_eq = G @ [y, th]
     w = 3 * xi**2 - 2 * xi**3
-    return np.array([f_eq / h**2, xi * Fz, m_eq / h + w * (Mtip - (Mc - Fr * h_beam * (1 - xi)))])
+    return np.array([f_eq / h**2, xi * Fz, m_eq / h + w * (Mtip - (Mc - Fr * h * (1 - xi)))])
 
 
 def rim_gap(model: ModelArrays, i: int, z: float, th: float, side: float) -> float:
