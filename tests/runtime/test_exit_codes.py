@@ -78,29 +78,59 @@ def test_a_run_shorter_than_the_tare_exits_5(tmp_path, capsys):
     assert "no valid estimate" in capsys.readouterr().err
 
 
+def _cpu_s(pid: int) -> float:
+    """User + system CPU time of a running process so far [s] (Linux /proc)."""
+    fields = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="/proc and wait4: Linux")
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_ends_the_run_with_128_plus_its_number_and_a_complete_log(tmp_path, sig):
+    """A signal ends the run with 128 + its number and a complete log, and the process is
+    gone within 1 s, having spent at most 0.4 s of CPU after the signal: the run's shutdown
+    (log and statistics) and an exit that skips the final cycle collection
+    (``ccrobot.cli.entry``). With that collection the exit took 0.66-0.98 s of CPU and 4-10 s
+    at load 10 on the 2-core machine; without it 0.14 s of CPU and 1.2-1.3 s. The wall-clock
+    bound is 1 s times the load average per core when that is above 1 (a shared machine)."""
     log, stats = tmp_path / "run.h5", tmp_path / "stats.json"
     env = dict(os.environ)
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "ccrobot", "run", "--backend", "sim", "--duration-s", "600",
-         "--estimate", "shape", "--log", str(log), "--stats", str(stats)],
-        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
+    with open(tmp_path / "out.txt", "w") as out, open(tmp_path / "err.txt", "w") as err:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "ccrobot", "run", "--backend", "sim", "--duration-s", "600",
+             "--estimate", "shape", "--log", str(log), "--stats", str(stats)],
+            env=env, stdout=out, stderr=err,
+        )  # fmt: skip
+    status = None
     try:
         # the log exists once the loop is about to start (it is opened before the loop)
         t0 = time.monotonic()
         while not any(tmp_path.glob("*run.h5*")) and time.monotonic() - t0 < 300:
             time.sleep(0.2)
-            assert proc.poll() is None, proc.communicate()
+            assert proc.poll() is None, (tmp_path / "err.txt").read_text()
         time.sleep(2.0)
+        cpu_before = _cpu_s(proc.pid)
+        bound_s = max(1.0, os.getloadavg()[0] / (os.cpu_count() or 1))
+        t_signal = time.monotonic()
         proc.send_signal(sig)
-        out, err = proc.communicate(timeout=120)
+        while time.monotonic() - t_signal < 120:
+            pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
+            if pid:
+                break
+            time.sleep(0.005)
+        exit_s = time.monotonic() - t_signal
     finally:
-        if proc.poll() is None:
+        if status is None:
             proc.kill()
-    assert proc.returncode == 128 + int(sig), (out, err)
+            proc.wait()
+    assert status is not None, "the run did not end within 120 s of the signal"
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    err = (tmp_path / "err.txt").read_text()
+    assert proc.returncode == 128 + int(sig), err
     assert f"signal {int(sig)}" in err
+    cpu_after = usage.ru_utime + usage.ru_stime - cpu_before
+    assert cpu_after <= 0.4, cpu_after  # [s]
+    assert exit_s <= bound_s, (exit_s, bound_s)  # [s]
     d = json.loads(stats.read_text())
     assert d["stop_signal"] == int(sig) and d["frames"] > 0
     rec = read_recording(log, kind="runtime_log")

@@ -209,3 +209,24 @@ def main(argv: list[str] | None = None) -> int:
                 kind = "missing extra"
             print(f"{prog}: {kind}: {_message(exc)}", file=sys.stderr)
         return code
+
+
+def entry() -> int:
+    """The ``ccrobot`` console script and ``python -m ccrobot``: :func:`main`, then a quick
+    interpreter exit.
+
+    At exit CPython collects every reference cycle and tears down every module; with the
+    compiled kernels loaded that took 1.2-2.7 s after the command had finished (a Ctrl-C of
+    ``ccrobot run`` ended the process 2.8 s after the signal at load 11-15, 0.1 s of it the
+    run's own shutdown). Freezing the garbage collector skips the cycle collection only:
+    every command has closed its outputs when :func:`main` returns (atomic writes, the runtime
+    log's close, figures closed), atexit handlers still run, non-daemon threads are still
+    joined and stdout / stderr are flushed as usual; what only a cycle holds is left to the OS.
+    Not done in :func:`main`, which tests call in their own process.
+    """
+    import gc
+
+    code = main()
+    gc.disable()
+    gc.freeze()
+    return code

@@ -2,6 +2,6 @@
 
 import sys
 
-from ccrobot.cli import main
+from ccrobot.cli import entry
 
-sys.exit(main())
+sys.exit(entry())
