@@ -98,7 +98,8 @@ def pytest_collection_modifyitems(config, items):
             rel = item.path.relative_to(root).as_posix()
         except ValueError:  # a test outside tests/ (named on the command line)
             rel = item.nodeid
-        nodeid = rel + item.nodeid[item.nodeid.index("::"):] if "::" in item.nodeid else rel
+        test = item.nodeid.partition("::")[2]
+        nodeid = f"{rel}::{test}" if test else rel
         group, rank = _xdist_group(nodeid)
         item.add_marker(pytest.mark.xdist_group(group))
         keyed.append((rank, index, item))
