@@ -11,9 +11,10 @@ export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba_cache
 
 .PHONY: demo test lint bench mutants clean
 
+# the venv's own pip (pip 23 with Python 3.11) installs the project editable from the wheel
+# cache; upgrading it first cost 30 s of wall time on the shared 2-core machine
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
 
 $(VENV)/.installed: pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e .

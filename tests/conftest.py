@@ -46,36 +46,33 @@ def dual_linear():
 
 # ---- scheduling on pytest-xdist workers (`make test`: --dist loadgroup --no-loadscope-reorder)
 # Each test gets an xdist group, its file by default (as --dist loadfile: a file's module
-# fixtures are built once), with two groups across files, so that a worker builds once what
-# they share: "rod", the tests that compile the Cosserat rod baseline (about 50 s CPU per
-# compile; one worker compiles it, the other later finds it in the numba cache), and
-# "sensing", the files that share the simulated calibration sessions and their fit
-# (tests/sensing/conftest.py). The queue starts with the rod, then the slowest files, longest
-# first, so that no long file is left for the end while the other worker idles.
+# fixtures are built once), so that a worker builds once what several files share: "rod", the
+# tests that compile the Cosserat rod baseline (about 50 s CPU per compile; one worker compiles
+# it, the other later finds it in the numba cache), and one group for each folder whose
+# conftest.py builds simulated sessions once per worker (sensing, interop, bench, twin). The
+# queue starts with the rod, then the slowest groups, longest first, so that no long file is
+# left for the end while the other worker idles.
 _ROD_FILES = ("baselines/test_rod",)
 _ROD_DOCTESTS = "test_docs.py::test_docstring_examples[ccrobot.baselines"
-_SLOW_FILES = (  # slowest first: pytest --durations on the 2-core machine
+_QUEUE = (  # slowest first (pytest --durations on the 2-core machine); a folder is one group
     "sensing/",
     "test_docs.py",
     "robot/test_presets.py",
     "runtime/test_view.py",
+    "interop/",
+    "bench/",
     "statics/test_compile_once.py",
-    "interop/test_export_speed.py",
     "statics/test_bad_inputs.py",
     "beams/test_map_speedups.py",
     "runtime/test_contact_adapter.py",
     "cli/test_estimate.py",
     "runtime/test_faults.py",
     "runtime/test_exit_codes.py",
-    "bench/test_table2.py",
-    "bench/test_sweep.py",
     "runtime/test_loop.py",
     "statics/test_working_range.py",
-    "interop/test_mcap.py",
-    "interop/test_foxglove.py",
     "identify/test_cli_identify.py",
     "runtime/test_offline.py",
-    "bench/test_envelope.py",
+    "twin/",
 )
 
 
@@ -84,10 +81,10 @@ def _xdist_group(nodeid: str) -> tuple[str, int]:
     path = nodeid.split("::", 1)[0]
     if path.startswith(_ROD_FILES) or nodeid.startswith(_ROD_DOCTESTS):
         return "rod", 0
-    for rank, prefix in enumerate(_SLOW_FILES, start=1):
+    for rank, prefix in enumerate(_QUEUE, start=1):
         if path.startswith(prefix):
-            return ("sensing" if prefix == "sensing/" else path), rank
-    return path, len(_SLOW_FILES) + 1
+            return (prefix if prefix.endswith("/") else path), rank
+    return path, len(_QUEUE) + 1
 
 
 def pytest_collection_modifyitems(config, items):
@@ -99,8 +96,7 @@ def pytest_collection_modifyitems(config, items):
         except ValueError:  # a test outside tests/ (named on the command line)
             rel = item.nodeid
         test = item.nodeid.partition("::")[2]
-        nodeid = f"{rel}::{test}" if test else rel
-        group, rank = _xdist_group(nodeid)
+        group, rank = _xdist_group(f"{rel}::{test}" if test else rel)
         item.add_marker(pytest.mark.xdist_group(group))
         keyed.append((rank, index, item))
     items[:] = [item for _, _, item in sorted(keyed, key=lambda t: t[:2])]
