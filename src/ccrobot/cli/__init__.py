@@ -216,9 +216,10 @@ def entry() -> int:
     interpreter exit.
 
     At exit CPython collects every reference cycle and tears down every module; with the
-    compiled kernels loaded that took 1.2-2.7 s after the command had finished (a Ctrl-C of
-    ``ccrobot run`` ended the process 2.8 s after the signal at load 11-15, 0.1 s of it the
-    run's own shutdown). Freezing the garbage collector skips the cycle collection only:
+    compiled kernels loaded that was most of a Ctrl-C of ``ccrobot run``: the process spent
+    0.66-0.98 s of CPU after the signal, 0.14 s without the collection, and ended 2.8-3.1 s
+    after it at load 11-15 on the 2-core machine while the run itself had returned after
+    0.1-0.2 s (tests/runtime/test_exit_codes.py). Freezing the garbage collector skips the cycle collection only:
     every command has closed its outputs when :func:`main` returns (atomic writes, the runtime
     log's close, figures closed), atexit handlers still run, non-daemon threads are still
     joined and stdout / stderr are flushed as usual; what only a cycle holds is left to the OS.
