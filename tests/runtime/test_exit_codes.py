@@ -88,11 +88,12 @@ def _cpu_s(pid: int) -> float:
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_ends_the_run_with_128_plus_its_number_and_a_complete_log(tmp_path, sig):
     """A signal ends the run with 128 + its number and a complete log, and the process is
-    gone within 1 s, having spent at most 0.4 s of CPU after the signal: the run's shutdown
+    gone within 1 s, having spent at most 0.2 s of CPU after the signal: the run's shutdown
     (log and statistics) and an exit that skips the final cycle collection
-    (``ccrobot.cli.entry``). With that collection the exit took 0.66-0.98 s of CPU and 4-10 s
-    at load 10 on the 2-core machine; without it 0.14 s of CPU and 1.2-1.3 s. The wall-clock
-    bound is 1 s times the load average per core when that is above 1 (a shared machine)."""
+    (``ccrobot.cli.entry``). On the 2-core machine: 0.07 s of CPU and 0.06 s at load 1.7,
+    0.14 s and 1.2-1.3 s at load 10; with that collection 0.24 s at load 1.7, 0.66-0.98 s of
+    CPU and 4-10 s at load 10. The wall-clock bound is 1 s times the load average per core
+    when that is above 1 (a shared machine)."""
     log, stats = tmp_path / "run.h5", tmp_path / "stats.json"
     env = dict(os.environ)
     with open(tmp_path / "out.txt", "w") as out, open(tmp_path / "err.txt", "w") as err:
@@ -129,7 +130,7 @@ def test_a_signal_ends_the_run_with_128_plus_its_number_and_a_complete_log(tmp_p
     assert proc.returncode == 128 + int(sig), err
     assert f"signal {int(sig)}" in err
     cpu_after = usage.ru_utime + usage.ru_stime - cpu_before
-    assert cpu_after <= 0.4, cpu_after  # [s]
+    assert cpu_after <= 0.2, cpu_after  # [s]
     assert exit_s <= bound_s, (exit_s, bound_s)  # [s]
     d = json.loads(stats.read_text())
     assert d["stop_signal"] == int(sig) and d["frames"] > 0
