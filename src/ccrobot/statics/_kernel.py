@@ -20,13 +20,16 @@ oscillation of the plain iteration at large deflection (model.md 4). Exit codes 
 :class:`ccrobot.statics.Status` values.
 
 The functions take a few named tuples of arrays (numba compiles them as structs): ``Model``
-(the robot), ``Loads`` (one load case), ``Work`` (scratch of one map evaluation), ``Accel``
+(the robot), ``Loads`` (one load case), ``Work`` (scratch of one map evaluation, in
+:mod:`ccrobot.statics._scratch` with its allocation), ``Accel``
 (Anderson history), ``Options`` and ``Outputs``. The flat-buffer entry points that Python
 calls are in :mod:`ccrobot.statics._entry`. The small helpers (state packing, residual,
 scratch allocation) are inlined at numba's IR level (``inline="always"``), which saves
 compiling and optimising them as separate functions.
 
-Why it is fast: every array is preallocated per element, transforms are stored as 3x3
+Why it is fast: every scratch array is allocated once per batch range and reused from one
+element to the next (:func:`solve_one` takes them), the constants of a solve (beam-angle
+sines, the beams' TBCM coefficients, 1 / h) are computed once, transforms are stored as 3x3
 rotations plus positions (no 4x4 products), and each batch element is independent, so a batch
 is spread over the cores with ``prange``.
 """
@@ -41,9 +44,9 @@ from numba import njit
 
 from ccrobot.beams.material import secant_stiffness_and_curvature
 from ccrobot.beams.moment import mean_bending_moment
-from ccrobot.beams.tbcm import beam_response
+from ccrobot.beams.tbcm import response_from_coefficients
 from ccrobot.cables import cable_spans
-from ccrobot.kinematics import beam_angle_cos_sin, ring_frames_from_state
+from ccrobot.kinematics import ring_frames_from_state
 from ccrobot.numerics import (
     CONTINUATION_FIRST_STEP,
     CONTINUATION_MAX_STEPS,
@@ -60,6 +63,17 @@ from ccrobot.statics._contact import (
     memory_tensions,
 )
 from ccrobot.statics._outputs import outputs as _outputs
+from ccrobot.statics._scratch import (  # noqa: F401  (Work, Accel: the kernel's tuples)
+    Accel,
+    Work,
+    _accel_arrays,
+    _coefficients,
+    _fresh_work,
+    _pack,
+    _residual,
+    _unpack,
+    _work_arrays,
+)
 from ccrobot.statics.status import (
     BEAM_ANGLE_LIMIT,
     BUCKLED,
@@ -72,9 +86,12 @@ from ccrobot.statics.status import (
     RIM_CONTACT_FAILED,
 )
 
-# Floating-point contraction and reassociation let LLVM fuse and vectorise the small dense
-# loops; NaN/inf semantics and exact libm functions are kept (the status tests rely on them).
-_FAST = {"nsz", "arcp", "contract", "reassoc"}
+# Floating-point contraction lets LLVM fuse multiply-adds, arcp share one reciprocal between
+# divisions by the same value; NaN/inf semantics and exact libm functions are kept (the status
+# tests rely on them). No reassociation: with it LLVM reordered sums by the context a function
+# was compiled in, and the results depended on which kernels numba took from its cache
+# (docs/speed.md, "Floating-point flags"; tests/statics/test_deterministic_kernel.py).
+_FAST = {"nsz", "arcp", "contract"}
 
 # map return codes
 _MAP_OK = 0
@@ -91,14 +108,6 @@ Loads.__doc__ = ("One load case: tensions (8,) [N], unloading (bool), external l
                  "ext_ring (E,) int, ext_local (E, 3) [m, ring or bending frame], ext_force "
                  "(E, 3) [N], ext_xi (E,) (fraction along beam ext_ring; 0: fixed in the ring), "
                  "T_prev (8, J - 1) [N] and memory (bool): friction with memory of T_prev.")
-Work = namedtuple("Work", ["R_ring", "p_ring", "R_b", "p_b", "R_B", "P_tip", "P_node", "u_span",
-                           "L_span", "T_span", "S_span", "loads", "EI_used", "gx", "q_ext",
-                           "c_ext", "dphi", "root_moment", "rim_force", "tip_moment", "kappa",
-                           "cs_alpha"])
-Work.__doc__ = "Scratch arrays of one map evaluation (see _work_arrays)."
-Accel = namedtuple("Accel", ["xf", "gf", "x_next", "F_hist", "G_hist", "f_prev", "g_prev", "A",
-                             "rhs"])
-Accel.__doc__ = "Anderson acceleration state and scratch (see _accel_arrays)."
 Options = namedtuple("Options", ["variant", "tol", "max_iter", "m_aa", "max_beam_angle",
                                  "continuation"])
 Options.__doc__ = "Solver options (beam variant code, tol, max_iter, Anderson depth, ...)."
@@ -129,10 +138,10 @@ def _iteration_map(x, loads_in, model, variant, work):
     R_ring, p_ring, R_b, p_b = work.R_ring, work.p_ring, work.R_b, work.p_b
     R_B, P_tip, P_node, u_span = work.R_B, work.P_tip, work.P_node, work.u_span
     T_span, loads, gx, q_ext, c_ext = work.T_span, work.loads, work.gx, work.q_ext, work.c_ext
-    kappa, cs_alpha = work.kappa, work.cs_alpha
+    kappa, coef = work.kappa, work.coef
     n = x.shape[0]
-    ring_frames_from_state(x, beam, model.ring_pre, cs_alpha, R_ring, p_ring, R_b, p_b, R_B,
-                           P_tip)
+    ring_frames_from_state(x, beam, model.ring_pre, work.cs_alpha, R_ring, p_ring, R_b, p_b,
+                           R_B, P_tip)
     cable_spans(R_ring, p_ring, model.node_ring, model.node_local, model.n_nodes, tensions,
                 loads_in.unloading, model.mu, P_node, u_span, work.L_span, T_span,
                 work.S_span, False)
@@ -221,7 +230,7 @@ def _iteration_map(x, loads_in, model, variant, work):
         p = Fz * h * h / EI
         m = Mb * h / EI
         ea = beam[i, 7] * EI / beam[i, 6]
-        y, th, xa, ok = beam_response(f, p, m, ea, beam[i, 5], variant)
+        y, th, xa, ok = response_from_coefficients(_coefficients(coef, i), f, p, m, ea)
         N = 0.0
         lever = 0.0
         if not ok or xa * h + beam[i, 9] - beam[i, 8] * abs(th) <= 0.0:
@@ -278,66 +287,6 @@ def _contacts_about_root(i, loads_in, model, R_B, p_b, q_ext):
     return m
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def _residual(x, gx, beam):
-    """max over beams of max(|d theta|, |d r| / h, |d z| / h); inf if any is NaN or inf."""
-    res = 0.0
-    for i in range(x.shape[0]):
-        h = beam[i, 1]
-        for d in (abs(gx[i, 2] - x[i, 2]), abs(gx[i, 0] - x[i, 0]) / h,
-                  abs(gx[i, 1] - x[i, 1]) / h):
-            if not (d < np.inf):  # NaN compares false: caught here, never lost in a max
-                return np.inf
-            if d > res:
-                res = d
-    return res
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _pack(x, beam, out):
-    """Scaled flat vector of a state: (r / h, z / h, theta) per beam."""
-    for i in range(x.shape[0]):
-        h = beam[i, 1]
-        out[3 * i] = x[i, 0] / h
-        out[3 * i + 1] = x[i, 1] / h
-        out[3 * i + 2] = x[i, 2]
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _unpack(v, beam, x):
-    for i in range(x.shape[0]):
-        h = beam[i, 1]
-        x[i, 0] = v[3 * i] * h
-        x[i, 1] = v[3 * i + 1] * h
-        x[i, 2] = v[3 * i + 2]
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _work_arrays(n, nc, J, n_ext, beam):
-    """Scratch arrays of one iteration map: ring frames, beam frames, tip points, cable nodes,
-    span directions, lengths, tensions and accumulated angles, beam loads, EI, g(x), external
-    load points and their centreline points, node deflections, root moments, rim forces; the
-    material law's curvature per beam (its warm start, 0 = cold) and cos / sin of the beam
-    angles (constant, filled here)."""
-    work = Work(np.empty((n + 1, 3, 3)), np.empty((n + 1, 3)), np.empty((n, 3, 3)),
-                np.empty((n, 3)), np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((nc, J, 3)),
-                np.empty((nc, J, 3)), np.empty((nc, J)), np.empty((nc, J)), np.empty((nc, J)),
-                np.empty((n, 3)), np.empty(n), np.empty((n, 3)), np.zeros((n_ext, 3)),
-                np.zeros((n_ext, 3)), np.empty(J), np.empty(n), np.empty(n), np.empty(n),
-                np.zeros(n), np.empty((n, 2)))
-    beam_angle_cos_sin(beam, work.cs_alpha)
-    return work
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _accel_arrays(nv, m_aa):
-    """Anderson history of depth max(m_aa, 1) for nv unknowns, and its solve scratch."""
-    mm = max(m_aa, 1)
-    return Accel(np.empty(nv), np.empty(nv), np.empty(nv), np.zeros((mm, nv)),
-                 np.zeros((mm, nv)), np.zeros(nv), np.zeros(nv), np.empty((mm, mm)),
-                 np.empty(mm))
-
-
 @njit(cache=True, error_model="numpy")
 def _iterate(x, loads_in, model, opts, work, acc):
     """Anderson-accelerated fixed-point iteration from ``x`` (updated in place).
@@ -362,7 +311,7 @@ def _iterate(x, loads_in, model, opts, work, acc):
     res = np.inf
     for it in range(1, opts.max_iter + 1):
         code = _iteration_map(x, loads_in, model, opts.variant, work)
-        res = _residual(x, gx, beam)
+        res = _residual(x, gx, work.inv_h)
         if not (res < np.inf):
             return NON_FINITE, it, res
         if res < opts.tol:
@@ -384,8 +333,8 @@ def _iterate(x, loads_in, model, opts, work, acc):
             if res > 10.0 * best:  # acceleration lost its way: restart from the plain step
                 n_hist = np.int64(-1)
                 head = np.int64(0)
-            _pack(x, beam, acc.xf)
-            _pack(gx, beam, acc.gf)
+            _pack(x, work.inv_h, acc.xf)
+            _pack(gx, work.inv_h, acc.gf)
             n_hist, head = anderson_step(acc.xf, acc.gf, acc.F_hist, acc.G_hist, acc.f_prev,
                                          acc.g_prev, n_hist, head, mm, acc.x_next, acc.A,
                                          acc.rhs)
@@ -399,9 +348,12 @@ def _iterate(x, loads_in, model, opts, work, acc):
 
 
 @njit(cache=True, error_model="numpy")
-def solve_one(loads_in, x0, model, opts, out):
+def solve_one(loads_in, x0, model, opts, out, work, acc, x):
     """Solve one load case and fill its outputs; returns (status, iterations, residual,
-    load_fraction).
+    load_fraction). ``work`` (:func:`_work_arrays`), ``acc`` (:func:`_accel_arrays`) and the
+    state ``x`` (N, 3) are scratch, reused from one load case to the next (allocated once
+    per batch call: a fresh set per case cost about 2 us); the result does not depend on
+    what they held.
 
     First a direct solve from ``x0``. If it fails (other than NON_FINITE) and
     ``opts.continuation`` is set, the load is applied in steps (tensions and external forces
@@ -415,10 +367,10 @@ def solve_one(loads_in, x0, model, opts, out):
     reported and every output is evaluated at x_k.
     """
     n = model.beam.shape[0]
-    work = _work_arrays(n, model.node_ring.shape[0], model.node_ring.shape[1],
-                        loads_in.ext_ring.shape[0], model.beam)
-    acc = _accel_arrays(3 * n, opts.m_aa)
-    x = x0.copy()
+    _fresh_work(work)
+    for i in range(n):
+        for c in range(3):
+            x[i, c] = x0[i, c]
     status, total, res = _iterate(x, loads_in, model, opts, work, acc)
     fraction = 1.0
     if loads_in.memory and status != CONVERGED and status != NON_FINITE:
@@ -467,9 +419,9 @@ def evaluate_one(loads_in, x, model, variant, tol, out):
     below ``tol``, MAX_ITERATIONS otherwise (no iteration budget was spent)."""
     n = model.beam.shape[0]
     work = _work_arrays(n, model.node_ring.shape[0], model.node_ring.shape[1],
-                        loads_in.ext_ring.shape[0], model.beam)
+                        loads_in.ext_ring.shape[0], model.beam, variant)
     code = _iteration_map(x, loads_in, model, variant, work)
-    res = _residual(x, work.gx, model.beam)
+    res = _residual(x, work.gx, work.inv_h)
     if not (res < np.inf):
         status = NON_FINITE
     elif code == _MAP_BUCKLED:
@@ -489,4 +441,4 @@ def evaluate_one(loads_in, x, model, variant, tol, out):
 def _evaluate_at(x, loads_in, model, variant, work):
     """One map evaluation at ``x``; returns the residual (inf if a beam is past buckling)."""
     code = _iteration_map(x, loads_in, model, variant, work)
-    return _residual(x, work.gx, model.beam) if code != _MAP_BUCKLED else np.inf
+    return _residual(x, work.gx, work.inv_h) if code != _MAP_BUCKLED else np.inf
