@@ -211,3 +211,25 @@ def main(argv: list[str] | None = None) -> int:
                 kind = "missing extra"
             print(f"{prog}: {kind}: {_message(exc)}", file=sys.stderr)
         return code
+
+
+def entry() -> int:
+    """The ``ccrobot`` console script and ``python -m ccrobot``: :func:`main`, then a quick
+    interpreter exit.
+
+    At exit CPython collects every reference cycle and tears down every module; with the
+    compiled kernels loaded that was most of a Ctrl-C of ``ccrobot run``: the process spent
+    0.66-0.98 s of CPU after the signal, 0.14 s without the collection, and ended 2.8-3.1 s
+    after it at load 11-15 on the 2-core machine while the run itself had returned after
+    0.1-0.2 s (tests/runtime/test_exit_codes.py). Freezing the garbage collector skips the cycle collection only:
+    every command has closed its outputs when :func:`main` returns (atomic writes, the runtime
+    log's close, figures closed), atexit handlers still run, non-daemon threads are still
+    joined and stdout / stderr are flushed as usual; what only a cycle holds is left to the OS.
+    Not done in :func:`main`, which tests call in their own process.
+    """
+    import gc
+
+    code = main()
+    gc.disable()
+    gc.freeze()
+    return code
