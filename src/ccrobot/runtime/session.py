@@ -17,19 +17,19 @@ import numpy as np
 
 from ccrobot.robot import load_robot
 from ccrobot.runtime.backend import Backend
-from ccrobot.runtime.estimate import (
-    ContactFromTensions,
-    Estimator,
-    ShapeFromTensions,
-    TensionStage,
-)
+from ccrobot.runtime.contact_stage import ContactFromTensions
+from ccrobot.runtime.estimate import Estimator, ShapeFromTensions
 from ccrobot.runtime.log import SessionLog
 from ccrobot.runtime.loop import LoopStats, run_loop
+from ccrobot.runtime.tension import TensionStage
 from ccrobot.runtime.watchdog import WatchdogConfig
 from ccrobot.sensing import TensionEstimator
 
 __all__ = [
+    "DEFAULT_RT_PRIORITY",
+    "REPLAY_CONTACT_EVERY",
     "RunOptions",
+    "estimate_every_for",
     "make_backend",
     "make_estimator",
     "run_session",
@@ -40,6 +40,17 @@ __all__ = [
 BACKENDS = ("sim", "replay", "rig")
 ESTIMATES = ("shape", "contact")
 
+
+#: ``estimate_every`` of a replay with the contact estimator when none is given: a replay is
+#: offline, and one contact update costs about 1.4 ms of CPU on the shared 2-core development
+#: machine (a 20 s log by the loop's CPU time: every reading 0.7x real time, every 4th 2.5x).
+REPLAY_CONTACT_EVERY = 4
+
+#: ``ccrobot run``'s SCHED_FIFO priority for a live loop when ``--rt-priority`` is not given
+#: (granted to root or with CAP_SYS_NICE; refused: normal scheduling, said in
+#: ``stats.json`` ``scheduling``). The loop's own work is well under a period; under normal
+#: scheduling what it waits for beside other busy processes is a CPU.
+DEFAULT_RT_PRIORITY = 10
 
 #: Longest run a duration may ask for [s] (a week).
 MAX_DURATION_S = 7 * 86400.0
@@ -92,9 +103,13 @@ class RunOptions:
     safe_state : {"hold", "release"}
         What the safe state commands (:func:`~ccrobot.runtime.loop.run_loop`).
     faults : tuple of str
-        ``sim``: faults to rehearse, ``"KIND@T"`` (:meth:`ccrobot.runtime.sim.Faults.from_specs`).
-    estimate_every : int
-        Estimate every n-th reading once tared (``run_loop(estimate_every=...)``).
+        ``sim``: faults to rehearse, ``"KIND@T"`` (:meth:`ccrobot.runtime.sim.Faults.from_specs`);
+        ``rig``: ``"ads_disconnect@T"`` only (the host drops its ADS link ``T`` s after the
+        first read: ``RigBackend(disconnect_at_s=T)``).
+    estimate_every : int or None
+        Estimate every n-th reading once tared (``run_loop(estimate_every=...)``). None:
+        every reading, except a replay with the contact estimator: every
+        :data:`REPLAY_CONTACT_EVERY`-th (``stats.json`` ``estimate_every`` says which).
     estimate_method : {"weighted", "paper"} or None
         The contact estimator's method (None: its default).
     replace_partial : bool
@@ -123,7 +138,7 @@ class RunOptions:
     gc_period_s: float | None = 1.0
     safe_state: str = "hold"
     faults: tuple = ()
-    estimate_every: int = 1
+    estimate_every: int | None = None
     foxglove: bool = False
     foxglove_port: int = 8765
     estimate_method: str | None = None
@@ -136,7 +151,9 @@ class RunOptions:
             raise ValueError(
                 f"safe_state = {self.safe_state!r}: must be one of {', '.join(SAFE_STATES)}"
             )
-        if self.faults and self.backend != "sim":
+        if self.faults and self.backend == "rig":
+            _rig_disconnect_at(self.faults)  # only ads_disconnect@T on a rig
+        elif self.faults and self.backend != "sim":
             raise ValueError("--fault rehearses on the simulated bench: add --backend sim")
         if self.backend not in BACKENDS:
             raise ValueError(f"backend = {self.backend!r}: must be one of {', '.join(BACKENDS)}")
@@ -229,7 +246,24 @@ def make_backend(opts: RunOptions) -> tuple[Backend, object]:
         except (OSError, ValueError) as e:
             raise type(e)(f"{opts.rig_file}: calibration = {str(rig.calibration)!r}: {e}") from None
     robot = opts.robot or rig.robot
-    return RigBackend(rig, robot=robot, period_s=rig.watchdog.loop_period_s), cal
+    b = RigBackend(rig, robot=robot, period_s=rig.watchdog.loop_period_s,
+                   disconnect_at_s=_rig_disconnect_at(opts.faults))  # fmt: skip
+    return b, cal
+
+
+def _rig_disconnect_at(faults) -> float | None:
+    """T of a rig's ``ads_disconnect@T`` rehearsal (None: none); any other kind is refused."""
+    from ccrobot.runtime.sim import Faults
+
+    if not faults:
+        return None
+    f = Faults.from_specs(faults)
+    if f != Faults(ads_disconnect=f.ads_disconnect) or f.ads_disconnect is None:
+        raise ValueError(
+            f"--fault {' '.join(faults)}: a rig rehearses only ads_disconnect@T (the host drops "
+            "its ADS link); the other faults on the simulated bench (--backend sim)"
+        )
+    return f.ads_disconnect
 
 
 def watchdog_for(opts: RunOptions, backend: Backend) -> WatchdogConfig | None:
@@ -277,6 +311,14 @@ def make_estimator(opts: RunOptions, backend: Backend, robot, cal=None) -> tuple
     return ContactFromTensions(worker, rest_tension=rest, worker="process"), kind
 
 
+def estimate_every_for(opts: RunOptions, estimate_kind: str) -> int:
+    """The decimation of the estimate stage: ``opts.estimate_every``, else
+    :data:`REPLAY_CONTACT_EVERY` for a replay with the contact estimator, else 1."""
+    if opts.estimate_every is not None:
+        return opts.estimate_every
+    return REPLAY_CONTACT_EVERY if opts.backend == "replay" and estimate_kind == "contact" else 1
+
+
 def _contact_options(opts: RunOptions, backend: Backend) -> dict:
     """The contact estimator's rest-state load for a simulated bench or a twin recording (its
     protocol's calibrated tip weight, as ``ccrobot estimate`` does for a twin session); none
@@ -297,6 +339,15 @@ def _contact_options(opts: RunOptions, backend: Backend) -> dict:
     if protocol is not None and protocol.load_g > 0:
         kw["rest_force"] = np.asarray(protocol.tip_force, dtype=float)
     return kw
+
+
+def _worker_name(estimator) -> str:
+    """Where the estimate stage ran: ``inline``, ``thread`` or ``process (idle|nice)`` (the
+    contact estimator's child process and its CPU policy)."""
+    worker = getattr(estimator, "worker", None)
+    if worker == "process":
+        return f"process ({getattr(estimator.estimator, 'scheduling', '') or 'not ready'})"
+    return worker or "inline"
 
 
 def _calibration_name(opts: RunOptions, backend: Backend) -> str | None:
@@ -360,6 +411,7 @@ def _run_session(opts, stop, backend, cal, robot, tensions, estimator, estimate_
         "source": opts.replay_file or opts.rig_file,
         "known_tension_N": None if backend.known_tension is None else list(backend.known_tension),
         "scheduling": scheduling,
+        "estimate_worker": _worker_name(estimator),
         "estimate": estimate_kind,
         "safe_state": opts.safe_state,
         "faults": list(opts.faults),
@@ -416,7 +468,7 @@ def _run_session(opts, stop, backend, cal, robot, tensions, estimator, estimate_
                 watchdog=watchdog_for(opts, backend),
                 gc_period_s=opts.gc_period_s,
                 safe_state=opts.safe_state,
-                estimate_every=opts.estimate_every,
+                estimate_every=estimate_every_for(opts, estimate_kind),
             )
     finally:
         sys.setswitchinterval(switch)
@@ -429,6 +481,7 @@ def _run_session(opts, stop, backend, cal, robot, tensions, estimator, estimate_
     if signalled:
         stats.stop_signal = signalled[0]
     stats.scheduling = scheduling
+    stats.estimate_worker = _worker_name(estimator)
     if log is not None:
         log.close({"stats": {k: v for k, v in stats.as_dict().items() if k != "safe_state_events"}})
     return stats
