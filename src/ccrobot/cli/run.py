@@ -20,13 +20,24 @@ from ccrobot.cli._parse import add_force
 from ccrobot.files import check_outputs, write_text
 
 
+def _rt_priority(args: argparse.Namespace, backend: str) -> int:
+    """``--rt-priority``, else ``DEFAULT_RT_PRIORITY`` for a live run (the rig, the sim in
+    real time) and 0 (normal scheduling) offline."""
+    from ccrobot.runtime.session import DEFAULT_RT_PRIORITY
+
+    if args.rt_priority is not None:
+        return args.rt_priority
+    live = backend == "rig" or (backend == "sim" and not args.fast)
+    return DEFAULT_RT_PRIORITY if live else 0
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from ccrobot.runtime.session import RunOptions, run_session
 
     backend = "rig" if args.rig else (args.backend or "sim")
     if args.rig and args.backend:
         raise ValueError("give either --rig rig.toml or --backend sim|replay, not both")
-    if args.estimate_every < 1:
+    if args.estimate_every is not None and args.estimate_every < 1:
         raise ValueError(f"--estimate-every {args.estimate_every}: must be an integer >= 1")
     if backend == "replay" and not args.file:
         raise ValueError("--backend replay needs FILE (a runtime log or a twin session)")
@@ -61,7 +72,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         view_port=args.view_port,
         robot=args.robot,
         calibration=args.calibration,
-        rt_priority=args.rt_priority,
+        rt_priority=_rt_priority(args, backend),
         estimate=args.estimate,
         safe_state=args.safe_state,
         faults=tuple(args.fault or ()),
@@ -82,9 +93,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         f"{d['frames_dropped']} dropped; safe state: "
         + (f"{ev[0]['reason']} ({ev[0]['detail']})" if ev else "none")
     )
-    if "refused" in d["scheduling"]:  # asked for --rt-priority, the OS said no
-        print(f"ccrobot run: warning: --rt-priority {args.rt_priority}: ran with "
-              f"{d['scheduling']}", file=sys.stderr)
+    if "refused" in d["scheduling"] and args.rt_priority:  # asked for it, the OS said no
+        print(
+            f"ccrobot run: warning: --rt-priority {args.rt_priority}: ran with {d['scheduling']}",
+            file=sys.stderr,
+        )
     code, why = exit_code_of_run(d)
     if why:
         print(f"ccrobot run: {why}", file=sys.stderr)
@@ -151,15 +164,19 @@ def add_run_parser(sub) -> None:
                    help="estimate stage: the shape from the tensions, or the contact "
                         "estimator (default: contact when there is an F/T stream and the "
                         "contact estimator is installed, else shape)")  # fmt: skip
-    p.add_argument("--estimate-every", type=int, default=1, metavar="N",
-                   help="estimate every N-th reading once tared (default 1: all; offline "
-                        "replays: a deterministic decimation)")  # fmt: skip
+    p.add_argument("--estimate-every", type=int, default=None, metavar="N",
+                   help="estimate every N-th reading once tared, a deterministic decimation "
+                        "(default: every reading; a replay with the contact estimator: every "
+                        "4th, for >= 2x real time)")  # fmt: skip
     p.add_argument("--safe-state", choices=("hold", "release"), default="hold",
                    help="what a watchdog trip commands: hold the setpoints (default) or "
                         "release the cables to their pretension")  # fmt: skip
     p.add_argument("--fault", action="append", metavar="KIND@T",
                    help="sim: rehearse a fault at T s (ft_stall, gauge_stall, nan_wrench, "
-                        "nan_encoder, plc_error, ads_disconnect); repeatable")  # fmt: skip
-    p.add_argument("--rt-priority", type=int, default=0,
-                   help="SCHED_FIFO priority for the loop (Linux, needs the right; 0: off)")  # fmt: skip
+                        "nan_encoder, plc_error, ads_disconnect); repeatable; --rig: "
+                        "ads_disconnect@T only (the host drops its ADS link)")  # fmt: skip
+    p.add_argument("--rt-priority", type=int, default=None,
+                   help="SCHED_FIFO priority for the loop (Linux, needs the right; 0: off; "
+                        "default: 10 for a live run, the rig or the real-time sim, where "
+                        "granted; stats.json 'scheduling' says what ran)")  # fmt: skip
     p.set_defaults(func=cmd_run)

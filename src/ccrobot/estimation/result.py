@@ -24,9 +24,11 @@ class EstimateStatus(IntEnum):
      5  STALE             the F/T or gauge sample is older than ``max_age``
      6  SOLVE_FAILED      the static model did not converge for any candidate location, or
                           the update took longer than ``time_budget``
+     7  SEARCHING         a contact whose location is being re-acquired over several updates:
+                          the force and the best candidate so far, no interval
     ==  ================  ========================================================================
 
-    ``valid`` is True for OK and NO_CONTACT only.
+    ``valid`` is True for OK, NO_CONTACT and SEARCHING.
     """
 
     OK = 0
@@ -36,6 +38,7 @@ class EstimateStatus(IntEnum):
     SATURATED = 4
     STALE = 5
     SOLVE_FAILED = 6
+    SEARCHING = 7
 
 
 ESTIMATE_REASONS = {
@@ -46,6 +49,7 @@ ESTIMATE_REASONS = {
     EstimateStatus.SATURATED: "F/T axis saturated",
     EstimateStatus.STALE: "stale sample",
     EstimateStatus.SOLVE_FAILED: "static model did not converge",
+    EstimateStatus.SEARCHING: "",
 }
 
 _NAN3 = np.full(3, np.nan)
@@ -89,9 +93,10 @@ class ContactEstimate:
     status : int
         :class:`EstimateStatus` code.
     valid : bool
-        status OK or NO_CONTACT.
+        status OK, NO_CONTACT or SEARCHING.
     reason : str
-        Why not valid ("" when valid).
+        Why not valid ("" when valid; for SEARCHING how far the search is, e.g.
+        "searching: 8 of 24 candidates").
     residual_force : ndarray, shape (3,)
         The step-1 force F/T - W T [N, base frame] the contact decision is made on (NaN
         when not valid): the measured force with the tension errors in it, kept beside the

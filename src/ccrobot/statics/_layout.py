@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 import os
+import time
 from functools import lru_cache
 
 import numpy as np
@@ -61,8 +62,10 @@ N_HEADER = H_OUT_LIGHT + len(OUTPUT_NAMES) + 1
 N_OPTS = 7
 
 
+@lru_cache(maxsize=64)
 def input_shapes(n: int, nc: int, J: int) -> tuple[tuple[str, tuple[int, ...]], ...]:
-    """Per-element (name, shape) of the input blocks, in order."""
+    """Per-element (name, shape) of the input blocks, in order (cached: every solve packs
+    its inputs by it)."""
     shapes = {"tensions": (nc,), "unloading": (1,), "ext_ring": (N_EXTERNAL,),
               "ext_local": (N_EXTERNAL, 3), "ext_force": (N_EXTERNAL, 3),
               "ext_xi": (N_EXTERNAL,), "T_prev": (nc, J - 1), "x0": (n, 3)}
@@ -170,9 +173,25 @@ def unpack_outputs(fout: np.ndarray, batch_shape: tuple, n: int, J: int, nc: int
 MEMORY_FRACTION = 0.5
 
 
+#: How long a reading of the available memory is reused [s]: an online estimator solves
+#: small batches a thousand times a second, and reading /proc/meminfo each time cost it
+#: about a tenth of its update.
+MEMORY_READ_INTERVAL = 0.25
+_memory_read = [-math.inf, math.inf]  # (monotonic time of the last reading, its value)
+
+
 def available_memory_bytes() -> float:
     """Physical memory available now [bytes] (``MemAvailable`` of /proc/meminfo, else the
-    free pages); inf where neither can be read."""
+    free pages; a reading at most ``MEMORY_READ_INTERVAL`` old); inf where neither can be
+    read."""
+    now = time.monotonic()
+    if now - _memory_read[0] < MEMORY_READ_INTERVAL:
+        return _memory_read[1]
+    _memory_read[0], _memory_read[1] = now, _read_available_memory()
+    return _memory_read[1]
+
+
+def _read_available_memory() -> float:
     try:
         with open("/proc/meminfo") as fh:
             for line in fh:
