@@ -38,6 +38,14 @@ def test_readme_python_example_runs():
     # the example's claims hold: converged cases, batch shape
     assert bool(namespace["res2"].converged)
     assert namespace["batch"].tip_position.shape == (1000, 3)
+    # the inverse example reaches its target (the status its comment points at)
+    inv = namespace["inv"]
+    assert inv.status == 0 and float(inv.error_mm) <= 0.05, (inv.status, inv.reason)
+
+
+def test_readme_stays_short():
+    """The README is for users: at most 250 lines, the details in docs/."""
+    assert len((ROOT / "README.md").read_text().splitlines()) <= 250
 
 
 @pytest.mark.parametrize("name", ["ccrobot", *ALL_MODULES])
