@@ -100,10 +100,7 @@ def test_many_closures_agree_with_the_core(single):
     assert np.all(np.diff(core.rim_force[core.closed_notches]) < 0)
 
 
-# not 19 N: it converges or ends at status 6 by the rounding of the shared kernels (it did
-# with the capstan / Anderson kernels before their last speed-up, it does not after): the
-# rims-on continuation there is still sensitive (docs/baselines.md)
-@pytest.mark.parametrize("c1", [16.0, 22.0, 24.0])
+@pytest.mark.parametrize("c1", [16.0, 19.0, 22.0, 24.0])
 def test_closing_one_after_another_converges(single, c1):
     # notches closing one after another along the load path: the rod converges with the
     # core's closed set (these cases ended with no equilibrium on the load path, status 6,

@@ -9,12 +9,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ccrobot.numerics import (
-    CONTINUATION_FIRST_STEP,
-    CONTINUATION_MAX_STEPS,
-    next_load_step,
-    scale_loads,
-)
+from ccrobot.numerics import CONTINUATION_FIRST_STEP, next_load_step, scale_loads
 from ccrobot.statics.status import CONVERGED, NO_EQUILIBRIUM_ON_LOAD_PATH
 
 from ._rod_kernel import iterate
@@ -24,14 +19,24 @@ from ._rod_kernel import iterate
 #: shooting tree below them twice.
 _RIMS = np.array([False, True])
 
+#: The rod's load continuation: at most ``ROD_MAX_CUTS`` halvings of the load step in a row
+#: from one converged level (the smallest step 0.25 / 2**12), at most ``ROD_MAX_ATTEMPTS``
+#: attempts in all. Where a notch closes the rims-on solve can need a small step; the
+#: bound is on the cuts, not on a total that a run of closures uses up.
+ROD_MAX_CUTS = 12
+ROD_MAX_ATTEMPTS = 96
+
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _solve_path(
     tensions, friction, ext, rod, routing, opts, continuation, shape, cable, jac, rims, lam0, keep
 ):
     """A direct attempt from the given shape, then (if it fails) load continuation like the
-    core (lambda from ``lam0`` + 0.25, doubled on success, halved on failure, at most 24
-    steps; the given shape is the equilibrium at ``lam0``), with or without the rims.
+    core (lambda from ``lam0`` + 0.25, doubled on success, halved on failure; the given shape
+    is the equilibrium at ``lam0``), with or without the rims. A failed attempt, or a
+    converged one with a gap that is not finite, is retried from the last converged level
+    (its shape, and a fresh shooting Jacobian) with half the step, at most ``ROD_MAX_CUTS``
+    times in a row (``ROD_MAX_ATTEMPTS`` attempts in all).
     ``keep`` = (R, p, lam (1,)): without the rims, the last converged level whose rim gaps are
     all >= 0 (the rims' equilibrium too, up to that load) is copied there. Returns (status,
     Newton steps, residual, load fraction)."""
@@ -53,7 +58,8 @@ def _solve_path(
     lam = lam0
     step = min(CONTINUATION_FIRST_STEP, 1.0 - lam0)
     lam_try = 0.0
-    for _ in range(CONTINUATION_MAX_STEPS):
+    cuts = 0
+    for _ in range(ROD_MAX_ATTEMPTS):
         lam_try = min(1.0, lam + step)
         scale_loads(lam_try, tensions, ext_force, t_s, f_s)
         R_ring[:] = R_ok
@@ -71,7 +77,9 @@ def _solve_path(
             rims,
         )
         total += it
-        if status == CONVERGED:
+        ok = status == CONVERGED and bool(np.all(np.isfinite(rim[:, 1])))
+        if ok:
+            cuts = 0
             if lam_try == 1.0:
                 return status, total, res, 1.0
             R_ok = R_ring.copy()
@@ -80,7 +88,14 @@ def _solve_path(
                 keep[0][:] = R_ring
                 keep[1][:] = p_ring
                 keep[2][0] = lam_try
-        lam, step = next_load_step(lam, lam_try, step, status == CONVERGED)
+        else:
+            cuts += 1
+            if cuts > ROD_MAX_CUTS:
+                break
+            # the next try from the last converged level: its shape (set at the top of the
+            # loop) and a fresh Jacobian, not the one a failed attempt left
+            jac[0][0] = 0
+        lam, step = next_load_step(lam, lam_try, step, ok)
     return NO_EQUILIBRIUM_ON_LOAD_PATH, total, res, lam
 
 
@@ -112,9 +127,10 @@ def solve_element(tensions, friction, ext, rod, routing, opts, continuation, sha
     open is solved exactly as without rims (also when it fails: the same status and state).
     Phase 3 resumes the load path where phase 1 last had every notch open: from straight
     (lambda = 0) the rims-on continuation stalled while notches closed one after the other
-    (`single`, C1 = 16-24 N, status 6; 19 N still does, by the shared kernels' rounding),
-    and phase 2 can fail from a shape whose notches are far through each other (0.55 mm at
-    19 N).
+    (`single`, C1 = 16-24 N, status 6), and phase 2 can fail from a shape whose notches are
+    far through each other (0.55 mm at 19 N). Each closure along the resumed path can cost
+    a few halvings of the load step, so the continuation bounds the cuts in a row, not the
+    attempts in all (24 in all ended 19 N at status 6, by the shared kernels' rounding).
     """
     R_ring = shape[0]
     p_ring = shape[1]

@@ -323,7 +323,8 @@ def solve_rod(
         Stop when the normalised tip wrench and the shape change of one Newton step are both
         below ``tol`` (see the module docstring).
     max_iter : int
-        Newton steps per attempt (one direct attempt, then up to 24 continuation steps).
+        Newton steps per attempt (one direct attempt, then load continuation, see
+        :func:`ccrobot.baselines._rod_batch._solve_path`).
     anderson : int
         Anderson depth of the outer fixed point on the held cable loads (0: plain
         iteration). 6 (3 before, as the core) keeps the 50 deg cases of ``ccrobot compare``
