@@ -34,7 +34,7 @@ def _check_against_core(robot, T):
     return rod
 
 
-@pytest.mark.slow  # ~120 s CPU: 37 rod cases, most through load continuation
+@pytest.mark.slow  # ~100 s CPU (2-core shared machine): 37 rod cases, most through load continuation
 def test_single_scan_every_half_newton_converges(single):
     # C1 12-30 N every 0.5 N (notches closing one after another along the load path; 19 N
     # ended at status 6 when the continuation had 24 attempts in all): one batch
