@@ -20,8 +20,8 @@ from ._rod_kernel import iterate
 _RIMS = np.array([False, True])
 
 #: The rod's load continuation: at most ``ROD_MAX_CUTS`` halvings of the load step in a row
-#: from one converged level (the smallest step 0.25 / 2**12), at most ``ROD_MAX_ATTEMPTS``
-#: attempts in all. Where a notch closes the rims-on solve can need a small step; the
+#: from one converged level (a step down to 1/4096 of the one tried first from there), at
+#: most ``ROD_MAX_ATTEMPTS`` attempts in all. Where a notch closes the rims-on solve can need a small step; the
 #: bound is on the cuts, not on a total that a run of closures uses up.
 ROD_MAX_CUTS = 12
 ROD_MAX_ATTEMPTS = 96
