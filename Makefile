@@ -4,9 +4,10 @@ PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 # Compiled numba kernels are cached under here, so that a second process starts in well under a
-# second. This is a base folder: ccrobot keys it by a hash of every src/ccrobot/**/*.py file
-# (.numba_cache/<hash>, see src/ccrobot/_numba_cache.py), so an edit in any file recompiles
-# every kernel and no test runs stale compiled code.
+# second. This is a base folder: ccrobot keys each kernel module's cache by a hash of that
+# module and the package modules it imports (.numba_cache/<hash>, see
+# src/ccrobot/_numba_cache.py), so an edit recompiles the kernels that depend on it and no
+# test runs stale compiled code.
 export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba_cache
 
 .PHONY: demo test lint bench mutants clean

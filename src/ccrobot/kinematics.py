@@ -14,7 +14,7 @@ import numpy as np
 from numba import njit
 
 # the static kernel's floating-point flags (see ccrobot.statics._kernel)
-_FAST = {"nsz", "arcp", "contract"}
+_FAST = {"nsz"}
 
 
 def transform_from_translation(x: float = 0.0, y: float = 0.0, z: float = 0.0) -> np.ndarray:

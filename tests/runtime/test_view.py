@@ -24,6 +24,9 @@ needs_chromium = pytest.mark.skipif(
 )
 
 
+SCENE = (slice(150, 600), slice(150, 650))  # below the notification, left of the panel
+
+
 def robot_pixels(png, region=None) -> int:
     """Pixels of the backbone's orange (lit: from deep orange to yellow-orange)."""
     from PIL import Image
@@ -35,15 +38,26 @@ def robot_pixels(png, region=None) -> int:
     return int(np.count_nonzero((r > 180) & (b < 110) & (r - b > 110) & (g > 60)))
 
 
-def screenshot(url, out, tmp_path):
-    cmd = [
-        CHROMIUM, "--headless", "--no-sandbox", "--use-angle=swiftshader",
-        "--enable-unsafe-swiftshader", "--ignore-gpu-blocklist", "--window-size=800,600",
-        f"--user-data-dir={tmp_path / 'profile'}", "--virtual-time-budget=8000",
-        f"--screenshot={out}", url,
-    ]  # fmt: skip
-    subprocess.run(cmd, capture_output=True, timeout=240, check=True)  # s: a loaded machine
+def screenshot(url, out, tmp_path, rendered=None):
+    """A headless chromium screenshot of the page. ``rendered(png)`` says whether the scene
+    has arrived: on a loaded machine a page can be captured before its websocket delivered
+    the scene, so the capture is retried (at most three times, with a longer budget); a
+    page that never draws still fails the test's own assertions."""
+    for budget_ms in (8000, 16000, 30000):
+        cmd = [
+            CHROMIUM, "--headless", "--no-sandbox", "--use-angle=swiftshader",
+            "--enable-unsafe-swiftshader", "--ignore-gpu-blocklist", "--window-size=800,600",
+            f"--user-data-dir={tmp_path / 'profile'}", f"--virtual-time-budget={budget_ms}",
+            f"--screenshot={out}", url,
+        ]  # fmt: skip
+        subprocess.run(cmd, capture_output=True, timeout=240, check=True)  # s: a loaded machine
+        if rendered is None or rendered(out):
+            break
     return out
+
+
+def _has_robot(png) -> bool:
+    return robot_pixels(png, SCENE) > 500
 
 
 def red_pixels(png, region=None) -> int:
@@ -78,7 +92,7 @@ def test_the_page_shows_the_robot_and_the_contact_arrow(tmp_path):
         view(est, None)  # as the loop publishes: the view thread draws it
         wait_for_update(view, 1)
         time.sleep(0.3)
-        shot = screenshot(view.url, tmp_path / "robot.png", tmp_path)
+        shot = screenshot(view.url, tmp_path / "robot.png", tmp_path, _has_robot)
         # a contact force of 0.5 N pressing the tube near 2/3 of its length, in -x
         s_lo, s_hi = 0.6 * robot.length, 0.7 * robot.length
         touched = dataclasses.replace(est, contact_force=np.array([-0.5, 0.0, 0.0]),
@@ -87,7 +101,8 @@ def test_the_page_shows_the_robot_and_the_contact_arrow(tmp_path):
         wait_for_update(view, 2)
         assert view.contact_arrow.visible and view.contact_band.visible
         time.sleep(0.3)
-        contact = screenshot(view.url, tmp_path / "contact.png", tmp_path)
+        contact = screenshot(view.url, tmp_path / "contact.png", tmp_path,
+                             lambda png: red_pixels(png, scene) > red_pixels(shot, scene) + 200)
         view.show(est)  # no contact: arrow and band hidden again
         assert not view.contact_arrow.visible and not view.contact_band.visible
         view.backbone.visible = False  # the same page without the robot
@@ -173,7 +188,7 @@ def test_the_tip_frame_sits_on_the_tip_and_nan_or_invalid_estimates_show_as_such
         tip_scene = np.asarray(view.tip.position)
         drawn_tip = view.backbone.points.reshape(-1, 3)[-1]
         time.sleep(0.3)
-        valid = screenshot(view.url, tmp_path / "valid.png", tmp_path)
+        valid = screenshot(view.url, tmp_path / "valid.png", tmp_path, _has_robot)
         nan = dataclasses.replace(est, valid=False, reason="stale",
                                   T_base_tip=np.full((4, 4), np.nan))  # fmt: skip
         view(nan, None)

@@ -51,11 +51,11 @@ def test_demo_compiles_each_kernel_once(tmp_path):
     # omitted default, a read-only array were each one)
     twice = {k: v for k, v in compiled.items() if len(v) > 1}
     assert not twice, twice
-    # the kernels the demo's solves compile, numba's own helpers aside: 32 (the entry point,
-    # the shared _solve_range, solve_one and the physics below; one more is a new compiled
-    # function on the demo's path: inline thin ones, see docs/speed.md)
+    # the kernels the demo's solves compile, numba's own helpers aside: 33 (the entry point,
+    # the shared _solve_range, solve_one, the outputs and the physics below; one more is a new
+    # compiled function on the demo's path: inline thin ones, see docs/speed.md)
     own = [k for k in compiled if k.startswith("ccrobot.")]
-    assert len(own) <= 32, sorted(own)
+    assert len(own) <= 33, sorted(own)
     # solving only: the evaluation entry point and the inlined slicing helpers never compile
     for name in (
         "evaluate_serial",
@@ -73,5 +73,7 @@ def test_demo_compiles_each_kernel_once(tmp_path):
             else "ccrobot.statics._kernel.evaluate_one"
         )
         assert key in sigs and not sigs[key], key
-    # the outputs are inlined into solve_one (one level less of re-optimised machine code)
-    assert not sigs["ccrobot.statics._outputs.outputs"]
+    # the outputs are compiled on their own, once: inlining them into solve_one changed how
+    # LLVM contracts the fixed point's arithmetic (the converged set of the working-range
+    # batch and identification's start at a bound moved with it) for ~0.7 s of compile time
+    assert len(sigs["ccrobot.statics._outputs.outputs"]) == 1

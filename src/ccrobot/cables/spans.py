@@ -16,7 +16,7 @@ import numpy as np
 from numba import njit
 
 # the core kernel's floating-point flags (see ccrobot.statics._kernel)
-_FAST = {"nsz", "arcp", "contract"}
+_FAST = {"nsz"}
 
 # Cephes atan rational (S. L. Moshier, atan.c): atan(t) = t + t z P(z) / Q(z), z = t^2, peak
 # relative error 1.8e-16 on 0 <= t <= 0.66 (Q monic, its leading 1 left out).

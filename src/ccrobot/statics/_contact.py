@@ -26,7 +26,7 @@ from ccrobot.beams.moment import mean_bending_moment
 from ccrobot.beams.tbcm import VARIANT_BCM, VARIANT_EB, beam_coefficients, beam_response
 from ccrobot.cables import spans_with_memory
 
-_FAST = {"nsz", "arcp", "contract"}
+_FAST = {"nsz"}
 _HALF_PI = 0.5 * math.pi
 #: A state whose rim gap is below this fraction of the straight notch gap counts as (nearly)
 #: closed: a buckling open response is then solved with the rims.

@@ -91,7 +91,7 @@ from ccrobot.statics.status import (
 # tests rely on them). No reassociation: with it LLVM reordered sums by the context a function
 # was compiled in, and the results depended on which kernels numba took from its cache
 # (docs/speed.md, "Floating-point flags"; tests/statics/test_deterministic_kernel.py).
-_FAST = {"nsz", "arcp", "contract"}
+_FAST = {"nsz"}
 
 # map return codes
 _MAP_OK = 0

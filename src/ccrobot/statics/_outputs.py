@@ -14,7 +14,7 @@ from ccrobot.numerics import add_point_force, wrench_at_frame
 from ccrobot.statics._contact import rim_gap
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def outputs(x, loads_in, model, work, out):
     """Every output of one load case at state ``x`` from the map quantities in ``work``."""
     tensions = loads_in.tensions
