@@ -38,12 +38,14 @@ lint: $(VENV)/.installed-dev
 # TEST_WORKERS: pytest-xdist workers, one per core of the 2-core machine (0: one process);
 # --dist loadgroup with the groups of tests/conftest.py: each file's tests (and module
 # fixtures) in one worker, the rod baseline's tests and the sensing files each in one worker
-# (compiled and simulated once), queued slowest first (--no-loadscope-reorder keeps that order).
+# (compiled and simulated once), queued slowest first (--no-loadscope-reorder keeps that order);
+# then the CPU- and real-time budgets (marker timing) alone, in one process.
 TEST_WORKERS ?= 2
 test: $(VENV)/.installed-dev
 	$(BIN)/ruff check src tests
 	$(BIN)/lint-imports --no-cache
-	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadgroup --no-loadscope-reorder
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadgroup --no-loadscope-reorder -m "not timing"
+	$(BIN)/python -m pytest -q -p no:xdist -m timing
 
 # The mutation check (tools/mutants.py, list in tools/mutants.toml): each planted physics bug in
 # a scratch copy with a fresh numba cache, its relevant tests run against it, two at a time;

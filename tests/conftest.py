@@ -87,6 +87,17 @@ def _xdist_group(nodeid: str) -> tuple[str, int]:
     return path, len(_QUEUE) + 1
 
 
+# budgets in CPU or real time that the other xdist worker distorts on a 2-vCPU machine (each
+# worker slows the other's CPU time): marked ``timing``, which `make test` runs alone after the
+# parallel run (the budgets themselves are unchanged)
+_TIMING = (
+    "interop/test_export_speed.py",
+    "interop/test_foxglove.py::test_publish_cost_p99_within_budget",
+    "runtime/test_contact_adapter.py::test_the_real_time_loop_runs_the_real_contact_estimator_in_a_process",
+    "cli/test_bench.py::test_bench_speed_quick_runs",
+)
+
+
 def pytest_collection_modifyitems(config, items):
     root = config.rootpath / "tests"
     keyed = []
@@ -96,7 +107,10 @@ def pytest_collection_modifyitems(config, items):
         except ValueError:  # a test outside tests/ (named on the command line)
             rel = item.nodeid
         test = item.nodeid.partition("::")[2]
+        if f"{rel}::{test}".startswith(_TIMING):
+            item.add_marker(pytest.mark.timing)
         group, rank = _xdist_group(f"{rel}::{test}" if test else rel)
-        item.add_marker(pytest.mark.xdist_group(group))
+        if config.pluginmanager.hasplugin("xdist"):
+            item.add_marker(pytest.mark.xdist_group(group))
         keyed.append((rank, index, item))
     items[:] = [item for _, _, item in sorted(keyed, key=lambda t: t[:2])]

@@ -339,11 +339,12 @@ def test_the_real_time_loop_runs_the_real_contact_estimator_in_a_process(tmp_pat
     lenient = WatchdogConfig(max_consecutive_misses=100_000, max_iteration_s=1.0)  # loaded CI
     log = tmp_path / "rt.h5"
     stats = run_session(RunOptions(backend="sim", protocol="contact", realtime=True,
-                                   duration_s=2.5, estimate="contact", log=str(log),
+                                   duration_s=4.0, estimate="contact", log=str(log),
                                    watchdog=lenient))  # fmt: skip
     e = read_log(log)["estimate"]
     assert stats.safe_state_events == [], stats.safe_state_events
-    # results of the child (its rate depends on the machine's load: > 10 in 1.5 s tared)
+    # results of the child (its rate depends on the machine's load: > 10 in 3 s tared; the
+    # child starts and loads its kernels while the loop tares)
     assert e.time.size > 10 and np.all(np.diff(e.time) > 0)
     assert e["valid"][e.time > 1.1].mean() > 0.8  # after the tension tare (0.95 s)
     # counted: the estimates the child made once the tensions were tared (not the frames)
