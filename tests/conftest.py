@@ -95,6 +95,7 @@ _TIMING = (
     "interop/test_foxglove.py::test_publish_cost_p99_within_budget",
     "runtime/test_contact_adapter.py::test_the_real_time_loop_runs_the_real_contact_estimator_in_a_process",
     "cli/test_bench.py::test_bench_speed_quick_runs",
+    "runtime/test_rig_session.py::test_the_rig_files_watchdog_robot_and_calibration_reach_the_loop",
 )
 
 
