@@ -4,17 +4,13 @@ case) differently from a writeable one, which compiled the whole rod kernel a se
 
 from __future__ import annotations
 
-import json
-import os
-import subprocess
-import sys
-
 import numpy as np
 import pytest
 
 import ccrobot
 from ccrobot.baselines._rod_batch import solve_batch
 from ccrobot.baselines.rod import solve_rod
+from fresh_process import compiled_signatures
 
 
 def test_one_case_and_a_batch_share_one_signature():
@@ -40,19 +36,10 @@ def test_one_case_and_a_batch_share_one_signature():
 
 
 COLD = """
-import json, sys
 import ccrobot
-from numba.core.registry import CPUDispatcher
 from ccrobot.baselines.rod import solve_rod
 res = solve_rod(ccrobot.load_robot("single"), {"C1": 20.0})
 assert res.converged and res.closed_notches.any()  # every phase of a case ran
-sigs = {}
-for name, mod in list(sys.modules.items()):
-    if name.startswith("ccrobot"):
-        for key, obj in vars(mod).items():
-            if isinstance(obj, CPUDispatcher) and obj.__module__ == name:
-                sigs[f"{name}.{key}"] = [str(s) for s in obj.signatures]
-print(json.dumps(sigs))
 """
 
 
@@ -61,16 +48,7 @@ def test_a_closing_case_compiles_each_rod_kernel_once(tmp_path):
     # in a fresh process with an empty cache (a warm cache loads only the entry point): the
     # rims flag is a run-time bool, so the shooting tree is compiled once, not once per
     # literal True / False; the phase helpers are inlined into the batch entry point
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
-    out = subprocess.run(
-        [sys.executable, "-c", COLD],
-        env=env,
-        capture_output=True,
-        text=True,
-        check=True,
-        timeout=1800,
-    ).stdout
-    sigs = json.loads(out.splitlines()[-1])
+    sigs = compiled_signatures(COLD, tmp_path, timeout_s=1800)
     for name in (
         "_rod_kernel.iterate",
         "_rod_kernel._newton",

@@ -5,45 +5,24 @@ callees would show no signatures at all)."""
 
 from __future__ import annotations
 
-import json
-import os
-import subprocess
-import sys
-
 import pytest
 
+from fresh_process import compiled_signatures
+
 SCRIPT = """
-import json, sys
 import numpy as np
 import ccrobot
-from numba.core.registry import CPUDispatcher
 robot = ccrobot.load_robot("dual")
 ccrobot.solve(robot, np.zeros(8))
 ccrobot.solve(robot, {"C1": 3.0, "C2": 1.0})
 ccrobot.solve(robot, {"C1": 3.0, "C2": 1.0}, unloading=True)
 ccrobot.Solver(robot).solve(np.full((3, 8), 0.5), parallel=False)
-sigs = {}
-for name, mod in list(sys.modules.items()):
-    if name.startswith("ccrobot"):
-        for key, obj in vars(mod).items():
-            if isinstance(obj, CPUDispatcher) and obj.__module__ == name:
-                sigs[f"{name}.{key}"] = [str(s) for s in obj.signatures]
-print(json.dumps(sigs))
 """
 
 
 @pytest.mark.slow
 def test_demo_compiles_each_kernel_once(tmp_path):
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
-    out = subprocess.run(
-        [sys.executable, "-c", SCRIPT],
-        env=env,
-        capture_output=True,
-        text=True,
-        check=True,
-        timeout=1200,
-    ).stdout
-    sigs = json.loads(out.splitlines()[-1])
+    sigs = compiled_signatures(SCRIPT, tmp_path, timeout_s=1200)
     compiled = {k: v for k, v in sigs.items() if v}
     assert "ccrobot.statics._entry.run_serial" in compiled
     assert "ccrobot.statics._kernel._iteration_map" in compiled  # compiled, not cached
