@@ -24,32 +24,33 @@ ccrobot.Solver(robot).solve(np.full((3, 8), 0.5), parallel=False)
 def test_demo_compiles_each_kernel_once(tmp_path):
     sigs = compiled_signatures(SCRIPT, tmp_path, timeout_s=1200)
     compiled = {k: v for k, v in sigs.items() if v}
-    assert "ccrobot.statics._entry.run_serial" in compiled
+    assert "ccrobot.statics._entry.solve_range" in compiled
     assert "ccrobot.statics._kernel._iteration_map" in compiled  # compiled, not cached
     # a second signature is a second compile of the same code (a literal argument, an
     # omitted default, a read-only array were each one)
     twice = {k: v for k, v in compiled.items() if len(v) > 1}
     assert not twice, twice
-    # the kernels the demo's solves compile, numba's own helpers aside: 33 (the entry point,
-    # the shared _solve_range, solve_one, the outputs and the physics below; one more is a new
-    # compiled function on the demo's path: inline thin ones, see docs/speed.md)
+    # the kernels the demo's solves compile, numba's own helpers aside: 34 (the entry point
+    # solve_range, the three buffer-slicing helpers (one signature each: cheaper than
+    # inlining them at some 35 call sites), the outputs and the physics below; one more is a
+    # new compiled function on the demo's path: inline thin ones, see docs/speed.md)
     own = [k for k in compiled if k.startswith("ccrobot.")]
-    assert len(own) <= 33, sorted(own)
-    # solving only: the evaluation entry point and the inlined slicing helpers never compile
+    assert len(own) <= 34, sorted(own)
+    # solving only: the evaluation entry point and the inlined helpers never compile on their
+    # own (solve_one is inlined into the entry point: one level less of re-optimising the
+    # whole tree below it)
     for name in (
         "evaluate_serial",
         "evaluate_one",
-        "_block",
-        "_fblock",
-        "_iblock",
+        "solve_one",
         "_element_inputs",
         "_element_outputs",
         "model_views",
     ):
         key = (
             f"ccrobot.statics._entry.{name}"
-            if name != "evaluate_one"
-            else "ccrobot.statics._kernel.evaluate_one"
+            if name not in ("evaluate_one", "solve_one")
+            else f"ccrobot.statics._kernel.{name}"
         )
         assert key in sigs and not sigs[key], key
     # the outputs are compiled on their own, once: inlining them into solve_one changed how

@@ -6,17 +6,19 @@ offset comes from the header that :func:`ccrobot.statics._layout.pack_model` wri
 ``imodel`` (one layout definition). Each element's views are then bundled into the kernel's
 named tuples (:mod:`ccrobot.statics._kernel`).
 
-Compile time: the helpers that slice and bundle the buffers are inlined into the entry points
-at numba's IR level (``inline="always"``): they are not compiled (nor their machine code
-optimised) once per call site and block number, as separate functions called with literal
-block numbers would be. Solving and evaluating are separate entry points, so a process that
-only solves never compiles the evaluation path.
+Compile time: numba compiles every function as a module of its own and re-optimises and
+emits the machine code of all its callees again in each caller, so every level of the call
+tree costs about as much as the whole tree below it. Python calls :func:`solve_range`
+directly (no wrapper level above it) and ``solve_one`` is inlined into it at numba's IR
+level; the bundling helpers (:func:`model_views`, the element inputs and outputs) are
+inlined too. Solving and evaluating are separate entry points, so a process that only solves
+never compiles the evaluation path.
 
-A batch is solved by :func:`_solve_range` (a range of elements), the one compiled function
-that both the serial and the parallel entry point call, so the two run the same machine
-code. It builds the model views, the options and every scratch array once for its range
-and reuses them from one element to the next (about 3 us per element saved against
-building them per element).
+A batch is solved by :func:`solve_range` (a range of elements), the one compiled function
+that a serial solve calls from Python (the range ``0 .. B``) and the parallel entry point
+per chunk, so the two run the same machine code. It builds the model views, the options and
+every scratch array once for its range and reuses them from one element to the next (about
+3 us per element saved against building them per element).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from ccrobot.numerics.jit import INNER
 from ccrobot.statics._kernel import (
     Loads,
     Model,
@@ -78,17 +81,23 @@ from ccrobot.statics._layout import (
 from ccrobot.statics.model import N_BEAM_COLUMNS
 
 _INLINE = dict(cache=True, error_model="numpy", inline="always")
+# the slicing helpers (_fblock, _iblock, _block) are compiled once each, every header slot and
+# size a run-time int64 (a literal would compile one specialisation per block number), and
+# LLVM inlines them at each call site; inlined at numba's IR level instead, numba ran its
+# untyped pipeline over them at every one of some 35 call sites (about 1 s of compile)
 
 
-@njit(**_INLINE)
-def _fblock(fmodel, imodel, k, size):
-    o = imodel[H_FLOAT + k]
+@njit(**INNER)
+def _fblock(fmodel, imodel, slot, size):
+    """The model float block whose offset sits at header slot ``slot`` (``H_FLOAT + k``)."""
+    o = imodel[slot]
     return fmodel[o:o + size]
 
 
-@njit(**_INLINE)
-def _iblock(imodel, k, size):
-    o = imodel[H_INT + k]
+@njit(**INNER)
+def _iblock(imodel, slot, size):
+    """The model int block whose offset sits at header slot ``slot`` (``H_INT + k``)."""
+    o = imodel[slot]
     return imodel[o:o + size]
 
 
@@ -100,27 +109,27 @@ def model_views(fmodel, imodel):
     J = imodel[H_J]
     nc = imodel[H_NC]
     return Model(
-        beam=_fblock(fmodel, imodel, 4, N_BEAM_COLUMNS * n).reshape((n, N_BEAM_COLUMNS)),
-        ring_pre=_fblock(fmodel, imodel, 5, 16 * (n + 1)).reshape((n + 1, 4, 4)),
-        node_ring=_iblock(imodel, 0, nc * J).reshape((nc, J)),
-        node_local=_fblock(fmodel, imodel, 6, 3 * nc * J).reshape((nc, J, 3)),
-        n_nodes=_iblock(imodel, 1, nc),
-        cross=_iblock(imodel, 2, nc * n).reshape((nc, n)),
-        material=_fblock(fmodel, imodel, 1, 4),
+        beam=_fblock(fmodel, imodel, H_FLOAT + 4, N_BEAM_COLUMNS * n).reshape((n, N_BEAM_COLUMNS)),
+        ring_pre=_fblock(fmodel, imodel, H_FLOAT + 5, 16 * (n + 1)).reshape((n + 1, 4, 4)),
+        node_ring=_iblock(imodel, H_INT + 0, nc * J).reshape((nc, J)),
+        node_local=_fblock(fmodel, imodel, H_FLOAT + 6, 3 * nc * J).reshape((nc, J, 3)),
+        n_nodes=_iblock(imodel, H_INT + 1, nc),
+        cross=_iblock(imodel, H_INT + 2, nc * n).reshape((nc, n)),
+        material=_fblock(fmodel, imodel, H_FLOAT + 1, np.int64(4)),
         mu=fmodel[imodel[H_FLOAT]],
-        T_base_sensor=_fblock(fmodel, imodel, 2, 16).reshape((4, 4)),
-        straight_lengths=_fblock(fmodel, imodel, 3, nc),
-        entry_directions=_fblock(fmodel, imodel, 7, 3 * nc).reshape((nc, 3)),
-        ft_mode=_fblock(fmodel, imodel, 8, 1),
+        T_base_sensor=_fblock(fmodel, imodel, H_FLOAT + 2, np.int64(16)).reshape((4, 4)),
+        straight_lengths=_fblock(fmodel, imodel, H_FLOAT + 3, nc),
+        entry_directions=_fblock(fmodel, imodel, H_FLOAT + 7, 3 * nc).reshape((nc, 3)),
+        ft_mode=_fblock(fmodel, imodel, H_FLOAT + 8, np.int64(1)),
     )
 
 
-@njit(**_INLINE)
-def _block(buf, imodel, h, k, B, b):
-    """Element b's slice of per-element block k of a batch buffer whose per-element offsets
-    sit at header slot ``h``."""
-    size = imodel[h + k + 1] - imodel[h + k]
-    o = imodel[h + k] * B + b * size
+@njit(**INNER)
+def _block(buf, imodel, slot, B, b):
+    """Element b's slice of the per-element block of a batch buffer whose offset sits at
+    header slot ``slot`` (``h + k``: block k of the offsets at ``h``)."""
+    size = imodel[slot + 1] - imodel[slot]
+    o = imodel[slot] * B + b * size
     return buf[o:o + size]
 
 
@@ -132,19 +141,19 @@ def _element_inputs(fin, imodel, B, b, ext_ring):
     n_ext = imodel[H_NEXT]
     nc = imodel[H_NC]
     J = imodel[H_J]
-    mode = _block(fin, imodel, H_IN, I_UNLOADING, B, b)[0]
-    er = _block(fin, imodel, H_IN, I_EXT_RING, B, b)
+    mode = _block(fin, imodel, H_IN + I_UNLOADING, B, b)[0]
+    er = _block(fin, imodel, H_IN + I_EXT_RING, B, b)
     for e in range(n_ext):
         ext_ring[e] = int(er[e])
-    loads = Loads(_block(fin, imodel, H_IN, I_TENSIONS, B, b),
+    loads = Loads(_block(fin, imodel, H_IN + I_TENSIONS, B, b),
                   mode == 1.0,
                   ext_ring,
-                  _block(fin, imodel, H_IN, I_EXT_LOCAL, B, b).reshape((n_ext, 3)),
-                  _block(fin, imodel, H_IN, I_EXT_FORCE, B, b).reshape((n_ext, 3)),
-                  _block(fin, imodel, H_IN, I_EXT_XI, B, b),
-                  _block(fin, imodel, H_IN, I_T_PREV, B, b).reshape((nc, J - 1)),
+                  _block(fin, imodel, H_IN + I_EXT_LOCAL, B, b).reshape((n_ext, 3)),
+                  _block(fin, imodel, H_IN + I_EXT_FORCE, B, b).reshape((n_ext, 3)),
+                  _block(fin, imodel, H_IN + I_EXT_XI, B, b),
+                  _block(fin, imodel, H_IN + I_T_PREV, B, b).reshape((nc, J - 1)),
                   mode == 2.0)
-    return loads, _block(fin, imodel, H_IN, I_X0, B, b).reshape((n, 3))
+    return loads, _block(fin, imodel, H_IN + I_X0, B, b).reshape((n, 3))
 
 
 @njit(**_INLINE)
@@ -168,24 +177,24 @@ def _element_outputs(fout, imodel, full, B, b, heavy):
     nc = imodel[H_NC]
     h = H_OUT_FULL if full else H_OUT_LIGHT
     if full:
-        T_beam_base = _block(fout, imodel, h, O_BEAM_BASE, B, b).reshape((n, 4, 4))
-        T_beam_tip = _block(fout, imodel, h, O_BEAM_TIP, B, b).reshape((n, 4, 4))
-        cable_points = _block(fout, imodel, h, O_CABLE_POINTS, B, b).reshape((nc, J, 3))
-        span_tensions = _block(fout, imodel, h, O_SPAN_TENSIONS, B, b).reshape((nc, J - 1))
+        T_beam_base = _block(fout, imodel, h + O_BEAM_BASE, B, b).reshape((n, 4, 4))
+        T_beam_tip = _block(fout, imodel, h + O_BEAM_TIP, B, b).reshape((n, 4, 4))
+        cable_points = _block(fout, imodel, h + O_CABLE_POINTS, B, b).reshape((nc, J, 3))
+        span_tensions = _block(fout, imodel, h + O_SPAN_TENSIONS, B, b).reshape((nc, J - 1))
     else:
         T_beam_base, T_beam_tip, cable_points, span_tensions = heavy
     out = Outputs(
-        _block(fout, imodel, h, O_STATE, B, b).reshape((n, 3)), T_beam_base, T_beam_tip,
-        _block(fout, imodel, h, O_TIP_POSE, B, b).reshape((4, 4)), cable_points, span_tensions,
-        _block(fout, imodel, h, O_CABLE_LENGTHS, B, b).reshape((nc, 2)),
-        _block(fout, imodel, h, O_BASE_WRENCH, B, b),
-        _block(fout, imodel, h, O_PEAK_STRAIN, B, b),
-        _block(fout, imodel, h, O_BEAM_LOADS, B, b).reshape((n, 3)),
-        _block(fout, imodel, h, O_SENSED_WRENCH, B, b),
-        _block(fout, imodel, h, O_RING_GAP, B, b),
-        _block(fout, imodel, h, O_RIM_FORCE, B, b))
-    return (out, _block(fout, imodel, h, O_RESIDUAL, B, b),
-            _block(fout, imodel, h, O_LOAD_FRACTION, B, b))
+        _block(fout, imodel, h + O_STATE, B, b).reshape((n, 3)), T_beam_base, T_beam_tip,
+        _block(fout, imodel, h + O_TIP_POSE, B, b).reshape((4, 4)), cable_points, span_tensions,
+        _block(fout, imodel, h + O_CABLE_LENGTHS, B, b).reshape((nc, 2)),
+        _block(fout, imodel, h + O_BASE_WRENCH, B, b),
+        _block(fout, imodel, h + O_PEAK_STRAIN, B, b),
+        _block(fout, imodel, h + O_BEAM_LOADS, B, b).reshape((n, 3)),
+        _block(fout, imodel, h + O_SENSED_WRENCH, B, b),
+        _block(fout, imodel, h + O_RING_GAP, B, b),
+        _block(fout, imodel, h + O_RIM_FORCE, B, b))
+    return (out, _block(fout, imodel, h + O_RESIDUAL, B, b),
+            _block(fout, imodel, h + O_LOAD_FRACTION, B, b))
 
 
 @njit(**_INLINE)
@@ -195,9 +204,10 @@ def _options(opts):
 
 
 @njit(cache=True, error_model="numpy")
-def _solve_range(lo, hi, fin, fmodel, imodel, opts, fout, iout):
+def solve_range(lo, hi, fin, fmodel, imodel, opts, fout, iout):
     """Solve elements lo .. hi - 1 of a batch in this thread, with one set of scratch arrays
-    (see the module docstring)."""
+    (see the module docstring). ``lo`` and ``hi`` are int64 (a Python int from Python; never
+    a literal from a compiled caller, which would compile a second specialisation)."""
     B = iout.shape[0]
     model = model_views(fmodel, imodel)
     options = _options(opts)
@@ -218,13 +228,6 @@ def _solve_range(lo, hi, fin, fmodel, imodel, opts, fout, iout):
         iout[b, 1] = it
         residual[0] = res
         fraction[0] = lam
-
-
-@njit(cache=True, error_model="numpy")
-def run_serial(fin, fmodel, imodel, opts, fout, iout):
-    """Solve every element of a batch in this thread."""
-    # int64, not the literal 0: a literal argument would compile _solve_range a second time
-    _solve_range(np.int64(0), np.int64(iout.shape[0]), fin, fmodel, imodel, opts, fout, iout)
 
 
 @njit(cache=True, error_model="numpy")
@@ -249,9 +252,9 @@ def evaluate_serial(fin, fmodel, imodel, opts, fout, iout):
 @njit(cache=True, parallel=True, error_model="numpy")
 def run_parallel(n_chunks, fin, fmodel, imodel, opts, fout, iout):
     """Solve a batch spread over the cores, in ``n_chunks`` contiguous chunks (each chunk
-    :func:`_solve_range`, a compiled function of its own: numba's parfor array analysis
+    :func:`solve_range`, a compiled function of its own: numba's parfor array analysis
     fails on the inlined buffer slicing)."""
     B = iout.shape[0]
     for c in prange(n_chunks):
-        _solve_range(np.int64(c * B // n_chunks), np.int64((c + 1) * B // n_chunks), fin,
+        solve_range(np.int64(c * B // n_chunks), np.int64((c + 1) * B // n_chunks), fin,
                      fmodel, imodel, opts, fout, iout)

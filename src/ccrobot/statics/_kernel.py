@@ -54,6 +54,7 @@ from ccrobot.numerics import (
     next_load_step,
     scale_loads,
 )
+from ccrobot.numerics.jit import INNER
 from ccrobot.statics._contact import (
     RIM_BUCKLED,
     RIM_FAILED,
@@ -118,7 +119,7 @@ Outputs = namedtuple("Outputs", ["state", "T_beam_base", "T_beam_tip", "tip_pose
 Outputs.__doc__ = "Views of one element's output blocks (see ccrobot.statics._layout)."
 
 
-@njit(cache=True, fastmath=_FAST, error_model="numpy")
+@njit(**INNER, fastmath=_FAST)
 def _iteration_map(x, loads_in, model, variant, work):
     """One application of the fixed-point map at state ``x`` (N, 3) under ``loads_in``
     (:class:`Loads`): writes g(x) into ``work.gx`` and every intermediate quantity (frames,
@@ -268,7 +269,7 @@ def _iteration_map(x, loads_in, model, variant, work):
     return code
 
 
-@njit(cache=True, fastmath=_FAST, error_model="numpy")
+@njit(**INNER, fastmath=_FAST)
 def _contacts_about_root(i, loads_in, model, R_B, p_b, q_ext):
     """y moment (bending frame of beam i) about the beam's root point of the contacts that
     lie on beam i itself (their static part is not in the beam's tip cut load)."""
@@ -287,7 +288,7 @@ def _contacts_about_root(i, loads_in, model, R_B, p_b, q_ext):
     return m
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**INNER)
 def _iterate(x, loads_in, model, opts, work, acc):
     """Anderson-accelerated fixed-point iteration from ``x`` (updated in place).
 
@@ -347,7 +348,7 @@ def _iterate(x, loads_in, model, opts, work, acc):
     return MAX_ITERATIONS, opts.max_iter, res
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def solve_one(loads_in, x0, model, opts, out, work, acc, x):
     """Solve one load case and fill its outputs; returns (status, iterations, residual,
     load_fraction). ``work`` (:func:`_work_arrays`), ``acc`` (:func:`_accel_arrays`) and the
@@ -411,7 +412,7 @@ def solve_one(loads_in, x0, model, opts, out, work, acc, x):
     return status, total, res, fraction
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**INNER)
 def evaluate_one(loads_in, x, model, variant, tol, out):
     """Outputs at a given state ``x`` (N, 3) and its fixed-point residual under the full load;
     no iteration. Returns (status, residual): NON_FINITE if the map or residual is not finite,

@@ -11,10 +11,11 @@ from numba import njit
 
 from ccrobot.beams.material import curvature_from_moment
 from ccrobot.numerics import add_point_force, wrench_at_frame
+from ccrobot.numerics.jit import INNER
 from ccrobot.statics._contact import rim_gap
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**INNER)
 def outputs(x, loads_in, model, work, out):
     """Every output of one load case at state ``x`` from the map quantities in ``work``."""
     tensions = loads_in.tensions

@@ -227,7 +227,7 @@ class Solver:
             _entry.run_parallel(min(B, 8 * numba.get_num_threads()), fin, self._fmodel,
                                 self._imodel, self._opts, fout, iout)
         else:
-            _entry.run_serial(fin, self._fmodel, self._imodel, self._opts, fout, iout)
+            _entry.solve_range(0, B, fin, self._fmodel, self._imodel, self._opts, fout, iout)
         return self._result(fout, iout, batch_shape)
 
     def jacobian(self, tensions: Any, *, previous: Any = None, contacts: Any = None,
@@ -310,7 +310,7 @@ class Solver:
         fin = _layout.pack_inputs(B, n, J, t, friction, (ring, local, fext, xi), T_prev, x)
         fout = np.empty(B * self._out_size)
         iout = np.empty((B, 2), dtype=np.int64)
-        _entry.run_serial(fin, self._fmodel, self._imodel, self._opts, fout, iout)
+        _entry.solve_range(0, B, fin, self._fmodel, self._imodel, self._opts, fout, iout)
         return self._result(fout, iout, (B,))
 
     def kernel_call(self, tensions: Any, *, contacts: Contact | Sequence[Contact] | None = None,
@@ -321,8 +321,8 @@ class Solver:
         tb, _, fin = self._inputs(tensions, contacts, tip_force, unloading, x0)
         fout = np.empty(tb.shape[0] * self._out_size)
         iout = np.empty((tb.shape[0], 2), dtype=np.int64)
-        args = (fin, self._fmodel, self._imodel, self._opts, fout, iout)
-        run = _entry.run_serial
+        args = (0, tb.shape[0], fin, self._fmodel, self._imodel, self._opts, fout, iout)
+        run = _entry.solve_range
 
         def call() -> None:
             run(*args)

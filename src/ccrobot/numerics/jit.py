@@ -1,0 +1,13 @@
+"""numba options shared by the package's compiled functions.
+
+``INNER``: a function that only other compiled functions call, never Python. numba compiles,
+with every function, a CPython wrapper (unboxing each argument; for a named tuple of arrays
+it is as large as the function itself) and a C wrapper, and optimises and emits their machine
+code; for an inner function both are dead code. Without them its compile is cheaper and the
+machine code of its body is the same. Calling such a function from Python is not possible
+(numba gives the dispatcher no entry point): call it from a compiled function.
+"""
+
+from __future__ import annotations
+
+INNER = dict(cache=True, error_model="numpy", no_cpython_wrapper=True, no_cfunc_wrapper=True)
