@@ -4,6 +4,8 @@ case) differently from a writeable one, which compiled the whole rod kernel a se
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -36,10 +38,21 @@ def test_one_case_and_a_batch_share_one_signature():
 
 
 COLD = """
+from numba.core import event
+compiled = []
+class Seen(event.Listener):
+    def on_start(self, ev):
+        compiled.append(ev.data["dispatcher"].py_func.__qualname__)
+    def on_end(self, ev):
+        pass
+event.register("numba:compile", Seen())
 import ccrobot
 from ccrobot.baselines.rod import solve_rod
 res = solve_rod(ccrobot.load_robot("single"), {"C1": 20.0})
 assert res.converged and res.closed_notches.any()  # every phase of a case ran
+# no array slice assignment (dst[:] = src) in the rod's tree: with the first one numba
+# compiles its shape-mismatch message, string formatting of about 4 s (numerics.jit.copy_into)
+assert not [q for q in compiled if "raise_with_shape_context" in q], "a slice assignment"
 """
 
 
@@ -59,5 +72,9 @@ def test_a_closing_case_compiles_each_rod_kernel_once(tmp_path):
         assert len(sigs[f"ccrobot.baselines.{name}"]) == 1, name
     for name in ("_solve_path", "solve_element"):
         assert sigs[f"ccrobot.baselines._rod_batch.{name}"] == [], name
-    twice = {k: v for k, v in sigs.items() if len(v) > 1}
+    # copy_into is compiled once per array rank it copies (1-D, 2-D, 3-D): not the same code
+    copies = sigs["ccrobot.numerics.jit.copy_into"]
+    ranks = [re.findall(r"Array\(\w+, (\d+)", s)[0] for s in copies]
+    assert len(set(ranks)) == len(ranks), copies
+    twice = {k: v for k, v in sigs.items() if len(v) > 1 and k != "ccrobot.numerics.jit.copy_into"}
     assert not twice, twice

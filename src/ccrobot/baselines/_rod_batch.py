@@ -10,6 +10,7 @@ import numpy as np
 from numba import njit
 
 from ccrobot.numerics import CONTINUATION_FIRST_STEP, next_load_step, scale_loads
+from ccrobot.numerics.jit import copy_into
 from ccrobot.statics.status import CONVERGED, NO_EQUILIBRIUM_ON_LOAD_PATH
 
 from ._rod_kernel import iterate
@@ -62,8 +63,8 @@ def _solve_path(
     for _ in range(ROD_MAX_ATTEMPTS):
         lam_try = min(1.0, lam + step)
         scale_loads(lam_try, tensions, ext_force, t_s, f_s)
-        R_ring[:] = R_ok
-        p_ring[:] = p_ok
+        copy_into(R_ring, R_ok)
+        copy_into(p_ring, p_ok)
         status, it, res = iterate(
             t_s,
             friction,
@@ -85,8 +86,8 @@ def _solve_path(
             R_ok = R_ring.copy()
             p_ok = p_ring.copy()
             if not rims and np.all(rim[:, 1] >= 0.0):
-                keep[0][:] = R_ring
-                keep[1][:] = p_ring
+                copy_into(keep[0], R_ring)
+                copy_into(keep[1], p_ring)
                 keep[2][0] = lam_try
         else:
             cuts += 1
@@ -171,8 +172,8 @@ def solve_element(tensions, friction, ext, rod, routing, opts, continuation, sha
             total += steps
             if status == CONVERGED:
                 return status, total, res, 1.0
-        R_ring[:] = keep[0]
-        p_ring[:] = keep[1]
+        copy_into(R_ring, keep[0])
+        copy_into(p_ring, keep[1])
     return status, total, res, lam
 
 

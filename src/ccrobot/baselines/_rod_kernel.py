@@ -38,6 +38,7 @@ import numpy as np
 from numba import njit
 
 from ccrobot.numerics import anderson_step, solve_linear_in_place
+from ccrobot.numerics.jit import INNER, copy_into
 from ccrobot.statics.status import (
     CONVERGED,
     DIVERGED,
@@ -86,7 +87,7 @@ __all__ = [
 ]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**INNER)
 def _equilibrium_guess(
     R_ring, p_ring, beamp, ring_pre, FL, ML, ext_ring, ext_local, ext_force, sc, x
 ):
@@ -134,7 +135,7 @@ def _equilibrium_guess(
         x[3 + c] = M[c] / sc[1]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**INNER)
 def _lu_solve(J, r, dx, A):
     """dx = -J^-1 r (6 x 6, partial pivoting); False if singular."""
     n = r.shape[0]
@@ -145,7 +146,7 @@ def _lu_solve(J, r, dx, A):
     return solve_linear_in_place(A, dx, n)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**INNER)
 def _maxabs(v):
     s = 0.0
     for c in range(v.shape[0]):
@@ -157,7 +158,7 @@ def _maxabs(v):
     return s
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**INNER)
 def _shape_change(R_a, p_a, R_b, p_b, length_scale):
     d = 0.0
     for k in range(R_a.shape[0]):
@@ -168,13 +169,13 @@ def _shape_change(R_a, p_a, R_b, p_b, length_scale):
     return d
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**INNER)
 def _fd_jacobian(x, r0, rod, FL, ML, ext, cab, scratch, rk, nw, jac_state):
     """Forward-difference Jacobian of the tip wrench at ``x`` (6 shooting passes) into J."""
     R_s, p_s, km_s, nm_s, rim_s = scratch
     rt, xt, J = nw[1], nw[2], nw[4]
     for c in range(6):
-        xt[:] = x
+        copy_into(xt, x)
         h = 1e-7 * max(1.0, abs(x[c]))
         xt[c] += h
         shoot(xt, rod, FL, ML, ext, cab, R_s, p_s, km_s, nm_s, rim_s, rk, rt)
@@ -185,7 +186,7 @@ def _fd_jacobian(x, r0, rod, FL, ML, ext, cab, scratch, rk, nw, jac_state):
     jac_state[2] += 6
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**INNER)
 def _newton(x, rod, FL, ML, ext, cab, trial, scratch, rk, nw, tol, max_steps, jac_state):
     """Quasi-Newton shooting on the 6 base unknowns with the ring loads (FL, ML) held in the
     ring frames. The Jacobian J is reused across steps, outer iterations and load steps and
@@ -252,18 +253,18 @@ def _newton(x, rod, FL, ML, ext, cab, trial, scratch, rk, nw, tol, max_steps, ja
                     v -= J[a, c] * t * dx[c]
                 for c in range(6):
                     J[a, c] += v * t * dx[c] / ss
-        x[:] = xt
-        r0[:] = rt
+        copy_into(x, xt)
+        copy_into(r0, rt)
         wrench = wt
-        R_t[:] = R_s
-        p_t[:] = p_s
-        kmax[:] = km_s
-        nm_tip[:] = nm_s
-        rim_t[:] = rim_s
+        copy_into(R_t, R_s)
+        copy_into(p_t, p_s)
+        copy_into(kmax, km_s)
+        copy_into(nm_tip, nm_s)
+        copy_into(rim_t, rim_s)
     return steps, wrench, wrench < tol
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**INNER)
 def iterate(tensions, friction, ext, rod, routing, opts, shape, cable, jac, rims):
     """Outer fixed point on the held cable quantities, Anderson-accelerated as in the core,
     around an inner Newton shooting solve.
@@ -341,7 +342,7 @@ def iterate(tensions, friction, ext, rod, routing, opts, shape, cable, jac, rims
     ML[:] = 0.0
     held_from_shape(R_ring, node_ring, n_nodes, u_span, T_span, w)
     held_rim_points(R_ring, p_ring, rod, rim_q)
-    T_fro[:] = T_span
+    copy_into(T_fro, T_span)
     best = np.inf
     res = np.inf
     total = 0
@@ -389,7 +390,7 @@ def iterate(tensions, friction, ext, rod, routing, opts, shape, cable, jac, rims
                     for c in range(3):
                         dq = max(dq, abs(rim_q_new[i, si, c] - rim_q[i, si, c]))
         dq *= sc[0] / sc[1]
-        rim_q[:] = rim_q_new
+        copy_into(rim_q, rim_q_new)
         res = max(d, wrench, dq)
         if res < tol:
             return (RIM_CONTACT_FAILED if failed else CONVERGED), total, res
@@ -407,7 +408,7 @@ def iterate(tensions, friction, ext, rod, routing, opts, shape, cable, jac, rims
                 lf, gf, F_hist, G_hist, f_prev, g_prev, n_hist, head, mm, l_next, Aa, rhs
             )
         else:
-            l_next[:] = gf
+            copy_into(l_next, gf)
         best = min(best, res)
         inner_tol = 0.01 * max(d, dq)
         for v in range(nv):
