@@ -53,7 +53,6 @@ def test_demo_compiles_each_kernel_once(tmp_path):
             else f"ccrobot.statics._kernel.{name}"
         )
         assert key in sigs and not sigs[key], key
-    # the outputs are compiled on their own, once: inlining them into solve_one changed how
-    # LLVM contracts the fixed point's arithmetic (the converged set of the working-range
-    # batch and identification's start at a bound moved with it) for ~0.7 s of compile time
+    # the outputs are compiled on their own, once: inlined into the entry point they made its
+    # compile dearer than the two apart (docs/speed.md, "Cold start")
     assert len(sigs["ccrobot.statics._outputs.outputs"]) == 1

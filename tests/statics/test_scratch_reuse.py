@@ -1,5 +1,5 @@
 """The batch kernel reuses its scratch arrays from one load case to the next
-(``statics._entry._solve_range``): a case's result must not depend on the cases solved before
+(``statics._entry.solve_range``): a case's result must not depend on the cases solved before
 it in the same call. Superelastic ``dual`` beyond the onset, where the material law's Newton
 iteration is warm-started from the last map's curvature (kept in the scratch): a warm start
 carried over from the previous case would change the last bits."""
