@@ -78,7 +78,10 @@ def test_edit_of_a_callee_is_seen_and_an_unrelated_edit_recompiles_nothing(tmp_p
 
 
 def _kernel_modules(root):
-    return sorted(p for p in root.rglob("*.py") if "cache=True" in p.read_text())
+    # cached kernels: njit(cache=True) or numerics.jit.inner (which caches)
+    return sorted(
+        p for p in root.rglob("*.py") if "cache=True" in (t := p.read_text()) or "@inner" in t
+    )
 
 
 def test_real_kernels_keys_follow_their_dependencies_only(tmp_path):

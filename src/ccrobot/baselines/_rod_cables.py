@@ -4,13 +4,11 @@ summed per ring, and the held outgoing span forces of the outer fixed point."""
 
 from __future__ import annotations
 
-from numba import njit
-
 from ccrobot.cables import cable_spans, spans_with_memory
-from ccrobot.numerics.jit import INNER
+from ccrobot.numerics.jit import inner
 
 
-@njit(**INNER)
+@inner
 def cable_loads(R_ring, p_ring, routing, tensions, friction, cable, FL, ML):
     """Cable nodes, spans and capstan tensions at the shape (R_ring, p_ring), and the resulting
     node forces T_j u_j - T_{j-1} u_{j-1} summed per ring in the ring frame (FL) with their
@@ -89,7 +87,7 @@ def cable_loads(R_ring, p_ring, routing, tensions, friction, cable, FL, ML):
             ML[k, 2] += q0 * fl1 - q1 * fl0
 
 
-@njit(**INNER)
+@inner
 def held_from_shape(R_ring, node_ring, n_nodes, u_span, T_span, w):
     """w[a, j] = T_j u_j in the frame of node j's ring (the held outgoing span forces)."""
     for a in range(node_ring.shape[0]):

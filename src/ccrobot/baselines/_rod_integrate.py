@@ -11,10 +11,8 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
 from ccrobot.beams.material import curvature_from_moment
-from ccrobot.numerics.jit import INNER
+from ccrobot.numerics.jit import inner
 
 # columns of the rod beam table: alpha [rad], effective length h + 2 dL [m], dL [m], w, b [m],
 # EA, kGA [N], EI_in, EI_out, GJ [N m^2], RK4 steps, rim radius [m], straight notch gap [m]
@@ -36,7 +34,7 @@ from ccrobot.numerics.jit import INNER
 N_RB = 13
 
 
-@njit(**INNER, fastmath={"contract", "nsz"})
+@inner(fastmath={"contract", "nsz"})
 def _deriv(y, n0, n1, n2, bp, mat, kirchhoff, dy):
     """dy/ds of the flat state y = [p (3), R row-major (9), m (3)]; returns the in-plane
     curvature kappa_in [1/m]."""
@@ -81,7 +79,7 @@ def _deriv(y, n0, n1, n2, bp, mat, kirchhoff, dy):
     return uy
 
 
-@njit(**INNER)
+@inner
 def orthonormalize(y):
     """Gram-Schmidt on the columns of R (in y[3:12]), keeping the axis d3 exact."""
     a0, a1, a2 = y[5], y[8], y[11]
@@ -105,7 +103,7 @@ def orthonormalize(y):
     y[10] = a0 * b1 - a1 * b0
 
 
-@njit(**INNER, fastmath={"contract", "nsz"})
+@inner(fastmath={"contract", "nsz"})
 def integrate_beam(y, n0, n1, n2, bp, mat, kirchhoff, k1, k2, k3, k4, yt):
     """Integrate one beam of length bp[RB_H] in bp[RB_STEPS] RK4 steps (y updated in place);
     returns the largest |kappa_in| seen at the stage points [1/m]."""
@@ -116,7 +114,7 @@ def integrate_beam(y, n0, n1, n2, bp, mat, kirchhoff, k1, k2, k3, k4, yt):
     return kmax
 
 
-@njit(**INNER, fastmath={"contract", "nsz"})
+@inner(fastmath={"contract", "nsz"})
 def integrate_span(y, n0, n1, n2, bp, mat, kirchhoff, k1, k2, k3, k4, yt, length, steps):
     """Integrate ``length`` [m] of a beam in ``steps`` RK4 steps (y updated in place);
     returns the largest |kappa_in| seen at the stage points [1/m]."""
@@ -139,7 +137,7 @@ def integrate_span(y, n0, n1, n2, bp, mat, kirchhoff, k1, k2, k3, k4, yt, length
     return kmax
 
 
-@njit(**INNER)
+@inner
 def integrate_notch(y, n0, n1, n2, i, bp, mat, kirchhoff, ext, rk):
     """Integrate beam ``i`` from its base state ``y`` (updated in place to its end) under the
     internal force (n0, n1, n2) [N], applying the external loads that lie on the beam
@@ -201,7 +199,7 @@ def integrate_notch(y, n0, n1, n2, i, bp, mat, kirchhoff, ext, rk):
     return km, n0, n1, n2
 
 
-@njit(**INNER)
+@inner
 def ring_from_end(y, bp, R_k, p_k):
     """Frame of the distal ring (R_k (3, 3), origin p_k (3,): its proximal face centre, base
     frame) from the state ``y`` at the end of a beam: the rod frame rotated back by the beam's

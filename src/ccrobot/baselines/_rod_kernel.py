@@ -35,10 +35,9 @@ import math
 from collections import namedtuple
 
 import numpy as np
-from numba import njit
 
 from ccrobot.numerics import anderson_step, solve_linear_in_place
-from ccrobot.numerics.jit import INNER, copy_into
+from ccrobot.numerics.jit import copy_into, inner
 from ccrobot.statics.status import (
     CONVERGED,
     DIVERGED,
@@ -87,7 +86,7 @@ __all__ = [
 ]
 
 
-@njit(**INNER)
+@inner
 def _equilibrium_guess(
     R_ring, p_ring, beamp, ring_pre, FL, ML, ext_ring, ext_local, ext_force, sc, x
 ):
@@ -135,7 +134,7 @@ def _equilibrium_guess(
         x[3 + c] = M[c] / sc[1]
 
 
-@njit(**INNER)
+@inner
 def _lu_solve(J, r, dx, A):
     """dx = -J^-1 r (6 x 6, partial pivoting); False if singular."""
     n = r.shape[0]
@@ -146,7 +145,7 @@ def _lu_solve(J, r, dx, A):
     return solve_linear_in_place(A, dx, n)
 
 
-@njit(**INNER)
+@inner
 def _maxabs(v):
     s = 0.0
     for c in range(v.shape[0]):
@@ -158,7 +157,7 @@ def _maxabs(v):
     return s
 
 
-@njit(**INNER)
+@inner
 def _shape_change(R_a, p_a, R_b, p_b, length_scale):
     d = 0.0
     for k in range(R_a.shape[0]):
@@ -169,7 +168,7 @@ def _shape_change(R_a, p_a, R_b, p_b, length_scale):
     return d
 
 
-@njit(**INNER)
+@inner
 def _fd_jacobian(x, r0, rod, FL, ML, ext, cab, scratch, rk, nw, jac_state):
     """Forward-difference Jacobian of the tip wrench at ``x`` (6 shooting passes) into J."""
     R_s, p_s, km_s, nm_s, rim_s = scratch
@@ -186,7 +185,7 @@ def _fd_jacobian(x, r0, rod, FL, ML, ext, cab, scratch, rk, nw, jac_state):
     jac_state[2] += 6
 
 
-@njit(**INNER)
+@inner
 def _newton(x, rod, FL, ML, ext, cab, trial, scratch, rk, nw, tol, max_steps, jac_state):
     """Quasi-Newton shooting on the 6 base unknowns with the ring loads (FL, ML) held in the
     ring frames. The Jacobian J is reused across steps, outer iterations and load steps and
@@ -264,7 +263,7 @@ def _newton(x, rod, FL, ML, ext, cab, trial, scratch, rk, nw, tol, max_steps, ja
     return steps, wrench, wrench < tol
 
 
-@njit(**INNER)
+@inner
 def iterate(tensions, friction, ext, rod, routing, opts, shape, cable, jac, rims):
     """Outer fixed point on the held cable quantities, Anderson-accelerated as in the core,
     around an inner Newton shooting solve.

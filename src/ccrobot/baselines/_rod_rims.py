@@ -33,9 +33,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
-from ccrobot.numerics.jit import INNER
+from ccrobot.numerics.jit import inner
 
 from ._rod_integrate import RB_DL, RB_EI_IN, RB_GAP, RB_H, RB_RIM, integrate_notch
 
@@ -47,7 +45,7 @@ RIM_BRACKET_TOL = 1e-13
 RIM_FORCE_BOUND = 100.0
 
 
-@njit(**INNER)
+@inner
 def rim_gaps(y0, y, bp):
     """(gap on side +1, gap on side -1) [m] of a notch beam whose base state is ``y0`` and end
     state ``y`` (flat rod states, base frame; see the module docstring)."""
@@ -64,7 +62,7 @@ def rim_gaps(y0, y, bp):
     return base + c, base - c
 
 
-@njit(**INNER)
+@inner
 def rim_points(y0, y, bp, q):
     """Rim points of the distal ring (q (2, 3): sides +1, -1) in the proximal face's bending
     frame, relative to the proximal face centre [m]."""
@@ -79,7 +77,7 @@ def rim_points(y0, y, bp, q):
             q[si, a] = y0[3 + a] * Q0 + y0[6 + a] * Q1 + y0[9 + a] * Q2
 
 
-@njit(**INNER)
+@inner
 def _notch_with_force(N, y, y0, n0, n1, n2, Q, i, bp, mat, kirchhoff, ext, rk):
     """Integrate beam i from its base state y0 (total cut wrench: force (n0, n1, n2), moment
     in y0) with the rim force N at the base-frame point Q; returns (kappa peak, n at the end
@@ -100,7 +98,7 @@ def _notch_with_force(N, y, y0, n0, n1, n2, Q, i, bp, mat, kirchhoff, ext, rk):
     return km, m0, m1, m2, gp, gm
 
 
-@njit(**INNER)
+@inner
 def notch_with_rims(y, n0, n1, n2, i, bp, mat, kirchhoff, ext, rk, rim_q, Q, rims):
     """Integrate notch beam i from its base state ``y`` (updated in place to its end) under the
     total cut force (n0, n1, n2) [N] and moment (in y), with its rims as a unilateral contact
@@ -190,7 +188,7 @@ def notch_with_rims(y, n0, n1, n2, i, bp, mat, kirchhoff, ext, rk, rim_q, Q, rim
     return _without_rims(y, y0, n0, n1, n2, i, bp, mat, kirchhoff, ext, rk)
 
 
-@njit(**INNER)
+@inner
 def _without_rims(y, y0, n0, n1, n2, i, bp, mat, kirchhoff, ext, rk):
     """The notch integrated without a rim force, flagged failed (see :func:`notch_with_rims`)."""
     for c in range(15):

@@ -16,7 +16,7 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-from ccrobot.numerics.jit import INNER
+from ccrobot.numerics.jit import inner
 
 from ._rod_integrate import (
     N_RB,
@@ -64,7 +64,7 @@ __all__ = [
 ]
 
 
-@njit(**INNER)
+@njit(cache=True, error_model="numpy")
 def shoot(x, rod, FL, ML, ext, cab, R_ring, p_ring, kmax, nm_tip, rim, rk, res):
     """Integrate the rod from the base of beam 1 with base unknowns ``x`` (scaled: n0 / sc[0],
     m0 / sc[1]); writes the ring frames, per-beam peak in-plane curvature and tip loads;
@@ -311,7 +311,7 @@ def shoot(x, rod, FL, ML, ext, cab, R_ring, p_ring, kmax, nm_tip, rim, rk, res):
     res[5] = m2 / sc[1]
 
 
-@njit(**INNER)
+@inner
 def held_rim_points(R_ring, p_ring, rod, rim_q):
     """The rim points of every notch (rim_q (N, 2, 3): sides +1, -1, proximal face bending
     frame, from the face centre [m]) at the shape (R_ring, p_ring), the held contact points of

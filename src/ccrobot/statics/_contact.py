@@ -19,13 +19,11 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
 from ccrobot.beams.material import secant_stiffness
 from ccrobot.beams.moment import mean_bending_moment
 from ccrobot.beams.tbcm import VARIANT_BCM, VARIANT_EB, beam_coefficients, beam_response
 from ccrobot.cables import spans_with_memory
-from ccrobot.numerics.jit import INNER
+from ccrobot.numerics.jit import inner
 
 _FAST = {"nsz"}
 _HALF_PI = 0.5 * math.pi
@@ -39,7 +37,7 @@ RIM_BUCKLED = 1
 RIM_FAILED = 2
 
 
-@njit(**INNER, fastmath=_FAST)
+@inner(fastmath=_FAST)
 def _section(xi, r_t, z_t, th_t, dL):
     """(r, z, theta) of the beam's centreline at fraction xi, in its bending frame: a cubic
     Hermite curve from the proximal ring's end face (0, dL, 0) to the distal ring's start face
@@ -54,7 +52,7 @@ def _section(xi, r_t, z_t, th_t, dL):
     return r, z, th
 
 
-@njit(**INNER, fastmath=_FAST)
+@inner(fastmath=_FAST)
 def external_points(x, loads_in, model, R_ring, p_ring, R_B, p_b, q_ext, c_ext):
     """q_ext (E, 3): the point of each external load slot in the base frame at state ``x``;
     c_ext (E, 3): the centreline point of its section (a contact on a beam) or q itself."""
@@ -88,7 +86,7 @@ def external_points(x, loads_in, model, R_ring, p_ring, R_B, p_b, q_ext, c_ext):
                 c_ext[e, c] = q
 
 
-@njit(**INNER, fastmath=_FAST)
+@inner(fastmath=_FAST)
 def beam_contact_load(i, e, loads_in, model, variant, R_B, P_tip, q_ext, c_ext):
     """(dFr, dFz, dM): what the force of slot e at fraction xi of beam i adds to the beam's
     tip load, in its bending frame (docs/model.md section 3).
@@ -139,7 +137,7 @@ def beam_contact_load(i, e, loads_in, model, variant, R_B, P_tip, q_ext, c_ext):
     return Fr_eq, xi * Fz, M_eq + w * (Mtip - M_lin)
 
 
-@njit(**INNER, fastmath=_FAST)
+@inner(fastmath=_FAST)
 def _response(Fr, Fz, Mb, state, N, side, bm, material, variant):
     """Beam response to tip loads plus a rim force N at rim ``side`` (+1 / -1 in the bending
     frame's x): (y, theta, x, ok, EI, gap) with gap the rim gap on that side [m]. ``state``
@@ -167,7 +165,7 @@ def _response(Fr, Fz, Mb, state, N, side, bm, material, variant):
     return y, th, xa, True, EI, rim_gap(h * (1.0 + xa), th, side, bm)
 
 
-@njit(**INNER, fastmath=_FAST)
+@inner(fastmath=_FAST)
 def rim_gap(z, th, side, bm):
     """Axial gap [m] between the rims of the rings at the two ends of a beam with tip height z
     and rotation th, on rim ``side`` (+1: the bending frame's +x, closing for th > 0)."""
@@ -175,7 +173,7 @@ def rim_gap(z, th, side, bm):
     return z - side * bm[8] * math.sin(th) - dL * math.cos(th) - dL - (bm[1] - 2.0 * dL) + bm[9]
 
 
-@njit(**INNER, fastmath=_FAST)
+@inner(fastmath=_FAST)
 def beam_with_rims(Fr, Fz, Mb, state, bm, material, variant):
     """Beam response with the rims of its notch as a unilateral contact.
 
@@ -220,7 +218,7 @@ def beam_with_rims(Fr, Fz, Mb, state, bm, material, variant):
     return _rim_force(Fr, Fz, Mb, state, side, g0, EI, bm, material, variant)
 
 
-@njit(**INNER, fastmath=_FAST)
+@inner(fastmath=_FAST)
 def _rim_force(Fr, Fz, Mb, state, side, g0, EI, bm, material, variant):
     """The rim force N >= 0 on rim ``side`` that holds the gap at 0, from the gap g0 < 0 at
     N = 0 and the secant stiffness EI there; returns beam_with_rims' tuple."""
@@ -277,7 +275,7 @@ def _rim_force(Fr, Fz, Mb, state, side, g0, EI, bm, material, variant):
     return y, th, xa, EI, n, RIM_FAILED
 
 
-@njit(**INNER)
+@inner
 def memory_tensions(tensions, T_prev, n_nodes, S_span, mu, dphi, T_span):
     """Span tensions of every cable under friction with memory (into ``T_span``), from the
     accumulated deflections ``S_span``; returns the number of spans that slipped."""

@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from ccrobot.numerics.jit import INNER
+from ccrobot.numerics.jit import inner
 from ccrobot.statics._kernel import (
     Loads,
     Model,
@@ -87,14 +87,14 @@ _INLINE = dict(cache=True, error_model="numpy", inline="always")
 # untyped pipeline over them at every one of some 35 call sites (about 1 s of compile)
 
 
-@njit(**INNER)
+@inner
 def _fblock(fmodel, imodel, slot, size):
     """The model float block whose offset sits at header slot ``slot`` (``H_FLOAT + k``)."""
     o = imodel[slot]
     return fmodel[o:o + size]
 
 
-@njit(**INNER)
+@inner
 def _iblock(imodel, slot, size):
     """The model int block whose offset sits at header slot ``slot`` (``H_INT + k``)."""
     o = imodel[slot]
@@ -124,7 +124,7 @@ def model_views(fmodel, imodel):
     )
 
 
-@njit(**INNER)
+@inner
 def _block(buf, imodel, slot, B, b):
     """Element b's slice of the per-element block of a batch buffer whose offset sits at
     header slot ``slot`` (``h + k``: block k of the offsets at ``h``)."""

@@ -54,7 +54,7 @@ from ccrobot.numerics import (
     next_load_step,
     scale_loads,
 )
-from ccrobot.numerics.jit import INNER
+from ccrobot.numerics.jit import inner
 from ccrobot.statics._contact import (
     RIM_BUCKLED,
     RIM_FAILED,
@@ -119,7 +119,7 @@ Outputs = namedtuple("Outputs", ["state", "T_beam_base", "T_beam_tip", "tip_pose
 Outputs.__doc__ = "Views of one element's output blocks (see ccrobot.statics._layout)."
 
 
-@njit(**INNER, fastmath=_FAST)
+@inner(fastmath=_FAST)
 def _iteration_map(x, loads_in, model, variant, work):
     """One application of the fixed-point map at state ``x`` (N, 3) under ``loads_in``
     (:class:`Loads`): writes g(x) into ``work.gx`` and every intermediate quantity (frames,
@@ -269,7 +269,7 @@ def _iteration_map(x, loads_in, model, variant, work):
     return code
 
 
-@njit(**INNER, fastmath=_FAST)
+@inner(fastmath=_FAST)
 def _contacts_about_root(i, loads_in, model, R_B, p_b, q_ext):
     """y moment (bending frame of beam i) about the beam's root point of the contacts that
     lie on beam i itself (their static part is not in the beam's tip cut load)."""
@@ -288,7 +288,7 @@ def _contacts_about_root(i, loads_in, model, R_B, p_b, q_ext):
     return m
 
 
-@njit(**INNER)
+@inner
 def _iterate(x, loads_in, model, opts, work, acc):
     """Anderson-accelerated fixed-point iteration from ``x`` (updated in place).
 
@@ -412,7 +412,7 @@ def solve_one(loads_in, x0, model, opts, out, work, acc, x):
     return status, total, res, fraction
 
 
-@njit(**INNER)
+@inner
 def evaluate_one(loads_in, x, model, variant, tol, out):
     """Outputs at a given state ``x`` (N, 3) and its fixed-point residual under the full load;
     no iteration. Returns (status, residual): NON_FINITE if the map or residual is not finite,

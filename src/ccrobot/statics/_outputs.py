@@ -7,15 +7,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from ccrobot.beams.material import curvature_from_moment
 from ccrobot.numerics import add_point_force, wrench_at_frame
-from ccrobot.numerics.jit import INNER
+from ccrobot.numerics.jit import inner
 from ccrobot.statics._contact import rim_gap
 
 
-@njit(**INNER)
+@inner
 def outputs(x, loads_in, model, work, out):
     """Every output of one load case at state ``x`` from the map quantities in ``work``."""
     tensions = loads_in.tensions
