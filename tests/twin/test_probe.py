@@ -9,8 +9,10 @@ from ccrobot.twin import run_probe
 from ccrobot.twin.probe import (
     BASE_RANGE,
     PROBE_FORCE_RANGE,
+    PROBE_FRICTION,
     TIP_RANGE,
     draw_presses,
+    force_in_friction_cone,
     probe_protocol,
 )
 
@@ -52,6 +54,43 @@ def test_the_sensors_see_the_contact_force(ideal):
     for k in np.flatnonzero(tr["in_contact"]):
         i = int(np.argmin(np.abs(ft.time - tr.time[k])))
         assert np.allclose(ft["wrench"][i, :2] - rest, tr["contact_force"][k, :2], atol=1e-3)
+
+
+def test_force_in_friction_cone():
+    """A push inside the cone is transmitted as it is; one outside leans from the normal
+    by exactly the friction coefficient, toward the push, in the plane of push and normal;
+    a push away from the surface gives the normal."""
+    n = np.array([0.0, 0.0, 1.0])
+    inside = np.array([0.1, 0.0, 1.0]) / np.hypot(0.1, 1.0)
+    assert np.allclose(force_in_friction_cone(inside, n, 0.17), inside, atol=1e-15)
+    push = np.array([0.6, 0.48, 0.64])  # 51 deg from the normal
+    d = force_in_friction_cone(push, n, 0.17)
+    assert np.linalg.norm(d) == pytest.approx(1.0, abs=1e-15)
+    assert np.hypot(d[0], d[1]) / d[2] == pytest.approx(0.17, rel=1e-12)  # on the cone
+    assert d[1] / d[0] == pytest.approx(0.48 / 0.6, rel=1e-12)  # toward the push
+    assert np.allclose(force_in_friction_cone(-n, n, 0.17), n)
+    assert np.allclose(
+        force_in_friction_cone(np.array([1.0, 0, 0]), n, 0.17)[2], 1 / np.hypot(1, 0.17)
+    )
+
+
+def test_the_press_force_stays_in_the_friction_cone(ideal):
+    """The tube turns under the probe (near the tip by tens of degrees at 0.5 N), but the
+    force a contact transmits leans at most the friction coefficient from the surface's
+    normal: the force along the truth backbone's tangent at the contact (the chord of the
+    ring positions around s: 0.01 of error) stays within sin(atan(mu)) of its magnitude.
+    A dead load along the press's first normal leaned up to 0.7 near the tip."""
+    tr = ideal["truth"]
+    rp = tr["ring_position"]  # (knots, rings, 3) [m]
+    arc = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(rp[0], axis=0), axis=1))]
+    lean = []
+    for k in np.flatnonzero(tr["in_contact"] & (tr["status"] == 0)):
+        j = int(np.clip(np.searchsorted(arc, tr["contact_s"][k]), 1, arc.size - 1))
+        t = rp[k, j] - rp[k, j - 1]
+        f = tr["contact_force"][k]
+        lean.append(abs(t @ f) / (np.linalg.norm(t) * np.linalg.norm(f)))
+    limit = PROBE_FRICTION / np.hypot(1.0, PROBE_FRICTION)
+    assert len(lean) >= 10 and max(lean) <= limit + 0.03
 
 
 def test_bad_press_count():

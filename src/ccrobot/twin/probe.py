@@ -6,7 +6,12 @@ presses the tube surface at ``n_presses`` arc lengths drawn per seed over the wh
 (one near the base, one on the side near the tip, the others spread over both segments), each
 at a material angle drawn over the circle, with a peak force drawn from 0.05-0.5 N: force 0 -> peak -> 0 (loading and unloading), then a gap with no
 contact before the next press. The probe pushes along the inward surface normal at its
-point, taken from the truth shape when the press starts and held (a dead load) over the press;
+point taken from the truth shape when the press starts (its push direction, held over the
+press); a contact transmits only what its friction allows, so as the tube turns under the
+probe (the stroke, and the press's own deflection: up to 45 deg near the tip at 0.5 N) the
+force leans from the surface's current normal toward that push direction by at most the
+friction coefficient :data:`PROBE_FRICTION` (the edge of the friction cone, the probe's tip
+slipping), solved with the knot's shape by a fixed point (:func:`force_in_friction_cone`);
 the truth (:class:`ccrobot.twin.Truth`, the Cosserat rod) carries the force at its true arc
 length (on a ring or on a notch beam). Truth per knot: ``contact_force`` (base frame),
 ``contact_s``, ``contact_theta``, ``in_contact``; between knots the sensors interpolate
@@ -34,7 +39,9 @@ __all__ = [
     "BASE_RANGE",
     "PROBE_FORCE_RANGE",
     "TIP_RANGE",
+    "PROBE_FRICTION",
     "draw_presses",
+    "force_in_friction_cone",
     "probe_protocol",
     "run_probe",
 ]
@@ -45,6 +52,15 @@ BASE_RANGE = (0.02, 0.10)
 #: side presses near the tip: from this fraction of L to L less this distance [-, m] (the
 #: tip cap's side, not its end face)
 TIP_RANGE = (0.95, 0.2e-3)
+#: friction coefficient of the probe's tip on the tube [-] (a steel tip on the nitinol tube's
+#: surface): the tangential force a press can hold is at most this times its normal force
+PROBE_FRICTION = 0.17
+#: fixed point of a press knot's force direction and shape: at most this many solves, until
+#: the surface normal moves less than this between two [rad]
+CONE_SOLVES, CONE_TOL = 8, 2e-3
+#: step of that fixed point toward the new shape's normal [-] (undamped it oscillates near
+#: the tip, where 0.5 N turns the surface by tens of degrees)
+CONE_DAMPING = 0.7
 #: force fraction at the knots of one press (loading, then unloading)
 PRESS_PROFILE = (0.0, 0.35, 0.7, 1.0, 0.7, 0.35, 0.0)
 
@@ -97,6 +113,28 @@ def _normal(result, robot, s: float, theta: float) -> np.ndarray:
     return -(R @ np.array([math.cos(a), math.sin(a), 0.0]))
 
 
+def force_in_friction_cone(push: np.ndarray, normal: np.ndarray, mu: float) -> np.ndarray:
+    """The unit direction (3,) of a frictional contact's force for a probe pushing along
+    ``push`` (3,) on a surface of inward unit ``normal`` (3,): ``push`` itself while its
+    tangential part is at most ``mu`` times its normal part (it sticks), else the edge of
+    the friction cone nearest it, (n + mu t) / sqrt(1 + mu^2) with t the unit tangential
+    direction of ``push`` (it slips); the normal when ``push`` points away from the surface.
+
+    >>> force_in_friction_cone(np.array([0.0, 0.6, 0.8]), np.array([0.0, 0.0, 1.0]), 0.2)
+    array([0.        , 0.19611614, 0.98058068])
+    """
+    d = np.asarray(push, dtype=float)
+    n = np.asarray(normal, dtype=float)
+    dn = float(d @ n)
+    tang = d - dn * n
+    t = float(np.linalg.norm(tang))
+    if dn > 0 and t <= mu * dn:
+        return d / float(np.linalg.norm(d))
+    if t == 0.0:
+        return n.copy()
+    return (n + mu * tang / t) / math.sqrt(1.0 + mu * mu)
+
+
 def solve_probe_trajectory(
     p: Protocol, truth, drive: Drive, presses: list, progress=None
 ) -> TruthTrajectory:
@@ -124,28 +162,44 @@ def solve_probe_trajectory(
     normal, current = None, None
     for i, (ui, ul) in enumerate(zip(u, unl, strict=True)):
         j, frac = prof[i]
-        contact = None
         if j is not None:
             _a, _b, s, theta, peak = presses[j]
             if current != j:  # the press starts: its normal from the shape at contact
                 normal = _normal(x0, truth.robot, s, theta)
                 current = j
             if frac > 0:
-                force[i] = frac * peak * normal
-                contact = Contact(force[i], s=s, theta=theta)
                 s_c[i], th_c[i], touch[i] = s, theta, True
-        a = solve_actuation(
-            truth.robot,
-            cable_displacement_from_travel(ui * p.pattern),
-            drive,
-            solver=truth.solver,
-            home=home,
-            x0=x0,
-            t0=t0,
-            contact=contact,
-            unloading=bool(ul),
-            previous=x0,
-        )
+
+        knot = {
+            "solver": truth.solver,
+            "home": home,
+            "x0": x0,
+            "t0": t0,
+            "unloading": bool(ul),
+            "previous": x0,
+        }
+        disp = cable_displacement_from_travel(ui * p.pattern)
+
+        def solve(contact, disp=disp, knot=knot):
+            return solve_actuation(truth.robot, disp, drive, contact=contact, **knot)
+
+        if not touch[i]:
+            a = solve(None)
+        else:  # the force in the friction cone of the surface as the knot's shape leaves it
+            # (a damped fixed point; a solve that fails after a converged one keeps that one)
+            n_now, kept = _normal(x0, truth.robot, s, theta), None
+            for _ in range(CONE_SOLVES):
+                f = frac * peak * force_in_friction_cone(normal, n_now, PROBE_FRICTION)
+                a = solve(Contact(f, s=s, theta=theta))
+                if not a.converged:
+                    break
+                kept = (f, a)
+                n_new = _normal(a.statics, truth.robot, s, theta)
+                if math.acos(min(1.0, float(n_new @ n_now))) < CONE_TOL:
+                    break
+                n_now = n_now + CONE_DAMPING * (n_new - n_now)
+                n_now = n_now / float(np.linalg.norm(n_now))
+            force[i], a = kept if kept is not None else (f, a)
         if a.converged:
             x0, t0 = a.statics, a.tensions
         results.append(a)
@@ -179,7 +233,8 @@ def run_probe(
     meta = dict(rec.meta)
     meta["truth"] = dict(meta["truth"])
     meta["truth"]["contact"] = {
-        "location": "rigid probe on the tube surface, inward normal, dead load per press",
+        "location": "rigid probe on the tube surface, pushing along the inward normal at "
+        f"the press's start, the force inside the friction cone (mu {PROBE_FRICTION})",
         "presses": [
             {
                 "t_start_s": a,
