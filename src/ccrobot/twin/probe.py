@@ -164,9 +164,8 @@ def solve_probe_trajectory(
         j, frac = prof[i]
         if j is not None:
             _a, _b, s, theta, peak = presses[j]
-            if current != j:  # the press starts: its normal from the shape at contact
-                normal = _normal(x0, truth.robot, s, theta)
-                current = j
+            if current != j:  # the press starts: its push direction is the normal of
+                normal, current = None, j  # the shape it touches down on (this knot's)
             if frac > 0:
                 s_c[i], th_c[i], touch[i] = s, theta, True
 
@@ -185,6 +184,8 @@ def solve_probe_trajectory(
 
         if not touch[i]:
             a = solve(None)
+            if j is not None and normal is None:  # the touch-down (the press's zero knot)
+                normal = _normal(a.statics if a.converged else x0, truth.robot, s, theta)
         else:  # the force in the friction cone of the surface as the knot's shape leaves it
             # (a damped fixed point; a solve that fails after a converged one keeps that one)
             n_now, kept = _normal(x0, truth.robot, s, theta), None
