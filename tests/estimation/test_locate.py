@@ -34,19 +34,6 @@ def test_compiled_scores_equal_the_reference(dual):
     assert np.allclose(a.chi2, b.chi2, rtol=1e-9, atol=1e-9) and np.all(a.chi2 >= 0)
     assert np.allclose(a.force, b.force, rtol=1e-9, atol=1e-12)  # N
     assert np.allclose(a.force_cov, b.force_cov, rtol=1e-9, atol=1e-15)
-    # the normal-contact prior along given axes (a contact that keeps its touch-down's
-    # direction): the same in both; the tangents as axes: the default
-    ax = rng.normal(size=(s.size, 3))
-    ax /= np.linalg.norm(ax, axis=1, keepdims=True)
-    c, e = weighted_scores(*args, prior_axis=ax), weighted_scores_reference(*args, prior_axis=ax)
-    assert np.allclose(c.cost, e.cost, rtol=1e-9, atol=1e-9)
-    assert np.allclose(c.force, e.force, rtol=1e-9, atol=1e-12)  # N
-    assert np.allclose(c.force_cov, e.force_cov, rtol=1e-9, atol=1e-15)
-    assert np.array_equal(c.rotation, a.rotation)  # the section frames stay the shape's
-    side = np.isfinite(tstd)
-    assert np.all(np.abs(c.force - a.force).max(axis=1)[side] > 1e-6)  # N: the axes count
-    same = weighted_scores(*args, prior_axis=a.rotation[:, :, 2])
-    assert np.allclose(same.cost, a.cost, rtol=1e-12, atol=1e-12)
 
 
 def test_parabola_and_profile_interval():

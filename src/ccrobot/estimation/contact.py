@@ -52,6 +52,7 @@ WRENCH_RANGE = (12.0, 12.0, 17.0, 0.12, 0.12, 0.12)
 #: noise, far below is a fault (a cable cannot push); above the upper bound a cable breaks.
 TENSION_RANGE = (-0.5, 1000.0)
 _AXES = "Fx Fy Fz Mx My Mz".split()
+_NAN3 = np.full(3, np.nan)
 
 
 def _number(name: str, v, lo: float, hi: float) -> float:
@@ -260,7 +261,6 @@ class ContactEstimator(WeightedTracking, ForceOnly):
         self._rest_length = np.zeros(8)
         self._t_tare = 0.0
         self._prev = None  # (state (N, 3), span tensions (8, J - 1)) warm start
-        self._onset_faces = None  # the beams' faces of the last no-contact shape (lean)
         self._track: tuple[float, float] | None = None  # (s, sigma_s)
         self._force = None
         self._search = GridSearch(self.grid_s, self.search_chunk)  # re-acquisition

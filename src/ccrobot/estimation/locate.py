@@ -78,7 +78,6 @@ def weighted_scores_reference(
     tangent_std: np.ndarray,
     force_range: float = 0.5,
     force_prior: np.ndarray | None = None,
-    prior_axis: np.ndarray | None = None,
 ) -> Scores:
     """Noise-weighted scores of the candidates ``s`` (B,) [m] of a batch ``result``.
 
@@ -93,7 +92,6 @@ def weighted_scores_reference(
     the price of the Occam factor of that extra parameter over +-``force_range`` [N] (0:
     none). ``force_prior`` (3, 3) [1/N^2]: a precision on the force added to every
     candidate (a known load direction holds the force's components across it to zero).
-    ``prior_axis`` (B, 3): the normal-contact prior's axes instead of the tangents.
     """
     Q = np.zeros((3, 3)) if force_prior is None else np.asarray(force_prior, float)
     point, rot = backbone_frames(model, result, s)
@@ -109,7 +107,7 @@ def weighted_scores_reference(
     P = np.linalg.inv(cov)
     AtP = np.einsum("bki,bkl->bil", A, P)  # (B, 3, 6)
     N = np.einsum("bil,blj->bij", AtP, A)  # (B, 3, 3)
-    tan = rot[:, :, 2] if prior_axis is None else np.asarray(prior_axis, dtype=float)
+    tan = rot[:, :, 2]
     wt = np.where(np.isfinite(tangent_std), 1.0 / np.square(tangent_std), 0.0)
     N = N + wt[:, None, None] * np.einsum("bi,bj->bij", tan, tan)  # the normal-contact prior
     N = N + Q
@@ -220,7 +218,6 @@ def weighted_scores(
     tangent_std: np.ndarray,
     force_range: float = 0.5,
     force_prior: np.ndarray | None = None,
-    prior_axis: np.ndarray | None = None,
 ) -> Scores:
     """:func:`weighted_scores_reference` with the per-candidate GLS compiled
     (:func:`ccrobot.estimation._kernels.gls_scores`): the same arguments and result."""
@@ -240,7 +237,6 @@ def weighted_scores(
         tangent_std,
         force_range,
         force_prior,
-        prior_axis,
     )
 
 
@@ -272,21 +268,13 @@ def weighted_scores_of_frames(
     tangent_std: np.ndarray,
     force_range: float = 0.5,
     force_prior: np.ndarray | None = None,
-    prior_axis: np.ndarray | None = None,
 ) -> Scores:
     """:func:`weighted_scores` of B candidates given by their solved frames instead of a
     batch result: backbone point (B, 3) [m] and section rotation (B, 3, 3) at each
     candidate, the model's cable length changes (B, 8) [m] and ``converged`` (B,) bool (a
     re-acquisition spread over updates scores the shapes it solved earlier against a new
-    frame's wrench). ``prior_axis`` (B, 3): the unit axes of the normal-contact prior
-    (a . F = 0 held to ``tangent_std``; default the section's tangent ``rot[:, :, 2]``:
-    :func:`ccrobot.estimation.lean.prior_axis_of_touchdown` gives the axes of a contact
-    whose body keeps its direction since the touch-down)."""
+    frame's wrench)."""
     B = point.shape[0]
-    axes = rot
-    if prior_axis is not None:  # (the kernel reads the prior's axis from column 2)
-        axes = np.array(rot, dtype=float)
-        axes[:, :, 2] = prior_axis
     f2 = float(force_guess @ force_guess)
     fhat = force_guess / math.sqrt(f2) if f2 > 0 else _ZERO3
     cost = np.empty(B)
@@ -296,7 +284,7 @@ def weighted_scores_of_frames(
     gain = np.empty((B, 3, 6))
     gls_scores(
         point,
-        axes,
+        rot,
         np.asarray(contact_wrench, float),
         np.asarray(wrench_cov, float),
         _per_candidate(position_std, B),

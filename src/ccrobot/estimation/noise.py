@@ -69,18 +69,6 @@ class NoiseModel:
         a probe on the tube's side pushes along the surface normal but for friction (a
         coefficient of about 0.17, uniform over +-that: 0.1) and a pushing direction held
         while the robot turns under it; it adds to ``tangent_model`` in quadrature.
-    contact_lean_onset : float
-        Standard deviation of a side contact's lean from the surface normal at its
-        touch-down [-] (the pushing body's direction against the normal there); the lean
-        then grows with the angle the tube turns under it, up to the friction cone
-        (:mod:`ccrobot.estimation.lean`).
-    friction_coefficient : float
-        Friction coefficient of a side contact [-]: the lean is at most
-        mu / sqrt(1 + mu^2).
-    turn_model_rel : float
-        Relative error of the angle the static model says the tube turned at a contact
-        since its touch-down [-] (the model's compliance, and the location's error along a
-        turning section).
     tension_pair_correlation : float
         Correlation of the own tension errors of the two cables one bracket measures
         (``tension_pairs``) [-]: a bracket's two gauges see both of its cables, so an error
@@ -110,9 +98,6 @@ class NoiseModel:
     tension_memory: float = 0.7
     compliance_rel: float = 0.1
     contact_friction: float = 0.1
-    contact_lean_onset: float = 0.03
-    friction_coefficient: float = 0.17
-    turn_model_rel: float = 0.2
     tension_pair_correlation: float = 0.0
     tension_pairs: tuple = ((0, 4), (1, 5), (2, 6), (3, 7))
     tension_drift: float = 0.0
@@ -134,9 +119,6 @@ class NoiseModel:
             ("tension_memory", 1.0),
             ("compliance_rel", 10.0),
             ("contact_friction", 1.0),
-            ("contact_lean_onset", 1.0),
-            ("friction_coefficient", 10.0),
-            ("turn_model_rel", 10.0),
             ("tension_drift", 1.0),
         ):
             _check(name, getattr(self, name), 0.0, hi)

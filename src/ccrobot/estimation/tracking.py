@@ -12,7 +12,6 @@ import math
 import numpy as np
 
 from ccrobot.estimation.geometry import backbone_frames
-from ccrobot.estimation.lean import normal_prior, tangents_along
 from ccrobot.estimation.locate import (
     Scores,
     interval_from_profile,
@@ -116,8 +115,6 @@ class WeightedTracking:
         ok = bool(res.converged)
         if ok:
             self._keep(res, 0)
-            # the shape a side contact will touch down on (the normal-contact prior's lean)
-            self._onset_faces = (np.asarray(res.T_base_beam_tip), np.asarray(res.T_base_beam_base))
         std = np.sqrt(np.diag(cov)[:3])
         if not ok:
             return ContactEstimate.flagged(time, EstimateStatus.SOLVE_FAILED, "no-contact shape")
@@ -132,16 +129,6 @@ class WeightedTracking:
             status=int(EstimateStatus.NO_CONTACT),
             valid=True,
         )
-
-    def _lean(self, s: np.ndarray, rot: np.ndarray, force_guess: np.ndarray):
-        """The normal-contact prior at candidates ``s`` (B,) of section rotations ``rot``
-        (B, 3, 3) (:mod:`ccrobot.estimation.lean`): its axes (B, 3) and standard deviation
-        per newton, from the shape before the touch-down; without one (a contact since the
-        tare) the tangents (None) and the constant friction's."""
-        if self._onset_faces is None:
-            return None, self.noise.tangential_std()
-        t0 = tangents_along(self.model, *self._onset_faces, s)
-        return normal_prior(self.noise, t0, rot[:, :, 2], force_guess)
 
     def _ring_at(self, s: float) -> int:
         """:func:`~ccrobot.estimation.geometry.ring_of`'s ring k of one arc length [m]."""
@@ -192,11 +179,10 @@ class WeightedTracking:
 
         def frame_scores(s, point, rot, length_change, converged):
             pos_std = nz.position_model + nz.position_model_rel * s
-            axis, lean = self._lean(s, rot, F_guess)
             tan_std = np.where(
                 (s >= self._tip_face) | (d is not None),
                 np.inf,
-                lean * np.linalg.norm(F_guess) + 1e-6,
+                nz.tangential_std() * np.linalg.norm(F_guess) + 1e-6,
             )
             return weighted_scores_of_frames(
                 point,
@@ -212,7 +198,6 @@ class WeightedTracking:
                 tan_std,
                 free_range,
                 prior,
-                axis,
             )
 
         def solve_now(s):
