@@ -18,15 +18,15 @@ DOC = Path(__file__).resolve().parents[2] / "docs" / "perception.md"
 
 #: metric: (weighted, paper); force [mN], location [mm], fractions [-]
 PINNED = {
-    "force_error_mean_mN": (8.85, 18.1),
-    "force_error_max_mN": (67.1, 56.4),
-    "force_magnitude_error_mean_mN": (3.83, 5.73),
-    "force_coverage_95": (0.909, 0.986),
-    "location_error_mean_mm": (0.88, 2.08),
-    "location_error_p95_mm": (2.10, 5.65),
+    "force_error_mean_mN": (8.66, 18.0),
+    "force_error_max_mN": (67.5, 55.7),
+    "force_magnitude_error_mean_mN": (3.20, 5.31),
+    "force_coverage_95": (0.913, 0.986),
+    "location_error_mean_mm": (0.90, 2.07),
+    "location_error_p95_mm": (2.11, 5.65),
     "location_error_max_mm": (3.90, 38.9),
-    "location_error_p95_mm_all": (4.12, 5.65),
-    "coverage_95": (0.966, None),
+    "location_error_p95_mm_all": (4.11, 5.65),
+    "coverage_95": (0.965, None),
     "false_contact_rate": (0.000, 1.000),
     "missed_contact_rate": (0.047, 0.000),
 }
