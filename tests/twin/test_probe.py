@@ -67,7 +67,7 @@ def test_force_in_friction_cone():
     d = force_in_friction_cone(push, n, 0.17)
     assert np.linalg.norm(d) == pytest.approx(1.0, abs=1e-15)
     assert np.hypot(d[0], d[1]) / d[2] == pytest.approx(0.17, rel=1e-12)  # on the cone
-    assert d[1] / d[0] == pytest.approx(0.48 / 0.6, rel=1e-12)  # toward the push
+    assert d[0] > 0 and d[1] / d[0] == pytest.approx(0.48 / 0.6, rel=1e-12)  # toward the push
     assert np.allclose(force_in_friction_cone(-n, n, 0.17), n)
     assert np.allclose(
         force_in_friction_cone(np.array([1.0, 0, 0]), n, 0.17)[2], 1 / np.hypot(1, 0.17)
