@@ -2,20 +2,24 @@
 
 The drive runs the plane-C stroke of the ``contact`` protocol (dual robot, 45/-135 deg, one
 cycle, the robot horizontal with gravity against the bend, no tip weight) while a rigid probe
-presses the tube surface at ``n_presses`` arc lengths drawn per seed over the whole robot
-(one near the base, one on the side near the tip, the others spread over both segments), each
-at a material angle drawn over the circle, with a peak force drawn from 0.05-0.5 N: force 0 -> peak -> 0 (loading and unloading), then a gap with no
-contact before the next press. The probe pushes along the inward surface normal at its
-point taken from the truth shape when the press starts (its push direction, held over the
-press); a contact transmits only what its friction allows, so as the tube turns under the
-probe (the stroke, and the press's own deflection: up to 45 deg near the tip at 0.5 N) the
-force leans from the surface's current normal toward that push direction by at most the
-friction coefficient :data:`PROBE_FRICTION` (the edge of the friction cone, the probe's tip
-slipping), solved with the knot's shape by a fixed point (:func:`force_in_friction_cone`);
-the truth (:class:`ccrobot.twin.Truth`, the Cosserat rod) carries the force at its true arc
-length (on a ring or on a notch beam). Truth per knot: ``contact_force`` (base frame),
-``contact_s``, ``contact_theta``, ``in_contact``; between knots the sensors interpolate
-linearly, so the force ramps linearly inside a press and is 0 between presses.
+presses the tube surface at ``n_presses`` arc lengths drawn per seed over the whole robot (one
+near the base, one on the side near the tip, the others spread over both segments), each at a
+material angle drawn over the circle, with a peak force drawn from 0.05-0.5 N: force 0 -> peak
+-> 0 (loading and unloading), then a gap with no contact before the next press. The probe pushes
+along the inward surface normal at its point of the truth shape it touches down on (the press's
+unloaded first knot; its push direction, held over the press); a contact transmits only what its
+friction allows, so as the tube turns under the probe (the stroke, and the press's own
+deflection: up to 45 deg near the tip at 0.5 N) the force leans from the surface's current
+normal toward that push direction by at most the friction coefficient :data:`PROBE_FRICTION`
+(the edge of the friction cone, the probe's tip slipping), solved with the knot's shape by a
+damped fixed point (:func:`force_in_friction_cone`; a knot whose fixed point has not settled
+after ``CONE_SOLVES`` solves keeps its last converged one: 6 deg past the cone's edge at the
+peak of the 0.5 N press at the tip of the quick session of seed 3, the one such knot in the
+quick sessions of seeds 1-8 and the full ones of seeds 7 and 8); the truth
+(:class:`ccrobot.twin.Truth`, the Cosserat rod) carries the force at its true arc length (on a
+ring or on a notch beam). Truth per knot: ``contact_force`` (base frame), ``contact_s``,
+``contact_theta``, ``in_contact``; between knots the sensors interpolate linearly, so the force
+ramps linearly inside a press and is 0 between presses.
 """
 
 from __future__ import annotations
