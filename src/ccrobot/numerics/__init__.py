@@ -4,7 +4,10 @@ and the wrench of point forces expressed at a frame."""
 
 from ccrobot.numerics.continuation import (
     CONTINUATION_FIRST_STEP,
-    CONTINUATION_MAX_STEPS,
+    CONTINUATION_MAX_ATTEMPTS,
+    CONTINUATION_MAX_CUTS,
+    CONTINUATION_MIN_STEP,
+    continuation_stops,
     next_load_step,
     scale_loads,
 )
@@ -12,6 +15,7 @@ from ccrobot.numerics.dense import solve_linear_in_place
 from ccrobot.numerics.fixed_point import anderson_step
 from ccrobot.numerics.wrench import add_point_force, wrench_at_frame
 
-__all__ = ["CONTINUATION_FIRST_STEP", "CONTINUATION_MAX_STEPS", "add_point_force",
-           "anderson_step", "next_load_step", "scale_loads", "solve_linear_in_place",
+__all__ = ["CONTINUATION_FIRST_STEP", "CONTINUATION_MAX_ATTEMPTS", "CONTINUATION_MAX_CUTS",
+           "CONTINUATION_MIN_STEP",
+           "add_point_force", "anderson_step", "continuation_stops", "next_load_step", "scale_loads", "solve_linear_in_place",
            "wrench_at_frame"]

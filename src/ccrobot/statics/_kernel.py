@@ -49,8 +49,8 @@ from ccrobot.cables import cable_spans
 from ccrobot.kinematics import ring_frames_from_state
 from ccrobot.numerics import (
     CONTINUATION_FIRST_STEP,
-    CONTINUATION_MAX_STEPS,
     anderson_step,
+    continuation_stops,
     next_load_step,
     scale_loads,
 )
@@ -385,7 +385,10 @@ def solve_one(loads_in, x0, model, opts, out, work, acc, x):
         lam = 0.0
         lam_try = 0.0
         step = CONTINUATION_FIRST_STEP
-        for _ in range(CONTINUATION_MAX_STEPS):
+        cuts = 0
+        attempts = 0
+        while not continuation_stops(step, cuts, attempts):
+            attempts += 1
             lam_try = min(1.0, lam + step)
             scale_loads(lam_try, loads_in.tensions, loads_in.ext_force, scaled.tensions,
                         scaled.ext_force)
@@ -397,9 +400,12 @@ def solve_one(loads_in, x0, model, opts, out, work, acc, x):
             if status == CONVERGED:
                 if lam_try == 1.0:
                     break
+                cuts = 0
                 for i in range(n):
                     for c in range(3):
                         x_ok[i, c] = x[i, c]
+            else:
+                cuts += 1
             lam, step = next_load_step(lam, lam_try, step, status == CONVERGED)
         if lam_try < 1.0 or status != CONVERGED:
             # the full load was not reached: report the last attempt's iterate, with its

@@ -28,7 +28,7 @@ from ccrobot.kinematics import (
     transform_from_rotation_z,
     transform_from_translation,
 )
-from ccrobot.numerics import CONTINUATION_FIRST_STEP, CONTINUATION_MAX_STEPS, next_load_step
+from ccrobot.numerics import CONTINUATION_FIRST_STEP, continuation_stops, next_load_step
 from ccrobot.statics._contact import NEAR_CLOSED
 from ccrobot.statics.loads import external_load_slots, validate_tensions
 from ccrobot.statics.model import (
@@ -318,7 +318,9 @@ def solve_loop(model: ModelArrays, tensions: np.ndarray, friction: tuple, ext: t
     if not options["continuation"]:
         return x, status, total, 1.0
     x_ok, lam, step = x0, 0.0, CONTINUATION_FIRST_STEP
-    for _ in range(CONTINUATION_MAX_STEPS):
+    cuts = attempts = 0
+    while not continuation_stops.py_func(step, cuts, attempts):
+        attempts += 1
         lam_try = min(1.0, lam + step)
         x, status, it = _iterate(x_ok, lam_try * tensions, lam_try * ext_force, model, friction,
                                  ext, variant, options)
@@ -326,7 +328,9 @@ def solve_loop(model: ModelArrays, tensions: np.ndarray, friction: tuple, ext: t
         if status == Status.CONVERGED:
             if lam_try == 1.0:
                 return x, status, total, 1.0
-            x_ok = x
+            x_ok, cuts = x, 0
+        else:
+            cuts += 1
         lam, step = next_load_step.py_func(lam, lam_try, step, status == Status.CONVERGED)
     return x, Status.NO_EQUILIBRIUM_ON_LOAD_PATH, total, lam
 
