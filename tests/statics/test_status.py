@@ -120,9 +120,11 @@ def test_the_reason_is_right_for_each_failure(single):
 
 def test_load_fraction_is_below_one_exactly_for_no_equilibrium_on_the_load_path(single):
     """A sweep of tensions with continuation on and a tight iteration budget: some cases are
-    solved directly, some through continuation, some not at all."""
+    solved directly, some through continuation, some not at all (with 6 iterations per
+    attempt: 0-7 N directly, 8 N through continuation, 9-18 N not; with 8 every case
+    converges since the continuation's bound is on its step rather than on 24 attempts)."""
     t = np.linspace(0.0, 30.0, 31)[:, None] * tensions(C1=1.0)
-    res = ccrobot.solve(single, t, max_iter=8)
+    res = ccrobot.solve(single, t, max_iter=6)
     short = res.load_fraction < 1.0
     np.testing.assert_array_equal(short, res.status == NO_EQUILIBRIUM_ON_LOAD_PATH)
     assert short.any() and (~short).any() and res.converged.any()
