@@ -258,7 +258,13 @@ def _rim_force(Fr, Fz, Mb, state, side, g0, EI, bm, material, variant):
         n = n_hi - g_hi * (n_hi - n_lo) / (g_hi - g_lo)
         y, th, xa, ok, EI, g = _response(Fr, Fz, Mb, state, n, side, bm, material, variant)
         if not ok:
-            return y, th, xa, EI, n, RIM_FAILED
+            if Fz + n >= 0.0:
+                return y, th, xa, EI, n, RIM_FAILED
+            # the web buckles under the compression the rims leave it at this N: the root,
+            # where they take more, lies above (the interpolant can land here when the lower
+            # end of the bracket is the placeholder gap at N = 0, where the open beam buckles)
+            n_lo = n
+            continue
         if abs(g) < tol:
             return y, th, xa, EI, n, RIM_OK
         if g > 0.0:

@@ -180,7 +180,10 @@ def beam_with_rims(model: ModelArrays, i: int, load: np.ndarray, state: np.ndarr
             n = n_hi - g_hi * (n_hi - n_lo) / (g_hi - g_lo)
             gn = g(n)
             if math.isnan(gn):
-                break
+                if load[1] + n >= 0:
+                    break
+                n_lo = n  # the web buckles at this N: the root lies above (as the kernel)
+                continue
             if abs(gn) < 1e-13 * h:
                 failed = False
                 break
