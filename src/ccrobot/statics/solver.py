@@ -83,8 +83,9 @@ class Solver:
         ``DEFAULT_TOL`` = 1e-8 (model.md 6: the tip then moves <= 0.0017 um from the fully
         converged answer).
     max_iter : int
-        Cap on fixed-point map evaluations per attempt (a direct attempt, then at most 24
-        load steps when ``continuation`` is on); ``iterations`` reports them all.
+        Cap on fixed-point map evaluations per attempt (a direct attempt, then at most 96
+        load steps when ``continuation`` is on, :mod:`ccrobot.numerics.continuation`);
+        ``iterations`` reports them all.
     anderson : int
         Anderson acceleration depth (0: plain fixed-point iteration).
     max_beam_angle : float
