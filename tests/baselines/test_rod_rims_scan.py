@@ -55,3 +55,16 @@ def test_dual_combinations_converge(dual):
     T[:, 0] = [c[0] for c in combos]
     T[:, 1] = [c[1] for c in combos]
     _check_against_core(dual, T)
+
+
+def test_dual_working_range_set_with_a_closed_web_under_compression(dual):
+    # set 1296 of the working-range batch (tests/statics/test_working_range.py), whose core
+    # load path ended at 99.8 % of the load while the rim solve of the closed first web of
+    # segment B failed: the rod converges with the core's six closed notches of segment B,
+    # tips 0.10 mm apart (different root and shear models)
+    t = np.random.default_rng(17).uniform(0.0, 9.5, (2000, 8))[1296:1297]
+    rod = _check_against_core(dual, t)
+    assert list(np.nonzero(rod.closed_notches[0])[0]) == [12, 14, 16, 18, 20, 22]
+    core = ccrobot.solve(dual, t)
+    gap = np.linalg.norm(rod.tip_position - core.tip_position, axis=-1)
+    assert gap[0] == pytest.approx(0.10e-3, abs=0.01e-3)  # [m]

@@ -73,3 +73,14 @@ def test_the_attempts_in_all_end_a_path_that_keeps_failing(single):
     assert 5 * (1 + OLD_MAX_ATTEMPTS) < res.iterations <= 5 * (1 + CONTINUATION_MAX_ATTEMPTS)
     loop = ccrobot.solve(single, t, max_iter=5, method="loop")
     assert loop.load_fraction == res.load_fraction and loop.iterations == res.iterations
+
+
+def test_single_closing_notches_needs_no_continuation(single):
+    """`single`, C1 = 20-24 N every 0.01 N (4-6 notches closed): every case converges in its
+    direct attempt (at most 11 iterations), so a solve there that ends on the load path
+    (status 6) cannot come from the continuation's bounds."""
+    t = np.linspace(20.0, 24.0, 401)[:, None] * tensions(C1=1.0)
+    res = ccrobot.solve(single, t, continuation=False)
+    assert np.all(res.converged)
+    assert res.iterations.max() <= 11
+    assert np.all(np.count_nonzero(res.closed_notches, axis=-1) >= 4)

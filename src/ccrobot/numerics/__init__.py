@@ -16,6 +16,5 @@ from ccrobot.numerics.fixed_point import anderson_step
 from ccrobot.numerics.wrench import add_point_force, wrench_at_frame
 
 __all__ = ["CONTINUATION_FIRST_STEP", "CONTINUATION_MAX_ATTEMPTS", "CONTINUATION_MAX_CUTS",
-           "CONTINUATION_MIN_STEP",
-           "add_point_force", "anderson_step", "continuation_stops", "next_load_step", "scale_loads", "solve_linear_in_place",
-           "wrench_at_frame"]
+           "CONTINUATION_MIN_STEP", "add_point_force", "anderson_step", "continuation_stops",
+           "next_load_step", "scale_loads", "solve_linear_in_place", "wrench_at_frame"]

@@ -72,5 +72,8 @@ def continuation_stops(step, cuts, attempts):
     >>> continuation_stops(0.5 / 2**13, 13, 30), continuation_stops(0.25, 0, 96)
     (True, True)
     """
-    return (cuts > CONTINUATION_MAX_CUTS or step < CONTINUATION_MIN_STEP
-            or attempts >= CONTINUATION_MAX_ATTEMPTS)
+    return (
+        cuts > CONTINUATION_MAX_CUTS
+        or step < CONTINUATION_MIN_STEP
+        or attempts >= CONTINUATION_MAX_ATTEMPTS
+    )
