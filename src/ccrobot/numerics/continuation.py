@@ -59,7 +59,7 @@ def next_load_step(lam, lam_try, step, converged):
     return lam, 0.5 * step
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def continuation_stops(step, cuts, attempts):
     """True when a load path is given up before its next attempt: ``step`` is the next step,
     ``cuts`` the failed attempts in a row since the last converged level, ``attempts`` the
