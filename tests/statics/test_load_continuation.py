@@ -18,7 +18,7 @@ from ccrobot.numerics import (
     CONTINUATION_MAX_CUTS,
     CONTINUATION_MIN_STEP,
 )
-from ccrobot.statics import Status
+from ccrobot.statics import STATUS_REASONS, Status
 from statics.cases import tensions
 
 OLD_MAX_ATTEMPTS = 24  # the bound on attempts in all before the bounds on the step
@@ -29,6 +29,11 @@ def test_the_bounds():
     # 3 attempts (0.25, 0.75, 1)
     assert CONTINUATION_MIN_STEP == CONTINUATION_FIRST_STEP / 2**CONTINUATION_MAX_CUTS
     assert CONTINUATION_MAX_ATTEMPTS == 96
+    # the status' reason names the three bounds
+    reason = STATUS_REASONS[Status.NO_EQUILIBRIUM_ON_LOAD_PATH]
+    assert f"below 2^{int(np.log2(CONTINUATION_MIN_STEP))} of the load" in reason
+    assert f"{CONTINUATION_MAX_CUTS} halvings in a row" in reason
+    assert f"{CONTINUATION_MAX_ATTEMPTS} attempts" in reason
 
 
 @pytest.mark.parametrize(("max_iter", "c1"), [(4, 6.0), (6, 8.0)])
