@@ -6,8 +6,8 @@ doubles the step (at most the rest of the load), a failed one keeps lambda and h
 The core and the loop reference give the path up (:func:`continuation_stops`) after
 ``CONTINUATION_MAX_CUTS`` halvings in a row from one converged level, or once the step is
 below ``CONTINUATION_MIN_STEP`` (no equilibrium was found that close beyond the last one:
-the branch ends, typically at a fold, where converged levels creep toward a limit load with
-one success between two failures and the cuts in a row stay few), or after
+where the branch ends, or the map changes abruptly, converged levels creep toward a limit
+with one success between two failures and the cuts in a row stay few), or after
 ``CONTINUATION_MAX_ATTEMPTS`` attempts in all. The lambda reached is each result's
 ``load_fraction``.
 """

@@ -16,8 +16,8 @@ Cosserat rod (:mod:`ccrobot.baselines.rod`) all report :class:`Status` members; 
  5  BUCKLED                         a fixed point at which a beam is past its buckling load
                                     (not a valid equilibrium; core, loop)
  6  NO_EQUILIBRIUM_ON_LOAD_PATH     the direct solve failed and load continuation stopped
-                                    short of the full load (its step below 2^-14 of the load,
-                                    12 halvings in a row, or 96 attempts: a slow iteration or
+                                    short of the full load (core: its step below 2^-14 of the
+                                    load; 12 halvings in a row, or 96 attempts: a slow iteration or
                                     a lost branch, not a proof that no equilibrium exists):
                                     ``load_fraction`` < 1 is the lambda it reached (the last
                                     converged load level)
@@ -85,8 +85,8 @@ STATUS_REASONS = {
     Status.BEAM_ANGLE_LIMIT: "a beam rotated beyond max_beam_angle",
     Status.BUCKLED: "fixed point with a beam past its buckling load (no valid equilibrium)",
     Status.NO_EQUILIBRIUM_ON_LOAD_PATH: "load continuation stopped short of the full load "
-                                        "(load step below 2^-14 of the load, 12 halvings in a "
-                                        "row, or 96 attempts; see load_fraction)",
+                                        "(core: load step below 2^-14 of the load; 12 halvings "
+                                        "in a row, or 96 attempts; see load_fraction)",
     Status.SHOOTING_FAILED: "the rod's Newton shooting stalled away from a solution",
     Status.FRICTION_RUNAWAY: "with friction memory, no equilibrium was found from the "
                              "previous state (runaway or stick-slip cycling)",
