@@ -68,3 +68,5 @@ def test_dual_working_range_set_with_a_closed_web_under_compression(dual):
     core = ccrobot.solve(dual, t)
     gap = np.linalg.norm(rod.tip_position - core.tip_position, axis=-1)
     assert gap[0] == pytest.approx(0.10e-3, abs=0.01e-3)  # [m]
+    assert 100 * rod.peak_strain.max() == pytest.approx(12.7, abs=0.05)  # [%]
+    assert 100 * core.peak_strain.max() == pytest.approx(12.8, abs=0.05)  # [%]
