@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import math
 
+from numba import njit
+
 from ccrobot.beams.material import secant_stiffness
 from ccrobot.beams.moment import mean_bending_moment
 from ccrobot.beams.tbcm import VARIANT_BCM, VARIANT_EB, beam_coefficients, beam_response
@@ -137,7 +139,7 @@ def beam_contact_load(i, e, loads_in, model, variant, R_B, P_tip, q_ext, c_ext):
     return Fr_eq, xi * Fz, M_eq + w * (Mtip - M_lin)
 
 
-@inner(fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST, error_model="numpy")
 def _response(Fr, Fz, Mb, state, N, side, bm, material, variant):
     """Beam response to tip loads plus a rim force N at rim ``side`` (+1 / -1 in the bending
     frame's x): (y, theta, x, ok, EI, gap) with gap the rim gap on that side [m]. ``state``
@@ -165,7 +167,7 @@ def _response(Fr, Fz, Mb, state, N, side, bm, material, variant):
     return y, th, xa, True, EI, rim_gap(h * (1.0 + xa), th, side, bm)
 
 
-@inner(fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST, error_model="numpy")
 def rim_gap(z, th, side, bm):
     """Axial gap [m] between the rims of the rings at the two ends of a beam with tip height z
     and rotation th, on rim ``side`` (+1: the bending frame's +x, closing for th > 0)."""
@@ -173,7 +175,7 @@ def rim_gap(z, th, side, bm):
     return z - side * bm[8] * math.sin(th) - dL * math.cos(th) - dL - (bm[1] - 2.0 * dL) + bm[9]
 
 
-@inner(fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST, error_model="numpy")
 def beam_with_rims(Fr, Fz, Mb, state, bm, material, variant):
     """Beam response with the rims of its notch as a unilateral contact.
 
