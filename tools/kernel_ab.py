@@ -33,6 +33,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 _WORD = re.compile(r"\bccrobot\b")
+_STAMP = b"\n# ccrobot_base: the base package of tools/kernel_ab.py\n"
 
 
 def base_package(rev: str) -> Path:
@@ -42,7 +43,8 @@ def base_package(rev: str) -> Path:
     ).stdout.strip()
     dest = ROOT / ".kernel_ab" / commit
     pkg = dest / "ccrobot_base"
-    if not (pkg / "__init__.py").is_file():
+    init = pkg / "__init__.py"
+    if not (init.is_file() and init.read_bytes().endswith(_STAMP)):
         tar = subprocess.run(
             ["git", "archive", commit, "src/ccrobot"], cwd=ROOT, check=True, capture_output=True
         ).stdout
@@ -55,7 +57,10 @@ def base_package(rev: str) -> Path:
                 out.parent.mkdir(parents=True, exist_ok=True)
                 data = tf.extractfile(m).read()
                 if out.suffix == ".py":
-                    data = _WORD.sub("ccrobot_base", data.decode()).encode()
+                    # the stamp line keeps every module's cache key apart from ccrobot's,
+                    # also for a module without the word (ccrobot keys its numba cache on
+                    # module content: the two would share compiled code naming the other)
+                    data = _WORD.sub("ccrobot_base", data.decode()).encode() + _STAMP
                 out.write_bytes(data)
     return dest
 

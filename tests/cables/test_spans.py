@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from ccrobot.cables import cable_spans
+from ccrobot.cables.spans import HALF_ANGLE_TAN_MAX, angle_from_sin_cos
 
 MU = 0.23  # Table 1
 
@@ -126,3 +127,135 @@ def test_span_directions_and_lengths_follow_the_nodes():
     d = np.diff(P, axis=0)
     np.testing.assert_allclose(L, np.linalg.norm(d, axis=1), rtol=1e-14)  # [m]
     np.testing.assert_allclose(u, d / L[:, None], atol=1e-15)
+
+
+# -------------------------------------------------------------------------------------
+# the kernel's passes against the one-loop form they replace
+# -------------------------------------------------------------------------------------
+
+
+def one_loop_spans(R_ring, p_ring, node_ring, node_local, n_nodes, tensions, unloading, mu):
+    """The cable-span kernel as one loop over the spans of each cable, in plain Python (the
+    form the compiled kernel had before its work was split into loops of one kind each):
+    (P_node, u_span, L_span, T_span, S_span), every span's tension."""
+    nc, J = node_ring.shape
+    P = np.full((nc, J, 3), np.nan)
+    U = np.full((nc, J, 3), np.nan)
+    L = np.full((nc, J), np.nan)
+    T = np.full((nc, J), np.nan)
+    S_out = np.full((nc, J), np.nan)
+    sgn = 1.0 if unloading else -1.0
+    angle = angle_from_sin_cos.py_func
+    for a in range(nc):
+        k = node_ring[a, 0]
+        for c in range(3):
+            P[a, 0, c] = (
+                p_ring[k, c]
+                + R_ring[k, c, 0] * node_local[a, 0, 0]
+                + R_ring[k, c, 1] * node_local[a, 0, 1]
+                + R_ring[k, c, 2] * node_local[a, 0, 2]
+            )
+        S, v = 0.0, (0.0, 0.0, 1.0)
+        for j in range(n_nodes[a] - 1):
+            k, k1 = node_ring[a, j], node_ring[a, j + 1]
+            if k1 == k:
+                ln = node_local[a, j + 1, 2] - node_local[a, j, 2]
+                d = (R_ring[k, 0, 2], R_ring[k, 1, 2], R_ring[k, 2, 2])
+                for c in range(3):
+                    P[a, j + 1, c] = P[a, j, c] + ln * d[c]
+            else:
+                for c in range(3):
+                    P[a, j + 1, c] = (
+                        p_ring[k1, c]
+                        + R_ring[k1, c, 0] * node_local[a, j + 1, 0]
+                        + R_ring[k1, c, 1] * node_local[a, j + 1, 1]
+                        + R_ring[k1, c, 2] * node_local[a, j + 1, 2]
+                    )
+                d = [P[a, j + 1, c] - P[a, j, c] for c in range(3)]
+                ln = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+                d = (d[0] / ln, d[1] / ln, d[2] / ln)
+            c0 = v[1] * d[2] - v[2] * d[1]
+            c1 = v[2] * d[0] - v[0] * d[2]
+            c2 = v[0] * d[1] - v[1] * d[0]
+            S += angle(
+                math.sqrt(c0 * c0 + c1 * c1 + c2 * c2), v[0] * d[0] + v[1] * d[1] + v[2] * d[2]
+            )
+            U[a, j] = d
+            L[a, j] = ln
+            S_out[a, j] = S
+            T[a, j] = tensions[a] * math.exp(sgn * mu * S)
+            v = d
+    return P, U, L, T, S_out
+
+
+@pytest.mark.parametrize("robot", ["dual-linear", "dual"])
+def test_kernel_passes_equal_the_one_loop_form_bit_for_bit(robot):
+    """cable_spans (nodes, sines and cosines, rational atan, running sum and tensions in
+    loops of their own) gives the very bits of the one-loop form, at random states of the
+    robot, loading and unloading, with deflections beyond the rational's range (its atan2
+    fallback: theta up to 1.5 rad per beam) and with a NaN state (NaN propagates alike)."""
+    from ccrobot.kinematics import beam_angle_cos_sin, ring_frames_from_state
+    from ccrobot.robot import load_robot
+    from ccrobot.statics.model import model_arrays_from_robot
+
+    m = model_arrays_from_robot(load_robot(robot))
+    n = m.beam.shape[0]
+    nc, J = m.node_ring.shape
+    rng = np.random.default_rng(7)
+    cs = np.empty((n, 2))
+    beam_angle_cos_sin(m.beam, cs)
+    fallback_seen = False
+    for trial in range(12):
+        amp = 0.3 if trial < 6 else 1.5
+        x = np.column_stack(
+            [
+                rng.uniform(-0.3, 0.3, n) * m.beam[:, 1],
+                m.beam[:, 1] * (1.0 + rng.uniform(-0.02, 0.0, n)),
+                rng.uniform(-amp, amp, n),
+            ]
+        )
+        if trial == 11:
+            x[5, 2] = np.nan
+        R_ring, p_ring = np.empty((n + 1, 3, 3)), np.empty((n + 1, 3))
+        R_b, p_b, R_B, P_tip = (
+            np.empty((n, 3, 3)),
+            np.empty((n, 3)),
+            np.empty((n, 3, 3)),
+            np.empty((n, 3)),
+        )
+        ring_frames_from_state(x, m.beam, m.ring_pre, cs, R_ring, p_ring, R_b, p_b, R_B, P_tip)
+        tensions = rng.uniform(0.0, 9.5, nc)
+        unloading = bool(trial % 2)
+        got = [np.full((nc, J, 3), np.nan), np.full((nc, J, 3), np.nan)] + [
+            np.full((nc, J), np.nan) for _ in range(3)
+        ]
+        P_node, u_span, L_span, T_span, S_span = got
+        cable_spans(
+            R_ring,
+            p_ring,
+            m.node_ring,
+            m.node_local,
+            m.n_nodes,
+            tensions,
+            unloading,
+            m.mu,
+            P_node,
+            u_span,
+            L_span,
+            T_span,
+            S_span,
+            True,
+        )
+        ref = one_loop_spans(
+            R_ring, p_ring, m.node_ring, m.node_local, m.n_nodes, tensions, unloading, m.mu
+        )
+        for a in range(nc):
+            nn = m.n_nodes[a]
+            np.testing.assert_array_equal(P_node[a, :nn], ref[0][a, :nn])
+            for g, r in zip(got[1:], ref[1:], strict=True):
+                np.testing.assert_array_equal(g[a, : nn - 1], r[a, : nn - 1])
+        d = np.diff(np.concatenate([np.zeros((nc, 1)), np.nan_to_num(ref[4])], axis=1), axis=1)
+        fallback_seen |= bool(np.any(d > 2.0 * math.atan(HALF_ANGLE_TAN_MAX)))
+        if trial == 11:
+            assert np.isnan(ref[4]).any() and np.isnan(S_span).any()
+    assert fallback_seen  # the atan2 branch was exercised

@@ -49,9 +49,10 @@ def outputs(x, loads_in, model, work, out):
         kappa = curvature_from_moment(m_peak, material[1], material[2], material[3],
                                       beam[i, 3], beam[i, 2], int(material[0]), 0.0)
         out.peak_strain[i] = kappa * beam[i, 2] / 2.0
+        out.rim_force[i] = work.rim_force[i]
+    for i in range(n):  # apart: its sine and cosine calls spilled the loop above
         # the smaller of the two rim gaps: on the side the beam bends toward
         out.ring_gap[i] = rim_gap(x[i, 1], x[i, 2], 1.0 if x[i, 2] >= 0.0 else -1.0, beam[i])
-        out.rim_force[i] = work.rim_force[i]
     # tip frame: last ring * its cap
     for c in range(3):
         for d in range(4):
@@ -76,15 +77,16 @@ def outputs(x, loads_in, model, work, out):
             for c in range(3):
                 out.cable_points[a, j, c] = P_node[a, j, c] if j < nn else np.nan
             if j < out.span_tensions.shape[1]:
-                if j >= nn - 1:
-                    out.span_tensions[a, j] = np.nan
-                elif loads_in.memory or node_ring[a, j + 1] != node_ring[a, j]:
-                    # the map's own tension (a span between rings, or any with memory)
-                    out.span_tensions[a, j] = work.T_span[a, j]
-                else:  # inside a ring: the map leaves it out, the same formula
-                    out.span_tensions[a, j] = tensions[a] * math.exp(sgn * mu * S_span[a, j])
+                # the map's own tension (NaN for a span inside a ring without memory)
+                out.span_tensions[a, j] = work.T_span[a, j] if j < nn - 1 else np.nan
             if j < nn - 1:
                 total += L_span[a, j]
+        if not loads_in.memory:
+            # inside a ring: the map leaves it out, the same formula (a loop of its own: a
+            # libm call among the stores above spilled their registers at every span)
+            for j in range(nn - 1):
+                if node_ring[a, j + 1] == node_ring[a, j]:
+                    out.span_tensions[a, j] = tensions[a] * math.exp(sgn * mu * S_span[a, j])
         out.cable_lengths[a, 0] = total
         out.cable_lengths[a, 1] = total - model.straight_lengths[a]
         t = out.span_tensions[a, 0]
