@@ -59,7 +59,8 @@ def beam_angle_cos_sin(beam, out):
 
 
 @njit(cache=True, fastmath=_FAST, error_model="numpy")
-def ring_frames_from_state(x, beam, ring_pre, cs_alpha, R_ring, p_ring, R_b, p_b, R_B, P_tip):
+def ring_frames_from_state(x, beam, ring_pre, cs_alpha, R_ring, p_ring, R_b, p_b, R_B, P_tip,
+                           cs_theta):
     """The frame chain of the robot at beam state ``x`` (N, 3) = (r, z, theta) per beam
     (paper Eq. Ts1_1; model.md 1), compiled, as 3x3 rotations plus positions in the base
     frame: ring frames (R_ring (N + 1, 3, 3), p_ring (N + 1, 3)), beam base faces (R_b, p_b),
@@ -67,7 +68,8 @@ def ring_frames_from_state(x, beam, ring_pre, cs_alpha, R_ring, p_ring, R_b, p_b
 
     ``beam`` is the (N, 8) table of ``ModelArrays.beam`` (alpha in column 0, root length dL
     in column 4), ``ring_pre`` (N + 1, 4, 4) the constant transforms through the rings,
-    ``cs_alpha`` (N, 2) cos and sin of alpha (:func:`beam_angle_cos_sin`). Ring
+    ``cs_alpha`` (N, 2) cos and sin of alpha (:func:`beam_angle_cos_sin`); ``cs_theta`` (N, 2)
+    receives cos and sin of every beam's theta (the outputs' rim gaps reuse them). Ring
     i + 1 = beam i's base, shifted back by dL, times tx(r) tz(z) ry(theta), shifted back by
     dL, times rz(-alpha): :func:`transform_from_beam_deflection` in 3x3 + 3 form."""
     n = x.shape[0]
@@ -92,6 +94,8 @@ def ring_frames_from_state(x, beam, ring_pre, cs_alpha, R_ring, p_ring, R_b, p_b
         th = x[i, 2]
         ct = math.cos(th)
         st = math.sin(th)
+        cs_theta[i, 0] = ct
+        cs_theta[i, 1] = st
         for a in range(3):
             # bending frame R_B = R_b rz(alpha)
             bx = R_b[i, a, 0] * ca + R_b[i, a, 1] * sa

@@ -152,8 +152,11 @@ def test_frames_with_hoisted_sines_equal_the_loop_reference(dual_model):
     R_ring, p_ring = np.empty((n + 1, 3, 3)), np.empty((n + 1, 3))
     R_b, p_b, R_B = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3, 3))
     P_tip = np.empty((n, 3))
+    cs_theta = np.empty((n, 2))
     ring_frames_from_state(x, beam, np.ascontiguousarray(m.ring_pre), cs, R_ring, p_ring, R_b,
-                           p_b, R_B, P_tip)
+                           p_b, R_B, P_tip, cs_theta)
+    # cos and sin of theta as the outputs reuse them: libm's, bit for bit
+    np.testing.assert_array_equal(cs_theta, [(math.cos(t), math.sin(t)) for t in x[:, 2]])
     T_ring, _, P_ref = loop.ring_frames(m, x)
     for k in range(n + 1):
         np.testing.assert_allclose(R_ring[k], T_ring[k][:3, :3], rtol=0, atol=1e-15)  # [-]

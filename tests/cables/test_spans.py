@@ -223,7 +223,9 @@ def test_kernel_passes_equal_the_one_loop_form_bit_for_bit(robot):
             np.empty((n, 3, 3)),
             np.empty((n, 3)),
         )
-        ring_frames_from_state(x, m.beam, m.ring_pre, cs, R_ring, p_ring, R_b, p_b, R_B, P_tip)
+        ring_frames_from_state(
+            x, m.beam, m.ring_pre, cs, R_ring, p_ring, R_b, p_b, R_B, P_tip, np.empty((n, 2))
+        )
         tensions = rng.uniform(0.0, 9.5, nc)
         unloading = bool(trial % 2)
         got = [np.full((nc, J, 3), np.nan), np.full((nc, J, 3), np.nan)] + [

@@ -170,8 +170,14 @@ def _response(Fr, Fz, Mb, state, N, side, bm, material, variant):
 def rim_gap(z, th, side, bm):
     """Axial gap [m] between the rims of the rings at the two ends of a beam with tip height z
     and rotation th, on rim ``side`` (+1: the bending frame's +x, closing for th > 0)."""
+    return rim_gap_from_cos_sin(z, math.cos(th), math.sin(th), side, bm)
+
+
+@njit(cache=True, fastmath=_FAST, error_model="numpy", inline="always")
+def rim_gap_from_cos_sin(z, ct, st, side, bm):
+    """:func:`rim_gap` with cos th and sin th given (the frame chain's, for the outputs)."""
     dL = bm[4]
-    return z - side * bm[8] * math.sin(th) - dL * math.cos(th) - dL - (bm[1] - 2.0 * dL) + bm[9]
+    return z - side * bm[8] * st - dL * ct - dL - (bm[1] - 2.0 * dL) + bm[9]
 
 
 @njit(cache=True, fastmath=_FAST, error_model="numpy")

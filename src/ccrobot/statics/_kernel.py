@@ -141,7 +141,7 @@ def _iteration_map(x, loads_in, model, variant, work):
     kappa, coef = work.kappa, work.coef
     n = x.shape[0]
     ring_frames_from_state(x, beam, model.ring_pre, work.cs_alpha, R_ring, p_ring, R_b, p_b,
-                           R_B, P_tip)
+                           R_B, P_tip, work.cs_theta)
     cable_spans(R_ring, p_ring, model.node_ring, model.node_local, model.n_nodes, tensions,
                 loads_in.unloading, model.mu, P_node, u_span, work.L_span, T_span,
                 work.S_span, False)

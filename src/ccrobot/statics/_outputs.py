@@ -11,7 +11,7 @@ from numba import njit
 
 from ccrobot.beams.material import curvature_from_moment
 from ccrobot.numerics import add_point_force, wrench_at_frame
-from ccrobot.statics._contact import rim_gap
+from ccrobot.statics._contact import rim_gap_from_cos_sin
 
 
 @njit(cache=True, error_model="numpy")
@@ -50,9 +50,10 @@ def outputs(x, loads_in, model, work, out):
                                       beam[i, 3], beam[i, 2], int(material[0]), 0.0)
         out.peak_strain[i] = kappa * beam[i, 2] / 2.0
         out.rim_force[i] = work.rim_force[i]
-    for i in range(n):  # apart: its sine and cosine calls spilled the loop above
-        # the smaller of the two rim gaps: on the side the beam bends toward
-        out.ring_gap[i] = rim_gap(x[i, 1], x[i, 2], 1.0 if x[i, 2] >= 0.0 else -1.0, beam[i])
+        # the smaller of the two rim gaps: on the side the beam bends toward (with cos and sin
+        # of theta from the map's frame chain at this state: no libm call)
+        out.ring_gap[i] = rim_gap_from_cos_sin(x[i, 1], work.cs_theta[i, 0], work.cs_theta[i, 1],
+                                               1.0 if x[i, 2] >= 0.0 else -1.0, beam[i])
     # tip frame: last ring * its cap
     for c in range(3):
         for d in range(4):

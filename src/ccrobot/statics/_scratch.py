@@ -20,7 +20,7 @@ from ccrobot.kinematics import beam_angle_cos_sin
 Work = namedtuple("Work", ["R_ring", "p_ring", "R_b", "p_b", "R_B", "P_tip", "P_node", "u_span",
                            "L_span", "T_span", "S_span", "loads", "EI_used", "gx", "q_ext",
                            "c_ext", "dphi", "root_moment", "rim_force", "tip_moment", "kappa",
-                           "cs_alpha", "coef", "inv_h"])
+                           "cs_alpha", "coef", "inv_h", "cs_theta"])
 Work.__doc__ = ("Scratch arrays of one map evaluation and the per-beam constants of a solve "
                 "(see _work_arrays).")
 Accel = namedtuple("Accel", ["xf", "gf", "x_next", "F_hist", "G_hist", "f_prev", "g_prev", "A",
@@ -79,7 +79,8 @@ def _work_arrays(n, nc, J, n_ext, beam, variant):
     """Scratch arrays of one iteration map: ring frames, beam frames, tip points, cable nodes,
     span directions, lengths, tensions and accumulated angles, beam loads, EI, g(x), external
     load points and their centreline points, node deflections, root moments, rim forces, the
-    material law's curvature per beam (its warm start, 0 = cold); and the constants of the
+    material law's curvature per beam (its warm start, 0 = cold), cos and sin of every beam's
+    theta (written by the frame chain, reused by the outputs); and the constants of the
     robot and ``variant``, filled here: cos / sin of the beam angles, every beam's 15
     coefficients of :func:`ccrobot.beams.tbcm.beam_coefficients` (they depend on the beam's
     shear number only, not on the state) and 1 / h (the residual's and Anderson's scale)."""
@@ -88,7 +89,7 @@ def _work_arrays(n, nc, J, n_ext, beam, variant):
                 np.empty((nc, J, 3)), np.empty((nc, J)), np.empty((nc, J)), np.empty((nc, J)),
                 np.empty((n, 3)), np.empty(n), np.empty((n, 3)), np.zeros((n_ext, 3)),
                 np.zeros((n_ext, 3)), np.empty(J), np.empty(n), np.empty(n), np.empty(n),
-                np.zeros(n), np.empty((n, 2)), np.empty((n, 15)), np.empty(n))
+                np.zeros(n), np.empty((n, 2)), np.empty((n, 15)), np.empty(n), np.empty((n, 2)))
     beam_angle_cos_sin(beam, work.cs_alpha)
     for i in range(n):
         work.inv_h[i] = 1.0 / beam[i, 1]
