@@ -194,3 +194,48 @@ def test_force_only_is_the_updates_force_at_its_location(session):
     w[2] = 1e3  # N, beyond the F/T range
     sat = f.__class__(f.time, f.stamps, tension=f.tension, wrench=w)
     assert est.force_only(sat).status == EstimateStatus.SATURATED
+
+
+def test_windows_reuse_the_candidates_of_earlier_windows(session):
+    """A window that shares candidates with an earlier window of the same update takes them
+    from the update's cache (``reuse_candidates``) and solves only the rest: the same
+    estimates as solving every window whole (the shared candidates' arc lengths agree to an
+    ulp, so to 1e-12 in every field), with fewer load cases solved (counted at the solver)."""
+    got, n = {}, {}
+    for reuse in (True, False):
+        est = estimator_for_session(session)
+        est.reuse_candidates = reuse
+        count = _counting(est)
+        got[reuse] = _estimates(est, session)
+        n[reuse] = count[0]
+    assert sum(r["status"] == 0 for r in got[True]) > 500
+    assert n[True] < 0.9 * n[False], n
+    for a, b in zip(got[True], got[False], strict=True):
+        for key in a:
+            np.testing.assert_allclose(
+                np.asarray(a[key], float), np.asarray(b[key], float), rtol=1e-12, atol=1e-12,
+                err_msg=key,
+            )  # fmt: skip
+
+
+def test_the_force_only_snapshot_travels_and_gives_the_same_force(session):
+    """The force-only snapshot pickled (as a worker process sends it) and applied to later
+    frames gives what the estimator's own force_only gives on them, bit for bit."""
+    import pickle
+
+    from ccrobot.estimation.force_only import force_from_state
+
+    est = estimator_for_session(session)
+    frames = list(session.frames(clock="ft"))[:N_FRAMES]
+    checked = 0
+    for k, f in enumerate(frames[:-5]):
+        est.update(f)
+        if not est.tared or k % 50:
+            continue
+        state = pickle.loads(pickle.dumps(est.force_only_state()))
+        for g in frames[k + 1 : k + 5]:
+            a, b = force_from_state(state, g), est.force_only(g)
+            assert (a.status, a.contact, a.valid) == (b.status, b.contact, b.valid)
+            np.testing.assert_array_equal(a.force, b.force)
+            checked += a.contact
+    assert checked > 20  # frames with a located contact among them

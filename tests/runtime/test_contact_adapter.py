@@ -363,3 +363,95 @@ def test_the_estimate_row_carries_the_published_validity_not_the_estimators():
     assert est.contact.valid and row["valid"] is False
     np.testing.assert_array_equal(row["force"], est.contact.force)
     assert row["status"] == est.contact.status == 0
+
+
+_GAIN = np.zeros((3, 6))
+_GAIN[0, 0], _GAIN[1, 1], _GAIN[2, 2] = 2.0, 3.0, 4.0  # the force-only gain of the fakes
+
+
+class SlowForceFake(SlowFake):
+    """SlowFake with a force-only snapshot: F = diag(2, 3, 4) @ the wrench's force (no bias,
+    no cables), a contact when |F0| > 1 mN (picklable by reference)."""
+
+    def force_only_state(self):
+        from ccrobot.estimation.force_only import ForceOnlyState
+
+        return ForceOnlyState(np.eye(6), np.zeros(6), np.zeros((6, 8)), np.full(6, 1e3), None,
+                              _GAIN, np.eye(3) * 1e6, 1.0, True)  # fmt: skip
+
+
+def _wrench(k):
+    return (0.01 * (k % 7 + 1), -0.02, 0.03, 0.0, 0.0, 0.0)  # N, N m: changes every frame
+
+
+@pytest.mark.parametrize("worker", ["thread", "process"])
+def test_frames_between_full_estimates_carry_the_force_only_force(worker):
+    """With a worker, each frame between two full estimates gets its own force from the
+    estimator's force-only snapshot (here a known gain): at the frame's own time, not fresh,
+    with the newest full estimate's band and pose and no full result (the log's rows stay
+    one per full estimate); force_only=False publishes the full estimates only."""
+    import time as _time
+
+    from ccrobot.runtime.contact_worker import ProcessWorker
+
+    tension = np.array([3.0, 0.5, 0.5, 0.5, 1.0, 0.5, 0.5, 0.5])
+    for force_only in (True, False):
+        est = ProcessWorker(SlowForceFake) if worker == "process" else SlowForceFake()
+        stage = ContactFromTensions(est, worker=worker, max_age_s=0.2, force_only=force_only)
+        try:
+            stage.wait_ready(60.0)
+            out = []
+            for k in range(250):  # 250 ms of a 1 kHz loop, 5 ms per full estimate
+                out.append((k, stage.step(k * 1e-3, tension, reading(k * 1e-3, _wrench(k)))))
+                _time.sleep(0.001)
+        finally:
+            stage.close()
+        between = [(k, e) for k, e in out if e.valid and not e.fresh and e.contact is None]
+        full = [e for _, e in out if e.valid and e.contact is not None]
+        assert len(full) > 10
+        if not force_only:
+            assert not between and stage.force_only_updates == 0
+            continue
+        assert len(between) > 100 and stage.force_only_updates == len(between)
+        for k, e in between:
+            assert e.time == k * 1e-3 and e.status == EstimateStatus.OK  # its own frame
+            want = _GAIN @ np.asarray(_wrench(k))
+            np.testing.assert_allclose(e.contact_force, want, rtol=0, atol=1e-15)  # N
+            assert e.contact_s == pytest.approx((0.018, 0.022))  # m: the full estimate's
+            assert e.T_base_tip is not None and e.T_base_tip.shape == (4, 4)
+    with pytest.raises(ValueError, match="force_only = 1"):
+        ContactFromTensions(FakeContactEstimator(), force_only=1)
+
+
+def test_a_stale_or_flagged_ft_sample_publishes_the_full_estimate_as_it_is():
+    """The force-only path never runs on an F/T sample older than max_age_s or a flagged
+    one: the newest full estimate is published again instead (not fresh, its own time)."""
+    import time as _time
+
+    class Slower(SlowForceFake):
+        def update(self, frame):
+            _time.sleep(0.05)  # the steps below run well inside one update
+            return FakeContactEstimator.update(self, frame)
+
+    stage = ContactFromTensions(Slower(), worker="thread", max_age_s=0.2)
+    tension = np.array([3.0, 0.5, 0.5, 0.5, 1.0, 0.5, 0.5, 0.5])
+
+    def at(t, ft_stamp, wrench):
+        fr = Frame(t, {"ft": ft_stamp}, gauge_counts=np.full(8, 1000.0), wrench=np.asarray(wrench))
+        return stage.step(t, tension, Reading(fr, 0.0, {"gauges": 1, "ft": 1}))
+
+    try:
+        at(0.0, 0.0, _wrench(0))
+        for _ in range(400):
+            if stage._done is not None:
+                break
+            _time.sleep(0.005)
+        t_full = stage._done[0]
+        assert at(0.01, 0.01, _wrench(1)).fresh  # the full estimate, published once
+        fo = at(0.02, 0.02, _wrench(2))  # between: the force-only path
+        assert fo.contact is None and fo.time == 0.02 and stage.force_only_updates == 1
+        for e in (at(0.03, 0.03 - 0.25, _wrench(3)), at(0.04, 0.04, np.full(6, np.nan))):
+            assert e.valid and not e.fresh and e.contact is not None and e.time == t_full
+        assert stage.force_only_updates == 1
+    finally:
+        stage.close()

@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 
+from ccrobot.estimation.candidates import CandidateCache, Shapes
 from ccrobot.estimation.geometry import backbone_frames
 from ccrobot.estimation.locate import (
     Scores,
@@ -23,31 +24,6 @@ from ccrobot.estimation.result import ContactEstimate, EstimateStatus
 __all__ = ["CHI2_95", "WeightedTracking"]
 
 CHI2_95 = 3.841  # Delta chi^2 of a 95 % interval on one parameter
-
-
-class _Picked:
-    """The ``state``, ``span_tensions`` and ``tip_pose`` of some cases of a batch result."""
-
-    __slots__ = ("span_tensions", "state", "tip_pose")
-
-    def __init__(self, res, idx) -> None:
-        self.state = np.asarray(res.state)[idx]
-        self.span_tensions = np.asarray(res.span_tensions)[idx]
-        self.tip_pose = np.asarray(res.tip_pose)[idx]
-
-
-def _pick_scores(sc: Scores, idx) -> Scores:
-    """The scores of candidates ``idx`` of ``sc``."""
-    return Scores(
-        sc.cost[idx],
-        sc.chi2[idx],
-        sc.force[idx],
-        sc.force_cov[idx],
-        sc.point[idx],
-        sc.rotation[idx],
-        sc.converged[idx],
-        None if sc.gain is None else sc.gain[idx],
-    )
 
 
 def _force_over_candidates(sc: Scores, i: int, birge: float) -> tuple[np.ndarray, np.ndarray]:
@@ -72,7 +48,20 @@ def _force_over_candidates(sc: Scores, i: int, birge: float) -> tuple[np.ndarray
 
 class WeightedTracking:
     """Step 2 of the weighted method and the batch solves it uses (a mixin of
-    :class:`~ccrobot.estimation.ContactEstimator`)."""
+    :class:`~ccrobot.estimation.ContactEstimator`).
+
+    ``reuse_candidates`` (default True): a window takes the candidates an earlier window of
+    the same update solved from the update's :class:`~ccrobot.estimation.candidates.
+    CandidateCache` (False: every window solved whole, the plain path)."""
+
+    reuse_candidates = True
+
+    @property
+    def _candidates(self) -> CandidateCache:
+        cache = self.__dict__.get("_candidate_cache")
+        if cache is None:
+            cache = self.__dict__["_candidate_cache"] = CandidateCache()
+        return cache
 
     def _solve(self, T, s, force, theta):
         """The candidates ``s`` in one serial batch (the Solver's lean
@@ -161,21 +150,30 @@ class WeightedTracking:
         self._left = self.max_solves  # candidate solves this update may spend
 
         def score(s):
-            if memo:  # the window's candidates solved ahead in one batch (_follow)
-                idx = [memo.get(x) for x in s.tolist()]
-                if None not in idx:
-                    res, sc = memo[None]
-                    sub = _pick_scores(sc, idx)
-                    if sub.converged.all():  # (else the window's own solve and retry)
-                        return _Picked(res, idx), sub
-            return score_now(s)
+            """The window ``s``: the candidates this update solved before taken from the
+            cache (:mod:`ccrobot.estimation.candidates`), the rest solved in one batch;
+            None when the budget cannot hold those."""
+            new = cache.missing(s) if self.reuse_candidates else list(range(s.size))
+            if len(new) == s.size:
+                got = score_now(s)
+                if got is not None and self.reuse_candidates:
+                    cache.add(s, *got)
+                return got
+            if new:
+                got = score_now(s[new])
+                if got is None:
+                    return None
+                cache.add(s[new], *got)
+            shapes, sc = cache.window(s)
+            if not sc.converged.all():  # (an earlier unconverged one: the window's own solve)
+                return score_now(s)
+            return shapes, sc
 
         def ahead(s):
             """Solve the candidates ``s`` (windows _follow may need) in one batch."""
-            memo.clear()
-            if self._left >= s.size:
-                memo[None] = score_now(s)
-                memo.update((x, j) for j, x in enumerate(s.tolist()))
+            new = cache.missing(s)
+            if self.reuse_candidates and new and self._left >= len(new):
+                cache.add(s[new], *score_now(s[new]))
 
         def frame_scores(s, point, rot, length_change, converged):
             pos_std = nz.position_model + nz.position_model_rel * s
@@ -218,7 +216,8 @@ class WeightedTracking:
         # the tangent prior, less 3 force components and s
         dof = max(6 + int(np.sum(np.isfinite(length))) + 1 - 3 - 1, 1)
         est = None
-        memo: dict = {}
+        cache = self._candidates
+        cache.clear()
         near = None
         if self._track is not None:
             near = self._track[0]
@@ -318,7 +317,8 @@ class WeightedTracking:
                 sig = math.sqrt(birge / curv)
         lo, hi = interval_from_profile(s, cost, i, level)
         # (the scores of every candidate solved: the force's spread over them)
-        return (x, min(lo, x), max(hi, x), j, _Picked(srch, done), sc, sig)
+        shapes = Shapes(srch.state[done], srch.span_tensions[done], srch.tip_pose[done])
+        return (x, min(lo, x), max(hi, x), j, shapes, sc, sig)
 
     def _searching(self, time, wc, cov, srch, done, sc) -> ContactEstimate:
         """A SEARCHING estimate: the force and location of the best candidate solved so far

@@ -17,6 +17,7 @@ import threading
 import numpy as np
 
 from ccrobot.frames import Frame
+from ccrobot.runtime.contact_worker import force_state_of
 from ccrobot.runtime.estimate import Estimate, Estimator
 
 __all__ = ["ContactFromTensions", "estimate_row"]
@@ -79,6 +80,16 @@ class ContactFromTensions(Estimator):
         frame is older than ``max_age_s``, and invalid ("pending") before the first.
     max_age_s : float
         With a worker: the oldest frame a valid published contact estimate may come from, s.
+    force_only : bool
+        With a worker (default True): a frame published between full estimates carries its
+        own contact force from the estimator's force-only path
+        (``ccrobot.estimation.force_only``: this frame's F/T wrench and tensions at the
+        newest full estimate's location, about 10 us), at its own time, with the full
+        estimate's band and pose (not fresh; ``contact`` None, so the log keeps one
+        ``estimate`` row per full estimate; :attr:`force_only_updates` counts them). The
+        full estimate as it is when the path cannot run (an estimator without
+        ``force_only_state()``, a flagged or stale F/T sample, a full estimate invalid or
+        older than ``max_age_s``). False: full estimates only.
 
     Notes
     -----
@@ -98,7 +109,7 @@ class ContactFromTensions(Estimator):
         return int(EstimateStatus.UNTARED)
 
     def __init__(self, estimator, *, rest_tension=None, worker: str | None = None,
-                 max_age_s: float = 0.050):  # fmt: skip
+                 max_age_s: float = 0.050, force_only: bool = True):  # fmt: skip
         if worker not in (None, "thread", "process"):
             raise ValueError(
                 f"ContactFromTensions: worker = {worker!r}: None, 'thread' or 'process'"
@@ -126,13 +137,19 @@ class ContactFromTensions(Estimator):
                     "tensions (N)"
                 )
             self.rest_tension = r
+        if not isinstance(force_only, bool):
+            raise ValueError(f"ContactFromTensions: force_only = {force_only!r}: True or False")
         self.max_age_s = float(max_age_s)
+        self.force_only = force_only
+        self.force_only_updates = 0  #: frames published with the force-only path's force
         self.worker = worker
         self.runs_beside_the_loop = worker is not None
         self.updates = 0  #: contact estimator updates run
         self.skipped = 0  #: frames replaced by a newer one before the worker took them
         self._pending = None  # (time, tension, frame): the newest frame for the worker
-        self._done = None  # (tension, ContactEstimate or Exception): the newest result
+        # (time, tension, ContactEstimate or Exception, ForceOnlyState or None): the newest
+        # result and the estimator's force-only snapshot after it
+        self._done = None
         self._published = None  # the result published last (a new one is fresh)
         self._wake = threading.Event()
         self._stop = threading.Event()
@@ -211,7 +228,8 @@ class ContactFromTensions(Estimator):
             if item is None:
                 continue
             time, t, frame = item
-            self._done = (time, t, self._update(frame))
+            ce = self._update(frame)
+            self._done = (time, t, ce, force_state_of(self.estimator))
 
     def step(self, time: float, tension, reading=None) -> Estimate:
         t = np.asarray(tension, dtype=float)
@@ -244,7 +262,7 @@ class ContactFromTensions(Estimator):
                             stage=self.stage)  # fmt: skip
         fresh = done is not self._published  # a result not published before
         self._published = done
-        t_est, t_used, ce = done
+        t_est, t_used, ce, state = done
         age = time - t_est
         est = self._estimate(t_est, t_used, ce)
         if not fresh:
@@ -253,7 +271,39 @@ class ContactFromTensions(Estimator):
             return est.invalidated(
                 f"contact estimate {age * 1e3:.1f} ms old > {self.max_age_s * 1e3:.0f} ms"
             )
+        if not fresh and est.valid and self.force_only and state is not None:
+            return self._with_force_only(est, state, frame, t)
         return est
+
+    def _with_force_only(self, est: Estimate, state, frame, t) -> Estimate:
+        """A frame between full estimates: the newest full estimate (valid, not too old)
+        with this frame's force from the force-only path
+        (``ccrobot.estimation.force_only.force_from_state`` on the estimator's snapshot
+        after that estimate: this frame's wrench and tensions at the estimate's location),
+        at this frame's time; the full estimate as it was when the path cannot run (a
+        flagged or stale sample). Not fresh, and without the full result (``contact``
+        None: the log's ``estimate`` stream keeps one row per full estimate)."""
+        from ccrobot.estimation.force_only import force_from_state
+
+        stamp = frame.stamps.get("ft", frame.time)
+        if stamp is not None and math.isfinite(stamp) and frame.time - stamp > self.max_age_s:
+            return est
+        fo = force_from_state(state, frame)
+        if not fo.valid:
+            return est
+        self.force_only_updates += 1
+        return Estimate(
+            time=frame.time,
+            valid=True,
+            reason="",
+            tension=t,
+            T_base_tip=est.T_base_tip,
+            status=int(fo.status),
+            contact_force=np.asarray(fo.force, dtype=float),
+            contact_s=est.contact_s if fo.contact else None,
+            fresh=False,
+            stage="contact",
+        )
 
     @staticmethod
     def _estimate(time, t, ce) -> Estimate:

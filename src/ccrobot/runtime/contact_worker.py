@@ -9,7 +9,9 @@ process (``python -m ccrobot.runtime.contact_worker FD``) connected by a socket 
 * the parent sends a frame only when the child is idle (the newest one: older frames are
   dropped), and polls for results without blocking (``Connection.poll(0)``);
 * the child builds the estimator from a picklable factory and arguments, answers each frame
-  with ``(time, tension, ContactEstimate)`` (or the exception's text), and never runs
+  with ``(time, tension, ContactEstimate, force-only snapshot)`` (or the exception's text;
+  the snapshot, ``ccrobot.estimation.force_only.ForceOnlyState``, is None for an estimator
+  without ``force_only_state()``), and never runs
   SCHED_FIFO, even when the loop has it (it must not take a core from everyone). By
   default (``scheduling="nice"``) it runs with normal scheduling at niceness
   :data:`NICE`: a SCHED_FIFO loop preempts it at once, a normally scheduled one has the
@@ -30,7 +32,7 @@ import sys
 import time
 from multiprocessing.connection import Connection
 
-__all__ = ["NICE", "SCHEDULING", "ProcessWorker"]
+__all__ = ["NICE", "SCHEDULING", "ProcessWorker", "force_state_of"]
 
 #: The child's niceness: under normal scheduling the loop's process wins the CPU over it.
 NICE = 10
@@ -167,6 +169,18 @@ def _set_scheduling(policy: str) -> str:
     return got
 
 
+def force_state_of(est):
+    """The estimator's force-only snapshot after an update (``force_only_state()``: the
+    parent runs the force-only path on the frames in between), None when it has none."""
+    snap = getattr(est, "force_only_state", None)
+    if not callable(snap):
+        return None
+    try:
+        return snap()
+    except Exception:  # noqa: BLE001 - no snapshot: the parent publishes full updates only
+        return None
+
+
 def _serve(fd: int) -> None:
     conn = Connection(fd)
     try:
@@ -193,7 +207,7 @@ def _serve(fd: int) -> None:
             ce = est.update(frame)
         except Exception as e:  # noqa: BLE001 - the interface rules it out; the loop goes on
             ce = RuntimeError(f"{type(e).__name__}: {e}")
-        conn.send(("result", (t, tension, ce)))
+        conn.send(("result", (t, tension, ce, force_state_of(est))))
 
 
 if __name__ == "__main__":  # pragma: no cover - the child process

@@ -1,0 +1,88 @@
+"""The candidates one update of the weighted method has solved, for its later windows.
+
+Within one update every candidate is solved under the same tensions, force guess and warm
+start, and scored against the same wrench, so a candidate's shape and score depend on its
+arc length alone. The tracking windows of an update overlap (a window that moves toward an
+edge minimum by its half-width shares two of its three candidates with the one before; the
+windows of a track at the tip face share the tip): :class:`CandidateCache` keeps every
+candidate solved in the update, and a window solves only the candidates it does not hold, in
+one batch. Batch solves are serial and case by case, and the scores are per candidate, so a
+candidate taken from the cache is the one a solve of the whole window would give
+(``tests/estimation/test_fast_paths.py``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ccrobot.estimation.locate import Scores
+
+__all__ = ["CandidateCache", "Shapes"]
+
+#: Arc lengths closer than this are one candidate [m] (a window's centre and its moved
+#: neighbour's edge, computed as c and (c + h) - h, differ by an ulp).
+SAME_S = 1e-12
+
+_SCORE_FIELDS = ("cost", "chi2", "force", "force_cov", "point", "rotation", "converged", "gain")
+_SHAPE_FIELDS = ("state", "span_tensions", "tip_pose")
+
+
+class Shapes:
+    """The solved ``state`` (B, N, 3), ``span_tensions`` (B, 8, J - 1) and ``tip_pose``
+    (B, 4, 4) of B candidates (what the tracking keeps of a batch result)."""
+
+    __slots__ = _SHAPE_FIELDS
+
+    def __init__(self, state, span_tensions, tip_pose) -> None:
+        self.state, self.span_tensions, self.tip_pose = state, span_tensions, tip_pose
+
+
+def _key(s: float) -> int:
+    return round(s / SAME_S)
+
+
+class CandidateCache:
+    """Shapes and scores of the candidates solved so far in one update, by arc length.
+
+    ``missing(s)`` lists the positions of the window ``s`` (B,) [m] not held; ``add(s,
+    result, scores)`` keeps a batch (its :class:`~ccrobot.statics.StaticsResult` and
+    :class:`~ccrobot.estimation.locate.Scores`); ``window(s)`` gathers a window whose every
+    candidate is held: (:class:`Shapes`, ``Scores``). ``clear()`` at the start of an update.
+    """
+
+    def __init__(self) -> None:
+        self._at: dict[int, tuple[int, int]] = {}
+        self._batches: list[dict] = []
+
+    def clear(self) -> None:
+        self._at.clear()
+        self._batches.clear()
+
+    def missing(self, s: np.ndarray) -> list[int]:
+        return [j for j, x in enumerate(s.tolist()) if _key(x) not in self._at]
+
+    def add(self, s: np.ndarray, result, scores: Scores) -> None:
+        B = s.size
+        batch = {f: getattr(scores, f) for f in _SCORE_FIELDS}
+        for f in _SHAPE_FIELDS:
+            a = np.asarray(getattr(result, f))
+            batch[f] = a.reshape(B, *a.shape[-2:])
+        k = len(self._batches)
+        self._batches.append(batch)
+        for j, x in enumerate(s.tolist()):
+            self._at.setdefault(_key(x), (k, j))
+
+    def window(self, s: np.ndarray) -> tuple[Shapes, Scores]:
+        picks = [self._at[_key(x)] for x in s.tolist()]
+        ks = {k for k, _ in picks}
+        if len(ks) == 1:  # one batch: fancy indexing
+            b = self._batches[picks[0][0]]
+            idx = [j for _, j in picks]
+            got = {f: b[f][idx] for f in _SCORE_FIELDS + _SHAPE_FIELDS}
+        else:
+            got = {
+                f: np.stack([self._batches[k][f][j] for k, j in picks])
+                for f in _SCORE_FIELDS + _SHAPE_FIELDS
+            }
+        shapes = Shapes(got["state"], got["span_tensions"], got["tip_pose"])
+        return shapes, Scores(*(got[f] for f in _SCORE_FIELDS))
