@@ -198,9 +198,9 @@ def test_force_only_is_the_updates_force_at_its_location(session):
 
 def test_windows_reuse_the_candidates_of_earlier_windows(session):
     """A window that shares candidates with an earlier window of the same update takes them
-    from the update's cache (``reuse_candidates``) and solves only the rest: the same
-    estimates as solving every window whole (the shared candidates' arc lengths agree to an
-    ulp, so to 1e-12 in every field), with fewer load cases solved (counted at the solver)."""
+    from the update's cache (``reuse_candidates``) and solves only the rest: bit for bit the
+    estimates of solving every window whole, with fewer load cases solved (counted at the
+    solver)."""
     got, n = {}, {}
     for reuse in (True, False):
         est = estimator_for_session(session)
@@ -211,11 +211,8 @@ def test_windows_reuse_the_candidates_of_earlier_windows(session):
     assert sum(r["status"] == 0 for r in got[True]) > 500
     assert n[True] < 0.9 * n[False], n
     for a, b in zip(got[True], got[False], strict=True):
-        for key in a:
-            np.testing.assert_allclose(
-                np.asarray(a[key], float), np.asarray(b[key], float), rtol=1e-12, atol=1e-12,
-                err_msg=key,
-            )  # fmt: skip
+        for key in a:  # bit for bit (NaN where NaN)
+            np.testing.assert_array_equal(np.asarray(a[key]), np.asarray(b[key]), err_msg=key)
 
 
 def test_the_force_only_snapshot_travels_and_gives_the_same_force(session):

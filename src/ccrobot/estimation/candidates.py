@@ -7,8 +7,9 @@ edge minimum by its half-width shares two of its three candidates with the one b
 windows of a track at the tip face share the tip): :class:`CandidateCache` keeps every
 candidate solved in the update, and a window solves only the candidates it does not hold, in
 one batch. Batch solves are serial and case by case, and the scores are per candidate, so a
-candidate taken from the cache is the one a solve of the whole window would give
-(``tests/estimation/test_fast_paths.py``).
+candidate taken from the cache is, bit for bit, the one a solve of the whole window would
+give (``tests/estimation/test_fast_paths.py``). Candidates are matched by their arc length
+exactly (a moved window's (c + h) - h may differ from c by an ulp: then it is solved).
 """
 
 from __future__ import annotations
@@ -18,10 +19,6 @@ import numpy as np
 from ccrobot.estimation.locate import Scores
 
 __all__ = ["CandidateCache", "Shapes"]
-
-#: Arc lengths closer than this are one candidate [m] (a window's centre and its moved
-#: neighbour's edge, computed as c and (c + h) - h, differ by an ulp).
-SAME_S = 1e-12
 
 _SCORE_FIELDS = ("cost", "chi2", "force", "force_cov", "point", "rotation", "converged", "gain")
 _SHAPE_FIELDS = ("state", "span_tensions", "tip_pose")
@@ -37,12 +34,9 @@ class Shapes:
         self.state, self.span_tensions, self.tip_pose = state, span_tensions, tip_pose
 
 
-def _key(s: float) -> int:
-    return round(s / SAME_S)
-
-
 class CandidateCache:
-    """Shapes and scores of the candidates solved so far in one update, by arc length.
+    """Shapes and scores of the candidates solved so far in one update, by arc length
+    (exactly).
 
     ``missing(s)`` lists the positions of the window ``s`` (B,) [m] not held; ``add(s,
     result, scores)`` keeps a batch (its :class:`~ccrobot.statics.StaticsResult` and
@@ -51,7 +45,7 @@ class CandidateCache:
     """
 
     def __init__(self) -> None:
-        self._at: dict[int, tuple[int, int]] = {}
+        self._at: dict[float, tuple[int, int]] = {}  # s -> (batch, index)
         self._batches: list[dict] = []
 
     def clear(self) -> None:
@@ -59,7 +53,7 @@ class CandidateCache:
         self._batches.clear()
 
     def missing(self, s: np.ndarray) -> list[int]:
-        return [j for j, x in enumerate(s.tolist()) if _key(x) not in self._at]
+        return [j for j, x in enumerate(s.tolist()) if x not in self._at]
 
     def add(self, s: np.ndarray, result, scores: Scores) -> None:
         B = s.size
@@ -70,10 +64,10 @@ class CandidateCache:
         k = len(self._batches)
         self._batches.append(batch)
         for j, x in enumerate(s.tolist()):
-            self._at.setdefault(_key(x), (k, j))
+            self._at.setdefault(x, (k, j))
 
     def window(self, s: np.ndarray) -> tuple[Shapes, Scores]:
-        picks = [self._at[_key(x)] for x in s.tolist()]
+        picks = [self._at[x] for x in s.tolist()]
         ks = {k for k, _ in picks}
         if len(ks) == 1:  # one batch: fancy indexing
             b = self._batches[picks[0][0]]
