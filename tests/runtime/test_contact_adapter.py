@@ -351,6 +351,8 @@ def test_the_real_time_loop_runs_the_real_contact_estimator_in_a_process(tmp_pat
     made = stats.estimates_valid + stats.estimates_invalid
     assert stats.estimates_valid > 0.8 * made and made > 10
     assert stats.estimate_rate_hz == pytest.approx(made / (stats.sim_time_s - 0.95), rel=0.2)
+    # the frames between the child's estimates carry the force-only path's force
+    assert 0 < stats.estimates_force_only <= stats.frames - made
 
 
 def test_the_estimate_row_carries_the_published_validity_not_the_estimators():
@@ -415,6 +417,7 @@ def test_frames_between_full_estimates_carry_the_force_only_force(worker):
         assert len(between) > 100 and stage.force_only_updates == len(between)
         for k, e in between:
             assert e.time == k * 1e-3 and e.status == EstimateStatus.OK  # its own frame
+            assert e.force_only and not any(x.force_only for x in full)
             want = _GAIN @ np.asarray(_wrench(k))
             np.testing.assert_allclose(e.contact_force, want, rtol=0, atol=1e-15)  # N
             assert e.contact_s == pytest.approx((0.018, 0.022))  # m: the full estimate's

@@ -303,6 +303,7 @@ class ContactFromTensions(Estimator):
             contact_s=est.contact_s if fo.contact else None,
             fresh=False,
             stage="contact",
+            force_only=True,
         )
 
     @staticmethod

@@ -106,6 +106,10 @@ class Estimate:
     stage : str
         The estimate stage that made it (:attr:`Estimator.stage`: ``"shape"`` or
         ``"contact"``): whose code set :attr:`status` is ("" : unknown).
+    force_only : bool
+        True when :attr:`contact_force` is this reading's own force from the contact
+        estimator's force-only path between two full estimates (its band and pose are the
+        newest full estimate's; not fresh): :class:`ContactFromTensions`.
     """
 
     time: float
@@ -122,6 +126,7 @@ class Estimate:
     contact: object | None = None
     fresh: bool = True
     stage: str = ""
+    force_only: bool = False
 
     @property
     def status_name(self) -> str:

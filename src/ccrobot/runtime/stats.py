@@ -49,6 +49,9 @@ class LoopStats:
     estimates_skipped : int
         Live: readings whose estimate the loop skipped because the iteration was already
         late (the safety path first; the newest estimate is republished).
+    estimates_force_only : int
+        Readings published (once tared) with their own contact force from the contact
+        estimator's force-only path between full estimates (``Estimate.force_only``).
     estimate_rate_hz : float
         Estimates made per second of backend time, from the first tared one to the end.
     stage_ms : dict of str to ndarray
@@ -77,6 +80,7 @@ class LoopStats:
     gc_ms: np.ndarray = field(default_factory=lambda: np.zeros(0))
     stop_signal: int | None = None
     estimates_skipped: int = 0
+    estimates_force_only: int = 0
     estimate_rate_hz: float = 0.0
     #: what the OS gave the loop (``set_realtime_priority``'s answer; '' when not asked)
     scheduling: str = ""
@@ -119,6 +123,7 @@ class LoopStats:
             "estimates_valid": int(self.estimates_valid),
             "estimates_invalid": int(self.estimates_invalid),
             "estimates_skipped": int(self.estimates_skipped),
+            "estimates_force_only": int(self.estimates_force_only),
             "estimate_rate_hz": float(self.estimate_rate_hz),
             "estimate_every": int(self.estimate_every),
             "estimate_worker": self.estimate_worker,
@@ -146,13 +151,16 @@ def _pct(a: np.ndarray, q: float) -> float:
 
 class EstimateCounter:
     """Counts the estimates the stage made (``Estimate.fresh``) once the tensions are tared:
-    valid, invalid, skipped by the loop, and the rate they came at."""
+    valid, invalid, skipped by the loop, and the rate they came at; and the readings
+    published with a force-only force."""
 
     def __init__(self):
-        self.valid = self.invalid = self.skipped = 0
+        self.valid = self.invalid = self.skipped = self.force_only = 0
         self.t_first = None
 
     def count(self, est, tared: bool) -> None:
+        if tared and est.force_only and est.valid:
+            self.force_only += 1
         if not (tared and est.fresh):
             return
         if self.t_first is None:
@@ -165,6 +173,7 @@ class EstimateCounter:
     def finish(self, stats: LoopStats, t_last) -> None:
         stats.estimates_valid, stats.estimates_invalid = self.valid, self.invalid
         stats.estimates_skipped = self.skipped
+        stats.estimates_force_only = self.force_only
         n = self.valid + self.invalid
         span = 0.0 if self.t_first is None or t_last is None else t_last - self.t_first
         stats.estimate_rate_hz = n / span if span > 0 else 0.0
