@@ -236,3 +236,31 @@ def test_the_force_only_snapshot_travels_and_gives_the_same_force(session):
             np.testing.assert_array_equal(a.force, b.force)
             checked += a.contact
     assert checked > 20  # frames with a located contact among them
+
+
+def test_the_force_only_snapshot_carries_the_lateral_retare(session):
+    """The lateral F/T bias re-tared on no-contact frames goes into the snapshot: with a
+    re-tared bias b (2,) the force-only force falls by exactly the gain's lateral columns
+    times b (the path is linear in the step-1 wrench), through the pickled snapshot too."""
+    import pickle
+
+    from ccrobot.estimation.force_only import force_from_state
+
+    est = estimator_for_session(session)
+    for k, f in enumerate(session.frames(clock="ft")):
+        e = est.update(f)
+        if est.tared and e.status == EstimateStatus.OK and k > 400:
+            break
+    else:
+        pytest.fail("no located contact")
+    est.retare.reset()
+    plain = est.force_only(f)
+    b = np.array([1.5e-3, -0.8e-3])  # N: a re-tared lateral bias
+    for j in range(est.retare.min_frames):
+        est.retare.add(f.time - 1e-3 * j, b)
+    state = pickle.loads(pickle.dumps(est.force_only_state()))
+    for got in (est.force_only(f), force_from_state(state, f)):
+        assert plain.contact and got.contact and est.retare.time is not None
+        want = plain.force - est._gain[:, :2] @ b
+        np.testing.assert_allclose(got.force, want, rtol=0, atol=1e-12)  # N
+        assert np.linalg.norm(got.force - plain.force) > 1e-4  # N: the bias did move it
