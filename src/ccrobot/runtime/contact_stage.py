@@ -17,7 +17,6 @@ import threading
 import numpy as np
 
 from ccrobot.frames import Frame
-from ccrobot.runtime.contact_worker import force_state_of
 from ccrobot.runtime.estimate import Estimate, Estimator
 
 __all__ = ["ContactFromTensions", "estimate_row"]
@@ -221,6 +220,10 @@ class ContactFromTensions(Estimator):
 
     def _work(self) -> None:
         """The worker thread: the contact estimator on the newest frame, over and over."""
+        # (imported here: the child process runs contact_worker as __main__, and the
+        # package must not have imported it before)
+        from ccrobot.runtime.contact_worker import force_state_of
+
         while not self._stop.is_set():
             self._wake.wait(0.1)
             self._wake.clear()
