@@ -28,7 +28,7 @@ from ccrobot.kinematics import (
     transform_from_rotation_z,
     transform_from_translation,
 )
-from ccrobot.numerics import CONTINUATION_FIRST_STEP, CONTINUATION_MAX_STEPS, next_load_step
+from ccrobot.numerics import CONTINUATION_FIRST_STEP, continuation_stops, next_load_step
 from ccrobot.statics._contact import NEAR_CLOSED
 from ccrobot.statics.loads import external_load_slots, validate_tensions
 from ccrobot.statics.model import (
@@ -180,7 +180,10 @@ def beam_with_rims(model: ModelArrays, i: int, load: np.ndarray, state: np.ndarr
             n = n_hi - g_hi * (n_hi - n_lo) / (g_hi - g_lo)
             gn = g(n)
             if math.isnan(gn):
-                break
+                if load[1] + n >= 0:
+                    break
+                n_lo = n  # the web buckles at this N: the root lies above (as the kernel)
+                continue
             if abs(gn) < 1e-13 * h:
                 failed = False
                 break
@@ -318,7 +321,9 @@ def solve_loop(model: ModelArrays, tensions: np.ndarray, friction: tuple, ext: t
     if not options["continuation"]:
         return x, status, total, 1.0
     x_ok, lam, step = x0, 0.0, CONTINUATION_FIRST_STEP
-    for _ in range(CONTINUATION_MAX_STEPS):
+    cuts = attempts = 0
+    while not continuation_stops.py_func(step, cuts, attempts):
+        attempts += 1
         lam_try = min(1.0, lam + step)
         x, status, it = _iterate(x_ok, lam_try * tensions, lam_try * ext_force, model, friction,
                                  ext, variant, options)
@@ -326,7 +331,9 @@ def solve_loop(model: ModelArrays, tensions: np.ndarray, friction: tuple, ext: t
         if status == Status.CONVERGED:
             if lam_try == 1.0:
                 return x, status, total, 1.0
-            x_ok = x
+            x_ok, cuts = x, 0
+        else:
+            cuts += 1
         lam, step = next_load_step.py_func(lam, lam_try, step, status == Status.CONVERGED)
     return x, Status.NO_EQUILIBRIUM_ON_LOAD_PATH, total, lam
 
