@@ -194,3 +194,73 @@ def test_force_only_is_the_updates_force_at_its_location(session):
     w[2] = 1e3  # N, beyond the F/T range
     sat = f.__class__(f.time, f.stamps, tension=f.tension, wrench=w)
     assert est.force_only(sat).status == EstimateStatus.SATURATED
+
+
+def test_windows_reuse_the_candidates_of_earlier_windows(session):
+    """A window that shares candidates with an earlier window of the same update takes them
+    from the update's cache (``reuse_candidates``) and solves only the rest: bit for bit the
+    estimates of solving every window whole, with fewer load cases solved (counted at the
+    solver)."""
+    got, n = {}, {}
+    for reuse in (True, False):
+        est = estimator_for_session(session)
+        est.reuse_candidates = reuse
+        count = _counting(est)
+        got[reuse] = _estimates(est, session)
+        n[reuse] = count[0]
+    assert sum(r["status"] == 0 for r in got[True]) > 500
+    assert n[True] < 0.9 * n[False], n
+    for a, b in zip(got[True], got[False], strict=True):
+        for key in a:  # bit for bit (NaN where NaN)
+            np.testing.assert_array_equal(np.asarray(a[key]), np.asarray(b[key]), err_msg=key)
+
+
+def test_the_force_only_snapshot_travels_and_gives_the_same_force(session):
+    """The force-only snapshot pickled (as a worker process sends it) and applied to later
+    frames gives what the estimator's own force_only gives on them, bit for bit."""
+    import pickle
+
+    from ccrobot.estimation.force_only import force_from_state
+
+    est = estimator_for_session(session)
+    frames = list(session.frames(clock="ft"))[:N_FRAMES]
+    checked = 0
+    for k, f in enumerate(frames[:-5]):
+        est.update(f)
+        if not est.tared or k % 50:
+            continue
+        state = pickle.loads(pickle.dumps(est.force_only_state()))
+        for g in frames[k + 1 : k + 5]:
+            a, b = force_from_state(state, g), est.force_only(g)
+            assert (a.status, a.contact, a.valid) == (b.status, b.contact, b.valid)
+            np.testing.assert_array_equal(a.force, b.force)
+            checked += a.contact
+    assert checked > 20  # frames with a located contact among them
+
+
+def test_the_force_only_snapshot_carries_the_lateral_retare(session):
+    """The lateral F/T bias re-tared on no-contact frames goes into the snapshot: with a
+    re-tared bias b (2,) the force-only force falls by exactly the gain's lateral columns
+    times b (the path is linear in the step-1 wrench), through the pickled snapshot too."""
+    import pickle
+
+    from ccrobot.estimation.force_only import force_from_state
+
+    est = estimator_for_session(session)
+    for k, f in enumerate(session.frames(clock="ft")):
+        e = est.update(f)
+        if est.tared and e.status == EstimateStatus.OK and k > 400:
+            break
+    else:
+        pytest.fail("no located contact")
+    est.retare.reset()
+    plain = est.force_only(f)
+    b = np.array([1.5e-3, -0.8e-3])  # N: a re-tared lateral bias
+    for j in range(est.retare.min_frames):
+        est.retare.add(f.time - 1e-3 * j, b)
+    state = pickle.loads(pickle.dumps(est.force_only_state()))
+    for got in (est.force_only(f), force_from_state(state, f)):
+        assert plain.contact and got.contact and est.retare.time is not None
+        want = plain.force - est._gain[:, :2] @ b
+        np.testing.assert_allclose(got.force, want, rtol=0, atol=1e-12)  # N
+        assert np.linalg.norm(got.force - plain.force) > 1e-4  # N: the bias did move it
