@@ -9,6 +9,11 @@ BIN := $(VENV)/bin
 # src/ccrobot/_numba_cache.py), so an edit recompiles the kernels that depend on it and no
 # test runs stale compiled code.
 export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba_cache
+# Python's bytecode cache on, whatever the shell says (an empty value is unset): each test
+# process (two workers, the timing run, the CLI's subprocesses) would otherwise recompile and
+# re-rewrite every module it imports; collecting the suite cost 8.1 s CPU without it, 3.4 s
+# with it once the first process had written it
+export PYTHONDONTWRITEBYTECODE :=
 
 .PHONY: demo test lint bench mutants clean
 

@@ -99,6 +99,19 @@ _TIMING = (
 )
 
 
+def pytest_ignore_collect(collection_path, config):
+    """With ``-m timing`` alone (the second `make test` step), collect only the files that hold
+    a test of ``_TIMING``: the marker comes from that list only, so no other file can hold a
+    selected test, and collecting every file cost that process ~8 s CPU of its ~50 s."""
+    if config.getoption("markexpr", "") != "timing" or not collection_path.match("test_*.py"):
+        return None
+    try:
+        rel = collection_path.relative_to(config.rootpath / "tests").as_posix()
+    except ValueError:  # a file outside tests/ (named on the command line)
+        return None
+    return None if rel in {t.split("::", 1)[0] for t in _TIMING} else True
+
+
 def pytest_collection_modifyitems(config, items):
     root = config.rootpath / "tests"
     keyed = []
