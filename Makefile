@@ -26,8 +26,11 @@ $(VENV)/.installed: pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e .
 	touch $@
 
+# the bytecode of the ~7,000 installed modules is compiled after the install, on every core
+# (pip compiles them one after another: 27 of its 61 s CPU, one core idle meanwhile)
 $(VENV)/.installed-dev: pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install --quiet -e '.[dev,fit,cluster,crosscheck,hardware,viz,interop]'
+	$(BIN)/python -m pip install --quiet --no-compile -e '.[dev,fit,cluster,crosscheck,hardware,viz,interop]'
+	$(BIN)/python -m compileall -q -j 0 $$($(BIN)/python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')
 	touch $@ $(VENV)/.installed
 
 demo: $(VENV)/.installed

@@ -51,17 +51,26 @@ def dual_linear():
 # it, the other later finds it in the numba cache), and one group for each folder whose
 # conftest.py builds simulated sessions once per worker (sensing, interop, bench, twin). The
 # queue starts with the rod, then the slowest groups, longest first, so that no long file is
-# left for the end while the other worker idles.
+# left for the end while the other worker idles. The tests that compile in fresh processes
+# with their own empty cache (_FRESH_CACHE: 35-90 s CPU each, in subprocesses) share nothing
+# with a worker's cache: each is a group of its own, queued early, so that the other worker
+# takes them while one compiles the rod, and none is left for the end.
 _ROD_FILES = ("baselines/test_rod",)
 _ROD_DOCTESTS = "test_docs.py::test_docstring_examples[ccrobot.baselines"
+_FRESH_CACHE = (
+    "baselines/test_rod_compile_once.py::test_a_closing_case_compiles_each_rod_kernel_once",
+    "statics/test_deterministic_kernel.py",
+    "statics/test_compile_once.py",
+    "test_packaging.py",
+)
 _QUEUE = (  # slowest first (pytest --durations on the 2-core machine); a folder is one group
+    *_FRESH_CACHE,
     "sensing/",
     "test_docs.py",
     "robot/test_presets.py",
     "runtime/test_view.py",
     "interop/",
     "bench/",
-    "statics/test_compile_once.py",
     "statics/test_bad_inputs.py",
     "beams/test_map_speedups.py",
     "runtime/test_contact_adapter.py",
@@ -79,11 +88,12 @@ _QUEUE = (  # slowest first (pytest --durations on the 2-core machine); a folder
 def _xdist_group(nodeid: str) -> tuple[str, int]:
     """(group, rank in the queue) of a test by its node id (relative to tests/)."""
     path = nodeid.split("::", 1)[0]
-    if path.startswith(_ROD_FILES) or nodeid.startswith(_ROD_DOCTESTS):
+    rod = path.startswith(_ROD_FILES) or nodeid.startswith(_ROD_DOCTESTS)
+    if rod and not nodeid.startswith(_FRESH_CACHE):
         return "rod", 0
     for rank, prefix in enumerate(_QUEUE, start=1):
-        if path.startswith(prefix):
-            return (prefix if prefix.endswith("/") else path), rank
+        if nodeid.startswith(prefix):  # a folder, a file or one test
+            return (path if prefix.endswith(".py") else prefix), rank
     return path, len(_QUEUE) + 1
 
 
