@@ -51,16 +51,20 @@ def dual_linear():
 # it, the other later finds it in the numba cache), and one group for each folder whose
 # conftest.py builds simulated sessions once per worker (sensing, interop, bench, twin). The
 # queue starts with the rod, then the slowest groups, longest first, so that no long file is
-# left for the end while the other worker idles. The tests that compile in fresh processes
-# with their own empty cache (_FRESH_CACHE: 35-90 s CPU each, in subprocesses) share nothing
-# with a worker's cache: each is a group of its own, queued early, so that the other worker
-# takes them while one compiles the rod, and none is left for the end.
+# left for the end while the other worker idles.
+# Compile once: the compile-once tests compile in fresh processes with empty caches, and
+# tests/fresh_process.py then shares what they compiled with the run's cache. So the rod's
+# cold start runs first in the rod's group (the group's other tests then load the rod), and
+# the demo's cold start first on the other worker (~37 s CPU: the statics solve path, which
+# that worker's later tests and the rod's load). The other fresh-cache tests (35-90 s CPU
+# each, in subprocesses; _FRESH_CACHE) are groups of their own next, so that none is left for
+# the end.
 _ROD_FILES = ("baselines/test_rod",)
 _ROD_DOCTESTS = "test_docs.py::test_docstring_examples[ccrobot.baselines"
+_ROD_COLD = "baselines/test_rod_compile_once.py::test_a_closing_case_compiles_each_rod_kernel_once"
 _FRESH_CACHE = (
-    "baselines/test_rod_compile_once.py::test_a_closing_case_compiles_each_rod_kernel_once",
-    "statics/test_deterministic_kernel.py",
     "statics/test_compile_once.py",
+    "statics/test_deterministic_kernel.py",
     "test_packaging.py",
 )
 _QUEUE = (  # slowest first (pytest --durations on the 2-core machine); a folder is one group
@@ -88,8 +92,9 @@ _QUEUE = (  # slowest first (pytest --durations on the 2-core machine); a folder
 def _xdist_group(nodeid: str) -> tuple[str, int]:
     """(group, rank in the queue) of a test by its node id (relative to tests/)."""
     path = nodeid.split("::", 1)[0]
-    rod = path.startswith(_ROD_FILES) or nodeid.startswith(_ROD_DOCTESTS)
-    if rod and not nodeid.startswith(_FRESH_CACHE):
+    if nodeid.startswith(_ROD_COLD):
+        return "rod", -1  # the group's first test
+    if path.startswith(_ROD_FILES) or nodeid.startswith(_ROD_DOCTESTS):
         return "rod", 0
     for rank, prefix in enumerate(_QUEUE, start=1):
         if nodeid.startswith(prefix):  # a folder, a file or one test
