@@ -47,7 +47,7 @@ def dual_linear():
 # ---- scheduling on pytest-xdist workers (`make test`: --dist loadgroup --no-loadscope-reorder)
 # Each test gets an xdist group, its file by default (as --dist loadfile: a file's module
 # fixtures are built once), so that a worker builds once what several files share: "rod", the
-# tests that compile the Cosserat rod baseline (about 50 s CPU per compile; one worker compiles
+# tests that compile the Cosserat rod baseline (about 55 s CPU per compile; one worker compiles
 # it, the other later finds it in the numba cache), and one group for each folder whose
 # conftest.py builds simulated sessions once per worker (sensing, interop, bench, twin). The
 # queue starts with the rod, then the slowest groups, longest first, so that no long file is
@@ -58,34 +58,41 @@ def dual_linear():
 # the demo's cold start first on the other worker (~37 s CPU: the statics solve path, which
 # that worker's later tests and the rod's load). The other fresh-cache tests (35-90 s CPU
 # each, in subprocesses; _FRESH_CACHE) are groups of their own next, so that none is left for
-# the end.
+# the end. The rod's load scan (~175 s CPU, most of the rod's group) is a group of its own,
+# queued after the sensing files: the other worker takes it once the rod's cold start has
+# shared the rod, and the rod's group no longer holds one worker for most of the run.
 _ROD_FILES = ("baselines/test_rod",)
 _ROD_DOCTESTS = "test_docs.py::test_docstring_examples[ccrobot.baselines"
 _ROD_COLD = "baselines/test_rod_compile_once.py::test_a_closing_case_compiles_each_rod_kernel_once"
+_ROD_SCAN = "baselines/test_rod_rims_scan.py"
 _FRESH_CACHE = (
     "statics/test_compile_once.py",
     "statics/test_deterministic_kernel.py",
     "test_packaging.py",
 )
-_QUEUE = (  # slowest first (pytest --durations on the 2-core machine); a folder is one group
-    *_FRESH_CACHE,
-    "sensing/",
-    "test_docs.py",
-    "robot/test_presets.py",
-    "runtime/test_view.py",
-    "interop/",
-    "bench/",
-    "statics/test_bad_inputs.py",
-    "beams/test_map_speedups.py",
-    "runtime/test_contact_adapter.py",
-    "cli/test_estimate.py",
-    "runtime/test_faults.py",
-    "runtime/test_exit_codes.py",
-    "runtime/test_loop.py",
-    "statics/test_working_range.py",
-    "identify/test_cli_identify.py",
-    "runtime/test_offline.py",
-    "twin/",
+_QUEUE = (  # slowest first: CPU s of each group (own + subprocesses) in a profiled `make test`
+    *_FRESH_CACHE,  # 33, 78, 8
+    "sensing/",  # 51
+    _ROD_SCAN,  # 175
+    "bench/",  # 50
+    "test_docs.py",  # 45 (with the statics solve path compiled: 10 without)
+    "interop/",  # 22
+    "runtime/test_loop.py",  # 18
+    "runtime/test_contact_adapter.py",  # 14
+    "beams/test_map_speedups.py",  # 13
+    "estimation/test_fast_paths.py",  # 13
+    "twin/",  # 12
+    "identify/test_cli_identify.py",  # 12
+    "runtime/test_control.py",  # 10
+    "robot/test_presets.py",  # 10
+    "cli/test_estimate.py",  # 10
+    "runtime/test_faults.py",  # 9
+    "runtime/test_exit_codes.py",  # 9
+    "runtime/test_offline.py",  # 8
+    "runtime/test_view.py",  # 8
+    "identify/test_multistart.py",  # 8
+    "runtime/test_log.py",  # 7
+    "statics/test_working_range.py",  # 7
 )
 
 
@@ -94,7 +101,8 @@ def _xdist_group(nodeid: str) -> tuple[str, int]:
     path = nodeid.split("::", 1)[0]
     if nodeid.startswith(_ROD_COLD):
         return "rod", -1  # the group's first test
-    if path.startswith(_ROD_FILES) or nodeid.startswith(_ROD_DOCTESTS):
+    rod = path.startswith(_ROD_FILES) and path != _ROD_SCAN
+    if rod or nodeid.startswith(_ROD_DOCTESTS):
         return "rod", 0
     for rank, prefix in enumerate(_QUEUE, start=1):
         if nodeid.startswith(prefix):  # a folder, a file or one test
