@@ -46,7 +46,9 @@ lint: $(VENV)/.installed-dev
 # TEST_WORKERS: pytest-xdist workers, one per core of the 2-core machine (0: one process);
 # --dist loadgroup with the groups of tests/conftest.py: each file's tests (and module
 # fixtures) in one worker, the rod baseline's tests and the sensing files each in one worker
-# (compiled and simulated once), queued slowest first (--no-loadscope-reorder keeps that order);
+# (compiled and simulated once), queued slowest first (--no-loadscope-reorder keeps that order),
+# the compile-once tests first: what their fresh processes compile is shared with the run's
+# cache (tests/fresh_process.py), so the rod and the statics solve path compile once per run;
 # then the CPU- and real-time budgets (marker timing) alone, in one process.
 TEST_WORKERS ?= 2
 test: $(VENV)/.installed-dev
