@@ -31,9 +31,15 @@ print(json.dumps(sigs))
 """
 
 
-def compiled_signatures(snippet: str, cache_dir: Path, timeout_s: float) -> dict[str, list[str]]:
+def compiled_signatures(
+    snippet: str, cache_dir: Path, timeout_s: float, *, share: bool = True
+) -> dict[str, list[str]]:
     """{module.function: [signature, ...]} of every ``ccrobot`` dispatcher after ``snippet``
-    ran in a fresh process whose ``NUMBA_CACHE_DIR`` is ``cache_dir`` (empty: cold)."""
+    ran in a fresh process whose ``NUMBA_CACHE_DIR`` is ``cache_dir`` (empty: cold).
+
+    ``share``: copy what it compiled into this run's cache (:func:`share_compiled`); pass
+    False for a snippet that changes how numba compiles (its config, flags or the package's
+    source), whose code must not stand in for the package's own."""
     env = dict(os.environ, NUMBA_CACHE_DIR=str(cache_dir))
     out = subprocess.run(
         [sys.executable, "-c", snippet + _REPORT],
@@ -43,7 +49,8 @@ def compiled_signatures(snippet: str, cache_dir: Path, timeout_s: float) -> dict
         check=True,
         timeout=timeout_s,
     ).stdout
-    share_compiled(cache_dir)
+    if share:
+        share_compiled(cache_dir)
     return json.loads(out.splitlines()[-1])
 
 
