@@ -47,20 +47,18 @@ def dual_linear():
 # ---- scheduling on pytest-xdist workers (`make test`: --dist loadgroup --no-loadscope-reorder)
 # Each test gets an xdist group, its file by default (as --dist loadfile: a file's module
 # fixtures are built once), so that a worker builds once what several files share: "rod", the
-# tests that compile the Cosserat rod baseline (about 55 s CPU per compile; one worker compiles
-# it, the other later finds it in the numba cache), and one group for each folder whose
-# conftest.py builds simulated sessions once per worker (sensing, interop, bench, twin). The
-# queue starts with the rod, then the slowest groups, longest first, so that no long file is
-# left for the end while the other worker idles.
+# tests of the Cosserat rod baseline, and one group for each folder whose conftest.py builds
+# simulated sessions once per worker (sensing, interop, bench, twin). Groups are queued
+# slowest first (_QUEUE), so that no long one is left for the end while the other worker idles.
 # Compile once: the compile-once tests compile in fresh processes with empty caches, and
 # tests/fresh_process.py then shares what they compiled with the run's cache. So the rod's
-# cold start runs first in the rod's group (the group's other tests then load the rod), and
-# the demo's cold start first on the other worker (~37 s CPU: the statics solve path, which
-# that worker's later tests and the rod's load). The other fresh-cache tests (35-90 s CPU
-# each, in subprocesses; _FRESH_CACHE) are groups of their own next, so that none is left for
-# the end. The rod's load scan (~175 s CPU, most of the rod's group) is a group of its own,
-# queued after the sensing files: the other worker takes it once the rod's cold start has
-# shared the rod, and the rod's group no longer holds one worker for most of the run.
+# cold start (~55 s CPU) runs first in the rod's group, whose other tests then load the rod,
+# and the demo's cold start (~37 s CPU: the statics solve path) first on the other worker,
+# whose later tests and the rod's load it. The other fresh-cache tests (_FRESH_CACHE, 8-80 s
+# CPU each, in subprocesses) are groups of their own next. The rod's load scan (~175 s CPU,
+# most of the rod's group) is a group of its own, queued after the sensing files: the other
+# worker takes it once the rod's cold start has shared the rod, so the rod's group no longer
+# holds one worker for most of the run.
 _ROD_FILES = ("baselines/test_rod",)
 _ROD_DOCTESTS = "test_docs.py::test_docstring_examples[ccrobot.baselines"
 _ROD_COLD = "baselines/test_rod_compile_once.py::test_a_closing_case_compiles_each_rod_kernel_once"
