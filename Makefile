@@ -9,6 +9,11 @@ BIN := $(VENV)/bin
 # src/ccrobot/_numba_cache.py), so an edit recompiles the kernels that depend on it and no
 # test runs stale compiled code.
 export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba_cache
+# Python's bytecode cache on, whatever the shell says (an empty value is unset): each test
+# process (two workers, the timing run, the CLI's subprocesses) would otherwise recompile and
+# re-rewrite every module it imports; collecting the suite cost 8.1 s CPU without it, 3.4 s
+# with it once the first process had written it
+export PYTHONDONTWRITEBYTECODE :=
 
 .PHONY: demo test lint bench mutants clean
 
@@ -21,8 +26,11 @@ $(VENV)/.installed: pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e .
 	touch $@
 
+# the bytecode of the ~7,000 installed modules is compiled after the install, on every core
+# (pip compiles them one after another: 27 of its 61 s CPU, one core idle meanwhile)
 $(VENV)/.installed-dev: pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install --quiet -e '.[dev,fit,cluster,crosscheck,hardware,viz,interop]'
+	$(BIN)/python -m pip install --quiet --no-compile -e '.[dev,fit,cluster,crosscheck,hardware,viz,interop]'
+	$(BIN)/python -m compileall -q -j 0 $$($(BIN)/python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')
 	touch $@ $(VENV)/.installed
 
 demo: $(VENV)/.installed
@@ -38,7 +46,9 @@ lint: $(VENV)/.installed-dev
 # TEST_WORKERS: pytest-xdist workers, one per core of the 2-core machine (0: one process);
 # --dist loadgroup with the groups of tests/conftest.py: each file's tests (and module
 # fixtures) in one worker, the rod baseline's tests and the sensing files each in one worker
-# (compiled and simulated once), queued slowest first (--no-loadscope-reorder keeps that order);
+# (compiled and simulated once), queued slowest first (--no-loadscope-reorder keeps that order),
+# the compile-once tests first: what their fresh processes compile is shared with the run's
+# cache (tests/fresh_process.py), so the rod and the statics solve path compile once per run;
 # then the CPU- and real-time budgets (marker timing) alone, in one process.
 TEST_WORKERS ?= 2
 test: $(VENV)/.installed-dev

@@ -47,43 +47,64 @@ def dual_linear():
 # ---- scheduling on pytest-xdist workers (`make test`: --dist loadgroup --no-loadscope-reorder)
 # Each test gets an xdist group, its file by default (as --dist loadfile: a file's module
 # fixtures are built once), so that a worker builds once what several files share: "rod", the
-# tests that compile the Cosserat rod baseline (about 50 s CPU per compile; one worker compiles
-# it, the other later finds it in the numba cache), and one group for each folder whose
-# conftest.py builds simulated sessions once per worker (sensing, interop, bench, twin). The
-# queue starts with the rod, then the slowest groups, longest first, so that no long file is
-# left for the end while the other worker idles.
+# tests of the Cosserat rod baseline, and one group for each folder whose conftest.py builds
+# simulated sessions once per worker (sensing, interop, bench, twin). Groups are queued
+# slowest first (_QUEUE), so that no long one is left for the end while the other worker idles.
+# Compile once: the compile-once tests compile in fresh processes with empty caches, and
+# tests/fresh_process.py then shares what they compiled with the run's cache. So the rod's
+# cold start (~55 s CPU) runs first in the rod's group, whose other tests then load the rod,
+# and the demo's cold start (~37 s CPU: the statics solve path) first on the other worker,
+# whose later tests and the rod's load it. The other fresh-cache tests (_FRESH_CACHE, 8-80 s
+# CPU each, in subprocesses) are groups of their own next. The rod's load scan (~175 s CPU,
+# most of the rod's group) is a group of its own, queued after the sensing files: the other
+# worker takes it once the rod's cold start has shared the rod, so the rod's group no longer
+# holds one worker for most of the run.
 _ROD_FILES = ("baselines/test_rod",)
 _ROD_DOCTESTS = "test_docs.py::test_docstring_examples[ccrobot.baselines"
-_QUEUE = (  # slowest first (pytest --durations on the 2-core machine); a folder is one group
-    "sensing/",
-    "test_docs.py",
-    "robot/test_presets.py",
-    "runtime/test_view.py",
-    "interop/",
-    "bench/",
+_ROD_COLD = "baselines/test_rod_compile_once.py::test_a_closing_case_compiles_each_rod_kernel_once"
+_ROD_SCAN = "baselines/test_rod_rims_scan.py"
+_FRESH_CACHE = (
     "statics/test_compile_once.py",
-    "statics/test_bad_inputs.py",
-    "beams/test_map_speedups.py",
-    "runtime/test_contact_adapter.py",
-    "cli/test_estimate.py",
-    "runtime/test_faults.py",
-    "runtime/test_exit_codes.py",
-    "runtime/test_loop.py",
-    "statics/test_working_range.py",
-    "identify/test_cli_identify.py",
-    "runtime/test_offline.py",
-    "twin/",
+    "statics/test_deterministic_kernel.py",
+    "test_packaging.py",
+)
+_QUEUE = (  # slowest first: CPU s of each group (own + subprocesses) in a profiled `make test`
+    *_FRESH_CACHE,  # 33, 78, 8
+    "sensing/",  # 51
+    _ROD_SCAN,  # 175
+    "bench/",  # 50
+    "test_docs.py",  # 45 (with the statics solve path compiled: 10 without)
+    "interop/",  # 22
+    "runtime/test_loop.py",  # 18
+    "runtime/test_contact_adapter.py",  # 14
+    "beams/test_map_speedups.py",  # 13
+    "estimation/test_fast_paths.py",  # 13
+    "twin/",  # 12
+    "identify/test_cli_identify.py",  # 12
+    "runtime/test_control.py",  # 10
+    "robot/test_presets.py",  # 10
+    "cli/test_estimate.py",  # 10
+    "runtime/test_faults.py",  # 9
+    "runtime/test_exit_codes.py",  # 9
+    "runtime/test_offline.py",  # 8
+    "runtime/test_view.py",  # 8
+    "identify/test_multistart.py",  # 8
+    "runtime/test_log.py",  # 7
+    "statics/test_working_range.py",  # 7
 )
 
 
 def _xdist_group(nodeid: str) -> tuple[str, int]:
     """(group, rank in the queue) of a test by its node id (relative to tests/)."""
     path = nodeid.split("::", 1)[0]
-    if path.startswith(_ROD_FILES) or nodeid.startswith(_ROD_DOCTESTS):
+    if nodeid.startswith(_ROD_COLD):
+        return "rod", -1  # the group's first test
+    rod = path.startswith(_ROD_FILES) and path != _ROD_SCAN
+    if rod or nodeid.startswith(_ROD_DOCTESTS):
         return "rod", 0
     for rank, prefix in enumerate(_QUEUE, start=1):
-        if path.startswith(prefix):
-            return (prefix if prefix.endswith("/") else path), rank
+        if nodeid.startswith(prefix):  # a folder, a file or one test
+            return (path if prefix.endswith(".py") else prefix), rank
     return path, len(_QUEUE) + 1
 
 
@@ -97,6 +118,19 @@ _TIMING = (
     "cli/test_bench.py::test_bench_speed_quick_runs",
     "runtime/test_rig_session.py::test_the_rig_files_watchdog_robot_and_calibration_reach_the_loop",
 )
+
+
+def pytest_ignore_collect(collection_path, config):
+    """With ``-m timing`` alone (the second `make test` step), collect only the files that hold
+    a test of ``_TIMING``: the marker comes from that list only, so no other file can hold a
+    selected test, and collecting every file cost that process ~8 s CPU of its ~50 s."""
+    if config.getoption("markexpr", "") != "timing" or not collection_path.match("test_*.py"):
+        return None
+    try:
+        rel = collection_path.relative_to(config.rootpath / "tests").as_posix()
+    except ValueError:  # a file outside tests/ (named on the command line)
+        return None
+    return None if rel in {t.split("::", 1)[0] for t in _TIMING} else True
 
 
 def pytest_collection_modifyitems(config, items):
