@@ -11,7 +11,7 @@ import numpy as np
 from ccrobot.beams.material import curvature_from_moment
 from ccrobot.numerics import add_point_force, wrench_at_frame
 from ccrobot.numerics.jit import inner
-from ccrobot.statics._contact import rim_gap
+from ccrobot.statics._contact import rim_gap_from_cos_sin
 
 
 @inner
@@ -49,9 +49,11 @@ def outputs(x, loads_in, model, work, out):
         kappa = curvature_from_moment(m_peak, material[1], material[2], material[3],
                                       beam[i, 3], beam[i, 2], int(material[0]), 0.0)
         out.peak_strain[i] = kappa * beam[i, 2] / 2.0
-        # the smaller of the two rim gaps: on the side the beam bends toward
-        out.ring_gap[i] = rim_gap(x[i, 1], x[i, 2], 1.0 if x[i, 2] >= 0.0 else -1.0, beam[i])
         out.rim_force[i] = work.rim_force[i]
+        # the smaller of the two rim gaps: on the side the beam bends toward (with cos and sin
+        # of theta from the map's frame chain at this state: no libm call)
+        out.ring_gap[i] = rim_gap_from_cos_sin(x[i, 1], work.cs_theta[i, 0], work.cs_theta[i, 1],
+                                               1.0 if x[i, 2] >= 0.0 else -1.0, beam[i])
     # tip frame: last ring * its cap
     for c in range(3):
         for d in range(4):
@@ -76,15 +78,16 @@ def outputs(x, loads_in, model, work, out):
             for c in range(3):
                 out.cable_points[a, j, c] = P_node[a, j, c] if j < nn else np.nan
             if j < out.span_tensions.shape[1]:
-                if j >= nn - 1:
-                    out.span_tensions[a, j] = np.nan
-                elif loads_in.memory or node_ring[a, j + 1] != node_ring[a, j]:
-                    # the map's own tension (a span between rings, or any with memory)
-                    out.span_tensions[a, j] = work.T_span[a, j]
-                else:  # inside a ring: the map leaves it out, the same formula
-                    out.span_tensions[a, j] = tensions[a] * math.exp(sgn * mu * S_span[a, j])
+                # the map's own tension (NaN for a span inside a ring without memory)
+                out.span_tensions[a, j] = work.T_span[a, j] if j < nn - 1 else np.nan
             if j < nn - 1:
                 total += L_span[a, j]
+        if not loads_in.memory:
+            # inside a ring: the map leaves it out, the same formula (a loop of its own: a
+            # libm call among the stores above spilled their registers at every span)
+            for j in range(nn - 1):
+                if node_ring[a, j + 1] == node_ring[a, j]:
+                    out.span_tensions[a, j] = tensions[a] * math.exp(sgn * mu * S_span[a, j])
         out.cable_lengths[a, 0] = total
         out.cable_lengths[a, 1] = total - model.straight_lengths[a]
         t = out.span_tensions[a, 0]
