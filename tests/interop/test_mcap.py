@@ -183,3 +183,32 @@ def test_cli_round_trip_and_missing_extra(session_file, tmp_path, capsys, monkey
     assert main(["export", str(session_file), "-o", str(tmp_path / "y.mcap")]) == EXIT_MISSING_EXTRA
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "pip install 'ccrobot[interop]'" in err and "mcap" in err
+
+
+def test_export_leaves_the_garbage_collector_as_it_found_it(probe_session, tmp_path, monkeypatch):
+    """The export pauses the cyclic collector while it builds its messages and restores the
+    caller's setting afterwards, also when the export fails on the way."""
+    import gc
+
+    from ccrobot.interop import mcap_export
+
+    assert gc.isenabled()
+    export_mcap(probe_session, tmp_path / "a.mcap")
+    assert gc.isenabled()
+    seen = []
+
+    def failing_write(*args):
+        seen.append(gc.isenabled())
+        raise OSError("disk full")
+
+    monkeypatch.setattr(mcap_export, "_write", failing_write)
+    with pytest.raises(OSError, match="disk full"):
+        export_mcap(probe_session, tmp_path / "b.mcap")
+    monkeypatch.undo()
+    assert seen == [False] and gc.isenabled()
+    gc.disable()
+    try:
+        export_mcap(probe_session, tmp_path / "c.mcap")
+        assert not gc.isenabled()
+    finally:
+        gc.enable()

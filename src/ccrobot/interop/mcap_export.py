@@ -15,6 +15,7 @@ a temporary file renamed over the target (:func:`ccrobot.files.atomic_write`).
 
 from __future__ import annotations
 
+import gc
 import json
 import math
 from dataclasses import dataclass
@@ -245,6 +246,19 @@ def export_mcap(
     if not (isinstance(radius, int | float) and math.isfinite(radius) and radius > 0):
         raise ValueError(f"capstan radius = {radius!r} m: must be > 0")
     _check_times(recording)
+    # The plan holds every message (about 290,000 objects for a 34 s session), none of them in
+    # a reference cycle; the cyclic collector's passes over them cost as much CPU as the
+    # export itself (measured: 8.7-10.8 s with it, 5.4 s without), so it pauses meanwhile.
+    paused = gc.isenabled()
+    gc.disable()
+    try:
+        return _export(mcap_writer, recording, Path(path), float(radius))
+    finally:
+        if paused:
+            gc.enable()
+
+
+def _export(mcap_writer, recording: Recording, path: Path, radius: float) -> ExportSummary:
     typestore()
     b = Builders()
     # (topic, type, channel metadata, [(ns, message)]) in a fixed order
@@ -278,7 +292,7 @@ def export_mcap(
     cables = _cable_messages(b, recording)
     if cables:
         plan.append((MODEL_CABLES_TOPIC, "visualization_msgs/msg/MarkerArray", {}, cables))
-    return _write(mcap_writer, Path(path), recording, plan, float(radius))
+    return _write(mcap_writer, path, recording, plan, radius)
 
 
 def _write(mcap_writer, path: Path, rec: Recording, plan: list, radius: float) -> ExportSummary:
