@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import json
 import math
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -202,68 +206,88 @@ def test_bad_tensions(single):
         solve_rod(single, [-1.0, 0, 0, 0, 0, 0, 0, 0])
 
 
+# PyElastica's damped dynamics to steady state, in a process of its own: there numba compiles
+# PyElastica's kernels (~35 s CPU, most of this test) at LLVM optimisation level 1 instead of
+# 3, about a third less compile for the same tips, bit for bit at 8 s (level 0 compiles less
+# still but integrates 10x slower). The package's own kernels are not compiled there. 4 s of
+# simulated time is the steady state: 8 s moves the tips by 2.3e-8 m (force) and 6e-10 m
+# (couple), 2 s is 6.7e-5 m short (PyElastica 1.0, 40 elements, dt 6.25e-5 s).
+_PYELASTICA = """
+import json, sys
+import numpy as np
+import elastica as ea
+
+class Sim(ea.BaseSystemCollection, ea.Constraints, ea.Forcing, ea.Damping):
+    pass
+
+class TipCouple(ea.NoForces):
+    def __init__(self, torque):
+        self.torque = np.asarray(torque)
+
+    def apply_torques(self, system, time=0.0):
+        system.external_torques[:, -1] += self.torque
+
+L, r, Emod, rho, n_el, t_end = 0.5, 0.01, 1e7, 1000.0, 40, 4.0
+out = {}
+for load in ("force", "couple"):
+    sim = Sim()
+    rod = ea.CosseratRod.straight_rod(
+        n_el, np.zeros(3), np.array([0, 0, 1.0]), np.array([1.0, 0, 0]), L, r, rho,
+        youngs_modulus=Emod, shear_modulus=Emod / 3,
+    )
+    sim.append(rod)
+    sim.constrain(rod).using(
+        ea.OneEndFixedBC, constrained_position_idx=(0,), constrained_director_idx=(0,)
+    )
+    EIr = rod.bend_matrix[1, 1, 0]
+    if load == "force":
+        F = np.array([0.5 * EIr / L**2, 0, 0])
+        sim.add_forcing_to(rod).using(ea.EndpointForces, np.zeros(3), F, ramp_up_time=0.5)
+    else:
+        sim.add_forcing_to(rod).using(TipCouple, np.array([0, 0.5 * EIr / L, 0]))
+    dt = 6.25e-5  # stable for 40 elements (1e-4 is not)
+    sim.dampen(rod).using(ea.AnalyticalLinearDamper, uniform_damping_constant=8.0, time_step=dt)
+    sim.finalize()
+    ea.integrate(ea.PositionVerlet(), sim, t_end, int(round(t_end / dt)), progress_bar=False)
+    out[load] = {
+        "L": L,
+        "tip": rod.position_collection[:, -1].tolist(),
+        "EA": rod.shear_matrix[2, 2, 0],
+        "kGA": rod.shear_matrix[0, 0, 0],
+        "EI_in": EIr,
+        "EI_out": rod.bend_matrix[0, 0, 0],
+        "GJ": rod.bend_matrix[2, 2, 0],
+    }
+print(json.dumps(out))
+"""
+
+
 @pytest.mark.slow
 def test_against_pyelastica():
     """Steady state of PyElastica's Cosserat rod (damped dynamics) on a cantilever under a
     dead tip force and under a tip couple in the rod's material frame (a tendon anchored at
     the tip and routed along the backbone: a follower moment), against our shooting solver
     with PyElastica's own section stiffnesses."""
-    ea = pytest.importorskip("elastica")
-
-    class Sim(ea.BaseSystemCollection, ea.Constraints, ea.Forcing, ea.Damping):
-        pass
-
-    class TipCouple(ea.NoForces):
-        def __init__(self, torque):
-            self.torque = np.asarray(torque)
-
-        def apply_torques(self, system, time=0.0):
-            system.external_torques[:, -1] += self.torque
-
-    L, r, Emod, rho, n_el = 0.5, 0.01, 1e7, 1000.0, 40
-    for load in ("force", "couple"):
-        sim = Sim()
-        rod = ea.CosseratRod.straight_rod(
-            n_el,
-            np.zeros(3),
-            np.array([0, 0, 1.0]),
-            np.array([1.0, 0, 0]),
-            L,
-            r,
-            rho,
-            youngs_modulus=Emod,
-            shear_modulus=Emod / 3,
-        )
-        sim.append(rod)
-        sim.constrain(rod).using(
-            ea.OneEndFixedBC, constrained_position_idx=(0,), constrained_director_idx=(0,)
-        )
-        EIr = rod.bend_matrix[1, 1, 0]
-        if load == "force":
-            F = np.array([0.5 * EIr / L**2, 0, 0])
-            sim.add_forcing_to(rod).using(ea.EndpointForces, np.zeros(3), F, ramp_up_time=0.5)
-        else:
-            sim.add_forcing_to(rod).using(TipCouple, np.array([0, 0.5 * EIr / L, 0]))
-        dt = 6.25e-5  # stable for 40 elements (1e-4 is not)
-        sim.dampen(rod).using(ea.AnalyticalLinearDamper, uniform_damping_constant=8.0, time_step=dt)
-        sim.finalize()
-        ea.integrate(ea.PositionVerlet(), sim, 8.0, int(8.0 / dt), progress_bar=False)
-        tip = rod.position_collection[:, -1]
-        st = {
-            "EA": rod.shear_matrix[2, 2, 0],
-            "kGA": rod.shear_matrix[0, 0, 0],
-            "EI_in": EIr,
-            "EI_out": rod.bend_matrix[0, 0, 0],
-            "GJ": rod.bend_matrix[2, 2, 0],
-        }
+    pytest.importorskip("elastica")
+    env = dict(os.environ, NUMBA_OPT="1")
+    run = subprocess.run(
+        [sys.executable, "-c", _PYELASTICA], env=env, capture_output=True, text=True, timeout=1800
+    )
+    assert run.returncode == 0, run.stderr[-2000:]
+    sims = json.loads(run.stdout.splitlines()[-1])
+    for load, sim in sims.items():
+        L, EIr = sim["L"], sim["EI_in"]
+        st = {k: sim[k] for k in ("EA", "kGA", "EI_in", "EI_out", "GJ")}
         kw = (
             {"tip_force": (0.5 * EIr / L**2, 0, 0)}
             if load == "force"
             else {"tip_moment": (0, 0.5 * EIr / L, 0)}
         )
         ours = solve_cantilever(L, E=1.0, nu=0.3, b=1.0, w=1.0, steps=64, stiffness=st, **kw)
+        tip = np.asarray(sim["tip"])
         # PyElastica (40 elements) is itself 2.5 % off the closed-form arc: 1 % of L [m]
         assert np.linalg.norm(tip - ours.tip_position) < 1e-2 * L, (load, tip, ours)
+    assert set(sims) == {"force", "couple"}
 
 
 def _sensed_base_frame(robot, res):

@@ -26,6 +26,9 @@ _RIMS = np.array([False, True])
 #: bound is on the cuts, not on a total that a run of closures uses up.
 ROD_MAX_CUTS = 12
 ROD_MAX_ATTEMPTS = 96
+#: Outer iterations of one attempt along the load path (a converged step takes <= ~55 on
+#: the ``single`` scan at 12-30 N; one that stalls would run to ``max_iter``).
+ROD_STEP_MAX_ITER = 60
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -60,6 +63,9 @@ def _solve_path(
     step = min(CONTINUATION_FIRST_STEP, 1.0 - lam0)
     lam_try = 0.0
     cuts = 0
+    # a load step's attempt stops after ROD_STEP_MAX_ITER outer iterations: one that has not
+    # converged by then is cut back (a smaller step) rather than run to max_iter
+    step_opts = (opts[0], min(opts[1], ROD_STEP_MAX_ITER), opts[2], opts[3])
     for _ in range(ROD_MAX_ATTEMPTS):
         lam_try = min(1.0, lam + step)
         scale_loads(lam_try, tensions, ext_force, t_s, f_s)
@@ -71,7 +77,7 @@ def _solve_path(
             (ext_ring, ext_local, f_s, ext_xi),
             rod,
             routing,
-            opts,
+            step_opts,
             shape,
             cable,
             jac,
@@ -85,7 +91,12 @@ def _solve_path(
                 return status, total, res, 1.0
             R_ok = R_ring.copy()
             p_ok = p_ring.copy()
-            if not rims and np.all(rim[:, 1] >= 0.0):
+            if not rims:
+                if not np.all(rim[:, 1] >= 0.0):
+                    # a notch through its neighbour: the rims carry load from here on, and
+                    # the rims-free path beyond this level is not needed (the rims resume
+                    # from the level in ``keep``)
+                    return NO_EQUILIBRIUM_ON_LOAD_PATH, total, res, lam_try
                 copy_into(keep[0], R_ring)
                 copy_into(keep[1], p_ring)
                 keep[2][0] = lam_try
