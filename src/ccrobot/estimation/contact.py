@@ -33,6 +33,7 @@ import numpy as np
 
 from ccrobot.estimation.force_only import ForceOnly
 from ccrobot.estimation.geometry import cable_wrench_matrix, wrench_adjoint, wrench_to_base
+from ccrobot.estimation.inputs import TENSION_RANGE, WRENCH_RANGE, frame_inputs
 from ccrobot.estimation.noise import NoiseModel
 from ccrobot.estimation.paper import paper_estimate
 from ccrobot.estimation.result import ContactEstimate, EstimateStatus
@@ -43,15 +44,9 @@ from ccrobot.frames import Frame, Recording
 from ccrobot.robot import Robot
 from ccrobot.statics import Contact, Solver, cable_entry_directions
 
-__all__ = ["METHODS", "ContactEstimator"]
+__all__ = ["METHODS", "TENSION_RANGE", "WRENCH_RANGE", "ContactEstimator"]
 
 METHODS = ("weighted", "paper")
-#: Default F/T range (ATI Nano17 SI-12-0.12: Fx, Fy 12 N, Fz 17 N, moments 0.12 N m).
-WRENCH_RANGE = (12.0, 12.0, 17.0, 0.12, 0.12, 0.12)
-#: Cable tensions a gauge can plausibly report [N]: a reading a little below zero is
-#: noise, far below is a fault (a cable cannot push); above the upper bound a cable breaks.
-TENSION_RANGE = (-0.5, 1000.0)
-_AXES = "Fx Fy Fz Mx My Mz".split()
 _NAN3 = np.full(3, np.nan)
 
 
@@ -311,51 +306,9 @@ class ContactEstimator(WeightedTracking, ForceOnly):
 
     # ---------------------------------------------------------------- inputs
     def _inputs(self, frame: Frame):
-        """(tension, travel, wrench) or an EstimateStatus with a detail."""
-        t = frame.time
-        for name, stream in (
-            ("wrench", "ft"),
-            ("tension", "gauges"),
-            ("capstan_travel", "encoder"),
-        ):
-            v = getattr(frame, name)
-            if v is None and name == "capstan_travel":
-                continue  # no encoders: the cable-length terms are left out
-            if v is None:
-                return EstimateStatus.BAD_INPUT, f"no {name} sample"
-            if not np.all(np.isfinite(v)):
-                return EstimateStatus.BAD_INPUT, f"{name} not finite"
-            stamp = frame.stamps.get(stream, t)
-            if stamp is not None and math.isfinite(stamp) and t - stamp > self.max_age:
-                return EstimateStatus.STALE, f"{stream} sample {1e3 * (t - stamp):.3g} ms old"
-        if frame.wrench_saturated is not None and np.any(frame.wrench_saturated):
-            return EstimateStatus.SATURATED, "axes " + ",".join(
-                "Fx Fy Fz Mx My Mz".split()[i] for i in np.flatnonzero(frame.wrench_saturated)
-            )
-        if np.shape(frame.tension) != (8,):
-            return EstimateStatus.BAD_INPUT, f"{np.size(frame.tension)} tensions: needs 8"
-        w = np.asarray(frame.wrench, dtype=float)
-        over = np.flatnonzero(np.abs(w) > self.wrench_range) if w.shape == (6,) else []
-        if len(over):
-            i = int(over[0])
-            return EstimateStatus.SATURATED, (
-                f"{_AXES[i]} = {w[i]:.4g} beyond the F/T range +-{self.wrench_range[i]:g}"
-            )
-        tension = np.asarray(frame.tension, dtype=float)
-        lo, hi = TENSION_RANGE
-        bad = np.flatnonzero((tension < lo) | (tension > hi))
-        if len(bad):
-            i = int(bad[0])
-            return EstimateStatus.BAD_INPUT, (
-                f"tension of C{i + 1} = {tension[i]:.4g} N: outside [{lo:g}, {hi:g}] N"
-            )
-        return (
-            np.asarray(frame.tension, dtype=float),
-            np.full(4, np.nan)
-            if frame.capstan_travel is None
-            else np.asarray(frame.capstan_travel, float),
-            np.asarray(frame.wrench, dtype=float),
-        )
+        """(tension, travel, wrench) or an EstimateStatus with a detail
+        (:func:`~ccrobot.estimation.inputs.frame_inputs`)."""
+        return frame_inputs(frame, self.max_age, self.wrench_range)
 
     def _to_base(self, w: np.ndarray) -> np.ndarray:
         """A sensor-frame wrench about the sensor origin as a base-frame wrench about the

@@ -1,0 +1,71 @@
+"""The checks on one frame's samples before the contact estimator uses them: a missing,
+non-finite, stale or saturated sample, or an implausible gauge tension, is named (status and
+detail) instead of estimated (docs/perception.md section 3)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ccrobot.estimation.result import EstimateStatus
+from ccrobot.frames import Frame
+
+__all__ = ["TENSION_RANGE", "WRENCH_RANGE", "frame_inputs"]
+
+#: Default F/T range (ATI Nano17 SI-12-0.12: Fx, Fy 12 N, Fz 17 N, moments 0.12 N m).
+WRENCH_RANGE = (12.0, 12.0, 17.0, 0.12, 0.12, 0.12)
+#: Cable tensions a gauge can plausibly report [N]: a reading a little below zero is
+#: noise, far below is a fault (a cable cannot push); above the upper bound a cable breaks.
+TENSION_RANGE = (-0.5, 1000.0)
+_AXES = "Fx Fy Fz Mx My Mz".split()
+
+
+def frame_inputs(frame: Frame, max_age: float, wrench_range: np.ndarray):
+    """(tension (8,) [N], travel (4,) [m] (NaN: no encoders), wrench (6,)) of ``frame``, or
+    (EstimateStatus, detail) when a sample cannot be used: older than ``max_age`` [s] at
+    the frame time, saturated or beyond ``wrench_range`` (6,), missing or not finite."""
+    t = frame.time
+    for name, stream in (
+        ("wrench", "ft"),
+        ("tension", "gauges"),
+        ("capstan_travel", "encoder"),
+    ):
+        v = getattr(frame, name)
+        if v is None and name == "capstan_travel":
+            continue  # no encoders: the cable-length terms are left out
+        if v is None:
+            return EstimateStatus.BAD_INPUT, f"no {name} sample"
+        if not np.all(np.isfinite(v)):
+            return EstimateStatus.BAD_INPUT, f"{name} not finite"
+        stamp = frame.stamps.get(stream, t)
+        if stamp is not None and math.isfinite(stamp) and t - stamp > max_age:
+            return EstimateStatus.STALE, f"{stream} sample {1e3 * (t - stamp):.3g} ms old"
+    if frame.wrench_saturated is not None and np.any(frame.wrench_saturated):
+        return EstimateStatus.SATURATED, "axes " + ",".join(
+            "Fx Fy Fz Mx My Mz".split()[i] for i in np.flatnonzero(frame.wrench_saturated)
+        )
+    if np.shape(frame.tension) != (8,):
+        return EstimateStatus.BAD_INPUT, f"{np.size(frame.tension)} tensions: needs 8"
+    w = np.asarray(frame.wrench, dtype=float)
+    over = np.flatnonzero(np.abs(w) > wrench_range) if w.shape == (6,) else []
+    if len(over):
+        i = int(over[0])
+        return EstimateStatus.SATURATED, (
+            f"{_AXES[i]} = {w[i]:.4g} beyond the F/T range +-{wrench_range[i]:g}"
+        )
+    tension = np.asarray(frame.tension, dtype=float)
+    lo, hi = TENSION_RANGE
+    bad = np.flatnonzero((tension < lo) | (tension > hi))
+    if len(bad):
+        i = int(bad[0])
+        return EstimateStatus.BAD_INPUT, (
+            f"tension of C{i + 1} = {tension[i]:.4g} N: outside [{lo:g}, {hi:g}] N"
+        )
+    return (
+        np.asarray(frame.tension, dtype=float),
+        np.full(4, np.nan)
+        if frame.capstan_travel is None
+        else np.asarray(frame.capstan_travel, float),
+        np.asarray(frame.wrench, dtype=float),
+    )
