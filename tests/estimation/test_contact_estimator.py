@@ -609,3 +609,93 @@ def test_lateral_bias_is_retared_on_frames_without_contact(dual, model_data):
     assert r.bias[0] == pytest.approx(2e-3) and r.time == pytest.approx(4.1)
     now, tare = r.lateral_variance(5.1, 3e-3, 2e-4, 0.0)
     assert now == pytest.approx(9e-6 / 2 + (2e-4 * 1.0) ** 2) and tare == pytest.approx(1.0404e-6)
+
+
+def _bracket_error(W, moment):
+    """Tension errors (8,) [N] that move the cables' moment by ``moment`` (2,) [N m] and
+    leave their sum alone: each bracket's pulled cable high, its partner as much low (the
+    bench's hysteresis pattern)."""
+    D = np.zeros((8, 4))
+    for k in range(4):
+        D[k, k], D[k + 4, k] = 1.0, -1.0
+    a = np.linalg.lstsq(W[3:5] @ D, np.asarray(moment, float), rcond=None)[0]
+    return D @ a
+
+
+def test_moments_are_retared_on_frames_without_contact(dual, model_data):
+    """A slow tension error that moves the cables' moment by 0.3 mN m (each bracket's two
+    readings apart, their sum unchanged), the same on the frames before a contact and during
+    it, no encoders: the no-contact frames measure it and it is taken off the moments, so
+    the contact is located as on ideal sensors (within 0.3 mm); with the moments left to
+    the tare the same frames put it more than 0.6 mm off (1.2 mm)."""
+    from ccrobot.estimation.retare import MomentRetare
+
+    rest, bent, cases = model_data
+    s, _, F, hit = cases[1]
+
+    def frame(t, T, w):  # no encoders: the wrench alone locates (its moment)
+        f = _frame(t, T, w, np.zeros(4))
+        return Frame(f.time, f.stamps, tension=f.tension, wrench=f.wrench)
+
+    errs = {}
+    for retare in (True, False):
+        est = _tared(dual, rest)
+        # 0.3 mN m along z x F: the moment a shift of the contact along the robot makes
+        lever = np.cross([0.0, 0.0, 1.0], F)[:2]
+        bias = 3e-4 * lever / np.linalg.norm(lever)
+        e_T = _bracket_error(est.W, bias)
+        assert abs(e_T.sum()) < 1e-12 and np.allclose(est.W[3:5] @ e_T, bias)
+        if not retare:
+            est.moment_retare = MomentRetare(min_frames=10**6)  # never a mean: the tare's
+        for k in range(16):
+            e = est.update(frame(0.01 + 0.01 * k, LOAD + e_T, bent.sensed_wrench))
+            assert e.valid and not e.contact
+        assert (est.moment_retare.time is not None) == retare
+        if retare:
+            assert est.moment_retare.n == 17  # the tare's last frame and the 16 bent ones
+            # the 16 bent frames' moment is W_M e less nothing: their mean over 17 frames
+            want = -(est.W[3:] @ e_T) * 16 / 17
+            assert np.allclose(est.moment_retare.bias, want, atol=1e-9), est.moment_retare.bias
+        for k in range(4):
+            e = est.update(frame(0.2 + 1e-3 * k, LOAD + e_T, hit.sensed_wrench))
+        assert e.valid and e.contact
+        errs[retare] = (e.s - s, e.s_low <= s <= e.s_high)
+    # (the mean over 17 frames leaves 1/17 of the bias: 0.02 mN m)
+    assert abs(errs[True][0]) < 0.3e-3 and errs[True][1], errs  # m
+    assert abs(errs[False][0]) > 0.6e-3, errs  # m
+
+
+def test_moment_retare_covariance_is_the_change_since_its_frames():
+    """The re-tared moments' covariance: at the frames' own tensions and time it is the
+    error model's floor about them (and the F/T's white noise, the frame's and the mean's
+    over n) instead of the errors
+    since the tare; the force block is untouched, the result symmetric positive definite,
+    the bias taken off the moments only; before ``min_frames`` frames nothing changes."""
+    from ccrobot.estimation.retare import MomentRetare
+
+    nz = NoiseModel(tension_pair_correlation=-0.8, tension_drift=1e-3)
+    ang = np.arange(8) * np.pi / 4
+    W = np.zeros((6, 8))
+    W[2] = 1.0
+    W[3], W[4] = 1.3e-3 * np.sin(ang), -1.3e-3 * np.cos(ang)
+    rest, T = np.full(8, 0.3), np.array([2.0, 2.5, 1.0, 0.3, 0.0, 0.0, 0.05, 0.3])
+    C_t = nz.tension_covariance(T, rest, None, 4.0)  # 4 s after the tare
+    cov = nz.wrench_covariance(4.0) + W @ C_t @ W.T
+    wc = np.array([1e-3, 2e-3, 3e-3, 4e-4, -3e-4, 1e-5])
+    r = MomentRetare(window=4, min_frames=2)
+    r.add(4.0, [1e-4, 0.0, 0.0], T)
+    w0, c0 = r.retared(wc, cov, 4.0, T, C_t, nz, W, 0.0)
+    assert w0 is wc and c0 is cov  # one frame is not a mean yet
+    r.add(4.0, [3e-4, -2e-4, 0.0], T)
+    assert np.allclose(r.bias, [2e-4, -1e-4, 0.0]) and r.time == 4.0 and r.n == 2
+    w1, c1 = r.retared(wc, cov, 4.0, T, C_t, nz, W, 0.0)
+    assert np.allclose(w1[:3], wc[:3]) and np.allclose(w1[3:], wc[3:] - r.bias)
+    assert np.array_equal(c1[:3, :3], cov[:3, :3])
+    assert np.allclose(c1, c1.T) and np.all(np.linalg.eigvalsh(c1) > 0)
+    floor = nz.tension_floor**2 * np.eye(8)
+    for a, b in nz.tension_pairs:
+        floor[a, b] = floor[b, a] = -0.8 * nz.tension_floor**2
+    want = W[3:] @ floor @ W[3:].T + nz.ft_torque**2 * (1 + 1 / 2) * np.eye(3)  # frame + mean
+    assert np.allclose(c1[3:, 3:], want, rtol=1e-9, atol=1e-18)
+    assert np.trace(c1[3:, 3:]) < 0.5 * np.trace(cov[3:, 3:])  # the load since the tare gone
+    assert np.allclose(c1[:3, 3:], W[:3] @ floor @ W[3:].T, atol=1e-15)

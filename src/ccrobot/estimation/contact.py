@@ -37,7 +37,7 @@ from ccrobot.estimation.inputs import TENSION_RANGE, WRENCH_RANGE, frame_inputs
 from ccrobot.estimation.noise import NoiseModel
 from ccrobot.estimation.paper import paper_estimate
 from ccrobot.estimation.result import ContactEstimate, EstimateStatus
-from ccrobot.estimation.retare import LateralRetare
+from ccrobot.estimation.retare import LateralRetare, MomentRetare
 from ccrobot.estimation.search import GridSearch
 from ccrobot.estimation.tracking import WeightedTracking
 from ccrobot.frames import Frame, Recording
@@ -264,6 +264,7 @@ class ContactEstimator(WeightedTracking, ForceOnly):
         self._left = self.max_solves  # candidate solves left to the running update
         self._peak = np.zeros(8)  # peak |T - T_rest| since the tare [N]
         self.retare = LateralRetare()  # the F/T's lateral bias from no-contact frames
+        self.moment_retare = MomentRetare()  # the moments' bias from no-contact frames
         self.reacquired: dict[str, int] = {}  # lost tracks by reason (diagnostics)
         self.search_updates = 0  # updates that solved re-acquisition candidates
 
@@ -370,11 +371,12 @@ class ContactEstimator(WeightedTracking, ForceOnly):
         self._peak = np.maximum(self._peak, np.abs(T - self.rest_tension))
         since = time - self._t_tare
         t_std = nz.tension_std(T, self.rest_tension, self._peak, since)
-        cov = (
-            self._cov_to_base(nz.wrench_covariance(since))
-            + self.W @ nz.tension_covariance(T, self.rest_tension, self._peak, since) @ self.W.T
-        )
+        C_t = nz.tension_covariance(T, self.rest_tension, self._peak, since)
+        cov = self._cov_to_base(nz.wrench_covariance(since)) + self.W @ C_t @ self.W.T
         lateral = wc[:2].copy()  # the step-1 lateral force before the re-tare
+        moment = wc[3:].copy()  # and the moments
+        if self.method == "weighted":  # the moments re-tared (ccrobot.estimation.retare)
+            wc, cov = self.moment_retare.retared(wc, cov, time, T, C_t, nz, self.W, self._t_tare)
         if self.method == "weighted" and self.retare.time is not None:
             # the lateral bias re-tared on no-contact frames (ccrobot.estimation.retare):
             # its variance replaces the drift's since the tare (isotropic F/T noise)
@@ -401,6 +403,7 @@ class ContactEstimator(WeightedTracking, ForceOnly):
         if float(F0 @ P3 @ F0) < self._contact_level():
             if not self._held():  # (a released contact's tail is not the bias)
                 self.retare.add(time, lateral)
+                self.moment_retare.add(time, moment, T)
             return self._no_contact(time, T, F0, cov)
         return self._weighted(time, T, wc, cov, length, length_std)
 

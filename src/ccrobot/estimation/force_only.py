@@ -62,7 +62,8 @@ class ForceOnlyState(NamedTuple):
     located contact (None: no located contact); ``precision`` (3, 3) the inverse step-1
     force covariance [1/N^2] (None: no full update yet); ``level``: the chi^2 above which
     the step-1 force is a contact (the hysteresis state of the last full update);
-    ``tared``."""
+    ``tared``; ``moment_bias`` (3,) the re-tared moments' bias [N m, base frame] (None:
+    none)."""
 
     adjoint: np.ndarray
     bias: np.ndarray
@@ -73,6 +74,7 @@ class ForceOnlyState(NamedTuple):
     precision: np.ndarray | None
     level: float
     tared: bool
+    moment_bias: np.ndarray | None = None
 
 
 def force_from_state(state: ForceOnlyState, frame: Frame) -> ForceEstimate:
@@ -97,6 +99,8 @@ def force_from_state(state: ForceOnlyState, frame: Frame) -> ForceEstimate:
     wc = state.adjoint @ (w - state.bias) - state.cable_wrench @ T  # the readings as they are
     if state.lateral_bias is not None:
         wc[:2] -= state.lateral_bias  # the lateral bias re-tared on no-contact frames
+    if state.moment_bias is not None:
+        wc[3:] -= state.moment_bias  # and the moments' bias
     F0 = wc[:3]
     P = state.precision
     if P is None or float(F0 @ P @ F0) < state.level:
@@ -121,6 +125,9 @@ class ForceOnly:
             self._force_precision,
             float(self._contact_level()),
             bool(self.tared),
+            self.moment_retare.bias
+            if self.method == "weighted" and self.moment_retare.time is not None
+            else None,
         )
 
     def force_only(self, frame: Frame) -> ForceEstimate:

@@ -1,4 +1,5 @@
-"""The F/T's lateral force bias re-tared on frames without a contact.
+"""The F/T's lateral force bias and the contact wrench's moments re-tared on frames without
+a contact.
 
 The F/T bias drifts after its tare (the Nano17: a rate of about 0.2 mN/s per axis, so
 12 mN a minute after the tare), and the estimator's force noise grows with it
@@ -7,9 +8,19 @@ hides under the drift. On the base's lateral axes (x, y) the step-1 force of a f
 a contact is the F/T's bias and noise alone (the cables pull along the base axis), so those
 frames measure the drifted bias: :class:`LateralRetare` averages the last ``window`` of them
 and the estimator takes that mean off the lateral force, its noise then being the mean's
-(white noise / sqrt(n)) plus the drift since the mean's time. The axial axis and the moments
-are left to the tare: there the tension errors (slow, changing within a press) sit beside
-the F/T's bias and would be taken for it.
+(white noise / sqrt(n)) plus the drift since the mean's time. The axial axis is left to the
+tare: there the tension errors' sum sits beside the F/T's bias and changes within a press.
+
+The moments (:class:`MomentRetare`): on a frame without a contact the step-1 moments are the
+F/T's moment bias and the cables' moment of the tension errors, W_M e. Those errors are slow
+(hysteresis: a pulled cable reads high and its bracket partner low for seconds), so they
+move the moments by a bias that follows the stroke, not by white noise, and the tare's noise
+model, which treats them as independent per frame, is short on the moments between contacts
+and biases a press's location by bias / |F|. The mean of the last ``window`` no-contact
+frames' moments is taken off, and the tension part of the moments' covariance is then the
+errors' change since those frames: the tension error model
+(:meth:`~ccrobot.estimation.NoiseModel.tension_covariance`) about their mean tension and
+their mean time instead of the tare's rest and time (the F/T's moment drift likewise).
 """
 
 from __future__ import annotations
@@ -18,7 +29,7 @@ from collections import deque
 
 import numpy as np
 
-__all__ = ["LateralRetare"]
+__all__ = ["LateralRetare", "MomentRetare"]
 
 
 class LateralRetare:
@@ -57,3 +68,62 @@ class LateralRetare:
         if self.time is None:
             return tare, tare
         return white**2 / self.n + (drift_rate * max(time - self.time, 0.0)) ** 2, tare
+
+
+class MomentRetare:
+    """Running mean of the step-1 moments over the last ``window`` no-contact frames.
+
+    ``add(time, moment, tension)`` takes one frame called no contact: its step-1 moments
+    (3,) [N m, base frame, about the base origin] and its tensions (8,) [N]; ``bias`` (3,)
+    [N m] is their mean once ``min_frames`` are in (zero before), ``tension`` (8,) [N] the
+    frames' mean tension and ``time`` [s] their mean time (None before), ``n`` the frames."""
+
+    def __init__(self, window: int = 32, min_frames: int = 8) -> None:
+        self.window, self.min_frames = int(window), int(min_frames)
+        self.reset()
+
+    def reset(self) -> None:
+        self._t: deque = deque(maxlen=self.window)
+        self._m: deque = deque(maxlen=self.window)
+        self._T: deque = deque(maxlen=self.window)
+        self.bias = np.zeros(3)
+        self.tension: np.ndarray | None = None
+        self.time: float | None = None
+        self.n = 0
+
+    def add(self, time: float, moment, tension) -> None:
+        self._t.append(float(time))
+        self._m.append(np.asarray(moment, dtype=float)[:3].copy())
+        self._T.append(np.asarray(tension, dtype=float).copy())
+        if len(self._t) >= self.min_frames:
+            self.bias = np.mean(self._m, axis=0)
+            self.tension = np.mean(self._T, axis=0)
+            self.time = float(np.mean(self._t))
+            self.n = len(self._t)
+
+    def retared(self, wc, cov, time: float, tension, tension_cov, noise, W, tared_at: float):
+        """(wc, cov) with the moments re-tared: ``wc`` (6,) the step-1 contact wrench,
+        ``cov`` (6, 6) its covariance whose tension part is W ``tension_cov`` W' (the tension
+        errors since the tare, at the frame's ``tension`` (8,)), ``noise`` the
+        :class:`~ccrobot.estimation.NoiseModel`, ``W`` (6, 8) the cables' unit wrenches,
+        ``tared_at`` [s] the tare's time. The moments lose ``bias``; their tension part
+        becomes the errors' change since the frames' mean (the error model about their mean
+        tension, ``time - self.time`` after them), also in its correlation with the force;
+        their F/T part the mean's white noise and the drift since. New arrays; unchanged
+        before ``min_frames`` no-contact frames."""
+        if self.time is None:
+            return wc, cov
+        dt = max(time - self.time, 0.0)
+        C_r = noise.tension_covariance(tension, self.tension, None, dt)
+        WM = W[3:]
+        d_mm = WM @ (C_r - tension_cov) @ WM.T
+        d_fm = W[:3] @ (C_r - tension_cov) @ WM.T
+        white, drift = noise.ft_torque, noise.ft_drift_torque
+        ft = white**2 / self.n + (drift * dt) ** 2 - (drift * max(time - tared_at, 0.0)) ** 2
+        out = cov.copy()
+        out[3:, 3:] += d_mm + ft * np.eye(3)
+        out[:3, 3:] += d_fm
+        out[3:, :3] += d_fm.T
+        w = wc.copy()
+        w[3:] -= self.bias
+        return w, out
