@@ -264,3 +264,32 @@ def test_the_force_only_snapshot_carries_the_lateral_retare(session):
         want = plain.force - est._gain[:, :2] @ b
         np.testing.assert_allclose(got.force, want, rtol=0, atol=1e-12)  # N
         assert np.linalg.norm(got.force - plain.force) > 1e-4  # N: the bias did move it
+
+
+def test_the_force_only_snapshot_carries_the_moment_retare(session):
+    """The moments' bias re-tared on no-contact frames goes into the snapshot too: with a
+    re-tared moment bias m (3,) the force-only force falls by exactly the gain's moment
+    columns times m, through the pickled snapshot too."""
+    import pickle
+
+    from ccrobot.estimation.force_only import force_from_state
+
+    est = estimator_for_session(session)
+    for k, f in enumerate(session.frames(clock="ft")):
+        e = est.update(f)
+        if est.tared and e.status == EstimateStatus.OK and k > 400:
+            break
+    else:
+        pytest.fail("no located contact")
+    est.retare.reset()
+    est.moment_retare.reset()
+    plain = est.force_only(f)
+    m = np.array([2e-4, -1e-4, 1e-5])  # N m: a re-tared moment bias
+    for j in range(est.moment_retare.min_frames):
+        est.moment_retare.add(f.time - 1e-3 * j, m, f.tension)
+    state = pickle.loads(pickle.dumps(est.force_only_state()))
+    for got in (est.force_only(f), force_from_state(state, f)):
+        assert plain.contact and got.contact and est.moment_retare.time is not None
+        want = plain.force - est._gain[:, 3:] @ m
+        np.testing.assert_allclose(got.force, want, rtol=0, atol=1e-12)  # N
+        assert np.linalg.norm(got.force - plain.force) > 1e-4  # N: the bias did move it
