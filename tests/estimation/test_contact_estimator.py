@@ -699,3 +699,53 @@ def test_moment_retare_covariance_is_the_change_since_its_frames():
     assert np.allclose(c1[3:, 3:], want, rtol=1e-9, atol=1e-18)
     assert np.trace(c1[3:, 3:]) < 0.5 * np.trace(cov[3:, 3:])  # the load since the tare gone
     assert np.allclose(c1[:3, 3:], W[:3] @ floor @ W[3:].T, atol=1e-15)
+
+
+def test_a_light_distal_contact_is_called_by_its_moments(dual, model_data):
+    """A contact of 8 mN at 30 mm, its force below the force test's threshold (chi^2 about
+    6 against 16.3) but its moment (0.24 mN m) far above the re-tared moments' noise: the
+    moments' matched test calls it, the force's test alone does not; the no-contact frames
+    before it stay no contact with both."""
+    rest, bent, _ = model_data
+    m = model_arrays(dual)
+    s, theta = 30e-3, 1.0
+    _, R = backbone_frames(m, bent, np.array([s]))
+    a = theta - m.ring_frame_twist[np.searchsorted(m.ring_start, s, side="right") - 1]
+    F = -8e-3 * (R[0] @ np.array([math.cos(a), math.sin(a), 0.0]))
+    hit = ccrobot.Solver(dual).solve(LOAD, contacts=Contact(F, s=s, theta=theta), previous=rest)
+    assert hit.converged
+    u0 = _travel(bent.cable_length_change - rest.cable_length_change)
+    u = _travel(hit.cable_length_change - rest.cable_length_change)
+    called = {}
+    for level in (22.9, 1e12):
+        est = _tared(dual, rest, moment_chi2=level)
+        for k in range(16):
+            e = est.update(_frame(0.01 + 0.01 * k, LOAD, bent.sensed_wrench, u0))
+            assert e.valid and not e.contact
+        e = est.update(_frame(0.2, LOAD, hit.sensed_wrench, u))
+        F0 = e.residual_force
+        assert float(F0 @ est._force_precision @ F0) < 16.3  # below the force test
+        called[level] = e.contact
+    assert called == {22.9: True, 1e12: False}, called
+
+
+def test_moment_test_chi2_against_its_own_model_and_the_null():
+    """The matched test: a wrench made by a contact at one grid point is fully explained
+    there (Delta chi^2 = w' P w, the largest over the grid); zero gives zero; on pure noise
+    the largest over 24 points exceeds 22.9 in about 0.1 % of draws or fewer (Monte Carlo,
+    20 000 draws: under 0.25 %)."""
+    from ccrobot.estimation.calling import moment_test_chi2
+
+    rng = np.random.default_rng(3)
+    z = np.linspace(0.0, 40e-3, 24)
+    pts = np.column_stack([2e-3 * np.sin(z / 20e-3), np.zeros(24), z])  # a bent backbone
+    cov = np.diag([3e-3**2] * 3 + [3e-5**2] * 3)
+    F = np.array([0.02, -0.01, 0.005])
+    w = np.r_[F, np.cross(pts[17], F)]
+    P = np.linalg.inv(cov)
+    assert moment_test_chi2(pts, w, cov) == pytest.approx(float(w @ P @ w), rel=1e-9)
+    assert moment_test_chi2(pts[[3, 17]], w, cov) == pytest.approx(float(w @ P @ w), rel=1e-9)
+    assert moment_test_chi2(pts, np.zeros(6), cov) == 0.0
+    L = np.linalg.cholesky(cov)
+    hits = sum(moment_test_chi2(pts, L @ rng.standard_normal(6), cov) > 22.9 for _ in range(20000))
+    assert hits < 50, hits  # 0.25 %

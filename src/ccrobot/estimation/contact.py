@@ -31,6 +31,7 @@ from collections.abc import Callable, Iterator
 
 import numpy as np
 
+from ccrobot.estimation.calling import MOMENT_CHI2, moment_test_chi2
 from ccrobot.estimation.force_only import ForceOnly
 from ccrobot.estimation.geometry import cable_wrench_matrix, wrench_adjoint, wrench_to_base
 from ccrobot.estimation.inputs import TENSION_RANGE, WRENCH_RANGE, frame_inputs
@@ -122,6 +123,11 @@ class ContactEstimator(WeightedTracking, ForceOnly):
         beyond it is flagged SATURATED whatever the saturation flags say.
     time_budget : float
         An update that takes longer than this [s] (wall clock) is flagged SOLVE_FAILED.
+    moment_chi2 : float
+        The weighted method also calls a contact when a contact somewhere on the grid
+        explains the six-component step-1 wrench better than none by this Delta chi^2
+        (:mod:`~ccrobot.estimation.calling`; default 22.9, the 99.9 % point over the 24
+        grid points; 1e12: the force's test alone).
     load_direction : array_like (3,), optional
         A contact force of known direction (base frame; normalised here), e.g. a weight
         along gravity: its magnitude is estimated, the force across it held to
@@ -155,6 +161,7 @@ class ContactEstimator(WeightedTracking, ForceOnly):
         slack_tension: float = 0.1,
         wrench_range=WRENCH_RANGE,
         time_budget: float = 0.5,
+        moment_chi2: float = MOMENT_CHI2,
         load_direction=None,
         load_direction_std: float = 0.0,
     ) -> None:
@@ -184,6 +191,7 @@ class ContactEstimator(WeightedTracking, ForceOnly):
         self.paper_tol = _number("paper_tol", paper_tol, 1e-9, 0.1)
         self.slack_tension = _number("slack_tension", slack_tension, 0.0, 100.0)
         self.time_budget = _number("time_budget", time_budget, 1e-6, 3600.0)
+        self.moment_chi2 = _number("moment_chi2", moment_chi2, 0.0, 1e12)
         wr = np.asarray(wrench_range, dtype=float)
         if wr.shape != (6,) or not np.all(np.isfinite(wr) & (wr > 0)):
             raise ValueError(
@@ -263,6 +271,7 @@ class ContactEstimator(WeightedTracking, ForceOnly):
         self._force_precision = None  # (3, 3) inverse step-1 force covariance (force_only)
         self._left = self.max_solves  # candidate solves left to the running update
         self._peak = np.zeros(8)  # peak |T - T_rest| since the tare [N]
+        self._grid_points = None  # (grid, 3) the grid's points on the last no-contact shape
         self.retare = LateralRetare()  # the F/T's lateral bias from no-contact frames
         self.moment_retare = MomentRetare()  # the moments' bias from no-contact frames
         self.reacquired: dict[str, int] = {}  # lost tracks by reason (diagnostics)
@@ -400,12 +409,18 @@ class ContactEstimator(WeightedTracking, ForceOnly):
         self._force_precision = P3
         if self.method == "paper":
             return self._paper(time, T, w, length, F0, cov)
-        if float(F0 @ P3 @ F0) < self._contact_level():
+        if float(F0 @ P3 @ F0) < self._contact_level() and not self._moment_call(wc, cov):
             if not self._held():  # (a released contact's tail is not the bias)
                 self.retare.add(time, lateral)
                 self.moment_retare.add(time, moment, T)
             return self._no_contact(time, T, F0, cov)
         return self._weighted(time, T, wc, cov, length, length_std)
+
+    def _moment_call(self, wc, cov) -> bool:
+        """A contact by the moments (:mod:`ccrobot.estimation.calling`): the matched test
+        over the grid, on the last no-contact shape, above ``moment_chi2``."""
+        pts = self._grid_points
+        return pts is not None and moment_test_chi2(pts, wc, cov) >= self.moment_chi2
 
     def _held(self) -> bool:
         """The previous update called a contact (a track, or a search running)."""

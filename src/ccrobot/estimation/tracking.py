@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 
+from ccrobot.estimation.calling import points_of_shape
 from ccrobot.estimation.candidates import CandidateCache, Shapes
 from ccrobot.estimation.geometry import backbone_frames
 from ccrobot.estimation.locate import (
@@ -104,6 +105,7 @@ class WeightedTracking:
         ok = bool(res.converged)
         if ok:
             self._keep(res, 0)
+            self._grid_points = points_of_shape(self.model, res, self.grid_s)  # (calling)
         std = np.sqrt(np.diag(cov)[:3])
         if not ok:
             return ContactEstimate.flagged(time, EstimateStatus.SOLVE_FAILED, "no-contact shape")
