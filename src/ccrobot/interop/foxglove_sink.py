@@ -18,11 +18,12 @@ and ``close()``.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
 
-from ccrobot.interop import markers, topics
+from ccrobot.interop import cdr, markers, topics
 from ccrobot.interop.extra import require
 from ccrobot.interop.messages import Builders, schema_text, serialize
 from ccrobot.interop.topics import TOPIC_BY_TARGET
@@ -107,10 +108,17 @@ class FoxgloveSink:
         self._warm_up()
         self.server = fg.start_server(name="ccrobot", host=host, port=port, context=self._ctx)
         self.published = 0
+        self._capstans = tuple(topics.CAPSTAN_NAMES)
+
+    @staticmethod
+    @functools.lru_cache(maxsize=8)
+    def _cable_names(n: int) -> tuple:
+        return tuple(topics.cable_names(n))
 
     def _warm_up(self) -> None:
         """Serialize one message of each type: rosbags generates a type's serializer on
-        first use (milliseconds), which must not fall on a loop iteration."""
+        first use (milliseconds), and the one-``pack`` encoders build a layout per message
+        shape; neither should fall on a loop iteration."""
         b, z3 = self._b, np.zeros((2, 3))
         for msg, typ in (
             (b.wrench_stamped(0, "", [0.0] * 6), "geometry_msgs/msg/WrenchStamped"),
@@ -137,6 +145,10 @@ class FoxgloveSink:
         self._ch[name].log(serialize(msg, self._types[name]), log_time=ns)
         self.published += 1
 
+    def _log_bytes(self, name: str, data: bytes, ns: int) -> None:
+        self._ch[name].log(data, log_time=ns)
+        self.published += 1
+
     def _new(self, stream: str, frame) -> float | None:
         t = frame.stamps.get(stream, math.nan)
         if t is None or not math.isfinite(t) or self._seen.get(stream) == t:
@@ -148,32 +160,32 @@ class FoxgloveSink:
         T = np.asarray(T)
         if not np.all(np.isfinite(T)):
             return
-        self._log(name, self._b.pose_stamped(ns, topics.BASE_FRAME, T[:3, 3],
-                                             quaternion_from_rotation_one(T)), ns)  # fmt: skip
+        self._log_bytes(name, cdr.pose_stamped(ns, topics.BASE_FRAME, T[:3, 3],
+                                               quaternion_from_rotation_one(T)), ns)  # fmt: skip
 
     def publish(self, frame, estimate) -> None:
         """Send what ``frame`` and ``estimate`` hold that is new (one loop iteration)."""
-        b = self._b
         t = self._new("ft", frame)
         if t is not None and frame.wrench is not None:
-            self._log(
-                "/ccrobot/ft/wrench",
-                b.wrench_stamped(_ns(t), topics.FT_FRAME, frame.wrench),
-                _ns(t),
+            ns = _ns(t)
+            self._log_bytes(
+                "/ccrobot/ft/wrench", cdr.wrench_stamped(ns, topics.FT_FRAME, frame.wrench), ns
             )
         t = self._new("gauges", frame)
         tension = getattr(estimate, "tension", None) if estimate is not None else None
         tension = tension if tension is not None else frame.tension
         if t is not None and tension is not None:
-            self._log("/ccrobot/gauges/tension",
-                      b.joint_state(_ns(t), topics.cable_names(len(tension)), effort=tension), _ns(t))  # fmt: skip
+            ns = _ns(t)
+            self._log_bytes("/ccrobot/gauges/tension", cdr.joint_state(
+                ns, "", self._cable_names(len(tension)), effort=tension), ns)  # fmt: skip
         for stream, value in (("encoder", frame.capstan_travel),
                               ("command", frame.capstan_travel_command)):  # fmt: skip
             t = self._new(stream, frame) if stream in frame.stamps else frame.time
             if t is not None and value is not None:
                 name = TOPIC_BY_TARGET[f"{stream}.capstan_travel"].name
                 ang = np.asarray(value, dtype=float) / self.radius
-                self._log(name, b.joint_state(_ns(t), topics.CAPSTAN_NAMES, position=ang), _ns(t))
+                ns = _ns(t)
+                self._log_bytes(name, cdr.joint_state(ns, "", self._capstans, position=ang), ns)
         t = self._new("tracker", frame)
         if t is not None and frame.T_base_tip is not None:
             self._pose("/ccrobot/tracker/tip_pose", _ns(t), frame.T_base_tip)
@@ -184,14 +196,15 @@ class FoxgloveSink:
                 self._pose("/ccrobot/truth/tip_pose", _ns(t), truth["T_base_tip"])
             if "contact_force" in truth:
                 f = list(map(float, truth["contact_force"])) + [0.0, 0.0, 0.0]
-                self._log("/ccrobot/truth/contact_force",
-                          b.wrench_stamped(_ns(t), topics.BASE_FRAME, f), _ns(t))  # fmt: skip
+                ns = _ns(t)
+                self._log_bytes("/ccrobot/truth/contact_force",
+                                cdr.wrench_stamped(ns, topics.BASE_FRAME, f), ns)  # fmt: skip
         if estimate is not None and estimate.valid:
             ns = _ns(estimate.time)
             if estimate.contact_force is not None:
                 f = list(map(float, estimate.contact_force)) + [0.0, 0.0, 0.0]
-                self._log("/ccrobot/estimate/contact_force",
-                          b.wrench_stamped(ns, topics.BASE_FRAME, f), ns)  # fmt: skip
+                self._log_bytes("/ccrobot/estimate/contact_force",
+                                cdr.wrench_stamped(ns, topics.BASE_FRAME, f), ns)  # fmt: skip
             if estimate.T_base_tip is not None:
                 self._pose("/ccrobot/estimate/tip_pose", ns, estimate.T_base_tip)
         if not self._jobs and frame.time >= self._last_marker + self._marker_dt:

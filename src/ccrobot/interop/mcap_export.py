@@ -9,7 +9,8 @@ are drawn for display. Header stamps and log times are the stream times in integ
 nanoseconds. The file's metadata records ``ccrobot`` (format, kind, the session's meta as
 JSON, capstan radius) and ``ccrobot.units`` (topic -> units).
 
-Messages are serialized by ``rosbags`` and written by the ``mcap`` writer (zstd chunks) into
+Messages are serialized by :func:`ccrobot.interop.messages.serialize` (one-``pack`` encoders
+for the common types, ``rosbags`` for the rest) and written by the ``mcap`` writer (zstd chunks) into
 a temporary file renamed over the target (:func:`ccrobot.files.atomic_write`).
 """
 
@@ -33,6 +34,7 @@ from ccrobot.interop.messages import (
     ns_from_seconds,
     quaternion_from_rotation,
     schema_text,
+    serialize,
     typestore,
 )
 from ccrobot.interop.topics import TOPICS, Topic
@@ -296,7 +298,6 @@ def _export(mcap_writer, recording: Recording, path: Path, radius: float) -> Exp
 
 
 def _write(mcap_writer, path: Path, rec: Recording, plan: list, radius: float) -> ExportSummary:
-    ts = typestore()
     with atomic_write(path, "wb") as f:
         w = mcap_writer.Writer(f, compression=mcap_writer.CompressionType.ZSTD)
         w.start(profile="ros2", library="ccrobot")
@@ -313,7 +314,7 @@ def _write(mcap_writer, path: Path, rec: Recording, plan: list, radius: float) -
         for j in seq.tolist():
             k, i = order[j]
             ns, msg = plan[k][3][i]
-            data = bytes(ts.serialize_cdr(msg, plan[k][1]))
+            data = serialize(msg, plan[k][1])
             counters[k] += 1
             w.add_message(chans[k], log_time=ns, data=data, publish_time=ns, sequence=counters[k])
         w.add_metadata("ccrobot", {

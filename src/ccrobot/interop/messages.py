@@ -30,6 +30,7 @@ import math
 
 import numpy as np
 
+from ccrobot.interop.cdr import ENCODERS
 from ccrobot.interop.extra import require
 
 __all__ = [
@@ -73,7 +74,12 @@ def schema_text(typename: str) -> str:
 
 
 def serialize(msg, typename: str) -> bytes:
-    """CDR bytes of ``msg`` (little endian, as ROS 2 writes them)."""
+    """CDR bytes of ``msg`` (little endian, as ROS 2 writes them): by the one-``pack``
+    encoders of :mod:`ccrobot.interop.cdr` for the types it covers (the same bytes), by
+    ``rosbags`` for every other type."""
+    enc = ENCODERS.get(typename)
+    if enc is not None:
+        return enc(msg)
     return bytes(typestore().serialize_cdr(msg, typename))
 
 
