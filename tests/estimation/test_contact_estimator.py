@@ -749,3 +749,33 @@ def test_moment_test_chi2_against_its_own_model_and_the_null():
     L = np.linalg.cholesky(cov)
     hits = sum(moment_test_chi2(pts, L @ rng.standard_normal(6), cov) > 22.9 for _ in range(20000))
     assert hits < 50, hits  # 0.25 %
+
+
+def test_moments_test_takes_its_noise_level_from_the_no_contact_frames():
+    """The moments' contact test's noise (MomentRetare.for_test): the mean chi^2 per
+    component of the re-tared moments on the no-contact frames (16 frames at 1.5 of 3: a
+    scale of 0.5) scales the moments' block of the covariance, the force-moment block by its
+    square root; the force block is untouched and the result positive definite; before 16
+    frames, or at a scale of 1, the covariance is the model's."""
+    from ccrobot.estimation.retare import MomentRetare
+
+    rng = np.random.default_rng(5)
+    G = rng.standard_normal((6, 6)) * np.r_[1e-3, 1e-3, 1e-2, 1e-4, 1e-4, 1e-5]
+    cov = G @ G.T + np.diag([1e-5] * 3 + [1e-9] * 3)
+    r = MomentRetare(scale_min=16)
+    for k in range(15):
+        r.chi2 = 1.5
+        r.add(0.01 * k, np.zeros(3), np.full(8, 0.3))
+    assert r.scale == 1.0 and r.for_test(cov) is cov
+    r.chi2 = 1.5
+    r.add(0.15, np.zeros(3), np.full(8, 0.3))
+    assert r.scale == pytest.approx(0.5)
+    c = r.for_test(cov)
+    assert np.array_equal(c[:3, :3], cov[:3, :3])
+    assert np.allclose(c[3:, 3:], 0.5 * cov[3:, 3:], rtol=1e-12)
+    assert np.allclose(c[:3, 3:], math.sqrt(0.5) * cov[:3, 3:], rtol=1e-12)
+    assert np.all(np.linalg.eigvalsh(c) > 0)
+    for k in range(64):  # a noisier stretch: clipped at 4
+        r.chi2 = 30.0
+        r.add(1.0 + 0.01 * k, np.zeros(3), np.full(8, 0.3))
+    assert r.scale == 4.0

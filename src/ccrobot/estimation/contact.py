@@ -418,9 +418,12 @@ class ContactEstimator(WeightedTracking, ForceOnly):
 
     def _moment_call(self, wc, cov) -> bool:
         """A contact by the moments (:mod:`ccrobot.estimation.calling`): the matched test
-        over the grid, on the last no-contact shape, above ``moment_chi2``."""
+        over the grid, on the last no-contact shape, above ``moment_chi2``, with the
+        moments' noise as the no-contact frames show it (``MomentRetare.for_test``)."""
         pts = self._grid_points
-        return pts is not None and moment_test_chi2(pts, wc, cov) >= self.moment_chi2
+        if pts is None:
+            return False
+        return moment_test_chi2(pts, wc, self.moment_retare.for_test(cov)) >= self.moment_chi2
 
     def _held(self) -> bool:
         """The previous update called a contact (a track, or a search running)."""

@@ -21,6 +21,10 @@ frames' moments is taken off, and the tension part of the moments' covariance is
 errors' change since those frames: the tension error model
 (:meth:`~ccrobot.estimation.NoiseModel.tension_covariance`) about their mean tension and
 their mean time instead of the tare's rest and time (the F/T's moment drift likewise).
+The re-tared moments of each no-contact frame, against that covariance before the frame
+joins the mean, give a chi^2 per component; its mean over the last ``scale_window`` such
+frames, ``scale`` (clipped to 0.25-4), is the noise level the moments' contact test uses
+(a constant false-alarm rate: the null measured on the frames without a contact).
 """
 
 from __future__ import annotations
@@ -78,20 +82,30 @@ class MomentRetare:
     [N m] is their mean once ``min_frames`` are in (zero before), ``tension`` (8,) [N] the
     frames' mean tension and ``time`` [s] their mean time (None before), ``n`` the frames."""
 
-    def __init__(self, window: int = 32, min_frames: int = 8) -> None:
+    def __init__(
+        self, window: int = 32, min_frames: int = 8, scale_window: int = 64, scale_min: int = 16
+    ) -> None:
         self.window, self.min_frames = int(window), int(min_frames)
+        self.scale_window, self.scale_min = int(scale_window), int(scale_min)
         self.reset()
 
     def reset(self) -> None:
         self._t: deque = deque(maxlen=self.window)
         self._m: deque = deque(maxlen=self.window)
         self._T: deque = deque(maxlen=self.window)
+        self._u: deque = deque(maxlen=self.scale_window)
+        self.scale = 1.0  # the re-tared moments' chi^2 per component on no-contact frames
+        self.chi2: float | None = None  # the running frame's (set by retared)
         self.bias = np.zeros(3)
         self.tension: np.ndarray | None = None
         self.time: float | None = None
         self.n = 0
 
     def add(self, time: float, moment, tension) -> None:
+        if self.chi2 is not None:  # this frame's re-tared moments against their model
+            self._u.append(self.chi2)
+            if len(self._u) >= self.scale_min:
+                self.scale = float(np.clip(np.mean(self._u) / 3.0, 0.25, 4.0))
         self._t.append(float(time))
         self._m.append(np.asarray(moment, dtype=float)[:3].copy())
         self._T.append(np.asarray(tension, dtype=float).copy())
@@ -111,6 +125,7 @@ class MomentRetare:
         tension, ``time - self.time`` after them), also in its correlation with the force;
         their F/T part the mean's white noise and the drift since. New arrays; unchanged
         before ``min_frames`` no-contact frames."""
+        self.chi2 = None
         if self.time is None:
             return wc, cov
         dt = max(time - self.time, 0.0)
@@ -126,4 +141,15 @@ class MomentRetare:
         out[3:, :3] += d_fm.T
         w = wc.copy()
         w[3:] -= self.bias
+        self.chi2 = float(w[3:] @ np.linalg.solve(out[3:, 3:], w[3:]))
         return w, out
+
+    def for_test(self, cov: np.ndarray) -> np.ndarray:
+        """``cov`` (6, 6) with its moments' block scaled by ``scale`` (and the force-moment
+        block by its square root: still positive definite): the re-tared moments' noise as
+        the no-contact frames themselves show it, for the moments' contact test
+        (:mod:`ccrobot.estimation.calling`; the location and force keep the model's)."""
+        if self.scale == 1.0:
+            return cov
+        k = np.r_[1.0, 1.0, 1.0, np.full(3, np.sqrt(self.scale))]
+        return cov * np.outer(k, k)
