@@ -779,3 +779,37 @@ def test_moments_test_takes_its_noise_level_from_the_no_contact_frames():
         r.chi2 = 30.0
         r.add(1.0 + 0.01 * k, np.zeros(3), np.full(8, 0.3))
     assert r.scale == 4.0
+
+
+def test_the_moments_test_is_more_sensitive_where_the_no_contact_frames_are_quieter(
+    dual, model_data
+):
+    """On ideal sensors the re-tared moments of the no-contact frames are zero, so the
+    moments' test's noise scale falls to its floor (0.25) after 16 of them: a light contact
+    at 30 mm that the model's noise would not call is then called, and no contact the model's
+    noise calls is lost (over forces of 2-8 mN)."""
+    from ccrobot.estimation.retare import MomentRetare
+
+    rest, bent, _ = model_data
+    m = model_arrays(dual)
+    s, theta = 30e-3, 1.0
+    _, R = backbone_frames(m, bent, np.array([s]))
+    a = theta - m.ring_frame_twist[np.searchsorted(m.ring_start, s, side="right") - 1]
+    normal = -(R[0] @ np.array([math.cos(a), math.sin(a), 0.0]))
+    solver = ccrobot.Solver(dual)
+    u0 = _travel(bent.cable_length_change - rest.cable_length_change)
+    called = {True: [], False: []}
+    for f in (2e-3, 3e-3, 4e-3, 6e-3, 8e-3):
+        hit = solver.solve(LOAD, contacts=Contact(f * normal, s=s, theta=theta), previous=rest)
+        u = _travel(hit.cable_length_change - rest.cable_length_change)
+        for adaptive in (True, False):
+            est = _tared(dual, rest)
+            if not adaptive:
+                est.moment_retare = MomentRetare(scale_min=10**6)  # the model's noise
+            for k in range(30):
+                e = est.update(_frame(0.01 + 0.01 * k, LOAD, bent.sensed_wrench, u0))
+                assert e.valid and not e.contact
+            assert est.moment_retare.scale == (0.25 if adaptive else 1.0)
+            called[adaptive].append(est.update(_frame(0.4, LOAD, hit.sensed_wrench, u)).contact)
+    assert all(a or not b for a, b in zip(called[True], called[False], strict=True)), called
+    assert any(a and not b for a, b in zip(called[True], called[False], strict=True)), called
