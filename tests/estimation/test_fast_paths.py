@@ -238,6 +238,16 @@ def test_the_force_only_snapshot_travels_and_gives_the_same_force(session):
     assert checked > 20  # frames with a located contact among them
 
 
+def _located(session):
+    """An estimator run on ``session`` up to a frame with a located contact (after 400)."""
+    est = estimator_for_session(session)
+    for k, f in enumerate(session.frames(clock="ft")):
+        e = est.update(f)
+        if est.tared and e.status == EstimateStatus.OK and k > 400:
+            return est, f
+    pytest.fail("no located contact")
+
+
 def test_the_force_only_snapshot_carries_the_lateral_retare(session):
     """The lateral F/T bias re-tared on no-contact frames goes into the snapshot: with a
     re-tared bias b (2,) the force-only force falls by exactly the gain's lateral columns
@@ -246,13 +256,7 @@ def test_the_force_only_snapshot_carries_the_lateral_retare(session):
 
     from ccrobot.estimation.force_only import force_from_state
 
-    est = estimator_for_session(session)
-    for k, f in enumerate(session.frames(clock="ft")):
-        e = est.update(f)
-        if est.tared and e.status == EstimateStatus.OK and k > 400:
-            break
-    else:
-        pytest.fail("no located contact")
+    est, f = _located(session)
     est.retare.reset()
     plain = est.force_only(f)
     b = np.array([1.5e-3, -0.8e-3])  # N: a re-tared lateral bias
@@ -274,13 +278,7 @@ def test_the_force_only_snapshot_carries_the_moment_retare(session):
 
     from ccrobot.estimation.force_only import force_from_state
 
-    est = estimator_for_session(session)
-    for k, f in enumerate(session.frames(clock="ft")):
-        e = est.update(f)
-        if est.tared and e.status == EstimateStatus.OK and k > 400:
-            break
-    else:
-        pytest.fail("no located contact")
+    est, f = _located(session)
     est.retare.reset()
     est.moment_retare.reset()
     plain = est.force_only(f)
