@@ -31,27 +31,23 @@ from collections.abc import Callable, Iterator
 
 import numpy as np
 
+from ccrobot.estimation.calling import MOMENT_CHI2, moment_test_chi2
 from ccrobot.estimation.force_only import ForceOnly
 from ccrobot.estimation.geometry import cable_wrench_matrix, wrench_adjoint, wrench_to_base
+from ccrobot.estimation.inputs import TENSION_RANGE, WRENCH_RANGE, frame_inputs
 from ccrobot.estimation.noise import NoiseModel
 from ccrobot.estimation.paper import paper_estimate
 from ccrobot.estimation.result import ContactEstimate, EstimateStatus
-from ccrobot.estimation.retare import LateralRetare
+from ccrobot.estimation.retare import LateralRetare, MomentRetare
 from ccrobot.estimation.search import GridSearch
 from ccrobot.estimation.tracking import WeightedTracking
 from ccrobot.frames import Frame, Recording
 from ccrobot.robot import Robot
 from ccrobot.statics import Contact, Solver, cable_entry_directions
 
-__all__ = ["METHODS", "ContactEstimator"]
+__all__ = ["METHODS", "TENSION_RANGE", "WRENCH_RANGE", "ContactEstimator"]
 
 METHODS = ("weighted", "paper")
-#: Default F/T range (ATI Nano17 SI-12-0.12: Fx, Fy 12 N, Fz 17 N, moments 0.12 N m).
-WRENCH_RANGE = (12.0, 12.0, 17.0, 0.12, 0.12, 0.12)
-#: Cable tensions a gauge can plausibly report [N]: a reading a little below zero is
-#: noise, far below is a fault (a cable cannot push); above the upper bound a cable breaks.
-TENSION_RANGE = (-0.5, 1000.0)
-_AXES = "Fx Fy Fz Mx My Mz".split()
 _NAN3 = np.full(3, np.nan)
 
 
@@ -127,6 +123,11 @@ class ContactEstimator(WeightedTracking, ForceOnly):
         beyond it is flagged SATURATED whatever the saturation flags say.
     time_budget : float
         An update that takes longer than this [s] (wall clock) is flagged SOLVE_FAILED.
+    moment_chi2 : float
+        The weighted method also calls a contact when a contact somewhere on the grid
+        explains the six-component step-1 wrench better than none by this Delta chi^2
+        (:mod:`~ccrobot.estimation.calling`; default 22.9, the 99.9 % point over the 24
+        grid points; 1e12: the force's test alone).
     load_direction : array_like (3,), optional
         A contact force of known direction (base frame; normalised here), e.g. a weight
         along gravity: its magnitude is estimated, the force across it held to
@@ -160,6 +161,7 @@ class ContactEstimator(WeightedTracking, ForceOnly):
         slack_tension: float = 0.1,
         wrench_range=WRENCH_RANGE,
         time_budget: float = 0.5,
+        moment_chi2: float = MOMENT_CHI2,
         load_direction=None,
         load_direction_std: float = 0.0,
     ) -> None:
@@ -189,6 +191,7 @@ class ContactEstimator(WeightedTracking, ForceOnly):
         self.paper_tol = _number("paper_tol", paper_tol, 1e-9, 0.1)
         self.slack_tension = _number("slack_tension", slack_tension, 0.0, 100.0)
         self.time_budget = _number("time_budget", time_budget, 1e-6, 3600.0)
+        self.moment_chi2 = _number("moment_chi2", moment_chi2, 0.0, 1e12)
         wr = np.asarray(wrench_range, dtype=float)
         if wr.shape != (6,) or not np.all(np.isfinite(wr) & (wr > 0)):
             raise ValueError(
@@ -268,7 +271,9 @@ class ContactEstimator(WeightedTracking, ForceOnly):
         self._force_precision = None  # (3, 3) inverse step-1 force covariance (force_only)
         self._left = self.max_solves  # candidate solves left to the running update
         self._peak = np.zeros(8)  # peak |T - T_rest| since the tare [N]
+        self._grid_points = None  # (grid, 3) the grid's points on the last no-contact shape
         self.retare = LateralRetare()  # the F/T's lateral bias from no-contact frames
+        self.moment_retare = MomentRetare()  # the moments' bias from no-contact frames
         self.reacquired: dict[str, int] = {}  # lost tracks by reason (diagnostics)
         self.search_updates = 0  # updates that solved re-acquisition candidates
 
@@ -311,51 +316,9 @@ class ContactEstimator(WeightedTracking, ForceOnly):
 
     # ---------------------------------------------------------------- inputs
     def _inputs(self, frame: Frame):
-        """(tension, travel, wrench) or an EstimateStatus with a detail."""
-        t = frame.time
-        for name, stream in (
-            ("wrench", "ft"),
-            ("tension", "gauges"),
-            ("capstan_travel", "encoder"),
-        ):
-            v = getattr(frame, name)
-            if v is None and name == "capstan_travel":
-                continue  # no encoders: the cable-length terms are left out
-            if v is None:
-                return EstimateStatus.BAD_INPUT, f"no {name} sample"
-            if not np.all(np.isfinite(v)):
-                return EstimateStatus.BAD_INPUT, f"{name} not finite"
-            stamp = frame.stamps.get(stream, t)
-            if stamp is not None and math.isfinite(stamp) and t - stamp > self.max_age:
-                return EstimateStatus.STALE, f"{stream} sample {1e3 * (t - stamp):.3g} ms old"
-        if frame.wrench_saturated is not None and np.any(frame.wrench_saturated):
-            return EstimateStatus.SATURATED, "axes " + ",".join(
-                "Fx Fy Fz Mx My Mz".split()[i] for i in np.flatnonzero(frame.wrench_saturated)
-            )
-        if np.shape(frame.tension) != (8,):
-            return EstimateStatus.BAD_INPUT, f"{np.size(frame.tension)} tensions: needs 8"
-        w = np.asarray(frame.wrench, dtype=float)
-        over = np.flatnonzero(np.abs(w) > self.wrench_range) if w.shape == (6,) else []
-        if len(over):
-            i = int(over[0])
-            return EstimateStatus.SATURATED, (
-                f"{_AXES[i]} = {w[i]:.4g} beyond the F/T range +-{self.wrench_range[i]:g}"
-            )
-        tension = np.asarray(frame.tension, dtype=float)
-        lo, hi = TENSION_RANGE
-        bad = np.flatnonzero((tension < lo) | (tension > hi))
-        if len(bad):
-            i = int(bad[0])
-            return EstimateStatus.BAD_INPUT, (
-                f"tension of C{i + 1} = {tension[i]:.4g} N: outside [{lo:g}, {hi:g}] N"
-            )
-        return (
-            np.asarray(frame.tension, dtype=float),
-            np.full(4, np.nan)
-            if frame.capstan_travel is None
-            else np.asarray(frame.capstan_travel, float),
-            np.asarray(frame.wrench, dtype=float),
-        )
+        """(tension, travel, wrench) or an EstimateStatus with a detail
+        (:func:`~ccrobot.estimation.inputs.frame_inputs`)."""
+        return frame_inputs(frame, self.max_age, self.wrench_range)
 
     def _to_base(self, w: np.ndarray) -> np.ndarray:
         """A sensor-frame wrench about the sensor origin as a base-frame wrench about the
@@ -417,11 +380,12 @@ class ContactEstimator(WeightedTracking, ForceOnly):
         self._peak = np.maximum(self._peak, np.abs(T - self.rest_tension))
         since = time - self._t_tare
         t_std = nz.tension_std(T, self.rest_tension, self._peak, since)
-        cov = (
-            self._cov_to_base(nz.wrench_covariance(since))
-            + self.W @ nz.tension_covariance(T, self.rest_tension, self._peak, since) @ self.W.T
-        )
+        C_t = nz.tension_covariance(T, self.rest_tension, self._peak, since)
+        cov = self._cov_to_base(nz.wrench_covariance(since)) + self.W @ C_t @ self.W.T
         lateral = wc[:2].copy()  # the step-1 lateral force before the re-tare
+        moment = wc[3:].copy()  # and the moments
+        if self.method == "weighted":  # the moments re-tared (ccrobot.estimation.retare)
+            wc, cov = self.moment_retare.retared(wc, cov, time, T, C_t, nz, self.W, self._t_tare)
         if self.method == "weighted" and self.retare.time is not None:
             # the lateral bias re-tared on no-contact frames (ccrobot.estimation.retare):
             # its variance replaces the drift's since the tare (isotropic F/T noise)
@@ -445,11 +409,21 @@ class ContactEstimator(WeightedTracking, ForceOnly):
         self._force_precision = P3
         if self.method == "paper":
             return self._paper(time, T, w, length, F0, cov)
-        if float(F0 @ P3 @ F0) < self._contact_level():
+        if float(F0 @ P3 @ F0) < self._contact_level() and not self._moment_call(wc, cov):
             if not self._held():  # (a released contact's tail is not the bias)
                 self.retare.add(time, lateral)
+                self.moment_retare.add(time, moment, T)
             return self._no_contact(time, T, F0, cov)
         return self._weighted(time, T, wc, cov, length, length_std)
+
+    def _moment_call(self, wc, cov) -> bool:
+        """A contact by the moments (:mod:`ccrobot.estimation.calling`): the matched test
+        over the grid, on the last no-contact shape, above ``moment_chi2``, with the
+        moments' noise as the no-contact frames show it (``MomentRetare.for_test``)."""
+        pts = self._grid_points
+        if pts is None:
+            return False
+        return moment_test_chi2(pts, wc, self.moment_retare.for_test(cov)) >= self.moment_chi2
 
     def _held(self) -> bool:
         """The previous update called a contact (a track, or a search running)."""
