@@ -14,6 +14,8 @@ import math
 import numpy as np
 from numba import njit
 
+from ccrobot.estimation.friction_cone import cone_posterior
+
 
 @njit(cache=True, error_model="numpy")
 def gls_scores(
@@ -25,6 +27,7 @@ def gls_scores(
     fhat,
     f2,
     tan_std,
+    cone,
     length_change,
     length_meas,
     length_std,
@@ -44,7 +47,12 @@ def gls_scores(
     point (B, 3) backbone points [m]; rot (B, 3, 3) section rotations (column 2: the unit
     tangent); wc (6,) contact wrench; cov0 (6, 6) sensor covariance; pos_std (B,) backbone
     position error [m]; fhat (3,) unit force guess, f2 its squared norm [N^2]; tan_std (B,)
-    [N] the tangent prior's standard deviation (inf: free); length_change (B, 8) the model's
+    [N] the tangent prior's standard deviation (inf: free); cone (B,) [N] the half-width
+    of the friction cone's uniform prior on the tangential force, seen through tan_std
+    (:func:`~ccrobot.estimation.friction_cone.cone_posterior`; 0: the Gaussian prior of
+    tan_std alone; its force is then the posterior mean, its gain the secant map
+    gain @ wc = force, and the tangential term of its cost the marginal likelihood's,
+    -2 log p(m) - log(2 pi v)); length_change (B, 8) the model's
     cable length changes [m], length_meas (8,) the measured ones [m] (NaN: left out) and
     length_std (8,) [m]; free_range: the a-priori force range of a free candidate [N];
     prior (3, 3) a precision on the force [1/N^2] added to every candidate (zeros: none; a
@@ -64,6 +72,9 @@ def gls_scores(
             for j in range(3):
                 C[3 + i, 3 + j] += v * ((1.0 if i == j else 0.0) - fhat[i] * fhat[j])
         wt = 1.0 / (tan_std[b] * tan_std[b]) if math.isfinite(tan_std[b]) else 0.0
+        in_cone = cone[b] > 0.0 and wt > 0.0
+        if in_cone:
+            wt = 0.0  # the tangential force from the cone's posterior below
         P = np.linalg.inv(C)
         sign, logdet = np.linalg.slogdet(C)
         r0, r1, r2 = point[b, 0], point[b, 1], point[b, 2]
@@ -85,13 +96,29 @@ def gls_scores(
         chi = res @ (P @ res)
         tf = tan[0] * F[0] + tan[1] * F[1] + tan[2] * F[2]
         chi += wt * tf * tf + F @ (prior @ F)
+        tangential = 0.0  # the cone prior's term of the cost (beside its chi^2)
+        if in_cone:
+            k = Ni @ tan
+            vt = tan @ k
+            mean, var, nll2, slope, chi_t = cone_posterior(tf, vt, cone[b], tan_std[b])
+            rho = mean / tf if abs(tf) > 1e-9 * math.sqrt(vt) else slope
+            kt = k / vt
+            tG = tan @ G
+            for i in range(3):  # (in place: the arrays keep their layout)
+                F[i] += kt[i] * (mean - tf)
+                for j in range(3):
+                    Ni[i, j] += (var - vt) * kt[i] * kt[j]
+                for j in range(6):
+                    G[i, j] += (rho - 1.0) * kt[i] * tG[j]
+            chi += chi_t
+            tangential = nll2 - chi_t - math.log(2.0 * math.pi * vt)
         for a in range(length_change.shape[1]):
             if math.isfinite(length_meas[a]):
                 q = (length_change[b, a] - length_meas[a]) / length_std[a]
                 chi += q * q
         chi2[b] = chi
-        score = chi + logdet
-        if wt == 0.0:
+        score = chi + logdet + tangential
+        if wt == 0.0 and not in_cone:
             sd = math.sqrt(max(tan @ (Ni @ tan), 1e-18))
             occ = 2.0 * free_range / (math.sqrt(2.0 * math.pi) * sd)
             if occ > 1.0:

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ccrobot.estimation._kernels import gls_scores
+from ccrobot.estimation.friction_cone import cone_posterior
 from ccrobot.estimation.geometry import backbone_frames
 from ccrobot.statics import ModelArrays, StaticsResult
 
@@ -78,6 +79,7 @@ def weighted_scores_reference(
     tangent_std: np.ndarray,
     force_range: float = 0.5,
     force_prior: np.ndarray | None = None,
+    cone=None,
 ) -> Scores:
     """Noise-weighted scores of the candidates ``s`` (B,) [m] of a batch ``result``.
 
@@ -92,6 +94,13 @@ def weighted_scores_reference(
     the price of the Occam factor of that extra parameter over +-``force_range`` [N] (0:
     none). ``force_prior`` (3, 3) [1/N^2]: a precision on the force added to every
     candidate (a known load direction holds the force's components across it to zero).
+    ``cone`` (B,) or a number [N] (default 0): the half-width of the friction cone's
+    uniform prior on the tangential force (:mod:`ccrobot.estimation.friction_cone`), seen
+    through ``tangent_std``, at the candidates where both are finite and > 0: the force is
+    then the posterior mean, its covariance the posterior's and the tangential term of the
+    cost -2 log p(m) - log(2 pi v) (m, v: the tangential force's mean and variance from the
+    data alone; the free candidate's Occam factor is the same term for a cone of
+    +-``force_range`` seen through nothing).
     """
     Q = np.zeros((3, 3)) if force_prior is None else np.asarray(force_prior, float)
     point, rot = backbone_frames(model, result, s)
@@ -109,6 +118,9 @@ def weighted_scores_reference(
     N = np.einsum("bil,blj->bij", AtP, A)  # (B, 3, 3)
     tan = rot[:, :, 2]
     wt = np.where(np.isfinite(tangent_std), 1.0 / np.square(tangent_std), 0.0)
+    c = np.broadcast_to(0.0 if cone is None else np.asarray(cone, float), (B,))
+    in_cone = (c > 0) & (wt > 0)
+    wt = np.where(in_cone, 0.0, wt)  # the cone's candidates: the data's force first
     N = N + wt[:, None, None] * np.einsum("bi,bj->bij", tan, tan)  # the normal-contact prior
     N = N + Q
     Ninv = np.linalg.inv(N)
@@ -117,9 +129,18 @@ def weighted_scores_reference(
     chi = np.einsum("bk,bkl,bl->b", r, P, r) + wt * np.einsum("bi,bi->b", tan, F) ** 2
     chi = chi + np.einsum("bi,ij,bj->b", F, Q, F)
     _, logdet = np.linalg.slogdet(cov)
+    for b in np.flatnonzero(in_cone):  # the friction cone's posterior (its own module)
+        k = Ninv[b] @ tan[b]
+        v = float(tan[b] @ k)
+        m = float(tan[b] @ F[b])
+        mean, var, nll2, _, chi_t = cone_posterior(m, v, float(c[b]), float(tangent_std[b]))
+        F[b] = F[b] + k / v * (mean - m)
+        Ninv[b] = Ninv[b] + (var - v) * np.outer(k, k) / v**2
+        chi[b] += chi_t
+        logdet[b] += nll2 - chi_t - math.log(2 * math.pi * v)
     # Occam factor of a free-direction (tip face) candidate: its extra parameter, the force
     # along the tangent, spread over an a-priori range +-force_range, pinned to sigma_post
-    free = wt == 0.0
+    free = (wt == 0.0) & ~in_cone
     if np.any(free):
         sd_t = np.sqrt(np.maximum(np.einsum("bi,bij,bj->b", tan, Ninv, tan), 1e-18))
         logdet = logdet + np.where(
@@ -218,6 +239,7 @@ def weighted_scores(
     tangent_std: np.ndarray,
     force_range: float = 0.5,
     force_prior: np.ndarray | None = None,
+    cone=None,
 ) -> Scores:
     """:func:`weighted_scores_reference` with the per-candidate GLS compiled
     (:func:`ccrobot.estimation._kernels.gls_scores`): the same arguments and result."""
@@ -237,6 +259,7 @@ def weighted_scores(
         tangent_std,
         force_range,
         force_prior,
+        cone,
     )
 
 
@@ -268,6 +291,7 @@ def weighted_scores_of_frames(
     tangent_std: np.ndarray,
     force_range: float = 0.5,
     force_prior: np.ndarray | None = None,
+    cone=None,
 ) -> Scores:
     """:func:`weighted_scores` of B candidates given by their solved frames instead of a
     batch result: backbone point (B, 3) [m] and section rotation (B, 3, 3) at each
@@ -291,6 +315,7 @@ def weighted_scores_of_frames(
         fhat,
         f2,
         _per_candidate(tangent_std, B),
+        _per_candidate(0.0 if cone is None else cone, B),
         np.ascontiguousarray(length_change, dtype=float),
         np.asarray(length_meas, float),
         np.asarray(length_std, float),

@@ -65,10 +65,16 @@ class NoiseModel:
         (a rig constant, identified to about this): a cable length error of
         compliance_rel x compliance x |T - T_rest|.
     contact_friction : float
-        Standard deviation of a side contact's tangential force over its magnitude [-]:
-        a probe on the tube's side pushes along the surface normal but for friction (a
-        coefficient of about 0.17, uniform over +-that: 0.1) and a pushing direction held
-        while the robot turns under it; it adds to ``tangent_model`` in quadrature.
+        Standard deviation of a side contact's tangential force over its magnitude [-]
+        for the Gaussian prior (``friction_coefficient`` 0): a probe on the tube's side
+        pushes along the surface normal but for friction (a coefficient of about 0.17,
+        uniform over +-that: 0.1); it adds to ``tangent_model`` in quadrature.
+    friction_coefficient : float
+        Coulomb friction coefficient mu of a side contact [-] (a steel probe tip on the
+        nitinol tube: 0.17): its tangential force along the backbone is uniform over the
+        friction cone, |t . F| <= mu |F| / sqrt(1 + mu^2), seen through ``tangent_model``
+        (:mod:`ccrobot.estimation.friction_cone`). 0: the Gaussian prior of
+        ``contact_friction`` instead.
     tension_pair_correlation : float
         Correlation of the own tension errors of the two cables one bracket measures
         (``tension_pairs``) [-]: a bracket's two gauges see both of its cables, so an error
@@ -98,6 +104,7 @@ class NoiseModel:
     tension_memory: float = 0.7
     compliance_rel: float = 0.1
     contact_friction: float = 0.1
+    friction_coefficient: float = 0.17
     tension_pair_correlation: float = 0.0
     tension_pairs: tuple = ((0, 4), (1, 5), (2, 6), (3, 7))
     tension_drift: float = 0.0
@@ -119,6 +126,7 @@ class NoiseModel:
             ("tension_memory", 1.0),
             ("compliance_rel", 10.0),
             ("contact_friction", 1.0),
+            ("friction_coefficient", 2.0),
             ("tension_drift", 1.0),
         ):
             _check(name, getattr(self, name), 0.0, hi)
@@ -140,9 +148,19 @@ class NoiseModel:
         object.__setattr__(self, "tension_pairs", pairs)
 
     def tangential_std(self) -> float:
-        """Standard deviation of a side contact's tangential force per newton of force [-]:
-        the shape's angle error and the contact's friction, in quadrature."""
+        """Standard deviation of the Gaussian part of a side contact's tangential force per
+        newton of force [-]: the shape's angle error, and with no friction cone
+        (``friction_coefficient`` 0) the contact's friction in quadrature."""
+        if self.friction_coefficient > 0.0:
+            return self.tangent_model
         return math.hypot(self.tangent_model, self.contact_friction)
+
+    def tangential_cone(self) -> float:
+        """Half-width of the friction cone's uniform prior on a side contact's tangential
+        force per newton of force [-]: mu / sqrt(1 + mu^2) (the most |t . F| / |F| can be
+        with |t . F| <= mu F_n and F_n^2 + (t . F)^2 <= |F|^2); 0 without a cone."""
+        mu = self.friction_coefficient
+        return mu / math.sqrt(1.0 + mu * mu)
 
     def wrench_covariance(self, elapsed: float) -> np.ndarray:
         """(6, 6) covariance of one tared F/T sample ``elapsed`` s after the tare

@@ -177,11 +177,10 @@ class WeightedTracking:
 
         def frame_scores(s, point, rot, length_change, converged):
             pos_std = nz.position_model + nz.position_model_rel * s
-            tan_std = np.where(
-                (s >= self._tip_face) | (d is not None),
-                np.inf,
-                nz.tangential_std() * np.linalg.norm(F_guess) + 1e-6,
-            )
+            side = (s < self._tip_face) & (d is None)
+            f = float(np.linalg.norm(F_guess))
+            tan_std = np.where(side, nz.tangential_std() * f + 1e-6, np.inf)
+            cone = np.where(side, nz.tangential_cone() * f, 0.0)  # (the friction cone)
             return weighted_scores_of_frames(
                 point,
                 rot,
@@ -196,6 +195,7 @@ class WeightedTracking:
                 tan_std,
                 free_range,
                 prior,
+                cone,
             )
 
         def solve_now(s):
