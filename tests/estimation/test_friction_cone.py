@@ -153,3 +153,4 @@ def test_noise_model_cone():
     assert g.tangential_std() == pytest.approx(math.hypot(0.03, 0.1))
     with pytest.raises(ValueError, match="friction_coefficient"):
         NoiseModel(friction_coefficient=-0.1)
+

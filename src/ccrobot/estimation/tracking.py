@@ -136,6 +136,29 @@ class WeightedTracking:
         ang = math.atan2(loc[1], loc[0]) + float(self.model.ring_frame_twist[k])
         return math.remainder(ang, 2 * math.pi)
 
+    def _tangential_prior(self, s: np.ndarray, f: float) -> tuple[np.ndarray, np.ndarray]:
+        """The prior of the force's component along the backbone tangent at the candidates
+        ``s`` (B,) [m] for a force of about ``f`` [N]: (Gaussian standard deviation (B,) [N],
+        inf: free; uniform half-width (B,) [N], 0: none) for
+        :func:`~ccrobot.estimation.locate.weighted_scores_of_frames`. A side contact: the
+        friction cone, uniform over +-``NoiseModel.tangential_cone()`` f, seen through the
+        shape's angle error. The tip's end face: a load of any direction, isotropic, whose
+        component along an axis is uniform over +-f (Archimedes' hat-box theorem), seen
+        through the angle error. A known load direction: free (its own prior holds it);
+        ``friction_coefficient`` 0: the Gaussian side prior and a free end face."""
+        nz = self.noise
+        face = s >= self._tip_face
+        if self.load_direction is not None:
+            return np.full(s.shape, np.inf), np.zeros(s.shape)
+        side_sd = nz.tangential_std() * f + 1e-6
+        if nz.friction_coefficient == 0.0:
+            return np.where(face, np.inf, side_sd), np.zeros(s.shape)
+        face_sd = nz.tangent_model * f + 1e-6
+        return (
+            np.where(face, face_sd, side_sd),
+            np.where(face, f, nz.tangential_cone() * f),
+        )
+
     def _weighted(self, time, T, wc, cov, length, length_std) -> ContactEstimate:
         F_guess = wc[:3] if self._force is None else self._force
         L = self.model.length
@@ -177,10 +200,7 @@ class WeightedTracking:
 
         def frame_scores(s, point, rot, length_change, converged):
             pos_std = nz.position_model + nz.position_model_rel * s
-            side = (s < self._tip_face) & (d is None)
-            f = float(np.linalg.norm(F_guess))
-            tan_std = np.where(side, nz.tangential_std() * f + 1e-6, np.inf)
-            cone = np.where(side, nz.tangential_cone() * f, 0.0)  # (the friction cone)
+            tan_std, cone = self._tangential_prior(s, float(np.linalg.norm(F_guess)))
             return weighted_scores_of_frames(
                 point,
                 rot,
