@@ -154,3 +154,25 @@ def test_noise_model_cone():
     with pytest.raises(ValueError, match="friction_coefficient"):
         NoiseModel(friction_coefficient=-0.1)
 
+
+
+def test_the_estimators_tangential_prior(dual):
+    """Side candidates: the friction cone seen through the angle error; the end face: an
+    isotropic direction (uniform over +-|F| along the axis); a known direction or no cone:
+    as before (free end face, the side's Gaussian)."""
+    from ccrobot.estimation import ContactEstimator
+
+    est = ContactEstimator(dual)
+    L = est.model.length
+    s = np.array([0.2 * L, 0.9 * L, L])
+    sd, c = est._tangential_prior(s, 0.3)
+    mu = 0.17 / math.sqrt(1 + 0.17**2)
+    np.testing.assert_allclose(sd, 0.03 * 0.3 + 1e-6, rtol=1e-12)  # N
+    np.testing.assert_allclose(c, [mu * 0.3, mu * 0.3, 0.3], rtol=1e-12)  # N
+    est.noise = NoiseModel(friction_coefficient=0.0)
+    sd, c = est._tangential_prior(s, 0.3)
+    np.testing.assert_allclose(sd[:2], math.hypot(0.03, 0.1) * 0.3 + 1e-6, rtol=1e-12)
+    assert math.isinf(sd[2]) and not np.any(c)
+    known = ContactEstimator(dual, load_direction=(0, -1, 0))
+    sd, c = known._tangential_prior(s, 0.3)
+    assert np.all(np.isinf(sd)) and not np.any(c)
