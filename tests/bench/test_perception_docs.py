@@ -18,15 +18,15 @@ DOC = Path(__file__).resolve().parents[2] / "docs" / "perception.md"
 
 #: metric: (weighted, paper); force [mN], location [mm], fractions [-]
 PINNED = {
-    "force_error_mean_mN": (8.66, 18.0),
-    "force_error_max_mN": (67.5, 55.7),
-    "force_magnitude_error_mean_mN": (3.20, 5.31),
+    "force_error_mean_mN": (8.58, 18.0),
+    "force_error_max_mN": (67.3, 55.7),
+    "force_magnitude_error_mean_mN": (3.12, 5.31),
     "force_coverage_95": (0.913, 0.986),
-    "location_error_mean_mm": (0.90, 2.07),
+    "location_error_mean_mm": (0.85, 2.07),
     "location_error_p95_mm": (2.11, 5.65),
     "location_error_max_mm": (3.90, 38.9),
     "location_error_p95_mm_all": (4.11, 5.65),
-    "coverage_95": (0.965, None),
+    "coverage_95": (0.961, None),
     "false_contact_rate": (0.000, 1.000),
     "missed_contact_rate": (0.047, 0.000),
 }
