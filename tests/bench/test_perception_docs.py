@@ -63,3 +63,51 @@ def test_quick_probe_figures_of_the_docs(metrics, k, method):
         else:
             assert m[name] == pytest.approx(want, rel=0.03), name  # mN or mm
     assert _row(method, k) in DOC.read_text(), _row(method, k)
+
+
+#: the quick tip-weight session of seed 5 (free direction), the friction-cone prior against
+#: the Gaussian prior it replaced: metric: (cone, Gaussian); force [mN], location [mm]
+PINNED_PRIOR = {
+    "force_error_mean_mN": (33.3, 34.6),
+    "force_error_max_mN": (106, 106),
+    "force_coverage_95": (0.906, 0.851),
+    "location_error_mean_mm": (0.20, 0.45),
+    "coverage_95": (0.995, 0.891),
+}
+
+
+@pytest.fixture(scope="module")
+def prior_metrics():
+    import dataclasses
+
+    import ccrobot.bench.perception as bp
+    from ccrobot.twin import run_protocol
+
+    rec = run_protocol("contact", seed=5, quick=True)
+    cone = bp.noise_for_session(rec)
+    out = {"cone": bp.estimate_session(rec, every=10)[1]}
+    gauss = dataclasses.replace(cone, friction_coefficient=0.0)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(bp, "noise_for_session", lambda _rec: gauss)
+        out["gauss"] = bp.estimate_session(rec, every=10)[1]
+    return out
+
+
+def test_tip_weight_figures_of_the_friction_cone(prior_metrics):
+    for name, (cone, gauss) in PINNED_PRIOR.items():
+        for key, want in (("cone", cone), ("gauss", gauss)):
+            got = prior_metrics[key][name]
+            if name.endswith("_95"):
+                assert got == pytest.approx(want, abs=0.006), (key, name)  # fraction
+            else:
+                assert got == pytest.approx(want, rel=0.03), (key, name)  # mN or mm
+    p = {k: v for k, v in PINNED_PRIOR.items()}
+    row = (
+        f"| contact, quick | 5 | {p['force_error_mean_mN'][1]:.3g} / "
+        f"{p['force_error_max_mN'][1]:.3g} -> {p['force_error_mean_mN'][0]:.3g} / "
+        f"{p['force_error_max_mN'][0]:.3g} | {p['force_coverage_95'][1]:.3f} -> "
+        f"{p['force_coverage_95'][0]:.3f} | {p['location_error_mean_mm'][1]:.2f} -> "
+        f"{p['location_error_mean_mm'][0]:.2f} | {p['coverage_95'][1]:.3f} -> "
+        f"{p['coverage_95'][0]:.3f} |"
+    )
+    assert row in DOC.read_text(), row

@@ -78,7 +78,9 @@ def test_cone_posterior_limits_and_symmetry():
         mean, var, nll2, slope, chi = cone_posterior(c + k * s, v, c, g)
         expect = (v * (c - s2 / (k * s)) + g * g * (c + k * s)) / s2
         assert mean == pytest.approx(expect, rel=2e-3)
-        assert nll2 == pytest.approx(2 * math.log(2 * c) + k * k + math.log(2 * math.pi) + 2 * math.log(k), rel=1e-3)
+        assert nll2 == pytest.approx(
+            2 * math.log(2 * c) + k * k + math.log(2 * math.pi) + 2 * math.log(k), rel=1e-3
+        )
 
 
 def _case(dual, seed=3):
@@ -153,7 +155,6 @@ def test_noise_model_cone():
     assert g.tangential_std() == pytest.approx(math.hypot(0.03, 0.1))
     with pytest.raises(ValueError, match="friction_coefficient"):
         NoiseModel(friction_coefficient=-0.1)
-
 
 
 def test_the_estimators_tangential_prior(dual):
