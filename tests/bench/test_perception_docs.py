@@ -101,7 +101,11 @@ def test_tip_weight_figures_of_the_friction_cone(prior_metrics):
                 assert got == pytest.approx(want, abs=0.006), (key, name)  # fraction
             else:
                 assert got == pytest.approx(want, rel=0.03), (key, name)  # mN or mm
-    p = {k: v for k, v in PINNED_PRIOR.items()}
+
+
+def test_tip_weight_row_of_the_docs():
+    """The pinned figures stand in docs/perception.md as written."""
+    p = PINNED_PRIOR
     row = (
         f"| contact, quick | 5 | {p['force_error_mean_mN'][1]:.3g} / "
         f"{p['force_error_max_mN'][1]:.3g} -> {p['force_error_mean_mN'][0]:.3g} / "
