@@ -16,8 +16,10 @@ s^2 = v + g^2, the uniform part's posterior is N(m, s^2) truncated to [-c, c], a
     p(m)     = (Phi((c - m) / s) - Phi((-c - m) / s)) / (2 c)   (the marginal likelihood)
 
 with E[u], Var[u] the truncated normal's moments. c -> 0 is the Gaussian prior N(0, g^2)
-(E[tau] = m g^2 / s^2, p(m) = N(m; 0, s^2)); a wide c (the tip's end face, any direction
-within +-c) leaves tau to the data at the price of the Occam factor 2 c / sqrt(2 pi v).
+(E[tau] = m g^2 / s^2, p(m) = N(m; 0, s^2)); a wide c leaves tau to the data at the price
+of the Occam factor 2 c / sqrt(2 pi v). The tip's end face takes c = |F|: a load of any
+direction, isotropic, has its component along an axis uniform over +-|F| (Archimedes'
+hat-box theorem), so side and end face are compared by the same marginal likelihood.
 """
 
 from __future__ import annotations
