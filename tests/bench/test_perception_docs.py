@@ -18,15 +18,15 @@ DOC = Path(__file__).resolve().parents[2] / "docs" / "perception.md"
 
 #: metric: (weighted, paper); force [mN], location [mm], fractions [-]
 PINNED = {
-    "force_error_mean_mN": (7.13, 18.0),
+    "force_error_mean_mN": (6.71, 18.0),
     "force_error_max_mN": (47.6, 55.7),
-    "force_magnitude_error_mean_mN": (2.55, 5.31),
-    "force_coverage_95": (0.948, 0.986),
-    "location_error_mean_mm": (0.71, 2.07),
-    "location_error_p95_mm": (1.55, 5.65),
+    "force_magnitude_error_mean_mN": (2.74, 5.31),
+    "force_coverage_95": (0.955, 0.986),
+    "location_error_mean_mm": (0.59, 2.07),
+    "location_error_p95_mm": (1.29, 5.65),
     "location_error_max_mm": (3.90, 38.9),
     "location_error_p95_mm_all": (3.31, 5.65),
-    "coverage_95": (0.992, None),
+    "coverage_95": (1.000, None),
     "false_contact_rate": (0.005, 1.000),
     "missed_contact_rate": (0.033, 0.000),
 }
