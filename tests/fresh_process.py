@@ -13,45 +13,82 @@ import os
 import shutil
 import subprocess
 import sys
+import tempfile
+import threading
 import uuid
 from pathlib import Path
 
 from ccrobot import _numba_cache
 
-_REPORT = """
+_MARK = "ccrobot-compiled-signatures: "
+_REPORT = f"""
 import json, sys
 from numba.core.registry import CPUDispatcher
-sigs = {}
+sigs = {{}}
 for name, mod in list(sys.modules.items()):
     if name.startswith("ccrobot"):
         for key, obj in vars(mod).items():
             if isinstance(obj, CPUDispatcher) and obj.__module__ == name:
-                sigs[f"{name}.{key}"] = [str(s) for s in obj.signatures]
-print(json.dumps(sigs))
+                sigs[f"{{name}}.{{key}}"] = [str(s) for s in obj.signatures]
+print({_MARK!r} + json.dumps(sigs), flush=True)
 """
 
 
 def compiled_signatures(
-    snippet: str, cache_dir: Path, timeout_s: float, *, share: bool = True
+    snippet: str,
+    cache_dir: Path,
+    timeout_s: float,
+    *,
+    share: bool = True,
+    after: str = "",
+    args: tuple[str, ...] = (),
+    env: dict[str, str] | None = None,
 ) -> dict[str, list[str]]:
     """{module.function: [signature, ...]} of every ``ccrobot`` dispatcher after ``snippet``
     ran in a fresh process whose ``NUMBA_CACHE_DIR`` is ``cache_dir`` (empty: cold).
 
-    ``share``: copy what it compiled into this run's cache (:func:`share_compiled`); pass
-    False for a snippet that changes how numba compiles (its config, flags or the package's
-    source), whose code must not stand in for the package's own."""
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache_dir))
-    out = subprocess.run(
-        [sys.executable, "-c", snippet + _REPORT],
-        env=env,
-        capture_output=True,
-        text=True,
-        check=True,
-        timeout=timeout_s,
-    ).stdout
-    if share:
-        share_compiled(cache_dir)
-    return json.loads(out.splitlines()[-1])
+    ``after``: more code that the same process runs once the signatures are read (what it
+    compiles is not in the answer); ``args``: the process's ``sys.argv[1:]``; ``env``: more
+    environment variables. ``share``: copy what it compiled into this run's cache
+    (:func:`share_compiled`), as soon as the signatures are read (while ``after`` runs) and
+    again at the end; pass False for a snippet that changes how numba compiles (its config,
+    flags or the package's source), whose code must not stand in for the package's own."""
+    cmd = [sys.executable, "-c", snippet + _REPORT + after, *args]
+    full_env = dict(os.environ, **(env or {}), NUMBA_CACHE_DIR=str(cache_dir))
+    sigs = None
+    with tempfile.TemporaryFile("w+") as err:
+        proc = subprocess.Popen(cmd, env=full_env, stdout=subprocess.PIPE, stderr=err, text=True)
+        killed = threading.Event()
+
+        def kill():
+            killed.set()
+            proc.kill()
+
+        timer = threading.Timer(timeout_s, kill)
+        timer.start()
+        try:
+            for line in proc.stdout:
+                if line.startswith(_MARK):
+                    sigs = json.loads(line[len(_MARK) :])
+                    if share:
+                        share_compiled(cache_dir)
+            rc = proc.wait()
+        finally:
+            timer.cancel()
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+            proc.stdout.close()
+        err.seek(0)
+        if killed.is_set():
+            raise subprocess.TimeoutExpired(cmd, timeout_s, stderr=err.read())
+        if rc != 0:
+            raise subprocess.CalledProcessError(rc, cmd, stderr=err.read())
+    if sigs is None:
+        raise RuntimeError("the fresh process printed no signatures")
+    if share and after:
+        share_compiled(cache_dir)  # what ``after`` compiled
+    return sigs
 
 
 def share_compiled(cache_dir: Path, base: Path | None = None) -> int:
@@ -62,7 +99,8 @@ def share_compiled(cache_dir: Path, base: Path | None = None) -> int:
     A function whose index already exists in ``base`` is left alone (its overloads there may
     differ); otherwise its data files are copied before its index, each under a temporary name
     and renamed, as numba writes them, so that a reader never sees a partial file, and a
-    reader that finds no index compiles as before."""
+    reader that finds no index compiles as before. Safe while a process still compiles into
+    ``cache_dir``: numba writes a function's data before its index."""
     base = _numba_cache.configured if base is None else base
     if base is None or Path(base).resolve() == Path(cache_dir).resolve():
         return 0

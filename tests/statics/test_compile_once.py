@@ -1,28 +1,17 @@
 """Cold start: the demo's solves compile every kernel once (no second signature from a literal
 argument or an omitted default), and a process that only solves does not compile the evaluation path. Checked in a fresh
 process with an empty compiled-code cache (a warm cache loads only the entry points, so their
-callees would show no signatures at all)."""
+callees would show no signatures at all): the process of the ``cold_statics`` fixture
+(statics/cold_start.py), whose signatures are read right after the demo's solves."""
 
 from __future__ import annotations
 
 import pytest
 
-from fresh_process import compiled_signatures
-
-SCRIPT = """
-import numpy as np
-import ccrobot
-robot = ccrobot.load_robot("dual")
-ccrobot.solve(robot, np.zeros(8))
-ccrobot.solve(robot, {"C1": 3.0, "C2": 1.0})
-ccrobot.solve(robot, {"C1": 3.0, "C2": 1.0}, unloading=True)
-ccrobot.Solver(robot).solve(np.full((3, 8), 0.5), parallel=False)
-"""
-
 
 @pytest.mark.slow
-def test_demo_compiles_each_kernel_once(tmp_path):
-    sigs = compiled_signatures(SCRIPT, tmp_path, timeout_s=1200)
+def test_demo_compiles_each_kernel_once(cold_statics):
+    sigs = cold_statics.signatures
     compiled = {k: v for k, v in sigs.items() if v}
     assert "ccrobot.statics._entry.solve_range" in compiled
     assert "ccrobot.statics._kernel._iteration_map" in compiled  # compiled, not cached

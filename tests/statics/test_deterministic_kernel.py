@@ -10,9 +10,10 @@ batch and some of its iteration counts). The kernel keeps no
 reassociation, so the two builds must agree bit for bit.
 
 The test compiles every kernel in a fresh process with an empty cache and solves a batch
-there; then it removes the entry points' kernels from that cache (``statics/_entry.py``: they
-are recompiled, their callees come from the cache) and solves the batch again in a second
-fresh process.
+there (the process of the ``cold_statics`` fixture, statics/cold_start.py, which first runs
+the demo's solves for test_compile_once.py); then it removes the entry points' kernels from
+that cache (``statics/_entry.py``: they are recompiled, their callees come from the cache)
+and solves the batch again in a second fresh process.
 """
 
 from __future__ import annotations
@@ -27,29 +28,21 @@ import numpy as np
 import pytest
 
 from ccrobot import _numba_cache
-
-SCRIPT = """
-import sys
-import numpy as np
-import ccrobot
-t = np.random.default_rng(17).uniform(0.0, 9.5, (200, 8))
-res = ccrobot.Solver(ccrobot.load_robot("dual")).solve(t)
-np.savez(sys.argv[1], state=res.state, iterations=res.iterations, status=res.status,
-         tip_pose=res.tip_pose)
-"""
+from statics.cold_start import BATCH
 
 
 @pytest.mark.slow
-def test_entry_points_recompiled_against_cached_kernels_give_the_same_bits(tmp_path):
+def test_entry_points_recompiled_against_cached_kernels_give_the_same_bits(tmp_path, cold_statics):
     if _numba_cache.configured is None:
         pytest.skip("the numba cache is not keyed (CCROBOT_NUMBA_CACHE_KEYED=0)")
-    cache = tmp_path / "cache"
+    # the fixture's cache is this test's alone from here on: the entry points leave it
+    cache = cold_statics.cache
     env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), CCROBOT_NUMBA_CACHE_PRUNE="0")
 
     def solve_in_fresh_process(name):
         out = tmp_path / name
         subprocess.run(
-            [sys.executable, "-c", SCRIPT, str(out)],
+            [sys.executable, "-c", BATCH, str(out)],
             env=env,
             check=True,
             timeout=1800,
@@ -57,7 +50,7 @@ def test_entry_points_recompiled_against_cached_kernels_give_the_same_bits(tmp_p
         )
         return np.load(out)
 
-    first = solve_in_fresh_process("first.npz")  # everything compiled in one session
+    first = np.load(cold_statics.batch)  # everything compiled in one session
     entry = _numba_cache.kernel_folder(cache)
     assert any(entry.glob("*.nbi")), "the entry points were not cached"
     shutil.rmtree(entry)
