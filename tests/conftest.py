@@ -6,6 +6,8 @@
 
 from __future__ import annotations
 
+import os
+
 import pytest
 
 import ccrobot
@@ -63,11 +65,10 @@ _ROD_FILES = ("baselines/test_rod",)
 _ROD_DOCTESTS = "test_docs.py::test_docstring_examples[ccrobot.baselines"
 _ROD_COLD = "baselines/test_rod_compile_once.py::test_a_closing_case_compiles_each_rod_kernel_once"
 _ROD_SCAN = "baselines/test_rod_rims_scan.py"
-_FRESH_CACHE = (
-    "statics/test_compile_once.py",
-    "statics/test_deterministic_kernel.py",
-    "test_packaging.py",
-)
+# the statics cold start: one fresh process for both files (the ``cold_statics`` fixture,
+# tests/statics/cold_start.py), so one group
+_COLD_STATICS = ("statics/test_compile_once.py", "statics/test_deterministic_kernel.py")
+_FRESH_CACHE = (*_COLD_STATICS, "test_packaging.py")
 _QUEUE = (  # slowest first: CPU s of each group (own + subprocesses) in a profiled `make test`
     *_FRESH_CACHE,  # 33, 78, 8
     "sensing/",  # 51
@@ -102,6 +103,8 @@ def _xdist_group(nodeid: str) -> tuple[str, int]:
     rod = path.startswith(_ROD_FILES) and path != _ROD_SCAN
     if rod or nodeid.startswith(_ROD_DOCTESTS):
         return "rod", 0
+    if path in _COLD_STATICS:
+        return "statics-cold", _QUEUE.index(_COLD_STATICS[0]) + 1
     for rank, prefix in enumerate(_QUEUE, start=1):
         if nodeid.startswith(prefix):  # a folder, a file or one test
             return (path if prefix.endswith(".py") else prefix), rank
@@ -118,6 +121,22 @@ _TIMING = (
     "cli/test_bench.py::test_bench_speed_quick_runs",
     "runtime/test_rig_session.py::test_the_rig_files_watchdog_robot_and_calibration_reach_the_loop",
 )
+
+
+# one BLAS / OpenMP thread per xdist worker: with one worker per core, a second BLAS thread
+# has no core of its own and OpenBLAS's threads spin while they wait for work (the sensing
+# fixture's MLP fit, measured in one process at load 13: 33.7 s of CPU with two threads,
+# 1.2 s with one). numba's own threads (NUMBA_NUM_THREADS) are left as they are.
+_ONE_THREAD = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def pytest_configure(config):
+    """Before xdist starts its workers (they and their subprocesses inherit the variables);
+    a value set in the environment is kept."""
+    workers = getattr(config.option, "numprocesses", None)
+    if isinstance(workers, int) and workers > 1 and not os.environ.get("PYTEST_XDIST_WORKER"):
+        for name in _ONE_THREAD:
+            os.environ.setdefault(name, "1")
 
 
 def pytest_ignore_collect(collection_path, config):
