@@ -26,11 +26,12 @@ $(VENV)/.installed: pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e .
 	touch $@
 
-# the bytecode of the ~7,000 installed modules is compiled after the install, on every core
-# (pip compiles them one after another: 27 of its 61 s CPU, one core idle meanwhile)
+# no bytecode compiled at install: Python writes it at the first import of each module (the
+# bytecode cache is on, above). Collecting the tests imports 960 of the ~7,200 installed modules
+# (18 of 118 MB of source: 2.6 s of CPU to compile); compiling them all cost 37 s of CPU
+# (compileall on both cores; pip compiles them one after another, 27 of its 61 s CPU)
 $(VENV)/.installed-dev: pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet --no-compile -e '.[dev,fit,cluster,crosscheck,hardware,viz,interop]'
-	$(BIN)/python -m compileall -q -j 0 $$($(BIN)/python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')
 	touch $@ $(VENV)/.installed
 
 demo: $(VENV)/.installed
