@@ -55,12 +55,12 @@ def dual_linear():
 # Compile once: the compile-once tests compile in fresh processes with empty caches, and
 # tests/fresh_process.py then shares what they compiled with the run's cache. So the rod's
 # cold start (~55 s CPU) runs first in the rod's group, whose other tests then load the rod,
-# and the demo's cold start (~37 s CPU: the statics solve path) first on the other worker,
-# whose later tests and the rod's load it. The other fresh-cache tests (_FRESH_CACHE, 8-80 s
-# CPU each, in subprocesses) are groups of their own next. The rod's load scan (~175 s CPU,
-# most of the rod's group) is a group of its own, queued after the sensing files: the other
-# worker takes it once the rod's cold start has shared the rod, so the rod's group no longer
-# holds one worker for most of the run.
+# and the statics cold start (_COLD_STATICS, one fresh process for both files, ~55 s CPU:
+# the statics solve path and the parallel batch) first on the other worker, whose later tests
+# and the rod's load it. The rod's load scan (~160 s CPU, one test of ~136 s) is a group of
+# its own, queued next: that worker takes it once the rod's cold start (~35 s CPU) has shared
+# the rod, so the rod's group no longer holds one worker for most of the run, and the run's
+# longest test starts early.
 _ROD_FILES = ("baselines/test_rod",)
 _ROD_DOCTESTS = "test_docs.py::test_docstring_examples[ccrobot.baselines"
 _ROD_COLD = "baselines/test_rod_compile_once.py::test_a_closing_case_compiles_each_rod_kernel_once"
@@ -68,14 +68,13 @@ _ROD_SCAN = "baselines/test_rod_rims_scan.py"
 # the statics cold start: one fresh process for both files (the ``cold_statics`` fixture,
 # tests/statics/cold_start.py), so one group
 _COLD_STATICS = ("statics/test_compile_once.py", "statics/test_deterministic_kernel.py")
-_FRESH_CACHE = (*_COLD_STATICS, "test_packaging.py")
 _QUEUE = (  # slowest first: CPU s of each group (own + subprocesses) in a profiled `make test`
-    *_FRESH_CACHE,  # 33, 78, 8
-    "sensing/",  # 51
-    _ROD_SCAN,  # 175
-    "bench/",  # 50
-    "test_docs.py",  # 45 (with the statics solve path compiled: 10 without)
-    "interop/",  # 22
+    *_COLD_STATICS,  # 55 (the two in one process: 34 + 21, load 6-10)
+    _ROD_SCAN,  # 162 (load 10-12)
+    "bench/",  # 54
+    "sensing/",  # 14 (51 with two BLAS threads per worker)
+    "interop/",  # 14
+    "test_packaging.py",  # 7 (28 s of wall time: pip and a venv)
     "runtime/test_loop.py",  # 18
     "runtime/test_contact_adapter.py",  # 14
     "beams/test_map_speedups.py",  # 13
@@ -92,6 +91,7 @@ _QUEUE = (  # slowest first: CPU s of each group (own + subprocesses) in a profi
     "identify/test_multistart.py",  # 8
     "runtime/test_log.py",  # 7
     "statics/test_working_range.py",  # 7
+    "test_docs.py",  # 2 (45 before the statics cold start was shared)
 )
 
 
