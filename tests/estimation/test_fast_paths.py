@@ -238,6 +238,16 @@ def test_the_force_only_snapshot_travels_and_gives_the_same_force(session):
     assert checked > 20  # frames with a located contact among them
 
 
+def _located(session):
+    """An estimator run on ``session`` up to a frame with a located contact (after 400)."""
+    est = estimator_for_session(session)
+    for k, f in enumerate(session.frames(clock="ft")):
+        e = est.update(f)
+        if est.tared and e.status == EstimateStatus.OK and k > 400:
+            return est, f
+    pytest.fail("no located contact")
+
+
 def test_the_force_only_snapshot_carries_the_lateral_retare(session):
     """The lateral F/T bias re-tared on no-contact frames goes into the snapshot: with a
     re-tared bias b (2,) the force-only force falls by exactly the gain's lateral columns
@@ -246,13 +256,7 @@ def test_the_force_only_snapshot_carries_the_lateral_retare(session):
 
     from ccrobot.estimation.force_only import force_from_state
 
-    est = estimator_for_session(session)
-    for k, f in enumerate(session.frames(clock="ft")):
-        e = est.update(f)
-        if est.tared and e.status == EstimateStatus.OK and k > 400:
-            break
-    else:
-        pytest.fail("no located contact")
+    est, f = _located(session)
     est.retare.reset()
     plain = est.force_only(f)
     b = np.array([1.5e-3, -0.8e-3])  # N: a re-tared lateral bias
@@ -262,5 +266,28 @@ def test_the_force_only_snapshot_carries_the_lateral_retare(session):
     for got in (est.force_only(f), force_from_state(state, f)):
         assert plain.contact and got.contact and est.retare.time is not None
         want = plain.force - est._gain[:, :2] @ b
+        np.testing.assert_allclose(got.force, want, rtol=0, atol=1e-12)  # N
+        assert np.linalg.norm(got.force - plain.force) > 1e-4  # N: the bias did move it
+
+
+def test_the_force_only_snapshot_carries_the_moment_retare(session):
+    """The moments' bias re-tared on no-contact frames goes into the snapshot too: with a
+    re-tared moment bias m (3,) the force-only force falls by exactly the gain's moment
+    columns times m, through the pickled snapshot too."""
+    import pickle
+
+    from ccrobot.estimation.force_only import force_from_state
+
+    est, f = _located(session)
+    est.retare.reset()
+    est.moment_retare.reset()
+    plain = est.force_only(f)
+    m = np.array([2e-4, -1e-4, 1e-5])  # N m: a re-tared moment bias
+    for j in range(est.moment_retare.min_frames):
+        est.moment_retare.add(f.time - 1e-3 * j, m, f.tension)
+    state = pickle.loads(pickle.dumps(est.force_only_state()))
+    for got in (est.force_only(f), force_from_state(state, f)):
+        assert plain.contact and got.contact and est.moment_retare.time is not None
+        want = plain.force - est._gain[:, 3:] @ m
         np.testing.assert_allclose(got.force, want, rtol=0, atol=1e-12)  # N
         assert np.linalg.norm(got.force - plain.force) > 1e-4  # N: the bias did move it
