@@ -54,7 +54,7 @@ def dual_linear():
 # slowest first (_QUEUE), so that no long one is left for the end while the other worker idles.
 # Compile once: the compile-once tests compile in fresh processes with empty caches, and
 # tests/fresh_process.py then shares what they compiled with the run's cache. So the rod's
-# cold start (~55 s CPU) runs first in the rod's group, whose other tests then load the rod,
+# cold start (~35-43 s CPU) runs first in the rod's group, whose other tests then load the rod,
 # and the statics cold start (_COLD_STATICS, one fresh process for both files, ~55 s CPU:
 # the statics solve path and the parallel batch) first on the other worker, whose later tests
 # and the rod's load it. The rod's load scan (~160 s CPU, one test of ~136 s) is a group of
