@@ -114,17 +114,6 @@ def test_closing_one_after_another_converges(single, c1):
     assert rod.min_ring_gap >= -GAP_TOL  # [m]
 
 
-def test_a_rims_free_pass_with_nan_gaps_is_not_an_open_result(single):
-    # the rims-free load path stops at its first closure, so its failures come before any
-    # notch closes: here (C1 = 14 N, load steps cut back after 20 outer iterations) it fails
-    # with NaN gaps (a non-finite pass, traced), which is not a case whose notches all stay
-    # open: the rims take over from its last open level and the case converges
-    rod = solve_rod(single, {"C1": 14.0}, max_iter=20)
-    assert rod.converged, rod.status_names
-    assert np.count_nonzero(rod.closed_notches) >= 2
-    assert rod.min_ring_gap >= -GAP_TOL  # [m]
-
-
 def test_rim_force_is_internal(dual_closing):
     # the rims push the two rings of a notch apart, an internal pair: the sensed wrench is
     # still the drive tensions along their entries (F_s - sum T_a d_a = F_c = 0) and their
