@@ -351,21 +351,24 @@ class WeightedTracking:
         the track is lost (no convex minimum, a reduced chi^2 above
         ``lost_chi2``, a failed solve): the caller re-acquires on the grid.
 
-        A window that touches the tip (a track at the tip face) usually widens twice there
-        (h, 2 h, 4 h, each ending at L): ``ahead`` then solves those three windows'
-        candidates in one batch up front, and ``score`` takes each window from it (the same
-        candidates, the same warm start, so the same scores as three calls)."""
+        A window that touches the tip (a track at the tip face, or a window moved there)
+        usually widens there (h, 2 h, 4 h, each ending at L): ``ahead`` then solves the
+        candidates of the windows left to the loop in one batch when the first window
+        reaches the tip, and ``score`` takes each window from it (the same candidates, the
+        same warm start, so the same scores as one call per window)."""
         s0, sig = self._track
         h = min(max(sig, 0.3e-3), 3e-3)
         c = min(max(s0, h), L - h)
-        if ahead is not None and c == L - h:
-            wins, hk, ck = [], h, c
-            for _ in range(3):
-                wins += [ck - hk, ck, ck + hk]
-                hk = min(2 * hk, L / 4)
-                ck = min(max(L - hk, hk), L - hk)
-            ahead(np.array(list(dict.fromkeys(wins))))
-        for _ in range(3):
+        at_tip = False  # the windows at the tip solved ahead
+        for k in range(3):
+            if ahead is not None and not at_tip and k < 2 and c == L - h:
+                at_tip = True
+                wins, hk, ck = [], h, c
+                for _ in range(3 - k):
+                    wins += [ck - hk, ck, ck + hk]
+                    hk = min(2 * hk, L / 4)
+                    ck = min(max(L - hk, hk), L - hk)
+                ahead(np.array(list(dict.fromkeys(wins))))
             s = np.array([c - h, c, c + h])
             got = score(s)
             if got is None:
