@@ -18,7 +18,7 @@ import numpy as np
 
 from ccrobot.estimation.locate import Scores
 
-__all__ = ["CandidateCache", "Shapes"]
+__all__ = ["CandidateCache", "Gathered", "Shapes"]
 
 _SCORE_FIELDS = ("cost", "chi2", "force", "force_cov", "point", "rotation", "converged", "gain")
 _SHAPE_FIELDS = ("state", "span_tensions", "tip_pose")
@@ -40,17 +40,18 @@ class CandidateCache:
 
     ``missing(s)`` lists the positions of the window ``s`` (B,) [m] not held; ``add(s,
     result, scores)`` keeps a batch (its :class:`~ccrobot.statics.StaticsResult` and
-    :class:`~ccrobot.estimation.locate.Scores`); ``window(s)`` gathers a window whose every
-    candidate is held: (:class:`Shapes`, ``Scores``). ``clear()`` at the start of an update.
+    :class:`~ccrobot.estimation.locate.Scores`); ``window(s)`` gives a window whose every
+    candidate is held: its shapes and scores (two :class:`Gathered`, read as
+    :class:`Shapes` and ``Scores``). ``clear()`` at the start of an update.
     """
 
     def __init__(self) -> None:
         self._at: dict[float, tuple[int, int]] = {}  # s -> (batch, index)
         self._batches: list[dict] = []
 
-    def clear(self) -> None:
-        self._at.clear()
-        self._batches.clear()
+    def clear(self) -> None:  # (new containers: a window given out keeps its batches)
+        self._at = {}
+        self._batches = []
 
     def missing(self, s: np.ndarray) -> list[int]:
         return [j for j, x in enumerate(s.tolist()) if x not in self._at]
@@ -66,17 +67,29 @@ class CandidateCache:
         for j, x in enumerate(s.tolist()):
             self._at.setdefault(x, (k, j))
 
-    def window(self, s: np.ndarray) -> tuple[Shapes, Scores]:
+    def window(self, s: np.ndarray) -> tuple[Gathered, Gathered]:
         picks = [self._at[x] for x in s.tolist()]
-        ks = {k for k, _ in picks}
-        if len(ks) == 1:  # one batch: fancy indexing
-            b = self._batches[picks[0][0]]
-            idx = [j for _, j in picks]
-            got = {f: b[f][idx] for f in _SCORE_FIELDS + _SHAPE_FIELDS}
+        shapes = Gathered(picks, self._batches, _SHAPE_FIELDS)
+        return shapes, Gathered(picks, self._batches, _SCORE_FIELDS)
+
+
+class Gathered:
+    """The fields of a window's candidates (as :class:`Shapes` or
+    :class:`~ccrobot.estimation.locate.Scores`: the same names, leading shape (B,)), each
+    gathered from the cache's batches when first read: a window that only moves or widens
+    reads its costs and nothing else (copies, never views of the cache's arrays)."""
+
+    def __init__(self, picks: list[tuple[int, int]], batches: list[dict], fields) -> None:
+        self._picks, self._batches, self._fields = picks, batches, fields
+
+    def __getattr__(self, name: str):
+        if name.startswith("_") or name not in self._fields:
+            raise AttributeError(name)
+        picks, batches = self._picks, self._batches
+        k0 = picks[0][0]
+        if all(k == k0 for k, _ in picks):  # one batch: fancy indexing
+            value = batches[k0][name][[j for _, j in picks]]
         else:
-            got = {
-                f: np.stack([self._batches[k][f][j] for k, j in picks])
-                for f in _SCORE_FIELDS + _SHAPE_FIELDS
-            }
-        shapes = Shapes(got["state"], got["span_tensions"], got["tip_pose"])
-        return shapes, Scores(*(got[f] for f in _SCORE_FIELDS))
+            value = np.stack([batches[k][name][j] for k, j in picks])
+        self.__dict__[name] = value
+        return value
