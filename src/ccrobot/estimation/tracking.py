@@ -175,13 +175,11 @@ class WeightedTracking:
             if self.reuse_candidates and new and self._left >= len(new):
                 cache.add(s[new], *score_now(s[new]))
 
+        tan_side = nz.tangential_std() * np.linalg.norm(F_guess) + 1e-6  # [N]
+
         def frame_scores(s, point, rot, length_change, converged):
             pos_std = nz.position_model + nz.position_model_rel * s
-            tan_std = np.where(
-                (s >= self._tip_face) | (d is not None),
-                np.inf,
-                nz.tangential_std() * np.linalg.norm(F_guess) + 1e-6,
-            )
+            tan_std = np.where((s >= self._tip_face) | (d is not None), np.inf, tan_side)
             return weighted_scores_of_frames(
                 point,
                 rot,

@@ -126,13 +126,24 @@ def pack_inputs(B: int, n: int, J: int, tensions: np.ndarray, friction: np.ndarr
     parts = (tensions, friction, *external, T_prev, x0)
     if B == 1:  # one case: a plain concatenation is the cheapest layout
         return np.concatenate([np.ravel(part) for part in parts]).astype(np.float64, copy=False)
-    sizes = [math.prod(shape) for _, shape in input_shapes(n, nc, J)]
+    sizes = _input_sizes(n, nc, J)
     fin = np.empty(B * sum(sizes))
     o = 0
     for part, size in zip(parts, sizes, strict=True):
         fin[o:o + B * size].reshape(B, size)[...] = np.reshape(part, (-1, size))
         o += B * size
     return fin
+
+
+@lru_cache(maxsize=64)
+def _input_sizes(n: int, nc: int, J: int) -> tuple[int, ...]:
+    return tuple(math.prod(shape) for _, shape in input_shapes(n, nc, J))
+
+
+@lru_cache(maxsize=64)
+def _case_bytes(n: int, J: int, nc: int, full: bool) -> int:
+    """Bytes of one load case's input and output buffers."""
+    return 8 * (_output_size(n, J, nc, full) + sum(_input_sizes(n, nc, J)) + 2)
 
 
 @lru_cache(maxsize=64)
@@ -210,8 +221,7 @@ def check_batch_memory(B: int, n: int, J: int, nc: int, full: bool,
     """ValueError if the input and output buffers of B load cases exceed ``budget`` [bytes]
     (None: ``MEMORY_FRACTION`` of :func:`available_memory_bytes`), before anything is
     allocated: a batch too large for the machine is refused, never swapped."""
-    per_case = 8 * (_output_size(n, J, nc, full)
-                    + sum(math.prod(shape) for _, shape in input_shapes(n, nc, J)) + 2)
+    per_case = _case_bytes(n, J, nc, full)
     need = B * per_case
     if budget is None:
         available = available_memory_bytes()
@@ -220,8 +230,7 @@ def check_batch_memory(B: int, n: int, J: int, nc: int, full: bool,
     else:
         what = "Solver(memory_budget=...)"
     if need > budget:
-        light = 8 * (_output_size(n, J, nc, False)
-                     + sum(math.prod(shape) for _, shape in input_shapes(n, nc, J)) + 2)
+        light = _case_bytes(n, J, nc, False)
         hint = (f"; full_output=False needs {light / 1e3:.1f} kB per case"
                 if full else "")
         raise ValueError(

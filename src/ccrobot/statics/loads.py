@@ -309,21 +309,37 @@ def contact_site(model: ModelArrays, robot: Robot, s: Any, theta: Any,
 def _site_of_one(model: ModelArrays, robot: Robot, s: float, theta: float,
                  radius: float | None) -> tuple[int, np.ndarray, float]:
     """:func:`contact_site` of one point, in plain Python."""
-    k, end, r = _locate(model, robot, s, radius)
-    n = model.n_beams
+    k, x, y, z, xi = site_parts(model, s, theta, contact_radius(robot, radius))
+    return k, np.array([x, y, z]), xi
+
+
+def site_parts(model: ModelArrays, s: float, theta: float,
+               r: float) -> tuple[int, float, float, float, float]:
+    """:func:`contact_site` of one point at distance ``r`` [m] from the backbone (a
+    :func:`contact_radius`) as plain numbers (k, local x, y, z [m], xi): what a batch of
+    candidates packs one by one without an array per point. ValueError for an ``s`` off
+    the robot."""
+    length = model.length
+    if not (0.0 <= s <= length * (1 + 1e-12)):
+        raise ValueError(
+            f"contact.s = {s * 1e3:.6g} mm: outside the robot, must lie in [0, {length * 1e3:.6g}] mm"
+        )
     start, ring_length = model.ring_start_list, model.ring_length_list
+    k = bisect.bisect_right(start, s) - 1  # the last ring starting at or before s
+    end = start[k] + ring_length[k]
+    n = model.n_beams
     if s <= end or k >= n:  # inside ring k (or past the tip within the rounding tolerance)
         offset = min(s - start[k], ring_length[k])
         phi = theta - model.ring_frame_twist[k]
-        return k, np.array([r * math.cos(phi), r * math.sin(phi), offset]), 0.0
+        return k, r * math.cos(phi), r * math.sin(phi), offset, 0.0
     # on beam k: fraction of the beam, offset in the beam's bending frame (twisted like ring
     # k + 1, turned by the beam's alpha)
     xi = (s - end) / (start[k + 1] - end)
     if xi >= 1.0:
         phi = theta - model.ring_frame_twist[k + 1]
-        return k + 1, np.array([r * math.cos(phi), r * math.sin(phi), 0.0]), 0.0
+        return k + 1, r * math.cos(phi), r * math.sin(phi), 0.0, 0.0
     phi = theta - model.ring_frame_twist[k + 1] - model.beam[k, B_ALPHA]
-    return k, np.array([r * math.cos(phi), r * math.sin(phi), 0.0]), xi
+    return k, r * math.cos(phi), r * math.sin(phi), 0.0, xi
 
 
 NO_EXTERNAL = (-np.ones((1, N_EXTERNAL)), np.zeros((1, N_EXTERNAL, 3)),

@@ -26,8 +26,9 @@ from ccrobot.statics.loads import (
     NO_EXTERNAL_SLOTS,
     Contact,
     check_flag,
-    contact_site,
+    contact_radius,
     is_number,
+    site_parts,
 )
 from ccrobot.statics.model import ModelArrays, model_arrays_from_robot
 from ccrobot.statics.result import StaticsResult
@@ -282,7 +283,7 @@ class Solver:
         if t.shape != (N_CABLES,) or f.shape != (3,) or sb.ndim != 1 or sb.size < 1:
             raise ValueError(f"solve_candidates: tensions {t.shape}, force {f.shape}, s "
                              f"{sb.shape}: must be (8,), (3,) and (B,) with B >= 1")
-        if not (np.all(np.isfinite(t)) and np.all(t >= 0) and np.all(np.isfinite(f))):
+        if not (np.isfinite(t).all() and (t >= 0).all() and np.isfinite(f).all()):
             raise ValueError("solve_candidates: tensions must be finite and >= 0 N, force "
                              "finite")
         n, J, nc = self.n_beams, self._J, self._nc
@@ -299,9 +300,11 @@ class Solver:
         local = np.zeros((B, ne, 3))
         fext = np.zeros((B, ne, 3))
         xi = np.zeros((B, ne))
-        for b, sv in enumerate(sb.tolist()):
-            k, p, x = contact_site(self.model, self.robot, sv, float(theta), radius)
-            ring[b, 0], local[b, 0], xi[b, 0] = k, p, x
+        r, th, model = contact_radius(self.robot, radius), float(theta), self.model
+        sites = [site_parts(model, sv, th, r) for sv in sb.tolist()]
+        ring[:, 0] = [c[0] for c in sites]
+        local[:, 0] = [c[1:4] for c in sites]
+        xi[:, 0] = [c[4] for c in sites]
         fext[:, 0] = f
         if previous is None:
             friction, T_prev = _layout.FRICTION_LOADING, self._no_memory
