@@ -55,6 +55,7 @@ class WeightedTracking:
     CandidateCache` (False: every window solved whole, the plain path)."""
 
     reuse_candidates = True
+    one_sided_tip = True
 
     @property
     def _candidates(self) -> CandidateCache:
@@ -402,6 +403,14 @@ class WeightedTracking:
                     return (float(edge), lo, hi, i, res, sc, max(hi - lo, 0.3e-3) / 3.92)
                 h = min(2 * h, L / 4)  # the level not reached inside: a wider window
             c = min(max(float(edge), h), L - h)  # the window moves toward the minimum
+        if self.one_sided_tip and i == 1 and s[2] >= self._tip_face and lo != s[0]:
+            # the last window at the tip holds a minimum whose interval closes proximally
+            # and reaches the tip: the end cut bounds it ([lo, L], one-sided); the location
+            # the parabola's vertex in the window
+            x0, a = parabola(s, sc.cost)
+            if math.isfinite(x0):
+                x = min(max(x0, float(s[0])), float(s[2]))
+                return (x, min(lo, x), L, 1, res, sc, math.sqrt(birge / a))
         return self._lost("moved")
 
     def _lost(self, why: str) -> None:
