@@ -410,7 +410,7 @@ class WeightedTracking:
             x0, a = parabola(s, sc.cost)
             if math.isfinite(x0):
                 x = min(max(x0, float(s[0])), float(s[2]))
-                return (x, min(lo, x), L, 1, res, sc, math.sqrt(birge / a))
+                return (x, min(lo, x), L, 1, res, sc, max(math.sqrt(birge / a), h))
         return self._lost("moved")
 
     def _lost(self, why: str) -> None:
