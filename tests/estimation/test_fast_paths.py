@@ -89,6 +89,7 @@ def test_candidate_solves_per_update_are_bounded(session):
     for name, chunk, budget in (("spread", 8, 24), ("whole grid", 24, 1000)):
         est = estimator_for_session(session)
         est.search_chunk, est.max_solves = chunk, budget
+        est.one_sided_tip = False  # (the track at the tip re-acquires: the search runs)
         est.reset()
         n = _counting(est)
         c, st = [], []
@@ -264,3 +265,34 @@ def test_the_force_only_snapshot_carries_the_lateral_retare(session):
         want = plain.force - est._gain[:, :2] @ b
         np.testing.assert_allclose(got.force, want, rtol=0, atol=1e-12)  # N
         assert np.linalg.norm(got.force - plain.force) > 1e-4  # N: the bias did move it
+
+
+def test_a_track_at_the_tip_ends_in_a_one_sided_interval(session):
+    """On the tip-weight session the track sits at the tip, where the tip candidate's score
+    often lies within the interval's level of the minimum: with ``one_sided_tip`` such an
+    update reports the one-sided interval [lo, L] (the end cut the bound, the location inside
+    it) instead of re-acquiring on the grid: far fewer lost tracks and grid solves, and no
+    update over the budget."""
+    got = {}
+    for one_sided in (False, True):
+        est = estimator_for_session(session)
+        est.one_sided_tip = one_sided
+        n = _counting(est)
+        most, rows = 0, []
+        for k, f in enumerate(session.frames(clock="ft")):
+            if k >= N_FRAMES:
+                break
+            n[0] = 0
+            rows.append(est.update(f))
+            most = max(most, n[0])
+        got[one_sided] = (sum(est.reacquired.values()), est.search_updates, most, rows)
+    lost_plain, search_plain, _, _ = got[False]
+    lost, search, most, rows = got[True]
+    assert lost_plain > 100 and lost < lost_plain / 3, (lost, lost_plain)
+    assert search < search_plain / 3 and most <= 24
+    L = estimator_for_session(session).model.length
+    ok = [e for e in rows if e.status == EstimateStatus.OK]
+    at_end = [e for e in ok if e.s_high == L]
+    assert len(ok) > 500 and len(at_end) > 100
+    for e in at_end:  # m: a closed lower end, the location inside the interval
+        assert 0.0 < e.s_low <= e.s <= L and e.s_low < L - 1e-4

@@ -52,7 +52,12 @@ class WeightedTracking:
 
     ``reuse_candidates`` (default True): a window takes the candidates an earlier window of
     the same update solved from the update's :class:`~ccrobot.estimation.candidates.
-    CandidateCache` (False: every window solved whole, the plain path)."""
+    CandidateCache` (False: every window solved whole, the plain path).
+
+    ``one_sided_tip`` (default True): a track at the tip whose last window holds a minimum
+    with the tip itself inside the interval's level ends there with the one-sided interval
+    [lo, L] (the robot's end cut is the bound) instead of re-acquiring on the grid (False:
+    the grid, as for any window that did not hold its interval)."""
 
     reuse_candidates = True
     one_sided_tip = True
@@ -406,11 +411,12 @@ class WeightedTracking:
         if self.one_sided_tip and i == 1 and s[2] >= self._tip_face and lo != s[0]:
             # the last window at the tip holds a minimum whose interval closes proximally
             # and reaches the tip: the end cut bounds it ([lo, L], one-sided); the location
-            # the parabola's vertex in the window
+            # the parabola's vertex in the window, the track's sigma at least the half-width
+            # the widening reached (the next update's first window starts that wide)
             x0, a = parabola(s, sc.cost)
             if math.isfinite(x0):
                 x = min(max(x0, float(s[0])), float(s[2]))
-                return (x, min(lo, x), L, 1, res, sc, max(math.sqrt(birge / a), h))
+                return (x, min(lo, x), L, 1, res, sc, max(math.sqrt(birge / a), float(s[2] - s[1])))
         return self._lost("moved")
 
     def _lost(self, why: str) -> None:
