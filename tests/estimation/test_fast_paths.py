@@ -89,7 +89,6 @@ def test_candidate_solves_per_update_are_bounded(session):
     for name, chunk, budget in (("spread", 8, 24), ("whole grid", 24, 1000)):
         est = estimator_for_session(session)
         est.search_chunk, est.max_solves = chunk, budget
-        est.one_sided_tip = False  # (the track at the tip re-acquires: the search runs)
         est.reset()
         n = _counting(est)
         c, st = [], []
@@ -269,8 +268,8 @@ def test_the_force_only_snapshot_carries_the_lateral_retare(session):
 
 def test_a_track_at_the_tip_ends_in_a_one_sided_interval(session):
     """On the tip-weight session the track sits at the tip, where the tip candidate's score
-    often lies within the interval's level of the minimum: with ``one_sided_tip`` such an
-    update reports the one-sided interval [lo, L] (the end cut the bound, the location inside
+    often lies within the interval's level of the minimum: with ``one_sided_tip`` (off by
+    default) such an update reports the one-sided interval [lo, L] (the end cut the bound, the location inside
     it) instead of re-acquiring on the grid: far fewer lost tracks and grid solves, and no
     update over the budget."""
     got = {}

@@ -54,13 +54,15 @@ class WeightedTracking:
     the same update solved from the update's :class:`~ccrobot.estimation.candidates.
     CandidateCache` (False: every window solved whole, the plain path).
 
-    ``one_sided_tip`` (default True): a track at the tip whose last window holds a minimum
+    ``one_sided_tip`` (default False): a track at the tip whose last window holds a minimum
     with the tip itself inside the interval's level ends there with the one-sided interval
     [lo, L] (the robot's end cut is the bound) instead of re-acquiring on the grid (False:
-    the grid, as for any window that did not hold its interval)."""
+    the grid, as for any window that did not hold its interval). It cuts the lost tracks of
+    a tip load by three quarters but moves the estimates (docs/perception.md, "Update
+    rate"), hence off."""
 
     reuse_candidates = True
-    one_sided_tip = True
+    one_sided_tip = False
 
     @property
     def _candidates(self) -> CandidateCache:
