@@ -291,7 +291,9 @@ def test_a_track_at_the_tip_ends_in_a_one_sided_interval(session):
     assert search < search_plain / 3 and most <= 24
     L = estimator_for_session(session).model.length
     ok = [e for e in rows if e.status == EstimateStatus.OK]
-    at_end = [e for e in ok if e.s_high == L]
-    assert len(ok) > 500 and len(at_end) > 100
-    for e in at_end:  # m: a closed lower end, the location inside the interval
-        assert 0.0 < e.s_low <= e.s <= L and e.s_low < L - 1e-4
+    one_sided = [e for e in ok if e.s < L and e.s_high == L]  # (the tip's own rule: s = L)
+    assert len(ok) > 500 and len(one_sided) > 100
+    for e in ok:  # m: a closed lower end, the location inside the interval, which reaches
+        # past the location unless that is the tip itself
+        assert 0.0 < e.s_low <= e.s <= e.s_high <= L and e.s_low < L - 1e-4
+        assert e.s_high > e.s or e.s == L
