@@ -609,3 +609,207 @@ def test_lateral_bias_is_retared_on_frames_without_contact(dual, model_data):
     assert r.bias[0] == pytest.approx(2e-3) and r.time == pytest.approx(4.1)
     now, tare = r.lateral_variance(5.1, 3e-3, 2e-4, 0.0)
     assert now == pytest.approx(9e-6 / 2 + (2e-4 * 1.0) ** 2) and tare == pytest.approx(1.0404e-6)
+
+
+def _bracket_error(W, moment):
+    """Tension errors (8,) [N] that move the cables' moment by ``moment`` (2,) [N m] and
+    leave their sum alone: each bracket's pulled cable high, its partner as much low (the
+    bench's hysteresis pattern)."""
+    D = np.zeros((8, 4))
+    for k in range(4):
+        D[k, k], D[k + 4, k] = 1.0, -1.0
+    a = np.linalg.lstsq(W[3:5] @ D, np.asarray(moment, float), rcond=None)[0]
+    return D @ a
+
+
+def test_moments_are_retared_on_frames_without_contact(dual, model_data):
+    """A slow tension error that moves the cables' moment by 0.3 mN m (each bracket's two
+    readings apart, their sum unchanged), the same on the frames before a contact and during
+    it, no encoders: the no-contact frames measure it and it is taken off the moments, so
+    the contact is located as on ideal sensors (within 0.3 mm); with the moments left to
+    the tare the same frames put it more than 0.6 mm off (1.2 mm)."""
+    from ccrobot.estimation.retare import MomentRetare
+
+    rest, bent, cases = model_data
+    s, _, F, hit = cases[1]
+
+    def frame(t, T, w):  # no encoders: the wrench alone locates (its moment)
+        f = _frame(t, T, w, np.zeros(4))
+        return Frame(f.time, f.stamps, tension=f.tension, wrench=f.wrench)
+
+    errs = {}
+    for retare in (True, False):
+        est = _tared(dual, rest)
+        # 0.3 mN m along z x F: the moment a shift of the contact along the robot makes
+        lever = np.cross([0.0, 0.0, 1.0], F)[:2]
+        bias = 3e-4 * lever / np.linalg.norm(lever)
+        e_T = _bracket_error(est.W, bias)
+        assert abs(e_T.sum()) < 1e-12 and np.allclose(est.W[3:5] @ e_T, bias)
+        if not retare:
+            est.moment_retare = MomentRetare(min_frames=10**6)  # never a mean: the tare's
+        for k in range(16):
+            e = est.update(frame(0.01 + 0.01 * k, LOAD + e_T, bent.sensed_wrench))
+            assert e.valid and not e.contact
+        assert (est.moment_retare.time is not None) == retare
+        if retare:
+            assert est.moment_retare.n == 17  # the tare's last frame and the 16 bent ones
+            # the 16 bent frames' moment is W_M e less nothing: their mean over 17 frames
+            want = -(est.W[3:] @ e_T) * 16 / 17
+            assert np.allclose(est.moment_retare.bias, want, atol=1e-9), est.moment_retare.bias
+        for k in range(4):
+            e = est.update(frame(0.2 + 1e-3 * k, LOAD + e_T, hit.sensed_wrench))
+        assert e.valid and e.contact
+        errs[retare] = (e.s - s, e.s_low <= s <= e.s_high)
+    # (the mean over 17 frames leaves 1/17 of the bias: 0.02 mN m)
+    assert abs(errs[True][0]) < 0.3e-3 and errs[True][1], errs  # m
+    assert abs(errs[False][0]) > 0.6e-3, errs  # m
+
+
+def test_moment_retare_covariance_is_the_change_since_its_frames():
+    """The re-tared moments' covariance: at the frames' own tensions and time it is the
+    error model's floor about them (and the F/T's white noise, the frame's and the mean's
+    over n) instead of the errors
+    since the tare; the force block is untouched, the result symmetric positive definite,
+    the bias taken off the moments only; before ``min_frames`` frames nothing changes."""
+    from ccrobot.estimation.retare import MomentRetare
+
+    nz = NoiseModel(tension_pair_correlation=-0.8, tension_drift=1e-3)
+    ang = np.arange(8) * np.pi / 4
+    W = np.zeros((6, 8))
+    W[2] = 1.0
+    W[3], W[4] = 1.3e-3 * np.sin(ang), -1.3e-3 * np.cos(ang)
+    rest, T = np.full(8, 0.3), np.array([2.0, 2.5, 1.0, 0.3, 0.0, 0.0, 0.05, 0.3])
+    C_t = nz.tension_covariance(T, rest, None, 4.0)  # 4 s after the tare
+    cov = nz.wrench_covariance(4.0) + W @ C_t @ W.T
+    wc = np.array([1e-3, 2e-3, 3e-3, 4e-4, -3e-4, 1e-5])
+    r = MomentRetare(window=4, min_frames=2)
+    r.add(4.0, [1e-4, 0.0, 0.0], T)
+    w0, c0 = r.retared(wc, cov, 4.0, T, C_t, nz, W, 0.0)
+    assert w0 is wc and c0 is cov  # one frame is not a mean yet
+    r.add(4.0, [3e-4, -2e-4, 0.0], T)
+    assert np.allclose(r.bias, [2e-4, -1e-4, 0.0]) and r.time == 4.0 and r.n == 2
+    w1, c1 = r.retared(wc, cov, 4.0, T, C_t, nz, W, 0.0)
+    assert np.allclose(w1[:3], wc[:3]) and np.allclose(w1[3:], wc[3:] - r.bias)
+    assert np.array_equal(c1[:3, :3], cov[:3, :3])
+    assert np.allclose(c1, c1.T) and np.all(np.linalg.eigvalsh(c1) > 0)
+    floor = nz.tension_floor**2 * np.eye(8)
+    for a, b in nz.tension_pairs:
+        floor[a, b] = floor[b, a] = -0.8 * nz.tension_floor**2
+    want = W[3:] @ floor @ W[3:].T + nz.ft_torque**2 * (1 + 1 / 2) * np.eye(3)  # frame + mean
+    assert np.allclose(c1[3:, 3:], want, rtol=1e-9, atol=1e-18)
+    assert np.trace(c1[3:, 3:]) < 0.5 * np.trace(cov[3:, 3:])  # the load since the tare gone
+    assert np.allclose(c1[:3, 3:], W[:3] @ floor @ W[3:].T, atol=1e-15)
+
+
+def test_a_light_distal_contact_is_called_by_its_moments(dual, model_data):
+    """A contact of 8 mN at 30 mm, its force below the force test's threshold (chi^2 about
+    6 against 16.3) but its moment (0.24 mN m) far above the re-tared moments' noise: the
+    moments' matched test calls it, the force's test alone does not; the no-contact frames
+    before it stay no contact with both."""
+    rest, bent, _ = model_data
+    m = model_arrays(dual)
+    s, theta = 30e-3, 1.0
+    _, R = backbone_frames(m, bent, np.array([s]))
+    a = theta - m.ring_frame_twist[np.searchsorted(m.ring_start, s, side="right") - 1]
+    F = -8e-3 * (R[0] @ np.array([math.cos(a), math.sin(a), 0.0]))
+    hit = ccrobot.Solver(dual).solve(LOAD, contacts=Contact(F, s=s, theta=theta), previous=rest)
+    assert hit.converged
+    u0 = _travel(bent.cable_length_change - rest.cable_length_change)
+    u = _travel(hit.cable_length_change - rest.cable_length_change)
+    called = {}
+    for level in (22.9, 1e12):
+        est = _tared(dual, rest, moment_chi2=level)
+        for k in range(16):
+            e = est.update(_frame(0.01 + 0.01 * k, LOAD, bent.sensed_wrench, u0))
+            assert e.valid and not e.contact
+        e = est.update(_frame(0.2, LOAD, hit.sensed_wrench, u))
+        F0 = e.residual_force
+        assert float(F0 @ est._force_precision @ F0) < 16.3  # below the force test
+        called[level] = e.contact
+    assert called == {22.9: True, 1e12: False}, called
+
+
+def test_moment_test_chi2_against_its_own_model_and_the_null():
+    """The matched test: a wrench made by a contact at one grid point is fully explained
+    there (Delta chi^2 = w' P w, the largest over the grid); zero gives zero; on pure noise
+    the largest over 24 points exceeds 22.9 in about 0.1 % of draws or fewer (Monte Carlo,
+    20 000 draws: under 0.25 %)."""
+    from ccrobot.estimation.calling import moment_test_chi2
+
+    rng = np.random.default_rng(3)
+    z = np.linspace(0.0, 40e-3, 24)
+    pts = np.column_stack([2e-3 * np.sin(z / 20e-3), np.zeros(24), z])  # a bent backbone
+    cov = np.diag([3e-3**2] * 3 + [3e-5**2] * 3)
+    F = np.array([0.02, -0.01, 0.005])
+    w = np.r_[F, np.cross(pts[17], F)]
+    P = np.linalg.inv(cov)
+    assert moment_test_chi2(pts, w, cov) == pytest.approx(float(w @ P @ w), rel=1e-9)
+    assert moment_test_chi2(pts[[3, 17]], w, cov) == pytest.approx(float(w @ P @ w), rel=1e-9)
+    assert moment_test_chi2(pts, np.zeros(6), cov) == 0.0
+    L = np.linalg.cholesky(cov)
+    hits = sum(moment_test_chi2(pts, L @ rng.standard_normal(6), cov) > 22.9 for _ in range(20000))
+    assert hits < 50, hits  # 0.25 %
+
+
+def test_moments_test_takes_its_noise_level_from_the_no_contact_frames():
+    """The moments' contact test's noise (MomentRetare.for_test): the mean chi^2 per
+    component of the re-tared moments on the no-contact frames (16 frames at 1.5 of 3: a
+    scale of 0.5) scales the moments' block of the covariance, the force-moment block by its
+    square root; the force block is untouched and the result positive definite; before 16
+    frames, or at a scale of 1, the covariance is the model's."""
+    from ccrobot.estimation.retare import MomentRetare
+
+    rng = np.random.default_rng(5)
+    G = rng.standard_normal((6, 6)) * np.r_[1e-3, 1e-3, 1e-2, 1e-4, 1e-4, 1e-5]
+    cov = G @ G.T + np.diag([1e-5] * 3 + [1e-9] * 3)
+    r = MomentRetare(scale_min=16)
+    for k in range(15):
+        r.chi2 = 1.5
+        r.add(0.01 * k, np.zeros(3), np.full(8, 0.3))
+    assert r.scale == 1.0 and r.for_test(cov) is cov
+    r.chi2 = 1.5
+    r.add(0.15, np.zeros(3), np.full(8, 0.3))
+    assert r.scale == pytest.approx(0.5)
+    c = r.for_test(cov)
+    assert np.array_equal(c[:3, :3], cov[:3, :3])
+    assert np.allclose(c[3:, 3:], 0.5 * cov[3:, 3:], rtol=1e-12)
+    assert np.allclose(c[:3, 3:], math.sqrt(0.5) * cov[:3, 3:], rtol=1e-12)
+    assert np.all(np.linalg.eigvalsh(c) > 0)
+    for k in range(64):  # a noisier stretch: clipped at 4
+        r.chi2 = 30.0
+        r.add(1.0 + 0.01 * k, np.zeros(3), np.full(8, 0.3))
+    assert r.scale == 4.0
+
+
+def test_the_moments_test_is_more_sensitive_where_the_no_contact_frames_are_quieter(
+    dual, model_data
+):
+    """On ideal sensors the re-tared moments of the no-contact frames are zero, so the
+    moments' test's noise scale falls to its floor (0.25) after 16 of them: a light contact
+    at 30 mm that the model's noise would not call is then called, and no contact the model's
+    noise calls is lost (over forces of 2-8 mN)."""
+    from ccrobot.estimation.retare import MomentRetare
+
+    rest, bent, _ = model_data
+    m = model_arrays(dual)
+    s, theta = 30e-3, 1.0
+    _, R = backbone_frames(m, bent, np.array([s]))
+    a = theta - m.ring_frame_twist[np.searchsorted(m.ring_start, s, side="right") - 1]
+    normal = -(R[0] @ np.array([math.cos(a), math.sin(a), 0.0]))
+    solver = ccrobot.Solver(dual)
+    u0 = _travel(bent.cable_length_change - rest.cable_length_change)
+    called = {True: [], False: []}
+    for f in (2e-3, 3e-3, 4e-3, 6e-3, 8e-3):
+        hit = solver.solve(LOAD, contacts=Contact(f * normal, s=s, theta=theta), previous=rest)
+        u = _travel(hit.cable_length_change - rest.cable_length_change)
+        for adaptive in (True, False):
+            est = _tared(dual, rest)
+            if not adaptive:
+                est.moment_retare = MomentRetare(scale_min=10**6)  # the model's noise
+            for k in range(30):
+                e = est.update(_frame(0.01 + 0.01 * k, LOAD, bent.sensed_wrench, u0))
+                assert e.valid and not e.contact
+            assert est.moment_retare.scale == (0.25 if adaptive else 1.0)
+            called[adaptive].append(est.update(_frame(0.4, LOAD, hit.sensed_wrench, u)).contact)
+    assert all(a or not b for a, b in zip(called[True], called[False], strict=True)), called
+    assert any(a and not b for a, b in zip(called[True], called[False], strict=True)), called
