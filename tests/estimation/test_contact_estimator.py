@@ -4,6 +4,7 @@ code, bad inputs, the paper's method."""
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -174,6 +175,13 @@ def test_implausible_inputs_are_flagged_not_estimated(dual, model_data):
     du = _travel(hit.cable_length_change - rest.cable_length_change)
     e = slow.update(_frame(0.01, LOAD, hit.sensed_wrench, du))
     assert e.status == EstimateStatus.SOLVE_FAILED and "over the time budget 1e-06 s" in e.reason
+    # the budget counts the update's CPU time, not the wall clock: an update that the machine
+    # delays (here a sleep of 3x the budget inside it) is not flagged
+    delayed = _tared(dual, rest)
+    delayed.time_budget = 0.1  # s
+    inner = delayed._update
+    delayed._update = lambda fr: (time.sleep(0.3), inner(fr))[1]
+    assert delayed.update(_frame(0.01, LOAD, hit.sensed_wrench, du)).valid
     with pytest.raises(ValueError, match="wrench_range"):
         ContactEstimator(dual, wrench_range=(1, 1, 1, 0, 1, 1))
 

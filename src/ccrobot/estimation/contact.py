@@ -122,7 +122,9 @@ class ContactEstimator(WeightedTracking, ForceOnly):
         The F/T sensor's range per axis [N, N N m] (default :data:`WRENCH_RANGE`): a reading
         beyond it is flagged SATURATED whatever the saturation flags say.
     time_budget : float
-        An update that takes longer than this [s] (wall clock) is flagged SOLVE_FAILED.
+        An update that spends more than this CPU time of its thread [s] is flagged
+        SOLVE_FAILED. CPU time, not the wall clock: a busy machine that delays an update does
+        not flag it, so the same frames give the same estimates at any load.
     moment_chi2 : float
         The weighted method also calls a contact when a contact somewhere on the grid
         explains the six-component step-1 wrench better than none by this Delta chi^2
@@ -332,19 +334,19 @@ class ContactEstimator(WeightedTracking, ForceOnly):
     def update(self, frame: Frame) -> ContactEstimate:
         """The estimate for one frame. Never raises for bad samples: a NaN, missing,
         saturated or stale input gives a flagged estimate (``valid`` False, ``status``)."""
-        t0 = _time.perf_counter()
+        t0 = _time.thread_time()
         try:
             est = self._update(frame)
         except (ValueError, FloatingPointError, np.linalg.LinAlgError) as e:
             return ContactEstimate.flagged(
                 getattr(frame, "time", math.nan), EstimateStatus.BAD_INPUT, str(e)[:120]
             )
-        took = _time.perf_counter() - t0
+        took = _time.thread_time() - t0
         if took > self.time_budget and est.valid:
             return ContactEstimate.flagged(
                 est.time,
                 EstimateStatus.SOLVE_FAILED,
-                f"the update took {took:.3g} s: over the time budget {self.time_budget:g} s",
+                f"the update took {took:.3g} s of CPU: over the time budget {self.time_budget:g} s",
             )
         return est
 

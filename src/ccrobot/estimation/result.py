@@ -23,7 +23,7 @@ class EstimateStatus(IntEnum):
      4  SATURATED         an F/T axis is out of range (clipped, or beyond ``wrench_range``)
      5  STALE             the F/T or gauge sample is older than ``max_age``
      6  SOLVE_FAILED      the static model did not converge for any candidate location, or
-                          the update took longer than ``time_budget``
+                          the update took more CPU time than ``time_budget``
      7  SEARCHING         a contact whose location is being re-acquired over several updates:
                           the force and the best candidate so far, no interval
     ==  ================  ========================================================================
