@@ -53,9 +53,17 @@ class WeightedTracking:
 
     ``reuse_candidates`` (default True): a window takes the candidates an earlier window of
     the same update solved from the update's :class:`~ccrobot.estimation.candidates.
-    CandidateCache` (False: every window solved whole, the plain path)."""
+    CandidateCache` (False: every window solved whole, the plain path).
+
+    ``one_sided_tip`` (default False): a track at the tip whose last window holds a minimum
+    with the tip itself inside the interval's level ends there with the one-sided interval
+    [lo, L] (the robot's end cut is the bound) instead of re-acquiring on the grid (False:
+    the grid, as for any window that did not hold its interval). It cuts the lost tracks of
+    a tip load by three quarters but moves the estimates (docs/perception.md, "Update
+    rate"), hence off."""
 
     reuse_candidates = True
+    one_sided_tip = False
 
     @property
     def _candidates(self) -> CandidateCache:
@@ -373,21 +381,24 @@ class WeightedTracking:
         the track is lost (no convex minimum, a reduced chi^2 above
         ``lost_chi2``, a failed solve): the caller re-acquires on the grid.
 
-        A window that touches the tip (a track at the tip face) usually widens twice there
-        (h, 2 h, 4 h, each ending at L): ``ahead`` then solves those three windows'
-        candidates in one batch up front, and ``score`` takes each window from it (the same
-        candidates, the same warm start, so the same scores as three calls)."""
+        A window that touches the tip (a track at the tip face, or a window moved there)
+        usually widens there (h, 2 h, 4 h, each ending at L): ``ahead`` then solves the
+        candidates of the windows left to the loop in one batch when the first window
+        reaches the tip, and ``score`` takes each window from it (the same candidates, the
+        same warm start, so the same scores as one call per window)."""
         s0, sig = self._track
         h = min(max(sig, 0.3e-3), 3e-3)
         c = min(max(s0, h), L - h)
-        if ahead is not None and c == L - h:
-            wins, hk, ck = [], h, c
-            for _ in range(3):
-                wins += [ck - hk, ck, ck + hk]
-                hk = min(2 * hk, L / 4)
-                ck = min(max(L - hk, hk), L - hk)
-            ahead(np.array(list(dict.fromkeys(wins))))
-        for _ in range(3):
+        at_tip = False  # the windows at the tip solved ahead
+        for k in range(3):
+            if ahead is not None and not at_tip and k < 2 and c == L - h:
+                at_tip = True
+                wins, hk, ck = [], h, c
+                for _ in range(3 - k):
+                    wins += [ck - hk, ck, ck + hk]
+                    hk = min(2 * hk, L / 4)
+                    ck = min(max(L - hk, hk), L - hk)
+                ahead(np.array(list(dict.fromkeys(wins))))
             s = np.array([c - h, c, c + h])
             got = score(s)
             if got is None:
@@ -423,6 +434,15 @@ class WeightedTracking:
                     return (float(edge), lo, hi, i, res, sc, max(hi - lo, 0.3e-3) / 3.92)
                 h = min(2 * h, L / 4)  # the level not reached inside: a wider window
             c = min(max(float(edge), h), L - h)  # the window moves toward the minimum
+        if self.one_sided_tip and i == 1 and s[2] >= self._tip_face and lo != s[0]:
+            # the last window at the tip holds a minimum whose interval closes proximally
+            # and reaches the tip: the end cut bounds it ([lo, L], one-sided); the location
+            # the parabola's vertex in the window, the track's sigma at least the half-width
+            # the widening reached (the next update's first window starts that wide)
+            x0, a = parabola(s, sc.cost)
+            if math.isfinite(x0):
+                x = min(max(x0, float(s[0])), float(s[2]))
+                return (x, min(lo, x), L, 1, res, sc, max(math.sqrt(birge / a), float(s[2] - s[1])))
         return self._lost("moved")
 
     def _lost(self, why: str) -> None:
