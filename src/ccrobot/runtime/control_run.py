@@ -212,6 +212,11 @@ def run_control(opts: ControlOptions):
             tare_duration=0.8 * params.rest_s,
             load_direction=-np.asarray(controller.direction),
             load_direction_std=0.05,
+            # contact called by the force's test alone: the regulator presses where it
+            # approaches, so a contact that only the moments reveal (light, far along the
+            # robot) is none it regulates; with the moments' test the mean error on the
+            # perturbed plant was 10.4 mN against 9.4 without (docs/control.md)
+            moment_chi2=1e12,
         )
         estimator = ContactFromTensions(ce,
                                         rest_tension=backend.known_tension)  # fmt: skip
