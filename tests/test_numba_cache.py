@@ -194,3 +194,42 @@ def test_kernel_folders_are_stamped_when_used():
     folder = base / _numba_cache.module_key(root, root / "statics" / "_entry.py")
     assert (folder / _numba_cache.STAMP).exists()
     assert time.time() - (folder / _numba_cache.STAMP).stat().st_mtime < 86400.0
+
+
+def _race_saver(path: str, who: int, barrier, rounds: int, locked: bool) -> None:
+    from numba.core.caching import IndexDataCacheFile
+
+    from ccrobot import _numba_cache_lock
+
+    f = IndexDataCacheFile(path, "kernel.f-1.py311", "stamp")
+    save = _numba_cache_lock.locked_save if locked else _numba_cache_lock._original
+    barrier.wait()
+    for r in range(rounds):
+        save(f, (who, r), ("compiled for", who, r))  # a new signature each round
+
+
+def test_concurrent_saves_never_pair_a_key_with_another_keys_data(tmp_path):
+    """Four processes save different signatures of one function into one cache folder at
+    the same moment, 40 each: with the lock every index entry loads its own data (numba's own
+    save lets one process's index and another's data win: a key then loads foreign code)."""
+    import multiprocessing as mp
+
+    from numba.core.caching import IndexDataCacheFile
+
+    from ccrobot import _numba_cache_lock
+
+    assert _numba_cache_lock._original is not None  # installed when ccrobot was imported
+    ctx = mp.get_context("fork")
+    barrier = ctx.Barrier(4)
+    procs = [ctx.Process(target=_race_saver, args=(str(tmp_path), w, barrier, 40, True))
+             for w in range(4)]  # fmt: skip
+    for p in procs:
+        p.start()
+    for p in procs:
+        p.join(60)
+        assert p.exitcode == 0
+    f = IndexDataCacheFile(str(tmp_path), "kernel.f-1.py311", "stamp")
+    index = f._load_index()
+    assert len(index) == 160  # no entry lost either
+    for key in index:
+        assert f.load(key) == ("compiled for", *key)

@@ -309,4 +309,7 @@ def configure(root: str | Path | None = None) -> Path | None:
         CacheImpl._locator_classes.insert(0, KeyedLocator)
     _roots[root] = base
     configured = base
+    from ccrobot._numba_cache_lock import install
+
+    install(base)  # one writer at a time per function's index (ccrobot/_numba_cache_lock.py)
     return base
