@@ -19,6 +19,7 @@ import uuid
 from pathlib import Path
 
 from ccrobot import _numba_cache
+from ccrobot._numba_cache_lock import _flock
 
 _MARK = "ccrobot-compiled-signatures: "
 _REPORT = f"""
@@ -100,7 +101,8 @@ def share_compiled(cache_dir: Path, base: Path | None = None) -> int:
     differ); otherwise its data files are copied before its index, each under a temporary name
     and renamed, as numba writes them, so that a reader never sees a partial file, and a
     reader that finds no index compiles as before. Safe while a process still compiles into
-    ``cache_dir``: numba writes a function's data before its index."""
+    ``cache_dir``: ccrobot's saves write a function's data before its index, and the copy
+    holds the lock those saves take on the destination's index."""
     base = _numba_cache.configured if base is None else base
     if base is None or Path(base).resolve() == Path(cache_dir).resolve():
         return 0
@@ -109,12 +111,15 @@ def share_compiled(cache_dir: Path, base: Path | None = None) -> int:
         rel = index.relative_to(cache_dir)
         dest = Path(base) / rel
         stem = index.name[: -len(".nbi")]
-        if dest.parent.is_dir() and any(dest.parent.glob(f"{stem}.*")):
-            continue
         dest.parent.mkdir(parents=True, exist_ok=True)
-        for f in [*sorted(index.parent.glob(f"{stem}.*.nbc")), index]:
-            tmp = dest.parent / f".{f.name}.{uuid.uuid4().hex}.tmp"
-            shutil.copyfile(f, tmp)
-            os.replace(tmp, dest.parent / f.name)
+        # under the lock that ccrobot's saves hold (ccrobot/_numba_cache_lock.py): a worker
+        # that saves this function now cannot pair its index with these data files
+        with _flock(str(dest) + ".lock"):
+            if dest.exists() or any(dest.parent.glob(f"{stem}.*.nbc")):
+                continue
+            for f in [*sorted(index.parent.glob(f"{stem}.*.nbc")), index]:
+                tmp = dest.parent / f".{f.name}.{uuid.uuid4().hex}.tmp"
+                shutil.copyfile(f, tmp)
+                os.replace(tmp, dest.parent / f.name)
         shared += 1
     return shared

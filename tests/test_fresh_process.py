@@ -31,6 +31,7 @@ def test_missing_functions_are_copied_whole_and_present_ones_left_alone(tmp_path
     assert sorted(p.name for p in entry.iterdir()) == [
         "_entry.run_serial-224.py311.1.nbc",
         "_entry.run_serial-224.py311.nbi",
+        "_entry.run_serial-224.py311.nbi.lock",  # the index's writer lock (_numba_cache_lock)
     ]  # no stamp, no temporary file left
     assert share_compiled(fresh, run) == 0  # all there now
     assert share_compiled(fresh, fresh) == 0  # the same cache: nothing to do
