@@ -95,20 +95,21 @@ def _stamped_layout(nbytes: int, ndoubles: int) -> struct.Struct:
     return L.compile()
 
 
+def _stamped(sec: int, nsec: int, frame_id: str, ndoubles: int, values) -> bytes:
+    """A header and ``ndoubles`` float64 (struct.error when ``values`` holds another count)."""
+    fid = frame_id.encode()
+    return _stamped_layout(len(fid), ndoubles).pack(0, 1, sec, nsec, len(fid) + 1, fid, *values)
+
+
 def _wrench_stamped(m) -> bytes:
     h, f, t = m.header, m.wrench.force, m.wrench.torque
-    fid = h.frame_id.encode()
-    return _stamped_layout(len(fid), 6).pack(
-        0, 1, h.stamp.sec, h.stamp.nanosec, len(fid) + 1, fid, f.x, f.y, f.z, t.x, t.y, t.z
-    )
+    return _stamped(h.stamp.sec, h.stamp.nanosec, h.frame_id, 6, (f.x, f.y, f.z, t.x, t.y, t.z))
 
 
 def _pose_stamped(m) -> bytes:
     h, p, q = m.header, m.pose.position, m.pose.orientation
-    fid = h.frame_id.encode()
-    return _stamped_layout(len(fid), 7).pack(
-        0, 1, h.stamp.sec, h.stamp.nanosec, len(fid) + 1, fid, p.x, p.y, p.z, q.x, q.y, q.z, q.w
-    )
+    return _stamped(h.stamp.sec, h.stamp.nanosec, h.frame_id, 7,
+                    (p.x, p.y, p.z, q.x, q.y, q.z, q.w))  # fmt: skip
 
 
 # sensor_msgs/msg/JointState
@@ -193,18 +194,14 @@ def wrench_stamped(ns: int, frame_id: str, w) -> bytes:
     """``geometry_msgs/msg/WrenchStamped`` bytes from the stamp [ns] and (Fx, Fy, Fz, Mx, My,
     Mz) [N, N m], without a message object."""
     sec, nsec = divmod(int(ns), 1_000_000_000)
-    fid = frame_id.encode()
-    return _stamped_layout(len(fid), 6).pack(0, 1, sec, nsec, len(fid) + 1, fid,
-                                             *map(float, w[:6]))  # fmt: skip
+    return _stamped(sec, nsec, frame_id, 6, [float(x) for x in w[:6]])
 
 
 def pose_stamped(ns: int, frame_id: str, p, q) -> bytes:
     """``geometry_msgs/msg/PoseStamped`` bytes from the stamp [ns], a position [m] and a
     quaternion (x, y, z, w), without a message object."""
     sec, nsec = divmod(int(ns), 1_000_000_000)
-    fid = frame_id.encode()
-    return _stamped_layout(len(fid), 7).pack(0, 1, sec, nsec, len(fid) + 1, fid,
-                                             *map(float, p[:3]), *map(float, q[:4]))  # fmt: skip
+    return _stamped(sec, nsec, frame_id, 7, [*map(float, p[:3]), *map(float, q[:4])])
 
 
 # tf2_msgs/msg/TFMessage
