@@ -42,6 +42,7 @@ from ccrobot.estimation.retare import LateralRetare, MomentRetare
 from ccrobot.estimation.search import GridSearch
 from ccrobot.estimation.tracking import WeightedTracking
 from ccrobot.frames import Frame, Recording
+from ccrobot.numerics.compile_clock import compiler_thread_time
 from ccrobot.robot import Robot
 from ccrobot.statics import Contact, Solver, cable_entry_directions
 
@@ -124,7 +125,10 @@ class ContactEstimator(WeightedTracking, ForceOnly):
     time_budget : float
         An update that spends more than this CPU time of its thread [s] is flagged
         SOLVE_FAILED. CPU time, not the wall clock: a busy machine that delays an update does
-        not flag it, so the same frames give the same estimates at any load.
+        not flag it, so the same frames give the same estimates at any load. The time spent in
+        numba's compiler is left out (:mod:`~ccrobot.numerics.compile_clock`): an update that
+        first needs a kernel compiles it or loads it from the cache, and the estimates do not
+        depend on which.
     moment_chi2 : float
         The weighted method also calls a contact when a contact somewhere on the grid
         explains the six-component step-1 wrench better than none by this Delta chi^2
@@ -334,14 +338,14 @@ class ContactEstimator(WeightedTracking, ForceOnly):
     def update(self, frame: Frame) -> ContactEstimate:
         """The estimate for one frame. Never raises for bad samples: a NaN, missing,
         saturated or stale input gives a flagged estimate (``valid`` False, ``status``)."""
-        t0 = _time.thread_time()
+        t0 = _time.thread_time() - compiler_thread_time()
         try:
             est = self._update(frame)
         except (ValueError, FloatingPointError, np.linalg.LinAlgError) as e:
             return ContactEstimate.flagged(
                 getattr(frame, "time", math.nan), EstimateStatus.BAD_INPUT, str(e)[:120]
             )
-        took = _time.thread_time() - t0
+        took = _time.thread_time() - compiler_thread_time() - t0  # CPU outside the compiler
         if took > self.time_budget and est.valid:
             return ContactEstimate.flagged(
                 est.time,
