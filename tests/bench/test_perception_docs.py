@@ -25,27 +25,17 @@ PINNED = {
     "location_error_mean_mm": (0.59, 2.07),
     "location_error_p95_mm": (1.29, 5.65),
     "location_error_max_mm": (3.90, 38.9),
-    "location_error_p95_mm_all": ((2.92, 3.31), 5.65),  # weighted: a spread, see SPREAD
+    "location_error_p95_mm_all": (3.31, 5.65),
     "coverage_95": (1.000, None),
     "false_contact_rate": (0.005, 1.000),
     "missed_contact_rate": (0.033, 0.000),
 }
-
-#: A pinned figure given as (low, high): the same estimator gives either, by the compile history
-#: of its kernels (compiled in this process: 2.92; loaded from numba's cache: 3.31, measured on
-#: 2026-12-24): their rounding flips the call of one frame, and the 95th percentile over the
-#: frames called contact moves with it. The docs give the spread, and the test holds both ends.
-SPREAD = "location_error_p95_mm_all"
 
 
 @pytest.fixture(scope="module")
 def metrics():
     rec = run_probe(seed=5, quick=True, n_presses=4)
     return {m: estimate_session(rec, m, every=10)[1] for m in ("weighted", "paper")}
-
-
-def _figure(v) -> str:
-    return f"{v[0]:.2f}-{v[1]:.2f}" if isinstance(v, tuple) else f"{v:.2f}"
 
 
 def _row(method: str, k: int) -> str:
@@ -56,7 +46,7 @@ def _row(method: str, k: int) -> str:
         f"{p['force_error_max_mN']:.3g} | {p['force_magnitude_error_mean_mN']:.3g} | "
         f"{p['force_coverage_95']:.3f} | {p['location_error_mean_mm']:.2f} / "
         f"{p['location_error_p95_mm']:.2f} / {p['location_error_max_mm']:.3g} | "
-        f"{_figure(p['location_error_p95_mm_all'])} | {cov} | "
+        f"{p['location_error_p95_mm_all']:.2f} | {cov} | "
         f"{p['false_contact_rate']:.3f} / {p['missed_contact_rate']:.3f} |"
     )
 
@@ -67,9 +57,6 @@ def test_quick_probe_figures_of_the_docs(metrics, k, method):
     for name, v in PINNED.items():
         want = v[k]
         if want is None:
-            continue
-        if isinstance(want, tuple):  # SPREAD: either end, within 3 %
-            assert want[0] * 0.97 <= m[name] <= want[1] * 1.03, name
             continue
         if name.endswith("_rate") or name.endswith("_95"):
             assert m[name] == pytest.approx(want, abs=0.006), name  # fraction of frames

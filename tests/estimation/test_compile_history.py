@@ -1,0 +1,86 @@
+"""The contact estimator's estimates do not depend on its kernels' compile history.
+
+A process with a fresh numba cache compiles the estimator's kernels, some of them in the first
+update that needs them (the shape's frames in the first update after the tare, the scores and
+the friction cone's posterior in the first contact); a process with a warm cache loads them.
+An update's CPU time budget once counted the compile: with a fresh cache those two updates
+were flagged SOLVE_FAILED, loaded from the cache they were not (the seed-5 quick probe's
+all-called p95 was 2.92 mm fresh, 3.31 mm warm). The budget now leaves out the compiler's
+time (ccrobot.numerics.compile_clock), and a short session's estimates must be the same bits
+both ways.
+
+The fresh process gets a copy of this run's cache without the kernels of ccrobot.estimation
+(the statics kernels, whose compile history tests/statics/test_deterministic_kernel.py
+covers, are loaded: ~10 s of CPU saved); what it compiles is shared back with the run's cache
+(tests/fresh_process.py), so this process then loads the estimator's kernels from there.
+"""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import ccrobot
+from ccrobot import _numba_cache
+from ccrobot.bench.perception import estimate_session
+from ccrobot.twin import run_probe
+from ccrobot.twin.sessions import load_session, write_session
+from fresh_process import compiled_signatures, share_compiled
+
+# estimate the session sys.argv[1] and save the estimate arrays to sys.argv[2], with the CPU
+# time the updates spent in numba's compiler (they must compile for the test to bite)
+ESTIMATE = """
+import sys
+import numpy as np
+from ccrobot.bench.perception import estimator_for_session
+from ccrobot.estimation.scoring import estimate_arrays
+from ccrobot.numerics.compile_clock import compiler_thread_time
+from ccrobot.twin.sessions import load_session
+rec = load_session(sys.argv[1])
+est = estimator_for_session(rec, "weighted")
+c0 = compiler_thread_time()
+arrays = estimate_arrays(list(est.run(rec, every=10)))
+compile_s = compiler_thread_time() - c0
+np.savez(sys.argv[2], compile_s=compile_s, **{k: np.asarray(v) for k, v in arrays.items()})
+"""
+
+
+def _cache_without_estimation(run_cache: Path, fresh: Path) -> None:
+    """``fresh``: this run's compiled functions, less those of every ccrobot.estimation module."""
+    share_compiled(run_cache, base=fresh)
+    root = Path(ccrobot.__file__).parent.resolve()
+    for module in (root / "estimation").glob("*.py"):
+        shutil.rmtree(fresh / _numba_cache.module_key(root, module), ignore_errors=True)
+
+
+@pytest.mark.slow
+def test_estimates_are_the_same_bits_with_kernels_compiled_or_loaded(tmp_path):
+    if _numba_cache.configured is None:
+        pytest.skip("the numba cache is not keyed (CCROBOT_NUMBA_CACHE_KEYED=0)")
+    session = write_session(run_probe(seed=5, quick=True, n_presses=1), tmp_path / "s.h5")
+    fresh = tmp_path / "cache"
+    _cache_without_estimation(_numba_cache.configured, fresh)
+    out = tmp_path / "fresh.npz"
+    compiled_signatures(
+        "",
+        fresh,
+        timeout_s=1200,
+        after=ESTIMATE,
+        args=(str(session), str(out)),
+        env={"CCROBOT_NUMBA_CACHE_PRUNE": "0"},
+    )
+    compiled = dict(np.load(out))
+    assert compiled.pop("compile_s") > 0.0  # the fresh process's updates compiled kernels
+    loaded, _ = estimate_session(load_session(session), "weighted", every=10)
+    assert set(loaded) == set(compiled)
+    # 6 (SOLVE_FAILED): an update that compiled went over its time budget
+    np.testing.assert_array_equal(loaded["status"], compiled["status"], err_msg="status")
+    for name, want in compiled.items():
+        got = np.asarray(loaded[name])
+        np.testing.assert_array_equal(got, want, err_msg=name)
+        assert got.dtype == want.dtype and got.tobytes() == want.tobytes(), name  # bit for bit
+    status = np.asarray(loaded["status"])
+    assert (status == 0).sum() > 100 and (status == 1).sum() > 100  # contacts and free frames
