@@ -11,8 +11,10 @@ both ways.
 
 The fresh process gets a copy of this run's cache without the kernels of ccrobot.estimation
 (the statics kernels, whose compile history tests/statics/test_deterministic_kernel.py
-covers, are loaded: ~10 s of CPU saved); what it compiles is shared back with the run's cache
+covers, are loaded, not compiled again); what it compiles is shared back with the run's cache
 (tests/fresh_process.py), so this process then loads the estimator's kernels from there.
+Cost: ~11 s of CPU in the fresh process (7 s of it the two kernels' compile), ~20 s in all
+(measured at load 10-12 on the shared 2-vCPU machine).
 """
 
 from __future__ import annotations
@@ -73,7 +75,9 @@ def test_estimates_are_the_same_bits_with_kernels_compiled_or_loaded(tmp_path):
         env={"CCROBOT_NUMBA_CACHE_PRUNE": "0"},
     )
     compiled = dict(np.load(out))
-    assert compiled.pop("compile_s") > 0.0  # the fresh process's updates compiled kernels
+    # the fresh process's updates compiled kernels (if the estimator comes to compile them all
+    # at construction, this test no longer reaches its time budget: give it one that does)
+    assert compiled.pop("compile_s") > 0.0, "no update compiled a kernel"
     loaded, _ = estimate_session(load_session(session), "weighted", every=10)
     assert set(loaded) == set(compiled)
     # 6 (SOLVE_FAILED): an update that compiled went over its time budget
