@@ -15,25 +15,34 @@ covers, are loaded, not compiled again); what it compiles is shared back with th
 (tests/fresh_process.py), so this process then loads the estimator's kernels from there.
 Cost: ~11 s of CPU in the fresh process (7 s of it the two kernels' compile), ~20 s in all
 (measured at load 10-12 on the shared 2-vCPU machine).
+
+Whether or not the estimator's updates still compile (it may compile its kernels when built),
+a second test holds the budget itself: an update that compiles a new kernel for longer than
+its budget is not flagged, the same CPU time spent outside the compiler is.
 """
 
 from __future__ import annotations
 
 import shutil
+import time
 from pathlib import Path
 
+import numba
 import numpy as np
 import pytest
 
 import ccrobot
 from ccrobot import _numba_cache
 from ccrobot.bench.perception import estimate_session
+from ccrobot.estimation import ContactEstimator, EstimateStatus
+from ccrobot.frames import Frame
+from ccrobot.numerics.compile_clock import compiler_thread_time
 from ccrobot.twin import run_probe
 from ccrobot.twin.sessions import load_session, write_session
 from fresh_process import compiled_signatures, share_compiled
 
 # estimate the session sys.argv[1] and save the estimate arrays to sys.argv[2], with the CPU
-# time the updates spent in numba's compiler (they must compile for the test to bite)
+# time the estimator spent in numba's compiler (building it and in its updates)
 ESTIMATE = """
 import sys
 import numpy as np
@@ -42,8 +51,8 @@ from ccrobot.estimation.scoring import estimate_arrays
 from ccrobot.numerics.compile_clock import compiler_thread_time
 from ccrobot.twin.sessions import load_session
 rec = load_session(sys.argv[1])
-est = estimator_for_session(rec, "weighted")
 c0 = compiler_thread_time()
+est = estimator_for_session(rec, "weighted")
 arrays = estimate_arrays(list(est.run(rec, every=10)))
 compile_s = compiler_thread_time() - c0
 np.savez(sys.argv[2], compile_s=compile_s, **{k: np.asarray(v) for k, v in arrays.items()})
@@ -75,9 +84,7 @@ def test_estimates_are_the_same_bits_with_kernels_compiled_or_loaded(tmp_path):
         env={"CCROBOT_NUMBA_CACHE_PRUNE": "0"},
     )
     compiled = dict(np.load(out))
-    # the fresh process's updates compiled kernels (if the estimator comes to compile them all
-    # at construction, this test no longer reaches its time budget: give it one that does)
-    assert compiled.pop("compile_s") > 0.0, "no update compiled a kernel"
+    assert compiled.pop("compile_s") > 0.0, "the fresh process compiled no kernel"
     loaded, _ = estimate_session(load_session(session), "weighted", every=10)
     assert set(loaded) == set(compiled)
     # 6 (SOLVE_FAILED): an update that compiled went over its time budget
@@ -88,3 +95,63 @@ def test_estimates_are_the_same_bits_with_kernels_compiled_or_loaded(tmp_path):
         assert got.dtype == want.dtype and got.tobytes() == want.tobytes(), name  # bit for bit
     status = np.asarray(loaded["status"])
     assert (status == 0).sum() > 100 and (status == 1).sum() > 100  # contacts and free frames
+
+
+def _new_kernel():
+    """A numba function no process has compiled or cached (cache off): its first call compiles."""
+
+    @numba.njit(cache=False)
+    def kernel(x):
+        out = np.empty_like(x)
+        for i in range(x.size):
+            out[i] = np.exp(-x[i]) * np.cos(x[i])
+        return out
+
+    return kernel
+
+
+def _spin(seconds):
+    """Spend ``seconds`` of this thread's CPU time outside the compiler."""
+    end = time.thread_time() + seconds
+    while time.thread_time() < end:
+        pass
+
+
+def test_the_time_budget_leaves_out_a_compile_inside_the_update(dual):
+    """An update that compiles a kernel for longer than its time budget is not flagged; the
+    same CPU time spent outside the compiler is (SOLVE_FAILED)."""
+    rest = ccrobot.Solver(dual).solve(np.full(8, 0.3))
+    est = ContactEstimator(dual, tare_duration=0.004, cable_compliance=0.0)
+
+    def frame(t, known=False):
+        stamps = dict.fromkeys(("ft", "gauges", "encoder"), t)
+        return Frame(
+            t,
+            stamps,
+            tension=np.full(8, 0.3),
+            capstan_travel=np.zeros(4),
+            wrench=np.asarray(rest.sensed_wrench, float),
+            wrench_saturated=np.zeros(6, bool),
+            known_state=known,
+        )
+
+    for k in range(5):  # the tare window, 4 ms
+        est.update(frame(k * 1e-3, known=True))
+    assert est.tared
+    est.time_budget = 0.03  # s of CPU: a compile takes longer, the update itself far less
+    inner = est._update
+    spent = []
+
+    def compiling(fr):
+        c0 = compiler_thread_time()
+        _new_kernel()(np.linspace(0.0, 1.0, 4))
+        spent.append(compiler_thread_time() - c0)
+        return inner(fr)
+
+    est._update = compiling
+    e = est.update(frame(0.01))
+    assert spent[0] > est.time_budget  # the compile alone was over the budget
+    assert e.valid and e.status == EstimateStatus.NO_CONTACT, e.reason
+    est._update = lambda fr: (_spin(spent[0]), inner(fr))[1]
+    e = est.update(frame(0.011))
+    assert e.status == EstimateStatus.SOLVE_FAILED and "over the time budget" in e.reason
