@@ -1,8 +1,8 @@
 """The contact estimator's estimates do not depend on its kernels' compile history.
 
-A process with a fresh numba cache compiles the estimator's kernels, some of them in the first
-update that needs them (the shape's frames in the first update after the tare, the scores and
-the friction cone's posterior in the first contact); a process with a warm cache loads them.
+A process with a fresh numba cache compiles the estimator's kernels, possibly in the first
+update that needs them (measured: the shape's frames in the first update after the tare, the
+scores and the friction cone's posterior in the first contact); a warm cache loads them.
 An update's CPU time budget once counted the compile: with a fresh cache those two updates
 were flagged SOLVE_FAILED, loaded from the cache they were not (the seed-5 quick probe's
 all-called p95 was 2.92 mm fresh, 3.31 mm warm). The budget now leaves out the compiler's
