@@ -26,6 +26,9 @@ _RIMS = np.array([False, True])
 #: bound is on the cuts, not on a total that a run of closures uses up.
 ROD_MAX_CUTS = 12
 ROD_MAX_ATTEMPTS = 96
+#: Outer iterations of one attempt along the load path (a converged step takes <= ~55 on
+#: the ``single`` scan at 12-30 N; one that stalls would run to ``max_iter``).
+ROD_STEP_MAX_ITER = 60
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -39,8 +42,11 @@ def _solve_path(
     (its shape, and a fresh shooting Jacobian) with half the step, at most ``ROD_MAX_CUTS``
     times in a row (``ROD_MAX_ATTEMPTS`` attempts in all).
     ``keep`` = (R, p, lam (1,)): without the rims, the last converged level whose rim gaps are
-    all >= 0 (the rims' equilibrium too, up to that load) is copied there. Returns (status,
-    Newton steps, residual, load fraction)."""
+    all >= 0 (the rims' equilibrium too, up to that load) is copied there, and the load path
+    stops at the first converged level with a gap < 0 (NO_EQUILIBRIUM_ON_LOAD_PATH: the rims
+    take over from ``keep``). An attempt along the load path stops after
+    ``ROD_STEP_MAX_ITER`` outer iterations (the direct attempt after max_iter). Returns
+    (status, Newton steps, residual, load fraction)."""
     ext_ring, ext_local, ext_force, ext_xi = ext
     R_ring = shape[0]
     p_ring = shape[1]
@@ -60,6 +66,9 @@ def _solve_path(
     step = min(CONTINUATION_FIRST_STEP, 1.0 - lam0)
     lam_try = 0.0
     cuts = 0
+    # a load step's attempt stops after ROD_STEP_MAX_ITER outer iterations: one that has not
+    # converged by then is cut back (a smaller step) rather than run to max_iter
+    step_opts = (opts[0], min(opts[1], ROD_STEP_MAX_ITER), opts[2], opts[3])
     for _ in range(ROD_MAX_ATTEMPTS):
         lam_try = min(1.0, lam + step)
         scale_loads(lam_try, tensions, ext_force, t_s, f_s)
@@ -71,7 +80,7 @@ def _solve_path(
             (ext_ring, ext_local, f_s, ext_xi),
             rod,
             routing,
-            opts,
+            step_opts,
             shape,
             cable,
             jac,
@@ -85,6 +94,11 @@ def _solve_path(
                 return status, total, res, 1.0
             R_ok = R_ring.copy()
             p_ok = p_ring.copy()
+            if not rims and not np.all(rim[:, 1] >= 0.0):
+                # a notch through its neighbour: the rims carry load from here on, and the
+                # rims-free path beyond this level is not needed (phase 3 of solve_element
+                # resumes from the level in ``keep``)
+                return NO_EQUILIBRIUM_ON_LOAD_PATH, total, res, lam_try
             if not rims and np.all(rim[:, 1] >= 0.0):
                 copy_into(keep[0], R_ring)
                 copy_into(keep[1], p_ring)
@@ -104,11 +118,13 @@ def _solve_path(
 def solve_element(tensions, friction, ext, rod, routing, opts, continuation, shape, cable, jac):
     """One load case from the start shape in ``shape``, in up to three phases:
 
-    1. the rims ignored (:func:`_solve_path`: direct, then load continuation); if that ends
-       with every rim gap >= 0 (converged or not; a NaN gap is not open) it is the answer:
-       the rims carry nothing;
-    2. if it converged with a notch through its neighbour: the rims on, from that shape;
-    3. if that fails too, or phase 1 failed otherwise: the rims on, from the last load level
+    1. the rims ignored (:func:`_solve_path`: direct, then load continuation up to the
+       first converged level with a notch through its neighbour); if that ends with every rim
+       gap >= 0 (converged or not; a NaN gap is not open) it is the answer: the rims carry
+       nothing;
+    2. if it converged at the full load with a notch through its neighbour: the rims on,
+       from that shape;
+    3. if that fails too, or phase 1 failed or stopped at a closure: the rims on, from the last load level
        of phase 1 whose notches were all open (the rims' equilibrium too, up to that load;
        the start shape at lambda = 0 if there is none), direct and then load continuation
        from that level.

@@ -323,7 +323,8 @@ def solve_rod(
         Stop when the normalised tip wrench and the shape change of one Newton step are both
         below ``tol`` (see the module docstring).
     max_iter : int
-        Newton steps per attempt (one direct attempt, then load continuation, see
+        Outer iterations of the direct attempt; an attempt along the load path stops after
+        ``min(max_iter, ROD_STEP_MAX_ITER)`` (60) and is cut back (see
         :func:`ccrobot.baselines._rod_batch._solve_path`).
     anderson : int
         Anderson depth of the outer fixed point on the held cable loads (0: plain
