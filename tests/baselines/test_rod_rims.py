@@ -81,39 +81,6 @@ def test_closing_case_agrees_with_the_core_on_closures(dual_closing):
     assert np.linalg.norm(rod.tip_position - core.tip_position) < 0.3e-3
 
 
-def test_many_closures_agree_with_the_core(single):
-    # 20 N on C1 (beyond the presets' range, a geometry check): both models close every
-    # in-plane notch of the segment and no other, each at about the closure angle
-    T = {"C1": 20.0}
-    core = ccrobot.solve(single, T)
-    rod = solve_rod(single, T)
-    assert rod.converged and core.converged
-    assert list(np.nonzero(rod.closed_notches)[0]) == [0, 2, 4, 6, 8, 10]
-    assert np.array_equal(rod.closed_notches, core.closed_notches)
-    assert rod.min_ring_gap >= -GAP_TOL
-    # closure angles [deg]: rod and core within 0.3 deg (different root and shear models)
-    th_rod = np.degrees(rod.state[rod.closed_notches, 2])
-    th_core = np.degrees(core.state[core.closed_notches, 2])
-    assert np.allclose(th_rod, th_core, atol=0.3), (th_rod, th_core)
-    # the rim forces fall from base to tip as the cut moment does, in both models
-    assert np.all(np.diff(rod.rim_force[rod.closed_notches]) < 0)
-    assert np.all(np.diff(core.rim_force[core.closed_notches]) < 0)
-
-
-@pytest.mark.parametrize("c1", [16.0, 19.0, 22.0, 24.0])
-def test_closing_one_after_another_converges(single, c1):
-    # notches closing one after another along the load path: the rod converges with the
-    # core's closed set (these cases ended with no equilibrium on the load path, status 6,
-    # when the rims-on continuation restarted from straight, or when a failed rims-free pass
-    # with NaN gaps was taken for one whose notches all stay open)
-    rod = solve_rod(single, {"C1": c1})
-    core = ccrobot.solve(single, {"C1": c1})
-    assert rod.converged and core.converged, rod.status_names
-    assert np.array_equal(rod.closed_notches, core.closed_notches)
-    assert np.count_nonzero(rod.closed_notches) >= 4
-    assert rod.min_ring_gap >= -GAP_TOL  # [m]
-
-
 def test_rim_force_is_internal(dual_closing):
     # the rims push the two rings of a notch apart, an internal pair: the sensed wrench is
     # still the drive tensions along their entries (F_s - sum T_a d_a = F_c = 0) and their

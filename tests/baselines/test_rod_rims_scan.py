@@ -1,6 +1,9 @@
 """The rod's rims-on load continuation over a dense load scan: every case converges with the
 core model's closed-notch set (a failed or non-finite load step is cut back and retried from
-the last converged level, see :func:`ccrobot.baselines._rod_batch._solve_path`)."""
+the last converged level, see :func:`ccrobot.baselines._rod_batch._solve_path`), the scan's
+cases where notches close one after another (taken from the same batch: a case of a batch is
+the same solve as on its own, bit for bit, tests/baselines/test_rod_rims.py), and the level
+of the load path from which the rims take over."""
 
 from __future__ import annotations
 
@@ -12,11 +15,13 @@ from ccrobot.baselines.rod import solve_rod
 
 # solver tolerance of the rims' gap [m] (as in test_rod_rims.py)
 GAP_TOL = 1e-12
+# C1 12-30 N every 0.5 N on `single` (notches closing one after another along the load path;
+# 19 N ended at status 6 when the continuation had 24 attempts in all)
+SCAN_C1 = np.arange(12.0, 30.0 + 1e-9, 0.5)
 
 
-def _check_against_core(robot, T):
-    rod = solve_rod(robot, T)
-    core = ccrobot.solve(robot, T)
+def _check_against_core(robot, T, solved=None):
+    rod, core = solved if solved is not None else (solve_rod(robot, T), ccrobot.solve(robot, T))
     assert np.all(core.converged), T[~core.converged]
     bad = ~rod.converged
     assert not np.any(bad), (T[bad], np.asarray(rod.status)[bad], rod.load_fraction[bad])
@@ -34,18 +39,97 @@ def _check_against_core(robot, T):
     return rod
 
 
-@pytest.mark.slow  # ~100 s CPU (2-core shared machine): 37 rod cases, most through load continuation
-def test_single_scan_every_half_newton_converges(single):
-    # C1 12-30 N every 0.5 N (notches closing one after another along the load path; 19 N
-    # ended at status 6 when the continuation had 24 attempts in all): one batch
-    c1 = np.arange(12.0, 30.0 + 1e-9, 0.5)
-    T = np.zeros((c1.size, 8))
-    T[:, 0] = c1
-    rod = _check_against_core(single, T)
+def _scan_tensions():
+    T = np.zeros((SCAN_C1.size, 8))
+    T[:, 0] = SCAN_C1
+    return T
+
+
+@pytest.fixture(scope="module")
+def single_scan(single):
+    """(rod, core) on the scan, one batch each, solved once for the tests of this file."""
+    T = _scan_tensions()
+    return solve_rod(single, T), ccrobot.solve(single, T)
+
+
+def _case(c1):
+    """Index of C1 = ``c1`` [N] in the scan."""
+    (k,) = np.flatnonzero(SCAN_C1 == c1)
+    return int(k)
+
+
+@pytest.mark.slow  # ~60 s CPU (2-core shared machine): 37 rod cases, most through load continuation
+def test_single_scan_every_half_newton_converges(single, single_scan):
+    # one batch (the module's)
+    rod = _check_against_core(single, _scan_tensions(), solved=single_scan)
     # the closures grow with the load (at least 4 closed from 16 N on)
     n_closed = np.count_nonzero(rod.closed_notches, axis=-1)
     assert np.all(np.diff(n_closed) >= 0), n_closed
-    assert np.all(n_closed[c1 >= 16.0] >= 4), n_closed
+    assert np.all(n_closed[SCAN_C1 >= 16.0] >= 4), n_closed
+
+
+def test_many_closures_agree_with_the_core(single_scan):
+    # 20 N on C1 (beyond the presets' range, a geometry check): both models close every
+    # in-plane notch of the segment and no other, each at about the closure angle
+    k = _case(20.0)
+    rod, core = single_scan
+    assert rod.converged[k] and core.converged[k]
+    assert list(np.nonzero(rod.closed_notches[k])[0]) == [0, 2, 4, 6, 8, 10]
+    assert np.array_equal(rod.closed_notches[k], core.closed_notches[k])
+    assert rod.min_ring_gap[k] >= -GAP_TOL
+    # closure angles [deg]: rod and core within 0.3 deg (different root and shear models)
+    th_rod = np.degrees(rod.state[k][rod.closed_notches[k], 2])
+    th_core = np.degrees(core.state[k][core.closed_notches[k], 2])
+    assert np.allclose(th_rod, th_core, atol=0.3), (th_rod, th_core)
+    # the rim forces fall from base to tip as the cut moment does, in both models
+    assert np.all(np.diff(rod.rim_force[k][rod.closed_notches[k]]) < 0)
+    assert np.all(np.diff(core.rim_force[k][core.closed_notches[k]]) < 0)
+
+
+@pytest.mark.parametrize("c1", [16.0, 19.0, 22.0, 24.0])
+def test_closing_one_after_another_converges(single_scan, c1):
+    # notches closing one after another along the load path: the rod converges with the
+    # core's closed set (these cases ended with no equilibrium on the load path, status 6,
+    # when the rims-on continuation restarted from straight, or when a failed rims-free pass
+    # with NaN gaps was taken for one whose notches all stay open)
+    k = _case(c1)
+    rod, core = single_scan
+    assert rod.converged[k] and core.converged[k], rod.status_names[k]
+    assert np.array_equal(rod.closed_notches[k], core.closed_notches[k])
+    assert np.count_nonzero(rod.closed_notches[k]) >= 4
+    assert rod.min_ring_gap[k] >= -GAP_TOL  # [m]
+
+
+@pytest.fixture(scope="module")
+def closing_16(single):
+    """`single` at C1 = 16 N on its own: four notches close along the load path."""
+    return solve_rod(single, {"C1": 16.0})
+
+
+def test_the_rims_take_over_at_the_last_open_level(single, closing_16):
+    # the rims-free load path stops at its first converged level with a notch through its
+    # neighbour; the rims take over from the level before it, the last one with every notch
+    # open (the rims' equilibrium too, up to that load), not from straight: there the
+    # rims-free equilibrium has every notch open, and the rims-on path from there converges
+    lam = float(closing_16.info["rims_from"])
+    assert closing_16.converged and np.count_nonzero(closing_16.closed_notches) >= 4
+    assert 0.0 < lam < 1.0, lam
+    below = solve_rod(single, {"C1": lam * 16.0})
+    assert below.converged and not below.closed_notches.any()
+    assert below.min_ring_gap >= 0.0  # [m]
+    assert np.isnan(below.info["rims_from"])  # the rims never came on
+
+
+def test_a_non_finite_rims_free_pass_is_not_an_open_result(single, closing_16):
+    # warm-started at 16 N's equilibrium, one step to 17 N without load continuation: the
+    # rims-free pass goes non-finite (traced), and its NaN gaps are not notches known to be
+    # open: the rims take over from the start shape and converge (taken as open, the case
+    # ended non_finite)
+    rod = solve_rod(single, {"C1": 17.0}, x0=closing_16, continuation=False)
+    assert rod.converged, rod.status_names
+    assert rod.info["rims_from"] == 0.0  # the rims on from the start shape
+    assert np.count_nonzero(rod.closed_notches) >= 5
+    assert rod.min_ring_gap >= -GAP_TOL  # [m]
 
 
 def test_dual_combinations_converge(dual):

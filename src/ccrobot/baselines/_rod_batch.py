@@ -129,8 +129,10 @@ def solve_element(tensions, friction, ext, rod, routing, opts, continuation, sha
        the start shape at lambda = 0 if there is none), direct and then load continuation
        from that level.
 
-    Returns (status, Newton steps, residual, load fraction) of the last phase (Newton steps
-    summed): the status is NO_EQUILIBRIUM_ON_LOAD_PATH, with the last converged lambda (< 1),
+    Returns (status, Newton steps, residual, load fraction, rims from) of the last phase
+    (Newton steps summed; rims from: the load fraction whose shape the rims-on solve started
+    from, 1.0 for phase 2, the level of ``keep`` for phase 3, NaN when the rims never came
+    on): the status is NO_EQUILIBRIUM_ON_LOAD_PATH, with the last converged lambda (< 1),
     when continuation does not reach the full load. ``jac`` = (jac_state (3,), J (6, 6)): the
     shooting Jacobian, reused from the caller when jac_state[0] > 0 and handed back across
     the phases (see :func:`ccrobot.baselines._rod_kernel.iterate`).
@@ -179,7 +181,7 @@ def solve_element(tensions, friction, ext, rod, routing, opts, continuation, sha
         # every gap >= 0 (a NaN gap, from a failed pass, is not known to be open)
         open_notches = bool(np.all(rim[:, 1] >= 0.0))
         if open_notches:
-            return status, total, res, lam
+            return status, total, res, lam, np.nan
         rims = _RIMS[1]
         if status == CONVERGED:
             status, steps, res = iterate(
@@ -187,21 +189,22 @@ def solve_element(tensions, friction, ext, rod, routing, opts, continuation, sha
             )
             total += steps
             if status == CONVERGED:
-                return status, total, res, 1.0
+                return status, total, res, 1.0, 1.0
         copy_into(R_ring, keep[0])
         copy_into(p_ring, keep[1])
-    return status, total, res, lam
+    return status, total, res, lam, keep[2][0]
 
 
 @njit(cache=True, error_model="numpy")
 def solve_batch(
-    loads, rod, routing, opts, continuation, shapes, cables, jacs, codes, resid, fraction
+    loads, rod, routing, opts, continuation, shapes, cables, jacs, codes, resid, fraction, rims_from
 ):
     """Every case of a batch in this thread; per-case arrays have a leading axis B.
     ``loads`` = (tensions, unloading, memory (B,) bool, T_prev (B, nc, J) previous span
     tensions, ext_ring, ext_local, ext_force, ext_xi).
     ``jacs`` = (J (B, 6, 6), usable (B,) int): shooting Jacobians in and out; ``codes``
-    (B, 4): status, Newton steps, forward-difference Jacobians, shooting passes."""
+    (B, 4): status, Newton steps, forward-difference Jacobians, shooting passes;
+    ``rims_from`` (B,): the load fraction the rims-on phase started from (NaN: none ran)."""
     J_b, J_ok = jacs
     jac_state = np.zeros(3, dtype=np.int64)
     tensions, unloading, memory, T_prev, ext_ring, ext_local, ext_force, ext_xi = loads
@@ -215,7 +218,7 @@ def solve_batch(
         jac_state[0] = J_ok[b]
         jac_state[1] = 0
         jac_state[2] = 0
-        st, it, res, lam = solve_element(
+        st, it, res, lam, lam_rims = solve_element(
             tensions[b],
             (unloading[b], memory[b], T_prev[b], S_span, dphi, T_out),
             (ext_ring[b], ext_local[b], ext_force[b], ext_xi[b]),
@@ -234,3 +237,4 @@ def solve_batch(
         J_ok[b] = jac_state[0]
         resid[b] = res
         fraction[b] = lam
+        rims_from[b] = lam_rims

@@ -344,7 +344,10 @@ def solve_rod(
         :class:`~ccrobot.statics.Status` (0 converged, 1 max_iterations, 2 non_finite,
         3 diverged, 6 no_equilibrium_on_load_path with ``load_fraction`` < 1, 7
         shooting_failed); ``info["base_unknowns"]`` is
-        (..., 6) internal force [N] and moment [N m] at the base of beam 1. Every field is
+        (..., 6) internal force [N] and moment [N m] at the base of beam 1;
+        ``info["rims_from"]`` the load fraction whose shape the solve with the rims on started
+        from (1.0: the rims-free equilibrium at the full load; < 1: the last level of the
+        rims-free load path with every notch open; NaN: the rims never came on). Every field is
         filled (none NaN except cable points / tensions past each cable's last node).
 
     Examples
@@ -416,6 +419,7 @@ def solve_rod(
     J_b, J_ok = _start_jacobians(x0, batch_shape, B)
     resid = np.zeros(B)
     fraction = np.ones(B)
+    rims_from = np.empty(B)
     ring_ptr, rn_a, rn_j = ring_node_lists(model.node_ring, model.n_nodes, n)
     solve_batch(
         (tb, unl, memory, T_prev, er, el, ef, ex),
@@ -429,6 +433,7 @@ def solve_rod(
         codes,
         resid,
         fraction,
+        rims_from,
     )
     info = {
         "robot": robot.name,
@@ -440,6 +445,7 @@ def solve_rod(
         "memory": previous is not None,
         "jacobians": codes[:, 2].reshape(batch_shape),
         "shooting_passes": codes[:, 3].reshape(batch_shape),
+        "rims_from": rims_from.reshape(batch_shape),
         "shooting_jacobian": np.where(J_ok[:, None, None] > 0, J_b, np.nan).reshape(
             *batch_shape, 6, 6
         ),
