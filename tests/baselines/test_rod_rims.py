@@ -118,13 +118,14 @@ def test_gap_is_the_cores_formula_on_the_rods_state():
     assert res.min_ring_gap < 3e-4  # a bent case, not the straight gap
 
 
-def test_batch_equals_single_with_rims(dual):
+def test_batch_equals_single_with_rims(dual, dual_closing):
     T = np.zeros((2, 8))
     T[0, 0], T[0, 1] = DUAL_CLOSING["C1"], DUAL_CLOSING["C2"]
     T[1, 0], T[1, 2], T[1, 1] = 4.0, 4.0, 2.0
     batch = solve_rod(dual, T)
     for k in range(2):
-        one = solve_rod(dual, T[k])
+        # case 0 on its own is the module's closing case (the same tensions)
+        one = dual_closing[1] if k == 0 else solve_rod(dual, T[k])
         for name in ("ring_gap", "rim_force", "tip_pose"):
             assert np.array_equal(getattr(batch, name)[k], getattr(one, name)), (k, name)
     assert batch.closed_notches[0].any() and not batch.closed_notches[1].any()
