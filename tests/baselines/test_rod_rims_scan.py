@@ -58,7 +58,7 @@ def _case(c1):
     return int(k)
 
 
-@pytest.mark.slow  # ~60 s CPU (2-core shared machine): 37 rod cases, most through load continuation
+@pytest.mark.slow  # ~90 s CPU (shared 2-core machine, load ~10): 37 rod cases, most through continuation
 def test_single_scan_every_half_newton_converges(single, single_scan):
     # one batch (the module's)
     rod = _check_against_core(single, _scan_tensions(), solved=single_scan)
