@@ -21,6 +21,7 @@ import numpy as np
 from ccrobot.beams.tbcm import VARIANTS
 from ccrobot.robot.description import N_CABLES, Robot
 from ccrobot.statics import _entry, _layout, _packing, _views
+from ccrobot.statics._candidates import pack_candidates
 from ccrobot.statics.jacobian import Jacobian, jacobian
 from ccrobot.statics.loads import (
     NO_EXTERNAL_SLOTS,
@@ -295,23 +296,18 @@ class Solver:
                              f"must be {(nc, J - 1)}")
         B = sb.size
         _layout.check_batch_memory(B, n, J, nc, self.full_output, self.memory_budget)
-        ne = _layout.N_EXTERNAL
-        ring = np.full((B, ne), -1.0)
-        local = np.zeros((B, ne, 3))
-        fext = np.zeros((B, ne, 3))
-        xi = np.zeros((B, ne))
         r, th, model = contact_radius(self.robot, radius), float(theta), self.model
-        sites = [site_parts(model, sv, th, r) for sv in sb.tolist()]
-        ring[:, 0] = [c[0] for c in sites]
-        local[:, 0] = [c[1:4] for c in sites]
-        xi[:, 0] = [c[4] for c in sites]
-        fext[:, 0] = f
         if previous is None:
             friction, T_prev = _layout.FRICTION_LOADING, self._no_memory
         else:
             friction, T_prev = _layout.FRICTION_MEMORY, previous
         x = self.model.straight_state if x0 is None else x0
-        fin = _layout.pack_inputs(B, n, J, t, friction, (ring, local, fext, xi), T_prev, x)
+        fin, bad = pack_candidates(
+            t, friction, f, np.ascontiguousarray(sb), th, r, np.ascontiguousarray(T_prev, float),
+            np.ascontiguousarray(x, float), model.ring_start, model.ring_length,
+            model.ring_frame_twist, model.beam, float(model.length))  # fmt: skip
+        if bad >= 0:  # (the message of the scalar lookup)
+            site_parts(model, float(sb[bad]), th, r)
         fout = np.empty(B * self._out_size)
         iout = np.empty((B, 2), dtype=np.int64)
         _entry.solve_range(0, B, fin, self._fmodel, self._imodel, self._opts, fout, iout)
