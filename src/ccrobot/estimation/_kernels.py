@@ -171,3 +171,27 @@ def frames_along(ring_start, ring_length, n_beams, length, s, tips, bases, point
             rot[b, i, 0] = x[i]
             rot[b, i, 1] = y[i]
             rot[b, i, 2] = z[i]
+
+
+@njit(cache=True, error_model="numpy")
+def spread_covariance(w, ok, force, force_cov, i, out):
+    """``out`` (3, 3) = the symmetric part of force_cov[i] + sum_b w[b] dF_b dF_b' with
+    dF_b = force[b] - force[i] where ``ok[b]`` (else 0): candidate i's force covariance
+    plus the spread of the candidates' forces about it, weighted ``w`` (B,)
+    (:func:`ccrobot.estimation.tracking._force_over_candidates`; the products and the sum
+    over b in numpy's einsum order, so the same numbers bit for bit)."""
+    d = np.zeros((w.shape[0], 3))
+    for b in range(w.shape[0]):
+        if ok[b]:
+            for k in range(3):
+                d[b, k] = force[b, k] - force[i, k]
+    C = np.empty((3, 3))
+    for r in range(3):
+        for c in range(3):
+            acc = 0.0
+            for b in range(w.shape[0]):
+                acc += w[b] * d[b, r] * d[b, c]
+            C[r, c] = force_cov[i, r, c] + acc
+    for r in range(3):
+        for c in range(3):
+            out[r, c] = 0.5 * (C[r, c] + C[c, r])

@@ -10,25 +10,30 @@ one batch. Batch solves are serial and case by case, and the scores are per cand
 candidate taken from the cache is, bit for bit, the one a solve of the whole window would
 give (``tests/estimation/test_fast_paths.py``). Candidates are matched by their arc length
 exactly (a moved window's (c + h) - h may differ from c by an ulp: then it is solved).
+
+The cache is a set of slots allocated once (an update solves at most its budget of
+candidates): a batch's backbone frames and scores are computed by the compiled kernels
+straight into its slots (:func:`~ccrobot.estimation._kernels.frames_along`,
+:func:`~ccrobot.estimation._kernels.gls_scores`), and a window is a list of slots, read as
+:class:`Window` (each field gathered from the slots when first read).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ccrobot.estimation.locate import Scores
+from ccrobot.estimation._kernels import frames_along, gls_scores
 
-__all__ = ["CandidateCache", "Gathered", "Shapes"]
+__all__ = ["CandidateCache", "Shapes", "Window"]
 
 _SCORE_FIELDS = ("cost", "chi2", "force", "force_cov", "point", "rotation", "converged", "gain")
-_SHAPE_FIELDS = ("state", "span_tensions", "tip_pose")
 
 
 class Shapes:
     """The solved ``state`` (B, N, 3), ``span_tensions`` (B, 8, J - 1) and ``tip_pose``
     (B, 4, 4) of B candidates (what the tracking keeps of a batch result)."""
 
-    __slots__ = _SHAPE_FIELDS
+    __slots__ = ("state", "span_tensions", "tip_pose")
 
     def __init__(self, state, span_tensions, tip_pose) -> None:
         self.state, self.span_tensions, self.tip_pose = state, span_tensions, tip_pose
@@ -36,60 +41,94 @@ class Shapes:
 
 class CandidateCache:
     """Shapes and scores of the candidates solved so far in one update, by arc length
-    (exactly).
+    (exactly), in slots.
 
-    ``missing(s)`` lists the positions of the window ``s`` (B,) [m] not held; ``add(s,
-    result, scores)`` keeps a batch (its :class:`~ccrobot.statics.StaticsResult` and
-    :class:`~ccrobot.estimation.locate.Scores`); ``window(s)`` gives a window whose every
-    candidate is held: its shapes and scores (two :class:`Gathered`, read as
-    :class:`Shapes` and ``Scores``). ``clear()`` at the start of an update.
+    ``clear(capacity)`` at the start of an update (at most ``capacity`` candidates will be
+    scored in it); ``score(s, result, ...)`` scores a batch ``result``
+    (:class:`~ccrobot.statics.StaticsResult` of B = ``s.size`` candidates) into new slots and
+    returns them; ``register(s, slots)`` lets later windows take them; ``missing(s)`` lists
+    the positions of a window ``s`` (B,) [m] not held, ``slots(s)`` the slots of one whose
+    every candidate is held; ``window(slots)`` reads slots as a :class:`Window`.
     """
 
     def __init__(self) -> None:
-        self._at: dict[float, tuple[int, int]] = {}  # s -> (batch, index)
-        self._batches: list[dict] = []
+        self._capacity = -1
+        self.clear(0)
 
-    def clear(self) -> None:  # (new containers: a window given out keeps its batches)
-        self._at = {}
-        self._batches = []
+    def clear(self, capacity: int) -> None:
+        if capacity > self._capacity:
+            B = self._capacity = max(int(capacity), 1)
+            self.cost, self.chi2 = np.empty(B), np.empty(B)
+            self.force, self.force_cov = np.empty((B, 3)), np.empty((B, 3, 3))
+            self.point, self.rotation = np.empty((B, 3)), np.empty((B, 3, 3))
+            self.converged = np.zeros(B, dtype=bool)
+            self.gain = np.empty((B, 3, 6))
+        self.n = 0
+        self._at: dict[float, int] = {}  # s -> slot
+        self._refs: list[tuple] = []  # slot -> (batch result, index in it)
 
     def missing(self, s: np.ndarray) -> list[int]:
-        return [j for j, x in enumerate(s.tolist()) if x not in self._at]
+        at = self._at
+        return [j for j, x in enumerate(s.tolist()) if x not in at]
 
-    def add(self, s: np.ndarray, result, scores: Scores) -> None:
+    def slots(self, s: np.ndarray) -> list[int]:
+        at = self._at
+        return [at[x] for x in s.tolist()]
+
+    def register(self, s: np.ndarray, slots: list[int]) -> None:
+        for x, k in zip(s.tolist(), slots, strict=True):
+            self._at.setdefault(x, k)
+
+    def score(self, s, result, model, wc, cov, fhat, f2, pos_std, tan_std, cone, length,
+              length_std, free_range, prior) -> list[int]:  # fmt: skip
+        """Score the B candidates ``s`` of the batch ``result`` into B new slots (the
+        arguments of :func:`~ccrobot.estimation.locate.weighted_scores_of_frames`, each
+        per-candidate one a float array (B,)); the slots, in the order of ``s``."""
         B = s.size
-        batch = {f: getattr(scores, f) for f in _SCORE_FIELDS}
-        for f in _SHAPE_FIELDS:
-            a = np.asarray(getattr(result, f))
-            batch[f] = a.reshape(B, *a.shape[-2:])
-        k = len(self._batches)
-        self._batches.append(batch)
-        for j, x in enumerate(s.tolist()):
-            self._at.setdefault(x, (k, j))
+        k0, k1 = self.n, self.n + B
+        if k1 > self._capacity:
+            raise ValueError(f"CandidateCache: {k1} candidates: more than its {self._capacity}")
+        n = model.n_beams
+        tips = np.asarray(result.T_base_beam_tip).reshape(B, n, 4, 4)
+        bases = np.asarray(result.T_base_beam_base).reshape(B, n, 4, 4)
+        point, rot = self.point[k0:k1], self.rotation[k0:k1]
+        frames_along(
+            model.ring_start, model.ring_length, n, float(model.length), s, tips, bases, point, rot
+        )
+        lc = np.ascontiguousarray(np.asarray(result.cable_length_change).reshape(B, -1))
+        cost, chi2 = self.cost[k0:k1], self.chi2[k0:k1]
+        gls_scores(point, rot, wc, cov, pos_std, fhat, f2, tan_std, cone, lc, length,
+                   length_std, free_range, prior, cost, chi2, self.force[k0:k1],
+                   self.force_cov[k0:k1], self.gain[k0:k1])  # fmt: skip
+        ok = np.asarray(result.converged).reshape(B)
+        self.converged[k0:k1] = ok
+        if not ok.all():  # (the scores of an unconverged candidate: inf)
+            cost[~ok] = np.inf
+            chi2[~ok] = np.inf
+        self._refs += [(result, j) for j in range(B)]
+        self.n = k1
+        return list(range(k0, k1))
 
-    def window(self, s: np.ndarray) -> tuple[Gathered, Gathered]:
-        picks = [self._at[x] for x in s.tolist()]
-        shapes = Gathered(picks, self._batches, _SHAPE_FIELDS)
-        return shapes, Gathered(picks, self._batches, _SCORE_FIELDS)
+    def window(self, slots: list[int]) -> Window:
+        return Window(self, slots)
+
+    def ref(self, slot: int) -> tuple:
+        """(batch result, index in it) of a slot: its solved shape."""
+        return self._refs[slot]
 
 
-class Gathered:
-    """The fields of a window's candidates (as :class:`Shapes` or
-    :class:`~ccrobot.estimation.locate.Scores`: the same names, leading shape (B,)), each
-    gathered from the cache's batches when first read: a window that only moves or widens
-    reads its costs and nothing else (copies, never views of the cache's arrays)."""
+class Window:
+    """The scores of a window's candidates (the fields of
+    :class:`~ccrobot.estimation.locate.Scores`, leading shape (B,)), each gathered from the
+    cache's slots when first read (copies, never views of the slots): a window that only
+    moves or widens reads its costs and nothing else. ``slots``: the window's slots."""
 
-    def __init__(self, picks: list[tuple[int, int]], batches: list[dict], fields) -> None:
-        self._picks, self._batches, self._fields = picks, batches, fields
+    def __init__(self, cache: CandidateCache, slots: list[int]) -> None:
+        self._cache, self.slots = cache, slots
 
     def __getattr__(self, name: str):
-        if name.startswith("_") or name not in self._fields:
+        if name.startswith("_") or name not in _SCORE_FIELDS:
             raise AttributeError(name)
-        picks, batches = self._picks, self._batches
-        k0 = picks[0][0]
-        if all(k == k0 for k, _ in picks):  # one batch: fancy indexing
-            value = batches[k0][name][[j for _, j in picks]]
-        else:
-            value = np.stack([batches[k][name][j] for k, j in picks])
+        value = getattr(self._cache, name)[self.slots]
         self.__dict__[name] = value
         return value

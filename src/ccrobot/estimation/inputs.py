@@ -25,6 +25,9 @@ def frame_inputs(frame: Frame, max_age: float, wrench_range: np.ndarray):
     """(tension (8,) [N], travel (4,) [m] (NaN: no encoders), wrench (6,)) of ``frame``, or
     (EstimateStatus, detail) when a sample cannot be used: older than ``max_age`` [s] at
     the frame time, saturated or beyond ``wrench_range`` (6,), missing or not finite."""
+    fast = _fast_inputs(frame, max_age, wrench_range)
+    if fast is not None:
+        return fast
     t = frame.time
     for name, stream in (
         ("wrench", "ft"),
@@ -69,3 +72,37 @@ def frame_inputs(frame: Frame, max_age: float, wrench_range: np.ndarray):
         else np.asarray(frame.capstan_travel, float),
         np.asarray(frame.wrench, dtype=float),
     )
+
+
+_LO, _HI = TENSION_RANGE
+
+
+def _fast_inputs(frame: Frame, max_age: float, wrench_range: np.ndarray):
+    """:func:`frame_inputs`' result for a frame that passes every check, found with a few
+    array operations (a NaN fails the range tests too); None for any other frame, which the
+    checks then name one by one."""
+    w, tension, travel = frame.wrench, frame.tension, frame.capstan_travel
+    sat = frame.wrench_saturated
+    if w is None or tension is None or (sat is not None and np.asarray(sat).any()):
+        return None
+    w = np.asarray(w, dtype=float)
+    tension = np.asarray(tension, dtype=float)
+    if w.shape != (6,) or tension.shape != (8,):
+        return None
+    if not ((np.abs(w) <= wrench_range).all() and ((tension >= _LO) & (tension <= _HI)).all()):
+        return None
+    if travel is None:
+        travel = np.full(4, np.nan)
+    else:
+        travel = np.asarray(travel, dtype=float)
+        if not np.isfinite(travel).all():
+            return None
+    t = frame.time
+    stamps = frame.stamps
+    for stream in (
+        ("ft", "gauges", "encoder") if frame.capstan_travel is not None else ("ft", "gauges")
+    ):
+        stamp = stamps.get(stream, t)
+        if stamp is not None and math.isfinite(stamp) and t - stamp > max_age:
+            return None
+    return tension, travel, w

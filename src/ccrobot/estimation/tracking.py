@@ -12,6 +12,7 @@ import math
 import numpy as np
 
 from ccrobot.estimation.calling import points_of_shape
+from ccrobot.estimation._kernels import spread_covariance
 from ccrobot.estimation.candidates import CandidateCache, Shapes
 from ccrobot.estimation.geometry import backbone_frames
 from ccrobot.estimation.locate import (
@@ -41,10 +42,9 @@ def _force_over_candidates(sc: Scores, i: int, birge: float) -> tuple[np.ndarray
         return sc.force[i], sc.force_cov[i]
     w = np.where(ok, np.exp(-0.5 * (sc.cost - sc.cost[i]) / birge), 0.0)
     w = w / w.sum()
-    F = sc.force[i]
-    dF = np.where(ok[:, None], sc.force - F, 0.0)
-    C = sc.force_cov[i] + np.einsum("b,bi,bj->ij", w, dF, dF)
-    return F, 0.5 * (C + C.T)
+    C = np.empty((3, 3))  # (the dF and the weighted sum compiled: _kernels.spread_covariance)
+    spread_covariance(w, ok, sc.force, sc.force_cov, i, C)
+    return sc.force[i], C
 
 
 class WeightedTracking:
@@ -181,36 +181,45 @@ class WeightedTracking:
             prior = (np.eye(3) - np.outer(d, d)) / across**2
             free_range = 0.0  # no normal-contact prior, so no free candidate's Occam factor
         self._left = self.max_solves  # candidate solves this update may spend
+        cache = self._candidates
+        cache.clear(self.max_solves)
+        # the per-update parts of the scores (weighted_scores_of_frames' own, once)
+        f = float(np.linalg.norm(F_guess))
+        f2 = float(F_guess @ F_guess)
+        fhat = F_guess / math.sqrt(f2) if f2 > 0 else np.zeros(3)
+        force_prior = np.zeros((3, 3)) if prior is None else prior
 
         def score(s):
-            """The window ``s``: the candidates this update solved before taken from the
+            """The window ``s``: (its slots, their scores, a :class:`~ccrobot.estimation.
+            candidates.Window`), the candidates this update solved before taken from the
             cache (:mod:`ccrobot.estimation.candidates`), the rest solved in one batch;
             None when the budget cannot hold those."""
             new = cache.missing(s) if self.reuse_candidates else list(range(s.size))
             if len(new) == s.size:
                 got = score_now(s)
                 if got is not None and self.reuse_candidates:
-                    cache.add(s, *got)
-                return got
+                    cache.register(s, got)
+                return None if got is None else (got, cache.window(got))
             if new:
                 got = score_now(s[new])
                 if got is None:
                     return None
-                cache.add(s[new], *got)
-            shapes, sc = cache.window(s)
-            if not sc.converged.all():  # (an earlier unconverged one: the window's own solve)
-                return score_now(s)
-            return shapes, sc
+                cache.register(s[new], got)
+            win = cache.slots(s)
+            if not cache.converged[win].all():  # (an earlier unconverged one: its own solve)
+                got = score_now(s)
+                return None if got is None else (got, cache.window(got))
+            return win, cache.window(win)
 
         def ahead(s):
             """Solve the candidates ``s`` (windows _follow may need) in one batch."""
             new = cache.missing(s)
             if self.reuse_candidates and new and self._left >= len(new):
-                cache.add(s[new], *score_now(s[new]))
+                cache.register(s[new], score_now(s[new]))
 
         def frame_scores(s, point, rot, length_change, converged):
             pos_std = nz.position_model + nz.position_model_rel * s
-            tan_std, cone = self._tangential_prior(s, float(np.linalg.norm(F_guess)))
+            tan_std, cone = self._tangential_prior(s, f)
             return weighted_scores_of_frames(
                 point,
                 rot,
@@ -234,20 +243,20 @@ class WeightedTracking:
             return res, point, rot
 
         def score_now(s):
-            """None when the update's budget cannot hold these candidates."""
+            """The slots of the candidates ``s`` solved and scored in one batch; None when
+            the update's budget cannot hold them."""
             if self._left < s.size:
                 return None
-            res, point, rot = solve_now(s)
-            B = s.size
-            lc = np.asarray(res.cable_length_change).reshape(B, -1)
-            return res, frame_scores(s, point, rot, lc, np.asarray(res.converged).reshape(B))
+            res = self._solve(T, s, F_guess, 0.0)
+            pos_std = nz.position_model + nz.position_model_rel * s
+            tan_std, cone = self._tangential_prior(s, f)
+            return cache.score(s, res, self.model, wc, cov, fhat, f2, pos_std, tan_std, cone,
+                               length, length_std, float(free_range), force_prior)  # fmt: skip
 
         # degrees of freedom of the fit: 6 wrench components + the taut cables' lengths +
         # the tangent prior, less 3 force components and s
         dof = max(6 + int(np.sum(np.isfinite(length))) + 1 - 3 - 1, 1)
         est = None
-        cache = self._candidates
-        cache.clear()
         near = None
         if self._track is not None:
             near = self._track[0]
@@ -284,11 +293,13 @@ class WeightedTracking:
                 return self._searching(time, wc, cov, srch, done, sc)
             srch.reset()
         x, lo, hi, i, res, sc, sig = est
+        # the located candidate's shape: the grid's, or a window's (its batch, index)
+        res, j = (res, i) if isinstance(res, Shapes) else self._candidates.ref(res[i])
         F, Fcov = _force_over_candidates(sc, i, max(1.0, float(sc.chi2[i]) / dof))
         self._track = (x, sig)
         self._force = F
         self._gain = sc.gain[i]
-        self._keep(res, i)
+        self._keep(res, j)
         std = np.sqrt(np.maximum(np.diag(Fcov), 0.0))
         z = sc.rotation[i][:, 2]
         perp = F - z * (z @ F)
@@ -307,7 +318,7 @@ class WeightedTracking:
             theta=theta,
             contact=True,
             observable=bool(observable),
-            T_base_tip=self._tip(res, i),
+            T_base_tip=self._tip(res, j),
             status=int(EstimateStatus.OK),
             valid=True,
             residual_force=wc[:3],
@@ -403,8 +414,8 @@ class WeightedTracking:
             got = score(s)
             if got is None:
                 return self._lost("budget")
-            res, sc = got
-            if not np.all(sc.converged):
+            res, sc = got  # (the window's slots in the update's cache, their scores)
+            if not sc.converged.all():
                 return self._lost("solve")
             i = int(np.argmin(sc.cost))
             birge = max(1.0, float(sc.chi2[i]) / dof)

@@ -28,8 +28,8 @@ def pack_candidates(tensions, mode, force, s, theta, r, T_prev, x0, ring_start, 
     share ``tensions`` (8,) [N], the friction ``mode`` (a ``FRICTION_*`` number), the span
     tensions ``T_prev`` (8, J - 1) and the start ``x0`` (N, 3), each with one contact of
     ``force`` (3,) [N] at arc length ``s[b]`` [m], material angle ``theta`` [rad], ``r`` [m]
-    off the backbone; ``bad`` the first b whose s lies off the robot (-1: none; ``fin`` is
-    then not filled). ring_start, ring_length, twist (N + 1,), beam (N, columns) and
+    off the backbone; ``bad`` the first b whose s lies off the robot, or -2 for a tension
+    not finite or below 0 or a force not finite (-1: none; else ``fin`` is not filled). ring_start, ring_length, twist (N + 1,), beam (N, columns) and
     ``length`` as in :class:`~ccrobot.statics.model.ModelArrays`."""
     B = s.shape[0]
     nc = tensions.shape[0]
@@ -41,6 +41,12 @@ def pack_candidates(tensions, mode, force, s, theta, r, T_prev, x0, ring_start, 
     for size in sizes:
         total += size
     fin = np.zeros(B * total)
+    for a in range(nc):
+        if not (math.isfinite(tensions[a]) and tensions[a] >= 0.0):
+            return fin, -2
+    for i in range(3):
+        if not math.isfinite(force[i]):
+            return fin, -2
     for b in range(B):
         if not (0.0 <= s[b] <= length * (1 + 1e-12)):
             return fin, b

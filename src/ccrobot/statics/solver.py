@@ -284,9 +284,6 @@ class Solver:
         if t.shape != (N_CABLES,) or f.shape != (3,) or sb.ndim != 1 or sb.size < 1:
             raise ValueError(f"solve_candidates: tensions {t.shape}, force {f.shape}, s "
                              f"{sb.shape}: must be (8,), (3,) and (B,) with B >= 1")
-        if not (np.isfinite(t).all() and (t >= 0).all() and np.isfinite(f).all()):
-            raise ValueError("solve_candidates: tensions must be finite and >= 0 N, force "
-                             "finite")
         n, J, nc = self.n_beams, self._J, self._nc
         if x0 is not None and np.shape(x0) != (n, 3):
             raise ValueError(f"solve_candidates: x0 has shape {np.shape(x0)}: must be "
@@ -306,6 +303,9 @@ class Solver:
             t, friction, f, np.ascontiguousarray(sb), th, r, np.ascontiguousarray(T_prev, float),
             np.ascontiguousarray(x, float), model.ring_start, model.ring_length,
             model.ring_frame_twist, model.beam, float(model.length))  # fmt: skip
+        if bad == -2:
+            raise ValueError("solve_candidates: tensions must be finite and >= 0 N, force "
+                             "finite")
         if bad >= 0:  # (the message of the scalar lookup)
             site_parts(model, float(sb[bad]), th, r)
         fout = np.empty(B * self._out_size)
