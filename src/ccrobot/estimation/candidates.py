@@ -100,7 +100,7 @@ class CandidateCache:
         gls_scores(point, rot, wc, cov, pos_std, fhat, f2, tan_std, cone, lc, length,
                    length_std, free_range, prior, cost, chi2, self.force[k0:k1],
                    self.force_cov[k0:k1], self.gain[k0:k1])  # fmt: skip
-        ok = np.asarray(result.converged).reshape(B)
+        ok = np.asarray(result.status).reshape(B) == 0  # (converged: Status.CONVERGED)
         self.converged[k0:k1] = ok
         if not ok.all():  # (the scores of an unconverged candidate: inf)
             cost[~ok] = np.inf

@@ -70,7 +70,9 @@ class GridSearch:
             self.order = self._coarse
         else:
             first = np.argsort(np.abs(self.s - near), kind="stable")[: self.chunk]
-            rest = self._coarse[~np.isin(self._coarse, first)]
+            left = np.ones(self.s.size, dtype=bool)
+            left[first] = False
+            rest = self._coarse[left[self._coarse]]
             self.order = np.concatenate([first, rest])
 
     def focus(self, near: float) -> None:

@@ -255,7 +255,7 @@ class WeightedTracking:
 
         # degrees of freedom of the fit: 6 wrench components + the taut cables' lengths +
         # the tangent prior, less 3 force components and s
-        dof = max(6 + int(np.sum(np.isfinite(length))) + 1 - 3 - 1, 1)
+        dof = max(6 + int(np.count_nonzero(np.isfinite(length))) + 1 - 3 - 1, 1)
         est = None
         near = None
         if self._track is not None:

@@ -223,13 +223,13 @@ def check_batch_memory(B: int, n: int, J: int, nc: int, full: bool,
     allocated: a batch too large for the machine is refused, never swapped."""
     per_case = _case_bytes(n, J, nc, full)
     need = B * per_case
+    available = None
     if budget is None:
         available = available_memory_bytes()
         budget = MEMORY_FRACTION * available
-        what = f"{MEMORY_FRACTION:.0%} of the {available / 1e9:.1f} GB available"
-    else:
-        what = "Solver(memory_budget=...)"
     if need > budget:
+        what = ("Solver(memory_budget=...)" if available is None
+                else f"{MEMORY_FRACTION:.0%} of the {available / 1e9:.1f} GB available")
         light = _case_bytes(n, J, nc, False)
         hint = (f"; full_output=False needs {light / 1e3:.1f} kB per case"
                 if full else "")
