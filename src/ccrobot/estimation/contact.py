@@ -40,7 +40,7 @@ from ccrobot.estimation.paper import paper_estimate
 from ccrobot.estimation.result import ContactEstimate, EstimateStatus
 from ccrobot.estimation.retare import LateralRetare, MomentRetare
 from ccrobot.estimation.search import GridSearch
-from ccrobot.estimation.tracking import WeightedTracking
+from ccrobot.estimation.tracking import WeightedTracking, warm_update_kernels
 from ccrobot.frames import Frame, Recording
 from ccrobot.robot import Robot
 from ccrobot.statics import Contact, Solver, cable_entry_directions
@@ -250,6 +250,7 @@ class ContactEstimator(WeightedTracking, ForceOnly):
         self.W = cable_wrench_matrix(straight, cable_entry_directions(robot))
         # compile the candidates' kernel now, not inside the first timed update
         self.solver.solve_candidates(np.zeros(8), np.zeros(3), np.array([L]))
+        warm_update_kernels()
         self.reset()
 
     # ---------------------------------------------------------------- state

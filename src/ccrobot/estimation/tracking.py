@@ -23,7 +23,7 @@ from ccrobot.estimation.locate import (
 )
 from ccrobot.estimation.result import ContactEstimate, EstimateStatus
 
-__all__ = ["CHI2_95", "WeightedTracking"]
+__all__ = ["CHI2_95", "WeightedTracking", "warm_update_kernels"]
 
 CHI2_95 = 3.841  # Delta chi^2 of a 95 % interval on one parameter
 
@@ -45,6 +45,13 @@ def _force_over_candidates(sc: Scores, i: int, birge: float) -> tuple[np.ndarray
     C = np.empty((3, 3))  # (the dF and the weighted sum compiled: _kernels.spread_covariance)
     spread_covariance(w, ok, sc.force, sc.force_cov, i, C)
     return sc.force[i], C
+
+
+def warm_update_kernels() -> None:
+    """Compile (or load from numba's cache) the force-spread kernel with the argument types
+    of an update, so that the first located update does not compile it."""
+    spread_covariance(np.zeros(2), np.ones(2, dtype=bool), np.zeros((2, 3)), np.zeros((2, 3, 3)),
+                      0, np.empty((3, 3)))  # fmt: skip
 
 
 class WeightedTracking:
