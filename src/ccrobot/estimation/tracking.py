@@ -11,8 +11,8 @@ import math
 
 import numpy as np
 
-from ccrobot.estimation.calling import points_of_shape
 from ccrobot.estimation._kernels import spread_covariance
+from ccrobot.estimation.calling import points_of_shape
 from ccrobot.estimation.candidates import CandidateCache, Shapes
 from ccrobot.estimation.geometry import backbone_frames
 from ccrobot.estimation.locate import (

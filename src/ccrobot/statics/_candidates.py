@@ -22,8 +22,9 @@ from ccrobot.statics.model import B_ALPHA
 
 
 @njit(cache=True, error_model="numpy")
-def pack_candidates(tensions, mode, force, s, theta, r, T_prev, x0, ring_start, ring_length,
-                    twist, beam, length):
+def pack_candidates(
+    tensions, mode, force, s, theta, r, T_prev, x0, ring_start, ring_length, twist, beam, length
+):
     """(fin, bad): the block-layout input buffer (float64) of B = ``s.size`` load cases that
     share ``tensions`` (8,) [N], the friction ``mode`` (a ``FRICTION_*`` number), the span
     tensions ``T_prev`` (8, J - 1) and the start ``x0`` (N, 3), each with one contact of
