@@ -307,13 +307,13 @@ class WeightedTracking:
         self._force = F
         self._gain = sc.gain[i]
         self._keep(res, j)
-        std = np.sqrt(np.maximum(np.diag(Fcov), 0.0))
-        z = sc.rotation[i][:, 2]
+        std = np.sqrt(np.maximum(Fcov.diagonal(), 0.0))
+        rot = sc.rotation[i]
+        z = rot[:, 2]
         perp = F - z * (z @ F)
-        perp_std = math.sqrt(max(np.trace(Fcov) - z @ Fcov @ z, 0.0) / 2)
-        theta = (
-            self._theta(F, sc.rotation[i], x) if np.linalg.norm(perp) > 3 * perp_std else math.nan
-        )
+        perp_std = math.sqrt(max(Fcov.trace() - z @ Fcov @ z, 0.0) / 2)
+        # (|perp| as np.linalg.norm computes it: the root of its dot product)
+        theta = self._theta(F, rot, x) if math.sqrt(perp @ perp) > 3 * perp_std else math.nan
         observable = (hi - lo) <= self.observable_width
         return ContactEstimate(
             time,
