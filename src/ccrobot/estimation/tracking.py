@@ -197,10 +197,10 @@ class WeightedTracking:
         force_prior = np.zeros((3, 3)) if prior is None else prior
 
         def score(s):
-            """The window ``s``: (its slots, their scores, a :class:`~ccrobot.estimation.
-            candidates.Window`), the candidates this update solved before taken from the
-            cache (:mod:`ccrobot.estimation.candidates`), the rest solved in one batch;
-            None when the budget cannot hold those."""
+            """The window ``s``: (its slots in the update's cache, their scores as a
+            :class:`~ccrobot.estimation.candidates.Window`), the candidates this update
+            solved before taken from the cache (:mod:`ccrobot.estimation.candidates`), the
+            rest solved in one batch; None when the budget cannot hold those."""
             new = cache.missing(s) if self.reuse_candidates else list(range(s.size))
             if len(new) == s.size:
                 got = score_now(s)
