@@ -14,6 +14,7 @@ from ccrobot.cli._parse import add_force
 from ccrobot.extras import require
 from ccrobot.files import atomic_write, check_output_folder, check_outputs
 from ccrobot.progress import Progress
+from ccrobot.sensing.calibration import MODEL_KINDS
 from ccrobot.sensing.drift import DRIFT_MODES, apply_calibration
 from ccrobot.sensing.metrics import error_metrics
 
@@ -67,8 +68,8 @@ def add_calibrate_parser(subparsers: argparse._SubParsersAction) -> argparse.Arg
     fit.add_argument(
         "--candidates",
         nargs="+",
-        choices=("linear", "poly3", "linear_hyst", "mlp"),
-        help="model kinds to compare (default: all)",
+        choices=MODEL_KINDS,
+        help="model kinds to compare (default: linear poly3 linear_hyst mlp)",
     )
     fit.add_argument(
         "--drift", choices=DRIFT_MODES, default="track", help="drift mode of the report"

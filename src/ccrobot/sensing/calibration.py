@@ -43,7 +43,9 @@ from ccrobot.sensing.network import ACTIVATIONS, Network
 FORMAT_NAME = "ccrobot.sensing.tension_calibration"
 #: Version of the calibration file layout written and read by this module.
 FORMAT_VERSION = 1
-MODEL_KINDS = ("linear", "poly3", "linear_hyst", "mlp")
+MODEL_KINDS = ("linear", "poly3", "linear_hyst", "quad_hyst", "mlp")
+#: The candidates a fit compares by default (``quad_hyst`` on request: docs/sensing.md).
+DEFAULT_CANDIDATES = ("linear", "poly3", "linear_hyst", "mlp")
 
 
 #: Largest calibration file read, bytes (an 8-channel MLP calibration is ~100 kB).
@@ -219,9 +221,11 @@ def calibration_to_dict(cal: Calibration) -> dict[str, Any]:
             "play_widths_V": list(cal.features.play_widths),
             "creep_time_constants_s": list(cal.features.creep_time_constants),
             "prefilter_cutoff_Hz": cal.features.prefilter_cutoff,
+            "dahl_closures_V": list(cal.features.dahl_closures),
+            "dahl_deadband_V": cal.features.dahl_deadband,
             "names": cal.features.names(),
             "definition": "see ccrobot.sensing.features (per bracket: zeroed signals, play "
-            "operator outputs, signal minus moving average)",
+            "operator outputs, signal minus moving average, Dahl operators)",
         },
         "model": {
             "kind": cal.model_kind,
@@ -321,13 +325,16 @@ def calibration_from_dict(doc: dict[str, Any], *, source: str = "<dict>") -> Cal
     feat = _get(doc, "features", source)
     _no_unknown(
         feat,
-        ("play_widths_V", "creep_time_constants_s", "prefilter_cutoff_Hz", "names", "definition"),
+        ("play_widths_V", "creep_time_constants_s", "prefilter_cutoff_Hz", "dahl_closures_V",
+         "dahl_deadband_V", "names", "definition"),
         f"{source}: features",
-    )
+    )  # fmt: skip
     spec = FeatureSpec(
         play_widths=tuple(_get(feat, "play_widths_V", source + ": features")),
         creep_time_constants=tuple(_get(feat, "creep_time_constants_s", source + ": features")),
         prefilter_cutoff=float(_get(feat, "prefilter_cutoff_Hz", source + ": features")),
+        dahl_closures=tuple(feat.get("dahl_closures_V", ())),  # absent in files before them
+        dahl_deadband=float(feat.get("dahl_deadband_V", FeatureSpec.dahl_deadband)),
     )
     if "names" in feat and list(feat["names"]) != list(spec.names()):
         raise ValueError(f"{source}: features.names do not match the feature definition")

@@ -10,7 +10,16 @@ For bracket channels ``j = 1, 2`` with terminal voltage ``v_j`` (V) and zero off
    direction the signal last moved and how far, and is rate independent: the classic basis
    for hysteresis;
 3. ``f_j - E_tau(f_j)`` for each creep time constant ``tau`` (s), then j: the signal minus its
-   exponential moving average, a first-order creep basis.
+   exponential moving average, a first-order creep basis;
+4. ``D_c(g_j)`` for each Dahl closure ``c`` in ``dahl_closures`` (V), then j (none by
+   default): the Dahl operator, the hysteresis law of a bonded gauge (docs/sensing.md, the
+   sensing chain's step 4): after each step ``dg`` of its input, ``D <- sgn(dg) + (D -
+   sgn(dg)) exp(-|dg| / c)``, in [-1, 1]. A loop's branch approaches its end exponentially
+   over the travelled signal, which a few play operators only approximate piecewise (and the
+   approximation's weights fitted on one set of strokes do not carry to another). Its input
+   ``g_j`` is ``f_j`` through a play operator of half-width ``dahl_deadband`` (V): the
+   remaining noise of ``f_j`` would otherwise move it at rest (every step counts, however
+   small).
 
 ``f_j`` is ``v_j`` through a first-order low-pass of cutoff ``prefilter_cutoff`` (Hz), so that
 noise does not drive the play operators. Features 2 and 3 use ``v_j`` itself and so do not
@@ -39,11 +48,17 @@ class FeatureSpec:
         Moving-average time constants, s. Empty: no creep features.
     prefilter_cutoff : float
         Cutoff of the low-pass before the play and creep operators, Hz.
+    dahl_closures : tuple of float
+        Closure lengths of the Dahl operators, V. Empty (default): no Dahl features.
+    dahl_deadband : float
+        Half-width of the play operator before the Dahl operators, V (> 0).
     """
 
     play_widths: tuple[float, ...] = (0.05, 0.15, 0.4)
     creep_time_constants: tuple[float, ...] = (2.0, 10.0)
     prefilter_cutoff: float = 20.0
+    dahl_closures: tuple[float, ...] = ()
+    dahl_deadband: float = 0.002
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "play_widths", tuple(float(w) for w in self.play_widths))
@@ -53,6 +68,12 @@ class FeatureSpec:
         for w in self.play_widths:
             if not np.isfinite(w) or w <= 0.0:
                 raise ValueError(f"FeatureSpec.play_widths must be > 0 V, got {w!r}")
+        object.__setattr__(self, "dahl_closures", tuple(float(c) for c in self.dahl_closures))
+        for c in self.dahl_closures:
+            if not np.isfinite(c) or c <= 0.0:
+                raise ValueError(f"FeatureSpec.dahl_closures must be > 0 V, got {c!r}")
+        if not np.isfinite(self.dahl_deadband) or self.dahl_deadband <= 0.0:
+            raise ValueError(f"FeatureSpec.dahl_deadband must be > 0 V, got {self.dahl_deadband!r}")
         for t in self.creep_time_constants:
             if not np.isfinite(t) or t <= 0.0:
                 raise ValueError(f"FeatureSpec.creep_time_constants must be > 0 s, got {t!r}")
@@ -68,19 +89,22 @@ class FeatureSpec:
 
     @property
     def n_features(self) -> int:
-        """Features per bracket: 2 * (1 + len(play_widths) + len(creep_time_constants))."""
-        return 2 * (1 + len(self.play_widths) + len(self.creep_time_constants))
+        """Features per bracket: 2 * (1 + len(play_widths) + len(creep_time_constants) +
+        len(dahl_closures))."""
+        n = len(self.play_widths) + len(self.creep_time_constants) + len(self.dahl_closures)
+        return 2 * (1 + n)
 
     @property
     def n_state(self) -> int:
         """Operator state entries per channel (see :func:`initial_feature_state`)."""
-        return 3 + len(self.play_widths) + len(self.creep_time_constants)
+        return 4 + len(self.play_widths) + len(self.creep_time_constants) + len(self.dahl_closures)
 
     def names(self) -> list[str]:
         """Feature names in order, e.g. ``['x1_V', 'x2_V', 'play0.05V_1', ...]``."""
         out = ["x1_V", "x2_V"]
         out += [f"play{w:g}V_{j}" for w in self.play_widths for j in (1, 2)]
         out += [f"creep{t:g}s_{j}" for t in self.creep_time_constants for j in (1, 2)]
+        out += [f"dahl{c:g}V_{j}" for c in self.dahl_closures for j in (1, 2)]
         return out
 
 
@@ -88,22 +112,27 @@ def initial_feature_state(spec: FeatureSpec, n_channels: int) -> NDArray[np.floa
     """Operator state before the first sample, shape (n_channels, spec.n_state).
 
     Columns: [initialised flag, time of last update (s), low-passed signal (V), play states
-    (V) ..., moving averages (V) ...]. All zero: not initialised.
+    (V) ..., moving averages (V) ..., the Dahl input g (V), Dahl states (-) ...]. All zero:
+    not initialised.
     """
     return np.zeros((n_channels, spec.n_state))
 
 
 @njit(cache=True)
-def _update_channel(state, v, t, widths, taus, tau_pre):  # pragma: no cover
-    # Advance one channel's operators by one sample; returns (x_play..., x_creep...) via state.
+def _update_channel(state, v, t, widths, taus, closures, deadband, tau_pre):  # pragma: no cover
+    # Advance one channel's operators by one sample (the features are read from state).
+    nw, nt = widths.size, taus.size
     if state[0] == 0.0:
         state[0] = 1.0
         state[1] = t
         state[2] = v
-        for k in range(widths.size):
+        for k in range(nw):
             state[3 + k] = v
-        for k in range(taus.size):
-            state[3 + widths.size + k] = v
+        for k in range(nt):
+            state[3 + nw + k] = v
+        state[3 + nw + nt] = v
+        for k in range(closures.size):
+            state[4 + nw + nt + k] = 0.0
         return
     dt = t - state[1]
     state[1] = t
@@ -118,15 +147,26 @@ def _update_channel(state, v, t, widths, taus, tau_pre):  # pragma: no cover
         elif p > hi:
             p = hi
         state[3 + k] = p
-    base = 3 + widths.size
-    for k in range(taus.size):
+    base = 3 + nw
+    for k in range(nt):
         e = state[base + k]
         state[base + k] = e + (f - e) * (1.0 - np.exp(-dt / taus[k]))
+    if closures.size == 0:
+        return
+    g_old = state[3 + nw + nt]
+    g = min(max(g_old, f - deadband), f + deadband)
+    state[3 + nw + nt] = g
+    dg = g - g_old
+    if dg != 0.0:
+        target = 1.0 if dg > 0.0 else -1.0
+        for k in range(closures.size):
+            i = 4 + nw + nt + k
+            state[i] = target + (state[i] - target) * np.exp(-abs(dg) / closures[k])
 
 
 @njit(cache=True)
 def features_kernel(
-    volts, time, offset, valid, widths, taus, tau_pre, state, out
+    volts, time, offset, valid, widths, taus, closures, deadband, tau_pre, state, out
 ):  # pragma: no cover
     """Features of every bracket for every sample, in place into ``out`` and ``state``.
 
@@ -141,7 +181,9 @@ def features_kernel(
     for i in range(n):
         for c in range(n_ch):
             if valid[i, c]:
-                _update_channel(state[c], volts[i, c], time[i], widths, taus, tau_pre)
+                _update_channel(
+                    state[c], volts[i, c], time[i], widths, taus, closures, deadband, tau_pre
+                )
         for b in range(n_ch // 2):
             for j in range(2):
                 c = 2 * b + j
@@ -152,6 +194,8 @@ def features_kernel(
                     out[i, b, 2 + 2 * k + j] = s[2] - s[3 + k]
                 for k in range(nt):
                     out[i, b, 2 + 2 * nw + 2 * k + j] = s[2] - s[3 + nw + k]
+                for k in range(closures.size):
+                    out[i, b, 2 + 2 * (nw + nt) + 2 * k + j] = s[4 + nw + nt + k]
 
 
 def features_from_volts(
@@ -193,6 +237,8 @@ def features_from_volts(
         np.ascontiguousarray(ok),
         np.asarray(spec.play_widths, dtype=float),
         np.asarray(spec.creep_time_constants, dtype=float),
+        np.asarray(spec.dahl_closures, dtype=float),
+        float(spec.dahl_deadband),
         1.0 / (2.0 * np.pi * spec.prefilter_cutoff),
         initial_feature_state(spec, n_ch),
         out,

@@ -12,7 +12,9 @@ Method
    offset is removed before fitting, as the tare removes it at run time.
 3. **Candidates**, in order of complexity, each one model per bracket (2 gauges -> 2 cables):
    ``linear`` (zeroed signals), ``poly3`` (cubic polynomial of the zeroed signals),
-   ``linear_hyst`` (linear on signals plus hysteresis and creep features) and ``mlp``
+   ``linear_hyst`` (linear on signals plus hysteresis and creep features), ``quad_hyst``
+   (the same plus the square of each zeroed signal: the gauge's quadratic nonlinearity,
+   inverted to second order; on request) and ``mlp``
    (scikit-learn ``MLPRegressor`` on the same features; tanh, L-BFGS). Inputs and outputs
    are standardised. Training uses every ``decimation``-th sample (features are computed at
    the full rate first).
@@ -35,7 +37,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ccrobot.extras import require
-from ccrobot.sensing.calibration import MODEL_KINDS, Calibration
+from ccrobot.sensing.calibration import DEFAULT_CANDIDATES, MODEL_KINDS, Calibration
 from ccrobot.sensing.channels import ChannelLayout
 from ccrobot.sensing.drift import DRIFT_MODES, ZeroTrackingParams, apply_calibration, tare_window
 from ccrobot.sensing.el3164 import flags_from_counts, voltage_from_counts
@@ -57,7 +59,7 @@ class FitOptions:
     candidates : tuple of str
         Model kinds to compare, from ``MODEL_KINDS``.
     features : FeatureSpec
-        Features of the ``linear_hyst`` and ``mlp`` candidates.
+        Features of the ``linear_hyst``, ``quad_hyst`` and ``mlp`` candidates.
     hidden_layer_sizes : tuple of int
         MLP hidden layers.
     activation : str
@@ -78,7 +80,7 @@ class FitOptions:
 
     test_sessions: tuple[str, ...] | None = None
     validation_sessions: tuple[str, ...] | None = None
-    candidates: tuple[str, ...] = MODEL_KINDS
+    candidates: tuple[str, ...] = DEFAULT_CANDIDATES
     features: FeatureSpec = FeatureSpec()
     hidden_layer_sizes: tuple[int, ...] = (16, 16)
     activation: str = "tanh"
@@ -242,8 +244,9 @@ def _fit_bracket(kind: str, x: NDArray, y: NDArray, opts: FitOptions) -> Bracket
     y_scale = y.std(axis=0)
     y_scale = np.where(y_scale > 0, y_scale, 1.0)
     target = (y - y_mean) / y_scale
-    if kind in ("linear", "linear_hyst"):  # numpy and scipy: no optional extra needed
-        pipe = LinearPipeline().fit(x, target)
+    if kind in ("linear", "linear_hyst", "quad_hyst"):  # numpy and scipy: no extra needed
+        powers = quadratic_signal_powers(x.shape[1]) if kind == "quad_hyst" else None
+        pipe = LinearPipeline(powers).fit(x, target)
         return BracketFit(pipeline=pipe, output_mean=y_mean, output_scale=y_scale)
     require("sklearn", "fit", f"the {kind} calibration fit")
     from sklearn.linear_model import Ridge
@@ -276,6 +279,20 @@ def _fit_bracket(kind: str, x: NDArray, y: NDArray, opts: FitOptions) -> Bracket
         warnings.simplefilter("ignore", ConvergenceWarning)  # max_iter is the budget
         pipe = Pipeline(steps).fit(x, target)
     return BracketFit(pipeline=pipe, output_mean=y_mean, output_scale=y_scale)
+
+
+def quadratic_signal_powers(n_features: int) -> NDArray[np.int64]:
+    """Terms of the ``quad_hyst`` model, (n_features + 2, n_features): every feature, then the
+    square of each of the two zeroed gauge signals (features 0 and 1, standardised).
+
+    Why: a gauge reads ``e = l (1 + k l / e_fs)`` of its linear strain ``l`` (the bracket's
+    quadratic nonlinearity, docs/sensing.md), so ``l = e - k e^2 / e_fs + O(k^2)``: the
+    tensions, linear in ``l``, are linear in each gauge's signal and its square."""
+    if n_features < 2:
+        raise ValueError(f"n_features = {n_features}: need the two gauge signals")
+    sq = np.zeros((2, n_features), dtype=np.int64)
+    sq[0, 0] = sq[1, 1] = 2
+    return np.vstack([np.eye(n_features, dtype=np.int64), sq])
 
 
 def network_from_fits(fits: list[BracketFit], n_features: int, activation: str) -> Network:
@@ -319,7 +336,8 @@ def _fit_kind(
     known: NDArray,
     opts: FitOptions,
 ) -> tuple[Calibration, list[BracketFit]]:
-    spec = opts.features if kind in ("linear_hyst", "mlp") else FeatureSpec.signals_only()
+    hyst = ("linear_hyst", "quad_hyst", "mlp")
+    spec = opts.features if kind in hyst else FeatureSpec.signals_only()
     x, y = _training_data(sessions, spec, reference, opts)
     idx = layout.bracket_tension_index
     fits = [

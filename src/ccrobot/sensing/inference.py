@@ -170,6 +170,8 @@ class _StepLayout(NamedTuple):
 
     widths: NDArray[np.float64]  # play-operator widths, V
     taus: NDArray[np.float64]  # creep time constants, s
+    closures: NDArray[np.float64]  # Dahl closures, V
+    deadband: float  # Dahl input deadband, V
     tau_pre: float  # prefilter time constant, s
     cable_index: NDArray[np.int64]  # (n_brackets, 2): cable of each bracket output
 
@@ -192,7 +194,7 @@ def _step_kernel(
     # of _StepLayout, _StepNetwork, _StepState (st and tension are written in place). Plain,
     # not named: numba types a NamedTuple argument on its slow Python path, ~1 us per call
     # each (measured), while a plain tuple costs what separate arguments cost.
-    widths, taus, tau_pre, cable_index = layout
+    widths, taus, closures, deadband, tau_pre, cable_index = layout
     toggle_prev, features_state, feat, gauge_flags = st
     (
         input_mean,
@@ -245,6 +247,8 @@ def _step_kernel(
         valid,
         widths,
         taus,
+        closures,
+        deadband,
         tau_pre,
         features_state,
         feat,
@@ -311,6 +315,8 @@ class TensionEstimator:
             _StepLayout(
                 np.asarray(cal.features.play_widths, dtype=float),
                 np.asarray(cal.features.creep_time_constants, dtype=float),
+                np.asarray(cal.features.dahl_closures, dtype=float),
+                float(cal.features.dahl_deadband),
                 1.0 / (2.0 * np.pi * cal.features.prefilter_cutoff),
                 np.asarray(cal.layout.bracket_tension_index, dtype=np.int64),
             )

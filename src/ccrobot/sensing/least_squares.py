@@ -5,7 +5,9 @@ calibration needs no scikit-learn (the ``fit`` extra is for the polynomial and n
 
 It exposes the attributes that :func:`ccrobot.sensing.fitting.network_from_fits` reads:
 ``named_steps["scale"].mean_`` / ``scale_`` and ``named_steps["model"].coef_`` /
-``intercept_``.
+``intercept_``; with ``powers`` (polynomial terms of the standardised features, the
+:class:`ccrobot.sensing.network.Network`'s ``z = prod(z ** powers)``) also
+``named_steps["poly"].powers_``.
 
 >>> import numpy as np
 >>> x = np.array([[0.0, 1.0], [1.0, 0.0], [2.0, 2.0], [3.0, 1.0]])
@@ -53,22 +55,37 @@ class _LeastSquares:
         return x @ self.coef_.T + self.intercept_
 
 
+class _Terms:
+    """Polynomial terms ``prod_i z_i ** powers[k, i]`` of standardised features."""
+
+    def __init__(self, powers: NDArray) -> None:
+        self.powers_ = np.asarray(powers, dtype=np.int64)
+
+    def transform(self, z: NDArray) -> NDArray[np.float64]:
+        return np.prod(z[:, None, :] ** self.powers_[None, :, :], axis=2)
+
+
 class LinearPipeline:
-    """Standardise, then fit a linear map with an intercept.
+    """Standardise, then (with ``powers``, shape (n_terms, n_features)) form polynomial terms
+    of the standardised features, then fit a linear map with an intercept.
 
     ``fit(x, y)`` with ``x`` of shape (n, n_features), ``y`` of shape (n, n_outputs);
     ``predict(x)`` gives (n, n_outputs).
     """
 
-    def __init__(self) -> None:
+    def __init__(self, powers: NDArray | None = None) -> None:
         self.named_steps = {"scale": _Scaler(), "model": _LeastSquares()}
+        if powers is not None:
+            self.named_steps["poly"] = _Terms(powers)
+
+    def _terms(self, x: NDArray) -> NDArray[np.float64]:
+        z = self.named_steps["scale"].transform(np.asarray(x, dtype=np.float64))
+        return self.named_steps["poly"].transform(z) if "poly" in self.named_steps else z
 
     def fit(self, x: NDArray, y: NDArray) -> LinearPipeline:
-        x = np.asarray(x, dtype=np.float64)
-        scaler = self.named_steps["scale"].fit(x)
-        self.named_steps["model"].fit(scaler.transform(x), np.asarray(y, dtype=np.float64))
+        self.named_steps["scale"].fit(np.asarray(x, dtype=np.float64))
+        self.named_steps["model"].fit(self._terms(x), np.asarray(y, dtype=np.float64))
         return self
 
     def predict(self, x: NDArray) -> NDArray[np.float64]:
-        z = self.named_steps["scale"].transform(np.asarray(x, dtype=np.float64))
-        return self.named_steps["model"].predict(z)
+        return self.named_steps["model"].predict(self._terms(x))

@@ -16,6 +16,13 @@ stretches one band by ``u`` and relaxes the other by ``u`` (down to slack). A se
   ``raised_anchor_probability`` a cycle runs with both band anchors moved out by up to
   ``raised_anchor_max`` (a higher pretension, so that both cables carry load at once); such a
   cycle's home dwell is not a known state.
+* with probability ``bench_stroke_probability`` (0 in the paper's protocol), a cycle runs a
+  stroke of the robot bench instead: every rig at once, its band anchors moved in to a bench
+  pretension (``bench_rest_stretch_min``..``max``), each capstan's travel a share
+  ``cos(phi - k pi / 4)`` of one stroke amplitude (``bench_travel_min``..``max``; phi drawn
+  per cycle: the cables a bend pulls are pulled together, their antagonists slacken
+  together), at a bench rate (``bench_speed_min``..``max``): up, a hold, a partial reversal
+  and a hold, up again, home. The bench's hysteresis and creep then meet the calibration.
 
 Band law: ``T = k s (1 + g s)`` for stretch ``s > 0``, else 0 (slack). The reference sensor adds
 white noise of ``reference_noise_rms``.
@@ -80,6 +87,16 @@ class ProtocolParams:
         Largest extra pre-stretch of such a cycle, m.
     reference_noise_rms : float
         White noise of the reference tension sensor, N.
+    bench_stroke_probability : float
+        Probability that a cycle is a bench stroke (all rigs together; module docstring).
+    bench_rest_stretch_min, bench_rest_stretch_max : float
+        Range of the band pre-stretch of a bench stroke, m (the bench's pretension).
+    bench_travel_min, bench_travel_max : float
+        Range of a bench stroke's amplitude, m (the most-pulled capstan's travel).
+    bench_speed_min, bench_speed_max : float
+        Range of a bench stroke's cable speed, m/s.
+    bench_hold_max : float
+        Longest hold at the top and after the reversal of a bench stroke, s.
     """
 
     n_sessions: int = 9
@@ -97,6 +114,14 @@ class ProtocolParams:
     raised_anchor_probability: float = 0.3
     raised_anchor_max: float = 2.0e-3
     reference_noise_rms: float = 0.02
+    bench_stroke_probability: float = 0.0
+    bench_rest_stretch_min: float = 0.3e-3
+    bench_rest_stretch_max: float = 0.6e-3
+    bench_travel_min: float = 1.5e-3
+    bench_travel_max: float = 5.0e-3
+    bench_speed_min: float = 0.3e-3
+    bench_speed_max: float = 2.0e-3
+    bench_hold_max: float = 1.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -117,8 +142,24 @@ class ProtocolParams:
                 f"ProtocolParams.tare_duration ({self.tare_duration} s) must be shorter than "
                 f"duration ({self.duration} s)"
             )
-        if self.raised_anchor_probability > 1:
-            raise ValueError("ProtocolParams.raised_anchor_probability must be in [0, 1]")
+        if self.raised_anchor_probability > 1 or self.bench_stroke_probability > 1:
+            raise ValueError(
+                "ProtocolParams.raised_anchor_probability and bench_stroke_probability must "
+                "be in [0, 1]"
+            )
+        for lo, hi in (("bench_rest_stretch_min", "bench_rest_stretch_max"),
+                       ("bench_travel_min", "bench_travel_max"),
+                       ("bench_speed_min", "bench_speed_max")):
+            if getattr(self, hi) < getattr(self, lo) or (lo == "bench_speed_min" and getattr(self, lo) <= 0):
+                raise ValueError(f"ProtocolParams: {hi} >= {lo} > 0 (speed) required")
+        if self.bench_stroke_probability > 0 and (
+            self.bench_rest_stretch_max > self.rest_stretch
+            or self.bench_rest_stretch_max + self.bench_travel_max > self.stroke_max
+        ):
+            raise ValueError(
+                "ProtocolParams: bench strokes need bench_rest_stretch_max <= rest_stretch and "
+                "bench_rest_stretch_max + bench_travel_max <= stroke_max"
+            )
         if self.raised_anchor_max >= self.stroke_max:
             raise ValueError("ProtocolParams.raised_anchor_max must be < stroke_max")
         # counted before anything is allocated: a session is (samples, 8) float arrays
@@ -177,6 +218,11 @@ def _rig_motion(
 
     zero = np.zeros(n_rigs)
     while knots_t[-1] < p.duration:
+        if p.bench_stroke_probability > 0 and rng.random() < p.bench_stroke_probability:
+            _bench_stroke(p, n_rigs, rng, add, knots_u)
+            known[-1] = True  # anchors back: the dwell that follows is at the rest state
+            add(rng.uniform(p.dwell_min, p.dwell_max), zero, zero)
+            continue
         raised = rng.random() < p.raised_anchor_probability
         a = rng.uniform(0.3e-3, p.raised_anchor_max, n_rigs) if raised else zero
         if raised:
@@ -200,6 +246,29 @@ def _rig_motion(
     u = ku[seg] + (ku[seg + 1] - ku[seg]) * shape
     a = ka[seg] + (ka[seg + 1] - ka[seg]) * shape
     return u, a, np.asarray(known)[seg]
+
+
+def _bench_stroke(p: ProtocolParams, n_rigs: int, rng: np.random.Generator, add, knots_u) -> None:
+    """Append the knots of one bench stroke (module docstring) through ``add(dt, u, a)``."""
+    zero = np.zeros(n_rigs)
+    a = np.full(n_rigs, rng.uniform(p.bench_rest_stretch_min, p.bench_rest_stretch_max))
+    a = a - p.rest_stretch  # anchors moved in: the bench's pretension
+    share = np.cos(rng.uniform(0.0, 2.0 * np.pi) - np.arange(n_rigs) * np.pi / 4.0)
+    amplitude = rng.uniform(p.bench_travel_min, p.bench_travel_max)
+    speed = rng.uniform(p.bench_speed_min, p.bench_speed_max)
+
+    def move(fraction: float) -> None:
+        target = amplitude * fraction * share
+        add(max(float(np.max(np.abs(target - knots_u[-1]))) / speed, 0.05), target, a)
+
+    add(0.3 + 500.0 * float(np.max(np.abs(a))), zero, a)  # anchors in, at home
+    move(1.0)
+    add(rng.uniform(0.05, p.bench_hold_max), knots_u[-1], a)  # hold at the top
+    move(rng.uniform(0.2, 0.8))  # a partial reversal
+    add(rng.uniform(0.05, p.bench_hold_max), knots_u[-1], a)
+    move(rng.uniform(0.5, 1.0))
+    move(0.0)  # home
+    add(0.3 + 500.0 * float(np.max(np.abs(a))), zero, zero)  # anchors back
 
 
 def simulate_session(

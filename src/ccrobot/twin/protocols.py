@@ -142,14 +142,16 @@ TABLE2_CASES = ("A-0g", "A-25g", "B-0g", "B-25g", "C-0g", "C-25g")
 
 
 #: Protocols whose gauges the bench reads through the hysteresis-aware calibration
-#: (``linear_hyst``, as a lab runs its perception experiments); the shape protocols of
-#: Table 2 keep the linear calibration their documented numbers were made with.
+#: (``quad_hyst``: the gauges' nonlinearity and Dahl hysteresis, fitted on calibration
+#: sessions that run the bench's strokes, as a lab runs its perception experiments); the
+#: shape protocols of Table 2 keep the linear calibration their documented numbers were made
+#: with.
 PERCEPTION_PROTOCOLS = ("contact", "probe")
 
 
 def perception_calibration(p: Protocol) -> str:
     """The calibration kind the bench reads protocol ``p``'s gauges through."""
-    return "linear_hyst" if p.name in PERCEPTION_PROTOCOLS else "linear"
+    return "quad_hyst" if p.name in PERCEPTION_PROTOCOLS else "linear"
 
 
 def get_protocol(name: str) -> Protocol:

@@ -6,9 +6,11 @@ sensor              rate       model (defaults; docs/twin.md)
 cable tension       1 kHz      the ``ccrobot.sensing`` chain: four seeded motor brackets
                                (lever rule, nonlinearity, hysteresis, creep, temperature,
                                session drift, bridge noise) -> EL3164 counts -> a linear
-                               calibration (``linear_hyst``, hysteresis-aware, for the
-                               perception protocols) fitted on the simulated calibration
-                               protocol, tared at the run's rest window (pretension known)
+                               calibration (``quad_hyst`` for the perception protocols:
+                               quadratic in the signals, Dahl hysteresis operators, fitted
+                               on calibration sessions with bench strokes) fitted on the
+                               simulated calibration protocol, tared at the run's rest
+                               window (pretension known)
 encoder             1 kHz      capstan angle quantised: 2048 counts/rev (512-line quadrature)
                                x 12:1 gear on a 4 mm capstan = 1.02 um of cable per count
 ATI Nano17          1 kHz      SI-12-0.12: range Fx, Fy 12 N, Fz 17 N, T 120 N mm; resolution
@@ -45,6 +47,7 @@ from scipy.spatial.transform import Rotation
 
 from ccrobot.sensing import (
     ChannelLayout,
+    FeatureSpec,
     FitOptions,
     Session,
     apply_calibration,
@@ -76,8 +79,12 @@ __all__ = [
     "Tracker",
     "TrackerSpec",
     "measure_encoder",
+    "BENCH_CALIBRATION_PROTOCOL",
+    "BENCH_FEATURES",
     "CALIBRATION_KINDS",
+    "PAPER_CALIBRATION_PROTOCOL",
     "calibration_fit",
+    "calibration_setup",
     "measure_tensions",
     "measure_tip_pose",
     "measure_wrench",
@@ -243,19 +250,43 @@ def measure_tip_pose(T_tip, spec: TrackerSpec = TrackerSpec(), rng=None):
 
 
 #: Calibration kinds the bench's gauge chain can be read through (``ccrobot.sensing``).
-CALIBRATION_KINDS = ("linear", "linear_hyst")
+CALIBRATION_KINDS = ("linear", "linear_hyst", "quad_hyst")
+
+#: The paper's protocol as the bench first ran it: four 30 s sessions (``linear``,
+#: ``linear_hyst``: the calibrations the Table 2 figures and earlier figures were made with).
+PAPER_CALIBRATION_PROTOCOL = ProtocolParams(n_sessions=4, duration=30.0)
+
+#: The bench's calibration sessions for ``quad_hyst``: the paper's protocol with half of its
+#: cycles bench strokes (all four rigs at once, at the bench's pretension, amplitudes and
+#: rates, with holds and a reversal: ``ccrobot.twin.calibration_rig``), six 30 s sessions.
+BENCH_CALIBRATION_PROTOCOL = ProtocolParams(
+    n_sessions=6, duration=30.0, bench_stroke_probability=0.5
+)
+
+#: The features of ``quad_hyst`` on the bench: the default play and creep operators and Dahl
+#: operators whose closures span the gauges' (8 % of full-scale strain, ~0.5 V at the
+#: transmitter: docs/sensing.md; 0.25-1 V for the brackets' scatter and the gain).
+BENCH_FEATURES = FeatureSpec(dahl_closures=(0.25, 0.5, 1.0))
+
+
+def calibration_setup(kind: str) -> tuple[ProtocolParams, FitOptions]:
+    """The calibration protocol and fit options of the bench's calibration ``kind``."""
+    if kind not in CALIBRATION_KINDS:
+        raise ValueError(f"calibration kind {kind!r}: must be one of {', '.join(CALIBRATION_KINDS)}")
+    if kind == "quad_hyst":
+        return BENCH_CALIBRATION_PROTOCOL, FitOptions(candidates=(kind,), features=BENCH_FEATURES)
+    return PAPER_CALIBRATION_PROTOCOL, FitOptions(candidates=(kind,))
 
 
 @functools.lru_cache(maxsize=8)
 def calibration_fit(unit_seed: int = 0, kind: str = "linear"):
     """(drive unit, calibration sessions, FitResult): the drive unit (seeded) and the
-    calibration of ``kind`` fitted on 4 simulated 30 s sessions of the sensing protocol
-    (about 2 s), scored on the sessions it held out."""
-    if kind not in CALIBRATION_KINDS:
-        raise ValueError(f"calibration kind {kind!r}: must be one of {', '.join(CALIBRATION_KINDS)}")
+    calibration of ``kind`` fitted on the simulated sessions of :func:`calibration_setup`
+    (a few seconds), scored on the sessions it held out."""
+    protocol, options = calibration_setup(kind)
     unit = make_drive_unit(seed=unit_seed)
-    sessions = simulate_protocol(unit, ProtocolParams(n_sessions=4, duration=30.0), seed=unit_seed)
-    fit = fit_calibration(sessions, FitOptions(candidates=(kind,)))
+    sessions = simulate_protocol(unit, protocol, seed=unit_seed)
+    fit = fit_calibration(sessions, options)
     return unit, tuple(sessions), fit
 
 
