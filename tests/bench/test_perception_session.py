@@ -72,3 +72,12 @@ def test_noise_from_the_calibrations_held_out_errors():
     assert lin.tension_common == pytest.approx(0.0295, abs=0.001)
     assert lin.tension_pair_correlation == pytest.approx(-0.99, abs=1e-9)  # clipped
     assert lin.tension_drift == pytest.approx(1.79e-3, abs=0.02e-3)  # N/s
+    # the perception protocols' calibration: the gauges' quadratic nonlinearity and Dahl
+    # hysteresis, fitted on calibration sessions with bench strokes (six 30 s sessions, two
+    # held out): most of the load-free error is gone, what is left grows with the load
+    quad = noise_for_session(_rec(tension_calibration={"kind": "quad_hyst", "unit_seed": 0}))
+    assert quad.tension_floor == pytest.approx(0.0028, abs=0.0005)  # N
+    assert quad.tension_rel == pytest.approx(0.0073, abs=0.0002)
+    assert quad.tension_common == pytest.approx(0.0, abs=0.001)
+    assert quad.tension_pair_correlation == pytest.approx(-0.563, abs=0.01)
+    assert quad.tension_drift == pytest.approx(0.75e-3, abs=0.02e-3)  # N/s

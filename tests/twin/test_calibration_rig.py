@@ -57,3 +57,54 @@ def test_pair_is_antagonistic(small_sessions):
 def test_invalid_protocol(kwargs, match):
     with pytest.raises(ValueError, match=match):
         ProtocolParams(**kwargs)
+
+
+BENCH_ONLY = ProtocolParams(
+    n_sessions=2, duration=30.0, sample_rate=200.0, bench_stroke_probability=1.0
+)
+
+
+def test_bench_strokes_pull_the_bent_robots_cables_together(unit):
+    """A bench stroke: every rig at once, at the bench's pretension (anchors in), each
+    capstan's travel a cos share of one amplitude: the cables one bend pulls rise together
+    while their antagonists slacken, at the bench's rates; the paper's protocol has none."""
+    p = BENCH_ONLY
+    lo = band_tension(p, np.array(p.bench_rest_stretch_min))
+    hi = band_tension(p, np.array(p.bench_rest_stretch_max + p.bench_travel_max))
+    for s in simulate_protocol(unit, p, seed=3):
+        t = s.tension_true
+        moving = ~s.known_state
+        net = t[:, :4] - t[:, 4:]  # each capstan's pull: upper minus lower cable
+        assert t.max() <= hi + 1e-9 and 0.4 * hi < t.max()
+        # at the top of a stroke the pulled cables of different capstans load together
+        top = np.abs(net).max(axis=1) > 2.0
+        assert top.any() and np.all(t[top].min(axis=1) <= 1e-12)  # an antagonist is slack
+        # anchors in: the bench's lower pretension while a stroke starts from home
+        low_rest = moving & (np.abs(net).max(axis=1) < 1e-9) & (t.max(axis=1) > 0)
+        assert np.any(low_rest) and t[low_rest].min() >= lo - 1e-9
+        # one bend pulls several capstans at once (cos shares 45 deg apart)
+        assert np.any((np.abs(net[top]) > 1.0).sum(axis=1) >= 2)
+        # the bench's rates: a raised-cosine move peaks at pi / 2 of its mean speed; the pull
+        # (upper minus lower) changes by at most twice the band's stiffest slope per metre
+        s_max = p.bench_rest_stretch_max + p.bench_travel_max
+        slope = p.band_stiffness * (1 + 2 * p.band_stiffening * s_max)  # N/m
+        rate = np.abs(np.diff(net, axis=0)).max() * p.sample_rate  # N/s
+        assert rate <= 2 * slope * p.bench_speed_max * np.pi / 2 * 1.05
+    short = {"n_sessions": 1, "duration": 20.0, "sample_rate": 200.0}
+    paper = simulate_protocol(unit, ProtocolParams(**short), seed=3)
+    again = simulate_protocol(unit, ProtocolParams(**short, bench_travel_max=3e-3), seed=3)
+    np.testing.assert_array_equal(paper[0].counts, again[0].counts)  # no draw without strokes
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"bench_stroke_probability": 1.5}, "bench_stroke_probability"),
+        ({"bench_speed_min": 0.0}, "bench_speed_min"),
+        ({"bench_travel_max": 1e-3}, "bench_travel_max"),
+        ({"bench_stroke_probability": 0.5, "bench_rest_stretch_max": 2e-3}, "bench_rest"),
+    ],
+)
+def test_invalid_bench_strokes(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        ProtocolParams(**kwargs)
