@@ -71,6 +71,7 @@ def test_bench_strokes_pull_the_bent_robots_cables_together(unit):
     p = BENCH_ONLY
     lo = band_tension(p, np.array(p.bench_rest_stretch_min))
     hi = band_tension(p, np.array(p.bench_rest_stretch_max + p.bench_travel_max))
+    mixed = []
     for s in simulate_protocol(unit, p, seed=3):
         t = s.tension_true
         moving = ~s.known_state
@@ -82,14 +83,18 @@ def test_bench_strokes_pull_the_bent_robots_cables_together(unit):
         # anchors in: the bench's lower pretension while a stroke starts from home
         low_rest = moving & (np.abs(net).max(axis=1) < 1e-9) & (t.max(axis=1) > 0)
         assert np.any(low_rest) and t[low_rest].min() >= lo - 1e-9
-        # one bend pulls several capstans at once (cos shares 45 deg apart)
+        # one bend pulls several capstans at once (cos shares 45 deg apart) ...
         assert np.any((np.abs(net[top]) > 1.0).sum(axis=1) >= 2)
+        # ... and, bent across a capstan's plane, pulls one capstan's upper cable and
+        # another's lower cable at once (in some stroke)
+        mixed.append(np.any((net[top] > 0.3).any(axis=1) & (net[top] < -0.3).any(axis=1)))
         # the bench's rates: a raised-cosine move peaks at pi / 2 of its mean speed; the pull
         # (upper minus lower) changes by at most twice the band's stiffest slope per metre
         s_max = p.bench_rest_stretch_max + p.bench_travel_max
         slope = p.band_stiffness * (1 + 2 * p.band_stiffening * s_max)  # N/m
         rate = np.abs(np.diff(net, axis=0)).max() * p.sample_rate  # N/s
         assert rate <= 2 * slope * p.bench_speed_max * np.pi / 2 * 1.05
+    assert any(mixed)
     short = {"n_sessions": 1, "duration": 20.0, "sample_rate": 200.0}
     paper = simulate_protocol(unit, ProtocolParams(**short), seed=3)
     again = simulate_protocol(unit, ProtocolParams(**short, bench_travel_max=3e-3), seed=3)
@@ -108,3 +113,24 @@ def test_bench_strokes_pull_the_bent_robots_cables_together(unit):
 def test_invalid_bench_strokes(kwargs, match):
     with pytest.raises(ValueError, match=match):
         ProtocolParams(**kwargs)
+
+
+def test_bench_stroke_figures_of_the_docs():
+    """docs/sensing.md, "Bench strokes": the defaults and the tensions they give."""
+    from pathlib import Path
+
+    from ccrobot.twin.sensors import BENCH_CALIBRATION_PROTOCOL as bench
+
+    p = ProtocolParams()
+    assert p.bench_stroke_probability == 0.0 and bench.bench_stroke_probability == 0.5
+    assert (bench.n_sessions, bench.duration) == (6, 30.0)
+    assert (p.bench_rest_stretch_min, p.bench_rest_stretch_max) == (0.3e-3, 0.6e-3)
+    assert (p.bench_travel_min, p.bench_travel_max) == (1.5e-3, 5.0e-3)
+    assert (p.bench_speed_min, p.bench_speed_max, p.bench_hold_max) == (0.3e-3, 2.0e-3, 1.0)
+    lo, hi = band_tension(p, np.array([0.3e-3, 0.6e-3]))
+    top = band_tension(p, np.array(0.6e-3 + 5.0e-3))
+    assert (round(lo, 2), round(hi, 2), round(float(top), 1)) == (0.24, 0.48, 4.6)  # N
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "sensing.md").read_text()
+    for text in ("0.3-0.6 mm of stretch: 0.24-0.48 N", "(1.5-5 mm, up to 4.6 N",
+                 "0.3-2 mm/s", "a hold (0.05-1 s)", "six 30 s sessions"):  # fmt: skip
+        assert text in doc, text
