@@ -51,7 +51,7 @@ def test_dahl_features_equal_the_reference_loop():
         for j in range(2):
             got = feats[:, b, n0 + j :: 2]
             np.testing.assert_allclose(got, ref[:, 2 * b + j, :], rtol=0, atol=1e-12)
-    assert DAHL.n_features == 18 and DAHL.names()[n0:n0 + 2] == ["dahl0.25V_1", "dahl0.25V_2"]
+    assert DAHL.n_features == 18 and DAHL.names()[n0 : n0 + 2] == ["dahl0.25V_1", "dahl0.25V_2"]
 
 
 def test_dahl_branch_is_the_exponential_of_the_travelled_signal():
