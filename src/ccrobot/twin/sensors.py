@@ -5,12 +5,12 @@ sensor              rate       model (defaults; docs/twin.md)
 ==================  =========  ==============================================================
 cable tension       1 kHz      the ``ccrobot.sensing`` chain: four seeded motor brackets
                                (lever rule, nonlinearity, hysteresis, creep, temperature,
-                               session drift, bridge noise) -> EL3164 counts -> a linear
-                               calibration (``quad_hyst`` for the perception protocols:
-                               quadratic in the signals, Dahl hysteresis operators, fitted
-                               on calibration sessions with bench strokes) fitted on the
-                               simulated calibration protocol, tared at the run's rest
-                               window (pretension known)
+                               session drift, bridge noise) -> EL3164 counts -> a
+                               calibration fitted on simulated calibration sessions
+                               (``linear``; ``quad_hyst`` for the perception protocols:
+                               quadratic in the signals, Dahl hysteresis operators, on
+                               sessions with bench strokes), tared at the run's rest window
+                               (pretension known)
 encoder             1 kHz      capstan angle quantised: 2048 counts/rev (512-line quadrature)
                                x 12:1 gear on a 4 mm capstan = 1.02 um of cable per count
 ATI Nano17          1 kHz      SI-12-0.12: range Fx, Fy 12 N, Fz 17 N, T 120 N mm; resolution
