@@ -148,11 +148,15 @@ class ProtocolParams:
                 "be in [0, 1]"
             )
         if self.bench_speed_min <= 0:
-            raise ValueError(f"ProtocolParams.bench_speed_min must be > 0, got {self.bench_speed_min!r}")
+            raise ValueError(
+                f"ProtocolParams.bench_speed_min must be > 0, got {self.bench_speed_min!r}"
+            )
         for name in ("bench_rest_stretch", "bench_travel", "bench_speed"):
             lo, hi = getattr(self, name + "_min"), getattr(self, name + "_max")
             if hi < lo:
-                raise ValueError(f"ProtocolParams: {name}_max ({hi!r}) must be >= {name}_min ({lo!r})")
+                raise ValueError(
+                    f"ProtocolParams: {name}_max ({hi!r}) must be >= {name}_min ({lo!r})"
+                )
         if self.bench_stroke_probability > 0 and (
             self.bench_rest_stretch_max > self.rest_stretch
             or self.bench_rest_stretch_max + self.bench_travel_max > self.stroke_max
