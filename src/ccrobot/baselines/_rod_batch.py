@@ -26,6 +26,9 @@ _RIMS = np.array([False, True])
 #: bound is on the cuts, not on a total that a run of closures uses up.
 ROD_MAX_CUTS = 12
 ROD_MAX_ATTEMPTS = 96
+#: Outer iterations of one attempt along the load path (a converged step takes <= ~55 on
+#: the ``single`` scan at 12-30 N; one that stalls would run to ``max_iter``).
+ROD_STEP_MAX_ITER = 60
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -39,8 +42,11 @@ def _solve_path(
     (its shape, and a fresh shooting Jacobian) with half the step, at most ``ROD_MAX_CUTS``
     times in a row (``ROD_MAX_ATTEMPTS`` attempts in all).
     ``keep`` = (R, p, lam (1,)): without the rims, the last converged level whose rim gaps are
-    all >= 0 (the rims' equilibrium too, up to that load) is copied there. Returns (status,
-    Newton steps, residual, load fraction)."""
+    all >= 0 (the rims' equilibrium too, up to that load) is copied there, and the load path
+    stops at the first converged level with a gap < 0 (NO_EQUILIBRIUM_ON_LOAD_PATH: the rims
+    take over from ``keep``). An attempt along the load path stops after
+    ``ROD_STEP_MAX_ITER`` outer iterations (the direct attempt after max_iter). Returns
+    (status, Newton steps, residual, load fraction)."""
     ext_ring, ext_local, ext_force, ext_xi = ext
     R_ring = shape[0]
     p_ring = shape[1]
@@ -60,6 +66,9 @@ def _solve_path(
     step = min(CONTINUATION_FIRST_STEP, 1.0 - lam0)
     lam_try = 0.0
     cuts = 0
+    # a load step's attempt stops after ROD_STEP_MAX_ITER outer iterations: one that has not
+    # converged by then is cut back (a smaller step) rather than run to max_iter
+    step_opts = (opts[0], min(opts[1], ROD_STEP_MAX_ITER), opts[2], opts[3])
     for _ in range(ROD_MAX_ATTEMPTS):
         lam_try = min(1.0, lam + step)
         scale_loads(lam_try, tensions, ext_force, t_s, f_s)
@@ -71,7 +80,7 @@ def _solve_path(
             (ext_ring, ext_local, f_s, ext_xi),
             rod,
             routing,
-            opts,
+            step_opts,
             shape,
             cable,
             jac,
@@ -85,6 +94,11 @@ def _solve_path(
                 return status, total, res, 1.0
             R_ok = R_ring.copy()
             p_ok = p_ring.copy()
+            if not rims and not np.all(rim[:, 1] >= 0.0):
+                # a notch through its neighbour: the rims carry load from here on, and the
+                # rims-free path beyond this level is not needed (phase 3 of solve_element
+                # resumes from the level in ``keep``)
+                return NO_EQUILIBRIUM_ON_LOAD_PATH, total, res, lam_try
             if not rims and np.all(rim[:, 1] >= 0.0):
                 copy_into(keep[0], R_ring)
                 copy_into(keep[1], p_ring)
@@ -104,17 +118,21 @@ def _solve_path(
 def solve_element(tensions, friction, ext, rod, routing, opts, continuation, shape, cable, jac):
     """One load case from the start shape in ``shape``, in up to three phases:
 
-    1. the rims ignored (:func:`_solve_path`: direct, then load continuation); if that ends
-       with every rim gap >= 0 (converged or not; a NaN gap is not open) it is the answer:
-       the rims carry nothing;
-    2. if it converged with a notch through its neighbour: the rims on, from that shape;
-    3. if that fails too, or phase 1 failed otherwise: the rims on, from the last load level
+    1. the rims ignored (:func:`_solve_path`: direct, then load continuation up to the
+       first converged level with a notch through its neighbour); if that ends with every rim
+       gap >= 0 (converged or not; a NaN gap is not open) it is the answer: the rims carry
+       nothing;
+    2. if it converged at the full load with a notch through its neighbour: the rims on,
+       from that shape;
+    3. if that fails too, or phase 1 failed or stopped at a closure: the rims on, from the last load level
        of phase 1 whose notches were all open (the rims' equilibrium too, up to that load;
        the start shape at lambda = 0 if there is none), direct and then load continuation
        from that level.
 
-    Returns (status, Newton steps, residual, load fraction) of the last phase (Newton steps
-    summed): the status is NO_EQUILIBRIUM_ON_LOAD_PATH, with the last converged lambda (< 1),
+    Returns (status, Newton steps, residual, load fraction, rims from) of the last phase
+    (Newton steps summed; rims from: the load fraction whose shape the rims-on solve started
+    from, 1.0 for phase 2, the level of ``keep`` for phase 3, NaN when the rims never came
+    on): the status is NO_EQUILIBRIUM_ON_LOAD_PATH, with the last converged lambda (< 1),
     when continuation does not reach the full load. ``jac`` = (jac_state (3,), J (6, 6)): the
     shooting Jacobian, reused from the caller when jac_state[0] > 0 and handed back across
     the phases (see :func:`ccrobot.baselines._rod_kernel.iterate`).
@@ -163,7 +181,7 @@ def solve_element(tensions, friction, ext, rod, routing, opts, continuation, sha
         # every gap >= 0 (a NaN gap, from a failed pass, is not known to be open)
         open_notches = bool(np.all(rim[:, 1] >= 0.0))
         if open_notches:
-            return status, total, res, lam
+            return status, total, res, lam, np.nan
         rims = _RIMS[1]
         if status == CONVERGED:
             status, steps, res = iterate(
@@ -171,21 +189,22 @@ def solve_element(tensions, friction, ext, rod, routing, opts, continuation, sha
             )
             total += steps
             if status == CONVERGED:
-                return status, total, res, 1.0
+                return status, total, res, 1.0, 1.0
         copy_into(R_ring, keep[0])
         copy_into(p_ring, keep[1])
-    return status, total, res, lam
+    return status, total, res, lam, keep[2][0]
 
 
 @njit(cache=True, error_model="numpy")
 def solve_batch(
-    loads, rod, routing, opts, continuation, shapes, cables, jacs, codes, resid, fraction
+    loads, rod, routing, opts, continuation, shapes, cables, jacs, codes, resid, fraction, rims_from
 ):
     """Every case of a batch in this thread; per-case arrays have a leading axis B.
     ``loads`` = (tensions, unloading, memory (B,) bool, T_prev (B, nc, J) previous span
     tensions, ext_ring, ext_local, ext_force, ext_xi).
     ``jacs`` = (J (B, 6, 6), usable (B,) int): shooting Jacobians in and out; ``codes``
-    (B, 4): status, Newton steps, forward-difference Jacobians, shooting passes."""
+    (B, 4): status, Newton steps, forward-difference Jacobians, shooting passes;
+    ``rims_from`` (B,): the load fraction the rims-on phase started from (NaN: none ran)."""
     J_b, J_ok = jacs
     jac_state = np.zeros(3, dtype=np.int64)
     tensions, unloading, memory, T_prev, ext_ring, ext_local, ext_force, ext_xi = loads
@@ -199,7 +218,7 @@ def solve_batch(
         jac_state[0] = J_ok[b]
         jac_state[1] = 0
         jac_state[2] = 0
-        st, it, res, lam = solve_element(
+        st, it, res, lam, lam_rims = solve_element(
             tensions[b],
             (unloading[b], memory[b], T_prev[b], S_span, dphi, T_out),
             (ext_ring[b], ext_local[b], ext_force[b], ext_xi[b]),
@@ -218,3 +237,4 @@ def solve_batch(
         J_ok[b] = jac_state[0]
         resid[b] = res
         fraction[b] = lam
+        rims_from[b] = lam_rims
