@@ -18,23 +18,25 @@ DOC = Path(__file__).resolve().parents[2] / "docs" / "perception.md"
 
 #: metric: (weighted, paper); force [mN], location [mm], fractions [-]
 PINNED = {
-    "force_error_mean_mN": (6.71, 18.0),
-    "force_error_max_mN": (47.6, 55.7),
-    "force_magnitude_error_mean_mN": (2.74, 5.31),
-    "force_coverage_95": (0.955, 0.986),
-    "location_error_mean_mm": (0.59, 2.07),
-    "location_error_p95_mm": (1.29, 5.65),
-    "location_error_max_mm": (3.90, 38.9),
-    "location_error_p95_mm_all": ((2.92, 3.31), 5.65),  # weighted: a spread, see SPREAD
-    "coverage_95": (1.000, None),
+    "force_error_mean_mN": (7.47, 19.2),
+    "force_error_max_mN": (43.2, 59.5),
+    "force_magnitude_error_mean_mN": (2.89, 5.08),
+    "force_coverage_95": (0.974, 0.964),
+    "location_error_mean_mm": (0.49, 3.41),  # weighted: 0.484 compiled in the process, 0.500 cached
+    "location_error_p95_mm": (1.17, 12.04),
+    "location_error_max_mm": (3.90, 39.2),
+    "location_error_p95_mm_all": ((3.34, 3.57), 12.04),  # weighted: a spread, see SPREAD
+    "coverage_95": (0.996, None),
     "false_contact_rate": (0.005, 1.000),
-    "missed_contact_rate": (0.033, 0.000),
+    "missed_contact_rate": (0.018, 0.000),
 }
 
 #: A pinned figure given as (low, high): the same estimator gives either, by the compile history
 #: of its kernels (compiled in this process: 2.92; loaded from numba's cache: 3.31, measured on
-#: 2026-12-24): their rounding flips the call of one frame, and the 95th percentile over the
-#: frames called contact moves with it. The docs give the spread, and the test holds both ends.
+#: 2026-12-24 on the sessions of the twin before its bench calibration): their rounding flips
+#: the call of one frame, and the 95th percentile over the frames called contact moves with it.
+#: The docs give the spread, and the test holds both ends. On the present sessions (the
+#: twin's bench calibration, 2026-12-25): 3.34 compiled in the process, 3.57 from the cache.
 SPREAD = "location_error_p95_mm_all"
 
 
@@ -81,11 +83,11 @@ def test_quick_probe_figures_of_the_docs(metrics, k, method):
 #: the quick tip-weight session of seed 5 (free direction), the friction-cone prior against
 #: the Gaussian prior it replaced: metric: (cone, Gaussian); force [mN], location [mm]
 PINNED_PRIOR = {
-    "force_error_mean_mN": (33.3, 34.6),
-    "force_error_max_mN": (106, 106),
-    "force_coverage_95": (0.906, 0.851),
-    "location_error_mean_mm": (0.20, 0.45),
-    "coverage_95": (0.995, 0.891),
+    "force_error_mean_mN": (18.5, 18.9),
+    "force_error_max_mN": (56.7, 56.9),
+    "force_coverage_95": (0.890, 0.881),
+    "location_error_mean_mm": (0.34, 0.77),
+    "coverage_95": (0.963, 0.780),
 }
 
 
