@@ -17,10 +17,13 @@ export PYTHONDONTWRITEBYTECODE :=
 
 .PHONY: demo test lint bench mutants clean
 
-# the venv's own pip (pip 23 with Python 3.11) installs the project editable from the wheel
-# cache; upgrading it first cost 30 s of wall time on the shared 2-core machine
+# pip 26 first: the install's CPU is mostly pip resolving the dependencies (it weighs every
+# file of every release on each project's index page); the venv's own pip (23.2 with Python
+# 3.11) spent 25.6 s of CPU on the dev install, pip 26 18.9 s plus 1.1 s to upgrade itself
+# (same packages installed; one sitting, load 10-12, pip's cache warm)
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --no-compile 'pip>=26,<27'
 
 $(VENV)/.installed: pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e .
