@@ -2,6 +2,10 @@
 
 ``ccrobot.solve`` keeps its Solvers in a cache keyed on the robot's value
 (``ccrobot.statics.solver_for``), so equal robots share the flattened arrays either way.
+
+ccrobot is imported in the fixtures, not here: with xdist the controller process loads this
+file before it starts the workers and runs no test (importing ccrobot.cli, numba with it, cost
+it 0.7 s of CPU before the workers started).
 """
 
 from __future__ import annotations
@@ -10,39 +14,46 @@ import os
 
 import pytest
 
-import ccrobot
-import ccrobot.cli
-
 
 @pytest.fixture(autouse=True)
 def _no_first_run_notice(monkeypatch):
     """The CLI's first-run notice depends on whether this source's kernels are cached yet,
     which changes during a test session; tests of CLI output see no notice
     (tests/cli/test_progress_cli.py tests it on its own)."""
+    import ccrobot.cli
+
     monkeypatch.setattr(ccrobot.cli, "_kernels_cold", lambda: False)
 
 
 @pytest.fixture(scope="session")
 def single():
     """Segment A only, superelastic (preset ``single``)."""
+    import ccrobot
+
     return ccrobot.load_robot("single")
 
 
 @pytest.fixture(scope="session")
 def single_linear():
     """Segment A only, linear elastic, literal Table 1 values (preset ``single-linear``)."""
+    import ccrobot
+
     return ccrobot.load_robot("single-linear")
 
 
 @pytest.fixture(scope="session")
 def dual():
     """Segments A + B, superelastic (preset ``dual``)."""
+    import ccrobot
+
     return ccrobot.load_robot("dual")
 
 
 @pytest.fixture(scope="session")
 def dual_linear():
     """Segments A + B, linear elastic (preset ``dual-linear``)."""
+    import ccrobot
+
     return ccrobot.load_robot("dual-linear")
 
 
