@@ -18,9 +18,9 @@ export PYTHONDONTWRITEBYTECODE :=
 .PHONY: demo test lint bench mutants clean
 
 # pip 26 first: the install's CPU is mostly pip resolving the dependencies (it weighs every
-# file of every release on each project's index page); the venv's own pip (23.2 with Python
-# 3.11) spent 25.6 s of CPU on the dev install, pip 26 18.9 s plus 1.1 s to upgrade itself
-# (same packages installed; one sitting, load 10-12, pip's cache warm)
+# file of every release on each project's index page). `make .venv/.installed-dev` from a
+# fresh clone: 20.9-23.3 s of CPU with it, 33.3-34.3 s with the venv's own pip 23.2 (Python
+# 3.11; two sittings side by side, load 6-14, pip's cache warm; the same packages installed)
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --no-compile 'pip>=26,<27'
