@@ -36,7 +36,18 @@ def test_grid_cell_is_a_plain_solve(dual, envelope):
     assert envelope.peak_strain[1, 1, -1, -1] == pytest.approx(res.peak_strain.max(), rel=1e-12)
 
 
-def test_cli_writes_the_figure_and_refuses_to_overwrite(tmp_path, capsys):
+def test_cli_writes_the_figure_and_refuses_to_overwrite(
+    tmp_path, capsys, monkeypatch, dual, envelope
+):
+    # the CLI's two envelopes of `dual` (a first run, then --force) are the module's: the same
+    # function of an equal robot, computed once in this process (27,456 solves each); any
+    # other robot or grid is computed as before
+    import ccrobot.bench.envelope as module
+
+    computed = module.strain_envelope
+    monkeypatch.setattr(module, "strain_envelope",
+                        lambda robot, **kw: envelope if robot == dual and not kw
+                        else computed(robot, **kw))  # fmt: skip
     assert main(["bench", "envelope", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "6.6 % of the combinations, worst 11.3 %" in out
