@@ -20,10 +20,19 @@ export PYTHONDONTWRITEBYTECODE :=
 # pip 26 first: the install's CPU is mostly pip resolving the dependencies (it weighs every
 # file of every release on each project's index page). `make .venv/.installed-dev` from a
 # fresh clone: 20.9-23.3 s of CPU with it, 33.3-34.3 s with the venv's own pip 23.2 (Python
-# 3.11; two sittings side by side, load 6-14, pip's cache warm; the same packages installed)
+# 3.11; two sittings side by side, load 6-14, pip's cache warm; the same packages installed).
+# The venv is made without pip and pip 26 installed by the pip wheel that Python bundles
+# (run from the wheel, without bytecode): 2.5 s of CPU against 5.6 s for the venv's own pip
+# and setuptools (compiled) then the upgrade; where Python bundles no wheel (Debian's
+# python3-venv keeps them elsewhere), its ensurepip installs the venv's pip first
+BUNDLED_PIP = import ensurepip, pathlib; \
+	print(next(iter(sorted((pathlib.Path(ensurepip.__file__).parent / "_bundled").glob("pip-*.whl"))), ""))
 $(BIN)/python:
-	$(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --no-compile 'pip>=26,<27'
+	$(PYTHON) -m venv --without-pip $(VENV)
+	whl=$$($(BIN)/python -c '$(BUNDLED_PIP)'); \
+	if [ -n "$$whl" ]; then $(BIN)/python "$$whl/pip" install --quiet --no-compile 'pip>=26,<27'; \
+	else $(BIN)/python -m ensurepip --default-pip >/dev/null \
+		&& $(BIN)/python -m pip install --quiet --no-compile 'pip>=26,<27'; fi
 
 $(VENV)/.installed: pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e .
