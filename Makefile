@@ -18,13 +18,13 @@ export PYTHONDONTWRITEBYTECODE :=
 .PHONY: demo test lint bench mutants clean
 
 # pip 26 first: the install's CPU is mostly pip resolving the dependencies (it weighs every
-# file of every release on each project's index page). `make .venv/.installed-dev` from a
-# fresh clone: 20.9-23.3 s of CPU with it, 33.3-34.3 s with the venv's own pip 23.2 (Python
-# 3.11; two sittings side by side, load 6-14, pip's cache warm; the same packages installed).
-# The venv is made without pip and pip 26 installed by the pip wheel that Python bundles
-# (run from the wheel, without bytecode): 2.5 s of CPU against 5.6 s for the venv's own pip
-# and setuptools (compiled) then the upgrade; where Python bundles no wheel (Debian's
-# python3-venv keeps them elsewhere), its ensurepip installs the venv's pip first
+# file of every release on each project's index page), which pip 26 does in about two thirds
+# of the time of the venv's own pip (23.2 with Python 3.11). The venv is made without pip and
+# pip 26 installed by the pip wheel that Python bundles (run from the wheel, no bytecode),
+# not by the venv's own pip and setuptools (compiled) then an upgrade; where Python bundles no
+# wheel (Debian's python3-venv keeps them elsewhere), ensurepip installs the venv's pip first.
+# `make .venv/.installed-dev` from fresh clones side by side (pip's cache warm, the same
+# packages installed): 13.8 s of CPU (20.6 s wall) against 24.4 s (39.1 s) at load 5-6
 BUNDLED_PIP = import ensurepip, pathlib; \
 	print(next(iter(sorted((pathlib.Path(ensurepip.__file__).parent / "_bundled").glob("pip-*.whl"))), ""))
 $(BIN)/python:
