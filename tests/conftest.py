@@ -68,7 +68,7 @@ def dual_linear():
 # cold start (~35-43 s CPU) runs first in the rod's group, whose other tests then load the rod,
 # and the statics cold start (_COLD_STATICS, one fresh process for both files, ~55 s CPU:
 # the statics solve path and the parallel batch) first on the other worker, whose later tests
-# and the rod's load it. The rod's load scan (~160 s CPU, one test of ~136 s) is a group of
+# and the rod's load it. The rod's load scan (~125 s CPU, one test of ~100 s) is a group of
 # its own, queued next: that worker takes it once the rod's cold start (~35 s CPU) has shared
 # the rod, so the rod's group no longer holds one worker for most of the run, and the run's
 # longest test starts early.
@@ -81,8 +81,9 @@ _ROD_SCAN = "baselines/test_rod_rims_scan.py"
 _COLD_STATICS = ("statics/test_compile_once.py", "statics/test_deterministic_kernel.py")
 _QUEUE = (  # slowest first: CPU s of each group (own + subprocesses) in a profiled `make test`
     *_COLD_STATICS,  # 55 (the two in one process: 34 + 21, load 6-10)
-    _ROD_SCAN,  # 162 (load 10-12)
+    _ROD_SCAN,  # 125 (with the closing cases that read its batch; load 10-13)
     "bench/",  # 54
+    "estimation/test_compile_history.py",  # 27 (a fresh process compiles the estimator)
     "sensing/",  # 14 (51 with two BLAS threads per worker)
     "interop/",  # 14
     "test_packaging.py",  # 7 (28 s of wall time: pip and a venv)
