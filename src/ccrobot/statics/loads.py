@@ -248,20 +248,25 @@ def contact_radius(robot: Robot, radius: float | None) -> float:
     )
 
 
-def _locate(model: ModelArrays, robot: Robot, s: float,
-            radius: float | None) -> tuple[int, float, float]:
-    """(k, end, r) of a point at arc length ``s`` [m]: the last ring starting at or before
-    ``s``, that ring's distal end [m], the point's distance from the backbone [m]; ``s``
-    checked to lie on the robot."""
+def _ring_before(model: ModelArrays, s: float) -> tuple[int, float]:
+    """(k, end) of a point at arc length ``s`` [m]: the last ring starting at or before
+    ``s`` and that ring's distal end [m]; ValueError for an ``s`` off the robot."""
     length = model.length
     if not (0.0 <= s <= length * (1 + 1e-12)):
         raise ValueError(
             f"contact.s = {s * 1e3:.6g} mm: outside the robot, must lie in [0, {length * 1e3:.6g}] mm"
         )
-    r = contact_radius(robot, radius)
     start = model.ring_start_list
     k = bisect.bisect_right(start, s) - 1  # the last ring starting at or before s
-    return k, start[k] + model.ring_length_list[k], r
+    return k, start[k] + model.ring_length_list[k]
+
+
+def _locate(model: ModelArrays, robot: Robot, s: float,
+            radius: float | None) -> tuple[int, float, float]:
+    """(k, end, r) of a point at arc length ``s`` [m]: :func:`_ring_before` and the point's
+    distance from the backbone [m]."""
+    k, end = _ring_before(model, s)
+    return k, end, contact_radius(robot, radius)
 
 
 def _ring_and_point_of_one(model: ModelArrays, robot: Robot, s: float, theta: float,
@@ -319,14 +324,8 @@ def site_parts(model: ModelArrays, s: float, theta: float,
     :func:`contact_radius`) as plain numbers (k, local x, y, z [m], xi): what a batch of
     candidates packs one by one without an array per point. ValueError for an ``s`` off
     the robot."""
-    length = model.length
-    if not (0.0 <= s <= length * (1 + 1e-12)):
-        raise ValueError(
-            f"contact.s = {s * 1e3:.6g} mm: outside the robot, must lie in [0, {length * 1e3:.6g}] mm"
-        )
+    k, end = _ring_before(model, s)
     start, ring_length = model.ring_start_list, model.ring_length_list
-    k = bisect.bisect_right(start, s) - 1  # the last ring starting at or before s
-    end = start[k] + ring_length[k]
     n = model.n_beams
     if s <= end or k >= n:  # inside ring k (or past the tip within the rounding tolerance)
         offset = min(s - start[k], ring_length[k])
