@@ -224,9 +224,12 @@ class WeightedTracking:
             if self.reuse_candidates and new and self._left >= len(new):
                 cache.register(s[new], score_now(s[new]))
 
+        def priors(s):
+            """(backbone position error (B,) [m], tangential prior's std and cone (B,) [N])."""
+            return nz.position_model + nz.position_model_rel * s, *self._tangential_prior(s, f)
+
         def frame_scores(s, point, rot, length_change, converged):
-            pos_std = nz.position_model + nz.position_model_rel * s
-            tan_std, cone = self._tangential_prior(s, f)
+            pos_std, tan_std, cone = priors(s)
             return weighted_scores_of_frames(
                 point,
                 rot,
@@ -255,8 +258,7 @@ class WeightedTracking:
             if self._left < s.size:
                 return None
             res = self._solve(T, s, F_guess, 0.0)
-            pos_std = nz.position_model + nz.position_model_rel * s
-            tan_std, cone = self._tangential_prior(s, f)
+            pos_std, tan_std, cone = priors(s)
             return cache.score(s, res, self.model, wc, cov, fhat, f2, pos_std, tan_std, cone,
                                length, length_std, float(free_range), force_prior)  # fmt: skip
 
