@@ -23,6 +23,8 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
+from ccrobot.sensing.network import polynomial_terms
+
 __all__ = ["LinearPipeline"]
 
 
@@ -62,7 +64,7 @@ class _Terms:
         self.powers_ = np.asarray(powers, dtype=np.int64)
 
     def transform(self, z: NDArray) -> NDArray[np.float64]:
-        return np.prod(z[:, None, :] ** self.powers_[None, :, :], axis=2)
+        return polynomial_terms(z, self.powers_)
 
 
 class LinearPipeline:

@@ -145,6 +145,12 @@ def _activate(z: NDArray, activation: str) -> NDArray:
     return z
 
 
+def polynomial_terms(z: NDArray, powers: NDArray) -> NDArray[np.float64]:
+    """The terms ``prod_i z_i ** powers[k, i]`` (n, n_terms) of ``z`` (n, n_features), as the
+    fit (:class:`ccrobot.sensing.least_squares.LinearPipeline`) and the network form them."""
+    return np.prod(z[:, None, :] ** powers[None, :, :], axis=2)
+
+
 def evaluate_network(network: Network, features: NDArray) -> NDArray[np.float64]:
     """Tensions of every bracket from its features (numpy, batch).
 
@@ -170,7 +176,7 @@ def evaluate_network(network: Network, features: NDArray) -> NDArray[np.float64]
     for b in range(network.n_brackets):
         z = (f[:, b, :] - network.input_mean[b]) / network.input_scale[b]
         if not network.is_identity_expansion:
-            z = np.prod(z[:, None, :] ** network.powers[None, :, :], axis=2)
+            z = polynomial_terms(z, network.powers)
         last = len(network.weights) - 1
         for i, (w, bias) in enumerate(zip(network.weights, network.biases, strict=True)):
             z = z @ w[b] + bias[b]
