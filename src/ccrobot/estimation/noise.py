@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["NoiseModel"]
+__all__ = ["NoiseModel", "bend_lever"]
 
 
 def _check(name: str, value: float, lo: float, hi: float) -> float:
@@ -46,10 +46,17 @@ class NoiseModel:
         Model error of a cable's path length change [m] (the static model against the real
         robot; stretch and drive compliance corrections).
     position_model : float
-        Model error of the backbone position at the contact [m] (it turns into a moment
-        error |F| x position_model).
+        Model error of the backbone position at the contact that does not grow along the
+        robot [m] (the base's mounting; it turns into a moment error |F| x the position
+        error, :meth:`position_std`).
     position_model_rel : float
-        The part of that error that grows along the robot: position_model_rel x s [-].
+        The part of that error that grows with the arc length s as a fixed angle error at
+        the base would: position_model_rel x s [-] (in quadrature).
+    position_bend_rel : float
+        Relative error of each notch's bend angle [-] (the material law's, the friction
+        memory's and the tensions' errors move a notch's angle in proportion to its bend):
+        the backbone at s moves by position_bend_rel x the bend lever sum_j |theta_j|
+        (s - s_j) over the notches proximal to s (:func:`bend_lever`), in quadrature.
     tangent_model : float
         Model error of the backbone's direction at the contact [rad]: a normal contact's
         force may lean this far from the model's normal plane.
@@ -99,6 +106,7 @@ class NoiseModel:
     cable_length_model: float = 80e-6
     position_model: float = 0.5e-3
     position_model_rel: float = 0.01
+    position_bend_rel: float = 0.0
     tangent_model: float = 0.03
     tension_common: float = 0.035
     tension_memory: float = 0.7
@@ -121,6 +129,7 @@ class NoiseModel:
             ("cable_length_model", 1e-2),
             ("position_model", 1e-2),
             ("position_model_rel", 1.0),
+            ("position_bend_rel", 1.0),
             ("tangent_model", 1.0),
             ("tension_common", 1.0),
             ("tension_memory", 1.0),
@@ -146,6 +155,19 @@ class NoiseModel:
                 "cable indices in 0..7, each cable in at most one pair"
             )
         object.__setattr__(self, "tension_pairs", pairs)
+
+    def position_std(self, s: np.ndarray, lever: np.ndarray | float = 0.0) -> np.ndarray:
+        """(B,) standard deviation of the model's backbone position at the arc lengths ``s``
+        (B,) [m] whose bend levers (:func:`bend_lever`) are ``lever`` (B,) [m rad]: the base
+        term, the base-angle term and the notches' bend-angle term in quadrature [m]. Pinned
+        at the base (``position_model`` alone there), it grows along the robot through the
+        angle errors each notch adds to everything distal of it."""
+        s = np.asarray(s, dtype=float)
+        return np.sqrt(
+            self.position_model**2
+            + (self.position_model_rel * s) ** 2
+            + (self.position_bend_rel * np.asarray(lever, dtype=float)) ** 2
+        )
 
     def tangential_std(self) -> float:
         """Standard deviation of the Gaussian part of a side contact's tangential force per
@@ -226,3 +248,19 @@ class NoiseModel:
             + stretch**2
             + self.cable_length_model**2
         )
+
+
+def bend_lever(s: np.ndarray, theta: np.ndarray, beam_mid: np.ndarray) -> np.ndarray:
+    """(B,) the bend lever sum_j |theta_j| max(s - s_j, 0) [m rad] of B solved shapes at the
+    arc lengths ``s`` (B,) [m]: ``theta`` (B, N) each notch's bend angle [rad] (the solve's
+    ``state[..., 2]``), ``beam_mid`` (N,) the notches' mid arc lengths s_j [m].
+
+    A small error d theta_j of notch j turns everything distal of it about the notch: the
+    backbone at s moves by d theta_j x (p(s) - p_j), of length at most |d theta_j| (s - s_j)
+    (the arc is never shorter than the chord). With each notch's error a fixed fraction e of
+    its bend, the displacement at s is at most e x this lever, and exactly that for a planar
+    bend of one sign whose levers stay near the arc (a uniformly bent beam of curvature k:
+    e k s^2 / 2 from the lever k s^2 / 2)."""
+    s = np.asarray(s, dtype=float).reshape(-1, 1)
+    arm = np.maximum(s - np.asarray(beam_mid, dtype=float), 0.0)
+    return np.einsum("bj,bj->b", np.abs(np.asarray(theta, dtype=float)), arm)

@@ -7,6 +7,7 @@ state it reads (solver, model, noise, track, previous solution) is the estimator
 from __future__ import annotations
 
 import bisect
+import functools
 import math
 
 import numpy as np
@@ -21,6 +22,7 @@ from ccrobot.estimation.locate import (
     parabola,
     weighted_scores_of_frames,
 )
+from ccrobot.estimation.noise import bend_lever
 from ccrobot.estimation.result import ContactEstimate, EstimateStatus
 
 __all__ = ["CHI2_95", "WeightedTracking", "warm_update_kernels"]
@@ -142,6 +144,12 @@ class WeightedTracking:
         s = min(max(s, 0.0), m.length)
         return min(max(bisect.bisect_right(m.ring_start_list, s) - 1, 0), m.n_beams)
 
+    @functools.cached_property
+    def _beam_mid(self) -> np.ndarray:
+        """(N,) the notches' (beams') mid arc lengths [m]: the levers of their bend angles."""
+        m = self.model
+        return 0.5 * (m.ring_start[:-1] + m.ring_length[:-1] + m.ring_start[1:])
+
     def _theta(self, F, rot, s) -> float:
         """Material angle of a normal contact: the surface point the force pushes on lies
         opposite the force's component across the section (NaN when that is not above
@@ -224,12 +232,14 @@ class WeightedTracking:
             if self.reuse_candidates and new and self._left >= len(new):
                 cache.register(s[new], score_now(s[new]))
 
-        def priors(s):
-            """(backbone position error (B,) [m], tangential prior's std and cone (B,) [N])."""
-            return nz.position_model + nz.position_model_rel * s, *self._tangential_prior(s, f)
+        def priors(s, state):
+            """(backbone position error (B,) [m] of the shapes ``state`` (B, N, 3) solved at
+            ``s``, tangential prior's std and cone (B,) [N])."""
+            lever = bend_lever(s, state[..., 2], self._beam_mid)
+            return nz.position_std(s, lever), *self._tangential_prior(s, f)
 
-        def frame_scores(s, point, rot, length_change, converged):
-            pos_std, tan_std, cone = priors(s)
+        def frame_scores(s, point, rot, length_change, converged, state):
+            pos_std, tan_std, cone = priors(s, state)
             return weighted_scores_of_frames(
                 point,
                 rot,
@@ -258,7 +268,7 @@ class WeightedTracking:
             if self._left < s.size:
                 return None
             res = self._solve(T, s, F_guess, 0.0)
-            pos_std, tan_std, cone = priors(s)
+            pos_std, tan_std, cone = priors(s, np.asarray(res.state).reshape(s.size, -1, 3))
             return cache.score(s, res, self.model, wc, cov, fhat, f2, pos_std, tan_std, cone,
                                length, length_std, float(free_range), force_prior)  # fmt: skip
 
@@ -289,7 +299,7 @@ class WeightedTracking:
                 return self._searching(time, wc, cov, srch, done, None)
             sc = frame_scores(
                 self.grid_s[done], srch.point[done], srch.rot[done], srch.length_change[done],
-                srch.converged[done],
+                srch.converged[done], srch.state[done],
             )  # fmt: skip
             if not np.any(sc.converged):
                 if not srch.complete:
