@@ -40,8 +40,8 @@ def test_bend_lever_of_a_uniformly_bent_beam(bend_deg):
         e = 1e-4  # the curvature 1 + e of itself: the arc's point moves by e k dp/dk
         moved = float(np.linalg.norm(_arc_point(k * (1 + e), s) - _arc_point(k, s)))
         assert moved <= e * lever * (1 + 1e-3)  # a bound (the chord is shorter than the arc)
-        ks = k * s  # |dp/dk| k = s^2/2 (1 - (ks)^2/12 + ...): the bound's slack is 2nd order
-        assert moved >= e * lever * (1 - ks * ks / 10 - 1e-3)
+        ks = k * s  # |dp/dk| k = k s^2/2 (1 - (ks)^2/36 + ...): the bound's slack is 2nd order
+        assert moved >= e * lever * (1 - ks * ks / 30 - 1e-3)
 
 
 def test_bend_lever_of_a_straight_robot_and_at_the_base():
@@ -87,7 +87,9 @@ def test_position_error_follows_the_model_under_tension_errors(dual):
             continue
         assert 0.9 * e * lever <= spread <= 1.1 * e * lever, (s, spread, e * lever)
         sigma = NoiseModel(position_model=0.0, position_model_rel=0.0, position_bend_rel=e)
-        assert abs(float(sigma.position_std(np.array([s]), np.array([lever]))[0]) - e * lever) < 1e-15
+        assert (
+            abs(float(sigma.position_std(np.array([s]), np.array([lever]))[0]) - e * lever) < 1e-15
+        )
 
 
 def test_position_std_terms_and_their_checks():
@@ -105,3 +107,76 @@ def test_position_std_terms_and_their_checks():
     for bad in (-0.01, 1.5, math.nan, "0.1", True):
         with pytest.raises(ValueError, match="position_bend_rel"):
             NoiseModel(position_bend_rel=bad)
+
+
+def _estimate(dual, noise, s, f=0.25):
+    """The weighted estimate of a normal contact of ``f`` [N] at ``s`` [m] on the bent
+    robot, ideal sensors from the estimator's own model, after a tare and four updates."""
+    from ccrobot.estimation import ContactEstimator
+    from ccrobot.frames import Frame
+    from ccrobot.statics import Contact
+
+    rest_T = np.full(8, 0.3)
+    load_T = np.array([2.5, 3.5, 1.0, 0.3, 0.02, 0.02, 0.02, 0.3])
+    solver = ccrobot.Solver(dual)
+    m = model_arrays(dual)
+    rest = solver.solve(rest_T)
+    bent = solver.solve(load_T, previous=rest)
+    theta = 0.8
+    _, R = backbone_frames(m, bent, np.array([s]))
+    a = theta - m.ring_frame_twist[np.searchsorted(m.ring_start, s, side="right") - 1]
+    F = f * -(R[0] @ np.array([math.cos(a), math.sin(a), 0.0]))
+    for _ in range(3):  # the normal at the loaded shape (a dead load along it)
+        hit = solver.solve(load_T, contacts=Contact(F, s=s, theta=theta), previous=rest)
+        _, R = backbone_frames(m, hit, np.array([s]))
+        z = R[0][:, 2]
+        F = f * (F - z * (z @ F)) / np.linalg.norm(F - z * (z @ F))
+    hit = solver.solve(load_T, contacts=Contact(F, s=s, theta=theta), previous=rest)
+    assert hit.converged
+    stamps = {"ft": None, "gauges": None, "encoder": None}
+
+    def frame(t, T, w, u, known=False):
+        return Frame(float(t), {k: t for k in stamps}, tension=T, capstan_travel=u,
+                     wrench=np.asarray(w, float), wrench_saturated=np.zeros(6, bool),
+                     known_state=known)  # fmt: skip
+
+    est = ContactEstimator(dual, noise=noise, tare_duration=0.004, cable_compliance=0.0)
+    for k in range(5):
+        est.update(frame(k * 1e-3, rest_T, rest.sensed_wrench, np.zeros(4), known=True))
+    u = -(hit.cable_length_change - rest.cable_length_change)[:4]
+    for k in range(4):
+        e = est.update(frame(0.01 + k * 1e-3, load_T, hit.sensed_wrench, u))
+    return e, est, hit
+
+
+def test_the_estimators_interval_follows_the_bend_lever(dual, monkeypatch):
+    """The estimator hands each candidate's own solved bend to the prior: the lever it asks
+    ``position_std`` for at the candidate nearest the contact is :func:`bend_lever` of the
+    contact's true shape there (its force bends the robot too: the shape without it has
+    several times the lever here), and a bend-angle error widens the interval of a distal
+    contact (35 mm) where a base term alone does not."""
+    m = model_arrays(dual)
+    s = 35e-3
+    seen = []
+    real = NoiseModel.position_std
+
+    def spy(self, ss, lever=0.0):
+        seen.append((np.array(ss, float), np.array(lever, float)))
+        return real(self, ss, lever)
+
+    monkeypatch.setattr(NoiseModel, "position_std", spy)
+    base = NoiseModel(position_model=0.05e-3, position_model_rel=0.0, position_bend_rel=0.0)
+    bend = NoiseModel(position_model=0.05e-3, position_model_rel=0.0, position_bend_rel=0.2)
+    e0, _, hit = _estimate(dual, base, s)
+    e1, _, _ = _estimate(dual, bend, s)
+    assert e0.contact and e1.contact and abs(e0.s - s) < 0.3e-3 and abs(e1.s - s) < 0.3e-3
+    mid = 0.5 * (m.ring_start[:-1] + m.ring_length[:-1] + m.ring_start[1:])
+    ss = np.concatenate([a for a, _ in seen])
+    lev = np.concatenate([b for _, b in seen])
+    j = int(np.argmin(np.abs(ss - s)))
+    assert abs(ss[j] - s) < 0.3e-3  # m
+    ref = float(bend_lever(np.array([s]), np.asarray(hit.state)[None, :, 2], mid)[0])
+    assert ref > 2e-3  # m rad: the robot is bent proximal of the contact
+    assert abs(lev[j] - ref) < 0.05 * ref, (lev[j], ref)
+    w0, w1 = e0.s_high - e0.s_low, e1.s_high - e1.s_low
+    assert w1 > 1.25 * w0, (w0, w1)  # m (2.2 -> 3.1 mm)

@@ -47,11 +47,12 @@ class NoiseModel:
         robot; stretch and drive compliance corrections).
     position_model : float
         Model error of the backbone position at the contact that does not grow along the
-        robot [m] (the base's mounting; it turns into a moment error |F| x the position
-        error, :meth:`position_std`).
+        robot [m] (the base's mounting, the contact point's offset on the section; it
+        turns into a moment error |F| x the position error, :meth:`position_std`).
     position_model_rel : float
         The part of that error that grows with the arc length s as a fixed angle error at
-        the base would: position_model_rel x s [-] (in quadrature).
+        the base would: position_model_rel x s [-] (in quadrature; 0 by default: the
+        model is pinned at the base).
     position_bend_rel : float
         Relative error of each notch's bend angle [-] (the material law's, the friction
         memory's and the tensions' errors move a notch's angle in proportion to its bend):
@@ -104,9 +105,11 @@ class NoiseModel:
     tension_rel: float = 0.025
     encoder: float = 1.02e-6
     cable_length_model: float = 80e-6
-    position_model: float = 0.5e-3
-    position_model_rel: float = 0.01
-    position_bend_rel: float = 0.0
+    # the backbone-position prior (docs/perception.md section 4, "The location's confidence"):
+    # 0.1 mm at the base, 3 % of each notch's bend, set on the development sessions
+    position_model: float = 0.1e-3
+    position_model_rel: float = 0.0
+    position_bend_rel: float = 0.03
     tangent_model: float = 0.03
     tension_common: float = 0.035
     tension_memory: float = 0.7
@@ -257,10 +260,11 @@ def bend_lever(s: np.ndarray, theta: np.ndarray, beam_mid: np.ndarray) -> np.nda
 
     A small error d theta_j of notch j turns everything distal of it about the notch: the
     backbone at s moves by d theta_j x (p(s) - p_j), of length at most |d theta_j| (s - s_j)
-    (the arc is never shorter than the chord). With each notch's error a fixed fraction e of
-    its bend, the displacement at s is at most e x this lever, and exactly that for a planar
-    bend of one sign whose levers stay near the arc (a uniformly bent beam of curvature k:
-    e k s^2 / 2 from the lever k s^2 / 2)."""
+    (the chord is never longer than the arc). With each notch's error a fixed fraction e of
+    its bend, the displacement at s is at most e x this lever, and e x the lever to second
+    order in the bend for a planar bend of one sign (a uniformly bent beam of curvature k:
+    the lever k s^2 / 2, the curvature error's displacement e k s^2 / 2 (1 - (k s)^2 / 36 ...)).
+    The base ring (s below its end) has no notch proximal of it: the lever is 0 there."""
     s = np.asarray(s, dtype=float).reshape(-1, 1)
     arm = np.maximum(s - np.asarray(beam_mid, dtype=float), 0.0)
     return np.einsum("bj,bj->b", np.abs(np.asarray(theta, dtype=float)), arm)
