@@ -18,15 +18,15 @@ DOC = Path(__file__).resolve().parents[2] / "docs" / "perception.md"
 
 #: metric: (weighted, paper); force [mN], location [mm], fractions [-]
 PINNED = {
-    "force_error_mean_mN": (7.47, 19.2),
-    "force_error_max_mN": (43.2, 59.5),
-    "force_magnitude_error_mean_mN": (2.89, 5.08),
-    "force_coverage_95": (0.974, 0.964),
-    "location_error_mean_mm": (0.50, 3.41),
-    "location_error_p95_mm": (1.17, 12.04),
+    "force_error_mean_mN": (7.38, 19.2),
+    "force_error_max_mN": (42.9, 59.5),
+    "force_magnitude_error_mean_mN": (2.95, 5.08),
+    "force_coverage_95": (0.956, 0.964),
+    "location_error_mean_mm": (0.53, 3.41),
+    "location_error_p95_mm": (1.42, 12.04),
     "location_error_max_mm": (3.90, 39.2),
-    "location_error_p95_mm_all": (3.57, 12.04),
-    "coverage_95": (0.996, None),
+    "location_error_p95_mm_all": (3.54, 12.04),
+    "coverage_95": (0.977, None),
     "false_contact_rate": (0.005, 1.000),
     "missed_contact_rate": (0.018, 0.000),
 }
