@@ -27,11 +27,11 @@ from __future__ import annotations
 
 import math
 import time as _time
-from collections.abc import Callable, Iterator
 
 import numpy as np
 
 from ccrobot.estimation.calling import MOMENT_CHI2, moment_test_chi2
+from ccrobot.estimation.decimation import FrameBlocks
 from ccrobot.estimation.force_only import ForceOnly
 from ccrobot.estimation.geometry import cable_wrench_matrix, wrench_adjoint, wrench_to_base
 from ccrobot.estimation.inputs import TENSION_RANGE, WRENCH_RANGE, frame_inputs
@@ -41,7 +41,7 @@ from ccrobot.estimation.result import ContactEstimate, EstimateStatus
 from ccrobot.estimation.retare import LateralRetare, MomentRetare
 from ccrobot.estimation.search import GridSearch
 from ccrobot.estimation.tracking import WeightedTracking, warm_update_kernels
-from ccrobot.frames import Frame, Recording
+from ccrobot.frames import Frame
 from ccrobot.numerics.compile_clock import compiler_thread_time
 from ccrobot.robot import Robot
 from ccrobot.statics import Contact, Solver, cable_entry_directions
@@ -62,7 +62,7 @@ def _number(name: str, v, lo: float, hi: float) -> float:
     return float(v)
 
 
-class ContactEstimator(WeightedTracking, ForceOnly):
+class ContactEstimator(FrameBlocks, WeightedTracking, ForceOnly):
     """Contact force, location (with a 95 % interval) and tip pose, frame by frame.
 
     Parameters
@@ -444,37 +444,3 @@ class ContactEstimator(WeightedTracking, ForceOnly):
     def _paper(self, time, T, w, length, F0, cov) -> ContactEstimate:
         """The paper's method (:func:`ccrobot.estimation.paper.paper_estimate`)."""
         return paper_estimate(self, time, T, w, length, F0, cov)
-
-    # ---------------------------------------------------------------- sessions
-    def run(
-        self,
-        recording: Recording,
-        *,
-        clock: str = "ft",
-        progress: Callable[[int, int], None] | None = None,
-        every: int = 1,
-    ) -> Iterator[ContactEstimate]:
-        """Estimates for every ``every``-th frame of ``recording`` (one per sample of the
-        ``clock`` stream); ValueError naming the streams a session lacks."""
-        need = {"ft": ("wrench",), "gauges": ("tension",)}  # (encoders: optional)
-        missing = [
-            f"/{st}/{n}"
-            for st, names in need.items()
-            for n in names
-            if st not in recording.streams or n not in recording[st].data
-        ]
-        if missing:
-            raise ValueError(
-                f"session lacks {', '.join(missing)}: the contact estimator "
-                "needs the F/T wrench and the cable tensions (and uses the encoders)"
-            )
-        if isinstance(every, bool) or not isinstance(every, int) or every < 1:
-            raise ValueError(f"every = {every!r}: must be an integer >= 1")
-        n = recording[clock].time.size
-        for k, frame in enumerate(recording.frames(clock=clock)):
-            if not self.tared or k % every == 0:
-                est = self.update(frame)
-                if k % every == 0:
-                    yield est
-            if progress is not None:
-                progress(k + 1, n)
