@@ -536,7 +536,11 @@ def test_an_ft_sensor_off_the_base_origin_gives_the_same_contact(dual):
     bent = solver.solve(LOAD, previous=rest)
     s = m.ring_start[16] + 0.4 * m.ring_length[16]
     _, R = backbone_frames(m, bent, np.array([s]))
-    F = 0.3 * -(R[0] @ np.array([math.cos(0.3), math.sin(0.3), 0.0]))
+    # toward the backbone from the surface point at material angle 0.8 (a force 0.5 rad
+    # around the section from it would twist the tube by the radius x its circumferential
+    # part, a friction of 0.55 |F|: beyond the friction cone the estimator assumes)
+    a = 0.8 - m.ring_frame_twist[16]
+    F = 0.3 * -(R[0] @ np.array([math.cos(a), math.sin(a), 0.0]))
     for _ in range(3):  # the normal at the loaded shape (a dead load along it)
         hit = solver.solve(LOAD, contacts=Contact(F, s=s, theta=0.8), previous=rest)
         _, R = backbone_frames(m, hit, np.array([s]))
