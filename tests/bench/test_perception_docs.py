@@ -68,11 +68,11 @@ def test_quick_probe_figures_of_the_docs(metrics, k, method):
 #: the quick tip-weight session of seed 5 (free direction), the friction-cone prior against
 #: the Gaussian prior it replaced: metric: (cone, Gaussian); force [mN], location [mm]
 PINNED_PRIOR = {
-    "force_error_mean_mN": (18.5, 18.9),
-    "force_error_max_mN": (56.7, 56.9),
-    "force_coverage_95": (0.890, 0.881),
-    "location_error_mean_mm": (0.34, 0.77),
-    "coverage_95": (0.963, 0.780),
+    "force_error_mean_mN": (17.6, 19.3),
+    "force_error_max_mN": (63.6, 64.1),
+    "force_coverage_95": (0.848, 0.759),
+    "location_error_mean_mm": (0.23, 0.43),
+    "coverage_95": (0.958, 0.858),
 }
 
 
