@@ -47,8 +47,9 @@ class NoiseModel:
         robot; stretch and drive compliance corrections).
     position_model : float
         Model error of the backbone position at the contact that does not grow along the
-        robot [m] (the base's mounting, the contact point's offset on the section; it
-        turns into a moment error |F| x the position error, :meth:`position_std`).
+        robot [m] (the contact point lies on the tube's surface, off the backbone, where a
+        friction force around the section twists the tube; it turns into a moment error
+        |F| x the position error, :meth:`position_std`).
     position_model_rel : float
         The part of that error that grows with the arc length s as a fixed angle error at
         the base would: position_model_rel x s [-] (in quadrature; 0 by default: the
