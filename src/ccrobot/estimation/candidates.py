@@ -48,7 +48,8 @@ class CandidateCache:
     (:class:`~ccrobot.statics.StaticsResult` of B = ``s.size`` candidates) into new slots and
     returns them; ``register(s, slots)`` lets later windows take them; ``missing(s)`` lists
     the positions of a window ``s`` (B,) [m] not held, ``slots(s)`` the slots of one whose
-    every candidate is held; ``window(slots)`` reads slots as a :class:`Window`.
+    every candidate is held; ``window(slots)`` reads slots as a :class:`Window`;
+    ``arc_length[slots]`` their arc lengths [m].
     """
 
     def __init__(self) -> None:
@@ -63,6 +64,7 @@ class CandidateCache:
             self.point, self.rotation = np.empty((B, 3)), np.empty((B, 3, 3))
             self.converged = np.zeros(B, dtype=bool)
             self.gain = np.empty((B, 3, 6))
+            self.arc_length = np.empty(B)
         self.n = 0
         self._at: dict[float, int] = {}  # s -> slot
         self._refs: list[tuple] = []  # slot -> (batch result, index in it)
@@ -102,6 +104,7 @@ class CandidateCache:
                    self.force_cov[k0:k1], self.gain[k0:k1])  # fmt: skip
         ok = np.asarray(result.status).reshape(B) == 0  # (converged: Status.CONVERGED)
         self.converged[k0:k1] = ok
+        self.arc_length[k0:k1] = s
         if not ok.all():  # (the scores of an unconverged candidate: inf)
             cost[~ok] = np.inf
             chi2[~ok] = np.inf

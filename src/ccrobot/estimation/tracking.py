@@ -22,6 +22,13 @@ from ccrobot.estimation.locate import (
     weighted_scores_of_frames,
 )
 from ccrobot.estimation.result import ContactEstimate, EstimateStatus
+from ccrobot.estimation.tipface import (
+    FACE_LEVEL,
+    end_face_mass,
+    face_reach,
+    side_or_face,
+    with_face,
+)
 
 __all__ = ["CHI2_95", "WeightedTracking", "warm_update_kernels"]
 
@@ -273,6 +280,8 @@ class WeightedTracking:
             if est is None:
                 self._track = None
                 self._search.reset(near)
+            else:  # the end face beside a side track near the tip (module tipface)
+                est = with_face(est, score, cache, self._tip_face, L, face_reach(nz, L))
         if est is None:  # re-acquire: the next chunk of the grid
             srch = self._search
             # a chunk per update; a new contact's first update (nothing tracked in it, a
@@ -303,11 +312,20 @@ class WeightedTracking:
             srch.reset()
         x, lo, hi, i, res, sc, sig = est
         # the located candidate's shape: the grid's, or a window's (its batch, index)
-        res, j = (res, i) if isinstance(res, Shapes) else self._candidates.ref(res[i])
-        F, Fcov = _force_over_candidates(sc, i, max(1.0, float(sc.chi2[i]) / dof))
+        grid = isinstance(res, Shapes)
+        cand_s = self.grid_s[done] if grid else self._candidates.arc_length[res]
+        res, j = (res, i) if grid else self._candidates.ref(res[i])
+        birge = max(1.0, float(sc.chi2[i]) / dof)
+        face_mass = end_face_mass(self.solver.robot.outer_diameter)
+        both = side_or_face(cand_s, sc, birge, self._tip_face, L, face_mass)
+        if both is None:  # no end face beside side candidates: the candidates' spread
+            F, Fcov = _force_over_candidates(sc, i, birge)
+            self._gain = sc.gain[i]
+        else:  # the two hypotheses' mixture; the 95 % region holds the end face from 5 %
+            F, Fcov, w_face, self._gain = both
+            hi = L if x < self._tip_face and w_face >= FACE_LEVEL else hi
         self._track = (x, sig)
         self._force = F
-        self._gain = sc.gain[i]
         self._keep(res, j)
         std = np.sqrt(np.maximum(Fcov.diagonal(), 0.0))
         rot = sc.rotation[i]
