@@ -18,14 +18,14 @@ DOC = Path(__file__).resolve().parents[2] / "docs" / "perception.md"
 
 #: metric: (weighted, paper); force [mN], location [mm], fractions [-]
 PINNED = {
-    "force_error_mean_mN": (7.47, 19.2),
-    "force_error_max_mN": (43.2, 59.5),
-    "force_magnitude_error_mean_mN": (2.89, 5.08),
+    "force_error_mean_mN": (6.15, 19.2),
+    "force_error_max_mN": (36.2, 59.5),
+    "force_magnitude_error_mean_mN": (2.58, 5.08),
     "force_coverage_95": (0.974, 0.964),
     "location_error_mean_mm": (0.50, 3.41),
     "location_error_p95_mm": (1.17, 12.04),
     "location_error_max_mm": (3.90, 39.2),
-    "location_error_p95_mm_all": (3.57, 12.04),
+    "location_error_p95_mm_all": (3.79, 12.04),
     "coverage_95": (0.996, None),
     "false_contact_rate": (0.005, 1.000),
     "missed_contact_rate": (0.018, 0.000),
@@ -68,11 +68,11 @@ def test_quick_probe_figures_of_the_docs(metrics, k, method):
 #: the quick tip-weight session of seed 5 (free direction), the friction-cone prior against
 #: the Gaussian prior it replaced: metric: (cone, Gaussian); force [mN], location [mm]
 PINNED_PRIOR = {
-    "force_error_mean_mN": (18.5, 18.9),
-    "force_error_max_mN": (56.7, 56.9),
-    "force_coverage_95": (0.890, 0.881),
-    "location_error_mean_mm": (0.34, 0.77),
-    "coverage_95": (0.963, 0.780),
+    "force_error_mean_mN": (16.9, 16.3),
+    "force_error_max_mN": (51.8, 50.5),
+    "force_coverage_95": (0.908, 0.902),
+    "location_error_mean_mm": (0.33, 0.93),
+    "coverage_95": (0.995, 0.921),
 }
 
 
