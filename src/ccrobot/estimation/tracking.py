@@ -280,7 +280,7 @@ class WeightedTracking:
             if est is None:
                 self._track = None
                 self._search.reset(near)
-            else:  # the end face beside a side track near the tip (module tipface)
+            elif d is None:  # the end face beside a side track near the tip (tipface)
                 est = with_face(est, score, cache, self._tip_face, L, face_reach(nz, L))
         if est is None:  # re-acquire: the next chunk of the grid
             srch = self._search
@@ -317,7 +317,10 @@ class WeightedTracking:
         res, j = (res, i) if grid else self._candidates.ref(res[i])
         birge = max(1.0, float(sc.chi2[i]) / dof)
         face_mass = end_face_mass(self.solver.robot.outer_diameter)
-        both = side_or_face(cand_s, sc, birge, self._tip_face, L, face_mass)
+        # (a known direction holds the force alike on the side and the end face: one
+        # hypothesis, the location's uncertainty in the candidates' spread)
+        both = None if d is not None else side_or_face(cand_s, sc, birge, self._tip_face, L,
+                                                        face_mass)  # fmt: skip
         if both is None:  # no end face beside side candidates: the candidates' spread
             F, Fcov = _force_over_candidates(sc, i, birge)
             self._gain = sc.gain[i]
