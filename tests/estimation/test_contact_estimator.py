@@ -821,3 +821,30 @@ def test_the_moments_test_is_more_sensitive_where_the_no_contact_frames_are_quie
             called[adaptive].append(est.update(_frame(0.4, LOAD, hit.sensed_wrench, u)).contact)
     assert all(a or not b for a, b in zip(called[True], called[False], strict=True)), called
     assert any(a and not b for a, b in zip(called[True], called[False], strict=True)), called
+
+
+def test_a_known_direction_keeps_the_winner_beside_the_end_face(dual, model_data, monkeypatch):
+    """The side-or-end-face mixture (``ccrobot.estimation.tipface``) is the free
+    direction's: a known direction holds the force alike at side and end face, and its
+    estimate is the winner's with the candidates' spread, as without the mixture; a free
+    direction at the tip weighs the two hypotheses."""
+    import ccrobot.estimation.tracking as tr
+
+    rest, _, _ = model_data
+    F, d, w, u = _tip_weight(dual, rest, (0.3, -1.0, 0.2), 0.2, bias_z=0.03)
+    calls = []
+    real = tr.side_or_face
+
+    def counted(*a, **k):
+        out = real(*a, **k)
+        calls.append(out is not None)  # (None: no end face beside side candidates)
+        return out
+
+    monkeypatch.setattr(tr, "side_or_face", counted)
+    for direction, want in ((d, False), (None, True)):
+        calls.clear()
+        est = _tared(dual, rest, load_direction=direction)
+        for k in range(4):
+            e = est.update(_frame(0.01 + k * 1e-3, LOAD, w, u))
+        assert e.status == EstimateStatus.OK and e.contact
+        assert any(calls) is want, (direction, calls)
