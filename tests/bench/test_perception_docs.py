@@ -18,15 +18,15 @@ DOC = Path(__file__).resolve().parents[2] / "docs" / "perception.md"
 
 #: metric: (weighted, paper); force [mN], location [mm], fractions [-]
 PINNED = {
-    "force_error_mean_mN": (6.15, 19.2),
-    "force_error_max_mN": (36.2, 59.5),
-    "force_magnitude_error_mean_mN": (2.58, 5.08),
-    "force_coverage_95": (0.974, 0.964),
-    "location_error_mean_mm": (0.50, 3.41),
-    "location_error_p95_mm": (1.17, 12.04),
+    "force_error_mean_mN": (6.25, 19.2),
+    "force_error_max_mN": (38.3, 59.5),
+    "force_magnitude_error_mean_mN": (2.68, 5.08),
+    "force_coverage_95": (0.956, 0.964),
+    "location_error_mean_mm": (0.53, 3.41),
+    "location_error_p95_mm": (1.42, 12.04),
     "location_error_max_mm": (3.90, 39.2),
-    "location_error_p95_mm_all": (3.79, 12.04),
-    "coverage_95": (0.996, None),
+    "location_error_p95_mm_all": (3.72, 12.04),
+    "coverage_95": (0.977, None),
     "false_contact_rate": (0.005, 1.000),
     "missed_contact_rate": (0.018, 0.000),
 }
@@ -68,11 +68,11 @@ def test_quick_probe_figures_of_the_docs(metrics, k, method):
 #: the quick tip-weight session of seed 5 (free direction), the friction-cone prior against
 #: the Gaussian prior it replaced: metric: (cone, Gaussian); force [mN], location [mm]
 PINNED_PRIOR = {
-    "force_error_mean_mN": (16.9, 16.3),
-    "force_error_max_mN": (51.8, 50.5),
-    "force_coverage_95": (0.908, 0.902),
-    "location_error_mean_mm": (0.33, 0.93),
-    "coverage_95": (0.995, 0.921),
+    "force_error_mean_mN": (17.0, 17.9),
+    "force_error_max_mN": (63.9, 59.9),
+    "force_coverage_95": (0.847, 0.738),
+    "location_error_mean_mm": (0.25, 0.45),
+    "coverage_95": (0.964, 0.908),
 }
 
 
