@@ -7,7 +7,6 @@ state it reads (solver, model, noise, track, previous solution) is the estimator
 from __future__ import annotations
 
 import bisect
-import functools
 import math
 
 import numpy as np
@@ -151,12 +150,6 @@ class WeightedTracking:
         s = min(max(s, 0.0), m.length)
         return min(max(bisect.bisect_right(m.ring_start_list, s) - 1, 0), m.n_beams)
 
-    @functools.cached_property
-    def _beam_mid(self) -> np.ndarray:
-        """(N,) the notches' (beams') mid arc lengths [m]: the levers of their bend angles."""
-        m = self.model
-        return 0.5 * (m.ring_start[:-1] + m.ring_length[:-1] + m.ring_start[1:])
-
     def _theta(self, F, rot, s) -> float:
         """Material angle of a normal contact: the surface point the force pushes on lies
         opposite the force's component across the section (NaN when that is not above
@@ -239,10 +232,13 @@ class WeightedTracking:
             if self.reuse_candidates and new and self._left >= len(new):
                 cache.register(s[new], score_now(s[new]))
 
+        m = self.model  # the notches' (beams') mid arc lengths: their bend angles' levers
+        mid = 0.5 * (m.ring_start[:-1] + m.ring_length[:-1] + m.ring_start[1:])
+
         def priors(s, state):
             """(backbone position error (B,) [m] of the shapes ``state`` (B, N, 3) solved at
             ``s``, tangential prior's std and cone (B,) [N])."""
-            lever = bend_lever(s, state[..., 2], self._beam_mid)
+            lever = bend_lever(s, state[..., 2], mid)
             return nz.position_std(s, lever), *self._tangential_prior(s, f)
 
         def frame_scores(s, point, rot, length_change, converged, state):
