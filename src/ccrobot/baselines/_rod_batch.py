@@ -29,6 +29,17 @@ ROD_MAX_ATTEMPTS = 96
 #: Outer iterations of one attempt along the load path (a converged step takes <= ~55 on
 #: the ``single`` scan at 12-30 N; one that stalls would run to ``max_iter``).
 ROD_STEP_MAX_ITER = 60
+#: An attempt along the load path with the rims ignored is abandoned once its shape has had a
+#: notch through its neighbour by more than the notch's open gap on this many outer iterations
+#: (not necessarily in a row). Such a step has gone beyond a closure, and the rims-free path
+#: only needs its first converged level with a gap < 0: traced on the ``single`` scan at 12,
+#: 16, 20, 24 and 28 N, every failed rims-free step was that far through from its first few
+#: iterations on and ran to ROD_STEP_MAX_ITER or went non-finite, while a converged step was
+#: that far through on at most 4 iterations (transients; docs/baselines.md). A failed step is
+#: retried from the last converged level with a fresh Jacobian whatever ended it, so stopping
+#: it early leaves the load path, and the result, as they were. The direct attempt is never
+#: stopped so.
+ROD_STEP_MAX_THROUGH = 10
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -67,8 +78,16 @@ def _solve_path(
     lam_try = 0.0
     cuts = 0
     # a load step's attempt stops after ROD_STEP_MAX_ITER outer iterations: one that has not
-    # converged by then is cut back (a smaller step) rather than run to max_iter
-    step_opts = (opts[0], min(opts[1], ROD_STEP_MAX_ITER), opts[2], opts[3])
+    # converged by then is cut back (a smaller step) rather than run to max_iter; without the
+    # rims, also after ROD_STEP_MAX_THROUGH iterations with a notch far through its neighbour
+    # (int64, not the literal: one signature of iterate for both attempts)
+    step_opts = (
+        opts[0],
+        min(opts[1], ROD_STEP_MAX_ITER),
+        opts[2],
+        opts[3],
+        np.int64(ROD_STEP_MAX_THROUGH),
+    )
     for _ in range(ROD_MAX_ATTEMPTS):
         lam_try = min(1.0, lam + step)
         scale_loads(lam_try, tensions, ext_force, t_s, f_s)

@@ -18,7 +18,8 @@ v = (0, 0, 1) (Kirchhoff). Kinematics p' = R v, R' = R [u]x.
 Structured arguments: ``rod`` (:class:`Rod`), ``routing`` (:class:`Routing`), ``ext`` =
 (ext_ring, ext_local, ext_force, ext_xi: xi in (0, 1) puts the load on beam ext_ring at that
 fraction of its notch, xi = 0 on ring ext_ring), ``opts`` = (tol, max_iter, anderson depth, Newton steps per
-update of the held cable loads), ``shape`` =
+update of the held cable loads, outer iterations through a neighbour after which an attempt
+without the rims is abandoned, 0: never; see :func:`iterate`), ``shape`` =
 (R_ring, p_ring, x, kmax, nm_tip, rim) and ``cable`` = (P_node, u_span, L_span, T_span) of one
 case; ``rim`` (N, 3) holds per beam the rim force [N], the smaller rim gap [m] and a failure
 flag (:func:`shoot`).
@@ -277,12 +278,16 @@ def iterate(tensions, friction, ext, rod, routing, opts, shape, cable, jac, rims
     (R_ring, p_ring) is the start shape; on return the last shape. ``rims``: the notches' rims
     as a unilateral contact (:func:`shoot`); their held contact points are updated with the
     cable quantities, by substitution, and their change (over the length scale h of beam 1)
-    counts in the residual where a notch is closed. Returns (status, Newton steps,
+    counts in the residual where a notch is closed. Without the rims, an attempt whose shape
+    has had a notch through its neighbour by more than its open gap (gap < -h_gap) after
+    ``opts[4]`` (> 0) outer iterations, not necessarily in a row, stops there as DIVERGED:
+    on the load path it is a step beyond a closure that goes on to fail (see
+    :data:`ccrobot.baselines._rod_batch.ROD_STEP_MAX_THROUGH`). Returns (status, Newton steps,
     residual)."""
     ext_ring, ext_local, ext_force, ext_xi = ext
     sc, beamp, mat, kirchhoff, ring_pre = rod
     ring_ptr, rn_a, rn_j, node_ring, node_local, n_nodes, mu = routing
-    tol, max_iter, m_aa, inner_steps = opts
+    tol, max_iter, m_aa, inner_steps, max_through = opts
     R_ring, p_ring, x, kmax, nm_tip, rim = shape
     P_node, u_span, L_span, T_span = cable
     N = beamp.shape[0]
@@ -346,6 +351,7 @@ def iterate(tensions, friction, ext, rod, routing, opts, shape, cable, jac, rims
     res = np.inf
     total = 0
     inner_tol = 1e-3
+    n_through = 0
     for it in range(1, max_iter + 1):
         steps, wrench, ok = _newton(
             x,
@@ -393,6 +399,13 @@ def iterate(tensions, friction, ext, rod, routing, opts, shape, cable, jac, rims
         res = max(d, wrench, dq)
         if res < tol:
             return (RIM_CONTACT_FAILED if failed else CONVERGED), total, res
+        if max_through > 0 and not rims:
+            for i in range(N):
+                if rim[i, 1] < -beamp[i, RB_GAP]:  # a NaN gap is not through
+                    n_through += 1
+                    break
+            if n_through >= max_through:
+                return DIVERGED, total, res
         if res > 1e6 * max(best, tol):
             return DIVERGED, total, res
         if not ok and wrench > 1e3 * max(best, tol):

@@ -324,7 +324,9 @@ def solve_rod(
         below ``tol`` (see the module docstring).
     max_iter : int
         Outer iterations of the direct attempt; an attempt along the load path stops after
-        ``min(max_iter, ROD_STEP_MAX_ITER)`` (60) and is cut back (see
+        ``min(max_iter, ROD_STEP_MAX_ITER)`` (60), without the rims also after
+        ``ROD_STEP_MAX_THROUGH`` (10) iterations with a notch through its neighbour by more
+        than its open gap, and is cut back (see
         :func:`ccrobot.baselines._rod_batch._solve_path`).
     anderson : int
         Anderson depth of the outer fixed point on the held cable loads (0: plain
@@ -425,7 +427,7 @@ def solve_rod(
         (tb, unl, memory, T_prev, er, el, ef, ex),
         K.Rod(rm.scale, rm.beamp, rm.material, rm.kirchhoff, model.ring_pre),
         K.Routing(ring_ptr, rn_a, rn_j, model.node_ring, model.node_local, model.n_nodes, model.mu),
-        (float(tol), max_iter, anderson, NEWTON_STEPS_PER_UPDATE),
+        (float(tol), max_iter, anderson, NEWTON_STEPS_PER_UPDATE, 0),
         bool(continuation),
         (R_ring, p_ring, x, kmax, nm_tip, rim),
         (P_node, u_span, L_span, T_span),
