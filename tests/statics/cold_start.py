@@ -32,6 +32,12 @@ res = ccrobot.Solver(ccrobot.load_robot("dual")).solve(t)
 np.savez(sys.argv[1], state=res.state, iterations=res.iterations, status=res.status,
          tip_pose=res.tip_pose)
 """
+# the same batch solved in one thread: the solve entry point alone (statics/_entry.py
+# solve_range), without the parallel wrapper over it, which holds none of the kernel's
+# arithmetic (it only calls solve_range on chunks of the batch) and cost about half of a
+# fresh process's CPU to compile
+BATCH_SERIAL = BATCH.replace(".solve(t)", ".solve(t, parallel=False)")
+assert BATCH_SERIAL != BATCH
 
 
 @dataclass(frozen=True)

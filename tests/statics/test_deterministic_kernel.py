@@ -10,10 +10,16 @@ batch and some of its iteration counts). The kernel keeps no
 reassociation, so the two builds must agree bit for bit.
 
 The test compiles every kernel in a fresh process with an empty cache and solves a batch
-there (the process of the ``cold_statics`` fixture, statics/cold_start.py, which first runs
-the demo's solves for test_compile_once.py); then it removes the entry points' kernels from
-that cache (``statics/_entry.py``: they are recompiled, their callees come from the cache)
-and solves the batch again in a second fresh process.
+there in parallel (the process of the ``cold_statics`` fixture, statics/cold_start.py, which
+first runs the demo's solves for test_compile_once.py; everything, the parallel wrapper
+included, compiled in that one session); then it removes the entry points' kernels from that
+cache (``statics/_entry.py``) and solves the batch again in a second fresh process, in one
+thread: the solve entry point ``solve_range`` is recompiled there with its callees linked
+from the cache. The parallel wrapper is not compiled a second time: it only calls
+``solve_range`` on chunks of the batch and holds none of the kernel's arithmetic, so the
+one-thread solve compares the same kernel code in the other build (measured in one sitting,
+load 20: the second process cost 13.4 s of CPU in one thread against 27.6 s in parallel, the
+same bits both ways).
 """
 
 from __future__ import annotations
@@ -28,7 +34,7 @@ import numpy as np
 import pytest
 
 from ccrobot import _numba_cache
-from statics.cold_start import BATCH
+from statics.cold_start import BATCH_SERIAL
 
 
 @pytest.mark.slow
@@ -42,7 +48,7 @@ def test_entry_points_recompiled_against_cached_kernels_give_the_same_bits(tmp_p
     def solve_in_fresh_process(name):
         out = tmp_path / name
         subprocess.run(
-            [sys.executable, "-c", BATCH, str(out)],
+            [sys.executable, "-c", BATCH_SERIAL, str(out)],
             env=env,
             check=True,
             timeout=1800,
@@ -54,7 +60,7 @@ def test_entry_points_recompiled_against_cached_kernels_give_the_same_bits(tmp_p
     entry = _numba_cache.kernel_folder(cache)
     assert any(entry.glob("*.nbi")), "the entry points were not cached"
     shutil.rmtree(entry)
-    other = solve_in_fresh_process("other.npz")  # entry points against the cached kernels
+    other = solve_in_fresh_process("other.npz")  # solve_range against the cached kernels
     assert any(Path(entry).glob("*.nbi"))  # the entry points were compiled again
     for name in ("status", "iterations", "state", "tip_pose"):
         np.testing.assert_array_equal(other[name], first[name], err_msg=name)  # bit for bit
