@@ -66,12 +66,12 @@ def dual_linear():
 # Compile once: the compile-once tests compile in fresh processes with empty caches, and
 # tests/fresh_process.py then shares what they compiled with the run's cache. So the rod's
 # cold start (~35-43 s CPU) runs first in the rod's group, whose other tests then load the rod,
-# and the statics cold start (_COLD_STATICS, one fresh process for both files, ~55 s CPU:
-# the statics solve path and the parallel batch) first on the other worker, whose later tests
-# and the rod's load it. The rod's load scan (~125 s CPU, one test of ~100 s) is a group of
-# its own, queued next: that worker takes it once the rod's cold start (~35 s CPU) has shared
-# the rod, so the rod's group no longer holds one worker for most of the run, and the run's
-# longest test starts early.
+# and the statics cold start (_COLD_STATICS, one fresh process for both files, then a second
+# one for the deterministic kernel, ~60 s CPU: the statics solve path and the parallel batch)
+# first on the other worker, whose later tests and the rod's load it. The rod's load scan
+# (~90 s CPU, one test of ~65 s) is a group of its own, queued next: that worker takes it
+# once the rod's cold start (~35 s CPU) has shared the rod, so the rod's group no longer holds
+# one worker for most of the run, and the run's longest test starts early.
 _ROD_FILES = ("baselines/test_rod",)
 _ROD_DOCTESTS = "test_docs.py::test_docstring_examples[ccrobot.baselines"
 _ROD_COLD = "baselines/test_rod_compile_once.py::test_a_closing_case_compiles_each_rod_kernel_once"
@@ -80,8 +80,10 @@ _ROD_SCAN = "baselines/test_rod_rims_scan.py"
 # tests/statics/cold_start.py), so one group
 _COLD_STATICS = ("statics/test_compile_once.py", "statics/test_deterministic_kernel.py")
 _QUEUE = (  # slowest first: CPU s of each group (own + subprocesses) in a profiled `make test`
-    *_COLD_STATICS,  # 55 (the two in one process: 34 + 21, load 6-10)
-    _ROD_SCAN,  # 125 (with the closing cases that read its batch; load 10-13)
+    *_COLD_STATICS,  # 62 (the two in one process: 48 + 14, load 19-22; 34 + 21 at load 6-10
+    # when the second process solved in parallel)
+    _ROD_SCAN,  # 88 (with the closing cases that read its batch; load 19-22; 139 at load
+    # 12-20 before the rims-free steps beyond a closure were abandoned early)
     "bench/",  # 54
     "estimation/test_compile_history.py",  # 27 (a fresh process compiles the estimator)
     "sensing/",  # 14 (51 with two BLAS threads per worker)
