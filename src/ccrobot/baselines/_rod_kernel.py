@@ -279,7 +279,7 @@ def iterate(tensions, friction, ext, rod, routing, opts, shape, cable, jac, rims
     as a unilateral contact (:func:`shoot`); their held contact points are updated with the
     cable quantities, by substitution, and their change (over the length scale h of beam 1)
     counts in the residual where a notch is closed. Without the rims, an attempt whose shape
-    has had a notch through its neighbour by more than its open gap (gap < -h_gap) after
+    has had a notch through its neighbour by more than its open gap (gap < -h_gap) on
     ``opts[4]`` (> 0) outer iterations, not necessarily in a row, stops there as DIVERGED:
     on the load path it is a step beyond a closure that goes on to fail (see
     :data:`ccrobot.baselines._rod_batch.ROD_STEP_MAX_THROUGH`). Returns (status, Newton steps,
