@@ -39,6 +39,14 @@ def add_estimate_parser(sub) -> None:
         "every 4th)",
     )
     p.add_argument(
+        "--no-average",
+        dest="average",
+        action="store_false",
+        help="with --every n > 1: estimate from every n-th frame alone (the frames between "
+        "are only read for the tare); default: from the mean of the n frames up to it "
+        "(docs/perception.md section 3)",
+    )
+    p.add_argument(
         "--load-direction",
         default=None,
         metavar="gravity|x,y,z",
@@ -97,7 +105,13 @@ def cmd_estimate(args: argparse.Namespace) -> int:
     out = check_output_folder(args.out)
     check_outputs([out / n for n in OUTPUTS], force=args.force, inputs=[args.session])
     check_regular_file(args.session, max_bytes=8 * 2**30, what="session file")
-    if is_runtime_log(args.session):
+    log = is_runtime_log(args.session)
+    if not args.average and (args.every or 1) == 1 and not log:
+        raise ValueError(
+            "--no-average: needs --every n > 1 (every frame is estimated: there is nothing "
+            "to average)"
+        )
+    if log:
         if direction is not None:
             raise ValueError(
                 f"--load-direction {args.load_direction}: for simulated sessions; a runtime "
@@ -116,7 +130,12 @@ def cmd_estimate(args: argparse.Namespace) -> int:
         rec = _read_session(args.session)
         with Progress(f"estimate ({args.method})", unit="frames") as bar:
             arrays, metrics = estimate_session(
-                rec, args.method, every=args.every or 1, progress=bar, load_direction=direction
+                rec,
+                args.method,
+                every=args.every or 1,
+                progress=bar,
+                load_direction=direction,
+                average=None if args.average else False,
             )
     paths = write_estimates(out, rec, arrays, metrics, args.method)
     for k, v in metrics.items():

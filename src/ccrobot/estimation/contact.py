@@ -2,7 +2,8 @@
 
 Inputs per :class:`ccrobot.frames.Frame`: cable tensions (8,) [N], encoder capstan travel
 (4,) [m], the F/T wrench (6,) (sensor frame) and its saturation flags. Outputs a
-:class:`~ccrobot.estimation.ContactEstimate` (robot base frame, SI).
+:class:`~ccrobot.estimation.ContactEstimate` (robot base frame, SI). An update may use the
+mean of the frames observed since the last one (:mod:`~ccrobot.estimation.decimation`).
 
 Step 1 (both methods): the F/T bias is tared over the first rest window (``known_state``),
 against the static model's sensed wrench at the rest tensions with the rest state's known
@@ -34,7 +35,7 @@ from ccrobot.estimation.calling import MOMENT_CHI2, moment_test_chi2
 from ccrobot.estimation.decimation import FrameBlocks
 from ccrobot.estimation.force_only import ForceOnly
 from ccrobot.estimation.geometry import cable_wrench_matrix, wrench_adjoint, wrench_to_base
-from ccrobot.estimation.inputs import TENSION_RANGE, WRENCH_RANGE, frame_inputs
+from ccrobot.estimation.inputs import TENSION_RANGE, WRENCH_RANGE, FrameBlock, frame_inputs
 from ccrobot.estimation.noise import NoiseModel
 from ccrobot.estimation.paper import paper_estimate
 from ccrobot.estimation.result import ContactEstimate, EstimateStatus
@@ -283,6 +284,8 @@ class ContactEstimator(FrameBlocks, WeightedTracking, ForceOnly):
         self.moment_retare = MomentRetare()  # the moments' bias from no-contact frames
         self.reacquired: dict[str, int] = {}  # lost tracks by reason (diagnostics)
         self.search_updates = 0  # updates that solved re-acquisition candidates
+        self._block = FrameBlock()  # the frames observed since the last update
+        self.dropped_frames = 0  # observed frames left out of an update's mean (flagged)
 
     def set_tare(self, bias, rest_tension, rest_travel=None, time: float = 0.0) -> None:
         """Set the F/T bias (6,) [sensor frame], the rest tensions (8,) [N] and travel (4,)
@@ -296,6 +299,7 @@ class ContactEstimator(FrameBlocks, WeightedTracking, ForceOnly):
         self._rest_length = np.asarray(res.cable_length_change) if res is not None else 0.0
         self._t_tare = float(time)
         self.tared = True
+        self._block.clear()
 
     def _rest_solve(self):
         c = (
@@ -337,8 +341,10 @@ class ContactEstimator(FrameBlocks, WeightedTracking, ForceOnly):
 
     # ---------------------------------------------------------------- the update
     def update(self, frame: Frame) -> ContactEstimate:
-        """The estimate for one frame. Never raises for bad samples: a NaN, missing,
-        saturated or stale input gives a flagged estimate (``valid`` False, ``status``)."""
+        """The estimate for one frame, or for the mean of the frames observed since the last
+        update and this one (:meth:`observe`). Never raises for bad samples: a NaN,
+        missing, saturated or stale input gives a flagged estimate (``valid`` False,
+        ``status``)."""
         t0 = _time.thread_time() - compiler_thread_time()
         try:
             est = self._update(frame)
@@ -358,6 +364,9 @@ class ContactEstimator(FrameBlocks, WeightedTracking, ForceOnly):
     def _update(self, frame: Frame) -> ContactEstimate:
         time = frame.time
         got = self._inputs(frame)
+        frames = 1  # frames in the input (the block observed since the last update)
+        if self.tared and self._block.frames:
+            got, time, frames = self._block_inputs(got, time)
         if isinstance(got[0], EstimateStatus):
             return ContactEstimate.flagged(time, got[0], got[1])
         T, u, w_raw = got
@@ -383,7 +392,7 @@ class ContactEstimator(FrameBlocks, WeightedTracking, ForceOnly):
         w = self._to_base(w_raw - self.bias)
         wc = w - self.W @ T
         T = np.maximum(T, 0.0)
-        nz = self.noise
+        nz = self._noise_of(frames)
         self._peak = np.maximum(self._peak, np.abs(T - self.rest_tension))
         since = time - self._t_tare
         t_std = nz.tension_std(T, self.rest_tension, self._peak, since)
@@ -397,7 +406,7 @@ class ContactEstimator(FrameBlocks, WeightedTracking, ForceOnly):
             # the lateral bias re-tared on no-contact frames (ccrobot.estimation.retare):
             # its variance replaces the drift's since the tare (isotropic F/T noise)
             now, tare = self.retare.lateral_variance(
-                time, nz.ft_force, nz.ft_drift_force, self._t_tare
+                time, nz.ft_white()[0], nz.ft_drift_force, self._t_tare
             )
             wc[:2] -= self.retare.bias
             cov[0, 0] += now - tare

@@ -11,7 +11,7 @@ import numpy as np
 from ccrobot.estimation.result import EstimateStatus
 from ccrobot.frames import Frame
 
-__all__ = ["TENSION_RANGE", "WRENCH_RANGE", "frame_inputs"]
+__all__ = ["TENSION_RANGE", "WRENCH_RANGE", "FrameBlock", "frame_inputs"]
 
 #: Default F/T range (ATI Nano17 SI-12-0.12: Fx, Fy 12 N, Fz 17 N, moments 0.12 N m).
 WRENCH_RANGE = (12.0, 12.0, 17.0, 0.12, 0.12, 0.12)
@@ -106,3 +106,54 @@ def _fast_inputs(frame: Frame, max_age: float, wrench_range: np.ndarray):
         if stamp is not None and math.isfinite(stamp) and t - stamp > max_age:
             return None
     return tension, travel, w
+
+
+class FrameBlock:
+    """The inputs of the frames observed since the last estimate, summed for their mean.
+
+    ``add(inputs, time)`` takes one frame's :func:`frame_inputs` result: its (tension,
+    travel, wrench) are summed (a few array additions, no solve); a flagged frame (NaN,
+    missing, stale, saturated or implausible: (EstimateStatus, detail)) is left out of the
+    mean and counted in ``dropped``. ``take()`` gives the block's mean inputs, the mean time
+    of the frames in it (the block's centre when none was left out) and their count, and
+    empties the block; (None, nan, 0) when no frame of it could be used."""
+
+    def __init__(self) -> None:
+        self.clear()
+
+    def clear(self) -> None:
+        """Empty the block."""
+        self.n = 0  #: frames in the sums
+        self.dropped = 0  #: frames left out of them since the last take
+        self._sums = None  # [tension (8,), travel (4,), wrench (6,)]
+        self._time = 0.0
+        self._first = None  # the one frame's inputs while n == 1 (returned as they are)
+
+    @property
+    def frames(self) -> int:
+        """Frames observed since the last take (in the sums or dropped)."""
+        return self.n + self.dropped
+
+    def add(self, inputs, time: float) -> None:
+        if isinstance(inputs[0], EstimateStatus):
+            self.dropped += 1
+            return
+        if self.n == 0:
+            self._first = inputs
+            self._sums = [np.array(x, dtype=float) for x in inputs]
+        else:
+            for acc, x in zip(self._sums, inputs, strict=True):
+                acc += x
+        self._time += float(time)
+        self.n += 1
+
+    def take(self):
+        """((tension, travel, wrench) means, mean time [s], frames) and an empty block; a
+        block of one frame gives that frame's inputs as they are."""
+        n, sums, first, t = self.n, self._sums, self._first, self._time
+        self.clear()
+        if n == 0:
+            return None, math.nan, 0
+        if n == 1:
+            return first, t, 1
+        return tuple(x / n for x in sums), t / n, n

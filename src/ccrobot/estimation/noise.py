@@ -1,12 +1,16 @@
 """What the contact estimator knows about its sensors: noise levels and the model's error.
 
-Every number is SI. The defaults are the simulated bench's sensor specifications
+Every number is SI. Each term is white (independent from one 1 kHz frame to the next: it
+averages out over a block of frames) or slow (it does not): ``ft_force``, ``ft_torque`` and
+``tension_white`` are white, every other term is slow; ``frames`` says how many frames the
+estimator's input averages (docs/perception.md section 3). The defaults are the simulated bench's sensor specifications
 (``ccrobot.twin.sensors``: Nano17 SI-12-0.12, 1.02 um encoder counts) and the tension error
 measured on its gauge chain (docs/perception.md); a real rig passes its own.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -86,6 +90,20 @@ class NoiseModel:
         in quadrature.
     tension_pairs : tuple of (int, int)
         The cables (0-based) that share a bracket (the bench's drive: C_k with C_k+4).
+    tension_white : float
+        The white part of each cable's own tension error per gauge sample [N] (the bridges'
+        noise through the calibration: independent from one sample to the next), a part of
+        :meth:`tension_std`'s per-sample error, never more than it (min of the two). The
+        rest of the tension error (calibration and hysteresis residual, creep, drift, the
+        common part) is slow. The bench's value: half the mean squared step between
+        consecutive held-out calibration errors (1 ms apart), less the reference's own
+        white noise (:func:`ccrobot.twin.tension_noise.tension_noise_of_calibration`). 0: all slow.
+    frames : int
+        Frames averaged into each input of an estimate [-] (1: one frame; the estimator
+        sets it per update, :meth:`averaged`): the white parts of the averaged input have
+        1 / ``frames`` of their per-frame variance, the slow parts (the F/T drift, the
+        tension error beyond ``tension_white``, ``tension_common``, ``tension_drift``, the
+        encoder's quantisation and the model errors) all of theirs.
     """
 
     # one count of white noise and the rounding to a count: sqrt(1 + 1/12) counts
@@ -108,6 +126,8 @@ class NoiseModel:
     tension_pair_correlation: float = 0.0
     tension_pairs: tuple = ((0, 4), (1, 5), (2, 6), (3, 7))
     tension_drift: float = 0.0
+    tension_white: float = 0.0
+    frames: int = 1
 
     def __post_init__(self) -> None:
         for name, hi in (
@@ -128,8 +148,15 @@ class NoiseModel:
             ("contact_friction", 1.0),
             ("friction_coefficient", 2.0),
             ("tension_drift", 1.0),
+            ("tension_white", 10.0),
         ):
             _check(name, getattr(self, name), 0.0, hi)
+        n = self.frames
+        if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= 100_000:
+            raise ValueError(
+                f"NoiseModel.frames = {n!r}: must be an integer in [1, 100000] (frames "
+                "averaged into each input)"
+            )
         _check("tension_pair_correlation", self.tension_pair_correlation, -1.0, 1.0)
         try:
             pairs = tuple(tuple(int(i) for i in p) for p in self.tension_pairs)
@@ -147,6 +174,18 @@ class NoiseModel:
             )
         object.__setattr__(self, "tension_pairs", pairs)
 
+    def averaged(self, frames: int) -> NoiseModel:
+        """This model for an input that averages ``frames`` frames (``frames`` replaced)."""
+        return self if frames == self.frames else dataclasses.replace(self, frames=frames)
+
+    def ft_white(self) -> tuple[float, float]:
+        """White noise of the input's F/T wrench per axis, force [N] and torque [N m]: one
+        sample's (``ft_force``, ``ft_torque``) over sqrt(``frames``)."""
+        if self.frames == 1:
+            return self.ft_force, self.ft_torque
+        k = math.sqrt(self.frames)
+        return self.ft_force / k, self.ft_torque / k
+
     def tangential_std(self) -> float:
         """Standard deviation of the Gaussian part of a side contact's tangential force per
         newton of force [-]: the shape's angle error, and with no friction cone
@@ -163,11 +202,12 @@ class NoiseModel:
         return mu / math.sqrt(1.0 + mu * mu)
 
     def wrench_covariance(self, elapsed: float) -> np.ndarray:
-        """(6, 6) covariance of one tared F/T sample ``elapsed`` s after the tare
-        [N^2, N^2 m^2]: white noise plus the drifted bias (diagonal)."""
+        """(6, 6) covariance of the input's tared F/T wrench ``elapsed`` s after the tare
+        [N^2, N^2 m^2]: white noise (:meth:`ft_white`) plus the drifted bias (diagonal)."""
         t = max(float(elapsed), 0.0)
-        f = self.ft_force**2 + (self.ft_drift_force * t) ** 2
-        m = self.ft_torque**2 + (self.ft_drift_torque * t) ** 2
+        wf, wm = self.ft_white()
+        f = wf**2 + (self.ft_drift_force * t) ** 2
+        m = wm**2 + (self.ft_drift_torque * t) ** 2
         return np.diag([f, f, f, m, m, m])
 
     def tension_load(
@@ -186,12 +226,16 @@ class NoiseModel:
         peak: np.ndarray | None = None,
         elapsed: float = 0.0,
     ) -> np.ndarray:
-        """(8,) standard deviation of each measured tension [N], ``elapsed`` s after the
-        tare."""
+        """(8,) standard deviation of each measured tension of the input [N], ``elapsed`` s
+        after the tare: one sample's, less (1 - 1 / ``frames``) of its white part's
+        variance (``tension_white``, at most the sample's error)."""
         sd = self.tension_floor + self.tension_rel * self.tension_load(tension, rest, peak)
-        if self.tension_drift == 0.0:
+        if self.tension_drift != 0.0:
+            sd = np.hypot(sd, self.tension_drift * max(float(elapsed), 0.0))
+        if self.frames == 1 or self.tension_white == 0.0:
             return sd
-        return np.hypot(sd, self.tension_drift * max(float(elapsed), 0.0))
+        w2 = np.minimum(self.tension_white, sd) ** 2
+        return np.sqrt(sd**2 - w2 * (1.0 - 1.0 / self.frames))
 
     def tension_covariance(
         self,

@@ -133,7 +133,7 @@ class MomentRetare:
         WM = W[3:]
         d_mm = WM @ (C_r - tension_cov) @ WM.T
         d_fm = W[:3] @ (C_r - tension_cov) @ WM.T
-        white, drift = noise.ft_torque, noise.ft_drift_torque
+        white, drift = noise.ft_white()[1], noise.ft_drift_torque
         ft = white**2 / self.n + (drift * dt) ** 2 - (drift * max(time - tared_at, 0.0)) ** 2
         out = cov.copy()
         out[3:, 3:] += d_mm + ft * np.eye(3)

@@ -9,8 +9,11 @@ the tared rest window), growing with the time since the tare (``tension_drift``)
 both cables: an error of its calibration moves the two readings apart), plus a common-mode
 part from the cross terms of cables in different brackets, E[e_a e_b] = tension_common^2
 E[d_a d_b], d = |T - T_rest|. The reference sensor's white noise is taken off every own
-variance (it is the reference's error, not the gauges'). Nothing here reads the truth of a
-bench session.
+variance (it is the reference's error, not the gauges'). The white part of each cable's own
+error (``tension_white``: independent from one sample to the next, the bridges' noise) is half
+the mean squared step between consecutive held-out errors of a session (1 ms apart), less the
+reference's variance (:func:`tension_white_from_errors`); the rest is slow (it does not
+average out over a block of frames). Nothing here reads the truth of a bench session.
 """
 
 from __future__ import annotations
@@ -23,7 +26,11 @@ from ccrobot.sensing.channels import ChannelLayout
 from ccrobot.twin.calibration_rig import ProtocolParams
 from ccrobot.twin.sensors import calibration_fit
 
-__all__ = ["tension_noise_from_errors", "tension_noise_of_calibration"]
+__all__ = [
+    "tension_noise_from_errors",
+    "tension_noise_of_calibration",
+    "tension_white_from_errors",
+]
 
 
 def tension_noise_from_errors(
@@ -111,11 +118,30 @@ def tension_noise_from_errors(
     }
 
 
+def tension_white_from_errors(errors, *, reference_std: float = 0.0) -> float:
+    """``tension_white`` [N]: the white part of the cables' own tension errors per sample,
+    from held-out errors ``errors`` (a sequence of (n_k, channels) [N], one per session, rows
+    one sample apart). For a white part of variance w^2 and a slow part whose correlation
+    over one sample is rho, half the mean squared step is w^2 + (1 - rho) x its variance
+    (about w^2: the slow part moves little in one sample); less the reference's white
+    variance ``reference_std``^2 (each step holds two of its samples), the mean over the
+    channels, its square root. Steps with a NaN are left out; ValueError with fewer than 100
+    finite steps."""
+    steps = [np.diff(np.asarray(e, dtype=float), axis=0) for e in errors]
+    d = np.concatenate(steps) if steps else np.zeros((0, 1))
+    ok = np.isfinite(d)
+    if np.count_nonzero(ok) < 100:
+        raise ValueError(f"{np.count_nonzero(ok)} finite error steps: need >= 100")
+    half = 0.5 * np.nanmean(np.where(ok, d, np.nan) ** 2, axis=0)
+    return float(np.sqrt(max(float(np.mean(half)) - float(reference_std) ** 2, 0.0)))
+
+
 @functools.lru_cache(maxsize=8)
 def tension_noise_of_calibration(unit_seed: int = 0, kind: str = "linear_hyst") -> dict:
-    """:func:`tension_noise_from_errors` of the bench's calibration of ``kind`` for drive unit
-    ``unit_seed`` (:func:`ccrobot.twin.sensors.calibration_fit`) on its held-out sessions
-    (tared at their rest window, as the bench reads its gauges)."""
+    """:func:`tension_noise_from_errors` and :func:`tension_white_from_errors` of the
+    bench's calibration of ``kind`` for drive unit ``unit_seed``
+    (:func:`ccrobot.twin.sensors.calibration_fit`) on its held-out sessions (tared at their
+    rest window, as the bench reads its gauges)."""
     _, sessions, fit = calibration_fit(unit_seed, kind)
     by_id = {s.session_id: s for s in sessions}
     errs, loads, since = [], [], []
@@ -132,10 +158,12 @@ def tension_noise_of_calibration(unit_seed: int = 0, kind: str = "linear_hyst") 
         loads.append(np.abs(ref - rest))
         since.append(np.maximum(np.asarray(ses.time, dtype=float) - tare, 0.0))
     layout = ChannelLayout(len(sessions[0].tension_ref[0]) // 2)
-    return tension_noise_from_errors(
+    ref = ProtocolParams().reference_noise_rms
+    fit = tension_noise_from_errors(
         np.concatenate(errs),
         np.concatenate(loads),
-        reference_std=ProtocolParams().reference_noise_rms,
+        reference_std=ref,
         pairs=layout.bracket_tension_index,
         elapsed=np.concatenate(since),
     )
+    return fit | {"tension_white": tension_white_from_errors(errs, reference_std=ref)}
