@@ -137,7 +137,8 @@ def _figure(rec: Recording, arrays: dict, path: Path) -> None:
     on = np.asarray(arrays["contact"], bool)
     true_on = np.asarray(tr["in_contact"], bool)
     fig, ax = plt.subplots(2, 2, figsize=(11, 8.2))
-    below = dict(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=4, frameon=False, fontsize=8)
+    below = dict(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=4, frameon=False,
+                 fontsize=8)
     fm = np.linalg.norm(arrays["force"], axis=1) * 1e3
     if "residual_force" in arrays:  # the step-1 force (the tension errors in it), for contrast
         rm = np.linalg.norm(arrays["residual_force"], axis=1) * 1e3
@@ -145,48 +146,26 @@ def _figure(rec: Recording, arrays: dict, path: Path) -> None:
     sd = np.linalg.norm(arrays["force_std"], axis=1) * 1e3
     a = ax[0, 0]
     a.plot(t, np.linalg.norm(tr["force"], axis=1) * 1e3, "k-", lw=1, label="truth")
-    a.fill_between(
-        t,
-        np.maximum(fm - 1.96 * sd, 0),
-        fm + 1.96 * sd,
-        where=on,
-        color="C0",
-        alpha=0.2,
-        label="95 % interval",
-    )
+    a.fill_between(t, np.maximum(fm - 1.96 * sd, 0), fm + 1.96 * sd, where=on, color="C0",
+                   alpha=0.2, label="95 % interval")
     a.plot(t[on & true_on], fm[on & true_on], "C0.", ms=1.5, label="estimate")
     a.plot(t[on & ~true_on], fm[on & ~true_on], "C3.", ms=2.5, label="contact where none is")
-    a.plot(
-        t[~on],
-        np.zeros((~on).sum()),
-        "|",
-        color="0.55",
-        ms=4,
-        label="no contact reported (drawn at 0)",
-    )
+    a.plot(t[~on], np.zeros((~on).sum()), "|", color="0.55", ms=4,
+           label="no contact reported (drawn at 0)")
     a.set(xlabel="time [s]", ylabel="|F| [mN]", title="contact force")
     a.legend(**below)
     a = ax[0, 1]
     a.plot(t, tr["s"] * 1e3, "k-", lw=1, label="truth")
-    a.fill_between(
-        t,
-        arrays["s_low"] * 1e3,
-        arrays["s_high"] * 1e3,
-        where=on,
-        color="C1",
-        alpha=0.2,
-        label="95 % interval",
-    )
+    a.fill_between(t, arrays["s_low"] * 1e3, arrays["s_high"] * 1e3, where=on, color="C1",
+                   alpha=0.2, label="95 % interval")
     a.plot(t[on], arrays["s"][on] * 1e3, "C1.", ms=1.5, label="estimate")
     a.set(xlabel="time [s]", ylabel="arc length s [mm]", title="contact location")
     a.legend(**below)
     err = np.abs(arrays["s"] - tr["s"]) * 1e3
     obs = np.asarray(arrays["observable"], bool)
     ftrue = np.linalg.norm(tr["force"], axis=1) * 1e3
-    for a, x, lab in (
-        (ax[1, 0], ftrue, "true |F| [mN]"),
-        (ax[1, 1], tr["s"] * 1e3, "true arc length s [mm]"),
-    ):
+    for a, x, lab in ((ax[1, 0], ftrue, "true |F| [mN]"), (ax[1, 1], tr["s"] * 1e3,
+                                                          "true arc length s [mm]")):
         a.plot(x[~obs], err[~obs], ".", color="0.6", ms=2, label="not observable")
         a.plot(x[obs], err[obs], "C2.", ms=2, label="observable")
         a.set(xlabel=lab, ylabel="location error [mm]")
@@ -252,12 +231,7 @@ def _figure_estimates(rec: Recording, arrays: dict, path: Path) -> None:
 
 
 def run_perception_experiment(
-    out: Path,
-    *,
-    seed: int = 1,
-    quick: bool = False,
-    every: int = 1,
-    progress=None,
+    out: Path, *, seed: int = 1, quick: bool = False, every: int = 1, progress=None,
     average: bool | None = None,
 ) -> list[dict]:
     """``contact`` and ``probe`` with both methods on the same sessions (the tip weight also
@@ -282,11 +256,7 @@ def run_perception_experiment(
             label = method if direction is None else f"{method}-{direction}"
             phase(progress, f"{name}, {label}", unit="frames")
             _, m = estimate_session(
-                rec,
-                method,
-                every=every,
-                progress=progress,
-                load_direction=direction,
+                rec, method, every=every, progress=progress, load_direction=direction,
                 average=average,
             )
             rows.append({"protocol": name, "method": label, "seed": seed, **m})
