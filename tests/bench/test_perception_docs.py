@@ -1,6 +1,7 @@
 """The quick-protocol figures of docs/perception.md section 4, pinned: one quick probe
 session (4 presses drawn for seed 5, about 15 s to simulate) estimated every 10th F/T frame
-with the weighted method and with the paper's, against the session's truth. The table row
+from the mean of its 10 frames with the weighted method and with the paper's (the weighted
+also from every 10th frame alone), against the session's truth. The table row
 of each method is written from the figures here and must stand in the docs as written. The
 full-protocol figures of that section are measurements (the command that makes them is
 named there)."""
@@ -16,26 +17,36 @@ from ccrobot.twin import run_probe
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "perception.md"
 
-#: metric: (weighted, paper); force [mN], location [mm], fractions [-]
+#: metric: (weighted, paper); force [mN], location [mm], fractions [-]; each estimate from
+#: the mean of its 10 frames (``average``, the default)
 PINNED = {
-    "force_error_mean_mN": (7.47, 19.2),
-    "force_error_max_mN": (43.2, 59.5),
-    "force_magnitude_error_mean_mN": (2.89, 5.08),
-    "force_coverage_95": (0.974, 0.964),
-    "location_error_mean_mm": (0.50, 3.41),
-    "location_error_p95_mm": (1.17, 12.04),
-    "location_error_max_mm": (3.90, 39.2),
-    "location_error_p95_mm_all": (3.57, 12.04),
-    "coverage_95": (0.996, None),
-    "false_contact_rate": (0.005, 1.000),
-    "missed_contact_rate": (0.018, 0.000),
+    "force_error_mean_mN": (4.86, 16.4),
+    "force_error_max_mN": (22.8, 42.6),
+    "force_magnitude_error_mean_mN": (1.28, 3.52),
+    "force_coverage_95": (0.978, 0.968),
+    "location_error_mean_mm": (0.34, 3.88),
+    "location_error_p95_mm": (0.98, 16.11),
+    "location_error_max_mm": (2.47, 38.9),
+    "location_error_p95_mm_all": (1.62, 16.11),
+    "coverage_95": (1.000, None),
+    "false_contact_rate": (0.000, 1.000),
+    "missed_contact_rate": (0.011, 0.000),
+}
+#: the weighted method from every 10th frame alone (``average=False``): metric: value
+PINNED_NO_AVERAGE = {
+    "force_error_mean_mN": 7.47,
+    "force_error_max_mN": 43.2,
+    "location_error_mean_mm": 0.50,
+    "missed_contact_rate": 0.018,
 }
 
 
 @pytest.fixture(scope="module")
 def metrics():
     rec = run_probe(seed=5, quick=True, n_presses=4)
-    return {m: estimate_session(rec, m, every=10)[1] for m in ("weighted", "paper")}
+    out = {m: estimate_session(rec, m, every=10)[1] for m in ("weighted", "paper")}
+    out["weighted, no average"] = estimate_session(rec, every=10, average=False)[1]
+    return out
 
 
 def _row(method: str, k: int) -> str:
@@ -65,14 +76,28 @@ def test_quick_probe_figures_of_the_docs(metrics, k, method):
     assert _row(method, k) in DOC.read_text(), _row(method, k)
 
 
+def test_quick_probe_without_averaging_of_the_docs(metrics):
+    m = metrics["weighted, no average"]
+    for name, want in PINNED_NO_AVERAGE.items():
+        tol = dict(abs=0.006) if name.endswith("_rate") else dict(rel=0.03)  # - | mN, mm
+        assert m[name] == pytest.approx(want, **tol), name
+    p = PINNED_NO_AVERAGE
+    text = (
+        f"from every 10th frame alone (`--no-average`): {p['force_error_mean_mN']:.3g} / "
+        f"{p['force_error_max_mN']:.3g} mN, location {p['location_error_mean_mm']:.2f} mm, "
+        f"missed {p['missed_contact_rate']:.3f}"
+    )
+    assert text in " ".join(DOC.read_text().split()), text
+
+
 #: the quick tip-weight session of seed 5 (free direction), the friction-cone prior against
 #: the Gaussian prior it replaced: metric: (cone, Gaussian); force [mN], location [mm]
 PINNED_PRIOR = {
-    "force_error_mean_mN": (18.5, 18.9),
-    "force_error_max_mN": (56.7, 56.9),
-    "force_coverage_95": (0.890, 0.881),
-    "location_error_mean_mm": (0.34, 0.77),
-    "coverage_95": (0.963, 0.780),
+    "force_error_mean_mN": (15.0, 16.0),
+    "force_error_max_mN": (37.7, 37.8),
+    "force_coverage_95": (0.909, 0.883),
+    "location_error_mean_mm": (0.15, 0.58),
+    "coverage_95": (0.997, 0.818),
 }
 
 

@@ -96,3 +96,23 @@ def test_estimate_names_a_bad_load_direction(tmp_path, capsys, bad):
     args = ["estimate", str(tmp_path / "none.h5"), "--out", str(tmp_path / "o")]
     assert main([*args, "--load-direction", bad]) == EXIT_USAGE
     assert "--load-direction" in capsys.readouterr().err
+
+
+def test_estimate_no_average_gives_the_decimated_frames_alone(probe_file, tmp_path, capsys):
+    """--no-average: the estimates of every n-th frame alone, at those frames' times (the
+    default averages the n frames up to each, stamped at their mean time: 4.5 ms earlier
+    at --every 10 on 1 kHz frames); without --every n > 1 it is a usage error naming it."""
+    outs = {}
+    for name, extra in (("avg", []), ("one", ["--no-average"])):
+        out = tmp_path / name
+        args = ["estimate", str(probe_file), "--out", str(out), "--every", "10", *extra]
+        assert main(args) == 0
+        outs[name] = read_recording(out / "estimates.h5")["estimate"]
+    capsys.readouterr()
+    t_avg, t_one = outs["avg"].time, outs["one"].time
+    tared = outs["one"]["status"] != 2  # (UNTARED: the tare's frames, one at a time)
+    assert tared.sum() > 100
+    np.testing.assert_allclose(t_one[tared][1:] - t_avg[tared][1:], 4.5e-3, atol=1e-9)
+    bad = ["estimate", str(probe_file), "--out", str(tmp_path / "x"), "--no-average"]
+    assert main(bad) == EXIT_USAGE
+    assert "--no-average" in capsys.readouterr().err

@@ -458,3 +458,48 @@ def test_a_stale_or_flagged_ft_sample_publishes_the_full_estimate_as_it_is():
         assert stage.force_only_updates == 1
     finally:
         stage.close()
+
+
+class ObservingFake(FakeContactEstimator):
+    """The fake with the estimator's ``observe(frame)``: it counts the frames between
+    updates and says how many each update averaged (``observed_per_update``)."""
+
+    def __init__(self, *a, **kw):
+        super().__init__(*a, **kw)
+        self.observed: list[Frame] = []
+        self.observed_per_update: list[int] = []
+        self._since = 0
+
+    def observe(self, frame: Frame) -> None:
+        self.observed.append(frame)
+        self._since += 1
+
+    def update(self, frame: Frame) -> ContactEstimate:
+        self.observed_per_update.append(self._since)
+        self._since = 0
+        return super().update(frame)
+
+
+@pytest.mark.parametrize("average", [True, False])
+def test_decimated_readings_reach_the_estimators_observe_inline(average):
+    """``run_loop(estimate_every=4)``: each of the three readings between two estimates is
+    handed to the contact estimator's ``observe`` (with the loop's tensions) when the stage
+    averages (the default), none when it does not."""
+    b = SimBackend("A-0g", realtime=False)
+    fake = ObservingFake()
+    stage = ContactFromTensions(fake, average=average)
+    with b:
+        run_loop(b, TensionStage(b.calibration, known_tension=b.known_tension), stage,
+                 duration_s=1.3, estimate_every=4)  # fmt: skip
+    tared = fake.observed_per_update[1:]  # (the first update follows the tare)
+    assert len(tared) > 60
+    if average:
+        assert set(tared) == {3} and stage.observed == len(fake.observed)
+        assert all(f.tension is not None and f.wrench is not None for f in fake.observed)
+    else:
+        assert not fake.observed and stage.observed == 0
+
+
+def test_the_contact_stage_refuses_a_bad_average():
+    with pytest.raises(ValueError, match="average = 1"):
+        ContactFromTensions(FakeContactEstimator(), average=1)

@@ -124,7 +124,8 @@ def cmd_estimate(args: argparse.Namespace) -> int:
 
         rec = read_log(args.session)
         arrays, stats = estimate_recording(args.session, method=args.method, every=args.every,
-                                           calibration=args.calibration)  # fmt: skip
+                                           calibration=args.calibration,
+                                           average=args.average)  # fmt: skip
         metrics = metrics_without_truth(arrays, stats)
     else:
         rec = _read_session(args.session)

@@ -77,6 +77,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         safe_state=args.safe_state,
         faults=tuple(args.fault or ()),
         estimate_every=args.estimate_every,
+        estimate_average=args.estimate_average,
         replace_partial=args.force,
         foxglove=args.foxglove,
         foxglove_port=args.foxglove_port,
@@ -168,6 +169,9 @@ def add_run_parser(sub) -> None:
                    help="estimate every N-th reading once tared, a deterministic decimation "
                         "(default: every reading; a replay with the contact estimator: every "
                         "4th, for >= 2x real time)")  # fmt: skip
+    p.add_argument("--no-estimate-average", dest="estimate_average", action="store_false",
+                   help="offline contact estimates from their own reading alone (default: "
+                        "the mean of the readings since the last estimate)")  # fmt: skip
     p.add_argument("--safe-state", choices=("hold", "release"), default="hold",
                    help="what a watchdog trip commands: hold the setpoints (default) or "
                         "release the cables to their pretension")  # fmt: skip

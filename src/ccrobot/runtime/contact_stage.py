@@ -79,6 +79,13 @@ class ContactFromTensions(Estimator):
         frame is older than ``max_age_s``, and invalid ("pending") before the first.
     max_age_s : float
         With a worker: the oldest frame a valid published contact estimate may come from, s.
+    average : bool
+        Inline (``worker`` None, default True): a tared reading the loop does not estimate
+        (``run_loop(estimate_every=n)``'s decimation, or a live loop behind) goes to the
+        estimator's ``observe(frame)`` (when it has one: a check and a sum, microseconds),
+        so that its next update estimates from the mean of the readings since its last
+        (``ccrobot.estimation.decimation``, docs/perception.md). False: the estimated
+        reading alone. A worker takes the newest frame as it is (not averaged).
     force_only : bool
         With a worker (default True): a frame published between full estimates carries its
         own contact force from the estimator's force-only path
@@ -108,7 +115,8 @@ class ContactFromTensions(Estimator):
         return int(EstimateStatus.UNTARED)
 
     def __init__(self, estimator, *, rest_tension=None, worker: str | None = None,
-                 max_age_s: float = 0.050, force_only: bool = True):  # fmt: skip
+                 max_age_s: float = 0.050, force_only: bool = True,
+                 average: bool = True):  # fmt: skip
         if worker not in (None, "thread", "process"):
             raise ValueError(
                 f"ContactFromTensions: worker = {worker!r}: None, 'thread' or 'process'"
@@ -138,6 +146,12 @@ class ContactFromTensions(Estimator):
             self.rest_tension = r
         if not isinstance(force_only, bool):
             raise ValueError(f"ContactFromTensions: force_only = {force_only!r}: True or False")
+        if not isinstance(average, bool):
+            raise ValueError(f"ContactFromTensions: average = {average!r}: True or False")
+        observe = getattr(estimator, "observe", None)
+        # the estimator's observe(frame), inline only (a worker takes the newest frame)
+        self._observe = observe if average and worker is None and callable(observe) else None
+        self.observed = 0  #: readings handed to the estimator's observe
         self.max_age_s = float(max_age_s)
         self.force_only = force_only
         self.force_only_updates = 0  #: frames published with the force-only path's force
@@ -198,6 +212,18 @@ class ContactFromTensions(Estimator):
                                      reason=_UNTARED_REASON, T_base_tip=_NAN44)  # fmt: skip
         return Estimate(est.time, False, "untared", est.tension, status=self.untared_status,
                         contact=ce, fresh=est.fresh, stage=self.stage)  # fmt: skip
+
+    def observe(self, time: float, tension, reading) -> None:
+        """A tared reading the loop does not estimate: into the estimator's next mean
+        (``average``, inline); never raises (a frame the estimator cannot use is left out
+        of its mean there)."""
+        if self._observe is None:
+            return
+        try:
+            self._observe(self._frame(time, np.asarray(tension, dtype=float), reading))
+            self.observed += 1
+        except Exception:  # noqa: BLE001 - the loop must go on; the next update decides
+            pass
 
     def reset(self) -> None:
         r = getattr(self.estimator, "reset", None)

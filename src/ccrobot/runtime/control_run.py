@@ -218,8 +218,10 @@ def run_control(opts: ControlOptions):
             # perturbed plant was 10.4 mN against 9.4 without (docs/control.md)
             moment_chi2=1e12,
         )
-        estimator = ContactFromTensions(ce,
-                                        rest_tension=backend.known_tension)  # fmt: skip
+        # (average=False: the closed-loop figures of docs/control.md were measured on the
+        # decimated readings alone)
+        estimator = ContactFromTensions(ce, rest_tension=backend.known_tension,
+                                        average=False)  # fmt: skip
         every = 10
 
     def command(reading, est):

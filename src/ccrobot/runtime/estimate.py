@@ -178,6 +178,12 @@ class Estimator(abc.ABC):
         """An estimate from one reading's tensions (8,) [N]; never raises for bad input:
         returns an invalid :class:`Estimate` with the reason."""
 
+    def observe(self, time: float, tension: NDArray[np.float64], reading) -> None:
+        """A tared reading the loop does not estimate (decimated, or skipped while the live
+        loop is behind): a stage that estimates from the mean of the readings since its last
+        estimate takes it here (cheap, never raises); nothing by default."""
+        return None  # optional: nothing to do by default
+
     def reset(self) -> None:
         """Forget warm-start state (after a safe state or a gap)."""
         return None  # optional: nothing to do by default

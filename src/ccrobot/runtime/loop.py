@@ -292,9 +292,11 @@ def _run(backend, tensions, estimator, duration_s, max_frames, log, subscribers,
         elif not tensions.tared:
             est = estimator.untared(t, tension, reading)  # the stage marks it untared
         elif live and inline and perf() - it0 > skip_after and _recent(last_est, t):
+            estimator.observe(t, tension, reading)  # into the next estimate's mean
             est = _skipped(estimator, last_est, t, tension)  # behind: the safety path first
             counter.skipped += 1
         elif n_tared % every:
+            estimator.observe(t, tension, reading)  # into the next estimate's mean
             est = _skipped(estimator, last_est, t, tension)  # decimated (estimate_every)
         else:
             est = estimator.step(t, tension, reading)

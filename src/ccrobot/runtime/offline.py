@@ -20,7 +20,12 @@ __all__ = ["estimate_recording", "metrics_without_truth"]
 
 
 def estimate_recording(
-    path, *, method: str | None = None, every: int | None = None, calibration: str | None = None
+    path,
+    *,
+    method: str | None = None,
+    every: int | None = None,
+    calibration: str | None = None,
+    average: bool = True,
 ) -> tuple[dict, dict]:
     """(estimate arrays, loop statistics) of the contact estimator over a recording.
 
@@ -34,6 +39,9 @@ def estimate_recording(
         replay's default (``ccrobot.runtime.session.REPLAY_CONTACT_EVERY``).
     calibration : path or None
         Tension calibration (default: the twin's own for a simulated bench's log).
+    average : bool
+        Each estimate from the mean of the readings since the last (default), or from its
+        own reading alone (``RunOptions.estimate_average``).
 
     Returns
     -------
@@ -55,7 +63,8 @@ def estimate_recording(
             rows.append(row)
 
     opts = RunOptions(backend="replay", replay_file=str(Path(path)), estimate="contact",
-                      estimate_every=every, estimate_method=method, calibration=calibration)  # fmt: skip
+                      estimate_every=every, estimate_method=method, calibration=calibration,
+                      estimate_average=average)  # fmt: skip
     stats = run_session(opts, sinks=(keep,))
     arrays = {"time": np.array(times, dtype=float)}
     for k in rows[0] if rows else ():

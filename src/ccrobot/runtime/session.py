@@ -112,6 +112,10 @@ class RunOptions:
         :data:`REPLAY_CONTACT_EVERY`-th (``stats.json`` ``estimate_every`` says which).
     estimate_method : {"weighted", "paper"} or None
         The contact estimator's method (None: its default).
+    estimate_average : bool
+        Offline (the inline contact stage): each contact estimate from the mean of the
+        readings since the last (``ContactFromTensions(average=...)``); False: from its own
+        reading alone. A live run's worker takes the newest reading as it is.
     replace_partial : bool
         Replace a ``<log>.partial`` a killed run left (default: refuse, naming the
         ``ccrobot recover`` command).
@@ -143,6 +147,7 @@ class RunOptions:
     foxglove_port: int = 8765
     estimate_method: str | None = None
     replace_partial: bool = False
+    estimate_average: bool = True
 
     def __post_init__(self):
         from ccrobot.runtime.loop import SAFE_STATES
@@ -303,7 +308,8 @@ def make_estimator(opts: RunOptions, backend: Backend, robot, cal=None) -> tuple
             else getattr(cal, "known_state_tension", None))  # fmt: skip
     options = _contact_options(opts, backend)
     if not backend.live:  # offline: every frame, inline, deterministic
-        return ContactFromTensions(contact_cls(robot, **options), rest_tension=rest), kind
+        return ContactFromTensions(contact_cls(robot, **options), rest_tension=rest,
+                                   average=bool(opts.estimate_average)), kind  # fmt: skip
     # real time: the estimator (milliseconds per update) in a child process, newest frame
     from ccrobot.runtime.contact_worker import ProcessWorker
 
