@@ -221,3 +221,35 @@ def test_tension_noise_from_errors_recovers_the_drift_since_the_tare():
     plain = tension_noise_from_errors(e, load)
     assert plain["tension_drift"] == 0.0
     assert plain["tension_floor"] + 1.5 * plain["tension_rel"] > 0.025  # N
+
+
+def test_tension_white_from_errors_splits_the_white_part_from_the_slow():
+    """Held-out errors drawn as 8 mN of white noise per sample plus 15 mN of a slow part
+    (AR(1), correlation 0.999 over one sample: ~1 s), measured against a reference with
+    20 mN of white noise, in four sessions of 20 000 samples: the white part comes back to
+    5 % (the slow part adds (1 - 0.999) x 15^2 mN^2 to half the mean squared step, the
+    estimate's own sd is about 1 %); the errors' total spread (25 mN) would not. A slow part
+    alone gives under 1.5 mN (sqrt(0.001) x 15 mN = 0.5 mN from its steps, the rest the
+    sampling of the reference's 20 mN over 20 000 steps)."""
+    from ccrobot.twin.tension_noise import tension_white_from_errors
+
+    rng = np.random.default_rng(7)
+    white, slow, ref, phi = 0.008, 0.015, 0.02, 0.999
+
+    def session(n=20_000, white=white):
+        s = np.empty((n, 8))
+        s[0] = slow * rng.normal(size=8)
+        kick = slow * np.sqrt(1 - phi**2) * rng.normal(size=(n, 8))
+        for k in range(1, n):
+            s[k] = phi * s[k - 1] + kick[k]
+        return s + white * rng.normal(size=(n, 8)) + ref * rng.normal(size=(n, 8))
+
+    errors = [session() for _ in range(4)]
+    assert tension_white_from_errors(errors, reference_std=ref) == pytest.approx(white, rel=0.05)
+    assert np.std(np.concatenate(errors)) > 0.022  # the total: white, slow and reference
+    errors[1][100] = np.nan  # a NaN sample: its two steps are left out
+    assert tension_white_from_errors(errors, reference_std=ref) == pytest.approx(white, rel=0.05)
+    only_slow = tension_white_from_errors([session(white=0.0)], reference_std=ref)
+    assert only_slow < 0.0015
+    with pytest.raises(ValueError, match="need >= 100"):
+        tension_white_from_errors([np.zeros((5, 8))])
