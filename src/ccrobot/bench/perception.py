@@ -82,14 +82,21 @@ def noise_for_session(rec: Recording) -> NoiseModel | None:
     """The estimator's noise model for a twin session whose gauges were read through a
     named calibration (its ``tension_calibration`` metadata): the tension error model from
     that calibration's held-out errors (:func:`ccrobot.twin.tension_noise_of_calibration`),
-    the other sensors' defaults. None (the defaults) for other sessions."""
+    the other sensors' defaults. None (the defaults) for other sessions.
+
+    The tension error is taken as slow (``tension_white`` 0: an averaged input keeps its
+    per-sample tension covariance; the F/T's white noise still shrinks): the calibration's
+    white part (7.5-8.4 mN per cable, as the sessions' own rest windows show it) is sound,
+    but its per-sample fit leaves less slow error beside it than the bench's presses carry
+    (drive unit 4: floor 3 mN against 7.5 mN white), so taking the white part off left the
+    force's 95 % region too small (docs/perception.md, "The estimate's input")."""
     info = rec.meta.get("tension_calibration")
     if not isinstance(info, dict) or info.get("kind") not in CALIBRATION_KINDS:
         return None
     from ccrobot.twin.tension_noise import tension_noise_of_calibration
 
     fit = tension_noise_of_calibration(int(info.get("unit_seed", 0)), str(info["kind"]))
-    return NoiseModel(**fit)
+    return NoiseModel(**(fit | {"tension_white": 0.0}))
 
 
 def estimate_session(
