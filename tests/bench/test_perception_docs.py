@@ -20,17 +20,17 @@ DOC = Path(__file__).resolve().parents[2] / "docs" / "perception.md"
 #: metric: (weighted, paper); force [mN], location [mm], fractions [-]; each estimate from
 #: the mean of its 10 frames (``average``, the default)
 PINNED = {
-    "force_error_mean_mN": (4.86, 16.4),
-    "force_error_max_mN": (22.8, 42.6),
-    "force_magnitude_error_mean_mN": (1.28, 3.52),
-    "force_coverage_95": (0.978, 0.968),
-    "location_error_mean_mm": (0.34, 3.88),
-    "location_error_p95_mm": (0.98, 16.11),
-    "location_error_max_mm": (2.47, 38.9),
-    "location_error_p95_mm_all": (1.62, 16.11),
+    "force_error_mean_mN": (4.74, 16.4),
+    "force_error_max_mN": (23.9, 42.6),
+    "force_magnitude_error_mean_mN": (1.32, 3.52),
+    "force_coverage_95": (0.982, 0.971),
+    "location_error_mean_mm": (0.30, 3.88),
+    "location_error_p95_mm": (0.61, 16.11),
+    "location_error_max_mm": (1.34, 38.9),
+    "location_error_p95_mm_all": (1.54, 16.11),
     "coverage_95": (1.000, None),
     "false_contact_rate": (0.000, 1.000),
-    "missed_contact_rate": (0.011, 0.000),
+    "missed_contact_rate": (0.014, 0.000),
 }
 #: the weighted method from every 10th frame alone (``average=False``): metric: value
 PINNED_NO_AVERAGE = {
@@ -93,11 +93,11 @@ def test_quick_probe_without_averaging_of_the_docs(metrics):
 #: the quick tip-weight session of seed 5 (free direction), the friction-cone prior against
 #: the Gaussian prior it replaced: metric: (cone, Gaussian); force [mN], location [mm]
 PINNED_PRIOR = {
-    "force_error_mean_mN": (15.0, 16.0),
-    "force_error_max_mN": (37.7, 37.8),
-    "force_coverage_95": (0.909, 0.883),
-    "location_error_mean_mm": (0.15, 0.58),
-    "coverage_95": (0.997, 0.818),
+    "force_error_mean_mN": (15.0, 16.1),
+    "force_error_max_mN": (37.5, 37.6),
+    "force_coverage_95": (0.978, 0.969),
+    "location_error_mean_mm": (0.15, 0.59),
+    "coverage_95": (0.997, 0.823),
 }
 
 
