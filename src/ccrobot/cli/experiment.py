@@ -47,6 +47,9 @@ def add_experiment_parser(subparsers) -> None:
                                                        "estimator was developed on seed 0)")
     q.add_argument("--quick", action="store_true", help="short sessions (smoke test)")
     q.add_argument("--every", type=int, default=1, help="estimate every n-th F/T frame")
+    q.add_argument("--no-average", dest="average", action="store_false",
+                   help="with --every n > 1: from every n-th frame alone, not the mean of "
+                        "the n frames up to it")
     add_force(q)
     q.set_defaults(func=cmd_perception)
     r = sub.add_parser("run", help="simulate one protocol and write its session (HDF5)")
@@ -150,12 +153,15 @@ def cmd_perception(args: argparse.Namespace) -> int:
 
     if args.every < 1:
         raise ValueError(f"--every {args.every}: must be an integer >= 1")
+    if not args.average and args.every == 1:
+        raise ValueError("--no-average: needs --every n > 1 (there is nothing to average)")
     out = check_output_folder(args.out)
     check_outputs([out / "perception.csv"], force=args.force)
     t0 = time.perf_counter()
     with Progress("perception", unit="estimates") as bar:
         rows = run_perception_experiment(out, seed=args.seed, quick=args.quick,
-                                         every=args.every, progress=bar)
+                                         every=args.every, progress=bar,
+                                         average=None if args.average else False)
     for r in rows:
         print(f"{r['protocol']:8s} {r['method']:9s} force {r['force_error_mean_mN']:.3g} / "
               f"{r['force_error_max_mN']:.3g} mN, location (observable) "
