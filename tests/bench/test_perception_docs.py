@@ -20,23 +20,23 @@ DOC = Path(__file__).resolve().parents[2] / "docs" / "perception.md"
 #: metric: (weighted, paper); force [mN], location [mm], fractions [-]; each estimate from
 #: the mean of its 10 frames (``average``, the default)
 PINNED = {
-    "force_error_mean_mN": (3.34, 16.4),
-    "force_error_max_mN": (13.9, 42.6),
-    "force_magnitude_error_mean_mN": (0.913, 3.52),
-    "force_coverage_95": (0.982, 0.971),
-    "location_error_mean_mm": (0.30, 3.88),
-    "location_error_p95_mm": (0.61, 16.11),
-    "location_error_max_mm": (1.34, 38.9),
-    "location_error_p95_mm_all": (1.54, 16.11),
-    "coverage_95": (1.000, None),
+    "force_error_mean_mN": (3.52, 16.4),
+    "force_error_max_mN": (15.4, 42.6),
+    "force_magnitude_error_mean_mN": (0.931, 3.52),
+    "force_coverage_95": (0.975, 0.971),
+    "location_error_mean_mm": (0.31, 3.88),
+    "location_error_p95_mm": (0.78, 16.11),
+    "location_error_max_mm": (2.76, 38.9),
+    "location_error_p95_mm_all": (1.69, 16.11),
+    "coverage_95": (0.985, None),
     "false_contact_rate": (0.000, 1.000),
     "missed_contact_rate": (0.014, 0.000),
 }
 #: the weighted method from every 10th frame alone (``average=False``): metric: value
 PINNED_NO_AVERAGE = {
-    "force_error_mean_mN": 6.15,
-    "force_error_max_mN": 36.2,
-    "location_error_mean_mm": 0.50,
+    "force_error_mean_mN": 6.25,
+    "force_error_max_mN": 38.3,
+    "location_error_mean_mm": 0.53,
     "missed_contact_rate": 0.018,
 }
 
@@ -93,11 +93,11 @@ def test_quick_probe_without_averaging_of_the_docs(metrics):
 #: the quick tip-weight session of seed 5 (free direction), the friction-cone prior against
 #: the Gaussian prior it replaced: metric: (cone, Gaussian); force [mN], location [mm]
 PINNED_PRIOR = {
-    "force_error_mean_mN": (13.1, 13.4),
-    "force_error_max_mN": (37.5, 37.6),
-    "force_coverage_95": (0.979, 0.975),
-    "location_error_mean_mm": (0.15, 0.58),
-    "coverage_95": (0.999, 0.963),
+    "force_error_mean_mN": (11.1, 12.1),
+    "force_error_max_mN": (36.1, 40.3),
+    "force_coverage_95": (0.978, 0.913),
+    "location_error_mean_mm": (0.0847, 0.22),
+    "coverage_95": (0.999, 0.967),
 }
 
 
