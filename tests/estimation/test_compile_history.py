@@ -1,13 +1,15 @@
 """The contact estimator's estimates do not depend on its kernels' compile history.
 
-A process with a fresh numba cache compiles the estimator's kernels, possibly in the first
-update that needs them (measured: the shape's frames in the first update after the tare, the
-scores and the friction cone's posterior in the first contact); a warm cache loads them.
-An update's CPU time budget once counted the compile: with a fresh cache those two updates
-were flagged SOLVE_FAILED, loaded from the cache they were not (the seed-5 quick probe's
-all-called p95 was 2.92 mm fresh, 3.31 mm warm). The budget now leaves out the compiler's
-time (ccrobot.numerics.compile_clock), and a short session's estimates must be the same bits
-both ways.
+A process with a fresh numba cache compiles the estimator's kernels; a warm cache loads them.
+They were once compiled in the first update that needed them (the shape's frames in the first
+update after the tare, ~1.5 s, the scores and the friction cone's posterior in the first
+contact, 5-6 s: late in a real-time loop); the estimator now compiles (or loads) them all when
+it is built (``tracking.warm_update_kernels``), and the fresh process below checks that none
+of its updates spends any time in numba's compiler. An update's CPU time budget once counted
+the compile: with a fresh cache those two updates were flagged SOLVE_FAILED, loaded from the
+cache they were not (the seed-5 quick probe's all-called p95 was 2.92 mm fresh, 3.31 mm
+warm). The budget leaves out the compiler's time (ccrobot.numerics.compile_clock), and a
+short session's estimates must be the same bits both ways.
 
 The fresh process gets a copy of this run's cache without the kernels of ccrobot.estimation
 (the statics kernels, whose compile history tests/statics/test_deterministic_kernel.py
@@ -16,8 +18,7 @@ covers, are loaded, not compiled again); what it compiles is shared back with th
 Cost: ~11 s of CPU in the fresh process (7 s of it the two kernels' compile), ~20 s in all
 (measured at load 10-12 on the shared 2-vCPU machine).
 
-Whether or not the estimator's updates still compile (it may compile its kernels when built),
-a second test holds the budget itself: an update that compiles a new kernel for longer than
+A second test holds the budget itself: an update that compiles a new kernel for longer than
 its budget is not flagged, the same CPU time spent outside the compiler is.
 """
 
@@ -42,7 +43,7 @@ from ccrobot.twin.sessions import load_session, write_session
 from fresh_process import compiled_signatures, share_compiled
 
 # estimate the session sys.argv[1] and save the estimate arrays to sys.argv[2], with the CPU
-# time the estimator spent in numba's compiler (building it and in its updates)
+# time the estimator spent in numba's compiler building it and in each of its updates
 ESTIMATE = """
 import sys
 import numpy as np
@@ -53,9 +54,19 @@ from ccrobot.twin.sessions import load_session
 rec = load_session(sys.argv[1])
 c0 = compiler_thread_time()
 est = estimator_for_session(rec, "weighted")
+build_s = compiler_thread_time() - c0
+in_update = []
+update = est.update
+def timed(frame):
+    c = compiler_thread_time()
+    try:
+        return update(frame)
+    finally:
+        in_update.append(compiler_thread_time() - c)
+est.update = timed
 arrays = estimate_arrays(list(est.run(rec, every=10)))
-compile_s = compiler_thread_time() - c0
-np.savez(sys.argv[2], compile_s=compile_s, **{k: np.asarray(v) for k, v in arrays.items()})
+np.savez(sys.argv[2], build_s=build_s, update_compile_s=np.array(in_update),
+         **{k: np.asarray(v) for k, v in arrays.items()})
 """
 
 
@@ -84,7 +95,16 @@ def test_estimates_are_the_same_bits_with_kernels_compiled_or_loaded(tmp_path):
         env={"CCROBOT_NUMBA_CACHE_PRUNE": "0"},
     )
     compiled = dict(np.load(out))
-    assert compiled.pop("compile_s") > 0.0, "the fresh process compiled no kernel"
+    assert compiled.pop("build_s") > 0.0, "the fresh process compiled no kernel"
+    # the estimator compiled (or loaded) every kernel of its update when it was built: no
+    # update of the fresh process (the tare's, no-contact, contact, re-acquiring) compiles
+    in_update = compiled.pop("update_compile_s")
+    # every F/T frame until the tare is done, then every 10th (one per estimate)
+    assert in_update.size > compiled["status"].size > 400
+    assert np.count_nonzero(in_update) == 0, (
+        f"{np.count_nonzero(in_update)} updates compiled, the first "
+        f"{in_update[np.flatnonzero(in_update)[0]]:.3f} s of CPU"
+    )
     loaded, _ = estimate_session(load_session(session), "weighted", every=10)
     assert set(loaded) == set(compiled)
     # 6 (SOLVE_FAILED): an update that compiled went over its time budget

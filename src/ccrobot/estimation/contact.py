@@ -252,9 +252,9 @@ class ContactEstimator(WeightedTracking, ForceOnly):
         self._Ad = wrench_adjoint(self._R_bs, self._p_bs)
         straight = self.solver.solve(np.zeros(8))
         self.W = cable_wrench_matrix(straight, cable_entry_directions(robot))
-        # compile the candidates' kernel now, not inside the first timed update
-        self.solver.solve_candidates(np.zeros(8), np.zeros(3), np.array([L]))
-        warm_update_kernels()
+        # compile (or load) every kernel of an update now, not inside an update
+        tip = self.solver.solve_candidates(np.zeros(8), np.zeros(3), np.array([L]))
+        warm_update_kernels(self.model, tip)
         self.reset()
 
     # ---------------------------------------------------------------- state
