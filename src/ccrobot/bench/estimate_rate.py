@@ -12,6 +12,7 @@ force-only path is timed on the same frames.
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -20,10 +21,24 @@ from ccrobot.bench.perception import estimator_for_session
 from ccrobot.estimation import EstimateStatus
 from ccrobot.frames import Recording
 
-__all__ = ["bench_estimate", "WHOLE_GRID"]
+__all__ = ["bench_estimate", "split_percentiles", "WHOLE_GRID"]
 
 #: The options of the former path: the whole 24-point grid in the update that lost the track.
 WHOLE_GRID = {"search_chunk": 24, "max_solves": 1000}
+
+
+def split_percentiles(cpu_ms: np.ndarray, searched: np.ndarray) -> dict:
+    """p50 / p99 / max [ms] of the tracking updates (``searched`` False) and of the
+    re-acquiring ones (True) of the per-update CPU times ``cpu_ms`` (U,) [ms]: keys
+    ``tracking_p50_ms`` ... ``search_max_ms``, NaN for a kind with no update."""
+    cpu_ms, searched = np.asarray(cpu_ms, dtype=float), np.asarray(searched, dtype=bool)
+    out = {}
+    for kind, part in (("tracking", cpu_ms[~searched]), ("search", cpu_ms[searched])):
+        empty = part.size == 0
+        out[f"{kind}_p50_ms"] = math.nan if empty else float(np.median(part))
+        out[f"{kind}_p99_ms"] = math.nan if empty else float(np.percentile(part, 99))
+        out[f"{kind}_max_ms"] = math.nan if empty else float(part.max())
+    return out
 
 
 def _estimator(rec: Recording, method: str, options: dict | None):
@@ -71,6 +86,7 @@ def _time_updates(rec: Recording, method: str, frames: int, options: dict | None
         "p50_wall_ms": float(np.median(wall)),
         "p99_wall_ms": float(np.percentile(wall, 99)),
         "max_wall_ms": float(wall.max()),
+        **split_percentiles(cpu, np.array(used, dtype=bool)),
         "search_share": float(np.mean(used)),
         "searching_share": float(np.mean(st == EstimateStatus.SEARCHING)),
         "lost_tracks": int(sum(est.reacquired.values())),
@@ -86,7 +102,8 @@ def bench_estimate(
     ``frames`` updates of ``rec`` after its tare, ``repeats`` runs, the best run of each
     figure (the least disturbed by other processes). Keys: ``rate_hz`` (from CPU time),
     ``rate_wall_hz``, ``p50_ms`` / ``p99_ms`` / ``max_ms`` (CPU time) and their ``_wall_``
-    twins, ``search_share`` (updates that solved re-acquisition candidates),
+    twins, the same CPU percentiles of the tracking and the re-acquiring updates apart
+    (:func:`split_percentiles`), ``search_share`` (updates that solved re-acquisition candidates),
     ``searching_share`` (updates reporting SEARCHING), ``lost_tracks``, the force-only path's
     ``force_only_p50_us`` / ``p99_us``; for the weighted method also ``whole_grid``: the same
     figures of the former path (:data:`WHOLE_GRID`), timed interleaved with these."""
@@ -106,8 +123,8 @@ def bench_estimate(
         for k in out:
             if k.startswith("rate"):
                 out[k] = max(r[k] for r in rs)
-            elif k.endswith(("_ms", "_us")):
-                out[k] = min(r[k] for r in rs)
+            elif k.endswith(("_ms", "_us")):  # (NaN: no update of that kind in a run)
+                out[k] = min((r[k] for r in rs if not math.isnan(r[k])), default=math.nan)
         return out
 
     result = {"method": method, **best(runs["bounded"])}
