@@ -82,14 +82,21 @@ def noise_for_session(rec: Recording) -> NoiseModel | None:
     """The estimator's noise model for a twin session whose gauges were read through a
     named calibration (its ``tension_calibration`` metadata): the tension error model from
     that calibration's held-out errors (:func:`ccrobot.twin.tension_noise_of_calibration`),
-    the other sensors' defaults. None (the defaults) for other sessions."""
+    the other sensors' defaults. None (the defaults) for other sessions.
+
+    The tension error is taken as slow (``tension_white`` 0: an averaged input keeps its
+    per-sample tension covariance; the F/T's white noise still shrinks): the calibration's
+    white part (7.5-8.4 mN per cable, as the sessions' own rest windows show it) is sound,
+    but its per-sample fit leaves less slow error beside it than the bench's presses carry
+    (drive unit 4: floor 3 mN against 7.5 mN white), so taking the white part off left the
+    force's 95 % region too small (docs/perception.md, "The estimate's input")."""
     info = rec.meta.get("tension_calibration")
     if not isinstance(info, dict) or info.get("kind") not in CALIBRATION_KINDS:
         return None
     from ccrobot.twin.tension_noise import tension_noise_of_calibration
 
     fit = tension_noise_of_calibration(int(info.get("unit_seed", 0)), str(info["kind"]))
-    return NoiseModel(**fit)
+    return NoiseModel(**(fit | {"tension_white": 0.0}))
 
 
 def estimate_session(
@@ -100,13 +107,16 @@ def estimate_session(
     progress: Callable[[int, int], None] | None = None,
     robot: Robot | None = None,
     load_direction=None,
+    average: bool | None = None,
 ) -> tuple[dict, dict]:
     """(estimate arrays, metrics) of one session; ``every``: estimate every n-th F/T frame
-    (the tare window is always read in full); ``robot``, ``load_direction``: as
+    (the tare window is always read in full); ``average`` (default: on when ``every`` > 1):
+    each estimate from the mean of the ``every`` frames up to it, False: from its own frame
+    (``ContactEstimator.run``); ``robot``, ``load_direction``: as
     :func:`estimator_for_session`."""
     est = estimator_for_session(rec, method, robot=robot, load_direction=load_direction)
     t0 = time.perf_counter()
-    out = list(est.run(rec, every=every, progress=progress))
+    out = list(est.run(rec, every=every, progress=progress, average=average))
     wall = time.perf_counter() - t0
     arrays = estimate_arrays(out)
     rate = len(out) / wall if wall > 0 else math.nan
@@ -228,11 +238,13 @@ def _figure_estimates(rec: Recording, arrays: dict, path: Path) -> None:
 
 
 def run_perception_experiment(
-    out: Path, *, seed: int = 1, quick: bool = False, every: int = 1, progress=None
+    out: Path, *, seed: int = 1, quick: bool = False, every: int = 1, progress=None,
+    average: bool | None = None,
 ) -> list[dict]:
     """``contact`` and ``probe`` with both methods on the same sessions (the tip weight also
-    with its direction known: method ``weighted-gravity``); writes perception.csv (one row
-    per protocol and method) in ``out``; returns the rows."""
+    with its direction known: method ``weighted-gravity``), every ``every``-th frame
+    (``average``: as :func:`estimate_session`); writes perception.csv (one row per protocol
+    and method) in ``out``; returns the rows."""
     from ccrobot.twin import run_probe, run_protocol
 
     phase(progress, "contact session", unit="truth knots")
@@ -251,7 +263,8 @@ def run_perception_experiment(
             label = method if direction is None else f"{method}-{direction}"
             phase(progress, f"{name}, {label}", unit="frames")
             _, m = estimate_session(
-                rec, method, every=every, progress=progress, load_direction=direction
+                rec, method, every=every, progress=progress, load_direction=direction,
+                average=average,
             )
             rows.append({"protocol": name, "method": label, "seed": seed, **m})
     buf = io.StringIO()
