@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 
 from ccrobot.progress import Progress
 
@@ -43,11 +44,21 @@ def cmd_bench_runtime(args: argparse.Namespace) -> int:
     return run_runtime_benchmark(argv)
 
 
+def _kind(r: dict, kind: str) -> str:
+    """p50 / p99 / max of one kind of update (CPU), or "none" when no update was of it."""
+    if math.isnan(r[f"{kind}_p50_ms"]):
+        return "none"
+    return (f"p50 / p99 / max {r[f'{kind}_p50_ms']:.3f} / {r[f'{kind}_p99_ms']:.3f} / "
+            f"{r[f'{kind}_max_ms']:.3f} ms CPU")
+
+
 def _estimate_line(label: str, r: dict) -> str:
     return (f"{label}: {r['rate_hz']:.0f} updates/s on one core (CPU time; "
             f"{r['rate_wall_hz']:.0f} wall), p50 / p99 / max {r['p50_ms']:.3f} / "
             f"{r['p99_ms']:.3f} / {r['max_ms']:.3f} ms CPU, {r['p50_wall_ms']:.3f} / "
-            f"{r['p99_wall_ms']:.3f} / {r['max_wall_ms']:.3f} ms wall; re-acquisition in "
+            f"{r['p99_wall_ms']:.3f} / {r['max_wall_ms']:.3f} ms wall; tracking updates "
+            f"{_kind(r, 'tracking')}, re-acquiring updates {_kind(r, 'search')}; "
+            "re-acquisition in "
             f"{100 * r['search_share']:.1f} % of the updates ({r['lost_tracks']} lost tracks, "
             f"{100 * r['searching_share']:.1f} % SEARCHING); force-only path p50 / p99 "
             f"{r['force_only_p50_us']:.1f} / {r['force_only_p99_us']:.1f} us")
