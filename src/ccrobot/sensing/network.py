@@ -147,8 +147,24 @@ def _activate(z: NDArray, activation: str) -> NDArray:
 
 def polynomial_terms(z: NDArray, powers: NDArray) -> NDArray[np.float64]:
     """The terms ``prod_i z_i ** powers[k, i]`` (n, n_terms) of ``z`` (n, n_features), as the
-    fit (:class:`ccrobot.sensing.least_squares.LinearPipeline`) and the network form them."""
-    return np.prod(z[:, None, :] ** powers[None, :, :], axis=2)
+    fit (:class:`ccrobot.sensing.least_squares.LinearPipeline`) and the network form them.
+
+    Each term is ``1.0`` multiplied by ``z_i`` ``powers[k, i]`` times, features in ascending
+    order: the order of :func:`network_kernel`, so the batch and the compiled single-sample
+    path form the same terms bit for bit. Only the nonzero powers are visited (a quadratic
+    model's terms cost one or two multiplications each), and every step is one IEEE multiply,
+    so the bits depend neither on the CPU's vector units nor on the array's layout (numpy's
+    ``power`` with an array exponent takes a vectorised path whose squares are not always
+    the correctly rounded ``z * z``)."""
+    z = np.asarray(z, dtype=np.float64)
+    powers = np.asarray(powers, dtype=np.int64)
+    out = np.ones((z.shape[0], powers.shape[0]))
+    for k, row in enumerate(powers):
+        term = out[:, k]
+        for i in np.flatnonzero(row):
+            for _ in range(int(row[i])):
+                term *= z[:, i]
+    return out
 
 
 def evaluate_network(network: Network, features: NDArray) -> NDArray[np.float64]:
