@@ -159,11 +159,9 @@ def polynomial_terms(z: NDArray, powers: NDArray) -> NDArray[np.float64]:
     z = np.asarray(z, dtype=np.float64)
     powers = np.asarray(powers, dtype=np.int64)
     out = np.ones((z.shape[0], powers.shape[0]))
-    for k, row in enumerate(powers):
-        term = out[:, k]
-        for i in np.flatnonzero(row):
-            for _ in range(int(row[i])):
-                term *= z[:, i]
+    for k, i in zip(*np.nonzero(powers), strict=True):  # row-major: terms, then features
+        for _ in range(int(powers[k, i])):
+            out[:, k] *= z[:, i]
     return out
 
 
