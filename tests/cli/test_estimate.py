@@ -14,11 +14,15 @@ from ccrobot.frames import read_recording
 
 
 @pytest.fixture(scope="module")
-def probe_file(tmp_path_factory):
+def probe_file(tmp_path_factory, pytestconfig):
     from ccrobot.twin import run_probe, write_session
+    from shared_sessions import shared_recording
 
+    rec = shared_recording(  # the interop tests' session (tests/shared_sessions.py)
+        pytestconfig, "probe-seed0-quick-3", lambda: run_probe(seed=0, quick=True, n_presses=3)
+    )
     path = tmp_path_factory.mktemp("probe") / "probe.h5"
-    write_session(run_probe(seed=0, quick=True, n_presses=3), path)
+    write_session(rec, path)
     return path
 
 

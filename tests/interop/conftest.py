@@ -33,10 +33,16 @@ def estimate_stream(t: np.ndarray, T_tip: np.ndarray, seed: int = 0) -> Stream:
 
 
 @pytest.fixture(scope="session")
-def probe_session():
+def probe_session(pytestconfig):
+    """The quick probe session of seed 0 (3 presses), shared with the other processes of the
+    run (tests/shared_sessions.py): the timing step's export and publish budgets read the one
+    the parallel step simulated."""
     from ccrobot.twin import run_probe
+    from shared_sessions import shared_recording
 
-    return run_probe(seed=0, quick=True, n_presses=3)
+    return shared_recording(
+        pytestconfig, "probe-seed0-quick-3", lambda: run_probe(seed=0, quick=True, n_presses=3)
+    )
 
 
 @pytest.fixture(scope="session")
