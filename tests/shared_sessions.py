@@ -10,14 +10,15 @@ The file's name carries a key of everything the session is made from: the name o
 file of the ``ccrobot`` package (its code and data: an edit, a mutant of ``tools/mutants.py``
 or a checkout of another commit misses the cache), the versions of Python, numpy, scipy,
 numba, llvmlite and h5py, and the CPU features numpy dispatches on. A file is written
-atomically (``ccrobot.frames.write_recording``) and read through the guarded reader; one that
-cannot be read is rebuilt. Without pytest's cache (``-p no:cacheprovider``) every call builds.
+atomically (``ccrobot.frames.write_recording``), replacing the files of the same session made
+from earlier sources, and read through the guarded reader; one that cannot be read is rebuilt. Without pytest's cache (``-p no:cacheprovider``) every call builds.
 """
 
 from __future__ import annotations
 
 import hashlib
 import platform
+import re
 import sys
 from collections.abc import Callable
 from functools import lru_cache
@@ -80,6 +81,9 @@ def shared_recording(config, name: str, build: Callable[[], object], key: str | 
             pass
     rec = build()
     write_recording(rec, path)
+    for old in path.parent.glob(f"{name}-*.h5"):  # the files of earlier sources
+        if old != path and re.fullmatch(rf"{re.escape(name)}-[0-9a-f]{{16}}\.h5", old.name):
+            old.unlink(missing_ok=True)
     return rec
 
 

@@ -37,17 +37,23 @@ def test_the_shared_file_gives_back_the_built_session_bit_for_bit(probe_session,
         built.append(1)
         return probe_session
 
-    first = shared_recording(config, "probe", build, key="k1")
+    first = shared_recording(config, "probe", build, key="0000000000000001")
     assert first is probe_session and built == [1]
     (path,) = (tmp_path / FOLDER).iterdir()
-    assert path.name == "probe-k1.h5"
-    again = shared_recording(config, "probe", _never, key="k1")
+    assert path.name == "probe-0000000000000001.h5"
+    again = shared_recording(config, "probe", _never, key="0000000000000001")
     assert again is not probe_session
     assert differences(probe_session, again) == []
     assert set(again.streams) >= {"ft", "gauges", "tracker", "truth"}
-    # another key (another source or library version) misses: built again
-    shared_recording(config, "probe", build, key="k2")
+    # another key (another source or library version) misses: built again, and its file
+    # replaces the earlier source's (a session of another name is kept)
+    (tmp_path / FOLDER / "probe-2-0123456789abcdef.h5").write_bytes(b"")
+    shared_recording(config, "probe", build, key="fedcba9876543210")
     assert built == [1, 1]
+    assert sorted(p.name for p in (tmp_path / FOLDER).iterdir()) == [
+        "probe-2-0123456789abcdef.h5",
+        "probe-fedcba9876543210.h5",
+    ]
 
 
 def test_a_broken_shared_file_is_rebuilt_and_no_cache_builds(probe_session, tmp_path):

@@ -13,9 +13,15 @@ SMALL_PROTOCOL = ProtocolParams(n_sessions=5, duration=30.0, sample_rate=200.0)
 
 
 @pytest.fixture(scope="session")
-def quick_session():
-    """Quick A-0g session (4 truth knots per stroke), seed 3, with sensor noise."""
-    return run_protocol("A-0g", seed=3, quick=True)
+def quick_session(pytestconfig):
+    """Quick A-0g session (4 truth knots per stroke), seed 3, with sensor noise; simulated
+    once per test run and shared through a file (tests/shared_sessions.py) by tests/twin and
+    tests/bench."""
+    from shared_sessions import shared_recording
+
+    return shared_recording(
+        pytestconfig, "A-0g-seed3-quick", lambda: run_protocol("A-0g", seed=3, quick=True)
+    )
 
 
 @pytest.fixture(scope="session")

@@ -9,11 +9,16 @@ from ccrobot.twin.protocols import PROTOCOLS, Protocol, get_protocol, run_protoc
 
 
 def test_same_seed_is_bitwise_identical(quick_session):
+    """A fresh simulation equals the fixture, which may be the file another process of the
+    run wrote (tests/shared_sessions.py): the shared file is a fresh build bit for bit."""
     again = run_protocol("A-0g", seed=3, quick=True)
     for g, stream in quick_session.streams.items():
         np.testing.assert_array_equal(again[g].time, stream.time, err_msg=f"/{g}/time")
         for name, arr in stream.data.items():
             np.testing.assert_array_equal(again[g][name], arr, err_msg=f"/{g}/{name}")
+    from shared_sessions import differences
+
+    assert differences(again, quick_session) == []  # every bit, the metadata too
 
 
 def test_other_seed_differs_and_noise_free_is_ideal(quick_session):
