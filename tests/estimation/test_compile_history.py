@@ -4,7 +4,7 @@ A process with a fresh numba cache compiles the estimator's kernels; a warm cach
 They were once compiled in the first update that needed them (the shape's frames in the first
 update after the tare, ~1.5 s, the scores and the friction cone's posterior in the first
 contact, 5-6 s: late in a real-time loop); the estimator now compiles (or loads) them all when
-it is built (``tracking.warm_update_kernels``), and the fresh process below checks that none
+it is built (``candidates.warm_update_kernels``), and the fresh process below checks that none
 of its updates spends any time in numba's compiler. An update's CPU time budget once counted
 the compile: with a fresh cache those two updates were flagged SOLVE_FAILED, loaded from the
 cache they were not (the seed-5 quick probe's all-called p95 was 2.92 mm fresh, 3.31 mm

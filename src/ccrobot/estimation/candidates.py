@@ -22,9 +22,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ccrobot.estimation._kernels import frames_along, gls_scores
+from ccrobot.estimation._kernels import frames_along, gls_scores, spread_covariance
 
-__all__ = ["CandidateCache", "Shapes", "Window"]
+__all__ = ["CandidateCache", "Shapes", "Window", "warm_update_kernels"]
 
 _SCORE_FIELDS = ("cost", "chi2", "force", "force_cov", "point", "rotation", "converged", "gain")
 
@@ -135,3 +135,25 @@ class Window:
         value = getattr(self._cache, name)[self.slots]
         self.__dict__[name] = value
         return value
+
+
+def warm_update_kernels(model, candidate) -> None:
+    """Compile (or load from numba's cache) every compiled kernel of the weighted update, with
+    the argument types of an update, so that no update of a fresh process compiles (on a cold
+    cache the first no-contact update compiled the backbone frames, ~1.5 s of CPU, and the
+    first contact the scores with the friction cone's posterior, 5-6 s): a batch's frames
+    and scores scored into an update's cache (:meth:`CandidateCache.score`; the
+    search's frames and a no-contact shape's points call the frames' kernel with the same
+    types) and the force's spread. ``candidate``: a one-candidate batch of
+    ``Solver.solve_candidates`` at the tip (whose own kernels the caller compiled in it),
+    ``model`` the solver's :class:`~ccrobot.statics.ModelArrays`. The numbers are thrown
+    away (``tests/estimation/test_compile_history.py``: no update of a fresh process
+    compiles)."""
+    cache = CandidateCache()
+    cache.clear(1)
+    one = np.ones(1)
+    cache.score(np.array([float(model.length)]), candidate, model, np.zeros(6), np.eye(6),
+                np.array([1.0, 0.0, 0.0]), 1.0, one, one, one, np.full(8, np.nan), np.ones(8),
+                0.5, np.zeros((3, 3)))  # fmt: skip
+    spread_covariance(np.zeros(2), np.ones(2, dtype=bool), np.zeros((2, 3)), np.zeros((2, 3, 3)),
+                      0, np.empty((3, 3)))  # fmt: skip

@@ -32,6 +32,7 @@ import time as _time
 import numpy as np
 
 from ccrobot.estimation.calling import MOMENT_CHI2, moment_test_chi2
+from ccrobot.estimation.candidates import warm_update_kernels
 from ccrobot.estimation.decimation import FrameBlocks
 from ccrobot.estimation.force_only import ForceOnly
 from ccrobot.estimation.geometry import cable_wrench_matrix, wrench_adjoint, wrench_to_base
@@ -41,7 +42,7 @@ from ccrobot.estimation.paper import paper_estimate
 from ccrobot.estimation.result import ContactEstimate, EstimateStatus
 from ccrobot.estimation.retare import LateralRetare, MomentRetare
 from ccrobot.estimation.search import GridSearch
-from ccrobot.estimation.tracking import WeightedTracking, warm_update_kernels
+from ccrobot.estimation.tracking import WeightedTracking
 from ccrobot.frames import Frame
 from ccrobot.numerics.compile_clock import compiler_thread_time
 from ccrobot.robot import Robot

@@ -31,7 +31,7 @@ from ccrobot.estimation.tipface import (
     with_face,
 )
 
-__all__ = ["CHI2_95", "WeightedTracking", "warm_update_kernels"]
+__all__ = ["CHI2_95", "WeightedTracking"]
 
 CHI2_95 = 3.841  # Delta chi^2 of a 95 % interval on one parameter
 
@@ -53,28 +53,6 @@ def _force_over_candidates(sc: Scores, i: int, birge: float) -> tuple[np.ndarray
     C = np.empty((3, 3))  # (the dF and the weighted sum compiled: _kernels.spread_covariance)
     spread_covariance(w, ok, sc.force, sc.force_cov, i, C)
     return sc.force[i], C
-
-
-def warm_update_kernels(model, candidate) -> None:
-    """Compile (or load from numba's cache) every compiled kernel of the weighted update, with
-    the argument types of an update, so that no update of a fresh process compiles (on a cold
-    cache the first no-contact update compiled the backbone frames, ~1.5 s of CPU, and the
-    first contact the scores with the friction cone's posterior, 5-6 s): a batch's frames
-    and scores scored into an update's cache (``candidates.CandidateCache.score``; the
-    search's frames and a no-contact shape's points call the frames' kernel with the same
-    types) and the force's spread. ``candidate``: a one-candidate batch of
-    ``Solver.solve_candidates`` at the tip (whose own kernels the caller compiled in it),
-    ``model`` the solver's :class:`~ccrobot.statics.ModelArrays`. The numbers are thrown
-    away (``tests/estimation/test_compile_history.py``: no update of a fresh process
-    compiles)."""
-    cache = CandidateCache()
-    cache.clear(1)
-    one = np.ones(1)
-    cache.score(np.array([float(model.length)]), candidate, model, np.zeros(6), np.eye(6),
-                np.array([1.0, 0.0, 0.0]), 1.0, one, one, one, np.full(8, np.nan), np.ones(8),
-                0.5, np.zeros((3, 3)))  # fmt: skip
-    spread_covariance(np.zeros(2), np.ones(2, dtype=bool), np.zeros((2, 3)), np.zeros((2, 3, 3)),
-                      0, np.empty((3, 3)))  # fmt: skip
 
 
 class WeightedTracking:
