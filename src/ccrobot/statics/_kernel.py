@@ -87,11 +87,11 @@ from ccrobot.statics.status import (
     RIM_CONTACT_FAILED,
 )
 
-# Floating-point contraction lets LLVM fuse multiply-adds, arcp share one reciprocal between
-# divisions by the same value; NaN/inf semantics and exact libm functions are kept (the status
-# tests rely on them). No reassociation: with it LLVM reordered sums by the context a function
-# was compiled in, and the results depended on which kernels numba took from its cache
-# (docs/speed.md, "Floating-point flags"; tests/statics/test_deterministic_kernel.py).
+# Strict IEEE arithmetic but for signed zeros (nsz): no reassociation or contraction (fused
+# multiply-adds), with which LLVM rounded by the context a function was compiled in, so that
+# results depended on which kernels numba took from its cache, and no arcp (shared
+# reciprocals); NaN/inf semantics and exact libm functions are kept (the status tests rely on
+# them) (docs/speed.md, "Floating-point flags"; tests/statics/test_deterministic_kernel.py).
 _FAST = {"nsz"}
 
 # map return codes
