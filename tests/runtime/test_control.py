@@ -59,6 +59,7 @@ def test_circle_is_tracked_on_the_perturbed_plant(tracked):
 def test_force_is_regulated_on_the_probe(pressed):
     out, loop, backend = pressed
     assert out["force_error_mean_mN"] <= 10.0  # target, mN after settling
+    assert out["force_error_mean_mN"] < 4.0  # mN: docs/control.md (averaged readings)
     assert out["force_max_N"] <= 0.15  # target: no overshoot above 0.15 N
     assert 0.07 <= out["force_max_N"] < 0.11  # N: it pressed; docs/control.md
     assert out["safe_state_events"] == 0

@@ -214,14 +214,15 @@ def run_control(opts: ControlOptions):
             load_direction_std=0.05,
             # contact called by the force's test alone: the regulator presses where it
             # approaches, so a contact that only the moments reveal (light, far along the
-            # robot) is none it regulates; with the moments' test the mean error on the
-            # perturbed plant was 10.4 mN against 9.4 without (docs/control.md)
+            # robot) is none it regulates (on single readings the moments' test put the mean
+            # error on the perturbed plant at 10.4 mN against 9.4 without; on the averaged
+            # readings both give 2.6 mN: docs/control.md)
             moment_chi2=1e12,
         )
-        # (average=False: the closed-loop figures of docs/control.md were measured on the
-        # decimated readings alone)
+        # every reading between two estimates goes into the next one (the estimator's mean of
+        # the block): the estimate's white noise over the 10 readings
         estimator = ContactFromTensions(ce, rest_tension=backend.known_tension,
-                                        average=False)  # fmt: skip
+                                        average=True)  # fmt: skip
         every = 10
 
     def command(reading, est):
