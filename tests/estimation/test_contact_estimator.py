@@ -14,6 +14,7 @@ from ccrobot.estimation import ContactEstimator, EstimateStatus, NoiseModel
 from ccrobot.estimation.geometry import backbone_frames
 from ccrobot.frames import Frame, Recording, Stream
 from ccrobot.statics import Contact, model_arrays
+from normal_contact import normal_contact
 
 REST = np.full(8, 0.3)  # N, every cable at the rest state
 LOAD = np.array([2.5, 3.5, 1.0, 0.3, 0.02, 0.02, 0.02, 0.3])  # N, a bend (C5-C7 slack)
@@ -54,16 +55,7 @@ def model_data(dual):
         (m.ring_start[16] + 0.4 * m.ring_length[16], 0.8, 0.30),
         (m.ring_start[7] + m.ring_length[7] + 0.35e-3, 2.5, 0.25),
     ):
-        _, R = backbone_frames(m, bent, np.array([s]))
-        a = theta - m.ring_frame_twist[np.searchsorted(m.ring_start, s, side="right") - 1]
-        normal = -(R[0] @ np.array([math.cos(a), math.sin(a), 0.0]))
-        F = f * normal
-        for _ in range(3):  # the normal at the loaded shape (a dead load along it)
-            hit = solver.solve(LOAD, contacts=Contact(F, s=s, theta=theta), previous=rest)
-            _, R = backbone_frames(m, hit, np.array([s]))
-            z = R[0][:, 2]
-            F = f * (F - z * (z @ F)) / np.linalg.norm(F - z * (z @ F))
-        hit = solver.solve(LOAD, contacts=Contact(F, s=s, theta=theta), previous=rest)
+        F, hit = normal_contact(solver, m, LOAD, rest, bent, s, theta, f)
         assert hit.converged
         cases.append((s, theta, F, hit))
     return rest, bent, cases

@@ -13,6 +13,7 @@ import ccrobot
 from ccrobot.estimation.geometry import backbone_frames
 from ccrobot.estimation.noise import NoiseModel, bend_lever
 from ccrobot.statics import model_arrays
+from normal_contact import normal_contact
 
 
 def _arc_point(k: float, s: float) -> np.ndarray:
@@ -114,7 +115,6 @@ def _estimate(dual, noise, s, f=0.25):
     robot, ideal sensors from the estimator's own model, after a tare and four updates."""
     from ccrobot.estimation import ContactEstimator
     from ccrobot.frames import Frame
-    from ccrobot.statics import Contact
 
     rest_T = np.full(8, 0.3)
     load_T = np.array([2.5, 3.5, 1.0, 0.3, 0.02, 0.02, 0.02, 0.3])
@@ -123,15 +123,7 @@ def _estimate(dual, noise, s, f=0.25):
     rest = solver.solve(rest_T)
     bent = solver.solve(load_T, previous=rest)
     theta = 0.8
-    _, R = backbone_frames(m, bent, np.array([s]))
-    a = theta - m.ring_frame_twist[np.searchsorted(m.ring_start, s, side="right") - 1]
-    F = f * -(R[0] @ np.array([math.cos(a), math.sin(a), 0.0]))
-    for _ in range(3):  # the normal at the loaded shape (a dead load along it)
-        hit = solver.solve(load_T, contacts=Contact(F, s=s, theta=theta), previous=rest)
-        _, R = backbone_frames(m, hit, np.array([s]))
-        z = R[0][:, 2]
-        F = f * (F - z * (z @ F)) / np.linalg.norm(F - z * (z @ F))
-    hit = solver.solve(load_T, contacts=Contact(F, s=s, theta=theta), previous=rest)
+    F, hit = normal_contact(solver, m, load_T, rest, bent, s, theta, f)
     assert hit.converged
     stamps = {"ft": None, "gauges": None, "encoder": None}
 
