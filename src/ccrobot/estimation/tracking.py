@@ -7,6 +7,7 @@ state it reads (solver, model, noise, track, previous solution) is the estimator
 from __future__ import annotations
 
 import bisect
+import functools
 import math
 
 import numpy as np
@@ -72,6 +73,17 @@ class WeightedTracking:
 
     reuse_candidates = True
     one_sided_tip = False
+
+    @functools.cached_property
+    def _beam_mid(self) -> np.ndarray:
+        """The notches' (beams') mid arc lengths (N,) [m]: their bend angles' levers."""
+        m = self.model
+        return 0.5 * (m.ring_start[:-1] + m.ring_length[:-1] + m.ring_start[1:])
+
+    @functools.cached_property
+    def _face_mass(self) -> float:
+        """Prior mass of the tip's end face [m of side] (:func:`tipface.end_face_mass`)."""
+        return end_face_mass(self.solver.robot.outer_diameter)
 
     @property
     def _candidates(self) -> CandidateCache:
@@ -225,13 +237,10 @@ class WeightedTracking:
             if self.reuse_candidates and new and self._left >= len(new):
                 cache.register(s[new], score_now(s[new]))
 
-        m = self.model  # the notches' (beams') mid arc lengths: their bend angles' levers
-        mid = 0.5 * (m.ring_start[:-1] + m.ring_length[:-1] + m.ring_start[1:])
-
         def priors(s, state):
             """(backbone position error (B,) [m] of the shapes ``state`` (B, N, 3) solved at
             ``s``, tangential prior's std and cone (B,) [N])."""
-            lever = bend_lever(s, state[..., 2], mid)
+            lever = bend_lever(s, state[..., 2], self._beam_mid)
             return nz.position_std(s, lever), *self._tangential_prior(s, f)
 
         def frame_scores(s, point, rot, length_change, converged, state):
@@ -315,7 +324,7 @@ class WeightedTracking:
         cand_s = self.grid_s[done] if grid else self._candidates.arc_length[res]
         res, j = (res, i) if grid else self._candidates.ref(res[i])
         birge = max(1.0, float(sc.chi2[i]) / dof)
-        face_mass = end_face_mass(self.solver.robot.outer_diameter)
+        face_mass = self._face_mass
         # (a known direction holds the force alike on the side and the end face: one
         # hypothesis, the location's uncertainty in the candidates' spread)
         both = None if d is not None else side_or_face(cand_s, sc, birge, self._tip_face, L,
