@@ -9,7 +9,16 @@ import math
 import numpy as np
 import pytest
 
-from ccrobot.estimation.tipface import end_face_mass, hypothesis_weights, mixture, side_cells
+from ccrobot.estimation.noise import NoiseModel
+from ccrobot.estimation.tipface import (
+    end_face_mass,
+    face_reach,
+    hypothesis_weights,
+    mixture,
+    side_cells,
+    with_face,
+)
+from ccrobot.statics import model_arrays
 
 
 def test_the_end_face_weighs_its_area_against_the_sides_per_unit_length():
@@ -142,8 +151,6 @@ def test_side_or_face_is_the_mixture_of_the_best_side_and_the_face():
 def test_with_face_adds_the_end_face_within_reach():
     from types import SimpleNamespace
 
-    from ccrobot.estimation.tipface import with_face
-
     L = 40e-3
     asked = []
 
@@ -163,3 +170,62 @@ def test_with_face_adds_the_end_face_within_reach():
     assert with_face(near, score, cache, L - 1e-6, L, 2.7e-3) is near and not asked
     # the budget spent: as it was
     assert with_face(est, lambda s: None, cache, L - 1e-6, L, 2.7e-3) is est
+
+
+def _beam_mid(robot) -> np.ndarray:
+    m = model_arrays(robot)
+    return 0.5 * (m.ring_start[:-1] + m.ring_length[:-1] + m.ring_start[1:])
+
+
+def test_the_reach_is_the_radius_and_three_sigma_of_the_prior_at_the_tip(dual):
+    """The reach is the tube's radius R plus three sigma of the position prior at the tip,
+    in closed form for a robot bent evenly by 60 deg (every notch proximal of the tip:
+    the lever sum_j |theta_j| (L - s_j)), for the defaults and for other priors: it
+    follows the prior's fields, not a copy of their values."""
+    mid = _beam_mid(dual)
+    L, R = dual.length, dual.outer_diameter / 2
+    theta = np.full(mid.size, math.radians(60.0) / mid.size)
+    lever = float(np.sum(theta * (L - mid)))  # m rad
+    assert lever > 15e-3
+    for nz in (
+        NoiseModel(),
+        NoiseModel(position_model=0.3e-3, position_bend_rel=0.08),
+        NoiseModel(position_model_rel=0.01, position_bend_rel=0.0),
+    ):
+        a, b, e = nz.position_model, nz.position_model_rel * L, nz.position_bend_rel * lever
+        want = R + 3.0 * math.sqrt(a * a + b * b + e * e)
+        assert face_reach(dual, nz, theta, mid) == pytest.approx(want, rel=1e-12)
+        assert face_reach(dual, nz, -theta, mid) == pytest.approx(want, rel=1e-12)  # |theta|
+        assert face_reach(dual, nz) == pytest.approx(R + 3.0 * math.hypot(a, b), rel=1e-12)
+    assert face_reach(dual, NoiseModel(), 0 * theta, mid) == face_reach(dual, NoiseModel())
+
+
+def test_a_side_track_near_the_tip_scores_the_end_face_with_the_default_prior(dual):
+    """With the default prior a side track whose interval ends 1.5 mm short of the tip
+    scores the end face (the side's best site for an end-face load lies about R = 1.75 mm
+    proximal), straight or bent; one ending 2.5 mm short only where the robot's bend
+    (60 deg, evenly) widens the position prior at the tip."""
+    from types import SimpleNamespace
+
+    L, mid, nz = dual.length, _beam_mid(dual), NoiseModel()
+    straight = np.zeros(mid.size)
+    bent = np.full(mid.size, math.radians(60.0) / mid.size)
+    asked = []
+
+    def score(s):
+        asked.append(s.tolist())
+        return [9], "window"
+
+    cache = SimpleNamespace(arc_length=np.array([L - 3e-3, L - 2e-3, L - 1e-3, L]),
+                            window=lambda slots: ("window of", slots))  # fmt: skip
+    near = (L - 1.9e-3, L - 2.3e-3, L - 1.5e-3, 1, [0, 1], "scores", 0.2e-3)
+    far = (L - 2.9e-3, L - 3.3e-3, L - 2.5e-3, 1, [0, 1], "scores", 0.2e-3)
+    for theta, track, scored in (
+        (straight, near, True),
+        (bent, near, True),
+        (straight, far, False),
+        (bent, far, True),
+    ):
+        asked.clear()
+        out = with_face(track, score, cache, L - 1e-6, L, face_reach(dual, nz, theta, mid))
+        assert (asked == [[L]]) is scored and (out is track) is not scored, (theta[0], track[2])

@@ -24,6 +24,7 @@ from __future__ import annotations
 import numpy as np
 
 from ccrobot.estimation._kernels import spread_covariance
+from ccrobot.estimation.noise import bend_lever
 
 __all__ = [
     "FACE_LEVEL",
@@ -106,12 +107,25 @@ def mixture(w_face: float, side, face) -> tuple[np.ndarray, np.ndarray]:
     return F, 0.5 * (C + C.T)
 
 
-def face_reach(noise, length: float) -> float:
-    """How far from the tip [m] a side track has the end face scored beside it: three
-    sigma of the backbone's position error at the tip (``noise``: a
-    :class:`~ccrobot.estimation.NoiseModel`; ``length`` [m] the robot's), within which a
-    load on the end face and one on the side explain the moments alike."""
-    return 3.0 * (noise.position_model + noise.position_model_rel * float(length))
+def face_reach(robot, noise, theta=None, beam_mid=None) -> float:
+    """How far from the tip [m] a side track has the end face scored beside it: the side's
+    systematic offset from the end face, the tube's radius R (``robot``: a
+    :class:`~ccrobot.robot.Robot`, its ``outer_diameter`` / 2), plus three sigma of the
+    backbone's position error at the tip, the prior's own (``noise``: a
+    :class:`~ccrobot.estimation.NoiseModel`, its
+    :meth:`~ccrobot.estimation.NoiseModel.position_std` at s = L with the bend lever
+    (:func:`~ccrobot.estimation.noise.bend_lever`) of the shape whose notch angles are
+    ``theta`` (N,) [rad], the notches' mid arc lengths ``beam_mid`` (N,) [m]; None: no
+    lever). A load F on the end face's centre and the same force on the side d proximal
+    of the tip, its contact point R off the backbone, put the same moment on the tip's
+    ring when d |F_n| = R |F_t| (F_t along the tip's tangent, F_n across it): the side's
+    best site lies about R proximal for a load inclined 45 deg to the tip's section."""
+    L = float(robot.length)
+    lever = 0.0
+    if theta is not None:
+        lever = bend_lever(np.array([L]), np.asarray(theta, dtype=float)[None, :], beam_mid)
+    sigma = float(np.max(noise.position_std(L, lever)))
+    return 0.5 * float(robot.outer_diameter) + 3.0 * sigma
 
 
 def with_face(est, score, cache, tip_face: float, length: float, reach: float):

@@ -289,7 +289,8 @@ class WeightedTracking:
                 self._track = None
                 self._search.reset(near)
             elif d is None:  # the end face beside a side track near the tip (tipface)
-                est = with_face(est, score, cache, self._tip_face, L, face_reach(nz, L))
+                reach = face_reach(self.solver.robot, nz, self._prev[0][:, 2], self._beam_mid)
+                est = with_face(est, score, cache, self._tip_face, L, reach)
         if est is None:  # re-acquire: the next chunk of the grid
             srch = self._search
             # a chunk per update; a new contact's first update (nothing tracked in it, a
@@ -324,11 +325,10 @@ class WeightedTracking:
         cand_s = self.grid_s[done] if grid else self._candidates.arc_length[res]
         res, j = (res, i) if grid else self._candidates.ref(res[i])
         birge = max(1.0, float(sc.chi2[i]) / dof)
-        face_mass = self._face_mass
         # (a known direction holds the force alike on the side and the end face: one
         # hypothesis, the location's uncertainty in the candidates' spread)
         both = None if d is not None else side_or_face(cand_s, sc, birge, self._tip_face, L,
-                                                        face_mass)  # fmt: skip
+                                                        self._face_mass)  # fmt: skip
         if both is None:  # no end face beside side candidates: the candidates' spread
             F, Fcov = _force_over_candidates(sc, i, birge)
             self._gain = sc.gain[i]
