@@ -94,7 +94,7 @@ def test_quick_probe_without_averaging_of_the_docs(metrics):
 #: the Gaussian prior it replaced: metric: (cone, Gaussian); force [mN], location [mm]
 PINNED_PRIOR = {
     "force_error_mean_mN": (11.1, 12.1),
-    "force_error_max_mN": (36.1, 40.3),
+    "force_error_max_mN": (36.1, 36.7),
     "force_coverage_95": (0.978, 0.913),
     "location_error_mean_mm": (0.0847, 0.22),
     "coverage_95": (0.999, 0.967),
