@@ -120,11 +120,11 @@ def face_reach(robot, noise, theta=None, beam_mid=None) -> float:
     of the tip, its contact point R off the backbone, put the same moment on the tip's
     ring when d |F_n| = R |F_t| (F_t along the tip's tangent, F_n across it): the side's
     best site lies about R proximal for a load inclined 45 deg to the tip's section."""
-    L = float(robot.length)
+    L = np.array([float(robot.length)])
     lever = 0.0
     if theta is not None:
-        lever = bend_lever(np.array([L]), np.asarray(theta, dtype=float)[None, :], beam_mid)
-    sigma = float(np.max(noise.position_std(L, lever)))
+        lever = bend_lever(L, np.asarray(theta, dtype=float)[None, :], beam_mid)
+    sigma = float(noise.position_std(L, lever)[0])
     return 0.5 * float(robot.outer_diameter) + 3.0 * sigma
 
 
