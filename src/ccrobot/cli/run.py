@@ -170,8 +170,9 @@ def add_run_parser(sub) -> None:
                         "(default: every reading; a replay with the contact estimator: every "
                         "4th, for >= 2x real time)")  # fmt: skip
     p.add_argument("--no-estimate-average", dest="estimate_average", action="store_false",
-                   help="offline contact estimates from their own reading alone (default: "
-                        "the mean of the readings since the last estimate)")  # fmt: skip
+                   help="contact estimates from their own reading alone (default: the mean "
+                        "of the readings since the last estimate: offline those not "
+                        "estimated, live those the worker could not take)")  # fmt: skip
     p.add_argument("--safe-state", choices=("hold", "release"), default="hold",
                    help="what a watchdog trip commands: hold the setpoints (default) or "
                         "release the cables to their pretension")  # fmt: skip

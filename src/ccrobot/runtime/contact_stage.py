@@ -10,6 +10,7 @@ field of ``ccrobot.frames.SCHEMA["estimate"]``.
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import math
 import threading
@@ -24,6 +25,10 @@ __all__ = ["ContactFromTensions", "estimate_row"]
 _NAN44 = np.full((4, 4), np.nan)
 _NAN44.flags.writeable = False
 _UNTARED_REASON = "tension tare at the rest state not done yet"
+#: With a worker and ``average``: the most readings the worker's next update averages
+#: beside its own (the newest kept): 32 ms of a 1 kHz loop, which bounds the mean's lag and
+#: what one hand-over to the child process carries.
+WORKER_AVERAGE_MAX = 32
 
 
 def estimate_row(est: Estimate) -> dict | None:
@@ -85,7 +90,10 @@ class ContactFromTensions(Estimator):
         estimator's ``observe(frame)`` (when it has one: a check and a sum, microseconds),
         so that its next update estimates from the mean of the readings since its last
         (``ccrobot.estimation.decimation``, docs/perception.md). False: the estimated
-        reading alone. A worker takes the newest frame as it is (not averaged).
+        reading alone. With a worker (default True): the readings the worker did not take
+        (dropped while it was busy, or not estimated) go with the next one it takes, which it
+        hands to the estimator's ``observe`` before its ``update`` (at most
+        :data:`WORKER_AVERAGE_MAX`, the newest); False: the newest frame as it is.
     force_only : bool
         With a worker (default True): a frame published between full estimates carries its
         own contact force from the estimator's force-only path
@@ -149,9 +157,13 @@ class ContactFromTensions(Estimator):
         if not isinstance(average, bool):
             raise ValueError(f"ContactFromTensions: average = {average!r}: True or False")
         observe = getattr(estimator, "observe", None)
-        # the estimator's observe(frame), inline only (a worker takes the newest frame)
+        # the estimator's observe(frame), inline (a worker's readings go with its next frame)
         self._observe = observe if average and worker is None and callable(observe) else None
-        self.observed = 0  #: readings handed to the estimator's observe
+        self.average = average
+        self.observed = 0  #: readings handed to the estimator's observe (a worker's included)
+        # with a worker and average: the readings since the last frame the worker took
+        self._between = collections.deque(maxlen=WORKER_AVERAGE_MAX)
+        self._lock = threading.Lock()  # the thread worker's hand-over
         self.max_age_s = float(max_age_s)
         self.force_only = force_only
         self.force_only_updates = 0  #: frames published with the force-only path's force
@@ -217,6 +229,15 @@ class ContactFromTensions(Estimator):
         """A tared reading the loop does not estimate: into the estimator's next mean
         (``average``, inline); never raises (a frame the estimator cannot use is left out
         of its mean there)."""
+        if self.worker is not None:
+            if self.average:
+                try:
+                    fr = self._frame(time, np.asarray(tension, dtype=float), reading)
+                except Exception:  # noqa: BLE001 - the loop must go on
+                    return
+                with self._lock:
+                    self._between.append(fr)
+            return
         if self._observe is None:
             return
         try:
@@ -229,6 +250,8 @@ class ContactFromTensions(Estimator):
         r = getattr(self.estimator, "reset", None)
         if callable(r):
             r()
+        with self._lock:
+            self._between.clear()
         self._done = None
 
     def _frame(self, time, t, reading):
@@ -248,15 +271,21 @@ class ContactFromTensions(Estimator):
         """The worker thread: the contact estimator on the newest frame, over and over."""
         # (imported here: the child process runs contact_worker as __main__, and the
         # package must not have imported it before)
-        from ccrobot.runtime.contact_worker import force_state_of
+        from ccrobot.runtime.contact_worker import force_state_of, observe_all
 
         while not self._stop.is_set():
             self._wake.wait(0.1)
             self._wake.clear()
-            item, self._pending = self._pending, None
+            with self._lock:
+                item, self._pending = self._pending, None
+                between = list(self._between) if item is not None else []
+                if item is not None:
+                    self._between.clear()
             if item is None:
                 continue
             time, t, frame = item
+            self.observed += len(between)
+            observe_all(self.estimator, between)
             ce = self._update(frame)
             self._done = (time, t, ce, force_state_of(self.estimator))
 
@@ -270,9 +299,12 @@ class ContactFromTensions(Estimator):
         if self.worker is None:
             return self._estimate(time, t, self._update(frame))
         if self.worker == "thread":
-            if self._pending is not None:
-                self.skipped += 1
-            self._pending = (time, t, frame)  # drop-old: the worker takes the newest
+            with self._lock:
+                old, self._pending = self._pending, (time, t, frame)
+                if old is not None:  # drop-old: the worker takes the newest ...
+                    self.skipped += 1
+                    if self.average:  # ... and averages the dropped one beside it
+                        self._between.append(old[2])
             self._wake.set()
         else:
             pw = self.estimator
@@ -283,8 +315,14 @@ class ContactFromTensions(Estimator):
             if pw.error is not None:
                 return Estimate(time, False, f"contact estimator process: {pw.error}", t,
                                 stage=self.stage)  # fmt: skip
-            if not pw.submit((time, t, frame)):
-                self.skipped += 1  # the child is busy: this frame is dropped
+            between = list(self._between)
+            if pw.submit((time, t, frame, between)):
+                self._between.clear()
+                self.observed += len(between)
+            else:
+                self.skipped += 1  # the child is busy: this frame is dropped ...
+                if self.average:  # ... and goes with the next one it takes
+                    self._between.append(frame)
         done = self._done
         if done is None:
             return Estimate(time, False, "contact estimate pending", t, fresh=False,

@@ -7,7 +7,9 @@ loop overrun with normal scheduling). :class:`ProcessWorker` runs it in a child 
 process (``python -m ccrobot.runtime.contact_worker FD``) connected by a socket pair:
 
 * the parent sends a frame only when the child is idle (the newest one: older frames are
-  dropped), and polls for results without blocking (``Connection.poll(0)``);
+  dropped, or, with ``ContactFromTensions(average=True)``, sent with it for the child's
+  estimator to ``observe`` before its update), and polls for results without blocking
+  (``Connection.poll(0)``);
 * the child builds the estimator from a picklable factory and arguments, answers each frame
   with ``(time, tension, ContactEstimate, force-only snapshot)`` (or the exception's text;
   the snapshot, ``ccrobot.estimation.force_only.ForceOnlyState``, is None for an estimator
@@ -32,7 +34,7 @@ import sys
 import time
 from multiprocessing.connection import Connection
 
-__all__ = ["NICE", "SCHEDULING", "ProcessWorker", "force_state_of"]
+__all__ = ["NICE", "SCHEDULING", "ProcessWorker", "force_state_of", "observe_all"]
 
 #: The child's niceness: under normal scheduling the loop's process wins the CPU over it.
 NICE = 10
@@ -181,6 +183,19 @@ def force_state_of(est):
         return None
 
 
+def observe_all(est, frames) -> None:
+    """Each of ``frames`` into the estimator's ``observe`` (when it has one), in order; a
+    frame it refuses is left out (its next update decides)."""
+    observe = getattr(est, "observe", None)
+    if not callable(observe):
+        return
+    for fr in frames:
+        try:
+            observe(fr)
+        except Exception:  # noqa: BLE001 - the worker must go on
+            pass
+
+
 def _serve(fd: int) -> None:
     conn = Connection(fd)
     try:
@@ -202,7 +217,10 @@ def _serve(fd: int) -> None:
         if kind == "reset":
             est.reset()
             continue
-        t, tension, frame = payload
+        t, tension, frame, *between = payload
+        # the readings the parent could not send while this process was busy, averaged
+        # beside the frame (``ContactFromTensions(average=True)``)
+        observe_all(est, between[0] if between else ())
         try:
             ce = est.update(frame)
         except Exception as e:  # noqa: BLE001 - the interface rules it out; the loop goes on

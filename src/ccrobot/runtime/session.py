@@ -113,9 +113,10 @@ class RunOptions:
     estimate_method : {"weighted", "paper"} or None
         The contact estimator's method (None: its default).
     estimate_average : bool
-        Offline (the inline contact stage): each contact estimate from the mean of the
-        readings since the last (``ContactFromTensions(average=...)``); False: from its own
-        reading alone. A live run's worker takes the newest reading as it is.
+        Each contact estimate from the mean of the readings since the last
+        (``ContactFromTensions(average=...)``: offline, the readings the decimation does not
+        estimate; live, those the worker process could not take while it was busy, at most
+        ``contact_stage.WORKER_AVERAGE_MAX``); False: from its own reading alone.
     replace_partial : bool
         Replace a ``<log>.partial`` a killed run left (default: refuse, naming the
         ``ccrobot recover`` command).
@@ -311,10 +312,12 @@ def make_estimator(opts: RunOptions, backend: Backend, robot, cal=None) -> tuple
         return ContactFromTensions(contact_cls(robot, **options), rest_tension=rest,
                                    average=bool(opts.estimate_average)), kind  # fmt: skip
     # real time: the estimator (milliseconds per update) in a child process, newest frame
+    # (with the ones it could not take, averaged)
     from ccrobot.runtime.contact_worker import ProcessWorker
 
     worker = ProcessWorker(contact_cls, (robot,), options)
-    return ContactFromTensions(worker, rest_tension=rest, worker="process"), kind
+    return ContactFromTensions(worker, rest_tension=rest, worker="process",
+                               average=bool(opts.estimate_average)), kind  # fmt: skip
 
 
 def estimate_every_for(opts: RunOptions, estimate_kind: str) -> int:
