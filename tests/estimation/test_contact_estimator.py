@@ -460,14 +460,14 @@ def test_force_covariance_carries_the_location_spread():
     """The force covariance of the chosen candidate plus the likelihood-weighted spread of
     the other candidates' forces about it (written out here for three candidates); an
     unconverged candidate is left out, and one converged candidate gives its own."""
+    from ccrobot.estimation.candidates import force_over_candidates
     from ccrobot.estimation.locate import Scores
-    from ccrobot.estimation.tracking import _force_over_candidates
 
     cost = np.array([2.0, 0.0, 4.0])
     F = np.array([[0.10, 0.0, 0.02], [0.10, 0.0, 0.0], [0.11, 0.0, -0.03]])  # N
     C = np.stack([np.eye(3) * v for v in (1e-6, 2e-6, 3e-6)])  # N^2
     sc = Scores(cost, cost, F, C, np.zeros((3, 3)), np.zeros((3, 3, 3)), np.ones(3, bool))
-    Fi, Ci = _force_over_candidates(sc, 1, 2.0)
+    Fi, Ci = force_over_candidates(sc, 1, 2.0)
     w = np.exp(-0.5 * cost / 2.0)
     w /= w.sum()
     d = F - F[1]
@@ -477,12 +477,12 @@ def test_force_covariance_carries_the_location_spread():
     assert Ci[2, 2] > C[1, 2, 2] + 1e-4  # N^2: the axial spread over the candidates
     ok = np.array([False, True, True])
     sc2 = Scores(cost, cost, F, C, np.zeros((3, 3)), np.zeros((3, 3, 3)), ok)
-    _, C2 = _force_over_candidates(sc2, 1, 2.0)
+    _, C2 = force_over_candidates(sc2, 1, 2.0)
     w2 = np.exp(-0.5 * cost[1:] / 2.0)
     w2 /= w2.sum()
     np.testing.assert_allclose(C2, C[1] + w2[1] * np.outer(d[2], d[2]), rtol=1e-12, atol=1e-20)
     one = Scores(cost, cost, F, C, np.zeros((3, 3)), np.zeros((3, 3, 3)), np.eye(3, dtype=bool)[1])
-    np.testing.assert_array_equal(_force_over_candidates(one, 1, 1.0)[1], C[1])
+    np.testing.assert_array_equal(force_over_candidates(one, 1, 1.0)[1], C[1])
 
 
 def test_pair_correlation_of_a_brackets_cables():

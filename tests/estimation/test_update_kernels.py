@@ -11,10 +11,9 @@ import pytest
 import ccrobot
 from ccrobot.estimation import EstimateStatus
 from ccrobot.estimation._kernels import spread_covariance
-from ccrobot.estimation.candidates import CandidateCache
+from ccrobot.estimation.candidates import CandidateCache, force_over_candidates
 from ccrobot.estimation.inputs import WRENCH_RANGE, frame_inputs
 from ccrobot.estimation.locate import Scores, weighted_scores_of_frames
-from ccrobot.estimation.tracking import _force_over_candidates
 from ccrobot.frames import Frame
 
 
@@ -55,7 +54,7 @@ def test_force_spread_equals_the_numpy_sum_bit_for_bit():
                 continue
             i = int(rng.choice(ok))
             birge = float(rng.uniform(1.0, 4.0))
-            F, C = _force_over_candidates(sc, i, birge)
+            F, C = force_over_candidates(sc, i, birge)
             F_ref, C_ref = _force_over_candidates_numpy(sc, i, birge)
             np.testing.assert_array_equal(F, F_ref)
             np.testing.assert_array_equal(C, C_ref)

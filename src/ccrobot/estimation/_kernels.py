@@ -178,7 +178,7 @@ def spread_covariance(w, ok, force, force_cov, i, out):
     """``out`` (3, 3) = the symmetric part of force_cov[i] + sum_b w[b] dF_b dF_b' with
     dF_b = force[b] - force[i] where ``ok[b]`` (else 0): candidate i's force covariance
     plus the spread of the candidates' forces about it, weighted ``w`` (B,)
-    (:func:`ccrobot.estimation.tracking._force_over_candidates`; the products and the sum
+    (:func:`ccrobot.estimation.candidates.force_over_candidates`; the products and the sum
     over b in numpy's einsum order, so the same numbers bit for bit)."""
     d = np.zeros((w.shape[0], 3))
     for b in range(w.shape[0]):

@@ -20,11 +20,16 @@ straight into its slots (:func:`~ccrobot.estimation._kernels.frames_along`,
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from ccrobot.estimation._kernels import frames_along, gls_scores, spread_covariance
 
-__all__ = ["CandidateCache", "Shapes", "Window", "warm_update_kernels"]
+if TYPE_CHECKING:
+    from ccrobot.estimation.locate import Scores
+
+__all__ = ["CandidateCache", "Shapes", "Window", "force_over_candidates", "warm_update_kernels"]
 
 _SCORE_FIELDS = ("cost", "chi2", "force", "force_cov", "point", "rotation", "converged", "gain")
 
@@ -135,6 +140,25 @@ class Window:
         value = getattr(self._cache, name)[self.slots]
         self.__dict__[name] = value
         return value
+
+
+def force_over_candidates(sc: Scores, i: int, birge: float) -> tuple[np.ndarray, np.ndarray]:
+    """The force (3,) [N] of candidate ``i`` and its covariance (3, 3) [N^2] with the
+    location's uncertainty: candidate i's GLS covariance plus the spread of the candidates'
+    profiled forces about it, each weighted by its likelihood exp(-(cost - cost_i) /
+    (2 birge)) (the candidates sample the location's posterior: the window spans about one
+    sigma of it, the grid the robot). That spread is what the force owes to not knowing s
+    (a side contact's normal turns along the robot; near the tip a side contact and a
+    free-direction load on the end face explain the wrench alike). Unconverged candidates
+    are left out."""
+    ok = sc.converged & np.isfinite(sc.cost)
+    if np.count_nonzero(ok) < 2:
+        return sc.force[i], sc.force_cov[i]
+    w = np.where(ok, np.exp(-0.5 * (sc.cost - sc.cost[i]) / birge), 0.0)
+    w = w / w.sum()
+    C = np.empty((3, 3))  # (the dF and the weighted sum compiled: _kernels.spread_covariance)
+    spread_covariance(w, ok, sc.force, sc.force_cov, i, C)
+    return sc.force[i], C
 
 
 def warm_update_kernels(model, candidate) -> None:

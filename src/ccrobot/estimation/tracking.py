@@ -12,12 +12,10 @@ import math
 
 import numpy as np
 
-from ccrobot.estimation._kernels import spread_covariance
 from ccrobot.estimation.calling import points_of_shape
-from ccrobot.estimation.candidates import CandidateCache, Shapes
+from ccrobot.estimation.candidates import CandidateCache, Shapes, force_over_candidates
 from ccrobot.estimation.geometry import backbone_frames
 from ccrobot.estimation.locate import (
-    Scores,
     interval_from_profile,
     parabola,
     weighted_scores_of_frames,
@@ -35,25 +33,6 @@ from ccrobot.estimation.tipface import (
 __all__ = ["CHI2_95", "WeightedTracking"]
 
 CHI2_95 = 3.841  # Delta chi^2 of a 95 % interval on one parameter
-
-
-def _force_over_candidates(sc: Scores, i: int, birge: float) -> tuple[np.ndarray, np.ndarray]:
-    """The force (3,) [N] of candidate ``i`` and its covariance (3, 3) [N^2] with the
-    location's uncertainty: candidate i's GLS covariance plus the spread of the candidates'
-    profiled forces about it, each weighted by its likelihood exp(-(cost - cost_i) /
-    (2 birge)) (the candidates sample the location's posterior: the window spans about one
-    sigma of it, the grid the robot). That spread is what the force owes to not knowing s
-    (a side contact's normal turns along the robot; near the tip a side contact and a
-    free-direction load on the end face explain the wrench alike). Unconverged candidates
-    are left out."""
-    ok = sc.converged & np.isfinite(sc.cost)
-    if np.count_nonzero(ok) < 2:
-        return sc.force[i], sc.force_cov[i]
-    w = np.where(ok, np.exp(-0.5 * (sc.cost - sc.cost[i]) / birge), 0.0)
-    w = w / w.sum()
-    C = np.empty((3, 3))  # (the dF and the weighted sum compiled: _kernels.spread_covariance)
-    spread_covariance(w, ok, sc.force, sc.force_cov, i, C)
-    return sc.force[i], C
 
 
 class WeightedTracking:
@@ -330,7 +309,7 @@ class WeightedTracking:
         both = None if d is not None else side_or_face(cand_s, sc, birge, self._tip_face, L,
                                                         face_mass)  # fmt: skip
         if both is None:  # no end face beside side candidates: the candidates' spread
-            F, Fcov = _force_over_candidates(sc, i, birge)
+            F, Fcov = force_over_candidates(sc, i, birge)
             self._gain = sc.gain[i]
         else:  # the two hypotheses' mixture; the 95 % region holds the end face from 5 %
             F, Fcov, w_face, self._gain = both
