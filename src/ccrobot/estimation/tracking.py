@@ -304,10 +304,11 @@ class WeightedTracking:
         cand_s = self.grid_s[done] if grid else self._candidates.arc_length[res]
         res, j = (res, i) if grid else self._candidates.ref(res[i])
         birge = max(1.0, float(sc.chi2[i]) / dof)
+        face_mass = self._face_mass
         # (a known direction holds the force alike on the side and the end face: one
         # hypothesis, the location's uncertainty in the candidates' spread)
         both = None if d is not None else side_or_face(cand_s, sc, birge, self._tip_face, L,
-                                                        self._face_mass)  # fmt: skip
+                                                        face_mass)  # fmt: skip
         if both is None:  # no end face beside side candidates: the candidates' spread
             F, Fcov = force_over_candidates(sc, i, birge)
             self._gain = sc.gain[i]
