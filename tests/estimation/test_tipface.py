@@ -202,14 +202,17 @@ def test_the_reach_is_the_radius_and_three_sigma_of_the_prior_at_the_tip(dual):
 
 def test_a_side_track_near_the_tip_scores_the_end_face_with_the_default_prior(dual):
     """With the default prior a side track whose interval ends 1.5 mm short of the tip
-    scores the end face (the side's best site for an end-face load lies about R = 1.75 mm
-    proximal), straight or bent; one ending 2.5 mm short only where the robot's bend
-    (60 deg, evenly) widens the position prior at the tip."""
+    scores the end face (the side's sites for an end-face load lie of the order of the
+    tube's radius R = 1.75 mm proximal), straight or bent; one ending half-way between
+    the straight robot's reach and the bent one's (60 deg, evenly) only where the bend
+    widens the position prior at the tip."""
     from types import SimpleNamespace
 
     L, mid, nz = dual.length, _beam_mid(dual), NoiseModel()
     straight = np.zeros(mid.size)
     bent = np.full(mid.size, math.radians(60.0) / mid.size)
+    r0, r1 = face_reach(dual, nz, straight, mid), face_reach(dual, nz, bent, mid)
+    assert nz.position_bend_rel > 0 and r1 > r0 + 0.2e-3  # m
     asked = []
 
     def score(s):
@@ -219,7 +222,8 @@ def test_a_side_track_near_the_tip_scores_the_end_face_with_the_default_prior(du
     cache = SimpleNamespace(arc_length=np.array([L - 3e-3, L - 2e-3, L - 1e-3, L]),
                             window=lambda slots: ("window of", slots))  # fmt: skip
     near = (L - 1.9e-3, L - 2.3e-3, L - 1.5e-3, 1, [0, 1], "scores", 0.2e-3)
-    far = (L - 2.9e-3, L - 3.3e-3, L - 2.5e-3, 1, [0, 1], "scores", 0.2e-3)
+    short = 0.5 * (r0 + r1)  # m
+    far = (L - short - 0.4e-3, L - short - 0.8e-3, L - short, 1, [0, 1], "scores", 0.2e-3)
     for theta, track, scored in (
         (straight, near, True),
         (bent, near, True),

@@ -116,10 +116,12 @@ def face_reach(robot, noise, theta=None, beam_mid=None) -> float:
     :meth:`~ccrobot.estimation.NoiseModel.position_std` at s = L with the bend lever
     (:func:`~ccrobot.estimation.noise.bend_lever`) of the shape whose notch angles are
     ``theta`` (N,) [rad], the notches' mid arc lengths ``beam_mid`` (N,) [m]; None: no
-    lever). A load F on the end face's centre and the same force on the side d proximal
-    of the tip, its contact point R off the backbone, put the same moment on the tip's
-    ring when d |F_n| = R |F_t| (F_t along the tip's tangent, F_n across it): the side's
-    best site lies about R proximal for a load inclined 45 deg to the tip's section."""
+    lever). The offset: a load F on the end face's centre and the same force on the side
+    d proximal of the tip, pushing on a point R off the backbone, differ in their moment
+    by (R F_t - d |F_n|) (F_t along the tip's tangent, F_n across it), which the side's
+    fit takes up with its site and its force's axial component (the summed tension error
+    hides it; the friction cone bounds it): the side's sites for an end-face load lie of
+    the order of R proximal of the tip (docs/perception.md, "Side or end face")."""
     L = np.array([float(robot.length)])
     lever = 0.0
     if theta is not None:
