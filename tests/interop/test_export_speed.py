@@ -2,7 +2,8 @@
 20 Hz, truth knots with 26 backbone points) stays within 10 s of CPU time (docs/interop.md).
 
 A budget, not a benchmark: CPU time of this process (``time.process_time``), best of two,
-on a machine that other work shares; the figure measured is printed."""
+on a machine that other work shares (a second pass only when the first is over the budget:
+the best of two is within it exactly when one of them is); the figure measured is printed."""
 
 from __future__ import annotations
 
@@ -34,10 +35,12 @@ def test_probe_session_of_34_s_exports_within_budget(probe_session, tmp_path):
     rec = _stretched(probe_session, 34.0)
     assert rec["ft"].time.size == 34_000 and rec["gauges"].time.size == 34_000
     best = np.inf
-    for k in range(2):
+    for k in range(2):  # the second pass only when the first is over the budget
         t0 = time.process_time()
         summary = export_mcap(rec, tmp_path / f"probe{k}.mcap")
         best = min(best, time.process_time() - t0)
+        if best <= BUDGET_S:
+            break
     print(f"export of {summary.messages} messages: {best:.2f} s CPU")
     assert summary.counts["/ccrobot/ft/wrench"] == 34_000
     assert best <= BUDGET_S
