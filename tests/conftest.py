@@ -84,8 +84,12 @@ _QUEUE = (  # slowest first: CPU s of each group (own + subprocesses) in a profi
     # when the second process solved in parallel)
     _ROD_SCAN,  # 88 (with the closing cases that read its batch; load 19-22; 139 at load
     # 12-20 before the rims-free steps beyond a closure were abandoned early)
-    "bench/",  # 54
-    "estimation/test_compile_history.py",  # 27 (a fresh process compiles the estimator)
+    # 27: a fresh process compiles the estimator's kernels and shares them with the run's
+    # cache (tests/fresh_process.py); queued before bench/, whose perception tests then load
+    # them (queued after it, bench/ compiled them first, on the worker that ran the rod: the
+    # estimation kernels' cache files were written 100-140 s into bench/'s 400 s at load 12)
+    "estimation/test_compile_history.py",
+    "bench/",  # 54 (46 with the estimator's kernels loaded)
     "sensing/",  # 14 (51 with two BLAS threads per worker)
     "interop/",  # 14
     "test_packaging.py",  # 7 (28 s of wall time: pip and a venv)

@@ -57,13 +57,17 @@ class Client:
         self.ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
         time.sleep(0.3)  # the server applies the subscriptions
 
-    def receive(self, seconds: float) -> dict:
+    def receive(self, seconds: float, until=None) -> dict:
+        """{topic: decoded messages} received for ``seconds``, or until ``until(got)`` holds
+        and then no message has come for 0.2 s (what is still on its way is read too)."""
         got = {}
         deadline = time.monotonic() + seconds
         while time.monotonic() < deadline:
             try:
                 m = self.ws.recv(timeout=0.2)
             except TimeoutError:
+                if until is not None and until(got):
+                    break
                 continue
             if isinstance(m, bytes) and m[0] == 1:  # MessageData
                 sub, _ = struct.unpack("<IQ", m[1:13])
@@ -89,6 +93,10 @@ def sink():
     s.close()
 
 
+ASSERTED = ("/ccrobot/ft/wrench", "/ccrobot/gauges/tension", "/ccrobot/tracker/tip_pose",
+            "/ccrobot/estimate/contact_force", "/tf", "/ccrobot/truth/markers")  # fmt: skip
+
+
 def test_client_receives_the_frames(sink, probe_session):
     assert sink.server is not None and sink.port > 0
     client = Client(sink.port)
@@ -100,7 +108,16 @@ def test_client_receives_the_frames(sink, probe_session):
         frames = list(probe_session.frames(clock="ft"))[:300]
         for k, fr in enumerate(frames):
             sink.publish(fr, _estimate(fr, k))
-        got = client.receive(3.0)
+
+        # until the last frame's wrench and estimate are in (one connection: in the order
+        # published), every topic seen and the tracker's 5th sample, then 0.2 s of quiet;
+        # at most 10 s (a fixed 3 s before)
+        def complete(g):
+            n = {t: len(g.get(t, ())) for t in (*ASSERTED, "/ccrobot/estimate/tip_pose")}
+            return (n["/ccrobot/ft/wrench"] >= 300 and n["/ccrobot/estimate/tip_pose"] >= 300
+                    and n["/ccrobot/tracker/tip_pose"] >= 5 and min(n.values()) > 0)  # fmt: skip
+
+        got = client.receive(10.0, complete)
     finally:
         client.close()
     ft = got["/ccrobot/ft/wrench"]
