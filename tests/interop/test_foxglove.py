@@ -34,12 +34,14 @@ class Client:
     def __init__(self, port: int):
         from mcap_ros2._dynamic import generate_dynamic
 
-        # close_timeout: a client that stopped reading (the publish budget's 15,000 frames
-        # fill its queue) holds the server's sends, so the server's answer to the close
-        # frame never comes and the close waited for the default 10 s (pure wall time); the
-        # connection is dropped after 1 s instead
+        # a client that stops reading (the publish budget's 15,000 frames fill its queue)
+        # holds the server's sends: the server's answer to the close frame never comes, so
+        # the close is given up after 1 s (it waited the default 10 s, pure wall time), and
+        # no keepalive pings (their pongs could not be read either: on a loaded machine
+        # the ping timed out and closed the connection before the test's last read)
         self.ws = ws_sync.connect(f"ws://127.0.0.1:{port}", subprotocols=SUBPROTOCOLS,
-                                  open_timeout=10, close_timeout=1, max_size=None)  # fmt: skip
+                                  open_timeout=10, close_timeout=1, ping_interval=None,
+                                  max_size=None)  # fmt: skip
         self.channels = {}
         deadline = time.monotonic() + 10
         while time.monotonic() < deadline and len(self.channels) < 16:
