@@ -87,9 +87,11 @@ _QUEUE = (  # slowest first: CPU s of each group (own + subprocesses) in a profi
     # 27: a fresh process compiles the estimator's kernels and shares them with the run's
     # cache (tests/fresh_process.py); queued before bench/, whose perception tests then load
     # them (queued after it, bench/ compiled them first, on the worker that ran the rod: the
-    # estimation kernels' cache files were written 100-140 s into bench/'s 400 s at load 12)
+    # estimation kernels' cache files were written 100-140 s into bench/'s 400 s at load 12;
+    # bench/test_perception_docs.py alone at load 12-17: 34.0 s CPU compiling them, 22.5 s
+    # after this test shared them)
     "estimation/test_compile_history.py",
-    "bench/",  # 54 (46 with the estimator's kernels loaded)
+    "bench/",  # 54
     "sensing/",  # 14 (51 with two BLAS threads per worker)
     "interop/",  # 14
     "test_packaging.py",  # 7 (28 s of wall time: pip and a venv)
