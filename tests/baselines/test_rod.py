@@ -209,9 +209,12 @@ def test_bad_tensions(single):
 # PyElastica's damped dynamics to steady state, in a process of its own: there numba compiles
 # PyElastica's kernels (~35 s CPU, most of this test) at LLVM optimisation level 1 instead of
 # 3, about a third less compile for the same tips, bit for bit at 8 s (level 0 compiles less
-# still but integrates 10x slower). The package's own kernels are not compiled there. 4 s of
-# simulated time is the steady state: 8 s moves the tips by 2.3e-8 m (force) and 6e-10 m
-# (couple), 2 s is 6.7e-5 m short (PyElastica 1.0, 40 elements, dt 6.25e-5 s).
+# still but integrates 10x slower). The package's own kernels are not compiled there. The
+# damping (14 /s, about critical for the first bending mode, 7 rad/s) leaves the steady state
+# unchanged and reaches it in 2 s of simulated time: the tips within 1.3e-6 m (force) and
+# 2.5e-7 m (couple) of 8 s at the damping of 8 /s, where 2 s at 8 /s was 6.8e-5 m short and
+# 4 s cost 1.4x the CPU (PyElastica 1.0, 40 elements, dt 6.25e-5 s; 20 elements, dt 1.25e-4
+# s, are 1.2 % of L from the shooting solver: outside the test's 1 %, 40 elements are 0.6 %).
 _PYELASTICA = """
 import json, sys
 import numpy as np
@@ -227,7 +230,7 @@ class TipCouple(ea.NoForces):
     def apply_torques(self, system, time=0.0):
         system.external_torques[:, -1] += self.torque
 
-L, r, Emod, rho, n_el, t_end = 0.5, 0.01, 1e7, 1000.0, 40, 4.0
+L, r, Emod, rho, n_el, t_end = 0.5, 0.01, 1e7, 1000.0, 40, 2.0
 out = {}
 for load in ("force", "couple"):
     sim = Sim()
@@ -246,7 +249,7 @@ for load in ("force", "couple"):
     else:
         sim.add_forcing_to(rod).using(TipCouple, np.array([0, 0.5 * EIr / L, 0]))
     dt = 6.25e-5  # stable for 40 elements (1e-4 is not)
-    sim.dampen(rod).using(ea.AnalyticalLinearDamper, uniform_damping_constant=8.0, time_step=dt)
+    sim.dampen(rod).using(ea.AnalyticalLinearDamper, uniform_damping_constant=14.0, time_step=dt)
     sim.finalize()
     ea.integrate(ea.PositionVerlet(), sim, t_end, int(round(t_end / dt)), progress_bar=False)
     out[load] = {

@@ -63,6 +63,16 @@ from ._rod_shoot import (
     shoot,
 )
 
+#: An attempt along the load path (``opts[4]`` > 0) is at a standstill, and stops there as
+#: MAX_ITERATIONS, once its residual has moved by at most ``STILL_REL`` of itself on
+#: ``STILL_ITER`` outer iterations in a row: traced on the ``single`` scan at 12-30 N and the
+#: ``dual`` cases of tests/baselines/test_rod_rims_scan.py, a rims-on step that stalls there
+#: (the held cable loads and rim points settled, the tip wrench left at 0.02-0.3 by an inner
+#: Newton solve that fails the same way every time) runs on to ``ROD_STEP_MAX_ITER``, where no
+#: converged step moved by less than 1e-3 of its residual on two iterations in a row.
+STILL_REL = 1e-6
+STILL_ITER = 2
+
 Routing = namedtuple(
     "Routing", ["ring_ptr", "rn_a", "rn_j", "node_ring", "node_local", "n_nodes", "mu"]
 )
@@ -282,8 +292,9 @@ def iterate(tensions, friction, ext, rod, routing, opts, shape, cable, jac, rims
     has had a notch through its neighbour by more than its open gap (gap < -h_gap) on
     ``opts[4]`` (> 0) outer iterations, not necessarily in a row, stops there as DIVERGED:
     on the load path it is a step beyond a closure that goes on to fail (see
-    :data:`ccrobot.baselines._rod_batch.ROD_STEP_MAX_THROUGH`). Returns (status, Newton steps,
-    residual)."""
+    :data:`ccrobot.baselines._rod_batch.ROD_STEP_MAX_THROUGH`). An attempt with ``opts[4]`` > 0
+    also stops, as MAX_ITERATIONS, at a standstill of its residual (:data:`STILL_REL`,
+    :data:`STILL_ITER`). Returns (status, Newton steps, residual)."""
     ext_ring, ext_local, ext_force, ext_xi = ext
     sc, beamp, mat, kirchhoff, ring_pre = rod
     ring_ptr, rn_a, rn_j, node_ring, node_local, n_nodes, mu = routing
@@ -352,6 +363,8 @@ def iterate(tensions, friction, ext, rod, routing, opts, shape, cable, jac, rims
     total = 0
     inner_tol = 1e-3
     n_through = 0
+    n_still = 0
+    res_prev = -1.0
     for it in range(1, max_iter + 1):
         steps, wrench, ok = _newton(
             x,
@@ -406,6 +419,13 @@ def iterate(tensions, friction, ext, rod, routing, opts, shape, cable, jac, rims
                     break
             if n_through >= max_through:
                 return DIVERGED, total, res
+        if max_through > 0:
+            # at a standstill: the residual within STILL_REL of the last one on STILL_ITER
+            # outer iterations in a row (an attempt along the load path only)
+            n_still = n_still + 1 if abs(res - res_prev) <= STILL_REL * res_prev else 0
+            if n_still >= STILL_ITER:
+                return MAX_ITERATIONS, total, res
+        res_prev = res
         if res > 1e6 * max(best, tol):
             return DIVERGED, total, res
         if not ok and wrench > 1e3 * max(best, tol):
