@@ -37,8 +37,11 @@ ROD_STEP_MAX_ITER = 60
 #: iterations on and ran to ROD_STEP_MAX_ITER or went non-finite, while a converged step was
 #: that far through on at most 4 iterations (transients; docs/baselines.md). A failed step is
 #: retried from the last converged level with a fresh Jacobian whatever ended it, so stopping
-#: it early leaves the load path, and the result, as they were. The direct attempt is never
-#: stopped so.
+#: it early leaves the load path, and the result, as they were. With load continuation to
+#: fall back on, the direct attempt (max_iter) is abandoned so too, and at a standstill
+#: (:data:`ccrobot.baselines._rod_kernel.STILL_REL`): on the ``single`` scan every rims-free
+#: direct attempt from straight failed, after up to 100 iterations (12 % of the scan's passes).
+#: The load path that follows starts with the Jacobian the attempt left, so its bits move.
 ROD_STEP_MAX_THROUGH = 10
 
 
@@ -56,7 +59,9 @@ def _solve_path(
     all >= 0 (the rims' equilibrium too, up to that load) is copied there, and the load path
     stops at the first converged level with a gap < 0 (NO_EQUILIBRIUM_ON_LOAD_PATH: the rims
     take over from ``keep``). An attempt along the load path stops after
-    ``ROD_STEP_MAX_ITER`` outer iterations (the direct attempt after max_iter). Returns
+    ``ROD_STEP_MAX_ITER`` outer iterations (the direct attempt after max_iter); with
+    ``continuation``, every attempt (the direct one too) also through a neighbour
+    (``ROD_STEP_MAX_THROUGH``, rims off) and at a standstill. Returns
     (status, Newton steps, residual, load fraction)."""
     ext_ring, ext_local, ext_force, ext_xi = ext
     R_ring = shape[0]
@@ -64,8 +69,17 @@ def _solve_path(
     rim = shape[5]
     R0 = R_ring.copy()
     p0 = p_ring.copy()
+    # with continuation to fall back on, the direct attempt too is abandoned through a
+    # neighbour or at a standstill (ROD_STEP_MAX_THROUGH; its max_iter is kept)
+    direct_opts = (
+        opts[0],
+        opts[1],
+        opts[2],
+        opts[3],
+        np.int64(ROD_STEP_MAX_THROUGH if continuation else 0),
+    )
     status, total, res = iterate(
-        tensions, friction, ext, rod, routing, opts, shape, cable, jac, rims
+        tensions, friction, ext, rod, routing, direct_opts, shape, cable, jac, rims
     )
     if status == CONVERGED or not continuation:
         return status, total, res, 1.0
