@@ -756,7 +756,7 @@ def test_moment_test_chi2_against_its_own_model_and_the_null():
 
 
 def test_moments_test_takes_its_noise_level_from_the_no_contact_frames():
-    """The moments' contact test's noise (MomentRetare.for_test): the mean chi^2 per
+    """The moments' contact test's noise (MomentRetare.measured): the mean chi^2 per
     component of the re-tared moments on the no-contact frames (16 frames at 1.5 of 3: a
     scale of 0.5) scales the moments' block of the covariance, the force-moment block by its
     square root; the force block is untouched and the result positive definite; before 16
@@ -770,11 +770,11 @@ def test_moments_test_takes_its_noise_level_from_the_no_contact_frames():
     for k in range(15):
         r.chi2 = 1.5
         r.add(0.01 * k, np.zeros(3), np.full(8, 0.3))
-    assert r.scale == 1.0 and r.for_test(cov) is cov
+    assert r.scale == 1.0 and r.measured(cov) is cov
     r.chi2 = 1.5
     r.add(0.15, np.zeros(3), np.full(8, 0.3))
     assert r.scale == pytest.approx(0.5)
-    c = r.for_test(cov)
+    c = r.measured(cov)
     assert np.array_equal(c[:3, :3], cov[:3, :3])
     assert np.allclose(c[3:, 3:], 0.5 * cov[3:, 3:], rtol=1e-12)
     assert np.allclose(c[:3, 3:], math.sqrt(0.5) * cov[:3, 3:], rtol=1e-12)

@@ -149,12 +149,13 @@ def test_the_estimators_interval_follows_the_bend_lever(dual, monkeypatch):
     contact (35 mm) where a base term alone does not."""
     m = model_arrays(dual)
     s = 35e-3
-    seen = []
+    seen, radii = [], []
     real = NoiseModel.position_std
 
-    def spy(self, ss, lever=0.0):
+    def spy(self, ss, lever=0.0, turn=0.0, radius=0.0):
         seen.append((np.array(ss, float), np.array(lever, float)))
-        return real(self, ss, lever)
+        radii.append(radius)
+        return real(self, ss, lever, turn, radius)
 
     monkeypatch.setattr(NoiseModel, "position_std", spy)
     base = NoiseModel(position_model=0.05e-3, position_model_rel=0.0, position_bend_rel=0.0)
@@ -170,5 +171,6 @@ def test_the_estimators_interval_follows_the_bend_lever(dual, monkeypatch):
     ref = float(bend_lever(np.array([s]), np.asarray(hit.state)[None, :, 2], mid)[0])
     assert ref > 2e-3  # m rad: the robot is bent proximal of the contact
     assert abs(lev[j] - ref) < 0.05 * ref, (lev[j], ref)
+    assert set(radii) == {0.5 * dual.outer_diameter}  # m: the friction's lever on the surface
     w0, w1 = e0.s_high - e0.s_low, e1.s_high - e1.s_low
     assert w1 > 1.25 * w0, (w0, w1)  # m (2.2 -> 3.1 mm)

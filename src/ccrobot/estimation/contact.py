@@ -431,16 +431,18 @@ class ContactEstimator(FrameBlocks, WeightedTracking, ForceOnly):
                 self.retare.add(time, lateral)
                 self.moment_retare.add(time, moment, T)
             return self._no_contact(time, T, F0, cov)
-        return self._weighted(time, T, wc, cov, length, length_std)
+        # the location and force with the re-tared moments' noise as the no-contact frames
+        # measure it (MomentRetare.measured: the slow part the re-tare takes off is gone)
+        return self._weighted(time, T, wc, self.moment_retare.measured(cov), length, length_std)
 
     def _moment_call(self, wc, cov) -> bool:
         """A contact by the moments (:mod:`ccrobot.estimation.calling`): the matched test
         over the grid, on the last no-contact shape, above ``moment_chi2``, with the
-        moments' noise as the no-contact frames show it (``MomentRetare.for_test``)."""
+        moments' noise as the no-contact frames show it (``MomentRetare.measured``)."""
         pts = self._grid_points
         if pts is None:
             return False
-        return moment_test_chi2(pts, wc, self.moment_retare.for_test(cov)) >= self.moment_chi2
+        return moment_test_chi2(pts, wc, self.moment_retare.measured(cov)) >= self.moment_chi2
 
     def _held(self) -> bool:
         """The previous update called a contact (a track, or a search running)."""

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["NoiseModel", "bend_lever"]
+__all__ = ["NoiseModel", "bend_lever", "bend_turn"]
 
 
 def _check(name: str, value: float, lo: float, hi: float) -> float:
@@ -51,9 +51,9 @@ class NoiseModel:
         robot; stretch and drive compliance corrections).
     position_model : float
         Model error of the backbone position at the contact that does not grow along the
-        robot [m] (the contact point lies on the tube's surface, off the backbone, where a
-        friction force around the section twists the tube; it turns into a moment error
-        |F| x the position error, :meth:`position_std`).
+        robot [m]: the model's backbone at the base ring (under 0.01 mm there on the
+        simulated bench); it turns into a moment error |F| x the position error
+        (:meth:`position_std`, which adds the bends' and the friction's lever to it).
     position_model_rel : float
         The part of that error that grows with the arc length s as a fixed angle error at
         the base would: position_model_rel x s [-] (in quadrature; 0 by default: the
@@ -125,8 +125,8 @@ class NoiseModel:
     encoder: float = 1.02e-6
     cable_length_model: float = 80e-6
     # the backbone-position prior (docs/perception.md section 4, "The location's confidence"):
-    # 0.1 mm at the base, 3 % of each notch's bend, set on the development sessions
-    position_model: float = 0.1e-3
+    # 0.01 mm at the base (the backbone's own error there), 3 % of each notch's bend
+    position_model: float = 0.01e-3
     position_model_rel: float = 0.0
     position_bend_rel: float = 0.03
     tangent_model: float = 0.03
@@ -187,17 +187,48 @@ class NoiseModel:
             )
         object.__setattr__(self, "tension_pairs", pairs)
 
-    def position_std(self, s: np.ndarray, lever: np.ndarray | float = 0.0) -> np.ndarray:
+    def position_std(
+        self,
+        s: np.ndarray,
+        lever: np.ndarray | float = 0.0,
+        turn: np.ndarray | float = 0.0,
+        radius: float = 0.0,
+    ) -> np.ndarray:
         """(B,) standard deviation of the model's backbone position at the arc lengths ``s``
         (B,) [m] whose bend levers (:func:`bend_lever`) are ``lever`` (B,) [m rad]: the base
         term, the base-angle term and the notches' bend-angle term in quadrature [m]. Pinned
         at the base (``position_model`` alone there), it grows along the robot through the
-        angle errors each notch adds to everything distal of it."""
+        angle errors each notch adds to everything distal of it.
+
+        ``turn`` (B,) [rad] (:func:`bend_turn`) and ``radius`` [m] (the tube's outer radius;
+        0: left out) add the friction's lever on the tube's surface: a side contact's
+        tangential force t . F acts on the surface point, ``radius`` off the backbone, and
+        moves the moments by ``radius`` x (t . F) along t x F, as a backbone position error
+        of ``radius`` (t . F) / |F| along the tangent would. A probe that sticks keeps its
+        push direction while the surface turns under it, so t . F / |F| is at most the angle
+        the tangent turned, and at most the friction cone's edge (:meth:`tangential_cone`);
+        uniform below that bound, its standard deviation is radius x min(cone, turn) /
+        sqrt(3), in quadrature."""
         s = np.asarray(s, dtype=float)
-        return np.sqrt(
+        var = (
             self.position_model**2
             + (self.position_model_rel * s) ** 2
             + (self.position_bend_rel * np.asarray(lever, dtype=float)) ** 2
+        )
+        if radius > 0.0:
+            slip = np.minimum(self.tangential_cone(), np.asarray(turn, dtype=float))
+            var = var + (radius * slip) ** 2 / 3.0
+        return np.sqrt(var)
+
+    def position_std_of_shapes(
+        self, s: np.ndarray, theta: np.ndarray, beam_mid: np.ndarray, radius: float
+    ) -> np.ndarray:
+        """(B,) :meth:`position_std` of B solved shapes at the arc lengths ``s`` (B,) [m]:
+        ``theta`` (B, N) their notches' bend angles [rad], ``beam_mid`` (N,) the notches'
+        mid arc lengths [m] (their :func:`bend_lever` and :func:`bend_turn`), ``radius`` the
+        tube's outer radius [m] (the friction's lever)."""
+        return self.position_std(
+            s, bend_lever(s, theta, beam_mid), bend_turn(s, theta, beam_mid), radius
         )
 
     def averaged(self, frames: int) -> NoiseModel:
@@ -313,3 +344,13 @@ def bend_lever(s: np.ndarray, theta: np.ndarray, beam_mid: np.ndarray) -> np.nda
     s = np.asarray(s, dtype=float).reshape(-1, 1)
     arm = np.maximum(s - np.asarray(beam_mid, dtype=float), 0.0)
     return np.einsum("bj,bj->b", np.abs(np.asarray(theta, dtype=float)), arm)
+
+
+def bend_turn(s: np.ndarray, theta: np.ndarray, beam_mid: np.ndarray) -> np.ndarray:
+    """(B,) the angle sum_j |theta_j| over the notches proximal to the arc lengths ``s`` (B,)
+    [m] of B solved shapes [rad] (``theta`` (B, N), ``beam_mid`` (N,) as in
+    :func:`bend_lever`): at most the angle the backbone's tangent at s has turned from the
+    base's (exactly that for a planar bend of one sign); 0 on the base ring."""
+    s = np.asarray(s, dtype=float).reshape(-1, 1)
+    beyond = (s > np.asarray(beam_mid, dtype=float)).astype(float)
+    return np.einsum("bj,bj->b", np.abs(np.asarray(theta, dtype=float)), beyond)

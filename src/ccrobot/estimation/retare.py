@@ -23,8 +23,9 @@ errors' change since those frames: the tension error model
 their mean time instead of the tare's rest and time (the F/T's moment drift likewise).
 The re-tared moments of each no-contact frame, against that covariance before the frame
 joins the mean, give a chi^2 per component; its mean over the last ``scale_window`` such
-frames, ``scale`` (clipped to 0.25-4), is the noise level the moments' contact test uses
-(a constant false-alarm rate: the null measured on the frames without a contact).
+frames, ``scale`` (clipped to 0.25-4), is the noise level of the re-tared moments that the
+moments' contact test (a constant false-alarm rate: the null measured on the frames without a
+contact) and the location and force use (:meth:`MomentRetare.measured`).
 """
 
 from __future__ import annotations
@@ -144,11 +145,16 @@ class MomentRetare:
         self.chi2 = float(w[3:] @ np.linalg.solve(out[3:, 3:], w[3:]))
         return w, out
 
-    def for_test(self, cov: np.ndarray) -> np.ndarray:
+    def measured(self, cov: np.ndarray) -> np.ndarray:
         """``cov`` (6, 6) with its moments' block scaled by ``scale`` (and the force-moment
         block by its square root: still positive definite): the re-tared moments' noise as
-        the no-contact frames themselves show it, for the moments' contact test
-        (:mod:`ccrobot.estimation.calling`; the location and force keep the model's)."""
+        the no-contact frames themselves show it. The moments' contact test
+        (:mod:`ccrobot.estimation.calling`) and the location and force take it: the error
+        model keeps each cable's per-sample floor after a re-tare although the mean takes
+        the floor's slow part off (the bench's drive unit 1: 13 mN per cable, 8 mN of it
+        white), so its re-tared moments are too wide by about what ``scale`` measures
+        (docs/perception.md, "The friction's lever and the measured moments"). The model's
+        own ``cov`` before ``scale_min`` frames."""
         if self.scale == 1.0:
             return cov
         k = np.r_[1.0, 1.0, 1.0, np.full(3, np.sqrt(self.scale))]

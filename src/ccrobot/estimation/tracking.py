@@ -22,7 +22,6 @@ from ccrobot.estimation.locate import (
     parabola,
     weighted_scores_of_frames,
 )
-from ccrobot.estimation.noise import bend_lever
 from ccrobot.estimation.result import ContactEstimate, EstimateStatus
 from ccrobot.estimation.tipface import (
     FACE_LEVEL,
@@ -240,8 +239,9 @@ class WeightedTracking:
         def priors(s, state):
             """(backbone position error (B,) [m] of the shapes ``state`` (B, N, 3) solved at
             ``s``, tangential prior's std and cone (B,) [N])."""
-            lever = bend_lever(s, state[..., 2], self._beam_mid)
-            return nz.position_std(s, lever), *self._tangential_prior(s, f)
+            R = 0.5 * self.solver.robot.outer_diameter  # (the friction's lever: noise.py)
+            pos = nz.position_std_of_shapes(s, state[..., 2], self._beam_mid, R)
+            return pos, *self._tangential_prior(s, f)
 
         def frame_scores(s, point, rot, length_change, converged, state):
             pos_std, tan_std, cone = priors(s, state)
