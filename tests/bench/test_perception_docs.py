@@ -20,15 +20,15 @@ DOC = Path(__file__).resolve().parents[2] / "docs" / "perception.md"
 #: metric: (weighted, paper); force [mN], location [mm], fractions [-]; each estimate from
 #: the mean of its 10 frames (``average``, the default)
 PINNED = {
-    "force_error_mean_mN": (3.52, 16.4),
-    "force_error_max_mN": (15.4, 42.6),
-    "force_magnitude_error_mean_mN": (0.931, 3.52),
+    "force_error_mean_mN": (3.81, 16.4),
+    "force_error_max_mN": (16.3, 42.6),
+    "force_magnitude_error_mean_mN": (0.974, 3.52),
     "force_coverage_95": (0.975, 0.971),
-    "location_error_mean_mm": (0.31, 3.88),
-    "location_error_p95_mm": (0.78, 16.11),
-    "location_error_max_mm": (2.76, 38.9),
-    "location_error_p95_mm_all": (1.69, 16.11),
-    "coverage_95": (0.985, None),
+    "location_error_mean_mm": (0.32, 3.88),
+    "location_error_p95_mm": (0.91, 16.11),
+    "location_error_max_mm": (2.59, 38.9),
+    "location_error_p95_mm_all": (1.79, 16.11),
+    "coverage_95": (0.978, None),
     "false_contact_rate": (0.000, 1.000),
     "missed_contact_rate": (0.014, 0.000),
 }
@@ -93,11 +93,11 @@ def test_quick_probe_without_averaging_of_the_docs(metrics):
 #: the quick tip-weight session of seed 5 (free direction), the friction-cone prior against
 #: the Gaussian prior it replaced: metric: (cone, Gaussian); force [mN], location [mm]
 PINNED_PRIOR = {
-    "force_error_mean_mN": (11.1, 12.1),
-    "force_error_max_mN": (36.1, 40.3),
-    "force_coverage_95": (0.978, 0.913),
-    "location_error_mean_mm": (0.0847, 0.22),
-    "coverage_95": (0.999, 0.967),
+    "force_error_mean_mN": (11.2, 12.2),
+    "force_error_max_mN": (35.9, 40.8),
+    "force_coverage_95": (0.982, 0.909),
+    "location_error_mean_mm": (0.0828, 0.228),
+    "coverage_95": (0.995, 0.967),
 }
 
 

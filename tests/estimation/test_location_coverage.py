@@ -102,7 +102,9 @@ def _coverage(dual, retare, q, rng):
     u1 = -(hit.cable_length_change - rest.cable_length_change)[:4]
 
     def noisy(w):
-        return np.asarray(w, float) + np.r_[np.zeros(3), math.sqrt(q) * sd_m * rng.standard_normal(3)]
+        return (
+            np.asarray(w, float) + np.r_[np.zeros(3), math.sqrt(q) * sd_m * rng.standard_normal(3)]
+        )
 
     for k in range(80):
         e = est.update(_frame(0.01 + 1e-3 * k, LOAD, noisy(bent.sensed_wrench), u0))
