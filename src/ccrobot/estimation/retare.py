@@ -96,6 +96,7 @@ class MomentRetare:
         self._T: deque = deque(maxlen=self.window)
         self._u: deque = deque(maxlen=self.scale_window)
         self.scale = 1.0  # the re-tared moments' chi^2 per component on no-contact frames
+        self._kk = (1.0, np.ones((6, 6)))  # (scale, its factors of the covariance)
         self.chi2: float | None = None  # the running frame's (set by retared)
         self.bias = np.zeros(3)
         self.tension: np.ndarray | None = None
@@ -157,5 +158,7 @@ class MomentRetare:
         own ``cov`` before ``scale_min`` frames."""
         if self.scale == 1.0:
             return cov
-        k = np.r_[1.0, 1.0, 1.0, np.full(3, np.sqrt(self.scale))]
-        return cov * np.outer(k, k)
+        if self._kk[0] != self.scale:  # (the outer product once per scale: every update)
+            k = np.r_[1.0, 1.0, 1.0, np.full(3, np.sqrt(self.scale))]
+            self._kk = (self.scale, np.outer(k, k))
+        return cov * self._kk[1]
