@@ -180,8 +180,9 @@ def _beam_mid(robot) -> np.ndarray:
 def test_the_reach_is_the_radius_and_three_sigma_of_the_prior_at_the_tip(dual):
     """The reach is the tube's radius R plus three sigma of the position prior at the tip,
     in closed form for a robot bent evenly by 60 deg (every notch proximal of the tip:
-    the lever sum_j |theta_j| (L - s_j)), for the defaults and for other priors: it
-    follows the prior's fields, not a copy of their values."""
+    the lever sum_j |theta_j| (L - s_j), the turn 60 deg, the friction's lever R min(cone,
+    turn) / sqrt(3)), for the defaults and for other priors: it follows the prior's
+    fields, not a copy of their values."""
     mid = _beam_mid(dual)
     L, R = dual.length, dual.outer_diameter / 2
     theta = np.full(mid.size, math.radians(60.0) / mid.size)
@@ -193,7 +194,8 @@ def test_the_reach_is_the_radius_and_three_sigma_of_the_prior_at_the_tip(dual):
         NoiseModel(position_model_rel=0.01, position_bend_rel=0.0),
     ):
         a, b, e = nz.position_model, nz.position_model_rel * L, nz.position_bend_rel * lever
-        want = R + 3.0 * math.sqrt(a * a + b * b + e * e)
+        f = R * min(nz.tangential_cone(), math.radians(60.0))  # the friction's lever
+        want = R + 3.0 * math.sqrt(a * a + b * b + e * e + f * f / 3.0)
         assert face_reach(dual, nz, theta, mid) == pytest.approx(want, rel=1e-12)
         assert face_reach(dual, nz, -theta, mid) == pytest.approx(want, rel=1e-12)  # |theta|
         assert face_reach(dual, nz) == pytest.approx(R + 3.0 * math.hypot(a, b), rel=1e-12)

@@ -24,7 +24,6 @@ from __future__ import annotations
 import numpy as np
 
 from ccrobot.estimation._kernels import spread_covariance
-from ccrobot.estimation.noise import bend_lever
 
 __all__ = [
     "FACE_LEVEL",
@@ -113,21 +112,23 @@ def face_reach(robot, noise, theta=None, beam_mid=None) -> float:
     :class:`~ccrobot.robot.Robot`, its ``outer_diameter`` / 2), plus three sigma of the
     backbone's position error at the tip, the prior's own (``noise``: a
     :class:`~ccrobot.estimation.NoiseModel`, its
-    :meth:`~ccrobot.estimation.NoiseModel.position_std` at s = L with the bend lever
-    (:func:`~ccrobot.estimation.noise.bend_lever`) of the shape whose notch angles are
-    ``theta`` (N,) [rad], the notches' mid arc lengths ``beam_mid`` (N,) [m]; None: no
-    lever). The offset: a load F on the end face's centre and the same force on the side
+    :meth:`~ccrobot.estimation.NoiseModel.position_std_of_shapes` at s = L of the shape
+    whose notch angles are ``theta`` (N,) [rad], the notches' mid arc lengths ``beam_mid``
+    (N,) [m]: its bend lever, and the friction's lever on the surface as the side
+    candidates there get it; None: the base terms alone). The offset: a load F on the end face's centre and the same force on the side
     d proximal of the tip, pushing on a point R off the backbone, differ in their moment
     by (R F_t - d |F_n|) (F_t along the tip's tangent, F_n across it), which the side's
     fit takes up with its site and its force's axial component (the summed tension error
     hides it; the friction cone bounds it): the side's sites for an end-face load lie of
     the order of R proximal of the tip (docs/perception.md, "Side or end face")."""
     L = np.array([float(robot.length)])
-    lever = 0.0
-    if theta is not None:
-        lever = bend_lever(L, np.asarray(theta, dtype=float)[None, :], beam_mid)
-    sigma = float(noise.position_std(L, lever)[0])
-    return 0.5 * float(robot.outer_diameter) + 3.0 * sigma
+    R = 0.5 * float(robot.outer_diameter)
+    if theta is None:
+        sigma = float(noise.position_std(L)[0])
+    else:
+        th = np.asarray(theta, dtype=float)[None, :]
+        sigma = float(noise.position_std_of_shapes(L, th, beam_mid, R)[0])
+    return R + 3.0 * sigma
 
 
 def with_face(est, score, cache, tip_face: float, length: float, reach: float):
