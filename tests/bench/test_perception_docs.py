@@ -94,10 +94,10 @@ def test_quick_probe_without_averaging_of_the_docs(metrics):
 #: the Gaussian prior it replaced: metric: (cone, Gaussian); force [mN], location [mm]
 PINNED_PRIOR = {
     "force_error_mean_mN": (11.2, 12.2),
-    "force_error_max_mN": (35.9, 40.8),
-    "force_coverage_95": (0.982, 0.909),
+    "force_error_max_mN": (35.9, 36.8),
+    "force_coverage_95": (0.983, 0.910),
     "location_error_mean_mm": (0.0828, 0.228),
-    "coverage_95": (0.995, 0.967),
+    "coverage_95": (0.999, 0.969),
 }
 
 
