@@ -1,8 +1,9 @@
-"""The estimator's speed paths give the same estimates as the plain ones, exactly: the
-tracking windows of a track at the tip face solved ahead in one batch (``_follow``'s
-``ahead``) against one solve per window, the re-acquisition spread over updates against the
-whole grid in one update, the force-only path against the full update; and the work of an
-update is bounded. On the tip-weight protocol, where these paths are taken (a twin
+"""The estimator's speed paths give the same estimates as the plain ones: the tracking
+windows of a track at the tip face solved ahead in one batch (``_follow``'s ``ahead``)
+against one solve per window and the windows' shared candidates against every window solved
+whole (to round-off: a shared site is matched to 0.93 nm), the re-acquisition spread over
+updates against the whole grid in one update and the force-only path against the full
+update (exactly); and the work of an update is bounded. On the tip-weight protocol, where these paths are taken (a twin
 ``contact`` session, seed 0, quick: data from the twin's rod model and sensors, not from the
 estimator's own model)."""
 
@@ -32,6 +33,21 @@ def _estimates(est, rec):
     return out
 
 
+def _same_to_roundoff(got, ref):
+    """Every field of two runs' estimates: flags, statuses and counts exactly, numbers to
+    round-off (relative 1e-9; NaN where NaN). The update's cache matches a site to 0.93 nm
+    (``candidates.MATCH``): where one path solves a site by one sum and the other takes the
+    same site, an ulp or two away, from an earlier batch, the shapes differ in their last
+    bits."""
+    for a, b in zip(got, ref, strict=True):
+        for key in a:
+            x, y = np.asarray(a[key]), np.asarray(b[key])
+            if x.dtype.kind == "f":
+                np.testing.assert_allclose(x, y, rtol=1e-9, atol=1e-15, err_msg=key)
+            else:
+                np.testing.assert_array_equal(x, y, err_msg=key)
+
+
 def test_windows_solved_ahead_equal_one_solve_per_window(session, monkeypatch):
     fast = estimator_for_session(session)
     calls = []
@@ -55,9 +71,7 @@ def test_windows_solved_ahead_equal_one_solve_per_window(session, monkeypatch):
     ref = _estimates(estimator_for_session(session), session)
     n_ok = sum(r["status"] == 0 for r in ref)
     assert n_ok > 500
-    for a, b in zip(got, ref, strict=True):
-        for key in a:  # bit for bit (NaN where NaN)
-            np.testing.assert_array_equal(np.asarray(a[key]), np.asarray(b[key]), err_msg=key)
+    _same_to_roundoff(got, ref)
 
 
 def _counting(est):
@@ -198,9 +212,9 @@ def test_force_only_is_the_updates_force_at_its_location(session):
 
 def test_windows_reuse_the_candidates_of_earlier_windows(session):
     """A window that shares candidates with an earlier window of the same update takes them
-    from the update's cache (``reuse_candidates``) and solves only the rest: bit for bit the
-    estimates of solving every window whole, with fewer load cases solved (counted at the
-    solver)."""
+    from the update's cache (``reuse_candidates``) and solves only the rest: the estimates
+    of solving every window whole (each window's sums as they are), to round-off
+    (:func:`_same_to_roundoff`), with fewer load cases solved (counted at the solver)."""
     got, n = {}, {}
     for reuse in (True, False):
         est = estimator_for_session(session)
@@ -209,10 +223,8 @@ def test_windows_reuse_the_candidates_of_earlier_windows(session):
         got[reuse] = _estimates(est, session)
         n[reuse] = count[0]
     assert sum(r["status"] == 0 for r in got[True]) > 500
-    assert n[True] < 0.93 * n[False], n  # 6614 of 7297 under the bend-lever position prior
-    for a, b in zip(got[True], got[False], strict=True):
-        for key in a:  # bit for bit (NaN where NaN)
-            np.testing.assert_array_equal(np.asarray(a[key]), np.asarray(b[key]), err_msg=key)
+    assert n[True] < 0.85 * n[False], n  # 5977 of 7505 load cases
+    _same_to_roundoff(got[True], got[False])
 
 
 def test_the_force_only_snapshot_travels_and_gives_the_same_force(session):
@@ -326,3 +338,32 @@ def test_a_track_at_the_tip_ends_in_a_one_sided_interval(session):
         # interval, which reaches past the location unless that is the tip itself
         assert 0.0 < e.s_low <= e.s <= e.s_high <= L and e.s_low < L
         assert e.s_high > e.s or e.s == L
+
+
+def test_no_update_solves_one_site_twice_an_ulp_apart(session, monkeypatch):
+    """Candidates are matched to ``candidates.MATCH`` (0.93 nm): no update of the
+    tip-weight session solves two candidates less than 1 nm apart yet not equal (one site
+    reached by two sums, an ulp or two apart: a moved window's (c + h) - h, the tip as
+    (L - h) + h), while with exact matching many updates do (counted at the solver)."""
+    import ccrobot.estimation.candidates as candidates
+
+    def near_twins(est):
+        seen, total = [], 0
+        cand = est.solver.solve_candidates
+
+        def solve_candidates(T, force, s, **kw):
+            seen.extend(np.atleast_1d(s).tolist())
+            return cand(T, force, s, **kw)
+
+        est.solver.solve_candidates = solve_candidates
+        for k, f in enumerate(session.frames(clock="ft")):
+            if k >= N_FRAMES:
+                break
+            seen.clear()
+            est.update(f)
+            total += int(np.count_nonzero(np.diff(np.unique(seen)) < 1e-9))  # [m]
+        return total
+
+    assert near_twins(estimator_for_session(session)) == 0
+    monkeypatch.setattr(candidates, "_PER_M", 2.0**70)  # every float its own key: exact
+    assert near_twins(estimator_for_session(session)) > 100

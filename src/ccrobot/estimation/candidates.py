@@ -9,7 +9,13 @@ candidate solved in the update, and a window solves only the candidates it does 
 one batch. Batch solves are serial and case by case, and the scores are per candidate, so a
 candidate taken from the cache is, bit for bit, the one a solve of the whole window would
 give (``tests/estimation/test_fast_paths.py``). Candidates are matched by their arc length
-exactly (a moved window's (c + h) - h may differ from c by an ulp: then it is solved).
+rounded to :data:`MATCH` (2^-30 m, 0.93 nm): one site that two windows reach by different
+sums (a moved window's (c + h) - h against c, a widened window's c - h against the narrow
+one's, the tip's (L - h) + h against L) lies an ulp or two apart and is solved once, the later
+window taking the earlier's shape and score (a site that close to a rounding boundary, one in
+10^7, is solved twice, as before). That moves the estimates in their last bits against
+solving each window's sums exactly (``reuse_candidates`` False): a candidate's shape and score
+at s + 1e-17 m for those at s.
 
 The cache is a set of slots allocated once (an update solves at most its budget of
 candidates): a batch's backbone frames and scores are computed by the compiled kernels
@@ -29,7 +35,18 @@ from ccrobot.estimation._kernels import frames_along, gls_scores, spread_covaria
 if TYPE_CHECKING:
     from ccrobot.estimation.locate import Scores
 
-__all__ = ["CandidateCache", "Shapes", "Window", "force_over_candidates", "warm_update_kernels"]
+__all__ = [
+    "MATCH",
+    "CandidateCache",
+    "Shapes",
+    "Window",
+    "force_over_candidates",
+    "warm_update_kernels",
+]
+
+#: Candidates of one update whose arc lengths round to the same multiple of this [m] are one.
+MATCH = 2.0**-30
+_PER_M = 2.0**30  # (1 / MATCH: x * _PER_M is exact)
 
 _SCORE_FIELDS = ("cost", "chi2", "force", "force_cov", "point", "rotation", "converged", "gain")
 
@@ -46,7 +63,7 @@ class Shapes:
 
 class CandidateCache:
     """Shapes and scores of the candidates solved so far in one update, by arc length
-    (exactly), in slots.
+    (to :data:`MATCH`), in slots.
 
     ``clear(capacity)`` at the start of an update (at most ``capacity`` candidates will be
     scored in it); ``score(s, result, ...)`` scores a batch ``result``
@@ -71,20 +88,25 @@ class CandidateCache:
             self.gain = np.empty((B, 3, 6))
             self.arc_length = np.empty(B)
         self.n = 0
-        self._at: dict[float, int] = {}  # s -> slot
+        self._at: dict[int, int] = {}  # s rounded to MATCH -> slot
         self._refs: list[tuple] = []  # slot -> (batch result, index in it)
 
     def missing(self, s: np.ndarray) -> list[int]:
-        at = self._at
-        return [j for j, x in enumerate(s.tolist()) if x not in at]
+        at, new, seen = self._at, [], set()
+        for j, x in enumerate(s.tolist()):
+            key = round(x * _PER_M)
+            if key not in at and key not in seen:  # (one of two sites of s that match)
+                new.append(j)
+                seen.add(key)
+        return new
 
     def slots(self, s: np.ndarray) -> list[int]:
         at = self._at
-        return [at[x] for x in s.tolist()]
+        return [at[round(x * _PER_M)] for x in s.tolist()]
 
     def register(self, s: np.ndarray, slots: list[int]) -> None:
         for x, k in zip(s.tolist(), slots, strict=True):
-            self._at.setdefault(x, k)
+            self._at.setdefault(round(x * _PER_M), k)
 
     def score(self, s, result, model, wc, cov, fhat, f2, pos_std, tan_std, cone, length,
               length_std, free_range, prior) -> list[int]:  # fmt: skip
