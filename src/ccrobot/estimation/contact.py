@@ -31,6 +31,7 @@ import time as _time
 
 import numpy as np
 
+from ccrobot.estimation.axial_level import AxialLevel
 from ccrobot.estimation.calling import MOMENT_CHI2, moment_test_chi2
 from ccrobot.estimation.candidates import warm_update_kernels
 from ccrobot.estimation.decimation import FrameBlocks
@@ -283,6 +284,7 @@ class ContactEstimator(FrameBlocks, WeightedTracking, ForceOnly):
         self._grid_points = None  # (grid, 3) the grid's points on the last no-contact shape
         self.retare = LateralRetare()  # the F/T's lateral bias from no-contact frames
         self.moment_retare = MomentRetare()  # the moments' bias from no-contact frames
+        self.axial_level = AxialLevel()  # the axial tension error as no-contact frames show it
         self.reacquired: dict[str, int] = {}  # lost tracks by reason (diagnostics)
         self.search_updates = 0  # updates that solved re-acquisition candidates
         self._block = FrameBlock()  # the frames observed since the last update
@@ -430,7 +432,9 @@ class ContactEstimator(FrameBlocks, WeightedTracking, ForceOnly):
             if not self._held():  # (a released contact's tail is not the bias)
                 self.retare.add(time, lateral)
                 self.moment_retare.add(time, moment, T)
+                self.axial_level.add(time, float(F0[2]), float(cov[2, 2]))
             return self._no_contact(time, T, F0, cov)
+        cov = self.axial_level.scaled(cov)  # (step 2 only: the call keeps the model's)
         return self._weighted(time, T, wc, cov, length, length_std)
 
     def _moment_call(self, wc, cov) -> bool:

@@ -22,6 +22,7 @@ from ccrobot.estimation.locate import (
     parabola,
     weighted_scores_of_frames,
 )
+from ccrobot.estimation.located_force import force_at_location
 from ccrobot.estimation.noise import bend_lever
 from ccrobot.estimation.result import ContactEstimate, EstimateStatus
 from ccrobot.estimation.tipface import (
@@ -331,7 +332,7 @@ class WeightedTracking:
                                                         face_mass)  # fmt: skip
         if both is None:  # no end face beside side candidates: the candidates' spread
             F, Fcov = _force_over_candidates(sc, i, birge)
-            self._gain = sc.gain[i]
+            F, self._gain = force_at_location(cand_s, sc.force, sc.gain, sc.converged, i, x)
         else:  # the two hypotheses' mixture; the 95 % region holds the end face from 5 %
             F, Fcov, w_face, self._gain = both
             hi = L if x < self._tip_face and w_face >= FACE_LEVEL else hi

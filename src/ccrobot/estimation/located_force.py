@@ -1,0 +1,55 @@
+"""The contact force at the estimated location, from the forces of the candidates around it.
+
+Each candidate location s_j has its own GLS force F_j (the force that best explains the
+wrench with the contact at s_j): the force depends on where the contact is (the moments'
+lever, the side contact's normal turn along the robot). The tracking's location is the
+vertex x of the parabola through the scores of three candidates (or the grid's), not a
+candidate: the force at x is the quadratic (Lagrange) interpolation of the forces of the
+candidate nearest the vertex and its two neighbours, and so is its GLS gain (the map from
+the contact wrench to the force is linear in the F_j). A location on a candidate, or one
+without a converged neighbour on each side, keeps that candidate's force.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["force_at_location", "lagrange_weights"]
+
+
+def lagrange_weights(s: np.ndarray, x: float) -> np.ndarray:
+    """(3,) weights of the quadratic through the three distinct abscissae ``s`` (3,) [m]
+    at ``x`` [m]: sum_j w_j f(s_j) is the parabola's value at x (they sum to 1)."""
+    s0, s1, s2 = (float(v) for v in s)
+    return np.array(
+        [
+            (x - s1) * (x - s2) / ((s0 - s1) * (s0 - s2)),
+            (x - s0) * (x - s2) / ((s1 - s0) * (s1 - s2)),
+            (x - s0) * (x - s1) / ((s2 - s0) * (s2 - s1)),
+        ]
+    )
+
+
+def force_at_location(s: np.ndarray, force: np.ndarray, gain, ok: np.ndarray, i: int, x: float):
+    """(force (3,) [N], gain (3, 6) or None) at the location ``x`` [m] from B candidates at
+    ``s`` (B,) [m] with forces ``force`` (B, 3), GLS gains ``gain`` (B, 3, 6) (None: none)
+    and ``converged`` flags ``ok`` (B,): the interpolation through candidate ``i`` and its
+    nearest converged neighbour on each side when x lies between those two (module notes);
+    candidate i's own otherwise."""
+    si = float(s[i])
+    own = (force[i], None if gain is None else gain[i])
+    if not np.isfinite(x) or x == si:
+        return own
+    left = np.flatnonzero(ok & (s < si))
+    right = np.flatnonzero(ok & (s > si))
+    if not left.size or not right.size:
+        return own
+    a = int(left[np.argmax(s[left])])
+    b = int(right[np.argmin(s[right])])
+    if not s[a] <= x <= s[b]:
+        return own
+    w = lagrange_weights(np.array([s[a], si, s[b]]), x)
+    idx = [a, i, b]
+    F = w @ force[idx]
+    G = None if gain is None else np.einsum("j,jkl->kl", w, gain[idx])
+    return F, G

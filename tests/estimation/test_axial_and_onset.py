@@ -1,0 +1,154 @@
+"""The contact force on non-ideal data: a press's onset inside an averaged block of frames,
+a tension error model that overstates the axial error of a quiet session, and a biased
+axial tension (frames from the estimator's own static model with planted errors)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import ccrobot
+from ccrobot.estimation import ContactEstimator, EstimateStatus, NoiseModel
+from ccrobot.estimation.axial_level import AxialLevel
+from ccrobot.estimation.geometry import backbone_frames
+from ccrobot.frames import Frame
+from ccrobot.statics import model_arrays
+from normal_contact import normal_contact
+
+REST = np.full(8, 0.3)  # N, every cable at the rest state
+LOAD = np.array([2.5, 3.5, 1.0, 0.3, 0.02, 0.02, 0.02, 0.3])  # N, a bend (C5-C7 slack)
+
+
+def _frame(t, T, w, u):
+    return Frame(
+        float(t),
+        {"ft": t, "gauges": t, "encoder": t},
+        tension=np.asarray(T, float),
+        capstan_travel=np.asarray(u, float),
+        wrench=np.asarray(w, float),
+        wrench_saturated=np.zeros(6, bool),
+        known_state=False,
+    )
+
+
+@pytest.fixture(scope="module")
+def press(dual):
+    """The bent robot without a contact and with a 0.3 N normal contact distal on it."""
+    solver = ccrobot.Solver(dual)
+    m = model_arrays(dual)
+    rest = solver.solve(REST)
+    bent = solver.solve(LOAD, previous=rest)
+    s = m.ring_start[16] + 0.4 * m.ring_length[16]
+    F, hit = normal_contact(solver, m, LOAD, rest, bent, s, 0.8, 0.30)
+    assert hit.converged
+    u0 = -(bent.cable_length_change - rest.cable_length_change)[:4]
+    u = -(hit.cable_length_change - rest.cable_length_change)[:4]
+    return rest, bent, (s, F, hit), u0, u
+
+
+def _tared(dual, rest, noise=None):
+    """An estimator tared at the rest state (the frames carry the model's sensed wrench, so
+    the F/T bias is zero), the frames' travel the model's path change."""
+    est = ContactEstimator(dual, noise=noise, cable_compliance=0.0)
+    est.set_tare(np.zeros(6), REST)
+    return est
+
+
+def test_a_press_onset_inside_a_block_gives_the_mean_of_its_frames_forces(dual, press):
+    """A 10-frame block whose last 4 frames press (a step onset at its 7th frame): the
+    estimate is that of the block's mean inputs, at the block's mean time: a contact near
+    the press's place (within 1 mm: the new contact's first estimate, from the grid)
+    carrying 0.4 of its force, within 1 mN across the base axis (the F/T's lateral force
+    is linear in the frames) and within two of its standard deviations along it."""
+    rest, bent, (s, F, hit), u0, u = press
+    est = _tared(dual, rest)
+    t = 0.0
+    for _ in range(3):  # free blocks
+        for k in range(10):
+            t += 1e-3
+            f = _frame(t, LOAD, bent.sensed_wrench, u0)
+            e = est.observe(f) if k < 9 else est.update(f)
+        assert e.valid and not e.contact
+    times = []
+    for k in range(10):
+        t += 1e-3
+        times.append(t)
+        pressed = k >= 6
+        f = _frame(t, LOAD, hit.sensed_wrench if pressed else bent.sensed_wrench,
+                   u if pressed else u0)  # fmt: skip
+        e = est.observe(f) if k < 9 else est.update(f)
+    assert e.status == EstimateStatus.OK and e.contact, e
+    assert e.time == pytest.approx(np.mean(times), abs=1e-12)
+    assert abs(e.s - s) < 1e-3, (e.s, s)  # m
+    d = e.force - 0.4 * F
+    assert np.all(np.abs(d[:2]) < 1e-3), d  # N
+    assert abs(d[2]) < 2 * e.force_std[2], (d, e.force_std)
+
+
+def _bracket_moment(W, moment):
+    """Tension errors (8,) [N] that move the cables' moment by ``moment`` (2,) [N m] and
+    leave their sum alone (each bracket's pulled cable high, its partner as much low)."""
+    D = np.zeros((8, 4))
+    for k in range(4):
+        D[k, k], D[k + 4, k] = 1.0, -1.0
+    return D @ np.linalg.lstsq(W[3:5] @ D, np.asarray(moment, float), rcond=None)[0]
+
+
+def test_an_overstated_axial_error_is_narrowed_by_the_no_contact_frames(dual, press):
+    """The tension model gives the axial force an error of about 31 mN (5 mN per cable and
+    a common-mode 0.4 % of the loads) while the frames' tensions carry 2 mN of white noise
+    (under 2 mN on a 10-frame mean's sum): a moment error of 0.1 mN m on the press, along
+    the moment an axial force at the contact makes, moves the axial force through the
+    moments' lever. The no-contact frames show the axial force at a few percent of the
+    model's variance: the level narrows the axial variance 4-fold (its floor), and the
+    axial force error falls by more than a third (18 to 9 mN); the estimator that keeps
+    the model's (``lowest`` 1) leaves it at 18 mN."""
+    rest, _, (s, F, hit), _, _ = press
+    nz = NoiseModel(tension_floor=0.005, tension_rel=0.0, tension_common=0.004)
+    W = _tared(dual, rest).W
+    point, _ = backbone_frames(model_arrays(dual), hit, np.array([s]))
+    lever = np.cross(point[0], [0.0, 0.0, 1.0])[:2]  # the moment of an axial force there
+    dM = _bracket_moment(W, 1e-4 * lever / np.linalg.norm(lever))
+    assert abs(dM.sum()) < 1e-12
+    errs = {}
+    for lowest in (0.25, 1.0):
+        est = _tared(dual, rest, nz)
+        est.axial_level = AxialLevel(lowest=lowest)
+        e = _press_after_free_blocks(est, press, np.zeros(8), dM)
+        errs[lowest] = (e.force - F)[2]
+        assert est.axial_level.scale == lowest
+    assert abs(errs[0.25]) < 0.65 * abs(errs[1.0]), errs
+
+
+def _press_after_free_blocks(est, press, offset, moment_error, seed=4):
+    """The last estimate of 60 free blocks of 10 frames, then 3 pressed blocks, on the tared
+    ``est``: every frame's tensions with white noise of 2 mN and ``offset`` (8,) [N], the
+    pressed frames' also with ``moment_error`` (8,) [N]."""
+    rest, bent, (s, F, hit), u0, u = press
+    rng = np.random.default_rng(seed)
+    t = 0.0
+    for b in range(63):
+        pressed = b >= 60
+        for k in range(10):
+            t += 1e-3
+            T = LOAD + offset + 2e-3 * rng.standard_normal(8) + (moment_error if pressed else 0)
+            w = hit.sensed_wrench if pressed else bent.sensed_wrench
+            f = _frame(t, T, w, u if pressed else u0)
+            e = est.observe(f) if k < 9 else est.update(f)
+        assert e.valid and e.contact == pressed, (b, e)
+    return e
+
+
+def test_a_biased_axial_tension_keeps_the_models_level(dual, press):
+    """Every cable reads 4 mN high on every frame (32 mN on the axial force, about the
+    model's 31 mN): the no-contact frames show that level, so the axial variance stays
+    the model's (the level never narrows below what the free frames show), and the press's
+    axial force, 32 mN off in step 1, lies within 2.5 of its standard deviations."""
+    rest, _, (s, F, _), _, _ = press
+    nz = NoiseModel(tension_floor=0.005, tension_rel=0.0, tension_common=0.004)
+    est = _tared(dual, rest, nz)
+    e = _press_after_free_blocks(est, press, np.full(8, 4e-3), np.zeros(8))
+    assert est.axial_level.scale > 0.9, est.axial_level.scale
+    d = e.force - F
+    print("BIAS", d, e.force_std, e.residual_force - F, est.axial_level.scale)
+    assert abs(d[2]) < 2.5 * e.force_std[2], (d, e.force_std)
