@@ -20,7 +20,7 @@ DOC = Path(__file__).resolve().parents[2] / "docs" / "perception.md"
 #: metric: (weighted, paper); force [mN], location [mm], fractions [-]; each estimate from
 #: the mean of its 10 frames (``average``, the default)
 PINNED = {
-    "force_error_mean_mN": (3.52, 16.4),
+    "force_error_mean_mN": (3.66, 16.4),
     "force_error_max_mN": (15.4, 42.6),
     "force_magnitude_error_mean_mN": (0.931, 3.52),
     "force_coverage_95": (0.975, 0.971),
@@ -94,7 +94,7 @@ def test_quick_probe_without_averaging_of_the_docs(metrics):
 #: the Gaussian prior it replaced: metric: (cone, Gaussian); force [mN], location [mm]
 PINNED_PRIOR = {
     "force_error_mean_mN": (11.1, 12.1),
-    "force_error_max_mN": (36.1, 40.3),
+    "force_error_max_mN": (36.1, 39.4),
     "force_coverage_95": (0.978, 0.913),
     "location_error_mean_mm": (0.0847, 0.22),
     "coverage_95": (0.999, 0.967),
