@@ -152,3 +152,21 @@ def test_a_biased_axial_tension_keeps_the_models_level(dual, press):
     d = e.force - F
     print("BIAS", d, e.force_std, e.residual_force - F, est.axial_level.scale)
     assert abs(d[2]) < 2.5 * e.force_std[2], (d, e.force_std)
+
+
+def test_a_sliding_contact_has_its_force_at_the_location_not_at_a_candidate(dual, press):
+    """A 0.3 N contact that slides 0.25 mm distally between updates (ideal frames from the
+    estimator's own model): the track's window is centred on the previous location, so the
+    location is a parabola's vertex 0.25 mm from the window's middle candidate; the force at
+    that location is right to 0.5 mN on every axis, while the middle candidate's force is
+    4-5 mN off on the axial one (the moments' lever turns a shift of s into F_z)."""
+    rest, bent, (s0, _, _), _, _ = press
+    solver = ccrobot.Solver(dual)
+    m = model_arrays(dual)
+    est = _tared(dual, rest)
+    for j, ds in enumerate((0.0, 0.0, 0.0, 0.25e-3, 0.5e-3, 0.75e-3)):
+        F, hit = normal_contact(solver, m, LOAD, rest, bent, s0 + ds, 0.8, 0.30)
+        u = -(hit.cable_length_change - rest.cable_length_change)[:4]
+        e = est.update(_frame(0.01 * (j + 1), LOAD, hit.sensed_wrench, u))
+        assert e.status == EstimateStatus.OK and abs(e.s - s0 - ds) < 0.1e-3, (j, e.s - s0 - ds)
+    assert np.all(np.abs(e.force - F) < 0.5e-3), e.force - F  # N
