@@ -40,16 +40,18 @@ def force_at_location(s: np.ndarray, force: np.ndarray, gain, ok: np.ndarray, i:
     own = (force[i], None if gain is None else gain[i])
     if not np.isfinite(x) or x == si:
         return own
-    left = np.flatnonzero(ok & (s < si))
-    right = np.flatnonzero(ok & (s > si))
-    if not left.size or not right.size:
-        return own
-    a = int(left[np.argmax(s[left])])
-    b = int(right[np.argmin(s[right])])
+    if s.shape[0] == 3 and i == 1 and ok[0] and ok[2] and s[0] < si < s[2]:
+        a, b = 0, 2  # a tracking window: the vertex's candidate in the middle
+    else:
+        left = np.flatnonzero(ok & (s < si))
+        right = np.flatnonzero(ok & (s > si))
+        if not left.size or not right.size:
+            return own
+        a = int(left[np.argmax(s[left])])
+        b = int(right[np.argmin(s[right])])
     if not s[a] <= x <= s[b]:
         return own
-    w = lagrange_weights(np.array([s[a], si, s[b]]), x)
-    idx = [a, i, b]
-    F = w @ force[idx]
-    G = None if gain is None else np.einsum("j,jkl->kl", w, gain[idx])
+    wa, wi, wb = lagrange_weights(np.array([s[a], si, s[b]]), x)
+    F = wa * force[a] + wi * force[i] + wb * force[b]
+    G = None if gain is None else wa * gain[a] + wi * gain[i] + wb * gain[b]
     return F, G
