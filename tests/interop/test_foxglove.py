@@ -34,8 +34,14 @@ class Client:
     def __init__(self, port: int):
         from mcap_ros2._dynamic import generate_dynamic
 
+        # a client that stops reading (the publish budget's 15,000 frames fill its queue)
+        # holds the server's sends: the server's answer to the close frame never comes, so
+        # the close is given up after 1 s (it waited the default 10 s, pure wall time), and
+        # no keepalive pings (their pongs could not be read either: on a loaded machine
+        # the ping timed out and closed the connection before the test's last read)
         self.ws = ws_sync.connect(f"ws://127.0.0.1:{port}", subprotocols=SUBPROTOCOLS,
-                                  open_timeout=10, max_size=None)  # fmt: skip
+                                  open_timeout=10, close_timeout=1, ping_interval=None,
+                                  max_size=None)  # fmt: skip
         self.channels = {}
         deadline = time.monotonic() + 10
         while time.monotonic() < deadline and len(self.channels) < 16:
@@ -53,13 +59,17 @@ class Client:
         self.ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
         time.sleep(0.3)  # the server applies the subscriptions
 
-    def receive(self, seconds: float) -> dict:
+    def receive(self, seconds: float, until=None) -> dict:
+        """{topic: decoded messages} received for ``seconds``, or until ``until(got)`` holds
+        and then no message has come for 0.2 s (what is still on its way is read too)."""
         got = {}
         deadline = time.monotonic() + seconds
         while time.monotonic() < deadline:
             try:
                 m = self.ws.recv(timeout=0.2)
             except TimeoutError:
+                if until is not None and until(got):
+                    break
                 continue
             if isinstance(m, bytes) and m[0] == 1:  # MessageData
                 sub, _ = struct.unpack("<IQ", m[1:13])
@@ -85,6 +95,10 @@ def sink():
     s.close()
 
 
+ASSERTED = ("/ccrobot/ft/wrench", "/ccrobot/gauges/tension", "/ccrobot/tracker/tip_pose",
+            "/ccrobot/estimate/contact_force", "/tf", "/ccrobot/truth/markers")  # fmt: skip
+
+
 def test_client_receives_the_frames(sink, probe_session):
     assert sink.server is not None and sink.port > 0
     client = Client(sink.port)
@@ -96,7 +110,16 @@ def test_client_receives_the_frames(sink, probe_session):
         frames = list(probe_session.frames(clock="ft"))[:300]
         for k, fr in enumerate(frames):
             sink.publish(fr, _estimate(fr, k))
-        got = client.receive(3.0)
+
+        # until the last frame's wrench and estimate are in (one connection: in the order
+        # published), every topic seen and the tracker's 5th sample, then 0.2 s of quiet;
+        # at most 10 s (a fixed 3 s before)
+        def complete(g):
+            n = {t: len(g.get(t, ())) for t in (*ASSERTED, "/ccrobot/estimate/tip_pose")}
+            return (n["/ccrobot/ft/wrench"] >= 300 and n["/ccrobot/estimate/tip_pose"] >= 300
+                    and n["/ccrobot/tracker/tip_pose"] >= 5 and min(n.values()) > 0)  # fmt: skip
+
+        got = client.receive(10.0, complete)
     finally:
         client.close()
     ft = got["/ccrobot/ft/wrench"]
