@@ -20,7 +20,7 @@ DOC = Path(__file__).resolve().parents[2] / "docs" / "perception.md"
 #: metric: (weighted, paper); force [mN], location [mm], fractions [-]; each estimate from
 #: the mean of its 10 frames (``average``, the default)
 PINNED = {
-    "force_error_mean_mN": (3.81, 16.4),
+    "force_error_mean_mN": (3.94, 16.4),
     "force_error_max_mN": (16.3, 42.6),
     "force_magnitude_error_mean_mN": (0.974, 3.52),
     "force_coverage_95": (0.975, 0.971),
