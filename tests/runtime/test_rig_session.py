@@ -76,11 +76,16 @@ def test_the_rig_files_watchdog_robot_and_calibration_reach_the_loop(tmp_path):
     assert rec.meta["robot"] == "bench-single" and rec.meta["rig"] == "loopback-ft"
     assert rec.meta["calibration"].endswith("unit-0.json")
     # 250 ms: over the rig's threshold; its detail names the rig's 150 ms
-    stats, t_stall, _ = run_with_stall(tmp_path, 150, 0.250, "long.h5")
+    stats, t_stall, rec = run_with_stall(tmp_path, 150, 0.250, "long.h5")
     ev = stats.safe_state_events[0]
     assert ev["reason"] == "stale_data" and ev["source"] == "ft"
     assert "> 150.0 ms" in ev["detail"], ev
-    assert ev["time_s"] - t_stall[0] >= 0.150  # not before the rig's threshold
+    # not before the rig's threshold, counted from the last F/T sample the loop received
+    # (logged, the loop's clock): the stall's injection follows it by up to a period
+    t_ft = rec.streams["ft"].time
+    last = t_ft[t_ft < ev["time_s"]][-1]
+    assert t_stall[0] - 0.010 <= last <= t_stall[0] + 0.010  # s: the stall's last sample
+    assert ev["time_s"] - last >= 0.150  # s
 
 
 def test_watchdog_for_prefers_the_options_then_the_rig_file(tmp_path):
