@@ -278,11 +278,10 @@ class ContactFromTensions(Estimator):
             self._wake.clear()
             with self._lock:
                 item, self._pending = self._pending, None
-                between = list(self._between) if item is not None else []
-                if item is not None:
-                    self._between.clear()
-            if item is None:
-                continue
+                if item is None:
+                    continue
+                between = list(self._between)
+                self._between.clear()
             time, t, frame = item
             self.observed += len(between)
             observe_all(self.estimator, between)
