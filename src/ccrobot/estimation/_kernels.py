@@ -195,3 +195,212 @@ def spread_covariance(w, ok, force, force_cov, i, out):
     for r in range(3):
         for c in range(3):
             out[r, c] = 0.5 * (C[r, c] + C[c, r])
+
+
+# ---------------------------------------------------------------- numpy's sums, in order
+# The kernels below replace numpy expressions of the update and give their numbers bit for
+# bit, so they add in numpy's order: ``ndarray.sum`` (a pairwise sum: eight accumulators
+# from eight elements on) and ``np.einsum("bj,bj->b")`` (its baseline SIMD loop: two lanes,
+# unrolled by four pairs, the lanes added last). ``tests/estimation/test_compiled_update.py``
+# holds both to numpy's own on this numpy.
+
+
+@njit(cache=True, error_model="numpy")
+def numpy_sum(a, n):
+    """``a[:n].sum()`` (float64) in numpy's pairwise order (n <= 128, the one block)."""
+    if n < 8:
+        r = 0.0
+        for i in range(n):
+            r += a[i]
+        return r
+    r0, r1, r2, r3, r4, r5, r6, r7 = a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7]
+    i = 8
+    while i < n - n % 8:
+        r0 += a[i]
+        r1 += a[i + 1]
+        r2 += a[i + 2]
+        r3 += a[i + 3]
+        r4 += a[i + 4]
+        r5 += a[i + 5]
+        r6 += a[i + 6]
+        r7 += a[i + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[i]
+        i += 1
+    return res
+
+
+@njit(cache=True, error_model="numpy")
+def einsum_dot(a, b):
+    """sum_j a[j] b[j] of two float64 vectors in ``np.einsum("bj,bj->b")``'s order."""
+    n = a.shape[0]
+    l0 = 0.0
+    l1 = 0.0
+    i = 0
+    while n - i >= 8:
+        l0 = a[i] * b[i] + (a[i + 2] * b[i + 2] + (a[i + 4] * b[i + 4] + (a[i + 6] * b[i + 6] + l0)))  # fmt: skip
+        l1 = a[i + 1] * b[i + 1] + (a[i + 3] * b[i + 3] + (a[i + 5] * b[i + 5] + (a[i + 7] * b[i + 7] + l1)))  # fmt: skip
+        i += 8
+    while i < n:
+        l0 = a[i] * b[i] + l0
+        if i + 1 < n:
+            l1 = a[i + 1] * b[i + 1] + l1
+        i += 2
+    return l0 + l1
+
+
+@njit(cache=True, error_model="numpy")
+def candidate_priors(s, state, beam_mid, position, tangential, pos_std, tan_std, cone):
+    """The priors of B candidates for :func:`gls_scores`, into ``pos_std``, ``tan_std`` and
+    ``cone`` (B,): the backbone position error [m] of the shapes ``state`` (B, N, 3) (the
+    notches' bend angles in column 2) at their arc lengths ``s`` (B,) [m]
+    (:meth:`~ccrobot.estimation.NoiseModel.position_std_of_shapes`, its arithmetic:
+    ``position`` = (position_model^2, position_model_rel, position_bend_rel, radius,
+    tangential_cone), ``beam_mid`` (N,) the notches' mid arc lengths [m]) and the
+    tangential force's prior (``tangential`` = (tip_face [m], the side's std [N], the end
+    face's std [N], the side's cone [N], the end face's cone [N]): a candidate at or past
+    tip_face takes the end face's; ``WeightedTracking._tangential_prior``)."""
+    n = beam_mid.shape[0]
+    th = np.empty(n)
+    arm = np.empty(n)
+    beyond = np.empty(n)
+    pm2, rel, bend, radius, slip_max = position[0], position[1], position[2], position[3], position[4]  # fmt: skip
+    for b in range(s.shape[0]):
+        sb = s[b]
+        for j in range(n):
+            th[j] = abs(state[b, j, 2])
+            d = sb - beam_mid[j]
+            arm[j] = d if d >= 0.0 or d != d else 0.0  # (np.maximum(d, 0): NaN stays)
+            beyond[j] = 1.0 if sb > beam_mid[j] else 0.0
+        lever = einsum_dot(th, arm)
+        a = rel * sb
+        c = bend * lever
+        var = pm2 + a * a + c * c
+        if radius > 0.0:
+            turn = einsum_dot(th, beyond)
+            slip = slip_max if slip_max <= turn else turn  # (np.minimum: NaN stays)
+            q = radius * slip
+            var = var + q * q / 3.0
+        pos_std[b] = math.sqrt(var)
+        face = sb >= tangential[0]
+        tan_std[b] = tangential[2] if face else tangential[1]
+        cone[b] = tangential[4] if face else tangential[3]
+
+
+@njit(cache=True, error_model="numpy")
+def face_masses(s, cost, converged, tip_face, length, face_mass, birge, mass, arg):
+    """The first half of :func:`ccrobot.estimation.tipface.side_or_face` over B candidates
+    ``s`` (B,) [m] (``cost``, ``converged`` (B,)): each usable candidate's prior ``mass``
+    (B,) [m] (:func:`~ccrobot.estimation.tipface.side_cells` for the side, the end face's
+    ``face_mass`` shared by its candidates, 0 for the rest) and ``arg`` (B,), the exponent of
+    its likelihood tempered by ``birge``, -(cost - best) / (2 birge); False where the mixture
+    has no case (no end face, fewer than two side candidates, no mass). The caller takes
+    numpy's exp of ``arg`` (numba's exp differs from numpy's in the last bit) for
+    :func:`face_mixture`."""
+    B = s.shape[0]
+    side = np.empty(B, dtype=np.int64)
+    n_side = 0
+    n_face = 0
+    for b in range(B):
+        mass[b] = 0.0
+        if converged[b] and math.isfinite(cost[b]):
+            if s[b] >= tip_face:
+                n_face += 1
+            else:
+                side[n_side] = b
+                n_side += 1
+    if n_face == 0 or n_side < 2:
+        return False
+    for i in range(1, n_side):  # (the side by arc length, stable: insertion)
+        k = side[i]
+        j = i - 1
+        while j >= 0 and s[side[j]] > s[k]:
+            side[j + 1] = side[j]
+            j -= 1
+        side[j + 1] = k
+    for i in range(n_side):  # (side_cells: half-way to the neighbours, the ends bounding)
+        a = side[i]
+        if i == 0:
+            mid = 0.5 * (s[side[1]] + s[a])
+            x = 2.0 * s[a] - mid
+            lo = 0.0 if 0.0 > x else x
+        else:
+            lo = 0.5 * (s[a] + s[side[i - 1]])
+        if i == n_side - 1:
+            mid = 0.5 * (s[a] + s[side[i - 1]])
+            x = 2.0 * s[a] - mid
+            hi = length if length < x else x
+        else:
+            hi = 0.5 * (s[side[i + 1]] + s[a])
+        mass[a] = hi - lo
+    share = face_mass / n_face
+    best = math.inf
+    for b in range(B):
+        if converged[b] and math.isfinite(cost[b]) and s[b] >= tip_face:
+            mass[b] = share
+        if mass[b] > 0.0 and cost[b] < best:
+            best = cost[b]
+    if best == math.inf:  # (no mass: nothing to weigh)
+        return False
+    for b in range(B):
+        ok = converged[b] and math.isfinite(cost[b])
+        arg[b] = -0.5 * ((cost[b] if ok else best) - best) / birge
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def face_mixture(e, mass, s, cost, converged, tip_face, force, force_cov, gain, F, C, G):
+    """The second half of :func:`ccrobot.estimation.tipface.side_or_face`: from ``e`` (B,)
+    = exp(arg) and ``mass`` of :func:`face_masses`, the mixture's force ``F`` (3,) [N],
+    covariance ``C`` (3, 3) [N^2] and gain ``G`` (3, 6) of the candidates' ``force`` (B, 3),
+    ``force_cov`` (B, 3, 3) and ``gain`` (B, 3, 6); the end face's posterior share, or -1
+    where the side's weights do not sum above 0 (no mixture)."""
+    B = s.shape[0]
+    w = np.empty(B)
+    wf = np.empty(B)
+    ws = np.empty(B)
+    side = np.zeros(B, dtype=np.bool_)
+    n_face = 0
+    b_side, b_face = -1, -1
+    for b in range(B):
+        w[b] = (e[b] if mass[b] > 0.0 else 0.0) * mass[b]
+    total = numpy_sum(w, B)
+    for b in range(B):
+        w[b] = w[b] / total
+        ok = converged[b] and math.isfinite(cost[b])
+        if ok and s[b] >= tip_face:
+            wf[n_face] = w[b]
+            n_face += 1
+            if b_face < 0 or cost[b] < cost[b_face]:
+                b_face = b
+        elif ok:
+            side[b] = True
+            if b_side < 0 or cost[b] < cost[b_side]:
+                b_side = b
+        ws[b] = w[b] if side[b] else 0.0
+    w_face = numpy_sum(wf, n_face)
+    side_total = numpy_sum(ws, B)
+    if not side_total > 0:
+        return -1.0
+    for b in range(B):
+        ws[b] = ws[b] / side_total
+    Cs = np.empty((3, 3))
+    spread_covariance(ws, side, force, force_cov, b_side, Cs)
+    v = 1.0 - w_face
+    vw = w_face * v
+    d = np.empty(3)
+    for i in range(3):
+        d[i] = force[b_face, i] - force[b_side, i]
+        F[i] = v * force[b_side, i] + w_face * force[b_face, i]
+        for j in range(6):
+            G[i, j] = v * gain[b_side, i, j] + w_face * gain[b_face, i, j]
+    M = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            M[i, j] = v * Cs[i, j] + w_face * force_cov[b_face, i, j] + vw * (d[i] * d[j])
+    for i in range(3):
+        for j in range(3):
+            C[i, j] = 0.5 * (M[i, j] + M[j, i])
+    return w_face

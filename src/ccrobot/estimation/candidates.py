@@ -30,7 +30,14 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ccrobot.estimation._kernels import frames_along, gls_scores, spread_covariance
+from ccrobot.estimation._kernels import (
+    candidate_priors,
+    face_masses,
+    face_mixture,
+    frames_along,
+    gls_scores,
+    spread_covariance,
+)
 
 if TYPE_CHECKING:
     from ccrobot.estimation.locate import Scores
@@ -203,3 +210,12 @@ def warm_update_kernels(model, candidate) -> None:
                 0.5, np.zeros((3, 3)))  # fmt: skip
     spread_covariance(np.zeros(2), np.ones(2, dtype=bool), np.zeros((2, 3)), np.zeros((2, 3, 3)),
                       0, np.empty((3, 3)))  # fmt: skip
+    # the candidates' priors and the side-or-face mixture (tracking, tipface.side_or_face)
+    state = np.ascontiguousarray(np.asarray(candidate.state).reshape(1, model.n_beams, 3))
+    candidate_priors(np.ones(1), state, np.zeros(model.n_beams), np.ones(5), np.ones(5),
+                     np.empty(1), np.empty(1), np.empty(1))  # fmt: skip
+    s, cost, ok = np.array([0.0, 0.5, 1.0]), np.zeros(3), np.ones(3, dtype=bool)
+    mass, arg = np.empty(3), np.empty(3)
+    face_masses(s, cost, ok, 1.0, 1.0, 0.1, 1.0, mass, arg)
+    face_mixture(np.exp(arg), mass, s, cost, ok, 1.0, np.zeros((3, 3)), np.zeros((3, 3, 3)),
+                 np.zeros((3, 3, 6)), np.empty(3), np.empty((3, 3)), np.empty((3, 6)))  # fmt: skip

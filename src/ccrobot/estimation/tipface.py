@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ccrobot.estimation._kernels import spread_covariance
+from ccrobot.estimation._kernels import face_masses, face_mixture
 
 __all__ = [
     "FACE_LEVEL",
@@ -154,23 +154,25 @@ def side_or_face(s, sc, birge: float, tip_face: float, length: float, face_mass:
     covariance (3, 3) [N^2], the end face's share, gain (3, 6): the map from the contact
     wrench to that force, for the force-only path), the side's force that of its best
     candidate with its covariance plus its spread over the side candidates (their
-    posterior weights), the end face's its own; None unless the end face and two or more
-    side candidates are among them."""
-    ok = sc.converged & np.isfinite(sc.cost)
-    face = ok & (s >= tip_face)
-    side = ok & ~face
-    if not face.any() or np.count_nonzero(side) < 2:
+    posterior weights, :func:`hypothesis_weights`), the end face's its own, the two
+    weighed by :func:`mixture`; None unless the end face and two or more side candidates
+    are among them.
+
+    Compiled (:func:`~ccrobot.estimation._kernels.face_masses` and
+    :func:`~ccrobot.estimation._kernels.face_mixture`, numpy's exp between them: the numpy
+    of a few candidates cost ~0.1 ms an update); ``tests/estimation/test_compiled_update.py``
+    holds it to the numpy reference, bit for bit."""
+    s = np.asarray(s, dtype=float)
+    cost = np.asarray(sc.cost, dtype=float)
+    ok = np.asarray(sc.converged, dtype=bool)
+    B = s.size
+    mass, arg = np.empty(B), np.empty(B)
+    tip_face, length = float(tip_face), float(length)
+    if not face_masses(s, cost, ok, tip_face, length, float(face_mass), float(birge), mass, arg):
         return None
-    w, w_face = hypothesis_weights(s, sc.cost, ok, birge, tip_face, length, face_mass)
-    ws = np.where(side, w, 0.0)
-    total = ws.sum()
-    if not total > 0:
+    F, C, G = np.empty(3), np.empty((3, 3)), np.empty((3, 6))
+    w_face = face_mixture(np.exp(arg), mass, s, cost, ok, tip_face, sc.force, sc.force_cov,
+                          sc.gain, F, C, G)  # fmt: skip
+    if w_face < 0.0:  # (the side's weights sum to no more than 0)
         return None
-    b = int(np.flatnonzero(side)[np.argmin(sc.cost[side])])
-    C = np.empty((3, 3))
-    spread_covariance(ws / total, side, sc.force, sc.force_cov, b, C)
-    f = int(np.flatnonzero(face)[np.argmin(sc.cost[face])])
-    F, Fcov = mixture(w_face, (sc.force[b], C), (sc.force[f], sc.force_cov[f]))
-    # (the forces are each candidate's gain times the wrench: the mixture's is linear)
-    gain = (1.0 - w_face) * sc.gain[b] + w_face * sc.gain[f]
-    return F, Fcov, w_face, gain
+    return F, C, w_face, G

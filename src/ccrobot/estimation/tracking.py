@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from ccrobot.estimation._kernels import candidate_priors
 from ccrobot.estimation.calling import points_of_shape
 from ccrobot.estimation.candidates import CandidateCache, Shapes, force_over_candidates
 from ccrobot.estimation.geometry import backbone_frames
@@ -155,18 +156,31 @@ class WeightedTracking:
         component along an axis is uniform over +-f (Archimedes' hat-box theorem), seen
         through the angle error. A known load direction: free (its own prior holds it);
         ``friction_coefficient`` 0: the Gaussian side prior and a free end face."""
+        c = self._tangential_constants(f)
+        face = s >= c[0]
+        return np.where(face, c[2], c[1]), np.where(face, c[4], c[3])
+
+    def _tangential_constants(self, f: float) -> np.ndarray:
+        """(5,) :meth:`_tangential_prior` as constants: (the end face's first arc length
+        [m], the side's std [N], the end face's std [N], the side's cone [N], the end
+        face's cone [N]) (the compiled priors' ``tangential``)."""
         nz = self.noise
-        face = s >= self._tip_face
         if self.load_direction is not None:
-            return np.full(s.shape, np.inf), np.zeros(s.shape)
+            return np.array([self._tip_face, math.inf, math.inf, 0.0, 0.0])
         side_sd = nz.tangential_std() * f + 1e-6
         if nz.friction_coefficient == 0.0:
-            return np.where(face, np.inf, side_sd), np.zeros(s.shape)
+            return np.array([self._tip_face, side_sd, math.inf, 0.0, 0.0])
         face_sd = nz.tangent_model * f + 1e-6
-        return (
-            np.where(face, face_sd, side_sd),
-            np.where(face, f, nz.tangential_cone() * f),
-        )
+        return np.array([self._tip_face, side_sd, face_sd, nz.tangential_cone() * f, f])
+
+    def _position_constants(self) -> np.ndarray:
+        """(5,) the compiled priors' ``position`` (:func:`~ccrobot.estimation._kernels.
+        candidate_priors`): the noise model's position terms, the tube's radius [m] (the
+        friction's lever) and the friction cone's edge."""
+        nz = self.noise
+        R = 0.5 * self.solver.robot.outer_diameter  # (the friction's lever: noise.py)
+        return np.array([nz.position_model**2, nz.position_model_rel, nz.position_bend_rel,
+                         R, nz.tangential_cone()])  # fmt: skip
 
     def _weighted(self, time, T, wc, cov, length, length_std) -> ContactEstimate:
         F_guess = wc[:3] if self._force is None else self._force
@@ -216,12 +230,18 @@ class WeightedTracking:
             if self.reuse_candidates and new and self._left >= len(new):
                 cache.register(s[new], score_now(s[new]))
 
+        pos_coef, tan_coef = self._position_constants(), self._tangential_constants(f)
+
         def priors(s, state):
             """(backbone position error (B,) [m] of the shapes ``state`` (B, N, 3) solved at
-            ``s``, tangential prior's std and cone (B,) [N])."""
-            R = 0.5 * self.solver.robot.outer_diameter  # (the friction's lever: noise.py)
-            pos = nz.position_std_of_shapes(s, state[..., 2], self._beam_mid, R)
-            return pos, *self._tangential_prior(s, f)
+            ``s`` (``NoiseModel.position_std_of_shapes``), tangential prior's std and cone
+            (B,) [N] (:meth:`_tangential_prior`), compiled in one loop
+            (:func:`~ccrobot.estimation._kernels.candidate_priors`, the same numbers)."""
+            B = s.size
+            pos, tan, cone = np.empty(B), np.empty(B), np.empty(B)
+            candidate_priors(s, np.ascontiguousarray(state), self._beam_mid, pos_coef,
+                             tan_coef, pos, tan, cone)  # fmt: skip
+            return pos, tan, cone
 
         def frame_scores(s, point, rot, length_change, converged, state):
             pos_std, tan_std, cone = priors(s, state)
