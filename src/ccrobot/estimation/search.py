@@ -3,15 +3,23 @@ the grid's candidates are solved a chunk per update (first the points nearest th
 track, or a coarse pass over the whole length for a new contact; then the points nearest
 the best so far), and the shapes solved so far are kept and scored again against each new
 frame; the update reports ``SEARCHING`` with the best candidate so far until the grid's rule
-can decide (:meth:`ccrobot.estimation.tracking.WeightedTracking._from_grid`), then the
+can decide (:meth:`GridReacquisition._from_grid`), then the
 grid's estimate. The work of an update stays bounded by the chunk, whatever the grid's
 size."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-__all__ = ["GridSearch", "search_order"]
+from ccrobot.estimation.candidates import Shapes
+from ccrobot.estimation.locate import interval_from_profile, parabola
+from ccrobot.estimation.result import ContactEstimate, EstimateStatus
+
+__all__ = ["CHI2_95", "GridReacquisition", "GridSearch", "search_order"]
+
+CHI2_95 = 3.841  # Delta chi^2 of a 95 % interval on one parameter
 
 
 def search_order(n: int, chunk: int) -> np.ndarray:
@@ -115,3 +123,69 @@ class GridSearch:
     def solved(self) -> np.ndarray:
         """The grid indices solved so far, ascending."""
         return np.flatnonzero(self._solved)
+
+
+class GridReacquisition:
+    """The grid's estimate and the SEARCHING estimate of a re-acquisition (a mixin of
+    :class:`~ccrobot.estimation.tracking.WeightedTracking`: ``self._gain`` is the
+    estimator's)."""
+
+    def _from_grid(self, srch, done, sc, dof):
+        """The grid's estimate (x, lo, hi, i, shapes, scores, sigma) from the candidates
+        ``done`` (ascending grid indices) solved so far, scored ``sc``; None while the rest of
+        the grid could still change it. Before the grid is complete, the best candidate must
+        lie in a run of solved neighbours in which the profile rises by the interval's level
+        on both sides (or that reaches the robot's end): the grid's rule then gives the same
+        location and interval as on the whole grid unless a lower minimum lies elsewhere."""
+        j = int(np.argmin(sc.cost))
+        birge = max(1.0, float(sc.chi2[j]) / dof)
+        level = CHI2_95 * birge
+        a, b = j, j  # the run of solved grid neighbours around the best, as positions in done
+        while a > 0 and done[a - 1] == done[a] - 1:
+            a -= 1
+        while b < done.size - 1 and done[b + 1] == done[b] + 1:
+            b += 1
+        if not srch.complete:
+            c = sc.cost
+            left = done[a] == 0 or np.any(c[a:j] - c[j] > level)
+            right = done[b] == srch.s.size - 1 or np.any(c[j + 1 : b + 1] - c[j] > level)
+            if not (left and right):
+                return None
+        s = srch.s[done[a : b + 1]]  # the run: the grid's rule on it
+        cost = sc.cost[a : b + 1]
+        i = j - a
+        x = s[i]
+        sig = srch.s[1] - srch.s[0]
+        if 0 < i < s.size - 1:
+            x0, curv = parabola(s[i - 1 : i + 2], cost[i - 1 : i + 2])
+            if math.isfinite(x0):
+                x = min(max(x0, s[i - 1]), s[i + 1])
+                sig = math.sqrt(birge / curv)
+        lo, hi = interval_from_profile(s, cost, i, level)
+        # (the scores of every candidate solved: the force's spread over them)
+        shapes = Shapes(srch.state[done], srch.span_tensions[done], srch.tip_pose[done])
+        return (x, min(lo, x), max(hi, x), j, shapes, sc, sig)
+
+    def _searching(self, time, wc, cov, srch, done, sc) -> ContactEstimate:
+        """A SEARCHING estimate: the force and location of the best candidate solved so far
+        (scored ``sc`` against this frame), no interval; the step-1 force while none has
+        converged (or none was solved: ``sc`` None)."""
+        if sc is not None and np.any(sc.converged):
+            j = int(np.argmin(sc.cost))
+            F, Fcov, self._gain = sc.force[j], sc.force_cov[j], sc.gain[j]
+            x, tip = float(srch.s[done[j]]), srch.tip_pose[done[j]]
+        else:
+            F, Fcov, x, tip, self._gain = wc[:3], cov[:3, :3], math.nan, None, None
+        return ContactEstimate(
+            time,
+            F,
+            np.sqrt(np.maximum(np.diag(Fcov), 0.0)),
+            s=x,
+            contact=True,
+            T_base_tip=np.full((4, 4), np.nan) if tip is None else tip,
+            status=int(EstimateStatus.SEARCHING),
+            valid=True,
+            reason=f"searching: {srch.n_done} of {srch.s.size} candidates",
+            residual_force=wc[:3],
+            force_cov=Fcov,
+        )
