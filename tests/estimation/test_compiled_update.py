@@ -168,3 +168,18 @@ def test_side_or_face_equals_the_numpy_reference_bit_for_bit():
         np.testing.assert_array_equal(G, ref[3])
         assert 0.0 <= w_face <= 1.0 and math.isfinite(w_face)
     assert counts["mixture"] > 500 and counts["none"] > 100
+
+
+def test_face_reach_from_the_compiled_tip_std_equals_the_numpy_one(shapes, dual):
+    """The tracking hands ``tipface.face_reach`` the compiled priors' position error at the
+    tip of its kept shape: the same reach as face_reach's own numpy, bit for bit."""
+    from ccrobot.estimation.tipface import face_reach
+
+    est, s, state = shapes
+    for b in (0, 11, s.size - 1):
+        pos, tan, cone = np.empty(1), np.empty(1), np.empty(1)
+        candidate_priors(est._tip_s, state[b][None], est._beam_mid, est._position_constants(),
+                         est._tangential_constants(0.1), pos, tan, cone)  # fmt: skip
+        ref = face_reach(dual, est.noise, state[b][:, 2], est._beam_mid)
+        assert face_reach(dual, est.noise, tip_std=pos[0]) == ref
+        assert ref > 0.5 * dual.outer_diameter  # m (the radius and three sigma)

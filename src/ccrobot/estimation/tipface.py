@@ -106,7 +106,7 @@ def mixture(w_face: float, side, face) -> tuple[np.ndarray, np.ndarray]:
     return F, 0.5 * (C + C.T)
 
 
-def face_reach(robot, noise, theta=None, beam_mid=None) -> float:
+def face_reach(robot, noise, theta=None, beam_mid=None, tip_std=None) -> float:
     """How far from the tip [m] a side track has the end face scored beside it: the side's
     systematic offset from the end face, the tube's radius R (``robot``: a
     :class:`~ccrobot.robot.Robot`, its ``outer_diameter`` / 2), plus three sigma of the
@@ -121,10 +121,14 @@ def face_reach(robot, noise, theta=None, beam_mid=None) -> float:
     by (R F_t - d |F_n|) (F_t along the tip's tangent, F_n across it), which the side's
     fit takes up with its site and its force's axial component (the summed tension error
     hides it; the friction cone bounds it): the side's sites for an end-face load lie of
-    the order of R proximal of the tip (docs/perception.md, "Side or end face")."""
+    the order of R proximal of the tip (docs/perception.md, "Side or end face").
+    ``tip_std`` [m]: that sigma where the caller has it (the estimator's compiled priors
+    at s = L, the same number), ``noise``, ``theta`` and ``beam_mid`` then unused."""
     L = np.array([float(robot.length)])
     R = 0.5 * float(robot.outer_diameter)
-    if theta is None:
+    if tip_std is not None:
+        sigma = float(tip_std)
+    elif theta is None:
         sigma = float(noise.position_std(L)[0])
     else:
         th = np.asarray(theta, dtype=float)[None, :]

@@ -60,6 +60,11 @@ class WeightedTracking(GridReacquisition):
         return 0.5 * (m.ring_start[:-1] + m.ring_length[:-1] + m.ring_start[1:])
 
     @functools.cached_property
+    def _tip_s(self) -> np.ndarray:
+        """(1,) the robot's length [m] (the tip, as :func:`tipface.face_reach` takes it)."""
+        return np.array([float(self.solver.robot.length)])
+
+    @functools.cached_property
     def _face_mass(self) -> float:
         """Prior mass of the tip's end face [m of side] (:func:`tipface.end_face_mass`)."""
         return end_face_mass(self.solver.robot.outer_diameter)
@@ -288,7 +293,9 @@ class WeightedTracking(GridReacquisition):
                 self._track = None
                 self._search.reset(near)
             elif d is None:  # the end face beside a side track near the tip (tipface)
-                reach = face_reach(self.solver.robot, nz, self._prev[0][:, 2], self._beam_mid)
+                # (the position error at the tip of the kept shape: the compiled priors')
+                tip_std = priors(self._tip_s, self._prev[0][None])[0][0]
+                reach = face_reach(self.solver.robot, nz, tip_std=tip_std)
                 est = with_face(est, score, cache, self._tip_face, L, reach)
         if est is None:  # re-acquire: the next chunk of the grid
             srch = self._search
