@@ -216,15 +216,19 @@ def test_secant_stiffness_and_curvature_agree_with_secant_stiffness():
 @njit(cache=False)
 def _kernel_maps(fin, fmodel, imodel, x, n_maps):
     """g(x) after ``n_maps`` evaluations at the same state (the material law warm after the
-    first); the loads and state of batch element 0."""
+    first); the loads and state of batch element 0. The batch size, the element and the
+    variant are int64 as in the solve path (``np.int64``, not the literals 1 and 0, which
+    numba would compile the map for anew, specialised on them): the map called is the
+    solver's own compiled map, loaded from the cache where the solve path compiled it."""
+    one, zero = np.int64(1), np.int64(0)
     model = _entry.model_views(fmodel, imodel)
-    loads, _ = _entry._element_inputs(fin, imodel, 1, 0,
+    loads, _ = _entry._element_inputs(fin, imodel, one, zero,
                                       np.empty(imodel[_layout.H_NEXT], dtype=np.int64))
     work = _kernel._work_arrays(model.beam.shape[0], model.node_ring.shape[0],
                                 model.node_ring.shape[1], loads.ext_ring.shape[0], model.beam,
-                                0)
+                                zero)
     for _ in range(n_maps):
-        _kernel._iteration_map(x, loads, model, 0, work)
+        _kernel._iteration_map(x, loads, model, zero, work)
     return work.gx.copy()
 
 
