@@ -170,3 +170,42 @@ def test_a_sliding_contact_has_its_force_at_the_location_not_at_a_candidate(dual
         e = est.update(_frame(0.01 * (j + 1), LOAD, hit.sensed_wrench, u))
         assert e.status == EstimateStatus.OK and abs(e.s - s0 - ds) < 0.1e-3, (j, e.s - s0 - ds)
     assert np.all(np.abs(e.force - F) < 0.5e-3), e.force - F  # N
+
+
+def test_the_force_covariance_spreads_about_the_reported_force(dual, press, monkeypatch):
+    """The same sliding contact: the covariance the estimate reports is the located
+    candidate's GLS covariance plus the likelihood-weighted spread of the window's forces
+    about the force reported (the interpolated one, 4-5 mN from the middle candidate's on
+    the axial axis), written out here from the window's scores; about the middle
+    candidate's force its axial variance would differ by over 2e-6 N^2."""
+    import ccrobot.estimation.tracking as tracking
+
+    seen = []
+    real = tracking.force_over_candidates
+
+    def spy(sc, i, birge, about=None):
+        seen.append((sc, i, birge))
+        return real(sc, i, birge, about=about)
+
+    monkeypatch.setattr(tracking, "force_over_candidates", spy)
+    rest, bent, (s0, _, _), _, _ = press
+    solver = ccrobot.Solver(dual)
+    m = model_arrays(dual)
+    est = _tared(dual, rest)
+    for j, ds in enumerate((0.0, 0.0, 0.0, 0.25e-3)):
+        _, hit = normal_contact(solver, m, LOAD, rest, bent, s0 + ds, 0.8, 0.30)
+        u = -(hit.cable_length_change - rest.cable_length_change)[:4]
+        e = est.update(_frame(0.01 * (j + 1), LOAD, hit.sensed_wrench, u))
+    assert e.status == EstimateStatus.OK and seen
+    sc, i, birge = seen[-1]
+    ok = np.asarray(sc.converged) & np.isfinite(sc.cost)
+    w = np.where(ok, np.exp(-0.5 * (sc.cost - sc.cost[i]) / birge), 0.0)
+    w /= w.sum()
+
+    def about(F):
+        d = np.where(ok[:, None], sc.force - F, 0.0)
+        return sc.force_cov[i] + np.einsum("b,bi,bj->ij", w, d, d)
+
+    assert np.linalg.norm(e.force - sc.force[i]) > 3e-3  # N: the interpolated force moved
+    np.testing.assert_allclose(e.force_cov, about(e.force), rtol=1e-9, atol=1e-18)  # N^2
+    assert abs(about(sc.force[i])[2, 2] - e.force_cov[2, 2]) > 2e-6  # N^2 (1.4 mN squared)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from ccrobot.estimation.axial_level import AxialLevel
-from ccrobot.estimation.located_force import force_at_location, lagrange_weights
+from ccrobot.estimation.located_force import force_at_location, lagrange_weights, spread_about
 
 
 def _quadratic(s):
@@ -127,3 +127,47 @@ def test_axial_level_scales_the_axial_row_and_column_only():
 def test_axial_level_refuses_bad_settings(kw, match):
     with pytest.raises(ValueError, match=match):
         AxialLevel(**kw)
+
+
+def test_spread_about_another_force_is_the_brute_force_spread():
+    """Five candidates' forces with weights: the spread about candidate 1's force plus its
+    own covariance, recentred (:func:`spread_about`) on a force 6 mN away, equals the
+    spread written out about that force (to 1e-12 relative), stays positive semi-definite,
+    and recentring on the reference itself changes nothing."""
+    rng = np.random.default_rng(11)
+    F = 0.2 + 0.01 * rng.standard_normal((5, 3))  # N
+    w = rng.random(5)
+    w /= w.sum()
+    own = np.diag([1e-6, 2e-6, 4e-5])  # N^2, candidate 1's GLS covariance
+    d = F - F[1]
+    C = own + np.einsum("b,bi,bj->ij", w, d, d)
+    m = F[1] + np.array([0.002, -0.001, 0.0056])  # N, the force reported
+    brute = own + np.einsum("b,bi,bj->ij", w, F - m, F - m)
+    out = spread_about(C, w, d, m - F[1])
+    np.testing.assert_allclose(out, brute, rtol=1e-12, atol=1e-20)
+    assert np.all(np.linalg.eigvalsh(out - own) > -1e-15)
+    np.testing.assert_allclose(spread_about(C, w, d, np.zeros(3)), C, rtol=1e-15, atol=0)
+
+
+def test_force_over_candidates_about_the_reported_force():
+    """``force_over_candidates(..., about=F)``: the force F and the spread about it, an
+    unconverged candidate (NaN force) left out; ``about`` equal to the candidate's own
+    force gives the plain result bit for bit."""
+    from ccrobot.estimation.candidates import force_over_candidates
+    from ccrobot.estimation.locate import Scores
+
+    cost = np.array([1.0, 0.0, 3.0, 0.5])
+    F = np.array([[0.10, 0.0, 0.02], [0.10, 0.0, 0.0], [0.11, 0.0, -0.03], [np.nan] * 3])
+    C = np.stack([np.eye(3) * v for v in (1e-6, 2e-6, 3e-6, 4e-6)])
+    ok = np.array([True, True, True, False])
+    sc = Scores(cost, cost, F, C, np.zeros((4, 3)), np.zeros((4, 3, 3)), ok)
+    m = np.array([0.101, 0.0, 0.004])
+    Fm, Cm = force_over_candidates(sc, 1, 1.5, about=m)
+    w = np.exp(-0.5 * cost[:3] / 1.5)
+    w /= w.sum()
+    brute = C[1] + np.einsum("b,bi,bj->ij", w, F[:3] - m, F[:3] - m)
+    np.testing.assert_array_equal(Fm, m)
+    np.testing.assert_allclose(Cm, brute, rtol=1e-12, atol=1e-20)
+    plain = force_over_candidates(sc, 1, 1.5)
+    same = force_over_candidates(sc, 1, 1.5, about=F[1].copy())
+    np.testing.assert_array_equal(same[1], plain[1])

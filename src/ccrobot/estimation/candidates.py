@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ccrobot.estimation._kernels import frames_along, gls_scores, spread_covariance
+from ccrobot.estimation.located_force import spread_about
 
 if TYPE_CHECKING:
     from ccrobot.estimation.locate import Scores
@@ -164,7 +165,9 @@ class Window:
         return value
 
 
-def force_over_candidates(sc: Scores, i: int, birge: float) -> tuple[np.ndarray, np.ndarray]:
+def force_over_candidates(
+    sc: Scores, i: int, birge: float, about: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """The force (3,) [N] of candidate ``i`` and its covariance (3, 3) [N^2] with the
     location's uncertainty: candidate i's GLS covariance plus the spread of the candidates'
     profiled forces about it, each weighted by its likelihood exp(-(cost - cost_i) /
@@ -172,7 +175,9 @@ def force_over_candidates(sc: Scores, i: int, birge: float) -> tuple[np.ndarray,
     sigma of it, the grid the robot). That spread is what the force owes to not knowing s
     (a side contact's normal turns along the robot; near the tip a side contact and a
     free-direction load on the end face explain the wrench alike). Unconverged candidates
-    are left out."""
+    are left out. ``about`` (3,) [N]: the force reported instead of candidate i's (the
+    force at the location, :mod:`~ccrobot.estimation.located_force`): the spread about it
+    (:func:`~ccrobot.estimation.located_force.spread_about`), returned with it."""
     ok = sc.converged & np.isfinite(sc.cost)
     if np.count_nonzero(ok) < 2:
         return sc.force[i], sc.force_cov[i]
@@ -180,7 +185,10 @@ def force_over_candidates(sc: Scores, i: int, birge: float) -> tuple[np.ndarray,
     w = w / w.sum()
     C = np.empty((3, 3))  # (the dF and the weighted sum compiled: _kernels.spread_covariance)
     spread_covariance(w, ok, sc.force, sc.force_cov, i, C)
-    return sc.force[i], C
+    if about is None or np.array_equal(about, sc.force[i]):
+        return sc.force[i], C
+    d = np.where(ok[:, None], sc.force - sc.force[i], 0.0)
+    return about, spread_about(C, w, d, about - sc.force[i])
 
 
 def warm_update_kernels(model, candidate) -> None:

@@ -8,13 +8,19 @@ candidate: the force at x is the quadratic (Lagrange) interpolation of the force
 candidate nearest the vertex and its two neighbours, and so is its GLS gain (the map from
 the contact wrench to the force is linear in the F_j). A location on a candidate, or one
 without a converged neighbour on each side, keeps that candidate's force.
+
+The force's covariance carries the location's uncertainty as the likelihood-weighted spread
+of the candidates' forces (:func:`~ccrobot.estimation.candidates.force_over_candidates`):
+a spread about the force reported, the interpolated one (:func:`spread_about`), not about
+the nearest candidate's, whose offset from the interpolated force would otherwise count as
+error (its square adds to the spread, widening the region along the force's slope in s).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["force_at_location", "lagrange_weights"]
+__all__ = ["force_at_location", "lagrange_weights", "spread_about"]
 
 
 def lagrange_weights(s: np.ndarray, x: float) -> np.ndarray:
@@ -55,3 +61,16 @@ def force_at_location(s: np.ndarray, force: np.ndarray, gain, ok: np.ndarray, i:
     F = wa * force[a] + wi * force[i] + wb * force[b]
     G = None if gain is None else wa * gain[a] + wi * gain[i] + wb * gain[b]
     return F, G
+
+
+def spread_about(C: np.ndarray, w: np.ndarray, offset: np.ndarray, about: np.ndarray) -> np.ndarray:
+    """(3, 3) [N^2] a covariance ``C`` (3, 3) that holds the spread sum_b w_b d_b d_b' of
+    forces about a reference force (d_b = F_b - F_ref, ``offset`` (B, 3) [N], weights ``w``
+    (B,) summing to 1), recentred on the force ``about`` - F_ref (3,) [N] away from the
+    reference: sum_b w_b (d_b - a)(d_b - a)' = sum_b w_b d_b d_b' - mu a' - a mu' + a a'
+    with mu = sum_b w_b d_b; ``C``'s other part (the reference's own covariance) kept.
+    Positive semi-definite like the spread: it is one, about another point."""
+    a = np.asarray(about, dtype=float)
+    mu = np.asarray(w, dtype=float) @ np.asarray(offset, dtype=float)
+    out = C - np.outer(mu, a) - np.outer(a, mu) + np.outer(a, a)
+    return 0.5 * (out + out.T)

@@ -311,8 +311,8 @@ class WeightedTracking:
         both = None if d is not None else side_or_face(cand_s, sc, birge, self._tip_face, L,
                                                         face_mass)  # fmt: skip
         if both is None:  # no end face beside side candidates: the candidates' spread
-            F, Fcov = force_over_candidates(sc, i, birge)
             F, self._gain = force_at_location(cand_s, sc.force, sc.gain, sc.converged, i, x)
+            F, Fcov = force_over_candidates(sc, i, birge, about=F)  # (its spread about F)
         else:  # the two hypotheses' mixture; the 95 % region holds the end face from 5 %
             F, Fcov, w_face, self._gain = both
             hi = L if x < self._tip_face and w_face >= FACE_LEVEL else hi
