@@ -102,6 +102,18 @@ def test_estimate_names_a_bad_load_direction(tmp_path, capsys, bad):
     assert "--load-direction" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize(
+    "extra", [["--load-site", "side"], ["--load-site", "TIP"], ["--load-site", "tip",
+                                                                "--method", "paper"]]
+)  # fmt: skip
+def test_estimate_names_a_bad_load_site(tmp_path, capsys, extra):
+    """--load-site takes "tip" with the weighted method alone, checked before the session
+    is read: a usage error naming it."""
+    args = ["estimate", str(tmp_path / "none.h5"), "--out", str(tmp_path / "o")]
+    assert main([*args, *extra]) == EXIT_USAGE
+    assert "--load-site" in capsys.readouterr().err
+
+
 def test_estimate_no_average_gives_the_decimated_frames_alone(probe_file, tmp_path, capsys):
     """--no-average: the estimates of every n-th frame alone, at those frames' times (the
     default averages the n frames up to each, stamped at their mean time: 4.5 ms earlier

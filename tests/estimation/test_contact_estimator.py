@@ -869,3 +869,37 @@ def test_a_known_direction_keeps_the_winner_beside_the_end_face(dual, model_data
             e = est.update(_frame(0.01 + k * 1e-3, LOAD, w, u))
         assert e.status == EstimateStatus.OK and e.contact
         assert any(calls) is want, (direction, calls)
+
+
+def test_a_load_known_to_hang_from_the_tip(dual, model_data):
+    """``load_site="tip"``: a load on the tip's end face whose component along the tip's
+    tangent (0.45 |F|) lies far outside the side's friction cone (0.17), direction free:
+    the end face's candidate alone, s = L with the interval [L, L], the force inside its
+    own 95 % ellipsoid and within 5 % of |F| (the GLS on these frames: 6 mN, the shape
+    solved from the estimator's own warm start; a side's cone in place of the end face's
+    prior holds the tangential force to 0.17 |F|: 95 mN off); with the direction known as
+    well, the known direction's estimate. Bad values named."""
+    rest, _, _ = model_data
+    bent = ccrobot.Solver(dual).solve(LOAD, previous=rest)
+    t_tip = np.asarray(bent.tip_pose)[:3, 2]
+    side = np.cross(t_tip, [0.0, 0.0, 1.0])
+    side /= np.linalg.norm(side)
+    F, d, w, u = _tip_weight(dual, rest, 0.45 * t_tip + math.sqrt(1 - 0.45**2) * side, 0.2)
+    assert d @ t_tip == pytest.approx(0.45, abs=1e-12)
+    tip = _tared(dual, rest, load_site="tip")
+    both = _tared(dual, rest, load_site="tip", load_direction=d)
+    known = _tared(dual, rest, load_direction=d)
+    for k in range(4):
+        frame = _frame(0.01 + k * 1e-3, LOAD, w, u)
+        et, eb, ek = (e.update(frame) for e in (tip, both, known))
+    assert et.status == EstimateStatus.OK and et.contact and et.valid and et.observable
+    assert et.s == et.s_low == et.s_high == dual.length
+    err = et.force - F
+    assert np.linalg.norm(err) < 0.05 * 0.2, err  # N
+    assert err @ np.linalg.solve(et.force_cov, err) < 7.815  # chi^2, 3 dof, 95 %
+    assert eb.s == dual.length and np.linalg.norm(eb.force - ek.force) < 0.5e-3  # N
+    for bad in ("side", "TIP", 1.0, True, ["tip"]):
+        with pytest.raises(ValueError, match="load_site"):
+            ContactEstimator(dual, load_site=bad)
+    with pytest.raises(ValueError, match="load_site"):
+        ContactEstimator(dual, method="paper", load_site="tip")

@@ -235,3 +235,27 @@ def test_a_side_track_near_the_tip_scores_the_end_face_with_the_default_prior(du
         asked.clear()
         out = with_face(track, score, cache, L - 1e-6, L, face_reach(dual, nz, theta, mid))
         assert (asked == [[L]]) is scored and (out is track) is not scored, (theta[0], track[2])
+
+
+def test_at_tip_scores_the_end_face_alone():
+    """A load known to hang from the tip: the one candidate s = L, its interval [L, L];
+    None when the budget cannot hold its solve or it did not converge."""
+    from types import SimpleNamespace
+
+    from ccrobot.estimation.tipface import at_tip
+
+    L = 40e-3
+    asked = []
+
+    def score(s):
+        asked.append(s.tolist())
+        return [4], SimpleNamespace(converged=np.array([True]))
+
+    x, lo, hi, i, slots, sc, sig = at_tip(score, L)
+    assert asked == [[L]] and (x, lo, hi, i, slots, sig) == (L, L, L, 0, [4], 0.0)
+    assert at_tip(lambda s: None, L) is None  # the budget spent
+
+    def unconverged(s):
+        return [4], SimpleNamespace(converged=np.array([False]))
+
+    assert at_tip(unconverged, L) is None

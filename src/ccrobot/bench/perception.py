@@ -58,12 +58,15 @@ def estimator_for_session(
     *,
     robot: Robot | None = None,
     load_direction=None,
+    load_site: str | None = None,
 ) -> ContactEstimator:
     """The estimator for a twin session: ``robot`` (default the session's robot preset:
     its geometry and the rig's drive compliance, ``cables.drive_compliance``), the rest
     state's known load (the calibrated tip weight of the ``contact`` protocol, as in the
-    paper) and an optional known load direction (:func:`load_direction_for_session`).
-    Nothing is taken from the session's truth."""
+    paper), an optional known load direction (:func:`load_direction_for_session`) and an
+    optional known load site (``load_site``: None or ``"tip"``, a load hung from the tip;
+    :class:`~ccrobot.estimation.ContactEstimator`). Nothing is taken from the session's
+    truth."""
     meta = rec.meta
     robot = robot if robot is not None else load_robot(meta.get("robot", "dual"))
     rest = None
@@ -75,6 +78,7 @@ def estimator_for_session(
         noise=noise_for_session(rec),
         rest_force=rest,
         load_direction=load_direction_for_session(rec, load_direction),
+        load_site=load_site,
     )
 
 
@@ -108,13 +112,16 @@ def estimate_session(
     robot: Robot | None = None,
     load_direction=None,
     average: bool | None = None,
+    load_site: str | None = None,
 ) -> tuple[dict, dict]:
     """(estimate arrays, metrics) of one session; ``every``: estimate every n-th F/T frame
     (the tare window is always read in full); ``average`` (default: on when ``every`` > 1):
     each estimate from the mean of the ``every`` frames up to it, False: from its own frame
-    (``ContactEstimator.run``); ``robot``, ``load_direction``: as
+    (``ContactEstimator.run``); ``robot``, ``load_direction``, ``load_site``: as
     :func:`estimator_for_session`."""
-    est = estimator_for_session(rec, method, robot=robot, load_direction=load_direction)
+    est = estimator_for_session(
+        rec, method, robot=robot, load_direction=load_direction, load_site=load_site
+    )
     t0 = time.perf_counter()
     out = list(est.run(rec, every=every, progress=progress, average=average))
     wall = time.perf_counter() - t0

@@ -55,6 +55,14 @@ def add_estimate_parser(sub) -> None:
         "direction)",
     )
     p.add_argument(
+        "--load-site",
+        default=None,
+        metavar="tip",
+        help="tip: the load is known to hang from the tip (a weight, a tool): its site is "
+        "not estimated, its direction is unless --load-direction gives it (weighted method; "
+        "default: a contact anywhere on the surface)",
+    )
+    p.add_argument(
         "--calibration", default=None,
         help="runtime log: tension calibration JSON (default: the twin's for a simulated bench)",
     )  # fmt: skip
@@ -102,6 +110,12 @@ def cmd_estimate(args: argparse.Namespace) -> int:
     if args.every is not None and args.every < 1:
         raise ValueError(f"--every {args.every}: must be an integer >= 1")
     direction = _load_direction(args.load_direction)
+    if args.load_site not in (None, "tip") or (args.load_site and args.method != "weighted"):
+        raise ValueError(
+            f"--load-site {args.load_site} with --method {args.method}: must be 'tip' (a load "
+            "hung from the tip), with --method weighted (the paper's method locates the "
+            "contact on its grid)"
+        )
     out = check_output_folder(args.out)
     check_outputs([out / n for n in OUTPUTS], force=args.force, inputs=[args.session])
     check_regular_file(args.session, max_bytes=8 * 2**30, what="session file")
@@ -112,6 +126,11 @@ def cmd_estimate(args: argparse.Namespace) -> int:
             "to average)"
         )
     if log:
+        if args.load_site is not None:
+            raise ValueError(
+                f"--load-site {args.load_site}: for simulated sessions; a runtime log is "
+                "estimated as its replay is"
+            )
         if direction is not None:
             raise ValueError(
                 f"--load-direction {args.load_direction}: for simulated sessions; a runtime "
@@ -137,6 +156,7 @@ def cmd_estimate(args: argparse.Namespace) -> int:
                 progress=bar,
                 load_direction=direction,
                 average=None if args.average else False,
+                load_site=args.load_site,
             )
     paths = write_estimates(out, rec, arrays, metrics, args.method)
     for k, v in metrics.items():

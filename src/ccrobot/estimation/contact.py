@@ -52,6 +52,7 @@ from ccrobot.statics import Contact, Solver, cable_entry_directions
 __all__ = ["METHODS", "TENSION_RANGE", "WRENCH_RANGE", "ContactEstimator"]
 
 METHODS = ("weighted", "paper")
+LOAD_SITES = (None, "tip")  # a load's known site (``load_site``): none, the tip's end face
 _NAN3 = np.full(3, np.nan)
 
 
@@ -144,6 +145,12 @@ class ContactEstimator(FrameBlocks, WeightedTracking, ForceOnly):
     load_direction_std : float
         Standard deviation of that direction [rad] (0: exact; the force covariance then
         carries it across the direction).
+    load_site : {None, "tip"}
+        ``"tip"``: the load is known to hang from the tip (a weight or a tool fixed to the
+        end face's centre; the weighted method only): step 2 scores that one site, in any
+        direction unless ``load_direction`` holds it, and the location is not estimated
+        (s = L, interval [L, L]; :func:`~ccrobot.estimation.tipface.at_tip`). Default
+        None: a contact anywhere on the surface.
     """
 
     def __init__(
@@ -173,6 +180,7 @@ class ContactEstimator(FrameBlocks, WeightedTracking, ForceOnly):
         moment_chi2: float = MOMENT_CHI2,
         load_direction=None,
         load_direction_std: float = 0.0,
+        load_site: str | None = None,
     ) -> None:
         if not isinstance(robot, Robot):
             raise ValueError(f"ContactEstimator: robot = {robot!r}: must be a ccrobot.Robot")
@@ -220,6 +228,14 @@ class ContactEstimator(FrameBlocks, WeightedTracking, ForceOnly):
                     "finite numbers, not all zero"
                 )
             self.load_direction = d / n
+        known = isinstance(load_site, str) and load_site in LOAD_SITES
+        if not (load_site is None or (known and method == "weighted")):
+            raise ValueError(
+                f"ContactEstimator: load_site = {load_site!r} with method {method!r}: must "
+                "be None or 'tip' (the weighted method's; the paper's method locates on its "
+                "grid)"
+            )
+        self.load_site = load_site
         if isinstance(grid, bool) or not isinstance(grid, int) or not 4 <= grid <= 400:
             raise ValueError(f"ContactEstimator: grid = {grid!r}: must be an integer in [4, 400]")
         for name, v, lo in (("search_chunk", search_chunk, 1), ("max_solves", max_solves, 3)):

@@ -27,6 +27,7 @@ from ccrobot.estimation._kernels import spread_covariance
 
 __all__ = [
     "FACE_LEVEL",
+    "at_tip",
     "end_face_mass",
     "face_reach",
     "hypothesis_weights",
@@ -146,6 +147,20 @@ def with_face(est, score, cache, tip_face: float, length: float, reach: float):
         return est
     slots = list(slots) + list(got[0])
     return (x, lo, hi, i, slots, cache.window(slots), sig)
+
+
+def at_tip(score, length: float):
+    """The estimate (x, lo, hi, i, slots, scores, sigma) of a load known to hang from the
+    tip (``ContactEstimator(load_site="tip")``): the end face's candidate (s = ``length``
+    [m]) alone, scored by the update's window scorer ``score``, the location known (s =
+    ``length``, interval [length, length], sigma 0); None when the budget cannot hold
+    its solve or it did not converge. With the site known the side-or-face comparison has
+    nothing to weigh: the force is the end face's GLS force with its covariance."""
+    got = score(np.array([float(length)]))
+    if got is None or not bool(got[1].converged[0]):
+        return None
+    slots, sc = got
+    return (float(length), float(length), float(length), 0, list(slots), sc, 0.0)
 
 
 def side_or_face(s, sc, birge: float, tip_face: float, length: float, face_mass: float):

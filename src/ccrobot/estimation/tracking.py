@@ -24,6 +24,7 @@ from ccrobot.estimation.located_force import force_at_location
 from ccrobot.estimation.result import ContactEstimate, EstimateStatus
 from ccrobot.estimation.tipface import (
     FACE_LEVEL,
+    at_tip,
     end_face_mass,
     face_reach,
     side_or_face,
@@ -52,6 +53,7 @@ class WeightedTracking:
 
     reuse_candidates = True
     one_sided_tip = False
+    load_site = None  # (the estimator's: "tip", a load known to hang there)
 
     @functools.cached_property
     def _beam_mid(self) -> np.ndarray:
@@ -262,7 +264,11 @@ class WeightedTracking:
         dof = max(6 + int(np.count_nonzero(np.isfinite(length))) + 1 - 3 - 1, 1)
         est = None
         near = None
-        if self._track is not None:
+        if self.load_site == "tip":  # the load's site known: the end face alone (tipface)
+            est = at_tip(score, L)
+            if est is None:
+                return ContactEstimate.flagged(time, EstimateStatus.SOLVE_FAILED, "tip site")
+        elif self._track is not None:
             near = self._track[0]
             est = self._follow(score, dof, L, ahead)
             if est is None:
