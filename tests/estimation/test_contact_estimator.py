@@ -820,18 +820,20 @@ def test_the_moments_test_is_more_sensitive_where_the_no_contact_frames_are_quie
 
 
 def test_the_end_faces_reach_takes_the_last_located_shapes_bend(dual, model_data, monkeypatch):
-    """A tracked tip load asks :func:`~ccrobot.estimation.tipface.face_reach` with the notch
-    angles of the shape it located last (the bend lever at the tip), which widens the
-    reach beyond the straight robot's."""
+    """A tracked tip load asks :func:`~ccrobot.estimation.tipface.face_reach` with the
+    position error at the tip of the shape it located last (the bend lever at the tip; the
+    compiled priors' ``tip_std``): the reach of that shape's notch angles, bit for bit,
+    which widens it beyond the straight robot's."""
     import ccrobot.estimation.tracking as tr
 
     rest, _, _ = model_data
     F, d, w, u = _tip_weight(dual, rest, (0.3, -1.0, 0.2), 0.2, bias_z=0.03)
     real, seen, held = tr.face_reach, [], {}
 
-    def spy(robot, noise, theta=None, beam_mid=None):
-        reach = real(robot, noise, theta, beam_mid)
-        seen.append((np.array(theta), held["est"]._prev[0][:, 2].copy(), reach))
+    def spy(robot, noise, theta=None, beam_mid=None, tip_std=None):
+        reach = real(robot, noise, theta, beam_mid, tip_std=tip_std)
+        est = held["est"]
+        seen.append((reach, real(robot, noise, est._prev[0][:, 2].copy(), est._beam_mid)))
         return reach
 
     monkeypatch.setattr(tr, "face_reach", spy)
@@ -839,8 +841,8 @@ def test_the_end_faces_reach_takes_the_last_located_shapes_bend(dual, model_data
     for k in range(4):
         e = est.update(_frame(0.01 + k * 1e-3, LOAD, w, u))
     assert e.status == EstimateStatus.OK and e.contact and seen
-    for theta, prev, reach in seen:
-        np.testing.assert_array_equal(theta, prev)
+    for reach, of_last_shape in seen:
+        assert reach == of_last_shape  # m: the last located shape's bend
         assert reach > real(dual, est.noise) + 0.1e-3, reach  # m: the bend's lever
 
 
