@@ -171,13 +171,14 @@ class WeightedTracking(GridReacquisition):
         [m], the side's std [N], the end face's std [N], the side's cone [N], the end
         face's cone [N]) (the compiled priors' ``tangential``)."""
         nz = self.noise
+        tip = self._tip_face
         if self.load_direction is not None:
-            return np.array([self._tip_face, math.inf, math.inf, 0.0, 0.0])
+            return np.array([tip, math.inf, math.inf, 0.0, 0.0])
         side_sd = nz.tangential_std() * f + 1e-6
         if nz.friction_coefficient == 0.0:
-            return np.array([self._tip_face, side_sd, math.inf, 0.0, 0.0])
+            return np.array([tip, side_sd, math.inf, 0.0, 0.0])
         face_sd = nz.tangent_model * f + 1e-6
-        return np.array([self._tip_face, side_sd, face_sd, nz.tangential_cone() * f, f])
+        return np.array([tip, side_sd, face_sd, nz.tangential_cone() * f, f])
 
     def _position_constants(self) -> np.ndarray:
         """(5,) the compiled priors' ``position`` (:func:`~ccrobot.estimation._kernels.
