@@ -29,20 +29,26 @@ ROD_MAX_ATTEMPTS = 96
 #: Outer iterations of one attempt along the load path (a converged step takes <= ~55 on
 #: the ``single`` scan at 12-30 N; one that stalls would run to ``max_iter``).
 ROD_STEP_MAX_ITER = 60
-#: An attempt along the load path with the rims ignored is abandoned once its shape has had a
-#: notch through its neighbour by more than the notch's open gap on this many outer iterations
-#: (not necessarily in a row). Such a step has gone beyond a closure, and the rims-free path
-#: only needs its first converged level with a gap < 0: traced on the ``single`` scan at 12,
-#: 16, 20, 24 and 28 N, every failed rims-free step was that far through from its first few
-#: iterations on and ran to ROD_STEP_MAX_ITER or went non-finite, while a converged step was
-#: that far through on at most 4 iterations (transients; docs/baselines.md). A failed step is
-#: retried from the last converged level with a fresh Jacobian whatever ended it, so stopping
-#: it early leaves the load path, and the result, as they were. With load continuation to
-#: fall back on, the direct attempt (max_iter) is abandoned so too, and at a standstill
-#: (:data:`ccrobot.baselines._rod_kernel.STILL_REL`): on the ``single`` scan every rims-free
-#: direct attempt from straight failed, after up to 100 iterations (12 % of the scan's passes).
-#: The load path that follows starts with the Jacobian the attempt left, so its bits move.
-ROD_STEP_MAX_THROUGH = 10
+#: An attempt with the rims ignored is abandoned once its shape has had a notch through its
+#: neighbour by more than the notch's open gap on this many outer iterations (not
+#: necessarily in a row): with load continuation to fall back on, the direct attempt
+#: (max_iter) after ``ROD_DIRECT_MAX_THROUGH``, and at a standstill
+#: (:data:`ccrobot.baselines._rod_kernel.STILL_REL`); a load step after
+#: ``ROD_STEP_MAX_THROUGH``. Such an attempt has gone beyond a closure, and the rims-free path
+#: only needs its first converged level with a gap < 0. On the ``single`` scan every
+#: rims-free direct attempt from straight failed (5 % of the scan's passes); the load path
+#: that follows starts with the Jacobian the attempt left.
+ROD_DIRECT_MAX_THROUGH = 10
+#: Traced per outer iteration on the ``single`` scan (12-30 N every 0.5 N): every failed
+#: rims-free load step was that far through from its first iterations on and ran to
+#: ROD_STEP_MAX_ITER or went non-finite (222 steps stopped at their 10th such iteration held
+#: 40 % of the scan's passes, 40 % of them after their 5th), while 3 of the 213 converged
+#: steps were through on more than 4 iterations (6, 8 and 9: closing levels, which end the
+#: rims-free path). A failed step is retried from the last converged level with a fresh
+#: Jacobian and half the step whatever ended it; so a step abandoned that would have
+#: converged moves the load path (and its bits; docs/baselines.md), one that would have failed
+#: leaves it as it was.
+ROD_STEP_MAX_THROUGH = 5
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -61,7 +67,8 @@ def _solve_path(
     take over from ``keep``). An attempt along the load path stops after
     ``ROD_STEP_MAX_ITER`` outer iterations (the direct attempt after max_iter); with
     ``continuation``, every attempt (the direct one too) also through a neighbour
-    (``ROD_STEP_MAX_THROUGH``, rims off) and at a standstill. Returns
+    (``ROD_STEP_MAX_THROUGH``, the direct one ``ROD_DIRECT_MAX_THROUGH``, rims off) and at a
+    standstill. Returns
     (status, Newton steps, residual, load fraction)."""
     ext_ring, ext_local, ext_force, ext_xi = ext
     R_ring = shape[0]
@@ -70,13 +77,13 @@ def _solve_path(
     R0 = R_ring.copy()
     p0 = p_ring.copy()
     # with continuation to fall back on, the direct attempt too is abandoned through a
-    # neighbour or at a standstill (ROD_STEP_MAX_THROUGH; its max_iter is kept)
+    # neighbour or at a standstill (ROD_DIRECT_MAX_THROUGH; its max_iter is kept)
     direct_opts = (
         opts[0],
         opts[1],
         opts[2],
         opts[3],
-        np.int64(ROD_STEP_MAX_THROUGH if continuation else 0),
+        np.int64(ROD_DIRECT_MAX_THROUGH if continuation else 0),
     )
     status, total, res = iterate(
         tensions, friction, ext, rod, routing, direct_opts, shape, cable, jac, rims
