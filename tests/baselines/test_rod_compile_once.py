@@ -49,7 +49,7 @@ event.register("numba:compile", Seen())
 import ccrobot
 from ccrobot.baselines.rod import solve_rod
 # 23 N: the rims-free path stops at a closure, the rims take over (direct, then their load
-# path), 19.5 k shooting passes where 20 N took 34 k; what compiles is the same for any case
+# path), 16.9 k shooting passes where 20 N took 11.4 k; what compiles is the same for any case
 res = solve_rod(ccrobot.load_robot("single"), {"C1": 23.0})
 assert res.converged and res.closed_notches.any()  # every phase of a case ran
 # no array slice assignment (dst[:] = src) in the rod's tree: with the first one numba

@@ -42,13 +42,13 @@ ROD_DIRECT_MAX_THROUGH = 10
 #: Traced per outer iteration on the ``single`` scan (12-30 N every 0.5 N): every failed
 #: rims-free load step was that far through from its first iterations on and ran to
 #: ROD_STEP_MAX_ITER or went non-finite (222 steps stopped at their 10th such iteration held
-#: 40 % of the scan's passes, 40 % of them after their 5th), while 3 of the 213 converged
-#: steps were through on more than 4 iterations (6, 8 and 9: closing levels, which end the
-#: rims-free path). A failed step is retried from the last converged level with a fresh
+#: 40 % of the scan's passes, 56 % of them after their 3rd), while 5 of the 213 converged
+#: steps were through on 3 or more iterations (3, 4, 6, 8 and 9: closing levels, which end
+#: the rims-free path). A failed step is retried from the last converged level with a fresh
 #: Jacobian and half the step whatever ended it; so a step abandoned that would have
 #: converged moves the load path (and its bits; docs/baselines.md), one that would have failed
 #: leaves it as it was.
-ROD_STEP_MAX_THROUGH = 5
+ROD_STEP_MAX_THROUGH = 3
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -326,7 +326,7 @@ def solve_rod(
         Outer iterations of the direct attempt; an attempt along the load path stops after
         ``min(max_iter, ROD_STEP_MAX_ITER)`` (60), and is cut back. With ``continuation``
         every attempt (the direct one too) stops, without the rims, after
-        ``ROD_STEP_MAX_THROUGH`` (5; the direct one ``ROD_DIRECT_MAX_THROUGH``, 10)
+        ``ROD_STEP_MAX_THROUGH`` (3; the direct one ``ROD_DIRECT_MAX_THROUGH``, 10)
         iterations with a notch through its neighbour by more than its open gap, and at a
         standstill of its residual (see
         :func:`ccrobot.baselines._rod_batch._solve_path`).
