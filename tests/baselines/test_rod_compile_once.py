@@ -48,9 +48,9 @@ class Seen(event.Listener):
 event.register("numba:compile", Seen())
 import ccrobot
 from ccrobot.baselines.rod import solve_rod
-# 23 N: the rims-free path stops at a closure, the rims take over (direct, then their load
-# path), 16.9 k shooting passes where 20 N took 11.4 k; what compiles is the same for any case
-res = solve_rod(ccrobot.load_robot("single"), {"C1": 23.0})
+# 16 N: the rims-free path stops at a closure, the rims take over (direct, then their load
+# path), 10.5 k shooting passes where 23 N took 16.9 k; what compiles is the same for any case
+res = solve_rod(ccrobot.load_robot("single"), {"C1": 16.0})
 assert res.converged and res.closed_notches.any()  # every phase of a case ran
 # no array slice assignment (dst[:] = src) in the rod's tree: with the first one numba
 # compiles its shape-mismatch message, string formatting of about 4 s (numerics.jit.copy_into)
