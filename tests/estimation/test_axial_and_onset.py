@@ -11,6 +11,7 @@ import ccrobot
 from ccrobot.estimation import ContactEstimator, EstimateStatus, NoiseModel
 from ccrobot.estimation.axial_level import AxialLevel
 from ccrobot.estimation.geometry import backbone_frames
+from ccrobot.estimation.retare import AxialRetare
 from ccrobot.frames import Frame
 from ccrobot.statics import model_arrays
 from normal_contact import normal_contact
@@ -139,19 +140,28 @@ def _press_after_free_blocks(est, press, offset, moment_error, seed=4):
     return e
 
 
-def test_a_biased_axial_tension_keeps_the_models_level(dual, press):
+def test_a_biased_axial_tension_is_re_tared_on_the_no_contact_frames(dual, press):
     """Every cable reads 4 mN high on every frame (32 mN on the axial force, about the
-    model's 31 mN): the no-contact frames show that level, so the axial variance stays
-    the model's (the level never narrows below what the free frames show), and the press's
-    axial force, 32 mN off in step 1, lies within 2.5 of its standard deviations."""
+    model's 31 mN): the no-contact frames measure that bias (:class:`AxialRetare`), so the
+    press's axial force, 32 mN off in step 1 before the re-tare, is within 3 mN and 2.5 of
+    its standard deviations; the estimator without the re-tare (its window never filled)
+    keeps the level the free frames show (the axial variance the model's) and the press's
+    axial force stays more than 10 mN off (15 mN)."""
     rest, _, (s, F, _), _, _ = press
     nz = NoiseModel(tension_floor=0.005, tension_rel=0.0, tension_common=0.004)
     est = _tared(dual, rest, nz)
     e = _press_after_free_blocks(est, press, np.full(8, 4e-3), np.zeros(8))
-    assert est.axial_level.scale > 0.9, est.axial_level.scale
+    assert est.axial_retare.bias == pytest.approx(0.032, abs=2e-3)  # N
+    assert est.axial_level.scale == 0.25  # the re-tared free frames: 2 mN white alone
     d = e.force - F
-    print("BIAS", d, e.force_std, e.residual_force - F, est.axial_level.scale)
-    assert abs(d[2]) < 2.5 * e.force_std[2], (d, e.force_std)
+    assert abs(d[2]) < 3e-3 and abs(d[2]) < 2.5 * e.force_std[2], (d, e.force_std)
+    assert abs(e.residual_force[2] - F[2]) < 3e-3  # N: the step-1 force re-tared too
+    plain = _tared(dual, rest, nz)
+    plain.axial_retare = AxialRetare(window=10_000, min_frames=10_000)  # (never re-tares)
+    e = _press_after_free_blocks(plain, press, np.full(8, 4e-3), np.zeros(8))
+    assert plain.axial_level.scale > 0.9, plain.axial_level.scale
+    d = e.force - F
+    assert abs(d[2]) > 10e-3 and abs(d[2]) < 2.5 * e.force_std[2], (d, e.force_std)
 
 
 def test_a_sliding_contact_has_its_force_at_the_location_not_at_a_candidate(dual, press):

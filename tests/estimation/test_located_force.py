@@ -68,7 +68,7 @@ def test_axial_level_is_the_no_contact_frames_variance_ratio_clipped():
     """Monte Carlo: axial forces of sd 0.7 x the model's, one every 10 ms: the scale
     (``margin`` 1) is their mean chi^2 over the last 5 s (500 frames: 0.49, sd 0.49 x
     sqrt(2 / 500) = 0.031; within 4 sd), 1 before 32 frames; frames older than the span
-    leave the mean; the default margin doubles it; a level above the model's stays 1, one
+    leave the mean; the default margin triples it; a level above the model's stays 1, one
     far below it stops at ``lowest``; non-finite or non-positive variances are left out."""
     rng = np.random.default_rng(7)
     v = 4e-4  # N^2, the model's variance (20 mN)
@@ -89,10 +89,11 @@ def test_axial_level_is_the_no_contact_frames_variance_ratio_clipped():
     lv.add(t, 0.01, 0.0)
     lv.add(t, 0.01, float("inf"))
     assert len(lv._z2) == n
-    wide = AxialLevel()  # the default margin: twice the free frames' level
+    wide = AxialLevel()  # the default margin: three times the free frames' level
     for k, z2 in enumerate(lv._z2):
-        wide.add(0.01 * k, float(np.sqrt(z2 * v)), v)
-    assert wide.scale == pytest.approx(min(2.0 * lv.scale, 1.0), rel=1e-9)
+        wide.add(0.01 * k, float(np.sqrt(0.5 * z2 * v)), v)  # (half of it: not clipped)
+    assert wide.scale == pytest.approx(min(3.0 * 0.5 * lv.scale, 1.0), rel=1e-9)
+    assert wide.scale < 1.0
     loud, quiet = AxialLevel(), AxialLevel(lowest=0.25)
     for k in range(64):
         loud.add(0.01 * k, 2.0 * 0.02 * rng.standard_normal(), v)

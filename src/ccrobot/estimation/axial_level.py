@@ -12,18 +12,20 @@ wrench against the moments: an axial variance several times too large leaves the
 force to the moments' lever, whose errors (the contact point's position, the moments'
 tension part) then move it by tens of millinewtons.
 
-:class:`AxialLevel` takes each no-contact frame's axial step-1 force against the model's
-variance (chi^2 of one component) and keeps their mean over the no-contact frames of the
-last ``span`` seconds (a mean over a few tenths of a second follows one stroke's
-hysteresis, not the level). ``scale`` is ``margin`` times that mean, clipped to
-[``lowest``, 1]: the axial variance the step-2 fit takes is the model's times ``scale``.
-The margin (2) is there because a press's own load adds hysteresis: on the development
-sessions the contact frames' axial error ran 1.1-1.5 times the free frames' in standard
-deviation (up to 2.2 in variance), so a session whose free frames show half the model's
-variance keeps the model's. The level only ever narrows the model (a level above it is
-the calibration's to say, not the session's), never below ``lowest`` (a 2-fold narrower
-standard deviation), and is 1 until ``min_frames`` no-contact frames are in. The contact
-call keeps the model's variance (the false-contact rate is the model's, as before).
+:class:`AxialLevel` takes each no-contact frame's axial step-1 force, re-tared
+(:class:`~ccrobot.estimation.retare.AxialRetare`: the mean of the no-contact frames before
+it taken off), against the re-tared variance (chi^2 of one component), and keeps their mean
+over the no-contact frames of the last ``span`` seconds (a mean over a few tenths of a
+second follows one stroke's hysteresis, not the level). ``scale`` is ``margin`` times that
+mean, clipped to [``lowest``, 1]: the axial variance the step-2 fit takes is the re-tared
+one times ``scale``. The margin (3) is there because a press's own load changes the
+tension errors' sum after the frames the re-tare measured: on the development sessions the
+contact frames' re-tared axial error ran 1.2-2.7 times the free frames' in variance, so a
+session whose free frames show a third of the model's variance keeps the model's. The
+level only ever narrows the model (a level above it is the calibration's to say, not the
+session's), never below ``lowest`` (a 2-fold narrower standard deviation), and is 1 until
+``min_frames`` no-contact frames are in. The contact call keeps the tare's variance and
+force (the false-contact rate is the model's, as before).
 """
 
 from __future__ import annotations
@@ -44,7 +46,7 @@ class AxialLevel:
     ``span`` [s] once ``min_frames`` are in, clipped to [``lowest``, 1] (1 before)."""
 
     def __init__(
-        self, span: float = 5.0, min_frames: int = 32, lowest: float = 0.25, margin: float = 2.0
+        self, span: float = 5.0, min_frames: int = 32, lowest: float = 0.25, margin: float = 3.0
     ) -> None:
         if not 1.0 <= margin < 1e6:
             raise ValueError(f"AxialLevel.margin = {margin!r}: must be in [1, 1e6)")

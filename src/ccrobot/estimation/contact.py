@@ -41,7 +41,7 @@ from ccrobot.estimation.inputs import TENSION_RANGE, WRENCH_RANGE, FrameBlock, f
 from ccrobot.estimation.noise import NoiseModel
 from ccrobot.estimation.paper import paper_estimate
 from ccrobot.estimation.result import ContactEstimate, EstimateStatus
-from ccrobot.estimation.retare import LateralRetare, MomentRetare
+from ccrobot.estimation.retare import AxialRetare, LateralRetare, MomentRetare
 from ccrobot.estimation.search import GridSearch
 from ccrobot.estimation.tracking import WeightedTracking
 from ccrobot.frames import Frame
@@ -300,6 +300,7 @@ class ContactEstimator(FrameBlocks, WeightedTracking, ForceOnly):
         self._grid_points = None  # (grid, 3) the grid's points on the last no-contact shape
         self.retare = LateralRetare()  # the F/T's lateral bias from no-contact frames
         self.moment_retare = MomentRetare()  # the moments' bias from no-contact frames
+        self.axial_retare = AxialRetare()  # the axial force's bias from no-contact frames
         self.axial_level = AxialLevel()  # the axial tension error as no-contact frames show it
         self.reacquired: dict[str, int] = {}  # lost tracks by reason (diagnostics)
         self.search_updates = 0  # updates that solved re-acquisition candidates
@@ -419,6 +420,7 @@ class ContactEstimator(FrameBlocks, WeightedTracking, ForceOnly):
         cov = self._cov_to_base(nz.wrench_covariance(since)) + self.W @ C_t @ self.W.T
         lateral = wc[:2].copy()  # the step-1 lateral force before the re-tare
         moment = wc[3:].copy()  # and the moments
+        axial = float(wc[2])  # and the axial force
         if self.method == "weighted":  # the moments re-tared (ccrobot.estimation.retare)
             wc, cov = self.moment_retare.retared(wc, cov, time, T, C_t, nz, self.W, self._t_tare)
         if self.method == "weighted" and self.retare.time is not None:
@@ -444,13 +446,19 @@ class ContactEstimator(FrameBlocks, WeightedTracking, ForceOnly):
         self._force_precision = P3
         if self.method == "paper":
             return self._paper(time, T, w, length, F0, cov)
+        # the axial force re-tared (ccrobot.estimation.retare) for step 2 and the axial
+        # level; the contact call keeps the tare's (a call never feeds its own re-tare)
+        wa, ca = wc, cov
+        if self.method == "weighted":
+            wa, ca = self.axial_retare.retared(wc, cov, time, T, C_t, nz, self.W, self._t_tare)
         if float(F0 @ P3 @ F0) < self._contact_level() and not self._moment_call(wc, cov):
             if not self._held():  # (a released contact's tail is not the bias)
                 self.retare.add(time, lateral)
                 self.moment_retare.add(time, moment, T)
-                self.axial_level.add(time, float(F0[2]), float(cov[2, 2]))
+                self.axial_retare.add(time, axial, T)
+                self.axial_level.add(time, float(wa[2]), float(ca[2, 2]))
             return self._no_contact(time, T, F0, cov)
-        cov = self.axial_level.scaled(cov)  # (step 2 only: the call keeps the model's)
+        wc, cov = wa, self.axial_level.scaled(ca)  # (step 2 only: the call keeps the model's)
         # the location and force with the re-tared moments' noise as the no-contact frames
         # measure it (MomentRetare.measured: the slow part the re-tare takes off is gone)
         return self._weighted(time, T, wc, self.moment_retare.measured(cov), length, length_std)

@@ -63,7 +63,7 @@ class ForceOnlyState(NamedTuple):
     force covariance [1/N^2] (None: no full update yet); ``level``: the chi^2 above which
     the step-1 force is a contact (the hysteresis state of the last full update);
     ``tared``; ``moment_bias`` (3,) the re-tared moments' bias [N m, base frame] (None:
-    none)."""
+    none); ``axial_bias`` the re-tared axial force's bias [N, base frame] (None: none)."""
 
     adjoint: np.ndarray
     bias: np.ndarray
@@ -75,6 +75,7 @@ class ForceOnlyState(NamedTuple):
     level: float
     tared: bool
     moment_bias: np.ndarray | None = None
+    axial_bias: float | None = None
 
 
 def force_from_state(state: ForceOnlyState, frame: Frame) -> ForceEstimate:
@@ -105,6 +106,8 @@ def force_from_state(state: ForceOnlyState, frame: Frame) -> ForceEstimate:
     P = state.precision
     if P is None or float(F0 @ P @ F0) < state.level:
         return ForceEstimate(t, np.zeros(3), False, _NONE, True)
+    if state.axial_bias is not None:  # the axial force's bias (step 2's, not the call's)
+        wc[2] -= state.axial_bias
     return ForceEstimate(t, F0 if state.gain is None else state.gain @ wc, True, _OK, True)
 
 
@@ -127,6 +130,9 @@ class ForceOnly:
             bool(self.tared),
             self.moment_retare.bias
             if self.method == "weighted" and self.moment_retare.time is not None
+            else None,
+            self.axial_retare.bias
+            if self.method == "weighted" and self.axial_retare.time is not None
             else None,
         )
 

@@ -8,8 +8,18 @@ hides under the drift. On the base's lateral axes (x, y) the step-1 force of a f
 a contact is the F/T's bias and noise alone (the cables pull along the base axis), so those
 frames measure the drifted bias: :class:`LateralRetare` averages the last ``window`` of them
 and the estimator takes that mean off the lateral force, its noise then being the mean's
-(white noise / sqrt(n)) plus the drift since the mean's time. The axial axis is left to the
-tare: there the tension errors' sum sits beside the F/T's bias and changes within a press.
+(white noise / sqrt(n)) plus the drift since the mean's time.
+
+The axial force (:class:`AxialRetare`): on the base axis the step-1 force of a frame
+without a contact is the F/T's axial bias and the sum of the eight tension errors. With the
+gauges read through a hysteresis-aware calibration that sum is a slow bias (up to 30 mN on
+the bench's probes, steady through a press: within a few millinewtons of the no-contact
+frames' around it), not a per-frame error, so the no-contact frames measure it as they do
+the moments': the mean of the last ``window`` of them is taken off, and the axial force's
+tension part of the covariance becomes the errors' change since those frames (the error
+model about their mean tension and time), its F/T part the mean's white noise and the drift
+since. The no-contact frames' re-tared axial force against that variance is what
+:class:`~ccrobot.estimation.axial_level.AxialLevel` measures.
 
 The moments (:class:`MomentRetare`): on a frame without a contact the step-1 moments are the
 F/T's moment bias and the cables' moment of the tension errors, W_M e. Those errors are slow
@@ -34,7 +44,7 @@ from collections import deque
 
 import numpy as np
 
-__all__ = ["LateralRetare", "MomentRetare"]
+__all__ = ["AxialRetare", "LateralRetare", "MomentRetare"]
 
 
 class LateralRetare:
@@ -162,3 +172,73 @@ class MomentRetare:
             k = np.r_[1.0, 1.0, 1.0, np.full(3, np.sqrt(self.scale))]
             self._kk = (self.scale, np.outer(k, k))
         return cov * self._kk[1]
+
+
+class AxialRetare:
+    """Running mean of the axial step-1 force over the last ``window`` no-contact frames.
+
+    ``add(time, force_axial, tension)`` takes one frame called no contact: its step-1
+    force along the base axis [N] and its tensions (8,) [N]; ``bias`` [N] is their mean
+    once ``min_frames`` are in (0 before), ``tension`` (8,) [N] the frames' mean tension,
+    ``time`` [s] their mean time (None before), ``n`` the frames. The defaults are
+    :class:`MomentRetare`'s: both re-tare the cables' wrench on the same frames, so the
+    covariance of the axial force with the moments is the same errors' change since them."""
+
+    def __init__(self, window: int = 32, min_frames: int = 8) -> None:
+        if isinstance(window, bool) or not isinstance(window, int) or window < 1:
+            raise ValueError(f"AxialRetare.window = {window!r}: must be an integer >= 1")
+        if (
+            isinstance(min_frames, bool)
+            or not isinstance(min_frames, int)
+            or not 1 <= min_frames <= window
+        ):
+            raise ValueError(
+                f"AxialRetare.min_frames = {min_frames!r}: must be an integer in [1, window]"
+            )
+        self.window, self.min_frames = window, min_frames
+        self.reset()
+
+    def reset(self) -> None:
+        self._t: deque = deque(maxlen=self.window)
+        self._f: deque = deque(maxlen=self.window)
+        self._T: deque = deque(maxlen=self.window)
+        self.bias = 0.0
+        self.tension: np.ndarray | None = None
+        self.time: float | None = None
+        self.n = 0
+
+    def add(self, time: float, force_axial: float, tension) -> None:
+        if not np.isfinite(force_axial):
+            return
+        self._t.append(float(time))
+        self._f.append(float(force_axial))
+        self._T.append(np.asarray(tension, dtype=float).copy())
+        if len(self._t) >= self.min_frames:
+            self.bias = float(np.mean(self._f))
+            self.tension = np.mean(self._T, axis=0)
+            self.time = float(np.mean(self._t))
+            self.n = len(self._t)
+
+    def retared(self, wc, cov, time: float, tension, tension_cov, noise, W, tared_at: float):
+        """(wc, cov) with the axial force re-tared: ``wc`` (6,) the step-1 contact wrench
+        (base frame, force then moment), ``cov`` (6, 6) its covariance whose axial tension
+        part is W_z ``tension_cov`` W_z' (the errors since the tare at the frame's
+        ``tension`` (8,) [N]); ``noise`` the :class:`~ccrobot.estimation.NoiseModel`, ``W``
+        (6, 8) the cables' unit wrenches, ``tared_at`` [s] the tare's time. The axial force
+        loses ``bias``; its variance's tension part becomes W_z C_r W_z' with C_r the error
+        model about the frames' mean tension, ``time - self.time`` after them, and its F/T
+        part the mean's white noise and the drift since (the covariance with the moments is
+        :meth:`MomentRetare.retared`'s). New arrays; unchanged before ``min_frames``
+        no-contact frames."""
+        if self.time is None:
+            return wc, cov
+        dt = max(time - self.time, 0.0)
+        C_r = noise.tension_covariance(tension, self.tension, None, dt)
+        wz = W[2]
+        white, drift = noise.ft_white()[0], noise.ft_drift_force
+        ft = white**2 / self.n + (drift * dt) ** 2 - (drift * max(time - tared_at, 0.0)) ** 2
+        out = cov.copy()
+        out[2, 2] += float(wz @ (C_r - tension_cov) @ wz) + ft
+        w = wc.copy()
+        w[2] -= self.bias
+        return w, out
