@@ -35,7 +35,6 @@ from ccrobot.sensing.drift import (
 )
 from ccrobot.sensing.el3164 import counts_from_voltage, flags_from_counts, voltage_from_counts
 from ccrobot.sensing.features import FeatureSpec, features_from_volts
-from ccrobot.sensing.fitting import FitOptions, FitResult, fit_calibration, score_sessions
 from ccrobot.sensing.inference import TensionEstimate, TensionEstimator, estimate_tensions
 from ccrobot.sensing.metrics import error_metrics
 from ccrobot.sensing.sessions import Session, load_session, load_sessions, write_session
@@ -68,3 +67,16 @@ __all__ = [
     "voltage_from_counts",
     "write_session",
 ]
+
+#: Names of :mod:`ccrobot.sensing.fitting`, imported on first use: the fit needs scipy.linalg
+#: (~0.4 s of CPU to import, with numpy.f2py), which applying a calibration never does, and
+#: ``ccrobot calibrate``'s parser (so every ``ccrobot`` command) imports this package.
+_FITTING = ("FitOptions", "FitResult", "fit_calibration", "score_sessions")
+
+
+def __getattr__(name: str):
+    if name in _FITTING:
+        from ccrobot.sensing import fitting
+
+        return getattr(fitting, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
