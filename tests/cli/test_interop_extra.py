@@ -4,6 +4,7 @@ modules are hidden in a child process)."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 
@@ -29,16 +30,30 @@ def test_each_command_names_the_missing_extra(tmp_path):
     session.write_bytes(b"")
     csv = tmp_path / "a.csv"
     csv.write_text("t\n0\n")
-    for argv in (
+    commands = [
         ["export", str(session), "-o", str(tmp_path / "a.mcap")],
         ["import", str(tmp_path / "a.mcap"), "-o", str(tmp_path / "b.h5")],
         ["run", "--backend", "sim", "--foxglove", "--duration-s", "0.01"],
-    ):
-        r = _run(f"from ccrobot.cli import main\nraise SystemExit(main({argv!r}))\n")
-        assert r.returncode == 6, (argv, r.returncode, r.stderr)
+    ]
+    # the commands one after another in one child (its start and imports once): each one's
+    # exit code and what it wrote on stderr
+    r = _run(
+        "import contextlib, io, json\n"
+        "from ccrobot.cli import main\n"
+        "out = []\n"
+        f"for argv in {commands!r}:\n"
+        "    err = io.StringIO()\n"
+        "    with contextlib.redirect_stderr(err):\n"
+        "        code = main(argv)\n"
+        "    out.append((code, err.getvalue()))\n"
+        "print(json.dumps(out))\n"
+    )
+    assert r.returncode == 0, r.stderr
+    for argv, (code, stderr) in zip(commands, json.loads(r.stdout.splitlines()[-1]), strict=True):
+        assert code == 6, (argv, code, stderr)
         # (the first-run notice of a cold kernel cache may stand before it)
-        lines = [x for x in r.stderr.strip().splitlines() if not x.startswith("ccrobot: compiling")]
-        assert len(lines) == 1 and "pip install 'ccrobot[interop]'" in lines[0], r.stderr
+        lines = [x for x in stderr.strip().splitlines() if not x.startswith("ccrobot: compiling")]
+        assert len(lines) == 1 and "pip install 'ccrobot[interop]'" in lines[0], stderr
         assert lines[0].startswith(f"ccrobot {argv[0]}: missing extra:")
     assert not (tmp_path / "a.mcap").exists() and not (tmp_path / "b.h5").exists()
 
