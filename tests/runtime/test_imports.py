@@ -1,36 +1,51 @@
-"""``ccrobot.runtime`` imports without the hardware SDKs (runs with or without pyads)."""
+"""``ccrobot.runtime`` imports without the hardware SDKs (runs with or without pyads) and
+without viser. One child process with both hidden checks both (its start and ccrobot's imports
+once); each test reads its own part of the child's report."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 
+import pytest
 
-def test_importing_the_runtime_does_not_import_pyads():
-    code = (
-        "import sys; sys.modules['pyads'] = None\n"  # pyads absent
-        "import ccrobot.runtime as r\n"
-        "assert 'pyads' not in [m for m in sys.modules if sys.modules[m] is not None]\n"
-        "v = r.AdsVariables(*'abcdefg')\n"
-        "try:\n"
-        "    r.AdsBackend(r.AdsConfig('127.0.0.1.1.1', v)).open()\n"
-        "except ImportError as e:\n"
-        "    assert 'ccrobot[hardware]' in str(e)\n"
-        "else:\n"
-        "    raise SystemExit('no ImportError')\n"
-    )
-    subprocess.run([sys.executable, "-c", code], check=True, timeout=60)
+CHILD = """
+import json, sys
+sys.modules['pyads'] = None  # pyads absent
+sys.modules['viser'] = None  # viser absent
+report = {}
+import ccrobot.runtime as r
+report['pyads_loaded'] = 'pyads' in [m for m in sys.modules if sys.modules[m] is not None]
+import ccrobot.runtime.view as v
+for name, make in (
+    ('ads', lambda: r.AdsBackend(r.AdsConfig('127.0.0.1.1.1', r.AdsVariables(*'abcdefg'))).open()),
+    ('view', lambda: v.LiveView(0.05)),
+):
+    try:
+        make()
+    except ImportError as e:
+        report[name] = str(e)
+    else:
+        report[name] = None
+print(json.dumps(report))
+"""
 
 
-def test_importing_the_runtime_does_not_import_viser():
-    code = (
-        "import sys; sys.modules['viser'] = None\n"  # viser absent
-        "import ccrobot.runtime, ccrobot.runtime.view as v\n"
-        "try:\n"
-        "    v.LiveView(0.05)\n"
-        "except ImportError as e:\n"
-        "    assert 'ccrobot[viz]' in str(e)\n"
-        "else:\n"
-        "    raise SystemExit('no ImportError')\n"
-    )
-    subprocess.run([sys.executable, "-c", code], check=True, timeout=60)
+@pytest.fixture(scope="module")
+def child_report():
+    r = subprocess.run([sys.executable, "-c", CHILD], capture_output=True, text=True,
+                       timeout=120)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout.splitlines()[-1])
+
+
+def test_importing_the_runtime_does_not_import_pyads(child_report):
+    assert child_report["pyads_loaded"] is False
+    assert child_report["ads"] is not None, "no ImportError"
+    assert "ccrobot[hardware]" in child_report["ads"]
+
+
+def test_importing_the_runtime_does_not_import_viser(child_report):
+    assert child_report["view"] is not None, "no ImportError"
+    assert "ccrobot[viz]" in child_report["view"]
