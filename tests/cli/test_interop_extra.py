@@ -1,12 +1,14 @@
 """Without the ``interop`` extra: ccrobot imports, and each command that needs it says so in
 one line with exit code 6 before any work (runs with or without the extra installed: the
-modules are hidden in a child process)."""
+modules are hidden in one child process, which reports both checks)."""
 
 from __future__ import annotations
 
 import json
 import subprocess
 import sys
+
+import pytest
 
 HIDE = "import sys\nfor m in ('mcap', 'mcap_ros2', 'rosbags', 'foxglove'): sys.modules[m] = None\n"
 
@@ -16,29 +18,25 @@ def _run(code: str) -> subprocess.CompletedProcess:
                           timeout=120)  # fmt: skip
 
 
-def test_importing_ccrobot_does_not_import_the_extra():
-    r = _run(
-        "import ccrobot.cli, ccrobot.interop, ccrobot.runtime\n"
-        "loaded = [m for m in ('mcap', 'rosbags', 'foxglove') if sys.modules.get(m) is not None]\n"
-        "assert not loaded, loaded\n"
-    )
-    assert r.returncode == 0, r.stderr
-
-
-def test_each_command_names_the_missing_extra(tmp_path):
-    session = tmp_path / "s.h5"
+@pytest.fixture(scope="module")
+def child(tmp_path_factory):
+    """One child process with the extra hidden (its start and ccrobot's imports once): which
+    extra modules importing ccrobot loaded, then the commands that need the extra one after
+    another (main() each), each one's exit code and what it wrote on stderr."""
+    tmp = tmp_path_factory.mktemp("no-extra")
+    session = tmp / "s.h5"
     session.write_bytes(b"")
-    csv = tmp_path / "a.csv"
+    csv = tmp / "a.csv"
     csv.write_text("t\n0\n")
     commands = [
-        ["export", str(session), "-o", str(tmp_path / "a.mcap")],
-        ["import", str(tmp_path / "a.mcap"), "-o", str(tmp_path / "b.h5")],
+        ["export", str(session), "-o", str(tmp / "a.mcap")],
+        ["import", str(tmp / "a.mcap"), "-o", str(tmp / "b.h5")],
         ["run", "--backend", "sim", "--foxglove", "--duration-s", "0.01"],
     ]
-    # the commands one after another in one child (its start and imports once): each one's
-    # exit code and what it wrote on stderr
     r = _run(
         "import contextlib, io, json\n"
+        "import ccrobot.cli, ccrobot.interop, ccrobot.runtime\n"
+        "loaded = [m for m in ('mcap', 'rosbags', 'foxglove') if sys.modules.get(m) is not None]\n"
         "from ccrobot.cli import main\n"
         "out = []\n"
         f"for argv in {commands!r}:\n"
@@ -46,16 +44,26 @@ def test_each_command_names_the_missing_extra(tmp_path):
         "    with contextlib.redirect_stderr(err):\n"
         "        code = main(argv)\n"
         "    out.append((code, err.getvalue()))\n"
-        "print(json.dumps(out))\n"
+        "print(json.dumps({'loaded': loaded, 'commands': out}))\n"
     )
     assert r.returncode == 0, r.stderr
-    for argv, (code, stderr) in zip(commands, json.loads(r.stdout.splitlines()[-1]), strict=True):
+    return tmp, commands, json.loads(r.stdout.splitlines()[-1])
+
+
+def test_importing_ccrobot_does_not_import_the_extra(child):
+    _, _, report = child
+    assert report["loaded"] == [], report["loaded"]
+
+
+def test_each_command_names_the_missing_extra(child):
+    tmp, commands, report = child
+    for argv, (code, stderr) in zip(commands, report["commands"], strict=True):
         assert code == 6, (argv, code, stderr)
         # (the first-run notice of a cold kernel cache may stand before it)
         lines = [x for x in stderr.strip().splitlines() if not x.startswith("ccrobot: compiling")]
         assert len(lines) == 1 and "pip install 'ccrobot[interop]'" in lines[0], stderr
         assert lines[0].startswith(f"ccrobot {argv[0]}: missing extra:")
-    assert not (tmp_path / "a.mcap").exists() and not (tmp_path / "b.h5").exists()
+    assert not (tmp / "a.mcap").exists() and not (tmp / "b.h5").exists()
 
 
 def test_the_code_is_the_documented_one():
