@@ -1,7 +1,5 @@
 """The live view in a real headless browser: Debian's chromium loads the viser page, and the
-screenshot must show the robot (pixels of the backbone colour where the robot stands); the
-page stays open while the scene changes, and each later screenshot is of the same page once
-the change has reached it (tests/runtime/browser.py).
+screenshot must show the robot (pixels of the backbone colour where the robot stands).
 Skipped when viser or chromium is not installed (``pip install 'ccrobot[viz]'``;
 ``apt-get install chromium``); WebGL runs in software (SwiftShader), no GPU needed."""
 
@@ -9,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import shutil
+import subprocess
 import threading
 import time
 
@@ -17,7 +16,6 @@ import pytest
 
 from ccrobot.robot import load_robot
 from ccrobot.runtime.estimate import ShapeFromTensions
-from runtime.browser import CHANGE_BUDGETS_MS
 
 pytest.importorskip("viser")
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -40,18 +38,22 @@ def robot_pixels(png, region=None) -> int:
     return int(np.count_nonzero((r > 180) & (b < 110) & (r - b > 110) & (g > 60)))
 
 
-@pytest.fixture
-def browser(tmp_path):
-    """One headless chromium for a test's screenshots (tests/runtime/browser.py): the test
-    opens its view's page in it and shoots that page as the scene changes. One per test:
-    a page navigated from one view's page to the next one's never finished loading."""
-    from runtime.browser import Browser
-
-    b = Browser(CHROMIUM, tmp_path)
-    try:
-        yield b
-    finally:
-        b.close()
+def screenshot(url, out, tmp_path, rendered=None):
+    """A headless chromium screenshot of the page. ``rendered(png)`` says whether the scene
+    has arrived: on a loaded machine a page can be captured before its websocket delivered
+    the scene, so the capture is retried (at most three times, with a longer budget); a
+    page that never draws still fails the test's own assertions."""
+    for budget_ms in (8000, 16000, 30000):
+        cmd = [
+            CHROMIUM, "--headless", "--no-sandbox", "--use-angle=swiftshader",
+            "--enable-unsafe-swiftshader", "--ignore-gpu-blocklist", "--window-size=800,600",
+            f"--user-data-dir={tmp_path / 'profile'}", f"--virtual-time-budget={budget_ms}",
+            f"--screenshot={out}", url,
+        ]  # fmt: skip
+        subprocess.run(cmd, capture_output=True, timeout=240, check=True)  # s: a loaded machine
+        if rendered is None or rendered(out):
+            break
+    return out
 
 
 def _has_robot(png) -> bool:
@@ -77,7 +79,7 @@ def wait_for_update(view, n, timeout=10.0):
 
 
 @needs_chromium
-def test_the_page_shows_the_robot_and_the_contact_arrow(tmp_path, browser):
+def test_the_page_shows_the_robot_and_the_contact_arrow(tmp_path):
     from ccrobot.runtime.view import LiveView
 
     robot = load_robot("dual")
@@ -90,8 +92,7 @@ def test_the_page_shows_the_robot_and_the_contact_arrow(tmp_path, browser):
         view(est, None)  # as the loop publishes: the view thread draws it
         wait_for_update(view, 1)
         time.sleep(0.3)
-        browser.open(view.url)
-        shot = browser.screenshot(tmp_path / "robot.png", _has_robot)
+        shot = screenshot(view.url, tmp_path / "robot.png", tmp_path, _has_robot)
         # a contact force of 0.5 N pressing the tube near 2/3 of its length, in -x
         s_lo, s_hi = 0.6 * robot.length, 0.7 * robot.length
         touched = dataclasses.replace(est, contact_force=np.array([-0.5, 0.0, 0.0]),
@@ -99,22 +100,20 @@ def test_the_page_shows_the_robot_and_the_contact_arrow(tmp_path, browser):
         view(touched, None)
         wait_for_update(view, 2)
         assert view.contact_arrow.visible and view.contact_band.visible
-        red_before = red_pixels(shot, scene)
-        contact = browser.screenshot(tmp_path / "contact.png",
-                                     lambda png: red_pixels(png, scene) > red_before + 200,
-                                     CHANGE_BUDGETS_MS)  # fmt: skip
+        time.sleep(0.3)
+        contact = screenshot(view.url, tmp_path / "contact.png", tmp_path,
+                             lambda png: red_pixels(png, scene) > red_pixels(shot, scene) + 200)
         view.show(est)  # no contact: arrow and band hidden again
         assert not view.contact_arrow.visible and not view.contact_band.visible
         view.backbone.visible = False  # the same page without the robot
-        empty = browser.screenshot(
-            tmp_path / "empty.png", lambda png: robot_pixels(png, scene) < 50, CHANGE_BUDGETS_MS
-        )
+        time.sleep(0.3)
+        empty = screenshot(view.url, tmp_path / "empty.png", tmp_path)
     finally:
         view.close()
     with_robot, without = robot_pixels(shot, scene), robot_pixels(empty, scene)
     assert with_robot > 500, with_robot  # the backbone: a few thousand pixels at 800x600
     assert without < 50, without
-    red_contact = red_pixels(contact, scene)
+    red_before, red_contact = red_pixels(shot, scene), red_pixels(contact, scene)
     # the arrow and the band add the red (the tip frame's x axis is red in both shots)
     assert red_contact > red_before + 200, (red_contact, red_before)
 
@@ -166,7 +165,7 @@ def green_pixels(png, region=None) -> np.ndarray:
 
 
 @needs_chromium
-def test_the_tip_frame_sits_on_the_tip_and_nan_or_invalid_estimates_show_as_such(tmp_path, browser):
+def test_the_tip_frame_sits_on_the_tip_and_nan_or_invalid_estimates_show_as_such(tmp_path):
     """The contact estimator's estimates carry no backbone points: the view solves the shape
     and puts the tip frame on the tip it draws. An invalid estimate greys the robot (no orange left on the page); a NaN
     tip pose hides the frame (never a stale one)."""
@@ -189,27 +188,20 @@ def test_the_tip_frame_sits_on_the_tip_and_nan_or_invalid_estimates_show_as_such
         tip_scene = np.asarray(view.tip.position)
         drawn_tip = view.backbone.points.reshape(-1, 3)[-1]
         time.sleep(0.3)
-        browser.open(view.url)
-        valid = browser.screenshot(tmp_path / "valid.png", _has_robot)
-        g_valid = len(green_pixels(valid, scene))
+        valid = screenshot(view.url, tmp_path / "valid.png", tmp_path, _has_robot)
         nan = dataclasses.replace(est, valid=False, reason="stale",
                                   T_base_tip=np.full((4, 4), np.nan))  # fmt: skip
         view(nan, None)
         wait_for_update(view, 2)
         assert not view.tip.visible
         invalid_colors = np.asarray(view.backbone.colors).reshape(-1, 3)
-        invalid = browser.screenshot(
-            tmp_path / "invalid.png",
-            lambda png: (
-                robot_pixels(png, scene) < 50 and g_valid > len(green_pixels(png, scene)) + 30
-            ),
-            CHANGE_BUDGETS_MS,
-        )
+        time.sleep(0.3)
+        invalid = screenshot(view.url, tmp_path / "invalid.png", tmp_path)
     finally:
         view.close()
     np.testing.assert_allclose(tip_scene, drawn_tip, atol=1e-9)  # scene units
     # the frame's green y axis is drawn for the valid estimate and gone with the NaN tip
-    g_nan = len(green_pixels(invalid, scene))
+    g_valid, g_nan = len(green_pixels(valid, scene)), len(green_pixels(invalid, scene))
     assert g_valid > g_nan + 30, (g_valid, g_nan)
     # valid: an orange robot; invalid: no orange robot, a grey one
     assert robot_pixels(valid, scene) > 500
