@@ -1,6 +1,6 @@
 """What the command line imports before a command runs: every ``ccrobot`` process builds the
 whole parser, so a module the parser imports costs every command (and ``--help``) its import
-time. The calibration fit's scipy.linalg (~0.4 s of CPU with numpy.f2py, measured ~0.7 s at
+time. The calibration fit's scipy.linalg (with numpy.f2py: 0.7-1.0 s of CPU per process at
 load 12 on the 2-core machine) is imported by the fit only (``ccrobot.sensing`` loads
 ``ccrobot.sensing.fitting`` on first use of its names)."""
 
