@@ -70,8 +70,8 @@ __all__ = [
 
 #: Names of :mod:`ccrobot.sensing.fitting`, imported on first use: the fit needs scipy.linalg
 #: (with numpy.f2py: 0.7-1.0 s of CPU per process at load 12 on the 2-core machine), which
-#: applying a calibration never does, and
-#: ``ccrobot calibrate``'s parser (so every ``ccrobot`` command) imports this package.
+#: applying a calibration never does, and ``ccrobot calibrate``'s parser (so every
+#: ``ccrobot`` command) imports this package.
 _FITTING = ("FitOptions", "FitResult", "fit_calibration", "score_sessions")
 
 
