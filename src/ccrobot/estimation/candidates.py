@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ccrobot.estimation._kernels import frames_along, gls_scores, spread_covariance
+from ccrobot.estimation.locate import surface_points
 
 if TYPE_CHECKING:
     from ccrobot.estimation.locate import Scores
@@ -109,10 +110,12 @@ class CandidateCache:
             self._at.setdefault(round(x * _PER_M), k)
 
     def score(self, s, result, model, wc, cov, fhat, f2, pos_std, tan_std, cone, length,
-              length_std, free_range, prior) -> list[int]:  # fmt: skip
+              length_std, free_range, prior, radius=None) -> list[int]:  # fmt: skip
         """Score the B candidates ``s`` of the batch ``result`` into B new slots (the
         arguments of :func:`~ccrobot.estimation.locate.weighted_scores_of_frames`, each
-        per-candidate one a float array (B,)); the slots, in the order of ``s``."""
+        per-candidate one a float array (B,); ``radius`` (B,): the force on the
+        :func:`~ccrobot.estimation.locate.surface_points`, the backbone points kept in the
+        cache); the slots, in the order of ``s``."""
         B = s.size
         k0, k1 = self.n, self.n + B
         if k1 > self._capacity:
@@ -126,7 +129,8 @@ class CandidateCache:
         )
         lc = np.ascontiguousarray(np.asarray(result.cable_length_change).reshape(B, -1))
         cost, chi2 = self.cost[k0:k1], self.chi2[k0:k1]
-        gls_scores(point, rot, wc, cov, pos_std, fhat, f2, tan_std, cone, lc, length,
+        at = point if radius is None else surface_points(point, rot, fhat, radius)
+        gls_scores(at, rot, wc, cov, pos_std, fhat, f2, tan_std, cone, lc, length,
                    length_std, free_range, prior, cost, chi2, self.force[k0:k1],
                    self.force_cov[k0:k1], self.gain[k0:k1])  # fmt: skip
         ok = np.asarray(result.status).reshape(B) == 0  # (converged: Status.CONVERGED)

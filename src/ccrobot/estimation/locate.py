@@ -30,6 +30,7 @@ __all__ = [
     "interval_from_profile",
     "paper_scores",
     "parabola",
+    "surface_points",
     "weighted_scores",
     "weighted_scores_of_frames",
     "weighted_scores_reference",
@@ -66,6 +67,55 @@ def _skew(r: np.ndarray) -> np.ndarray:
     return S
 
 
+#: below this fraction of the force guess across the tangent, a side candidate's point moves
+#: toward the backbone in proportion (:func:`surface_points`)
+_ACROSS_FULL = 0.5
+
+
+def surface_points(
+    point: np.ndarray, rot: np.ndarray, force_dir: np.ndarray, radius
+) -> np.ndarray:
+    """(B, 3) the points the contact force acts on [m, base frame]: the backbone points
+    ``point`` (B, 3) moved ``radius`` (B,) or a number [m] (the tube's outer radius on the
+    side; 0: the backbone, as for the tip's end face, whose load acts on its centre) onto the
+    surface the force pushes on, opposite the force's part across the tangent (``rot``
+    (B, 3, 3), column 2 the unit tangent; ``force_dir`` (3,) the force guess's unit
+    direction, zeros: none, the backbone points).
+
+    A probe on the side pushes on the surface point r(s) - R p / |p| (p the force's part
+    across the tangent t): its moment about the base differs from the backbone point's by
+    -R (p / |p|) x (t . F) t, across the force, R (t . F) / |p| along t as a shift of the
+    site would move it; the friction's tangential force makes that a systematic offset of
+    the site (a sticking probe's force gains a component toward the tip as the tube bends
+    away under it), not noise. Where the guess lies less than half across the tangent (a
+    force a side contact could not hold inside its friction cone) the shift shrinks in
+    proportion: R |p| / 0.5 at most, continuous down to a force along the tangent.
+
+    >>> t = np.eye(3)[None]  # tangent along z
+    >>> surface_points(np.zeros((1, 3)), t, np.array([1.0, 0.0, 0.0]), 1e-3)
+    array([[-0.001,  0.   ,  0.   ]])
+    """
+    point = np.asarray(point, dtype=float)
+    tan = np.asarray(rot, dtype=float)[..., :, 2]
+    d = np.asarray(force_dir, dtype=float)
+    across = d[None, :] - tan * (tan @ d)[:, None]
+    size = np.sqrt(np.einsum("bi,bi->b", across, across))
+    k = np.asarray(radius, dtype=float) / np.maximum(size, _ACROSS_FULL)
+    return point - k[..., None] * across
+
+
+def _checked_radius(radius, B: int):
+    """``radius`` (None: 0) as a float array (B,) [m], finite and >= 0, else ValueError."""
+    if radius is None:
+        return None
+    r = np.array(np.broadcast_to(np.asarray(radius, dtype=float), (B,)), dtype=float)
+    if not np.all(np.isfinite(r) & (r >= 0.0)):
+        raise ValueError(
+            f"radius = {radius!r}: the surface offset of each candidate must be finite and >= 0 [m]"
+        )
+    return r
+
+
 def weighted_scores_reference(
     model: ModelArrays,
     result: StaticsResult,
@@ -80,6 +130,7 @@ def weighted_scores_reference(
     force_range: float = 0.5,
     force_prior: np.ndarray | None = None,
     cone=None,
+    radius=None,
 ) -> Scores:
     """Noise-weighted scores of the candidates ``s`` (B,) [m] of a batch ``result``.
 
@@ -100,16 +151,21 @@ def weighted_scores_reference(
     then the posterior mean, its covariance the posterior's and the tangential term of the
     cost -2 log p(m) - log(2 pi v) (m, v: the tangential force's mean and variance from the
     data alone; the free candidate's Occam factor is the same term for a cone of
-    +-``force_range`` seen through nothing).
+    +-``force_range`` seen through nothing). ``radius`` (B,) or a number [m] (default None:
+    0): each candidate's force acts on its :func:`surface_points` (the tube's surface
+    opposite the force guess's part across the tangent, ``radius`` off the backbone; 0 on
+    the backbone, the tip's end face).
     """
     Q = np.zeros((3, 3)) if force_prior is None else np.asarray(force_prior, float)
     point, rot = backbone_frames(model, result, s)
     B = point.shape[0]
-    A = np.zeros((B, 6, 3))
-    A[:, :3, :] = np.eye(3)
-    A[:, 3:, :] = _skew(point)
     f2 = float(force_guess @ force_guess)
     fhat = force_guess / np.sqrt(f2) if f2 > 0 else np.zeros(3)
+    radius = _checked_radius(radius, B)
+    at = point if radius is None else surface_points(point, rot, fhat, radius)
+    A = np.zeros((B, 6, 3))
+    A[:, :3, :] = np.eye(3)
+    A[:, 3:, :] = _skew(at)
     across = np.eye(3) - np.outer(fhat, fhat)
     cov = np.broadcast_to(wrench_cov, (B, 6, 6)).copy()
     cov[:, 3:, 3:] += (position_std**2 * f2)[:, None, None] * across
@@ -240,6 +296,7 @@ def weighted_scores(
     force_range: float = 0.5,
     force_prior: np.ndarray | None = None,
     cone=None,
+    radius=None,
 ) -> Scores:
     """:func:`weighted_scores_reference` with the per-candidate GLS compiled
     (:func:`ccrobot.estimation._kernels.gls_scores`): the same arguments and result."""
@@ -260,6 +317,7 @@ def weighted_scores(
         force_range,
         force_prior,
         cone,
+        radius,
     )
 
 
@@ -292,22 +350,26 @@ def weighted_scores_of_frames(
     force_range: float = 0.5,
     force_prior: np.ndarray | None = None,
     cone=None,
+    radius=None,
 ) -> Scores:
     """:func:`weighted_scores` of B candidates given by their solved frames instead of a
     batch result: backbone point (B, 3) [m] and section rotation (B, 3, 3) at each
     candidate, the model's cable length changes (B, 8) [m] and ``converged`` (B,) bool (a
     re-acquisition spread over updates scores the shapes it solved earlier against a new
-    frame's wrench)."""
+    frame's wrench). ``radius``: as :func:`weighted_scores_reference`'s (the backbone
+    points stay the scores' ``point``)."""
     B = point.shape[0]
     f2 = float(force_guess @ force_guess)
     fhat = force_guess / math.sqrt(f2) if f2 > 0 else _ZERO3
+    radius = _checked_radius(radius, B)
+    at = point if radius is None else np.ascontiguousarray(surface_points(point, rot, fhat, radius))
     cost = np.empty(B)
     chi2 = np.empty(B)
     force = np.empty((B, 3))
     fcov = np.empty((B, 3, 3))
     gain = np.empty((B, 3, 6))
     gls_scores(
-        point,
+        at,
         rot,
         np.asarray(contact_wrench, float),
         np.asarray(wrench_cov, float),

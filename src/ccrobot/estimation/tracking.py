@@ -21,6 +21,7 @@ from ccrobot.estimation.locate import (
     weighted_scores_of_frames,
 )
 from ccrobot.estimation.located_force import force_at_location
+from ccrobot.estimation.noise import bend_turn
 from ccrobot.estimation.result import ContactEstimate, EstimateStatus
 from ccrobot.estimation.tipface import (
     FACE_LEVEL,
@@ -145,13 +146,18 @@ class WeightedTracking:
         ang = math.atan2(loc[1], loc[0]) + float(self.model.ring_frame_twist[k])
         return math.remainder(ang, 2 * math.pi)
 
-    def _tangential_prior(self, s: np.ndarray, f: float) -> tuple[np.ndarray, np.ndarray]:
+    def _tangential_prior(
+        self, s: np.ndarray, f: float, turn: np.ndarray | float = np.inf
+    ) -> tuple[np.ndarray, np.ndarray]:
         """The prior of the force's component along the backbone tangent at the candidates
         ``s`` (B,) [m] for a force of about ``f`` [N]: (Gaussian standard deviation (B,) [N],
         inf: free; uniform half-width (B,) [N], 0: none) for
         :func:`~ccrobot.estimation.locate.weighted_scores_of_frames`. A side contact: the
-        friction cone, uniform over +-``NoiseModel.tangential_cone()`` f, seen through the
-        shape's angle error. The tip's end face: a load of any direction, isotropic, whose
+        friction cone, uniform over +-min(``NoiseModel.tangential_cone()``, ``turn``) f, seen
+        through the shape's angle error (``turn`` (B,) [rad], :func:`~ccrobot.estimation.
+        noise.bend_turn`: a probe that sticks keeps its push while the surface turns under
+        it, so its tangential part is at most the angle the surface has turned, and at most
+        the cone's edge where it slips; inf: the cone alone). The tip's end face: a load of any direction, isotropic, whose
         component along an axis is uniform over +-f (Archimedes' hat-box theorem), seen
         through the angle error. A known load direction: free (its own prior holds it);
         ``friction_coefficient`` 0: the Gaussian side prior and a free end face."""
@@ -165,7 +171,7 @@ class WeightedTracking:
         face_sd = nz.tangent_model * f + 1e-6
         return (
             np.where(face, face_sd, side_sd),
-            np.where(face, f, nz.tangential_cone() * f),
+            np.where(face, f, np.minimum(nz.tangential_cone(), turn) * f),
         )
 
     def _weighted(self, time, T, wc, cov, length, length_std) -> ContactEstimate:
@@ -216,15 +222,21 @@ class WeightedTracking:
             if self.reuse_candidates and new and self._left >= len(new):
                 cache.register(s[new], score_now(s[new]))
 
+        R = 0.5 * self.solver.robot.outer_diameter
+
         def priors(s, state):
             """(backbone position error (B,) [m] of the shapes ``state`` (B, N, 3) solved at
-            ``s``, tangential prior's std and cone (B,) [N])."""
-            R = 0.5 * self.solver.robot.outer_diameter  # (the friction's lever: noise.py)
-            pos = nz.position_std_of_shapes(s, state[..., 2], self._beam_mid, R)
-            return pos, *self._tangential_prior(s, f)
+            ``s``, tangential prior's std and cone (B,) [N], the force's offset from the
+            backbone (B,) [m]: on the side the tube's surface, where the force acts, so its
+            friction's lever is in the wrench model and not in the position error; the end
+            face's centre on the backbone)."""
+            theta = state[..., 2]
+            pos = nz.position_std_of_shapes(s, theta, self._beam_mid, 0.0)
+            turn = bend_turn(s, theta, self._beam_mid)
+            return pos, *self._tangential_prior(s, f, turn), np.where(s >= self._tip_face, 0.0, R)
 
         def frame_scores(s, point, rot, length_change, converged, state):
-            pos_std, tan_std, cone = priors(s, state)
+            pos_std, tan_std, cone, radius = priors(s, state)
             return weighted_scores_of_frames(
                 point,
                 rot,
@@ -240,6 +252,7 @@ class WeightedTracking:
                 free_range,
                 prior,
                 cone,
+                radius,
             )
 
         def solve_now(s):
@@ -253,9 +266,10 @@ class WeightedTracking:
             if self._left < s.size:
                 return None
             res = self._solve(T, s, F_guess, 0.0)
-            pos_std, tan_std, cone = priors(s, np.asarray(res.state).reshape(s.size, -1, 3))
+            pos_std, tan_std, cone, radius = priors(s, np.asarray(res.state).reshape(s.size, -1, 3))
             return cache.score(s, res, self.model, wc, cov, fhat, f2, pos_std, tan_std, cone,
-                               length, length_std, float(free_range), force_prior)  # fmt: skip
+                               length, length_std, float(free_range), force_prior,
+                               radius)  # fmt: skip
 
         # degrees of freedom of the fit: 6 wrench components + the taut cables' lengths +
         # the tangent prior, less 3 force components and s
