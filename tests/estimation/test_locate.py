@@ -7,7 +7,6 @@ import numpy as np
 import ccrobot
 from ccrobot.estimation.locate import (
     interval_from_profile,
-    interval_of_grid,
     parabola,
     weighted_scores,
     weighted_scores_reference,
@@ -80,27 +79,3 @@ def test_compiled_frames_equal_the_reference(dual):
     assert np.allclose(wc[:, :3], F, atol=1e-12)  # N
     assert np.abs(wc[:, 3:] - np.cross(p, F)).max() < 2e-6  # N m
 
-
-def test_grid_interval_is_the_quadratics():
-    """A quadratic cost of sigma 0.6 mm sampled on a grid 1.75 mm apart: the grid's interval
-    is the quadratic's own, x0 +- 1.96 sigma, to rounding; the profile's straight lines
-    between grid points give one 0.7 of it (inside: a convex cost lies below its chords).
-    At the grid's end, or not convex, the profile's rule and the grid point."""
-    sigma, x0 = 0.6e-3, 17.3e-3
-    g = np.arange(24) * 1.75e-3
-    cost = ((g - x0) / sigma) ** 2 + 4.0
-    i = int(np.argmin(cost))
-    x, lo, hi, a = interval_of_grid(g, cost, i, 3.841)
-    half = 1.96 * sigma
-    assert abs(x - x0) < 1e-12 and abs(a - 1 / sigma**2) < 1e-3 / sigma**2
-    assert abs(lo - (x0 - half)) < 1e-6 and abs(hi - (x0 + half)) < 1e-6  # m (1.96 ~ 3.841^.5)
-    plo, phi = interval_from_profile(g, cost, i, 3.841)
-    assert (phi - plo) < 0.75 * (hi - lo) and lo < plo < phi < hi
-    # the lowest at the grid's end: its point and the profile; clipped to the grid
-    edge = ((g - 0.0) / sigma) ** 2
-    assert interval_of_grid(g, edge, 0, 3.841) == (0.0, *interval_from_profile(g, edge, 0, 3.841), 0.0)
-    wide = ((g - x0) / 20e-3) ** 2
-    x, lo, hi, _ = interval_of_grid(g, wide, int(np.argmin(wide)), 3.841)
-    assert lo == g[0] and hi == g[-1]
-    flat = np.zeros(24)
-    assert interval_of_grid(g, flat, 5, 3.841)[::3] == (g[5], 0.0)

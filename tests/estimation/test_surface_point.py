@@ -193,3 +193,31 @@ def test_the_estimator_locates_a_leaning_press_on_its_site(dual):
             got.append(e.s)
     assert len(got) >= 25
     assert abs(float(np.median(got)) - s0) < 0.06e-3, np.median(got)  # m
+
+
+def test_the_cone_is_bounded_by_the_surfaces_turn(dual):
+    """A side candidate's tangential prior is uniform over +-min(cone, turn) f: a probe that
+    sticks keeps its push while the surface turns under it by ``turn``, and its tangential
+    part is then at most that angle (the twin's contact law, ``force_in_friction_cone``, over
+    turns of 0-60 deg: |t . F| / |F| = sin(min(turn, atan mu)) <= min(cone, turn)); the end
+    face's stays +-f, and with no turn given the cone alone."""
+    from ccrobot.twin.probe import force_in_friction_cone
+
+    for deg in np.linspace(0.0, 60.0, 13):
+        a = math.radians(float(deg))
+        push = np.array([0.0, 0.0, 1.0])  # along the normal at the touch-down
+        n_now = np.array([math.sin(a), 0.0, math.cos(a)])  # the normal turned by a
+        d = force_in_friction_cone(push, n_now, MU)
+        tangential = float(np.linalg.norm(d - n_now * (d @ n_now)))
+        assert tangential <= min(CONE, a) + 1e-12
+        assert tangential == pytest.approx(math.sin(min(a, math.atan(MU))), abs=1e-12)
+    est = ContactEstimator(dual)
+    L = dual.length
+    s = np.array([0.005, 0.02, 0.03, L])
+    f = 0.2
+    turn = np.array([0.0, 0.05, 1.0, 1.0])
+    sd, cone = est._tangential_prior(s, f, turn)
+    assert np.allclose(cone, [0.0, 0.05 * f, CONE * f, f], rtol=1e-12, atol=0.0)  # N
+    assert np.all(np.isfinite(sd))
+    _, cone = est._tangential_prior(s, f)
+    assert np.allclose(cone, [CONE * f] * 3 + [f], rtol=1e-12)

@@ -28,7 +28,6 @@ from ccrobot.statics import ModelArrays, StaticsResult
 __all__ = [
     "Scores",
     "interval_from_profile",
-    "interval_of_grid",
     "paper_scores",
     "parabola",
     "surface_points",
@@ -281,28 +280,6 @@ def interval_from_profile(
             hi = s[j] + t * (s[j + 1] - s[j]) if np.isfinite(t) else s[j]
             break
     return float(lo), float(hi)
-
-
-def interval_of_grid(
-    s: np.ndarray, cost: np.ndarray, i: int, level: float
-) -> tuple[float, float, float, float]:
-    """(location, interval's ends [m], curvature a [1/m^2]) of the scores ``cost`` (B,) of
-    the candidates ``s`` (B,) [m] (ascending) around their lowest, grid point ``i``: inside
-    the candidates, the vertex of the parabola through ``i`` and its neighbours and the
-    interval where that parabola is within ``level`` of its vertex, x0 +- sqrt(level / a)
-    (as a tracked window's), clipped to the candidates; at their ends, or where the three
-    are not convex (a 0), grid point ``i`` and :func:`interval_from_profile`. On a grid
-    coarser than the interval the profile's straight lines between grid points lie above a
-    convex cost, so their crossings of the level fall inside its interval: the quadratic's
-    is the cost's own for a quadratic cost."""
-    if 0 < i < s.size - 1:
-        x0, a = parabola(s[i - 1 : i + 2], cost[i - 1 : i + 2])
-        if math.isfinite(x0):
-            x = min(max(x0, float(s[i - 1])), float(s[i + 1]))
-            half = math.sqrt(level / a)
-            return x, max(x - half, float(s[0])), min(x + half, float(s[-1])), a
-    lo, hi = interval_from_profile(s, cost, i, level)
-    return float(s[i]), lo, hi, 0.0
 
 
 def weighted_scores(

@@ -17,7 +17,6 @@ from ccrobot.estimation.candidates import CandidateCache, Shapes, force_over_can
 from ccrobot.estimation.geometry import backbone_frames
 from ccrobot.estimation.locate import (
     interval_from_profile,
-    interval_of_grid,
     parabola,
     weighted_scores_of_frames,
 )
@@ -383,8 +382,14 @@ class WeightedTracking:
         s = srch.s[done[a : b + 1]]  # the run: the grid's rule on it
         cost = sc.cost[a : b + 1]
         i = j - a
-        x, lo, hi, curv = interval_of_grid(s, cost, i, level)
-        sig = math.sqrt(birge / curv) if curv > 0 else srch.s[1] - srch.s[0]
+        x = s[i]
+        sig = srch.s[1] - srch.s[0]
+        if 0 < i < s.size - 1:
+            x0, curv = parabola(s[i - 1 : i + 2], cost[i - 1 : i + 2])
+            if math.isfinite(x0):
+                x = min(max(x0, s[i - 1]), s[i + 1])
+                sig = math.sqrt(birge / curv)
+        lo, hi = interval_from_profile(s, cost, i, level)
         # (the scores of every candidate solved: the force's spread over them)
         shapes = Shapes(srch.state[done], srch.span_tensions[done], srch.tip_pose[done])
         return (x, min(lo, x), max(hi, x), j, shapes, sc, sig)
