@@ -282,6 +282,8 @@ class ContactEstimator(FrameBlocks, WeightedTracking, ForceOnly):
         self._left = self.max_solves  # candidate solves left to the running update
         self._peak = np.zeros(8)  # peak |T - T_rest| since the tare [N]
         self._grid_points = None  # (grid, 3) the grid's points on the last no-contact shape
+        self._touch_theta = None  # (N,) the last no-contact shape's notch angles [rad]
+        self._site_theta = 0.0  # material angle the candidates are solved at [rad]
         self.retare = LateralRetare()  # the F/T's lateral bias from no-contact frames
         self.moment_retare = MomentRetare()  # the moments' bias from no-contact frames
         self.axial_level = AxialLevel()  # the axial tension error as no-contact frames show it

@@ -113,7 +113,9 @@ class WeightedTracking:
         ok = bool(res.converged)
         if ok:
             self._keep(res, 0)
+            self._touch_theta = self._prev[0][:, 2].copy()  # (a contact's touch-down shape)
             self._grid_points = points_of_shape(self.model, res, self.grid_s)  # (calling)
+        self._site_theta = 0.0  # (a new contact's material angle: unknown)
         std = np.sqrt(np.diag(cov)[:3])
         if not ok:
             return ContactEstimate.flagged(time, EstimateStatus.SOLVE_FAILED, "no-contact shape")
@@ -157,7 +159,9 @@ class WeightedTracking:
         through the shape's angle error (``turn`` (B,) [rad], :func:`~ccrobot.estimation.
         noise.bend_turn`: a probe that sticks keeps its push while the surface turns under
         it, so its tangential part is at most the angle the surface has turned, and at most
-        the cone's edge where it slips; inf: the cone alone). The tip's end face: a load of any direction, isotropic, whose
+        the cone's edge where it slips; inf: the cone alone): the tracking passes each
+        candidate's turn since the last no-contact shape (the touch-down's; none: from the
+        base). The tip's end face: a load of any direction, isotropic, whose
         component along an axis is uniform over +-f (Archimedes' hat-box theorem), seen
         through the angle error. A known load direction: free (its own prior holds it);
         ``friction_coefficient`` 0: the Gaussian side prior and a free end face."""
@@ -227,12 +231,11 @@ class WeightedTracking:
         def priors(s, state):
             """(backbone position error (B,) [m] of the shapes ``state`` (B, N, 3) solved at
             ``s``, tangential prior's std and cone (B,) [N], the force's offset from the
-            backbone (B,) [m]: on the side the tube's surface, where the force acts, so its
-            friction's lever is in the wrench model and not in the position error; the end
-            face's centre on the backbone)."""
+            backbone (B,) [m]: R on the side, whose surface it acts on; 0 on the end face)."""
             theta = state[..., 2]
             pos = nz.position_std_of_shapes(s, theta, self._beam_mid, 0.0)
-            turn = bend_turn(s, theta, self._beam_mid)
+            touch = self._touch_theta  # the surface's turn since the touch-down shape
+            turn = bend_turn(s, theta if touch is None else theta - touch, self._beam_mid)
             return pos, *self._tangential_prior(s, f, turn), np.where(s >= self._tip_face, 0.0, R)
 
         def frame_scores(s, point, rot, length_change, converged, state):
@@ -256,7 +259,7 @@ class WeightedTracking:
             )
 
         def solve_now(s):
-            res = self._solve(T, s, F_guess, 0.0)
+            res = self._solve(T, s, F_guess, self._site_theta)
             point, rot = backbone_frames(self.model, res, s)
             return res, point, rot
 
@@ -265,7 +268,7 @@ class WeightedTracking:
             the update's budget cannot hold them."""
             if self._left < s.size:
                 return None
-            res = self._solve(T, s, F_guess, 0.0)
+            res = self._solve(T, s, F_guess, self._site_theta)
             pos_std, tan_std, cone, radius = priors(s, np.asarray(res.state).reshape(s.size, -1, 3))
             return cache.score(s, res, self.model, wc, cov, fhat, f2, pos_std, tan_std, cone,
                                length, length_std, float(free_range), force_prior,
@@ -340,6 +343,7 @@ class WeightedTracking:
         perp_std = math.sqrt(max(Fcov.trace() - z @ Fcov @ z, 0.0) / 2)
         # (|perp| as np.linalg.norm computes it: the root of its dot product)
         theta = self._theta(F, rot, x) if math.sqrt(perp @ perp) > 3 * perp_std else math.nan
+        self._site_theta = theta if math.isfinite(theta) else self._site_theta  # (next solves)
         observable = (hi - lo) <= self.observable_width
         return ContactEstimate(
             time,
