@@ -251,6 +251,32 @@ class NoiseModel:
             return self.tangent_model
         return math.hypot(self.tangent_model, self.contact_friction)
 
+    def tangential_prior(
+        self, face: np.ndarray, f: float, turn: np.ndarray | float = np.inf
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The prior of a contact force's component along the backbone tangent at B
+        candidates, ``face`` (B,) bool where a candidate is the tip's end face, for a force of
+        about ``f`` [N]: (Gaussian standard deviation (B,) [N], inf: free; uniform half-width
+        (B,) [N], 0: none) for :func:`~ccrobot.estimation.locate.weighted_scores_of_frames`.
+        A side contact: the friction cone, uniform over +-min(:meth:`tangential_cone`,
+        ``turn``) f, seen through the shape's angle error (``turn`` (B,) or a number [rad]:
+        the angle the surface turned under the contact since it touched down, at most
+        :func:`bend_turn` of the shape's change since; a probe that sticks keeps its push
+        while the surface turns under it, so its tangential part is at most that angle, and
+        at most the cone's edge where it slips; inf: the cone alone). The tip's end face: a
+        load of any direction, isotropic, whose component along an axis is uniform over +-f
+        (Archimedes' hat-box theorem), seen through the angle error. ``friction_coefficient``
+        0: the Gaussian side prior and a free end face."""
+        face = np.asarray(face, dtype=bool)
+        side_sd = self.tangential_std() * f + 1e-6
+        if self.friction_coefficient == 0.0:
+            return np.where(face, np.inf, side_sd), np.zeros(face.shape)
+        face_sd = self.tangent_model * f + 1e-6
+        return (
+            np.where(face, face_sd, side_sd),
+            np.where(face, f, np.minimum(self.tangential_cone(), turn) * f),
+        )
+
     def tangential_cone(self) -> float:
         """Half-width of the friction cone's uniform prior on a side contact's tangential
         force per newton of force [-]: mu / sqrt(1 + mu^2) (the most |t . F| / |F| can be

@@ -153,32 +153,14 @@ class WeightedTracking:
     def _tangential_prior(
         self, s: np.ndarray, f: float, turn: np.ndarray | float = np.inf
     ) -> tuple[np.ndarray, np.ndarray]:
-        """The prior of the force's component along the backbone tangent at the candidates
-        ``s`` (B,) [m] for a force of about ``f`` [N]: (Gaussian standard deviation (B,) [N],
-        inf: free; uniform half-width (B,) [N], 0: none) for
-        :func:`~ccrobot.estimation.locate.weighted_scores_of_frames`. A side contact: the
-        friction cone, uniform over +-min(``NoiseModel.tangential_cone()``, ``turn``) f, seen
-        through the shape's angle error (``turn`` (B,) [rad], :func:`~ccrobot.estimation.
-        noise.bend_turn`: a probe that sticks keeps its push while the surface turns under
-        it, so its tangential part is at most the angle the surface has turned, and at most
-        the cone's edge where it slips; inf: the cone alone): the tracking passes each
-        candidate's turn since the last no-contact shape (the touch-down's; none: from the
-        base). The tip's end face: a load of any direction, isotropic, whose
-        component along an axis is uniform over +-f (Archimedes' hat-box theorem), seen
-        through the angle error. A known load direction: free (its own prior holds it);
-        ``friction_coefficient`` 0: the Gaussian side prior and a free end face."""
-        nz = self.noise
-        face = s >= self._tip_face
+        """:meth:`~ccrobot.estimation.NoiseModel.tangential_prior` of the candidates ``s``
+        (B,) [m] (the end face from ``_tip_face``) for a force of about ``f`` [N] whose
+        surface turned by ``turn`` (B,) [rad] under it since the touch-down (the tracking:
+        each candidate's since the last no-contact shape); a known load direction: free
+        (its own prior holds it)."""
         if self.load_direction is not None:
             return np.full(s.shape, np.inf), np.zeros(s.shape)
-        side_sd = nz.tangential_std() * f + 1e-6
-        if nz.friction_coefficient == 0.0:
-            return np.where(face, np.inf, side_sd), np.zeros(s.shape)
-        face_sd = nz.tangent_model * f + 1e-6
-        return (
-            np.where(face, face_sd, side_sd),
-            np.where(face, f, np.minimum(nz.tangential_cone(), turn) * f),
-        )
+        return self.noise.tangential_prior(s >= self._tip_face, f, turn)
 
     def _weighted(self, time, T, wc, cov, length, length_std) -> ContactEstimate:
         F_guess = wc[:3] if self._force is None else self._force
