@@ -158,11 +158,8 @@ def test_a_sliding_contact_has_its_force_at_the_location_not_at_a_candidate(dual
     """A 0.3 N contact that slides 0.25 mm distally between updates (ideal frames from the
     estimator's own model): the track's window is centred on the previous location, so the
     location is a parabola's vertex 0.25 mm from the window's middle candidate; the force at
-    that location is right to 0.5 mN across the tangent, while the middle candidate's force
-    is 4-5 mN off on the axial one (the moments' lever turns a shift of s into F_z). Along the
-    tangent the force acts on the tube's surface, R off the backbone: a site off by ds moves
-    the moments as a tangential force of |F| ds / R would (locate.surface_points), so the
-    bound there is 0.5 mN plus that (0.9 mN per 5 um of site)."""
+    that location is right to 0.5 mN on every axis, while the middle candidate's force is
+    4-5 mN off on the axial one (the moments' lever turns a shift of s into F_z)."""
     rest, bent, (s0, _, _), _, _ = press
     solver = ccrobot.Solver(dual)
     m = model_arrays(dual)
@@ -172,12 +169,7 @@ def test_a_sliding_contact_has_its_force_at_the_location_not_at_a_candidate(dual
         u = -(hit.cable_length_change - rest.cable_length_change)[:4]
         e = est.update(_frame(0.01 * (j + 1), LOAD, hit.sensed_wrench, u))
         assert e.status == EstimateStatus.OK and abs(e.s - s0 - ds) < 0.1e-3, (j, e.s - s0 - ds)
-    t = backbone_frames(m, hit, np.array([s0 + ds]))[1][0][:, 2]
-    err = e.force - F
-    along = float(t @ err)
-    assert np.all(np.abs(err - along * t) < 0.5e-3), err  # N, across the tangent
-    lever = 0.30 * abs(e.s - s0 - ds) / (0.5 * dual.outer_diameter)
-    assert abs(along) < 0.5e-3 + lever, (along, lever)  # N
+    assert np.all(np.abs(e.force - F) < 0.5e-3), e.force - F  # N
 
 
 def test_the_force_covariance_spreads_about_the_reported_force(dual, press, monkeypatch):

@@ -155,10 +155,10 @@ def _frame(t, T, w, u, known=False):
 
 
 def test_the_estimator_locates_a_leaning_press_on_its_site(dual):
-    """The estimator on noise-free frames of the bent robot pressed at 30 mm by 0.25 N that
-    leans 0.15 along the tangent toward the tip (a sticking probe), sensors finer than the
-    bench's: the site within 0.06 mm (0.015 mm measured), where the backbone point's moment
-    put it R x 0.15 = 0.27 mm distal (0.28 mm measured)."""
+    """The estimator with ``surface_point`` on noise-free frames of the bent robot pressed at
+    30 mm by 0.25 N that leans 0.15 along the tangent toward the tip (a sticking probe),
+    sensors finer than the bench's: the site within 0.06 mm (0.015 mm measured), where the
+    backbone point's moment (the default) puts it R x 0.15 = 0.27 mm distal."""
     solver = ccrobot.Solver(dual)
     m = model_arrays(dual)
     rest = solver.solve(REST)
@@ -179,20 +179,26 @@ def test_the_estimator_locates_a_leaning_press_on_its_site(dual):
     # is then set to a few tens of um by the moments, and the lever's 0.27 mm is many sigma
     nz = NoiseModel(ft_drift_force=0.0, ft_drift_torque=0.0, tension_floor=1e-3,
                     tension_rel=0.0, tension_common=0.0, position_bend_rel=0.003)  # fmt: skip
-    est = ContactEstimator(dual, noise=nz, tare_duration=0.004, cable_compliance=0.0)
-    for k in range(5):
-        est.update(_frame(k * 1e-3, REST, rest.sensed_wrench, np.zeros(4), known=True))
     u0 = -(bent.cable_length_change - rest.cable_length_change)[:4]
     u1 = -(hit.cable_length_change - rest.cable_length_change)[:4]
-    for k in range(40):
-        assert not est.update(_frame(0.01 + 1e-3 * k, LOAD, bent.sensed_wrench, u0)).contact
-    got = []
-    for k in range(30):
-        e = est.update(_frame(0.1 + 1e-3 * k, LOAD, hit.sensed_wrench, u1))
-        if e.status == EstimateStatus.OK:
-            got.append(e.s)
-    assert len(got) >= 25
-    assert abs(float(np.median(got)) - s0) < 0.06e-3, np.median(got)  # m
+
+    def located(surface: bool) -> float:
+        est = ContactEstimator(dual, noise=nz, tare_duration=0.004, cable_compliance=0.0)
+        est.surface_point = surface
+        for k in range(5):
+            est.update(_frame(k * 1e-3, REST, rest.sensed_wrench, np.zeros(4), known=True))
+        for k in range(40):
+            assert not est.update(_frame(0.01 + 1e-3 * k, LOAD, bent.sensed_wrench, u0)).contact
+        got = []
+        for k in range(30):
+            e = est.update(_frame(0.1 + 1e-3 * k, LOAD, hit.sensed_wrench, u1))
+            if e.status == EstimateStatus.OK:
+                got.append(e.s)
+        assert len(got) >= 25
+        return float(np.median(got))
+
+    assert abs(located(True) - s0) < 0.06e-3  # m
+    assert located(False) - s0 > 0.15e-3  # m: the backbone's point (the default) distal
 
 
 def test_the_cone_is_bounded_by_the_surfaces_turn(dual):
@@ -221,3 +227,46 @@ def test_the_cone_is_bounded_by_the_surfaces_turn(dual):
     assert np.all(np.isfinite(sd))
     _, cone = est._tangential_prior(s, f)
     assert np.allclose(cone, [CONE * f] * 3 + [f], rtol=1e-12)
+
+
+def test_the_turn_is_counted_from_the_touch_down(dual, monkeypatch):
+    """The robot is bent by the tensions before a light press (0.05 N): the turn the estimator bounds the
+    friction's lever and cone with at the candidate nearest the site is bend_turn of the
+    press's own change of the notch angles (the touch-down shape is the last no-contact
+    one), a fraction of the bend from the base there."""
+    from ccrobot.estimation.noise import bend_turn
+    from normal_contact import normal_contact
+
+    seen = []
+    real = NoiseModel.position_std
+
+    def spy(self, ss, lever=0.0, turn=0.0, radius=0.0):
+        seen.append((np.array(ss, float).ravel(), np.broadcast_to(turn, np.shape(ss)).copy()))
+        return real(self, ss, lever, turn, radius)
+
+    monkeypatch.setattr(NoiseModel, "position_std", spy)
+    solver = ccrobot.Solver(dual)
+    m = model_arrays(dual)
+    rest = solver.solve(REST)
+    bent = solver.solve(LOAD, previous=rest)
+    s0 = 0.030
+    _, hit = normal_contact(solver, m, LOAD, rest, bent, s0, 0.8, 0.05)
+    est = ContactEstimator(dual, tare_duration=0.004, cable_compliance=0.0)
+    for k in range(5):
+        est.update(_frame(k * 1e-3, REST, rest.sensed_wrench, np.zeros(4), known=True))
+    u0 = -(bent.cable_length_change - rest.cable_length_change)[:4]
+    u1 = -(hit.cable_length_change - rest.cable_length_change)[:4]
+    for k in range(20):
+        est.update(_frame(0.01 + 1e-3 * k, LOAD, bent.sensed_wrench, u0))
+    seen.clear()
+    assert est.update(_frame(0.1, LOAD, hit.sensed_wrench, u1)).contact
+    ss = np.concatenate([a for a, _ in seen])
+    tt = np.concatenate([b for _, b in seen])
+    j = int(np.argmin(np.abs(ss - s0)))
+    assert abs(ss[j] - s0) < 0.5e-3  # m
+    mid = 0.5 * (m.ring_start[:-1] + m.ring_length[:-1] + m.ring_start[1:])
+    th_hit, th_bent = np.asarray(hit.state)[None, :, 2], np.asarray(bent.state)[None, :, 2]
+    own = float(bend_turn(np.array([ss[j]]), th_hit - th_bent, mid)[0])
+    total = float(bend_turn(np.array([ss[j]]), th_hit, mid)[0])
+    assert total > 2 * own, (own, total)  # rad: the bend from the base is mostly the tensions'
+    assert abs(tt[j] - own) < 0.3 * own + 0.01, (tt[j], own, total)  # rad

@@ -21,7 +21,7 @@ from ccrobot.estimation.locate import (
     weighted_scores_of_frames,
 )
 from ccrobot.estimation.located_force import force_at_location
-from ccrobot.estimation.noise import bend_turn
+from ccrobot.estimation.noise import bend_lever, bend_turn
 from ccrobot.estimation.result import ContactEstimate, EstimateStatus
 from ccrobot.estimation.tipface import (
     FACE_LEVEL,
@@ -50,10 +50,18 @@ class WeightedTracking:
     [lo, L] (the robot's end cut is the bound) instead of re-acquiring on the grid (False:
     the grid, as for any window that did not hold its interval). It cuts the lost tracks of
     a tip load by three quarters but moves the estimates (docs/perception.md, "Update
-    rate"), hence off."""
+    rate"), hence off.
+
+    ``surface_point`` (default False): a side candidate's force acts on the tube's surface
+    (:func:`~ccrobot.estimation.locate.surface_points`), its friction's moment in the wrench
+    model, the position prior without the friction's lever (False: the backbone point, the
+    lever R min(cone, turn) / sqrt(3) in the prior, ``turn`` since the touch-down). It takes
+    out the distal bias of a sticking probe, but a site error then moves the axial force by
+    |F| ds / R (docs/perception.md, "The force on the tube's surface"), hence off."""
 
     reuse_candidates = True
     one_sided_tip = False
+    surface_point = False
     load_site = None  # (the estimator's: "tip", a load known to hang there)
 
     @functools.cached_property
@@ -215,12 +223,15 @@ class WeightedTracking:
         def priors(s, state):
             """(backbone position error (B,) [m] of the shapes ``state`` (B, N, 3) solved at
             ``s``, tangential prior's std and cone (B,) [N], the force's offset from the
-            backbone (B,) [m]: R on the side, whose surface it acts on; 0 on the end face)."""
+            backbone (B,) [m] or None: ``surface_point``)."""
             theta = state[..., 2]
-            pos = nz.position_std_of_shapes(s, theta, self._beam_mid, 0.0)
+            lever = bend_lever(s, theta, self._beam_mid)
             touch = self._touch_theta  # the surface's turn since the touch-down shape
             turn = bend_turn(s, theta if touch is None else theta - touch, self._beam_mid)
-            return pos, *self._tangential_prior(s, f, turn), np.where(s >= self._tip_face, 0.0, R)
+            tangential = self._tangential_prior(s, f, turn)
+            if self.surface_point:  # the friction's lever in the wrench model
+                return nz.position_std(s, lever), *tangential, np.where(s >= self._tip_face, 0.0, R)
+            return nz.position_std(s, lever, turn, R), *tangential, None
 
         def frame_scores(s, point, rot, length_change, converged, state):
             pos_std, tan_std, cone, radius = priors(s, state)
