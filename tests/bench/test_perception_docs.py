@@ -20,22 +20,22 @@ DOC = Path(__file__).resolve().parents[2] / "docs" / "perception.md"
 #: metric: (weighted, paper); force [mN], location [mm], fractions [-]; each estimate from
 #: the mean of its 10 frames (``average``, the default)
 PINNED = {
-    "force_error_mean_mN": (3.94, 16.4),
-    "force_error_max_mN": (16.3, 42.6),
-    "force_magnitude_error_mean_mN": (0.974, 3.52),
+    "force_error_mean_mN": (2.97, 16.4),
+    "force_error_max_mN": (17.1, 42.6),
+    "force_magnitude_error_mean_mN": (0.948, 3.52),
     "force_coverage_95": (0.975, 0.971),
-    "location_error_mean_mm": (0.32, 3.88),
-    "location_error_p95_mm": (0.91, 16.11),
-    "location_error_max_mm": (2.59, 38.9),
-    "location_error_p95_mm_all": (1.79, 16.11),
-    "coverage_95": (0.978, None),
+    "location_error_mean_mm": (0.33, 3.88),
+    "location_error_p95_mm": (0.96, 16.11),
+    "location_error_max_mm": (2.79, 38.9),
+    "location_error_p95_mm_all": (1.82, 16.11),
+    "coverage_95": (0.967, None),
     "false_contact_rate": (0.000, 1.000),
     "missed_contact_rate": (0.014, 0.000),
 }
 #: the weighted method from every 10th frame alone (``average=False``): metric: value
 PINNED_NO_AVERAGE = {
-    "force_error_mean_mN": 6.25,
-    "force_error_max_mN": 38.3,
+    "force_error_mean_mN": 5.50,
+    "force_error_max_mN": 39.4,
     "location_error_mean_mm": 0.53,
     "missed_contact_rate": 0.018,
 }

@@ -78,4 +78,3 @@ def test_compiled_frames_equal_the_reference(dual):
     wc = res.sensed_wrench - T @ W.T
     assert np.allclose(wc[:, :3], F, atol=1e-12)  # N
     assert np.abs(wc[:, 3:] - np.cross(p, F)).max() < 2e-6  # N m
-

@@ -13,6 +13,7 @@ import pytest
 
 import ccrobot
 from ccrobot.estimation import ContactEstimator, EstimateStatus
+from ccrobot.estimation.geometry import backbone_frames
 from ccrobot.estimation.locate import (
     interval_from_profile,
     parabola,
@@ -23,7 +24,6 @@ from ccrobot.estimation.noise import NoiseModel
 from ccrobot.estimation.tracking import CHI2_95
 from ccrobot.frames import Frame
 from ccrobot.statics import Contact, model_arrays
-from ccrobot.estimation.geometry import backbone_frames
 
 R = 1.75e-3  # m, the tube's outer radius (dual preset)
 MU = 0.17  # the probe's friction coefficient

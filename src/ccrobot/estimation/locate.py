@@ -72,9 +72,7 @@ def _skew(r: np.ndarray) -> np.ndarray:
 _ACROSS_FULL = 0.5
 
 
-def surface_points(
-    point: np.ndarray, rot: np.ndarray, force_dir: np.ndarray, radius
-) -> np.ndarray:
+def surface_points(point: np.ndarray, rot: np.ndarray, force_dir: np.ndarray, radius) -> np.ndarray:
     """(B, 3) the points the contact force acts on [m, base frame]: the backbone points
     ``point`` (B, 3) moved ``radius`` (B,) or a number [m] (the tube's outer radius on the
     side; 0: the backbone, as for the tip's end face, whose load acts on its centre) onto the

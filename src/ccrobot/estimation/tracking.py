@@ -57,7 +57,7 @@ class WeightedTracking:
     model, the position prior without the friction's lever (False: the backbone point, the
     lever R min(cone, turn) / sqrt(3) in the prior, ``turn`` since the touch-down). It takes
     out the distal bias of a sticking probe, but a site error then moves the axial force by
-    |F| ds / R (docs/perception.md, "The force on the tube's surface"), hence off."""
+    |F| ds / R (docs/perception.md, "The friction's turn since the touch-down"), hence off."""
 
     reuse_candidates = True
     one_sided_tip = False
