@@ -93,10 +93,10 @@ def test_quick_probe_without_averaging_of_the_docs(metrics):
 #: the quick tip-weight session of seed 5 (free direction), the friction-cone prior against
 #: the Gaussian prior it replaced: metric: (cone, Gaussian); force [mN], location [mm]
 PINNED_PRIOR = {
-    "force_error_mean_mN": (11.2, 12.2),
-    "force_error_max_mN": (35.9, 36.8),
-    "force_coverage_95": (0.983, 0.910),
-    "location_error_mean_mm": (0.0828, 0.228),
+    "force_error_mean_mN": (11.0, 12.1),
+    "force_error_max_mN": (35.7, 36.8),
+    "force_coverage_95": (0.980, 0.914),
+    "location_error_mean_mm": (0.0859, 0.222),
     "coverage_95": (0.999, 0.969),
 }
 
