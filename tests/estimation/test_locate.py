@@ -34,6 +34,14 @@ def test_compiled_scores_equal_the_reference(dual):
     assert np.allclose(a.chi2, b.chi2, rtol=1e-9, atol=1e-9) and np.all(a.chi2 >= 0)
     assert np.allclose(a.force, b.force, rtol=1e-9, atol=1e-12)  # N
     assert np.allclose(a.force_cov, b.force_cov, rtol=1e-9, atol=1e-15)
+    # the side candidates' force on the tube's surface, the end face's on its centre
+    radius = np.where(s >= m.length - 1e-6, 0.0, 1.75e-3)
+    a = weighted_scores(*args, 0.5, None, None, radius)
+    b = weighted_scores_reference(*args, 0.5, None, None, radius)
+    assert np.allclose(a.cost, b.cost, rtol=1e-9, atol=1e-9)
+    assert np.allclose(a.force, b.force, rtol=1e-9, atol=1e-12)  # N
+    assert np.array_equal(a.point, weighted_scores(*args).point)  # the backbone's points
+    assert not np.allclose(a.cost, weighted_scores(*args).cost, rtol=1e-6)
 
 
 def test_parabola_and_profile_interval():

@@ -21,6 +21,7 @@ from ccrobot.estimation.locate import (
     weighted_scores_of_frames,
 )
 from ccrobot.estimation.located_force import force_at_location
+from ccrobot.estimation.noise import bend_lever, bend_turn
 from ccrobot.estimation.result import ContactEstimate, EstimateStatus
 from ccrobot.estimation.tipface import (
     FACE_LEVEL,
@@ -49,10 +50,18 @@ class WeightedTracking:
     [lo, L] (the robot's end cut is the bound) instead of re-acquiring on the grid (False:
     the grid, as for any window that did not hold its interval). It cuts the lost tracks of
     a tip load by three quarters but moves the estimates (docs/perception.md, "Update
-    rate"), hence off."""
+    rate"), hence off.
+
+    ``surface_point`` (default False): a side candidate's force acts on the tube's surface
+    (:func:`~ccrobot.estimation.locate.surface_points`), its friction's moment in the wrench
+    model, the position prior without the friction's lever (False: the backbone point, the
+    lever R min(cone, turn) / sqrt(3) in the prior, ``turn`` since the touch-down). It takes
+    out the distal bias of a sticking probe, but a site error then moves the axial force by
+    |F| ds / R (docs/perception.md, "The friction's turn since the touch-down"), hence off."""
 
     reuse_candidates = True
     one_sided_tip = False
+    surface_point = False
     load_site = None  # (the estimator's: "tip", a load known to hang there)
 
     @functools.cached_property
@@ -114,7 +123,9 @@ class WeightedTracking:
         ok = bool(res.converged)
         if ok:
             self._keep(res, 0)
+            self._touch_theta = self._prev[0][:, 2].copy()  # (a contact's touch-down shape)
             self._grid_points = points_of_shape(self.model, res, self.grid_s)  # (calling)
+        self._site_theta = 0.0  # (a new contact's material angle: unknown)
         std = np.sqrt(np.diag(cov)[:3])
         if not ok:
             return ContactEstimate.flagged(time, EstimateStatus.SOLVE_FAILED, "no-contact shape")
@@ -147,28 +158,17 @@ class WeightedTracking:
         ang = math.atan2(loc[1], loc[0]) + float(self.model.ring_frame_twist[k])
         return math.remainder(ang, 2 * math.pi)
 
-    def _tangential_prior(self, s: np.ndarray, f: float) -> tuple[np.ndarray, np.ndarray]:
-        """The prior of the force's component along the backbone tangent at the candidates
-        ``s`` (B,) [m] for a force of about ``f`` [N]: (Gaussian standard deviation (B,) [N],
-        inf: free; uniform half-width (B,) [N], 0: none) for
-        :func:`~ccrobot.estimation.locate.weighted_scores_of_frames`. A side contact: the
-        friction cone, uniform over +-``NoiseModel.tangential_cone()`` f, seen through the
-        shape's angle error. The tip's end face: a load of any direction, isotropic, whose
-        component along an axis is uniform over +-f (Archimedes' hat-box theorem), seen
-        through the angle error. A known load direction: free (its own prior holds it);
-        ``friction_coefficient`` 0: the Gaussian side prior and a free end face."""
-        nz = self.noise
-        face = s >= self._tip_face
+    def _tangential_prior(
+        self, s: np.ndarray, f: float, turn: np.ndarray | float = np.inf
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`~ccrobot.estimation.NoiseModel.tangential_prior` of the candidates ``s``
+        (B,) [m] (the end face from ``_tip_face``) for a force of about ``f`` [N] whose
+        surface turned by ``turn`` (B,) [rad] under it since the touch-down (the tracking:
+        each candidate's since the last no-contact shape); a known load direction: free
+        (its own prior holds it)."""
         if self.load_direction is not None:
             return np.full(s.shape, np.inf), np.zeros(s.shape)
-        side_sd = nz.tangential_std() * f + 1e-6
-        if nz.friction_coefficient == 0.0:
-            return np.where(face, np.inf, side_sd), np.zeros(s.shape)
-        face_sd = nz.tangent_model * f + 1e-6
-        return (
-            np.where(face, face_sd, side_sd),
-            np.where(face, f, nz.tangential_cone() * f),
-        )
+        return self.noise.tangential_prior(s >= self._tip_face, f, turn)
 
     def _weighted(self, time, T, wc, cov, length, length_std) -> ContactEstimate:
         F_guess = wc[:3] if self._force is None else self._force
@@ -218,15 +218,23 @@ class WeightedTracking:
             if self.reuse_candidates and new and self._left >= len(new):
                 cache.register(s[new], score_now(s[new]))
 
+        R = 0.5 * self.solver.robot.outer_diameter
+
         def priors(s, state):
             """(backbone position error (B,) [m] of the shapes ``state`` (B, N, 3) solved at
-            ``s``, tangential prior's std and cone (B,) [N])."""
-            R = 0.5 * self.solver.robot.outer_diameter  # (the friction's lever: noise.py)
-            pos = nz.position_std_of_shapes(s, state[..., 2], self._beam_mid, R)
-            return pos, *self._tangential_prior(s, f)
+            ``s``, tangential prior's std and cone (B,) [N], the force's offset from the
+            backbone (B,) [m] or None: ``surface_point``)."""
+            theta = state[..., 2]
+            lever = bend_lever(s, theta, self._beam_mid)
+            touch = self._touch_theta  # the surface's turn since the touch-down shape
+            turn = bend_turn(s, theta if touch is None else theta - touch, self._beam_mid)
+            tangential = self._tangential_prior(s, f, turn)
+            if self.surface_point:  # the friction's lever in the wrench model
+                return nz.position_std(s, lever), *tangential, np.where(s >= self._tip_face, 0.0, R)
+            return nz.position_std(s, lever, turn, R), *tangential, None
 
         def frame_scores(s, point, rot, length_change, converged, state):
-            pos_std, tan_std, cone = priors(s, state)
+            pos_std, tan_std, cone, radius = priors(s, state)
             return weighted_scores_of_frames(
                 point,
                 rot,
@@ -242,10 +250,11 @@ class WeightedTracking:
                 free_range,
                 prior,
                 cone,
+                radius,
             )
 
         def solve_now(s):
-            res = self._solve(T, s, F_guess, 0.0)
+            res = self._solve(T, s, F_guess, self._site_theta)
             point, rot = backbone_frames(self.model, res, s)
             return res, point, rot
 
@@ -254,10 +263,11 @@ class WeightedTracking:
             the update's budget cannot hold them."""
             if self._left < s.size:
                 return None
-            res = self._solve(T, s, F_guess, 0.0)
-            pos_std, tan_std, cone = priors(s, np.asarray(res.state).reshape(s.size, -1, 3))
+            res = self._solve(T, s, F_guess, self._site_theta)
+            pos_std, tan_std, cone, radius = priors(s, np.asarray(res.state).reshape(s.size, -1, 3))
             return cache.score(s, res, self.model, wc, cov, fhat, f2, pos_std, tan_std, cone,
-                               length, length_std, float(free_range), force_prior)  # fmt: skip
+                               length, length_std, float(free_range), force_prior,
+                               radius)  # fmt: skip
 
         # degrees of freedom of the fit: 6 wrench components + the taut cables' lengths +
         # the tangent prior, less 3 force components and s
@@ -332,6 +342,7 @@ class WeightedTracking:
         perp_std = math.sqrt(max(Fcov.trace() - z @ Fcov @ z, 0.0) / 2)
         # (|perp| as np.linalg.norm computes it: the root of its dot product)
         theta = self._theta(F, rot, x) if math.sqrt(perp @ perp) > 3 * perp_std else math.nan
+        self._site_theta = theta if math.isfinite(theta) else self._site_theta  # (next solves)
         observable = (hi - lo) <= self.observable_width
         return ContactEstimate(
             time,
