@@ -1,7 +1,5 @@
 """The compiled pieces of the weighted update against the numpy they replace, bit for bit:
-numpy's sums in numpy's order (``_kernels.numpy_sum``, ``_kernels.einsum_dot``), the
-candidates' priors (``_kernels.candidate_priors`` against ``NoiseModel.
-position_std_of_shapes`` and the tangential prior) and the side-or-face mixture
+numpy's sum in numpy's order (``_kernels.numpy_sum``) and the side-or-face mixture
 (``tipface.side_or_face`` against its numpy reference below)."""
 
 from __future__ import annotations
@@ -9,10 +7,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pytest
 
-from ccrobot.estimation import ContactEstimator, NoiseModel
-from ccrobot.estimation._kernels import candidate_priors, einsum_dot, numpy_sum
+from ccrobot.estimation._kernels import numpy_sum
 from ccrobot.estimation._kernels import spread_covariance as _spread
 from ccrobot.estimation.tipface import hypothesis_weights, mixture, side_or_face
 
@@ -39,22 +35,9 @@ def side_or_face_reference(s, sc, birge, tip_face, length, face_mass):
     return F, Fcov, w_face, gain
 
 
-def tangential_prior_reference(est, s, f):
-    """``WeightedTracking._tangential_prior`` in numpy, written out per case."""
-    nz = est.noise
-    face = s >= est._tip_face
-    if est.load_direction is not None:
-        return np.full(s.shape, np.inf), np.zeros(s.shape)
-    side_sd = nz.tangential_std() * f + 1e-6
-    if nz.friction_coefficient == 0.0:
-        return np.where(face, np.inf, side_sd), np.zeros(s.shape)
-    face_sd = nz.tangent_model * f + 1e-6
-    return np.where(face, face_sd, side_sd), np.where(face, f, nz.tangential_cone() * f)
-
-
-def test_numpy_sum_and_einsum_dot_add_in_numpys_order():
-    """Every length a window, a grid or the notches give (1-40, and 128: one pairwise
-    block), values over ten decades, so that any other order of the additions shows."""
+def test_numpy_sum_adds_in_numpys_order():
+    """Every length a window or a grid gives (1-40, and 128: one pairwise block), values
+    over ten decades, so that any other order of the additions shows."""
     rng = np.random.default_rng(3)
     for n in [*range(1, 41), 64, 128]:
         for _ in range(60):
@@ -62,56 +45,8 @@ def test_numpy_sum_and_einsum_dot_add_in_numpys_order():
             y = np.abs(rng.normal(size=n))
             assert numpy_sum(x, n) == x.sum()
             assert numpy_sum(x, n // 2) == x[: n // 2].sum()
-            rows = np.abs(np.stack([x, y]))
-            ref = np.einsum("bj,bj->b", rows, np.stack([y, x]))
-            assert einsum_dot(rows[0], y) == ref[0]
-            assert einsum_dot(rows[1], x) == ref[1]
+            assert numpy_sum(y, n) == y.sum()
     assert numpy_sum(np.zeros(0), 0) == 0.0
-
-
-@pytest.fixture(scope="module")
-def shapes(dual):
-    """Solved shapes of the dual robot under bending tensions, a contact at B candidates
-    spread from the base to past the tip face (the estimator's model)."""
-    est = ContactEstimator(dual)
-    L = est.model.length
-    s = np.concatenate([np.linspace(0.0, L, 23), [L - 0.5e-6, L - 1e-6, L]])
-    T = np.array([4.0, 0.5, 0.5, 0.5, 0.5, 2.5, 0.5, 0.5])
-    res = est.solver.solve_candidates(T, np.array([0.0, -0.3, 0.05]), s)
-    return est, s, np.asarray(res.state)
-
-
-@pytest.mark.parametrize(
-    "kind", ["default", "no_radius", "friction_free", "known_direction", "base_angle"]
-)
-def test_candidate_priors_equal_the_numpy_priors(shapes, dual, kind):
-    est, s, state = shapes
-    if kind == "known_direction":
-        est = ContactEstimator(dual, load_direction=(0, -1, 0))
-    noise = {
-        "default": NoiseModel(),
-        "no_radius": NoiseModel(),
-        "friction_free": NoiseModel(friction_coefficient=0.0),
-        "known_direction": NoiseModel(),
-        "base_angle": NoiseModel(position_model_rel=0.01, position_bend_rel=0.07),
-    }[kind]
-    est.noise = noise
-    R = 0.0 if kind == "no_radius" else 0.5 * dual.outer_diameter  # m
-    coef = est._position_constants()
-    coef[3] = R
-    for f in (0.0, 0.02, 0.3):  # N
-        B = s.size
-        pos, tan, cone = np.empty(B), np.empty(B), np.empty(B)
-        candidate_priors(s, state, est._beam_mid, coef, est._tangential_constants(f), pos,
-                         tan, cone)  # fmt: skip
-        np.testing.assert_array_equal(
-            pos, noise.position_std_of_shapes(s, state[..., 2], est._beam_mid, R)
-        )
-        tan_ref, cone_ref = tangential_prior_reference(est, s, f)
-        np.testing.assert_array_equal(tan, tan_ref)
-        np.testing.assert_array_equal(cone, cone_ref)
-        np.testing.assert_array_equal(est._tangential_prior(s, f)[0], tan_ref)
-    assert np.ptp(pos) > 0 and (kind == "no_radius" or pos[-1] > pos[1])  # (non-trivial)
 
 
 def _scores(rng, B, unconverged):
@@ -168,18 +103,3 @@ def test_side_or_face_equals_the_numpy_reference_bit_for_bit():
         np.testing.assert_array_equal(G, ref[3])
         assert 0.0 <= w_face <= 1.0 and math.isfinite(w_face)
     assert counts["mixture"] > 500 and counts["none"] > 100
-
-
-def test_face_reach_from_the_compiled_tip_std_equals_the_numpy_one(shapes, dual):
-    """The tracking hands ``tipface.face_reach`` the compiled priors' position error at the
-    tip of its kept shape: the same reach as face_reach's own numpy, bit for bit."""
-    from ccrobot.estimation.tipface import face_reach
-
-    est, s, state = shapes
-    for b in (0, 11, s.size - 1):
-        pos, tan, cone = np.empty(1), np.empty(1), np.empty(1)
-        candidate_priors(est._tip_s, state[b][None], est._beam_mid, est._position_constants(),
-                         est._tangential_constants(0.1), pos, tan, cone)  # fmt: skip
-        ref = face_reach(dual, est.noise, state[b][:, 2], est._beam_mid)
-        assert face_reach(dual, est.noise, tip_std=pos[0]) == ref
-        assert ref > 0.5 * dual.outer_diameter  # m (the radius and three sigma)

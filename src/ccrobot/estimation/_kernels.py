@@ -200,9 +200,8 @@ def spread_covariance(w, ok, force, force_cov, i, out):
 # ---------------------------------------------------------------- numpy's sums, in order
 # The kernels below replace numpy expressions of the update and give their numbers bit for
 # bit, so they add in numpy's order: ``ndarray.sum`` (a pairwise sum: eight accumulators
-# from eight elements on) and ``np.einsum("bj,bj->b")`` (its baseline SIMD loop: two lanes,
-# unrolled by four pairs, the lanes added last). ``tests/estimation/test_compiled_update.py``
-# holds both to numpy's own on this numpy.
+# from eight elements on). ``tests/estimation/test_compiled_update.py`` holds it to numpy's
+# own on this numpy.
 
 
 @njit(cache=True, error_model="numpy")
@@ -230,63 +229,6 @@ def numpy_sum(a, n):
         res += a[i]
         i += 1
     return res
-
-
-@njit(cache=True, error_model="numpy")
-def einsum_dot(a, b):
-    """sum_j a[j] b[j] of two float64 vectors in ``np.einsum("bj,bj->b")``'s order."""
-    n = a.shape[0]
-    l0 = 0.0
-    l1 = 0.0
-    i = 0
-    while n - i >= 8:
-        l0 = a[i] * b[i] + (a[i + 2] * b[i + 2] + (a[i + 4] * b[i + 4] + (a[i + 6] * b[i + 6] + l0)))  # fmt: skip
-        l1 = a[i + 1] * b[i + 1] + (a[i + 3] * b[i + 3] + (a[i + 5] * b[i + 5] + (a[i + 7] * b[i + 7] + l1)))  # fmt: skip
-        i += 8
-    while i < n:
-        l0 = a[i] * b[i] + l0
-        if i + 1 < n:
-            l1 = a[i + 1] * b[i + 1] + l1
-        i += 2
-    return l0 + l1
-
-
-@njit(cache=True, error_model="numpy")
-def candidate_priors(s, state, beam_mid, position, tangential, pos_std, tan_std, cone):
-    """The priors of B candidates for :func:`gls_scores`, into ``pos_std``, ``tan_std`` and
-    ``cone`` (B,): the backbone position error [m] of the shapes ``state`` (B, N, 3) (the
-    notches' bend angles in column 2) at their arc lengths ``s`` (B,) [m]
-    (:meth:`~ccrobot.estimation.NoiseModel.position_std_of_shapes`, its arithmetic:
-    ``position`` = (position_model^2, position_model_rel, position_bend_rel, radius,
-    tangential_cone), ``beam_mid`` (N,) the notches' mid arc lengths [m]) and the
-    tangential force's prior (``tangential`` = (tip_face [m], the side's std [N], the end
-    face's std [N], the side's cone [N], the end face's cone [N]): a candidate at or past
-    tip_face takes the end face's; ``WeightedTracking._tangential_prior``)."""
-    n = beam_mid.shape[0]
-    th = np.empty(n)
-    arm = np.empty(n)
-    beyond = np.empty(n)
-    pm2, rel, bend, radius, slip_max = position[0], position[1], position[2], position[3], position[4]  # fmt: skip
-    for b in range(s.shape[0]):
-        sb = s[b]
-        for j in range(n):
-            th[j] = abs(state[b, j, 2])
-            d = sb - beam_mid[j]
-            arm[j] = d if d >= 0.0 or d != d else 0.0  # (np.maximum(d, 0): NaN stays)
-            beyond[j] = 1.0 if sb > beam_mid[j] else 0.0
-        lever = einsum_dot(th, arm)
-        a = rel * sb
-        c = bend * lever
-        var = pm2 + a * a + c * c
-        if radius > 0.0:
-            turn = einsum_dot(th, beyond)
-            slip = slip_max if slip_max <= turn else turn  # (np.minimum: NaN stays)
-            q = radius * slip
-            var = var + q * q / 3.0
-        pos_std[b] = math.sqrt(var)
-        face = sb >= tangential[0]
-        tan_std[b] = tangential[2] if face else tangential[1]
-        cone[b] = tangential[4] if face else tangential[3]
 
 
 @njit(cache=True, error_model="numpy")

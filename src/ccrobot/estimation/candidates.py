@@ -31,13 +31,13 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ccrobot.estimation._kernels import (
-    candidate_priors,
     face_masses,
     face_mixture,
     frames_along,
     gls_scores,
     spread_covariance,
 )
+from ccrobot.estimation.locate import surface_points
 from ccrobot.estimation.located_force import spread_about
 
 if TYPE_CHECKING:
@@ -117,10 +117,12 @@ class CandidateCache:
             self._at.setdefault(round(x * _PER_M), k)
 
     def score(self, s, result, model, wc, cov, fhat, f2, pos_std, tan_std, cone, length,
-              length_std, free_range, prior) -> list[int]:  # fmt: skip
+              length_std, free_range, prior, radius=None) -> list[int]:  # fmt: skip
         """Score the B candidates ``s`` of the batch ``result`` into B new slots (the
         arguments of :func:`~ccrobot.estimation.locate.weighted_scores_of_frames`, each
-        per-candidate one a float array (B,)); the slots, in the order of ``s``."""
+        per-candidate one a float array (B,); ``radius`` (B,): the force on the
+        :func:`~ccrobot.estimation.locate.surface_points`, the backbone points kept in the
+        cache); the slots, in the order of ``s``."""
         B = s.size
         k0, k1 = self.n, self.n + B
         if k1 > self._capacity:
@@ -134,7 +136,8 @@ class CandidateCache:
         )
         lc = np.ascontiguousarray(np.asarray(result.cable_length_change).reshape(B, -1))
         cost, chi2 = self.cost[k0:k1], self.chi2[k0:k1]
-        gls_scores(point, rot, wc, cov, pos_std, fhat, f2, tan_std, cone, lc, length,
+        at = point if radius is None else surface_points(point, rot, fhat, radius)
+        gls_scores(at, rot, wc, cov, pos_std, fhat, f2, tan_std, cone, lc, length,
                    length_std, free_range, prior, cost, chi2, self.force[k0:k1],
                    self.force_cov[k0:k1], self.gain[k0:k1])  # fmt: skip
         ok = np.asarray(result.status).reshape(B) == 0  # (converged: Status.CONVERGED)
@@ -218,10 +221,7 @@ def warm_update_kernels(model, candidate) -> None:
                 0.5, np.zeros((3, 3)))  # fmt: skip
     spread_covariance(np.zeros(2), np.ones(2, dtype=bool), np.zeros((2, 3)), np.zeros((2, 3, 3)),
                       0, np.empty((3, 3)))  # fmt: skip
-    # the candidates' priors and the side-or-face mixture (tracking, tipface.side_or_face)
-    state = np.ascontiguousarray(np.asarray(candidate.state).reshape(1, model.n_beams, 3))
-    candidate_priors(np.ones(1), state, np.zeros(model.n_beams), np.ones(5), np.ones(5),
-                     np.empty(1), np.empty(1), np.empty(1))  # fmt: skip
+    # the side-or-face mixture (tipface.side_or_face)
     s, cost, ok = np.array([0.0, 0.5, 1.0]), np.zeros(3), np.ones(3, dtype=bool)
     mass, arg = np.empty(3), np.empty(3)
     face_masses(s, cost, ok, 1.0, 1.0, 0.1, 1.0, mass, arg)

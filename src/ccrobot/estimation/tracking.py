@@ -12,7 +12,6 @@ import math
 
 import numpy as np
 
-from ccrobot.estimation._kernels import candidate_priors
 from ccrobot.estimation.calling import points_of_shape
 from ccrobot.estimation.candidates import CandidateCache, Shapes, force_over_candidates
 from ccrobot.estimation.geometry import backbone_frames
@@ -22,6 +21,7 @@ from ccrobot.estimation.locate import (
     weighted_scores_of_frames,
 )
 from ccrobot.estimation.located_force import force_at_location
+from ccrobot.estimation.noise import bend_lever, bend_turn
 from ccrobot.estimation.result import ContactEstimate, EstimateStatus
 from ccrobot.estimation.search import CHI2_95, GridReacquisition
 from ccrobot.estimation.tipface import (
@@ -49,10 +49,18 @@ class WeightedTracking(GridReacquisition):
     [lo, L] (the robot's end cut is the bound) instead of re-acquiring on the grid (False:
     the grid, as for any window that did not hold its interval). It cuts the lost tracks of
     a tip load by three quarters but moves the estimates (docs/perception.md, "Update
-    rate"), hence off."""
+    rate"), hence off.
+
+    ``surface_point`` (default False): a side candidate's force acts on the tube's surface
+    (:func:`~ccrobot.estimation.locate.surface_points`), its friction's moment in the wrench
+    model, the position prior without the friction's lever (False: the backbone point, the
+    lever R min(cone, turn) / sqrt(3) in the prior, ``turn`` since the touch-down). It takes
+    out the distal bias of a sticking probe, but a site error then moves the axial force by
+    |F| ds / R (docs/perception.md, "The friction's turn since the touch-down"), hence off."""
 
     reuse_candidates = True
     one_sided_tip = False
+    surface_point = False
     load_site = None  # (the estimator's: "tip", a load known to hang there)
 
     @functools.cached_property
@@ -60,11 +68,6 @@ class WeightedTracking(GridReacquisition):
         """The notches' (beams') mid arc lengths (N,) [m]: their bend angles' levers."""
         m = self.model
         return 0.5 * (m.ring_start[:-1] + m.ring_length[:-1] + m.ring_start[1:])
-
-    @functools.cached_property
-    def _tip_s(self) -> np.ndarray:
-        """(1,) the robot's length [m] (the tip, as :func:`tipface.face_reach` takes it)."""
-        return np.array([float(self.solver.robot.length)])
 
     @functools.cached_property
     def _face_mass(self) -> float:
@@ -119,7 +122,9 @@ class WeightedTracking(GridReacquisition):
         ok = bool(res.converged)
         if ok:
             self._keep(res, 0)
+            self._touch_theta = self._prev[0][:, 2].copy()  # (a contact's touch-down shape)
             self._grid_points = points_of_shape(self.model, res, self.grid_s)  # (calling)
+        self._site_theta = 0.0  # (a new contact's material angle: unknown)
         std = np.sqrt(np.diag(cov)[:3])
         if not ok:
             return ContactEstimate.flagged(time, EstimateStatus.SOLVE_FAILED, "no-contact shape")
@@ -152,42 +157,17 @@ class WeightedTracking(GridReacquisition):
         ang = math.atan2(loc[1], loc[0]) + float(self.model.ring_frame_twist[k])
         return math.remainder(ang, 2 * math.pi)
 
-    def _tangential_prior(self, s: np.ndarray, f: float) -> tuple[np.ndarray, np.ndarray]:
-        """The prior of the force's component along the backbone tangent at the candidates
-        ``s`` (B,) [m] for a force of about ``f`` [N]: (Gaussian standard deviation (B,) [N],
-        inf: free; uniform half-width (B,) [N], 0: none) for
-        :func:`~ccrobot.estimation.locate.weighted_scores_of_frames`. A side contact: the
-        friction cone, uniform over +-``NoiseModel.tangential_cone()`` f, seen through the
-        shape's angle error. The tip's end face: a load of any direction, isotropic, whose
-        component along an axis is uniform over +-f (Archimedes' hat-box theorem), seen
-        through the angle error. A known load direction: free (its own prior holds it);
-        ``friction_coefficient`` 0: the Gaussian side prior and a free end face."""
-        c = self._tangential_constants(f)
-        face = s >= c[0]
-        return np.where(face, c[2], c[1]), np.where(face, c[4], c[3])
-
-    def _tangential_constants(self, f: float) -> np.ndarray:
-        """(5,) :meth:`_tangential_prior` as constants: (the end face's first arc length
-        [m], the side's std [N], the end face's std [N], the side's cone [N], the end
-        face's cone [N]) (the compiled priors' ``tangential``)."""
-        nz = self.noise
-        tip = self._tip_face
+    def _tangential_prior(
+        self, s: np.ndarray, f: float, turn: np.ndarray | float = np.inf
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`~ccrobot.estimation.NoiseModel.tangential_prior` of the candidates ``s``
+        (B,) [m] (the end face from ``_tip_face``) for a force of about ``f`` [N] whose
+        surface turned by ``turn`` (B,) [rad] under it since the touch-down (the tracking:
+        each candidate's since the last no-contact shape); a known load direction: free
+        (its own prior holds it)."""
         if self.load_direction is not None:
-            return np.array([tip, math.inf, math.inf, 0.0, 0.0])
-        side_sd = nz.tangential_std() * f + 1e-6
-        if nz.friction_coefficient == 0.0:
-            return np.array([tip, side_sd, math.inf, 0.0, 0.0])
-        face_sd = nz.tangent_model * f + 1e-6
-        return np.array([tip, side_sd, face_sd, nz.tangential_cone() * f, f])
-
-    def _position_constants(self) -> np.ndarray:
-        """(5,) the compiled priors' ``position`` (:func:`~ccrobot.estimation._kernels.
-        candidate_priors`): the noise model's position terms, the tube's radius [m] (the
-        friction's lever) and the friction cone's edge."""
-        nz = self.noise
-        R = 0.5 * self.solver.robot.outer_diameter  # (the friction's lever: noise.py)
-        return np.array([nz.position_model**2, nz.position_model_rel, nz.position_bend_rel,
-                         R, nz.tangential_cone()])  # fmt: skip
+            return np.full(s.shape, np.inf), np.zeros(s.shape)
+        return self.noise.tangential_prior(s >= self._tip_face, f, turn)
 
     def _weighted(self, time, T, wc, cov, length, length_std) -> ContactEstimate:
         F_guess = wc[:3] if self._force is None else self._force
@@ -237,21 +217,23 @@ class WeightedTracking(GridReacquisition):
             if self.reuse_candidates and new and self._left >= len(new):
                 cache.register(s[new], score_now(s[new]))
 
-        pos_coef, tan_coef = self._position_constants(), self._tangential_constants(f)
+        R = 0.5 * self.solver.robot.outer_diameter
 
         def priors(s, state):
             """(backbone position error (B,) [m] of the shapes ``state`` (B, N, 3) solved at
-            ``s`` (``NoiseModel.position_std_of_shapes``), tangential prior's std and cone
-            (B,) [N] (:meth:`_tangential_prior`), compiled in one loop
-            (:func:`~ccrobot.estimation._kernels.candidate_priors`, the same numbers)."""
-            B = s.size
-            pos, tan, cone = np.empty(B), np.empty(B), np.empty(B)
-            candidate_priors(s, np.ascontiguousarray(state), self._beam_mid, pos_coef,
-                             tan_coef, pos, tan, cone)  # fmt: skip
-            return pos, tan, cone
+            ``s``, tangential prior's std and cone (B,) [N], the force's offset from the
+            backbone (B,) [m] or None: ``surface_point``)."""
+            theta = state[..., 2]
+            lever = bend_lever(s, theta, self._beam_mid)
+            touch = self._touch_theta  # the surface's turn since the touch-down shape
+            turn = bend_turn(s, theta if touch is None else theta - touch, self._beam_mid)
+            tangential = self._tangential_prior(s, f, turn)
+            if self.surface_point:  # the friction's lever in the wrench model
+                return nz.position_std(s, lever), *tangential, np.where(s >= self._tip_face, 0.0, R)
+            return nz.position_std(s, lever, turn, R), *tangential, None
 
         def frame_scores(s, point, rot, length_change, converged, state):
-            pos_std, tan_std, cone = priors(s, state)
+            pos_std, tan_std, cone, radius = priors(s, state)
             return weighted_scores_of_frames(
                 point,
                 rot,
@@ -267,10 +249,11 @@ class WeightedTracking(GridReacquisition):
                 free_range,
                 prior,
                 cone,
+                radius,
             )
 
         def solve_now(s):
-            res = self._solve(T, s, F_guess, 0.0)
+            res = self._solve(T, s, F_guess, self._site_theta)
             point, rot = backbone_frames(self.model, res, s)
             return res, point, rot
 
@@ -279,10 +262,11 @@ class WeightedTracking(GridReacquisition):
             the update's budget cannot hold them."""
             if self._left < s.size:
                 return None
-            res = self._solve(T, s, F_guess, 0.0)
-            pos_std, tan_std, cone = priors(s, np.asarray(res.state).reshape(s.size, -1, 3))
+            res = self._solve(T, s, F_guess, self._site_theta)
+            pos_std, tan_std, cone, radius = priors(s, np.asarray(res.state).reshape(s.size, -1, 3))
             return cache.score(s, res, self.model, wc, cov, fhat, f2, pos_std, tan_std, cone,
-                               length, length_std, float(free_range), force_prior)  # fmt: skip
+                               length, length_std, float(free_range), force_prior,
+                               radius)  # fmt: skip
 
         # degrees of freedom of the fit: 6 wrench components + the taut cables' lengths +
         # the tangent prior, less 3 force components and s
@@ -300,9 +284,7 @@ class WeightedTracking(GridReacquisition):
                 self._track = None
                 self._search.reset(near)
             elif d is None:  # the end face beside a side track near the tip (tipface)
-                # (the position error at the tip of the kept shape: the compiled priors')
-                tip_std = priors(self._tip_s, self._prev[0][None])[0][0]
-                reach = face_reach(self.solver.robot, nz, tip_std=tip_std)
+                reach = face_reach(self.solver.robot, nz, self._prev[0][:, 2], self._beam_mid)
                 est = with_face(est, score, cache, self._tip_face, L, reach)
         if est is None:  # re-acquire: the next chunk of the grid
             srch = self._search
@@ -359,6 +341,7 @@ class WeightedTracking(GridReacquisition):
         perp_std = math.sqrt(max(Fcov.trace() - z @ Fcov @ z, 0.0) / 2)
         # (|perp| as np.linalg.norm computes it: the root of its dot product)
         theta = self._theta(F, rot, x) if math.sqrt(perp @ perp) > 3 * perp_std else math.nan
+        self._site_theta = theta if math.isfinite(theta) else self._site_theta  # (next solves)
         observable = (hi - lo) <= self.observable_width
         return ContactEstimate(
             time,
