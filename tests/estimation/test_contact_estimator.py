@@ -903,3 +903,37 @@ def test_a_load_known_to_hang_from_the_tip(dual, model_data):
             ContactEstimator(dual, load_site=bad)
     with pytest.raises(ValueError, match="load_site"):
         ContactEstimator(dual, method="paper", load_site="tip")
+
+
+def test_the_end_faces_position_prior_has_no_friction_lever(dual, model_data, monkeypatch):
+    """The friction's lever (``NoiseModel.position_std``'s ``radius`` term) is a side
+    contact's, whose tangential force acts on the tube's surface R off the backbone; the
+    end face's load acts at its centre, on the backbone: the end face's candidates are
+    scored with the position prior without it, the side's with it (a bent robot, where
+    the lever is not zero)."""
+    from ccrobot.estimation.candidates import CandidateCache
+
+    rest, _, _ = model_data
+    F, d, w, u = _tip_weight(dual, rest, (0.3, -1.0, 0.2), 0.2, bias_z=0.03)
+    real, seen = CandidateCache.score, []
+
+    def spy(self, s, result, model, wc, cov, fhat, f2, pos_std, *rest_args):
+        seen.append((np.array(s), np.asarray(result.state)[..., 2].copy(), np.array(pos_std)))
+        return real(self, s, result, model, wc, cov, fhat, f2, pos_std, *rest_args)
+
+    est = _tared(dual, rest)  # (its constructor warms the kernels with dummy priors)
+    monkeypatch.setattr(CandidateCache, "score", spy)
+    for k in range(4):
+        e = est.update(_frame(0.01 + k * 1e-3, LOAD, w, u))
+    assert e.status == EstimateStatus.OK and e.contact
+    nz, mid, R = est.noise, est._beam_mid, dual.outer_diameter / 2
+    faces = sides = 0
+    for s, theta, pos in seen:
+        th = theta.reshape(s.size, -1)
+        with_lever = nz.position_std_of_shapes(s, th, mid, R)
+        without = nz.position_std_of_shapes(s, th, mid, 0.0)
+        face = s >= est._tip_face
+        np.testing.assert_allclose(pos, np.where(face, without, with_lever), rtol=1e-12)
+        assert np.all(with_lever[face] > without[face] + 1e-6)  # m: the lever is there
+        faces, sides = faces + int(face.sum()), sides + int((~face).sum())
+    assert faces and sides, (faces, sides)

@@ -220,9 +220,14 @@ class WeightedTracking:
 
         def priors(s, state):
             """(backbone position error (B,) [m] of the shapes ``state`` (B, N, 3) solved at
-            ``s``, tangential prior's std and cone (B,) [N])."""
-            R = 0.5 * self.solver.robot.outer_diameter  # (the friction's lever: noise.py)
-            pos = nz.position_std_of_shapes(s, state[..., 2], self._beam_mid, R)
+            ``s``, tangential prior's std and cone (B,) [N]). The friction's lever (noise.py)
+            is the side's: the end face's load acts at its centre, on the backbone."""
+            R = 0.5 * self.solver.robot.outer_diameter
+            th = state[..., 2]
+            pos = nz.position_std_of_shapes(s, th, self._beam_mid, R)
+            face = s >= self._tip_face
+            if face.any():
+                pos = np.where(face, nz.position_std_of_shapes(s, th, self._beam_mid, 0.0), pos)
             return pos, *self._tangential_prior(s, f)
 
         def frame_scores(s, point, rot, length_change, converged, state):
