@@ -20,23 +20,23 @@ DOC = Path(__file__).resolve().parents[2] / "docs" / "perception.md"
 #: metric: (weighted, paper); force [mN], location [mm], fractions [-]; each estimate from
 #: the mean of its 10 frames (``average``, the default)
 PINNED = {
-    "force_error_mean_mN": (3.94, 16.4),
-    "force_error_max_mN": (16.3, 42.6),
-    "force_magnitude_error_mean_mN": (0.974, 3.52),
+    "force_error_mean_mN": (3.87, 16.4),
+    "force_error_max_mN": (17.3, 42.6),
+    "force_magnitude_error_mean_mN": (0.964, 3.52),
     "force_coverage_95": (0.975, 0.971),
     "location_error_mean_mm": (0.32, 3.88),
     "location_error_p95_mm": (0.91, 16.11),
     "location_error_max_mm": (2.59, 38.9),
     "location_error_p95_mm_all": (1.79, 16.11),
-    "coverage_95": (0.978, None),
+    "coverage_95": (0.981, None),
     "false_contact_rate": (0.000, 1.000),
     "missed_contact_rate": (0.014, 0.000),
 }
 #: the weighted method from every 10th frame alone (``average=False``): metric: value
 PINNED_NO_AVERAGE = {
-    "force_error_mean_mN": 6.25,
-    "force_error_max_mN": 38.3,
-    "location_error_mean_mm": 0.53,
+    "force_error_mean_mN": 6.45,
+    "force_error_max_mN": 39.8,
+    "location_error_mean_mm": 0.52,
     "missed_contact_rate": 0.018,
 }
 
@@ -94,9 +94,9 @@ def test_quick_probe_without_averaging_of_the_docs(metrics):
 #: the Gaussian prior it replaced: metric: (cone, Gaussian); force [mN], location [mm]
 PINNED_PRIOR = {
     "force_error_mean_mN": (11.2, 12.2),
-    "force_error_max_mN": (35.9, 36.8),
+    "force_error_max_mN": (36.1, 36.8),
     "force_coverage_95": (0.983, 0.910),
-    "location_error_mean_mm": (0.0828, 0.228),
+    "location_error_mean_mm": (0.0776, 0.228),
     "coverage_95": (0.999, 0.969),
 }
 
