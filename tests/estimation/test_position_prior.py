@@ -149,12 +149,13 @@ def test_the_estimators_interval_follows_the_bend_lever(dual, monkeypatch):
     contact (35 mm) where a base term alone does not."""
     m = model_arrays(dual)
     s = 35e-3
-    seen, radii = [], []
+    seen, radii, faces = [], [], []
     real = NoiseModel.position_std
 
     def spy(self, ss, lever=0.0, turn=0.0, radius=0.0):
         seen.append((np.array(ss, float), np.array(lever, float)))
         radii.append(radius)
+        faces.append(bool(np.any(np.asarray(ss) >= dual.length - 1e-6)))
         return real(self, ss, lever, turn, radius)
 
     monkeypatch.setattr(NoiseModel, "position_std", spy)
@@ -171,6 +172,9 @@ def test_the_estimators_interval_follows_the_bend_lever(dual, monkeypatch):
     ref = float(bend_lever(np.array([s]), np.asarray(hit.state)[None, :, 2], mid)[0])
     assert ref > 2e-3  # m rad: the robot is bent proximal of the contact
     assert abs(lev[j] - ref) < 0.05 * ref, (lev[j], ref)
-    assert set(radii) == {0.5 * dual.outer_diameter}  # m: the friction's lever on the surface
+    # m: the friction's lever on the surface, for every batch; a batch that holds the end
+    # face asks again without it for the end face (its load acts on the backbone)
+    R = 0.5 * dual.outer_diameter
+    assert R in radii and all(r == R or (r == 0.0 and f) for r, f in zip(radii, faces, strict=True))
     w0, w1 = e0.s_high - e0.s_low, e1.s_high - e1.s_low
     assert w1 > 1.25 * w0, (w0, w1)  # m (2.2 -> 3.1 mm)
