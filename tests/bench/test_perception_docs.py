@@ -28,14 +28,14 @@ PINNED = {
     "location_error_p95_mm": (0.94, 16.11),
     "location_error_max_mm": (2.69, 38.9),
     "location_error_p95_mm_all": (1.77, 16.11),
-    "coverage_95": (0.963, None),
+    "coverage_95": (0.985, None),
     "false_contact_rate": (0.000, 1.000),
     "missed_contact_rate": (0.014, 0.000),
 }
 #: the weighted method from every 10th frame alone (``average=False``): metric: value
 PINNED_NO_AVERAGE = {
     "force_error_mean_mN": 8.02,
-    "force_error_max_mN": 51.1,
+    "force_error_max_mN": 53.2,
     "location_error_mean_mm": 0.55,
     "missed_contact_rate": 0.018,
 }
