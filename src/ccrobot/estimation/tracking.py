@@ -231,7 +231,8 @@ class WeightedTracking:
             tangential = self._tangential_prior(s, f, turn)
             if self.surface_point:  # the friction's lever in the wrench model
                 return nz.position_std(s, lever), *tangential, np.where(s >= self._tip_face, 0.0, R)
-            return nz.position_std(s, lever, turn, R), *tangential, None
+            side = np.where(s >= self._tip_face, 0.0, turn)  # the end face's load: its centre
+            return nz.position_std(s, lever, side, R), *tangential, None
 
         def frame_scores(s, point, rot, length_change, converged, state):
             pos_std, tan_std, cone, radius = priors(s, state)
