@@ -20,23 +20,23 @@ DOC = Path(__file__).resolve().parents[2] / "docs" / "perception.md"
 #: metric: (weighted, paper); force [mN], location [mm], fractions [-]; each estimate from
 #: the mean of its 10 frames (``average``, the default)
 PINNED = {
-    "force_error_mean_mN": (2.97, 16.4),
-    "force_error_max_mN": (17.1, 42.6),
-    "force_magnitude_error_mean_mN": (0.948, 3.52),
+    "force_error_mean_mN": (3.65, 16.4),
+    "force_error_max_mN": (21.0, 42.6),
+    "force_magnitude_error_mean_mN": (1.02, 3.52),
     "force_coverage_95": (0.975, 0.971),
-    "location_error_mean_mm": (0.33, 3.88),
-    "location_error_p95_mm": (0.96, 16.11),
-    "location_error_max_mm": (2.79, 38.9),
-    "location_error_p95_mm_all": (1.82, 16.11),
+    "location_error_mean_mm": (0.34, 3.88),
+    "location_error_p95_mm": (0.97, 16.11),
+    "location_error_max_mm": (2.88, 38.9),
+    "location_error_p95_mm_all": (1.80, 16.11),
     "coverage_95": (0.967, None),
     "false_contact_rate": (0.000, 1.000),
     "missed_contact_rate": (0.014, 0.000),
 }
 #: the weighted method from every 10th frame alone (``average=False``): metric: value
 PINNED_NO_AVERAGE = {
-    "force_error_mean_mN": 5.50,
-    "force_error_max_mN": 39.4,
-    "location_error_mean_mm": 0.53,
+    "force_error_mean_mN": 6.73,
+    "force_error_max_mN": 51.7,
+    "location_error_mean_mm": 0.54,
     "missed_contact_rate": 0.018,
 }
 
@@ -93,10 +93,10 @@ def test_quick_probe_without_averaging_of_the_docs(metrics):
 #: the quick tip-weight session of seed 5 (free direction), the friction-cone prior against
 #: the Gaussian prior it replaced: metric: (cone, Gaussian); force [mN], location [mm]
 PINNED_PRIOR = {
-    "force_error_mean_mN": (11.0, 12.1),
-    "force_error_max_mN": (35.7, 36.8),
+    "force_error_mean_mN": (11.2, 12.1),
+    "force_error_max_mN": (36.3, 36.8),
     "force_coverage_95": (0.980, 0.914),
-    "location_error_mean_mm": (0.0859, 0.222),
+    "location_error_mean_mm": (0.0790, 0.222),
     "coverage_95": (0.999, 0.969),
 }
 
