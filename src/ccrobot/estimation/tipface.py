@@ -115,8 +115,9 @@ def face_reach(robot, noise, theta=None, beam_mid=None) -> float:
     :class:`~ccrobot.estimation.NoiseModel`, its
     :meth:`~ccrobot.estimation.NoiseModel.position_std_of_shapes` at s = L of the shape
     whose notch angles are ``theta`` (N,) [rad], the notches' mid arc lengths ``beam_mid``
-    (N,) [m]: its bend lever, and the friction's lever on the surface as the side
-    candidates there get it; None: the base terms alone). The offset: a load F on the end
+    (N,) [m]: its bend lever, and the friction's lever on the surface with the tangent's
+    turn counted from the base, at least the side candidates' own, whose turn counts from
+    the touch-down; None: the base terms alone). The offset: a load F on the end
     face's centre and the same force on the side d proximal of the tip, pushing on a point
     R off the backbone, differ in their moment
     by (R F_t - d |F_n|) (F_t along the tip's tangent, F_n across it), which the side's
