@@ -33,9 +33,8 @@ np.savez(sys.argv[1], state=res.state, iterations=res.iterations, status=res.sta
          tip_pose=res.tip_pose)
 """
 # the same batch solved in one thread: the solve entry point alone (statics/_entry.py
-# solve_range), without the parallel wrapper over it, which holds none of the kernel's
-# arithmetic (it only calls solve_range on chunks of the batch) and cost about half of a
-# fresh process's CPU to compile
+# solve_range), which a parallel solve runs on chunks of the batch in several threads
+# (statics/_parallel.py: the same compiled function, nothing else compiled)
 BATCH_SERIAL = BATCH.replace(".solve(t)", ".solve(t, parallel=False)")
 assert BATCH_SERIAL != BATCH
 

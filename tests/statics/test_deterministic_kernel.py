@@ -11,15 +11,13 @@ reassociation, so the two builds must agree bit for bit.
 
 The test compiles every kernel in a fresh process with an empty cache and solves a batch
 there in parallel (the process of the ``cold_statics`` fixture, statics/cold_start.py, which
-first runs the demo's solves for test_compile_once.py; everything, the parallel wrapper
-included, compiled in that one session); then it removes the entry points' kernels from that
-cache (``statics/_entry.py``) and solves the batch again in a second fresh process, in one
-thread: the solve entry point ``solve_range`` is recompiled there with its callees linked
-from the cache. The parallel wrapper is not compiled a second time: it only calls
-``solve_range`` on chunks of the batch and holds none of the kernel's arithmetic, so the
-one-thread solve compares the same kernel code in the other build (measured in one sitting,
-load 20: the second process cost 13.4 s of CPU in one thread against 27.6 s in parallel, the
-same bits both ways).
+first runs the demo's solves for test_compile_once.py; everything compiled in that one
+session); then it removes the entry points' kernels from that cache (``statics/_entry.py``)
+and solves the batch again in a second fresh process, in one thread: the solve entry point
+``solve_range`` is recompiled there with its callees linked from the cache. A parallel solve
+runs that same compiled function on chunks of the batch in several threads
+(statics/_parallel.py), so the one-thread solve compares the same kernel code in the other
+build.
 """
 
 from __future__ import annotations

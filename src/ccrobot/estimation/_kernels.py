@@ -304,8 +304,10 @@ def face_mixture(e, mass, s, cost, converged, tip_face, force, force_cov, gain, 
     wf = np.empty(B)
     ws = np.empty(B)
     side = np.zeros(B, dtype=np.bool_)
-    n_face = 0
-    b_side, b_face = -1, -1
+    # int64 from the start: a literal 0 or -1 here was typed as such in numba's first pass
+    # over the calls below, which compiled numpy_sum and spread_covariance a second time
+    n_face = np.int64(0)
+    b_side, b_face = np.int64(-1), np.int64(-1)
     for b in range(B):
         w[b] = (e[b] if mass[b] > 0.0 else 0.0) * mass[b]
     total = numpy_sum(w, B)

@@ -15,8 +15,9 @@ inlined too. Solving and evaluating are separate entry points, so a process that
 never compiles the evaluation path.
 
 A batch is solved by :func:`solve_range` (a range of elements), the one compiled function
-that a serial solve calls from Python (the range ``0 .. B``) and the parallel entry point
-per chunk, so the two run the same machine code. It builds the model views, the options and
+that a serial solve calls from Python (the range ``0 .. B``) and a parallel one from each of
+its threads per chunk (:mod:`ccrobot.statics._parallel`; compiled ``nogil``), so the two run
+the same machine code. It builds the model views, the options and
 every scratch array once for its range and reuses them from one element to the next (about
 3 us per element saved against building them per element).
 """
@@ -24,7 +25,7 @@ every scratch array once for its range and reuses them from one element to the n
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from ccrobot.numerics.jit import inner
 from ccrobot.statics._kernel import (
@@ -203,7 +204,7 @@ def _options(opts):
                    int(opts[OPT_ANDERSON]), opts[OPT_MAX_ANGLE], opts[OPT_CONTINUATION] != 0.0)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def solve_range(lo, hi, fin, fmodel, imodel, opts, fout, iout):
     """Solve elements lo .. hi - 1 of a batch in this thread, with one set of scratch arrays
     (see the module docstring). ``lo`` and ``hi`` are int64 (a Python int from Python; never
@@ -247,14 +248,3 @@ def evaluate_serial(fin, fmodel, imodel, opts, fout, iout):
         fraction[0] = 1.0
         iout[b, 0] = st
         iout[b, 1] = 0
-
-
-@njit(cache=True, parallel=True, error_model="numpy")
-def run_parallel(n_chunks, fin, fmodel, imodel, opts, fout, iout):
-    """Solve a batch spread over the cores, in ``n_chunks`` contiguous chunks (each chunk
-    :func:`solve_range`, a compiled function of its own: numba's parfor array analysis
-    fails on the inlined buffer slicing)."""
-    B = iout.shape[0]
-    for c in prange(n_chunks):
-        solve_range(np.int64(c * B // n_chunks), np.int64((c + 1) * B // n_chunks), fin,
-                     fmodel, imodel, opts, fout, iout)

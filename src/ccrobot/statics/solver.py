@@ -15,13 +15,13 @@ from collections.abc import Sequence
 from functools import lru_cache
 from typing import Any
 
-import numba
 import numpy as np
 
 from ccrobot.beams.tbcm import VARIANTS
 from ccrobot.robot.description import N_CABLES, Robot
 from ccrobot.statics import _entry, _layout, _packing, _views
 from ccrobot.statics._candidates import pack_candidates
+from ccrobot.statics._parallel import solve_parallel
 from ccrobot.statics.jacobian import Jacobian, jacobian
 from ccrobot.statics.loads import (
     NO_EXTERNAL_SLOTS,
@@ -227,8 +227,7 @@ class Solver:
         elif parallel is not True and parallel is not False:
             parallel = check_flag("parallel", parallel)
         if parallel and B > 1:
-            _entry.run_parallel(min(B, 8 * numba.get_num_threads()), fin, self._fmodel,
-                                self._imodel, self._opts, fout, iout)
+            solve_parallel(fin, self._fmodel, self._imodel, self._opts, fout, iout)
         else:
             _entry.solve_range(0, B, fin, self._fmodel, self._imodel, self._opts, fout, iout)
         return self._result(fout, iout, batch_shape)
