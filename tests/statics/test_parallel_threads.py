@@ -46,3 +46,22 @@ def test_each_chunk_is_solved_once_on_its_own_range(monkeypatch):
         assert ranges[0][0] == 0 and ranges[-1][1] == B
         assert all(a[1] == b[0] for a, b in zip(ranges[:-1], ranges[1:], strict=True)), ranges
         assert all(hi > lo for lo, hi in ranges), ranges
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+@pytest.mark.parametrize("failing", [0, 12])
+def test_an_error_in_a_chunk_reaches_the_caller(monkeypatch, failing, threads):
+    """A chunk that raises (in this thread, the only one with threads = 1, or a helper)
+    raises from the solve; every other chunk has returned by then."""
+    done = []
+
+    def solve_range(lo, hi, *args):
+        if lo == failing:
+            raise MemoryError(f"chunk at {lo}")
+        done.append(lo)
+
+    monkeypatch.setattr(_parallel, "solve_range", solve_range)
+    monkeypatch.setattr(_parallel.numba, "get_num_threads", lambda: threads)
+    with pytest.raises(MemoryError, match=f"chunk at {failing}"):
+        _parallel.solve_parallel(None, None, None, None, None, np.empty((16, 2)))
+    assert failing not in done and len(done) <= 15

@@ -55,17 +55,25 @@ def solve_parallel(fin, fmodel, imodel, opts, fout, iout) -> None:
     n_chunks = min(B, 8 * threads)
     bounds = [c * B // n_chunks for c in range(n_chunks + 1)]
     chunks = itertools.count()  # (its next() holds the GIL: each chunk is taken once)
+    stop = threading.Event()  # set when this thread's part failed: the helpers take no more
 
     def work() -> None:
         for c in chunks:
-            if c >= n_chunks:
+            if c >= n_chunks or stop.is_set():
                 return
             solve_range(bounds[c], bounds[c + 1], fin, fmodel, imodel, opts, fout, iout)
 
-    helpers = min(threads, n_chunks) - 1
-    futures = [_executor(helpers).submit(work) for _ in range(helpers)] if helpers > 0 else []
+    futures = []
+    for _ in range(min(threads, n_chunks) - 1):
+        try:
+            futures.append(_executor(threads - 1).submit(work))
+        except RuntimeError:  # no new threads once the interpreter shuts down: this one
+            break
     try:
         work()
+    except BaseException:
+        stop.set()
+        raise
     finally:
         for f in futures:
             f.result()
