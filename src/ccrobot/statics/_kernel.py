@@ -31,7 +31,7 @@ Why it is fast: every scratch array is allocated once per batch range and reused
 element to the next (:func:`solve_one` takes them), the constants of a solve (beam-angle
 sines, the beams' TBCM coefficients, 1 / h) are computed once, transforms are stored as 3x3
 rotations plus positions (no 4x4 products), and each batch element is independent, so a batch
-is spread over the cores with ``prange``.
+is spread over the cores by threads (:mod:`ccrobot.statics._parallel`).
 """
 
 from __future__ import annotations
