@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import dataclasses
 import shutil
-import subprocess
 import threading
 import time
 
@@ -38,22 +37,14 @@ def robot_pixels(png, region=None) -> int:
     return int(np.count_nonzero((r > 180) & (b < 110) & (r - b > 110) & (g > 60)))
 
 
-def screenshot(url, out, tmp_path, rendered=None):
-    """A headless chromium screenshot of the page. ``rendered(png)`` says whether the scene
-    has arrived: on a loaded machine a page can be captured before its websocket delivered
-    the scene, so the capture is retried (at most three times, with a longer budget); a
-    page that never draws still fails the test's own assertions."""
-    for budget_ms in (8000, 16000, 30000):
-        cmd = [
-            CHROMIUM, "--headless", "--no-sandbox", "--use-angle=swiftshader",
-            "--enable-unsafe-swiftshader", "--ignore-gpu-blocklist", "--window-size=800,600",
-            f"--user-data-dir={tmp_path / 'profile'}", f"--virtual-time-budget={budget_ms}",
-            f"--screenshot={out}", url,
-        ]  # fmt: skip
-        subprocess.run(cmd, capture_output=True, timeout=240, check=True)  # s: a loaded machine
-        if rendered is None or rendered(out):
-            break
-    return out
+@pytest.fixture(scope="module")
+def page(tmp_path_factory):
+    """One headless chromium page for the module's browser tests (tests/runtime/headless.py):
+    each test loads its view's page in it; a screenshot waits for the scene it looks for."""
+    from runtime.headless import HeadlessPage
+
+    with HeadlessPage(CHROMIUM, tmp_path_factory.mktemp("chromium") / "profile") as p:
+        yield p
 
 
 def _has_robot(png) -> bool:
@@ -79,7 +70,7 @@ def wait_for_update(view, n, timeout=10.0):
 
 
 @needs_chromium
-def test_the_page_shows_the_robot_and_the_contact_arrow(tmp_path):
+def test_the_page_shows_the_robot_and_the_contact_arrow(tmp_path, page):
     from ccrobot.runtime.view import LiveView
 
     robot = load_robot("dual")
@@ -91,8 +82,8 @@ def test_the_page_shows_the_robot_and_the_contact_arrow(tmp_path):
     try:
         view(est, None)  # as the loop publishes: the view thread draws it
         wait_for_update(view, 1)
-        time.sleep(0.3)
-        shot = screenshot(view.url, tmp_path / "robot.png", tmp_path, _has_robot)
+        page.open(view.url)
+        shot = page.screenshot(tmp_path / "robot.png", _has_robot)
         # a contact force of 0.5 N pressing the tube near 2/3 of its length, in -x
         s_lo, s_hi = 0.6 * robot.length, 0.7 * robot.length
         touched = dataclasses.replace(est, contact_force=np.array([-0.5, 0.0, 0.0]),
@@ -100,14 +91,15 @@ def test_the_page_shows_the_robot_and_the_contact_arrow(tmp_path):
         view(touched, None)
         wait_for_update(view, 2)
         assert view.contact_arrow.visible and view.contact_band.visible
-        time.sleep(0.3)
-        contact = screenshot(view.url, tmp_path / "contact.png", tmp_path,
-                             lambda png: red_pixels(png, scene) > red_pixels(shot, scene) + 200)
+        # the open page receives the update over viser's websocket, as a user's browser does
+        contact = page.screenshot(
+            tmp_path / "contact.png",
+            lambda png: red_pixels(png, scene) > red_pixels(shot, scene) + 200,
+        )
         view.show(est)  # no contact: arrow and band hidden again
         assert not view.contact_arrow.visible and not view.contact_band.visible
         view.backbone.visible = False  # the same page without the robot
-        time.sleep(0.3)
-        empty = screenshot(view.url, tmp_path / "empty.png", tmp_path)
+        empty = page.screenshot(tmp_path / "empty.png", lambda png: robot_pixels(png, scene) < 50)
     finally:
         view.close()
     with_robot, without = robot_pixels(shot, scene), robot_pixels(empty, scene)
@@ -165,7 +157,7 @@ def green_pixels(png, region=None) -> np.ndarray:
 
 
 @needs_chromium
-def test_the_tip_frame_sits_on_the_tip_and_nan_or_invalid_estimates_show_as_such(tmp_path):
+def test_the_tip_frame_sits_on_the_tip_and_nan_or_invalid_estimates_show_as_such(tmp_path, page):
     """The contact estimator's estimates carry no backbone points: the view solves the shape
     and puts the tip frame on the tip it draws. An invalid estimate greys the robot (no orange left on the page); a NaN
     tip pose hides the frame (never a stale one)."""
@@ -187,16 +179,24 @@ def test_the_tip_frame_sits_on_the_tip_and_nan_or_invalid_estimates_show_as_such
         wait_for_update(view, 1)
         tip_scene = np.asarray(view.tip.position)
         drawn_tip = view.backbone.points.reshape(-1, 3)[-1]
-        time.sleep(0.3)
-        valid = screenshot(view.url, tmp_path / "valid.png", tmp_path, _has_robot)
+        page.open(view.url)
+        valid = page.screenshot(
+            tmp_path / "valid.png",
+            lambda png: _has_robot(png) and len(green_pixels(png, scene)) > 30,
+        )
         nan = dataclasses.replace(est, valid=False, reason="stale",
                                   T_base_tip=np.full((4, 4), np.nan))  # fmt: skip
         view(nan, None)
         wait_for_update(view, 2)
         assert not view.tip.visible
         invalid_colors = np.asarray(view.backbone.colors).reshape(-1, 3)
-        time.sleep(0.3)
-        invalid = screenshot(view.url, tmp_path / "invalid.png", tmp_path)
+        g_valid = len(green_pixels(valid, scene))
+        invalid = page.screenshot(
+            tmp_path / "invalid.png",
+            lambda png: (
+                robot_pixels(png, scene) < 50 and len(green_pixels(png, scene)) < g_valid - 30
+            ),
+        )
     finally:
         view.close()
     np.testing.assert_allclose(tip_scene, drawn_tip, atol=1e-9)  # scene units
