@@ -95,6 +95,10 @@ _QUEUE = (  # slowest first: CPU s of each group (own + subprocesses) in a profi
     "sensing/",  # 14 (51 with two BLAS threads per worker)
     "interop/",  # 14
     "test_packaging.py",  # 7 (28 s of wall time: pip and a venv)
+    # 8 in this process, ~20 with chromium's own processes (one page per module since
+    # tests/runtime/headless.py; 38.6-52.3 s with a browser per screenshot, load 7-12), and
+    # the worker waits on them: queued by that, no longer among the last
+    "runtime/test_view.py",
     "runtime/test_loop.py",  # 18
     "runtime/test_contact_adapter.py",  # 14
     "beams/test_map_speedups.py",  # 13
@@ -107,7 +111,6 @@ _QUEUE = (  # slowest first: CPU s of each group (own + subprocesses) in a profi
     "runtime/test_faults.py",  # 9
     "runtime/test_exit_codes.py",  # 9
     "runtime/test_offline.py",  # 8
-    "runtime/test_view.py",  # 8
     "identify/test_multistart.py",  # 8
     "runtime/test_log.py",  # 7
     "statics/test_working_range.py",  # 7
