@@ -39,6 +39,22 @@ def rig():
         yield plc, ft, cfg
 
 
+AFTER_TRIP_S = 0.1  # how long a run goes on in the safe state before the test ends it
+
+
+def ends_after_the_trip():
+    """(subscriber, stop) for ``run_loop``: the run ends ``AFTER_TRIP_S`` after its first
+    safe-state event instead of at its duration (what follows in the safe state is not what
+    these tests judge; the duration stays the bound on a loaded machine)."""
+    tripped = []
+
+    def note(est, stats):
+        if not tripped and stats.safe_state_events:
+            tripped.append(time.monotonic())
+
+    return note, lambda: bool(tripped) and time.monotonic() - tripped[0] > AFTER_TRIP_S
+
+
 def producer(plc, stop, error_from=None):
     """The PLC task: one sample per ms; the EL3164 error bit from sample ``error_from`` on."""
     while not stop.is_set():
@@ -81,11 +97,12 @@ def run_rig(cfg, plc, seconds, error_from=None, hang_at=None):
     # or fake F/T server makes late samples, no fault of the links under test)
     wd = WatchdogConfig(max_consecutive_misses=100000, max_iteration_s=0.5, startup_grace_s=1.0,
                         stale_after_s=0.5, max_stall_s=10.0)  # fmt: skip
+    note, tripped = ends_after_the_trip()
     th.start()
     try:
         with RigBackend(cfg, subscribe=False) as b:
             stats = run_loop(b, TensionStage(cal), Passthrough(), duration_s=seconds,
-                             subscribers=(hang,), watchdog=wd)  # fmt: skip
+                             subscribers=(hang, note), watchdog=wd, stop=tripped)  # fmt: skip
     finally:
         stop.set()
         plc.handler.hang = False
@@ -127,11 +144,13 @@ def run_rig_dropping(cfg, plc, seconds, drop_at):
     # fault of the link: samples may be late, the link's answers are what is judged)
     wd = WatchdogConfig(max_consecutive_misses=100000, max_iteration_s=0.5, startup_grace_s=1.0,
                         stale_after_s=0.5, max_stall_s=10.0)  # fmt: skip
+    note, tripped = ends_after_the_trip()
     th.start()
     try:
         with RigBackend(cfg, subscribe=False) as b:
             stats = run_loop(b, TensionStage(tension_calibration(0)[1]), Passthrough(),
-                             duration_s=seconds, subscribers=(drop,), watchdog=wd)  # fmt: skip
+                             duration_s=seconds, subscribers=(drop, note), watchdog=wd,
+                             stop=tripped)  # fmt: skip
     finally:
         stop.set()
         th.join(timeout=3)
@@ -164,9 +183,11 @@ def test_the_rig_rehearses_an_ads_disconnect_and_trips_within_50_ms():
         th.start()
         try:
             cfg = RigConfig("loopback", ads=plc.config())
+            note, tripped = ends_after_the_trip()
             with RigBackend(cfg, subscribe=False, disconnect_at_s=0.4) as b:
                 stats = run_loop(b, TensionStage(tension_calibration(0)[1]), Passthrough(),
-                                 duration_s=1.2, watchdog=wd)  # fmt: skip
+                                 duration_s=1.2, watchdog=wd, subscribers=(note,),
+                                 stop=tripped)  # fmt: skip
         finally:
             stop.set()
             th.join(timeout=3)
