@@ -24,10 +24,6 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
-from scipy.integrate import quad
-from scipy.optimize import brentq
 
 from ccrobot.beams import (
     LINEAR,
@@ -220,6 +216,8 @@ LOAD_DIRECTIONS = {"force": (1.0, 0.0), "m=f": (1.0, 1.0), "moment": (0.0, 1.0)}
 
 def load_for_tip_rotation(direction, theta_deg, k_s, e):
     """Load magnitude L (f = a L, m = b L) at which the oracle's tip rotation is theta_deg."""
+    from scipy.optimize import brentq
+
     a, b = LOAD_DIRECTIONS[direction]
     target = math.radians(theta_deg)
     return brentq(
@@ -427,6 +425,7 @@ def k_of_m(moment, E_m, eps_s=EPS_S, model=SUPERELASTIC, E=E_MOD):
 def moment_by_quadrature(kappa, E_m, eps_s=EPS_S):
     """int sigma(kappa y) y b dy over the section, sigma the bilinear law (independent of
     the closed form in ccrobot.beams.material)."""
+    from scipy.integrate import quad
 
     def sigma(eps):
         if abs(eps) <= eps_s:
@@ -491,23 +490,31 @@ def test_linear_limits():
     assert secant_stiffness(0.0, E_MOD, 3.764e9, EPS_S, B_WEB, W_SE, SUPERELASTIC) == EI_SE
 
 
-@settings(max_examples=200, deadline=None)
-@given(
-    # subnormal curvatures are left out: their moments underflow to 0 in float64 (hypothesis
-    # found a = 0, b = 5e-324, where M = EI kappa rounds to 0.0 on both sides)
-    a=st.floats(-200.0, 200.0, allow_nan=False, allow_subnormal=False),
-    b=st.floats(-200.0, 200.0, allow_nan=False, allow_subnormal=False),
-    r=st.floats(1e-3, 0.9),
-)
-def test_law_is_strictly_increasing(a, b, r):
-    """kappa1 < kappa2 => M(kappa1) < M(kappa2), and the inverse is increasing too."""
-    if a == b:
-        return
-    k1, k2 = sorted((a * KAPPA_S, b * KAPPA_S))
-    E_m = r * E_MOD
-    m1, m2 = m_of_k(k1, E_m), m_of_k(k2, E_m)
-    assert m1 < m2
-    assert k_of_m(m1, E_m) <= k_of_m(m2, E_m)
+def test_law_is_strictly_increasing():
+    """kappa1 < kappa2 => M(kappa1) < M(kappa2), and the inverse is increasing too (200
+    hypothesis examples; hypothesis is imported in the test, not when the file is collected:
+    every xdist worker collects every file)."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    @settings(max_examples=200, deadline=None)
+    @given(
+        # subnormal curvatures are left out: their moments underflow to 0 in float64
+        # (hypothesis found a = 0, b = 5e-324, where M = EI kappa rounds to 0.0 on both sides)
+        a=st.floats(-200.0, 200.0, allow_nan=False, allow_subnormal=False),
+        b=st.floats(-200.0, 200.0, allow_nan=False, allow_subnormal=False),
+        r=st.floats(1e-3, 0.9),
+    )
+    def law_is_strictly_increasing(a, b, r):
+        if a == b:
+            return
+        k1, k2 = sorted((a * KAPPA_S, b * KAPPA_S))
+        E_m = r * E_MOD
+        m1, m2 = m_of_k(k1, E_m), m_of_k(k2, E_m)
+        assert m1 < m2
+        assert k_of_m(m1, E_m) <= k_of_m(m2, E_m)
+
+    law_is_strictly_increasing()
 
 
 @pytest.mark.parametrize("E_m", list(E_M_VALUES.values()), ids=list(E_M_VALUES))
@@ -559,6 +566,7 @@ def test_superelastic_pure_moment_arc(E_m, moment_ratio):
 
 def det_zero(c):
     """First p < 0 where det(G + p P + p^2 Q) vanishes, found by a scan and brentq."""
+    from scipy.optimize import brentq
 
     def det(p):
         k11 = c[0] + p * c[3] + p * p * c[6]
@@ -618,6 +626,8 @@ def test_oracle_confirms_clamped_free_buckling_load(w):
 def test_k11_zero_is_clamped_guided_load(w):
     """K11 = 0 (tip rotation held, the clamped-guided column) lies near the exact load
     |p| (1 + k_s |p|) = pi^2 of the axially rigid column, well beyond the det zero."""
+    from scipy.optimize import brentq
+
     k_s, phi, _ = beam_numbers(w)
     c = beam_coefficients(phi, VARIANT_H)
     p_k11 = brentq(lambda p: c[0] + p * c[3] + p * p * c[6], -3.0, -12.0)

@@ -14,8 +14,6 @@ import math
 
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
-from scipy.optimize import brentq
 
 from ccrobot.beams import (
     SUPERELASTIC,
@@ -40,6 +38,8 @@ _kappa = curvature_from_moment.py_func
 def elastica_tip(Fr, Fz, M):
     """Tip (r, z, theta) [m, m, rad] of the clamped beam under the dead tip force (Fr, Fz) [N]
     and tip moment M [N m] (bending frame), by shooting on the base moment."""
+    from scipy.integrate import solve_ivp
+    from scipy.optimize import brentq
 
     def rhs(_s, y):
         r, z, th, m = y

@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 from ccrobot.cables.friction import spans_with_memory
 
@@ -124,22 +122,30 @@ def test_capstan_law_along_a_slipping_run():
     np.testing.assert_allclose(ratio[19:], np.exp(MU * dphi[20:]), rtol=1e-14)
 
 
-@settings(max_examples=200, deadline=None)
-@given(st.integers(1, 30), st.integers(0, 2**31), st.floats(0.1, 10.0), st.floats(0.0, 0.5))
-def test_every_span_lies_in_its_cone(n, seed, T0, mu):
+def test_every_span_lies_in_its_cone():
     """Any previous state: each span lies in its neighbour's cone and either kept its old
-    tension or sits on a cone edge; the count of slipped spans is the count of changes."""
-    rng = np.random.default_rng(seed)
-    dphi = rng.uniform(0.0, 0.3, n)
-    prev = rng.uniform(0.0, 12.0, n)
-    out, slipped = _run(T0, dphi, prev, mu)
-    before = np.concatenate([[T0], out[:-1]])
-    lo, hi = before * np.exp(-mu * dphi), before * np.exp(mu * dphi)
-    assert np.all(out >= lo * (1 - 2e-12)) and np.all(out <= hi * (1 + 2e-12))
-    kept = out == prev
-    on_edge = np.isclose(out, lo, rtol=1e-13) | np.isclose(out, hi, rtol=1e-13)
-    assert np.all(kept | on_edge)
-    # and the stick rule: a span whose old tension lies strictly inside its cone keeps it
-    inside = (prev > lo * (1 + 1e-9)) & (prev < hi * (1 - 1e-9))
-    np.testing.assert_array_equal(out[inside], prev[inside])
-    assert slipped == int(np.sum(~kept))
+    tension or sits on a cone edge; the count of slipped spans is the count of changes (200
+    hypothesis examples; hypothesis is imported in the test, not when the file is collected:
+    every xdist worker collects every file)."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    @settings(max_examples=200, deadline=None)
+    @given(st.integers(1, 30), st.integers(0, 2**31), st.floats(0.1, 10.0), st.floats(0.0, 0.5))
+    def every_span_lies_in_its_cone(n, seed, T0, mu):
+        rng = np.random.default_rng(seed)
+        dphi = rng.uniform(0.0, 0.3, n)
+        prev = rng.uniform(0.0, 12.0, n)
+        out, slipped = _run(T0, dphi, prev, mu)
+        before = np.concatenate([[T0], out[:-1]])
+        lo, hi = before * np.exp(-mu * dphi), before * np.exp(mu * dphi)
+        assert np.all(out >= lo * (1 - 2e-12)) and np.all(out <= hi * (1 + 2e-12))
+        kept = out == prev
+        on_edge = np.isclose(out, lo, rtol=1e-13) | np.isclose(out, hi, rtol=1e-13)
+        assert np.all(kept | on_edge)
+        # and the stick rule: a span whose old tension lies strictly inside its cone keeps it
+        inside = (prev > lo * (1 + 1e-9)) & (prev < hi * (1 - 1e-9))
+        np.testing.assert_array_equal(out[inside], prev[inside])
+        assert slipped == int(np.sum(~kept))
+
+    every_span_lies_in_its_cone()

@@ -5,13 +5,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy.optimize import Bounds, minimize
 
 from ccrobot.control.boxqp import solve_box_qp
 
 
 @pytest.mark.parametrize("seed", range(4))
 def test_matches_lbfgsb_on_random_problems(seed):
+    from scipy.optimize import Bounds, minimize
+
     rng = np.random.default_rng(seed)
     worst = 0.0
     for _ in range(50):

@@ -35,9 +35,6 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from scipy.integrate import solve_ivp
-from scipy.optimize import root_scalar
-
 RTOL = 1e-11
 ATOL = 1e-13  # normalised units (lengths / h, moments h / EI)
 
@@ -65,6 +62,8 @@ class TipResponse:
 
 
 def _integrate(m0, f, p, k_s, e, kappa_of_m):
+    from scipy.integrate import solve_ivp
+
     def rhs(_s, q):
         _x, _z, th, mi = q
         sn, cs = math.sin(th), math.cos(th)
@@ -132,6 +131,7 @@ def solve_normalized(
 
 def _shoot(f, p, m, k_s, e, law, guess):
     """Base moment M_int(0) h / EI for which M_int(h) = M (secant method)."""
+    from scipy.optimize import root_scalar
 
     def residual(m0):
         return _integrate(m0, f, p, k_s, e, law).y[3, -1] - m

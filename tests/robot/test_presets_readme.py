@@ -17,7 +17,6 @@ import math
 
 import numpy as np
 import pytest
-from scipy.optimize import brentq
 
 import ccrobot
 from ccrobot.cli.solve import DEMO_TENSIONS
@@ -42,6 +41,7 @@ def with_root(robot, root_mm):
 
 def tension_at_strain(robot, cable, limit, unloading=False, hi=12.0):
     """The tension [N] on one cable at which the peak strain reaches ``limit`` (to 1e-6 N)."""
+    from scipy.optimize import brentq
 
     def gap(T):
         res = ccrobot.solve(robot, one_cable(cable, T), unloading=unloading)
@@ -103,6 +103,8 @@ def test_angle_at_the_strain_limit_depends_on_root_length_and_limit(root_mm, lim
 def test_ninety_degrees_in_the_model_with_friction():
     """README fact 2: with friction the model needs 16.6 % at 90 deg with dL = 0 and 11.8 %
     with dL = 0.21 mm (C1), whatever the web depth."""
+    from scipy.optimize import brentq
+
     for root_mm, strain in ((0.0, 0.166), (0.21, 0.118)):
         robot = with_root(ccrobot.load_robot("single"), root_mm)
 
