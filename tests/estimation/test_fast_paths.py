@@ -9,6 +9,8 @@ estimator's own model)."""
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
@@ -22,6 +24,49 @@ N_FRAMES = 1200  # 0.3 s tare window, then the weight's stroke
 @pytest.fixture(scope="module")
 def session():
     return run_protocol("contact", seed=0, quick=True)
+
+
+@pytest.fixture(scope="module")
+def default_run(session):
+    """The default estimator over the first ``N_FRAMES`` frames, run once for the five tests
+    that compare it with other settings (each ran it itself before: ~1 s of CPU a run),
+    watched by wrappers that pass every call through unchanged: ``ahead`` the sizes of the
+    windows solved ahead (``_follow``'s ``ahead``), per update ``sites`` the candidate sites
+    solved and ``singles`` the single solves (counted at the solver), ``rows`` the estimates'
+    rows (taken at once), ``estimates`` the estimates, ``est`` the estimator after the run."""
+    run = SimpleNamespace(ahead=[], sites=[], singles=[], rows=[], estimates=[])
+    plain_follow = ContactEstimator._follow
+
+    def counted(self, score, dof, L, ahead=None):
+        def spy(s):
+            run.ahead.append(s.size)
+            return ahead(s)
+
+        return plain_follow(self, score, dof, L, None if ahead is None else spy)
+
+    est = run.est = estimator_for_session(session)
+    cand, single = est.solver.solve_candidates, est.solver.solve
+
+    def solve_candidates(T, force, s, **kw):
+        run.sites[-1].extend(np.atleast_1d(s).tolist())
+        return cand(T, force, s, **kw)
+
+    def solve(T, **kw):
+        run.singles[-1] += 1
+        return single(T, **kw)
+
+    est.solver.solve_candidates, est.solver.solve = solve_candidates, solve
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(ContactEstimator, "_follow", counted)
+        for k, f in enumerate(session.frames(clock="ft")):
+            if k >= N_FRAMES:
+                break
+            run.sites.append([])
+            run.singles.append(0)
+            e = est.update(f)
+            run.estimates.append(e)
+            run.rows.append(e.as_row())
+    return run
 
 
 def _estimates(est, rec):
@@ -48,21 +93,10 @@ def _same_to_roundoff(got, ref):
                 np.testing.assert_array_equal(x, y, err_msg=key)
 
 
-def test_windows_solved_ahead_equal_one_solve_per_window(session, monkeypatch):
-    fast = estimator_for_session(session)
-    calls = []
+def test_windows_solved_ahead_equal_one_solve_per_window(session, default_run, monkeypatch):
     plain_follow = ContactEstimator._follow
-
-    def counted(self, score, dof, L, ahead=None):
-        def spy(s):
-            calls.append(s.size)
-            return ahead(s)
-
-        return plain_follow(self, score, dof, L, None if ahead is None else spy)
-
-    monkeypatch.setattr(ContactEstimator, "_follow", counted)
-    got = _estimates(fast, session)
-    assert len(calls) > 100  # the batched path was taken (a track at the tip face)
+    got = default_run.rows
+    assert len(default_run.ahead) > 100  # the batched path was taken (a track at the tip face)
     monkeypatch.setattr(
         ContactEstimator,
         "_follow",
@@ -93,14 +127,19 @@ def _counting(est):
     return n
 
 
-def test_candidate_solves_per_update_are_bounded(session):
+def test_candidate_solves_per_update_are_bounded(session, default_run):
     """Every update of the tip-weight session solves at most ``max_solves`` load cases
     (counted at the solver, not by the estimator), a lost track is re-acquired over several
     updates (at most ceil(24 / 8) - 1 = 2 in a row report SEARCHING), and the former
     path (the whole grid in the update that lost the track) breaks that bound on the same
     session: the bound is what the spread search buys."""
-    counts, statuses, searches = {}, {}, {}
-    for name, chunk, budget in (("spread", 8, 24), ("whole grid", 24, 1000)):
+    run = default_run  # the default: a chunk of 8, a budget of 24
+    assert (run.est.search_chunk, run.est.max_solves) == (8, 24)
+    assert max(run.singles) <= 3  # the rest state's at the tare, a no-contact shape, a retry
+    counts = {"spread": np.array([len(s) for s in run.sites])}
+    statuses = {"spread": np.array([e.status for e in run.estimates])}
+    searches = {"spread": (run.est.search_updates, sum(run.est.reacquired.values()))}
+    for name, chunk, budget in (("whole grid", 24, 1000),):
         est = estimator_for_session(session)
         est.search_chunk, est.max_solves = chunk, budget
         est.reset()
@@ -210,13 +249,15 @@ def test_force_only_is_the_updates_force_at_its_location(session):
     assert est.force_only(sat).status == EstimateStatus.SATURATED
 
 
-def test_windows_reuse_the_candidates_of_earlier_windows(session):
+def test_windows_reuse_the_candidates_of_earlier_windows(session, default_run):
     """A window that shares candidates with an earlier window of the same update takes them
     from the update's cache (``reuse_candidates``) and solves only the rest: the estimates
     of solving every window whole (each window's sums as they are), to round-off
     (:func:`_same_to_roundoff`), with fewer load cases solved (counted at the solver)."""
-    got, n = {}, {}
-    for reuse in (True, False):
+    got = {True: default_run.rows}  # the default reuses them
+    n = {True: sum(len(s) for s in default_run.sites)}
+    assert default_run.est.reuse_candidates
+    for reuse in (False,):
         est = estimator_for_session(session)
         est.reuse_candidates = reuse
         count = _counting(est)
@@ -305,14 +346,17 @@ def test_the_force_only_snapshot_carries_the_moment_retare(session):
         assert np.linalg.norm(got.force - plain.force) > 1e-4  # N: the bias did move it
 
 
-def test_a_track_at_the_tip_ends_in_a_one_sided_interval(session):
+def test_a_track_at_the_tip_ends_in_a_one_sided_interval(session, default_run):
     """On the tip-weight session the track sits at the tip, where the tip candidate's score
     often lies within the interval's level of the minimum: with ``one_sided_tip`` (off by
     default) such an update reports the one-sided interval [lo, L] (the end cut the bound,
     the location inside it) instead of re-acquiring on the grid: far fewer lost tracks and
     grid solves, and no update over the budget."""
-    got = {}
-    for one_sided in (False, True):
+    plain = default_run  # the default: not one-sided
+    assert not plain.est.one_sided_tip
+    most = max(len(s) for s in plain.sites)
+    got = {False: (sum(plain.est.reacquired.values()), plain.est.search_updates, most, None)}
+    for one_sided in (True,):
         est = estimator_for_session(session)
         est.one_sided_tip = one_sided
         n = _counting(est)
@@ -342,7 +386,7 @@ def test_a_track_at_the_tip_ends_in_a_one_sided_interval(session):
         assert e.s_high > e.s or e.s == L
 
 
-def test_no_update_solves_one_site_twice_an_ulp_apart(session, monkeypatch):
+def test_no_update_solves_one_site_twice_an_ulp_apart(session, default_run, monkeypatch):
     """Candidates are matched to ``candidates.MATCH`` (0.93 nm): no update of the
     tip-weight session solves two candidates less than 1 nm apart yet not equal (one site
     reached by two sums, an ulp or two apart: a moved window's (c + h) - h, the tip as
@@ -366,6 +410,7 @@ def test_no_update_solves_one_site_twice_an_ulp_apart(session, monkeypatch):
             total += int(np.count_nonzero(np.diff(np.unique(seen)) < 1e-9))  # [m]
         return total
 
-    assert near_twins(estimator_for_session(session)) == 0
+    twins = sum(int(np.count_nonzero(np.diff(np.unique(s)) < 1e-9)) for s in default_run.sites)
+    assert twins == 0  # the default run's candidates
     monkeypatch.setattr(candidates, "_PER_M", 2.0**70)  # every float its own key: exact
     assert near_twins(estimator_for_session(session)) > 100
