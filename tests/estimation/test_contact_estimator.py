@@ -757,33 +757,37 @@ def test_moment_test_chi2_against_its_own_model_and_the_null():
 
 
 def test_moments_test_takes_its_noise_level_from_the_no_contact_frames():
-    """The moments' contact test's noise (MomentRetare.measured): the mean chi^2 per
-    component of the re-tared moments on the no-contact frames (16 frames at 1.5 of 3: a
-    scale of 0.5) scales the moments' block of the covariance, the force-moment block by its
-    square root; the force block is untouched and the result positive definite; before 16
-    frames, or at a scale of 1, the covariance is the model's."""
+    """The moments' contact test's noise (MomentRetare.measured): the re-tared moments of the
+    no-contact frames against their model (16 frames at a chi^2 of 1.5 of 3 whose cables'
+    part the frames cannot tell from the F/T's: one scale of 0.5) scale the moments' block
+    of the covariance, the force-moment block by the same factor (the cables'), the force
+    block untouched, the result positive definite; before 16 frames, or at a scale of 1,
+    the covariance is the model's; a noisier stretch clips at 4 (ccrobot.estimation.
+    moment_noise for the F/T's and the cables' parts apart)."""
     from ccrobot.estimation.retare import MomentRetare
 
     rng = np.random.default_rng(5)
     G = rng.standard_normal((6, 6)) * np.r_[1e-3, 1e-3, 1e-2, 1e-4, 1e-4, 1e-5]
     cov = G @ G.T + np.diag([1e-5] * 3 + [1e-9] * 3)
+    C = cov[3:, 3:]
+    m = np.linalg.cholesky(C) @ np.array([math.sqrt(1.5), 0.0, 0.0])  # chi^2 1.5
     r = MomentRetare(scale_min=16)
     for k in range(15):
-        r.chi2 = 1.5
+        r.level.observe(m, C, 0.5 * C)
         r.add(0.01 * k, np.zeros(3), np.full(8, 0.3))
     assert r.scale == 1.0 and r.measured(cov) is cov
-    r.chi2 = 1.5
+    r.level.observe(m, C, 0.5 * C)
     r.add(0.15, np.zeros(3), np.full(8, 0.3))
-    assert r.scale == pytest.approx(0.5)
+    assert r.scale == pytest.approx(0.5) and r.level.scales == pytest.approx((0.5, 0.5))
     c = r.measured(cov)
     assert np.array_equal(c[:3, :3], cov[:3, :3])
     assert np.allclose(c[3:, 3:], 0.5 * cov[3:, 3:], rtol=1e-12)
-    assert np.allclose(c[:3, 3:], math.sqrt(0.5) * cov[:3, 3:], rtol=1e-12)
+    assert np.allclose(c[:3, 3:], 0.5 * cov[:3, 3:], rtol=1e-12)
     assert np.all(np.linalg.eigvalsh(c) > 0)
     for k in range(64):  # a noisier stretch: clipped at 4
-        r.chi2 = 30.0
+        r.level.observe(m * math.sqrt(20.0), C, 0.5 * C)
         r.add(1.0 + 0.01 * k, np.zeros(3), np.full(8, 0.3))
-    assert r.scale == 4.0
+    assert r.scale == 4.0 and r.level.scales == (4.0, 4.0)
 
 
 def test_the_moments_test_is_more_sensitive_where_the_no_contact_frames_are_quieter(

@@ -44,6 +44,8 @@ from collections import deque
 
 import numpy as np
 
+from ccrobot.estimation.moment_noise import MomentNoiseLevel
+
 __all__ = ["AxialRetare", "LateralRetare", "MomentRetare"]
 
 
@@ -104,20 +106,23 @@ class MomentRetare:
         self._t: deque = deque(maxlen=self.window)
         self._m: deque = deque(maxlen=self.window)
         self._T: deque = deque(maxlen=self.window)
-        self._u: deque = deque(maxlen=self.scale_window)
-        self.scale = 1.0  # the re-tared moments' chi^2 per component on no-contact frames
-        self._kk = (1.0, np.ones((6, 6)))  # (scale, its factors of the covariance)
+        # the re-tared moments' noise by its F/T and cables' parts (moment_noise)
+        self.level = MomentNoiseLevel(self.scale_window, self.scale_min)
         self.chi2: float | None = None  # the running frame's (set by retared)
         self.bias = np.zeros(3)
         self.tension: np.ndarray | None = None
         self.time: float | None = None
         self.n = 0
 
+    @property
+    def scale(self) -> float:
+        """The re-tared moments' mean chi^2 per component on the no-contact frames, clipped
+        to 0.25-4 (1 before ``scale_min`` of them; diagnostics: :meth:`measured` takes the
+        F/T's and the cables' parts apart, ``level.scales``)."""
+        return self.level.common
+
     def add(self, time: float, moment, tension) -> None:
-        if self.chi2 is not None:  # this frame's re-tared moments against their model
-            self._u.append(self.chi2)
-            if len(self._u) >= self.scale_min:
-                self.scale = float(np.clip(np.mean(self._u) / 3.0, 0.25, 4.0))
+        self.level.add()  # this frame's re-tared moments against their model, if any
         self._t.append(float(time))
         self._m.append(np.asarray(moment, dtype=float)[:3].copy())
         self._T.append(np.asarray(tension, dtype=float).copy())
@@ -138,6 +143,7 @@ class MomentRetare:
         their F/T part the mean's white noise and the drift since. New arrays; unchanged
         before ``min_frames`` no-contact frames."""
         self.chi2 = None
+        self.level.skip()
         if self.time is None:
             return wc, cov
         dt = max(time - self.time, 0.0)
@@ -153,25 +159,22 @@ class MomentRetare:
         out[3:, :3] += d_fm.T
         w = wc.copy()
         w[3:] -= self.bias
-        self.chi2 = float(w[3:] @ np.linalg.solve(out[3:, 3:], w[3:]))
+        self.chi2 = self.level.observe(w[3:], out[3:, 3:], WM @ C_r @ WM.T)
         return w, out
 
     def measured(self, cov: np.ndarray) -> np.ndarray:
-        """``cov`` (6, 6) with its moments' block scaled by ``scale`` (and the force-moment
-        block by its square root: still positive definite): the re-tared moments' noise as
-        the no-contact frames themselves show it. The moments' contact test
-        (:mod:`ccrobot.estimation.calling`) and the location and force take it: the error
-        model keeps each cable's per-sample floor after a re-tare although the mean takes
-        the floor's slow part off (the bench's drive unit 1: 13 mN per cable, 8 mN of it
-        white), so its re-tared moments are too wide by about what ``scale`` measures
-        (docs/perception.md, "The friction's lever and the measured moments"). The model's
+        """``cov`` (6, 6) with the re-tared moments' noise as the no-contact frames
+        themselves show it, by its two parts (:class:`~ccrobot.estimation.moment_noise.
+        MomentNoiseLevel`): the F/T's and the cables' (the tension errors' change since the
+        re-tare's frames, across the robot) each scaled by its own measured factor, the
+        force-moment block mapped with the moments, the force block untouched. The moments'
+        contact test (:mod:`ccrobot.estimation.calling`) and the location and force take it:
+        the error model keeps each cable's per-sample floor after a re-tare although the mean
+        takes the floor's slow part off (the bench's drive unit 1: 13 mN per cable, 8 mN of it
+        white), so the model's cables' part is too wide (docs/perception.md, "The friction's
+        lever and the measured moments"), while the F/T's is its specification. The model's
         own ``cov`` before ``scale_min`` frames."""
-        if self.scale == 1.0:
-            return cov
-        if self._kk[0] != self.scale:  # (the outer product once per scale: every update)
-            k = np.r_[1.0, 1.0, 1.0, np.full(3, np.sqrt(self.scale))]
-            self._kk = (self.scale, np.outer(k, k))
-        return cov * self._kk[1]
+        return self.level.measured(cov)
 
 
 class AxialRetare:
