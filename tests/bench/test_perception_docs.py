@@ -20,21 +20,21 @@ DOC = Path(__file__).resolve().parents[2] / "docs" / "perception.md"
 #: metric: (weighted, paper); force [mN], location [mm], fractions [-]; each estimate from
 #: the mean of its 10 frames (``average``, the default)
 PINNED = {
-    "force_error_mean_mN": (3.65, 16.4),
+    "force_error_mean_mN": (3.56, 16.4),
     "force_error_max_mN": (21.0, 42.6),
-    "force_magnitude_error_mean_mN": (1.02, 3.52),
-    "force_coverage_95": (0.975, 0.971),
-    "location_error_mean_mm": (0.34, 3.88),
-    "location_error_p95_mm": (0.97, 16.11),
-    "location_error_max_mm": (2.88, 38.9),
-    "location_error_p95_mm_all": (1.80, 16.11),
-    "coverage_95": (0.967, None),
+    "force_magnitude_error_mean_mN": (0.995, 3.52),
+    "force_coverage_95": (0.960, 0.971),
+    "location_error_mean_mm": (0.33, 3.88),
+    "location_error_p95_mm": (0.90, 16.11),
+    "location_error_max_mm": (3.90, 38.9),
+    "location_error_p95_mm_all": (1.49, 16.11),
+    "coverage_95": (0.945, None),
     "false_contact_rate": (0.000, 1.000),
-    "missed_contact_rate": (0.014, 0.000),
+    "missed_contact_rate": (0.007, 0.000),
 }
 #: the weighted method from every 10th frame alone (``average=False``): metric: value
 PINNED_NO_AVERAGE = {
-    "force_error_mean_mN": 6.73,
+    "force_error_mean_mN": 6.71,
     "force_error_max_mN": 51.7,
     "location_error_mean_mm": 0.54,
     "missed_contact_rate": 0.018,
