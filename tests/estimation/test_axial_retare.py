@@ -108,3 +108,48 @@ def test_monte_carlo_a_slow_bias_is_taken_off_and_the_variance_covers():
 def test_axial_retare_refuses_bad_settings(kw, match):
     with pytest.raises(ValueError, match=match):
         AxialRetare(**kw)
+
+
+def test_the_two_re_tares_share_one_tension_change_per_frame(monkeypatch):
+    """The moments' and the axial force's windows hold the same frames, so the tension
+    errors' change since them (:meth:`tension_change`) is computed once per frame for both:
+    the second re-tare takes the first's C_r (the same array), which equals the error model
+    written out; a frame with other tensions, a window with other frames or another noise
+    model computes its own."""
+    from ccrobot.estimation.retare import MomentRetare
+
+    calls = []
+    real = NoiseModel.tension_covariance
+
+    def counted(self, *a, **kw):
+        calls.append(a)
+        return real(self, *a, **kw)
+
+    monkeypatch.setattr(NoiseModel, "tension_covariance", counted)
+    rng = np.random.default_rng(11)
+    m, a = MomentRetare(window=8, min_frames=4), AxialRetare(window=8, min_frames=4)
+    for k in range(8):
+        Tk = REST + 0.02 * k
+        m.add(1.0 + 0.05 * k, 1e-4 * rng.standard_normal(3), Tk)
+        a.add(1.0 + 0.05 * k, 0.01, Tk)
+    calls.clear()
+    T = REST + np.array([0.9, 0.1, 0.0, 0.4, 0.0, 0.7, 0.3, 0.0])  # N
+    dt_m, C_m = m.tension_change(NZ, 2.0, T)
+    dt_a, C_a = a.tension_change(NZ, 2.0, T)
+    assert len(calls) == 1 and C_a is C_m and dt_a == dt_m == pytest.approx(2.0 - 1.175)
+    np.testing.assert_array_equal(C_m, real(NZ, T, m.tension, None, dt_m))
+    # another frame's tensions, another time: computed again, the model's own
+    dt2, C2 = a.tension_change(NZ, 2.01, T + 0.05)
+    assert len(calls) == 2
+    np.testing.assert_array_equal(C2, real(NZ, T + 0.05, a.tension, None, dt2))
+    # another noise model (a block of another size: NoiseModel.averaged): its own
+    nz10 = NZ.averaged(10)
+    _, C3 = a.tension_change(nz10, 2.01, T + 0.05)
+    assert len(calls) == 3
+    np.testing.assert_array_equal(C3, real(nz10, T + 0.05, a.tension, None, dt2))
+    # a window that holds other frames (another mean tension): its own
+    a.add(1.5, 0.01, REST + 0.5)
+    dt4, C4 = a.tension_change(nz10, 2.01, T + 0.05)
+    assert len(calls) == 4
+    np.testing.assert_array_equal(C4, real(nz10, T + 0.05, a.tension, None, dt4))
+    assert not np.array_equal(C4, C3)

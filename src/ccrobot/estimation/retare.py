@@ -85,7 +85,66 @@ class LateralRetare:
         return white**2 / self.n + (drift_rate * max(time - self.time, 0.0)) ** 2, tare
 
 
-class MomentRetare:
+class _NoContactWindow:
+    """The last ``window`` frames called no contact: their times, values (the re-tared
+    quantity, a number or an array) and tensions (8,) [N]; ``bias``, ``tension`` and
+    ``time`` their means once ``min_frames`` are in (``bias`` zero, the others None
+    before), ``n`` the frames in them. :class:`MomentRetare` and :class:`AxialRetare` keep
+    one each (the same frames), and both take the tension errors' change since those frames
+    from :meth:`tension_change`."""
+
+    def __init__(self, window: int, min_frames: int, zero) -> None:
+        self.window, self.min_frames = int(window), int(min_frames)
+        self._zero = zero
+        self.reset()
+
+    def reset(self) -> None:
+        self._t: deque = deque(maxlen=self.window)
+        self._v: deque = deque(maxlen=self.window)
+        self._T: deque = deque(maxlen=self.window)
+        self.bias = self._zero()
+        self.tension: np.ndarray | None = None
+        self.time: float | None = None
+        self.n = 0
+
+    def _append(self, time: float, value, tension) -> None:
+        self._t.append(float(time))
+        self._v.append(value)
+        self._T.append(np.asarray(tension, dtype=float).copy())
+        if len(self._t) >= self.min_frames:
+            mean = np.mean(self._v, axis=0)
+            self.bias = float(mean) if np.ndim(mean) == 0 else mean
+            self.tension = np.mean(self._T, axis=0)
+            self.time = float(np.mean(self._t))
+            self.n = len(self._t)
+
+    def tension_change(self, noise, time: float, tension) -> tuple[float, np.ndarray]:
+        """(dt [s], C_r (8, 8) [N^2]): the time since the frames' mean time and the tension
+        errors' change since them, the error model about their mean tension ``dt`` after
+        them (:meth:`~ccrobot.estimation.NoiseModel.tension_covariance`), at the frame's
+        ``time`` and ``tension`` (8,). Computed once per frame for both re-tares: the
+        moments' and the axial force's windows hold the same frames, so the second asks
+        for what the first computed (the last answer kept, matched on its inputs)."""
+        dt = max(time - self.time, 0.0)
+        key = (dt, np.asarray(tension, dtype=float).tobytes(), self.tension.tobytes())
+        last = _LAST[0]
+        if last is None or last[0] is not noise or last[1] != key:
+            last = (noise, key, noise.tension_covariance(tension, self.tension, None, dt))
+            _LAST[0] = last  # (one assignment: a reader sees the old entry or the new)
+        return dt, last[2]
+
+    def ft_change(self, white: float, drift: float, time: float, dt: float, tared_at: float):
+        """The F/T part's change of a re-tared variance [N^2 or N^2 m^2]: the mean's white
+        noise (``white`` per input) and the drift (``drift`` per s) ``dt`` after the
+        frames' mean time in place of the drift since the tare at ``tared_at`` [s]."""
+        return white**2 / self.n + (drift * dt) ** 2 - (drift * max(time - tared_at, 0.0)) ** 2
+
+
+# (noise model, inputs, C_r) of the last tension_change; C_r is shared, never written to
+_LAST: list = [None]
+
+
+class MomentRetare(_NoContactWindow):
     """Running mean of the step-1 moments over the last ``window`` no-contact frames.
 
     ``add(time, moment, tension)`` takes one frame called no contact: its step-1 moments
@@ -96,36 +155,22 @@ class MomentRetare:
     def __init__(
         self, window: int = 32, min_frames: int = 8, scale_window: int = 64, scale_min: int = 16
     ) -> None:
-        self.window, self.min_frames = int(window), int(min_frames)
         self.scale_window, self.scale_min = int(scale_window), int(scale_min)
-        self.reset()
+        super().__init__(window, min_frames, lambda: np.zeros(3))
 
     def reset(self) -> None:
-        self._t: deque = deque(maxlen=self.window)
-        self._m: deque = deque(maxlen=self.window)
-        self._T: deque = deque(maxlen=self.window)
+        super().reset()
         self._u: deque = deque(maxlen=self.scale_window)
         self.scale = 1.0  # the re-tared moments' chi^2 per component on no-contact frames
         self._kk = (1.0, np.ones((6, 6)))  # (scale, its factors of the covariance)
         self.chi2: float | None = None  # the running frame's (set by retared)
-        self.bias = np.zeros(3)
-        self.tension: np.ndarray | None = None
-        self.time: float | None = None
-        self.n = 0
 
     def add(self, time: float, moment, tension) -> None:
         if self.chi2 is not None:  # this frame's re-tared moments against their model
             self._u.append(self.chi2)
             if len(self._u) >= self.scale_min:
                 self.scale = float(np.clip(np.mean(self._u) / 3.0, 0.25, 4.0))
-        self._t.append(float(time))
-        self._m.append(np.asarray(moment, dtype=float)[:3].copy())
-        self._T.append(np.asarray(tension, dtype=float).copy())
-        if len(self._t) >= self.min_frames:
-            self.bias = np.mean(self._m, axis=0)
-            self.tension = np.mean(self._T, axis=0)
-            self.time = float(np.mean(self._t))
-            self.n = len(self._t)
+        self._append(time, np.asarray(moment, dtype=float)[:3].copy(), tension)
 
     def retared(self, wc, cov, time: float, tension, tension_cov, noise, W, tared_at: float):
         """(wc, cov) with the moments re-tared: ``wc`` (6,) the step-1 contact wrench,
@@ -140,13 +185,11 @@ class MomentRetare:
         self.chi2 = None
         if self.time is None:
             return wc, cov
-        dt = max(time - self.time, 0.0)
-        C_r = noise.tension_covariance(tension, self.tension, None, dt)
+        dt, C_r = self.tension_change(noise, time, tension)
         WM = W[3:]
         d_mm = WM @ (C_r - tension_cov) @ WM.T
         d_fm = W[:3] @ (C_r - tension_cov) @ WM.T
-        white, drift = noise.ft_white()[1], noise.ft_drift_torque
-        ft = white**2 / self.n + (drift * dt) ** 2 - (drift * max(time - tared_at, 0.0)) ** 2
+        ft = self.ft_change(noise.ft_white()[1], noise.ft_drift_torque, time, dt, tared_at)
         out = cov.copy()
         out[3:, 3:] += d_mm + ft * np.eye(3)
         out[:3, 3:] += d_fm
@@ -174,7 +217,7 @@ class MomentRetare:
         return cov * self._kk[1]
 
 
-class AxialRetare:
+class AxialRetare(_NoContactWindow):
     """Running mean of the axial step-1 force over the last ``window`` no-contact frames.
 
     ``add(time, force_axial, tension)`` takes one frame called no contact: its step-1
@@ -195,29 +238,11 @@ class AxialRetare:
             raise ValueError(
                 f"AxialRetare.min_frames = {min_frames!r}: must be an integer in [1, window]"
             )
-        self.window, self.min_frames = window, min_frames
-        self.reset()
-
-    def reset(self) -> None:
-        self._t: deque = deque(maxlen=self.window)
-        self._f: deque = deque(maxlen=self.window)
-        self._T: deque = deque(maxlen=self.window)
-        self.bias = 0.0
-        self.tension: np.ndarray | None = None
-        self.time: float | None = None
-        self.n = 0
+        super().__init__(window, min_frames, float)
 
     def add(self, time: float, force_axial: float, tension) -> None:
-        if not np.isfinite(force_axial):
-            return
-        self._t.append(float(time))
-        self._f.append(float(force_axial))
-        self._T.append(np.asarray(tension, dtype=float).copy())
-        if len(self._t) >= self.min_frames:
-            self.bias = float(np.mean(self._f))
-            self.tension = np.mean(self._T, axis=0)
-            self.time = float(np.mean(self._t))
-            self.n = len(self._t)
+        if np.isfinite(force_axial):
+            self._append(time, float(force_axial), tension)
 
     def retared(self, wc, cov, time: float, tension, tension_cov, noise, W, tared_at: float):
         """(wc, cov) with the axial force re-tared: ``wc`` (6,) the step-1 contact wrench
@@ -232,11 +257,9 @@ class AxialRetare:
         no-contact frames."""
         if self.time is None:
             return wc, cov
-        dt = max(time - self.time, 0.0)
-        C_r = noise.tension_covariance(tension, self.tension, None, dt)
+        dt, C_r = self.tension_change(noise, time, tension)
         wz = W[2]
-        white, drift = noise.ft_white()[0], noise.ft_drift_force
-        ft = white**2 / self.n + (drift * dt) ** 2 - (drift * max(time - tared_at, 0.0)) ** 2
+        ft = self.ft_change(noise.ft_white()[0], noise.ft_drift_force, time, dt, tared_at)
         out = cov.copy()
         out[2, 2] += float(wz @ (C_r - tension_cov) @ wz) + ft
         w = wc.copy()
