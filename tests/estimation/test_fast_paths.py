@@ -324,6 +324,10 @@ def test_a_track_at_the_tip_ends_in_a_one_sided_interval(session):
             rows.append(est.update(f))
             most = max(most, n[0])
         got[one_sided] = (sum(est.reacquired.values()), est.search_updates, most, rows)
+        # the weight hangs from the tare on: no frame is free, so neither re-tare nor the
+        # axial level ever acts (docs/perception.md, "The tip weight, free direction")
+        assert est.axial_retare.n == est.moment_retare.n == est.retare.n == 0
+        assert est.axial_level.scale == 1.0 and est.moment_retare.scale == 1.0
     lost_plain, search_plain, _, _ = got[False]
     lost, search, most, rows = got[True]
     # (45 of 105 lost tracks, 46 of 106 grid searches with the end face's position prior
