@@ -198,6 +198,14 @@ def features_kernel(
                     out[i, b, 2 + 2 * (nw + nt) + 2 * k + j] = s[4 + nw + nt + k]
 
 
+def _writable(a) -> NDArray[np.float64]:
+    """``a`` as a contiguous, writeable float64 array (a copy where it is read-only): a
+    read-only array is another argument type to numba, which compiled ``features_kernel``
+    once more for each read-only combination of its arguments (1 s of CPU each)."""
+    a = np.ascontiguousarray(a, dtype=float)
+    return a if a.flags.writeable else a.copy()
+
+
 def features_from_volts(
     spec: FeatureSpec,
     volts: NDArray,
@@ -223,11 +231,11 @@ def features_from_volts(
     -------
     features : ndarray, shape (n_samples, n_brackets, spec.n_features)
     """
-    v = np.ascontiguousarray(volts, dtype=float)
+    v = _writable(volts)
     n, n_ch = v.shape
-    t = np.ascontiguousarray(time, dtype=float)
+    t = _writable(time)
     off = np.zeros(n_ch) if offset is None else np.asarray(offset, dtype=float)
-    off = np.ascontiguousarray(np.broadcast_to(off, v.shape))
+    off = _writable(np.broadcast_to(off, v.shape))
     ok = np.isfinite(v) if valid is None else np.asarray(valid, dtype=bool) & np.isfinite(v)
     out = np.empty((n, n_ch // 2, spec.n_features))
     features_kernel(

@@ -368,6 +368,8 @@ class TensionEstimator:
             per-gauge flags are in ``self.flags``).
         """
         c = np.asarray(counts, dtype=np.float64)
+        if not c.flags.writeable:  # (a read-only array is another type: a second compile)
+            c = c.copy()
         if c.shape != (self.calibration.n_channels,):
             raise ValueError(
                 f"counts must have shape ({self.calibration.n_channels},) for this "
@@ -378,6 +380,8 @@ class TensionEstimator:
         self._last_time = time
         has_status = status is not None
         s = np.asarray(status, dtype=np.int64) if has_status else self._no_status
+        if not s.flags.writeable:
+            s = s.copy()
         out = np.empty(self.calibration.n_channels)
         _step_kernel(
             c,
