@@ -16,8 +16,6 @@ from __future__ import annotations
 
 from numba import njit
 
-from ccrobot.numerics.jit import inner
-
 CONTINUATION_FIRST_STEP = 0.25
 
 #: Halvings of the load step in a row from one converged level before the path is given up
@@ -34,10 +32,9 @@ CONTINUATION_MIN_STEP = CONTINUATION_FIRST_STEP / 4096.0
 CONTINUATION_MAX_ATTEMPTS = 96
 
 
-@inner
+@njit(cache=True, error_model="numpy")
 def scale_loads(lam, tensions, ext_force, t_out, f_out):
-    """t_out = lam * tensions and f_out = lam * ext_force (one load-continuation level).
-    Compiled callers only (:func:`ccrobot.numerics.jit.inner`)."""
+    """t_out = lam * tensions and f_out = lam * ext_force (one load-continuation level)."""
     for a in range(tensions.shape[0]):
         t_out[a] = lam * tensions[a]
     for e in range(ext_force.shape[0]):

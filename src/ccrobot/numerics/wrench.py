@@ -9,13 +9,10 @@ from __future__ import annotations
 
 from numba import njit
 
-from ccrobot.numerics.jit import inner
 
-
-@inner
+@njit(cache=True, error_model="numpy")
 def add_point_force(W, q0, q1, q2, f0, f1, f2):
-    """W += the wrench of force f [N] applied at point q [m] (about the origin of q's frame).
-    Compiled callers only (:func:`ccrobot.numerics.jit.inner`)."""
+    """W += the wrench of force f [N] applied at point q [m] (about the origin of q's frame)."""
     W[0] += f0
     W[1] += f1
     W[2] += f2

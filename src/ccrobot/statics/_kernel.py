@@ -269,12 +269,10 @@ def _iteration_map(x, loads_in, model, variant, work):
     return code
 
 
-@njit(cache=True, fastmath=_FAST, error_model="numpy", inline="always")
+@inner(fastmath=_FAST)
 def _contacts_about_root(i, loads_in, model, R_B, p_b, q_ext):
     """y moment (bending frame of beam i) about the beam's root point of the contacts that
-    lie on beam i itself (their static part is not in the beam's tip cut load). Inlined at
-    numba's IR level into its one caller, the map (the same flags): compiled on its own, the
-    typing of its two named-tuple arguments cost 0.4-0.7 s."""
+    lie on beam i itself (their static part is not in the beam's tip cut load)."""
     dL = model.beam[i, 4]
     m = 0.0
     for e in range(loads_in.ext_ring.shape[0]):
