@@ -27,7 +27,9 @@ def test_read_only_inputs_compile_no_second_signature(small_fit, small_sessions)
     s = small_sessions[4]
     n = 40
     counts, time, status = _read_only(s.counts[:n]), _read_only(s.time[:n]), s.status[:n]
-    offset = _read_only(np.broadcast_to(np.linspace(-0.01, 0.02, cal.n_channels), (n, cal.n_channels)))
+    offset = _read_only(
+        np.broadcast_to(np.linspace(-0.01, 0.02, cal.n_channels), (n, cal.n_channels))
+    )
     est = estimate_tensions(cal, counts, time, status=status, offset=offset)
     stream = TensionEstimator(cal, offset=offset[0])
     for i in range(n):
