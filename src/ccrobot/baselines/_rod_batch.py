@@ -49,6 +49,16 @@ ROD_DIRECT_MAX_THROUGH = 10
 #: converged moves the load path (and its bits; docs/baselines.md), one that would have failed
 #: leaves it as it was.
 ROD_STEP_MAX_THROUGH = 3
+#: A load step's attempt with the rims on is cut back once it has taken more than this many
+#: shooting passes (checked after each outer iteration): traced per attempt on the ``single``
+#: scan and the ``dual`` cases of tests/baselines/test_rod_rims_scan.py, 254 of the 272
+#: converged rims-on steps took fewer (median ~200), while the rims-on steps that failed
+#: (at a standstill, at ROD_STEP_MAX_ITER or non-finite: a third of the scan's passes)
+#: took 1,300-3,000 each (medians); their contact sets chatter (5-6 notches closed where the answer
+#: has 1-2) around an inner Newton solve that fails every outer iteration. A step cut back
+#: is retried from the last converged level with half the step, so a cut converging step
+#: moves the load path (docs/baselines.md); the rims-free phase is never cut this way.
+ROD_RIMS_STEP_MAX_PASSES = 800
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -65,7 +75,8 @@ def _solve_path(
     all >= 0 (the rims' equilibrium too, up to that load) is copied there, and the load path
     stops at the first converged level with a gap < 0 (NO_EQUILIBRIUM_ON_LOAD_PATH: the rims
     take over from ``keep``). An attempt along the load path stops after
-    ``ROD_STEP_MAX_ITER`` outer iterations (the direct attempt after max_iter); with
+    ``ROD_STEP_MAX_ITER`` outer iterations (the direct attempt after max_iter), with the
+    rims also once it has taken ``ROD_RIMS_STEP_MAX_PASSES`` shooting passes; with
     ``continuation``, every attempt (the direct one too) also through a neighbour
     (``ROD_STEP_MAX_THROUGH``, the direct one ``ROD_DIRECT_MAX_THROUGH``, rims off) and at a
     standstill. Returns
@@ -84,6 +95,7 @@ def _solve_path(
         opts[2],
         opts[3],
         np.int64(ROD_DIRECT_MAX_THROUGH if continuation else 0),
+        opts[5],
     )
     status, total, res = iterate(
         tensions, friction, ext, rod, routing, direct_opts, shape, cable, jac, rims
@@ -108,6 +120,7 @@ def _solve_path(
         opts[2],
         opts[3],
         np.int64(ROD_STEP_MAX_THROUGH),
+        np.int64(ROD_RIMS_STEP_MAX_PASSES if rims else 0),
     )
     for _ in range(ROD_MAX_ATTEMPTS):
         lam_try = min(1.0, lam + step)

@@ -19,7 +19,8 @@ Structured arguments: ``rod`` (:class:`Rod`), ``routing`` (:class:`Routing`), ``
 (ext_ring, ext_local, ext_force, ext_xi: xi in (0, 1) puts the load on beam ext_ring at that
 fraction of its notch, xi = 0 on ring ext_ring), ``opts`` = (tol, max_iter, anderson depth, Newton steps per
 update of the held cable loads, outer iterations through a neighbour after which an attempt
-without the rims is abandoned, 0: never; see :func:`iterate`), ``shape`` =
+without the rims is abandoned, 0: never; shooting passes after which an attempt is cut
+back, 0: never; see :func:`iterate`), ``shape`` =
 (R_ring, p_ring, x, kmax, nm_tip, rim) and ``cable`` = (P_node, u_span, L_span, T_span) of one
 case; ``rim`` (N, 3) holds per beam the rim force [N], the smaller rim gap [m] and a failure
 flag (:func:`shoot`).
@@ -294,11 +295,13 @@ def iterate(tensions, friction, ext, rod, routing, opts, shape, cable, jac, rims
     on the load path it is a step beyond a closure that goes on to fail (see
     :data:`ccrobot.baselines._rod_batch.ROD_STEP_MAX_THROUGH`). An attempt with ``opts[4]`` > 0
     also stops, as MAX_ITERATIONS, at a standstill of its residual (:data:`STILL_REL`,
-    :data:`STILL_ITER`). Returns (status, Newton steps, residual)."""
+    :data:`STILL_ITER`), and one with ``opts[5]`` > 0 once it has taken more than that many
+    shooting passes (:data:`ccrobot.baselines._rod_batch.ROD_RIMS_STEP_MAX_PASSES`).
+    Returns (status, Newton steps, residual)."""
     ext_ring, ext_local, ext_force, ext_xi = ext
     sc, beamp, mat, kirchhoff, ring_pre = rod
     ring_ptr, rn_a, rn_j, node_ring, node_local, n_nodes, mu = routing
-    tol, max_iter, m_aa, inner_steps, max_through = opts
+    tol, max_iter, m_aa, inner_steps, max_through, max_passes = opts
     R_ring, p_ring, x, kmax, nm_tip, rim = shape
     P_node, u_span, L_span, T_span = cable
     N = beamp.shape[0]
@@ -365,6 +368,7 @@ def iterate(tensions, friction, ext, rod, routing, opts, shape, cable, jac, rims
     n_through = 0
     n_still = 0
     res_prev = -1.0
+    passes_from = jac_state[2]
     for it in range(1, max_iter + 1):
         steps, wrench, ok = _newton(
             x,
@@ -425,6 +429,8 @@ def iterate(tensions, friction, ext, rod, routing, opts, shape, cable, jac, rims
             n_still = n_still + 1 if abs(res - res_prev) <= STILL_REL * res_prev else 0
             if n_still >= STILL_ITER:
                 return MAX_ITERATIONS, total, res
+        if max_passes > 0 and jac_state[2] - passes_from > max_passes:
+            return MAX_ITERATIONS, total, res
         res_prev = res
         if res > 1e6 * max(best, tol):
             return DIVERGED, total, res

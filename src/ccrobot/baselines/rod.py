@@ -429,7 +429,7 @@ def solve_rod(
         (tb, unl, memory, T_prev, er, el, ef, ex),
         K.Rod(rm.scale, rm.beamp, rm.material, rm.kirchhoff, model.ring_pre),
         K.Routing(ring_ptr, rn_a, rn_j, model.node_ring, model.node_local, model.n_nodes, model.mu),
-        (float(tol), max_iter, anderson, NEWTON_STEPS_PER_UPDATE, 0),
+        (float(tol), max_iter, anderson, NEWTON_STEPS_PER_UPDATE, 0, 0),
         bool(continuation),
         (R_ring, p_ring, x, kmax, nm_tip, rim),
         (P_node, u_span, L_span, T_span),
