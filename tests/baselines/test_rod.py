@@ -210,9 +210,9 @@ def test_bad_tensions(single):
 # PyElastica's kernels (~35 s CPU, most of this test) at LLVM optimisation level 1 instead of
 # 3, about a third less compile for the same tips, bit for bit at 8 s (level 0 compiles less
 # still but integrates 10x slower), and without LLVM's loop and SLP vectorizers: the same tips
-# bit for bit, 10 % less CPU in that process (24.5 s instead of 27.4 s at load 11-15, the
-# compile 19.9 s instead of 22.1 s; the integration no slower). The package's own kernels are
-# not compiled there. The
+# bit for bit, 7-10 % less CPU in that process (side by side: 18.9 s instead of 20.4 s at
+# load 4, 24.5 s instead of 27.4 s at load 11-15; the integration no slower). The package's own
+# kernels are not compiled there. The
 # damping (14 /s, about critical for the first bending mode, 7 rad/s) leaves the steady state
 # unchanged and reaches it in 2 s of simulated time: the tips within 1.3e-6 m (force) and
 # 2.5e-7 m (couple) of 8 s at the damping of 8 /s, where 2 s at 8 /s was 6.8e-5 m short and

@@ -68,6 +68,15 @@ def test_single_scan_every_half_newton_converges(single, single_scan):
     assert np.all(n_closed[SCAN_C1 >= 16.0] >= 4), n_closed
 
 
+def test_failed_rims_on_steps_are_cut_back_early(single_scan):
+    # a rims-on load step is cut back after ROD_RIMS_STEP_MAX_PASSES shooting passes
+    # (docs/baselines.md): the scan took 0.70 M passes, 0.81 M when such a step ran on to its
+    # standstill or its 60 outer iterations; the bound leaves room for the shared kernels'
+    # rounding, which moves the load path by a few %
+    rod, _core = single_scan
+    assert int(np.sum(rod.info["shooting_passes"])) < 760_000, rod.info["shooting_passes"]
+
+
 def test_many_closures_agree_with_the_core(single_scan):
     # 20 N on C1 (beyond the presets' range, a geometry check): both models close every
     # in-plane notch of the segment and no other, each at about the closure angle
