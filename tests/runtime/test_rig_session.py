@@ -46,7 +46,20 @@ max_consecutive_misses = 100000
     return rig
 
 
-def run_with_stall(tmp_path, stale_after_ms, stall_s, log_name):
+def run_with_stall(tmp_path, stale_after_ms, stall_s, log_name, end_after_trip=False):
+    """A rig session of 1.8 s with an F/T stall of ``stall_s`` 0.8 s into the stream; with
+    ``end_after_trip`` the session ends 0.1 s after its first safe-state event (what
+    follows in the safe state is not judged)."""
+    stop = threading.Event()
+    tripped = []
+
+    def note(est, stats):
+        if end_after_trip and stats.safe_state_events:
+            if not tripped:
+                tripped.append(time.monotonic())
+            elif time.monotonic() - tripped[0] > 0.1:
+                stop.set()
+
     with FakeRdtServer(rate_hz=1000, counts=(10**6, 0, 0, 0, 0, 0)) as ft:
         rig = write_rig(tmp_path, ft.address[1], stale_after_ms)
         t_stall = []
@@ -62,7 +75,8 @@ def run_with_stall(tmp_path, stale_after_ms, stall_s, log_name):
         th.start()
         log = tmp_path / log_name
         stats = run_session(RunOptions(backend="rig", rig_file=str(rig), duration_s=1.8,
-                                       log=str(log), estimate="shape"))  # fmt: skip
+                                       log=str(log), estimate="shape"),
+                            stop=stop, sinks=(note,))  # fmt: skip
         th.join(timeout=5)
     return stats, t_stall, read_log(log)
 
@@ -76,7 +90,7 @@ def test_the_rig_files_watchdog_robot_and_calibration_reach_the_loop(tmp_path):
     assert rec.meta["robot"] == "bench-single" and rec.meta["rig"] == "loopback-ft"
     assert rec.meta["calibration"].endswith("unit-0.json")
     # 250 ms: over the rig's threshold; its detail names the rig's 150 ms
-    stats, t_stall, rec = run_with_stall(tmp_path, 150, 0.250, "long.h5")
+    stats, t_stall, rec = run_with_stall(tmp_path, 150, 0.250, "long.h5", end_after_trip=True)
     ev = stats.safe_state_events[0]
     assert ev["reason"] == "stale_data" and ev["source"] == "ft"
     assert "> 150.0 ms" in ev["detail"], ev
