@@ -59,9 +59,10 @@ class Client:
         self.ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
         time.sleep(0.3)  # the server applies the subscriptions
 
-    def receive(self, seconds: float, until=None) -> dict:
+    def receive(self, seconds: float, until=None, enough=None) -> dict:
         """{topic: decoded messages} received for ``seconds``, or until ``until(got)`` holds
-        and then no message has come for 0.2 s (what is still on its way is read too)."""
+        and then no message has come for 0.2 s (what is still on its way is read too), or
+        at once when ``enough(got)`` holds after a message (a stream that goes on)."""
         got = {}
         deadline = time.monotonic() + seconds
         while time.monotonic() < deadline:
@@ -75,6 +76,8 @@ class Client:
                 sub, _ = struct.unpack("<IQ", m[1:13])
                 topic = self.sub_topic[sub]
                 got.setdefault(topic, []).append(self.decoders[topic](m[13:]))
+                if enough is not None and enough(got):
+                    break
         return got
 
     def close(self):
@@ -256,7 +259,8 @@ def test_ccrobot_run_foxglove_streams_the_replay(probe_session, tmp_path):
             except OSError:
                 time.sleep(0.2)
         assert client is not None, "the loop's Foxglove server did not come up"
-        got = client.receive(1.5)
+        # at most 1.5 s: the replay streams on, so the test stops once what it judges is in
+        got = client.receive(1.5, enough=lambda got: len(got.get("/ccrobot/ft/wrench", [])) > 50)
         client.close()
     finally:
         stop.set()
