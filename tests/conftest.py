@@ -10,6 +10,7 @@ it 0.7 s of CPU before the workers started).
 
 from __future__ import annotations
 
+import gc
 import os
 
 import pytest
@@ -23,6 +24,30 @@ def _no_first_run_notice(monkeypatch):
     import ccrobot.cli
 
     monkeypatch.setattr(ccrobot.cli, "_kernels_cold", lambda: False)
+
+
+# the runtime and interop tests: what the tests before one left on the heap is frozen
+# (``gc.freeze``) while it runs. ``run_loop`` makes a full collection before it freezes the
+# collector for the run (``gc_period_s``); a ``ccrobot run`` process does that once, on its
+# own heap, but a test worker did it in every test that runs a loop, over everything the
+# earlier tests and the imports of the whole suite left (tests/runtime at load 8: 61 full
+# collections, 8.4 s of CPU). Frozen objects are skipped by the collector, so the loop's
+# collection covers what this test made, as in the CLI's process; ``run_loop`` is unchanged
+# (it still collects, freezes and unfreezes), and the heap is unfrozen after the test
+# (``gc.freeze`` and ``gc.unfreeze`` move whole generations: no cost per object).
+_FROZEN_HEAP = ("runtime", "interop")
+
+
+@pytest.fixture(autouse=True)
+def _earlier_heap_frozen(request):
+    if request.path.parent.name not in _FROZEN_HEAP:
+        yield
+        return
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
 
 
 @pytest.fixture(scope="session")

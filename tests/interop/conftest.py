@@ -1,12 +1,8 @@
 """Sessions for the interop tests: a short probe session of the simulated bench (every stream,
 the contact truth) with an ``estimate`` stream beside it (shapes and dtypes of the contact
-estimator's output, NaN where it reports none). What the tests before one left on the heap is
-frozen while it runs, as in tests/runtime/conftest.py (the runs of ``run_loop`` here collect
-it fully otherwise)."""
+estimator's output, NaN where it reports none)."""
 
 from __future__ import annotations
-
-import gc
 
 import numpy as np
 import pytest
@@ -16,15 +12,6 @@ from ccrobot.frames import Recording, Stream
 pytest.importorskip("mcap")
 pytest.importorskip("mcap_ros2")
 pytest.importorskip("rosbags")
-
-
-@pytest.fixture(autouse=True)
-def _earlier_heap_frozen():
-    gc.freeze()
-    try:
-        yield
-    finally:
-        gc.unfreeze()
 
 
 def estimate_stream(t: np.ndarray, T_tip: np.ndarray, seed: int = 0) -> Stream:
