@@ -87,6 +87,23 @@ def shared_recording(config, name: str, build: Callable[[], object], key: str | 
     return rec
 
 
+def twin_session(config, protocol: str, *, progress=None, **kw):
+    """The twin's session ``protocol`` (``"probe"``: ``ccrobot.twin.probe.run_probe``, else
+    ``ccrobot.twin.protocols.run_protocol``) of the keyword arguments ``kw``, through
+    :func:`shared_recording` under a name made of the protocol and ``kw`` (e.g.
+    ``contact-quickTrue-seed5``): the same arguments give the same file in every process of a
+    run, whichever test asks first. ``progress`` goes to the simulation when it runs."""
+    from ccrobot.twin.probe import run_probe
+    from ccrobot.twin.protocols import run_protocol
+
+    name = "-".join([protocol, *(f"{k}{v}" for k, v in sorted(kw.items()))])
+    if not re.fullmatch(r"[A-Za-z0-9_.]+(-[A-Za-z0-9_.]+)*", name):
+        raise ValueError(f"twin_session: arguments {kw!r} do not make a file name")
+    if protocol == "probe":
+        return shared_recording(config, name, lambda: run_probe(progress=progress, **kw))
+    return shared_recording(config, name, lambda: run_protocol(protocol, progress=progress, **kw))
+
+
 def differences(a, b) -> list[str]:
     """What differs between two recordings, bit for bit (kind, meta, stream names, each
     stream's time and datasets with their dtypes); empty when they are the same."""

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from ccrobot.bench.perception import estimate_session
-from ccrobot.twin import run_probe
+from shared_sessions import twin_session
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "perception.md"
 
@@ -42,8 +42,9 @@ PINNED_NO_AVERAGE = {
 
 
 @pytest.fixture(scope="module")
-def metrics():
-    rec = run_probe(seed=5, quick=True, n_presses=4)
+def metrics(pytestconfig):
+    # simulated once per test run: tests/cli/test_estimate.py's experiment runs on it too
+    rec = twin_session(pytestconfig, "probe", seed=5, quick=True, n_presses=4)
     out = {m: estimate_session(rec, m, every=10)[1] for m in ("weighted", "paper")}
     out["weighted, no average"] = estimate_session(rec, every=10, average=False)[1]
     return out
@@ -102,13 +103,13 @@ PINNED_PRIOR = {
 
 
 @pytest.fixture(scope="module")
-def prior_metrics():
+def prior_metrics(pytestconfig):
     import dataclasses
 
     import ccrobot.bench.perception as bp
-    from ccrobot.twin import run_protocol
 
-    rec = run_protocol("contact", seed=5, quick=True)
+    # simulated once per test run: tests/cli/test_estimate.py's experiment runs on it too
+    rec = twin_session(pytestconfig, "contact", seed=5, quick=True)
     cone = bp.noise_for_session(rec)
     out = {"cone": bp.estimate_session(rec, every=10)[1]}
     gauss = dataclasses.replace(cone, friction_coefficient=0.0)

@@ -26,9 +26,18 @@ def probe_file(tmp_path_factory, pytestconfig):
     return path
 
 
-def test_estimate_writes_estimates_metrics_and_figure(probe_file, tmp_path, capsys):
-    out = tmp_path / "est"
-    assert main(["estimate", str(probe_file), "--out", str(out), "--every", "10"]) == 0
+@pytest.fixture(scope="module")
+def estimated(probe_file, tmp_path_factory):
+    """``ccrobot estimate`` of the probe session at ``--every 10`` (each estimate from the mean
+    of its 10 frames, the default), run once for the two tests that read it: (exit code,
+    output folder)."""
+    out = tmp_path_factory.mktemp("estimated") / "est"
+    return main(["estimate", str(probe_file), "--out", str(out), "--every", "10"]), out
+
+
+def test_estimate_writes_estimates_metrics_and_figure(probe_file, estimated, tmp_path, capsys):
+    code, out = estimated
+    assert code == 0
     m = json.loads((out / "metrics.json").read_text())
     assert set(m) == set(METRIC_KEYS)
     assert m["n_frames"] > 100 and 0 <= m["observable_fraction"] <= 1
@@ -58,8 +67,26 @@ def test_estimate_names_a_bad_session(tmp_path, capsys):
     assert "bad.h5" in capsys.readouterr().err
 
 
-def test_experiment_perception_quick(tmp_path, capsys):
-    """Both protocols, both methods, one CSV row each (every 25th frame: a smoke run)."""
+def test_experiment_perception_quick(tmp_path, capsys, monkeypatch, pytestconfig):
+    """Both protocols, both methods, one CSV row each (every 25th frame: a smoke run), on
+    the quick sessions of seed 5: the experiment's calls of the twin's ``run_protocol`` and
+    ``run_probe`` go through the run's shared session files (tests/shared_sessions.py: the
+    same arguments, the same recordings), which tests/bench/test_perception_docs.py reads
+    too, so one of the two files simulates them."""
+    import ccrobot.twin
+    from shared_sessions import twin_session
+
+    asked = []
+
+    def run_protocol(name, **kw):
+        asked.append((name, {k: v for k, v in kw.items() if k != "progress"}))
+        return twin_session(pytestconfig, name, **kw)
+
+    def run_probe(**kw):
+        return run_protocol("probe", **kw)
+
+    monkeypatch.setattr(ccrobot.twin, "run_protocol", run_protocol)
+    monkeypatch.setattr(ccrobot.twin, "run_probe", run_probe)
     out = tmp_path / "perc"
     assert (
         main(
@@ -70,13 +97,17 @@ def test_experiment_perception_quick(tmp_path, capsys):
                 str(out),
                 "--quick",
                 "--seed",
-                "1",
+                "5",
                 "--every",
                 "25",
             ]
         )
         == 0
     )
+    assert asked == [
+        ("contact", {"seed": 5, "quick": True}),
+        ("probe", {"seed": 5, "quick": True, "n_presses": 4}),
+    ]
     lines = (out / "perception.csv").read_text().splitlines()
     assert lines[0].startswith("protocol,method,seed,force_error_mean_mN")
     rows = [r.split(",") for r in lines[1:]]
@@ -114,12 +145,16 @@ def test_estimate_names_a_bad_load_site(tmp_path, capsys, extra):
     assert "--load-site" in capsys.readouterr().err
 
 
-def test_estimate_no_average_gives_the_decimated_frames_alone(probe_file, tmp_path, capsys):
+def test_estimate_no_average_gives_the_decimated_frames_alone(
+    probe_file, estimated, tmp_path, capsys
+):
     """--no-average: the estimates of every n-th frame alone, at those frames' times (the
     default averages the n frames up to each, stamped at their mean time: 4.5 ms earlier
     at --every 10 on 1 kHz frames); without --every n > 1 it is a usage error naming it."""
-    outs = {}
-    for name, extra in (("avg", []), ("one", ["--no-average"])):
+    code, avg = estimated  # the default (the mean of the 10 frames up to each)
+    assert code == 0
+    outs = {"avg": read_recording(avg / "estimates.h5")["estimate"]}
+    for name, extra in (("one", ["--no-average"]),):
         out = tmp_path / name
         args = ["estimate", str(probe_file), "--out", str(out), "--every", "10", *extra]
         assert main(args) == 0
