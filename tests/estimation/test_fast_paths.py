@@ -356,6 +356,12 @@ def test_a_track_at_the_tip_ends_in_a_one_sided_interval(session, default_run):
     assert not plain.est.one_sided_tip
     most = max(len(s) for s in plain.sites)
     got = {False: (sum(plain.est.reacquired.values()), plain.est.search_updates, most, None)}
+    # the weight hangs from the tare on: no frame is free, so neither re-tare nor the axial
+    # level ever acts (docs/perception.md, "The tip weight, free direction"): the default run
+    # and the one-sided run below
+    est = plain.est
+    assert est.axial_retare.n == est.moment_retare.n == est.retare.n == 0
+    assert est.axial_level.scale == 1.0 and est.moment_retare.scale == 1.0
     for one_sided in (True,):
         est = estimator_for_session(session)
         est.one_sided_tip = one_sided
