@@ -74,6 +74,7 @@ def test_the_wheel_installs_into_a_fresh_venv_and_runs(tmp_path):
             str(py),
             "install",
             "--no-deps",
+            "--no-compile",  # the commands below compile what they import (0.6 s of CPU less)
             "--quiet",
             str(wheel),
         ],
