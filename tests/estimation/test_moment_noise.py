@@ -109,7 +109,7 @@ def test_measured_scales_the_force_moment_block_with_the_cables():
     assert len(lv._stats) == 16 - 1
 
 
-REST = np.full(8, 0.3)  # N
+REST = np.full(8, 0.3)  # N (the bent robot of test_location_coverage.py)
 LOAD = np.array([2.5, 3.5, 1.0, 0.3, 0.02, 0.02, 0.02, 0.3])  # N, a bend (C5-C7 slack)
 
 

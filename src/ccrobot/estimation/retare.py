@@ -32,10 +32,12 @@ errors' change since those frames: the tension error model
 (:meth:`~ccrobot.estimation.NoiseModel.tension_covariance`) about their mean tension and
 their mean time instead of the tare's rest and time (the F/T's moment drift likewise).
 The re-tared moments of each no-contact frame, against that covariance before the frame
-joins the mean, give a chi^2 per component; its mean over the last ``scale_window`` such
-frames, ``scale`` (clipped to 0.25-4), is the noise level of the re-tared moments that the
-moments' contact test (a constant false-alarm rate: the null measured on the frames without a
-contact) and the location and force use (:meth:`MomentRetare.measured`).
+joins the mean, measure the noise level of the re-tared moments over the last
+``scale_window`` such frames, its F/T's and its cables' parts each by its own scale
+(:class:`~ccrobot.estimation.moment_noise.MomentNoiseLevel`; ``scale``, the mean chi^2 per
+component clipped to 0.25-4, is kept for diagnostics): the moments' contact test (a constant
+false-alarm rate: the null measured on the frames without a contact) and the location and
+force use it (:meth:`MomentRetare.measured`).
 """
 
 from __future__ import annotations
