@@ -109,6 +109,27 @@ def test_measured_scales_the_force_moment_block_with_the_cables():
     assert len(lv._stats) == 16 - 1
 
 
+def test_a_contact_frame_takes_the_cables_part_with_its_margin():
+    """A frame with a contact (the location and force) takes the cables' part at ``margin``
+    (2) times the no-contact frames' scale, at most the model's (1) where that measured
+    below it, as measured where above; the F/T's part as measured; the moments' contact
+    test (no contact: its null) the no-contact frames' own scales. A margin below 1 is
+    refused."""
+    cov = np.eye(6) * 1e-4
+    cov[3:, 3:] = C_F + C_T
+    lv = MomentNoiseLevel()
+    lv.observe(np.zeros(3), cov[3:, 3:], C_T)
+    for (kF, kT), want in (((0.9, 0.1), 0.2), ((0.9, 0.7), 1.0), ((0.8, 1.5), 1.5)):
+        lv.scales = (kF, kT)
+        assert lv.contact_scales() == pytest.approx((kF, want), rel=1e-12)
+        got = lv.measured(cov, contact=True)[3:, 3:]
+        assert np.allclose(got, kF * C_F + want * C_T, rtol=1e-12, atol=0)
+        assert np.allclose(lv.measured(cov)[3:, 3:], kF * C_F + kT * C_T, rtol=1e-12, atol=0)
+    assert MomentNoiseLevel(margin=3.0).margin == 3.0
+    with pytest.raises(ValueError, match="margin"):
+        MomentNoiseLevel(margin=0.5)
+
+
 REST = np.full(8, 0.3)  # N (the bent robot of test_location_coverage.py)
 LOAD = np.array([2.5, 3.5, 1.0, 0.3, 0.02, 0.02, 0.02, 0.3])  # N, a bend (C5-C7 slack)
 
@@ -121,12 +142,13 @@ def _frame(t, T, w, u, known=False):
 
 
 def _near_base_coverage(dual, level, rng):
-    """(coverage, median width [m], the level's scales) of the 95 % location interval of a
-    normal 0.25 N contact at 6 mm over 150 frames whose tension readings carry white noise of
-    0.3 of the model's floor per cable (a model that keeps the floor's slow part after the
-    re-tare: the cables' part is 0.09 of the model's) and whose F/T torques carry the
-    model's noise, 80 no-contact frames with that noise before it; the interval there is
-    the across moments' (the position prior 1 um)."""
+    """(coverage, median width [m], the level) of the 95 % location interval of a normal
+    0.25 N contact at 6 mm over 150 frames, after 80 no-contact frames whose tension readings
+    carry white noise of 0.3 of the model's floor per cable (a model that keeps the floor's
+    slow part after the re-tare: the cables' part is 0.09 of the model's); during the press
+    the tension noise has twice that variance (a press's own load change), the F/T torques
+    the model's noise throughout; the interval there is the across moments' (the position
+    prior 1 um)."""
     floor, sd_f, sd_m = 0.01, 2e-4, 4e-6  # N per cable; the F/T's noise per sample, N and N m
     nz = NoiseModel(ft_torque=sd_m, ft_force=sd_f, ft_drift_force=0.0, ft_drift_torque=0.0,
                     tension_floor=floor, tension_rel=0.0, tension_common=0.0,
@@ -151,14 +173,15 @@ def _near_base_coverage(dual, level, rng):
             + np.r_[sd_f * rng.standard_normal(3), sd_m * rng.standard_normal(3)]
         )
 
-    def tensions():
-        return LOAD + 0.3 * floor * rng.standard_normal(8)
+    def tensions(sd):
+        return LOAD + sd * rng.standard_normal(8)
 
     for k in range(80):
-        est.update(_frame(0.01 + 1e-3 * k, tensions(), noisy(bent.sensed_wrench), u0))
+        est.update(_frame(0.01 + 1e-3 * k, tensions(0.3 * floor), noisy(bent.sensed_wrench), u0))
     inside, width = [], []
+    press = 0.3 * floor * math.sqrt(2.0)  # a press's own load change: twice the variance
     for k in range(150):
-        e = est.update(_frame(0.1 + 1e-3 * k, tensions(), noisy(hit.sensed_wrench), u1))
+        e = est.update(_frame(0.1 + 1e-3 * k, tensions(press), noisy(hit.sensed_wrench), u1))
         if e.status == EstimateStatus.OK:
             inside.append(e.s_low <= s <= e.s_high)
             width.append(e.s_high - e.s_low)
@@ -167,13 +190,15 @@ def _near_base_coverage(dual, level, rng):
 
 
 def test_the_near_base_interval_covers_with_the_two_parts_measured(dual):
-    """Tension readings whose re-tared error is 0.3 of the model's floor and F/T torques at
-    the model's noise: the no-contact frames measure the cables' part at 0.05-0.15 and the
-    F/T's at 0.7-1.4 of the model, and the 95 % interval of a contact at 6 mm (the across
-    moments' width) covers 0.90-0.99 of 150 frames. One scale for the whole block (the two
-    parts not told apart: the mean chi^2 per component, over three times k_T here) leaves
-    the interval wider by about sqrt(that / k_T) and covering at least 0.99: the near-base
-    over-coverage the two parts remove."""
+    """Tension readings whose re-tared error is 0.3 of the model's floor on the no-contact
+    frames (twice that variance during the press) and F/T torques at the model's noise: the
+    no-contact frames measure the cables' part at 0.05-0.15 and the F/T's at 0.7-1.4 of the
+    model, the contact's frames take the cables' part with the margin (2), and the 95 %
+    interval of a contact at 6 mm (the across moments' width) covers 0.90-0.99 of 150
+    frames. One scale for the whole block (the two parts not told apart: the mean chi^2 per
+    component, over three times k_T here, with the margin) leaves the interval wider by
+    about sqrt(that / k_T) and covering at least 0.99: the near-base over-coverage the two
+    parts remove."""
     got, width, lv = _near_base_coverage(dual, MomentNoiseLevel(), np.random.default_rng(4))
     kF, kT = lv.scales
     assert 0.05 <= kT <= 0.15 and 0.7 <= kF <= 1.4, lv.scales
@@ -187,4 +212,5 @@ def test_the_near_base_interval_covers_with_the_two_parts_measured(dual):
     old, old_width, one = _near_base_coverage(dual, OneScale(), np.random.default_rng(4))
     assert one.common > 3.0 * kT, (one.common, kT)  # the twist's F/T noise in it
     assert old >= 0.99, (old, old_width)
-    assert old_width / width == pytest.approx(math.sqrt(one.common / kT), rel=0.25)
+    ratio = one.contact_scales()[1] / lv.contact_scales()[1]
+    assert old_width / width == pytest.approx(math.sqrt(ratio), rel=0.25), ratio

@@ -463,7 +463,8 @@ class ContactEstimator(FrameBlocks, WeightedTracking, ForceOnly):
         wc, cov = wa, self.axial_level.scaled(ca)  # (step 2 only: the call keeps the model's)
         # the location and force with the re-tared moments' noise as the no-contact frames
         # measure it (MomentRetare.measured: the slow part the re-tare takes off is gone)
-        return self._weighted(time, T, wc, self.moment_retare.measured(cov), length, length_std)
+        cov = self.moment_retare.measured(cov, contact=True)  # (with the press's margin)
+        return self._weighted(time, T, wc, cov, length, length_std)
 
     def _moment_call(self, wc, cov) -> bool:
         """A contact by the moments (:mod:`ccrobot.estimation.calling`): the matched test

@@ -49,10 +49,17 @@ class MomentNoiseLevel:
     :meth:`measured` gives a (6, 6) covariance with the moments as measured."""
 
     def __init__(
-        self, window: int = 64, min_frames: int = 16, low: float = 1.0 / 16.0, high: float = 4.0
+        self,
+        window: int = 64,
+        min_frames: int = 16,
+        low: float = 1.0 / 16.0,
+        high: float = 4.0,
+        margin: float = 2.0,
     ) -> None:
+        if not 1.0 <= margin < 1e6:
+            raise ValueError(f"MomentNoiseLevel.margin = {margin!r}: must be in [1, 1e6)")
         self.window, self.min_frames = int(window), int(min_frames)
-        self.low, self.high = float(low), float(high)
+        self.low, self.high, self.margin = float(low), float(high), float(margin)
         self.reset()
 
     def reset(self) -> None:
@@ -105,8 +112,20 @@ class MomentNoiseLevel:
             k = ((qF + qT) / (3.0 * n),) * 2
         self.scales = tuple(float(np.clip(x, self.low, self.high)) for x in k)
 
-    def measured(self, cov: np.ndarray) -> np.ndarray:
-        """``cov`` (6, 6) [force then moment] with the moments as measured: the moments'
+    def contact_scales(self) -> tuple[float, float]:
+        """(k_F, k_T) for a frame with a contact: the cables' scale ``margin`` times the
+        measured one, at most the model's (1) where it measured below it (a press's own load
+        changes the tension errors after the frames the re-tare measured: the presses' across
+        moments erred up to 1.9 times the no-contact frames' level on the development
+        probes, as the axial force's error ran 1.2-2.7 times, :mod:`~ccrobot.estimation.
+        axial_level`); the F/T's part as measured."""
+        kF, kT = self.scales
+        return kF, (min(self.margin * kT, 1.0) if kT < 1.0 else kT)
+
+    def measured(self, cov: np.ndarray, contact: bool = False) -> np.ndarray:
+        """``cov`` (6, 6) [force then moment] with the moments as measured (``contact``: for
+        a frame with a contact, :meth:`contact_scales`; else the no-contact frames' own, as
+        the moments' contact test takes them: its null): the moments'
         block k_F (block - C_T) + k_T C_T (C_T the cables' part :meth:`observe` took last),
         the force-moment block min(k_T, sqrt(k_T)) of the model's (the force's covariance
         with the moments is the cables': the same tension errors, k_T of the model's in
@@ -116,7 +135,7 @@ class MomentNoiseLevel:
         the force block is too narrow for that (not positive definite: a force variance
         measured below k_T of the model's), the force-moment block is mapped with the
         moments instead (the moments' block's Cholesky factor, new over old: a congruence)."""
-        kF, kT = self.scales
+        kF, kT = self.contact_scales() if contact else self.scales
         if (kF == 1.0 and kT == 1.0) or self._part is None:
             return cov
         CT = self._part

@@ -207,7 +207,7 @@ class MomentRetare(_NoContactWindow):
         self.chi2 = self.level.observe(w[3:], out[3:, 3:], WM @ C_r @ WM.T)
         return w, out
 
-    def measured(self, cov: np.ndarray) -> np.ndarray:
+    def measured(self, cov: np.ndarray, contact: bool = False) -> np.ndarray:
         """``cov`` (6, 6) with the re-tared moments' noise as the no-contact frames
         themselves show it, by its two parts (:class:`~ccrobot.estimation.moment_noise.
         MomentNoiseLevel`): the F/T's and the cables' (the tension errors' change since the
@@ -218,8 +218,10 @@ class MomentRetare(_NoContactWindow):
         takes the floor's slow part off (the bench's drive unit 1: 13 mN per cable, 8 mN of it
         white), so the model's cables' part is too wide (docs/perception.md, "The friction's
         lever and the measured moments"), while the F/T's is its specification. The model's
-        own ``cov`` before ``scale_min`` frames."""
-        return self.level.measured(cov)
+        own ``cov`` before ``scale_min`` frames. ``contact``: for a frame with a contact (the
+        location and force), the cables' part with its margin (``MomentNoiseLevel.
+        contact_scales``)."""
+        return self.level.measured(cov, contact)
 
 
 class AxialRetare(_NoContactWindow):
