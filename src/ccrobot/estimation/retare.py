@@ -32,10 +32,12 @@ errors' change since those frames: the tension error model
 (:meth:`~ccrobot.estimation.NoiseModel.tension_covariance`) about their mean tension and
 their mean time instead of the tare's rest and time (the F/T's moment drift likewise).
 The re-tared moments of each no-contact frame, against that covariance before the frame
-joins the mean, give a chi^2 per component; its mean over the last ``scale_window`` such
-frames, ``scale`` (clipped to 0.25-4), is the noise level of the re-tared moments that the
-moments' contact test (a constant false-alarm rate: the null measured on the frames without a
-contact) and the location and force use (:meth:`MomentRetare.measured`).
+joins the mean, measure the noise level of the re-tared moments over the last
+``scale_window`` such frames, its F/T's and its cables' parts each by its own scale
+(:class:`~ccrobot.estimation.moment_noise.MomentNoiseLevel`; ``scale``, the mean chi^2 per
+component clipped to 0.25-4, is kept for diagnostics): the moments' contact test (a constant
+false-alarm rate: the null measured on the frames without a contact) and the location and
+force use it (:meth:`MomentRetare.measured`).
 """
 
 from __future__ import annotations
@@ -205,7 +207,7 @@ class MomentRetare(_NoContactWindow):
         self.chi2 = self.level.observe(w[3:], out[3:, 3:], WM @ C_r @ WM.T)
         return w, out
 
-    def measured(self, cov: np.ndarray) -> np.ndarray:
+    def measured(self, cov: np.ndarray, contact: bool = False) -> np.ndarray:
         """``cov`` (6, 6) with the re-tared moments' noise as the no-contact frames
         themselves show it, by its two parts (:class:`~ccrobot.estimation.moment_noise.
         MomentNoiseLevel`): the F/T's and the cables' (the tension errors' change since the
@@ -216,8 +218,10 @@ class MomentRetare(_NoContactWindow):
         takes the floor's slow part off (the bench's drive unit 1: 13 mN per cable, 8 mN of it
         white), so the model's cables' part is too wide (docs/perception.md, "The friction's
         lever and the measured moments"), while the F/T's is its specification. The model's
-        own ``cov`` before ``scale_min`` frames."""
-        return self.level.measured(cov)
+        own ``cov`` before ``scale_min`` frames. ``contact``: for a frame with a contact (the
+        location and force), the cables' part with its margin (``MomentNoiseLevel.
+        contact_scales``)."""
+        return self.level.measured(cov, contact)
 
 
 class AxialRetare(_NoContactWindow):
