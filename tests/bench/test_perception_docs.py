@@ -20,17 +20,17 @@ DOC = Path(__file__).resolve().parents[2] / "docs" / "perception.md"
 #: metric: (weighted, paper); force [mN], location [mm], fractions [-]; each estimate from
 #: the mean of its 10 frames (``average``, the default)
 PINNED = {
-    "force_error_mean_mN": (3.58, 16.4),
+    "force_error_mean_mN": (3.59, 16.4),
     "force_error_max_mN": (21.0, 42.6),
-    "force_magnitude_error_mean_mN": (0.996, 3.52),
-    "force_coverage_95": (0.975, 0.971),
+    "force_magnitude_error_mean_mN": (1.01, 3.52),
+    "force_coverage_95": (0.971, 0.971),
     "location_error_mean_mm": (0.33, 3.88),
     "location_error_p95_mm": (0.90, 16.11),
     "location_error_max_mm": (3.90, 38.9),
-    "location_error_p95_mm_all": (1.38, 16.11),
-    "coverage_95": (0.960, None),
+    "location_error_p95_mm_all": (1.29, 16.11),
+    "coverage_95": (0.963, None),
     "false_contact_rate": (0.000, 1.000),
-    "missed_contact_rate": (0.007, 0.000),
+    "missed_contact_rate": (0.014, 0.000),
 }
 #: the weighted method from every 10th frame alone (``average=False``): metric: value
 PINNED_NO_AVERAGE = {

@@ -214,3 +214,42 @@ def test_the_near_base_interval_covers_with_the_two_parts_measured(dual):
     assert old >= 0.99, (old, old_width)
     ratio = one.contact_scales()[1] / lv.contact_scales()[1]
     assert old_width / width == pytest.approx(math.sqrt(ratio), rel=0.25), ratio
+
+
+def test_the_moments_test_takes_the_common_scale_not_the_two_parts():
+    """The moments' contact test's null (MomentNoiseLevel.measured_common): on frames whose
+    cables' part is quiet (the two parts measured at 1 and 1/16) the common scale is the
+    mean chi^2 per component of the same frames; the moments' block is that times the
+    model's, the force-moment block its square root times the model's (a congruence: still
+    positive definite), the force block the model's, and at a common scale of 1 the
+    covariance itself. The location's covariance takes the two parts instead."""
+    rng = np.random.default_rng(11)
+    G = rng.standard_normal((6, 6)) * np.r_[1e-3, 1e-3, 1e-2, 1e-4, 1e-4, 1e-5]
+    CF = 1e-9 * np.eye(3)  # the F/T's part, alike about every axis [N^2 m^2]
+    CT = 4e-9 * np.diag([1.0, 1.0, 0.0])  # the cables' part, across the robot
+    cov = np.zeros((6, 6))
+    cov[:3, :3] = G[:3, :3] @ G[:3, :3].T + 1e-5 * np.eye(3)  # [N^2]
+    cov[3:, 3:] = CF + CT
+    cov[:3, 3:] = 5e-9 * rng.standard_normal((3, 3))  # [N^2 m]: small beside sqrt(1e-5 * 1e-9)
+    cov[3:, :3] = cov[:3, 3:].T
+    assert np.all(np.linalg.eigvalsh(cov) > 0)
+    C = cov[3:, 3:]
+    level = MomentNoiseLevel(64, 16)
+    assert level.measured_common(cov) is cov  # before any frame: the model's
+    for _ in range(64):  # F/T part at its model's level, the cables' part at 1/16 of it
+        m = np.linalg.cholesky(CF + CT / 16.0) @ rng.standard_normal(3)
+        level.observe(m, C, CT)
+        level.add()
+    kF, kT = level.scales
+    chi2 = [float(x) for x in np.asarray(level._stats)[:, 0] + np.asarray(level._stats)[:, 1]]
+    want = float(np.clip(np.mean(chi2) / 3.0, 0.25, 4.0))
+    assert level.common == pytest.approx(want, rel=1e-12)
+    assert kT < 0.5 * level.common  # the two parts apart: the cables' well below the common
+    c = level.measured_common(cov)
+    k = level.common
+    assert np.array_equal(c[:3, :3], cov[:3, :3])
+    assert np.allclose(c[3:, 3:], k * cov[3:, 3:], rtol=1e-12, atol=0.0)  # [N^2 m^2]
+    assert np.allclose(c[:3, 3:], math.sqrt(k) * cov[:3, 3:], rtol=1e-12, atol=0.0)  # [N^2 m]
+    assert np.all(np.linalg.eigvalsh(c) > 0)
+    two = level.measured(cov)  # the two parts: another moments' block
+    assert not np.allclose(two[3:, 3:], c[3:, 3:], rtol=0.1, atol=0.0)

@@ -469,11 +469,13 @@ class ContactEstimator(FrameBlocks, WeightedTracking, ForceOnly):
     def _moment_call(self, wc, cov) -> bool:
         """A contact by the moments (:mod:`ccrobot.estimation.calling`): the matched test
         over the grid, on the last no-contact shape, above ``moment_chi2``, with the
-        moments' noise as the no-contact frames show it (``MomentRetare.measured``)."""
+        moments' noise as the no-contact frames show it, on one scale for the block
+        (``MomentNoiseLevel.measured_common``)."""
         pts = self._grid_points
         if pts is None:
             return False
-        return moment_test_chi2(pts, wc, self.moment_retare.measured(cov)) >= self.moment_chi2
+        cov = self.moment_retare.level.measured_common(cov)
+        return moment_test_chi2(pts, wc, cov) >= self.moment_chi2
 
     def _held(self) -> bool:
         """The previous update called a contact (a track, or a search running)."""

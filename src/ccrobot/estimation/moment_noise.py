@@ -122,6 +122,19 @@ class MomentNoiseLevel:
         kF, kT = self.scales
         return kF, (min(self.margin * kT, 1.0) if kT < 1.0 else kT)
 
+    def measured_common(self, cov: np.ndarray) -> np.ndarray:
+        """``cov`` (6, 6) [force then moment] with the moments' block scaled by ``common``
+        and the force-moment block by its square root (a congruence: still positive
+        definite), the force block as it was: the null of the moments' contact test
+        (:mod:`ccrobot.estimation.calling`). One scale for the whole block, not the two
+        parts: a part measured at its lower clip on quiet free frames (the cables' at 1/16
+        of the model's) leaves the test too little room for the tension errors' change the
+        next free frames bring, and the test calls contacts where there are none."""
+        if self.common == 1.0:
+            return cov
+        k = np.r_[1.0, 1.0, 1.0, np.full(3, math.sqrt(self.common))]
+        return cov * np.outer(k, k)
+
     def measured(self, cov: np.ndarray, contact: bool = False) -> np.ndarray:
         """``cov`` (6, 6) [force then moment] with the moments as measured (``contact``: for
         a frame with a contact, :meth:`contact_scales`; else the no-contact frames' own, as
