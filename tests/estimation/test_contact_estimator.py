@@ -824,6 +824,39 @@ def test_the_moments_test_is_more_sensitive_where_the_no_contact_frames_are_quie
     assert any(a and not b for a, b in zip(called[True], called[False], strict=True)), called
 
 
+def test_the_moments_test_takes_the_common_scale_of_the_no_contact_frames(
+    dual, model_data, monkeypatch
+):
+    """The moments' contact test's null is the no-contact frames' one common scale
+    (MomentNoiseLevel.measured_common), not the two parts' (which on ideal sensors both clip
+    at 1/16 while the common scale clips at 0.25): every frame's test asks for the common
+    scale's covariance, and the location alone for the two parts' (``contact=True``)."""
+    from ccrobot.estimation.moment_noise import MomentNoiseLevel
+
+    rest, bent, _ = model_data
+    u0 = _travel(bent.cable_length_change - rest.cable_length_change)
+    asked = {"common": 0, "two": 0}
+    common, two = MomentNoiseLevel.measured_common, MomentNoiseLevel.measured
+
+    def spy_common(self, cov):
+        asked["common"] += 1
+        return common(self, cov)
+
+    def spy_two(self, cov, contact=False):
+        asked["two"] += 0 if contact else 1
+        return two(self, cov, contact)
+
+    monkeypatch.setattr(MomentNoiseLevel, "measured_common", spy_common)
+    monkeypatch.setattr(MomentNoiseLevel, "measured", spy_two)
+    est = _tared(dual, rest)
+    for k in range(30):
+        e = est.update(_frame(0.01 + 0.01 * k, LOAD, bent.sensed_wrench, u0))
+        assert e.valid and not e.contact
+    level = est.moment_retare.level
+    assert level.common == 0.25 and level.scales == (1 / 16, 1 / 16)
+    assert asked["common"] >= 20 and asked["two"] == 0, asked
+
+
 def test_the_end_faces_reach_takes_the_last_located_shapes_bend(dual, model_data, monkeypatch):
     """A tracked tip load asks :func:`~ccrobot.estimation.tipface.face_reach` with the notch
     angles of the shape it located last (the bend lever at the tip), which widens the
