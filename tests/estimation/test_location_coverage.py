@@ -10,16 +10,11 @@ import math
 import numpy as np
 import pytest
 
-import ccrobot
-from ccrobot.estimation import ContactEstimator, EstimateStatus
+from ccrobot.estimation import EstimateStatus
 from ccrobot.estimation.noise import NoiseModel, bend_turn
 from ccrobot.estimation.retare import MomentRetare
-from ccrobot.frames import Frame
-from ccrobot.statics import model_arrays
-from normal_contact import normal_contact
-
-REST = np.full(8, 0.3)  # N
-LOAD = np.array([2.5, 3.5, 1.0, 0.3, 0.02, 0.02, 0.02, 0.3])  # N, a bend (C5-C7 slack)
+from normal_contact import LOAD, tared_press
+from normal_contact import frame as _frame
 
 
 @pytest.mark.parametrize("turn", [0.02, 0.5])
@@ -72,13 +67,6 @@ def test_bend_turn_sums_the_proximal_notches_angles():
     assert bend_turn(np.array([0.0]), th[1:], mid3)[0] == 0.0
 
 
-def _frame(t, T, w, u, known=False):
-    stamps = {"ft": t, "gauges": t, "encoder": t}
-    return Frame(float(t), stamps, tension=np.asarray(T, float), capstan_travel=np.asarray(u),
-                 wrench=np.asarray(w, float), wrench_saturated=np.zeros(6, bool),
-                 known_state=known)  # fmt: skip
-
-
 def _coverage(dual, retare, q, rng):
     """(coverage, median width [m]) of the 95 % location interval of a normal 0.25 N contact
     at 8 mm on the bent robot over 150 frames whose F/T torques carry white noise of sqrt(q)
@@ -88,18 +76,8 @@ def _coverage(dual, retare, q, rng):
     nz = NoiseModel(ft_torque=sd_m, ft_force=2e-4, ft_drift_force=0.0, ft_drift_torque=0.0,
                     tension_floor=1e-5, tension_rel=0.0, tension_common=0.0,
                     friction_coefficient=0.0, position_model=1e-6, position_bend_rel=0.0)  # fmt: skip
-    solver = ccrobot.Solver(dual)
-    m = model_arrays(dual)
-    rest = solver.solve(REST)
-    bent = solver.solve(LOAD, previous=rest)
     s = 8e-3
-    _, hit = normal_contact(solver, m, LOAD, rest, bent, s, 0.8, 0.25)
-    est = ContactEstimator(dual, noise=nz, tare_duration=0.004, cable_compliance=0.0)
-    est.moment_retare = retare
-    for k in range(5):
-        est.update(_frame(k * 1e-3, REST, rest.sensed_wrench, np.zeros(4), known=True))
-    u0 = -(bent.cable_length_change - rest.cable_length_change)[:4]
-    u1 = -(hit.cable_length_change - rest.cable_length_change)[:4]
+    est, bent, hit, u0, u1 = tared_press(dual, nz, s, retare)
 
     def noisy(w):
         return (

@@ -10,14 +10,12 @@ import math
 import numpy as np
 import pytest
 
-import ccrobot
-from ccrobot.estimation import ContactEstimator, EstimateStatus
+from ccrobot.estimation import EstimateStatus
 from ccrobot.estimation.moment_noise import MomentNoiseLevel
 from ccrobot.estimation.noise import NoiseModel
 from ccrobot.estimation.retare import MomentRetare
-from ccrobot.frames import Frame
-from ccrobot.statics import model_arrays
-from normal_contact import normal_contact
+from normal_contact import LOAD, tared_press
+from normal_contact import frame as _frame
 
 C_F = np.diag([1.0, 1.2, 0.9]) * 1e-10  # N^2 m^2: the F/T's part, about every axis
 _A = np.array([[3.0, 1.0, 0.0], [1.0, 2.0, 0.0], [0.0, 0.0, 0.0]])
@@ -130,17 +128,6 @@ def test_a_contact_frame_takes_the_cables_part_with_its_margin():
         MomentNoiseLevel(margin=0.5)
 
 
-REST = np.full(8, 0.3)  # N (the bent robot of test_location_coverage.py)
-LOAD = np.array([2.5, 3.5, 1.0, 0.3, 0.02, 0.02, 0.02, 0.3])  # N, a bend (C5-C7 slack)
-
-
-def _frame(t, T, w, u, known=False):
-    stamps = {"ft": t, "gauges": t, "encoder": t}
-    return Frame(float(t), stamps, tension=np.asarray(T, float), capstan_travel=np.asarray(u),
-                 wrench=np.asarray(w, float), wrench_saturated=np.zeros(6, bool),
-                 known_state=known)  # fmt: skip
-
-
 def _near_base_coverage(dual, level, rng):
     """(coverage, median width [m], the level) of the 95 % location interval of a normal
     0.25 N contact at 6 mm over 150 frames, after 80 no-contact frames whose tension readings
@@ -153,19 +140,10 @@ def _near_base_coverage(dual, level, rng):
     nz = NoiseModel(ft_torque=sd_m, ft_force=sd_f, ft_drift_force=0.0, ft_drift_torque=0.0,
                     tension_floor=floor, tension_rel=0.0, tension_common=0.0,
                     friction_coefficient=0.0, position_model=1e-6, position_bend_rel=0.0)  # fmt: skip
-    solver = ccrobot.Solver(dual)
-    m = model_arrays(dual)
-    rest = solver.solve(REST)
-    bent = solver.solve(LOAD, previous=rest)
     s = 6e-3
-    _, hit = normal_contact(solver, m, LOAD, rest, bent, s, 0.8, 0.25)
-    est = ContactEstimator(dual, noise=nz, tare_duration=0.004, cable_compliance=0.0)
-    est.moment_retare = MomentRetare()
-    est.moment_retare.level = level
-    for k in range(5):
-        est.update(_frame(k * 1e-3, REST, rest.sensed_wrench, np.zeros(4), known=True))
-    u0 = -(bent.cable_length_change - rest.cable_length_change)[:4]
-    u1 = -(hit.cable_length_change - rest.cable_length_change)[:4]
+    retare = MomentRetare()
+    retare.level = level
+    est, bent, hit, u0, u1 = tared_press(dual, nz, s, retare)
 
     def noisy(w):
         return (

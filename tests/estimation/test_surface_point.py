@@ -22,8 +22,9 @@ from ccrobot.estimation.locate import (
 )
 from ccrobot.estimation.noise import NoiseModel
 from ccrobot.estimation.tracking import CHI2_95
-from ccrobot.frames import Frame
 from ccrobot.statics import Contact, model_arrays
+from normal_contact import LOAD, REST
+from normal_contact import frame as _frame
 
 R = 1.75e-3  # m, the tube's outer radius (dual preset)
 MU = 0.17  # the probe's friction coefficient
@@ -141,17 +142,6 @@ def test_a_bad_radius_is_refused():
     a, b = _scores(s, wc, cov, 0.3, None), _scores(s, wc, cov, 0.3, 0.0)
     assert np.array_equal(a.cost, b.cost) and np.array_equal(a.force, b.force)
     assert not np.array_equal(_scores(s, wc, cov, 0.3, R).cost, a.cost)
-
-
-REST = np.full(8, 0.3)  # N
-LOAD = np.array([2.5, 3.5, 1.0, 0.3, 0.02, 0.02, 0.02, 0.3])  # N, a bend (C5-C7 slack)
-
-
-def _frame(t, T, w, u, known=False):
-    stamps = {"ft": t, "gauges": t, "encoder": t}
-    return Frame(float(t), stamps, tension=np.asarray(T, float), capstan_travel=np.asarray(u),
-                 wrench=np.asarray(w, float), wrench_saturated=np.zeros(6, bool),
-                 known_state=known)  # fmt: skip
 
 
 def test_the_estimator_locates_a_leaning_press_on_its_site(dual):
