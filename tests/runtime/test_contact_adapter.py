@@ -7,7 +7,6 @@ Estimate (force, band, pose, status, validity); the safe state still invalidates
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 import pytest
@@ -24,38 +23,14 @@ from ccrobot.runtime.loop import run_loop
 from ccrobot.runtime.session import RunOptions, run_session
 from ccrobot.runtime.sim import Faults, SimBackend
 from ccrobot.runtime.tension import TensionStage
-
-
-class FakeContactEstimator:
-    """The interface of ccrobot.estimation.ContactEstimator, with made-up physics: the force
-    along x is 0.1 x (T_C1 - T_C5) [N], a contact when it exceeds 0.05 N, at s = 20 +- 2 mm."""
-
-    def __init__(self, robot=None, *, method="weighted", **options):
-        self.frames: list[Frame] = []
-        self.resets = 0
-        self.options = options
-
-    def reset(self):
-        self.resets += 1
-
-    def update(self, frame: Frame) -> ContactEstimate:
-        self.frames.append(frame)
-        t = frame.tension
-        T = np.eye(4)
-        if t is None or not np.all(np.isfinite(t)):
-            nan3 = np.full(3, np.nan)
-            return ContactEstimate(frame.time, nan3, nan3, math.nan, math.nan, math.nan,
-                                       math.nan, False, False, T, 3, False,
-                                       "flagged tensions")  # fmt: skip
-        fx = 0.1 * (t[0] - t[4])
-        contact = abs(fx) > 0.05
-        s = 0.020 if contact else math.nan
-        T[0, 3] = 1e-3 * fx
-        return ContactEstimate(
-            frame.time, np.array([fx, 0.0, 0.0]), np.full(3, 0.01), s, s - 0.002, s + 0.002, 0.5,
-            contact, True, T, 0, True, "",
-        )  # fmt: skip
-
+from runtime.paced import paced_loop
+from runtime.worker_fakes import (
+    _GAIN,
+    BrokenFactory,
+    FakeContactEstimator,
+    SlowFake,
+    SlowForceFake,
+)
 
 ESTIMATE_SPECS = {
     "force": Spec((3,), "f", "N", "contact force, base frame"),
@@ -229,13 +204,10 @@ def test_threaded_mode_publishes_the_newest_result_and_marks_old_ones_invalid():
     try:
         first = stage.step(0.0, tension, reading(0.0))
         assert not first.valid and first.reason == "contact estimate pending"
-        t0 = _time.perf_counter()
-        out = []
-        for k in range(1, 200):  # 200 ms of a 1 kHz loop
-            out.append(stage.step(k * 1e-3, tension, reading(k * 1e-3)))
-            _time.sleep(0.001)
-        per_step = (_time.perf_counter() - t0) / 199
-        assert per_step < 0.010  # s: the loop does not wait 20 ms per update
+        # 200 ms of a 1 kHz loop (the frames 1 ms apart from 1 ms on)
+        out, per_step = paced_loop(lambda k: stage.step((k + 1) * 1e-3, tension,
+                                                        reading((k + 1) * 1e-3)), 199)  # fmt: skip
+        assert per_step < 0.009  # s: the loop does not wait 20 ms per update
         valid = [e for e in out if e.valid]
         assert valid and fake.thread == "contact-estimator"
         assert all(e.time <= k * 1e-3 for k, e in enumerate(out, 1))  # the frame's own time
@@ -268,21 +240,6 @@ def test_the_real_contact_estimator_runs_in_the_loop_and_is_logged(tmp_path):
     assert np.all(np.isfinite(e["force"][tared & e["valid"]]))
 
 
-class SlowFake(FakeContactEstimator):
-    """5 ms per update (picklable by reference: the child process imports this module)."""
-
-    def update(self, frame):
-        import time as _time
-
-        _time.sleep(0.005)
-        return super().update(frame)
-
-
-class BrokenFactory:
-    def __init__(self, *a, **k):
-        raise ValueError("no robot file")
-
-
 def test_the_worker_process_never_competes_with_the_loop_for_a_cpu():
     """Never SCHED_FIFO: by default normal scheduling at niceness NICE (a SCHED_FIFO loop
     preempts it at once); "idle": SCHED_IDLE (any waking task preempts it)."""
@@ -305,21 +262,16 @@ def test_the_worker_process_never_competes_with_the_loop_for_a_cpu():
 
 
 def test_process_worker_runs_the_estimator_in_a_child_and_drops_old_frames():
-    import time as _time
-
     from ccrobot.runtime.contact_worker import ProcessWorker
 
     stage = ContactFromTensions(ProcessWorker(SlowFake), worker="process", max_age_s=0.2)
     tension = np.array([3.0, 0.5, 0.5, 0.5, 1.0, 0.5, 0.5, 0.5])
     try:
         assert stage.wait_ready(60.0)
-        out = []
-        t0 = _time.perf_counter()
-        for k in range(300):  # 300 ms of a 1 kHz loop
-            out.append(stage.step(k * 1e-3, tension, reading(k * 1e-3)))
-            _time.sleep(0.001)
-        per_step = (_time.perf_counter() - t0) / 300
-        assert per_step < 0.004  # s: never waits for the 5 ms updates
+        # 300 ms of a 1 kHz loop, and on until the child's tenth update (a busy machine)
+        out, per_step = paced_loop(lambda k: stage.step(k * 1e-3, tension, reading(k * 1e-3)),
+                                   300, lambda out: stage.updates >= 10, "10 child updates")  # fmt: skip
+        assert per_step < 0.003  # s: never waits for the 5 ms updates
         valid = [e for e in out if e.valid]
         assert len(valid) > 100 and stage.updates >= 10 and stage.skipped > 100
         np.testing.assert_allclose(valid[-1].contact_force, [0.2, 0.0, 0.0], atol=1e-12)  # N
@@ -367,21 +319,6 @@ def test_the_estimate_row_carries_the_published_validity_not_the_estimators():
     assert row["status"] == est.contact.status == 0
 
 
-_GAIN = np.zeros((3, 6))
-_GAIN[0, 0], _GAIN[1, 1], _GAIN[2, 2] = 2.0, 3.0, 4.0  # the force-only gain of the fakes
-
-
-class SlowForceFake(SlowFake):
-    """SlowFake with a force-only snapshot: F = diag(2, 3, 4) @ the wrench's force (no bias,
-    no cables), a contact when |F0| > 1 mN (picklable by reference)."""
-
-    def force_only_state(self):
-        from ccrobot.estimation.force_only import ForceOnlyState
-
-        return ForceOnlyState(np.eye(6), np.zeros(6), np.zeros((6, 8)), np.full(6, 1e3), None,
-                              _GAIN, np.eye(3) * 1e6, 1.0, True)  # fmt: skip
-
-
 def _wrench(k):
     return (0.01 * (k % 7 + 1), -0.02, 0.03, 0.0, 0.0, 0.0)  # N, N m: changes every frame
 
@@ -392,8 +329,6 @@ def test_frames_between_full_estimates_carry_the_force_only_force(worker):
     estimator's force-only snapshot (here a known gain): at the frame's own time, not fresh,
     with the newest full estimate's band and pose and no full result (the log's rows stay
     one per full estimate); force_only=False publishes the full estimates only."""
-    import time as _time
-
     from ccrobot.runtime.contact_worker import ProcessWorker
 
     tension = np.array([3.0, 0.5, 0.5, 0.5, 1.0, 0.5, 0.5, 0.5])
@@ -402,10 +337,12 @@ def test_frames_between_full_estimates_carry_the_force_only_force(worker):
         stage = ContactFromTensions(est, worker=worker, max_age_s=0.2, force_only=force_only)
         try:
             stage.wait_ready(60.0)
-            out = []
-            for k in range(250):  # 250 ms of a 1 kHz loop, 5 ms per full estimate
-                out.append((k, stage.step(k * 1e-3, tension, reading(k * 1e-3, _wrench(k)))))
-                _time.sleep(0.001)
+            # 250 ms of a 1 kHz loop, 5 ms per full estimate, and on until the eleventh
+            # full estimate (a busy machine)
+            out, _ = paced_loop(
+                lambda k, s=stage: (k, s.step(k * 1e-3, tension, reading(k * 1e-3, _wrench(k)))),
+                250, lambda out: sum(e.valid and e.contact is not None for _, e in out) > 10,
+                "11 full estimates")  # fmt: skip
         finally:
             stage.close()
         between = [(k, e) for k, e in out if e.valid and not e.fresh and e.contact is None]

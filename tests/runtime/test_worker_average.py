@@ -14,10 +14,11 @@ import time as _time
 import numpy as np
 import pytest
 
-from ccrobot.estimation import ContactEstimate
 from ccrobot.frames import Frame
 from ccrobot.runtime.backend import Reading
 from ccrobot.runtime.contact_stage import WORKER_AVERAGE_MAX, ContactFromTensions
+from runtime.paced import WALL_CAP_S, paced_loop
+from runtime.worker_fakes import CountingFake, SlowCountingFake
 
 TENSION = np.array([3.0, 0.5, 0.5, 0.5, 1.0, 0.5, 0.5, 0.5])
 
@@ -25,44 +26,6 @@ TENSION = np.array([3.0, 0.5, 0.5, 0.5, 1.0, 0.5, 0.5, 0.5])
 def _reading(t: float) -> Reading:
     fr = Frame(t, {"ft": t}, gauge_counts=np.full(8, 1000.0), wrench=np.zeros(6))
     return Reading(fr, 0.0, {"gauges": 1, "ft": 1})
-
-
-class CountingFake:
-    """``observe`` keeps the frames' times; ``update`` reports (as its force, a made-up
-    encoding) how many frames it averaged and the first and last of their times in ms
-    (its own frame included), and sleeps ``delay`` s (or waits for ``gate``)."""
-
-    def __init__(self, delay: float = 0.0, gate: threading.Event | None = None):
-        self.delay = delay
-        self.gate = gate
-        self._times: list[float] = []
-        self.blocks: list[list[float]] = []
-
-    def reset(self):
-        self._times = []
-
-    def observe(self, frame: Frame) -> None:
-        self._times.append(frame.time)
-
-    def update(self, frame: Frame) -> ContactEstimate:
-        if self.gate is not None:
-            self.gate.wait(10.0)
-        if self.delay:
-            _time.sleep(self.delay)
-        times = self._times + [frame.time]
-        self._times = []
-        self.blocks.append(times)
-        f = np.array([len(times), 1e3 * times[0], 1e3 * times[-1]])
-        s = 0.02
-        return ContactEstimate(frame.time, f, np.full(3, 0.01), s, s - 0.002, s + 0.002, 0.5,
-                               True, True, np.eye(4), 0, True, "")  # fmt: skip
-
-
-class SlowCountingFake(CountingFake):
-    """4 ms per update (picklable by reference: the child process imports this module)."""
-
-    def __init__(self):
-        super().__init__(delay=0.004)
 
 
 def _wait(pred, timeout=10.0):
@@ -134,19 +97,27 @@ def test_the_worker_averages_at_most_its_cap_the_newest():
         stage.close()
 
 
-def _run(stage, t0: float, n: int = 200) -> np.ndarray:
-    """``n`` frames 1 ms apart from ``t0`` s, then one more after the last update ended:
-    (count, first, last) [1, ms, ms] of each fresh result made from these frames."""
+def _run(stage, t0: float, n: int = 200) -> tuple[np.ndarray, int]:
+    """``n`` frames 1 ms apart from ``t0`` s (more where a busy machine gave the child fewer
+    than 10 updates in them: on until its tenth), then one more after the last update ended:
+    (count, first, last) [1, ms, ms] of each fresh result made from these frames, and the
+    number of frames before that last one."""
     got = []
-    for k in range(n + 1):
-        if k == n:
-            _time.sleep(0.05)  # the last update ends (4 ms); this step collects its result
+
+    def step(k):
         e = stage.step(t0 + k * 1e-3, TENSION, _reading(t0 + k * 1e-3))
         if e.fresh and e.valid:
             got.append(np.rint(e.contact_force).astype(int))
-        _time.sleep(0.001)
+
+    mine = 1e3 * t0 - 0.5  # ms: a result of these frames (not of an earlier run's)
+    frames, _ = paced_loop(step, n, lambda _: sum(g[1] >= mine for g in got) >= 10,
+                           "10 child updates")  # fmt: skip
+    n = len(frames)
+    pw = stage.estimator  # the last update ends (4 ms); the next step collects its result
+    assert not pw.busy or pw._conn.poll(WALL_CAP_S), "the child's last update did not end"
+    step(n)
     got = np.array(got)
-    return got[got[:, 1] >= 1e3 * t0 - 0.5]
+    return got[got[:, 1] >= mine], n
 
 
 def test_the_process_worker_averages_the_frames_it_could_not_take():
@@ -159,9 +130,9 @@ def test_the_process_worker_averages_the_frames_it_could_not_take():
     on = ContactFromTensions(pw, worker="process", max_age_s=5.0)
     try:
         assert on.wait_ready(60.0)
-        got = _run(on, 0.0)
+        got, frames = _run(on, 0.0)
         off = ContactFromTensions(pw, worker="process", max_age_s=5.0, average=False)
-        alone = _run(off, 1.0)
+        alone, _ = _run(off, 1.0)
     finally:
         pw.close()
     assert len(got) >= 10 and on.skipped > 50
@@ -172,9 +143,9 @@ def test_the_process_worker_averages_the_frames_it_could_not_take():
     # none lost, unless the child was away long enough to fill the queue (a loaded machine)
     full = n[1:] == WORKER_AVERAGE_MAX + 1
     np.testing.assert_array_equal(first[1:][~full], last[:-1][~full] + 1)
-    # frames after the last result's block (to frame 200): queued aside, or sent with the
-    # last frame (its result not collected)
-    rest = 200 - int(last[-1])
+    # frames after the last result's block (to the last frame, 200 on an idle machine):
+    # queued aside, or sent with the last frame (its result not collected)
+    rest = frames - int(last[-1])
     done = int(n.sum()) - len(n)
     cap = WORKER_AVERAGE_MAX
     assert (len(on._between), on.observed) in ((min(rest, cap), done),

@@ -35,68 +35,62 @@ The hardware side:
 * :mod:`~ccrobot.runtime.rig` - the rig TOML file (ms, mm at the edge; SI inside)
 """
 
-from ccrobot.runtime.ads import (
-    AdsBackend,
-    AdsBlock,
-    AdsCommunicationError,
-    AdsConfig,
-    AdsVariables,
-)
-from ccrobot.runtime.backend import Backend, Reading
-from ccrobot.runtime.contact_stage import ContactFromTensions
-from ccrobot.runtime.estimate import Estimate, Estimator, ShapeFromTensions
-from ccrobot.runtime.lifecycle import Phase
-from ccrobot.runtime.log import SessionLog, read_log
-from ccrobot.runtime.loop import LoopStats, run_loop
-from ccrobot.runtime.netft import (
-    FTBlock,
-    NetFTClient,
-    NetFTConfig,
-    RdtStats,
-    counts_per_unit_from_xml,
-)
-from ccrobot.runtime.replay import ReplayBackend
-from ccrobot.runtime.rig import RigConfig, load_rig, rig_from_dict
-from ccrobot.runtime.rig_backend import RigBackend
-from ccrobot.runtime.session import RunOptions, run_session
-from ccrobot.runtime.sim import Faults, SimBackend
-from ccrobot.runtime.tension import TensionStage
-from ccrobot.runtime.watchdog import Fault, SafeState, Watchdog, WatchdogConfig
+from __future__ import annotations
 
-__all__ = [
-    "AdsBackend",
-    "AdsBlock",
-    "AdsCommunicationError",
-    "AdsConfig",
-    "AdsVariables",
-    "Backend",
-    "ContactFromTensions",
-    "Estimate",
-    "Estimator",
-    "FTBlock",
-    "Fault",
-    "Faults",
-    "LoopStats",
-    "NetFTClient",
-    "NetFTConfig",
-    "Phase",
-    "RdtStats",
-    "Reading",
-    "ReplayBackend",
-    "RigBackend",
-    "RigConfig",
-    "RunOptions",
-    "SafeState",
-    "SessionLog",
-    "ShapeFromTensions",
-    "SimBackend",
-    "TensionStage",
-    "Watchdog",
-    "WatchdogConfig",
-    "counts_per_unit_from_xml",
-    "load_rig",
-    "read_log",
-    "rig_from_dict",
-    "run_loop",
-    "run_session",
-]
+import importlib
+
+# the names below, each imported from its module on first use: a process that needs one
+# part (the contact estimator's child process, ``python -m
+# ccrobot.runtime.contact_worker``, imports this package first) does not import the rest
+_EXPORTS = {
+    "AdsBackend": "ads",
+    "AdsBlock": "ads",
+    "AdsCommunicationError": "ads",
+    "AdsConfig": "ads",
+    "AdsVariables": "ads",
+    "Backend": "backend",
+    "ContactFromTensions": "contact_stage",
+    "Estimate": "estimate",
+    "Estimator": "estimate",
+    "FTBlock": "netft",
+    "Fault": "watchdog",
+    "Faults": "sim",
+    "LoopStats": "loop",
+    "NetFTClient": "netft",
+    "NetFTConfig": "netft",
+    "Phase": "lifecycle",
+    "RdtStats": "netft",
+    "Reading": "backend",
+    "ReplayBackend": "replay",
+    "RigBackend": "rig_backend",
+    "RigConfig": "rig",
+    "RunOptions": "session",
+    "SafeState": "watchdog",
+    "SessionLog": "log",
+    "ShapeFromTensions": "estimate",
+    "SimBackend": "sim",
+    "TensionStage": "tension",
+    "Watchdog": "watchdog",
+    "WatchdogConfig": "watchdog",
+    "counts_per_unit_from_xml": "netft",
+    "load_rig": "rig",
+    "read_log": "log",
+    "rig_from_dict": "rig",
+    "run_loop": "loop",
+    "run_session": "session",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'ccrobot.runtime' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"ccrobot.runtime.{module}"), name)
+    globals()[name] = value  # once: later lookups find it without this function
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))
