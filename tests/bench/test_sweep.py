@@ -153,12 +153,18 @@ def test_metrics_follow_the_physics(single):
 
 def test_two_worker_local_cluster_equals_in_process():
     """The same rows from a two-worker LocalCluster (robots pickled as their SI description,
-    solvers cached per worker) as in this process; bounded by a timeout so CI cannot hang."""
+    solvers cached per worker) as in this process; bounded by a timeout so CI cannot hang.
+    The workers are forked from a forkserver that imported the sweep once
+    (tests/cluster_workers.py)."""
     pytest.importorskip("distributed")
+    from cluster_workers import forked_workers
+
     spec = spec_from_dict(SPEC)
     here = run_sweep(spec, workers=0)
     seen = []
-    there = run_sweep(spec, workers=2, timeout=120, progress=lambda d, n: seen.append((d, n)))
+    with forked_workers():
+        there = run_sweep(spec, workers=2, timeout=120,
+                          progress=lambda d, n: seen.append((d, n)))  # fmt: skip
     assert seen[-1] == (4, 4)
     for a, b in zip(here, there, strict=True):
         for k in ("reach_mm", "peak_strain", "stiffness_x_N_per_mm", "workspace_area_mm2"):

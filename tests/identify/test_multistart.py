@@ -102,20 +102,25 @@ def test_other_starts_find_the_minimum_the_prior_misses(case):
 
 
 def test_two_worker_cluster_equals_in_process(case):
+    """The workers are forked from a forkserver that imported the identification once
+    (tests/cluster_workers.py)."""
+    from cluster_workers import forked_workers
+
     robot, data = case
     here = identify_multistart(robot, data, NAMES, starts=3, seed=1, workers=0, **OPTIONS)
     done = []
-    dask = identify_multistart(
-        robot,
-        data,
-        NAMES,
-        starts=3,
-        seed=1,
-        workers=2,
-        progress=lambda d, n: done.append((d, n)),
-        timeout=300,
-        **OPTIONS,
-    )
+    with forked_workers():
+        dask = identify_multistart(
+            robot,
+            data,
+            NAMES,
+            starts=3,
+            seed=1,
+            workers=2,
+            progress=lambda d, n: done.append((d, n)),
+            timeout=300,
+            **OPTIONS,
+        )
     np.testing.assert_array_equal(here.starts, dask.starts)
     for a, b in zip(here.results, dask.results, strict=True):
         np.testing.assert_array_equal(a.x, b.x)
