@@ -7,6 +7,8 @@ Estimate (force, band, pose, status, validity); the safe state still invalidates
 from __future__ import annotations
 
 import dataclasses
+import threading
+import time
 
 import numpy as np
 import pytest
@@ -290,9 +292,21 @@ def test_the_real_time_loop_runs_the_real_contact_estimator_in_a_process(tmp_pat
 
     lenient = WatchdogConfig(max_consecutive_misses=100_000, max_iteration_s=1.0)  # loaded CI
     log = tmp_path / "rt.h5"
+    # 4 s of the loop, and on until the child's 12th estimate of a tared frame: on a busy
+    # machine the child (niceness 10) makes fewer a second; a 60 s cap
+    stop, seen = threading.Event(), {"t0": None, "made": 0}
+
+    def enough(est, stats):
+        now = time.monotonic()
+        seen["t0"] = seen["t0"] or now
+        seen["made"] += bool(est.fresh and est.time > 1.1)
+        if now - seen["t0"] >= 4.0 and seen["made"] >= 12:
+            stop.set()
+
     stats = run_session(RunOptions(backend="sim", protocol="contact", realtime=True,
-                                   duration_s=4.0, estimate="contact", log=str(log),
-                                   watchdog=lenient))  # fmt: skip
+                                   duration_s=60.0, estimate="contact", log=str(log),
+                                   watchdog=lenient), stop=stop, sinks=(enough,))  # fmt: skip
+    assert stop.is_set(), f"{seen['made']} estimates of tared frames in 60 s"
     e = read_log(log)["estimate"]
     assert stats.safe_state_events == [], stats.safe_state_events
     # results of the child (its rate depends on the machine's load: > 10 in 3 s tared; the

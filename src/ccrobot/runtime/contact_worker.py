@@ -134,7 +134,10 @@ class ProcessWorker:
                 pass
 
     def close(self) -> None:
-        """End the child (idempotent)."""
+        """End the child (idempotent): asked first, killed when it has not ended within 5 s.
+        A child at ``SCHED_IDLE`` on a busy machine gets no CPU time to end in, not even
+        to die of SIGKILL (measured beside four CPU-bound processes on the 2-core machine:
+        not gone 5 s after the kill); it is put back to normal scheduling before the kill."""
         if self._proc is None:
             return
         try:
@@ -144,8 +147,12 @@ class ProcessWorker:
         try:
             self._proc.wait(timeout=5.0)
         except subprocess.TimeoutExpired:
+            try:
+                os.sched_setscheduler(self._proc.pid, os.SCHED_OTHER, os.sched_param(0))
+            except (AttributeError, OSError):
+                pass
             self._proc.kill()
-            self._proc.wait(timeout=5.0)
+            self._proc.wait()
         self._conn.close()
         self._proc = None
 
