@@ -185,6 +185,37 @@ def pytest_configure(config):
     if isinstance(workers, int) and workers > 1 and not os.environ.get("PYTEST_XDIST_WORKER"):
         for name in _ONE_THREAD:
             os.environ.setdefault(name, "1")
+        _rewrite_test_files_once(config)
+
+
+def _rewrite_test_files_once(config):
+    """The xdist controller writes each test file's assertion-rewritten bytecode before the
+    workers start, where it is missing or stale (a fresh clone, an edited file): each worker
+    collects every file, and on a fresh clone both rewrote all of them at the same moment
+    (~4 s of CPU each). The same code as a worker writes (pytest's own rewrite of the file,
+    with this run's configuration, in pytest's hash-checked pyc beside it); a worker still
+    rewrites any file it finds no valid pyc for, and with the bytecode cache off nothing is
+    written here either."""
+    import sys
+
+    from _pytest.assertion import rewrite
+
+    if sys.dont_write_bytecode or config.getoption("assertmode") != "rewrite":
+        return
+    state = config.stash.get(rewrite.assertstate_key, None)
+    if state is None:
+        return
+    root = config.rootpath / "tests"
+    for fn in sorted(root.rglob("*.py")):
+        if not (fn.name == "conftest.py" or fn.name.startswith("test_")):
+            continue
+        cache_dir = rewrite.get_cache_dir(fn)
+        if not rewrite.try_makedirs(cache_dir):
+            return
+        pyc = cache_dir / (fn.name[:-3] + rewrite.PYC_TAIL)
+        if rewrite._read_pyc(fn, pyc, state.trace) is None:
+            source_hash, co = rewrite._rewrite_test(fn, config)
+            rewrite._write_pyc(state, co, source_hash, pyc)
 
 
 def pytest_ignore_collect(collection_path, config):

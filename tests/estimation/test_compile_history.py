@@ -14,9 +14,12 @@ short session's estimates must be the same bits both ways.
 The fresh process gets a copy of this run's cache without the kernels of ccrobot.estimation
 (the statics kernels, whose compile history tests/statics/test_deterministic_kernel.py
 covers, are loaded, not compiled again); what it compiles is shared back with the run's cache
-(tests/fresh_process.py), so this process then loads the estimator's kernels from there.
-Cost: ~11 s of CPU in the fresh process (7 s of it the two kernels' compile), ~20 s in all
-(measured at load 10-12 on the shared 2-vCPU machine).
+(tests/fresh_process.py), so this process then loads the estimator's kernels from there. The
+session's noise model (the tension error of its gauges' calibration: a calibration session
+simulated and fitted, ~5 s of CPU) is computed here, where the loaded estimator needs it
+anyway, and handed to the fresh process in a file (the same bits): both estimators are built
+by ``estimator_for_session`` with that one noise model, so only the estimator's kernels
+differ between them.
 
 A second test holds the budget itself: an update that compiles a new kernel for longer than
 its budget is not flagged, the same CPU time spent outside the compiler is.
@@ -24,6 +27,7 @@ its budget is not flagged, the same CPU time spent outside the compiler is.
 
 from __future__ import annotations
 
+import pickle
 import shutil
 import time
 from pathlib import Path
@@ -34,7 +38,7 @@ import pytest
 
 import ccrobot
 from ccrobot import _numba_cache
-from ccrobot.bench.perception import estimate_session
+from ccrobot.bench.perception import estimate_session, noise_for_session
 from ccrobot.estimation import ContactEstimator, EstimateStatus
 from ccrobot.frames import Frame
 from ccrobot.numerics.compile_clock import compiler_thread_time
@@ -43,15 +47,21 @@ from ccrobot.twin.sessions import load_session, write_session
 from fresh_process import compiled_signatures, share_compiled
 
 # estimate the session sys.argv[1] and save the estimate arrays to sys.argv[2], with the CPU
-# time the estimator spent in numba's compiler building it and in each of its updates
+# time the estimator spent in numba's compiler building it and in each of its updates; the
+# session's noise model read from the pickle sys.argv[3] (``noise_for_session`` of this process)
 ESTIMATE = """
+import pickle
 import sys
 import numpy as np
+import ccrobot.bench.perception as perception
 from ccrobot.bench.perception import estimator_for_session
 from ccrobot.estimation.scoring import estimate_arrays
 from ccrobot.numerics.compile_clock import compiler_thread_time
 from ccrobot.twin.sessions import load_session
 rec = load_session(sys.argv[1])
+with open(sys.argv[3], "rb") as f:
+    noise = pickle.load(f)
+perception.noise_for_session = lambda r: noise
 c0 = compiler_thread_time()
 est = estimator_for_session(rec, "weighted")
 build_s = compiler_thread_time() - c0
@@ -86,12 +96,16 @@ def test_estimates_are_the_same_bits_with_kernels_compiled_or_loaded(tmp_path):
     fresh = tmp_path / "cache"
     _cache_without_estimation(_numba_cache.configured, fresh)
     out = tmp_path / "fresh.npz"
+    noise = noise_for_session(load_session(session))
+    assert noise is not None  # the session's gauges were read through a calibration
+    noise_file = tmp_path / "noise.pkl"
+    noise_file.write_bytes(pickle.dumps(noise))
     compiled_signatures(
         "",
         fresh,
         timeout_s=1200,
         after=ESTIMATE,
-        args=(str(session), str(out)),
+        args=(str(session), str(out), str(noise_file)),
         env={"CCROBOT_NUMBA_CACHE_PRUNE": "0"},
     )
     compiled = dict(np.load(out))
