@@ -858,28 +858,33 @@ def test_the_moments_test_takes_the_common_scale_of_the_no_contact_frames(
 
 
 def test_the_end_faces_reach_takes_the_last_located_shapes_bend(dual, model_data, monkeypatch):
-    """A tracked tip load asks :func:`~ccrobot.estimation.tipface.face_reach` with the notch
+    """A tracked tip load asks the end face's reach (:func:`~ccrobot.estimation.tipface.
+    face_reach`, through :func:`~ccrobot.estimation.priors.tip_position_std`) with the notch
     angles of the shape it located last (the bend lever at the tip), which widens the
     reach beyond the straight robot's."""
     import ccrobot.estimation.tracking as tr
+    from ccrobot.estimation.tipface import face_reach
 
     rest, _, _ = model_data
     F, d, w, u = _tip_weight(dual, rest, (0.3, -1.0, 0.2), 0.2, bias_z=0.03)
-    real, seen, held = tr.face_reach, [], {}
+    real, seen, held = tr.tip_position_std, [], {}
 
-    def spy(robot, noise, theta=None, beam_mid=None):
-        reach = real(robot, noise, theta, beam_mid)
-        seen.append((np.array(theta), held["est"]._prev[0][:, 2].copy(), reach))
-        return reach
+    def spy(noise, theta, length, weights, radius):
+        sigma = real(noise, theta, length, weights, radius)
+        est = held["est"]
+        reach = face_reach(dual, noise, theta, est._beam_mid)
+        assert radius + 3.0 * sigma == reach  # (the tracking's reach is face_reach's)
+        seen.append((np.array(theta), est._prev[0][:, 2].copy(), reach))
+        return sigma
 
-    monkeypatch.setattr(tr, "face_reach", spy)
+    monkeypatch.setattr(tr, "tip_position_std", spy)
     est = held["est"] = _tared(dual, rest)
     for k in range(4):
         e = est.update(_frame(0.01 + k * 1e-3, LOAD, w, u))
     assert e.status == EstimateStatus.OK and e.contact and seen
     for theta, prev, reach in seen:
         np.testing.assert_array_equal(theta, prev)
-        assert reach > real(dual, est.noise) + 0.1e-3, reach  # m: the bend's lever
+        assert reach > face_reach(dual, est.noise) + 0.1e-3, reach  # m: the bend's lever
 
 
 def test_a_known_direction_keeps_the_winner_beside_the_end_face(dual, model_data, monkeypatch):

@@ -142,23 +142,27 @@ def _estimate(dual, noise, s, f=0.25):
 
 
 def test_the_estimators_interval_follows_the_bend_lever(dual, monkeypatch):
-    """The estimator hands each candidate's own solved bend to the prior: the lever it asks
-    ``position_std`` for at the candidate nearest the contact is :func:`bend_lever` of the
-    contact's true shape there (its force bends the robot too: the shape without it has
-    several times the lever here), and a bend-angle error widens the interval of a distal
-    contact (35 mm) where a base term alone does not."""
+    """The estimator hands each candidate's own solved bend to the prior: the lever of the
+    shape it hands the priors (:func:`~ccrobot.estimation.priors.candidate_priors`, which is
+    ``position_std`` of :func:`bend_lever`, tests/estimation/test_priors.py) at the
+    candidate nearest the contact is :func:`bend_lever` of the contact's true shape there
+    (its force bends the robot too: the shape without it has several times the lever here),
+    and a bend-angle error widens the interval of a distal contact (35 mm) where a base term
+    alone does not."""
+    import ccrobot.estimation.tracking as tr
+
     m = model_arrays(dual)
     s = 35e-3
     seen, radii, faces = [], [], []
-    real = NoiseModel.position_std
+    real = tr.candidate_priors
 
-    def spy(self, ss, lever=0.0, turn=0.0, radius=0.0):
-        seen.append((np.array(ss, float), np.array(lever, float)))
-        radii.append(radius)
+    def spy(nz, ss, theta, touch, mid, tip_face, force, radius, free, surface_point=False):
+        seen.append((np.array(ss, float), bend_lever(ss, theta, mid)))
+        radii.append(0.0 if surface_point else radius)
         faces.append(bool(np.any(np.asarray(ss) >= dual.length - 1e-6)))
-        return real(self, ss, lever, turn, radius)
+        return real(nz, ss, theta, touch, mid, tip_face, force, radius, free, surface_point)
 
-    monkeypatch.setattr(NoiseModel, "position_std", spy)
+    monkeypatch.setattr(tr, "candidate_priors", spy)
     base = NoiseModel(position_model=0.05e-3, position_model_rel=0.0, position_bend_rel=0.0)
     bend = NoiseModel(position_model=0.05e-3, position_model_rel=0.0, position_bend_rel=0.2)
     e0, _, hit = _estimate(dual, base, s)

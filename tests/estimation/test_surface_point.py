@@ -224,17 +224,21 @@ def test_the_turn_is_counted_from_the_touch_down(dual, monkeypatch):
     friction's lever and cone with at the candidate nearest the site is bend_turn of the
     press's own change of the notch angles (the touch-down shape is the last no-contact
     one), a fraction of the bend from the base there."""
+    import ccrobot.estimation.tracking as tr
     from ccrobot.estimation.noise import bend_turn
     from normal_contact import normal_contact
 
     seen = []
-    real = NoiseModel.position_std
+    real = tr.candidate_priors
 
-    def spy(self, ss, lever=0.0, turn=0.0, radius=0.0):
-        seen.append((np.array(ss, float).ravel(), np.broadcast_to(turn, np.shape(ss)).copy()))
-        return real(self, ss, lever, turn, radius)
+    def spy(nz, ss, theta, touch, mid, tip_face, force, radius, free, surface_point=False):
+        # the turn the priors bound the friction's lever with (candidate_priors: position_std
+        # of this turn, 0 on the end face; tests/estimation/test_priors.py)
+        turn = bend_turn(ss, theta if touch is None else theta - touch, mid)
+        seen.append((np.array(ss, float).ravel(), np.where(ss >= tip_face, 0.0, turn)))
+        return real(nz, ss, theta, touch, mid, tip_face, force, radius, free, surface_point)
 
-    monkeypatch.setattr(NoiseModel, "position_std", spy)
+    monkeypatch.setattr(tr, "candidate_priors", spy)
     solver = ccrobot.Solver(dual)
     m = model_arrays(dual)
     rest = solver.solve(REST)

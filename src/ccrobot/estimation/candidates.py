@@ -162,15 +162,28 @@ class Window:
     """The scores of a window's candidates (the fields of
     :class:`~ccrobot.estimation.locate.Scores`, leading shape (B,)), each gathered from the
     cache's slots when first read (copies, never views of the slots): a window that only
-    moves or widens reads its costs and nothing else. ``slots``: the window's slots."""
+    moves or widens reads its costs and nothing else. ``slots``: the window's slots.
+
+    Slots that follow one another (a batch's own, most windows) are copied as one slice, the
+    others gathered through an index array made once per window: numpy's indexing by a list
+    converts the list on every read (5-10 us a field against 1-2)."""
 
     def __init__(self, cache: CandidateCache, slots: list[int]) -> None:
         self._cache, self.slots = cache, slots
+        n = len(slots)
+        k0 = slots[0] if n else 0
+        if slots == list(range(k0, k0 + n)):
+            self._index = slice(k0, k0 + n)
+        else:
+            self._index = np.array(slots, dtype=np.intp)
 
     def __getattr__(self, name: str):
         if name.startswith("_") or name not in _SCORE_FIELDS:
             raise AttributeError(name)
-        value = getattr(self._cache, name)[self.slots]
+        index = self._index
+        value = getattr(self._cache, name)[index]
+        if type(index) is slice:  # (a copy, as the gather's)
+            value = value.copy()
         self.__dict__[name] = value
         return value
 

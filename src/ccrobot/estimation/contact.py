@@ -415,7 +415,8 @@ class ContactEstimator(FrameBlocks, WeightedTracking, ForceOnly):
         wc = w - self.W @ T
         T = np.maximum(T, 0.0)
         nz = self._noise_of(frames)
-        self._peak = np.maximum(self._peak, np.abs(T - self.rest_tension))
+        dT = T - self.rest_tension
+        self._peak = np.maximum(self._peak, np.abs(dT))
         since = time - self._t_tare
         t_std = nz.tension_std(T, self.rest_tension, self._peak, since)
         C_t = nz.tension_covariance(T, self.rest_tension, self._peak, since)
@@ -437,8 +438,8 @@ class ContactEstimator(FrameBlocks, WeightedTracking, ForceOnly):
         # cable path length change from the encoders (capstan k winds C_k in, C_k+4 out)
         du = u - self._rest_travel
         pulled = np.concatenate([du, -du])
-        length = -pulled + self.cable_compliance * (T - self.rest_tension) + self._rest_length
-        length_std = nz.cable_length_std(self.cable_compliance, t_std, T - self.rest_tension)
+        length = -pulled + self.cable_compliance * dT + self._rest_length
+        length_std = nz.cable_length_std(self.cable_compliance, t_std, dT)
         # a slack cable's travel says nothing about its path: left out of the length terms
         # (as are all eight without encoders: NaN travel)
         slack = (T < self.slack_tension) | ~np.isfinite(length)

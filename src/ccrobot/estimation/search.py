@@ -137,7 +137,7 @@ class GridReacquisition:
         lie in a run of solved neighbours in which the profile rises by the interval's level
         on both sides (or that reaches the robot's end): the grid's rule then gives the same
         location and interval as on the whole grid unless a lower minimum lies elsewhere."""
-        j = int(np.argmin(sc.cost))
+        j = int(sc.cost.argmin())
         birge = max(1.0, float(sc.chi2[j]) / dof)
         level = CHI2_95 * birge
         a, b = j, j  # the run of solved grid neighbours around the best, as positions in done
@@ -171,7 +171,7 @@ class GridReacquisition:
         (scored ``sc`` against this frame), no interval; the step-1 force while none has
         converged (or none was solved: ``sc`` None)."""
         if sc is not None and np.any(sc.converged):
-            j = int(np.argmin(sc.cost))
+            j = int(sc.cost.argmin())
             F, Fcov, self._gain = sc.force[j], sc.force_cov[j], sc.gain[j]
             x, tip = float(srch.s[done[j]]), srch.tip_pose[done[j]]
         else:

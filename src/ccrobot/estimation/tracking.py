@@ -21,14 +21,13 @@ from ccrobot.estimation.locate import (
     weighted_scores_of_frames,
 )
 from ccrobot.estimation.located_force import force_at_location
-from ccrobot.estimation.noise import bend_lever, bend_turn
+from ccrobot.estimation.priors import candidate_priors, tip_position_std, tip_weights
 from ccrobot.estimation.result import ContactEstimate, EstimateStatus
 from ccrobot.estimation.search import CHI2_95, GridReacquisition
 from ccrobot.estimation.tipface import (
     FACE_LEVEL,
     at_tip,
     end_face_mass,
-    face_reach,
     side_or_face,
     with_face,
 )
@@ -73,6 +72,21 @@ class WeightedTracking(GridReacquisition):
     def _face_mass(self) -> float:
         """Prior mass of the tip's end face [m of side] (:func:`tipface.end_face_mass`)."""
         return end_face_mass(self.solver.robot.outer_diameter)
+
+    @functools.cached_property
+    def _tip_weights(self) -> tuple[np.ndarray, np.ndarray]:
+        """The notches' bend weights at the tip (:func:`~ccrobot.estimation.priors.tip_weights`)."""
+        return tip_weights(float(self.solver.robot.length), self._beam_mid)
+
+    def _face_reach(self, noise) -> float:
+        """:func:`~ccrobot.estimation.tipface.face_reach` of the last shape kept (its notch
+        angles), the same number: the tube's radius plus three sigma of the tip's position
+        error (:func:`~ccrobot.estimation.priors.tip_position_std`)."""
+        robot = self.solver.robot
+        R = 0.5 * float(robot.outer_diameter)
+        sigma = tip_position_std(noise, self._prev[0][:, 2], float(robot.length),
+                                 self._tip_weights, R)  # fmt: skip
+        return R + 3.0 * sigma
 
     @property
     def _candidates(self) -> CandidateCache:
@@ -184,8 +198,8 @@ class WeightedTracking(GridReacquisition):
         cache = self._candidates
         cache.clear(self.max_solves)
         # the per-update parts of the scores (weighted_scores_of_frames' own, once)
-        f = float(np.linalg.norm(F_guess))
         f2 = float(F_guess @ F_guess)
+        f = math.sqrt(f2)  # (np.linalg.norm's: the root of the dot product)
         fhat = F_guess / math.sqrt(f2) if f2 > 0 else np.zeros(3)
         force_prior = np.zeros((3, 3)) if prior is None else prior
 
@@ -222,16 +236,14 @@ class WeightedTracking(GridReacquisition):
         def priors(s, state):
             """(backbone position error (B,) [m] of the shapes ``state`` (B, N, 3) solved at
             ``s``, tangential prior's std and cone (B,) [N], the force's offset from the
-            backbone (B,) [m] or None: ``surface_point``)."""
-            theta = state[..., 2]
-            lever = bend_lever(s, theta, self._beam_mid)
-            touch = self._touch_theta  # the surface's turn since the touch-down shape
-            turn = bend_turn(s, theta if touch is None else theta - touch, self._beam_mid)
-            tangential = self._tangential_prior(s, f, turn)
+            backbone (B,) [m] or None: ``surface_point``): the bend lever and the surface's
+            turn since the touch-down shape, the end face's load at its centre
+            (:func:`~ccrobot.estimation.priors.candidate_priors`)."""
+            got = candidate_priors(nz, s, state[..., 2], self._touch_theta, self._beam_mid,
+                                   self._tip_face, f, R, d is None, self.surface_point)  # fmt: skip
             if self.surface_point:  # the friction's lever in the wrench model
-                return nz.position_std(s, lever), *tangential, np.where(s >= self._tip_face, 0.0, R)
-            side = np.where(s >= self._tip_face, 0.0, turn)  # the end face's load: its centre
-            return nz.position_std(s, lever, side, R), *tangential, None
+                return *got, np.where(s >= self._tip_face, 0.0, R)
+            return *got, None
 
         def frame_scores(s, point, rot, length_change, converged, state):
             pos_std, tan_std, cone, radius = priors(s, state)
@@ -285,7 +297,7 @@ class WeightedTracking(GridReacquisition):
                 self._track = None
                 self._search.reset(near)
             elif d is None:  # the end face beside a side track near the tip (tipface)
-                reach = face_reach(self.solver.robot, nz, self._prev[0][:, 2], self._beam_mid)
+                reach = self._face_reach(nz)
                 est = with_face(est, score, cache, self._tip_face, L, reach)
         if est is None:  # re-acquire: the next chunk of the grid
             srch = self._search
@@ -312,7 +324,7 @@ class WeightedTracking(GridReacquisition):
                 return ContactEstimate.flagged(time, EstimateStatus.SOLVE_FAILED, "every candidate")
             est = self._from_grid(srch, done, sc, dof)
             if est is None:
-                srch.focus(float(self.grid_s[done[int(np.argmin(sc.cost))]]))
+                srch.focus(float(self.grid_s[done[int(sc.cost.argmin())]]))
                 return self._searching(time, wc, cov, srch, done, sc)
             srch.reset()
         x, lo, hi, i, res, sc, sig = est
@@ -393,7 +405,7 @@ class WeightedTracking(GridReacquisition):
             res, sc = got  # (the window's slots in the update's cache, their scores)
             if not sc.converged.all():
                 return self._lost("solve")
-            i = int(np.argmin(sc.cost))
+            i = int(sc.cost.argmin())
             birge = max(1.0, float(sc.chi2[i]) / dof)
             if float(sc.chi2[i]) / dof > self.lost_chi2:
                 return self._lost("chi2")
