@@ -25,7 +25,7 @@ from ccrobot.runtime.loop import run_loop
 from ccrobot.runtime.session import RunOptions, run_session
 from ccrobot.runtime.sim import Faults, SimBackend
 from ccrobot.runtime.tension import TensionStage
-from runtime.paced import paced_loop
+from runtime.paced import WALL_CAP_S, paced_loop
 from runtime.worker_fakes import (
     _GAIN,
     BrokenFactory,
@@ -346,33 +346,43 @@ def test_frames_between_full_estimates_carry_the_force_only_force(worker):
     from ccrobot.runtime.contact_worker import ProcessWorker
 
     tension = np.array([3.0, 0.5, 0.5, 0.5, 1.0, 0.5, 0.5, 0.5])
-    for force_only in (True, False):
-        est = ProcessWorker(SlowForceFake) if worker == "process" else SlowForceFake()
-        stage = ContactFromTensions(est, worker=worker, max_age_s=0.2, force_only=force_only)
-        try:
-            stage.wait_ready(60.0)
-            # 250 ms of a 1 kHz loop, 5 ms per full estimate, and on until the eleventh
-            # full estimate (a busy machine)
-            out, _ = paced_loop(
-                lambda k, s=stage: (k, s.step(k * 1e-3, tension, reading(k * 1e-3, _wrench(k)))),
-                250, lambda out: sum(e.valid and e.contact is not None for _, e in out) > 10,
-                "11 full estimates")  # fmt: skip
-        finally:
-            stage.close()
-        between = [(k, e) for k, e in out if e.valid and not e.fresh and e.contact is None]
-        full = [e for _, e in out if e.valid and e.contact is not None]
-        assert len(full) > 10
-        if not force_only:
-            assert not between and stage.force_only_updates == 0
-            continue
-        assert len(between) > 100 and stage.force_only_updates == len(between)
-        for k, e in between:
-            assert e.time == k * 1e-3 and e.status == EstimateStatus.OK  # its own frame
-            assert e.force_only and not any(x.force_only for x in full)
-            want = _GAIN @ np.asarray(_wrench(k))
-            np.testing.assert_allclose(e.contact_force, want, rtol=0, atol=1e-15)  # N
-            assert e.contact_s == pytest.approx((0.018, 0.022))  # m: the full estimate's
-            assert e.T_base_tip is not None and e.T_base_tip.shape == (4, 4)
+    pw = ProcessWorker(SlowForceFake) if worker == "process" else None  # one child for both
+    try:
+        for force_only in (True, False):
+            est = pw if pw is not None else SlowForceFake()
+            stage = ContactFromTensions(est, worker=worker, max_age_s=0.2, force_only=force_only)
+            try:
+                stage.wait_ready(60.0)
+                # 250 ms of a 1 kHz loop, 5 ms per full estimate, and on until the eleventh
+                # full estimate (a busy machine)
+                out, _ = paced_loop(
+                    lambda k, s=stage: (k, s.step(k * 1e-3, tension,
+                                                  reading(k * 1e-3, _wrench(k)))),
+                    250, lambda out: sum(e.valid and e.contact is not None for _, e in out) > 10,
+                    "11 full estimates")  # fmt: skip
+            finally:
+                if pw is None:
+                    stage.close()
+            if pw is not None and pw.busy:  # the last frame's update: not the next stage's
+                assert pw._conn.poll(WALL_CAP_S), "the child's last update did not end"
+                pw.poll()
+            between = [(k, e) for k, e in out if e.valid and not e.fresh and e.contact is None]
+            full = [e for _, e in out if e.valid and e.contact is not None]
+            assert len(full) > 10
+            if not force_only:
+                assert not between and stage.force_only_updates == 0
+                continue
+            assert len(between) > 100 and stage.force_only_updates == len(between)
+            for k, e in between:
+                assert e.time == k * 1e-3 and e.status == EstimateStatus.OK  # its own frame
+                assert e.force_only and not any(x.force_only for x in full)
+                want = _GAIN @ np.asarray(_wrench(k))
+                np.testing.assert_allclose(e.contact_force, want, rtol=0, atol=1e-15)  # N
+                assert e.contact_s == pytest.approx((0.018, 0.022))  # m: the full estimate's
+                assert e.T_base_tip is not None and e.T_base_tip.shape == (4, 4)
+    finally:
+        if pw is not None:
+            pw.close()
     with pytest.raises(ValueError, match="force_only = 1"):
         ContactFromTensions(FakeContactEstimator(), force_only=1)
 
