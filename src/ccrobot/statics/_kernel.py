@@ -143,9 +143,12 @@ def _iteration_map(x, loads_in, model, variant, work):
     n = x.shape[0]
     ring_frames_from_state(x, beam, model.ring_pre, work.cs_alpha, R_ring, p_ring, R_b, p_b,
                            R_B, P_tip, work.cs_theta)
+    # all_tensions a run-time False (bool(), not the constant): the signature that a call
+    # from Python has, so the cable tests load this compiled function instead of compiling
+    # it again
     cable_spans(R_ring, p_ring, model.node_ring, model.node_local, model.n_nodes, tensions,
                 loads_in.unloading, model.mu, P_node, u_span, work.L_span, T_span,
-                work.S_span, False)
+                work.S_span, bool(False))  # noqa: UP018  (numba: not a literal type)
     if loads_in.memory:
         memory_tensions(tensions, loads_in.T_prev, model.n_nodes, work.S_span, model.mu,
                         work.dphi, T_span)
