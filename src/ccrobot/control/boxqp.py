@@ -18,23 +18,26 @@ import numpy as np
 from numba import njit
 
 from ccrobot.numerics.dense import solve_linear_in_place
+from ccrobot.numerics.jit import copy_into
 
 
 @njit(cache=True, error_model="numpy")
 def _box_qp(H, g, lo, hi, x):  # pragma: no cover - compiled; tested through solve_box_qp
-    """The minimiser into x (n,); see the module docstring."""
+    """The minimiser into x (n,); see the module docstring. The arrays are copied by
+    :func:`~ccrobot.numerics.jit.copy_into`, not by slice assignment: numba compiles the
+    slice assignment's shape-mismatch message with it (3.4 s of this function's 5.9 s)."""
     n = g.size
     A = np.empty((n, n))
     b = np.empty(n)
-    A[:, :] = H
-    b[:] = g
+    copy_into(A, H)
+    copy_into(b, g)
     solve_linear_in_place(A, b, n)
     feasible = True
     for i in range(n):
         if b[i] < lo[i] or b[i] > hi[i]:
             feasible = False
     if feasible:  # the unconstrained minimiser (the common case of a small step)
-        x[:] = b
+        copy_into(x, b)
         return
     pinned = np.empty(n, dtype=np.bool_)
     fixed = np.empty(n, dtype=np.bool_)
@@ -50,7 +53,7 @@ def _box_qp(H, g, lo, hi, x):  # pragma: no cover - compiled; tested through sol
             if not fixed[i]:
                 idx[m] = i
                 m += 1
-        xf[:] = x
+        copy_into(xf, x)
         if m > 0:
             for r in range(m):
                 s = g[idx[r]]
@@ -85,7 +88,7 @@ def _box_qp(H, g, lo, hi, x):  # pragma: no cover - compiled; tested through sol
             x[k] = lo[k] if at_lo else hi[k]
             fixed[k] = True
             continue
-        x[:] = xf
+        copy_into(x, xf)
         # the multipliers of the fixed bounds: release the worst wrong-signed one
         worst = -1
         worst_size = -1.0
