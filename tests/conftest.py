@@ -203,8 +203,10 @@ def _rewrite_test_files_once(config):
     if sys.dont_write_bytecode or config.getoption("assertmode") != "rewrite":
         return
     state = config.stash.get(rewrite.assertstate_key, None)
-    if state is None:
-        return
+    private = ("get_cache_dir", "try_makedirs", "PYC_TAIL", "_read_pyc", "_rewrite_test")
+    private += ("_write_pyc",)
+    if state is None or not all(hasattr(rewrite, name) for name in private):
+        return  # another pytest: the workers rewrite as before
     root = config.rootpath / "tests"
     for fn in sorted(root.rglob("*.py")):
         if not (fn.name == "conftest.py" or fn.name.startswith("test_")):
@@ -214,7 +216,10 @@ def _rewrite_test_files_once(config):
             return
         pyc = cache_dir / (fn.name[:-3] + rewrite.PYC_TAIL)
         if rewrite._read_pyc(fn, pyc, state.trace) is None:
-            source_hash, co = rewrite._rewrite_test(fn, config)
+            try:
+                source_hash, co = rewrite._rewrite_test(fn, config)
+            except (SyntaxError, ValueError, OSError):  # the worker reports it when collecting
+                continue
             rewrite._write_pyc(state, co, source_hash, pyc)
 
 
