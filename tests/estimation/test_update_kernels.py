@@ -167,6 +167,35 @@ def _frames():
     return out
 
 
+def test_one_unconverged_candidate_of_a_batch_scores_inf(batch):
+    """A batch whose one candidate did not converge: that slot's cost and chi^2 are inf, the
+    others' the batch scores', as the scores of the frames give them."""
+    from ccrobot.estimation.geometry import backbone_frames
+
+    solver, t, s, force, _ = batch
+    f2 = float(force @ force)
+    fhat = force / np.sqrt(f2)
+    wc = np.r_[force, 0.0, 1e-3, 0.0]
+    cov = np.eye(6) * 1e-4
+    length, length_std = np.zeros(8), np.full(8, 2e-5)
+    for bad in range(3):
+        r = solver.solve_candidates(t, force, s[:3])
+        r.status[bad] = 2  # (MAX_ITERATIONS: the candidate left unconverged)
+        pos, tan, cone = np.full(3, 1e-4), np.full(3, 0.01), np.full(3, 0.03)
+        cache = CandidateCache()
+        cache.clear(3)
+        win = cache.window(cache.score(s[:3], r, solver.model, wc, cov, fhat, f2, pos, tan,
+                                       cone, length, length_std, 0.5, np.zeros((3, 3))))  # fmt: skip
+        point, rot = backbone_frames(solver.model, r, s[:3])
+        ref = weighted_scores_of_frames(point, rot, np.asarray(r.cable_length_change),
+                                        r.converged, wc, cov, force, pos, length, length_std,
+                                        tan, 0.5, None, cone)  # fmt: skip
+        assert not win.converged[bad] and np.isinf(win.cost[bad]) and np.isinf(win.chi2[bad])
+        assert np.isfinite(np.delete(win.cost, bad)).all()
+        for name in ("cost", "chi2", "converged"):
+            np.testing.assert_array_equal(getattr(win, name), getattr(ref, name), err_msg=name)
+
+
 def test_input_fast_path_equals_the_checks_one_by_one(monkeypatch):
     """Every frame gets from the fast path what the checks one by one give it (status and
     detail, or the same arrays); the flagged ones are flagged."""

@@ -143,7 +143,7 @@ class CandidateCache:
         ok = np.asarray(result.status).reshape(B) == 0  # (converged: Status.CONVERGED)
         self.converged[k0:k1] = ok
         self.arc_length[k0:k1] = s
-        if not ok.all():  # (the scores of an unconverged candidate: inf)
+        if np.count_nonzero(ok) < B:  # (the scores of an unconverged candidate: inf)
             cost[~ok] = np.inf
             chi2[~ok] = np.inf
         self._refs += [(result, j) for j in range(B)]
@@ -208,7 +208,7 @@ def force_over_candidates(
     w = w / w.sum()
     C = np.empty((3, 3))  # (the dF and the weighted sum compiled: _kernels.spread_covariance)
     spread_covariance(w, ok, sc.force, sc.force_cov, i, C)
-    if about is None or np.array_equal(about, sc.force[i]):
+    if about is None or not np.count_nonzero(about != sc.force[i]):  # (np.array_equal's test)
         return sc.force[i], C
     d = np.where(ok[:, None], sc.force - sc.force[i], 0.0)
     return about, spread_about(C, w, d, about - sc.force[i])

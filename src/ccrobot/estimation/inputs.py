@@ -83,19 +83,21 @@ def _fast_inputs(frame: Frame, max_age: float, wrench_range: np.ndarray):
     checks then name one by one."""
     w, tension, travel = frame.wrench, frame.tension, frame.capstan_travel
     sat = frame.wrench_saturated
-    if w is None or tension is None or (sat is not None and np.asarray(sat).any()):
+    if w is None or tension is None or (sat is not None and np.count_nonzero(np.asarray(sat))):
         return None
     w = np.asarray(w, dtype=float)
     tension = np.asarray(tension, dtype=float)
     if w.shape != (6,) or tension.shape != (8,):
         return None
-    if not ((np.abs(w) <= wrench_range).all() and ((tension >= _LO) & (tension <= _HI)).all()):
+    # (np.count_nonzero against the size: .all() on a few elements costs several times more)
+    in_range = np.count_nonzero(np.abs(w) <= wrench_range) == 6
+    if not (in_range and np.count_nonzero((tension >= _LO) & (tension <= _HI)) == 8):
         return None
     if travel is None:
         travel = np.full(4, np.nan)
     else:
         travel = np.asarray(travel, dtype=float)
-        if not np.isfinite(travel).all():
+        if np.count_nonzero(np.isfinite(travel)) < travel.size:
             return None
     t = frame.time
     stamps = frame.stamps

@@ -147,8 +147,8 @@ class GridReacquisition:
             b += 1
         if not srch.complete:
             c = sc.cost
-            left = done[a] == 0 or np.any(c[a:j] - c[j] > level)
-            right = done[b] == srch.s.size - 1 or np.any(c[j + 1 : b + 1] - c[j] > level)
+            left = done[a] == 0 or np.count_nonzero(c[a:j] - c[j] > level) > 0
+            right = done[b] == srch.s.size - 1 or np.count_nonzero(c[j + 1 : b + 1] - c[j] > level) > 0
             if not (left and right):
                 return None
         s = srch.s[done[a : b + 1]]  # the run: the grid's rule on it
@@ -170,7 +170,7 @@ class GridReacquisition:
         """A SEARCHING estimate: the force and location of the best candidate solved so far
         (scored ``sc`` against this frame), no interval; the step-1 force while none has
         converged (or none was solved: ``sc`` None)."""
-        if sc is not None and np.any(sc.converged):
+        if sc is not None and np.count_nonzero(sc.converged):
             j = int(sc.cost.argmin())
             F, Fcov, self._gain = sc.force[j], sc.force_cov[j], sc.gain[j]
             x, tip = float(srch.s[done[j]]), srch.tip_pose[done[j]]
