@@ -1,7 +1,8 @@
-"""The tracking's per-candidate priors in a few array operations
-(:mod:`ccrobot.estimation.priors`) against the noise model's functions they stand for, bit for
-bit; and the window's slice gather (:class:`ccrobot.estimation.candidates.Window`) against
-numpy's gather by the slot list."""
+"""The update's small pieces in few array operations and on Python floats, against the numpy
+they replace, bit for bit: the tracking's per-candidate priors (:mod:`ccrobot.estimation.
+priors`) against the noise model's functions, the window's slice gather (:class:`ccrobot.
+estimation.candidates.Window`) against numpy's gather by the slot list, the profile's parabola
+and interval and the wrench's turn to the base against numpy's scalars."""
 
 from __future__ import annotations
 
@@ -124,3 +125,86 @@ def test_window_fields_equal_the_gather_by_the_slot_list_and_are_copies(slots):
         assert getattr(win, name) is got  # (gathered once)
     with pytest.raises(AttributeError):
         win.not_a_field  # noqa: B018
+
+
+def _parabola_numpy(s, cost):
+    """:func:`ccrobot.estimation.locate.parabola` on numpy scalars (the version the Python
+    floats replaced)."""
+    s0, s1, s2 = s
+    c0, c1, c2 = cost
+    d01, d12, d02 = s1 - s0, s2 - s1, s2 - s0
+    a = ((c2 - c1) / d12 - (c1 - c0) / d01) / d02
+    if not np.isfinite(a) or a <= 0:
+        return float("nan"), float(a) if np.isfinite(a) else 0.0
+    b = (c1 - c0) / d01 - a * (s0 + s1)
+    return float(-b / (2 * a)), float(a)
+
+
+def _interval_numpy(s, cost, i, level):
+    """:func:`ccrobot.estimation.locate.interval_from_profile` on numpy scalars."""
+    c0 = cost[i]
+    lo = s[0]
+    for j in range(i, 0, -1):
+        if cost[j - 1] - c0 > level:
+            t = (level - (cost[j] - c0)) / (cost[j - 1] - cost[j])
+            lo = s[j] + t * (s[j - 1] - s[j]) if np.isfinite(t) else s[j]
+            break
+    hi = s[-1]
+    for j in range(i, s.size - 1):
+        if cost[j + 1] - c0 > level:
+            t = (level - (cost[j] - c0)) / (cost[j + 1] - cost[j])
+            hi = s[j] + t * (s[j + 1] - s[j]) if np.isfinite(t) else s[j]
+            break
+    return float(lo), float(hi)
+
+
+def _same(a, b):
+    return a == b or (np.isnan(a) and np.isnan(b))
+
+
+def test_parabola_and_interval_on_floats_equal_numpys_scalars():
+    """Windows and grids of costs over decades, inf (unconverged) and flat runs among them;
+    duplicate abscissae (a zero divisor: numpy's inf / NaN, no exception)."""
+    from ccrobot.estimation.locate import interval_from_profile, parabola
+
+    rng = np.random.default_rng(9)
+    with np.errstate(all="ignore"):
+        for trial in range(3000):
+            n = 3 if trial % 2 else int(rng.integers(3, 25))
+            s = np.sort(rng.uniform(0.0, 0.1, n))
+            if trial % 50 == 0:
+                s[1] = s[0]  # (a zero divisor)
+            cost = rng.normal(0.0, 1.0, n) * 10.0 ** rng.uniform(-2, 3)
+            cost[rng.random(n) < 0.1] = np.inf
+            if trial % 7 == 0:
+                cost[:] = cost[0]  # flat
+            i = int(rng.integers(n))
+            level = float(rng.uniform(0.0, 10.0))
+            got, want = parabola(s[:3], cost[:3]), _parabola_numpy(s[:3], cost[:3])
+            assert all(_same(g, w) for g, w in zip(got, want, strict=True)), (got, want)
+            got, want = interval_from_profile(s, cost, i, level), _interval_numpy(s, cost, i, level)
+            assert all(_same(g, w) for g, w in zip(got, want, strict=True)), (got, want)
+            assert all(type(v) is float for v in got)
+
+
+def test_wrench_to_base_on_floats_equals_numpys_scalars():
+    """The sensor wrench turned to the base: the cross product on Python floats equals the
+    numpy scalars' bit for bit, and the adjoint's matrix product to rounding."""
+    from ccrobot.estimation.geometry import wrench_adjoint, wrench_to_base
+
+    rng = np.random.default_rng(4)
+    for _ in range(500):
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        a, b, c, d = q
+        R = np.array([[a * a + b * b - c * c - d * d, 2 * (b * c - a * d), 2 * (b * d + a * c)],
+                      [2 * (b * c + a * d), a * a - b * b + c * c - d * d, 2 * (c * d - a * b)],
+                      [2 * (b * d - a * c), 2 * (c * d + a * b), a * a - b * b - c * c + d * d]])  # fmt: skip
+        p = rng.normal(0.0, 0.05, 3)
+        w = rng.normal(size=6) * 10.0 ** rng.uniform(-3, 1)
+        F, M = R @ w[:3], R @ w[3:]
+        want = np.array([F[0], F[1], F[2], M[0] + (p[1] * F[2] - p[2] * F[1]),
+                         M[1] + (p[2] * F[0] - p[0] * F[2]), M[2] + (p[0] * F[1] - p[1] * F[0])])  # fmt: skip
+        got = wrench_to_base(R, p, w)
+        np.testing.assert_array_equal(got, want)
+        np.testing.assert_allclose(got, wrench_adjoint(R, p) @ w, rtol=0, atol=1e-14 * np.abs(w).max())

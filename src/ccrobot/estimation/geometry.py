@@ -115,16 +115,17 @@ def wrench_to_base(R: np.ndarray, p: np.ndarray, w: np.ndarray) -> np.ndarray:
     """A wrench w (6,) [N, N m] in a frame at rotation R (3, 3) and origin p (3,) [m] of the
     base, about that origin, as a base-frame wrench about the base origin: F = R f,
     M = R m + p x F (the point transform, written out; :func:`wrench_adjoint` is its matrix)."""
-    F = R @ w[:3]
-    M = R @ w[3:]
+    F0, F1, F2 = (R @ w[:3]).tolist()  # (the cross product on Python floats: the same
+    M0, M1, M2 = (R @ w[3:]).tolist()  # float64 arithmetic as numpy's scalars, faster)
+    p0, p1, p2 = np.asarray(p, dtype=float).tolist()
     return np.array(
         [
-            F[0],
-            F[1],
-            F[2],
-            M[0] + (p[1] * F[2] - p[2] * F[1]),
-            M[1] + (p[2] * F[0] - p[0] * F[2]),
-            M[2] + (p[0] * F[1] - p[1] * F[0]),
+            F0,
+            F1,
+            F2,
+            M0 + (p1 * F2 - p2 * F1),
+            M1 + (p2 * F0 - p0 * F2),
+            M2 + (p0 * F1 - p1 * F0),
         ]
     )
 

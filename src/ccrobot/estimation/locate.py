@@ -246,38 +246,53 @@ def paper_scores(
     )
 
 
+def _div(a: float, b: float) -> float:
+    """a / b of two floats as numpy's float64 division gives it: +-inf or NaN for a zero
+    divisor (no exception)."""
+    if b != 0.0:
+        return a / b
+    if a != a or a == 0.0:
+        return math.nan
+    return math.copysign(math.inf, a) * math.copysign(1.0, b)
+
+
 def parabola(s: np.ndarray, cost: np.ndarray) -> tuple[float, float]:
     """Vertex and curvature a of the parabola a (x - x0)^2 + c through three points
-    (x0 nan and a <= 0 when it is not convex)."""
-    s0, s1, s2 = s
-    c0, c1, c2 = cost
+    (x0 nan and a <= 0 when it is not convex). (On Python floats: numpy's float64
+    arithmetic, operation for operation, at a tenth of its scalars' cost.)"""
+    s0, s1, s2 = np.asarray(s, dtype=float).tolist()
+    c0, c1, c2 = np.asarray(cost, dtype=float).tolist()
     d01, d12, d02 = s1 - s0, s2 - s1, s2 - s0
-    a = ((c2 - c1) / d12 - (c1 - c0) / d01) / d02
-    if not np.isfinite(a) or a <= 0:
-        return float("nan"), float(a) if np.isfinite(a) else 0.0
-    b = (c1 - c0) / d01 - a * (s0 + s1)
-    return float(-b / (2 * a)), float(a)
+    a = _div(_div(c2 - c1, d12) - _div(c1 - c0, d01), d02)
+    if not math.isfinite(a) or a <= 0:
+        return float("nan"), a if math.isfinite(a) else 0.0
+    b = _div(c1 - c0, d01) - a * (s0 + s1)
+    return _div(-b, 2 * a), a
 
 
 def interval_from_profile(
     s: np.ndarray, cost: np.ndarray, i: int, level: float
 ) -> tuple[float, float]:
     """The interval around grid point ``i`` where cost - cost[i] <= level, its ends
-    interpolated linearly between grid points (clipped at the grid's ends)."""
+    interpolated linearly between grid points (clipped at the grid's ends). (On Python
+    floats, as :func:`parabola`.)"""
+    s = np.asarray(s, dtype=float).tolist()
+    cost = np.asarray(cost, dtype=float).tolist()
+    level = float(level)
     c0 = cost[i]
     lo = s[0]
     for j in range(i, 0, -1):
         if cost[j - 1] - c0 > level:
-            t = (level - (cost[j] - c0)) / (cost[j - 1] - cost[j])
-            lo = s[j] + t * (s[j - 1] - s[j]) if np.isfinite(t) else s[j]
+            t = _div(level - (cost[j] - c0), cost[j - 1] - cost[j])
+            lo = s[j] + t * (s[j - 1] - s[j]) if math.isfinite(t) else s[j]
             break
     hi = s[-1]
-    for j in range(i, s.size - 1):
+    for j in range(i, len(s) - 1):
         if cost[j + 1] - c0 > level:
-            t = (level - (cost[j] - c0)) / (cost[j + 1] - cost[j])
-            hi = s[j] + t * (s[j + 1] - s[j]) if np.isfinite(t) else s[j]
+            t = _div(level - (cost[j] - c0), cost[j + 1] - cost[j])
+            hi = s[j] + t * (s[j + 1] - s[j]) if math.isfinite(t) else s[j]
             break
-    return float(lo), float(hi)
+    return lo, hi
 
 
 def weighted_scores(
