@@ -32,6 +32,7 @@ from runtime.worker_fakes import (
     FakeContactEstimator,
     SlowFake,
     SlowForceFake,
+    StuckFake,
 )
 
 ESTIMATE_SPECS = {
@@ -261,6 +262,25 @@ def test_the_worker_process_never_competes_with_the_loop_for_a_cpu():
             assert os.getpriority(os.PRIO_PROCESS, w._proc.pid) == min(parent + NICE, 19)
         finally:
             w.close()
+
+
+def test_close_kills_a_child_that_does_not_end():
+    """A child still in its update 5 s after it was asked to end is killed and waited for
+    (out of SCHED_IDLE first: on a busy machine such a child gets no CPU time to die in)."""
+    import signal
+
+    from ccrobot.runtime.contact_worker import ProcessWorker
+
+    w = ProcessWorker(StuckFake, scheduling="idle")
+    try:
+        assert w.wait_ready(60.0)
+        assert w.submit((0.0, np.ones(8), Frame(0.0, tension=np.ones(8)), []))
+        proc = w._proc
+        t0 = time.monotonic()
+        w.close()
+        assert proc.returncode == -signal.SIGKILL and time.monotonic() - t0 < 25.0
+    finally:
+        w.close()
 
 
 def test_process_worker_runs_the_estimator_in_a_child_and_drops_old_frames():

@@ -111,3 +111,11 @@ class SlowCountingFake(CountingFake):
 
     def __init__(self):
         super().__init__(delay=0.004)
+
+
+class StuckFake(FakeContactEstimator):
+    """An update that does not end within the parent's wait (30 s)."""
+
+    def update(self, frame):
+        _time.sleep(30.0)
+        return super().update(frame)
