@@ -218,9 +218,23 @@ def test_bad_tensions(single):
 # 2.5e-7 m (couple) of 8 s at the damping of 8 /s, where 2 s at 8 /s was 6.8e-5 m short and
 # 4 s cost 1.4x the CPU (PyElastica 1.0, 40 elements, dt 6.25e-5 s; 20 elements, dt 1.25e-4
 # s, are 1.2 % of L from the shooting solver: outside the test's 1 %, 40 elements are 0.6 %).
+# Two more savings in that process, the same tips bit for bit (its whole output the same):
+# numba's message for a slice assignment whose shapes differ (PyElastica's kernels assign
+# `a[:] = b` throughout) is string formatting that numba compiles with them, 3.9 s of the
+# process's compile (per-function compile times, numba's compile events); the process takes
+# the constant message numba has for its generic target instead (only the error path of a
+# shape mismatch differs). And Python's cyclic garbage collector, which numba's compiler
+# keeps busy, is off in that short process (it frees everything at exit; 340 MB at most
+# instead of 300). Cold cache, alternated in one sitting at load 10-12: 16.3 and 17.8 s of CPU
+# instead of 20.8 and 21.9 s.
 _PYELASTICA = """
-import json, sys
+import gc, json, sys
+gc.disable()
 import numpy as np
+import numba.np.arrayobj as arrayobj
+arrayobj.ol_raise_with_shape_context_cpu.__code__ = (
+    arrayobj.ol_raise_with_shape_context_generic.__code__
+)
 import elastica as ea
 
 class Sim(ea.BaseSystemCollection, ea.Constraints, ea.Forcing, ea.Damping):

@@ -37,7 +37,13 @@ def test_one_case_and_a_batch_share_one_signature():
     assert np.allclose(batch.tip_pose[0], one.tip_pose, atol=1e-12, rtol=0)
 
 
+# Python's cyclic garbage collector is off in the fresh process: numba's compiler keeps it
+# busy, and the process frees everything at exit (its compile of the rod, cold cache,
+# alternated in one sitting at load 6-8: 26.5 and 26.9 s of CPU instead of 29.9 and 28.4 s;
+# 460 MB at most instead of 315). What it compiles is the same.
 COLD = """
+import gc
+gc.disable()
 from numba.core import event
 compiled = []
 class Seen(event.Listener):
