@@ -7,6 +7,9 @@ of the load path from which the rims take over."""
 
 from __future__ import annotations
 
+import time
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -37,6 +40,36 @@ def _check_against_core(robot, T, solved=None):
     assert np.all(np.isfinite(rod.min_ring_gap))
     assert np.all(rod.min_ring_gap >= -GAP_TOL)  # [m]
     return rod
+
+
+# the rod's cold start (tests/baselines/test_rod_compile_once.py): it compiles the rod in a
+# fresh process and shares it with the run's cache, ~25-30 s of CPU
+_ROD_COLD = "test_rod_compile_once.py::test_a_closing_case_compiles_each_rod_kernel_once"
+# how long this file's worker waits for it at most [s of wall time]
+_ROD_COLD_WAIT_S = 300.0
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _rod_shared_by_its_cold_start(request):
+    """On an xdist worker of a run that also holds the rod's cold start (on the other worker:
+    tests/conftest.py queues this file as a group of its own, next after the statics cold
+    start), wait until the cold start has shared the rod's entry point with the run's cache
+    rather than compile the rod a second time here: the queue alone leaves a few seconds
+    between the two on a fresh clone, and this worker reaches this file first when the statics
+    cold start is the quicker. The wait is idle (a poll of the index file every 0.5 s) and
+    bounded; on its bound the rod is compiled here, as without it."""
+    if not hasattr(request.config, "workerinput"):
+        return  # one process: the cold start runs first (tests/conftest.py)
+    if not any(item.nodeid.endswith(_ROD_COLD) for item in request.session.items):
+        return
+    from ccrobot.baselines._rod_batch import solve_batch
+
+    # numba's cache of the entry point: its index file (none without a cache)
+    cache_file = getattr(getattr(solve_batch, "_cache", None), "_cache_file", None)
+    index = Path(cache_file._index_path) if cache_file is not None else None
+    deadline = time.monotonic() + _ROD_COLD_WAIT_S
+    while index is not None and not index.exists() and time.monotonic() < deadline:
+        time.sleep(0.5)
 
 
 def _scan_tensions():
