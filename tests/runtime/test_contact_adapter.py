@@ -25,13 +25,14 @@ from ccrobot.runtime.loop import run_loop
 from ccrobot.runtime.session import RunOptions, run_session
 from ccrobot.runtime.sim import Faults, SimBackend
 from ccrobot.runtime.tension import TensionStage
-from runtime.paced import paced_loop
+from runtime.paced import WALL_CAP_S, paced_loop
 from runtime.worker_fakes import (
     _GAIN,
     BrokenFactory,
     FakeContactEstimator,
     SlowFake,
     SlowForceFake,
+    StuckFake,
 )
 
 ESTIMATE_SPECS = {
@@ -263,6 +264,25 @@ def test_the_worker_process_never_competes_with_the_loop_for_a_cpu():
             w.close()
 
 
+def test_close_kills_a_child_that_does_not_end():
+    """A child still in its update 5 s after it was asked to end is killed and waited for
+    (out of SCHED_IDLE first: on a busy machine such a child gets no CPU time to die in)."""
+    import signal
+
+    from ccrobot.runtime.contact_worker import ProcessWorker
+
+    w = ProcessWorker(StuckFake, scheduling="idle")
+    try:
+        assert w.wait_ready(60.0)
+        assert w.submit((0.0, np.ones(8), Frame(0.0, tension=np.ones(8)), []))
+        proc = w._proc
+        t0 = time.monotonic()
+        w.close()
+        assert proc.returncode == -signal.SIGKILL and time.monotonic() - t0 < 25.0
+    finally:
+        w.close()
+
+
 def test_process_worker_runs_the_estimator_in_a_child_and_drops_old_frames():
     from ccrobot.runtime.contact_worker import ProcessWorker
 
@@ -346,33 +366,43 @@ def test_frames_between_full_estimates_carry_the_force_only_force(worker):
     from ccrobot.runtime.contact_worker import ProcessWorker
 
     tension = np.array([3.0, 0.5, 0.5, 0.5, 1.0, 0.5, 0.5, 0.5])
-    for force_only in (True, False):
-        est = ProcessWorker(SlowForceFake) if worker == "process" else SlowForceFake()
-        stage = ContactFromTensions(est, worker=worker, max_age_s=0.2, force_only=force_only)
-        try:
-            stage.wait_ready(60.0)
-            # 250 ms of a 1 kHz loop, 5 ms per full estimate, and on until the eleventh
-            # full estimate (a busy machine)
-            out, _ = paced_loop(
-                lambda k, s=stage: (k, s.step(k * 1e-3, tension, reading(k * 1e-3, _wrench(k)))),
-                250, lambda out: sum(e.valid and e.contact is not None for _, e in out) > 10,
-                "11 full estimates")  # fmt: skip
-        finally:
-            stage.close()
-        between = [(k, e) for k, e in out if e.valid and not e.fresh and e.contact is None]
-        full = [e for _, e in out if e.valid and e.contact is not None]
-        assert len(full) > 10
-        if not force_only:
-            assert not between and stage.force_only_updates == 0
-            continue
-        assert len(between) > 100 and stage.force_only_updates == len(between)
-        for k, e in between:
-            assert e.time == k * 1e-3 and e.status == EstimateStatus.OK  # its own frame
-            assert e.force_only and not any(x.force_only for x in full)
-            want = _GAIN @ np.asarray(_wrench(k))
-            np.testing.assert_allclose(e.contact_force, want, rtol=0, atol=1e-15)  # N
-            assert e.contact_s == pytest.approx((0.018, 0.022))  # m: the full estimate's
-            assert e.T_base_tip is not None and e.T_base_tip.shape == (4, 4)
+    pw = ProcessWorker(SlowForceFake) if worker == "process" else None  # one child for both
+    try:
+        for force_only in (True, False):
+            est = pw if pw is not None else SlowForceFake()
+            stage = ContactFromTensions(est, worker=worker, max_age_s=0.2, force_only=force_only)
+            try:
+                stage.wait_ready(60.0)
+                # 250 ms of a 1 kHz loop, 5 ms per full estimate, and on until the eleventh
+                # full estimate (a busy machine)
+                out, _ = paced_loop(
+                    lambda k, s=stage: (k, s.step(k * 1e-3, tension,
+                                                  reading(k * 1e-3, _wrench(k)))),
+                    250, lambda out: sum(e.valid and e.contact is not None for _, e in out) > 10,
+                    "11 full estimates")  # fmt: skip
+            finally:
+                if pw is None:
+                    stage.close()
+            if pw is not None and pw.busy:  # the last frame's update: not the next stage's
+                assert pw._conn.poll(WALL_CAP_S), "the child's last update did not end"
+                pw.poll()
+            between = [(k, e) for k, e in out if e.valid and not e.fresh and e.contact is None]
+            full = [e for _, e in out if e.valid and e.contact is not None]
+            assert len(full) > 10
+            if not force_only:
+                assert not between and stage.force_only_updates == 0
+                continue
+            assert len(between) > 100 and stage.force_only_updates == len(between)
+            for k, e in between:
+                assert e.time == k * 1e-3 and e.status == EstimateStatus.OK  # its own frame
+                assert e.force_only and not any(x.force_only for x in full)
+                want = _GAIN @ np.asarray(_wrench(k))
+                np.testing.assert_allclose(e.contact_force, want, rtol=0, atol=1e-15)  # N
+                assert e.contact_s == pytest.approx((0.018, 0.022))  # m: the full estimate's
+                assert e.T_base_tip is not None and e.T_base_tip.shape == (4, 4)
+    finally:
+        if pw is not None:
+            pw.close()
     with pytest.raises(ValueError, match="force_only = 1"):
         ContactFromTensions(FakeContactEstimator(), force_only=1)
 
