@@ -44,6 +44,29 @@ def test_the_mutant_list_applies_to_the_current_source(mutants):
         assert all(t.startswith("tests/") for t in m.tests), m.id
 
 
+def test_the_docs_count_the_mutants_of_the_list_per_area(mutants):
+    """docs/testing.md's count of the list, in all and per area, is the list's."""
+    import collections
+    import re
+
+    items = mutants.load_mutants(mutants.DEFAULT_LIST)
+    text = " ".join((ROOT / "docs" / "testing.md").read_text().split())
+    m = re.search(r"\((\d+) in (\d+) areas: ([^;]+);", text)
+    assert m, "docs/testing.md: the mutation check's count (N in K areas: ...;) is missing"
+    assert int(m[1]) == len(items)
+    counts = collections.Counter(x.area for x in items)
+    assert int(m[2]) == len(counts)
+    stated, names = {}, []
+    for token in re.split(r", | and ", m[3].strip()):  # "cables, robot and control 7 each"
+        got = re.fullmatch(r"([a-z]+) (\d+)(?: each)?", token)
+        names.append(got[1] if got else token)
+        if got:
+            stated.update(dict.fromkeys(names, int(got[2])))
+            names = []
+    assert not names, names
+    assert stated == dict(counts)
+
+
 def write_fake_repo(root: Path) -> None:
     """A package ``ccrobot`` with one function and one test of it."""
     (root / "src" / "ccrobot").mkdir(parents=True)
