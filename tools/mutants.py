@@ -4,7 +4,8 @@ Each mutant of ``tools/mutants.toml`` is a plausible physics bug (a sign, a unit
 off-by-one, an evaluation point, a formula): one or more textual edits of files under
 ``src/``. For each mutant this script
 
-1. copies ``src/``, ``tests/`` and ``pyproject.toml`` to a scratch folder of its own,
+1. copies ``src/``, ``tests/``, ``pyproject.toml`` and the docs the tests read (``docs/``,
+   ``README.md``) to a scratch folder of its own,
 2. applies every edit; an edit whose ``old`` text does not occur exactly once in its file
    makes the mutant **stale** (the list no longer matches the code: fix the list),
 3. runs the mutant's own test files (``tests = [...]``) with pytest ``-x`` in that copy, with
@@ -52,7 +53,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_LIST = ROOT / "tools" / "mutants.toml"
 DEFAULT_OUT = ROOT / "mutants-output"
-COPIED = ("src", "tests", "pyproject.toml")
+# the docs too: the tests that pin the docs' figures read them (without, the baseline fails)
+COPIED = ("src", "tests", "pyproject.toml", "docs", "README.md")
 AREAS = ("beams", "cables", "statics", "robot", "baselines", "twin", "estimation", "identify",
          "runtime", "sensing", "files", "metrics", "bench", "frames",
          "interop", "control")
@@ -207,10 +209,13 @@ def stale(mutants: list[Mutant], root: Path = ROOT) -> dict[str, str]:
 
 
 def scratch_copy(dest: Path, source: Path = ROOT) -> None:
-    """src/, tests/ and pyproject.toml of ``source`` into ``dest`` (no caches)."""
+    """src/, tests/, pyproject.toml, docs/ and README.md of ``source`` into ``dest`` (no
+    caches)."""
     ignore = shutil.ignore_patterns("__pycache__", "*.pyc", ".pytest_cache", "*.egg-info")
     for name in COPIED:
         s = source / name
+        if name in ("docs", "README.md") and not s.exists():
+            continue  # a tree without docs (the harness's own tests)
         if s.is_dir():
             shutil.copytree(s, dest / name, ignore=ignore)
         else:
